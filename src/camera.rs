@@ -1,0 +1,126 @@
+//! The pinhole camera of the scene contract: view and Vulkan projection matrices and the ray
+//! through each pixel centre. Pure CPU.
+//!
+//! World space is right-handed. Clip space is Vulkan's: y down, depth 0..1. Row 0 of an image is
+//! its top, and the ray of pixel (px, py) passes through the pixel's centre (px + ½, py + ½).
+
+use glam::{DMat4, DVec3, Mat4};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: DVec3,
+    pub target: DVec3,
+    pub up: DVec3,
+    pub fov_y_deg: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// An orthonormal frame: `forward` points from the eye to the target.
+#[derive(Clone, Copy, Debug)]
+pub struct Basis {
+    pub right: DVec3,
+    pub up: DVec3,
+    pub forward: DVec3,
+}
+
+impl Camera {
+    /// A view that frames a box of `extent` centred at the origin: its bounding sphere fills 90 %
+    /// of the smaller image side, seen from the front-right and a little above, with +z up (the
+    /// superior direction of RAS scans).
+    pub fn framing(extent: [f64; 3], width: u32, height: u32) -> Camera {
+        let radius = 0.5 * DVec3::from(extent).length();
+        let fov_y_deg: f64 = 30.0;
+        let aspect = width as f64 / height as f64;
+        let half = (fov_y_deg.to_radians() / 2.0).tan() * aspect.min(1.0);
+        let distance = radius / (0.9 * half.atan()).sin();
+        let direction = DVec3::new(0.45, 1.0, 0.35).normalize();
+        Camera {
+            eye: direction * distance,
+            target: DVec3::ZERO,
+            up: DVec3::Z,
+            fov_y_deg,
+            width,
+            height,
+        }
+    }
+
+    pub fn basis(&self) -> Basis {
+        let forward = (self.target - self.eye).normalize();
+        let right = forward.cross(self.up).normalize();
+        let up = right.cross(forward);
+        Basis { right, up, forward }
+    }
+
+    /// The unit direction of the ray through the centre of pixel (px, py).
+    pub fn ray_direction(&self, px: u32, py: u32) -> DVec3 {
+        let b = self.basis();
+        let tan_half = (self.fov_y_deg.to_radians() / 2.0).tan();
+        let aspect = self.width as f64 / self.height as f64;
+        let ndc_x = 2.0 * (px as f64 + 0.5) / self.width as f64 - 1.0;
+        let ndc_y = 1.0 - 2.0 * (py as f64 + 0.5) / self.height as f64;
+        (b.forward + b.right * (ndc_x * tan_half * aspect) + b.up * (ndc_y * tan_half)).normalize()
+    }
+
+    /// World → Vulkan clip space, with near and far planes around a sphere of `radius` at the
+    /// origin (nothing outside it is drawn).
+    pub fn view_projection(&self, radius: f64) -> Mat4 {
+        let distance = (self.eye - DVec3::ZERO).length();
+        let near = (distance - radius).max(radius * 1e-3) * 0.5;
+        let far = distance + 2.0 * radius;
+        let view = DMat4::look_at_rh(self.eye, self.target, self.up);
+        let mut proj = DMat4::perspective_rh(
+            self.fov_y_deg.to_radians(),
+            self.width as f64 / self.height as f64,
+            near,
+            far,
+        );
+        proj.y_axis.y = -proj.y_axis.y;
+        (proj * view).as_mat4()
+    }
+
+    /// The camera turned by `degrees` about `axis` through the target.
+    pub fn orbited(&self, axis: DVec3, degrees: f64) -> Camera {
+        let rotation = glam::DQuat::from_axis_angle(axis.normalize(), degrees.to_radians());
+        Camera {
+            eye: self.target + rotation * (self.eye - self.target),
+            up: rotation * self.up,
+            ..*self
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centre_ray_is_forward_and_projection_agrees_with_rays() {
+        let cam = Camera {
+            eye: DVec3::new(1.0, 2.0, 5.0),
+            target: DVec3::ZERO,
+            up: DVec3::Y,
+            fov_y_deg: 40.0,
+            width: 64,
+            height: 32,
+        };
+        let vp = cam.view_projection(2.0).as_dmat4();
+        for (px, py) in [(0, 0), (63, 0), (10, 31), (40, 12)] {
+            let point = cam.eye + cam.ray_direction(px, py) * 4.0;
+            let clip = vp * point.extend(1.0);
+            let ndc = clip.truncate() / clip.w;
+            let sx = (ndc.x + 1.0) / 2.0 * 64.0;
+            let sy = (ndc.y + 1.0) / 2.0 * 32.0;
+            assert!((sx - (px as f64 + 0.5)).abs() < 1e-9, "{sx} vs {px}");
+            assert!((sy - (py as f64 + 0.5)).abs() < 1e-9, "{sy} vs {py}");
+            assert!(ndc.z > 0.0 && ndc.z < 1.0);
+        }
+    }
+
+    #[test]
+    fn up_is_row_zero() {
+        let cam = Camera::framing([2.0, 2.0, 2.0], 16, 16);
+        let top = cam.ray_direction(8, 0);
+        assert!(top.dot(cam.basis().up) > 0.0);
+    }
+}

@@ -1,0 +1,19 @@
+//! The one error type at the top of the crate; each layer's own errors convert into it.
+
+use crate::units::format_bytes;
+use crate::volume::VolumeError;
+use crate::vk::GpuError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Volume(#[from] VolumeError),
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error("{0}")]
+    Scene(String),
+    #[error("budget {} is below the minimum {} this scene needs ({detail})", format_bytes(*budget), format_bytes(*minimum))]
+    BudgetTooSmall { budget: u64, minimum: u64, detail: String },
+    #[error("{path}: {reason}")]
+    Output { path: String, reason: String },
+}

@@ -1,0 +1,20 @@
+//! volslice: slice-based direct volume rendering on Vulkan under a strict, measured
+//! device-memory budget (after Yamazaki, Kase & Ikeuchi). See ARCHITECTURE.md for the layers;
+//! only `vk` may use `unsafe`, and the CPU modules never touch Vulkan.
+#![deny(unsafe_code)]
+
+pub mod camera;
+pub mod error;
+pub mod metrics;
+pub mod reference;
+pub mod render;
+pub mod residency;
+pub mod scene;
+pub mod slicing;
+pub mod transfer;
+pub mod units;
+#[allow(unsafe_code)]
+pub mod vk;
+pub mod volume;
+
+pub use error::Error;

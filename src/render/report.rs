@@ -1,0 +1,94 @@
+//! The residency report: the ledger's figures beside gpu-allocator's and the driver's, as JSON
+//! (`--report FILE.json`) and as a table on stderr.
+
+use crate::units::format_bytes;
+use crate::vk::{Gpu, HeapBudget};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ResidencyReport {
+    pub device: String,
+    pub budget: u64,
+    /// The ledger's highest total at any moment so far.
+    pub peak: u64,
+    /// What the ledger holds now.
+    pub held: u64,
+    pub categories: BTreeMap<String, u64>,
+    pub allocations: u64,
+    pub allocator_allocated: u64,
+    pub allocator_reserved: u64,
+    pub allocator_reserved_peak: u64,
+    pub driver_heaps: Option<Vec<HeapBudget>>,
+    pub driver_heaps_note: String,
+}
+
+impl ResidencyReport {
+    pub fn collect(gpu: &Gpu) -> ResidencyReport {
+        let stats = gpu.memory_stats();
+        let heaps = gpu.heap_budgets();
+        let note = if heaps.is_some() {
+            "VK_EXT_memory_budget: heap budget and usage as the driver reports them".to_string()
+        } else {
+            format!("{} has no VK_EXT_memory_budget: no driver heap figures", gpu.info().name)
+        };
+        ResidencyReport {
+            device: gpu.info().name.clone(),
+            budget: stats.budget,
+            peak: stats.peak,
+            held: stats.held,
+            categories: stats
+                .by_category
+                .iter()
+                .map(|(c, b)| (c.name().to_string(), *b))
+                .collect(),
+            allocations: stats.allocations,
+            allocator_allocated: stats.allocator_allocated,
+            allocator_reserved: stats.allocator_reserved,
+            allocator_reserved_peak: stats.allocator_reserved_peak,
+            driver_heaps: heaps,
+            driver_heaps_note: note,
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("the report serialises")
+    }
+
+    pub fn table(&self) -> String {
+        let mut t = String::new();
+        let row = |t: &mut String, name: &str, bytes: u64| {
+            let _ = writeln!(t, "  {name:<26} {:>12}  {bytes:>12} B", format_bytes(bytes));
+        };
+        let _ = writeln!(t, "residency on {}", self.device);
+        row(&mut t, "budget", self.budget);
+        row(&mut t, "peak (ledger)", self.peak);
+        row(&mut t, "held now", self.held);
+        for (name, bytes) in &self.categories {
+            row(&mut t, &format!("  {name}"), *bytes);
+        }
+        row(&mut t, "gpu-allocator allocated", self.allocator_allocated);
+        row(&mut t, "gpu-allocator reserved", self.allocator_reserved);
+        row(&mut t, "gpu-allocator reserved peak", self.allocator_reserved_peak);
+        match &self.driver_heaps {
+            Some(heaps) => {
+                for h in heaps {
+                    let _ = writeln!(
+                        t,
+                        "  heap {} ({}): size {}, budget {}, usage {}",
+                        h.heap,
+                        if h.device_local { "device-local" } else { "host" },
+                        format_bytes(h.size),
+                        format_bytes(h.budget),
+                        format_bytes(h.usage)
+                    );
+                }
+            }
+            None => {
+                let _ = writeln!(t, "  {}", self.driver_heaps_note);
+            }
+        }
+        t
+    }
+}

@@ -1,0 +1,281 @@
+//! The scene contract: the JSON scene file, its defaults, and the resolved `View` that both the
+//! Vulkan renderer and the CPU reference draw. Pure CPU.
+//!
+//! Every CLI flag overrides its field; paths in a scene file are relative to that file; unknown
+//! fields are errors.
+
+use crate::camera::Camera;
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+use glam::DVec3;
+use serde::Deserialize;
+use std::path::Path;
+
+/// Which proxy geometry draws the volume.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
+pub enum Mode {
+    #[default]
+    #[serde(rename = "image-aligned")]
+    ImageAligned,
+    #[serde(rename = "object-aligned")]
+    ObjectAligned,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub eye: [f64; 3],
+    #[serde(default)]
+    pub target: [f64; 3],
+    #[serde(default = "default_up")]
+    pub up: [f64; 3],
+    #[serde(default = "default_fov")]
+    pub fov_y_deg: f64,
+}
+
+fn default_up() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+fn default_fov() -> f64 {
+    30.0
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+enum TfSpec {
+    Preset(String),
+    Points(TfPoints),
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TfPoints {
+    points: Vec<[f64; 5]>,
+}
+
+/// The scene file as written; every field is optional.
+#[derive(Clone, Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    volume: Option<String>,
+    spacing: Option<[f64; 3]>,
+    range: Option<[f64; 2]>,
+    tf: Option<TfSpec>,
+    camera: Option<CameraSpec>,
+    image: Option<[u32; 2]>,
+    background: Option<[f64; 3]>,
+    step_voxels: Option<f64>,
+    mode: Option<Mode>,
+    budget: Option<String>,
+}
+
+/// A scene with its defaults filled in; the volume is still named, not loaded.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub volume: Option<String>,
+    pub spacing: Option<[f64; 3]>,
+    pub range: Option<[f64; 2]>,
+    pub tf: TransferFunction,
+    pub camera: Option<CameraSpec>,
+    pub image: [u32; 2],
+    pub background: [f64; 3],
+    pub step_voxels: f64,
+    pub mode: Mode,
+    pub budget: Option<u64>,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            volume: None,
+            spacing: None,
+            range: None,
+            tf: TransferFunction::preset("ramp").expect("ramp is a preset"),
+            camera: None,
+            image: [512, 512],
+            background: [0.0; 3],
+            step_voxels: 1.0,
+            mode: Mode::ImageAligned,
+            budget: None,
+        }
+    }
+}
+
+/// Everything a renderer needs besides the volume, resolved for one volume.
+#[derive(Clone, Debug)]
+pub struct View {
+    pub camera: Camera,
+    /// The value range [lo, hi] that maps to v ∈ [0, 1].
+    pub range: (f64, f64),
+    pub tf: TransferFunction,
+    pub background: [f64; 3],
+    pub step_voxels: f64,
+}
+
+pub fn parse_tf(text: &str) -> Result<TransferFunction, String> {
+    if let Some(tf) = TransferFunction::preset(text) {
+        return Ok(tf);
+    }
+    let spec: TfSpec = serde_json::from_str(text).map_err(|_| {
+        format!(
+            "'{text}' is neither a preset ({}) nor {{\"points\": [[v,r,g,b,a], …]}}",
+            TransferFunction::PRESETS.join(", ")
+        )
+    })?;
+    resolve_tf(spec)
+}
+
+fn resolve_tf(spec: TfSpec) -> Result<TransferFunction, String> {
+    match spec {
+        TfSpec::Preset(name) => TransferFunction::preset(&name).ok_or_else(|| {
+            format!(
+                "unknown TF preset '{name}' (one of {})",
+                TransferFunction::PRESETS.join(", ")
+            )
+        }),
+        TfSpec::Points(p) => TransferFunction::new(p.points),
+    }
+}
+
+impl Scene {
+    /// Reads a scene file; the error names the file.
+    pub fn from_file(path: &Path) -> Result<Scene, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Scene::from_json(&text, path.parent().unwrap_or(Path::new(".")))
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Parses scene JSON; relative volume paths resolve against `base`.
+    pub fn from_json(text: &str, base: &Path) -> Result<Scene, String> {
+        let file: SceneFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        let mut scene = Scene::default();
+        if let Some(volume) = file.volume {
+            let resolved = if volume.starts_with("synthetic:") || Path::new(&volume).is_absolute() {
+                volume
+            } else {
+                base.join(volume).display().to_string()
+            };
+            scene.volume = Some(resolved);
+        }
+        scene.spacing = file.spacing;
+        scene.range = file.range;
+        if let Some(tf) = file.tf {
+            scene.tf = resolve_tf(tf)?;
+        }
+        scene.camera = file.camera;
+        if let Some(image) = file.image {
+            scene.image = image;
+        }
+        if let Some(bg) = file.background {
+            scene.background = bg;
+        }
+        if let Some(step) = file.step_voxels {
+            scene.step_voxels = step;
+        }
+        if let Some(mode) = file.mode {
+            scene.mode = mode;
+        }
+        if let Some(budget) = file.budget {
+            scene.budget = Some(crate::units::parse_bytes(&budget)?);
+        }
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Checks what serde cannot: positive sizes, finite numbers, a non-empty range.
+    pub fn validate(&self) -> Result<(), String> {
+        let [w, h] = self.image;
+        if w == 0 || h == 0 || w > 16384 || h > 16384 {
+            return Err(format!("image {w}×{h}: each side must be 1..=16384"));
+        }
+        if !(self.step_voxels.is_finite() && self.step_voxels >= 0.01) {
+            return Err(format!("step_voxels {} must be at least 0.01", self.step_voxels));
+        }
+        if let Some([lo, hi]) = self.range {
+            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                return Err(format!("range [{lo}, {hi}] must have hi > lo"));
+            }
+        }
+        if let Some(c) = &self.camera {
+            let eye = DVec3::from(c.eye);
+            let target = DVec3::from(c.target);
+            let up = DVec3::from(c.up);
+            if !(eye - target).is_finite() || (eye - target).length() < 1e-9 {
+                return Err("camera eye and target must differ".into());
+            }
+            if up.cross(target - eye).length() < 1e-9 * up.length() * (target - eye).length() {
+                return Err("camera up must not be parallel to the view direction".into());
+            }
+            if !(c.fov_y_deg > 0.1 && c.fov_y_deg < 179.0) {
+                return Err(format!("fov_y_deg {} must be in (0.1, 179)", c.fov_y_deg));
+            }
+        }
+        if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return Err("background components must be in [0, 1]".into());
+        }
+        Ok(())
+    }
+
+    /// Resolves the camera, range and TF against a loaded volume.
+    pub fn view(&self, volume: &Volume) -> View {
+        let [w, h] = self.image;
+        let camera = match &self.camera {
+            Some(c) => Camera {
+                eye: c.eye.into(),
+                target: c.target.into(),
+                up: c.up.into(),
+                fov_y_deg: c.fov_y_deg,
+                width: w,
+                height: h,
+            },
+            None => Camera::framing(volume.extent(), w, h),
+        };
+        let range = match self.range {
+            Some([lo, hi]) => (lo, hi),
+            None => {
+                let (lo, hi) = volume.value_range();
+                (lo, if hi > lo { hi } else { lo + 1.0 })
+            }
+        };
+        View {
+            camera,
+            range,
+            tf: self.tf.clone(),
+            background: self.background,
+            step_voxels: self.step_voxels,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_documented_example() {
+        let text = r#"{"volume": "head.nrrd", "spacing": [1, 1, 2], "range": [0, 255],
+            "tf": {"points": [[0,0,0,0,0],[1,1,1,1,0.5]]},
+            "camera": {"eye": [0, -3, 0], "target": [0, 0, 0], "up": [0, 0, 1], "fov_y_deg": 30},
+            "image": [320, 240], "background": [1, 1, 1], "step_voxels": 0.5,
+            "mode": "object-aligned", "budget": "64MiB"}"#;
+        let s = Scene::from_json(text, Path::new("/data")).unwrap();
+        assert_eq!(s.volume.as_deref(), Some("/data/head.nrrd"));
+        assert_eq!(s.image, [320, 240]);
+        assert_eq!(s.mode, Mode::ObjectAligned);
+        assert_eq!(s.budget, Some(64 << 20));
+        assert_eq!(s.tf.points().len(), 2);
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_values_are_errors() {
+        let base = Path::new(".");
+        assert!(Scene::from_json(r#"{"colour": 1}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"camera": {"eye": [0,0,1], "zoom": 2}}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"tf": "nope"}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"image": [0, 4]}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"range": [3, 1]}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"budget": "12MB"}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"tf": "ramp", "mode": "image-aligned"}"#, base).is_ok());
+    }
+}

@@ -1,0 +1,143 @@
+//! Transfer functions: control points [v, r, g, b, a] → colour and opacity, presets, LUT baking,
+//! and the opacity correction of eq. 4. Pure CPU.
+//!
+//! Colours are not premultiplied. `a` is the opacity of one length of the smallest spacing; over
+//! a step of `d` such lengths the opacity is 1 − (1 − a)^d.
+
+/// How many entries a baked LUT has: the device samples it with linear filtering at texel
+/// centres, so between entries it is exactly linear, and 4096 entries (the smallest 1D image
+/// limit Vulkan guarantees) keep control points within 1/8190 of a grid point.
+pub const LUT_ENTRIES: usize = 4096;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransferFunction {
+    points: Vec<[f64; 5]>,
+}
+
+impl TransferFunction {
+    /// Control points, sorted by `v` (stable, so equal `v`s make a step). Each component must
+    /// be finite and in [0, 1].
+    pub fn new(mut points: Vec<[f64; 5]>) -> Result<Self, String> {
+        if points.is_empty() {
+            return Err("a transfer function needs at least one control point".into());
+        }
+        for p in &points {
+            if p.iter().any(|c| !c.is_finite() || *c < 0.0 || *c > 1.0) {
+                return Err(format!(
+                    "control point {p:?}: every component of [v, r, g, b, a] must be in [0, 1]"
+                ));
+            }
+        }
+        points.sort_by(|a, b| a[0].total_cmp(&b[0]));
+        Ok(TransferFunction { points })
+    }
+
+    /// The named presets (`tf: "ramp"` in a scene, `--tf ramp` on the command line).
+    pub fn preset(name: &str) -> Option<Self> {
+        let points: Vec<[f64; 5]> = match name {
+            // The benchmark's TF (bench issue): dark below 0.1, a linear ramp to white above.
+            "ramp" => vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.1, 0.1, 0.1, 0.1, 0.0],
+                [1.0, 1.0, 1.0, 1.0, 0.6],
+            ],
+            "grayscale" => vec![[0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 0.2]],
+            // Shepp–Logan: air 0, brain 0.2, features 0.3, skull 1.0.
+            "phantom" => vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.1, 0.2, 0.3, 0.8, 0.0],
+                [0.2, 0.35, 0.55, 0.95, 0.03],
+                [0.3, 1.0, 0.75, 0.25, 0.35],
+                [0.5, 1.0, 0.55, 0.2, 0.05],
+                [1.0, 0.95, 0.95, 0.9, 0.12],
+            ],
+            // CT in HU over −1024..≈3000: skin faint, bone opaque.
+            "ct-bone" => vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.2, 0.0, 0.0, 0.0, 0.0],
+                [0.22, 0.8, 0.5, 0.4, 0.02],
+                [0.3, 0.8, 0.5, 0.4, 0.01],
+                [0.34, 0.95, 0.9, 0.8, 0.4],
+                [1.0, 1.0, 1.0, 1.0, 0.9],
+            ],
+            "mri" => vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.15, 0.0, 0.0, 0.0, 0.0],
+                [0.5, 0.8, 0.6, 0.5, 0.05],
+                [1.0, 1.0, 1.0, 0.95, 0.3],
+            ],
+            _ => return None,
+        };
+        Some(TransferFunction::new(points).expect("presets are valid"))
+    }
+
+    pub const PRESETS: [&'static str; 5] = ["ramp", "grayscale", "phantom", "ct-bone", "mri"];
+
+    pub fn points(&self) -> &[[f64; 5]] {
+        &self.points
+    }
+
+    /// [r, g, b, a] at normalised value `v`: piecewise linear, constant past the ends.
+    pub fn eval(&self, v: f64) -> [f64; 4] {
+        let first = self.points[0];
+        let last = self.points[self.points.len() - 1];
+        let rgba = |p: [f64; 5]| [p[1], p[2], p[3], p[4]];
+        if v <= first[0] {
+            return rgba(first);
+        }
+        if v >= last[0] {
+            return rgba(last);
+        }
+        let upper = self.points.partition_point(|p| p[0] <= v);
+        let (p0, p1) = (self.points[upper - 1], self.points[upper]);
+        let t = (v - p0[0]) / (p1[0] - p0[0]);
+        std::array::from_fn(|c| p0[c + 1] + t * (p1[c + 1] - p0[c + 1]))
+    }
+
+    /// Entry i holds the TF at v = i / (n − 1).
+    pub fn bake_lut(&self, entries: usize) -> Vec<[f32; 4]> {
+        (0..entries)
+            .map(|i| self.eval(i as f64 / (entries - 1) as f64).map(|c| c as f32))
+            .collect()
+    }
+}
+
+/// Eq. 4 for a step of `d` smallest-spacing lengths: 1 − (1 − a)^d.
+pub fn corrected_alpha(a: f64, d: f64) -> f64 {
+    1.0 - (1.0 - a.clamp(0.0, 1.0)).powf(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lut_matches_control_points() {
+        let tf = TransferFunction::preset("ramp").unwrap();
+        assert_eq!(tf.eval(-1.0), [0.0; 4]);
+        assert_eq!(tf.eval(0.1), [0.1, 0.1, 0.1, 0.0]);
+        let mid = tf.eval(0.55);
+        assert!((mid[0] - 0.55).abs() < 1e-12 && (mid[3] - 0.3).abs() < 1e-12);
+        assert_eq!(tf.eval(2.0), [1.0, 1.0, 1.0, 0.6]);
+        let lut = tf.bake_lut(11);
+        assert_eq!(lut[10], [1.0, 1.0, 1.0, 0.6]);
+        assert!((lut[5][3] - 0.6 * 0.4 / 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn rejects_bad_points_and_sorts() {
+        assert!(TransferFunction::new(vec![]).is_err());
+        assert!(TransferFunction::new(vec![[0.0, 2.0, 0.0, 0.0, 0.0]]).is_err());
+        let tf = TransferFunction::new(vec![[1.0, 1.0, 1.0, 1.0, 1.0], [0.0; 5]]).unwrap();
+        assert_eq!(tf.points()[0], [0.0; 5]);
+    }
+
+    #[test]
+    fn opacity_correction_composes() {
+        // Two half steps make one whole step.
+        let a = 0.3;
+        let half = corrected_alpha(a, 0.5);
+        assert!((1.0 - (1.0 - half) * (1.0 - half) - a).abs() < 1e-12);
+        assert_eq!(corrected_alpha(a, 1.0), a);
+    }
+}

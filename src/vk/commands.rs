@@ -1,0 +1,335 @@
+//! One command buffer with its fence and timestamp queries, and the few commands the renderer
+//! records: layout transitions, buffer→image and image→buffer copies, and a slice pass.
+
+use super::device::Gpu;
+use super::memory::{GpuBuffer, GpuImage, ImageKind};
+use super::pipeline::{SlicePipeline, SlicePushConstants};
+use super::GpuError;
+use ash::vk;
+use std::sync::Arc;
+
+/// GPU time of the last submission, where the device has timestamps.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameTiming {
+    pub gpu_ms: Option<f64>,
+}
+
+/// A command pool, one primary command buffer, a fence and two timestamp queries. Submissions
+/// are waited for before the next `begin`, so resources used by a finished frame may be freed.
+pub struct Frame {
+    gpu: Arc<Gpu>,
+    pool: vk::CommandPool,
+    cmd: vk::CommandBuffer,
+    fence: vk::Fence,
+    queries: vk::QueryPool,
+    timing_recorded: bool,
+}
+
+impl Frame {
+    pub fn new(gpu: &Arc<Gpu>) -> Result<Frame, GpuError> {
+        let mut frame = Frame {
+            gpu: gpu.clone(),
+            pool: vk::CommandPool::null(),
+            cmd: vk::CommandBuffer::null(),
+            fence: vk::Fence::null(),
+            queries: vk::QueryPool::null(),
+            timing_recorded: false,
+        };
+        let raw = &gpu.raw;
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(gpu.queue_family)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: the device is alive; on a later failure Drop destroys what exists.
+        frame.pool = unsafe { raw.create_command_pool(&pool_info, None) }
+            .map_err(GpuError::vk("vkCreateCommandPool"))?;
+        let alloc = vk::CommandBufferAllocateInfo::default()
+            .command_pool(frame.pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: the pool is alive.
+        frame.cmd = unsafe { raw.allocate_command_buffers(&alloc) }
+            .map_err(GpuError::vk("vkAllocateCommandBuffers"))?[0];
+        // SAFETY: the device is alive.
+        frame.fence = unsafe { raw.create_fence(&vk::FenceCreateInfo::default(), None) }
+            .map_err(GpuError::vk("vkCreateFence"))?;
+        if gpu.info().timestamps {
+            let query_info = vk::QueryPoolCreateInfo::default()
+                .query_type(vk::QueryType::TIMESTAMP)
+                .query_count(2);
+            // SAFETY: the device is alive.
+            frame.queries = unsafe { raw.create_query_pool(&query_info, None) }
+                .map_err(GpuError::vk("vkCreateQueryPool"))?;
+        }
+        Ok(frame)
+    }
+
+    /// Starts recording (the previous submission has been waited for).
+    pub fn begin(&mut self) -> Result<(), GpuError> {
+        let raw = &self.gpu.raw;
+        // SAFETY: the buffer is not pending (every submit is waited for) and its pool allows reset.
+        unsafe { raw.reset_command_buffer(self.cmd, vk::CommandBufferResetFlags::empty()) }
+            .map_err(GpuError::vk("vkResetCommandBuffer"))?;
+        let info = vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        // SAFETY: the buffer is in the initial state.
+        unsafe { raw.begin_command_buffer(self.cmd, &info) }.map_err(GpuError::vk("vkBeginCommandBuffer"))?;
+        self.timing_recorded = false;
+        Ok(())
+    }
+
+    /// Brackets what follows (until `end_timing`) with timestamps, where the device has them.
+    pub fn begin_timing(&mut self) {
+        if self.queries == vk::QueryPool::null() {
+            return;
+        }
+        // SAFETY: recording; the pool has two queries.
+        unsafe { self.gpu.raw.cmd_reset_query_pool(self.cmd, self.queries, 0, 2) };
+        // SAFETY: recording; query 0 was just reset.
+        unsafe {
+            self.gpu
+                .raw
+                .cmd_write_timestamp(self.cmd, vk::PipelineStageFlags::TOP_OF_PIPE, self.queries, 0)
+        };
+    }
+
+    pub fn end_timing(&mut self) {
+        if self.queries == vk::QueryPool::null() {
+            return;
+        }
+        // SAFETY: recording; query 1 was reset in begin_timing.
+        unsafe {
+            self.gpu
+                .raw
+                .cmd_write_timestamp(self.cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, self.queries, 1)
+        };
+        self.timing_recorded = true;
+    }
+
+    fn barrier(&self, image: &GpuImage, from: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags), to: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags)) {
+        let barrier = vk::ImageMemoryBarrier::default()
+            .old_layout(from.0)
+            .new_layout(to.0)
+            .src_access_mask(from.2)
+            .dst_access_mask(to.2)
+            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .image(image.raw)
+            .subresource_range(vk::ImageSubresourceRange {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                base_mip_level: 0,
+                level_count: 1,
+                base_array_layer: 0,
+                layer_count: image.desc().layers,
+            });
+        // SAFETY: recording; the image is alive.
+        unsafe {
+            self.gpu.raw.cmd_pipeline_barrier(
+                self.cmd,
+                from.1,
+                to.1,
+                vk::DependencyFlags::empty(),
+                &[],
+                &[],
+                &[barrier],
+            )
+        };
+    }
+
+    /// Makes `image` writable by copies (its old contents are discarded).
+    pub fn prepare_upload(&mut self, image: &GpuImage) {
+        self.barrier(
+            image,
+            (vk::ImageLayout::UNDEFINED, vk::PipelineStageFlags::FRAGMENT_SHADER, vk::AccessFlags::empty()),
+            (vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
+        );
+    }
+
+    /// Copies `rows × depth` texels from the start of `staging` into `image` at z offset `z0`
+    /// (or array layer `z0` for 2D arrays), full width and height.
+    pub fn copy_to_image(&mut self, staging: &GpuBuffer, image: &GpuImage, z0: u32, depth: u32) {
+        let [width, height, _] = image.desc().extent;
+        let (offset_z, extent_depth, layer, layers) = match image.desc().kind {
+            ImageKind::D2Array => (0, 1, z0, depth),
+            ImageKind::D3 => (z0 as i32, depth, 0, 1),
+            ImageKind::D1 | ImageKind::D2 => (0, 1, 0, 1),
+        };
+        let region = vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: layer,
+                layer_count: layers,
+            })
+            .image_offset(vk::Offset3D { x: 0, y: 0, z: offset_z })
+            .image_extent(vk::Extent3D { width, height, depth: extent_depth });
+        // SAFETY: recording; the buffer holds at least the region's bytes (the caller sized it)
+        // and the image is in TRANSFER_DST layout after prepare_upload.
+        unsafe {
+            self.gpu.raw.cmd_copy_buffer_to_image(
+                self.cmd,
+                staging.raw,
+                image.raw,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &[region],
+            )
+        };
+    }
+
+    /// Makes an uploaded image readable by the fragment shader.
+    pub fn finish_upload(&mut self, image: &GpuImage) {
+        self.barrier(
+            image,
+            (vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
+            (vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL, vk::PipelineStageFlags::FRAGMENT_SHADER, vk::AccessFlags::SHADER_READ),
+        );
+    }
+
+    /// Clears the pipeline's target to transparent black and draws `vertex_count` vertices of
+    /// slice triangles from `vertices`. The target ends in TRANSFER_SRC layout.
+    pub fn draw_slices(&mut self, pipeline: &SlicePipeline, vertices: &GpuBuffer, vertex_count: u32, push: &SlicePushConstants) {
+        let raw = &self.gpu.raw;
+        let clear = [vk::ClearValue {
+            color: vk::ClearColorValue { float32: [0.0; 4] },
+        }];
+        let area = vk::Rect2D {
+            offset: vk::Offset2D { x: 0, y: 0 },
+            extent: pipeline.extent,
+        };
+        let begin = vk::RenderPassBeginInfo::default()
+            .render_pass(pipeline.render_pass)
+            .framebuffer(pipeline.framebuffer)
+            .render_area(area)
+            .clear_values(&clear);
+        // SAFETY: recording; render pass and framebuffer are alive and compatible.
+        unsafe { raw.cmd_begin_render_pass(self.cmd, &begin, vk::SubpassContents::INLINE) };
+        // SAFETY: recording inside the render pass the pipeline was made for.
+        unsafe { raw.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::GRAPHICS, pipeline.pipeline) };
+        let viewport = vk::Viewport {
+            x: 0.0,
+            y: 0.0,
+            width: pipeline.extent.width as f32,
+            height: pipeline.extent.height as f32,
+            min_depth: 0.0,
+            max_depth: 1.0,
+        };
+        // SAFETY: recording; viewport and scissor are dynamic states of the pipeline.
+        unsafe { raw.cmd_set_viewport(self.cmd, 0, &[viewport]) };
+        // SAFETY: as above.
+        unsafe { raw.cmd_set_scissor(self.cmd, 0, &[area]) };
+        // SAFETY: recording; the set matches the pipeline layout and its images are uploaded.
+        unsafe {
+            raw.cmd_bind_descriptor_sets(
+                self.cmd,
+                vk::PipelineBindPoint::GRAPHICS,
+                pipeline.layout,
+                0,
+                &[pipeline.set],
+                &[],
+            )
+        };
+        // SAFETY: recording; the range matches the layout's push-constant range.
+        unsafe {
+            raw.cmd_push_constants(
+                self.cmd,
+                pipeline.layout,
+                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                0,
+                SlicePipeline::push_bytes(push),
+            )
+        };
+        if vertex_count > 0 {
+            // SAFETY: recording; the buffer is alive and holds `vertex_count` vertices.
+            unsafe { raw.cmd_bind_vertex_buffers(self.cmd, 0, &[vertices.raw], &[0]) };
+            // SAFETY: recording with a bound pipeline and vertex buffer.
+            unsafe { raw.cmd_draw(self.cmd, vertex_count, 1, 0, 0) };
+        }
+        // SAFETY: recording inside the render pass begun above.
+        unsafe { raw.cmd_end_render_pass(self.cmd) };
+    }
+
+    /// Copies the whole of `image` (in TRANSFER_SRC layout) into `buffer`, for the host to read.
+    pub fn copy_to_buffer(&mut self, image: &GpuImage, buffer: &GpuBuffer) {
+        let [width, height, depth] = image.desc().extent;
+        let region = vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            })
+            .image_extent(vk::Extent3D { width, height, depth });
+        // SAFETY: recording; the image is in TRANSFER_SRC layout (the render pass's final layout)
+        // and the buffer is large enough for the whole image.
+        unsafe {
+            self.gpu.raw.cmd_copy_image_to_buffer(
+                self.cmd,
+                image.raw,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                buffer.raw,
+                &[region],
+            )
+        };
+        let barrier = vk::BufferMemoryBarrier::default()
+            .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+            .dst_access_mask(vk::AccessFlags::HOST_READ)
+            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .buffer(buffer.raw)
+            .offset(0)
+            .size(vk::WHOLE_SIZE);
+        // SAFETY: recording; the buffer is alive.
+        unsafe {
+            self.gpu.raw.cmd_pipeline_barrier(
+                self.cmd,
+                vk::PipelineStageFlags::TRANSFER,
+                vk::PipelineStageFlags::HOST,
+                vk::DependencyFlags::empty(),
+                &[],
+                &[barrier],
+                &[],
+            )
+        };
+    }
+
+    /// Ends recording, submits, and waits until the device has finished.
+    pub fn submit_and_wait(&mut self) -> Result<FrameTiming, GpuError> {
+        let raw = &self.gpu.raw;
+        // SAFETY: the buffer is recording.
+        unsafe { raw.end_command_buffer(self.cmd) }.map_err(GpuError::vk("vkEndCommandBuffer"))?;
+        let cmds = [self.cmd];
+        let submit = vk::SubmitInfo::default().command_buffers(&cmds);
+        {
+            let queue = self.gpu.queue();
+            // SAFETY: the queue lock is held; the buffer is executable; the fence is unsignalled.
+            unsafe { raw.queue_submit(*queue, &[submit], self.fence) }.map_err(GpuError::vk("vkQueueSubmit"))?;
+        }
+        // SAFETY: the fence was just submitted.
+        unsafe { raw.wait_for_fences(&[self.fence], true, u64::MAX) }.map_err(GpuError::vk("vkWaitForFences"))?;
+        // SAFETY: the fence is signalled and not in use.
+        unsafe { raw.reset_fences(&[self.fence]) }.map_err(GpuError::vk("vkResetFences"))?;
+        let mut timing = FrameTiming::default();
+        if self.timing_recorded {
+            let mut ticks = [0u64; 2];
+            // SAFETY: both queries were written by the finished submission.
+            let got = unsafe {
+                raw.get_query_pool_results(self.queries, 0, &mut ticks, vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT)
+            };
+            if got.is_ok() {
+                let period = self.gpu.info().timestamp_period as f64;
+                timing.gpu_ms = Some(ticks[1].wrapping_sub(ticks[0]) as f64 * period / 1e6);
+            }
+        }
+        Ok(timing)
+    }
+}
+
+impl Drop for Frame {
+    fn drop(&mut self) {
+        let raw = &self.gpu.raw;
+        // SAFETY: no submission is pending (each is waited for); null handles are ignored.
+        unsafe { raw.destroy_query_pool(self.queries, None) };
+        // SAFETY: as above.
+        unsafe { raw.destroy_fence(self.fence, None) };
+        // SAFETY: as above; destroying the pool frees its command buffer.
+        unsafe { raw.destroy_command_pool(self.pool, None) };
+    }
+}

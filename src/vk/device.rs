@@ -1,0 +1,388 @@
+//! Physical-device choice, the logical device and its queue, and the allocator + ledger pair
+//! through which every device allocation passes.
+
+use super::instance::{Instance, ValidationSink};
+use super::GpuError;
+use crate::residency::{Category, Ledger};
+use ash::vk;
+use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use gpu_allocator::AllocatorDebugSettings;
+use serde::Serialize;
+use std::mem::ManuallyDrop;
+use std::sync::{Arc, Mutex, MutexGuard};
+
+/// How to open the GPU.
+#[derive(Clone, Debug)]
+pub struct GpuDesc {
+    /// Enable VK_LAYER_KHRONOS_validation and collect its messages.
+    pub validation: bool,
+    /// `--device INDEX|NAME`: an index into the enumeration or a case-insensitive substring of
+    /// the device name. `None` picks discrete > integrated > virtual > CPU.
+    pub device: Option<String>,
+    /// The device-memory budget in bytes that every allocation is held to.
+    pub budget: u64,
+}
+
+impl GpuDesc {
+    /// Validation on when `VOLSLICE_VALIDATION=1`.
+    pub fn new(budget: u64, device: Option<String>) -> Self {
+        GpuDesc {
+            validation: std::env::var("VOLSLICE_VALIDATION").is_ok_and(|v| v == "1"),
+            device,
+            budget,
+        }
+    }
+}
+
+/// What the chosen device is and can do.
+#[derive(Clone, Debug, Serialize)]
+pub struct DeviceInfo {
+    pub index: usize,
+    pub name: String,
+    pub device_type: String,
+    pub api_version: String,
+    pub max_image_dimension_3d: u32,
+    pub max_image_dimension_2d: u32,
+    pub max_image_dimension_1d: u32,
+    pub max_memory_allocation_count: u32,
+    /// Nanoseconds per timestamp tick; timestamps are used only when `timestamps` is true.
+    pub timestamp_period: f32,
+    pub timestamps: bool,
+    pub memory_budget_extension: bool,
+}
+
+/// One heap as VK_EXT_memory_budget reports it.
+#[derive(Clone, Debug, Serialize)]
+pub struct HeapBudget {
+    pub heap: u32,
+    pub device_local: bool,
+    pub size: u64,
+    pub budget: u64,
+    pub usage: u64,
+}
+
+/// The ledger's totals beside what gpu-allocator holds from the driver.
+#[derive(Clone, Debug, Serialize)]
+pub struct MemoryStats {
+    pub budget: u64,
+    pub held: u64,
+    pub peak: u64,
+    pub by_category: Vec<(Category, u64)>,
+    pub allocations: u64,
+    /// Bytes gpu-allocator has handed out.
+    pub allocator_allocated: u64,
+    /// Bytes gpu-allocator holds from the driver (its memory blocks).
+    pub allocator_reserved: u64,
+    /// The largest `allocator_reserved` seen right after any allocation.
+    pub allocator_reserved_peak: u64,
+}
+
+pub(crate) struct Memory {
+    pub allocator: Allocator,
+    pub ledger: Ledger,
+    pub reserved_peak: u64,
+}
+
+impl Memory {
+    pub fn note_reserved(&mut self) {
+        self.reserved_peak = self.reserved_peak.max(self.allocator.capacity());
+    }
+}
+
+/// The logical device, its queue and its memory. Shared as `Arc<Gpu>`; every resource holds a
+/// clone, so the device outlives everything made from it.
+pub struct Gpu {
+    memory: ManuallyDrop<Mutex<Memory>>,
+    pub(crate) raw: ash::Device,
+    pub(crate) physical: vk::PhysicalDevice,
+    queue: Mutex<vk::Queue>,
+    pub(crate) queue_family: u32,
+    debug_utils: Option<ash::ext::debug_utils::Device>,
+    info: DeviceInfo,
+    pub(crate) instance: Instance,
+}
+
+fn type_rank(t: vk::PhysicalDeviceType) -> u32 {
+    match t {
+        vk::PhysicalDeviceType::DISCRETE_GPU => 0,
+        vk::PhysicalDeviceType::INTEGRATED_GPU => 1,
+        vk::PhysicalDeviceType::VIRTUAL_GPU => 2,
+        vk::PhysicalDeviceType::CPU => 3,
+        _ => 4,
+    }
+}
+
+fn type_name(t: vk::PhysicalDeviceType) -> &'static str {
+    match t {
+        vk::PhysicalDeviceType::DISCRETE_GPU => "discrete",
+        vk::PhysicalDeviceType::INTEGRATED_GPU => "integrated",
+        vk::PhysicalDeviceType::VIRTUAL_GPU => "virtual",
+        vk::PhysicalDeviceType::CPU => "cpu",
+        _ => "other",
+    }
+}
+
+impl Gpu {
+    pub fn new(desc: &GpuDesc) -> Result<Arc<Gpu>, GpuError> {
+        let instance = Instance::new(desc.validation)?;
+        // SAFETY: the instance is alive.
+        let physicals = unsafe { instance.raw.enumerate_physical_devices() }
+            .map_err(GpuError::vk("vkEnumeratePhysicalDevices"))?;
+        struct Candidate {
+            index: usize,
+            raw: vk::PhysicalDevice,
+            props: vk::PhysicalDeviceProperties,
+            family: Option<u32>,
+        }
+        let candidates: Vec<Candidate> = physicals
+            .iter()
+            .enumerate()
+            .map(|(index, &raw)| {
+                // SAFETY: `raw` was enumerated from this live instance.
+                let props = unsafe { instance.raw.get_physical_device_properties(raw) };
+                // SAFETY: as above.
+                let families = unsafe { instance.raw.get_physical_device_queue_family_properties(raw) };
+                let family = families
+                    .iter()
+                    .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
+                    .map(|f| f as u32);
+                Candidate { index, raw, props, family }
+            })
+            .collect();
+        let name_of = |c: &Candidate| c.props.device_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let usable: Vec<&Candidate> = candidates.iter().filter(|c| c.family.is_some()).collect();
+        let chosen = match &desc.device {
+            Some(wanted) => {
+                let found = match wanted.parse::<usize>() {
+                    Ok(index) => usable.iter().find(|c| c.index == index),
+                    Err(_) => usable
+                        .iter()
+                        .find(|c| name_of(c).to_lowercase().contains(&wanted.to_lowercase())),
+                };
+                *found.ok_or_else(|| GpuError::DeviceNotFound {
+                    wanted: wanted.clone(),
+                    present: candidates
+                        .iter()
+                        .map(|c| format!("{}: {}", c.index, name_of(c)))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })?
+            }
+            None => *usable
+                .iter()
+                .min_by_key(|c| (type_rank(c.props.device_type), c.index))
+                .ok_or(GpuError::NoDevice)?,
+        };
+        let family = chosen.family.expect("usable devices have a graphics family");
+        // SAFETY: the physical device is alive.
+        let device_extensions = unsafe { instance.raw.enumerate_device_extension_properties(chosen.raw) }
+            .map_err(GpuError::vk("vkEnumerateDeviceExtensionProperties"))?;
+        let memory_budget_extension = device_extensions
+            .iter()
+            .any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::memory_budget::NAME));
+        // SAFETY: as above.
+        let families = unsafe { instance.raw.get_physical_device_queue_family_properties(chosen.raw) };
+        let timestamps = families[family as usize].timestamp_valid_bits > 0
+            && chosen.props.limits.timestamp_period > 0.0;
+
+        let priorities = [1.0f32];
+        let queue_info = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(family)
+            .queue_priorities(&priorities)];
+        let mut extensions = Vec::new();
+        if memory_budget_extension {
+            extensions.push(ash::ext::memory_budget::NAME.as_ptr());
+        }
+        let features = vk::PhysicalDeviceFeatures::default();
+        let info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queue_info)
+            .enabled_extension_names(&extensions)
+            .enabled_features(&features);
+        // SAFETY: `info` borrows locals only; the physical device belongs to this instance.
+        let raw = unsafe { instance.raw.create_device(chosen.raw, &info, None) }
+            .map_err(GpuError::vk("vkCreateDevice"))?;
+        // SAFETY: the device was created with one queue in `family`.
+        let queue = unsafe { raw.get_device_queue(family, 0) };
+        let mut debug_settings = AllocatorDebugSettings::default();
+        debug_settings.log_leaks_on_shutdown = true;
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: instance.raw.clone(),
+            device: raw.clone(),
+            physical_device: chosen.raw,
+            debug_settings,
+            buffer_device_address: false,
+            allocation_sizes: Default::default(),
+        });
+        let allocator = match allocator {
+            Ok(a) => a,
+            Err(e) => {
+                // SAFETY: nothing was created from the device yet.
+                unsafe { raw.destroy_device(None) };
+                return Err(GpuError::Allocator(e.to_string()));
+            }
+        };
+        let debug_utils = instance
+            .debug_utils
+            .as_ref()
+            .map(|_| ash::ext::debug_utils::Device::new(&instance.raw, &raw));
+        let v = chosen.props.api_version;
+        let limits = chosen.props.limits;
+        let info = DeviceInfo {
+            index: chosen.index,
+            name: name_of(chosen),
+            device_type: type_name(chosen.props.device_type).to_string(),
+            api_version: format!(
+                "{}.{}.{}",
+                vk::api_version_major(v),
+                vk::api_version_minor(v),
+                vk::api_version_patch(v)
+            ),
+            max_image_dimension_3d: limits.max_image_dimension3_d,
+            max_image_dimension_2d: limits.max_image_dimension2_d,
+            max_image_dimension_1d: limits.max_image_dimension1_d,
+            max_memory_allocation_count: limits.max_memory_allocation_count,
+            timestamp_period: limits.timestamp_period,
+            timestamps,
+            memory_budget_extension,
+        };
+        Ok(Arc::new(Gpu {
+            memory: ManuallyDrop::new(Mutex::new(Memory {
+                allocator,
+                ledger: Ledger::new(desc.budget),
+                reserved_peak: 0,
+            })),
+            raw,
+            physical: chosen.raw,
+            queue: Mutex::new(queue),
+            queue_family: family,
+            debug_utils,
+            info,
+            instance,
+        }))
+    }
+
+    pub fn info(&self) -> &DeviceInfo {
+        &self.info
+    }
+
+    /// The sink of validation messages (empty when validation is off).
+    pub fn validation_sink(&self) -> Arc<ValidationSink> {
+        self.instance.sink()
+    }
+
+    pub fn validation_enabled(&self) -> bool {
+        self.instance.validation
+    }
+
+    pub(crate) fn memory(&self) -> MutexGuard<'_, Memory> {
+        // A panic while the lock was held leaves the ledger consistent (each update is one
+        // statement), so a poisoned lock is still usable.
+        self.memory.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub(crate) fn queue(&self) -> MutexGuard<'_, vk::Queue> {
+        self.queue.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub fn memory_stats(&self) -> MemoryStats {
+        let memory = self.memory();
+        let report = memory.allocator.generate_report();
+        MemoryStats {
+            budget: memory.ledger.budget(),
+            held: memory.ledger.held(),
+            peak: memory.ledger.peak(),
+            by_category: Category::ALL
+                .iter()
+                .map(|&c| (c, memory.ledger.held_by(c)))
+                .collect(),
+            allocations: memory.ledger.allocations(),
+            allocator_allocated: report.total_allocated_bytes,
+            allocator_reserved: report.total_capacity_bytes,
+            allocator_reserved_peak: memory.reserved_peak,
+        }
+    }
+
+    /// The driver's own heap figures, where VK_EXT_memory_budget is present.
+    pub fn heap_budgets(&self) -> Option<Vec<HeapBudget>> {
+        if !self.info.memory_budget_extension {
+            return None;
+        }
+        let mut budget = vk::PhysicalDeviceMemoryBudgetPropertiesEXT::default();
+        let mut props = vk::PhysicalDeviceMemoryProperties2::default().push_next(&mut budget);
+        // SAFETY: VK_EXT_memory_budget is enabled on this device (checked above) and the
+        // physical device is alive; Vulkan 1.1 core provides the entry point.
+        unsafe {
+            self.instance
+                .raw
+                .get_physical_device_memory_properties2(self.physical, &mut props)
+        };
+        let heaps = props.memory_properties.memory_heaps;
+        let count = props.memory_properties.memory_heap_count as usize;
+        Some(
+            (0..count)
+                .map(|i| HeapBudget {
+                    heap: i as u32,
+                    device_local: heaps[i].flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL),
+                    size: heaps[i].size,
+                    budget: budget.heap_budget[i],
+                    usage: budget.heap_usage[i],
+                })
+                .collect(),
+        )
+    }
+
+    /// Whether `format` supports `features` with optimal tiling.
+    pub fn format_supports(&self, format: vk::Format, features: vk::FormatFeatureFlags) -> bool {
+        // SAFETY: the physical device is alive.
+        let props = unsafe {
+            self.instance
+                .raw
+                .get_physical_device_format_properties(self.physical, format)
+        };
+        props.optimal_tiling_features.contains(features)
+    }
+
+    /// Names an object for validation messages and debuggers; a no-op without debug utils.
+    pub(crate) fn name_object<H: vk::Handle>(&self, handle: H, name: &str) {
+        let Some(du) = &self.debug_utils else { return };
+        let Ok(name) = std::ffi::CString::new(name) else { return };
+        let info = vk::DebugUtilsObjectNameInfoEXT::default()
+            .object_handle(handle)
+            .object_name(&name);
+        // SAFETY: `handle` is a live object of this device; VK_EXT_debug_utils is enabled.
+        let _ = unsafe { du.set_debug_utils_object_name(&info) };
+    }
+
+    /// Deliberately makes one invalid call that the validation layer reports and that drivers
+    /// ignore (naming a null handle as an unknown object type), so that a test can prove the
+    /// layer and the messenger are live.
+    pub fn provoke_validation_canary(&self) {
+        let Some(du) = &self.debug_utils else { return };
+        let info = vk::DebugUtilsObjectNameInfoEXT {
+            object_type: vk::ObjectType::UNKNOWN,
+            object_handle: 0,
+            p_object_name: c"canary".as_ptr(),
+            ..Default::default()
+        };
+        // SAFETY: all pointers in `info` are valid; the handle is deliberately null, which the
+        // layer reports (VUID-VkDebugUtilsObjectNameInfoEXT-objectType-02589).
+        let _ = unsafe { du.set_debug_utils_object_name(&info) };
+    }
+
+    pub fn wait_idle(&self) -> Result<(), GpuError> {
+        let _queue = self.queue();
+        // SAFETY: the device is alive; holding the queue lock keeps other submissions out.
+        unsafe { self.raw.device_wait_idle() }.map_err(GpuError::vk("vkDeviceWaitIdle"))
+    }
+}
+
+impl Drop for Gpu {
+    fn drop(&mut self) {
+        // SAFETY: the device is alive; every resource holds an `Arc<Gpu>`, so none is left.
+        let _ = unsafe { self.raw.device_wait_idle() };
+        // SAFETY: taken once, here; gpu-allocator frees its blocks on drop, before the device goes.
+        unsafe { ManuallyDrop::drop(&mut self.memory) };
+        // SAFETY: every child object was destroyed (each resource's Drop ran before this).
+        unsafe { self.raw.destroy_device(None) };
+    }
+}

@@ -1,0 +1,48 @@
+//! The Vulkan layer (ash + gpu-allocator): instance and validation, device and the budgeted
+//! allocator, images and buffers, pipelines, command recording. The only module with `unsafe`;
+//! each block makes one Vulkan call and says why it is sound.
+
+mod commands;
+mod device;
+mod instance;
+mod memory;
+mod pipeline;
+
+pub use commands::{Frame, FrameTiming};
+pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats};
+pub use instance::{ValidationMessage, ValidationSink};
+pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
+pub use pipeline::{Compositing, SlicePipeline, SlicePushConstants};
+
+pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};
+
+use crate::residency::OverBudget;
+use ash::vk;
+
+/// What can go wrong below the renderer. Every variant says what to do about it.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("the Vulkan loader could not be loaded ({0}); install libvulkan1 and mesa-vulkan-drivers (Debian/Ubuntu: apt-get install libvulkan1 mesa-vulkan-drivers)")]
+    NoLoader(String),
+    #[error("no Vulkan device found; install a driver, e.g. lavapipe (Debian/Ubuntu: apt-get install mesa-vulkan-drivers)")]
+    NoDevice,
+    #[error("--device {wanted}: no such device; present: {present}")]
+    DeviceNotFound { wanted: String, present: String },
+    #[error("the validation layer VK_LAYER_KHRONOS_validation is not installed (Debian/Ubuntu: apt-get install vulkan-validationlayers)")]
+    NoValidationLayer,
+    #[error("{call} failed: {result}")]
+    Vulkan { call: &'static str, result: vk::Result },
+    #[error(transparent)]
+    OverBudget(#[from] OverBudget),
+    #[error("gpu-allocator: {0}")]
+    Allocator(String),
+    #[error("the device cannot do this: {0}")]
+    Unsupported(String),
+}
+
+impl GpuError {
+    /// For `map_err`: names the Vulkan call that failed.
+    pub(crate) fn vk(call: &'static str) -> impl Fn(vk::Result) -> GpuError {
+        move |result| GpuError::Vulkan { call, result }
+    }
+}

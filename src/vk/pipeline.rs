@@ -1,0 +1,346 @@
+//! Shader modules from build.rs's SPIR-V, the descriptor layout, render pass, framebuffer and the
+//! slice pipeline with its blend state.
+
+use super::device::Gpu;
+use super::memory::GpuImage;
+use super::GpuError;
+use ash::vk;
+use std::sync::Arc;
+
+mod spirv {
+    include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
+}
+
+/// How slices are composited. Colour is premultiplied in both.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Compositing {
+    /// Far to near, "over": C' = C_src + (1 − α_src)·C_dst (eq. 7).
+    #[default]
+    BackToFront,
+    /// Near to far, "under": C' = (1 − α_dst)·C_src + C_dst.
+    FrontToBack,
+}
+
+impl Compositing {
+    fn blend(self) -> vk::PipelineColorBlendAttachmentState {
+        let (src, dst) = match self {
+            Compositing::BackToFront => (vk::BlendFactor::ONE, vk::BlendFactor::ONE_MINUS_SRC_ALPHA),
+            Compositing::FrontToBack => (vk::BlendFactor::ONE_MINUS_DST_ALPHA, vk::BlendFactor::ONE),
+        };
+        vk::PipelineColorBlendAttachmentState::default()
+            .blend_enable(true)
+            .src_color_blend_factor(src)
+            .dst_color_blend_factor(dst)
+            .color_blend_op(vk::BlendOp::ADD)
+            .src_alpha_blend_factor(src)
+            .dst_alpha_blend_factor(dst)
+            .alpha_blend_op(vk::BlendOp::ADD)
+            .color_write_mask(vk::ColorComponentFlags::RGBA)
+    }
+}
+
+/// Mirrors `SlicePush` in shaders-glsl/include/slice_common.glsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SlicePushConstants {
+    pub view_proj: [[f32; 4]; 4],
+    pub eye: [f32; 4],
+    pub view_dir: [f32; 4],
+    pub inv_extent: [f32; 4],
+    pub value_map: [f32; 4],
+}
+
+fn shader_module(gpu: &Gpu, bytes: &[u8], name: &str) -> Result<vk::ShaderModule, GpuError> {
+    let words = ash::util::read_spv(&mut std::io::Cursor::new(bytes))
+        .map_err(|e| GpuError::Unsupported(format!("shader {name} is not SPIR-V: {e}")))?;
+    let info = vk::ShaderModuleCreateInfo::default().code(&words);
+    // SAFETY: `words` is valid SPIR-V from build.rs and outlives the call.
+    let module = unsafe { gpu.raw.create_shader_module(&info, None) }
+        .map_err(GpuError::vk("vkCreateShaderModule"))?;
+    gpu.name_object(module, name);
+    Ok(module)
+}
+
+/// Everything needed to draw slices into one target: render pass, framebuffer, sampler,
+/// descriptor set (volume + LUT) and the pipeline.
+pub struct SlicePipeline {
+    gpu: Arc<Gpu>,
+    pub(crate) render_pass: vk::RenderPass,
+    pub(crate) framebuffer: vk::Framebuffer,
+    sampler: vk::Sampler,
+    set_layout: vk::DescriptorSetLayout,
+    pool: vk::DescriptorPool,
+    pub(crate) set: vk::DescriptorSet,
+    pub(crate) layout: vk::PipelineLayout,
+    pub(crate) pipeline: vk::Pipeline,
+    pub(crate) extent: vk::Extent2D,
+    pub(crate) compositing: Compositing,
+}
+
+impl SlicePipeline {
+    /// Builds the pipeline for `target` (colour attachment, left in TRANSFER_SRC layout) sampling
+    /// `volume` (3D) and `lut` (1D).
+    pub fn new(
+        gpu: &Arc<Gpu>,
+        target: &GpuImage,
+        volume: &GpuImage,
+        lut: &GpuImage,
+        compositing: Compositing,
+    ) -> Result<SlicePipeline, GpuError> {
+        // Objects are filled in as they are made, so that Drop frees exactly what exists if a
+        // later step fails.
+        let [width, height, _] = target.desc().extent;
+        let mut this = SlicePipeline {
+            gpu: gpu.clone(),
+            render_pass: vk::RenderPass::null(),
+            framebuffer: vk::Framebuffer::null(),
+            sampler: vk::Sampler::null(),
+            set_layout: vk::DescriptorSetLayout::null(),
+            pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+            layout: vk::PipelineLayout::null(),
+            pipeline: vk::Pipeline::null(),
+            extent: vk::Extent2D { width, height },
+            compositing,
+        };
+        let raw = &gpu.raw;
+
+        let attachment = [vk::AttachmentDescription::default()
+            .format(target.desc().format)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .load_op(vk::AttachmentLoadOp::CLEAR)
+            .store_op(vk::AttachmentStoreOp::STORE)
+            .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
+            .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
+            .initial_layout(vk::ImageLayout::UNDEFINED)
+            .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)];
+        let colour_ref = [vk::AttachmentReference {
+            attachment: 0,
+            layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+        }];
+        let subpass = [vk::SubpassDescription::default()
+            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
+            .color_attachments(&colour_ref)];
+        let dependencies = [
+            // The previous frame's readback copy must finish before this frame clears the target.
+            vk::SubpassDependency {
+                src_subpass: vk::SUBPASS_EXTERNAL,
+                dst_subpass: 0,
+                src_stage_mask: vk::PipelineStageFlags::TRANSFER,
+                dst_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                src_access_mask: vk::AccessFlags::TRANSFER_READ,
+                dst_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE | vk::AccessFlags::COLOR_ATTACHMENT_READ,
+                dependency_flags: vk::DependencyFlags::empty(),
+            },
+            // Blending must finish before the readback copy.
+            vk::SubpassDependency {
+                src_subpass: 0,
+                dst_subpass: vk::SUBPASS_EXTERNAL,
+                src_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                dst_stage_mask: vk::PipelineStageFlags::TRANSFER,
+                src_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+                dst_access_mask: vk::AccessFlags::TRANSFER_READ,
+                dependency_flags: vk::DependencyFlags::empty(),
+            },
+        ];
+        let pass_info = vk::RenderPassCreateInfo::default()
+            .attachments(&attachment)
+            .subpasses(&subpass)
+            .dependencies(&dependencies);
+        // SAFETY: `pass_info` borrows locals that outlive the call.
+        this.render_pass = unsafe { raw.create_render_pass(&pass_info, None) }
+            .map_err(GpuError::vk("vkCreateRenderPass"))?;
+
+        let views = [target.view];
+        let fb_info = vk::FramebufferCreateInfo::default()
+            .render_pass(this.render_pass)
+            .attachments(&views)
+            .width(width)
+            .height(height)
+            .layers(1);
+        // SAFETY: the render pass and the target's view are alive.
+        this.framebuffer = unsafe { raw.create_framebuffer(&fb_info, None) }
+            .map_err(GpuError::vk("vkCreateFramebuffer"))?;
+
+        let sampler_info = vk::SamplerCreateInfo::default()
+            .mag_filter(vk::Filter::LINEAR)
+            .min_filter(vk::Filter::LINEAR)
+            .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
+            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .max_lod(0.0);
+        // SAFETY: the device is alive.
+        this.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
+            .map_err(GpuError::vk("vkCreateSampler"))?;
+
+        let bindings = [0, 1].map(|binding| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(binding)
+                .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+                .descriptor_count(1)
+                .stage_flags(vk::ShaderStageFlags::FRAGMENT)
+        });
+        let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+        // SAFETY: `bindings` outlives the call.
+        this.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
+            .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
+        let pool_sizes = [vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+            descriptor_count: 2,
+        }];
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&pool_sizes);
+        // SAFETY: the device is alive.
+        this.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
+            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
+        let set_layouts = [this.set_layout];
+        let alloc_info = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(this.pool)
+            .set_layouts(&set_layouts);
+        // SAFETY: the pool has room for this one set of this layout.
+        this.set = unsafe { raw.allocate_descriptor_sets(&alloc_info) }
+            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
+        this.bind_images(volume, lut);
+
+        let ranges = [vk::PushConstantRange {
+            stage_flags: vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+            offset: 0,
+            size: std::mem::size_of::<SlicePushConstants>() as u32,
+        }];
+        let layout_info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&set_layouts)
+            .push_constant_ranges(&ranges);
+        // SAFETY: the set layout is alive.
+        this.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
+            .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
+
+        let vert = shader_module(gpu, spirv::SLICE_VERT, "slice.vert")?;
+        let frag = match shader_module(gpu, spirv::SLICE_FRAG, "slice.frag") {
+            Ok(m) => m,
+            Err(e) => {
+                // SAFETY: `vert` is unused.
+                unsafe { raw.destroy_shader_module(vert, None) };
+                return Err(e);
+            }
+        };
+        let result = this.create_pipeline(vert, frag);
+        // SAFETY: modules are no longer needed once the pipeline exists (or failed).
+        unsafe { raw.destroy_shader_module(vert, None) };
+        // SAFETY: as above.
+        unsafe { raw.destroy_shader_module(frag, None) };
+        this.pipeline = result?;
+        gpu.name_object(this.pipeline, "slice pipeline");
+        Ok(this)
+    }
+
+    /// Points the descriptor set at `volume` and `lut` (both in SHADER_READ_ONLY layout when drawn).
+    pub fn bind_images(&self, volume: &GpuImage, lut: &GpuImage) {
+        let infos = [volume, lut].map(|image| {
+            [vk::DescriptorImageInfo {
+                sampler: self.sampler,
+                image_view: image.view,
+                image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            }]
+        });
+        let writes = [0usize, 1].map(|i| {
+            vk::WriteDescriptorSet::default()
+                .dst_set(self.set)
+                .dst_binding(i as u32)
+                .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+                .image_info(&infos[i])
+        });
+        // SAFETY: the set, sampler and views are alive and no pending submission uses the set
+        // (callers update it only between waited-for frames).
+        unsafe { self.gpu.raw.update_descriptor_sets(&writes, &[]) };
+    }
+
+    fn create_pipeline(&self, vert: vk::ShaderModule, frag: vk::ShaderModule) -> Result<vk::Pipeline, GpuError> {
+        let stages = [
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::VERTEX)
+                .module(vert)
+                .name(c"main"),
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::FRAGMENT)
+                .module(frag)
+                .name(c"main"),
+        ];
+        let bindings = [vk::VertexInputBindingDescription {
+            binding: 0,
+            stride: 12,
+            input_rate: vk::VertexInputRate::VERTEX,
+        }];
+        let attributes = [vk::VertexInputAttributeDescription {
+            location: 0,
+            binding: 0,
+            format: vk::Format::R32G32B32_SFLOAT,
+            offset: 0,
+        }];
+        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
+            .vertex_binding_descriptions(&bindings)
+            .vertex_attribute_descriptions(&attributes);
+        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let viewport_state = vk::PipelineViewportStateCreateInfo::default()
+            .viewport_count(1)
+            .scissor_count(1);
+        let raster = vk::PipelineRasterizationStateCreateInfo::default()
+            .polygon_mode(vk::PolygonMode::FILL)
+            .cull_mode(vk::CullModeFlags::NONE)
+            .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+            .line_width(1.0);
+        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let attachments = [self.compositing.blend()];
+        let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
+        let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+        let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
+        let info = vk::GraphicsPipelineCreateInfo::default()
+            .stages(&stages)
+            .vertex_input_state(&vertex_input)
+            .input_assembly_state(&assembly)
+            .viewport_state(&viewport_state)
+            .rasterization_state(&raster)
+            .multisample_state(&multisample)
+            .color_blend_state(&blend)
+            .dynamic_state(&dynamic_state)
+            .layout(self.layout)
+            .render_pass(self.render_pass)
+            .subpass(0);
+        // SAFETY: every state struct borrows locals that outlive the call; layout and render pass are alive.
+        let pipelines = unsafe {
+            self.gpu
+                .raw
+                .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+        }
+        .map_err(|(_, result)| GpuError::Vulkan { call: "vkCreateGraphicsPipelines", result })?;
+        Ok(pipelines[0])
+    }
+
+    pub(crate) fn push_bytes(push: &SlicePushConstants) -> &[u8] {
+        bytemuck::bytes_of(push)
+    }
+}
+
+impl Drop for SlicePipeline {
+    fn drop(&mut self) {
+        let raw = &self.gpu.raw;
+        // SAFETY (all below): each object was made from this device, is destroyed once, and no
+        // pending submission uses it (the renderer waits for its frames). Null handles are ignored.
+        unsafe { raw.destroy_pipeline(self.pipeline, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_pipeline_layout(self.layout, None) };
+        // SAFETY: see above; destroying the pool frees its set.
+        unsafe { raw.destroy_descriptor_pool(self.pool, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_descriptor_set_layout(self.set_layout, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_sampler(self.sampler, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_framebuffer(self.framebuffer, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_render_pass(self.render_pass, None) };
+    }
+}

@@ -1,0 +1,422 @@
+//! Volumes in memory (dims, spacing, voxels, value range) and where they come from: raw, NRRD, synthetic. Pure CPU.
+//!
+//! x is the fastest axis of `data`; voxel (i, j, k) is at index `i + dims[0]·(j + dims[1]·k)`.
+//! Types the device cannot filter are widened or converted here, once, at load time:
+//! i8 → i16, and u32 / i32 / f64 → f32.
+
+pub mod nrrd;
+pub mod raw;
+pub mod synthetic;
+
+use std::fmt;
+
+/// Scalar types a file may hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScalarType {
+    U8,
+    I8,
+    U16,
+    I16,
+    U32,
+    I32,
+    F32,
+    F64,
+}
+
+impl ScalarType {
+    pub fn size(self) -> usize {
+        match self {
+            ScalarType::U8 | ScalarType::I8 => 1,
+            ScalarType::U16 | ScalarType::I16 => 2,
+            ScalarType::U32 | ScalarType::I32 | ScalarType::F32 => 4,
+            ScalarType::F64 => 8,
+        }
+    }
+
+    /// The short names the CLI takes (`--type`).
+    pub fn from_cli(name: &str) -> Option<Self> {
+        Some(match name {
+            "u8" | "uint8" => ScalarType::U8,
+            "i8" | "int8" => ScalarType::I8,
+            "u16" | "uint16" => ScalarType::U16,
+            "i16" | "int16" => ScalarType::I16,
+            "u32" | "uint32" => ScalarType::U32,
+            "i32" | "int32" => ScalarType::I32,
+            "f32" | "float" => ScalarType::F32,
+            "f64" | "double" => ScalarType::F64,
+            _ => return None,
+        })
+    }
+}
+
+impl fmt::Display for ScalarType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let name = match self {
+            ScalarType::U8 => "u8",
+            ScalarType::I8 => "i8",
+            ScalarType::U16 => "u16",
+            ScalarType::I16 => "i16",
+            ScalarType::U32 => "u32",
+            ScalarType::I32 => "i32",
+            ScalarType::F32 => "f32",
+            ScalarType::F64 => "f64",
+        };
+        f.write_str(name)
+    }
+}
+
+/// Voxels in the form they are kept in memory and uploaded from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VoxelData {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+    I16(Vec<i16>),
+    F32(Vec<f32>),
+}
+
+impl VoxelData {
+    pub fn len(&self) -> usize {
+        match self {
+            VoxelData::U8(v) => v.len(),
+            VoxelData::U16(v) => v.len(),
+            VoxelData::I16(v) => v.len(),
+            VoxelData::F32(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn bytes_per_voxel(&self) -> usize {
+        match self {
+            VoxelData::U8(_) => 1,
+            VoxelData::U16(_) | VoxelData::I16(_) => 2,
+            VoxelData::F32(_) => 4,
+        }
+    }
+
+    /// The value of voxel `index` in the data's own units.
+    #[inline]
+    pub fn get(&self, index: usize) -> f32 {
+        match self {
+            VoxelData::U8(v) => v[index] as f32,
+            VoxelData::U16(v) => v[index] as f32,
+            VoxelData::I16(v) => v[index] as f32,
+            VoxelData::F32(v) => v[index],
+        }
+    }
+
+    /// All values as f32 (exact for every 8- and 16-bit type).
+    pub fn to_f32(&self) -> Vec<f32> {
+        (0..self.len()).map(|i| self.get(i)).collect()
+    }
+
+    fn min_max(&self) -> Option<(f64, f64)> {
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for i in 0..self.len() {
+            let v = self.get(i) as f64;
+            if v.is_finite() {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        (lo <= hi).then_some((lo, hi))
+    }
+}
+
+/// Why a volume could not be had: always names its source and the reason.
+#[derive(Debug, thiserror::Error)]
+#[error("{source_name}: {reason}")]
+pub struct VolumeError {
+    pub source_name: String,
+    pub reason: String,
+}
+
+impl VolumeError {
+    pub fn new(source_name: impl Into<String>, reason: impl Into<String>) -> Self {
+        VolumeError {
+            source_name: source_name.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// A scalar volume on a regular grid.
+#[derive(Clone, Debug)]
+pub struct Volume {
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    data: VoxelData,
+    source_type: ScalarType,
+    range: (f64, f64),
+    label: String,
+}
+
+/// The largest side any reader accepts, far above any device's 3D image limit, so that a corrupt
+/// header fails here with a message rather than as an allocation.
+pub const MAX_SIDE: usize = 1 << 16;
+
+impl Volume {
+    /// Builds a volume, checking that the voxel count matches the dims and that spacing is positive.
+    /// Non-finite float voxels are replaced by the smallest finite value (they have no colour).
+    pub fn new(
+        label: impl Into<String>,
+        dims: [usize; 3],
+        spacing: [f64; 3],
+        mut data: VoxelData,
+        source_type: ScalarType,
+    ) -> Result<Self, VolumeError> {
+        let label = label.into();
+        let count = voxel_count(&label, dims)?;
+        if data.len() != count {
+            return Err(VolumeError::new(
+                label,
+                format!(
+                    "{} voxels for dims {}×{}×{} ({count} expected)",
+                    data.len(),
+                    dims[0],
+                    dims[1],
+                    dims[2]
+                ),
+            ));
+        }
+        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(VolumeError::new(
+                label,
+                format!("spacing {spacing:?} must be positive and finite"),
+            ));
+        }
+        let Some(range) = data.min_max() else {
+            return Err(VolumeError::new(label, "no finite voxel value"));
+        };
+        if let VoxelData::F32(values) = &mut data {
+            let replaced = values.iter().filter(|v| !v.is_finite()).count();
+            if replaced > 0 {
+                log::warn!("{label}: {replaced} non-finite voxels set to {}", range.0);
+                values
+                    .iter_mut()
+                    .filter(|v| !v.is_finite())
+                    .for_each(|v| *v = range.0 as f32);
+            }
+        }
+        Ok(Volume {
+            dims,
+            spacing,
+            data,
+            source_type,
+            range,
+            label,
+        })
+    }
+
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+    pub fn spacing(&self) -> [f64; 3] {
+        self.spacing
+    }
+    pub fn set_spacing(&mut self, spacing: [f64; 3]) -> Result<(), VolumeError> {
+        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(VolumeError::new(
+                &self.label,
+                format!("spacing {spacing:?} must be positive and finite"),
+            ));
+        }
+        self.spacing = spacing;
+        Ok(())
+    }
+    pub fn data(&self) -> &VoxelData {
+        &self.data
+    }
+    /// The scalar type of the source, before any widening.
+    pub fn source_type(&self) -> ScalarType {
+        self.source_type
+    }
+    /// The data's smallest and largest finite value.
+    pub fn value_range(&self) -> (f64, f64) {
+        self.range
+    }
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+    pub fn voxel_count(&self) -> usize {
+        self.data.len()
+    }
+    /// Bytes of voxels as held in memory (and uploaded).
+    pub fn bytes(&self) -> u64 {
+        (self.data.len() * self.data.bytes_per_voxel()) as u64
+    }
+    /// The box's extent E = dims × spacing.
+    pub fn extent(&self) -> [f64; 3] {
+        [
+            self.dims[0] as f64 * self.spacing[0],
+            self.dims[1] as f64 * self.spacing[1],
+            self.dims[2] as f64 * self.spacing[2],
+        ]
+    }
+    pub fn min_spacing(&self) -> f64 {
+        self.spacing[0].min(self.spacing[1]).min(self.spacing[2])
+    }
+    #[inline]
+    pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        i + self.dims[0] * (j + self.dims[1] * k)
+    }
+
+    /// Fractions of voxels in `bins` equal bins from min to max.
+    pub fn histogram(&self, bins: usize) -> Vec<f64> {
+        let (lo, hi) = self.range;
+        let mut counts = vec![0usize; bins.max(1)];
+        let width = (hi - lo).max(f64::MIN_POSITIVE);
+        for i in 0..self.data.len() {
+            let t = (self.data.get(i) as f64 - lo) / width;
+            let bin = ((t * bins as f64) as usize).min(bins - 1);
+            counts[bin] += 1;
+        }
+        let total = self.data.len() as f64;
+        counts.into_iter().map(|c| c as f64 / total).collect()
+    }
+
+    /// Raw voxel bytes, little endian, x fastest (the bytes `manifest.json` hashes), in the
+    /// source's type where it was kept and in the widened type otherwise.
+    pub fn le_bytes(&self) -> Vec<u8> {
+        match &self.data {
+            VoxelData::U8(v) => v.clone(),
+            VoxelData::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            VoxelData::I16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            VoxelData::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        }
+    }
+}
+
+/// dims[0]·dims[1]·dims[2], refusing zero, oversize or overflowing dims.
+pub fn voxel_count(source_name: &str, dims: [usize; 3]) -> Result<usize, VolumeError> {
+    if dims.iter().any(|&d| d == 0 || d > MAX_SIDE) {
+        return Err(VolumeError::new(
+            source_name,
+            format!(
+                "dims {}×{}×{} must each be between 1 and {MAX_SIDE}",
+                dims[0], dims[1], dims[2]
+            ),
+        ));
+    }
+    dims.iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .ok_or_else(|| VolumeError::new(source_name, "dims overflow the address space"))
+}
+
+/// Decodes `count` voxels of `ty` from `bytes` (which must hold exactly that many) into the
+/// in-memory form.
+pub fn decode_voxels(bytes: &[u8], ty: ScalarType, big_endian: bool) -> VoxelData {
+    macro_rules! read {
+        ($t:ty) => {
+            bytes.chunks_exact(std::mem::size_of::<$t>()).map(|c| {
+                let array = c.try_into().expect("chunks_exact yields exact chunks");
+                if big_endian {
+                    <$t>::from_be_bytes(array)
+                } else {
+                    <$t>::from_le_bytes(array)
+                }
+            })
+        };
+    }
+    match ty {
+        ScalarType::U8 => VoxelData::U8(bytes.to_vec()),
+        ScalarType::I8 => VoxelData::I16(bytes.iter().map(|&b| b as i8 as i16).collect()),
+        ScalarType::U16 => VoxelData::U16(read!(u16).collect()),
+        ScalarType::I16 => VoxelData::I16(read!(i16).collect()),
+        ScalarType::U32 => VoxelData::F32(read!(u32).map(|v| v as f32).collect()),
+        ScalarType::I32 => VoxelData::F32(read!(i32).map(|v| v as f32).collect()),
+        ScalarType::F32 => VoxelData::F32(read!(f32).collect()),
+        ScalarType::F64 => VoxelData::F32(read!(f64).map(|v| v as f32).collect()),
+    }
+}
+
+/// Where a volume comes from, as the CLI and scene files name it.
+#[derive(Clone, Debug, Default)]
+pub struct RawLayout {
+    pub dims: Option<[usize; 3]>,
+    pub scalar_type: Option<ScalarType>,
+    pub spacing: Option<[f64; 3]>,
+    pub big_endian: bool,
+}
+
+/// Loads `synthetic:NAME:N`, a `.nrrd` / `.nhdr` file, or a raw file described by `raw`.
+pub fn load(spec: &str, raw: &RawLayout) -> Result<Volume, VolumeError> {
+    if let Some(rest) = spec.strip_prefix("synthetic:") {
+        return synthetic::from_spec(rest);
+    }
+    let path = std::path::Path::new(spec);
+    match path.extension().and_then(|e| e.to_str()) {
+        Some(ext) if ext.eq_ignore_ascii_case("nrrd") || ext.eq_ignore_ascii_case("nhdr") => {
+            nrrd::read(path)
+        }
+        _ => raw::read(path, raw),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decode_respects_endianness_and_widens() {
+        let bytes = [0x01, 0x02, 0xff, 0xfe];
+        assert_eq!(
+            decode_voxels(&bytes, ScalarType::U16, false),
+            VoxelData::U16(vec![0x0201, 0xfeff])
+        );
+        assert_eq!(
+            decode_voxels(&bytes, ScalarType::U16, true),
+            VoxelData::U16(vec![0x0102, 0xfffe])
+        );
+        assert_eq!(
+            decode_voxels(&bytes[2..], ScalarType::I8, false),
+            VoxelData::I16(vec![-1, -2])
+        );
+        let f64_bytes = 2.5f64.to_be_bytes();
+        assert_eq!(
+            decode_voxels(&f64_bytes, ScalarType::F64, true),
+            VoxelData::F32(vec![2.5])
+        );
+    }
+
+    #[test]
+    fn new_rejects_wrong_counts_and_spacing() {
+        let err = Volume::new(
+            "x",
+            [2, 2, 2],
+            [1.0; 3],
+            VoxelData::U8(vec![0; 7]),
+            ScalarType::U8,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("8 expected"), "{err}");
+        assert!(Volume::new(
+            "x",
+            [1, 1, 1],
+            [0.0, 1.0, 1.0],
+            VoxelData::U8(vec![0]),
+            ScalarType::U8
+        )
+        .is_err());
+        assert!(voxel_count("x", [0, 1, 1]).is_err());
+    }
+
+    #[test]
+    fn range_and_histogram() {
+        let v = Volume::new(
+            "x",
+            [4, 1, 1],
+            [1.0; 3],
+            VoxelData::F32(vec![0.0, f32::NAN, 1.0, 3.0]),
+            ScalarType::F32,
+        )
+        .unwrap();
+        assert_eq!(v.value_range(), (0.0, 3.0));
+        assert_eq!(v.data().get(1), 0.0);
+        let h = v.histogram(3);
+        assert_eq!(h, vec![0.5, 0.25, 0.25]);
+    }
+}

@@ -1,0 +1,140 @@
+//! Synthetic volumes named `synthetic:NAME:N` (N³ voxels, u8, unit spacing). Pure CPU.
+//!
+//! * `marschner-lobb`: the Marschner–Lobb test signal, exactly as the foundation issue states it.
+//! * `sphere`: ρ = clamp(1 − |p|, 0, 1), a radial ramp that is 1 at the centre and 0 at the faces' midpoints.
+//! * `shepp-logan`: the 3D modified Shepp–Logan head phantom (ten ellipsoids, Toft's contrasts),
+//!   the embedded default of `demo`.
+//!
+//! All are sampled at voxel centres x_i = −1 + 2(i+½)/N on [−1, 1]³ and stored as
+//! u8 round(255·clamp(ρ, 0, 1)).
+
+use super::{ScalarType, Volume, VolumeError, VoxelData};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// The names `synthetic:` accepts.
+pub const NAMES: [&str; 3] = ["marschner-lobb", "sphere", "shepp-logan"];
+/// The largest N accepted (1024³ u8 is 1 GiB of voxels).
+pub const MAX_N: usize = 1024;
+
+/// Parses `NAME:N` (the part after `synthetic:`).
+pub fn from_spec(spec: &str) -> Result<Volume, VolumeError> {
+    let source = format!("synthetic:{spec}");
+    let (name, n) = spec.split_once(':').ok_or_else(|| {
+        VolumeError::new(&source, "expected synthetic:NAME:N, e.g. synthetic:marschner-lobb:41")
+    })?;
+    let n: usize = n
+        .parse()
+        .map_err(|_| VolumeError::new(&source, format!("'{n}' is not a size")))?;
+    if !(2..=MAX_N).contains(&n) {
+        return Err(VolumeError::new(&source, format!("N must be 2..={MAX_N}")));
+    }
+    let field: fn(f64, f64, f64) -> f64 = match name {
+        "marschner-lobb" => marschner_lobb,
+        "sphere" => sphere,
+        "shepp-logan" => shepp_logan,
+        other => {
+            return Err(VolumeError::new(
+                &source,
+                format!("unknown synthetic volume '{other}' (one of {})", NAMES.join(", ")),
+            ))
+        }
+    };
+    Ok(sample(&source, n, field))
+}
+
+fn sample(label: &str, n: usize, field: fn(f64, f64, f64) -> f64) -> Volume {
+    let coord = |i: usize| -1.0 + 2.0 * (i as f64 + 0.5) / n as f64;
+    let mut voxels = vec![0u8; n * n * n];
+    voxels
+        .par_chunks_mut(n * n)
+        .enumerate()
+        .for_each(|(k, slab)| {
+            for j in 0..n {
+                for i in 0..n {
+                    let rho = field(coord(i), coord(j), coord(k));
+                    slab[i + n * j] = (255.0 * rho.clamp(0.0, 1.0)).round() as u8;
+                }
+            }
+        });
+    Volume::new(label, [n; 3], [1.0; 3], VoxelData::U8(voxels), ScalarType::U8)
+        .expect("synthetic volumes are well-formed by construction")
+}
+
+/// Marschner & Lobb (1994), f_M = 6, α = 0.25.
+pub fn marschner_lobb(x: f64, y: f64, z: f64) -> f64 {
+    const F_M: f64 = 6.0;
+    const ALPHA: f64 = 0.25;
+    let r = (x * x + y * y).sqrt();
+    let rho_r = (2.0 * PI * F_M * (PI * r / 2.0).cos()).cos();
+    (1.0 - (PI * z / 2.0).sin() + ALPHA * (1.0 + rho_r)) / (2.0 * (1.0 + ALPHA))
+}
+
+pub fn sphere(x: f64, y: f64, z: f64) -> f64 {
+    1.0 - (x * x + y * y + z * z).sqrt()
+}
+
+/// (A, a, b, c, x0, y0, z0, φ, θ, ψ) of the modified 3D Shepp–Logan phantom; angles in degrees.
+const SHEPP_LOGAN: [[f64; 10]; 10] = [
+    [1.0, 0.69, 0.92, 0.81, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-0.8, 0.6624, 0.874, 0.78, 0.0, -0.0184, 0.0, 0.0, 0.0, 0.0],
+    [-0.2, 0.11, 0.31, 0.22, 0.22, 0.0, 0.0, -18.0, 0.0, 10.0],
+    [-0.2, 0.16, 0.41, 0.28, -0.22, 0.0, 0.0, 18.0, 0.0, 10.0],
+    [0.1, 0.21, 0.25, 0.41, 0.0, 0.35, -0.15, 0.0, 0.0, 0.0],
+    [0.1, 0.046, 0.046, 0.05, 0.0, 0.1, 0.25, 0.0, 0.0, 0.0],
+    [0.1, 0.046, 0.046, 0.05, 0.0, -0.1, 0.25, 0.0, 0.0, 0.0],
+    [0.1, 0.046, 0.023, 0.05, -0.08, -0.605, 0.0, 0.0, 0.0, 0.0],
+    [0.1, 0.023, 0.023, 0.02, 0.0, -0.606, 0.0, 0.0, 0.0, 0.0],
+    [0.1, 0.023, 0.046, 0.02, 0.06, -0.605, 0.0, 0.0, 0.0, 0.0],
+];
+
+pub fn shepp_logan(x: f64, y: f64, z: f64) -> f64 {
+    let mut value = 0.0;
+    for e in SHEPP_LOGAN {
+        let [amp, a, b, c, x0, y0, z0, phi, theta, psi] = e;
+        let (sp, cp) = phi.to_radians().sin_cos();
+        let (st, ct) = theta.to_radians().sin_cos();
+        let (ss, cs) = psi.to_radians().sin_cos();
+        // z-x-z Euler rotation into the ellipsoid's frame.
+        let xr = (cs * cp - ct * sp * ss) * x + (cs * sp + ct * cp * ss) * y + ss * st * z;
+        let yr = (-ss * cp - ct * sp * cs) * x + (-ss * sp + ct * cp * cs) * y + cs * st * z;
+        let zr = st * sp * x - st * cp * y + ct * z;
+        let q = ((xr - x0) / a).powi(2) + ((yr - y0) / b).powi(2) + ((zr - z0) / c).powi(2);
+        if q <= 1.0 {
+            value += amp;
+        }
+    }
+    value
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn marschner_lobb_matches_formula_at_a_voxel() {
+        let v = from_spec("marschner-lobb:41").unwrap();
+        let VoxelData::U8(data) = v.data() else { panic!() };
+        // Voxel (20, 20, 20) sits at the origin: ρ = (1 − 0 + 0.25(1 + cos(12π))) / 2.5 = 0.6.
+        assert_eq!(data[v.index(20, 20, 20)], (255.0f64 * 0.6).round() as u8);
+        let (i, j, k) = (3, 17, 30);
+        let c = |i: usize| -1.0 + 2.0 * (i as f64 + 0.5) / 41.0;
+        let expected = (255.0 * marschner_lobb(c(i), c(j), c(k)).clamp(0.0, 1.0)).round() as u8;
+        assert_eq!(data[v.index(i, j, k)], expected);
+    }
+
+    #[test]
+    fn phantom_has_skull_brain_and_air() {
+        assert!((shepp_logan(0.0, 0.0, 0.0) - 0.2).abs() < 1e-12);
+        assert!((shepp_logan(0.0, 0.0, 0.79) - 1.0).abs() < 1e-12);
+        assert_eq!(shepp_logan(0.95, 0.95, 0.0), 0.0);
+    }
+
+    #[test]
+    fn bad_specs_are_named() {
+        for spec in ["nope:4", "sphere", "sphere:x", "sphere:1"] {
+            let e = from_spec(spec).unwrap_err();
+            assert!(e.to_string().starts_with("synthetic:"), "{e}");
+        }
+    }
+}
