@@ -4,8 +4,8 @@
 
 use glslang::{
     include::{IncludeHandler, IncludeResult, IncludeType},
-    Compiler, CompilerOptions, ShaderInput,
-    ShaderSource, ShaderStage, SourceLanguage, SpirvVersion, Target, VulkanVersion,
+    Compiler, CompilerOptions, ShaderInput, ShaderSource, ShaderStage, SourceLanguage,
+    SpirvVersion, Target, VulkanVersion,
 };
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -15,10 +15,19 @@ struct Includes {
 }
 
 impl IncludeHandler for Includes {
-    fn include(&mut self, _ty: IncludeType, name: &str, _from: &str, _depth: usize) -> Option<IncludeResult> {
+    fn include(
+        &mut self,
+        _ty: IncludeType,
+        name: &str,
+        _from: &str,
+        _depth: usize,
+    ) -> Option<IncludeResult> {
         let path = self.dir.join(name);
         let data = std::fs::read_to_string(&path).ok()?;
-        Some(IncludeResult { name: path.display().to_string(), data })
+        Some(IncludeResult {
+            name: path.display().to_string(),
+            data,
+        })
     }
 }
 
@@ -36,10 +45,14 @@ fn with_file_lines(log: &str, path: &Path) -> String {
     log.lines()
         .filter(|l| !l.trim().is_empty())
         .map(|line| {
-            let rest = line.trim_start_matches("ERROR: ").trim_start_matches("WARNING: ");
+            let rest = line
+                .trim_start_matches("ERROR: ")
+                .trim_start_matches("WARNING: ");
             let mut parts = rest.splitn(3, ':');
             match (parts.next(), parts.next(), parts.next()) {
-                (Some(_source), Some(number), Some(message)) if number.trim().parse::<u32>().is_ok() => {
+                (Some(_source), Some(number), Some(message))
+                    if number.trim().parse::<u32>().is_ok() =>
+                {
                     format!("{}:{}:{}", path.display(), number.trim(), message)
                 }
                 _ => format!("{}: {}", path.display(), line),
@@ -87,19 +100,33 @@ fn main() {
     for path in &shaders {
         println!("cargo:rerun-if-changed={}", path.display());
         let (stage, suffix) = stage_of(path).expect("filtered above");
-        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let text =
+            std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let source = ShaderSource::from(text);
-        let mut handler = Includes { dir: include_dir.clone() };
-        let result = ShaderInput::new(&source, stage, &options, None::<&[(&str, Option<&str>)]>, Some(&mut handler))
-            .map_err(|e| e.to_string())
-            .and_then(|input| compiler.create_shader(input).map_err(|e| e.to_string()))
-            .and_then(|shader| shader.compile().map_err(|e| e.to_string()));
+        let mut handler = Includes {
+            dir: include_dir.clone(),
+        };
+        let result = ShaderInput::new(
+            &source,
+            stage,
+            &options,
+            None::<&[(&str, Option<&str>)]>,
+            Some(&mut handler),
+        )
+        .map_err(|e| e.to_string())
+        .and_then(|input| compiler.create_shader(input).map_err(|e| e.to_string()))
+        .and_then(|shader| shader.compile().map_err(|e| e.to_string()));
         match result {
             Ok(words) => {
                 let file_name = format!("{}.spv", path.file_name().unwrap().to_string_lossy());
                 let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
                 std::fs::write(out_dir.join(&file_name), bytes).expect("OUT_DIR is writable");
-                let stem = path.file_stem().unwrap().to_string_lossy().to_uppercase().replace(['-', '.'], "_");
+                let stem = path
+                    .file_stem()
+                    .unwrap()
+                    .to_string_lossy()
+                    .to_uppercase()
+                    .replace(['-', '.'], "_");
                 writeln!(
                     generated,
                     "pub const {stem}_{suffix}: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{file_name}\"));"

@@ -1,8 +1,8 @@
 //! The one error type at the top of the crate; each layer's own errors convert into it.
 
 use crate::units::format_bytes;
-use crate::volume::VolumeError;
 use crate::vk::GpuError;
+use crate::volume::VolumeError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -13,7 +13,11 @@ pub enum Error {
     #[error("{0}")]
     Scene(String),
     #[error("budget {} is below the minimum {} this scene needs ({detail})", format_bytes(*budget), format_bytes(*minimum))]
-    BudgetTooSmall { budget: u64, minimum: u64, detail: String },
+    BudgetTooSmall {
+        budget: u64,
+        minimum: u64,
+        detail: String,
+    },
     #[error("{path}: {reason}")]
     Output { path: String, reason: String },
 }

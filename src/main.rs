@@ -19,8 +19,12 @@ const DEMO_TF: &str = "phantom";
 const DEFAULT_BUDGET: &str = "1GiB";
 
 #[derive(Parser)]
-#[command(name = "volslice", version, about = "Slice-based direct volume rendering on Vulkan under a strict device-memory budget.",
-    long_about = "Slice-based direct volume rendering on Vulkan (after Yamazaki, Kase & Ikeuchi) under a strict, measured device-memory budget.\n\nSet VOLSLICE_VALIDATION=1 to run with the Vulkan validation layer; RUST_LOG=info for more detail.")]
+#[command(
+    name = "volslice",
+    version,
+    about = "Slice-based direct volume rendering on Vulkan under a strict device-memory budget.",
+    long_about = "Slice-based direct volume rendering on Vulkan (after Yamazaki, Kase & Ikeuchi) under a strict, measured device-memory budget.\n\nSet VOLSLICE_VALIDATION=1 to run with the Vulkan validation layer; RUST_LOG=info for more detail."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -29,7 +33,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Render a volume (file or synthetic:NAME:N) or a scene file to a PNG.
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Render the embedded Shepp–Logan phantom to demo.png and print the residency table.
     Demo(DemoArgs),
     /// Describe a volume: dims, type, spacing, value range, histogram, bytes.
@@ -138,21 +142,41 @@ fn triple<T: std::str::FromStr>(flag: &str, text: &str) -> Result<[T; 3], Error>
         .split(',')
         .map(|p| p.trim().parse::<T>())
         .collect::<Result<_, _>>()
-        .map_err(|_| Error::Scene(format!("--{flag} {text}: expected three comma-separated numbers")))?;
-    parts
-        .try_into()
-        .map_err(|_| Error::Scene(format!("--{flag} {text}: expected three comma-separated numbers")))
+        .map_err(|_| {
+            Error::Scene(format!(
+                "--{flag} {text}: expected three comma-separated numbers"
+            ))
+        })?;
+    parts.try_into().map_err(|_| {
+        Error::Scene(format!(
+            "--{flag} {text}: expected three comma-separated numbers"
+        ))
+    })
 }
 
 fn raw_layout(args: &VolumeArgs) -> Result<RawLayout, Error> {
     Ok(RawLayout {
-        dims: args.dims.as_deref().map(|d| triple::<usize>("dims", d)).transpose()?,
+        dims: args
+            .dims
+            .as_deref()
+            .map(|d| triple::<usize>("dims", d))
+            .transpose()?,
         scalar_type: args
             .scalar_type
             .as_deref()
-            .map(|t| ScalarType::from_cli(t).ok_or_else(|| Error::Scene(format!("--type {t}: one of u8, i8, u16, i16, u32, i32, f32, f64"))))
+            .map(|t| {
+                ScalarType::from_cli(t).ok_or_else(|| {
+                    Error::Scene(format!(
+                        "--type {t}: one of u8, i8, u16, i16, u32, i32, f32, f64"
+                    ))
+                })
+            })
             .transpose()?,
-        spacing: args.spacing.as_deref().map(|s| triple::<f64>("spacing", s)).transpose()?,
+        spacing: args
+            .spacing
+            .as_deref()
+            .map(|s| triple::<f64>("spacing", s))
+            .transpose()?,
         big_endian: args.big_endian,
     })
 }
@@ -185,14 +209,20 @@ fn open_gpu(args: &GpuArgs, scene_budget: Option<u64>) -> Result<Arc<Gpu>, Error
 }
 
 fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), Error> {
-    image.save(path).map_err(|e| Error::Output { path: path.display().to_string(), reason: e.to_string() })
+    image.save(path).map_err(|e| Error::Output {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })
 }
 
 fn write_report(gpu: &Gpu, path: Option<&Path>) -> Result<(), Error> {
     let report = ResidencyReport::collect(gpu);
     eprint!("{}", report.table());
     if let Some(path) = path {
-        std::fs::write(path, report.to_json()).map_err(|e| Error::Output { path: path.display().to_string(), reason: e.to_string() })?;
+        std::fs::write(path, report.to_json()).map_err(|e| Error::Output {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
     }
     Ok(())
 }
@@ -208,7 +238,13 @@ fn median(values: &mut [f64]) -> f64 {
 }
 
 /// Renders the scene once to `output`, then `frames` frames on an orbit for timing.
-fn render_scene(scene: &Scene, volume: &Volume, gpu_args: &GpuArgs, output: &Path, frames: Option<u32>) -> Result<(), Error> {
+fn render_scene(
+    scene: &Scene,
+    volume: &Volume,
+    gpu_args: &GpuArgs,
+    output: &Path,
+    frames: Option<u32>,
+) -> Result<(), Error> {
     if scene.mode == Mode::ObjectAligned {
         return Err(Error::Scene("object-aligned mode is not built yet (its issue follows the foundation); use --mode image".into()));
     }
@@ -257,7 +293,9 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
     }
     if let Some(r) = &args.range {
         let parts: Vec<f64> = r.split(',').filter_map(|p| p.trim().parse().ok()).collect();
-        let [lo, hi]: [f64; 2] = parts.try_into().map_err(|_| Error::Scene(format!("--range {r}: expected LO,HI")))?;
+        let [lo, hi]: [f64; 2] = parts
+            .try_into()
+            .map_err(|_| Error::Scene(format!("--range {r}: expected LO,HI")))?;
         scene.range = Some([lo, hi]);
     }
     if args.eye.is_some() || args.target.is_some() || args.up.is_some() || args.fov.is_some() {
@@ -265,18 +303,42 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         let eye = match (&args.eye, &base) {
             (Some(e), _) => triple("eye", e)?,
             (None, Some(c)) => c.eye,
-            (None, None) => return Err(Error::Scene("--target/--up/--fov need --eye (or a scene camera)".into())),
+            (None, None) => {
+                return Err(Error::Scene(
+                    "--target/--up/--fov need --eye (or a scene camera)".into(),
+                ))
+            }
         };
         scene.camera = Some(CameraSpec {
             eye,
-            target: args.target.as_deref().map(|t| triple("target", t)).transpose()?.or(base.as_ref().map(|c| c.target)).unwrap_or([0.0; 3]),
-            up: args.up.as_deref().map(|u| triple("up", u)).transpose()?.or(base.as_ref().map(|c| c.up)).unwrap_or([0.0, 0.0, 1.0]),
-            fov_y_deg: args.fov.or(base.as_ref().map(|c| c.fov_y_deg)).unwrap_or(30.0),
+            target: args
+                .target
+                .as_deref()
+                .map(|t| triple("target", t))
+                .transpose()?
+                .or(base.as_ref().map(|c| c.target))
+                .unwrap_or([0.0; 3]),
+            up: args
+                .up
+                .as_deref()
+                .map(|u| triple("up", u))
+                .transpose()?
+                .or(base.as_ref().map(|c| c.up))
+                .unwrap_or([0.0, 0.0, 1.0]),
+            fov_y_deg: args
+                .fov
+                .or(base.as_ref().map(|c| c.fov_y_deg))
+                .unwrap_or(30.0),
         });
     }
     if let Some(size) = &args.size {
-        let parts: Vec<u32> = size.split(['x', 'X']).filter_map(|p| p.trim().parse().ok()).collect();
-        scene.image = parts.try_into().map_err(|_| Error::Scene(format!("--size {size}: expected WxH")))?;
+        let parts: Vec<u32> = size
+            .split(['x', 'X'])
+            .filter_map(|p| p.trim().parse().ok())
+            .collect();
+        scene.image = parts
+            .try_into()
+            .map_err(|_| Error::Scene(format!("--size {size}: expected WxH")))?;
     }
     if let Some(bg) = &args.background {
         scene.background = triple("background", bg)?;
@@ -292,10 +354,9 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         };
     }
     scene.validate().map_err(Error::Scene)?;
-    let spec = scene
-        .volume
-        .clone()
-        .ok_or_else(|| Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into()))?;
+    let spec = scene.volume.clone().ok_or_else(|| {
+        Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
+    })?;
     let volume = load_volume(&spec, &args.volume, scene.spacing)?;
     render_scene(&scene, &volume, &args.gpu, &args.output, args.frames)
 }
@@ -312,19 +373,34 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
 }
 
 fn run_info(args: InfoArgs) -> Result<(), Error> {
-    let spec = args.volume.volume.clone().ok_or_else(|| Error::Scene("info needs a VOLUME".into()))?;
+    let spec = args
+        .volume
+        .volume
+        .clone()
+        .ok_or_else(|| Error::Scene("info needs a VOLUME".into()))?;
     let volume = load_volume(&spec, &args.volume, None)?;
     let [x, y, z] = volume.dims();
     let [sx, sy, sz] = volume.spacing();
     let (lo, hi) = volume.value_range();
     println!("volume:   {}", volume.label());
-    println!("dims:     {x} × {y} × {z} ({} voxels)", volume.voxel_count());
-    println!("type:     {} (held as {} bytes a voxel)", volume.source_type(), volume.data().bytes_per_voxel());
+    println!(
+        "dims:     {x} × {y} × {z} ({} voxels)",
+        volume.voxel_count()
+    );
+    println!(
+        "type:     {} (held as {} bytes a voxel)",
+        volume.source_type(),
+        volume.data().bytes_per_voxel()
+    );
     println!("spacing:  {sx} × {sy} × {sz}");
     let [ex, ey, ez] = volume.extent();
     println!("extent:   {ex} × {ey} × {ez}");
     println!("range:    {lo} .. {hi}");
-    println!("bytes:    {} ({} B)", format_bytes(volume.bytes()), volume.bytes());
+    println!(
+        "bytes:    {} ({} B)",
+        format_bytes(volume.bytes()),
+        volume.bytes()
+    );
     let hist = volume.histogram(10);
     let bars: Vec<String> = hist.iter().map(|f| format!("{f:.3}")).collect();
     println!("histogram (10 bins, min..max): {}", bars.join(" "));
@@ -335,7 +411,7 @@ fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Render(args) => run_render(args),
+        Command::Render(args) => run_render(*args),
         Command::Demo(args) => run_demo(args),
         Command::Info(args) => run_info(args),
     };

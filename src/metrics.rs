@@ -4,7 +4,11 @@ use image::RgbImage;
 
 /// Peak signal-to-noise ratio over the RGB channels in dB (peak 255); infinite when equal.
 pub fn psnr(a: &RgbImage, b: &RgbImage) -> f64 {
-    assert_eq!(a.dimensions(), b.dimensions(), "PSNR of images of different sizes");
+    assert_eq!(
+        a.dimensions(),
+        b.dimensions(),
+        "PSNR of images of different sizes"
+    );
     let sum: f64 = a
         .as_raw()
         .iter()

@@ -51,10 +51,26 @@ impl Sampler {
         };
         let [fx, fy, fz] = frac;
         let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
-        let c00 = lerp(at(base[0], base[1], base[2]), at(next[0], base[1], base[2]), fx);
-        let c10 = lerp(at(base[0], next[1], base[2]), at(next[0], next[1], base[2]), fx);
-        let c01 = lerp(at(base[0], base[1], next[2]), at(next[0], base[1], next[2]), fx);
-        let c11 = lerp(at(base[0], next[1], next[2]), at(next[0], next[1], next[2]), fx);
+        let c00 = lerp(
+            at(base[0], base[1], base[2]),
+            at(next[0], base[1], base[2]),
+            fx,
+        );
+        let c10 = lerp(
+            at(base[0], next[1], base[2]),
+            at(next[0], next[1], base[2]),
+            fx,
+        );
+        let c01 = lerp(
+            at(base[0], base[1], next[2]),
+            at(next[0], base[1], next[2]),
+            fx,
+        );
+        let c11 = lerp(
+            at(base[0], next[1], next[2]),
+            at(next[0], next[1], next[2]),
+            fx,
+        );
         lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
     }
 }
@@ -65,7 +81,10 @@ pub fn ray_box(origin: DVec3, dir: DVec3, half: DVec3) -> Option<(f64, f64)> {
     let mut t1 = f64::INFINITY;
     for axis in 0..3 {
         let inv = 1.0 / dir[axis];
-        let (mut a, mut b) = ((-half[axis] - origin[axis]) * inv, (half[axis] - origin[axis]) * inv);
+        let (mut a, mut b) = (
+            (-half[axis] - origin[axis]) * inv,
+            (half[axis] - origin[axis]) * inv,
+        );
         if a > b {
             std::mem::swap(&mut a, &mut b);
         }

@@ -160,12 +160,17 @@ mod tests {
     fn refusal_says_what_and_changes_nothing() {
         let mut ledger = Ledger::new(100);
         let a = ledger.try_reserve(60, Category::Volume, "volume").unwrap();
-        let err = ledger.try_reserve(41, Category::Target, "target").unwrap_err();
+        let err = ledger
+            .try_reserve(41, Category::Target, "target")
+            .unwrap_err();
         assert_eq!((err.requested, err.held, err.budget), (41, 60, 100));
         assert!(err.to_string().contains("target"));
         assert_eq!(ledger.held(), 60);
         ledger.release(a);
-        assert_eq!((ledger.held(), ledger.peak(), ledger.allocations()), (0, 60, 0));
+        assert_eq!(
+            (ledger.held(), ledger.peak(), ledger.allocations()),
+            (0, 60, 0)
+        );
     }
 
     proptest! {

@@ -140,8 +140,7 @@ fn resolve_tf(spec: TfSpec) -> Result<TransferFunction, String> {
 impl Scene {
     /// Reads a scene file; the error names the file.
     pub fn from_file(path: &Path) -> Result<Scene, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         Scene::from_json(&text, path.parent().unwrap_or(Path::new(".")))
             .map_err(|e| format!("{}: {e}", path.display()))
     }
@@ -190,7 +189,10 @@ impl Scene {
             return Err(format!("image {w}×{h}: each side must be 1..=16384"));
         }
         if !(self.step_voxels.is_finite() && self.step_voxels >= 0.01) {
-            return Err(format!("step_voxels {} must be at least 0.01", self.step_voxels));
+            return Err(format!(
+                "step_voxels {} must be at least 0.01",
+                self.step_voxels
+            ));
         }
         if let Some([lo, hi]) = self.range {
             if !(lo.is_finite() && hi.is_finite() && hi > lo) {

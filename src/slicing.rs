@@ -17,7 +17,12 @@ pub struct Slice {
 /// The slices through the box [−extent/2, extent/2] perpendicular to `view_dir`, farthest first.
 /// Planes at or behind `near_limit` (a plane offset along n, usually the eye's plus the near
 /// distance) are left out.
-pub fn image_aligned(extent: [f64; 3], view_dir: DVec3, spacing: f64, near_limit: f64) -> Vec<Slice> {
+pub fn image_aligned(
+    extent: [f64; 3],
+    view_dir: DVec3,
+    spacing: f64,
+    near_limit: f64,
+) -> Vec<Slice> {
     let n = view_dir.normalize();
     let half = DVec3::from(extent) * 0.5;
     let reach = n.abs().dot(half);
@@ -47,9 +52,18 @@ pub fn cut_box(half: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
         )
     };
     const EDGES: [(usize, usize); 12] = [
-        (0, 1), (2, 3), (4, 5), (6, 7),
-        (0, 2), (1, 3), (4, 6), (5, 7),
-        (0, 4), (1, 5), (2, 6), (3, 7),
+        (0, 1),
+        (2, 3),
+        (4, 5),
+        (6, 7),
+        (0, 2),
+        (1, 3),
+        (4, 6),
+        (5, 7),
+        (0, 4),
+        (1, 5),
+        (2, 6),
+        (3, 7),
     ];
     let scale = half.length();
     let mut points: Vec<DVec3> = Vec::with_capacity(6);
@@ -59,7 +73,11 @@ pub fn cut_box(half: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
         if (da < 0.0) == (db < 0.0) && da != 0.0 && db != 0.0 {
             continue;
         }
-        let t = if (da - db).abs() < f64::EPSILON { 0.0 } else { da / (da - db) };
+        let t = if (da - db).abs() < f64::EPSILON {
+            0.0
+        } else {
+            da / (da - db)
+        };
         let p = pa + (pb - pa) * t.clamp(0.0, 1.0);
         if points.iter().all(|q| (*q - p).length() > 1e-9 * scale) {
             points.push(p);
@@ -108,7 +126,9 @@ mod tests {
         let dir = DVec3::new(0.3, -0.2, 1.0);
         let s = image_aligned([2.0, 2.0, 2.0], dir, 0.1, f64::NEG_INFINITY);
         assert!(s.windows(2).all(|w| w[0].offset > w[1].offset));
-        assert!(s.iter().all(|x| (x.offset / 0.1 - (x.offset / 0.1).round()).abs() < 1e-9));
+        assert!(s
+            .iter()
+            .all(|x| (x.offset / 0.1 - (x.offset / 0.1).round()).abs() < 1e-9));
     }
 
     proptest! {

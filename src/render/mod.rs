@@ -5,16 +5,16 @@
 pub mod report;
 
 use crate::error::Error;
+use crate::residency::Category;
 use crate::scene::View;
 use crate::slicing;
 use crate::transfer::LUT_ENTRIES;
-use crate::volume::{Volume, VoxelData};
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
     Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, SlicePipeline,
     SlicePushConstants,
 };
-use crate::residency::Category;
+use crate::volume::{Volume, VoxelData};
 use glam::DVec3;
 use image::RgbImage;
 use std::sync::Arc;
@@ -67,18 +67,46 @@ fn choose_encoding(gpu: &Gpu, volume: &Volume) -> Result<Encoding, Error> {
         )
     };
     let encoding = match volume.data() {
-        VoxelData::U8(_) => Encoding { format: Format::R8_UNORM, bytes_per_voxel: 1, scale: 255.0, offset: 0.0, quantise: None },
-        VoxelData::U16(_) => Encoding { format: Format::R16_UNORM, bytes_per_voxel: 2, scale: 65535.0, offset: 0.0, quantise: None },
+        VoxelData::U8(_) => Encoding {
+            format: Format::R8_UNORM,
+            bytes_per_voxel: 1,
+            scale: 255.0,
+            offset: 0.0,
+            quantise: None,
+        },
+        VoxelData::U16(_) => Encoding {
+            format: Format::R16_UNORM,
+            bytes_per_voxel: 2,
+            scale: 65535.0,
+            offset: 0.0,
+            quantise: None,
+        },
         // Shifted by 2^15 into R16_UNORM: exact, and linear filtering commutes with the shift.
-        VoxelData::I16(_) => Encoding { format: Format::R16_UNORM, bytes_per_voxel: 2, scale: 65535.0, offset: -32768.0, quantise: None },
-        VoxelData::F32(_) if filterable(Format::R32_SFLOAT) => {
-            Encoding { format: Format::R32_SFLOAT, bytes_per_voxel: 4, scale: 1.0, offset: 0.0, quantise: None }
-        }
+        VoxelData::I16(_) => Encoding {
+            format: Format::R16_UNORM,
+            bytes_per_voxel: 2,
+            scale: 65535.0,
+            offset: -32768.0,
+            quantise: None,
+        },
+        VoxelData::F32(_) if filterable(Format::R32_SFLOAT) => Encoding {
+            format: Format::R32_SFLOAT,
+            bytes_per_voxel: 4,
+            scale: 1.0,
+            offset: 0.0,
+            quantise: None,
+        },
         VoxelData::F32(_) => {
             let (lo, hi) = volume.value_range();
             let span = (hi - lo).max(f64::MIN_POSITIVE);
             log::warn!("R32_SFLOAT cannot be filtered on this device: float voxels are quantised to 16 bits over {lo}..{hi}");
-            Encoding { format: Format::R16_UNORM, bytes_per_voxel: 2, scale: span, offset: lo, quantise: Some((lo, hi)) }
+            Encoding {
+                format: Format::R16_UNORM,
+                bytes_per_voxel: 2,
+                scale: span,
+                offset: lo,
+                quantise: Some((lo, hi)),
+            }
         }
     };
     if !filterable(encoding.format) {
@@ -136,10 +164,15 @@ fn choose_target_format(gpu: &Gpu) -> Result<(Format, usize), Error> {
         .find(|&(format, _)| {
             gpu.format_supports(
                 format,
-                FormatFeatureFlags::COLOR_ATTACHMENT | FormatFeatureFlags::COLOR_ATTACHMENT_BLEND | FormatFeatureFlags::TRANSFER_SRC,
+                FormatFeatureFlags::COLOR_ATTACHMENT
+                    | FormatFeatureFlags::COLOR_ATTACHMENT_BLEND
+                    | FormatFeatureFlags::TRANSFER_SRC,
             )
         })
-        .ok_or_else(|| GpuError::Unsupported("no blendable 16- or 32-bit RGBA render-target format".into()).into())
+        .ok_or_else(|| {
+            GpuError::Unsupported("no blendable 16- or 32-bit RGBA render-target format".into())
+                .into()
+        })
 }
 
 /// The most slices any view can need at this spacing: planes Δ apart across the box diagonal.
@@ -170,15 +203,35 @@ pub struct SliceRenderer {
 impl SliceRenderer {
     /// Makes every resource the scene needs, or none: a budget that cannot hold them is an
     /// error naming the minimum, checked before anything is allocated.
-    pub fn new(gpu: &Arc<Gpu>, volume: &Volume, view: &View, options: RenderOptions) -> Result<SliceRenderer, Error> {
+    pub fn new(
+        gpu: &Arc<Gpu>,
+        volume: &Volume,
+        view: &View,
+        options: RenderOptions,
+    ) -> Result<SliceRenderer, Error> {
         let encoding = choose_encoding(gpu, volume)?;
         let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
         let dims = volume.dims();
         let [width, height] = [view.camera.width, view.camera.height];
-        let volume_desc = ImageDesc::new_3d(encoding.format, dims.map(|d| d as u32), Category::Volume, "volume 3d");
-        let lut_desc = ImageDesc::new_1d(Format::R16G16B16A16_SFLOAT, LUT_ENTRIES as u32, Category::Lut, "tf lut");
-        let target_desc = ImageDesc::new_2d(target_format, [width, height], Category::Target, "render target")
-            .usage(ImageUsageFlags::COLOR_ATTACHMENT | ImageUsageFlags::TRANSFER_SRC);
+        let volume_desc = ImageDesc::new_3d(
+            encoding.format,
+            dims.map(|d| d as u32),
+            Category::Volume,
+            "volume 3d",
+        );
+        let lut_desc = ImageDesc::new_1d(
+            Format::R16G16B16A16_SFLOAT,
+            LUT_ENTRIES as u32,
+            Category::Lut,
+            "tf lut",
+        );
+        let target_desc = ImageDesc::new_2d(
+            target_format,
+            [width, height],
+            Category::Target,
+            "render target",
+        )
+        .usage(ImageUsageFlags::COLOR_ATTACHMENT | ImageUsageFlags::TRANSFER_SRC);
         let spacing = view.step_voxels * volume.min_spacing();
         let vertex_desc = vertex_buffer_desc(max_slices(volume.extent(), spacing));
         let slice_bytes = (dims[0] * dims[1] * encoding.bytes_per_voxel) as u64;
@@ -190,9 +243,18 @@ impl SliceRenderer {
             ("geometry", gpu.buffer_bytes(&vertex_desc)?),
         ];
         let transient = [
-            ("one-slice upload staging", gpu.buffer_bytes(&staging_desc(slice_bytes))?),
-            ("lut staging", gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?),
-            ("readback", gpu.buffer_bytes(&readback_desc(width, height, target_bytes_per_pixel))?),
+            (
+                "one-slice upload staging",
+                gpu.buffer_bytes(&staging_desc(slice_bytes))?,
+            ),
+            (
+                "lut staging",
+                gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?,
+            ),
+            (
+                "readback",
+                gpu.buffer_bytes(&readback_desc(width, height, target_bytes_per_pixel))?,
+            ),
         ];
         let persistent_sum: u64 = persistent.iter().map(|(_, b)| b).sum();
         let transient_max = transient.iter().map(|(_, b)| *b).max().unwrap_or(0);
@@ -205,7 +267,11 @@ impl SliceRenderer {
                 .map(|(name, bytes)| format!("{name} {}", crate::units::format_bytes(*bytes)))
                 .collect::<Vec<_>>()
                 .join(", ");
-            return Err(Error::BudgetTooSmall { budget, minimum, detail });
+            return Err(Error::BudgetTooSmall {
+                budget,
+                minimum,
+                detail,
+            });
         }
 
         let target = gpu.create_image(target_desc)?;
@@ -279,8 +345,19 @@ impl SliceRenderer {
         let push = SlicePushConstants {
             view_proj: cam.view_projection(radius).to_cols_array_2d(),
             eye: cam.eye.as_vec3().extend(1.0).to_array(),
-            view_dir: basis.forward.as_vec3().extend(view.step_voxels as f32).to_array(),
-            inv_extent: self.extent.map(|e| (1.0 / e) as f32).into_iter().chain([0.0]).collect::<Vec<_>>().try_into().expect("four components"),
+            view_dir: basis
+                .forward
+                .as_vec3()
+                .extend(view.step_voxels as f32)
+                .to_array(),
+            inv_extent: self
+                .extent
+                .map(|e| (1.0 / e) as f32)
+                .into_iter()
+                .chain([0.0])
+                .collect::<Vec<_>>()
+                .try_into()
+                .expect("four components"),
             value_map: [
                 (self.encoding.scale / span) as f32,
                 ((self.encoding.offset - lo) / span) as f32,
@@ -290,7 +367,12 @@ impl SliceRenderer {
         };
         self.frame.begin()?;
         self.frame.begin_timing();
-        self.frame.draw_slices(&self.pipeline, &self.vertices, self.scratch.len() as u32, &push);
+        self.frame.draw_slices(
+            &self.pipeline,
+            &self.vertices,
+            self.scratch.len() as u32,
+            &push,
+        );
         self.frame.end_timing();
         let cpu_ms = start.elapsed().as_secs_f64() * 1e3;
         let timing = self.frame.submit_and_wait()?;
@@ -307,7 +389,9 @@ impl SliceRenderer {
     /// The readback buffer exists only during this call.
     pub fn read_back(&mut self, background: [f64; 3]) -> Result<RgbImage, Error> {
         let [width, height] = self.size;
-        let mut buffer = self.gpu.create_buffer(readback_desc(width, height, self.target_bytes_per_pixel))?;
+        let mut buffer =
+            self.gpu
+                .create_buffer(readback_desc(width, height, self.target_bytes_per_pixel))?;
         self.frame.begin()?;
         self.frame.copy_to_buffer(&self.target, &buffer);
         self.frame.submit_and_wait()?;
@@ -316,8 +400,12 @@ impl SliceRenderer {
         let texel = |i: usize| -> [f32; 4] {
             let b = &bytes[i * self.target_bytes_per_pixel..(i + 1) * self.target_bytes_per_pixel];
             std::array::from_fn(|c| match format {
-                Format::R32G32B32A32_SFLOAT => f32::from_ne_bytes(b[c * 4..c * 4 + 4].try_into().expect("4 bytes")),
-                Format::R16G16B16A16_UNORM => u16::from_ne_bytes([b[c * 2], b[c * 2 + 1]]) as f32 / 65535.0,
+                Format::R32G32B32A32_SFLOAT => {
+                    f32::from_ne_bytes(b[c * 4..c * 4 + 4].try_into().expect("4 bytes"))
+                }
+                Format::R16G16B16A16_UNORM => {
+                    u16::from_ne_bytes([b[c * 2], b[c * 2 + 1]]) as f32 / 65535.0
+                }
                 _ => half::f16::from_bits(u16::from_ne_bytes([b[c * 2], b[c * 2 + 1]])).to_f32(),
             })
         };
@@ -389,7 +477,13 @@ fn upload_lut(gpu: &Arc<Gpu>, frame: &mut Frame, lut: &GpuImage, view: &View) ->
 
 /// Uploads the volume in z-slabs through one staging buffer as large as the budget allows
 /// (at most `MAX_STAGING`, at least one z-slice), freed before returning.
-fn upload_volume(gpu: &Arc<Gpu>, frame: &mut Frame, image: &GpuImage, volume: &Volume, encoding: &Encoding) -> Result<(), Error> {
+fn upload_volume(
+    gpu: &Arc<Gpu>,
+    frame: &mut Frame,
+    image: &GpuImage,
+    volume: &Volume,
+    encoding: &Encoding,
+) -> Result<(), Error> {
     let [nx, ny, nz] = volume.dims();
     let slice_bytes = (nx * ny * encoding.bytes_per_voxel) as u64;
     let fit = (gpu.available_bytes().min(MAX_STAGING) / slice_bytes).clamp(1, nz as u64);
@@ -409,7 +503,12 @@ fn upload_volume(gpu: &Arc<Gpu>, frame: &mut Frame, image: &GpuImage, volume: &V
     loop {
         let depth = (slabs as usize).min(nz - z);
         let bytes = depth as u64 * slice_bytes;
-        encode_voxels(volume.data(), encoding, z * nx * ny, &mut staging.mapped_mut()[..bytes as usize]);
+        encode_voxels(
+            volume.data(),
+            encoding,
+            z * nx * ny,
+            &mut staging.mapped_mut()[..bytes as usize],
+        );
         frame.copy_to_image(&staging, image, z as u32, depth as u32);
         z += depth;
         if z == nz {

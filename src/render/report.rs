@@ -31,7 +31,10 @@ impl ResidencyReport {
         let note = if heaps.is_some() {
             "VK_EXT_memory_budget: heap budget and usage as the driver reports them".to_string()
         } else {
-            format!("{} has no VK_EXT_memory_budget: no driver heap figures", gpu.info().name)
+            format!(
+                "{} has no VK_EXT_memory_budget: no driver heap figures",
+                gpu.info().name
+            )
         };
         ResidencyReport {
             device: gpu.info().name.clone(),
@@ -70,7 +73,11 @@ impl ResidencyReport {
         }
         row(&mut t, "gpu-allocator allocated", self.allocator_allocated);
         row(&mut t, "gpu-allocator reserved", self.allocator_reserved);
-        row(&mut t, "gpu-allocator reserved peak", self.allocator_reserved_peak);
+        row(
+            &mut t,
+            "gpu-allocator reserved peak",
+            self.allocator_reserved_peak,
+        );
         match &self.driver_heaps {
             Some(heaps) => {
                 for h in heaps {
@@ -78,7 +85,11 @@ impl ResidencyReport {
                         t,
                         "  heap {} ({}): size {}, budget {}, usage {}",
                         h.heap,
-                        if h.device_local { "device-local" } else { "host" },
+                        if h.device_local {
+                            "device-local"
+                        } else {
+                            "host"
+                        },
                         format_bytes(h.size),
                         format_bytes(h.budget),
                         format_bytes(h.usage)

@@ -69,9 +69,11 @@ impl Frame {
         // SAFETY: the buffer is not pending (every submit is waited for) and its pool allows reset.
         unsafe { raw.reset_command_buffer(self.cmd, vk::CommandBufferResetFlags::empty()) }
             .map_err(GpuError::vk("vkResetCommandBuffer"))?;
-        let info = vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        let info = vk::CommandBufferBeginInfo::default()
+            .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
         // SAFETY: the buffer is in the initial state.
-        unsafe { raw.begin_command_buffer(self.cmd, &info) }.map_err(GpuError::vk("vkBeginCommandBuffer"))?;
+        unsafe { raw.begin_command_buffer(self.cmd, &info) }
+            .map_err(GpuError::vk("vkBeginCommandBuffer"))?;
         self.timing_recorded = false;
         Ok(())
     }
@@ -82,12 +84,19 @@ impl Frame {
             return;
         }
         // SAFETY: recording; the pool has two queries.
-        unsafe { self.gpu.raw.cmd_reset_query_pool(self.cmd, self.queries, 0, 2) };
-        // SAFETY: recording; query 0 was just reset.
         unsafe {
             self.gpu
                 .raw
-                .cmd_write_timestamp(self.cmd, vk::PipelineStageFlags::TOP_OF_PIPE, self.queries, 0)
+                .cmd_reset_query_pool(self.cmd, self.queries, 0, 2)
+        };
+        // SAFETY: recording; query 0 was just reset.
+        unsafe {
+            self.gpu.raw.cmd_write_timestamp(
+                self.cmd,
+                vk::PipelineStageFlags::TOP_OF_PIPE,
+                self.queries,
+                0,
+            )
         };
     }
 
@@ -97,14 +106,22 @@ impl Frame {
         }
         // SAFETY: recording; query 1 was reset in begin_timing.
         unsafe {
-            self.gpu
-                .raw
-                .cmd_write_timestamp(self.cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, self.queries, 1)
+            self.gpu.raw.cmd_write_timestamp(
+                self.cmd,
+                vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                self.queries,
+                1,
+            )
         };
         self.timing_recorded = true;
     }
 
-    fn barrier(&self, image: &GpuImage, from: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags), to: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags)) {
+    fn barrier(
+        &self,
+        image: &GpuImage,
+        from: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
+        to: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
+    ) {
         let barrier = vk::ImageMemoryBarrier::default()
             .old_layout(from.0)
             .new_layout(to.0)
@@ -138,8 +155,16 @@ impl Frame {
     pub fn prepare_upload(&mut self, image: &GpuImage) {
         self.barrier(
             image,
-            (vk::ImageLayout::UNDEFINED, vk::PipelineStageFlags::FRAGMENT_SHADER, vk::AccessFlags::empty()),
-            (vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
+            (
+                vk::ImageLayout::UNDEFINED,
+                vk::PipelineStageFlags::FRAGMENT_SHADER,
+                vk::AccessFlags::empty(),
+            ),
+            (
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                vk::PipelineStageFlags::TRANSFER,
+                vk::AccessFlags::TRANSFER_WRITE,
+            ),
         );
     }
 
@@ -159,8 +184,16 @@ impl Frame {
                 base_array_layer: layer,
                 layer_count: layers,
             })
-            .image_offset(vk::Offset3D { x: 0, y: 0, z: offset_z })
-            .image_extent(vk::Extent3D { width, height, depth: extent_depth });
+            .image_offset(vk::Offset3D {
+                x: 0,
+                y: 0,
+                z: offset_z,
+            })
+            .image_extent(vk::Extent3D {
+                width,
+                height,
+                depth: extent_depth,
+            });
         // SAFETY: recording; the buffer holds at least the region's bytes (the caller sized it)
         // and the image is in TRANSFER_DST layout after prepare_upload.
         unsafe {
@@ -178,14 +211,28 @@ impl Frame {
     pub fn finish_upload(&mut self, image: &GpuImage) {
         self.barrier(
             image,
-            (vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
-            (vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL, vk::PipelineStageFlags::FRAGMENT_SHADER, vk::AccessFlags::SHADER_READ),
+            (
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                vk::PipelineStageFlags::TRANSFER,
+                vk::AccessFlags::TRANSFER_WRITE,
+            ),
+            (
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                vk::PipelineStageFlags::FRAGMENT_SHADER,
+                vk::AccessFlags::SHADER_READ,
+            ),
         );
     }
 
     /// Clears the pipeline's target to transparent black and draws `vertex_count` vertices of
     /// slice triangles from `vertices`. The target ends in TRANSFER_SRC layout.
-    pub fn draw_slices(&mut self, pipeline: &SlicePipeline, vertices: &GpuBuffer, vertex_count: u32, push: &SlicePushConstants) {
+    pub fn draw_slices(
+        &mut self,
+        pipeline: &SlicePipeline,
+        vertices: &GpuBuffer,
+        vertex_count: u32,
+        push: &SlicePushConstants,
+    ) {
         let raw = &self.gpu.raw;
         let clear = [vk::ClearValue {
             color: vk::ClearColorValue { float32: [0.0; 4] },
@@ -202,7 +249,9 @@ impl Frame {
         // SAFETY: recording; render pass and framebuffer are alive and compatible.
         unsafe { raw.cmd_begin_render_pass(self.cmd, &begin, vk::SubpassContents::INLINE) };
         // SAFETY: recording inside the render pass the pipeline was made for.
-        unsafe { raw.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::GRAPHICS, pipeline.pipeline) };
+        unsafe {
+            raw.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::GRAPHICS, pipeline.pipeline)
+        };
         let viewport = vk::Viewport {
             x: 0.0,
             y: 0.0,
@@ -256,7 +305,11 @@ impl Frame {
                 base_array_layer: 0,
                 layer_count: 1,
             })
-            .image_extent(vk::Extent3D { width, height, depth });
+            .image_extent(vk::Extent3D {
+                width,
+                height,
+                depth,
+            });
         // SAFETY: recording; the image is in TRANSFER_SRC layout (the render pass's final layout)
         // and the buffer is large enough for the whole image.
         unsafe {
@@ -300,10 +353,12 @@ impl Frame {
         {
             let queue = self.gpu.queue();
             // SAFETY: the queue lock is held; the buffer is executable; the fence is unsignalled.
-            unsafe { raw.queue_submit(*queue, &[submit], self.fence) }.map_err(GpuError::vk("vkQueueSubmit"))?;
+            unsafe { raw.queue_submit(*queue, &[submit], self.fence) }
+                .map_err(GpuError::vk("vkQueueSubmit"))?;
         }
         // SAFETY: the fence was just submitted.
-        unsafe { raw.wait_for_fences(&[self.fence], true, u64::MAX) }.map_err(GpuError::vk("vkWaitForFences"))?;
+        unsafe { raw.wait_for_fences(&[self.fence], true, u64::MAX) }
+            .map_err(GpuError::vk("vkWaitForFences"))?;
         // SAFETY: the fence is signalled and not in use.
         unsafe { raw.reset_fences(&[self.fence]) }.map_err(GpuError::vk("vkResetFences"))?;
         let mut timing = FrameTiming::default();
@@ -311,7 +366,12 @@ impl Frame {
             let mut ticks = [0u64; 2];
             // SAFETY: both queries were written by the finished submission.
             let got = unsafe {
-                raw.get_query_pool_results(self.queries, 0, &mut ticks, vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT)
+                raw.get_query_pool_results(
+                    self.queries,
+                    0,
+                    &mut ticks,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
             };
             if got.is_ok() {
                 let period = self.gpu.info().timestamp_period as f64;

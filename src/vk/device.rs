@@ -141,15 +141,29 @@ impl Gpu {
                 // SAFETY: `raw` was enumerated from this live instance.
                 let props = unsafe { instance.raw.get_physical_device_properties(raw) };
                 // SAFETY: as above.
-                let families = unsafe { instance.raw.get_physical_device_queue_family_properties(raw) };
+                let families = unsafe {
+                    instance
+                        .raw
+                        .get_physical_device_queue_family_properties(raw)
+                };
                 let family = families
                     .iter()
                     .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
                     .map(|f| f as u32);
-                Candidate { index, raw, props, family }
+                Candidate {
+                    index,
+                    raw,
+                    props,
+                    family,
+                }
             })
             .collect();
-        let name_of = |c: &Candidate| c.props.device_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let name_of = |c: &Candidate| {
+            c.props
+                .device_name_as_c_str()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        };
         let usable: Vec<&Candidate> = candidates.iter().filter(|c| c.family.is_some()).collect();
         let chosen = match &desc.device {
             Some(wanted) => {
@@ -173,15 +187,25 @@ impl Gpu {
                 .min_by_key(|c| (type_rank(c.props.device_type), c.index))
                 .ok_or(GpuError::NoDevice)?,
         };
-        let family = chosen.family.expect("usable devices have a graphics family");
+        let family = chosen
+            .family
+            .expect("usable devices have a graphics family");
         // SAFETY: the physical device is alive.
-        let device_extensions = unsafe { instance.raw.enumerate_device_extension_properties(chosen.raw) }
-            .map_err(GpuError::vk("vkEnumerateDeviceExtensionProperties"))?;
+        let device_extensions = unsafe {
+            instance
+                .raw
+                .enumerate_device_extension_properties(chosen.raw)
+        }
+        .map_err(GpuError::vk("vkEnumerateDeviceExtensionProperties"))?;
         let memory_budget_extension = device_extensions
             .iter()
             .any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::memory_budget::NAME));
         // SAFETY: as above.
-        let families = unsafe { instance.raw.get_physical_device_queue_family_properties(chosen.raw) };
+        let families = unsafe {
+            instance
+                .raw
+                .get_physical_device_queue_family_properties(chosen.raw)
+        };
         let timestamps = families[family as usize].timestamp_valid_bits > 0
             && chosen.props.limits.timestamp_period > 0.0;
 
@@ -345,7 +369,9 @@ impl Gpu {
     /// Names an object for validation messages and debuggers; a no-op without debug utils.
     pub(crate) fn name_object<H: vk::Handle>(&self, handle: H, name: &str) {
         let Some(du) = &self.debug_utils else { return };
-        let Ok(name) = std::ffi::CString::new(name) else { return };
+        let Ok(name) = std::ffi::CString::new(name) else {
+            return;
+        };
         let info = vk::DebugUtilsObjectNameInfoEXT::default()
             .object_handle(handle)
             .object_name(&name);
@@ -353,20 +379,19 @@ impl Gpu {
         let _ = unsafe { du.set_debug_utils_object_name(&info) };
     }
 
-    /// Deliberately makes one invalid call that the validation layer reports and that drivers
-    /// ignore (naming a null handle as an unknown object type), so that a test can prove the
-    /// layer and the messenger are live.
+    /// Deliberately makes one invalid call that the validation layer reports and that is
+    /// harmless either way: a sampler with anisotropy while the samplerAnisotropy feature is off
+    /// (VUID-VkSamplerCreateInfo-anisotropyEnable-01070). A test uses it to prove that the layer
+    /// and the messenger are live.
     pub fn provoke_validation_canary(&self) {
-        let Some(du) = &self.debug_utils else { return };
-        let info = vk::DebugUtilsObjectNameInfoEXT {
-            object_type: vk::ObjectType::UNKNOWN,
-            object_handle: 0,
-            p_object_name: c"canary".as_ptr(),
-            ..Default::default()
-        };
-        // SAFETY: all pointers in `info` are valid; the handle is deliberately null, which the
-        // layer reports (VUID-VkDebugUtilsObjectNameInfoEXT-objectType-02589).
-        let _ = unsafe { du.set_debug_utils_object_name(&info) };
+        let info = vk::SamplerCreateInfo::default()
+            .anisotropy_enable(true)
+            .max_anisotropy(1.0);
+        // SAFETY: the device is alive and `info` is complete; only the feature is missing.
+        if let Ok(sampler) = unsafe { self.raw.create_sampler(&info, None) } {
+            // SAFETY: the sampler was just made and is unused.
+            unsafe { self.raw.destroy_sampler(sampler, None) };
+        }
     }
 
     pub fn wait_idle(&self) -> Result<(), GpuError> {

@@ -19,7 +19,11 @@ pub struct ValidationMessage {
 
 impl std::fmt::Display for ValidationMessage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "[{:?} {:?}] {}: {}", self.severity, self.kind, self.id_name, self.text)
+        write!(
+            f,
+            "[{:?} {:?}] {}: {}",
+            self.severity, self.kind, self.id_name, self.text
+        )
     }
 }
 
@@ -70,7 +74,9 @@ unsafe extern "system" fn on_message(
             String::new()
         } else {
             // SAFETY: non-null strings in the callback data are NUL-terminated and live for the call.
-            unsafe { CStr::from_ptr(ptr) }.to_string_lossy().into_owned()
+            unsafe { CStr::from_ptr(ptr) }
+                .to_string_lossy()
+                .into_owned()
         }
     };
     let message = ValidationMessage {
@@ -80,7 +86,8 @@ unsafe extern "system" fn on_message(
         text: text(data.p_message),
     };
     let serious = severity.intersects(
-        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+            | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
     );
     if serious {
         log::warn!("vulkan: {message}");
@@ -130,7 +137,11 @@ impl Instance {
             .application_version(1)
             .engine_name(c"volslice")
             .api_version(vk::API_VERSION_1_2);
-        let layer_names = if validation { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
+        let layer_names = if validation {
+            vec![VALIDATION_LAYER.as_ptr()]
+        } else {
+            vec![]
+        };
         let mut extension_names = Vec::new();
         if has_debug_utils || validation {
             extension_names.push(ash::ext::debug_utils::NAME.as_ptr());
@@ -150,7 +161,8 @@ impl Instance {
             .pfn_user_callback(Some(on_message))
             .user_data(Arc::as_ptr(&sink).cast_mut().cast());
         let enabled_features = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
-        let mut features = vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_features);
+        let mut features =
+            vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_features);
         let mut info = vk::InstanceCreateInfo::default()
             .application_info(&app)
             .enabled_layer_names(&layer_names)
@@ -164,21 +176,30 @@ impl Instance {
             if result == vk::Result::ERROR_INCOMPATIBLE_DRIVER {
                 GpuError::NoDevice
             } else {
-                GpuError::Vulkan { call: "vkCreateInstance", result }
+                GpuError::Vulkan {
+                    call: "vkCreateInstance",
+                    result,
+                }
             }
         })?;
         let debug_utils = (has_debug_utils || validation)
             .then(|| ash::ext::debug_utils::Instance::new(&entry, &raw));
         let mut messenger = vk::DebugUtilsMessengerEXT::null();
         if let (true, Some(du)) = (validation, &debug_utils) {
-            let info = vk::DebugUtilsMessengerCreateInfoEXT { p_next: std::ptr::null(), ..messenger_info };
+            let info = vk::DebugUtilsMessengerCreateInfoEXT {
+                p_next: std::ptr::null(),
+                ..messenger_info
+            };
             // SAFETY: the instance is alive and the sink behind `user_data` outlives the messenger.
             match unsafe { du.create_debug_utils_messenger(&info, None) } {
                 Ok(m) => messenger = m,
                 Err(result) => {
                     // SAFETY: nothing was created from `raw` yet.
                     unsafe { raw.destroy_instance(None) };
-                    return Err(GpuError::Vulkan { call: "vkCreateDebugUtilsMessengerEXT", result });
+                    return Err(GpuError::Vulkan {
+                        call: "vkCreateDebugUtilsMessengerEXT",
+                        result,
+                    });
                 }
             }
         }

@@ -35,7 +35,13 @@ pub struct ImageDesc {
 }
 
 impl ImageDesc {
-    fn new(kind: ImageKind, format: vk::Format, extent: [u32; 3], category: Category, name: &str) -> Self {
+    fn new(
+        kind: ImageKind,
+        format: vk::Format,
+        extent: [u32; 3],
+        category: Category,
+        name: &str,
+    ) -> Self {
         ImageDesc {
             kind,
             format,
@@ -70,7 +76,11 @@ impl ImageDesc {
         vk::ImageCreateInfo::default()
             .image_type(image_type)
             .format(self.format)
-            .extent(vk::Extent3D { width, height, depth })
+            .extent(vk::Extent3D {
+                width,
+                height,
+                depth,
+            })
             .mip_levels(1)
             .array_layers(self.layers)
             .samples(vk::SampleCountFlags::TYPE_1)
@@ -165,7 +175,9 @@ impl GpuBuffer {
     }
     pub fn mapped(&self) -> &[u8] {
         let (allocation, _) = self.memory.as_ref().expect("a live buffer has memory");
-        &allocation.mapped_slice().expect("host-visible allocations are mapped")[..self.size as usize]
+        &allocation
+            .mapped_slice()
+            .expect("host-visible allocations are mapped")[..self.size as usize]
     }
 }
 
@@ -190,7 +202,9 @@ impl Gpu {
         name: &str,
     ) -> Result<(Allocation, Reservation), GpuError> {
         let mut memory = self.memory();
-        let reservation = memory.ledger.try_reserve(requirements.size, category, name)?;
+        let reservation = memory
+            .ledger
+            .try_reserve(requirements.size, category, name)?;
         let desc = AllocationCreateDesc {
             name,
             requirements,
@@ -231,7 +245,8 @@ impl Gpu {
     pub fn image_bytes(&self, desc: &ImageDesc) -> Result<u64, GpuError> {
         let info = desc.create_info();
         // SAFETY: `info` is a complete create-info; the image is destroyed below.
-        let raw = unsafe { self.raw.create_image(&info, None) }.map_err(GpuError::vk("vkCreateImage"))?;
+        let raw =
+            unsafe { self.raw.create_image(&info, None) }.map_err(GpuError::vk("vkCreateImage"))?;
         // SAFETY: `raw` is alive.
         let requirements = unsafe { self.raw.get_image_memory_requirements(raw) };
         // SAFETY: `raw` is unused and unbound.
@@ -246,7 +261,8 @@ impl Gpu {
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: `info` is complete; the buffer is destroyed below.
-        let raw = unsafe { self.raw.create_buffer(&info, None) }.map_err(GpuError::vk("vkCreateBuffer"))?;
+        let raw = unsafe { self.raw.create_buffer(&info, None) }
+            .map_err(GpuError::vk("vkCreateBuffer"))?;
         // SAFETY: `raw` is alive.
         let requirements = unsafe { self.raw.get_buffer_memory_requirements(raw) };
         // SAFETY: `raw` is unused and unbound.
@@ -265,7 +281,9 @@ impl Gpu {
             let limit = match desc.kind {
                 ImageKind::D3 => self.info().max_image_dimension_3d,
                 ImageKind::D1 if axis == 0 => self.info().max_image_dimension_1d,
-                ImageKind::D2 | ImageKind::D2Array if axis < 2 => self.info().max_image_dimension_2d,
+                ImageKind::D2 | ImageKind::D2Array if axis < 2 => {
+                    self.info().max_image_dimension_2d
+                }
                 _ => u32::MAX,
             };
             if side > limit {
@@ -277,7 +295,8 @@ impl Gpu {
         }
         let info = desc.create_info();
         // SAFETY: `info` borrows nothing; the device is alive.
-        let raw = unsafe { self.raw.create_image(&info, None) }.map_err(GpuError::vk("vkCreateImage"))?;
+        let raw =
+            unsafe { self.raw.create_image(&info, None) }.map_err(GpuError::vk("vkCreateImage"))?;
         let destroy_image = |gpu: &Gpu| {
             // SAFETY: `raw` is unbound or its memory is freed after; no submission uses it.
             unsafe { gpu.raw.destroy_image(raw, None) }
@@ -300,11 +319,17 @@ impl Gpu {
         // SAFETY: the allocation is alive until `free_memory`, which runs after the image is destroyed.
         let device_memory = unsafe { allocation.memory() };
         // SAFETY: the allocation was made for `raw`'s requirements and is unbound.
-        let bound = unsafe { self.raw.bind_image_memory(raw, device_memory, allocation.offset()) };
+        let bound = unsafe {
+            self.raw
+                .bind_image_memory(raw, device_memory, allocation.offset())
+        };
         if let Err(result) = bound {
             destroy_image(self);
             self.free_memory(allocation, reservation);
-            return Err(GpuError::Vulkan { call: "vkBindImageMemory", result });
+            return Err(GpuError::Vulkan {
+                call: "vkBindImageMemory",
+                result,
+            });
         }
         let aspect = vk::ImageAspectFlags::COLOR;
         let view_info = vk::ImageViewCreateInfo::default()
@@ -324,7 +349,10 @@ impl Gpu {
             Err(result) => {
                 destroy_image(self);
                 self.free_memory(allocation, reservation);
-                return Err(GpuError::Vulkan { call: "vkCreateImageView", result });
+                return Err(GpuError::Vulkan {
+                    call: "vkCreateImageView",
+                    result,
+                });
             }
         };
         self.name_object(raw, &desc.name);
@@ -345,7 +373,8 @@ impl Gpu {
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: `info` borrows nothing; the device is alive.
-        let raw = unsafe { self.raw.create_buffer(&info, None) }.map_err(GpuError::vk("vkCreateBuffer"))?;
+        let raw = unsafe { self.raw.create_buffer(&info, None) }
+            .map_err(GpuError::vk("vkCreateBuffer"))?;
         // SAFETY: `raw` is alive.
         let requirements = unsafe { self.raw.get_buffer_memory_requirements(raw) };
         let location = match desc.location {
@@ -369,12 +398,18 @@ impl Gpu {
         // SAFETY: the allocation is alive until `free_memory`, which runs after the buffer is destroyed.
         let device_memory = unsafe { allocation.memory() };
         // SAFETY: the allocation was made for `raw`'s requirements and is unbound.
-        let bound = unsafe { self.raw.bind_buffer_memory(raw, device_memory, allocation.offset()) };
+        let bound = unsafe {
+            self.raw
+                .bind_buffer_memory(raw, device_memory, allocation.offset())
+        };
         if let Err(result) = bound {
             // SAFETY: `raw` is unused; its memory is freed next.
             unsafe { self.raw.destroy_buffer(raw, None) };
             self.free_memory(allocation, reservation);
-            return Err(GpuError::Vulkan { call: "vkBindBufferMemory", result });
+            return Err(GpuError::Vulkan {
+                call: "vkBindBufferMemory",
+                result,
+            });
         }
         self.name_object(raw, &desc.name);
         Ok(GpuBuffer {

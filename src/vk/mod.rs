@@ -31,7 +31,10 @@ pub enum GpuError {
     #[error("the validation layer VK_LAYER_KHRONOS_validation is not installed (Debian/Ubuntu: apt-get install vulkan-validationlayers)")]
     NoValidationLayer,
     #[error("{call} failed: {result}")]
-    Vulkan { call: &'static str, result: vk::Result },
+    Vulkan {
+        call: &'static str,
+        result: vk::Result,
+    },
     #[error(transparent)]
     OverBudget(#[from] OverBudget),
     #[error("gpu-allocator: {0}")]

@@ -24,8 +24,12 @@ pub enum Compositing {
 impl Compositing {
     fn blend(self) -> vk::PipelineColorBlendAttachmentState {
         let (src, dst) = match self {
-            Compositing::BackToFront => (vk::BlendFactor::ONE, vk::BlendFactor::ONE_MINUS_SRC_ALPHA),
-            Compositing::FrontToBack => (vk::BlendFactor::ONE_MINUS_DST_ALPHA, vk::BlendFactor::ONE),
+            Compositing::BackToFront => {
+                (vk::BlendFactor::ONE, vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
+            }
+            Compositing::FrontToBack => {
+                (vk::BlendFactor::ONE_MINUS_DST_ALPHA, vk::BlendFactor::ONE)
+            }
         };
         vk::PipelineColorBlendAttachmentState::default()
             .blend_enable(true)
@@ -129,7 +133,8 @@ impl SlicePipeline {
                 src_stage_mask: vk::PipelineStageFlags::TRANSFER,
                 dst_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
                 src_access_mask: vk::AccessFlags::TRANSFER_READ,
-                dst_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE | vk::AccessFlags::COLOR_ATTACHMENT_READ,
+                dst_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE
+                    | vk::AccessFlags::COLOR_ATTACHMENT_READ,
                 dependency_flags: vk::DependencyFlags::empty(),
             },
             // Blending must finish before the readback copy.
@@ -256,7 +261,11 @@ impl SlicePipeline {
         unsafe { self.gpu.raw.update_descriptor_sets(&writes, &[]) };
     }
 
-    fn create_pipeline(&self, vert: vk::ShaderModule, frag: vk::ShaderModule) -> Result<vk::Pipeline, GpuError> {
+    fn create_pipeline(
+        &self,
+        vert: vk::ShaderModule,
+        frag: vk::ShaderModule,
+    ) -> Result<vk::Pipeline, GpuError> {
         let stages = [
             vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::VERTEX)
@@ -315,7 +324,10 @@ impl SlicePipeline {
                 .raw
                 .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
         }
-        .map_err(|(_, result)| GpuError::Vulkan { call: "vkCreateGraphicsPipelines", result })?;
+        .map_err(|(_, result)| GpuError::Vulkan {
+            call: "vkCreateGraphicsPipelines",
+            result,
+        })?;
         Ok(pipelines[0])
     }
 
@@ -327,8 +339,9 @@ impl SlicePipeline {
 impl Drop for SlicePipeline {
     fn drop(&mut self) {
         let raw = &self.gpu.raw;
-        // SAFETY (all below): each object was made from this device, is destroyed once, and no
-        // pending submission uses it (the renderer waits for its frames). Null handles are ignored.
+        // Each object below was made from this device, is destroyed once, and no pending
+        // submission uses it (the renderer waits for its frames). Null handles are ignored.
+        // SAFETY: see above.
         unsafe { raw.destroy_pipeline(self.pipeline, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_pipeline_layout(self.layout, None) };

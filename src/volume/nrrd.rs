@@ -28,9 +28,8 @@ pub fn read(path: &Path) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
     let err = |reason: String| VolumeError::new(&name, reason);
     let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-    let (header_text, data_offset) = split_header(&bytes).ok_or_else(|| {
-        err("not an NRRD file: it does not start with the magic NRRD000N".into())
-    })?;
+    let (header_text, data_offset) = split_header(&bytes)
+        .ok_or_else(|| err("not an NRRD file: it does not start with the magic NRRD000N".into()))?;
     let header = parse_header(header_text, path).map_err(err)?;
 
     let count = voxel_count(&name, header.dims)?;
@@ -48,11 +47,8 @@ pub fn read(path: &Path) -> Result<Volume, VolumeError> {
         None => (bytes[data_offset..].into(), name.clone()),
         Some(file) => {
             let detached = file.display().to_string();
-            let data = std::fs::read(file).map_err(|e| {
-                err(format!(
-                    "detached data file {detached} cannot be read: {e}"
-                ))
-            })?;
+            let data = std::fs::read(file)
+                .map_err(|e| err(format!("detached data file {detached} cannot be read: {e}")))?;
             (data.into(), detached)
         }
     };
@@ -61,15 +57,20 @@ pub fn read(path: &Path) -> Result<Volume, VolumeError> {
 
     let voxels = if header.gzip {
         let skipped = usize::try_from(header.byte_skip.max(0)).unwrap_or(usize::MAX);
-        let stream = payload.get(skipped..).ok_or_else(|| {
-            VolumeError::new(&payload_name, "fewer bytes than 'byte skip'")
-        })?;
+        let stream = payload
+            .get(skipped..)
+            .ok_or_else(|| VolumeError::new(&payload_name, "fewer bytes than 'byte skip'"))?;
         let mut decoded = Vec::new();
         flate2::read::MultiGzDecoder::new(stream)
             .take(expected as u64 + 1)
             .read_to_end(&mut decoded)
             .map_err(|e| VolumeError::new(&payload_name, format!("corrupt gzip data: {e}")))?;
-        check_length(&payload_name, decoded.len(), expected, "gzip stream decodes to")?;
+        check_length(
+            &payload_name,
+            decoded.len(),
+            expected,
+            "gzip stream decodes to",
+        )?;
         decoded
     } else {
         let start = if header.byte_skip < 0 {
@@ -81,16 +82,15 @@ pub fn read(path: &Path) -> Result<Volume, VolumeError> {
         check_length(&payload_name, data.len(), expected, "raw data holds")?;
         data.to_vec()
     };
-    let data = decode_voxels(&voxels, header.scalar_type, header.big_endian.unwrap_or(false));
+    let data = decode_voxels(
+        &voxels,
+        header.scalar_type,
+        header.big_endian.unwrap_or(false),
+    );
     Volume::new(name, header.dims, header.spacing, data, header.scalar_type)
 }
 
-fn check_length(
-    source: &str,
-    got: usize,
-    expected: usize,
-    what: &str,
-) -> Result<(), VolumeError> {
+fn check_length(source: &str, got: usize, expected: usize, what: &str) -> Result<(), VolumeError> {
     use std::cmp::Ordering;
     match got.cmp(&expected) {
         Ordering::Equal => Ok(()),
@@ -178,7 +178,9 @@ fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
             continue;
         }
         if vector == "none" {
-            return Err("'space directions' with a 'none' axis: only 3 spatial axes are read".into());
+            return Err(
+                "'space directions' with a 'none' axis: only 3 spatial axes are read".into(),
+            );
         }
         let inner = vector.trim_start_matches('(');
         let comps: Vec<f64> = inner
@@ -187,13 +189,11 @@ fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
             .collect::<Result<_, _>>()
             .map_err(|_| format!("'space directions: {value}' is malformed"))?;
         let length = comps.iter().map(|c| c * c).sum::<f64>().sqrt();
-        let off_axis = comps
-            .iter()
-            .filter(|c| c.abs() > 1e-6 * length)
-            .count()
-            > 1;
+        let off_axis = comps.iter().filter(|c| c.abs() > 1e-6 * length).count() > 1;
         if off_axis {
-            log::warn!("space directions {vector}) are oblique: only their lengths are used as spacing");
+            log::warn!(
+                "space directions {vector}) are oblique: only their lengths are used as spacing"
+            );
         }
         lengths.push(length);
     }
@@ -223,9 +223,11 @@ fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
         match field.trim() {
             "type" => scalar_type = Some(parse_type(value)?),
             "dimension" => {
-                dimension = Some(value.parse::<usize>().map_err(|_| {
-                    format!("'dimension: {value}' is not a number")
-                })?)
+                dimension = Some(
+                    value
+                        .parse::<usize>()
+                        .map_err(|_| format!("'dimension: {value}' is not a number"))?,
+                )
             }
             "sizes" => sizes = Some(parse_numbers::<usize>("sizes", value)?),
             "spacings" => spacing = Some(parse_numbers::<f64>("spacings", value)?),
@@ -271,7 +273,9 @@ fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
     let scalar_type = scalar_type.ok_or("the header has no 'type:'")?;
     let dimension = dimension.ok_or("the header has no 'dimension:'")?;
     if dimension != 3 {
-        return Err(format!("dimension {dimension}: only 3D scalar volumes are read"));
+        return Err(format!(
+            "dimension {dimension}: only 3D scalar volumes are read"
+        ));
     }
     let sizes = sizes.ok_or("the header has no 'sizes:'")?;
     let dims: [usize; 3] = sizes

@@ -21,7 +21,10 @@ pub const MAX_N: usize = 1024;
 pub fn from_spec(spec: &str) -> Result<Volume, VolumeError> {
     let source = format!("synthetic:{spec}");
     let (name, n) = spec.split_once(':').ok_or_else(|| {
-        VolumeError::new(&source, "expected synthetic:NAME:N, e.g. synthetic:marschner-lobb:41")
+        VolumeError::new(
+            &source,
+            "expected synthetic:NAME:N, e.g. synthetic:marschner-lobb:41",
+        )
     })?;
     let n: usize = n
         .parse()
@@ -36,7 +39,10 @@ pub fn from_spec(spec: &str) -> Result<Volume, VolumeError> {
         other => {
             return Err(VolumeError::new(
                 &source,
-                format!("unknown synthetic volume '{other}' (one of {})", NAMES.join(", ")),
+                format!(
+                    "unknown synthetic volume '{other}' (one of {})",
+                    NAMES.join(", ")
+                ),
             ))
         }
     };
@@ -57,8 +63,14 @@ fn sample(label: &str, n: usize, field: fn(f64, f64, f64) -> f64) -> Volume {
                 }
             }
         });
-    Volume::new(label, [n; 3], [1.0; 3], VoxelData::U8(voxels), ScalarType::U8)
-        .expect("synthetic volumes are well-formed by construction")
+    Volume::new(
+        label,
+        [n; 3],
+        [1.0; 3],
+        VoxelData::U8(voxels),
+        ScalarType::U8,
+    )
+    .expect("synthetic volumes are well-formed by construction")
 }
 
 /// Marschner & Lobb (1994), f_M = 6, α = 0.25.
@@ -114,7 +126,9 @@ mod tests {
     #[test]
     fn marschner_lobb_matches_formula_at_a_voxel() {
         let v = from_spec("marschner-lobb:41").unwrap();
-        let VoxelData::U8(data) = v.data() else { panic!() };
+        let VoxelData::U8(data) = v.data() else {
+            panic!()
+        };
         // Voxel (20, 20, 20) sits at the origin: ρ = (1 − 0 + 0.25(1 + cos(12π))) / 2.5 = 0.6.
         assert_eq!(data[v.index(20, 20, 20)], (255.0f64 * 0.6).round() as u8);
         let (i, j, k) = (3, 17, 30);

@@ -1,0 +1,99 @@
+//! Keeps the layering of ARCHITECTURE.md: the CPU modules never import Vulkan, the renderer,
+//! or winit, and only `vk` holds `unsafe`.
+
+use std::path::Path;
+
+const CPU_MODULES: [&str; 10] = [
+    "src/volume",
+    "src/transfer.rs",
+    "src/camera.rs",
+    "src/scene.rs",
+    "src/slicing.rs",
+    "src/reference.rs",
+    "src/residency.rs",
+    "src/metrics.rs",
+    "src/units.rs",
+    "src/error.rs",
+];
+const FORBIDDEN_IN_CPU: [&str; 6] = [
+    "ash::",
+    "gpu_allocator",
+    "winit",
+    "crate::vk",
+    "crate::render",
+    "unsafe",
+];
+
+fn rust_files(path: &Path, out: &mut Vec<std::path::PathBuf>) {
+    if path.is_dir() {
+        for entry in std::fs::read_dir(path).unwrap() {
+            rust_files(&entry.unwrap().path(), out);
+        }
+    } else if path.extension().is_some_and(|e| e == "rs") {
+        out.push(path.to_path_buf());
+    }
+}
+
+#[test]
+fn cpu_modules_do_not_touch_vulkan() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    for module in CPU_MODULES {
+        rust_files(&root.join(module), &mut files);
+    }
+    assert!(files.len() >= 12, "module list out of date: {files:?}");
+    for file in files {
+        let text = std::fs::read_to_string(&file).unwrap();
+        // error.rs is the composition point: it may name vk::GpuError, nothing else.
+        let forbidden: &[&str] = if file.ends_with("error.rs") {
+            &["ash::", "gpu_allocator", "winit", "unsafe"]
+        } else {
+            &FORBIDDEN_IN_CPU
+        };
+        for word in forbidden {
+            assert!(!text.contains(word), "{} mentions `{word}`", file.display());
+        }
+        assert!(
+            text.starts_with("//!"),
+            "{} does not open with a //! line",
+            file.display()
+        );
+    }
+}
+
+#[test]
+fn unsafe_lives_only_in_vk() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    rust_files(&root.join("src"), &mut files);
+    for file in files {
+        let text = std::fs::read_to_string(&file).unwrap();
+        let in_vk = file.components().any(|c| c.as_os_str() == "vk");
+        if !in_vk {
+            assert!(
+                !text.contains("unsafe {") && !text.contains("unsafe fn"),
+                "{} has unsafe outside vk/",
+                file.display()
+            );
+        } else {
+            // Every unsafe block carries a SAFETY comment within the three lines above it.
+            let lines: Vec<&str> = text.lines().collect();
+            for (i, line) in lines.iter().enumerate() {
+                if line.contains("unsafe {") && !line.trim_start().starts_with("//") {
+                    let window = &lines[i.saturating_sub(3)..=i];
+                    assert!(
+                        window.iter().any(|l| l.contains("SAFETY")),
+                        "{}:{}: unsafe without a SAFETY line",
+                        file.display(),
+                        i + 1
+                    );
+                }
+            }
+        }
+        assert!(
+            text.starts_with("//!"),
+            "{} does not open with a //! line",
+            file.display()
+        );
+    }
+}

@@ -1,0 +1,167 @@
+//! The `volslice` binary end to end: info, render with a report, frame timing, and the errors a
+//! user sees for bad input (one line, naming the file or flag and the reason, exit status 1).
+
+use std::process::{Command, Output};
+
+fn volslice(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(args)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn info_describes_a_volume() {
+    let out = volslice(&["info", "synthetic:marschner-lobb:41"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("41 × 41 × 41"), "{text}");
+    assert!(text.contains("histogram"), "{text}");
+}
+
+#[test]
+fn render_writes_png_and_report_without_validation_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("sphere.png");
+    let json = dir.path().join("report.json");
+    let out = volslice(&[
+        "render",
+        "synthetic:sphere:32",
+        "--size",
+        "96x64",
+        "--tf",
+        "grayscale",
+        "--step",
+        "0.5",
+        "-o",
+        png.to_str().unwrap(),
+        "--report",
+        json.to_str().unwrap(),
+        "--budget",
+        "64MiB",
+        "--frames",
+        "4",
+    ]);
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("vulkan:"), "validation messages: {err}");
+    assert!(
+        err.contains("device 0:"),
+        "the device choice is printed: {err}"
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("median"),
+        "--frames prints a median"
+    );
+    let image = image::open(&png).unwrap();
+    assert_eq!((image.width(), image.height()), (96, 64));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["budget"], 64 << 20);
+    assert!(report["peak"].as_u64().unwrap() <= 64 << 20);
+    assert!(report["allocator_reserved_peak"].as_u64().unwrap() <= 64 << 20);
+    for category in ["volume", "lut", "target", "staging", "geometry"] {
+        assert!(
+            report["categories"][category].is_u64(),
+            "category {category} missing: {report}"
+        );
+    }
+    assert!(report["categories"]["volume"].as_u64().unwrap() >= 32 * 32 * 32);
+    assert!(report["driver_heaps_note"].is_string());
+}
+
+#[test]
+fn scene_file_renders_and_flags_override_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.json");
+    std::fs::write(
+        &scene,
+        r#"{"volume": "synthetic:marschner-lobb:24", "image": [40, 30], "tf": "ramp",
+        "camera": {"eye": [0, -80, 10], "up": [0, 0, 1]}, "background": [1, 1, 1]}"#,
+    )
+    .unwrap();
+    let png = dir.path().join("s.png");
+    let out = volslice(&[
+        "render",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--size",
+        "50x20",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let image = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(image.dimensions(), (50, 20));
+    assert_eq!(
+        image.get_pixel(0, 0).0,
+        [255, 255, 255],
+        "the scene's white background"
+    );
+}
+
+#[test]
+fn bad_input_is_one_clear_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("typo.json");
+    std::fs::write(&scene, r#"{"volume": "synthetic:sphere:8", "colour": 1}"#).unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["info".into(), "/nonexistent/head.nrrd".into()],
+            "/nonexistent/head.nrrd",
+        ),
+        (
+            vec![
+                "render".into(),
+                "--scene".into(),
+                scene.display().to_string(),
+            ],
+            "unknown field `colour`",
+        ),
+        (
+            vec![
+                "render".into(),
+                "synthetic:sphere:16".into(),
+                "--budget".into(),
+                "64KiB".into(),
+            ],
+            "minimum",
+        ),
+        (
+            vec![
+                "render".into(),
+                "synthetic:sphere:16".into(),
+                "--budget".into(),
+                "12MB".into(),
+            ],
+            "unknown unit",
+        ),
+        (
+            vec!["render".into(), "synthetic:nothing:16".into()],
+            "unknown synthetic volume",
+        ),
+        (
+            vec![
+                "info".into(),
+                dir.path().join("x.raw").display().to_string(),
+            ],
+            "--dims",
+        ),
+    ];
+    for (args, expected) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let out = volslice(&args);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("error: ") && err.contains(expected),
+            "{args:?}: expected '{expected}' in: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}

@@ -1,0 +1,88 @@
+//! Shared test fixtures: a validation-enforcing GPU, scenes, and image outputs for inspection.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use volslice::camera::Camera;
+use volslice::scene::{Scene, View};
+use volslice::transfer::TransferFunction;
+use volslice::vk::{Gpu, GpuDesc};
+use volslice::volume::Volume;
+
+/// Runs `body` on a GPU with the validation layer on, then checks that nothing still holds the
+/// GPU, that every object was freed (the layer reports leaks at vkDestroyDevice), and that the
+/// layer said nothing: any warning or error fails the test.
+pub fn with_gpu<R>(budget: u64, body: impl FnOnce(&Arc<Gpu>) -> R) -> R {
+    let gpu = Gpu::new(&GpuDesc {
+        validation: true,
+        device: None,
+        budget,
+    })
+    .expect("a Vulkan device with VK_LAYER_KHRONOS_validation (run the README's test command)");
+    let sink = gpu.validation_sink();
+    let result = body(&gpu);
+    assert_eq!(
+        Arc::strong_count(&gpu),
+        1,
+        "a resource outlived the test body"
+    );
+    let stats = gpu.memory_stats();
+    assert_eq!(
+        stats.held, 0,
+        "ledger still holds bytes after every resource was dropped"
+    );
+    drop(gpu);
+    let messages = sink.messages();
+    assert!(
+        messages.is_empty(),
+        "validation messages:\n{}",
+        messages
+            .iter()
+            .map(|m| m.to_string())
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    result
+}
+
+/// A view of `volume` from `eye_direction` at the framing distance, `size`² pixels.
+pub fn view_from(
+    volume: &Volume,
+    tf: &str,
+    eye_direction: [f64; 3],
+    up: [f64; 3],
+    size: u32,
+    step: f64,
+) -> View {
+    let scene = Scene {
+        tf: TransferFunction::preset(tf).expect("preset"),
+        image: [size, size],
+        step_voxels: step,
+        ..Scene::default()
+    };
+    let mut view = scene.view(volume);
+    let framing = Camera::framing(volume.extent(), size, size);
+    let distance = framing.eye.length();
+    view.camera = Camera {
+        eye: glam::DVec3::from(eye_direction).normalize() * distance,
+        target: glam::DVec3::ZERO,
+        up: up.into(),
+        fov_y_deg: framing.fov_y_deg,
+        width: size,
+        height: size,
+    };
+    view
+}
+
+/// Where tests write images for a person to look at (ignored by git).
+pub fn output_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/output");
+    std::fs::create_dir_all(&dir).expect("tests/output is writable");
+    dir
+}
+
+/// `../shared/data` beside the repository, if it is there (CI has it).
+pub fn shared_data() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    dir.join("manifest.json").exists().then_some(dir)
+}

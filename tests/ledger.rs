@@ -1,0 +1,132 @@
+//! The device-memory ledger on a real device: typed refusals that leave nothing allocated,
+//! agreement with gpu-allocator's reserved bytes, and a render at exactly the minimum budget.
+
+mod common;
+
+use common::{view_from, with_gpu};
+use volslice::metrics::max_abs_diff;
+use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::residency::Category;
+use volslice::vk::{Format, GpuError, ImageDesc};
+use volslice::volume::synthetic;
+use volslice::Error;
+
+#[test]
+fn an_image_over_budget_is_refused_with_the_figures_and_nothing_made() {
+    with_gpu(1 << 20, |gpu| {
+        let small = gpu
+            .create_image(ImageDesc::new_3d(
+                Format::R8_UNORM,
+                [32, 32, 32],
+                Category::Volume,
+                "small",
+            ))
+            .unwrap();
+        let held = gpu.memory_stats().held;
+        assert_eq!(held, small.bytes());
+        let err = gpu
+            .create_image(ImageDesc::new_3d(
+                Format::R8_UNORM,
+                [128, 128, 128],
+                Category::Volume,
+                "big",
+            ))
+            .err()
+            .expect("2 MiB cannot fit in a 1 MiB budget");
+        let GpuError::OverBudget(over) = &err else {
+            panic!("expected OverBudget, got {err}")
+        };
+        assert_eq!(over.held, held);
+        assert_eq!(over.budget, 1 << 20);
+        assert!(over.requested >= 128 * 128 * 128);
+        assert!(err.to_string().contains("big"), "{err}");
+        let after = gpu.memory_stats();
+        assert_eq!(
+            (after.held, after.allocator_reserved),
+            (held, held),
+            "a refused image left memory behind"
+        );
+    });
+}
+
+#[test]
+fn a_budget_below_the_minimum_names_it_and_leaves_nothing_allocated() {
+    let volume = synthetic::from_spec("marschner-lobb:41").unwrap();
+    let view = view_from(&volume, "ramp", [0.3, 0.4, 1.0], [0.0, 1.0, 0.0], 128, 1.0);
+    with_gpu(200 << 10, |gpu| {
+        let err = SliceRenderer::new(gpu, &volume, &view, RenderOptions::default())
+            .err()
+            .expect("200 KiB is too small");
+        let Error::BudgetTooSmall {
+            budget, minimum, ..
+        } = &err
+        else {
+            panic!("expected BudgetTooSmall, got {err}")
+        };
+        assert_eq!(*budget, 200 << 10);
+        assert!(*minimum > *budget);
+        assert!(err.to_string().contains("minimum"), "{err}");
+        let stats = gpu.memory_stats();
+        assert_eq!(
+            (stats.held, stats.allocator_reserved, stats.allocations),
+            (0, 0, 0)
+        );
+    });
+}
+
+/// Parses the minimum out of a refusal, then renders at exactly that budget: the upload must
+/// go in chunks, the peak must not pass the budget, and the image must equal an unconstrained one.
+#[test]
+fn renders_at_exactly_the_minimum_budget_with_chunked_upload() {
+    let volume = synthetic::from_spec("marschner-lobb:96").unwrap();
+    let view = view_from(&volume, "ramp", [0.5, 0.3, 1.0], [0.0, 1.0, 0.0], 64, 1.0);
+    let reference = with_gpu(256 << 20, |gpu| {
+        let mut r = SliceRenderer::new(gpu, &volume, &view, RenderOptions::default()).unwrap();
+        r.render(&view).unwrap();
+        let stats = gpu.memory_stats();
+        assert_eq!(stats.held, stats.allocator_allocated);
+        assert_eq!(
+            stats.held, stats.allocator_reserved,
+            "reserved device memory differs from the ledger"
+        );
+        r.read_back(view.background).unwrap()
+    });
+    let minimum = with_gpu(1024, |gpu| {
+        match SliceRenderer::new(gpu, &volume, &view, RenderOptions::default()) {
+            Err(Error::BudgetTooSmall { minimum, .. }) => minimum,
+            Err(e) => panic!("unexpected {e}"),
+            Ok(_) => panic!("1 KiB cannot hold a renderer"),
+        }
+    });
+    assert!(
+        minimum < 96 * 96 * 96 + (1 << 20),
+        "the minimum {minimum} should not need the whole volume twice"
+    );
+    with_gpu(minimum, |gpu| {
+        let mut r = SliceRenderer::new(gpu, &volume, &view, RenderOptions::default()).unwrap();
+        r.render(&view).unwrap();
+        let image = r.read_back(view.background).unwrap();
+        let stats = gpu.memory_stats();
+        assert!(
+            stats.peak <= minimum,
+            "peak {} > budget {minimum}",
+            stats.peak
+        );
+        assert!(
+            stats.allocator_reserved_peak <= minimum,
+            "reserved peak {} > budget {minimum}",
+            stats.allocator_reserved_peak
+        );
+        // The volume (884 KiB) had to be staged in pieces: the whole of it never fit beside the rest.
+        let persistent = stats.held;
+        assert!(
+            persistent + r.volume_bytes() > minimum,
+            "the test no longer forces a chunked upload"
+        );
+        assert_eq!(
+            max_abs_diff(&image, &reference),
+            0,
+            "the tight-budget render differs"
+        );
+    });
+}

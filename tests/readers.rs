@@ -1,0 +1,278 @@
+//! Volume readers: NRRD (attached/detached, raw/gzip, either endianness, spacings or space
+//! directions, every listed type) and raw, their errors, and the shared scans' voxel hashes.
+
+mod common;
+
+use flate2::{write::GzEncoder, Compression};
+use sha2::{Digest, Sha256};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use volslice::volume::{self, RawLayout, ScalarType, VoxelData};
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut e = GzEncoder::new(Vec::new(), Compression::fast());
+    e.write_all(bytes).unwrap();
+    e.finish().unwrap()
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+fn nrrd(header: &str, data: &[u8]) -> Vec<u8> {
+    let mut bytes = format!("NRRD0004\n# written by the reader tests\n{header}\n").into_bytes();
+    bytes.extend_from_slice(data);
+    bytes
+}
+
+fn load(path: &Path) -> Result<volume::Volume, volume::VolumeError> {
+    volume::load(path.to_str().unwrap(), &RawLayout::default())
+}
+
+#[test]
+fn attached_raw_u16_little_endian() {
+    let dir = tempfile::tempdir().unwrap();
+    let values: Vec<u16> = (0..24).map(|i| i * 1000).collect();
+    let data: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let path = write(dir.path(), "a.nrrd", &nrrd("type: unsigned short\ndimension: 3\nsizes: 2 3 4\nspacings: 0.5 1 2\nendian: little\nencoding: raw\nkinds: domain domain domain\nlabel:=x\n", &data));
+    let v = load(&path).unwrap();
+    assert_eq!(v.dims(), [2, 3, 4]);
+    assert_eq!(v.spacing(), [0.5, 1.0, 2.0]);
+    assert_eq!(v.data(), &VoxelData::U16(values));
+    assert_eq!(v.source_type(), ScalarType::U16);
+}
+
+#[test]
+fn gzip_big_endian_i16_with_space_directions() {
+    let dir = tempfile::tempdir().unwrap();
+    let values: Vec<i16> = (0..8).map(|i| i * 300 - 1024).collect();
+    let data: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+    let header = "type: short\ndimension: 3\nspace: RAS\nsizes: 2 2 2\nspace directions: (0.9,0,0) (0,0.9,0) (0,0,1.5)\nspace origin: (0,0,0)\nendian: big\nencoding: gzip\n";
+    let path = write(dir.path(), "b.nrrd", &nrrd(header, &gzip(&data)));
+    let v = load(&path).unwrap();
+    assert_eq!(v.spacing(), [0.9, 0.9, 1.5]);
+    assert_eq!(v.data(), &VoxelData::I16(values));
+}
+
+#[test]
+fn every_listed_type_is_read_and_wide_types_become_f32() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, Vec<u8>, VoxelData); 6] = [
+        ("uchar", vec![1, 2], VoxelData::U8(vec![1, 2])),
+        ("int8", vec![0xff, 3], VoxelData::I16(vec![-1, 3])),
+        (
+            "uint",
+            [7u32, 9].iter().flat_map(|v| v.to_le_bytes()).collect(),
+            VoxelData::F32(vec![7.0, 9.0]),
+        ),
+        (
+            "int",
+            [-7i32, 9].iter().flat_map(|v| v.to_le_bytes()).collect(),
+            VoxelData::F32(vec![-7.0, 9.0]),
+        ),
+        (
+            "float",
+            [0.5f32, 2.0].iter().flat_map(|v| v.to_le_bytes()).collect(),
+            VoxelData::F32(vec![0.5, 2.0]),
+        ),
+        (
+            "double",
+            [0.25f64, -2.0]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect(),
+            VoxelData::F32(vec![0.25, -2.0]),
+        ),
+    ];
+    for (ty, data, expected) in cases {
+        let header =
+            format!("type: {ty}\ndimension: 3\nsizes: 2 1 1\nendian: little\nencoding: raw\n");
+        let path = write(dir.path(), &format!("{ty}.nrrd"), &nrrd(&header, &data));
+        assert_eq!(load(&path).unwrap().data(), &expected, "{ty}");
+    }
+}
+
+#[test]
+fn detached_header_reads_raw_and_gzip_data_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let data: Vec<u8> = (0..27).collect();
+    write(dir.path(), "vol.raw", &data);
+    write(dir.path(), "vol.raw.gz", &gzip(&data));
+    for (name, file, encoding) in [
+        ("r.nhdr", "vol.raw", "raw"),
+        ("g.nhdr", "vol.raw.gz", "gzip"),
+    ] {
+        let header = format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 3 3 3\nencoding: {encoding}\ndata file: {file}\n");
+        let path = write(dir.path(), name, header.as_bytes());
+        assert_eq!(
+            load(&path).unwrap().data(),
+            &VoxelData::U8(data.clone()),
+            "{name}"
+        );
+    }
+}
+
+fn assert_error(result: Result<volume::Volume, volume::VolumeError>, names: &Path, reason: &str) {
+    let err = result
+        .err()
+        .unwrap_or_else(|| panic!("{} should not load", names.display()));
+    let text = err.to_string();
+    assert!(
+        text.contains(&names.display().to_string()),
+        "error does not name the file: {text}"
+    );
+    assert!(
+        text.contains(reason),
+        "error does not say '{reason}': {text}"
+    );
+}
+
+#[test]
+fn bad_nrrd_files_are_named_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let head = "type: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n";
+    let truncated = write(d, "truncated.nrrd", &nrrd(head, &[0u8; 63]));
+    assert_error(load(&truncated), &truncated, "truncated");
+    let longer = write(d, "longer.nrrd", &nrrd(head, &[0u8; 65]));
+    assert_error(load(&longer), &longer, "more than");
+    let gz_head = "type: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: gzip\n";
+    let short_gz = write(d, "short.nrrd", &nrrd(gz_head, &gzip(&[0u8; 40])));
+    assert_error(load(&short_gz), &short_gz, "truncated");
+    let mut corrupt = gzip(&[7u8; 64]);
+    let middle = corrupt.len() / 2;
+    corrupt[middle..].iter_mut().for_each(|b| *b ^= 0x5a);
+    let corrupt_gz = write(d, "corrupt.nrrd", &nrrd(gz_head, &corrupt));
+    assert_error(load(&corrupt_gz), &corrupt_gz, "gzip");
+    let unknown = write(
+        d,
+        "unknown.nrrd",
+        &nrrd(
+            "type: int64\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n",
+            &[0u8; 8],
+        ),
+    );
+    assert_error(load(&unknown), &unknown, "unsupported type 'int64'");
+    let no_endian = write(
+        d,
+        "endian.nrrd",
+        &nrrd(
+            "type: short\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n",
+            &[0u8; 2],
+        ),
+    );
+    assert_error(load(&no_endian), &no_endian, "endian");
+    let missing = write(d, "missing.nhdr", b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: nowhere.raw\n");
+    assert_error(load(&missing), &missing, "nowhere.raw");
+    let not_nrrd = write(d, "not.nrrd", b"P5\n2 2\n255\n");
+    assert_error(load(&not_nrrd), &not_nrrd, "not an NRRD file");
+    let huge = write(
+        d,
+        "huge.nrrd",
+        &nrrd(
+            "type: float\ndimension: 3\nsizes: 60000 60000 60000\nendian: little\nencoding: gzip\n",
+            &gzip(&[0u8; 100]),
+        ),
+    );
+    assert_error(load(&huge), &huge, "truncated");
+    assert_error(
+        load(&d.join("absent.nrrd")),
+        &d.join("absent.nrrd"),
+        "No such file",
+    );
+}
+
+#[test]
+fn raw_files_need_a_layout_that_matches_their_length() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "v.raw", &[0u8, 1, 0, 2, 0, 3, 0, 4]);
+    let layout = RawLayout {
+        dims: Some([2, 2, 1]),
+        scalar_type: Some(ScalarType::U16),
+        spacing: Some([1.0, 2.0, 3.0]),
+        big_endian: true,
+    };
+    let v = volume::load(path.to_str().unwrap(), &layout).unwrap();
+    assert_eq!(v.data(), &VoxelData::U16(vec![1, 2, 3, 4]));
+    assert_eq!(v.spacing(), [1.0, 2.0, 3.0]);
+    let short = RawLayout {
+        dims: Some([2, 2, 2]),
+        ..layout.clone()
+    };
+    assert_error(
+        volume::load(path.to_str().unwrap(), &short),
+        &path,
+        "truncated",
+    );
+    let long = RawLayout {
+        dims: Some([1, 1, 1]),
+        ..layout.clone()
+    };
+    assert_error(
+        volume::load(path.to_str().unwrap(), &long),
+        &path,
+        "larger than stated",
+    );
+    assert_error(
+        volume::load(path.to_str().unwrap(), &RawLayout::default()),
+        &path,
+        "--dims",
+    );
+}
+
+/// Reads every scan in ../shared/data and compares dims, type, spacing and the SHA-256 of the
+/// decoded voxels with manifest.json. Skips (and says so) where that folder is absent.
+#[test]
+fn shared_scans_match_their_manifest() {
+    let Some(dir) = common::shared_data() else {
+        eprintln!("skipped: ../shared/data is not present");
+        return;
+    };
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    for entry in manifest.as_array().unwrap() {
+        let path = dir.join(entry["file"].as_str().unwrap());
+        let v = load(&path).unwrap();
+        let sizes: Vec<usize> = entry["sizes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s.as_u64().unwrap() as usize)
+            .collect();
+        assert_eq!(v.dims().to_vec(), sizes, "{}", path.display());
+        let spacing: Vec<f64> = entry["spacing_mm"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s.as_f64().unwrap())
+            .collect();
+        for (a, b) in v.spacing().iter().zip(&spacing) {
+            assert!(
+                (a - b).abs() < 1e-6,
+                "{}: spacing {:?} vs {spacing:?}",
+                path.display(),
+                v.spacing()
+            );
+        }
+        let digest = hex(&Sha256::digest(v.le_bytes()));
+        assert_eq!(
+            digest,
+            entry["voxel_sha256"].as_str().unwrap(),
+            "{}: voxel hash",
+            path.display()
+        );
+        let stats = &entry["stats"];
+        let (lo, hi) = v.value_range();
+        assert!(
+            (lo - stats["min"].as_f64().unwrap()).abs() < 1e-3
+                && (hi - stats["max"].as_f64().unwrap()).abs() < 1e-3
+        );
+        eprintln!("{}: {:?} {} ok", path.display(), v.dims(), v.source_type());
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}

@@ -1,0 +1,35 @@
+//! Proves the validation layer and the debug messenger are live on this machine: one deliberate
+//! invalid call must reach the sink. Every other GPU test fails on any message.
+
+use volslice::vk::{Gpu, GpuDesc};
+
+#[test]
+fn canary_reaches_the_sink() {
+    let gpu = Gpu::new(&GpuDesc {
+        validation: true,
+        device: None,
+        budget: 1 << 20,
+    })
+    .expect("validation layer installed (vulkan-validationlayers)");
+    assert!(gpu.validation_enabled());
+    let sink = gpu.validation_sink();
+    assert!(sink.messages().is_empty());
+    gpu.provoke_validation_canary();
+    let caught = sink.take();
+    assert!(
+        !caught.is_empty(),
+        "the validation layer did not report the canary: is it live?"
+    );
+    assert!(
+        caught
+            .iter()
+            .any(|m| m.id_name.contains("VUID") || m.text.contains("VUID")),
+        "unexpected messages: {caught:?}"
+    );
+    drop(gpu);
+    assert!(
+        sink.messages().is_empty(),
+        "teardown produced messages: {:?}",
+        sink.messages()
+    );
+}
