@@ -45,6 +45,35 @@ impl Camera {
         }
     }
 
+    /// A camera looking at the origin from `direction`, at the distance where a length `voxel`
+    /// covers `magnification` pixels at the origin (30° vertical field of view).
+    pub fn at_magnification(
+        direction: DVec3,
+        up: DVec3,
+        voxel: f64,
+        magnification: f64,
+        width: u32,
+        height: u32,
+    ) -> Camera {
+        let fov_y_deg: f64 = 30.0;
+        let footprint = voxel / magnification;
+        let distance = footprint * height as f64 / (2.0 * (fov_y_deg.to_radians() / 2.0).tan());
+        Camera {
+            eye: direction.normalize() * distance,
+            target: DVec3::ZERO,
+            up,
+            fov_y_deg,
+            width,
+            height,
+        }
+    }
+
+    /// The world size of one pixel at the target's distance.
+    pub fn pixel_footprint(&self) -> f64 {
+        let distance = (self.eye - self.target).length();
+        2.0 * distance * (self.fov_y_deg.to_radians() / 2.0).tan() / self.height as f64
+    }
+
     pub fn basis(&self) -> Basis {
         let forward = (self.target - self.eye).normalize();
         let right = forward.cross(self.up).normalize();
@@ -111,10 +140,17 @@ mod tests {
             let ndc = clip.truncate() / clip.w;
             let sx = (ndc.x + 1.0) / 2.0 * 64.0;
             let sy = (ndc.y + 1.0) / 2.0 * 32.0;
-            assert!((sx - (px as f64 + 0.5)).abs() < 1e-9, "{sx} vs {px}");
-            assert!((sy - (py as f64 + 0.5)).abs() < 1e-9, "{sy} vs {py}");
+            // The matrix is f32 (what the GPU gets): a thousandth of a pixel.
+            assert!((sx - (px as f64 + 0.5)).abs() < 1e-3, "{sx} vs {px}");
+            assert!((sy - (py as f64 + 0.5)).abs() < 1e-3, "{sy} vs {py}");
             assert!(ndc.z > 0.0 && ndc.z < 1.0);
         }
+    }
+
+    #[test]
+    fn magnification_sets_the_pixel_footprint() {
+        let cam = Camera::at_magnification(DVec3::Z, DVec3::Y, 0.5, 2.0, 100, 80);
+        assert!((cam.pixel_footprint() - 0.25).abs() < 1e-12);
     }
 
     #[test]

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use volslice::render::report::ResidencyReport;
 use volslice::render::{RenderOptions, SliceRenderer};
 use volslice::scene::{parse_tf, CameraSpec, Mode, Scene};
+use volslice::slicing::Intermediate;
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
 use volslice::volume::{self, RawLayout, ScalarType, Volume};
@@ -38,6 +39,30 @@ enum Command {
     Demo(DemoArgs),
     /// Describe a volume: dims, type, spacing, value range, histogram, bytes.
     Info(InfoArgs),
+    /// The paper's Figure 4 experiment: object-aligned slices without (left) and with (right)
+    /// intermediate slices, side by side, with each one's PSNR against the CPU reference.
+    Figure4(Figure4Args),
+}
+
+#[derive(Args)]
+struct Figure4Args {
+    /// Output PNG (two panels side by side).
+    #[arg(short, long, default_value = "figure4.png")]
+    output: PathBuf,
+    /// The volume.
+    #[arg(long, default_value = "synthetic:marschner-lobb:41")]
+    volume: String,
+    /// Pixels per voxel at the volume's centre.
+    #[arg(long, default_value_t = 4.0)]
+    magnification: f64,
+    /// Each panel's side in pixels.
+    #[arg(long, default_value_t = 360)]
+    size: u32,
+    /// Direction from the volume's centre to the eye.
+    #[arg(long, default_value = "0.8,0.3,1.0")]
+    direction: String,
+    #[command(flatten)]
+    gpu: GpuArgs,
 }
 
 #[derive(Args, Clone, Default)]
@@ -109,9 +134,14 @@ struct RenderArgs {
     /// Distance between slices in units of the smallest voxel spacing (default 1).
     #[arg(long)]
     step: Option<f64>,
-    /// Slicing mode: image (image-aligned planes through a 3D image) or object.
+    /// Slicing mode: image (image-aligned planes through a 3D image) or object (three stacks of
+    /// 2D slices, the one most facing the viewer drawn).
     #[arg(long)]
     mode: Option<String>,
+    /// Object-aligned mode: intermediate slices between stored slices, auto or 0..=15
+    /// (auto: about one slice per pixel footprint; 0: none).
+    #[arg(long)]
+    inter: Option<String>,
     /// Render N frames on an orbit about the camera's up axis and print the median frame time.
     #[arg(long)]
     frames: Option<u32>,
@@ -245,16 +275,26 @@ fn render_scene(
     output: &Path,
     frames: Option<u32>,
 ) -> Result<(), Error> {
-    if scene.mode == Mode::ObjectAligned {
-        return Err(Error::Scene("object-aligned mode is not built yet (its issue follows the foundation); use --mode image".into()));
-    }
     let gpu = open_gpu(gpu_args, scene.budget)?;
     let view = scene.view(volume);
-    let mut renderer = SliceRenderer::new(&gpu, volume, &view, RenderOptions::default())?;
+    let options = RenderOptions {
+        mode: scene.mode,
+        ..RenderOptions::default()
+    };
+    let mut renderer = SliceRenderer::new(&gpu, volume, &view, options)?;
     let stats = renderer.render(&view)?;
     let image = renderer.read_back(view.background)?;
     write_png(&image, output)?;
-    eprintln!("wrote {} ({} slices)", output.display(), stats.slices);
+    match stats.axis {
+        Some(axis) => eprintln!(
+            "wrote {} ({} slices from the {} stack, {} per stored slice)",
+            output.display(),
+            stats.slices,
+            ["x", "y", "z"][axis],
+            stats.subdivision
+        ),
+        None => eprintln!("wrote {} ({} slices)", output.display(), stats.slices),
+    }
     if let Some(n) = frames.filter(|&n| n > 0) {
         let mut gpu_ms = Vec::new();
         let mut wall_ms = Vec::new();
@@ -353,6 +393,10 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
             other => return Err(Error::Scene(format!("--mode {other}: image or object"))),
         };
     }
+    if let Some(inter) = &args.inter {
+        scene.inter =
+            Intermediate::parse(inter).map_err(|e| Error::Scene(format!("--inter {e}")))?;
+    }
     scene.validate().map_err(Error::Scene)?;
     let spec = scene.volume.clone().ok_or_else(|| {
         Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
@@ -370,6 +414,58 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
     };
     let volume = volume::load(DEMO_VOLUME, &RawLayout::default())?;
     render_scene(&scene, &volume, &args.gpu, &args.output, args.frames)
+}
+
+fn run_figure4(args: Figure4Args) -> Result<(), Error> {
+    let volume = volume::load(&args.volume, &RawLayout::default())?;
+    let scene = Scene {
+        tf: parse_tf("band").map_err(Error::Scene)?,
+        image: [args.size, args.size],
+        mode: Mode::ObjectAligned,
+        ..Scene::default()
+    };
+    let mut view = scene.view(&volume);
+    view.camera = volslice::camera::Camera::at_magnification(
+        glam::DVec3::from(triple::<f64>("direction", &args.direction)?),
+        glam::DVec3::Y,
+        volume.min_spacing(),
+        args.magnification,
+        args.size,
+        args.size,
+    );
+    let gpu = open_gpu(&args.gpu, None)?;
+    let options = RenderOptions {
+        mode: Mode::ObjectAligned,
+        ..RenderOptions::default()
+    };
+    let mut renderer = SliceRenderer::new(&gpu, &volume, &view, options)?;
+    let truth = volslice::reference::render(&volume, &view, 0.1);
+    let gap = 8;
+    let mut canvas =
+        image::RgbImage::from_pixel(2 * args.size + gap, args.size, image::Rgb([255, 255, 255]));
+    for (panel, inter) in [Intermediate::Fixed(0), Intermediate::Auto]
+        .into_iter()
+        .enumerate()
+    {
+        view.inter = inter;
+        let stats = renderer.render(&view)?;
+        let image = renderer.read_back(view.background)?;
+        println!(
+            "{}: {} slices per stored slice, PSNR {:.2} dB against the reference",
+            if panel == 0 { "inter 0" } else { "inter auto" },
+            stats.subdivision,
+            volslice::metrics::psnr(&image, &truth)
+        );
+        image::imageops::replace(
+            &mut canvas,
+            &image,
+            (panel as u32 * (args.size + gap)) as i64,
+            0,
+        );
+    }
+    write_png(&canvas, &args.output)?;
+    eprintln!("wrote {}", args.output.display());
+    write_report(&gpu, args.gpu.report.as_deref())
 }
 
 fn run_info(args: InfoArgs) -> Result<(), Error> {
@@ -414,6 +510,7 @@ fn main() -> ExitCode {
         Command::Render(args) => run_render(*args),
         Command::Demo(args) => run_demo(args),
         Command::Info(args) => run_info(args),
+        Command::Figure4(args) => run_figure4(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

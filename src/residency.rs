@@ -12,7 +12,10 @@ use std::fmt;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Category {
+    /// The 3D image of image-aligned mode.
     Volume,
+    /// The three 2D-array stacks of object-aligned mode.
+    Stacks,
     Lut,
     Target,
     Staging,
@@ -20,8 +23,9 @@ pub enum Category {
 }
 
 impl Category {
-    pub const ALL: [Category; 5] = [
+    pub const ALL: [Category; 6] = [
         Category::Volume,
+        Category::Stacks,
         Category::Lut,
         Category::Target,
         Category::Staging,
@@ -35,6 +39,7 @@ impl Category {
     pub fn name(self) -> &'static str {
         match self {
             Category::Volume => "volume",
+            Category::Stacks => "stacks",
             Category::Lut => "lut",
             Category::Target => "target",
             Category::Staging => "staging",

@@ -5,6 +5,7 @@
 //! fields are errors.
 
 use crate::camera::Camera;
+use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 use glam::DVec3;
@@ -66,7 +67,15 @@ struct SceneFile {
     background: Option<[f64; 3]>,
     step_voxels: Option<f64>,
     mode: Option<Mode>,
+    inter: Option<InterSpec>,
     budget: Option<String>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+enum InterSpec {
+    Count(u32),
+    Word(String),
 }
 
 /// A scene with its defaults filled in; the volume is still named, not loaded.
@@ -81,6 +90,8 @@ pub struct Scene {
     pub background: [f64; 3],
     pub step_voxels: f64,
     pub mode: Mode,
+    /// Intermediate slices between stored slices (object-aligned mode).
+    pub inter: Intermediate,
     pub budget: Option<u64>,
 }
 
@@ -96,6 +107,7 @@ impl Default for Scene {
             background: [0.0; 3],
             step_voxels: 1.0,
             mode: Mode::ImageAligned,
+            inter: Intermediate::Auto,
             budget: None,
         }
     }
@@ -110,6 +122,7 @@ pub struct View {
     pub tf: TransferFunction,
     pub background: [f64; 3],
     pub step_voxels: f64,
+    pub inter: Intermediate,
 }
 
 pub fn parse_tf(text: &str) -> Result<TransferFunction, String> {
@@ -174,6 +187,13 @@ impl Scene {
         }
         if let Some(mode) = file.mode {
             scene.mode = mode;
+        }
+        if let Some(inter) = file.inter {
+            scene.inter = match inter {
+                InterSpec::Count(n) => Intermediate::parse(&n.to_string()),
+                InterSpec::Word(w) => Intermediate::parse(&w),
+            }
+            .map_err(|e| format!("inter {e}"))?;
         }
         if let Some(budget) = file.budget {
             scene.budget = Some(crate::units::parse_bytes(&budget)?);
@@ -246,6 +266,7 @@ impl Scene {
             tf: self.tf.clone(),
             background: self.background,
             step_voxels: self.step_voxels,
+            inter: self.inter,
         }
     }
 }
@@ -260,11 +281,12 @@ mod tests {
             "tf": {"points": [[0,0,0,0,0],[1,1,1,1,0.5]]},
             "camera": {"eye": [0, -3, 0], "target": [0, 0, 0], "up": [0, 0, 1], "fov_y_deg": 30},
             "image": [320, 240], "background": [1, 1, 1], "step_voxels": 0.5,
-            "mode": "object-aligned", "budget": "64MiB"}"#;
+            "mode": "object-aligned", "inter": 2, "budget": "64MiB"}"#;
         let s = Scene::from_json(text, Path::new("/data")).unwrap();
         assert_eq!(s.volume.as_deref(), Some("/data/head.nrrd"));
         assert_eq!(s.image, [320, 240]);
         assert_eq!(s.mode, Mode::ObjectAligned);
+        assert_eq!(s.inter, Intermediate::Fixed(2));
         assert_eq!(s.budget, Some(64 << 20));
         assert_eq!(s.tf.points().len(), 2);
     }
@@ -278,6 +300,8 @@ mod tests {
         assert!(Scene::from_json(r#"{"image": [0, 4]}"#, base).is_err());
         assert!(Scene::from_json(r#"{"range": [3, 1]}"#, base).is_err());
         assert!(Scene::from_json(r#"{"budget": "12MB"}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"inter": "lots"}"#, base).is_err());
+        assert!(Scene::from_json(r#"{"inter": "auto"}"#, base).is_ok());
         assert!(Scene::from_json(r#"{"tf": "ramp", "mode": "image-aligned"}"#, base).is_ok());
     }
 }

@@ -1,17 +1,21 @@
-//! Proxy geometry for image-aligned slicing: planes perpendicular to the view direction, cut
-//! against the volume's box into convex 3–6-vertex polygons, ordered back to front. Pure CPU.
+//! Proxy geometry, ordered back to front. Pure CPU.
 //!
-//! Plane k is the set of points p with n·p = k·Δ, where n is the unit view direction and Δ the
-//! slice spacing: the planes are counted from the box centre, so they stay put in the volume as
-//! the camera moves along n and only the set of k in view changes.
+//! * Image-aligned: planes perpendicular to the view direction, cut against the volume's box
+//!   into convex 3–6-vertex polygons. Plane k is the set of points p with n·p = k·Δ, where n is
+//!   the unit view direction and Δ the slice spacing: the planes are counted from the box centre,
+//!   so they stay put in the volume as the camera moves and only the set of k in view changes.
+//! * Object-aligned: quads at the stored slices of the stack most parallel to the view, and
+//!   k − 1 intermediate quads between each pair at layer i + j/k (paper §3, eq. 8).
 
 use glam::DVec3;
 
-/// One slice: its plane offset k·Δ and its polygon, counter-clockwise about n.
+/// One slice: its plane offset, its polygon, and (object-aligned) its fractional layer in the
+/// stack; image-aligned slices have layer 0.
 #[derive(Clone, Debug)]
 pub struct Slice {
     pub offset: f64,
     pub polygon: Vec<DVec3>,
+    pub layer: f64,
 }
 
 /// The slices through the box [−extent/2, extent/2] perpendicular to `view_dir`, farthest first.
@@ -36,7 +40,11 @@ pub fn image_aligned(
         }
         let polygon = cut_box(half, n, offset);
         if polygon.len() >= 3 {
-            slices.push(Slice { offset, polygon });
+            slices.push(Slice {
+                offset,
+                polygon,
+                layer: 0.0,
+            });
         }
     }
     slices
@@ -96,17 +104,121 @@ pub fn cut_box(half: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
     points
 }
 
-/// Fan-triangulates polygons into a triangle list of f32 positions.
-pub fn triangulate(slices: &[Slice], out: &mut Vec<[f32; 3]>) {
+/// Fan-triangulates polygons into a triangle list of vertices (x, y, z, layer).
+pub fn triangulate(slices: &[Slice], out: &mut Vec<[f32; 4]>) {
     out.clear();
     for slice in slices {
         let p = &slice.polygon;
         for i in 1..p.len() - 1 {
             for q in [p[0], p[i], p[i + 1]] {
-                out.push(q.as_vec3().to_array());
+                out.push(q.as_vec3().extend(slice.layer as f32).to_array());
             }
         }
     }
+}
+
+/// How many slices to draw per stored slice in object-aligned mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Intermediate {
+    /// Enough that the spacing between drawn slices is about one pixel's footprint on screen
+    /// (and no coarser than the scene's step).
+    #[default]
+    Auto,
+    /// This many intermediate slices between each pair of stored slices (0 = none).
+    Fixed(u32),
+}
+
+/// The most slices drawn per stored slice: 15 intermediate slices.
+pub const MAX_SUBDIVISION: u32 = 16;
+
+impl Intermediate {
+    /// Parses `auto` or a count 0..=15.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        if text == "auto" {
+            return Ok(Intermediate::Auto);
+        }
+        match text.parse::<u32>() {
+            Ok(n) if n < MAX_SUBDIVISION => Ok(Intermediate::Fixed(n)),
+            _ => Err(format!("'{text}': auto or 0..={}", MAX_SUBDIVISION - 1)),
+        }
+    }
+}
+
+/// k, the number of drawn slices per stored slice along an axis of `axis_spacing`.
+/// `pixel_footprint` is the world size of one pixel at the volume's centre and `step` the
+/// scene's largest wanted distance between samples (step_voxels × smallest spacing).
+pub fn subdivision(
+    choice: Intermediate,
+    axis_spacing: f64,
+    pixel_footprint: f64,
+    step: f64,
+) -> u32 {
+    match choice {
+        Intermediate::Fixed(n) => n + 1,
+        Intermediate::Auto => {
+            // A small tolerance keeps exact 1× and 2× magnifications at 1 and 2.
+            let by_screen = (axis_spacing / pixel_footprint - 0.05).ceil();
+            let by_step = (axis_spacing / step - 0.05).ceil();
+            (by_screen.max(by_step).max(1.0) as u32).min(MAX_SUBDIVISION)
+        }
+    }
+}
+
+/// The stack (0 = x, 1 = y, 2 = z) whose axis is most parallel to `view_dir`. The `previous`
+/// stack is kept unless another axis is more parallel by more than `hysteresis` (relative), so
+/// that the choice does not flicker between two nearly equal axes.
+pub fn choose_axis(view_dir: DVec3, previous: Option<usize>, hysteresis: f64) -> usize {
+    let a = view_dir.normalize().abs().to_array();
+    let best = (0..3)
+        .max_by(|&i, &j| a[i].total_cmp(&a[j]))
+        .expect("three axes");
+    match previous {
+        Some(p) if a[best] <= a[p] * (1.0 + hysteresis) => p,
+        _ => best,
+    }
+}
+
+/// The quads of stack `axis`: stored slices at voxel centres, layer l ∈ [0, n − 1] at
+/// coordinate (l + ½)·s − E/2, with `k − 1` intermediate quads between neighbours, drawn far to
+/// near as seen from `eye` looking along `view_dir`. Each quad spans the box in the other axes.
+pub fn object_aligned(
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    axis: usize,
+    k: u32,
+    eye: DVec3,
+    view_dir: DVec3,
+) -> Vec<Slice> {
+    let extent = [0, 1, 2].map(|a| dims[a] as f64 * spacing[a]);
+    let half = DVec3::from(extent) * 0.5;
+    let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+    let count = (dims[axis] - 1) * k as usize + 1;
+    let direction = if view_dir[axis] >= 0.0 { 1.0 } else { -1.0 };
+    let mut slices: Vec<Slice> = (0..count)
+        .map(|i| {
+            let layer = i as f64 / k as f64;
+            let coordinate = (layer + 0.5) * spacing[axis] - half[axis];
+            let corner = |su: f64, sv: f64| {
+                let mut p = DVec3::ZERO;
+                p[axis] = coordinate;
+                p[u] = su * half[u];
+                p[v] = sv * half[v];
+                p
+            };
+            Slice {
+                offset: (coordinate - eye[axis]) * direction,
+                polygon: vec![
+                    corner(-1.0, -1.0),
+                    corner(1.0, -1.0),
+                    corner(1.0, 1.0),
+                    corner(-1.0, 1.0),
+                ],
+                layer,
+            }
+        })
+        .collect();
+    slices.sort_by(|a, b| b.offset.total_cmp(&a.offset));
+    slices
 }
 
 #[cfg(test)]
@@ -129,6 +241,59 @@ mod tests {
         assert!(s
             .iter()
             .all(|x| (x.offset / 0.1 - (x.offset / 0.1).round()).abs() < 1e-9));
+    }
+
+    #[test]
+    fn object_stack_has_intermediate_layers_far_to_near() {
+        let eye = DVec3::new(0.0, 0.0, -50.0);
+        let s = object_aligned([4, 5, 6], [1.0, 1.0, 2.0], 2, 3, eye, DVec3::Z);
+        assert_eq!(s.len(), 5 * 3 + 1);
+        // Looking along +z from below: the far slice is the highest layer.
+        assert_eq!(s[0].layer, 5.0);
+        assert_eq!(s.last().unwrap().layer, 0.0);
+        assert!((s[1].layer - (5.0 - 1.0 / 3.0)).abs() < 1e-12);
+        // Layer 0 sits at the first voxel centre: z = 0.5·2 − 6.
+        assert!(s
+            .last()
+            .unwrap()
+            .polygon
+            .iter()
+            .all(|p| (p.z + 5.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn axis_choice_has_hysteresis() {
+        let d = DVec3::new(1.0, 1.02, 0.1);
+        assert_eq!(choose_axis(d, None, 0.05), 1);
+        assert_eq!(
+            choose_axis(d, Some(0), 0.05),
+            0,
+            "within the hysteresis: keep x"
+        );
+        assert_eq!(choose_axis(DVec3::new(1.0, 1.2, 0.1), Some(0), 0.05), 1);
+    }
+
+    #[test]
+    fn auto_subdivision_follows_magnification() {
+        assert_eq!(subdivision(Intermediate::Auto, 1.0, 1.0, 1.0), 1);
+        assert_eq!(
+            subdivision(Intermediate::Auto, 1.0, 0.5, 1.0),
+            2,
+            "2× magnification"
+        );
+        assert_eq!(subdivision(Intermediate::Auto, 1.0, 0.3, 1.0), 4);
+        assert_eq!(
+            subdivision(Intermediate::Auto, 1.0, 4.0, 0.5),
+            2,
+            "the scene's step still holds"
+        );
+        assert_eq!(subdivision(Intermediate::Fixed(0), 1.0, 0.1, 1.0), 1);
+        assert_eq!(
+            subdivision(Intermediate::Auto, 1.0, 1e-6, 1.0),
+            MAX_SUBDIVISION
+        );
+        assert!(Intermediate::parse("16").is_err());
+        assert_eq!(Intermediate::parse("3"), Ok(Intermediate::Fixed(3)));
     }
 
     proptest! {

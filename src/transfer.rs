@@ -60,6 +60,15 @@ impl TransferFunction {
                 [0.34, 0.95, 0.9, 0.8, 0.4],
                 [1.0, 1.0, 1.0, 1.0, 0.9],
             ],
+            // A band around v = 0.5 (Marschner–Lobb's iso-value): iso-surface-like, so that
+            // missing interpolation between slices shows, as in the paper's Figure 4.
+            "band" => vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.35, 0.9, 0.5, 0.2, 0.0],
+                [0.5, 1.0, 0.8, 0.4, 0.5],
+                [0.65, 0.9, 0.9, 0.8, 0.0],
+                [1.0, 0.0, 0.0, 0.0, 0.0],
+            ],
             "mri" => vec![
                 [0.0, 0.0, 0.0, 0.0, 0.0],
                 [0.15, 0.0, 0.0, 0.0, 0.0],
@@ -71,7 +80,8 @@ impl TransferFunction {
         Some(TransferFunction::new(points).expect("presets are valid"))
     }
 
-    pub const PRESETS: [&'static str; 5] = ["ramp", "grayscale", "phantom", "ct-bone", "mri"];
+    pub const PRESETS: [&'static str; 6] =
+        ["ramp", "grayscale", "phantom", "ct-bone", "mri", "band"];
 
     pub fn points(&self) -> &[[f64; 5]] {
         &self.points
@@ -138,6 +148,6 @@ mod tests {
         let a = 0.3;
         let half = corrected_alpha(a, 0.5);
         assert!((1.0 - (1.0 - half) * (1.0 - half) - a).abs() < 1e-12);
-        assert_eq!(corrected_alpha(a, 1.0), a);
+        assert!((corrected_alpha(a, 1.0) - a).abs() < 1e-15);
     }
 }

@@ -165,3 +165,47 @@ fn bad_input_is_one_clear_line() {
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
 }
+
+#[test]
+fn object_mode_reports_the_three_stacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("o.png");
+    let json = dir.path().join("o.json");
+    let out = volslice(&[
+        "render",
+        "synthetic:marschner-lobb:20",
+        "--mode",
+        "object",
+        "--inter",
+        "2",
+        "--size",
+        "64x64",
+        "-o",
+        png.to_str().unwrap(),
+        "--report",
+        json.to_str().unwrap(),
+    ]);
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("3 per stored slice"),
+        "--inter 2 draws 3 slices per stored slice: {err}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(
+        report["categories"]["stacks"].as_u64().unwrap() >= 3 * 20 * 20 * 20,
+        "{report}"
+    );
+    assert_eq!(report["categories"]["volume"], 0);
+    let bad = volslice(&[
+        "render",
+        "synthetic:sphere:8",
+        "--mode",
+        "object",
+        "--inter",
+        "99",
+    ]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(stderr(&bad).contains("--inter"), "{}", stderr(&bad));
+}

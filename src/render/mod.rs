@@ -1,18 +1,20 @@
 //! The slice renderer: turns a `Volume` and a `View` into resident device images and per-frame
-//! commands (image-aligned slices, back to front), and reads frames back as images. Composes the
-//! CPU modules with `vk`; holds no `unsafe`.
+//! commands, and reads frames back as images. One renderer, two geometries: image-aligned planes
+//! through a 3D image, or object-aligned quads from three 2D-array stacks with intermediate
+//! slices; the target, blending and TF path are shared. Composes the CPU modules with `vk`;
+//! holds no `unsafe`.
 
 pub mod report;
 
 use crate::error::Error;
 use crate::residency::Category;
-use crate::scene::View;
+use crate::scene::{Mode, View};
 use crate::slicing;
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
     Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, SlicePipeline,
-    SlicePushConstants,
+    SlicePushConstants, SliceShader,
 };
 use crate::volume::{Volume, VoxelData};
 use glam::DVec3;
@@ -20,9 +22,14 @@ use image::RgbImage;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Vertices per slice polygon at most: a hexagon is four triangles.
+/// Vertices per image-aligned slice at most: a hexagon is four triangles.
 const VERTICES_PER_SLICE: u64 = 12;
-const VERTEX_BYTES: u64 = 12;
+/// An object-aligned slice is a quad: two triangles.
+const VERTICES_PER_QUAD: u64 = 6;
+/// x, y, z, layer as f32.
+const VERTEX_BYTES: u64 = 16;
+/// How much more parallel another axis must be before object-aligned mode switches stacks.
+pub const STACK_HYSTERESIS: f64 = 0.05;
 /// Upload staging is never larger than this, whatever the budget allows.
 const MAX_STAGING: u64 = 64 << 20;
 
@@ -30,12 +37,17 @@ const MAX_STAGING: u64 = 64 << 20;
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RenderOptions {
     pub compositing: Compositing,
+    pub mode: Mode,
 }
 
 /// What one frame did and how long it took.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FrameStats {
     pub slices: usize,
+    /// Object-aligned mode: the stack drawn (0 = x, 1 = y, 2 = z).
+    pub axis: Option<usize>,
+    /// Object-aligned mode: slices drawn per stored slice (1 = no intermediate slices).
+    pub subdivision: u32,
     pub vertices: u32,
     /// Device time between the frame's first and last command, where timestamps exist.
     pub gpu_ms: Option<f64>,
@@ -151,6 +163,61 @@ fn encode_voxels(data: &VoxelData, encoding: &Encoding, first: usize, out: &mut 
     }
 }
 
+/// Writes one voxel in the device's encoding.
+fn encode_voxel(data: &VoxelData, encoding: &Encoding, index: usize, out: &mut [u8]) {
+    match (data, encoding.quantise) {
+        (VoxelData::U8(v), _) => out[0] = v[index],
+        (VoxelData::U16(v), _) => out.copy_from_slice(&v[index].to_ne_bytes()),
+        (VoxelData::I16(v), _) => {
+            out.copy_from_slice(&((v[index] as i32 + 32768) as u16).to_ne_bytes())
+        }
+        (VoxelData::F32(v), None) => out.copy_from_slice(&v[index].to_ne_bytes()),
+        (VoxelData::F32(v), Some((lo, hi))) => {
+            let span = (hi - lo).max(f64::MIN_POSITIVE);
+            let q = (((v[index] as f64 - lo) / span).clamp(0.0, 1.0) * 65535.0).round() as u16;
+            out.copy_from_slice(&q.to_ne_bytes());
+        }
+    }
+}
+
+/// The layer size (width, height) of stack `axis`: the other two axes in cyclic order, as
+/// stack.frag samples them (x: yz, y: zx, z: xy).
+fn stack_layer_size(dims: [usize; 3], axis: usize) -> [usize; 2] {
+    [dims[(axis + 1) % 3], dims[(axis + 2) % 3]]
+}
+
+/// Writes layers `first..` of stack `axis` (as many as fit in `out`) in the device's encoding.
+fn encode_stack_layers(
+    volume: &Volume,
+    encoding: &Encoding,
+    axis: usize,
+    first: usize,
+    out: &mut [u8],
+) {
+    let dims = volume.dims();
+    if axis == 2 {
+        // The z stack is the volume's own memory order.
+        encode_voxels(volume.data(), encoding, first * dims[0] * dims[1], out);
+        return;
+    }
+    let [w, h] = stack_layer_size(dims, axis);
+    let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+    let bpv = encoding.bytes_per_voxel;
+    for (n, texel) in out.chunks_exact_mut(bpv).enumerate() {
+        let (layer, row, col) = (first + n / (w * h), (n / w) % h, n % w);
+        let mut ijk = [0usize; 3];
+        ijk[axis] = layer;
+        ijk[u] = col;
+        ijk[v] = row;
+        encode_voxel(
+            volume.data(),
+            encoding,
+            volume.index(ijk[0], ijk[1], ijk[2]),
+            texel,
+        );
+    }
+}
+
 /// Render-target formats in order of preference: all blendable, at least 16 bits a channel.
 const TARGET_FORMATS: [(Format, usize); 3] = [
     (Format::R32G32B32A32_SFLOAT, 16),
@@ -180,7 +247,32 @@ fn max_slices(extent: [f64; 3], spacing: f64) -> u64 {
     (DVec3::from(extent).length() / spacing).floor() as u64 + 2
 }
 
-/// The image-aligned slice renderer over one 3D image.
+/// The most quads any object-aligned view can need: the longest stack at the finest subdivision.
+fn max_quads(dims: [usize; 3]) -> u64 {
+    dims.iter()
+        .map(|&n| ((n - 1) as u64) * slicing::MAX_SUBDIVISION as u64 + 1)
+        .max()
+        .unwrap_or(1)
+}
+
+/// What holds the voxels on the device.
+enum Residency {
+    /// Image-aligned mode: one 3D image.
+    Volume3d(GpuImage),
+    /// Object-aligned mode: one 2D-array image per axis, all three resident.
+    Stacks([GpuImage; 3]),
+}
+
+impl Residency {
+    fn bytes(&self) -> u64 {
+        match self {
+            Residency::Volume3d(image) => image.bytes(),
+            Residency::Stacks(stacks) => stacks.iter().map(GpuImage::bytes).sum(),
+        }
+    }
+}
+
+/// The slice renderer over a 3D image (image-aligned) or three stacks (object-aligned).
 ///
 /// Field order is drop order: the pipeline (whose framebuffer names the target) goes first.
 pub struct SliceRenderer {
@@ -189,15 +281,19 @@ pub struct SliceRenderer {
     vertices: GpuBuffer,
     target: GpuImage,
     lut: GpuImage,
-    volume_image: GpuImage,
+    residency: Residency,
     gpu: Arc<Gpu>,
+    mode: Mode,
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    last_axis: Option<usize>,
     encoding: Encoding,
     target_bytes_per_pixel: usize,
     extent: [f64; 3],
     min_spacing: f64,
     size: [u32; 2],
     compositing: Compositing,
-    scratch: Vec<[f32; 3]>,
+    scratch: Vec<[f32; 4]>,
 }
 
 impl SliceRenderer {
@@ -213,12 +309,27 @@ impl SliceRenderer {
         let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
         let dims = volume.dims();
         let [width, height] = [view.camera.width, view.camera.height];
-        let volume_desc = ImageDesc::new_3d(
-            encoding.format,
-            dims.map(|d| d as u32),
-            Category::Volume,
-            "volume 3d",
-        );
+        let source_descs: Vec<ImageDesc> = match options.mode {
+            Mode::ImageAligned => vec![ImageDesc::new_3d(
+                encoding.format,
+                dims.map(|d| d as u32),
+                Category::Volume,
+                "volume 3d",
+            )],
+            Mode::ObjectAligned => (0..3)
+                .map(|axis| {
+                    let [w, h] = stack_layer_size(dims, axis);
+                    let name = format!("stack {}", ["x", "y", "z"][axis]);
+                    ImageDesc::new_2d_array(
+                        encoding.format,
+                        [w as u32, h as u32],
+                        dims[axis] as u32,
+                        Category::Stacks,
+                        &name,
+                    )
+                })
+                .collect(),
+        };
         let lut_desc = ImageDesc::new_1d(
             Format::R16G16B16A16_SFLOAT,
             LUT_ENTRIES as u32,
@@ -233,11 +344,35 @@ impl SliceRenderer {
         )
         .usage(ImageUsageFlags::COLOR_ATTACHMENT | ImageUsageFlags::TRANSFER_SRC);
         let spacing = view.step_voxels * volume.min_spacing();
-        let vertex_desc = vertex_buffer_desc(max_slices(volume.extent(), spacing));
-        let slice_bytes = (dims[0] * dims[1] * encoding.bytes_per_voxel) as u64;
+        let vertex_count = match options.mode {
+            Mode::ImageAligned => max_slices(volume.extent(), spacing) * VERTICES_PER_SLICE,
+            Mode::ObjectAligned => max_quads(dims) * VERTICES_PER_QUAD,
+        };
+        let vertex_desc = vertex_buffer_desc(vertex_count);
+        // The largest single layer an upload stages: a z-slice, or the largest stack layer.
+        let staged_axes = match options.mode {
+            Mode::ImageAligned => 2..3,
+            Mode::ObjectAligned => 0..3,
+        };
+        let slice_bytes = staged_axes
+            .map(|axis| stack_layer_size(dims, axis).iter().product::<usize>())
+            .max()
+            .unwrap_or(0) as u64
+            * encoding.bytes_per_voxel as u64;
 
+        let mut source_bytes = 0;
+        for desc in &source_descs {
+            source_bytes += gpu.image_bytes(desc)?;
+        }
         let persistent = [
-            ("volume", gpu.image_bytes(&volume_desc)?),
+            (
+                if options.mode == Mode::ImageAligned {
+                    "volume"
+                } else {
+                    "stacks"
+                },
+                source_bytes,
+            ),
             ("lut", gpu.image_bytes(&lut_desc)?),
             ("target", gpu.image_bytes(&target_desc)?),
             ("geometry", gpu.buffer_bytes(&vertex_desc)?),
@@ -276,20 +411,70 @@ impl SliceRenderer {
 
         let target = gpu.create_image(target_desc)?;
         let lut = gpu.create_image(lut_desc)?;
-        let volume_image = gpu.create_image(volume_desc)?;
+        let mut sources = Vec::with_capacity(3);
+        for desc in source_descs {
+            sources.push(gpu.create_image(desc)?);
+        }
         let vertices = gpu.create_buffer(vertex_desc)?;
         let mut frame = Frame::new(gpu)?;
         upload_lut(gpu, &mut frame, &lut, view)?;
-        upload_volume(gpu, &mut frame, &volume_image, volume, &encoding)?;
-        let pipeline = SlicePipeline::new(gpu, &target, &volume_image, &lut, options.compositing)?;
+        let [nx, ny, nz] = dims;
+        let residency = match options.mode {
+            Mode::ImageAligned => {
+                let image = sources.pop().expect("one 3D image");
+                upload_layers(
+                    gpu,
+                    &mut frame,
+                    &image,
+                    nz,
+                    (nx * ny * encoding.bytes_per_voxel) as u64,
+                    |first, out| encode_voxels(volume.data(), &encoding, first * nx * ny, out),
+                )?;
+                Residency::Volume3d(image)
+            }
+            Mode::ObjectAligned => {
+                for (axis, image) in sources.iter().enumerate() {
+                    let layer_bytes = stack_layer_size(dims, axis).iter().product::<usize>()
+                        * encoding.bytes_per_voxel;
+                    upload_layers(
+                        gpu,
+                        &mut frame,
+                        image,
+                        dims[axis],
+                        layer_bytes as u64,
+                        |first, out| encode_stack_layers(volume, &encoding, axis, first, out),
+                    )?;
+                }
+                let stacks: [GpuImage; 3] = sources
+                    .try_into()
+                    .map_err(|_| GpuError::Unsupported("three stacks".into()))?;
+                Residency::Stacks(stacks)
+            }
+        };
+        let (shader, source_refs): (SliceShader, Vec<&GpuImage>) = match &residency {
+            Residency::Volume3d(image) => (SliceShader::Volume3d, vec![image]),
+            Residency::Stacks(stacks) => (SliceShader::Stack, stacks.iter().collect()),
+        };
+        let pipeline = SlicePipeline::new(
+            gpu,
+            &target,
+            shader,
+            &source_refs,
+            &lut,
+            options.compositing,
+        )?;
         Ok(SliceRenderer {
             frame,
             pipeline,
             vertices,
             target,
             lut,
-            volume_image,
+            residency,
             gpu: gpu.clone(),
+            mode: options.mode,
+            dims,
+            spacing: volume.spacing(),
+            last_axis: None,
             encoding,
             target_bytes_per_pixel,
             extent: volume.extent(),
@@ -321,11 +506,38 @@ impl SliceRenderer {
             )));
         }
         let basis = cam.basis();
-        let spacing = view.step_voxels * self.min_spacing;
+        let step = view.step_voxels * self.min_spacing;
         let radius = 0.5 * DVec3::from(self.extent).length();
-        // Planes behind the near plane are clipped anyway; a margin keeps them out of the list.
-        let near_limit = basis.forward.dot(cam.eye) + 1e-6 * radius;
-        let mut slices = slicing::image_aligned(self.extent, basis.forward, spacing, near_limit);
+        let (mut slices, axis, subdivision, step_axis) = match self.mode {
+            Mode::ImageAligned => {
+                // Planes behind the near plane are clipped anyway; a margin keeps them out.
+                let near_limit = basis.forward.dot(cam.eye) + 1e-6 * radius;
+                let slices = slicing::image_aligned(self.extent, basis.forward, step, near_limit);
+                (slices, None, 1, basis.forward.extend(view.step_voxels))
+            }
+            Mode::ObjectAligned => {
+                let axis = slicing::choose_axis(basis.forward, self.last_axis, STACK_HYSTERESIS);
+                self.last_axis = Some(axis);
+                let footprint = cam.pixel_footprint();
+                let k = slicing::subdivision(view.inter, self.spacing[axis], footprint, step);
+                let slices = slicing::object_aligned(
+                    self.dims,
+                    self.spacing,
+                    axis,
+                    k,
+                    cam.eye,
+                    basis.forward,
+                );
+                let mut unit = DVec3::ZERO;
+                unit[axis] = 1.0;
+                (
+                    slices,
+                    Some(axis),
+                    k,
+                    unit.extend(self.spacing[axis] / k as f64 / self.min_spacing),
+                )
+            }
+        };
         if self.compositing == Compositing::FrontToBack {
             slices.reverse();
         }
@@ -333,9 +545,8 @@ impl SliceRenderer {
         let needed = self.scratch.len() as u64 * VERTEX_BYTES;
         if needed > self.vertices.size() {
             // A finer step than the renderer was made for: grow the vertex buffer (under budget).
-            let capacity = max_slices(self.extent, spacing);
-            let replacement = vertex_buffer_desc(capacity);
-            self.vertices = self.gpu.create_buffer(replacement)?;
+            let capacity = max_slices(self.extent, step) * VERTICES_PER_SLICE;
+            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(capacity))?;
         }
         let bytes: &[u8] = bytemuck::cast_slice(&self.scratch);
         self.vertices.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
@@ -344,12 +555,12 @@ impl SliceRenderer {
         let span = hi - lo;
         let push = SlicePushConstants {
             view_proj: cam.view_projection(radius).to_cols_array_2d(),
-            eye: cam.eye.as_vec3().extend(1.0).to_array(),
-            view_dir: basis
-                .forward
+            eye: cam
+                .eye
                 .as_vec3()
-                .extend(view.step_voxels as f32)
+                .extend(axis.unwrap_or(0) as f32)
                 .to_array(),
+            step_axis: step_axis.as_vec4().to_array(),
             inv_extent: self
                 .extent
                 .map(|e| (1.0 / e) as f32)
@@ -369,6 +580,7 @@ impl SliceRenderer {
         self.frame.begin_timing();
         self.frame.draw_slices(
             &self.pipeline,
+            axis.unwrap_or(0),
             &self.vertices,
             self.scratch.len() as u32,
             &push,
@@ -378,6 +590,8 @@ impl SliceRenderer {
         let timing = self.frame.submit_and_wait()?;
         Ok(FrameStats {
             slices: slices.len(),
+            axis,
+            subdivision,
             vertices: self.scratch.len() as u32,
             gpu_ms: timing.gpu_ms,
             cpu_ms,
@@ -422,15 +636,19 @@ impl SliceRenderer {
         Ok(out)
     }
 
-    /// Bytes of the volume image as the device charged them.
+    /// Bytes of the voxel images (the 3D image, or all three stacks) as the device charged them.
     pub fn volume_bytes(&self) -> u64 {
-        self.volume_image.bytes()
+        self.residency.bytes()
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
     }
 }
 
-fn vertex_buffer_desc(max_slices: u64) -> BufferDesc {
+fn vertex_buffer_desc(vertices: u64) -> BufferDesc {
     BufferDesc {
-        size: max_slices * VERTICES_PER_SLICE * VERTEX_BYTES,
+        size: vertices * VERTEX_BYTES,
         usage: BufferUsageFlags::VERTEX_BUFFER,
         location: BufferLocation::Upload,
         category: Category::Geometry,
@@ -475,43 +693,38 @@ fn upload_lut(gpu: &Arc<Gpu>, frame: &mut Frame, lut: &GpuImage, view: &View) ->
     Ok(())
 }
 
-/// Uploads the volume in z-slabs through one staging buffer as large as the budget allows
-/// (at most `MAX_STAGING`, at least one z-slice), freed before returning.
-fn upload_volume(
+/// Uploads `layers` layers (z-slices of a 3D image, or array layers) of `layer_bytes` each
+/// through one staging buffer as large as the budget allows (at most `MAX_STAGING`, at least
+/// one layer), freed before returning. `fill(first, out)` encodes layers `first..` into `out`.
+fn upload_layers(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     image: &GpuImage,
-    volume: &Volume,
-    encoding: &Encoding,
+    layers: usize,
+    layer_bytes: u64,
+    fill: impl Fn(usize, &mut [u8]),
 ) -> Result<(), Error> {
-    let [nx, ny, nz] = volume.dims();
-    let slice_bytes = (nx * ny * encoding.bytes_per_voxel) as u64;
-    let fit = (gpu.available_bytes().min(MAX_STAGING) / slice_bytes).clamp(1, nz as u64);
-    let mut slabs = fit;
+    let fit = (gpu.available_bytes().min(MAX_STAGING) / layer_bytes).clamp(1, layers as u64);
+    let mut slab = fit;
     let mut staging = loop {
-        match gpu.create_buffer(staging_desc(slabs * slice_bytes)) {
+        match gpu.create_buffer(staging_desc(slab * layer_bytes)) {
             Ok(buffer) => break buffer,
-            // Alignment can push the request just past what is left: halve until it fits.
-            Err(GpuError::OverBudget(_)) if slabs > 1 => slabs = slabs.div_ceil(2).min(slabs - 1),
+            // Alignment can push the request just past what is left: shrink until it fits.
+            Err(GpuError::OverBudget(_)) if slab > 1 => slab = slab.div_ceil(2).min(slab - 1),
             Err(e) => return Err(e.into()),
         }
     };
-    log::debug!("uploading {} in slabs of {slabs} z-slices", volume.label());
+    log::debug!("uploading {} in slabs of {slab} layers", image.desc().name);
     frame.begin()?;
     frame.prepare_upload(image);
-    let mut z = 0usize;
+    let mut first = 0usize;
     loop {
-        let depth = (slabs as usize).min(nz - z);
-        let bytes = depth as u64 * slice_bytes;
-        encode_voxels(
-            volume.data(),
-            encoding,
-            z * nx * ny,
-            &mut staging.mapped_mut()[..bytes as usize],
-        );
-        frame.copy_to_image(&staging, image, z as u32, depth as u32);
-        z += depth;
-        if z == nz {
+        let count = (slab as usize).min(layers - first);
+        let bytes = count as u64 * layer_bytes;
+        fill(first, &mut staging.mapped_mut()[..bytes as usize]);
+        frame.copy_to_image(&staging, image, first as u32, count as u32);
+        first += count;
+        if first == layers {
             frame.finish_upload(image);
             frame.submit_and_wait()?;
             break;

@@ -225,10 +225,12 @@ impl Frame {
     }
 
     /// Clears the pipeline's target to transparent black and draws `vertex_count` vertices of
-    /// slice triangles from `vertices`. The target ends in TRANSFER_SRC layout.
+    /// slice triangles from `vertices`, sampling the pipeline's source `source`. The target ends
+    /// in TRANSFER_SRC layout.
     pub fn draw_slices(
         &mut self,
         pipeline: &SlicePipeline,
+        source: usize,
         vertices: &GpuBuffer,
         vertex_count: u32,
         push: &SlicePushConstants,
@@ -271,7 +273,7 @@ impl Frame {
                 vk::PipelineBindPoint::GRAPHICS,
                 pipeline.layout,
                 0,
-                &[pipeline.set],
+                &[pipeline.sets[source]],
                 &[],
             )
         };

@@ -44,6 +44,7 @@ pub struct DeviceInfo {
     pub max_image_dimension_3d: u32,
     pub max_image_dimension_2d: u32,
     pub max_image_dimension_1d: u32,
+    pub max_image_array_layers: u32,
     pub max_memory_allocation_count: u32,
     /// Nanoseconds per timestamp tick; timestamps are used only when `timestamps` is true.
     pub timestamp_period: f32,
@@ -264,6 +265,7 @@ impl Gpu {
             max_image_dimension_3d: limits.max_image_dimension3_d,
             max_image_dimension_2d: limits.max_image_dimension2_d,
             max_image_dimension_1d: limits.max_image_dimension1_d,
+            max_image_array_layers: limits.max_image_array_layers,
             max_memory_allocation_count: limits.max_memory_allocation_count,
             timestamp_period: limits.timestamp_period,
             timestamps,

@@ -58,6 +58,18 @@ impl ImageDesc {
     pub fn new_2d(format: vk::Format, [w, h]: [u32; 2], category: Category, name: &str) -> Self {
         Self::new(ImageKind::D2, format, [w, h, 1], category, name)
     }
+    pub fn new_2d_array(
+        format: vk::Format,
+        [w, h]: [u32; 2],
+        layers: u32,
+        category: Category,
+        name: &str,
+    ) -> Self {
+        ImageDesc {
+            layers,
+            ..Self::new(ImageKind::D2Array, format, [w, h, 1], category, name)
+        }
+    }
     pub fn new_3d(format: vk::Format, extent: [u32; 3], category: Category, name: &str) -> Self {
         Self::new(ImageKind::D3, format, extent, category, name)
     }

@@ -49,7 +49,7 @@ impl Compositing {
 pub struct SlicePushConstants {
     pub view_proj: [[f32; 4]; 4],
     pub eye: [f32; 4],
-    pub view_dir: [f32; 4],
+    pub step_axis: [f32; 4],
     pub inv_extent: [f32; 4],
     pub value_map: [f32; 4],
 }
@@ -65,8 +65,17 @@ fn shader_module(gpu: &Gpu, bytes: &[u8], name: &str) -> Result<vk::ShaderModule
     Ok(module)
 }
 
+/// Which sampling a slice pipeline does; everything else (target, blend, TF path) is shared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SliceShader {
+    /// Image-aligned planes through one 3D image.
+    Volume3d,
+    /// Object-aligned quads from a 2D-array stack, with intermediate slices (eq. 8).
+    Stack,
+}
+
 /// Everything needed to draw slices into one target: render pass, framebuffer, sampler,
-/// descriptor set (volume + LUT) and the pipeline.
+/// one descriptor set per source image (each with the LUT), and the pipeline.
 pub struct SlicePipeline {
     gpu: Arc<Gpu>,
     pub(crate) render_pass: vk::RenderPass,
@@ -74,7 +83,7 @@ pub struct SlicePipeline {
     sampler: vk::Sampler,
     set_layout: vk::DescriptorSetLayout,
     pool: vk::DescriptorPool,
-    pub(crate) set: vk::DescriptorSet,
+    pub(crate) sets: Vec<vk::DescriptorSet>,
     pub(crate) layout: vk::PipelineLayout,
     pub(crate) pipeline: vk::Pipeline,
     pub(crate) extent: vk::Extent2D,
@@ -83,11 +92,12 @@ pub struct SlicePipeline {
 
 impl SlicePipeline {
     /// Builds the pipeline for `target` (colour attachment, left in TRANSFER_SRC layout) sampling
-    /// `volume` (3D) and `lut` (1D).
+    /// one of `sources` (a 3D image, or the three stacks) and `lut` (1D).
     pub fn new(
         gpu: &Arc<Gpu>,
         target: &GpuImage,
-        volume: &GpuImage,
+        shader: SliceShader,
+        sources: &[&GpuImage],
         lut: &GpuImage,
         compositing: Compositing,
     ) -> Result<SlicePipeline, GpuError> {
@@ -101,7 +111,7 @@ impl SlicePipeline {
             sampler: vk::Sampler::null(),
             set_layout: vk::DescriptorSetLayout::null(),
             pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
+            sets: Vec::new(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
             extent: vk::Extent2D { width, height },
@@ -190,24 +200,28 @@ impl SlicePipeline {
         // SAFETY: `bindings` outlives the call.
         this.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
             .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
+        let set_count = sources.len() as u32;
         let pool_sizes = [vk::DescriptorPoolSize {
             ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            descriptor_count: 2,
+            descriptor_count: 2 * set_count,
         }];
         let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(1)
+            .max_sets(set_count)
             .pool_sizes(&pool_sizes);
         // SAFETY: the device is alive.
         this.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
             .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
-        let set_layouts = [this.set_layout];
+        let set_layouts = vec![this.set_layout; sources.len()];
         let alloc_info = vk::DescriptorSetAllocateInfo::default()
             .descriptor_pool(this.pool)
             .set_layouts(&set_layouts);
-        // SAFETY: the pool has room for this one set of this layout.
-        this.set = unsafe { raw.allocate_descriptor_sets(&alloc_info) }
-            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
-        this.bind_images(volume, lut);
+        // SAFETY: the pool has room for exactly these sets of this layout.
+        this.sets = unsafe { raw.allocate_descriptor_sets(&alloc_info) }
+            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?;
+        for (set, source) in this.sets.iter().zip(sources) {
+            this.write_set(*set, source, lut);
+        }
+        let set_layouts = [this.set_layout];
 
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
@@ -222,7 +236,11 @@ impl SlicePipeline {
             .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
 
         let vert = shader_module(gpu, spirv::SLICE_VERT, "slice.vert")?;
-        let frag = match shader_module(gpu, spirv::SLICE_FRAG, "slice.frag") {
+        let (frag_code, frag_name) = match shader {
+            SliceShader::Volume3d => (spirv::SLICE_FRAG, "slice.frag"),
+            SliceShader::Stack => (spirv::STACK_FRAG, "stack.frag"),
+        };
+        let frag = match shader_module(gpu, frag_code, frag_name) {
             Ok(m) => m,
             Err(e) => {
                 // SAFETY: `vert` is unused.
@@ -240,9 +258,9 @@ impl SlicePipeline {
         Ok(this)
     }
 
-    /// Points the descriptor set at `volume` and `lut` (both in SHADER_READ_ONLY layout when drawn).
-    pub fn bind_images(&self, volume: &GpuImage, lut: &GpuImage) {
-        let infos = [volume, lut].map(|image| {
+    /// Points `set` at `source` and `lut` (both in SHADER_READ_ONLY layout when drawn).
+    fn write_set(&self, set: vk::DescriptorSet, source: &GpuImage, lut: &GpuImage) {
+        let infos = [source, lut].map(|image| {
             [vk::DescriptorImageInfo {
                 sampler: self.sampler,
                 image_view: image.view,
@@ -251,7 +269,7 @@ impl SlicePipeline {
         });
         let writes = [0usize, 1].map(|i| {
             vk::WriteDescriptorSet::default()
-                .dst_set(self.set)
+                .dst_set(set)
                 .dst_binding(i as u32)
                 .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
                 .image_info(&infos[i])
@@ -278,13 +296,13 @@ impl SlicePipeline {
         ];
         let bindings = [vk::VertexInputBindingDescription {
             binding: 0,
-            stride: 12,
+            stride: 16,
             input_rate: vk::VertexInputRate::VERTEX,
         }];
         let attributes = [vk::VertexInputAttributeDescription {
             location: 0,
             binding: 0,
-            format: vk::Format::R32G32B32_SFLOAT,
+            format: vk::Format::R32G32B32A32_SFLOAT,
             offset: 0,
         }];
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()

@@ -1,0 +1,275 @@
+//! Object-aligned slicing with intermediate slices (paper §2.3, §3, §5.1) on lavapipe: the
+//! Figure 4 experiment measured against the CPU reference, brightness across the stack switch,
+//! and both modes against the reference with the stacks in the residency figures.
+
+mod common;
+
+use common::{output_dir, with_gpu};
+use glam::DVec3;
+use std::sync::Arc;
+use volslice::camera::Camera;
+use volslice::metrics::{mean_brightness, psnr};
+use volslice::reference;
+use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::residency::Category;
+use volslice::scene::{Mode, Scene, View};
+use volslice::slicing::Intermediate;
+use volslice::transfer::TransferFunction;
+use volslice::vk::Gpu;
+use volslice::volume::{synthetic, Volume};
+
+/// A view from `direction` at the distance where one voxel covers `magnification` pixels at the
+/// volume's centre.
+fn magnified_view(
+    volume: &Volume,
+    tf: TransferFunction,
+    direction: DVec3,
+    up: DVec3,
+    size: u32,
+    magnification: f64,
+) -> View {
+    let scene = Scene {
+        tf,
+        image: [size, size],
+        step_voxels: 1.0,
+        ..Scene::default()
+    };
+    let mut view = scene.view(volume);
+    view.camera = Camera::at_magnification(
+        direction,
+        up,
+        volume.min_spacing(),
+        magnification,
+        size,
+        size,
+    );
+    view
+}
+
+fn render(gpu: &Arc<Gpu>, volume: &Volume, view: &View, mode: Mode) -> image::RgbImage {
+    let mut r = SliceRenderer::new(
+        gpu,
+        volume,
+        view,
+        RenderOptions {
+            mode,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    r.render(view).unwrap();
+    r.read_back(view.background).unwrap()
+}
+
+fn band_tf() -> TransferFunction {
+    TransferFunction::preset("band").unwrap()
+}
+
+const OBLIQUE: [f64; 3] = [0.55, 0.35, 1.0];
+
+/// Figure 4: at about 2× magnification, slices without interpolation between them show moiré;
+/// `auto` intermediate slices remove it. Returns (PSNR off, PSNR auto).
+fn figure4(gpu: &Arc<Gpu>, spec: &str) -> (f64, f64) {
+    let volume = synthetic::from_spec(spec).unwrap();
+    let view = magnified_view(&volume, band_tf(), DVec3::from(OBLIQUE), DVec3::Y, 192, 2.0);
+    let truth = reference::render(&volume, &view, 0.1);
+    let mut off_view = view.clone();
+    off_view.inter = Intermediate::Fixed(0);
+    let off = render(gpu, &volume, &off_view, Mode::ObjectAligned);
+    let auto = render(gpu, &volume, &view, Mode::ObjectAligned);
+    let tag = spec.replace(':', "_");
+    off.save(output_dir().join(format!("fig4_{tag}_off.png")))
+        .unwrap();
+    auto.save(output_dir().join(format!("fig4_{tag}_auto.png")))
+        .unwrap();
+    truth
+        .save(output_dir().join(format!("fig4_{tag}_ref.png")))
+        .unwrap();
+    let (p_off, p_auto) = (psnr(&off, &truth), psnr(&auto, &truth));
+    println!(
+        "{spec}: inter 0 {p_off:.2} dB, auto {p_auto:.2} dB, gain {:.2} dB",
+        p_auto - p_off
+    );
+    (p_off, p_auto)
+}
+
+/// Measured on lavapipe (192², 2× magnification, oblique): gains of 6.4 dB (Marschner–Lobb 41³)
+/// and 7.1 dB (Shepp–Logan 48³); the floor keeps a margin under both and above the 3 dB.
+const MIN_FIGURE4_GAIN_DB: f64 = 4.5;
+
+#[test]
+fn figure4_intermediate_slices_remove_moire() {
+    with_gpu(256 << 20, |gpu| {
+        for spec in ["marschner-lobb:41", "shepp-logan:48"] {
+            let (off, auto) = figure4(gpu, spec);
+            assert!(auto > off, "{spec}: inter 0 should score lower than auto");
+            assert!(
+                auto - off >= MIN_FIGURE4_GAIN_DB,
+                "{spec}: auto gains {:.2} dB over inter 0 (≥ {MIN_FIGURE4_GAIN_DB} dB wanted)",
+                auto - off
+            );
+        }
+    });
+}
+
+#[test]
+fn no_brightness_jump_across_the_stack_switch() {
+    let volume = synthetic::from_spec("marschner-lobb:41").unwrap();
+    with_gpu(256 << 20, |gpu| {
+        let base = magnified_view(
+            &volume,
+            TransferFunction::preset("ramp").unwrap(),
+            DVec3::Z,
+            DVec3::Y,
+            128,
+            1.5,
+        );
+        let mut renderer = SliceRenderer::new(
+            gpu,
+            &volume,
+            &base,
+            RenderOptions {
+                mode: Mode::ObjectAligned,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut means = Vec::new();
+        let mut axes = Vec::new();
+        // Turn about +y from 35° to 55°: the z stack gives way to the x stack near 45°.
+        for step in 0..=20 {
+            let degrees = 35.0 + step as f64;
+            let mut view = base.clone();
+            view.camera = base.camera.orbited(DVec3::Y, degrees);
+            let stats = renderer.render(&view).unwrap();
+            axes.push(stats.axis.unwrap());
+            means.push(mean_brightness(
+                &renderer.read_back(view.background).unwrap(),
+            ));
+        }
+        println!("axes {axes:?}\nmeans {means:.2?}");
+        assert!(
+            axes.first() == Some(&2) && axes.last() == Some(&0),
+            "the stack did not switch: {axes:?}"
+        );
+        let jumps: Vec<f64> = means.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+        let at_switch = axes.windows(2).position(|w| w[0] != w[1]).unwrap();
+        assert!(
+            at_switch > 10,
+            "hysteresis keeps the z stack past 45°: switched at {}°",
+            35 + at_switch + 1
+        );
+        println!("jumps {jumps:.3?}; at the switch {:.3}", jumps[at_switch]);
+        assert!(
+            jumps[at_switch] <= MAX_SWITCH_JUMP,
+            "mean brightness jumps {:.3}/255 at the switch",
+            jumps[at_switch]
+        );
+    });
+}
+
+/// Measured: 0.41/255 at the switch, while 1° steps of the same orbit away from it change the
+/// mean by up to 0.55/255; the bound allows the switch no more than an ordinary step's change.
+const MAX_SWITCH_JUMP: f64 = 0.8;
+
+#[test]
+fn both_modes_meet_the_reference_and_the_stacks_are_resident() {
+    let views = [
+        ("face", [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]),
+        ("oblique", OBLIQUE, [0.0, 1.0, 0.0]),
+        ("below", [0.2, -0.3, -1.0], [0.0, 1.0, 0.0]),
+    ];
+    with_gpu(256 << 20, |gpu| {
+        for (spec, tf) in [("marschner-lobb:41", "ramp"), ("shepp-logan:64", "phantom")] {
+            let volume = synthetic::from_spec(spec).unwrap();
+            for (name, dir, up) in views {
+                let view = magnified_view(
+                    &volume,
+                    TransferFunction::preset(tf).unwrap(),
+                    DVec3::from(dir),
+                    DVec3::from(up),
+                    160,
+                    1.5,
+                );
+                let truth = reference::render(&volume, &view, 0.1);
+                for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+                    let mut r = SliceRenderer::new(
+                        gpu,
+                        &volume,
+                        &view,
+                        RenderOptions {
+                            mode,
+                            ..Default::default()
+                        },
+                    )
+                    .unwrap();
+                    let stats = r.render(&view).unwrap();
+                    let image = r.read_back(view.background).unwrap();
+                    let memory = gpu.memory_stats();
+                    let held =
+                        |c: Category| memory.by_category.iter().find(|(k, _)| *k == c).unwrap().1;
+                    if mode == Mode::ObjectAligned {
+                        assert!(
+                            held(Category::Stacks) >= 3 * (volume.bytes()),
+                            "three stacks resident"
+                        );
+                        assert_eq!(held(Category::Volume), 0);
+                    } else {
+                        assert_eq!(held(Category::Stacks), 0);
+                    }
+                    let db = psnr(&image, &truth);
+                    println!("{spec} {name} {mode:?} k={}: {db:.2} dB", stats.subdivision);
+                    let floor = min_psnr_db(spec, mode);
+                    assert!(db >= floor, "{spec} {name} {mode:?}: {db:.2} dB < {floor}");
+                }
+            }
+        }
+    });
+}
+
+/// Floors about 2 dB under the lowest of the three views measured on lavapipe (160², 1.5×,
+/// step 1 voxel, against the reference at 0.1): Marschner–Lobb 37.95 (image) / 40.42 (object),
+/// phantom 32.75 / 35.96.
+fn min_psnr_db(spec: &str, mode: Mode) -> f64 {
+    match (spec.starts_with("marschner"), mode) {
+        (true, Mode::ImageAligned) => 36.0,
+        (true, Mode::ObjectAligned) => 38.0,
+        (false, Mode::ImageAligned) => 31.0,
+        (false, Mode::ObjectAligned) => 34.0,
+    }
+}
+
+/// Opacity is corrected for the real distance between drawn slices (spacing / k / |cos θ|), so
+/// the number of intermediate slices changes the image only by discretisation.
+#[test]
+fn intermediate_slice_count_does_not_change_brightness() {
+    let volume = synthetic::from_spec("sphere:40").unwrap();
+    with_gpu(256 << 20, |gpu| {
+        let mut view = magnified_view(
+            &volume,
+            TransferFunction::preset("grayscale").unwrap(),
+            DVec3::new(0.3, 0.5, 1.0),
+            DVec3::Y,
+            128,
+            1.5,
+        );
+        let mut means = Vec::new();
+        for n in [0, 1, 3, 7] {
+            view.inter = Intermediate::Fixed(n);
+            means.push(mean_brightness(&render(
+                gpu,
+                &volume,
+                &view,
+                Mode::ObjectAligned,
+            )));
+        }
+        println!("mean brightness for k = 1, 2, 4, 8: {means:.2?}");
+        let spread = means.iter().copied().fold(f64::MIN, f64::max)
+            - means.iter().copied().fold(f64::MAX, f64::min);
+        assert!(
+            spread <= 0.01 * means[3],
+            "brightness moves with k: {means:.2?}"
+        );
+        assert!(means[3] > 5.0, "the sphere is visible");
+    });
+}
