@@ -2,13 +2,16 @@
 #extension GL_GOOGLE_include_directive : require
 #include "slice_common.glsl"
 
-// Both modes: xyz is the world position, w the fractional stack layer (object-aligned only).
-layout(location = 0) in vec4 in_vertex;
+// Both modes. in_tex.xyz: the block image's normalised texture coordinate at this vertex
+// (affine in world space, so interpolation is exact); in_tex.w: the fractional layer of the
+// block's stack (object-aligned only).
+layout(location = 0) in vec3 in_position;
+layout(location = 1) in vec4 in_tex;
 layout(location = 0) out vec3 out_world;
-layout(location = 1) out float out_layer;
+layout(location = 1) out vec4 out_tex;
 
 void main() {
-    out_world = in_vertex.xyz;
-    out_layer = in_vertex.w;
-    gl_Position = pc.view_proj * vec4(in_vertex.xyz, 1.0);
+    out_world = in_position;
+    out_tex = in_tex;
+    gl_Position = pc.view_proj * vec4(in_position, 1.0);
 }

@@ -95,6 +95,22 @@ struct GpuArgs {
     /// Write the residency report as JSON here (a table always goes to stderr).
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Block side in voxels for adaptive 2^{3N} blocking: 8, 16, 32 (default), 64 or 128; 0
+    /// keeps the volume as one block.
+    #[arg(long, default_value_t = 32)]
+    block_size: u32,
+}
+
+impl GpuArgs {
+    fn block_log2(&self) -> Result<Option<u32>, Error> {
+        match self.block_size {
+            0 => Ok(None),
+            n if n.is_power_of_two() && (8..=128).contains(&n) => Ok(Some(n.trailing_zeros())),
+            n => Err(Error::Scene(format!(
+                "--block-size {n}: 8, 16, 32, 64, 128 or 0 (no blocking)"
+            ))),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -245,8 +261,13 @@ fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), Error> {
     })
 }
 
-fn write_report(gpu: &Gpu, path: Option<&Path>) -> Result<(), Error> {
-    let report = ResidencyReport::collect(gpu);
+fn write_report(
+    gpu: &Gpu,
+    renderer: Option<&SliceRenderer>,
+    path: Option<&Path>,
+) -> Result<(), Error> {
+    let mut report = ResidencyReport::collect(gpu);
+    report.blocks = renderer.map(SliceRenderer::block_summary);
     eprint!("{}", report.table());
     if let Some(path) = path {
         std::fs::write(path, report.to_json()).map_err(|e| Error::Output {
@@ -279,6 +300,7 @@ fn render_scene(
     let view = scene.view(volume);
     let options = RenderOptions {
         mode: scene.mode,
+        block_log2: gpu_args.block_log2()?,
         ..RenderOptions::default()
     };
     let mut renderer = SliceRenderer::new(&gpu, volume, &view, options)?;
@@ -317,7 +339,7 @@ fn render_scene(
         }
         println!();
     }
-    write_report(&gpu, gpu_args.report.as_deref())
+    write_report(&gpu, Some(&renderer), gpu_args.report.as_deref())
 }
 
 fn run_render(args: RenderArgs) -> Result<(), Error> {
@@ -465,7 +487,7 @@ fn run_figure4(args: Figure4Args) -> Result<(), Error> {
     }
     write_png(&canvas, &args.output)?;
     eprintln!("wrote {}", args.output.display());
-    write_report(&gpu, args.gpu.report.as_deref())
+    write_report(&gpu, Some(&renderer), args.gpu.report.as_deref())
 }
 
 fn run_info(args: InfoArgs) -> Result<(), Error> {

@@ -50,15 +50,87 @@ pub fn image_aligned(
     slices
 }
 
+/// The slices of the planes n·p = k·Δ through the box [lo, hi], farthest first. Each plane
+/// belongs to the box whose range along n holds it half-open (lo ≤ k·Δ < hi), so a plane through
+/// a face shared by two boxes is drawn once. Planes at or behind `near_limit` are left out.
+pub fn image_aligned_in(
+    lo: DVec3,
+    hi: DVec3,
+    view_dir: DVec3,
+    spacing: f64,
+    near_limit: f64,
+    out: &mut Vec<Slice>,
+) {
+    let n = view_dir.normalize();
+    let corners = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| box_corner(lo, hi, i));
+    let t_min = corners
+        .iter()
+        .map(|c| n.dot(*c))
+        .fold(f64::INFINITY, f64::min);
+    let t_max = corners
+        .iter()
+        .map(|c| n.dot(*c))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let first = (t_min / spacing).ceil() as i64;
+    let last = (t_max / spacing).ceil() as i64 - 1;
+    for k in (first..=last).rev() {
+        let offset = k as f64 * spacing;
+        if offset <= near_limit {
+            break;
+        }
+        let polygon = cut_between(lo, hi, n, offset);
+        if polygon.len() >= 3 {
+            out.push(Slice {
+                offset,
+                polygon,
+                layer: 0.0,
+            });
+        }
+    }
+}
+
+fn box_corner(lo: DVec3, hi: DVec3, i: usize) -> DVec3 {
+    DVec3::new(
+        if i & 1 == 0 { lo.x } else { hi.x },
+        if i & 2 == 0 { lo.y } else { hi.y },
+        if i & 4 == 0 { lo.z } else { hi.z },
+    )
+}
+
+/// The quad perpendicular to `axis` at `coordinate`, spanning [lo, hi] in the other two axes,
+/// counter-clockwise about +axis; `layer` is carried to the vertices.
+pub fn axis_quad(lo: DVec3, hi: DVec3, axis: usize, coordinate: f64, layer: f64) -> Slice {
+    let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+    let corner = |cu: f64, cv: f64| {
+        let mut p = DVec3::ZERO;
+        p[axis] = coordinate;
+        p[u] = cu;
+        p[v] = cv;
+        p
+    };
+    Slice {
+        offset: coordinate,
+        polygon: vec![
+            corner(lo[u], lo[v]),
+            corner(hi[u], lo[v]),
+            corner(hi[u], hi[v]),
+            corner(lo[u], hi[v]),
+        ],
+        layer,
+    }
+}
+
 /// The convex polygon where the plane n·p = offset meets the box [−half, half].
 pub fn cut_box(half: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
-    let corner = |i: usize| {
-        DVec3::new(
-            if i & 1 == 0 { -half.x } else { half.x },
-            if i & 2 == 0 { -half.y } else { half.y },
-            if i & 4 == 0 { -half.z } else { half.z },
-        )
-    };
+    cut_between(-half, half, n, offset)
+}
+
+/// The convex polygon where the plane n·p = offset meets the box [lo, hi]. Boxes that share a
+/// face compute identical points on it (the same corners, the same edge direction), so their
+/// polygons meet without gaps.
+pub fn cut_between(lo: DVec3, hi: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
+    let corner = |i: usize| box_corner(lo, hi, i);
+    let half = (hi - lo) * 0.5;
     const EDGES: [(usize, usize); 12] = [
         (0, 1),
         (2, 3),
@@ -73,7 +145,7 @@ pub fn cut_box(half: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
         (2, 6),
         (3, 7),
     ];
-    let scale = half.length();
+    let scale = half.length().max(f64::MIN_POSITIVE);
     let mut points: Vec<DVec3> = Vec::with_capacity(6);
     for (a, b) in EDGES {
         let (pa, pb) = (corner(a), corner(b));
@@ -104,14 +176,14 @@ pub fn cut_box(half: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
     points
 }
 
-/// Fan-triangulates polygons into a triangle list of vertices (x, y, z, layer).
-pub fn triangulate(slices: &[Slice], out: &mut Vec<[f32; 4]>) {
-    out.clear();
+/// Fan-triangulates polygons into a triangle list, appending `vertex(point, layer)` for each
+/// corner to `out`.
+pub fn triangulate<V>(slices: &[Slice], out: &mut Vec<V>, mut vertex: impl FnMut(DVec3, f64) -> V) {
     for slice in slices {
         let p = &slice.polygon;
         for i in 1..p.len() - 1 {
             for q in [p[0], p[i], p[i + 1]] {
-                out.push(q.as_vec3().extend(slice.layer as f32).to_array());
+                out.push(vertex(q, slice.layer));
             }
         }
     }
@@ -231,6 +303,22 @@ mod tests {
         let p = cut_box(DVec3::new(1.0, 2.0, 3.0), DVec3::Z, 0.5);
         assert_eq!(p.len(), 4);
         assert!(p.iter().all(|q| (q.z - 0.5).abs() < 1e-12));
+    }
+
+    #[test]
+    fn a_plane_on_a_shared_face_belongs_to_one_box() {
+        let (a_lo, a_hi) = (DVec3::new(-1.0, -1.0, -1.0), DVec3::new(1.0, 1.0, 0.0));
+        let (b_lo, b_hi) = (DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 1.0));
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        image_aligned_in(a_lo, a_hi, DVec3::Z, 0.25, f64::NEG_INFINITY, &mut a);
+        image_aligned_in(b_lo, b_hi, DVec3::Z, 0.25, f64::NEG_INFINITY, &mut b);
+        let offsets: Vec<f64> = a.iter().chain(&b).map(|s| s.offset).collect();
+        assert_eq!(
+            offsets.len(),
+            8,
+            "planes -1, -0.75, …, 0.75 once each: {offsets:?}"
+        );
+        assert!(b.iter().any(|s| s.offset == 0.0) && !a.iter().any(|s| s.offset == 0.0));
     }
 
     #[test]

@@ -104,6 +104,20 @@ impl TransferFunction {
         std::array::from_fn(|c| p0[c + 1] + t * (p1[c + 1] - p0[c + 1]))
     }
 
+    /// The largest opacity anywhere in [v0, v1]: at the ends or at a control point between them
+    /// (the TF is piecewise linear, so its maximum is at one of those).
+    pub fn max_alpha(&self, v0: f64, v1: f64) -> f64 {
+        let (lo, hi) = (v0.min(v1), v0.max(v1));
+        let inner = self
+            .points
+            .iter()
+            .filter(|p| p[0] > lo && p[0] < hi)
+            .map(|p| p[4]);
+        inner
+            .chain([self.eval(lo)[3], self.eval(hi)[3]])
+            .fold(0.0, f64::max)
+    }
+
     /// Entry i holds the TF at v = i / (n − 1).
     pub fn bake_lut(&self, entries: usize) -> Vec<[f32; 4]> {
         (0..entries)
@@ -132,6 +146,15 @@ mod tests {
         let lut = tf.bake_lut(11);
         assert_eq!(lut[10], [1.0, 1.0, 1.0, 0.6]);
         assert!((lut[5][3] - 0.6 * 0.4 / 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn max_alpha_over_an_interval() {
+        let tf = TransferFunction::preset("band").unwrap();
+        assert_eq!(tf.max_alpha(0.0, 0.35), 0.0);
+        assert_eq!(tf.max_alpha(0.4, 0.45), tf.eval(0.45)[3]);
+        assert_eq!(tf.max_alpha(0.2, 0.9), 0.5);
+        assert_eq!(tf.max_alpha(0.7, 1.0), 0.0);
     }
 
     #[test]

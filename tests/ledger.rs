@@ -74,14 +74,19 @@ fn a_budget_below_the_minimum_names_it_and_leaves_nothing_allocated() {
     });
 }
 
-/// Parses the minimum out of a refusal, then renders at exactly that budget: the upload must
-/// go in chunks, the peak must not pass the budget, and the image must equal an unconstrained one.
+/// Without blocking (one full-resolution block): parses the minimum out of a refusal, then
+/// renders at exactly that budget. The upload must go in chunks, the peak must not pass the
+/// budget, and the image must equal an unconstrained one.
 #[test]
 fn renders_at_exactly_the_minimum_budget_with_chunked_upload() {
+    let unblocked = RenderOptions {
+        block_log2: None,
+        ..RenderOptions::default()
+    };
     let volume = synthetic::from_spec("marschner-lobb:96").unwrap();
     let view = view_from(&volume, "ramp", [0.5, 0.3, 1.0], [0.0, 1.0, 0.0], 64, 1.0);
     let reference = with_gpu(256 << 20, |gpu| {
-        let mut r = SliceRenderer::new(gpu, &volume, &view, RenderOptions::default()).unwrap();
+        let mut r = SliceRenderer::new(gpu, &volume, &view, unblocked).unwrap();
         r.render(&view).unwrap();
         let stats = gpu.memory_stats();
         assert_eq!(stats.held, stats.allocator_allocated);
@@ -92,7 +97,7 @@ fn renders_at_exactly_the_minimum_budget_with_chunked_upload() {
         r.read_back(view.background).unwrap()
     });
     let minimum = with_gpu(1024, |gpu| {
-        match SliceRenderer::new(gpu, &volume, &view, RenderOptions::default()) {
+        match SliceRenderer::new(gpu, &volume, &view, unblocked) {
             Err(Error::BudgetTooSmall { minimum, .. }) => minimum,
             Err(e) => panic!("unexpected {e}"),
             Ok(_) => panic!("1 KiB cannot hold a renderer"),
@@ -103,7 +108,7 @@ fn renders_at_exactly_the_minimum_budget_with_chunked_upload() {
         "the minimum {minimum} should not need the whole volume twice"
     );
     with_gpu(minimum, |gpu| {
-        let mut r = SliceRenderer::new(gpu, &volume, &view, RenderOptions::default()).unwrap();
+        let mut r = SliceRenderer::new(gpu, &volume, &view, unblocked).unwrap();
         r.render(&view).unwrap();
         let image = r.read_back(view.background).unwrap();
         let stats = gpu.memory_stats();

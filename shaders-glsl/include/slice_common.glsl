@@ -1,10 +1,9 @@
 // Shared by the slice shaders: the push-constant block, mirrored by
-// `vk::pipeline::SlicePushConstants` (128 bytes, the guaranteed minimum), and classification.
+// `vk::pipeline::SlicePushConstants`, and classification.
 layout(push_constant) uniform SlicePush {
     mat4 view_proj;    // world -> Vulkan clip space
     vec4 eye;          // xyz: eye in world space; w: the stack axis (object-aligned mode)
     vec4 step_axis;    // xyz: unit vector the slices are perpendicular to; w: their spacing in smallest-spacing units
-    vec4 inv_extent;   // xyz: 1 / box extent
     vec4 value_map;    // v = clamp(raw * x + y, 0, 1); LUT coordinate = v * z + w
 } pc;
 

@@ -1,60 +1,101 @@
-//! The slice renderer: turns a `Volume` and a `View` into resident device images and per-frame
-//! commands, and reads frames back as images. One renderer, two geometries: image-aligned planes
-//! through a 3D image, or object-aligned quads from three 2D-array stacks with intermediate
-//! slices; the target, blending and TF path are shared. Composes the CPU modules with `vk`;
-//! holds no `unsafe`.
+//! The slice renderer: turns a `Volume` and a `View` into resident per-block device images and
+//! per-frame commands, and reads frames back as images. One renderer, two geometries:
+//! image-aligned planes through each block's 3D image, or object-aligned quads from each block's
+//! three 2D-array stacks with intermediate slices; the target, blending and TF path are shared.
+//! Without blocking the volume is one block at full resolution. Composes the CPU modules
+//! (`blocking` plans, `slicing` cuts) with `vk`; holds no `unsafe`.
 
 pub mod report;
 
+use crate::blocking::{self, BlockGrid, BlockIndex, FixedCosts, Level, Plan};
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};
-use crate::slicing;
+use crate::slicing::{self, Slice};
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
     Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, SlicePipeline,
-    SlicePushConstants, SliceShader,
+    SlicePushConstants, SliceShader, SliceVertex, SourceSets,
 };
 use crate::volume::{Volume, VoxelData};
 use glam::DVec3;
 use image::RgbImage;
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Vertices per image-aligned slice at most: a hexagon is four triangles.
+/// Vertices per image-aligned slice piece at most: a hexagon is four triangles.
 const VERTICES_PER_SLICE: u64 = 12;
 /// An object-aligned slice is a quad: two triangles.
 const VERTICES_PER_QUAD: u64 = 6;
-/// x, y, z, layer as f32.
-const VERTEX_BYTES: u64 = 16;
-/// How much more parallel another axis must be before object-aligned mode switches stacks.
-pub const STACK_HYSTERESIS: f64 = 0.05;
+const VERTEX_BYTES: u64 = std::mem::size_of::<SliceVertex>() as u64;
 /// Upload staging is never larger than this, whatever the budget allows.
 const MAX_STAGING: u64 = 64 << 20;
+/// Staging offsets of each image's data are aligned to this (a multiple of every texel size).
+const STAGING_ALIGN: u64 = 16;
+/// Allocations kept free for everything that is not a block image.
+const ALLOCATION_RESERVE: u32 = 64;
+/// How much more parallel another axis must be before object-aligned mode switches stacks.
+pub const STACK_HYSTERESIS: f64 = 0.05;
+/// The default block side exponent: 32-voxel blocks, as in the paper's Table 1.
+pub const DEFAULT_BLOCK_LOG2: u32 = 5;
 
 /// How the renderer draws, beyond the scene.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct RenderOptions {
     pub compositing: Compositing,
     pub mode: Mode,
+    /// Blocks of side 2^N (N in 3..=7), or `None` for one block holding the whole volume.
+    pub block_log2: Option<u32>,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            compositing: Compositing::BackToFront,
+            mode: Mode::ImageAligned,
+            block_log2: Some(DEFAULT_BLOCK_LOG2),
+        }
+    }
 }
 
 /// What one frame did and how long it took.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FrameStats {
+    /// Slice pieces drawn (a plane cut by several blocks counts once per block).
     pub slices: usize,
     /// Object-aligned mode: the stack drawn (0 = x, 1 = y, 2 = z).
     pub axis: Option<usize>,
     /// Object-aligned mode: slices drawn per stored slice (1 = no intermediate slices).
     pub subdivision: u32,
     pub vertices: u32,
+    /// Blocks drawn (resident and in front of the near plane).
+    pub blocks_drawn: usize,
     /// Device time between the frame's first and last command, where timestamps exist.
     pub gpu_ms: Option<f64>,
     /// CPU time to cut slices, fill the vertex buffer and record commands.
     pub cpu_ms: f64,
     /// Wall time from the start of the frame until its fence signalled.
     pub wall_ms: f64,
+}
+
+/// The plan as the residency report shows it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BlockSummary {
+    /// Block side in voxels; `null` without blocking.
+    pub block_size: Option<usize>,
+    pub blocks: usize,
+    /// Resident blocks per level (index = level; the last is full resolution).
+    pub per_level: Vec<usize>,
+    /// Blocks empty under the TF: neither resident nor drawn.
+    pub empty: usize,
+    pub resident_images: usize,
+    pub resident_bytes: u64,
+    /// RMS error of the plan against the original, in the data's units.
+    pub rms_error: f64,
+    /// Milliseconds spent on eq. 10 and the greedy plan.
+    pub planner_ms: f64,
 }
 
 /// How voxels are stored on the device and turned back into data values:
@@ -67,6 +108,26 @@ struct Encoding {
     offset: f64,
     /// f32 data on a device that cannot filter R32_SFLOAT: quantised to R16_UNORM over [min, max].
     quantise: Option<(f64, f64)>,
+}
+
+impl Encoding {
+    /// Writes one value (in the data's units) in the device's encoding.
+    fn write(&self, value: f32, out: &mut [u8]) {
+        match self.format {
+            Format::R8_UNORM => out[0] = value.round().clamp(0.0, 255.0) as u8,
+            Format::R32_SFLOAT => out.copy_from_slice(&value.to_ne_bytes()),
+            _ => {
+                let unorm = match self.quantise {
+                    Some((lo, hi)) => {
+                        ((value as f64 - lo) / (hi - lo).max(f64::MIN_POSITIVE)).clamp(0.0, 1.0)
+                            * 65535.0
+                    }
+                    None => value as f64 - self.offset,
+                };
+                out.copy_from_slice(&(unorm.round().clamp(0.0, 65535.0) as u16).to_ne_bytes());
+            }
+        }
+    }
 }
 
 fn choose_encoding(gpu: &Gpu, volume: &Volume) -> Result<Encoding, Error> {
@@ -133,97 +194,19 @@ fn choose_encoding(gpu: &Gpu, volume: &Volume) -> Result<Encoding, Error> {
 }
 
 /// Writes voxels `first..first + out.len() / bytes_per_voxel` in the device's encoding.
-fn encode_voxels(data: &VoxelData, encoding: &Encoding, first: usize, out: &mut [u8]) {
-    let count = out.len() / encoding.bytes_per_voxel;
-    let range = first..first + count;
-    match (data, encoding.quantise) {
-        (VoxelData::U8(v), _) => out.copy_from_slice(&v[range]),
-        (VoxelData::U16(v), _) => {
-            for (dst, x) in out.chunks_exact_mut(2).zip(&v[range]) {
-                dst.copy_from_slice(&x.to_ne_bytes());
-            }
-        }
-        (VoxelData::I16(v), _) => {
-            for (dst, &x) in out.chunks_exact_mut(2).zip(&v[range]) {
-                dst.copy_from_slice(&((x as i32 + 32768) as u16).to_ne_bytes());
-            }
-        }
-        (VoxelData::F32(v), None) => {
-            for (dst, x) in out.chunks_exact_mut(4).zip(&v[range]) {
-                dst.copy_from_slice(&x.to_ne_bytes());
-            }
-        }
-        (VoxelData::F32(v), Some((lo, hi))) => {
-            let span = (hi - lo).max(f64::MIN_POSITIVE);
-            for (dst, &x) in out.chunks_exact_mut(2).zip(&v[range]) {
-                let q = (((x as f64 - lo) / span).clamp(0.0, 1.0) * 65535.0).round() as u16;
-                dst.copy_from_slice(&q.to_ne_bytes());
-            }
-        }
-    }
-}
 
-/// Writes one voxel in the device's encoding.
-fn encode_voxel(data: &VoxelData, encoding: &Encoding, index: usize, out: &mut [u8]) {
-    match (data, encoding.quantise) {
-        (VoxelData::U8(v), _) => out[0] = v[index],
-        (VoxelData::U16(v), _) => out.copy_from_slice(&v[index].to_ne_bytes()),
-        (VoxelData::I16(v), _) => {
-            out.copy_from_slice(&((v[index] as i32 + 32768) as u16).to_ne_bytes())
-        }
-        (VoxelData::F32(v), None) => out.copy_from_slice(&v[index].to_ne_bytes()),
-        (VoxelData::F32(v), Some((lo, hi))) => {
-            let span = (hi - lo).max(f64::MIN_POSITIVE);
-            let q = (((v[index] as f64 - lo) / span).clamp(0.0, 1.0) * 65535.0).round() as u16;
-            out.copy_from_slice(&q.to_ne_bytes());
-        }
-    }
-}
-
-/// The layer size (width, height) of stack `axis`: the other two axes in cyclic order, as
-/// stack.frag samples them (x: yz, y: zx, z: xy).
-fn stack_layer_size(dims: [usize; 3], axis: usize) -> [usize; 2] {
-    [dims[(axis + 1) % 3], dims[(axis + 2) % 3]]
-}
-
-/// Writes layers `first..` of stack `axis` (as many as fit in `out`) in the device's encoding.
-fn encode_stack_layers(
-    volume: &Volume,
-    encoding: &Encoding,
-    axis: usize,
-    first: usize,
-    out: &mut [u8],
-) {
-    let dims = volume.dims();
-    if axis == 2 {
-        // The z stack is the volume's own memory order.
-        encode_voxels(volume.data(), encoding, first * dims[0] * dims[1], out);
-        return;
-    }
-    let [w, h] = stack_layer_size(dims, axis);
-    let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
-    let bpv = encoding.bytes_per_voxel;
-    for (n, texel) in out.chunks_exact_mut(bpv).enumerate() {
-        let (layer, row, col) = (first + n / (w * h), (n / w) % h, n % w);
-        let mut ijk = [0usize; 3];
-        ijk[axis] = layer;
-        ijk[u] = col;
-        ijk[v] = row;
-        encode_voxel(
-            volume.data(),
-            encoding,
-            volume.index(ijk[0], ijk[1], ijk[2]),
-            texel,
-        );
-    }
-}
-
-/// Render-target formats in order of preference: all blendable, at least 16 bits a channel.
 const TARGET_FORMATS: [(Format, usize); 3] = [
     (Format::R32G32B32A32_SFLOAT, 16),
     (Format::R16G16B16A16_UNORM, 8),
     (Format::R16G16B16A16_SFLOAT, 8),
 ];
+
+fn target_bytes_per_pixel(format: Format) -> usize {
+    TARGET_FORMATS
+        .iter()
+        .find(|(f, _)| *f == format)
+        .map_or(16, |(_, b)| *b)
+}
 
 fn choose_target_format(gpu: &Gpu) -> Result<(Format, usize), Error> {
     TARGET_FORMATS
@@ -243,62 +226,155 @@ fn choose_target_format(gpu: &Gpu) -> Result<(Format, usize), Error> {
 }
 
 /// The most slices any view can need at this spacing: planes Δ apart across the box diagonal.
-fn max_slices(extent: [f64; 3], spacing: f64) -> u64 {
-    (DVec3::from(extent).length() / spacing).floor() as u64 + 2
+
+/// The layer size (width, height) of stack `axis` of an image of `extent`: the other two axes in
+/// cyclic order, as stack.frag samples them (x: yz, y: zx, z: xy).
+fn stack_layer_size(extent: [usize; 3], axis: usize) -> [usize; 2] {
+    [extent[(axis + 1) % 3], extent[(axis + 2) % 3]]
 }
 
-/// The most quads any object-aligned view can need: the longest stack at the finest subdivision.
-fn max_quads(dims: [usize; 3]) -> u64 {
-    dims.iter()
-        .map(|&n| ((n - 1) as u64) * slicing::MAX_SUBDIVISION as u64 + 1)
-        .max()
-        .unwrap_or(1)
+/// One resident block: its level, what its texels depend on, its images (one 3D image, or three
+/// stacks), and its world box.
+struct ResidentBlock {
+    id: usize,
+    level: u32,
+    signature: Vec<Level>,
+    images: Vec<GpuImage>,
+    lo: DVec3,
+    hi: DVec3,
 }
 
-/// What holds the voxels on the device.
-enum Residency {
-    /// Image-aligned mode: one 3D image.
-    Volume3d(GpuImage),
-    /// Object-aligned mode: one 2D-array image per axis, all three resident.
-    Stacks([GpuImage; 3]),
+/// Where a block sits and how world points map into its images.
+#[derive(Clone, Copy, Debug)]
+struct BlockFrame {
+    origin: [f64; 3],
+    step: f64,
+    extent: [f64; 3],
 }
 
-impl Residency {
-    fn bytes(&self) -> u64 {
-        match self {
-            Residency::Volume3d(image) => image.bytes(),
-            Residency::Stacks(stacks) => stacks.iter().map(GpuImage::bytes).sum(),
-        }
-    }
-}
-
-/// The slice renderer over a 3D image (image-aligned) or three stacks (object-aligned).
+/// The slice renderer over per-block images.
 ///
-/// Field order is drop order: the pipeline (whose framebuffer names the target) goes first.
+/// Field order is drop order: descriptor sets and the pipeline (whose framebuffer names the
+/// target) go first.
 pub struct SliceRenderer {
     frame: Frame,
+    sets: SourceSets,
     pipeline: SlicePipeline,
     vertices: GpuBuffer,
+    blocks: Vec<ResidentBlock>,
     target: GpuImage,
     lut: GpuImage,
-    residency: Residency,
     gpu: Arc<Gpu>,
     mode: Mode,
-    dims: [usize; 3],
-    spacing: [f64; 3],
-    last_axis: Option<usize>,
+    compositing: Compositing,
     encoding: Encoding,
     target_bytes_per_pixel: usize,
+    dims: [usize; 3],
+    spacing: [f64; 3],
     extent: [f64; 3],
     min_spacing: f64,
     size: [u32; 2],
-    compositing: Compositing,
-    scratch: Vec<[f32; 4]>,
+    plan: Plan,
+    errors: Vec<Vec<f64>>,
+    ranges: Vec<(f32, f32)>,
+    planner_ms: f64,
+    image_costs: HashMap<[usize; 3], u64>,
+    last_axis: Option<usize>,
+    scratch: Vec<SliceVertex>,
+    slices: Vec<Slice>,
+}
+
+/// The world box of block `b`: from voxel centre to voxel centre, except that blocks on the
+/// volume's faces reach the box's faces (the outer half voxel, sampled clamp-to-edge).
+fn block_box(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    spacing: [f64; 3],
+    extent: [f64; 3],
+) -> (DVec3, DVec3) {
+    let o = grid.origin(b);
+    let c = grid.cells(b);
+    let counts = grid.counts();
+    let world = |a: usize, i: usize| (i as f64 + 0.5) * spacing[a] - extent[a] / 2.0;
+    let lo = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
+        if b[a] == 0 {
+            -extent[a] / 2.0
+        } else {
+            world(a, o[a])
+        }
+    }));
+    let hi = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
+        if b[a] + 1 == counts[a] {
+            extent[a] / 2.0
+        } else {
+            world(a, o[a] + c[a])
+        }
+    }));
+    (lo, hi)
+}
+
+/// The image extents a block at `level` needs: one 3D image, or three stacks (as 2D arrays:
+/// width, height, layers).
+fn block_image_extents(grid: &BlockGrid, b: BlockIndex, level: u32, mode: Mode) -> Vec<[usize; 3]> {
+    let e = grid.extent(b, level);
+    match mode {
+        Mode::ImageAligned => vec![e],
+        Mode::ObjectAligned => (0..3)
+            .map(|axis| {
+                let [w, h] = stack_layer_size(e, axis);
+                [w, h, e[axis]]
+            })
+            .collect(),
+    }
+}
+
+fn image_desc(extent: [usize; 3], mode: Mode, format: Format, name: &str) -> ImageDesc {
+    let [w, h, d] = extent.map(|x| x as u32);
+    match mode {
+        Mode::ImageAligned => ImageDesc::new_3d(format, [w, h, d], Category::Volume, name),
+        Mode::ObjectAligned => ImageDesc::new_2d_array(format, [w, h], d, Category::Stacks, name),
+    }
+}
+
+/// The most vertices any view can need for the non-empty blocks of `grid`.
+fn vertex_capacity(
+    grid: &BlockGrid,
+    empty: &[bool],
+    mode: Mode,
+    spacing: [f64; 3],
+    extent: [f64; 3],
+    step: f64,
+) -> u64 {
+    (0..grid.len())
+        .filter(|&id| !empty[id])
+        .map(|id| {
+            let b = grid.index(id);
+            match mode {
+                Mode::ImageAligned => {
+                    let (lo, hi) = block_box(grid, b, spacing, extent);
+                    ((hi - lo).length() / step).floor() as u64 + 2
+                }
+                Mode::ObjectAligned => {
+                    let c = grid.cells(b);
+                    (0..3)
+                        .map(|a| c[a] as u64 * slicing::MAX_SUBDIVISION as u64 + 2)
+                        .max()
+                        .unwrap_or(2)
+                }
+            }
+        })
+        .sum::<u64>()
+        .max(1)
+        * match mode {
+            Mode::ImageAligned => VERTICES_PER_SLICE,
+            Mode::ObjectAligned => VERTICES_PER_QUAD,
+        }
 }
 
 impl SliceRenderer {
-    /// Makes every resource the scene needs, or none: a budget that cannot hold them is an
-    /// error naming the minimum, checked before anything is allocated.
+    /// Plans the blocks under the GPU's budget and makes every resource the scene needs, or
+    /// none: a budget that cannot hold the coarsest plan is an error naming its minimum, known
+    /// before anything is allocated.
     pub fn new(
         gpu: &Arc<Gpu>,
         volume: &Volume,
@@ -309,26 +385,19 @@ impl SliceRenderer {
         let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
         let dims = volume.dims();
         let [width, height] = [view.camera.width, view.camera.height];
-        let source_descs: Vec<ImageDesc> = match options.mode {
-            Mode::ImageAligned => vec![ImageDesc::new_3d(
-                encoding.format,
-                dims.map(|d| d as u32),
-                Category::Volume,
-                "volume 3d",
-            )],
-            Mode::ObjectAligned => (0..3)
-                .map(|axis| {
-                    let [w, h] = stack_layer_size(dims, axis);
-                    let name = format!("stack {}", ["x", "y", "z"][axis]);
-                    ImageDesc::new_2d_array(
-                        encoding.format,
-                        [w as u32, h as u32],
-                        dims[axis] as u32,
-                        Category::Stacks,
-                        &name,
-                    )
-                })
-                .collect(),
+        let grid = match options.block_log2 {
+            Some(n) if (blocking::MIN_LOG2..=blocking::MAX_LOG2).contains(&n) => {
+                BlockGrid::new(dims, n)
+            }
+            Some(n) => {
+                return Err(Error::Scene(format!(
+                    "block size {} is not 2^{}..2^{}",
+                    1u64 << n.min(63),
+                    blocking::MIN_LOG2,
+                    blocking::MAX_LOG2
+                )))
+            }
+            None => BlockGrid::single(dims),
         };
         let lut_desc = ImageDesc::new_1d(
             Format::R16G16B16A16_SFLOAT,
@@ -343,159 +412,261 @@ impl SliceRenderer {
             "render target",
         )
         .usage(ImageUsageFlags::COLOR_ATTACHMENT | ImageUsageFlags::TRANSFER_SRC);
-        let spacing = view.step_voxels * volume.min_spacing();
-        let vertex_count = match options.mode {
-            Mode::ImageAligned => max_slices(volume.extent(), spacing) * VERTICES_PER_SLICE,
-            Mode::ObjectAligned => max_quads(dims) * VERTICES_PER_QUAD,
-        };
-        let vertex_desc = vertex_buffer_desc(vertex_count);
-        // The largest single layer an upload stages: a z-slice, or the largest stack layer.
-        let staged_axes = match options.mode {
-            Mode::ImageAligned => 2..3,
-            Mode::ObjectAligned => 0..3,
-        };
-        let slice_bytes = staged_axes
-            .map(|axis| stack_layer_size(dims, axis).iter().product::<usize>())
-            .max()
-            .unwrap_or(0) as u64
-            * encoding.bytes_per_voxel as u64;
 
-        let mut source_bytes = 0;
-        for desc in &source_descs {
-            source_bytes += gpu.image_bytes(desc)?;
-        }
-        let persistent = [
-            (
-                if options.mode == Mode::ImageAligned {
-                    "volume"
-                } else {
-                    "stacks"
-                },
-                source_bytes,
-            ),
-            ("lut", gpu.image_bytes(&lut_desc)?),
-            ("target", gpu.image_bytes(&target_desc)?),
-            ("geometry", gpu.buffer_bytes(&vertex_desc)?),
-        ];
-        let transient = [
-            (
-                "one-slice upload staging",
-                gpu.buffer_bytes(&staging_desc(slice_bytes))?,
-            ),
-            (
-                "lut staging",
-                gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?,
-            ),
-            (
-                "readback",
-                gpu.buffer_bytes(&readback_desc(width, height, target_bytes_per_pixel))?,
-            ),
-        ];
-        let persistent_sum: u64 = persistent.iter().map(|(_, b)| b).sum();
-        let transient_max = transient.iter().map(|(_, b)| *b).max().unwrap_or(0);
-        let minimum = persistent_sum + transient_max;
-        let budget = gpu.memory_stats().budget;
-        if minimum > budget {
-            let detail = persistent
-                .iter()
-                .chain(&transient)
-                .map(|(name, bytes)| format!("{name} {}", crate::units::format_bytes(*bytes)))
-                .collect::<Vec<_>>()
-                .join(", ");
-            return Err(Error::BudgetTooSmall {
-                budget,
-                minimum,
-                detail,
-            });
-        }
+        let started = Instant::now();
+        let ranges = blocking::block_ranges(volume, &grid);
+        let errors = match options.block_log2 {
+            Some(_) => blocking::level_errors(volume, &grid),
+            // Without blocking the one block stays at full resolution: its lower levels are
+            // never candidates.
+            None => {
+                let mut e = vec![f64::INFINITY; grid.log2() as usize + 1];
+                e[grid.log2() as usize] = 0.0;
+                vec![e]
+            }
+        };
+        let mut image_costs = HashMap::new();
+        let plan = plan_blocks(
+            gpu,
+            &grid,
+            &errors,
+            &ranges,
+            view,
+            options.mode,
+            &encoding,
+            volume,
+            &target_desc,
+            &lut_desc,
+            &mut image_costs,
+        )?;
+        let planner_ms = started.elapsed().as_secs_f64() * 1e3;
+        log::info!(
+            "plan: {} blocks, per level {:?}, {} empty, {} bytes of blocks, {planner_ms:.0} ms",
+            grid.len(),
+            plan.per_level,
+            plan.empty,
+            plan.block_bytes
+        );
 
         let target = gpu.create_image(target_desc)?;
         let lut = gpu.create_image(lut_desc)?;
-        let mut sources = Vec::with_capacity(3);
-        for desc in source_descs {
-            sources.push(gpu.create_image(desc)?);
-        }
-        let vertices = gpu.create_buffer(vertex_desc)?;
+        let empty: Vec<bool> = plan.levels.iter().map(Option::is_none).collect();
+        let capacity = vertex_capacity(
+            &grid,
+            &empty,
+            options.mode,
+            volume.spacing(),
+            volume.extent(),
+            view.step_voxels * volume.min_spacing(),
+        );
+        let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
         let mut frame = Frame::new(gpu)?;
         upload_lut(gpu, &mut frame, &lut, view)?;
-        let [nx, ny, nz] = dims;
-        let residency = match options.mode {
-            Mode::ImageAligned => {
-                let image = sources.pop().expect("one 3D image");
-                upload_layers(
-                    gpu,
-                    &mut frame,
-                    &image,
-                    nz,
-                    (nx * ny * encoding.bytes_per_voxel) as u64,
-                    |first, out| encode_voxels(volume.data(), &encoding, first * nx * ny, out),
-                )?;
-                Residency::Volume3d(image)
-            }
-            Mode::ObjectAligned => {
-                for (axis, image) in sources.iter().enumerate() {
-                    let layer_bytes = stack_layer_size(dims, axis).iter().product::<usize>()
-                        * encoding.bytes_per_voxel;
-                    upload_layers(
-                        gpu,
-                        &mut frame,
-                        image,
-                        dims[axis],
-                        layer_bytes as u64,
-                        |first, out| encode_stack_layers(volume, &encoding, axis, first, out),
-                    )?;
-                }
-                let stacks: [GpuImage; 3] = sources
-                    .try_into()
-                    .map_err(|_| GpuError::Unsupported("three stacks".into()))?;
-                Residency::Stacks(stacks)
-            }
+        let shader = match options.mode {
+            Mode::ImageAligned => SliceShader::Volume3d,
+            Mode::ObjectAligned => SliceShader::Stack,
         };
-        let (shader, source_refs): (SliceShader, Vec<&GpuImage>) = match &residency {
-            Residency::Volume3d(image) => (SliceShader::Volume3d, vec![image]),
-            Residency::Stacks(stacks) => (SliceShader::Stack, stacks.iter().collect()),
-        };
-        let pipeline = SlicePipeline::new(
-            gpu,
-            &target,
-            shader,
-            &source_refs,
-            &lut,
-            options.compositing,
-        )?;
-        Ok(SliceRenderer {
+        let pipeline = SlicePipeline::new(gpu, &target, shader, options.compositing)?;
+        let sets = pipeline.make_sets(&[], &lut)?;
+        let mut renderer = SliceRenderer {
             frame,
+            sets,
             pipeline,
             vertices,
+            blocks: Vec::new(),
             target,
             lut,
-            residency,
             gpu: gpu.clone(),
             mode: options.mode,
-            dims,
-            spacing: volume.spacing(),
-            last_axis: None,
+            compositing: options.compositing,
             encoding,
             target_bytes_per_pixel,
+            dims,
+            spacing: volume.spacing(),
             extent: volume.extent(),
             min_spacing: volume.min_spacing(),
             size: [width, height],
-            compositing: options.compositing,
+            plan,
+            errors,
+            ranges,
+            planner_ms,
+            image_costs,
+            last_axis: None,
             scratch: Vec::new(),
-        })
+            slices: Vec::new(),
+        };
+        renderer.make_resident(volume)?;
+        Ok(renderer)
     }
 
     pub fn gpu(&self) -> &Arc<Gpu> {
         &self.gpu
     }
 
-    /// Re-bakes the LUT from `view.tf` (through a small staging buffer); nothing else moves.
-    pub fn set_transfer_function(&mut self, view: &View) -> Result<(), Error> {
-        upload_lut(&self.gpu, &mut self.frame, &self.lut, view)
+    pub fn mode(&self) -> Mode {
+        self.mode
     }
 
-    /// Draws one frame of `view` into the target. The camera and step may change freely; the
-    /// image size is fixed at creation.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// The plan in figures, for the residency report.
+    pub fn block_summary(&self) -> BlockSummary {
+        BlockSummary {
+            block_size: (self.plan.grid.len() > 1).then(|| self.plan.grid.side()),
+            blocks: self.plan.grid.len(),
+            per_level: self.plan.per_level.clone(),
+            empty: self.plan.empty,
+            resident_images: self.blocks.iter().map(|b| b.images.len()).sum(),
+            resident_bytes: self.volume_bytes(),
+            rms_error: self.plan.rms_error(),
+            planner_ms: self.planner_ms,
+        }
+    }
+
+    /// Bytes of all block images as the device charged them.
+    pub fn volume_bytes(&self) -> u64 {
+        self.blocks
+            .iter()
+            .flat_map(|b| &b.images)
+            .map(GpuImage::bytes)
+            .sum()
+    }
+
+    /// Brings the resident blocks in line with `self.plan`: frees the blocks whose texels
+    /// changed first, then makes and uploads the new ones, so the budget holds throughout.
+    /// Returns how many blocks were uploaded.
+    fn make_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
+        let grid = self.plan.grid.clone();
+        let wanted: Vec<(usize, u32, Vec<Level>)> = (0..grid.len())
+            .filter_map(|id| {
+                self.plan.levels[id]
+                    .map(|l| (id, l, blocking::signature(&self.plan, grid.index(id))))
+            })
+            .collect();
+        // Drop the descriptor sets before any image they name.
+        self.sets = self.pipeline.make_sets(&[], &self.lut)?;
+        let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
+        self.blocks
+            .retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
+        let present: HashMap<usize, ()> = self.blocks.iter().map(|b| (b.id, ())).collect();
+        let max_images = self
+            .gpu
+            .info()
+            .max_memory_allocation_count
+            .saturating_sub(ALLOCATION_RESERVE) as usize;
+        let images_per_block = if self.mode == Mode::ObjectAligned {
+            3
+        } else {
+            1
+        };
+        if wanted.len() * images_per_block > max_images {
+            return Err(GpuError::Unsupported(format!(
+                "the plan needs {} block images and {} allows {max_images} allocations: use a larger --block-size",
+                wanted.len() * images_per_block,
+                self.gpu.info().name
+            ))
+            .into());
+        }
+        let mut fresh = Vec::new();
+        for (id, level, signature) in wanted {
+            if present.contains_key(&id) {
+                continue;
+            }
+            let b = grid.index(id);
+            let mut images = Vec::with_capacity(images_per_block);
+            for (axis, extent) in block_image_extents(&grid, b, level, self.mode)
+                .into_iter()
+                .enumerate()
+            {
+                let name = match self.mode {
+                    Mode::ImageAligned => {
+                        format!("block({},{},{}) level {level}", b[0], b[1], b[2])
+                    }
+                    Mode::ObjectAligned => format!(
+                        "block({},{},{}) level {level} stack {}",
+                        b[0],
+                        b[1],
+                        b[2],
+                        ["x", "y", "z"][axis]
+                    ),
+                };
+                images.push(self.gpu.create_image(image_desc(
+                    extent,
+                    self.mode,
+                    self.encoding.format,
+                    &name,
+                ))?);
+            }
+            let (lo, hi) = block_box(&grid, b, self.spacing, self.extent);
+            fresh.push(ResidentBlock {
+                id,
+                level,
+                signature,
+                images,
+                lo,
+                hi,
+            });
+        }
+        let uploaded = fresh.len();
+        upload_blocks(
+            &self.gpu,
+            &mut self.frame,
+            &fresh,
+            volume,
+            &self.plan,
+            self.mode,
+            &self.encoding,
+        )?;
+        self.blocks.extend(fresh);
+        self.blocks.sort_by_key(|b| b.id);
+        let images: Vec<&GpuImage> = self.blocks.iter().flat_map(|b| &b.images).collect();
+        self.sets = self.pipeline.make_sets(&images, &self.lut)?;
+        Ok(uploaded)
+    }
+
+    /// Re-bakes the LUT from `view.tf`, re-plans (blocks empty under the new TF are dropped,
+    /// their bytes go to the others) and uploads only the blocks whose texels changed.
+    /// Returns how many blocks were uploaded.
+    pub fn set_transfer_function(&mut self, volume: &Volume, view: &View) -> Result<usize, Error> {
+        upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
+        let target_desc = self.target.desc().clone();
+        let lut_desc = self.lut.desc().clone();
+        let grid = self.plan.grid.clone();
+        let plan = plan_blocks(
+            &self.gpu,
+            &grid,
+            &self.errors,
+            &self.ranges,
+            view,
+            self.mode,
+            &self.encoding,
+            volume,
+            &target_desc,
+            &lut_desc,
+            &mut self.image_costs,
+        )?;
+        self.plan = plan;
+        let empty: Vec<bool> = self.plan.levels.iter().map(Option::is_none).collect();
+        let capacity = vertex_capacity(
+            &grid,
+            &empty,
+            self.mode,
+            self.spacing,
+            self.extent,
+            view.step_voxels * self.min_spacing,
+        );
+        if capacity * VERTEX_BYTES != self.vertices.size() {
+            // Free the old buffer before the new one is made: the plan counted only the new one.
+            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(1))?;
+            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(capacity))?;
+        }
+        self.make_resident(volume)
+    }
+
+    /// Draws one frame of `view` into the target. The camera may move freely; the image size is
+    /// fixed at creation.
     pub fn render(&mut self, view: &View) -> Result<FrameStats, Error> {
         let start = Instant::now();
         let cam = &view.camera;
@@ -508,47 +679,108 @@ impl SliceRenderer {
         let basis = cam.basis();
         let step = view.step_voxels * self.min_spacing;
         let radius = 0.5 * DVec3::from(self.extent).length();
-        let (mut slices, axis, subdivision, step_axis) = match self.mode {
-            Mode::ImageAligned => {
-                // Planes behind the near plane are clipped anyway; a margin keeps them out.
-                let near_limit = basis.forward.dot(cam.eye) + 1e-6 * radius;
-                let slices = slicing::image_aligned(self.extent, basis.forward, step, near_limit);
-                (slices, None, 1, basis.forward.extend(view.step_voxels))
-            }
+        let grid = self.plan.grid.clone();
+        let (axis, subdivision, step_axis) = match self.mode {
+            Mode::ImageAligned => (None, 1, basis.forward.extend(view.step_voxels)),
             Mode::ObjectAligned => {
                 let axis = slicing::choose_axis(basis.forward, self.last_axis, STACK_HYSTERESIS);
                 self.last_axis = Some(axis);
-                let footprint = cam.pixel_footprint();
-                let k = slicing::subdivision(view.inter, self.spacing[axis], footprint, step);
-                let slices = slicing::object_aligned(
-                    self.dims,
-                    self.spacing,
-                    axis,
-                    k,
-                    cam.eye,
-                    basis.forward,
+                let k = slicing::subdivision(
+                    view.inter,
+                    self.spacing[axis],
+                    cam.pixel_footprint(),
+                    step,
                 );
                 let mut unit = DVec3::ZERO;
                 unit[axis] = 1.0;
                 (
-                    slices,
                     Some(axis),
                     k,
                     unit.extend(self.spacing[axis] / k as f64 / self.min_spacing),
                 )
             }
         };
+        // Back to front over blocks, and within each block.
+        let eye_index: [f64; 3] =
+            std::array::from_fn(|a| (cam.eye[a] + self.extent[a] / 2.0) / self.spacing[a] - 0.5);
+        let mut order: Vec<usize> = (0..self.blocks.len()).collect();
+        let mut ids: Vec<usize> = self.blocks.iter().map(|b| b.id).collect();
+        blocking::back_to_front(&grid, &mut ids, eye_index);
+        let position: HashMap<usize, usize> = self
+            .blocks
+            .iter()
+            .enumerate()
+            .map(|(i, b)| (b.id, i))
+            .collect();
+        order.clear();
+        order.extend(ids.iter().map(|id| position[id]));
         if self.compositing == Compositing::FrontToBack {
-            slices.reverse();
+            order.reverse();
         }
-        slicing::triangulate(&slices, &mut self.scratch);
-        let needed = self.scratch.len() as u64 * VERTEX_BYTES;
-        if needed > self.vertices.size() {
-            // A finer step than the renderer was made for: grow the vertex buffer (under budget).
-            let capacity = max_slices(self.extent, step) * VERTICES_PER_SLICE;
-            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(capacity))?;
+        let near_limit = basis.forward.dot(cam.eye) + 1e-6 * radius;
+        let images_per_block = if self.mode == Mode::ObjectAligned {
+            3
+        } else {
+            1
+        };
+        self.scratch.clear();
+        let mut draws = Vec::with_capacity(order.len());
+        let mut pieces = 0;
+        for &index in &order {
+            let block = &self.blocks[index];
+            let b = grid.index(block.id);
+            self.slices.clear();
+            match axis {
+                None => slicing::image_aligned_in(
+                    block.lo,
+                    block.hi,
+                    basis.forward,
+                    step,
+                    near_limit,
+                    &mut self.slices,
+                ),
+                Some(axis) => object_slices(
+                    &grid,
+                    b,
+                    block,
+                    axis,
+                    subdivision,
+                    self.dims,
+                    self.spacing,
+                    self.extent,
+                    cam.eye,
+                    basis.forward,
+                    &mut self.slices,
+                ),
+            }
+            if self.compositing == Compositing::FrontToBack {
+                self.slices.reverse();
+            }
+            if self.slices.is_empty() {
+                continue;
+            }
+            pieces += self.slices.len();
+            let frame = BlockFrame {
+                origin: grid.origin(b).map(|o| o as f64),
+                step: grid.step(block.level) as f64,
+                extent: grid.extent(b, block.level).map(|e| e as f64),
+            };
+            let first = self.scratch.len() as u32;
+            let (spacing, extent) = (self.spacing, self.extent);
+            slicing::triangulate(&self.slices, &mut self.scratch, |p, _| {
+                block_vertex(p, &frame, spacing, extent, axis)
+            });
+            let count = self.scratch.len() as u32 - first;
+            draws.push((index * images_per_block + axis.unwrap_or(0), first, count));
         }
         let bytes: &[u8] = bytemuck::cast_slice(&self.scratch);
+        if bytes.len() as u64 > self.vertices.size() {
+            return Err(Error::Scene(format!(
+                "{} slice vertices exceed the buffer sized for {} (a finer step than the renderer was made for?)",
+                self.scratch.len(),
+                self.vertices.size() / VERTEX_BYTES
+            )));
+        }
         self.vertices.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
 
         let (lo, hi) = view.range;
@@ -561,14 +793,6 @@ impl SliceRenderer {
                 .extend(axis.unwrap_or(0) as f32)
                 .to_array(),
             step_axis: step_axis.as_vec4().to_array(),
-            inv_extent: self
-                .extent
-                .map(|e| (1.0 / e) as f32)
-                .into_iter()
-                .chain([0.0])
-                .collect::<Vec<_>>()
-                .try_into()
-                .expect("four components"),
             value_map: [
                 (self.encoding.scale / span) as f32,
                 ((self.encoding.offset - lo) / span) as f32,
@@ -578,21 +802,17 @@ impl SliceRenderer {
         };
         self.frame.begin()?;
         self.frame.begin_timing();
-        self.frame.draw_slices(
-            &self.pipeline,
-            axis.unwrap_or(0),
-            &self.vertices,
-            self.scratch.len() as u32,
-            &push,
-        );
+        self.frame
+            .draw_slices(&self.pipeline, &self.sets, &self.vertices, &draws, &push);
         self.frame.end_timing();
         let cpu_ms = start.elapsed().as_secs_f64() * 1e3;
         let timing = self.frame.submit_and_wait()?;
         Ok(FrameStats {
-            slices: slices.len(),
+            slices: pieces,
             axis,
             subdivision,
             vertices: self.scratch.len() as u32,
+            blocks_drawn: draws.len(),
             gpu_ms: timing.gpu_ms,
             cpu_ms,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -635,15 +855,288 @@ impl SliceRenderer {
         }
         Ok(out)
     }
+}
 
-    /// Bytes of the voxel images (the 3D image, or all three stacks) as the device charged them.
-    pub fn volume_bytes(&self) -> u64 {
-        self.residency.bytes()
+/// Object-aligned quads of block `b` perpendicular to `axis`: every global slice position
+/// x = i + j/k (in voxel indices, from the first to the last voxel centre) that the block owns
+/// (half-open, the last block closed), far to near.
+#[allow(clippy::too_many_arguments)]
+fn object_slices(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    block: &ResidentBlock,
+    axis: usize,
+    k: u32,
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    extent: [f64; 3],
+    eye: DVec3,
+    forward: DVec3,
+    out: &mut Vec<Slice>,
+) {
+    let o = grid.origin(b)[axis];
+    let c = grid.cells(b)[axis];
+    let last = b[axis] + 1 == grid.counts()[axis] || dims[axis] == 1;
+    let (first, end) = (o * k as usize, (o + c) * k as usize + usize::from(last));
+    let direction = if forward[axis] >= 0.0 { 1.0 } else { -1.0 };
+    for n in first..end {
+        let x = n as f64 / k as f64;
+        let coordinate = (x + 0.5) * spacing[axis] - extent[axis] / 2.0;
+        let mut quad = slicing::axis_quad(block.lo, block.hi, axis, coordinate, 0.0);
+        quad.offset = (coordinate - eye[axis]) * direction;
+        out.push(quad);
     }
+    out.sort_by(|a, b| b.offset.total_cmp(&a.offset));
+}
 
-    pub fn mode(&self) -> Mode {
-        self.mode
+/// A slice vertex at world point `p` of a block: its texture coordinate in the block's image
+/// (texel j sits at voxel index origin + j·step) and, for stacks, its fractional layer.
+fn block_vertex(
+    p: DVec3,
+    frame: &BlockFrame,
+    spacing: [f64; 3],
+    extent: [f64; 3],
+    axis: Option<usize>,
+) -> SliceVertex {
+    let local: [f64; 3] = std::array::from_fn(|a| {
+        ((p[a] + extent[a] / 2.0) / spacing[a] - 0.5 - frame.origin[a]) / frame.step
+    });
+    let tex: [f64; 3] = std::array::from_fn(|a| (local[a] + 0.5) / frame.extent[a]);
+    let layer = axis.map_or(0.0, |a| local[a]);
+    [
+        p.x as f32,
+        p.y as f32,
+        p.z as f32,
+        0.0,
+        tex[0] as f32,
+        tex[1] as f32,
+        tex[2] as f32,
+        layer as f32,
+    ]
+}
+
+/// Plans the blocks of `grid` for `view` under the GPU's budget, counting everything that
+/// will be resident. `costs` caches the device's charge per image extent.
+#[allow(clippy::too_many_arguments)]
+fn plan_blocks(
+    gpu: &Arc<Gpu>,
+    grid: &BlockGrid,
+    errors: &[Vec<f64>],
+    ranges: &[(f32, f32)],
+    view: &View,
+    mode: Mode,
+    encoding: &Encoding,
+    volume: &Volume,
+    target_desc: &ImageDesc,
+    lut_desc: &ImageDesc,
+    costs: &mut HashMap<[usize; 3], u64>,
+) -> Result<Plan, Error> {
+    let empty = blocking::empty_blocks(ranges, &view.tf, view.range);
+    let mut largest_layer = 0u64;
+    for id in (0..grid.len()).filter(|&id| !empty[id]) {
+        let b = grid.index(id);
+        for level in 0..=grid.log2() {
+            for e in block_image_extents(grid, b, level, mode) {
+                if let std::collections::hash_map::Entry::Vacant(slot) = costs.entry(e) {
+                    slot.insert(gpu.image_bytes(&image_desc(
+                        e,
+                        mode,
+                        encoding.format,
+                        "cost probe",
+                    ))?);
+                }
+                largest_layer = largest_layer.max((e[0] * e[1] * encoding.bytes_per_voxel) as u64);
+            }
+        }
     }
+    let capacity = vertex_capacity(
+        grid,
+        &empty,
+        mode,
+        volume.spacing(),
+        volume.extent(),
+        view.step_voxels * volume.min_spacing(),
+    );
+    let [width, height, _] = target_desc.extent;
+    let transient = [
+        gpu.buffer_bytes(&staging_desc(largest_layer.max(1)))?,
+        gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?,
+        gpu.buffer_bytes(&readback_desc(
+            width,
+            height,
+            target_bytes_per_pixel(target_desc.format),
+        ))?,
+    ];
+    let fixed = FixedCosts {
+        items: vec![
+            ("target".into(), gpu.image_bytes(target_desc)?),
+            ("lut".into(), gpu.image_bytes(lut_desc)?),
+            (
+                "geometry".into(),
+                gpu.buffer_bytes(&vertex_buffer_desc(capacity))?,
+            ),
+            (
+                "staging (largest transient)".into(),
+                transient.into_iter().max().unwrap_or(0),
+            ),
+        ],
+    };
+    let costs_ref = &*costs;
+    let block_bytes = |b: BlockIndex, level: u32| -> u64 {
+        block_image_extents(grid, b, level, mode)
+            .iter()
+            .map(|e| costs_ref[e])
+            .sum()
+    };
+    let budget = gpu.memory_stats().budget;
+    blocking::plan(grid, errors, &empty, budget, fixed.clone(), &block_bytes).map_err(|e| {
+        let mut detail: Vec<String> = fixed
+            .items
+            .iter()
+            .map(|(n, b)| format!("{n} {}", crate::units::format_bytes(*b)))
+            .collect();
+        detail.push(format!(
+            "blocks at their coarsest {}",
+            crate::units::format_bytes(e.minimum - fixed.total())
+        ));
+        Error::BudgetTooSmall {
+            budget,
+            minimum: e.minimum,
+            detail: detail.join(", "),
+        }
+    })
+}
+
+/// Uploads every image of `blocks` through one staging buffer as large as the budget allows
+/// (at most `MAX_STAGING`, at least one layer), packing many layers per submission, and frees it.
+fn upload_blocks(
+    gpu: &Arc<Gpu>,
+    frame: &mut Frame,
+    blocks: &[ResidentBlock],
+    volume: &Volume,
+    plan: &Plan,
+    mode: Mode,
+    encoding: &Encoding,
+) -> Result<(), Error> {
+    struct Job<'a> {
+        image: &'a GpuImage,
+        block: BlockIndex,
+        axis: usize,
+        layers: usize,
+        layer_bytes: u64,
+    }
+    let grid = &plan.grid;
+    let bpv = encoding.bytes_per_voxel;
+    let jobs: Vec<Job> = blocks
+        .iter()
+        .flat_map(|block| {
+            block.images.iter().enumerate().map(move |(axis, image)| {
+                let desc = image.desc();
+                let layers = if mode == Mode::ImageAligned {
+                    desc.extent[2]
+                } else {
+                    desc.layers
+                } as usize;
+                let layer_bytes = (desc.extent[0] * desc.extent[1]) as u64 * bpv as u64;
+                Job {
+                    image,
+                    block: grid.index(block.id),
+                    axis: if mode == Mode::ImageAligned { 2 } else { axis },
+                    layers,
+                    layer_bytes,
+                }
+            })
+        })
+        .collect();
+    let Some(largest) = jobs.iter().map(|j| j.layer_bytes).max() else {
+        return Ok(());
+    };
+    let total: u64 = jobs
+        .iter()
+        .map(|j| j.layers as u64 * j.layer_bytes.next_multiple_of(STAGING_ALIGN))
+        .sum();
+    let mut size = gpu
+        .available_bytes()
+        .min(MAX_STAGING)
+        .min(total)
+        .max(largest);
+    let mut staging = loop {
+        match gpu.create_buffer(staging_desc(size)) {
+            Ok(buffer) => break buffer,
+            // Alignment can push the request just past what is left: shrink until it fits.
+            Err(GpuError::OverBudget(_)) if size > largest => size = (size / 2).max(largest),
+            Err(e) => return Err(e.into()),
+        }
+    };
+    let capacity = staging.size();
+    // (job, first layer, layers, staging offset) of the current batch.
+    let mut batch: Vec<(usize, usize, usize, u64)> = Vec::new();
+    let mut cursor = 0u64;
+    let flush = |frame: &mut Frame,
+                 staging: &GpuBuffer,
+                 batch: &mut Vec<(usize, usize, usize, u64)>|
+     -> Result<(), Error> {
+        frame.begin()?;
+        for &(job, first, count, offset) in batch.iter() {
+            let j = &jobs[job];
+            if first == 0 {
+                frame.prepare_upload(j.image);
+            }
+            frame.copy_to_image(staging, offset, j.image, first as u32, count as u32);
+            if first + count == j.layers {
+                frame.finish_upload(j.image);
+            }
+        }
+        frame.submit_and_wait()?;
+        batch.clear();
+        Ok(())
+    };
+    for (index, job) in jobs.iter().enumerate() {
+        let level = plan.levels[grid.id(job.block)].expect("resident");
+        let e = grid.extent(job.block, level);
+        let (u, v) = ((job.axis + 1) % 3, (job.axis + 2) % 3);
+        let [w, h] = [e[u], e[v]];
+        for layer in 0..job.layers {
+            let continues = batch
+                .last()
+                .is_some_and(|&(j, f, c, _)| j == index && f + c == layer);
+            let start = if continues {
+                cursor
+            } else {
+                cursor.next_multiple_of(STAGING_ALIGN)
+            };
+            if start + job.layer_bytes > capacity {
+                flush(frame, &staging, &mut batch)?;
+                batch.push((index, layer, 1, 0));
+            } else if continues {
+                batch.last_mut().expect("continuing a run").2 += 1;
+            } else {
+                batch.push((index, layer, 1, start));
+            }
+            let at = batch.last().expect("just pushed").3
+                + (layer - batch.last().expect("just pushed").1) as u64 * job.layer_bytes;
+            let out = &mut staging.mapped_mut()[at as usize..(at + job.layer_bytes) as usize];
+            use rayon::prelude::*;
+            out.par_chunks_mut(w * bpv)
+                .enumerate()
+                .for_each(|(row, bytes)| {
+                    for (col, texel_bytes) in bytes.chunks_exact_mut(bpv).enumerate() {
+                        let mut j = [0usize; 3];
+                        j[job.axis] = layer;
+                        j[u] = col;
+                        j[v] = row;
+                        encoding.write(blocking::texel(volume, plan, job.block, j), texel_bytes);
+                    }
+                });
+            debug_assert_eq!(out.len(), w * h * bpv);
+            cursor = at + job.layer_bytes;
+        }
+    }
+    if !batch.is_empty() {
+        flush(frame, &staging, &mut batch)?;
+    }
+    drop(staging);
+    Ok(())
 }
 
 fn vertex_buffer_desc(vertices: u64) -> BufferDesc {
@@ -687,51 +1180,8 @@ fn upload_lut(gpu: &Arc<Gpu>, frame: &mut Frame, lut: &GpuImage, view: &View) ->
     }
     frame.begin()?;
     frame.prepare_upload(lut);
-    frame.copy_to_image(&staging, lut, 0, 1);
+    frame.copy_to_image(&staging, 0, lut, 0, 1);
     frame.finish_upload(lut);
     frame.submit_and_wait()?;
-    Ok(())
-}
-
-/// Uploads `layers` layers (z-slices of a 3D image, or array layers) of `layer_bytes` each
-/// through one staging buffer as large as the budget allows (at most `MAX_STAGING`, at least
-/// one layer), freed before returning. `fill(first, out)` encodes layers `first..` into `out`.
-fn upload_layers(
-    gpu: &Arc<Gpu>,
-    frame: &mut Frame,
-    image: &GpuImage,
-    layers: usize,
-    layer_bytes: u64,
-    fill: impl Fn(usize, &mut [u8]),
-) -> Result<(), Error> {
-    let fit = (gpu.available_bytes().min(MAX_STAGING) / layer_bytes).clamp(1, layers as u64);
-    let mut slab = fit;
-    let mut staging = loop {
-        match gpu.create_buffer(staging_desc(slab * layer_bytes)) {
-            Ok(buffer) => break buffer,
-            // Alignment can push the request just past what is left: shrink until it fits.
-            Err(GpuError::OverBudget(_)) if slab > 1 => slab = slab.div_ceil(2).min(slab - 1),
-            Err(e) => return Err(e.into()),
-        }
-    };
-    log::debug!("uploading {} in slabs of {slab} layers", image.desc().name);
-    frame.begin()?;
-    frame.prepare_upload(image);
-    let mut first = 0usize;
-    loop {
-        let count = (slab as usize).min(layers - first);
-        let bytes = count as u64 * layer_bytes;
-        fill(first, &mut staging.mapped_mut()[..bytes as usize]);
-        frame.copy_to_image(&staging, image, first as u32, count as u32);
-        first += count;
-        if first == layers {
-            frame.finish_upload(image);
-            frame.submit_and_wait()?;
-            break;
-        }
-        frame.submit_and_wait()?;
-        frame.begin()?;
-    }
-    drop(staging);
     Ok(())
 }

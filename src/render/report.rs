@@ -1,6 +1,7 @@
 //! The residency report: the ledger's figures beside gpu-allocator's and the driver's, as JSON
 //! (`--report FILE.json`) and as a table on stderr.
 
+use super::BlockSummary;
 use crate::units::format_bytes;
 use crate::vk::{Gpu, HeapBudget};
 use serde::Serialize;
@@ -22,6 +23,8 @@ pub struct ResidencyReport {
     pub allocator_reserved_peak: u64,
     pub driver_heaps: Option<Vec<HeapBudget>>,
     pub driver_heaps_note: String,
+    /// The renderer's block plan, when there is a renderer.
+    pub blocks: Option<BlockSummary>,
 }
 
 impl ResidencyReport {
@@ -52,6 +55,7 @@ impl ResidencyReport {
             allocator_reserved_peak: stats.allocator_reserved_peak,
             driver_heaps: heaps,
             driver_heaps_note: note,
+            blocks: None,
         }
     }
 
@@ -78,6 +82,27 @@ impl ResidencyReport {
             "gpu-allocator reserved peak",
             self.allocator_reserved_peak,
         );
+        if let Some(b) = &self.blocks {
+            let size = b
+                .block_size
+                .map_or("none (one block)".to_string(), |s| format!("{s}³"));
+            let _ = writeln!(
+                t,
+                "  blocks {size}: {} total, {} empty (not resident)",
+                b.blocks, b.empty
+            );
+            let _ = writeln!(
+                t,
+                "  blocks per level (0 = coarsest … full): {:?}",
+                b.per_level
+            );
+            row(&mut t, "block images resident", b.resident_bytes);
+            let _ = writeln!(
+                t,
+                "  block images: {}, plan RMS error {:.4}, planned in {:.0} ms",
+                b.resident_images, b.rms_error, b.planner_ms
+            );
+        }
         match &self.driver_heaps {
             Some(heaps) => {
                 for h in heaps {

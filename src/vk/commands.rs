@@ -3,7 +3,7 @@
 
 use super::device::Gpu;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
-use super::pipeline::{SlicePipeline, SlicePushConstants};
+use super::pipeline::{SlicePipeline, SlicePushConstants, SourceSets};
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
@@ -168,9 +168,16 @@ impl Frame {
         );
     }
 
-    /// Copies `rows × depth` texels from the start of `staging` into `image` at z offset `z0`
-    /// (or array layer `z0` for 2D arrays), full width and height.
-    pub fn copy_to_image(&mut self, staging: &GpuBuffer, image: &GpuImage, z0: u32, depth: u32) {
+    /// Copies `depth` full layers from `staging` at byte `offset` into `image` at z offset `z0`
+    /// (or array layer `z0` for 2D arrays).
+    pub fn copy_to_image(
+        &mut self,
+        staging: &GpuBuffer,
+        offset: u64,
+        image: &GpuImage,
+        z0: u32,
+        depth: u32,
+    ) {
         let [width, height, _] = image.desc().extent;
         let (offset_z, extent_depth, layer, layers) = match image.desc().kind {
             ImageKind::D2Array => (0, 1, z0, depth),
@@ -178,6 +185,7 @@ impl Frame {
             ImageKind::D1 | ImageKind::D2 => (0, 1, 0, 1),
         };
         let region = vk::BufferImageCopy::default()
+            .buffer_offset(offset)
             .image_subresource(vk::ImageSubresourceLayers {
                 aspect_mask: vk::ImageAspectFlags::COLOR,
                 mip_level: 0,
@@ -224,15 +232,15 @@ impl Frame {
         );
     }
 
-    /// Clears the pipeline's target to transparent black and draws `vertex_count` vertices of
-    /// slice triangles from `vertices`, sampling the pipeline's source `source`. The target ends
-    /// in TRANSFER_SRC layout.
+    /// Clears the pipeline's target to transparent black and draws, in order, each
+    /// (set, first vertex, vertex count) of `draws` from `vertices`. The target ends in
+    /// TRANSFER_SRC layout.
     pub fn draw_slices(
         &mut self,
         pipeline: &SlicePipeline,
-        source: usize,
+        sets: &SourceSets,
         vertices: &GpuBuffer,
-        vertex_count: u32,
+        draws: &[(usize, u32, u32)],
         push: &SlicePushConstants,
     ) {
         let raw = &self.gpu.raw;
@@ -266,17 +274,6 @@ impl Frame {
         unsafe { raw.cmd_set_viewport(self.cmd, 0, &[viewport]) };
         // SAFETY: as above.
         unsafe { raw.cmd_set_scissor(self.cmd, 0, &[area]) };
-        // SAFETY: recording; the set matches the pipeline layout and its images are uploaded.
-        unsafe {
-            raw.cmd_bind_descriptor_sets(
-                self.cmd,
-                vk::PipelineBindPoint::GRAPHICS,
-                pipeline.layout,
-                0,
-                &[pipeline.sets[source]],
-                &[],
-            )
-        };
         // SAFETY: recording; the range matches the layout's push-constant range.
         unsafe {
             raw.cmd_push_constants(
@@ -287,11 +284,24 @@ impl Frame {
                 SlicePipeline::push_bytes(push),
             )
         };
-        if vertex_count > 0 {
-            // SAFETY: recording; the buffer is alive and holds `vertex_count` vertices.
+        if !draws.is_empty() {
+            // SAFETY: recording; the buffer is alive.
             unsafe { raw.cmd_bind_vertex_buffers(self.cmd, 0, &[vertices.raw], &[0]) };
-            // SAFETY: recording with a bound pipeline and vertex buffer.
-            unsafe { raw.cmd_draw(self.cmd, vertex_count, 1, 0, 0) };
+        }
+        for &(set, first, count) in draws {
+            // SAFETY: recording; the set matches the pipeline layout and its image is uploaded.
+            unsafe {
+                raw.cmd_bind_descriptor_sets(
+                    self.cmd,
+                    vk::PipelineBindPoint::GRAPHICS,
+                    pipeline.layout,
+                    0,
+                    &[sets.sets[set]],
+                    &[],
+                )
+            };
+            // SAFETY: recording with a bound pipeline, set and vertex buffer holding these vertices.
+            unsafe { raw.cmd_draw(self.cmd, count, 1, first, 0) };
         }
         // SAFETY: recording inside the render pass begun above.
         unsafe { raw.cmd_end_render_pass(self.cmd) };

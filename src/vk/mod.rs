@@ -12,7 +12,9 @@ pub use commands::{Frame, FrameTiming};
 pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats};
 pub use instance::{ValidationMessage, ValidationSink};
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
-pub use pipeline::{Compositing, SlicePipeline, SlicePushConstants, SliceShader};
+pub use pipeline::{
+    Compositing, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex, SourceSets,
+};
 
 pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};
 

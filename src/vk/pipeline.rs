@@ -43,6 +43,10 @@ impl Compositing {
     }
 }
 
+/// A slice vertex: position xyz, one float of padding, texture coordinate xyz and stack layer.
+pub type SliceVertex = [f32; 8];
+const SLICE_VERTEX_BYTES: u32 = std::mem::size_of::<SliceVertex>() as u32;
+
 /// Mirrors `SlicePush` in shaders-glsl/include/slice_common.glsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
@@ -50,7 +54,6 @@ pub struct SlicePushConstants {
     pub view_proj: [[f32; 4]; 4],
     pub eye: [f32; 4],
     pub step_axis: [f32; 4],
-    pub inv_extent: [f32; 4],
     pub value_map: [f32; 4],
 }
 
@@ -74,16 +77,30 @@ pub enum SliceShader {
     Stack,
 }
 
+/// One descriptor set per source image (each with the LUT), from a pool of their own, so that a
+/// re-plan can replace them without touching the pipeline.
+pub struct SourceSets {
+    gpu: Arc<Gpu>,
+    pool: vk::DescriptorPool,
+    pub(crate) sets: Vec<vk::DescriptorSet>,
+}
+
+impl Drop for SourceSets {
+    fn drop(&mut self) {
+        // SAFETY: no pending submission uses the sets (frames are waited for); destroying the
+        // pool frees them.
+        unsafe { self.gpu.raw.destroy_descriptor_pool(self.pool, None) };
+    }
+}
+
 /// Everything needed to draw slices into one target: render pass, framebuffer, sampler,
-/// one descriptor set per source image (each with the LUT), and the pipeline.
+/// descriptor layout and the pipeline.
 pub struct SlicePipeline {
     gpu: Arc<Gpu>,
     pub(crate) render_pass: vk::RenderPass,
     pub(crate) framebuffer: vk::Framebuffer,
     sampler: vk::Sampler,
     set_layout: vk::DescriptorSetLayout,
-    pool: vk::DescriptorPool,
-    pub(crate) sets: Vec<vk::DescriptorSet>,
     pub(crate) layout: vk::PipelineLayout,
     pub(crate) pipeline: vk::Pipeline,
     pub(crate) extent: vk::Extent2D,
@@ -91,14 +108,12 @@ pub struct SlicePipeline {
 }
 
 impl SlicePipeline {
-    /// Builds the pipeline for `target` (colour attachment, left in TRANSFER_SRC layout) sampling
-    /// one of `sources` (a 3D image, or the three stacks) and `lut` (1D).
+    /// Builds the pipeline for `target` (colour attachment, left in TRANSFER_SRC layout) with the
+    /// sampling of `shader`; descriptor sets come from `make_sets`.
     pub fn new(
         gpu: &Arc<Gpu>,
         target: &GpuImage,
         shader: SliceShader,
-        sources: &[&GpuImage],
-        lut: &GpuImage,
         compositing: Compositing,
     ) -> Result<SlicePipeline, GpuError> {
         // Objects are filled in as they are made, so that Drop frees exactly what exists if a
@@ -110,8 +125,6 @@ impl SlicePipeline {
             framebuffer: vk::Framebuffer::null(),
             sampler: vk::Sampler::null(),
             set_layout: vk::DescriptorSetLayout::null(),
-            pool: vk::DescriptorPool::null(),
-            sets: Vec::new(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
             extent: vk::Extent2D { width, height },
@@ -200,27 +213,6 @@ impl SlicePipeline {
         // SAFETY: `bindings` outlives the call.
         this.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
             .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
-        let set_count = sources.len() as u32;
-        let pool_sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            descriptor_count: 2 * set_count,
-        }];
-        let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(set_count)
-            .pool_sizes(&pool_sizes);
-        // SAFETY: the device is alive.
-        this.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
-        let set_layouts = vec![this.set_layout; sources.len()];
-        let alloc_info = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(this.pool)
-            .set_layouts(&set_layouts);
-        // SAFETY: the pool has room for exactly these sets of this layout.
-        this.sets = unsafe { raw.allocate_descriptor_sets(&alloc_info) }
-            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?;
-        for (set, source) in this.sets.iter().zip(sources) {
-            this.write_set(*set, source, lut);
-        }
         let set_layouts = [this.set_layout];
 
         let ranges = [vk::PushConstantRange {
@@ -258,7 +250,42 @@ impl SlicePipeline {
         Ok(this)
     }
 
-    /// Points `set` at `source` and `lut` (both in SHADER_READ_ONLY layout when drawn).
+    /// One descriptor set per source image, each pointing at that image and `lut` (both in
+    /// SHADER_READ_ONLY layout when drawn).
+    pub fn make_sets(&self, sources: &[&GpuImage], lut: &GpuImage) -> Result<SourceSets, GpuError> {
+        let raw = &self.gpu.raw;
+        let count = sources.len().max(1) as u32;
+        let pool_sizes = [vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+            descriptor_count: 2 * count,
+        }];
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(count)
+            .pool_sizes(&pool_sizes);
+        // SAFETY: the device is alive; `pool_info` borrows locals.
+        let pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
+            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
+        let mut out = SourceSets {
+            gpu: self.gpu.clone(),
+            pool,
+            sets: Vec::new(),
+        };
+        if sources.is_empty() {
+            return Ok(out);
+        }
+        let layouts = vec![self.set_layout; sources.len()];
+        let alloc_info = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool)
+            .set_layouts(&layouts);
+        // SAFETY: the pool has room for exactly these sets of this layout.
+        out.sets = unsafe { raw.allocate_descriptor_sets(&alloc_info) }
+            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?;
+        for (set, source) in out.sets.iter().zip(sources) {
+            self.write_set(*set, source, lut);
+        }
+        Ok(out)
+    }
+
     fn write_set(&self, set: vk::DescriptorSet, source: &GpuImage, lut: &GpuImage) {
         let infos = [source, lut].map(|image| {
             [vk::DescriptorImageInfo {
@@ -296,15 +323,23 @@ impl SlicePipeline {
         ];
         let bindings = [vk::VertexInputBindingDescription {
             binding: 0,
-            stride: 16,
+            stride: SLICE_VERTEX_BYTES,
             input_rate: vk::VertexInputRate::VERTEX,
         }];
-        let attributes = [vk::VertexInputAttributeDescription {
-            location: 0,
-            binding: 0,
-            format: vk::Format::R32G32B32A32_SFLOAT,
-            offset: 0,
-        }];
+        let attributes = [
+            vk::VertexInputAttributeDescription {
+                location: 0,
+                binding: 0,
+                format: vk::Format::R32G32B32_SFLOAT,
+                offset: 0,
+            },
+            vk::VertexInputAttributeDescription {
+                location: 1,
+                binding: 0,
+                format: vk::Format::R32G32B32A32_SFLOAT,
+                offset: 16,
+            },
+        ];
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(&bindings)
             .vertex_attribute_descriptions(&attributes);
@@ -363,8 +398,6 @@ impl Drop for SlicePipeline {
         unsafe { raw.destroy_pipeline(self.pipeline, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_pipeline_layout(self.layout, None) };
-        // SAFETY: see above; destroying the pool frees its set.
-        unsafe { raw.destroy_descriptor_pool(self.pool, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_descriptor_set_layout(self.set_layout, None) };
         // SAFETY: see above.
