@@ -48,6 +48,9 @@ pub struct RenderOptions {
     pub mode: Mode,
     /// Blocks of side 2^N (N in 3..=7), or `None` for one block holding the whole volume.
     pub block_log2: Option<u32>,
+    /// Lower blocks' resolution to fit the budget (and losslessly where it costs nothing).
+    /// `false` keeps every resident block at full resolution: only empty space is skipped.
+    pub decimate: bool,
 }
 
 impl Default for RenderOptions {
@@ -56,6 +59,7 @@ impl Default for RenderOptions {
             compositing: Compositing::BackToFront,
             mode: Mode::ImageAligned,
             block_log2: Some(DEFAULT_BLOCK_LOG2),
+            decimate: true,
         }
     }
 }
@@ -415,14 +419,14 @@ impl SliceRenderer {
 
         let started = Instant::now();
         let ranges = blocking::block_ranges(volume, &grid);
-        let errors = match options.block_log2 {
-            Some(_) => blocking::level_errors(volume, &grid),
-            // Without blocking the one block stays at full resolution: its lower levels are
-            // never candidates.
-            None => {
+        let errors = match (options.block_log2, options.decimate) {
+            (Some(_), true) => blocking::level_errors(volume, &grid),
+            // Without blocking or decimation every block stays at full resolution: its lower
+            // levels are never candidates.
+            _ => {
                 let mut e = vec![f64::INFINITY; grid.log2() as usize + 1];
                 e[grid.log2() as usize] = 0.0;
-                vec![e]
+                vec![e; grid.len()]
             }
         };
         let mut image_costs = HashMap::new();
