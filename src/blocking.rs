@@ -244,7 +244,7 @@ fn block_level_errors(volume: &Volume, grid: &BlockGrid, b: BlockIndex) -> Vec<f
     let owned = grid.owned(b);
     let n = [0, 1, 2].map(|a| owned[a].len());
     let mut errors = vec![0.0; grid.log2() as usize + 1];
-    if n.iter().any(|&x| x == 0) {
+    if n.contains(&0) {
         return errors;
     }
     let local = |i: usize, j: usize, k: usize| original(volume, [o[0] + i, o[1] + j, o[2] + k]);
@@ -534,6 +534,62 @@ fn constrained(volume: &Volume, plan: &Plan, p: [usize; 3]) -> f64 {
         }
     }
     value
+}
+
+/// Bytes of one z-stack of 2D slices under lossless 2^{2N} blocking (the paper's option for
+/// object-aligned mode): every block's every z-slice (a 2D tile of its closed range) is lowered
+/// on its own to the coarsest 2D level whose bilinear reconstruction of the tile is exact.
+pub fn lossless_2n_bytes(volume: &Volume, grid: &BlockGrid) -> u64 {
+    let bpv = volume.data().bytes_per_voxel() as u64;
+    (0..grid.len())
+        .into_par_iter()
+        .map(|id| {
+            let b = grid.index(id);
+            let o = grid.origin(b);
+            let c = grid.cells(b);
+            let mut bytes = 0u64;
+            for k in o[2]..=o[2] + c[2] {
+                let level = (0..=grid.log2())
+                    .find(|&m| tile_exact(volume, grid, o, c, k, m))
+                    .unwrap_or(grid.log2());
+                let step = grid.step(level);
+                bytes += ((c[0].div_ceil(step) + 1) * (c[1].div_ceil(step) + 1)) as u64 * bpv;
+            }
+            bytes
+        })
+        .sum()
+}
+
+/// Whether the bilinear reconstruction of the xy tile at z = `k` from its level-`m` lattice
+/// reproduces every voxel of the tile.
+fn tile_exact(
+    volume: &Volume,
+    grid: &BlockGrid,
+    o: [usize; 3],
+    c: [usize; 3],
+    k: usize,
+    m: u32,
+) -> bool {
+    let step = grid.step(m);
+    let at = |i: usize, j: usize| original(volume, [i, j, k]);
+    for j in o[1]..=o[1] + c[1] {
+        for i in o[0]..=o[0] + c[0] {
+            let (li, lj) = (i - o[0], j - o[1]);
+            let (i0, j0) = (o[0] + li / step * step, o[1] + lj / step * step);
+            let (ti, tj) = (
+                (li % step) as f32 / step as f32,
+                (lj % step) as f32 / step as f32,
+            );
+            let v = (1.0 - ti) * (1.0 - tj) * at(i0, j0)
+                + ti * (1.0 - tj) * at(i0 + step, j0)
+                + (1.0 - ti) * tj * at(i0, j0 + step)
+                + ti * tj * at(i0 + step, j0 + step);
+            if (v - at(i, j)).abs() > 1e-3 * (1.0 + v.abs()) {
+                return false;
+            }
+        }
+    }
+    true
 }
 
 /// A visibility order of `ids` for an eye at voxel-index position `eye`: farthest first.

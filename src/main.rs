@@ -39,9 +39,38 @@ enum Command {
     Demo(DemoArgs),
     /// Describe a volume: dims, type, spacing, value range, histogram, bytes.
     Info(InfoArgs),
+    /// Plan adaptive 2^{3N} blocking without a device and print the analog of the paper's
+    /// Table 1 (bytes original, lossless, at the budget, lossless 2^{2N}; RMS error; blocks per
+    /// level; planner time). Sizes are data bytes (texels × bytes per voxel); `render` plans
+    /// what the device charges.
+    Block(BlockArgs),
     /// The paper's Figure 4 experiment: object-aligned slices without (left) and with (right)
     /// intermediate slices, side by side, with each one's PSNR against the CPU reference.
     Figure4(Figure4Args),
+}
+
+#[derive(Args)]
+struct BlockArgs {
+    #[command(flatten)]
+    volume: VolumeArgs,
+    /// Bytes for the blocks: a size (256MiB) or a percentage of the original (14%).
+    #[arg(long, default_value = "100%")]
+    budget: String,
+    /// Block side in voxels: 8, 16, 32, 64 or 128.
+    #[arg(long, default_value_t = 32)]
+    block_size: u32,
+    /// Count blocks empty under this TF (a preset or JSON points) as not resident.
+    #[arg(long)]
+    tf: Option<String>,
+    /// Value range LO,HI for --tf (default: the data's min..max).
+    #[arg(long)]
+    range: Option<String>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Draw the plan as in Figure 6: the middle z-slice with each block outlined in its level's colour.
+    #[arg(long)]
+    map: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -490,6 +519,232 @@ fn run_figure4(args: Figure4Args) -> Result<(), Error> {
     write_report(&gpu, Some(&renderer), args.gpu.report.as_deref())
 }
 
+#[derive(serde::Serialize)]
+struct BlockTable {
+    volume: String,
+    dims: [usize; 3],
+    block_size: usize,
+    blocks: usize,
+    original_bytes: u64,
+    lossless_3n_bytes: u64,
+    budget_bytes: u64,
+    at_budget_3n_bytes: u64,
+    lossless_2n_bytes_one_stack: u64,
+    rms_error: f64,
+    per_level: Vec<usize>,
+    empty: usize,
+    planner_ms: f64,
+}
+
+fn run_block(args: BlockArgs) -> Result<(), Error> {
+    use volslice::blocking::{self, BlockGrid, FixedCosts};
+    let spec = args
+        .volume
+        .volume
+        .clone()
+        .ok_or_else(|| Error::Scene("block needs a VOLUME".into()))?;
+    let volume = load_volume(&spec, &args.volume, None)?;
+    let log2 = match args.block_size {
+        n if n.is_power_of_two() && (8..=128).contains(&n) => n.trailing_zeros(),
+        n => {
+            return Err(Error::Scene(format!(
+                "--block-size {n}: 8, 16, 32, 64 or 128"
+            )))
+        }
+    };
+    let original = volume.bytes();
+    let budget = match args.budget.strip_suffix('%') {
+        Some(p) => {
+            let percent: f64 = p
+                .trim()
+                .parse()
+                .map_err(|_| Error::Scene(format!("--budget {}: a size or N%", args.budget)))?;
+            (original as f64 * percent / 100.0) as u64
+        }
+        None => parse_bytes(&args.budget).map_err(|e| Error::Scene(format!("--budget {e}")))?,
+    };
+    let started = std::time::Instant::now();
+    let grid = BlockGrid::new(volume.dims(), log2);
+    let errors = blocking::level_errors(&volume, &grid);
+    let empty = match &args.tf {
+        Some(tf) => {
+            let tf = parse_tf(tf).map_err(|e| Error::Scene(format!("--tf {e}")))?;
+            let range = match &args.range {
+                Some(r) => {
+                    let parts: Vec<f64> =
+                        r.split(',').filter_map(|p| p.trim().parse().ok()).collect();
+                    let [lo, hi]: [f64; 2] = parts
+                        .try_into()
+                        .map_err(|_| Error::Scene(format!("--range {r}: expected LO,HI")))?;
+                    (lo, hi)
+                }
+                None => volume.value_range(),
+            };
+            blocking::empty_blocks(&blocking::block_ranges(&volume, &grid), &tf, range)
+        }
+        None => vec![false; grid.len()],
+    };
+    let bpv = volume.data().bytes_per_voxel() as u64;
+    let data_bytes = |b: blocking::BlockIndex, level: u32| {
+        grid.extent(b, level).iter().product::<usize>() as u64 * bpv
+    };
+    let lossless = blocking::plan(
+        &grid,
+        &errors,
+        &empty,
+        u64::MAX,
+        FixedCosts::default(),
+        &data_bytes,
+    )
+    .expect("an unlimited budget fits");
+    let plan = blocking::plan(
+        &grid,
+        &errors,
+        &empty,
+        budget,
+        FixedCosts::default(),
+        &data_bytes,
+    )
+    .map_err(|e| Error::BudgetTooSmall {
+        budget,
+        minimum: e.minimum,
+        detail: "blocks at their coarsest level".into(),
+    })?;
+    let planner_ms = started.elapsed().as_secs_f64() * 1e3;
+    let two_n = blocking::lossless_2n_bytes(&volume, &grid);
+    let table = BlockTable {
+        volume: volume.label().to_string(),
+        dims: volume.dims(),
+        block_size: grid.side(),
+        blocks: grid.len(),
+        original_bytes: original,
+        lossless_3n_bytes: lossless.block_bytes,
+        budget_bytes: budget,
+        at_budget_3n_bytes: plan.block_bytes,
+        lossless_2n_bytes_one_stack: two_n,
+        rms_error: plan.rms_error(),
+        per_level: plan.per_level.clone(),
+        empty: plan.empty,
+        planner_ms,
+    };
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&table).expect("the table serialises")
+        );
+    } else {
+        let mb = |b: u64| b as f64 / (1u64 << 20) as f64;
+        let share = |b: u64| 100.0 * b as f64 / original as f64;
+        println!(
+            "{} ({}×{}×{}), blocks of {}³: {} ({} empty)",
+            table.volume,
+            table.dims[0],
+            table.dims[1],
+            table.dims[2],
+            table.block_size,
+            table.blocks,
+            table.empty
+        );
+        println!(
+            "  original                  {:>9.2} MiB  100.0 %",
+            mb(original)
+        );
+        println!(
+            "  2^3N lossless             {:>9.2} MiB  {:>5.1} %",
+            mb(table.lossless_3n_bytes),
+            share(table.lossless_3n_bytes)
+        );
+        println!(
+            "  2^3N at budget {:>9.2} MiB {:>9.2} MiB  {:>5.1} %",
+            mb(budget),
+            mb(table.at_budget_3n_bytes),
+            share(table.at_budget_3n_bytes)
+        );
+        println!(
+            "  2^2N lossless (one stack) {:>9.2} MiB  {:>5.1} %",
+            mb(two_n),
+            share(two_n)
+        );
+        println!(
+            "  RMS error at budget       {:.4} (data units; range {:?})",
+            table.rms_error,
+            volume.value_range()
+        );
+        println!(
+            "  blocks per level (0 = 1 voxel … {} = full): {:?}",
+            log2, table.per_level
+        );
+        println!(
+            "  planner: {:.0} ms (eq. 10 for every block and level, then the greedy plan)",
+            planner_ms
+        );
+    }
+    if let Some(path) = &args.map {
+        write_png(&block_map(&volume, &plan), path)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Figure 6: the middle z-slice of the volume, scaled up, with every block that crosses it
+/// outlined in its level's colour (red = coarsest, yellow, green = full; grey = empty).
+fn block_map(volume: &Volume, plan: &volslice::blocking::Plan) -> image::RgbImage {
+    let [nx, ny, nz] = volume.dims();
+    let k = nz / 2;
+    let scale = (768 / nx.max(ny)).max(1) as u32;
+    let (lo, hi) = volume.value_range();
+    let mut img = image::RgbImage::new(nx as u32 * scale, ny as u32 * scale);
+    for (x, y, p) in img.enumerate_pixels_mut() {
+        let (i, j) = ((x / scale) as usize, ny - 1 - (y / scale) as usize);
+        let v = ((volume.data().get(volume.index(i, j, k)) as f64 - lo)
+            / (hi - lo).max(f64::MIN_POSITIVE)
+            * 200.0) as u8;
+        *p = image::Rgb([v, v, v]);
+    }
+    let grid = &plan.grid;
+    let top = grid.log2().max(1) as f64;
+    let colour = |level: Option<u32>| match level {
+        None => image::Rgb([90, 90, 90]),
+        Some(l) => {
+            let t = l as f64 / top;
+            let (r, g) = if t < 0.5 {
+                (255.0, 510.0 * t)
+            } else {
+                (510.0 * (1.0 - t), 255.0)
+            };
+            image::Rgb([r as u8, g as u8, 40])
+        }
+    };
+    let bz = grid.owner([0, 0, k])[2];
+    for by in 0..grid.counts()[1] {
+        for bx in 0..grid.counts()[0] {
+            let b = [bx, by, bz];
+            let c = colour(plan.levels[grid.id(b)]);
+            let o = grid.origin(b);
+            let cells = grid.cells(b);
+            let (x0, x1) = (
+                o[0] as u32 * scale,
+                ((o[0] + cells[0]) as u32 * scale).min(img.width() - 1),
+            );
+            let (y0, y1) = (
+                (ny - 1 - (o[1] + cells[1]).min(ny - 1)) as u32 * scale,
+                ((ny - 1 - o[1]) as u32 * scale).min(img.height() - 1),
+            );
+            for inset in 0..2u32 {
+                for x in x0..=x1 {
+                    img.put_pixel(x, (y0 + inset).min(y1), c);
+                    img.put_pixel(x, y1.saturating_sub(inset).max(y0), c);
+                }
+                for y in y0..=y1 {
+                    img.put_pixel((x0 + inset).min(x1), y, c);
+                    img.put_pixel(x1.saturating_sub(inset).max(x0), y, c);
+                }
+            }
+        }
+    }
+    img
+}
+
 fn run_info(args: InfoArgs) -> Result<(), Error> {
     let spec = args
         .volume
@@ -533,6 +788,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => run_demo(args),
         Command::Info(args) => run_info(args),
         Command::Figure4(args) => run_figure4(args),
+        Command::Block(args) => run_block(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 10] = [
+const CPU_MODULES: [&str; 11] = [
+    "src/blocking.rs",
     "src/volume",
     "src/transfer.rs",
     "src/camera.rs",

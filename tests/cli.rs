@@ -209,3 +209,40 @@ fn object_mode_reports_the_three_stacks() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(stderr(&bad).contains("--inter"), "{}", stderr(&bad));
 }
+
+#[test]
+fn block_prints_table_1_and_draws_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("map.png");
+    let out = volslice(&[
+        "block",
+        "synthetic:marschner-lobb:40",
+        "--block-size",
+        "8",
+        "--budget",
+        "30%",
+        "--json",
+        "--map",
+        map.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let table: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let original = table["original_bytes"].as_u64().unwrap();
+    assert_eq!(original, 40 * 40 * 40);
+    assert!(
+        table["at_budget_3n_bytes"].as_u64().unwrap() <= table["budget_bytes"].as_u64().unwrap()
+    );
+    assert_eq!(table["budget_bytes"].as_u64().unwrap(), original * 30 / 100);
+    let per_level: u64 = table["per_level"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(per_level, table["blocks"].as_u64().unwrap());
+    assert!(table["rms_error"].as_f64().unwrap() > 0.0);
+    assert!(image::open(&map).unwrap().width() >= 512);
+    let small = volslice(&["block", "synthetic:marschner-lobb:40", "--budget", "20B"]);
+    assert_eq!(small.status.code(), Some(1));
+    assert!(stderr(&small).contains("minimum"), "{}", stderr(&small));
+}

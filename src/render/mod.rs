@@ -96,6 +96,8 @@ pub struct BlockSummary {
     pub empty: usize,
     pub resident_images: usize,
     pub resident_bytes: u64,
+    /// What the plan counted besides the blocks (target, LUT, geometry, largest staging).
+    pub fixed_bytes: u64,
     /// RMS error of the plan against the original, in the data's units.
     pub rms_error: f64,
     /// Milliseconds spent on eq. 10 and the greedy plan.
@@ -197,8 +199,7 @@ fn choose_encoding(gpu: &Gpu, volume: &Volume) -> Result<Encoding, Error> {
     Ok(encoding)
 }
 
-/// Writes voxels `first..first + out.len() / bytes_per_voxel` in the device's encoding.
-
+/// Render-target formats in order of preference: all blendable, at least 16 bits a channel.
 const TARGET_FORMATS: [(Format, usize); 3] = [
     (Format::R32G32B32A32_SFLOAT, 16),
     (Format::R16G16B16A16_UNORM, 8),
@@ -228,8 +229,6 @@ fn choose_target_format(gpu: &Gpu) -> Result<(Format, usize), Error> {
                 .into()
         })
 }
-
-/// The most slices any view can need at this spacing: planes Δ apart across the box diagonal.
 
 /// The layer size (width, height) of stack `axis` of an image of `extent`: the other two axes in
 /// cyclic order, as stack.frag samples them (x: yz, y: zx, z: xy).
@@ -524,6 +523,7 @@ impl SliceRenderer {
             empty: self.plan.empty,
             resident_images: self.blocks.iter().map(|b| b.images.len()).sum(),
             resident_bytes: self.volume_bytes(),
+            fixed_bytes: self.plan.fixed.total(),
             rms_error: self.plan.rms_error(),
             planner_ms: self.planner_ms,
         }
