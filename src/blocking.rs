@@ -441,6 +441,29 @@ pub fn plan(
 /// Texel `j` of block `b` at its planned level, in the data's units: the original sample, or on
 /// a shared face, edge or corner the value its coarsest resident neighbour gives it.
 pub fn texel(volume: &Volume, plan: &Plan, b: BlockIndex, j: [usize; 3]) -> f32 {
+    texel_of(plan, b, j, &|p| [original(volume, p) as f64, 0.0, 0.0, 0.0])[0] as f32
+}
+
+/// Gradient texel `j` of block `b` (see `gradient::encode`), made from the full-resolution
+/// gradients at the block's lattice and constrained on shared faces like the scalar texels, so
+/// that shading is continuous across blocks too.
+pub fn gradient_texel(
+    volume: &Volume,
+    plan: &Plan,
+    b: BlockIndex,
+    j: [usize; 3],
+    range: (f64, f64),
+) -> [f64; 4] {
+    texel_of(plan, b, j, &|p| crate::gradient::encode(volume, p, range))
+}
+
+/// Texel `j` of block `b` of the field `value` (given at lattice points, clamped into the volume).
+fn texel_of(
+    plan: &Plan,
+    b: BlockIndex,
+    j: [usize; 3],
+    value: &dyn Fn([usize; 3]) -> [f64; 4],
+) -> [f64; 4] {
     let grid = &plan.grid;
     let level = plan.levels[grid.id(b)].expect("resident block");
     let step = grid.step(level);
@@ -449,9 +472,9 @@ pub fn texel(volume: &Volume, plan: &Plan, b: BlockIndex, j: [usize; 3]) -> f32 
     let cells = grid.cells(b);
     let on_boundary = (0..3).any(|a| p[a] == o[a] || p[a] >= o[a] + cells[a]);
     if on_boundary && grid.len() > 1 {
-        constrained(volume, plan, p) as f32
+        constrained(plan, p, value)
     } else {
-        original(volume, p)
+        value(p)
     }
 }
 
@@ -492,7 +515,7 @@ pub fn signature(plan: &Plan, b: BlockIndex) -> Vec<Level> {
 }
 
 /// V(p): the value every block containing lattice point `p` agrees on.
-fn constrained(volume: &Volume, plan: &Plan, p: [usize; 3]) -> f64 {
+fn constrained(plan: &Plan, p: [usize; 3], value: &dyn Fn([usize; 3]) -> [f64; 4]) -> [f64; 4] {
     let grid = &plan.grid;
     let mut coarsest = u32::MAX;
     grid.containing(p, |b| {
@@ -501,16 +524,16 @@ fn constrained(volume: &Volume, plan: &Plan, p: [usize; 3]) -> f64 {
         }
     });
     if coarsest == u32::MAX {
-        return original(volume, p) as f64;
+        return value(p);
     }
     let step = grid.step(coarsest);
     if p.iter().all(|c| c % step == 0) {
-        return original(volume, p) as f64;
+        return value(p);
     }
     // Interpolate on the coarsest block's lattice from its (constrained) corner values.
     let base = p.map(|c| c / step * step);
     let frac = [0, 1, 2].map(|a| (p[a] - base[a]) as f64 / step as f64);
-    let mut value = 0.0;
+    let mut out = [0.0; 4];
     for corner in 0..8 {
         let mut q = base;
         let mut weight = 1.0;
@@ -530,10 +553,13 @@ fn constrained(volume: &Volume, plan: &Plan, p: [usize; 3]) -> f64 {
             }
         }
         if weight > 0.0 {
-            value += weight * constrained(volume, plan, q);
+            let v = constrained(plan, q, value);
+            for c in 0..4 {
+                out[c] += weight * v[c];
+            }
         }
     }
-    value
+    out
 }
 
 /// Bytes of one z-stack of 2D slices under lossless 2^{2N} blocking (the paper's option for

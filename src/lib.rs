@@ -6,6 +6,7 @@
 pub mod blocking;
 pub mod camera;
 pub mod error;
+pub mod gradient;
 pub mod metrics;
 pub mod reference;
 pub mod render;

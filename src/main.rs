@@ -44,6 +44,8 @@ enum Command {
     /// level; planner time). Sizes are data bytes (texels × bytes per voxel); `render` plans
     /// what the device charges.
     Block(BlockArgs),
+    /// The paper's Figure 11: the same volume unshaded (left) and shaded (right).
+    Figure11(Figure11Args),
     /// The paper's Figure 4 experiment: object-aligned slices without (left) and with (right)
     /// intermediate slices, side by side, with each one's PSNR against the CPU reference.
     Figure4(Figure4Args),
@@ -71,6 +73,27 @@ struct BlockArgs {
     /// Draw the plan as in Figure 6: the middle z-slice with each block outlined in its level's colour.
     #[arg(long)]
     map: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct Figure11Args {
+    /// Output PNG (two panels side by side).
+    #[arg(short, long, default_value = "figure11.png")]
+    output: PathBuf,
+    /// The volume.
+    #[arg(long, default_value = "synthetic:marschner-lobb:64")]
+    volume: String,
+    /// Transfer function.
+    #[arg(long, default_value = "band")]
+    tf: String,
+    /// Each panel's side in pixels.
+    #[arg(long, default_value_t = 360)]
+    size: u32,
+    /// Slicing mode: image or object.
+    #[arg(long, default_value = "image")]
+    mode: String,
+    #[command(flatten)]
+    gpu: GpuArgs,
 }
 
 #[derive(Args)]
@@ -190,6 +213,12 @@ struct RenderArgs {
     /// Render N frames on an orbit about the camera's up axis and print the median frame time.
     #[arg(long)]
     frames: Option<u32>,
+    /// Gradient shading (§5.2): on or off (default: the scene's, else off).
+    #[arg(long)]
+    shading: Option<String>,
+    /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
+    #[arg(long)]
+    light: Option<String>,
     #[command(flatten)]
     gpu: GpuArgs,
 }
@@ -443,6 +472,17 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
             "object" | "object-aligned" => Mode::ObjectAligned,
             other => return Err(Error::Scene(format!("--mode {other}: image or object"))),
         };
+    }
+    match args.shading.as_deref() {
+        None => {}
+        Some("on") => scene.shading = Some(scene.shading.unwrap_or_default()),
+        Some("off") => scene.shading = None,
+        Some(other) => return Err(Error::Scene(format!("--shading {other}: on or off"))),
+    }
+    if let Some(light) = &args.light {
+        let mut shading = scene.shading.unwrap_or_default();
+        shading.light_dir = Some(triple("light", light)?);
+        scene.shading = Some(shading);
     }
     if let Some(inter) = &args.inter {
         scene.inter =
@@ -745,6 +785,60 @@ fn block_map(volume: &Volume, plan: &volslice::blocking::Plan) -> image::RgbImag
     img
 }
 
+/// Panels left to right with an 8-pixel white gap.
+fn side_by_side(panels: &[image::RgbImage]) -> image::RgbImage {
+    let gap = 8;
+    let width = panels.iter().map(|p| p.width()).sum::<u32>()
+        + gap * (panels.len() as u32).saturating_sub(1);
+    let height = panels.iter().map(|p| p.height()).max().unwrap_or(0);
+    let mut canvas = image::RgbImage::from_pixel(width, height, image::Rgb([255, 255, 255]));
+    let mut x = 0;
+    for panel in panels {
+        image::imageops::replace(&mut canvas, panel, x as i64, 0);
+        x += panel.width() + gap;
+    }
+    canvas
+}
+
+fn run_figure11(args: Figure11Args) -> Result<(), Error> {
+    let volume = volume::load(&args.volume, &RawLayout::default())?;
+    let mode = match args.mode.as_str() {
+        "image" => Mode::ImageAligned,
+        "object" => Mode::ObjectAligned,
+        other => return Err(Error::Scene(format!("--mode {other}: image or object"))),
+    };
+    let gpu = open_gpu(&args.gpu, None)?;
+    let mut panels = Vec::new();
+    let mut last = None;
+    for shaded in [false, true] {
+        let scene = Scene {
+            tf: parse_tf(&args.tf).map_err(|e| Error::Scene(format!("--tf {e}")))?,
+            image: [args.size, args.size],
+            step_voxels: 0.5,
+            shading: shaded.then(volslice::gradient::Shading::default),
+            ..Scene::default()
+        };
+        let view = scene.view(&volume);
+        let options = RenderOptions {
+            mode,
+            block_log2: args.gpu.block_log2()?,
+            ..RenderOptions::default()
+        };
+        let mut renderer = SliceRenderer::new(&gpu, &volume, &view, options)?;
+        renderer.render(&view)?;
+        panels.push(renderer.read_back(view.background)?);
+        println!(
+            "{}: {} of block images",
+            if shaded { "shaded" } else { "unshaded" },
+            format_bytes(renderer.volume_bytes())
+        );
+        last = Some(renderer);
+    }
+    write_png(&side_by_side(&panels), &args.output)?;
+    eprintln!("wrote {}", args.output.display());
+    write_report(&gpu, last.as_ref(), args.gpu.report.as_deref())
+}
+
 fn run_info(args: InfoArgs) -> Result<(), Error> {
     let spec = args
         .volume
@@ -788,6 +882,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => run_demo(args),
         Command::Info(args) => run_info(args),
         Command::Figure4(args) => run_figure4(args),
+        Command::Figure11(args) => run_figure11(args),
         Command::Block(args) => run_block(args),
     };
     match result {

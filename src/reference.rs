@@ -4,9 +4,11 @@
 //! Rays through pixel centres; samples at the midpoints of equal steps of at most
 //! `step_voxels` × smallest spacing between the ray's box entry and exit; trilinear
 //! interpolation with clamp-to-edge; the exact piecewise-linear TF (post-classification);
-//! eq. 4 opacity correction for the step; front-to-back compositing of premultiplied colour;
-//! rgb = C + (1 − A)·background.
+//! eq. 4 opacity correction for the step; with shading on, the lighting of `gradient::Shading`
+//! on the trilinearly interpolated gradient texels (as the device filters them); front-to-back
+//! compositing of premultiplied colour; rgb = C + (1 − A)·background.
 
+use crate::gradient;
 use crate::scene::View;
 use crate::transfer::corrected_alpha;
 use crate::volume::Volume;
@@ -30,6 +32,35 @@ impl Sampler {
             spacing: volume.spacing().into(),
             half: DVec3::from(volume.extent()) * 0.5,
         }
+    }
+
+    /// The trilinear weights and corner indices of world point `p` (clamp-to-edge).
+    fn corners(&self, p: DVec3) -> ([usize; 8], [f64; 8]) {
+        let q = (p + self.half) / self.spacing - DVec3::splat(0.5);
+        let mut base = [0usize; 3];
+        let mut frac = [0.0f64; 3];
+        let mut next = [0usize; 3];
+        for axis in 0..3 {
+            let c = q[axis].clamp(0.0, (self.dims[axis] - 1) as f64);
+            base[axis] = c.floor() as usize;
+            frac[axis] = c - c.floor();
+            next[axis] = (base[axis] + 1).min(self.dims[axis] - 1);
+        }
+        let mut index = [0usize; 8];
+        let mut weight = [0.0f64; 8];
+        for corner in 0..8 {
+            let pick = |a: usize| {
+                if corner >> a & 1 == 1 {
+                    (next[a], frac[a])
+                } else {
+                    (base[a], 1.0 - frac[a])
+                }
+            };
+            let ((i, wi), (j, wj), (k, wk)) = (pick(0), pick(1), pick(2));
+            index[corner] = i + self.dims[0] * (j + self.dims[1] * k);
+            weight[corner] = wi * wj * wk;
+        }
+        (index, weight)
     }
 
     /// The value at world point `p`, in the data's units.
@@ -104,6 +135,17 @@ pub fn ray_box(origin: DVec3, dir: DVec3, half: DVec3) -> Option<(f64, f64)> {
 /// Renders `view` of `volume` with samples at most `step_voxels` smallest spacings apart.
 pub fn render(volume: &Volume, view: &View, step_voxels: f64) -> RgbImage {
     let sampler = Sampler::new(volume);
+    let shading = view.shading;
+    let gradients: Vec<[f64; 4]> = if shading.enabled {
+        let [nx, ny, nz] = volume.dims();
+        (0..nx * ny * nz)
+            .into_par_iter()
+            .map(|n| gradient::encode(volume, [n % nx, (n / nx) % ny, n / (nx * ny)], view.range))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let light = shading.light(view.camera.eye, view.camera.target);
     let cam = &view.camera;
     let (width, height) = (cam.width, cam.height);
     let half = DVec3::from(volume.extent()) * 0.5;
@@ -129,7 +171,23 @@ pub fn render(volume: &Volume, view: &View, step_voxels: f64) -> RgbImage {
                         let [r, g, b, a] = lut_free.eval(v);
                         let a = corrected_alpha(a, h / unit);
                         let weight = (1.0 - alpha) * a;
-                        colour += DVec3::new(r, g, b) * weight;
+                        let mut rgb = DVec3::new(r, g, b);
+                        if shading.enabled && weight > 0.0 {
+                            let (index, w) = sampler.corners(p);
+                            let mut texel = [0.0f64; 4];
+                            for c in 0..8 {
+                                for (t, g) in texel.iter_mut().zip(gradients[index[c]]) {
+                                    *t += w[c] * g;
+                                }
+                            }
+                            rgb = shading.shade(
+                                rgb,
+                                gradient::decode(texel),
+                                light,
+                                (cam.eye - p).normalize(),
+                            );
+                        }
+                        colour += rgb * weight;
                         alpha += weight;
                         if alpha > 0.9999 {
                             break;

@@ -16,6 +16,8 @@ pub enum Category {
     Volume,
     /// The three 2D-array stacks of object-aligned mode.
     Stacks,
+    /// Gradient images for shading, beside the scalar images of either mode.
+    Gradients,
     Lut,
     Target,
     Staging,
@@ -23,9 +25,10 @@ pub enum Category {
 }
 
 impl Category {
-    pub const ALL: [Category; 6] = [
+    pub const ALL: [Category; 7] = [
         Category::Volume,
         Category::Stacks,
+        Category::Gradients,
         Category::Lut,
         Category::Target,
         Category::Staging,
@@ -40,6 +43,7 @@ impl Category {
         match self {
             Category::Volume => "volume",
             Category::Stacks => "stacks",
+            Category::Gradients => "gradients",
             Category::Lut => "lut",
             Category::Target => "target",
             Category::Staging => "staging",

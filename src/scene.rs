@@ -5,6 +5,7 @@
 //! fields are errors.
 
 use crate::camera::Camera;
+use crate::gradient::Shading;
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
@@ -68,6 +69,7 @@ struct SceneFile {
     step_voxels: Option<f64>,
     mode: Option<Mode>,
     inter: Option<InterSpec>,
+    shading: Option<Shading>,
     budget: Option<String>,
 }
 
@@ -92,6 +94,8 @@ pub struct Scene {
     pub mode: Mode,
     /// Intermediate slices between stored slices (object-aligned mode).
     pub inter: Intermediate,
+    /// Gradient shading (§5.2, eq. 13); `None` draws unshaded.
+    pub shading: Option<Shading>,
     pub budget: Option<u64>,
 }
 
@@ -108,6 +112,7 @@ impl Default for Scene {
             step_voxels: 1.0,
             mode: Mode::ImageAligned,
             inter: Intermediate::Auto,
+            shading: None,
             budget: None,
         }
     }
@@ -123,6 +128,9 @@ pub struct View {
     pub background: [f64; 3],
     pub step_voxels: f64,
     pub inter: Intermediate,
+    /// Shading constants; the renderer is made shaded or not from `enabled`, and the light and
+    /// constants may change every frame.
+    pub shading: Shading,
 }
 
 pub fn parse_tf(text: &str) -> Result<TransferFunction, String> {
@@ -187,6 +195,16 @@ impl Scene {
         }
         if let Some(mode) = file.mode {
             scene.mode = mode;
+        }
+        if let Some(shading) = file.shading {
+            if !(shading.shininess >= 0.0
+                && [shading.ambient, shading.diffuse, shading.specular]
+                    .iter()
+                    .all(|c| c.is_finite() && *c >= 0.0))
+            {
+                return Err("shading: ambient, diffuse, specular and shininess must be ≥ 0".into());
+            }
+            scene.shading = Some(shading);
         }
         if let Some(inter) = file.inter {
             scene.inter = match inter {
@@ -267,6 +285,10 @@ impl Scene {
             background: self.background,
             step_voxels: self.step_voxels,
             inter: self.inter,
+            shading: self.shading.unwrap_or(Shading {
+                enabled: false,
+                ..Shading::default()
+            }),
         }
     }
 }
@@ -281,12 +303,14 @@ mod tests {
             "tf": {"points": [[0,0,0,0,0],[1,1,1,1,0.5]]},
             "camera": {"eye": [0, -3, 0], "target": [0, 0, 0], "up": [0, 0, 1], "fov_y_deg": 30},
             "image": [320, 240], "background": [1, 1, 1], "step_voxels": 0.5,
-            "mode": "object-aligned", "inter": 2, "budget": "64MiB"}"#;
+            "mode": "object-aligned", "inter": 2, "budget": "64MiB",
+            "shading": {"enabled": true, "ambient": 0.3, "diffuse": 0.7, "specular": 0.2, "shininess": 32, "light_dir": [1, 0, 0]}}"#;
         let s = Scene::from_json(text, Path::new("/data")).unwrap();
         assert_eq!(s.volume.as_deref(), Some("/data/head.nrrd"));
         assert_eq!(s.image, [320, 240]);
         assert_eq!(s.mode, Mode::ObjectAligned);
         assert_eq!(s.inter, Intermediate::Fixed(2));
+        assert_eq!(s.shading.unwrap().light_dir, Some([1.0, 0.0, 0.0]));
         assert_eq!(s.budget, Some(64 << 20));
         assert_eq!(s.tf.points().len(), 2);
     }

@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 11] = [
+const CPU_MODULES: [&str; 12] = [
+    "src/gradient.rs",
     "src/blocking.rs",
     "src/volume",
     "src/transfer.rs",

@@ -15,7 +15,7 @@ use crate::slicing::{self, Slice};
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
-    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, SlicePipeline,
+    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, SetSources, SlicePipeline,
     SlicePushConstants, SliceShader, SliceVertex, SourceSets,
 };
 use crate::volume::{Volume, VoxelData};
@@ -277,11 +277,15 @@ pub struct SliceRenderer {
     extent: [f64; 3],
     min_spacing: f64,
     size: [u32; 2],
+    shaded: bool,
+    lighting: Option<GpuBuffer>,
+    /// The value range the gradient images were made for.
+    gradient_range: (f64, f64),
     plan: Plan,
     errors: Vec<Vec<f64>>,
     ranges: Vec<(f32, f32)>,
     planner_ms: f64,
-    image_costs: HashMap<[usize; 3], u64>,
+    image_costs: HashMap<(Role, [usize; 3]), u64>,
     last_axis: Option<usize>,
     scratch: Vec<SliceVertex>,
     slices: Vec<Slice>,
@@ -316,11 +320,27 @@ fn block_box(
     (lo, hi)
 }
 
-/// The image extents a block at `level` needs: one 3D image, or three stacks (as 2D arrays:
-/// width, height, layers).
-fn block_image_extents(grid: &BlockGrid, b: BlockIndex, level: u32, mode: Mode) -> Vec<[usize; 3]> {
+/// What a block image holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Role {
+    Scalar,
+    /// Gradient direction and magnitude (RGBA8_SNORM), for shading.
+    Gradient,
+}
+
+const GRADIENT_FORMAT: Format = Format::R8G8B8A8_SNORM;
+
+/// The images a block at `level` needs, scalar first: one 3D image, or three stacks (as 2D
+/// arrays: width, height, layers), and as many gradient images when shaded.
+fn block_images(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    level: u32,
+    mode: Mode,
+    shaded: bool,
+) -> Vec<(Role, [usize; 3])> {
     let e = grid.extent(b, level);
-    match mode {
+    let extents: Vec<[usize; 3]> = match mode {
         Mode::ImageAligned => vec![e],
         Mode::ObjectAligned => (0..3)
             .map(|axis| {
@@ -328,14 +348,54 @@ fn block_image_extents(grid: &BlockGrid, b: BlockIndex, level: u32, mode: Mode) 
                 [w, h, e[axis]]
             })
             .collect(),
+    };
+    let roles: &[Role] = if shaded {
+        &[Role::Scalar, Role::Gradient]
+    } else {
+        &[Role::Scalar]
+    };
+    roles
+        .iter()
+        .flat_map(|&role| extents.iter().map(move |&e| (role, e)))
+        .collect()
+}
+
+fn image_desc(
+    role: Role,
+    extent: [usize; 3],
+    mode: Mode,
+    scalar_format: Format,
+    name: &str,
+) -> ImageDesc {
+    let [w, h, d] = extent.map(|x| x as u32);
+    let (format, category) = match (role, mode) {
+        (Role::Scalar, Mode::ImageAligned) => (scalar_format, Category::Volume),
+        (Role::Scalar, Mode::ObjectAligned) => (scalar_format, Category::Stacks),
+        (Role::Gradient, _) => (GRADIENT_FORMAT, Category::Gradients),
+    };
+    match mode {
+        Mode::ImageAligned => ImageDesc::new_3d(format, [w, h, d], category, name),
+        Mode::ObjectAligned => ImageDesc::new_2d_array(format, [w, h], d, category, name),
     }
 }
 
-fn image_desc(extent: [usize; 3], mode: Mode, format: Format, name: &str) -> ImageDesc {
-    let [w, h, d] = extent.map(|x| x as u32);
-    match mode {
-        Mode::ImageAligned => ImageDesc::new_3d(format, [w, h, d], Category::Volume, name),
-        Mode::ObjectAligned => ImageDesc::new_2d_array(format, [w, h], d, Category::Stacks, name),
+fn texel_bytes(role: Role, encoding: &Encoding) -> usize {
+    match role {
+        Role::Scalar => encoding.bytes_per_voxel,
+        Role::Gradient => 4,
+    }
+}
+
+/// The lighting uniform buffer: light direction and the four terms (shading.glsl).
+const LIGHTING_BYTES: u64 = 32;
+
+fn lighting_desc() -> BufferDesc {
+    BufferDesc {
+        size: LIGHTING_BYTES,
+        usage: BufferUsageFlags::UNIFORM_BUFFER,
+        location: BufferLocation::Upload,
+        category: Category::Geometry,
+        name: "lighting".into(),
     }
 }
 
@@ -429,6 +489,7 @@ impl SliceRenderer {
             }
         };
         let mut image_costs = HashMap::new();
+        let shaded = view.shading.enabled;
         let plan = plan_blocks(
             gpu,
             &grid,
@@ -436,6 +497,7 @@ impl SliceRenderer {
             &ranges,
             view,
             options.mode,
+            shaded,
             &encoding,
             volume,
             &target_desc,
@@ -469,8 +531,13 @@ impl SliceRenderer {
             Mode::ImageAligned => SliceShader::Volume3d,
             Mode::ObjectAligned => SliceShader::Stack,
         };
-        let pipeline = SlicePipeline::new(gpu, &target, shader, options.compositing)?;
-        let sets = pipeline.make_sets(&[], &lut)?;
+        let lighting = if shaded {
+            Some(gpu.create_buffer(lighting_desc())?)
+        } else {
+            None
+        };
+        let pipeline = SlicePipeline::new(gpu, &target, shader, shaded, options.compositing)?;
+        let sets = pipeline.make_sets(&[], &lut, lighting.as_ref())?;
         let mut renderer = SliceRenderer {
             frame,
             sets,
@@ -489,6 +556,9 @@ impl SliceRenderer {
             extent: volume.extent(),
             min_spacing: volume.min_spacing(),
             size: [width, height],
+            shaded,
+            lighting,
+            gradient_range: view.range,
             plan,
             errors,
             ranges,
@@ -550,7 +620,9 @@ impl SliceRenderer {
             })
             .collect();
         // Drop the descriptor sets before any image they name.
-        self.sets = self.pipeline.make_sets(&[], &self.lut)?;
+        self.sets = self
+            .pipeline
+            .make_sets(&[], &self.lut, self.lighting.as_ref())?;
         let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
         self.blocks
             .retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
@@ -560,11 +632,12 @@ impl SliceRenderer {
             .info()
             .max_memory_allocation_count
             .saturating_sub(ALLOCATION_RESERVE) as usize;
-        let images_per_block = if self.mode == Mode::ObjectAligned {
+        let axes = if self.mode == Mode::ObjectAligned {
             3
         } else {
             1
         };
+        let images_per_block = axes * if self.shaded { 2 } else { 1 };
         if wanted.len() * images_per_block > max_images {
             return Err(GpuError::Unsupported(format!(
                 "the plan needs {} block images and {} allows {max_images} allocations: use a larger --block-size",
@@ -580,23 +653,29 @@ impl SliceRenderer {
             }
             let b = grid.index(id);
             let mut images = Vec::with_capacity(images_per_block);
-            for (axis, extent) in block_image_extents(&grid, b, level, self.mode)
+            for (n, (role, extent)) in block_images(&grid, b, level, self.mode, self.shaded)
                 .into_iter()
                 .enumerate()
             {
+                let what = if role == Role::Gradient {
+                    " gradient"
+                } else {
+                    ""
+                };
                 let name = match self.mode {
                     Mode::ImageAligned => {
-                        format!("block({},{},{}) level {level}", b[0], b[1], b[2])
+                        format!("block({},{},{}) level {level}{what}", b[0], b[1], b[2])
                     }
                     Mode::ObjectAligned => format!(
-                        "block({},{},{}) level {level} stack {}",
+                        "block({},{},{}) level {level}{what} stack {}",
                         b[0],
                         b[1],
                         b[2],
-                        ["x", "y", "z"][axis]
+                        ["x", "y", "z"][n % 3]
                     ),
                 };
                 images.push(self.gpu.create_image(image_desc(
+                    role,
                     extent,
                     self.mode,
                     self.encoding.format,
@@ -621,12 +700,25 @@ impl SliceRenderer {
             volume,
             &self.plan,
             self.mode,
+            self.gradient_range,
             &self.encoding,
         )?;
         self.blocks.extend(fresh);
         self.blocks.sort_by_key(|b| b.id);
-        let images: Vec<&GpuImage> = self.blocks.iter().flat_map(|b| &b.images).collect();
-        self.sets = self.pipeline.make_sets(&images, &self.lut)?;
+        // One set per block and axis: its scalar image and, shaded, the matching gradient image.
+        let sources: Vec<SetSources> = self
+            .blocks
+            .iter()
+            .flat_map(|b| {
+                (0..axes).map(move |axis| SetSources {
+                    image: &b.images[axis],
+                    gradient: b.images.get(axes + axis),
+                })
+            })
+            .collect();
+        self.sets = self
+            .pipeline
+            .make_sets(&sources, &self.lut, self.lighting.as_ref())?;
         Ok(uploaded)
     }
 
@@ -645,6 +737,7 @@ impl SliceRenderer {
             &self.ranges,
             view,
             self.mode,
+            self.shaded,
             &self.encoding,
             volume,
             &target_desc,
@@ -804,6 +897,24 @@ impl SliceRenderer {
                 (0.5 / LUT_ENTRIES as f64) as f32,
             ],
         };
+        if let Some(lighting) = &mut self.lighting {
+            // The light and the constants live in a uniform buffer: changing them uploads nothing.
+            let light = view.shading.light(cam.eye, cam.target);
+            let s = &view.shading;
+            let values: [f32; 8] = [
+                light.x as f32,
+                light.y as f32,
+                light.z as f32,
+                0.0,
+                s.ambient as f32,
+                s.diffuse as f32,
+                s.specular as f32,
+                s.shininess as f32,
+            ];
+            lighting
+                .mapped_mut()
+                .copy_from_slice(bytemuck::cast_slice(&values));
+        }
         self.frame.begin()?;
         self.frame.begin_timing();
         self.frame
@@ -929,27 +1040,30 @@ fn plan_blocks(
     ranges: &[(f32, f32)],
     view: &View,
     mode: Mode,
+    shaded: bool,
     encoding: &Encoding,
     volume: &Volume,
     target_desc: &ImageDesc,
     lut_desc: &ImageDesc,
-    costs: &mut HashMap<[usize; 3], u64>,
+    costs: &mut HashMap<(Role, [usize; 3]), u64>,
 ) -> Result<Plan, Error> {
     let empty = blocking::empty_blocks(ranges, &view.tf, view.range);
     let mut largest_layer = 0u64;
     for id in (0..grid.len()).filter(|&id| !empty[id]) {
         let b = grid.index(id);
         for level in 0..=grid.log2() {
-            for e in block_image_extents(grid, b, level, mode) {
-                if let std::collections::hash_map::Entry::Vacant(slot) = costs.entry(e) {
+            for (role, e) in block_images(grid, b, level, mode, shaded) {
+                if let std::collections::hash_map::Entry::Vacant(slot) = costs.entry((role, e)) {
                     slot.insert(gpu.image_bytes(&image_desc(
+                        role,
                         e,
                         mode,
                         encoding.format,
                         "cost probe",
                     ))?);
                 }
-                largest_layer = largest_layer.max((e[0] * e[1] * encoding.bytes_per_voxel) as u64);
+                largest_layer =
+                    largest_layer.max((e[0] * e[1] * texel_bytes(role, encoding)) as u64);
             }
         }
     }
@@ -980,6 +1094,14 @@ fn plan_blocks(
                 gpu.buffer_bytes(&vertex_buffer_desc(capacity))?,
             ),
             (
+                "lighting".into(),
+                if shaded {
+                    gpu.buffer_bytes(&lighting_desc())?
+                } else {
+                    0
+                },
+            ),
+            (
                 "staging (largest transient)".into(),
                 transient.into_iter().max().unwrap_or(0),
             ),
@@ -987,9 +1109,9 @@ fn plan_blocks(
     };
     let costs_ref = &*costs;
     let block_bytes = |b: BlockIndex, level: u32| -> u64 {
-        block_image_extents(grid, b, level, mode)
+        block_images(grid, b, level, mode, shaded)
             .iter()
-            .map(|e| costs_ref[e])
+            .map(|k| costs_ref[k])
             .sum()
     };
     let budget = gpu.memory_stats().budget;
@@ -1013,6 +1135,7 @@ fn plan_blocks(
 
 /// Uploads every image of `blocks` through one staging buffer as large as the budget allows
 /// (at most `MAX_STAGING`, at least one layer), packing many layers per submission, and frees it.
+#[allow(clippy::too_many_arguments)] // one call site; the arguments are the renderer's own state
 fn upload_blocks(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
@@ -1020,32 +1143,42 @@ fn upload_blocks(
     volume: &Volume,
     plan: &Plan,
     mode: Mode,
+    range: (f64, f64),
     encoding: &Encoding,
 ) -> Result<(), Error> {
     struct Job<'a> {
         image: &'a GpuImage,
         block: BlockIndex,
         axis: usize,
+        role: Role,
         layers: usize,
         layer_bytes: u64,
     }
     let grid = &plan.grid;
-    let bpv = encoding.bytes_per_voxel;
+    let axes = if mode == Mode::ObjectAligned { 3 } else { 1 };
     let jobs: Vec<Job> = blocks
         .iter()
         .flat_map(|block| {
-            block.images.iter().enumerate().map(move |(axis, image)| {
+            block.images.iter().enumerate().map(move |(n, image)| {
                 let desc = image.desc();
+                let role = if n < axes {
+                    Role::Scalar
+                } else {
+                    Role::Gradient
+                };
                 let layers = if mode == Mode::ImageAligned {
                     desc.extent[2]
                 } else {
                     desc.layers
                 } as usize;
-                let layer_bytes = (desc.extent[0] * desc.extent[1]) as u64 * bpv as u64;
+                let layer_bytes =
+                    (desc.extent[0] * desc.extent[1]) as u64 * texel_bytes(role, encoding) as u64;
+                let axis = if mode == Mode::ImageAligned { 2 } else { n % 3 };
                 Job {
                     image,
                     block: grid.index(block.id),
-                    axis: if mode == Mode::ImageAligned { 2 } else { axis },
+                    axis,
+                    role,
                     layers,
                     layer_bytes,
                 }
@@ -1121,18 +1254,29 @@ fn upload_blocks(
                 + (layer - batch.last().expect("just pushed").1) as u64 * job.layer_bytes;
             let out = &mut staging.mapped_mut()[at as usize..(at + job.layer_bytes) as usize];
             use rayon::prelude::*;
-            out.par_chunks_mut(w * bpv)
+            let bpt = texel_bytes(job.role, encoding);
+            out.par_chunks_mut(w * bpt)
                 .enumerate()
                 .for_each(|(row, bytes)| {
-                    for (col, texel_bytes) in bytes.chunks_exact_mut(bpv).enumerate() {
+                    for (col, texel) in bytes.chunks_exact_mut(bpt).enumerate() {
                         let mut j = [0usize; 3];
                         j[job.axis] = layer;
                         j[u] = col;
                         j[v] = row;
-                        encoding.write(blocking::texel(volume, plan, job.block, j), texel_bytes);
+                        match job.role {
+                            Role::Scalar => {
+                                encoding.write(blocking::texel(volume, plan, job.block, j), texel)
+                            }
+                            Role::Gradient => {
+                                let g = crate::gradient::quantise(blocking::gradient_texel(
+                                    volume, plan, job.block, j, range,
+                                ));
+                                texel.copy_from_slice(&g.map(|c| c as u8));
+                            }
+                        }
                     }
                 });
-            debug_assert_eq!(out.len(), w * h * bpv);
+            debug_assert_eq!(out.len(), w * h * bpt);
             cursor = at + job.layer_bytes;
         }
     }

@@ -13,7 +13,8 @@ pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats};
 pub use instance::{ValidationMessage, ValidationSink};
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use pipeline::{
-    Compositing, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex, SourceSets,
+    Compositing, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
+    SourceSets,
 };
 
 pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};

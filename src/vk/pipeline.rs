@@ -2,7 +2,7 @@
 //! slice pipeline with its blend state.
 
 use super::device::Gpu;
-use super::memory::GpuImage;
+use super::memory::{GpuBuffer, GpuImage};
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
@@ -105,6 +105,14 @@ pub struct SlicePipeline {
     pub(crate) pipeline: vk::Pipeline,
     pub(crate) extent: vk::Extent2D,
     pub(crate) compositing: Compositing,
+    shaded: bool,
+}
+
+/// What one descriptor set points at: a block image, and when shaded its gradient image and the
+/// lighting uniform buffer.
+pub struct SetSources<'a> {
+    pub image: &'a GpuImage,
+    pub gradient: Option<&'a GpuImage>,
 }
 
 impl SlicePipeline {
@@ -114,6 +122,7 @@ impl SlicePipeline {
         gpu: &Arc<Gpu>,
         target: &GpuImage,
         shader: SliceShader,
+        shaded: bool,
         compositing: Compositing,
     ) -> Result<SlicePipeline, GpuError> {
         // Objects are filled in as they are made, so that Drop frees exactly what exists if a
@@ -129,6 +138,7 @@ impl SlicePipeline {
             pipeline: vk::Pipeline::null(),
             extent: vk::Extent2D { width, height },
             compositing,
+            shaded,
         };
         let raw = &gpu.raw;
 
@@ -202,13 +212,21 @@ impl SlicePipeline {
         this.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
             .map_err(GpuError::vk("vkCreateSampler"))?;
 
-        let bindings = [0, 1].map(|binding| {
+        let binding = |binding: u32, ty: vk::DescriptorType| {
             vk::DescriptorSetLayoutBinding::default()
                 .binding(binding)
-                .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+                .descriptor_type(ty)
                 .descriptor_count(1)
                 .stage_flags(vk::ShaderStageFlags::FRAGMENT)
-        });
+        };
+        let mut bindings = vec![
+            binding(0, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
+            binding(1, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
+        ];
+        if shaded {
+            bindings.push(binding(2, vk::DescriptorType::COMBINED_IMAGE_SAMPLER));
+            bindings.push(binding(3, vk::DescriptorType::UNIFORM_BUFFER));
+        }
         let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
         // SAFETY: `bindings` outlives the call.
         this.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
@@ -228,9 +246,11 @@ impl SlicePipeline {
             .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
 
         let vert = shader_module(gpu, spirv::SLICE_VERT, "slice.vert")?;
-        let (frag_code, frag_name) = match shader {
-            SliceShader::Volume3d => (spirv::SLICE_FRAG, "slice.frag"),
-            SliceShader::Stack => (spirv::STACK_FRAG, "stack.frag"),
+        let (frag_code, frag_name) = match (shader, shaded) {
+            (SliceShader::Volume3d, false) => (spirv::SLICE_FRAG, "slice.frag"),
+            (SliceShader::Volume3d, true) => (spirv::SLICE_SHADED_FRAG, "slice_shaded.frag"),
+            (SliceShader::Stack, false) => (spirv::STACK_FRAG, "stack.frag"),
+            (SliceShader::Stack, true) => (spirv::STACK_SHADED_FRAG, "stack_shaded.frag"),
         };
         let frag = match shader_module(gpu, frag_code, frag_name) {
             Ok(m) => m,
@@ -250,15 +270,26 @@ impl SlicePipeline {
         Ok(this)
     }
 
-    /// One descriptor set per source image, each pointing at that image and `lut` (both in
-    /// SHADER_READ_ONLY layout when drawn).
-    pub fn make_sets(&self, sources: &[&GpuImage], lut: &GpuImage) -> Result<SourceSets, GpuError> {
+    /// One descriptor set per source, each pointing at its image, `lut` and (shaded) its
+    /// gradient image and `lighting` (images in SHADER_READ_ONLY layout when drawn).
+    pub fn make_sets(
+        &self,
+        sources: &[SetSources],
+        lut: &GpuImage,
+        lighting: Option<&GpuBuffer>,
+    ) -> Result<SourceSets, GpuError> {
         let raw = &self.gpu.raw;
         let count = sources.len().max(1) as u32;
-        let pool_sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            descriptor_count: 2 * count,
-        }];
+        let pool_sizes = [
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                descriptor_count: 3 * count,
+            },
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::UNIFORM_BUFFER,
+                descriptor_count: count,
+            },
+        ];
         let pool_info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(count)
             .pool_sizes(&pool_sizes);
@@ -281,29 +312,69 @@ impl SlicePipeline {
         out.sets = unsafe { raw.allocate_descriptor_sets(&alloc_info) }
             .map_err(GpuError::vk("vkAllocateDescriptorSets"))?;
         for (set, source) in out.sets.iter().zip(sources) {
-            self.write_set(*set, source, lut);
+            self.write_set(*set, source, lut, lighting)?;
         }
         Ok(out)
     }
 
-    fn write_set(&self, set: vk::DescriptorSet, source: &GpuImage, lut: &GpuImage) {
-        let infos = [source, lut].map(|image| {
-            [vk::DescriptorImageInfo {
-                sampler: self.sampler,
-                image_view: image.view,
-                image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-            }]
-        });
-        let writes = [0usize, 1].map(|i| {
-            vk::WriteDescriptorSet::default()
-                .dst_set(set)
-                .dst_binding(i as u32)
-                .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-                .image_info(&infos[i])
-        });
-        // SAFETY: the set, sampler and views are alive and no pending submission uses the set
-        // (callers update it only between waited-for frames).
+    fn write_set(
+        &self,
+        set: vk::DescriptorSet,
+        source: &SetSources,
+        lut: &GpuImage,
+        lighting: Option<&GpuBuffer>,
+    ) -> Result<(), GpuError> {
+        let mut images = vec![source.image, lut];
+        let buffer_info;
+        if self.shaded {
+            let (Some(gradient), Some(lighting)) = (source.gradient, lighting) else {
+                return Err(GpuError::Unsupported(
+                    "a shaded pipeline needs gradient images and the lighting buffer".into(),
+                ));
+            };
+            images.push(gradient);
+            buffer_info = [vk::DescriptorBufferInfo {
+                buffer: lighting.raw,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }];
+        } else {
+            buffer_info = [vk::DescriptorBufferInfo::default()];
+        }
+        let infos: Vec<[vk::DescriptorImageInfo; 1]> = images
+            .iter()
+            .map(|image| {
+                [vk::DescriptorImageInfo {
+                    sampler: self.sampler,
+                    image_view: image.view,
+                    image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                }]
+            })
+            .collect();
+        let mut writes: Vec<vk::WriteDescriptorSet> = infos
+            .iter()
+            .enumerate()
+            .map(|(i, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(i as u32)
+                    .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+                    .image_info(info)
+            })
+            .collect();
+        if self.shaded {
+            writes.push(
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(3)
+                    .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
+                    .buffer_info(&buffer_info),
+            );
+        }
+        // SAFETY: the set, sampler, views and buffer are alive and no pending submission uses
+        // the set (callers update it only between waited-for frames).
         unsafe { self.gpu.raw.update_descriptor_sets(&writes, &[]) };
+        Ok(())
     }
 
     fn create_pipeline(

@@ -1,0 +1,23 @@
+// Image-aligned slices through a block's 3D image: one trilinear fetch (and, shaded, one of the
+// gradient image). Included by slice.frag and slice_shaded.frag.
+#extension GL_GOOGLE_include_directive : require
+#include "slice_common.glsl"
+
+layout(set = 0, binding = 0) uniform sampler3D volume_tex;
+layout(set = 0, binding = 1) uniform sampler1D lut_tex;
+#ifdef SHADED
+layout(set = 0, binding = 2) uniform sampler3D gradient_tex;
+#include "shading.glsl"
+#endif
+
+layout(location = 0) in vec3 world;
+layout(location = 1) in vec4 tex;
+layout(location = 0) out vec4 out_colour;
+
+void main() {
+    vec4 tf = transfer(texture(volume_tex, tex.xyz).r, lut_tex);
+#ifdef SHADED
+    tf.rgb = shade(tf.rgb, texture(gradient_tex, tex.xyz), world);
+#endif
+    out_colour = premultiply(tf.rgb, tf.a, world);
+}
