@@ -490,3 +490,51 @@ fn noisy_air_is_empty_space() {
         eprintln!("skipped the shared CT: ../shared/data is not present");
     }
 }
+
+/// A frame whose slices outgrow the (capped) vertex buffer is drawn in several passes, in the
+/// same back-to-front order: the image is exactly the single-pass one, and the geometry the
+/// ledger holds stays at the cap.
+#[test]
+fn frames_split_into_passes_when_geometry_is_capped() {
+    let volume = synthetic::from_spec("marschner-lobb:64").unwrap();
+    let view = view_of(
+        &volume,
+        TransferFunction::preset("ramp").unwrap(),
+        128,
+        [0.6, -0.8, 0.5],
+    );
+    with_gpu(256 << 20, |gpu| {
+        for mode in MODES {
+            let mut one = SliceRenderer::new(gpu, &volume, &view, options(mode, Some(4))).unwrap();
+            let single = one.render(&view).unwrap();
+            let expected = one.read_back(view.background).unwrap();
+            drop(one);
+            let capped = RenderOptions {
+                max_geometry_bytes: 64 << 10,
+                ..options(mode, Some(4))
+            };
+            let mut many = SliceRenderer::new(gpu, &volume, &view, capped).unwrap();
+            let split = many.render(&view).unwrap();
+            let image = many.read_back(view.background).unwrap();
+            let geometry = gpu
+                .memory_stats()
+                .by_category
+                .iter()
+                .find(|(c, _)| *c == volslice::residency::Category::Geometry)
+                .unwrap()
+                .1;
+            println!(
+                "{mode:?}: {} pass(es) uncapped, {} capped at 64 KiB (geometry held {geometry} B)",
+                single.passes, split.passes
+            );
+            assert_eq!(single.passes, 1);
+            assert!(split.passes > 1, "a 64 KiB cap must split the frame");
+            assert!(geometry <= 80 << 10);
+            assert_eq!(
+                max_abs_diff(&image, &expected),
+                0,
+                "{mode:?}: splitting into passes changed the image"
+            );
+        }
+    });
+}

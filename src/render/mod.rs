@@ -30,6 +30,9 @@ const VERTICES_PER_SLICE: u64 = 12;
 /// An object-aligned slice is a quad: two triangles.
 const VERTICES_PER_QUAD: u64 = 6;
 const VERTEX_BYTES: u64 = std::mem::size_of::<SliceVertex>() as u64;
+/// The default cap of the vertex buffer (unless one block alone needs more): a volume of many
+/// blocks draws its frame in several passes instead of holding geometry for all at once.
+pub const MAX_GEOMETRY: u64 = 8 << 20;
 /// Upload staging is never larger than this, whatever the budget allows.
 const MAX_STAGING: u64 = 64 << 20;
 /// Staging offsets of each image's data are aligned to this (a multiple of every texel size).
@@ -51,6 +54,9 @@ pub struct RenderOptions {
     /// Lower blocks' resolution to fit the budget (and losslessly where it costs nothing).
     /// `false` keeps every resident block at full resolution: only empty space is skipped.
     pub decimate: bool,
+    /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose slices
+    /// need more is drawn in several passes.
+    pub max_geometry_bytes: u64,
 }
 
 impl Default for RenderOptions {
@@ -60,6 +66,7 @@ impl Default for RenderOptions {
             mode: Mode::ImageAligned,
             block_log2: Some(DEFAULT_BLOCK_LOG2),
             decimate: true,
+            max_geometry_bytes: MAX_GEOMETRY,
         }
     }
 }
@@ -74,6 +81,8 @@ pub struct FrameStats {
     /// Object-aligned mode: slices drawn per stored slice (1 = no intermediate slices).
     pub subdivision: u32,
     pub vertices: u32,
+    /// Render passes the frame took (more than one when its slices outgrew the vertex buffer).
+    pub passes: usize,
     /// Blocks drawn (resident and in front of the near plane).
     pub blocks_drawn: usize,
     /// Device time between the frame's first and last command, where timestamps exist.
@@ -278,6 +287,7 @@ pub struct SliceRenderer {
     min_spacing: f64,
     size: [u32; 2],
     shaded: bool,
+    max_geometry_bytes: u64,
     lighting: Option<GpuBuffer>,
     /// The value range the gradient images were made for.
     gradient_range: (f64, f64),
@@ -407,12 +417,17 @@ fn vertex_capacity(
     spacing: [f64; 3],
     extent: [f64; 3],
     step: f64,
+    max_bytes: u64,
 ) -> u64 {
-    (0..grid.len())
+    let per_piece = match mode {
+        Mode::ImageAligned => VERTICES_PER_SLICE,
+        Mode::ObjectAligned => VERTICES_PER_QUAD,
+    };
+    let per_block: Vec<u64> = (0..grid.len())
         .filter(|&id| !empty[id])
         .map(|id| {
             let b = grid.index(id);
-            match mode {
+            let pieces = match mode {
                 Mode::ImageAligned => {
                     let (lo, hi) = block_box(grid, b, spacing, extent);
                     ((hi - lo).length() / step).floor() as u64 + 2
@@ -424,14 +439,15 @@ fn vertex_capacity(
                         .max()
                         .unwrap_or(2)
                 }
-            }
+            };
+            pieces * per_piece
         })
-        .sum::<u64>()
-        .max(1)
-        * match mode {
-            Mode::ImageAligned => VERTICES_PER_SLICE,
-            Mode::ObjectAligned => VERTICES_PER_QUAD,
-        }
+        .collect();
+    // Enough for every block at once, but no more than `max_bytes` (frames that need more are
+    // drawn in several passes), and never less than the largest single block.
+    let total: u64 = per_block.iter().sum();
+    let largest = per_block.iter().copied().max().unwrap_or(per_piece);
+    total.min(max_bytes / VERTEX_BYTES).max(largest).max(1)
 }
 
 impl SliceRenderer {
@@ -498,6 +514,7 @@ impl SliceRenderer {
             view,
             options.mode,
             shaded,
+            options.max_geometry_bytes,
             &encoding,
             volume,
             &target_desc,
@@ -505,6 +522,37 @@ impl SliceRenderer {
             &mut image_costs,
         )?;
         let planner_ms = started.elapsed().as_secs_f64() * 1e3;
+        // Dedicated allocations are capped by the device (4096 on many GPUs): a plan that needs
+        // more block images moves to the next block size, before anything is allocated.
+        let images_per_block = if options.mode == Mode::ObjectAligned {
+            3
+        } else {
+            1
+        } * if shaded { 2 } else { 1 };
+        let resident_images = plan.levels.iter().flatten().count() * images_per_block;
+        let allowed = gpu
+            .info()
+            .max_memory_allocation_count
+            .saturating_sub(ALLOCATION_RESERVE) as usize;
+        if let (true, Some(n)) = (resident_images > allowed, options.block_log2) {
+            if n < blocking::MAX_LOG2 {
+                log::warn!(
+                    "{resident_images} block images exceed the {allowed} allocations {} allows: using {}³ blocks instead of {}³",
+                    gpu.info().name,
+                    1 << (n + 1),
+                    1 << n
+                );
+                return SliceRenderer::new(
+                    gpu,
+                    volume,
+                    view,
+                    RenderOptions {
+                        block_log2: Some(n + 1),
+                        ..options
+                    },
+                );
+            }
+        }
         log::info!(
             "plan: {} blocks, per level {:?}, {} empty, {} bytes of blocks, {planner_ms:.0} ms",
             grid.len(),
@@ -523,6 +571,7 @@ impl SliceRenderer {
             volume.spacing(),
             volume.extent(),
             view.step_voxels * volume.min_spacing(),
+            options.max_geometry_bytes,
         );
         let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
         let mut frame = Frame::new(gpu)?;
@@ -557,6 +606,7 @@ impl SliceRenderer {
             min_spacing: volume.min_spacing(),
             size: [width, height],
             shaded,
+            max_geometry_bytes: options.max_geometry_bytes,
             lighting,
             gradient_range: view.range,
             plan,
@@ -738,6 +788,7 @@ impl SliceRenderer {
             view,
             self.mode,
             self.shaded,
+            self.max_geometry_bytes,
             &self.encoding,
             volume,
             &target_desc,
@@ -753,6 +804,7 @@ impl SliceRenderer {
             self.spacing,
             self.extent,
             view.step_voxels * self.min_spacing,
+            self.max_geometry_bytes,
         );
         if capacity * VERTEX_BYTES != self.vertices.size() {
             // Free the old buffer before the new one is made: the plan counted only the new one.
@@ -870,15 +922,6 @@ impl SliceRenderer {
             let count = self.scratch.len() as u32 - first;
             draws.push((index * images_per_block + axis.unwrap_or(0), first, count));
         }
-        let bytes: &[u8] = bytemuck::cast_slice(&self.scratch);
-        if bytes.len() as u64 > self.vertices.size() {
-            return Err(Error::Scene(format!(
-                "{} slice vertices exceed the buffer sized for {} (a finer step than the renderer was made for?)",
-                self.scratch.len(),
-                self.vertices.size() / VERTEX_BYTES
-            )));
-        }
-        self.vertices.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
 
         let (lo, hi) = view.range;
         let span = hi - lo;
@@ -915,21 +958,65 @@ impl SliceRenderer {
                 .mapped_mut()
                 .copy_from_slice(bytemuck::cast_slice(&values));
         }
-        self.frame.begin()?;
-        self.frame.begin_timing();
-        self.frame
-            .draw_slices(&self.pipeline, &self.sets, &self.vertices, &draws, &push);
-        self.frame.end_timing();
-        let cpu_ms = start.elapsed().as_secs_f64() * 1e3;
-        let timing = self.frame.submit_and_wait()?;
+        // As many passes as the vertex buffer needs, in back-to-front order: the first clears
+        // the target, the others blend onto it.
+        let capacity = self.vertices.size() / VERTEX_BYTES;
+        let mut gpu_ms: Option<f64> = None;
+        // CPU time: everything but waiting for the device.
+        let mut cpu = std::time::Duration::ZERO;
+        let mut mark = start;
+        let mut next = 0;
+        let mut passes = 0;
+        while next < draws.len() || passes == 0 {
+            let base = draws.get(next).map_or(0, |d| d.1);
+            let mut end = next;
+            while end < draws.len() && (draws[end].1 + draws[end].2 - base) as u64 <= capacity {
+                end += 1;
+            }
+            if end == next && next < draws.len() {
+                return Err(Error::Scene(format!(
+                    "one block's {} slice vertices exceed the vertex buffer of {capacity} (a finer step than the renderer was made for?)",
+                    draws[next].2
+                )));
+            }
+            let count = draws[next..end].iter().map(|d| d.2).sum::<u32>() as usize;
+            let bytes: &[u8] =
+                bytemuck::cast_slice(&self.scratch[base as usize..base as usize + count]);
+            self.vertices.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+            let pass: Vec<(usize, u32, u32)> = draws[next..end]
+                .iter()
+                .map(|&(set, first, n)| (set, first - base, n))
+                .collect();
+            self.frame.begin()?;
+            self.frame.begin_timing();
+            self.frame.draw_slices(
+                &self.pipeline,
+                &self.sets,
+                &self.vertices,
+                &pass,
+                &push,
+                passes == 0,
+            );
+            self.frame.end_timing();
+            cpu += mark.elapsed();
+            let timing = self.frame.submit_and_wait()?;
+            mark = Instant::now();
+            if let Some(ms) = timing.gpu_ms {
+                gpu_ms = Some(gpu_ms.unwrap_or(0.0) + ms);
+            }
+            next = end;
+            passes += 1;
+        }
+        let cpu_ms = cpu.as_secs_f64() * 1e3;
         Ok(FrameStats {
             slices: pieces,
             axis,
             subdivision,
             vertices: self.scratch.len() as u32,
             blocks_drawn: draws.len(),
-            gpu_ms: timing.gpu_ms,
+            gpu_ms,
             cpu_ms,
+            passes,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
         })
     }
@@ -1041,6 +1128,7 @@ fn plan_blocks(
     view: &View,
     mode: Mode,
     shaded: bool,
+    max_geometry_bytes: u64,
     encoding: &Encoding,
     volume: &Volume,
     target_desc: &ImageDesc,
@@ -1074,6 +1162,7 @@ fn plan_blocks(
         volume.spacing(),
         volume.extent(),
         view.step_voxels * volume.min_spacing(),
+        max_geometry_bytes,
     );
     let [width, height, _] = target_desc.extent;
     let transient = [

@@ -232,9 +232,9 @@ impl Frame {
         );
     }
 
-    /// Clears the pipeline's target to transparent black and draws, in order, each
-    /// (set, first vertex, vertex count) of `draws` from `vertices`. The target ends in
-    /// TRANSFER_SRC layout.
+    /// Draws, in order, each (set, first vertex, vertex count) of `draws` from `vertices` into
+    /// the pipeline's target, after clearing it to transparent black (`first_pass`) or onto what the
+    /// previous pass left. The target ends in TRANSFER_SRC layout.
     pub fn draw_slices(
         &mut self,
         pipeline: &SlicePipeline,
@@ -242,6 +242,7 @@ impl Frame {
         vertices: &GpuBuffer,
         draws: &[(usize, u32, u32)],
         push: &SlicePushConstants,
+        first_pass: bool,
     ) {
         let raw = &self.gpu.raw;
         let clear = [vk::ClearValue {
@@ -252,7 +253,11 @@ impl Frame {
             extent: pipeline.extent,
         };
         let begin = vk::RenderPassBeginInfo::default()
-            .render_pass(pipeline.render_pass)
+            .render_pass(if first_pass {
+                pipeline.render_pass
+            } else {
+                pipeline.render_pass_load
+            })
             .framebuffer(pipeline.framebuffer)
             .render_area(area)
             .clear_values(&clear);

@@ -57,6 +57,72 @@ pub struct SlicePushConstants {
     pub value_map: [f32; 4],
 }
 
+/// The single-subpass render pass of the slice target: clearing it (`load` false: the previous
+/// contents are discarded) or keeping what earlier passes of the frame drew (`load` true). Both
+/// leave it in TRANSFER_SRC layout for the readback.
+fn make_render_pass(gpu: &Gpu, format: vk::Format, load: bool) -> Result<vk::RenderPass, GpuError> {
+    let (load_op, initial) = if load {
+        (
+            vk::AttachmentLoadOp::LOAD,
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+        )
+    } else {
+        (vk::AttachmentLoadOp::CLEAR, vk::ImageLayout::UNDEFINED)
+    };
+    let attachment = [vk::AttachmentDescription::default()
+        .format(format)
+        .samples(vk::SampleCountFlags::TYPE_1)
+        .load_op(load_op)
+        .store_op(vk::AttachmentStoreOp::STORE)
+        .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
+        .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
+        .initial_layout(initial)
+        .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)];
+    let colour_ref = [vk::AttachmentReference {
+        attachment: 0,
+        layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+    }];
+    let subpass = [vk::SubpassDescription::default()
+        .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
+        .color_attachments(&colour_ref)];
+    let dependencies = [
+        // The previous frame's readback copy, or the previous pass's blending, must finish
+        // before this pass clears or blends onto the target.
+        vk::SubpassDependency {
+            src_subpass: vk::SUBPASS_EXTERNAL,
+            dst_subpass: 0,
+            src_stage_mask: vk::PipelineStageFlags::TRANSFER
+                | vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+            dst_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+            src_access_mask: vk::AccessFlags::TRANSFER_READ
+                | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            dst_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE
+                | vk::AccessFlags::COLOR_ATTACHMENT_READ,
+            dependency_flags: vk::DependencyFlags::empty(),
+        },
+        // Blending must finish before the readback copy or the next pass.
+        vk::SubpassDependency {
+            src_subpass: 0,
+            dst_subpass: vk::SUBPASS_EXTERNAL,
+            src_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+            dst_stage_mask: vk::PipelineStageFlags::TRANSFER
+                | vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+            src_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            dst_access_mask: vk::AccessFlags::TRANSFER_READ
+                | vk::AccessFlags::COLOR_ATTACHMENT_READ
+                | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            dependency_flags: vk::DependencyFlags::empty(),
+        },
+    ];
+    let pass_info = vk::RenderPassCreateInfo::default()
+        .attachments(&attachment)
+        .subpasses(&subpass)
+        .dependencies(&dependencies);
+    // SAFETY: `pass_info` borrows locals that outlive the call.
+    unsafe { gpu.raw.create_render_pass(&pass_info, None) }
+        .map_err(GpuError::vk("vkCreateRenderPass"))
+}
+
 fn shader_module(gpu: &Gpu, bytes: &[u8], name: &str) -> Result<vk::ShaderModule, GpuError> {
     let words = ash::util::read_spv(&mut std::io::Cursor::new(bytes))
         .map_err(|e| GpuError::Unsupported(format!("shader {name} is not SPIR-V: {e}")))?;
@@ -97,7 +163,11 @@ impl Drop for SourceSets {
 /// descriptor layout and the pipeline.
 pub struct SlicePipeline {
     gpu: Arc<Gpu>,
+    /// Clears the target: the first pass of a frame.
     pub(crate) render_pass: vk::RenderPass,
+    /// Keeps the target: later passes of a frame whose slices did not fit one vertex buffer.
+    /// Compatible with `render_pass`, so the framebuffer and pipeline serve both.
+    pub(crate) render_pass_load: vk::RenderPass,
     pub(crate) framebuffer: vk::Framebuffer,
     sampler: vk::Sampler,
     set_layout: vk::DescriptorSetLayout,
@@ -131,6 +201,7 @@ impl SlicePipeline {
         let mut this = SlicePipeline {
             gpu: gpu.clone(),
             render_pass: vk::RenderPass::null(),
+            render_pass_load: vk::RenderPass::null(),
             framebuffer: vk::Framebuffer::null(),
             sampler: vk::Sampler::null(),
             set_layout: vk::DescriptorSetLayout::null(),
@@ -142,52 +213,8 @@ impl SlicePipeline {
         };
         let raw = &gpu.raw;
 
-        let attachment = [vk::AttachmentDescription::default()
-            .format(target.desc().format)
-            .samples(vk::SampleCountFlags::TYPE_1)
-            .load_op(vk::AttachmentLoadOp::CLEAR)
-            .store_op(vk::AttachmentStoreOp::STORE)
-            .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
-            .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
-            .initial_layout(vk::ImageLayout::UNDEFINED)
-            .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)];
-        let colour_ref = [vk::AttachmentReference {
-            attachment: 0,
-            layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-        }];
-        let subpass = [vk::SubpassDescription::default()
-            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
-            .color_attachments(&colour_ref)];
-        let dependencies = [
-            // The previous frame's readback copy must finish before this frame clears the target.
-            vk::SubpassDependency {
-                src_subpass: vk::SUBPASS_EXTERNAL,
-                dst_subpass: 0,
-                src_stage_mask: vk::PipelineStageFlags::TRANSFER,
-                dst_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-                src_access_mask: vk::AccessFlags::TRANSFER_READ,
-                dst_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE
-                    | vk::AccessFlags::COLOR_ATTACHMENT_READ,
-                dependency_flags: vk::DependencyFlags::empty(),
-            },
-            // Blending must finish before the readback copy.
-            vk::SubpassDependency {
-                src_subpass: 0,
-                dst_subpass: vk::SUBPASS_EXTERNAL,
-                src_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-                dst_stage_mask: vk::PipelineStageFlags::TRANSFER,
-                src_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
-                dst_access_mask: vk::AccessFlags::TRANSFER_READ,
-                dependency_flags: vk::DependencyFlags::empty(),
-            },
-        ];
-        let pass_info = vk::RenderPassCreateInfo::default()
-            .attachments(&attachment)
-            .subpasses(&subpass)
-            .dependencies(&dependencies);
-        // SAFETY: `pass_info` borrows locals that outlive the call.
-        this.render_pass = unsafe { raw.create_render_pass(&pass_info, None) }
-            .map_err(GpuError::vk("vkCreateRenderPass"))?;
+        this.render_pass = make_render_pass(gpu, target.desc().format, false)?;
+        this.render_pass_load = make_render_pass(gpu, target.desc().format, true)?;
 
         let views = [target.view];
         let fb_info = vk::FramebufferCreateInfo::default()
@@ -477,5 +504,7 @@ impl Drop for SlicePipeline {
         unsafe { raw.destroy_framebuffer(self.framebuffer, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_render_pass(self.render_pass, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_render_pass(self.render_pass_load, None) };
     }
 }
