@@ -273,3 +273,48 @@ fn intermediate_slice_count_does_not_change_brightness() {
         assert!(means[3] > 5.0, "the sphere is visible");
     });
 }
+
+/// Compositing order is a choice in the design: front to back ("under": src ONE_MINUS_DST_ALPHA,
+/// dst ONE, slices and blocks reversed) gives the back-to-front image within rounding.
+#[test]
+fn front_to_back_compositing_matches_back_to_front() {
+    use volslice::vk::Compositing;
+    let volume = synthetic::from_spec("shepp-logan:64").unwrap();
+    with_gpu(256 << 20, |gpu| {
+        for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+            let view = magnified_view(
+                &volume,
+                TransferFunction::preset("phantom").unwrap(),
+                DVec3::new(0.4, -0.7, 0.6),
+                DVec3::Z,
+                144,
+                1.5,
+            );
+            let mut images = Vec::new();
+            for compositing in [Compositing::BackToFront, Compositing::FrontToBack] {
+                let mut r = SliceRenderer::new(
+                    gpu,
+                    &volume,
+                    &view,
+                    RenderOptions {
+                        mode,
+                        compositing,
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                r.render(&view).unwrap();
+                images.push(r.read_back(view.background).unwrap());
+            }
+            let diff = volslice::metrics::max_abs_diff(&images[0], &images[1]);
+            println!(
+                "{mode:?}: front-to-back vs back-to-front: max {diff}/255, {:.1} dB",
+                psnr(&images[0], &images[1])
+            );
+            assert!(
+                diff <= 1,
+                "{mode:?}: the compositing orders differ by {diff}/255"
+            );
+        }
+    });
+}

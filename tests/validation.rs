@@ -9,6 +9,7 @@ fn canary_reaches_the_sink() {
         validation: true,
         device: None,
         budget: 1 << 20,
+        allocation_limit: None,
     })
     .expect("validation layer installed (vulkan-validationlayers)");
     assert!(gpu.validation_enabled());

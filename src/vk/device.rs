@@ -21,6 +21,9 @@ pub struct GpuDesc {
     pub device: Option<String>,
     /// The device-memory budget in bytes that every allocation is held to.
     pub budget: u64,
+    /// Treat the device as allowing at most this many memory allocations (lower than its own
+    /// `maxMemoryAllocationCount`): to share a GPU, or to test a driver's limit on lavapipe.
+    pub allocation_limit: Option<u32>,
 }
 
 impl GpuDesc {
@@ -30,6 +33,7 @@ impl GpuDesc {
             validation: std::env::var("VOLSLICE_VALIDATION").is_ok_and(|v| v == "1"),
             device,
             budget,
+            allocation_limit: None,
         }
     }
 }
@@ -266,7 +270,11 @@ impl Gpu {
             max_image_dimension_2d: limits.max_image_dimension2_d,
             max_image_dimension_1d: limits.max_image_dimension1_d,
             max_image_array_layers: limits.max_image_array_layers,
-            max_memory_allocation_count: limits.max_memory_allocation_count,
+            max_memory_allocation_count: desc
+                .allocation_limit
+                .map_or(limits.max_memory_allocation_count, |l| {
+                    l.min(limits.max_memory_allocation_count)
+                }),
             timestamp_period: limits.timestamp_period,
             timestamps,
             memory_budget_extension,
