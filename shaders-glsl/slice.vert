@@ -14,4 +14,8 @@ void main() {
     out_world = in_position;
     out_tex = in_tex;
     gl_Position = pc.view_proj * vec4(in_position, 1.0);
+    // Every slice at depth 0.5: with early termination the mark pass writes 0 where a pixel is
+    // opaque, and a LESS test rejects later slices there before shading. Geometry behind the
+    // eye (w < 0) still fails the 0 <= z clip test.
+    gl_Position.z = 0.5 * gl_Position.w;
 }

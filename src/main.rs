@@ -216,6 +216,10 @@ struct RenderArgs {
     /// Gradient shading (§5.2): on or off (default: the scene's, else off).
     #[arg(long)]
     shading: Option<String>,
+    /// Early termination at this accumulated opacity (e.g. 0.99): front-to-back compositing
+    /// with a depth mask, so slices behind opaque pixels are not shaded.
+    #[arg(long)]
+    early_termination: Option<f32>,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
     #[arg(long)]
     light: Option<String>,
@@ -353,12 +357,14 @@ fn render_scene(
     gpu_args: &GpuArgs,
     output: &Path,
     frames: Option<u32>,
+    early_termination: Option<f32>,
 ) -> Result<(), Error> {
     let gpu = open_gpu(gpu_args, scene.budget)?;
     let view = scene.view(volume);
     let options = RenderOptions {
         mode: scene.mode,
         block_log2: gpu_args.block_log2()?,
+        early_termination,
         ..RenderOptions::default()
     };
     let mut renderer = SliceRenderer::new(&gpu, volume, &view, options)?;
@@ -379,6 +385,7 @@ fn render_scene(
         let mut gpu_ms = Vec::new();
         let mut wall_ms = Vec::new();
         let mut cpu_ms = Vec::new();
+        let mut fragments = Vec::new();
         let up = view.camera.basis().up;
         for k in 0..n {
             let mut frame_view = view.clone();
@@ -389,11 +396,17 @@ fn render_scene(
             }
             wall_ms.push(stats.wall_ms);
             cpu_ms.push(stats.cpu_ms);
+            if let Some(f) = stats.fragments {
+                fragments.push(f as f64);
+            }
         }
         let [w, h] = scene.image;
         print!("frames {n} at {w}x{h}: median wall {:.2} ms, median cpu (slicing + recording) {:.3} ms", median(&mut wall_ms), median(&mut cpu_ms));
         if !gpu_ms.is_empty() {
             print!(", median gpu {:.2} ms (timestamps)", median(&mut gpu_ms));
+        }
+        if !fragments.is_empty() {
+            print!(", median {:.0} fragments", median(&mut fragments));
         }
         println!();
     }
@@ -493,7 +506,21 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
     })?;
     let volume = load_volume(&spec, &args.volume, scene.spacing)?;
-    render_scene(&scene, &volume, &args.gpu, &args.output, args.frames)
+    if let Some(t) = args.early_termination {
+        if !(t > 0.0 && t <= 1.0) {
+            return Err(Error::Scene(format!(
+                "--early-termination {t}: a threshold in (0, 1]"
+            )));
+        }
+    }
+    render_scene(
+        &scene,
+        &volume,
+        &args.gpu,
+        &args.output,
+        args.frames,
+        args.early_termination,
+    )
 }
 
 fn run_demo(args: DemoArgs) -> Result<(), Error> {
@@ -504,7 +531,7 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
         ..Scene::default()
     };
     let volume = volume::load(DEMO_VOLUME, &RawLayout::default())?;
-    render_scene(&scene, &volume, &args.gpu, &args.output, args.frames)
+    render_scene(&scene, &volume, &args.gpu, &args.output, args.frames, None)
 }
 
 fn run_figure4(args: Figure4Args) -> Result<(), Error> {

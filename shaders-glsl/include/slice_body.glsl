@@ -13,6 +13,8 @@ layout(set = 0, binding = 2) uniform sampler3D gradient_tex;
 layout(location = 0) in vec3 world;
 layout(location = 1) in vec4 tex;
 layout(location = 0) out vec4 out_colour;
+// No discard and no depth write: depth tests can run before shading.
+layout(early_fragment_tests) in;
 
 void main() {
     vec4 tf = transfer(texture(volume_tex, tex.xyz).r, lut_tex);

@@ -15,6 +15,8 @@ layout(set = 0, binding = 2) uniform sampler2DArray gradient_tex;
 layout(location = 0) in vec3 world;
 layout(location = 1) in vec4 tex;
 layout(location = 0) out vec4 out_colour;
+// No discard and no depth write: depth tests can run before shading.
+layout(early_fragment_tests) in;
 
 void main() {
     int axis = int(pc.eye.w + 0.5);

@@ -15,8 +15,8 @@ use crate::slicing::{self, Slice};
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
-    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, SetSources, SlicePipeline,
-    SlicePushConstants, SliceShader, SliceVertex, SourceSets,
+    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, SetSources,
+    SlicePipeline, SlicePushConstants, SliceShader, SliceVertex, SourceSets,
 };
 use crate::volume::{Volume, VoxelData};
 use glam::DVec3;
@@ -57,6 +57,11 @@ pub struct RenderOptions {
     /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose slices
     /// need more is drawn in several passes.
     pub max_geometry_bytes: u64,
+    /// Early termination at this accumulated opacity (e.g. 0.99): slices are composited front to
+    /// back, and every few slices a mark pass writes the pixels that reached it into a depth
+    /// mask, so that later slices there fail the early depth test and are never shaded.
+    /// Implies front-to-back compositing.
+    pub early_termination: Option<f32>,
 }
 
 impl Default for RenderOptions {
@@ -67,6 +72,7 @@ impl Default for RenderOptions {
             block_log2: Some(DEFAULT_BLOCK_LOG2),
             decimate: true,
             max_geometry_bytes: MAX_GEOMETRY,
+            early_termination: None,
         }
     }
 }
@@ -87,6 +93,9 @@ pub struct FrameStats {
     pub blocks_drawn: usize,
     /// Device time between the frame's first and last command, where timestamps exist.
     pub gpu_ms: Option<f64>,
+    /// Fragment-shader invocations of the frame (slices and mark passes), where the device has
+    /// pipeline-statistics queries.
+    pub fragments: Option<u64>,
     /// CPU time to cut slices, fill the vertex buffer and record commands.
     pub cpu_ms: f64,
     /// Wall time from the start of the frame until its fence signalled.
@@ -272,6 +281,8 @@ pub struct SliceRenderer {
     frame: Frame,
     sets: SourceSets,
     pipeline: SlicePipeline,
+    /// Early termination: the depth mask and the pass that marks it.
+    early: Option<(GpuImage, MarkPass)>,
     vertices: GpuBuffer,
     blocks: Vec<ResidentBlock>,
     target: GpuImage,
@@ -339,6 +350,9 @@ enum Role {
 }
 
 const GRADIENT_FORMAT: Format = Format::R8G8B8A8_SNORM;
+/// The early-termination mask: only 0 and 1 are ever stored; D16 is the depth format every
+/// device supports.
+const DEPTH_FORMAT: Format = Format::D16_UNORM;
 
 /// The images a block at `level` needs, scalar first: one 3D image, or three stacks (as 2D
 /// arrays: width, height, layers), and as many gradient images when shaded.
@@ -395,6 +409,17 @@ fn texel_bytes(role: Role, encoding: &Encoding) -> usize {
         Role::Gradient => 4,
     }
 }
+
+/// The images the renderer holds besides the blocks, for the plan to count.
+struct FixedImages<'a> {
+    target: &'a ImageDesc,
+    lut: &'a ImageDesc,
+    /// The early-termination depth mask.
+    depth: Option<&'a ImageDesc>,
+}
+
+/// Mark passes per frame with early termination: each costs about one full-screen slice.
+const MARKS_PER_FRAME: u64 = 16;
 
 /// The lighting uniform buffer: light direction and the four terms (shading.glsl).
 const LIGHTING_BYTES: u64 = 32;
@@ -490,7 +515,32 @@ impl SliceRenderer {
             Category::Target,
             "render target",
         )
-        .usage(ImageUsageFlags::COLOR_ATTACHMENT | ImageUsageFlags::TRANSFER_SRC);
+        .usage(
+            ImageUsageFlags::COLOR_ATTACHMENT
+                | ImageUsageFlags::TRANSFER_SRC
+                | if options.early_termination.is_some() {
+                    ImageUsageFlags::SAMPLED
+                } else {
+                    ImageUsageFlags::empty()
+                },
+        );
+        let depth_desc = options.early_termination.map(|_| {
+            ImageDesc::new_2d(
+                DEPTH_FORMAT,
+                [width, height],
+                Category::Target,
+                "early-termination mask",
+            )
+            .usage(ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT)
+        });
+        let options = RenderOptions {
+            compositing: if options.early_termination.is_some() {
+                Compositing::FrontToBack
+            } else {
+                options.compositing
+            },
+            ..options
+        };
 
         let started = Instant::now();
         let ranges = blocking::block_ranges(volume, &grid);
@@ -517,8 +567,11 @@ impl SliceRenderer {
             options.max_geometry_bytes,
             &encoding,
             volume,
-            &target_desc,
-            &lut_desc,
+            &FixedImages {
+                target: &target_desc,
+                lut: &lut_desc,
+                depth: depth_desc.as_ref(),
+            },
             &mut image_costs,
         )?;
         let planner_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -562,6 +615,7 @@ impl SliceRenderer {
         );
 
         let target = gpu.create_image(target_desc)?;
+        let depth = depth_desc.map(|d| gpu.create_image(d)).transpose()?;
         let lut = gpu.create_image(lut_desc)?;
         let empty: Vec<bool> = plan.levels.iter().map(Option::is_none).collect();
         let capacity = vertex_capacity(
@@ -585,12 +639,27 @@ impl SliceRenderer {
         } else {
             None
         };
-        let pipeline = SlicePipeline::new(gpu, &target, shader, shaded, options.compositing)?;
+        let pipeline = SlicePipeline::new(
+            gpu,
+            &target,
+            depth.as_ref(),
+            shader,
+            shaded,
+            options.compositing,
+        )?;
+        let early = match (depth, options.early_termination) {
+            (Some(depth), Some(threshold)) => {
+                let mark = MarkPass::new(gpu, &target, &depth, threshold)?;
+                Some((depth, mark))
+            }
+            _ => None,
+        };
         let sets = pipeline.make_sets(&[], &lut, lighting.as_ref())?;
         let mut renderer = SliceRenderer {
             frame,
             sets,
             pipeline,
+            early,
             vertices,
             blocks: Vec::new(),
             target,
@@ -779,6 +848,7 @@ impl SliceRenderer {
         upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
         let target_desc = self.target.desc().clone();
         let lut_desc = self.lut.desc().clone();
+        let depth_desc = self.early.as_ref().map(|(depth, _)| depth.desc().clone());
         let grid = self.plan.grid.clone();
         let plan = plan_blocks(
             &self.gpu,
@@ -791,8 +861,11 @@ impl SliceRenderer {
             self.max_geometry_bytes,
             &self.encoding,
             volume,
-            &target_desc,
-            &lut_desc,
+            &FixedImages {
+                target: &target_desc,
+                lut: &lut_desc,
+                depth: depth_desc.as_ref(),
+            },
             &mut self.image_costs,
         )?;
         self.plan = plan;
@@ -960,8 +1033,10 @@ impl SliceRenderer {
         }
         // As many passes as the vertex buffer needs, in back-to-front order: the first clears
         // the target, the others blend onto it.
+        let total_vertices = self.scratch.len() as u64;
         let capacity = self.vertices.size() / VERTEX_BYTES;
         let mut gpu_ms: Option<f64> = None;
+        let mut fragments: Option<u64> = None;
         // CPU time: everything but waiting for the device.
         let mut cpu = std::time::Duration::ZERO;
         let mut mark = start;
@@ -989,20 +1064,45 @@ impl SliceRenderer {
                 .collect();
             self.frame.begin()?;
             self.frame.begin_timing();
-            self.frame.draw_slices(
-                &self.pipeline,
-                &self.sets,
-                &self.vertices,
-                &pass,
-                &push,
-                passes == 0,
-            );
+            match &self.early {
+                None => self.frame.draw_slices(
+                    &self.pipeline,
+                    &self.sets,
+                    &self.vertices,
+                    &pass,
+                    &push,
+                    passes == 0,
+                ),
+                Some((_, marker)) => {
+                    // Chunks of about 1/MARKS_PER_FRAME of the frame's vertices, each followed by
+                    // a mark pass (except the frame's last).
+                    let chunk = (total_vertices / MARKS_PER_FRAME).max(3 * 64) / 3 * 3;
+                    let chunks = split_draws(&pass, chunk as u32);
+                    let last_pass = end == draws.len();
+                    for (i, c) in chunks.iter().enumerate() {
+                        self.frame.draw_slices(
+                            &self.pipeline,
+                            &self.sets,
+                            &self.vertices,
+                            c,
+                            &push,
+                            passes == 0 && i == 0,
+                        );
+                        if !(last_pass && i + 1 == chunks.len()) {
+                            self.frame.mark_opaque(marker, &self.target);
+                        }
+                    }
+                }
+            }
             self.frame.end_timing();
             cpu += mark.elapsed();
             let timing = self.frame.submit_and_wait()?;
             mark = Instant::now();
             if let Some(ms) = timing.gpu_ms {
                 gpu_ms = Some(gpu_ms.unwrap_or(0.0) + ms);
+            }
+            if let Some(n) = timing.fragments {
+                fragments = Some(fragments.unwrap_or(0) + n);
             }
             next = end;
             passes += 1;
@@ -1015,6 +1115,7 @@ impl SliceRenderer {
             vertices: self.scratch.len() as u32,
             blocks_drawn: draws.len(),
             gpu_ms,
+            fragments,
             cpu_ms,
             passes,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -1057,6 +1158,29 @@ impl SliceRenderer {
         }
         Ok(out)
     }
+}
+
+/// Splits draws into runs of at most `chunk` vertices (a multiple of 3), cutting a draw between
+/// triangles where it must.
+fn split_draws(draws: &[(usize, u32, u32)], chunk: u32) -> Vec<Vec<(usize, u32, u32)>> {
+    let mut out = vec![Vec::new()];
+    let mut room = chunk;
+    for &(set, mut first, mut count) in draws {
+        while count > 0 {
+            if room == 0 {
+                out.push(Vec::new());
+                room = chunk;
+            }
+            let take = count.min(room);
+            out.last_mut()
+                .expect("at least one chunk")
+                .push((set, first, take));
+            first += take;
+            count -= take;
+            room -= take;
+        }
+    }
+    out
 }
 
 /// Object-aligned quads of block `b` perpendicular to `axis`: every global slice position
@@ -1131,10 +1255,10 @@ fn plan_blocks(
     max_geometry_bytes: u64,
     encoding: &Encoding,
     volume: &Volume,
-    target_desc: &ImageDesc,
-    lut_desc: &ImageDesc,
+    images: &FixedImages,
     costs: &mut HashMap<(Role, [usize; 3]), u64>,
 ) -> Result<Plan, Error> {
+    let (target_desc, lut_desc) = (images.target, images.lut);
     let empty = blocking::empty_blocks(ranges, &view.tf, view.range);
     let mut largest_layer = 0u64;
     for id in (0..grid.len()).filter(|&id| !empty[id]) {
@@ -1177,6 +1301,14 @@ fn plan_blocks(
     let fixed = FixedCosts {
         items: vec![
             ("target".into(), gpu.image_bytes(target_desc)?),
+            (
+                "depth mask".into(),
+                images
+                    .depth
+                    .map(|d| gpu.image_bytes(d))
+                    .transpose()?
+                    .unwrap_or(0),
+            ),
             ("lut".into(), gpu.image_bytes(lut_desc)?),
             (
                 "geometry".into(),

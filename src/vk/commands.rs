@@ -2,6 +2,7 @@
 //! records: layout transitions, buffer→image and image→buffer copies, and a slice pass.
 
 use super::device::Gpu;
+use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
 use super::pipeline::{SlicePipeline, SlicePushConstants, SourceSets};
 use super::GpuError;
@@ -12,6 +13,8 @@ use std::sync::Arc;
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FrameTiming {
     pub gpu_ms: Option<f64>,
+    /// Fragment-shader invocations, where the device has pipeline-statistics queries.
+    pub fragments: Option<u64>,
 }
 
 /// A command pool, one primary command buffer, a fence and two timestamp queries. Submissions
@@ -22,6 +25,7 @@ pub struct Frame {
     cmd: vk::CommandBuffer,
     fence: vk::Fence,
     queries: vk::QueryPool,
+    statistics: vk::QueryPool,
     timing_recorded: bool,
 }
 
@@ -33,6 +37,7 @@ impl Frame {
             cmd: vk::CommandBuffer::null(),
             fence: vk::Fence::null(),
             queries: vk::QueryPool::null(),
+            statistics: vk::QueryPool::null(),
             timing_recorded: false,
         };
         let raw = &gpu.raw;
@@ -60,6 +65,15 @@ impl Frame {
             frame.queries = unsafe { raw.create_query_pool(&query_info, None) }
                 .map_err(GpuError::vk("vkCreateQueryPool"))?;
         }
+        if gpu.info().pipeline_statistics {
+            let query_info = vk::QueryPoolCreateInfo::default()
+                .query_type(vk::QueryType::PIPELINE_STATISTICS)
+                .query_count(1)
+                .pipeline_statistics(vk::QueryPipelineStatisticFlags::FRAGMENT_SHADER_INVOCATIONS);
+            // SAFETY: the device is alive and pipelineStatisticsQuery is enabled.
+            frame.statistics = unsafe { raw.create_query_pool(&query_info, None) }
+                .map_err(GpuError::vk("vkCreateQueryPool"))?;
+        }
         Ok(frame)
     }
 
@@ -78,9 +92,28 @@ impl Frame {
         Ok(())
     }
 
-    /// Brackets what follows (until `end_timing`) with timestamps, where the device has them.
+    /// Brackets what follows (until `end_timing`, outside any render pass) with timestamps and
+    /// a fragment count, where the device has them.
     pub fn begin_timing(&mut self) {
+        if self.statistics != vk::QueryPool::null() {
+            // SAFETY: recording, outside a render pass; the pool has one query.
+            unsafe {
+                self.gpu
+                    .raw
+                    .cmd_reset_query_pool(self.cmd, self.statistics, 0, 1)
+            };
+            // SAFETY: recording; the query was just reset.
+            unsafe {
+                self.gpu.raw.cmd_begin_query(
+                    self.cmd,
+                    self.statistics,
+                    0,
+                    vk::QueryControlFlags::empty(),
+                )
+            };
+        }
         if self.queries == vk::QueryPool::null() {
+            self.timing_recorded = self.statistics != vk::QueryPool::null();
             return;
         }
         // SAFETY: recording; the pool has two queries.
@@ -101,6 +134,10 @@ impl Frame {
     }
 
     pub fn end_timing(&mut self) {
+        if self.statistics != vk::QueryPool::null() {
+            // SAFETY: recording; the query was begun in begin_timing, outside a render pass.
+            unsafe { self.gpu.raw.cmd_end_query(self.cmd, self.statistics, 0) };
+        }
         if self.queries == vk::QueryPool::null() {
             return;
         }
@@ -245,9 +282,18 @@ impl Frame {
         first_pass: bool,
     ) {
         let raw = &self.gpu.raw;
-        let clear = [vk::ClearValue {
-            color: vk::ClearColorValue { float32: [0.0; 4] },
-        }];
+        // Transparent black, and (with early termination) a mask that rejects nothing.
+        let clear = [
+            vk::ClearValue {
+                color: vk::ClearColorValue { float32: [0.0; 4] },
+            },
+            vk::ClearValue {
+                depth_stencil: vk::ClearDepthStencilValue {
+                    depth: 1.0,
+                    stencil: 0,
+                },
+            },
+        ];
         let area = vk::Rect2D {
             offset: vk::Offset2D { x: 0, y: 0 },
             extent: pipeline.extent,
@@ -310,6 +356,39 @@ impl Frame {
         }
         // SAFETY: recording inside the render pass begun above.
         unsafe { raw.cmd_end_render_pass(self.cmd) };
+    }
+
+    /// Early termination: marks every pixel of `target` (in TRANSFER_SRC layout after a slice
+    /// pass) whose alpha has reached the mark pass's threshold in the depth mask, and leaves the
+    /// target in TRANSFER_SRC layout again for the next slice pass.
+    pub fn mark_opaque(&mut self, mark: &MarkPass, target: &GpuImage) {
+        self.barrier(
+            target,
+            (
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            ),
+            (
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                vk::PipelineStageFlags::FRAGMENT_SHADER,
+                vk::AccessFlags::SHADER_READ,
+            ),
+        );
+        mark.record(&self.gpu, self.cmd);
+        self.barrier(
+            target,
+            (
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                vk::PipelineStageFlags::FRAGMENT_SHADER,
+                vk::AccessFlags::SHADER_READ,
+            ),
+            (
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                vk::AccessFlags::COLOR_ATTACHMENT_READ | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            ),
+        );
     }
 
     /// Copies the whole of `image` (in TRANSFER_SRC layout) into `buffer`, for the host to read.
@@ -379,7 +458,22 @@ impl Frame {
         // SAFETY: the fence is signalled and not in use.
         unsafe { raw.reset_fences(&[self.fence]) }.map_err(GpuError::vk("vkResetFences"))?;
         let mut timing = FrameTiming::default();
-        if self.timing_recorded {
+        if self.timing_recorded && self.statistics != vk::QueryPool::null() {
+            let mut count = [0u64; 1];
+            // SAFETY: the query was ended in the finished submission.
+            let got = unsafe {
+                raw.get_query_pool_results(
+                    self.statistics,
+                    0,
+                    &mut count,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
+            };
+            if got.is_ok() {
+                timing.fragments = Some(count[0]);
+            }
+        }
+        if self.timing_recorded && self.queries != vk::QueryPool::null() {
             let mut ticks = [0u64; 2];
             // SAFETY: both queries were written by the finished submission.
             let got = unsafe {
@@ -404,6 +498,8 @@ impl Drop for Frame {
         let raw = &self.gpu.raw;
         // SAFETY: no submission is pending (each is waited for); null handles are ignored.
         unsafe { raw.destroy_query_pool(self.queries, None) };
+        // SAFETY: as above.
+        unsafe { raw.destroy_query_pool(self.statistics, None) };
         // SAFETY: as above.
         unsafe { raw.destroy_fence(self.fence, None) };
         // SAFETY: as above; destroying the pool frees its command buffer.

@@ -53,6 +53,8 @@ pub struct DeviceInfo {
     /// Nanoseconds per timestamp tick; timestamps are used only when `timestamps` is true.
     pub timestamp_period: f32,
     pub timestamps: bool,
+    /// Pipeline-statistics queries (fragment-shader invocations) are enabled.
+    pub pipeline_statistics: bool,
     pub memory_budget_extension: bool,
 }
 
@@ -222,7 +224,11 @@ impl Gpu {
         if memory_budget_extension {
             extensions.push(ash::ext::memory_budget::NAME.as_ptr());
         }
-        let features = vk::PhysicalDeviceFeatures::default();
+        // SAFETY: the physical device is alive.
+        let supported = unsafe { instance.raw.get_physical_device_features(chosen.raw) };
+        let pipeline_statistics = supported.pipeline_statistics_query == vk::TRUE;
+        let features =
+            vk::PhysicalDeviceFeatures::default().pipeline_statistics_query(pipeline_statistics);
         let info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_extension_names(&extensions)
@@ -277,6 +283,7 @@ impl Gpu {
                 }),
             timestamp_period: limits.timestamp_period,
             timestamps,
+            pipeline_statistics,
             memory_budget_extension,
         };
         Ok(Arc::new(Gpu {

@@ -343,7 +343,12 @@ impl Gpu {
                 result,
             });
         }
-        let aspect = vk::ImageAspectFlags::COLOR;
+        let aspect = match desc.format {
+            vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => {
+                vk::ImageAspectFlags::DEPTH
+            }
+            _ => vk::ImageAspectFlags::COLOR,
+        };
         let view_info = vk::ImageViewCreateInfo::default()
             .image(raw)
             .view_type(desc.view_type())

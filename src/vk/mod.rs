@@ -5,17 +5,24 @@
 mod commands;
 mod device;
 mod instance;
+mod mark;
 mod memory;
 mod pipeline;
 
 pub use commands::{Frame, FrameTiming};
 pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats};
 pub use instance::{ValidationMessage, ValidationSink};
+pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use pipeline::{
     Compositing, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
     SourceSets,
 };
+
+/// The SPIR-V build.rs compiled from shaders-glsl/.
+mod spirv {
+    include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
+}
 
 pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};
 

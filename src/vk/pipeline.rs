@@ -7,9 +7,7 @@ use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
 
-mod spirv {
-    include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
-}
+use super::spirv;
 
 /// How slices are composited. Colour is premultiplied in both.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -59,17 +57,28 @@ pub struct SlicePushConstants {
 
 /// The single-subpass render pass of the slice target: clearing it (`load` false: the previous
 /// contents are discarded) or keeping what earlier passes of the frame drew (`load` true). Both
-/// leave it in TRANSFER_SRC layout for the readback.
-fn make_render_pass(gpu: &Gpu, format: vk::Format, load: bool) -> Result<vk::RenderPass, GpuError> {
-    let (load_op, initial) = if load {
+/// leave it in TRANSFER_SRC layout for the readback. With early termination the pass also has
+/// the depth mask (cleared to 1, or kept).
+fn make_render_pass(
+    gpu: &Gpu,
+    format: vk::Format,
+    depth: Option<vk::Format>,
+    load: bool,
+) -> Result<vk::RenderPass, GpuError> {
+    let (load_op, initial, depth_initial) = if load {
         (
             vk::AttachmentLoadOp::LOAD,
             vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
         )
     } else {
-        (vk::AttachmentLoadOp::CLEAR, vk::ImageLayout::UNDEFINED)
+        (
+            vk::AttachmentLoadOp::CLEAR,
+            vk::ImageLayout::UNDEFINED,
+            vk::ImageLayout::UNDEFINED,
+        )
     };
-    let attachment = [vk::AttachmentDescription::default()
+    let mut attachments = vec![vk::AttachmentDescription::default()
         .format(format)
         .samples(vk::SampleCountFlags::TYPE_1)
         .load_op(load_op)
@@ -78,52 +87,90 @@ fn make_render_pass(gpu: &Gpu, format: vk::Format, load: bool) -> Result<vk::Ren
         .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
         .initial_layout(initial)
         .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)];
+    if let Some(depth) = depth {
+        attachments.push(
+            vk::AttachmentDescription::default()
+                .format(depth)
+                .samples(vk::SampleCountFlags::TYPE_1)
+                .load_op(load_op)
+                .store_op(vk::AttachmentStoreOp::STORE)
+                .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
+                .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
+                .initial_layout(depth_initial)
+                .final_layout(vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL),
+        );
+    }
     let colour_ref = [vk::AttachmentReference {
         attachment: 0,
         layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
     }];
-    let subpass = [vk::SubpassDescription::default()
+    let depth_ref = vk::AttachmentReference {
+        attachment: 1,
+        layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+    };
+    let mut subpass = vk::SubpassDescription::default()
         .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
-        .color_attachments(&colour_ref)];
+        .color_attachments(&colour_ref);
+    if depth.is_some() {
+        subpass = subpass.depth_stencil_attachment(&depth_ref);
+    }
+    let subpasses = [subpass];
+    let fragment_tests =
+        vk::PipelineStageFlags::EARLY_FRAGMENT_TESTS | vk::PipelineStageFlags::LATE_FRAGMENT_TESTS;
     let dependencies = [
-        // The previous frame's readback copy, or the previous pass's blending, must finish
-        // before this pass clears or blends onto the target.
+        // The previous frame's readback copy, the previous pass's blending or the mark pass's
+        // depth writes must finish before this pass clears, blends or tests.
         vk::SubpassDependency {
             src_subpass: vk::SUBPASS_EXTERNAL,
             dst_subpass: 0,
             src_stage_mask: vk::PipelineStageFlags::TRANSFER
-                | vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-            dst_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                | vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT
+                | vk::PipelineStageFlags::FRAGMENT_SHADER
+                | fragment_tests,
+            dst_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT | fragment_tests,
             src_access_mask: vk::AccessFlags::TRANSFER_READ
-                | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+                | vk::AccessFlags::COLOR_ATTACHMENT_WRITE
+                | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE,
             dst_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE
-                | vk::AccessFlags::COLOR_ATTACHMENT_READ,
+                | vk::AccessFlags::COLOR_ATTACHMENT_READ
+                | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_READ
+                | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE,
             dependency_flags: vk::DependencyFlags::empty(),
         },
-        // Blending must finish before the readback copy or the next pass.
+        // Blending must finish before the readback copy, the next pass or the mark pass.
         vk::SubpassDependency {
             src_subpass: 0,
             dst_subpass: vk::SUBPASS_EXTERNAL,
-            src_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+            src_stage_mask: vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT | fragment_tests,
             dst_stage_mask: vk::PipelineStageFlags::TRANSFER
-                | vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-            src_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+                | vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT
+                | vk::PipelineStageFlags::FRAGMENT_SHADER
+                | fragment_tests,
+            src_access_mask: vk::AccessFlags::COLOR_ATTACHMENT_WRITE
+                | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE,
             dst_access_mask: vk::AccessFlags::TRANSFER_READ
                 | vk::AccessFlags::COLOR_ATTACHMENT_READ
-                | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+                | vk::AccessFlags::COLOR_ATTACHMENT_WRITE
+                | vk::AccessFlags::SHADER_READ
+                | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_READ
+                | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE,
             dependency_flags: vk::DependencyFlags::empty(),
         },
     ];
     let pass_info = vk::RenderPassCreateInfo::default()
-        .attachments(&attachment)
-        .subpasses(&subpass)
+        .attachments(&attachments)
+        .subpasses(&subpasses)
         .dependencies(&dependencies);
     // SAFETY: `pass_info` borrows locals that outlive the call.
     unsafe { gpu.raw.create_render_pass(&pass_info, None) }
         .map_err(GpuError::vk("vkCreateRenderPass"))
 }
 
-fn shader_module(gpu: &Gpu, bytes: &[u8], name: &str) -> Result<vk::ShaderModule, GpuError> {
+pub(crate) fn shader_module(
+    gpu: &Gpu,
+    bytes: &[u8],
+    name: &str,
+) -> Result<vk::ShaderModule, GpuError> {
     let words = ash::util::read_spv(&mut std::io::Cursor::new(bytes))
         .map_err(|e| GpuError::Unsupported(format!("shader {name} is not SPIR-V: {e}")))?;
     let info = vk::ShaderModuleCreateInfo::default().code(&words);
@@ -176,6 +223,8 @@ pub struct SlicePipeline {
     pub(crate) extent: vk::Extent2D,
     pub(crate) compositing: Compositing,
     shaded: bool,
+    /// Early termination: the depth mask is part of the slice passes.
+    pub(crate) depth_mask: bool,
 }
 
 /// What one descriptor set points at: a block image, and when shaded its gradient image and the
@@ -191,6 +240,7 @@ impl SlicePipeline {
     pub fn new(
         gpu: &Arc<Gpu>,
         target: &GpuImage,
+        depth: Option<&GpuImage>,
         shader: SliceShader,
         shaded: bool,
         compositing: Compositing,
@@ -210,13 +260,16 @@ impl SlicePipeline {
             extent: vk::Extent2D { width, height },
             compositing,
             shaded,
+            depth_mask: depth.is_some(),
         };
         let raw = &gpu.raw;
 
-        this.render_pass = make_render_pass(gpu, target.desc().format, false)?;
-        this.render_pass_load = make_render_pass(gpu, target.desc().format, true)?;
+        let depth_format = depth.map(|d| d.desc().format);
+        this.render_pass = make_render_pass(gpu, target.desc().format, depth_format, false)?;
+        this.render_pass_load = make_render_pass(gpu, target.desc().format, depth_format, true)?;
 
-        let views = [target.view];
+        let mut views = vec![target.view];
+        views.extend(depth.map(|d| d.view));
         let fb_info = vk::FramebufferCreateInfo::default()
             .render_pass(this.render_pass)
             .attachments(&views)
@@ -457,7 +510,12 @@ impl SlicePipeline {
         let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
         let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
-        let info = vk::GraphicsPipelineCreateInfo::default()
+        // Slices test against the mask (LESS than 0.5 fails where it holds 0) and never write it.
+        let depth_state = vk::PipelineDepthStencilStateCreateInfo::default()
+            .depth_test_enable(true)
+            .depth_write_enable(false)
+            .depth_compare_op(vk::CompareOp::LESS);
+        let mut info = vk::GraphicsPipelineCreateInfo::default()
             .stages(&stages)
             .vertex_input_state(&vertex_input)
             .input_assembly_state(&assembly)
@@ -469,6 +527,9 @@ impl SlicePipeline {
             .layout(self.layout)
             .render_pass(self.render_pass)
             .subpass(0);
+        if self.depth_mask {
+            info = info.depth_stencil_state(&depth_state);
+        }
         // SAFETY: every state struct borrows locals that outlive the call; layout and render pass are alive.
         let pipelines = unsafe {
             self.gpu
