@@ -339,6 +339,19 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// A plan with no block resident (when 2^{2N} tiles hold the volume instead).
+    pub fn nothing(grid: &BlockGrid) -> Plan {
+        Plan {
+            grid: grid.clone(),
+            levels: vec![None; grid.len()],
+            block_bytes: 0,
+            fixed: FixedCosts::default(),
+            error: 0.0,
+            per_level: vec![0; grid.log2() as usize + 1],
+            empty: grid.len(),
+        }
+    }
+
     pub fn total_bytes(&self) -> u64 {
         self.block_bytes + self.fixed.total()
     }
@@ -357,29 +370,30 @@ pub struct PlanTooLarge {
     pub minimum: u64,
 }
 
-/// Plans levels for the non-empty blocks under `budget`. `block_bytes(b, level)` is what the
-/// device charges for block `b` at `level` (all its images).
-pub fn plan(
-    grid: &BlockGrid,
+/// The greedy of the plan over any units (3D blocks, or the 2D tiles of 2^{2N} blocking): every
+/// non-empty unit starts at level `top`; while the bytes plus `fixed` exceed `budget`, the unit
+/// whose next level down adds the least error per byte saved is lowered (ties by id); ΔR = 0
+/// reductions are always taken. Returns the levels and the units' bytes.
+pub fn plan_units(
+    count: usize,
+    top: u32,
     errors: &[Vec<f64>],
     empty: &[bool],
     budget: u64,
-    fixed: FixedCosts,
-    block_bytes: &(dyn Fn(BlockIndex, u32) -> u64 + Sync),
-) -> Result<Plan, PlanTooLarge> {
-    let top = grid.log2();
+    fixed: u64,
+    unit_bytes: &(dyn Fn(usize, u32) -> u64 + Sync),
+) -> Result<(Vec<Level>, u64), PlanTooLarge> {
     let mut levels: Vec<Level> = empty.iter().map(|&e| (!e).then_some(top)).collect();
-    let mut bytes: u64 = (0..grid.len())
+    let mut bytes: u64 = (0..count)
         .into_par_iter()
         .filter(|&id| !empty[id])
-        .map(|id| block_bytes(grid.index(id), top))
+        .map(|id| unit_bytes(id, top))
         .sum();
     let cost_of = |id: usize, level: u32| -> Option<Candidate> {
         if level == 0 {
             return None;
         }
-        let b = grid.index(id);
-        let saved = block_bytes(b, level).saturating_sub(block_bytes(b, level - 1));
+        let saved = unit_bytes(id, level).saturating_sub(unit_bytes(id, level - 1));
         let added = (errors[id][level as usize - 1] - errors[id][level as usize]).max(0.0);
         if !added.is_finite() {
             // A level that must not be used (no blocking): never a candidate.
@@ -394,25 +408,54 @@ pub fn plan(
         };
         Some(Candidate { cost, id })
     };
-    let mut heap: BinaryHeap<Candidate> = (0..grid.len())
+    let mut heap: BinaryHeap<Candidate> = (0..count)
         .filter(|&id| !empty[id])
         .filter_map(|id| cost_of(id, top))
         .collect();
-    let fixed_total = fixed.total();
     // Lossless reductions are always taken: they cost nothing and free memory for later.
     while let Some(candidate) = heap.peek().copied() {
-        if candidate.cost > 0.0 && bytes + fixed_total <= budget {
+        if candidate.cost > 0.0 && bytes + fixed <= budget {
             break;
         }
         heap.pop();
-        let level = levels[candidate.id].expect("only resident blocks are candidates");
-        let b = grid.index(candidate.id);
-        bytes = bytes - block_bytes(b, level) + block_bytes(b, level - 1);
+        let level = levels[candidate.id].expect("only resident units are candidates");
+        bytes = bytes - unit_bytes(candidate.id, level) + unit_bytes(candidate.id, level - 1);
         levels[candidate.id] = Some(level - 1);
         if let Some(next) = cost_of(candidate.id, level - 1) {
             heap.push(next);
         }
     }
+    if bytes + fixed > budget {
+        return Err(PlanTooLarge {
+            budget,
+            minimum: bytes + fixed,
+        });
+    }
+    Ok((levels, bytes))
+}
+
+/// Plans levels for the non-empty blocks under `budget`. `block_bytes(b, level)` is what the
+/// device charges for block `b` at `level` (all its images).
+pub fn plan(
+    grid: &BlockGrid,
+    errors: &[Vec<f64>],
+    empty: &[bool],
+    budget: u64,
+    fixed: FixedCosts,
+    block_bytes: &(dyn Fn(BlockIndex, u32) -> u64 + Sync),
+) -> Result<Plan, PlanTooLarge> {
+    let top = grid.log2();
+    let unit_bytes = |id: usize, level: u32| block_bytes(grid.index(id), level);
+    let (levels, bytes) = plan_units(
+        grid.len(),
+        top,
+        errors,
+        empty,
+        budget,
+        fixed.total(),
+        &unit_bytes,
+    )?;
+    let fixed_total = fixed.total();
     if bytes + fixed_total > budget {
         return Err(PlanTooLarge {
             budget,
@@ -616,6 +659,153 @@ fn tile_exact(
         }
     }
     true
+}
+
+/// 2^{2N} blocking of one object-aligned stack (paper §4, the 2D option): the stack perpendicular
+/// to `axis` is a set of 2D slices, one per voxel index along it; each slice is cut into tiles of
+/// S cells by the in-plane grid `plane` (a 2D grid over the other two axes, in cyclic order, as
+/// the stacks are laid out), and every tile — one (column, layer) — has a level of its own.
+#[derive(Clone, Debug)]
+pub struct TileSet {
+    pub axis: usize,
+    /// The in-plane grid: dims (n_u, n_v, 1) with u = axis + 1, v = axis + 2 (mod 3).
+    pub plane: BlockGrid,
+    pub layers: usize,
+}
+
+impl TileSet {
+    pub fn new(dims: [usize; 3], log2: u32, axis: usize) -> TileSet {
+        let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+        TileSet {
+            axis,
+            plane: BlockGrid::new([dims[u], dims[v], 1], log2),
+            layers: dims[axis],
+        }
+    }
+    pub fn len(&self) -> usize {
+        self.plane.len() * self.layers
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Tile id of `column` (an id in `plane`) at `layer`.
+    pub fn id(&self, column: usize, layer: usize) -> usize {
+        layer * self.plane.len() + column
+    }
+    /// The volume index of in-plane point (pu, pv) at `layer`.
+    fn voxel(&self, pu: usize, pv: usize, layer: usize) -> [usize; 3] {
+        let mut p = [0usize; 3];
+        p[self.axis] = layer;
+        p[(self.axis + 1) % 3] = pu;
+        p[(self.axis + 2) % 3] = pv;
+        p
+    }
+    /// Texels of `column` at `level`: (width, height).
+    pub fn extent(&self, column: usize, level: u32) -> [usize; 2] {
+        let e = self.plane.extent(self.plane.index(column), level);
+        [e[0], e[1]]
+    }
+}
+
+/// R_m of every tile (the 2D analog of eq. 10: the squared error of the bilinear
+/// reconstruction from level m over the tile's closed range in its slice), `[tile][level]`.
+pub fn tile_errors(volume: &Volume, tiles: &TileSet) -> Vec<Vec<f64>> {
+    let top = tiles.plane.log2();
+    (0..tiles.len())
+        .into_par_iter()
+        .map(|id| {
+            let (column, layer) = (id % tiles.plane.len(), id / tiles.plane.len());
+            let b = tiles.plane.index(column);
+            let o = tiles.plane.origin(b);
+            let c = tiles.plane.cells(b);
+            let at = |pu: usize, pv: usize| original(volume, tiles.voxel(pu, pv, layer)) as f64;
+            (0..=top)
+                .map(|m| {
+                    let step = tiles.plane.step(m);
+                    let mut sum = 0.0;
+                    for pv in o[1]..=o[1] + c[1] {
+                        for pu in o[0]..=o[0] + c[0] {
+                            let (lu, lv) = (pu - o[0], pv - o[1]);
+                            let (u0, v0) = (o[0] + lu / step * step, o[1] + lv / step * step);
+                            let (tu, tv) = (
+                                (lu % step) as f64 / step as f64,
+                                (lv % step) as f64 / step as f64,
+                            );
+                            let r = (1.0 - tu) * (1.0 - tv) * at(u0, v0)
+                                + tu * (1.0 - tv) * at(u0 + step, v0)
+                                + (1.0 - tu) * tv * at(u0, v0 + step)
+                                + tu * tv * at(u0 + step, v0 + step);
+                            let d = at(pu, pv) - r;
+                            sum += d * d;
+                        }
+                    }
+                    sum
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Per tile the min and max over its closed in-plane range on its own layer and both
+/// neighbouring layers: a tile empty by this range makes both slabs it bounds transparent.
+pub fn tile_ranges(volume: &Volume, tiles: &TileSet) -> Vec<(f32, f32)> {
+    (0..tiles.len())
+        .into_par_iter()
+        .map(|id| {
+            let (column, layer) = (id % tiles.plane.len(), id / tiles.plane.len());
+            let b = tiles.plane.index(column);
+            let o = tiles.plane.origin(b);
+            let c = tiles.plane.cells(b);
+            let mut lo = f32::INFINITY;
+            let mut hi = f32::NEG_INFINITY;
+            for x in layer.saturating_sub(1)..=(layer + 1).min(tiles.layers - 1) {
+                for pv in o[1]..=o[1] + c[1] {
+                    for pu in o[0]..=o[0] + c[0] {
+                        let v = original(volume, tiles.voxel(pu, pv, x));
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+            }
+            (lo, hi)
+        })
+        .collect()
+}
+
+/// The levels of one slice's tiles as a 2D plan, for the shared-edge constraints.
+pub fn slice_plan(tiles: &TileSet, levels: &[Level], layer: usize) -> Plan {
+    let columns = tiles.plane.len();
+    Plan {
+        grid: tiles.plane.clone(),
+        levels: (0..columns).map(|c| levels[tiles.id(c, layer)]).collect(),
+        block_bytes: 0,
+        fixed: FixedCosts::default(),
+        error: 0.0,
+        per_level: Vec::new(),
+        empty: 0,
+    }
+}
+
+/// Texel (ju, jv) of tile (`column`, `layer`) at its level in `slice` (from `slice_plan`): the
+/// original sample, or on an edge or corner shared with a coarser tile of the same slice, the
+/// value the coarsest of them interpolates there.
+pub fn tile_texel(
+    volume: &Volume,
+    tiles: &TileSet,
+    slice: &Plan,
+    column: usize,
+    layer: usize,
+    j: [usize; 2],
+) -> f32 {
+    let value = |p: [usize; 3]| {
+        [
+            original(volume, tiles.voxel(p[0], p[1], layer)) as f64,
+            0.0,
+            0.0,
+            0.0,
+        ]
+    };
+    texel_of(slice, tiles.plane.index(column), [j[0], j[1], 0], &value)[0] as f32
 }
 
 /// A visibility order of `ids` for an eye at voxel-index position `eye`: farthest first.

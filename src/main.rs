@@ -151,9 +151,21 @@ struct GpuArgs {
     /// keeps the volume as one block.
     #[arg(long, default_value_t = 32)]
     block_size: u32,
+    /// 3n: 3D blocks (both modes); 2n: the paper's 2^{2N} option for object-aligned mode, every
+    /// 2D slice of every stack cut into tiles with levels of their own.
+    #[arg(long, default_value = "3n")]
+    blocking: String,
 }
 
 impl GpuArgs {
+    fn blocking_2n(&self) -> Result<bool, Error> {
+        match self.blocking.as_str() {
+            "3n" => Ok(false),
+            "2n" => Ok(true),
+            other => Err(Error::Scene(format!("--blocking {other}: 3n or 2n"))),
+        }
+    }
+
     fn block_log2(&self) -> Result<Option<u32>, Error> {
         match self.block_size {
             0 => Ok(None),
@@ -364,6 +376,7 @@ fn render_scene(
     let options = RenderOptions {
         mode: scene.mode,
         block_log2: gpu_args.block_log2()?,
+        blocking_2n: gpu_args.blocking_2n()?,
         early_termination,
         ..RenderOptions::default()
     };

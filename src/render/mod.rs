@@ -6,6 +6,7 @@
 //! (`blocking` plans, `slicing` cuts) with `vk`; holds no `unsafe`.
 
 pub mod report;
+mod tiles;
 
 use crate::blocking::{self, BlockGrid, BlockIndex, FixedCosts, Level, Plan};
 use crate::error::Error;
@@ -62,6 +63,9 @@ pub struct RenderOptions {
     /// mask, so that later slices there fail the early depth test and are never shaded.
     /// Implies front-to-back compositing.
     pub early_termination: Option<f32>,
+    /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut into
+    /// tiles with levels of their own, instead of 3D blocks (`--blocking 2n`).
+    pub blocking_2n: bool,
 }
 
 impl Default for RenderOptions {
@@ -73,6 +77,7 @@ impl Default for RenderOptions {
             decimate: true,
             max_geometry_bytes: MAX_GEOMETRY,
             early_termination: None,
+            blocking_2n: false,
         }
     }
 }
@@ -281,6 +286,8 @@ pub struct SliceRenderer {
     frame: Frame,
     sets: SourceSets,
     pipeline: SlicePipeline,
+    /// 2^{2N} blocking: the tile images (then `blocks` stays empty).
+    tiles: Option<tiles::Tiles>,
     /// Early termination: the depth mask and the pass that marks it.
     early: Option<(GpuImage, MarkPass)>,
     vertices: GpuBuffer,
@@ -543,8 +550,34 @@ impl SliceRenderer {
         };
 
         let started = Instant::now();
-        let ranges = blocking::block_ranges(volume, &grid);
+        let shaded = view.shading.enabled;
+        let fixed_images = FixedImages {
+            target: &target_desc,
+            lut: &lut_desc,
+            depth: depth_desc.as_ref(),
+        };
+        let tiles = match options.blocking_2n {
+            true => {
+                let n = tiles::check(options.mode, options.block_log2, shaded)?;
+                let mut t = tiles::Tiles::analyse(volume, n, options.decimate);
+                t.plan(
+                    gpu,
+                    view,
+                    &encoding,
+                    &fixed_images,
+                    options.max_geometry_bytes,
+                )?;
+                Some(t)
+            }
+            false => None,
+        };
+        let ranges = if tiles.is_some() {
+            Vec::new()
+        } else {
+            blocking::block_ranges(volume, &grid)
+        };
         let errors = match (options.block_log2, options.decimate) {
+            _ if tiles.is_some() => Vec::new(),
             (Some(_), true) => blocking::level_errors(volume, &grid),
             // Without blocking or decimation every block stays at full resolution: its lower
             // levels are never candidates.
@@ -555,25 +588,28 @@ impl SliceRenderer {
             }
         };
         let mut image_costs = HashMap::new();
-        let shaded = view.shading.enabled;
-        let plan = plan_blocks(
-            gpu,
-            &grid,
-            &errors,
-            &ranges,
-            view,
-            options.mode,
-            shaded,
-            options.max_geometry_bytes,
-            &encoding,
-            volume,
-            &FixedImages {
-                target: &target_desc,
-                lut: &lut_desc,
-                depth: depth_desc.as_ref(),
-            },
-            &mut image_costs,
-        )?;
+        let plan = if tiles.is_some() {
+            Plan::nothing(&grid)
+        } else {
+            plan_blocks(
+                gpu,
+                &grid,
+                &errors,
+                &ranges,
+                view,
+                options.mode,
+                shaded,
+                options.max_geometry_bytes,
+                &encoding,
+                volume,
+                &FixedImages {
+                    target: &target_desc,
+                    lut: &lut_desc,
+                    depth: depth_desc.as_ref(),
+                },
+                &mut image_costs,
+            )?
+        };
         let planner_ms = started.elapsed().as_secs_f64() * 1e3;
         // Dedicated allocations are capped by the device (4096 on many GPUs): a plan that needs
         // more block images moves to the next block size, before anything is allocated.
@@ -618,19 +654,23 @@ impl SliceRenderer {
         let depth = depth_desc.map(|d| gpu.create_image(d)).transpose()?;
         let lut = gpu.create_image(lut_desc)?;
         let empty: Vec<bool> = plan.levels.iter().map(Option::is_none).collect();
-        let capacity = vertex_capacity(
-            &grid,
-            &empty,
-            options.mode,
-            volume.spacing(),
-            volume.extent(),
-            view.step_voxels * volume.min_spacing(),
-            options.max_geometry_bytes,
-        );
+        let capacity = match &tiles {
+            Some(t) => t.vertex_capacity(options.max_geometry_bytes),
+            None => vertex_capacity(
+                &grid,
+                &empty,
+                options.mode,
+                volume.spacing(),
+                volume.extent(),
+                view.step_voxels * volume.min_spacing(),
+                options.max_geometry_bytes,
+            ),
+        };
         let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
         let mut frame = Frame::new(gpu)?;
         upload_lut(gpu, &mut frame, &lut, view)?;
         let shader = match options.mode {
+            _ if tiles.is_some() => SliceShader::Tiles,
             Mode::ImageAligned => SliceShader::Volume3d,
             Mode::ObjectAligned => SliceShader::Stack,
         };
@@ -662,6 +702,7 @@ impl SliceRenderer {
             early,
             vertices,
             blocks: Vec::new(),
+            tiles,
             target,
             lut,
             gpu: gpu.clone(),
@@ -705,6 +746,20 @@ impl SliceRenderer {
 
     /// The plan in figures, for the residency report.
     pub fn block_summary(&self) -> BlockSummary {
+        if let Some(t) = &self.tiles {
+            let (per_level, empty) = t.per_level();
+            return BlockSummary {
+                block_size: Some(1 << t.top()),
+                blocks: t.levels.len(),
+                per_level,
+                empty,
+                resident_images: t.groups.len(),
+                resident_bytes: t.bytes(),
+                fixed_bytes: t.fixed_bytes,
+                rms_error: t.rms_error(),
+                planner_ms: self.planner_ms,
+            };
+        }
         BlockSummary {
             block_size: (self.plan.grid.len() > 1).then(|| self.plan.grid.side()),
             blocks: self.plan.grid.len(),
@@ -718,8 +773,11 @@ impl SliceRenderer {
         }
     }
 
-    /// Bytes of all block images as the device charged them.
+    /// Bytes of all block (or tile) images as the device charged them.
     pub fn volume_bytes(&self) -> u64 {
+        if let Some(t) = &self.tiles {
+            return t.bytes();
+        }
         self.blocks
             .iter()
             .flat_map(|b| &b.images)
@@ -731,6 +789,21 @@ impl SliceRenderer {
     /// changed first, then makes and uploads the new ones, so the budget holds throughout.
     /// Returns how many blocks were uploaded.
     fn make_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
+        if let Some(t) = self.tiles.as_mut() {
+            // Drop the descriptor sets before any image they name.
+            self.sets = self.pipeline.make_sets(&[], &self.lut, None)?;
+            let uploaded = t.make_resident(&self.gpu, &mut self.frame, volume, &self.encoding)?;
+            let sources: Vec<SetSources> = t
+                .pairs
+                .iter()
+                .map(|&(a, b)| SetSources {
+                    image: &t.groups[a].image,
+                    gradient: Some(&t.groups[b].image),
+                })
+                .collect();
+            self.sets = self.pipeline.make_sets(&sources, &self.lut, None)?;
+            return Ok(uploaded);
+        }
         let grid = self.plan.grid.clone();
         let wanted: Vec<(usize, u32, Vec<Level>)> = (0..grid.len())
             .filter_map(|id| {
@@ -846,6 +919,26 @@ impl SliceRenderer {
     /// Returns how many blocks were uploaded.
     pub fn set_transfer_function(&mut self, volume: &Volume, view: &View) -> Result<usize, Error> {
         upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
+        if self.tiles.is_some() {
+            let target_desc = self.target.desc().clone();
+            let lut_desc = self.lut.desc().clone();
+            let depth_desc = self.early.as_ref().map(|(depth, _)| depth.desc().clone());
+            let images = FixedImages {
+                target: &target_desc,
+                lut: &lut_desc,
+                depth: depth_desc.as_ref(),
+            };
+            if let Some(t) = self.tiles.as_mut() {
+                t.plan(
+                    &self.gpu,
+                    view,
+                    &self.encoding,
+                    &images,
+                    self.max_geometry_bytes,
+                )?;
+            }
+            return self.make_resident(volume);
+        }
         let target_desc = self.target.desc().clone();
         let lut_desc = self.lut.desc().clone();
         let depth_desc = self.early.as_ref().map(|(depth, _)| depth.desc().clone());
@@ -948,6 +1041,21 @@ impl SliceRenderer {
         self.scratch.clear();
         let mut draws = Vec::with_capacity(order.len());
         let mut pieces = 0;
+        if let (Some(t), Some(axis)) = (&self.tiles, axis) {
+            pieces = t.geometry(
+                axis,
+                subdivision,
+                self.spacing,
+                self.extent,
+                cam.eye,
+                basis.forward,
+                &mut self.scratch,
+                &mut draws,
+            );
+            if self.compositing == Compositing::FrontToBack {
+                reverse_draws(&mut self.scratch, &mut draws);
+            }
+        }
         for &index in &order {
             let block = &self.blocks[index];
             let b = grid.index(block.id);
@@ -1160,6 +1268,23 @@ impl SliceRenderer {
     }
 }
 
+/// Reverses the drawing order of `draws` (and the quads within each) in place, for front-to-back
+/// compositing of geometry that was built back to front. Quads are 6 vertices.
+fn reverse_draws(vertices: &mut Vec<SliceVertex>, draws: &mut Vec<(usize, u32, u32)>) {
+    let mut reordered = Vec::with_capacity(vertices.len());
+    let mut new_draws = Vec::with_capacity(draws.len());
+    for &(set, first, count) in draws.iter().rev() {
+        let start = reordered.len() as u32;
+        let quads = &vertices[first as usize..(first + count) as usize];
+        for quad in quads.chunks_exact(VERTICES_PER_QUAD as usize).rev() {
+            reordered.extend_from_slice(quad);
+        }
+        new_draws.push((set, start, count));
+    }
+    *vertices = reordered;
+    *draws = new_draws;
+}
+
 /// Splits draws into runs of at most `chunk` vertices (a multiple of 3), cutting a draw between
 /// triangles where it must.
 fn split_draws(draws: &[(usize, u32, u32)], chunk: u32) -> Vec<Vec<(usize, u32, u32)>> {
@@ -1238,7 +1363,63 @@ fn block_vertex(
         tex[1] as f32,
         tex[2] as f32,
         layer as f32,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
     ]
+}
+
+/// Everything the renderer holds besides the block (or tile) images, as the device charges it:
+/// target, depth mask, LUT, geometry, lighting, and the largest transient buffer (one layer of
+/// upload staging, the LUT staging or the readback).
+fn fixed_costs(
+    gpu: &Gpu,
+    images: &FixedImages,
+    vertices: u64,
+    largest_layer: u64,
+    shaded: bool,
+) -> Result<FixedCosts, Error> {
+    let [width, height, _] = images.target.extent;
+    let transient = [
+        gpu.buffer_bytes(&staging_desc(largest_layer.max(1)))?,
+        gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?,
+        gpu.buffer_bytes(&readback_desc(
+            width,
+            height,
+            target_bytes_per_pixel(images.target.format),
+        ))?,
+    ];
+    Ok(FixedCosts {
+        items: vec![
+            ("target".into(), gpu.image_bytes(images.target)?),
+            (
+                "depth mask".into(),
+                images
+                    .depth
+                    .map(|d| gpu.image_bytes(d))
+                    .transpose()?
+                    .unwrap_or(0),
+            ),
+            ("lut".into(), gpu.image_bytes(images.lut)?),
+            (
+                "geometry".into(),
+                gpu.buffer_bytes(&vertex_buffer_desc(vertices))?,
+            ),
+            (
+                "lighting".into(),
+                if shaded {
+                    gpu.buffer_bytes(&lighting_desc())?
+                } else {
+                    0
+                },
+            ),
+            (
+                "staging (largest transient)".into(),
+                transient.into_iter().max().unwrap_or(0),
+            ),
+        ],
+    })
 }
 
 /// Plans the blocks of `grid` for `view` under the GPU's budget, counting everything that
@@ -1258,7 +1439,6 @@ fn plan_blocks(
     images: &FixedImages,
     costs: &mut HashMap<(Role, [usize; 3]), u64>,
 ) -> Result<Plan, Error> {
-    let (target_desc, lut_desc) = (images.target, images.lut);
     let empty = blocking::empty_blocks(ranges, &view.tf, view.range);
     let mut largest_layer = 0u64;
     for id in (0..grid.len()).filter(|&id| !empty[id]) {
@@ -1288,46 +1468,7 @@ fn plan_blocks(
         view.step_voxels * volume.min_spacing(),
         max_geometry_bytes,
     );
-    let [width, height, _] = target_desc.extent;
-    let transient = [
-        gpu.buffer_bytes(&staging_desc(largest_layer.max(1)))?,
-        gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?,
-        gpu.buffer_bytes(&readback_desc(
-            width,
-            height,
-            target_bytes_per_pixel(target_desc.format),
-        ))?,
-    ];
-    let fixed = FixedCosts {
-        items: vec![
-            ("target".into(), gpu.image_bytes(target_desc)?),
-            (
-                "depth mask".into(),
-                images
-                    .depth
-                    .map(|d| gpu.image_bytes(d))
-                    .transpose()?
-                    .unwrap_or(0),
-            ),
-            ("lut".into(), gpu.image_bytes(lut_desc)?),
-            (
-                "geometry".into(),
-                gpu.buffer_bytes(&vertex_buffer_desc(capacity))?,
-            ),
-            (
-                "lighting".into(),
-                if shaded {
-                    gpu.buffer_bytes(&lighting_desc())?
-                } else {
-                    0
-                },
-            ),
-            (
-                "staging (largest transient)".into(),
-                transient.into_iter().max().unwrap_or(0),
-            ),
-        ],
-    };
+    let fixed = fixed_costs(gpu, images, capacity, largest_layer, shaded)?;
     let costs_ref = &*costs;
     let block_bytes = |b: BlockIndex, level: u32| -> u64 {
         block_images(grid, b, level, mode, shaded)
@@ -1406,12 +1547,58 @@ fn upload_blocks(
             })
         })
         .collect();
-    let Some(largest) = jobs.iter().map(|j| j.layer_bytes).max() else {
+    let layouts: Vec<(&GpuImage, usize, u64)> = jobs
+        .iter()
+        .map(|j| (j.image, j.layers, j.layer_bytes))
+        .collect();
+    let fill = |index: usize, layer: usize, out: &mut [u8]| {
+        let job = &jobs[index];
+        let level = plan.levels[grid.id(job.block)].expect("resident");
+        let e = grid.extent(job.block, level);
+        let (u, v) = ((job.axis + 1) % 3, (job.axis + 2) % 3);
+        let w = e[u];
+        let bpt = texel_bytes(job.role, encoding);
+        use rayon::prelude::*;
+        out.par_chunks_mut(w * bpt)
+            .enumerate()
+            .for_each(|(row, bytes)| {
+                for (col, texel) in bytes.chunks_exact_mut(bpt).enumerate() {
+                    let mut j = [0usize; 3];
+                    j[job.axis] = layer;
+                    j[u] = col;
+                    j[v] = row;
+                    match job.role {
+                        Role::Scalar => {
+                            encoding.write(blocking::texel(volume, plan, job.block, j), texel)
+                        }
+                        Role::Gradient => {
+                            let g = crate::gradient::quantise(blocking::gradient_texel(
+                                volume, plan, job.block, j, range,
+                            ));
+                            texel.copy_from_slice(&g.map(|c| c as u8));
+                        }
+                    }
+                }
+            });
+    };
+    upload_jobs(gpu, frame, &layouts, &fill)
+}
+
+/// Uploads every (image, layers, bytes per layer) of `jobs` through one staging buffer as large
+/// as the budget allows (at most `MAX_STAGING`, at least one layer), packing many layers per
+/// submission, and frees it. `fill(job, layer, out)` encodes one layer.
+fn upload_jobs(
+    gpu: &Arc<Gpu>,
+    frame: &mut Frame,
+    jobs: &[(&GpuImage, usize, u64)],
+    fill: &dyn Fn(usize, usize, &mut [u8]),
+) -> Result<(), Error> {
+    let Some(largest) = jobs.iter().map(|j| j.2).max() else {
         return Ok(());
     };
     let total: u64 = jobs
         .iter()
-        .map(|j| j.layers as u64 * j.layer_bytes.next_multiple_of(STAGING_ALIGN))
+        .map(|j| j.1 as u64 * j.2.next_multiple_of(STAGING_ALIGN))
         .sum();
     let mut size = gpu
         .available_bytes()
@@ -1436,25 +1623,21 @@ fn upload_blocks(
      -> Result<(), Error> {
         frame.begin()?;
         for &(job, first, count, offset) in batch.iter() {
-            let j = &jobs[job];
+            let (image, layers, _) = jobs[job];
             if first == 0 {
-                frame.prepare_upload(j.image);
+                frame.prepare_upload(image);
             }
-            frame.copy_to_image(staging, offset, j.image, first as u32, count as u32);
-            if first + count == j.layers {
-                frame.finish_upload(j.image);
+            frame.copy_to_image(staging, offset, image, first as u32, count as u32);
+            if first + count == layers {
+                frame.finish_upload(image);
             }
         }
         frame.submit_and_wait()?;
         batch.clear();
         Ok(())
     };
-    for (index, job) in jobs.iter().enumerate() {
-        let level = plan.levels[grid.id(job.block)].expect("resident");
-        let e = grid.extent(job.block, level);
-        let (u, v) = ((job.axis + 1) % 3, (job.axis + 2) % 3);
-        let [w, h] = [e[u], e[v]];
-        for layer in 0..job.layers {
+    for (index, &(_, layers, layer_bytes)) in jobs.iter().enumerate() {
+        for layer in 0..layers {
             let continues = batch
                 .last()
                 .is_some_and(|&(j, f, c, _)| j == index && f + c == layer);
@@ -1463,7 +1646,7 @@ fn upload_blocks(
             } else {
                 cursor.next_multiple_of(STAGING_ALIGN)
             };
-            if start + job.layer_bytes > capacity {
+            if start + layer_bytes > capacity {
                 flush(frame, &staging, &mut batch)?;
                 batch.push((index, layer, 1, 0));
             } else if continues {
@@ -1471,34 +1654,14 @@ fn upload_blocks(
             } else {
                 batch.push((index, layer, 1, start));
             }
-            let at = batch.last().expect("just pushed").3
-                + (layer - batch.last().expect("just pushed").1) as u64 * job.layer_bytes;
-            let out = &mut staging.mapped_mut()[at as usize..(at + job.layer_bytes) as usize];
-            use rayon::prelude::*;
-            let bpt = texel_bytes(job.role, encoding);
-            out.par_chunks_mut(w * bpt)
-                .enumerate()
-                .for_each(|(row, bytes)| {
-                    for (col, texel) in bytes.chunks_exact_mut(bpt).enumerate() {
-                        let mut j = [0usize; 3];
-                        j[job.axis] = layer;
-                        j[u] = col;
-                        j[v] = row;
-                        match job.role {
-                            Role::Scalar => {
-                                encoding.write(blocking::texel(volume, plan, job.block, j), texel)
-                            }
-                            Role::Gradient => {
-                                let g = crate::gradient::quantise(blocking::gradient_texel(
-                                    volume, plan, job.block, j, range,
-                                ));
-                                texel.copy_from_slice(&g.map(|c| c as u8));
-                            }
-                        }
-                    }
-                });
-            debug_assert_eq!(out.len(), w * h * bpt);
-            cursor = at + job.layer_bytes;
+            let (_, first, _, offset) = *batch.last().expect("just pushed");
+            let at = offset + (layer - first) as u64 * layer_bytes;
+            fill(
+                index,
+                layer,
+                &mut staging.mapped_mut()[at as usize..(at + layer_bytes) as usize],
+            );
+            cursor = at + layer_bytes;
         }
     }
     if !batch.is_empty() {

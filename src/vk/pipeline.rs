@@ -41,8 +41,9 @@ impl Compositing {
     }
 }
 
-/// A slice vertex: position xyz, one float of padding, texture coordinate xyz and stack layer.
-pub type SliceVertex = [f32; 8];
+/// A slice vertex: position xyz and a float of padding; texture coordinate xyz and stack layer
+/// (or, for tiles, two in-plane coordinates); for tiles only, the two slots and the mix weight.
+pub type SliceVertex = [f32; 12];
 const SLICE_VERTEX_BYTES: u32 = std::mem::size_of::<SliceVertex>() as u32;
 
 /// Mirrors `SlicePush` in shaders-glsl/include/slice_common.glsl.
@@ -188,6 +189,8 @@ pub enum SliceShader {
     Volume3d,
     /// Object-aligned quads from a 2D-array stack, with intermediate slices (eq. 8).
     Stack,
+    /// Object-aligned quads under 2^{2N} blocking: each mixes two tile images (eq. 8).
+    Tiles,
 }
 
 /// One descriptor set per source image (each with the LUT), from a pool of their own, so that a
@@ -223,12 +226,13 @@ pub struct SlicePipeline {
     pub(crate) extent: vk::Extent2D,
     pub(crate) compositing: Compositing,
     shaded: bool,
+    shader: SliceShader,
     /// Early termination: the depth mask is part of the slice passes.
     pub(crate) depth_mask: bool,
 }
 
-/// What one descriptor set points at: a block image, and when shaded its gradient image and the
-/// lighting uniform buffer.
+/// What one descriptor set points at: a block image and, when shaded, its gradient image (the
+/// lighting uniform buffer is shared); for 2^{2N} tiles, the first and second layer's images.
 pub struct SetSources<'a> {
     pub image: &'a GpuImage,
     pub gradient: Option<&'a GpuImage>,
@@ -260,6 +264,7 @@ impl SlicePipeline {
             extent: vk::Extent2D { width, height },
             compositing,
             shaded,
+            shader,
             depth_mask: depth.is_some(),
         };
         let raw = &gpu.raw;
@@ -303,8 +308,10 @@ impl SlicePipeline {
             binding(0, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
             binding(1, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
         ];
-        if shaded {
+        if shaded || shader == SliceShader::Tiles {
             bindings.push(binding(2, vk::DescriptorType::COMBINED_IMAGE_SAMPLER));
+        }
+        if shaded {
             bindings.push(binding(3, vk::DescriptorType::UNIFORM_BUFFER));
         }
         let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
@@ -325,12 +332,22 @@ impl SlicePipeline {
         this.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
             .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
 
-        let vert = shader_module(gpu, spirv::SLICE_VERT, "slice.vert")?;
+        let (vert_code, vert_name) = match shader {
+            SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
+            _ => (spirv::SLICE_VERT, "slice.vert"),
+        };
+        let vert = shader_module(gpu, vert_code, vert_name)?;
         let (frag_code, frag_name) = match (shader, shaded) {
             (SliceShader::Volume3d, false) => (spirv::SLICE_FRAG, "slice.frag"),
             (SliceShader::Volume3d, true) => (spirv::SLICE_SHADED_FRAG, "slice_shaded.frag"),
             (SliceShader::Stack, false) => (spirv::STACK_FRAG, "stack.frag"),
             (SliceShader::Stack, true) => (spirv::STACK_SHADED_FRAG, "stack_shaded.frag"),
+            (SliceShader::Tiles, false) => (spirv::TILE_FRAG, "tile.frag"),
+            (SliceShader::Tiles, true) => {
+                return Err(GpuError::Unsupported(
+                    "shading with 2^{2N} tiles is not built: use 3n blocking".into(),
+                ));
+            }
         };
         let frag = match shader_module(gpu, frag_code, frag_name) {
             Ok(m) => m,
@@ -406,7 +423,12 @@ impl SlicePipeline {
     ) -> Result<(), GpuError> {
         let mut images = vec![source.image, lut];
         let buffer_info;
-        if self.shaded {
+        if self.shader == SliceShader::Tiles {
+            images.push(source.gradient.ok_or_else(|| {
+                GpuError::Unsupported("a tile set needs its second image".into())
+            })?);
+            buffer_info = [vk::DescriptorBufferInfo::default()];
+        } else if self.shaded {
             let (Some(gradient), Some(lighting)) = (source.gradient, lighting) else {
                 return Err(GpuError::Unsupported(
                     "a shaded pipeline needs gradient images and the lighting buffer".into(),
@@ -477,7 +499,7 @@ impl SlicePipeline {
             stride: SLICE_VERTEX_BYTES,
             input_rate: vk::VertexInputRate::VERTEX,
         }];
-        let attributes = [
+        let mut attributes = vec![
             vk::VertexInputAttributeDescription {
                 location: 0,
                 binding: 0,
@@ -491,6 +513,14 @@ impl SlicePipeline {
                 offset: 16,
             },
         ];
+        if self.shader == SliceShader::Tiles {
+            attributes.push(vk::VertexInputAttributeDescription {
+                location: 2,
+                binding: 0,
+                format: vk::Format::R32G32B32A32_SFLOAT,
+                offset: 32,
+            });
+        }
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(&bindings)
             .vertex_attribute_descriptions(&attributes);

@@ -1,0 +1,23 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#include "slice_common.glsl"
+
+// Object-aligned slices under 2^{2N} blocking: the two stored slices around this one are tiles
+// at their own resolutions, in two (possibly different) 2D-array images; each is sampled
+// bilinearly at its own coordinates and the two are mixed with the constant weight t (eq. 8).
+layout(set = 0, binding = 0) uniform sampler2DArray first_tex;
+layout(set = 0, binding = 1) uniform sampler1D lut_tex;
+layout(set = 0, binding = 2) uniform sampler2DArray second_tex;
+
+layout(location = 0) in vec3 world;
+layout(location = 1) in vec4 tex;
+layout(location = 2) in vec4 slices;
+layout(location = 0) out vec4 out_colour;
+layout(early_fragment_tests) in;
+
+void main() {
+    float s0 = texture(first_tex, vec3(tex.xy, slices.x)).r;
+    float s1 = slices.z > 0.0 ? texture(second_tex, vec3(tex.zw, slices.y)).r : s0;
+    vec4 tf = transfer(mix(s0, s1, slices.z), lut_tex);
+    out_colour = premultiply(tf.rgb, tf.a, world);
+}
