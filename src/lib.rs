@@ -15,6 +15,7 @@ pub mod scene;
 pub mod slicing;
 pub mod transfer;
 pub mod units;
+pub mod viewer;
 #[allow(unsafe_code)]
 pub mod vk;
 pub mod volume;

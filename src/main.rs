@@ -39,6 +39,11 @@ enum Command {
     Demo(DemoArgs),
     /// Describe a volume: dims, type, spacing, value range, histogram, bytes.
     Info(InfoArgs),
+    /// Open the windowed viewer (the embedded phantom without a volume). Controls: left-drag
+    /// orbit, wheel or right-drag zoom, middle-drag pan, 1/2 object/image-aligned, I intermediate
+    /// slices, S shading, T TF presets, [ ] halve/double the budget, R reset, P screenshot,
+    /// Esc/Q quit.
+    View(ViewArgs),
     /// Plan adaptive 2^{3N} blocking without a device and print the analog of the paper's
     /// Table 1 (bytes original, lossless, at the budget, lossless 2^{2N}; RMS error; blocks per
     /// level; planner time). Sizes are data bytes (texels × bytes per voxel); `render` plans
@@ -247,6 +252,30 @@ struct DemoArgs {
     /// Render N frames on an orbit and print the median frame time.
     #[arg(long)]
     frames: Option<u32>,
+    #[command(flatten)]
+    gpu: GpuArgs,
+}
+
+#[derive(Args)]
+struct ViewArgs {
+    #[command(flatten)]
+    volume: VolumeArgs,
+    /// A scene file (JSON); flags override its fields.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Transfer function preset or JSON points.
+    #[arg(long)]
+    tf: Option<String>,
+    /// Window size WxH (default: the scene's image, 512x512).
+    #[arg(long)]
+    size: Option<String>,
+    /// Slicing mode: image or object.
+    #[arg(long)]
+    mode: Option<String>,
+    /// Drive the viewer from a file, one command a line: orbit DX DY, zoom F, mode object|image,
+    /// inter auto|N, shading on|off, budget SIZE, resize W H, wait N, screenshot PATH, quit.
+    #[arg(long)]
+    script: Option<PathBuf>,
     #[command(flatten)]
     gpu: GpuArgs,
 }
@@ -879,6 +908,78 @@ fn run_figure11(args: Figure11Args) -> Result<(), Error> {
     write_report(&gpu, last.as_ref(), args.gpu.report.as_deref())
 }
 
+fn run_view(args: ViewArgs) -> Result<(), Error> {
+    let mut scene = match &args.scene {
+        Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
+        None => Scene {
+            tf: parse_tf(DEMO_TF).map_err(Error::Scene)?,
+            ..Scene::default()
+        },
+    };
+    if let Some(v) = &args.volume.volume {
+        scene.volume = Some(v.clone());
+    }
+    let spec = scene
+        .volume
+        .clone()
+        .unwrap_or_else(|| DEMO_VOLUME.to_string());
+    if let Some(tf) = &args.tf {
+        scene.tf = parse_tf(tf).map_err(|e| Error::Scene(format!("--tf {e}")))?;
+    }
+    if let Some(size) = &args.size {
+        let parts: Vec<u32> = size
+            .split(['x', 'X'])
+            .filter_map(|p| p.trim().parse().ok())
+            .collect();
+        scene.image = parts
+            .try_into()
+            .map_err(|_| Error::Scene(format!("--size {size}: expected WxH")))?;
+    }
+    if let Some(mode) = &args.mode {
+        scene.mode = match mode.as_str() {
+            "image" => Mode::ImageAligned,
+            "object" => Mode::ObjectAligned,
+            other => return Err(Error::Scene(format!("--mode {other}: image or object"))),
+        };
+    }
+    let script = match &args.script {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| Error::Scene(format!("{}: {e}", path.display())))?;
+            Some(volslice::viewer::parse_script(&text, path)?)
+        }
+        None => None,
+    };
+    let volume = load_volume(&spec, &args.volume, scene.spacing)?;
+    let view = scene.view(&volume);
+    let budget = match &args.gpu.budget {
+        Some(b) => parse_bytes(b).map_err(|e| Error::Scene(format!("--budget {e}")))?,
+        None => scene
+            .budget
+            .unwrap_or(parse_bytes(DEFAULT_BUDGET).expect("valid default")),
+    };
+    let summary = volslice::viewer::run(volslice::viewer::ViewerConfig {
+        volume,
+        volume_spec: spec,
+        view,
+        mode: scene.mode,
+        budget,
+        device: args.gpu.device.clone(),
+        block_log2: args.gpu.block_log2()?,
+        validation: std::env::var("VOLSLICE_VALIDATION").is_ok_and(|v| v == "1"),
+        script,
+    })?;
+    println!(
+        "viewer: {} frames, median frame {:.2} ms, peak {} of budget {}, {} budget violations",
+        summary.frames,
+        summary.median_frame_ms,
+        summary.peak,
+        summary.budget,
+        summary.budget_violations
+    );
+    Ok(())
+}
+
 fn run_info(args: InfoArgs) -> Result<(), Error> {
     let spec = args
         .volume
@@ -921,6 +1022,7 @@ fn main() -> ExitCode {
         Command::Render(args) => run_render(*args),
         Command::Demo(args) => run_demo(args),
         Command::Info(args) => run_info(args),
+        Command::View(args) => run_view(args),
         Command::Figure4(args) => run_figure4(args),
         Command::Figure11(args) => run_figure11(args),
         Command::Block(args) => run_block(args),

@@ -131,6 +131,16 @@ impl Ledger {
         self.budget - self.held()
     }
 
+    /// A new budget, if what is held fits under it; otherwise nothing changes.
+    pub fn set_budget(&mut self, budget: u64) -> bool {
+        if self.held() > budget {
+            return false;
+        }
+        self.budget = budget;
+        self.peak = self.peak.min(budget).max(self.held());
+        true
+    }
+
     /// Reserves `bytes` for `what`, or refuses without changing anything.
     pub fn try_reserve(
         &mut self,

@@ -556,6 +556,7 @@ fn too_many_block_images_move_to_larger_blocks() {
         device: None,
         budget: 256 << 20,
         allocation_limit: Some(600),
+        window: None,
     })
     .unwrap();
     let sink = gpu.validation_sink();

@@ -10,6 +10,7 @@ fn canary_reaches_the_sink() {
         device: None,
         budget: 1 << 20,
         allocation_limit: None,
+        window: None,
     })
     .expect("validation layer installed (vulkan-validationlayers)");
     assert!(gpu.validation_enabled());

@@ -740,6 +740,11 @@ impl SliceRenderer {
         self.mode
     }
 
+    /// The target the last frame was drawn into (in TRANSFER_SRC layout), for presenting.
+    pub fn target(&self) -> &GpuImage {
+        &self.target
+    }
+
     pub fn plan(&self) -> &Plan {
         &self.plan
     }

@@ -139,8 +139,16 @@ impl Tiles {
             for column in 0..self.sets[axis].plane.len() {
                 for level in 0..=top {
                     let [w, h] = self.sets[axis].extent(column, level);
-                    if let std::collections::hash_map::Entry::Vacant(slot) = self.costs.entry([w, h]) {
-                        let desc = ImageDesc::new_2d_array(encoding.format, [w as u32, h as u32], 1, Category::Stacks, "cost probe");
+                    if let std::collections::hash_map::Entry::Vacant(slot) =
+                        self.costs.entry([w, h])
+                    {
+                        let desc = ImageDesc::new_2d_array(
+                            encoding.format,
+                            [w as u32, h as u32],
+                            1,
+                            Category::Stacks,
+                            "cost probe",
+                        );
                         slot.insert(gpu.image_bytes(&desc)?);
                     }
                     largest_layer = largest_layer.max((w * h * encoding.bytes_per_voxel) as u64);

@@ -24,6 +24,16 @@ pub struct GpuDesc {
     /// Treat the device as allowing at most this many memory allocations (lower than its own
     /// `maxMemoryAllocationCount`): to share a GPU, or to test a driver's limit on lavapipe.
     pub allocation_limit: Option<u32>,
+    /// A window to present to: its surface is made with the instance, and the queue must be
+    /// able to present to it.
+    pub window: Option<WindowHandles>,
+}
+
+/// The raw handles of a window (from raw-window-handle), for its Vulkan surface.
+#[derive(Clone, Copy, Debug)]
+pub struct WindowHandles {
+    pub display: raw_window_handle::RawDisplayHandle,
+    pub window: raw_window_handle::RawWindowHandle,
 }
 
 impl GpuDesc {
@@ -34,6 +44,7 @@ impl GpuDesc {
             device,
             budget,
             allocation_limit: None,
+            window: None,
         }
     }
 }
@@ -106,6 +117,8 @@ pub struct Gpu {
     pub(crate) queue_family: u32,
     debug_utils: Option<ash::ext::debug_utils::Device>,
     info: DeviceInfo,
+    /// The window surface, when presenting; destroyed after the device, before the instance.
+    pub(crate) surface: Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>,
     pub(crate) instance: Instance,
 }
 
@@ -131,7 +144,42 @@ fn type_name(t: vk::PhysicalDeviceType) -> &'static str {
 
 impl Gpu {
     pub fn new(desc: &GpuDesc) -> Result<Arc<Gpu>, GpuError> {
-        let instance = Instance::new(desc.validation)?;
+        let extensions = match &desc.window {
+            Some(w) => ash_window::enumerate_required_extensions(w.display)
+                .map_err(GpuError::vk(
+                    "vkEnumerateInstanceExtensionProperties (surface)",
+                ))?
+                .to_vec(),
+            None => Vec::new(),
+        };
+        let instance = Instance::new(desc.validation, &extensions)?;
+        let surface = match &desc.window {
+            Some(w) => {
+                // SAFETY: the window outlives the Gpu (the viewer drops the Gpu first) and the
+                // instance has the extensions ash-window asked for.
+                let raw = unsafe {
+                    ash_window::create_surface(
+                        &instance.entry,
+                        &instance.raw,
+                        w.display,
+                        w.window,
+                        None,
+                    )
+                }
+                .map_err(GpuError::vk("vkCreate*SurfaceKHR"))?;
+                Some((
+                    ash::khr::surface::Instance::new(&instance.entry, &instance.raw),
+                    raw,
+                ))
+            }
+            None => None,
+        };
+        let destroy_surface = |surface: &Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>| {
+            if let Some((loader, raw)) = surface {
+                // SAFETY: nothing made from the surface exists yet.
+                unsafe { loader.destroy_surface(*raw, None) };
+            }
+        };
         // SAFETY: the instance is alive.
         let physicals = unsafe { instance.raw.enumerate_physical_devices() }
             .map_err(GpuError::vk("vkEnumeratePhysicalDevices"))?;
@@ -155,7 +203,17 @@ impl Gpu {
                 };
                 let family = families
                     .iter()
-                    .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
+                    .enumerate()
+                    .position(|(index, f)| {
+                        let presents = surface.as_ref().is_none_or(|(loader, s)| {
+                            // SAFETY: the physical device, family index and surface are alive and valid.
+                            unsafe {
+                                loader.get_physical_device_surface_support(raw, index as u32, *s)
+                            }
+                            .unwrap_or(false)
+                        });
+                        f.queue_flags.contains(vk::QueueFlags::GRAPHICS) && presents
+                    })
                     .map(|f| f as u32);
                 Candidate {
                     index,
@@ -189,10 +247,16 @@ impl Gpu {
                         .join(", "),
                 })?
             }
-            None => *usable
+            None => match usable
                 .iter()
                 .min_by_key(|c| (type_rank(c.props.device_type), c.index))
-                .ok_or(GpuError::NoDevice)?,
+            {
+                Some(c) => *c,
+                None => {
+                    destroy_surface(&surface);
+                    return Err(GpuError::NoDevice);
+                }
+            },
         };
         let family = chosen
             .family
@@ -223,6 +287,9 @@ impl Gpu {
         let mut extensions = Vec::new();
         if memory_budget_extension {
             extensions.push(ash::ext::memory_budget::NAME.as_ptr());
+        }
+        if surface.is_some() {
+            extensions.push(ash::khr::swapchain::NAME.as_ptr());
         }
         // SAFETY: the physical device is alive.
         let supported = unsafe { instance.raw.get_physical_device_features(chosen.raw) };
@@ -298,6 +365,7 @@ impl Gpu {
             queue_family: family,
             debug_utils,
             info,
+            surface,
             instance,
         }))
     }
@@ -313,6 +381,11 @@ impl Gpu {
 
     pub fn validation_enabled(&self) -> bool {
         self.instance.validation
+    }
+
+    /// Changes the budget; refused (false) if more than `budget` is held now.
+    pub fn set_budget(&self, budget: u64) -> bool {
+        self.memory().ledger.set_budget(budget)
     }
 
     pub(crate) fn memory(&self) -> MutexGuard<'_, Memory> {
@@ -426,5 +499,9 @@ impl Drop for Gpu {
         unsafe { ManuallyDrop::drop(&mut self.memory) };
         // SAFETY: every child object was destroyed (each resource's Drop ran before this).
         unsafe { self.raw.destroy_device(None) };
+        if let Some((loader, raw)) = self.surface.take() {
+            // SAFETY: the swapchain made from it died with the device's children; the instance is alive.
+            unsafe { loader.destroy_surface(raw, None) };
+        }
     }
 }

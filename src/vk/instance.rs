@@ -101,8 +101,8 @@ unsafe extern "system" fn on_message(
 /// The loader, the instance, and (with validation) the messenger. Dropped last of all Vulkan
 /// objects: `Gpu` owns it and destroys its device first.
 pub struct Instance {
-    // Held, never read: the loaded libvulkan must outlive every handle made through it.
-    _entry: ash::Entry,
+    // The loaded libvulkan: it must outlive every handle made through it.
+    pub(crate) entry: ash::Entry,
     pub(crate) raw: ash::Instance,
     pub(crate) debug_utils: Option<ash::ext::debug_utils::Instance>,
     messenger: vk::DebugUtilsMessengerEXT,
@@ -111,7 +111,11 @@ pub struct Instance {
 }
 
 impl Instance {
-    pub fn new(validation: bool) -> Result<Instance, GpuError> {
+    /// `extensions`: further instance extensions (those a window surface needs).
+    pub fn new(
+        validation: bool,
+        extra_extensions: &[*const std::ffi::c_char],
+    ) -> Result<Instance, GpuError> {
         // SAFETY: loading the system's libvulkan runs its initialisers; nothing else is loaded
         // under the same name by this process.
         let entry = unsafe { ash::Entry::load() }.map_err(|e| GpuError::NoLoader(e.to_string()))?;
@@ -142,7 +146,7 @@ impl Instance {
         } else {
             vec![]
         };
-        let mut extension_names = Vec::new();
+        let mut extension_names: Vec<*const std::ffi::c_char> = extra_extensions.to_vec();
         if has_debug_utils || validation {
             extension_names.push(ash::ext::debug_utils::NAME.as_ptr());
         }
@@ -204,7 +208,7 @@ impl Instance {
             }
         }
         Ok(Instance {
-            _entry: entry,
+            entry,
             raw,
             debug_utils,
             messenger,

@@ -8,9 +8,10 @@ mod instance;
 mod mark;
 mod memory;
 mod pipeline;
+mod swapchain;
 
 pub use commands::{Frame, FrameTiming};
-pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats};
+pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
 pub use instance::{ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
@@ -18,6 +19,7 @@ pub use pipeline::{
     Compositing, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
     SourceSets,
 };
+pub use swapchain::{Presented, Swapchain};
 
 /// The SPIR-V build.rs compiled from shaders-glsl/.
 mod spirv {

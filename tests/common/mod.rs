@@ -18,6 +18,7 @@ pub fn with_gpu<R>(budget: u64, body: impl FnOnce(&Arc<Gpu>) -> R) -> R {
         device: None,
         budget,
         allocation_limit: None,
+        window: None,
     })
     .expect("a Vulkan device with VK_LAYER_KHRONOS_validation (run the README's test command)");
     let sink = gpu.validation_sink();

@@ -1,0 +1,603 @@
+//! The windowed viewer: a winit 0.30 event loop, a swapchain, mouse and key controls, and a
+//! script mode that drives it without a person. It draws with the same `SliceRenderer` as the
+//! headless path and only presents its target; it has no rendering logic of its own.
+
+use crate::error::Error;
+use crate::render::{RenderOptions, SliceRenderer};
+use crate::scene::{Mode, View};
+use crate::slicing::Intermediate;
+use crate::transfer::TransferFunction;
+use crate::units::{format_bytes, parse_bytes};
+use crate::vk::{Gpu, GpuDesc, Presented, Swapchain, WindowHandles};
+use crate::volume::Volume;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+use winit::application::ApplicationHandler;
+use winit::dpi::PhysicalSize;
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, EventLoop};
+use winit::keyboard::{Key, NamedKey};
+use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
+use winit::window::{Window, WindowId};
+
+/// The controls, as `--help` and the start-up banner list them.
+pub const CONTROLS: &str = "left-drag orbit · wheel zoom · middle-drag pan · 1/2 object/image-aligned · \
+I intermediate slices (auto, 0, 1, 2, 3) · S shading · T next TF preset · [ ] halve/double the budget · \
+R reset view · P screenshot · Esc/Q quit";
+
+/// One line of a `--script` file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ScriptCommand {
+    /// Degrees about the camera's up axis, then about its right axis.
+    Orbit(f64, f64),
+    Zoom(f64),
+    Mode(Mode),
+    Inter(Intermediate),
+    Shading(bool),
+    Budget(u64),
+    Resize(u32, u32),
+    Wait(u32),
+    Screenshot(PathBuf),
+    Quit,
+}
+
+/// Parses a script; an unknown or malformed line is an error naming the file and the line.
+pub fn parse_script(text: &str, path: &Path) -> Result<Vec<ScriptCommand>, Error> {
+    let mut out = Vec::new();
+    for (number, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let bad = |why: &str| {
+            Error::Scene(format!(
+                "{}:{}: '{line}': {why}",
+                path.display(),
+                number + 1
+            ))
+        };
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let number_at = |i: usize| {
+            words
+                .get(i)
+                .and_then(|w| w.parse::<f64>().ok())
+                .ok_or_else(|| bad("expected a number"))
+        };
+        let command = match words[0] {
+            "orbit" => ScriptCommand::Orbit(number_at(1)?, number_at(2)?),
+            "zoom" => ScriptCommand::Zoom(number_at(1)?),
+            "mode" => match words.get(1) {
+                Some(&"object") => ScriptCommand::Mode(Mode::ObjectAligned),
+                Some(&"image") => ScriptCommand::Mode(Mode::ImageAligned),
+                _ => return Err(bad("mode object|image")),
+            },
+            "inter" => ScriptCommand::Inter(
+                Intermediate::parse(words.get(1).copied().unwrap_or("")).map_err(|e| bad(&e))?,
+            ),
+            "shading" => match words.get(1) {
+                Some(&"on") => ScriptCommand::Shading(true),
+                Some(&"off") => ScriptCommand::Shading(false),
+                _ => return Err(bad("shading on|off")),
+            },
+            "budget" => ScriptCommand::Budget(
+                parse_bytes(words.get(1).copied().unwrap_or("")).map_err(|e| bad(&e))?,
+            ),
+            "resize" => ScriptCommand::Resize(number_at(1)? as u32, number_at(2)? as u32),
+            "wait" => ScriptCommand::Wait(number_at(1)? as u32),
+            "screenshot" => ScriptCommand::Screenshot(PathBuf::from(
+                words.get(1).ok_or_else(|| bad("screenshot PATH"))?,
+            )),
+            "quit" => ScriptCommand::Quit,
+            other => return Err(bad(&format!("unknown command '{other}'"))),
+        };
+        out.push(command);
+    }
+    Ok(out)
+}
+
+/// What the viewer is given.
+pub struct ViewerConfig {
+    pub volume: Volume,
+    /// How the volume is named in saved scenes (`synthetic:…` or a path).
+    pub volume_spec: String,
+    pub view: View,
+    pub mode: Mode,
+    pub budget: u64,
+    pub device: Option<String>,
+    pub block_log2: Option<u32>,
+    pub validation: bool,
+    pub script: Option<Vec<ScriptCommand>>,
+}
+
+struct Running {
+    // Field order is drop order: the renderer and swapchain before the GPU, the GPU (which
+    // holds the surface) before the window.
+    renderer: Option<SliceRenderer>,
+    swapchain: Option<Swapchain>,
+    gpu: Arc<Gpu>,
+    window: Arc<Window>,
+}
+
+struct App {
+    config: ViewerConfig,
+    view: View,
+    home: View,
+    options: RenderOptions,
+    running: Option<Running>,
+    error: Option<Error>,
+    script: VecDeque<ScriptCommand>,
+    waiting: u32,
+    drag: Option<(MouseButton, (f64, f64))>,
+    cursor: (f64, f64),
+    frame_ms: Vec<f64>,
+    second: (Instant, u32),
+    tf_index: usize,
+    budget_violations: u32,
+}
+
+impl App {
+    fn fail(&mut self, event_loop: &ActiveEventLoop, error: Error) {
+        self.error.get_or_insert(error);
+        event_loop.exit();
+    }
+
+    /// Makes the renderer again for the current view (mode, shading, size or budget changed).
+    fn rebuild(&mut self) -> Result<(), Error> {
+        let Some(running) = self.running.as_mut() else {
+            return Ok(());
+        };
+        // A presented frame may still be blitting from the old renderer's target.
+        running.gpu.wait_idle()?;
+        running.renderer = None;
+        let renderer =
+            SliceRenderer::new(&running.gpu, &self.config.volume, &self.view, self.options)?;
+        running.renderer = Some(renderer);
+        Ok(())
+    }
+
+    fn resize(&mut self, size: PhysicalSize<u32>) -> Result<(), Error> {
+        let Some(running) = self.running.as_mut() else {
+            return Ok(());
+        };
+        running.gpu.wait_idle()?;
+        running.swapchain = None;
+        running.swapchain = Swapchain::new(&running.gpu, size.width, size.height)?;
+        if let Some(swapchain) = &running.swapchain {
+            let (w, h) = (swapchain.extent.width, swapchain.extent.height);
+            if [w, h] != [self.view.camera.width, self.view.camera.height]
+                || running.renderer.is_none()
+            {
+                self.view.camera.width = w;
+                self.view.camera.height = h;
+                self.home.camera.width = w;
+                self.home.camera.height = h;
+                self.rebuild()?;
+            }
+        }
+        Ok(())
+    }
+
+    fn orbit(&mut self, yaw: f64, pitch: f64) {
+        let basis = self.view.camera.basis();
+        let cam = self.view.camera.orbited(basis.up, -yaw);
+        let right = cam.basis().right;
+        self.view.camera = cam.orbited(right, -pitch);
+    }
+
+    fn zoom(&mut self, factor: f64) {
+        let cam = &mut self.view.camera;
+        cam.eye = cam.target + (cam.eye - cam.target) / factor.max(1e-3);
+    }
+
+    fn pan(&mut self, dx: f64, dy: f64) {
+        let footprint = self.view.camera.pixel_footprint();
+        let basis = self.view.camera.basis();
+        let shift = (basis.right * -dx + basis.up * dy) * footprint;
+        self.view.camera.eye += shift;
+        self.view.camera.target += shift;
+    }
+
+    fn set_budget(&mut self, budget: u64) -> Result<(), Error> {
+        let Some(running) = self.running.as_mut() else {
+            return Ok(());
+        };
+        // Everything is freed first, so that a smaller budget can always be set.
+        running.gpu.wait_idle()?;
+        running.renderer = None;
+        if !running.gpu.set_budget(budget) {
+            return Err(Error::Scene(format!(
+                "budget {} is below what is held",
+                format_bytes(budget)
+            )));
+        }
+        self.rebuild()
+    }
+
+    fn screenshot(&mut self, path: &Path) -> Result<(), Error> {
+        let Some(renderer) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
+            return Ok(());
+        };
+        let image = renderer.read_back(self.view.background)?;
+        image.save(path).map_err(|e| Error::Output {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
+        let c = &self.view.camera;
+        let scene = serde_json::json!({
+            "volume": self.config.volume_spec,
+            "range": [self.view.range.0, self.view.range.1],
+            "tf": {"points": self.view.tf.points()},
+            "camera": {"eye": c.eye.to_array(), "target": c.target.to_array(), "up": c.up.to_array(), "fov_y_deg": c.fov_y_deg},
+            "image": [c.width, c.height],
+            "background": self.view.background,
+            "step_voxels": self.view.step_voxels,
+            "mode": if self.options.mode == Mode::ObjectAligned { "object-aligned" } else { "image-aligned" },
+            "inter": match self.view.inter { Intermediate::Auto => serde_json::json!("auto"), Intermediate::Fixed(n) => serde_json::json!(n) },
+        });
+        let scene_path = path.with_extension("json");
+        std::fs::write(
+            &scene_path,
+            serde_json::to_string_pretty(&scene).expect("json"),
+        )
+        .map_err(|e| Error::Output {
+            path: scene_path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        println!(
+            "screenshot {} (view in {})",
+            path.display(),
+            scene_path.display()
+        );
+        Ok(())
+    }
+
+    /// Runs script commands until one needs frames to pass; returns false to quit.
+    fn step_script(&mut self) -> Result<bool, Error> {
+        if self.waiting > 0 {
+            self.waiting -= 1;
+            return Ok(true);
+        }
+        while let Some(command) = self.script.pop_front() {
+            match command {
+                ScriptCommand::Orbit(dx, dy) => self.orbit(dx, dy),
+                ScriptCommand::Zoom(f) => self.zoom(f),
+                ScriptCommand::Mode(m) => {
+                    self.options.mode = m;
+                    self.rebuild()?;
+                }
+                ScriptCommand::Inter(i) => self.view.inter = i,
+                ScriptCommand::Shading(on) => {
+                    self.view.shading.enabled = on;
+                    self.rebuild()?;
+                }
+                ScriptCommand::Budget(b) => self.set_budget(b)?,
+                ScriptCommand::Resize(w, h) => {
+                    if let Some(r) = &self.running {
+                        let _ = r.window.request_inner_size(PhysicalSize::new(w, h));
+                    }
+                    self.waiting = 2;
+                    return Ok(true);
+                }
+                ScriptCommand::Wait(n) => {
+                    self.waiting = n;
+                    return Ok(true);
+                }
+                ScriptCommand::Screenshot(p) => self.screenshot(&p)?,
+                ScriptCommand::Quit => return Ok(false),
+            }
+        }
+        Ok(true)
+    }
+
+    fn frame(&mut self) -> Result<bool, Error> {
+        if self.config.script.is_some() && !self.step_script()? {
+            return Ok(false);
+        }
+        let dragging = self.drag.is_some();
+        let Some(running) = self.running.as_mut() else {
+            return Ok(true);
+        };
+        let (Some(renderer), Some(swapchain)) =
+            (running.renderer.as_mut(), running.swapchain.as_mut())
+        else {
+            return Ok(true);
+        };
+        // While the user drags, draw fewer slices to hold the frame rate; full quality at rest.
+        let mut view = self.view.clone();
+        if dragging {
+            view.inter = Intermediate::Fixed(0);
+            view.step_voxels *= 2.0;
+        }
+        let stats = renderer.render(&view)?;
+        let presented = swapchain.present(renderer.target())?;
+        let memory = running.gpu.memory_stats();
+        if memory.held > memory.budget || memory.allocator_reserved > memory.budget {
+            self.budget_violations += 1;
+        }
+        self.frame_ms.push(stats.gpu_ms.unwrap_or(stats.wall_ms));
+        self.second.1 += 1;
+        if self.second.0.elapsed().as_secs_f64() >= 1.0 {
+            let fps = self.second.1 as f64 / self.second.0.elapsed().as_secs_f64();
+            let summary = renderer.block_summary();
+            let line = format!(
+                "{fps:.1} fps, {:.1} ms, {}, {} slices, {:.1}/{:.1} MiB, blocks per level {:?}",
+                stats.gpu_ms.unwrap_or(stats.wall_ms),
+                if self.options.mode == Mode::ObjectAligned {
+                    "object-aligned"
+                } else {
+                    "image-aligned"
+                },
+                stats.slices,
+                memory.held as f64 / (1 << 20) as f64,
+                memory.budget as f64 / (1 << 20) as f64,
+                summary.per_level
+            );
+            running.window.set_title(&format!("volslice — {line}"));
+            println!("{line}");
+            self.second = (Instant::now(), 0);
+        }
+        if presented == Presented::OutOfDate {
+            let size = running.window.inner_size();
+            self.resize(size)?;
+        }
+        Ok(true)
+    }
+
+    fn key(&mut self, key: Key) -> Result<bool, Error> {
+        match key {
+            Key::Named(NamedKey::Escape) => return Ok(false),
+            Key::Character(c) => match c.as_str() {
+                "q" | "Q" => return Ok(false),
+                "1" => {
+                    self.options.mode = Mode::ObjectAligned;
+                    self.rebuild()?;
+                }
+                "2" => {
+                    self.options.mode = Mode::ImageAligned;
+                    self.rebuild()?;
+                }
+                "i" | "I" => {
+                    self.view.inter = match self.view.inter {
+                        Intermediate::Auto => Intermediate::Fixed(0),
+                        Intermediate::Fixed(n) if n < 3 => Intermediate::Fixed(n + 1),
+                        _ => Intermediate::Auto,
+                    };
+                }
+                "s" | "S" => {
+                    self.view.shading.enabled = !self.view.shading.enabled;
+                    self.rebuild()?;
+                }
+                "t" | "T" => {
+                    self.tf_index = (self.tf_index + 1) % TransferFunction::PRESETS.len();
+                    self.view.tf =
+                        TransferFunction::preset(TransferFunction::PRESETS[self.tf_index])
+                            .expect("a preset");
+                    if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
+                        r.set_transfer_function(&self.config.volume, &self.view)?;
+                    }
+                }
+                "[" => {
+                    let budget = self
+                        .running
+                        .as_ref()
+                        .map_or(0, |r| r.gpu.memory_stats().budget);
+                    self.set_budget(budget / 2)?;
+                }
+                "]" => {
+                    let budget = self
+                        .running
+                        .as_ref()
+                        .map_or(0, |r| r.gpu.memory_stats().budget);
+                    self.set_budget(budget.saturating_mul(2))?;
+                }
+                "r" | "R" => self.view.camera = self.home.camera,
+                "p" | "P" => self.screenshot(Path::new("volslice-screenshot.png"))?,
+                _ => {}
+            },
+            _ => {}
+        }
+        Ok(true)
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.running.is_some() {
+            return;
+        }
+        let attributes = Window::default_attributes()
+            .with_title("volslice")
+            .with_inner_size(PhysicalSize::new(
+                self.view.camera.width,
+                self.view.camera.height,
+            ));
+        let window = match event_loop.create_window(attributes) {
+            Ok(w) => Arc::new(w),
+            Err(e) => {
+                return self.fail(
+                    event_loop,
+                    Error::Scene(format!("cannot open a window: {e}")),
+                )
+            }
+        };
+        let handles = match (window.display_handle(), window.window_handle()) {
+            (Ok(d), Ok(w)) => WindowHandles {
+                display: d.as_raw(),
+                window: w.as_raw(),
+            },
+            _ => {
+                return self.fail(
+                    event_loop,
+                    Error::Scene("the window has no handles for a Vulkan surface".into()),
+                )
+            }
+        };
+        let desc = GpuDesc {
+            validation: self.config.validation,
+            device: self.config.device.clone(),
+            budget: self.config.budget,
+            allocation_limit: None,
+            window: Some(handles),
+        };
+        let gpu = match Gpu::new(&desc) {
+            Ok(g) => g,
+            Err(e) => return self.fail(event_loop, e.into()),
+        };
+        eprintln!(
+            "device {}: {} ({}), budget {}",
+            gpu.info().index,
+            gpu.info().name,
+            gpu.info().device_type,
+            format_bytes(self.config.budget)
+        );
+        eprintln!("controls: {CONTROLS}");
+        self.running = Some(Running {
+            renderer: None,
+            swapchain: None,
+            gpu,
+            window: window.clone(),
+        });
+        if let Err(e) = self.resize(window.inner_size()) {
+            self.fail(event_loop, e);
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let result = match event {
+            WindowEvent::CloseRequested => Ok(false),
+            WindowEvent::Resized(size) => self.resize(size).map(|_| true),
+            WindowEvent::RedrawRequested => self.frame(),
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                self.key(event.logical_key)
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                self.drag = (state == ElementState::Pressed).then_some((button, self.cursor));
+                Ok(true)
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                let (x, y) = (position.x, position.y);
+                if let Some((button, (px, py))) = self.drag {
+                    let (dx, dy) = (x - px, y - py);
+                    match button {
+                        MouseButton::Left => self.orbit(dx * 0.4, dy * 0.4),
+                        MouseButton::Right => self.zoom((1.0 + dy * 0.005).max(0.1)),
+                        MouseButton::Middle => self.pan(dx, dy),
+                        _ => {}
+                    }
+                    self.drag = Some((button, (x, y)));
+                }
+                self.cursor = (x, y);
+                Ok(true)
+            }
+            WindowEvent::MouseWheel { delta, .. } => {
+                let lines = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y as f64,
+                    MouseScrollDelta::PixelDelta(p) => p.y / 40.0,
+                };
+                self.zoom(1.1f64.powf(lines));
+                Ok(true)
+            }
+            _ => Ok(true),
+        };
+        match result {
+            Ok(true) => {}
+            Ok(false) => event_loop.exit(),
+            Err(e) => self.fail(event_loop, e),
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(r) = &self.running {
+            r.window.request_redraw();
+        }
+    }
+}
+
+/// What a session did, printed when the window closes.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    pub frames: usize,
+    pub median_frame_ms: f64,
+    pub peak: u64,
+    pub budget: u64,
+    pub budget_violations: u32,
+}
+
+/// Opens the window and runs until it is closed, Esc/Q is pressed or the script quits.
+pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
+    let event_loop = EventLoop::new().map_err(|e| {
+        Error::Scene(format!(
+            "cannot start the window system (is DISPLAY set?): {e}"
+        ))
+    })?;
+    let options = RenderOptions {
+        mode: config.mode,
+        block_log2: config.block_log2,
+        ..RenderOptions::default()
+    };
+    let script: VecDeque<ScriptCommand> = config.script.clone().unwrap_or_default().into();
+    let mut app = App {
+        view: config.view.clone(),
+        home: config.view.clone(),
+        config,
+        options,
+        running: None,
+        error: None,
+        script,
+        waiting: 0,
+        drag: None,
+        cursor: (0.0, 0.0),
+        frame_ms: Vec::new(),
+        second: (Instant::now(), 0),
+        tf_index: 0,
+        budget_violations: 0,
+    };
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| Error::Scene(format!("window event loop: {e}")))?;
+    let (peak, budget) = app.running.as_ref().map_or((0, 0), |r| {
+        let m = r.gpu.memory_stats();
+        (m.peak, m.budget)
+    });
+    // Let in-flight frames finish, free the GPU before the window (Running's field order), report.
+    if let Some(r) = &app.running {
+        r.gpu.wait_idle().map_err(Error::from)?;
+    }
+    app.running = None;
+    if let Some(e) = app.error {
+        return Err(e);
+    }
+    let mut ms = app.frame_ms.clone();
+    ms.sort_by(f64::total_cmp);
+    Ok(Summary {
+        frames: ms.len(),
+        median_frame_ms: ms.get(ms.len() / 2).copied().unwrap_or(0.0),
+        peak,
+        budget,
+        budget_violations: app.budget_violations,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripts_parse_and_bad_lines_are_named() {
+        let s = parse_script("orbit 10 -5\n# a comment\nzoom 1.5\nmode object\ninter 2\nbudget 64MiB\nresize 320 200\nwait 3\nscreenshot a.png\nquit\n", Path::new("s.txt")).unwrap();
+        assert_eq!(s.len(), 9);
+        assert_eq!(s[0], ScriptCommand::Orbit(10.0, -5.0));
+        assert_eq!(s[4], ScriptCommand::Budget(64 << 20));
+        let e = parse_script("orbit 1 2\nfly 3\n", Path::new("s.txt"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.txt:2") && e.contains("unknown command 'fly'"),
+            "{e}"
+        );
+        assert!(parse_script("zoom x", Path::new("s.txt")).is_err());
+    }
+}
