@@ -41,8 +41,8 @@ enum Command {
     Info(InfoArgs),
     /// Open the windowed viewer (the embedded phantom without a volume). Controls: left-drag
     /// orbit, wheel or right-drag zoom, middle-drag pan, 1/2 object/image-aligned, I intermediate
-    /// slices, S shading, T TF presets, [ ] halve/double the budget, R reset, P screenshot,
-    /// Esc/Q quit.
+    /// slices, S shading, L + drag the light, T TF presets, [ ] halve/double the budget, R reset,
+    /// P screenshot, Esc/Q quit.
     View(ViewArgs),
     /// Plan adaptive 2^{3N} blocking without a device and print the analog of the paper's
     /// Table 1 (bytes original, lossless, at the budget, lossless 2^{2N}; RMS error; blocks per
@@ -276,6 +276,9 @@ struct ViewArgs {
     /// inter auto|N, shading on|off, budget SIZE, resize W H, wait N, screenshot PATH, quit.
     #[arg(long)]
     script: Option<PathBuf>,
+    /// While dragging, lower the sampling to hold this frame rate (full quality at rest).
+    #[arg(long, default_value_t = 15.0)]
+    target_fps: f64,
     #[command(flatten)]
     gpu: GpuArgs,
 }
@@ -968,11 +971,14 @@ fn run_view(args: ViewArgs) -> Result<(), Error> {
         block_log2: args.gpu.block_log2()?,
         validation: std::env::var("VOLSLICE_VALIDATION").is_ok_and(|v| v == "1"),
         script,
+        target_fps: args.target_fps,
     })?;
     println!(
-        "viewer: {} frames, median frame {:.2} ms, peak {} of budget {}, {} budget violations",
+        "viewer: {} frames, median frame {:.2} ms at rest, {:.2} ms over {} frames while dragging, peak {} of budget {}, {} budget violations",
         summary.frames,
         summary.median_frame_ms,
+        summary.median_drag_ms,
+        summary.drag_frames,
         summary.peak,
         summary.budget,
         summary.budget_violations

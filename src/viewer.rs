@@ -23,19 +23,24 @@ use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::window::{Window, WindowId};
 
 /// The controls, as `--help` and the start-up banner list them.
-pub const CONTROLS: &str = "left-drag orbit · wheel zoom · middle-drag pan · 1/2 object/image-aligned · \
-I intermediate slices (auto, 0, 1, 2, 3) · S shading · T next TF preset · [ ] halve/double the budget · \
-R reset view · P screenshot · Esc/Q quit";
+pub const CONTROLS: &str =
+    "left-drag orbit · wheel or right-drag zoom · middle-drag pan · 1/2 object/image-aligned · \
+I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
+[ ] halve/double the budget · B block outlines · R reset view · P screenshot · Esc/Q quit";
 
 /// One line of a `--script` file.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ScriptCommand {
     /// Degrees about the camera's up axis, then about its right axis.
     Orbit(f64, f64),
+    /// A left-button drag spread over N frames (DX, DY degrees in all), drawn as a drag is.
+    Drag(u32, f64, f64),
     Zoom(f64),
     Mode(Mode),
     Inter(Intermediate),
     Shading(bool),
+    /// Block outlines (the B key).
+    Outlines(bool),
     Budget(u64),
     Resize(u32, u32),
     Wait(u32),
@@ -68,6 +73,9 @@ pub fn parse_script(text: &str, path: &Path) -> Result<Vec<ScriptCommand>, Error
         let command = match words[0] {
             "orbit" => ScriptCommand::Orbit(number_at(1)?, number_at(2)?),
             "zoom" => ScriptCommand::Zoom(number_at(1)?),
+            "drag" => {
+                ScriptCommand::Drag(number_at(1)?.max(1.0) as u32, number_at(2)?, number_at(3)?)
+            }
             "mode" => match words.get(1) {
                 Some(&"object") => ScriptCommand::Mode(Mode::ObjectAligned),
                 Some(&"image") => ScriptCommand::Mode(Mode::ImageAligned),
@@ -80,6 +88,11 @@ pub fn parse_script(text: &str, path: &Path) -> Result<Vec<ScriptCommand>, Error
                 Some(&"on") => ScriptCommand::Shading(true),
                 Some(&"off") => ScriptCommand::Shading(false),
                 _ => return Err(bad("shading on|off")),
+            },
+            "outlines" => match words.get(1) {
+                Some(&"on") => ScriptCommand::Outlines(true),
+                Some(&"off") => ScriptCommand::Outlines(false),
+                _ => return Err(bad("outlines on|off")),
             },
             "budget" => ScriptCommand::Budget(
                 parse_bytes(words.get(1).copied().unwrap_or("")).map_err(|e| bad(&e))?,
@@ -109,6 +122,8 @@ pub struct ViewerConfig {
     pub block_log2: Option<u32>,
     pub validation: bool,
     pub script: Option<Vec<ScriptCommand>>,
+    /// While the user drags, sampling is lowered to hold this frame rate.
+    pub target_fps: f64,
 }
 
 struct Running {
@@ -135,6 +150,16 @@ struct App {
     second: (Instant, u32),
     tf_index: usize,
     budget_violations: u32,
+    /// L is held: dragging moves the light instead of the camera.
+    light_held: bool,
+    /// B: block outlines on.
+    outlines: bool,
+    /// A scripted drag: frames left and degrees per frame.
+    scripted_drag: Option<(u32, f64, f64)>,
+    /// Frame times while dragging (the others are in `frame_ms`).
+    drag_ms: Vec<f64>,
+    /// How much coarser than the scene's step frames are drawn while dragging (≥ 1).
+    coarsen: f64,
 }
 
 impl App {
@@ -184,6 +209,18 @@ impl App {
         let cam = self.view.camera.orbited(basis.up, -yaw);
         let right = cam.basis().right;
         self.view.camera = cam.orbited(right, -pitch);
+    }
+
+    /// Turns the light (a headlight until first moved) about the camera's up and right axes.
+    fn move_light(&mut self, yaw: f64, pitch: f64) {
+        let basis = self.view.camera.basis();
+        let light = self
+            .view
+            .shading
+            .light(self.view.camera.eye, self.view.camera.target);
+        let turn = glam::DQuat::from_axis_angle(basis.up, yaw.to_radians())
+            * glam::DQuat::from_axis_angle(basis.right, pitch.to_radians());
+        self.view.shading.light_dir = Some((turn * light).to_array());
     }
 
     fn zoom(&mut self, factor: f64) {
@@ -256,6 +293,11 @@ impl App {
 
     /// Runs script commands until one needs frames to pass; returns false to quit.
     fn step_script(&mut self) -> Result<bool, Error> {
+        if let Some((left, dx, dy)) = self.scripted_drag {
+            self.orbit(dx, dy);
+            self.scripted_drag = (left > 1).then_some((left - 1, dx, dy));
+            return Ok(true);
+        }
         if self.waiting > 0 {
             self.waiting -= 1;
             return Ok(true);
@@ -264,6 +306,10 @@ impl App {
             match command {
                 ScriptCommand::Orbit(dx, dy) => self.orbit(dx, dy),
                 ScriptCommand::Zoom(f) => self.zoom(f),
+                ScriptCommand::Drag(n, dx, dy) => {
+                    self.scripted_drag = Some((n, dx / n as f64, dy / n as f64));
+                    return Ok(true);
+                }
                 ScriptCommand::Mode(m) => {
                     self.options.mode = m;
                     self.rebuild()?;
@@ -272,6 +318,12 @@ impl App {
                 ScriptCommand::Shading(on) => {
                     self.view.shading.enabled = on;
                     self.rebuild()?;
+                }
+                ScriptCommand::Outlines(on) => {
+                    self.outlines = on;
+                    if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
+                        r.set_outlines(on)?;
+                    }
                 }
                 ScriptCommand::Budget(b) => self.set_budget(b)?,
                 ScriptCommand::Resize(w, h) => {
@@ -296,7 +348,7 @@ impl App {
         if self.config.script.is_some() && !self.step_script()? {
             return Ok(false);
         }
-        let dragging = self.drag.is_some();
+        let dragging = self.drag.is_some() || self.scripted_drag.is_some();
         let Some(running) = self.running.as_mut() else {
             return Ok(true);
         };
@@ -305,19 +357,34 @@ impl App {
         else {
             return Ok(true);
         };
-        // While the user drags, draw fewer slices to hold the frame rate; full quality at rest.
+        // While the user drags, draw fewer slices (no intermediate slices, a longer step, as
+        // coarse as holding --target-fps needs); full quality once the view rests.
         let mut view = self.view.clone();
         if dragging {
             view.inter = Intermediate::Fixed(0);
-            view.step_voxels *= 2.0;
+            view.step_voxels *= self.coarsen;
         }
         let stats = renderer.render(&view)?;
+        if dragging {
+            let budget_ms = 1000.0 / self.config.target_fps.max(1.0);
+            let ms = stats.gpu_ms.unwrap_or(stats.wall_ms);
+            self.coarsen = if ms > budget_ms {
+                (self.coarsen * 1.25).min(8.0)
+            } else {
+                (self.coarsen / 1.1).max(1.0)
+            };
+        }
         let presented = swapchain.present(renderer.target())?;
         let memory = running.gpu.memory_stats();
         if memory.held > memory.budget || memory.allocator_reserved > memory.budget {
             self.budget_violations += 1;
         }
-        self.frame_ms.push(stats.gpu_ms.unwrap_or(stats.wall_ms));
+        let ms = stats.gpu_ms.unwrap_or(stats.wall_ms);
+        if dragging {
+            self.drag_ms.push(ms);
+        } else {
+            self.frame_ms.push(ms);
+        }
         self.second.1 += 1;
         if self.second.0.elapsed().as_secs_f64() >= 1.0 {
             let fps = self.second.1 as f64 / self.second.0.elapsed().as_secs_f64();
@@ -392,6 +459,12 @@ impl App {
                         .as_ref()
                         .map_or(0, |r| r.gpu.memory_stats().budget);
                     self.set_budget(budget.saturating_mul(2))?;
+                }
+                "b" | "B" => {
+                    self.outlines = !self.outlines;
+                    if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
+                        r.set_outlines(self.outlines)?;
+                    }
                 }
                 "r" | "R" => self.view.camera = self.home.camera,
                 "p" | "P" => self.screenshot(Path::new("volslice-screenshot.png"))?,
@@ -482,6 +555,7 @@ impl ApplicationHandler for App {
                 if let Some((button, (px, py))) = self.drag {
                     let (dx, dy) = (x - px, y - py);
                     match button {
+                        MouseButton::Left if self.light_held => self.move_light(dx * 0.4, dy * 0.4),
                         MouseButton::Left => self.orbit(dx * 0.4, dy * 0.4),
                         MouseButton::Right => self.zoom((1.0 + dy * 0.005).max(0.1)),
                         MouseButton::Middle => self.pan(dx, dy),
@@ -520,7 +594,11 @@ impl ApplicationHandler for App {
 #[derive(Clone, Debug)]
 pub struct Summary {
     pub frames: usize,
+    /// At rest (full quality).
     pub median_frame_ms: f64,
+    /// While dragging (lowered sampling); 0 when there was no drag.
+    pub median_drag_ms: f64,
+    pub drag_frames: usize,
     pub peak: u64,
     pub budget: u64,
     pub budget_violations: u32,
@@ -554,6 +632,11 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         second: (Instant::now(), 0),
         tf_index: 0,
         budget_violations: 0,
+        light_held: false,
+        outlines: false,
+        scripted_drag: None,
+        drag_ms: Vec::new(),
+        coarsen: 2.0,
     };
     event_loop
         .run_app(&mut app)
@@ -570,11 +653,16 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
     if let Some(e) = app.error {
         return Err(e);
     }
-    let mut ms = app.frame_ms.clone();
-    ms.sort_by(f64::total_cmp);
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
     Ok(Summary {
-        frames: ms.len(),
-        median_frame_ms: ms.get(ms.len() / 2).copied().unwrap_or(0.0),
+        frames: app.frame_ms.len() + app.drag_ms.len(),
+        median_frame_ms: median(&app.frame_ms),
+        median_drag_ms: median(&app.drag_ms),
+        drag_frames: app.drag_ms.len(),
         peak,
         budget,
         budget_violations: app.budget_violations,

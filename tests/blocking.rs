@@ -572,3 +572,92 @@ fn too_many_block_images_move_to_larger_blocks() {
     drop(gpu);
     assert!(sink.messages().is_empty(), "{:?}", sink.messages());
 }
+
+/// The budget changes in place (the viewer's [ and ]): a re-plan that uploads only what
+/// changed, whose image equals a renderer made at the new budget; a lower budget applies once
+/// what no longer fits is freed, and nothing allocated after passes it.
+#[test]
+fn the_budget_changes_live_without_a_new_renderer() {
+    let volume = synthetic::from_spec("shepp-logan:96").unwrap();
+    let view = view_of(
+        &volume,
+        TransferFunction::preset("phantom").unwrap(),
+        112,
+        [0.4, 1.0, 0.3],
+    );
+    let tight = budget_for(&volume, &view, Mode::ImageAligned, 4, 0.6);
+    let roomy = budget_for(&volume, &view, Mode::ImageAligned, 4, 0.66);
+    with_gpu(tight, |gpu| {
+        let mut r =
+            SliceRenderer::new(gpu, &volume, &view, options(Mode::ImageAligned, Some(4))).unwrap();
+        let before = r.block_summary();
+        let up = r.set_budget(&volume, &view, roomy).unwrap();
+        let raised = r.block_summary();
+        r.render(&view).unwrap();
+        let raised_image = r.read_back(view.background).unwrap();
+        let down = r.set_budget(&volume, &view, tight).unwrap();
+        let stats = gpu.memory_stats();
+        r.render(&view).unwrap();
+        let lowered_image = r.read_back(view.background).unwrap();
+        let after = gpu.memory_stats();
+        println!("levels {:?} → {:?} ({up} uploaded) → back ({down} uploaded); peak after lowering {} ≤ {tight}", before.per_level, raised.per_level, after.peak);
+        let resident: usize = raised.per_level.iter().sum();
+        assert!(
+            up > 0 && up < resident,
+            "raising uploads only the blocks that changed ({up} of {resident})"
+        );
+        assert_eq!(stats.budget, tight);
+        assert!(
+            after.peak <= tight && after.allocator_reserved <= tight,
+            "nothing after the change passes the lower budget"
+        );
+        drop(r);
+        for (budget, image) in [(roomy, raised_image), (tight, lowered_image)] {
+            assert!(gpu.set_budget(budget));
+            let mut fresh =
+                SliceRenderer::new(gpu, &volume, &view, options(Mode::ImageAligned, Some(4)))
+                    .unwrap();
+            fresh.render(&view).unwrap();
+            assert_eq!(
+                max_abs_diff(&fresh.read_back(view.background).unwrap(), &image),
+                0,
+                "re-planned at {budget} differs from fresh"
+            );
+        }
+    });
+}
+
+/// Block outlines (the viewer's B) draw over the slices and go away without a trace.
+#[test]
+fn block_outlines_toggle() {
+    let volume = synthetic::from_spec("marschner-lobb:64").unwrap();
+    let view = view_of(
+        &volume,
+        TransferFunction::preset("ramp").unwrap(),
+        128,
+        [0.6, -0.8, 0.5],
+    );
+    with_gpu(256 << 20, |gpu| {
+        for mode in MODES {
+            let mut r = SliceRenderer::new(gpu, &volume, &view, options(mode, Some(4))).unwrap();
+            r.render(&view).unwrap();
+            let plain = r.read_back(view.background).unwrap();
+            r.set_outlines(true).unwrap();
+            r.render(&view).unwrap();
+            let outlined = r.read_back(view.background).unwrap();
+            r.set_outlines(false).unwrap();
+            r.render(&view).unwrap();
+            let again = r.read_back(view.background).unwrap();
+            let changed = plain
+                .pixels()
+                .zip(outlined.pixels())
+                .filter(|(a, b)| a != b)
+                .count();
+            assert!(
+                changed > 500,
+                "{mode:?}: outlines changed only {changed} pixels"
+            );
+            assert_eq!(max_abs_diff(&plain, &again), 0);
+        }
+    });
+}

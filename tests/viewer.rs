@@ -61,10 +61,15 @@ fn scripted_session_in_a_real_window() {
     let xvfb = start_xvfb();
     let dir = tempfile::tempdir().unwrap();
     let shot = dir.path().join("shot.png");
+    let outlined = dir.path().join("outlined.png");
     let script = dir.path().join("session.txt");
     std::fs::write(
         &script,
-        format!("wait 2\norbit 30 10\nwait 2\nmode object\nwait 2\nbudget 64MiB\nresize 320 240\nwait 3\nscreenshot {}\nquit\n", shot.display()),
+        format!(
+            "wait 2\norbit 30 10\ndrag 4 40 0\nwait 2\nmode object\nwait 2\nbudget 64MiB\nresize 320 240\nwait 3\nscreenshot {}\noutlines on\nwait 1\nscreenshot {}\nquit\n",
+            shot.display(),
+            outlined.display()
+        ),
     )
     .unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
@@ -133,4 +138,15 @@ fn scripted_session_in_a_real_window() {
     let db = volslice::metrics::psnr(&image, &expected);
     println!("viewer screenshot vs headless render of the same view: {db:.2} dB");
     assert!(db >= 40.0, "{db:.2} dB");
+    // B (here `outlines on`) draws the block boxes over the same view.
+    let with_outlines = image::open(&outlined).unwrap().to_rgb8();
+    let changed = with_outlines
+        .pixels()
+        .zip(image.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        changed > 200,
+        "block outlines changed only {changed} pixels"
+    );
 }

@@ -16,8 +16,9 @@ use crate::slicing::{self, Slice};
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
-    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, SetSources,
-    SlicePipeline, SlicePushConstants, SliceShader, SliceVertex, SourceSets,
+    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline,
+    OutlineVertex, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
+    SourceSets,
 };
 use crate::volume::{Volume, VoxelData};
 use glam::DVec3;
@@ -283,6 +284,8 @@ struct BlockFrame {
 /// Field order is drop order: descriptor sets and the pipeline (whose framebuffer names the
 /// target) go first.
 pub struct SliceRenderer {
+    /// Block outlines (B in the viewer): their pipeline, vertices and vertex count.
+    outlines: Option<(OutlinePipeline, GpuBuffer, u32)>,
     frame: Frame,
     sets: SourceSets,
     pipeline: SlicePipeline,
@@ -306,6 +309,8 @@ pub struct SliceRenderer {
     size: [u32; 2],
     shaded: bool,
     max_geometry_bytes: u64,
+    /// A lower budget the next re-plan applies once it has freed what no longer fits.
+    pending_budget: Option<u64>,
     lighting: Option<GpuBuffer>,
     /// The value range the gradient images were made for.
     gradient_range: (f64, f64),
@@ -566,6 +571,7 @@ impl SliceRenderer {
                     &encoding,
                     &fixed_images,
                     options.max_geometry_bytes,
+                    gpu.memory_stats().budget,
                 )?;
                 Some(t)
             }
@@ -608,6 +614,7 @@ impl SliceRenderer {
                     depth: depth_desc.as_ref(),
                 },
                 &mut image_costs,
+                gpu.memory_stats().budget,
             )?
         };
         let planner_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -696,6 +703,7 @@ impl SliceRenderer {
         };
         let sets = pipeline.make_sets(&[], &lut, lighting.as_ref())?;
         let mut renderer = SliceRenderer {
+            outlines: None,
             frame,
             sets,
             pipeline,
@@ -717,6 +725,7 @@ impl SliceRenderer {
             size: [width, height],
             shaded,
             max_geometry_bytes: options.max_geometry_bytes,
+            pending_budget: None,
             lighting,
             gradient_range: view.range,
             plan,
@@ -797,7 +806,9 @@ impl SliceRenderer {
         if let Some(t) = self.tiles.as_mut() {
             // Drop the descriptor sets before any image they name.
             self.sets = self.pipeline.make_sets(&[], &self.lut, None)?;
-            let uploaded = t.make_resident(&self.gpu, &mut self.frame, volume, &self.encoding)?;
+            let pending = self.pending_budget.take();
+            let uploaded =
+                t.make_resident(&self.gpu, &mut self.frame, volume, &self.encoding, pending)?;
             let sources: Vec<SetSources> = t
                 .pairs
                 .iter()
@@ -807,6 +818,9 @@ impl SliceRenderer {
                 })
                 .collect();
             self.sets = self.pipeline.make_sets(&sources, &self.lut, None)?;
+            if self.outlines.is_some() {
+                self.set_outlines(true)?;
+            }
             return Ok(uploaded);
         }
         let grid = self.plan.grid.clone();
@@ -823,6 +837,7 @@ impl SliceRenderer {
         let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
         self.blocks
             .retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
+        self.apply_pending_budget()?;
         let present: HashMap<usize, ()> = self.blocks.iter().map(|b| (b.id, ())).collect();
         let max_images = self
             .gpu
@@ -919,6 +934,108 @@ impl SliceRenderer {
         Ok(uploaded)
     }
 
+    /// Draws every resident block's box after the slices, coloured by level (red coarsest,
+    /// yellow, green full resolution), or stops. The lines' vertex buffer is held under the
+    /// budget like everything else.
+    pub fn set_outlines(&mut self, on: bool) -> Result<(), Error> {
+        self.outlines = None;
+        if !on {
+            return Ok(());
+        }
+        let top = self.plan.grid.log2().max(1) as f32;
+        let mut lines: Vec<OutlineVertex> = Vec::new();
+        let mut boxes: Vec<(DVec3, DVec3, f32)> = self
+            .blocks
+            .iter()
+            .map(|b| (b.lo, b.hi, b.level as f32 / top))
+            .collect();
+        if let Some(t) = &self.tiles {
+            boxes.extend(t.column_boxes(self.spacing, self.extent));
+        }
+        for (lo, hi, t) in boxes {
+            let (r, g) = if t < 0.5 {
+                (1.0, 2.0 * t)
+            } else {
+                (2.0 * (1.0 - t), 1.0)
+            };
+            let corner = |i: usize| {
+                DVec3::new(
+                    if i & 1 == 0 { lo.x } else { hi.x },
+                    if i & 2 == 0 { lo.y } else { hi.y },
+                    if i & 4 == 0 { lo.z } else { hi.z },
+                )
+            };
+            for (a, b) in [
+                (0, 1),
+                (2, 3),
+                (4, 5),
+                (6, 7),
+                (0, 2),
+                (1, 3),
+                (4, 6),
+                (5, 7),
+                (0, 4),
+                (1, 5),
+                (2, 6),
+                (3, 7),
+            ] {
+                for p in [corner(a), corner(b)] {
+                    lines.push([p.x as f32, p.y as f32, p.z as f32, 0.0, r, g, 0.15, 0.4]);
+                }
+            }
+        }
+        let bytes: &[u8] = bytemuck::cast_slice(&lines);
+        let mut buffer = self.gpu.create_buffer(BufferDesc {
+            size: bytes.len().max(32) as u64,
+            usage: BufferUsageFlags::VERTEX_BUFFER,
+            location: BufferLocation::Upload,
+            category: Category::Geometry,
+            name: "block outlines".into(),
+        })?;
+        buffer.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        let pipeline = OutlinePipeline::new(&self.gpu, &self.pipeline)?;
+        self.outlines = Some((pipeline, buffer, lines.len() as u32));
+        Ok(())
+    }
+
+    /// Sets the GPU's budget and re-plans under it, uploading only the blocks whose texels
+    /// change. A larger budget applies at once; a smaller one once the blocks it has no room
+    /// for are freed, before anything new is allocated, so no allocation ever passes it.
+    /// Returns how many blocks (or tile images) were uploaded.
+    pub fn set_budget(
+        &mut self,
+        volume: &Volume,
+        view: &View,
+        budget: u64,
+    ) -> Result<usize, Error> {
+        let current = self.gpu.memory_stats().budget;
+        if budget >= current {
+            self.gpu.set_budget(budget);
+        } else {
+            self.pending_budget = Some(budget);
+        }
+        let result = self.set_transfer_function(volume, view);
+        if let Some(b) = self.pending_budget.take() {
+            // The re-plan failed before it freed anything: the budget stays as it was.
+            let _ = b;
+        }
+        result
+    }
+
+    fn apply_pending_budget(&mut self) -> Result<(), Error> {
+        if let Some(budget) = self.pending_budget.take() {
+            if !self.gpu.set_budget(budget) {
+                let held = self.gpu.memory_stats().held;
+                return Err(Error::BudgetTooSmall {
+                    budget,
+                    minimum: held,
+                    detail: "what stays resident after the re-plan".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// Re-bakes the LUT from `view.tf`, re-plans (blocks empty under the new TF are dropped,
     /// their bytes go to the others) and uploads only the blocks whose texels changed.
     /// Returns how many blocks were uploaded.
@@ -933,6 +1050,9 @@ impl SliceRenderer {
                 lut: &lut_desc,
                 depth: depth_desc.as_ref(),
             };
+            let budget = self
+                .pending_budget
+                .unwrap_or(self.gpu.memory_stats().budget);
             if let Some(t) = self.tiles.as_mut() {
                 t.plan(
                     &self.gpu,
@@ -940,6 +1060,7 @@ impl SliceRenderer {
                     &self.encoding,
                     &images,
                     self.max_geometry_bytes,
+                    budget,
                 )?;
             }
             return self.make_resident(volume);
@@ -965,6 +1086,8 @@ impl SliceRenderer {
                 depth: depth_desc.as_ref(),
             },
             &mut self.image_costs,
+            self.pending_budget
+                .unwrap_or(self.gpu.memory_stats().budget),
         )?;
         self.plan = plan;
         let empty: Vec<bool> = self.plan.levels.iter().map(Option::is_none).collect();
@@ -1220,6 +1343,18 @@ impl SliceRenderer {
             next = end;
             passes += 1;
         }
+        if let Some((outline_pipeline, lines, count)) = &self.outlines {
+            self.frame.begin()?;
+            self.frame.draw_outlines(
+                &self.pipeline,
+                outline_pipeline,
+                lines,
+                *count,
+                &push.view_proj,
+            );
+            cpu += mark.elapsed();
+            self.frame.submit_and_wait()?;
+        }
         let cpu_ms = cpu.as_secs_f64() * 1e3;
         Ok(FrameStats {
             slices: pieces,
@@ -1443,6 +1578,7 @@ fn plan_blocks(
     volume: &Volume,
     images: &FixedImages,
     costs: &mut HashMap<(Role, [usize; 3]), u64>,
+    budget: u64,
 ) -> Result<Plan, Error> {
     let empty = blocking::empty_blocks(ranges, &view.tf, view.range);
     let mut largest_layer = 0u64;
@@ -1481,7 +1617,6 @@ fn plan_blocks(
             .map(|k| costs_ref[k])
             .sum()
     };
-    let budget = gpu.memory_stats().budget;
     blocking::plan(grid, errors, &empty, budget, fixed.clone(), &block_bytes).map_err(|e| {
         let mut detail: Vec<String> = fixed
             .items

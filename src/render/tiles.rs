@@ -131,6 +131,7 @@ impl Tiles {
         encoding: &Encoding,
         images: &FixedImages,
         max_geometry: u64,
+        budget: u64,
     ) -> Result<(), Error> {
         let empty = blocking::empty_blocks(&self.ranges, &view.tf, view.range);
         let top = self.top();
@@ -162,7 +163,6 @@ impl Tiles {
             largest_layer,
             false,
         )?;
-        let budget = gpu.memory_stats().budget;
         let bytes_of = |unit: usize, level: u32| {
             let (axis, column, _) = self.unit_parts(unit);
             self.costs[&self.sets[axis].extent(column, level)]
@@ -267,6 +267,7 @@ impl Tiles {
         frame: &mut Frame,
         volume: &Volume,
         encoding: &Encoding,
+        pending_budget: Option<u64>,
     ) -> Result<usize, Error> {
         let wanted: Vec<(usize, usize, u32, Vec<usize>, Vec<Level>)> = self
             .grouping(&self.levels)
@@ -284,6 +285,16 @@ impl Tiles {
             keep.get(&(g.axis, g.column, g.level, g.layers.as_slice()))
                 .is_some_and(|s| **s == g.signature)
         });
+        if let Some(budget) = pending_budget {
+            if !gpu.set_budget(budget) {
+                let held = gpu.memory_stats().held;
+                return Err(Error::BudgetTooSmall {
+                    budget,
+                    minimum: held,
+                    detail: "what stays resident after the re-plan".into(),
+                });
+            }
+        }
         let present: HashMap<(usize, usize, u32), ()> = self
             .groups
             .iter()
@@ -406,6 +417,55 @@ impl Tiles {
             }
         }
         Ok(uploaded)
+    }
+
+    /// The world box of every column with any resident tile, and its finest level over `top`.
+    pub(super) fn column_boxes(
+        &self,
+        spacing: [f64; 3],
+        extent: [f64; 3],
+    ) -> Vec<(DVec3, DVec3, f32)> {
+        let top = self.top().max(1) as f32;
+        let mut finest: HashMap<(usize, usize), u32> = HashMap::new();
+        for g in &self.groups {
+            let e = finest.entry((g.axis, g.column)).or_insert(0);
+            *e = (*e).max(g.level);
+        }
+        finest
+            .into_iter()
+            .map(|((axis, column), level)| {
+                let plane = &self.sets[axis].plane;
+                let b = plane.index(column);
+                let (o, c, counts) = (plane.origin(b), plane.cells(b), plane.counts());
+                let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+                let world = |a: usize, i: f64| (i + 0.5) * spacing[a] - extent[a] / 2.0;
+                let mut lo = DVec3::ZERO;
+                let mut hi = DVec3::ZERO;
+                lo[axis] = -extent[axis] / 2.0;
+                hi[axis] = extent[axis] / 2.0;
+                lo[u] = if b[0] == 0 {
+                    -extent[u] / 2.0
+                } else {
+                    world(u, o[0] as f64)
+                };
+                hi[u] = if b[0] + 1 == counts[0] {
+                    extent[u] / 2.0
+                } else {
+                    world(u, (o[0] + c[0]) as f64)
+                };
+                lo[v] = if b[1] == 0 {
+                    -extent[v] / 2.0
+                } else {
+                    world(v, o[1] as f64)
+                };
+                hi[v] = if b[1] + 1 == counts[1] {
+                    extent[v] / 2.0
+                } else {
+                    world(v, (o[1] + c[1]) as f64)
+                };
+                (lo, hi, level as f32 / top)
+            })
+            .collect()
     }
 
     pub(super) fn bytes(&self) -> u64 {

@@ -4,7 +4,7 @@
 use super::device::Gpu;
 use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
-use super::pipeline::{SlicePipeline, SlicePushConstants, SourceSets};
+use super::pipeline::{OutlinePipeline, SlicePipeline, SlicePushConstants, SourceSets};
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
@@ -353,6 +353,62 @@ impl Frame {
             };
             // SAFETY: recording with a bound pipeline, set and vertex buffer holding these vertices.
             unsafe { raw.cmd_draw(self.cmd, count, 1, first, 0) };
+        }
+        // SAFETY: recording inside the render pass begun above.
+        unsafe { raw.cmd_end_render_pass(self.cmd) };
+    }
+
+    /// Draws `count` line vertices from `vertices` onto the slice target (kept, blended over).
+    pub fn draw_outlines(
+        &mut self,
+        slices: &SlicePipeline,
+        outlines: &OutlinePipeline,
+        vertices: &GpuBuffer,
+        count: u32,
+        view_proj: &[[f32; 4]; 4],
+    ) {
+        let raw = &self.gpu.raw;
+        let area = vk::Rect2D {
+            offset: vk::Offset2D { x: 0, y: 0 },
+            extent: slices.extent,
+        };
+        let begin = vk::RenderPassBeginInfo::default()
+            .render_pass(slices.render_pass_load)
+            .framebuffer(slices.framebuffer)
+            .render_area(area);
+        // SAFETY: recording; the keep-the-target pass is compatible with the framebuffer.
+        unsafe { raw.cmd_begin_render_pass(self.cmd, &begin, vk::SubpassContents::INLINE) };
+        // SAFETY: recording inside the render pass the pipeline was made for.
+        unsafe {
+            raw.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::GRAPHICS, outlines.pipeline)
+        };
+        let viewport = vk::Viewport {
+            x: 0.0,
+            y: 0.0,
+            width: slices.extent.width as f32,
+            height: slices.extent.height as f32,
+            min_depth: 0.0,
+            max_depth: 1.0,
+        };
+        // SAFETY: recording; dynamic states of the pipeline.
+        unsafe { raw.cmd_set_viewport(self.cmd, 0, &[viewport]) };
+        // SAFETY: as above.
+        unsafe { raw.cmd_set_scissor(self.cmd, 0, &[area]) };
+        // SAFETY: recording; 64 bytes within the layout's vertex push-constant range.
+        unsafe {
+            raw.cmd_push_constants(
+                self.cmd,
+                outlines.layout(),
+                vk::ShaderStageFlags::VERTEX,
+                0,
+                bytemuck::cast_slice(view_proj),
+            )
+        };
+        if count > 0 {
+            // SAFETY: recording; the buffer is alive and holds `count` vertices.
+            unsafe { raw.cmd_bind_vertex_buffers(self.cmd, 0, &[vertices.raw], &[0]) };
+            // SAFETY: recording with a bound pipeline and vertex buffer.
+            unsafe { raw.cmd_draw(self.cmd, count, 1, 0, 0) };
         }
         // SAFETY: recording inside the render pass begun above.
         unsafe { raw.cmd_end_render_pass(self.cmd) };
