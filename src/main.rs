@@ -306,6 +306,24 @@ fn triple<T: std::str::FromStr>(flag: &str, text: &str) -> Result<[T; 3], Error>
     })
 }
 
+fn parse_size(text: &str) -> Result<[u32; 2], Error> {
+    let parts: Vec<u32> = text
+        .split(['x', 'X'])
+        .filter_map(|p| p.trim().parse().ok())
+        .collect();
+    parts
+        .try_into()
+        .map_err(|_| Error::Scene(format!("--size {text}: expected WxH")))
+}
+
+fn parse_mode(text: &str) -> Result<Mode, Error> {
+    match text {
+        "image" | "image-aligned" => Ok(Mode::ImageAligned),
+        "object" | "object-aligned" => Ok(Mode::ObjectAligned),
+        other => Err(Error::Scene(format!("--mode {other}: image or object"))),
+    }
+}
+
 fn raw_layout(args: &VolumeArgs) -> Result<RawLayout, Error> {
     Ok(RawLayout {
         dims: args
@@ -510,13 +528,7 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         });
     }
     if let Some(size) = &args.size {
-        let parts: Vec<u32> = size
-            .split(['x', 'X'])
-            .filter_map(|p| p.trim().parse().ok())
-            .collect();
-        scene.image = parts
-            .try_into()
-            .map_err(|_| Error::Scene(format!("--size {size}: expected WxH")))?;
+        scene.image = parse_size(size)?;
     }
     if let Some(bg) = &args.background {
         scene.background = triple("background", bg)?;
@@ -525,11 +537,7 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         scene.step_voxels = step;
     }
     if let Some(mode) = &args.mode {
-        scene.mode = match mode.as_str() {
-            "image" | "image-aligned" => Mode::ImageAligned,
-            "object" | "object-aligned" => Mode::ObjectAligned,
-            other => return Err(Error::Scene(format!("--mode {other}: image or object"))),
-        };
+        scene.mode = parse_mode(mode)?;
     }
     match args.shading.as_deref() {
         None => {}
@@ -874,11 +882,7 @@ fn side_by_side(panels: &[image::RgbImage]) -> image::RgbImage {
 
 fn run_figure11(args: Figure11Args) -> Result<(), Error> {
     let volume = volume::load(&args.volume, &RawLayout::default())?;
-    let mode = match args.mode.as_str() {
-        "image" => Mode::ImageAligned,
-        "object" => Mode::ObjectAligned,
-        other => return Err(Error::Scene(format!("--mode {other}: image or object"))),
-    };
+    let mode = parse_mode(&args.mode)?;
     let gpu = open_gpu(&args.gpu, None)?;
     let mut panels = Vec::new();
     let mut last = None;
@@ -930,20 +934,10 @@ fn run_view(args: ViewArgs) -> Result<(), Error> {
         scene.tf = parse_tf(tf).map_err(|e| Error::Scene(format!("--tf {e}")))?;
     }
     if let Some(size) = &args.size {
-        let parts: Vec<u32> = size
-            .split(['x', 'X'])
-            .filter_map(|p| p.trim().parse().ok())
-            .collect();
-        scene.image = parts
-            .try_into()
-            .map_err(|_| Error::Scene(format!("--size {size}: expected WxH")))?;
+        scene.image = parse_size(size)?;
     }
     if let Some(mode) = &args.mode {
-        scene.mode = match mode.as_str() {
-            "image" => Mode::ImageAligned,
-            "object" => Mode::ObjectAligned,
-            other => return Err(Error::Scene(format!("--mode {other}: image or object"))),
-        };
+        scene.mode = parse_mode(mode)?;
     }
     let script = match &args.script {
         Some(path) => {

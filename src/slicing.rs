@@ -89,7 +89,24 @@ pub fn image_aligned_in(
     }
 }
 
-fn box_corner(lo: DVec3, hi: DVec3, i: usize) -> DVec3 {
+/// The 12 edges of a box as pairs of `box_corner` indices, each from its lower corner.
+pub const BOX_EDGES: [(usize, usize); 12] = [
+    (0, 1),
+    (2, 3),
+    (4, 5),
+    (6, 7),
+    (0, 2),
+    (1, 3),
+    (4, 6),
+    (5, 7),
+    (0, 4),
+    (1, 5),
+    (2, 6),
+    (3, 7),
+];
+
+/// Corner `i` of the box [lo, hi]: bit 0 picks x, bit 1 y, bit 2 z.
+pub fn box_corner(lo: DVec3, hi: DVec3, i: usize) -> DVec3 {
     DVec3::new(
         if i & 1 == 0 { lo.x } else { hi.x },
         if i & 2 == 0 { lo.y } else { hi.y },
@@ -131,20 +148,7 @@ pub fn cut_box(half: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
 pub fn cut_between(lo: DVec3, hi: DVec3, n: DVec3, offset: f64) -> Vec<DVec3> {
     let corner = |i: usize| box_corner(lo, hi, i);
     let half = (hi - lo) * 0.5;
-    const EDGES: [(usize, usize); 12] = [
-        (0, 1),
-        (2, 3),
-        (4, 5),
-        (6, 7),
-        (0, 2),
-        (1, 3),
-        (4, 6),
-        (5, 7),
-        (0, 4),
-        (1, 5),
-        (2, 6),
-        (3, 7),
-    ];
+    const EDGES: [(usize, usize); 12] = BOX_EDGES;
     let scale = half.length().max(f64::MIN_POSITIVE);
     let mut points: Vec<DVec3> = Vec::with_capacity(6);
     for (a, b) in EDGES {

@@ -29,7 +29,7 @@ fn start_xvfb() -> Xvfb {
         if Path::new(&socket).exists() {
             continue;
         }
-        let child = Command::new(binary)
+        let mut child = Command::new(binary)
             .args([
                 format!(":{number}"),
                 "-screen".into(),

@@ -958,28 +958,11 @@ impl SliceRenderer {
             } else {
                 (2.0 * (1.0 - t), 1.0)
             };
-            let corner = |i: usize| {
-                DVec3::new(
-                    if i & 1 == 0 { lo.x } else { hi.x },
-                    if i & 2 == 0 { lo.y } else { hi.y },
-                    if i & 4 == 0 { lo.z } else { hi.z },
-                )
-            };
-            for (a, b) in [
-                (0, 1),
-                (2, 3),
-                (4, 5),
-                (6, 7),
-                (0, 2),
-                (1, 3),
-                (4, 6),
-                (5, 7),
-                (0, 4),
-                (1, 5),
-                (2, 6),
-                (3, 7),
-            ] {
-                for p in [corner(a), corner(b)] {
+            for (a, b) in slicing::BOX_EDGES {
+                for p in [
+                    slicing::box_corner(lo, hi, a),
+                    slicing::box_corner(lo, hi, b),
+                ] {
                     lines.push([p.x as f32, p.y as f32, p.z as f32, 0.0, r, g, 0.15, 0.4]);
                 }
             }

@@ -434,38 +434,43 @@ impl Tiles {
         finest
             .into_iter()
             .map(|((axis, column), level)| {
-                let plane = &self.sets[axis].plane;
-                let b = plane.index(column);
-                let (o, c, counts) = (plane.origin(b), plane.cells(b), plane.counts());
-                let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
-                let world = |a: usize, i: f64| (i + 0.5) * spacing[a] - extent[a] / 2.0;
-                let mut lo = DVec3::ZERO;
-                let mut hi = DVec3::ZERO;
-                lo[axis] = -extent[axis] / 2.0;
-                hi[axis] = extent[axis] / 2.0;
-                lo[u] = if b[0] == 0 {
-                    -extent[u] / 2.0
-                } else {
-                    world(u, o[0] as f64)
-                };
-                hi[u] = if b[0] + 1 == counts[0] {
-                    extent[u] / 2.0
-                } else {
-                    world(u, (o[0] + c[0]) as f64)
-                };
-                lo[v] = if b[1] == 0 {
-                    -extent[v] / 2.0
-                } else {
-                    world(v, o[1] as f64)
-                };
-                hi[v] = if b[1] + 1 == counts[1] {
-                    extent[v] / 2.0
-                } else {
-                    world(v, (o[1] + c[1]) as f64)
-                };
+                let (lo, hi) = self.column_box(axis, column, spacing, extent);
                 (lo, hi, level as f32 / top)
             })
             .collect()
+    }
+
+    /// The world box of `column` of stack `axis`: the whole volume along the axis; in the plane
+    /// from voxel centre to voxel centre, reaching the box's faces on the volume's edges.
+    fn column_box(
+        &self,
+        axis: usize,
+        column: usize,
+        spacing: [f64; 3],
+        extent: [f64; 3],
+    ) -> (DVec3, DVec3) {
+        let plane = &self.sets[axis].plane;
+        let b = plane.index(column);
+        let (o, c, counts) = (plane.origin(b), plane.cells(b), plane.counts());
+        let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+        let world = |a: usize, i: usize| (i as f64 + 0.5) * spacing[a] - extent[a] / 2.0;
+        let mut lo = DVec3::ZERO;
+        let mut hi = DVec3::ZERO;
+        lo[axis] = -extent[axis] / 2.0;
+        hi[axis] = extent[axis] / 2.0;
+        for (n, a) in [(0, u), (1, v)] {
+            lo[a] = if b[n] == 0 {
+                -extent[a] / 2.0
+            } else {
+                world(a, o[n])
+            };
+            hi[a] = if b[n] + 1 == counts[n] {
+                extent[a] / 2.0
+            } else {
+                world(a, o[n] + c[n])
+            };
+        }
+        (lo, hi)
     }
 
     pub(super) fn bytes(&self) -> u64 {
@@ -524,37 +529,11 @@ impl Tiles {
             ((coordinate(b) - eye[axis]) * direction)
                 .total_cmp(&((coordinate(a) - eye[axis]) * direction))
         });
-        let world = |a: usize, i: f64| (i + 0.5) * spacing[a] - extent[a] / 2.0;
         let mut quads = 0;
         for column in columns {
             let b = plane.index(column);
-            let (o, c, counts) = (plane.origin(b), plane.cells(b), plane.counts());
-            let lo_u = if b[0] == 0 {
-                -extent[u] / 2.0
-            } else {
-                world(u, o[0] as f64)
-            };
-            let hi_u = if b[0] + 1 == counts[0] {
-                extent[u] / 2.0
-            } else {
-                world(u, (o[0] + c[0]) as f64)
-            };
-            let lo_v = if b[1] == 0 {
-                -extent[v] / 2.0
-            } else {
-                world(v, o[1] as f64)
-            };
-            let hi_v = if b[1] + 1 == counts[1] {
-                extent[v] / 2.0
-            } else {
-                world(v, (o[1] + c[1]) as f64)
-            };
-            let mut lo = DVec3::ZERO;
-            let mut hi = DVec3::ZERO;
-            lo[u] = lo_u;
-            lo[v] = lo_v;
-            hi[u] = hi_u;
-            hi[v] = hi_v;
+            let o = plane.origin(b);
+            let (lo, hi) = self.column_box(axis, column, spacing, extent);
             for &n in &positions {
                 let i = (n / k as usize).min(set.layers - 1);
                 let t = (n % k as usize) as f64 / k as f64;
