@@ -1253,6 +1253,16 @@ impl SliceRenderer {
         // As many passes as the vertex buffer needs, in back-to-front order: the first clears
         // the target, the others blend onto it.
         let total_vertices = self.scratch.len() as u64;
+        // Back to front, the target starts as the opaque background: "over" then leaves
+        // C + (1 − A)·background in it, what the window shows and what read_back returns. Front
+        // to back ("under") must start transparent; read_back composites the background then.
+        let clear = match self.compositing {
+            Compositing::BackToFront => {
+                let [r, g, b] = view.background.map(|c| c as f32);
+                [r, g, b, 1.0]
+            }
+            Compositing::FrontToBack => [0.0; 4],
+        };
         let capacity = self.vertices.size() / VERTEX_BYTES;
         let mut gpu_ms: Option<f64> = None;
         let mut fragments: Option<u64> = None;
@@ -1291,6 +1301,7 @@ impl SliceRenderer {
                     &pass,
                     &push,
                     passes == 0,
+                    clear,
                 ),
                 Some((_, marker)) => {
                     // Chunks of about 1/MARKS_PER_FRAME of the frame's vertices, each followed by
@@ -1306,6 +1317,7 @@ impl SliceRenderer {
                             c,
                             &push,
                             passes == 0 && i == 0,
+                            clear,
                         );
                         if !(last_pass && i + 1 == chunks.len()) {
                             self.frame.mark_opaque(marker, &self.target);

@@ -270,7 +270,7 @@ impl Frame {
     }
 
     /// Draws, in order, each (set, first vertex, vertex count) of `draws` from `vertices` into
-    /// the pipeline's target, after clearing it to transparent black (`first_pass`) or onto what the
+    /// the pipeline's target, after clearing it to `clear_colour` (`first_pass`) or onto what the
     /// previous pass left. The target ends in TRANSFER_SRC layout.
     pub fn draw_slices(
         &mut self,
@@ -280,12 +280,13 @@ impl Frame {
         draws: &[(usize, u32, u32)],
         push: &SlicePushConstants,
         first_pass: bool,
+        clear_colour: [f32; 4],
     ) {
         let raw = &self.gpu.raw;
-        // Transparent black, and (with early termination) a mask that rejects nothing.
+        // The caller's colour, and (with early termination) a mask that rejects nothing.
         let clear = [
             vk::ClearValue {
-                color: vk::ClearColorValue { float32: [0.0; 4] },
+                color: vk::ClearColorValue { float32: clear_colour },
             },
             vk::ClearValue {
                 depth_stencil: vk::ClearDepthStencilValue {
