@@ -3,6 +3,7 @@
 //! only `vk` may use `unsafe`, and the CPU modules never touch Vulkan.
 #![deny(unsafe_code)]
 
+pub mod bench;
 pub mod blocking;
 pub mod camera;
 pub mod error;

@@ -44,6 +44,11 @@ enum Command {
     /// slices, S shading, L + drag the light, T TF presets, [ ] halve/double the budget, R reset,
     /// P screenshot, Esc/Q quit.
     View(ViewArgs),
+    /// Benchmark the renderer on the bench scene (512×512, 30°, an orbit of 40 frames about +y,
+    /// TF ramp, step 1): per volume × mode × budget × block size, frame times (median, min, max),
+    /// slices, fragments and their share of the device's ceiling, residency, and PSNR of frame 0
+    /// against the CPU reference.
+    Bench(BenchArgs),
     /// Plan adaptive 2^{3N} blocking without a device and print the analog of the paper's
     /// Table 1 (bytes original, lossless, at the budget, lossless 2^{2N}; RMS error; blocks per
     /// level; planner time). Sizes are data bytes (texels × bytes per voxel); `render` plans
@@ -54,6 +59,42 @@ enum Command {
     /// The paper's Figure 4 experiment: object-aligned slices without (left) and with (right)
     /// intermediate slices, side by side, with each one's PSNR against the CPU reference.
     Figure4(Figure4Args),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Volumes (files or synthetic:NAME:N); default synthetic:marschner-lobb:256.
+    volumes: Vec<String>,
+    /// Frames of the orbit (after one warm-up frame).
+    #[arg(long, default_value_t = 40)]
+    frames: u32,
+    /// Image side in pixels.
+    #[arg(long, default_value_t = 512)]
+    size: u32,
+    /// Modes, comma-separated.
+    #[arg(long, default_value = "object,image")]
+    modes: String,
+    /// Shares of the raw size for the blocks, in percent, comma-separated.
+    #[arg(long, default_value = "100,47,14")]
+    budgets: String,
+    /// Block sides, comma-separated.
+    #[arg(long, default_value = "16,32,64")]
+    block_sizes: String,
+    /// Early termination at this accumulated opacity.
+    #[arg(long)]
+    early_termination: Option<f32>,
+    /// Skip the PSNR of frame 0 against the CPU reference (it costs seconds per volume).
+    #[arg(long)]
+    no_psnr: bool,
+    /// Write the rows as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Write the rows as CSV here.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Vulkan device by index or name substring.
+    #[arg(long)]
+    device: Option<String>,
 }
 
 #[derive(Args)]
@@ -980,6 +1021,119 @@ fn run_view(args: ViewArgs) -> Result<(), Error> {
     Ok(())
 }
 
+fn run_bench(args: BenchArgs) -> Result<(), Error> {
+    let list = |text: &str| {
+        text.split(',')
+            .map(str::trim)
+            .filter(|t| !t.is_empty())
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    let modes = list(&args.modes)
+        .iter()
+        .map(|m| parse_mode(m))
+        .collect::<Result<Vec<_>, _>>()?;
+    let budgets = list(&args.budgets)
+        .iter()
+        .map(|b| {
+            b.parse::<f64>()
+                .map(|p| p / 100.0)
+                .map_err(|_| Error::Scene(format!("--budgets {b}: a percentage")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let block_sizes = list(&args.block_sizes)
+        .iter()
+        .map(|b| match b.parse::<u32>() {
+            Ok(n) if n.is_power_of_two() && (8..=128).contains(&n) => Ok(n),
+            _ => Err(Error::Scene(format!(
+                "--block-sizes {b}: 8, 16, 32, 64 or 128"
+            ))),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let volumes = if args.volumes.is_empty() {
+        vec!["synthetic:marschner-lobb:256".to_string()]
+    } else {
+        args.volumes.clone()
+    };
+    let config = volslice::bench::BenchConfig {
+        volumes,
+        modes,
+        budgets,
+        block_sizes,
+        frames: args.frames.max(1),
+        size: args.size,
+        early_termination: args.early_termination,
+        reference_step: (!args.no_psnr).then_some(0.5),
+        device: args.device.clone(),
+    };
+    let total = (config.volumes.len()
+        * config.modes.len()
+        * config.budgets.len()
+        * config.block_sizes.len()) as u64
+        * config.frames as u64;
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {elapsed} {msg}")
+            .expect("a valid template"),
+    );
+    let rows = volslice::bench::run(&config, &|volume| {
+        bar.set_message(volume.to_string());
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    println!("volume | mode | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB");
+    for r in &rows {
+        if let Some(note) = &r.note {
+            println!(
+                "{} | {} | {:.0} % | {} | {note}",
+                r.volume,
+                r.mode,
+                r.budget_share * 100.0,
+                r.block_size
+            );
+            continue;
+        }
+        let gpu = match (r.gpu_ms_median, r.gpu_ms_min, r.gpu_ms_max) {
+            (Some(m), Some(lo), Some(hi)) => format!("{m:.1} ({lo:.1}–{hi:.1})"),
+            _ => "n/a".into(),
+        };
+        let rate = match (r.fragments_per_s, r.ceiling_fraction) {
+            (Some(f), Some(c)) => format!("{:.0} M ({:.0} %)", f / 1e6, c * 100.0),
+            _ => "n/a".into(),
+        };
+        println!(
+            "{} | {} | {:.0} % | {} | {gpu} | {:.1} | {:.2} | {:.0} | {rate} | {}/{} | {:.2} | {}",
+            r.volume,
+            r.mode,
+            r.budget_share * 100.0,
+            r.block_size,
+            r.wall_ms_median,
+            r.cpu_ms_median,
+            r.slices_median,
+            r.blocks_resident,
+            r.blocks_empty,
+            r.resident_bytes as f64 / (1 << 20) as f64,
+            r.psnr_db.map_or("n/a".into(), |p| format!("{p:.2}"))
+        );
+    }
+    let write = |path: &Path, text: String| {
+        std::fs::write(path, text).map_err(|e| Error::Output {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })
+    };
+    if let Some(path) = &args.json {
+        write(
+            path,
+            serde_json::to_string_pretty(&rows).expect("rows serialise"),
+        )?;
+    }
+    if let Some(path) = &args.csv {
+        write(path, volslice::bench::to_csv(&rows))?;
+    }
+    Ok(())
+}
+
 fn run_info(args: InfoArgs) -> Result<(), Error> {
     let spec = args
         .volume
@@ -1026,6 +1180,7 @@ fn main() -> ExitCode {
         Command::Figure4(args) => run_figure4(args),
         Command::Figure11(args) => run_figure11(args),
         Command::Block(args) => run_block(args),
+        Command::Bench(args) => run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

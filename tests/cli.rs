@@ -246,3 +246,48 @@ fn block_prints_table_1_and_draws_the_plan() {
     assert_eq!(small.status.code(), Some(1));
     assert!(stderr(&small).contains("minimum"), "{}", stderr(&small));
 }
+
+#[test]
+fn bench_sweeps_and_writes_json_and_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("bench.json");
+    let csv = dir.path().join("bench.csv");
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "bench",
+            "synthetic:marschner-lobb:32",
+            "--frames",
+            "3",
+            "--size",
+            "64",
+            "--modes",
+            "image,object",
+            "--budgets",
+            "100,14",
+            "--block-sizes",
+            "16",
+            "--json",
+            json.to_str().unwrap(),
+            "--csv",
+            csv.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 4, "2 modes × 2 budgets × 1 block size");
+    for r in rows {
+        if r["note"].is_null() {
+            assert!(r["wall_ms_median"].as_f64().unwrap() > 0.0);
+            assert!(r["peak"].as_u64().unwrap() <= r["budget_bytes"].as_u64().unwrap());
+            assert!(r["psnr_db"].as_f64().unwrap() > 20.0, "{r}");
+        } else {
+            assert!(r["note"].as_str().unwrap().contains("does not fit"));
+        }
+    }
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("volume,mode,budget_share"));
+    assert_eq!(text.lines().count(), 5);
+}

@@ -286,7 +286,9 @@ impl Frame {
         // The caller's colour, and (with early termination) a mask that rejects nothing.
         let clear = [
             vk::ClearValue {
-                color: vk::ClearColorValue { float32: clear_colour },
+                color: vk::ClearColorValue {
+                    float32: clear_colour,
+                },
             },
             vk::ClearValue {
                 depth_stencil: vk::ClearDepthStencilValue {
