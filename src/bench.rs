@@ -62,6 +62,40 @@ pub struct BenchRow {
     pub note: Option<String>,
 }
 
+impl BenchRow {
+    /// A row naming its configuration, with no figures yet.
+    fn blank(volume: &Volume, mode: Mode, share: f64, budget: u64, block_size: u32) -> BenchRow {
+        BenchRow {
+            volume: volume.label().to_string(),
+            mode: if mode == Mode::ObjectAligned {
+                "object"
+            } else {
+                "image"
+            }
+            .into(),
+            budget_share: share,
+            budget_bytes: budget,
+            block_size,
+            frames: 0,
+            gpu_ms_median: None,
+            gpu_ms_min: None,
+            gpu_ms_max: None,
+            wall_ms_median: 0.0,
+            cpu_ms_median: 0.0,
+            slices_median: 0.0,
+            fragments_median: None,
+            fragments_per_s: None,
+            ceiling_fraction: None,
+            blocks_resident: 0,
+            blocks_empty: 0,
+            resident_bytes: 0,
+            peak: 0,
+            psnr_db: None,
+            note: None,
+        }
+    }
+}
+
 /// The bench issue's scene for `volume`: eye on +z at d = h + h / (0.8·tan 15°), h half the
 /// largest side, looking at the origin with +y up; TF `ramp` over the data's range; step 1.
 pub fn bench_view(volume: &Volume, size: u32) -> View {
@@ -179,36 +213,11 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                     let mut renderer = match SliceRenderer::new(&gpu, &volume, &view, options) {
                         Ok(r) => r,
                         Err(Error::BudgetTooSmall { minimum, .. }) => {
-                            rows.push(BenchRow {
-                                volume: volume.label().to_string(),
-                                mode: if mode == Mode::ObjectAligned {
-                                    "object"
-                                } else {
-                                    "image"
-                                }
-                                .into(),
-                                budget_share: share,
-                                budget_bytes: budget,
-                                block_size,
-                                frames: 0,
-                                gpu_ms_median: None,
-                                gpu_ms_min: None,
-                                gpu_ms_max: None,
-                                wall_ms_median: 0.0,
-                                cpu_ms_median: 0.0,
-                                slices_median: 0.0,
-                                fragments_median: None,
-                                fragments_per_s: None,
-                                ceiling_fraction: None,
-                                blocks_resident: 0,
-                                blocks_empty: 0,
-                                resident_bytes: 0,
-                                peak: 0,
-                                psnr_db: None,
-                                note: Some(format!(
-                                    "does not fit: the coarsest plan needs {minimum} bytes"
-                                )),
-                            });
+                            let mut row = BenchRow::blank(&volume, mode, share, budget, block_size);
+                            row.note = Some(format!(
+                                "does not fit: the coarsest plan needs {minimum} bytes"
+                            ));
+                            rows.push(row);
                             (0..config.frames).for_each(|_| progress(spec));
                             continue;
                         }
@@ -240,16 +249,6 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                         _ => None,
                     };
                     rows.push(BenchRow {
-                        volume: volume.label().to_string(),
-                        mode: if mode == Mode::ObjectAligned {
-                            "object"
-                        } else {
-                            "image"
-                        }
-                        .into(),
-                        budget_share: share,
-                        budget_bytes: budget,
-                        block_size,
                         frames: config.frames,
                         gpu_ms_median: gpu_median,
                         gpu_ms_min: gpu_min,
@@ -265,7 +264,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                         resident_bytes: summary.resident_bytes,
                         peak: stats.peak,
                         psnr_db: truth.as_ref().map(|t| psnr(&first, t)),
-                        note: None,
+                        ..BenchRow::blank(&volume, mode, share, budget, block_size)
                     });
                 }
             }
