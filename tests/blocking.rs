@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{output_dir, shared_data, with_gpu};
+use common::{output_dir, shared_data, u16_volume, with_gpu};
 use glam::DVec3;
 use std::sync::Arc;
 use volslice::camera::Camera;
@@ -77,26 +77,6 @@ fn with_room_for_everything_blocked_renders_equal_unblocked() {
             }
         }
     });
-}
-
-/// A u16 volume from `f`, x fastest.
-fn u16_volume(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> u16) -> Volume {
-    let mut data = Vec::new();
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                data.push(f(i, j, k));
-            }
-        }
-    }
-    Volume::new(
-        "test field",
-        dims,
-        [1.0; 3],
-        VoxelData::U16(data),
-        ScalarType::U16,
-    )
-    .unwrap()
 }
 
 /// Sparse ±1/65535 noise in blocks whose index sum is odd: their error keeps them at full

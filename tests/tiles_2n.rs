@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::with_gpu;
+use common::{u16_volume, with_gpu};
 use glam::DVec3;
 use std::sync::Arc;
 use volslice::camera::Camera;
@@ -14,7 +14,7 @@ use volslice::render::{BlockSummary, RenderOptions, SliceRenderer};
 use volslice::scene::{Mode, Scene, View};
 use volslice::transfer::TransferFunction;
 use volslice::vk::Gpu;
-use volslice::volume::{synthetic, ScalarType, Volume, VoxelData};
+use volslice::volume::{synthetic, Volume};
 
 fn view_of(volume: &Volume, tf: &str, size: u32) -> View {
     let scene = Scene {
@@ -81,25 +81,6 @@ fn with_room_for_everything_tiles_render_as_blocks_do() {
             assert!(db >= 50.0, "{spec}: {db:.2} dB");
         }
     });
-}
-
-fn u16_volume(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> u16) -> Volume {
-    let mut data = Vec::new();
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                data.push(f(i, j, k));
-            }
-        }
-    }
-    Volume::new(
-        "field",
-        dims,
-        [1.0; 3],
-        VoxelData::U16(data),
-        ScalarType::U16,
-    )
-    .unwrap()
 }
 
 #[test]

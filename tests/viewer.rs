@@ -29,7 +29,7 @@ fn start_xvfb() -> Xvfb {
         if Path::new(&socket).exists() {
             continue;
         }
-        let mut child = Command::new(binary)
+        let child = Command::new(binary)
             .args([
                 format!(":{number}"),
                 "-screen".into(),
@@ -42,15 +42,17 @@ fn start_xvfb() -> Xvfb {
             .stderr(Stdio::null())
             .spawn()
             .expect("Xvfb starts");
+        // Guarded at once: if the display never comes up, dropping the guard reaps the process.
+        let guard = Xvfb {
+            child,
+            display: format!(":{number}"),
+        };
         let start = Instant::now();
         while !Path::new(&socket).exists() && start.elapsed() < Duration::from_secs(10) {
             std::thread::sleep(Duration::from_millis(50));
         }
         if Path::new(&socket).exists() {
-            return Xvfb {
-                child,
-                display: format!(":{number}"),
-            };
+            return guard;
         }
     }
     panic!("no free X display between :90 and :109");

@@ -998,10 +998,8 @@ impl SliceRenderer {
             self.pending_budget = Some(budget);
         }
         let result = self.set_transfer_function(volume, view);
-        if let Some(b) = self.pending_budget.take() {
-            // The re-plan failed before it freed anything: the budget stays as it was.
-            let _ = b;
-        }
+        // Still pending only if the re-plan failed before it freed anything: the budget stays.
+        self.pending_budget = None;
         result
     }
 

@@ -88,3 +88,23 @@ pub fn shared_data() -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
     dir.join("manifest.json").exists().then_some(dir)
 }
+
+/// A u16 volume (unit spacing) whose voxel (i, j, k) is `f(i, j, k)`, x fastest.
+pub fn u16_volume(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> u16) -> Volume {
+    let mut data = Vec::with_capacity(dims.iter().product());
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                data.push(f(i, j, k));
+            }
+        }
+    }
+    Volume::new(
+        "test field",
+        dims,
+        [1.0; 3],
+        volslice::volume::VoxelData::U16(data),
+        volslice::volume::ScalarType::U16,
+    )
+    .expect("dims match the data")
+}
