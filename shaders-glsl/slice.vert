@@ -9,10 +9,12 @@ layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec4 in_tex;
 layout(location = 0) out vec3 out_world;
 layout(location = 1) out vec4 out_tex;
+layout(location = 3) out float out_steps;
 
 void main() {
     out_world = in_position;
     out_tex = in_tex;
+    out_steps = ray_steps(in_position);
     gl_Position = pc.view_proj * vec4(in_position, 1.0);
     // Every slice at depth 0.5: with early termination the mark pass writes 0 where a pixel is
     // opaque, and a LESS test rejects later slices there before shading. Geometry behind the

@@ -12,6 +12,7 @@ layout(set = 0, binding = 2) uniform sampler2DArray second_tex;
 layout(location = 0) in vec3 world;
 layout(location = 1) in vec4 tex;
 layout(location = 2) in vec4 slices;
+layout(location = 3) in float steps;
 layout(location = 0) out vec4 out_colour;
 layout(early_fragment_tests) in;
 
@@ -19,5 +20,5 @@ void main() {
     float s0 = texture(first_tex, vec3(tex.xy, slices.x)).r;
     float s1 = slices.z > 0.0 ? texture(second_tex, vec3(tex.zw, slices.y)).r : s0;
     vec4 tf = transfer(mix(s0, s1, slices.z), lut_tex);
-    out_colour = premultiply(tf.rgb, tf.a, world);
+    out_colour = premultiply(tf.rgb, tf.a, steps);
 }

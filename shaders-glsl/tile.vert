@@ -10,11 +10,13 @@ layout(location = 2) in vec4 in_slices;
 layout(location = 0) out vec3 out_world;
 layout(location = 1) out vec4 out_tex;
 layout(location = 2) out vec4 out_slices;
+layout(location = 3) out float out_steps;
 
 void main() {
     out_world = in_position;
     out_tex = in_tex;
     out_slices = in_slices;
+    out_steps = ray_steps(in_position);
     gl_Position = pc.view_proj * vec4(in_position, 1.0);
     gl_Position.z = 0.5 * gl_Position.w;
 }

@@ -9,6 +9,7 @@ use crate::metrics::psnr;
 use crate::reference;
 use crate::render::{RenderOptions, SliceRenderer};
 use crate::scene::{Mode, Scene, View};
+use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::vk::{Gpu, GpuDesc};
 use crate::volume::{self, RawLayout, Volume};
@@ -16,18 +17,52 @@ use glam::DVec3;
 use serde::Serialize;
 use std::sync::Arc;
 
+/// How much of the frame may be skipped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Culling {
+    /// Back to front, every resident block's slices drawn (empty blocks are never resident).
+    None,
+    /// Front to back with early termination: slices behind opaque pixels fail the depth test.
+    EarlyTermination,
+    /// Early termination, and whole blocks behind opaque pixels skipped (occlusion queries).
+    Blocks,
+}
+
+impl Culling {
+    pub fn parse(text: &str) -> Result<Culling, String> {
+        match text {
+            "none" => Ok(Culling::None),
+            "et" => Ok(Culling::EarlyTermination),
+            "blocks" => Ok(Culling::Blocks),
+            _ => Err(format!("'{text}': none, et or blocks")),
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Culling::None => "none",
+            Culling::EarlyTermination => "et",
+            Culling::Blocks => "blocks",
+        }
+    }
+}
+
 /// What to sweep.
 #[derive(Clone, Debug)]
 pub struct BenchConfig {
     pub volumes: Vec<String>,
     pub modes: Vec<Mode>,
+    /// Object-aligned mode's intermediate slices (image-aligned rows take the first only).
+    pub inters: Vec<Intermediate>,
+    pub cullings: Vec<Culling>,
     /// Shares of the raw voxel bytes given to the blocks (the plan's fixed costs come on top).
     pub budgets: Vec<f64>,
     /// Block sides in voxels (8…128).
     pub block_sizes: Vec<u32>,
     pub frames: u32,
     pub size: u32,
-    pub early_termination: Option<f32>,
+    /// The accumulated opacity at which early termination stops a pixel.
+    pub threshold: f32,
     /// Step of the reference ray caster for the PSNR of frame 0; `None` skips it.
     pub reference_step: Option<f64>,
     pub device: Option<String>,
@@ -38,6 +73,9 @@ pub struct BenchConfig {
 pub struct BenchRow {
     pub volume: String,
     pub mode: String,
+    /// `auto` or the count; `-` for image-aligned rows.
+    pub inter: String,
+    pub culling: String,
     pub budget_share: f64,
     pub budget_bytes: u64,
     pub block_size: u32,
@@ -48,6 +86,9 @@ pub struct BenchRow {
     pub wall_ms_median: f64,
     pub cpu_ms_median: f64,
     pub slices_median: f64,
+    /// Blocks whose slices were drawn, and blocks skipped behind opaque pixels (medians).
+    pub blocks_drawn_median: f64,
+    pub blocks_occluded_median: f64,
     pub fragments_median: Option<f64>,
     /// Fragments a second over the renderer's own GPU time.
     pub fragments_per_s: Option<f64>,
@@ -64,18 +105,24 @@ pub struct BenchRow {
 
 impl BenchRow {
     /// A row naming its configuration, with no figures yet.
-    fn blank(volume: &Volume, mode: Mode, share: f64, budget: u64, block_size: u32) -> BenchRow {
+    fn blank(volume: &Volume, key: &RowKey, share: f64, budget: u64) -> BenchRow {
         BenchRow {
             volume: volume.label().to_string(),
-            mode: if mode == Mode::ObjectAligned {
+            mode: if key.mode == Mode::ObjectAligned {
                 "object"
             } else {
                 "image"
             }
             .into(),
+            inter: match (key.mode, key.inter) {
+                (Mode::ImageAligned, _) => "-".into(),
+                (_, Intermediate::Auto) => "auto".into(),
+                (_, Intermediate::Fixed(n)) => n.to_string(),
+            },
+            culling: key.culling.label().into(),
             budget_share: share,
             budget_bytes: budget,
-            block_size,
+            block_size: key.block_size,
             frames: 0,
             gpu_ms_median: None,
             gpu_ms_min: None,
@@ -83,6 +130,8 @@ impl BenchRow {
             wall_ms_median: 0.0,
             cpu_ms_median: 0.0,
             slices_median: 0.0,
+            blocks_drawn_median: 0.0,
+            blocks_occluded_median: 0.0,
             fragments_median: None,
             fragments_per_s: None,
             ceiling_fraction: None,
@@ -94,6 +143,45 @@ impl BenchRow {
             note: None,
         }
     }
+}
+
+/// One configuration but the budget.
+struct RowKey {
+    mode: Mode,
+    inter: Intermediate,
+    culling: Culling,
+    block_size: u32,
+}
+
+/// The configurations of `config` but the budget: image-aligned rows have no intermediate
+/// slices, so they take only the first.
+fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
+    let mut keys = Vec::new();
+    for &mode in &config.modes {
+        let inters = match mode {
+            Mode::ImageAligned => &config.inters[..config.inters.len().min(1)],
+            Mode::ObjectAligned => &config.inters[..],
+        };
+        for &inter in inters {
+            for &culling in &config.cullings {
+                for &block_size in &config.block_sizes {
+                    keys.push(RowKey {
+                        mode,
+                        inter,
+                        culling,
+                        block_size,
+                    });
+                }
+            }
+        }
+    }
+    keys
+}
+
+/// Frames the sweep renders (for a progress bar).
+pub fn total_frames(config: &BenchConfig) -> u64 {
+    (config.volumes.len() * row_keys(config).len() * config.budgets.len()) as u64
+        * config.frames as u64
 }
 
 /// The bench issue's scene for `volume`: eye on +z at d = h + h / (0.8·tan 15°), h half the
@@ -192,81 +280,87 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
         let truth = config
             .reference_step
             .map(|step| reference::render(&volume, &view, step));
-        for &mode in &config.modes {
-            for &block_size in &config.block_sizes {
-                let block_log2 = Some(block_size.trailing_zeros());
-                let options = RenderOptions {
-                    mode,
-                    block_log2,
-                    early_termination: config.early_termination,
-                    ..RenderOptions::default()
-                };
-                // What the plan holds besides the blocks, from a renderer with room for everything.
-                let fixed = {
-                    let gpu = open(u64::MAX / 4)?;
-                    let r = SliceRenderer::new(&gpu, &volume, &view, options)?;
-                    r.block_summary().fixed_bytes
-                };
-                for &share in &config.budgets {
-                    let budget = fixed + (share * volume.bytes() as f64) as u64;
-                    let gpu = open(budget)?;
-                    let mut renderer = match SliceRenderer::new(&gpu, &volume, &view, options) {
-                        Ok(r) => r,
-                        Err(Error::BudgetTooSmall { minimum, .. }) => {
-                            let mut row = BenchRow::blank(&volume, mode, share, budget, block_size);
-                            row.note = Some(format!(
-                                "does not fit: the coarsest plan needs {minimum} bytes"
-                            ));
-                            rows.push(row);
-                            (0..config.frames).for_each(|_| progress(spec));
-                            continue;
-                        }
-                        Err(e) => return Err(e),
-                    };
-                    renderer.render(&view)?;
-                    let first = renderer.read_back(view.background)?;
-                    let (mut gpu_ms, mut wall, mut cpu, mut slices, mut fragments) =
-                        (vec![], vec![], vec![], vec![], vec![]);
-                    for k in 0..config.frames {
-                        let stats = renderer.render(&orbit(&view, k, config.frames))?;
-                        gpu_ms.extend(stats.gpu_ms);
-                        wall.push(stats.wall_ms);
-                        cpu.push(stats.cpu_ms);
-                        slices.push(stats.slices as f64);
-                        fragments.extend(stats.fragments.map(|f| f as f64));
-                        progress(spec);
+        for key in row_keys(config) {
+            let mut view = view.clone();
+            view.inter = key.inter;
+            let early = key.culling != Culling::None;
+            let options = RenderOptions {
+                mode: key.mode,
+                block_log2: Some(key.block_size.trailing_zeros()),
+                early_termination: early.then_some(config.threshold),
+                occlusion_culling: key.culling == Culling::Blocks,
+                ..RenderOptions::default()
+            };
+            // What the plan holds besides the blocks, from a renderer with room for everything.
+            let fixed = {
+                let gpu = open(u64::MAX / 4)?;
+                let r = SliceRenderer::new(&gpu, &volume, &view, options)?;
+                r.block_summary().fixed_bytes
+            };
+            for &share in &config.budgets {
+                let budget = fixed + (share * volume.bytes() as f64) as u64;
+                let gpu = open(budget)?;
+                let mut renderer = match SliceRenderer::new(&gpu, &volume, &view, options) {
+                    Ok(r) => r,
+                    Err(Error::BudgetTooSmall { minimum, .. }) => {
+                        let mut row = BenchRow::blank(&volume, &key, share, budget);
+                        row.note = Some(format!(
+                            "does not fit: the coarsest plan needs {minimum} bytes"
+                        ));
+                        rows.push(row);
+                        (0..config.frames).for_each(|_| progress(spec));
+                        continue;
                     }
-                    let summary = renderer.block_summary();
-                    let stats = gpu.memory_stats();
-                    let (gpu_min, gpu_max) = (
-                        gpu_ms.iter().copied().reduce(f64::min),
-                        gpu_ms.iter().copied().reduce(f64::max),
-                    );
-                    let gpu_median = median(&mut gpu_ms);
-                    let fragments_median = median(&mut fragments);
-                    let fragments_per_s = match (fragments_median, gpu_median) {
-                        (Some(f), Some(ms)) if ms > 0.0 => Some(f / (ms / 1e3)),
-                        _ => None,
-                    };
-                    rows.push(BenchRow {
-                        frames: config.frames,
-                        gpu_ms_median: gpu_median,
-                        gpu_ms_min: gpu_min,
-                        gpu_ms_max: gpu_max,
-                        wall_ms_median: median(&mut wall).unwrap_or(0.0),
-                        cpu_ms_median: median(&mut cpu).unwrap_or(0.0),
-                        slices_median: median(&mut slices).unwrap_or(0.0),
-                        fragments_median,
-                        fragments_per_s,
-                        ceiling_fraction: fragments_per_s.zip(ceiling).map(|(f, c)| f / c),
-                        blocks_resident: summary.per_level.iter().sum(),
-                        blocks_empty: summary.empty,
-                        resident_bytes: summary.resident_bytes,
-                        peak: stats.peak,
-                        psnr_db: truth.as_ref().map(|t| psnr(&first, t)),
-                        ..BenchRow::blank(&volume, mode, share, budget, block_size)
-                    });
+                    Err(e) => return Err(e),
+                };
+                // Frame 0 is also the warm-up.
+                renderer.render(&view)?;
+                let first = renderer.read_back(view.background)?;
+                let mut series: [Vec<f64>; 7] = Default::default();
+                let [gpu_ms, wall, cpu, slices, fragments, drawn, occluded] = &mut series;
+                for k in 0..config.frames {
+                    let stats = renderer.render(&orbit(&view, k, config.frames))?;
+                    gpu_ms.extend(stats.gpu_ms);
+                    wall.push(stats.wall_ms);
+                    cpu.push(stats.cpu_ms);
+                    slices.push(stats.slices as f64);
+                    fragments.extend(stats.fragments.map(|f| f as f64));
+                    drawn.push(stats.blocks_drawn as f64);
+                    occluded.push(stats.blocks_occluded as f64);
+                    progress(spec);
                 }
+                let summary = renderer.block_summary();
+                let stats = gpu.memory_stats();
+                let (gpu_min, gpu_max) = (
+                    gpu_ms.iter().copied().reduce(f64::min),
+                    gpu_ms.iter().copied().reduce(f64::max),
+                );
+                let gpu_median = median(gpu_ms);
+                let fragments_median = median(fragments);
+                let fragments_per_s = match (fragments_median, gpu_median) {
+                    (Some(f), Some(ms)) if ms > 0.0 => Some(f / (ms / 1e3)),
+                    _ => None,
+                };
+                rows.push(BenchRow {
+                    frames: config.frames,
+                    gpu_ms_median: gpu_median,
+                    gpu_ms_min: gpu_min,
+                    gpu_ms_max: gpu_max,
+                    wall_ms_median: median(wall).unwrap_or(0.0),
+                    cpu_ms_median: median(cpu).unwrap_or(0.0),
+                    slices_median: median(slices).unwrap_or(0.0),
+                    blocks_drawn_median: median(drawn).unwrap_or(0.0),
+                    blocks_occluded_median: median(occluded).unwrap_or(0.0),
+                    fragments_median,
+                    fragments_per_s,
+                    ceiling_fraction: fragments_per_s.zip(ceiling).map(|(f, c)| f / c),
+                    blocks_resident: summary.per_level.iter().sum(),
+                    blocks_empty: summary.empty,
+                    resident_bytes: summary.resident_bytes,
+                    peak: stats.peak,
+                    psnr_db: truth.as_ref().map(|t| psnr(&first, t)),
+                    ..BenchRow::blank(&volume, &key, share, budget)
+                });
             }
         }
     }
@@ -276,31 +370,77 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
 /// The rows as CSV, one header line.
 pub fn to_csv(rows: &[BenchRow]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut out = String::from("volume,mode,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,fragments_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
+    let mut out = String::from("volume,mode,inter,culling,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
     for r in rows {
-        out += &format!(
-            "{},{},{},{},{},{},{},{},{},{:.3},{:.3},{:.0},{},{},{},{},{},{},{},{},{}\n",
+        let fields = [
             r.volume.replace(',', ";"),
-            r.mode,
-            r.budget_share,
-            r.budget_bytes,
-            r.block_size,
-            r.frames,
+            r.mode.clone(),
+            r.inter.clone(),
+            r.culling.clone(),
+            r.budget_share.to_string(),
+            r.budget_bytes.to_string(),
+            r.block_size.to_string(),
+            r.frames.to_string(),
             opt(r.gpu_ms_median),
             opt(r.gpu_ms_min),
             opt(r.gpu_ms_max),
-            r.wall_ms_median,
-            r.cpu_ms_median,
-            r.slices_median,
+            format!("{:.3}", r.wall_ms_median),
+            format!("{:.3}", r.cpu_ms_median),
+            format!("{:.0}", r.slices_median),
+            format!("{:.0}", r.blocks_drawn_median),
+            format!("{:.0}", r.blocks_occluded_median),
             opt(r.fragments_median),
             opt(r.fragments_per_s),
             opt(r.ceiling_fraction),
+            r.blocks_resident.to_string(),
+            r.blocks_empty.to_string(),
+            r.resident_bytes.to_string(),
+            r.peak.to_string(),
+            opt(r.psnr_db),
+            r.note.clone().unwrap_or_default().replace(',', ";"),
+        ];
+        out += &fields.join(",");
+        out.push('\n');
+    }
+    out
+}
+
+/// The rows as a table for the terminal.
+pub fn to_table(rows: &[BenchRow]) -> String {
+    let mut out = String::from("volume | mode | inter | culling | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
+    for r in rows {
+        let head = format!(
+            "{} | {} | {} | {} | {:.0} % | {}",
+            r.volume,
+            r.mode,
+            r.inter,
+            r.culling,
+            r.budget_share * 100.0,
+            r.block_size
+        );
+        if let Some(note) = &r.note {
+            out += &format!("{head} | {note}\n");
+            continue;
+        }
+        let gpu = match (r.gpu_ms_median, r.gpu_ms_min, r.gpu_ms_max) {
+            (Some(m), Some(lo), Some(hi)) => format!("{m:.1} ({lo:.1}–{hi:.1})"),
+            _ => "n/a".into(),
+        };
+        let rate = match (r.fragments_per_s, r.ceiling_fraction) {
+            (Some(f), Some(c)) => format!("{:.0} M ({:.0} %)", f / 1e6, c * 100.0),
+            _ => "n/a".into(),
+        };
+        out += &format!(
+            "{head} | {gpu} | {:.1} | {:.2} | {:.0} | {:.0}/{:.0} | {rate} | {}/{} | {:.2} | {}\n",
+            r.wall_ms_median,
+            r.cpu_ms_median,
+            r.slices_median,
+            r.blocks_drawn_median,
+            r.blocks_occluded_median,
             r.blocks_resident,
             r.blocks_empty,
-            r.resident_bytes,
-            r.peak,
-            opt(r.psnr_db),
-            r.note.clone().unwrap_or_default().replace(',', ";")
+            r.resident_bytes as f64 / (1 << 20) as f64,
+            r.psnr_db.map_or("n/a".into(), |p| format!("{p:.2}"))
         );
     }
     out

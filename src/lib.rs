@@ -9,6 +9,7 @@ pub mod camera;
 pub mod error;
 pub mod gradient;
 pub mod metrics;
+pub mod plot;
 pub mod reference;
 pub mod render;
 pub mod residency;

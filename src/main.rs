@@ -80,9 +80,16 @@ struct BenchArgs {
     /// Block sides, comma-separated.
     #[arg(long, default_value = "16,32,64")]
     block_sizes: String,
-    /// Early termination at this accumulated opacity.
-    #[arg(long)]
-    early_termination: Option<f32>,
+    /// Object-aligned mode's intermediate slices, comma-separated (auto or 0..15).
+    #[arg(long, default_value = "auto")]
+    inters: String,
+    /// Culling, comma-separated: none (back to front), et (early termination), blocks (early
+    /// termination and whole blocks behind opaque pixels skipped).
+    #[arg(long, default_value = "none,blocks")]
+    culling: String,
+    /// The accumulated opacity at which early termination stops a pixel.
+    #[arg(long, default_value_t = 0.99)]
+    early_termination: f32,
     /// Skip the PSNR of frame 0 against the CPU reference (it costs seconds per volume).
     #[arg(long)]
     no_psnr: bool,
@@ -92,6 +99,10 @@ struct BenchArgs {
     /// Write the rows as CSV here.
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Draw the rows as a PNG here: Figure 10's analog (block size against frame time and
+    /// resident bytes) and budget against frame time and PSNR.
+    #[arg(long)]
+    plot: Option<PathBuf>,
     /// Vulkan device by index or name substring.
     #[arg(long)]
     device: Option<String>,
@@ -275,9 +286,13 @@ struct RenderArgs {
     #[arg(long)]
     shading: Option<String>,
     /// Early termination at this accumulated opacity (e.g. 0.99): front-to-back compositing
-    /// with a depth mask, so slices behind opaque pixels are not shaded.
+    /// with a depth mask, so slices behind opaque pixels are not shaded, and whole blocks behind
+    /// them are skipped (occlusion queries).
     #[arg(long)]
     early_termination: Option<f32>,
+    /// With --early-termination: draw every block, even those behind opaque pixels.
+    #[arg(long)]
+    no_occlusion_culling: bool,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
     #[arg(long)]
     light: Option<String>,
@@ -461,6 +476,7 @@ fn render_scene(
     output: &Path,
     frames: Option<u32>,
     early_termination: Option<f32>,
+    occlusion_culling: bool,
 ) -> Result<(), Error> {
     let gpu = open_gpu(gpu_args, scene.budget)?;
     let view = scene.view(volume);
@@ -469,6 +485,7 @@ fn render_scene(
         block_log2: gpu_args.block_log2()?,
         blocking_2n: gpu_args.blocking_2n()?,
         early_termination,
+        occlusion_culling,
         ..RenderOptions::default()
     };
     let mut renderer = SliceRenderer::new(&gpu, volume, &view, options)?;
@@ -614,6 +631,7 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         &args.output,
         args.frames,
         args.early_termination,
+        !args.no_occlusion_culling,
     )
 }
 
@@ -625,7 +643,7 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
         ..Scene::default()
     };
     let volume = volume::load(DEMO_VOLUME, &RawLayout::default())?;
-    render_scene(&scene, &volume, &args.gpu, &args.output, args.frames, None)
+    render_scene(&scene, &volume, &args.gpu, &args.output, args.frames, None, true)
 }
 
 fn run_figure4(args: Figure4Args) -> Result<(), Error> {
@@ -1055,23 +1073,39 @@ fn run_bench(args: BenchArgs) -> Result<(), Error> {
     } else {
         args.volumes.clone()
     };
+    let inters = list(&args.inters)
+        .iter()
+        .map(|i| Intermediate::parse(i).map_err(|e| Error::Scene(format!("--inters {e}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let cullings = list(&args.culling)
+        .iter()
+        .map(|c| {
+            volslice::bench::Culling::parse(c).map_err(|e| Error::Scene(format!("--culling {e}")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let threshold = args.early_termination;
+    if !(threshold > 0.0 && threshold <= 1.0) {
+        return Err(Error::Scene(format!(
+            "--early-termination {threshold}: a threshold in (0, 1]"
+        )));
+    }
     let config = volslice::bench::BenchConfig {
         volumes,
         modes,
+        inters,
+        cullings,
         budgets,
         block_sizes,
         frames: args.frames.max(1),
         size: args.size,
-        early_termination: args.early_termination,
+        threshold,
         reference_step: (!args.no_psnr).then_some(0.5),
         device: args.device.clone(),
     };
-    let total = (config.volumes.len()
-        * config.modes.len()
-        * config.budgets.len()
-        * config.block_sizes.len()) as u64
-        * config.frames as u64;
-    let bar = indicatif::ProgressBar::new(total);
+    if args.plot.is_some() {
+        volslice::plot::register_font()?;
+    }
+    let bar = indicatif::ProgressBar::new(volslice::bench::total_frames(&config));
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {elapsed} {msg}")
             .expect("a valid template"),
@@ -1081,41 +1115,7 @@ fn run_bench(args: BenchArgs) -> Result<(), Error> {
         bar.inc(1);
     })?;
     bar.finish_and_clear();
-    println!("volume | mode | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB");
-    for r in &rows {
-        if let Some(note) = &r.note {
-            println!(
-                "{} | {} | {:.0} % | {} | {note}",
-                r.volume,
-                r.mode,
-                r.budget_share * 100.0,
-                r.block_size
-            );
-            continue;
-        }
-        let gpu = match (r.gpu_ms_median, r.gpu_ms_min, r.gpu_ms_max) {
-            (Some(m), Some(lo), Some(hi)) => format!("{m:.1} ({lo:.1}–{hi:.1})"),
-            _ => "n/a".into(),
-        };
-        let rate = match (r.fragments_per_s, r.ceiling_fraction) {
-            (Some(f), Some(c)) => format!("{:.0} M ({:.0} %)", f / 1e6, c * 100.0),
-            _ => "n/a".into(),
-        };
-        println!(
-            "{} | {} | {:.0} % | {} | {gpu} | {:.1} | {:.2} | {:.0} | {rate} | {}/{} | {:.2} | {}",
-            r.volume,
-            r.mode,
-            r.budget_share * 100.0,
-            r.block_size,
-            r.wall_ms_median,
-            r.cpu_ms_median,
-            r.slices_median,
-            r.blocks_resident,
-            r.blocks_empty,
-            r.resident_bytes as f64 / (1 << 20) as f64,
-            r.psnr_db.map_or("n/a".into(), |p| format!("{p:.2}"))
-        );
-    }
+    print!("{}", volslice::bench::to_table(&rows));
     let write = |path: &Path, text: String| {
         std::fs::write(path, text).map_err(|e| Error::Output {
             path: path.display().to_string(),
@@ -1130,6 +1130,10 @@ fn run_bench(args: BenchArgs) -> Result<(), Error> {
     }
     if let Some(path) = &args.csv {
         write(path, volslice::bench::to_csv(&rows))?;
+    }
+    if let Some(path) = &args.plot {
+        volslice::plot::bench_figure(&rows, path)?;
+        eprintln!("wrote {}", path.display());
     }
     Ok(())
 }

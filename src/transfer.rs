@@ -126,6 +126,21 @@ impl TransferFunction {
     }
 }
 
+/// The GPU's LUT: colour, and in place of alpha the optical depth of one step,
+/// tau = −log2(1 − alpha) (alpha capped at 1 − 1e-7), so that a fragment's opacity for `d` steps is
+/// 1 − 2^(−tau·d) without a logarithm per fragment.
+pub fn bake_optical_lut(tf: &TransferFunction, entries: usize) -> Vec<[f32; 4]> {
+    tf.bake_lut(entries)
+        .into_iter()
+        .map(|[r, g, b, a]| [r, g, b, optical_depth(a as f64) as f32])
+        .collect()
+}
+
+/// −log2(1 − a), with a capped at 1 − 1e-7 (an opaque entry stays finite).
+pub fn optical_depth(a: f64) -> f64 {
+    -(1.0 - a.clamp(0.0, 1.0 - 1e-7)).log2()
+}
+
 /// Eq. 4 for a step of `d` smallest-spacing lengths: 1 − (1 − a)^d.
 pub fn corrected_alpha(a: f64, d: f64) -> f64 {
     1.0 - (1.0 - a.clamp(0.0, 1.0)).powf(d)

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 12] = [
+const CPU_MODULES: [&str; 13] = [
     "src/gradient.rs",
     "src/blocking.rs",
     "src/volume",
@@ -14,6 +14,7 @@ const CPU_MODULES: [&str; 12] = [
     "src/reference.rs",
     "src/residency.rs",
     "src/metrics.rs",
+    "src/plot.rs",
     "src/units.rs",
     "src/error.rs",
 ];

@@ -252,6 +252,7 @@ fn bench_sweeps_and_writes_json_and_csv() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("bench.json");
     let csv = dir.path().join("bench.csv");
+    let plot = dir.path().join("bench.png");
     let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
         .args([
             "bench",
@@ -266,10 +267,16 @@ fn bench_sweeps_and_writes_json_and_csv() {
             "100,14",
             "--block-sizes",
             "16",
+            "--inters",
+            "auto,0",
+            "--culling",
+            "none,blocks",
             "--json",
             json.to_str().unwrap(),
             "--csv",
             csv.to_str().unwrap(),
+            "--plot",
+            plot.to_str().unwrap(),
         ])
         .output()
         .unwrap();
@@ -277,9 +284,16 @@ fn bench_sweeps_and_writes_json_and_csv() {
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = rows.as_array().unwrap();
-    assert_eq!(rows.len(), 4, "2 modes × 2 budgets × 1 block size");
+    // Image-aligned: 2 cullings × 2 budgets; object-aligned: also × 2 intermediate settings.
+    assert_eq!(rows.len(), 12, "(1 + 2) × 2 cullings × 2 budgets × 1 block size");
     for r in rows {
+        let culled = r["culling"] == "blocks";
+        assert_eq!(r["culling"], if culled { "blocks" } else { "none" });
+        if !culled {
+            assert_eq!(r["blocks_occluded_median"].as_f64().unwrap(), 0.0);
+        }
         if r["note"].is_null() {
+            assert!(r["blocks_drawn_median"].as_f64().unwrap() > 0.0);
             assert!(r["wall_ms_median"].as_f64().unwrap() > 0.0);
             assert!(r["peak"].as_u64().unwrap() <= r["budget_bytes"].as_u64().unwrap());
             assert!(r["psnr_db"].as_f64().unwrap() > 20.0, "{r}");
@@ -288,6 +302,12 @@ fn bench_sweeps_and_writes_json_and_csv() {
         }
     }
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert!(text.starts_with("volume,mode,budget_share"));
-    assert_eq!(text.lines().count(), 5);
+    assert!(text.starts_with("volume,mode,inter,culling,budget_share"));
+    assert_eq!(text.lines().count(), 13);
+    let figure = image::open(&plot).unwrap();
+    assert_eq!((figure.width(), figure.height()), (1600, 1200));
+    // Something was drawn besides the white background: axes, lines and labels.
+    let rgb = figure.to_rgb8();
+    let inked = rgb.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(inked > 20_000, "only {inked} pixels drawn");
 }

@@ -76,3 +76,89 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
         }
     });
 }
+
+/// Block occlusion culling: with an opaque TF, blocks behind the saturated front are found by
+/// the box queries and never drawn, and the image stays within the early-termination bound of
+/// the plain front-to-back render; with a faint TF nothing saturates, so only blocks off the
+/// image may be culled and the image is exactly the one without culling.
+#[test]
+fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
+    let volume = synthetic::from_spec("marschner-lobb:96").unwrap();
+    let opaque = TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.3, 0.9, 0.6, 0.3, 0.6],
+        [1.0, 1.0, 1.0, 1.0, 0.9],
+    ])
+    .unwrap();
+    let faint = TransferFunction::new(vec![[0.0, 0.2, 0.4, 0.8, 0.0], [1.0, 1.0, 1.0, 1.0, 0.01]])
+        .unwrap();
+    with_gpu(256 << 20, |gpu| {
+        for (name, tf) in [("opaque", opaque), ("faint", faint)] {
+            let scene = Scene {
+                tf,
+                image: [160, 160],
+                step_voxels: 1.0,
+                ..Scene::default()
+            };
+            let mut view = scene.view(&volume);
+            view.camera =
+                Camera::at_magnification(DVec3::new(0.4, -0.8, 0.5), DVec3::Z, 1.0, 1.5, 160, 160);
+            for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+                let plain = RenderOptions {
+                    mode,
+                    block_log2: Some(4),
+                    compositing: Compositing::FrontToBack,
+                    ..RenderOptions::default()
+                };
+                let mut r = SliceRenderer::new(gpu, &volume, &view, plain).unwrap();
+                let full = r.render(&view).unwrap();
+                let expected = r.read_back(view.background).unwrap();
+                drop(r);
+                let mut run = |culling: bool| {
+                    let options = RenderOptions {
+                        early_termination: Some(0.99),
+                        occlusion_culling: culling,
+                        ..plain
+                    };
+                    let mut r = SliceRenderer::new(gpu, &volume, &view, options).unwrap();
+                    let stats = r.render(&view).unwrap();
+                    (stats, r.read_back(view.background).unwrap())
+                };
+                let (unculled, unculled_image) = run(false);
+                let (culled, culled_image) = run(true);
+                let diff = max_abs_diff(&culled_image, &expected);
+                println!(
+                    "{name} {mode:?}: {} blocks drawn, {} occluded in {} waves; {} → {} slices; max difference {diff}/255 ({:.1} dB)",
+                    culled.blocks_drawn,
+                    culled.blocks_occluded,
+                    culled.waves,
+                    full.slices,
+                    culled.slices,
+                    psnr(&culled_image, &expected)
+                );
+                assert_eq!(unculled.blocks_occluded, 0);
+                assert!(culled.waves > 1, "culling must draw in waves");
+                assert_eq!(
+                    culled.blocks_drawn + culled.blocks_occluded,
+                    unculled.blocks_drawn,
+                    "every block is either drawn or occluded"
+                );
+                assert!(diff <= 3, "{name} {mode:?}: culling changed a pixel by {diff}/255");
+                if name == "opaque" {
+                    assert!(
+                        culled.blocks_occluded * 5 >= unculled.blocks_drawn,
+                        "{mode:?}: only {} of {} blocks culled behind an opaque front",
+                        culled.blocks_occluded,
+                        unculled.blocks_drawn
+                    );
+                    assert!(culled.slices < unculled.slices);
+                } else {
+                    // Nothing saturates: the only blocks culled are those whose boxes fall
+                    // outside the image, so the image is exactly the unculled one.
+                    assert!(culled.blocks_occluded * 20 <= unculled.blocks_drawn);
+                    assert_eq!(max_abs_diff(&culled_image, &unculled_image), 0);
+                }
+            }
+        }
+    });
+}

@@ -12,6 +12,7 @@ layout(set = 0, binding = 2) uniform sampler3D gradient_tex;
 
 layout(location = 0) in vec3 world;
 layout(location = 1) in vec4 tex;
+layout(location = 3) in float steps;
 layout(location = 0) out vec4 out_colour;
 // No discard and no depth write: depth tests can run before shading.
 layout(early_fragment_tests) in;
@@ -21,5 +22,5 @@ void main() {
 #ifdef SHADED
     tf.rgb = shade(tf.rgb, texture(gradient_tex, tex.xyz), world);
 #endif
-    out_colour = premultiply(tf.rgb, tf.a, world);
+    out_colour = premultiply(tf.rgb, tf.a, steps);
 }

@@ -7,17 +7,24 @@ layout(push_constant) uniform SlicePush {
     vec4 value_map;    // v = clamp(raw * x + y, 0, 1); LUT coordinate = v * z + w
 } pc;
 
-// Post-classification through the LUT, with the opacity corrected (eq. 4) for this fragment's
-// own distance between slices: they are step_axis.w apart along step_axis, so step_axis.w over
-// cos(theta) apart along the ray. Returns premultiplied colour for the blend (eq. 6-7).
+// Post-classification through the LUT: colour, and in w the optical depth of one smallest
+// voxel spacing, tau = -log2(1 - alpha) (baked on the CPU, so no logarithm per fragment).
 vec4 transfer(float raw, sampler1D lut) {
     float v = clamp(raw * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
     return texture(lut, v * pc.value_map.z + pc.value_map.w);
 }
 
-vec4 premultiply(vec3 rgb, float a, vec3 world) {
+// How many smallest voxel spacings the ray covers between this slice and the next at `world`:
+// the slices are step_axis.w apart along step_axis, so step_axis.w over cos(theta) along the
+// ray. Computed per vertex: it varies slowly over a block's slice.
+float ray_steps(vec3 world) {
     vec3 ray = normalize(world - pc.eye.xyz);
-    float steps = pc.step_axis.w / max(abs(dot(ray, pc.step_axis.xyz)), 1e-3);
-    float alpha = 1.0 - exp2(steps * log2(max(1.0 - a, 1e-7)));
+    return pc.step_axis.w / max(abs(dot(ray, pc.step_axis.xyz)), 1e-3);
+}
+
+// Eq. 4 for this fragment's distance between slices, 1 - (1 - alpha)^steps = 1 - 2^(-tau steps),
+// and premultiplied colour for the blend (eq. 6-7).
+vec4 premultiply(vec3 rgb, float tau, float steps) {
+    float alpha = 1.0 - exp2(-tau * steps);
     return vec4(rgb * alpha, alpha);
 }

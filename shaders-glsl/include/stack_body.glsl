@@ -14,6 +14,7 @@ layout(set = 0, binding = 2) uniform sampler2DArray gradient_tex;
 
 layout(location = 0) in vec3 world;
 layout(location = 1) in vec4 tex;
+layout(location = 3) in float steps;
 layout(location = 0) out vec4 out_colour;
 // No discard and no depth write: depth tests can run before shading.
 layout(early_fragment_tests) in;
@@ -32,5 +33,5 @@ void main() {
     vec4 g1 = t > 0.0 ? texture(gradient_tex, vec3(uv, base + 1.0)) : g0;
     tf.rgb = shade(tf.rgb, mix(g0, g1, t), world);
 #endif
-    out_colour = premultiply(tf.rgb, tf.a, world);
+    out_colour = premultiply(tf.rgb, tf.a, steps);
 }

@@ -16,7 +16,7 @@ use crate::slicing::{self, Slice};
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
-    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline,
+    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline, BoxQueries, BOX_BYTES,
     OutlineVertex, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
     SourceSets,
 };
@@ -64,6 +64,11 @@ pub struct RenderOptions {
     /// mask, so that later slices there fail the early depth test and are never shaded.
     /// Implies front-to-back compositing.
     pub early_termination: Option<f32>,
+    /// With early termination: skip whole blocks that lie behind opaque pixels. Blocks are drawn
+    /// front to back in waves; after each wave the mask is marked and the next wave's block
+    /// boxes are tested against it with occlusion queries, and a block none of whose box's
+    /// samples pass is not drawn.
+    pub occlusion_culling: bool,
     /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut into
     /// tiles with levels of their own, instead of 3D blocks (`--blocking 2n`).
     pub blocking_2n: bool,
@@ -78,6 +83,7 @@ impl Default for RenderOptions {
             decimate: true,
             max_geometry_bytes: MAX_GEOMETRY,
             early_termination: None,
+            occlusion_culling: true,
             blocking_2n: false,
         }
     }
@@ -97,6 +103,10 @@ pub struct FrameStats {
     pub passes: usize,
     /// Blocks drawn (resident and in front of the near plane).
     pub blocks_drawn: usize,
+    /// Blocks not drawn because the occlusion queries found them behind opaque pixels.
+    pub blocks_occluded: usize,
+    /// Submissions the frame took for occlusion culling (waves of blocks).
+    pub waves: usize,
     /// Device time between the frame's first and last command, where timestamps exist.
     pub gpu_ms: Option<f64>,
     /// Fragment-shader invocations of the frame (slices and mark passes), where the device has
@@ -293,6 +303,8 @@ pub struct SliceRenderer {
     tiles: Option<tiles::Tiles>,
     /// Early termination: the depth mask and the pass that marks it.
     early: Option<(GpuImage, MarkPass)>,
+    /// Occlusion culling: every block's world box (by block id), the queries' instance data.
+    boxes: Option<GpuBuffer>,
     vertices: GpuBuffer,
     blocks: Vec<ResidentBlock>,
     target: GpuImage,
@@ -428,10 +440,29 @@ struct FixedImages<'a> {
     lut: &'a ImageDesc,
     /// The early-termination depth mask.
     depth: Option<&'a ImageDesc>,
+    /// Occlusion culling: blocks whose boxes the query instance buffer holds (0: none).
+    boxes: usize,
 }
 
-/// Mark passes per frame with early termination: each costs about one full-screen slice.
+/// Mark passes per frame with early termination: each costs about one slice over the volume's
+/// footprint on screen.
 const MARKS_PER_FRAME: u64 = 16;
+/// Occlusion culling draws the blocks in this many waves (one submission each): more waves cull
+/// more finely and wait on the device more often.
+const CULL_WAVES: usize = 8;
+/// Block boxes for the occlusion queries are grown by this share of a block's side, so that
+/// rounding never lets a slice cover a pixel its box does not.
+const BOX_MARGIN: f64 = 1e-3;
+
+fn boxes_desc(blocks: usize) -> BufferDesc {
+    BufferDesc {
+        size: (blocks.max(1) as u64) * BOX_BYTES,
+        usage: BufferUsageFlags::VERTEX_BUFFER,
+        location: BufferLocation::Upload,
+        category: Category::Geometry,
+        name: "block boxes".into(),
+    }
+}
 
 /// The lighting uniform buffer: light direction and the four terms (shading.glsl).
 const LIGHTING_BYTES: u64 = 32;
@@ -556,10 +587,15 @@ impl SliceRenderer {
 
         let started = Instant::now();
         let shaded = view.shading.enabled;
+        let culling = options.early_termination.is_some()
+            && options.occlusion_culling
+            && !options.blocking_2n;
+        let box_count = if culling { grid.len() } else { 0 };
         let fixed_images = FixedImages {
             target: &target_desc,
             lut: &lut_desc,
             depth: depth_desc.as_ref(),
+            boxes: 0,
         };
         let tiles = match options.blocking_2n {
             true => {
@@ -612,6 +648,7 @@ impl SliceRenderer {
                     target: &target_desc,
                     lut: &lut_desc,
                     depth: depth_desc.as_ref(),
+                    boxes: box_count,
                 },
                 &mut image_costs,
                 gpu.memory_stats().budget,
@@ -696,10 +733,32 @@ impl SliceRenderer {
         )?;
         let early = match (depth, options.early_termination) {
             (Some(depth), Some(threshold)) => {
-                let mark = MarkPass::new(gpu, &target, &depth, threshold)?;
+                let queries = if culling {
+                    grid.len().div_ceil(CULL_WAVES) as u32 + 1
+                } else {
+                    0
+                };
+                let mark = MarkPass::new(gpu, &target, &depth, threshold, queries)?;
                 Some((depth, mark))
             }
             _ => None,
+        };
+        let boxes = if culling {
+            let mut buffer = gpu.create_buffer(boxes_desc(grid.len()))?;
+            let (spacing, extent) = (volume.spacing(), volume.extent());
+            let corners: Vec<f32> = (0..grid.len())
+                .flat_map(|id| {
+                    let (lo, hi) = block_box(&grid, grid.index(id), spacing, extent);
+                    let margin = (hi - lo) * BOX_MARGIN;
+                    let (lo, hi) = (lo - margin, hi + margin);
+                    [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z].map(|c| c as f32)
+                })
+                .collect();
+            let bytes: &[u8] = bytemuck::cast_slice(&corners);
+            buffer.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+            Some(buffer)
+        } else {
+            None
         };
         let sets = pipeline.make_sets(&[], &lut, lighting.as_ref())?;
         let mut renderer = SliceRenderer {
@@ -708,6 +767,7 @@ impl SliceRenderer {
             sets,
             pipeline,
             early,
+            boxes,
             vertices,
             blocks: Vec::new(),
             tiles,
@@ -1030,6 +1090,7 @@ impl SliceRenderer {
                 target: &target_desc,
                 lut: &lut_desc,
                 depth: depth_desc.as_ref(),
+                boxes: 0,
             };
             let budget = self
                 .pending_budget
@@ -1065,6 +1126,7 @@ impl SliceRenderer {
                 target: &target_desc,
                 lut: &lut_desc,
                 depth: depth_desc.as_ref(),
+                boxes: self.boxes.as_ref().map_or(0, |_| grid.len()),
             },
             &mut self.image_costs,
             self.pending_budget
@@ -1124,10 +1186,9 @@ impl SliceRenderer {
                 )
             }
         };
-        // Back to front over blocks, and within each block.
+        // Back to front over blocks, and within each block; reversed for front to back.
         let eye_index: [f64; 3] =
             std::array::from_fn(|a| (cam.eye[a] + self.extent[a] / 2.0) / self.spacing[a] - 0.5);
-        let mut order: Vec<usize> = (0..self.blocks.len()).collect();
         let mut ids: Vec<usize> = self.blocks.iter().map(|b| b.id).collect();
         blocking::back_to_front(&grid, &mut ids, eye_index);
         let position: HashMap<usize, usize> = self
@@ -1136,87 +1197,24 @@ impl SliceRenderer {
             .enumerate()
             .map(|(i, b)| (b.id, i))
             .collect();
-        order.clear();
-        order.extend(ids.iter().map(|id| position[id]));
+        let mut order: Vec<usize> = ids.iter().map(|id| position[id]).collect();
         if self.compositing == Compositing::FrontToBack {
             order.reverse();
         }
-        let near_limit = basis.forward.dot(cam.eye) + 1e-6 * radius;
-        let images_per_block = if self.mode == Mode::ObjectAligned {
-            3
-        } else {
-            1
+        let setup = SliceSetup {
+            axis,
+            subdivision,
+            forward: basis.forward,
+            eye: cam.eye,
+            step,
+            near_limit: basis.forward.dot(cam.eye) + 1e-6 * radius,
         };
-        self.scratch.clear();
-        let mut draws = Vec::with_capacity(order.len());
-        let mut pieces = 0;
-        if let (Some(t), Some(axis)) = (&self.tiles, axis) {
-            pieces = t.geometry(
-                axis,
-                subdivision,
-                self.spacing,
-                self.extent,
-                cam.eye,
-                basis.forward,
-                &mut self.scratch,
-                &mut draws,
-            );
-            if self.compositing == Compositing::FrontToBack {
-                reverse_draws(&mut self.scratch, &mut draws);
-            }
-        }
-        for &index in &order {
-            let block = &self.blocks[index];
-            let b = grid.index(block.id);
-            self.slices.clear();
-            match axis {
-                None => slicing::image_aligned_in(
-                    block.lo,
-                    block.hi,
-                    basis.forward,
-                    step,
-                    near_limit,
-                    &mut self.slices,
-                ),
-                Some(axis) => object_slices(
-                    &grid,
-                    b,
-                    block,
-                    axis,
-                    subdivision,
-                    self.dims,
-                    self.spacing,
-                    self.extent,
-                    cam.eye,
-                    basis.forward,
-                    &mut self.slices,
-                ),
-            }
-            if self.compositing == Compositing::FrontToBack {
-                self.slices.reverse();
-            }
-            if self.slices.is_empty() {
-                continue;
-            }
-            pieces += self.slices.len();
-            let frame = BlockFrame {
-                origin: grid.origin(b).map(|o| o as f64),
-                step: grid.step(block.level) as f64,
-                extent: grid.extent(b, block.level).map(|e| e as f64),
-            };
-            let first = self.scratch.len() as u32;
-            let (spacing, extent) = (self.spacing, self.extent);
-            slicing::triangulate(&self.slices, &mut self.scratch, |p, _| {
-                block_vertex(p, &frame, spacing, extent, axis)
-            });
-            let count = self.scratch.len() as u32 - first;
-            draws.push((index * images_per_block + axis.unwrap_or(0), first, count));
-        }
 
         let (lo, hi) = view.range;
         let span = hi - lo;
+        let view_proj = cam.view_projection(radius);
         let push = SlicePushConstants {
-            view_proj: cam.view_projection(radius).to_cols_array_2d(),
+            view_proj: view_proj.to_cols_array_2d(),
             eye: cam
                 .eye
                 .as_vec3()
@@ -1248,9 +1246,6 @@ impl SliceRenderer {
                 .mapped_mut()
                 .copy_from_slice(bytemuck::cast_slice(&values));
         }
-        // As many passes as the vertex buffer needs, in back-to-front order: the first clears
-        // the target, the others blend onto it.
-        let total_vertices = self.scratch.len() as u64;
         // Back to front, the target starts as the opaque background: "over" then leaves
         // C + (1 − A)·background in it, what the window shows and what read_back returns. Front
         // to back ("under") must start transparent; read_back composites the background then.
@@ -1261,81 +1256,102 @@ impl SliceRenderer {
             }
             Compositing::FrontToBack => [0.0; 4],
         };
-        let capacity = self.vertices.size() / VERTEX_BYTES;
-        let mut gpu_ms: Option<f64> = None;
-        let mut fragments: Option<u64> = None;
-        // CPU time: everything but waiting for the device.
-        let mut cpu = std::time::Duration::ZERO;
-        let mut mark = start;
-        let mut next = 0;
-        let mut passes = 0;
-        while next < draws.len() || passes == 0 {
-            let base = draws.get(next).map_or(0, |d| d.1);
-            let mut end = next;
-            while end < draws.len() && (draws[end].1 + draws[end].2 - base) as u64 <= capacity {
-                end += 1;
+        let mut totals = PassTotals {
+            gpu_ms: None,
+            fragments: None,
+            cpu: std::time::Duration::ZERO,
+            mark: start,
+            passes: 0,
+            vertices: 0,
+            scissor: volume_scissor(&view_proj, self.extent, self.size),
+        };
+
+        self.scratch.clear();
+        let mut draws = Vec::with_capacity(order.len());
+        let mut pieces = 0;
+        if let (Some(t), Some(axis)) = (&self.tiles, axis) {
+            pieces = t.geometry(
+                axis,
+                subdivision,
+                self.spacing,
+                self.extent,
+                cam.eye,
+                basis.forward,
+                &mut self.scratch,
+                &mut draws,
+            );
+            if self.compositing == Compositing::FrontToBack {
+                reverse_draws(&mut self.scratch, &mut draws);
             }
-            if end == next && next < draws.len() {
-                return Err(Error::Scene(format!(
-                    "one block's {} slice vertices exceed the vertex buffer of {capacity} (a finer step than the renderer was made for?)",
-                    draws[next].2
-                )));
-            }
-            let count = draws[next..end].iter().map(|d| d.2).sum::<u32>() as usize;
-            let bytes: &[u8] =
-                bytemuck::cast_slice(&self.scratch[base as usize..base as usize + count]);
-            self.vertices.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-            let pass: Vec<(usize, u32, u32)> = draws[next..end]
-                .iter()
-                .map(|&(set, first, n)| (set, first - base, n))
-                .collect();
-            self.frame.begin()?;
-            self.frame.begin_timing();
-            match &self.early {
-                None => self.frame.draw_slices(
-                    &self.pipeline,
-                    &self.sets,
-                    &self.vertices,
-                    &pass,
-                    &push,
-                    passes == 0,
-                    clear,
-                ),
-                Some((_, marker)) => {
-                    // Chunks of about 1/MARKS_PER_FRAME of the frame's vertices, each followed by
-                    // a mark pass (except the frame's last).
-                    let chunk = (total_vertices / MARKS_PER_FRAME).max(3 * 64) / 3 * 3;
-                    let chunks = split_draws(&pass, chunk as u32);
-                    let last_pass = end == draws.len();
-                    for (i, c) in chunks.iter().enumerate() {
-                        self.frame.draw_slices(
-                            &self.pipeline,
-                            &self.sets,
-                            &self.vertices,
-                            c,
-                            &push,
-                            passes == 0 && i == 0,
-                            clear,
-                        );
-                        if !(last_pass && i + 1 == chunks.len()) {
-                            self.frame.mark_opaque(marker, &self.target);
-                        }
-                    }
-                }
-            }
-            self.frame.end_timing();
-            cpu += mark.elapsed();
-            let timing = self.frame.submit_and_wait()?;
-            mark = Instant::now();
-            if let Some(ms) = timing.gpu_ms {
-                gpu_ms = Some(gpu_ms.unwrap_or(0.0) + ms);
-            }
-            if let Some(n) = timing.fragments {
-                fragments = Some(fragments.unwrap_or(0) + n);
-            }
-            next = end;
-            passes += 1;
         }
+        // Occlusion culling draws the blocks in waves, each ending with a mark and the next
+        // wave's box queries; without it the whole frame is one wave.
+        let culling = self.boxes.is_some() && self.tiles.is_none() && !order.is_empty();
+        let waves: Vec<&[usize]> = if culling {
+            order
+                .chunks(order.len().div_ceil(CULL_WAVES).max(1))
+                .collect()
+        } else {
+            vec![&order[..]]
+        };
+        let marks_per_wave = MARKS_PER_FRAME.div_ceil(waves.len() as u64);
+        let mut visible: Option<Vec<bool>> = None;
+        let (mut blocks_drawn, mut blocks_occluded) = (0, 0);
+        for (w, wave) in waves.iter().enumerate() {
+            let drawn: Vec<usize> = match visible.take() {
+                None => wave.to_vec(),
+                Some(v) => wave
+                    .iter()
+                    .zip(v)
+                    .filter_map(|(&i, seen)| seen.then_some(i))
+                    .collect(),
+            };
+            blocks_occluded += wave.len() - drawn.len();
+            if w > 0 {
+                self.scratch.clear();
+                draws.clear();
+            }
+            pieces += self.block_geometry(&grid, &setup, &drawn, &mut draws);
+            blocks_drawn += draws.len();
+            let next: Vec<u32> = waves
+                .get(w + 1)
+                .map(|n| n.iter().map(|&i| self.blocks[i].id as u32).collect())
+                .unwrap_or_default();
+            let queries = (!next.is_empty()).then(|| {
+                (
+                    self.boxes.as_ref().expect("culling has boxes"),
+                    next.as_slice(),
+                )
+            });
+            let wave_vertices = self.scratch.len() as u64;
+            let chunk = (wave_vertices / marks_per_wave).max(3 * 64) / 3 * 3;
+            let tail = queries.map(|(boxes, instances)| BoxQueries {
+                boxes,
+                instances,
+                view_proj: &push.view_proj,
+            });
+            Self::draw_passes(
+                &mut self.frame,
+                &mut self.vertices,
+                &self.pipeline,
+                &self.sets,
+                self.early.as_ref().map(|(_, m)| m),
+                &self.target,
+                &self.scratch,
+                &draws,
+                &push,
+                clear,
+                chunk as u32,
+                tail.as_ref(),
+                &mut totals,
+            )?;
+            if !next.is_empty() {
+                let (_, marker) = self.early.as_ref().expect("culling has a mask");
+                visible = Some(marker.visible(next.len())?);
+            }
+        }
+        let mut cpu = totals.cpu;
+        let mark = totals.mark;
         if let Some((outline_pipeline, lines, count)) = &self.outlines {
             self.frame.begin()?;
             self.frame.draw_outlines(
@@ -1353,14 +1369,175 @@ impl SliceRenderer {
             slices: pieces,
             axis,
             subdivision,
-            vertices: self.scratch.len() as u32,
-            blocks_drawn: draws.len(),
-            gpu_ms,
-            fragments,
+            vertices: totals.vertices,
+            blocks_drawn,
+            blocks_occluded,
+            waves: if culling { waves.len() } else { 0 },
+            gpu_ms: totals.gpu_ms,
+            fragments: totals.fragments,
             cpu_ms,
-            passes,
+            passes: totals.passes,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
         })
+    }
+
+    /// Cuts the slices of the blocks `indices` (into `self.blocks`, in drawing order) into
+    /// `self.scratch` and appends one draw per block that has any. Returns the slice pieces.
+    fn block_geometry(
+        &mut self,
+        grid: &BlockGrid,
+        setup: &SliceSetup,
+        indices: &[usize],
+        draws: &mut Vec<(usize, u32, u32)>,
+    ) -> usize {
+        let images_per_block = if self.mode == Mode::ObjectAligned {
+            3
+        } else {
+            1
+        };
+        let mut pieces = 0;
+        for &index in indices {
+            let block = &self.blocks[index];
+            let b = grid.index(block.id);
+            self.slices.clear();
+            match setup.axis {
+                None => slicing::image_aligned_in(
+                    block.lo,
+                    block.hi,
+                    setup.forward,
+                    setup.step,
+                    setup.near_limit,
+                    &mut self.slices,
+                ),
+                Some(axis) => object_slices(
+                    grid,
+                    b,
+                    block,
+                    axis,
+                    setup.subdivision,
+                    self.dims,
+                    self.spacing,
+                    self.extent,
+                    setup.eye,
+                    setup.forward,
+                    &mut self.slices,
+                ),
+            }
+            if self.compositing == Compositing::FrontToBack {
+                self.slices.reverse();
+            }
+            if self.slices.is_empty() {
+                continue;
+            }
+            pieces += self.slices.len();
+            let frame = BlockFrame {
+                origin: grid.origin(b).map(|o| o as f64),
+                step: grid.step(block.level) as f64,
+                extent: grid.extent(b, block.level).map(|e| e as f64),
+            };
+            let first = self.scratch.len() as u32;
+            let (spacing, extent, axis) = (self.spacing, self.extent, setup.axis);
+            slicing::triangulate(&self.slices, &mut self.scratch, |p, _| {
+                block_vertex(p, &frame, spacing, extent, axis)
+            });
+            let count = self.scratch.len() as u32 - first;
+            draws.push((index * images_per_block + axis.unwrap_or(0), first, count));
+        }
+        pieces
+    }
+
+    /// Draws `draws` (whose vertices are in `scratch`) in as many submissions as the vertex
+    /// buffer needs. The frame's first pass clears the target. With a mark pass, a mark follows
+    /// every `chunk` vertices but the last, and `tail` (a mark and the next wave's box queries)
+    /// follows the last.
+    #[allow(clippy::too_many_arguments)] // the renderer's fields, borrowed apart
+    fn draw_passes(
+        frame: &mut Frame,
+        vertices: &mut GpuBuffer,
+        pipeline: &SlicePipeline,
+        sets: &SourceSets,
+        marker: Option<&MarkPass>,
+        target: &GpuImage,
+        scratch: &[SliceVertex],
+        draws: &[(usize, u32, u32)],
+        push: &SlicePushConstants,
+        clear: [f32; 4],
+        chunk: u32,
+        tail: Option<&BoxQueries>,
+        totals: &mut PassTotals,
+    ) -> Result<(), Error> {
+        if draws.is_empty() && totals.passes > 0 && tail.is_none() {
+            return Ok(());
+        }
+        let capacity = vertices.size() / VERTEX_BYTES;
+        let mut next = 0;
+        let mut first_round = true;
+        while next < draws.len() || first_round {
+            first_round = false;
+            let base = draws.get(next).map_or(0, |d| d.1);
+            let mut end = next;
+            while end < draws.len() && (draws[end].1 + draws[end].2 - base) as u64 <= capacity {
+                end += 1;
+            }
+            if end == next && next < draws.len() {
+                return Err(Error::Scene(format!(
+                    "one block's {} slice vertices exceed the vertex buffer of {capacity} (a finer step than the renderer was made for?)",
+                    draws[next].2
+                )));
+            }
+            let count = draws[next..end].iter().map(|d| d.2).sum::<u32>() as usize;
+            let bytes: &[u8] = bytemuck::cast_slice(&scratch[base as usize..base as usize + count]);
+            vertices.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+            let pass: Vec<(usize, u32, u32)> = draws[next..end]
+                .iter()
+                .map(|&(set, first, n)| (set, first - base, n))
+                .collect();
+            let last_pass = end == draws.len();
+            frame.begin()?;
+            frame.begin_timing();
+            match marker {
+                None => frame.draw_slices(
+                    pipeline,
+                    sets,
+                    vertices,
+                    &pass,
+                    push,
+                    totals.passes == 0,
+                    clear,
+                ),
+                Some(marker) => {
+                    let chunks = split_draws(&pass, chunk);
+                    for (i, c) in chunks.iter().enumerate() {
+                        let first = totals.passes == 0 && i == 0;
+                        if c.is_empty() && !first {
+                            continue;
+                        }
+                        frame.draw_slices(pipeline, sets, vertices, c, push, first, clear);
+                        if !(last_pass && i + 1 == chunks.len()) {
+                            frame.mark_opaque(marker, target, totals.scissor, true, None);
+                        }
+                    }
+                    if let (true, Some(queries)) = (last_pass, tail) {
+                        let drew = !draws.is_empty();
+                        frame.mark_opaque(marker, target, totals.scissor, drew, Some(queries));
+                    }
+                }
+            }
+            frame.end_timing();
+            totals.cpu += totals.mark.elapsed();
+            let timing = frame.submit_and_wait()?;
+            totals.mark = Instant::now();
+            if let Some(ms) = timing.gpu_ms {
+                totals.gpu_ms = Some(totals.gpu_ms.unwrap_or(0.0) + ms);
+            }
+            if let Some(n) = timing.fragments {
+                totals.fragments = Some(totals.fragments.unwrap_or(0) + n);
+            }
+            totals.vertices += count as u32;
+            totals.passes += 1;
+            next = end;
+        }
+        Ok(())
     }
 
     /// Reads the last frame back and composites it over `background`: rgb = C + (1 − A)·bg.
@@ -1399,6 +1576,63 @@ impl SliceRenderer {
         }
         Ok(out)
     }
+}
+
+/// How a frame cuts its slices.
+struct SliceSetup {
+    /// Object-aligned: the stack.
+    axis: Option<usize>,
+    subdivision: u32,
+    forward: DVec3,
+    eye: DVec3,
+    /// World distance between image-aligned slices.
+    step: f64,
+    /// Slices nearer than this (along `forward`) are dropped.
+    near_limit: f64,
+}
+
+/// What a frame's submissions add up to.
+struct PassTotals {
+    gpu_ms: Option<f64>,
+    fragments: Option<u64>,
+    /// CPU time, everything but waiting for the device.
+    cpu: std::time::Duration,
+    /// When the CPU last started working (after a wait).
+    mark: Instant,
+    passes: usize,
+    vertices: u32,
+    /// The mark pass's rectangle: the volume box's footprint on screen.
+    scissor: [u32; 4],
+}
+
+/// The pixels (x, y, width, height) the volume box can cover: slices lie inside it, so the
+/// mark pass need not look elsewhere. The whole target if the box reaches behind the eye.
+fn volume_scissor(view_proj: &glam::Mat4, extent: [f64; 3], size: [u32; 2]) -> [u32; 4] {
+    let full = [0, 0, size[0], size[1]];
+    let m = view_proj.as_dmat4();
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for corner in 0..8 {
+        let p = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
+            extent[a] * if corner >> a & 1 == 1 { 0.5 } else { -0.5 }
+        }));
+        let clip = m * p.extend(1.0);
+        if clip.w <= 1e-9 {
+            return full;
+        }
+        for a in 0..2 {
+            let pixel = (clip[a] / clip.w * 0.5 + 0.5) * size[a] as f64;
+            lo[a] = lo[a].min(pixel);
+            hi[a] = hi[a].max(pixel);
+        }
+    }
+    let from: [u32; 2] =
+        std::array::from_fn(|a| (lo[a].floor() - 1.0).clamp(0.0, size[a] as f64) as u32);
+    let to: [u32; 2] =
+        std::array::from_fn(|a| (hi[a].ceil() + 1.0).clamp(0.0, size[a] as f64) as u32);
+    if to[0] <= from[0] || to[1] <= from[1] {
+        return [0, 0, 1, 1];
+    }
+    [from[0], from[1], to[0] - from[0], to[1] - from[1]]
 }
 
 /// Reverses the drawing order of `draws` (and the quads within each) in place, for front-to-back
@@ -1538,6 +1772,14 @@ fn fixed_costs(
             (
                 "geometry".into(),
                 gpu.buffer_bytes(&vertex_buffer_desc(vertices))?,
+            ),
+            (
+                "block boxes".into(),
+                if images.boxes > 0 {
+                    gpu.buffer_bytes(&boxes_desc(images.boxes))?
+                } else {
+                    0
+                },
             ),
             (
                 "lighting".into(),
@@ -1837,7 +2079,7 @@ fn readback_desc(width: u32, height: u32, bytes_per_pixel: usize) -> BufferDesc 
 fn upload_lut(gpu: &Arc<Gpu>, frame: &mut Frame, lut: &GpuImage, view: &View) -> Result<(), Error> {
     let mut staging = gpu.create_buffer(staging_desc((LUT_ENTRIES * 8) as u64))?;
     let bytes = staging.mapped_mut();
-    for (i, rgba) in view.tf.bake_lut(LUT_ENTRIES).into_iter().enumerate() {
+    for (i, rgba) in crate::transfer::bake_optical_lut(&view.tf, LUT_ENTRIES).into_iter().enumerate() {
         for (c, value) in rgba.into_iter().enumerate() {
             let at = i * 8 + c * 2;
             bytes[at..at + 2].copy_from_slice(&half::f16::from_f32(value).to_bits().to_ne_bytes());

@@ -2,7 +2,7 @@
 //! records: layout transitions, buffer→image and image→buffer copies, and a slice pass.
 
 use super::device::Gpu;
-use super::mark::MarkPass;
+use super::mark::{BoxQueries, MarkPass};
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
 use super::pipeline::{OutlinePipeline, SlicePipeline, SlicePushConstants, SourceSets};
 use super::GpuError;
@@ -418,36 +418,52 @@ impl Frame {
     }
 
     /// Early termination: marks every pixel of `target` (in TRANSFER_SRC layout after a slice
-    /// pass) whose alpha has reached the mark pass's threshold in the depth mask, and leaves the
-    /// target in TRANSFER_SRC layout again for the next slice pass.
-    pub fn mark_opaque(&mut self, mark: &MarkPass, target: &GpuImage) {
-        self.barrier(
-            target,
-            (
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-                vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
-            ),
-            (
-                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                vk::PipelineStageFlags::FRAGMENT_SHADER,
-                vk::AccessFlags::SHADER_READ,
-            ),
+    /// pass) within `scissor` (x, y, width, height) whose alpha has reached the mark pass's threshold in the depth
+    /// mask (unless `mark` is false: nothing was drawn since the last mark), then runs
+    /// `queries` against the mask, and leaves the target in TRANSFER_SRC layout again.
+    pub fn mark_opaque(
+        &mut self,
+        pass: &MarkPass,
+        target: &GpuImage,
+        scissor: [u32; 4],
+        mark: bool,
+        queries: Option<&BoxQueries>,
+    ) {
+        let [x, y, width, height] = scissor;
+        let scissor = vk::Rect2D {
+            offset: vk::Offset2D {
+                x: x as i32,
+                y: y as i32,
+            },
+            extent: vk::Extent2D { width, height },
+        };
+        pass.reset_queries(&self.gpu, self.cmd, queries.map_or(0, |q| q.instances.len() as u32));
+        let drawing = (
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+            vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
         );
-        mark.record(&self.gpu, self.cmd);
-        self.barrier(
-            target,
-            (
-                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                vk::PipelineStageFlags::FRAGMENT_SHADER,
-                vk::AccessFlags::SHADER_READ,
-            ),
-            (
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-                vk::AccessFlags::COLOR_ATTACHMENT_READ | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
-            ),
+        let sampling = (
+            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            vk::PipelineStageFlags::FRAGMENT_SHADER,
+            vk::AccessFlags::SHADER_READ,
         );
+        if mark {
+            self.barrier(target, drawing, sampling);
+        }
+        pass.record(&self.gpu, self.cmd, scissor, mark, queries);
+        if mark {
+            self.barrier(
+                target,
+                sampling,
+                (
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                    vk::AccessFlags::COLOR_ATTACHMENT_READ
+                        | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+                ),
+            );
+        }
     }
 
     /// Copies the whole of `image` (in TRANSFER_SRC layout) into `buffer`, for the host to read.
