@@ -182,6 +182,90 @@ pub fn block_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<(f32, f32)> {
         .collect()
 }
 
+/// Side, in cells, of the sub-boxes whose value ranges bound the part of a block that can be
+/// visible: slices are cut against the box of the visible sub-boxes, not the whole block.
+pub const OCCUPANCY_CELLS: usize = 4;
+
+/// One block's value ranges per sub-box of `OCCUPANCY_CELLS`³ cells (the last ones smaller),
+/// each over its closed sample range, x fastest.
+#[derive(Clone, Debug)]
+pub struct SubRanges {
+    pub counts: [usize; 3],
+    pub ranges: Vec<(f32, f32)>,
+}
+
+/// `SubRanges` of every block. A sample anywhere in a sub-box interpolates voxels of that
+/// sub-box's closed range, so its value lies in the sub-box's interval.
+pub fn sub_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<SubRanges> {
+    let data = volume.data();
+    (0..grid.len())
+        .into_par_iter()
+        .map(|id| {
+            let b = grid.index(id);
+            let o = grid.origin(b);
+            let c = grid.cells(b);
+            let counts: [usize; 3] = std::array::from_fn(|a| c[a].div_ceil(OCCUPANCY_CELLS).max(1));
+            let span = |a: usize, s: usize| {
+                let from = o[a] + s * OCCUPANCY_CELLS;
+                (from, (from + OCCUPANCY_CELLS).min(o[a] + c[a]))
+            };
+            let mut ranges = Vec::with_capacity(counts.iter().product());
+            for sz in 0..counts[2] {
+                for sy in 0..counts[1] {
+                    for sx in 0..counts[0] {
+                        let ([x0, x1], [y0, y1], [z0, z1]) = (
+                            <[usize; 2]>::from(span(0, sx)),
+                            <[usize; 2]>::from(span(1, sy)),
+                            <[usize; 2]>::from(span(2, sz)),
+                        );
+                        let mut lo = f32::INFINITY;
+                        let mut hi = f32::NEG_INFINITY;
+                        for k in z0..=z1 {
+                            for j in y0..=y1 {
+                                for i in x0..=x1 {
+                                    let v = data.get(volume.index(i, j, k));
+                                    lo = lo.min(v);
+                                    hi = hi.max(v);
+                                }
+                            }
+                        }
+                        ranges.push((lo, hi));
+                    }
+                }
+            }
+            SubRanges { counts, ranges }
+        })
+        .collect()
+}
+
+/// The cells of block `b` (relative to its origin, half-open) of the smallest box holding every
+/// sub-box whose values can be visible under `tf`, or `None` if no sample of the block can be.
+pub fn occupied_cells(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    sub: &SubRanges,
+    tf: &TransferFunction,
+    range: (f64, f64),
+) -> Option<([usize; 3], [usize; 3])> {
+    let (lo, hi) = range;
+    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    let c = grid.cells(b);
+    let mut from = [usize::MAX; 3];
+    let mut to = [0usize; 3];
+    let [nx, ny, _] = sub.counts;
+    for (i, &(a, z)) in sub.ranges.iter().enumerate() {
+        if tf.max_alpha(to_v(a), to_v(z)) == 0.0 {
+            continue;
+        }
+        let s = [i % nx, i / nx % ny, i / (nx * ny)];
+        for axis in 0..3 {
+            from[axis] = from[axis].min(s[axis] * OCCUPANCY_CELLS);
+            to[axis] = to[axis].max(((s[axis] + 1) * OCCUPANCY_CELLS).min(c[axis]));
+        }
+    }
+    (from[0] != usize::MAX).then_some((from, to))
+}
+
 /// Which blocks are empty under `tf`: every value in the block classifies to zero opacity.
 /// `range` maps data values to v ∈ [0, 1] as the scene does.
 pub fn empty_blocks(ranges: &[(f32, f32)], tf: &TransferFunction, range: (f64, f64)) -> Vec<bool> {
@@ -847,6 +931,32 @@ mod tests {
             ScalarType::F32,
         )
         .unwrap()
+    }
+
+    #[test]
+    fn occupied_cells_bound_the_visible_voxels_at_sub_box_granularity() {
+        // One bright voxel at (13, 6, 20) in a 32³ block of zeros: only the sub-boxes whose closed
+        // range holds it are visible.
+        let volume = volume_from([33, 33, 33], |i, j, k| {
+            if (i, j, k) == (13, 6, 20) {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        let grid = BlockGrid::new(volume.dims(), 5);
+        let sub = sub_ranges(&volume, &grid);
+        assert_eq!(sub[0].counts, [8, 8, 8]);
+        let tf = TransferFunction::preset("ramp").unwrap();
+        let b = grid.index(0);
+        let (from, to) = occupied_cells(&grid, b, &sub[0], &tf, (0.0, 1.0)).unwrap();
+        // x = 13 lies inside sub-box 3 (cells 12..16); y = 6 in sub-box 1; z = 20 is on the
+        // face between sub-boxes 4 and 5, which both hold it.
+        assert_eq!((from, to), ([12, 4, 16], [16, 8, 24]));
+        // A TF that hides the bright value leaves nothing visible.
+        let dark = TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 1.0, 1.0, 0.0]])
+            .unwrap();
+        assert_eq!(occupied_cells(&grid, b, &sub[0], &dark, (0.0, 1.0)), None);
     }
 
     /// Eq. 9–10 evaluated literally: every owned voxel reconstructed by the 8-corner formula.

@@ -329,6 +329,10 @@ pub struct SliceRenderer {
     plan: Plan,
     errors: Vec<Vec<f64>>,
     ranges: Vec<(f32, f32)>,
+    /// Per block: value ranges of its sub-boxes, and (by block id, for the current TF) the world
+    /// box of the part that can be visible, which its slices are cut against.
+    sub_ranges: Vec<blocking::SubRanges>,
+    occupied: Vec<Option<(DVec3, DVec3)>>,
     planner_ms: f64,
     image_costs: HashMap<(Role, [usize; 3]), u64>,
     last_axis: Option<usize>,
@@ -613,10 +617,13 @@ impl SliceRenderer {
             }
             false => None,
         };
-        let ranges = if tiles.is_some() {
-            Vec::new()
+        let (ranges, sub_ranges) = if tiles.is_some() {
+            (Vec::new(), Vec::new())
         } else {
-            blocking::block_ranges(volume, &grid)
+            (
+                blocking::block_ranges(volume, &grid),
+                blocking::sub_ranges(volume, &grid),
+            )
         };
         let errors = match (options.block_log2, options.decimate) {
             _ if tiles.is_some() => Vec::new(),
@@ -744,19 +751,7 @@ impl SliceRenderer {
             _ => None,
         };
         let boxes = if culling {
-            let mut buffer = gpu.create_buffer(boxes_desc(grid.len()))?;
-            let (spacing, extent) = (volume.spacing(), volume.extent());
-            let corners: Vec<f32> = (0..grid.len())
-                .flat_map(|id| {
-                    let (lo, hi) = block_box(&grid, grid.index(id), spacing, extent);
-                    let margin = (hi - lo) * BOX_MARGIN;
-                    let (lo, hi) = (lo - margin, hi + margin);
-                    [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z].map(|c| c as f32)
-                })
-                .collect();
-            let bytes: &[u8] = bytemuck::cast_slice(&corners);
-            buffer.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-            Some(buffer)
+            Some(gpu.create_buffer(boxes_desc(grid.len()))?)
         } else {
             None
         };
@@ -791,12 +786,15 @@ impl SliceRenderer {
             plan,
             errors,
             ranges,
+            sub_ranges,
+            occupied: Vec::new(),
             planner_ms,
             image_costs,
             last_axis: None,
             scratch: Vec::new(),
             slices: Vec::new(),
         };
+        renderer.update_occupancy(view);
         renderer.make_resident(volume)?;
         Ok(renderer)
     }
@@ -1133,6 +1131,7 @@ impl SliceRenderer {
                 .unwrap_or(self.gpu.memory_stats().budget),
         )?;
         self.plan = plan;
+        self.update_occupancy(view);
         let empty: Vec<bool> = self.plan.levels.iter().map(Option::is_none).collect();
         let capacity = vertex_capacity(
             &grid,
@@ -1381,6 +1380,46 @@ impl SliceRenderer {
         })
     }
 
+    /// The visible part of every block under `view`'s TF, and the occlusion queries' boxes
+    /// (grown by `BOX_MARGIN`; a block with nothing visible gets an empty box).
+    fn update_occupancy(&mut self, view: &View) {
+        let grid = &self.plan.grid;
+        let (spacing, extent) = (self.spacing, self.extent);
+        self.occupied = self
+            .sub_ranges
+            .iter()
+            .enumerate()
+            .map(|(id, sub)| {
+                let b = grid.index(id);
+                let (from, to) = blocking::occupied_cells(grid, b, sub, &view.tf, view.range)?;
+                let (lo, hi) = block_box(grid, b, spacing, extent);
+                let (o, c) = (grid.origin(b), grid.cells(b));
+                let world = |a: usize, i: usize| (i as f64 + 0.5) * spacing[a] - extent[a] / 2.0;
+                let lo = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
+                    if from[a] == 0 { lo[a] } else { world(a, o[a] + from[a]) }
+                }));
+                let hi = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
+                    if to[a] == c[a] { hi[a] } else { world(a, o[a] + to[a]) }
+                }));
+                Some((lo, hi))
+            })
+            .collect();
+        if let Some(buffer) = &mut self.boxes {
+            let corners: Vec<f32> = self
+                .occupied
+                .iter()
+                .flat_map(|occupied| {
+                    let (lo, hi) = occupied.unwrap_or((DVec3::ZERO, DVec3::ZERO));
+                    let margin = (hi - lo) * BOX_MARGIN;
+                    let (lo, hi) = (lo - margin, hi + margin);
+                    [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z].map(|c| c as f32)
+                })
+                .collect();
+            let bytes: &[u8] = bytemuck::cast_slice(&corners);
+            buffer.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        }
+    }
+
     /// Cuts the slices of the blocks `indices` (into `self.blocks`, in drawing order) into
     /// `self.scratch` and appends one draw per block that has any. Returns the slice pieces.
     fn block_geometry(
@@ -1399,11 +1438,15 @@ impl SliceRenderer {
         for &index in indices {
             let block = &self.blocks[index];
             let b = grid.index(block.id);
+            // Only the part of the block that can be visible is sliced.
+            let Some(occupied) = self.occupied.get(block.id).copied().flatten() else {
+                continue;
+            };
             self.slices.clear();
             match setup.axis {
                 None => slicing::image_aligned_in(
-                    block.lo,
-                    block.hi,
+                    occupied.0,
+                    occupied.1,
                     setup.forward,
                     setup.step,
                     setup.near_limit,
@@ -1412,7 +1455,7 @@ impl SliceRenderer {
                 Some(axis) => object_slices(
                     grid,
                     b,
-                    block,
+                    occupied,
                     axis,
                     setup.subdivision,
                     self.dims,
@@ -1677,12 +1720,13 @@ fn split_draws(draws: &[(usize, u32, u32)], chunk: u32) -> Vec<Vec<(usize, u32, 
 
 /// Object-aligned quads of block `b` perpendicular to `axis`: every global slice position
 /// x = i + j/k (in voxel indices, from the first to the last voxel centre) that the block owns
-/// (half-open, the last block closed), far to near.
+/// (half-open, the last block closed) and its visible part (lo, hi) holds, far to near, each
+/// spanning that part.
 #[allow(clippy::too_many_arguments)]
 fn object_slices(
     grid: &BlockGrid,
     b: BlockIndex,
-    block: &ResidentBlock,
+    (lo, hi): (DVec3, DVec3),
     axis: usize,
     k: u32,
     dims: [usize; 3],
@@ -1700,7 +1744,12 @@ fn object_slices(
     for n in first..end {
         let x = n as f64 / k as f64;
         let coordinate = (x + 0.5) * spacing[axis] - extent[axis] / 2.0;
-        let mut quad = slicing::axis_quad(block.lo, block.hi, axis, coordinate, 0.0);
+        // Positions the block owns outside its visible part would draw nothing.
+        let slack = 1e-9 * spacing[axis];
+        if coordinate < lo[axis] - slack || coordinate > hi[axis] + slack {
+            continue;
+        }
+        let mut quad = slicing::axis_quad(lo, hi, axis, coordinate, 0.0);
         quad.offset = (coordinate - eye[axis]) * direction;
         out.push(quad);
     }
