@@ -954,8 +954,9 @@ mod tests {
         // face between sub-boxes 4 and 5, which both hold it.
         assert_eq!((from, to), ([12, 4, 16], [16, 8, 24]));
         // A TF that hides the bright value leaves nothing visible.
-        let dark = TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 1.0, 1.0, 0.0]])
-            .unwrap();
+        let dark =
+            TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 1.0, 1.0, 0.0]])
+                .unwrap();
         assert_eq!(occupied_cells(&grid, b, &sub[0], &dark, (0.0, 1.0)), None);
     }
 

@@ -643,7 +643,15 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
         ..Scene::default()
     };
     let volume = volume::load(DEMO_VOLUME, &RawLayout::default())?;
-    render_scene(&scene, &volume, &args.gpu, &args.output, args.frames, None, true)
+    render_scene(
+        &scene,
+        &volume,
+        &args.gpu,
+        &args.output,
+        args.frames,
+        None,
+        true,
+    )
 }
 
 fn run_figure4(args: Figure4Args) -> Result<(), Error> {

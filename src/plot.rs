@@ -138,16 +138,17 @@ fn draw_panel<DB: DrawingBackend>(
     for (i, (label, points)) in panel.series.iter().enumerate() {
         let colour = Palette99::pick(i).to_rgba();
         chart
-            .draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                points.iter().copied(),
+                colour.stroke_width(2),
+            ))
             .map_err(|e| e.to_string())?
             .label(label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+            });
         chart
-            .draw_series(
-                points
-                    .iter()
-                    .map(|&p| Circle::new(p, 4, colour.filled())),
-            )
+            .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
             .map_err(|e| e.to_string())?;
     }
     chart
@@ -165,10 +166,7 @@ fn draw_panel<DB: DrawingBackend>(
 /// largest budget; budget panels use the block size nearest 32 (the paper's Table 1 size).
 pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
     register_font()?;
-    let top_budget = rows
-        .iter()
-        .map(|r| r.budget_share)
-        .fold(f64::MIN, f64::max);
+    let top_budget = rows.iter().map(|r| r.budget_share).fold(f64::MIN, f64::max);
     let block = rows
         .iter()
         .map(|r| r.block_size)

@@ -99,6 +99,8 @@ pub struct Ledger {
     held: [u64; Category::ALL.len()],
     peak: u64,
     allocations: u64,
+    /// Reservations ever made: a frame that adds none allocated (and uploaded) nothing.
+    reservations_made: u64,
 }
 
 impl Ledger {
@@ -108,6 +110,7 @@ impl Ledger {
             held: [0; Category::ALL.len()],
             peak: 0,
             allocations: 0,
+            reservations_made: 0,
         }
     }
 
@@ -126,6 +129,10 @@ impl Ledger {
     /// How many reservations are outstanding.
     pub fn allocations(&self) -> u64 {
         self.allocations
+    }
+    /// How many reservations were ever made, released or not.
+    pub fn reservations_made(&self) -> u64 {
+        self.reservations_made
     }
     pub fn available(&self) -> u64 {
         self.budget - self.held()
@@ -161,6 +168,7 @@ impl Ledger {
         self.held[category.slot()] += bytes;
         self.peak = self.peak.max(held + bytes);
         self.allocations += 1;
+        self.reservations_made += 1;
         Ok(Reservation { bytes, category })
     }
 

@@ -285,7 +285,11 @@ fn bench_sweeps_and_writes_json_and_csv() {
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = rows.as_array().unwrap();
     // Image-aligned: 2 cullings × 2 budgets; object-aligned: also × 2 intermediate settings.
-    assert_eq!(rows.len(), 12, "(1 + 2) × 2 cullings × 2 budgets × 1 block size");
+    assert_eq!(
+        rows.len(),
+        12,
+        "(1 + 2) × 2 cullings × 2 budgets × 1 block size"
+    );
     for r in rows {
         let culled = r["culling"] == "blocks";
         assert_eq!(r["culling"], if culled { "blocks" } else { "none" });

@@ -90,8 +90,8 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
         [1.0, 1.0, 1.0, 1.0, 0.9],
     ])
     .unwrap();
-    let faint = TransferFunction::new(vec![[0.0, 0.2, 0.4, 0.8, 0.0], [1.0, 1.0, 1.0, 1.0, 0.01]])
-        .unwrap();
+    let faint =
+        TransferFunction::new(vec![[0.0, 0.2, 0.4, 0.8, 0.0], [1.0, 1.0, 1.0, 1.0, 0.01]]).unwrap();
     with_gpu(256 << 20, |gpu| {
         for (name, tf) in [("opaque", opaque), ("faint", faint)] {
             let scene = Scene {
@@ -114,7 +114,7 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
                 let full = r.render(&view).unwrap();
                 let expected = r.read_back(view.background).unwrap();
                 drop(r);
-                let mut run = |culling: bool| {
+                let run = |culling: bool| {
                     let options = RenderOptions {
                         early_termination: Some(0.99),
                         occlusion_culling: culling,
@@ -143,7 +143,10 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
                     unculled.blocks_drawn,
                     "every block is either drawn or occluded"
                 );
-                assert!(diff <= 3, "{name} {mode:?}: culling changed a pixel by {diff}/255");
+                assert!(
+                    diff <= 3,
+                    "{name} {mode:?}: culling changed a pixel by {diff}/255"
+                );
                 if name == "opaque" {
                     assert!(
                         culled.blocks_occluded * 5 >= unculled.blocks_drawn,

@@ -135,3 +135,39 @@ fn renders_at_exactly_the_minimum_budget_with_chunked_upload() {
         );
     });
 }
+
+/// A lean frame: where only the camera moves, a frame makes no allocation at all (so no
+/// staging buffer, so no upload) in every drawing path, and holds the same bytes.
+#[test]
+fn camera_only_frames_allocate_and_upload_nothing() {
+    use volslice::scene::Mode;
+    let volume = synthetic::from_spec("marschner-lobb:48").unwrap();
+    let view = view_from(&volume, "ramp", [0.3, -1.0, 0.4], [0.0, 0.0, 1.0], 96, 1.0);
+    with_gpu(256 << 20, |gpu| {
+        for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+            for (early, culling) in [(None, false), (Some(0.99), false), (Some(0.99), true)] {
+                let options = RenderOptions {
+                    mode,
+                    block_log2: Some(4),
+                    early_termination: early,
+                    occlusion_culling: culling,
+                    ..RenderOptions::default()
+                };
+                let mut r = SliceRenderer::new(gpu, &volume, &view, options).unwrap();
+                r.render(&view).unwrap();
+                let before = gpu.memory_stats();
+                for k in 1..6 {
+                    let mut moved = view.clone();
+                    moved.camera = view.camera.orbited(glam::DVec3::Z, 37.0 * k as f64);
+                    r.render(&moved).unwrap();
+                }
+                let after = gpu.memory_stats();
+                assert_eq!(
+                    (after.allocations_made, after.held, after.peak),
+                    (before.allocations_made, before.held, before.peak),
+                    "{mode:?}, early termination {early:?}, culling {culling}: camera-only frames allocated"
+                );
+            }
+        }
+    });
+}

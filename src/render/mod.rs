@@ -16,7 +16,7 @@ use crate::slicing::{self, Slice};
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
-    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline, BoxQueries, BOX_BYTES,
+    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline,
     OutlineVertex, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
     SourceSets,
 };
@@ -65,9 +65,8 @@ pub struct RenderOptions {
     /// Implies front-to-back compositing.
     pub early_termination: Option<f32>,
     /// With early termination: skip whole blocks that lie behind opaque pixels. Blocks are drawn
-    /// front to back in waves; after each wave the mask is marked and the next wave's block
-    /// boxes are tested against it with occlusion queries, and a block none of whose box's
-    /// samples pass is not drawn.
+    /// front to back in waves; after each wave the mask is marked and read back, and a block of
+    /// a later wave whose box's footprint on screen is all opaque (or off the image) is not drawn.
     pub occlusion_culling: bool,
     /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut into
     /// tiles with levels of their own, instead of 3D blocks (`--blocking 2n`).
@@ -303,8 +302,10 @@ pub struct SliceRenderer {
     tiles: Option<tiles::Tiles>,
     /// Early termination: the depth mask and the pass that marks it.
     early: Option<(GpuImage, MarkPass)>,
-    /// Occlusion culling: every block's world box (by block id), the queries' instance data.
-    boxes: Option<GpuBuffer>,
+    /// Occlusion culling: the host's copy of the mask after each wave, and a summed-area table
+    /// of its unmarked pixels (reused from frame to frame).
+    mask_readback: Option<GpuBuffer>,
+    unmarked: Vec<u32>,
     vertices: GpuBuffer,
     blocks: Vec<ResidentBlock>,
     target: GpuImage,
@@ -444,8 +445,8 @@ struct FixedImages<'a> {
     lut: &'a ImageDesc,
     /// The early-termination depth mask.
     depth: Option<&'a ImageDesc>,
-    /// Occlusion culling: blocks whose boxes the query instance buffer holds (0: none).
-    boxes: usize,
+    /// Occlusion culling: the host's copy of the mask.
+    mask_readback: bool,
 }
 
 /// Mark passes per frame with early termination: each costs about one slice over the volume's
@@ -454,17 +455,15 @@ const MARKS_PER_FRAME: u64 = 16;
 /// Occlusion culling draws the blocks in this many waves (one submission each): more waves cull
 /// more finely and wait on the device more often.
 const CULL_WAVES: usize = 8;
-/// Block boxes for the occlusion queries are grown by this share of a block's side, so that
-/// rounding never lets a slice cover a pixel its box does not.
-const BOX_MARGIN: f64 = 1e-3;
 
-fn boxes_desc(blocks: usize) -> BufferDesc {
+/// The host's copy of the early-termination mask (D16, rows packed).
+fn mask_readback_desc(width: u32, height: u32) -> BufferDesc {
     BufferDesc {
-        size: (blocks.max(1) as u64) * BOX_BYTES,
-        usage: BufferUsageFlags::VERTEX_BUFFER,
-        location: BufferLocation::Upload,
-        category: Category::Geometry,
-        name: "block boxes".into(),
+        size: width as u64 * height as u64 * 2,
+        usage: BufferUsageFlags::TRANSFER_DST,
+        location: BufferLocation::Readback,
+        category: Category::Target,
+        name: "opacity mask readback".into(),
     }
 }
 
@@ -571,6 +570,9 @@ impl SliceRenderer {
                     ImageUsageFlags::empty()
                 },
         );
+        let culling = options.early_termination.is_some()
+            && options.occlusion_culling
+            && !options.blocking_2n;
         let depth_desc = options.early_termination.map(|_| {
             ImageDesc::new_2d(
                 DEPTH_FORMAT,
@@ -578,7 +580,14 @@ impl SliceRenderer {
                 Category::Target,
                 "early-termination mask",
             )
-            .usage(ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT)
+            .usage(
+                ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
+                    | if culling {
+                        ImageUsageFlags::TRANSFER_SRC
+                    } else {
+                        ImageUsageFlags::empty()
+                    },
+            )
         });
         let options = RenderOptions {
             compositing: if options.early_termination.is_some() {
@@ -591,15 +600,11 @@ impl SliceRenderer {
 
         let started = Instant::now();
         let shaded = view.shading.enabled;
-        let culling = options.early_termination.is_some()
-            && options.occlusion_culling
-            && !options.blocking_2n;
-        let box_count = if culling { grid.len() } else { 0 };
         let fixed_images = FixedImages {
             target: &target_desc,
             lut: &lut_desc,
             depth: depth_desc.as_ref(),
-            boxes: 0,
+            mask_readback: false,
         };
         let tiles = match options.blocking_2n {
             true => {
@@ -655,7 +660,7 @@ impl SliceRenderer {
                     target: &target_desc,
                     lut: &lut_desc,
                     depth: depth_desc.as_ref(),
-                    boxes: box_count,
+                    mask_readback: culling,
                 },
                 &mut image_costs,
                 gpu.memory_stats().budget,
@@ -740,18 +745,13 @@ impl SliceRenderer {
         )?;
         let early = match (depth, options.early_termination) {
             (Some(depth), Some(threshold)) => {
-                let queries = if culling {
-                    grid.len().div_ceil(CULL_WAVES) as u32 + 1
-                } else {
-                    0
-                };
-                let mark = MarkPass::new(gpu, &target, &depth, threshold, queries)?;
+                let mark = MarkPass::new(gpu, &target, &depth, threshold)?;
                 Some((depth, mark))
             }
             _ => None,
         };
-        let boxes = if culling {
-            Some(gpu.create_buffer(boxes_desc(grid.len()))?)
+        let mask_readback = if culling {
+            Some(gpu.create_buffer(mask_readback_desc(width, height))?)
         } else {
             None
         };
@@ -762,7 +762,8 @@ impl SliceRenderer {
             sets,
             pipeline,
             early,
-            boxes,
+            mask_readback,
+            unmarked: Vec::new(),
             vertices,
             blocks: Vec::new(),
             tiles,
@@ -1088,7 +1089,7 @@ impl SliceRenderer {
                 target: &target_desc,
                 lut: &lut_desc,
                 depth: depth_desc.as_ref(),
-                boxes: 0,
+                mask_readback: false,
             };
             let budget = self
                 .pending_budget
@@ -1124,7 +1125,7 @@ impl SliceRenderer {
                 target: &target_desc,
                 lut: &lut_desc,
                 depth: depth_desc.as_ref(),
-                boxes: self.boxes.as_ref().map_or(0, |_| grid.len()),
+                mask_readback: self.mask_readback.is_some(),
             },
             &mut self.image_costs,
             self.pending_budget
@@ -1263,6 +1264,8 @@ impl SliceRenderer {
             passes: 0,
             vertices: 0,
             scissor: volume_scissor(&view_proj, self.extent, self.size),
+            view_proj,
+            size: self.size,
         };
 
         self.scratch.clear();
@@ -1283,9 +1286,10 @@ impl SliceRenderer {
                 reverse_draws(&mut self.scratch, &mut draws);
             }
         }
-        // Occlusion culling draws the blocks in waves, each ending with a mark and the next
-        // wave's box queries; without it the whole frame is one wave.
-        let culling = self.boxes.is_some() && self.tiles.is_none() && !order.is_empty();
+        // Occlusion culling draws the blocks in waves, each ending with a mark and a readback
+        // of the mask that decides which of the next wave's blocks are drawn; without it the
+        // whole frame is one wave.
+        let culling = self.mask_readback.is_some() && self.tiles.is_none() && !order.is_empty();
         let waves: Vec<&[usize]> = if culling {
             order
                 .chunks(order.len().div_ceil(CULL_WAVES).max(1))
@@ -1294,17 +1298,31 @@ impl SliceRenderer {
             vec![&order[..]]
         };
         let marks_per_wave = MARKS_PER_FRAME.div_ceil(waves.len() as u64);
-        let mut visible: Option<Vec<bool>> = None;
         let (mut blocks_drawn, mut blocks_occluded) = (0, 0);
+        let mut drawn: Vec<usize> = Vec::with_capacity(order.len());
         for (w, wave) in waves.iter().enumerate() {
-            let drawn: Vec<usize> = match visible.take() {
-                None => wave.to_vec(),
-                Some(v) => wave
-                    .iter()
-                    .zip(v)
-                    .filter_map(|(&i, seen)| seen.then_some(i))
-                    .collect(),
-            };
+            drawn.clear();
+            if w == 0 {
+                drawn.extend_from_slice(wave);
+            } else {
+                let readback = self
+                    .mask_readback
+                    .as_mut()
+                    .expect("culling reads the mask back");
+                let opaque = OpaqueMask::new(
+                    readback.mapped_mut(),
+                    self.size,
+                    totals.scissor,
+                    &mut self.unmarked,
+                );
+                for &i in wave.iter() {
+                    let hidden = self.occupied[self.blocks[i].id]
+                        .is_none_or(|(lo, hi)| opaque.hides(lo, hi, &view_proj));
+                    if !hidden {
+                        drawn.push(i);
+                    }
+                }
+            }
             blocks_occluded += wave.len() - drawn.len();
             if w > 0 {
                 self.scratch.clear();
@@ -1312,23 +1330,12 @@ impl SliceRenderer {
             }
             pieces += self.block_geometry(&grid, &setup, &drawn, &mut draws);
             blocks_drawn += draws.len();
-            let next: Vec<u32> = waves
-                .get(w + 1)
-                .map(|n| n.iter().map(|&i| self.blocks[i].id as u32).collect())
-                .unwrap_or_default();
-            let queries = (!next.is_empty()).then(|| {
-                (
-                    self.boxes.as_ref().expect("culling has boxes"),
-                    next.as_slice(),
-                )
-            });
             let wave_vertices = self.scratch.len() as u64;
             let chunk = (wave_vertices / marks_per_wave).max(3 * 64) / 3 * 3;
-            let tail = queries.map(|(boxes, instances)| BoxQueries {
-                boxes,
-                instances,
-                view_proj: &push.view_proj,
-            });
+            let readback = match (&self.early, &self.mask_readback) {
+                (Some((depth, _)), Some(buffer)) if w + 1 < waves.len() => Some((depth, buffer)),
+                _ => None,
+            };
             Self::draw_passes(
                 &mut self.frame,
                 &mut self.vertices,
@@ -1341,13 +1348,9 @@ impl SliceRenderer {
                 &push,
                 clear,
                 chunk as u32,
-                tail.as_ref(),
+                readback,
                 &mut totals,
             )?;
-            if !next.is_empty() {
-                let (_, marker) = self.early.as_ref().expect("culling has a mask");
-                visible = Some(marker.visible(next.len())?);
-            }
         }
         let mut cpu = totals.cpu;
         let mark = totals.mark;
@@ -1380,8 +1383,7 @@ impl SliceRenderer {
         })
     }
 
-    /// The visible part of every block under `view`'s TF, and the occlusion queries' boxes
-    /// (grown by `BOX_MARGIN`; a block with nothing visible gets an empty box).
+    /// The visible part of every block under `view`'s TF.
     fn update_occupancy(&mut self, view: &View) {
         let grid = &self.plan.grid;
         let (spacing, extent) = (self.spacing, self.extent);
@@ -1396,28 +1398,22 @@ impl SliceRenderer {
                 let (o, c) = (grid.origin(b), grid.cells(b));
                 let world = |a: usize, i: usize| (i as f64 + 0.5) * spacing[a] - extent[a] / 2.0;
                 let lo = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
-                    if from[a] == 0 { lo[a] } else { world(a, o[a] + from[a]) }
+                    if from[a] == 0 {
+                        lo[a]
+                    } else {
+                        world(a, o[a] + from[a])
+                    }
                 }));
                 let hi = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
-                    if to[a] == c[a] { hi[a] } else { world(a, o[a] + to[a]) }
+                    if to[a] == c[a] {
+                        hi[a]
+                    } else {
+                        world(a, o[a] + to[a])
+                    }
                 }));
                 Some((lo, hi))
             })
             .collect();
-        if let Some(buffer) = &mut self.boxes {
-            let corners: Vec<f32> = self
-                .occupied
-                .iter()
-                .flat_map(|occupied| {
-                    let (lo, hi) = occupied.unwrap_or((DVec3::ZERO, DVec3::ZERO));
-                    let margin = (hi - lo) * BOX_MARGIN;
-                    let (lo, hi) = (lo - margin, hi + margin);
-                    [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z].map(|c| c as f32)
-                })
-                .collect();
-            let bytes: &[u8] = bytemuck::cast_slice(&corners);
-            buffer.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-        }
     }
 
     /// Cuts the slices of the blocks `indices` (into `self.blocks`, in drawing order) into
@@ -1491,8 +1487,8 @@ impl SliceRenderer {
 
     /// Draws `draws` (whose vertices are in `scratch`) in as many submissions as the vertex
     /// buffer needs. The frame's first pass clears the target. With a mark pass, a mark follows
-    /// every `chunk` vertices but the last, and `tail` (a mark and the next wave's box queries)
-    /// follows the last.
+    /// every `chunk` vertices but the last, and `readback` (a mark, and the mask copied to the
+    /// host) follows the last.
     #[allow(clippy::too_many_arguments)] // the renderer's fields, borrowed apart
     fn draw_passes(
         frame: &mut Frame,
@@ -1506,10 +1502,10 @@ impl SliceRenderer {
         push: &SlicePushConstants,
         clear: [f32; 4],
         chunk: u32,
-        tail: Option<&BoxQueries>,
+        readback: Option<(&GpuImage, &GpuBuffer)>,
         totals: &mut PassTotals,
     ) -> Result<(), Error> {
-        if draws.is_empty() && totals.passes > 0 && tail.is_none() {
+        if draws.is_empty() && totals.passes > 0 {
             return Ok(());
         }
         let capacity = vertices.size() / VERTEX_BYTES;
@@ -1550,19 +1546,28 @@ impl SliceRenderer {
                 ),
                 Some(marker) => {
                     let chunks = split_draws(&pass, chunk);
+                    // Each mark looks only where the chunk before it drew.
+                    let mut drawn_area = totals.scissor;
                     for (i, c) in chunks.iter().enumerate() {
                         let first = totals.passes == 0 && i == 0;
                         if c.is_empty() && !first {
                             continue;
                         }
                         frame.draw_slices(pipeline, sets, vertices, c, push, first, clear);
+                        drawn_area = match (c.first(), c.last()) {
+                            (Some(a), Some(z)) => footprint(
+                                &scratch[(base + a.1) as usize..(base + z.1 + z.2) as usize],
+                                totals,
+                            ),
+                            _ => drawn_area,
+                        };
                         if !(last_pass && i + 1 == chunks.len()) {
-                            frame.mark_opaque(marker, target, totals.scissor, true, None);
+                            frame.mark_opaque(marker, target, drawn_area);
                         }
                     }
-                    if let (true, Some(queries)) = (last_pass, tail) {
-                        let drew = !draws.is_empty();
-                        frame.mark_opaque(marker, target, totals.scissor, drew, Some(queries));
+                    if let (true, Some((depth, buffer))) = (last_pass, readback) {
+                        frame.mark_opaque(marker, target, drawn_area);
+                        frame.copy_mask_to_buffer(depth, buffer);
                     }
                 }
             }
@@ -1644,8 +1649,115 @@ struct PassTotals {
     mark: Instant,
     passes: usize,
     vertices: u32,
-    /// The mark pass's rectangle: the volume box's footprint on screen.
+    /// The volume box's footprint on screen: what a mark must cover when a chunk's own
+    /// footprint is unknown.
     scissor: [u32; 4],
+    view_proj: glam::Mat4,
+    size: [u32; 2],
+}
+
+/// The early-termination mask as the host read it back, held as a summed-area table of the
+/// pixels not (yet) marked opaque within the volume's footprint, so that a box's footprint is
+/// tested in constant time.
+struct OpaqueMask<'a> {
+    unmarked: &'a [u32],
+    size: [usize; 2],
+    /// The footprint rectangle (x, y, width, height) the table covers.
+    area: [usize; 4],
+}
+
+impl<'a> OpaqueMask<'a> {
+    /// From `mask` (D16 texels of a `size` target, rows packed: 0 where marked), over `area`
+    /// (nothing is drawn outside it); `table` is reused storage.
+    fn new(mask: &[u8], size: [u32; 2], area: [u32; 4], table: &'a mut Vec<u32>) -> OpaqueMask<'a> {
+        let width = size[0] as usize;
+        let [ax, ay, aw, ah] = area.map(|a| a as usize);
+        table.clear();
+        table.resize((aw + 1) * (ah + 1), 0);
+        for y in 0..ah {
+            let mut row = 0;
+            for x in 0..aw {
+                let at = 2 * ((ay + y) * width + ax + x);
+                row += u32::from(mask[at] != 0 || mask[at + 1] != 0);
+                table[(y + 1) * (aw + 1) + x + 1] = table[y * (aw + 1) + x + 1] + row;
+            }
+        }
+        OpaqueMask {
+            unmarked: table,
+            size: size.map(|s| s as usize),
+            area: [ax, ay, aw, ah],
+        }
+    }
+
+    /// Whether nothing drawn inside the world box [lo, hi] could show: every pixel of its
+    /// footprint's bounding rectangle (a pixel wider each way) is opaque, or it is off the
+    /// image. A box reaching behind the eye is never hidden.
+    fn hides(&self, lo: DVec3, hi: DVec3, view_proj: &glam::Mat4) -> bool {
+        let m = view_proj.as_dmat4();
+        let [w, h] = self.size;
+        let (mut from, mut to) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for corner in 0..8 {
+            let p = DVec3::new(
+                if corner & 1 == 1 { hi.x } else { lo.x },
+                if corner & 2 == 2 { hi.y } else { lo.y },
+                if corner & 4 == 4 { hi.z } else { lo.z },
+            );
+            let clip = m * p.extend(1.0);
+            if clip.w <= 1e-9 {
+                return false;
+            }
+            let pixel = [
+                (clip.x / clip.w * 0.5 + 0.5) * w as f64,
+                (clip.y / clip.w * 0.5 + 0.5) * h as f64,
+            ];
+            for a in 0..2 {
+                from[a] = from[a].min(pixel[a]);
+                to[a] = to[a].max(pixel[a]);
+            }
+        }
+        // In table coordinates: the footprint rectangle's pixels, clipped to the area.
+        let [ax, ay, aw, ah] = self.area;
+        let (origin, limit) = ([ax as f64, ay as f64], [aw as f64, ah as f64]);
+        let [x0, y0] = std::array::from_fn(|a| {
+            (from[a].floor() - 1.0 - origin[a]).clamp(0.0, limit[a]) as usize
+        });
+        let [x1, y1] =
+            std::array::from_fn(|a| (to[a].ceil() + 1.0 - origin[a]).clamp(0.0, limit[a]) as usize);
+        if x0 >= x1 || y0 >= y1 {
+            return true;
+        }
+        let t = |x: usize, y: usize| self.unmarked[y * (aw + 1) + x];
+        t(x1, y1) + t(x0, y0) - t(x1, y0) - t(x0, y1) == 0
+    }
+}
+
+/// The pixels (x, y, width, height) the triangles `vertices` cover, a pixel wider each way, or
+/// `fallback` if any reaches behind the eye: a mark after them need look nowhere else.
+fn footprint(vertices: &[SliceVertex], totals: &PassTotals) -> [u32; 4] {
+    let m = &totals.view_proj;
+    let [width, height] = totals.size;
+    let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
+    for v in vertices {
+        let clip = *m * glam::Vec4::new(v[0], v[1], v[2], 1.0);
+        if clip.w <= 1e-6 {
+            return totals.scissor;
+        }
+        let p = [
+            (clip.x / clip.w * 0.5 + 0.5) * width as f32,
+            (clip.y / clip.w * 0.5 + 0.5) * height as f32,
+        ];
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let limit = [width as f32, height as f32];
+    let from: [u32; 2] = std::array::from_fn(|a| (lo[a].floor() - 1.0).clamp(0.0, limit[a]) as u32);
+    let to: [u32; 2] = std::array::from_fn(|a| (hi[a].ceil() + 1.0).clamp(0.0, limit[a]) as u32);
+    if to[0] <= from[0] || to[1] <= from[1] {
+        return [0, 0, 1, 1];
+    }
+    [from[0], from[1], to[0] - from[0], to[1] - from[1]]
 }
 
 /// The pixels (x, y, width, height) the volume box can cover: slices lie inside it, so the
@@ -1823,9 +1935,9 @@ fn fixed_costs(
                 gpu.buffer_bytes(&vertex_buffer_desc(vertices))?,
             ),
             (
-                "block boxes".into(),
-                if images.boxes > 0 {
-                    gpu.buffer_bytes(&boxes_desc(images.boxes))?
+                "opacity mask readback".into(),
+                if images.mask_readback {
+                    gpu.buffer_bytes(&mask_readback_desc(width, height))?
                 } else {
                     0
                 },
@@ -2128,7 +2240,10 @@ fn readback_desc(width: u32, height: u32, bytes_per_pixel: usize) -> BufferDesc 
 fn upload_lut(gpu: &Arc<Gpu>, frame: &mut Frame, lut: &GpuImage, view: &View) -> Result<(), Error> {
     let mut staging = gpu.create_buffer(staging_desc((LUT_ENTRIES * 8) as u64))?;
     let bytes = staging.mapped_mut();
-    for (i, rgba) in crate::transfer::bake_optical_lut(&view.tf, LUT_ENTRIES).into_iter().enumerate() {
+    for (i, rgba) in crate::transfer::bake_optical_lut(&view.tf, LUT_ENTRIES)
+        .into_iter()
+        .enumerate()
+    {
         for (c, value) in rgba.into_iter().enumerate() {
             let at = i * 8 + c * 2;
             bytes[at..at + 2].copy_from_slice(&half::f16::from_f32(value).to_bits().to_ne_bytes());

@@ -2,7 +2,7 @@
 //! records: layout transitions, buffer→image and image→buffer copies, and a slice pass.
 
 use super::device::Gpu;
-use super::mark::{BoxQueries, MarkPass};
+use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
 use super::pipeline::{OutlinePipeline, SlicePipeline, SlicePushConstants, SourceSets};
 use super::GpuError;
@@ -168,7 +168,7 @@ impl Frame {
             .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
             .image(image.raw)
             .subresource_range(vk::ImageSubresourceRange {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
+                aspect_mask: aspect_of(image.desc().format),
                 base_mip_level: 0,
                 level_count: 1,
                 base_array_layer: 0,
@@ -418,17 +418,9 @@ impl Frame {
     }
 
     /// Early termination: marks every pixel of `target` (in TRANSFER_SRC layout after a slice
-    /// pass) within `scissor` (x, y, width, height) whose alpha has reached the mark pass's threshold in the depth
-    /// mask (unless `mark` is false: nothing was drawn since the last mark), then runs
-    /// `queries` against the mask, and leaves the target in TRANSFER_SRC layout again.
-    pub fn mark_opaque(
-        &mut self,
-        pass: &MarkPass,
-        target: &GpuImage,
-        scissor: [u32; 4],
-        mark: bool,
-        queries: Option<&BoxQueries>,
-    ) {
+    /// pass) within `scissor` (x, y, width, height) whose alpha has reached the mark pass's
+    /// threshold in the depth mask, and leaves the target in TRANSFER_SRC layout again.
+    pub fn mark_opaque(&mut self, pass: &MarkPass, target: &GpuImage, scissor: [u32; 4]) {
         let [x, y, width, height] = scissor;
         let scissor = vk::Rect2D {
             offset: vk::Offset2D {
@@ -437,33 +429,77 @@ impl Frame {
             },
             extent: vk::Extent2D { width, height },
         };
-        pass.reset_queries(&self.gpu, self.cmd, queries.map_or(0, |q| q.instances.len() as u32));
-        let drawing = (
-            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-            vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-            vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
-        );
         let sampling = (
             vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
             vk::PipelineStageFlags::FRAGMENT_SHADER,
             vk::AccessFlags::SHADER_READ,
         );
-        if mark {
-            self.barrier(target, drawing, sampling);
-        }
-        pass.record(&self.gpu, self.cmd, scissor, mark, queries);
-        if mark {
-            self.barrier(
-                target,
-                sampling,
-                (
-                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                    vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-                    vk::AccessFlags::COLOR_ATTACHMENT_READ
-                        | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
-                ),
-            );
-        }
+        self.barrier(
+            target,
+            (
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            ),
+            sampling,
+        );
+        pass.record(&self.gpu, self.cmd, scissor);
+        self.barrier(
+            target,
+            sampling,
+            (
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+                vk::AccessFlags::COLOR_ATTACHMENT_READ | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            ),
+        );
+    }
+
+    /// Copies the early-termination mask `depth` (kept in DEPTH_STENCIL_ATTACHMENT layout,
+    /// written by the last mark) into `buffer` for the host to read, and gives it back to the
+    /// next slice pass's depth tests.
+    pub fn copy_mask_to_buffer(&mut self, depth: &GpuImage, buffer: &GpuBuffer) {
+        let tests = vk::PipelineStageFlags::EARLY_FRAGMENT_TESTS
+            | vk::PipelineStageFlags::LATE_FRAGMENT_TESTS;
+        let depth_rw = vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_READ
+            | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE;
+        let attachment = (
+            vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+            tests,
+            depth_rw,
+        );
+        let source = (
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            vk::PipelineStageFlags::TRANSFER,
+            vk::AccessFlags::TRANSFER_READ,
+        );
+        self.barrier(depth, attachment, source);
+        let [width, height, _] = depth.desc().extent;
+        let region = vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::DEPTH,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            })
+            .image_extent(vk::Extent3D {
+                width,
+                height,
+                depth: 1,
+            });
+        // SAFETY: recording; the mask is in TRANSFER_SRC layout and the buffer holds
+        // width × height depth texels.
+        unsafe {
+            self.gpu.raw.cmd_copy_image_to_buffer(
+                self.cmd,
+                depth.raw,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                buffer.raw,
+                &[region],
+            )
+        };
+        self.barrier(depth, source, attachment);
+        self.host_read_barrier(buffer);
     }
 
     /// Copies the whole of `image` (in TRANSFER_SRC layout) into `buffer`, for the host to read.
@@ -492,6 +528,11 @@ impl Frame {
                 &[region],
             )
         };
+        self.host_read_barrier(buffer);
+    }
+
+    /// Makes a copy's writes into `buffer` visible to the host.
+    fn host_read_barrier(&self, buffer: &GpuBuffer) {
         let barrier = vk::BufferMemoryBarrier::default()
             .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
             .dst_access_mask(vk::AccessFlags::HOST_READ)
@@ -565,6 +606,16 @@ impl Frame {
             }
         }
         Ok(timing)
+    }
+}
+
+/// The aspect of the whole of an image of `format` (the renderer's only depth format is D16).
+fn aspect_of(format: vk::Format) -> vk::ImageAspectFlags {
+    match format {
+        vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => {
+            vk::ImageAspectFlags::DEPTH
+        }
+        _ => vk::ImageAspectFlags::COLOR,
     }
 }
 

@@ -87,6 +87,8 @@ pub struct MemoryStats {
     pub peak: u64,
     pub by_category: Vec<(Category, u64)>,
     pub allocations: u64,
+    /// Allocations ever made (staging for uploads included), freed or not.
+    pub allocations_made: u64,
     /// Bytes gpu-allocator has handed out.
     pub allocator_allocated: u64,
     /// Bytes gpu-allocator holds from the driver (its memory blocks).
@@ -410,6 +412,7 @@ impl Gpu {
                 .map(|&c| (c, memory.ledger.held_by(c)))
                 .collect(),
             allocations: memory.ledger.allocations(),
+            allocations_made: memory.ledger.reservations_made(),
             allocator_allocated: report.total_allocated_bytes,
             allocator_reserved: report.total_capacity_bytes,
             allocator_reserved_peak: memory.reserved_peak,

@@ -1,10 +1,9 @@
-//! The early-termination mark pass: a full-screen triangle that reads the slices composited so
-//! far and writes depth 0 into the mask wherever their alpha passed a threshold; and the block
-//! occlusion queries against that mask (a block's box, depth-test only), which tell the renderer
-//! which blocks lie wholly behind opaque pixels.
+//! The early-termination mark pass: a triangle that reads the slices composited so far and, within
+//! a scissor (where they were drawn), writes depth 0 into the mask wherever their alpha passed a
+//! threshold.
 
 use super::device::Gpu;
-use super::memory::{GpuBuffer, GpuImage};
+use super::memory::GpuImage;
 use super::pipeline::shader_module;
 use super::GpuError;
 use ash::vk;
@@ -23,36 +22,18 @@ pub struct MarkPass {
     set: vk::DescriptorSet,
     layout: vk::PipelineLayout,
     pipeline: vk::Pipeline,
-    box_layout: vk::PipelineLayout,
-    box_pipeline: vk::Pipeline,
-    /// One occlusion query per block box tested in a submission.
-    queries: vk::QueryPool,
-    query_capacity: u32,
     extent: vk::Extent2D,
     threshold: f32,
 }
 
-/// Byte stride of one block box in the instance buffer: world lo and hi, 3 floats each.
-pub const BOX_BYTES: u64 = 24;
-
-/// What a mark submission records besides (or instead of) the mark itself: occlusion queries of
-/// block boxes against the mask. `instances` index the box buffer; query i tests instances[i].
-pub struct BoxQueries<'a> {
-    pub boxes: &'a GpuBuffer,
-    pub instances: &'a [u32],
-    pub view_proj: &'a [[f32; 4]; 4],
-}
-
 impl MarkPass {
     /// For `target` (sampled while in SHADER_READ_ONLY layout) and its depth mask `depth` (kept
-    /// in DEPTH_STENCIL_ATTACHMENT layout), with room for `query_capacity` box queries at once
-    /// (0: none).
+    /// in DEPTH_STENCIL_ATTACHMENT layout).
     pub fn new(
         gpu: &Arc<Gpu>,
         target: &GpuImage,
         depth: &GpuImage,
         threshold: f32,
-        query_capacity: u32,
     ) -> Result<MarkPass, GpuError> {
         let [width, height, _] = target.desc().extent;
         let mut this = MarkPass {
@@ -65,10 +46,6 @@ impl MarkPass {
             set: vk::DescriptorSet::null(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
-            box_layout: vk::PipelineLayout::null(),
-            box_pipeline: vk::Pipeline::null(),
-            queries: vk::QueryPool::null(),
-            query_capacity,
             extent: vk::Extent2D { width, height },
             threshold,
         };
@@ -206,93 +183,7 @@ impl MarkPass {
         unsafe { raw.destroy_shader_module(frag, None) };
         this.pipeline = result?;
         gpu.name_object(this.pipeline, "mark pipeline");
-        if query_capacity > 0 {
-            this.make_box_queries()?;
-        }
         Ok(this)
-    }
-
-    /// The box pipeline (vertex stage only: depth test, no writes) and the query pool.
-    fn make_box_queries(&mut self) -> Result<(), GpuError> {
-        let raw = &self.gpu.raw;
-        let ranges = [vk::PushConstantRange {
-            stage_flags: vk::ShaderStageFlags::VERTEX,
-            offset: 0,
-            size: 64,
-        }];
-        let layout_info = vk::PipelineLayoutCreateInfo::default().push_constant_ranges(&ranges);
-        // SAFETY: the device is alive; `ranges` outlives the call.
-        self.box_layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
-            .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
-        let vert = shader_module(&self.gpu, spirv::BOX_VERT, "box.vert")?;
-        let stages = [vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::VERTEX)
-            .module(vert)
-            .name(c"main")];
-        let bindings = [vk::VertexInputBindingDescription {
-            binding: 0,
-            stride: BOX_BYTES as u32,
-            input_rate: vk::VertexInputRate::INSTANCE,
-        }];
-        let attributes = [
-            vk::VertexInputAttributeDescription {
-                location: 0,
-                binding: 0,
-                format: vk::Format::R32G32B32_SFLOAT,
-                offset: 0,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 1,
-                binding: 0,
-                format: vk::Format::R32G32B32_SFLOAT,
-                offset: 12,
-            },
-        ];
-        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-            .vertex_binding_descriptions(&bindings)
-            .vertex_attribute_descriptions(&attributes);
-        let depth = vk::PipelineDepthStencilStateCreateInfo::default()
-            .depth_test_enable(true)
-            .depth_write_enable(false)
-            .depth_compare_op(vk::CompareOp::LESS);
-        let result = self.make_pipeline(&stages, &vertex_input, &depth, self.box_layout);
-        // SAFETY: the module is not needed once the pipeline exists (or failed).
-        unsafe { raw.destroy_shader_module(vert, None) };
-        self.box_pipeline = result?;
-        self.gpu.name_object(self.box_pipeline, "block box query pipeline");
-        let query_info = vk::QueryPoolCreateInfo::default()
-            .query_type(vk::QueryType::OCCLUSION)
-            .query_count(self.query_capacity);
-        // SAFETY: the device is alive; occlusion queries are core Vulkan.
-        self.queries = unsafe { raw.create_query_pool(&query_info, None) }
-            .map_err(GpuError::vk("vkCreateQueryPool"))?;
-        Ok(())
-    }
-
-    /// How many boxes one submission can test.
-    pub fn query_capacity(&self) -> u32 {
-        self.query_capacity
-    }
-
-    /// Whether each of the first `count` queries of the finished submission saw any sample
-    /// pass (the box is at least partly visible).
-    pub fn visible(&self, count: usize) -> Result<Vec<bool>, GpuError> {
-        if count == 0 {
-            return Ok(Vec::new());
-        }
-        let mut samples = vec![0u64; count];
-        // SAFETY: queries 0..count were reset, begun and ended in the submission the caller has
-        // waited for.
-        unsafe {
-            self.gpu.raw.get_query_pool_results(
-                self.queries,
-                0,
-                &mut samples,
-                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
-            )
-        }
-        .map_err(GpuError::vk("vkGetQueryPoolResults"))?;
-        Ok(samples.into_iter().map(|s| s > 0).collect())
     }
 
     fn create_pipeline(
@@ -310,23 +201,7 @@ impl MarkPass {
                 .module(frag)
                 .name(c"main"),
         ];
-        let depth = vk::PipelineDepthStencilStateCreateInfo::default()
-            .depth_test_enable(true)
-            .depth_write_enable(true)
-            .depth_compare_op(vk::CompareOp::ALWAYS);
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
-        self.make_pipeline(&stages, &vertex_input, &depth, self.layout)
-    }
-
-    /// A pipeline of the depth-only render pass: triangles, no culling, dynamic viewport and
-    /// scissor.
-    fn make_pipeline(
-        &self,
-        stages: &[vk::PipelineShaderStageCreateInfo],
-        vertex_input: &vk::PipelineVertexInputStateCreateInfo,
-        depth: &vk::PipelineDepthStencilStateCreateInfo,
-        layout: vk::PipelineLayout,
-    ) -> Result<vk::Pipeline, GpuError> {
         let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
             .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
         let viewport_state = vk::PipelineViewportStateCreateInfo::default()
@@ -338,24 +213,27 @@ impl MarkPass {
             .line_width(1.0);
         let multisample = vk::PipelineMultisampleStateCreateInfo::default()
             .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let depth = vk::PipelineDepthStencilStateCreateInfo::default()
+            .depth_test_enable(true)
+            .depth_write_enable(true)
+            .depth_compare_op(vk::CompareOp::ALWAYS);
         let blend = vk::PipelineColorBlendStateCreateInfo::default();
         let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
         let info = vk::GraphicsPipelineCreateInfo::default()
-            .stages(stages)
-            .vertex_input_state(vertex_input)
+            .stages(&stages)
+            .vertex_input_state(&vertex_input)
             .input_assembly_state(&assembly)
             .viewport_state(&viewport_state)
             .rasterization_state(&raster)
             .multisample_state(&multisample)
-            .depth_stencil_state(depth)
+            .depth_stencil_state(&depth)
             .color_blend_state(&blend)
             .dynamic_state(&dynamic_state)
-            .layout(layout)
+            .layout(self.layout)
             .render_pass(self.render_pass)
             .subpass(0);
-        // SAFETY: every state struct borrows locals or arguments that outlive the call; layout
-        // and render pass are alive.
+        // SAFETY: every state struct borrows locals; layout and render pass are alive.
         let pipelines = unsafe {
             self.gpu
                 .raw
@@ -368,27 +246,9 @@ impl MarkPass {
         Ok(pipelines[0])
     }
 
-    /// Resets the queries `queries` will use; outside a render pass, before `record`.
-    pub(crate) fn reset_queries(&self, gpu: &Gpu, cmd: vk::CommandBuffer, count: u32) {
-        if count > 0 {
-            // SAFETY: recording outside a render pass; count <= the pool's size (checked by
-            // the caller through query_capacity).
-            unsafe { gpu.raw.cmd_reset_query_pool(cmd, self.queries, 0, count) };
-        }
-    }
-
-    /// Records the pass into `cmd` (the target in SHADER_READ_ONLY layout when `mark`): the
-    /// mark within `scissor` (pixels outside it are never opaque), then `queries`' boxes in the
-    /// same subpass, so that they test against the mask just written (depth tests run in
-    /// primitive order).
-    pub(crate) fn record(
-        &self,
-        gpu: &Gpu,
-        cmd: vk::CommandBuffer,
-        scissor: vk::Rect2D,
-        mark: bool,
-        queries: Option<&BoxQueries>,
-    ) {
+    /// Records the pass into `cmd` (the target must be in SHADER_READ_ONLY layout), marking only
+    /// within `scissor`.
+    pub(crate) fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, scissor: vk::Rect2D) {
         let raw = &gpu.raw;
         let area = vk::Rect2D {
             offset: vk::Offset2D { x: 0, y: 0 },
@@ -400,6 +260,8 @@ impl MarkPass {
             .render_area(area);
         // SAFETY: recording; the render pass and framebuffer are alive and compatible.
         unsafe { raw.cmd_begin_render_pass(cmd, &begin, vk::SubpassContents::INLINE) };
+        // SAFETY: recording inside the render pass the pipeline was made for.
+        unsafe { raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.pipeline) };
         let viewport = vk::Viewport {
             x: 0.0,
             y: 0.0,
@@ -408,70 +270,33 @@ impl MarkPass {
             min_depth: 0.0,
             max_depth: 1.0,
         };
-        if mark {
-            // SAFETY: recording inside the render pass the pipeline was made for.
-            unsafe { raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.pipeline) };
-            // SAFETY: recording; viewport and scissor are dynamic states of the pipeline.
-            unsafe { raw.cmd_set_viewport(cmd, 0, &[viewport]) };
-            // SAFETY: as above.
-            unsafe { raw.cmd_set_scissor(cmd, 0, &[scissor]) };
-            // SAFETY: recording; the set matches the layout and the target is in
-            // SHADER_READ_ONLY layout.
-            unsafe {
-                raw.cmd_bind_descriptor_sets(
-                    cmd,
-                    vk::PipelineBindPoint::GRAPHICS,
-                    self.layout,
-                    0,
-                    &[self.set],
-                    &[],
-                )
-            };
-            // SAFETY: recording; 4 bytes within the layout's push-constant range.
-            unsafe {
-                raw.cmd_push_constants(
-                    cmd,
-                    self.layout,
-                    vk::ShaderStageFlags::FRAGMENT,
-                    0,
-                    &self.threshold.to_ne_bytes(),
-                )
-            };
-            // SAFETY: recording with a bound pipeline that takes no vertex input.
-            unsafe { raw.cmd_draw(cmd, 3, 1, 0, 0) };
-        }
-        if let Some(q) = queries.filter(|q| !q.instances.is_empty()) {
-            // SAFETY: recording inside the render pass the box pipeline was made for.
-            unsafe {
-                raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.box_pipeline)
-            };
-            // SAFETY: recording; dynamic states of the pipeline.
-            unsafe { raw.cmd_set_viewport(cmd, 0, &[viewport]) };
-            // SAFETY: as above.
-            unsafe { raw.cmd_set_scissor(cmd, 0, &[area]) };
-            // SAFETY: recording; 64 bytes, the layout's vertex push-constant range.
-            unsafe {
-                raw.cmd_push_constants(
-                    cmd,
-                    self.box_layout,
-                    vk::ShaderStageFlags::VERTEX,
-                    0,
-                    bytemuck::cast_slice(q.view_proj),
-                )
-            };
-            // SAFETY: recording; the buffer is alive and holds every instance named.
-            unsafe { raw.cmd_bind_vertex_buffers(cmd, 0, &[q.boxes.raw], &[0]) };
-            for (i, &instance) in q.instances.iter().enumerate() {
-                // SAFETY: recording; query i was reset by reset_queries in this buffer.
-                unsafe {
-                    raw.cmd_begin_query(cmd, self.queries, i as u32, vk::QueryControlFlags::empty())
-                };
-                // SAFETY: recording with the box pipeline and instance buffer bound.
-                unsafe { raw.cmd_draw(cmd, 36, 1, 0, instance) };
-                // SAFETY: the query was begun just above, in this subpass.
-                unsafe { raw.cmd_end_query(cmd, self.queries, i as u32) };
-            }
-        }
+        // SAFETY: recording; viewport and scissor are dynamic states of the pipeline.
+        unsafe { raw.cmd_set_viewport(cmd, 0, &[viewport]) };
+        // SAFETY: as above.
+        unsafe { raw.cmd_set_scissor(cmd, 0, &[scissor]) };
+        // SAFETY: recording; the set matches the layout and the target is in SHADER_READ_ONLY layout.
+        unsafe {
+            raw.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::GRAPHICS,
+                self.layout,
+                0,
+                &[self.set],
+                &[],
+            )
+        };
+        // SAFETY: recording; 4 bytes within the layout's push-constant range.
+        unsafe {
+            raw.cmd_push_constants(
+                cmd,
+                self.layout,
+                vk::ShaderStageFlags::FRAGMENT,
+                0,
+                &self.threshold.to_ne_bytes(),
+            )
+        };
+        // SAFETY: recording with a bound pipeline that takes no vertex input.
+        unsafe { raw.cmd_draw(cmd, 3, 1, 0, 0) };
         // SAFETY: recording inside the render pass begun above.
         unsafe { raw.cmd_end_render_pass(cmd) };
     }
@@ -482,12 +307,6 @@ impl Drop for MarkPass {
         let raw = &self.gpu.raw;
         // Each object was made from this device, is destroyed once, and no pending submission
         // uses it. Null handles are ignored.
-        // SAFETY: see above.
-        unsafe { raw.destroy_query_pool(self.queries, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_pipeline(self.box_pipeline, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_pipeline_layout(self.box_layout, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_pipeline(self.pipeline, None) };
         // SAFETY: see above.

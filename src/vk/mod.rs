@@ -13,7 +13,7 @@ mod swapchain;
 pub use commands::{Frame, FrameTiming};
 pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
 pub use instance::{ValidationMessage, ValidationSink};
-pub use mark::{BoxQueries, MarkPass, BOX_BYTES};
+pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use pipeline::{
     Compositing, OutlinePipeline, OutlineVertex, SetSources, SlicePipeline, SlicePushConstants,
