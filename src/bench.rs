@@ -90,6 +90,8 @@ pub struct BenchRow {
     pub blocks_drawn_median: f64,
     pub blocks_occluded_median: f64,
     pub fragments_median: Option<f64>,
+    /// Slice fragments that passed the depth test (were shaded and blended), median.
+    pub fragments_shaded_median: Option<f64>,
     /// Fragments a second over the renderer's own GPU time.
     pub fragments_per_s: Option<f64>,
     /// `fragments_per_s` over the ceiling measured in the same run.
@@ -133,6 +135,7 @@ impl BenchRow {
             blocks_drawn_median: 0.0,
             blocks_occluded_median: 0.0,
             fragments_median: None,
+            fragments_shaded_median: None,
             fragments_per_s: None,
             ceiling_fraction: None,
             blocks_resident: 0,
@@ -316,8 +319,8 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                 // Frame 0 is also the warm-up.
                 renderer.render(&view)?;
                 let first = renderer.read_back(view.background)?;
-                let mut series: [Vec<f64>; 7] = Default::default();
-                let [gpu_ms, wall, cpu, slices, fragments, drawn, occluded] = &mut series;
+                let mut series: [Vec<f64>; 8] = Default::default();
+                let [gpu_ms, wall, cpu, slices, fragments, shaded, drawn, occluded] = &mut series;
                 for k in 0..config.frames {
                     let stats = renderer.render(&orbit(&view, k, config.frames))?;
                     gpu_ms.extend(stats.gpu_ms);
@@ -325,6 +328,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                     cpu.push(stats.cpu_ms);
                     slices.push(stats.slices as f64);
                     fragments.extend(stats.fragments.map(|f| f as f64));
+                    shaded.extend(stats.fragments_shaded.map(|f| f as f64));
                     drawn.push(stats.blocks_drawn as f64);
                     occluded.push(stats.blocks_occluded as f64);
                     progress(spec);
@@ -352,6 +356,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                     blocks_drawn_median: median(drawn).unwrap_or(0.0),
                     blocks_occluded_median: median(occluded).unwrap_or(0.0),
                     fragments_median,
+                    fragments_shaded_median: median(shaded),
                     fragments_per_s,
                     ceiling_fraction: fragments_per_s.zip(ceiling).map(|(f, c)| f / c),
                     blocks_resident: summary.per_level.iter().sum(),
@@ -370,7 +375,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
 /// The rows as CSV, one header line.
 pub fn to_csv(rows: &[BenchRow]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut out = String::from("volume,mode,inter,culling,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
+    let mut out = String::from("volume,mode,inter,culling,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
     for r in rows {
         let fields = [
             r.volume.replace(',', ";"),
@@ -390,6 +395,7 @@ pub fn to_csv(rows: &[BenchRow]) -> String {
             format!("{:.0}", r.blocks_drawn_median),
             format!("{:.0}", r.blocks_occluded_median),
             opt(r.fragments_median),
+            opt(r.fragments_shaded_median),
             opt(r.fragments_per_s),
             opt(r.ceiling_fraction),
             r.blocks_resident.to_string(),
@@ -405,9 +411,13 @@ pub fn to_csv(rows: &[BenchRow]) -> String {
     out
 }
 
+fn millions(n: Option<f64>) -> String {
+    n.map_or("n/a".into(), |n| format!("{:.2}", n / 1e6))
+}
+
 /// The rows as a table for the terminal.
 pub fn to_table(rows: &[BenchRow]) -> String {
-    let mut out = String::from("volume | mode | inter | culling | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
+    let mut out = String::from("volume | mode | inter | culling | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
     for r in rows {
         let head = format!(
             "{} | {} | {} | {} | {:.0} % | {}",
@@ -431,12 +441,14 @@ pub fn to_table(rows: &[BenchRow]) -> String {
             _ => "n/a".into(),
         };
         out += &format!(
-            "{head} | {gpu} | {:.1} | {:.2} | {:.0} | {:.0}/{:.0} | {rate} | {}/{} | {:.2} | {}\n",
+            "{head} | {gpu} | {:.1} | {:.2} | {:.0} | {:.0}/{:.0} | {} ({}) | {rate} | {}/{} | {:.2} | {}\n",
             r.wall_ms_median,
             r.cpu_ms_median,
             r.slices_median,
             r.blocks_drawn_median,
             r.blocks_occluded_median,
+            millions(r.fragments_median),
+            millions(r.fragments_shaded_median),
             r.blocks_resident,
             r.blocks_empty,
             r.resident_bytes as f64 / (1 << 20) as f64,

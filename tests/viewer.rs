@@ -14,8 +14,37 @@ struct Xvfb {
 
 impl Drop for Xvfb {
     fn drop(&mut self) {
+        // SIGTERM lets Xvfb remove its lock file and socket; SIGKILL would leave them behind and
+        // use the display up for later runs.
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(3) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
+    }
+}
+
+/// Removes display `number`'s lock file and socket if the server that made them is gone (one
+/// killed without the chance to clean up).
+fn reclaim_stale_display(number: u32) {
+    let lock = format!("/tmp/.X{number}-lock");
+    let Ok(text) = std::fs::read_to_string(&lock) else {
+        return;
+    };
+    let alive = text
+        .trim()
+        .parse::<u32>()
+        .is_ok_and(|pid| Path::new(&format!("/proc/{pid}")).exists());
+    if !alive {
+        let _ = std::fs::remove_file(&lock);
+        let _ = std::fs::remove_file(format!("/tmp/.X11-unix/X{number}"));
     }
 }
 
@@ -25,6 +54,7 @@ fn start_xvfb() -> Xvfb {
         .find(|p| Path::new(p).exists())
         .expect("Xvfb is not installed: run the README's test command (it installs xvfb)");
     for number in 90..110 {
+        reclaim_stale_display(number);
         let socket = format!("/tmp/.X11-unix/X{number}");
         if Path::new(&socket).exists() {
             continue;

@@ -109,8 +109,10 @@ pub struct FrameStats {
     /// Device time between the frame's first and last command, where timestamps exist.
     pub gpu_ms: Option<f64>,
     /// Fragment-shader invocations of the frame (slices and mark passes), where the device has
-    /// pipeline-statistics queries.
+    /// pipeline-statistics queries (lavapipe counts fragments before the early depth test).
     pub fragments: Option<u64>,
+    /// Slice fragments that passed the depth test: those shaded and blended.
+    pub fragments_shaded: Option<u64>,
     /// CPU time to cut slices, fill the vertex buffer and record commands.
     pub cpu_ms: f64,
     /// Wall time from the start of the frame until its fence signalled.
@@ -338,6 +340,8 @@ pub struct SliceRenderer {
     image_costs: HashMap<(Role, [usize; 3]), u64>,
     last_axis: Option<usize>,
     scratch: Vec<SliceVertex>,
+    /// Where `order_by_slab` moves the vertices (swapped with `scratch`).
+    reordered: Vec<SliceVertex>,
     slices: Vec<Slice>,
 }
 
@@ -449,9 +453,13 @@ struct FixedImages<'a> {
     mask_readback: bool,
 }
 
-/// Mark passes per frame with early termination: each costs about one slice over the volume's
-/// footprint on screen.
+/// Mark passes per frame with early termination over 2^{2N} tiles: each costs about one slice
+/// over the footprint of what was drawn since the last.
 const MARKS_PER_FRAME: u64 = 16;
+/// Early termination over blocks draws the frame in this many depth slabs, a mark after each:
+/// finer slabs stop rays sooner but each mark costs about one slice (8 measured best on
+/// lavapipe, against 2, 4, 16, 32 and 64).
+const SLABS_PER_FRAME: f64 = 8.0;
 /// Occlusion culling draws the blocks in this many waves (one submission each): more waves cull
 /// more finely and wait on the device more often.
 const CULL_WAVES: usize = 8;
@@ -793,6 +801,7 @@ impl SliceRenderer {
             image_costs,
             last_axis: None,
             scratch: Vec::new(),
+            reordered: Vec::new(),
             slices: Vec::new(),
         };
         renderer.update_occupancy(view);
@@ -1208,6 +1217,15 @@ impl SliceRenderer {
             eye: cam.eye,
             step,
             near_limit: basis.forward.dot(cam.eye) + 1e-6 * radius,
+            slab: (self.early.is_some() && self.tiles.is_none()).then(|| {
+                // SLABS_PER_FRAME slabs across the volume's depth.
+                let along = match axis {
+                    None => basis.forward,
+                    Some(a) => DVec3::from(std::array::from_fn(|i| f64::from(u8::from(i == a)))),
+                };
+                let depth: f64 = (0..3).map(|a| along[a].abs() * self.extent[a]).sum();
+                (depth / SLABS_PER_FRAME).max(1e-9)
+            }),
         };
 
         let (lo, hi) = view.range;
@@ -1259,6 +1277,7 @@ impl SliceRenderer {
         let mut totals = PassTotals {
             gpu_ms: None,
             fragments: None,
+            shaded: None,
             cpu: std::time::Duration::ZERO,
             mark: start,
             passes: 0,
@@ -1297,8 +1316,8 @@ impl SliceRenderer {
         } else {
             vec![&order[..]]
         };
-        let marks_per_wave = MARKS_PER_FRAME.div_ceil(waves.len() as u64);
         let (mut blocks_drawn, mut blocks_occluded) = (0, 0);
+        let mut slabs: Vec<i64> = Vec::new();
         let mut drawn: Vec<usize> = Vec::with_capacity(order.len());
         for (w, wave) in waves.iter().enumerate() {
             drawn.clear();
@@ -1328,10 +1347,33 @@ impl SliceRenderer {
                 self.scratch.clear();
                 draws.clear();
             }
-            pieces += self.block_geometry(&grid, &setup, &drawn, &mut draws);
-            blocks_drawn += draws.len();
-            let wave_vertices = self.scratch.len() as u64;
-            let chunk = (wave_vertices / marks_per_wave).max(3 * 64) / 3 * 3;
+            slabs.clear();
+            slabs.resize(draws.len(), 0);
+            let (cut, with_slices) =
+                self.block_geometry(&grid, &setup, &drawn, &mut draws, &mut slabs);
+            pieces += cut;
+            blocks_drawn += with_slices;
+            // Where marks go: between slabs, or (2^{2N} tiles) every 1/MARKS_PER_FRAME of the
+            // vertices.
+            let mark_after = match (&self.early, setup.slab) {
+                (None, _) => vec![false; draws.len()],
+                (Some(_), Some(_)) => self.order_by_slab(&mut draws, &slabs),
+                (Some(_), None) => {
+                    let chunk = (self.scratch.len() as u64 / MARKS_PER_FRAME).max(3 * 64) as u32;
+                    let mut since = 0;
+                    draws
+                        .iter()
+                        .map(|d| {
+                            since += d.2;
+                            let end = since >= chunk;
+                            if end {
+                                since = 0;
+                            }
+                            end
+                        })
+                        .collect()
+                }
+            };
             let readback = match (&self.early, &self.mask_readback) {
                 (Some((depth, _)), Some(buffer)) if w + 1 < waves.len() => Some((depth, buffer)),
                 _ => None,
@@ -1345,9 +1387,9 @@ impl SliceRenderer {
                 &self.target,
                 &self.scratch,
                 &draws,
+                &mark_after,
                 &push,
                 clear,
-                chunk as u32,
                 readback,
                 &mut totals,
             )?;
@@ -1377,6 +1419,7 @@ impl SliceRenderer {
             waves: if culling { waves.len() } else { 0 },
             gpu_ms: totals.gpu_ms,
             fragments: totals.fragments,
+            fragments_shaded: totals.shaded,
             cpu_ms,
             passes: totals.passes,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -1417,20 +1460,22 @@ impl SliceRenderer {
     }
 
     /// Cuts the slices of the blocks `indices` (into `self.blocks`, in drawing order) into
-    /// `self.scratch` and appends one draw per block that has any. Returns the slice pieces.
+    /// `self.scratch` and appends one draw per block and slab that has any, with its slab in
+    /// `slabs`. Returns the slice pieces and the blocks that had any.
     fn block_geometry(
         &mut self,
         grid: &BlockGrid,
         setup: &SliceSetup,
         indices: &[usize],
         draws: &mut Vec<(usize, u32, u32)>,
-    ) -> usize {
+        slabs: &mut Vec<i64>,
+    ) -> (usize, usize) {
         let images_per_block = if self.mode == Mode::ObjectAligned {
             3
         } else {
             1
         };
-        let mut pieces = 0;
+        let (mut pieces, mut with_slices) = (0, 0);
         for &index in indices {
             let block = &self.blocks[index];
             let b = grid.index(block.id);
@@ -1469,26 +1514,74 @@ impl SliceRenderer {
                 continue;
             }
             pieces += self.slices.len();
+            with_slices += 1;
             let frame = BlockFrame {
                 origin: grid.origin(b).map(|o| o as f64),
                 step: grid.step(block.level) as f64,
                 extent: grid.extent(b, block.level).map(|e| e as f64),
             };
-            let first = self.scratch.len() as u32;
             let (spacing, extent, axis) = (self.spacing, self.extent, setup.axis);
-            slicing::triangulate(&self.slices, &mut self.scratch, |p, _| {
-                block_vertex(p, &frame, spacing, extent, axis)
-            });
-            let count = self.scratch.len() as u32 - first;
-            draws.push((index * images_per_block + axis.unwrap_or(0), first, count));
+            // One draw per run of slices in the same slab (one run without slabs).
+            let eye_depth = setup.forward.dot(setup.eye);
+            let slab_of = |s: &Slice| match setup.slab {
+                None => 0,
+                Some(thickness) => {
+                    let depth = if axis.is_none() {
+                        s.offset - eye_depth
+                    } else {
+                        s.offset
+                    };
+                    (depth / thickness).floor() as i64
+                }
+            };
+            let mut start = 0;
+            while start < self.slices.len() {
+                let slab = slab_of(&self.slices[start]);
+                let mut end = start + 1;
+                while end < self.slices.len() && slab_of(&self.slices[end]) == slab {
+                    end += 1;
+                }
+                let first = self.scratch.len() as u32;
+                slicing::triangulate(&self.slices[start..end], &mut self.scratch, |p, _| {
+                    block_vertex(p, &frame, spacing, extent, axis)
+                });
+                let count = self.scratch.len() as u32 - first;
+                draws.push((index * images_per_block + axis.unwrap_or(0), first, count));
+                slabs.push(slab);
+                start = end;
+            }
         }
-        pieces
+        (pieces, with_slices)
+    }
+
+    /// Puts `draws` (one per block and slab, blocks in visibility order) in slab order, blocks
+    /// still in order within a slab, with their vertices moved to match, and returns after which
+    /// draws a slab ends. Slabs are depth ranges: drawing every block's part of one slab before
+    /// the next is a valid front-to-back order (the cells slab ∩ block, by slab then by block,
+    /// are in visibility order), and lets a mark between slabs stop rays inside blocks.
+    fn order_by_slab(&mut self, draws: &mut Vec<(usize, u32, u32)>, slabs: &[i64]) -> Vec<bool> {
+        let mut by_slab: Vec<usize> = (0..draws.len()).collect();
+        by_slab.sort_by_key(|&i| slabs[i]);
+        self.reordered.clear();
+        let mut sorted = Vec::with_capacity(draws.len());
+        let mut ends = vec![false; draws.len()];
+        for (n, &i) in by_slab.iter().enumerate() {
+            let (set, first, count) = draws[i];
+            let at = self.reordered.len() as u32;
+            self.reordered
+                .extend_from_slice(&self.scratch[first as usize..(first + count) as usize]);
+            sorted.push((set, at, count));
+            ends[n] = by_slab.get(n + 1).is_none_or(|&j| slabs[j] != slabs[i]);
+        }
+        std::mem::swap(&mut self.scratch, &mut self.reordered);
+        *draws = sorted;
+        ends
     }
 
     /// Draws `draws` (whose vertices are in `scratch`) in as many submissions as the vertex
     /// buffer needs. The frame's first pass clears the target. With a mark pass, a mark follows
-    /// every `chunk` vertices but the last, and `readback` (a mark, and the mask copied to the
-    /// host) follows the last.
+    /// every draw `mark_after` names but the last, and `readback` (a mark, and the mask copied
+    /// to the host) follows the last.
     #[allow(clippy::too_many_arguments)] // the renderer's fields, borrowed apart
     fn draw_passes(
         frame: &mut Frame,
@@ -1499,9 +1592,9 @@ impl SliceRenderer {
         target: &GpuImage,
         scratch: &[SliceVertex],
         draws: &[(usize, u32, u32)],
+        mark_after: &[bool],
         push: &SlicePushConstants,
         clear: [f32; 4],
-        chunk: u32,
         readback: Option<(&GpuImage, &GpuBuffer)>,
         totals: &mut PassTotals,
     ) -> Result<(), Error> {
@@ -1545,25 +1638,30 @@ impl SliceRenderer {
                     clear,
                 ),
                 Some(marker) => {
-                    let chunks = split_draws(&pass, chunk);
-                    // Each mark looks only where the chunk before it drew.
+                    if pass.is_empty() && totals.passes == 0 {
+                        frame.draw_slices(pipeline, sets, vertices, &[], push, true, clear);
+                    }
+                    // Runs of draws up to a mark; each mark looks only where its run drew.
+                    let ends = &mark_after[next..end];
                     let mut drawn_area = totals.scissor;
-                    for (i, c) in chunks.iter().enumerate() {
-                        let first = totals.passes == 0 && i == 0;
-                        if c.is_empty() && !first {
-                            continue;
+                    let mut start = 0;
+                    while start < pass.len() {
+                        let mut stop = start;
+                        while stop + 1 < pass.len() && !ends[stop] {
+                            stop += 1;
                         }
-                        frame.draw_slices(pipeline, sets, vertices, c, push, first, clear);
-                        drawn_area = match (c.first(), c.last()) {
-                            (Some(a), Some(z)) => footprint(
-                                &scratch[(base + a.1) as usize..(base + z.1 + z.2) as usize],
-                                totals,
-                            ),
-                            _ => drawn_area,
-                        };
-                        if !(last_pass && i + 1 == chunks.len()) {
+                        let run = &pass[start..=stop];
+                        let first = totals.passes == 0 && start == 0;
+                        frame.draw_slices(pipeline, sets, vertices, run, push, first, clear);
+                        let (a, z) = (run[0], run[run.len() - 1]);
+                        drawn_area = footprint(
+                            &scratch[(base + a.1) as usize..(base + z.1 + z.2) as usize],
+                            totals,
+                        );
+                        if ends[stop] && next + stop + 1 < draws.len() {
                             frame.mark_opaque(marker, target, drawn_area);
                         }
+                        start = stop + 1;
                     }
                     if let (true, Some((depth, buffer))) = (last_pass, readback) {
                         frame.mark_opaque(marker, target, drawn_area);
@@ -1580,6 +1678,9 @@ impl SliceRenderer {
             }
             if let Some(n) = timing.fragments {
                 totals.fragments = Some(totals.fragments.unwrap_or(0) + n);
+            }
+            if let Some(n) = timing.samples_passed {
+                totals.shaded = Some(totals.shaded.unwrap_or(0) + n);
             }
             totals.vertices += count as u32;
             totals.passes += 1;
@@ -1637,12 +1738,16 @@ struct SliceSetup {
     step: f64,
     /// Slices nearer than this (along `forward`) are dropped.
     near_limit: f64,
+    /// Early termination: the depth (world units from the eye along the slicing direction) of
+    /// the slabs the frame is drawn in, a mark after each.
+    slab: Option<f64>,
 }
 
 /// What a frame's submissions add up to.
 struct PassTotals {
     gpu_ms: Option<f64>,
     fragments: Option<u64>,
+    shaded: Option<u64>,
     /// CPU time, everything but waiting for the device.
     cpu: std::time::Duration,
     /// When the CPU last started working (after a wait).
@@ -1805,29 +1910,6 @@ fn reverse_draws(vertices: &mut Vec<SliceVertex>, draws: &mut Vec<(usize, u32, u
     }
     *vertices = reordered;
     *draws = new_draws;
-}
-
-/// Splits draws into runs of at most `chunk` vertices (a multiple of 3), cutting a draw between
-/// triangles where it must.
-fn split_draws(draws: &[(usize, u32, u32)], chunk: u32) -> Vec<Vec<(usize, u32, u32)>> {
-    let mut out = vec![Vec::new()];
-    let mut room = chunk;
-    for &(set, mut first, mut count) in draws {
-        while count > 0 {
-            if room == 0 {
-                out.push(Vec::new());
-                room = chunk;
-            }
-            let take = count.min(room);
-            out.last_mut()
-                .expect("at least one chunk")
-                .push((set, first, take));
-            first += take;
-            count -= take;
-            room -= take;
-        }
-    }
-    out
 }
 
 /// Object-aligned quads of block `b` perpendicular to `axis`: every global slice position

@@ -15,7 +15,13 @@ pub struct FrameTiming {
     pub gpu_ms: Option<f64>,
     /// Fragment-shader invocations, where the device has pipeline-statistics queries.
     pub fragments: Option<u64>,
+    /// Slice samples that passed the depth test (the fragments actually shaded and blended;
+    /// early termination rejects the others), from occlusion queries around each slice pass.
+    pub samples_passed: Option<u64>,
 }
+
+/// Slice passes one submission can count samples for.
+const SAMPLE_QUERIES: u32 = 1024;
 
 /// A command pool, one primary command buffer, a fence and two timestamp queries. Submissions
 /// are waited for before the next `begin`, so resources used by a finished frame may be freed.
@@ -26,6 +32,11 @@ pub struct Frame {
     fence: vk::Fence,
     queries: vk::QueryPool,
     statistics: vk::QueryPool,
+    /// Occlusion queries, one per slice pass of the submission, and how many are used.
+    samples: vk::QueryPool,
+    samples_used: u32,
+    /// Between begin_timing and end_timing (the sample queries are reset and may be used).
+    timing_active: bool,
     timing_recorded: bool,
 }
 
@@ -38,6 +49,9 @@ impl Frame {
             fence: vk::Fence::null(),
             queries: vk::QueryPool::null(),
             statistics: vk::QueryPool::null(),
+            samples: vk::QueryPool::null(),
+            samples_used: 0,
+            timing_active: false,
             timing_recorded: false,
         };
         let raw = &gpu.raw;
@@ -74,6 +88,12 @@ impl Frame {
             frame.statistics = unsafe { raw.create_query_pool(&query_info, None) }
                 .map_err(GpuError::vk("vkCreateQueryPool"))?;
         }
+        let query_info = vk::QueryPoolCreateInfo::default()
+            .query_type(vk::QueryType::OCCLUSION)
+            .query_count(SAMPLE_QUERIES);
+        // SAFETY: the device is alive; occlusion queries are core Vulkan.
+        frame.samples = unsafe { raw.create_query_pool(&query_info, None) }
+            .map_err(GpuError::vk("vkCreateQueryPool"))?;
         Ok(frame)
     }
 
@@ -89,12 +109,22 @@ impl Frame {
         unsafe { raw.begin_command_buffer(self.cmd, &info) }
             .map_err(GpuError::vk("vkBeginCommandBuffer"))?;
         self.timing_recorded = false;
+        self.timing_active = false;
+        self.samples_used = 0;
         Ok(())
     }
 
     /// Brackets what follows (until `end_timing`, outside any render pass) with timestamps and
     /// a fragment count, where the device has them.
     pub fn begin_timing(&mut self) {
+        // SAFETY: recording, outside a render pass; the range is the pool's.
+        unsafe {
+            self.gpu
+                .raw
+                .cmd_reset_query_pool(self.cmd, self.samples, 0, SAMPLE_QUERIES)
+        };
+        self.samples_used = 0;
+        self.timing_active = true;
         if self.statistics != vk::QueryPool::null() {
             // SAFETY: recording, outside a render pass; the pool has one query.
             unsafe {
@@ -134,6 +164,7 @@ impl Frame {
     }
 
     pub fn end_timing(&mut self) {
+        self.timing_active = false;
         if self.statistics != vk::QueryPool::null() {
             // SAFETY: recording; the query was begun in begin_timing, outside a render pass.
             unsafe { self.gpu.raw.cmd_end_query(self.cmd, self.statistics, 0) };
@@ -316,6 +347,19 @@ impl Frame {
         unsafe {
             raw.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::GRAPHICS, pipeline.pipeline)
         };
+        // Counted only between begin_timing and end_timing, which reset the queries.
+        let counted = self.timing_active && self.samples_used < SAMPLE_QUERIES;
+        if counted {
+            // SAFETY: recording inside a render pass; the query was reset in begin_timing.
+            unsafe {
+                raw.cmd_begin_query(
+                    self.cmd,
+                    self.samples,
+                    self.samples_used,
+                    vk::QueryControlFlags::empty(),
+                )
+            };
+        }
         let viewport = vk::Viewport {
             x: 0.0,
             y: 0.0,
@@ -356,6 +400,11 @@ impl Frame {
             };
             // SAFETY: recording with a bound pipeline, set and vertex buffer holding these vertices.
             unsafe { raw.cmd_draw(self.cmd, count, 1, first, 0) };
+        }
+        if counted {
+            // SAFETY: the query was begun in this subpass above.
+            unsafe { raw.cmd_end_query(self.cmd, self.samples, self.samples_used) };
+            self.samples_used += 1;
         }
         // SAFETY: recording inside the render pass begun above.
         unsafe { raw.cmd_end_render_pass(self.cmd) };
@@ -574,6 +623,21 @@ impl Frame {
         // SAFETY: the fence is signalled and not in use.
         unsafe { raw.reset_fences(&[self.fence]) }.map_err(GpuError::vk("vkResetFences"))?;
         let mut timing = FrameTiming::default();
+        if self.timing_recorded && self.samples_used > 0 {
+            let mut counts = vec![0u64; self.samples_used as usize];
+            // SAFETY: queries 0..samples_used were begun and ended in the finished submission.
+            let got = unsafe {
+                raw.get_query_pool_results(
+                    self.samples,
+                    0,
+                    &mut counts,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
+            };
+            if got.is_ok() {
+                timing.samples_passed = Some(counts.iter().sum());
+            }
+        }
         if self.timing_recorded && self.statistics != vk::QueryPool::null() {
             let mut count = [0u64; 1];
             // SAFETY: the query was ended in the finished submission.
@@ -626,6 +690,8 @@ impl Drop for Frame {
         unsafe { raw.destroy_query_pool(self.queries, None) };
         // SAFETY: as above.
         unsafe { raw.destroy_query_pool(self.statistics, None) };
+        // SAFETY: as above.
+        unsafe { raw.destroy_query_pool(self.samples, None) };
         // SAFETY: as above.
         unsafe { raw.destroy_fence(self.fence, None) };
         // SAFETY: as above; destroying the pool frees its command buffer.
