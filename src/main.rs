@@ -507,6 +507,8 @@ fn render_scene(
         let mut wall_ms = Vec::new();
         let mut cpu_ms = Vec::new();
         let mut fragments = Vec::new();
+        let mut shaded = Vec::new();
+        let mut occluded = Vec::new();
         let up = view.camera.basis().up;
         for k in 0..n {
             let mut frame_view = view.clone();
@@ -520,6 +522,10 @@ fn render_scene(
             if let Some(f) = stats.fragments {
                 fragments.push(f as f64);
             }
+            if let Some(f) = stats.fragments_shaded {
+                shaded.push(f as f64);
+            }
+            occluded.push(stats.blocks_occluded as f64);
         }
         let [w, h] = scene.image;
         print!("frames {n} at {w}x{h}: median wall {:.2} ms, median cpu (slicing + recording) {:.3} ms", median(&mut wall_ms), median(&mut cpu_ms));
@@ -528,6 +534,12 @@ fn render_scene(
         }
         if !fragments.is_empty() {
             print!(", median {:.0} fragments", median(&mut fragments));
+        }
+        if !shaded.is_empty() {
+            print!(" ({:.0} shaded)", median(&mut shaded));
+        }
+        if early_termination.is_some() && occlusion_culling {
+            print!(", median {:.0} blocks occluded", median(&mut occluded));
         }
         println!();
     }
