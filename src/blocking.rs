@@ -159,27 +159,31 @@ impl BlockGrid {
 /// Per-block min and max of the data over the block's closed sample range: every value its
 /// images can hold, at any level, lies in this interval.
 pub fn block_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<(f32, f32)> {
-    let data = volume.data();
     (0..grid.len())
         .into_par_iter()
         .map(|id| {
             let b = grid.index(id);
-            let o = grid.origin(b);
-            let c = grid.cells(b);
-            let mut lo = f32::INFINITY;
-            let mut hi = f32::NEG_INFINITY;
-            for k in o[2]..=o[2] + c[2] {
-                for j in o[1]..=o[1] + c[1] {
-                    for i in o[0]..=o[0] + c[0] {
-                        let v = data.get(volume.index(i, j, k));
-                        lo = lo.min(v);
-                        hi = hi.max(v);
-                    }
-                }
-            }
-            (lo, hi)
+            let (o, c) = (grid.origin(b), grid.cells(b));
+            value_range(volume, o, std::array::from_fn(|a| o[a] + c[a]))
         })
         .collect()
+}
+
+/// Min and max of the voxels from `from` to `to`, both inclusive.
+fn value_range(volume: &Volume, from: [usize; 3], to: [usize; 3]) -> (f32, f32) {
+    let data = volume.data();
+    let mut lo = f32::INFINITY;
+    let mut hi = f32::NEG_INFINITY;
+    for k in from[2]..=to[2] {
+        for j in from[1]..=to[1] {
+            for i in from[0]..=to[0] {
+                let v = data.get(volume.index(i, j, k));
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+    }
+    (lo, hi)
 }
 
 /// Side, in cells, of the sub-boxes whose value ranges bound the part of a block that can be
@@ -197,7 +201,6 @@ pub struct SubRanges {
 /// `SubRanges` of every block. A sample anywhere in a sub-box interpolates voxels of that
 /// sub-box's closed range, so its value lies in the sub-box's interval.
 pub fn sub_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<SubRanges> {
-    let data = volume.data();
     (0..grid.len())
         .into_par_iter()
         .map(|id| {
@@ -218,18 +221,7 @@ pub fn sub_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<SubRanges> {
                             <[usize; 2]>::from(span(1, sy)),
                             <[usize; 2]>::from(span(2, sz)),
                         );
-                        let mut lo = f32::INFINITY;
-                        let mut hi = f32::NEG_INFINITY;
-                        for k in z0..=z1 {
-                            for j in y0..=y1 {
-                                for i in x0..=x1 {
-                                    let v = data.get(volume.index(i, j, k));
-                                    lo = lo.min(v);
-                                    hi = hi.max(v);
-                                }
-                            }
-                        }
-                        ranges.push((lo, hi));
+                        ranges.push(value_range(volume, [x0, y0, z0], [x1, y1, z1]));
                     }
                 }
             }

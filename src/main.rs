@@ -630,11 +630,7 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
     })?;
     let volume = load_volume(&spec, &args.volume, scene.spacing)?;
     if let Some(t) = args.early_termination {
-        if !(t > 0.0 && t <= 1.0) {
-            return Err(Error::Scene(format!(
-                "--early-termination {t}: a threshold in (0, 1]"
-            )));
-        }
+        check_threshold(t)?;
     }
     render_scene(
         &scene,
@@ -645,6 +641,17 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         args.early_termination,
         !args.no_occlusion_culling,
     )
+}
+
+/// An early-termination threshold is an accumulated opacity in (0, 1].
+fn check_threshold(t: f32) -> Result<(), Error> {
+    if t > 0.0 && t <= 1.0 {
+        Ok(())
+    } else {
+        Err(Error::Scene(format!(
+            "--early-termination {t}: a threshold in (0, 1]"
+        )))
+    }
 }
 
 fn run_demo(args: DemoArgs) -> Result<(), Error> {
@@ -1104,11 +1111,7 @@ fn run_bench(args: BenchArgs) -> Result<(), Error> {
         })
         .collect::<Result<Vec<_>, _>>()?;
     let threshold = args.early_termination;
-    if !(threshold > 0.0 && threshold <= 1.0) {
-        return Err(Error::Scene(format!(
-            "--early-termination {threshold}: a threshold in (0, 1]"
-        )));
-    }
+    check_threshold(threshold)?;
     let config = volslice::bench::BenchConfig {
         volumes,
         modes,

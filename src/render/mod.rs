@@ -1766,7 +1766,7 @@ struct PassTotals {
 /// tested in constant time.
 struct OpaqueMask<'a> {
     unmarked: &'a [u32],
-    size: [usize; 2],
+    size: [u32; 2],
     /// The footprint rectangle (x, y, width, height) the table covers.
     area: [usize; 4],
 }
@@ -1789,7 +1789,7 @@ impl<'a> OpaqueMask<'a> {
         }
         OpaqueMask {
             unmarked: table,
-            size: size.map(|s| s as usize),
+            size,
             area: [ax, ay, aw, ah],
         }
     }
@@ -1798,36 +1798,14 @@ impl<'a> OpaqueMask<'a> {
     /// footprint's bounding rectangle (a pixel wider each way) is opaque, or it is off the
     /// image. A box reaching behind the eye is never hidden.
     fn hides(&self, lo: DVec3, hi: DVec3, view_proj: &glam::Mat4) -> bool {
-        let m = view_proj.as_dmat4();
-        let [w, h] = self.size;
-        let (mut from, mut to) = ([f64::MAX; 2], [f64::MIN; 2]);
-        for corner in 0..8 {
-            let p = DVec3::new(
-                if corner & 1 == 1 { hi.x } else { lo.x },
-                if corner & 2 == 2 { hi.y } else { lo.y },
-                if corner & 4 == 4 { hi.z } else { lo.z },
-            );
-            let clip = m * p.extend(1.0);
-            if clip.w <= 1e-9 {
-                return false;
-            }
-            let pixel = [
-                (clip.x / clip.w * 0.5 + 0.5) * w as f64,
-                (clip.y / clip.w * 0.5 + 0.5) * h as f64,
-            ];
-            for a in 0..2 {
-                from[a] = from[a].min(pixel[a]);
-                to[a] = to[a].max(pixel[a]);
-            }
-        }
+        let corners = (0..8).map(|i| slicing::box_corner(lo, hi, i));
+        let Some((from, to)) = pixel_bounds(&view_proj.as_dmat4(), corners, self.size) else {
+            return false;
+        };
         // In table coordinates: the footprint rectangle's pixels, clipped to the area.
         let [ax, ay, aw, ah] = self.area;
-        let (origin, limit) = ([ax as f64, ay as f64], [aw as f64, ah as f64]);
-        let [x0, y0] = std::array::from_fn(|a| {
-            (from[a].floor() - 1.0 - origin[a]).clamp(0.0, limit[a]) as usize
-        });
-        let [x1, y1] =
-            std::array::from_fn(|a| (to[a].ceil() + 1.0 - origin[a]).clamp(0.0, limit[a]) as usize);
+        let ([x0, y0], [x1, y1]) =
+            pixel_span(from, to, [ax as f64, ay as f64], [aw as f64, ah as f64]);
         if x0 >= x1 || y0 >= y1 {
             return true;
         }
@@ -1836,48 +1814,18 @@ impl<'a> OpaqueMask<'a> {
     }
 }
 
-/// The pixels (x, y, width, height) the triangles `vertices` cover, a pixel wider each way, or
-/// `fallback` if any reaches behind the eye: a mark after them need look nowhere else.
-fn footprint(vertices: &[SliceVertex], totals: &PassTotals) -> [u32; 4] {
-    let m = &totals.view_proj;
-    let [width, height] = totals.size;
-    let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
-    for v in vertices {
-        let clip = *m * glam::Vec4::new(v[0], v[1], v[2], 1.0);
-        if clip.w <= 1e-6 {
-            return totals.scissor;
-        }
-        let p = [
-            (clip.x / clip.w * 0.5 + 0.5) * width as f32,
-            (clip.y / clip.w * 0.5 + 0.5) * height as f32,
-        ];
-        for a in 0..2 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
-    let limit = [width as f32, height as f32];
-    let from: [u32; 2] = std::array::from_fn(|a| (lo[a].floor() - 1.0).clamp(0.0, limit[a]) as u32);
-    let to: [u32; 2] = std::array::from_fn(|a| (hi[a].ceil() + 1.0).clamp(0.0, limit[a]) as u32);
-    if to[0] <= from[0] || to[1] <= from[1] {
-        return [0, 0, 1, 1];
-    }
-    [from[0], from[1], to[0] - from[0], to[1] - from[1]]
-}
-
-/// The pixels (x, y, width, height) the volume box can cover: slices lie inside it, so the
-/// mark pass need not look elsewhere. The whole target if the box reaches behind the eye.
-fn volume_scissor(view_proj: &glam::Mat4, extent: [f64; 3], size: [u32; 2]) -> [u32; 4] {
-    let full = [0, 0, size[0], size[1]];
-    let m = view_proj.as_dmat4();
+/// Where `points` fall in a `size` image under `view_proj`, in pixels: the least and greatest
+/// x and y, or `None` if a point is at or behind the eye.
+fn pixel_bounds(
+    view_proj: &glam::DMat4,
+    points: impl IntoIterator<Item = DVec3>,
+    size: [u32; 2],
+) -> Option<([f64; 2], [f64; 2])> {
     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for corner in 0..8 {
-        let p = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
-            extent[a] * if corner >> a & 1 == 1 { 0.5 } else { -0.5 }
-        }));
-        let clip = m * p.extend(1.0);
+    for p in points {
+        let clip = *view_proj * p.extend(1.0);
         if clip.w <= 1e-9 {
-            return full;
+            return None;
         }
         for a in 0..2 {
             let pixel = (clip[a] / clip.w * 0.5 + 0.5) * size[a] as f64;
@@ -1885,14 +1833,57 @@ fn volume_scissor(view_proj: &glam::Mat4, extent: [f64; 3], size: [u32; 2]) -> [
             hi[a] = hi[a].max(pixel);
         }
     }
-    let from: [u32; 2] =
-        std::array::from_fn(|a| (lo[a].floor() - 1.0).clamp(0.0, size[a] as f64) as u32);
-    let to: [u32; 2] =
-        std::array::from_fn(|a| (hi[a].ceil() + 1.0).clamp(0.0, size[a] as f64) as u32);
+    Some((lo, hi))
+}
+
+/// The pixels [from, to) of bounds (lo, hi), a pixel wider each way (rasterisation covers pixel
+/// centres inside), relative to `origin` and clipped to `limit`.
+fn pixel_span(
+    lo: [f64; 2],
+    hi: [f64; 2],
+    origin: [f64; 2],
+    limit: [f64; 2],
+) -> ([usize; 2], [usize; 2]) {
+    let from =
+        std::array::from_fn(|a| (lo[a].floor() - 1.0 - origin[a]).clamp(0.0, limit[a]) as usize);
+    let to =
+        std::array::from_fn(|a| (hi[a].ceil() + 1.0 - origin[a]).clamp(0.0, limit[a]) as usize);
+    (from, to)
+}
+
+/// The scissor (x, y, width, height) that holds every pixel `points` can cover; the whole image
+/// if one is behind the eye.
+fn scissor_around(
+    view_proj: &glam::Mat4,
+    points: impl IntoIterator<Item = DVec3>,
+    size: [u32; 2],
+) -> [u32; 4] {
+    let Some((lo, hi)) = pixel_bounds(&view_proj.as_dmat4(), points, size) else {
+        return [0, 0, size[0], size[1]];
+    };
+    let (from, to) = pixel_span(lo, hi, [0.0; 2], size.map(f64::from));
     if to[0] <= from[0] || to[1] <= from[1] {
         return [0, 0, 1, 1];
     }
-    [from[0], from[1], to[0] - from[0], to[1] - from[1]]
+    [from[0], from[1], to[0] - from[0], to[1] - from[1]].map(|v| v as u32)
+}
+
+/// Where the triangles `vertices` can draw: a mark after them need look nowhere else.
+fn footprint(vertices: &[SliceVertex], totals: &PassTotals) -> [u32; 4] {
+    let points = vertices
+        .iter()
+        .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64));
+    scissor_around(&totals.view_proj, points, totals.size)
+}
+
+/// Where the volume box can draw: slices lie inside it, so no mark need look elsewhere.
+fn volume_scissor(view_proj: &glam::Mat4, extent: [f64; 3], size: [u32; 2]) -> [u32; 4] {
+    let half = DVec3::from(extent) / 2.0;
+    scissor_around(
+        view_proj,
+        (0..8).map(|i| slicing::box_corner(-half, half, i)),
+        size,
+    )
 }
 
 /// Reverses the drawing order of `draws` (and the quads within each) in place, for front-to-back

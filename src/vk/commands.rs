@@ -523,40 +523,18 @@ impl Frame {
             vk::AccessFlags::TRANSFER_READ,
         );
         self.barrier(depth, attachment, source);
-        let [width, height, _] = depth.desc().extent;
-        let region = vk::BufferImageCopy::default()
-            .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::DEPTH,
-                mip_level: 0,
-                base_array_layer: 0,
-                layer_count: 1,
-            })
-            .image_extent(vk::Extent3D {
-                width,
-                height,
-                depth: 1,
-            });
-        // SAFETY: recording; the mask is in TRANSFER_SRC layout and the buffer holds
-        // width × height depth texels.
-        unsafe {
-            self.gpu.raw.cmd_copy_image_to_buffer(
-                self.cmd,
-                depth.raw,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                buffer.raw,
-                &[region],
-            )
-        };
+        self.copy_whole(depth, buffer);
         self.barrier(depth, source, attachment);
         self.host_read_barrier(buffer);
     }
 
-    /// Copies the whole of `image` (in TRANSFER_SRC layout) into `buffer`, for the host to read.
-    pub fn copy_to_buffer(&mut self, image: &GpuImage, buffer: &GpuBuffer) {
+    /// Records a copy of all of `image` (layer 0, in TRANSFER_SRC layout) into `buffer`, rows
+    /// packed; the caller makes sure the buffer is large enough.
+    fn copy_whole(&self, image: &GpuImage, buffer: &GpuBuffer) {
         let [width, height, depth] = image.desc().extent;
         let region = vk::BufferImageCopy::default()
             .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
+                aspect_mask: aspect_of(image.desc().format),
                 mip_level: 0,
                 base_array_layer: 0,
                 layer_count: 1,
@@ -566,8 +544,7 @@ impl Frame {
                 height,
                 depth,
             });
-        // SAFETY: recording; the image is in TRANSFER_SRC layout (the render pass's final layout)
-        // and the buffer is large enough for the whole image.
+        // SAFETY: recording; the image is in TRANSFER_SRC layout and the buffer holds all of it.
         unsafe {
             self.gpu.raw.cmd_copy_image_to_buffer(
                 self.cmd,
@@ -577,6 +554,11 @@ impl Frame {
                 &[region],
             )
         };
+    }
+
+    /// Copies the whole of `image` (in TRANSFER_SRC layout) into `buffer`, for the host to read.
+    pub fn copy_to_buffer(&mut self, image: &GpuImage, buffer: &GpuBuffer) {
+        self.copy_whole(image, buffer);
         self.host_read_barrier(buffer);
     }
 
