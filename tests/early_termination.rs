@@ -80,7 +80,7 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
 /// Block occlusion culling: with an opaque TF, blocks behind the saturated front are found by
 /// the box queries and never drawn, and the image stays within the early-termination bound of
 /// the plain front-to-back render; with a faint TF nothing saturates, so only blocks off the
-/// image may be culled and the image is exactly the one without culling.
+/// image may be culled, the image is exactly the one without culling, and the waves grow.
 #[test]
 fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
     let volume = synthetic::from_spec("marschner-lobb:96").unwrap();
@@ -157,7 +157,9 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
                     assert!(culled.slices < unculled.slices);
                 } else {
                     // Nothing saturates: the only blocks culled are those whose boxes fall
-                    // outside the image, so the image is exactly the unculled one.
+                    // outside the image, so the image is exactly the unculled one; and waves grow
+                    // while almost nothing is opaque, so the frame takes fewer than the 8.
+                    assert!(culled.waves < 8, "{mode:?}: {} waves", culled.waves);
                     assert!(culled.blocks_occluded * 20 <= unculled.blocks_drawn);
                     assert_eq!(max_abs_diff(&culled_image, &unculled_image), 0);
                 }

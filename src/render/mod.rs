@@ -463,6 +463,8 @@ const SLABS_PER_FRAME: f64 = 8.0;
 /// Occlusion culling draws the blocks in this many waves (one submission each): more waves cull
 /// more finely and wait on the device more often.
 const CULL_WAVES: usize = 8;
+/// Below this share of the volume's footprint marked opaque, the next wave is twice as large.
+const CULL_MIN_MARKED: f64 = 0.02;
 
 /// The host's copy of the early-termination mask (D16, rows packed).
 fn mask_readback_desc(width: u32, height: u32) -> BufferDesc {
@@ -1309,19 +1311,20 @@ impl SliceRenderer {
         // of the mask that decides which of the next wave's blocks are drawn; without it the
         // whole frame is one wave.
         let culling = self.mask_readback.is_some() && self.tiles.is_none() && !order.is_empty();
-        let waves: Vec<&[usize]> = if culling {
-            order
-                .chunks(order.len().div_ceil(CULL_WAVES).max(1))
-                .collect()
-        } else {
-            vec![&order[..]]
-        };
         let (mut blocks_drawn, mut blocks_occluded) = (0, 0);
         let mut slabs: Vec<i64> = Vec::new();
         let mut drawn: Vec<usize> = Vec::with_capacity(order.len());
-        for (w, wave) in waves.iter().enumerate() {
+        let mut wave_len = if culling {
+            order.len().div_ceil(CULL_WAVES).max(1)
+        } else {
+            order.len()
+        };
+        let (mut next_block, mut w) = (0, 0);
+        while w == 0 || next_block < order.len() {
             drawn.clear();
+            let wave: &[usize];
             if w == 0 {
+                wave = &order[..wave_len];
                 drawn.extend_from_slice(wave);
             } else {
                 let readback = self
@@ -1334,6 +1337,12 @@ impl SliceRenderer {
                     totals.scissor,
                     &mut self.unmarked,
                 );
+                // While almost nothing is opaque, a test can hide almost nothing: take bigger
+                // waves, so that a nearly transparent volume pays for few submissions.
+                if opaque.marked_share() < CULL_MIN_MARKED {
+                    wave_len *= 2;
+                }
+                wave = &order[next_block..(next_block + wave_len).min(order.len())];
                 for &i in wave.iter() {
                     let hidden = self.occupied[self.blocks[i].id]
                         .is_none_or(|(lo, hi)| opaque.hides(lo, hi, &view_proj));
@@ -1374,8 +1383,12 @@ impl SliceRenderer {
                         .collect()
                 }
             };
+            next_block += wave.len();
+            w += 1;
             let readback = match (&self.early, &self.mask_readback) {
-                (Some((depth, _)), Some(buffer)) if w + 1 < waves.len() => Some((depth, buffer)),
+                (Some((depth, _)), Some(buffer)) if culling && next_block < order.len() => {
+                    Some((depth, buffer))
+                }
                 _ => None,
             };
             Self::draw_passes(
@@ -1416,7 +1429,7 @@ impl SliceRenderer {
             vertices: totals.vertices,
             blocks_drawn,
             blocks_occluded,
-            waves: if culling { waves.len() } else { 0 },
+            waves: if culling { w } else { 0 },
             gpu_ms: totals.gpu_ms,
             fragments: totals.fragments,
             fragments_shaded: totals.shaded,
@@ -1792,6 +1805,13 @@ impl<'a> OpaqueMask<'a> {
             size,
             area: [ax, ay, aw, ah],
         }
+    }
+
+    /// The share of the area's pixels marked opaque.
+    fn marked_share(&self) -> f64 {
+        let [_, _, aw, ah] = self.area;
+        let unmarked = self.unmarked[ah * (aw + 1) + aw] as f64;
+        1.0 - unmarked / (aw * ah).max(1) as f64
     }
 
     /// Whether nothing drawn inside the world box [lo, hi] could show: every pixel of its
