@@ -1,9 +1,9 @@
 //! Early termination for slices: front-to-back compositing with a depth mask marked every few
 //! slices where the accumulated opacity passed the threshold. At 0.99 the image stays within the
 //! bound the threshold implies; at a very low threshold later slices must visibly be rejected,
-//! which proves the mask is written and tested. (lavapipe's fragment-invocation statistic counts
-//! fragments before the early depth test, so it cannot show the saving; the closing note has
-//! the measured frame times.)
+//! which proves the mask is written and tested; and the fragments shaded (samples past the depth
+//! test, from occlusion queries) must fall, which proves the saving. (lavapipe's
+//! fragment-invocation statistic counts fragments before the early depth test, so it cannot.)
 
 mod common;
 
@@ -47,7 +47,9 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
             let full = r.render(&view).unwrap();
             let expected = r.read_back(view.background).unwrap();
             drop(r);
-            let _ = full;
+            let all = full
+                .fragments_shaded
+                .expect("occlusion queries are core Vulkan");
             let mut results = Vec::new();
             for threshold in [0.99f32, 0.05] {
                 let early = RenderOptions {
@@ -59,7 +61,14 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
                 let image = r.read_back(view.background).unwrap();
                 let diff = max_abs_diff(&image, &expected);
                 let db = psnr(&image, &expected);
-                println!("{mode:?} threshold {threshold}: {} passes, max difference {diff}/255, {db:.1} dB", stats.passes);
+                let shaded = stats
+                    .fragments_shaded
+                    .expect("occlusion queries are core Vulkan");
+                println!("{mode:?} threshold {threshold}: {} passes, {shaded} of {all} fragments shaded, max difference {diff}/255, {db:.1} dB", stats.passes);
+                assert!(
+                    shaded * 10 < all * 9,
+                    "{mode:?}: at {threshold} {shaded} of {all} fragments were still shaded"
+                );
                 results.push((diff, db));
             }
             // What is left behind a 0.99-opaque pixel contributes at most 1 % of full scale.
