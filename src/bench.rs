@@ -47,6 +47,32 @@ impl Culling {
     }
 }
 
+/// How image-aligned slices reach the target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Drawing {
+    /// One blended polygon per slice and block (the paper's way).
+    Slices,
+    /// Each block's slices composited in the fragment shader (`RenderOptions::marched`).
+    Marched,
+}
+
+impl Drawing {
+    pub fn parse(text: &str) -> Result<Drawing, String> {
+        match text {
+            "slices" => Ok(Drawing::Slices),
+            "marched" => Ok(Drawing::Marched),
+            _ => Err(format!("'{text}': slices or marched")),
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Drawing::Slices => "slices",
+            Drawing::Marched => "marched",
+        }
+    }
+}
+
 /// What to sweep.
 #[derive(Clone, Debug)]
 pub struct BenchConfig {
@@ -55,6 +81,8 @@ pub struct BenchConfig {
     /// Object-aligned mode's intermediate slices (image-aligned rows take the first only).
     pub inters: Vec<Intermediate>,
     pub cullings: Vec<Culling>,
+    /// Image-aligned mode's drawing (object-aligned rows always draw slices).
+    pub drawings: Vec<Drawing>,
     /// Shares of the raw voxel bytes given to the blocks (the plan's fixed costs come on top).
     pub budgets: Vec<f64>,
     /// Block sides in voxels (8…128).
@@ -76,6 +104,8 @@ pub struct BenchRow {
     /// `auto` or the count; `-` for image-aligned rows.
     pub inter: String,
     pub culling: String,
+    /// `slices` or `marched` (image-aligned rows; object-aligned rows draw slices).
+    pub drawing: String,
     pub budget_share: f64,
     pub budget_bytes: u64,
     pub block_size: u32,
@@ -122,6 +152,7 @@ impl BenchRow {
                 (_, Intermediate::Fixed(n)) => n.to_string(),
             },
             culling: key.culling.label().into(),
+            drawing: key.drawing.label().into(),
             budget_share: share,
             budget_bytes: budget,
             block_size: key.block_size,
@@ -153,6 +184,7 @@ struct RowKey {
     mode: Mode,
     inter: Intermediate,
     culling: Culling,
+    drawing: Drawing,
     block_size: u32,
 }
 
@@ -161,19 +193,25 @@ struct RowKey {
 fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
     let mut keys = Vec::new();
     for &mode in &config.modes {
-        let inters = match mode {
-            Mode::ImageAligned => &config.inters[..config.inters.len().min(1)],
-            Mode::ObjectAligned => &config.inters[..],
+        let (inters, drawings) = match mode {
+            Mode::ImageAligned => (
+                &config.inters[..config.inters.len().min(1)],
+                &config.drawings[..],
+            ),
+            Mode::ObjectAligned => (&config.inters[..], &[Drawing::Slices][..]),
         };
         for &inter in inters {
-            for &culling in &config.cullings {
-                for &block_size in &config.block_sizes {
-                    keys.push(RowKey {
-                        mode,
-                        inter,
-                        culling,
-                        block_size,
-                    });
+            for &drawing in drawings {
+                for &culling in &config.cullings {
+                    for &block_size in &config.block_sizes {
+                        keys.push(RowKey {
+                            mode,
+                            inter,
+                            culling,
+                            drawing,
+                            block_size,
+                        });
+                    }
                 }
             }
         }
@@ -292,6 +330,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                 block_log2: Some(key.block_size.trailing_zeros()),
                 early_termination: early.then_some(config.threshold),
                 occlusion_culling: key.culling == Culling::Blocks,
+                marched: key.drawing == Drawing::Marched,
                 ..RenderOptions::default()
             };
             // What the plan holds besides the blocks, from a renderer with room for everything.
@@ -375,13 +414,14 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
 /// The rows as CSV, one header line.
 pub fn to_csv(rows: &[BenchRow]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut out = String::from("volume,mode,inter,culling,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
+    let mut out = String::from("volume,mode,inter,culling,drawing,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
     for r in rows {
         let fields = [
             r.volume.replace(',', ";"),
             r.mode.clone(),
             r.inter.clone(),
             r.culling.clone(),
+            r.drawing.clone(),
             r.budget_share.to_string(),
             r.budget_bytes.to_string(),
             r.block_size.to_string(),
@@ -417,14 +457,15 @@ fn millions(n: Option<f64>) -> String {
 
 /// The rows as a table for the terminal.
 pub fn to_table(rows: &[BenchRow]) -> String {
-    let mut out = String::from("volume | mode | inter | culling | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
+    let mut out = String::from("volume | mode | inter | culling | drawing | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
     for r in rows {
         let head = format!(
-            "{} | {} | {} | {} | {:.0} % | {}",
+            "{} | {} | {} | {} | {} | {:.0} % | {}",
             r.volume,
             r.mode,
             r.inter,
             r.culling,
+            r.drawing,
             r.budget_share * 100.0,
             r.block_size
         );

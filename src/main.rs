@@ -87,6 +87,10 @@ struct BenchArgs {
     /// termination and whole blocks behind opaque pixels skipped).
     #[arg(long, default_value = "none,blocks")]
     culling: String,
+    /// Image-aligned drawing, comma-separated: slices (one blended polygon per slice and block)
+    /// or marched (each block's slices composited in the fragment shader).
+    #[arg(long, default_value = "slices,marched")]
+    drawing: String,
     /// The accumulated opacity at which early termination stops a pixel.
     #[arg(long, default_value_t = 0.99)]
     early_termination: f32,
@@ -293,6 +297,10 @@ struct RenderArgs {
     /// With --early-termination: draw every block, even those behind opaque pixels.
     #[arg(long)]
     no_occlusion_culling: bool,
+    /// Image-aligned mode: composite each block's slices in the fragment shader (the same
+    /// planes, one fragment per pixel and block) instead of blending them one by one.
+    #[arg(long)]
+    marched: bool,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
     #[arg(long)]
     light: Option<String>,
@@ -477,6 +485,7 @@ fn render_scene(
     frames: Option<u32>,
     early_termination: Option<f32>,
     occlusion_culling: bool,
+    marched: bool,
 ) -> Result<(), Error> {
     let gpu = open_gpu(gpu_args, scene.budget)?;
     let view = scene.view(volume);
@@ -486,6 +495,7 @@ fn render_scene(
         blocking_2n: gpu_args.blocking_2n()?,
         early_termination,
         occlusion_culling,
+        marched,
         ..RenderOptions::default()
     };
     let mut renderer = SliceRenderer::new(&gpu, volume, &view, options)?;
@@ -640,6 +650,7 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         args.frames,
         args.early_termination,
         !args.no_occlusion_culling,
+        args.marched,
     )
 }
 
@@ -670,6 +681,7 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
         args.frames,
         None,
         true,
+        false,
     )
 }
 
@@ -1110,6 +1122,12 @@ fn run_bench(args: BenchArgs) -> Result<(), Error> {
             volslice::bench::Culling::parse(c).map_err(|e| Error::Scene(format!("--culling {e}")))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    let drawings = list(&args.drawing)
+        .iter()
+        .map(|d| {
+            volslice::bench::Drawing::parse(d).map_err(|e| Error::Scene(format!("--drawing {e}")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let threshold = args.early_termination;
     check_threshold(threshold)?;
     let config = volslice::bench::BenchConfig {
@@ -1117,6 +1135,7 @@ fn run_bench(args: BenchArgs) -> Result<(), Error> {
         modes,
         inters,
         cullings,
+        drawings,
         budgets,
         block_sizes,
         frames: args.frames.max(1),

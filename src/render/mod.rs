@@ -71,6 +71,11 @@ pub struct RenderOptions {
     /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut into
     /// tiles with levels of their own, instead of 3D blocks (`--blocking 2n`).
     pub blocking_2n: bool,
+    /// Image-aligned mode: composite each block's slices in the fragment shader (one fragment
+    /// per pixel, block and depth slab, marching the same planes) instead of blending them one
+    /// by one. The samples are the slices'; the sums are 32-bit floats, and front to back a ray
+    /// stops inside a block once it is opaque. Ignored in object-aligned mode.
+    pub marched: bool,
 }
 
 impl Default for RenderOptions {
@@ -84,6 +89,7 @@ impl Default for RenderOptions {
             early_termination: None,
             occlusion_culling: true,
             blocking_2n: false,
+            marched: false,
         }
     }
 }
@@ -315,6 +321,9 @@ pub struct SliceRenderer {
     gpu: Arc<Gpu>,
     mode: Mode,
     compositing: Compositing,
+    /// Marched blocks: the opacity a front-to-back ray stops at inside a block (1: only when
+    /// fully opaque), or above 1 for back to front (march.vert's `in_tex_scale.w`).
+    march_stop: Option<f32>,
     encoding: Encoding,
     target_bytes_per_pixel: usize,
     dims: [usize; 3],
@@ -737,6 +746,7 @@ impl SliceRenderer {
         upload_lut(gpu, &mut frame, &lut, view)?;
         let shader = match options.mode {
             _ if tiles.is_some() => SliceShader::Tiles,
+            Mode::ImageAligned if options.marched => SliceShader::Marched,
             Mode::ImageAligned => SliceShader::Volume3d,
             Mode::ObjectAligned => SliceShader::Stack,
         };
@@ -782,6 +792,12 @@ impl SliceRenderer {
             gpu: gpu.clone(),
             mode: options.mode,
             compositing: options.compositing,
+            march_stop: (shader == SliceShader::Marched).then(|| {
+                match (options.compositing, options.early_termination) {
+                    (Compositing::BackToFront, _) => 2.0,
+                    (Compositing::FrontToBack, threshold) => threshold.unwrap_or(1.0),
+                }
+            }),
             encoding,
             target_bytes_per_pixel,
             dims,
@@ -1287,6 +1303,7 @@ impl SliceRenderer {
             scissor: volume_scissor(&view_proj, self.extent, self.size),
             view_proj,
             size: self.size,
+            marched: self.march_stop.is_some(),
         };
 
         self.scratch.clear();
@@ -1496,6 +1513,28 @@ impl SliceRenderer {
             let Some(occupied) = self.occupied.get(block.id).copied().flatten() else {
                 continue;
             };
+            let frame = BlockFrame {
+                origin: grid.origin(b).map(|o| o as f64),
+                step: grid.step(block.level) as f64,
+                extent: grid.extent(b, block.level).map(|e| e as f64),
+            };
+            if let Some(stop) = self.march_stop {
+                let planes = march_records(
+                    occupied,
+                    &frame,
+                    self.spacing,
+                    self.extent,
+                    setup,
+                    stop,
+                    index,
+                    &mut self.scratch,
+                    draws,
+                    slabs,
+                );
+                pieces += planes;
+                with_slices += usize::from(planes > 0);
+                continue;
+            }
             self.slices.clear();
             match setup.axis {
                 None => slicing::image_aligned_in(
@@ -1528,11 +1567,6 @@ impl SliceRenderer {
             }
             pieces += self.slices.len();
             with_slices += 1;
-            let frame = BlockFrame {
-                origin: grid.origin(b).map(|o| o as f64),
-                step: grid.step(block.level) as f64,
-                extent: grid.extent(b, block.level).map(|e| e as f64),
-            };
             let (spacing, extent, axis) = (self.spacing, self.extent, setup.axis);
             // One draw per run of slices in the same slab (one run without slabs).
             let eye_depth = setup.forward.dot(setup.eye);
@@ -1772,6 +1806,8 @@ struct PassTotals {
     scissor: [u32; 4],
     view_proj: glam::Mat4,
     size: [u32; 2],
+    /// The vertices are marched blocks' records, two slots each.
+    marched: bool,
 }
 
 /// The early-termination mask as the host read it back, held as a summed-area table of the
@@ -1890,6 +1926,15 @@ fn scissor_around(
 
 /// Where the triangles `vertices` can draw: a mark after them need look nowhere else.
 fn footprint(vertices: &[SliceVertex], totals: &PassTotals) -> [u32; 4] {
+    if totals.marched {
+        // Records: the corners of each visible box.
+        let points = vertices.chunks_exact(2).flat_map(|r| {
+            let lo = DVec3::new(r[0][0] as f64, r[0][1] as f64, r[0][2] as f64);
+            let hi = DVec3::new(r[0][4] as f64, r[0][5] as f64, r[0][6] as f64);
+            (0..8).map(move |i| slicing::box_corner(lo, hi, i))
+        });
+        return scissor_around(&totals.view_proj, points, totals.size);
+    }
     let points = vertices
         .iter()
         .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64));
@@ -1963,6 +2008,93 @@ fn object_slices(
 
 /// A slice vertex at world point `p` of a block: its texture coordinate in the block's image
 /// (texel j sits at voxel index origin + j·step) and, for stacks, its fractional layer.
+/// Marched blocks: appends one record (two vertex slots) per depth slab that the planes through
+/// the visible box `(lo, hi)` of block `index` fall in (one without slabs), front to back,
+/// with a draw and its slab each, and returns how many planes the box holds.
+#[allow(clippy::too_many_arguments)]
+fn march_records(
+    (lo, hi): (DVec3, DVec3),
+    frame: &BlockFrame,
+    spacing: [f64; 3],
+    extent: [f64; 3],
+    setup: &SliceSetup,
+    stop: f32,
+    index: usize,
+    out: &mut Vec<SliceVertex>,
+    draws: &mut Vec<(usize, u32, u32)>,
+    slabs: &mut Vec<i64>,
+) -> usize {
+    // The planes slicing::image_aligned_in would cut: offsets k·step in [min, max) over the
+    // corners, in front of the near limit.
+    let n = setup.forward;
+    let depths = (0..8).map(|i| n.dot(slicing::box_corner(lo, hi, i)));
+    let (t_min, t_max) = depths.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+        (a.min(t), b.max(t))
+    });
+    let first = ((t_min / setup.step).ceil() as i64)
+        .max((setup.near_limit / setup.step).floor() as i64 + 1);
+    let last = (t_max / setup.step).ceil() as i64 - 1;
+    if last < first {
+        return 0;
+    }
+    // tex = world · scale + offset: block_vertex's map, which is affine per axis.
+    let scale: [f64; 3] =
+        std::array::from_fn(|a| 1.0 / (spacing[a] * frame.step * frame.extent[a]));
+    let offset: [f64; 3] = std::array::from_fn(|a| {
+        ((extent[a] / 2.0 / spacing[a] - 0.5 - frame.origin[a]) / frame.step + 0.5)
+            / frame.extent[a]
+    });
+    let eye_depth = n.dot(setup.eye);
+    let slab_of = |k: i64| match setup.slab {
+        None => 0,
+        Some(thickness) => ((k as f64 * setup.step - eye_depth) / thickness).floor() as i64,
+    };
+    let mut record = |from: i64, to: i64| {
+        let at = out.len() as u32;
+        out.push([
+            lo.x as f32,
+            lo.y as f32,
+            lo.z as f32,
+            from as f32,
+            hi.x as f32,
+            hi.y as f32,
+            hi.z as f32,
+            to as f32,
+            scale[0] as f32,
+            scale[1] as f32,
+            scale[2] as f32,
+            stop,
+        ]);
+        out.push([
+            offset[0] as f32,
+            offset[1] as f32,
+            offset[2] as f32,
+            setup.step as f32,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ]);
+        draws.push((index, at, 2));
+        slabs.push(slab_of(from));
+    };
+    let mut from = first;
+    while from <= last {
+        let slab = slab_of(from);
+        let mut to = from;
+        while to < last && slab_of(to + 1) == slab {
+            to += 1;
+        }
+        record(from, to);
+        from = to + 1;
+    }
+    (last - first + 1) as usize
+}
+
 fn block_vertex(
     p: DVec3,
     frame: &BlockFrame,

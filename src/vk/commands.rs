@@ -4,7 +4,9 @@
 use super::device::Gpu;
 use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
-use super::pipeline::{OutlinePipeline, SlicePipeline, SlicePushConstants, SourceSets};
+use super::pipeline::{
+    OutlinePipeline, SlicePipeline, SlicePushConstants, SliceShader, SourceSets, MARCH_BOX_VERTICES,
+};
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
@@ -398,8 +400,16 @@ impl Frame {
                     &[],
                 )
             };
-            // SAFETY: recording with a bound pipeline, set and vertex buffer holding these vertices.
-            unsafe { raw.cmd_draw(self.cmd, count, 1, first, 0) };
+            // A marched draw's `first` and `count` are in slice-vertex slots, two per record.
+            let (vertices, instances, first_vertex, first_instance) =
+                if pipeline.shader() == SliceShader::Marched {
+                    (MARCH_BOX_VERTICES, count / 2, 0, first / 2)
+                } else {
+                    (count, 1, first, 0)
+                };
+            // SAFETY: recording with a bound pipeline, set and vertex buffer holding these
+            // vertices (or instance records).
+            unsafe { raw.cmd_draw(self.cmd, vertices, instances, first_vertex, first_instance) };
         }
         if counted {
             // SAFETY: the query was begun in this subpass above.

@@ -16,8 +16,8 @@ pub use instance::{ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use pipeline::{
-    Compositing, OutlinePipeline, OutlineVertex, SetSources, SlicePipeline, SlicePushConstants,
-    SliceShader, SliceVertex, SourceSets,
+    Compositing, MarchRecord, OutlinePipeline, OutlineVertex, SetSources, SlicePipeline,
+    SlicePushConstants, SliceShader, SliceVertex, SourceSets, MARCH_BOX_VERTICES,
 };
 pub use swapchain::{Presented, Swapchain};
 

@@ -191,7 +191,18 @@ pub enum SliceShader {
     Stack,
     /// Object-aligned quads under 2^{2N} blocking: each mixes two tile images (eq. 8).
     Tiles,
+    /// Image-aligned slices through one 3D image, composited in the fragment shader: one
+    /// instance (a `MarchRecord`) per block and depth slab, drawn as its box's back faces.
+    Marched,
 }
+
+/// A marched block's instance data, two `SliceVertex` slots long, mirroring march.vert's
+/// inputs: the visible box's corners with the first and last plane index in w, the world to
+/// texture map (scale, offset), the opacity a front-to-back ray stops at (above 1: composited
+/// back to front) and the world distance between planes; the last 8 floats are padding.
+pub type MarchRecord = [SliceVertex; 2];
+/// Vertices a marched block draws: the 12 triangles of its box.
+pub const MARCH_BOX_VERTICES: u32 = 36;
 
 /// One descriptor set per source image (each with the LUT), from a pool of their own, so that a
 /// re-plan can replace them without touching the pipeline.
@@ -334,6 +345,7 @@ impl SlicePipeline {
 
         let (vert_code, vert_name) = match shader {
             SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
+            SliceShader::Marched => (spirv::MARCH_VERT, "march.vert"),
             _ => (spirv::SLICE_VERT, "slice.vert"),
         };
         let vert = shader_module(gpu, vert_code, vert_name)?;
@@ -343,6 +355,8 @@ impl SlicePipeline {
             (SliceShader::Stack, false) => (spirv::STACK_FRAG, "stack.frag"),
             (SliceShader::Stack, true) => (spirv::STACK_SHADED_FRAG, "stack_shaded.frag"),
             (SliceShader::Tiles, false) => (spirv::TILE_FRAG, "tile.frag"),
+            (SliceShader::Marched, false) => (spirv::MARCH_FRAG, "march.frag"),
+            (SliceShader::Marched, true) => (spirv::MARCH_SHADED_FRAG, "march_shaded.frag"),
             (SliceShader::Tiles, true) => {
                 return Err(GpuError::Unsupported(
                     "shading with 2^{2N} tiles is not built: use 3n blocking".into(),
@@ -494,32 +508,41 @@ impl SlicePipeline {
                 .module(frag)
                 .name(c"main"),
         ];
-        let bindings = [vk::VertexInputBindingDescription {
-            binding: 0,
-            stride: SLICE_VERTEX_BYTES,
-            input_rate: vk::VertexInputRate::VERTEX,
+        let marched = self.shader == SliceShader::Marched;
+        let bindings = [if marched {
+            // One record per instance; the box's corners come from gl_VertexIndex.
+            vk::VertexInputBindingDescription {
+                binding: 0,
+                stride: std::mem::size_of::<MarchRecord>() as u32,
+                input_rate: vk::VertexInputRate::INSTANCE,
+            }
+        } else {
+            vk::VertexInputBindingDescription {
+                binding: 0,
+                stride: SLICE_VERTEX_BYTES,
+                input_rate: vk::VertexInputRate::VERTEX,
+            }
         }];
-        let mut attributes = vec![
+        let vec4_at = |location: u32, offset: u32, format: vk::Format| {
             vk::VertexInputAttributeDescription {
-                location: 0,
+                location,
                 binding: 0,
-                format: vk::Format::R32G32B32_SFLOAT,
-                offset: 0,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 1,
-                binding: 0,
-                format: vk::Format::R32G32B32A32_SFLOAT,
-                offset: 16,
-            },
-        ];
+                format,
+                offset,
+            }
+        };
+        let mut attributes = if marched {
+            (0..4)
+                .map(|i| vec4_at(i, 16 * i, vk::Format::R32G32B32A32_SFLOAT))
+                .collect()
+        } else {
+            vec![
+                vec4_at(0, 0, vk::Format::R32G32B32_SFLOAT),
+                vec4_at(1, 16, vk::Format::R32G32B32A32_SFLOAT),
+            ]
+        };
         if self.shader == SliceShader::Tiles {
-            attributes.push(vk::VertexInputAttributeDescription {
-                location: 2,
-                binding: 0,
-                format: vk::Format::R32G32B32A32_SFLOAT,
-                offset: 32,
-            });
+            attributes.push(vec4_at(2, 32, vk::Format::R32G32B32A32_SFLOAT));
         }
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(&bindings)
@@ -529,9 +552,15 @@ impl SlicePipeline {
         let viewport_state = vk::PipelineViewportStateCreateInfo::default()
             .viewport_count(1)
             .scissor_count(1);
+        // A marched box keeps only its back faces (wound counter-clockwise from outside, which
+        // the y-down projection shows counter-clockwise on screen when they face the eye).
         let raster = vk::PipelineRasterizationStateCreateInfo::default()
             .polygon_mode(vk::PolygonMode::FILL)
-            .cull_mode(vk::CullModeFlags::NONE)
+            .cull_mode(if marched {
+                vk::CullModeFlags::FRONT
+            } else {
+                vk::CullModeFlags::NONE
+            })
             .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
             .line_width(1.0);
         let multisample = vk::PipelineMultisampleStateCreateInfo::default()
@@ -571,6 +600,10 @@ impl SlicePipeline {
             result,
         })?;
         Ok(pipelines[0])
+    }
+
+    pub(crate) fn shader(&self) -> SliceShader {
+        self.shader
     }
 
     pub(crate) fn push_bytes(push: &SlicePushConstants) -> &[u8] {
