@@ -8,7 +8,7 @@
 // eye is inside the box. The instance's data go to the fragment shader unchanged.
 layout(location = 0) in vec4 in_box_lo;      // xyz: the visible box's least corner; w: first plane
 layout(location = 1) in vec4 in_box_hi;      // xyz: its greatest corner; w: last plane
-layout(location = 2) in vec4 in_tex_scale;   // tex = world * xyz + offset; w: the opacity to stop at
+layout(location = 2) in vec4 in_tex_scale;   // tex = world * xyz + offset; w: the opacity to stop at (> 1: back to front)
 layout(location = 3) in vec4 in_tex_offset;  // xyz: the offset; w: world distance between planes
 layout(location = 0) out vec3 out_world;
 layout(location = 1) flat out vec4 out_box_lo;

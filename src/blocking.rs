@@ -258,6 +258,48 @@ pub fn occupied_cells(
     (from[0] != usize::MAX).then_some((from, to))
 }
 
+/// The visible parts of block `b` at a finer grain: the block's sub-boxes grouped into parts of
+/// `part`³ sub-boxes (`part` ≥ 1), and for each part that the TF can show, its index in the
+/// block's part grid and the cell range [from, to) of its visible sub-boxes (block-relative
+/// voxel cells, as `occupied_cells`). x fastest.
+pub fn occupied_parts(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    sub: &SubRanges,
+    tf: &TransferFunction,
+    range: (f64, f64),
+    part: usize,
+) -> Vec<([usize; 3], [usize; 3], [usize; 3])> {
+    let part = part.max(1);
+    let (lo, hi) = range;
+    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    let c = grid.cells(b);
+    let parts: [usize; 3] = std::array::from_fn(|a| sub.counts[a].div_ceil(part));
+    let mut bounds = vec![([usize::MAX; 3], [0usize; 3]); parts.iter().product()];
+    let [nx, ny, _] = sub.counts;
+    for (i, &(a, z)) in sub.ranges.iter().enumerate() {
+        if tf.max_alpha(to_v(a), to_v(z)) == 0.0 {
+            continue;
+        }
+        let s = [i % nx, i / nx % ny, i / (nx * ny)];
+        let p = s.map(|v| v / part);
+        let (from, to) = &mut bounds[(p[2] * parts[1] + p[1]) * parts[0] + p[0]];
+        for axis in 0..3 {
+            from[axis] = from[axis].min(s[axis] * OCCUPANCY_CELLS);
+            to[axis] = to[axis].max(((s[axis] + 1) * OCCUPANCY_CELLS).min(c[axis]));
+        }
+    }
+    bounds
+        .into_iter()
+        .enumerate()
+        .filter(|(_, (from, _))| from[0] != usize::MAX)
+        .map(|(i, (from, to))| {
+            let p = [i % parts[0], i / parts[0] % parts[1], i / (parts[0] * parts[1])];
+            (p, from, to)
+        })
+        .collect()
+}
+
 /// Which blocks are empty under `tf`: every value in the block classifies to zero opacity.
 /// `range` maps data values to v ∈ [0, 1] as the scene does.
 pub fn empty_blocks(ranges: &[(f32, f32)], tf: &TransferFunction, range: (f64, f64)) -> Vec<bool> {

@@ -297,10 +297,11 @@ struct RenderArgs {
     /// With --early-termination: draw every block, even those behind opaque pixels.
     #[arg(long)]
     no_occlusion_culling: bool,
-    /// Image-aligned mode: composite each block's slices in the fragment shader (the same
-    /// planes, one fragment per pixel and block) instead of blending them one by one.
-    #[arg(long)]
-    marched: bool,
+    /// Image-aligned mode: marched (each block's slices composited in the fragment shader: the
+    /// same planes, one fragment per pixel and block) or slices (one blended polygon per slice
+    /// and block, the paper's way).
+    #[arg(long, default_value = "marched")]
+    drawing: String,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
     #[arg(long)]
     light: Option<String>,
@@ -650,7 +651,9 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         args.frames,
         args.early_termination,
         !args.no_occlusion_culling,
-        args.marched,
+        volslice::bench::Drawing::parse(&args.drawing)
+            .map_err(|e| Error::Scene(format!("--drawing {e}")))?
+            == volslice::bench::Drawing::Marched,
     )
 }
 
@@ -681,7 +684,7 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
         args.frames,
         None,
         true,
-        false,
+        true,
     )
 }
 

@@ -16,7 +16,7 @@ layout(set = 0, binding = 2) uniform sampler3D gradient_tex;
 layout(location = 0) in vec3 world;
 layout(location = 1) flat in vec4 box_lo;      // xyz: least corner; w: first plane index
 layout(location = 2) flat in vec4 box_hi;      // xyz: greatest corner; w: last plane index
-layout(location = 3) flat in vec4 tex_scale;   // w: stop opacity (> 1: never), front to back
+layout(location = 3) flat in vec4 tex_scale;   // w: front to back, the opacity a ray stops at; > 1: back to front
 layout(location = 4) flat in vec4 tex_offset;  // w: world distance between planes
 layout(location = 0) out vec4 out_colour;
 // No discard and no depth write: depth tests can run before shading.

@@ -4,14 +4,17 @@ layout(push_constant) uniform SlicePush {
     mat4 view_proj;    // world -> Vulkan clip space
     vec4 eye;          // xyz: eye in world space; w: the stack axis (object-aligned mode)
     vec4 step_axis;    // xyz: unit vector the slices are perpendicular to; w: their spacing in smallest-spacing units
-    vec4 value_map;    // v = clamp(raw * x + y, 0, 1); LUT coordinate = v * z + w
+    vec4 value_map;    // v = clamp(raw * x + y, 0, 1); LUT entry = int(v * z + w)
 } pc;
 
 // Post-classification through the LUT: colour, and in w the optical depth of one smallest
 // voxel spacing, tau = -log2(1 - alpha) (baked on the CPU, so no logarithm per fragment).
 vec4 transfer(float raw, sampler1D lut) {
     float v = clamp(raw * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
-    return texture(lut, v * pc.value_map.z + pc.value_map.w);
+    // The nearest of the LUT's 4096 entries: v is then off by at most 1/8190, far below what an
+    // 8-bit image shows, and lavapipe fetches one texel for about 10 % less frame time than it
+    // filters two (measured on the bench scene).
+    return texelFetch(lut, int(v * pc.value_map.z + pc.value_map.w), 0);
 }
 
 // How many smallest voxel spacings the ray covers between this slice and the next at `world`:

@@ -89,7 +89,7 @@ impl Default for RenderOptions {
             early_termination: None,
             occlusion_culling: true,
             blocking_2n: false,
-            marched: false,
+            marched: true,
         }
     }
 }
@@ -345,6 +345,9 @@ pub struct SliceRenderer {
     /// box of the part that can be visible, which its slices are cut against.
     sub_ranges: Vec<blocking::SubRanges>,
     occupied: Vec<Option<(DVec3, DVec3)>>,
+    /// Marched blocks: by block id, the visible parts (index in the block's part grid, world
+    /// box), each drawn as its own instance so that rays skip the empty parts of a block.
+    parts: Vec<Vec<([i64; 3], DVec3, DVec3)>>,
     planner_ms: f64,
     image_costs: HashMap<(Role, [usize; 3]), u64>,
     last_axis: Option<usize>,
@@ -469,6 +472,12 @@ const MARKS_PER_FRAME: u64 = 16;
 /// finer slabs stop rays sooner but each mark costs about one slice (8 measured best on
 /// lavapipe, against 2, 4, 16, 32 and 64).
 const SLABS_PER_FRAME: f64 = 8.0;
+/// Marched blocks are drawn in parts of this many occupancy sub-boxes a side
+/// (`blocking::OCCUPANCY_CELLS` voxels each).
+const MARCH_PART: usize = 4;
+/// A marched block is drawn in parts only when they hold less than this share of its visible
+/// box; otherwise as that one box.
+const MARCH_SPLIT_SHARE: f64 = 0.5;
 /// Occlusion culling draws the blocks in this many waves (one submission each): more waves cull
 /// more finely and wait on the device more often.
 const CULL_WAVES: usize = 8;
@@ -587,7 +596,7 @@ impl SliceRenderer {
                     ImageUsageFlags::SAMPLED
                 } else {
                     ImageUsageFlags::empty()
-                },
+                }
         );
         let culling = options.early_termination.is_some()
             && options.occlusion_culling
@@ -815,6 +824,7 @@ impl SliceRenderer {
             ranges,
             sub_ranges,
             occupied: Vec::new(),
+            parts: Vec::new(),
             planner_ms,
             image_costs,
             last_axis: None,
@@ -1235,7 +1245,13 @@ impl SliceRenderer {
             eye: cam.eye,
             step,
             near_limit: basis.forward.dot(cam.eye) + 1e-6 * radius,
-            slab: (self.early.is_some() && self.tiles.is_none()).then(|| {
+            // Marched blocks with culling are marked only between waves: a ray stops inside a
+            // block by itself, and more marks cost more than they save (measured: 1 slab a frame
+            // beat 2, 4, 8 and 16).
+            slab: (self.early.is_some()
+                && self.tiles.is_none()
+                && !(self.march_stop.is_some() && self.mask_readback.is_some()))
+            .then(|| {
                 // SLABS_PER_FRAME slabs across the volume's depth.
                 let along = match axis {
                     None => basis.forward,
@@ -1260,8 +1276,9 @@ impl SliceRenderer {
             value_map: [
                 (self.encoding.scale / span) as f32,
                 ((self.encoding.offset - lo) / span) as f32,
-                ((LUT_ENTRIES - 1) as f64 / LUT_ENTRIES as f64) as f32,
-                (0.5 / LUT_ENTRIES as f64) as f32,
+                // The nearest LUT entry: round(v · (entries − 1)).
+                (LUT_ENTRIES - 1) as f32,
+                0.5,
             ],
         };
         if let Some(lighting) = &mut self.lighting {
@@ -1384,6 +1401,7 @@ impl SliceRenderer {
             let mark_after = match (&self.early, setup.slab) {
                 (None, _) => vec![false; draws.len()],
                 (Some(_), Some(_)) => self.order_by_slab(&mut draws, &slabs),
+                (Some(_), None) if self.march_stop.is_some() => vec![false; draws.len()],
                 (Some(_), None) => {
                     let chunk = (self.scratch.len() as u64 / MARKS_PER_FRAME).max(3 * 64) as u32;
                     let mut since = 0;
@@ -1400,6 +1418,7 @@ impl SliceRenderer {
                         .collect()
                 }
             };
+            let mark_after = coalesce_draws(&mut draws, mark_after);
             next_block += wave.len();
             w += 1;
             let readback = match (&self.early, &self.mask_readback) {
@@ -1456,7 +1475,7 @@ impl SliceRenderer {
         })
     }
 
-    /// The visible part of every block under `view`'s TF.
+    /// The visible part of every block under `view`'s TF, and (marched) its visible parts.
     fn update_occupancy(&mut self, view: &View) {
         let grid = &self.plan.grid;
         let (spacing, extent) = (self.spacing, self.extent);
@@ -1467,24 +1486,37 @@ impl SliceRenderer {
             .map(|(id, sub)| {
                 let b = grid.index(id);
                 let (from, to) = blocking::occupied_cells(grid, b, sub, &view.tf, view.range)?;
-                let (lo, hi) = block_box(grid, b, spacing, extent);
-                let (o, c) = (grid.origin(b), grid.cells(b));
-                let world = |a: usize, i: usize| (i as f64 + 0.5) * spacing[a] - extent[a] / 2.0;
-                let lo = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
-                    if from[a] == 0 {
-                        lo[a]
-                    } else {
-                        world(a, o[a] + from[a])
-                    }
-                }));
-                let hi = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
-                    if to[a] == c[a] {
-                        hi[a]
-                    } else {
-                        world(a, o[a] + to[a])
-                    }
-                }));
-                Some((lo, hi))
+                Some(cells_box(grid, b, from, to, spacing, extent))
+            })
+            .collect();
+        if self.march_stop.is_none() {
+            return;
+        }
+        self.parts = self
+            .sub_ranges
+            .iter()
+            .enumerate()
+            .map(|(id, sub)| {
+                let Some((lo, hi)) = self.occupied[id] else {
+                    return Vec::new();
+                };
+                let b = grid.index(id);
+                let parts: Vec<([i64; 3], DVec3, DVec3)> =
+                    blocking::occupied_parts(grid, b, sub, &view.tf, view.range, MARCH_PART)
+                        .into_iter()
+                        .map(|(part, from, to)| {
+                            let (lo, hi) = cells_box(grid, b, from, to, spacing, extent);
+                            (part.map(|p| p as i64), lo, hi)
+                        })
+                        .collect();
+                // Parts cost a fragment each per pixel: worth it only where they skip much.
+                let volume = |lo: DVec3, hi: DVec3| (hi - lo).element_product();
+                let in_parts: f64 = parts.iter().map(|&(_, lo, hi)| volume(lo, hi)).sum();
+                if in_parts > MARCH_SPLIT_SHARE * volume(lo, hi) {
+                    vec![([0; 3], lo, hi)]
+                } else {
+                    parts
+                }
             })
             .collect();
     }
@@ -1519,18 +1551,39 @@ impl SliceRenderer {
                 extent: grid.extent(b, block.level).map(|e| e as f64),
             };
             if let Some(stop) = self.march_stop {
-                let planes = march_records(
-                    occupied,
-                    &frame,
-                    self.spacing,
-                    self.extent,
-                    setup,
-                    stop,
-                    index,
-                    &mut self.scratch,
-                    draws,
-                    slabs,
-                );
+                // The parts in visibility order: a rectilinear grid, so by Manhattan distance
+                // from the eye's part (as `blocking::back_to_front`), nearest first front to back.
+                let mut parts = self.parts[block.id].clone();
+                let side: [f64; 3] = std::array::from_fn(|a| {
+                    (blocking::OCCUPANCY_CELLS * MARCH_PART) as f64 * self.spacing[a]
+                });
+                let origin: [f64; 3] = std::array::from_fn(|a| {
+                    (grid.origin(b)[a] as f64 + 0.5) * self.spacing[a] - self.extent[a] / 2.0
+                });
+                let eye_part: [i64; 3] = std::array::from_fn(|a| {
+                    ((setup.eye[a] - origin[a]) / side[a]).floor().clamp(-1.0, 1e6) as i64
+                });
+                let distance =
+                    |p: &[i64; 3]| -> i64 { (0..3).map(|a| (p[a] - eye_part[a]).abs()).sum() };
+                parts.sort_by_key(|(p, _, _)| distance(p));
+                if self.compositing == Compositing::BackToFront {
+                    parts.reverse();
+                }
+                let mut planes = 0;
+                for (_, lo, hi) in parts {
+                    planes += march_records(
+                        (lo, hi),
+                        &frame,
+                        self.spacing,
+                        self.extent,
+                        setup,
+                        stop,
+                        index,
+                        &mut self.scratch,
+                        draws,
+                        slabs,
+                    );
+                }
                 pieces += planes;
                 with_slices += usize::from(planes > 0);
                 continue;
@@ -1951,6 +2004,30 @@ fn volume_scissor(view_proj: &glam::Mat4, extent: [f64; 3], size: [u32; 2]) -> [
     )
 }
 
+/// Merges each run of draws of the same descriptor set over adjacent vertices (no mark between
+/// them) into one draw: lavapipe charges tens of microseconds a draw, whatever its size.
+/// Returns `mark_after` for the merged draws.
+fn coalesce_draws(draws: &mut Vec<(usize, u32, u32)>, mark_after: Vec<bool>) -> Vec<bool> {
+    let mut merged: Vec<(usize, u32, u32)> = Vec::with_capacity(draws.len());
+    let mut marks: Vec<bool> = Vec::with_capacity(draws.len());
+    for (&(set, first, count), &mark) in draws.iter().zip(&mark_after) {
+        match (merged.last_mut(), marks.last_mut()) {
+            (Some(last), Some(last_mark))
+                if last.0 == set && last.1 + last.2 == first && !*last_mark =>
+            {
+                last.2 += count;
+                *last_mark = mark;
+            }
+            _ => {
+                merged.push((set, first, count));
+                marks.push(mark);
+            }
+        }
+    }
+    *draws = merged;
+    marks
+}
+
 /// Reverses the drawing order of `draws` (and the quads within each) in place, for front-to-back
 /// compositing of geometry that was built back to front. Quads are 6 vertices.
 fn reverse_draws(vertices: &mut Vec<SliceVertex>, draws: &mut Vec<(usize, u32, u32)>) {
@@ -2093,6 +2170,37 @@ fn march_records(
         from = to + 1;
     }
     (last - first + 1) as usize
+}
+
+/// The world box of block `b`'s cells [from, to) (block-relative voxels): from voxel centre to
+/// voxel centre, except that the volume's outer half voxel belongs to the blocks on its faces.
+/// Boxes that share a face compute it the same way, so their faces are equal to the bit.
+fn cells_box(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    from: [usize; 3],
+    to: [usize; 3],
+    spacing: [f64; 3],
+    extent: [f64; 3],
+) -> (DVec3, DVec3) {
+    let (lo, hi) = block_box(grid, b, spacing, extent);
+    let (o, c) = (grid.origin(b), grid.cells(b));
+    let world = |a: usize, i: usize| (i as f64 + 0.5) * spacing[a] - extent[a] / 2.0;
+    let lo = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
+        if from[a] == 0 {
+            lo[a]
+        } else {
+            world(a, o[a] + from[a])
+        }
+    }));
+    let hi = DVec3::from(std::array::from_fn::<f64, 3, _>(|a| {
+        if to[a] == c[a] {
+            hi[a]
+        } else {
+            world(a, o[a] + to[a])
+        }
+    }));
+    (lo, hi)
 }
 
 fn block_vertex(
