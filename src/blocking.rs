@@ -294,7 +294,11 @@ pub fn occupied_parts(
         .enumerate()
         .filter(|(_, (from, _))| from[0] != usize::MAX)
         .map(|(i, (from, to))| {
-            let p = [i % parts[0], i / parts[0] % parts[1], i / (parts[0] * parts[1])];
+            let p = [
+                i % parts[0],
+                i / parts[0] % parts[1],
+                i / (parts[0] * parts[1]),
+            ];
             (p, from, to)
         })
         .collect()

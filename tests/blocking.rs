@@ -484,14 +484,25 @@ fn frames_split_into_passes_when_geometry_is_capped() {
         [0.6, -0.8, 0.5],
     );
     with_gpu(256 << 20, |gpu| {
-        for mode in MODES {
-            let mut one = SliceRenderer::new(gpu, &volume, &view, options(mode, Some(4))).unwrap();
+        // Slices in both modes (64 KiB holds a fraction of them), and marched blocks, whose
+        // records are fewer (2 KiB holds about 20).
+        let cases = [
+            (Mode::ObjectAligned, false, 64 << 10),
+            (Mode::ImageAligned, false, 64 << 10),
+            (Mode::ImageAligned, true, 2 << 10),
+        ];
+        for (mode, marched, cap) in cases {
+            let base = RenderOptions {
+                marched,
+                ..options(mode, Some(4))
+            };
+            let mut one = SliceRenderer::new(gpu, &volume, &view, base).unwrap();
             let single = one.render(&view).unwrap();
             let expected = one.read_back(view.background).unwrap();
             drop(one);
             let capped = RenderOptions {
-                max_geometry_bytes: 64 << 10,
-                ..options(mode, Some(4))
+                max_geometry_bytes: cap,
+                ..base
             };
             let mut many = SliceRenderer::new(gpu, &volume, &view, capped).unwrap();
             let split = many.render(&view).unwrap();
@@ -504,12 +515,12 @@ fn frames_split_into_passes_when_geometry_is_capped() {
                 .unwrap()
                 .1;
             println!(
-                "{mode:?}: {} pass(es) uncapped, {} capped at 64 KiB (geometry held {geometry} B)",
+                "{mode:?} marched {marched}: {} pass(es) uncapped, {} capped at {cap} B (geometry held {geometry} B)",
                 single.passes, split.passes
             );
             assert_eq!(single.passes, 1);
-            assert!(split.passes > 1, "a 64 KiB cap must split the frame");
-            assert!(geometry <= 80 << 10);
+            assert!(split.passes > 1, "a {cap} B cap must split the frame");
+            assert!(geometry <= cap + (16 << 10));
             assert_eq!(
                 max_abs_diff(&image, &expected),
                 0,

@@ -271,6 +271,8 @@ fn bench_sweeps_and_writes_json_and_csv() {
             "auto,0",
             "--culling",
             "none,blocks",
+            "--drawing",
+            "slices,marched",
             "--json",
             json.to_str().unwrap(),
             "--csv",
@@ -284,13 +286,19 @@ fn bench_sweeps_and_writes_json_and_csv() {
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = rows.as_array().unwrap();
-    // Image-aligned: 2 cullings × 2 budgets; object-aligned: also × 2 intermediate settings.
+    // Image-aligned: 2 drawings × 2 cullings × 2 budgets; object-aligned (slices only): 2
+    // intermediate settings × 2 cullings × 2 budgets.
     assert_eq!(
         rows.len(),
-        12,
-        "(1 + 2) × 2 cullings × 2 budgets × 1 block size"
+        16,
+        "(2 + 2) × 2 cullings × 2 budgets × 1 block size"
     );
+    let marched = rows.iter().filter(|r| r["drawing"] == "marched").count();
+    assert_eq!(marched, 4, "image-aligned rows are marched or sliced");
     for r in rows {
+        if r["mode"] == "object" {
+            assert_eq!(r["drawing"], "slices");
+        }
         let culled = r["culling"] == "blocks";
         assert_eq!(r["culling"], if culled { "blocks" } else { "none" });
         if !culled {
@@ -306,8 +314,8 @@ fn bench_sweeps_and_writes_json_and_csv() {
         }
     }
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert!(text.starts_with("volume,mode,inter,culling,budget_share"));
-    assert_eq!(text.lines().count(), 13);
+    assert!(text.starts_with("volume,mode,inter,culling,drawing,budget_share"));
+    assert_eq!(text.lines().count(), 17);
     let figure = image::open(&plot).unwrap();
     assert_eq!((figure.width(), figure.height()), (1600, 1200));
     // Something was drawn besides the white background: axes, lines and labels.

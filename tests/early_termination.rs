@@ -112,11 +112,16 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
             let mut view = scene.view(&volume);
             view.camera =
                 Camera::at_magnification(DVec3::new(0.4, -0.8, 0.5), DVec3::Z, 1.0, 1.5, 160, 160);
-            for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+            for (mode, marched) in [
+                (Mode::ImageAligned, false),
+                (Mode::ImageAligned, true),
+                (Mode::ObjectAligned, false),
+            ] {
                 let plain = RenderOptions {
                     mode,
                     block_log2: Some(4),
                     compositing: Compositing::FrontToBack,
+                    marched,
                     ..RenderOptions::default()
                 };
                 let mut r = SliceRenderer::new(gpu, &volume, &view, plain).unwrap();
@@ -137,7 +142,7 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
                 let (culled, culled_image) = run(true);
                 let diff = max_abs_diff(&culled_image, &expected);
                 println!(
-                    "{name} {mode:?}: {} blocks drawn, {} occluded in {} waves; {} → {} slices; max difference {diff}/255 ({:.1} dB)",
+                    "{name} {mode:?} marched {marched}: {} blocks drawn, {} occluded in {} waves; {} → {} slices; max difference {diff}/255 ({:.1} dB)",
                     culled.blocks_drawn,
                     culled.blocks_occluded,
                     culled.waves,
@@ -166,11 +171,15 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
                     assert!(culled.slices < unculled.slices);
                 } else {
                     // Nothing saturates: the only blocks culled are those whose boxes fall
-                    // outside the image, so the image is exactly the unculled one; and waves grow
-                    // while almost nothing is opaque, so the frame takes fewer than the 8.
+                    // outside the image, so the image is the unculled one (to the bit with
+                    // slices; marched blocks are split at the 8 slab planes only without
+                    // culling, and sum those pieces in the target rather than in the shader:
+                    // a rounding apart); and waves grow while almost nothing is opaque, so the
+                    // frame takes fewer than the 8.
                     assert!(culled.waves < 8, "{mode:?}: {} waves", culled.waves);
                     assert!(culled.blocks_occluded * 20 <= unculled.blocks_drawn);
-                    assert_eq!(max_abs_diff(&culled_image, &unculled_image), 0);
+                    let rounding = u8::from(marched);
+                    assert!(max_abs_diff(&culled_image, &unculled_image) <= rounding);
                 }
             }
         }

@@ -13,25 +13,25 @@ layout(set = 0, binding = 2) uniform sampler3D gradient_tex;
 #include "shading.glsl"
 #endif
 
-layout(location = 0) in vec3 world;
 layout(location = 1) flat in vec4 box_lo;      // xyz: least corner; w: first plane index
 layout(location = 2) flat in vec4 box_hi;      // xyz: greatest corner; w: last plane index
 layout(location = 3) flat in vec4 tex_scale;   // w: front to back, the opacity a ray stops at; > 1: back to front
 layout(location = 4) flat in vec4 tex_offset;  // w: world distance between planes
+layout(location = 5) flat in vec4 ray_right;   // xyz: the ray's change per unit of NDC x; w: 2 / width
+layout(location = 6) flat in vec4 ray_down;    // xyz: per unit of NDC y (down); w: 2 / height
 layout(location = 0) out vec4 out_colour;
 // No discard and no depth write: depth tests can run before shading.
 layout(early_fragment_tests) in;
-
-// How far a pixel ray may reach past a box face and still sample there, in planes: the
-// neighbour's ray meets the same face a rounding error away, and a sample in that sliver is
-// almost never a plane's.
-const float FACE_TOLERANCE = 1e-3;
 
 void main() {
     vec3 eye = pc.eye.xyz;
     vec3 n = pc.step_axis.xyz;
     float spacing = tex_offset.w;
-    vec3 dir = world - eye;
+    // The pixel's ray from its centre alone, so every box drawn at this pixel computes the same
+    // ray to the bit: a face two boxes share then gives both the same crossing, and each plane
+    // sample belongs to exactly one of them (half-open: [t_in, t_out)).
+    vec2 ndc = gl_FragCoord.xy * vec2(ray_right.w, ray_down.w) - 1.0;
+    vec3 dir = n + ndc.x * ray_right.xyz + ndc.y * ray_down.xyz;
     float along = dot(dir, n);
     out_colour = vec4(0.0);
     if (along <= 1e-6 * length(dir)) {
@@ -47,8 +47,8 @@ void main() {
     float t_out = min(min(far.x, far.y), far.z);
     // Plane k is at t = (k * spacing - eye.n) / along.
     float eye_n = dot(eye, n);
-    float k_in = ceil((eye_n + t_in * along) / spacing - FACE_TOLERANCE);
-    float k_out = floor((eye_n + t_out * along) / spacing + FACE_TOLERANCE);
+    float k_in = ceil((eye_n + t_in * along) / spacing);
+    float k_out = ceil((eye_n + t_out * along) / spacing) - 1.0;
     int first = int(max(k_in, box_lo.w));
     int last = int(min(k_out, box_hi.w));
     if (last < first) {

@@ -509,24 +509,38 @@ fn lighting_desc() -> BufferDesc {
 }
 
 /// The most vertices any view can need for the non-empty blocks of `grid`.
+#[allow(clippy::too_many_arguments)] // the plan's inputs, also used apart
 fn vertex_capacity(
     grid: &BlockGrid,
     empty: &[bool],
     mode: Mode,
+    marched: bool,
     spacing: [f64; 3],
     extent: [f64; 3],
     step: f64,
     max_bytes: u64,
 ) -> u64 {
     let per_piece = match mode {
+        _ if marched => 2,
         Mode::ImageAligned => VERTICES_PER_SLICE,
         Mode::ObjectAligned => VERTICES_PER_QUAD,
     };
+    // A marched block: a record per visible part and depth slab (a part spans at most two more
+    // slab planes than its share).
+    let part_side = blocking::OCCUPANCY_CELLS * MARCH_PART;
     let per_block: Vec<u64> = (0..grid.len())
         .filter(|&id| !empty[id])
         .map(|id| {
             let b = grid.index(id);
             let pieces = match mode {
+                _ if marched => {
+                    let parts: u64 = grid
+                        .cells(b)
+                        .iter()
+                        .map(|&c| c.div_ceil(part_side) as u64)
+                        .product();
+                    parts * (SLABS_PER_FRAME as u64 + 2)
+                }
                 Mode::ImageAligned => {
                     let (lo, hi) = block_box(grid, b, spacing, extent);
                     ((hi - lo).length() / step).floor() as u64 + 2
@@ -596,7 +610,7 @@ impl SliceRenderer {
                     ImageUsageFlags::SAMPLED
                 } else {
                     ImageUsageFlags::empty()
-                }
+                },
         );
         let culling = options.early_termination.is_some()
             && options.occlusion_culling
@@ -628,6 +642,7 @@ impl SliceRenderer {
 
         let started = Instant::now();
         let shaded = view.shading.enabled;
+        let marched = options.marched && options.mode == Mode::ImageAligned && !options.blocking_2n;
         let fixed_images = FixedImages {
             target: &target_desc,
             lut: &lut_desc,
@@ -680,6 +695,7 @@ impl SliceRenderer {
                 &ranges,
                 view,
                 options.mode,
+                marched,
                 shaded,
                 options.max_geometry_bytes,
                 &encoding,
@@ -744,6 +760,7 @@ impl SliceRenderer {
                 &grid,
                 &empty,
                 options.mode,
+                marched,
                 volume.spacing(),
                 volume.extent(),
                 view.step_voxels * volume.min_spacing(),
@@ -755,7 +772,7 @@ impl SliceRenderer {
         upload_lut(gpu, &mut frame, &lut, view)?;
         let shader = match options.mode {
             _ if tiles.is_some() => SliceShader::Tiles,
-            Mode::ImageAligned if options.marched => SliceShader::Marched,
+            Mode::ImageAligned if marched => SliceShader::Marched,
             Mode::ImageAligned => SliceShader::Volume3d,
             Mode::ObjectAligned => SliceShader::Stack,
         };
@@ -1154,6 +1171,7 @@ impl SliceRenderer {
             &self.ranges,
             view,
             self.mode,
+            self.march_stop.is_some(),
             self.shaded,
             self.max_geometry_bytes,
             &self.encoding,
@@ -1175,6 +1193,7 @@ impl SliceRenderer {
             &grid,
             &empty,
             self.mode,
+            self.march_stop.is_some(),
             self.spacing,
             self.extent,
             view.step_voxels * self.min_spacing,
@@ -1238,7 +1257,23 @@ impl SliceRenderer {
         if self.compositing == Compositing::FrontToBack {
             order.reverse();
         }
+        let tan_half = (cam.fov_y_deg.to_radians() / 2.0).tan();
+        let aspect = cam.width as f64 / cam.height as f64;
+        let right = basis.right * (tan_half * aspect);
+        let down = -basis.up * tan_half;
         let setup = SliceSetup {
+            ray_right: [
+                right.x as f32,
+                right.y as f32,
+                right.z as f32,
+                (2.0 / cam.width as f64) as f32,
+            ],
+            ray_down: [
+                down.x as f32,
+                down.y as f32,
+                down.z as f32,
+                (2.0 / cam.height as f64) as f32,
+            ],
             axis,
             subdivision,
             forward: basis.forward,
@@ -1561,7 +1596,9 @@ impl SliceRenderer {
                     (grid.origin(b)[a] as f64 + 0.5) * self.spacing[a] - self.extent[a] / 2.0
                 });
                 let eye_part: [i64; 3] = std::array::from_fn(|a| {
-                    ((setup.eye[a] - origin[a]) / side[a]).floor().clamp(-1.0, 1e6) as i64
+                    ((setup.eye[a] - origin[a]) / side[a])
+                        .floor()
+                        .clamp(-1.0, 1e6) as i64
                 });
                 let distance =
                     |p: &[i64; 3]| -> i64 { (0..3).map(|a| (p[a] - eye_part[a]).abs()).sum() };
@@ -1841,6 +1878,10 @@ struct SliceSetup {
     /// Early termination: the depth (world units from the eye along the slicing direction) of
     /// the slabs the frame is drawn in, a mark after each.
     slab: Option<f64>,
+    /// Marched blocks: the pixel ray's change per unit of NDC x and y (y down), each with
+    /// 2 / the image's side in pixels in w.
+    ray_right: [f32; 4],
+    ray_down: [f32; 4],
 }
 
 /// What a frame's submissions add up to.
@@ -2101,19 +2142,22 @@ fn march_records(
     draws: &mut Vec<(usize, u32, u32)>,
     slabs: &mut Vec<i64>,
 ) -> usize {
-    // The planes slicing::image_aligned_in would cut: offsets k·step in [min, max) over the
-    // corners, in front of the near limit.
+    // The planes slicing::image_aligned_in would cut (offsets k·step in [min, max) over the
+    // corners, in front of the near limit), and one more each way: which box a plane sample
+    // belongs to is decided per pixel, where neighbours agree to the bit; this range only has
+    // to hold it.
     let n = setup.forward;
     let depths = (0..8).map(|i| n.dot(slicing::box_corner(lo, hi, i)));
     let (t_min, t_max) = depths.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
         (a.min(t), b.max(t))
     });
-    let first = ((t_min / setup.step).ceil() as i64)
-        .max((setup.near_limit / setup.step).floor() as i64 + 1);
-    let last = (t_max / setup.step).ceil() as i64 - 1;
-    if last < first {
+    let near = (setup.near_limit / setup.step).floor() as i64 + 1;
+    let exact =
+        ((t_min / setup.step).ceil() as i64).max(near)..=(t_max / setup.step).ceil() as i64 - 1;
+    if exact.is_empty() {
         return 0;
     }
+    let (first, last) = ((exact.start() - 1).max(near), exact.end() + 1);
     // tex = world · scale + offset: block_vertex's map, which is affine per axis.
     let scale: [f64; 3] =
         std::array::from_fn(|a| 1.0 / (spacing[a] * frame.step * frame.extent[a]));
@@ -2142,19 +2186,20 @@ fn march_records(
             scale[2] as f32,
             stop,
         ]);
+        let ([rx, ry, rz, sx], [dx, dy, dz, sy]) = (setup.ray_right, setup.ray_down);
         out.push([
             offset[0] as f32,
             offset[1] as f32,
             offset[2] as f32,
             setup.step as f32,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
+            rx,
+            ry,
+            rz,
+            sx,
+            dx,
+            dy,
+            dz,
+            sy,
         ]);
         draws.push((index, at, 2));
         slabs.push(slab_of(from));
@@ -2169,7 +2214,7 @@ fn march_records(
         record(from, to);
         from = to + 1;
     }
-    (last - first + 1) as usize
+    (exact.end() - exact.start() + 1) as usize
 }
 
 /// The world box of block `b`'s cells [from, to) (block-relative voxels): from voxel centre to
@@ -2301,6 +2346,7 @@ fn plan_blocks(
     ranges: &[(f32, f32)],
     view: &View,
     mode: Mode,
+    marched: bool,
     shaded: bool,
     max_geometry_bytes: u64,
     encoding: &Encoding,
@@ -2333,6 +2379,7 @@ fn plan_blocks(
         grid,
         &empty,
         mode,
+        marched,
         volume.spacing(),
         volume.extent(),
         view.step_voxels * volume.min_spacing(),

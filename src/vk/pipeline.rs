@@ -199,7 +199,8 @@ pub enum SliceShader {
 /// A marched block's instance data, two `SliceVertex` slots long, mirroring march.vert's
 /// inputs: the visible box's corners with the first and last plane index in w, the world to
 /// texture map (scale, offset), the opacity a front-to-back ray stops at (above 1: composited
-/// back to front) and the world distance between planes; the last 8 floats are padding.
+/// back to front) and the world distance between planes, and the camera's pixel-ray basis
+/// (right and down per unit of NDC, with 2 / width and 2 / height).
 pub type MarchRecord = [SliceVertex; 2];
 /// Vertices a marched block draws: the 12 triangles of its box.
 pub const MARCH_BOX_VERTICES: u32 = 36;
@@ -523,16 +524,15 @@ impl SlicePipeline {
                 input_rate: vk::VertexInputRate::VERTEX,
             }
         }];
-        let vec4_at = |location: u32, offset: u32, format: vk::Format| {
-            vk::VertexInputAttributeDescription {
+        let vec4_at =
+            |location: u32, offset: u32, format: vk::Format| vk::VertexInputAttributeDescription {
                 location,
                 binding: 0,
                 format,
                 offset,
-            }
-        };
+            };
         let mut attributes = if marched {
-            (0..4)
+            (0..6)
                 .map(|i| vec4_at(i, 16 * i, vk::Format::R32G32B32A32_SFLOAT))
                 .collect()
         } else {

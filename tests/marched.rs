@@ -1,0 +1,97 @@
+//! Marched blocks: each block's image-aligned slices composited in the fragment shader must give
+//! the slices' image (the same plane samples, summed in 32-bit floats instead of the target) in
+//! both compositing orders, shaded too, from an oblique view and from one whose planes lie
+//! exactly on block faces (every sample at a shared face must belong to one box, not both or
+//! neither); from inside the volume it must match the reference (where slices, which take eq.
+//! 4's spacing per vertex, fall short); and it must take far fewer fragments to do it.
+
+mod common;
+
+use common::{view_from, with_gpu};
+use glam::DVec3;
+use volslice::metrics::{max_abs_diff, psnr};
+use volslice::reference;
+use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::scene::{Mode, View};
+use volslice::vk::{Compositing, Gpu};
+use volslice::volume::{synthetic, Volume};
+
+fn draw(
+    gpu: &std::sync::Arc<Gpu>,
+    volume: &Volume,
+    view: &View,
+    options: RenderOptions,
+) -> (image::RgbImage, u64) {
+    let mut r = SliceRenderer::new(gpu, volume, view, options).unwrap();
+    let stats = r.render(view).unwrap();
+    let image = r.read_back(view.background).unwrap();
+    (image, stats.fragments_shaded.expect("occlusion queries"))
+}
+
+#[test]
+fn marched_blocks_draw_the_slices_image() {
+    // 41³: odd, so the planes through the centre sit on voxel centres, where block faces are.
+    let volume = synthetic::from_spec("marschner-lobb:41").unwrap();
+    let oblique = view_from(&volume, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 128, 1.0);
+    // Looking straight down z: every plane is parallel to the blocks' z faces, and those faces
+    // lie on planes.
+    let on_faces = view_from(&volume, "ramp", [0.0, 0.0, 1.0], [0.0, 1.0, 0.0], 128, 1.0);
+    let mut inside = view_from(&volume, "ramp", [0.3, 0.2, 1.0], [0.0, 1.0, 0.0], 128, 1.0);
+    inside.camera.eye = DVec3::new(3.0, -2.0, 9.0);
+    inside.camera.target = DVec3::new(-3.0, 1.0, -9.0);
+    let mut shaded = oblique.clone();
+    shaded.shading.enabled = true;
+    with_gpu(256 << 20, |gpu| {
+        for (name, view) in [
+            ("oblique", &oblique),
+            ("on faces", &on_faces),
+            ("inside", &inside),
+            ("shaded", &shaded),
+        ] {
+            let truth = reference::render(&volume, view, 0.25);
+            for compositing in [Compositing::BackToFront, Compositing::FrontToBack] {
+                let sliced = RenderOptions {
+                    mode: Mode::ImageAligned,
+                    block_log2: Some(3),
+                    compositing,
+                    marched: false,
+                    ..RenderOptions::default()
+                };
+                let marched = RenderOptions {
+                    marched: true,
+                    ..sliced
+                };
+                let (slices, slice_fragments) = draw(gpu, &volume, view, sliced);
+                let (blocks, block_fragments) = draw(gpu, &volume, view, marched);
+                let diff = max_abs_diff(&blocks, &slices);
+
+                let (p_slices, p_blocks) = (psnr(&slices, &truth), psnr(&blocks, &truth));
+                println!(
+                    "{name} {compositing:?}: max difference {diff}/255; PSNR slices {p_slices:.2}, marched {p_blocks:.2} dB; fragments {slice_fragments} → {block_fragments}"
+                );
+                if name == "inside" {
+                    // Slices interpolate the ray's spacing (eq. 4) between their vertices,
+                    // which near the eye are far apart in angle; marched blocks take it per
+                    // pixel, and so match the reference where slices do not.
+                    assert!(
+                        p_blocks > 40.0 && p_blocks > p_slices,
+                        "inside {compositing:?}: marched {p_blocks:.2} dB, slices {p_slices:.2}"
+                    );
+                } else {
+                    assert!(
+                        diff <= 2,
+                        "{name} {compositing:?}: marched differs from slices by {diff}/255"
+                    );
+                }
+                assert!(
+                    p_blocks >= p_slices - 0.3,
+                    "{name} {compositing:?}: marched {p_blocks:.2} dB against slices {p_slices:.2}"
+                );
+                assert!(
+                    block_fragments * 4 < slice_fragments,
+                    "{name}: {block_fragments} fragments marched against {slice_fragments} sliced"
+                );
+            }
+        }
+    });
+}
