@@ -47,7 +47,7 @@ impl Culling {
     }
 }
 
-/// How image-aligned slices reach the target.
+/// How slices reach the target.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Drawing {
     /// One blended polygon per slice and block (the paper's way).
@@ -81,7 +81,7 @@ pub struct BenchConfig {
     /// Object-aligned mode's intermediate slices (image-aligned rows take the first only).
     pub inters: Vec<Intermediate>,
     pub cullings: Vec<Culling>,
-    /// Image-aligned mode's drawing (object-aligned rows always draw slices).
+    /// How slices are drawn: blended one by one, or marched.
     pub drawings: Vec<Drawing>,
     /// Shares of the raw voxel bytes given to the blocks (the plan's fixed costs come on top).
     pub budgets: Vec<f64>,
@@ -104,7 +104,7 @@ pub struct BenchRow {
     /// `auto` or the count; `-` for image-aligned rows.
     pub inter: String,
     pub culling: String,
-    /// `slices` or `marched` (image-aligned rows; object-aligned rows draw slices).
+    /// `slices` or `marched`.
     pub drawing: String,
     pub budget_share: f64,
     pub budget_bytes: u64,
@@ -193,15 +193,12 @@ struct RowKey {
 fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
     let mut keys = Vec::new();
     for &mode in &config.modes {
-        let (inters, drawings) = match mode {
-            Mode::ImageAligned => (
-                &config.inters[..config.inters.len().min(1)],
-                &config.drawings[..],
-            ),
-            Mode::ObjectAligned => (&config.inters[..], &[Drawing::Slices][..]),
+        let inters = match mode {
+            Mode::ImageAligned => &config.inters[..config.inters.len().min(1)],
+            Mode::ObjectAligned => &config.inters[..],
         };
         for &inter in inters {
-            for &drawing in drawings {
+            for &drawing in &config.drawings {
                 for &culling in &config.cullings {
                     for &block_size in &config.block_sizes {
                         keys.push(RowKey {

@@ -87,8 +87,8 @@ struct BenchArgs {
     /// termination and whole blocks behind opaque pixels skipped).
     #[arg(long, default_value = "none,blocks")]
     culling: String,
-    /// Image-aligned drawing, comma-separated: slices (one blended polygon per slice and block)
-    /// or marched (each block's slices composited in the fragment shader).
+    /// Drawings, comma-separated: slices (one blended polygon per slice and block) or marched
+    /// (each block's slices composited in the fragment shader).
     #[arg(long, default_value = "slices,marched")]
     drawing: String,
     /// The accumulated opacity at which early termination stops a pixel.
@@ -297,9 +297,9 @@ struct RenderArgs {
     /// With --early-termination: draw every block, even those behind opaque pixels.
     #[arg(long)]
     no_occlusion_culling: bool,
-    /// Image-aligned mode: marched (each block's slices composited in the fragment shader: the
-    /// same planes, one fragment per pixel and block) or slices (one blended polygon per slice
-    /// and block, the paper's way).
+    /// marched (each block's slices composited in the fragment shader: the same planes, one
+    /// fragment per pixel and block) or slices (one blended polygon per slice and block, the
+    /// paper's way).
     #[arg(long, default_value = "marched")]
     drawing: String,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.

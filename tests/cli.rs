@@ -286,19 +286,16 @@ fn bench_sweeps_and_writes_json_and_csv() {
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = rows.as_array().unwrap();
-    // Image-aligned: 2 drawings × 2 cullings × 2 budgets; object-aligned (slices only): 2
-    // intermediate settings × 2 cullings × 2 budgets.
+    // Image-aligned: 2 drawings × 2 cullings × 2 budgets; object-aligned: also × 2
+    // intermediate settings.
     assert_eq!(
         rows.len(),
-        16,
-        "(2 + 2) × 2 cullings × 2 budgets × 1 block size"
+        24,
+        "(1 + 2) × 2 drawings × 2 cullings × 2 budgets × 1 block size"
     );
     let marched = rows.iter().filter(|r| r["drawing"] == "marched").count();
-    assert_eq!(marched, 4, "image-aligned rows are marched or sliced");
+    assert_eq!(marched, 12, "rows are marched or sliced");
     for r in rows {
-        if r["mode"] == "object" {
-            assert_eq!(r["drawing"], "slices");
-        }
         let culled = r["culling"] == "blocks";
         assert_eq!(r["culling"], if culled { "blocks" } else { "none" });
         if !culled {
@@ -315,7 +312,7 @@ fn bench_sweeps_and_writes_json_and_csv() {
     }
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("volume,mode,inter,culling,drawing,budget_share"));
-    assert_eq!(text.lines().count(), 17);
+    assert_eq!(text.lines().count(), 25);
     let figure = image::open(&plot).unwrap();
     assert_eq!((figure.width(), figure.height()), (1600, 1200));
     // Something was drawn besides the white background: axes, lines and labels.

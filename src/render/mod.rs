@@ -18,7 +18,7 @@ use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
     Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline,
     OutlineVertex, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
-    SourceSets,
+    SourceSets, MARCH_RECORD_SLOTS,
 };
 use crate::volume::{Volume, VoxelData};
 use glam::DVec3;
@@ -71,10 +71,11 @@ pub struct RenderOptions {
     /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut into
     /// tiles with levels of their own, instead of 3D blocks (`--blocking 2n`).
     pub blocking_2n: bool,
-    /// Image-aligned mode: composite each block's slices in the fragment shader (one fragment
-    /// per pixel, block and depth slab, marching the same planes) instead of blending them one
-    /// by one. The samples are the slices'; the sums are 32-bit floats, and front to back a ray
-    /// stops inside a block once it is opaque. Ignored in object-aligned mode.
+    /// Composite each block's slices in the fragment shader (one fragment per pixel, block and
+    /// depth slab, marching the same planes: image-aligned, or object-aligned stored and
+    /// intermediate ones) instead of blending them one by one. The samples are the slices';
+    /// the sums are 32-bit floats, and front to back a ray stops inside a block once it is
+    /// opaque. Not with 2^{2N} tiles.
     pub marched: bool,
 }
 
@@ -521,7 +522,7 @@ fn vertex_capacity(
     max_bytes: u64,
 ) -> u64 {
     let per_piece = match mode {
-        _ if marched => 2,
+        _ if marched => MARCH_RECORD_SLOTS as u64,
         Mode::ImageAligned => VERTICES_PER_SLICE,
         Mode::ObjectAligned => VERTICES_PER_QUAD,
     };
@@ -642,7 +643,7 @@ impl SliceRenderer {
 
         let started = Instant::now();
         let shaded = view.shading.enabled;
-        let marched = options.marched && options.mode == Mode::ImageAligned && !options.blocking_2n;
+        let marched = options.marched && !options.blocking_2n;
         let fixed_images = FixedImages {
             target: &target_desc,
             lut: &lut_desc,
@@ -773,6 +774,7 @@ impl SliceRenderer {
         let shader = match options.mode {
             _ if tiles.is_some() => SliceShader::Tiles,
             Mode::ImageAligned if marched => SliceShader::Marched,
+            Mode::ObjectAligned if marched => SliceShader::MarchedStack,
             Mode::ImageAligned => SliceShader::Volume3d,
             Mode::ObjectAligned => SliceShader::Stack,
         };
@@ -818,7 +820,7 @@ impl SliceRenderer {
             gpu: gpu.clone(),
             mode: options.mode,
             compositing: options.compositing,
-            march_stop: (shader == SliceShader::Marched).then(|| {
+            march_stop: shader.marched().then(|| {
                 match (options.compositing, options.early_termination) {
                     (Compositing::BackToFront, _) => 2.0,
                     (Compositing::FrontToBack, threshold) => threshold.unwrap_or(1.0),
@@ -1233,8 +1235,10 @@ impl SliceRenderer {
                     cam.pixel_footprint(),
                     step,
                 );
+                // Signed to point away from the eye: marched blocks walk along it. (Slices
+                // take |cos| against it, so they do not mind.)
                 let mut unit = DVec3::ZERO;
-                unit[axis] = 1.0;
+                unit[axis] = if basis.forward[axis] < 0.0 { -1.0 } else { 1.0 };
                 (
                     Some(axis),
                     k,
@@ -1261,7 +1265,31 @@ impl SliceRenderer {
         let aspect = cam.width as f64 / cam.height as f64;
         let right = basis.right * (tan_half * aspect);
         let down = -basis.up * tan_half;
+        let near_limit = basis.forward.dot(cam.eye) + 1e-6 * radius;
+        let planes = match axis {
+            None => MarchPlanes {
+                normal: basis.forward,
+                spacing: step,
+                origin: 0.0,
+                range: ((near_limit / step).floor() as i64 + 1, i64::MAX),
+            },
+            Some(a) => {
+                // Stored and intermediate planes at voxel index i + j/k, from the first voxel
+                // centre to the last; plane k' = sign·p for p = (i + j/k)·k. Behind the eye a
+                // ray's t < 0 leaves them out.
+                let sign = step_axis[a];
+                let spacing = self.spacing[a] / subdivision as f64;
+                let last = ((self.dims[a] - 1) * subdivision as usize) as i64;
+                MarchPlanes {
+                    normal: step_axis.truncate(),
+                    spacing,
+                    origin: sign * (0.5 * self.spacing[a] - self.extent[a] / 2.0),
+                    range: if sign > 0.0 { (0, last) } else { (-last, 0) },
+                }
+            }
+        };
         let setup = SliceSetup {
+            planes,
             ray_right: [
                 right.x as f32,
                 right.y as f32,
@@ -1279,7 +1307,7 @@ impl SliceRenderer {
             forward: basis.forward,
             eye: cam.eye,
             step,
-            near_limit: basis.forward.dot(cam.eye) + 1e-6 * radius,
+            near_limit,
             // Marched blocks with culling are marked only between waves: a ray stops inside a
             // block by itself, and more marks cost more than they save (measured: 1 slab a frame
             // beat 2, 4, 8 and 16).
@@ -1615,7 +1643,7 @@ impl SliceRenderer {
                         self.extent,
                         setup,
                         stop,
-                        index,
+                        index * images_per_block + setup.axis.unwrap_or(0),
                         &mut self.scratch,
                         draws,
                         slabs,
@@ -1882,6 +1910,18 @@ struct SliceSetup {
     /// 2 / the image's side in pixels in w.
     ray_right: [f32; 4],
     ray_down: [f32; 4],
+    /// Marched blocks: which planes exist.
+    planes: MarchPlanes,
+}
+
+/// The planes marched blocks sample: plane k at offset `origin + k·spacing` along `normal`
+/// (which points away from the eye), for k in `range`.
+#[derive(Clone, Copy, Debug)]
+struct MarchPlanes {
+    normal: DVec3,
+    spacing: f64,
+    origin: f64,
+    range: (i64, i64),
 }
 
 /// What a frame's submissions add up to.
@@ -2022,7 +2062,7 @@ fn scissor_around(
 fn footprint(vertices: &[SliceVertex], totals: &PassTotals) -> [u32; 4] {
     if totals.marched {
         // Records: the corners of each visible box.
-        let points = vertices.chunks_exact(2).flat_map(|r| {
+        let points = vertices.chunks_exact(MARCH_RECORD_SLOTS).flat_map(|r| {
             let lo = DVec3::new(r[0][0] as f64, r[0][1] as f64, r[0][2] as f64);
             let hi = DVec3::new(r[0][4] as f64, r[0][5] as f64, r[0][6] as f64);
             (0..8).map(move |i| slicing::box_corner(lo, hi, i))
@@ -2124,11 +2164,10 @@ fn object_slices(
     out.sort_by(|a, b| b.offset.total_cmp(&a.offset));
 }
 
-/// A slice vertex at world point `p` of a block: its texture coordinate in the block's image
-/// (texel j sits at voxel index origin + j·step) and, for stacks, its fractional layer.
-/// Marched blocks: appends one record (two vertex slots) per depth slab that the planes through
-/// the visible box `(lo, hi)` of block `index` fall in (one without slabs), front to back,
-/// with a draw and its slab each, and returns how many planes the box holds.
+/// Marched blocks: appends one record (`MARCH_RECORD_SLOTS` vertex slots) per depth slab that
+/// the planes through the visible box `(lo, hi)` fall in (one without slabs), front to back,
+/// with a draw of descriptor set `set` and its slab each, and returns how many planes the box
+/// holds.
 #[allow(clippy::too_many_arguments)]
 fn march_records(
     (lo, hi): (DVec3, DVec3),
@@ -2137,27 +2176,33 @@ fn march_records(
     extent: [f64; 3],
     setup: &SliceSetup,
     stop: f32,
-    index: usize,
+    set: usize,
     out: &mut Vec<SliceVertex>,
     draws: &mut Vec<(usize, u32, u32)>,
     slabs: &mut Vec<i64>,
 ) -> usize {
-    // The planes slicing::image_aligned_in would cut (offsets k·step in [min, max) over the
-    // corners, in front of the near limit), and one more each way: which box a plane sample
-    // belongs to is decided per pixel, where neighbours agree to the bit; this range only has
-    // to hold it.
-    let n = setup.forward;
-    let depths = (0..8).map(|i| n.dot(slicing::box_corner(lo, hi, i)));
+    // The planes whose offsets lie in [min, max) over the box's corners (what slicing cuts),
+    // and one more each way: which box a plane sample belongs to is decided per pixel, where
+    // neighbours agree to the bit; this range only has to hold it.
+    let MarchPlanes {
+        normal: n,
+        spacing: step,
+        origin,
+        range: (lowest, highest),
+    } = setup.planes;
+    let depths = (0..8).map(|i| n.dot(slicing::box_corner(lo, hi, i)) - origin);
     let (t_min, t_max) = depths.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
         (a.min(t), b.max(t))
     });
-    let near = (setup.near_limit / setup.step).floor() as i64 + 1;
-    let exact =
-        ((t_min / setup.step).ceil() as i64).max(near)..=(t_max / setup.step).ceil() as i64 - 1;
+    let exact = ((t_min / step).ceil() as i64).max(lowest)
+        ..=((t_max / step).ceil() as i64 - 1).min(highest);
     if exact.is_empty() {
         return 0;
     }
-    let (first, last) = ((exact.start() - 1).max(near), exact.end() + 1);
+    let (first, last) = (
+        (exact.start() - 1).max(lowest),
+        (exact.end() + 1).min(highest),
+    );
     // tex = world · scale + offset: block_vertex's map, which is affine per axis.
     let scale: [f64; 3] =
         std::array::from_fn(|a| 1.0 / (spacing[a] * frame.step * frame.extent[a]));
@@ -2165,11 +2210,13 @@ fn march_records(
         ((extent[a] / 2.0 / spacing[a] - 0.5 - frame.origin[a]) / frame.step + 0.5)
             / frame.extent[a]
     });
-    let eye_depth = n.dot(setup.eye);
+    let eye_depth = n.dot(setup.eye) - origin;
     let slab_of = |k: i64| match setup.slab {
         None => 0,
-        Some(thickness) => ((k as f64 * setup.step - eye_depth) / thickness).floor() as i64,
+        Some(thickness) => ((k as f64 * step - eye_depth) / thickness).floor() as i64,
     };
+    // Stacks: the block's layers along the axis (stack_coordinate in march_body.glsl).
+    let layers = setup.axis.map_or(0.0, |a| frame.extent[a]);
     let mut record = |from: i64, to: i64| {
         let at = out.len() as u32;
         out.push([
@@ -2191,7 +2238,7 @@ fn march_records(
             offset[0] as f32,
             offset[1] as f32,
             offset[2] as f32,
-            setup.step as f32,
+            step as f32,
             rx,
             ry,
             rz,
@@ -2201,7 +2248,17 @@ fn march_records(
             dz,
             sy,
         ]);
-        draws.push((index, at, 2));
+        let f = setup.forward;
+        let mut planes = [0.0; 12];
+        planes[..5].copy_from_slice(&[
+            f.x as f32,
+            f.y as f32,
+            f.z as f32,
+            origin as f32,
+            layers as f32,
+        ]);
+        out.push(planes);
+        draws.push((set, at, MARCH_RECORD_SLOTS as u32));
         slabs.push(slab_of(from));
     };
     let mut from = first;
@@ -2248,6 +2305,8 @@ fn cells_box(
     (lo, hi)
 }
 
+/// A slice vertex at world point `p` of a block: its texture coordinate in the block's image
+/// (texel j sits at voxel index origin + j·step) and, for stacks, its fractional layer.
 fn block_vertex(
     p: DVec3,
     frame: &BlockFrame,

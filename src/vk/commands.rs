@@ -5,7 +5,8 @@ use super::device::Gpu;
 use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
 use super::pipeline::{
-    OutlinePipeline, SlicePipeline, SlicePushConstants, SliceShader, SourceSets, MARCH_BOX_VERTICES,
+    OutlinePipeline, SlicePipeline, SlicePushConstants, SourceSets, MARCH_BOX_VERTICES,
+    MARCH_RECORD_SLOTS,
 };
 use super::GpuError;
 use ash::vk;
@@ -400,13 +401,14 @@ impl Frame {
                     &[],
                 )
             };
-            // A marched draw's `first` and `count` are in slice-vertex slots, two per record.
-            let (vertices, instances, first_vertex, first_instance) =
-                if pipeline.shader() == SliceShader::Marched {
-                    (MARCH_BOX_VERTICES, count / 2, 0, first / 2)
-                } else {
-                    (count, 1, first, 0)
-                };
+            // A marched draw's `first` and `count` are in slice-vertex slots, a record's worth each.
+            let slots = MARCH_RECORD_SLOTS as u32;
+            let (vertices, instances, first_vertex, first_instance) = if pipeline.shader().marched()
+            {
+                (MARCH_BOX_VERTICES, count / slots, 0, first / slots)
+            } else {
+                (count, 1, first, 0)
+            };
             // SAFETY: recording with a bound pipeline, set and vertex buffer holding these
             // vertices (or instance records).
             unsafe { raw.cmd_draw(self.cmd, vertices, instances, first_vertex, first_instance) };

@@ -18,6 +18,7 @@ pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, Ima
 pub use pipeline::{
     Compositing, MarchRecord, OutlinePipeline, OutlineVertex, SetSources, SlicePipeline,
     SlicePushConstants, SliceShader, SliceVertex, SourceSets, MARCH_BOX_VERTICES,
+    MARCH_RECORD_SLOTS,
 };
 pub use swapchain::{Presented, Swapchain};
 

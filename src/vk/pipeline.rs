@@ -194,14 +194,27 @@ pub enum SliceShader {
     /// Image-aligned slices through one 3D image, composited in the fragment shader: one
     /// instance (a `MarchRecord`) per block and depth slab, drawn as its box's back faces.
     Marched,
+    /// Object-aligned slices (stored and intermediate, eq. 8) from a 2D-array stack,
+    /// composited in the fragment shader like `Marched`.
+    MarchedStack,
 }
 
-/// A marched block's instance data, two `SliceVertex` slots long, mirroring march.vert's
-/// inputs: the visible box's corners with the first and last plane index in w, the world to
-/// texture map (scale, offset), the opacity a front-to-back ray stops at (above 1: composited
-/// back to front) and the world distance between planes, and the camera's pixel-ray basis
-/// (right and down per unit of NDC, with 2 / width and 2 / height).
-pub type MarchRecord = [SliceVertex; 2];
+impl SliceShader {
+    /// Whether the vertex buffer holds `MarchRecord`s (instances) rather than triangles.
+    pub fn marched(self) -> bool {
+        matches!(self, SliceShader::Marched | SliceShader::MarchedStack)
+    }
+}
+
+/// A marched block's instance data, `MARCH_RECORD_SLOTS` `SliceVertex` slots long, mirroring
+/// march.vert's inputs: the visible box's corners with the first and last plane index in w, the
+/// world to texture map (scale, offset), the opacity a front-to-back ray stops at (above 1:
+/// composited back to front) and the world distance between planes, the camera's pixel-ray
+/// basis (forward, and right and down per unit of NDC, with 2 / width and 2 / height), the
+/// planes' offset and (stacks) the block's layer count along the stack axis.
+pub type MarchRecord = [SliceVertex; MARCH_RECORD_SLOTS];
+/// Vertex slots a `MarchRecord` takes in the vertex buffer.
+pub const MARCH_RECORD_SLOTS: usize = 3;
 /// Vertices a marched block draws: the 12 triangles of its box.
 pub const MARCH_BOX_VERTICES: u32 = 36;
 
@@ -346,7 +359,7 @@ impl SlicePipeline {
 
         let (vert_code, vert_name) = match shader {
             SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
-            SliceShader::Marched => (spirv::MARCH_VERT, "march.vert"),
+            SliceShader::Marched | SliceShader::MarchedStack => (spirv::MARCH_VERT, "march.vert"),
             _ => (spirv::SLICE_VERT, "slice.vert"),
         };
         let vert = shader_module(gpu, vert_code, vert_name)?;
@@ -358,6 +371,10 @@ impl SlicePipeline {
             (SliceShader::Tiles, false) => (spirv::TILE_FRAG, "tile.frag"),
             (SliceShader::Marched, false) => (spirv::MARCH_FRAG, "march.frag"),
             (SliceShader::Marched, true) => (spirv::MARCH_SHADED_FRAG, "march_shaded.frag"),
+            (SliceShader::MarchedStack, false) => (spirv::MARCH_STACK_FRAG, "march_stack.frag"),
+            (SliceShader::MarchedStack, true) => {
+                (spirv::MARCH_STACK_SHADED_FRAG, "march_stack_shaded.frag")
+            }
             (SliceShader::Tiles, true) => {
                 return Err(GpuError::Unsupported(
                     "shading with 2^{2N} tiles is not built: use 3n blocking".into(),
@@ -509,7 +526,7 @@ impl SlicePipeline {
                 .module(frag)
                 .name(c"main"),
         ];
-        let marched = self.shader == SliceShader::Marched;
+        let marched = self.shader.marched();
         let bindings = [if marched {
             // One record per instance; the box's corners come from gl_VertexIndex.
             vk::VertexInputBindingDescription {
@@ -532,7 +549,7 @@ impl SlicePipeline {
                 offset,
             };
         let mut attributes = if marched {
-            (0..6)
+            (0..8)
                 .map(|i| vec4_at(i, 16 * i, vk::Format::R32G32B32A32_SFLOAT))
                 .collect()
         } else {
