@@ -478,6 +478,7 @@ fn median(values: &mut [f64]) -> f64 {
 }
 
 /// Renders the scene once to `output`, then `frames` frames on an orbit for timing.
+#[allow(clippy::too_many_arguments)] // the render command's switches, parsed apart
 fn render_scene(
     scene: &Scene,
     volume: &Volume,
