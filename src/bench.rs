@@ -124,7 +124,8 @@ pub struct BenchRow {
     pub fragments_shaded_median: Option<f64>,
     /// Fragments a second over the renderer's own GPU time.
     pub fragments_per_s: Option<f64>,
-    /// `fragments_per_s` over the ceiling measured in the same run.
+    /// `fragments_per_s` over the ceiling measured in the same run (sliced rows only: a marched
+    /// fragment takes many samples).
     pub ceiling_fraction: Option<f64>,
     pub blocks_resident: usize,
     pub blocks_empty: usize,
@@ -281,8 +282,10 @@ pub fn ceiling(gpu: &Arc<Gpu>, size: u32) -> Result<Option<f64>, Error> {
         width: size,
         height: size,
     };
+    // Slices, one fragment a sample: the rate the slice rows are compared with.
     let options = RenderOptions {
         block_log2: None,
+        marched: false,
         ..RenderOptions::default()
     };
     let mut renderer = SliceRenderer::new(gpu, &volume, &view, options)?;
@@ -394,7 +397,11 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                     fragments_median,
                     fragments_shaded_median: median(shaded),
                     fragments_per_s,
-                    ceiling_fraction: fragments_per_s.zip(ceiling).map(|(f, c)| f / c),
+                    // A marched fragment takes many samples: its rate is not the ceiling's.
+                    ceiling_fraction: fragments_per_s
+                        .zip(ceiling)
+                        .filter(|_| key.drawing == Drawing::Slices)
+                        .map(|(f, c)| f / c),
                     blocks_resident: summary.per_level.iter().sum(),
                     blocks_empty: summary.empty,
                     resident_bytes: summary.resident_bytes,

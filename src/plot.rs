@@ -59,7 +59,10 @@ fn series_label(r: &BenchRow) -> String {
     } else {
         format!(" inter {}", r.inter)
     };
-    format!("{volume} {}{inter}, culling {}", r.mode, r.culling)
+    format!(
+        "{volume} {}{inter}, {}, culling {}",
+        r.mode, r.drawing, r.culling
+    )
 }
 
 /// Groups `rows` that pass `keep` into series of (x, y) points.

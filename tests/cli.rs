@@ -296,6 +296,13 @@ fn bench_sweeps_and_writes_json_and_csv() {
     let marched = rows.iter().filter(|r| r["drawing"] == "marched").count();
     assert_eq!(marched, 12, "rows are marched or sliced");
     for r in rows {
+        // The ceiling is full-screen slices: sliced rows are a share of it, marched rows are not
+        // comparable (a fragment takes many samples).
+        match (r["drawing"].as_str(), r["ceiling_fraction"].as_f64()) {
+            (Some("marched"), fraction) => assert_eq!(fraction, None, "{r}"),
+            (_, Some(f)) => assert!(f > 0.01 && f < 20.0, "{r}"),
+            (_, None) => assert!(!r["note"].is_null(), "{r}"),
+        }
         let culled = r["culling"] == "blocks";
         assert_eq!(r["culling"], if culled { "blocks" } else { "none" });
         if !culled {
