@@ -1309,8 +1309,8 @@ impl SliceRenderer {
             step,
             near_limit,
             // Marched blocks with culling are marked only between waves: a ray stops inside a
-            // block by itself, and more marks cost more than they save (measured: 1 slab a frame
-            // beat 2, 4, 8 and 16).
+            // block by itself, and more marks cost more than they save (measured: 1 or 2 slabs a
+            // frame were best, 4 to 32 slower).
             slab: (self.early.is_some()
                 && self.tiles.is_none()
                 && !(self.march_stop.is_some() && self.mask_readback.is_some()))
