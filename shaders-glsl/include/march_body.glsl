@@ -64,6 +64,16 @@ vec4 fetch_mixed(sampler2DArray images, vec3 at) {
 #define SAMPLE_GRADIENT(tex, at) texture(gradient_tex, tex)
 #endif
 
+// One plane's premultiplied colour and opacity for a ray spanning `steps` smallest spacings
+// between planes (eq. 4, 6); `world` only for shading.
+vec4 plane_sample(vec3 tex, vec3 at, vec3 world, float steps) {
+    vec4 tf = transfer(SAMPLE_VALUE(tex, at), lut_tex);
+#ifdef SHADED
+    tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, at), world);
+#endif
+    return premultiply(tf.rgb, tf.a, steps);
+}
+
 void main() {
     vec3 eye = pc.eye.xyz;
     vec3 n = pc.step_axis.xyz;
@@ -107,23 +117,17 @@ void main() {
 #endif
     // Smallest spacings the ray covers between planes: the slices' spacing over cos(theta).
     float steps = pc.step_axis.w * length(dir) / along;
-#ifdef SHADED
     vec3 world_first = eye + dir * t_first;
     vec3 world_step = dir * (spacing / along);
-#endif
     float stop = tex_scale.w;
     vec4 sum = vec4(0.0);
     int count = last - first;
     if (stop <= 1.0) {
         // Front to back, "under": each sample behind what the block has gathered so far.
         for (int i = 0; i <= count; ++i) {
-            vec3 tex = tex_first + float(i) * tex_step;
-            vec3 at = at_first + float(i) * at_step;
-            vec4 tf = transfer(SAMPLE_VALUE(tex, at), lut_tex);
-#ifdef SHADED
-            tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, at), world_first + float(i) * world_step);
-#endif
-            vec4 c = premultiply(tf.rgb, tf.a, steps);
+            float f = float(i);
+            vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
+                                  world_first + f * world_step, steps);
             sum += (1.0 - sum.a) * c;
             if (sum.a >= stop) {
                 break;
@@ -132,13 +136,9 @@ void main() {
     } else {
         // Back to front, "over": each nearer sample in front of what is gathered.
         for (int i = count; i >= 0; --i) {
-            vec3 tex = tex_first + float(i) * tex_step;
-            vec3 at = at_first + float(i) * at_step;
-            vec4 tf = transfer(SAMPLE_VALUE(tex, at), lut_tex);
-#ifdef SHADED
-            tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, at), world_first + float(i) * world_step);
-#endif
-            vec4 c = premultiply(tf.rgb, tf.a, steps);
+            float f = float(i);
+            vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
+                                  world_first + f * world_step, steps);
             sum = c + (1.0 - c.a) * sum;
         }
     }
