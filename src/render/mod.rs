@@ -349,6 +349,8 @@ pub struct SliceRenderer {
     /// Marched blocks: by block id, the visible parts (index in the block's part grid, world
     /// box), each drawn as its own instance so that rays skip the empty parts of a block.
     parts: Vec<Vec<([i64; 3], DVec3, DVec3)>>,
+    /// The drawing order of one block's parts (reused from block to block).
+    part_order: Vec<(i64, usize)>,
     planner_ms: f64,
     image_costs: HashMap<(Role, [usize; 3]), u64>,
     last_axis: Option<usize>,
@@ -844,6 +846,7 @@ impl SliceRenderer {
             sub_ranges,
             occupied: Vec::new(),
             parts: Vec::new(),
+            part_order: Vec::new(),
             planner_ms,
             image_costs,
             last_axis: None,
@@ -1616,7 +1619,6 @@ impl SliceRenderer {
             if let Some(stop) = self.march_stop {
                 // The parts in visibility order: a rectilinear grid, so by Manhattan distance
                 // from the eye's part (as `blocking::back_to_front`), nearest first front to back.
-                let mut parts = self.parts[block.id].clone();
                 let side: [f64; 3] = std::array::from_fn(|a| {
                     (blocking::OCCUPANCY_CELLS * MARCH_PART) as f64 * self.spacing[a]
                 });
@@ -1630,12 +1632,22 @@ impl SliceRenderer {
                 });
                 let distance =
                     |p: &[i64; 3]| -> i64 { (0..3).map(|a| (p[a] - eye_part[a]).abs()).sum() };
-                parts.sort_by_key(|(p, _, _)| distance(p));
+                let parts = &self.parts[block.id];
+                let order = &mut self.part_order;
+                order.clear();
+                order.extend(
+                    parts
+                        .iter()
+                        .enumerate()
+                        .map(|(i, (p, _, _))| (distance(p), i)),
+                );
+                order.sort_unstable();
                 if self.compositing == Compositing::BackToFront {
-                    parts.reverse();
+                    order.reverse();
                 }
                 let mut planes = 0;
-                for (_, lo, hi) in parts {
+                for &(_, i) in order.iter() {
+                    let (_, lo, hi) = parts[i];
                     planes += march_records(
                         (lo, hi),
                         &frame,
