@@ -477,17 +477,15 @@ fn median(values: &mut [f64]) -> f64 {
     }
 }
 
-/// Renders the scene once to `output`, then `frames` frames on an orbit for timing.
-#[allow(clippy::too_many_arguments)] // the render command's switches, parsed apart
+/// Renders the scene once to `output`, then `frames` frames on an orbit for timing. `drawing`
+/// gives early termination, culling and marching; the scene and the GPU flags the rest.
 fn render_scene(
     scene: &Scene,
     volume: &Volume,
     gpu_args: &GpuArgs,
     output: &Path,
     frames: Option<u32>,
-    early_termination: Option<f32>,
-    occlusion_culling: bool,
-    marched: bool,
+    drawing: RenderOptions,
 ) -> Result<(), Error> {
     let gpu = open_gpu(gpu_args, scene.budget)?;
     let view = scene.view(volume);
@@ -495,11 +493,10 @@ fn render_scene(
         mode: scene.mode,
         block_log2: gpu_args.block_log2()?,
         blocking_2n: gpu_args.blocking_2n()?,
-        early_termination,
-        occlusion_culling,
-        marched,
-        ..RenderOptions::default()
+        ..drawing
     };
+    let (early_termination, occlusion_culling) =
+        (options.early_termination, options.occlusion_culling);
     let mut renderer = SliceRenderer::new(&gpu, volume, &view, options)?;
     let stats = renderer.render(&view)?;
     let image = renderer.read_back(view.background)?;
@@ -650,11 +647,14 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         &args.gpu,
         &args.output,
         args.frames,
-        args.early_termination,
-        !args.no_occlusion_culling,
-        volslice::bench::Drawing::parse(&args.drawing)
-            .map_err(|e| Error::Scene(format!("--drawing {e}")))?
-            == volslice::bench::Drawing::Marched,
+        RenderOptions {
+            early_termination: args.early_termination,
+            occlusion_culling: !args.no_occlusion_culling,
+            marched: volslice::bench::Drawing::parse(&args.drawing)
+                .map_err(|e| Error::Scene(format!("--drawing {e}")))?
+                == volslice::bench::Drawing::Marched,
+            ..RenderOptions::default()
+        },
     )
 }
 
@@ -683,9 +683,7 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
         &args.gpu,
         &args.output,
         args.frames,
-        None,
-        true,
-        true,
+        RenderOptions::default(),
     )
 }
 
