@@ -10,4 +10,8 @@ ensure_packages "the GPU tests" libvulkan1 mesa-vulkan-drivers vulkan-validation
 ensure_packages "the bench plot's labels" fonts-dejavu-core
 ensure_packages "the viewer test (a real X window)" xvfb libxkbcommon-x11-0 libx11-xcb1 libxcursor1 libxi6 libxrandr2
 use_lavapipe
+# One test at a time within each test binary: every GPU test opens its own instance and device
+# with the validation layer, and the layer (1.3.239 on Debian 12) once crashed inside itself
+# while two tests ran devices side by side.
+export RUST_TEST_THREADS="${RUST_TEST_THREADS:-1}"
 cargo test --release --locked "$@"
