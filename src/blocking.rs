@@ -239,23 +239,11 @@ pub fn occupied_cells(
     tf: &TransferFunction,
     range: (f64, f64),
 ) -> Option<([usize; 3], [usize; 3])> {
-    let (lo, hi) = range;
-    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
-    let c = grid.cells(b);
-    let mut from = [usize::MAX; 3];
-    let mut to = [0usize; 3];
-    let [nx, ny, _] = sub.counts;
-    for (i, &(a, z)) in sub.ranges.iter().enumerate() {
-        if tf.max_alpha(to_v(a), to_v(z)) == 0.0 {
-            continue;
-        }
-        let s = [i % nx, i / nx % ny, i / (nx * ny)];
-        for axis in 0..3 {
-            from[axis] = from[axis].min(s[axis] * OCCUPANCY_CELLS);
-            to[axis] = to[axis].max(((s[axis] + 1) * OCCUPANCY_CELLS).min(c[axis]));
-        }
-    }
-    (from[0] != usize::MAX).then_some((from, to))
+    // One part holding every sub-box: its bounds are the union.
+    occupied_parts(grid, b, sub, tf, range, usize::MAX)
+        .into_iter()
+        .next()
+        .map(|(_, from, to)| (from, to))
 }
 
 /// The visible parts of block `b` at a finer grain: the block's sub-boxes grouped into parts of
