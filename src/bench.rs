@@ -4,10 +4,11 @@
 //! fragment ceiling measured in the same run. Composes `render`, `reference` and `metrics`.
 
 use crate::camera::Camera;
+use crate::config::{Compositing, Drawing, RenderConfig, Units};
 use crate::error::Error;
 use crate::metrics::psnr;
 use crate::reference;
-use crate::render::{RenderOptions, SliceRenderer};
+use crate::render::SliceRenderer;
 use crate::scene::{Mode, Scene, View};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
@@ -18,13 +19,14 @@ use serde::Serialize;
 use std::sync::Arc;
 
 /// How much of the frame may be skipped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Culling {
     /// Back to front, every resident block's slices drawn (empty blocks are never resident).
     None,
     /// Front to back with early termination: slices behind opaque pixels fail the depth test.
+    #[value(name = "et")]
     EarlyTermination,
-    /// Early termination, and whole blocks behind opaque pixels skipped (occlusion queries).
+    /// Early termination, and whole blocks behind opaque pixels skipped.
     Blocks,
 }
 
@@ -38,37 +40,20 @@ impl Culling {
         }
     }
 
+    /// The compositing this culling draws with, stopping at `threshold`.
+    pub fn compositing(self, threshold: f32) -> Compositing {
+        match self {
+            Culling::None => Compositing::BackToFront,
+            Culling::EarlyTermination => Compositing::early(threshold, false),
+            Culling::Blocks => Compositing::early(threshold, true),
+        }
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             Culling::None => "none",
             Culling::EarlyTermination => "et",
             Culling::Blocks => "blocks",
-        }
-    }
-}
-
-/// How slices reach the target.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Drawing {
-    /// One blended polygon per slice and block (the paper's way).
-    Slices,
-    /// Each block's slices composited in the fragment shader (`RenderOptions::marched`).
-    Marched,
-}
-
-impl Drawing {
-    pub fn parse(text: &str) -> Result<Drawing, String> {
-        match text {
-            "slices" => Ok(Drawing::Slices),
-            "marched" => Ok(Drawing::Marched),
-            _ => Err(format!("'{text}': slices or marched")),
-        }
-    }
-
-    pub fn label(self) -> &'static str {
-        match self {
-            Drawing::Slices => "slices",
-            Drawing::Marched => "marched",
         }
     }
 }
@@ -283,10 +268,10 @@ pub fn ceiling(gpu: &Arc<Gpu>, size: u32) -> Result<Option<f64>, Error> {
         height: size,
     };
     // Slices, one fragment a sample: the rate the slice rows are compared with.
-    let options = RenderOptions {
-        block_log2: None,
-        marched: false,
-        ..RenderOptions::default()
+    let options = RenderConfig {
+        units: Units::Whole,
+        drawing: Drawing::Slices,
+        ..RenderConfig::default()
     };
     let mut renderer = SliceRenderer::new(gpu, &volume, &view, options)?;
     let mut rates = Vec::new();
@@ -324,14 +309,12 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
         for key in row_keys(config) {
             let mut view = view.clone();
             view.inter = key.inter;
-            let early = key.culling != Culling::None;
-            let options = RenderOptions {
+            let options = RenderConfig {
                 mode: key.mode,
-                block_log2: Some(key.block_size.trailing_zeros()),
-                early_termination: early.then_some(config.threshold),
-                occlusion_culling: key.culling == Culling::Blocks,
-                marched: key.drawing == Drawing::Marched,
-                ..RenderOptions::default()
+                units: Units::blocks(key.block_size.trailing_zeros()),
+                compositing: key.culling.compositing(config.threshold),
+                drawing: key.drawing,
+                ..RenderConfig::default()
             };
             // What the plan holds besides the blocks, from a renderer with room for everything.
             let fixed = {

@@ -6,6 +6,7 @@
 pub mod bench;
 pub mod blocking;
 pub mod camera;
+pub mod config;
 pub mod error;
 pub mod gradient;
 pub mod metrics;

@@ -5,8 +5,9 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
+use volslice::config::{Compositing, Drawing, RenderConfig, Units};
 use volslice::render::report::ResidencyReport;
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::scene::{parse_tf, CameraSpec, Mode, Scene};
 use volslice::slicing::Intermediate;
 use volslice::units::{format_bytes, parse_bytes};
@@ -219,12 +220,25 @@ struct GpuArgs {
 }
 
 impl GpuArgs {
-    fn blocking_2n(&self) -> Result<bool, Error> {
-        match self.blocking.as_str() {
-            "3n" => Ok(false),
-            "2n" => Ok(true),
-            other => Err(Error::Scene(format!("--blocking {other}: 3n or 2n"))),
-        }
+    fn units(&self) -> Result<Units, Error> {
+        let tiles = match self.blocking.as_str() {
+            "3n" => false,
+            "2n" => true,
+            other => return Err(Error::Scene(format!("--blocking {other}: 3n or 2n"))),
+        };
+        Ok(match (self.block_log2()?, tiles) {
+            (None, false) => Units::Whole,
+            (None, true) => {
+                return Err(Error::Scene(
+                    "--blocking 2n needs a block size (not --block-size 0)".into(),
+                ))
+            }
+            (Some(log2), false) => Units::blocks(log2),
+            (Some(log2), true) => Units::Tiles2n {
+                log2,
+                decimate: true,
+            },
+        })
     }
 
     fn block_log2(&self) -> Result<Option<u32>, Error> {
@@ -300,8 +314,9 @@ struct RenderArgs {
     /// marched (each block's slices composited in the fragment shader: the same planes, one
     /// fragment per pixel and block) or slices (one blended polygon per slice and block, the
     /// paper's way).
-    #[arg(long, default_value = "marched")]
-    drawing: String,
+    /// Default: marched, but slices over 2^{2N} tiles.
+    #[arg(long, value_enum)]
+    drawing: Option<Drawing>,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
     #[arg(long)]
     light: Option<String>,
@@ -485,18 +500,11 @@ fn render_scene(
     gpu_args: &GpuArgs,
     output: &Path,
     frames: Option<u32>,
-    drawing: RenderOptions,
+    options: RenderConfig,
 ) -> Result<(), Error> {
     let gpu = open_gpu(gpu_args, scene.budget)?;
     let view = scene.view(volume);
-    let options = RenderOptions {
-        mode: scene.mode,
-        block_log2: gpu_args.block_log2()?,
-        blocking_2n: gpu_args.blocking_2n()?,
-        ..drawing
-    };
-    let (early_termination, occlusion_culling) =
-        (options.early_termination, options.occlusion_culling);
+    let culling = options.cull_blocks();
     let mut renderer = SliceRenderer::new(&gpu, volume, &view, options)?;
     let stats = renderer.render(&view)?;
     let image = renderer.read_back(view.background)?;
@@ -547,7 +555,7 @@ fn render_scene(
         if !shaded.is_empty() {
             print!(" ({:.0} shaded)", median(&mut shaded));
         }
-        if early_termination.is_some() && occlusion_culling {
+        if culling {
             print!(", median {:.0} blocks occluded", median(&mut occluded));
         }
         println!();
@@ -638,23 +646,26 @@ fn run_render(args: RenderArgs) -> Result<(), Error> {
         Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
     })?;
     let volume = load_volume(&spec, &args.volume, scene.spacing)?;
-    if let Some(t) = args.early_termination {
-        check_threshold(t)?;
-    }
+    let units = args.gpu.units()?;
+    let tiles = matches!(units, Units::Tiles2n { .. });
+    let config = RenderConfig {
+        mode: scene.mode,
+        units,
+        drawing: args.drawing.unwrap_or(RenderConfig::default_drawing(units)),
+        // 2^{2N} tiles have no block culling: there it is off unless asked for.
+        compositing: match args.early_termination {
+            Some(t) => Compositing::early(t, !args.no_occlusion_culling && !tiles),
+            None => Compositing::BackToFront,
+        },
+        ..RenderConfig::default()
+    };
     render_scene(
         &scene,
         &volume,
         &args.gpu,
         &args.output,
         args.frames,
-        RenderOptions {
-            early_termination: args.early_termination,
-            occlusion_culling: !args.no_occlusion_culling,
-            marched: volslice::bench::Drawing::parse(&args.drawing)
-                .map_err(|e| Error::Scene(format!("--drawing {e}")))?
-                == volslice::bench::Drawing::Marched,
-            ..RenderOptions::default()
-        },
+        config,
     )
 }
 
@@ -683,7 +694,10 @@ fn run_demo(args: DemoArgs) -> Result<(), Error> {
         &args.gpu,
         &args.output,
         args.frames,
-        RenderOptions::default(),
+        RenderConfig {
+            units: args.gpu.units()?,
+            ..RenderConfig::default()
+        },
     )
 }
 
@@ -705,9 +719,9 @@ fn run_figure4(args: Figure4Args) -> Result<(), Error> {
         args.size,
     );
     let gpu = open_gpu(&args.gpu, None)?;
-    let options = RenderOptions {
+    let options = RenderConfig {
         mode: Mode::ObjectAligned,
-        ..RenderOptions::default()
+        ..RenderConfig::default()
     };
     let mut renderer = SliceRenderer::new(&gpu, &volume, &view, options)?;
     let truth = volslice::reference::render(&volume, &view, 0.1);
@@ -995,10 +1009,10 @@ fn run_figure11(args: Figure11Args) -> Result<(), Error> {
             ..Scene::default()
         };
         let view = scene.view(&volume);
-        let options = RenderOptions {
+        let options = RenderConfig {
             mode,
-            block_log2: args.gpu.block_log2()?,
-            ..RenderOptions::default()
+            units: args.gpu.units()?,
+            ..RenderConfig::default()
         };
         let mut renderer = SliceRenderer::new(&gpu, &volume, &view, options)?;
         renderer.render(&view)?;
@@ -1127,7 +1141,8 @@ fn run_bench(args: BenchArgs) -> Result<(), Error> {
     let drawings = list(&args.drawing)
         .iter()
         .map(|d| {
-            volslice::bench::Drawing::parse(d).map_err(|e| Error::Scene(format!("--drawing {e}")))
+            <Drawing as clap::ValueEnum>::from_str(d, false)
+                .map_err(|e| Error::Scene(format!("--drawing {d}: {e}")))
         })
         .collect::<Result<Vec<_>, _>>()?;
     let threshold = args.early_termination;

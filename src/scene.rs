@@ -14,13 +14,27 @@ use serde::Deserialize;
 use std::path::Path;
 
 /// Which proxy geometry draws the volume.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default, clap::ValueEnum)]
 pub enum Mode {
+    /// Image-aligned planes through 3D images.
     #[default]
     #[serde(rename = "image-aligned")]
+    #[value(name = "image", alias = "image-aligned")]
     ImageAligned,
+    /// Three stacks of 2D slices, the one most facing the viewer drawn.
     #[serde(rename = "object-aligned")]
+    #[value(name = "object", alias = "object-aligned")]
     ObjectAligned,
+}
+
+impl Mode {
+    /// The short name the CLI and the bench tables use.
+    pub fn label(self) -> &'static str {
+        match self {
+            Mode::ImageAligned => "image",
+            Mode::ObjectAligned => "object",
+        }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]

@@ -2,8 +2,9 @@
 //! script mode that drives it without a person. It draws with the same `SliceRenderer` as the
 //! headless path and only presents its target; it has no rendering logic of its own.
 
+use crate::config::{Drawing, RenderConfig, Units};
 use crate::error::Error;
-use crate::render::{RenderOptions, SliceRenderer};
+use crate::render::SliceRenderer;
 use crate::scene::{Mode, View};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
@@ -140,7 +141,7 @@ struct App {
     config: ViewerConfig,
     view: View,
     home: View,
-    options: RenderOptions,
+    options: RenderConfig,
     running: Option<Running>,
     error: Option<Error>,
     script: VecDeque<ScriptCommand>,
@@ -428,7 +429,10 @@ impl App {
                     self.rebuild()?;
                 }
                 "m" | "M" => {
-                    self.options.marched = !self.options.marched;
+                    self.options.drawing = match self.options.drawing {
+                        Drawing::Marched => Drawing::Slices,
+                        Drawing::Slices => Drawing::Marched,
+                    };
                     self.rebuild()?;
                 }
                 "i" | "I" => {
@@ -616,10 +620,10 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
             "cannot start the window system (is DISPLAY set?): {e}"
         ))
     })?;
-    let options = RenderOptions {
+    let options = RenderConfig {
         mode: config.mode,
-        block_log2: config.block_log2,
-        ..RenderOptions::default()
+        units: config.block_log2.map_or(Units::Whole, Units::blocks),
+        ..RenderConfig::default()
     };
     let script: VecDeque<ScriptCommand> = config.script.clone().unwrap_or_default().into();
     let mut app = App {

@@ -8,9 +8,10 @@ use common::{output_dir, shared_data, u16_volume, with_gpu};
 use glam::DVec3;
 use std::sync::Arc;
 use volslice::camera::Camera;
+use volslice::config::*;
 use volslice::metrics::{max_abs_diff, psnr};
 use volslice::reference;
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::scene::{Mode, Scene, View};
 use volslice::transfer::TransferFunction;
 use volslice::vk::Gpu;
@@ -30,11 +31,11 @@ fn view_of(volume: &Volume, tf: TransferFunction, size: u32, direction: [f64; 3]
     view
 }
 
-fn options(mode: Mode, block_log2: Option<u32>) -> RenderOptions {
-    RenderOptions {
+fn options(mode: Mode, block_log2: Option<u32>) -> RenderConfig {
+    RenderConfig {
         mode,
-        block_log2,
-        ..RenderOptions::default()
+        units: block_log2.map_or(Units::Whole, Units::blocks),
+        ..RenderConfig::default()
     }
 }
 
@@ -42,7 +43,7 @@ fn draw(
     gpu: &Arc<Gpu>,
     volume: &Volume,
     view: &View,
-    opts: RenderOptions,
+    opts: RenderConfig,
 ) -> (image::RgbImage, volslice::render::BlockSummary) {
     let mut r = SliceRenderer::new(gpu, volume, view, opts).unwrap();
     r.render(view).unwrap();
@@ -119,8 +120,11 @@ fn no_seams_across_mixed_levels_for_ramp_and_constant_fields() {
                 let mut view = view_of(&volume, tf.clone(), 144, [0.7, -0.5, 0.45]);
                 view.range = (0.0, 65535.0);
                 let (whole, _) = draw(gpu, &volume, &view, options(mode, None));
-                let full = RenderOptions {
-                    decimate: false,
+                let full = RenderConfig {
+                    units: Units::Blocks3n {
+                        log2: 4,
+                        decimate: false,
+                    },
                     ..options(mode, Some(4))
                 };
                 let (same_blocks, _) = draw(gpu, &volume, &view, full);
@@ -492,15 +496,19 @@ fn frames_split_into_passes_when_geometry_is_capped() {
             (Mode::ImageAligned, true, 2 << 10),
         ];
         for (mode, marched, cap) in cases {
-            let base = RenderOptions {
-                marched,
+            let base = RenderConfig {
+                drawing: if marched {
+                    Drawing::Marched
+                } else {
+                    Drawing::Slices
+                },
                 ..options(mode, Some(4))
             };
             let mut one = SliceRenderer::new(gpu, &volume, &view, base).unwrap();
             let single = one.render(&view).unwrap();
             let expected = one.read_back(view.background).unwrap();
             drop(one);
-            let capped = RenderOptions {
+            let capped = RenderConfig {
                 max_geometry_bytes: cap,
                 ..base
             };

@@ -10,11 +10,11 @@ mod common;
 use common::with_gpu;
 use glam::DVec3;
 use volslice::camera::Camera;
+use volslice::config::*;
 use volslice::metrics::{max_abs_diff, psnr};
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::scene::{Mode, Scene};
 use volslice::transfer::TransferFunction;
-use volslice::vk::Compositing;
 use volslice::volume::synthetic;
 
 #[test]
@@ -38,10 +38,10 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
         Camera::at_magnification(DVec3::new(0.5, -0.7, 0.6), DVec3::Z, 1.0, 2.0, 160, 160);
     with_gpu(256 << 20, |gpu| {
         for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
-            let plain = RenderOptions {
+            let plain = RenderConfig {
                 mode,
-                compositing: Compositing::FrontToBack,
-                ..RenderOptions::default()
+                compositing: Compositing::FrontToBack { early: None },
+                ..RenderConfig::default()
             };
             let mut r = SliceRenderer::new(gpu, &volume, &view, plain).unwrap();
             let full = r.render(&view).unwrap();
@@ -52,8 +52,8 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
                 .expect("occlusion queries are core Vulkan");
             let mut results = Vec::new();
             for threshold in [0.99f32, 0.05] {
-                let early = RenderOptions {
-                    early_termination: Some(threshold),
+                let early = RenderConfig {
+                    compositing: Compositing::early(threshold, true),
                     ..plain
                 };
                 let mut r = SliceRenderer::new(gpu, &volume, &view, early).unwrap();
@@ -117,21 +117,24 @@ fn occlusion_culling_skips_blocks_behind_opaque_pixels() {
                 (Mode::ImageAligned, true),
                 (Mode::ObjectAligned, false),
             ] {
-                let plain = RenderOptions {
+                let plain = RenderConfig {
                     mode,
-                    block_log2: Some(4),
-                    compositing: Compositing::FrontToBack,
-                    marched,
-                    ..RenderOptions::default()
+                    units: Units::blocks(4),
+                    compositing: Compositing::FrontToBack { early: None },
+                    drawing: if marched {
+                        Drawing::Marched
+                    } else {
+                        Drawing::Slices
+                    },
+                    ..RenderConfig::default()
                 };
                 let mut r = SliceRenderer::new(gpu, &volume, &view, plain).unwrap();
                 let full = r.render(&view).unwrap();
                 let expected = r.read_back(view.background).unwrap();
                 drop(r);
                 let run = |culling: bool| {
-                    let options = RenderOptions {
-                        early_termination: Some(0.99),
-                        occlusion_culling: culling,
+                    let options = RenderConfig {
+                        compositing: Compositing::early(0.99, culling),
                         ..plain
                     };
                     let mut r = SliceRenderer::new(gpu, &volume, &view, options).unwrap();

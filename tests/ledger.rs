@@ -4,8 +4,9 @@
 mod common;
 
 use common::{view_from, with_gpu};
+use volslice::config::*;
 use volslice::metrics::max_abs_diff;
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::residency::Category;
 use volslice::vk::{Format, GpuError, ImageDesc};
 use volslice::volume::synthetic;
@@ -54,7 +55,7 @@ fn a_budget_below_the_minimum_names_it_and_leaves_nothing_allocated() {
     let volume = synthetic::from_spec("marschner-lobb:41").unwrap();
     let view = view_from(&volume, "ramp", [0.3, 0.4, 1.0], [0.0, 1.0, 0.0], 128, 1.0);
     with_gpu(200 << 10, |gpu| {
-        let err = SliceRenderer::new(gpu, &volume, &view, RenderOptions::default())
+        let err = SliceRenderer::new(gpu, &volume, &view, RenderConfig::default())
             .err()
             .expect("200 KiB is too small");
         let Error::BudgetTooSmall {
@@ -79,9 +80,9 @@ fn a_budget_below_the_minimum_names_it_and_leaves_nothing_allocated() {
 /// budget, and the image must equal an unconstrained one.
 #[test]
 fn renders_at_exactly_the_minimum_budget_with_chunked_upload() {
-    let unblocked = RenderOptions {
-        block_log2: None,
-        ..RenderOptions::default()
+    let unblocked = RenderConfig {
+        units: Units::Whole,
+        ..RenderConfig::default()
     };
     let volume = synthetic::from_spec("marschner-lobb:96").unwrap();
     let view = view_from(&volume, "ramp", [0.5, 0.3, 1.0], [0.0, 1.0, 0.0], 64, 1.0);
@@ -146,12 +147,14 @@ fn camera_only_frames_allocate_and_upload_nothing() {
     with_gpu(256 << 20, |gpu| {
         for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
             for (early, culling) in [(None, false), (Some(0.99), false), (Some(0.99), true)] {
-                let options = RenderOptions {
+                let options = RenderConfig {
                     mode,
-                    block_log2: Some(4),
-                    early_termination: early,
-                    occlusion_culling: culling,
-                    ..RenderOptions::default()
+                    units: Units::blocks(4),
+                    compositing: match early {
+                        Some(t) => Compositing::early(t, culling),
+                        None => Compositing::BackToFront,
+                    },
+                    ..RenderConfig::default()
                 };
                 let mut r = SliceRenderer::new(gpu, &volume, &view, options).unwrap();
                 r.render(&view).unwrap();

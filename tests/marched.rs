@@ -9,18 +9,19 @@ mod common;
 
 use common::{view_from, with_gpu};
 use glam::DVec3;
+use volslice::config::*;
 use volslice::metrics::{max_abs_diff, psnr};
 use volslice::reference;
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::scene::{Mode, View};
-use volslice::vk::{Compositing, Gpu};
+use volslice::vk::Gpu;
 use volslice::volume::{synthetic, Volume};
 
 fn draw(
     gpu: &std::sync::Arc<Gpu>,
     volume: &Volume,
     view: &View,
-    options: RenderOptions,
+    options: RenderConfig,
 ) -> (image::RgbImage, u64) {
     let mut r = SliceRenderer::new(gpu, volume, view, options).unwrap();
     let stats = r.render(view).unwrap();
@@ -51,19 +52,22 @@ fn marched_blocks_draw_the_slices_image() {
             let truth = reference::render(&volume, view, 0.25);
             for (mode, compositing) in [
                 (Mode::ImageAligned, Compositing::BackToFront),
-                (Mode::ImageAligned, Compositing::FrontToBack),
+                (Mode::ImageAligned, Compositing::FrontToBack { early: None }),
                 (Mode::ObjectAligned, Compositing::BackToFront),
-                (Mode::ObjectAligned, Compositing::FrontToBack),
+                (
+                    Mode::ObjectAligned,
+                    Compositing::FrontToBack { early: None },
+                ),
             ] {
-                let sliced = RenderOptions {
+                let sliced = RenderConfig {
                     mode,
-                    block_log2: Some(3),
+                    units: Units::blocks(3),
                     compositing,
-                    marched: false,
-                    ..RenderOptions::default()
+                    drawing: Drawing::Slices,
+                    ..RenderConfig::default()
                 };
-                let marched = RenderOptions {
-                    marched: true,
+                let marched = RenderConfig {
+                    drawing: Drawing::Marched,
                     ..sliced
                 };
                 let (slices, slice_fragments) = draw(gpu, &volume, view, sliced);

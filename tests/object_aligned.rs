@@ -8,9 +8,10 @@ use common::{output_dir, with_gpu};
 use glam::DVec3;
 use std::sync::Arc;
 use volslice::camera::Camera;
+use volslice::config::*;
 use volslice::metrics::{mean_brightness, psnr};
 use volslice::reference;
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::residency::Category;
 use volslice::scene::{Mode, Scene, View};
 use volslice::slicing::Intermediate;
@@ -51,7 +52,7 @@ fn render(gpu: &Arc<Gpu>, volume: &Volume, view: &View, mode: Mode) -> image::Rg
         gpu,
         volume,
         view,
-        RenderOptions {
+        RenderConfig {
             mode,
             ..Default::default()
         },
@@ -128,7 +129,7 @@ fn no_brightness_jump_across_the_stack_switch() {
             gpu,
             &volume,
             &base,
-            RenderOptions {
+            RenderConfig {
                 mode: Mode::ObjectAligned,
                 ..Default::default()
             },
@@ -197,7 +198,7 @@ fn both_modes_meet_the_reference_and_the_stacks_are_resident() {
                         gpu,
                         &volume,
                         &view,
-                        RenderOptions {
+                        RenderConfig {
                             mode,
                             ..Default::default()
                         },
@@ -278,7 +279,6 @@ fn intermediate_slice_count_does_not_change_brightness() {
 /// dst ONE, slices and blocks reversed) gives the back-to-front image within rounding.
 #[test]
 fn front_to_back_compositing_matches_back_to_front() {
-    use volslice::vk::Compositing;
     let volume = synthetic::from_spec("shepp-logan:64").unwrap();
     with_gpu(256 << 20, |gpu| {
         for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
@@ -291,12 +291,15 @@ fn front_to_back_compositing_matches_back_to_front() {
                 1.5,
             );
             let mut images = Vec::new();
-            for compositing in [Compositing::BackToFront, Compositing::FrontToBack] {
+            for compositing in [
+                Compositing::BackToFront,
+                Compositing::FrontToBack { early: None },
+            ] {
                 let mut r = SliceRenderer::new(
                     gpu,
                     &volume,
                     &view,
-                    RenderOptions {
+                    RenderConfig {
                         mode,
                         compositing,
                         ..Default::default()

@@ -4,9 +4,10 @@
 mod common;
 
 use common::{output_dir, view_from, with_gpu};
+use volslice::config::*;
 use volslice::metrics::{coverage, psnr};
 use volslice::reference;
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::volume::synthetic;
 
 const VIEWS: [(&str, [f64; 3], [f64; 3]); 3] = [
@@ -24,7 +25,7 @@ fn check(spec: &str, tf: &str, min_psnr_db: f64) {
         for (name, eye, up) in VIEWS {
             let view = view_from(&volume, tf, eye, up, 160, 0.5);
             let mut renderer =
-                SliceRenderer::new(gpu, &volume, &view, RenderOptions::default()).unwrap();
+                SliceRenderer::new(gpu, &volume, &view, RenderConfig::default()).unwrap();
             renderer.render(&view).unwrap();
             let gpu_image = renderer.read_back(view.background).unwrap();
             let reference_image = reference::render(&volume, &view, 0.1);

@@ -7,10 +7,11 @@ mod common;
 use common::{output_dir, with_gpu};
 use glam::DVec3;
 use volslice::camera::Camera;
+use volslice::config::*;
 use volslice::gradient::Shading;
 use volslice::metrics::{mean_brightness, psnr};
 use volslice::reference;
-use volslice::render::{RenderOptions, SliceRenderer};
+use volslice::render::SliceRenderer;
 use volslice::residency::Category;
 use volslice::scene::{Mode, Scene, View};
 use volslice::transfer::TransferFunction;
@@ -70,7 +71,7 @@ fn shaded_renders_meet_the_shaded_reference() {
                         gpu,
                         &volume,
                         &view,
-                        RenderOptions {
+                        RenderConfig {
                             mode,
                             ..Default::default()
                         },
@@ -119,7 +120,7 @@ fn moving_the_light_changes_the_image_and_uploads_nothing() {
                 gpu,
                 &volume,
                 &view,
-                RenderOptions {
+                RenderConfig {
                     mode,
                     ..Default::default()
                 },
@@ -166,7 +167,7 @@ fn the_budget_holds_with_gradients_counted() {
                 gpu,
                 &volume,
                 &view,
-                RenderOptions {
+                RenderConfig {
                     mode,
                     ..Default::default()
                 },
@@ -181,7 +182,7 @@ fn the_budget_holds_with_gradients_counted() {
                 gpu,
                 &volume,
                 &view,
-                RenderOptions {
+                RenderConfig {
                     mode,
                     ..Default::default()
                 },

@@ -8,9 +8,10 @@ use common::{u16_volume, with_gpu};
 use glam::DVec3;
 use std::sync::Arc;
 use volslice::camera::Camera;
+use volslice::config::*;
 use volslice::metrics::{max_abs_diff, psnr};
 use volslice::reference;
-use volslice::render::{BlockSummary, RenderOptions, SliceRenderer};
+use volslice::render::{BlockSummary, SliceRenderer};
 use volslice::scene::{Mode, Scene, View};
 use volslice::transfer::TransferFunction;
 use volslice::vk::Gpu;
@@ -28,12 +29,15 @@ fn view_of(volume: &Volume, tf: &str, size: u32) -> View {
     view
 }
 
-fn tiles(log2: u32) -> RenderOptions {
-    RenderOptions {
+fn tiles(log2: u32) -> RenderConfig {
+    RenderConfig {
         mode: Mode::ObjectAligned,
-        block_log2: Some(log2),
-        blocking_2n: true,
-        ..RenderOptions::default()
+        units: Units::Tiles2n {
+            log2,
+            decimate: true,
+        },
+        drawing: Drawing::Slices,
+        ..RenderConfig::default()
     }
 }
 
@@ -41,7 +45,7 @@ fn draw(
     gpu: &Arc<Gpu>,
     volume: &Volume,
     view: &View,
-    options: RenderOptions,
+    options: RenderConfig,
 ) -> (image::RgbImage, BlockSummary) {
     let mut r = SliceRenderer::new(gpu, volume, view, options).unwrap();
     r.render(view).unwrap();
@@ -58,18 +62,21 @@ fn with_room_for_everything_tiles_render_as_blocks_do() {
                 gpu,
                 &volume,
                 &view,
-                RenderOptions {
+                RenderConfig {
                     mode: Mode::ObjectAligned,
-                    block_log2: None,
-                    ..RenderOptions::default()
+                    units: Units::Whole,
+                    ..RenderConfig::default()
                 },
             );
             let (tiled, s) = draw(
                 gpu,
                 &volume,
                 &view,
-                RenderOptions {
-                    decimate: false,
+                RenderConfig {
+                    units: Units::Tiles2n {
+                        log2: 4,
+                        decimate: false,
+                    },
                     ..tiles(4)
                 },
             );
@@ -109,8 +116,11 @@ fn no_seams_across_mixed_tile_levels_and_constant_regions_are_lossless() {
                 gpu,
                 volume,
                 &view,
-                RenderOptions {
-                    decimate: false,
+                RenderConfig {
+                    units: Units::Tiles2n {
+                        log2: 4,
+                        decimate: false,
+                    },
                     ..tiles(4)
                 },
             );

@@ -9,14 +9,18 @@ pub mod report;
 mod tiles;
 
 use crate::blocking::{self, BlockGrid, BlockIndex, FixedCosts, Level, Plan};
+pub use crate::config::{
+    Compositing, Drawing, EarlyTermination, Order, RenderConfig, Units, DEFAULT_BLOCK_LOG2,
+    MAX_GEOMETRY,
+};
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};
 use crate::slicing::{self, Slice};
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
-    BufferDesc, BufferLocation, BufferUsageFlags, Compositing, Format, FormatFeatureFlags, Frame,
-    Gpu, GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline,
+    BufferDesc, BufferLocation, BufferUsageFlags, Format, FormatFeatureFlags, Frame, Gpu,
+    GpuBuffer, GpuError, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, OutlinePipeline,
     OutlineVertex, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
     SourceSets, MARCH_RECORD_SLOTS,
 };
@@ -32,9 +36,6 @@ const VERTICES_PER_SLICE: u64 = 12;
 /// An object-aligned slice is a quad: two triangles.
 const VERTICES_PER_QUAD: u64 = 6;
 const VERTEX_BYTES: u64 = std::mem::size_of::<SliceVertex>() as u64;
-/// The default cap of the vertex buffer (unless one block alone needs more): a volume of many
-/// blocks draws its frame in several passes instead of holding geometry for all at once.
-pub const MAX_GEOMETRY: u64 = 8 << 20;
 /// Upload staging is never larger than this, whatever the budget allows.
 const MAX_STAGING: u64 = 64 << 20;
 /// Staging offsets of each image's data are aligned to this (a multiple of every texel size).
@@ -43,57 +44,6 @@ const STAGING_ALIGN: u64 = 16;
 const ALLOCATION_RESERVE: u32 = 64;
 /// How much more parallel another axis must be before object-aligned mode switches stacks.
 pub const STACK_HYSTERESIS: f64 = 0.05;
-/// The default block side exponent: 32-voxel blocks, as in the paper's Table 1.
-pub const DEFAULT_BLOCK_LOG2: u32 = 5;
-
-/// How the renderer draws, beyond the scene.
-#[derive(Clone, Copy, Debug)]
-pub struct RenderOptions {
-    pub compositing: Compositing,
-    pub mode: Mode,
-    /// Blocks of side 2^N (N in 3..=7), or `None` for one block holding the whole volume.
-    pub block_log2: Option<u32>,
-    /// Lower blocks' resolution to fit the budget (and losslessly where it costs nothing).
-    /// `false` keeps every resident block at full resolution: only empty space is skipped.
-    pub decimate: bool,
-    /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose slices
-    /// need more is drawn in several passes.
-    pub max_geometry_bytes: u64,
-    /// Early termination at this accumulated opacity (e.g. 0.99): slices are composited front to
-    /// back, and every few slices a mark pass writes the pixels that reached it into a depth
-    /// mask, so that later slices there fail the early depth test and are never shaded.
-    /// Implies front-to-back compositing.
-    pub early_termination: Option<f32>,
-    /// With early termination: skip whole blocks that lie behind opaque pixels. Blocks are drawn
-    /// front to back in waves; after each wave the mask is marked and read back, and a block of
-    /// a later wave whose box's footprint on screen is all opaque (or off the image) is not drawn.
-    pub occlusion_culling: bool,
-    /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut into
-    /// tiles with levels of their own, instead of 3D blocks (`--blocking 2n`).
-    pub blocking_2n: bool,
-    /// Composite each block's slices in the fragment shader (one fragment per pixel, block and
-    /// depth slab, marching the same planes: image-aligned, or object-aligned stored and
-    /// intermediate ones) instead of blending them one by one. The samples are the slices';
-    /// the sums are 32-bit floats, and front to back a ray stops inside a block once it is
-    /// opaque. Not with 2^{2N} tiles.
-    pub marched: bool,
-}
-
-impl Default for RenderOptions {
-    fn default() -> Self {
-        RenderOptions {
-            compositing: Compositing::BackToFront,
-            mode: Mode::ImageAligned,
-            block_log2: Some(DEFAULT_BLOCK_LOG2),
-            decimate: true,
-            max_geometry_bytes: MAX_GEOMETRY,
-            early_termination: None,
-            occlusion_culling: true,
-            blocking_2n: false,
-            marched: true,
-        }
-    }
-}
 
 /// What one frame did and how long it took.
 #[derive(Clone, Copy, Debug, Default)]
@@ -297,6 +247,15 @@ struct BlockFrame {
     extent: [f64; 3],
 }
 
+/// What one attempt at building a renderer gave.
+enum Built {
+    Renderer(Box<SliceRenderer>),
+    /// The plan needs more block images than the device allows allocations.
+    TooManyImages {
+        larger: Units,
+    },
+}
+
 /// The slice renderer over per-block images.
 ///
 /// Field order is drop order: descriptor sets and the pipeline (whose framebuffer names the
@@ -321,7 +280,7 @@ pub struct SliceRenderer {
     lut: GpuImage,
     gpu: Arc<Gpu>,
     mode: Mode,
-    compositing: Compositing,
+    compositing: Order,
     /// Marched blocks: the opacity a front-to-back ray stops at inside a block (1: only when
     /// fully opaque), or above 1 for back to front (march.vert's `in_tex_scale.w`).
     march_stop: Option<f32>,
@@ -574,24 +533,32 @@ impl SliceRenderer {
         gpu: &Arc<Gpu>,
         volume: &Volume,
         view: &View,
-        options: RenderOptions,
+        config: RenderConfig,
     ) -> Result<SliceRenderer, Error> {
+        config.validate(view.shading.enabled)?;
+        // Dedicated allocations are capped by the device (4096 on many GPUs): a plan that needs
+        // more block images moves to the next block size, before anything is allocated.
+        let mut config = config;
+        loop {
+            match Self::with_config(gpu, volume, view, config)? {
+                Built::Renderer(r) => return Ok(*r),
+                Built::TooManyImages { larger } => config.units = larger,
+            }
+        }
+    }
+
+    fn with_config(
+        gpu: &Arc<Gpu>,
+        volume: &Volume,
+        view: &View,
+        options: RenderConfig,
+    ) -> Result<Built, Error> {
         let encoding = choose_encoding(gpu, volume)?;
         let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
         let dims = volume.dims();
         let [width, height] = [view.camera.width, view.camera.height];
-        let grid = match options.block_log2 {
-            Some(n) if (blocking::MIN_LOG2..=blocking::MAX_LOG2).contains(&n) => {
-                BlockGrid::new(dims, n)
-            }
-            Some(n) => {
-                return Err(Error::Scene(format!(
-                    "block size {} is not 2^{}..2^{}",
-                    1u64 << n.min(63),
-                    blocking::MIN_LOG2,
-                    blocking::MAX_LOG2
-                )))
-            }
+        let grid = match options.units.log2() {
+            Some(n) => BlockGrid::new(dims, n),
             None => BlockGrid::single(dims),
         };
         let lut_desc = ImageDesc::new_1d(
@@ -609,16 +576,14 @@ impl SliceRenderer {
         .usage(
             ImageUsageFlags::COLOR_ATTACHMENT
                 | ImageUsageFlags::TRANSFER_SRC
-                | if options.early_termination.is_some() {
+                | if options.early_termination().is_some() {
                     ImageUsageFlags::SAMPLED
                 } else {
                     ImageUsageFlags::empty()
                 },
         );
-        let culling = options.early_termination.is_some()
-            && options.occlusion_culling
-            && !options.blocking_2n;
-        let depth_desc = options.early_termination.map(|_| {
+        let culling = options.cull_blocks();
+        let depth_desc = options.early_termination().map(|_| {
             ImageDesc::new_2d(
                 DEPTH_FORMAT,
                 [width, height],
@@ -634,28 +599,19 @@ impl SliceRenderer {
                     },
             )
         });
-        let options = RenderOptions {
-            compositing: if options.early_termination.is_some() {
-                Compositing::FrontToBack
-            } else {
-                options.compositing
-            },
-            ..options
-        };
 
         let started = Instant::now();
         let shaded = view.shading.enabled;
-        let marched = options.marched && !options.blocking_2n;
+        let marched = options.marched();
         let fixed_images = FixedImages {
             target: &target_desc,
             lut: &lut_desc,
             depth: depth_desc.as_ref(),
             mask_readback: false,
         };
-        let tiles = match options.blocking_2n {
-            true => {
-                let n = tiles::check(options.mode, options.block_log2, shaded)?;
-                let mut t = tiles::Tiles::analyse(volume, n, options.decimate);
+        let tiles = match options.units {
+            Units::Tiles2n { log2, decimate } => {
+                let mut t = tiles::Tiles::analyse(volume, log2, decimate);
                 t.plan(
                     gpu,
                     view,
@@ -666,7 +622,7 @@ impl SliceRenderer {
                 )?;
                 Some(t)
             }
-            false => None,
+            Units::Whole | Units::Blocks3n { .. } => None,
         };
         let (ranges, sub_ranges) = if tiles.is_some() {
             (Vec::new(), Vec::new())
@@ -676,7 +632,7 @@ impl SliceRenderer {
                 blocking::sub_ranges(volume, &grid),
             )
         };
-        let errors = match (options.block_log2, options.decimate) {
+        let errors = match (options.units.log2(), options.units.decimate()) {
             _ if tiles.is_some() => Vec::new(),
             (Some(_), true) => blocking::level_errors(volume, &grid),
             // Without blocking or decimation every block stays at full resolution: its lower
@@ -714,8 +670,6 @@ impl SliceRenderer {
             )?
         };
         let planner_ms = started.elapsed().as_secs_f64() * 1e3;
-        // Dedicated allocations are capped by the device (4096 on many GPUs): a plan that needs
-        // more block images moves to the next block size, before anything is allocated.
         let images_per_block = if options.mode == Mode::ObjectAligned {
             3
         } else {
@@ -726,7 +680,8 @@ impl SliceRenderer {
             .info()
             .max_memory_allocation_count
             .saturating_sub(ALLOCATION_RESERVE) as usize;
-        if let (true, Some(n)) = (resident_images > allowed, options.block_log2) {
+        if let (true, Units::Blocks3n { log2: n, .. }) = (resident_images > allowed, options.units)
+        {
             if n < blocking::MAX_LOG2 {
                 log::warn!(
                     "{resident_images} block images exceed the {allowed} allocations {} allows: using {}³ blocks instead of {}³",
@@ -734,15 +689,9 @@ impl SliceRenderer {
                     1 << (n + 1),
                     1 << n
                 );
-                return SliceRenderer::new(
-                    gpu,
-                    volume,
-                    view,
-                    RenderOptions {
-                        block_log2: Some(n + 1),
-                        ..options
-                    },
-                );
+                return Ok(Built::TooManyImages {
+                    larger: options.units.with_log2(n + 1),
+                });
             }
         }
         log::info!(
@@ -791,9 +740,9 @@ impl SliceRenderer {
             depth.as_ref(),
             shader,
             shaded,
-            options.compositing,
+            options.compositing.order(),
         )?;
-        let early = match (depth, options.early_termination) {
+        let early = match (depth, options.early_termination()) {
             (Some(depth), Some(threshold)) => {
                 let mark = MarkPass::new(gpu, &target, &depth, threshold)?;
                 Some((depth, mark))
@@ -821,12 +770,10 @@ impl SliceRenderer {
             lut,
             gpu: gpu.clone(),
             mode: options.mode,
-            compositing: options.compositing,
-            march_stop: shader.marched().then(|| {
-                match (options.compositing, options.early_termination) {
-                    (Compositing::BackToFront, _) => 2.0,
-                    (Compositing::FrontToBack, threshold) => threshold.unwrap_or(1.0),
-                }
+            compositing: options.compositing.order(),
+            march_stop: shader.marched().then(|| match options.compositing {
+                Compositing::BackToFront => 2.0,
+                Compositing::FrontToBack { early } => early.map_or(1.0, |e| e.threshold),
             }),
             encoding,
             target_bytes_per_pixel,
@@ -856,7 +803,7 @@ impl SliceRenderer {
         };
         renderer.update_occupancy(view);
         renderer.make_resident(volume)?;
-        Ok(renderer)
+        Ok(Built::Renderer(Box::new(renderer)))
     }
 
     pub fn gpu(&self) -> &Arc<Gpu> {
@@ -1261,7 +1208,7 @@ impl SliceRenderer {
             .map(|(i, b)| (b.id, i))
             .collect();
         let mut order: Vec<usize> = ids.iter().map(|id| position[id]).collect();
-        if self.compositing == Compositing::FrontToBack {
+        if self.compositing == Order::FrontToBack {
             order.reverse();
         }
         let tan_half = (cam.fov_y_deg.to_radians() / 2.0).tan();
@@ -1369,11 +1316,11 @@ impl SliceRenderer {
         // C + (1 − A)·background in it, what the window shows and what read_back returns. Front
         // to back ("under") must start transparent; read_back composites the background then.
         let clear = match self.compositing {
-            Compositing::BackToFront => {
+            Order::BackToFront => {
                 let [r, g, b] = view.background.map(|c| c as f32);
                 [r, g, b, 1.0]
             }
-            Compositing::FrontToBack => [0.0; 4],
+            Order::FrontToBack => [0.0; 4],
         };
         let mut totals = PassTotals {
             gpu_ms: None,
@@ -1403,7 +1350,7 @@ impl SliceRenderer {
                 &mut self.scratch,
                 &mut draws,
             );
-            if self.compositing == Compositing::FrontToBack {
+            if self.compositing == Order::FrontToBack {
                 reverse_draws(&mut self.scratch, &mut draws);
             }
         }
@@ -1642,7 +1589,7 @@ impl SliceRenderer {
                         .map(|(i, (p, _, _))| (distance(p), i)),
                 );
                 order.sort_unstable();
-                if self.compositing == Compositing::BackToFront {
+                if self.compositing == Order::BackToFront {
                     order.reverse();
                 }
                 let mut planes = 0;
@@ -1689,7 +1636,7 @@ impl SliceRenderer {
                     &mut self.slices,
                 ),
             }
-            if self.compositing == Compositing::FrontToBack {
+            if self.compositing == Order::FrontToBack {
                 self.slices.reverse();
             }
             if self.slices.is_empty() {

@@ -6,8 +6,7 @@
 
 use super::{
     fixed_costs, slicing, upload_jobs, Encoding, Error, FixedImages, Frame, Gpu, GpuError,
-    GpuImage, ImageDesc, Level, Mode, Plan, SliceVertex, View, Volume, VERTEX_BYTES,
-    VERTICES_PER_QUAD,
+    GpuImage, ImageDesc, Level, Plan, SliceVertex, View, Volume, VERTEX_BYTES, VERTICES_PER_QUAD,
 };
 use crate::blocking::{self, TileSet};
 use crate::residency::Category;
@@ -574,21 +573,5 @@ impl Tiles {
             }
         }
         quads
-    }
-}
-
-/// Checks that 2^{2N} blocking can serve these options.
-pub(super) fn check(mode: Mode, block_log2: Option<u32>, shaded: bool) -> Result<u32, Error> {
-    match (mode, block_log2, shaded) {
-        (Mode::ObjectAligned, Some(n), false) => Ok(n),
-        (Mode::ImageAligned, _, _) => Err(Error::Scene(
-            "--blocking 2n is the paper's option for object-aligned mode: use --mode object".into(),
-        )),
-        (_, None, _) => Err(Error::Scene(
-            "--blocking 2n needs a block size (not --block-size 0)".into(),
-        )),
-        (_, _, true) => Err(Error::Scene(
-            "--blocking 2n draws unshaded; shading needs --blocking 3n".into(),
-        )),
     }
 }

@@ -16,9 +16,8 @@ pub use instance::{ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use pipeline::{
-    Compositing, MarchRecord, OutlinePipeline, OutlineVertex, SetSources, SlicePipeline,
-    SlicePushConstants, SliceShader, SliceVertex, SourceSets, MARCH_BOX_VERTICES,
-    MARCH_RECORD_SLOTS,
+    MarchRecord, OutlinePipeline, OutlineVertex, SetSources, SlicePipeline, SlicePushConstants,
+    SliceShader, SliceVertex, SourceSets, MARCH_BOX_VERTICES, MARCH_RECORD_SLOTS,
 };
 pub use swapchain::{Presented, Swapchain};
 

@@ -9,25 +9,18 @@ use std::sync::Arc;
 
 use super::spirv;
 
-/// How slices are composited. Colour is premultiplied in both.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Compositing {
-    /// Far to near, "over": C' = C_src + (1 − α_src)·C_dst (eq. 7).
-    #[default]
-    BackToFront,
-    /// Near to far, "under": C' = (1 − α_dst)·C_src + C_dst.
-    FrontToBack,
+pub use crate::config::Order;
+
+/// The blend state of each order.
+trait Blend {
+    fn blend(self) -> vk::PipelineColorBlendAttachmentState;
 }
 
-impl Compositing {
+impl Blend for Order {
     fn blend(self) -> vk::PipelineColorBlendAttachmentState {
         let (src, dst) = match self {
-            Compositing::BackToFront => {
-                (vk::BlendFactor::ONE, vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
-            }
-            Compositing::FrontToBack => {
-                (vk::BlendFactor::ONE_MINUS_DST_ALPHA, vk::BlendFactor::ONE)
-            }
+            Order::BackToFront => (vk::BlendFactor::ONE, vk::BlendFactor::ONE_MINUS_SRC_ALPHA),
+            Order::FrontToBack => (vk::BlendFactor::ONE_MINUS_DST_ALPHA, vk::BlendFactor::ONE),
         };
         vk::PipelineColorBlendAttachmentState::default()
             .blend_enable(true)
@@ -249,7 +242,7 @@ pub struct SlicePipeline {
     pub(crate) layout: vk::PipelineLayout,
     pub(crate) pipeline: vk::Pipeline,
     pub(crate) extent: vk::Extent2D,
-    pub(crate) compositing: Compositing,
+    pub(crate) compositing: Order,
     shaded: bool,
     shader: SliceShader,
     /// Early termination: the depth mask is part of the slice passes.
@@ -272,7 +265,7 @@ impl SlicePipeline {
         depth: Option<&GpuImage>,
         shader: SliceShader,
         shaded: bool,
-        compositing: Compositing,
+        compositing: Order,
     ) -> Result<SlicePipeline, GpuError> {
         // Objects are filled in as they are made, so that Drop frees exactly what exists if a
         // later step fails.
@@ -708,7 +701,7 @@ impl OutlinePipeline {
             .line_width(1.0);
         let multisample = vk::PipelineMultisampleStateCreateInfo::default()
             .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let attachments = [Compositing::BackToFront.blend()];
+        let attachments = [Order::BackToFront.blend()];
         let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
         let depth = vk::PipelineDepthStencilStateCreateInfo::default();
         let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];

@@ -1,0 +1,340 @@
+//! How the renderer draws, beyond the scene, as types: the drawing, the units the volume is held
+//! in, the compositing order with its early termination, validated once with an error for every
+//! impossible combination (nothing is coerced). Pure CPU; clap's value enums map onto it.
+
+use crate::blocking;
+use crate::error::Error;
+use crate::scene::Mode;
+
+/// The default block side exponent: 32-voxel blocks, as in the paper's Table 1.
+pub const DEFAULT_BLOCK_LOG2: u32 = 5;
+/// The default cap of the vertex buffer (unless one block alone needs more): a volume of many
+/// blocks draws its frame in several passes instead of holding geometry for all at once.
+pub const MAX_GEOMETRY: u64 = 8 << 20;
+
+/// How a block's slices reach the target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Drawing {
+    /// One blended polygon per slice and block (the paper's way).
+    Slices,
+    /// Each block's slices composited in the fragment shader: the same planes, one fragment
+    /// per pixel and block; front to back a ray stops inside a block once it is opaque.
+    Marched,
+}
+
+impl Drawing {
+    pub fn label(self) -> &'static str {
+        match self {
+            Drawing::Slices => "slices",
+            Drawing::Marched => "marched",
+        }
+    }
+}
+
+/// What the volume is held in on the device.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Units {
+    /// One block holding the whole volume at full resolution.
+    Whole,
+    /// Adaptive 2^{3N} blocks of side 2^`log2` (§4). With `decimate`, blocks are lowered in
+    /// resolution to fit the budget (and losslessly where it costs nothing); without, every
+    /// resident block stays at full resolution and only empty space is skipped.
+    Blocks3n { log2: u32, decimate: bool },
+    /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut
+    /// into tiles of side 2^`log2` with levels of their own.
+    Tiles2n { log2: u32, decimate: bool },
+}
+
+impl Units {
+    pub fn blocks(log2: u32) -> Units {
+        Units::Blocks3n {
+            log2,
+            decimate: true,
+        }
+    }
+
+    /// The block (or tile) side exponent; `None` for the whole volume.
+    pub fn log2(self) -> Option<u32> {
+        match self {
+            Units::Whole => None,
+            Units::Blocks3n { log2, .. } | Units::Tiles2n { log2, .. } => Some(log2),
+        }
+    }
+
+    pub fn decimate(self) -> bool {
+        match self {
+            Units::Whole => false,
+            Units::Blocks3n { decimate, .. } | Units::Tiles2n { decimate, .. } => decimate,
+        }
+    }
+
+    /// The same kind of units with blocks of side 2^`log2`.
+    pub fn with_log2(self, log2: u32) -> Units {
+        match self {
+            Units::Whole => Units::Whole,
+            Units::Blocks3n { decimate, .. } => Units::Blocks3n { log2, decimate },
+            Units::Tiles2n { decimate, .. } => Units::Tiles2n { log2, decimate },
+        }
+    }
+}
+
+/// The order slices are blended in. Colour is premultiplied in both.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Order {
+    /// Far to near, "over": C' = C_src + (1 − α_src)·C_dst (eq. 7).
+    #[default]
+    BackToFront,
+    /// Near to far, "under": C' = (1 − α_dst)·C_src + C_dst.
+    FrontToBack,
+}
+
+/// Front to back, stop a pixel once its accumulated opacity reaches `threshold`: a depth mask
+/// is marked where it did, so later slices there fail the early depth test. With
+/// `cull_blocks`, blocks are drawn in waves and a block whose visible box lies wholly behind
+/// opaque pixels (or off the image) is skipped.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EarlyTermination {
+    pub threshold: f32,
+    pub cull_blocks: bool,
+}
+
+/// How the frame is composited.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum Compositing {
+    #[default]
+    BackToFront,
+    FrontToBack {
+        early: Option<EarlyTermination>,
+    },
+}
+
+impl Compositing {
+    /// Front to back with early termination at `threshold` (and block culling if asked).
+    pub fn early(threshold: f32, cull_blocks: bool) -> Compositing {
+        Compositing::FrontToBack {
+            early: Some(EarlyTermination {
+                threshold,
+                cull_blocks,
+            }),
+        }
+    }
+
+    pub fn order(self) -> Order {
+        match self {
+            Compositing::BackToFront => Order::BackToFront,
+            Compositing::FrontToBack { .. } => Order::FrontToBack,
+        }
+    }
+
+    pub fn early_termination(self) -> Option<EarlyTermination> {
+        match self {
+            Compositing::FrontToBack { early } => early,
+            Compositing::BackToFront => None,
+        }
+    }
+}
+
+/// Everything about how the renderer draws that is not in the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderConfig {
+    pub mode: Mode,
+    pub drawing: Drawing,
+    pub units: Units,
+    pub compositing: Compositing,
+    /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose
+    /// geometry needs more is drawn in several passes.
+    pub max_geometry_bytes: u64,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            mode: Mode::ImageAligned,
+            drawing: Drawing::Marched,
+            units: Units::blocks(DEFAULT_BLOCK_LOG2),
+            compositing: Compositing::BackToFront,
+            max_geometry_bytes: MAX_GEOMETRY,
+        }
+    }
+}
+
+impl RenderConfig {
+    /// The default drawing for `units`: marched wherever it exists (not over 2^{2N} tiles).
+    pub fn default_drawing(units: Units) -> Drawing {
+        match units {
+            Units::Tiles2n { .. } => Drawing::Slices,
+            _ => Drawing::Marched,
+        }
+    }
+
+    /// Checks that the renderer can draw this, for a scene shaded or not; the error names the
+    /// combination and what would work.
+    pub fn validate(&self, shaded: bool) -> Result<(), Error> {
+        let bad = |text: &str| Err(Error::Scene(text.to_string()));
+        if let Some(n) = self.units.log2() {
+            if !(blocking::MIN_LOG2..=blocking::MAX_LOG2).contains(&n) {
+                return Err(Error::Scene(format!(
+                    "block size {} is not 2^{}..2^{}",
+                    1u64 << n.min(63),
+                    blocking::MIN_LOG2,
+                    blocking::MAX_LOG2
+                )));
+            }
+        }
+        if let Some(early) = self.compositing.early_termination() {
+            let t = early.threshold;
+            if !(t > 0.0 && t <= 1.0) {
+                return Err(Error::Scene(format!(
+                    "early termination at {t}: a threshold in (0, 1]"
+                )));
+            }
+        }
+        if self.max_geometry_bytes == 0 {
+            return bad("the geometry cap must be above 0 bytes");
+        }
+        if let Units::Tiles2n { .. } = self.units {
+            if self.mode == Mode::ImageAligned {
+                return bad("2^{2N} tiles (--blocking 2n) are the paper's option for object-aligned mode: use --mode object");
+            }
+            if shaded {
+                return bad("2^{2N} tiles (--blocking 2n) draw unshaded; shading needs 3D blocks (--blocking 3n)");
+            }
+            if self.drawing == Drawing::Marched {
+                return bad("marched drawing needs 3D blocks (--blocking 3n): 2^{2N} tiles are drawn as slices (--drawing slices)");
+            }
+            if self
+                .compositing
+                .early_termination()
+                .is_some_and(|e| e.cull_blocks)
+            {
+                return bad("block culling needs 3D blocks: 2^{2N} tiles take early termination without it (--no-occlusion-culling)");
+            }
+        }
+        Ok(())
+    }
+
+    pub fn marched(&self) -> bool {
+        self.drawing == Drawing::Marched
+    }
+
+    pub fn tiles(&self) -> bool {
+        matches!(self.units, Units::Tiles2n { .. })
+    }
+
+    pub fn early_termination(&self) -> Option<f32> {
+        self.compositing.early_termination().map(|e| e.threshold)
+    }
+
+    pub fn cull_blocks(&self) -> bool {
+        self.compositing
+            .early_termination()
+            .is_some_and(|e| e.cull_blocks)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiles() -> RenderConfig {
+        RenderConfig {
+            mode: Mode::ObjectAligned,
+            drawing: Drawing::Slices,
+            units: Units::Tiles2n {
+                log2: 4,
+                decimate: true,
+            },
+            ..RenderConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_default_and_tiles_are_valid() {
+        RenderConfig::default().validate(true).unwrap();
+        tiles().validate(false).unwrap();
+        RenderConfig {
+            compositing: Compositing::early(0.95, false),
+            ..tiles()
+        }
+        .validate(false)
+        .unwrap();
+    }
+
+    #[test]
+    fn impossible_combinations_are_refused_by_name() {
+        let cases = [
+            (
+                RenderConfig {
+                    mode: Mode::ImageAligned,
+                    ..tiles()
+                },
+                false,
+                "object-aligned",
+            ),
+            (tiles(), true, "unshaded"),
+            (
+                RenderConfig {
+                    drawing: Drawing::Marched,
+                    ..tiles()
+                },
+                false,
+                "marched",
+            ),
+            (
+                RenderConfig {
+                    compositing: Compositing::early(0.99, true),
+                    ..tiles()
+                },
+                false,
+                "culling",
+            ),
+            (
+                RenderConfig {
+                    compositing: Compositing::early(1.5, true),
+                    ..RenderConfig::default()
+                },
+                false,
+                "threshold",
+            ),
+            (
+                RenderConfig {
+                    compositing: Compositing::early(f32::NAN, true),
+                    ..RenderConfig::default()
+                },
+                false,
+                "threshold",
+            ),
+            (
+                RenderConfig {
+                    units: Units::blocks(9),
+                    ..RenderConfig::default()
+                },
+                false,
+                "block size 512",
+            ),
+        ];
+        for (config, shaded, words) in cases {
+            let err = config.validate(shaded).unwrap_err().to_string();
+            assert!(err.contains(words), "{config:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn accessors_follow_the_enums() {
+        let c = RenderConfig {
+            compositing: Compositing::early(0.9, true),
+            ..RenderConfig::default()
+        };
+        assert_eq!(c.early_termination(), Some(0.9));
+        assert!(c.cull_blocks());
+        assert_eq!(c.compositing.order(), Order::FrontToBack);
+        assert_eq!(Compositing::BackToFront.order(), Order::BackToFront);
+        assert_eq!(Units::Whole.log2(), None);
+        assert!(!Units::Whole.decimate());
+        assert_eq!(Units::blocks(5).with_log2(6).log2(), Some(6));
+        assert_eq!(
+            RenderConfig::default_drawing(tiles().units),
+            Drawing::Slices
+        );
+    }
+}
