@@ -3,6 +3,7 @@
 //! times, slices, fragments, residency and PSNR against the CPU reference, and the device's
 //! fragment ceiling measured in the same run. Composes `render`, `reference` and `metrics`.
 
+use crate::bench_rows::BenchRow;
 use crate::camera::Camera;
 use crate::config::{Compositing, Drawing, RenderConfig, Units};
 use crate::error::Error;
@@ -15,7 +16,6 @@ use crate::transfer::TransferFunction;
 use crate::vk::{Gpu, GpuDesc};
 use crate::volume::{self, RawLayout, Volume};
 use glam::DVec3;
-use serde::Serialize;
 use std::sync::Arc;
 
 /// How much of the frame may be skipped.
@@ -31,15 +31,6 @@ pub enum Culling {
 }
 
 impl Culling {
-    pub fn parse(text: &str) -> Result<Culling, String> {
-        match text {
-            "none" => Ok(Culling::None),
-            "et" => Ok(Culling::EarlyTermination),
-            "blocks" => Ok(Culling::Blocks),
-            _ => Err(format!("'{text}': none, et or blocks")),
-        }
-    }
-
     /// The compositing this culling draws with, stopping at `threshold`.
     pub fn compositing(self, threshold: f32) -> Compositing {
         match self {
@@ -81,87 +72,40 @@ pub struct BenchConfig {
     pub device: Option<String>,
 }
 
-/// One configuration's results.
-#[derive(Clone, Debug, Serialize)]
-pub struct BenchRow {
-    pub volume: String,
-    pub mode: String,
-    /// `auto` or the count; `-` for image-aligned rows.
-    pub inter: String,
-    pub culling: String,
-    /// `slices` or `marched`.
-    pub drawing: String,
-    pub budget_share: f64,
-    pub budget_bytes: u64,
-    pub block_size: u32,
-    pub frames: u32,
-    pub gpu_ms_median: Option<f64>,
-    pub gpu_ms_min: Option<f64>,
-    pub gpu_ms_max: Option<f64>,
-    pub wall_ms_median: f64,
-    pub cpu_ms_median: f64,
-    pub slices_median: f64,
-    /// Blocks whose slices were drawn, and blocks skipped behind opaque pixels (medians).
-    pub blocks_drawn_median: f64,
-    pub blocks_occluded_median: f64,
-    pub fragments_median: Option<f64>,
-    /// Slice fragments that passed the depth test (were shaded and blended), median.
-    pub fragments_shaded_median: Option<f64>,
-    /// Fragments a second over the renderer's own GPU time.
-    pub fragments_per_s: Option<f64>,
-    /// `fragments_per_s` over the ceiling measured in the same run (sliced rows only: a marched
-    /// fragment takes many samples).
-    pub ceiling_fraction: Option<f64>,
-    pub blocks_resident: usize,
-    pub blocks_empty: usize,
-    pub resident_bytes: u64,
-    pub peak: u64,
-    pub psnr_db: Option<f64>,
-    /// Why there are no figures (a budget below the coarsest plan), if so.
-    pub note: Option<String>,
-}
-
-impl BenchRow {
-    /// A row naming its configuration, with no figures yet.
-    fn blank(volume: &Volume, key: &RowKey, share: f64, budget: u64) -> BenchRow {
-        BenchRow {
-            volume: volume.label().to_string(),
-            mode: if key.mode == Mode::ObjectAligned {
-                "object"
-            } else {
-                "image"
-            }
-            .into(),
-            inter: match (key.mode, key.inter) {
-                (Mode::ImageAligned, _) => "-".into(),
-                (_, Intermediate::Auto) => "auto".into(),
-                (_, Intermediate::Fixed(n)) => n.to_string(),
-            },
-            culling: key.culling.label().into(),
-            drawing: key.drawing.label().into(),
-            budget_share: share,
-            budget_bytes: budget,
-            block_size: key.block_size,
-            frames: 0,
-            gpu_ms_median: None,
-            gpu_ms_min: None,
-            gpu_ms_max: None,
-            wall_ms_median: 0.0,
-            cpu_ms_median: 0.0,
-            slices_median: 0.0,
-            blocks_drawn_median: 0.0,
-            blocks_occluded_median: 0.0,
-            fragments_median: None,
-            fragments_shaded_median: None,
-            fragments_per_s: None,
-            ceiling_fraction: None,
-            blocks_resident: 0,
-            blocks_empty: 0,
-            resident_bytes: 0,
-            peak: 0,
-            psnr_db: None,
-            note: None,
-        }
+/// A row naming its configuration, with no figures yet.
+fn blank_row(volume: &Volume, key: &RowKey, share: f64, budget: u64) -> BenchRow {
+    BenchRow {
+        volume: volume.label().to_string(),
+        mode: key.mode.label().into(),
+        inter: match (key.mode, key.inter) {
+            (Mode::ImageAligned, _) => "-".into(),
+            (_, Intermediate::Auto) => "auto".into(),
+            (_, Intermediate::Fixed(n)) => n.to_string(),
+        },
+        culling: key.culling.label().into(),
+        drawing: key.drawing.label().into(),
+        budget_share: share,
+        budget_bytes: budget,
+        block_size: key.block_size,
+        frames: 0,
+        gpu_ms_median: None,
+        gpu_ms_min: None,
+        gpu_ms_max: None,
+        wall_ms_median: 0.0,
+        cpu_ms_median: 0.0,
+        slices_median: 0.0,
+        blocks_drawn_median: 0.0,
+        blocks_occluded_median: 0.0,
+        fragments_median: None,
+        fragments_shaded_median: None,
+        fragments_per_s: None,
+        ceiling_fraction: None,
+        blocks_resident: 0,
+        blocks_empty: 0,
+        resident_bytes: 0,
+        peak: 0,
+        psnr_db: None,
+        note: None,
     }
 }
 
@@ -328,7 +272,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                 let mut renderer = match SliceRenderer::new(&gpu, &volume, &view, options) {
                     Ok(r) => r,
                     Err(Error::BudgetTooSmall { minimum, .. }) => {
-                        let mut row = BenchRow::blank(&volume, &key, share, budget);
+                        let mut row = blank_row(&volume, &key, share, budget);
                         row.note = Some(format!(
                             "does not fit: the coarsest plan needs {minimum} bytes"
                         ));
@@ -390,98 +334,10 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                     resident_bytes: summary.resident_bytes,
                     peak: stats.peak,
                     psnr_db: truth.as_ref().map(|t| psnr(&first, t)),
-                    ..BenchRow::blank(&volume, &key, share, budget)
+                    ..blank_row(&volume, &key, share, budget)
                 });
             }
         }
     }
     Ok(rows)
-}
-
-/// The rows as CSV, one header line.
-pub fn to_csv(rows: &[BenchRow]) -> String {
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut out = String::from("volume,mode,inter,culling,drawing,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
-    for r in rows {
-        let fields = [
-            r.volume.replace(',', ";"),
-            r.mode.clone(),
-            r.inter.clone(),
-            r.culling.clone(),
-            r.drawing.clone(),
-            r.budget_share.to_string(),
-            r.budget_bytes.to_string(),
-            r.block_size.to_string(),
-            r.frames.to_string(),
-            opt(r.gpu_ms_median),
-            opt(r.gpu_ms_min),
-            opt(r.gpu_ms_max),
-            format!("{:.3}", r.wall_ms_median),
-            format!("{:.3}", r.cpu_ms_median),
-            format!("{:.0}", r.slices_median),
-            format!("{:.0}", r.blocks_drawn_median),
-            format!("{:.0}", r.blocks_occluded_median),
-            opt(r.fragments_median),
-            opt(r.fragments_shaded_median),
-            opt(r.fragments_per_s),
-            opt(r.ceiling_fraction),
-            r.blocks_resident.to_string(),
-            r.blocks_empty.to_string(),
-            r.resident_bytes.to_string(),
-            r.peak.to_string(),
-            opt(r.psnr_db),
-            r.note.clone().unwrap_or_default().replace(',', ";"),
-        ];
-        out += &fields.join(",");
-        out.push('\n');
-    }
-    out
-}
-
-fn millions(n: Option<f64>) -> String {
-    n.map_or("n/a".into(), |n| format!("{:.2}", n / 1e6))
-}
-
-/// The rows as a table for the terminal.
-pub fn to_table(rows: &[BenchRow]) -> String {
-    let mut out = String::from("volume | mode | inter | culling | drawing | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
-    for r in rows {
-        let head = format!(
-            "{} | {} | {} | {} | {} | {:.0} % | {}",
-            r.volume,
-            r.mode,
-            r.inter,
-            r.culling,
-            r.drawing,
-            r.budget_share * 100.0,
-            r.block_size
-        );
-        if let Some(note) = &r.note {
-            out += &format!("{head} | {note}\n");
-            continue;
-        }
-        let gpu = match (r.gpu_ms_median, r.gpu_ms_min, r.gpu_ms_max) {
-            (Some(m), Some(lo), Some(hi)) => format!("{m:.1} ({lo:.1}–{hi:.1})"),
-            _ => "n/a".into(),
-        };
-        let rate = match (r.fragments_per_s, r.ceiling_fraction) {
-            (Some(f), Some(c)) => format!("{:.0} M ({:.0} %)", f / 1e6, c * 100.0),
-            _ => "n/a".into(),
-        };
-        out += &format!(
-            "{head} | {gpu} | {:.1} | {:.2} | {:.0} | {:.0}/{:.0} | {} ({}) | {rate} | {}/{} | {:.2} | {}\n",
-            r.wall_ms_median,
-            r.cpu_ms_median,
-            r.slices_median,
-            r.blocks_drawn_median,
-            r.blocks_occluded_median,
-            millions(r.fragments_median),
-            millions(r.fragments_shaded_median),
-            r.blocks_resident,
-            r.blocks_empty,
-            r.resident_bytes as f64 / (1 << 20) as f64,
-            r.psnr_db.map_or("n/a".into(), |p| format!("{p:.2}"))
-        );
-    }
-    out
 }

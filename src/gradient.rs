@@ -14,7 +14,7 @@ use glam::DVec3;
 pub const MIN_MAGNITUDE: f64 = 1e-4;
 
 /// The constants of the lighting model (the scene's `"shading"`).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Shading {
     #[serde(default = "yes")]

@@ -4,6 +4,7 @@
 #![deny(unsafe_code)]
 
 pub mod bench;
+pub mod bench_rows;
 pub mod blocking;
 pub mod camera;
 pub mod config;

@@ -2,7 +2,7 @@
 //! Figure 10's analog (block size against frame time and against resident bytes) and budget
 //! against frame time and PSNR. Depends on `bench` (the rows) and `error`; no Vulkan.
 
-use crate::bench::BenchRow;
+use crate::bench_rows::BenchRow;
 use crate::error::Error;
 use plotters::prelude::*;
 use std::collections::BTreeMap;

@@ -10,11 +10,11 @@ use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 use glam::DVec3;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Which proxy geometry draws the volume.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
 pub enum Mode {
     /// Image-aligned planes through 3D images.
     #[default]
@@ -37,7 +37,7 @@ impl Mode {
     }
 }
 
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
     pub eye: [f64; 3],
@@ -56,46 +56,60 @@ fn default_fov() -> f64 {
     30.0
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(untagged)]
 enum TfSpec {
     Preset(String),
     Points(TfPoints),
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 struct TfPoints {
     points: Vec<[f64; 5]>,
 }
 
 /// The scene file as written; every field is optional.
-#[derive(Clone, Debug, Deserialize, Default)]
+#[derive(Clone, Debug, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 struct SceneFile {
+    #[serde(skip_serializing_if = "Option::is_none")]
     volume: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     spacing: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     range: Option<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     tf: Option<TfSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     camera: Option<CameraSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     image: Option<[u32; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     background: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     step_voxels: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     mode: Option<Mode>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     inter: Option<InterSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     shading: Option<Shading>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     budget: Option<String>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(untagged)]
 enum InterSpec {
     Count(u32),
     Word(String),
 }
 
-/// A scene with its defaults filled in; the volume is still named, not loaded.
-#[derive(Clone, Debug)]
+/// A scene with its defaults filled in; the volume is still named, not loaded. It serialises
+/// as the scene file that reads back to it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(into = "SceneFile")]
 pub struct Scene {
     pub volume: Option<String>,
     pub spacing: Option<[f64; 3]>,
@@ -130,6 +144,40 @@ impl Default for Scene {
             budget: None,
         }
     }
+}
+
+impl From<Scene> for SceneFile {
+    fn from(scene: Scene) -> SceneFile {
+        SceneFile {
+            volume: scene.volume,
+            spacing: scene.spacing,
+            range: scene.range,
+            tf: Some(TfSpec::Points(TfPoints {
+                points: scene.tf.points().to_vec(),
+            })),
+            camera: scene.camera,
+            image: Some(scene.image),
+            background: Some(scene.background),
+            step_voxels: Some(scene.step_voxels),
+            mode: Some(scene.mode),
+            inter: Some(match scene.inter {
+                Intermediate::Auto => InterSpec::Word("auto".into()),
+                Intermediate::Fixed(n) => InterSpec::Count(n),
+            }),
+            shading: scene.shading,
+            budget: scene.budget.map(exact_bytes),
+        }
+    }
+}
+
+/// Bytes in the largest binary unit that holds them exactly (`parse_bytes` reads it back).
+fn exact_bytes(bytes: u64) -> String {
+    for (unit, shift) in [("GiB", 30), ("MiB", 20), ("KiB", 10)] {
+        if bytes > 0 && bytes % (1 << shift) == 0 {
+            return format!("{}{unit}", bytes >> shift);
+        }
+    }
+    format!("{bytes}B")
 }
 
 /// Everything a renderer needs besides the volume, resolved for one volume.
@@ -173,6 +221,36 @@ fn resolve_tf(spec: TfSpec) -> Result<TransferFunction, String> {
 }
 
 impl Scene {
+    /// The scene that redraws `view` of the volume named `volume` in `mode` (what the viewer
+    /// saves beside a screenshot).
+    pub fn from_view(view: &View, volume: String, mode: Mode) -> Scene {
+        let c = &view.camera;
+        Scene {
+            volume: Some(volume),
+            spacing: None,
+            range: Some([view.range.0, view.range.1]),
+            tf: view.tf.clone(),
+            camera: Some(CameraSpec {
+                eye: c.eye.to_array(),
+                target: c.target.to_array(),
+                up: c.up.to_array(),
+                fov_y_deg: c.fov_y_deg,
+            }),
+            image: [c.width, c.height],
+            background: view.background,
+            step_voxels: view.step_voxels,
+            mode,
+            inter: view.inter,
+            shading: view.shading.enabled.then_some(view.shading),
+            budget: None,
+        }
+    }
+
+    /// The scene as a scene file.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a scene serialises")
+    }
+
     /// Reads a scene file; the error names the file.
     pub fn from_file(path: &Path) -> Result<Scene, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -310,6 +388,25 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scene_reads_back_from_its_json() {
+        let text = r#"{"volume": "/data/head.nrrd", "spacing": [1, 1, 2], "range": [0, 255],
+            "tf": "ct-bone", "camera": {"eye": [0, -3, 0.5], "fov_y_deg": 25},
+            "image": [320, 240], "background": [1, 1, 1], "step_voxels": 0.5,
+            "mode": "object-aligned", "inter": 2, "budget": "96MiB",
+            "shading": {"ambient": 0.3, "light_dir": [1, 0, 0]}}"#;
+        let scene = Scene::from_json(text, Path::new("/")).unwrap();
+        let again = Scene::from_json(&scene.to_json(), Path::new("/elsewhere")).unwrap();
+        assert_eq!(again, scene);
+        let plain = Scene::default();
+        assert_eq!(
+            Scene::from_json(&plain.to_json(), Path::new("/")).unwrap(),
+            plain
+        );
+        assert_eq!(exact_bytes(1536), "1536B");
+        assert_eq!(exact_bytes(3 << 20), "3MiB");
+    }
 
     #[test]
     fn parses_the_documented_example() {

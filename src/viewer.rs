@@ -2,10 +2,10 @@
 //! script mode that drives it without a person. It draws with the same `SliceRenderer` as the
 //! headless path and only presents its target; it has no rendering logic of its own.
 
-use crate::config::{Drawing, RenderConfig, Units};
+use crate::config::{Drawing, RenderConfig};
 use crate::error::Error;
 use crate::render::SliceRenderer;
-use crate::scene::{Mode, View};
+use crate::scene::{Mode, Scene, View};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::units::{format_bytes, parse_bytes};
@@ -118,10 +118,10 @@ pub struct ViewerConfig {
     /// How the volume is named in saved scenes (`synthetic:…` or a path).
     pub volume_spec: String,
     pub view: View,
-    pub mode: Mode,
+    /// How it draws at the start (the keys change the mode and the drawing).
+    pub render: RenderConfig,
     pub budget: u64,
     pub device: Option<String>,
-    pub block_log2: Option<u32>,
     pub validation: bool,
     pub script: Option<Vec<ScriptCommand>>,
     /// While the user drags, sampling is lowered to hold this frame rate.
@@ -264,24 +264,13 @@ impl App {
             reason: e.to_string(),
         })?;
         // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
-        let c = &self.view.camera;
-        let scene = serde_json::json!({
-            "volume": self.config.volume_spec,
-            "range": [self.view.range.0, self.view.range.1],
-            "tf": {"points": self.view.tf.points()},
-            "camera": {"eye": c.eye.to_array(), "target": c.target.to_array(), "up": c.up.to_array(), "fov_y_deg": c.fov_y_deg},
-            "image": [c.width, c.height],
-            "background": self.view.background,
-            "step_voxels": self.view.step_voxels,
-            "mode": if self.options.mode == Mode::ObjectAligned { "object-aligned" } else { "image-aligned" },
-            "inter": match self.view.inter { Intermediate::Auto => serde_json::json!("auto"), Intermediate::Fixed(n) => serde_json::json!(n) },
-        });
+        let scene = Scene::from_view(
+            &self.view,
+            self.config.volume_spec.clone(),
+            self.options.mode,
+        );
         let scene_path = path.with_extension("json");
-        std::fs::write(
-            &scene_path,
-            serde_json::to_string_pretty(&scene).expect("json"),
-        )
-        .map_err(|e| Error::Output {
+        std::fs::write(&scene_path, scene.to_json()).map_err(|e| Error::Output {
             path: scene_path.display().to_string(),
             reason: e.to_string(),
         })?;
@@ -620,11 +609,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
             "cannot start the window system (is DISPLAY set?): {e}"
         ))
     })?;
-    let options = RenderConfig {
-        mode: config.mode,
-        units: config.block_log2.map_or(Units::Whole, Units::blocks),
-        ..RenderConfig::default()
-    };
+    let options = config.render;
     let script: VecDeque<ScriptCommand> = config.script.clone().unwrap_or_default().into();
     let mut app = App {
         view: config.view.clone(),

@@ -3,7 +3,9 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 13] = [
+const CPU_MODULES: [&str; 15] = [
+    "src/config.rs",
+    "src/bench_rows.rs",
     "src/gradient.rs",
     "src/blocking.rs",
     "src/volume",
@@ -18,12 +20,16 @@ const CPU_MODULES: [&str; 13] = [
     "src/units.rs",
     "src/error.rs",
 ];
-const FORBIDDEN_IN_CPU: [&str; 6] = [
+const FORBIDDEN_IN_CPU: [&str; 9] = [
     "ash::",
     "gpu_allocator",
     "winit",
     "crate::vk",
     "crate::render",
+    // bench, viewer and bench's GPU sweep sit above the GPU layers.
+    "crate::bench::",
+    "crate::viewer",
+    "crate::bench;",
     "unsafe",
 ];
 
@@ -44,7 +50,7 @@ fn cpu_modules_do_not_touch_vulkan() {
     for module in CPU_MODULES {
         rust_files(&root.join(module), &mut files);
     }
-    assert!(files.len() >= 12, "module list out of date: {files:?}");
+    assert!(files.len() >= 14, "module list out of date: {files:?}");
     for file in files {
         let text = std::fs::read_to_string(&file).unwrap();
         // error.rs is the composition point: it may name vk::GpuError, nothing else.

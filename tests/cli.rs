@@ -157,7 +157,9 @@ fn bad_input_is_one_clear_line() {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let out = volslice(&args);
         let err = stderr(&out);
-        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        // Values clap parses (sizes, numbers) are usage errors, exit code 2; the rest 1.
+        let code = if args.contains(&"12MB") { 2 } else { 1 };
+        assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
         assert!(
             err.contains("error: ") && err.contains(expected),
             "{args:?}: expected '{expected}' in: {err}"
@@ -206,7 +208,8 @@ fn object_mode_reports_the_three_stacks() {
         "--inter",
         "99",
     ]);
-    assert_eq!(bad.status.code(), Some(1));
+    // A flag's value clap refuses is a usage error: exit code 2, as every clap program.
+    assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("--inter"), "{}", stderr(&bad));
 }
 

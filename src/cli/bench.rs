@@ -1,0 +1,142 @@
+//! `volslice bench`: the sweep's flags turned into a `BenchConfig`, a progress bar, and the
+//! rows as a table, JSON, CSV and plot.
+
+use super::write_text;
+use clap::Args;
+use std::path::PathBuf;
+use volslice::bench::{BenchConfig, Culling};
+use volslice::config::{Compositing, Drawing, RenderConfig};
+use volslice::scene::Mode;
+use volslice::slicing::Intermediate;
+use volslice::Error;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Volumes (files or synthetic:NAME:N); default synthetic:marschner-lobb:256.
+    volumes: Vec<String>,
+    /// Frames of the orbit (after one warm-up frame).
+    #[arg(long, default_value_t = 40)]
+    frames: u32,
+    /// Image side in pixels.
+    #[arg(long, default_value_t = 512)]
+    size: u32,
+    /// Modes, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "object,image"
+    )]
+    modes: Vec<Mode>,
+    /// Shares of the raw size for the blocks, in percent, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "100,47,14", value_parser = percent)]
+    budgets: Vec<f64>,
+    /// Block sides, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "16,32,64", value_parser = side)]
+    block_sizes: Vec<u32>,
+    /// Object-aligned mode's intermediate slices, comma-separated (auto or 0..15).
+    #[arg(long, value_delimiter = ',', default_value = "auto", value_parser = Intermediate::parse)]
+    inters: Vec<Intermediate>,
+    /// Culling, comma-separated: none (back to front), et (early termination), blocks (early
+    /// termination and whole blocks behind opaque pixels skipped).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "none,blocks")]
+    culling: Vec<Culling>,
+    /// Drawings, comma-separated: slices (one blended polygon per slice and block) or marched
+    /// (each block's slices composited in the fragment shader).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "slices,marched"
+    )]
+    drawing: Vec<Drawing>,
+    /// The accumulated opacity at which early termination stops a pixel.
+    #[arg(long, default_value_t = 0.99)]
+    early_termination: f32,
+    /// Skip the PSNR of frame 0 against the CPU reference (it costs seconds per volume).
+    #[arg(long)]
+    no_psnr: bool,
+    /// Write the rows as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Write the rows as CSV here.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Draw the rows as a PNG here: Figure 10's analog (block size against frame time and
+    /// resident bytes) and budget against frame time and PSNR.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Vulkan device by index or name substring.
+    #[arg(long)]
+    device: Option<String>,
+}
+
+fn percent(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(p) if p.is_finite() && p >= 0.0 => Ok(p / 100.0),
+        _ => Err(format!("'{text}': a percentage")),
+    }
+}
+
+fn side(text: &str) -> Result<u32, String> {
+    match text.trim().parse::<u32>() {
+        Ok(n) if n.is_power_of_two() && (8..=128).contains(&n) => Ok(n),
+        _ => Err(format!("'{text}': 8, 16, 32, 64 or 128")),
+    }
+}
+
+pub fn run(args: BenchArgs) -> Result<(), Error> {
+    // The threshold is checked as the renderer would, before the sweep starts.
+    RenderConfig {
+        compositing: Compositing::early(args.early_termination, true),
+        ..RenderConfig::default()
+    }
+    .validate(false)?;
+    let volumes = if args.volumes.is_empty() {
+        vec!["synthetic:marschner-lobb:256".to_string()]
+    } else {
+        args.volumes.clone()
+    };
+    let config = BenchConfig {
+        volumes,
+        modes: args.modes.clone(),
+        inters: args.inters.clone(),
+        cullings: args.culling.clone(),
+        drawings: args.drawing.clone(),
+        budgets: args.budgets.clone(),
+        block_sizes: args.block_sizes.clone(),
+        frames: args.frames.max(1),
+        size: args.size,
+        threshold: args.early_termination,
+        reference_step: (!args.no_psnr).then_some(0.5),
+        device: args.device.clone(),
+    };
+    if args.plot.is_some() {
+        volslice::plot::register_font()?;
+    }
+    let bar = indicatif::ProgressBar::new(volslice::bench::total_frames(&config));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {elapsed} {msg}")
+            .expect("a valid template"),
+    );
+    let rows = volslice::bench::run(&config, &|volume| {
+        bar.set_message(volume.to_string());
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    print!("{}", volslice::bench_rows::to_table(&rows));
+    if let Some(path) = &args.json {
+        write_text(
+            path,
+            &serde_json::to_string_pretty(&rows).expect("rows serialise"),
+        )?;
+    }
+    if let Some(path) = &args.csv {
+        write_text(path, &volslice::bench_rows::to_csv(&rows))?;
+    }
+    if let Some(path) = &args.plot {
+        volslice::plot::bench_figure(&rows, path)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,42 @@
+//! `volslice info`: what a volume holds (dims, type, spacing, extent, range, bytes, histogram).
+
+use super::VolumeArgs;
+use clap::Args;
+use volslice::units::format_bytes;
+use volslice::Error;
+
+#[derive(Args)]
+pub struct InfoArgs {
+    #[command(flatten)]
+    volume: VolumeArgs,
+}
+
+pub fn run(args: InfoArgs) -> Result<(), Error> {
+    let volume = args.volume.load(args.volume.required("info")?, None)?;
+    let [x, y, z] = volume.dims();
+    let [sx, sy, sz] = volume.spacing();
+    let (lo, hi) = volume.value_range();
+    println!("volume:   {}", volume.label());
+    println!(
+        "dims:     {x} × {y} × {z} ({} voxels)",
+        volume.voxel_count()
+    );
+    println!(
+        "type:     {} (held as {} bytes a voxel)",
+        volume.source_type(),
+        volume.data().bytes_per_voxel()
+    );
+    println!("spacing:  {sx} × {sy} × {sz}");
+    let [ex, ey, ez] = volume.extent();
+    println!("extent:   {ex} × {ey} × {ez}");
+    println!("range:    {lo} .. {hi}");
+    println!(
+        "bytes:    {} ({} B)",
+        format_bytes(volume.bytes()),
+        volume.bytes()
+    );
+    let hist = volume.histogram(10);
+    let bars: Vec<String> = hist.iter().map(|f| format!("{f:.3}")).collect();
+    println!("histogram (10 bins, min..max): {}", bars.join(" "));
+    Ok(())
+}

@@ -1,0 +1,292 @@
+//! The `volslice` command line: one file per command, the flags every command shares, and the
+//! typed parsers clap calls; errors print as one line naming the file and the reason. Composes
+//! the library; owns no rendering logic.
+
+mod bench;
+mod block;
+mod figures;
+mod info;
+mod overrides;
+mod render;
+mod view;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use volslice::config::Units;
+use volslice::render::report::ResidencyReport;
+use volslice::render::SliceRenderer;
+use volslice::units::{format_bytes, parse_bytes};
+use volslice::vk::{Gpu, GpuDesc};
+use volslice::volume::{self, RawLayout, ScalarType, Volume};
+use volslice::Error;
+
+/// The demo's embedded volume and transfer function.
+pub const DEMO_VOLUME: &str = "synthetic:shepp-logan:128";
+pub const DEMO_TF: &str = "phantom";
+/// The device-memory budget when neither the flag nor the scene gives one.
+pub const DEFAULT_BUDGET: u64 = 1 << 30;
+
+#[derive(Parser)]
+#[command(
+    name = "volslice",
+    version,
+    about = "Slice-based direct volume rendering on Vulkan under a strict device-memory budget.",
+    long_about = "Slice-based direct volume rendering on Vulkan (after Yamazaki, Kase & Ikeuchi) under a strict, measured device-memory budget.\n\nSet VOLSLICE_VALIDATION=1 to run with the Vulkan validation layer; RUST_LOG=info for more detail."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a volume (file or synthetic:NAME:N) or a scene file to a PNG.
+    Render(Box<render::RenderArgs>),
+    /// Render the embedded Shepp–Logan phantom to demo.png and print the residency table.
+    Demo(render::DemoArgs),
+    /// Describe a volume: dims, type, spacing, value range, histogram, bytes.
+    Info(info::InfoArgs),
+    /// Open the windowed viewer (the embedded phantom without a volume). Controls: left-drag
+    /// orbit, wheel or right-drag zoom, middle-drag pan, 1/2 object/image-aligned, I intermediate
+    /// slices, S shading, L + drag the light, T TF presets, [ ] halve/double the budget, R reset,
+    /// P screenshot, Esc/Q quit.
+    View(Box<view::ViewArgs>),
+    /// Benchmark the renderer on the bench scene (512×512, 30°, an orbit of 40 frames about +y,
+    /// TF ramp, step 1): per volume × mode × budget × block size, frame times (median, min, max),
+    /// slices, fragments and their share of the device's ceiling, residency, and PSNR of frame 0
+    /// against the CPU reference.
+    Bench(bench::BenchArgs),
+    /// Plan adaptive 2^{3N} blocking without a device and print the analog of the paper's
+    /// Table 1 (bytes original, lossless, at the budget, lossless 2^{2N}; RMS error; blocks per
+    /// level; planner time). Sizes are data bytes (texels × bytes per voxel); `render` plans
+    /// what the device charges.
+    Block(block::BlockArgs),
+    /// The paper's Figure 11: the same volume unshaded (left) and shaded (right).
+    Figure11(figures::Figure11Args),
+    /// The paper's Figure 4 experiment: object-aligned slices without (left) and with (right)
+    /// intermediate slices, side by side, with each one's PSNR against the CPU reference.
+    Figure4(figures::Figure4Args),
+}
+
+impl Cli {
+    pub fn run(self) -> Result<(), Error> {
+        match self.command {
+            Command::Render(args) => render::run_render(*args),
+            Command::Demo(args) => render::run_demo(args),
+            Command::Info(args) => info::run(args),
+            Command::View(args) => view::run(*args),
+            Command::Figure4(args) => figures::run_figure4(args),
+            Command::Figure11(args) => figures::run_figure11(args),
+            Command::Block(args) => block::run(args),
+            Command::Bench(args) => bench::run(args),
+        }
+    }
+}
+
+/// Which volume, and how to read a raw file.
+#[derive(Args, Clone, Default)]
+pub struct VolumeArgs {
+    /// A .nrrd/.nhdr file, a raw file (with --dims and --type), or synthetic:NAME:N
+    /// (marschner-lobb, sphere, shepp-logan).
+    pub volume: Option<String>,
+    /// Raw files: sizes X,Y,Z (x fastest).
+    #[arg(long, value_parser = triple::<usize>)]
+    pub dims: Option<[usize; 3]>,
+    /// Raw files: voxel type u8|u16|i16|f32 (also i8, u32, i32, f64).
+    #[arg(long = "type", value_parser = scalar_type)]
+    pub scalar_type: Option<ScalarType>,
+    /// Voxel spacing SX,SY,SZ (overrides the file's and the scene's).
+    #[arg(long, value_parser = triple::<f64>)]
+    pub spacing: Option<[f64; 3]>,
+    /// Raw files: the data is big-endian.
+    #[arg(long)]
+    pub big_endian: bool,
+}
+
+impl VolumeArgs {
+    /// Loads `spec` (the positional volume or the scene's), with the flag's spacing or else the
+    /// scene's `spacing` applied.
+    pub fn load(&self, spec: &str, scene_spacing: Option<[f64; 3]>) -> Result<Volume, Error> {
+        let layout = RawLayout {
+            dims: self.dims,
+            scalar_type: self.scalar_type,
+            spacing: self.spacing,
+            big_endian: self.big_endian,
+        };
+        let mut volume = volume::load(spec, &layout)?;
+        if let Some(s) = self.spacing.or(scene_spacing) {
+            volume.set_spacing(s)?;
+        }
+        Ok(volume)
+    }
+
+    /// The positional volume, which this command needs.
+    pub fn required(&self, command: &str) -> Result<&str, Error> {
+        self.volume
+            .as_deref()
+            .ok_or_else(|| Error::Scene(format!("{command} needs a VOLUME")))
+    }
+}
+
+/// Which device, under which budget.
+#[derive(Args, Clone, Default)]
+pub struct DeviceArgs {
+    /// Device-memory budget, e.g. 256MiB (B, KiB, MiB, GiB). Default: the scene's, else 1GiB.
+    #[arg(long, value_parser = parse_bytes)]
+    pub budget: Option<u64>,
+    /// Vulkan device by index or name substring (default: discrete > integrated > virtual > CPU).
+    #[arg(long)]
+    pub device: Option<String>,
+}
+
+impl DeviceArgs {
+    pub fn budget(&self, scene_budget: Option<u64>) -> u64 {
+        self.budget.or(scene_budget).unwrap_or(DEFAULT_BUDGET)
+    }
+
+    /// Opens the device under the budget and says which it is.
+    pub fn open(&self, scene_budget: Option<u64>) -> Result<Arc<Gpu>, Error> {
+        let budget = self.budget(scene_budget);
+        let gpu = Gpu::new(&GpuDesc::new(budget, self.device.clone()))?;
+        let info = gpu.info();
+        eprintln!(
+            "device {}: {} ({}, Vulkan {}), budget {}",
+            info.index,
+            info.name,
+            info.device_type,
+            info.api_version,
+            format_bytes(budget)
+        );
+        Ok(gpu)
+    }
+}
+
+/// 3D blocks or the paper's 2^{2N} tiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
+pub enum Blocking {
+    /// 3D blocks (both modes).
+    #[default]
+    #[value(name = "3n")]
+    Blocks3n,
+    /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut
+    /// into tiles with levels of their own.
+    #[value(name = "2n")]
+    Tiles2n,
+}
+
+/// What the volume is held in on the device.
+#[derive(Args, Clone, Default)]
+pub struct UnitsArgs {
+    /// Block side in voxels for adaptive 2^{3N} blocking: 8, 16, 32 (default), 64 or 128; 0
+    /// keeps the volume as one block.
+    #[arg(long, default_value_t = 32, value_parser = block_side)]
+    pub block_size: u32,
+    #[arg(long, value_enum, default_value_t = Blocking::Blocks3n)]
+    pub blocking: Blocking,
+}
+
+impl UnitsArgs {
+    pub fn units(&self) -> Result<Units, Error> {
+        let log2 = (self.block_size > 0).then(|| self.block_size.trailing_zeros());
+        match (log2, self.blocking) {
+            (None, Blocking::Blocks3n) => Ok(Units::Whole),
+            (None, Blocking::Tiles2n) => Err(Error::Scene(
+                "--blocking 2n needs a block size (not --block-size 0)".into(),
+            )),
+            (Some(log2), Blocking::Blocks3n) => Ok(Units::blocks(log2)),
+            (Some(log2), Blocking::Tiles2n) => Ok(Units::Tiles2n {
+                log2,
+                decimate: true,
+            }),
+        }
+    }
+}
+
+/// Parses `X,Y,Z`.
+pub fn triple<T: std::str::FromStr>(text: &str) -> Result<[T; 3], String> {
+    let parts: Vec<T> = text
+        .split(',')
+        .map(|p| p.trim().parse::<T>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected three comma-separated numbers"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected three comma-separated numbers"))
+}
+
+/// Parses `LO,HI`.
+pub fn pair(text: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected LO,HI"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected LO,HI"))
+}
+
+/// Parses `WxH`.
+pub fn image_size(text: &str) -> Result<[u32; 2], String> {
+    let parts: Vec<u32> = text
+        .split(['x', 'X'])
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected WxH"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected WxH"))
+}
+
+fn scalar_type(text: &str) -> Result<ScalarType, String> {
+    ScalarType::from_cli(text)
+        .ok_or_else(|| format!("'{text}': one of u8, i8, u16, i16, u32, i32, f32, f64"))
+}
+
+/// A block side: 0 (no blocking) or a power of two in 8..=128.
+pub fn block_side(text: &str) -> Result<u32, String> {
+    match text.parse::<u32>() {
+        Ok(n) if n == 0 || (n.is_power_of_two() && (8..=128).contains(&n)) => Ok(n),
+        _ => Err(format!("'{text}': 8, 16, 32, 64, 128 or 0 (no blocking)")),
+    }
+}
+
+pub fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), Error> {
+    image.save(path).map_err(|e| Error::Output {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })
+}
+
+pub fn write_text(path: &Path, text: &str) -> Result<(), Error> {
+    std::fs::write(path, text).map_err(|e| Error::Output {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })
+}
+
+/// Prints the residency table to stderr and, if asked, writes it as JSON.
+pub fn write_report(
+    gpu: &Gpu,
+    renderer: Option<&SliceRenderer>,
+    path: Option<&PathBuf>,
+) -> Result<(), Error> {
+    let mut report = ResidencyReport::collect(gpu);
+    report.blocks = renderer.map(SliceRenderer::block_summary);
+    eprint!("{}", report.table());
+    match path {
+        Some(path) => write_text(path, &report.to_json()),
+        None => Ok(()),
+    }
+}
+
+pub fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}

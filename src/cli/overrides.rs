@@ -1,0 +1,174 @@
+//! `SceneOverrides`: the flags that override a scene file's fields, shared by `render` and
+//! `view` and applied to a `Scene` in one place.
+
+use super::{image_size, pair, triple};
+use clap::{Args, ValueEnum};
+use volslice::scene::{parse_tf, CameraSpec, Mode, Scene};
+use volslice::slicing::Intermediate;
+use volslice::Error;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+/// Every field of the scene a flag can set; each flag overrides its field.
+#[derive(Args, Clone, Default)]
+pub struct SceneOverrides {
+    /// Transfer function: a preset (ramp, grayscale, phantom, ct-bone, mri, band) or
+    /// {"points": [[v,r,g,b,a], …]}.
+    #[arg(long)]
+    pub tf: Option<String>,
+    /// Value range LO,HI that maps to 0..1 (default: the data's min..max).
+    #[arg(long, value_parser = pair)]
+    pub range: Option<[f64; 2]>,
+    /// Camera eye X,Y,Z (default: an orbit view framing the volume).
+    #[arg(long, value_parser = triple::<f64>)]
+    pub eye: Option<[f64; 3]>,
+    /// Camera target X,Y,Z (default 0,0,0).
+    #[arg(long, value_parser = triple::<f64>)]
+    pub target: Option<[f64; 3]>,
+    /// Camera up X,Y,Z (default 0,0,1).
+    #[arg(long, value_parser = triple::<f64>)]
+    pub up: Option<[f64; 3]>,
+    /// Vertical field of view in degrees (default 30).
+    #[arg(long)]
+    pub fov: Option<f64>,
+    /// Image (or window) size WxH (default 512x512).
+    #[arg(long, value_parser = image_size)]
+    pub size: Option<[u32; 2]>,
+    /// Background R,G,B in 0..1 (default black).
+    #[arg(long, value_parser = triple::<f64>)]
+    pub background: Option<[f64; 3]>,
+    /// Distance between slices in units of the smallest voxel spacing (default 1).
+    #[arg(long)]
+    pub step: Option<f64>,
+    /// Slicing mode: image (image-aligned planes through a 3D image) or object (three stacks of
+    /// 2D slices, the one most facing the viewer drawn).
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// Object-aligned mode: intermediate slices between stored slices, auto or 0..=15
+    /// (auto: about one slice per pixel footprint; 0: none).
+    #[arg(long, value_parser = Intermediate::parse)]
+    pub inter: Option<Intermediate>,
+    /// Gradient shading (§5.2): on or off (default: the scene's, else off).
+    #[arg(long, value_enum)]
+    pub shading: Option<OnOff>,
+    /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
+    #[arg(long, value_parser = triple::<f64>)]
+    pub light: Option<[f64; 3]>,
+}
+
+impl SceneOverrides {
+    /// Sets every field a flag names, then checks the scene as a whole.
+    pub fn apply(&self, scene: &mut Scene) -> Result<(), Error> {
+        if let Some(tf) = &self.tf {
+            scene.tf = parse_tf(tf).map_err(|e| Error::Scene(format!("--tf {e}")))?;
+        }
+        if self.range.is_some() {
+            scene.range = self.range;
+        }
+        self.apply_camera(scene)?;
+        if let Some(size) = self.size {
+            scene.image = size;
+        }
+        if let Some(background) = self.background {
+            scene.background = background;
+        }
+        if let Some(step) = self.step {
+            scene.step_voxels = step;
+        }
+        if let Some(mode) = self.mode {
+            scene.mode = mode;
+        }
+        if let Some(inter) = self.inter {
+            scene.inter = inter;
+        }
+        match self.shading {
+            None => {}
+            Some(OnOff::On) => scene.shading = Some(scene.shading.unwrap_or_default()),
+            Some(OnOff::Off) => scene.shading = None,
+        }
+        if let Some(light) = self.light {
+            let mut shading = scene.shading.unwrap_or_default();
+            shading.light_dir = Some(light);
+            scene.shading = Some(shading);
+        }
+        scene.validate().map_err(Error::Scene)
+    }
+
+    /// Any camera flag sets the scene's camera; the others keep the scene's (or the defaults).
+    fn apply_camera(&self, scene: &mut Scene) -> Result<(), Error> {
+        if self.eye.is_none() && self.target.is_none() && self.up.is_none() && self.fov.is_none() {
+            return Ok(());
+        }
+        let base = scene.camera.clone();
+        let eye = match (self.eye, &base) {
+            (Some(e), _) => e,
+            (None, Some(c)) => c.eye,
+            (None, None) => {
+                return Err(Error::Scene(
+                    "--target/--up/--fov need --eye (or a scene camera)".into(),
+                ))
+            }
+        };
+        scene.camera = Some(CameraSpec {
+            eye,
+            target: self
+                .target
+                .or(base.as_ref().map(|c| c.target))
+                .unwrap_or([0.0; 3]),
+            up: self
+                .up
+                .or(base.as_ref().map(|c| c.up))
+                .unwrap_or([0.0, 0.0, 1.0]),
+            fov_y_deg: self
+                .fov
+                .or(base.as_ref().map(|c| c.fov_y_deg))
+                .unwrap_or(30.0),
+        });
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_override_only_their_fields() {
+        let mut scene = Scene {
+            step_voxels: 0.5,
+            camera: Some(CameraSpec {
+                eye: [0.0, -3.0, 0.0],
+                target: [0.0; 3],
+                up: [0.0, 0.0, 1.0],
+                fov_y_deg: 20.0,
+            }),
+            ..Scene::default()
+        };
+        let flags = SceneOverrides {
+            fov: Some(40.0),
+            mode: Some(Mode::ObjectAligned),
+            shading: Some(OnOff::On),
+            ..SceneOverrides::default()
+        };
+        flags.apply(&mut scene).unwrap();
+        let camera = scene.camera.unwrap();
+        assert_eq!((camera.eye, camera.fov_y_deg), ([0.0, -3.0, 0.0], 40.0));
+        assert_eq!(scene.mode, Mode::ObjectAligned);
+        assert_eq!(scene.step_voxels, 0.5);
+        assert!(scene.shading.is_some());
+    }
+
+    #[test]
+    fn a_camera_flag_without_an_eye_is_refused() {
+        let flags = SceneOverrides {
+            up: Some([0.0, 1.0, 0.0]),
+            ..SceneOverrides::default()
+        };
+        let err = flags.apply(&mut Scene::default()).unwrap_err();
+        assert!(err.to_string().contains("need --eye"), "{err}");
+    }
+}

@@ -1,0 +1,218 @@
+//! `volslice render` and `volslice demo`: one frame to a PNG, then optionally an orbit of
+//! frames for timing, and the residency report.
+
+use super::overrides::SceneOverrides;
+use super::{
+    median, write_png, write_report, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME,
+};
+use clap::Args;
+use std::path::PathBuf;
+use volslice::config::{Compositing, Drawing, RenderConfig, Units};
+use volslice::render::{FrameStats, SliceRenderer};
+use volslice::scene::{parse_tf, Scene, View};
+use volslice::volume::{self, RawLayout, Volume};
+use volslice::Error;
+
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    volume: VolumeArgs,
+    /// A scene file (JSON, see README); flags override its fields.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Output PNG.
+    #[arg(short, long, default_value = "render.png")]
+    output: PathBuf,
+    #[command(flatten)]
+    overrides: SceneOverrides,
+    /// Render N frames on an orbit about the camera's up axis and print the median frame time.
+    #[arg(long)]
+    frames: Option<u32>,
+    /// Early termination at this accumulated opacity (e.g. 0.99): front-to-back compositing
+    /// with a depth mask, so slices behind opaque pixels are not shaded, and whole blocks behind
+    /// them are skipped.
+    #[arg(long)]
+    early_termination: Option<f32>,
+    /// With --early-termination: draw every block, even those behind opaque pixels (2^{2N}
+    /// tiles always do).
+    #[arg(long)]
+    no_occlusion_culling: bool,
+    /// marched (each block's slices composited in the fragment shader: the same planes, one
+    /// fragment per pixel and block) or slices (one blended polygon per slice and block, the
+    /// paper's way). Default: marched, but slices over 2^{2N} tiles.
+    #[arg(long, value_enum)]
+    drawing: Option<Drawing>,
+    #[command(flatten)]
+    device: DeviceArgs,
+    #[command(flatten)]
+    units: UnitsArgs,
+    /// Write the residency report as JSON here (a table always goes to stderr).
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct DemoArgs {
+    /// Output PNG.
+    #[arg(short, long, default_value = "demo.png")]
+    output: PathBuf,
+    /// Render N frames on an orbit and print the median frame time.
+    #[arg(long)]
+    frames: Option<u32>,
+    #[command(flatten)]
+    device: DeviceArgs,
+    #[command(flatten)]
+    units: UnitsArgs,
+    /// Write the residency report as JSON here (a table always goes to stderr).
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+pub fn run_render(args: RenderArgs) -> Result<(), Error> {
+    let mut scene = match &args.scene {
+        Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
+        None => Scene::default(),
+    };
+    if let Some(v) = &args.volume.volume {
+        scene.volume = Some(v.clone());
+    }
+    args.overrides.apply(&mut scene)?;
+    let spec = scene.volume.clone().ok_or_else(|| {
+        Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
+    })?;
+    let volume = args.volume.load(&spec, scene.spacing)?;
+    let units = args.units.units()?;
+    let tiles = matches!(units, Units::Tiles2n { .. });
+    let config = RenderConfig {
+        mode: scene.mode,
+        units,
+        drawing: args.drawing.unwrap_or(RenderConfig::default_drawing(units)),
+        // 2^{2N} tiles have no block culling: there early termination goes without it.
+        compositing: match args.early_termination {
+            Some(t) => Compositing::early(t, !args.no_occlusion_culling && !tiles),
+            None => Compositing::BackToFront,
+        },
+        ..RenderConfig::default()
+    };
+    let job = RenderJob {
+        device: &args.device,
+        output: &args.output,
+        frames: args.frames,
+        report: args.report.as_ref(),
+    };
+    job.run(&scene, &volume, config)
+}
+
+pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
+    let scene = Scene {
+        volume: Some(DEMO_VOLUME.into()),
+        tf: parse_tf(DEMO_TF).map_err(Error::Scene)?,
+        step_voxels: 0.5,
+        ..Scene::default()
+    };
+    let volume = volume::load(DEMO_VOLUME, &RawLayout::default())?;
+    let config = RenderConfig {
+        units: args.units.units()?,
+        ..RenderConfig::default()
+    };
+    let job = RenderJob {
+        device: &args.device,
+        output: &args.output,
+        frames: args.frames,
+        report: args.report.as_ref(),
+    };
+    job.run(&scene, &volume, config)
+}
+
+/// Where a render goes and what it measures.
+struct RenderJob<'a> {
+    device: &'a DeviceArgs,
+    output: &'a PathBuf,
+    frames: Option<u32>,
+    report: Option<&'a PathBuf>,
+}
+
+impl RenderJob<'_> {
+    /// Renders the scene once to the output, then the orbit's frames for timing.
+    fn run(&self, scene: &Scene, volume: &Volume, config: RenderConfig) -> Result<(), Error> {
+        let gpu = self.device.open(scene.budget)?;
+        let view = scene.view(volume);
+        let mut renderer = SliceRenderer::new(&gpu, volume, &view, config)?;
+        let stats = renderer.render(&view)?;
+        write_png(&renderer.read_back(view.background)?, self.output)?;
+        let output = self.output.display();
+        match stats.axis {
+            Some(axis) => eprintln!(
+                "wrote {output} ({} slices from the {} stack, {} per stored slice)",
+                stats.slices,
+                ["x", "y", "z"][axis],
+                stats.subdivision
+            ),
+            None => eprintln!("wrote {output} ({} slices)", stats.slices),
+        }
+        if let Some(n) = self.frames.filter(|&n| n > 0) {
+            let frames = orbit(&mut renderer, &view, n)?;
+            println!("{}", frames.summary(scene.image, n, config.cull_blocks()));
+        }
+        write_report(&gpu, Some(&renderer), self.report)
+    }
+}
+
+/// Per-frame figures of an orbit.
+#[derive(Default)]
+struct OrbitFrames {
+    gpu_ms: Vec<f64>,
+    wall_ms: Vec<f64>,
+    cpu_ms: Vec<f64>,
+    fragments: Vec<f64>,
+    shaded: Vec<f64>,
+    occluded: Vec<f64>,
+}
+
+impl OrbitFrames {
+    fn push(&mut self, stats: &FrameStats) {
+        self.gpu_ms.extend(stats.gpu_ms);
+        self.wall_ms.push(stats.wall_ms);
+        self.cpu_ms.push(stats.cpu_ms);
+        self.fragments.extend(stats.fragments.map(|f| f as f64));
+        self.shaded.extend(stats.fragments_shaded.map(|f| f as f64));
+        self.occluded.push(stats.blocks_occluded as f64);
+    }
+
+    /// One line of medians.
+    fn summary(mut self, [w, h]: [u32; 2], n: u32, culling: bool) -> String {
+        let mut line = format!(
+            "frames {n} at {w}x{h}: median wall {:.2} ms, median cpu (slicing + recording) {:.3} ms",
+            median(&mut self.wall_ms),
+            median(&mut self.cpu_ms)
+        );
+        if !self.gpu_ms.is_empty() {
+            line += &format!(
+                ", median gpu {:.2} ms (timestamps)",
+                median(&mut self.gpu_ms)
+            );
+        }
+        if !self.fragments.is_empty() {
+            line += &format!(", median {:.0} fragments", median(&mut self.fragments));
+        }
+        if !self.shaded.is_empty() {
+            line += &format!(" ({:.0} shaded)", median(&mut self.shaded));
+        }
+        if culling {
+            line += &format!(", median {:.0} blocks occluded", median(&mut self.occluded));
+        }
+        line
+    }
+}
+
+/// Draws `n` frames on an orbit about the camera's up axis.
+fn orbit(renderer: &mut SliceRenderer, view: &View, n: u32) -> Result<OrbitFrames, Error> {
+    let mut frames = OrbitFrames::default();
+    let up = view.camera.basis().up;
+    for k in 0..n {
+        let mut frame_view = view.clone();
+        frame_view.camera = view.camera.orbited(up, k as f64 * 360.0 / n as f64);
+        frames.push(&renderer.render(&frame_view)?);
+    }
+    Ok(frames)
+}

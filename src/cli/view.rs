@@ -1,0 +1,91 @@
+//! `volslice view`: the windowed viewer on a volume or scene, with the same scene flags as
+//! `render`.
+
+use super::overrides::SceneOverrides;
+use super::{DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME};
+use clap::Args;
+use std::path::PathBuf;
+use volslice::config::RenderConfig;
+use volslice::scene::{parse_tf, Scene};
+use volslice::viewer::{self, ViewerConfig};
+use volslice::Error;
+
+#[derive(Args)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    volume: VolumeArgs,
+    /// A scene file (JSON); flags override its fields.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    #[command(flatten)]
+    overrides: SceneOverrides,
+    /// Drive the viewer from a file, one command a line: orbit DX DY, zoom F, mode object|image,
+    /// inter auto|N, shading on|off, budget SIZE, resize W H, wait N, screenshot PATH, quit.
+    #[arg(long)]
+    script: Option<PathBuf>,
+    /// While dragging, lower the sampling to hold this frame rate (full quality at rest).
+    #[arg(long, default_value_t = 15.0)]
+    target_fps: f64,
+    #[command(flatten)]
+    device: DeviceArgs,
+    #[command(flatten)]
+    units: UnitsArgs,
+}
+
+pub fn run(args: ViewArgs) -> Result<(), Error> {
+    let mut scene = match &args.scene {
+        Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
+        None => Scene {
+            tf: parse_tf(DEMO_TF).map_err(Error::Scene)?,
+            ..Scene::default()
+        },
+    };
+    if let Some(v) = &args.volume.volume {
+        scene.volume = Some(v.clone());
+    }
+    args.overrides.apply(&mut scene)?;
+    let spec = scene
+        .volume
+        .clone()
+        .unwrap_or_else(|| DEMO_VOLUME.to_string());
+    let script = match &args.script {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| Error::Scene(format!("{}: {e}", path.display())))?;
+            Some(viewer::parse_script(&text, path)?)
+        }
+        None => None,
+    };
+    let volume = args.volume.load(&spec, scene.spacing)?;
+    let view = scene.view(&volume);
+    let units = args.units.units()?;
+    let render = RenderConfig {
+        mode: scene.mode,
+        units,
+        drawing: RenderConfig::default_drawing(units),
+        ..RenderConfig::default()
+    };
+    render.validate(view.shading.enabled)?;
+    let summary = viewer::run(ViewerConfig {
+        volume,
+        volume_spec: spec,
+        view,
+        render,
+        budget: args.device.budget(scene.budget),
+        device: args.device.device.clone(),
+        validation: std::env::var("VOLSLICE_VALIDATION").is_ok_and(|v| v == "1"),
+        script,
+        target_fps: args.target_fps,
+    })?;
+    println!(
+        "viewer: {} frames, median frame {:.2} ms at rest, {:.2} ms over {} frames while dragging, peak {} of budget {}, {} budget violations",
+        summary.frames,
+        summary.median_frame_ms,
+        summary.median_drag_ms,
+        summary.drag_frames,
+        summary.peak,
+        summary.budget,
+        summary.budget_violations
+    );
+    Ok(())
+}
