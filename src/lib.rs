@@ -7,6 +7,7 @@ pub mod bench;
 pub mod bench_rows;
 pub mod blocking;
 pub mod camera;
+pub mod classify;
 pub mod config;
 pub mod error;
 pub mod gradient;
@@ -23,5 +24,6 @@ pub mod viewer;
 #[allow(unsafe_code)]
 pub mod vk;
 pub mod volume;
+pub mod voxel_frame;
 
 pub use error::Error;

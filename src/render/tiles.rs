@@ -4,12 +4,20 @@
 //! differ in resolution) and mixes them (eq. 8). Planning, residency and per-frame geometry; the
 //! CPU side lives in `blocking` (`TileSet`, `tile_errors`, `tile_ranges`, `tile_texel`).
 
-use super::{
-    fixed_costs, slicing, upload_jobs, Encoding, Error, FixedImages, Frame, Gpu, GpuError,
-    GpuImage, ImageDesc, Level, Plan, SliceVertex, View, Volume, VERTEX_BYTES, VERTICES_PER_QUAD,
-};
+use super::encoding::Encoding;
+use super::geometry::{DrawList, VERTICES_PER_QUAD};
+use super::images::{FixedImages, VERTEX_BYTES};
+use super::plan::fixed_costs;
+use super::upload::upload_jobs;
 use crate::blocking::{self, TileSet};
+use crate::blocking::{Level, Plan};
+use crate::error::Error;
 use crate::residency::Category;
+use crate::scene::View;
+use crate::slicing;
+use crate::vk::{Frame, Gpu, GpuError, GpuImage, ImageDesc};
+use crate::volume::Volume;
+use crate::voxel_frame::VoxelFrame;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -302,7 +310,7 @@ impl Tiles {
         let allowed = gpu
             .info()
             .max_memory_allocation_count
-            .saturating_sub(super::ALLOCATION_RESERVE) as usize;
+            .saturating_sub(super::plan::ALLOCATION_RESERVE) as usize;
         if wanted.len() > allowed {
             return Err(GpuError::Unsupported(format!(
                 "2^{{2N}} blocking needs {} tile images and {} allows {allowed} allocations: use a larger --block-size",
@@ -501,29 +509,27 @@ impl Tiles {
     /// The frame's quads for stack `axis` with `k` slices per stored slice: per column (back to
     /// front), far to near; appends vertices to `out` and (set, first, count) draws to `draws`,
     /// merging consecutive quads that share a set. Returns the number of quads.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn geometry(
         &self,
         axis: usize,
         k: u32,
-        spacing: [f64; 3],
-        extent: [f64; 3],
+        voxels: &VoxelFrame,
         eye: DVec3,
         forward: DVec3,
-        out: &mut Vec<SliceVertex>,
-        draws: &mut Vec<(usize, u32, u32)>,
+        list: &mut DrawList,
     ) -> usize {
+        let (spacing, extent) = (voxels.spacing, voxels.extent);
+        let (out, draws) = (&mut list.vertices, &mut list.draws);
         let set = &self.sets[axis];
         let plane = &set.plane;
         let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
-        let eye_index = |a: usize| (eye[a] + extent[a] / 2.0) / spacing[a] - 0.5;
         let mut columns: Vec<usize> = (0..plane.len()).collect();
-        blocking::back_to_front(plane, &mut columns, [eye_index(u), eye_index(v), 0.0]);
+        let eye_index = voxels.index_of(eye);
+        blocking::back_to_front(plane, &mut columns, [eye_index[u], eye_index[v], 0.0]);
         let direction = if forward[axis] >= 0.0 { 1.0 } else { -1.0 };
         let count = (set.layers - 1) * k as usize + 1;
         let mut positions: Vec<usize> = (0..count).collect();
-        let coordinate =
-            |n: usize| (n as f64 / k as f64 + 0.5) * spacing[axis] - extent[axis] / 2.0;
+        let coordinate = |n: usize| voxels.world(axis, n as f64 / k as f64);
         positions.sort_by(|&a, &b| {
             ((coordinate(b) - eye[axis]) * direction)
                 .total_cmp(&((coordinate(a) - eye[axis]) * direction))
@@ -547,8 +553,8 @@ impl Tiles {
                 let tex = |g: usize, p: DVec3| -> [f32; 2] {
                     let step = plane.step(self.groups[g].level) as f64;
                     let [w, h] = set.extent(column, self.groups[g].level);
-                    let lu = ((p[u] + extent[u] / 2.0) / spacing[u] - 0.5 - o[0] as f64) / step;
-                    let lv = ((p[v] + extent[v] / 2.0) / spacing[v] - 0.5 - o[1] as f64) / step;
+                    let lu = (voxels.index(u, p[u]) - o[0] as f64) / step;
+                    let lv = (voxels.index(v, p[v]) - o[1] as f64) / step;
                     [
                         ((lu + 0.5) / w as f64) as f32,
                         ((lv + 0.5) / h as f64) as f32,

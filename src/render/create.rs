@@ -1,0 +1,339 @@
+//! Building a renderer: the layout it is made for, the plan under the GPU's budget (known
+//! before anything is allocated), then every resource, or none.
+
+use super::encoding::{choose_encoding, choose_target_format};
+use super::images::{
+    lighting_desc, mask_readback_desc, vertex_buffer_desc, FixedImages, DEPTH_FORMAT,
+};
+use super::plan::{vertex_capacity, PlanRequest, ALLOCATION_RESERVE};
+use super::{
+    tiles, upload, Compositing, EarlyPass, Layout, RenderConfig, Scratch, SliceRenderer, Units,
+};
+use crate::blocking::{self, BlockGrid, Plan};
+use crate::classify::{Analysis, Classification};
+use crate::error::Error;
+use crate::residency::Category;
+use crate::scene::{Mode, View};
+use crate::transfer::LUT_ENTRIES;
+use crate::vk::{
+    Format, Frame, Gpu, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, SlicePipeline, SliceShader,
+};
+use crate::volume::Volume;
+use crate::voxel_frame::VoxelFrame;
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// What one attempt at building a renderer gave.
+enum Built {
+    Renderer(Box<SliceRenderer>),
+    /// The plan needs more block images than the device allows allocations.
+    TooManyImages {
+        larger: Units,
+    },
+}
+
+/// The plan and what it was made from.
+struct Planned {
+    plan: Plan,
+    analysis: Analysis,
+    classes: Classification,
+    tiles: Option<tiles::Tiles>,
+    image_costs: HashMap<(super::Role, [usize; 3]), u64>,
+    planner_ms: f64,
+}
+
+impl SliceRenderer {
+    /// Plans the blocks under the GPU's budget and makes every resource the scene needs, or
+    /// none: a budget that cannot hold the coarsest plan is an error naming its minimum, known
+    /// before anything is allocated. An impossible configuration is an error before that.
+    pub fn new(
+        gpu: &Arc<Gpu>,
+        volume: &Volume,
+        view: &View,
+        config: RenderConfig,
+    ) -> Result<SliceRenderer, Error> {
+        config.validate(view.shading.enabled)?;
+        // Dedicated allocations are capped by the device (4096 on many GPUs): a plan that needs
+        // more block images moves to the next block size, before anything is allocated.
+        let mut config = config;
+        loop {
+            match Self::with_config(gpu, volume, view, config)? {
+                Built::Renderer(r) => return Ok(*r),
+                Built::TooManyImages { larger } => config.units = larger,
+            }
+        }
+    }
+
+    fn with_config(
+        gpu: &Arc<Gpu>,
+        volume: &Volume,
+        view: &View,
+        config: RenderConfig,
+    ) -> Result<Built, Error> {
+        let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
+        let layout = Layout {
+            config,
+            order: config.compositing.order(),
+            march_stop: config.marched().then(|| match config.compositing {
+                Compositing::BackToFront => 2.0,
+                Compositing::FrontToBack { early } => early.map_or(1.0, |e| e.threshold),
+            }),
+            encoding: choose_encoding(gpu, volume)?,
+            target_bytes_per_pixel,
+            voxels: VoxelFrame::new(volume.dims(), volume.spacing()),
+            size: [view.camera.width, view.camera.height],
+            shaded: view.shading.enabled,
+            gradient_range: view.range,
+        };
+        let images = layout.fixed_images(target_format);
+        let planned = plan_for(gpu, &layout, volume, view, &images)?;
+        if let Some(larger) = too_many_images(gpu, &layout, &planned.plan) {
+            return Ok(Built::TooManyImages { larger });
+        }
+        let plan = &planned.plan;
+        log::info!(
+            "plan: {} blocks, per level {:?}, {} empty, {} bytes of blocks, {:.0} ms",
+            plan.grid.len(),
+            plan.per_level,
+            plan.empty,
+            plan.block_bytes,
+            planned.planner_ms
+        );
+        let renderer = Self::allocate(gpu, layout, images, planned, volume, view)?;
+        Ok(Built::Renderer(Box::new(renderer)))
+    }
+
+    /// Makes every resource of the plan and uploads the blocks; on an error everything made so
+    /// far is dropped.
+    fn allocate(
+        gpu: &Arc<Gpu>,
+        layout: Layout,
+        images: FixedImages,
+        planned: Planned,
+        volume: &Volume,
+        view: &View,
+    ) -> Result<SliceRenderer, Error> {
+        let target = gpu.create_image(images.target.clone())?;
+        let depth = images
+            .depth
+            .clone()
+            .map(|d| gpu.create_image(d))
+            .transpose()?;
+        let lut = gpu.create_image(images.lut.clone())?;
+        let capacity = match &planned.tiles {
+            Some(t) => t.vertex_capacity(layout.config.max_geometry_bytes),
+            None => vertex_capacity(
+                &planned.plan.grid,
+                &planned.classes.empty,
+                &layout,
+                view.step_voxels * layout.voxels.min_spacing(),
+            ),
+        };
+        let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
+        let mut frame = Frame::new(gpu)?;
+        upload::upload_lut(gpu, &mut frame, &lut, view)?;
+        let lighting = match layout.shaded {
+            true => Some(gpu.create_buffer(lighting_desc())?),
+            false => None,
+        };
+        let shader = layout.shader(planned.tiles.is_some());
+        let pipeline = SlicePipeline::new(
+            gpu,
+            &target,
+            depth.as_ref(),
+            shader,
+            layout.shaded,
+            layout.order,
+        )?;
+        let early = early_pass(gpu, &layout, &target, depth)?;
+        let sets = pipeline.make_sets(&[], &lut, lighting.as_ref())?;
+        let mut renderer = SliceRenderer {
+            outlines: None,
+            frame,
+            sets,
+            pipeline,
+            tiles: planned.tiles,
+            early,
+            vertices,
+            blocks: Vec::new(),
+            lighting,
+            target,
+            lut,
+            gpu: gpu.clone(),
+            layout,
+            pending_budget: None,
+            plan: planned.plan,
+            analysis: planned.analysis,
+            classes: planned.classes,
+            planner_ms: planned.planner_ms,
+            image_costs: planned.image_costs,
+            last_axis: None,
+            scratch: Scratch::default(),
+        };
+        renderer.make_resident(volume)?;
+        Ok(renderer)
+    }
+}
+
+impl Layout {
+    /// The images the renderer holds besides the blocks, as the plan counts them.
+    fn fixed_images(&self, target_format: Format) -> FixedImages {
+        let early = self.config.early_termination().is_some();
+        let culling = self.config.cull_blocks();
+        let on = |yes: bool, flags: ImageUsageFlags| match yes {
+            true => flags,
+            false => ImageUsageFlags::empty(),
+        };
+        let size = self.size;
+        FixedImages {
+            target: ImageDesc::new_2d(target_format, size, Category::Target, "render target")
+                .usage(
+                    ImageUsageFlags::COLOR_ATTACHMENT
+                        | ImageUsageFlags::TRANSFER_SRC
+                        | on(early, ImageUsageFlags::SAMPLED),
+                ),
+            lut: ImageDesc::new_1d(
+                Format::R16G16B16A16_SFLOAT,
+                LUT_ENTRIES as u32,
+                Category::Lut,
+                "tf lut",
+            ),
+            depth: early.then(|| {
+                ImageDesc::new_2d(
+                    DEPTH_FORMAT,
+                    size,
+                    Category::Target,
+                    "early-termination mask",
+                )
+                .usage(
+                    ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
+                        | on(culling, ImageUsageFlags::TRANSFER_SRC),
+                )
+            }),
+            mask_readback: culling,
+        }
+    }
+
+    fn shader(&self, tiles: bool) -> SliceShader {
+        match self.mode() {
+            _ if tiles => SliceShader::Tiles,
+            Mode::ImageAligned if self.marched() => SliceShader::Marched,
+            Mode::ObjectAligned if self.marched() => SliceShader::MarchedStack,
+            Mode::ImageAligned => SliceShader::Volume3d,
+            Mode::ObjectAligned => SliceShader::Stack,
+        }
+    }
+}
+
+/// The fixed images of a built renderer (for a re-plan).
+pub(super) fn fixed_images(
+    target: &GpuImage,
+    lut: &GpuImage,
+    early: Option<&EarlyPass>,
+) -> FixedImages {
+    FixedImages {
+        target: target.desc().clone(),
+        lut: lut.desc().clone(),
+        depth: early.map(|e| e.depth.desc().clone()),
+        mask_readback: early.is_some_and(|e| e.readback.is_some()),
+    }
+}
+
+/// Analyses the volume, classifies it under the TF and plans the blocks (or 2^{2N} tiles).
+fn plan_for(
+    gpu: &Arc<Gpu>,
+    layout: &Layout,
+    volume: &Volume,
+    view: &View,
+    images: &FixedImages,
+) -> Result<Planned, Error> {
+    let started = Instant::now();
+    let units = layout.config.units;
+    let grid = match units.log2() {
+        Some(n) => BlockGrid::new(volume.dims(), n),
+        None => BlockGrid::single(volume.dims()),
+    };
+    let budget = gpu.memory_stats().budget;
+    let mut image_costs = HashMap::new();
+    let (plan, analysis, classes, tiles) = match units {
+        Units::Tiles2n { log2, decimate } => {
+            let mut t = tiles::Tiles::analyse(volume, log2, decimate);
+            let geometry = layout.config.max_geometry_bytes;
+            let no_readback = FixedImages {
+                mask_readback: false,
+                ..images.clone()
+            };
+            t.plan(gpu, view, &layout.encoding, &no_readback, geometry, budget)?;
+            let plan = Plan::nothing(&grid);
+            (plan, Analysis::none(), Classification::default(), Some(t))
+        }
+        Units::Whole | Units::Blocks3n { .. } => {
+            let analysis = Analysis::new(volume, &grid, units.log2().is_some() && units.decimate());
+            let classes =
+                Classification::new(&grid, &analysis, view, &layout.voxels, layout.marched());
+            let request = PlanRequest {
+                gpu,
+                layout,
+                analysis: &analysis,
+                empty: &classes.empty,
+                view,
+                images,
+            };
+            let plan = request.plan(grid, &mut image_costs, budget)?;
+            (plan, analysis, classes, None)
+        }
+    };
+    Ok(Planned {
+        plan,
+        analysis,
+        classes,
+        tiles,
+        image_costs,
+        planner_ms: started.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+/// The next block size when the plan needs more block images than the device allows
+/// allocations (and a larger one exists).
+fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan) -> Option<Units> {
+    let resident_images = plan.levels.iter().flatten().count() * layout.images_per_block();
+    let allowed = gpu
+        .info()
+        .max_memory_allocation_count
+        .saturating_sub(ALLOCATION_RESERVE) as usize;
+    match layout.config.units {
+        Units::Blocks3n { log2: n, .. } if resident_images > allowed && n < blocking::MAX_LOG2 => {
+            log::warn!(
+                "{resident_images} block images exceed the {allowed} allocations {} allows: using {}³ blocks instead of {}³",
+                gpu.info().name,
+                1 << (n + 1),
+                1 << n
+            );
+            Some(layout.config.units.with_log2(n + 1))
+        }
+        _ => None,
+    }
+}
+
+/// The early-termination mark pass over `depth`, and (culling) the mask's host copy.
+fn early_pass(
+    gpu: &Arc<Gpu>,
+    layout: &Layout,
+    target: &GpuImage,
+    depth: Option<GpuImage>,
+) -> Result<Option<EarlyPass>, Error> {
+    let (Some(depth), Some(threshold)) = (depth, layout.config.early_termination()) else {
+        return Ok(None);
+    };
+    let mark = MarkPass::new(gpu, target, &depth, threshold)?;
+    let readback = match layout.config.cull_blocks() {
+        true => Some(gpu.create_buffer(mask_readback_desc(layout.size[0], layout.size[1]))?),
+        false => None,
+    };
+    Ok(Some(EarlyPass {
+        mark,
+        readback,
+        depth,
+    }))
+}

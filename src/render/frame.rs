@@ -1,0 +1,444 @@
+//! Drawing one frame: the frame's slicing setup and push constants from the view, the blocks
+//! in visibility order, and (with culling) the waves of blocks, each tested against the opacity
+//! mask the previous wave left, then recorded in passes.
+
+use super::cull::{volume_scissor, OpaqueMask, CULL_MIN_MARKED, CULL_WAVES};
+use super::geometry::{CutScratch, Cutter, DrawList, MarchPlanes, SliceSetup, SLABS_PER_FRAME};
+use super::passes::{
+    coalesce_draws, marks_by_share, order_by_slab, reverse_draws, PassTotals, Recorder,
+};
+use super::{FrameStats, Order, SliceRenderer, STACK_HYSTERESIS};
+use crate::blocking;
+use crate::error::Error;
+use crate::scene::{Mode, View};
+use crate::slicing;
+use crate::transfer::LUT_ENTRIES;
+use crate::vk::SlicePushConstants;
+use glam::{DVec3, DVec4, Mat4};
+use std::time::Instant;
+
+/// How one frame is drawn, from its view.
+struct FrameSetup {
+    slices: SliceSetup,
+    push: SlicePushConstants,
+    clear: [f32; 4],
+    view_proj: Mat4,
+}
+
+/// What a frame's waves add up to.
+#[derive(Default)]
+struct WaveCounts {
+    pieces: usize,
+    drawn: usize,
+    occluded: usize,
+    waves: usize,
+}
+
+impl SliceRenderer {
+    /// Draws one frame of `view` into the target. The camera may move freely; the image size is
+    /// fixed at creation.
+    pub fn render(&mut self, view: &View) -> Result<FrameStats, Error> {
+        let start = Instant::now();
+        let cam = &view.camera;
+        let size = self.layout.size;
+        if [cam.width, cam.height] != size {
+            return Err(Error::Scene(format!(
+                "the renderer was made for {}×{}, not {}×{}",
+                size[0], size[1], cam.width, cam.height
+            )));
+        }
+        let setup = self.frame_setup(view);
+        self.write_lighting(view);
+        let order = self.visibility_order(cam.eye);
+        let mut totals = PassTotals {
+            gpu_ms: None,
+            fragments: None,
+            shaded: None,
+            cpu: std::time::Duration::ZERO,
+            mark: start,
+            passes: 0,
+            vertices: 0,
+            scissor: volume_scissor(&setup.view_proj, self.layout.voxels.extent, size),
+            view_proj: setup.view_proj,
+            size,
+            marched: self.layout.marched(),
+        };
+        let mut list = std::mem::take(&mut self.scratch.list);
+        list.clear();
+        let mut counts = WaveCounts::default();
+        if let (Some(t), Some(axis)) = (&self.tiles, setup.slices.axis) {
+            let v = &self.layout.voxels;
+            let (eye, forward) = (setup.slices.eye, setup.slices.forward);
+            let k = setup.slices.subdivision;
+            counts.pieces = t.geometry(axis, k, v, eye, forward, &mut list);
+            if self.layout.order == Order::FrontToBack {
+                reverse_draws(&mut list);
+            }
+        }
+        let drawn = self.draw_waves(&setup, &order, &mut list, &mut totals, &mut counts);
+        self.scratch.list = list;
+        drawn?;
+        let cpu = self.draw_outlines(&setup.push, &totals)?;
+        Ok(FrameStats {
+            slices: counts.pieces,
+            axis: setup.slices.axis,
+            subdivision: setup.slices.subdivision,
+            vertices: totals.vertices,
+            blocks_drawn: counts.drawn,
+            blocks_occluded: counts.occluded,
+            waves: counts.waves,
+            gpu_ms: totals.gpu_ms,
+            fragments: totals.fragments,
+            fragments_shaded: totals.shaded,
+            cpu_ms: cpu.as_secs_f64() * 1e3,
+            passes: totals.passes,
+            wall_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    /// The stack, subdivision, slicing direction and planes of this frame's view.
+    fn frame_setup(&mut self, view: &View) -> FrameSetup {
+        let cam = &view.camera;
+        let basis = cam.basis();
+        let voxels = self.layout.voxels;
+        let min_spacing = voxels.min_spacing();
+        let step = view.step_voxels * min_spacing;
+        let radius = 0.5 * DVec3::from(voxels.extent).length();
+        let (axis, subdivision, step_axis) = match self.layout.mode() {
+            Mode::ImageAligned => (None, 1, basis.forward.extend(view.step_voxels)),
+            Mode::ObjectAligned => {
+                let axis = slicing::choose_axis(basis.forward, self.last_axis, STACK_HYSTERESIS);
+                self.last_axis = Some(axis);
+                let s = voxels.spacing[axis];
+                let k = slicing::subdivision(view.inter, s, cam.pixel_footprint(), step);
+                // Signed to point away from the eye: marched blocks walk along it. (Slices
+                // take |cos| against it, so they do not mind.)
+                let mut unit = DVec3::ZERO;
+                unit[axis] = if basis.forward[axis] < 0.0 { -1.0 } else { 1.0 };
+                (Some(axis), k, unit.extend(s / k as f64 / min_spacing))
+            }
+        };
+        let near_limit = basis.forward.dot(cam.eye) + 1e-6 * radius;
+        let tan_half = (cam.fov_y_deg.to_radians() / 2.0).tan();
+        let aspect = cam.width as f64 / cam.height as f64;
+        let right = basis.right * (tan_half * aspect);
+        let down = -basis.up * tan_half;
+        let slices = SliceSetup {
+            planes: self.march_planes(axis, subdivision, step_axis, step, near_limit),
+            ray_right: right.extend(2.0 / cam.width as f64).as_vec4().to_array(),
+            ray_down: down.extend(2.0 / cam.height as f64).as_vec4().to_array(),
+            axis,
+            subdivision,
+            forward: basis.forward,
+            eye: cam.eye,
+            step,
+            near_limit,
+            slab: self.slab_thickness(axis, basis.forward),
+        };
+        let view_proj = cam.view_projection(radius);
+        FrameSetup {
+            push: self.push_constants(view, view_proj, axis, step_axis),
+            clear: match self.layout.order {
+                // Back to front, the target starts as the opaque background: "over" then
+                // leaves C + (1 − A)·background in it, what the window shows and what
+                // read_back returns. Front to back ("under") must start transparent;
+                // read_back composites the background then.
+                Order::BackToFront => {
+                    let [r, g, b] = view.background.map(|c| c as f32);
+                    [r, g, b, 1.0]
+                }
+                Order::FrontToBack => [0.0; 4],
+            },
+            slices,
+            view_proj,
+        }
+    }
+
+    /// The planes marched blocks walk: image-aligned planes along the view direction, or the
+    /// stack's stored and intermediate planes.
+    fn march_planes(
+        &self,
+        axis: Option<usize>,
+        subdivision: u32,
+        step_axis: DVec4,
+        step: f64,
+        near_limit: f64,
+    ) -> MarchPlanes {
+        let voxels = &self.layout.voxels;
+        match axis {
+            None => MarchPlanes {
+                normal: step_axis.truncate(),
+                spacing: step,
+                origin: 0.0,
+                range: ((near_limit / step).floor() as i64 + 1, i64::MAX),
+            },
+            Some(a) => {
+                // Stored and intermediate planes at voxel index i + j/k, from the first voxel
+                // centre to the last; plane k' = sign·p for p = (i + j/k)·k. Behind the eye a
+                // ray's t < 0 leaves them out.
+                let sign = step_axis[a];
+                let last = ((voxels.dims[a] - 1) * subdivision as usize) as i64;
+                MarchPlanes {
+                    normal: step_axis.truncate(),
+                    spacing: voxels.spacing[a] / subdivision as f64,
+                    origin: sign * voxels.world(a, 0.0),
+                    range: if sign > 0.0 { (0, last) } else { (-last, 0) },
+                }
+            }
+        }
+    }
+
+    /// Early termination over blocks: the thickness of the frame's `SLABS_PER_FRAME` depth
+    /// slabs. Marched blocks with culling are marked only between waves: a ray stops inside a
+    /// block by itself, and more marks cost more than they save (measured: 1 or 2 slabs a
+    /// frame were best, 4 to 32 slower).
+    fn slab_thickness(&self, axis: Option<usize>, forward: DVec3) -> Option<f64> {
+        let culling = self.culls();
+        if self.early.is_none() || self.tiles.is_some() || (self.layout.marched() && culling) {
+            return None;
+        }
+        let along = match axis {
+            None => forward,
+            Some(a) => DVec3::from(std::array::from_fn(|i| f64::from(u8::from(i == a)))),
+        };
+        let extent = self.layout.voxels.extent;
+        let depth: f64 = (0..3).map(|a| along[a].abs() * extent[a]).sum();
+        Some((depth / SLABS_PER_FRAME).max(1e-9))
+    }
+
+    fn push_constants(
+        &self,
+        view: &View,
+        view_proj: Mat4,
+        axis: Option<usize>,
+        step_axis: DVec4,
+    ) -> SlicePushConstants {
+        let (lo, hi) = view.range;
+        let span = hi - lo;
+        let encoding = &self.layout.encoding;
+        SlicePushConstants {
+            view_proj: view_proj.to_cols_array_2d(),
+            eye: view
+                .camera
+                .eye
+                .as_vec3()
+                .extend(axis.unwrap_or(0) as f32)
+                .to_array(),
+            step_axis: step_axis.as_vec4().to_array(),
+            value_map: [
+                (encoding.scale / span) as f32,
+                ((encoding.offset - lo) / span) as f32,
+                // The nearest LUT entry: round(v · (entries − 1)).
+                (LUT_ENTRIES - 1) as f32,
+                0.5,
+            ],
+        }
+    }
+
+    /// The light and the constants live in a uniform buffer: changing them uploads nothing.
+    fn write_lighting(&mut self, view: &View) {
+        let Some(lighting) = &mut self.lighting else {
+            return;
+        };
+        let cam = &view.camera;
+        let light = view.shading.light(cam.eye, cam.target);
+        let s = &view.shading;
+        let values: [f32; 8] = [
+            light.x as f32,
+            light.y as f32,
+            light.z as f32,
+            0.0,
+            s.ambient as f32,
+            s.diffuse as f32,
+            s.specular as f32,
+            s.shininess as f32,
+        ];
+        lighting
+            .mapped_mut()
+            .copy_from_slice(bytemuck::cast_slice(&values));
+    }
+
+    /// Indices into `blocks`, back to front over blocks (reversed for front to back).
+    fn visibility_order(&self, eye: DVec3) -> Vec<usize> {
+        let eye_index = self.layout.voxels.index_of(eye);
+        let mut ids: Vec<usize> = self.blocks.iter().map(|b| b.id).collect();
+        blocking::back_to_front(&self.plan.grid, &mut ids, eye_index);
+        let position: std::collections::HashMap<usize, usize> = self
+            .blocks
+            .iter()
+            .enumerate()
+            .map(|(i, b)| (b.id, i))
+            .collect();
+        let mut order: Vec<usize> = ids.iter().map(|id| position[id]).collect();
+        if self.layout.order == Order::FrontToBack {
+            order.reverse();
+        }
+        order
+    }
+
+    /// Draws the blocks of `order` in waves (one without culling): each wave's blocks that
+    /// the mask does not hide are cut and recorded, and (culling) the wave ends with a mark and
+    /// the mask's readback that decides the next wave.
+    fn draw_waves(
+        &mut self,
+        frame: &FrameSetup,
+        order: &[usize],
+        list: &mut DrawList,
+        totals: &mut PassTotals,
+        counts: &mut WaveCounts,
+    ) -> Result<(), Error> {
+        let culling = self.culls() && self.tiles.is_none() && !order.is_empty();
+        let mut wave_len = match culling {
+            true => order.len().div_ceil(CULL_WAVES).max(1),
+            false => order.len(),
+        };
+        let mut drawn: Vec<usize> = Vec::with_capacity(order.len());
+        let mut cut = std::mem::take(&mut self.scratch.cut);
+        let (mut next_block, mut w) = (0, 0);
+        let mut result = Ok(());
+        while w == 0 || next_block < order.len() {
+            let wave = match w {
+                0 => {
+                    drawn.clear();
+                    drawn.extend_from_slice(&order[..wave_len]);
+                    &order[..wave_len]
+                }
+                _ => self.unhidden(order, next_block, &mut wave_len, frame, totals, &mut drawn),
+            };
+            counts.occluded += wave.len() - drawn.len();
+            if w > 0 {
+                list.clear();
+            }
+            list.slabs.clear();
+            list.slabs.resize(list.draws.len(), 0);
+            next_block += wave.len();
+            w += 1;
+            let read_mask = culling && next_block < order.len();
+            match self.record_wave(frame, &drawn, list, &mut cut, read_mask, totals) {
+                Ok((pieces, with_slices)) => {
+                    counts.pieces += pieces;
+                    counts.drawn += with_slices;
+                }
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            }
+        }
+        self.scratch.cut = cut;
+        counts.waves = if culling { w } else { 0 };
+        result
+    }
+
+    /// The next wave of `order` from `next`, and in `drawn` its blocks that the mask read back
+    /// after the last wave does not hide. While almost nothing is opaque, a test can hide
+    /// almost nothing: waves grow, so that a nearly transparent volume pays for few
+    /// submissions.
+    fn unhidden<'o>(
+        &mut self,
+        order: &'o [usize],
+        next: usize,
+        wave_len: &mut usize,
+        frame: &FrameSetup,
+        totals: &PassTotals,
+        drawn: &mut Vec<usize>,
+    ) -> &'o [usize] {
+        drawn.clear();
+        let early = self.early.as_mut().expect("culling has early termination");
+        let readback = early
+            .readback
+            .as_mut()
+            .expect("culling reads the mask back");
+        let opaque = OpaqueMask::new(
+            readback.mapped_mut(),
+            self.layout.size,
+            totals.scissor,
+            &mut self.scratch.unmarked,
+        );
+        if opaque.marked_share() < CULL_MIN_MARKED {
+            *wave_len *= 2;
+        }
+        let wave = &order[next..(next + *wave_len).min(order.len())];
+        for &i in wave {
+            let hidden = self.classes.occupied[self.blocks[i].id]
+                .is_none_or(|(lo, hi)| opaque.hides(lo, hi, &frame.view_proj));
+            if !hidden {
+                drawn.push(i);
+            }
+        }
+        wave
+    }
+
+    /// Whether blocks are culled: early termination with the mask read back after each wave.
+    fn culls(&self) -> bool {
+        self.early.as_ref().is_some_and(|e| e.readback.is_some())
+    }
+
+    /// Cuts the geometry of the wave's `drawn` blocks into `list` (after whatever it holds),
+    /// places the marks (between slabs, or every share of the vertices for 2^{2N} tiles),
+    /// merges draws and records them; with `read_mask` the wave ends with the mask's readback.
+    /// Returns the slice pieces and the blocks that had any.
+    fn record_wave(
+        &mut self,
+        frame: &FrameSetup,
+        drawn: &[usize],
+        list: &mut DrawList,
+        cut: &mut CutScratch,
+        read_mask: bool,
+        totals: &mut PassTotals,
+    ) -> Result<(usize, usize), Error> {
+        let cutter = Cutter {
+            grid: &self.plan.grid,
+            blocks: &self.blocks,
+            classes: &self.classes,
+            layout: &self.layout,
+            setup: &frame.slices,
+        };
+        let (pieces, with_slices) = cutter.cut(drawn, cut, list);
+        let mark_after = match (&self.early, frame.slices.slab) {
+            (None, _) => vec![false; list.draws.len()],
+            (Some(_), Some(_)) => order_by_slab(list, &mut self.scratch.reordered),
+            (Some(_), None) if self.layout.marched() => vec![false; list.draws.len()],
+            (Some(_), None) => marks_by_share(list),
+        };
+        let mark_after = coalesce_draws(&mut list.draws, mark_after);
+        let readback = match (&self.early, read_mask) {
+            (Some(e), true) => e.readback.as_ref().map(|buffer| (&e.depth, buffer)),
+            _ => None,
+        };
+        let mut recorder = Recorder {
+            frame: &mut self.frame,
+            vertices: &mut self.vertices,
+            pipeline: &self.pipeline,
+            sets: &self.sets,
+            marker: self.early.as_ref().map(|e| &e.mark),
+            target: &self.target,
+            push: &frame.push,
+            clear: frame.clear,
+        };
+        recorder.draw(list, &mark_after, readback, totals)?;
+        Ok((pieces, with_slices))
+    }
+
+    /// The block outlines over the frame, if on; returns the frame's CPU time.
+    fn draw_outlines(
+        &mut self,
+        push: &SlicePushConstants,
+        totals: &PassTotals,
+    ) -> Result<std::time::Duration, Error> {
+        let mut cpu = totals.cpu;
+        if let Some(o) = &self.outlines {
+            self.frame.begin()?;
+            self.frame.draw_outlines(
+                &self.pipeline,
+                &o.pipeline,
+                &o.lines,
+                o.count,
+                &push.view_proj,
+            );
+            cpu += totals.mark.elapsed();
+            self.frame.submit_and_wait()?;
+        }
+        Ok(cpu)
+    }
+}

@@ -1,0 +1,398 @@
+//! Per-frame proxy geometry of blocks: the object-aligned quads and image-aligned slices cut
+//! against each block's visible part, and the marched blocks' instance records, appended to
+//! one draw list with the depth slab of each draw.
+
+use super::resident::ResidentBlock;
+use super::{Layout, Order};
+use crate::blocking::{self, BlockGrid, BlockIndex};
+use crate::classify::{Classification, MARCH_PART};
+use crate::slicing::{self, Slice};
+use crate::vk::{SliceVertex, MARCH_RECORD_SLOTS};
+use crate::voxel_frame::{TexelFrame, VoxelFrame};
+use glam::DVec3;
+
+/// Vertices per image-aligned slice piece at most: a hexagon is four triangles.
+pub(super) const VERTICES_PER_SLICE: u64 = 12;
+/// An object-aligned slice is a quad: two triangles.
+pub(super) const VERTICES_PER_QUAD: u64 = 6;
+/// Early termination over blocks draws the frame in this many depth slabs, a mark after each:
+/// finer slabs stop rays sooner but each mark costs about one slice (8 measured best on
+/// lavapipe, against 2, 4, 16, 32 and 64).
+pub(super) const SLABS_PER_FRAME: f64 = 8.0;
+
+/// One draw: (descriptor set, first vertex, vertex count).
+pub(super) type Draw = (usize, u32, u32);
+
+/// A frame's geometry: the vertices (or marched records), the draws over them, and each
+/// draw's depth slab (0 without slabs).
+#[derive(Default)]
+pub(super) struct DrawList {
+    pub(super) vertices: Vec<SliceVertex>,
+    pub(super) draws: Vec<Draw>,
+    pub(super) slabs: Vec<i64>,
+}
+
+impl DrawList {
+    pub(super) fn clear(&mut self) {
+        self.vertices.clear();
+        self.draws.clear();
+        self.slabs.clear();
+    }
+
+    fn push(&mut self, draw: Draw, slab: i64) {
+        self.draws.push(draw);
+        self.slabs.push(slab);
+    }
+}
+
+/// How a frame cuts its slices.
+pub(super) struct SliceSetup {
+    /// Object-aligned: the stack.
+    pub(super) axis: Option<usize>,
+    pub(super) subdivision: u32,
+    pub(super) forward: DVec3,
+    pub(super) eye: DVec3,
+    /// World distance between image-aligned slices.
+    pub(super) step: f64,
+    /// Slices nearer than this (along `forward`) are dropped.
+    pub(super) near_limit: f64,
+    /// Early termination: the depth (world units from the eye along the slicing direction) of
+    /// the slabs the frame is drawn in, a mark after each.
+    pub(super) slab: Option<f64>,
+    /// Marched blocks: the pixel ray's change per unit of NDC x and y (y down), each with
+    /// 2 / the image's side in pixels in w.
+    pub(super) ray_right: [f32; 4],
+    pub(super) ray_down: [f32; 4],
+    /// Marched blocks: which planes exist.
+    pub(super) planes: MarchPlanes,
+}
+
+/// The planes marched blocks sample: plane k at offset `origin + k·spacing` along `normal`
+/// (which points away from the eye), for k in `range`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct MarchPlanes {
+    pub(super) normal: DVec3,
+    pub(super) spacing: f64,
+    pub(super) origin: f64,
+    pub(super) range: (i64, i64),
+}
+
+/// Cuts the geometry of resident blocks for one frame.
+pub(super) struct Cutter<'a> {
+    pub(super) grid: &'a BlockGrid,
+    pub(super) blocks: &'a [ResidentBlock],
+    pub(super) classes: &'a Classification,
+    pub(super) layout: &'a Layout,
+    pub(super) setup: &'a SliceSetup,
+}
+
+/// Storage the cutter reuses from block to block.
+#[derive(Default)]
+pub(super) struct CutScratch {
+    pub(super) slices: Vec<Slice>,
+    /// The drawing order of one block's parts.
+    pub(super) part_order: Vec<(i64, usize)>,
+}
+
+impl Cutter<'_> {
+    /// Appends to `list` the geometry of the blocks `indices` (into `blocks`, in drawing
+    /// order): one draw per block and slab that has any. Returns the slice pieces (or marched
+    /// planes) and the blocks that had any.
+    pub(super) fn cut(
+        &self,
+        indices: &[usize],
+        scratch: &mut CutScratch,
+        list: &mut DrawList,
+    ) -> (usize, usize) {
+        let (mut pieces, mut with_slices) = (0, 0);
+        for &index in indices {
+            let block = &self.blocks[index];
+            // Only the part of the block that can be visible is sliced.
+            let Some(occupied) = self.classes.occupied.get(block.id).copied().flatten() else {
+                continue;
+            };
+            let cut = match self.layout.march_stop {
+                Some(stop) => self.march_block(index, stop, scratch, list),
+                None => self.slice_block(index, occupied, scratch, list),
+            };
+            pieces += cut;
+            with_slices += usize::from(cut > 0);
+        }
+        (pieces, with_slices)
+    }
+
+    fn set(&self, index: usize) -> usize {
+        index * self.layout.axes() + self.setup.axis.unwrap_or(0)
+    }
+
+    fn texels(&self, block: &ResidentBlock) -> TexelFrame {
+        TexelFrame::of_block(self.grid, self.grid.index(block.id), block.level)
+    }
+
+    /// Marched: one instance per visible part and slab, parts in visibility order (a
+    /// rectilinear grid, so by Manhattan distance from the eye's part, as
+    /// `blocking::back_to_front`). Returns the planes the parts hold.
+    fn march_block(
+        &self,
+        index: usize,
+        stop: f32,
+        scratch: &mut CutScratch,
+        list: &mut DrawList,
+    ) -> usize {
+        let block = &self.blocks[index];
+        let b = self.grid.index(block.id);
+        let voxels = &self.layout.voxels;
+        let side = (blocking::OCCUPANCY_CELLS * MARCH_PART) as f64;
+        let eye = self.setup.eye;
+        let eye_part: [i64; 3] = std::array::from_fn(|a| {
+            let origin = voxels.world(a, self.grid.origin(b)[a] as f64);
+            ((eye[a] - origin) / (side * voxels.spacing[a]))
+                .floor()
+                .clamp(-1.0, 1e6) as i64
+        });
+        let distance = |p: &[i64; 3]| -> i64 { (0..3).map(|a| (p[a] - eye_part[a]).abs()).sum() };
+        let parts = &self.classes.parts[block.id];
+        let order = &mut scratch.part_order;
+        order.clear();
+        order.extend(
+            parts
+                .iter()
+                .enumerate()
+                .map(|(i, (p, _, _))| (distance(p), i)),
+        );
+        order.sort_unstable();
+        if self.layout.order == Order::BackToFront {
+            order.reverse();
+        }
+        let texels = self.texels(block);
+        let records = MarchRecords {
+            texels: &texels,
+            voxels,
+            setup: self.setup,
+            stop,
+            set: self.set(index),
+        };
+        order
+            .iter()
+            .map(|&(_, i)| records.append(parts[i].1, parts[i].2, list))
+            .sum()
+    }
+
+    /// Slices: the block's slices (image-aligned planes, or object-aligned quads) cut against
+    /// its visible part, one draw per run of slices in the same slab. Returns the pieces.
+    fn slice_block(
+        &self,
+        index: usize,
+        occupied: (DVec3, DVec3),
+        scratch: &mut CutScratch,
+        list: &mut DrawList,
+    ) -> usize {
+        let setup = self.setup;
+        let block = &self.blocks[index];
+        let slices = &mut scratch.slices;
+        slices.clear();
+        match setup.axis {
+            None => slicing::image_aligned_in(
+                occupied.0,
+                occupied.1,
+                setup.forward,
+                setup.step,
+                setup.near_limit,
+                slices,
+            ),
+            Some(axis) => self.object_slices(self.grid.index(block.id), occupied, axis, slices),
+        }
+        if self.layout.order == Order::FrontToBack {
+            slices.reverse();
+        }
+        let texels = self.texels(block);
+        let eye_depth = setup.forward.dot(setup.eye);
+        let slab_of = |s: &Slice| match setup.slab {
+            None => 0,
+            Some(thickness) => {
+                let depth = match setup.axis {
+                    None => s.offset - eye_depth,
+                    Some(_) => s.offset,
+                };
+                (depth / thickness).floor() as i64
+            }
+        };
+        let mut start = 0;
+        while start < slices.len() {
+            let slab = slab_of(&slices[start]);
+            let mut end = start + 1;
+            while end < slices.len() && slab_of(&slices[end]) == slab {
+                end += 1;
+            }
+            let first = list.vertices.len() as u32;
+            slicing::triangulate(&slices[start..end], &mut list.vertices, |p, _| {
+                block_vertex(p, &texels, &self.layout.voxels, setup.axis)
+            });
+            let count = list.vertices.len() as u32 - first;
+            list.push((self.set(index), first, count), slab);
+            start = end;
+        }
+        slices.len()
+    }
+
+    /// Object-aligned quads of block `b` perpendicular to `axis`: every global slice position
+    /// x = i + j/k (in voxel indices, from the first to the last voxel centre) that the block
+    /// owns (half-open, the last block closed) and its visible part (lo, hi) holds, far to
+    /// near, each spanning that part.
+    fn object_slices(
+        &self,
+        b: BlockIndex,
+        (lo, hi): (DVec3, DVec3),
+        axis: usize,
+        out: &mut Vec<Slice>,
+    ) {
+        let (grid, voxels) = (self.grid, &self.layout.voxels);
+        let k = self.setup.subdivision;
+        let o = grid.origin(b)[axis];
+        let c = grid.cells(b)[axis];
+        let last = b[axis] + 1 == grid.counts()[axis] || voxels.dims[axis] == 1;
+        let (first, end) = (o * k as usize, (o + c) * k as usize + usize::from(last));
+        let direction = if self.setup.forward[axis] >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        // Positions the block owns outside its visible part would draw nothing.
+        let slack = 1e-9 * voxels.spacing[axis];
+        for n in first..end {
+            let coordinate = voxels.world(axis, n as f64 / k as f64);
+            if coordinate < lo[axis] - slack || coordinate > hi[axis] + slack {
+                continue;
+            }
+            let mut quad = slicing::axis_quad(lo, hi, axis, coordinate, 0.0);
+            quad.offset = (coordinate - self.setup.eye[axis]) * direction;
+            out.push(quad);
+        }
+        out.sort_by(|a, b| b.offset.total_cmp(&a.offset));
+    }
+}
+
+/// Writes marched blocks' instance records (`MARCH_RECORD_SLOTS` vertex slots each).
+struct MarchRecords<'a> {
+    texels: &'a TexelFrame,
+    voxels: &'a VoxelFrame,
+    setup: &'a SliceSetup,
+    stop: f32,
+    set: usize,
+}
+
+impl MarchRecords<'_> {
+    /// Appends one record per depth slab that the planes through the visible box `(lo, hi)`
+    /// fall in (one without slabs), front to back, each with its draw and slab, and returns how
+    /// many planes the box holds.
+    fn append(&self, lo: DVec3, hi: DVec3, list: &mut DrawList) -> usize {
+        // The planes whose offsets lie in [min, max) over the box's corners (what slicing cuts),
+        // and one more each way: which box a plane sample belongs to is decided per pixel, where
+        // neighbours agree to the bit; this range only has to hold it.
+        let MarchPlanes {
+            normal: n,
+            spacing: step,
+            origin,
+            range: (lowest, highest),
+        } = self.setup.planes;
+        let depths = (0..8).map(|i| n.dot(slicing::box_corner(lo, hi, i)) - origin);
+        let (t_min, t_max) = depths.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+            (a.min(t), b.max(t))
+        });
+        let exact = ((t_min / step).ceil() as i64).max(lowest)
+            ..=((t_max / step).ceil() as i64 - 1).min(highest);
+        if exact.is_empty() {
+            return 0;
+        }
+        let (first, last) = (
+            (exact.start() - 1).max(lowest),
+            (exact.end() + 1).min(highest),
+        );
+        let mut from = first;
+        while from <= last {
+            let slab = self.slab_of(from);
+            let mut to = from;
+            while to < last && self.slab_of(to + 1) == slab {
+                to += 1;
+            }
+            self.record(lo, hi, (from, to), list);
+            from = to + 1;
+        }
+        (exact.end() - exact.start() + 1) as usize
+    }
+
+    fn slab_of(&self, k: i64) -> i64 {
+        let p = &self.setup.planes;
+        let eye_depth = p.normal.dot(self.setup.eye) - p.origin;
+        match self.setup.slab {
+            None => 0,
+            Some(thickness) => ((k as f64 * p.spacing - eye_depth) / thickness).floor() as i64,
+        }
+    }
+
+    /// One record: the box and its plane range, the world-to-texture map and stop opacity, the
+    /// pixel-ray basis, and the slicing direction with (stacks) the block's layer count.
+    fn record(&self, lo: DVec3, hi: DVec3, (from, to): (i64, i64), list: &mut DrawList) {
+        let setup = self.setup;
+        let (scale, offset) = self.texels.world_to_texture(self.voxels);
+        // Stacks: the block's layers along the axis (stack_coordinate in march_body.glsl).
+        let layers = setup.axis.map_or(0.0, |a| self.texels.extent[a]);
+        let at = list.vertices.len() as u32;
+        let [sx, sy, sz] = scale.map(|s| s as f32);
+        let box_slot =
+            [lo.x, lo.y, lo.z, from as f64, hi.x, hi.y, hi.z, to as f64].map(|v| v as f32);
+        let mut first = [0.0; 12];
+        first[..8].copy_from_slice(&box_slot);
+        first[8..].copy_from_slice(&[sx, sy, sz, self.stop]);
+        let mut second = [0.0; 12];
+        second[..4].copy_from_slice(&[
+            offset[0] as f32,
+            offset[1] as f32,
+            offset[2] as f32,
+            setup.planes.spacing as f32,
+        ]);
+        second[4..8].copy_from_slice(&setup.ray_right);
+        second[8..].copy_from_slice(&setup.ray_down);
+        let f = setup.forward;
+        let mut third = [0.0; 12];
+        third[..5].copy_from_slice(&[
+            f.x as f32,
+            f.y as f32,
+            f.z as f32,
+            setup.planes.origin as f32,
+            layers as f32,
+        ]);
+        list.vertices.extend([first, second, third]);
+        list.push(
+            (self.set, at, MARCH_RECORD_SLOTS as u32),
+            self.slab_of(from),
+        );
+    }
+}
+
+/// A slice vertex at world point `p` of a block: its texture coordinate in the block's image
+/// and, for stacks, its fractional layer.
+fn block_vertex(
+    p: DVec3,
+    texels: &TexelFrame,
+    voxels: &VoxelFrame,
+    axis: Option<usize>,
+) -> SliceVertex {
+    let local: [f64; 3] = std::array::from_fn(|a| texels.texel(a, voxels.index(a, p[a])));
+    let tex: [f64; 3] = std::array::from_fn(|a| texels.coordinate(a, local[a]));
+    let layer = axis.map_or(0.0, |a| local[a]);
+    [
+        p.x as f32,
+        p.y as f32,
+        p.z as f32,
+        0.0,
+        tex[0] as f32,
+        tex[1] as f32,
+        tex[2] as f32,
+        layer as f32,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ]
+}

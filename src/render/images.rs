@@ -1,0 +1,152 @@
+//! What each device resource is: block image roles and descriptions, the fixed images the
+//! plan counts, and the buffer descriptions (vertices, staging, readback, mask readback,
+//! lighting).
+
+use super::encoding::Encoding;
+use crate::blocking::{BlockGrid, BlockIndex};
+use crate::residency::Category;
+use crate::scene::Mode;
+use crate::vk::{BufferDesc, BufferLocation, BufferUsageFlags, Format, ImageDesc, SliceVertex};
+
+pub(super) const VERTEX_BYTES: u64 = std::mem::size_of::<SliceVertex>() as u64;
+
+/// The layer size (width, height) of stack `axis` of an image of `extent`: the other two axes in
+/// cyclic order, as stack.frag samples them (x: yz, y: zx, z: xy).
+pub(super) fn stack_layer_size(extent: [usize; 3], axis: usize) -> [usize; 2] {
+    [extent[(axis + 1) % 3], extent[(axis + 2) % 3]]
+}
+
+/// What a block image holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) enum Role {
+    Scalar,
+    /// Gradient direction and magnitude (RGBA8_SNORM), for shading.
+    Gradient,
+}
+
+pub(super) const GRADIENT_FORMAT: Format = Format::R8G8B8A8_SNORM;
+
+/// The early-termination mask: only 0 and 1 are ever stored; D16 is the depth format every
+/// device supports.
+pub(super) const DEPTH_FORMAT: Format = Format::D16_UNORM;
+
+/// The images a block at `level` needs, scalar first: one 3D image, or three stacks (as 2D
+/// arrays: width, height, layers), and as many gradient images when shaded.
+pub(super) fn block_images(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    level: u32,
+    mode: Mode,
+    shaded: bool,
+) -> Vec<(Role, [usize; 3])> {
+    let e = grid.extent(b, level);
+    let extents: Vec<[usize; 3]> = match mode {
+        Mode::ImageAligned => vec![e],
+        Mode::ObjectAligned => (0..3)
+            .map(|axis| {
+                let [w, h] = stack_layer_size(e, axis);
+                [w, h, e[axis]]
+            })
+            .collect(),
+    };
+    let roles: &[Role] = if shaded {
+        &[Role::Scalar, Role::Gradient]
+    } else {
+        &[Role::Scalar]
+    };
+    roles
+        .iter()
+        .flat_map(|&role| extents.iter().map(move |&e| (role, e)))
+        .collect()
+}
+
+pub(super) fn image_desc(
+    role: Role,
+    extent: [usize; 3],
+    mode: Mode,
+    scalar_format: Format,
+    name: &str,
+) -> ImageDesc {
+    let [w, h, d] = extent.map(|x| x as u32);
+    let (format, category) = match (role, mode) {
+        (Role::Scalar, Mode::ImageAligned) => (scalar_format, Category::Volume),
+        (Role::Scalar, Mode::ObjectAligned) => (scalar_format, Category::Stacks),
+        (Role::Gradient, _) => (GRADIENT_FORMAT, Category::Gradients),
+    };
+    match mode {
+        Mode::ImageAligned => ImageDesc::new_3d(format, [w, h, d], category, name),
+        Mode::ObjectAligned => ImageDesc::new_2d_array(format, [w, h], d, category, name),
+    }
+}
+
+pub(super) fn texel_bytes(role: Role, encoding: &Encoding) -> usize {
+    match role {
+        Role::Scalar => encoding.bytes_per_voxel,
+        Role::Gradient => 4,
+    }
+}
+
+/// The images the renderer holds besides the blocks, for the plan to count.
+#[derive(Clone)]
+pub(super) struct FixedImages {
+    pub(super) target: ImageDesc,
+    pub(super) lut: ImageDesc,
+    /// The early-termination depth mask.
+    pub(super) depth: Option<ImageDesc>,
+    /// Occlusion culling: the host's copy of the mask.
+    pub(super) mask_readback: bool,
+}
+
+/// The host's copy of the early-termination mask (D16, rows packed).
+pub(super) fn mask_readback_desc(width: u32, height: u32) -> BufferDesc {
+    BufferDesc {
+        size: width as u64 * height as u64 * 2,
+        usage: BufferUsageFlags::TRANSFER_DST,
+        location: BufferLocation::Readback,
+        category: Category::Target,
+        name: "opacity mask readback".into(),
+    }
+}
+
+/// The lighting uniform buffer: light direction and the four terms (shading.glsl).
+pub(super) const LIGHTING_BYTES: u64 = 32;
+
+pub(super) fn lighting_desc() -> BufferDesc {
+    BufferDesc {
+        size: LIGHTING_BYTES,
+        usage: BufferUsageFlags::UNIFORM_BUFFER,
+        location: BufferLocation::Upload,
+        category: Category::Geometry,
+        name: "lighting".into(),
+    }
+}
+
+pub(super) fn vertex_buffer_desc(vertices: u64) -> BufferDesc {
+    BufferDesc {
+        size: vertices * VERTEX_BYTES,
+        usage: BufferUsageFlags::VERTEX_BUFFER,
+        location: BufferLocation::Upload,
+        category: Category::Geometry,
+        name: "slice vertices".into(),
+    }
+}
+
+pub(super) fn staging_desc(size: u64) -> BufferDesc {
+    BufferDesc {
+        size,
+        usage: BufferUsageFlags::TRANSFER_SRC,
+        location: BufferLocation::Upload,
+        category: Category::Staging,
+        name: "upload staging".into(),
+    }
+}
+
+pub(super) fn readback_desc(width: u32, height: u32, bytes_per_pixel: usize) -> BufferDesc {
+    BufferDesc {
+        size: width as u64 * height as u64 * bytes_per_pixel as u64,
+        usage: BufferUsageFlags::TRANSFER_DST,
+        location: BufferLocation::Readback,
+        category: Category::Staging,
+        name: "readback".into(),
+    }
+}

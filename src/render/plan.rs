@@ -1,0 +1,224 @@
+//! The plan against the device: every image's real charge, the fixed costs beside the blocks,
+//! the vertex buffer's capacity, and the greedy plan under the budget (eq. 9–10).
+
+use super::geometry::{SLABS_PER_FRAME, VERTICES_PER_QUAD, VERTICES_PER_SLICE};
+use super::images::{
+    block_images, image_desc, lighting_desc, mask_readback_desc, readback_desc, staging_desc,
+    texel_bytes, vertex_buffer_desc, FixedImages, Role, VERTEX_BYTES,
+};
+use super::{encoding::target_bytes_per_pixel, Layout};
+use crate::blocking::{self, BlockGrid, BlockIndex, FixedCosts, Plan};
+use crate::classify::{Analysis, MARCH_PART};
+use crate::error::Error;
+use crate::scene::{Mode, View};
+use crate::slicing;
+use crate::transfer::LUT_ENTRIES;
+use crate::units::format_bytes;
+use crate::vk::{Gpu, MARCH_RECORD_SLOTS};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// Allocations kept free for everything that is not a block image.
+pub(super) const ALLOCATION_RESERVE: u32 = 64;
+
+/// The most vertices any view can need for the non-`empty` blocks of `grid`, slices `step`
+/// apart.
+pub(super) fn vertex_capacity(grid: &BlockGrid, empty: &[bool], layout: &Layout, step: f64) -> u64 {
+    let (mode, marched) = (layout.mode(), layout.marched());
+    let per_piece = match mode {
+        _ if marched => MARCH_RECORD_SLOTS as u64,
+        Mode::ImageAligned => VERTICES_PER_SLICE,
+        Mode::ObjectAligned => VERTICES_PER_QUAD,
+    };
+    // A marched block: a record per visible part and depth slab (a part spans at most two more
+    // slab planes than its share).
+    let part_side = blocking::OCCUPANCY_CELLS * MARCH_PART;
+    let per_block: Vec<u64> = (0..grid.len())
+        .filter(|&id| !empty[id])
+        .map(|id| {
+            let b = grid.index(id);
+            let pieces = match mode {
+                _ if marched => {
+                    let parts: u64 = grid
+                        .cells(b)
+                        .iter()
+                        .map(|&c| c.div_ceil(part_side) as u64)
+                        .product();
+                    parts * (SLABS_PER_FRAME as u64 + 2)
+                }
+                Mode::ImageAligned => {
+                    let (lo, hi) = layout.voxels.block_box(grid, b);
+                    ((hi - lo).length() / step).floor() as u64 + 2
+                }
+                Mode::ObjectAligned => {
+                    let c = grid.cells(b);
+                    (0..3)
+                        .map(|a| c[a] as u64 * slicing::MAX_SUBDIVISION as u64 + 2)
+                        .max()
+                        .unwrap_or(2)
+                }
+            };
+            pieces * per_piece
+        })
+        .collect();
+    // Enough for every block at once, but no more than the cap (frames that need more are
+    // drawn in several passes), and never less than the largest single block.
+    let total: u64 = per_block.iter().sum();
+    let largest = per_block.iter().copied().max().unwrap_or(per_piece);
+    let cap = layout.config.max_geometry_bytes / VERTEX_BYTES;
+    total.min(cap).max(largest).max(1)
+}
+
+/// Everything the renderer holds besides the block (or tile) images, as the device charges it:
+/// target, depth mask, LUT, geometry, lighting, and the largest transient buffer (one layer of
+/// upload staging, the LUT staging or the readback).
+pub(super) fn fixed_costs(
+    gpu: &Gpu,
+    images: &FixedImages,
+    vertices: u64,
+    largest_layer: u64,
+    shaded: bool,
+) -> Result<FixedCosts, Error> {
+    let [width, height, _] = images.target.extent;
+    let transient = [
+        gpu.buffer_bytes(&staging_desc(largest_layer.max(1)))?,
+        gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?,
+        gpu.buffer_bytes(&readback_desc(
+            width,
+            height,
+            target_bytes_per_pixel(images.target.format),
+        ))?,
+    ];
+    let when = |yes: bool, bytes: Result<u64, crate::vk::GpuError>| match yes {
+        true => bytes,
+        false => Ok(0),
+    };
+    let depth = match &images.depth {
+        Some(d) => gpu.image_bytes(d)?,
+        None => 0,
+    };
+    Ok(FixedCosts {
+        items: vec![
+            ("target".into(), gpu.image_bytes(&images.target)?),
+            ("depth mask".into(), depth),
+            ("lut".into(), gpu.image_bytes(&images.lut)?),
+            (
+                "geometry".into(),
+                gpu.buffer_bytes(&vertex_buffer_desc(vertices))?,
+            ),
+            (
+                "opacity mask readback".into(),
+                when(
+                    images.mask_readback,
+                    gpu.buffer_bytes(&mask_readback_desc(width, height)),
+                )?,
+            ),
+            (
+                "lighting".into(),
+                when(shaded, gpu.buffer_bytes(&lighting_desc()))?,
+            ),
+            (
+                "staging (largest transient)".into(),
+                transient.into_iter().max().unwrap_or(0),
+            ),
+        ],
+    })
+}
+
+/// What a plan of 3D blocks is made from.
+pub(super) struct PlanRequest<'a> {
+    pub(super) gpu: &'a Arc<Gpu>,
+    pub(super) layout: &'a Layout,
+    pub(super) analysis: &'a Analysis,
+    /// Blocks empty under the TF.
+    pub(super) empty: &'a [bool],
+    pub(super) view: &'a View,
+    pub(super) images: &'a FixedImages,
+}
+
+impl PlanRequest<'_> {
+    /// Plans the blocks of `grid` under `budget`, counting everything that will be resident.
+    /// `costs` caches the device's charge per image extent.
+    pub(super) fn plan(
+        &self,
+        grid: BlockGrid,
+        costs: &mut HashMap<(Role, [usize; 3]), u64>,
+        budget: u64,
+    ) -> Result<Plan, Error> {
+        let largest_layer = self.probe_costs(&grid, costs)?;
+        let layout = self.layout;
+        let step = self.view.step_voxels * layout.voxels.min_spacing();
+        let capacity = vertex_capacity(&grid, self.empty, layout, step);
+        let fixed = fixed_costs(
+            self.gpu,
+            self.images,
+            capacity,
+            largest_layer,
+            layout.shaded,
+        )?;
+        let costs = &*costs;
+        let block_bytes = |b: BlockIndex, level: u32| -> u64 {
+            block_images(&grid, b, level, layout.mode(), layout.shaded)
+                .iter()
+                .map(|k| costs[k])
+                .sum()
+        };
+        let errors = &self.analysis.errors;
+        blocking::plan(
+            &grid,
+            errors,
+            self.empty,
+            budget,
+            fixed.clone(),
+            &block_bytes,
+        )
+        .map_err(|e| {
+            let mut detail: Vec<String> = fixed
+                .items
+                .iter()
+                .map(|(n, b)| format!("{n} {}", format_bytes(*b)))
+                .collect();
+            detail.push(format!(
+                "blocks at their coarsest {}",
+                format_bytes(e.minimum - fixed.total())
+            ));
+            Error::BudgetTooSmall {
+                budget,
+                minimum: e.minimum,
+                detail: detail.join(", "),
+            }
+        })
+    }
+
+    /// Asks the device what every image of every non-empty block costs at every level (once per
+    /// extent), and returns the largest layer any of them uploads.
+    fn probe_costs(
+        &self,
+        grid: &BlockGrid,
+        costs: &mut HashMap<(Role, [usize; 3]), u64>,
+    ) -> Result<u64, Error> {
+        let layout = self.layout;
+        let mut largest_layer = 0u64;
+        for id in (0..grid.len()).filter(|&id| !self.empty[id]) {
+            let b = grid.index(id);
+            for level in 0..=grid.log2() {
+                for (role, e) in block_images(grid, b, level, layout.mode(), layout.shaded) {
+                    if let std::collections::hash_map::Entry::Vacant(slot) = costs.entry((role, e))
+                    {
+                        let desc = image_desc(
+                            role,
+                            e,
+                            layout.mode(),
+                            layout.encoding.format,
+                            "cost probe",
+                        );
+                        slot.insert(self.gpu.image_bytes(&desc)?);
+                    }
+                    let texel = texel_bytes(role, &layout.encoding) as u64;
+                    largest_layer = largest_layer.max((e[0] * e[1]) as u64 * texel);
+                }
+            }
+        }
+        Ok(largest_layer)
+    }
+}

@@ -1,0 +1,249 @@
+//! Residency: brings the resident blocks (or 2^{2N} tile images) in line with the plan,
+//! freeing what changed before making what is new, so the budget holds throughout; the
+//! descriptor sets that name them; the block outlines.
+
+use super::images::{block_images, image_desc, Role};
+use super::upload::upload_blocks;
+use super::{Outlines, SliceRenderer};
+use crate::blocking::{self, Level};
+use crate::error::Error;
+use crate::residency::Category;
+use crate::scene::Mode;
+use crate::slicing;
+use crate::vk::{
+    BufferDesc, BufferLocation, BufferUsageFlags, GpuError, GpuImage, OutlinePipeline,
+    OutlineVertex, SetSources,
+};
+use crate::volume::Volume;
+use glam::DVec3;
+use std::collections::{HashMap, HashSet};
+
+/// One resident block: its level, what its texels depend on, its images (one 3D image, or three
+/// stacks, then as many gradient images), and its world box.
+pub(super) struct ResidentBlock {
+    pub(super) id: usize,
+    pub(super) level: u32,
+    pub(super) signature: Vec<Level>,
+    pub(super) images: Vec<GpuImage>,
+    pub(super) lo: DVec3,
+    pub(super) hi: DVec3,
+}
+
+impl SliceRenderer {
+    /// Brings the resident blocks in line with `self.plan`: frees the blocks whose texels
+    /// changed first, then makes and uploads the new ones, so the budget holds throughout.
+    /// Returns how many blocks were uploaded.
+    pub(super) fn make_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
+        if self.tiles.is_some() {
+            return self.make_tiles_resident(volume);
+        }
+        let grid = &self.plan.grid;
+        let wanted: Vec<(usize, u32, Vec<Level>)> = (0..grid.len())
+            .filter_map(|id| {
+                self.plan.levels[id]
+                    .map(|l| (id, l, blocking::signature(&self.plan, grid.index(id))))
+            })
+            .collect();
+        // Drop the descriptor sets before any image they name.
+        self.sets = self
+            .pipeline
+            .make_sets(&[], &self.lut, self.lighting.as_ref())?;
+        let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
+        self.blocks
+            .retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
+        self.apply_pending_budget()?;
+        self.check_allocation_count(wanted.len())?;
+        let present: HashSet<usize> = self.blocks.iter().map(|b| b.id).collect();
+        let mut fresh = Vec::new();
+        for (id, level, signature) in wanted {
+            if !present.contains(&id) {
+                fresh.push(self.create_block(id, level, signature)?);
+            }
+        }
+        let uploaded = fresh.len();
+        upload_blocks(
+            &self.gpu,
+            &mut self.frame,
+            &fresh,
+            volume,
+            &self.plan,
+            &self.layout,
+        )?;
+        self.blocks.extend(fresh);
+        self.blocks.sort_by_key(|b| b.id);
+        self.make_block_sets()?;
+        Ok(uploaded)
+    }
+
+    fn make_tiles_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
+        // Drop the descriptor sets before any image they name.
+        self.sets = self.pipeline.make_sets(&[], &self.lut, None)?;
+        let pending = self.pending_budget.take();
+        let t = self.tiles.as_mut().expect("tiles");
+        let uploaded = t.make_resident(
+            &self.gpu,
+            &mut self.frame,
+            volume,
+            &self.layout.encoding,
+            pending,
+        )?;
+        let sources: Vec<SetSources> = t
+            .pairs
+            .iter()
+            .map(|&(a, b)| SetSources {
+                image: &t.groups[a].image,
+                gradient: Some(&t.groups[b].image),
+            })
+            .collect();
+        self.sets = self.pipeline.make_sets(&sources, &self.lut, None)?;
+        if self.outlines.is_some() {
+            self.set_outlines(true)?;
+        }
+        Ok(uploaded)
+    }
+
+    /// Dedicated allocations are capped by the device: a plan past the cap is an error before
+    /// anything new is allocated.
+    fn check_allocation_count(&self, blocks: usize) -> Result<(), Error> {
+        let max_images = self
+            .gpu
+            .info()
+            .max_memory_allocation_count
+            .saturating_sub(super::plan::ALLOCATION_RESERVE) as usize;
+        let images = blocks * self.layout.images_per_block();
+        if images > max_images {
+            return Err(GpuError::Unsupported(format!(
+                "the plan needs {images} block images and {} allows {max_images} allocations: use a larger --block-size",
+                self.gpu.info().name
+            ))
+            .into());
+        }
+        Ok(())
+    }
+
+    /// Makes block `id`'s images at `level` (not yet uploaded).
+    fn create_block(
+        &self,
+        id: usize,
+        level: u32,
+        signature: Vec<Level>,
+    ) -> Result<ResidentBlock, Error> {
+        let grid = &self.plan.grid;
+        let b = grid.index(id);
+        let (mode, shaded) = (self.layout.mode(), self.layout.shaded);
+        let mut images = Vec::with_capacity(self.layout.images_per_block());
+        for (n, (role, extent)) in block_images(grid, b, level, mode, shaded)
+            .into_iter()
+            .enumerate()
+        {
+            let what = if role == Role::Gradient {
+                " gradient"
+            } else {
+                ""
+            };
+            let name = match mode {
+                Mode::ImageAligned => {
+                    format!("block({},{},{}) level {level}{what}", b[0], b[1], b[2])
+                }
+                Mode::ObjectAligned => format!(
+                    "block({},{},{}) level {level}{what} stack {}",
+                    b[0],
+                    b[1],
+                    b[2],
+                    ["x", "y", "z"][n % 3]
+                ),
+            };
+            let format = self.layout.encoding.format;
+            images.push(
+                self.gpu
+                    .create_image(image_desc(role, extent, mode, format, &name))?,
+            );
+        }
+        let (lo, hi) = self.layout.voxels.block_box(grid, b);
+        Ok(ResidentBlock {
+            id,
+            level,
+            signature,
+            images,
+            lo,
+            hi,
+        })
+    }
+
+    /// One set per block and axis: its scalar image and, shaded, the matching gradient image.
+    fn make_block_sets(&mut self) -> Result<(), Error> {
+        let axes = self.layout.axes();
+        let sources: Vec<SetSources> = self
+            .blocks
+            .iter()
+            .flat_map(|b| {
+                (0..axes).map(move |axis| SetSources {
+                    image: &b.images[axis],
+                    gradient: b.images.get(axes + axis),
+                })
+            })
+            .collect();
+        self.sets = self
+            .pipeline
+            .make_sets(&sources, &self.lut, self.lighting.as_ref())?;
+        Ok(())
+    }
+
+    /// Draws every resident block's box after the slices, coloured by level (red coarsest,
+    /// yellow, green full resolution), or stops. The lines' vertex buffer is held under the
+    /// budget like everything else.
+    pub fn set_outlines(&mut self, on: bool) -> Result<(), Error> {
+        self.outlines = None;
+        if !on {
+            return Ok(());
+        }
+        let top = self.plan.grid.log2().max(1) as f32;
+        let mut boxes: Vec<(DVec3, DVec3, f32)> = self
+            .blocks
+            .iter()
+            .map(|b| (b.lo, b.hi, b.level as f32 / top))
+            .collect();
+        if let Some(t) = &self.tiles {
+            let v = &self.layout.voxels;
+            boxes.extend(t.column_boxes(v.spacing, v.extent));
+        }
+        let lines = outline_vertices(&boxes);
+        let bytes: &[u8] = bytemuck::cast_slice(&lines);
+        let mut buffer = self.gpu.create_buffer(BufferDesc {
+            size: bytes.len().max(32) as u64,
+            usage: BufferUsageFlags::VERTEX_BUFFER,
+            location: BufferLocation::Upload,
+            category: Category::Geometry,
+            name: "block outlines".into(),
+        })?;
+        buffer.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        let pipeline = OutlinePipeline::new(&self.gpu, &self.pipeline)?;
+        self.outlines = Some(Outlines {
+            pipeline,
+            lines: buffer,
+            count: lines.len() as u32,
+        });
+        Ok(())
+    }
+}
+
+/// The twelve edges of each box as line vertices, coloured by `t` (0 red … 0.5 yellow … 1 green).
+fn outline_vertices(boxes: &[(DVec3, DVec3, f32)]) -> Vec<OutlineVertex> {
+    let mut lines = Vec::with_capacity(boxes.len() * 24);
+    for &(lo, hi, t) in boxes {
+        let (r, g) = if t < 0.5 {
+            (1.0, 2.0 * t)
+        } else {
+            (2.0 * (1.0 - t), 1.0)
+        };
+        for (a, b) in slicing::BOX_EDGES {
+            for p in [
+                slicing::box_corner(lo, hi, a),
+                slicing::box_corner(lo, hi, b),
+            ] {
+                lines.push([p.x as f32, p.y as f32, p.z as f32, 0.0, r, g, 0.15, 0.4]);
+            }
+        }
+    }
+    lines
+}
