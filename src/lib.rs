@@ -17,6 +17,7 @@ pub mod reference;
 pub mod render;
 pub mod residency;
 pub mod scene;
+pub mod schedule;
 pub mod slicing;
 pub mod transfer;
 pub mod units;

@@ -3,8 +3,11 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 15] = [
+const CPU_MODULES: [&str; 18] = [
     "src/config.rs",
+    "src/classify.rs",
+    "src/schedule.rs",
+    "src/voxel_frame.rs",
     "src/bench_rows.rs",
     "src/gradient.rs",
     "src/blocking.rs",
@@ -50,7 +53,7 @@ fn cpu_modules_do_not_touch_vulkan() {
     for module in CPU_MODULES {
         rust_files(&root.join(module), &mut files);
     }
-    assert!(files.len() >= 14, "module list out of date: {files:?}");
+    assert!(files.len() >= 17, "module list out of date: {files:?}");
     for file in files {
         let text = std::fs::read_to_string(&file).unwrap();
         // error.rs is the composition point: it may name vk::GpuError, nothing else.

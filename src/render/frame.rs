@@ -2,15 +2,18 @@
 //! in visibility order, and (with culling) the waves of blocks, each tested against the opacity
 //! mask the previous wave left, then recorded in passes.
 
-use super::cull::{volume_scissor, OpaqueMask, CULL_MIN_MARKED, CULL_WAVES};
-use super::geometry::{CutScratch, Cutter, DrawList, MarchPlanes, SliceSetup, SLABS_PER_FRAME};
-use super::passes::{
-    coalesce_draws, marks_by_share, order_by_slab, reverse_draws, PassTotals, Recorder,
+use super::cull::volume_scissor;
+use super::geometry::{
+    CutScratch, Cutter, DrawList, MarchPlanes, SliceSetup, SLABS_PER_FRAME, VERTICES_PER_QUAD,
 };
+use super::passes::{PassTotals, Recorder};
 use super::{FrameStats, Order, SliceRenderer, STACK_HYSTERESIS};
 use crate::blocking;
 use crate::error::Error;
 use crate::scene::{Mode, View};
+use crate::schedule::{
+    coalesce_draws, marks_by_share, order_by_slab, reverse_draws, OpaqueMask, Waves,
+};
 use crate::slicing;
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::SlicePushConstants;
@@ -72,7 +75,7 @@ impl SliceRenderer {
             let k = setup.slices.subdivision;
             counts.pieces = t.geometry(axis, k, v, eye, forward, &mut list);
             if self.layout.order == Order::FrontToBack {
-                reverse_draws(&mut list);
+                reverse_draws(&mut list, VERTICES_PER_QUAD as usize);
             }
         }
         let drawn = self.draw_waves(&setup, &order, &mut list, &mut totals, &mut counts);
@@ -288,32 +291,29 @@ impl SliceRenderer {
         counts: &mut WaveCounts,
     ) -> Result<(), Error> {
         let culling = self.culls() && self.tiles.is_none() && !order.is_empty();
-        let mut wave_len = match culling {
-            true => order.len().div_ceil(CULL_WAVES).max(1),
-            false => order.len(),
-        };
+        let mut waves = Waves::new(order.len(), culling);
         let mut drawn: Vec<usize> = Vec::with_capacity(order.len());
         let mut cut = std::mem::take(&mut self.scratch.cut);
-        let (mut next_block, mut w) = (0, 0);
         let mut result = Ok(());
-        while w == 0 || next_block < order.len() {
-            let wave = match w {
-                0 => {
-                    drawn.clear();
-                    drawn.extend_from_slice(&order[..wave_len]);
-                    &order[..wave_len]
-                }
-                _ => self.unhidden(order, next_block, &mut wave_len, frame, totals, &mut drawn),
-            };
+        let mut first = true;
+        let scissor = totals.scissor;
+        while let Some(wave) = self.next_wave(
+            &mut waves,
+            order,
+            first,
+            scissor,
+            &frame.view_proj,
+            &mut drawn,
+        ) {
             counts.occluded += wave.len() - drawn.len();
-            if w > 0 {
+            counts.waves += 1;
+            if !first {
                 list.clear();
             }
+            first = false;
             list.slabs.clear();
             list.slabs.resize(list.draws.len(), 0);
-            next_block += wave.len();
-            w += 1;
-            let read_mask = culling && next_block < order.len();
+            let read_mask = culling && !waves.done();
             match self.record_wave(frame, &drawn, list, &mut cut, read_mask, totals) {
                 Ok((pieces, with_slices)) => {
                     counts.pieces += pieces;
@@ -326,47 +326,42 @@ impl SliceRenderer {
             }
         }
         self.scratch.cut = cut;
-        counts.waves = if culling { w } else { 0 };
+        if !culling {
+            counts.waves = 0;
+        }
         result
     }
 
-    /// The next wave of `order` from `next`, and in `drawn` its blocks that the mask read back
-    /// after the last wave does not hide. While almost nothing is opaque, a test can hide
-    /// almost nothing: waves grow, so that a nearly transparent volume pays for few
-    /// submissions.
-    fn unhidden<'o>(
+    /// The next wave of `order` (`None` once all are drawn), and in `drawn` its blocks that
+    /// the mask read back after the last wave does not hide; after the first wave, the wave's
+    /// size follows how much of the footprint the mask has marked.
+    fn next_wave(
         &mut self,
-        order: &'o [usize],
-        next: usize,
-        wave_len: &mut usize,
-        frame: &FrameSetup,
-        totals: &PassTotals,
+        waves: &mut Waves,
+        order: &[usize],
+        first: bool,
+        scissor: [u32; 4],
+        view_proj: &Mat4,
         drawn: &mut Vec<usize>,
-    ) -> &'o [usize] {
+    ) -> Option<std::ops::Range<usize>> {
         drawn.clear();
-        let early = self.early.as_mut().expect("culling has early termination");
-        let readback = early
-            .readback
-            .as_mut()
-            .expect("culling reads the mask back");
-        let opaque = OpaqueMask::new(
-            readback.mapped_mut(),
-            self.layout.size,
-            totals.scissor,
-            &mut self.scratch.unmarked,
-        );
-        if opaque.marked_share() < CULL_MIN_MARKED {
-            *wave_len *= 2;
-        }
-        let wave = &order[next..(next + *wave_len).min(order.len())];
-        for &i in wave {
+        let readback = self.early.as_mut().and_then(|e| e.readback.as_mut());
+        let Some(readback) = readback.filter(|_| !first) else {
+            let wave = waves.next(None)?;
+            drawn.extend_from_slice(&order[wave.clone()]);
+            return Some(wave);
+        };
+        let mask = readback.mapped_mut();
+        let opaque = OpaqueMask::new(mask, self.layout.size, scissor, &mut self.scratch.unmarked);
+        let wave = waves.next(Some(opaque.marked_share()))?;
+        for &i in &order[wave.clone()] {
             let hidden = self.classes.occupied[self.blocks[i].id]
-                .is_none_or(|(lo, hi)| opaque.hides(lo, hi, &frame.view_proj));
+                .is_none_or(|(lo, hi)| opaque.hides(lo, hi, view_proj));
             if !hidden {
                 drawn.push(i);
             }
         }
-        wave
+        Some(wave)
     }
 
     /// Whether blocks are culled: early termination with the mask read back after each wave.

@@ -20,30 +20,8 @@ pub(super) const VERTICES_PER_QUAD: u64 = 6;
 /// lavapipe, against 2, 4, 16, 32 and 64).
 pub(super) const SLABS_PER_FRAME: f64 = 8.0;
 
-/// One draw: (descriptor set, first vertex, vertex count).
-pub(super) type Draw = (usize, u32, u32);
-
-/// A frame's geometry: the vertices (or marched records), the draws over them, and each
-/// draw's depth slab (0 without slabs).
-#[derive(Default)]
-pub(super) struct DrawList {
-    pub(super) vertices: Vec<SliceVertex>,
-    pub(super) draws: Vec<Draw>,
-    pub(super) slabs: Vec<i64>,
-}
-
-impl DrawList {
-    pub(super) fn clear(&mut self) {
-        self.vertices.clear();
-        self.draws.clear();
-        self.slabs.clear();
-    }
-
-    fn push(&mut self, draw: Draw, slab: i64) {
-        self.draws.push(draw);
-        self.slabs.push(slab);
-    }
-}
+/// The renderer's draw list: slice vertices, or marched records of `MARCH_RECORD_SLOTS` slots.
+pub(super) type DrawList = crate::schedule::DrawList<SliceVertex>;
 
 /// How a frame cuts its slices.
 pub(super) struct SliceSetup {

@@ -1,20 +1,17 @@
 //! Recording a frame's draws in passes: as many submissions as the vertex buffer needs, the
-//! early-termination marks between runs of draws, the totals over submissions, merged draws,
-//! slab order, and the reversal of prebuilt geometry for front-to-back compositing.
+//! early-termination marks between runs of draws (placed by `schedule`), and the totals over
+//! submissions.
 
 use super::cull::footprint;
-use super::geometry::{Draw, DrawList, VERTICES_PER_QUAD};
+use super::geometry::DrawList;
 use super::images::VERTEX_BYTES;
 use crate::error::Error;
+use crate::schedule::Draw;
 use crate::vk::{
     Frame, GpuBuffer, GpuImage, MarkPass, SlicePipeline, SlicePushConstants, SliceVertex,
     SourceSets,
 };
 use std::time::Instant;
-
-/// Mark passes per frame with early termination over 2^{2N} tiles: each costs about one slice
-/// over the footprint of what was drawn since the last.
-pub(super) const MARKS_PER_FRAME: u64 = 16;
 
 /// What a frame's submissions add up to.
 pub(super) struct PassTotals {
@@ -182,87 +179,4 @@ struct Chunk<'a> {
     ends: &'a [bool],
     /// Draws of the frame after this submission.
     more_after: usize,
-}
-
-/// Puts the draws of `list` (one per block and slab, blocks in visibility order) in slab
-/// order, blocks still in order within a slab, with their vertices moved to match (through
-/// `reordered`), and returns after which draws a slab ends. Slabs are depth ranges: drawing
-/// every block's part of one slab before the next is a valid front-to-back order (the cells
-/// slab ∩ block, by slab then by block, are in visibility order), and lets a mark between
-/// slabs stop rays inside blocks.
-pub(super) fn order_by_slab(list: &mut DrawList, reordered: &mut Vec<SliceVertex>) -> Vec<bool> {
-    let (draws, slabs) = (&list.draws, &list.slabs);
-    let mut by_slab: Vec<usize> = (0..draws.len()).collect();
-    by_slab.sort_by_key(|&i| slabs[i]);
-    reordered.clear();
-    let mut sorted = Vec::with_capacity(draws.len());
-    let mut ends = vec![false; draws.len()];
-    for (n, &i) in by_slab.iter().enumerate() {
-        let (set, first, count) = draws[i];
-        let at = reordered.len() as u32;
-        reordered.extend_from_slice(&list.vertices[first as usize..(first + count) as usize]);
-        sorted.push((set, at, count));
-        ends[n] = by_slab.get(n + 1).is_none_or(|&j| slabs[j] != slabs[i]);
-    }
-    std::mem::swap(&mut list.vertices, reordered);
-    list.draws = sorted;
-    ends
-}
-
-/// Marks every 1/`MARKS_PER_FRAME` of the vertices (2^{2N} tiles, which have no slabs).
-pub(super) fn marks_by_share(list: &DrawList) -> Vec<bool> {
-    let chunk = (list.vertices.len() as u64 / MARKS_PER_FRAME).max(3 * 64) as u32;
-    let mut since = 0;
-    list.draws
-        .iter()
-        .map(|d| {
-            since += d.2;
-            let end = since >= chunk;
-            if end {
-                since = 0;
-            }
-            end
-        })
-        .collect()
-}
-
-/// Merges each run of draws of the same descriptor set over adjacent vertices (no mark between
-/// them) into one draw: lavapipe charges tens of microseconds a draw, whatever its size.
-/// Returns `mark_after` for the merged draws.
-pub(super) fn coalesce_draws(draws: &mut Vec<Draw>, mark_after: Vec<bool>) -> Vec<bool> {
-    let mut merged: Vec<Draw> = Vec::with_capacity(draws.len());
-    let mut marks: Vec<bool> = Vec::with_capacity(draws.len());
-    for (&(set, first, count), &mark) in draws.iter().zip(&mark_after) {
-        match (merged.last_mut(), marks.last_mut()) {
-            (Some(last), Some(last_mark))
-                if last.0 == set && last.1 + last.2 == first && !*last_mark =>
-            {
-                last.2 += count;
-                *last_mark = mark;
-            }
-            _ => {
-                merged.push((set, first, count));
-                marks.push(mark);
-            }
-        }
-    }
-    *draws = merged;
-    marks
-}
-
-/// Reverses the drawing order of the draws (and the quads within each) in place, for
-/// front-to-back compositing of geometry that was built back to front. Quads are 6 vertices.
-pub(super) fn reverse_draws(list: &mut DrawList) {
-    let mut reordered = Vec::with_capacity(list.vertices.len());
-    let mut new_draws = Vec::with_capacity(list.draws.len());
-    for &(set, first, count) in list.draws.iter().rev() {
-        let start = reordered.len() as u32;
-        let quads = &list.vertices[first as usize..(first + count) as usize];
-        for quad in quads.chunks_exact(VERTICES_PER_QUAD as usize).rev() {
-            reordered.extend_from_slice(quad);
-        }
-        new_draws.push((set, start, count));
-    }
-    list.vertices = reordered;
-    list.draws = new_draws;
 }
