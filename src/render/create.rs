@@ -6,6 +6,7 @@ use super::images::{
     lighting_desc, mask_readback_desc, vertex_buffer_desc, FixedImages, DEPTH_FORMAT,
 };
 use super::plan::{vertex_capacity, PlanRequest, ALLOCATION_RESERVE};
+use super::resident::{retain_planned, Adopted};
 use super::{
     tiles, upload, Compositing, EarlyPass, Layout, RenderConfig, Scratch, SliceRenderer, Units,
 };
@@ -53,12 +54,44 @@ impl SliceRenderer {
         view: &View,
         config: RenderConfig,
     ) -> Result<SliceRenderer, Error> {
+        Self::build(gpu, volume, view, config, None)
+    }
+
+    /// Makes the renderer again for a new image size, shading or configuration of the same
+    /// volume, keeping every resident block that the new plan keeps as it is: only what
+    /// changed is uploaded (nothing for a resize the budget has room for; only the gradient
+    /// images when shading comes on). The old renderer's other resources are freed first, so
+    /// the budget holds throughout. On an error nothing of either renderer is left.
+    pub fn rebuild(
+        mut self,
+        volume: &Volume,
+        view: &View,
+        config: RenderConfig,
+    ) -> Result<SliceRenderer, Error> {
+        let gpu = self.gpu.clone();
+        let adopted = Adopted {
+            grid: self.plan.grid.clone(),
+            mode: self.mode(),
+            blocks: std::mem::take(&mut self.blocks),
+            uploaded_bytes: self.uploaded_bytes,
+        };
+        drop(self);
+        Self::build(&gpu, volume, view, config, Some(adopted))
+    }
+
+    fn build(
+        gpu: &Arc<Gpu>,
+        volume: &Volume,
+        view: &View,
+        config: RenderConfig,
+        mut adopted: Option<Adopted>,
+    ) -> Result<SliceRenderer, Error> {
         config.validate(view.shading.enabled)?;
         // Dedicated allocations are capped by the device (4096 on many GPUs): a plan that needs
         // more block images moves to the next block size, before anything is allocated.
         let mut config = config;
         loop {
-            match Self::with_config(gpu, volume, view, config)? {
+            match Self::with_config(gpu, volume, view, config, &mut adopted)? {
                 Built::Renderer(r) => return Ok(*r),
                 Built::TooManyImages { larger } => config.units = larger,
             }
@@ -70,6 +103,7 @@ impl SliceRenderer {
         volume: &Volume,
         view: &View,
         config: RenderConfig,
+        adopted: &mut Option<Adopted>,
     ) -> Result<Built, Error> {
         let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
         let layout = Layout {
@@ -100,20 +134,29 @@ impl SliceRenderer {
             plan.block_bytes,
             planned.planner_ms
         );
-        let renderer = Self::allocate(gpu, layout, images, planned, volume, view)?;
+        let adopted = adopted
+            .take()
+            .filter(|a| a.grid == planned.plan.grid && a.mode == layout.mode());
+        let renderer = Self::allocate(gpu, layout, images, planned, adopted, (volume, view))?;
         Ok(Built::Renderer(Box::new(renderer)))
     }
 
-    /// Makes every resource of the plan and uploads the blocks; on an error everything made so
-    /// far is dropped.
+    /// Makes every resource of the plan and uploads the blocks (keeping the adopted ones the
+    /// plan keeps, freed of what it does not before anything is made); on an error everything
+    /// made so far is dropped.
     fn allocate(
         gpu: &Arc<Gpu>,
         layout: Layout,
         images: FixedImages,
         planned: Planned,
-        volume: &Volume,
-        view: &View,
+        adopted: Option<Adopted>,
+        (volume, view): (&Volume, &View),
     ) -> Result<SliceRenderer, Error> {
+        let (mut blocks, uploaded_bytes) = match adopted {
+            Some(a) => (a.blocks, a.uploaded_bytes),
+            None => (Vec::new(), 0),
+        };
+        retain_planned(&mut blocks, &planned.plan, layout.images_per_block());
         let target = gpu.create_image(images.target.clone())?;
         let depth = images
             .depth
@@ -156,7 +199,7 @@ impl SliceRenderer {
             tiles: planned.tiles,
             early,
             vertices,
-            blocks: Vec::new(),
+            blocks,
             lighting,
             target,
             lut,
@@ -170,6 +213,7 @@ impl SliceRenderer {
             image_costs: planned.image_costs,
             last_axis: None,
             scratch: Scratch::default(),
+            uploaded_bytes,
         };
         renderer.make_resident(volume)?;
         Ok(renderer)

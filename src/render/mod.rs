@@ -189,6 +189,9 @@ pub struct SliceRenderer {
     image_costs: HashMap<(Role, [usize; 3]), u64>,
     last_axis: Option<usize>,
     scratch: Scratch,
+    /// Texel bytes (blocks, gradients, tiles) uploaded since the first renderer of this chain
+    /// of rebuilds was made.
+    uploaded_bytes: u64,
 }
 
 impl SliceRenderer {
@@ -198,6 +201,12 @@ impl SliceRenderer {
 
     pub fn mode(&self) -> Mode {
         self.layout.mode()
+    }
+
+    /// Texel bytes (of blocks, gradient images and tiles) uploaded so far, carried across
+    /// `rebuild`: what re-planning and rebuilding actually moved to the device.
+    pub fn uploaded_bytes(&self) -> u64 {
+        self.uploaded_bytes
     }
 
     /// What the renderer draws with.

@@ -5,7 +5,7 @@
 use super::images::{block_images, image_desc, Role};
 use super::upload::upload_blocks;
 use super::{Outlines, SliceRenderer};
-use crate::blocking::{self, Level};
+use crate::blocking::{self, BlockGrid, Level, Plan};
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::Mode;
@@ -16,7 +16,7 @@ use crate::vk::{
 };
 use crate::volume::Volume;
 use glam::DVec3;
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 
 /// One resident block: its level, what its texels depend on, its images (one 3D image, or three
 /// stacks, then as many gradient images), and its world box.
@@ -31,62 +31,68 @@ pub(super) struct ResidentBlock {
 
 impl SliceRenderer {
     /// Brings the resident blocks in line with `self.plan`: frees the blocks whose texels
-    /// changed first, then makes and uploads the new ones, so the budget holds throughout.
-    /// Returns how many blocks were uploaded.
+    /// changed (and gradient images an unshaded renderer does not need) first, then makes and
+    /// uploads what is missing (new blocks whole; kept blocks only the gradient images that
+    /// shading adds), so the budget holds throughout. Returns how many blocks it uploaded to.
     pub(super) fn make_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
         if self.tiles.is_some() {
             return self.make_tiles_resident(volume);
         }
-        let grid = &self.plan.grid;
-        let wanted: Vec<(usize, u32, Vec<Level>)> = (0..grid.len())
-            .filter_map(|id| {
-                self.plan.levels[id]
-                    .map(|l| (id, l, blocking::signature(&self.plan, grid.index(id))))
-            })
-            .collect();
         // Drop the descriptor sets before any image they name.
         self.sets = self
             .pipeline
             .make_sets(&[], &self.lut, self.lighting.as_ref())?;
-        let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
-        self.blocks
-            .retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
+        let wanted = retain_planned(&mut self.blocks, &self.plan, self.layout.images_per_block());
         self.apply_pending_budget()?;
         self.check_allocation_count(wanted.len())?;
-        let present: HashSet<usize> = self.blocks.iter().map(|b| b.id).collect();
+        let mut missing = Vec::new();
         let mut fresh = Vec::new();
         for (id, level, signature) in wanted {
-            if !present.contains(&id) {
-                fresh.push(self.create_block(id, level, signature)?);
+            match self.blocks.iter().position(|b| b.id == id) {
+                Some(i) if self.blocks[i].images.len() < self.layout.images_per_block() => {
+                    self.add_gradients(i)?;
+                    missing.push(i);
+                }
+                Some(_) => {}
+                None => fresh.push(self.create_block(id, level, signature)?),
             }
         }
-        let uploaded = fresh.len();
-        upload_blocks(
+        let axes = self.layout.axes();
+        let first_fresh = self.blocks.len();
+        self.blocks.extend(fresh);
+        let uploads: Vec<(&ResidentBlock, usize)> = missing
+            .iter()
+            .map(|&i| (&self.blocks[i], axes))
+            .chain(self.blocks[first_fresh..].iter().map(|b| (b, 0)))
+            .collect();
+        let count = uploads.len();
+        self.uploaded_bytes += upload_blocks(
             &self.gpu,
             &mut self.frame,
-            &fresh,
+            &uploads,
             volume,
             &self.plan,
             &self.layout,
         )?;
-        self.blocks.extend(fresh);
         self.blocks.sort_by_key(|b| b.id);
         self.make_block_sets()?;
-        Ok(uploaded)
+        Ok(count)
     }
 
     fn make_tiles_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
         // Drop the descriptor sets before any image they name.
         self.sets = self.pipeline.make_sets(&[], &self.lut, None)?;
-        let pending = self.pending_budget.take();
+        let wanted = self.tiles.as_mut().expect("tiles").retain_wanted();
+        self.apply_pending_budget()?;
         let t = self.tiles.as_mut().expect("tiles");
-        let uploaded = t.make_resident(
+        let (uploaded, bytes) = t.make_resident(
             &self.gpu,
             &mut self.frame,
             volume,
             &self.layout.encoding,
-            pending,
+            wanted,
         )?;
+        self.uploaded_bytes += bytes;
         let sources: Vec<SetSources> = t
             .pairs
             .iter()
@@ -128,14 +134,35 @@ impl SliceRenderer {
         level: u32,
         signature: Vec<Level>,
     ) -> Result<ResidentBlock, Error> {
-        let grid = &self.plan.grid;
-        let b = grid.index(id);
+        let b = self.plan.grid.index(id);
+        let images = self.create_images(id, level, 0)?;
+        let (lo, hi) = self.layout.voxels.block_box(&self.plan.grid, b);
+        Ok(ResidentBlock {
+            id,
+            level,
+            signature,
+            images,
+            lo,
+            hi,
+        })
+    }
+
+    /// Shading was turned on: block `i` (kept) gets its gradient images (not yet uploaded).
+    fn add_gradients(&mut self, i: usize) -> Result<(), Error> {
+        let (id, level) = (self.blocks[i].id, self.blocks[i].level);
+        let gradients = self.create_images(id, level, self.layout.axes())?;
+        self.blocks[i].images.extend(gradients);
+        Ok(())
+    }
+
+    /// Block `id`'s images at `level`, from image `from` of `block_images`' list on.
+    fn create_images(&self, id: usize, level: u32, from: usize) -> Result<Vec<GpuImage>, Error> {
+        let b = self.plan.grid.index(id);
         let (mode, shaded) = (self.layout.mode(), self.layout.shaded);
+        let format = self.layout.encoding.format;
         let mut images = Vec::with_capacity(self.layout.images_per_block());
-        for (n, (role, extent)) in block_images(grid, b, level, mode, shaded)
-            .into_iter()
-            .enumerate()
-        {
+        let all = block_images(&self.plan.grid, b, level, mode, shaded);
+        for (n, (role, extent)) in all.into_iter().enumerate().skip(from) {
             let what = if role == Role::Gradient {
                 " gradient"
             } else {
@@ -153,21 +180,12 @@ impl SliceRenderer {
                     ["x", "y", "z"][n % 3]
                 ),
             };
-            let format = self.layout.encoding.format;
             images.push(
                 self.gpu
                     .create_image(image_desc(role, extent, mode, format, &name))?,
             );
         }
-        let (lo, hi) = self.layout.voxels.block_box(grid, b);
-        Ok(ResidentBlock {
-            id,
-            level,
-            signature,
-            images,
-            lo,
-            hi,
-        })
+        Ok(images)
     }
 
     /// One set per block and axis: its scalar image and, shaded, the matching gradient image.
@@ -225,6 +243,38 @@ impl SliceRenderer {
         });
         Ok(())
     }
+}
+
+/// The blocks `plan` wants, with their level and signature; frees every block of `blocks` the
+/// plan does not keep as it is, and the images past `per_block` (gradients an unshaded
+/// renderer does not need).
+pub(super) fn retain_planned(
+    blocks: &mut Vec<ResidentBlock>,
+    plan: &Plan,
+    per_block: usize,
+) -> Vec<(usize, u32, Vec<Level>)> {
+    let grid = &plan.grid;
+    let wanted: Vec<(usize, u32, Vec<Level>)> = (0..grid.len())
+        .filter_map(|id| {
+            let level = plan.levels[id]?;
+            Some((id, level, blocking::signature(plan, grid.index(id))))
+        })
+        .collect();
+    let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
+    blocks.retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
+    for b in blocks.iter_mut() {
+        b.images.truncate(per_block);
+    }
+    wanted
+}
+
+/// Blocks carried from one renderer into the next (`SliceRenderer::rebuild`): kept where the
+/// new plan keeps them, over the same grid and mode.
+pub(super) struct Adopted {
+    pub(super) grid: BlockGrid,
+    pub(super) mode: Mode,
+    pub(super) blocks: Vec<ResidentBlock>,
+    pub(super) uploaded_bytes: u64,
 }
 
 /// The twelve edges of each box as line vertices, coloured by `t` (0 red … 0.5 yellow … 1 green).

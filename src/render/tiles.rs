@@ -19,8 +19,18 @@ use crate::vk::{Frame, Gpu, GpuError, GpuImage, ImageDesc};
 use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
 use glam::DVec3;
-use std::collections::HashMap;
+use rayon::prelude::*;
+use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
+
+/// A group the plan wants: the tiles of (axis, column) at `level` over these stored slices.
+pub(super) struct WantedGroup {
+    axis: usize,
+    column: usize,
+    level: u32,
+    layers: Vec<usize>,
+    signature: Vec<Level>,
+}
 
 /// One image: the tiles of (axis, column) at `level`, one array layer per stored slice.
 pub(super) struct TileGroup {
@@ -266,47 +276,49 @@ impl Tiles {
         out
     }
 
-    /// Makes the groups of `self.levels` resident: frees those whose texels changed, then makes
-    /// and uploads the new ones. Returns how many images were uploaded.
+    /// The groups `self.levels` needs, and frees the resident ones whose texels changed (the
+    /// first half of bringing the groups in line with the plan; `make_resident` the second).
+    pub(super) fn retain_wanted(&mut self) -> Vec<WantedGroup> {
+        let wanted: Vec<WantedGroup> = self
+            .grouping(&self.levels)
+            .into_iter()
+            .map(|(axis, column, level, layers)| {
+                let signature = self.signature(axis, column, &layers);
+                WantedGroup {
+                    axis,
+                    column,
+                    level,
+                    layers,
+                    signature,
+                }
+            })
+            .collect();
+        let keep: HashMap<(usize, usize, u32, &[usize]), &Vec<Level>> = wanted
+            .iter()
+            .map(|w| {
+                (
+                    (w.axis, w.column, w.level, w.layers.as_slice()),
+                    &w.signature,
+                )
+            })
+            .collect();
+        self.groups.retain(|g| {
+            keep.get(&(g.axis, g.column, g.level, g.layers.as_slice()))
+                .is_some_and(|s| **s == g.signature)
+        });
+        wanted
+    }
+
+    /// Makes and uploads the `wanted` groups that are not resident, then indexes slots and
+    /// pairs. Returns how many images were uploaded and their bytes.
     pub(super) fn make_resident(
         &mut self,
         gpu: &Arc<Gpu>,
         frame: &mut Frame,
         volume: &Volume,
         encoding: &Encoding,
-        pending_budget: Option<u64>,
-    ) -> Result<usize, Error> {
-        let wanted: Vec<(usize, usize, u32, Vec<usize>, Vec<Level>)> = self
-            .grouping(&self.levels)
-            .into_iter()
-            .map(|(a, c, l, layers)| {
-                let signature = self.signature(a, c, &layers);
-                (a, c, l, layers, signature)
-            })
-            .collect();
-        let keep: HashMap<(usize, usize, u32, &[usize]), &Vec<Level>> = wanted
-            .iter()
-            .map(|(a, c, l, layers, s)| ((*a, *c, *l, layers.as_slice()), s))
-            .collect();
-        self.groups.retain(|g| {
-            keep.get(&(g.axis, g.column, g.level, g.layers.as_slice()))
-                .is_some_and(|s| **s == g.signature)
-        });
-        if let Some(budget) = pending_budget {
-            if !gpu.set_budget(budget) {
-                let held = gpu.memory_stats().held;
-                return Err(Error::BudgetTooSmall {
-                    budget,
-                    minimum: held,
-                    detail: "what stays resident after the re-plan".into(),
-                });
-            }
-        }
-        let present: HashMap<(usize, usize, u32), ()> = self
-            .groups
-            .iter()
-            .map(|g| ((g.axis, g.column, g.level), ()))
-            .collect();
+        wanted: Vec<WantedGroup>,
+    ) -> Result<(usize, u64), Error> {
         let allowed = gpu
             .info()
             .max_memory_allocation_count
@@ -319,58 +331,78 @@ impl Tiles {
             ))
             .into());
         }
+        let present: HashSet<(usize, usize, u32)> = self
+            .groups
+            .iter()
+            .map(|g| (g.axis, g.column, g.level))
+            .collect();
         let first_new = self.groups.len();
-        for (axis, column, level, layers, signature) in wanted {
-            if present.contains_key(&(axis, column, level)) {
-                continue;
+        for w in wanted {
+            if !present.contains(&(w.axis, w.column, w.level)) {
+                let group = self.create_group(gpu, encoding, w)?;
+                self.groups.push(group);
             }
-            let [w, h] = self.sets[axis].extent(column, level);
-            let name = format!(
-                "tiles {} column {column} level {level}",
-                ["x", "y", "z"][axis]
-            );
-            let desc = ImageDesc::new_2d_array(
-                encoding.format,
-                [w as u32, h as u32],
-                layers.len() as u32,
-                Category::Stacks,
-                &name,
-            );
-            let image = gpu.create_image(desc)?;
-            self.groups.push(TileGroup {
-                axis,
-                column,
-                level,
-                layers,
-                signature,
-                image,
-            });
         }
-        let fresh = &self.groups[first_new..];
+        let bytes = self.upload_groups(gpu, frame, volume, encoding, first_new)?;
+        self.index_slots();
+        Ok((self.groups.len() - first_new, bytes))
+    }
+
+    fn create_group(
+        &self,
+        gpu: &Arc<Gpu>,
+        encoding: &Encoding,
+        w: WantedGroup,
+    ) -> Result<TileGroup, Error> {
+        let [width, height] = self.sets[w.axis].extent(w.column, w.level);
+        let name = format!(
+            "tiles {} column {} level {}",
+            ["x", "y", "z"][w.axis],
+            w.column,
+            w.level
+        );
+        let desc = ImageDesc::new_2d_array(
+            encoding.format,
+            [width as u32, height as u32],
+            w.layers.len() as u32,
+            Category::Stacks,
+            &name,
+        );
+        Ok(TileGroup {
+            image: gpu.create_image(desc)?,
+            axis: w.axis,
+            column: w.column,
+            level: w.level,
+            layers: w.layers,
+            signature: w.signature,
+        })
+    }
+
+    /// Uploads the groups from `first` on; returns the bytes.
+    fn upload_groups(
+        &self,
+        gpu: &Arc<Gpu>,
+        frame: &mut Frame,
+        volume: &Volume,
+        encoding: &Encoding,
+        first: usize,
+    ) -> Result<u64, Error> {
+        let fresh = &self.groups[first..];
         let jobs: Vec<(&GpuImage, usize, u64)> = fresh
             .iter()
             .map(|g| {
                 let [w, h] = self.sets[g.axis].extent(g.column, g.level);
-                (
-                    &g.image,
-                    g.layers.len(),
-                    (w * h * encoding.bytes_per_voxel) as u64,
-                )
+                let bytes = (w * h * encoding.bytes_per_voxel) as u64;
+                (&g.image, g.layers.len(), bytes)
             })
             .collect();
         let slices: HashMap<(usize, usize), Plan> = fresh
             .iter()
             .flat_map(|g| g.layers.iter().map(move |&x| (g.axis, x)))
             .map(|(axis, x)| {
-                (
-                    (axis, x),
-                    blocking::slice_plan(
-                        &self.sets[axis],
-                        &self.levels
-                            [self.offsets[axis]..self.offsets[axis] + self.sets[axis].len()],
-                        x,
-                    ),
-                )
+                let levels =
+                    &self.levels[self.offsets[axis]..self.offsets[axis] + self.sets[axis].len()];
+                ((axis, x), blocking::slice_plan(&self.sets[axis], levels, x))
             })
             .collect();
         let fill = |index: usize, slot: usize, out: &mut [u8]| {
@@ -380,20 +412,22 @@ impl Tiles {
             let slice = &slices[&(g.axis, layer)];
             let [w, _] = set.extent(g.column, g.level);
             let bpv = encoding.bytes_per_voxel;
-            use rayon::prelude::*;
             out.par_chunks_mut(w * bpv)
                 .enumerate()
                 .for_each(|(row, bytes)| {
                     for (col, texel) in bytes.chunks_exact_mut(bpv).enumerate() {
-                        encoding.write(
-                            blocking::tile_texel(volume, set, slice, g.column, layer, [col, row]),
-                            texel,
-                        );
+                        let value =
+                            blocking::tile_texel(volume, set, slice, g.column, layer, [col, row]);
+                        encoding.write(value, texel);
                     }
                 });
         };
-        upload_jobs(gpu, frame, &jobs, &fill)?;
-        let uploaded = self.groups.len() - first_new;
+        upload_jobs(gpu, frame, &jobs, &fill)
+    }
+
+    /// Which group and layer holds each stored slice of each column, and one descriptor set
+    /// per pair of groups that some slab spans.
+    fn index_slots(&mut self) {
         self.slot.clear();
         for (index, g) in self.groups.iter().enumerate() {
             for (slot, &layer) in g.layers.iter().enumerate() {
@@ -401,7 +435,6 @@ impl Tiles {
                     .insert((g.axis, g.column, layer), (index, slot as u32));
             }
         }
-        // One descriptor set per pair of groups that some slab spans.
         self.pairs.clear();
         self.pair_index.clear();
         for axis in 0..3 {
@@ -423,7 +456,6 @@ impl Tiles {
                 }
             }
         }
-        Ok(uploaded)
     }
 
     /// The world box of every column with any resident tile, and its finest level over `top`.

@@ -28,42 +28,49 @@ struct BlockJob<'a> {
     layer_bytes: u64,
 }
 
-/// Uploads every image of `blocks` through one staging buffer as large as the budget allows
-/// (at most `MAX_STAGING`, at least one layer), packing many layers per submission, and frees it.
+/// Uploads the images of `blocks` from each one's given image index on (all of a new block,
+/// or only the gradient images added to a kept one) through one staging buffer as large as the
+/// budget allows (at most `MAX_STAGING`, at least one layer), packing many layers per
+/// submission, and frees it. Returns the bytes uploaded.
 pub(super) fn upload_blocks(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
-    blocks: &[ResidentBlock],
+    blocks: &[(&ResidentBlock, usize)],
     volume: &Volume,
     plan: &Plan,
     layout: &Layout,
-) -> Result<(), Error> {
+) -> Result<u64, Error> {
     let grid = &plan.grid;
     let (mode, axes) = (layout.mode(), layout.axes());
     let jobs: Vec<BlockJob> = blocks
         .iter()
-        .flat_map(|block| {
-            block.images.iter().enumerate().map(move |(n, image)| {
-                let desc = image.desc();
-                let role = if n < axes {
-                    Role::Scalar
-                } else {
-                    Role::Gradient
-                };
-                let layers = match mode {
-                    Mode::ImageAligned => desc.extent[2],
-                    Mode::ObjectAligned => desc.layers,
-                } as usize;
-                let texel = texel_bytes(role, &layout.encoding) as u64;
-                BlockJob {
-                    image,
-                    block: grid.index(block.id),
-                    axis: if mode == Mode::ImageAligned { 2 } else { n % 3 },
-                    role,
-                    layers,
-                    layer_bytes: (desc.extent[0] * desc.extent[1]) as u64 * texel,
-                }
-            })
+        .flat_map(|&(block, from)| {
+            block
+                .images
+                .iter()
+                .enumerate()
+                .skip(from)
+                .map(move |(n, image)| {
+                    let desc = image.desc();
+                    let role = if n < axes {
+                        Role::Scalar
+                    } else {
+                        Role::Gradient
+                    };
+                    let layers = match mode {
+                        Mode::ImageAligned => desc.extent[2],
+                        Mode::ObjectAligned => desc.layers,
+                    } as usize;
+                    let texel = texel_bytes(role, &layout.encoding) as u64;
+                    BlockJob {
+                        image,
+                        block: grid.index(block.id),
+                        axis: if mode == Mode::ImageAligned { 2 } else { n % 3 },
+                        role,
+                        layers,
+                        layer_bytes: (desc.extent[0] * desc.extent[1]) as u64 * texel,
+                    }
+                })
         })
         .collect();
     let layouts: Vec<(&GpuImage, usize, u64)> = jobs
@@ -122,15 +129,16 @@ type Batch = Vec<(usize, usize, usize, u64)>;
 
 /// Uploads every (image, layers, bytes per layer) of `jobs` through one staging buffer as large
 /// as the budget allows (at most `MAX_STAGING`, at least one layer), packing many layers per
-/// submission, and frees it. `fill(job, layer, out)` encodes one layer.
+/// submission, and frees it. `fill(job, layer, out)` encodes one layer. Returns the bytes
+/// uploaded.
 pub(super) fn upload_jobs(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     jobs: &[(&GpuImage, usize, u64)],
     fill: &dyn Fn(usize, usize, &mut [u8]),
-) -> Result<(), Error> {
+) -> Result<u64, Error> {
     let Some(largest) = jobs.iter().map(|j| j.2).max() else {
-        return Ok(());
+        return Ok(0);
     };
     let total: u64 = jobs
         .iter()
@@ -168,7 +176,7 @@ pub(super) fn upload_jobs(
     if !batch.is_empty() {
         submit_batch(frame, &staging, jobs, &mut batch)?;
     }
-    Ok(())
+    Ok(jobs.iter().map(|j| j.1 as u64 * j.2).sum())
 }
 
 /// Staging for `total` bytes as far as the budget allows, at least `largest` (one layer).
@@ -212,13 +220,14 @@ fn submit_batch(
     Ok(())
 }
 
-/// Bakes the TF into the LUT (colour and optical depth, f16) and uploads it.
+/// Bakes the TF into the LUT (colour and optical depth, f16) and uploads it; returns the bytes
+/// uploaded.
 pub(super) fn upload_lut(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     lut: &GpuImage,
     view: &View,
-) -> Result<(), Error> {
+) -> Result<u64, Error> {
     let mut staging = gpu.create_buffer(staging_desc((LUT_ENTRIES * 8) as u64))?;
     let bytes = staging.mapped_mut();
     for (i, rgba) in crate::transfer::bake_optical_lut(&view.tf, LUT_ENTRIES)
@@ -235,5 +244,5 @@ pub(super) fn upload_lut(
     frame.copy_to_image(&staging, 0, lut, 0, 1);
     frame.finish_upload(lut);
     frame.submit_and_wait()?;
-    Ok(())
+    Ok((LUT_ENTRIES * 8) as u64)
 }
