@@ -98,7 +98,7 @@ fn scripted_session_in_a_real_window() {
     std::fs::write(
         &script,
         format!(
-            "wait 2\norbit 30 10\ndrag 4 40 0\nwait 2\nmode object\nwait 2\nbudget 64MiB\nresize 320 240\nwait 3\nscreenshot {}\noutlines on\nwait 1\nscreenshot {}\nquit\n",
+            "wait 2\norbit 30 10\ndrag 4 40 0\nwait 2\nmode object\nwait 2\nbudget 64MiB\nresize 320 240\nwait 3\nscreenshot {}\noutlines on\nwait 1\nscreenshot {}\nshading on\nwait 1\nshading off\nwait 1\nquit\n",
             shot.display(),
             outlined.display()
         ),
@@ -126,10 +126,38 @@ fn scripted_session_in_a_real_window() {
     );
     let summary = stdout
         .lines()
-        .find(|l| l.starts_with("viewer:"))
+        .find(|l| l.starts_with("viewer:") && l.contains(" frames, median frame"))
         .expect("a summary line");
     println!("{summary}");
     assert!(summary.contains(" 0 budget violations"), "{summary}");
+    // Only what changed goes to the device: a new mode re-uploads every block (3D images become
+    // stacks) and shading uploads the gradient images, but the budget (with room to spare), the
+    // resize and shading off upload nothing.
+    let uploads: Vec<(&str, u64)> = stdout
+        .lines()
+        .filter_map(|l| l.strip_prefix("viewer: "))
+        .filter_map(|l| l.split_once(" uploaded "))
+        .map(|(why, rest)| (why, rest.split(' ').next().unwrap().parse().unwrap()))
+        .collect();
+    println!("uploads: {uploads:?}");
+    let bytes = |why: &str| {
+        uploads
+            .iter()
+            .filter(|u| u.0 == why)
+            .map(|u| u.1)
+            .collect::<Vec<_>>()
+    };
+    assert!(bytes("mode")[0] > 0, "{uploads:?}");
+    assert_eq!(bytes("budget"), vec![0], "{uploads:?}");
+    assert!(
+        bytes("resize").iter().all(|&b| b == 0) && !bytes("resize").is_empty(),
+        "{uploads:?}"
+    );
+    let shading = bytes("shading");
+    assert!(
+        shading.len() == 2 && shading[0] > 0 && shading[1] == 0,
+        "{uploads:?}"
+    );
     let numbers: Vec<u64> = summary
         .split_whitespace()
         .filter_map(|w| w.trim_end_matches(',').parse().ok())

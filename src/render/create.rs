@@ -134,9 +134,13 @@ impl SliceRenderer {
             plan.block_bytes,
             planned.planner_ms
         );
-        let adopted = adopted
-            .take()
-            .filter(|a| a.grid == planned.plan.grid && a.mode == layout.mode());
+        // Blocks of another grid or mode are no use: they go, but the upload count stays.
+        let adopted = adopted.take().map(|mut a| {
+            if a.grid != planned.plan.grid || a.mode != layout.mode() {
+                a.blocks.clear();
+            }
+            a
+        });
         let renderer = Self::allocate(gpu, layout, images, planned, adopted, (volume, view))?;
         Ok(Built::Renderer(Box::new(renderer)))
     }
@@ -157,7 +161,7 @@ impl SliceRenderer {
             None => (Vec::new(), 0),
         };
         retain_planned(&mut blocks, &planned.plan, layout.images_per_block());
-        let target = gpu.create_image(images.target.clone())?;
+        let target = Arc::new(gpu.create_image(images.target.clone())?);
         let depth = images
             .depth
             .clone()

@@ -176,7 +176,8 @@ pub struct SliceRenderer {
     vertices: GpuBuffer,
     blocks: Vec<ResidentBlock>,
     lighting: Option<GpuBuffer>,
-    target: GpuImage,
+    /// Shared with the swapchain, which holds it until the frames presenting it are done.
+    target: Arc<GpuImage>,
     lut: GpuImage,
     gpu: Arc<Gpu>,
     layout: Layout,
@@ -215,7 +216,7 @@ impl SliceRenderer {
     }
 
     /// The target the last frame was drawn into (in TRANSFER_SRC layout), for presenting.
-    pub fn target(&self) -> &GpuImage {
+    pub fn target(&self) -> &Arc<GpuImage> {
         &self.target
     }
 

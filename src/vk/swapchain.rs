@@ -21,6 +21,9 @@ struct InFlight {
     cmd: vk::CommandBuffer,
     fence: vk::Fence,
     acquired: vk::Semaphore,
+    /// The target this frame's blit reads: kept alive until the fence says the blit is done,
+    /// so a renderer may be dropped or rebuilt while its last frame is still presenting.
+    holds: Option<Arc<GpuImage>>,
 }
 
 pub struct Swapchain {
@@ -162,6 +165,7 @@ impl Swapchain {
                 cmd,
                 fence,
                 acquired,
+                holds: None,
             });
         }
         Ok(Some(this))
@@ -169,12 +173,15 @@ impl Swapchain {
 
     /// Shows `target` (in TRANSFER_SRC layout, its rendering finished) in the window, scaled to
     /// the swapchain's extent.
-    pub fn present(&mut self, target: &GpuImage) -> Result<Presented, GpuError> {
+    pub fn present(&mut self, target: &Arc<GpuImage>) -> Result<Presented, GpuError> {
         let device = &self.gpu.raw;
-        let frame = &self.frames[self.current];
+        let frame = &mut self.frames[self.current];
         // SAFETY: the fence belongs to this device.
         unsafe { device.wait_for_fences(&[frame.fence], true, u64::MAX) }
             .map_err(GpuError::vk("vkWaitForFences"))?;
+        // The slot's last blit is done: what it read may go, and this blit's target stays.
+        frame.holds = Some(target.clone());
+        let frame = &self.frames[self.current];
         // SAFETY: the swapchain and semaphore are alive; the semaphore is unsignalled (its last
         // wait was the submission this frame's fence just saw complete).
         let acquired = unsafe {

@@ -1,6 +1,12 @@
 //! The windowed viewer: a winit 0.30 event loop, a swapchain, mouse and key controls, and a
-//! script mode that drives it without a person. It draws with the same `SliceRenderer` as the
-//! headless path and only presents its target; it has no rendering logic of its own.
+//! script mode that drives it without a person (both through `actions::Action`). It draws with
+//! the same `SliceRenderer` as the headless path and only presents its target; a change of
+//! mode, shading, drawing or size rebuilds the renderer keeping its blocks, and a budget change
+//! re-plans it. It has no rendering logic of its own.
+
+mod actions;
+
+pub use actions::{parse_script, Action, BudgetChange, Switch};
 
 use crate::config::{Drawing, RenderConfig};
 use crate::error::Error;
@@ -8,18 +14,18 @@ use crate::render::SliceRenderer;
 use crate::scene::{Mode, Scene, View};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
-use crate::units::{format_bytes, parse_bytes};
+use crate::units::format_bytes;
 use crate::vk::{Gpu, GpuDesc, Presented, Swapchain, WindowHandles};
 use crate::volume::Volume;
 use std::collections::VecDeque;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
 use winit::dpi::PhysicalSize;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, EventLoop};
-use winit::keyboard::{Key, NamedKey};
+use winit::keyboard::Key;
 use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::window::{Window, WindowId};
 
@@ -29,88 +35,6 @@ pub const CONTROLS: &str =
 M marched/sliced drawing · \
 I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
 [ ] halve/double the budget · B block outlines · R reset view · P screenshot · Esc/Q quit";
-
-/// One line of a `--script` file.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ScriptCommand {
-    /// Degrees about the camera's up axis, then about its right axis.
-    Orbit(f64, f64),
-    /// A left-button drag spread over N frames (DX, DY degrees in all), drawn as a drag is.
-    Drag(u32, f64, f64),
-    Zoom(f64),
-    Mode(Mode),
-    Inter(Intermediate),
-    Shading(bool),
-    /// Block outlines (the B key).
-    Outlines(bool),
-    Budget(u64),
-    Resize(u32, u32),
-    Wait(u32),
-    Screenshot(PathBuf),
-    Quit,
-}
-
-/// Parses a script; an unknown or malformed line is an error naming the file and the line.
-pub fn parse_script(text: &str, path: &Path) -> Result<Vec<ScriptCommand>, Error> {
-    let mut out = Vec::new();
-    for (number, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let bad = |why: &str| {
-            Error::Scene(format!(
-                "{}:{}: '{line}': {why}",
-                path.display(),
-                number + 1
-            ))
-        };
-        let words: Vec<&str> = line.split_whitespace().collect();
-        let number_at = |i: usize| {
-            words
-                .get(i)
-                .and_then(|w| w.parse::<f64>().ok())
-                .ok_or_else(|| bad("expected a number"))
-        };
-        let command = match words[0] {
-            "orbit" => ScriptCommand::Orbit(number_at(1)?, number_at(2)?),
-            "zoom" => ScriptCommand::Zoom(number_at(1)?),
-            "drag" => {
-                ScriptCommand::Drag(number_at(1)?.max(1.0) as u32, number_at(2)?, number_at(3)?)
-            }
-            "mode" => match words.get(1) {
-                Some(&"object") => ScriptCommand::Mode(Mode::ObjectAligned),
-                Some(&"image") => ScriptCommand::Mode(Mode::ImageAligned),
-                _ => return Err(bad("mode object|image")),
-            },
-            "inter" => ScriptCommand::Inter(
-                Intermediate::parse(words.get(1).copied().unwrap_or("")).map_err(|e| bad(&e))?,
-            ),
-            "shading" => match words.get(1) {
-                Some(&"on") => ScriptCommand::Shading(true),
-                Some(&"off") => ScriptCommand::Shading(false),
-                _ => return Err(bad("shading on|off")),
-            },
-            "outlines" => match words.get(1) {
-                Some(&"on") => ScriptCommand::Outlines(true),
-                Some(&"off") => ScriptCommand::Outlines(false),
-                _ => return Err(bad("outlines on|off")),
-            },
-            "budget" => ScriptCommand::Budget(
-                parse_bytes(words.get(1).copied().unwrap_or("")).map_err(|e| bad(&e))?,
-            ),
-            "resize" => ScriptCommand::Resize(number_at(1)? as u32, number_at(2)? as u32),
-            "wait" => ScriptCommand::Wait(number_at(1)? as u32),
-            "screenshot" => ScriptCommand::Screenshot(PathBuf::from(
-                words.get(1).ok_or_else(|| bad("screenshot PATH"))?,
-            )),
-            "quit" => ScriptCommand::Quit,
-            other => return Err(bad(&format!("unknown command '{other}'"))),
-        };
-        out.push(command);
-    }
-    Ok(out)
-}
 
 /// What the viewer is given.
 pub struct ViewerConfig {
@@ -123,7 +47,7 @@ pub struct ViewerConfig {
     pub budget: u64,
     pub device: Option<String>,
     pub validation: bool,
-    pub script: Option<Vec<ScriptCommand>>,
+    pub script: Option<Vec<Action>>,
     /// While the user drags, sampling is lowered to hold this frame rate.
     pub target_fps: f64,
 }
@@ -144,7 +68,7 @@ struct App {
     options: RenderConfig,
     running: Option<Running>,
     error: Option<Error>,
-    script: VecDeque<ScriptCommand>,
+    script: VecDeque<Action>,
     waiting: u32,
     drag: Option<(MouseButton, (f64, f64))>,
     cursor: (f64, f64),
@@ -170,16 +94,26 @@ impl App {
         event_loop.exit();
     }
 
-    /// Makes the renderer again for the current view (mode, shading, size or budget changed).
-    fn rebuild(&mut self) -> Result<(), Error> {
+    /// Makes the renderer again for the current view (mode, shading, drawing or size
+    /// changed), keeping the resident blocks the new plan keeps: only what changed is uploaded.
+    /// The old target may still be presenting; the swapchain holds it until its frame is done.
+    /// `why` names the change in the line that says how many texel bytes it uploaded.
+    fn rebuild(&mut self, why: &str) -> Result<(), Error> {
         let Some(running) = self.running.as_mut() else {
             return Ok(());
         };
-        // A presented frame may still be blitting from the old renderer's target.
-        running.gpu.wait_idle()?;
-        running.renderer = None;
-        let renderer =
-            SliceRenderer::new(&running.gpu, &self.config.volume, &self.view, self.options)?;
+        let (volume, view, config) = (&self.config.volume, &self.view, self.options);
+        let before = running.renderer.as_ref().map(SliceRenderer::uploaded_bytes);
+        let mut renderer = match running.renderer.take() {
+            Some(old) => old.rebuild(volume, view, config)?,
+            None => SliceRenderer::new(&running.gpu, volume, view, config)?,
+        };
+        if let Some(before) = before {
+            report_upload(why, renderer.uploaded_bytes() - before);
+        }
+        if self.outlines {
+            renderer.set_outlines(true)?;
+        }
         running.renderer = Some(renderer);
         Ok(())
     }
@@ -188,7 +122,7 @@ impl App {
         let Some(running) = self.running.as_mut() else {
             return Ok(());
         };
-        running.gpu.wait_idle()?;
+        // The old swapchain lets its frames finish as it goes.
         running.swapchain = None;
         running.swapchain = Swapchain::new(&running.gpu, size.width, size.height)?;
         if let Some(swapchain) = &running.swapchain {
@@ -200,7 +134,7 @@ impl App {
                 self.view.camera.height = h;
                 self.home.camera.width = w;
                 self.home.camera.height = h;
-                self.rebuild()?;
+                self.rebuild("resize")?;
             }
         }
         Ok(())
@@ -238,20 +172,26 @@ impl App {
         self.view.camera.target += shift;
     }
 
-    fn set_budget(&mut self, budget: u64) -> Result<(), Error> {
+    /// Re-plans under a new budget, uploading only the blocks whose level changes. A budget
+    /// below what the scene needs is refused with its minimum, and the old one stays.
+    fn set_budget(&mut self, change: BudgetChange) -> Result<(), Error> {
         let Some(running) = self.running.as_mut() else {
             return Ok(());
         };
-        // Everything is freed first, so that a smaller budget can always be set.
-        running.gpu.wait_idle()?;
-        running.renderer = None;
-        if !running.gpu.set_budget(budget) {
-            return Err(Error::Scene(format!(
-                "budget {} is below what is held",
-                format_bytes(budget)
-            )));
+        let budget = change.from(running.gpu.memory_stats().budget);
+        let Some(renderer) = running.renderer.as_mut() else {
+            running.gpu.set_budget(budget);
+            return Ok(());
+        };
+        let before = renderer.uploaded_bytes();
+        match renderer.set_budget(&self.config.volume, &self.view, budget) {
+            Err(e @ Error::BudgetTooSmall { .. }) => eprintln!("viewer: {e}; the budget stays"),
+            other => {
+                other?;
+                report_upload("budget", renderer.uploaded_bytes() - before);
+            }
         }
-        self.rebuild()
+        Ok(())
     }
 
     fn screenshot(&mut self, path: &Path) -> Result<(), Error> {
@@ -282,7 +222,7 @@ impl App {
         Ok(())
     }
 
-    /// Runs script commands until one needs frames to pass; returns false to quit.
+    /// Runs script actions until one needs frames to pass; returns false to quit.
     fn step_script(&mut self) -> Result<bool, Error> {
         if let Some((left, dx, dy)) = self.scripted_drag {
             self.orbit(dx, dy);
@@ -293,46 +233,91 @@ impl App {
             self.waiting -= 1;
             return Ok(true);
         }
-        while let Some(command) = self.script.pop_front() {
-            match command {
-                ScriptCommand::Orbit(dx, dy) => self.orbit(dx, dy),
-                ScriptCommand::Zoom(f) => self.zoom(f),
-                ScriptCommand::Drag(n, dx, dy) => {
-                    self.scripted_drag = Some((n, dx / n as f64, dy / n as f64));
-                    return Ok(true);
-                }
-                ScriptCommand::Mode(m) => {
-                    self.options.mode = m;
-                    self.rebuild()?;
-                }
-                ScriptCommand::Inter(i) => self.view.inter = i,
-                ScriptCommand::Shading(on) => {
-                    self.view.shading.enabled = on;
-                    self.rebuild()?;
-                }
-                ScriptCommand::Outlines(on) => {
-                    self.outlines = on;
-                    if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
-                        r.set_outlines(on)?;
-                    }
-                }
-                ScriptCommand::Budget(b) => self.set_budget(b)?,
-                ScriptCommand::Resize(w, h) => {
-                    if let Some(r) = &self.running {
-                        let _ = r.window.request_inner_size(PhysicalSize::new(w, h));
-                    }
-                    self.waiting = 2;
-                    return Ok(true);
-                }
-                ScriptCommand::Wait(n) => {
-                    self.waiting = n;
-                    return Ok(true);
-                }
-                ScriptCommand::Screenshot(p) => self.screenshot(&p)?,
-                ScriptCommand::Quit => return Ok(false),
+        while let Some(action) = self.script.pop_front() {
+            match self.apply(action)? {
+                Flow::Go => {}
+                Flow::Frames => return Ok(true),
+                Flow::Quit => return Ok(false),
             }
         }
         Ok(true)
+    }
+
+    /// Does what a key or a script line asks.
+    fn apply(&mut self, action: Action) -> Result<Flow, Error> {
+        match action {
+            Action::Orbit(dx, dy) => self.orbit(dx, dy),
+            Action::Zoom(f) => self.zoom(f),
+            Action::Drag(n, dx, dy) => {
+                self.scripted_drag = Some((n, dx / n as f64, dy / n as f64));
+                return Ok(Flow::Frames);
+            }
+            Action::Mode(m) => {
+                self.options.mode = m;
+                self.rebuild("mode")?;
+            }
+            Action::Drawing(switch) => self.set_drawing(switch)?,
+            Action::Inter(i) => self.view.inter = i,
+            Action::NextInter => {
+                self.view.inter = match self.view.inter {
+                    Intermediate::Auto => Intermediate::Fixed(0),
+                    Intermediate::Fixed(n) if n < 3 => Intermediate::Fixed(n + 1),
+                    _ => Intermediate::Auto,
+                };
+            }
+            Action::Shading(switch) => {
+                self.view.shading.enabled = switch.apply(self.view.shading.enabled);
+                self.rebuild("shading")?;
+            }
+            Action::NextPreset => self.next_preset()?,
+            Action::Outlines(switch) => {
+                self.outlines = switch.apply(self.outlines);
+                if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
+                    r.set_outlines(self.outlines)?;
+                }
+            }
+            Action::Budget(change) => self.set_budget(change)?,
+            Action::Resize(w, h) => {
+                if let Some(r) = &self.running {
+                    let _ = r.window.request_inner_size(PhysicalSize::new(w, h));
+                }
+                self.waiting = 2;
+                return Ok(Flow::Frames);
+            }
+            Action::ResetView => self.view.camera = self.home.camera,
+            Action::Wait(n) => {
+                self.waiting = n;
+                return Ok(Flow::Frames);
+            }
+            Action::Screenshot(p) => self.screenshot(&p)?,
+            Action::Quit => return Ok(Flow::Quit),
+        }
+        Ok(Flow::Go)
+    }
+
+    /// Marched (on) or sliced (off) drawing; 2^{2N} tiles have only slices.
+    fn set_drawing(&mut self, switch: Switch) -> Result<(), Error> {
+        let marched = switch.apply(self.options.marched());
+        if marched && self.options.tiles() {
+            eprintln!("viewer: 2^{{2N}} tiles are drawn as slices");
+            return Ok(());
+        }
+        self.options.drawing = if marched {
+            Drawing::Marched
+        } else {
+            Drawing::Slices
+        };
+        self.rebuild("drawing")
+    }
+
+    fn next_preset(&mut self) -> Result<(), Error> {
+        self.tf_index = (self.tf_index + 1) % TransferFunction::PRESETS.len();
+        self.view.tf =
+            TransferFunction::preset(TransferFunction::PRESETS[self.tf_index]).expect("a preset");
+        if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
+            r.set_transfer_function(&self.config.volume, &self.view)?;
+        }
+        Ok(())
     }
 
     fn frame(&mut self) -> Result<bool, Error> {
@@ -404,74 +389,32 @@ impl App {
         Ok(true)
     }
 
-    fn key(&mut self, key: Key) -> Result<bool, Error> {
-        match key {
-            Key::Named(NamedKey::Escape) => return Ok(false),
-            Key::Character(c) => match c.as_str() {
-                "q" | "Q" => return Ok(false),
-                "1" => {
-                    self.options.mode = Mode::ObjectAligned;
-                    self.rebuild()?;
-                }
-                "2" => {
-                    self.options.mode = Mode::ImageAligned;
-                    self.rebuild()?;
-                }
-                "m" | "M" => {
-                    self.options.drawing = match self.options.drawing {
-                        Drawing::Marched => Drawing::Slices,
-                        Drawing::Slices => Drawing::Marched,
-                    };
-                    self.rebuild()?;
-                }
-                "i" | "I" => {
-                    self.view.inter = match self.view.inter {
-                        Intermediate::Auto => Intermediate::Fixed(0),
-                        Intermediate::Fixed(n) if n < 3 => Intermediate::Fixed(n + 1),
-                        _ => Intermediate::Auto,
-                    };
-                }
-                "s" | "S" => {
-                    self.view.shading.enabled = !self.view.shading.enabled;
-                    self.rebuild()?;
-                }
-                "t" | "T" => {
-                    self.tf_index = (self.tf_index + 1) % TransferFunction::PRESETS.len();
-                    self.view.tf =
-                        TransferFunction::preset(TransferFunction::PRESETS[self.tf_index])
-                            .expect("a preset");
-                    if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
-                        r.set_transfer_function(&self.config.volume, &self.view)?;
-                    }
-                }
-                "[" => {
-                    let budget = self
-                        .running
-                        .as_ref()
-                        .map_or(0, |r| r.gpu.memory_stats().budget);
-                    self.set_budget(budget / 2)?;
-                }
-                "]" => {
-                    let budget = self
-                        .running
-                        .as_ref()
-                        .map_or(0, |r| r.gpu.memory_stats().budget);
-                    self.set_budget(budget.saturating_mul(2))?;
-                }
-                "b" | "B" => {
-                    self.outlines = !self.outlines;
-                    if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
-                        r.set_outlines(self.outlines)?;
-                    }
-                }
-                "r" | "R" => self.view.camera = self.home.camera,
-                "p" | "P" => self.screenshot(Path::new("volslice-screenshot.png"))?,
-                _ => {}
-            },
-            _ => {}
+    /// A key went down or up: L is held while dragging moves the light; other keys act.
+    fn key(&mut self, key: Key, pressed: bool) -> Result<bool, Error> {
+        if matches!(&key, Key::Character(c) if c.eq_ignore_ascii_case("l")) {
+            self.light_held = pressed;
+            return Ok(true);
         }
-        Ok(true)
+        match actions::key_action(&key).filter(|_| pressed) {
+            Some(action) => Ok(self.apply(action)? != Flow::Quit),
+            None => Ok(true),
+        }
     }
+}
+
+/// One line per change that re-plans or rebuilds: what it moved to the device.
+fn report_upload(why: &str, bytes: u64) {
+    println!("viewer: {why} uploaded {bytes} texel bytes");
+}
+
+/// What the viewer does after an action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Flow {
+    /// Go on with the next action.
+    Go,
+    /// Let frames pass before the next scripted action.
+    Frames,
+    Quit,
 }
 
 impl ApplicationHandler for App {
@@ -541,8 +484,8 @@ impl ApplicationHandler for App {
             WindowEvent::CloseRequested => Ok(false),
             WindowEvent::Resized(size) => self.resize(size).map(|_| true),
             WindowEvent::RedrawRequested => self.frame(),
-            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
-                self.key(event.logical_key)
+            WindowEvent::KeyboardInput { event, .. } => {
+                self.key(event.logical_key, event.state == ElementState::Pressed)
             }
             WindowEvent::MouseInput { state, button, .. } => {
                 self.drag = (state == ElementState::Pressed).then_some((button, self.cursor));
@@ -610,7 +553,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         ))
     })?;
     let options = config.render;
-    let script: VecDeque<ScriptCommand> = config.script.clone().unwrap_or_default().into();
+    let script: VecDeque<Action> = config.script.clone().unwrap_or_default().into();
     let mut app = App {
         view: config.view.clone(),
         home: config.view.clone(),
@@ -639,10 +582,8 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         let m = r.gpu.memory_stats();
         (m.peak, m.budget)
     });
-    // Let in-flight frames finish, free the GPU before the window (Running's field order), report.
-    if let Some(r) = &app.running {
-        r.gpu.wait_idle().map_err(Error::from)?;
-    }
+    // Free the GPU before the window (Running's field order; the swapchain lets its frames
+    // finish as it goes), then report.
     app.running = None;
     if let Some(e) = app.error {
         return Err(e);
@@ -661,25 +602,4 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         budget,
         budget_violations: app.budget_violations,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn scripts_parse_and_bad_lines_are_named() {
-        let s = parse_script("orbit 10 -5\n# a comment\nzoom 1.5\nmode object\ninter 2\nbudget 64MiB\nresize 320 200\nwait 3\nscreenshot a.png\nquit\n", Path::new("s.txt")).unwrap();
-        assert_eq!(s.len(), 9);
-        assert_eq!(s[0], ScriptCommand::Orbit(10.0, -5.0));
-        assert_eq!(s[4], ScriptCommand::Budget(64 << 20));
-        let e = parse_script("orbit 1 2\nfly 3\n", Path::new("s.txt"))
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("s.txt:2") && e.contains("unknown command 'fly'"),
-            "{e}"
-        );
-        assert!(parse_script("zoom x", Path::new("s.txt")).is_err());
-    }
 }

@@ -1,0 +1,202 @@
+//! What a person or a script asks of the viewer: one `Action` type that the keys and the
+//! `--script` lines both produce, so each control has one meaning and one implementation.
+//! It reads winit's key type, so it lives with the viewer, not among the CPU modules.
+
+use crate::error::Error;
+use crate::scene::Mode;
+use crate::slicing::Intermediate;
+use crate::units::parse_bytes;
+use std::path::{Path, PathBuf};
+use winit::keyboard::{Key, NamedKey};
+
+/// On, off, or the other of the two.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Switch {
+    On,
+    Off,
+    Toggle,
+}
+
+impl Switch {
+    pub fn apply(self, now: bool) -> bool {
+        match self {
+            Switch::On => true,
+            Switch::Off => false,
+            Switch::Toggle => !now,
+        }
+    }
+}
+
+/// A new device-memory budget.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BudgetChange {
+    To(u64),
+    Halve,
+    Double,
+}
+
+impl BudgetChange {
+    pub fn from(self, current: u64) -> u64 {
+        match self {
+            BudgetChange::To(b) => b,
+            BudgetChange::Halve => current / 2,
+            BudgetChange::Double => current.saturating_mul(2),
+        }
+    }
+}
+
+/// One thing the viewer does.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Action {
+    /// Degrees about the camera's up axis, then about its right axis.
+    Orbit(f64, f64),
+    /// A left-button drag spread over N frames (DX, DY degrees in all), drawn as a drag is.
+    Drag(u32, f64, f64),
+    Zoom(f64),
+    Mode(Mode),
+    /// Marched or sliced drawing (M).
+    Drawing(Switch),
+    Inter(Intermediate),
+    /// The next of auto, 0, 1, 2, 3 intermediate slices (I).
+    NextInter,
+    Shading(Switch),
+    /// The next TF preset (T).
+    NextPreset,
+    /// Block outlines (B).
+    Outlines(Switch),
+    Budget(BudgetChange),
+    Resize(u32, u32),
+    /// Back to the first view (R).
+    ResetView,
+    /// Let N frames pass (scripts).
+    Wait(u32),
+    Screenshot(PathBuf),
+    Quit,
+}
+
+/// The key's action, if it has one. (L, held, is a modifier the viewer reads itself.)
+pub fn key_action(key: &Key) -> Option<Action> {
+    let c = match key {
+        Key::Named(NamedKey::Escape) => return Some(Action::Quit),
+        Key::Character(c) => c.to_lowercase(),
+        _ => return None,
+    };
+    Some(match c.as_str() {
+        "q" => Action::Quit,
+        "1" => Action::Mode(Mode::ObjectAligned),
+        "2" => Action::Mode(Mode::ImageAligned),
+        "m" => Action::Drawing(Switch::Toggle),
+        "i" => Action::NextInter,
+        "s" => Action::Shading(Switch::Toggle),
+        "t" => Action::NextPreset,
+        "[" => Action::Budget(BudgetChange::Halve),
+        "]" => Action::Budget(BudgetChange::Double),
+        "b" => Action::Outlines(Switch::Toggle),
+        "r" => Action::ResetView,
+        "p" => Action::Screenshot(PathBuf::from("volslice-screenshot.png")),
+        _ => return None,
+    })
+}
+
+/// Parses a script, one action a line (`#` starts a comment); an unknown or malformed line is
+/// an error naming the file and the line.
+pub fn parse_script(text: &str, path: &Path) -> Result<Vec<Action>, Error> {
+    let mut out = Vec::new();
+    for (number, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let action = script_action(&words).map_err(|why| {
+            Error::Scene(format!(
+                "{}:{}: '{line}': {why}",
+                path.display(),
+                number + 1
+            ))
+        })?;
+        out.push(action);
+    }
+    Ok(out)
+}
+
+fn script_action(words: &[&str]) -> Result<Action, String> {
+    let number_at = |i: usize| {
+        words
+            .get(i)
+            .and_then(|w| w.parse::<f64>().ok())
+            .ok_or_else(|| "expected a number".to_string())
+    };
+    let word = |i: usize| words.get(i).copied().unwrap_or("");
+    let switch = |what: &str| match word(1) {
+        "on" => Ok(Switch::On),
+        "off" => Ok(Switch::Off),
+        _ => Err(format!("{what} on|off")),
+    };
+    Ok(match words[0] {
+        "orbit" => Action::Orbit(number_at(1)?, number_at(2)?),
+        "zoom" => Action::Zoom(number_at(1)?),
+        "drag" => Action::Drag(number_at(1)?.max(1.0) as u32, number_at(2)?, number_at(3)?),
+        "mode" => match word(1) {
+            "object" => Action::Mode(Mode::ObjectAligned),
+            "image" => Action::Mode(Mode::ImageAligned),
+            _ => return Err("mode object|image".into()),
+        },
+        "drawing" => match word(1) {
+            "marched" => Action::Drawing(Switch::On),
+            "slices" => Action::Drawing(Switch::Off),
+            _ => return Err("drawing marched|slices".into()),
+        },
+        "inter" => Action::Inter(Intermediate::parse(word(1))?),
+        "shading" => Action::Shading(switch("shading")?),
+        "outlines" => Action::Outlines(switch("outlines")?),
+        "preset" => Action::NextPreset,
+        "reset" => Action::ResetView,
+        "budget" => Action::Budget(BudgetChange::To(parse_bytes(word(1))?)),
+        "resize" => Action::Resize(number_at(1)? as u32, number_at(2)? as u32),
+        "wait" => Action::Wait(number_at(1)? as u32),
+        "screenshot" if !word(1).is_empty() => Action::Screenshot(PathBuf::from(word(1))),
+        "screenshot" => return Err("screenshot PATH".into()),
+        "quit" => Action::Quit,
+        other => return Err(format!("unknown command '{other}'")),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripts_parse_and_bad_lines_are_named() {
+        let s = parse_script("orbit 10 -5\n# a comment\nzoom 1.5\nmode object\ninter 2\nbudget 64MiB\nresize 320 200\nwait 3\nscreenshot a.png\ndrawing slices\nshading on\nquit\n", Path::new("s.txt")).unwrap();
+        assert_eq!(s.len(), 11);
+        assert_eq!(s[0], Action::Orbit(10.0, -5.0));
+        assert_eq!(s[4], Action::Budget(BudgetChange::To(64 << 20)));
+        assert_eq!(s[8], Action::Drawing(Switch::Off));
+        let e = parse_script("orbit 1 2\nfly 3\n", Path::new("s.txt"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.txt:2") && e.contains("unknown command 'fly'"),
+            "{e}"
+        );
+        assert!(parse_script("zoom x", Path::new("s.txt")).is_err());
+        assert!(parse_script("screenshot", Path::new("s.txt")).is_err());
+    }
+
+    #[test]
+    fn keys_and_script_lines_name_the_same_actions() {
+        let key = |c: &str| key_action(&Key::Character(c.into()));
+        let line = |l: &str| parse_script(l, Path::new("s")).unwrap().remove(0);
+        assert_eq!(key("1"), Some(line("mode object")));
+        assert_eq!(key("S"), Some(Action::Shading(Switch::Toggle)));
+        assert_eq!(key("["), Some(Action::Budget(BudgetChange::Halve)));
+        assert_eq!(key("x"), None);
+        assert_eq!(
+            key_action(&Key::Named(NamedKey::Escape)),
+            Some(line("quit"))
+        );
+        assert_eq!(BudgetChange::Double.from(3), 6);
+        assert!(Switch::Toggle.apply(false) && !Switch::Off.apply(true));
+    }
+}
