@@ -7,18 +7,20 @@
 // march*.frag.
 #extension GL_GOOGLE_include_directive : require
 #include "slice_common.glsl"
+#include "bindings.glsl"
+#include "stack_fetch.glsl"
 
 #ifdef STACK
-layout(set = 0, binding = 0) uniform sampler2DArray volume_tex;
+layout(set = 0, binding = BINDING_VOLUME) uniform sampler2DArray volume_tex;
 #else
-layout(set = 0, binding = 0) uniform sampler3D volume_tex;
+layout(set = 0, binding = BINDING_VOLUME) uniform sampler3D volume_tex;
 #endif
-layout(set = 0, binding = 1) uniform sampler1D lut_tex;
+layout(set = 0, binding = BINDING_LUT) uniform sampler1D lut_tex;
 #ifdef SHADED
 #ifdef STACK
-layout(set = 0, binding = 2) uniform sampler2DArray gradient_tex;
+layout(set = 0, binding = BINDING_SECOND) uniform sampler2DArray gradient_tex;
 #else
-layout(set = 0, binding = 2) uniform sampler3D gradient_tex;
+layout(set = 0, binding = BINDING_SECOND) uniform sampler3D gradient_tex;
 #endif
 #include "shading.glsl"
 #endif
@@ -40,25 +42,16 @@ layout(early_fragment_tests) in;
 // eye.w holds it: the other two axes in cyclic order, and the fractional layer.
 vec3 stack_coordinate(vec3 tex) {
     int axis = int(pc.eye.w + 0.5);
-    vec2 uv = axis == 0 ? tex.yz : (axis == 1 ? tex.zx : tex.xy);
+    vec2 uv = stack_uv(tex, axis);
     float along_axis = axis == 0 ? tex.x : (axis == 1 ? tex.y : tex.z);
     return vec3(uv, along_axis * layers.x - 0.5);
-}
-
-// Eq. 8: a stored layer, or an intermediate one mixed from the two around it.
-vec4 fetch_mixed(sampler2DArray images, vec3 at) {
-    float base = floor(at.z + 1e-4);
-    float t = clamp(at.z - base, 0.0, 1.0);
-    vec4 s0 = texture(images, vec3(at.xy, base));
-    vec4 s1 = t > 0.0 ? texture(images, vec3(at.xy, base + 1.0)) : s0;
-    return mix(s0, s1, t);
 }
 #endif
 
 // One plane's sample at `tex` (the block's 3D texture coordinate; `at` its stack coordinate).
 #ifdef STACK
-#define SAMPLE_VALUE(tex, at) fetch_mixed(volume_tex, at).r
-#define SAMPLE_GRADIENT(tex, at) fetch_mixed(gradient_tex, at)
+#define SAMPLE_VALUE(tex, at) fetch_mixed(volume_tex, at.xy, at.z).r
+#define SAMPLE_GRADIENT(tex, at) fetch_mixed(gradient_tex, at.xy, at.z)
 #else
 #define SAMPLE_VALUE(tex, at) texture(volume_tex, tex).r
 #define SAMPLE_GRADIENT(tex, at) texture(gradient_tex, tex)

@@ -1,6 +1,6 @@
 // Gradient shading (paper §5.2, eq. 13), included by the shaded fragment shaders after the
 // gradient sampler is declared. Mirrors `gradient::Shading::shade` and `gradient::decode`.
-layout(set = 0, binding = 3) uniform Lighting {
+layout(set = 0, binding = BINDING_LIGHTING) uniform Lighting {
     vec4 light;   // xyz: unit direction towards the light (world)
     vec4 terms;   // ambient, diffuse, specular, shininess
 } lighting;

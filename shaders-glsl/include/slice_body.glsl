@@ -2,11 +2,12 @@
 // gradient image). Included by slice.frag and slice_shaded.frag.
 #extension GL_GOOGLE_include_directive : require
 #include "slice_common.glsl"
+#include "bindings.glsl"
 
-layout(set = 0, binding = 0) uniform sampler3D volume_tex;
-layout(set = 0, binding = 1) uniform sampler1D lut_tex;
+layout(set = 0, binding = BINDING_VOLUME) uniform sampler3D volume_tex;
+layout(set = 0, binding = BINDING_LUT) uniform sampler1D lut_tex;
 #ifdef SHADED
-layout(set = 0, binding = 2) uniform sampler3D gradient_tex;
+layout(set = 0, binding = BINDING_SECOND) uniform sampler3D gradient_tex;
 #include "shading.glsl"
 #endif
 

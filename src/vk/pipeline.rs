@@ -7,6 +7,7 @@ use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
 
+use super::bindings;
 use super::spirv;
 
 pub use crate::config::Order;
@@ -323,14 +324,20 @@ impl SlicePipeline {
                 .stage_flags(vk::ShaderStageFlags::FRAGMENT)
         };
         let mut bindings = vec![
-            binding(0, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
-            binding(1, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
+            binding(bindings::VOLUME, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
+            binding(bindings::LUT, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
         ];
         if shaded || shader == SliceShader::Tiles {
-            bindings.push(binding(2, vk::DescriptorType::COMBINED_IMAGE_SAMPLER));
+            bindings.push(binding(
+                bindings::SECOND,
+                vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+            ));
         }
         if shaded {
-            bindings.push(binding(3, vk::DescriptorType::UNIFORM_BUFFER));
+            bindings.push(binding(
+                bindings::LIGHTING,
+                vk::DescriptorType::UNIFORM_BUFFER,
+            ));
         }
         let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
         // SAFETY: `bindings` outlives the call.
@@ -446,7 +453,9 @@ impl SlicePipeline {
         lut: &GpuImage,
         lighting: Option<&GpuBuffer>,
     ) -> Result<(), GpuError> {
+        // In binding order: VOLUME, LUT, then SECOND where there is one.
         let mut images = vec![source.image, lut];
+        const _: () = assert!(bindings::VOLUME == 0 && bindings::LUT == 1 && bindings::SECOND == 2);
         let buffer_info;
         if self.shader == SliceShader::Tiles {
             images.push(source.gradient.ok_or_else(|| {
@@ -493,7 +502,7 @@ impl SlicePipeline {
             writes.push(
                 vk::WriteDescriptorSet::default()
                     .dst_set(set)
-                    .dst_binding(3)
+                    .dst_binding(bindings::LIGHTING)
                     .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
                     .buffer_info(&buffer_info),
             );

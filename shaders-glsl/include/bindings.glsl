@@ -1,0 +1,13 @@
+// The slice pipelines' descriptor bindings (set 0), one name each. src/vk/bindings.rs holds the
+// same numbers for the Rust side, and a test there reads this file to keep the two equal.
+#ifndef BINDINGS_GLSL
+#define BINDINGS_GLSL
+// The block's scalar image (3D image or 2D-array stack), or a slab's first tile image.
+#define BINDING_VOLUME 0
+// The transfer function's LUT (colour and optical depth).
+#define BINDING_LUT 1
+// Shaded: the gradient image; 2^{2N} tiles: the slab's second tile image.
+#define BINDING_SECOND 2
+// Shaded: the lighting uniform buffer.
+#define BINDING_LIGHTING 3
+#endif
