@@ -1,4 +1,5 @@
-//! Volumes in memory (dims, spacing, voxels, value range) and where they come from: raw, NRRD, synthetic. Pure CPU.
+//! Volumes in memory (dims, spacing, voxels, value range) and where they come from: raw, NRRD,
+//! synthetic. Pure CPU.
 //!
 //! x is the fastest axis of `data`; voxel (i, j, k) is at index `i + dims[0]·(j + dims[1]·k)`.
 //! Types the device cannot filter are widened or converted here, once, at load time:

@@ -1,7 +1,8 @@
 //! Synthetic volumes named `synthetic:NAME:N` (N³ voxels, u8, unit spacing). Pure CPU.
 //!
 //! * `marschner-lobb`: the Marschner–Lobb test signal, exactly as the foundation issue states it.
-//! * `sphere`: ρ = clamp(1 − |p|, 0, 1), a radial ramp that is 1 at the centre and 0 at the faces' midpoints.
+//! * `sphere`: ρ = clamp(1 − |p|, 0, 1), a radial ramp that is 1 at the centre and 0 at the faces'
+//! midpoints.
 //! * `shepp-logan`: the 3D modified Shepp–Logan head phantom (ten ellipsoids, Toft's contrasts),
 //!   the embedded default of `demo`.
 //!

@@ -1,0 +1,151 @@
+//! Value ranges: per block and per occupancy sub-box, what a TF can show of them (empty blocks, the
+//! visible cells, the visible parts).
+
+use super::*;
+
+/// Per-block min and max of the data over the block's closed sample range: every value its
+/// images can hold, at any level, lies in this interval.
+pub fn block_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<(f32, f32)> {
+    (0..grid.len())
+        .into_par_iter()
+        .map(|id| {
+            let b = grid.index(id);
+            let (o, c) = (grid.origin(b), grid.cells(b));
+            value_range(volume, o, std::array::from_fn(|a| o[a] + c[a]))
+        })
+        .collect()
+}
+
+/// Min and max of the voxels from `from` to `to`, both inclusive.
+fn value_range(volume: &Volume, from: [usize; 3], to: [usize; 3]) -> (f32, f32) {
+    let data = volume.data();
+    let mut lo = f32::INFINITY;
+    let mut hi = f32::NEG_INFINITY;
+    for k in from[2]..=to[2] {
+        for j in from[1]..=to[1] {
+            for i in from[0]..=to[0] {
+                let v = data.get(volume.index(i, j, k));
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// Side, in cells, of the sub-boxes whose value ranges bound the part of a block that can be
+/// visible: slices are cut against the box of the visible sub-boxes, not the whole block.
+pub const OCCUPANCY_CELLS: usize = 4;
+
+/// One block's value ranges per sub-box of `OCCUPANCY_CELLS`³ cells (the last ones smaller),
+/// each over its closed sample range, x fastest.
+#[derive(Clone, Debug)]
+pub struct SubRanges {
+    pub counts: [usize; 3],
+    pub ranges: Vec<(f32, f32)>,
+}
+
+/// `SubRanges` of every block. A sample anywhere in a sub-box interpolates voxels of that
+/// sub-box's closed range, so its value lies in the sub-box's interval.
+pub fn sub_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<SubRanges> {
+    (0..grid.len())
+        .into_par_iter()
+        .map(|id| {
+            let b = grid.index(id);
+            let o = grid.origin(b);
+            let c = grid.cells(b);
+            let counts: [usize; 3] = std::array::from_fn(|a| c[a].div_ceil(OCCUPANCY_CELLS).max(1));
+            let span = |a: usize, s: usize| {
+                let from = o[a] + s * OCCUPANCY_CELLS;
+                (from, (from + OCCUPANCY_CELLS).min(o[a] + c[a]))
+            };
+            let mut ranges = Vec::with_capacity(counts.iter().product());
+            for sz in 0..counts[2] {
+                for sy in 0..counts[1] {
+                    for sx in 0..counts[0] {
+                        let ([x0, x1], [y0, y1], [z0, z1]) = (
+                            <[usize; 2]>::from(span(0, sx)),
+                            <[usize; 2]>::from(span(1, sy)),
+                            <[usize; 2]>::from(span(2, sz)),
+                        );
+                        ranges.push(value_range(volume, [x0, y0, z0], [x1, y1, z1]));
+                    }
+                }
+            }
+            SubRanges { counts, ranges }
+        })
+        .collect()
+}
+
+/// The cells of block `b` (relative to its origin, half-open) of the smallest box holding every
+/// sub-box whose values can be visible under `tf`, or `None` if no sample of the block can be.
+pub fn occupied_cells(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    sub: &SubRanges,
+    tf: &TransferFunction,
+    range: (f64, f64),
+) -> Option<([usize; 3], [usize; 3])> {
+    // One part holding every sub-box: its bounds are the union.
+    occupied_parts(grid, b, sub, tf, range, usize::MAX)
+        .into_iter()
+        .next()
+        .map(|(_, from, to)| (from, to))
+}
+
+/// The visible parts of block `b` at a finer grain: the block's sub-boxes grouped into parts of
+/// `part`³ sub-boxes (`part` ≥ 1), and for each part that the TF can show, its index in the
+/// block's part grid and the cell range [from, to) of its visible sub-boxes (block-relative
+/// voxel cells, as `occupied_cells`). x fastest.
+pub fn occupied_parts(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    sub: &SubRanges,
+    tf: &TransferFunction,
+    range: (f64, f64),
+    part: usize,
+) -> Vec<([usize; 3], [usize; 3], [usize; 3])> {
+    let part = part.max(1);
+    let (lo, hi) = range;
+    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    let c = grid.cells(b);
+    let parts: [usize; 3] = std::array::from_fn(|a| sub.counts[a].div_ceil(part));
+    let mut bounds = vec![([usize::MAX; 3], [0usize; 3]); parts.iter().product()];
+    let [nx, ny, _] = sub.counts;
+    for (i, &(a, z)) in sub.ranges.iter().enumerate() {
+        if tf.max_alpha(to_v(a), to_v(z)) == 0.0 {
+            continue;
+        }
+        let s = [i % nx, i / nx % ny, i / (nx * ny)];
+        let p = s.map(|v| v / part);
+        let (from, to) = &mut bounds[(p[2] * parts[1] + p[1]) * parts[0] + p[0]];
+        for axis in 0..3 {
+            from[axis] = from[axis].min(s[axis] * OCCUPANCY_CELLS);
+            to[axis] = to[axis].max(((s[axis] + 1) * OCCUPANCY_CELLS).min(c[axis]));
+        }
+    }
+    bounds
+        .into_iter()
+        .enumerate()
+        .filter(|(_, (from, _))| from[0] != usize::MAX)
+        .map(|(i, (from, to))| {
+            let p = [
+                i % parts[0],
+                i / parts[0] % parts[1],
+                i / (parts[0] * parts[1]),
+            ];
+            (p, from, to)
+        })
+        .collect()
+}
+
+/// Which blocks are empty under `tf`: every value in the block classifies to zero opacity.
+/// `range` maps data values to v ∈ [0, 1] as the scene does.
+pub fn empty_blocks(ranges: &[(f32, f32)], tf: &TransferFunction, range: (f64, f64)) -> Vec<bool> {
+    let (lo, hi) = range;
+    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    ranges
+        .iter()
+        .map(|&(a, b)| tf.max_alpha(to_v(a), to_v(b)) == 0.0)
+        .collect()
+}
