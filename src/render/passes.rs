@@ -8,8 +8,8 @@ use super::images::VERTEX_BYTES;
 use crate::error::Error;
 use crate::schedule::Draw;
 use crate::vk::{
-    Frame, GpuBuffer, GpuImage, MarkPass, SlicePipeline, SlicePushConstants, SliceVertex,
-    SourceSets,
+    Frame, GpuBuffer, GpuImage, MarkPass, SlicePass, SlicePipeline, SlicePushConstants,
+    SliceVertex, SourceSets,
 };
 use std::time::Instant;
 
@@ -123,15 +123,15 @@ impl Recorder<'_> {
     }
 
     fn draw_run(&mut self, run: &[Draw], first: bool) {
-        self.frame.draw_slices(
-            self.pipeline,
-            self.sets,
-            self.vertices,
-            run,
-            self.push,
+        let pass = SlicePass {
+            pipeline: self.pipeline,
+            sets: self.sets,
+            vertices: self.vertices,
+            push: self.push,
             first,
-            self.clear,
-        );
+            clear: self.clear,
+        };
+        self.frame.draw_slices(&pass, run);
     }
 
     /// One submission's draws in runs up to each mark; each mark looks only where its run

@@ -12,6 +12,17 @@ use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
 
+/// What a slice render pass draws with.
+pub struct SlicePass<'a> {
+    pub pipeline: &'a SlicePipeline,
+    pub sets: &'a SourceSets,
+    pub vertices: &'a GpuBuffer,
+    pub push: &'a SlicePushConstants,
+    /// The frame's first pass clears the target to `clear`; later ones keep what it holds.
+    pub first: bool,
+    pub clear: [f32; 4],
+}
+
 /// GPU time of the last submission, where the device has timestamps.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FrameTiming {
@@ -303,25 +314,59 @@ impl Frame {
         );
     }
 
-    /// Draws, in order, each (set, first vertex, vertex count) of `draws` from `vertices` into
-    /// the pipeline's target, after clearing it to `clear_colour` (`first_pass`) or onto what the
+    /// Draws, in order, each (set, first vertex, vertex count) of `draws` from the pass's
+    /// vertices into the pipeline's target, after clearing it (`first`) or onto what the
     /// previous pass left. The target ends in TRANSFER_SRC layout.
-    pub fn draw_slices(
-        &mut self,
-        pipeline: &SlicePipeline,
-        sets: &SourceSets,
-        vertices: &GpuBuffer,
-        draws: &[(usize, u32, u32)],
-        push: &SlicePushConstants,
-        first_pass: bool,
-        clear_colour: [f32; 4],
-    ) {
-        let raw = &self.gpu.raw;
+    pub fn draw_slices(&mut self, pass: &SlicePass, draws: &[(usize, u32, u32)]) {
+        let counted = self.begin_slice_pass(pass);
+        let (raw, pipeline) = (&self.gpu.raw, pass.pipeline);
+        if !draws.is_empty() {
+            // SAFETY: recording; the buffer is alive.
+            unsafe { raw.cmd_bind_vertex_buffers(self.cmd, 0, &[pass.vertices.raw], &[0]) };
+        }
+        for &(set, first, count) in draws {
+            // SAFETY: recording; the set matches the pipeline layout and its image is uploaded.
+            unsafe {
+                raw.cmd_bind_descriptor_sets(
+                    self.cmd,
+                    vk::PipelineBindPoint::GRAPHICS,
+                    pipeline.layout,
+                    0,
+                    &[pass.sets.sets[set]],
+                    &[],
+                )
+            };
+            // A marched draw's `first` and `count` are in slice-vertex slots, a record's worth each.
+            let slots = MARCH_RECORD_SLOTS as u32;
+            let (vertices, instances, first_vertex, first_instance) = if pipeline.shader().marched()
+            {
+                (MARCH_BOX_VERTICES, count / slots, 0, first / slots)
+            } else {
+                (count, 1, first, 0)
+            };
+            // SAFETY: recording with a bound pipeline, set and vertex buffer holding these
+            // vertices (or instance records).
+            unsafe { raw.cmd_draw(self.cmd, vertices, instances, first_vertex, first_instance) };
+        }
+        if counted {
+            // SAFETY: the query was begun in this subpass by begin_slice_pass.
+            unsafe { raw.cmd_end_query(self.cmd, self.samples, self.samples_used) };
+            self.samples_used += 1;
+        }
+        // SAFETY: recording inside the render pass begun by begin_slice_pass.
+        unsafe { raw.cmd_end_render_pass(self.cmd) };
+    }
+
+    /// Begins the slice render pass (clearing or keeping the target), binds the pipeline, sets
+    /// viewport, scissor and push constants, and begins a samples-passed query where timing is
+    /// on. Returns whether it did.
+    fn begin_slice_pass(&mut self, pass: &SlicePass) -> bool {
+        let (raw, pipeline) = (&self.gpu.raw, pass.pipeline);
         // The caller's colour, and (with early termination) a mask that rejects nothing.
         let clear = [
             vk::ClearValue {
                 color: vk::ClearColorValue {
-                    float32: clear_colour,
+                    float32: pass.clear,
                 },
             },
             vk::ClearValue {
@@ -335,12 +380,12 @@ impl Frame {
             offset: vk::Offset2D { x: 0, y: 0 },
             extent: pipeline.extent,
         };
+        let render_pass = match pass.first {
+            true => pipeline.render_pass,
+            false => pipeline.render_pass_load,
+        };
         let begin = vk::RenderPassBeginInfo::default()
-            .render_pass(if first_pass {
-                pipeline.render_pass
-            } else {
-                pipeline.render_pass_load
-            })
+            .render_pass(render_pass)
             .framebuffer(pipeline.framebuffer)
             .render_area(area)
             .clear_values(&clear);
@@ -382,44 +427,10 @@ impl Frame {
                 pipeline.layout,
                 vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
                 0,
-                SlicePipeline::push_bytes(push),
+                SlicePipeline::push_bytes(pass.push),
             )
         };
-        if !draws.is_empty() {
-            // SAFETY: recording; the buffer is alive.
-            unsafe { raw.cmd_bind_vertex_buffers(self.cmd, 0, &[vertices.raw], &[0]) };
-        }
-        for &(set, first, count) in draws {
-            // SAFETY: recording; the set matches the pipeline layout and its image is uploaded.
-            unsafe {
-                raw.cmd_bind_descriptor_sets(
-                    self.cmd,
-                    vk::PipelineBindPoint::GRAPHICS,
-                    pipeline.layout,
-                    0,
-                    &[sets.sets[set]],
-                    &[],
-                )
-            };
-            // A marched draw's `first` and `count` are in slice-vertex slots, a record's worth each.
-            let slots = MARCH_RECORD_SLOTS as u32;
-            let (vertices, instances, first_vertex, first_instance) = if pipeline.shader().marched()
-            {
-                (MARCH_BOX_VERTICES, count / slots, 0, first / slots)
-            } else {
-                (count, 1, first, 0)
-            };
-            // SAFETY: recording with a bound pipeline, set and vertex buffer holding these
-            // vertices (or instance records).
-            unsafe { raw.cmd_draw(self.cmd, vertices, instances, first_vertex, first_instance) };
-        }
-        if counted {
-            // SAFETY: the query was begun in this subpass above.
-            unsafe { raw.cmd_end_query(self.cmd, self.samples, self.samples_used) };
-            self.samples_used += 1;
-        }
-        // SAFETY: recording inside the render pass begun above.
-        unsafe { raw.cmd_end_render_pass(self.cmd) };
+        counted
     }
 
     /// Draws `count` line vertices from `vertices` onto the slice target (kept, blended over).

@@ -124,6 +124,168 @@ pub struct Gpu {
     pub(crate) instance: Instance,
 }
 
+/// The window's surface, if there is a window.
+fn create_surface(
+    instance: &Instance,
+    window: Option<&WindowHandles>,
+) -> Result<SurfaceGuard, GpuError> {
+    let Some(w) = window else {
+        return Ok(SurfaceGuard(None));
+    };
+    // SAFETY: the window outlives the Gpu (the viewer drops the Gpu first) and the instance
+    // has the extensions ash-window asked for.
+    let raw = unsafe {
+        ash_window::create_surface(&instance.entry, &instance.raw, w.display, w.window, None)
+    }
+    .map_err(GpuError::vk("vkCreate*SurfaceKHR"))?;
+    let loader = ash::khr::surface::Instance::new(&instance.entry, &instance.raw);
+    Ok(SurfaceGuard(Some((loader, raw))))
+}
+
+/// Every physical device, with a queue family that draws (and presents to `surface`).
+fn candidates(
+    instance: &Instance,
+    surface: Option<&(ash::khr::surface::Instance, vk::SurfaceKHR)>,
+) -> Result<Vec<Candidate>, GpuError> {
+    // SAFETY: the instance is alive.
+    let physicals = unsafe { instance.raw.enumerate_physical_devices() }
+        .map_err(GpuError::vk("vkEnumeratePhysicalDevices"))?;
+    let family_of = |raw: vk::PhysicalDevice| {
+        // SAFETY: `raw` was enumerated from this live instance.
+        let families = unsafe { instance.raw.get_physical_device_queue_family_properties(raw) };
+        families
+            .iter()
+            .enumerate()
+            .position(|(index, f)| {
+                let presents = surface.is_none_or(|(loader, s)| {
+                    // SAFETY: the physical device, family index and surface are alive and valid.
+                    unsafe { loader.get_physical_device_surface_support(raw, index as u32, *s) }
+                        .unwrap_or(false)
+                });
+                f.queue_flags.contains(vk::QueueFlags::GRAPHICS) && presents
+            })
+            .map(|f| f as u32)
+    };
+    Ok(physicals
+        .iter()
+        .enumerate()
+        .map(|(index, &raw)| Candidate {
+            index,
+            raw,
+            // SAFETY: `raw` was enumerated from this live instance.
+            props: unsafe { instance.raw.get_physical_device_properties(raw) },
+            family: family_of(raw),
+        })
+        .collect())
+}
+
+/// The device `wanted` names (an index or a name substring), or the best kind there is.
+fn choose<'a>(candidates: &'a [Candidate], wanted: Option<&str>) -> Result<&'a Candidate, GpuError> {
+    let usable: Vec<&Candidate> = candidates.iter().filter(|c| c.family.is_some()).collect();
+    let Some(wanted) = wanted else {
+        return usable
+            .into_iter()
+            .min_by_key(|c| (type_rank(c.props.device_type), c.index))
+            .ok_or(GpuError::NoDevice);
+    };
+    let found = match wanted.parse::<usize>() {
+        Ok(index) => usable.iter().find(|c| c.index == index),
+        Err(_) => usable
+            .iter()
+            .find(|c| c.name().to_lowercase().contains(&wanted.to_lowercase())),
+    };
+    found.copied().ok_or_else(|| GpuError::DeviceNotFound {
+        wanted: wanted.to_string(),
+        present: candidates
+            .iter()
+            .map(|c| format!("{}: {}", c.index, c.name()))
+            .collect::<Vec<_>>()
+            .join(", "),
+    })
+}
+
+fn capabilities(
+    instance: &Instance,
+    chosen: &Candidate,
+    family: u32,
+) -> Result<Capabilities, GpuError> {
+    // SAFETY: the physical device is alive.
+    let extensions = unsafe { instance.raw.enumerate_device_extension_properties(chosen.raw) }
+        .map_err(GpuError::vk("vkEnumerateDeviceExtensionProperties"))?;
+    // SAFETY: as above.
+    let families = unsafe { instance.raw.get_physical_device_queue_family_properties(chosen.raw) };
+    // SAFETY: as above.
+    let supported = unsafe { instance.raw.get_physical_device_features(chosen.raw) };
+    Ok(Capabilities {
+        memory_budget_extension: extensions
+            .iter()
+            .any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::memory_budget::NAME)),
+        timestamps: families[family as usize].timestamp_valid_bits > 0
+            && chosen.props.limits.timestamp_period > 0.0,
+        pipeline_statistics: supported.pipeline_statistics_query == vk::TRUE,
+    })
+}
+
+/// The logical device with one queue of `family`, the memory-budget extension where it exists
+/// and the swapchain extension when presenting.
+fn create_device(
+    instance: &Instance,
+    chosen: &Candidate,
+    family: u32,
+    capabilities: Capabilities,
+    presents: bool,
+) -> Result<ash::Device, GpuError> {
+    let priorities = [1.0f32];
+    let queue_info = [vk::DeviceQueueCreateInfo::default()
+        .queue_family_index(family)
+        .queue_priorities(&priorities)];
+    let mut extensions = Vec::new();
+    if capabilities.memory_budget_extension {
+        extensions.push(ash::ext::memory_budget::NAME.as_ptr());
+    }
+    if presents {
+        extensions.push(ash::khr::swapchain::NAME.as_ptr());
+    }
+    let features = vk::PhysicalDeviceFeatures::default()
+        .pipeline_statistics_query(capabilities.pipeline_statistics);
+    let info = vk::DeviceCreateInfo::default()
+        .queue_create_infos(&queue_info)
+        .enabled_extension_names(&extensions)
+        .enabled_features(&features);
+    // SAFETY: `info` borrows locals only; the physical device belongs to this instance.
+    unsafe { instance.raw.create_device(chosen.raw, &info, None) }
+        .map_err(GpuError::vk("vkCreateDevice"))
+}
+
+fn device_info(chosen: &Candidate, desc: &GpuDesc, capabilities: Capabilities) -> DeviceInfo {
+    let v = chosen.props.api_version;
+    let limits = chosen.props.limits;
+    DeviceInfo {
+        index: chosen.index,
+        name: chosen.name(),
+        device_type: type_name(chosen.props.device_type).to_string(),
+        api_version: format!(
+            "{}.{}.{}",
+            vk::api_version_major(v),
+            vk::api_version_minor(v),
+            vk::api_version_patch(v)
+        ),
+        max_image_dimension_3d: limits.max_image_dimension3_d,
+        max_image_dimension_2d: limits.max_image_dimension2_d,
+        max_image_dimension_1d: limits.max_image_dimension1_d,
+        max_image_array_layers: limits.max_image_array_layers,
+        max_memory_allocation_count: desc
+            .allocation_limit
+            .map_or(limits.max_memory_allocation_count, |l| {
+                l.min(limits.max_memory_allocation_count)
+            }),
+        timestamp_period: limits.timestamp_period,
+        timestamps: capabilities.timestamps,
+        pipeline_statistics: capabilities.pipeline_statistics,
+        memory_budget_extension: capabilities.memory_budget_extension,
+    }
+}
+
 fn type_rank(t: vk::PhysicalDeviceType) -> u32 {
     match t {
         vk::PhysicalDeviceType::DISCRETE_GPU => 0,
@@ -144,6 +306,54 @@ fn type_name(t: vk::PhysicalDeviceType) -> &'static str {
     }
 }
 
+/// A physical device and what the choice needs to know of it.
+struct Candidate {
+    index: usize,
+    raw: vk::PhysicalDevice,
+    props: vk::PhysicalDeviceProperties,
+    /// A queue family with graphics (and, with a window, presentation).
+    family: Option<u32>,
+}
+
+impl Candidate {
+    fn name(&self) -> String {
+        self.props
+            .device_name_as_c_str()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    }
+}
+
+/// The window surface until the `Gpu` owns it: destroyed if opening the device fails.
+struct SurfaceGuard(Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>);
+
+impl SurfaceGuard {
+    fn get(&self) -> Option<&(ash::khr::surface::Instance, vk::SurfaceKHR)> {
+        self.0.as_ref()
+    }
+
+    fn keep(mut self) -> Option<(ash::khr::surface::Instance, vk::SurfaceKHR)> {
+        self.0.take()
+    }
+}
+
+impl Drop for SurfaceGuard {
+    fn drop(&mut self) {
+        if let Some((loader, raw)) = self.0.take() {
+            // SAFETY: nothing made from the surface exists: the device was never opened.
+            unsafe { loader.destroy_surface(raw, None) };
+        }
+    }
+}
+
+/// The device's features and extensions the renderer uses where they exist.
+#[derive(Clone, Copy)]
+struct Capabilities {
+    memory_budget_extension: bool,
+    timestamps: bool,
+    pipeline_statistics: bool,
+}
+
 impl Gpu {
     pub fn new(desc: &GpuDesc) -> Result<Arc<Gpu>, GpuError> {
         let extensions = match &desc.window {
@@ -155,156 +365,12 @@ impl Gpu {
             None => Vec::new(),
         };
         let instance = Instance::new(desc.validation, &extensions)?;
-        let surface = match &desc.window {
-            Some(w) => {
-                // SAFETY: the window outlives the Gpu (the viewer drops the Gpu first) and the
-                // instance has the extensions ash-window asked for.
-                let raw = unsafe {
-                    ash_window::create_surface(
-                        &instance.entry,
-                        &instance.raw,
-                        w.display,
-                        w.window,
-                        None,
-                    )
-                }
-                .map_err(GpuError::vk("vkCreate*SurfaceKHR"))?;
-                Some((
-                    ash::khr::surface::Instance::new(&instance.entry, &instance.raw),
-                    raw,
-                ))
-            }
-            None => None,
-        };
-        let destroy_surface = |surface: &Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>| {
-            if let Some((loader, raw)) = surface {
-                // SAFETY: nothing made from the surface exists yet.
-                unsafe { loader.destroy_surface(*raw, None) };
-            }
-        };
-        // SAFETY: the instance is alive.
-        let physicals = unsafe { instance.raw.enumerate_physical_devices() }
-            .map_err(GpuError::vk("vkEnumeratePhysicalDevices"))?;
-        struct Candidate {
-            index: usize,
-            raw: vk::PhysicalDevice,
-            props: vk::PhysicalDeviceProperties,
-            family: Option<u32>,
-        }
-        let candidates: Vec<Candidate> = physicals
-            .iter()
-            .enumerate()
-            .map(|(index, &raw)| {
-                // SAFETY: `raw` was enumerated from this live instance.
-                let props = unsafe { instance.raw.get_physical_device_properties(raw) };
-                // SAFETY: as above.
-                let families = unsafe {
-                    instance
-                        .raw
-                        .get_physical_device_queue_family_properties(raw)
-                };
-                let family = families
-                    .iter()
-                    .enumerate()
-                    .position(|(index, f)| {
-                        let presents = surface.as_ref().is_none_or(|(loader, s)| {
-                            // SAFETY: the physical device, family index and surface are alive and valid.
-                            unsafe {
-                                loader.get_physical_device_surface_support(raw, index as u32, *s)
-                            }
-                            .unwrap_or(false)
-                        });
-                        f.queue_flags.contains(vk::QueueFlags::GRAPHICS) && presents
-                    })
-                    .map(|f| f as u32);
-                Candidate {
-                    index,
-                    raw,
-                    props,
-                    family,
-                }
-            })
-            .collect();
-        let name_of = |c: &Candidate| {
-            c.props
-                .device_name_as_c_str()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        };
-        let usable: Vec<&Candidate> = candidates.iter().filter(|c| c.family.is_some()).collect();
-        let chosen = match &desc.device {
-            Some(wanted) => {
-                let found = match wanted.parse::<usize>() {
-                    Ok(index) => usable.iter().find(|c| c.index == index),
-                    Err(_) => usable
-                        .iter()
-                        .find(|c| name_of(c).to_lowercase().contains(&wanted.to_lowercase())),
-                };
-                *found.ok_or_else(|| GpuError::DeviceNotFound {
-                    wanted: wanted.clone(),
-                    present: candidates
-                        .iter()
-                        .map(|c| format!("{}: {}", c.index, name_of(c)))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                })?
-            }
-            None => match usable
-                .iter()
-                .min_by_key(|c| (type_rank(c.props.device_type), c.index))
-            {
-                Some(c) => *c,
-                None => {
-                    destroy_surface(&surface);
-                    return Err(GpuError::NoDevice);
-                }
-            },
-        };
-        let family = chosen
-            .family
-            .expect("usable devices have a graphics family");
-        // SAFETY: the physical device is alive.
-        let device_extensions = unsafe {
-            instance
-                .raw
-                .enumerate_device_extension_properties(chosen.raw)
-        }
-        .map_err(GpuError::vk("vkEnumerateDeviceExtensionProperties"))?;
-        let memory_budget_extension = device_extensions
-            .iter()
-            .any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::memory_budget::NAME));
-        // SAFETY: as above.
-        let families = unsafe {
-            instance
-                .raw
-                .get_physical_device_queue_family_properties(chosen.raw)
-        };
-        let timestamps = families[family as usize].timestamp_valid_bits > 0
-            && chosen.props.limits.timestamp_period > 0.0;
-
-        let priorities = [1.0f32];
-        let queue_info = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(family)
-            .queue_priorities(&priorities)];
-        let mut extensions = Vec::new();
-        if memory_budget_extension {
-            extensions.push(ash::ext::memory_budget::NAME.as_ptr());
-        }
-        if surface.is_some() {
-            extensions.push(ash::khr::swapchain::NAME.as_ptr());
-        }
-        // SAFETY: the physical device is alive.
-        let supported = unsafe { instance.raw.get_physical_device_features(chosen.raw) };
-        let pipeline_statistics = supported.pipeline_statistics_query == vk::TRUE;
-        let features =
-            vk::PhysicalDeviceFeatures::default().pipeline_statistics_query(pipeline_statistics);
-        let info = vk::DeviceCreateInfo::default()
-            .queue_create_infos(&queue_info)
-            .enabled_extension_names(&extensions)
-            .enabled_features(&features);
-        // SAFETY: `info` borrows locals only; the physical device belongs to this instance.
-        let raw = unsafe { instance.raw.create_device(chosen.raw, &info, None) }
-            .map_err(GpuError::vk("vkCreateDevice"))?;
+        let surface = create_surface(&instance, desc.window.as_ref())?;
+        let candidates = candidates(&instance, surface.get())?;
+        let chosen = choose(&candidates, desc.device.as_deref())?;
+        let family = chosen.family.expect("usable devices have a graphics family");
+        let capabilities = capabilities(&instance, chosen, family)?;
+        let raw = create_device(&instance, chosen, family, capabilities, surface.get().is_some())?;
         // SAFETY: the device was created with one queue in `family`.
         let queue = unsafe { raw.get_device_queue(family, 0) };
         let mut debug_settings = AllocatorDebugSettings::default();
@@ -329,32 +395,6 @@ impl Gpu {
             .debug_utils
             .as_ref()
             .map(|_| ash::ext::debug_utils::Device::new(&instance.raw, &raw));
-        let v = chosen.props.api_version;
-        let limits = chosen.props.limits;
-        let info = DeviceInfo {
-            index: chosen.index,
-            name: name_of(chosen),
-            device_type: type_name(chosen.props.device_type).to_string(),
-            api_version: format!(
-                "{}.{}.{}",
-                vk::api_version_major(v),
-                vk::api_version_minor(v),
-                vk::api_version_patch(v)
-            ),
-            max_image_dimension_3d: limits.max_image_dimension3_d,
-            max_image_dimension_2d: limits.max_image_dimension2_d,
-            max_image_dimension_1d: limits.max_image_dimension1_d,
-            max_image_array_layers: limits.max_image_array_layers,
-            max_memory_allocation_count: desc
-                .allocation_limit
-                .map_or(limits.max_memory_allocation_count, |l| {
-                    l.min(limits.max_memory_allocation_count)
-                }),
-            timestamp_period: limits.timestamp_period,
-            timestamps,
-            pipeline_statistics,
-            memory_budget_extension,
-        };
         Ok(Arc::new(Gpu {
             memory: ManuallyDrop::new(Mutex::new(Memory {
                 allocator,
@@ -366,8 +406,8 @@ impl Gpu {
             queue: Mutex::new(queue),
             queue_family: family,
             debug_utils,
-            info,
-            surface,
+            info: device_info(chosen, desc, capabilities),
+            surface: surface.keep(),
             instance,
         }))
     }

@@ -11,7 +11,7 @@ mod memory;
 mod pipeline;
 mod swapchain;
 
-pub use commands::{Frame, FrameTiming};
+pub use commands::{Frame, FrameTiming, SlicePass};
 pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
 pub use instance::{ValidationMessage, ValidationSink};
 pub use mark::MarkPass;

@@ -2,7 +2,7 @@
 //!
 //! * `marschner-lobb`: the Marschner–Lobb test signal, exactly as the foundation issue states it.
 //! * `sphere`: ρ = clamp(1 − |p|, 0, 1), a radial ramp that is 1 at the centre and 0 at the faces'
-//! midpoints.
+//!   midpoints.
 //! * `shepp-logan`: the 3D modified Shepp–Logan head phantom (ten ellipsoids, Toft's contrasts),
 //!   the embedded default of `demo`.
 //!
