@@ -399,12 +399,11 @@ mod tests {
         );
         assert!(!right);
         // A box whose footprint (widened a pixel) stays inside the marked half is hidden.
-        let fully_marked = OpaqueMask::new(&[0u8; 32], size, [0, 0, 4, 4], &mut Vec::new())
-            .hides(
-                DVec3::new(-0.5, -0.5, 0.0),
-                DVec3::new(0.5, 0.5, 1.0),
-                &view_proj,
-            );
+        let fully_marked = OpaqueMask::new(&[0u8; 32], size, [0, 0, 4, 4], &mut Vec::new()).hides(
+            DVec3::new(-0.5, -0.5, 0.0),
+            DVec3::new(0.5, 0.5, 1.0),
+            &view_proj,
+        );
         assert!(fully_marked);
     }
 

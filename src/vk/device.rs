@@ -152,7 +152,11 @@ fn candidates(
         .map_err(GpuError::vk("vkEnumeratePhysicalDevices"))?;
     let family_of = |raw: vk::PhysicalDevice| {
         // SAFETY: `raw` was enumerated from this live instance.
-        let families = unsafe { instance.raw.get_physical_device_queue_family_properties(raw) };
+        let families = unsafe {
+            instance
+                .raw
+                .get_physical_device_queue_family_properties(raw)
+        };
         families
             .iter()
             .enumerate()
@@ -180,7 +184,10 @@ fn candidates(
 }
 
 /// The device `wanted` names (an index or a name substring), or the best kind there is.
-fn choose<'a>(candidates: &'a [Candidate], wanted: Option<&str>) -> Result<&'a Candidate, GpuError> {
+fn choose<'a>(
+    candidates: &'a [Candidate],
+    wanted: Option<&str>,
+) -> Result<&'a Candidate, GpuError> {
     let usable: Vec<&Candidate> = candidates.iter().filter(|c| c.family.is_some()).collect();
     let Some(wanted) = wanted else {
         return usable
@@ -210,10 +217,18 @@ fn capabilities(
     family: u32,
 ) -> Result<Capabilities, GpuError> {
     // SAFETY: the physical device is alive.
-    let extensions = unsafe { instance.raw.enumerate_device_extension_properties(chosen.raw) }
-        .map_err(GpuError::vk("vkEnumerateDeviceExtensionProperties"))?;
+    let extensions = unsafe {
+        instance
+            .raw
+            .enumerate_device_extension_properties(chosen.raw)
+    }
+    .map_err(GpuError::vk("vkEnumerateDeviceExtensionProperties"))?;
     // SAFETY: as above.
-    let families = unsafe { instance.raw.get_physical_device_queue_family_properties(chosen.raw) };
+    let families = unsafe {
+        instance
+            .raw
+            .get_physical_device_queue_family_properties(chosen.raw)
+    };
     // SAFETY: as above.
     let supported = unsafe { instance.raw.get_physical_device_features(chosen.raw) };
     Ok(Capabilities {
@@ -368,9 +383,17 @@ impl Gpu {
         let surface = create_surface(&instance, desc.window.as_ref())?;
         let candidates = candidates(&instance, surface.get())?;
         let chosen = choose(&candidates, desc.device.as_deref())?;
-        let family = chosen.family.expect("usable devices have a graphics family");
+        let family = chosen
+            .family
+            .expect("usable devices have a graphics family");
         let capabilities = capabilities(&instance, chosen, family)?;
-        let raw = create_device(&instance, chosen, family, capabilities, surface.get().is_some())?;
+        let raw = create_device(
+            &instance,
+            chosen,
+            family,
+            capabilities,
+            surface.get().is_some(),
+        )?;
         // SAFETY: the device was created with one queue in `family`.
         let queue = unsafe { raw.get_device_queue(family, 0) };
         let mut debug_settings = AllocatorDebugSettings::default();
