@@ -4,9 +4,9 @@
 use super::device::Gpu;
 use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
+use super::outline::OutlinePipeline;
 use super::pipeline::{
-    OutlinePipeline, SlicePipeline, SlicePushConstants, SourceSets, MARCH_BOX_VERTICES,
-    MARCH_RECORD_SLOTS,
+    SlicePipeline, SlicePushConstants, SourceSets, MARCH_BOX_VERTICES, MARCH_RECORD_SLOTS,
 };
 use super::GpuError;
 use ash::vk;

@@ -49,7 +49,16 @@ impl MarkPass {
             extent: vk::Extent2D { width, height },
             threshold,
         };
-        let raw = &gpu.raw;
+        // Drop destroys whatever a step made if a later one fails.
+        this.create_pass(depth)?;
+        this.create_descriptors(target)?;
+        this.create_layout_and_pipeline()?;
+        Ok(this)
+    }
+
+    /// The render pass over the depth mask alone, and its framebuffer.
+    fn create_pass(&mut self, depth: &GpuImage) -> Result<(), GpuError> {
+        let raw = &self.gpu.raw;
         let attachment = [vk::AttachmentDescription::default()
             .format(depth.desc().format)
             .samples(vk::SampleCountFlags::TYPE_1)
@@ -97,18 +106,24 @@ impl MarkPass {
             .subpasses(&subpass)
             .dependencies(&dependencies);
         // SAFETY: `pass_info` borrows locals that outlive the call.
-        this.render_pass = unsafe { raw.create_render_pass(&pass_info, None) }
+        self.render_pass = unsafe { raw.create_render_pass(&pass_info, None) }
             .map_err(GpuError::vk("vkCreateRenderPass"))?;
         let views = [depth.view];
         let fb_info = vk::FramebufferCreateInfo::default()
-            .render_pass(this.render_pass)
+            .render_pass(self.render_pass)
             .attachments(&views)
-            .width(width)
-            .height(height)
+            .width(self.extent.width)
+            .height(self.extent.height)
             .layers(1);
         // SAFETY: the render pass and the depth view are alive.
-        this.framebuffer = unsafe { raw.create_framebuffer(&fb_info, None) }
+        self.framebuffer = unsafe { raw.create_framebuffer(&fb_info, None) }
             .map_err(GpuError::vk("vkCreateFramebuffer"))?;
+        Ok(())
+    }
+
+    /// The nearest-filtering sampler and the one descriptor set that samples `target`.
+    fn create_descriptors(&mut self, target: &GpuImage) -> Result<(), GpuError> {
+        let raw = &self.gpu.raw;
         let sampler_info = vk::SamplerCreateInfo::default()
             .mag_filter(vk::Filter::NEAREST)
             .min_filter(vk::Filter::NEAREST)
@@ -116,7 +131,7 @@ impl MarkPass {
             .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
             .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
         // SAFETY: the device is alive.
-        this.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
+        self.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
             .map_err(GpuError::vk("vkCreateSampler"))?;
         let bindings = [vk::DescriptorSetLayoutBinding::default()
             .binding(0)
@@ -125,7 +140,7 @@ impl MarkPass {
             .stage_flags(vk::ShaderStageFlags::FRAGMENT)];
         let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
         // SAFETY: `bindings` outlives the call.
-        this.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
+        self.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
             .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
         let pool_sizes = [vk::DescriptorPoolSize {
             ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
@@ -135,27 +150,34 @@ impl MarkPass {
             .max_sets(1)
             .pool_sizes(&pool_sizes);
         // SAFETY: the device is alive.
-        this.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
+        self.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
             .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
-        let layouts = [this.set_layout];
+        let layouts = [self.set_layout];
         let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(this.pool)
+            .descriptor_pool(self.pool)
             .set_layouts(&layouts);
         // SAFETY: the pool has room for this one set.
-        this.set = unsafe { raw.allocate_descriptor_sets(&alloc) }
+        self.set = unsafe { raw.allocate_descriptor_sets(&alloc) }
             .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
         let image_info = [vk::DescriptorImageInfo {
-            sampler: this.sampler,
+            sampler: self.sampler,
             image_view: target.view,
             image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
         }];
         let write = [vk::WriteDescriptorSet::default()
-            .dst_set(this.set)
+            .dst_set(self.set)
             .dst_binding(0)
             .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
             .image_info(&image_info)];
         // SAFETY: the set, sampler and view are alive; no submission uses the set yet.
         unsafe { raw.update_descriptor_sets(&write, &[]) };
+        Ok(())
+    }
+
+    /// The pipeline layout (the set and the threshold's push constant) and the pipeline.
+    fn create_layout_and_pipeline(&mut self) -> Result<(), GpuError> {
+        let (gpu, raw) = (&self.gpu, &self.gpu.raw);
+        let layouts = [self.set_layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::FRAGMENT,
             offset: 0,
@@ -165,7 +187,7 @@ impl MarkPass {
             .set_layouts(&layouts)
             .push_constant_ranges(&ranges);
         // SAFETY: the set layout is alive.
-        this.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
+        self.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
             .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
         let vert = shader_module(gpu, spirv::FULLSCREEN_VERT, "fullscreen.vert")?;
         let frag = match shader_module(gpu, spirv::MARK_FRAG, "mark.frag") {
@@ -176,14 +198,14 @@ impl MarkPass {
                 return Err(e);
             }
         };
-        let result = this.create_pipeline(vert, frag);
+        let result = self.create_pipeline(vert, frag);
         // SAFETY: the modules are not needed once the pipeline exists (or failed).
         unsafe { raw.destroy_shader_module(vert, None) };
         // SAFETY: as above.
         unsafe { raw.destroy_shader_module(frag, None) };
-        this.pipeline = result?;
-        gpu.name_object(this.pipeline, "mark pipeline");
-        Ok(this)
+        self.pipeline = result?;
+        gpu.name_object(self.pipeline, "mark pipeline");
+        Ok(())
     }
 
     fn create_pipeline(

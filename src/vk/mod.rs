@@ -8,6 +8,7 @@ mod device;
 mod instance;
 mod mark;
 mod memory;
+mod outline;
 mod pipeline;
 mod swapchain;
 
@@ -16,9 +17,10 @@ pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandle
 pub use instance::{ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
+pub use outline::{OutlinePipeline, OutlineVertex};
 pub use pipeline::{
-    MarchRecord, OutlinePipeline, OutlineVertex, SetSources, SlicePipeline, SlicePushConstants,
-    SliceShader, SliceVertex, SourceSets, MARCH_BOX_VERTICES, MARCH_RECORD_SLOTS,
+    MarchRecord, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
+    SourceSets, MARCH_BOX_VERTICES, MARCH_RECORD_SLOTS,
 };
 pub use swapchain::{Presented, Swapchain};
 

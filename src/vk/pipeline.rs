@@ -13,7 +13,7 @@ use super::spirv;
 pub use crate::config::Order;
 
 /// The blend state of each order.
-trait Blend {
+pub(crate) trait Blend {
     fn blend(self) -> vk::PipelineColorBlendAttachmentState;
 }
 
@@ -176,6 +176,37 @@ pub(crate) fn shader_module(
     Ok(module)
 }
 
+/// SPIR-V and its name.
+type Shader = (&'static [u8], &'static str);
+
+/// The vertex and fragment shaders of a variant.
+fn shader_code(shader: SliceShader, shaded: bool) -> Result<(Shader, Shader), GpuError> {
+    let vert = match shader {
+        SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
+        SliceShader::Marched | SliceShader::MarchedStack => (spirv::MARCH_VERT, "march.vert"),
+        _ => (spirv::SLICE_VERT, "slice.vert"),
+    };
+    let frag = match (shader, shaded) {
+        (SliceShader::Volume3d, false) => (spirv::SLICE_FRAG, "slice.frag"),
+        (SliceShader::Volume3d, true) => (spirv::SLICE_SHADED_FRAG, "slice_shaded.frag"),
+        (SliceShader::Stack, false) => (spirv::STACK_FRAG, "stack.frag"),
+        (SliceShader::Stack, true) => (spirv::STACK_SHADED_FRAG, "stack_shaded.frag"),
+        (SliceShader::Tiles, false) => (spirv::TILE_FRAG, "tile.frag"),
+        (SliceShader::Marched, false) => (spirv::MARCH_FRAG, "march.frag"),
+        (SliceShader::Marched, true) => (spirv::MARCH_SHADED_FRAG, "march_shaded.frag"),
+        (SliceShader::MarchedStack, false) => (spirv::MARCH_STACK_FRAG, "march_stack.frag"),
+        (SliceShader::MarchedStack, true) => {
+            (spirv::MARCH_STACK_SHADED_FRAG, "march_stack_shaded.frag")
+        }
+        (SliceShader::Tiles, true) => {
+            return Err(GpuError::Unsupported(
+                "shading with 2^{2N} tiles is not built: use 3n blocking".into(),
+            ));
+        }
+    };
+    Ok((vert, frag))
+}
+
 /// Which sampling a slice pipeline does; everything else (target, blend, TF path) is shared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SliceShader {
@@ -286,24 +317,57 @@ impl SlicePipeline {
             shader,
             depth_mask: depth.is_some(),
         };
-        let raw = &gpu.raw;
+        this.create_passes(target, depth)?;
+        this.create_layouts()?;
+        let (vert, frag) = shader_code(shader, shaded)?;
+        let vert = shader_module(gpu, vert.0, vert.1)?;
+        let frag = match shader_module(gpu, frag.0, frag.1) {
+            Ok(m) => m,
+            Err(e) => {
+                // SAFETY: `vert` is unused.
+                unsafe { gpu.raw.destroy_shader_module(vert, None) };
+                return Err(e);
+            }
+        };
+        let result = this.create_pipeline(vert, frag);
+        // SAFETY: modules are no longer needed once the pipeline exists (or failed).
+        unsafe { gpu.raw.destroy_shader_module(vert, None) };
+        // SAFETY: as above.
+        unsafe { gpu.raw.destroy_shader_module(frag, None) };
+        this.pipeline = result?;
+        gpu.name_object(this.pipeline, "slice pipeline");
+        Ok(this)
+    }
 
+    /// The two render passes (clearing and keeping the target) and the framebuffer over the
+    /// target and (early termination) the depth mask.
+    fn create_passes(
+        &mut self,
+        target: &GpuImage,
+        depth: Option<&GpuImage>,
+    ) -> Result<(), GpuError> {
+        let gpu = &self.gpu;
         let depth_format = depth.map(|d| d.desc().format);
-        this.render_pass = make_render_pass(gpu, target.desc().format, depth_format, false)?;
-        this.render_pass_load = make_render_pass(gpu, target.desc().format, depth_format, true)?;
-
+        self.render_pass = make_render_pass(gpu, target.desc().format, depth_format, false)?;
+        self.render_pass_load = make_render_pass(gpu, target.desc().format, depth_format, true)?;
         let mut views = vec![target.view];
         views.extend(depth.map(|d| d.view));
         let fb_info = vk::FramebufferCreateInfo::default()
-            .render_pass(this.render_pass)
+            .render_pass(self.render_pass)
             .attachments(&views)
-            .width(width)
-            .height(height)
+            .width(self.extent.width)
+            .height(self.extent.height)
             .layers(1);
         // SAFETY: the render pass and the target's view are alive.
-        this.framebuffer = unsafe { raw.create_framebuffer(&fb_info, None) }
+        self.framebuffer = unsafe { gpu.raw.create_framebuffer(&fb_info, None) }
             .map_err(GpuError::vk("vkCreateFramebuffer"))?;
+        Ok(())
+    }
 
+    /// The linear clamp-to-edge sampler, the set layout of the bindings this variant uses, and
+    /// the pipeline layout with the push constants.
+    fn create_layouts(&mut self) -> Result<(), GpuError> {
+        let raw = &self.gpu.raw;
         let sampler_info = vk::SamplerCreateInfo::default()
             .mag_filter(vk::Filter::LINEAR)
             .min_filter(vk::Filter::LINEAR)
@@ -313,9 +377,8 @@ impl SlicePipeline {
             .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
             .max_lod(0.0);
         // SAFETY: the device is alive.
-        this.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
+        self.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
             .map_err(GpuError::vk("vkCreateSampler"))?;
-
         let binding = |binding: u32, ty: vk::DescriptorType| {
             vk::DescriptorSetLayoutBinding::default()
                 .binding(binding)
@@ -323,17 +386,15 @@ impl SlicePipeline {
                 .descriptor_count(1)
                 .stage_flags(vk::ShaderStageFlags::FRAGMENT)
         };
+        let image = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
         let mut bindings = vec![
-            binding(bindings::VOLUME, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
-            binding(bindings::LUT, vk::DescriptorType::COMBINED_IMAGE_SAMPLER),
+            binding(bindings::VOLUME, image),
+            binding(bindings::LUT, image),
         ];
-        if shaded || shader == SliceShader::Tiles {
-            bindings.push(binding(
-                bindings::SECOND,
-                vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            ));
+        if self.shaded || self.shader == SliceShader::Tiles {
+            bindings.push(binding(bindings::SECOND, image));
         }
-        if shaded {
+        if self.shaded {
             bindings.push(binding(
                 bindings::LIGHTING,
                 vk::DescriptorType::UNIFORM_BUFFER,
@@ -341,10 +402,9 @@ impl SlicePipeline {
         }
         let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
         // SAFETY: `bindings` outlives the call.
-        this.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
+        self.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
             .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
-        let set_layouts = [this.set_layout];
-
+        let set_layouts = [self.set_layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
             offset: 0,
@@ -354,49 +414,9 @@ impl SlicePipeline {
             .set_layouts(&set_layouts)
             .push_constant_ranges(&ranges);
         // SAFETY: the set layout is alive.
-        this.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
+        self.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
             .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
-
-        let (vert_code, vert_name) = match shader {
-            SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
-            SliceShader::Marched | SliceShader::MarchedStack => (spirv::MARCH_VERT, "march.vert"),
-            _ => (spirv::SLICE_VERT, "slice.vert"),
-        };
-        let vert = shader_module(gpu, vert_code, vert_name)?;
-        let (frag_code, frag_name) = match (shader, shaded) {
-            (SliceShader::Volume3d, false) => (spirv::SLICE_FRAG, "slice.frag"),
-            (SliceShader::Volume3d, true) => (spirv::SLICE_SHADED_FRAG, "slice_shaded.frag"),
-            (SliceShader::Stack, false) => (spirv::STACK_FRAG, "stack.frag"),
-            (SliceShader::Stack, true) => (spirv::STACK_SHADED_FRAG, "stack_shaded.frag"),
-            (SliceShader::Tiles, false) => (spirv::TILE_FRAG, "tile.frag"),
-            (SliceShader::Marched, false) => (spirv::MARCH_FRAG, "march.frag"),
-            (SliceShader::Marched, true) => (spirv::MARCH_SHADED_FRAG, "march_shaded.frag"),
-            (SliceShader::MarchedStack, false) => (spirv::MARCH_STACK_FRAG, "march_stack.frag"),
-            (SliceShader::MarchedStack, true) => {
-                (spirv::MARCH_STACK_SHADED_FRAG, "march_stack_shaded.frag")
-            }
-            (SliceShader::Tiles, true) => {
-                return Err(GpuError::Unsupported(
-                    "shading with 2^{2N} tiles is not built: use 3n blocking".into(),
-                ));
-            }
-        };
-        let frag = match shader_module(gpu, frag_code, frag_name) {
-            Ok(m) => m,
-            Err(e) => {
-                // SAFETY: `vert` is unused.
-                unsafe { raw.destroy_shader_module(vert, None) };
-                return Err(e);
-            }
-        };
-        let result = this.create_pipeline(vert, frag);
-        // SAFETY: modules are no longer needed once the pipeline exists (or failed).
-        unsafe { raw.destroy_shader_module(vert, None) };
-        // SAFETY: as above.
-        unsafe { raw.destroy_shader_module(frag, None) };
-        this.pipeline = result?;
-        gpu.name_object(this.pipeline, "slice pipeline");
-        Ok(this)
+        Ok(())
     }
 
     /// One descriptor set per source, each pointing at its image, `lut` and (shaded) its
@@ -627,134 +647,6 @@ impl SlicePipeline {
 
     pub(crate) fn push_bytes(push: &SlicePushConstants) -> &[u8] {
         bytemuck::bytes_of(push)
-    }
-}
-
-/// An outline vertex: position xyz, padding, colour rgba (not premultiplied).
-pub type OutlineVertex = [f32; 8];
-
-/// Lines drawn onto the slice target after the slices (block outlines), in the slice
-/// pipeline's keep-the-target render pass.
-pub struct OutlinePipeline {
-    gpu: Arc<Gpu>,
-    layout: vk::PipelineLayout,
-    pub(crate) pipeline: vk::Pipeline,
-}
-
-impl OutlinePipeline {
-    pub fn new(gpu: &Arc<Gpu>, slices: &SlicePipeline) -> Result<OutlinePipeline, GpuError> {
-        let raw = &gpu.raw;
-        let ranges = [vk::PushConstantRange {
-            stage_flags: vk::ShaderStageFlags::VERTEX,
-            offset: 0,
-            size: 64,
-        }];
-        let layout_info = vk::PipelineLayoutCreateInfo::default().push_constant_ranges(&ranges);
-        // SAFETY: the device is alive.
-        let layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
-            .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
-        let mut this = OutlinePipeline {
-            gpu: gpu.clone(),
-            layout,
-            pipeline: vk::Pipeline::null(),
-        };
-        let vert = shader_module(gpu, spirv::OUTLINE_VERT, "outline.vert")?;
-        let frag = match shader_module(gpu, spirv::OUTLINE_FRAG, "outline.frag") {
-            Ok(m) => m,
-            Err(e) => {
-                // SAFETY: `vert` is unused.
-                unsafe { raw.destroy_shader_module(vert, None) };
-                return Err(e);
-            }
-        };
-        let stages = [
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::VERTEX)
-                .module(vert)
-                .name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(frag)
-                .name(c"main"),
-        ];
-        let bindings = [vk::VertexInputBindingDescription {
-            binding: 0,
-            stride: 32,
-            input_rate: vk::VertexInputRate::VERTEX,
-        }];
-        let attributes = [
-            vk::VertexInputAttributeDescription {
-                location: 0,
-                binding: 0,
-                format: vk::Format::R32G32B32_SFLOAT,
-                offset: 0,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 1,
-                binding: 0,
-                format: vk::Format::R32G32B32A32_SFLOAT,
-                offset: 16,
-            },
-        ];
-        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-            .vertex_binding_descriptions(&bindings)
-            .vertex_attribute_descriptions(&attributes);
-        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-            .topology(vk::PrimitiveTopology::LINE_LIST);
-        let viewport_state = vk::PipelineViewportStateCreateInfo::default()
-            .viewport_count(1)
-            .scissor_count(1);
-        let raster = vk::PipelineRasterizationStateCreateInfo::default()
-            .polygon_mode(vk::PolygonMode::FILL)
-            .cull_mode(vk::CullModeFlags::NONE)
-            .line_width(1.0);
-        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let attachments = [Order::BackToFront.blend()];
-        let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
-        let depth = vk::PipelineDepthStencilStateCreateInfo::default();
-        let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-        let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
-        let mut info = vk::GraphicsPipelineCreateInfo::default()
-            .stages(&stages)
-            .vertex_input_state(&vertex_input)
-            .input_assembly_state(&assembly)
-            .viewport_state(&viewport_state)
-            .rasterization_state(&raster)
-            .multisample_state(&multisample)
-            .color_blend_state(&blend)
-            .dynamic_state(&dynamic_state)
-            .layout(layout)
-            .render_pass(slices.render_pass_load)
-            .subpass(0);
-        if slices.depth_mask {
-            info = info.depth_stencil_state(&depth);
-        }
-        // SAFETY: every state struct borrows locals; the layout and render pass are alive.
-        let result =
-            unsafe { raw.create_graphics_pipelines(vk::PipelineCache::null(), &[info], None) };
-        // SAFETY: the modules are not needed once the pipeline exists (or failed).
-        unsafe { raw.destroy_shader_module(vert, None) };
-        // SAFETY: as above.
-        unsafe { raw.destroy_shader_module(frag, None) };
-        this.pipeline = result.map_err(|(_, result)| GpuError::Vulkan {
-            call: "vkCreateGraphicsPipelines",
-            result,
-        })?[0];
-        Ok(this)
-    }
-
-    pub(crate) fn layout(&self) -> vk::PipelineLayout {
-        self.layout
-    }
-}
-
-impl Drop for OutlinePipeline {
-    fn drop(&mut self) {
-        // SAFETY: made from this device, destroyed once, no pending submission uses it.
-        unsafe { self.gpu.raw.destroy_pipeline(self.pipeline, None) };
-        // SAFETY: as above.
-        unsafe { self.gpu.raw.destroy_pipeline_layout(self.layout, None) };
     }
 }
 
