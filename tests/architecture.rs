@@ -10,7 +10,7 @@ const CPU_MODULES: [&str; 18] = [
     "src/voxel_frame.rs",
     "src/bench_rows.rs",
     "src/gradient.rs",
-    "src/blocking.rs",
+    "src/blocking",
     "src/volume",
     "src/transfer.rs",
     "src/camera.rs",

@@ -4,23 +4,24 @@
 use super::passes::PassTotals;
 use crate::schedule::scissor_around;
 use crate::slicing;
-use crate::vk::{SliceVertex, MARCH_RECORD_SLOTS};
+use crate::vk::{slot_position, MarchRecord, Slot};
 use glam::DVec3;
 
 /// Where the triangles `vertices` can draw: a mark after them need look nowhere else.
-pub(super) fn footprint(vertices: &[SliceVertex], totals: &PassTotals) -> [u32; 4] {
+pub(super) fn footprint(vertices: &[Slot], totals: &PassTotals) -> [u32; 4] {
     if totals.marched {
         // Records: the corners of each visible box.
-        let points = vertices.chunks_exact(MARCH_RECORD_SLOTS).flat_map(|r| {
-            let lo = DVec3::new(r[0][0] as f64, r[0][1] as f64, r[0][2] as f64);
-            let hi = DVec3::new(r[0][4] as f64, r[0][5] as f64, r[0][6] as f64);
+        let records: &[MarchRecord] = bytemuck::cast_slice(vertices);
+        let points = records.iter().flat_map(|r| {
+            let lo = DVec3::from(r.box_lo.map(f64::from));
+            let hi = DVec3::from(r.box_hi.map(f64::from));
             (0..8).map(move |i| slicing::box_corner(lo, hi, i))
         });
         return scissor_around(&totals.view_proj, points, totals.size);
     }
     let points = vertices
         .iter()
-        .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64));
+        .map(|v| DVec3::from(slot_position(v).map(f64::from)));
     scissor_around(&totals.view_proj, points, totals.size)
 }
 

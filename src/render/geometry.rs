@@ -7,7 +7,7 @@ use super::{Layout, Order};
 use crate::blocking::{self, BlockGrid, BlockIndex};
 use crate::classify::{Classification, MARCH_PART};
 use crate::slicing::{self, Slice};
-use crate::vk::{SliceVertex, MARCH_RECORD_SLOTS};
+use crate::vk::{MarchRecord, SliceVertex, Slot, MARCH_RECORD_SLOTS};
 use crate::voxel_frame::{TexelFrame, VoxelFrame};
 use glam::DVec3;
 
@@ -20,8 +20,9 @@ pub(super) const VERTICES_PER_QUAD: u64 = 6;
 /// lavapipe, against 2, 4, 16, 32 and 64).
 pub(super) const SLABS_PER_FRAME: f64 = 8.0;
 
-/// The renderer's draw list: slice vertices, or marched records of `MARCH_RECORD_SLOTS` slots.
-pub(super) type DrawList = crate::schedule::DrawList<SliceVertex>;
+/// The renderer's draw list: slots of slice or tile vertices, or marched records of
+/// `MARCH_RECORD_SLOTS` slots each.
+pub(super) type DrawList = crate::schedule::DrawList<Slot>;
 
 /// How a frame cuts its slices.
 pub(super) struct SliceSetup {
@@ -316,31 +317,24 @@ impl MarchRecords<'_> {
         // Stacks: the block's layers along the axis (stack_coordinate in march_body.glsl).
         let layers = setup.axis.map_or(0.0, |a| self.texels.extent[a]);
         let at = list.vertices.len() as u32;
-        let [sx, sy, sz] = scale.map(|s| s as f32);
-        let box_slot =
-            [lo.x, lo.y, lo.z, from as f64, hi.x, hi.y, hi.z, to as f64].map(|v| v as f32);
-        let mut first = [0.0; 12];
-        first[..8].copy_from_slice(&box_slot);
-        first[8..].copy_from_slice(&[sx, sy, sz, self.stop]);
-        let mut second = [0.0; 12];
-        second[..4].copy_from_slice(&[
-            offset[0] as f32,
-            offset[1] as f32,
-            offset[2] as f32,
-            setup.planes.spacing as f32,
-        ]);
-        second[4..8].copy_from_slice(&setup.ray_right);
-        second[8..].copy_from_slice(&setup.ray_down);
         let f = setup.forward;
-        let mut third = [0.0; 12];
-        third[..5].copy_from_slice(&[
-            f.x as f32,
-            f.y as f32,
-            f.z as f32,
-            setup.planes.origin as f32,
-            layers as f32,
-        ]);
-        list.vertices.extend([first, second, third]);
+        let record = MarchRecord {
+            box_lo: lo.as_vec3().to_array(),
+            first_plane: from as f32,
+            box_hi: hi.as_vec3().to_array(),
+            last_plane: to as f32,
+            tex_scale: scale.map(|s| s as f32),
+            stop: self.stop,
+            tex_offset: offset.map(|o| o as f32),
+            plane_spacing: setup.planes.spacing as f32,
+            ray_right: setup.ray_right,
+            ray_down: setup.ray_down,
+            forward: [f.x as f32, f.y as f32, f.z as f32],
+            plane_origin: setup.planes.origin as f32,
+            layers: layers as f32,
+            ..MarchRecord::default()
+        };
+        list.vertices.extend(record.slots());
         list.push(
             (self.set, at, MARCH_RECORD_SLOTS as u32),
             self.slab_of(from),
@@ -350,27 +344,15 @@ impl MarchRecords<'_> {
 
 /// A slice vertex at world point `p` of a block: its texture coordinate in the block's image
 /// and, for stacks, its fractional layer.
-fn block_vertex(
-    p: DVec3,
-    texels: &TexelFrame,
-    voxels: &VoxelFrame,
-    axis: Option<usize>,
-) -> SliceVertex {
+fn block_vertex(p: DVec3, texels: &TexelFrame, voxels: &VoxelFrame, axis: Option<usize>) -> Slot {
     let local: [f64; 3] = std::array::from_fn(|a| texels.texel(a, voxels.index(a, p[a])));
     let tex: [f64; 3] = std::array::from_fn(|a| texels.coordinate(a, local[a]));
     let layer = axis.map_or(0.0, |a| local[a]);
-    [
-        p.x as f32,
-        p.y as f32,
-        p.z as f32,
-        0.0,
-        tex[0] as f32,
-        tex[1] as f32,
-        tex[2] as f32,
-        layer as f32,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-    ]
+    SliceVertex {
+        position: p.as_vec3().to_array(),
+        texture: tex.map(|t| t as f32),
+        layer: layer as f32,
+        ..SliceVertex::default()
+    }
+    .slot()
 }

@@ -6,9 +6,9 @@ use super::encoding::Encoding;
 use crate::blocking::{BlockGrid, BlockIndex};
 use crate::residency::Category;
 use crate::scene::Mode;
-use crate::vk::{BufferDesc, BufferLocation, BufferUsageFlags, Format, ImageDesc, SliceVertex};
+use crate::vk::{BufferDesc, BufferLocation, BufferUsageFlags, Format, ImageDesc, SLOT_BYTES};
 
-pub(super) const VERTEX_BYTES: u64 = std::mem::size_of::<SliceVertex>() as u64;
+pub(super) const VERTEX_BYTES: u64 = SLOT_BYTES as u64;
 
 /// The layer size (width, height) of stack `axis` of an image of `extent`: the other two axes in
 /// cyclic order, as stack.frag samples them (x: yz, y: zx, z: xy).

@@ -31,7 +31,7 @@ use crate::classify::{Analysis, Classification};
 use crate::error::Error;
 use crate::scene::{Mode, View};
 use crate::vk::{
-    Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, SlicePipeline, SliceVertex,
+    Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, SlicePipeline, Slot,
     SourceSets,
 };
 use crate::volume::Volume;
@@ -155,7 +155,7 @@ struct Outlines {
 struct Scratch {
     list: geometry::DrawList,
     /// Where `order_by_slab` moves the vertices (swapped with the list's).
-    reordered: Vec<SliceVertex>,
+    reordered: Vec<Slot>,
     cut: geometry::CutScratch,
     /// A summed-area table of the mask's unmarked pixels.
     unmarked: Vec<u32>,

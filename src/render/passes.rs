@@ -8,8 +8,8 @@ use super::images::VERTEX_BYTES;
 use crate::error::Error;
 use crate::schedule::Draw;
 use crate::vk::{
-    Frame, GpuBuffer, GpuImage, MarkPass, SlicePass, SlicePipeline, SlicePushConstants,
-    SliceVertex, SourceSets,
+    Frame, GpuBuffer, GpuImage, MarkPass, SlicePass, SlicePipeline, SlicePushConstants, Slot,
+    SourceSets,
 };
 use std::time::Instant;
 
@@ -174,7 +174,7 @@ impl Recorder<'_> {
 struct Chunk<'a> {
     /// The draws, relative to the vertices copied for this submission.
     pass: &'a [Draw],
-    vertices: &'a [SliceVertex],
+    vertices: &'a [Slot],
     /// Per draw: whether a mark follows it.
     ends: &'a [bool],
     /// Draws of the frame after this submission.

@@ -291,7 +291,11 @@ fn outline_vertices(boxes: &[(DVec3, DVec3, f32)]) -> Vec<OutlineVertex> {
                 slicing::box_corner(lo, hi, a),
                 slicing::box_corner(lo, hi, b),
             ] {
-                lines.push([p.x as f32, p.y as f32, p.z as f32, 0.0, r, g, 0.15, 0.4]);
+                lines.push(OutlineVertex {
+                    position: p.as_vec3().to_array(),
+                    colour: [r, g, 0.15, 0.4],
+                    ..OutlineVertex::default()
+                });
             }
         }
     }

@@ -15,7 +15,7 @@ use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::View;
 use crate::slicing;
-use crate::vk::{Frame, Gpu, GpuError, GpuImage, ImageDesc};
+use crate::vk::{Frame, Gpu, GpuError, GpuImage, ImageDesc, TileVertex};
 use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
 use glam::DVec3;
@@ -597,10 +597,16 @@ impl Tiles {
                 slicing::triangulate(std::slice::from_ref(&quad), out, |p, _| {
                     let [ua, va] = tex(ga, p);
                     let [ub, vb] = tex(gb, p);
-                    [
-                        p.x as f32, p.y as f32, p.z as f32, 0.0, ua, va, ub, vb, sa as f32,
-                        sb as f32, t as f32, 0.0,
-                    ]
+                    TileVertex {
+                        position: p.as_vec3().to_array(),
+                        first_uv: [ua, va],
+                        second_uv: [ub, vb],
+                        first_layer: sa as f32,
+                        second_layer: sb as f32,
+                        weight: t as f32,
+                        ..TileVertex::default()
+                    }
+                    .slot()
                 });
                 let added = out.len() as u32 - first;
                 match draws.last_mut() {

@@ -5,23 +5,11 @@ use super::device::Gpu;
 use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
 use super::outline::OutlinePipeline;
-use super::pipeline::{
-    SlicePipeline, SlicePushConstants, SourceSets, MARCH_BOX_VERTICES, MARCH_RECORD_SLOTS,
-};
+use super::pipeline::{SlicePass, SlicePipeline, MARCH_BOX_VERTICES};
+use super::vertices::MARCH_RECORD_SLOTS;
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
-
-/// What a slice render pass draws with.
-pub struct SlicePass<'a> {
-    pub pipeline: &'a SlicePipeline,
-    pub sets: &'a SourceSets,
-    pub vertices: &'a GpuBuffer,
-    pub push: &'a SlicePushConstants,
-    /// The frame's first pass clears the target to `clear`; later ones keep what it holds.
-    pub first: bool,
-    pub clear: [f32; 4],
-}
 
 /// GPU time of the last submission, where the device has timestamps.
 #[derive(Clone, Copy, Debug, Default)]

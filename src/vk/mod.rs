@@ -11,18 +11,23 @@ mod memory;
 mod outline;
 mod pipeline;
 mod swapchain;
+mod vertices;
 
-pub use commands::{Frame, FrameTiming, SlicePass};
+pub use commands::{Frame, FrameTiming};
 pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
 pub use instance::{ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
-pub use outline::{OutlinePipeline, OutlineVertex};
+pub use outline::OutlinePipeline;
 pub use pipeline::{
-    MarchRecord, SetSources, SlicePipeline, SlicePushConstants, SliceShader, SliceVertex,
-    SourceSets, MARCH_BOX_VERTICES, MARCH_RECORD_SLOTS,
+    SetSources, SlicePass, SlicePipeline, SlicePushConstants, SliceShader, SourceSets,
+    MARCH_BOX_VERTICES,
 };
 pub use swapchain::{Presented, Swapchain};
+pub use vertices::{
+    slot_position, MarchRecord, OutlineVertex, SliceVertex, Slot, TileVertex, MARCH_RECORD_SLOTS,
+    SLOT_BYTES,
+};
 
 /// The SPIR-V build.rs compiled from shaders-glsl/.
 mod spirv {

@@ -4,12 +4,10 @@
 use super::device::Gpu;
 use super::pipeline::{shader_module, Blend, Order, SlicePipeline};
 use super::spirv;
+use super::vertices::OutlineVertex;
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
-
-/// An outline vertex: position xyz, padding, colour rgba (not premultiplied).
-pub type OutlineVertex = [f32; 8];
 
 /// Lines drawn onto the slice target after the slices (block outlines), in the slice
 /// pipeline's keep-the-target render pass.
@@ -57,7 +55,7 @@ impl OutlinePipeline {
         ];
         let bindings = [vk::VertexInputBindingDescription {
             binding: 0,
-            stride: 32,
+            stride: std::mem::size_of::<OutlineVertex>() as u32,
             input_rate: vk::VertexInputRate::VERTEX,
         }];
         let attributes = [
@@ -65,13 +63,13 @@ impl OutlinePipeline {
                 location: 0,
                 binding: 0,
                 format: vk::Format::R32G32B32_SFLOAT,
-                offset: 0,
+                offset: std::mem::offset_of!(OutlineVertex, position) as u32,
             },
             vk::VertexInputAttributeDescription {
                 location: 1,
                 binding: 0,
                 format: vk::Format::R32G32B32A32_SFLOAT,
-                offset: 16,
+                offset: std::mem::offset_of!(OutlineVertex, colour) as u32,
             },
         ];
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()

@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use super::bindings;
 use super::spirv;
+use super::vertices::{MarchRecord, SliceVertex, TileVertex, SLOT_BYTES};
 
 pub use crate::config::Order;
 
@@ -34,11 +35,6 @@ impl Blend for Order {
             .color_write_mask(vk::ColorComponentFlags::RGBA)
     }
 }
-
-/// A slice vertex: position xyz and a float of padding; texture coordinate xyz and stack layer
-/// (or, for tiles, two in-plane coordinates); for tiles only, the two slots and the mix weight.
-pub type SliceVertex = [f32; 12];
-const SLICE_VERTEX_BYTES: u32 = std::mem::size_of::<SliceVertex>() as u32;
 
 /// Mirrors `SlicePush` in shaders-glsl/include/slice_common.glsl.
 #[repr(C)]
@@ -176,6 +172,65 @@ pub(crate) fn shader_module(
     Ok(module)
 }
 
+/// The vertex buffer's binding and attributes for a variant, from the proxy's vertex type.
+fn vertex_layout(
+    shader: SliceShader,
+) -> (
+    [vk::VertexInputBindingDescription; 1],
+    Vec<vk::VertexInputAttributeDescription>,
+) {
+    use std::mem::offset_of;
+    let at =
+        |location: u32, offset: usize, format: vk::Format| vk::VertexInputAttributeDescription {
+            location,
+            binding: 0,
+            format,
+            offset: offset as u32,
+        };
+    let (vec3, vec4) = (
+        vk::Format::R32G32B32_SFLOAT,
+        vk::Format::R32G32B32A32_SFLOAT,
+    );
+    let binding = |stride: usize, input_rate| vk::VertexInputBindingDescription {
+        binding: 0,
+        stride: stride as u32,
+        input_rate,
+    };
+    match shader {
+        // One record per instance; the box's corners come from gl_VertexIndex.
+        SliceShader::Marched | SliceShader::MarchedStack => {
+            let record = [
+                offset_of!(MarchRecord, box_lo),
+                offset_of!(MarchRecord, box_hi),
+                offset_of!(MarchRecord, tex_scale),
+                offset_of!(MarchRecord, tex_offset),
+                offset_of!(MarchRecord, ray_right),
+                offset_of!(MarchRecord, ray_down),
+                offset_of!(MarchRecord, forward),
+                offset_of!(MarchRecord, layers),
+            ];
+            let attributes = (0..8).map(|i| at(i as u32, record[i], vec4)).collect();
+            let stride = std::mem::size_of::<MarchRecord>();
+            ([binding(stride, vk::VertexInputRate::INSTANCE)], attributes)
+        }
+        SliceShader::Tiles => (
+            [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
+            vec![
+                at(0, offset_of!(TileVertex, position), vec3),
+                at(1, offset_of!(TileVertex, first_uv), vec4),
+                at(2, offset_of!(TileVertex, first_layer), vec4),
+            ],
+        ),
+        SliceShader::Volume3d | SliceShader::Stack => (
+            [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
+            vec![
+                at(0, offset_of!(SliceVertex, position), vec3),
+                at(1, offset_of!(SliceVertex, texture), vec4),
+            ],
+        ),
+    }
+}
+
 /// SPIR-V and its name.
 type Shader = (&'static [u8], &'static str);
 
@@ -207,6 +262,17 @@ fn shader_code(shader: SliceShader, shaded: bool) -> Result<(Shader, Shader), Gp
     Ok((vert, frag))
 }
 
+/// What a slice render pass draws with.
+pub struct SlicePass<'a> {
+    pub pipeline: &'a SlicePipeline,
+    pub sets: &'a SourceSets,
+    pub vertices: &'a GpuBuffer,
+    pub push: &'a SlicePushConstants,
+    /// The frame's first pass clears the target to `clear`; later ones keep what it holds.
+    pub first: bool,
+    pub clear: [f32; 4],
+}
+
 /// Which sampling a slice pipeline does; everything else (target, blend, TF path) is shared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SliceShader {
@@ -231,15 +297,6 @@ impl SliceShader {
     }
 }
 
-/// A marched block's instance data, `MARCH_RECORD_SLOTS` `SliceVertex` slots long, mirroring
-/// march.vert's inputs: the visible box's corners with the first and last plane index in w, the
-/// world to texture map (scale, offset), the opacity a front-to-back ray stops at (above 1:
-/// composited back to front) and the world distance between planes, the camera's pixel-ray
-/// basis (forward, and right and down per unit of NDC, with 2 / width and 2 / height), the
-/// planes' offset and (stacks) the block's layer count along the stack axis.
-pub type MarchRecord = [SliceVertex; MARCH_RECORD_SLOTS];
-/// Vertex slots a `MarchRecord` takes in the vertex buffer.
-pub const MARCH_RECORD_SLOTS: usize = 3;
 /// Vertices a marched block draws: the 12 triangles of its box.
 pub const MARCH_BOX_VERTICES: u32 = 36;
 
@@ -549,40 +606,7 @@ impl SlicePipeline {
                 .name(c"main"),
         ];
         let marched = self.shader.marched();
-        let bindings = [if marched {
-            // One record per instance; the box's corners come from gl_VertexIndex.
-            vk::VertexInputBindingDescription {
-                binding: 0,
-                stride: std::mem::size_of::<MarchRecord>() as u32,
-                input_rate: vk::VertexInputRate::INSTANCE,
-            }
-        } else {
-            vk::VertexInputBindingDescription {
-                binding: 0,
-                stride: SLICE_VERTEX_BYTES,
-                input_rate: vk::VertexInputRate::VERTEX,
-            }
-        }];
-        let vec4_at =
-            |location: u32, offset: u32, format: vk::Format| vk::VertexInputAttributeDescription {
-                location,
-                binding: 0,
-                format,
-                offset,
-            };
-        let mut attributes = if marched {
-            (0..8)
-                .map(|i| vec4_at(i, 16 * i, vk::Format::R32G32B32A32_SFLOAT))
-                .collect()
-        } else {
-            vec![
-                vec4_at(0, 0, vk::Format::R32G32B32_SFLOAT),
-                vec4_at(1, 16, vk::Format::R32G32B32A32_SFLOAT),
-            ]
-        };
-        if self.shader == SliceShader::Tiles {
-            attributes.push(vec4_at(2, 32, vk::Format::R32G32B32A32_SFLOAT));
-        }
+        let (bindings, attributes) = vertex_layout(self.shader);
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(&bindings)
             .vertex_attribute_descriptions(&attributes);
