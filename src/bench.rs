@@ -230,18 +230,10 @@ pub fn ceiling(gpu: &Arc<Gpu>, size: u32) -> Result<Option<f64>, Error> {
 
 /// Runs the sweep, calling `progress` once per rendered frame.
 pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow>, Error> {
-    let open = |budget: u64| {
-        Gpu::new(&GpuDesc {
-            validation: false,
-            device: config.device.clone(),
-            budget,
-            allocation_limit: None,
-            window: None,
-        })
-    };
-    let ceiling = {
-        let gpu = open(1 << 30)?;
-        ceiling(&gpu, config.size)?
+    let sweep = Sweep {
+        config,
+        ceiling: ceiling(&open(config, 1 << 30)?, config.size)?,
+        progress,
     };
     let mut rows = Vec::new();
     for spec in &config.volumes {
@@ -250,6 +242,11 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
         let truth = config
             .reference_step
             .map(|step| reference::render(&volume, &view, step));
+        let scene = BenchScene {
+            spec,
+            volume: &volume,
+            truth: truth.as_ref(),
+        };
         for key in row_keys(config) {
             let mut view = view.clone();
             view.inter = key.inter;
@@ -262,82 +259,138 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
             };
             // What the plan holds besides the blocks, from a renderer with room for everything.
             let fixed = {
-                let gpu = open(u64::MAX / 4)?;
+                let gpu = open(config, u64::MAX / 4)?;
                 let r = SliceRenderer::new(&gpu, &volume, &view, options)?;
                 r.block_summary().fixed_bytes
             };
             for &share in &config.budgets {
                 let budget = fixed + (share * volume.bytes() as f64) as u64;
-                let gpu = open(budget)?;
-                let mut renderer = match SliceRenderer::new(&gpu, &volume, &view, options) {
-                    Ok(r) => r,
-                    Err(Error::BudgetTooSmall { minimum, .. }) => {
-                        let mut row = blank_row(&volume, &key, share, budget);
-                        row.note = Some(format!(
-                            "does not fit: the coarsest plan needs {minimum} bytes"
-                        ));
-                        rows.push(row);
-                        (0..config.frames).for_each(|_| progress(spec));
-                        continue;
-                    }
-                    Err(e) => return Err(e),
+                let row = RowRun {
+                    key: &key,
+                    share,
+                    budget,
+                    options,
                 };
-                // Frame 0 is also the warm-up.
-                renderer.render(&view)?;
-                let first = renderer.read_back(view.background)?;
-                let mut series: [Vec<f64>; 8] = Default::default();
-                let [gpu_ms, wall, cpu, slices, fragments, shaded, drawn, occluded] = &mut series;
-                for k in 0..config.frames {
-                    let stats = renderer.render(&orbit(&view, k, config.frames))?;
-                    gpu_ms.extend(stats.gpu_ms);
-                    wall.push(stats.wall_ms);
-                    cpu.push(stats.cpu_ms);
-                    slices.push(stats.slices as f64);
-                    fragments.extend(stats.fragments.map(|f| f as f64));
-                    shaded.extend(stats.fragments_shaded.map(|f| f as f64));
-                    drawn.push(stats.blocks_drawn as f64);
-                    occluded.push(stats.blocks_occluded as f64);
-                    progress(spec);
-                }
-                let summary = renderer.block_summary();
-                let stats = gpu.memory_stats();
-                let (gpu_min, gpu_max) = (
-                    gpu_ms.iter().copied().reduce(f64::min),
-                    gpu_ms.iter().copied().reduce(f64::max),
-                );
-                let gpu_median = median(gpu_ms);
-                let fragments_median = median(fragments);
-                let fragments_per_s = match (fragments_median, gpu_median) {
-                    (Some(f), Some(ms)) if ms > 0.0 => Some(f / (ms / 1e3)),
-                    _ => None,
-                };
-                rows.push(BenchRow {
-                    frames: config.frames,
-                    gpu_ms_median: gpu_median,
-                    gpu_ms_min: gpu_min,
-                    gpu_ms_max: gpu_max,
-                    wall_ms_median: median(wall).unwrap_or(0.0),
-                    cpu_ms_median: median(cpu).unwrap_or(0.0),
-                    slices_median: median(slices).unwrap_or(0.0),
-                    blocks_drawn_median: median(drawn).unwrap_or(0.0),
-                    blocks_occluded_median: median(occluded).unwrap_or(0.0),
-                    fragments_median,
-                    fragments_shaded_median: median(shaded),
-                    fragments_per_s,
-                    // A marched fragment takes many samples: its rate is not the ceiling's.
-                    ceiling_fraction: fragments_per_s
-                        .zip(ceiling)
-                        .filter(|_| key.drawing == Drawing::Slices)
-                        .map(|(f, c)| f / c),
-                    blocks_resident: summary.per_level.iter().sum(),
-                    blocks_empty: summary.empty,
-                    resident_bytes: summary.resident_bytes,
-                    peak: stats.peak,
-                    psnr_db: truth.as_ref().map(|t| psnr(&first, t)),
-                    ..blank_row(&volume, &key, share, budget)
-                });
+                rows.push(sweep.row(&scene, &view, row)?);
             }
         }
     }
     Ok(rows)
+}
+
+/// A GPU for the sweep, without validation, under `budget`.
+fn open(config: &BenchConfig, budget: u64) -> Result<Arc<Gpu>, Error> {
+    Ok(Gpu::new(&GpuDesc {
+        validation: false,
+        device: config.device.clone(),
+        budget,
+        allocation_limit: None,
+        window: None,
+    })?)
+}
+
+/// What every row of a sweep shares.
+struct Sweep<'a> {
+    config: &'a BenchConfig,
+    /// Fragments a second of full-screen slices on this device.
+    ceiling: Option<f64>,
+    progress: &'a dyn Fn(&str),
+}
+
+/// One volume of the sweep and its reference image.
+struct BenchScene<'a> {
+    spec: &'a str,
+    volume: &'a Volume,
+    truth: Option<&'a image::RgbImage>,
+}
+
+/// One row's configuration.
+struct RowRun<'a> {
+    key: &'a RowKey,
+    share: f64,
+    budget: u64,
+    options: RenderConfig,
+}
+
+/// The per-frame figures of an orbit.
+#[derive(Default)]
+struct Series {
+    gpu_ms: Vec<f64>,
+    wall: Vec<f64>,
+    cpu: Vec<f64>,
+    slices: Vec<f64>,
+    fragments: Vec<f64>,
+    shaded: Vec<f64>,
+    drawn: Vec<f64>,
+    occluded: Vec<f64>,
+}
+
+impl Sweep<'_> {
+    /// Renders one configuration under its budget: frame 0 (the warm-up, and the PSNR), then
+    /// the orbit; a budget below the coarsest plan gives a row with a note instead.
+    fn row(&self, scene: &BenchScene, view: &View, run: RowRun) -> Result<BenchRow, Error> {
+        let config = self.config;
+        let blank = blank_row(scene.volume, run.key, run.share, run.budget);
+        let gpu = open(config, run.budget)?;
+        let mut renderer = match SliceRenderer::new(&gpu, scene.volume, view, run.options) {
+            Ok(r) => r,
+            Err(Error::BudgetTooSmall { minimum, .. }) => {
+                (0..config.frames).for_each(|_| (self.progress)(scene.spec));
+                return Ok(BenchRow {
+                    note: Some(format!(
+                        "does not fit: the coarsest plan needs {minimum} bytes"
+                    )),
+                    ..blank
+                });
+            }
+            Err(e) => return Err(e),
+        };
+        renderer.render(view)?;
+        let first = renderer.read_back(view.background)?;
+        let mut s = Series::default();
+        for k in 0..config.frames {
+            let stats = renderer.render(&orbit(view, k, config.frames))?;
+            s.gpu_ms.extend(stats.gpu_ms);
+            s.wall.push(stats.wall_ms);
+            s.cpu.push(stats.cpu_ms);
+            s.slices.push(stats.slices as f64);
+            s.fragments.extend(stats.fragments.map(|f| f as f64));
+            s.shaded.extend(stats.fragments_shaded.map(|f| f as f64));
+            s.drawn.push(stats.blocks_drawn as f64);
+            s.occluded.push(stats.blocks_occluded as f64);
+            (self.progress)(scene.spec);
+        }
+        let summary = renderer.block_summary();
+        let gpu_median = median(&mut s.gpu_ms);
+        let fragments_median = median(&mut s.fragments);
+        let fragments_per_s = match (fragments_median, gpu_median) {
+            (Some(f), Some(ms)) if ms > 0.0 => Some(f / (ms / 1e3)),
+            _ => None,
+        };
+        Ok(BenchRow {
+            frames: config.frames,
+            gpu_ms_median: gpu_median,
+            gpu_ms_min: s.gpu_ms.iter().copied().reduce(f64::min),
+            gpu_ms_max: s.gpu_ms.iter().copied().reduce(f64::max),
+            wall_ms_median: median(&mut s.wall).unwrap_or(0.0),
+            cpu_ms_median: median(&mut s.cpu).unwrap_or(0.0),
+            slices_median: median(&mut s.slices).unwrap_or(0.0),
+            blocks_drawn_median: median(&mut s.drawn).unwrap_or(0.0),
+            blocks_occluded_median: median(&mut s.occluded).unwrap_or(0.0),
+            fragments_median,
+            fragments_shaded_median: median(&mut s.shaded),
+            fragments_per_s,
+            // A marched fragment takes many samples: its rate is not the ceiling's.
+            ceiling_fraction: fragments_per_s
+                .zip(self.ceiling)
+                .filter(|_| run.key.drawing == Drawing::Slices)
+                .map(|(f, c)| f / c),
+            blocks_resident: summary.per_level.iter().sum(),
+            blocks_empty: summary.empty,
+            resident_bytes: summary.resident_bytes,
+            peak: gpu.memory_stats().peak,
+            psnr_db: scene.truth.map(|t| psnr(&first, t)),
+            ..blank
+        })
+    }
 }

@@ -109,3 +109,78 @@ fn unsafe_lives_only_in_vk() {
         );
     }
 }
+
+/// The measurable shape of the code (issue 12): no source file over 700 lines, no function
+/// over 80, and no `too_many_arguments` allowance (a function that needs that many inputs
+/// takes a struct of them).
+#[test]
+fn files_and_functions_stay_small() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    rust_files(&root.join("src"), &mut files);
+    let mut problems = Vec::new();
+    for file in &files {
+        let text = std::fs::read_to_string(file).unwrap();
+        let name = file.strip_prefix(root).unwrap().display().to_string();
+        let lines: Vec<&str> = text.lines().collect();
+        if lines.len() > 700 {
+            problems.push(format!("{name}: {} lines", lines.len()));
+        }
+        if text.contains("too_many_arguments") {
+            problems.push(format!("{name}: allows too_many_arguments"));
+        }
+        for (start, length, function) in function_lengths(&lines) {
+            if length > 80 {
+                problems.push(format!(
+                    "{name}:{}: fn {function} is {length} lines",
+                    start + 1
+                ));
+            }
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+/// Each function with a body: (first line, lines from its signature to its closing brace,
+/// name). A body ends at the first `}` alone on a line at the signature's indentation, which
+/// is how rustfmt lays every function out.
+fn function_lengths(lines: &[&str]) -> Vec<(usize, usize, String)> {
+    let mut out = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        let indent = line.len() - line.trim_start().len();
+        let mut words = line.trim_start().split_whitespace().peekable();
+        while let Some(&w) = words.peek() {
+            if w == "pub" || w.starts_with("pub(") || w == "const" || w == "unsafe" || w == "async"
+            {
+                words.next();
+            } else {
+                break;
+            }
+        }
+        if words.next() != Some("fn") || line.trim_end().ends_with(';') {
+            continue;
+        }
+        let name: String = words
+            .next()
+            .unwrap_or("")
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        let close = format!("{}}}", " ".repeat(indent));
+        if let Some(end) = (i + 1..lines.len()).find(|&j| lines[j].trim_end() == close) {
+            out.push((i, end - i + 1, name));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_function_measure_counts_from_signature_to_brace() {
+    let text = "fn a() {\n    x();\n}\n\n    pub(crate) fn b(\n        y: u8,\n    ) {\n        z();\n    }\nfn c();\n";
+    let lines: Vec<&str> = text.lines().collect();
+    let found = function_lengths(&lines);
+    assert_eq!(
+        found,
+        vec![(0, 3, "a".to_string()), (4, 5, "b".to_string())]
+    );
+}

@@ -110,6 +110,43 @@ pub struct Instance {
     pub(crate) validation: bool,
 }
 
+/// Whether the validation layer is there when asked for; whether VK_EXT_debug_utils is.
+fn probe(entry: &ash::Entry, validation: bool) -> Result<bool, GpuError> {
+    // SAFETY: `entry` holds a loaded library.
+    let layers = unsafe { entry.enumerate_instance_layer_properties() }
+        .map_err(GpuError::vk("vkEnumerateInstanceLayerProperties"))?;
+    let has_layer = layers
+        .iter()
+        .any(|l| l.layer_name_as_c_str().ok() == Some(VALIDATION_LAYER));
+    if validation && !has_layer {
+        return Err(GpuError::NoValidationLayer);
+    }
+    // SAFETY: as above; no layer name is passed.
+    let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
+        .map_err(GpuError::vk("vkEnumerateInstanceExtensionProperties"))?;
+    let has_debug_utils = extensions
+        .iter()
+        .any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::debug_utils::NAME));
+    Ok(has_debug_utils)
+}
+
+/// Warnings, errors and infos of every type, to `sink`.
+fn messenger_info(sink: &Arc<ValidationSink>) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
+    vk::DebugUtilsMessengerCreateInfoEXT::default()
+        .message_severity(
+            vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
+                | vk::DebugUtilsMessageSeverityFlagsEXT::INFO,
+        )
+        .message_type(
+            vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+        )
+        .pfn_user_callback(Some(on_message))
+        .user_data(Arc::as_ptr(sink).cast_mut().cast())
+}
+
 impl Instance {
     /// `extensions`: further instance extensions (those a window surface needs).
     pub fn new(
@@ -120,22 +157,7 @@ impl Instance {
         // under the same name by this process.
         let entry = unsafe { ash::Entry::load() }.map_err(|e| GpuError::NoLoader(e.to_string()))?;
 
-        // SAFETY: `entry` holds a loaded library.
-        let layers = unsafe { entry.enumerate_instance_layer_properties() }
-            .map_err(GpuError::vk("vkEnumerateInstanceLayerProperties"))?;
-        let has_layer = layers
-            .iter()
-            .any(|l| l.layer_name_as_c_str().ok() == Some(VALIDATION_LAYER));
-        if validation && !has_layer {
-            return Err(GpuError::NoValidationLayer);
-        }
-        // SAFETY: as above; no layer name is passed.
-        let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
-            .map_err(GpuError::vk("vkEnumerateInstanceExtensionProperties"))?;
-        let has_debug_utils = extensions
-            .iter()
-            .any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::debug_utils::NAME));
-
+        let has_debug_utils = probe(&entry, validation)?;
         let app = vk::ApplicationInfo::default()
             .application_name(c"volslice")
             .application_version(1)
@@ -151,19 +173,7 @@ impl Instance {
             extension_names.push(ash::ext::debug_utils::NAME.as_ptr());
         }
         let sink = Arc::new(ValidationSink::default());
-        let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
-            .message_severity(
-                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                    | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
-                    | vk::DebugUtilsMessageSeverityFlagsEXT::INFO,
-            )
-            .message_type(
-                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
-                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
-            )
-            .pfn_user_callback(Some(on_message))
-            .user_data(Arc::as_ptr(&sink).cast_mut().cast());
+        let mut messenger_info = messenger_info(&sink);
         let enabled_features = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
         let mut features =
             vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_features);

@@ -52,6 +52,27 @@ impl ImageDesc {
             name: name.to_string(),
         }
     }
+    /// The view of the whole image `raw` made from this description (depth or colour aspect).
+    fn view_info(&self, raw: vk::Image) -> vk::ImageViewCreateInfo<'static> {
+        let aspect = match self.format {
+            vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => {
+                vk::ImageAspectFlags::DEPTH
+            }
+            _ => vk::ImageAspectFlags::COLOR,
+        };
+        vk::ImageViewCreateInfo::default()
+            .image(raw)
+            .view_type(self.view_type())
+            .format(self.format)
+            .subresource_range(vk::ImageSubresourceRange {
+                aspect_mask: aspect,
+                base_mip_level: 0,
+                level_count: 1,
+                base_array_layer: 0,
+                layer_count: self.layers,
+            })
+    }
+
     pub fn new_1d(format: vk::Format, width: u32, category: Category, name: &str) -> Self {
         Self::new(ImageKind::D1, format, [width, 1, 1], category, name)
     }
@@ -289,22 +310,7 @@ impl Gpu {
 
     /// Makes an image in device-local memory, charged to the ledger.
     pub fn create_image(self: &Arc<Self>, desc: ImageDesc) -> Result<GpuImage, GpuError> {
-        for (axis, &side) in desc.extent.iter().enumerate() {
-            let limit = match desc.kind {
-                ImageKind::D3 => self.info().max_image_dimension_3d,
-                ImageKind::D1 if axis == 0 => self.info().max_image_dimension_1d,
-                ImageKind::D2 | ImageKind::D2Array if axis < 2 => {
-                    self.info().max_image_dimension_2d
-                }
-                _ => u32::MAX,
-            };
-            if side > limit {
-                return Err(GpuError::Unsupported(format!(
-                    "{}: side {side} exceeds the device's limit of {limit} for this image type",
-                    desc.name
-                )));
-            }
-        }
+        self.check_image_limits(&desc)?;
         let info = desc.create_info();
         // SAFETY: `info` borrows nothing; the device is alive.
         let raw =
@@ -343,23 +349,7 @@ impl Gpu {
                 result,
             });
         }
-        let aspect = match desc.format {
-            vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => {
-                vk::ImageAspectFlags::DEPTH
-            }
-            _ => vk::ImageAspectFlags::COLOR,
-        };
-        let view_info = vk::ImageViewCreateInfo::default()
-            .image(raw)
-            .view_type(desc.view_type())
-            .format(desc.format)
-            .subresource_range(vk::ImageSubresourceRange {
-                aspect_mask: aspect,
-                base_mip_level: 0,
-                level_count: 1,
-                base_array_layer: 0,
-                layer_count: desc.layers,
-            });
+        let view_info = desc.view_info(raw);
         // SAFETY: `raw` is alive and bound; `view_info` borrows nothing else.
         let view = match unsafe { self.raw.create_image_view(&view_info, None) } {
             Ok(view) => view,
@@ -381,6 +371,28 @@ impl Gpu {
             memory: Some((allocation, reservation)),
             desc,
         })
+    }
+
+    /// An image past the device's size limit for its kind is refused by name, before anything
+    /// is made.
+    fn check_image_limits(&self, desc: &ImageDesc) -> Result<(), GpuError> {
+        for (axis, &side) in desc.extent.iter().enumerate() {
+            let limit = match desc.kind {
+                ImageKind::D3 => self.info().max_image_dimension_3d,
+                ImageKind::D1 if axis == 0 => self.info().max_image_dimension_1d,
+                ImageKind::D2 | ImageKind::D2Array if axis < 2 => {
+                    self.info().max_image_dimension_2d
+                }
+                _ => u32::MAX,
+            };
+            if side > limit {
+                return Err(GpuError::Unsupported(format!(
+                    "{}: side {side} exceeds the device's limit of {limit} for this image type",
+                    desc.name
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// Makes a host-visible buffer, charged to the ledger.

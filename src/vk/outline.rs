@@ -43,86 +43,111 @@ impl OutlinePipeline {
                 return Err(e);
             }
         };
-        let stages = [
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::VERTEX)
-                .module(vert)
-                .name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(frag)
-                .name(c"main"),
-        ];
-        let bindings = [vk::VertexInputBindingDescription {
-            binding: 0,
-            stride: std::mem::size_of::<OutlineVertex>() as u32,
-            input_rate: vk::VertexInputRate::VERTEX,
-        }];
-        let attributes = [
-            vk::VertexInputAttributeDescription {
-                location: 0,
-                binding: 0,
-                format: vk::Format::R32G32B32_SFLOAT,
-                offset: std::mem::offset_of!(OutlineVertex, position) as u32,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 1,
-                binding: 0,
-                format: vk::Format::R32G32B32A32_SFLOAT,
-                offset: std::mem::offset_of!(OutlineVertex, colour) as u32,
-            },
-        ];
-        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-            .vertex_binding_descriptions(&bindings)
-            .vertex_attribute_descriptions(&attributes);
-        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-            .topology(vk::PrimitiveTopology::LINE_LIST);
-        let viewport_state = vk::PipelineViewportStateCreateInfo::default()
-            .viewport_count(1)
-            .scissor_count(1);
-        let raster = vk::PipelineRasterizationStateCreateInfo::default()
-            .polygon_mode(vk::PolygonMode::FILL)
-            .cull_mode(vk::CullModeFlags::NONE)
-            .line_width(1.0);
-        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let attachments = [Order::BackToFront.blend()];
-        let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
-        let depth = vk::PipelineDepthStencilStateCreateInfo::default();
-        let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-        let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
-        let mut info = vk::GraphicsPipelineCreateInfo::default()
-            .stages(&stages)
-            .vertex_input_state(&vertex_input)
-            .input_assembly_state(&assembly)
-            .viewport_state(&viewport_state)
-            .rasterization_state(&raster)
-            .multisample_state(&multisample)
-            .color_blend_state(&blend)
-            .dynamic_state(&dynamic_state)
-            .layout(layout)
-            .render_pass(slices.render_pass_load)
-            .subpass(0);
-        if slices.depth_mask {
-            info = info.depth_stencil_state(&depth);
-        }
-        // SAFETY: every state struct borrows locals; the layout and render pass are alive.
-        let result =
-            unsafe { raw.create_graphics_pipelines(vk::PipelineCache::null(), &[info], None) };
+        let result = create_pipeline(gpu, slices, layout, vert, frag);
         // SAFETY: the modules are not needed once the pipeline exists (or failed).
         unsafe { raw.destroy_shader_module(vert, None) };
         // SAFETY: as above.
         unsafe { raw.destroy_shader_module(frag, None) };
-        this.pipeline = result.map_err(|(_, result)| GpuError::Vulkan {
-            call: "vkCreateGraphicsPipelines",
-            result,
-        })?[0];
+        this.pipeline = result?;
         Ok(this)
     }
 
     pub(crate) fn layout(&self) -> vk::PipelineLayout {
         self.layout
     }
+}
+
+/// One buffer of `OutlineVertex`: position (location 0) and colour (location 1).
+fn vertex_layout() -> (
+    [vk::VertexInputBindingDescription; 1],
+    [vk::VertexInputAttributeDescription; 2],
+) {
+    let bindings = [vk::VertexInputBindingDescription {
+        binding: 0,
+        stride: std::mem::size_of::<OutlineVertex>() as u32,
+        input_rate: vk::VertexInputRate::VERTEX,
+    }];
+    let attributes = [
+        vk::VertexInputAttributeDescription {
+            location: 0,
+            binding: 0,
+            format: vk::Format::R32G32B32_SFLOAT,
+            offset: std::mem::offset_of!(OutlineVertex, position) as u32,
+        },
+        vk::VertexInputAttributeDescription {
+            location: 1,
+            binding: 0,
+            format: vk::Format::R32G32B32A32_SFLOAT,
+            offset: std::mem::offset_of!(OutlineVertex, colour) as u32,
+        },
+    ];
+    (bindings, attributes)
+}
+
+/// The line pipeline over the slice pipeline's keep-the-target pass, blending "over".
+fn create_pipeline(
+    gpu: &Gpu,
+    slices: &SlicePipeline,
+    layout: vk::PipelineLayout,
+    vert: vk::ShaderModule,
+    frag: vk::ShaderModule,
+) -> Result<vk::Pipeline, GpuError> {
+    let stages = [
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::VERTEX)
+            .module(vert)
+            .name(c"main"),
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::FRAGMENT)
+            .module(frag)
+            .name(c"main"),
+    ];
+    let (bindings, attributes) = vertex_layout();
+    let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
+        .vertex_binding_descriptions(&bindings)
+        .vertex_attribute_descriptions(&attributes);
+    let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+        .topology(vk::PrimitiveTopology::LINE_LIST);
+    let viewport_state = vk::PipelineViewportStateCreateInfo::default()
+        .viewport_count(1)
+        .scissor_count(1);
+    let raster = vk::PipelineRasterizationStateCreateInfo::default()
+        .polygon_mode(vk::PolygonMode::FILL)
+        .cull_mode(vk::CullModeFlags::NONE)
+        .line_width(1.0);
+    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    let attachments = [Order::BackToFront.blend()];
+    let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
+    let depth = vk::PipelineDepthStencilStateCreateInfo::default();
+    let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+    let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
+    let mut info = vk::GraphicsPipelineCreateInfo::default()
+        .stages(&stages)
+        .vertex_input_state(&vertex_input)
+        .input_assembly_state(&assembly)
+        .viewport_state(&viewport_state)
+        .rasterization_state(&raster)
+        .multisample_state(&multisample)
+        .color_blend_state(&blend)
+        .dynamic_state(&dynamic_state)
+        .layout(layout)
+        .render_pass(slices.render_pass_load)
+        .subpass(0);
+    if slices.depth_mask {
+        info = info.depth_stencil_state(&depth);
+    }
+    // SAFETY: every state struct borrows locals; the layout and render pass are alive.
+    let result = unsafe {
+        gpu.raw
+            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+    };
+    result
+        .map(|p| p[0])
+        .map_err(|(_, result)| GpuError::Vulkan {
+            call: "vkCreateGraphicsPipelines",
+            result,
+        })
 }
 
 impl Drop for OutlinePipeline {

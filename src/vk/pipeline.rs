@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use super::bindings;
 use super::spirv;
-use super::vertices::{MarchRecord, SliceVertex, TileVertex, SLOT_BYTES};
+use super::vertices::vertex_layout;
 
 pub use crate::config::Order;
 
@@ -106,9 +106,21 @@ fn make_render_pass(
         subpass = subpass.depth_stencil_attachment(&depth_ref);
     }
     let subpasses = [subpass];
+    let dependencies = slice_pass_dependencies();
+    let pass_info = vk::RenderPassCreateInfo::default()
+        .attachments(&attachments)
+        .subpasses(&subpasses)
+        .dependencies(&dependencies);
+    // SAFETY: `pass_info` borrows locals that outlive the call.
+    unsafe { gpu.raw.create_render_pass(&pass_info, None) }
+        .map_err(GpuError::vk("vkCreateRenderPass"))
+}
+
+/// What orders a slice pass against what came before and what comes after it.
+fn slice_pass_dependencies() -> [vk::SubpassDependency; 2] {
     let fragment_tests =
         vk::PipelineStageFlags::EARLY_FRAGMENT_TESTS | vk::PipelineStageFlags::LATE_FRAGMENT_TESTS;
-    let dependencies = [
+    [
         // The previous frame's readback copy, the previous pass's blending or the mark pass's
         // depth writes must finish before this pass clears, blends or tests.
         vk::SubpassDependency {
@@ -147,14 +159,7 @@ fn make_render_pass(
                 | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE,
             dependency_flags: vk::DependencyFlags::empty(),
         },
-    ];
-    let pass_info = vk::RenderPassCreateInfo::default()
-        .attachments(&attachments)
-        .subpasses(&subpasses)
-        .dependencies(&dependencies);
-    // SAFETY: `pass_info` borrows locals that outlive the call.
-    unsafe { gpu.raw.create_render_pass(&pass_info, None) }
-        .map_err(GpuError::vk("vkCreateRenderPass"))
+    ]
 }
 
 pub(crate) fn shader_module(
@@ -170,65 +175,6 @@ pub(crate) fn shader_module(
         .map_err(GpuError::vk("vkCreateShaderModule"))?;
     gpu.name_object(module, name);
     Ok(module)
-}
-
-/// The vertex buffer's binding and attributes for a variant, from the proxy's vertex type.
-fn vertex_layout(
-    shader: SliceShader,
-) -> (
-    [vk::VertexInputBindingDescription; 1],
-    Vec<vk::VertexInputAttributeDescription>,
-) {
-    use std::mem::offset_of;
-    let at =
-        |location: u32, offset: usize, format: vk::Format| vk::VertexInputAttributeDescription {
-            location,
-            binding: 0,
-            format,
-            offset: offset as u32,
-        };
-    let (vec3, vec4) = (
-        vk::Format::R32G32B32_SFLOAT,
-        vk::Format::R32G32B32A32_SFLOAT,
-    );
-    let binding = |stride: usize, input_rate| vk::VertexInputBindingDescription {
-        binding: 0,
-        stride: stride as u32,
-        input_rate,
-    };
-    match shader {
-        // One record per instance; the box's corners come from gl_VertexIndex.
-        SliceShader::Marched | SliceShader::MarchedStack => {
-            let record = [
-                offset_of!(MarchRecord, box_lo),
-                offset_of!(MarchRecord, box_hi),
-                offset_of!(MarchRecord, tex_scale),
-                offset_of!(MarchRecord, tex_offset),
-                offset_of!(MarchRecord, ray_right),
-                offset_of!(MarchRecord, ray_down),
-                offset_of!(MarchRecord, forward),
-                offset_of!(MarchRecord, layers),
-            ];
-            let attributes = (0..8).map(|i| at(i as u32, record[i], vec4)).collect();
-            let stride = std::mem::size_of::<MarchRecord>();
-            ([binding(stride, vk::VertexInputRate::INSTANCE)], attributes)
-        }
-        SliceShader::Tiles => (
-            [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
-            vec![
-                at(0, offset_of!(TileVertex, position), vec3),
-                at(1, offset_of!(TileVertex, first_uv), vec4),
-                at(2, offset_of!(TileVertex, first_layer), vec4),
-            ],
-        ),
-        SliceShader::Volume3d | SliceShader::Stack => (
-            [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
-            vec![
-                at(0, offset_of!(SliceVertex, position), vec3),
-                at(1, offset_of!(SliceVertex, texture), vec4),
-            ],
-        ),
-    }
 }
 
 /// SPIR-V and its name.

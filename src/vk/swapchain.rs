@@ -285,18 +285,6 @@ impl Swapchain {
         // SAFETY: the buffer is in the initial state.
         unsafe { device.begin_command_buffer(cmd, &begin) }
             .map_err(GpuError::vk("vkBeginCommandBuffer"))?;
-        let barrier =
-            |image: vk::Image, layouts: [vk::ImageLayout; 2], access: [vk::AccessFlags; 2]| {
-                vk::ImageMemoryBarrier::default()
-                    .old_layout(layouts[0])
-                    .new_layout(layouts[1])
-                    .src_access_mask(access[0])
-                    .dst_access_mask(access[1])
-                    .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                    .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                    .image(image)
-                    .subresource_range(COLOUR_RANGE)
-            };
         use vk::ImageLayout as L;
         let to_dst = barrier(
             image,
@@ -392,6 +380,23 @@ impl Swapchain {
         // SAFETY: the queue lock is held; the image was acquired and its blit submitted.
         Ok(unsafe { self.loader.queue_present(*queue, &present) })
     }
+}
+
+/// A layout transition of a whole colour image, queue families unchanged.
+fn barrier(
+    image: vk::Image,
+    layouts: [vk::ImageLayout; 2],
+    access: [vk::AccessFlags; 2],
+) -> vk::ImageMemoryBarrier<'static> {
+    vk::ImageMemoryBarrier::default()
+        .old_layout(layouts[0])
+        .new_layout(layouts[1])
+        .src_access_mask(access[0])
+        .dst_access_mask(access[1])
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .image(image)
+        .subresource_range(COLOUR_RANGE)
 }
 
 /// The one colour mip and layer of a 2D image.

@@ -1,8 +1,10 @@
 //! What each proxy puts in the vertex buffer, as `#[repr(C)]` types the shaders' inputs mirror:
 //! slice vertices (image- and object-aligned), 2^{2N} tile vertices, marched blocks' instance
 //! records and outline vertices. The first three share one draw list of 48-byte slots; the
-//! pipelines take their attribute offsets from these types.
+//! pipelines take their attribute offsets from these types (`vertex_layout`).
 
+use super::pipeline::SliceShader;
+use ash::vk;
 use bytemuck::{Pod, Zeroable};
 
 /// One slot of the slice vertex buffer: a slice or tile vertex, or a third of a marched record.
@@ -109,4 +111,63 @@ impl MarchRecord {
 /// The world position of a slice or tile vertex slot (both begin with it).
 pub fn slot_position(slot: &Slot) -> [f32; 3] {
     bytemuck::cast::<Slot, SliceVertex>(*slot).position
+}
+
+/// The vertex buffer's binding and attributes for a variant, from the proxy's vertex type.
+pub(super) fn vertex_layout(
+    shader: SliceShader,
+) -> (
+    [vk::VertexInputBindingDescription; 1],
+    Vec<vk::VertexInputAttributeDescription>,
+) {
+    use std::mem::offset_of;
+    let at =
+        |location: u32, offset: usize, format: vk::Format| vk::VertexInputAttributeDescription {
+            location,
+            binding: 0,
+            format,
+            offset: offset as u32,
+        };
+    let (vec3, vec4) = (
+        vk::Format::R32G32B32_SFLOAT,
+        vk::Format::R32G32B32A32_SFLOAT,
+    );
+    let binding = |stride: usize, input_rate| vk::VertexInputBindingDescription {
+        binding: 0,
+        stride: stride as u32,
+        input_rate,
+    };
+    match shader {
+        // One record per instance; the box's corners come from gl_VertexIndex.
+        SliceShader::Marched | SliceShader::MarchedStack => {
+            let record = [
+                offset_of!(MarchRecord, box_lo),
+                offset_of!(MarchRecord, box_hi),
+                offset_of!(MarchRecord, tex_scale),
+                offset_of!(MarchRecord, tex_offset),
+                offset_of!(MarchRecord, ray_right),
+                offset_of!(MarchRecord, ray_down),
+                offset_of!(MarchRecord, forward),
+                offset_of!(MarchRecord, layers),
+            ];
+            let attributes = (0..8).map(|i| at(i as u32, record[i], vec4)).collect();
+            let stride = std::mem::size_of::<MarchRecord>();
+            ([binding(stride, vk::VertexInputRate::INSTANCE)], attributes)
+        }
+        SliceShader::Tiles => (
+            [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
+            vec![
+                at(0, offset_of!(TileVertex, position), vec3),
+                at(1, offset_of!(TileVertex, first_uv), vec4),
+                at(2, offset_of!(TileVertex, first_layer), vec4),
+            ],
+        ),
+        SliceShader::Volume3d | SliceShader::Stack => (
+            [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
+            vec![
+                at(0, offset_of!(SliceVertex, position), vec3),
+                at(1, offset_of!(SliceVertex, texture), vec4),
+            ],
+        ),
+    }
 }

@@ -202,15 +202,7 @@ fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
 }
 
 fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
-    let mut scalar_type = None;
-    let mut dimension = None;
-    let mut sizes = None;
-    let mut spacing = None;
-    let mut big_endian = None;
-    let mut gzip = None;
-    let mut data_file = None;
-    let mut line_skip = 0usize;
-    let mut byte_skip = 0i64;
+    let mut fields = Fields::default();
     for line in text.lines().skip(1) {
         let line = line.trim_end_matches('\r');
         if line.starts_with('#') || line.is_empty() || line.contains(":=") {
@@ -219,28 +211,45 @@ fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
         let Some((field, value)) = line.split_once(':') else {
             return Err(format!("header line '{line}' has no 'field: value'"));
         };
-        let value = value.trim();
-        match field.trim() {
-            "type" => scalar_type = Some(parse_type(value)?),
+        fields.set(field.trim(), value.trim(), path)?;
+    }
+    fields.finish(path)
+}
+
+/// The header's fields as they are read; unknown fields are ignored.
+#[derive(Default)]
+struct Fields {
+    scalar_type: Option<ScalarType>,
+    dimension: Option<usize>,
+    sizes: Option<Vec<usize>>,
+    spacing: Option<Vec<f64>>,
+    big_endian: Option<bool>,
+    gzip: Option<bool>,
+    data_file: Option<std::path::PathBuf>,
+    line_skip: usize,
+    byte_skip: i64,
+}
+
+impl Fields {
+    fn set(&mut self, field: &str, value: &str, path: &Path) -> Result<(), String> {
+        let number = |what: &str| format!("'{what}: {value}' is not a number");
+        match field {
+            "type" => self.scalar_type = Some(parse_type(value)?),
             "dimension" => {
-                dimension = Some(
-                    value
-                        .parse::<usize>()
-                        .map_err(|_| format!("'dimension: {value}' is not a number"))?,
-                )
+                self.dimension = Some(value.parse::<usize>().map_err(|_| number("dimension"))?)
             }
-            "sizes" => sizes = Some(parse_numbers::<usize>("sizes", value)?),
-            "spacings" => spacing = Some(parse_numbers::<f64>("spacings", value)?),
-            "space directions" => spacing = Some(parse_space_directions(value)?.to_vec()),
+            "sizes" => self.sizes = Some(parse_numbers::<usize>("sizes", value)?),
+            "spacings" => self.spacing = Some(parse_numbers::<f64>("spacings", value)?),
+            "space directions" => self.spacing = Some(parse_space_directions(value)?.to_vec()),
             "endian" => {
-                big_endian = Some(match value {
+                self.big_endian = Some(match value {
                     "little" => false,
                     "big" => true,
                     other => return Err(format!("unknown endian '{other}'")),
                 })
             }
             "encoding" => {
-                gzip = Some(match value {
+                self.gzip = Some(match value {
                     "raw" => false,
                     "gzip" | "gz" => true,
                     other => {
@@ -255,54 +264,55 @@ fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
                     return Err("multi-file 'data file' lists are not supported".into());
                 }
                 let base = path.parent().unwrap_or(Path::new("."));
-                data_file = Some(base.join(value));
+                self.data_file = Some(base.join(value));
             }
             "line skip" | "lineskip" => {
-                line_skip = value
-                    .parse()
-                    .map_err(|_| format!("'line skip: {value}' is not a number"))?
+                self.line_skip = value.parse().map_err(|_| number("line skip"))?
             }
             "byte skip" | "byteskip" => {
-                byte_skip = value
-                    .parse()
-                    .map_err(|_| format!("'byte skip: {value}' is not a number"))?
+                self.byte_skip = value.parse().map_err(|_| number("byte skip"))?
             }
             _ => {}
         }
+        Ok(())
     }
-    let scalar_type = scalar_type.ok_or("the header has no 'type:'")?;
-    let dimension = dimension.ok_or("the header has no 'dimension:'")?;
-    if dimension != 3 {
-        return Err(format!(
-            "dimension {dimension}: only 3D scalar volumes are read"
-        ));
-    }
-    let sizes = sizes.ok_or("the header has no 'sizes:'")?;
-    let dims: [usize; 3] = sizes
-        .try_into()
-        .map_err(|s: Vec<usize>| format!("'sizes' has {} numbers, dimension says 3", s.len()))?;
-    let spacing = match spacing {
-        None => [1.0; 3],
-        Some(s) => {
-            let s: [f64; 3] = s
-                .try_into()
-                .map_err(|s: Vec<f64>| format!("{} spacings for 3 axes", s.len()))?;
-            if s.iter().any(|v| !v.is_finite()) {
-                log::warn!("NaN spacing in {}: using 1", path.display());
-            }
-            s.map(|v| if v.is_finite() { v.abs() } else { 1.0 })
+
+    /// The header, once every field it needs is there.
+    fn finish(self, path: &Path) -> Result<Header, String> {
+        let scalar_type = self.scalar_type.ok_or("the header has no 'type:'")?;
+        let dimension = self.dimension.ok_or("the header has no 'dimension:'")?;
+        if dimension != 3 {
+            return Err(format!(
+                "dimension {dimension}: only 3D scalar volumes are read"
+            ));
         }
-    };
-    Ok(Header {
-        scalar_type,
-        dims,
-        spacing,
-        big_endian,
-        gzip: gzip.ok_or("the header has no 'encoding:'")?,
-        data_file,
-        line_skip,
-        byte_skip,
-    })
+        let sizes = self.sizes.ok_or("the header has no 'sizes:'")?;
+        let dims: [usize; 3] = sizes.try_into().map_err(|s: Vec<usize>| {
+            format!("'sizes' has {} numbers, dimension says 3", s.len())
+        })?;
+        let spacing = match self.spacing {
+            None => [1.0; 3],
+            Some(s) => {
+                let s: [f64; 3] = s
+                    .try_into()
+                    .map_err(|s: Vec<f64>| format!("{} spacings for 3 axes", s.len()))?;
+                if s.iter().any(|v| !v.is_finite()) {
+                    log::warn!("NaN spacing in {}: using 1", path.display());
+                }
+                s.map(|v| if v.is_finite() { v.abs() } else { 1.0 })
+            }
+        };
+        Ok(Header {
+            scalar_type,
+            dims,
+            spacing,
+            big_endian: self.big_endian,
+            gzip: self.gzip.ok_or("the header has no 'encoding:'")?,
+            data_file: self.data_file,
+            line_skip: self.line_skip,
+            byte_skip: self.byte_skip,
+        })
+    }
 }
 
 #[cfg(test)]
