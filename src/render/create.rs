@@ -167,7 +167,7 @@ impl SliceRenderer {
             .clone()
             .map(|d| gpu.create_image(d))
             .transpose()?;
-        let lut = gpu.create_image(images.lut.clone())?;
+        let lut = Arc::new(gpu.create_image(images.lut.clone())?);
         let capacity = match &planned.tiles {
             Some(t) => t.vertex_capacity(layout.config.max_geometry_bytes),
             None => vertex_capacity(

@@ -178,7 +178,7 @@ pub struct SliceRenderer {
     lighting: Option<GpuBuffer>,
     /// Shared with the swapchain, which holds it until the frames presenting it are done.
     target: Arc<GpuImage>,
-    lut: GpuImage,
+    lut: Arc<GpuImage>,
     gpu: Arc<Gpu>,
     layout: Layout,
     /// A lower budget the next re-plan applies once it has freed what no longer fits.
@@ -261,7 +261,7 @@ impl SliceRenderer {
         self.blocks
             .iter()
             .flat_map(|b| &b.images)
-            .map(GpuImage::bytes)
+            .map(|image| image.bytes())
             .sum()
     }
 

@@ -17,6 +17,7 @@ use crate::vk::{
 use crate::volume::Volume;
 use glam::DVec3;
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// One resident block: its level, what its texels depend on, its images (one 3D image, or three
 /// stacks, then as many gradient images), and its world box.
@@ -24,7 +25,8 @@ pub(super) struct ResidentBlock {
     pub(super) id: usize,
     pub(super) level: u32,
     pub(super) signature: Vec<Level>,
-    pub(super) images: Vec<GpuImage>,
+    /// Shared with the descriptor sets that name them.
+    pub(super) images: Vec<Arc<GpuImage>>,
     pub(super) lo: DVec3,
     pub(super) hi: DVec3,
 }
@@ -38,7 +40,8 @@ impl SliceRenderer {
         if self.tiles.is_some() {
             return self.make_tiles_resident(volume);
         }
-        // Drop the descriptor sets before any image they name.
+        // The sets keep the images they name alive: drop them first, so that the blocks freed
+        // below give their bytes back before anything new is made.
         self.sets = self
             .pipeline
             .make_sets(&[], &self.lut, self.lighting.as_ref())?;
@@ -80,7 +83,7 @@ impl SliceRenderer {
     }
 
     fn make_tiles_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
-        // Drop the descriptor sets before any image they name.
+        // As for blocks: the sets go first, so freed groups give their bytes back at once.
         self.sets = self.pipeline.make_sets(&[], &self.lut, None)?;
         let wanted = self.tiles.as_mut().expect("tiles").retain_wanted();
         self.apply_pending_budget()?;
@@ -156,7 +159,12 @@ impl SliceRenderer {
     }
 
     /// Block `id`'s images at `level`, from image `from` of `block_images`' list on.
-    fn create_images(&self, id: usize, level: u32, from: usize) -> Result<Vec<GpuImage>, Error> {
+    fn create_images(
+        &self,
+        id: usize,
+        level: u32,
+        from: usize,
+    ) -> Result<Vec<Arc<GpuImage>>, Error> {
         let b = self.plan.grid.index(id);
         let (mode, shaded) = (self.layout.mode(), self.layout.shaded);
         let format = self.layout.encoding.format;
@@ -180,10 +188,8 @@ impl SliceRenderer {
                     ["x", "y", "z"][n % 3]
                 ),
             };
-            images.push(
-                self.gpu
-                    .create_image(image_desc(role, extent, mode, format, &name))?,
-            );
+            let desc = image_desc(role, extent, mode, format, &name);
+            images.push(Arc::new(self.gpu.create_image(desc)?));
         }
         Ok(images)
     }

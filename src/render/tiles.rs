@@ -41,7 +41,8 @@ pub(super) struct TileGroup {
     layers: Vec<usize>,
     /// What the texels depend on: the level of every in-plane neighbour at every layer.
     signature: Vec<Level>,
-    pub(super) image: GpuImage,
+    /// Shared with the descriptor sets that name it.
+    pub(super) image: Arc<GpuImage>,
 }
 
 /// The 2^{2N} state of a renderer.
@@ -369,7 +370,7 @@ impl Tiles {
             &name,
         );
         Ok(TileGroup {
-            image: gpu.create_image(desc)?,
+            image: Arc::new(gpu.create_image(desc)?),
             axis: w.axis,
             column: w.column,
             level: w.level,
@@ -393,7 +394,7 @@ impl Tiles {
             .map(|g| {
                 let [w, h] = self.sets[g.axis].extent(g.column, g.level);
                 let bytes = (w * h * encoding.bytes_per_voxel) as u64;
-                (&g.image, g.layers.len(), bytes)
+                (&*g.image, g.layers.len(), bytes)
             })
             .collect();
         let slices: HashMap<(usize, usize), Plan> = fresh

@@ -252,6 +252,8 @@ pub struct SourceSets {
     gpu: Arc<Gpu>,
     pool: vk::DescriptorPool,
     pub(crate) sets: Vec<vk::DescriptorSet>,
+    /// Every image the sets name: they live at least as long as the sets.
+    _images: Vec<Arc<GpuImage>>,
 }
 
 impl Drop for SourceSets {
@@ -287,8 +289,8 @@ pub struct SlicePipeline {
 /// What one descriptor set points at: a block image and, when shaded, its gradient image (the
 /// lighting uniform buffer is shared); for 2^{2N} tiles, the first and second layer's images.
 pub struct SetSources<'a> {
-    pub image: &'a GpuImage,
-    pub gradient: Option<&'a GpuImage>,
+    pub image: &'a Arc<GpuImage>,
+    pub gradient: Option<&'a Arc<GpuImage>>,
 }
 
 impl SlicePipeline {
@@ -427,7 +429,7 @@ impl SlicePipeline {
     pub fn make_sets(
         &self,
         sources: &[SetSources],
-        lut: &GpuImage,
+        lut: &Arc<GpuImage>,
         lighting: Option<&GpuBuffer>,
     ) -> Result<SourceSets, GpuError> {
         let raw = &self.gpu.raw;
@@ -448,10 +450,16 @@ impl SlicePipeline {
         // SAFETY: the device is alive; `pool_info` borrows locals.
         let pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
             .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
+        let mut images = vec![lut.clone()];
+        for s in sources {
+            images.push(s.image.clone());
+            images.extend(s.gradient.cloned());
+        }
         let mut out = SourceSets {
             gpu: self.gpu.clone(),
             pool,
             sets: Vec::new(),
+            _images: images,
         };
         if sources.is_empty() {
             return Ok(out);
@@ -473,11 +481,11 @@ impl SlicePipeline {
         &self,
         set: vk::DescriptorSet,
         source: &SetSources,
-        lut: &GpuImage,
+        lut: &Arc<GpuImage>,
         lighting: Option<&GpuBuffer>,
     ) -> Result<(), GpuError> {
         // In binding order: VOLUME, LUT, then SECOND where there is one.
-        let mut images = vec![source.image, lut];
+        let mut images: Vec<&GpuImage> = vec![source.image, lut];
         const _: () = assert!(bindings::VOLUME == 0 && bindings::LUT == 1 && bindings::SECOND == 2);
         let buffer_info;
         if self.shader == SliceShader::Tiles {
