@@ -23,9 +23,22 @@ fn fresh_image(
     r.read_back(view.background).unwrap()
 }
 
+/// Draws a frame, then checks that the ledger and gpu-allocator agree on what is resident and
+/// that what the allocator holds is within the budget now (the ledger refuses to pass it, so
+/// only the allocator's figures can show a breach; its peak is over the whole run, which may
+/// have had a larger budget).
 fn drawn(r: &mut SliceRenderer, view: &View) -> image::RgbImage {
     r.render(view).unwrap();
-    r.read_back(view.background).unwrap()
+    let image = r.read_back(view.background).unwrap();
+    let m = r.gpu().memory_stats();
+    assert_eq!(m.held, m.allocator_reserved, "ledger against gpu-allocator");
+    assert!(
+        m.allocator_reserved <= m.budget,
+        "gpu-allocator holds {} over the budget {}",
+        m.allocator_reserved,
+        m.budget
+    );
+    image
 }
 
 #[test]
