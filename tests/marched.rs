@@ -92,9 +92,14 @@ fn marched_blocks_draw_the_slices_image() {
                         "{name} {mode:?} {compositing:?}: marched differs from slices by {diff}/255"
                     );
                 } else {
-                    // Object-aligned: a few isolated pixels (1–3 of 16384 here) differ by more;
-                    // not yet explained. Everything else is within rounding, and the PSNR
-                    // against the reference is the slices' within 0.3 dB (asserted below).
+                    // Object-aligned: a few isolated pixels (1–2 of 16384 here) differ by more.
+                    // The oblique view's one, (67, 116), is on the silhouette: its ray meets
+                    // plane 0 well inside the box and plane 1 0.0004 px outside it (computed in
+                    // f64), so marched takes the one sample geometry gives, and the rasterised
+                    // quad of plane 1 covers the pixel within lavapipe's sub-pixel snapping; at
+                    // that grazing angle one sample weighs 66/255. The shaded view adds an
+                    // interior pixel off by 8/255. Everything else is within rounding, and the
+                    // PSNR against the reference is the slices' within 0.3 dB (asserted below).
                     let off = blocks
                         .pixels()
                         .zip(slices.pixels())
