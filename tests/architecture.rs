@@ -148,7 +148,7 @@ fn function_lengths(lines: &[&str]) -> Vec<(usize, usize, String)> {
     let mut out = Vec::new();
     for (i, line) in lines.iter().enumerate() {
         let indent = line.len() - line.trim_start().len();
-        let mut words = line.trim_start().split_whitespace().peekable();
+        let mut words = line.split_whitespace().peekable();
         while let Some(&w) = words.peek() {
             if w == "pub" || w.starts_with("pub(") || w == "const" || w == "unsafe" || w == "async"
             {
