@@ -1,16 +1,20 @@
 //! The CPU reference ray caster: the scene contract evaluated directly, in f64, for the tests to
 //! compare the Vulkan renderer with. Pure CPU (rayon over rows).
 //!
+//! It is written from the README's scene contract alone and shares no code with the GPU path:
+//! only the voxel array and the parsed scene values (the TF's control points, the camera, the
+//! range, the shading constants). Its camera rays, TF evaluation, opacity correction, gradients
+//! and lighting are its own, so an error in any of the renderer's pieces cannot pass both sides.
+//!
 //! Rays through pixel centres; samples at the midpoints of equal steps of at most
 //! `step_voxels` × smallest spacing between the ray's box entry and exit; trilinear
-//! interpolation with clamp-to-edge; the exact piecewise-linear TF (post-classification);
-//! eq. 4 opacity correction for the step; with shading on, the lighting of `gradient::Shading`
-//! on the trilinearly interpolated gradient texels (as the device filters them); front-to-back
+//! interpolation with clamp-to-edge; the piecewise-linear TF (post-classification); eq. 4
+//! opacity correction for the step; with shading on, the contract's lighting on the contract's
+//! gradient texels (unit direction and ⁴√magnitude of voxel central differences) interpolated
+//! trilinearly in full precision, where the device stores them as RGBA8; front-to-back
 //! compositing of premultiplied colour; rgb = C + (1 − A)·background.
 
-use crate::gradient;
 use crate::scene::View;
-use crate::transfer::corrected_alpha;
 use crate::volume::Volume;
 use glam::DVec3;
 use image::RgbImage;
@@ -132,77 +136,188 @@ pub fn ray_box(origin: DVec3, dir: DVec3, half: DVec3) -> Option<(f64, f64)> {
     (t1 > t0).then_some((t0, t1))
 }
 
+/// The TF at `v`: piecewise linear between control points [v, r, g, b, a] sorted by v, constant
+/// past the ends.
+fn tf_at(points: &[[f64; 5]], v: f64) -> [f64; 4] {
+    let rgba = |p: &[f64; 5]| [p[1], p[2], p[3], p[4]];
+    let (first, last) = (&points[0], &points[points.len() - 1]);
+    if v <= first[0] {
+        return rgba(first);
+    }
+    if v >= last[0] {
+        return rgba(last);
+    }
+    for pair in points.windows(2) {
+        let (p0, p1) = (&pair[0], &pair[1]);
+        if v <= p1[0] {
+            let t = if p1[0] > p0[0] {
+                (v - p0[0]) / (p1[0] - p0[0])
+            } else {
+                1.0
+            };
+            return std::array::from_fn(|c| p0[c + 1] * (1.0 - t) + p1[c + 1] * t);
+        }
+    }
+    rgba(last)
+}
+
+/// The ray through the centre of pixel (px, py), row 0 at the top, unit length.
+fn pixel_ray(view: &View, px: u32, py: u32) -> DVec3 {
+    let c = &view.camera;
+    let forward = (c.target - c.eye).normalize();
+    let right = forward.cross(c.up).normalize();
+    let up = right.cross(forward);
+    let half_height = (c.fov_y_deg.to_radians() * 0.5).tan();
+    let half_width = half_height * c.width as f64 / c.height as f64;
+    let x = ((px as f64 + 0.5) / c.width as f64 * 2.0 - 1.0) * half_width;
+    let y = (1.0 - (py as f64 + 0.5) / c.height as f64 * 2.0) * half_height;
+    (forward + right * x + up * y).normalize()
+}
+
+/// Per voxel, the contract's gradient texel in full precision: the world-space unit direction
+/// of ∇v (central differences of the normalised value, one-sided at the borders, per world
+/// length) and w = (|∇v| / √3)^¼ with |∇v| per index step.
+fn voxel_gradients(volume: &Volume, range: (f64, f64)) -> Vec<[f64; 4]> {
+    let [nx, ny, nz] = volume.dims();
+    let s = volume.spacing();
+    let values = volume.data().to_f32();
+    let span = range.1 - range.0;
+    (0..nx * ny * nz)
+        .into_par_iter()
+        .map(|n| {
+            let p = [n % nx, (n / nx) % ny, n / (nx * ny)];
+            let dims = [nx, ny, nz];
+            let value = |q: [usize; 3]| values[q[0] + nx * (q[1] + ny * q[2])] as f64 / span;
+            let per_index: [f64; 3] = std::array::from_fn(|a| {
+                let (lo, hi) = (p[a].saturating_sub(1), (p[a] + 1).min(dims[a] - 1));
+                if hi == lo {
+                    return 0.0;
+                }
+                let (mut q0, mut q1) = (p, p);
+                q0[a] = lo;
+                q1[a] = hi;
+                (value(q1) - value(q0)) / (hi - lo) as f64
+            });
+            let magnitude = per_index.iter().map(|g| g * g).sum::<f64>().sqrt();
+            let world = DVec3::new(
+                per_index[0] / s[0],
+                per_index[1] / s[1],
+                per_index[2] / s[2],
+            );
+            let d = world.normalize_or_zero();
+            [d.x, d.y, d.z, (magnitude / 3f64.sqrt()).powf(0.25).min(1.0)]
+        })
+        .collect()
+}
+
+/// The contract's lighting: rgb · (ambient + diffuse·|n·l|) + specular·|n·h|^shininess with h
+/// the half vector of the light and the eye; without a usable normal, rgb · (ambient + diffuse).
+fn lit(view: &View, rgb: DVec3, gradient: [f64; 4], p: DVec3) -> DVec3 {
+    let s = &view.shading;
+    let c = &view.camera;
+    let light = match s.light_dir {
+        Some(l) if DVec3::from(l).length() > 0.0 => DVec3::from(l).normalize(),
+        _ => (c.eye - c.target).normalize(),
+    };
+    let g = DVec3::new(gradient[0], gradient[1], gradient[2]);
+    // Below 1e-4 normalised units per voxel there is no direction to light by.
+    let magnitude = gradient[3].max(0.0).powi(4) * 3f64.sqrt();
+    if magnitude < 1e-4 || g.length() <= 1e-6 {
+        return rgb * (s.ambient + s.diffuse);
+    }
+    let n = g.normalize();
+    let to_eye = (c.eye - p).normalize();
+    let h = (light + to_eye).normalize_or_zero();
+    rgb * (s.ambient + s.diffuse * n.dot(light).abs())
+        + DVec3::splat(s.specular * n.dot(h).abs().powf(s.shininess))
+}
+
 /// Renders `view` of `volume` with samples at most `step_voxels` smallest spacings apart.
 pub fn render(volume: &Volume, view: &View, step_voxels: f64) -> RgbImage {
-    let sampler = Sampler::new(volume);
-    let shading = view.shading;
-    let gradients: Vec<[f64; 4]> = if shading.enabled {
-        let [nx, ny, nz] = volume.dims();
-        (0..nx * ny * nz)
-            .into_par_iter()
-            .map(|n| gradient::encode(volume, [n % nx, (n / nx) % ny, n / (nx * ny)], view.range))
-            .collect()
-    } else {
-        Vec::new()
+    let (width, height) = (view.camera.width, view.camera.height);
+    let bg = DVec3::from(view.background);
+    let pixels: Vec<u8> = render_premultiplied(volume, view, step_voxels)
+        .into_iter()
+        .flat_map(|[r, g, b, a]| {
+            let rgb = DVec3::new(r, g, b) + bg * (1.0 - a);
+            rgb.to_array()
+                .map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)
+        })
+        .collect();
+    RgbImage::from_raw(width, height, pixels).expect("buffer sized to the image")
+}
+
+/// Each pixel's composited premultiplied colour and opacity (before the background), row 0 at
+/// the top, in f64.
+pub fn render_premultiplied(volume: &Volume, view: &View, step_voxels: f64) -> Vec<[f64; 4]> {
+    let tracer = Tracer {
+        sampler: Sampler::new(volume),
+        gradients: match view.shading.enabled {
+            true => voxel_gradients(volume, view.range),
+            false => Vec::new(),
+        },
+        half: DVec3::from(volume.extent()) * 0.5,
+        unit: volume.spacing().into_iter().fold(f64::INFINITY, f64::min),
+        step_voxels,
+        view,
     };
-    let light = shading.light(view.camera.eye, view.camera.target);
-    let cam = &view.camera;
-    let (width, height) = (cam.width, cam.height);
-    let half = DVec3::from(volume.extent()) * 0.5;
-    let unit = volume.min_spacing();
-    let max_step = step_voxels * unit;
-    let (lo, hi) = view.range;
-    let lut_free = &view.tf;
-    let mut pixels = vec![0u8; (width * height * 3) as usize];
-    pixels
-        .par_chunks_mut((width * 3) as usize)
-        .enumerate()
-        .for_each(|(py, row)| {
-            for px in 0..width {
-                let dir = cam.ray_direction(px, py as u32);
-                let mut colour = DVec3::ZERO;
-                let mut alpha = 0.0f64;
-                if let Some((t0, t1)) = ray_box(cam.eye, dir, half) {
-                    let steps = ((t1 - t0) / max_step).ceil().max(1.0);
-                    let h = (t1 - t0) / steps;
-                    for i in 0..steps as usize {
-                        let p = cam.eye + dir * (t0 + (i as f64 + 0.5) * h);
-                        let v = ((sampler.sample(p) - lo) / (hi - lo)).clamp(0.0, 1.0);
-                        let [r, g, b, a] = lut_free.eval(v);
-                        let a = corrected_alpha(a, h / unit);
-                        let weight = (1.0 - alpha) * a;
-                        let mut rgb = DVec3::new(r, g, b);
-                        if shading.enabled && weight > 0.0 {
-                            let (index, w) = sampler.corners(p);
-                            let mut texel = [0.0f64; 4];
-                            for c in 0..8 {
-                                for (t, g) in texel.iter_mut().zip(gradients[index[c]]) {
-                                    *t += w[c] * g;
-                                }
-                            }
-                            rgb = shading.shade(
-                                rgb,
-                                gradient::decode(texel),
-                                light,
-                                (cam.eye - p).normalize(),
-                            );
-                        }
-                        colour += rgb * weight;
-                        alpha += weight;
-                        if alpha > 0.9999 {
-                            break;
-                        }
+    let (width, height) = (view.camera.width, view.camera.height);
+    (0..width * height)
+        .into_par_iter()
+        .map(|n| tracer.trace(n % width, n / width))
+        .collect()
+}
+
+/// What one render's rays share.
+struct Tracer<'a> {
+    sampler: Sampler,
+    gradients: Vec<[f64; 4]>,
+    half: DVec3,
+    /// The smallest spacing: the length `a` is the opacity of.
+    unit: f64,
+    step_voxels: f64,
+    view: &'a View,
+}
+
+impl Tracer<'_> {
+    /// Front-to-back compositing along the ray through pixel (px, py).
+    fn trace(&self, px: u32, py: u32) -> [f64; 4] {
+        let view = self.view;
+        let eye = view.camera.eye;
+        let dir = pixel_ray(view, px, py);
+        let (mut colour, mut alpha) = (DVec3::ZERO, 0.0f64);
+        let Some((t0, t1)) = ray_box(eye, dir, self.half) else {
+            return [0.0; 4];
+        };
+        let steps = ((t1 - t0) / (self.step_voxels * self.unit)).ceil().max(1.0);
+        let h = (t1 - t0) / steps;
+        let (lo, hi) = view.range;
+        for i in 0..steps as usize {
+            let p = eye + dir * (t0 + (i as f64 + 0.5) * h);
+            let v = ((self.sampler.sample(p) - lo) / (hi - lo)).clamp(0.0, 1.0);
+            let [r, g, b, a] = tf_at(view.tf.points(), v);
+            // Eq. 4: `a` is the opacity of one smallest spacing.
+            let a = 1.0 - (1.0 - a.clamp(0.0, 1.0)).powf(h / self.unit);
+            let weight = (1.0 - alpha) * a;
+            let mut rgb = DVec3::new(r, g, b);
+            if view.shading.enabled && weight > 0.0 {
+                let (index, w) = self.sampler.corners(p);
+                let mut gradient = [0.0f64; 4];
+                for c in 0..8 {
+                    for (t, g) in gradient.iter_mut().zip(self.gradients[index[c]]) {
+                        *t += w[c] * g;
                     }
                 }
-                let bg = DVec3::from(view.background);
-                let rgb = colour + bg * (1.0 - alpha);
-                let base = (px * 3) as usize;
-                for c in 0..3 {
-                    row[base + c] = (rgb[c].clamp(0.0, 1.0) * 255.0).round() as u8;
-                }
+                rgb = lit(view, rgb, gradient, p);
             }
-        });
-    RgbImage::from_raw(width, height, pixels).expect("buffer sized to the image")
+            colour += rgb * weight;
+            alpha += weight;
+            if alpha > 0.9999 {
+                break;
+            }
+        }
+        [colour.x, colour.y, colour.z, alpha]
+    }
 }
 
 #[cfg(test)]
@@ -224,6 +339,71 @@ mod tests {
         assert_eq!(s.sample(DVec3::new(-0.5, 0.0, 0.0)), 10.0);
         assert_eq!(s.sample(DVec3::new(0.0, 0.0, 0.0)), 20.0);
         assert_eq!(s.sample(DVec3::new(0.9, 0.3, -0.4)), 30.0);
+    }
+
+    /// A view straight down −z onto the centre of `volume`, `size`² pixels, white-on-black TF
+    /// of constant opacity `a`.
+    fn straight_view(volume: &Volume, a: f64, size: u32) -> View {
+        let scene = crate::scene::Scene {
+            tf: crate::transfer::TransferFunction::new(vec![
+                [0.0, 1.0, 1.0, 1.0, a],
+                [1.0, 1.0, 1.0, 1.0, a],
+            ])
+            .unwrap(),
+            image: [size, size],
+            range: Some([0.0, 1.0]),
+            step_voxels: 0.1,
+            camera: Some(crate::scene::CameraSpec {
+                eye: [0.0, 0.0, 400.0],
+                target: [0.0; 3],
+                up: [0.0, 1.0, 0.0],
+                fov_y_deg: 0.5,
+            }),
+            ..crate::scene::Scene::default()
+        };
+        scene.view(volume)
+    }
+
+    #[test]
+    fn a_constant_slab_attenuates_as_eq_4_says() {
+        // 8 × 8 × L voxels of spacing 1 × 1.5 × s: along the centre ray the path is L·s long, in
+        // units of the smallest spacing (1): opacity 1 − (1 − a)^(L·s).
+        for (depth, sz, a) in [(10usize, 1.0, 0.05), (6, 3.0, 0.2), (20, 0.5, 0.01)] {
+            let v = Volume::new(
+                "slab",
+                [8, 8, depth],
+                [1.0, 1.5, sz],
+                VoxelData::U8(vec![200; 64 * depth]),
+                ScalarType::U8,
+            )
+            .unwrap();
+            let view = straight_view(&v, a, 4);
+            let unit = 1.0f64.min(sz);
+            let expected = 1.0 - (1.0f64 - a).powf(depth as f64 * sz / unit);
+            for [r, _, _, alpha] in render_premultiplied(&v, &view, 0.1) {
+                assert!(
+                    (alpha - expected).abs() < 1e-3,
+                    "{depth}×{sz}: {alpha} vs {expected}"
+                );
+                // White emission: premultiplied colour equals opacity.
+                assert!((r - alpha).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn the_tf_is_piecewise_linear_and_constant_past_its_ends() {
+        let points = [
+            [0.2, 0.0, 0.0, 0.0, 0.0],
+            [0.6, 1.0, 0.5, 0.0, 0.8],
+            [1.0, 0.0, 1.0, 1.0, 0.4],
+        ];
+        assert_eq!(tf_at(&points, 0.0), [0.0, 0.0, 0.0, 0.0]);
+        let mid = tf_at(&points, 0.4);
+        assert!((mid[0] - 0.5).abs() < 1e-12 && (mid[3] - 0.4).abs() < 1e-12);
+        let upper = tf_at(&points, 0.8);
+        assert!((upper[1] - 0.75).abs() < 1e-12 && (upper[3] - 0.6).abs() < 1e-12);
+        assert_eq!(tf_at(&points, 1.5), [0.0, 1.0, 1.0, 0.4]);
     }
 
     #[test]

@@ -184,3 +184,31 @@ fn the_function_measure_counts_from_signature_to_brace() {
         vec![(0, 3, "a".to_string()), (4, 5, "b".to_string())]
     );
 }
+
+/// The CPU reference is written from the scene contract alone: it may read the voxels and the
+/// parsed scene values, but none of the pieces the GPU path is built from, so that an error in
+/// one of them cannot pass both sides of a comparison.
+#[test]
+fn the_reference_shares_no_code_with_the_gpu_path() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("src/reference.rs")).unwrap();
+    for word in [
+        "crate::gradient",
+        "crate::camera",
+        "crate::voxel_frame",
+        "crate::blocking",
+        "crate::slicing",
+        "crate::classify",
+        "crate::render",
+        "corrected_alpha",
+        "bake",
+        ".eval(",
+        ".basis(",
+        ".ray_direction(",
+        ".light(",
+        ".shade(",
+        ".min_spacing(",
+    ] {
+        assert!(!text.contains(word), "src/reference.rs uses `{word}`");
+    }
+}

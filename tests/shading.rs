@@ -215,3 +215,36 @@ fn the_budget_holds_with_gradients_counted() {
         });
     }
 }
+
+/// Thick slices: Marschner–Lobb 41³ at spacing 1 × 1 × 3, shaded, against the independent
+/// reference, which derives its gradients from the voxels and the spacing itself. Gradients
+/// scaled by the spacing instead of divided by it (a bug that once passed every test) drop the
+/// image-aligned render to about 22 dB.
+#[test]
+fn anisotropic_spacing_is_shaded_as_the_contract_says() {
+    let mut volume = synthetic::from_spec("marschner-lobb:41").unwrap();
+    volume.set_spacing([1.0, 1.0, 3.0]).unwrap();
+    let view = shaded_view(&volume, "band", [0.7, -0.6, 0.5], 128);
+    let truth = reference::render(&volume, &view, 0.1);
+    assert!(mean_brightness(&truth) > 5.0, "a blank reference");
+    with_gpu(256 << 20, |gpu| {
+        for (mode, floor) in [
+            (Mode::ImageAligned, FLOOR_1_1_3[0]),
+            (Mode::ObjectAligned, FLOOR_1_1_3[1]),
+        ] {
+            let config = RenderConfig {
+                mode,
+                ..Default::default()
+            };
+            let mut r = SliceRenderer::new(gpu, &volume, &view, config).unwrap();
+            r.render(&view).unwrap();
+            let image = r.read_back(view.background).unwrap();
+            let db = psnr(&image, &truth);
+            println!("marschner-lobb:41 at 1 × 1 × 3, shaded, {mode:?}: {db:.2} dB");
+            assert!(db >= floor, "{mode:?}: {db:.2} dB against the reference");
+        }
+    });
+}
+
+/// About 1 dB under what lavapipe measured (image-aligned 47.05 dB, object-aligned 40.36 dB).
+const FLOOR_1_1_3: [f64; 2] = [46.0, 39.4];
