@@ -388,7 +388,7 @@ impl Sweep<'_> {
             blocks_resident: summary.per_level.iter().sum(),
             blocks_empty: summary.empty,
             resident_bytes: summary.resident_bytes,
-            peak: gpu.memory_stats().peak,
+            peak: gpu.memory_stats().allocator_reserved_peak,
             psnr_db: scene.truth.map(|t| psnr(&first, t)),
             ..blank
         })

@@ -37,6 +37,8 @@ pub struct BenchRow {
     pub blocks_resident: usize,
     pub blocks_empty: usize,
     pub resident_bytes: u64,
+    /// gpu-allocator's reserved peak (the ledger refuses to pass the budget, so only the
+    /// allocator's figure could show a breach).
     pub peak: u64,
     pub psnr_db: Option<f64>,
     /// Why there are no figures (a budget below the coarsest plan), if so.

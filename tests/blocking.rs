@@ -71,6 +71,11 @@ fn with_room_for_everything_blocked_renders_equal_unblocked() {
                     "{spec} {mode:?} 16³ blocks {:?}: {db:.2} dB against unblocked",
                     summary.per_level
                 );
+                // Two blank images would agree perfectly.
+                assert!(
+                    volslice::metrics::mean_brightness(&whole) > 5.0,
+                    "{spec} {mode:?}: a blank image"
+                );
                 assert!(
                     db >= 50.0,
                     "{spec} {mode:?}: blocked vs unblocked {db:.2} dB"

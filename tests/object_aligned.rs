@@ -310,6 +310,11 @@ fn front_to_back_compositing_matches_back_to_front() {
                 images.push(r.read_back(view.background).unwrap());
             }
             let diff = volslice::metrics::max_abs_diff(&images[0], &images[1]);
+            // Two blank images would agree perfectly.
+            assert!(
+                volslice::metrics::mean_brightness(&images[0]) > 5.0,
+                "{mode:?}: a blank image"
+            );
             println!(
                 "{mode:?}: front-to-back vs back-to-front: max {diff}/255, {:.1} dB",
                 psnr(&images[0], &images[1])

@@ -198,6 +198,14 @@ fn the_budget_holds_with_gradients_counted() {
                 stats.peak, stats.allocator_reserved_peak, by(Category::Gradients), by(Category::Volume) + by(Category::Stacks), s.per_level, psnr(&image, &truth)
             );
             assert!(stats.peak <= budget && stats.allocator_reserved_peak <= budget);
+            assert_eq!(
+                stats.held, stats.allocator_reserved,
+                "ledger against gpu-allocator"
+            );
+            // A third of the blocks' bytes still draws the scene: about 1 dB under what lavapipe
+            // measured (33.09 dB image-aligned, 32.73 dB object-aligned).
+            let db = psnr(&image, &truth);
+            assert!(db >= 32.0, "{mode:?}: {db:.2} dB at a third of the budget");
             // RGBA8 gradients outweigh the R8 scalars (by less than 4× on lavapipe, whose 64-byte
             // row padding costs R8 rows more).
             assert!(

@@ -85,6 +85,11 @@ fn with_room_for_everything_tiles_render_as_blocks_do() {
                 "{spec}: 2^2N tiles {:?} in {} images vs unblocked: {db:.2} dB",
                 s.per_level, s.resident_images
             );
+            // Two blank images would agree perfectly.
+            assert!(
+                volslice::metrics::mean_brightness(&blocks) > 5.0,
+                "{spec}: a blank image"
+            );
             assert!(db >= 50.0, "{spec}: {db:.2} dB");
         }
     });

@@ -540,6 +540,7 @@ pub struct Summary {
     /// While dragging (lowered sampling); 0 when there was no drag.
     pub median_drag_ms: f64,
     pub drag_frames: usize,
+    /// gpu-allocator's reserved peak over the session.
     pub peak: u64,
     pub budget: u64,
     pub budget_violations: u32,
@@ -580,7 +581,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         .map_err(|e| Error::Scene(format!("window event loop: {e}")))?;
     let (peak, budget) = app.running.as_ref().map_or((0, 0), |r| {
         let m = r.gpu.memory_stats();
-        (m.peak, m.budget)
+        (m.allocator_reserved_peak, m.budget)
     });
     // Free the GPU before the window (Running's field order; the swapchain lets its frames
     // finish as it goes), then report.
