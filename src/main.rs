@@ -1,4 +1,5 @@
-//! The `volslice` binary: parses the command line (`cli`) and prints any error as one line.
+//! The `volslice` binary: parses the command line (`cli`), prints any error as one line, and
+//! fails a run that drew validation messages.
 
 mod cli;
 
@@ -7,11 +8,21 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
-    match cli::Cli::parse().run() {
-        Ok(()) => ExitCode::SUCCESS,
+    let result = cli::Cli::parse().run();
+    // With VOLSLICE_VALIDATION=1, a validation warning or error fails the run, even one that
+    // left the result intact.
+    let messages = volslice::vk::validation_message_count();
+    match result {
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE
         }
+        Ok(()) if messages > 0 => {
+            eprintln!(
+                "error: {messages} Vulkan validation messages (printed above as `vulkan: …`)"
+            );
+            ExitCode::FAILURE
+        }
+        Ok(()) => ExitCode::SUCCESS,
     }
 }

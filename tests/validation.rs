@@ -16,7 +16,10 @@ fn canary_reaches_the_sink() {
     assert!(gpu.validation_enabled());
     let sink = gpu.validation_sink();
     assert!(sink.messages().is_empty());
+    let counted = volslice::vk::validation_message_count();
     gpu.provoke_validation_canary();
+    // The process-wide count the binary exits non-zero on sees it too.
+    assert!(volslice::vk::validation_message_count() > counted);
     let caught = sink.take();
     assert!(
         !caught.is_empty(),

@@ -4,7 +4,17 @@
 use super::GpuError;
 use ash::vk;
 use std::ffi::{c_void, CStr};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+
+/// Validation warnings and errors this process has seen, over every device it opened.
+static SERIOUS_MESSAGES: AtomicU64 = AtomicU64::new(0);
+
+/// How many validation warnings and errors this process has seen: the binary exits non-zero
+/// when there were any, whatever `RUST_LOG` says.
+pub fn validation_message_count() -> u64 {
+    SERIOUS_MESSAGES.load(Ordering::Relaxed)
+}
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 
@@ -90,7 +100,9 @@ unsafe extern "system" fn on_message(
             | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
     );
     if serious {
-        log::warn!("vulkan: {message}");
+        // Printed whatever the log level, so that no setting hides a validation message.
+        eprintln!("vulkan: {message}");
+        SERIOUS_MESSAGES.fetch_add(1, Ordering::Relaxed);
         sink.record(message);
     } else {
         log::debug!("vulkan: {message}");

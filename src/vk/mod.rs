@@ -15,7 +15,7 @@ mod vertices;
 
 pub use commands::{Frame, FrameTiming};
 pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
-pub use instance::{ValidationMessage, ValidationSink};
+pub use instance::{validation_message_count, ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use outline::OutlinePipeline;
