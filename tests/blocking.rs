@@ -263,18 +263,20 @@ fn budget_cases() -> Vec<Case> {
     cases
 }
 
-/// Floors in dB against the CPU reference (128², GPU step 1 voxel, reference step 0.25), about
-/// 2 dB under what lavapipe measured (closing note of the blocking issue), for
-/// (image-aligned 50 %, 15 %, object-aligned 50 %, 15 %). The phantom and the CT have hard edges
-/// that slices at one voxel render coarsely even at full resolution (27.9 / 31.6 dB).
+/// Floors in dB against the CPU reference (128², GPU step 1 voxel, reference step 0.25), 1 dB
+/// under what lavapipe measured on 2026-12-16, for (image-aligned 50 %, 15 %, object-aligned
+/// 50 %, 15 %): Marschner–Lobb 34.52, 31.40, 32.09, 28.98; the phantom 26.61, 21.29, 21.85,
+/// 18.05; the CT 24.15, 22.00, 23.81, 19.23; MNI152 45.12, 36.46, 37.19, 29.98; Colin 27 39.88,
+/// 33.27, 33.91, 27.63; the macaque 64.67, 55.84, 56.22, 48.78. The phantom and the CT have hard
+/// edges that slices at one voxel render coarsely even at full resolution.
 fn floors(label: &str, mode: Mode, fraction: f64) -> f64 {
     let table = [
-        ("marschner", [32.4, 29.3, 30.0, 27.0]),
-        ("shepp", [24.6, 19.2, 19.8, 16.0]),
-        ("ct_head", [22.1, 20.0, 21.8, 17.2]),
-        ("mri_mni152", [43.1, 34.4, 35.2, 27.9]),
-        ("mri_colin27", [37.8, 31.2, 31.9, 25.5]),
-        ("mri_macaque", [62.7, 53.8, 54.2, 46.7]),
+        ("marschner", [33.5, 30.4, 31.0, 27.9]),
+        ("shepp", [25.6, 20.2, 20.8, 17.0]),
+        ("ct_head", [23.1, 21.0, 22.8, 18.2]),
+        ("mri_mni152", [44.1, 35.4, 36.1, 28.9]),
+        ("mri_colin27", [38.8, 32.2, 32.9, 26.6]),
+        ("mri_macaque", [63.6, 54.8, 55.2, 47.7]),
     ];
     let row = table
         .iter()
@@ -288,11 +290,31 @@ fn floors(label: &str, mode: Mode, fraction: f64) -> f64 {
     row[column]
 }
 
+/// An image of `like`'s size filled with its mean colour.
+fn flat_like(like: &image::RgbImage) -> image::RgbImage {
+    let n = (like.width() * like.height()) as u64;
+    let mut sum = [0u64; 3];
+    for p in like.pixels() {
+        for c in 0..3 {
+            sum[c] += p.0[c] as u64;
+        }
+    }
+    image::RgbImage::from_pixel(
+        like.width(),
+        like.height(),
+        image::Rgb(sum.map(|s| (s / n.max(1)) as u8)),
+    )
+}
+
 #[test]
 fn budgets_of_50_and_15_percent_hold_and_keep_quality() {
     for case in budget_cases() {
         let view = view_of(&case.volume, case.tf.clone(), 128, [0.45, 1.0, 0.35]);
         let truth = reference::render(&case.volume, &view, 0.25);
+        // The blank guard: a render must beat the flat image of the reference's mean colour,
+        // which a black or half-bright image would not.
+        let flat = flat_like(&truth);
+        let flat_db = psnr(&flat, &truth);
         for mode in MODES {
             for fraction in [0.5, 0.15] {
                 let floor = floors(&case.label, mode, fraction);
@@ -317,6 +339,11 @@ fn budgets_of_50_and_15_percent_hold_and_keep_quality() {
                     assert!(
                         db >= floor,
                         "{} {mode:?} at {fraction}: {db:.2} dB < {floor}",
+                        case.label
+                    );
+                    assert!(
+                        db > flat_db + 1.0,
+                        "{} {mode:?} at {fraction}: {db:.2} dB, a flat image scores {flat_db:.2}",
                         case.label
                     );
                 });

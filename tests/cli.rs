@@ -103,6 +103,11 @@ fn scene_file_renders_and_flags_override_it() {
         [255, 255, 255],
         "the scene's white background"
     );
+    // And the volume over it (168 of the 1000 pixels on lavapipe): a blank render would pass
+    // the corner alone.
+    let drawn = image.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    println!("{drawn} of 1000 pixels drawn over the background");
+    assert!(drawn > 100, "only {drawn} of 1000 pixels show the volume");
 }
 
 #[test]

@@ -51,7 +51,9 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
                 .fragments_shaded
                 .expect("occlusion queries are core Vulkan");
             let mut results = Vec::new();
-            for threshold in [0.99f32, 0.05] {
+            // The share of fragments still shaded may be at most (measured on lavapipe: 55.6 %
+            // at 0.99 and 45.1 % at 0.05 image-aligned, 55.8 % and 45.3 % object-aligned).
+            for (threshold, share) in [(0.99f32, 0.60), (0.05, 0.50)] {
                 let early = RenderConfig {
                     compositing: Compositing::early(threshold, true),
                     ..plain
@@ -66,7 +68,7 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
                     .expect("occlusion queries are core Vulkan");
                 println!("{mode:?} threshold {threshold}: {} passes, {shaded} of {all} fragments shaded, max difference {diff}/255, {db:.1} dB", stats.passes);
                 assert!(
-                    shaded * 10 < all * 9,
+                    (shaded as f64) < share * all as f64,
                     "{mode:?}: at {threshold} {shaded} of {all} fragments were still shaded"
                 );
                 results.push((diff, db));

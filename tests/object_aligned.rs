@@ -161,17 +161,21 @@ fn no_brightness_jump_across_the_stack_switch() {
             35 + at_switch + 1
         );
         println!("jumps {jumps:.3?}; at the switch {:.3}", jumps[at_switch]);
+        // The switch may change the mean no more than an ordinary 1° step of the same orbit
+        // does (measured: 0.42/255 at the switch, ordinary steps up to 0.55/255).
+        let ordinary = jumps
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| i != at_switch)
+            .map(|(_, &j)| j)
+            .fold(0.0, f64::max);
         assert!(
-            jumps[at_switch] <= MAX_SWITCH_JUMP,
-            "mean brightness jumps {:.3}/255 at the switch",
+            jumps[at_switch] <= ordinary,
+            "mean brightness jumps {:.3}/255 at the switch, ordinary steps at most {ordinary:.3}",
             jumps[at_switch]
         );
     });
 }
-
-/// Measured: 0.41/255 at the switch, while 1° steps of the same orbit away from it change the
-/// mean by up to 0.55/255; the bound allows the switch no more than an ordinary step's change.
-const MAX_SWITCH_JUMP: f64 = 0.8;
 
 #[test]
 fn both_modes_meet_the_reference_and_the_stacks_are_resident() {
