@@ -5,7 +5,7 @@ use super::encoding::{choose_encoding, choose_target_format};
 use super::images::{
     lighting_desc, mask_readback_desc, vertex_buffer_desc, FixedImages, DEPTH_FORMAT,
 };
-use super::plan::{vertex_capacity, PlanRequest, ALLOCATION_RESERVE};
+use super::plan::{image_allocations_allowed, vertex_capacity, PlanRequest};
 use super::resident::{retain_planned, Adopted};
 use super::{
     tiles, upload, Compositing, EarlyPass, Layout, RenderConfig, Scratch, SliceRenderer, Units,
@@ -308,11 +308,8 @@ fn plan_for(
         Units::Tiles2n { log2, decimate } => {
             let mut t = tiles::Tiles::analyse(volume, log2, decimate);
             let geometry = layout.config.max_geometry_bytes;
-            let no_readback = FixedImages {
-                mask_readback: false,
-                ..images.clone()
-            };
-            t.plan(gpu, view, &layout.encoding, &no_readback, geometry, budget)?;
+            // (No mask readback here: `validate` refuses block culling over tiles.)
+            t.plan(gpu, view, &layout.encoding, images, geometry, budget)?;
             let plan = Plan::nothing(&grid);
             (plan, Analysis::none(), Classification::default(), Some(t))
         }
@@ -346,10 +343,7 @@ fn plan_for(
 /// allocations (and a larger one exists).
 fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan) -> Option<Units> {
     let resident_images = plan.levels.iter().flatten().count() * layout.images_per_block();
-    let allowed = gpu
-        .info()
-        .max_memory_allocation_count
-        .saturating_sub(ALLOCATION_RESERVE) as usize;
+    let allowed = image_allocations_allowed(gpu);
     match layout.config.units {
         Units::Blocks3n { log2: n, .. } if resident_images > allowed && n < blocking::MAX_LOG2 => {
             log::warn!(

@@ -19,7 +19,15 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 /// Allocations kept free for everything that is not a block image.
-pub(super) const ALLOCATION_RESERVE: u32 = 64;
+const ALLOCATION_RESERVE: u32 = 64;
+
+/// How many block (or tile) images the device's allocation count leaves room for: every image
+/// is a dedicated allocation, capped by `maxMemoryAllocationCount`.
+pub(super) fn image_allocations_allowed(gpu: &Gpu) -> usize {
+    gpu.info()
+        .max_memory_allocation_count
+        .saturating_sub(ALLOCATION_RESERVE) as usize
+}
 
 /// The most vertices any view can need for the non-`empty` blocks of `grid`, slices `step`
 /// apart.

@@ -114,11 +114,7 @@ impl SliceRenderer {
     /// Dedicated allocations are capped by the device: a plan past the cap is an error before
     /// anything new is allocated.
     fn check_allocation_count(&self, blocks: usize) -> Result<(), Error> {
-        let max_images = self
-            .gpu
-            .info()
-            .max_memory_allocation_count
-            .saturating_sub(super::plan::ALLOCATION_RESERVE) as usize;
+        let max_images = super::plan::image_allocations_allowed(&self.gpu);
         let images = blocks * self.layout.images_per_block();
         if images > max_images {
             return Err(GpuError::Unsupported(format!(

@@ -320,10 +320,7 @@ impl Tiles {
         encoding: &Encoding,
         wanted: Vec<WantedGroup>,
     ) -> Result<(usize, u64), Error> {
-        let allowed = gpu
-            .info()
-            .max_memory_allocation_count
-            .saturating_sub(super::plan::ALLOCATION_RESERVE) as usize;
+        let allowed = super::plan::image_allocations_allowed(gpu);
         if wanted.len() > allowed {
             return Err(GpuError::Unsupported(format!(
                 "2^{{2N}} blocking needs {} tile images and {} allows {allowed} allocations: use a larger --block-size",
