@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{output_dir, shared_data, u16_volume, with_gpu};
+use common::{flat_like, output_dir, shared_data, u16_volume, with_gpu};
 use glam::DVec3;
 use std::sync::Arc;
 use volslice::camera::Camera;
@@ -288,22 +288,6 @@ fn floors(label: &str, mode: Mode, fraction: f64) -> f64 {
         Mode::ObjectAligned => 2,
     } + usize::from(fraction < 0.3);
     row[column]
-}
-
-/// An image of `like`'s size filled with its mean colour.
-fn flat_like(like: &image::RgbImage) -> image::RgbImage {
-    let n = (like.width() * like.height()) as u64;
-    let mut sum = [0u64; 3];
-    for p in like.pixels() {
-        for c in 0..3 {
-            sum[c] += p.0[c] as u64;
-        }
-    }
-    image::RgbImage::from_pixel(
-        like.width(),
-        like.height(),
-        image::Rgb(sum.map(|s| (s / n.max(1)) as u8)),
-    )
 }
 
 #[test]

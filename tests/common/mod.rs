@@ -108,3 +108,43 @@ pub fn u16_volume(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> u16) -> V
     )
     .expect("dims match the data")
 }
+
+/// An image of `like`'s size filled with its mean colour: the best a render that shows nothing
+/// of the volume's structure could score.
+pub fn flat_like(like: &image::RgbImage) -> image::RgbImage {
+    let n = (like.width() * like.height()) as u64;
+    let mut sum = [0u64; 3];
+    for p in like.pixels() {
+        for c in 0..3 {
+            sum[c] += p.0[c] as u64;
+        }
+    }
+    image::RgbImage::from_pixel(
+        like.width(),
+        like.height(),
+        image::Rgb(sum.map(|s| (s / n.max(1)) as u8)),
+    )
+}
+
+/// Asserts that `image` scores at least `floor_db` against `truth`, and that the floor means
+/// something: a blank (background) image and the flat image of the truth's mean colour must
+/// both score at least 1 dB under it. Returns the PSNR.
+pub fn assert_psnr_floor(
+    label: &str,
+    image: &image::RgbImage,
+    truth: &image::RgbImage,
+    background: [u8; 3],
+    floor_db: f64,
+) -> f64 {
+    use volslice::metrics::psnr;
+    let blank = image::RgbImage::from_pixel(truth.width(), truth.height(), image::Rgb(background));
+    let blank_db = psnr(&blank, truth);
+    let flat_db = psnr(&flat_like(truth), truth);
+    assert!(
+        floor_db > blank_db.max(flat_db) + 1.0,
+        "{label}: the floor {floor_db} dB would pass a blank ({blank_db:.2} dB) or flat ({flat_db:.2} dB) image"
+    );
+    let db = psnr(image, truth);
+    assert!(db >= floor_db, "{label}: PSNR {db:.2} dB < {floor_db}");
+    db
+}
