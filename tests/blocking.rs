@@ -558,7 +558,7 @@ fn frames_split_into_passes_when_geometry_is_capped() {
 /// moves to a larger block size before anything is allocated. Simulated here with a limit.
 #[test]
 fn too_many_block_images_move_to_larger_blocks() {
-    use volslice::vk::{Gpu, GpuDesc};
+    use volslice::vk::GpuDesc;
     let volume = synthetic::from_spec("marschner-lobb:128").unwrap();
     let view = view_of(
         &volume,
@@ -566,26 +566,22 @@ fn too_many_block_images_move_to_larger_blocks() {
         64,
         [0.6, -0.8, 0.5],
     );
-    let gpu = Gpu::new(&GpuDesc {
+    let desc = GpuDesc {
         validation: true,
         device: None,
         budget: 256 << 20,
         allocation_limit: Some(600),
         window: None,
-    })
-    .unwrap();
-    let sink = gpu.validation_sink();
-    {
+    };
+    common::with_gpu_desc(desc, |gpu| {
         // 8³ blocks: 16³ = 4096 images, over the limit; 16³ blocks: 512, under it.
         let mut r =
-            SliceRenderer::new(&gpu, &volume, &view, options(Mode::ImageAligned, Some(3))).unwrap();
+            SliceRenderer::new(gpu, &volume, &view, options(Mode::ImageAligned, Some(3))).unwrap();
         r.render(&view).unwrap();
         let s = r.block_summary();
         assert_eq!(s.block_size, Some(16), "{s:?}");
         assert!(s.resident_images <= 600);
-    }
-    drop(gpu);
-    assert!(sink.messages().is_empty(), "{:?}", sink.messages());
+    });
 }
 
 /// The budget changes in place (the viewer's [ and ]): a re-plan that uploads only what

@@ -1,10 +1,14 @@
-//! Proves the validation layer and the debug messenger are live on this machine: one deliberate
-//! invalid call must reach the sink. Every other GPU test fails on any message.
+//! Proves the validation layer and the debug messenger are live on this machine: a deliberate
+//! invalid call (an error), a warning and a synchronization hazard must each reach the sink and
+//! the process-wide count the binary exits non-zero on. Every other GPU test fails on any
+//! message.
 
-use volslice::vk::{Gpu, GpuDesc};
+use volslice::residency::Category;
+use volslice::vk::{
+    BufferDesc, BufferLocation, BufferUsageFlags, Frame, Gpu, GpuDesc, ValidationMessage,
+};
 
-#[test]
-fn canary_reaches_the_sink() {
+fn gpu() -> std::sync::Arc<Gpu> {
     let gpu = Gpu::new(&GpuDesc {
         validation: true,
         device: None,
@@ -14,23 +18,63 @@ fn canary_reaches_the_sink() {
     })
     .expect("validation layer installed (vulkan-validationlayers)");
     assert!(gpu.validation_enabled());
+    gpu
+}
+
+/// Runs `provoke` and returns what reached the sink, checking the process-wide count rose.
+fn caught(gpu: &Gpu, provoke: impl FnOnce()) -> Vec<ValidationMessage> {
     let sink = gpu.validation_sink();
     assert!(sink.messages().is_empty());
     let counted = volslice::vk::validation_message_count();
-    gpu.provoke_validation_canary();
-    // The process-wide count the binary exits non-zero on sees it too.
-    assert!(volslice::vk::validation_message_count() > counted);
-    let caught = sink.take();
+    provoke();
     assert!(
-        !caught.is_empty(),
-        "the validation layer did not report the canary: is it live?"
+        volslice::vk::validation_message_count() > counted,
+        "the process-wide count missed it"
     );
+    sink.take()
+}
+
+fn has(messages: &[ValidationMessage], needle: &str) -> bool {
+    messages
+        .iter()
+        .any(|m| m.id_name.contains(needle) || m.text.contains(needle))
+}
+
+#[test]
+fn an_error_a_warning_and_a_sync_hazard_all_reach_the_sink() {
+    let gpu = gpu();
+    let sink = gpu.validation_sink();
+
+    let errors = caught(&gpu, || gpu.provoke_validation_canary());
+    assert!(has(&errors, "VUID"), "the canary error: {errors:?}");
+
+    let warnings = caught(&gpu, || gpu.provoke_validation_warning());
     assert!(
-        caught
-            .iter()
-            .any(|m| m.id_name.contains("VUID") || m.text.contains("VUID")),
-        "unexpected messages: {caught:?}"
+        has(&warnings, "volslice-canary-warning"),
+        "the canary warning: {warnings:?}"
     );
+
+    let buffer = gpu
+        .create_buffer(BufferDesc {
+            size: 256,
+            usage: BufferUsageFlags::TRANSFER_DST,
+            location: BufferLocation::Upload,
+            category: Category::Staging,
+            name: "sync canary".into(),
+        })
+        .unwrap();
+    let mut frame = Frame::new(&gpu).unwrap();
+    let hazards = caught(&gpu, || {
+        frame.begin().unwrap();
+        frame.provoke_sync_hazard(&buffer);
+        frame.submit_and_wait().unwrap();
+    });
+    assert!(
+        has(&hazards, "SYNC-HAZARD-WRITE-AFTER-WRITE"),
+        "the canary hazard: {hazards:?}"
+    );
+    drop(frame);
+    drop(buffer);
     drop(gpu);
     assert!(
         sink.messages().is_empty(),

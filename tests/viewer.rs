@@ -3,8 +3,11 @@
 //! resizes the window, saves a screenshot and quits. The screenshot must not be blank and must
 //! match the headless render of the same view; the residency never passes the budget.
 
+use std::io::{BufRead, BufReader, Read, Write};
+use std::os::unix::net::UnixStream;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 struct Xvfb {
@@ -31,61 +34,160 @@ impl Drop for Xvfb {
     }
 }
 
-/// Removes display `number`'s lock file and socket if the server that made them is gone (one
-/// killed without the chance to clean up).
-fn reclaim_stale_display(number: u32) {
-    let lock = format!("/tmp/.X{number}-lock");
-    let Ok(text) = std::fs::read_to_string(&lock) else {
-        return;
-    };
-    let alive = text
-        .trim()
-        .parse::<u32>()
-        .is_ok_and(|pid| Path::new(&format!("/proc/{pid}")).exists());
-    if !alive {
-        let _ = std::fs::remove_file(&lock);
-        let _ = std::fs::remove_file(format!("/tmp/.X11-unix/X{number}"));
-    }
-}
-
+/// Starts Xvfb on a display it picks itself (`-displayfd`: no check-then-spawn race with other
+/// runs, and no socket of theirs is ever touched), and returns once a real X connection to it
+/// has been accepted.
 fn start_xvfb() -> Xvfb {
     let binary = ["/usr/bin/Xvfb", "/usr/local/bin/Xvfb"]
         .into_iter()
         .find(|p| Path::new(p).exists())
         .expect("Xvfb is not installed: run the README's test command (it installs xvfb)");
-    for number in 90..110 {
-        reclaim_stale_display(number);
-        let socket = format!("/tmp/.X11-unix/X{number}");
-        if Path::new(&socket).exists() {
-            continue;
+    let mut child = Command::new(binary)
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "800x600x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("Xvfb starts");
+    let stdout = child.stdout.take().expect("piped");
+    // Guarded at once: if the display never comes up, dropping the guard reaps the process.
+    let mut guard = Xvfb {
+        child,
+        display: String::new(),
+    };
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut lines = BufReader::new(stdout).lines();
+        if let Some(Ok(first)) = lines.next() {
+            let _ = tx.send(first);
         }
-        let child = Command::new(binary)
-            .args([
-                format!(":{number}"),
-                "-screen".into(),
-                "0".into(),
-                "800x600x24".into(),
-                "-nolisten".into(),
-                "tcp".into(),
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("Xvfb starts");
-        // Guarded at once: if the display never comes up, dropping the guard reaps the process.
-        let guard = Xvfb {
-            child,
-            display: format!(":{number}"),
-        };
-        let start = Instant::now();
-        while !Path::new(&socket).exists() && start.elapsed() < Duration::from_secs(10) {
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        if Path::new(&socket).exists() {
-            return guard;
-        }
+        // Drained to the end so that Xvfb never writes into a closed pipe.
+        for _ in lines {}
+    });
+    let number: u32 = rx
+        .recv_timeout(Duration::from_secs(30))
+        .expect("Xvfb announced its display within 30 s")
+        .trim()
+        .parse()
+        .expect("Xvfb's -displayfd line is a display number");
+    guard.display = format!(":{number}");
+    x_handshake(number).unwrap_or_else(|e| panic!("no X connection to :{number}: {e}"));
+    guard
+}
+
+/// Connects to display `number` over its Unix socket and completes the X11 connection setup:
+/// the server answers Success (1) only once it serves clients.
+fn x_handshake(number: u32) -> std::io::Result<()> {
+    let mut stream = UnixStream::connect(format!("/tmp/.X11-unix/X{number}"))?;
+    stream.set_read_timeout(Some(Duration::from_secs(10)))?;
+    // Little-endian, protocol 11.0, no authorisation.
+    stream.write_all(&[b'l', 0, 11, 0, 0, 0, 0, 0, 0, 0, 0, 0])?;
+    let mut reply = [0u8; 8];
+    stream.read_exact(&mut reply)?;
+    if reply[0] == 1 {
+        Ok(())
+    } else {
+        Err(std::io::Error::other(format!(
+            "setup refused (status {})",
+            reply[0]
+        )))
     }
-    panic!("no free X display between :90 and :109");
+}
+
+/// Reads an XWD dump (xwd's output: a big-endian header, the colour map, then Z-pixmap rows)
+/// of a TrueColor window with 32 bits a pixel, as RGB.
+fn read_xwd(bytes: &[u8]) -> image::RgbImage {
+    let field = |i: usize| u32::from_be_bytes(bytes[4 * i..4 * i + 4].try_into().unwrap());
+    let (header_size, version, format) = (field(0) as usize, field(1), field(2));
+    assert!(
+        version == 7 && format == 2,
+        "XWD version {version}, format {format}"
+    );
+    let (width, height) = (field(4), field(5));
+    let (byte_order, bits_per_pixel, bytes_per_line) = (field(7), field(11), field(12) as usize);
+    let masks = [field(13 + 1), field(13 + 2), field(13 + 3)];
+    let colours = field(19) as usize;
+    assert_eq!(bits_per_pixel, 32, "only 32-bit pixels are read");
+    let pixels = &bytes[header_size + 12 * colours..];
+    assert!(
+        pixels.len() >= bytes_per_line * height as usize,
+        "XWD cut short"
+    );
+    image::RgbImage::from_fn(width, height, |x, y| {
+        let at = y as usize * bytes_per_line + 4 * x as usize;
+        let raw: [u8; 4] = pixels[at..at + 4].try_into().unwrap();
+        let value = if byte_order == 0 {
+            u32::from_le_bytes(raw)
+        } else {
+            u32::from_be_bytes(raw)
+        };
+        image::Rgb(masks.map(|m| ((value & m) >> m.trailing_zeros()) as u8))
+    })
+}
+
+/// Runs the viewer on `display` with `script`; when it announces the screenshot `signal_shot`,
+/// captures its X window with xwd into `capture` and then creates `captured`, which the script
+/// awaits. Returns (success, stdout, stderr).
+fn run_viewer(
+    display: &str,
+    script: &Path,
+    signal_shot: &Path,
+    capture: &Path,
+    captured: &Path,
+) -> (bool, String, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "view",
+            "synthetic:marschner-lobb:32",
+            "--size",
+            "256x200",
+            "--script",
+            script.to_str().unwrap(),
+        ])
+        .env("DISPLAY", display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the viewer runs");
+    let stderr = child.stderr.take().unwrap();
+    let errors = std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = BufReader::new(stderr).read_to_string(&mut text);
+        text
+    });
+    let mut stdout = String::new();
+    let mut window = None;
+    let announce = format!("screenshot {} ", signal_shot.display());
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        let line = line.unwrap();
+        if let Some(id) = line.strip_prefix("viewer: window ") {
+            window = Some(id.to_string());
+        }
+        if line.starts_with(&announce) {
+            let id = window
+                .as_deref()
+                .expect("the viewer named its window first");
+            let xwd = Command::new("xwd")
+                .args(["-id", id, "-silent", "-out", capture.to_str().unwrap()])
+                .env("DISPLAY", display)
+                .status()
+                .expect("xwd is installed (x11-apps; the README's test command installs it)");
+            assert!(xwd.success(), "xwd failed");
+            std::fs::write(captured, b"").unwrap();
+        }
+        stdout.push_str(&line);
+        stdout.push('\n');
+    }
+    let status = child.wait().unwrap();
+    (status.success(), stdout, errors.join().unwrap())
 }
 
 #[test]
@@ -95,31 +197,25 @@ fn scripted_session_in_a_real_window() {
     let shot = dir.path().join("shot.png");
     let outlined = dir.path().join("outlined.png");
     let script = dir.path().join("session.txt");
+    let capture = dir.path().join("window.xwd");
+    let captured = dir.path().join("captured");
+    // Keys go through the same path as the keyboard's (1: object mode, [: halve the budget,
+    // b: outlines, q: quit); the script moves on after events (a frame of the new size, a
+    // presented screenshot, the capture's signal file), not after a count of frames.
     std::fs::write(
         &script,
         format!(
-            "wait 2\norbit 30 10\ndrag 4 40 0\nwait 2\nmode object\nwait 2\nbudget 64MiB\nresize 320 240\nwait 3\nscreenshot {}\noutlines on\nwait 1\nscreenshot {}\nshading on\nwait 1\nshading off\nwait 1\nquit\n",
+            "orbit 30 10\ndrag 4 40 0\nkey 1\nbudget 128MiB\nkey [\nresize 320 240\nscreenshot {}\nawait {}\nkey b\nscreenshot {}\nshading on\nwait 1\nshading off\nkey q\n",
             shot.display(),
+            captured.display(),
             outlined.display()
         ),
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args([
-            "view",
-            "synthetic:marschner-lobb:32",
-            "--size",
-            "256x200",
-            "--script",
-            script.to_str().unwrap(),
-        ])
-        .env("DISPLAY", &xvfb.display)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .expect("the viewer runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    let (success, stdout, stderr) = run_viewer(&xvfb.display, &script, &shot, &capture, &captured);
+    assert!(success, "viewer failed:\n{stdout}\n{stderr}");
+    // VOLSLICE_VALIDATION=1 makes any validation message a non-zero exit; the text is checked
+    // too so that a failure shows it.
     assert!(
         !stderr.contains("vulkan:"),
         "validation messages:\n{stderr}"
@@ -148,7 +244,7 @@ fn scripted_session_in_a_real_window() {
             .collect::<Vec<_>>()
     };
     assert!(bytes("mode")[0] > 0, "{uploads:?}");
-    assert_eq!(bytes("budget"), vec![0], "{uploads:?}");
+    assert_eq!(bytes("budget"), vec![0, 0], "{uploads:?}");
     assert!(
         bytes("resize").iter().all(|&b| b == 0) && !bytes("resize").is_empty(),
         "{uploads:?}"
@@ -177,6 +273,19 @@ fn scripted_session_in_a_real_window() {
         .filter(|p| p.0.iter().any(|&c| c > 8))
         .count();
     assert!(lit > 320 * 240 / 20, "the screenshot is blank");
+    // What the X server shows in the window is what the viewer saved.
+    let screen = read_xwd(&std::fs::read(&capture).unwrap());
+    assert_eq!(
+        screen.dimensions(),
+        (320, 240),
+        "the captured window's size"
+    );
+    let shown_db = volslice::metrics::psnr(&screen, &image);
+    println!("X window (xwd) vs the viewer's screenshot: {shown_db:.2} dB");
+    assert!(
+        shown_db >= 50.0,
+        "the window shows something else: {shown_db:.2} dB"
+    );
     // The same view, headless.
     let headless = dir.path().join("headless.png");
     let render = Command::new(env!("CARGO_BIN_EXE_volslice"))
@@ -198,6 +307,9 @@ fn scripted_session_in_a_real_window() {
     let db = volslice::metrics::psnr(&image, &expected);
     println!("viewer screenshot vs headless render of the same view: {db:.2} dB");
     assert!(db >= 40.0, "{db:.2} dB");
+    let screen_db = volslice::metrics::psnr(&screen, &expected);
+    println!("X window vs headless render: {screen_db:.2} dB");
+    assert!(screen_db >= 40.0, "{screen_db:.2} dB");
     // B (here `outlines on`) draws the block boxes over the same view.
     let with_outlines = image::open(&outlined).unwrap().to_rgb8();
     let changed = with_outlines

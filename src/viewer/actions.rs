@@ -65,14 +65,24 @@ pub enum Action {
     /// Block outlines (B).
     Outlines(Switch),
     Budget(BudgetChange),
+    /// Asks the window for W × H pixels; a script goes on once a frame of that size has been
+    /// presented (an error after `EVENT_TIMEOUT` if the window system never gives it).
     Resize(u32, u32),
     /// Back to the first view (R).
     ResetView,
-    /// Let N frames pass (scripts).
+    /// Let N frames be presented (scripts).
     Wait(u32),
+    /// Saves the next presented frame (and its view as a scene file beside it).
     Screenshot(PathBuf),
+    /// A key pressed and released, exactly as from the keyboard (scripts).
+    Key(String),
+    /// Hold, drawing, until the file exists (scripts: another process's signal).
+    AwaitFile(PathBuf),
     Quit,
 }
+
+/// How long a script waits for an event (a window size, a file) before it fails.
+pub const EVENT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(60);
 
 /// The key's action, if it has one. (L, held, is a modifier the viewer reads itself.)
 pub fn key_action(key: &Key) -> Option<Action> {
@@ -157,6 +167,11 @@ fn script_action(words: &[&str]) -> Result<Action, String> {
         "wait" => Action::Wait(number_at(1)? as u32),
         "screenshot" if !word(1).is_empty() => Action::Screenshot(PathBuf::from(word(1))),
         "screenshot" => return Err("screenshot PATH".into()),
+        "key" if word(1).chars().count() == 1 => Action::Key(word(1).to_string()),
+        "key" if word(1) == "Escape" => Action::Key(word(1).to_string()),
+        "key" => return Err("key C (one character, or Escape)".into()),
+        "await" if !word(1).is_empty() => Action::AwaitFile(PathBuf::from(word(1))),
+        "await" => return Err("await PATH".into()),
         "quit" => Action::Quit,
         other => return Err(format!("unknown command '{other}'")),
     })
@@ -182,6 +197,11 @@ mod tests {
         );
         assert!(parse_script("zoom x", Path::new("s.txt")).is_err());
         assert!(parse_script("screenshot", Path::new("s.txt")).is_err());
+        assert!(parse_script("key ab", Path::new("s.txt")).is_err());
+        assert_eq!(
+            parse_script("key [\nawait /tmp/x\n", Path::new("s.txt")).unwrap(),
+            vec![Action::Key("[".into()), Action::AwaitFile("/tmp/x".into())]
+        );
     }
 
     #[test]

@@ -18,15 +18,15 @@ use crate::units::format_bytes;
 use crate::vk::{Gpu, GpuDesc, Presented, Swapchain, WindowHandles};
 use crate::volume::Volume;
 use std::collections::VecDeque;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
 use winit::dpi::PhysicalSize;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, EventLoop};
-use winit::keyboard::Key;
-use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
+use winit::keyboard::{Key, NamedKey};
+use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle, RawWindowHandle};
 use winit::window::{Window, WindowId};
 
 /// The controls, as `--help` and the start-up banner list them.
@@ -86,6 +86,30 @@ struct App {
     drag_ms: Vec<f64>,
     /// How much coarser than the scene's step frames are drawn while dragging (≥ 1).
     coarsen: f64,
+    /// What the script waits for before its next action, and since when.
+    awaiting: Option<(Awaited, Instant)>,
+    /// The size of the last frame presented.
+    presented_size: Option<(u32, u32)>,
+    /// Screenshots to save once the frame being drawn has been presented.
+    pending_screenshots: Vec<PathBuf>,
+}
+
+/// An event a script waits for.
+#[derive(Clone, Debug)]
+enum Awaited {
+    /// A frame of this size presented.
+    Size(u32, u32),
+    /// The file exists.
+    File(PathBuf),
+}
+
+impl std::fmt::Display for Awaited {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Awaited::Size(w, h) => write!(f, "a frame of {w}×{h}"),
+            Awaited::File(path) => write!(f, "the file {}", path.display()),
+        }
+    }
 }
 
 impl App {
@@ -222,8 +246,35 @@ impl App {
         Ok(())
     }
 
-    /// Runs script actions until one needs frames to pass; returns false to quit.
+    /// Whether what the script waits for has happened; an error once it has not for
+    /// `EVENT_TIMEOUT`.
+    fn awaited_arrived(&mut self) -> Result<bool, Error> {
+        let Some((awaited, since)) = &self.awaiting else {
+            return Ok(true);
+        };
+        let arrived = match awaited {
+            Awaited::Size(w, h) => self.presented_size == Some((*w, *h)),
+            Awaited::File(path) => path.exists(),
+        };
+        if arrived {
+            self.awaiting = None;
+            return Ok(true);
+        }
+        if since.elapsed() > actions::EVENT_TIMEOUT {
+            return Err(Error::Scene(format!(
+                "script: waited {} s for {awaited}, which never came (the last frame was {:?})",
+                actions::EVENT_TIMEOUT.as_secs(),
+                self.presented_size
+            )));
+        }
+        Ok(false)
+    }
+
+    /// Runs script actions until one needs frames or an event to pass; returns false to quit.
     fn step_script(&mut self) -> Result<bool, Error> {
+        if !self.awaited_arrived()? {
+            return Ok(true);
+        }
         if let Some((left, dx, dy)) = self.scripted_drag {
             self.orbit(dx, dy);
             self.scripted_drag = (left > 1).then_some((left - 1, dx, dy));
@@ -281,7 +332,7 @@ impl App {
                 if let Some(r) = &self.running {
                     let _ = r.window.request_inner_size(PhysicalSize::new(w, h));
                 }
-                self.waiting = 2;
+                self.awaiting = Some((Awaited::Size(w, h), Instant::now()));
                 return Ok(Flow::Frames);
             }
             Action::ResetView => self.view.camera = self.home.camera,
@@ -289,7 +340,24 @@ impl App {
                 self.waiting = n;
                 return Ok(Flow::Frames);
             }
-            Action::Screenshot(p) => self.screenshot(&p)?,
+            Action::Screenshot(p) => {
+                self.pending_screenshots.push(p);
+                return Ok(Flow::Frames);
+            }
+            Action::Key(name) => {
+                let key = match name.as_str() {
+                    "Escape" => Key::Named(NamedKey::Escape),
+                    c => Key::Character(c.into()),
+                };
+                if !self.key(key.clone(), true)? {
+                    return Ok(Flow::Quit);
+                }
+                self.key(key, false)?;
+            }
+            Action::AwaitFile(path) => {
+                self.awaiting = Some((Awaited::File(path), Instant::now()));
+                return Ok(Flow::Frames);
+            }
             Action::Quit => return Ok(Flow::Quit),
         }
         Ok(Flow::Go)
@@ -351,6 +419,9 @@ impl App {
             };
         }
         let presented = swapchain.present(renderer.target())?;
+        if presented != Presented::OutOfDate {
+            self.presented_size = Some((swapchain.extent.width, swapchain.extent.height));
+        }
         let memory = running.gpu.memory_stats();
         if memory.held > memory.budget || memory.allocator_reserved > memory.budget {
             self.budget_violations += 1;
@@ -385,6 +456,10 @@ impl App {
         if presented == Presented::OutOfDate {
             let size = running.window.inner_size();
             self.resize(size)?;
+        } else {
+            for path in std::mem::take(&mut self.pending_screenshots) {
+                self.screenshot(&path)?;
+            }
         }
         Ok(true)
     }
@@ -468,6 +543,14 @@ impl ApplicationHandler for App {
             format_bytes(self.config.budget)
         );
         eprintln!("controls: {CONTROLS}");
+        // The X window's id, for a test (or a person) to capture what the screen shows.
+        if let Ok(handle) = window.window_handle() {
+            match handle.as_raw() {
+                RawWindowHandle::Xlib(x) => println!("viewer: window 0x{:x}", x.window),
+                RawWindowHandle::Xcb(x) => println!("viewer: window 0x{:x}", x.window.get()),
+                _ => {}
+            }
+        }
         self.running = Some(Running {
             renderer: None,
             swapchain: None,
@@ -575,6 +658,9 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         scripted_drag: None,
         drag_ms: Vec::new(),
         coarsen: 2.0,
+        awaiting: None,
+        presented_size: None,
+        pending_screenshots: Vec::new(),
     };
     event_loop
         .run_app(&mut app)

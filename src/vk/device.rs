@@ -550,6 +550,26 @@ impl Gpu {
         }
     }
 
+    /// Sends one WARNING through the messenger (vkSubmitDebugUtilsMessageEXT), the way the
+    /// layer's own warnings travel: a test uses it to prove that warnings, not only errors,
+    /// reach the sink and the process-wide count.
+    pub fn provoke_validation_warning(&self) {
+        let Some(du) = &self.instance.debug_utils else {
+            return;
+        };
+        let data = vk::DebugUtilsMessengerCallbackDataEXT::default()
+            .message_id_name(c"volslice-canary-warning")
+            .message(c"a deliberate warning from the validation canary");
+        // SAFETY: the instance is alive with VK_EXT_debug_utils; `data` outlives the call.
+        unsafe {
+            du.submit_debug_utils_message(
+                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+                vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION,
+                &data,
+            )
+        };
+    }
+
     pub fn wait_idle(&self) -> Result<(), GpuError> {
         let _queue = self.queue();
         // SAFETY: the device is alive; holding the queue lock keeps other submissions out.

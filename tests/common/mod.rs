@@ -9,16 +9,37 @@ use volslice::transfer::TransferFunction;
 use volslice::vk::{Gpu, GpuDesc};
 use volslice::volume::Volume;
 
+/// Held by every GPU test of a test binary for as long as its device lives: a plain
+/// `cargo test` runs a binary's tests on parallel threads, and the validation layer of Debian 12
+/// (1.3.239) once crashed inside itself with two devices side by side. One device at a time
+/// makes a plain `cargo test --release` as safe as scripts/test.sh's `RUST_TEST_THREADS=1`.
+static DEVICE_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Runs `body` on a GPU with the validation layer on, then checks that nothing still holds the
 /// GPU, that every object was freed (the layer reports leaks at vkDestroyDevice), and that the
 /// layer said nothing: any warning or error fails the test.
 pub fn with_gpu<R>(budget: u64, body: impl FnOnce(&Arc<Gpu>) -> R) -> R {
+    with_gpu_desc(
+        GpuDesc {
+            validation: true,
+            device: None,
+            budget,
+            allocation_limit: None,
+            window: None,
+        },
+        body,
+    )
+}
+
+/// `with_gpu` for a device described in full (validation is forced on).
+pub fn with_gpu_desc<R>(desc: GpuDesc, body: impl FnOnce(&Arc<Gpu>) -> R) -> R {
+    // A test that failed while holding the lock poisons it; the device it held is gone.
+    let _one_device = DEVICE_LOCK
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     let gpu = Gpu::new(&GpuDesc {
         validation: true,
-        device: None,
-        budget,
-        allocation_limit: None,
-        window: None,
+        ..desc
     })
     .expect("a Vulkan device with VK_LAYER_KHRONOS_validation (run the README's test command)");
     let sink = gpu.validation_sink();
