@@ -174,6 +174,48 @@ fn no_brightness_jump_across_the_stack_switch() {
             "mean brightness jumps {:.3}/255 at the switch, ordinary steps at most {ordinary:.3}",
             jumps[at_switch]
         );
+
+        // Back from 55° to 35°: the x stack holds past 45° the other way, so the two switches
+        // lie on either side of 45° with the hysteresis band between them.
+        let back: Vec<usize> = (0..=20)
+            .map(|step| {
+                let mut view = base.clone();
+                view.camera = base.camera.orbited(DVec3::Y, 55.0 - step as f64);
+                renderer.render(&view).unwrap().axis.unwrap()
+            })
+            .collect();
+        println!("back {back:?}");
+        assert!(
+            back.first() == Some(&0) && back.last() == Some(&2),
+            "the stack did not switch back: {back:?}"
+        );
+        let switch_back = 55 - back.windows(2).position(|w| w[0] != w[1]).unwrap() - 1;
+        let switch_forward = 35 + at_switch + 1;
+        assert!(
+            switch_back < 45 && switch_forward > 45,
+            "switched at {switch_forward}° forward and {switch_back}° back: no hysteresis band"
+        );
+        assert_eq!(
+            back.windows(2).filter(|w| w[0] != w[1]).count(),
+            1,
+            "one switch back: {back:?}"
+        );
+
+        // Flapping: a view that wobbles ±1° about 45° keeps whichever stack it has.
+        let wobble: Vec<usize> = (0..12)
+            .map(|i| {
+                let mut view = base.clone();
+                view.camera = base
+                    .camera
+                    .orbited(DVec3::Y, if i % 2 == 0 { 44.0 } else { 46.0 });
+                renderer.render(&view).unwrap().axis.unwrap()
+            })
+            .collect();
+        println!("wobble {wobble:?}");
+        assert!(
+            wobble.iter().all(|&a| a == wobble[0]),
+            "the stack flaps: {wobble:?}"
+        );
     });
 }
 
