@@ -28,9 +28,9 @@ const SAMPLE_QUERIES: u32 = 1024;
 /// A command pool, one primary command buffer, a fence and two timestamp queries. Submissions
 /// are waited for before the next `begin`, so resources used by a finished frame may be freed.
 pub struct Frame {
-    gpu: Arc<Gpu>,
+    pub(super) gpu: Arc<Gpu>,
     pool: vk::CommandPool,
-    cmd: vk::CommandBuffer,
+    pub(super) cmd: vk::CommandBuffer,
     fence: vk::Fence,
     queries: vk::QueryPool,
     statistics: vk::QueryPool,
@@ -595,21 +595,6 @@ impl Frame {
                 &[],
             )
         };
-    }
-
-    /// Records two fills of `buffer` (made with TRANSFER_DST) with no barrier between them: a
-    /// write-after-write hazard that synchronization validation reports. A test uses it to
-    /// prove that synchronization validation is live; nothing else calls it.
-    pub fn provoke_sync_hazard(&mut self, buffer: &GpuBuffer) {
-        for value in [0, 1] {
-            // SAFETY: recording; the buffer is alive and allows transfer writes. The missing
-            // barrier is the point: the two writes race only in the validator's model.
-            unsafe {
-                self.gpu
-                    .raw
-                    .cmd_fill_buffer(self.cmd, buffer.raw, 0, vk::WHOLE_SIZE, value)
-            };
-        }
     }
 
     /// Ends recording, submits, and waits until the device has finished.

@@ -535,41 +535,6 @@ impl Gpu {
         let _ = unsafe { du.set_debug_utils_object_name(&info) };
     }
 
-    /// Deliberately makes one invalid call that the validation layer reports and that is
-    /// harmless either way: a sampler with anisotropy while the samplerAnisotropy feature is off
-    /// (VUID-VkSamplerCreateInfo-anisotropyEnable-01070). A test uses it to prove that the layer
-    /// and the messenger are live.
-    pub fn provoke_validation_canary(&self) {
-        let info = vk::SamplerCreateInfo::default()
-            .anisotropy_enable(true)
-            .max_anisotropy(1.0);
-        // SAFETY: the device is alive and `info` is complete; only the feature is missing.
-        if let Ok(sampler) = unsafe { self.raw.create_sampler(&info, None) } {
-            // SAFETY: the sampler was just made and is unused.
-            unsafe { self.raw.destroy_sampler(sampler, None) };
-        }
-    }
-
-    /// Sends one WARNING through the messenger (vkSubmitDebugUtilsMessageEXT), the way the
-    /// layer's own warnings travel: a test uses it to prove that warnings, not only errors,
-    /// reach the sink and the process-wide count.
-    pub fn provoke_validation_warning(&self) {
-        let Some(du) = &self.instance.debug_utils else {
-            return;
-        };
-        let data = vk::DebugUtilsMessengerCallbackDataEXT::default()
-            .message_id_name(c"volslice-canary-warning")
-            .message(c"a deliberate warning from the validation canary");
-        // SAFETY: the instance is alive with VK_EXT_debug_utils; `data` outlives the call.
-        unsafe {
-            du.submit_debug_utils_message(
-                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
-                vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION,
-                &data,
-            )
-        };
-    }
-
     pub fn wait_idle(&self) -> Result<(), GpuError> {
         let _queue = self.queue();
         // SAFETY: the device is alive; holding the queue lock keeps other submissions out.

@@ -3,6 +3,7 @@
 //! each block makes one Vulkan call and says why it is sound.
 
 pub mod bindings;
+mod canary;
 mod commands;
 mod device;
 mod instance;
