@@ -132,3 +132,92 @@ fn with_budget<R>(gpu: &Gpu, budget: u64, body: impl FnOnce() -> R) -> R {
     assert!(gpu.set_budget(old));
     result
 }
+
+/// Live re-plans in every drawing the viewer can switch to (image- and object-aligned 2^{3N}
+/// blocks, object-aligned 2^{2N} tiles): a budget too small is refused with its minimum and
+/// changes nothing, a lower budget and a new TF each draw what a fresh renderer draws, and the
+/// ledger agrees with gpu-allocator after every step and across an orbit.
+#[test]
+fn live_re_plans_in_every_mode_and_a_budget_too_small() {
+    let volume = synthetic::from_spec("marschner-lobb:40").unwrap();
+    let tiles = Units::Tiles2n {
+        log2: 4,
+        decimate: true,
+    };
+    let configs = [
+        (Mode::ImageAligned, Drawing::Marched, Units::blocks(4)),
+        (Mode::ObjectAligned, Drawing::Marched, Units::blocks(4)),
+        (Mode::ObjectAligned, Drawing::Slices, tiles),
+    ];
+    for (mode, drawing, units) in configs {
+        let config = RenderConfig {
+            mode,
+            drawing,
+            units,
+            ..RenderConfig::default()
+        };
+        let label = format!("{mode:?} {drawing:?} {units:?}");
+        let view = view_from(&volume, "band", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 96, 1.0);
+        let mut ramp = view.clone();
+        ramp.tf = volslice::transfer::TransferFunction::preset("ramp").unwrap();
+        with_gpu(64 << 20, |gpu| {
+            // What fresh renderers draw at the lower budget, made first: two renderers at once
+            // would not fit it.
+            let summary = SliceRenderer::new(gpu, &volume, &view, config)
+                .unwrap()
+                .block_summary();
+            let budget = summary.fixed_bytes + summary.resident_bytes / 2;
+            let fresh_low = with_budget(gpu, budget, || fresh_image(gpu, &volume, &view, config));
+            let fresh_ramp = with_budget(gpu, budget, || fresh_image(gpu, &volume, &ramp, config));
+
+            let mut r = SliceRenderer::new(gpu, &volume, &view, config).unwrap();
+            let first = drawn(&mut r, &view);
+            assert!(mean_brightness(&first) > 5.0, "{label}: a blank image");
+
+            // Too small: refused with the minimum, and the renderer goes on as it was.
+            let error = r.set_budget(&volume, &view, 16 << 10).unwrap_err();
+            let text = error.to_string();
+            println!("{label}: {text}");
+            assert!(
+                matches!(error, volslice::error::Error::BudgetTooSmall { minimum, .. } if minimum > 16 << 10),
+                "{label}: {text}"
+            );
+            assert_eq!(
+                gpu.memory_stats().budget,
+                64 << 20,
+                "{label}: the budget moved"
+            );
+            assert_eq!(max_abs_diff(&drawn(&mut r, &view), &first), 0, "{label}");
+
+            // Lower: fewer bytes, the fresh renderer's image.
+            r.set_budget(&volume, &view, budget).unwrap();
+            let low = drawn(&mut r, &view);
+            assert!(gpu.memory_stats().held <= budget, "{label}");
+            assert_eq!(
+                max_abs_diff(&low, &fresh_low),
+                0,
+                "{label}: re-planned at {budget}"
+            );
+            assert!(
+                max_abs_diff(&low, &first) > 0,
+                "{label}: the lower budget changed nothing"
+            );
+
+            // A new TF under the lower budget.
+            r.set_transfer_function(&volume, &ramp).unwrap();
+            let recoloured = drawn(&mut r, &ramp);
+            assert_eq!(
+                max_abs_diff(&recoloured, &fresh_ramp),
+                0,
+                "{label}: after the TF change"
+            );
+
+            // An orbit: every frame's residency agrees.
+            for degrees in [20.0, 40.0, 60.0] {
+                let mut turned = ramp.clone();
+                turned.camera = ramp.camera.orbited(glam::DVec3::Z, degrees);
+                drawn(&mut r, &turned);
+            }
+        });
+    }
+}

@@ -42,7 +42,6 @@ impl Gpu {
             )
         };
     }
-
 }
 
 impl Frame {
@@ -60,5 +59,4 @@ impl Frame {
             };
         }
     }
-
 }
