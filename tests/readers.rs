@@ -184,6 +184,175 @@ fn bad_nrrd_files_are_named_with_the_reason() {
     );
 }
 
+/// `line skip` and `byte skip` as teem reads them: lines, then bytes, of a raw data file are
+/// skipped; -1 takes the data from the file's end; with gzip the bytes skipped are those of the
+/// decompressed stream.
+#[test]
+fn line_skip_and_byte_skip_find_the_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let data: Vec<u8> = (10..18).collect();
+    let mut lines_then_junk = b"a text line\nanother\nJUNK!".to_vec();
+    lines_then_junk.extend_from_slice(&data);
+    write(d, "skips.raw", &lines_then_junk);
+    let mut junk_gz = b"0123".to_vec();
+    junk_gz.extend_from_slice(&data);
+    write(d, "skips.raw.gz", &gzip(&junk_gz));
+    let mut junk_front = b"whatever precedes".to_vec();
+    junk_front.extend_from_slice(&data);
+    write(d, "tail.raw", &junk_front);
+    let head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n";
+    for (name, fields) in [
+        (
+            "lines.nhdr",
+            "encoding: raw\ndata file: skips.raw\nline skip: 2\nbyte skip: 5\n",
+        ),
+        (
+            "gz.nhdr",
+            "encoding: gzip\ndata file: skips.raw.gz\nbyte skip: 4\n",
+        ),
+        (
+            "tail.nhdr",
+            "encoding: raw\ndata file: tail.raw\nbyte skip: -1\n",
+        ),
+    ] {
+        let path = write(d, name, format!("{head}{fields}").as_bytes());
+        assert_eq!(
+            load(&path).unwrap().data(),
+            &VoxelData::U8(data.clone()),
+            "{name}"
+        );
+    }
+    // Attached data: the skips count from the end of the header.
+    let attached = write(
+        d,
+        "attached.nrrd",
+        &nrrd(
+            "type: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\nline skip: 2\nbyte skip: 5\n",
+            &lines_then_junk,
+        ),
+    );
+    assert_eq!(
+        load(&attached).unwrap().data(),
+        &VoxelData::U8(data.clone())
+    );
+
+    // Errors in the data name the data file, where the problem is.
+    let bad = |name: &str, fields: &str, data_file: &str, reason: &str| {
+        let path = write(d, name, format!("{head}{fields}").as_bytes());
+        assert_error(load(&path), &d.join(data_file), reason);
+    };
+    let raw = "encoding: raw\ndata file: skips.raw\n";
+    let gz = "encoding: gzip\ndata file: skips.raw.gz\n";
+    bad(
+        "many.nhdr",
+        &format!("{raw}line skip: 9\n"),
+        "skips.raw",
+        "fewer lines than 'line skip'",
+    );
+    bad(
+        "far.nhdr",
+        &format!("{raw}byte skip: 40\n"),
+        "skips.raw",
+        "truncated",
+    );
+    bad(
+        "gz-far.nhdr",
+        &format!("{gz}byte skip: 40\n"),
+        "skips.raw.gz",
+        "fewer than 'byte skip: 40'",
+    );
+    bad(
+        "gz-tail.nhdr",
+        &format!("{gz}byte skip: -1\n"),
+        "skips.raw.gz",
+        "only raw data",
+    );
+}
+
+/// Every header error names the file and the field.
+#[test]
+fn nrrd_header_errors_name_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let full = [
+        "type: uint8",
+        "dimension: 3",
+        "sizes: 1 1 1",
+        "encoding: raw",
+    ];
+    // (what replaces or joins the fields, the reason the error must give)
+    let cases: [(&str, &[&str], &str); 13] = [
+        ("colon", &["no colon here"], "has no 'field: value'"),
+        ("endian", &["endian: middle"], "unknown endian 'middle'"),
+        (
+            "encoding",
+            &["encoding: bzip2"],
+            "unsupported encoding 'bzip2'",
+        ),
+        ("list", &["data file: LIST"], "multi-file"),
+        (
+            "lineskip",
+            &["line skip: two"],
+            "'line skip: two' is not a number",
+        ),
+        (
+            "byteskip",
+            &["byte skip: 1.5"],
+            "'byte skip: 1.5' is not a number",
+        ),
+        (
+            "dimension",
+            &["dimension: three"],
+            "'dimension: three' is not a number",
+        ),
+        ("dim4", &["dimension: 4"], "only 3D"),
+        ("sizes2", &["sizes: 1 1"], "'sizes' has 2 numbers"),
+        ("sizesx", &["sizes: 1 x 1"], "sizes"),
+        ("spacings", &["spacings: 1 1"], "2 spacings for 3 axes"),
+        (
+            "directions",
+            &["space directions: (1,0,0) (0,1,0)"],
+            "2 vectors",
+        ),
+        ("type", &["type: complex"], "'complex'"),
+    ];
+    for (name, extra, reason) in cases {
+        let key = |line: &str| line.split(':').next().unwrap_or("").to_string();
+        let replaced: Vec<String> = extra.iter().map(|l| key(l)).collect();
+        let mut lines: Vec<String> = full
+            .iter()
+            .filter(|l| !replaced.contains(&key(l)))
+            .map(|l| l.to_string())
+            .collect();
+        lines.extend(extra.iter().map(|l| l.to_string()));
+        let path = write(
+            d,
+            &format!("{name}.nrrd"),
+            &nrrd(&(lines.join("\n") + "\n"), &[0u8]),
+        );
+        assert_error(load(&path), &path, reason);
+    }
+    for (missing, reason) in [
+        ("type", "no 'type:'"),
+        ("dimension", "no 'dimension:'"),
+        ("sizes", "no 'sizes:'"),
+        ("encoding", "no 'encoding:'"),
+    ] {
+        let lines: Vec<&str> = full
+            .iter()
+            .copied()
+            .filter(|l| !l.starts_with(missing))
+            .collect();
+        let path = write(
+            d,
+            &format!("no-{missing}.nrrd"),
+            &nrrd(&(lines.join("\n") + "\n"), &[0u8]),
+        );
+        assert_error(load(&path), &path, reason);
+    }
+}
+
 #[test]
 fn raw_files_need_a_layout_that_matches_their_length() {
     let dir = tempfile::tempdir().unwrap();

@@ -56,15 +56,34 @@ pub fn read(path: &Path) -> Result<Volume, VolumeError> {
         .ok_or_else(|| VolumeError::new(&payload_name, "fewer lines than 'line skip'"))?;
 
     let voxels = if header.gzip {
-        let skipped = usize::try_from(header.byte_skip.max(0)).unwrap_or(usize::MAX);
-        let stream = payload
-            .get(skipped..)
-            .ok_or_else(|| VolumeError::new(&payload_name, "fewer bytes than 'byte skip'"))?;
+        // As teem reads it: with gzip, 'byte skip' counts bytes of the decompressed stream.
+        let skipped = usize::try_from(header.byte_skip).map_err(|_| {
+            VolumeError::new(
+                &payload_name,
+                format!(
+                    "'byte skip: {}' with gzip: only raw data may count from its end",
+                    header.byte_skip
+                ),
+            )
+        })?;
+        let wanted = expected
+            .checked_add(skipped)
+            .ok_or_else(|| VolumeError::new(&payload_name, "'byte skip' overflows"))?;
         let mut decoded = Vec::new();
-        flate2::read::MultiGzDecoder::new(stream)
-            .take(expected as u64 + 1)
+        flate2::read::MultiGzDecoder::new(&payload[..])
+            .take(wanted as u64 + 1)
             .read_to_end(&mut decoded)
             .map_err(|e| VolumeError::new(&payload_name, format!("corrupt gzip data: {e}")))?;
+        if decoded.len() < skipped {
+            return Err(VolumeError::new(
+                &payload_name,
+                format!(
+                    "the gzip stream decodes to {} bytes, fewer than 'byte skip: {skipped}'",
+                    decoded.len()
+                ),
+            ));
+        }
+        decoded.drain(..skipped);
         check_length(
             &payload_name,
             decoded.len(),
