@@ -288,9 +288,11 @@ fn bench_sweeps_and_writes_json_and_csv() {
             "--plot",
             plot.to_str().unwrap(),
         ])
+        .env("VOLSLICE_VALIDATION", "1")
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
+    assert!(!stderr(&out).contains("vulkan:"), "{}", stderr(&out));
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = rows.as_array().unwrap();
@@ -312,9 +314,32 @@ fn bench_sweeps_and_writes_json_and_csv() {
             (_, None) => assert!(!r["note"].is_null(), "{r}"),
         }
         let culled = r["culling"] == "blocks";
-        assert_eq!(r["culling"], if culled { "blocks" } else { "none" });
         if !culled {
+            assert_eq!(r["culling"], "none", "{r}");
             assert_eq!(r["blocks_occluded_median"].as_f64().unwrap(), 0.0);
+        } else if r["note"].is_null() {
+            // Culling runs front to back with early termination: against the same row without
+            // it, fewer fragments reach the shader (measured at 64², image-aligned, 100 %:
+            // sliced 31677 of 58728, marched 3709 of 5340) and the image stays within 1 dB.
+            let twin = rows
+                .iter()
+                .find(|o| {
+                    o["culling"] == "none"
+                        && ["mode", "inter", "drawing", "budget_share", "block_size"]
+                            .iter()
+                            .all(|k| o[k] == r[k])
+                })
+                .expect("every culled row has an unculled twin");
+            let shaded = |row: &serde_json::Value| row["fragments_shaded_median"].as_f64().unwrap();
+            assert!(
+                shaded(r) < 0.9 * shaded(twin),
+                "culled {r}\nunculled {twin}"
+            );
+            let db = |row: &serde_json::Value| row["psnr_db"].as_f64().unwrap();
+            assert!(
+                (db(r) - db(twin)).abs() < 1.0,
+                "culled {r}\nunculled {twin}"
+            );
         }
         if r["note"].is_null() {
             assert!(r["blocks_drawn_median"].as_f64().unwrap() > 0.0);

@@ -296,6 +296,7 @@ fn scripted_session_in_a_real_window() {
             "-o",
             headless.to_str().unwrap(),
         ])
+        .env("VOLSLICE_VALIDATION", "1")
         .output()
         .unwrap();
     assert!(
