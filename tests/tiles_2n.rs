@@ -197,6 +197,9 @@ fn a_tf_change_replans_the_tiles() {
     ])
     .unwrap();
     with_gpu(512 << 20, |gpu| {
+        // A budget that lowers tiles, so that the bytes the new TF frees raise others.
+        let full = draw(gpu, &volume, &view, tiles(4)).1;
+        assert!(gpu.set_budget(full.fixed_bytes + full.resident_bytes * 6 / 10));
         let mut r = SliceRenderer::new(gpu, &volume, &view, tiles(4)).unwrap();
         let before = r.block_summary();
         let uploaded = r.set_transfer_function(&volume, &skull).unwrap();
@@ -209,8 +212,9 @@ fn a_tf_change_replans_the_tiles() {
         );
         assert!(after.empty > before.empty);
         assert!(
-            uploaded < after.resident_images,
-            "only changed tile images are uploaded"
+            uploaded > 0 && uploaded < after.resident_images,
+            "only changed tile images are uploaded, and some did change: {uploaded} of {}",
+            after.resident_images
         );
         drop(r);
         let (expected, _) = draw(gpu, &volume, &skull, tiles(4));
