@@ -391,6 +391,100 @@ mod tests {
         }
     }
 
+    /// The one ray through the centre of `volume` (odd dims: through a column of voxel centres),
+    /// straight down −z, with `tf`; premultiplied RGBA.
+    fn centre_ray(volume: &Volume, tf: Vec<[f64; 5]>, step: f64) -> [f64; 4] {
+        let mut view = straight_view(volume, 0.0, 1);
+        view.tf = crate::transfer::TransferFunction::new(tf).unwrap();
+        render_premultiplied(volume, &view, step)[0]
+    }
+
+    #[test]
+    fn a_constant_sphere_attenuates_along_its_chord() {
+        // A sphere of radius 10 voxels in 33³, value 1 inside and 0 outside, under a step TF at
+        // 0.5. On the centre column the interpolated value crosses 0.5 halfway between the last
+        // voxel inside and the first outside, so the chord is the 21 voxels inside.
+        let n = 33usize;
+        let c = (n / 2) as f64;
+        let mut data = Vec::with_capacity(n * n * n);
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let d2 = [i, j, k].map(|v| (v as f64 - c).powi(2));
+                    data.push(if d2.iter().sum::<f64>() <= 100.0 {
+                        1.0
+                    } else {
+                        0.0
+                    });
+                }
+            }
+        }
+        let v = Volume::new(
+            "sphere",
+            [n; 3],
+            [1.0; 3],
+            VoxelData::F32(data),
+            ScalarType::F32,
+        )
+        .unwrap();
+        for a in [0.02, 0.1, 0.3] {
+            let step_tf = vec![
+                [0.0, 1.0, 1.0, 1.0, 0.0],
+                [0.4999, 1.0, 1.0, 1.0, 0.0],
+                [0.5, 1.0, 1.0, 1.0, a],
+                [1.0, 1.0, 1.0, 1.0, a],
+            ];
+            let [r, _, _, alpha] = centre_ray(&v, step_tf, 0.1);
+            let expected = 1.0 - (1.0f64 - a).powi(21);
+            assert!(
+                (alpha - expected).abs() < 1e-3,
+                "a = {a}: {alpha} vs {expected}"
+            );
+            assert!((r - alpha).abs() < 1e-9, "white emission");
+        }
+    }
+
+    #[test]
+    fn an_emission_absorption_ramp_integrates_in_closed_form() {
+        // Values k/(n − 1) along z (constant in x, y), seen from +z: half a voxel of colour 1
+        // (clamped to the last voxel), a linear fall to 0 over n − 1 voxels, half a voxel of 0.
+        // Colour c(v) = v, constant opacity a per unit length: κ = −ln(1 − a), and
+        // C = ∫ c(t) κ e^(−κt) dt in closed form over the three pieces.
+        let n = 21usize;
+        let data: Vec<f32> = (0..n * 25)
+            .map(|i| (i / 25) as f32 / (n - 1) as f32)
+            .collect();
+        let v = Volume::new(
+            "ramp",
+            [5, 5, n],
+            [1.0; 3],
+            VoxelData::F32(data),
+            ScalarType::F32,
+        )
+        .unwrap();
+        for a in [1e-4, 0.03, 0.15] {
+            let kappa = -(1.0f64 - a).ln();
+            let (h, d) = (0.5, (n - 1) as f64);
+            let linear = (1.0 - (-kappa * d).exp())
+                - (1.0 - (-kappa * d).exp() * (1.0 + kappa * d)) / (kappa * d);
+            let colour = (1.0 - (-kappa * h).exp()) + (-kappa * h).exp() * linear;
+            let alpha = 1.0 - (-kappa * (2.0 * h + d)).exp();
+            let ramp_tf = vec![[0.0, 0.0, 0.0, 0.0, a], [1.0, 1.0, 1.0, 1.0, a]];
+            let [r, g, _, got_alpha] = centre_ray(&v, ramp_tf, 0.1);
+            // Relative for the nearly emission-only case, whose colour is ~1e-3.
+            let tolerance = 1e-3 * colour.max(1e-3).min(1.0);
+            assert!(
+                (r - colour).abs() < tolerance,
+                "a = {a}: colour {r} vs {colour}"
+            );
+            assert!((g - r).abs() < 1e-12);
+            assert!(
+                (got_alpha - alpha).abs() < 1e-3,
+                "a = {a}: {got_alpha} vs {alpha}"
+            );
+        }
+    }
+
     #[test]
     fn the_tf_is_piecewise_linear_and_constant_past_its_ends() {
         let points = [
