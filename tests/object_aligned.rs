@@ -94,9 +94,9 @@ fn figure4(gpu: &Arc<Gpu>, spec: &str) -> (f64, f64) {
     (p_off, p_auto)
 }
 
-/// Measured on lavapipe (192², 2× magnification, oblique): gains of 6.4 dB (Marschner–Lobb 41³)
-/// and 7.1 dB (Shepp–Logan 48³); the floor keeps a margin under both and above the 3 dB.
-const MIN_FIGURE4_GAIN_DB: f64 = 4.5;
+/// Measured on lavapipe (192², 2× magnification, oblique): gains of 6.43 dB (Marschner–Lobb
+/// 41³) and 7.10 dB (Shepp–Logan 48³); the floor is 1 dB under the smaller.
+const MIN_FIGURE4_GAIN_DB: f64 = 5.4;
 
 #[test]
 fn figure4_intermediate_slices_remove_moire() {
@@ -264,26 +264,38 @@ fn both_modes_meet_the_reference_and_the_stacks_are_resident() {
                     } else {
                         assert_eq!(held(Category::Stacks), 0);
                     }
-                    let db = psnr(&image, &truth);
-                    println!("{spec} {name} {mode:?} k={}: {db:.2} dB", stats.subdivision);
-                    let floor = min_psnr_db(spec, mode);
-                    assert!(db >= floor, "{spec} {name} {mode:?}: {db:.2} dB < {floor}");
+                    let label = format!("{spec} {name} {mode:?}");
+                    let floor = min_psnr_db(&label);
+                    let db = common::assert_psnr_floor(&label, &image, &truth, [0; 3], floor);
+                    println!("{label} k={}: {db:.2} dB", stats.subdivision);
                 }
             }
         }
     });
 }
 
-/// Floors about 2 dB under the lowest of the three views measured on lavapipe (160², 1.5×,
-/// step 1 voxel, against the reference at 0.1): Marschner–Lobb 37.95 (image) / 40.42 (object),
-/// phantom 32.75 / 35.96.
-fn min_psnr_db(spec: &str, mode: Mode) -> f64 {
-    match (spec.starts_with("marschner"), mode) {
-        (true, Mode::ImageAligned) => 36.0,
-        (true, Mode::ObjectAligned) => 38.0,
-        (false, Mode::ImageAligned) => 31.0,
-        (false, Mode::ObjectAligned) => 34.0,
-    }
+/// Floors about 1 dB under what lavapipe measured (160², 1.5×, step 1 voxel, against the
+/// reference at 0.1), shown beside each.
+fn min_psnr_db(label: &str) -> f64 {
+    const FLOORS: [(&str, f64); 12] = [
+        ("marschner-lobb:41 face ImageAligned", 60.2),  // 61.29
+        ("marschner-lobb:41 face ObjectAligned", 61.7), // 62.79
+        ("marschner-lobb:41 oblique ImageAligned", 38.9), // 39.93
+        ("marschner-lobb:41 oblique ObjectAligned", 41.3), // 42.31
+        ("marschner-lobb:41 below ImageAligned", 36.9), // 37.95
+        ("marschner-lobb:41 below ObjectAligned", 39.4), // 40.45
+        ("shepp-logan:64 face ImageAligned", 31.9),     // 32.99
+        ("shepp-logan:64 face ObjectAligned", 36.2),    // 37.23
+        ("shepp-logan:64 oblique ImageAligned", 31.7),  // 32.75
+        ("shepp-logan:64 oblique ObjectAligned", 34.9), // 35.96
+        ("shepp-logan:64 below ImageAligned", 32.7),    // 33.70
+        ("shepp-logan:64 below ObjectAligned", 36.1),   // 37.10
+    ];
+    FLOORS
+        .iter()
+        .find(|(name, _)| *name == label)
+        .unwrap_or_else(|| panic!("no floor for {label}"))
+        .1
 }
 
 /// Opacity is corrected for the real distance between drawn slices (spacing / k / |cos θ|), so

@@ -3,9 +3,9 @@
 
 mod common;
 
-use common::{output_dir, view_from, with_gpu};
+use common::{assert_psnr_floor, output_dir, view_from, with_gpu};
 use volslice::config::*;
-use volslice::metrics::{coverage, psnr};
+use volslice::metrics::coverage;
 use volslice::reference;
 use volslice::render::SliceRenderer;
 use volslice::volume::synthetic;
@@ -16,13 +16,13 @@ const VIEWS: [(&str, [f64; 3], [f64; 3]); 3] = [
     ("below", [0.15, -0.2, -1.0], [0.0, 1.0, 0.0]),
 ];
 
-/// Thresholds are set from measurement on lavapipe (llvmpipe 22.3, 160×160, step 0.5 against a
-/// reference at step 0.1): the lowest PSNR over the three views was 41.4 dB for Marschner–Lobb
-/// and 38.6 dB for the phantom; each floor sits about 2.5 dB under that, above the 30 dB.
-fn check(spec: &str, tf: &str, min_psnr_db: f64) {
+/// Floors per view about 1 dB under lavapipe's measurement (llvmpipe 22.3, 160×160, step 0.5
+/// against a reference at step 0.1), in the order of `VIEWS`: Marschner–Lobb 57.63 / 41.39 /
+/// 41.80 dB, the phantom 38.63 / 40.81 / 39.26 dB.
+fn check(spec: &str, tf: &str, floors: [f64; 3]) {
     let volume = synthetic::from_spec(spec).unwrap();
     with_gpu(256 << 20, |gpu| {
-        for (name, eye, up) in VIEWS {
+        for ((name, eye, up), floor) in VIEWS.into_iter().zip(floors) {
             let view = view_from(&volume, tf, eye, up, 160, 0.5);
             let mut renderer =
                 SliceRenderer::new(gpu, &volume, &view, RenderConfig::default()).unwrap();
@@ -36,15 +36,12 @@ fn check(spec: &str, tf: &str, min_psnr_db: f64) {
             reference_image
                 .save(output_dir().join(format!("{tag}_{name}_ref.png")))
                 .unwrap();
-            let db = psnr(&gpu_image, &reference_image);
-            println!("{spec} {name}: PSNR {db:.2} dB");
+            let label = format!("{spec} {name}");
+            let db = assert_psnr_floor(&label, &gpu_image, &reference_image, [0; 3], floor);
+            println!("{label}: PSNR {db:.2} dB");
             assert!(
                 coverage(&gpu_image, [0, 0, 0]) > 0.05,
                 "{spec} {name}: image is blank"
-            );
-            assert!(
-                db >= min_psnr_db,
-                "{spec} {name}: PSNR {db:.2} dB < {min_psnr_db}"
             );
         }
     });
@@ -52,10 +49,10 @@ fn check(spec: &str, tf: &str, min_psnr_db: f64) {
 
 #[test]
 fn marschner_lobb_matches_reference() {
-    check("marschner-lobb:41", "ramp", 39.0);
+    check("marschner-lobb:41", "ramp", [56.6, 40.3, 40.8]);
 }
 
 #[test]
 fn phantom_matches_reference() {
-    check("shepp-logan:64", "phantom", 36.0);
+    check("shepp-logan:64", "phantom", [37.6, 39.8, 38.2]);
 }

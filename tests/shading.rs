@@ -43,17 +43,29 @@ const VIEWS: [(&str, [f64; 3]); 3] = [
     ("below", [0.2, 0.3, -1.0]),
 ];
 
-/// Floors about 2 dB under the lowest PSNR lavapipe gave over the three views (144², step 0.5,
-/// reference at 0.1): Marschner–Lobb 47.0 (image) / 40.9 (object), phantom 40.6 / 36.5.
-fn floor(spec: &str, mode: Mode) -> f64 {
-    match (spec.starts_with("marschner"), mode) {
-        (true, Mode::ImageAligned) => MIN[0],
-        (true, Mode::ObjectAligned) => MIN[1],
-        (false, Mode::ImageAligned) => MIN[2],
-        (false, Mode::ObjectAligned) => MIN[3],
-    }
+/// Floors about 1 dB under lavapipe's measurement (144², step 0.5, reference at 0.1), shown
+/// beside each.
+fn floor(label: &str) -> f64 {
+    const FLOORS: [(&str, f64); 12] = [
+        ("marschner-lobb:64 front ImageAligned", 46.6), // 47.68
+        ("marschner-lobb:64 front ObjectAligned", 41.5), // 42.55
+        ("marschner-lobb:64 oblique ImageAligned", 46.0), // 47.03
+        ("marschner-lobb:64 oblique ObjectAligned", 39.8), // 40.87
+        ("marschner-lobb:64 below ImageAligned", 51.7), // 52.73
+        ("marschner-lobb:64 below ObjectAligned", 51.2), // 52.29
+        ("shepp-logan:64 front ImageAligned", 41.1),    // 42.19
+        ("shepp-logan:64 front ObjectAligned", 40.7),   // 41.70
+        ("shepp-logan:64 oblique ImageAligned", 40.0),  // 41.08
+        ("shepp-logan:64 oblique ObjectAligned", 35.5), // 36.52
+        ("shepp-logan:64 below ImageAligned", 39.6),    // 40.64
+        ("shepp-logan:64 below ObjectAligned", 38.1),   // 39.18
+    ];
+    FLOORS
+        .iter()
+        .find(|(name, _)| *name == label)
+        .unwrap_or_else(|| panic!("no floor for {label}"))
+        .1
 }
-const MIN: [f64; 4] = [45.0, 38.9, 38.6, 34.5];
 
 #[test]
 fn shaded_renders_meet_the_shaded_reference() {
@@ -88,10 +100,8 @@ fn shaded_renders_meet_the_shaded_reference() {
                             spec.replace(':', "_")
                         )))
                         .unwrap();
-                    assert!(
-                        db >= floor(spec, mode),
-                        "{spec} {name} {mode:?}: {db:.2} dB"
-                    );
+                    let label = format!("{spec} {name} {mode:?}");
+                    common::assert_psnr_floor(&label, &image, &truth, [0; 3], floor(&label));
                     assert!(
                         db > against_unshaded + 3.0,
                         "{spec} {name} {mode:?}: shading must matter"

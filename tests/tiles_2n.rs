@@ -153,11 +153,11 @@ fn no_seams_across_mixed_tile_levels_and_constant_regions_are_lossless() {
 /// 40 % of the raw size, with 64-voxel tiles (the coarsest plan of Marschner–Lobb 96³ is 33 %).
 #[test]
 fn budgets_hold_with_tiles() {
-    // Floors about 2 dB under lavapipe's measurement (128², against the reference at step 0.25):
-    // Marschner–Lobb 32.0 / 30.8 dB, phantom 21.2 / 20.8 dB.
+    // Floors about 1 dB under lavapipe's measurement (128², against the reference at step 0.25):
+    // Marschner–Lobb 32.02 / 30.77 dB, phantom 21.21 / 20.81 dB.
     for (spec, tf, floors) in [
-        ("marschner-lobb:96", "ramp", [30.0, 28.8]),
-        ("shepp-logan:96", "phantom", [19.2, 18.8]),
+        ("marschner-lobb:96", "ramp", [31.0, 29.7]),
+        ("shepp-logan:96", "phantom", [20.2, 19.8]),
     ] {
         let volume = synthetic::from_spec(spec).unwrap();
         let view = view_of(&volume, tf, 128);
@@ -179,7 +179,8 @@ fn budgets_hold_with_tiles() {
                     stats.peak <= budget && stats.allocator_reserved_peak <= budget,
                     "over budget"
                 );
-                assert!(db >= floor, "{spec} at {fraction}: {db:.2} dB < {floor}");
+                let label = format!("{spec} at {fraction}");
+                common::assert_psnr_floor(&label, &image, &truth, [0; 3], floor);
             });
         }
     }
