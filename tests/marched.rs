@@ -98,13 +98,24 @@ fn marched_blocks_draw_the_slices_image() {
                     // f64), so marched takes the one sample geometry gives, and the rasterised
                     // quad of plane 1 covers the pixel within lavapipe's sub-pixel snapping; at
                     // that grazing angle one sample weighs 66/255. The shaded view adds an
-                    // interior pixel off by 8/255. Everything else is within rounding, and the
-                    // PSNR against the reference is the slices' within 0.3 dB (asserted below).
+                    // interior pixel, (100, 89), off by 8/255 while its unshaded twin agrees
+                    // within 2/255: not the lighting's |∇v| threshold (removing it changes
+                    // nothing) nor the specular term (8/255 without it too), so one sample's
+                    // gradient differs; the likeliest cause is the same sub-texel difference of
+                    // sample position, which Marschner–Lobb's fast-turning gradient amplifies
+                    // (not proven). Everything else is within rounding, and the PSNR against the
+                    // reference is the slices' within 0.3 dB (asserted below).
                     let off = blocks
                         .pixels()
                         .zip(slices.pixels())
                         .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 2))
                         .count();
+                    for (x, y, a) in blocks.enumerate_pixels() {
+                        let b = slices.get_pixel(x, y);
+                        if a.0.iter().zip(b.0).any(|(p, q)| p.abs_diff(q) > 2) {
+                            println!("  off pixel ({x}, {y}): marched {:?} sliced {:?}", a.0, b.0);
+                        }
+                    }
                     assert!(
                         off <= 4,
                         "{name} {mode:?} {compositing:?}: {off} pixels differ by more than 2/255"
