@@ -1,4 +1,4 @@
-//! Early termination for slices: front-to-back compositing with a depth mask marked every few
+//! Early termination, sliced and marched: front-to-back compositing with a depth mask marked every few
 //! slices where the accumulated opacity passed the threshold. At 0.99 the image stays within the
 //! bound the threshold implies; at a very low threshold later slices must visibly be rejected,
 //! which proves the mask is written and tested; and the fragments shaded (samples past the depth
@@ -37,9 +37,15 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
     view.camera =
         Camera::at_magnification(DVec3::new(0.5, -0.7, 0.6), DVec3::Z, 1.0, 2.0, 160, 160);
     with_gpu(256 << 20, |gpu| {
-        for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+        for (mode, drawing) in [
+            (Mode::ImageAligned, Drawing::Slices),
+            (Mode::ObjectAligned, Drawing::Slices),
+            (Mode::ImageAligned, Drawing::Marched),
+            (Mode::ObjectAligned, Drawing::Marched),
+        ] {
             let plain = RenderConfig {
                 mode,
+                drawing,
                 compositing: Compositing::FrontToBack { early: None },
                 ..RenderConfig::default()
             };
@@ -51,9 +57,15 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
                 .fragments_shaded
                 .expect("occlusion queries are core Vulkan");
             let mut results = Vec::new();
-            // The share of fragments still shaded may be at most (measured on lavapipe: 55.6 %
-            // at 0.99 and 45.1 % at 0.05 image-aligned, 55.8 % and 45.3 % object-aligned).
-            for (threshold, share) in [(0.99f32, 0.60), (0.05, 0.50)] {
+            // The share of fragments still shaded may be at most 5 points over lavapipe's
+            // measurement: sliced 37.9 % at 0.99 and 14.8 % at 0.05 image-aligned, 37.1 % and
+            // 12.7 % object-aligned; marched 55.6 % and 45.1 %, 55.8 % and 45.3 % (one fragment
+            // per block and pixel, so the mask saves less of a smaller count).
+            let shares = match drawing {
+                Drawing::Slices => [0.43, 0.20],
+                Drawing::Marched => [0.61, 0.51],
+            };
+            for (threshold, share) in [(0.99f32, shares[0]), (0.05, shares[1])] {
                 let early = RenderConfig {
                     compositing: Compositing::early(threshold, true),
                     ..plain
@@ -66,7 +78,7 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
                 let shaded = stats
                     .fragments_shaded
                     .expect("occlusion queries are core Vulkan");
-                println!("{mode:?} threshold {threshold}: {} passes, {shaded} of {all} fragments shaded, max difference {diff}/255, {db:.1} dB", stats.passes);
+                println!("{mode:?} {drawing:?} threshold {threshold}: {} passes, {shaded} of {all} fragments shaded, max difference {diff}/255, {db:.1} dB", stats.passes);
                 assert!(
                     (shaded as f64) < share * all as f64,
                     "{mode:?}: at {threshold} {shaded} of {all} fragments were still shaded"
