@@ -8,7 +8,7 @@ use std::io::Write;
 use volslice::gradient;
 use volslice::slicing;
 use volslice::transfer::{TransferFunction, LUT_ENTRIES};
-use volslice::volume::{self, synthetic, RawLayout};
+use volslice::volume::{self, synthetic, LoadOptions};
 
 fn nrrd_read(c: &mut Criterion) {
     let volume = synthetic::from_spec("marschner-lobb:256").unwrap();
@@ -30,7 +30,7 @@ fn nrrd_read(c: &mut Criterion) {
     group.throughput(Throughput::Bytes(volume.bytes()));
     for (name, path) in [("raw", raw), ("gzip", gz)] {
         group.bench_function(name, |b| {
-            b.iter(|| volume::load(path.to_str().unwrap(), &RawLayout::default()).unwrap())
+            b.iter(|| volume::load(path.to_str().unwrap(), &LoadOptions::default()).unwrap())
         });
     }
     group.finish();

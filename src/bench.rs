@@ -14,7 +14,7 @@ use crate::scene::{Mode, Scene, View};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::vk::{Gpu, GpuDesc};
-use crate::volume::{self, RawLayout, Volume};
+use crate::volume::{self, LoadOptions, Volume};
 use glam::DVec3;
 use std::sync::Arc;
 
@@ -237,7 +237,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
     };
     let mut rows = Vec::new();
     for spec in &config.volumes {
-        let volume = volume::load(spec, &RawLayout::default())?;
+        let volume = volume::load(spec, &LoadOptions::default())?;
         let view = bench_view(&volume, config.size);
         let truth = config
             .reference_step

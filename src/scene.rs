@@ -195,6 +195,42 @@ pub struct View {
     pub shading: Shading,
 }
 
+/// Checks a value range: finite ends, hi > lo, and a span the device's f32 arithmetic holds.
+pub fn check_range(lo: f64, hi: f64) -> Result<(), String> {
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Err(format!("[{lo}, {hi}] must have finite ends and hi > lo"));
+    }
+    if !((hi - lo) < f32::MAX as f64 && (hi - lo) as f32 > 0.0) {
+        return Err(format!(
+            "[{lo}, {hi}] spans {:e}, outside what f32 holds (give a narrower range)",
+            hi - lo
+        ));
+    }
+    Ok(())
+}
+
+/// `v` as a vector if every component is finite, else an error naming `field`.
+fn finite_vector(field: &str, v: [f64; 3]) -> Result<DVec3, String> {
+    let vector = DVec3::from(v);
+    if vector.is_finite() {
+        Ok(vector)
+    } else {
+        Err(format!("{field} {v:?} must be finite"))
+    }
+}
+
+/// `v` normalised, if it is finite and long enough to give a direction.
+fn direction(field: &str, v: [f64; 3]) -> Result<DVec3, String> {
+    let vector = finite_vector(field, v)?;
+    let length = vector.length();
+    if !(length >= 1e-9 && length.is_finite()) {
+        return Err(format!(
+            "{field} {v:?} has length {length:e}: it must give a direction (length at least 1e-9)"
+        ));
+    }
+    Ok(vector / length)
+}
+
 pub fn parse_tf(text: &str) -> Result<TransferFunction, String> {
     if let Some(tf) = TransferFunction::preset(text) {
         return Ok(tf);
@@ -325,23 +361,30 @@ impl Scene {
             ));
         }
         if let Some([lo, hi]) = self.range {
-            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-                return Err(format!("range [{lo}, {hi}] must have hi > lo"));
-            }
+            check_range(lo, hi).map_err(|e| format!("range {e}"))?;
         }
         if let Some(c) = &self.camera {
-            let eye = DVec3::from(c.eye);
-            let target = DVec3::from(c.target);
-            let up = DVec3::from(c.up);
-            if !(eye - target).is_finite() || (eye - target).length() < 1e-9 {
-                return Err("camera eye and target must differ".into());
+            let eye = finite_vector("camera eye", c.eye)?;
+            let target = finite_vector("camera target", c.target)?;
+            let up = direction("camera up", c.up)?;
+            if (eye - target).length() < 1e-9 * eye.length().max(target.length()).max(1.0) {
+                return Err(format!(
+                    "camera eye {:?} and target {:?} must differ",
+                    c.eye, c.target
+                ));
             }
-            if up.cross(target - eye).length() < 1e-9 * up.length() * (target - eye).length() {
-                return Err("camera up must not be parallel to the view direction".into());
+            if up.cross((target - eye).normalize()).length() < 1e-9 {
+                return Err(format!(
+                    "camera up {:?} must not be parallel to the view direction",
+                    c.up
+                ));
             }
             if !(c.fov_y_deg > 0.1 && c.fov_y_deg < 179.0) {
                 return Err(format!("fov_y_deg {} must be in (0.1, 179)", c.fov_y_deg));
             }
+        }
+        if let Some(light) = self.shading.and_then(|s| s.light_dir) {
+            direction("shading light_dir", light)?;
         }
         if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return Err("background components must be in [0, 1]".into());
@@ -434,6 +477,21 @@ mod tests {
         assert!(Scene::from_json(r#"{"tf": "nope"}"#, base).is_err());
         assert!(Scene::from_json(r#"{"image": [0, 4]}"#, base).is_err());
         assert!(Scene::from_json(r#"{"range": [3, 1]}"#, base).is_err());
+        for bad in [
+            r#"{"range": [-1e308, 1e308]}"#,
+            r#"{"camera": {"eye": [0, -3, 0], "up": [0, 0, 0]}}"#,
+            r#"{"camera": {"eye": [0, -3, 0], "up": [0, 0, 1e-200]}}"#,
+            r#"{"camera": {"eye": [0, -3, 0], "up": [0, 1, 0]}}"#,
+            r#"{"shading": {"light_dir": [0, 0, 0]}}"#,
+        ] {
+            let e = Scene::from_json(bad, base).unwrap_err();
+            assert!(
+                ["range", "camera up", "light_dir"]
+                    .iter()
+                    .any(|f| e.contains(f)),
+                "{bad}: {e}"
+            );
+        }
         assert!(Scene::from_json(r#"{"budget": "12MB"}"#, base).is_err());
         assert!(Scene::from_json(r#"{"inter": "lots"}"#, base).is_err());
         assert!(Scene::from_json(r#"{"inter": "auto"}"#, base).is_ok());

@@ -240,6 +240,33 @@ pub fn subdivision(
     }
 }
 
+/// The most image-aligned planes a frame may cut: far more than any real scene needs (a 2048³
+/// volume at step 0.25 cuts about 14 000), so that an absurd spacing ratio or step is an error
+/// before any geometry is allocated.
+pub const MAX_PLANES: f64 = 65536.0;
+
+/// Checks that image-aligned slicing of a box of `extent` at `step_voxels` × the smallest
+/// spacing cuts at most `MAX_PLANES` planes (the box's diagonal over the plane distance).
+pub fn check_plane_count(
+    extent: [f64; 3],
+    spacing: [f64; 3],
+    step_voxels: f64,
+) -> Result<(), String> {
+    let smallest = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+    let largest = spacing.iter().copied().fold(0.0, f64::max);
+    let planes = DVec3::from(extent).length() / (step_voxels * smallest);
+    if planes.is_finite() && planes <= MAX_PLANES {
+        return Ok(());
+    }
+    Err(format!(
+        "spacing {} × {} × {} at step {step_voxels} cuts {planes:.3e} slices a frame, over the {MAX_PLANES} the renderer draws: the spacing ratio between axes ({:.3e}) or the smallness of the step is beyond what slicing can do",
+        spacing[0],
+        spacing[1],
+        spacing[2],
+        largest / smallest
+    ))
+}
+
 /// The stack (0 = x, 1 = y, 2 = z) whose axis is most parallel to `view_dir`. The `previous`
 /// stack is kept unless another axis is more parallel by more than `hysteresis` (relative), so
 /// that the choice does not flicker between two nearly equal axes.
@@ -351,6 +378,17 @@ mod tests {
             .polygon
             .iter()
             .all(|p| (p.z + 5.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn absurd_spacing_ratios_are_refused_before_slicing() {
+        assert!(check_plane_count([256.0; 3], [1.0; 3], 0.25).is_ok());
+        let e = check_plane_count([1e-18, 64.0, 64.0], [1e-20, 1.0, 1.0], 1.0).unwrap_err();
+        assert!(
+            e.contains("1.000e20") && e.contains("slices a frame"),
+            "{e}"
+        );
+        assert!(check_plane_count([64.0; 3], [1.0; 3], f64::MIN_POSITIVE).is_err());
     }
 
     #[test]

@@ -15,7 +15,7 @@ use volslice::render::SliceRenderer;
 use volslice::scene::{Mode, Scene, View};
 use volslice::transfer::TransferFunction;
 use volslice::vk::Gpu;
-use volslice::volume::{self, synthetic, RawLayout, ScalarType, Volume, VoxelData};
+use volslice::volume::{self, synthetic, LoadOptions, ScalarType, Volume, VoxelData};
 
 fn view_of(volume: &Volume, tf: TransferFunction, size: u32, direction: [f64; 3]) -> View {
     let scene = Scene {
@@ -250,7 +250,8 @@ fn budget_cases() -> Vec<Case> {
                 ("mri_macaque_inia19_t1.nrrd", "mri"),
             ] {
                 let volume =
-                    volume::load(dir.join(file).to_str().unwrap(), &RawLayout::default()).unwrap();
+                    volume::load(dir.join(file).to_str().unwrap(), &LoadOptions::default())
+                        .unwrap();
                 cases.push(Case {
                     label: file.into(),
                     volume,
@@ -464,7 +465,7 @@ fn noisy_air_is_empty_space() {
     if let Some(dir) = shared_data() {
         let ct = volume::load(
             dir.join("ct_head_invesalius.nrrd").to_str().unwrap(),
-            &RawLayout::default(),
+            &LoadOptions::default(),
         )
         .unwrap();
         let view = view_of(

@@ -158,6 +158,45 @@ fn bad_input_is_one_clear_line() {
             "--dims",
         ),
     ];
+    // Issue 14: degenerate numbers are refused by name instead of aborting or drawing black.
+    let out = dir.path().join("o.png").display().to_string();
+    let render = |flags: &[&str]| -> Vec<String> {
+        let mut args = vec![
+            "render",
+            "synthetic:sphere:16",
+            "--size",
+            "32x32",
+            "-o",
+            &out,
+        ];
+        args.extend_from_slice(flags);
+        args.iter().map(|a| a.to_string()).collect()
+    };
+    let mut cases = cases;
+    cases.extend([
+        (render(&["--spacing", "1e-11,1,1"]), "slices a frame"),
+        (
+            render(&["--spacing", "1e-300,1,1"]),
+            "between 1e-12 and 1e12",
+        ),
+        (render(&["--spacing", "nan,1,1"]), "spacing NaN on axis 0"),
+        (
+            render(&["--eye", "0,-50,0", "--up", "0,0,0"]),
+            "camera up [0.0, 0.0, 0.0] has length",
+        ),
+        (
+            render(&["--eye", "0,-50,0", "--up", "0,0,1e-200"]),
+            "camera up",
+        ),
+        (
+            render(&["--eye", "nan,0,0"]),
+            "camera eye [NaN, 0.0, 0.0] must be finite",
+        ),
+        (render(&["--light", "0,0,0"]), "shading light_dir"),
+        (render(&["--light", "nan,0,0"]), "shading light_dir"),
+        (render(&["--range", "-1e308,1e308"]), "range"),
+        (render(&["--dims", "4,4,4"]), "describe raw files"),
+    ]);
     for (args, expected) in cases {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let out = volslice(&args);
@@ -171,6 +210,26 @@ fn bad_input_is_one_clear_line() {
         );
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
+}
+
+/// The README's CT range, negative as CT values are, parses without `=`.
+#[test]
+fn negative_numbers_follow_their_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("ct.png");
+    let out = volslice(&[
+        "render",
+        "synthetic:sphere:16",
+        "--size",
+        "16x16",
+        "--range",
+        "-1024,3000",
+        "--eye",
+        "-40,-40,10",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
 }
 
 #[test]

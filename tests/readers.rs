@@ -7,7 +7,8 @@ use flate2::{write::GzEncoder, Compression};
 use sha2::{Digest, Sha256};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use volslice::volume::{self, RawLayout, ScalarType, VoxelData};
+use std::process::Command;
+use volslice::volume::{self, LoadOptions, ScalarType, VoxelData};
 
 fn gzip(bytes: &[u8]) -> Vec<u8> {
     let mut e = GzEncoder::new(Vec::new(), Compression::fast());
@@ -28,7 +29,7 @@ fn nrrd(header: &str, data: &[u8]) -> Vec<u8> {
 }
 
 fn load(path: &Path) -> Result<volume::Volume, volume::VolumeError> {
-    volume::load(path.to_str().unwrap(), &RawLayout::default())
+    volume::load(path.to_str().unwrap(), &LoadOptions::default())
 }
 
 #[test]
@@ -176,7 +177,8 @@ fn bad_nrrd_files_are_named_with_the_reason() {
             &gzip(&[0u8; 100]),
         ),
     );
-    assert_error(load(&huge), &huge, "truncated");
+    // 60000³ floats: refused by the host-memory limit before anything is read or allocated.
+    assert_error(load(&huge), &huge, "over the host-memory limit");
     assert_error(
         load(&d.join("absent.nrrd")),
         &d.join("absent.nrrd"),
@@ -237,7 +239,7 @@ fn line_skip_and_byte_skip_find_the_data() {
         &VoxelData::U8(data.clone())
     );
 
-    // Errors in the data name the data file, where the problem is.
+    // Errors in the data name the data file (and the header).
     let bad = |name: &str, fields: &str, data_file: &str, reason: &str| {
         let path = write(d, name, format!("{head}{fields}").as_bytes());
         assert_error(load(&path), &d.join(data_file), reason);
@@ -248,7 +250,7 @@ fn line_skip_and_byte_skip_find_the_data() {
         "many.nhdr",
         &format!("{raw}line skip: 9\n"),
         "skips.raw",
-        "fewer lines than 'line skip'",
+        "fewer lines than 'line skip: 9'",
     );
     bad(
         "far.nhdr",
@@ -357,16 +359,17 @@ fn nrrd_header_errors_name_the_field() {
 fn raw_files_need_a_layout_that_matches_their_length() {
     let dir = tempfile::tempdir().unwrap();
     let path = write(dir.path(), "v.raw", &[0u8, 1, 0, 2, 0, 3, 0, 4]);
-    let layout = RawLayout {
+    let layout = LoadOptions {
         dims: Some([2, 2, 1]),
         scalar_type: Some(ScalarType::U16),
         spacing: Some([1.0, 2.0, 3.0]),
         big_endian: true,
+        ..LoadOptions::default()
     };
     let v = volume::load(path.to_str().unwrap(), &layout).unwrap();
     assert_eq!(v.data(), &VoxelData::U16(vec![1, 2, 3, 4]));
     assert_eq!(v.spacing(), [1.0, 2.0, 3.0]);
-    let short = RawLayout {
+    let short = LoadOptions {
         dims: Some([2, 2, 2]),
         ..layout.clone()
     };
@@ -375,7 +378,7 @@ fn raw_files_need_a_layout_that_matches_their_length() {
         &path,
         "truncated",
     );
-    let long = RawLayout {
+    let long = LoadOptions {
         dims: Some([1, 1, 1]),
         ..layout.clone()
     };
@@ -385,7 +388,7 @@ fn raw_files_need_a_layout_that_matches_their_length() {
         "larger than stated",
     );
     assert_error(
-        volume::load(path.to_str().unwrap(), &RawLayout::default()),
+        volume::load(path.to_str().unwrap(), &LoadOptions::default()),
         &path,
         "--dims",
     );
@@ -444,4 +447,144 @@ fn shared_scans_match_their_manifest() {
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Issue 14's bad input: nothing hangs, nothing reads past what the header declares, nothing
+/// allocates more than the host-memory limit allows, and every refusal names the file and why.
+#[test]
+fn hostile_files_are_refused_by_name_without_hanging_or_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n";
+    // A FIFO as the data file: refused before it is opened (opening would block).
+    let fifo = d.join("data.fifo");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let header = write(
+        d,
+        "fifo.nhdr",
+        format!("{head}data file: data.fifo\n").as_bytes(),
+    );
+    assert_error(load(&header), &fifo, "is a FIFO, not a regular file");
+    let raw = LoadOptions {
+        dims: Some([4, 4, 4]),
+        scalar_type: Some(ScalarType::U8),
+        ..LoadOptions::default()
+    };
+    assert_error(
+        volume::load(fifo.to_str().unwrap(), &raw),
+        &fifo,
+        "is a FIFO",
+    );
+    // /dev/zero, named or through a link: never read.
+    for (name, target) in [
+        ("zero.nhdr", "/dev/zero".to_string()),
+        ("link.nhdr", "zero-link".into()),
+    ] {
+        if name == "link.nhdr" {
+            std::os::unix::fs::symlink("/dev/zero", d.join("zero-link")).unwrap();
+        }
+        let header = write(d, name, format!("{head}data file: {target}\n").as_bytes());
+        assert_error(load(&header), &header, "is a character device");
+    }
+    // A directory.
+    std::fs::create_dir(d.join("folder.nrrd")).unwrap();
+    assert_error(
+        load(&d.join("folder.nrrd")),
+        &d.join("folder.nrrd"),
+        "is a directory",
+    );
+
+    // A gzip bomb: 1 GiB of zeros declared and compressed into a megabyte; under a 256 MiB
+    // limit it is refused from the header alone.
+    let bomb_head = "type: uint8\ndimension: 3\nsizes: 1024 1024 1024\nencoding: gzip\n";
+    let bomb = write(d, "bomb.nrrd", &nrrd(bomb_head, &gzip(&vec![0u8; 1 << 20])));
+    let limited = LoadOptions {
+        host: volume::HostLimits {
+            max_bytes: 256 << 20,
+        },
+        ..LoadOptions::default()
+    };
+    assert_error(
+        volume::load(bomb.to_str().unwrap(), &limited),
+        &bomb,
+        "over the host-memory limit 256.00 MiB",
+    );
+    // Within the limit, the stream ends early: truncated, and read only as far as declared.
+    assert_error(load(&bomb), &bomb, "truncated");
+
+    // Latin-1 bytes in a comment are read; a giant line is quoted only in part.
+    let latin = [
+        b"NRRD0004\n# caf\xe9 \xff\n".to_vec(),
+        b"type: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n\x07".to_vec(),
+    ]
+    .concat();
+    let latin = write(d, "latin.nrrd", &latin);
+    assert_eq!(load(&latin).unwrap().data(), &VoxelData::U8(vec![7]));
+    let giant = [
+        b"NRRD0004\n".to_vec(),
+        vec![b'x'; 500_000],
+        b"\n\n".to_vec(),
+    ]
+    .concat();
+    let giant = write(d, "giant.nrrd", &giant);
+    let text = load(&giant).unwrap_err().to_string();
+    assert!(
+        text.len() < 600 && text.contains("more characters"),
+        "{} bytes",
+        text.len()
+    );
+    let endless = write(
+        d,
+        "endless.nrrd",
+        &[b"NRRD0004\n".to_vec(), vec![b'y'; 3 << 20]].concat(),
+    );
+    assert_error(load(&endless), &endless, "no blank line ends the header");
+}
+
+/// Spacing that cannot be rendered is refused with the field and the reason, not repaired.
+#[test]
+fn bad_spacings_and_space_directions_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cases = [
+        ("nan", "spacings: nan 1 1", "not finite"),
+        ("inf", "spacings: 1 inf 1", "not finite"),
+        ("negative", "spacings: 1 -2 1", "must be positive"),
+        ("tiny", "spacings: 1e-300 1 1", "between 1e-12 and 1e12"),
+        (
+            "huge",
+            "spacings: 1e300 1e300 1e300",
+            "between 1e-12 and 1e12",
+        ),
+        (
+            "collinear",
+            "space directions: (1,0,0) (2,0,0) (0,0,1)",
+            "span no volume",
+        ),
+        (
+            "four",
+            "space directions: (1,0,0,0) (0,1,0,0) (0,0,1,0)",
+            "4 components",
+        ),
+        (
+            "nan-vector",
+            "space directions: (nan,0,0) (0,1,0) (0,0,1)",
+            "finite, non-zero",
+        ),
+    ];
+    for (name, field, reason) in cases {
+        let path = write(
+            d,
+            &format!("{name}.nrrd"),
+            &nrrd(
+                &format!("type: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n{field}\n"),
+                &[0u8],
+            ),
+        );
+        assert_error(load(&path), &path, reason);
+    }
 }

@@ -12,7 +12,7 @@ use volslice::render::SliceRenderer;
 use volslice::scene::{parse_tf, Mode, Scene};
 use volslice::slicing::Intermediate;
 use volslice::units::format_bytes;
-use volslice::volume::{self, RawLayout, Volume};
+use volslice::volume::{self, LoadOptions, Volume};
 use volslice::Error;
 
 #[derive(Args)]
@@ -66,7 +66,7 @@ pub struct Figure4Args {
 }
 
 pub fn run_figure4(args: Figure4Args) -> Result<(), Error> {
-    let volume = volume::load(&args.volume, &RawLayout::default())?;
+    let volume = volume::load(&args.volume, &LoadOptions::default())?;
     let scene = Scene {
         tf: parse_tf("band").map_err(Error::Scene)?,
         image: [args.size, args.size],
@@ -112,7 +112,7 @@ pub fn run_figure4(args: Figure4Args) -> Result<(), Error> {
 }
 
 pub fn run_figure11(args: Figure11Args) -> Result<(), Error> {
-    let volume = volume::load(&args.volume, &RawLayout::default())?;
+    let volume = volume::load(&args.volume, &LoadOptions::default())?;
     let gpu = args.device.open(None)?;
     let mut panels = Vec::new();
     let mut last = None;

@@ -18,7 +18,7 @@ use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
-use volslice::volume::{self, RawLayout, ScalarType, Volume};
+use volslice::volume::{self, HostLimits, LoadOptions, ScalarType, Volume};
 use volslice::Error;
 
 /// The demo's embedded volume and transfer function.
@@ -97,22 +97,37 @@ pub struct VolumeArgs {
     #[arg(long = "type", value_parser = scalar_type)]
     pub scalar_type: Option<ScalarType>,
     /// Voxel spacing SX,SY,SZ (overrides the file's and the scene's).
-    #[arg(long, value_parser = triple::<f64>)]
+    #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
     pub spacing: Option<[f64; 3]>,
     /// Raw files: the data is big-endian.
     #[arg(long)]
     pub big_endian: bool,
+    /// The most host memory a volume may take while it is read and decoded, e.g. 8GiB
+    /// (default: 75 % of this machine's memory). A file declaring more is refused before
+    /// anything is allocated.
+    #[arg(long, value_parser = parse_bytes)]
+    pub max_host_memory: Option<u64>,
 }
 
 impl VolumeArgs {
     /// Loads `spec` (the positional volume or the scene's), with the flag's spacing or else the
     /// scene's `spacing` applied.
     pub fn load(&self, spec: &str, scene_spacing: Option<[f64; 3]>) -> Result<Volume, Error> {
-        let layout = RawLayout {
+        if !volume::is_raw(spec)
+            && (self.dims.is_some() || self.scalar_type.is_some() || self.big_endian)
+        {
+            return Err(Error::Scene(format!(
+                "--dims, --type and --big-endian describe raw files; {spec} states its own layout"
+            )));
+        }
+        let layout = LoadOptions {
             dims: self.dims,
             scalar_type: self.scalar_type,
             spacing: self.spacing,
             big_endian: self.big_endian,
+            host: self
+                .max_host_memory
+                .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
         };
         let mut volume = volume::load(spec, &layout)?;
         if let Some(s) = self.spacing.or(scene_spacing) {

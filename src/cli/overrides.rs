@@ -21,28 +21,28 @@ pub struct SceneOverrides {
     #[arg(long)]
     pub tf: Option<String>,
     /// Value range LO,HI that maps to 0..1 (default: the data's min..max).
-    #[arg(long, value_parser = pair)]
+    #[arg(long, value_parser = pair, allow_hyphen_values = true)]
     pub range: Option<[f64; 2]>,
     /// Camera eye X,Y,Z (default: an orbit view framing the volume).
-    #[arg(long, value_parser = triple::<f64>)]
+    #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
     pub eye: Option<[f64; 3]>,
     /// Camera target X,Y,Z (default 0,0,0).
-    #[arg(long, value_parser = triple::<f64>)]
+    #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
     pub target: Option<[f64; 3]>,
     /// Camera up X,Y,Z (default 0,0,1).
-    #[arg(long, value_parser = triple::<f64>)]
+    #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
     pub up: Option<[f64; 3]>,
     /// Vertical field of view in degrees (default 30).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub fov: Option<f64>,
     /// Image (or window) size WxH (default 512x512).
     #[arg(long, value_parser = image_size)]
     pub size: Option<[u32; 2]>,
     /// Background R,G,B in 0..1 (default black).
-    #[arg(long, value_parser = triple::<f64>)]
+    #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
     pub background: Option<[f64; 3]>,
     /// Distance between slices in units of the smallest voxel spacing (default 1).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub step: Option<f64>,
     /// Slicing mode: image (image-aligned planes through a 3D image) or object (three stacks of
     /// 2D slices, the one most facing the viewer drawn).
@@ -56,7 +56,7 @@ pub struct SceneOverrides {
     #[arg(long, value_enum)]
     pub shading: Option<OnOff>,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
-    #[arg(long, value_parser = triple::<f64>)]
+    #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
     pub light: Option<[f64; 3]>,
 }
 

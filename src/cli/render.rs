@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use volslice::config::{Compositing, Drawing, RenderConfig, Units};
 use volslice::render::{FrameStats, SliceRenderer};
 use volslice::scene::{parse_tf, Scene, View};
-use volslice::volume::{self, RawLayout, Volume};
+use volslice::volume::{self, LoadOptions, Volume};
 use volslice::Error;
 
 #[derive(Args)]
@@ -110,7 +110,7 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         step_voxels: 0.5,
         ..Scene::default()
     };
-    let volume = volume::load(DEMO_VOLUME, &RawLayout::default())?;
+    let volume = volume::load(DEMO_VOLUME, &LoadOptions::default())?;
     let config = RenderConfig {
         units: args.units.units()?,
         ..RenderConfig::default()

@@ -15,6 +15,7 @@ use crate::classify::{Analysis, Classification};
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};
+use crate::slicing;
 use crate::transfer::LUT_ENTRIES;
 use crate::vk::{
     Format, Frame, Gpu, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, SlicePipeline, SliceShader,
@@ -87,6 +88,11 @@ impl SliceRenderer {
         mut adopted: Option<Adopted>,
     ) -> Result<SliceRenderer, Error> {
         config.validate(view.shading.enabled)?;
+        slicing::check_plane_count(volume.extent(), volume.spacing(), view.step_voxels)
+            .map_err(Error::Scene)?;
+        let (lo, hi) = view.range;
+        crate::scene::check_range(lo, hi)
+            .map_err(|e| Error::Scene(format!("value range {e}: give --range")))?;
         // Dedicated allocations are capped by the device (4096 on many GPUs): a plan that needs
         // more block images moves to the next block size, before anything is allocated.
         let mut config = config;

@@ -50,6 +50,9 @@ impl SliceRenderer {
                 size[0], size[1], cam.width, cam.height
             )));
         }
+        let voxels = self.layout.voxels;
+        slicing::check_plane_count(voxels.extent, voxels.spacing, view.step_voxels)
+            .map_err(Error::Scene)?;
         let setup = self.frame_setup(view);
         self.write_lighting(view);
         let order = self.visibility_order(cam.eye);

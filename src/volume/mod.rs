@@ -5,9 +5,12 @@
 //! Types the device cannot filter are widened or converted here, once, at load time:
 //! i8 → i16, and u32 / i32 / f64 → f32.
 
+pub mod input;
 pub mod nrrd;
 pub mod raw;
 pub mod synthetic;
+
+pub use input::HostLimits;
 
 use std::fmt;
 
@@ -31,6 +34,15 @@ impl ScalarType {
             ScalarType::U16 | ScalarType::I16 => 2,
             ScalarType::U32 | ScalarType::I32 | ScalarType::F32 => 4,
             ScalarType::F64 => 8,
+        }
+    }
+
+    /// Bytes a voxel takes once decoded (after the widening described above).
+    pub fn decoded_size(self) -> usize {
+        match self {
+            ScalarType::U8 => 1,
+            ScalarType::I8 | ScalarType::U16 | ScalarType::I16 => 2,
+            ScalarType::U32 | ScalarType::I32 | ScalarType::F32 | ScalarType::F64 => 4,
         }
     }
 
@@ -183,12 +195,7 @@ impl Volume {
                 ),
             ));
         }
-        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(VolumeError::new(
-                label,
-                format!("spacing {spacing:?} must be positive and finite"),
-            ));
-        }
+        check_spacing(spacing).map_err(|e| VolumeError::new(&label, e))?;
         let Some(range) = data.min_max() else {
             return Err(VolumeError::new(label, "no finite voxel value"));
         };
@@ -219,12 +226,7 @@ impl Volume {
         self.spacing
     }
     pub fn set_spacing(&mut self, spacing: [f64; 3]) -> Result<(), VolumeError> {
-        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(VolumeError::new(
-                &self.label,
-                format!("spacing {spacing:?} must be positive and finite"),
-            ));
-        }
+        check_spacing(spacing).map_err(|e| VolumeError::new(&self.label, e))?;
         self.spacing = spacing;
         Ok(())
     }
@@ -291,6 +293,25 @@ impl Volume {
     }
 }
 
+/// The spacings a volume may have: finite, and between `MIN_SPACING` and `MAX_SPACING`, so that
+/// the box and the squares of its distances stay well inside the device's f32 range.
+pub const MIN_SPACING: f64 = 1e-12;
+pub const MAX_SPACING: f64 = 1e12;
+
+fn check_spacing(spacing: [f64; 3]) -> Result<(), String> {
+    match spacing
+        .iter()
+        .enumerate()
+        .find(|(_, s)| !(**s >= MIN_SPACING && **s <= MAX_SPACING))
+    {
+        None => Ok(()),
+        Some((axis, s)) => Err(format!(
+            "spacing {s} on axis {axis} (of {} × {} × {}): each spacing must be finite and between {MIN_SPACING:e} and {MAX_SPACING:e}",
+            spacing[0], spacing[1], spacing[2]
+        )),
+    }
+}
+
 /// dims[0]·dims[1]·dims[2], refusing zero, oversize or overflowing dims.
 pub fn voxel_count(source_name: &str, dims: [usize; 3]) -> Result<usize, VolumeError> {
     if dims.iter().any(|&d| d == 0 || d > MAX_SIDE) {
@@ -334,24 +355,35 @@ pub fn decode_voxels(bytes: &[u8], ty: ScalarType, big_endian: bool) -> VoxelDat
     }
 }
 
-/// Where a volume comes from, as the CLI and scene files name it.
+/// How to read a volume: the layout of a raw file as the user states it (`--dims`, `--type`,
+/// `--spacing`, `--big-endian`), and the host-memory limit every reader keeps to.
 #[derive(Clone, Debug, Default)]
-pub struct RawLayout {
+pub struct LoadOptions {
     pub dims: Option<[usize; 3]>,
     pub scalar_type: Option<ScalarType>,
     pub spacing: Option<[f64; 3]>,
     pub big_endian: bool,
+    pub host: HostLimits,
+}
+
+/// Whether `spec` is read as a raw file (neither synthetic nor NRRD), which needs its layout.
+pub fn is_raw(spec: &str) -> bool {
+    let nrrd = std::path::Path::new(spec)
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"));
+    !spec.starts_with("synthetic:") && !nrrd
 }
 
 /// Loads `synthetic:NAME:N`, a `.nrrd` / `.nhdr` file, or a raw file described by `raw`.
-pub fn load(spec: &str, raw: &RawLayout) -> Result<Volume, VolumeError> {
+pub fn load(spec: &str, raw: &LoadOptions) -> Result<Volume, VolumeError> {
     if let Some(rest) = spec.strip_prefix("synthetic:") {
         return synthetic::from_spec(rest);
     }
     let path = std::path::Path::new(spec);
     match path.extension().and_then(|e| e.to_str()) {
         Some(ext) if ext.eq_ignore_ascii_case("nrrd") || ext.eq_ignore_ascii_case("nhdr") => {
-            nrrd::read(path)
+            nrrd::read(path, &raw.host)
         }
         _ => raw::read(path, raw),
     }

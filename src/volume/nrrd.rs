@@ -7,8 +7,9 @@
 //! data before the voxels are decoded, and a gzip stream is never read past the size its header
 //! promises, so a corrupt header cannot trigger a giant allocation.
 
+use super::input::{open_regular, quote, HostLimits};
 use super::{decode_voxels, voxel_count, ScalarType, Volume, VolumeError};
-use std::io::Read;
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug)]
@@ -23,83 +24,39 @@ struct Header {
     byte_skip: i64,
 }
 
+/// The most bytes a header may take before the blank line that ends it.
+const MAX_HEADER: u64 = 1 << 20;
+
 /// Reads an NRRD file; a `.nhdr` (or any header with `data file:`) reads its detached data.
-pub fn read(path: &Path) -> Result<Volume, VolumeError> {
+/// Only regular files are read, the declared size must fit `host`, and no more bytes are read
+/// or decoded than the header declares.
+pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
     let err = |reason: String| VolumeError::new(&name, reason);
-    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-    let (header_text, data_offset) = split_header(&bytes)
-        .ok_or_else(|| err("not an NRRD file: it does not start with the magic NRRD000N".into()))?;
-    let header = parse_header(header_text, path).map_err(err)?;
+    let (file, length) = open_regular(path).map_err(err)?;
+    let mut reader = BufReader::new(file);
+    let (header_text, header_bytes) = read_header(&mut reader).map_err(err)?;
+    let header = parse_header(&header_text, path).map_err(|e| err(quote(&e)))?;
 
     let count = voxel_count(&name, header.dims)?;
-    let expected = count
-        .checked_mul(header.scalar_type.size())
-        .ok_or_else(|| err("size overflows".into()))?;
     if header.scalar_type.size() > 1 && header.big_endian.is_none() {
         return Err(err(format!(
             "'endian:' is required for type {}",
             header.scalar_type
         )));
     }
+    host.check(count, header.scalar_type).map_err(err)?;
+    let expected = count * header.scalar_type.size();
 
-    let (payload, payload_name): (std::borrow::Cow<[u8]>, String) = match &header.data_file {
-        None => (bytes[data_offset..].into(), name.clone()),
+    let voxels = match &header.data_file {
+        None => read_payload(reader, length, header_bytes, &header, expected).map_err(err)?,
         Some(file) => {
-            let detached = file.display().to_string();
-            let data = std::fs::read(file)
-                .map_err(|e| err(format!("detached data file {detached} cannot be read: {e}")))?;
-            (data.into(), detached)
+            // Errors about the data name both files.
+            let data_name = format!("{name} (data file {})", file.display());
+            let data_err = |reason: String| VolumeError::new(&data_name, reason);
+            let (data, length) = open_regular(file).map_err(data_err)?;
+            read_payload(BufReader::new(data), length, 0, &header, expected).map_err(data_err)?
         }
-    };
-    let payload = skip_lines(&payload, header.line_skip)
-        .ok_or_else(|| VolumeError::new(&payload_name, "fewer lines than 'line skip'"))?;
-
-    let voxels = if header.gzip {
-        // As teem reads it: with gzip, 'byte skip' counts bytes of the decompressed stream.
-        let skipped = usize::try_from(header.byte_skip).map_err(|_| {
-            VolumeError::new(
-                &payload_name,
-                format!(
-                    "'byte skip: {}' with gzip: only raw data may count from its end",
-                    header.byte_skip
-                ),
-            )
-        })?;
-        let wanted = expected
-            .checked_add(skipped)
-            .ok_or_else(|| VolumeError::new(&payload_name, "'byte skip' overflows"))?;
-        let mut decoded = Vec::new();
-        flate2::read::MultiGzDecoder::new(&payload[..])
-            .take(wanted as u64 + 1)
-            .read_to_end(&mut decoded)
-            .map_err(|e| VolumeError::new(&payload_name, format!("corrupt gzip data: {e}")))?;
-        if decoded.len() < skipped {
-            return Err(VolumeError::new(
-                &payload_name,
-                format!(
-                    "the gzip stream decodes to {} bytes, fewer than 'byte skip: {skipped}'",
-                    decoded.len()
-                ),
-            ));
-        }
-        decoded.drain(..skipped);
-        check_length(
-            &payload_name,
-            decoded.len(),
-            expected,
-            "gzip stream decodes to",
-        )?;
-        decoded
-    } else {
-        let start = if header.byte_skip < 0 {
-            payload.len().saturating_sub(expected)
-        } else {
-            usize::try_from(header.byte_skip).unwrap_or(usize::MAX)
-        };
-        let data = payload.get(start..).unwrap_or(&[]);
-        check_length(&payload_name, data.len(), expected, "raw data holds")?;
-        data.to_vec()
     };
     let data = decode_voxels(
         &voxels,
@@ -109,51 +66,130 @@ pub fn read(path: &Path) -> Result<Volume, VolumeError> {
     Volume::new(name, header.dims, header.spacing, data, header.scalar_type)
 }
 
-fn check_length(source: &str, got: usize, expected: usize, what: &str) -> Result<(), VolumeError> {
-    use std::cmp::Ordering;
-    match got.cmp(&expected) {
-        Ordering::Equal => Ok(()),
-        Ordering::Less => Err(VolumeError::new(
-            source,
-            format!("truncated: {what} {got} bytes, the header's sizes and type need {expected}"),
-        )),
-        Ordering::Greater => Err(VolumeError::new(
-            source,
-            format!("{what} more than the {expected} bytes the header's sizes and type need"),
-        )),
-    }
-}
-
-/// Splits at the first blank line; the header is the text before it. A detached header may end
-/// at the end of the file.
-fn split_header(bytes: &[u8]) -> Option<(&str, usize)> {
-    if !bytes.starts_with(b"NRRD000") {
-        return None;
-    }
-    let mut line_start = 0;
-    let mut end = None;
-    for (i, &b) in bytes.iter().enumerate() {
-        if b == b'\n' {
-            let line = &bytes[line_start..i];
-            if line.is_empty() || line == b"\r" {
-                end = Some((line_start, i + 1));
-                break;
-            }
-            line_start = i + 1;
+/// Reads the header up to its blank line (or the end of a detached header), as Latin-1 so that
+/// any byte is a character; returns it and how many bytes it took.
+fn read_header(reader: &mut impl BufRead) -> Result<(String, u64), String> {
+    let mut text = String::new();
+    let mut consumed = 0u64;
+    let mut line = Vec::new();
+    loop {
+        line.clear();
+        let n = reader
+            .by_ref()
+            .take(MAX_HEADER - consumed)
+            .read_until(b'\n', &mut line)
+            .map_err(|e| e.to_string())? as u64;
+        consumed += n;
+        if consumed == n && !line.starts_with(b"NRRD000") {
+            return Err("not an NRRD file: it does not start with the magic NRRD000N".into());
+        }
+        let ended = line.last() == Some(&b'\n');
+        if !ended && consumed >= MAX_HEADER {
+            return Err(format!(
+                "no blank line ends the header within its first {}",
+                crate::units::format_bytes(MAX_HEADER)
+            ));
+        }
+        let content = line.strip_suffix(b"\n").unwrap_or(&line);
+        let content = content.strip_suffix(b"\r").unwrap_or(content);
+        if content.is_empty() && consumed > n {
+            return Ok((text, consumed));
+        }
+        text.extend(content.iter().map(|&b| b as char));
+        text.push('\n');
+        if !ended {
+            return Ok((text, consumed));
         }
     }
-    let (header_end, data_start) = end.unwrap_or((bytes.len(), bytes.len()));
-    let text = std::str::from_utf8(&bytes[..header_end]).ok()?;
-    Some((text, data_start))
 }
 
-fn skip_lines(data: &[u8], lines: usize) -> Option<&[u8]> {
-    let mut rest = data;
-    for _ in 0..lines {
-        let newline = rest.iter().position(|&b| b == b'\n')?;
-        rest = &rest[newline + 1..];
+/// The voxel bytes of `source` (a file of `length` bytes, `consumed` of them read already):
+/// `line skip` lines, then `byte skip` bytes (of the decompressed stream with gzip), then
+/// exactly `expected` bytes.
+fn read_payload(
+    mut source: impl BufRead,
+    length: u64,
+    mut consumed: u64,
+    header: &Header,
+    expected: usize,
+) -> Result<Vec<u8>, String> {
+    for _ in 0..header.line_skip {
+        consumed += skip_line(&mut source)?
+            .ok_or_else(|| format!("fewer lines than 'line skip: {}'", header.line_skip))?;
     }
-    Some(rest)
+    let available = length.saturating_sub(consumed);
+    if header.gzip {
+        // As teem reads it: with gzip, 'byte skip' counts bytes of the decompressed stream.
+        let skip = u64::try_from(header.byte_skip).map_err(|_| {
+            format!(
+                "'byte skip: {}' with gzip: only raw data may count from its end",
+                header.byte_skip
+            )
+        })?;
+        let mut stream = flate2::bufread::MultiGzDecoder::new(source);
+        let skipped = std::io::copy(&mut stream.by_ref().take(skip), &mut std::io::sink())
+            .map_err(|e| format!("corrupt gzip data: {e}"))?;
+        if skipped < skip {
+            return Err(format!(
+                "the gzip stream decodes to {skipped} bytes, fewer than 'byte skip: {skip}'"
+            ));
+        }
+        let mut decoded = Vec::with_capacity(expected);
+        stream
+            .take(expected as u64 + 1)
+            .read_to_end(&mut decoded)
+            .map_err(|e| format!("corrupt gzip data: {e}"))?;
+        check_length(decoded.len() as u64, expected, "the gzip stream decodes to")?;
+        return Ok(decoded);
+    }
+    let skip = match header.byte_skip {
+        -1 => available.saturating_sub(expected as u64),
+        s if s < 0 => {
+            return Err(format!(
+                "'byte skip: {s}': the only negative value is -1 (the data ends the file)"
+            ))
+        }
+        s => s as u64,
+    };
+    check_length(available.saturating_sub(skip), expected, "raw data holds")?;
+    std::io::copy(&mut source.by_ref().take(skip), &mut std::io::sink())
+        .map_err(|e| e.to_string())?;
+    let mut data = vec![0u8; expected];
+    source
+        .read_exact(&mut data)
+        .map_err(|e| format!("the file changed while it was read: {e}"))?;
+    Ok(data)
+}
+
+/// Skips one line without holding it; the bytes skipped, or `None` at the end of the input.
+fn skip_line(source: &mut impl BufRead) -> Result<Option<u64>, String> {
+    let mut skipped = 0u64;
+    loop {
+        let buffer = source.fill_buf().map_err(|e| e.to_string())?;
+        if buffer.is_empty() {
+            return Ok(None);
+        }
+        if let Some(i) = buffer.iter().position(|&b| b == b'\n') {
+            source.consume(i + 1);
+            return Ok(Some(skipped + i as u64 + 1));
+        }
+        let n = buffer.len();
+        source.consume(n);
+        skipped += n as u64;
+    }
+}
+
+fn check_length(got: u64, expected: usize, what: &str) -> Result<(), String> {
+    use std::cmp::Ordering;
+    match got.cmp(&(expected as u64)) {
+        Ordering::Equal => Ok(()),
+        Ordering::Less => Err(format!(
+            "truncated: {what} {got} bytes, the header's sizes and type need {expected}"
+        )),
+        Ordering::Greater => Err(format!(
+            "{what} more than the {expected} bytes the header's sizes and type need"
+        )),
+    }
 }
 
 fn parse_type(value: &str) -> Result<ScalarType, String> {
@@ -188,9 +224,11 @@ fn parse_numbers<T: std::str::FromStr>(field: &str, value: &str) -> Result<Vec<T
         .collect()
 }
 
-/// `(a,b,c) (d,e,f) (g,h,i)` → the length of each vector; `none` marks a non-spatial axis.
+/// `(a,b,c) (d,e,f) (g,h,i)` → the length of each vector, which is the axis's spacing. Each
+/// vector needs three finite components and a length, and the three must span space; oblique
+/// ones are read for their lengths only.
 fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
-    let mut lengths = Vec::new();
+    let mut vectors = Vec::new();
     for vector in value.split(')') {
         let vector = vector.trim();
         if vector.is_empty() {
@@ -207,17 +245,43 @@ fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
             .map(|c| c.trim().parse::<f64>())
             .collect::<Result<_, _>>()
             .map_err(|_| format!("'space directions: {value}' is malformed"))?;
-        let length = comps.iter().map(|c| c * c).sum::<f64>().sqrt();
-        let off_axis = comps.iter().filter(|c| c.abs() > 1e-6 * length).count() > 1;
+        let [x, y, z] = <[f64; 3]>::try_from(comps.as_slice()).map_err(|_| {
+            format!(
+                "'space directions' vector ({inner}) has {} components, 3 expected",
+                comps.len()
+            )
+        })?;
+        let v = glam::DVec3::new(x, y, z);
+        if !v.is_finite() || v.length() == 0.0 || !v.length().is_finite() {
+            return Err(format!(
+                "'space directions' vector ({inner}) needs a finite, non-zero length"
+            ));
+        }
+        let off_axis = [x, y, z]
+            .iter()
+            .filter(|c| c.abs() > 1e-6 * v.length())
+            .count()
+            > 1;
         if off_axis {
             log::warn!(
                 "space directions {vector}) are oblique: only their lengths are used as spacing"
             );
         }
-        lengths.push(length);
+        vectors.push(v);
     }
-    <[f64; 3]>::try_from(lengths)
-        .map_err(|l| format!("'space directions' has {} vectors, 3 expected", l.len()))
+    let [a, b, c] = <[glam::DVec3; 3]>::try_from(vectors.as_slice()).map_err(|_| {
+        format!(
+            "'space directions' has {} vectors, 3 expected",
+            vectors.len()
+        )
+    })?;
+    let volume = a.cross(b).dot(c).abs() / (a.length() * b.length() * c.length());
+    if volume < 1e-6 {
+        return Err(format!(
+            "'space directions: {value}': the three vectors are coplanar or collinear, so they span no volume"
+        ));
+    }
+    Ok([a.length(), b.length(), c.length()])
 }
 
 fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
@@ -232,7 +296,7 @@ fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
         };
         fields.set(field.trim(), value.trim(), path)?;
     }
-    fields.finish(path)
+    fields.finish()
 }
 
 /// The header's fields as they are read; unknown fields are ignored.
@@ -297,7 +361,7 @@ impl Fields {
     }
 
     /// The header, once every field it needs is there.
-    fn finish(self, path: &Path) -> Result<Header, String> {
+    fn finish(self) -> Result<Header, String> {
         let scalar_type = self.scalar_type.ok_or("the header has no 'type:'")?;
         let dimension = self.dimension.ok_or("the header has no 'dimension:'")?;
         if dimension != 3 {
@@ -315,10 +379,15 @@ impl Fields {
                 let s: [f64; 3] = s
                     .try_into()
                     .map_err(|s: Vec<f64>| format!("{} spacings for 3 axes", s.len()))?;
-                if s.iter().any(|v| !v.is_finite()) {
-                    log::warn!("NaN spacing in {}: using 1", path.display());
+                if let Some((axis, v)) = s.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                    return Err(format!("spacing {v} on axis {axis} is not finite"));
                 }
-                s.map(|v| if v.is_finite() { v.abs() } else { 1.0 })
+                if let Some((axis, v)) = s.iter().enumerate().find(|(_, v)| **v <= 0.0) {
+                    return Err(format!(
+                        "spacing {v} on axis {axis}: spacings must be positive (a flipped axis is written with 'space directions')"
+                    ));
+                }
+                s
             }
         };
         Ok(Header {
@@ -346,11 +415,18 @@ mod tests {
     }
 
     #[test]
-    fn header_splits_at_blank_line() {
-        let file = b"NRRD0004\ntype: uint8\n\n\x01\x02";
-        let (text, offset) = split_header(file).unwrap();
-        assert_eq!(text, "NRRD0004\ntype: uint8\n");
-        assert_eq!(&file[offset..], b"\x01\x02");
-        assert!(split_header(b"P6\n").is_none());
+    fn header_ends_at_its_blank_line_and_reads_any_byte() {
+        let file = b"NRRD0004\n# caf\xe9\ntype: uint8\n\n\x01\x02";
+        let mut reader = &file[..];
+        let (text, consumed) = read_header(&mut reader).unwrap();
+        assert_eq!(text, "NRRD0004\n# caf\u{e9}\ntype: uint8\n");
+        assert_eq!(&file[consumed as usize..], b"\x01\x02");
+        assert!(read_header(&mut &b"P6\n"[..])
+            .unwrap_err()
+            .contains("magic"));
+        let endless = [b"NRRD0004\n".to_vec(), vec![b'a'; 2 << 20]].concat();
+        assert!(read_header(&mut &endless[..])
+            .unwrap_err()
+            .contains("no blank line"));
     }
 }

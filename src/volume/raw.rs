@@ -1,11 +1,13 @@
 //! Raw volume files: headerless voxels whose layout the user states (`--dims`, `--type`). Pure CPU.
 
-use super::{decode_voxels, voxel_count, RawLayout, Volume, VolumeError};
+use super::input::open_regular;
+use super::{decode_voxels, voxel_count, LoadOptions, Volume, VolumeError};
+use std::io::Read;
 use std::path::Path;
 
 /// Reads a raw file. Its length must be exactly dims × type size: a shorter file is truncated, a
 /// longer one means the stated layout is wrong, and either is an error before anything is decoded.
-pub fn read(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeError> {
+pub fn read(path: &Path, layout: &LoadOptions) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
     let (Some(dims), Some(ty)) = (layout.dims, layout.scalar_type) else {
         return Err(VolumeError::new(
@@ -17,9 +19,13 @@ pub fn read(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeError> {
     let expected = count
         .checked_mul(ty.size())
         .ok_or_else(|| VolumeError::new(&name, "size overflows"))?;
-    let meta = std::fs::metadata(path).map_err(|e| VolumeError::new(&name, e.to_string()))?;
-    if meta.len() != expected as u64 {
-        let what = if meta.len() < expected as u64 {
+    layout
+        .host
+        .check(count, ty)
+        .map_err(|e| VolumeError::new(&name, e))?;
+    let (mut file, length) = open_regular(path).map_err(|e| VolumeError::new(&name, e))?;
+    if length != expected as u64 {
+        let what = if length < expected as u64 {
             "truncated"
         } else {
             "larger than stated"
@@ -27,18 +33,14 @@ pub fn read(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeError> {
         return Err(VolumeError::new(
             name,
             format!(
-                "{what}: {} bytes, but {}×{}×{} {ty} needs {expected}",
-                meta.len(),
-                dims[0],
-                dims[1],
-                dims[2]
+                "{what}: {length} bytes, but {}×{}×{} {ty} needs {expected}",
+                dims[0], dims[1], dims[2]
             ),
         ));
     }
-    let bytes = std::fs::read(path).map_err(|e| VolumeError::new(&name, e.to_string()))?;
-    if bytes.len() != expected {
-        return Err(VolumeError::new(name, "file changed while it was read"));
-    }
+    let mut bytes = vec![0u8; expected];
+    file.read_exact(&mut bytes)
+        .map_err(|e| VolumeError::new(&name, format!("the file changed while it was read: {e}")))?;
     let data = decode_voxels(&bytes, ty, layout.big_endian);
     Volume::new(name, dims, layout.spacing.unwrap_or([1.0; 3]), data, ty)
 }
