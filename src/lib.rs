@@ -12,6 +12,7 @@ pub mod config;
 pub mod error;
 pub mod gradient;
 pub mod metrics;
+pub mod output;
 pub mod plot;
 pub mod reference;
 pub mod render;

@@ -228,8 +228,5 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
         })?;
     }
     let image = image::RgbImage::from_raw(width, height, pixels).expect("a full buffer");
-    image.save(path).map_err(|e| Error::Output {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    })
+    crate::output::write_png(&image, path)
 }

@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 18] = [
+const CPU_MODULES: [&str; 19] = [
+    "src/output.rs",
     "src/config.rs",
     "src/classify.rs",
     "src/schedule.rs",

@@ -197,6 +197,30 @@ fn bad_input_is_one_clear_line() {
         (render(&["--range", "-1e308,1e308"]), "range"),
         (render(&["--dims", "4,4,4"]), "describe raw files"),
     ]);
+    // Outputs: refused before rendering, never left half-written.
+    let full = dir.path().join("full.png");
+    std::os::unix::fs::symlink("/dev/full", &full).unwrap();
+    let folder = dir.path().join("folder.png");
+    std::fs::create_dir(&folder).unwrap();
+    for (target, reason) in [
+        (full.display().to_string(), "not a regular file"),
+        (folder.display().to_string(), "is a directory"),
+        (dir.path().join("out.jpg").display().to_string(), "*.png"),
+        (
+            dir.path().join("gone/out.png").display().to_string(),
+            "does not exist",
+        ),
+    ] {
+        cases.push((
+            vec![
+                "render".into(),
+                "synthetic:sphere:8".into(),
+                "-o".into(),
+                target,
+            ],
+            reason,
+        ));
+    }
     for (args, expected) in cases {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let out = volslice(&args);

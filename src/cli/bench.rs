@@ -86,6 +86,8 @@ fn side(text: &str) -> Result<u32, String> {
 }
 
 pub fn run(args: BenchArgs) -> Result<(), Error> {
+    let plot: Vec<&std::path::Path> = args.plot.iter().map(|p| p.as_path()).collect();
+    super::check_outputs(&plot, &[args.json.as_ref(), args.csv.as_ref()])?;
     // The threshold is checked as the renderer would, before the sweep starts.
     RenderConfig {
         compositing: Compositing::early(args.early_termination, true),

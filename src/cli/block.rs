@@ -76,6 +76,8 @@ struct BlockTable {
 }
 
 pub fn run(args: BlockArgs) -> Result<(), Error> {
+    let map: Vec<&std::path::Path> = args.map.iter().map(|p| p.as_path()).collect();
+    super::check_outputs(&map, &[])?;
     let volume = args.volume.load(args.volume.required("block")?, None)?;
     let budget = match args.budget {
         SizeOrShare::Bytes(b) => b,

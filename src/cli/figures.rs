@@ -66,6 +66,7 @@ pub struct Figure4Args {
 }
 
 pub fn run_figure4(args: Figure4Args) -> Result<(), Error> {
+    super::check_outputs(&[&args.output], &[args.report.as_ref()])?;
     let volume = volume::load(&args.volume, &LoadOptions::default())?;
     let scene = Scene {
         tf: parse_tf("band").map_err(Error::Scene)?,
@@ -112,6 +113,7 @@ pub fn run_figure4(args: Figure4Args) -> Result<(), Error> {
 }
 
 pub fn run_figure11(args: Figure11Args) -> Result<(), Error> {
+    super::check_outputs(&[&args.output], &[args.report.as_ref()])?;
     let volume = volume::load(&args.volume, &LoadOptions::default())?;
     let gpu = args.device.open(None)?;
     let mut panels = Vec::new();

@@ -267,18 +267,18 @@ pub fn block_side(text: &str) -> Result<u32, String> {
     }
 }
 
-pub fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), Error> {
-    image.save(path).map_err(|e| Error::Output {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    })
-}
+pub use volslice::output::{write_png, write_text};
 
-pub fn write_text(path: &Path, text: &str) -> Result<(), Error> {
-    std::fs::write(path, text).map_err(|e| Error::Output {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    })
+/// Checks every output a command names before it does any work: PNGs by their extension, and
+/// none a directory, a device or in a missing folder.
+pub fn check_outputs(pngs: &[&Path], others: &[Option<&PathBuf>]) -> Result<(), Error> {
+    for png in pngs {
+        volslice::output::check_png_target(png)?;
+    }
+    for path in others.iter().flatten() {
+        volslice::output::check_target(path)?;
+    }
+    Ok(())
 }
 
 /// Prints the residency table to stderr and, if asked, writes it as JSON.

@@ -69,6 +69,7 @@ pub struct DemoArgs {
 }
 
 pub fn run_render(args: RenderArgs) -> Result<(), Error> {
+    super::check_outputs(&[&args.output], &[args.report.as_ref()])?;
     let mut scene = match &args.scene {
         Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
         None => Scene::default(),
@@ -104,6 +105,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
 }
 
 pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
+    super::check_outputs(&[&args.output], &[args.report.as_ref()])?;
     let scene = Scene {
         volume: Some(DEMO_VOLUME.into()),
         tf: parse_tf(DEMO_TF).map_err(Error::Scene)?,

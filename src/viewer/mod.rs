@@ -223,10 +223,7 @@ impl App {
             return Ok(());
         };
         let image = renderer.read_back(self.view.background)?;
-        image.save(path).map_err(|e| Error::Output {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
+        crate::output::write_png(&image, path)?;
         // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
         let scene = Scene::from_view(
             &self.view,
@@ -234,10 +231,7 @@ impl App {
             self.options.mode,
         );
         let scene_path = path.with_extension("json");
-        std::fs::write(&scene_path, scene.to_json()).map_err(|e| Error::Output {
-            path: scene_path.display().to_string(),
-            reason: e.to_string(),
-        })?;
+        crate::output::write_text(&scene_path, &scene.to_json())?;
         println!(
             "screenshot {} (view in {})",
             path.display(),

@@ -1,0 +1,126 @@
+//! Outputs written whole or not at all: every PNG, JSON, CSV and plot goes to a temporary file
+//! beside its target, is flushed and synced, and is renamed over the target only once complete,
+//! so a full disk, a failing device or an interrupted run never leaves a truncated file, and
+//! every write error is reported. Pure CPU.
+
+use crate::error::Error;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Checks, before any work, that `path` can receive a PNG: a `.png` name, not a directory or a
+/// special file, in a folder that exists.
+pub fn check_png_target(path: &Path) -> Result<(), Error> {
+    let is_png = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !is_png {
+        return Err(failure(
+            path,
+            "volslice writes PNG images: name the file *.png",
+        ));
+    }
+    check_target(path)
+}
+
+/// Checks that `path` may be written: an existing target must be a regular file (writing over a
+/// device or a directory is refused), and its folder must exist.
+pub fn check_target(path: &Path) -> Result<(), Error> {
+    if let Ok(meta) = std::fs::metadata(path) {
+        if meta.is_dir() {
+            return Err(failure(path, "is a directory: name a file"));
+        }
+        if !meta.is_file() {
+            return Err(failure(path, "is not a regular file (a device or a FIFO?)"));
+        }
+    }
+    let folder = folder_of(path);
+    if !folder.is_dir() {
+        return Err(failure(
+            path,
+            &format!("its folder {} does not exist", folder.display()),
+        ));
+    }
+    Ok(())
+}
+
+/// Writes `image` as a PNG to `path`, atomically.
+pub fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), Error> {
+    check_png_target(path)?;
+    let mut bytes = Vec::new();
+    image
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| failure(path, &e.to_string()))?;
+    write_bytes(path, &bytes)
+}
+
+/// Writes `text` to `path`, atomically.
+pub fn write_text(path: &Path, text: &str) -> Result<(), Error> {
+    write_bytes(path, text.as_bytes())
+}
+
+/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it over `path`; on any
+/// error the temporary file is removed and the target is left as it was.
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    check_target(path)?;
+    let temporary = temporary_beside(path);
+    let written = (|| -> std::io::Result<()> {
+        let mut file = std::fs::File::create(&temporary)?;
+        file.write_all(bytes)?;
+        file.flush()?;
+        file.sync_all()?;
+        std::fs::rename(&temporary, path)
+    })();
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(&temporary);
+        failure(path, &e.to_string())
+    })
+}
+
+fn folder_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+fn temporary_beside(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    folder_of(path).join(format!(".{name}.{}.partial", std::process::id()))
+}
+
+fn failure(path: &Path, reason: &str) -> Error {
+    Error::Output {
+        path: path.display().to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outputs_are_whole_or_absent() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("a.json");
+        write_text(&target, "{\"ok\": 1}").unwrap();
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "{\"ok\": 1}");
+        // No partial file is left beside it.
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        let e = write_png(&image::RgbImage::new(2, 2), &dir.path().join("a.jpg")).unwrap_err();
+        assert!(e.to_string().contains("*.png"), "{e}");
+        let e = write_text(dir.path(), "x").unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+        let e = write_text(Path::new("/dev/full"), "x").unwrap_err();
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+        let e = write_text(&dir.path().join("missing/a.csv"), "x").unwrap_err();
+        assert!(e.to_string().contains("does not exist"), "{e}");
+    }
+}
