@@ -10,6 +10,7 @@ pub mod camera;
 pub mod classify;
 pub mod config;
 pub mod error;
+pub mod fuzzing;
 pub mod gradient;
 pub mod metrics;
 pub mod output;

@@ -56,19 +56,6 @@ fn default_fov() -> f64 {
     30.0
 }
 
-#[derive(Clone, Debug, Deserialize, Serialize)]
-#[serde(untagged)]
-enum TfSpec {
-    Preset(String),
-    Points(TfPoints),
-}
-
-#[derive(Clone, Debug, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct TfPoints {
-    points: Vec<[f64; 5]>,
-}
-
 /// The scene file as written; every field is optional.
 #[derive(Clone, Debug, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -80,7 +67,9 @@ struct SceneFile {
     #[serde(skip_serializing_if = "Option::is_none")]
     range: Option<[f64; 2]>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    tf: Option<TfSpec>,
+    /// A preset name or {"points": [[v, r, g, b, a], …]}; read by `resolve_tf`, which says
+    /// what is wrong (serde's untagged enums cannot).
+    tf: Option<serde_json::Value>,
     #[serde(skip_serializing_if = "Option::is_none")]
     camera: Option<CameraSpec>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -92,18 +81,12 @@ struct SceneFile {
     #[serde(skip_serializing_if = "Option::is_none")]
     mode: Option<Mode>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    inter: Option<InterSpec>,
+    /// "auto" or a count 0..=15.
+    inter: Option<serde_json::Value>,
     #[serde(skip_serializing_if = "Option::is_none")]
     shading: Option<Shading>,
     #[serde(skip_serializing_if = "Option::is_none")]
     budget: Option<String>,
-}
-
-#[derive(Clone, Debug, Deserialize, Serialize)]
-#[serde(untagged)]
-enum InterSpec {
-    Count(u32),
-    Word(String),
 }
 
 /// A scene with its defaults filled in; the volume is still named, not loaded. It serialises
@@ -152,17 +135,15 @@ impl From<Scene> for SceneFile {
             volume: scene.volume,
             spacing: scene.spacing,
             range: scene.range,
-            tf: Some(TfSpec::Points(TfPoints {
-                points: scene.tf.points().to_vec(),
-            })),
+            tf: Some(serde_json::json!({ "points": scene.tf.points() })),
             camera: scene.camera,
             image: Some(scene.image),
             background: Some(scene.background),
             step_voxels: Some(scene.step_voxels),
             mode: Some(scene.mode),
             inter: Some(match scene.inter {
-                Intermediate::Auto => InterSpec::Word("auto".into()),
-                Intermediate::Fixed(n) => InterSpec::Count(n),
+                Intermediate::Auto => serde_json::json!("auto"),
+                Intermediate::Fixed(n) => serde_json::json!(n),
             }),
             shading: scene.shading,
             budget: scene.budget.map(exact_bytes),
@@ -235,25 +216,64 @@ pub fn parse_tf(text: &str) -> Result<TransferFunction, String> {
     if let Some(tf) = TransferFunction::preset(text) {
         return Ok(tf);
     }
-    let spec: TfSpec = serde_json::from_str(text).map_err(|_| {
+    let spec: serde_json::Value = serde_json::from_str(text).map_err(|_| {
         format!(
-            "'{text}' is neither a preset ({}) nor {{\"points\": [[v,r,g,b,a], …]}}",
+            "'{}' is neither a preset ({}) nor {{\"points\": [[v,r,g,b,a], …]}}",
+            crate::volume::input::quote(text),
             TransferFunction::PRESETS.join(", ")
         )
     })?;
     resolve_tf(spec)
 }
 
-fn resolve_tf(spec: TfSpec) -> Result<TransferFunction, String> {
-    match spec {
-        TfSpec::Preset(name) => TransferFunction::preset(&name).ok_or_else(|| {
-            format!(
-                "unknown TF preset '{name}' (one of {})",
-                TransferFunction::PRESETS.join(", ")
-            )
-        }),
-        TfSpec::Points(p) => TransferFunction::new(p.points),
+/// A TF from its JSON: a preset's name or {"points": [[v, r, g, b, a], …]}, with an error that
+/// says which part is wrong.
+fn resolve_tf(spec: serde_json::Value) -> Result<TransferFunction, String> {
+    use serde_json::Value;
+    let presets = TransferFunction::PRESETS.join(", ");
+    let points = match &spec {
+        Value::String(name) => {
+            return TransferFunction::preset(name)
+                .ok_or_else(|| format!("unknown TF preset '{name}' (one of {presets})"))
+        }
+        Value::Object(map) if map.len() == 1 && map.contains_key("points") => &map["points"],
+        _ => {
+            return Err(format!(
+                "tf must be a preset ({presets}) or {{\"points\": [[v, r, g, b, a], …]}}"
+            ))
+        }
+    };
+    let Value::Array(points) = points else {
+        return Err("tf points must be an array of [v, r, g, b, a]".into());
+    };
+    let mut parsed = Vec::with_capacity(points.len());
+    for (i, point) in points.iter().enumerate() {
+        let numbers: Option<Vec<f64>> = point
+            .as_array()
+            .map(|p| p.iter().map(Value::as_f64).collect::<Option<Vec<f64>>>())
+            .unwrap_or(None);
+        match numbers.as_deref() {
+            Some(&[v, r, g, b, a]) => parsed.push([v, r, g, b, a]),
+            Some(other) => {
+                return Err(format!(
+                    "tf points[{i}] has {} numbers: [v, r, g, b, a] expected",
+                    other.len()
+                ))
+            }
+            None => return Err(format!("tf points[{i}] must be 5 numbers [v, r, g, b, a]")),
+        }
     }
+    TransferFunction::new(parsed)
+}
+
+/// `inter` from its JSON: "auto" or a whole count 0..=15.
+fn resolve_inter(spec: &serde_json::Value) -> Result<Intermediate, String> {
+    let text = match spec {
+        serde_json::Value::String(word) => word.clone(),
+        serde_json::Value::Number(n) if n.as_u64().is_some() => n.to_string(),
+        other => return Err(format!("inter {other}: \"auto\" or a count 0..=15")),
+    };
+    Intermediate::parse(&text).map_err(|e| format!("inter {e}"))
 }
 
 impl Scene {
@@ -334,12 +354,8 @@ impl Scene {
             }
             scene.shading = Some(shading);
         }
-        if let Some(inter) = file.inter {
-            scene.inter = match inter {
-                InterSpec::Count(n) => Intermediate::parse(&n.to_string()),
-                InterSpec::Word(w) => Intermediate::parse(&w),
-            }
-            .map_err(|e| format!("inter {e}"))?;
+        if let Some(inter) = &file.inter {
+            scene.inter = resolve_inter(inter)?;
         }
         if let Some(budget) = file.budget {
             scene.budget = Some(crate::units::parse_bytes(&budget)?);
@@ -477,6 +493,22 @@ mod tests {
         assert!(Scene::from_json(r#"{"tf": "nope"}"#, base).is_err());
         assert!(Scene::from_json(r#"{"image": [0, 4]}"#, base).is_err());
         assert!(Scene::from_json(r#"{"range": [3, 1]}"#, base).is_err());
+        for (bad, says) in [
+            (
+                r#"{"tf": {"points": [[0, 0, 0, 0]]}}"#,
+                "tf points[0] has 4 numbers",
+            ),
+            (
+                r#"{"tf": {"points": [[0, 0, 0, 0, "a"]]}}"#,
+                "tf points[0] must be 5 numbers",
+            ),
+            (r#"{"tf": 3}"#, "tf must be a preset"),
+            (r#"{"inter": -1}"#, "inter -1: \"auto\" or a count"),
+            (r#"{"inter": 2.5}"#, "inter 2.5"),
+        ] {
+            let e = Scene::from_json(bad, base).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
         for bad in [
             r#"{"range": [-1e308, 1e308]}"#,
             r#"{"camera": {"eye": [0, -3, 0], "up": [0, 0, 0]}}"#,

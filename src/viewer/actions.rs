@@ -135,7 +135,12 @@ fn script_action(words: &[&str]) -> Result<Action, String> {
         words
             .get(i)
             .and_then(|w| w.parse::<f64>().ok())
-            .ok_or_else(|| "expected a number".to_string())
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| "expected a finite number".to_string())
+    };
+    let size_at = |i: usize| match number_at(i)? {
+        v if v >= 1.0 && v <= 16384.0 && v.fract() == 0.0 => Ok(v as u32),
+        v => Err(format!("size {v}: a whole number of pixels 1..=16384")),
     };
     let word = |i: usize| words.get(i).copied().unwrap_or("");
     let switch = |what: &str| match word(1) {
@@ -145,7 +150,10 @@ fn script_action(words: &[&str]) -> Result<Action, String> {
     };
     Ok(match words[0] {
         "orbit" => Action::Orbit(number_at(1)?, number_at(2)?),
-        "zoom" => Action::Zoom(number_at(1)?),
+        "zoom" => match number_at(1)? {
+            f if f > 0.0 => Action::Zoom(f),
+            f => return Err(format!("zoom {f}: a factor above 0")),
+        },
         "drag" => Action::Drag(number_at(1)?.max(1.0) as u32, number_at(2)?, number_at(3)?),
         "mode" => match word(1) {
             "object" => Action::Mode(Mode::ObjectAligned),
@@ -163,7 +171,7 @@ fn script_action(words: &[&str]) -> Result<Action, String> {
         "preset" => Action::NextPreset,
         "reset" => Action::ResetView,
         "budget" => Action::Budget(BudgetChange::To(parse_bytes(word(1))?)),
-        "resize" => Action::Resize(number_at(1)? as u32, number_at(2)? as u32),
+        "resize" => Action::Resize(size_at(1)?, size_at(2)?),
         "wait" => Action::Wait(number_at(1)? as u32),
         "screenshot" if !word(1).is_empty() => Action::Screenshot(PathBuf::from(word(1))),
         "screenshot" => return Err("screenshot PATH".into()),
@@ -198,6 +206,16 @@ mod tests {
         assert!(parse_script("zoom x", Path::new("s.txt")).is_err());
         assert!(parse_script("screenshot", Path::new("s.txt")).is_err());
         assert!(parse_script("key ab", Path::new("s.txt")).is_err());
+        for bad in [
+            "orbit nan 0",
+            "zoom nan",
+            "zoom -2",
+            "orbit inf 1",
+            "resize 0 10",
+            "resize 100000 10",
+        ] {
+            assert!(parse_script(bad, Path::new("s.txt")).is_err(), "{bad}");
+        }
         assert_eq!(
             parse_script("key [\nawait /tmp/x\n", Path::new("s.txt")).unwrap(),
             vec![Action::Key("[".into()), Action::AwaitFile("/tmp/x".into())]

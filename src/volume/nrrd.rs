@@ -32,13 +32,31 @@ const MAX_HEADER: u64 = 1 << 20;
 /// or decoded than the header declares.
 pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
-    let err = |reason: String| VolumeError::new(&name, reason);
-    let (file, length) = open_regular(path).map_err(err)?;
-    let mut reader = BufReader::new(file);
-    let (header_text, header_bytes) = read_header(&mut reader).map_err(err)?;
-    let header = parse_header(&header_text, path).map_err(|e| err(quote(&e)))?;
+    let (file, length) = open_regular(path).map_err(|e| VolumeError::new(&name, e))?;
+    read_from(&name, BufReader::new(file), length, Some(path), host)
+}
 
-    let count = voxel_count(&name, header.dims)?;
+/// Reads an attached NRRD held in memory (the fuzz targets' entry): a detached data file is
+/// refused, since there is no folder to find it in.
+pub fn read_bytes(name: &str, bytes: &[u8], host: &HostLimits) -> Result<Volume, VolumeError> {
+    read_from(name, bytes, bytes.len() as u64, None, host)
+}
+
+/// Reads an NRRD of `length` bytes from `reader`; `path` is the header's file, which detached
+/// data files are found beside (`None`: none may be named).
+fn read_from(
+    name: &str,
+    mut reader: impl BufRead,
+    length: u64,
+    path: Option<&Path>,
+    host: &HostLimits,
+) -> Result<Volume, VolumeError> {
+    let err = |reason: String| VolumeError::new(name, reason);
+    let (header_text, header_bytes) = read_header(&mut reader).map_err(err)?;
+    let base = path.and_then(Path::parent).unwrap_or(Path::new("."));
+    let header = parse_header(&header_text, base).map_err(|e| err(quote(&e)))?;
+
+    let count = voxel_count(name, header.dims)?;
     if header.scalar_type.size() > 1 && header.big_endian.is_none() {
         return Err(err(format!(
             "'endian:' is required for type {}",
@@ -48,9 +66,14 @@ pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
     host.check(count, header.scalar_type).map_err(err)?;
     let expected = count * header.scalar_type.size();
 
-    let voxels = match &header.data_file {
-        None => read_payload(reader, length, header_bytes, &header, expected).map_err(err)?,
-        Some(file) => {
+    let voxels = match (&header.data_file, path) {
+        (None, _) => read_payload(reader, length, header_bytes, &header, expected).map_err(err)?,
+        (Some(_), None) => {
+            return Err(err(
+                "a detached 'data file' cannot be read from memory".into()
+            ))
+        }
+        (Some(file), Some(_)) => {
             // Errors about the data name both files.
             let data_name = format!("{name} (data file {})", file.display());
             let data_err = |reason: String| VolumeError::new(&data_name, reason);
@@ -284,7 +307,7 @@ fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
     Ok([a.length(), b.length(), c.length()])
 }
 
-fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
+fn parse_header(text: &str, base: &Path) -> Result<Header, String> {
     let mut fields = Fields::default();
     for line in text.lines().skip(1) {
         let line = line.trim_end_matches('\r');
@@ -294,7 +317,7 @@ fn parse_header(text: &str, path: &Path) -> Result<Header, String> {
         let Some((field, value)) = line.split_once(':') else {
             return Err(format!("header line '{line}' has no 'field: value'"));
         };
-        fields.set(field.trim(), value.trim(), path)?;
+        fields.set(field.trim(), value.trim(), base)?;
     }
     fields.finish()
 }
@@ -314,7 +337,7 @@ struct Fields {
 }
 
 impl Fields {
-    fn set(&mut self, field: &str, value: &str, path: &Path) -> Result<(), String> {
+    fn set(&mut self, field: &str, value: &str, base: &Path) -> Result<(), String> {
         let number = |what: &str| format!("'{what}: {value}' is not a number");
         match field {
             "type" => self.scalar_type = Some(parse_type(value)?),
@@ -346,7 +369,6 @@ impl Fields {
                 if value.starts_with("LIST") || value.split_whitespace().count() > 1 {
                     return Err("multi-file 'data file' lists are not supported".into());
                 }
-                let base = path.parent().unwrap_or(Path::new("."));
                 self.data_file = Some(base.join(value));
             }
             "line skip" | "lineskip" => {
