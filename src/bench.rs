@@ -286,6 +286,7 @@ fn open(config: &BenchConfig, budget: u64) -> Result<Arc<Gpu>, Error> {
         budget,
         allocation_limit: None,
         window: None,
+        faults: Default::default(),
     })?)
 }
 

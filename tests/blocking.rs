@@ -573,6 +573,7 @@ fn too_many_block_images_move_to_larger_blocks() {
         budget: 256 << 20,
         allocation_limit: Some(600),
         window: None,
+        faults: Default::default(),
     };
     common::with_gpu_desc(desc, |gpu| {
         // 8³ blocks: 16³ = 4096 images, over the limit; 16³ blocks: 512, under it.

@@ -15,6 +15,7 @@ fn gpu() -> std::sync::Arc<Gpu> {
         budget: 1 << 20,
         allocation_limit: None,
         window: None,
+        faults: Default::default(),
     })
     .expect("validation layer installed (vulkan-validationlayers)");
     assert!(gpu.validation_enabled());

@@ -205,7 +205,7 @@ fn scripted_session_in_a_real_window() {
     std::fs::write(
         &script,
         format!(
-            "orbit 30 10\ndrag 4 40 0\nkey 1\nbudget 128MiB\nkey [\nresize 320 240\nscreenshot {}\nawait {}\nkey b\nscreenshot {}\nshading on\nwait 1\nshading off\nkey q\n",
+            "orbit 30 10\ndrag 4 40 0\nkey 1\nbudget 128MiB\nkey [\nbudget 16KiB\nresize 320 240\nscreenshot {}\nawait {}\nkey b\nscreenshot {}\nshading on\nwait 1\nshading off\nkey q\n",
             shot.display(),
             captured.display(),
             outlined.display()
@@ -219,6 +219,11 @@ fn scripted_session_in_a_real_window() {
     assert!(
         !stderr.contains("vulkan:"),
         "validation messages:\n{stderr}"
+    );
+    // A budget below the scene's minimum is refused and the session goes on at 64 MiB.
+    assert!(
+        stderr.contains("viewer: budget refused: budget 16.00 KiB is below the minimum"),
+        "{stderr}"
     );
     let summary = stdout
         .lines()

@@ -90,6 +90,17 @@ impl SliceRenderer {
         config.validate(view.shading.enabled)?;
         slicing::check_plane_count(volume.extent(), volume.spacing(), view.step_voxels)
             .map_err(Error::Scene)?;
+        let (w, h, max) = (
+            view.camera.width,
+            view.camera.height,
+            gpu.info().max_image_dimension_2d,
+        );
+        if w > max || h > max {
+            return Err(Error::Scene(format!(
+                "image {w}×{h} is over the largest 2D image {} makes ({max} pixels a side)",
+                gpu.info().name
+            )));
+        }
         let (lo, hi) = view.range;
         crate::scene::check_range(lo, hi)
             .map_err(|e| Error::Scene(format!("value range {e}: give --range")))?;

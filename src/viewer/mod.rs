@@ -5,6 +5,10 @@
 //! re-plans it. It has no rendering logic of its own.
 
 mod actions;
+mod script;
+mod survive;
+
+use script::Awaited;
 
 pub use actions::{parse_script, Action, BudgetChange, Switch};
 
@@ -92,24 +96,8 @@ struct App {
     presented_size: Option<(u32, u32)>,
     /// Screenshots to save once the frame being drawn has been presented.
     pending_screenshots: Vec<PathBuf>,
-}
-
-/// An event a script waits for.
-#[derive(Clone, Debug)]
-enum Awaited {
-    /// A frame of this size presented.
-    Size(u32, u32),
-    /// The file exists.
-    File(PathBuf),
-}
-
-impl std::fmt::Display for Awaited {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Awaited::Size(w, h) => write!(f, "a frame of {w}×{h}"),
-            Awaited::File(path) => write!(f, "the file {}", path.display()),
-        }
-    }
+    /// The last change refused, shown in the title.
+    notice: Option<String>,
 }
 
 impl App {
@@ -146,22 +134,43 @@ impl App {
         let Some(running) = self.running.as_mut() else {
             return Ok(());
         };
-        // The old swapchain lets its frames finish as it goes.
+        let first = running.renderer.is_none();
+        // The old swapchain lets its frames finish as it goes. A size the surface cannot have
+        // leaves the window undrawn until the next resize, with the reason in the title.
         running.swapchain = None;
-        running.swapchain = Swapchain::new(&running.gpu, size.width, size.height)?;
-        if let Some(swapchain) = &running.swapchain {
-            let (w, h) = (swapchain.extent.width, swapchain.extent.height);
-            if [w, h] != [self.view.camera.width, self.view.camera.height]
-                || running.renderer.is_none()
-            {
-                self.view.camera.width = w;
-                self.view.camera.height = h;
-                self.home.camera.width = w;
-                self.home.camera.height = h;
-                self.rebuild("resize")?;
+        match Swapchain::new(&running.gpu, size.width, size.height) {
+            Ok(swapchain) => running.swapchain = swapchain,
+            Err(e) if !first => {
+                let text = format!("resize to {}×{} refused: {e}", size.width, size.height);
+                eprintln!("viewer: {text}");
+                self.notice = Some(text);
+                return Ok(());
             }
+            Err(e) => return Err(e.into()),
         }
-        Ok(())
+        let Some((w, h)) = running
+            .swapchain
+            .as_ref()
+            .map(|s| (s.extent.width, s.extent.height))
+        else {
+            return Ok(());
+        };
+        if [w, h] == [self.view.camera.width, self.view.camera.height] && !first {
+            return Ok(());
+        }
+        let resized = |app: &mut App| {
+            for camera in [&mut app.view.camera, &mut app.home.camera] {
+                (camera.width, camera.height) = (w, h);
+            }
+            app.rebuild("resize")
+        };
+        if first {
+            // The first renderer has nothing to go back to: failing to make it ends the viewer.
+            resized(self)
+        } else {
+            // Otherwise the old size stays, drawn scaled into the window.
+            self.survive("resize", resized)
+        }
     }
 
     fn orbit(&mut self, yaw: f64, pitch: f64) {
@@ -208,13 +217,8 @@ impl App {
             return Ok(());
         };
         let before = renderer.uploaded_bytes();
-        match renderer.set_budget(&self.config.volume, &self.view, budget) {
-            Err(e @ Error::BudgetTooSmall { .. }) => eprintln!("viewer: {e}; the budget stays"),
-            other => {
-                other?;
-                report_upload("budget", renderer.uploaded_bytes() - before);
-            }
-        }
+        renderer.set_budget(&self.config.volume, &self.view, budget)?;
+        report_upload("budget", renderer.uploaded_bytes() - before);
         Ok(())
     }
 
@@ -240,54 +244,6 @@ impl App {
         Ok(())
     }
 
-    /// Whether what the script waits for has happened; an error once it has not for
-    /// `EVENT_TIMEOUT`.
-    fn awaited_arrived(&mut self) -> Result<bool, Error> {
-        let Some((awaited, since)) = &self.awaiting else {
-            return Ok(true);
-        };
-        let arrived = match awaited {
-            Awaited::Size(w, h) => self.presented_size == Some((*w, *h)),
-            Awaited::File(path) => path.exists(),
-        };
-        if arrived {
-            self.awaiting = None;
-            return Ok(true);
-        }
-        if since.elapsed() > actions::EVENT_TIMEOUT {
-            return Err(Error::Scene(format!(
-                "script: waited {} s for {awaited}, which never came (the last frame was {:?})",
-                actions::EVENT_TIMEOUT.as_secs(),
-                self.presented_size
-            )));
-        }
-        Ok(false)
-    }
-
-    /// Runs script actions until one needs frames or an event to pass; returns false to quit.
-    fn step_script(&mut self) -> Result<bool, Error> {
-        if !self.awaited_arrived()? {
-            return Ok(true);
-        }
-        if let Some((left, dx, dy)) = self.scripted_drag {
-            self.orbit(dx, dy);
-            self.scripted_drag = (left > 1).then_some((left - 1, dx, dy));
-            return Ok(true);
-        }
-        if self.waiting > 0 {
-            self.waiting -= 1;
-            return Ok(true);
-        }
-        while let Some(action) = self.script.pop_front() {
-            match self.apply(action)? {
-                Flow::Go => {}
-                Flow::Frames => return Ok(true),
-                Flow::Quit => return Ok(false),
-            }
-        }
-        Ok(true)
-    }
-
     /// Does what a key or a script line asks.
     fn apply(&mut self, action: Action) -> Result<Flow, Error> {
         match action {
@@ -297,11 +253,11 @@ impl App {
                 self.scripted_drag = Some((n, dx / n as f64, dy / n as f64));
                 return Ok(Flow::Frames);
             }
-            Action::Mode(m) => {
-                self.options.mode = m;
-                self.rebuild("mode")?;
-            }
-            Action::Drawing(switch) => self.set_drawing(switch)?,
+            Action::Mode(m) => self.survive("mode", |app| {
+                app.options.mode = m;
+                app.rebuild("mode")
+            })?,
+            Action::Drawing(switch) => self.survive("drawing", |app| app.set_drawing(switch))?,
             Action::Inter(i) => self.view.inter = i,
             Action::NextInter => {
                 self.view.inter = match self.view.inter {
@@ -310,18 +266,19 @@ impl App {
                     _ => Intermediate::Auto,
                 };
             }
-            Action::Shading(switch) => {
-                self.view.shading.enabled = switch.apply(self.view.shading.enabled);
-                self.rebuild("shading")?;
-            }
-            Action::NextPreset => self.next_preset()?,
-            Action::Outlines(switch) => {
-                self.outlines = switch.apply(self.outlines);
-                if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
-                    r.set_outlines(self.outlines)?;
+            Action::Shading(switch) => self.survive("shading", |app| {
+                app.view.shading.enabled = switch.apply(app.view.shading.enabled);
+                app.rebuild("shading")
+            })?,
+            Action::NextPreset => self.survive("TF preset", App::next_preset)?,
+            Action::Outlines(switch) => self.survive("outlines", |app| {
+                app.outlines = switch.apply(app.outlines);
+                match app.running.as_mut().and_then(|r| r.renderer.as_mut()) {
+                    Some(r) => r.set_outlines(app.outlines),
+                    None => Ok(()),
                 }
-            }
-            Action::Budget(change) => self.set_budget(change)?,
+            })?,
+            Action::Budget(change) => self.survive("budget", |app| app.set_budget(change))?,
             Action::Resize(w, h) => {
                 if let Some(r) = &self.running {
                     let _ = r.window.request_inner_size(PhysicalSize::new(w, h));
@@ -427,28 +384,14 @@ impl App {
             self.frame_ms.push(ms);
         }
         self.second.1 += 1;
-        if self.second.0.elapsed().as_secs_f64() >= 1.0 {
-            let fps = self.second.1 as f64 / self.second.0.elapsed().as_secs_f64();
-            let summary = renderer.block_summary();
-            let line = format!(
-                "{fps:.1} fps, {:.1} ms, {}, {} slices, {:.1}/{:.1} MiB, blocks per level {:?}",
-                stats.gpu_ms.unwrap_or(stats.wall_ms),
-                if self.options.mode == Mode::ObjectAligned {
-                    "object-aligned"
-                } else {
-                    "image-aligned"
-                },
-                stats.slices,
-                memory.held as f64 / (1 << 20) as f64,
-                memory.budget as f64 / (1 << 20) as f64,
-                summary.per_level
-            );
-            running.window.set_title(&format!("volslice — {line}"));
-            println!("{line}");
-            self.second = (Instant::now(), 0);
+        let per_level = (self.second.0.elapsed().as_secs_f64() >= 1.0)
+            .then(|| renderer.block_summary().per_level);
+        let window = running.window.clone();
+        if let Some(per_level) = per_level {
+            window.set_title(&self.second_line(&stats, &memory, per_level));
         }
         if presented == Presented::OutOfDate {
-            let size = running.window.inner_size();
+            let size = window.inner_size();
             self.resize(size)?;
         } else {
             for path in std::mem::take(&mut self.pending_screenshots) {
@@ -456,6 +399,35 @@ impl App {
             }
         }
         Ok(true)
+    }
+
+    /// The once-a-second line (printed, and the title with the last refused change).
+    fn second_line(
+        &mut self,
+        stats: &crate::render::FrameStats,
+        memory: &crate::vk::MemoryStats,
+        per_level: Vec<usize>,
+    ) -> String {
+        let fps = self.second.1 as f64 / self.second.0.elapsed().as_secs_f64();
+        let mode = match self.options.mode {
+            Mode::ObjectAligned => "object-aligned",
+            Mode::ImageAligned => "image-aligned",
+        };
+        let line = format!(
+            "{fps:.1} fps, {:.1} ms, {mode}, {} slices, {:.1}/{:.1} MiB, blocks per level {per_level:?}",
+            stats.gpu_ms.unwrap_or(stats.wall_ms),
+            stats.slices,
+            memory.held as f64 / (1 << 20) as f64,
+            memory.budget as f64 / (1 << 20) as f64,
+        );
+        println!("{line}");
+        self.second = (Instant::now(), 0);
+        let notice = self
+            .notice
+            .as_deref()
+            .map(|n| format!(" — {n}"))
+            .unwrap_or_default();
+        format!("volslice — {line}{notice}")
     }
 
     /// A key went down or up: L is held while dragging moves the light; other keys act.
@@ -524,6 +496,7 @@ impl ApplicationHandler for App {
             budget: self.config.budget,
             allocation_limit: None,
             window: Some(handles),
+            faults: Default::default(),
         };
         let gpu = match Gpu::new(&desc) {
             Ok(g) => g,
@@ -655,6 +628,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         awaiting: None,
         presented_size: None,
         pending_screenshots: Vec::new(),
+        notice: None,
     };
     event_loop
         .run_app(&mut app)

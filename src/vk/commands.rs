@@ -602,6 +602,7 @@ impl Frame {
         let raw = &self.gpu.raw;
         // SAFETY: the buffer is recording.
         unsafe { raw.end_command_buffer(self.cmd) }.map_err(GpuError::vk("vkEndCommandBuffer"))?;
+        self.gpu.count_submission()?;
         let cmds = [self.cmd];
         let submit = vk::SubmitInfo::default().command_buffers(&cmds);
         {

@@ -27,6 +27,19 @@ pub struct GpuDesc {
     /// A window to present to: its surface is made with the instance, and the queue must be
     /// able to present to it.
     pub window: Option<WindowHandles>,
+    /// Driver faults to simulate (tests only; none by default).
+    pub faults: Faults,
+}
+
+/// Faults the vk layer simulates where a driver would report them, so that tests can prove
+/// what a user sees and that nothing leaks: the driver refusing memory the ledger allowed, and
+/// the device lost.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Faults {
+    /// Every allocation after this many fails as VK_ERROR_OUT_OF_DEVICE_MEMORY would.
+    pub out_of_memory_after: Option<u64>,
+    /// Every submission after this many fails as VK_ERROR_DEVICE_LOST would.
+    pub device_lost_after: Option<u64>,
 }
 
 /// The raw handles of a window (from raw-window-handle), for its Vulkan surface.
@@ -45,6 +58,7 @@ impl GpuDesc {
             budget,
             allocation_limit: None,
             window: None,
+            faults: Faults::default(),
         }
     }
 }
@@ -122,6 +136,9 @@ pub struct Gpu {
     /// The window surface, when presenting; destroyed after the device, before the instance.
     pub(crate) surface: Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>,
     pub(crate) instance: Instance,
+    pub(crate) faults: Faults,
+    /// Queue submissions so far (for `Faults::device_lost_after`).
+    pub(crate) submissions: std::sync::atomic::AtomicU64,
 }
 
 /// The window's surface, if there is a window.
@@ -432,7 +449,23 @@ impl Gpu {
             info: device_info(chosen, desc, capabilities),
             surface: surface.keep(),
             instance,
+            faults: desc.faults,
+            submissions: std::sync::atomic::AtomicU64::new(0),
         }))
+    }
+
+    /// Counts a queue submission; with `Faults::device_lost_after` passed, fails as a lost
+    /// device would.
+    pub(crate) fn count_submission(&self) -> Result<(), GpuError> {
+        let submitted = self
+            .submissions
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        match self.faults.device_lost_after {
+            Some(n) if submitted >= n => Err(GpuError::DeviceLost {
+                call: "vkQueueSubmit",
+            }),
+            _ => Ok(()),
+        }
     }
 
     pub fn info(&self) -> &DeviceInfo {

@@ -238,6 +238,19 @@ impl Gpu {
         let reservation = memory
             .ledger
             .try_reserve(requirements.size, category, name)?;
+        let injected = self
+            .faults
+            .out_of_memory_after
+            .is_some_and(|n| memory.ledger.reservations_made() > n);
+        if injected {
+            memory.ledger.release(reservation);
+            return Err(GpuError::DeviceOutOfMemory {
+                what: name.to_string(),
+                bytes: requirements.size,
+                budget: memory.ledger.budget(),
+                call: "vkAllocateMemory",
+            });
+        }
         let desc = AllocationCreateDesc {
             name,
             requirements,
@@ -258,6 +271,15 @@ impl Gpu {
                     )));
                 }
                 Ok((allocation, reservation))
+            }
+            Err(gpu_allocator::AllocationError::OutOfMemory) => {
+                memory.ledger.release(reservation);
+                Err(GpuError::DeviceOutOfMemory {
+                    what: name.to_string(),
+                    bytes: requirements.size,
+                    budget: memory.ledger.budget(),
+                    call: "vkAllocateMemory",
+                })
             }
             Err(e) => {
                 memory.ledger.release(reservation);
@@ -294,13 +316,42 @@ impl Gpu {
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: `info` is complete; the buffer is destroyed below.
-        let raw = unsafe { self.raw.create_buffer(&info, None) }
-            .map_err(GpuError::vk("vkCreateBuffer"))?;
+        let raw = match unsafe { self.raw.create_buffer(&info, None) } {
+            Ok(raw) => raw,
+            // A buffer the driver will not even describe costs at least its size: the budget
+            // check, which comes next, judges that with the message a user can act on.
+            Err(vk::Result::ERROR_OUT_OF_DEVICE_MEMORY | vk::Result::ERROR_OUT_OF_HOST_MEMORY) => {
+                return Ok(desc.size)
+            }
+            Err(result) => return Err(GpuError::vk("vkCreateBuffer")(result)),
+        };
         // SAFETY: `raw` is alive.
         let requirements = unsafe { self.raw.get_buffer_memory_requirements(raw) };
         // SAFETY: `raw` is unused and unbound.
         unsafe { self.raw.destroy_buffer(raw, None) };
         Ok(requirements.size)
+    }
+
+    /// A failed call's error; running out of device memory names what was being made and the
+    /// budget that allowed it.
+    fn device_error(
+        &self,
+        result: vk::Result,
+        call: &'static str,
+        what: &str,
+        bytes: u64,
+    ) -> GpuError {
+        match result {
+            vk::Result::ERROR_OUT_OF_DEVICE_MEMORY | vk::Result::ERROR_OUT_OF_HOST_MEMORY => {
+                GpuError::DeviceOutOfMemory {
+                    what: what.to_string(),
+                    bytes,
+                    budget: self.memory().ledger.budget(),
+                    call,
+                }
+            }
+            other => GpuError::vk(call)(other),
+        }
     }
 
     /// Bytes the ledger can still grant.
@@ -403,7 +454,7 @@ impl Gpu {
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: `info` borrows nothing; the device is alive.
         let raw = unsafe { self.raw.create_buffer(&info, None) }
-            .map_err(GpuError::vk("vkCreateBuffer"))?;
+            .map_err(|result| self.device_error(result, "vkCreateBuffer", &desc.name, desc.size))?;
         // SAFETY: `raw` is alive.
         let requirements = unsafe { self.raw.get_buffer_memory_requirements(raw) };
         let location = match desc.location {

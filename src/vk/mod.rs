@@ -15,7 +15,7 @@ mod swapchain;
 mod vertices;
 
 pub use commands::{Frame, FrameTiming};
-pub use device::{DeviceInfo, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
+pub use device::{DeviceInfo, Faults, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
 pub use instance::{validation_message_count, ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
@@ -62,11 +62,23 @@ pub enum GpuError {
     Allocator(String),
     #[error("the device cannot do this: {0}")]
     Unsupported(String),
+    #[error("the driver ran out of device memory making {what} ({bytes} bytes) although the budget of {budget} bytes allowed it ({call}): the device holds less than the budget; lower --budget")]
+    DeviceOutOfMemory {
+        what: String,
+        bytes: u64,
+        budget: u64,
+        call: &'static str,
+    },
+    #[error("the device was lost ({call}): the driver reset it or it failed; nothing more can be drawn in this run")]
+    DeviceLost { call: &'static str },
 }
 
 impl GpuError {
     /// For `map_err`: names the Vulkan call that failed.
     pub(crate) fn vk(call: &'static str) -> impl Fn(vk::Result) -> GpuError {
-        move |result| GpuError::Vulkan { call, result }
+        move |result| match result {
+            vk::Result::ERROR_DEVICE_LOST => GpuError::DeviceLost { call },
+            _ => GpuError::Vulkan { call, result },
+        }
     }
 }

@@ -26,6 +26,7 @@ pub fn with_gpu<R>(budget: u64, body: impl FnOnce(&Arc<Gpu>) -> R) -> R {
             budget,
             allocation_limit: None,
             window: None,
+            faults: Default::default(),
         },
         body,
     )
