@@ -262,3 +262,91 @@ fn every_drawing_matches_the_reference_on_anisotropic_f32_and_i16_volumes() {
     });
     assert!(failures.is_empty(), "below their floors: {failures:?}");
 }
+
+/// A volume one voxel thick is a slab of that voxel's thickness, sampled clamp-to-edge (issue
+/// 14): each axis in turn, both modes and both drawings, against the reference.
+#[test]
+fn one_voxel_thick_slabs_match_the_reference() {
+    use Drawing::*;
+    use Mode::*;
+    let mut failures = Vec::new();
+    with_gpu(256 << 20, |gpu| {
+        for dims in [[1, 24, 24], [24, 1, 24], [24, 24, 1]] {
+            let spacing = dims.map(|d| if d == 1 { 3.0 } else { 1.0 });
+            // A smooth field: where one stored slice stands for the slab (object-aligned mode
+            // across it), its one sample per ray is close to the slab's integral.
+            let data: Vec<u16> = (0..dims.iter().product::<usize>())
+                .map(|n| {
+                    let (i, j) = (n % dims[0], (n / dims[0]) % dims[1]);
+                    let k = n / (dims[0] * dims[1]);
+                    let q = [i, j, k].map(|v| v as f64);
+                    let r2: f64 = (0..3)
+                        .filter(|&a| dims[a] > 1)
+                        .map(|a| (2.0 * (q[a] + 0.5) / dims[a] as f64 - 1.0).powi(2))
+                        .sum();
+                    ((-r2 / 0.3).exp() * 4000.0).round() as u16
+                })
+                .collect();
+            let volume =
+                Volume::new("slab", dims, spacing, VoxelData::U16(data), ScalarType::U16).unwrap();
+            let mut view = view_from(&volume, "ramp", [0.5, -0.6, 0.62], [0.0, 0.0, 1.0], 96, 0.5);
+            view.shading.enabled = false;
+            let truth = reference::render(&volume, &view, 0.05);
+            for (mode, drawing) in [
+                (ImageAligned, Marched),
+                (ImageAligned, Slices),
+                (ObjectAligned, Marched),
+                (ObjectAligned, Slices),
+            ] {
+                let c = config(mode, drawing, Units::blocks(4), Compositing::BackToFront);
+                let mut renderer = SliceRenderer::new(gpu, &volume, &view, c).unwrap();
+                renderer.render(&view).unwrap();
+                let image = renderer.read_back(view.background).unwrap();
+                let label = format!("{dims:?} {mode:?} {drawing:?}");
+                let db = volslice::metrics::psnr(&image, &truth);
+                println!("{label}: {db:.2} dB");
+                let tag = label.replace([' ', '[', ']', ','], "_");
+                image
+                    .save(output_dir().join(format!("slab_{tag}_gpu.png")))
+                    .unwrap();
+                truth
+                    .save(output_dir().join(format!("slab_{tag}_ref.png")))
+                    .unwrap();
+                if std::panic::catch_unwind(|| {
+                    assert_psnr_floor(&label, &image, &truth, [0, 0, 0], slab_floor(&label))
+                })
+                .is_err()
+                {
+                    failures.push(label);
+                }
+            }
+        }
+    });
+    assert!(failures.is_empty(), "below their floors: {failures:?}");
+}
+
+/// About 1 dB under lavapipe's measurement, shown beside each. Object-aligned across a 1-voxel
+/// z (the one stored slice standing for the slab) is the coarsest: one sample per ray where the
+/// reference integrates the oblique path; with the slice's opacity corrected for s/k instead of
+/// the slab's thickness it fell to 20.0 dB.
+fn slab_floor(label: &str) -> f64 {
+    const FLOORS: [(&str, f64); 12] = [
+        ("[1, 24, 24] ImageAligned Marched", 49.8),  // 50.86
+        ("[1, 24, 24] ImageAligned Slices", 49.8),   // 50.88
+        ("[1, 24, 24] ObjectAligned Marched", 49.1), // 50.12
+        ("[1, 24, 24] ObjectAligned Slices", 49.1),  // 50.14
+        ("[24, 1, 24] ImageAligned Marched", 49.3),  // 50.32
+        ("[24, 1, 24] ImageAligned Slices", 49.3),   // 50.34
+        ("[24, 1, 24] ObjectAligned Marched", 48.7), // 49.78
+        ("[24, 1, 24] ObjectAligned Slices", 48.7),  // 49.76
+        ("[24, 24, 1] ImageAligned Marched", 48.9),  // 49.97
+        ("[24, 24, 1] ImageAligned Slices", 48.7),   // 49.71
+        ("[24, 24, 1] ObjectAligned Marched", 36.4), // 37.44
+        ("[24, 24, 1] ObjectAligned Slices", 36.4),  // 37.47
+    ];
+    FLOORS
+        .iter()
+        .find(|(name, _)| *name == label)
+        .unwrap_or_else(|| panic!("no floor for {label}"))
+        .1
+}

@@ -45,7 +45,9 @@ fn size_or_share(text: &str) -> Result<SizeOrShare, String> {
     match text.strip_suffix('%') {
         Some(p) => match p.trim().parse::<f64>() {
             Ok(p) if p.is_finite() && p >= 0.0 => Ok(SizeOrShare::Percent(p)),
-            _ => Err(format!("'{text}': a size or N%")),
+            _ => Err(format!(
+                "'{text}': a size (e.g. 256MiB) or a finite share N% of at least 0"
+            )),
         },
         None => parse_bytes(text).map(SizeOrShare::Bytes),
     }

@@ -116,7 +116,12 @@ impl SliceRenderer {
                 let axis = slicing::choose_axis(basis.forward, self.last_axis, STACK_HYSTERESIS);
                 self.last_axis = Some(axis);
                 let s = voxels.spacing[axis];
-                let k = slicing::subdivision(view.inter, s, cam.pixel_footprint(), step);
+                // A stack of one layer is one slice for the whole slab: it has no neighbour to
+                // interpolate towards, so its opacity is corrected for the voxel's thickness.
+                let k = match voxels.dims[axis] {
+                    1 => 1,
+                    _ => slicing::subdivision(view.inter, s, cam.pixel_footprint(), step),
+                };
                 // Signed to point away from the eye: marched blocks walk along it. (Slices
                 // take |cos| against it, so they do not mind.)
                 let mut unit = DVec3::ZERO;

@@ -50,7 +50,7 @@ pub(super) fn vertex_capacity(grid: &BlockGrid, empty: &[bool], layout: &Layout,
                     let parts: u64 = grid
                         .cells(b)
                         .iter()
-                        .map(|&c| c.div_ceil(part_side) as u64)
+                        .map(|&c| c.div_ceil(part_side).max(1) as u64)
                         .product();
                     parts * (SLABS_PER_FRAME as u64 + 2)
                 }
