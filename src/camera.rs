@@ -124,6 +124,29 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_projection_keeps_the_whole_bounding_sphere_between_near_and_far() {
+        let radius = 10.0;
+        let camera = Camera {
+            eye: DVec3::new(0.0, -20.0, 0.0),
+            target: DVec3::ZERO,
+            up: DVec3::Z,
+            fov_y_deg: 60.0,
+            width: 64,
+            height: 64,
+        };
+        let m = camera.view_projection(radius).as_dmat4();
+        for p in [
+            DVec3::new(0.0, -radius, 0.0),
+            DVec3::new(0.0, radius, 0.0),
+            DVec3::ZERO,
+        ] {
+            let clip = m * p.extend(1.0);
+            let depth = clip.z / clip.w;
+            assert!((0.0..=1.0).contains(&depth), "{p}: depth {depth}");
+        }
+    }
+
+    #[test]
     fn centre_ray_is_forward_and_projection_agrees_with_rays() {
         let cam = Camera {
             eye: DVec3::new(1.0, 2.0, 5.0),

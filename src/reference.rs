@@ -486,6 +486,112 @@ mod tests {
     }
 
     #[test]
+    fn corner_weights_reconstruct_the_trilinear_sample() {
+        // A field linear in each axis is reproduced exactly by trilinear weights, which sum to 1.
+        let dims = [4usize, 3, 5];
+        let data: Vec<f32> = (0..60)
+            .map(|n| {
+                let (i, j, k) = (n % 4, (n / 4) % 3, n / 12);
+                (2 * i + 3 * j + 5 * k) as f32
+            })
+            .collect();
+        let v = Volume::new(
+            "lin",
+            dims,
+            [1.0, 2.0, 0.5],
+            VoxelData::F32(data.clone()),
+            ScalarType::F32,
+        )
+        .unwrap();
+        let s = Sampler::new(&v);
+        for p in [
+            DVec3::new(0.3, -1.1, 0.4),
+            DVec3::new(-1.2, 2.0, -0.9),
+            DVec3::new(1.0, 0.0, 0.2),
+        ] {
+            let (index, weight) = s.corners(p);
+            assert!((weight.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            let value: f64 = index
+                .iter()
+                .zip(weight)
+                .map(|(&i, w)| data[i] as f64 * w)
+                .sum();
+            // Voxel coordinates of p, clamped: q = p / s + dims / 2 − ½.
+            let q = [p.x / 1.0 + 1.5, p.y / 2.0 + 1.0, p.z / 0.5 + 2.0];
+            let q = [
+                q[0].clamp(0.0, 3.0),
+                q[1].clamp(0.0, 2.0),
+                q[2].clamp(0.0, 4.0),
+            ];
+            let expected = 2.0 * q[0] + 3.0 * q[1] + 5.0 * q[2];
+            assert!(
+                (value - expected).abs() < 1e-9,
+                "{p}: {value} vs {expected}"
+            );
+            assert!((s.sample(p) - expected).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn gradient_texels_follow_the_contract() {
+        // v = 2i + 3j + 5k over a range of 10 at spacing 1 × 2 × 0.5: per index (0.2, 0.3, 0.5)
+        // (one-sided at the faces, the same slope), world direction ∝ (0.2, 0.15, 1.0).
+        let dims = [4usize, 3, 5];
+        let data: Vec<f32> = (0..60)
+            .map(|n| (2 * (n % 4) + 3 * ((n / 4) % 3) + 5 * (n / 12)) as f32)
+            .collect();
+        let v = Volume::new(
+            "lin",
+            dims,
+            [1.0, 2.0, 0.5],
+            VoxelData::F32(data),
+            ScalarType::F32,
+        )
+        .unwrap();
+        let texels = voxel_gradients(&v, (0.0, 10.0));
+        let direction = DVec3::new(0.2, 0.15, 1.0).normalize();
+        let w = ((0.04f64 + 0.09 + 0.25).sqrt() / 3f64.sqrt()).powf(0.25);
+        for t in [texels[0], texels[17], texels[59]] {
+            assert!(
+                (DVec3::new(t[0], t[1], t[2]) - direction).length() < 1e-9,
+                "{t:?}"
+            );
+            assert!((t[3] - w).abs() < 1e-9, "{t:?}");
+        }
+    }
+
+    #[test]
+    fn lighting_follows_the_contract() {
+        let v = Volume::new(
+            "one",
+            [1, 1, 1],
+            [1.0; 3],
+            VoxelData::U8(vec![0]),
+            ScalarType::U8,
+        )
+        .unwrap();
+        let mut view = straight_view(&v, 0.5, 1);
+        view.shading = crate::gradient::Shading {
+            enabled: true,
+            ambient: 0.25,
+            diffuse: 0.5,
+            specular: 0.125,
+            shininess: 2.0,
+            light_dir: Some([0.0, 0.0, 1.0]),
+        };
+        let rgb = DVec3::new(1.0, 0.5, 0.0);
+        // A normal 60° from the light (and from the eye, on +z): |n·l| = ½, h = +z, |n·h| = ½.
+        let n = [3f64.sqrt() / 2.0, 0.0, 0.5];
+        let strong = [n[0], n[1], n[2], 1.0];
+        let got = lit(&view, rgb, strong, DVec3::ZERO);
+        let expected = rgb * (0.25 + 0.5 * 0.5) + DVec3::splat(0.125 * 0.25);
+        assert!((got - expected).length() < 1e-9, "{got} vs {expected}");
+        // Below the threshold: ambient + diffuse, no specular.
+        let weak = [n[0], n[1], n[2], 0.05];
+        assert!((lit(&view, rgb, weak, DVec3::ZERO) - rgb * 0.75).length() < 1e-12);
+    }
+
+    #[test]
     fn the_tf_is_piecewise_linear_and_constant_past_its_ends() {
         let points = [
             [0.2, 0.0, 0.0, 0.0, 0.0],

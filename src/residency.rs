@@ -184,6 +184,17 @@ mod tests {
     use proptest::prelude::*;
 
     #[test]
+    fn each_category_holds_its_own_bytes() {
+        let mut ledger = Ledger::new(1000);
+        let _a = ledger.try_reserve(100, Category::Volume, "a").unwrap();
+        let _b = ledger.try_reserve(30, Category::Lut, "b").unwrap();
+        let _c = ledger.try_reserve(7, Category::Lut, "c").unwrap();
+        assert_eq!(ledger.held_by(Category::Volume), 100);
+        assert_eq!(ledger.held_by(Category::Lut), 37);
+        assert_eq!(ledger.held_by(Category::Target), 0);
+    }
+
+    #[test]
     fn refusal_says_what_and_changes_nothing() {
         let mut ledger = Ledger::new(100);
         let a = ledger.try_reserve(60, Category::Volume, "volume").unwrap();

@@ -493,6 +493,8 @@ mod tests {
         assert!(Scene::from_json(r#"{"tf": "nope"}"#, base).is_err());
         assert!(Scene::from_json(r#"{"image": [0, 4]}"#, base).is_err());
         assert!(Scene::from_json(r#"{"range": [3, 1]}"#, base).is_err());
+        // A span f32 holds, however large its ends.
+        assert!(Scene::from_json(r#"{"range": [0.5, 3e38]}"#, base).is_ok());
         for (bad, says) in [
             (
                 r#"{"tf": {"points": [[0, 0, 0, 0]]}}"#,
@@ -511,6 +513,7 @@ mod tests {
         }
         for bad in [
             r#"{"range": [-1e308, 1e308]}"#,
+            r#"{"range": [-2e38, 2e38]}"#,
             r#"{"camera": {"eye": [0, -3, 0], "up": [0, 0, 0]}}"#,
             r#"{"camera": {"eye": [0, -3, 0], "up": [0, 0, 1e-200]}}"#,
             r#"{"camera": {"eye": [0, -3, 0], "up": [0, 1, 0]}}"#,

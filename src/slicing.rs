@@ -381,6 +381,75 @@ mod tests {
     }
 
     #[test]
+    fn image_aligned_planes_sit_at_multiples_of_the_spacing_across_the_box() {
+        let slices = image_aligned([10.0; 3], DVec3::Z, 0.5, f64::NEG_INFINITY);
+        let offsets: Vec<f64> = slices.iter().map(|s| s.offset).collect();
+        assert_eq!(offsets.len(), 21, "{offsets:?}");
+        assert_eq!(
+            (offsets[0], offsets[20]),
+            (5.0, -5.0),
+            "farthest (along +z) first"
+        );
+    }
+
+    #[test]
+    fn axis_quads_lie_on_their_axis_and_span_the_others() {
+        let (lo, hi) = (DVec3::new(-1.0, -2.0, -3.0), DVec3::new(1.0, 2.0, 3.0));
+        for axis in 0..3 {
+            let q = axis_quad(lo, hi, axis, 0.25, 7.0);
+            assert!(q.polygon.iter().all(|p| p[axis] == 0.25) && q.layer == 7.0);
+            for other in (0..3).filter(|&a| a != axis) {
+                let values: Vec<f64> = q.polygon.iter().map(|p| p[other]).collect();
+                assert!(values.contains(&lo[other]) && values.contains(&hi[other]));
+            }
+        }
+    }
+
+    #[test]
+    fn triangulation_covers_the_polygon() {
+        let square = Slice {
+            offset: 0.0,
+            polygon: vec![
+                DVec3::new(0.0, 0.0, 0.0),
+                DVec3::new(2.0, 0.0, 0.0),
+                DVec3::new(2.0, 3.0, 0.0),
+                DVec3::new(0.0, 3.0, 0.0),
+            ],
+            layer: 0.0,
+        };
+        let mut points = Vec::new();
+        triangulate(&[square], &mut points, |p, _| p);
+        assert_eq!(points.len(), 6);
+        let area: f64 = points
+            .chunks(3)
+            .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).length() / 2.0)
+            .sum();
+        assert!((area - 6.0).abs() < 1e-12, "{area}");
+    }
+
+    #[test]
+    fn object_aligned_draws_stored_and_intermediate_quads() {
+        let slices = object_aligned(
+            [4, 4, 5],
+            [1.0, 1.0, 2.0],
+            2,
+            3,
+            DVec3::new(0.0, 0.0, 20.0),
+            -DVec3::Z,
+        );
+        assert_eq!(slices.len(), 4 * 3 + 1);
+        let mut layers: Vec<f64> = slices.iter().map(|s| s.layer).collect();
+        layers.sort_by(f64::total_cmp);
+        assert_eq!((layers[0], layers[12]), (0.0, 4.0));
+        // Stored slice l at (l + ½)·s − E/2 along z.
+        let first = slices.iter().find(|s| s.layer == 0.0).unwrap();
+        assert!(first
+            .polygon
+            .iter()
+            .all(|p| (p.z - (1.0 - 5.0)).abs() < 1e-12));
+    }
+
+    #[test]
     fn absurd_spacing_ratios_are_refused_before_slicing() {
         assert!(check_plane_count([256.0; 3], [1.0; 3], 0.25).is_ok());
         let e = check_plane_count([1e-18, 64.0, 64.0], [1e-20, 1.0, 1.0], 1.0).unwrap_err();

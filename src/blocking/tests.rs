@@ -4,6 +4,17 @@ use super::*;
 use crate::volume::{ScalarType, VoxelData};
 use proptest::prelude::*;
 
+#[test]
+fn block_ids_and_indices_are_inverse() {
+    let grid = BlockGrid::new([70, 40, 20], 4);
+    assert_eq!(grid.counts(), [5, 3, 2]);
+    assert!(!grid.is_empty());
+    for id in 0..grid.len() {
+        assert_eq!(grid.id(grid.index(id)), id);
+    }
+    assert_eq!(grid.id([1, 2, 1]), 1 + 5 * (2 + 3));
+}
+
 fn volume_from(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> f32) -> Volume {
     let mut data = Vec::with_capacity(dims.iter().product());
     for k in 0..dims[2] {
@@ -221,4 +232,90 @@ proptest! {
             }
         }
     }
+}
+
+fn noise(i: usize, j: usize, k: usize) -> f32 {
+    ((i * 31 + j * 17 + k * 7) % 23) as f32
+}
+
+#[test]
+fn block_and_tile_ranges_are_the_closed_ranges_min_and_max() {
+    let v = volume_from([13, 10, 7], noise);
+    let grid = BlockGrid::new(v.dims(), 2);
+    let ranges = block_ranges(&v, &grid);
+    for id in 0..grid.len() {
+        let b = grid.index(id);
+        let (o, c) = (grid.origin(b), grid.cells(b));
+        let mut expected = (f32::INFINITY, f32::NEG_INFINITY);
+        for k in o[2]..=o[2] + c[2] {
+            for j in o[1]..=o[1] + c[1] {
+                for i in o[0]..=o[0] + c[0] {
+                    let x = noise(i, j, k);
+                    expected = (expected.0.min(x), expected.1.max(x));
+                }
+            }
+        }
+        assert_eq!(ranges[id], expected, "block {b:?}");
+    }
+    // Tiles of the z stack: their in-plane closed range on their layer and both neighbours.
+    let tiles = TileSet::new(v.dims(), 2, 2);
+    assert_eq!(tiles.len(), tiles.plane.len() * 7);
+    let ranges = tile_ranges(&v, &tiles);
+    for layer in [0usize, 3, 6] {
+        let column = 1;
+        let b = tiles.plane.index(column);
+        let (o, c) = (tiles.plane.origin(b), tiles.plane.cells(b));
+        let mut expected = (f32::INFINITY, f32::NEG_INFINITY);
+        for k in layer.saturating_sub(1)..=(layer + 1).min(6) {
+            for j in o[1]..=o[1] + c[1] {
+                for i in o[0]..=o[0] + c[0] {
+                    let x = noise(i, j, k);
+                    expected = (expected.0.min(x), expected.1.max(x));
+                }
+            }
+        }
+        assert_eq!(
+            ranges[tiles.id(column, layer)],
+            expected,
+            "tile {column} layer {layer}"
+        );
+    }
+}
+
+#[test]
+fn tile_errors_vanish_exactly_where_the_bilinear_reconstruction_is_exact() {
+    // In-plane linear: every level exact; noise: the coarser levels err, the full one does not.
+    let linear = volume_from([9, 9, 3], |i, j, k| (2 * i + 3 * j + 40 * k) as f32);
+    let noisy = volume_from([9, 9, 3], noise);
+    let tiles = TileSet::new([9, 9, 3], 3, 2);
+    for errors in tile_errors(&linear, &tiles) {
+        assert!(errors.iter().all(|&e| e.abs() < 1e-6), "{errors:?}");
+    }
+    for errors in tile_errors(&noisy, &tiles) {
+        assert_eq!(errors[3], 0.0, "{errors:?}");
+        assert!(errors[0] > 0.0 && errors[1] > 0.0, "{errors:?}");
+    }
+    // Lossless 2^{2N} bytes: a linear slice keeps 2 × 2 texels, noise keeps all 9 × 9.
+    let grid = BlockGrid::new([9, 9, 3], 3);
+    assert_eq!(lossless_2n_bytes(&linear, &grid), 3 * 4 * 4);
+    assert_eq!(lossless_2n_bytes(&noisy, &grid), 3 * 81 * 4);
+}
+
+#[test]
+fn full_level_texels_are_the_voxels() {
+    let v = volume_from([17, 9, 9], noise);
+    let grid = BlockGrid::new(v.dims(), 3);
+    let plan = Plan {
+        grid: grid.clone(),
+        levels: vec![Some(3), Some(3)],
+        block_bytes: 0,
+        fixed: FixedCosts::default(),
+        error: 0.0,
+        per_level: vec![],
+        empty: 0,
+    };
+    for j in [[0, 0, 0], [3, 5, 8], [8, 8, 8]] {
+        assert_eq!(texel(&v, &plan, [1, 0, 0], j), noise(8 + j[0], j[1], j[2]));
+    }
+    assert_eq!(plan.total_bytes(), FixedCosts::default().total());
 }

@@ -117,6 +117,14 @@ mod tests {
             "800 read + 400 decoded"
         );
         assert!(limits.check(100, ScalarType::U16).is_ok(), "200 + 200");
+        assert!(
+            limits.check(250, ScalarType::U16).is_ok(),
+            "exactly the limit"
+        );
+        assert!(
+            limits.check(251, ScalarType::U16).is_err(),
+            "one voxel over"
+        );
         let e = limits.check(usize::MAX, ScalarType::F32).unwrap_err();
         assert!(e.contains("over the host-memory limit"), "{e}");
     }

@@ -394,6 +394,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn every_cli_type_name_is_known() {
+        for (names, ty) in [
+            (["u8", "uint8"], ScalarType::U8),
+            (["i8", "int8"], ScalarType::I8),
+            (["u16", "uint16"], ScalarType::U16),
+            (["i16", "int16"], ScalarType::I16),
+            (["u32", "uint32"], ScalarType::U32),
+            (["i32", "int32"], ScalarType::I32),
+            (["f32", "float"], ScalarType::F32),
+            (["f64", "double"], ScalarType::F64),
+        ] {
+            for name in names {
+                assert_eq!(ScalarType::from_cli(name), Some(ty), "{name}");
+            }
+            assert_eq!(ty.to_string(), names[0]);
+        }
+        assert_eq!(ScalarType::from_cli("u64"), None);
+    }
+
+    #[test]
     fn decode_respects_endianness_and_widens() {
         let bytes = [0x01, 0x02, 0xff, 0xfe];
         assert_eq!(

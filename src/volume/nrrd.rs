@@ -437,6 +437,20 @@ mod tests {
     }
 
     #[test]
+    fn only_minus_one_counts_from_the_end() {
+        let host = HostLimits { max_bytes: 1 << 20 };
+        let file = |skip: &str| {
+            format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 2\nencoding: raw\nbyte skip: {skip}\n\nxy\x05\x06").into_bytes()
+        };
+        let tail = read_bytes("t.nrrd", &file("-1"), &host).unwrap();
+        assert_eq!(tail.data(), &crate::volume::VoxelData::U8(vec![5, 6]));
+        let e = read_bytes("t.nrrd", &file("-2"), &host)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("the only negative value is -1"), "{e}");
+    }
+
+    #[test]
     fn header_ends_at_its_blank_line_and_reads_any_byte() {
         let file = b"NRRD0004\n# caf\xe9\ntype: uint8\n\n\x01\x02";
         let mut reader = &file[..];
