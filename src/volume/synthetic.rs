@@ -125,6 +125,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_fields_take_their_known_values() {
+        // Marschner–Lobb: (1 + α·2) / (2(1 + α)) = 0.6 on the axis at z = 0; 0.2 at z = 1, r = 1.
+        assert!((marschner_lobb(0.0, 0.0, 0.0) - 0.6).abs() < 1e-12);
+        assert!((marschner_lobb(1.0, 0.0, 1.0) - 0.2).abs() < 1e-12);
+        // The sphere falls linearly from 1 at the centre to 0 at radius 1.
+        assert!((sphere(0.3, 0.4, 0.0) - 0.5).abs() < 1e-12);
+        // Shepp–Logan: the skull (1), its inside (1 − 0.8), a ventricle (0.2 − 0.2), outside 0.
+        assert!((shepp_logan(0.0, 0.0, 0.0) - 0.2).abs() < 1e-12);
+        assert!((shepp_logan(0.0, 0.89, 0.0) - 1.0).abs() < 1e-12);
+        assert!((shepp_logan(0.22, 0.0, 0.0) - 0.0).abs() < 1e-12);
+        assert!((shepp_logan(0.0, 0.35, -0.15) - 0.3).abs() < 1e-12);
+        assert_eq!(shepp_logan(0.9, 0.9, 0.9), 0.0);
+    }
+
+    #[test]
     fn marschner_lobb_matches_formula_at_a_voxel() {
         let v = from_spec("marschner-lobb:41").unwrap();
         let VoxelData::U8(data) = v.data() else {
