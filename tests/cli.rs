@@ -196,6 +196,19 @@ fn bad_input_is_one_clear_line() {
         (render(&["--light", "nan,0,0"]), "shading light_dir"),
         (render(&["--range", "-1e308,1e308"]), "range"),
         (render(&["--dims", "4,4,4"]), "describe raw files"),
+        (
+            [
+                "render",
+                "synthetic:sphere:8",
+                "--size",
+                "16384x16384",
+                "-o",
+                &out,
+            ]
+            .map(String::from)
+            .to_vec(),
+            "is below the minimum",
+        ),
     ]);
     // Outputs: refused before rendering, never left half-written.
     let full = dir.path().join("full.png");
