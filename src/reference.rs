@@ -571,14 +571,9 @@ mod tests {
         )
         .unwrap();
         let mut view = straight_view(&v, 0.5, 1);
-        view.shading = crate::gradient::Shading {
-            enabled: true,
-            ambient: 0.25,
-            diffuse: 0.5,
-            specular: 0.125,
-            shininess: 2.0,
-            light_dir: Some([0.0, 0.0, 1.0]),
-        };
+        let s = &mut view.shading;
+        (s.enabled, s.ambient, s.diffuse, s.specular, s.shininess) = (true, 0.25, 0.5, 0.125, 2.0);
+        s.light_dir = Some([0.0, 0.0, 1.0]);
         let rgb = DVec3::new(1.0, 0.5, 0.0);
         // A normal 60° from the light (and from the eye, on +z): |n·l| = ½, h = +z, |n·h| = ½.
         let n = [3f64.sqrt() / 2.0, 0.0, 0.5];
