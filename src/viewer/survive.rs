@@ -26,9 +26,11 @@ impl App {
         self.notice = Some(text);
         (self.options, self.view, self.home) = (options, view, home);
         (self.outlines, self.tf_index) = (outlines, tf_index);
-        // A budget too small is refused before anything changes; anything else may have
-        // freed or half re-planned the renderer, so it is made again for the state before.
-        if matches!(error, Error::BudgetTooSmall { .. }) {
+        // A budget too small is refused by `set_budget` before anything changes; anything else
+        // (a rebuild that failed took the renderer with it) may have freed or half re-planned
+        // the renderer, so it is made again for the state before.
+        let renderer_kept = self.running.as_ref().is_some_and(|r| r.renderer.is_some());
+        if matches!(error, Error::BudgetTooSmall { .. }) && renderer_kept {
             return Ok(());
         }
         if let Some(running) = self.running.as_mut() {
