@@ -221,3 +221,32 @@ fn live_re_plans_in_every_mode_and_a_budget_too_small() {
         });
     }
 }
+
+/// What the viewer's recovery rests on: a rebuild that fails (here a window too large for the
+/// budget) leaves nothing of either renderer allocated, and a renderer made again for the old
+/// state draws the old image.
+#[test]
+fn a_failed_rebuild_leaves_nothing_and_the_old_state_can_be_made_again() {
+    let volume = synthetic::from_spec("marschner-lobb:32").unwrap();
+    let view = view_from(&volume, "band", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 96, 1.0);
+    let config = RenderConfig::default();
+    with_gpu(64 << 20, |gpu| {
+        let mut r = SliceRenderer::new(gpu, &volume, &view, config).unwrap();
+        let before = drawn(&mut r, &view);
+        let mut huge = view.clone();
+        (huge.camera.width, huge.camera.height) = (4096, 4096);
+        let error = match r.rebuild(&volume, &huge, config) {
+            Ok(_) => panic!("a 4096² RGBA32F target cannot fit 64 MiB"),
+            Err(e) => e,
+        };
+        assert!(error.to_string().contains("below the minimum"), "{error}");
+        let m = gpu.memory_stats();
+        assert_eq!(
+            (m.held, m.allocator_reserved),
+            (0, 0),
+            "left allocated after the failure"
+        );
+        let mut again = SliceRenderer::new(gpu, &volume, &view, config).unwrap();
+        assert_eq!(max_abs_diff(&drawn(&mut again, &view), &before), 0);
+    });
+}
