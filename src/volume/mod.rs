@@ -394,6 +394,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn bytes_count_the_voxels_as_held() {
+        let v = Volume::new(
+            "b",
+            [3, 2, 2],
+            [1.0; 3],
+            VoxelData::U16(vec![0; 12]),
+            ScalarType::U16,
+        )
+        .unwrap();
+        assert_eq!((v.bytes(), v.voxel_count()), (24, 12));
+        assert!(!v.data().is_empty() && VoxelData::F32(vec![]).is_empty());
+    }
+
+    #[test]
     fn every_cli_type_name_is_known() {
         for (names, ty) in [
             (["u8", "uint8"], ScalarType::U8),

@@ -437,6 +437,15 @@ mod tests {
     }
 
     #[test]
+    fn space_directions_must_span_space_at_any_scale() {
+        // Long vectors, nearly coplanar: the test is on the normalised volume they span.
+        let flat = parse_space_directions("(100,0,0) (0,100,0) (100,100,0.00001)");
+        assert!(flat.unwrap_err().contains("span no volume"));
+        let s = parse_space_directions("(100,0,0) (0,200,0) (0,0,0.5)").unwrap();
+        assert_eq!(s, [100.0, 200.0, 0.5]);
+    }
+
+    #[test]
     fn only_minus_one_counts_from_the_end() {
         let host = HostLimits { max_bytes: 1 << 20 };
         let file = |skip: &str| {
