@@ -12,7 +12,7 @@ pub enum Error {
     Gpu(#[from] GpuError),
     #[error("{0}")]
     Scene(String),
-    #[error("budget {} is below the minimum {} this scene needs ({detail})", format_bytes(*budget), format_bytes(*minimum))]
+    #[error("budget {} is below the minimum {} ({minimum} bytes) this scene needs: {detail}", format_bytes(*budget), format_bytes(*minimum))]
     BudgetTooSmall {
         budget: u64,
         minimum: u64,

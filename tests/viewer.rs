@@ -137,6 +137,7 @@ fn read_xwd(bytes: &[u8]) -> image::RgbImage {
 /// awaits. Returns (success, stdout, stderr).
 fn run_viewer(
     display: &str,
+    extra_args: &[&str],
     script: &Path,
     signal_shot: &Path,
     capture: &Path,
@@ -151,6 +152,7 @@ fn run_viewer(
             "--script",
             script.to_str().unwrap(),
         ])
+        .args(extra_args)
         .env("DISPLAY", display)
         .env("VOLSLICE_VALIDATION", "1")
         .stdout(Stdio::piped())
@@ -212,7 +214,8 @@ fn scripted_session_in_a_real_window() {
         ),
     )
     .unwrap();
-    let (success, stdout, stderr) = run_viewer(&xvfb.display, &script, &shot, &capture, &captured);
+    let (success, stdout, stderr) =
+        run_viewer(&xvfb.display, &[], &script, &shot, &capture, &captured);
     assert!(success, "viewer failed:\n{stdout}\n{stderr}");
     // VOLSLICE_VALIDATION=1 makes any validation message a non-zero exit; the text is checked
     // too so that a failure shows it.
@@ -327,4 +330,129 @@ fn scripted_session_in_a_real_window() {
         changed > 200,
         "block outlines changed only {changed} pixels"
     );
+}
+
+/// The exact minimum named by each "budget refused: … (N bytes) …" line on `stderr`, in order.
+fn refused_minima(stderr: &str) -> Vec<u64> {
+    stderr
+        .lines()
+        .filter(|l| l.starts_with("viewer: budget refused:"))
+        .filter_map(|l| {
+            l.split_once(" bytes) this scene needs")?
+                .0
+                .rsplit_once('(')?
+                .1
+                .parse()
+                .ok()
+        })
+        .collect()
+}
+
+/// A mode switch and a resize that the budget cannot hold are refused in the window: the
+/// viewer says so, goes on drawing the state before (the old mode at the old size, scaled into
+/// the resized window), stays within the budget and leaves no validation message.
+#[test]
+fn refused_mode_switch_and_resize_in_a_real_window() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let (shot, capture, captured) = (
+        dir.path().join("shot.png"),
+        dir.path().join("window.xwd"),
+        dir.path().join("captured"),
+    );
+    // First ask the viewer for the two modes' exact minima at this size.
+    let probe = dir.path().join("probe.txt");
+    std::fs::write(&probe, "budget 1\nmode object\nbudget 1\nkey q\n").unwrap();
+    let (success, stdout, stderr) =
+        run_viewer(&xvfb.display, &[], &probe, &shot, &capture, &captured);
+    assert!(success, "probe failed:\n{stdout}\n{stderr}");
+    let minima = refused_minima(&stderr);
+    assert_eq!(minima.len(), 2, "{stderr}");
+    let (image_min, object_min) = (minima[0], minima[1]);
+    // Object-aligned mode keeps three stacks of the coarsest blocks, so it needs more.
+    assert!(object_min > image_min, "{minima:?}");
+    let budget = image_min + (object_min - image_min) / 2;
+
+    let script = dir.path().join("refused.txt");
+    std::fs::write(
+        &script,
+        format!(
+            "key 1\nresize 320 240\nscreenshot {}\nawait {}\nkey q\n",
+            shot.display(),
+            captured.display()
+        ),
+    )
+    .unwrap();
+    let budget_flag = budget.to_string();
+    let args = ["--mode", "image", "--budget", &budget_flag];
+    let (success, stdout, stderr) =
+        run_viewer(&xvfb.display, &args, &script, &shot, &capture, &captured);
+    assert!(success, "viewer failed:\n{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    for refused in [
+        "viewer: mode refused: budget",
+        "viewer: resize refused: budget",
+    ] {
+        assert!(stderr.contains(refused), "no '{refused}' in:\n{stderr}");
+    }
+    let summary = stdout
+        .lines()
+        .find(|l| l.starts_with("viewer:") && l.contains(" frames, median frame"))
+        .expect("a summary line");
+    assert!(summary.contains(" 0 budget violations"), "{summary}");
+    let numbers: Vec<u64> = summary
+        .split_whitespace()
+        .filter_map(|w| w.trim_end_matches(',').parse().ok())
+        .collect();
+    let (peak, held_budget) = (numbers[numbers.len() - 3], numbers[numbers.len() - 2]);
+    assert!(
+        peak <= budget && held_budget == budget,
+        "{summary} (budget {budget})"
+    );
+
+    // The renderer kept the old size and mode; the window shows it scaled to its new size.
+    let image = image::open(&shot).unwrap().to_rgb8();
+    assert_eq!(image.dimensions(), (256, 200), "the old size stays");
+    let lit = image
+        .pixels()
+        .filter(|p| p.0.iter().any(|&c| c > 8))
+        .count();
+    assert!(lit > 256 * 200 / 20, "the screenshot is blank");
+    let screen = read_xwd(&std::fs::read(&capture).unwrap());
+    assert_eq!(screen.dimensions(), (320, 240), "the window was resized");
+    let screen_lit = screen
+        .pixels()
+        .filter(|p| p.0.iter().any(|&c| c > 8))
+        .count();
+    assert!(screen_lit > 320 * 240 / 20, "the window is blank");
+    let scene = std::fs::read_to_string(shot.with_extension("json")).unwrap();
+    assert!(
+        scene.contains("\"image\""),
+        "the saved view is in image mode: {scene}"
+    );
+
+    // The same view, headless, under the same budget: the recovered renderer is the old one.
+    let headless = dir.path().join("headless.png");
+    let render = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "render",
+            "--scene",
+            shot.with_extension("json").to_str().unwrap(),
+        ])
+        .args(["--budget", &budget_flag, "-o", headless.to_str().unwrap()])
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    let expected = image::open(&headless).unwrap().to_rgb8();
+    let db = volslice::metrics::psnr(&image, &expected);
+    println!("recovered viewer vs headless render under budget {budget}: {db:.2} dB");
+    assert!(db >= 40.0, "{db:.2} dB");
 }
