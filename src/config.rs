@@ -4,7 +4,7 @@
 
 use crate::blocking;
 use crate::error::Error;
-use crate::scene::Mode;
+use crate::scene::{Mode, TfClassification};
 
 /// The default block side exponent: 32-voxel blocks, as in the paper's Table 1.
 pub const DEFAULT_BLOCK_LOG2: u32 = 5;
@@ -138,6 +138,7 @@ impl Compositing {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderConfig {
     pub mode: Mode,
+    pub classification: TfClassification,
     pub drawing: Drawing,
     pub units: Units,
     pub compositing: Compositing,
@@ -150,6 +151,7 @@ impl Default for RenderConfig {
     fn default() -> Self {
         RenderConfig {
             mode: Mode::ImageAligned,
+            classification: TfClassification::Post,
             drawing: Drawing::Marched,
             units: Units::blocks(DEFAULT_BLOCK_LOG2),
             compositing: Compositing::BackToFront,
@@ -188,6 +190,11 @@ impl RenderConfig {
                     "early termination at {t}: a threshold in (0, 1]"
                 )));
             }
+        }
+        if self.classification == TfClassification::PreIntegrated
+            && self.drawing != Drawing::Marched
+        {
+            return bad("pre-integrated classification is built for marched drawing (--drawing marched, 3D blocks); slices take post-classification");
         }
         if self.max_geometry_bytes == 0 {
             return bad("the geometry cap must be above 0 bytes");

@@ -37,6 +37,32 @@ impl Mode {
     }
 }
 
+/// How the TF classifies what the ray passes between two planes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
+pub enum TfClassification {
+    /// Post-classification: each plane's interpolated value through the TF, weighted by the
+    /// spacing (eq. 4).
+    #[default]
+    #[serde(rename = "post")]
+    #[value(name = "post")]
+    Post,
+    /// Pre-integrated (Engel, Kraus & Ertl 2001): each segment between two planes, its value
+    /// taken as linear from the front sample to the back one, through a table of the TF's
+    /// integral over every (front, back) pair.
+    #[serde(rename = "pre-integrated")]
+    #[value(name = "pre-integrated", alias = "pre")]
+    PreIntegrated,
+}
+
+impl TfClassification {
+    pub fn label(self) -> &'static str {
+        match self {
+            TfClassification::Post => "post",
+            TfClassification::PreIntegrated => "pre-integrated",
+        }
+    }
+}
+
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
@@ -81,6 +107,8 @@ struct SceneFile {
     #[serde(skip_serializing_if = "Option::is_none")]
     mode: Option<Mode>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    classification: Option<TfClassification>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     /// "auto" or a count 0..=15.
     inter: Option<serde_json::Value>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -103,6 +131,7 @@ pub struct Scene {
     pub background: [f64; 3],
     pub step_voxels: f64,
     pub mode: Mode,
+    pub classification: TfClassification,
     /// Intermediate slices between stored slices (object-aligned mode).
     pub inter: Intermediate,
     /// Gradient shading (§5.2, eq. 13); `None` draws unshaded.
@@ -122,6 +151,7 @@ impl Default for Scene {
             background: [0.0; 3],
             step_voxels: 1.0,
             mode: Mode::ImageAligned,
+            classification: TfClassification::Post,
             inter: Intermediate::Auto,
             shading: None,
             budget: None,
@@ -141,6 +171,7 @@ impl From<Scene> for SceneFile {
             background: Some(scene.background),
             step_voxels: Some(scene.step_voxels),
             mode: Some(scene.mode),
+            classification: Some(scene.classification),
             inter: Some(match scene.inter {
                 Intermediate::Auto => serde_json::json!("auto"),
                 Intermediate::Fixed(n) => serde_json::json!(n),
@@ -277,9 +308,14 @@ fn resolve_inter(spec: &serde_json::Value) -> Result<Intermediate, String> {
 }
 
 impl Scene {
-    /// The scene that redraws `view` of the volume named `volume` in `mode` (what the viewer
-    /// saves beside a screenshot).
-    pub fn from_view(view: &View, volume: String, mode: Mode) -> Scene {
+    /// The scene that redraws `view` of the volume named `volume` in `mode` with
+    /// `classification` (what the viewer saves beside a screenshot).
+    pub fn from_view(
+        view: &View,
+        volume: String,
+        mode: Mode,
+        classification: TfClassification,
+    ) -> Scene {
         let c = &view.camera;
         Scene {
             volume: Some(volume),
@@ -296,6 +332,7 @@ impl Scene {
             background: view.background,
             step_voxels: view.step_voxels,
             mode,
+            classification,
             inter: view.inter,
             shading: view.shading.enabled.then_some(view.shading),
             budget: None,
@@ -343,6 +380,9 @@ impl Scene {
         }
         if let Some(mode) = file.mode {
             scene.mode = mode;
+        }
+        if let Some(classification) = file.classification {
+            scene.classification = classification;
         }
         if let Some(shading) = file.shading {
             if !(shading.shininess >= 0.0
@@ -454,8 +494,11 @@ mod tests {
             "tf": "ct-bone", "camera": {"eye": [0, -3, 0.5], "fov_y_deg": 25},
             "image": [320, 240], "background": [1, 1, 1], "step_voxels": 0.5,
             "mode": "object-aligned", "inter": 2, "budget": "96MiB",
+            "classification": "pre-integrated",
             "shading": {"ambient": 0.3, "light_dir": [1, 0, 0]}}"#;
         let scene = Scene::from_json(text, Path::new("/")).unwrap();
+        assert_eq!(scene.classification, TfClassification::PreIntegrated);
+        assert!(Scene::from_json(r#"{"classification": "pre"}"#, Path::new("/")).is_err());
         let again = Scene::from_json(&scene.to_json(), Path::new("/elsewhere")).unwrap();
         assert_eq!(again, scene);
         let plain = Scene::default();

@@ -146,9 +146,128 @@ pub fn corrected_alpha(a: f64, d: f64) -> f64 {
     1.0 - (1.0 - a.clamp(0.0, 1.0)).powf(d)
 }
 
+/// Entries on each axis of the pre-integration table: 256² RGBA16F, 512 KiB on the device.
+pub const PREINTEGRATION_ENTRIES: usize = 256;
+/// TF samples between two table entries in the prefix integrals (trapezoid rule).
+const PREINTEGRATION_SUBSTEPS: usize = 16;
+
+/// The pre-integration table (Engel, Kraus & Ertl 2001). Entry `b * n + f` is a segment one
+/// smallest spacing long whose value runs linearly from v_f = f/(n − 1) at its front to
+/// v_b = b/(n − 1) at its back:
+/// - w: its mean optical depth per smallest spacing, ∫τ(v)dv / (v_b − v_f), in the LUT's
+///   log2 units, so a segment of d spacings has opacity 1 − 2^(−τ·d): eq. 4 is exact for it;
+/// - rgb: its colour, the TF's colour weighted by optical depth, ∫c·τ / ∫τ (Engel's
+///   approximation: no attenuation inside the segment; the plain mean colour where τ is 0).
+///
+/// Built from prefix integrals of the TF, so O(n²) whatever the TF. Where v_f = v_b it is
+/// the post-classification LUT's entry.
+pub fn preintegration_table(tf: &TransferFunction, n: usize) -> Vec<[f32; 4]> {
+    let n = n.max(2);
+    let samples = (n - 1) * PREINTEGRATION_SUBSTEPS + 1;
+    let tf_at = |k: usize| {
+        let [r, g, b, a] = tf.eval(k as f64 / (samples - 1) as f64);
+        let tau = optical_depth(a);
+        (tau, [r, g, b])
+    };
+    // Prefix integrals in units of one sample step: of τ, of c·τ and of c.
+    let mut depth = vec![0.0f64; samples];
+    let mut weighted = vec![[0.0f64; 3]; samples];
+    let mut colour = vec![[0.0f64; 3]; samples];
+    let mut previous = tf_at(0);
+    for k in 1..samples {
+        let next = tf_at(k);
+        depth[k] = depth[k - 1] + 0.5 * (previous.0 + next.0);
+        for c in 0..3 {
+            weighted[k][c] =
+                weighted[k - 1][c] + 0.5 * (previous.0 * previous.1[c] + next.0 * next.1[c]);
+            colour[k][c] = colour[k - 1][c] + 0.5 * (previous.1[c] + next.1[c]);
+        }
+        previous = next;
+    }
+    let mut table = Vec::with_capacity(n * n);
+    for back in 0..n {
+        for front in 0..n {
+            let (lo, hi) = (
+                front.min(back) * PREINTEGRATION_SUBSTEPS,
+                front.max(back) * PREINTEGRATION_SUBSTEPS,
+            );
+            if lo == hi {
+                let (tau, rgb) = tf_at(lo);
+                table.push([rgb[0] as f32, rgb[1] as f32, rgb[2] as f32, tau as f32]);
+                continue;
+            }
+            let span = (hi - lo) as f64;
+            let integral = depth[hi] - depth[lo];
+            let rgb: [f64; 3] = std::array::from_fn(|c| match integral > 1e-12 {
+                true => (weighted[hi][c] - weighted[lo][c]) / integral,
+                false => (colour[hi][c] - colour[lo][c]) / span,
+            });
+            table.push([
+                rgb[0] as f32,
+                rgb[1] as f32,
+                rgb[2] as f32,
+                (integral / span) as f32,
+            ]);
+        }
+    }
+    table
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn preintegration_table_is_the_lut_on_its_diagonal_and_the_mean_off_it() {
+        let tf = TransferFunction::preset("ramp").unwrap();
+        let n = 65;
+        let table = preintegration_table(&tf, n);
+        assert_eq!(table.len(), n * n);
+        for i in 0..n {
+            let [r, g, b, a] = tf.eval(i as f64 / (n - 1) as f64);
+            let entry = table[i * n + i];
+            assert!((entry[0] as f64 - r).abs() < 1e-6 && (entry[1] as f64 - g).abs() < 1e-6);
+            assert!((entry[2] as f64 - b).abs() < 1e-6);
+            assert!((entry[3] as f64 - optical_depth(a)).abs() < 1e-5, "{i}");
+        }
+        // Optical depth is the same whichever end is in front.
+        for (f, b) in [(3, 60), (10, 40), (0, 64)] {
+            assert_eq!(table[b * n + f][3], table[f * n + b][3]);
+        }
+        // A segment across the ramp's linear part (v 0.1 → 1, a 0 → 0.6): its mean optical
+        // depth is the closed form of ∫ −log2(1 − a(v)) dv over the segment.
+        let a = |v: f64| 0.6 * (v - 0.1) / 0.9;
+        // ∫ −log2(1 − a) dv with a linear in v: (1/ln2)·[(1 − a)ln(1 − a) − (1 − a)] / a'.
+        let slope = 0.6 / 0.9;
+        let antiderivative = |v: f64| {
+            let u = 1.0 - a(v);
+            (u * u.ln() - u) / (slope * std::f64::consts::LN_2)
+        };
+        let (vf, vb) = (16.0 / 64.0, 56.0 / 64.0);
+        let expected = (antiderivative(vb) - antiderivative(vf)) / (vb - vf);
+        let got = table[56 * n + 16][3] as f64;
+        assert!(
+            (got - expected).abs() < 1e-4 * expected,
+            "{got} vs {expected}"
+        );
+        // Across a step into opacity the colour is weighted towards the opaque end.
+        let step = TransferFunction::new(vec![
+            [0.0, 1.0, 0.0, 0.0, 0.0],
+            [0.5, 1.0, 0.0, 0.0, 0.0],
+            [0.5001, 0.0, 0.0, 1.0, 0.5],
+            [1.0, 0.0, 0.0, 1.0, 0.5],
+        ])
+        .unwrap();
+        let t = preintegration_table(&step, n);
+        let across = t[60 * n + 4];
+        assert!(across[2] > 0.99 && across[0] < 0.01, "{across:?}");
+        // Wholly transparent: the plain mean colour, zero depth.
+        let clear = t[20 * n + 4];
+        assert!(
+            clear[3] == 0.0 && (clear[0] - 1.0).abs() < 1e-6,
+            "{clear:?}"
+        );
+    }
 
     #[test]
     fn lut_matches_control_points() {

@@ -111,6 +111,34 @@ fn drawing_blocking_early_termination_and_shading_take_effect() {
     println!("tiles vs stacks {db:.2} dB");
     assert!(db >= 40.0, "tiles vs stacks {db:.2} dB");
 
+    // Pre-integrated classification: its 256² table in the ledger instead of the 1D LUT, a
+    // different image close to post-classification's at this fine step; slices refuse it.
+    let pre = report(d, "pre", &["--classification", "pre-integrated"]);
+    assert!(
+        pre["categories"]["lut"].as_u64().unwrap() >= 256 * 256 * 8,
+        "{}",
+        pre["categories"]
+    );
+    let pre_image = image::open(d.join("pre.png")).unwrap().to_rgb8();
+    not_blank(&pre_image, "pre-integrated");
+    let db = psnr(&pre_image, &marched);
+    println!("pre-integrated vs post at step 0.5: {db:.2} dB");
+    assert!(
+        (30.0..60.0).contains(&db),
+        "pre-integrated vs post {db:.2} dB"
+    );
+    let refused = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(["render", "synthetic:marschner-lobb:32", "--size", "64x64"])
+        .args(["--classification", "pre-integrated", "--drawing", "slices"])
+        .args(["-o", d.join("refused.png").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && err.contains("--drawing marched"),
+        "{err}"
+    );
+
     // Shading: gradient images resident, a different image.
     let shaded = report(d, "shaded", &["--shading", "on"]);
     assert!(shaded["categories"]["gradients"].as_u64().unwrap() > 0);

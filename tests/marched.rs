@@ -113,7 +113,12 @@ fn marched_blocks_draw_the_slices_image() {
                     for (x, y, a) in blocks.enumerate_pixels() {
                         let b = slices.get_pixel(x, y);
                         if a.0.iter().zip(b.0).any(|(p, q)| p.abs_diff(q) > 2) {
-                            println!("  off pixel ({x}, {y}): marched {:?} sliced {:?}", a.0, b.0);
+                            println!(
+                                "  off pixel ({x}, {y}): marched {:?} sliced {:?} truth {:?}",
+                                a.0,
+                                b.0,
+                                truth.get_pixel(x, y).0
+                            );
                         }
                     }
                     assert!(

@@ -15,7 +15,11 @@ layout(set = 0, binding = BINDING_VOLUME) uniform sampler2DArray volume_tex;
 #else
 layout(set = 0, binding = BINDING_VOLUME) uniform sampler3D volume_tex;
 #endif
+#ifdef PREINTEGRATED
+layout(set = 0, binding = BINDING_LUT) uniform sampler2D lut_tex;
+#else
 layout(set = 0, binding = BINDING_LUT) uniform sampler1D lut_tex;
+#endif
 #ifdef SHADED
 #ifdef STACK
 layout(set = 0, binding = BINDING_SECOND) uniform sampler2DArray gradient_tex;
@@ -59,6 +63,7 @@ vec3 stack_coordinate(vec3 tex) {
 
 // One plane's premultiplied colour and opacity for a ray spanning `steps` smallest spacings
 // between planes (eq. 4, 6); `world` only for shading.
+#ifndef PREINTEGRATED
 vec4 plane_sample(vec3 tex, vec3 at, vec3 world, float steps) {
     vec4 tf = transfer(SAMPLE_VALUE(tex, at), lut_tex);
 #ifdef SHADED
@@ -66,6 +71,92 @@ vec4 plane_sample(vec3 tex, vec3 at, vec3 world, float steps) {
 #endif
     return premultiply(tf.rgb, tf.a, steps);
 }
+#endif
+
+#ifdef PREINTEGRATED
+// The block's value at texture coordinate `tex`.
+float value_at(vec3 tex) {
+#ifdef STACK
+    vec3 at = stack_coordinate(tex);
+    return SAMPLE_VALUE(tex, at);
+#else
+    return SAMPLE_VALUE(tex, tex);
+#endif
+}
+
+// Pre-integrated classification (Engel, Kraus & Ertl 2001): the segment whose value runs
+// linearly from `front` to `back` through the table of `transfer::preintegration_table`
+// (colour, and the mean optical depth of one smallest spacing), shaded with the gradient at
+// its middle, ray parameter (t_front + t_back) / 2, and corrected for its length of `steps`
+// smallest spacings (eq. 4 holds exactly for a mean optical depth).
+vec4 segment_sample(float front, float back, vec3 eye, vec3 dir, float t_front, float t_back,
+                    float steps) {
+    vec2 v = clamp(vec2(front, back) * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
+    vec2 size = vec2(textureSize(lut_tex, 0));
+    vec4 tf = texture(lut_tex, (v * (size - 1.0) + 0.5) / size);
+#ifdef SHADED
+    vec3 world = eye + dir * (0.5 * (t_front + t_back));
+    vec3 tex = world * tex_scale.xyz + tex_offset.xyz;
+#ifdef STACK
+    vec3 at = stack_coordinate(tex);
+    tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, at), world);
+#else
+    tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, tex), world);
+#endif
+#endif
+    return premultiply(tf.rgb, tf.a, max(steps, 0.0));
+}
+
+// The ray through the box is cut at the planes into segments; plane k owns the segment from
+// plane k - 1 to plane k, clipped to [t_in, t_out]. Boxes that share a face agree on its t to
+// the bit, so every stretch of the ray inside the volume is integrated exactly once, the
+// pieces between a face and the nearest plane included. `planes` is the record's range of k,
+// `along` the ray's rate along the plane normal, `eye_n` the eye's offset from plane 0.
+vec4 integrate_segments(vec3 eye, vec3 dir, float t_in, float t_out, vec2 planes,
+                        float eye_n, float spacing, float along) {
+    int first = int(planes.x);
+    int last = int(planes.y);
+    vec4 sum = vec4(0.0);
+    if (last < first || t_out <= t_in) {
+        return sum;
+    }
+    float dt = spacing / along;
+    // Smallest spacings a whole segment covers: the planes' spacing over cos(theta).
+    float steps = pc.step_axis.w * length(dir) / along;
+    float stop = tex_scale.w;
+    if (stop <= 1.0) {
+        // Front to back, "under"; each segment's front value is the one before's back value.
+        float t_front = max((float(first - 1) * spacing - eye_n) / along, t_in);
+        float front = value_at((eye + dir * t_front) * tex_scale.xyz + tex_offset.xyz);
+        for (int k = first; k <= last; ++k) {
+            float t_back = min((float(k) * spacing - eye_n) / along, t_out);
+            float back = value_at((eye + dir * t_back) * tex_scale.xyz + tex_offset.xyz);
+            vec4 c = segment_sample(front, back, eye, dir, t_front, t_back,
+                                    steps * (t_back - t_front) / dt);
+            sum += (1.0 - sum.a) * c;
+            if (sum.a >= stop) {
+                break;
+            }
+            front = back;
+            t_front = t_back;
+        }
+    } else {
+        // Back to front, "over"; each segment's back value is the one after's front value.
+        float t_back = min((float(last) * spacing - eye_n) / along, t_out);
+        float back = value_at((eye + dir * t_back) * tex_scale.xyz + tex_offset.xyz);
+        for (int k = last; k >= first; --k) {
+            float t_front = max((float(k - 1) * spacing - eye_n) / along, t_in);
+            float front = value_at((eye + dir * t_front) * tex_scale.xyz + tex_offset.xyz);
+            vec4 c = segment_sample(front, back, eye, dir, t_front, t_back,
+                                    steps * (t_back - t_front) / dt);
+            sum = c + (1.0 - c.a) * sum;
+            back = front;
+            t_back = t_front;
+        }
+    }
+    return sum;
+}
+#endif
 
 void main() {
     vec3 eye = pc.eye.xyz;
@@ -93,6 +184,11 @@ void main() {
     float eye_n = dot(eye, n) - forward.w;
     float k_in = ceil((eye_n + t_in * along) / spacing);
     float k_out = ceil((eye_n + t_out * along) / spacing) - 1.0;
+#ifdef PREINTEGRATED
+    // Plane k_out + 1 owns the piece from the last plane to where the ray leaves the box.
+    vec2 planes = vec2(max(k_in, box_lo.w), min(k_out + 1.0, box_hi.w));
+    out_colour = integrate_segments(eye, dir, t_in, t_out, planes, eye_n, spacing, along);
+#else
     int first = int(max(k_in, box_lo.w));
     int last = int(min(k_out, box_hi.w));
     if (last < first) {
@@ -136,4 +232,5 @@ void main() {
         }
     }
     out_colour = sum;
+#endif
 }

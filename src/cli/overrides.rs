@@ -3,7 +3,7 @@
 
 use super::{image_size, pair, triple};
 use clap::{Args, ValueEnum};
-use volslice::scene::{parse_tf, CameraSpec, Mode, Scene};
+use volslice::scene::{parse_tf, CameraSpec, Mode, Scene, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
 
@@ -48,6 +48,11 @@ pub struct SceneOverrides {
     /// 2D slices, the one most facing the viewer drawn).
     #[arg(long, value_enum)]
     pub mode: Option<Mode>,
+    /// How the TF classifies samples: post (each plane's value through the TF) or
+    /// pre-integrated (each segment between planes through a table of the TF's integral;
+    /// marched drawing only). Default: the scene's, else post.
+    #[arg(long, value_enum)]
+    pub classification: Option<TfClassification>,
     /// Object-aligned mode: intermediate slices between stored slices, auto or 0..=15
     /// (auto: about one slice per pixel footprint; 0: none).
     #[arg(long, value_parser = Intermediate::parse)]
@@ -81,6 +86,9 @@ impl SceneOverrides {
         }
         if let Some(mode) = self.mode {
             scene.mode = mode;
+        }
+        if let Some(classification) = self.classification {
+            scene.classification = classification;
         }
         if let Some(inter) = self.inter {
             scene.inter = inter;

@@ -86,6 +86,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     let tiles = matches!(units, Units::Tiles2n { .. });
     let config = RenderConfig {
         mode: scene.mode,
+        classification: scene.classification,
         units,
         drawing: args.drawing.unwrap_or(RenderConfig::default_drawing(units)),
         // 2^{2N} tiles have no block culling: there early termination goes without it.

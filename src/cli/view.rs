@@ -61,6 +61,7 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
     let units = args.units.units()?;
     let render = RenderConfig {
         mode: scene.mode,
+        classification: scene.classification,
         units,
         drawing: RenderConfig::default_drawing(units),
         ..RenderConfig::default()

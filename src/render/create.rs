@@ -16,7 +16,7 @@ use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};
 use crate::slicing;
-use crate::transfer::LUT_ENTRIES;
+use crate::transfer::{LUT_ENTRIES, PREINTEGRATION_ENTRIES};
 use crate::vk::{
     Format, Frame, Gpu, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, SlicePipeline, SliceShader,
 };
@@ -196,7 +196,7 @@ impl SliceRenderer {
         };
         let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
         let mut frame = Frame::new(gpu)?;
-        upload::upload_lut(gpu, &mut frame, &lut, view)?;
+        upload::upload_lut(gpu, &mut frame, &lut, view, layout.preintegrated())?;
         let lighting = match layout.shaded {
             true => Some(gpu.create_buffer(lighting_desc())?),
             false => None,
@@ -258,12 +258,20 @@ impl Layout {
                         | ImageUsageFlags::TRANSFER_SRC
                         | on(early, ImageUsageFlags::SAMPLED),
                 ),
-            lut: ImageDesc::new_1d(
-                Format::R16G16B16A16_SFLOAT,
-                LUT_ENTRIES as u32,
-                Category::Lut,
-                "tf lut",
-            ),
+            lut: match self.preintegrated() {
+                false => ImageDesc::new_1d(
+                    Format::R16G16B16A16_SFLOAT,
+                    LUT_ENTRIES as u32,
+                    Category::Lut,
+                    "tf lut",
+                ),
+                true => ImageDesc::new_2d(
+                    Format::R16G16B16A16_SFLOAT,
+                    [PREINTEGRATION_ENTRIES as u32; 2],
+                    Category::Lut,
+                    "tf pre-integration table",
+                ),
+            },
             depth: early.then(|| {
                 ImageDesc::new_2d(
                     DEPTH_FORMAT,
@@ -283,6 +291,10 @@ impl Layout {
     fn shader(&self, tiles: bool) -> SliceShader {
         match self.mode() {
             _ if tiles => SliceShader::Tiles,
+            Mode::ImageAligned if self.marched() && self.preintegrated() => SliceShader::MarchedPre,
+            Mode::ObjectAligned if self.marched() && self.preintegrated() => {
+                SliceShader::MarchedStackPre
+            }
             Mode::ImageAligned if self.marched() => SliceShader::Marched,
             Mode::ObjectAligned if self.marched() => SliceShader::MarchedStack,
             Mode::ImageAligned => SliceShader::Volume3d,

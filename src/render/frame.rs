@@ -189,11 +189,18 @@ impl SliceRenderer {
                 // ray's t < 0 leaves them out.
                 let sign = step_axis[a];
                 let last = ((voxels.dims[a] - 1) * subdivision as usize) as i64;
+                // Pre-integrated, plane k owns the segment from plane k − 1 to it, so the
+                // segment past the last plane (to the volume's far face) needs one index more.
+                let tail = self.layout.preintegrated() as i64;
                 MarchPlanes {
                     normal: step_axis.truncate(),
                     spacing: voxels.spacing[a] / subdivision as f64,
                     origin: sign * voxels.world(a, 0.0),
-                    range: if sign > 0.0 { (0, last) } else { (-last, 0) },
+                    range: if sign > 0.0 {
+                        (0, last + tail)
+                    } else {
+                        (-last, tail)
+                    },
                 }
             }
         }

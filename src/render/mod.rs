@@ -29,7 +29,7 @@ pub use crate::config::{
 use crate::blocking::Plan;
 use crate::classify::{Analysis, Classification};
 use crate::error::Error;
-use crate::scene::{Mode, View};
+use crate::scene::{Mode, TfClassification, View};
 use crate::vk::{
     Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, SlicePipeline, Slot,
     SourceSets,
@@ -120,6 +120,11 @@ impl Layout {
 
     fn marched(&self) -> bool {
         self.march_stop.is_some()
+    }
+
+    /// Whether the LUT binding holds the pre-integration table (marched drawing only).
+    fn preintegrated(&self) -> bool {
+        self.config.classification == TfClassification::PreIntegrated
     }
 
     /// Images of one kind per block: one 3D image, or three stacks.
@@ -311,7 +316,13 @@ impl SliceRenderer {
     /// empty under the new TF are dropped, their bytes go to the others), and uploads only the
     /// blocks whose texels changed. Returns how many blocks were uploaded.
     pub fn set_transfer_function(&mut self, volume: &Volume, view: &View) -> Result<usize, Error> {
-        upload::upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
+        upload::upload_lut(
+            &self.gpu,
+            &mut self.frame,
+            &self.lut,
+            view,
+            self.layout.preintegrated(),
+        )?;
         let budget = self.planning_budget();
         if let Some(t) = self.tiles.as_mut() {
             let images = create::fixed_images(&self.target, &self.lut, self.early.as_ref());

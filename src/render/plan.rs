@@ -12,9 +12,9 @@ use crate::classify::{Analysis, MARCH_PART};
 use crate::error::Error;
 use crate::scene::{Mode, View};
 use crate::slicing;
-use crate::transfer::LUT_ENTRIES;
+
 use crate::units::format_bytes;
-use crate::vk::{Gpu, MARCH_RECORD_SLOTS};
+use crate::vk::{Gpu, ImageDesc, MARCH_RECORD_SLOTS};
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -77,6 +77,12 @@ pub(super) fn vertex_capacity(grid: &BlockGrid, empty: &[bool], layout: &Layout,
     total.min(cap).max(largest).max(1)
 }
 
+/// The LUT's (or pre-integration table's) upload staging: 8 bytes (RGBA16F) per entry.
+pub(super) fn lut_staging_bytes(lut: &ImageDesc) -> u64 {
+    let [width, height, depth] = lut.extent;
+    width as u64 * height as u64 * depth as u64 * 8
+}
+
 /// Everything the renderer holds besides the block (or tile) images, as the device charges it:
 /// target, depth mask, LUT, geometry, lighting, and the largest transient buffer (one layer of
 /// upload staging, the LUT staging or the readback).
@@ -90,7 +96,7 @@ pub(super) fn fixed_costs(
     let [width, height, _] = images.target.extent;
     let transient = [
         gpu.buffer_bytes(&staging_desc(largest_layer.max(1)))?,
-        gpu.buffer_bytes(&staging_desc((LUT_ENTRIES * 8) as u64))?,
+        gpu.buffer_bytes(&staging_desc(lut_staging_bytes(&images.lut)))?,
         gpu.buffer_bytes(&readback_desc(
             width,
             height,

@@ -7,7 +7,7 @@ use super::Layout;
 use crate::blocking::{self, BlockIndex, Plan};
 use crate::error::Error;
 use crate::scene::{Mode, View};
-use crate::transfer::LUT_ENTRIES;
+use crate::transfer::{LUT_ENTRIES, PREINTEGRATION_ENTRIES};
 use crate::vk::{Frame, Gpu, GpuBuffer, GpuError, GpuImage};
 use crate::volume::Volume;
 use rayon::prelude::*;
@@ -220,20 +220,25 @@ fn submit_batch(
     Ok(())
 }
 
-/// Bakes the TF into the LUT (colour and optical depth, f16) and uploads it; returns the bytes
-/// uploaded.
+/// Bakes the TF into the LUT (colour and optical depth, f16), or with `preintegrated` into the
+/// pre-integration table, and uploads it; returns the bytes uploaded.
 pub(super) fn upload_lut(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     lut: &GpuImage,
     view: &View,
+    preintegrated: bool,
 ) -> Result<u64, Error> {
-    let mut staging = gpu.create_buffer(staging_desc((LUT_ENTRIES * 8) as u64))?;
+    let entries = match preintegrated {
+        false => crate::transfer::bake_optical_lut(&view.tf, LUT_ENTRIES),
+        true => crate::transfer::preintegration_table(&view.tf, PREINTEGRATION_ENTRIES),
+    };
+    let [width, height, _] = lut.desc().extent;
+    debug_assert_eq!(entries.len(), (width * height) as usize);
+    let size = entries.len() * 8;
+    let mut staging = gpu.create_buffer(staging_desc(size as u64))?;
     let bytes = staging.mapped_mut();
-    for (i, rgba) in crate::transfer::bake_optical_lut(&view.tf, LUT_ENTRIES)
-        .into_iter()
-        .enumerate()
-    {
+    for (i, rgba) in entries.into_iter().enumerate() {
         for (c, value) in rgba.into_iter().enumerate() {
             let at = i * 8 + c * 2;
             bytes[at..at + 2].copy_from_slice(&half::f16::from_f32(value).to_bits().to_ne_bytes());
@@ -244,5 +249,5 @@ pub(super) fn upload_lut(
     frame.copy_to_image(&staging, 0, lut, 0, 1);
     frame.finish_upload(lut);
     frame.submit_and_wait()?;
-    Ok((LUT_ENTRIES * 8) as u64)
+    Ok(size as u64)
 }

@@ -233,6 +233,7 @@ impl App {
             &self.view,
             self.config.volume_spec.clone(),
             self.options.mode,
+            self.options.classification,
         );
         let scene_path = path.with_extension("json");
         crate::output::write_text(&scene_path, &scene.to_json())?;

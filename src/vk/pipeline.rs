@@ -184,7 +184,7 @@ type Shader = (&'static [u8], &'static str);
 fn shader_code(shader: SliceShader, shaded: bool) -> Result<(Shader, Shader), GpuError> {
     let vert = match shader {
         SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
-        SliceShader::Marched | SliceShader::MarchedStack => (spirv::MARCH_VERT, "march.vert"),
+        _ if shader.marched() => (spirv::MARCH_VERT, "march.vert"),
         _ => (spirv::SLICE_VERT, "slice.vert"),
     };
     let frag = match (shader, shaded) {
@@ -199,6 +199,15 @@ fn shader_code(shader: SliceShader, shaded: bool) -> Result<(Shader, Shader), Gp
         (SliceShader::MarchedStack, true) => {
             (spirv::MARCH_STACK_SHADED_FRAG, "march_stack_shaded.frag")
         }
+        (SliceShader::MarchedPre, false) => (spirv::MARCH_PRE_FRAG, "march_pre.frag"),
+        (SliceShader::MarchedPre, true) => (spirv::MARCH_PRE_SHADED_FRAG, "march_pre_shaded.frag"),
+        (SliceShader::MarchedStackPre, false) => {
+            (spirv::MARCH_STACK_PRE_FRAG, "march_stack_pre.frag")
+        }
+        (SliceShader::MarchedStackPre, true) => (
+            spirv::MARCH_STACK_PRE_SHADED_FRAG,
+            "march_stack_pre_shaded.frag",
+        ),
         (SliceShader::Tiles, true) => {
             return Err(GpuError::Unsupported(
                 "shading with 2^{2N} tiles is not built: use 3n blocking".into(),
@@ -234,12 +243,22 @@ pub enum SliceShader {
     /// Object-aligned slices (stored and intermediate, eq. 8) from a 2D-array stack,
     /// composited in the fragment shader like `Marched`.
     MarchedStack,
+    /// `Marched` with pre-integrated classification: the LUT binding holds the 2D table.
+    MarchedPre,
+    /// `MarchedStack` with pre-integrated classification.
+    MarchedStackPre,
 }
 
 impl SliceShader {
     /// Whether the vertex buffer holds `MarchRecord`s (instances) rather than triangles.
     pub fn marched(self) -> bool {
-        matches!(self, SliceShader::Marched | SliceShader::MarchedStack)
+        matches!(
+            self,
+            SliceShader::Marched
+                | SliceShader::MarchedStack
+                | SliceShader::MarchedPre
+                | SliceShader::MarchedStackPre
+        )
     }
 }
 

@@ -139,7 +139,10 @@ pub(super) fn vertex_layout(
     };
     match shader {
         // One record per instance; the box's corners come from gl_VertexIndex.
-        SliceShader::Marched | SliceShader::MarchedStack => {
+        SliceShader::Marched
+        | SliceShader::MarchedStack
+        | SliceShader::MarchedPre
+        | SliceShader::MarchedStackPre => {
             let record = [
                 offset_of!(MarchRecord, box_lo),
                 offset_of!(MarchRecord, box_hi),

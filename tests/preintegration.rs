@@ -1,0 +1,225 @@
+//! Pre-integrated classification (Engel, Kraus & Ertl 2001) on marched blocks: at step 1 on
+//! Marschner–Lobb 41³, the oblique view of the tests, it is far closer to the CPU reference
+//! (step 0.25) than post-classification at the same step, in both modes and both compositing
+//! orders, shaded too; the two orders give the same image; across a block face it leaves no
+//! seam; its table is in the ledger; and slices are refused it.
+
+mod common;
+
+use common::{assert_psnr_floor, view_from, with_gpu};
+use volslice::config::*;
+use volslice::metrics::{max_abs_diff, psnr};
+use volslice::reference;
+use volslice::render::SliceRenderer;
+use volslice::scene::{Mode, TfClassification, View};
+use volslice::vk::Gpu;
+use volslice::volume::{synthetic, Volume};
+
+fn draw(
+    gpu: &std::sync::Arc<Gpu>,
+    volume: &Volume,
+    view: &View,
+    config: RenderConfig,
+) -> image::RgbImage {
+    let mut r = SliceRenderer::new(gpu, volume, view, config).unwrap();
+    r.render(view).unwrap();
+    r.read_back(view.background).unwrap()
+}
+
+fn config(mode: Mode, classification: TfClassification, compositing: Compositing) -> RenderConfig {
+    RenderConfig {
+        mode,
+        classification,
+        compositing,
+        units: Units::blocks(3),
+        drawing: Drawing::Marched,
+        ..RenderConfig::default()
+    }
+}
+
+#[test]
+fn preintegrated_beats_post_classification_at_step_one() {
+    let volume = synthetic::from_spec("marschner-lobb:41").unwrap();
+    let oblique = view_from(&volume, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 128, 1.0);
+    let mut shaded = oblique.clone();
+    shaded.shading.enabled = true;
+    with_gpu(256 << 20, |gpu| {
+        for (name, view) in [("oblique", &oblique), ("shaded", &shaded)] {
+            let truth = reference::render(&volume, view, 0.25);
+            for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+                let post = draw(
+                    gpu,
+                    &volume,
+                    view,
+                    config(mode, TfClassification::Post, Compositing::BackToFront),
+                );
+                let pre = draw(
+                    gpu,
+                    &volume,
+                    view,
+                    config(
+                        mode,
+                        TfClassification::PreIntegrated,
+                        Compositing::BackToFront,
+                    ),
+                );
+                let pre_ftb = draw(
+                    gpu,
+                    &volume,
+                    view,
+                    config(
+                        mode,
+                        TfClassification::PreIntegrated,
+                        Compositing::FrontToBack { early: None },
+                    ),
+                );
+                let (p_post, p_pre) = (psnr(&post, &truth), psnr(&pre, &truth));
+                let orders = max_abs_diff(&pre, &pre_ftb);
+                println!("{name} {mode:?}: post {p_post:.2} dB, pre-integrated {p_pre:.2} dB; orders differ by {orders}/255");
+                assert_psnr_floor(
+                    &format!("{name} {mode:?} pre-integrated"),
+                    &pre,
+                    &truth,
+                    [0; 3],
+                    20.0,
+                );
+                assert!(
+                    p_pre > p_post + 3.0,
+                    "{name} {mode:?}: pre {p_pre:.2} dB, post {p_post:.2} dB"
+                );
+                assert!(
+                    orders <= 2,
+                    "{name} {mode:?}: the two orders differ by {orders}/255"
+                );
+            }
+        }
+    });
+}
+
+/// Every stretch of a ray is integrated once: 8³ blocks draw what the whole volume as one block
+/// draws, within rounding (the segments that cross a block face are cut there and each piece is
+/// taken by one block), in both modes.
+#[test]
+fn preintegrated_blocks_leave_no_seam() {
+    let volume = synthetic::from_spec("marschner-lobb:41").unwrap();
+    let view = view_from(&volume, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 128, 1.0);
+    with_gpu(256 << 20, |gpu| {
+        for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+            let pre = config(
+                mode,
+                TfClassification::PreIntegrated,
+                Compositing::BackToFront,
+            );
+            let blocks = draw(gpu, &volume, &view, pre);
+            let whole = draw(
+                gpu,
+                &volume,
+                &view,
+                RenderConfig {
+                    units: Units::Whole,
+                    ..pre
+                },
+            );
+            let lit = whole.pixels().filter(|p| p.0[0] > 8).count();
+            assert!(
+                lit > 128 * 128 / 10,
+                "{mode:?}: the whole-volume image is blank"
+            );
+            let diff = max_abs_diff(&blocks, &whole);
+            let off = blocks
+                .pixels()
+                .zip(whole.pixels())
+                .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 2))
+                .count();
+            println!("{mode:?}: 8³ blocks against one block: {diff}/255, {off} pixels over 2/255");
+            // Not identical by design: a segment that crosses a face is cut there, and the two
+            // pieces take the trilinear value at the face instead of the straight line from
+            // front to back. A piece lost or taken twice would show along every face.
+            assert!(
+                diff <= 4 && off <= 8,
+                "{mode:?}: blocks differ from the whole volume by {diff}/255 at {off} pixels"
+            );
+        }
+    });
+}
+
+/// The table is a 256² RGBA16F image in the ledger's LUT category (the 1D LUT's 32 KiB for
+/// post-classification), and a TF change re-uploads it.
+#[test]
+fn the_table_is_charged_and_follows_the_tf() {
+    use volslice::residency::Category;
+    let volume = synthetic::from_spec("marschner-lobb:24").unwrap();
+    let mut view = view_from(&volume, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 64, 1.0);
+    with_gpu(64 << 20, |gpu| {
+        let lut_bytes = |classification| {
+            let r = SliceRenderer::new(
+                gpu,
+                &volume,
+                &view,
+                config(Mode::ImageAligned, classification, Compositing::BackToFront),
+            )
+            .unwrap();
+            let held = gpu
+                .memory_stats()
+                .by_category
+                .iter()
+                .find(|c| c.0 == Category::Lut)
+                .map_or(0, |c| c.1);
+            drop(r);
+            held
+        };
+        let (post, pre) = (
+            lut_bytes(TfClassification::Post),
+            lut_bytes(TfClassification::PreIntegrated),
+        );
+        println!("LUT bytes: post {post}, pre-integrated {pre}");
+        assert!(post >= 4096 * 8 && post < 256 * 256 * 8, "{post}");
+        assert!(pre >= 256 * 256 * 8, "{pre}");
+
+        let pre = config(
+            Mode::ImageAligned,
+            TfClassification::PreIntegrated,
+            Compositing::BackToFront,
+        );
+        let mut r = SliceRenderer::new(gpu, &volume, &view, pre).unwrap();
+        r.render(&view).unwrap();
+        let ramp = r.read_back(view.background).unwrap();
+        view.tf = volslice::transfer::TransferFunction::preset("band").unwrap();
+        r.set_transfer_function(&volume, &view).unwrap();
+        r.render(&view).unwrap();
+        let band = r.read_back(view.background).unwrap();
+        let fresh = draw(gpu, &volume, &view, pre);
+        assert!(
+            max_abs_diff(&band, &ramp) > 20,
+            "the TF change did not show"
+        );
+        assert_eq!(
+            max_abs_diff(&band, &fresh),
+            0,
+            "a re-planned renderer draws what a new one does"
+        );
+    });
+}
+
+/// Slices take post-classification only; asking for pre-integrated slices is an error that
+/// says what works.
+#[test]
+fn preintegrated_slices_are_refused() {
+    let sliced = RenderConfig {
+        drawing: Drawing::Slices,
+        ..config(
+            Mode::ObjectAligned,
+            TfClassification::PreIntegrated,
+            Compositing::BackToFront,
+        )
+    };
+    let error = sliced.validate(false).unwrap_err().to_string();
+    assert!(error.contains("--drawing marched"), "{error}");
+    assert!(config(
+        Mode::ObjectAligned,
+        TfClassification::PreIntegrated,
+        Compositing::BackToFront
+    )
+    .validate(true)
+    .is_ok());
+}
