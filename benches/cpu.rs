@@ -63,6 +63,10 @@ fn lut(c: &mut Criterion) {
     let mut group = c.benchmark_group("lut");
     group.throughput(Throughput::Elements(LUT_ENTRIES as u64));
     group.bench_function("bake 4096 entries", |b| b.iter(|| tf.bake_lut(LUT_ENTRIES)));
+    // Issue 15 asks for a TF change to rebuild the pre-integration table in ≤ 30 ms.
+    group.bench_function("pre-integration table 256²", |b| {
+        b.iter(|| volslice::transfer::preintegration_table(&tf, 256))
+    });
     group.finish();
 }
 

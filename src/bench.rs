@@ -10,7 +10,7 @@ use crate::error::Error;
 use crate::metrics::psnr;
 use crate::reference;
 use crate::render::SliceRenderer;
-use crate::scene::{Mode, Scene, View};
+use crate::scene::{Mode, Scene, TfClassification, View};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::vk::{Gpu, GpuDesc};
@@ -59,6 +59,10 @@ pub struct BenchConfig {
     pub cullings: Vec<Culling>,
     /// How slices are drawn: blended one by one, or marched.
     pub drawings: Vec<Drawing>,
+    /// Distances between slices in smallest spacings (the bench scene's is 1).
+    pub steps: Vec<f64>,
+    /// Post or pre-integrated classification (pre-integrated rows are marched only).
+    pub classifications: Vec<TfClassification>,
     /// Shares of the raw voxel bytes given to the blocks (the plan's fixed costs come on top).
     pub budgets: Vec<f64>,
     /// Block sides in voxels (8…128).
@@ -84,6 +88,8 @@ fn blank_row(volume: &Volume, key: &RowKey, share: f64, budget: u64) -> BenchRow
         },
         culling: key.culling.label().into(),
         drawing: key.drawing.label().into(),
+        step: key.step,
+        classification: key.classification.label().into(),
         budget_share: share,
         budget_bytes: budget,
         block_size: key.block_size,
@@ -115,11 +121,13 @@ struct RowKey {
     inter: Intermediate,
     culling: Culling,
     drawing: Drawing,
+    step: f64,
+    classification: TfClassification,
     block_size: u32,
 }
 
 /// The configurations of `config` but the budget: image-aligned rows have no intermediate
-/// slices, so they take only the first.
+/// slices, so they take only the first; pre-integrated classification is marched only.
 fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
     let mut keys = Vec::new();
     for &mode in &config.modes {
@@ -129,15 +137,26 @@ fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
         };
         for &inter in inters {
             for &drawing in &config.drawings {
-                for &culling in &config.cullings {
-                    for &block_size in &config.block_sizes {
-                        keys.push(RowKey {
-                            mode,
-                            inter,
-                            culling,
-                            drawing,
-                            block_size,
-                        });
+                for &classification in &config.classifications {
+                    if classification == TfClassification::PreIntegrated
+                        && drawing != Drawing::Marched
+                    {
+                        continue;
+                    }
+                    for &step in &config.steps {
+                        for &culling in &config.cullings {
+                            for &block_size in &config.block_sizes {
+                                keys.push(RowKey {
+                                    mode,
+                                    inter,
+                                    culling,
+                                    drawing,
+                                    step,
+                                    classification,
+                                    block_size,
+                                });
+                            }
+                        }
                     }
                 }
             }
@@ -250,8 +269,10 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
         for key in row_keys(config) {
             let mut view = view.clone();
             view.inter = key.inter;
+            view.step_voxels = key.step;
             let options = RenderConfig {
                 mode: key.mode,
+                classification: key.classification,
                 units: Units::blocks(key.block_size.trailing_zeros()),
                 compositing: key.culling.compositing(config.threshold),
                 drawing: key.drawing,

@@ -352,6 +352,75 @@ fn block_prints_table_1_and_draws_the_plan() {
 }
 
 #[test]
+fn bench_sweeps_steps_and_classifications() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("bench.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "bench",
+            "synthetic:marschner-lobb:41",
+            "--frames",
+            "2",
+            "--size",
+            "96",
+        ])
+        .args([
+            "--modes",
+            "image",
+            "--budgets",
+            "400",
+            "--block-sizes",
+            "16",
+        ])
+        .args([
+            "--culling",
+            "none",
+            "--drawing",
+            "slices,marched",
+            "--steps",
+            "1,4",
+        ])
+        .args(["--classifications", "post,pre-integrated", "--json"])
+        .arg(&json)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    // Slices take post-classification only: (1 + 2) drawings-and-classifications × 2 steps
+    // (budget 400 % of the raw size: every block at full resolution despite the blocks' shared
+    // faces).
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    let psnr = |classification: &str, step: f64| {
+        let row = rows
+            .iter()
+            .find(|r| {
+                r["drawing"] == "marched"
+                    && r["classification"] == classification
+                    && r["step"].as_f64() == Some(step)
+            })
+            .unwrap_or_else(|| panic!("no marched {classification} row at step {step}"));
+        row["psnr_db"].as_f64().unwrap()
+    };
+    // On the bench's view along z the image is limited by more than the step (measured at
+    // 96²: post 36.93 → 35.70 dB from step 1 to 4, pre-integrated 37.09 → 36.52); the larger
+    // gains are on the oblique view of tests/preintegration.rs. Here: every row is measured,
+    // and pre-integration loses less to the coarse step.
+    for step in [1.0, 4.0] {
+        let (post, pre) = (psnr("post", step), psnr("pre-integrated", step));
+        println!("step {step}: post {post:.2} dB, pre-integrated {pre:.2} dB");
+        assert!(
+            pre > post,
+            "step {step}: pre {pre:.2} dB, post {post:.2} dB"
+        );
+    }
+    let loss = |c: &str| psnr(c, 1.0) - psnr(c, 4.0);
+    assert!(loss("post") > 0.5 && loss("pre-integrated") < loss("post") - 0.3);
+}
+
+#[test]
 fn bench_sweeps_and_writes_json_and_csv() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("bench.json");
@@ -447,7 +516,7 @@ fn bench_sweeps_and_writes_json_and_csv() {
         }
     }
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert!(text.starts_with("volume,mode,inter,culling,drawing,budget_share"));
+    assert!(text.starts_with("volume,mode,inter,culling,drawing,step,classification,budget_share"));
     assert_eq!(text.lines().count(), 25);
     let figure = image::open(&plot).unwrap();
     assert_eq!((figure.width(), figure.height()), (1600, 1200));

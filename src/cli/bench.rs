@@ -6,7 +6,7 @@ use clap::Args;
 use std::path::PathBuf;
 use volslice::bench::{BenchConfig, Culling};
 use volslice::config::{Compositing, Drawing, RenderConfig};
-use volslice::scene::Mode;
+use volslice::scene::{Mode, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
 
@@ -50,12 +50,22 @@ pub struct BenchArgs {
         default_value = "slices,marched"
     )]
     drawing: Vec<Drawing>,
+    /// Distances between slices in smallest spacings, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1", value_parser = step)]
+    steps: Vec<f64>,
+    /// Classifications, comma-separated: post, pre-integrated (marched rows only).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "post")]
+    classifications: Vec<TfClassification>,
     /// The accumulated opacity at which early termination stops a pixel.
     #[arg(long, default_value_t = 0.99)]
     early_termination: f32,
     /// Skip the PSNR of frame 0 against the CPU reference (it costs seconds per volume).
     #[arg(long)]
     no_psnr: bool,
+    /// Step of the CPU reference that frame 0's PSNR is measured against, in smallest
+    /// spacings: fine enough that it is not what limits the PSNR of a pre-integrated row.
+    #[arg(long, default_value = "0.25", value_parser = step)]
+    reference_step: f64,
     /// Write the rows as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -75,6 +85,13 @@ fn percent(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(p) if p.is_finite() && p >= 0.0 => Ok(p / 100.0),
         _ => Err(format!("'{text}': a percentage")),
+    }
+}
+
+fn step(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(s) if s.is_finite() && (0.01..=100.0).contains(&s) => Ok(s),
+        _ => Err(format!("'{text}': a step in 0.01..=100 smallest spacings")),
     }
 }
 
@@ -105,12 +122,14 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         inters: args.inters.clone(),
         cullings: args.culling.clone(),
         drawings: args.drawing.clone(),
+        steps: args.steps.clone(),
+        classifications: args.classifications.clone(),
         budgets: args.budgets.clone(),
         block_sizes: args.block_sizes.clone(),
         frames: args.frames.max(1),
         size: args.size,
         threshold: args.early_termination,
-        reference_step: (!args.no_psnr).then_some(0.5),
+        reference_step: (!args.no_psnr).then_some(args.reference_step),
         device: args.device.clone(),
     };
     if args.plot.is_some() {
