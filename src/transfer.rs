@@ -156,61 +156,142 @@ const PREINTEGRATION_SUBSTEPS: usize = 16;
 /// v_b = b/(n − 1) at its back:
 /// - w: its mean optical depth per smallest spacing, ∫τ(v)dv / (v_b − v_f), in the LUT's
 ///   log2 units, so a segment of d spacings has opacity 1 − 2^(−τ·d): eq. 4 is exact for it;
-/// - rgb: its colour, the TF's colour weighted by optical depth, ∫c·τ / ∫τ (Engel's
-///   approximation: no attenuation inside the segment; the plain mean colour where τ is 0).
+/// - rgb: its colour with attenuation inside the segment, the premultiplied colour of the
+///   |b − f| pieces one table entry wide composited front to back, over the segment's opacity.
+///   Each piece takes its exact optical depth and its depth-weighted mean colour from prefix
+///   integrals of the TF (sampled 16 times between entries), so the table is exact for the
+///   TF at that resolution; the colour is exact for a segment of one spacing and an
+///   approximation (the same attenuation profile, scaled) for other lengths.
 ///
-/// Built from prefix integrals of the TF, so O(n²) whatever the TF. Where v_f = v_b it is
-/// the post-classification LUT's entry.
+/// O(n²) for the opacity and O(n³/3) multiply-adds for the colour, in parallel over rows: 256²
+/// takes a few ms on two cores (`cargo bench --bench cpu -- pre-integration`). Where
+/// v_f = v_b it is the post-classification LUT's entry.
 pub fn preintegration_table(tf: &TransferFunction, n: usize) -> Vec<[f32; 4]> {
+    use rayon::prelude::*;
     let n = n.max(2);
-    let samples = (n - 1) * PREINTEGRATION_SUBSTEPS + 1;
-    let tf_at = |k: usize| {
-        let [r, g, b, a] = tf.eval(k as f64 / (samples - 1) as f64);
-        let tau = optical_depth(a);
-        (tau, [r, g, b])
-    };
-    // Prefix integrals in units of one sample step: of τ, of c·τ and of c.
-    let mut depth = vec![0.0f64; samples];
-    let mut weighted = vec![[0.0f64; 3]; samples];
-    let mut colour = vec![[0.0f64; 3]; samples];
-    let mut previous = tf_at(0);
-    for k in 1..samples {
-        let next = tf_at(k);
-        depth[k] = depth[k - 1] + 0.5 * (previous.0 + next.0);
-        for c in 0..3 {
-            weighted[k][c] =
-                weighted[k - 1][c] + 0.5 * (previous.0 * previous.1[c] + next.0 * next.1[c]);
-            colour[k][c] = colour[k - 1][c] + 0.5 * (previous.1[c] + next.1[c]);
-        }
-        previous = next;
-    }
-    let mut table = Vec::with_capacity(n * n);
-    for back in 0..n {
-        for front in 0..n {
-            let (lo, hi) = (
-                front.min(back) * PREINTEGRATION_SUBSTEPS,
-                front.max(back) * PREINTEGRATION_SUBSTEPS,
-            );
-            if lo == hi {
-                let (tau, rgb) = tf_at(lo);
-                table.push([rgb[0] as f32, rgb[1] as f32, rgb[2] as f32, tau as f32]);
-                continue;
+    let prefix = TfPrefix::new(tf, n);
+    let pieces = Pieces::new(&prefix, n);
+    (0..n)
+        .into_par_iter()
+        .flat_map_iter(|back| {
+            let (prefix, pieces) = (&prefix, &pieces);
+            (0..n).map(move |front| prefix.segment(front, back, pieces))
+        })
+        .collect()
+}
+
+/// Prefix integrals of the TF over value, sampled `PREINTEGRATION_SUBSTEPS` times between two
+/// table entries (trapezoid rule), in units of one sample step.
+struct TfPrefix {
+    /// ∫τ, ∫c·τ and ∫c at each sample.
+    depth: Vec<f64>,
+    weighted: Vec<[f64; 3]>,
+    colour: Vec<[f64; 3]>,
+    /// The TF at each table entry: optical depth and colour.
+    entries: Vec<(f64, [f64; 3])>,
+}
+
+impl TfPrefix {
+    fn new(tf: &TransferFunction, n: usize) -> TfPrefix {
+        let samples = (n - 1) * PREINTEGRATION_SUBSTEPS + 1;
+        let tf_at = |k: usize| {
+            let [r, g, b, a] = tf.eval(k as f64 / (samples - 1) as f64);
+            (optical_depth(a), [r, g, b])
+        };
+        let mut depth = vec![0.0f64; samples];
+        let mut weighted = vec![[0.0f64; 3]; samples];
+        let mut colour = vec![[0.0f64; 3]; samples];
+        let mut previous = tf_at(0);
+        for k in 1..samples {
+            let next = tf_at(k);
+            depth[k] = depth[k - 1] + 0.5 * (previous.0 + next.0);
+            for c in 0..3 {
+                weighted[k][c] =
+                    weighted[k - 1][c] + 0.5 * (previous.0 * previous.1[c] + next.0 * next.1[c]);
+                colour[k][c] = colour[k - 1][c] + 0.5 * (previous.1[c] + next.1[c]);
             }
-            let span = (hi - lo) as f64;
-            let integral = depth[hi] - depth[lo];
-            let rgb: [f64; 3] = std::array::from_fn(|c| match integral > 1e-12 {
-                true => (weighted[hi][c] - weighted[lo][c]) / integral,
-                false => (colour[hi][c] - colour[lo][c]) / span,
-            });
-            table.push([
-                rgb[0] as f32,
-                rgb[1] as f32,
-                rgb[2] as f32,
-                (integral / span) as f32,
-            ]);
+            previous = next;
+        }
+        let entries = (0..n).map(|i| tf_at(i * PREINTEGRATION_SUBSTEPS)).collect();
+        TfPrefix {
+            depth,
+            weighted,
+            colour,
+            entries,
         }
     }
-    table
+
+    /// The optical depth (in sample steps) and depth-weighted colour between table entries
+    /// `i` and `j` (either order).
+    fn between(&self, i: usize, j: usize) -> (f64, [f64; 3]) {
+        let (lo, hi) = (
+            i.min(j) * PREINTEGRATION_SUBSTEPS,
+            i.max(j) * PREINTEGRATION_SUBSTEPS,
+        );
+        let integral = self.depth[hi] - self.depth[lo];
+        let rgb = std::array::from_fn(|c| match integral > 1e-12 {
+            true => (self.weighted[hi][c] - self.weighted[lo][c]) / integral,
+            false => (self.colour[hi][c] - self.colour[lo][c]) / (hi - lo) as f64,
+        });
+        (integral, rgb)
+    }
+
+    /// The table entry of the segment from entry `front` to entry `back`; `pieces` holds each
+    /// piece's transmittance for every segment length.
+    fn segment(&self, front: usize, back: usize, pieces: &Pieces) -> [f32; 4] {
+        if front == back {
+            let (tau, rgb) = self.entries[front];
+            return [rgb[0] as f32, rgb[1] as f32, rgb[2] as f32, tau as f32];
+        }
+        let count = front.abs_diff(back);
+        let (total, mean_rgb) = self.between(front, back);
+        let tau = total / (count * PREINTEGRATION_SUBSTEPS) as f64;
+        // Composite the pieces front to back; piece p (between entries p and p + 1) covers
+        // 1/count of the segment.
+        let transmittance = &pieces.transmittance[(count - 1) * pieces.rgb.len()..];
+        let (mut colour, mut through) = ([0.0f64; 3], 1.0f64);
+        let mut visit = |p: usize| {
+            let weight = through * (1.0 - transmittance[p]);
+            for (c, piece) in colour.iter_mut().zip(pieces.rgb[p]) {
+                *c += weight * piece;
+            }
+            through *= transmittance[p];
+        };
+        match back > front {
+            true => (front..back).for_each(&mut visit),
+            false => (back..front).rev().for_each(&mut visit),
+        }
+        let opacity = 1.0 - through;
+        // Not premultiplied: the shader multiplies by the opacity for the actual length.
+        let rgb: [f64; 3] = match opacity > 1e-9 {
+            true => colour.map(|c| c / opacity),
+            false => mean_rgb,
+        };
+        [rgb[0] as f32, rgb[1] as f32, rgb[2] as f32, tau as f32]
+    }
+}
+
+/// The pieces one table entry wide: each one's depth-weighted colour, and its transmittance
+/// 2^(−depth / length) for a segment of every length (1..n − 1 pieces), computed once so that
+/// the O(n³) composite does no exponentials.
+struct Pieces {
+    rgb: Vec<[f64; 3]>,
+    /// Row `count − 1` for segments of `count` pieces, one column per piece.
+    transmittance: Vec<f64>,
+}
+
+impl Pieces {
+    fn new(prefix: &TfPrefix, n: usize) -> Pieces {
+        let (depth, rgb): (Vec<f64>, Vec<[f64; 3]>) =
+            (0..n - 1).map(|p| prefix.between(p, p + 1)).unzip();
+        let transmittance = (1..n)
+            .flat_map(|count| {
+                let span = (count * PREINTEGRATION_SUBSTEPS) as f64;
+                depth.iter().map(move |d| (-d / span).exp2())
+            })
+            .collect();
+        Pieces { rgb, transmittance }
+    }
 }
 
 #[cfg(test)]
@@ -261,6 +342,14 @@ mod tests {
         let t = preintegration_table(&step, n);
         let across = t[60 * n + 4];
         assert!(across[2] > 0.99 && across[0] < 0.01, "{across:?}");
+        // Attenuation inside the segment: from opaque red to opaque blue the front (red) hides
+        // the back, and the other way round.
+        let two = TransferFunction::new(vec![[0.0, 1.0, 0.0, 0.0, 0.9], [1.0, 0.0, 0.0, 1.0, 0.9]])
+            .unwrap();
+        let opaque = preintegration_table(&two, n);
+        let (red_first, blue_first) = (opaque[(n - 1) * n], opaque[n - 1]);
+        assert!(red_first[0] > 0.6 && red_first[2] < 0.4, "{red_first:?}");
+        assert!(blue_first[2] > 0.6 && blue_first[0] < 0.4, "{blue_first:?}");
         // Wholly transparent: the plain mean colour, zero depth.
         let clear = t[20 * n + 4];
         assert!(
