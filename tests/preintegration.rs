@@ -1,8 +1,9 @@
 //! Pre-integrated classification (Engel, Kraus & Ertl 2001) on marched blocks: at step 1 on
 //! Marschner–Lobb 41³, the oblique view of the tests, it is far closer to the CPU reference
 //! (step 0.25) than post-classification at the same step, in both modes and both compositing
-//! orders, shaded too; the two orders give the same image; across a block face it leaves no
-//! seam; its table is in the ledger; and slices are refused it.
+//! orders, shaded too; the two orders give the same image, and early termination (in depth
+//! slabs, or in culling waves) a close one; across a block face it leaves no seam; its table
+//! is in the ledger; and slices are refused it.
 
 mod common;
 
@@ -47,32 +48,22 @@ fn preintegrated_beats_post_classification_at_step_one() {
         for (name, view) in [("oblique", &oblique), ("shaded", &shaded)] {
             let truth = reference::render(&volume, view, 0.25);
             for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
-                let post = draw(
-                    gpu,
-                    &volume,
-                    view,
-                    config(mode, TfClassification::Post, Compositing::BackToFront),
-                );
-                let pre = draw(
-                    gpu,
-                    &volume,
-                    view,
-                    config(
-                        mode,
-                        TfClassification::PreIntegrated,
-                        Compositing::BackToFront,
-                    ),
-                );
-                let pre_ftb = draw(
-                    gpu,
-                    &volume,
-                    view,
-                    config(
-                        mode,
-                        TfClassification::PreIntegrated,
-                        Compositing::FrontToBack { early: None },
-                    ),
-                );
+                let draw_as = |classification, compositing| {
+                    draw(
+                        gpu,
+                        &volume,
+                        view,
+                        config(mode, classification, compositing),
+                    )
+                };
+                let pre = TfClassification::PreIntegrated;
+                let post = draw_as(TfClassification::Post, Compositing::BackToFront);
+                let pre_ftb = draw_as(pre, Compositing::FrontToBack { early: None });
+                // Early termination: in depth slabs with marks between them, and with block
+                // culling in waves.
+                let pre_early =
+                    [false, true].map(|cull| draw_as(pre, Compositing::early(0.99, cull)));
+                let pre = draw_as(pre, Compositing::BackToFront);
                 let (p_post, p_pre) = (psnr(&post, &truth), psnr(&pre, &truth));
                 let orders = max_abs_diff(&pre, &pre_ftb);
                 println!("{name} {mode:?}: post {p_post:.2} dB, pre-integrated {p_pre:.2} dB; orders differ by {orders}/255");
@@ -91,6 +82,14 @@ fn preintegrated_beats_post_classification_at_step_one() {
                     orders <= 2,
                     "{name} {mode:?}: the two orders differ by {orders}/255"
                 );
+                for (image, how) in pre_early.iter().zip(["in slabs", "with culling"]) {
+                    let db = psnr(image, &pre);
+                    println!("  early termination {how} against back to front: {db:.2} dB");
+                    assert!(
+                        db >= 40.0,
+                        "{name} {mode:?}: early termination {how} {db:.2} dB"
+                    );
+                }
             }
         }
     });

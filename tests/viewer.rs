@@ -192,6 +192,43 @@ fn run_viewer(
     (status.success(), stdout, errors.join().unwrap())
 }
 
+/// The session's summary line, with the peak and budget it ends on ("… peak P of budget B …"),
+/// after checking that it had no budget violation.
+fn summary(stdout: &str) -> (&str, u64, u64) {
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("viewer:") && l.contains(" frames, median frame"))
+        .expect("a summary line");
+    assert!(line.contains(" 0 budget violations"), "{line}");
+    let numbers: Vec<u64> = line
+        .split_whitespace()
+        .filter_map(|w| w.trim_end_matches(',').parse().ok())
+        .collect();
+    (line, numbers[numbers.len() - 3], numbers[numbers.len() - 2])
+}
+
+/// The view saved beside the screenshot `shot`, rendered headless (with `flags`) under
+/// validation into `dir`.
+fn render_saved_view(shot: &Path, flags: &[&str], dir: &Path) -> image::RgbImage {
+    let headless = dir.join("headless.png");
+    let render = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .arg("render")
+        .arg("--scene")
+        .arg(shot.with_extension("json"))
+        .args(flags)
+        .arg("-o")
+        .arg(&headless)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    image::open(&headless).unwrap().to_rgb8()
+}
+
 #[test]
 fn scripted_session_in_a_real_window() {
     let xvfb = start_xvfb();
@@ -228,12 +265,8 @@ fn scripted_session_in_a_real_window() {
         stderr.contains("viewer: budget refused: budget 16.00 KiB is below the minimum"),
         "{stderr}"
     );
-    let summary = stdout
-        .lines()
-        .find(|l| l.starts_with("viewer:") && l.contains(" frames, median frame"))
-        .expect("a summary line");
+    let (summary, peak, budget) = summary(&stdout);
     println!("{summary}");
-    assert!(summary.contains(" 0 budget violations"), "{summary}");
     // Only what changed goes to the device: a new mode re-uploads every block (3D images become
     // stacks) and shading uploads the gradient images, but the budget (with room to spare), the
     // resize and shading off upload nothing.
@@ -262,12 +295,7 @@ fn scripted_session_in_a_real_window() {
         shading.len() == 2 && shading[0] > 0 && shading[1] == 0,
         "{uploads:?}"
     );
-    let numbers: Vec<u64> = summary
-        .split_whitespace()
-        .filter_map(|w| w.trim_end_matches(',').parse().ok())
-        .collect();
-    // "… peak P of budget B …": the residency stayed under the (last) budget.
-    let (peak, budget) = (numbers[numbers.len() - 3], numbers[numbers.len() - 2]);
+    // The residency stayed under the (last) budget.
     assert!(peak <= budget && budget == 64 << 20, "{summary}");
 
     let image = image::open(&shot).unwrap().to_rgb8();
@@ -295,24 +323,7 @@ fn scripted_session_in_a_real_window() {
         "the window shows something else: {shown_db:.2} dB"
     );
     // The same view, headless.
-    let headless = dir.path().join("headless.png");
-    let render = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args([
-            "render",
-            "--scene",
-            shot.with_extension("json").to_str().unwrap(),
-            "-o",
-            headless.to_str().unwrap(),
-        ])
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    assert!(
-        render.status.success(),
-        "{}",
-        String::from_utf8_lossy(&render.stderr)
-    );
-    let expected = image::open(&headless).unwrap().to_rgb8();
+    let expected = render_saved_view(&shot, &[], dir.path());
     let db = volslice::metrics::psnr(&image, &expected);
     println!("viewer screenshot vs headless render of the same view: {db:.2} dB");
     assert!(db >= 40.0, "{db:.2} dB");
@@ -398,16 +409,7 @@ fn refused_mode_switch_and_resize_in_a_real_window() {
     ] {
         assert!(stderr.contains(refused), "no '{refused}' in:\n{stderr}");
     }
-    let summary = stdout
-        .lines()
-        .find(|l| l.starts_with("viewer:") && l.contains(" frames, median frame"))
-        .expect("a summary line");
-    assert!(summary.contains(" 0 budget violations"), "{summary}");
-    let numbers: Vec<u64> = summary
-        .split_whitespace()
-        .filter_map(|w| w.trim_end_matches(',').parse().ok())
-        .collect();
-    let (peak, held_budget) = (numbers[numbers.len() - 3], numbers[numbers.len() - 2]);
+    let (summary, peak, held_budget) = summary(&stdout);
     assert!(
         peak <= budget && held_budget == budget,
         "{summary} (budget {budget})"
@@ -435,23 +437,7 @@ fn refused_mode_switch_and_resize_in_a_real_window() {
     );
 
     // The same view, headless, under the same budget: the recovered renderer is the old one.
-    let headless = dir.path().join("headless.png");
-    let render = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args([
-            "render",
-            "--scene",
-            shot.with_extension("json").to_str().unwrap(),
-        ])
-        .args(["--budget", &budget_flag, "-o", headless.to_str().unwrap()])
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    assert!(
-        render.status.success(),
-        "{}",
-        String::from_utf8_lossy(&render.stderr)
-    );
-    let expected = image::open(&headless).unwrap().to_rgb8();
+    let expected = render_saved_view(&shot, &["--budget", &budget_flag], dir.path());
     let db = volslice::metrics::psnr(&image, &expected);
     println!("recovered viewer vs headless render under budget {budget}: {db:.2} dB");
     assert!(db >= 40.0, "{db:.2} dB");

@@ -74,14 +74,18 @@ vec4 plane_sample(vec3 tex, vec3 at, vec3 world, float steps) {
 #endif
 
 #ifdef PREINTEGRATED
+// The block's stack coordinate of texture coordinate `tex` (stacks), else `tex` itself.
+vec3 sample_at(vec3 tex) {
+#ifdef STACK
+    return stack_coordinate(tex);
+#else
+    return tex;
+#endif
+}
+
 // The block's value at texture coordinate `tex`.
 float value_at(vec3 tex) {
-#ifdef STACK
-    vec3 at = stack_coordinate(tex);
-    return SAMPLE_VALUE(tex, at);
-#else
-    return SAMPLE_VALUE(tex, tex);
-#endif
+    return SAMPLE_VALUE(tex, sample_at(tex));
 }
 
 // Pre-integrated classification (Engel, Kraus & Ertl 2001): the segment whose value runs
@@ -97,12 +101,7 @@ vec4 segment_sample(float front, float back, vec3 eye, vec3 dir, float t_front, 
 #ifdef SHADED
     vec3 world = eye + dir * (0.5 * (t_front + t_back));
     vec3 tex = world * tex_scale.xyz + tex_offset.xyz;
-#ifdef STACK
-    vec3 at = stack_coordinate(tex);
-    tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, at), world);
-#else
-    tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, tex), world);
-#endif
+    tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, sample_at(tex)), world);
 #endif
     return premultiply(tf.rgb, tf.a, max(steps, 0.0));
 }

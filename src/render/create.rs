@@ -196,7 +196,7 @@ impl SliceRenderer {
         };
         let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
         let mut frame = Frame::new(gpu)?;
-        upload::upload_lut(gpu, &mut frame, &lut, view, layout.preintegrated())?;
+        upload::upload_lut(gpu, &mut frame, &lut, view)?;
         let lighting = match layout.shaded {
             true => Some(gpu.create_buffer(lighting_desc())?),
             false => None,

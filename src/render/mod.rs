@@ -316,13 +316,7 @@ impl SliceRenderer {
     /// empty under the new TF are dropped, their bytes go to the others), and uploads only the
     /// blocks whose texels changed. Returns how many blocks were uploaded.
     pub fn set_transfer_function(&mut self, volume: &Volume, view: &View) -> Result<usize, Error> {
-        upload::upload_lut(
-            &self.gpu,
-            &mut self.frame,
-            &self.lut,
-            view,
-            self.layout.preintegrated(),
-        )?;
+        upload::upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
         let budget = self.planning_budget();
         if let Some(t) = self.tiles.as_mut() {
             let images = create::fixed_images(&self.target, &self.lut, self.early.as_ref());

@@ -12,7 +12,6 @@ use crate::classify::{Analysis, MARCH_PART};
 use crate::error::Error;
 use crate::scene::{Mode, View};
 use crate::slicing;
-
 use crate::units::format_bytes;
 use crate::vk::{Gpu, ImageDesc, MARCH_RECORD_SLOTS};
 use std::collections::HashMap;

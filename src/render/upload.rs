@@ -7,8 +7,7 @@ use super::Layout;
 use crate::blocking::{self, BlockIndex, Plan};
 use crate::error::Error;
 use crate::scene::{Mode, View};
-use crate::transfer::{LUT_ENTRIES, PREINTEGRATION_ENTRIES};
-use crate::vk::{Frame, Gpu, GpuBuffer, GpuError, GpuImage};
+use crate::vk::{Frame, Gpu, GpuBuffer, GpuError, GpuImage, ImageKind};
 use crate::volume::Volume;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -220,23 +219,23 @@ fn submit_batch(
     Ok(())
 }
 
-/// Bakes the TF into the LUT (colour and optical depth, f16), or with `preintegrated` into the
-/// pre-integration table, and uploads it; returns the bytes uploaded.
+/// Bakes the TF into `lut` (colour and optical depth, f16) and uploads it; returns the bytes
+/// uploaded. The image says what it holds: a 1D LUT for post-classification, or the 2D
+/// pre-integration table (`Layout::fixed_images` chose which).
 pub(super) fn upload_lut(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     lut: &GpuImage,
     view: &View,
-    preintegrated: bool,
 ) -> Result<u64, Error> {
-    let entries = match preintegrated {
-        false => crate::transfer::bake_optical_lut(&view.tf, LUT_ENTRIES),
-        true => crate::transfer::preintegration_table(&view.tf, PREINTEGRATION_ENTRIES),
+    let [entries_per_side, ..] = lut.desc().extent;
+    let entries = match lut.desc().kind {
+        ImageKind::D2 => crate::transfer::preintegration_table(&view.tf, entries_per_side as usize),
+        _ => crate::transfer::bake_optical_lut(&view.tf, entries_per_side as usize),
     };
-    let [width, height, _] = lut.desc().extent;
-    debug_assert_eq!(entries.len(), (width * height) as usize);
-    let size = entries.len() * 8;
-    let mut staging = gpu.create_buffer(staging_desc(size as u64))?;
+    let size = super::plan::lut_staging_bytes(lut.desc());
+    debug_assert_eq!(entries.len() as u64 * 8, size);
+    let mut staging = gpu.create_buffer(staging_desc(size))?;
     let bytes = staging.mapped_mut();
     for (i, rgba) in entries.into_iter().enumerate() {
         for (c, value) in rgba.into_iter().enumerate() {
@@ -249,5 +248,5 @@ pub(super) fn upload_lut(
     frame.copy_to_image(&staging, 0, lut, 0, 1);
     frame.finish_upload(lut);
     frame.submit_and_wait()?;
-    Ok(size as u64)
+    Ok(size)
 }
