@@ -472,7 +472,7 @@ mod tests {
             let ramp_tf = vec![[0.0, 0.0, 0.0, 0.0, a], [1.0, 1.0, 1.0, 1.0, a]];
             let [r, g, _, got_alpha] = centre_ray(&v, ramp_tf, 0.1);
             // Relative for the nearly emission-only case, whose colour is ~1e-3.
-            let tolerance = 1e-3 * colour.max(1e-3).min(1.0);
+            let tolerance = 1e-3 * colour.clamp(1e-3, 1.0);
             assert!(
                 (r - colour).abs() < tolerance,
                 "a = {a}: colour {r} vs {colour}"

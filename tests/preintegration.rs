@@ -172,7 +172,7 @@ fn the_table_is_charged_and_follows_the_tf() {
             lut_bytes(TfClassification::PreIntegrated),
         );
         println!("LUT bytes: post {post}, pre-integrated {pre}");
-        assert!(post >= 4096 * 8 && post < 256 * 256 * 8, "{post}");
+        assert!((4096 * 8..256 * 256 * 8).contains(&post), "{post}");
         assert!(pre >= 256 * 256 * 8, "{pre}");
 
         let pre = config(

@@ -139,7 +139,7 @@ fn script_action(words: &[&str]) -> Result<Action, String> {
             .ok_or_else(|| "expected a finite number".to_string())
     };
     let size_at = |i: usize| match number_at(i)? {
-        v if v >= 1.0 && v <= 16384.0 && v.fract() == 0.0 => Ok(v as u32),
+        v if (1.0..=16384.0).contains(&v) && v.fract() == 0.0 => Ok(v as u32),
         v => Err(format!("size {v}: a whole number of pixels 1..=16384")),
     };
     let word = |i: usize| words.get(i).copied().unwrap_or("");

@@ -137,8 +137,8 @@ pub fn flat_like(like: &image::RgbImage) -> image::RgbImage {
     let n = (like.width() * like.height()) as u64;
     let mut sum = [0u64; 3];
     for p in like.pixels() {
-        for c in 0..3 {
-            sum[c] += p.0[c] as u64;
+        for (total, c) in sum.iter_mut().zip(p.0) {
+            *total += c as u64;
         }
     }
     image::RgbImage::from_pixel(
