@@ -6,7 +6,11 @@
 #   bash scripts/golden.sh check OLD NEW render into NEW, then compare with OLD: identical, or
 #                                        the PSNR of each image that changed (≥ 60 dB passes)
 #
-# scripts/golden.sha256 holds the hashes the renderer of e7f2d4a (before the restructure) drew.
+# scripts/golden.sha256 holds the hashes the renderer of e7f2d4a (before the restructure) drew,
+# but for demo.png: the demo has since changed on purpose (the phantom anti-aliased, drawn
+# pre-integrated front to back), and its hash is the one recorded when it did. Scenes without
+# --early-termination name --back-to-front, the order they were drawn in before it stopped
+# being the default.
 # Synthetic volumes only, so it runs on any machine; lavapipe, as the tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,22 +33,22 @@ render_all() {
         $bin render $ml $common $args -o "$out/$name.png" >/dev/null 2>"$out/$name.log" || {
             echo "golden: $name failed:" >&2; cat "$out/$name.log" >&2; exit 1; }
     done <<'EOF'
-image-marched|--mode image --drawing marched
-image-slices|--mode image --drawing slices
-object-marched|--mode object --drawing marched
-object-slices|--mode object --drawing slices
-object-inter0-slices|--mode object --drawing slices --inter 0
-image-shaded-marched|--mode image --drawing marched --shading on
-object-shaded-slices|--mode object --drawing slices --shading on
-image-budget-marched|--mode image --drawing marched --block-size 16 --budget 1300KiB
-object-budget-slices|--mode object --drawing slices --block-size 16 --budget 4MiB
-object-2n|--mode object --drawing slices --blocking 2n --block-size 16 --budget 7MiB
+image-marched|--mode image --drawing marched --back-to-front
+image-slices|--mode image --drawing slices --back-to-front
+object-marched|--mode object --drawing marched --back-to-front
+object-slices|--mode object --drawing slices --back-to-front
+object-inter0-slices|--mode object --drawing slices --inter 0 --back-to-front
+image-shaded-marched|--mode image --drawing marched --shading on --back-to-front
+object-shaded-slices|--mode object --drawing slices --shading on --back-to-front
+image-budget-marched|--mode image --drawing marched --block-size 16 --budget 1300KiB --back-to-front
+object-budget-slices|--mode object --drawing slices --block-size 16 --budget 4MiB --back-to-front
+object-2n|--mode object --drawing slices --blocking 2n --block-size 16 --budget 7MiB --back-to-front
 object-2n-et|--mode object --drawing slices --blocking 2n --block-size 16 --early-termination 0.95
 image-et-slices|--mode image --drawing slices --early-termination 0.95 --no-occlusion-culling
 image-cull-slices|--mode image --drawing slices --early-termination 0.95
 image-cull-marched|--mode image --drawing marched --early-termination 0.95
 object-cull-marched|--mode object --drawing marched --early-termination 0.95
-image-whole-slices|--mode image --drawing slices --block-size 0
+image-whole-slices|--mode image --drawing slices --block-size 0 --back-to-front
 EOF
     $bin demo -o "$out/demo.png" >/dev/null 2>"$out/demo.log"
     (cd "$out" && sha256sum ./*.png > SHA256SUMS)

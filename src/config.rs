@@ -98,6 +98,10 @@ pub struct EarlyTermination {
     pub cull_blocks: bool,
 }
 
+/// The accumulated opacity at which `render` and `view` stop a pixel by default: what is left
+/// behind it can change the pixel by at most 1 % of its colour.
+pub const DEFAULT_EARLY_TERMINATION: f32 = 0.99;
+
 /// How the frame is composited.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum Compositing {

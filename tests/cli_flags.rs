@@ -71,11 +71,12 @@ fn not_blank(image: &RgbImage, what: &str) {
 fn drawing_blocking_early_termination_and_shading_take_effect() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let (marched, marched_fragments) = render(d, "marched", &[]);
+    let (marched, marched_fragments) = render(d, "marched", &["--back-to-front"]);
     not_blank(&marched, "marched");
 
     // Slices: the same planes, one fragment per slice and pixel instead of one per block.
-    let (sliced, sliced_fragments) = render(d, "sliced", &["--drawing", "slices"]);
+    let (sliced, sliced_fragments) =
+        render(d, "sliced", &["--drawing", "slices", "--back-to-front"]);
     let db = psnr(&sliced, &marched);
     println!(
         "slices vs marched {db:.2} dB; fragments {sliced_fragments:?} vs {marched_fragments:?}"
@@ -97,6 +98,21 @@ fn drawing_blocking_early_termination_and_shading_take_effect() {
     assert!(
         (early_shaded as f64) < 0.6 * sliced_shaded as f64,
         "early termination saved too little: {early_shaded} of {sliced_shaded} shaded"
+    );
+
+    // The default is the fast path: front to back with early termination at 0.99, so fewer
+    // fragments are shaded than back to front, and the image stays within 0.99's bound.
+    let (fast, fast_fragments) = render(d, "fast", &["--drawing", "slices"]);
+    let db = psnr(&fast, &sliced);
+    println!(
+        "default vs back to front {db:.2} dB; shaded {} vs {sliced_shaded}",
+        fast_fragments.1
+    );
+    assert!(db >= 45.0, "default vs back to front {db:.2} dB");
+    assert!(
+        fast_fragments.1 < sliced_shaded,
+        "the default shaded {} fragments, back to front {sliced_shaded}",
+        fast_fragments.1
     );
 
     // 2^{2N} tiles of 16²: 2 × 2 a slice, 32 slices a stack, three stacks.

@@ -13,7 +13,7 @@ mod view;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use volslice::config::Units;
+use volslice::config::{Compositing, Units, DEFAULT_EARLY_TERMINATION};
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
 use volslice::units::{format_bytes, parse_bytes};
@@ -174,6 +174,35 @@ impl DeviceArgs {
             format_bytes(budget)
         );
         Ok(gpu)
+    }
+}
+
+/// How a frame is composited. The default is the fast path: front to back, a pixel stopped once
+/// its opacity reaches 0.99, and whole blocks behind opaque pixels skipped.
+#[derive(Args, Clone)]
+pub struct CompositingArgs {
+    /// Early termination at this accumulated opacity: front-to-back compositing with a depth
+    /// mask, so slices behind opaque pixels are not shaded, and whole blocks behind them are
+    /// skipped.
+    #[arg(long, default_value_t = DEFAULT_EARLY_TERMINATION)]
+    pub early_termination: f32,
+    /// Draw every block, even those behind opaque pixels (2^{2N} tiles always do).
+    #[arg(long)]
+    pub no_occlusion_culling: bool,
+    /// Composite back to front (eq. 7, the paper's order) without early termination.
+    #[arg(long, conflicts_with_all = ["early_termination", "no_occlusion_culling"])]
+    pub back_to_front: bool,
+}
+
+impl CompositingArgs {
+    /// The compositing for these units: 2^{2N} tiles have no block culling, so there early
+    /// termination goes without it.
+    pub fn compositing(&self, units: Units) -> Compositing {
+        if self.back_to_front {
+            return Compositing::BackToFront;
+        }
+        let tiles = matches!(units, Units::Tiles2n { .. });
+        Compositing::early(self.early_termination, !self.no_occlusion_culling && !tiles)
     }
 }
 

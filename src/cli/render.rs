@@ -3,13 +3,13 @@
 
 use super::overrides::SceneOverrides;
 use super::{
-    median, write_png, write_report, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME,
+    median, write_png, write_report, CompositingArgs, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME,
 };
 use clap::Args;
 use std::path::PathBuf;
-use volslice::config::{Compositing, Drawing, RenderConfig, Units};
+use volslice::config::{Drawing, RenderConfig};
 use volslice::render::{FrameStats, SliceRenderer};
-use volslice::scene::{parse_tf, Scene, View};
+use volslice::scene::{parse_tf, Scene, TfClassification, View};
 use volslice::volume::{self, LoadOptions, Volume};
 use volslice::Error;
 
@@ -28,15 +28,8 @@ pub struct RenderArgs {
     /// Render N frames on an orbit about the camera's up axis and print the median frame time.
     #[arg(long)]
     frames: Option<u32>,
-    /// Early termination at this accumulated opacity (e.g. 0.99): front-to-back compositing
-    /// with a depth mask, so slices behind opaque pixels are not shaded, and whole blocks behind
-    /// them are skipped.
-    #[arg(long)]
-    early_termination: Option<f32>,
-    /// With --early-termination: draw every block, even those behind opaque pixels (2^{2N}
-    /// tiles always do).
-    #[arg(long)]
-    no_occlusion_culling: bool,
+    #[command(flatten)]
+    compositing: CompositingArgs,
     /// marched (each block's slices composited in the fragment shader: the same planes, one
     /// fragment per pixel and block) or slices (one blended polygon per slice and block, the
     /// paper's way). Default: marched, but slices over 2^{2N} tiles.
@@ -63,6 +56,8 @@ pub struct DemoArgs {
     device: DeviceArgs,
     #[command(flatten)]
     units: UnitsArgs,
+    #[command(flatten)]
+    compositing: CompositingArgs,
     /// Write the residency report as JSON here (a table always goes to stderr).
     #[arg(long)]
     report: Option<PathBuf>,
@@ -83,17 +78,12 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     })?;
     let volume = args.volume.load(&spec, scene.spacing)?;
     let units = args.units.units()?;
-    let tiles = matches!(units, Units::Tiles2n { .. });
     let config = RenderConfig {
         mode: scene.mode,
         classification: scene.classification,
         units,
         drawing: args.drawing.unwrap_or(RenderConfig::default_drawing(units)),
-        // 2^{2N} tiles have no block culling: there early termination goes without it.
-        compositing: match args.early_termination {
-            Some(t) => Compositing::early(t, !args.no_occlusion_culling && !tiles),
-            None => Compositing::BackToFront,
-        },
+        compositing: args.compositing.compositing(units),
         ..RenderConfig::default()
     };
     let job = RenderJob {
@@ -111,11 +101,17 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         volume: Some(DEMO_VOLUME.into()),
         tf: parse_tf(DEMO_TF).map_err(Error::Scene)?,
         step_voxels: 0.5,
+        // The phantom's TF has a narrow peak at its edges' values, which post-classification
+        // samples into rings; pre-integration integrates it between the samples.
+        classification: TfClassification::PreIntegrated,
         ..Scene::default()
     };
     let volume = volume::load(DEMO_VOLUME, &LoadOptions::default())?;
+    let units = args.units.units()?;
     let config = RenderConfig {
-        units: args.units.units()?,
+        units,
+        classification: scene.classification,
+        compositing: args.compositing.compositing(units),
         ..RenderConfig::default()
     };
     let job = RenderJob {

@@ -2,7 +2,7 @@
 //! `render`.
 
 use super::overrides::SceneOverrides;
-use super::{DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME};
+use super::{CompositingArgs, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME};
 use clap::Args;
 use std::path::PathBuf;
 use volslice::config::RenderConfig;
@@ -30,6 +30,8 @@ pub struct ViewArgs {
     device: DeviceArgs,
     #[command(flatten)]
     units: UnitsArgs,
+    #[command(flatten)]
+    compositing: CompositingArgs,
 }
 
 pub fn run(args: ViewArgs) -> Result<(), Error> {
@@ -64,6 +66,7 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         classification: scene.classification,
         units,
         drawing: RenderConfig::default_drawing(units),
+        compositing: args.compositing.compositing(units),
         ..RenderConfig::default()
     };
     render.validate(view.shading.enabled)?;

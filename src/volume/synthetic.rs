@@ -6,8 +6,13 @@
 //! * `shepp-logan`: the 3D modified Shepp–Logan head phantom (ten ellipsoids, Toft's contrasts),
 //!   the embedded default of `demo`.
 //!
-//! All are sampled at voxel centres x_i = −1 + 2(i+½)/N on [−1, 1]³ and stored as
-//! u8 round(255·clamp(ρ, 0, 1)).
+//! All live on [−1, 1]³ and are stored as u8 round(255·clamp(ρ, 0, 1)). The smooth fields are
+//! sampled at voxel centres x_i = −1 + 2(i+½)/N. The phantom's ellipsoids have hard edges, and
+//! point samples of them turn every edge into a staircase whose steps a TF draws as concentric
+//! rings; so each of its voxels is the phantom's mean over the voxel's cube (partial-volume
+//! anti-aliasing): an ellipsoid whose surface may cross the cube adds its contrast times the
+//! share of 4×4×4 sub-samples (at the sub-cubes' centres) inside it, and one that wholly
+//! contains the cube adds all of it.
 
 use super::{ScalarType, Volume, VolumeError, VoxelData};
 use rayon::prelude::*;
@@ -36,7 +41,7 @@ pub fn from_spec(spec: &str) -> Result<Volume, VolumeError> {
     let field: fn(f64, f64, f64) -> f64 = match name {
         "marschner-lobb" => marschner_lobb,
         "sphere" => sphere,
-        "shepp-logan" => shepp_logan,
+        "shepp-logan" => return Ok(shepp_logan_volume(&source, n)),
         other => {
             return Err(VolumeError::new(
                 &source,
@@ -52,6 +57,11 @@ pub fn from_spec(spec: &str) -> Result<Volume, VolumeError> {
 
 fn sample(label: &str, n: usize, field: fn(f64, f64, f64) -> f64) -> Volume {
     let coord = |i: usize| -1.0 + 2.0 * (i as f64 + 0.5) / n as f64;
+    fill(label, n, |i, j, k| field(coord(i), coord(j), coord(k)))
+}
+
+/// The N³ u8 volume of ρ(i, j, k), computed a z slab per task.
+fn fill(label: &str, n: usize, rho: impl Fn(usize, usize, usize) -> f64 + Sync) -> Volume {
     let mut voxels = vec![0u8; n * n * n];
     voxels
         .par_chunks_mut(n * n)
@@ -59,8 +69,7 @@ fn sample(label: &str, n: usize, field: fn(f64, f64, f64) -> f64) -> Volume {
         .for_each(|(k, slab)| {
             for j in 0..n {
                 for i in 0..n {
-                    let rho = field(coord(i), coord(j), coord(k));
-                    slab[i + n * j] = (255.0 * rho.clamp(0.0, 1.0)).round() as u8;
+                    slab[i + n * j] = (255.0 * rho(i, j, k).clamp(0.0, 1.0)).round() as u8;
                 }
             }
         });
@@ -101,23 +110,99 @@ const SHEPP_LOGAN: [[f64; 10]; 10] = [
     [0.1, 0.023, 0.046, 0.02, 0.06, -0.605, 0.0, 0.0, 0.0, 0.0],
 ];
 
-pub fn shepp_logan(x: f64, y: f64, z: f64) -> f64 {
-    let mut value = 0.0;
-    for e in SHEPP_LOGAN {
-        let [amp, a, b, c, x0, y0, z0, phi, theta, psi] = e;
+/// One of the phantom's ellipsoids, with its rotation into the ellipsoid's frame.
+struct Ellipsoid {
+    amplitude: f64,
+    /// Rows of the z-x-z Euler rotation.
+    rotation: [[f64; 3]; 3],
+    centre: [f64; 3],
+    axes: [f64; 3],
+}
+
+impl Ellipsoid {
+    fn new(e: [f64; 10]) -> Ellipsoid {
+        let [amplitude, a, b, c, x0, y0, z0, phi, theta, psi] = e;
         let (sp, cp) = phi.to_radians().sin_cos();
         let (st, ct) = theta.to_radians().sin_cos();
         let (ss, cs) = psi.to_radians().sin_cos();
-        // z-x-z Euler rotation into the ellipsoid's frame.
-        let xr = (cs * cp - ct * sp * ss) * x + (cs * sp + ct * cp * ss) * y + ss * st * z;
-        let yr = (-ss * cp - ct * sp * cs) * x + (-ss * sp + ct * cp * cs) * y + cs * st * z;
-        let zr = st * sp * x - st * cp * y + ct * z;
-        let q = ((xr - x0) / a).powi(2) + ((yr - y0) / b).powi(2) + ((zr - z0) / c).powi(2);
-        if q <= 1.0 {
-            value += amp;
+        Ellipsoid {
+            amplitude,
+            rotation: [
+                [cs * cp - ct * sp * ss, cs * sp + ct * cp * ss, ss * st],
+                [-ss * cp - ct * sp * cs, -ss * sp + ct * cp * cs, cs * st],
+                [st * sp, -st * cp, ct],
+            ],
+            centre: [x0, y0, z0],
+            axes: [a, b, c],
         }
     }
-    value
+
+    /// The point's squared radius in the ellipsoid's unit sphere: ≤ 1 inside.
+    fn radius2(&self, p: [f64; 3]) -> f64 {
+        (0..3)
+            .map(|r| {
+                let row = self.rotation[r];
+                let along = row[0] * p[0] + row[1] * p[1] + row[2] * p[2];
+                ((along - self.centre[r]) / self.axes[r]).powi(2)
+            })
+            .sum()
+    }
+}
+
+fn ellipsoids() -> Vec<Ellipsoid> {
+    SHEPP_LOGAN.into_iter().map(Ellipsoid::new).collect()
+}
+
+/// The phantom at a point.
+pub fn shepp_logan(x: f64, y: f64, z: f64) -> f64 {
+    ellipsoids()
+        .iter()
+        .filter(|e| e.radius2([x, y, z]) <= 1.0)
+        .map(|e| e.amplitude)
+        .sum()
+}
+
+/// Sub-samples per axis of a voxel that an ellipsoid's surface may cross.
+const SUBSAMPLES: usize = 4;
+
+/// The phantom's mean over the cube of side `side` about `centre`.
+fn shepp_logan_mean(shapes: &[Ellipsoid], centre: [f64; 3], side: f64) -> f64 {
+    // Within the cube a point is at most half its diagonal from the centre, and the map into an
+    // ellipsoid's unit sphere stretches distances by at most 1/(its shortest axis).
+    let reach = 0.5 * side * 3f64.sqrt();
+    let sub = |i: usize| side * ((i as f64 + 0.5) / SUBSAMPLES as f64 - 0.5);
+    shapes
+        .iter()
+        .map(|e| {
+            let r = e.radius2(centre).sqrt();
+            let slack = reach / e.axes.iter().copied().fold(f64::INFINITY, f64::min);
+            if r - slack > 1.0 {
+                return 0.0;
+            }
+            if r + slack < 1.0 {
+                return e.amplitude;
+            }
+            let mut inside = 0usize;
+            for k in 0..SUBSAMPLES {
+                for j in 0..SUBSAMPLES {
+                    for i in 0..SUBSAMPLES {
+                        let p = [centre[0] + sub(i), centre[1] + sub(j), centre[2] + sub(k)];
+                        inside += usize::from(e.radius2(p) <= 1.0);
+                    }
+                }
+            }
+            e.amplitude * inside as f64 / SUBSAMPLES.pow(3) as f64
+        })
+        .sum()
+}
+
+fn shepp_logan_volume(label: &str, n: usize) -> Volume {
+    let shapes = ellipsoids();
+    let side = 2.0 / n as f64;
+    let coord = |i: usize| -1.0 + side * (i as f64 + 0.5);
+    fill(label, n, |i, j, k| {
+        shepp_logan_mean(&shapes, [coord(i), coord(j), coord(k)], side)
+    })
 }
 
 #[cfg(test)]
@@ -158,6 +243,44 @@ mod tests {
         assert!((shepp_logan(0.0, 0.0, 0.0) - 0.2).abs() < 1e-12);
         assert!((shepp_logan(0.0, 0.0, 0.79) - 1.0).abs() < 1e-12);
         assert_eq!(shepp_logan(0.95, 0.95, 0.0), 0.0);
+    }
+
+    #[test]
+    fn phantom_voxels_are_means_over_their_cubes() {
+        let n = 32;
+        let v = from_spec(&format!("shepp-logan:{n}")).unwrap();
+        let VoxelData::U8(data) = v.data() else {
+            panic!()
+        };
+        // Brute force: every voxel sub-sampled, with none of the shortcut that skips the cubes an
+        // ellipsoid's surface cannot cross.
+        let side = 2.0 / n as f64;
+        let c = |i: usize| -1.0 + side * (i as f64 + 0.5);
+        let s = |i: usize| side * ((i as f64 + 0.5) / SUBSAMPLES as f64 - 0.5);
+        let (mut blended, mut worst) = (0, 0);
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let mut sum = 0.0;
+                    for q in 0..SUBSAMPLES.pow(3) {
+                        let (a, b, d) = (q % SUBSAMPLES, q / SUBSAMPLES % SUBSAMPLES, q / (SUBSAMPLES * SUBSAMPLES));
+                        sum += shepp_logan(c(i) + s(a), c(j) + s(b), c(k) + s(d));
+                    }
+                    let mean = sum / SUBSAMPLES.pow(3) as f64;
+                    let expected = (255.0 * mean.clamp(0.0, 1.0)).round() as i32;
+                    worst = worst.max((data[v.index(i, j, k)] as i32 - expected).abs());
+                    let centre = (255.0 * shepp_logan(c(i), c(j), c(k)).clamp(0.0, 1.0)).round();
+                    blended += usize::from(expected != centre as i32);
+                }
+            }
+        }
+        assert!(worst <= 1, "a voxel differs from its brute-force mean by {worst}/255");
+        assert!(blended > 1000, "only {blended} voxels differ from a point sample");
+        // The whole phantom's mean is its ellipsoids' volumes times their contrasts.
+        let volume_of = |e: [f64; 10]| 4.0 / 3.0 * PI * e[1] * e[2] * e[3];
+        let exact: f64 = SHEPP_LOGAN.iter().map(|&e| e[0] * volume_of(e)).sum::<f64>() / 8.0;
+        let mean = data.iter().map(|&x| x as f64 / 255.0).sum::<f64>() / data.len() as f64;
+        assert!((mean - exact).abs() < 2e-3, "mean {mean}, exact {exact}");
     }
 
     #[test]
