@@ -42,6 +42,7 @@ pub fn raw(data: &[u8]) {
         spacing: Some([1.0, spacing, 1.0]),
         big_endian: data[7] & 1 == 1,
         host: FUZZ_HOST,
+        ..LoadOptions::default()
     };
     let _ = volume::raw::read_bytes("fuzz.raw", &data[8..], &layout);
 }

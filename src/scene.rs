@@ -8,7 +8,7 @@ use crate::camera::Camera;
 use crate::gradient::Shading;
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
-use crate::volume::Volume;
+use crate::volume::{OrientationMode, Volume};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -115,6 +115,8 @@ struct SceneFile {
     shading: Option<Shading>,
     #[serde(skip_serializing_if = "Option::is_none")]
     budget: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    orientation: Option<OrientationMode>,
 }
 
 /// A scene with its defaults filled in; the volume is still named, not loaded. It serialises
@@ -137,6 +139,8 @@ pub struct Scene {
     /// Gradient shading (§5.2, eq. 13); `None` draws unshaded.
     pub shading: Option<Shading>,
     pub budget: Option<u64>,
+    /// Whether a file that states where the patient is is shown in RAS or as stored.
+    pub orientation: OrientationMode,
 }
 
 impl Default for Scene {
@@ -155,6 +159,7 @@ impl Default for Scene {
             inter: Intermediate::Auto,
             shading: None,
             budget: None,
+            orientation: OrientationMode::Ras,
         }
     }
 }
@@ -178,6 +183,7 @@ impl From<Scene> for SceneFile {
             }),
             shading: scene.shading,
             budget: scene.budget.map(exact_bytes),
+            orientation: Some(scene.orientation),
         }
     }
 }
@@ -308,14 +314,20 @@ fn resolve_inter(spec: &serde_json::Value) -> Result<Intermediate, String> {
 }
 
 impl Scene {
-    /// The scene that redraws `view` of the volume named `volume` in `mode` with
-    /// `classification` (what the viewer saves beside a screenshot).
+    /// The scene that redraws `view` of the volume named `volume` (as loaded: `loaded`'s
+    /// orientation is kept) in `mode` with `classification` (what the viewer saves beside a
+    /// screenshot).
     pub fn from_view(
         view: &View,
-        volume: String,
+        (volume, loaded): (String, &Volume),
         mode: Mode,
         classification: TfClassification,
     ) -> Scene {
+        let kept = loaded
+            .provenance()
+            .orientation
+            .as_ref()
+            .is_some_and(|note| !note.applied);
         let c = &view.camera;
         Scene {
             volume: Some(volume),
@@ -336,6 +348,10 @@ impl Scene {
             inter: view.inter,
             shading: view.shading.enabled.then_some(view.shading),
             budget: None,
+            orientation: match kept {
+                true => OrientationMode::Data,
+                false => OrientationMode::Ras,
+            },
         }
     }
 
@@ -365,6 +381,7 @@ impl Scene {
         }
         scene.spacing = file.spacing;
         scene.range = file.range;
+        scene.orientation = file.orientation.unwrap_or_default();
         if let Some(tf) = file.tf {
             scene.tf = resolve_tf(tf)?;
         }

@@ -1,4 +1,5 @@
-//! `volslice info`: what a volume holds (dims, type, spacing, extent, range, bytes, histogram).
+//! `volslice info`: what a volume holds (format, frames, orientation, dims, type, spacing,
+//! extent, range, bytes, histogram).
 
 use super::VolumeArgs;
 use clap::Args;
@@ -17,6 +18,21 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
     let [sx, sy, sz] = volume.spacing();
     let (lo, hi) = volume.value_range();
     println!("volume:   {}", volume.label());
+    let provenance = volume.provenance();
+    if !provenance.format.is_empty() {
+        println!("format:   {}", provenance.format);
+    }
+    if let Some((frame, frames)) = provenance.frames {
+        println!("frames:   {frames} (frame {frame} read; --frame T picks another)");
+    }
+    match &provenance.orientation {
+        Some(note) => println!("orientation: {note}"),
+        None if provenance.format.is_empty() => {}
+        None => println!("orientation: none stated (the voxel order is shown as stored)"),
+    }
+    for (key, value) in &provenance.details {
+        println!("note:     {key} {value}");
+    }
     println!(
         "dims:     {x} × {y} × {z} ({} voxels)",
         volume.voxel_count()

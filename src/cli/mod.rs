@@ -16,9 +16,10 @@ use std::sync::Arc;
 use volslice::config::{Compositing, Units, DEFAULT_EARLY_TERMINATION};
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
+use volslice::scene::Scene;
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
-use volslice::volume::{self, HostLimits, LoadOptions, ScalarType, Volume};
+use volslice::volume::{self, HostLimits, LoadOptions, OrientationMode, ScalarType, Volume};
 use volslice::Error;
 
 /// The demo's embedded volume and transfer function.
@@ -87,8 +88,9 @@ impl Cli {
 /// Which volume, and how to read a raw file.
 #[derive(Args, Clone, Default)]
 pub struct VolumeArgs {
-    /// A .nrrd/.nhdr file, a raw file (with --dims and --type), or synthetic:NAME:N
-    /// (marschner-lobb, sphere, shepp-logan).
+    /// A volume file (.nrrd/.nhdr, .nii/.nii.gz/.hdr, .mhd/.mha, a multi-page .tif or a
+    /// directory of single-page TIFF slices), a raw file (with --dims and --type), or
+    /// synthetic:NAME:N (marschner-lobb, sphere, shepp-logan).
     pub volume: Option<String>,
     /// Raw files: sizes X,Y,Z (x fastest).
     #[arg(long, value_parser = triple::<usize>)]
@@ -107,12 +109,22 @@ pub struct VolumeArgs {
     /// anything is allocated.
     #[arg(long, value_parser = parse_bytes)]
     pub max_host_memory: Option<u64>,
+    /// 4D NIfTI: which volume of the time axis to read (default 0).
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// ras: a file that states where the patient is (NIfTI, MetaImage) is permuted and flipped
+    /// to the closest RAS orientation (+x right, +y anterior, +z superior) without resampling;
+    /// data: the file's voxel order as stored.
+    /// (Default: the scene's "orientation", else ras.)
+    #[arg(long, value_enum)]
+    pub orientation: Option<OrientationMode>,
 }
 
 impl VolumeArgs {
     /// Loads `spec` (the positional volume or the scene's), with the flag's spacing or else the
-    /// scene's `spacing` applied.
-    pub fn load(&self, spec: &str, scene_spacing: Option<[f64; 3]>) -> Result<Volume, Error> {
+    /// scene's `spacing` applied, oriented as the flag or else the scene says.
+    pub fn load(&self, spec: &str, scene: Option<&Scene>) -> Result<Volume, Error> {
+        let scene_spacing = scene.and_then(|s| s.spacing);
         if !volume::is_raw(spec)
             && (self.dims.is_some() || self.scalar_type.is_some() || self.big_endian)
         {
@@ -128,6 +140,11 @@ impl VolumeArgs {
             host: self
                 .max_host_memory
                 .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
+            frame: self.frame,
+            orientation: self
+                .orientation
+                .or(scene.map(|s| s.orientation))
+                .unwrap_or_default(),
         };
         let mut volume = volume::load(spec, &layout)?;
         if let Some(s) = self.spacing.or(scene_spacing) {

@@ -3,7 +3,8 @@
 
 use super::overrides::SceneOverrides;
 use super::{
-    median, write_png, write_report, CompositingArgs, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME,
+    median, write_png, write_report, CompositingArgs, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF,
+    DEMO_VOLUME,
 };
 use clap::Args;
 use std::path::PathBuf;
@@ -76,7 +77,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     let spec = scene.volume.clone().ok_or_else(|| {
         Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
     })?;
-    let volume = args.volume.load(&spec, scene.spacing)?;
+    let volume = args.volume.load(&spec, Some(&scene))?;
     let units = args.units.units()?;
     let config = RenderConfig {
         mode: scene.mode,

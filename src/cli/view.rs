@@ -58,7 +58,7 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         }
         None => None,
     };
-    let volume = args.volume.load(&spec, scene.spacing)?;
+    let volume = args.volume.load(&spec, Some(&scene))?;
     let view = scene.view(&volume);
     let units = args.units.units()?;
     let render = RenderConfig {

@@ -231,7 +231,7 @@ impl App {
         // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
         let scene = Scene::from_view(
             &self.view,
-            self.config.volume_spec.clone(),
+            (self.config.volume_spec.clone(), &self.config.volume),
             self.options.mode,
             self.options.classification,
         );

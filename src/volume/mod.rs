@@ -6,11 +6,16 @@
 //! i8 → i16, and u32 / i32 / f64 → f32.
 
 pub mod input;
+pub mod metaimage;
+pub mod nii;
 pub mod nrrd;
+pub mod orientation;
 pub mod raw;
 pub mod synthetic;
+pub mod tiff_stack;
 
 pub use input::HostLimits;
+pub use orientation::{Directions, OrientationMode, OrientationNote};
 
 use std::fmt;
 
@@ -156,6 +161,20 @@ impl VolumeError {
     }
 }
 
+/// Where a volume came from, as `info` reports it: the format, the frame of a 4D file, the
+/// orientation the file states and what was done with it, and format-specific facts.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Provenance {
+    pub format: String,
+    /// (the frame read, how many the file holds), for files with a time axis.
+    pub frames: Option<(usize, usize)>,
+    /// The voxel axes' RAS directions, where the file states them.
+    pub directions: Option<Directions>,
+    pub orientation: Option<OrientationNote>,
+    /// Facts worth a line of `info` (rescale applied, spacing assumed, …).
+    pub details: Vec<(String, String)>,
+}
+
 /// A scalar volume on a regular grid.
 #[derive(Clone, Debug)]
 pub struct Volume {
@@ -165,6 +184,7 @@ pub struct Volume {
     source_type: ScalarType,
     range: (f64, f64),
     label: String,
+    provenance: Provenance,
 }
 
 /// The largest side any reader accepts, far above any device's 3D image limit, so that a corrupt
@@ -216,7 +236,18 @@ impl Volume {
             source_type,
             range,
             label,
+            provenance: Provenance::default(),
         })
+    }
+
+    pub fn provenance(&self) -> &Provenance {
+        &self.provenance
+    }
+
+    /// The volume with its provenance set (readers call this last).
+    pub fn with_provenance(mut self, provenance: Provenance) -> Self {
+        self.provenance = provenance;
+        self
     }
 
     pub fn dims(&self) -> [usize; 3] {
@@ -364,29 +395,79 @@ pub struct LoadOptions {
     pub spacing: Option<[f64; 3]>,
     pub big_endian: bool,
     pub host: HostLimits,
+    /// Which frame of a 4D file (NIfTI), 0 by default.
+    pub frame: Option<usize>,
+    pub orientation: OrientationMode,
 }
 
-/// Whether `spec` is read as a raw file (neither synthetic nor NRRD), which needs its layout.
+/// The file formats a path is read as, by its name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Nrrd,
+    Nifti,
+    MetaImage,
+    Tiff,
+    Raw,
+}
+
+impl Format {
+    /// The format of `path` by its extension (`.nii.gz` as NIfTI); a directory is a TIFF
+    /// series; anything else is raw.
+    pub fn of(path: &std::path::Path) -> Format {
+        let name = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default()
+            .to_ascii_lowercase();
+        let ends = |suffixes: &[&str]| suffixes.iter().any(|s| name.ends_with(s));
+        if ends(&[".nrrd", ".nhdr"]) {
+            Format::Nrrd
+        } else if ends(&[".nii", ".nii.gz", ".hdr", ".hdr.gz"]) {
+            Format::Nifti
+        } else if ends(&[".mhd", ".mha"]) {
+            Format::MetaImage
+        } else if ends(&[".tif", ".tiff"]) || path.is_dir() {
+            Format::Tiff
+        } else {
+            Format::Raw
+        }
+    }
+}
+
+/// Whether `spec` is read as a raw file (no format of its own), which needs its layout.
 pub fn is_raw(spec: &str) -> bool {
-    let nrrd = std::path::Path::new(spec)
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"));
-    !spec.starts_with("synthetic:") && !nrrd
+    !spec.starts_with("synthetic:") && Format::of(std::path::Path::new(spec)) == Format::Raw
 }
 
-/// Loads `synthetic:NAME:N`, a `.nrrd` / `.nhdr` file, or a raw file described by `raw`.
-pub fn load(spec: &str, raw: &LoadOptions) -> Result<Volume, VolumeError> {
+/// Loads `synthetic:NAME:N`, a file in one of the formats above, or a raw file described by
+/// `options`; a file that states its orientation is brought to RAS unless
+/// `options.orientation` keeps the file's order.
+pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
     if let Some(rest) = spec.strip_prefix("synthetic:") {
         return synthetic::from_spec(rest);
     }
     let path = std::path::Path::new(spec);
-    match path.extension().and_then(|e| e.to_str()) {
-        Some(ext) if ext.eq_ignore_ascii_case("nrrd") || ext.eq_ignore_ascii_case("nhdr") => {
-            nrrd::read(path, &raw.host)
-        }
-        _ => raw::read(path, raw),
+    let format = Format::of(path);
+    if options.frame.is_some() && format != Format::Nifti {
+        return Err(VolumeError::new(
+            spec,
+            "--frame picks a volume of a 4D NIfTI file; this file holds one",
+        ));
     }
+    let volume = match format {
+        Format::Nrrd => nrrd::read(path, &options.host)?,
+        Format::Nifti => nii::read(path, options)?,
+        Format::MetaImage => metaimage::read(path, &options.host)?,
+        Format::Tiff => tiff_stack::read(path, options)?,
+        Format::Raw => raw::read(path, options)?,
+    };
+    let mut provenance = volume.provenance().clone();
+    let Some(directions) = provenance.directions else {
+        return Ok(volume);
+    };
+    let (volume, note) = orientation::orient(volume, &directions, options.orientation)?;
+    provenance.orientation = Some(note);
+    Ok(volume.with_provenance(provenance))
 }
 
 #[cfg(test)]

@@ -86,7 +86,14 @@ fn read_from(
         header.scalar_type,
         header.big_endian.unwrap_or(false),
     );
-    Volume::new(name, header.dims, header.spacing, data, header.scalar_type)
+    Ok(
+        Volume::new(name, header.dims, header.spacing, data, header.scalar_type)?.with_provenance(
+            super::Provenance {
+                format: "NRRD".into(),
+                ..Default::default()
+            },
+        ),
+    )
 }
 
 /// Reads the header up to its blank line (or the end of a detached header), as Latin-1 so that

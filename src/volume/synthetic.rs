@@ -263,7 +263,11 @@ mod tests {
                 for i in 0..n {
                     let mut sum = 0.0;
                     for q in 0..SUBSAMPLES.pow(3) {
-                        let (a, b, d) = (q % SUBSAMPLES, q / SUBSAMPLES % SUBSAMPLES, q / (SUBSAMPLES * SUBSAMPLES));
+                        let (a, b, d) = (
+                            q % SUBSAMPLES,
+                            q / SUBSAMPLES % SUBSAMPLES,
+                            q / (SUBSAMPLES * SUBSAMPLES),
+                        );
                         sum += shepp_logan(c(i) + s(a), c(j) + s(b), c(k) + s(d));
                     }
                     let mean = sum / SUBSAMPLES.pow(3) as f64;
@@ -274,11 +278,21 @@ mod tests {
                 }
             }
         }
-        assert!(worst <= 1, "a voxel differs from its brute-force mean by {worst}/255");
-        assert!(blended > 1000, "only {blended} voxels differ from a point sample");
+        assert!(
+            worst <= 1,
+            "a voxel differs from its brute-force mean by {worst}/255"
+        );
+        assert!(
+            blended > 1000,
+            "only {blended} voxels differ from a point sample"
+        );
         // The whole phantom's mean is its ellipsoids' volumes times their contrasts.
         let volume_of = |e: [f64; 10]| 4.0 / 3.0 * PI * e[1] * e[2] * e[3];
-        let exact: f64 = SHEPP_LOGAN.iter().map(|&e| e[0] * volume_of(e)).sum::<f64>() / 8.0;
+        let exact: f64 = SHEPP_LOGAN
+            .iter()
+            .map(|&e| e[0] * volume_of(e))
+            .sum::<f64>()
+            / 8.0;
         let mean = data.iter().map(|&x| x as f64 / 255.0).sum::<f64>() / data.len() as f64;
         assert!((mean - exact).abs() < 2e-3, "mean {mean}, exact {exact}");
     }

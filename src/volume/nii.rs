@@ -1,0 +1,216 @@
+//! NIfTI-1 files (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) through the `nifti` crate: the header
+//! checked against the host-memory limit and the file's length before any voxel is read, one
+//! frame of a 4D file streamed out, `scl_slope`/`scl_inter` applied, `pixdim` as spacing, and
+//! the sform (else the qform) as the voxel axes' directions. Pure CPU.
+
+use super::input::open_regular;
+use super::{decode_voxels, voxel_count, Directions, LoadOptions, Provenance, ScalarType, Volume};
+use super::{VolumeError, VoxelData};
+use ::nifti::{NiftiHeader, NiftiType, ReaderOptions, ReaderStreamedOptions};
+use std::path::Path;
+
+/// Reads frame `options.frame` (default 0) of a NIfTI-1 file.
+pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
+    let name = path.display().to_string();
+    let fail = |reason: String| VolumeError::new(&name, reason);
+    let (_, length) = open_regular(path).map_err(&fail)?;
+    let header =
+        NiftiHeader::from_file(path).map_err(|e| fail(format!("not a NIfTI-1 header: {e}")))?;
+    let layout = Layout::of(&header).map_err(&fail)?;
+    let frame = options.frame.unwrap_or(0);
+    if frame >= layout.frames {
+        return Err(fail(format!(
+            "--frame {frame}: the file holds {} frame{} (0..={})",
+            layout.frames,
+            if layout.frames == 1 { "" } else { "s" },
+            layout.frames - 1
+        )));
+    }
+    let count = voxel_count(&name, layout.dims)?;
+    options.host.check(count, layout.ty).map_err(&fail)?;
+    let frame_bytes = count * layout.ty.size();
+    // An uncompressed single file must hold every frame it declares after vox_offset.
+    let lower = name.to_ascii_lowercase();
+    if lower.ends_with(".nii") {
+        let needed = header.vox_offset as u64 + (frame_bytes as u64) * layout.frames as u64;
+        if length < needed {
+            return Err(fail(format!(
+                "truncated: the header declares {needed} bytes up to the last voxel, the file has {length}"
+            )));
+        }
+    }
+    let raw = if layout.rank <= 3 {
+        let object = ReaderOptions::new()
+            .read_file(path)
+            .map_err(|e| fail(format!("cannot read the voxels: {e}")))?;
+        ::nifti::NiftiObject::into_volume(object).into_raw_data()
+    } else {
+        read_frame(path, frame, frame_bytes).map_err(&fail)?
+    };
+    let big_endian = header.endianness == ::nifti::Endianness::Big;
+    let data = rescale(decode_voxels(&raw, layout.ty, big_endian), &header);
+    let mut provenance = Provenance {
+        format: "NIfTI-1".into(),
+        frames: (layout.frames > 1).then_some((frame, layout.frames)),
+        directions: directions(&header),
+        ..Provenance::default()
+    };
+    if let Some((slope, inter)) = scaling(&header) {
+        provenance
+            .details
+            .push(("rescale".into(), format!("value × {slope} + {inter}")));
+    }
+    let ty = if scaling(&header).is_some() {
+        ScalarType::F32
+    } else {
+        layout.ty
+    };
+    Ok(Volume::new(&name, layout.dims, layout.spacing, data, ty)?.with_provenance(provenance))
+}
+
+/// Streams frame `frame` out of a 4D file, one frame's bytes held at a time.
+fn read_frame(path: &Path, frame: usize, frame_bytes: usize) -> Result<Vec<u8>, String> {
+    let object = ReaderStreamedOptions::new()
+        .read_file_rank(path, 3)
+        .map_err(|e| format!("cannot read the voxels: {e}"))?;
+    let mut frames = ::nifti::NiftiObject::into_volume(object);
+    let mut buffer = Vec::with_capacity(frame_bytes);
+    for _ in 0..frame {
+        let skipped = frames
+            .read_slice_inline(buffer)
+            .map_err(|e| format!("truncated before frame {frame}: {e}"))?;
+        buffer = skipped.into_raw_data();
+    }
+    Ok(frames
+        .read_slice_inline(buffer)
+        .map_err(|e| format!("truncated in frame {frame}: {e}"))?
+        .into_raw_data())
+}
+
+/// What the header declares about the voxels.
+struct Layout {
+    rank: usize,
+    dims: [usize; 3],
+    frames: usize,
+    spacing: [f64; 3],
+    ty: ScalarType,
+}
+
+impl Layout {
+    fn of(header: &NiftiHeader) -> Result<Layout, String> {
+        let rank = header.dim[0] as usize;
+        if !(1..=7).contains(&rank) {
+            return Err(format!("dim[0] = {rank}: a rank in 1..=7"));
+        }
+        let size = |a: usize| {
+            if a <= rank {
+                header.dim[a].max(1) as usize
+            } else {
+                1
+            }
+        };
+        if let Some(a) = (5..=rank).find(|&a| size(a) > 1) {
+            return Err(format!(
+                "dim[{a}] = {}: only 3D volumes and 4D series (one volume a frame) are read",
+                size(a)
+            ));
+        }
+        // pixdim is f32: read as the decimal it prints as (0.8, not 0.800000011920929).
+        let spacing = [1, 2, 3].map(|a| {
+            let s: f64 = header.pixdim[a].abs().to_string().parse().unwrap_or(0.0);
+            if a <= rank && s > 0.0 {
+                s
+            } else {
+                1.0
+            }
+        });
+        let datatype = header
+            .data_type()
+            .map_err(|_| format!("datatype {} is not a NIfTI datatype", header.datatype))?;
+        let ty = match datatype {
+            NiftiType::Uint8 => ScalarType::U8,
+            NiftiType::Int8 => ScalarType::I8,
+            NiftiType::Uint16 => ScalarType::U16,
+            NiftiType::Int16 => ScalarType::I16,
+            NiftiType::Uint32 => ScalarType::U32,
+            NiftiType::Int32 => ScalarType::I32,
+            NiftiType::Float32 => ScalarType::F32,
+            NiftiType::Float64 => ScalarType::F64,
+            other => {
+                return Err(format!(
+                    "datatype {other:?} ({}) holds no scalar volume volslice reads (u8, i8, u16, i16, u32, i32, f32, f64)",
+                    header.datatype
+                ))
+            }
+        };
+        Ok(Layout {
+            rank,
+            dims: [size(1), size(2), size(3)],
+            frames: size(4),
+            spacing,
+            ty,
+        })
+    }
+}
+
+/// (slope, intercept) where the header asks for a rescale: slope 0 means none (the standard's
+/// rule), and 1 × v + 0 changes nothing.
+fn scaling(header: &NiftiHeader) -> Option<(f32, f32)> {
+    let (slope, inter) = (header.scl_slope, header.scl_inter);
+    let none = slope == 0.0 || !slope.is_finite() || (slope == 1.0 && inter == 0.0);
+    (!none).then_some((slope, if inter.is_finite() { inter } else { 0.0 }))
+}
+
+fn rescale(data: VoxelData, header: &NiftiHeader) -> VoxelData {
+    match scaling(header) {
+        None => data,
+        Some((slope, inter)) => VoxelData::F32(
+            (0..data.len())
+                .map(|i| data.get(i) * slope + inter)
+                .collect(),
+        ),
+    }
+}
+
+/// The voxel axes' RAS directions: the sform where its code is set, else the qform, else none
+/// (an ANALYZE-style file says nothing about the patient).
+fn directions(header: &NiftiHeader) -> Option<Directions> {
+    if header.sform_code > 0 {
+        let rows = [header.srow_x, header.srow_y, header.srow_z];
+        return Some(Directions([0, 1, 2].map(|a| rows.map(|row| row[a] as f64))));
+    }
+    if header.qform_code > 0 {
+        let (b, c, d) = (
+            header.quatern_b as f64,
+            header.quatern_c as f64,
+            header.quatern_d as f64,
+        );
+        let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+        let qfac = if header.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+        let r = [
+            [
+                a * a + b * b - c * c - d * d,
+                2.0 * (b * c - a * d),
+                2.0 * (b * d + a * c),
+            ],
+            [
+                2.0 * (b * c + a * d),
+                a * a + c * c - b * b - d * d,
+                2.0 * (c * d - a * b),
+            ],
+            [
+                2.0 * (b * d - a * c),
+                2.0 * (c * d + a * b),
+                a * a + d * d - c * c - b * b,
+            ],
+        ];
+        // Column a of R is voxel axis a's direction; qfac reverses k.
+        let column = |axis: usize, sign: f64| [0, 1, 2].map(|row| r[row][axis] * sign);
+        return Some(Directions([
+            column(0, 1.0),
+            column(1, 1.0),
+            column(2, qfac),
+        ]));
+    }
+    None
+}

@@ -1,0 +1,275 @@
+//! TIFF stacks through the `tiff` crate: a multi-page file (one page per z slice) or a folder of
+//! single-page slices in natural order (`s2` before `s10`). Grey pages of u8, i8, u16, i16, u32,
+//! i32, f32 or f64, all of one size and type. Spacing from ImageJ's metadata (XResolution,
+//! YResolution, `spacing=` in the description) where present, else `--spacing`, else 1 with a
+//! warning. Pages are counted and the total checked against the host-memory limit before any
+//! is decoded. TIFF says nothing about the patient: the voxel order is kept. Pure CPU.
+
+use super::input::{open_regular, HostLimits};
+use super::{voxel_count, LoadOptions, Provenance, ScalarType, Volume, VolumeError, VoxelData};
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use tiff::decoder::{ifd::Value, Decoder, DecodingResult, Limits};
+use tiff::tags::Tag;
+use tiff::ColorType;
+
+type TiffDecoder = Decoder<BufReader<std::fs::File>>;
+
+/// Reads a multi-page TIFF, or a directory of single-page ones.
+pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
+    let name = path.display().to_string();
+    let fail = |reason: String| VolumeError::new(&name, reason);
+    let files = if path.is_dir() {
+        slice_files(path).map_err(&fail)?
+    } else {
+        vec![path.to_path_buf()]
+    };
+    let mut decoders = Vec::with_capacity(files.len());
+    let mut pages = 0usize;
+    for file in &files {
+        let mut decoder = open(file, &options.host).map_err(&fail)?;
+        let count = count_pages(&mut decoder).map_err(|e| fail(at(file, &e)))?;
+        if files.len() > 1 && count != 1 {
+            return Err(fail(format!(
+                "{}: {count} pages in a folder of slices (one page each)",
+                file.display()
+            )));
+        }
+        pages += count;
+        decoders.push((file, decoder));
+    }
+    let (first_file, first) = &mut decoders[0];
+    let (width, height) = first
+        .dimensions()
+        .map_err(|e| fail(at(first_file, &e.to_string())))?;
+    let ty = page_type(first).map_err(|e| fail(at(first_file, &e)))?;
+    let dims = [width as usize, height as usize, pages];
+    let count = voxel_count(&name, dims)?;
+    options.host.check(count, ty).map_err(&fail)?;
+    let spacing = imagej_spacing(first);
+
+    let mut voxels = Stack::new(ty, count);
+    for (file, decoder) in &mut decoders {
+        loop {
+            let at_page = |e: String| fail(at(file, &e));
+            if decoder.dimensions().map_err(|e| at_page(e.to_string()))? != (width, height) {
+                return Err(at_page(format!(
+                    "a page of {:?} pixels in a stack of {width}×{height}",
+                    decoder.dimensions().ok()
+                )));
+            }
+            let page = decoder.read_image().map_err(|e| at_page(e.to_string()))?;
+            voxels
+                .push(page, width as usize * height as usize)
+                .map_err(&at_page)?;
+            if !decoder.more_images() {
+                break;
+            }
+            decoder.next_image().map_err(|e| at_page(e.to_string()))?;
+        }
+    }
+    let mut provenance = Provenance {
+        format: if files.len() > 1 {
+            format!("TIFF slices ({} files)", files.len())
+        } else {
+            "TIFF stack".into()
+        },
+        ..Provenance::default()
+    };
+    let spacing = match (spacing, options.spacing) {
+        (Some(s), _) => {
+            let text = "from ImageJ's metadata".to_string();
+            provenance.details.push(("spacing".into(), text));
+            s
+        }
+        (None, Some(s)) => s,
+        (None, None) => {
+            log::warn!("{name}: the TIFF states no spacing; 1 × 1 × 1 assumed (give --spacing)");
+            provenance.details.push((
+                "spacing".into(),
+                "assumed 1 × 1 × 1 (no ImageJ metadata; give --spacing)".into(),
+            ));
+            [1.0; 3]
+        }
+    };
+    Ok(Volume::new(&name, dims, spacing, voxels.data, ty)?.with_provenance(provenance))
+}
+
+fn at(file: &Path, reason: &str) -> String {
+    format!("{}: {reason}", file.display())
+}
+
+fn open(file: &Path, host: &HostLimits) -> Result<TiffDecoder, String> {
+    let (handle, _) = open_regular(file).map_err(|e| at(file, &e))?;
+    let mut limits = Limits::default();
+    // The stack's total is checked against the host limit before decoding; one page may use it.
+    limits.decoding_buffer_size = usize::try_from(host.max_bytes).unwrap_or(usize::MAX);
+    Decoder::new(BufReader::new(handle))
+        .map(|d| d.with_limits(limits))
+        .map_err(|e| at(file, &format!("not a TIFF: {e}")))
+}
+
+/// The file's pages, walked by their directories without decoding any; the decoder is left at
+/// the first page.
+fn count_pages(decoder: &mut TiffDecoder) -> Result<usize, String> {
+    let mut pages = 1;
+    while decoder.more_images() {
+        decoder.next_image().map_err(|e| e.to_string())?;
+        pages += 1;
+    }
+    decoder.seek_to_image(0).map_err(|e| e.to_string())?;
+    Ok(pages)
+}
+
+fn page_type(decoder: &mut TiffDecoder) -> Result<ScalarType, String> {
+    let colour = decoder.colortype().map_err(|e| e.to_string())?;
+    let ColorType::Gray(bits) = colour else {
+        return Err(format!(
+            "pages of {colour:?}: only grey (one-sample) pages form a volume"
+        ));
+    };
+    let format = decoder
+        .find_tag_unsigned::<u16>(Tag::SampleFormat)
+        .map_err(|e| e.to_string())?
+        .unwrap_or(1);
+    Ok(match (format, bits) {
+        (1, 8) => ScalarType::U8,
+        (2, 8) => ScalarType::I8,
+        (1, 16) => ScalarType::U16,
+        (2, 16) => ScalarType::I16,
+        (1, 32) => ScalarType::U32,
+        (2, 32) => ScalarType::I32,
+        (3, 32) => ScalarType::F32,
+        (3, 64) => ScalarType::F64,
+        _ => return Err(format!("{bits}-bit samples of format {format}: u8, i8, u16, i16, u32, i32, f32 or f64 are read")),
+    })
+}
+
+/// The decoded voxels, as `VoxelData` holds them, page after page.
+struct Stack {
+    ty: ScalarType,
+    data: VoxelData,
+}
+
+impl Stack {
+    fn new(ty: ScalarType, count: usize) -> Stack {
+        let data = match ty {
+            ScalarType::U8 => VoxelData::U8(Vec::with_capacity(count)),
+            ScalarType::U16 => VoxelData::U16(Vec::with_capacity(count)),
+            ScalarType::I8 | ScalarType::I16 => VoxelData::I16(Vec::with_capacity(count)),
+            _ => VoxelData::F32(Vec::with_capacity(count)),
+        };
+        Stack { ty, data }
+    }
+
+    fn push(&mut self, page: DecodingResult, pixels: usize) -> Result<(), String> {
+        let ty = self.ty;
+        let wrong = || format!("a page whose samples are not {ty} like the first");
+        match (&mut self.data, page) {
+            (VoxelData::U8(v), DecodingResult::U8(p)) if ty == ScalarType::U8 => v.extend(p),
+            (VoxelData::U16(v), DecodingResult::U16(p)) => v.extend(p),
+            (VoxelData::I16(v), DecodingResult::I16(p)) if ty == ScalarType::I16 => v.extend(p),
+            (VoxelData::I16(v), DecodingResult::I8(p)) => v.extend(p.into_iter().map(i16::from)),
+            (VoxelData::F32(v), DecodingResult::U32(p)) => {
+                v.extend(p.into_iter().map(|x| x as f32))
+            }
+            (VoxelData::F32(v), DecodingResult::I32(p)) => {
+                v.extend(p.into_iter().map(|x| x as f32))
+            }
+            (VoxelData::F32(v), DecodingResult::F32(p)) => v.extend(p),
+            (VoxelData::F32(v), DecodingResult::F64(p)) => {
+                v.extend(p.into_iter().map(|x| x as f32))
+            }
+            _ => return Err(wrong()),
+        }
+        if self.data.len() % pixels != 0 {
+            return Err("a page holds fewer samples than its size".into());
+        }
+        Ok(())
+    }
+}
+
+/// (x, y, z) spacing from ImageJ's metadata: pixels per unit in X/YResolution, and `spacing=`
+/// in the description for z. None unless the description says ImageJ wrote it.
+fn imagej_spacing(decoder: &mut TiffDecoder) -> Option<[f64; 3]> {
+    let description = match decoder.find_tag(Tag::ImageDescription).ok()?? {
+        Value::Ascii(text) => text,
+        _ => return None,
+    };
+    if !description.starts_with("ImageJ=") {
+        return None;
+    }
+    let mut z = 1.0;
+    for line in description.lines() {
+        if let Some(value) = line.strip_prefix("spacing=") {
+            z = value.trim().parse::<f64>().ok().filter(|s| *s > 0.0)?;
+        }
+    }
+    let mut per_pixel = |tag| match decoder.find_tag(tag).ok()? {
+        Some(Value::Rational(n, d)) if n > 0 && d > 0 => Some(d as f64 / n as f64),
+        _ => Some(1.0),
+    };
+    Some([
+        per_pixel(Tag::XResolution)?,
+        per_pixel(Tag::YResolution)?,
+        z,
+    ])
+}
+
+/// The `.tif`/`.tiff` files of a folder in natural order.
+fn slice_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| e.to_string())?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| e.eq_ignore_ascii_case("tif") || e.eq_ignore_ascii_case("tiff"))
+        })
+        .collect();
+    if files.is_empty() {
+        return Err(
+            "a folder without .tif or .tiff files (volslice reads a folder as TIFF slices)".into(),
+        );
+    }
+    files.sort_by_cached_key(|p| natural_key(&p.file_name().unwrap_or_default().to_string_lossy()));
+    Ok(files)
+}
+
+/// A sort key that orders runs of digits by their value: "s2" < "s10".
+fn natural_key(name: &str) -> Vec<(String, u128)> {
+    let mut key = Vec::new();
+    let mut text = String::new();
+    let mut chars = name.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c.is_ascii_digit() {
+            let mut digits = c.to_string();
+            while let Some(d) = chars.next_if(char::is_ascii_digit) {
+                digits.push(d);
+            }
+            let value = digits.parse::<u128>().unwrap_or(u128::MAX);
+            key.push((std::mem::take(&mut text), value));
+        } else {
+            text.push(c);
+        }
+    }
+    key.push((text, 0));
+    key
+}
+
+#[cfg(test)]
+mod tests {
+    use super::natural_key;
+
+    #[test]
+    fn natural_order_reads_numbers_as_numbers() {
+        let mut names = vec![
+            "s10.tif", "s2.tif", "s1.tif", "t1.tif", "s02b.tif", "s2a.tif",
+        ];
+        names.sort_by_key(|n| natural_key(n));
+        assert_eq!(
+            names,
+            ["s1.tif", "s2.tif", "s2a.tif", "s02b.tif", "s10.tif", "t1.tif"]
+        );
+    }
+}

@@ -1,0 +1,302 @@
+//! NIfTI, MetaImage and TIFF readers against the same voxels in NRRD (issue 16): fixtures
+//! written by independent writers (nibabel, tifffile, numpy; tests/fixtures/make_fixtures.py),
+//! each beside the NRRD of what volslice must read from it, in RAS order where the file states
+//! an orientation (nibabel's `as_closest_canonical` decides it). Dims, spacing, range and the
+//! voxels' hash identical; a render of each at ≥ 50 dB against its NRRD's; every bad-input
+//! class refused by name.
+
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use volslice::metrics::{coverage, psnr};
+use volslice::volume::{self, LoadOptions, OrientationMode, Volume, VolumeError};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+fn load_with(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
+    volume::load(path.to_str().unwrap(), options)
+}
+
+fn load(name: &str) -> Volume {
+    load_with(&fixture(name), &LoadOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+fn hash(volume: &Volume) -> String {
+    Sha256::digest(volume.le_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The file reads as exactly the NRRD's voxels.
+fn assert_same(file: &Volume, nrrd: &Volume) {
+    let what = file.label();
+    assert_eq!(file.dims(), nrrd.dims(), "{what}: dims");
+    for (a, b) in file.spacing().iter().zip(nrrd.spacing()) {
+        assert!(
+            (a - b).abs() < 1e-9,
+            "{what}: spacing {:?} vs {:?}",
+            file.spacing(),
+            nrrd.spacing()
+        );
+    }
+    assert_eq!(file.value_range(), nrrd.value_range(), "{what}: range");
+    assert_eq!(
+        file.data().bytes_per_voxel(),
+        nrrd.data().bytes_per_voxel(),
+        "{what}: held type"
+    );
+    assert_eq!(hash(file), hash(nrrd), "{what}: voxels");
+}
+
+#[test]
+fn every_format_reads_the_voxels_its_nrrd_holds() {
+    for (file, nrrd) in [
+        ("nifti_rescaled.nii.gz", "nifti_rescaled.nrrd"),
+        ("nifti_pil.nii", "nifti_pil_ras.nrrd"),
+        ("nifti_pair.hdr", "nifti_pair.nrrd"),
+        ("stack.tif", "stack.nrrd"),
+        ("meta_local.mha", "meta_local_ras.nrrd"),
+        ("meta_split.mhd", "meta_split.nrrd"),
+    ] {
+        assert_same(&load(file), &load(nrrd));
+    }
+    // A folder of slices needs its spacing from the command line; it warns without.
+    let slices = load("slices");
+    assert_same(&slices, &load("slices.nrrd"));
+    assert!(
+        slices
+            .provenance()
+            .details
+            .iter()
+            .any(|(_, v)| v.contains("assumed")),
+        "{:?}",
+        slices.provenance()
+    );
+}
+
+#[test]
+fn nifti_frames_rescale_and_orientation() {
+    let frame2 = LoadOptions {
+        frame: Some(2),
+        ..LoadOptions::default()
+    };
+    let v = load_with(&fixture("nifti_4d.nii.gz"), &frame2).unwrap();
+    assert_same(&v, &load("nifti_4d_frame2.nrrd"));
+    assert_eq!(v.provenance().frames, Some((2, 3)));
+    let past = LoadOptions {
+        frame: Some(3),
+        ..LoadOptions::default()
+    };
+    let e = load_with(&fixture("nifti_4d.nii.gz"), &past).unwrap_err();
+    assert!(e.to_string().contains("holds 3 frames"), "{e}");
+
+    // scl_slope 2, scl_inter −10: stored −100..150 reads as −210..290.
+    let rescaled = load("nifti_rescaled.nii.gz");
+    assert_eq!(rescaled.value_range(), (-210.0, 290.0));
+
+    // The permuted, flipped file: PIR found and brought to RAS; `data` keeps the stored order.
+    let pil = load("nifti_pil.nii");
+    let note = pil.provenance().orientation.clone().unwrap();
+    assert!(note.applied && note.found.code() == "PIR", "{note}");
+    let stored = load_with(
+        &fixture("nifti_pil.nii"),
+        &LoadOptions {
+            orientation: OrientationMode::Data,
+            ..LoadOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!((stored.dims(), pil.dims()), ([6, 5, 4], [4, 6, 5]));
+    assert_ne!(hash(&stored), hash(&pil));
+}
+
+/// Copies a fixture into `dir` with `edit` applied to its bytes.
+fn edited(dir: &Path, name: &str, edit: impl FnOnce(&mut Vec<u8>)) -> PathBuf {
+    let mut bytes = std::fs::read(fixture(name)).unwrap();
+    edit(&mut bytes);
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+fn assert_refused(path: &Path, options: &LoadOptions, reason: &str) {
+    let e = load_with(path, options).expect_err(&format!("{} was read", path.display()));
+    let text = e.to_string();
+    assert!(
+        text.contains(&path.display().to_string()) && text.contains(reason),
+        "{}: expected '{reason}' in: {text}",
+        path.display()
+    );
+}
+
+#[test]
+fn bad_files_in_every_format_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let plain = LoadOptions::default();
+    let small_host = LoadOptions {
+        host: volume::HostLimits { max_bytes: 1 << 20 },
+        ..LoadOptions::default()
+    };
+    // NIfTI: truncated voxels; dims far past the host limit (refused from the header); a
+    // complex datatype; a rank beyond 4D series.
+    let truncated = edited(d, "nifti_pil.nii", |b| b.truncate(b.len() - 7));
+    assert_refused(&truncated, &plain, "truncated");
+    let set_i16 =
+        |b: &mut Vec<u8>, at: usize, v: i16| b[at..at + 2].copy_from_slice(&v.to_le_bytes());
+    let huge = edited(d, "nifti_pil.nii", |b| {
+        (42..48).step_by(2).for_each(|at| set_i16(b, at, 30000))
+    });
+    assert_refused(&huge, &small_host, "host-memory limit");
+    let complex = edited(d, "nifti_pil.nii", |b| set_i16(b, 70, 32));
+    assert_refused(&complex, &plain, "datatype");
+    let rank5 = edited(d, "nifti_pil.nii", |b| {
+        set_i16(b, 40, 5);
+        set_i16(b, 48, 1);
+        set_i16(b, 50, 2);
+    });
+    assert_refused(&rank5, &plain, "dim[5]");
+    let not_nifti = edited(d, "nifti_pil.nii", |b| b.truncate(100));
+    assert_refused(&not_nifti, &plain, "NIfTI");
+
+    // MetaImage: corrupt zlib, a DimSize past what the data holds, a 2D image, a missing
+    // data file, an unknown element type, a size past the host limit.
+    let corrupt = edited(d, "meta_local.mha", |b| {
+        let n = b.len();
+        b[n - 20..].iter_mut().for_each(|x| *x ^= 0x5a);
+    });
+    assert_refused(&corrupt, &plain, "zlib");
+    let text = std::fs::read_to_string(fixture("meta_split.mhd")).unwrap();
+    let variant = |name: &str, from: &str, to: &str| {
+        let path = d.join(name);
+        std::fs::write(&path, text.replace(from, to)).unwrap();
+        std::fs::copy(fixture("meta_split.raw"), d.join("meta_split.raw")).unwrap();
+        path
+    };
+    assert_refused(
+        &variant("long.mhd", "DimSize = 4 3 2", "DimSize = 4 3 20"),
+        &plain,
+        "truncated",
+    );
+    assert_refused(
+        &variant("flat.mhd", "NDims = 3", "NDims = 2"),
+        &plain,
+        "NDims",
+    );
+    assert_refused(
+        &variant("gone.mhd", "meta_split.raw", "absent.raw"),
+        &plain,
+        "absent.raw",
+    );
+    assert_refused(
+        &variant("rgb.mhd", "MET_FLOAT", "MET_RGB"),
+        &plain,
+        "ElementType",
+    );
+    assert_refused(
+        &variant("big.mhd", "DimSize = 4 3 2", "DimSize = 4000 3000 2000"),
+        &small_host,
+        "host-memory limit",
+    );
+    let no_end = d.join("no_end.mha");
+    std::fs::write(&no_end, "NDims = 3\nDimSize = 2 2 2\n").unwrap();
+    assert_refused(&no_end, &plain, "without ElementDataFile");
+
+    // TIFF: not a TIFF; an empty folder; a folder whose slices differ in size.
+    let fake = d.join("fake.tif");
+    std::fs::write(&fake, b"this is not a tiff").unwrap();
+    assert_refused(&fake, &plain, "not a TIFF");
+    let empty = d.join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    assert_refused(&empty, &plain, "without .tif");
+    let mixed = d.join("mixed");
+    std::fs::create_dir(&mixed).unwrap();
+    std::fs::copy(fixture("slices/s1.tif"), mixed.join("a1.tif")).unwrap();
+    std::fs::copy(fixture("stack.tif"), mixed.join("a2.tif")).unwrap();
+    assert_refused(&mixed, &plain, "pages in a folder of slices");
+    // --frame names a file that has no frames.
+    let frame = LoadOptions {
+        frame: Some(1),
+        ..LoadOptions::default()
+    };
+    assert_refused(&fixture("stack.tif"), &frame, "--frame");
+}
+
+fn render(path: &Path, png: &Path) -> image::RgbImage {
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "render",
+            path.to_str().unwrap(),
+            "--size",
+            "64x64",
+            "--tf",
+            "grayscale",
+        ])
+        .args(["-o", png.to_str().unwrap()])
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && !err.contains("vulkan:"),
+        "{}: {err}",
+        path.display()
+    );
+    image::open(png).unwrap().to_rgb8()
+}
+
+#[test]
+fn each_format_renders_as_its_nrrd() {
+    let dir = tempfile::tempdir().unwrap();
+    for (file, nrrd) in [
+        ("nifti_pil.nii", "nifti_pil_ras.nrrd"),
+        ("meta_local.mha", "meta_local_ras.nrrd"),
+        ("stack.tif", "stack.nrrd"),
+    ] {
+        let a = render(&fixture(file), &dir.path().join("a.png"));
+        let b = render(&fixture(nrrd), &dir.path().join("b.png"));
+        assert!(coverage(&b, [0, 0, 0]) > 0.05, "{nrrd} drew nothing");
+        let db = psnr(&a, &b);
+        println!("{file} vs {nrrd}: {db:.2} dB");
+        assert!(db >= 50.0, "{file} vs {nrrd}: {db:.2} dB");
+    }
+}
+
+fn info(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .arg("info")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn info_says_the_format_frames_and_orientation() {
+    let pil = fixture("nifti_pil.nii");
+    let text = info(&[pil.to_str().unwrap()]);
+    assert!(
+        text.contains("NIfTI-1") && text.contains("PIR; permuted and flipped to RAS"),
+        "{text}"
+    );
+    assert!(text.contains("dims:     4 × 6 × 5"), "{text}");
+    let kept = info(&[pil.to_str().unwrap(), "--orientation", "data"]);
+    assert!(
+        kept.contains("kept in the file's order") && kept.contains("6 × 5 × 4"),
+        "{kept}"
+    );
+    let frames = info(&[fixture("nifti_4d.nii.gz").to_str().unwrap(), "--frame", "1"]);
+    assert!(frames.contains("frames:   3 (frame 1 read"), "{frames}");
+    let rescaled = info(&[fixture("nifti_rescaled.nii.gz").to_str().unwrap()]);
+    assert!(rescaled.contains("rescale value × 2 + -10"), "{rescaled}");
+}
