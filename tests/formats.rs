@@ -213,7 +213,7 @@ fn bad_files_in_every_format_are_refused_by_name() {
     assert_refused(&fake, &plain, "not a TIFF");
     let empty = d.join("empty");
     std::fs::create_dir(&empty).unwrap();
-    assert_refused(&empty, &plain, "without .tif");
+    assert_refused(&empty, &plain, "no DICOM image (and no .tif slices)");
     let mixed = d.join("mixed");
     std::fs::create_dir(&mixed).unwrap();
     std::fs::copy(fixture("slices/s1.tif"), mixed.join("a1.tif")).unwrap();
@@ -257,6 +257,7 @@ fn each_format_renders_as_its_nrrd() {
         ("nifti_pil.nii", "nifti_pil_ras.nrrd"),
         ("meta_local.mha", "meta_local_ras.nrrd"),
         ("stack.tif", "stack.nrrd"),
+        ("dicom_enhanced.dcm", "dicom_enhanced_ras.nrrd"),
     ] {
         let a = render(&fixture(file), &dir.path().join("a.png"));
         let b = render(&fixture(nrrd), &dir.path().join("b.png"));
@@ -299,4 +300,131 @@ fn info_says_the_format_frames_and_orientation() {
     assert!(frames.contains("frames:   3 (frame 1 read"), "{frames}");
     let rescaled = info(&[fixture("nifti_rescaled.nii.gz").to_str().unwrap()]);
     assert!(rescaled.contains("rescale value × 2 + -10"), "{rescaled}");
+}
+
+fn series_uids() -> Vec<String> {
+    std::fs::read_to_string(fixture("dicom/two_series/series.txt"))
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+fn series(uid: &str) -> LoadOptions {
+    LoadOptions {
+        series: Some(uid.to_string()),
+        ..LoadOptions::default()
+    }
+}
+
+#[test]
+fn dicom_series_are_grouped_sorted_by_position_rescaled_and_oriented() {
+    let folder = fixture("dicom/two_series");
+    // Two series in one folder: refused with both listed, modality, description and count.
+    let e = load_with(&folder, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    let uids = series_uids();
+    for expected in [
+        uids[0].as_str(),
+        uids[1].as_str(),
+        "CT",
+        "\"head axial\"",
+        "5 slices",
+        "MR",
+        "3 slices",
+    ] {
+        assert!(e.contains(expected), "'{expected}' not in: {e}");
+    }
+    // The CT: RLE Lossless, shuffled names and InstanceNumbers, intercept −1024, LPS → RAS.
+    let ct = load_with(&folder, &series(&uids[0])).unwrap();
+    assert_same(&ct, &load("dicom_ct_ras.nrrd"));
+    let details = &ct.provenance().details;
+    assert!(
+        details
+            .iter()
+            .any(|(k, v)| k == "transfer syntax" && v == "1.2.840.10008.1.2.5"),
+        "{details:?}"
+    );
+    // The MR: MONOCHROME1 inverted within its range; positions descending in the files.
+    let mr = load_with(&folder, &series(&uids[1])).unwrap();
+    assert_same(&mr, &load("dicom_mr_ras.nrrd"));
+    // An enhanced multi-frame file: frames stored out of order, placed by their positions.
+    assert_same(
+        &load("dicom_enhanced.dcm"),
+        &load("dicom_enhanced_ras.nrrd"),
+    );
+    // An unknown UID lists what there is.
+    let e = load_with(&folder, &series("1.2.3"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no series 1.2.3") && e.contains(&uids[0]), "{e}");
+}
+
+#[test]
+fn bad_dicom_is_refused_by_name() {
+    let plain = LoadOptions::default();
+    assert_refused(
+        &fixture("dicom/uneven"),
+        &plain,
+        "non-uniform slice spacing",
+    );
+    assert_refused(&fixture("dicom/uneven"), &plain, "12.5 % off");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A named file that is not DICOM; a folder without any; a series whose size is past the
+    // host limit (refused from the headers); a plane that differs from the series' first.
+    let fake = d.join("fake.dcm");
+    std::fs::write(&fake, vec![0u8; 300]).unwrap();
+    assert_refused(&fake, &plain, "not a DICOM file");
+    let empty = d.join("none");
+    std::fs::create_dir(&empty).unwrap();
+    std::fs::write(empty.join("notes.txt"), "no images here").unwrap();
+    assert_refused(&empty, &plain, "no DICOM image");
+    let tiny_host = LoadOptions {
+        host: volume::HostLimits { max_bytes: 100 },
+        ..series(&series_uids()[0])
+    };
+    assert_refused(
+        &fixture("dicom/two_series"),
+        &tiny_host,
+        "host-memory limit",
+    );
+    // Two copies of one slice: the same position twice.
+    let twice = d.join("twice");
+    std::fs::create_dir(&twice).unwrap();
+    for name in ["a.dcm", "b.dcm"] {
+        std::fs::copy(fixture("dicom/uneven/0.dcm"), twice.join(name)).unwrap();
+    }
+    std::fs::copy(fixture("dicom/uneven/1.dcm"), twice.join("c.dcm")).unwrap();
+    assert_refused(&twice, &plain, "same position");
+    let e = load_with(&fixture("stack.tif"), &series("1.2")).unwrap_err();
+    assert!(e.to_string().contains("--series"), "{e}");
+}
+
+#[test]
+fn dicom_info_withholds_the_patient_unless_asked() {
+    let folder = fixture("dicom/two_series");
+    let uid = &series_uids()[0];
+    let text = info(&[folder.to_str().unwrap(), "--series", uid]);
+    for expected in [
+        "DICOM",
+        "modality CT",
+        "head axial",
+        "slices 5",
+        "rescale value × 1 + -1024",
+        "spacing:  0.6 × 0.7 × 2.5",
+        "withheld",
+    ] {
+        assert!(text.contains(expected), "'{expected}' not in:\n{text}");
+    }
+    assert!(
+        !text.contains("Test^Phantom") && !text.contains("FIXTURE-0001"),
+        "{text}"
+    );
+    let shown = info(&[folder.to_str().unwrap(), "--series", uid, "--show-patient"]);
+    assert!(
+        shown.contains("Test^Phantom") && shown.contains("FIXTURE-0001"),
+        "{shown}"
+    );
 }

@@ -10,6 +10,9 @@ use volslice::Error;
 pub struct InfoArgs {
     #[command(flatten)]
     volume: VolumeArgs,
+    /// Also print the patient-identifying fields a DICOM file holds (name, ID, birth date).
+    #[arg(long)]
+    show_patient: bool,
 }
 
 pub fn run(args: InfoArgs) -> Result<(), Error> {
@@ -32,6 +35,16 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
     }
     for (key, value) in &provenance.details {
         println!("note:     {key} {value}");
+    }
+    if args.show_patient {
+        for (key, value) in &provenance.patient {
+            println!("patient:  {key} {value}");
+        }
+    } else if !provenance.patient.is_empty() {
+        println!(
+            "patient:  {} fields withheld (--show-patient prints them)",
+            provenance.patient.len()
+        );
     }
     println!(
         "dims:     {x} × {y} × {z} ({} voxels)",

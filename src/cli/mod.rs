@@ -88,9 +88,9 @@ impl Cli {
 /// Which volume, and how to read a raw file.
 #[derive(Args, Clone, Default)]
 pub struct VolumeArgs {
-    /// A volume file (.nrrd/.nhdr, .nii/.nii.gz/.hdr, .mhd/.mha, a multi-page .tif or a
-    /// directory of single-page TIFF slices), a raw file (with --dims and --type), or
-    /// synthetic:NAME:N (marschner-lobb, sphere, shepp-logan).
+    /// A volume file (.nrrd/.nhdr, .nii/.nii.gz/.hdr, .mhd/.mha, a multi-page .tif, a .dcm),
+    /// a folder (of DICOM files, or of single-page TIFF slices), a raw file (with --dims and
+    /// --type), or synthetic:NAME:N (marschner-lobb, sphere, shepp-logan).
     pub volume: Option<String>,
     /// Raw files: sizes X,Y,Z (x fastest).
     #[arg(long, value_parser = triple::<usize>)]
@@ -112,6 +112,10 @@ pub struct VolumeArgs {
     /// 4D NIfTI: which volume of the time axis to read (default 0).
     #[arg(long)]
     pub frame: Option<usize>,
+    /// DICOM: the SeriesInstanceUID to read from a folder holding several (the error that
+    /// says there are several lists them).
+    #[arg(long)]
+    pub series: Option<String>,
     /// ras: a file that states where the patient is (NIfTI, MetaImage) is permuted and flipped
     /// to the closest RAS orientation (+x right, +y anterior, +z superior) without resampling;
     /// data: the file's voxel order as stored.
@@ -141,6 +145,7 @@ impl VolumeArgs {
                 .max_host_memory
                 .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
             frame: self.frame,
+            series: self.series.clone(),
             orientation: self
                 .orientation
                 .or(scene.map(|s| s.orientation))

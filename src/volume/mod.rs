@@ -5,6 +5,7 @@
 //! Types the device cannot filter are widened or converted here, once, at load time:
 //! i8 → i16, and u32 / i32 / f64 → f32.
 
+pub mod dicom;
 pub mod input;
 pub mod metaimage;
 pub mod nii;
@@ -173,6 +174,8 @@ pub struct Provenance {
     pub orientation: Option<OrientationNote>,
     /// Facts worth a line of `info` (rescale applied, spacing assumed, …).
     pub details: Vec<(String, String)>,
+    /// Patient-identifying fields (DICOM), which `info` prints only with `--show-patient`.
+    pub patient: Vec<(String, String)>,
 }
 
 /// A scalar volume on a regular grid.
@@ -397,12 +400,15 @@ pub struct LoadOptions {
     pub host: HostLimits,
     /// Which frame of a 4D file (NIfTI), 0 by default.
     pub frame: Option<usize>,
+    /// Which DICOM series of a folder holding several (its SeriesInstanceUID).
+    pub series: Option<String>,
     pub orientation: OrientationMode,
 }
 
 /// The file formats a path is read as, by its name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
+    Dicom,
     Nrrd,
     Nifti,
     MetaImage,
@@ -426,8 +432,25 @@ impl Format {
             Format::Nifti
         } else if ends(&[".mhd", ".mha"]) {
             Format::MetaImage
-        } else if ends(&[".tif", ".tiff"]) || path.is_dir() {
+        } else if ends(&[".tif", ".tiff"]) {
             Format::Tiff
+        } else if ends(&[".dcm", ".dicom", ".ima"]) {
+            Format::Dicom
+        } else if path.is_dir() {
+            // A folder of TIFF slices, or else of DICOM files (which often have no extension).
+            let tiff = std::fs::read_dir(path)
+                .into_iter()
+                .flatten()
+                .flatten()
+                .any(|e| {
+                    let name = e.file_name().to_string_lossy().to_ascii_lowercase();
+                    name.ends_with(".tif") || name.ends_with(".tiff")
+                });
+            if tiff {
+                Format::Tiff
+            } else {
+                Format::Dicom
+            }
         } else {
             Format::Raw
         }
@@ -448,6 +471,12 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
     }
     let path = std::path::Path::new(spec);
     let format = Format::of(path);
+    if options.series.is_some() && format != Format::Dicom {
+        return Err(VolumeError::new(
+            spec,
+            "--series picks a DICOM series; this is not DICOM",
+        ));
+    }
     if options.frame.is_some() && format != Format::Nifti {
         return Err(VolumeError::new(
             spec,
@@ -455,6 +484,7 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
         ));
     }
     let volume = match format {
+        Format::Dicom => dicom::read(path, options)?,
         Format::Nrrd => nrrd::read(path, &options.host)?,
         Format::Nifti => nii::read(path, options)?,
         Format::MetaImage => metaimage::read(path, &options.host)?,

@@ -1,0 +1,239 @@
+//! What volslice takes from one DICOM file's header (read up to the pixel data, never past it):
+//! the series it belongs to, each frame's position, the plane's orientation and spacing, the
+//! pixel format and the rescale. Classic single-frame files and enhanced multi-frame files
+//! (functional groups) both give one `Frame` per image plane. Pure CPU.
+
+use dicom_dictionary_std::tags;
+use dicom_object::{InMemDicomObject, OpenFileOptions};
+use std::path::{Path, PathBuf};
+
+/// One image plane of a file: a slice of a classic series, or a frame of an enhanced file.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub path: PathBuf,
+    /// Which frame of the file (0 for a single-frame file).
+    pub frame: u32,
+    pub position: [f64; 3],
+    pub rescale: (f64, f64),
+}
+
+/// What every plane of a series must share.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plane {
+    pub rows: u32,
+    pub columns: u32,
+    /// Row then column direction cosines, in LPS.
+    pub orientation: [f64; 6],
+    /// (row spacing = between rows, y; column spacing = between columns, x).
+    pub pixel_spacing: [f64; 2],
+    pub bits_allocated: u16,
+    pub bits_stored: u16,
+    pub signed: bool,
+    pub monochrome1: bool,
+    pub transfer_syntax: String,
+}
+
+/// One file's header.
+#[derive(Clone, Debug)]
+pub struct FileHeader {
+    pub series_uid: String,
+    pub modality: String,
+    pub description: String,
+    pub slice_thickness: Option<f64>,
+    pub plane: Plane,
+    pub frames: Vec<Frame>,
+    /// Patient-identifying fields, printed only when asked (`info --show-patient`).
+    pub patient: Vec<(String, String)>,
+}
+
+/// Reads `path`'s header, or says why it is not a DICOM image.
+pub fn read(path: &Path) -> Result<FileHeader, String> {
+    let object = OpenFileOptions::new()
+        .read_until(tags::PIXEL_DATA)
+        .open_file(path)
+        .map_err(|e| format!("not a DICOM file: {e}"))?;
+    let fields = Fields {
+        object: &object,
+        shared: first_item(&object, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE),
+    };
+    let rescale = (
+        fields.first_or(
+            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+            tags::RESCALE_SLOPE,
+            1.0,
+        ),
+        fields.first_or(
+            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+            tags::RESCALE_INTERCEPT,
+            0.0,
+        ),
+    );
+    let plane = fields.plane(object.meta().transfer_syntax())?;
+    let frames = frames(&object, path, rescale)?;
+    let text = |tag| string(&object, tag);
+    Ok(FileHeader {
+        series_uid: text(tags::SERIES_INSTANCE_UID),
+        modality: text(tags::MODALITY),
+        description: text(tags::SERIES_DESCRIPTION),
+        slice_thickness: fields
+            .grouped(tags::PIXEL_MEASURES_SEQUENCE, tags::SLICE_THICKNESS)
+            .map(|v| v[0]),
+        plane,
+        frames,
+        patient: [
+            ("patient name", tags::PATIENT_NAME),
+            ("patient id", tags::PATIENT_ID),
+            ("birth date", tags::PATIENT_BIRTH_DATE),
+        ]
+        .into_iter()
+        .map(|(name, tag)| (name.to_string(), text(tag)))
+        .filter(|(_, value)| !value.is_empty())
+        .collect(),
+    })
+}
+
+/// A header's fields, found at the top level or (enhanced files) in the shared functional
+/// groups.
+struct Fields<'a> {
+    object: &'a InMemDicomObject,
+    shared: Option<&'a InMemDicomObject>,
+}
+
+impl Fields<'_> {
+    fn number(&self, tag: dicom_core::Tag) -> Option<Vec<f64>> {
+        numbers(self.object, tag)
+    }
+
+    fn grouped(&self, sequence: dicom_core::Tag, tag: dicom_core::Tag) -> Option<Vec<f64>> {
+        self.number(tag).or_else(|| {
+            let item = first_item(self.shared?, sequence)?;
+            numbers(item, tag)
+        })
+    }
+
+    fn first_or(&self, sequence: dicom_core::Tag, tag: dicom_core::Tag, default: f64) -> f64 {
+        self.grouped(sequence, tag).map_or(default, |v| v[0])
+    }
+
+    fn required(&self, tag: dicom_core::Tag, name: &str) -> Result<f64, String> {
+        self.number(tag)
+            .map(|v| v[0])
+            .ok_or_else(|| format!("no {name}: not an image"))
+    }
+
+    fn plane(&self, transfer_syntax: &str) -> Result<Plane, String> {
+        let orientation = self
+            .grouped(
+                tags::PLANE_ORIENTATION_SEQUENCE,
+                tags::IMAGE_ORIENTATION_PATIENT,
+            )
+            .ok_or("no ImageOrientationPatient: its planes cannot be placed")?;
+        let orientation: [f64; 6] = orientation.try_into().map_err(|v: Vec<f64>| {
+            format!("ImageOrientationPatient has {} values, 6 expected", v.len())
+        })?;
+        let spacing = self
+            .grouped(tags::PIXEL_MEASURES_SEQUENCE, tags::PIXEL_SPACING)
+            .unwrap_or_else(|| vec![1.0, 1.0]);
+        let [row_spacing, column_spacing] = spacing[..] else {
+            return Err(format!(
+                "PixelSpacing has {} values, 2 expected",
+                spacing.len()
+            ));
+        };
+        let samples = self.number(tags::SAMPLES_PER_PIXEL).map_or(1.0, |v| v[0]);
+        if samples != 1.0 {
+            return Err(format!(
+                "{samples} samples a pixel: only grey images form a volume"
+            ));
+        }
+        let bits_allocated = self.required(tags::BITS_ALLOCATED, "BitsAllocated")? as u16;
+        let photometric = string(self.object, tags::PHOTOMETRIC_INTERPRETATION);
+        Ok(Plane {
+            rows: self.required(tags::ROWS, "Rows")? as u32,
+            columns: self.required(tags::COLUMNS, "Columns")? as u32,
+            orientation,
+            pixel_spacing: [row_spacing, column_spacing],
+            bits_allocated,
+            bits_stored: self
+                .number(tags::BITS_STORED)
+                .map_or(bits_allocated, |v| v[0] as u16),
+            signed: self
+                .number(tags::PIXEL_REPRESENTATION)
+                .is_some_and(|v| v[0] == 1.0),
+            monochrome1: photometric == "MONOCHROME1",
+            transfer_syntax: transfer_syntax.trim_end_matches('\0').to_string(),
+        })
+    }
+}
+
+/// A classic file's one plane, or each frame of an enhanced file with its own position.
+fn frames(
+    object: &InMemDicomObject,
+    path: &Path,
+    rescale: (f64, f64),
+) -> Result<Vec<Frame>, String> {
+    let count = numbers(object, tags::NUMBER_OF_FRAMES).map_or(1, |v| v[0].max(1.0) as u32);
+    let frame = |frame, position: Vec<f64>| -> Result<Frame, String> {
+        let position: [f64; 3] = position.try_into().map_err(|v: Vec<f64>| {
+            format!("ImagePositionPatient has {} values, 3 expected", v.len())
+        })?;
+        Ok(Frame {
+            path: path.to_path_buf(),
+            frame,
+            position,
+            rescale,
+        })
+    };
+    if let Some(position) = numbers(object, tags::IMAGE_POSITION_PATIENT) {
+        if count == 1 {
+            return Ok(vec![frame(0, position)?]);
+        }
+    }
+    let groups = object
+        .get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE)
+        .and_then(|e| e.items())
+        .unwrap_or_default();
+    if groups.len() != count as usize {
+        return Err(format!(
+            "{count} frames but {} per-frame functional groups: the planes cannot be placed",
+            groups.len()
+        ));
+    }
+    groups
+        .iter()
+        .enumerate()
+        .map(|(f, group)| {
+            let position = first_item(group, tags::PLANE_POSITION_SEQUENCE)
+                .and_then(|p| numbers(p, tags::IMAGE_POSITION_PATIENT))
+                .ok_or_else(|| format!("frame {f} has no PlanePositionSequence"))?;
+            let mut placed = frame(f as u32, position)?;
+            if let Some(t) = first_item(group, tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE) {
+                let value = |tag, default| numbers(t, tag).map_or(default, |v| v[0]);
+                placed.rescale = (
+                    value(tags::RESCALE_SLOPE, 1.0),
+                    value(tags::RESCALE_INTERCEPT, 0.0),
+                );
+            }
+            Ok(placed)
+        })
+        .collect()
+}
+
+fn string(object: &InMemDicomObject, tag: dicom_core::Tag) -> String {
+    object
+        .get(tag)
+        .and_then(|e| e.to_str().ok())
+        .map(|s| s.trim().trim_end_matches('\0').to_string())
+        .unwrap_or_default()
+}
+
+fn numbers(object: &InMemDicomObject, tag: dicom_core::Tag) -> Option<Vec<f64>> {
+    object
+        .get(tag)
+        .and_then(|e| e.to_multi_float64().ok())
+        .filter(|v| !v.is_empty() && v.iter().all(|x| x.is_finite()))
+}
+
+fn first_item(object: &InMemDicomObject, tag: dicom_core::Tag) -> Option<&InMemDicomObject> {
+    object.get(tag)?.items()?.first()
+}
