@@ -7,6 +7,7 @@
 use crate::camera::Camera;
 use crate::gradient::Shading;
 use crate::slicing::Intermediate;
+use crate::tf_file::{is_tf_file, DataTf};
 use crate::transfer::TransferFunction;
 use crate::volume::{OrientationMode, Volume};
 use glam::DVec3;
@@ -128,6 +129,9 @@ pub struct Scene {
     pub spacing: Option<[f64; 3]>,
     pub range: Option<[f64; 2]>,
     pub tf: TransferFunction,
+    /// A TF read from a ParaView or Slicer file (its path and its points in data values):
+    /// mapped through the range when the scene is resolved, and `tf` ignored.
+    pub tf_file: Option<(String, DataTf)>,
     pub camera: Option<CameraSpec>,
     pub image: [u32; 2],
     pub background: [f64; 3],
@@ -150,6 +154,7 @@ impl Default for Scene {
             spacing: None,
             range: None,
             tf: TransferFunction::preset("ramp").expect("ramp is a preset"),
+            tf_file: None,
             camera: None,
             image: [512, 512],
             background: [0.0; 3],
@@ -170,7 +175,10 @@ impl From<Scene> for SceneFile {
             volume: scene.volume,
             spacing: scene.spacing,
             range: scene.range,
-            tf: Some(serde_json::json!({ "points": scene.tf.points() })),
+            tf: Some(match &scene.tf_file {
+                Some((path, _)) => serde_json::json!(path),
+                None => serde_json::json!({ "points": scene.tf.points() }),
+            }),
             camera: scene.camera,
             image: Some(scene.image),
             background: Some(scene.background),
@@ -263,6 +271,35 @@ pub fn parse_tf(text: &str) -> Result<TransferFunction, String> {
     resolve_tf(spec)
 }
 
+/// A TF as given: a preset, inline points, or a file of another tool's.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TfSpec {
+    Normalised(TransferFunction),
+    /// A ParaView (`.json`) or Slicer (`.vp`) file: its path and points in data values.
+    File(String, DataTf),
+}
+
+/// Parses `--tf` or a scene's `"tf"` string: a file (`.json`, `.vp`, relative to `base`),
+/// else a preset or inline points.
+pub fn parse_tf_spec(text: &str, base: &Path) -> Result<TfSpec, String> {
+    if !is_tf_file(text) {
+        return parse_tf(text).map(TfSpec::Normalised);
+    }
+    let path = base.join(text);
+    let tf = crate::tf_file::read(&path)?;
+    Ok(TfSpec::File(path.display().to_string(), tf))
+}
+
+impl TfSpec {
+    /// The normalised TF over `range` (data values map to v = (x − lo)/(hi − lo)).
+    pub fn resolve(&self, range: (f64, f64)) -> Result<TransferFunction, String> {
+        match self {
+            TfSpec::Normalised(tf) => Ok(tf.clone()),
+            TfSpec::File(_, data) => data.normalised(range),
+        }
+    }
+}
+
 /// A TF from its JSON: a preset's name or {"points": [[v, r, g, b, a], …]}, with an error that
 /// says which part is wrong.
 fn resolve_tf(spec: serde_json::Value) -> Result<TransferFunction, String> {
@@ -314,6 +351,17 @@ fn resolve_inter(spec: &serde_json::Value) -> Result<Intermediate, String> {
 }
 
 impl Scene {
+    /// Sets the TF as given.
+    pub fn set_tf(&mut self, spec: TfSpec) {
+        match spec {
+            TfSpec::Normalised(tf) => {
+                self.tf = tf;
+                self.tf_file = None;
+            }
+            TfSpec::File(path, data) => self.tf_file = Some((path, data)),
+        }
+    }
+
     /// The scene that redraws `view` of the volume named `volume` (as loaded: `loaded`'s
     /// orientation is kept) in `mode` with `classification` (what the viewer saves beside a
     /// screenshot).
@@ -334,6 +382,7 @@ impl Scene {
             spacing: None,
             range: Some([view.range.0, view.range.1]),
             tf: view.tf.clone(),
+            tf_file: None,
             camera: Some(CameraSpec {
                 eye: c.eye.to_array(),
                 target: c.target.to_array(),
@@ -383,7 +432,12 @@ impl Scene {
         scene.range = file.range;
         scene.orientation = file.orientation.unwrap_or_default();
         if let Some(tf) = file.tf {
-            scene.tf = resolve_tf(tf)?;
+            match tf {
+                serde_json::Value::String(name) if is_tf_file(&name) => {
+                    scene.set_tf(parse_tf_spec(&name, base)?)
+                }
+                other => scene.tf = resolve_tf(other)?,
+            }
         }
         scene.camera = file.camera;
         if let Some(image) = file.image {
@@ -489,7 +543,11 @@ impl Scene {
         View {
             camera,
             range,
-            tf: self.tf.clone(),
+            tf: match &self.tf_file {
+                // `validate` keeps a scene's range non-empty, and the data's is widened above.
+                Some((_, data)) => data.normalised(range).expect("a non-empty range"),
+                None => self.tf.clone(),
+            },
             background: self.background,
             step_voxels: self.step_voxels,
             inter: self.inter,

@@ -5,7 +5,7 @@ use super::{figures, pair, write_png, VolumeArgs};
 use clap::Args;
 use std::path::PathBuf;
 use volslice::blocking::{self, BlockGrid, FixedCosts, Plan};
-use volslice::scene::parse_tf;
+use volslice::scene::parse_tf_spec;
 use volslice::units::parse_bytes;
 use volslice::volume::Volume;
 use volslice::Error;
@@ -109,8 +109,10 @@ fn plan_table(volume: &Volume, args: &BlockArgs, budget: u64) -> Result<(BlockTa
     let errors = blocking::level_errors(volume, &grid);
     let empty = match &args.tf {
         Some(tf) => {
-            let tf = parse_tf(tf).map_err(|e| Error::Scene(format!("--tf {e}")))?;
             let range = args.range.map_or(volume.value_range(), |[lo, hi]| (lo, hi));
+            let tf = parse_tf_spec(tf, std::path::Path::new(""))
+                .and_then(|spec| spec.resolve(range))
+                .map_err(|e| Error::Scene(format!("--tf {e}")))?;
             blocking::empty_blocks(&blocking::block_ranges(volume, &grid), &tf, range)
         }
         None => vec![false; grid.len()],

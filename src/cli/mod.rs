@@ -8,6 +8,7 @@ mod figures;
 mod info;
 mod overrides;
 mod render;
+mod tf_export;
 mod view;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -65,6 +66,9 @@ enum Command {
     Block(block::BlockArgs),
     /// The paper's Figure 11: the same volume unshaded (left) and shaded (right).
     Figure11(figures::Figure11Args),
+    /// Write a TF (a preset, inline points, a ParaView .json or Slicer .vp file) as a ParaView
+    /// colour-map preset over data values, to open in ParaView.
+    TfExport(tf_export::TfExportArgs),
     /// The paper's Figure 4 experiment: object-aligned slices without (left) and with (right)
     /// intermediate slices, side by side, with each one's PSNR against the CPU reference.
     Figure4(figures::Figure4Args),
@@ -81,6 +85,7 @@ impl Cli {
             Command::Figure11(args) => figures::run_figure11(args),
             Command::Block(args) => block::run(args),
             Command::Bench(args) => bench::run(args),
+            Command::TfExport(args) => tf_export::run(args),
         }
     }
 }

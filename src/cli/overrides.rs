@@ -3,7 +3,7 @@
 
 use super::{image_size, pair, triple};
 use clap::{Args, ValueEnum};
-use volslice::scene::{parse_tf, CameraSpec, Mode, Scene, TfClassification};
+use volslice::scene::{parse_tf_spec, CameraSpec, Mode, Scene, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
 
@@ -69,7 +69,9 @@ impl SceneOverrides {
     /// Sets every field a flag names, then checks the scene as a whole.
     pub fn apply(&self, scene: &mut Scene) -> Result<(), Error> {
         if let Some(tf) = &self.tf {
-            scene.tf = parse_tf(tf).map_err(|e| Error::Scene(format!("--tf {e}")))?;
+            let spec = parse_tf_spec(tf, std::path::Path::new(""))
+                .map_err(|e| Error::Scene(format!("--tf {e}")))?;
+            scene.set_tf(spec);
         }
         if self.range.is_some() {
             scene.range = self.range;
