@@ -1,5 +1,5 @@
-//! NIfTI, MetaImage and TIFF readers against the same voxels in NRRD (issue 16): fixtures
-//! written by independent writers (nibabel, tifffile, numpy; tests/fixtures/make_fixtures.py),
+//! NIfTI, DICOM, MetaImage, TIFF and OME-Zarr readers against the same voxels in NRRD (issue 16): fixtures
+//! written by independent writers (nibabel, pydicom, tifffile, zarr-python, numpy; tests/fixtures/make_fixtures.py),
 //! each beside the NRRD of what volslice must read from it, in RAS order where the file states
 //! an orientation (nibabel's `as_closest_canonical` decides it). Dims, spacing, range and the
 //! voxels' hash identical; a render of each at ≥ 50 dB against its NRRD's; every bad-input
@@ -258,6 +258,7 @@ fn each_format_renders_as_its_nrrd() {
         ("meta_local.mha", "meta_local_ras.nrrd"),
         ("stack.tif", "stack.nrrd"),
         ("dicom_enhanced.dcm", "dicom_enhanced_ras.nrrd"),
+        ("v04.ome.zarr", "v04_level0.nrrd"),
     ] {
         let a = render(&fixture(file), &dir.path().join("a.png"));
         let b = render(&fixture(nrrd), &dir.path().join("b.png"));
@@ -427,4 +428,65 @@ fn dicom_info_withholds_the_patient_unless_asked() {
         shown.contains("Test^Phantom") && shown.contains("FIXTURE-0001"),
         "{shown}"
     );
+}
+
+fn level(level: usize) -> LoadOptions {
+    LoadOptions {
+        level: Some(level),
+        ..LoadOptions::default()
+    }
+}
+
+#[test]
+fn ome_zarr_levels_read_with_their_scales() {
+    // NGFF 0.4 on Zarr v2 (Blosc): level 0 and the 2× level 1.
+    assert_same(&load("v04.ome.zarr"), &load("v04_level0.nrrd"));
+    let coarse = load_with(&fixture("v04.ome.zarr"), &level(1)).unwrap();
+    assert_same(&coarse, &load("v04_level1.nrrd"));
+    // NGFF 0.5 on Zarr v3 (zstd): a channel axis, a dataset scale times the multiscale's.
+    let v05 = load("v05.ome.zarr");
+    assert_same(&v05, &load("v05_level0.nrrd"));
+    assert!(
+        v05.provenance().format.contains("0.5"),
+        "{:?}",
+        v05.provenance()
+    );
+}
+
+#[test]
+fn bad_ome_zarr_is_refused_by_name() {
+    assert_refused(&fixture("v04.ome.zarr"), &level(2), "2 levels");
+    let small_host = LoadOptions {
+        host: volume::HostLimits { max_bytes: 100 },
+        ..LoadOptions::default()
+    };
+    assert_refused(&fixture("v04.ome.zarr"), &small_host, "host-memory limit");
+    let frame = LoadOptions {
+        frame: Some(1),
+        ..LoadOptions::default()
+    };
+    assert_refused(&fixture("v04.ome.zarr"), &frame, "no time axis");
+    // A copy with one chunk cut short (Blosc-lz4 carries no checksum, so flipped bits would
+    // decode to other values unnoticed), and one without OME metadata.
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy.ome.zarr");
+    copy_dir(&fixture("v04.ome.zarr"), &copy);
+    let chunk = copy.join("0/1.0.1");
+    let bytes = std::fs::read(&chunk).unwrap();
+    std::fs::write(&chunk, &bytes[..10]).unwrap();
+    assert_refused(&copy, &LoadOptions::default(), "z 4..8");
+    std::fs::write(copy.join(".zattrs"), "{}").unwrap();
+    assert_refused(&copy, &LoadOptions::default(), "no multiscales");
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap().flatten() {
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
 }

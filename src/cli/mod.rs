@@ -94,7 +94,7 @@ impl Cli {
 #[derive(Args, Clone, Default)]
 pub struct VolumeArgs {
     /// A volume file (.nrrd/.nhdr, .nii/.nii.gz/.hdr, .mhd/.mha, a multi-page .tif, a .dcm),
-    /// a folder (of DICOM files, or of single-page TIFF slices), a raw file (with --dims and
+    /// a folder (an OME-Zarr store, DICOM files, or single-page TIFF slices), a raw file (with --dims and
     /// --type), or synthetic:NAME:N (marschner-lobb, sphere, shepp-logan).
     pub volume: Option<String>,
     /// Raw files: sizes X,Y,Z (x fastest).
@@ -121,6 +121,9 @@ pub struct VolumeArgs {
     /// says there are several lists them).
     #[arg(long)]
     pub series: Option<String>,
+    /// OME-Zarr: which level of the multiscale to read (default 0, the finest).
+    #[arg(long)]
+    pub level: Option<usize>,
     /// ras: a file that states where the patient is (NIfTI, MetaImage) is permuted and flipped
     /// to the closest RAS orientation (+x right, +y anterior, +z superior) without resampling;
     /// data: the file's voxel order as stored.
@@ -151,6 +154,7 @@ impl VolumeArgs {
                 .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
             frame: self.frame,
             series: self.series.clone(),
+            level: self.level,
             orientation: self
                 .orientation
                 .or(scene.map(|s| s.orientation))

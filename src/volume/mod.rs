@@ -10,6 +10,7 @@ pub mod input;
 pub mod metaimage;
 pub mod nii;
 pub mod nrrd;
+pub mod ome_zarr;
 pub mod orientation;
 pub mod raw;
 pub mod synthetic;
@@ -402,6 +403,8 @@ pub struct LoadOptions {
     pub frame: Option<usize>,
     /// Which DICOM series of a folder holding several (its SeriesInstanceUID).
     pub series: Option<String>,
+    /// Which level of an OME-Zarr multiscale, 0 (the finest) by default.
+    pub level: Option<usize>,
     pub orientation: OrientationMode,
 }
 
@@ -412,6 +415,7 @@ pub enum Format {
     Nrrd,
     Nifti,
     MetaImage,
+    OmeZarr,
     Tiff,
     Raw,
 }
@@ -432,6 +436,8 @@ impl Format {
             Format::Nifti
         } else if ends(&[".mhd", ".mha"]) {
             Format::MetaImage
+        } else if ome_zarr::is_store(path) {
+            Format::OmeZarr
         } else if ends(&[".tif", ".tiff"]) {
             Format::Tiff
         } else if ends(&[".dcm", ".dicom", ".ima"]) {
@@ -477,10 +483,16 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
             "--series picks a DICOM series; this is not DICOM",
         ));
     }
-    if options.frame.is_some() && format != Format::Nifti {
+    if options.frame.is_some() && !matches!(format, Format::Nifti | Format::OmeZarr) {
         return Err(VolumeError::new(
             spec,
-            "--frame picks a volume of a 4D NIfTI file; this file holds one",
+            "--frame picks a volume of a 4D NIfTI file or a time point of an OME-Zarr; this file holds one",
+        ));
+    }
+    if options.level.is_some() && format != Format::OmeZarr {
+        return Err(VolumeError::new(
+            spec,
+            "--level picks a level of an OME-Zarr multiscale; this is not one",
         ));
     }
     let volume = match format {
@@ -488,6 +500,7 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
         Format::Nrrd => nrrd::read(path, &options.host)?,
         Format::Nifti => nii::read(path, options)?,
         Format::MetaImage => metaimage::read(path, &options.host)?,
+        Format::OmeZarr => ome_zarr::read(path, options)?,
         Format::Tiff => tiff_stack::read(path, options)?,
         Format::Raw => raw::read(path, options)?,
     };
