@@ -490,3 +490,32 @@ fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+#[test]
+fn readers_in_parts_report_their_progress() {
+    use std::sync::{Arc, Mutex};
+    for (name, parts, options) in [
+        ("dicom_enhanced.dcm", 4, LoadOptions::default()),
+        ("stack.tif", 4, LoadOptions::default()),
+        ("slices", 11, LoadOptions::default()),
+        ("v04.ome.zarr", 10, LoadOptions::default()),
+    ] {
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let log = seen.clone();
+        let options = LoadOptions {
+            progress: volume::Progress::new(move |done, total| {
+                log.lock().unwrap().push((done, total))
+            }),
+            ..options
+        };
+        load_with(&fixture(name), &options).unwrap();
+        let seen = seen.lock().unwrap();
+        let last = *seen.last().unwrap_or_else(|| panic!("{name}: no progress"));
+        assert_eq!(last.0, last.1, "{name}: ended at {last:?}");
+        assert!(seen.windows(2).all(|w| w[0].0 < w[1].0), "{name}: {seen:?}");
+        assert!(
+            seen.len() > 1 && (seen.len() as u64) <= parts,
+            "{name}: {seen:?}"
+        );
+    }
+}

@@ -155,6 +155,7 @@ impl VolumeArgs {
             frame: self.frame,
             series: self.series.clone(),
             level: self.level,
+            progress: loading_bar(spec),
             orientation: self
                 .orientation
                 .or(scene.map(|s| s.orientation))
@@ -173,6 +174,28 @@ impl VolumeArgs {
             .as_deref()
             .ok_or_else(|| Error::Scene(format!("{command} needs a VOLUME")))
     }
+}
+
+/// A bar on stderr for a reader that reads in parts, when stderr is a terminal; silent
+/// otherwise (scripts and tests see only the result).
+fn loading_bar(spec: &str) -> volume::Progress {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return volume::Progress::default();
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} {elapsed}")
+            .expect("a valid template"),
+    );
+    bar.set_message(format!("reading {spec}"));
+    volume::Progress::new(move |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+        if done >= total {
+            bar.finish_and_clear();
+        }
+    })
 }
 
 /// Which device, under which budget.

@@ -405,6 +405,9 @@ pub struct LoadOptions {
     pub series: Option<String>,
     /// Which level of an OME-Zarr multiscale, 0 (the finest) by default.
     pub level: Option<usize>,
+    /// Told (done, total) as a reader that reads in parts (DICOM planes, TIFF pages, OME-Zarr
+    /// slabs) finishes each; the CLI draws it as a bar.
+    pub progress: Progress,
     pub orientation: OrientationMode,
 }
 
@@ -460,6 +463,32 @@ impl Format {
         } else {
             Format::Raw
         }
+    }
+}
+
+/// A reader's progress callback: (parts done, parts in all). Silent by default.
+#[derive(Clone, Default)]
+pub struct Progress(Option<std::sync::Arc<dyn Fn(u64, u64) + Send + Sync>>);
+
+impl Progress {
+    pub fn new(report: impl Fn(u64, u64) + Send + Sync + 'static) -> Progress {
+        Progress(Some(std::sync::Arc::new(report)))
+    }
+
+    pub fn report(&self, done: u64, total: u64) {
+        if let Some(report) = &self.0 {
+            report(done, total);
+        }
+    }
+}
+
+impl std::fmt::Debug for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "Progress(on)"
+        } else {
+            "Progress(off)"
+        })
     }
 }
 

@@ -85,7 +85,11 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let ty = scalar_type(array.data_type()).map_err(&fail)?;
     options.host.check(count, ty).map_err(&fail)?;
     let fixed = other_axes(&multiscale, &shape, [ix, iy, iz], options.frame).map_err(&fail)?;
-    let data = read_slabs(&array, &shape, [ix, iy, iz], &fixed, ty, count).map_err(&fail)?;
+    let parts = Parts {
+        fixed: &fixed,
+        progress: &options.progress,
+    };
+    let data = read_slabs(&array, &shape, [ix, iy, iz], parts, ty, count).map_err(&fail)?;
     let spacing = [ix, iy, iz].map(|i| level.scale[i]);
     let unit = multiscale.axes[ix]
         .2
@@ -281,12 +285,18 @@ fn scalar_type(data_type: &DataType) -> Result<ScalarType, String> {
     })
 }
 
+/// The indices the non-spatial axes read, and whom to tell of each slab.
+struct Parts<'a> {
+    fixed: &'a [u64],
+    progress: &'a super::Progress,
+}
+
 /// The volume, x fastest, read one z slab of chunks at a time.
 fn read_slabs(
     array: &Array<FilesystemStore>,
     shape: &[u64],
     [ix, iy, iz]: [usize; 3],
-    fixed: &[u64],
+    Parts { fixed, progress }: Parts,
     ty: ScalarType,
     count: usize,
 ) -> Result<VoxelData, String> {
@@ -331,6 +341,7 @@ fn read_slabs(
             (VoxelData::F32(d), _) => take!(f32, |v| v, d),
         }
         z = end;
+        progress.report(z, shape[iz]);
     }
     Ok(data)
 }

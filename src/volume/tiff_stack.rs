@@ -49,6 +49,7 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let spacing = imagej_spacing(first);
 
     let mut voxels = Stack::new(ty, count);
+    let mut done = 0;
     for (file, decoder) in &mut decoders {
         loop {
             let at_page = |e: String| fail(at(file, &e));
@@ -62,6 +63,8 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             voxels
                 .push(page, width as usize * height as usize)
                 .map_err(&at_page)?;
+            done += 1;
+            options.progress.report(done, pages as u64);
             if !decoder.more_images() {
                 break;
             }

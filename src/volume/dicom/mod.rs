@@ -39,7 +39,7 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let stored = stored_type(&plane).map_err(&fail)?;
     options.host.check(count, stored).map_err(&fail)?;
     let ty = held_type(&planes, &plane).map_err(&fail)?;
-    let data = decode(&planes, &plane, count, ty).map_err(&fail)?;
+    let data = decode(&planes, &plane, count, ty, &options.progress).map_err(&fail)?;
     let rescaled = planes
         .iter()
         .find(|f| f.rescale != (1.0, 0.0))
@@ -287,6 +287,7 @@ fn decode(
     plane: &Plane,
     count: usize,
     ty: ScalarType,
+    progress: &super::Progress,
 ) -> Result<VoxelData, String> {
     let raw = ConvertOptions::new().with_modality_lut(ModalityLutOption::None);
     let mut data = match ty {
@@ -296,7 +297,7 @@ fn decode(
         _ => VoxelData::F32(Vec::with_capacity(count)),
     };
     let mut open: Option<(PathBuf, dicom_object::DefaultDicomObject)> = None;
-    for frame in planes {
+    for (done, frame) in planes.iter().enumerate() {
         if open.as_ref().is_none_or(|(p, _)| *p != frame.path) {
             let object = dicom_object::open_file(&frame.path)
                 .map_err(|e| format!("{}: {e}", frame.path.display()))?;
@@ -336,6 +337,7 @@ fn decode(
             VoxelData::I16(d) => d.extend(values.map(|v| v as i16)),
             VoxelData::F32(d) => d.extend(values.map(|v| v as f32)),
         }
+        progress.report(done as u64 + 1, planes.len() as u64);
     }
     if plane.monochrome1 {
         invert(&mut data);
