@@ -47,6 +47,26 @@ pub fn raw(data: &[u8]) {
     let _ = volume::raw::read_bytes("fuzz.raw", &data[8..], &layout);
 }
 
+/// A MetaImage `.mha` with LOCAL data.
+pub fn metaimage(data: &[u8]) {
+    let _ = volume::metaimage::read_bytes("fuzz.mha", data, &FUZZ_HOST);
+}
+
+/// Another tool's TF file: a ParaView preset, then the same bytes as a Slicer `.vp`; what
+/// either reads must map through a range into a TF whose LUT is finite.
+pub fn tf_file(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    for parsed in [crate::tf_file::parse_paraview(text), crate::tf_file::parse_slicer(text)] {
+        if let Ok(tf) = parsed {
+            if let Ok(tf) = tf.normalised((-1000.0, 3000.0)) {
+                assert!(tf.bake_lut(256).iter().flatten().all(|c| c.is_finite()));
+            }
+        }
+    }
+}
+
 /// A scene file.
 pub fn scene(data: &[u8]) {
     if let Ok(text) = std::str::from_utf8(data) {
@@ -80,6 +100,8 @@ pub fn target(name: &str) -> Option<fn(&[u8])> {
         "scene" => scene,
         "tf" => tf,
         "script" => script,
+        "metaimage" => metaimage,
+        "tf_file" => tf_file,
         _ => return None,
     })
 }

@@ -33,13 +33,34 @@ struct Header {
 /// Reads a `.mhd` or `.mha` file.
 pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
-    let fail = |reason: String| VolumeError::new(&name, reason);
-    let (file, length) = open_regular(path).map_err(&fail)?;
-    let mut reader = BufReader::new(file);
-    let (header, header_bytes) = read_header(&mut reader, path).map_err(&fail)?;
+    let (file, length) = open_regular(path).map_err(|e| VolumeError::new(&name, e))?;
+    read_from(&name, BufReader::new(file), length, Some(path), host)
+}
+
+/// Reads an `.mha` held in memory (the fuzz targets' entry): a separate data file is refused,
+/// since there is no folder to find it in.
+pub fn read_bytes(name: &str, bytes: &[u8], host: &HostLimits) -> Result<Volume, VolumeError> {
+    read_from(name, std::io::Cursor::new(bytes), bytes.len() as u64, None, host)
+}
+
+/// Reads a MetaImage of `length` bytes from `reader`; `path` is the header's file, which a
+/// data file is found beside (`None`: only LOCAL data).
+fn read_from(
+    name: &str,
+    mut reader: impl BufRead + Seek,
+    length: u64,
+    path: Option<&Path>,
+    host: &HostLimits,
+) -> Result<Volume, VolumeError> {
+    let fail = |reason: String| VolumeError::new(name, reason);
+    let (header, header_bytes) =
+        read_header(&mut reader, path.unwrap_or(Path::new(""))).map_err(&fail)?;
+    if path.is_none() && header.data_file.is_some() {
+        return Err(fail("a separate data file, and no folder to find it in".into()));
+    }
     let dims = header.dims.ok_or_else(|| fail("no DimSize".into()))?;
     let ty = header.ty.ok_or_else(|| fail("no ElementType".into()))?;
-    let count = voxel_count(&name, dims)?;
+    let count = voxel_count(name, dims)?;
     host.check(count, ty).map_err(&fail)?;
     let expected = count * ty.size();
     let bytes = match &header.data_file {
@@ -59,7 +80,7 @@ pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
         ..Provenance::default()
     };
     let spacing = header.spacing.unwrap_or([1.0; 3]);
-    Ok(Volume::new(&name, dims, spacing, data, ty)?.with_provenance(provenance))
+    Ok(Volume::new(name, dims, spacing, data, ty)?.with_provenance(provenance))
 }
 
 /// Reads `Key = Value` lines up to and including `ElementDataFile`; the header and the bytes
