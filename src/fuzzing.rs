@@ -58,11 +58,13 @@ pub fn tf_file(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    for parsed in [crate::tf_file::parse_paraview(text), crate::tf_file::parse_slicer(text)] {
-        if let Ok(tf) = parsed {
-            if let Ok(tf) = tf.normalised((-1000.0, 3000.0)) {
-                assert!(tf.bake_lut(256).iter().flatten().all(|c| c.is_finite()));
-            }
+    let parsed = [
+        crate::tf_file::parse_paraview(text),
+        crate::tf_file::parse_slicer(text),
+    ];
+    for tf in parsed.into_iter().flatten() {
+        if let Ok(tf) = tf.normalised((-1000.0, 3000.0)) {
+            assert!(tf.bake_lut(256).iter().flatten().all(|c| c.is_finite()));
         }
     }
 }

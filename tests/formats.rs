@@ -59,6 +59,7 @@ fn every_format_reads_the_voxels_its_nrrd_holds() {
         ("nifti_rescaled.nii.gz", "nifti_rescaled.nrrd"),
         ("nifti_pil.nii", "nifti_pil_ras.nrrd"),
         ("nifti_pair.hdr", "nifti_pair.nrrd"),
+        ("nifti2_lip.nii.gz", "nifti2_lip_ras.nrrd"),
         ("stack.tif", "stack.nrrd"),
         ("meta_local.mha", "meta_local_ras.nrrd"),
         ("meta_split.mhd", "meta_split.nrrd"),
@@ -163,6 +164,25 @@ fn bad_files_in_every_format_are_refused_by_name() {
     assert_refused(&rank5, &plain, "dim[5]");
     let not_nifti = edited(d, "nifti_pil.nii", |b| b.truncate(100));
     assert_refused(&not_nifti, &plain, "NIfTI");
+
+    // NIfTI-2: truncated voxels, a side past 65535.
+    let nifti2 = {
+        use std::io::Read;
+        let gz = std::fs::read(fixture("nifti2_lip.nii.gz")).unwrap();
+        let mut plain = Vec::new();
+        flate2::read::GzDecoder::new(&gz[..])
+            .read_to_end(&mut plain)
+            .unwrap();
+        plain
+    };
+    let short2 = d.join("short2.nii");
+    std::fs::write(&short2, &nifti2[..nifti2.len() - 7]).unwrap();
+    assert_refused(&short2, &plain, "truncated");
+    let wide2 = d.join("wide2.nii");
+    let mut wide = nifti2.clone();
+    wide[24..32].copy_from_slice(&70_000i64.to_le_bytes());
+    std::fs::write(&wide2, wide).unwrap();
+    assert_refused(&wide2, &plain, "dim[1] = 70000");
 
     // MetaImage: corrupt zlib, a DimSize past what the data holds, a 2D image, a missing
     // data file, an unknown element type, a size past the host limit.

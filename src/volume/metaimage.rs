@@ -40,7 +40,13 @@ pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
 /// Reads an `.mha` held in memory (the fuzz targets' entry): a separate data file is refused,
 /// since there is no folder to find it in.
 pub fn read_bytes(name: &str, bytes: &[u8], host: &HostLimits) -> Result<Volume, VolumeError> {
-    read_from(name, std::io::Cursor::new(bytes), bytes.len() as u64, None, host)
+    read_from(
+        name,
+        std::io::Cursor::new(bytes),
+        bytes.len() as u64,
+        None,
+        host,
+    )
 }
 
 /// Reads a MetaImage of `length` bytes from `reader`; `path` is the header's file, which a
@@ -56,7 +62,9 @@ fn read_from(
     let (header, header_bytes) =
         read_header(&mut reader, path.unwrap_or(Path::new(""))).map_err(&fail)?;
     if path.is_none() && header.data_file.is_some() {
-        return Err(fail("a separate data file, and no folder to find it in".into()));
+        return Err(fail(
+            "a separate data file, and no folder to find it in".into(),
+        ));
     }
     let dims = header.dims.ok_or_else(|| fail("no DimSize".into()))?;
     let ty = header.ty.ok_or_else(|| fail("no ElementType".into()))?;

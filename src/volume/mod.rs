@@ -9,6 +9,7 @@ pub mod dicom;
 pub mod input;
 pub mod metaimage;
 pub mod nii;
+pub mod nii2;
 pub mod nrrd;
 pub mod ome_zarr;
 pub mod orientation;

@@ -1,4 +1,5 @@
-//! NIfTI-1 files (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) through the `nifti` crate: the header
+//! NIfTI files (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs; NIfTI-1 through the `nifti` crate,
+//! NIfTI-2 through `nii2`'s header into the same fields): the header
 //! checked against the host-memory limit and the file's length before any voxel is read, one
 //! frame of a 4D file streamed out, `scl_slope`/`scl_inter` applied, `pixdim` as spacing, and
 //! the sform (else the qform) as the voxel axes' directions. Pure CPU.
@@ -9,13 +10,22 @@ use super::{VolumeError, VoxelData};
 use ::nifti::{NiftiHeader, NiftiType, ReaderOptions, ReaderStreamedOptions};
 use std::path::Path;
 
-/// Reads frame `options.frame` (default 0) of a NIfTI-1 file.
+/// Reads frame `options.frame` (default 0) of a NIfTI-1 or NIfTI-2 file.
 pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
     let fail = |reason: String| VolumeError::new(&name, reason);
     let (_, length) = open_regular(path).map_err(&fail)?;
-    let header =
-        NiftiHeader::from_file(path).map_err(|e| fail(format!("not a NIfTI-1 header: {e}")))?;
+    let nifti2 = super::nii2::header(path).map_err(&fail)?;
+    let version = if nifti2.is_some() {
+        "NIfTI-2"
+    } else {
+        "NIfTI-1"
+    };
+    let header = match nifti2.clone() {
+        Some(header) => header,
+        None => NiftiHeader::from_file(path)
+            .map_err(|e| fail(format!("not a NIfTI-1 or NIfTI-2 header: {e}")))?,
+    };
     let layout = Layout::of(&header).map_err(&fail)?;
     let frame = options.frame.unwrap_or(0);
     if frame >= layout.frames {
@@ -39,7 +49,9 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             )));
         }
     }
-    let raw = if layout.rank <= 3 {
+    let raw = if nifti2.is_some() {
+        super::nii2::frame(path, &header, frame, frame_bytes).map_err(&fail)?
+    } else if layout.rank <= 3 {
         let object = ReaderOptions::new()
             .read_file(path)
             .map_err(|e| fail(format!("cannot read the voxels: {e}")))?;
@@ -50,7 +62,7 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let big_endian = header.endianness == ::nifti::Endianness::Big;
     let data = rescale(decode_voxels(&raw, layout.ty, big_endian), &header);
     let mut provenance = Provenance {
-        format: "NIfTI-1".into(),
+        format: version.into(),
         frames: (layout.frames > 1).then_some((frame, layout.frames)),
         directions: directions(&header),
         ..Provenance::default()

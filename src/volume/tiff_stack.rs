@@ -79,23 +79,32 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
         },
         ..Provenance::default()
     };
-    let spacing = match (spacing, options.spacing) {
+    let spacing = chosen_spacing(&name, spacing, options.spacing, &mut provenance);
+    Ok(Volume::new(&name, dims, spacing, voxels.data, ty)?.with_provenance(provenance))
+}
+
+/// ImageJ's spacing, else the command line's, else 1 with a warning; the choice noted.
+fn chosen_spacing(
+    name: &str,
+    imagej: Option<[f64; 3]>,
+    given: Option<[f64; 3]>,
+    provenance: &mut Provenance,
+) -> [f64; 3] {
+    let note = |text: &str| ("spacing".to_string(), text.to_string());
+    match (imagej, given) {
         (Some(s), _) => {
-            let text = "from ImageJ's metadata".to_string();
-            provenance.details.push(("spacing".into(), text));
+            provenance.details.push(note("from ImageJ's metadata"));
             s
         }
         (None, Some(s)) => s,
         (None, None) => {
             log::warn!("{name}: the TIFF states no spacing; 1 × 1 × 1 assumed (give --spacing)");
-            provenance.details.push((
-                "spacing".into(),
-                "assumed 1 × 1 × 1 (no ImageJ metadata; give --spacing)".into(),
+            provenance.details.push(note(
+                "assumed 1 × 1 × 1 (no ImageJ metadata; give --spacing)",
             ));
             [1.0; 3]
         }
-    };
-    Ok(Volume::new(&name, dims, spacing, voxels.data, ty)?.with_provenance(provenance))
+    }
 }
 
 fn at(file: &Path, reason: &str) -> String {
