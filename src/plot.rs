@@ -1,6 +1,7 @@
-//! `volslice bench --plot`: the bench rows as one PNG of four panels, drawn with plotters —
-//! Figure 10's analog (block size against frame time and against resident bytes) and budget
-//! against frame time and PSNR. Depends on `bench` (the rows) and `error`; no Vulkan.
+//! `volslice bench --plot`: the bench rows as one PNG of five panels, drawn with plotters —
+//! Figure 10's analog (block size against frame time and against resident bytes), budget
+//! against frame time and PSNR, and the quality/speed frontier (PSNR against frame time, one
+//! line per configuration through the steps swept). Depends on `bench` (the rows) and `error`; no Vulkan.
 
 use crate::bench_rows::BenchRow;
 use crate::error::Error;
@@ -72,10 +73,27 @@ fn collect(
     x: impl Fn(&BenchRow) -> f64,
     y: impl Fn(&BenchRow) -> Option<f64>,
 ) -> Series {
+    collect_by(rows, keep, series_label, |r| Some(x(r)), y)
+}
+
+/// The frontier's series: one per volume, mode, drawing, classification and culling, its
+/// points the steps swept.
+fn frontier_label(r: &BenchRow) -> String {
+    format!("{} {}", series_label(r), r.classification)
+}
+
+/// Groups `rows` that pass `keep` into series named by `label`, of (x, y) points.
+fn collect_by(
+    rows: &[BenchRow],
+    keep: impl Fn(&BenchRow) -> bool,
+    label: impl Fn(&BenchRow) -> String,
+    x: impl Fn(&BenchRow) -> Option<f64>,
+    y: impl Fn(&BenchRow) -> Option<f64>,
+) -> Series {
     let mut series = Series::new();
     for r in rows.iter().filter(|r| r.note.is_none() && keep(r)) {
-        if let Some(v) = y(r) {
-            series.entry(series_label(r)).or_default().push((x(r), v));
+        if let (Some(x), Some(y)) = (x(r), y(r)) {
+            series.entry(label(r)).or_default().push((x, y));
         }
     }
     for points in series.values_mut() {
@@ -165,7 +183,7 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Draws the four panels of `rows` into a PNG at `path`. Block-size panels use each series'
+/// Draws the five panels of `rows` into a PNG at `path`. Block-size panels use each series'
 /// largest budget; budget panels use the block size nearest 32 (the paper's Table 1 size).
 pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
     register_font()?;
@@ -210,14 +228,27 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             series: collect(rows, at_block, percent, |r| r.psnr_db),
             x_is_log2: false,
         },
+        Panel {
+            title: "Quality against speed: PSNR against frame time over the steps",
+            x_label: "median GPU ms (wall where the device has no timestamps)",
+            y_label: "PSNR of frame 0 (dB)",
+            series: collect_by(
+                rows,
+                |r| at_top(r) && at_block(r),
+                frontier_label,
+                |r| Some(r.gpu_ms_median.unwrap_or(r.wall_ms_median)),
+                |r| r.psnr_db,
+            ),
+            x_is_log2: false,
+        },
     ];
-    let (width, height) = (1600u32, 1200u32);
+    let (width, height) = (1600u32, 1800u32);
     let mut pixels = vec![255u8; (width * height * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
         let drawn = (|| -> Result<(), String> {
             root.fill(&WHITE).map_err(|e| e.to_string())?;
-            for (area, panel) in root.split_evenly((2, 2)).iter().zip(&panels) {
+            for (area, panel) in root.split_evenly((3, 2)).iter().zip(&panels) {
                 draw_panel(area, panel)?;
             }
             root.present().map_err(|e| e.to_string())

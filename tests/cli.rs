@@ -382,6 +382,8 @@ fn bench_sweeps_steps_and_classifications() {
         ])
         .args(["--classifications", "post,pre-integrated", "--json"])
         .arg(&json)
+        .arg("--plot")
+        .arg(dir.path().join("frontier.png"))
         .env("VOLSLICE_VALIDATION", "1")
         .output()
         .unwrap();
@@ -418,6 +420,18 @@ fn bench_sweeps_steps_and_classifications() {
     }
     let loss = |c: &str| psnr(c, 1.0) - psnr(c, 4.0);
     assert!(loss("post") > 0.5 && loss("pre-integrated") < loss("post") - 0.3);
+    // The frontier panel (bottom left, PSNR against frame time through the steps) is drawn,
+    // with a line for each of the three configurations; the sixth cell stays blank.
+    let figure = image::open(dir.path().join("frontier.png")).unwrap().to_rgb8();
+    assert_eq!(figure.dimensions(), (1600, 1800));
+    let inked = |x0: u32, y0: u32| {
+        (y0..y0 + 600)
+            .flat_map(|y| (x0..x0 + 800).map(move |x| (x, y)))
+            .filter(|&(x, y)| figure.get_pixel(x, y).0 != [255, 255, 255])
+            .count()
+    };
+    let (frontier, blank) = (inked(0, 1200), inked(800, 1200));
+    assert!(frontier > 20_000 && blank == 0, "frontier {frontier}, blank cell {blank}");
 }
 
 #[test]
@@ -519,7 +533,7 @@ fn bench_sweeps_and_writes_json_and_csv() {
     assert!(text.starts_with("volume,mode,inter,culling,drawing,step,classification,budget_share"));
     assert_eq!(text.lines().count(), 25);
     let figure = image::open(&plot).unwrap();
-    assert_eq!((figure.width(), figure.height()), (1600, 1200));
+    assert_eq!((figure.width(), figure.height()), (1600, 1800));
     // Something was drawn besides the white background: axes, lines and labels.
     let rgb = figure.to_rgb8();
     let inked = rgb.pixels().filter(|p| p.0 != [255, 255, 255]).count();
