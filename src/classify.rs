@@ -78,7 +78,7 @@ impl Classification {
         voxels: &VoxelFrame,
         marched: bool,
     ) -> Classification {
-        let empty = blocking::empty_blocks(&analysis.ranges, &view.tf, view.range);
+        let mut empty = blocking::empty_blocks(&analysis.ranges, &view.tf, view.range);
         let occupied: Vec<_> = analysis
             .sub_ranges
             .iter()
@@ -86,9 +86,14 @@ impl Classification {
             .map(|(id, sub)| {
                 let b = grid.index(id);
                 let (from, to) = blocking::occupied_cells(grid, b, sub, &view.tf, view.range)?;
-                Some(voxels.cells_box(grid, b, from, to))
+                clipped(voxels.cells_box(grid, b, from, to), view.clip_box)
             })
             .collect();
+        // A block wholly outside the crop box draws nothing, so it is not resident either.
+        for (id, e) in empty.iter_mut().enumerate() {
+            *e |= view.clip_box.is_some()
+                && clipped(voxels.block_box(grid, grid.index(id)), view.clip_box).is_none();
+        }
         let parts = match marched {
             true => (0..occupied.len())
                 .map(|id| march_parts(grid, id, analysis, view, voxels, occupied[id]))
@@ -101,6 +106,15 @@ impl Classification {
             parts,
         }
     }
+}
+
+/// The world box cut to the crop box, or `None` where nothing of it is left.
+fn clipped((lo, hi): (DVec3, DVec3), clip: Option<(DVec3, DVec3)>) -> Option<(DVec3, DVec3)> {
+    let Some((c_lo, c_hi)) = clip else {
+        return Some((lo, hi));
+    };
+    let (lo, hi) = (lo.max(c_lo), hi.min(c_hi));
+    (lo.cmplt(hi).all()).then_some((lo, hi))
 }
 
 /// The parts block `id` is marched in: its visible parts, or its visible box as one part where
@@ -120,9 +134,9 @@ fn march_parts(
     let sub = &analysis.sub_ranges[id];
     let parts: Vec<Part> = blocking::occupied_parts(grid, b, sub, &view.tf, view.range, MARCH_PART)
         .into_iter()
-        .map(|(part, from, to)| {
-            let (lo, hi) = voxels.cells_box(grid, b, from, to);
-            (part.map(|p| p as i64), lo, hi)
+        .filter_map(|(part, from, to)| {
+            let (lo, hi) = clipped(voxels.cells_box(grid, b, from, to), view.clip_box)?;
+            Some((part.map(|p| p as i64), lo, hi))
         })
         .collect();
     let volume = |lo: DVec3, hi: DVec3| (hi - lo).element_product();

@@ -289,6 +289,20 @@ impl Tracer<'_> {
         let Some((t0, t1)) = ray_box(eye, dir, self.half) else {
             return [0.0; 4];
         };
+        // The crop box keeps what is inside it: the same slab test, about the box's centre.
+        let (t0, t1) = match view.clip_box {
+            None => (t0, t1),
+            Some((lo, hi)) => {
+                let centre = (lo + hi) * 0.5;
+                let Some((c0, c1)) = ray_box(eye - centre, dir, (hi - lo) * 0.5) else {
+                    return [0.0; 4];
+                };
+                (t0.max(c0), t1.min(c1))
+            }
+        };
+        if t1 <= t0 {
+            return [0.0; 4];
+        }
         let steps = ((t1 - t0) / (self.step_voxels * self.unit)).ceil().max(1.0);
         let h = (t1 - t0) / steps;
         let (lo, hi) = view.range;

@@ -118,6 +118,18 @@ struct SceneFile {
     budget: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     orientation: Option<OrientationMode>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    clip: Option<Clip>,
+}
+
+/// What of the volume is drawn: the points inside an axis-aligned box, in world units of the
+/// scene contract (the volume's box is centred on the origin).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Clip {
+    /// [[x0, y0, z0], [x1, y1, z1]], each x0 < x1.
+    #[serde(rename = "box")]
+    pub crop: [[f64; 3]; 2],
 }
 
 /// A scene with its defaults filled in; the volume is still named, not loaded. It serialises
@@ -145,6 +157,7 @@ pub struct Scene {
     pub budget: Option<u64>,
     /// Whether a file that states where the patient is is shown in RAS or as stored.
     pub orientation: OrientationMode,
+    pub clip: Option<Clip>,
 }
 
 impl Default for Scene {
@@ -165,6 +178,7 @@ impl Default for Scene {
             shading: None,
             budget: None,
             orientation: OrientationMode::Ras,
+            clip: None,
         }
     }
 }
@@ -192,6 +206,7 @@ impl From<Scene> for SceneFile {
             shading: scene.shading,
             budget: scene.budget.map(exact_bytes),
             orientation: Some(scene.orientation),
+            clip: scene.clip,
         }
     }
 }
@@ -219,6 +234,9 @@ pub struct View {
     /// Shading constants; the renderer is made shaded or not from `enabled`, and the light and
     /// constants may change every frame.
     pub shading: Shading,
+    /// The crop box (world units): only points inside it are drawn. Fixed when a renderer is
+    /// made or its TF set.
+    pub clip_box: Option<(DVec3, DVec3)>,
 }
 
 /// Checks a value range: finite ends, hi > lo, and a span the device's f32 arithmetic holds.
@@ -401,6 +419,9 @@ impl Scene {
                 true => OrientationMode::Data,
                 false => OrientationMode::Ras,
             },
+            clip: view.clip_box.map(|(lo, hi)| Clip {
+                crop: [lo.to_array(), hi.to_array()],
+            }),
         }
     }
 
@@ -431,6 +452,7 @@ impl Scene {
         scene.spacing = file.spacing;
         scene.range = file.range;
         scene.orientation = file.orientation.unwrap_or_default();
+        scene.clip = file.clip;
         if let Some(tf) = file.tf {
             match tf {
                 serde_json::Value::String(name) if is_tf_file(&name) => {
@@ -486,6 +508,14 @@ impl Scene {
                 "step_voxels {} must be at least 0.01",
                 self.step_voxels
             ));
+        }
+        if let Some(clip) = self.clip {
+            let [lo, hi] = clip.crop;
+            if (0..3).any(|a| !(lo[a].is_finite() && hi[a].is_finite() && lo[a] < hi[a])) {
+                return Err(format!(
+                    "clip box {lo:?}..{hi:?}: finite corners, each lower than the upper on every axis"
+                ));
+            }
         }
         if let Some([lo, hi]) = self.range {
             check_range(lo, hi).map_err(|e| format!("range {e}"))?;
@@ -551,6 +581,9 @@ impl Scene {
             background: self.background,
             step_voxels: self.step_voxels,
             inter: self.inter,
+            clip_box: self
+                .clip
+                .map(|c| (DVec3::from(c.crop[0]), DVec3::from(c.crop[1]))),
             shading: self.shading.unwrap_or(Shading {
                 enabled: false,
                 ..Shading::default()

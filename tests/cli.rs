@@ -422,7 +422,9 @@ fn bench_sweeps_steps_and_classifications() {
     assert!(loss("post") > 0.5 && loss("pre-integrated") < loss("post") - 0.3);
     // The frontier panel (bottom left, PSNR against frame time through the steps) is drawn,
     // with a line for each of the three configurations; the sixth cell stays blank.
-    let figure = image::open(dir.path().join("frontier.png")).unwrap().to_rgb8();
+    let figure = image::open(dir.path().join("frontier.png"))
+        .unwrap()
+        .to_rgb8();
     assert_eq!(figure.dimensions(), (1600, 1800));
     let inked = |x0: u32, y0: u32| {
         (y0..y0 + 600)
@@ -431,7 +433,10 @@ fn bench_sweeps_steps_and_classifications() {
             .count()
     };
     let (frontier, blank) = (inked(0, 1200), inked(800, 1200));
-    assert!(frontier > 20_000 && blank == 0, "frontier {frontier}, blank cell {blank}");
+    assert!(
+        frontier > 20_000 && blank == 0,
+        "frontier {frontier}, blank cell {blank}"
+    );
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 use super::{image_size, pair, triple};
 use clap::{Args, ValueEnum};
-use volslice::scene::{parse_tf_spec, CameraSpec, Mode, Scene, TfClassification};
+use volslice::scene::{parse_tf_spec, CameraSpec, Clip, Mode, Scene, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
 
@@ -16,10 +16,14 @@ pub enum OnOff {
 /// Every field of the scene a flag can set; each flag overrides its field.
 #[derive(Args, Clone, Default)]
 pub struct SceneOverrides {
-    /// Transfer function: a preset (ramp, grayscale, phantom, ct-bone, mri, band) or
-    /// {"points": [[v,r,g,b,a], …]}.
+    /// Transfer function: a preset (ramp, grayscale, phantom, ct-bone, mri, band),
+    /// {"points": [[v,r,g,b,a], …]}, or a ParaView preset .json / Slicer .vp file.
     #[arg(long)]
     pub tf: Option<String>,
+    /// Crop box X0,Y0,Z0,X1,Y1,Z1 in world units (the volume's box is centred on the origin):
+    /// only what is inside it is drawn.
+    #[arg(long, value_parser = six, allow_hyphen_values = true)]
+    pub clip_box: Option<[f64; 6]>,
     /// Value range LO,HI that maps to 0..1 (default: the data's min..max).
     #[arg(long, value_parser = pair, allow_hyphen_values = true)]
     pub range: Option<[f64; 2]>,
@@ -75,6 +79,11 @@ impl SceneOverrides {
         }
         if self.range.is_some() {
             scene.range = self.range;
+        }
+        if let Some([x0, y0, z0, x1, y1, z1]) = self.clip_box {
+            scene.clip = Some(Clip {
+                crop: [[x0, y0, z0], [x1, y1, z1]],
+            });
         }
         self.apply_camera(scene)?;
         if let Some(size) = self.size {
@@ -181,4 +190,16 @@ mod tests {
         let err = flags.apply(&mut Scene::default()).unwrap_err();
         assert!(err.to_string().contains("need --eye"), "{err}");
     }
+}
+
+/// Parses six comma-separated numbers.
+fn six(text: &str) -> Result<[f64; 6], String> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))
 }
