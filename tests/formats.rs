@@ -539,3 +539,27 @@ fn readers_in_parts_report_their_progress() {
         );
     }
 }
+
+#[test]
+fn jpeg_baseline_dicom_decodes_as_libjpeg_does() {
+    // Pillow's libjpeg decoded the NRRD's voxels; dicom-pixeldata's decoder may round the
+    // inverse DCT differently, by a level or two.
+    let (jpeg, expected) = (load("dicom/jpeg"), load("dicom_jpeg_ras.nrrd"));
+    assert_eq!(
+        (jpeg.dims(), jpeg.spacing()),
+        (expected.dims(), expected.spacing())
+    );
+    let worst = (0..jpeg.voxel_count())
+        .map(|i| (jpeg.data().get(i) - expected.data().get(i)).abs())
+        .fold(0.0f32, f32::max);
+    println!("JPEG baseline: largest difference from libjpeg {worst}");
+    assert!(
+        worst <= 2.0,
+        "JPEG baseline differs from libjpeg by {worst}"
+    );
+    let details = &jpeg.provenance().details;
+    assert!(
+        details.iter().any(|(_, v)| v == "1.2.840.10008.1.2.4.50"),
+        "{details:?}"
+    );
+}
