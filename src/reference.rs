@@ -300,6 +300,20 @@ impl Tracer<'_> {
                 (t0.max(c0), t1.min(c1))
             }
         };
+        // The clip plane keeps n·(eye + t·dir) ≥ d: a half-line of t.
+        let (t0, t1) = match view.clip_plane {
+            None => (t0, t1),
+            Some([x, y, z, d]) => {
+                let n = DVec3::new(x, y, z);
+                let (toward, need) = (n.dot(dir), d - n.dot(eye));
+                match toward {
+                    s if s > 0.0 => (t0.max(need / s), t1),
+                    s if s < 0.0 => (t0, t1.min(need / s)),
+                    _ if need > 0.0 => return [0.0; 4],
+                    _ => (t0, t1),
+                }
+            }
+        };
         if t1 <= t0 {
             return [0.0; 4];
         }

@@ -128,8 +128,11 @@ struct SceneFile {
 #[serde(deny_unknown_fields)]
 pub struct Clip {
     /// [[x0, y0, z0], [x1, y1, z1]], each x0 < x1.
-    #[serde(rename = "box")]
-    pub crop: [[f64; 3]; 2],
+    #[serde(rename = "box", default, skip_serializing_if = "Option::is_none")]
+    pub crop: Option<[[f64; 3]; 2]>,
+    /// [nx, ny, nz, d]: the points p with n·p ≥ d are kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plane: Option<[f64; 4]>,
 }
 
 /// A scene with its defaults filled in; the volume is still named, not loaded. It serialises
@@ -237,6 +240,9 @@ pub struct View {
     /// The crop box (world units): only points inside it are drawn. Fixed when a renderer is
     /// made or its TF set.
     pub clip_box: Option<(DVec3, DVec3)>,
+    /// The clip plane (n, d) with |n| = 1: only points with n·p ≥ d are drawn. May change
+    /// every frame.
+    pub clip_plane: Option<[f64; 4]>,
 }
 
 /// Checks a value range: finite ends, hi > lo, and a span the device's f32 arithmetic holds.
@@ -419,8 +425,9 @@ impl Scene {
                 true => OrientationMode::Data,
                 false => OrientationMode::Ras,
             },
-            clip: view.clip_box.map(|(lo, hi)| Clip {
-                crop: [lo.to_array(), hi.to_array()],
+            clip: (view.clip_box.is_some() || view.clip_plane.is_some()).then(|| Clip {
+                crop: view.clip_box.map(|(lo, hi)| [lo.to_array(), hi.to_array()]),
+                plane: view.clip_plane,
             }),
         }
     }
@@ -509,8 +516,15 @@ impl Scene {
                 self.step_voxels
             ));
         }
-        if let Some(clip) = self.clip {
-            let [lo, hi] = clip.crop;
+        if let Some(plane) = self.clip.and_then(|c| c.plane) {
+            let length = DVec3::new(plane[0], plane[1], plane[2]).length();
+            if !(plane.iter().all(|c| c.is_finite()) && length > 1e-12) {
+                return Err(format!(
+                    "clip plane {plane:?}: a finite, non-zero normal and a finite offset"
+                ));
+            }
+        }
+        if let Some([lo, hi]) = self.clip.and_then(|c| c.crop) {
             if (0..3).any(|a| !(lo[a].is_finite() && hi[a].is_finite() && lo[a] < hi[a])) {
                 return Err(format!(
                     "clip box {lo:?}..{hi:?}: finite corners, each lower than the upper on every axis"
@@ -583,7 +597,12 @@ impl Scene {
             inter: self.inter,
             clip_box: self
                 .clip
-                .map(|c| (DVec3::from(c.crop[0]), DVec3::from(c.crop[1]))),
+                .and_then(|c| c.crop)
+                .map(|[lo, hi]| (DVec3::from(lo), DVec3::from(hi))),
+            clip_plane: self.clip.and_then(|c| c.plane).map(|[x, y, z, d]| {
+                let length = DVec3::new(x, y, z).length();
+                [x / length, y / length, z / length, d / length]
+            }),
             shading: self.shading.unwrap_or(Shading {
                 enabled: false,
                 ..Shading::default()

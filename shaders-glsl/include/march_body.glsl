@@ -179,6 +179,16 @@ void main() {
     vec3 far = max(ta, tb);
     float t_in = max(max(max(near.x, near.y), near.z), 0.0);
     float t_out = min(min(far.x, far.y), far.z);
+    // The clip plane keeps dot(n, eye + t dir) >= d: a half-line of t.
+    float toward = dot(pc.clip.xyz, dir);
+    float need = pc.clip.w - dot(pc.clip.xyz, eye);
+    if (toward > 0.0) {
+        t_in = max(t_in, need / toward);
+    } else if (toward < 0.0) {
+        t_out = min(t_out, need / toward);
+    } else if (need > 0.0) {
+        return;
+    }
     // Plane k is at t = (k * spacing - eye.n) / along, eye.n measured from plane 0.
     float eye_n = dot(eye, n) - forward.w;
     float k_in = ceil((eye_n + t_in * along) / spacing);

@@ -23,5 +23,6 @@ void main() {
 #ifdef SHADED
     tf.rgb = shade(tf.rgb, texture(gradient_tex, tex.xyz), world);
 #endif
-    out_colour = premultiply(tf.rgb, tf.a, steps);
+    // A clipped fragment adds nothing in either blend order (premultiplied zero).
+    out_colour = clipped(world) ? vec4(0.0) : premultiply(tf.rgb, tf.a, steps);
 }

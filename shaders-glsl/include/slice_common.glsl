@@ -5,7 +5,13 @@ layout(push_constant) uniform SlicePush {
     vec4 eye;          // xyz: eye in world space; w: the stack axis (object-aligned mode)
     vec4 step_axis;    // xyz: unit vector the slices are perpendicular to; w: their spacing in smallest-spacing units
     vec4 value_map;    // v = clamp(raw * x + y, 0, 1); LUT entry = int(v * z + w)
+    vec4 clip;         // the clip plane: points p with dot(xyz, p) >= w are kept ((0, 0, 0, -1): all)
 } pc;
+
+// Whether the clip plane cuts `world` away.
+bool clipped(vec3 world) {
+    return dot(pc.clip.xyz, world) < pc.clip.w;
+}
 
 // Post-classification through the LUT: colour, and in w the optical depth of one smallest
 // voxel spacing, tau = -log2(1 - alpha) (baked on the CPU, so no logarithm per fragment).

@@ -27,5 +27,5 @@ void main() {
 #ifdef SHADED
     tf.rgb = shade(tf.rgb, fetch_mixed(gradient_tex, uv, tex.w), world);
 #endif
-    out_colour = premultiply(tf.rgb, tf.a, steps);
+    out_colour = clipped(world) ? vec4(0.0) : premultiply(tf.rgb, tf.a, steps);
 }

@@ -24,6 +24,9 @@ pub struct SceneOverrides {
     /// only what is inside it is drawn.
     #[arg(long, value_parser = six, allow_hyphen_values = true)]
     pub clip_box: Option<[f64; 6]>,
+    /// Clip plane NX,NY,NZ,D: only the points p with n·p ≥ D are drawn.
+    #[arg(long, value_parser = four, allow_hyphen_values = true)]
+    pub clip_plane: Option<[f64; 4]>,
     /// Value range LO,HI that maps to 0..1 (default: the data's min..max).
     #[arg(long, value_parser = pair, allow_hyphen_values = true)]
     pub range: Option<[f64; 2]>,
@@ -81,9 +84,18 @@ impl SceneOverrides {
             scene.range = self.range;
         }
         if let Some([x0, y0, z0, x1, y1, z1]) = self.clip_box {
-            scene.clip = Some(Clip {
-                crop: [[x0, y0, z0], [x1, y1, z1]],
+            let clip = scene.clip.get_or_insert(Clip {
+                crop: None,
+                plane: None,
             });
+            clip.crop = Some([[x0, y0, z0], [x1, y1, z1]]);
+        }
+        if let Some(plane) = self.clip_plane {
+            let clip = scene.clip.get_or_insert(Clip {
+                crop: None,
+                plane: None,
+            });
+            clip.plane = Some(plane);
         }
         self.apply_camera(scene)?;
         if let Some(size) = self.size {
@@ -190,6 +202,18 @@ mod tests {
         let err = flags.apply(&mut Scene::default()).unwrap_err();
         assert!(err.to_string().contains("need --eye"), "{err}");
     }
+}
+
+/// Parses four comma-separated numbers.
+fn four(text: &str) -> Result<[f64; 4], String> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))
 }
 
 /// Parses six comma-separated numbers.

@@ -88,9 +88,9 @@ impl SliceRenderer {
         mut adopted: Option<Adopted>,
     ) -> Result<SliceRenderer, Error> {
         config.validate(view.shading.enabled)?;
-        if config.tiles() && view.clip_box.is_some() {
+        if config.tiles() && (view.clip_box.is_some() || view.clip_plane.is_some()) {
             return Err(Error::Scene(
-                "a crop box (\"clip\") cuts 3D blocks: 2^{2N} tiles (--blocking 2n) are drawn uncut".into(),
+                "a crop box or clip plane (\"clip\") cuts 3D blocks: 2^{2N} tiles (--blocking 2n) are drawn uncut".into(),
             ));
         }
         slicing::check_plane_count(volume.extent(), volume.spacing(), view.step_voxels)

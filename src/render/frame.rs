@@ -250,6 +250,9 @@ impl SliceRenderer {
                 (LUT_ENTRIES - 1) as f32,
                 0.5,
             ],
+            clip: view
+                .clip_plane
+                .map_or([0.0, 0.0, 0.0, -1.0], |p| p.map(|c| c as f32)),
         }
     }
 

@@ -44,6 +44,8 @@ pub struct SlicePushConstants {
     pub eye: [f32; 4],
     pub step_axis: [f32; 4],
     pub value_map: [f32; 4],
+    /// The clip plane (n, d): points with n·p ≥ d are drawn; (0, 0, 0, −1) keeps all.
+    pub clip: [f32; 4],
 }
 
 /// The single-subpass render pass of the slice target: clearing it (`load` false: the previous
