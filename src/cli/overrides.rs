@@ -163,6 +163,30 @@ impl SceneOverrides {
     }
 }
 
+/// Parses four comma-separated numbers.
+fn four(text: &str) -> Result<[f64; 4], String> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))
+}
+
+/// Parses six comma-separated numbers.
+fn six(text: &str) -> Result<[f64; 6], String> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,28 +226,4 @@ mod tests {
         let err = flags.apply(&mut Scene::default()).unwrap_err();
         assert!(err.to_string().contains("need --eye"), "{err}");
     }
-}
-
-/// Parses four comma-separated numbers.
-fn four(text: &str) -> Result<[f64; 4], String> {
-    let parts: Vec<f64> = text
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))?;
-    parts
-        .try_into()
-        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))
-}
-
-/// Parses six comma-separated numbers.
-fn six(text: &str) -> Result<[f64; 6], String> {
-    let parts: Vec<f64> = text
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))?;
-    parts
-        .try_into()
-        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))
 }
