@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 19] = [
+const CPU_MODULES: [&str; 20] = [
     "src/output.rs",
     "src/config.rs",
     "src/classify.rs",
