@@ -63,6 +63,7 @@ fn every_format_reads_the_voxels_its_nrrd_holds() {
         ("stack.tif", "stack.nrrd"),
         ("meta_local.mha", "meta_local_ras.nrrd"),
         ("meta_split.mhd", "meta_split.nrrd"),
+        ("nrrd_lps.nrrd", "nrrd_lps_ras.nrrd"),
     ] {
         assert_same(&load(file), &load(nrrd));
     }

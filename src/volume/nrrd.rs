@@ -8,7 +8,7 @@
 //! promises, so a corrupt header cannot trigger a giant allocation.
 
 use super::input::{open_regular, quote, HostLimits};
-use super::{decode_voxels, voxel_count, ScalarType, Volume, VolumeError};
+use super::{decode_voxels, voxel_count, Directions, ScalarType, Volume, VolumeError};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -17,6 +17,8 @@ struct Header {
     scalar_type: ScalarType,
     dims: [usize; 3],
     spacing: [f64; 3],
+    /// The axes' RAS directions, where `space` names an anatomical space.
+    directions: Option<Directions>,
     big_endian: Option<bool>,
     gzip: bool,
     data_file: Option<PathBuf>,
@@ -90,6 +92,7 @@ fn read_from(
         Volume::new(name, header.dims, header.spacing, data, header.scalar_type)?.with_provenance(
             super::Provenance {
                 format: "NRRD".into(),
+                directions: header.directions,
                 ..Default::default()
             },
         ),
@@ -254,10 +257,9 @@ fn parse_numbers<T: std::str::FromStr>(field: &str, value: &str) -> Result<Vec<T
         .collect()
 }
 
-/// `(a,b,c) (d,e,f) (g,h,i)` → the length of each vector, which is the axis's spacing. Each
-/// vector needs three finite components and a length, and the three must span space; oblique
-/// ones are read for their lengths only.
-fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
+/// `(a,b,c) (d,e,f) (g,h,i)` → the three vectors, whose lengths are the axes' spacings. Each
+/// vector needs three finite components and a length, and the three must span space.
+fn parse_space_directions(value: &str) -> Result<[glam::DVec3; 3], String> {
     let mut vectors = Vec::new();
     for vector in value.split(')') {
         let vector = vector.trim();
@@ -287,16 +289,6 @@ fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
                 "'space directions' vector ({inner}) needs a finite, non-zero length"
             ));
         }
-        let off_axis = [x, y, z]
-            .iter()
-            .filter(|c| c.abs() > 1e-6 * v.length())
-            .count()
-            > 1;
-        if off_axis {
-            log::warn!(
-                "space directions {vector}) are oblique: only their lengths are used as spacing"
-            );
-        }
         vectors.push(v);
     }
     let [a, b, c] = <[glam::DVec3; 3]>::try_from(vectors.as_slice()).map_err(|_| {
@@ -311,7 +303,19 @@ fn parse_space_directions(value: &str) -> Result<[f64; 3], String> {
             "'space directions: {value}': the three vectors are coplanar or collinear, so they span no volume"
         ));
     }
-    Ok([a.length(), b.length(), c.length()])
+    Ok([a, b, c])
+}
+
+/// The directions of `space`'s axes in RAS, for the anatomical spaces (`None` for others, such
+/// as scanner-xyz or 3D-right-handed, which say nothing about the patient).
+fn to_ras(space: &str, [a, b, c]: [glam::DVec3; 3]) -> Option<Directions> {
+    let flip = match space.to_ascii_lowercase().as_str() {
+        "right-anterior-superior" | "ras" => glam::DVec3::new(1.0, 1.0, 1.0),
+        "left-anterior-superior" | "las" => glam::DVec3::new(-1.0, 1.0, 1.0),
+        "left-posterior-superior" | "lps" => glam::DVec3::new(-1.0, -1.0, 1.0),
+        _ => return None,
+    };
+    Some(Directions([a, b, c].map(|v| (v * flip).to_array())))
 }
 
 fn parse_header(text: &str, base: &Path) -> Result<Header, String> {
@@ -341,6 +345,8 @@ struct Fields {
     data_file: Option<std::path::PathBuf>,
     line_skip: usize,
     byte_skip: i64,
+    space: Option<String>,
+    directions: Option<[glam::DVec3; 3]>,
 }
 
 impl Fields {
@@ -353,7 +359,12 @@ impl Fields {
             }
             "sizes" => self.sizes = Some(parse_numbers::<usize>("sizes", value)?),
             "spacings" => self.spacing = Some(parse_numbers::<f64>("spacings", value)?),
-            "space directions" => self.spacing = Some(parse_space_directions(value)?.to_vec()),
+            "space directions" => {
+                let vectors = parse_space_directions(value)?;
+                self.spacing = Some(vectors.iter().map(|v| v.length()).collect());
+                self.directions = Some(vectors);
+            }
+            "space" => self.space = Some(value.to_string()),
             "endian" => {
                 self.big_endian = Some(match value {
                     "little" => false,
@@ -419,10 +430,25 @@ impl Fields {
                 s
             }
         };
+        let directions = match (&self.space, self.directions) {
+            (Some(space), Some(vectors)) => to_ras(space, vectors),
+            _ => None,
+        };
+        if directions.is_none() {
+            if let Some(vectors) = self.directions {
+                let oblique = vectors
+                    .iter()
+                    .any(|v| v.to_array().iter().filter(|c| c.abs() > 1e-6 * v.length()).count() > 1);
+                if oblique {
+                    log::warn!("oblique space directions in no anatomical space: only their lengths are used as spacing");
+                }
+            }
+        }
         Ok(Header {
             scalar_type,
             dims,
             spacing,
+            directions,
             big_endian: self.big_endian,
             gzip: self.gzip.ok_or("the header has no 'encoding:'")?,
             data_file: self.data_file,
