@@ -465,8 +465,17 @@ mod tests {
     #[test]
     fn space_directions_give_spacing() {
         let s = parse_space_directions("(0.5,0,0) (0,0.5,0) (0,0,2)").unwrap();
-        assert_eq!(s, [0.5, 0.5, 2.0]);
+        assert_eq!(s.map(|v| v.length()), [0.5, 0.5, 2.0]);
         assert!(parse_space_directions("none (1,0,0) (0,1,0)").is_err());
+    }
+
+    #[test]
+    fn anatomical_spaces_give_ras_directions() {
+        let v = parse_space_directions("(0,-0.8,0) (0,0,-1.2) (-2,0,0)").unwrap();
+        let lps = to_ras("left-posterior-superior", v).unwrap();
+        assert_eq!(lps.0, [[0.0, 0.8, 0.0], [0.0, 0.0, -1.2], [2.0, 0.0, 0.0]]);
+        assert_eq!(to_ras("RAS", v).unwrap().0[2], [-2.0, 0.0, 0.0]);
+        assert_eq!(to_ras("scanner-xyz", v), None);
     }
 
     #[test]
@@ -475,7 +484,7 @@ mod tests {
         let flat = parse_space_directions("(100,0,0) (0,100,0) (100,100,0.00001)");
         assert!(flat.unwrap_err().contains("span no volume"));
         let s = parse_space_directions("(100,0,0) (0,200,0) (0,0,0.5)").unwrap();
-        assert_eq!(s, [100.0, 200.0, 0.5]);
+        assert_eq!(s.map(|v| v.length()), [100.0, 200.0, 0.5]);
     }
 
     #[test]
