@@ -121,6 +121,8 @@ struct Panel<'a> {
     series: Series,
     /// x values are log2 of the block side: label them as the side.
     x_is_log2: bool,
+    /// The y axis starts at 0 (not for PSNR against time, whose points sit high).
+    y_from_zero: bool,
 }
 
 fn draw_panel<DB: DrawingBackend>(
@@ -128,7 +130,7 @@ fn draw_panel<DB: DrawingBackend>(
     panel: &Panel,
 ) -> Result<(), String> {
     let (x0, x1) = span(&panel.series, |p| p.0, false);
-    let (y0, y1) = span(&panel.series, |p| p.1, true);
+    let (y0, y1) = span(&panel.series, |p| p.1, panel.y_from_zero);
     let mut chart = ChartBuilder::on(area)
         .caption(panel.title, ("sans-serif", 22))
         .margin(12)
@@ -177,7 +179,10 @@ fn draw_panel<DB: DrawingBackend>(
         .background_style(WHITE.mix(0.7))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::UpperRight)
+        .position(match panel.y_from_zero {
+            true => SeriesLabelPosition::UpperRight,
+            false => SeriesLabelPosition::LowerRight,
+        })
         .draw()
         .map_err(|e| e.to_string())?;
     Ok(())
@@ -193,8 +198,14 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
         .map(|r| r.block_size)
         .min_by_key(|&b| (b as i64 - 32).abs())
         .unwrap_or(32);
-    let at_top = |r: &BenchRow| r.budget_share == top_budget;
-    let at_block = |r: &BenchRow| r.block_size == block;
+    // The block and budget panels take the sweep's finest step and first classification, so
+    // that each of their lines is one configuration; the frontier takes every step.
+    let finest = rows.iter().map(|r| r.step).fold(f64::MAX, f64::min);
+    let first_class = rows.first().map(|r| r.classification.clone()).unwrap_or_default();
+    let one = |r: &BenchRow| r.step == finest && r.classification == first_class;
+    let at_top = |r: &BenchRow| r.budget_share == top_budget && one(r);
+    let at_block = |r: &BenchRow| r.block_size == block && one(r);
+    let frontier_rows = |r: &BenchRow| r.budget_share == top_budget && r.block_size == block;
     let log2_side = |r: &BenchRow| (r.block_size as f64).log2();
     let percent = |r: &BenchRow| r.budget_share * 100.0;
     let panels = [
@@ -204,6 +215,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_label: "median GPU ms",
             series: collect(rows, at_top, log2_side, |r| r.gpu_ms_median),
             x_is_log2: true,
+            y_from_zero: true,
         },
         Panel {
             title: "Resident block bytes against block size",
@@ -213,6 +225,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
                 Some(r.resident_bytes as f64 / (1 << 20) as f64)
             }),
             x_is_log2: true,
+            y_from_zero: true,
         },
         Panel {
             title: &format!("Frame time against budget ({block}³ blocks)"),
@@ -220,6 +233,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_label: "median GPU ms",
             series: collect(rows, at_block, percent, |r| r.gpu_ms_median),
             x_is_log2: false,
+            y_from_zero: true,
         },
         Panel {
             title: &format!("PSNR against budget ({block}³ blocks)"),
@@ -227,6 +241,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_label: "PSNR of frame 0 (dB)",
             series: collect(rows, at_block, percent, |r| r.psnr_db),
             x_is_log2: false,
+            y_from_zero: true,
         },
         Panel {
             title: "Quality against speed: PSNR against frame time over the steps",
@@ -234,12 +249,13 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_label: "PSNR of frame 0 (dB)",
             series: collect_by(
                 rows,
-                |r| at_top(r) && at_block(r),
+                frontier_rows,
                 frontier_label,
                 |r| Some(r.gpu_ms_median.unwrap_or(r.wall_ms_median)),
                 |r| r.psnr_db,
             ),
             x_is_log2: false,
+            y_from_zero: false,
         },
     ];
     let (width, height) = (1600u32, 1800u32);
