@@ -115,7 +115,7 @@ fn span(series: &Series, pick: impl Fn(&(f64, f64)) -> f64, from_zero: bool) -> 
 }
 
 struct Panel<'a> {
-    title: &'a str,
+    title: String,
     x_label: &'a str,
     y_label: &'a str,
     series: Series,
@@ -132,7 +132,7 @@ fn draw_panel<DB: DrawingBackend>(
     let (x0, x1) = span(&panel.series, |p| p.0, false);
     let (y0, y1) = span(&panel.series, |p| p.1, panel.y_from_zero);
     let mut chart = ChartBuilder::on(area)
-        .caption(panel.title, ("sans-serif", 22))
+        .caption(&panel.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -188,10 +188,9 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Draws the five panels of `rows` into a PNG at `path`. Block-size panels use each series'
-/// largest budget; budget panels use the block size nearest 32 (the paper's Table 1 size).
-pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
-    register_font()?;
+/// The five panels of `rows`. Block-size panels use each series' largest budget; budget panels
+/// use the block size nearest 32 (the paper's Table 1 size).
+fn panels(rows: &[BenchRow]) -> Vec<Panel<'static>> {
     let top_budget = rows.iter().map(|r| r.budget_share).fold(f64::MIN, f64::max);
     let block = rows
         .iter()
@@ -201,16 +200,19 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
     // The block and budget panels take the sweep's finest step and first classification, so
     // that each of their lines is one configuration; the frontier takes every step.
     let finest = rows.iter().map(|r| r.step).fold(f64::MAX, f64::min);
-    let first_class = rows.first().map(|r| r.classification.clone()).unwrap_or_default();
+    let first_class = rows
+        .first()
+        .map(|r| r.classification.clone())
+        .unwrap_or_default();
     let one = |r: &BenchRow| r.step == finest && r.classification == first_class;
     let at_top = |r: &BenchRow| r.budget_share == top_budget && one(r);
     let at_block = |r: &BenchRow| r.block_size == block && one(r);
     let frontier_rows = |r: &BenchRow| r.budget_share == top_budget && r.block_size == block;
     let log2_side = |r: &BenchRow| (r.block_size as f64).log2();
     let percent = |r: &BenchRow| r.budget_share * 100.0;
-    let panels = [
+    vec![
         Panel {
-            title: "Frame time against block size (Figure 10)",
+            title: "Frame time against block size (Figure 10)".into(),
             x_label: "block side (voxels)",
             y_label: "median GPU ms",
             series: collect(rows, at_top, log2_side, |r| r.gpu_ms_median),
@@ -218,7 +220,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_from_zero: true,
         },
         Panel {
-            title: "Resident block bytes against block size",
+            title: "Resident block bytes against block size".into(),
             x_label: "block side (voxels)",
             y_label: "resident MiB",
             series: collect(rows, at_top, log2_side, |r| {
@@ -228,7 +230,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_from_zero: true,
         },
         Panel {
-            title: &format!("Frame time against budget ({block}³ blocks)"),
+            title: format!("Frame time against budget ({block}³ blocks)"),
             x_label: "budget (% of the raw voxels)",
             y_label: "median GPU ms",
             series: collect(rows, at_block, percent, |r| r.gpu_ms_median),
@@ -236,7 +238,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_from_zero: true,
         },
         Panel {
-            title: &format!("PSNR against budget ({block}³ blocks)"),
+            title: format!("PSNR against budget ({block}³ blocks)"),
             x_label: "budget (% of the raw voxels)",
             y_label: "PSNR of frame 0 (dB)",
             series: collect(rows, at_block, percent, |r| r.psnr_db),
@@ -244,7 +246,7 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             y_from_zero: true,
         },
         Panel {
-            title: "Quality against speed: PSNR against frame time over the steps",
+            title: "Quality against speed: PSNR against frame time over the steps".into(),
             x_label: "median GPU ms (wall where the device has no timestamps)",
             y_label: "PSNR of frame 0 (dB)",
             series: collect_by(
@@ -257,7 +259,13 @@ pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
             x_is_log2: false,
             y_from_zero: false,
         },
-    ];
+    ]
+}
+
+/// Draws the five panels of `rows` into a PNG at `path`.
+pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
+    register_font()?;
+    let panels = panels(rows);
     let (width, height) = (1600u32, 1800u32);
     let mut pixels = vec![255u8; (width * height * 3) as usize];
     {

@@ -436,9 +436,13 @@ impl Fields {
         };
         if directions.is_none() {
             if let Some(vectors) = self.directions {
-                let oblique = vectors
-                    .iter()
-                    .any(|v| v.to_array().iter().filter(|c| c.abs() > 1e-6 * v.length()).count() > 1);
+                let oblique = vectors.iter().any(|v| {
+                    v.to_array()
+                        .iter()
+                        .filter(|c| c.abs() > 1e-6 * v.length())
+                        .count()
+                        > 1
+                });
                 if oblique {
                     log::warn!("oblique space directions in no anatomical space: only their lengths are used as spacing");
                 }
