@@ -442,3 +442,63 @@ fn refused_mode_switch_and_resize_in_a_real_window() {
     println!("recovered viewer vs headless render under budget {budget}: {db:.2} dB");
     assert!(db >= 40.0, "{db:.2} dB");
 }
+
+/// `view FILE` opens every reader's formats as `render` does (issue 16): a NIfTI file with
+/// permuted axes, a DICOM folder and an OME-Zarr store, each screenshot in a real window and
+/// matching a headless render of the view it saved (orientation and all).
+#[test]
+fn view_opens_the_new_formats_in_a_real_window() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let uid = std::fs::read_to_string(fixtures.join("dicom/two_series/series.txt")).unwrap();
+    let ct_uid = uid.lines().next().unwrap().to_string();
+    let cases: [(&str, Vec<&str>); 3] = [
+        ("nifti_pil.nii", vec![]),
+        ("dicom/two_series", vec!["--series", &ct_uid]),
+        ("v04.ome.zarr", vec![]),
+    ];
+    for (i, (file, extra)) in cases.iter().enumerate() {
+        let shot = dir.path().join(format!("shot{i}.png"));
+        let script = dir.path().join(format!("script{i}.txt"));
+        std::fs::write(
+            &script,
+            format!("wait 2\nscreenshot {}\nquit\n", shot.display()),
+        )
+        .unwrap();
+        let path = fixtures.join(file);
+        let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+            .args([
+                "view",
+                path.to_str().unwrap(),
+                "--size",
+                "128x96",
+                "--tf",
+                "grayscale",
+            ])
+            .args(extra)
+            .args(["--script", script.to_str().unwrap()])
+            .env("DISPLAY", &xvfb.display)
+            .env("VOLSLICE_VALIDATION", "1")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            out.status.success() && !err.contains("vulkan:"),
+            "{file}: {err}"
+        );
+        let window = image::open(&shot).unwrap().to_rgb8();
+        let drawn = volslice::metrics::coverage(&window, [0, 0, 0]);
+        assert!(drawn > 0.05, "{file}: the window drew nothing");
+        // The saved scene names what was picked, so that it reads the same volume again.
+        let saved = std::fs::read_to_string(shot.with_extension("json")).unwrap();
+        assert!(
+            extra.is_empty() || saved.contains(&ct_uid),
+            "{file}: {saved}"
+        );
+        let headless = render_saved_view(&shot, &[], dir.path());
+        let db = volslice::metrics::psnr(&window, &headless);
+        println!("{file}: window vs headless render of its saved view {db:.2} dB");
+        assert!(db >= 50.0, "{file}: {db:.2} dB");
+    }
+}

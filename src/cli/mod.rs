@@ -152,9 +152,12 @@ impl VolumeArgs {
             host: self
                 .max_host_memory
                 .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
-            frame: self.frame,
-            series: self.series.clone(),
-            level: self.level,
+            frame: self.frame.or(scene.and_then(|s| s.selection.frame)),
+            series: self
+                .series
+                .clone()
+                .or(scene.and_then(|s| s.selection.series.clone())),
+            level: self.level.or(scene.and_then(|s| s.selection.level)),
             progress: loading_bar(spec),
             orientation: self
                 .orientation

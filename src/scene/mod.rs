@@ -9,7 +9,7 @@ use crate::gradient::Shading;
 use crate::slicing::Intermediate;
 use crate::tf_file::{is_tf_file, DataTf};
 use crate::transfer::TransferFunction;
-use crate::volume::{OrientationMode, Volume};
+use crate::volume::{OrientationMode, Selection, Volume};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -120,6 +120,13 @@ struct SceneFile {
     orientation: Option<OrientationMode>,
     #[serde(skip_serializing_if = "Option::is_none")]
     clip: Option<Clip>,
+    /// A NIfTI frame or OME-Zarr time point, a DICOM series, an OME-Zarr level.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    frame: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    series: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    level: Option<usize>,
 }
 
 /// What of the volume is drawn: the points inside an axis-aligned box, in world units of the
@@ -161,6 +168,8 @@ pub struct Scene {
     /// Whether a file that states where the patient is is shown in RAS or as stored.
     pub orientation: OrientationMode,
     pub clip: Option<Clip>,
+    /// Which volume of a file holding several (`--frame`, `--series`, `--level`).
+    pub selection: Selection,
 }
 
 impl Default for Scene {
@@ -182,6 +191,7 @@ impl Default for Scene {
             budget: None,
             orientation: OrientationMode::Ras,
             clip: None,
+            selection: Selection::default(),
         }
     }
 }
@@ -210,6 +220,9 @@ impl From<Scene> for SceneFile {
             budget: scene.budget.map(exact_bytes),
             orientation: Some(scene.orientation),
             clip: scene.clip,
+            frame: scene.selection.frame,
+            series: scene.selection.series,
+            level: scene.selection.level,
         }
     }
 }
@@ -429,6 +442,7 @@ impl Scene {
                 crop: view.clip_box.map(|(lo, hi)| [lo.to_array(), hi.to_array()]),
                 plane: view.clip_plane,
             }),
+            selection: loaded.provenance().selection.clone(),
         }
     }
 
@@ -460,6 +474,11 @@ impl Scene {
         scene.range = file.range;
         scene.orientation = file.orientation.unwrap_or_default();
         scene.clip = file.clip;
+        scene.selection = Selection {
+            frame: file.frame,
+            series: file.series,
+            level: file.level,
+        };
         if let Some(tf) = file.tf {
             match tf {
                 serde_json::Value::String(name) if is_tf_file(&name) => {

@@ -164,6 +164,18 @@ impl VolumeError {
     }
 }
 
+/// Which volume of a file holding several was read: a NIfTI frame or OME-Zarr time point, a
+/// DICOM series, an OME-Zarr level (what a saved scene must name to read it again).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Selection {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<usize>,
+}
+
 /// Where a volume came from, as `info` reports it: the format, the frame of a 4D file, the
 /// orientation the file states and what was done with it, and format-specific facts.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -178,6 +190,8 @@ pub struct Provenance {
     pub details: Vec<(String, String)>,
     /// Patient-identifying fields (DICOM), which `info` prints only with `--show-patient`.
     pub patient: Vec<(String, String)>,
+    /// What `load` was asked to pick.
+    pub selection: Selection,
 }
 
 /// A scalar volume on a regular grid.
@@ -535,8 +549,13 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
         Format::Raw => raw::read(path, options)?,
     };
     let mut provenance = volume.provenance().clone();
+    provenance.selection = Selection {
+        frame: options.frame,
+        series: options.series.clone(),
+        level: options.level,
+    };
     let Some(directions) = provenance.directions else {
-        return Ok(volume);
+        return Ok(volume.with_provenance(provenance));
     };
     let (volume, note) = orientation::orient(volume, &directions, options.orientation)?;
     provenance.orientation = Some(note);
