@@ -182,7 +182,7 @@ fn bad_nrrd_files_are_named_with_the_reason() {
     assert_error(
         load(&d.join("absent.nrrd")),
         &d.join("absent.nrrd"),
-        "No such file",
+        "no such file",
     );
 }
 

@@ -520,6 +520,9 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
         return synthetic::from_spec(rest);
     }
     let path = std::path::Path::new(spec);
+    if !path.exists() {
+        return Err(VolumeError::new(spec, "no such file or folder"));
+    }
     let format = Format::of(path);
     if options.series.is_some() && format != Format::Dicom {
         return Err(VolumeError::new(

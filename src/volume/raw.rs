@@ -33,7 +33,7 @@ fn declared(
     let (Some(dims), Some(ty)) = (layout.dims, layout.scalar_type) else {
         return Err(VolumeError::new(
             name,
-            "not NRRD (.nrrd/.nhdr) and not synthetic:, so it is read as raw, which needs --dims X,Y,Z and --type u8|u16|i16|f32",
+            "not a known format by its name (.nrrd, .nhdr, .nii, .nii.gz, .hdr, .mhd, .mha, .tif, .dcm, .zarr, or a folder of DICOM or TIFF files) and not synthetic:, so it is read as raw, which needs --dims X,Y,Z and --type u8|u16|i16|f32",
         ));
     };
     let count = voxel_count(name, dims)?;
