@@ -316,16 +316,20 @@ pub fn triple<T: std::str::FromStr>(text: &str) -> Result<[T; 3], String> {
         .map_err(|_| format!("'{text}': expected three comma-separated numbers"))
 }
 
-/// Parses `LO,HI`.
-pub fn pair(text: &str) -> Result<[f64; 2], String> {
+/// Parses `N` comma-separated numbers; `shape` names them in the error (e.g. "LO,HI").
+pub fn numbers<const N: usize>(text: &str, shape: &str) -> Result<[f64; N], String> {
+    let expected = || format!("'{text}': expected {shape}");
     let parts: Vec<f64> = text
         .split(',')
         .map(|p| p.trim().parse::<f64>())
         .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{text}': expected LO,HI"))?;
-    parts
-        .try_into()
-        .map_err(|_| format!("'{text}': expected LO,HI"))
+        .map_err(|_| expected())?;
+    parts.try_into().map_err(|_| expected())
+}
+
+/// Parses `LO,HI`.
+pub fn pair(text: &str) -> Result<[f64; 2], String> {
+    numbers(text, "LO,HI")
 }
 
 /// Parses `WxH`.

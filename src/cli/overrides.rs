@@ -163,28 +163,14 @@ impl SceneOverrides {
     }
 }
 
-/// Parses four comma-separated numbers.
+/// Parses a clip plane `NX,NY,NZ,D`.
 fn four(text: &str) -> Result<[f64; 4], String> {
-    let parts: Vec<f64> = text
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))?;
-    parts
-        .try_into()
-        .map_err(|_| format!("'{text}': expected NX,NY,NZ,D"))
+    super::numbers(text, "NX,NY,NZ,D")
 }
 
-/// Parses six comma-separated numbers.
+/// Parses a box `X0,Y0,Z0,X1,Y1,Z1`.
 fn six(text: &str) -> Result<[f64; 6], String> {
-    let parts: Vec<f64> = text
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))?;
-    parts
-        .try_into()
-        .map_err(|_| format!("'{text}': expected X0,Y0,Z0,X1,Y1,Z1"))
+    super::numbers(text, "X0,Y0,Z0,X1,Y1,Z1")
 }
 
 #[cfg(test)]
