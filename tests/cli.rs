@@ -115,6 +115,9 @@ fn bad_input_is_one_clear_line() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("typo.json");
     std::fs::write(&scene, r#"{"volume": "synthetic:sphere:8", "colour": 1}"#).unwrap();
+    // A file of no known format is read as raw, which needs its layout stated; a path that
+    // does not exist is refused as such.
+    std::fs::write(dir.path().join("x.raw"), [0u8; 8]).unwrap();
     let cases: Vec<(Vec<String>, &str)> = vec![
         (
             vec!["info".into(), "/nonexistent/head.nrrd".into()],
@@ -156,6 +159,13 @@ fn bad_input_is_one_clear_line() {
                 dir.path().join("x.raw").display().to_string(),
             ],
             "--dims",
+        ),
+        (
+            vec![
+                "info".into(),
+                dir.path().join("absent").display().to_string(),
+            ],
+            "no such file or folder",
         ),
     ];
     // Issue 14: degenerate numbers are refused by name instead of aborting or drawing black.
