@@ -542,7 +542,7 @@ fn readers_in_parts_report_their_progress() {
 }
 
 #[test]
-fn jpeg_baseline_dicom_decodes_as_libjpeg_does() {
+fn jpeg_dicom_decodes_baseline_as_libjpeg_and_lossless_exactly() {
     // Pillow's libjpeg decoded the NRRD's voxels; dicom-pixeldata's decoder may round the
     // inverse DCT differently, by a level or two.
     let (jpeg, expected) = (load("dicom/jpeg"), load("dicom_jpeg_ras.nrrd"));
