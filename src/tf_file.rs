@@ -30,12 +30,12 @@ pub fn is_tf_file(spec: &str) -> bool {
 /// Reads a ParaView preset (`.json`) or a Slicer volume property (`.vp`).
 pub fn read(path: &Path) -> Result<DataTf, String> {
     let fail = |e: String| format!("{}: {e}", path.display());
-    let (file, length) = crate::volume::input::open_regular(path).map_err(&fail)?;
+    let (mut file, length) = crate::volume::input::open_regular(path).map_err(&fail)?;
     if length > 16 << 20 {
         return Err(fail(format!("{length} bytes: not a transfer function")));
     }
-    drop(file);
-    let text = std::fs::read_to_string(path).map_err(|e| fail(e.to_string()))?;
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut file, &mut text).map_err(|e| fail(e.to_string()))?;
     let lower = path.to_string_lossy().to_ascii_lowercase();
     match lower.ends_with(".vp") {
         true => parse_slicer(&text),
@@ -137,11 +137,13 @@ fn combine(colours: &[[f64; 4]], opacity: &[[f64; 2]]) -> Result<DataTf, String>
         .collect();
     xs.sort_by(f64::total_cmp);
     xs.dedup();
+    let [red, green, blue] = [1, 2, 3].map(|k| channel(colours, k));
+    let alpha = channel(opacity, 1);
     let points = xs
         .iter()
         .map(|&x| {
-            let [r, g, b] = [1, 2, 3].map(|k| linear(colours.iter().map(|c| (c[0], c[k])), x));
-            let a = linear(opacity.iter().map(|o| (o[0], o[1])), x);
+            let [r, g, b] = [&red, &green, &blue].map(|c| linear(c, x));
+            let a = linear(&alpha, x);
             let [r, g, b, a] = [r, g, b, a].map(|c| c.clamp(0.0, 1.0));
             [x, r, g, b, a]
         })
@@ -149,10 +151,16 @@ fn combine(colours: &[[f64; 4]], opacity: &[[f64; 2]]) -> Result<DataTf, String>
     Ok(DataTf { points })
 }
 
-/// Piecewise-linear interpolation through (x, y) sorted by x, constant past the ends.
-fn linear(points: impl Iterator<Item = (f64, f64)> + Clone, x: f64) -> f64 {
-    let mut sorted: Vec<(f64, f64)> = points.collect();
+/// Component `k` of each point against its x (component 0), sorted by x once (stable, so
+/// equal x make a step).
+fn channel<const N: usize>(points: &[[f64; N]], k: usize) -> Vec<(f64, f64)> {
+    let mut sorted: Vec<(f64, f64)> = points.iter().map(|p| (p[0], p[k])).collect();
     sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    sorted
+}
+
+/// Piecewise-linear interpolation through `sorted` (x, y), constant past the ends.
+fn linear(sorted: &[(f64, f64)], x: f64) -> f64 {
     let (first, last) = (sorted[0], sorted[sorted.len() - 1]);
     if x <= first.0 {
         return first.1;
@@ -173,9 +181,9 @@ impl DataTf {
         if !(width.is_finite() && width > 0.0) {
             return Err(format!("the range {lo}..{hi} is empty"));
         }
+        let channels = [1, 2, 3, 4].map(|k| channel(&self.points, k));
         let at = |x: f64| -> [f64; 5] {
-            let [_, r, g, b, a] =
-                [0, 1, 2, 3, 4].map(|k| linear(self.points.iter().map(|p| (p[0], p[k])), x));
+            let [r, g, b, a] = channels.each_ref().map(|c| linear(c, x));
             [(x - lo) / width, r, g, b, a]
         };
         let mut points: Vec<[f64; 5]> = vec![at(lo)];
