@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{view_from, with_gpu};
+use common::{edges, view_from, with_gpu};
 use glam::DVec3;
 use volslice::config::*;
 use volslice::metrics::{max_abs_diff, psnr};
@@ -50,6 +50,7 @@ fn marched_blocks_draw_the_slices_image() {
             ("shaded", &shaded),
         ] {
             let truth = reference::render(&volume, view, 0.25);
+            let mut undecided = None;
             for (mode, compositing) in [
                 (Mode::ImageAligned, Compositing::BackToFront),
                 (Mode::ImageAligned, Compositing::FrontToBack { early: None }),
@@ -92,38 +93,45 @@ fn marched_blocks_draw_the_slices_image() {
                         "{name} {mode:?} {compositing:?}: marched differs from slices by {diff}/255"
                     );
                 } else {
-                    // Object-aligned: a few isolated pixels (1–2 of 16384 here) differ by more.
-                    // The oblique view's one, (67, 116), is on the silhouette: its ray meets
-                    // plane 0 well inside the box and plane 1 0.0004 px outside it (computed in
-                    // f64), so marched takes the one sample geometry gives, and the rasterised
-                    // quad of plane 1 covers the pixel within lavapipe's sub-pixel snapping; at
-                    // that grazing angle one sample weighs 66/255. The shaded view adds an
-                    // interior pixel, (100, 89), off by 8/255 while its unshaded twin agrees
-                    // within 2/255: not the lighting's |∇v| threshold (removing it changes
-                    // nothing) nor the specular term (8/255 without it too), so one sample's
-                    // gradient differs; the likeliest cause is the same sub-texel difference of
-                    // sample position, which Marschner–Lobb's fast-turning gradient amplifies
-                    // (not proven). Everything else is within rounding, and the PSNR against the
-                    // reference is the slices' within 0.3 dB (asserted below).
-                    let off = blocks
-                        .pixels()
-                        .zip(slices.pixels())
-                        .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 2))
-                        .count();
+                    // Object-aligned: 0 pixels over 2/255, except where a plane sample lies
+                    // within the rasteriser's sub-pixel precision of the silhouette edge of a
+                    // drawn box (computed in f64 from the scene, `common::edges`). There slices
+                    // count the sample by the snapped quad's coverage and marched blocks by the
+                    // ray's box interval, and at a grazing angle one sample can weigh 66/255;
+                    // nudging the eye by 0.003 voxel moves such pixels elsewhere, with the
+                    // reference between the two answers, so neither is the wrong one. Everywhere
+                    // else, shared faces included, the two agree within rounding.
+                    let precision = 0.5f64.powi(gpu.info().sub_pixel_precision_bits as i32);
+                    let undecided = undecided.get_or_insert_with(|| {
+                        edges::edge_decided_pixels(&volume, view, 3, precision)
+                    });
+                    let mut off = Vec::new();
                     for (x, y, a) in blocks.enumerate_pixels() {
                         let b = slices.get_pixel(x, y);
                         if a.0.iter().zip(b.0).any(|(p, q)| p.abs_diff(q) > 2) {
+                            let edge = undecided.contains(&(x, y));
                             println!(
-                                "  off pixel ({x}, {y}): marched {:?} sliced {:?} truth {:?}",
+                                "  off pixel ({x}, {y}): marched {:?} sliced {:?} truth {:?}; sample on a silhouette edge: {edge}",
                                 a.0,
                                 b.0,
                                 truth.get_pixel(x, y).0
                             );
+                            if !edge {
+                                off.push((x, y));
+                            }
                         }
                     }
                     assert!(
-                        off <= 4,
-                        "{name} {mode:?} {compositing:?}: {off} pixels differ by more than 2/255"
+                        off.is_empty(),
+                        "{name} {mode:?} {compositing:?}: pixels {off:?} differ by more than 2/255 away from any silhouette edge"
+                    );
+                    // The exemption must stay a thin set of edge pixels, not the image.
+                    let share = undecided.len() as f64 / (blocks.width() * blocks.height()) as f64;
+                    assert!(
+                        share < 0.02,
+                        "{name}: {} pixels ({:.1} %) have a sample on an edge",
+                        undecided.len(),
+                        share * 100.0
                     );
                 }
                 assert!(

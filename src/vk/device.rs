@@ -75,6 +75,9 @@ pub struct DeviceInfo {
     pub max_image_dimension_1d: u32,
     pub max_image_array_layers: u32,
     pub max_memory_allocation_count: u32,
+    /// Rasterisation snaps vertex positions to 1 / 2^this of a pixel: which side of a polygon
+    /// edge a pixel centre closer than that falls on is the device's call.
+    pub sub_pixel_precision_bits: u32,
     /// Nanoseconds per timestamp tick; timestamps are used only when `timestamps` is true.
     pub timestamp_period: f32,
     pub timestamps: bool,
@@ -311,6 +314,7 @@ fn device_info(chosen: &Candidate, desc: &GpuDesc, capabilities: Capabilities) -
             .map_or(limits.max_memory_allocation_count, |l| {
                 l.min(limits.max_memory_allocation_count)
             }),
+        sub_pixel_precision_bits: limits.sub_pixel_precision_bits,
         timestamp_period: limits.timestamp_period,
         timestamps: capabilities.timestamps,
         pipeline_statistics: capabilities.pipeline_statistics,

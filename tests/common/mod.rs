@@ -1,6 +1,8 @@
 //! Shared test fixtures: a validation-enforcing GPU, scenes, and image outputs for inspection.
 #![allow(dead_code)]
 
+pub mod edges;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 use volslice::camera::Camera;
