@@ -10,7 +10,8 @@
 # but for demo.png: the demo has since changed on purpose (the phantom anti-aliased, drawn
 # pre-integrated front to back), and its hash is the one recorded when it did. Scenes without
 # --early-termination name --back-to-front, the order they were drawn in before it stopped
-# being the default.
+# being the default, and marched scenes at a small budget name --sampling uniform, which every
+# block took before per-block sampling became the default.
 # Synthetic volumes only, so it runs on any machine; lavapipe, as the tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -40,7 +41,7 @@ object-slices|--mode object --drawing slices --back-to-front
 object-inter0-slices|--mode object --drawing slices --inter 0 --back-to-front
 image-shaded-marched|--mode image --drawing marched --shading on --back-to-front
 object-shaded-slices|--mode object --drawing slices --shading on --back-to-front
-image-budget-marched|--mode image --drawing marched --block-size 16 --budget 1300KiB --back-to-front
+image-budget-marched|--mode image --drawing marched --block-size 16 --budget 1300KiB --back-to-front --sampling uniform
 object-budget-slices|--mode object --drawing slices --block-size 16 --budget 4MiB --back-to-front
 object-2n|--mode object --drawing slices --blocking 2n --block-size 16 --budget 7MiB --back-to-front
 object-2n-et|--mode object --drawing slices --blocking 2n --block-size 16 --early-termination 0.95

@@ -5,7 +5,7 @@
 
 use crate::bench_rows::BenchRow;
 use crate::camera::Camera;
-use crate::config::{Compositing, Drawing, RenderConfig, Units};
+use crate::config::{Compositing, Drawing, RenderConfig, Sampling, Units};
 use crate::error::Error;
 use crate::metrics::psnr;
 use crate::reference;
@@ -63,6 +63,8 @@ pub struct BenchConfig {
     pub steps: Vec<f64>,
     /// Post or pre-integrated classification (pre-integrated rows are marched only).
     pub classifications: Vec<TfClassification>,
+    /// Uniform or per-block sampling (per-block rows are marched only).
+    pub samplings: Vec<Sampling>,
     /// Shares of the raw voxel bytes given to the blocks (the plan's fixed costs come on top).
     pub budgets: Vec<f64>,
     /// Block sides in voxels (8…128).
@@ -90,6 +92,7 @@ fn blank_row(volume: &Volume, key: &RowKey, share: f64, budget: u64) -> BenchRow
         drawing: key.drawing.label().into(),
         step: key.step,
         classification: key.classification.label().into(),
+        sampling: key.sampling.label().into(),
         budget_share: share,
         budget_bytes: budget,
         block_size: key.block_size,
@@ -123,6 +126,7 @@ struct RowKey {
     drawing: Drawing,
     step: f64,
     classification: TfClassification,
+    sampling: Sampling,
     block_size: u32,
 }
 
@@ -143,18 +147,25 @@ fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
                     {
                         continue;
                     }
-                    for &step in &config.steps {
-                        for &culling in &config.cullings {
-                            for &block_size in &config.block_sizes {
-                                keys.push(RowKey {
-                                    mode,
-                                    inter,
-                                    culling,
-                                    drawing,
-                                    step,
-                                    classification,
-                                    block_size,
-                                });
+                    let samplings = config
+                        .samplings
+                        .iter()
+                        .filter(|&&s| s == Sampling::Uniform || drawing == Drawing::Marched);
+                    for &sampling in samplings {
+                        for &step in &config.steps {
+                            for &culling in &config.cullings {
+                                for &block_size in &config.block_sizes {
+                                    keys.push(RowKey {
+                                        mode,
+                                        inter,
+                                        culling,
+                                        drawing,
+                                        step,
+                                        classification,
+                                        sampling,
+                                        block_size,
+                                    });
+                                }
                             }
                         }
                     }
@@ -276,6 +287,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
                 units: Units::blocks(key.block_size.trailing_zeros()),
                 compositing: key.culling.compositing(config.threshold),
                 drawing: key.drawing,
+                sampling: key.sampling,
                 ..RenderConfig::default()
             };
             // What the plan holds besides the blocks, from a renderer with room for everything.

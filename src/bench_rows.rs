@@ -17,6 +17,8 @@ pub struct BenchRow {
     pub step: f64,
     /// `post` or `pre-integrated`.
     pub classification: String,
+    /// `uniform` or `per-block` (marched rows; slices sample every plane).
+    pub sampling: String,
     pub budget_share: f64,
     pub budget_bytes: u64,
     pub block_size: u32,
@@ -52,7 +54,7 @@ pub struct BenchRow {
 /// The rows as CSV, one header line.
 pub fn to_csv(rows: &[BenchRow]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut out = String::from("volume,mode,inter,culling,drawing,step,classification,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
+    let mut out = String::from("volume,mode,inter,culling,drawing,step,classification,sampling,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
     for r in rows {
         let fields = [
             r.volume.replace(',', ";"),
@@ -62,6 +64,7 @@ pub fn to_csv(rows: &[BenchRow]) -> String {
             r.drawing.clone(),
             r.step.to_string(),
             r.classification.clone(),
+            r.sampling.clone(),
             r.budget_share.to_string(),
             r.budget_bytes.to_string(),
             r.block_size.to_string(),
@@ -97,10 +100,10 @@ fn millions(n: Option<f64>) -> String {
 
 /// The rows as a table for the terminal.
 pub fn to_table(rows: &[BenchRow]) -> String {
-    let mut out = String::from("volume | mode | inter | culling | drawing | step | classification | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
+    let mut out = String::from("volume | mode | inter | culling | drawing | step | classification | sampling | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
     for r in rows {
         let head = format!(
-            "{} | {} | {} | {} | {} | {} | {} | {:.0} % | {}",
+            "{} | {} | {} | {} | {} | {} | {} | {} | {:.0} % | {}",
             r.volume,
             r.mode,
             r.inter,
@@ -108,6 +111,7 @@ pub fn to_table(rows: &[BenchRow]) -> String {
             r.drawing,
             r.step,
             r.classification,
+            r.sampling,
             r.budget_share * 100.0,
             r.block_size
         );

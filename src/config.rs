@@ -31,6 +31,31 @@ impl Drawing {
     }
 }
 
+/// Where marched blocks take their samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Sampling {
+    /// Every block at every plane of the frame: the scene's step whatever a block's level.
+    #[default]
+    Uniform,
+    /// Each block at a step matched to its own voxels (cf. Ljung 2006): a block at a level of
+    /// voxel step 2^L takes the global planes that are multiples of 2^L (and the first plane a
+    /// ray meets in it), each sample's opacity corrected for the planes it stands for (eq. 4),
+    /// so a smaller budget draws faster. Neighbours share plane positions: no seams.
+    PerBlock,
+}
+
+impl Sampling {
+    pub fn label(self) -> &'static str {
+        match self {
+            Sampling::Uniform => "uniform",
+            Sampling::PerBlock => "per-block",
+        }
+    }
+}
+
+/// The sampling `render`, `view` and `demo` give marched drawing unless told otherwise.
+pub const DEFAULT_MARCHED_SAMPLING: Sampling = Sampling::PerBlock;
+
 /// What the volume is held in on the device.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Units {
@@ -146,6 +171,8 @@ pub struct RenderConfig {
     pub drawing: Drawing,
     pub units: Units,
     pub compositing: Compositing,
+    /// Marched drawing: every plane, or each block at its own resolution.
+    pub sampling: Sampling,
     /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose
     /// geometry needs more is drawn in several passes.
     pub max_geometry_bytes: u64,
@@ -159,6 +186,7 @@ impl Default for RenderConfig {
             drawing: Drawing::Marched,
             units: Units::blocks(DEFAULT_BLOCK_LOG2),
             compositing: Compositing::BackToFront,
+            sampling: Sampling::Uniform,
             max_geometry_bytes: MAX_GEOMETRY,
         }
     }
@@ -199,6 +227,9 @@ impl RenderConfig {
             && self.drawing != Drawing::Marched
         {
             return bad("pre-integrated classification is built for marched drawing (--drawing marched, 3D blocks); slices take post-classification");
+        }
+        if self.sampling == Sampling::PerBlock && self.drawing != Drawing::Marched {
+            return bad("per-block sampling (--sampling per-block) is built for marched drawing (--drawing marched, 3D blocks); slices sample every plane");
         }
         if self.max_geometry_bytes == 0 {
             return bad("the geometry cap must be above 0 bytes");
@@ -306,6 +337,15 @@ mod tests {
                 },
                 false,
                 "threshold",
+            ),
+            (
+                RenderConfig {
+                    drawing: Drawing::Slices,
+                    sampling: Sampling::PerBlock,
+                    ..RenderConfig::default()
+                },
+                false,
+                "per-block sampling",
             ),
             (
                 RenderConfig {

@@ -60,8 +60,12 @@ fn series_label(r: &BenchRow) -> String {
     } else {
         format!(" inter {}", r.inter)
     };
+    let sampling = match r.sampling.as_str() {
+        "per-block" => " per-block",
+        _ => "",
+    };
     format!(
-        "{volume} {}{inter}, {}, culling {}",
+        "{volume} {}{inter}, {}{sampling}, culling {}",
         r.mode, r.drawing, r.culling
     )
 }

@@ -545,7 +545,9 @@ fn bench_sweeps_and_writes_json_and_csv() {
         }
     }
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert!(text.starts_with("volume,mode,inter,culling,drawing,step,classification,budget_share"));
+    assert!(text.starts_with(
+        "volume,mode,inter,culling,drawing,step,classification,sampling,budget_share"
+    ));
     assert_eq!(text.lines().count(), 25);
     let figure = image::open(&plot).unwrap();
     assert_eq!((figure.width(), figure.height()), (1600, 1800));

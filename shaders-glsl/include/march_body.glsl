@@ -36,7 +36,7 @@ layout(location = 4) flat in vec4 tex_offset;  // w: world distance between plan
 layout(location = 5) flat in vec4 ray_right;   // xyz: the ray's change per unit of NDC x; w: 2 / width
 layout(location = 6) flat in vec4 ray_down;    // xyz: per unit of NDC y (down); w: 2 / height
 layout(location = 7) flat in vec4 forward;     // xyz: the camera's forward; w: offset of plane 0
-layout(location = 8) flat in vec4 layers;      // x: (stacks) the block's layers along the axis
+layout(location = 8) flat in vec4 layers;      // x: (stacks) the block's layers along the axis; y: the plane stride
 layout(location = 0) out vec4 out_colour;
 // No discard and no depth write: depth tests can run before shading.
 layout(early_fragment_tests) in;
@@ -51,6 +51,16 @@ vec3 stack_coordinate(vec3 tex) {
     return vec3(uv, along_axis * layers.x - 0.5);
 }
 #endif
+
+// a / b rounded towards −∞ (plane indices are negative in front of plane 0); b > 0.
+int floor_div(int a, int b) {
+    return a >= 0 ? a / b : -((b - 1 - a) / b);
+}
+
+// Per-block sampling: the stride between the global planes a block samples (1: every plane).
+int block_stride() {
+    return max(int(layers.y + 0.5), 1);
+}
 
 // One plane's sample at `tex` (the block's 3D texture coordinate; `at` its stack coordinate).
 #ifdef STACK
@@ -123,11 +133,15 @@ vec4 integrate_segments(vec3 eye, vec3 dir, float t_in, float t_out, vec2 planes
     // Smallest spacings a whole segment covers: the planes' spacing over cos(theta).
     float steps = pc.step_axis.w * length(dir) / along;
     float stop = tex_scale.w;
+    // Per-block sampling: the segments end at the multiples of the stride (and at `last`).
+    int stride = block_stride();
     if (stop <= 1.0) {
         // Front to back, "under"; each segment's front value is the one before's back value.
         float t_front = max((float(first - 1) * spacing - eye_n) / along, t_in);
         float front = value_at((eye + dir * t_front) * tex_scale.xyz + tex_offset.xyz);
-        for (int k = first; k <= last; ++k) {
+        int k = first - 1;
+        while (k < last) {
+            k = min((floor_div(k, stride) + 1) * stride, last);
             float t_back = min((float(k) * spacing - eye_n) / along, t_out);
             float back = value_at((eye + dir * t_back) * tex_scale.xyz + tex_offset.xyz);
             vec4 c = segment_sample(front, back, eye, dir, t_front, t_back,
@@ -143,14 +157,17 @@ vec4 integrate_segments(vec3 eye, vec3 dir, float t_in, float t_out, vec2 planes
         // Back to front, "over"; each segment's back value is the one after's front value.
         float t_back = min((float(last) * spacing - eye_n) / along, t_out);
         float back = value_at((eye + dir * t_back) * tex_scale.xyz + tex_offset.xyz);
-        for (int k = last; k >= first; --k) {
-            float t_front = max((float(k - 1) * spacing - eye_n) / along, t_in);
+        int k = last;
+        while (k >= first) {
+            int before = max(floor_div(k - 1, stride) * stride, first - 1);
+            float t_front = max((float(before) * spacing - eye_n) / along, t_in);
             float front = value_at((eye + dir * t_front) * tex_scale.xyz + tex_offset.xyz);
             vec4 c = segment_sample(front, back, eye, dir, t_front, t_back,
                                     steps * (t_back - t_front) / dt);
             sum = c + (1.0 - c.a) * sum;
             back = front;
             t_back = t_front;
+            k = before;
         }
     }
     return sum;
@@ -219,25 +236,38 @@ void main() {
     vec3 world_step = dir * (spacing / along);
     float stop = tex_scale.w;
     vec4 sum = vec4(0.0);
-    int count = last - first;
+    // Per-block sampling: a coarse block takes the global planes that are multiples of its
+    // stride (and the first plane the ray meets in it), each sample standing for the planes up
+    // to the next one, so neighbours share plane positions and every plane is counted once.
+    int stride = block_stride();
     if (stop <= 1.0) {
         // Front to back, "under": each sample behind what the block has gathered so far.
-        for (int i = 0; i <= count; ++i) {
-            float f = float(i);
+        int k = first;
+        while (k <= last) {
+            int next = min((floor_div(k, stride) + 1) * stride, last + 1);
+            float f = float(k - first);
             vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
-                                  world_first + f * world_step, steps);
+                                  world_first + f * world_step, steps * float(next - k));
             sum += (1.0 - sum.a) * c;
             if (sum.a >= stop) {
                 break;
             }
+            k = next;
         }
     } else {
         // Back to front, "over": each nearer sample in front of what is gathered.
-        for (int i = count; i >= 0; --i) {
-            float f = float(i);
+        int next = last + 1;
+        int k = max(floor_div(last, stride) * stride, first);
+        while (true) {
+            float f = float(k - first);
             vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
-                                  world_first + f * world_step, steps);
+                                  world_first + f * world_step, steps * float(next - k));
             sum = c + (1.0 - c.a) * sum;
+            if (k == first) {
+                break;
+            }
+            next = k;
+            k = max(k - stride, first);
         }
     }
     out_colour = sum;

@@ -5,7 +5,7 @@ use super::write_text;
 use clap::Args;
 use std::path::PathBuf;
 use volslice::bench::{BenchConfig, Culling};
-use volslice::config::{Compositing, Drawing, RenderConfig};
+use volslice::config::{Compositing, Drawing, RenderConfig, Sampling};
 use volslice::scene::{Mode, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
@@ -56,6 +56,9 @@ pub struct BenchArgs {
     /// Classifications, comma-separated: post, pre-integrated (marched rows only).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "post")]
     classifications: Vec<TfClassification>,
+    /// Samplings, comma-separated: uniform, per-block (marched rows only).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "uniform")]
+    samplings: Vec<Sampling>,
     /// The accumulated opacity at which early termination stops a pixel.
     #[arg(long, default_value_t = 0.99)]
     early_termination: f32,
@@ -124,6 +127,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         drawings: args.drawing.clone(),
         steps: args.steps.clone(),
         classifications: args.classifications.clone(),
+        samplings: args.samplings.clone(),
         budgets: args.budgets.clone(),
         block_sizes: args.block_sizes.clone(),
         frames: args.frames.max(1),

@@ -14,7 +14,9 @@ mod view;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use volslice::config::{Compositing, Units, DEFAULT_EARLY_TERMINATION};
+use volslice::config::{
+    Compositing, Drawing, Sampling, Units, DEFAULT_EARLY_TERMINATION, DEFAULT_MARCHED_SAMPLING,
+};
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
 use volslice::scene::Scene;
@@ -249,6 +251,10 @@ pub struct CompositingArgs {
     /// Composite back to front (eq. 7, the paper's order) without early termination.
     #[arg(long, conflicts_with_all = ["early_termination", "no_occlusion_culling"])]
     pub back_to_front: bool,
+    /// Marched drawing: uniform (every block at every plane) or per-block (a block at a coarser
+    /// level at a step matched to its voxels, so a smaller budget draws faster).
+    #[arg(long, value_enum)]
+    pub sampling: Option<Sampling>,
 }
 
 impl CompositingArgs {
@@ -260,6 +266,14 @@ impl CompositingArgs {
         }
         let tiles = matches!(units, Units::Tiles2n { .. });
         Compositing::early(self.early_termination, !self.no_occlusion_culling && !tiles)
+    }
+
+    /// The sampling asked for, else the default for `drawing`: slices sample every plane.
+    pub fn sampling(&self, drawing: Drawing) -> Sampling {
+        self.sampling.unwrap_or(match drawing {
+            Drawing::Marched => DEFAULT_MARCHED_SAMPLING,
+            Drawing::Slices => Sampling::Uniform,
+        })
     }
 }
 

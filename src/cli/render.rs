@@ -79,12 +79,14 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     })?;
     let volume = args.volume.load(&spec, Some(&scene))?;
     let units = args.units.units()?;
+    let drawing = args.drawing.unwrap_or(RenderConfig::default_drawing(units));
     let config = RenderConfig {
         mode: scene.mode,
         classification: scene.classification,
         units,
-        drawing: args.drawing.unwrap_or(RenderConfig::default_drawing(units)),
+        drawing,
         compositing: args.compositing.compositing(units),
+        sampling: args.compositing.sampling(drawing),
         ..RenderConfig::default()
     };
     let job = RenderJob {
@@ -113,6 +115,7 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         units,
         classification: scene.classification,
         compositing: args.compositing.compositing(units),
+        sampling: args.compositing.sampling(RenderConfig::default().drawing),
         ..RenderConfig::default()
     };
     let job = RenderJob {

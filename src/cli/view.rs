@@ -67,6 +67,9 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         units,
         drawing: RenderConfig::default_drawing(units),
         compositing: args.compositing.compositing(units),
+        sampling: args
+            .compositing
+            .sampling(RenderConfig::default_drawing(units)),
         ..RenderConfig::default()
     };
     render.validate(view.shading.enabled)?;

@@ -6,6 +6,7 @@ use super::resident::ResidentBlock;
 use super::{Layout, Order};
 use crate::blocking::{self, BlockGrid, BlockIndex};
 use crate::classify::{Classification, MARCH_PART};
+use crate::config::Sampling;
 use crate::slicing::{self, Slice};
 use crate::vk::{MarchRecord, SliceVertex, Slot, MARCH_RECORD_SLOTS};
 use crate::voxel_frame::{TexelFrame, VoxelFrame};
@@ -144,11 +145,16 @@ impl Cutter<'_> {
             order.reverse();
         }
         let texels = self.texels(block);
+        let stride = match self.layout.config.sampling {
+            Sampling::Uniform => 1.0,
+            Sampling::PerBlock => texels.step,
+        };
         let records = MarchRecords {
             texels: &texels,
             voxels,
             setup: self.setup,
             stop,
+            stride: stride as f32,
             set: self.set(index),
         };
         order
@@ -257,6 +263,7 @@ struct MarchRecords<'a> {
     voxels: &'a VoxelFrame,
     setup: &'a SliceSetup,
     stop: f32,
+    stride: f32,
     set: usize,
 }
 
@@ -332,6 +339,7 @@ impl MarchRecords<'_> {
             forward: [f.x as f32, f.y as f32, f.z as f32],
             plane_origin: setup.planes.origin as f32,
             layers: layers as f32,
+            stride: self.stride,
             ..MarchRecord::default()
         };
         list.vertices.extend(record.slots());

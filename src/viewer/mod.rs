@@ -12,7 +12,7 @@ use script::Awaited;
 
 pub use actions::{parse_script, Action, BudgetChange, Switch};
 
-use crate::config::{Drawing, RenderConfig};
+use crate::config::{Drawing, RenderConfig, Sampling, DEFAULT_MARCHED_SAMPLING};
 use crate::error::Error;
 use crate::render::SliceRenderer;
 use crate::scene::{Mode, Scene, View};
@@ -326,6 +326,12 @@ impl App {
             Drawing::Marched
         } else {
             Drawing::Slices
+        };
+        // Slices sample every plane; marched drawing gets back the sampling it started with.
+        self.options.sampling = match marched {
+            true if self.config.render.marched() => self.config.render.sampling,
+            true => DEFAULT_MARCHED_SAMPLING,
+            false => Sampling::Uniform,
         };
         self.rebuild("drawing")
     }

@@ -68,7 +68,10 @@ pub struct MarchRecord {
     pub plane_origin: f32,
     /// Stacks: the block's layers along the axis.
     pub layers: f32,
-    pub _unused: [f32; 7],
+    /// The stride between the global planes the block samples (`Sampling::PerBlock`: its
+    /// level's voxel step; 1 samples every plane).
+    pub stride: f32,
+    pub _unused: [f32; 6],
 }
 
 /// Slots a `MarchRecord` takes in the vertex buffer.
