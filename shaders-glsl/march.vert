@@ -14,7 +14,7 @@ layout(location = 3) in vec4 in_tex_offset;  // xyz: the offset; w: world distan
 layout(location = 4) in vec4 in_ray_right;   // the pixel ray's change per NDC x; w: 2 / width
 layout(location = 5) in vec4 in_ray_down;    // per NDC y (downwards); w: 2 / height
 layout(location = 6) in vec4 in_forward;     // xyz: the camera's forward; w: offset of plane 0
-layout(location = 7) in vec4 in_layers;      // x: (stacks) the block's layers along the axis; y: the plane stride
+layout(location = 7) in uvec4 in_layers;     // x: (stacks) the block's layers along the axis; y: the plane stride; zw: the leap cells' bits
 layout(location = 1) flat out vec4 out_box_lo;
 layout(location = 2) flat out vec4 out_box_hi;
 layout(location = 3) flat out vec4 out_tex_scale;
@@ -22,7 +22,7 @@ layout(location = 4) flat out vec4 out_tex_offset;
 layout(location = 5) flat out vec4 out_ray_right;
 layout(location = 6) flat out vec4 out_ray_down;
 layout(location = 7) flat out vec4 out_forward;
-layout(location = 8) flat out vec4 out_layers;
+layout(location = 8) flat out uvec4 out_layers;
 
 // Corner bits (x = 1, y = 2, z = 4) of the box's 12 triangles, each face wound counter-clockwise
 // seen from outside.

@@ -68,6 +68,9 @@ pub struct Classification {
     /// Marched drawing: the parts each block is drawn in (one box, or its visible parts where
     /// they skip enough of it); empty otherwise.
     pub parts: Vec<Vec<Part>>,
+    /// Marched drawing: for each part, which of its `LEAP_CELLS`³ leap cells may be visible
+    /// (`leap_mask`), so that rays leap over the others.
+    pub leaps: Vec<Vec<u64>>,
 }
 
 impl Classification {
@@ -94,18 +97,101 @@ impl Classification {
             *e |= view.clip_box.is_some()
                 && clipped(voxels.block_box(grid, grid.index(id)), view.clip_box).is_none();
         }
-        let parts = match marched {
+        let parts: Vec<Vec<Part>> = match marched {
             true => (0..occupied.len())
                 .map(|id| march_parts(grid, id, analysis, view, voxels, occupied[id]))
                 .collect(),
             false => Vec::new(),
         };
+        let leaps = parts
+            .iter()
+            .enumerate()
+            .map(|(id, parts)| {
+                let visible = visible_sub_boxes(grid, id, analysis, view, voxels);
+                parts
+                    .iter()
+                    .map(|&(_, lo, hi)| match &visible {
+                        Some(visible) => leap_mask((lo, hi), visible, voxels.min_spacing()),
+                        None => u64::MAX,
+                    })
+                    .collect()
+            })
+            .collect();
         Classification {
             empty,
             occupied,
             parts,
+            leaps,
         }
     }
+}
+
+/// Leap cells per axis of a marched part's box: 4³ = 64, one bit each in its record.
+pub const LEAP_CELLS: usize = 4;
+
+/// The world boxes of block `id`'s sub-boxes that the TF may show (the rest hold only values
+/// it makes transparent); `None` where the analysis has no sub-boxes.
+fn visible_sub_boxes(
+    grid: &BlockGrid,
+    id: usize,
+    analysis: &Analysis,
+    view: &View,
+    voxels: &VoxelFrame,
+) -> Option<Vec<(DVec3, DVec3)>> {
+    let b = grid.index(id);
+    let sub = analysis.sub_ranges.get(id)?;
+    let cells = grid.cells(b);
+    let (lo, hi) = view.range;
+    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    let [nx, ny, _] = sub.counts;
+    let side = blocking::OCCUPANCY_CELLS;
+    sub.ranges
+        .iter()
+        .enumerate()
+        .filter(|(_, &(a, z))| view.tf.max_alpha(to_v(a), to_v(z)) > 0.0)
+        .map(|(i, _)| {
+            let s = [i % nx, i / nx % ny, i / (nx * ny)];
+            let from = s.map(|v| v * side);
+            let to = std::array::from_fn(|a| ((s[a] + 1) * side).min(cells[a]));
+            voxels.cells_box(grid, b, from, to)
+        })
+        .collect::<Vec<_>>()
+        .into()
+}
+
+/// Which of the `LEAP_CELLS`³ equal cells of the box `(lo, hi)` may hold a visible sample: bit
+/// (z·4 + y)·4 + x is set where a visible sub-box comes within `margin_of` / 20 of cell
+/// (x, y, z), so that a sample the shader places a rounding error away from its cell is still
+/// covered. A degenerate box leaps nowhere.
+pub fn leap_mask((lo, hi): (DVec3, DVec3), visible: &[(DVec3, DVec3)], margin_of: f64) -> u64 {
+    let size = (hi - lo) / LEAP_CELLS as f64;
+    if size.min_element() <= 0.0 {
+        return u64::MAX;
+    }
+    let margin = DVec3::splat(0.05 * margin_of);
+    let last = (LEAP_CELLS - 1) as f64;
+    let mut mask = 0u64;
+    for &(s_lo, s_hi) in visible {
+        let from = ((s_lo - margin - lo) / size)
+            .floor()
+            .clamp(DVec3::ZERO, DVec3::splat(last));
+        let to = ((s_hi + margin - lo) / size)
+            .floor()
+            .clamp(DVec3::ZERO, DVec3::splat(last));
+        if (s_hi + margin - lo).cmplt(DVec3::ZERO).any()
+            || (s_lo - margin - hi).cmpgt(DVec3::ZERO).any()
+        {
+            continue;
+        }
+        for z in from.z as usize..=to.z as usize {
+            for y in from.y as usize..=to.y as usize {
+                for x in from.x as usize..=to.x as usize {
+                    mask |= 1 << ((z * LEAP_CELLS + y) * LEAP_CELLS + x);
+                }
+            }
+        }
+    }
+    mask
 }
 
 /// The world box cut to the crop box, or `None` where nothing of it is left.
@@ -145,5 +231,34 @@ fn march_parts(
         vec![([0; 3], lo, hi)]
     } else {
         parts
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leap_masks_mark_the_cells_a_visible_sub_box_reaches() {
+        let (lo, hi) = (DVec3::ZERO, DVec3::splat(32.0));
+        // Nothing visible: every cell is clear; a degenerate box leaps nowhere.
+        assert_eq!(leap_mask((lo, hi), &[], 1.0), 0);
+        assert_eq!(
+            leap_mask((lo, DVec3::new(32.0, 0.0, 32.0)), &[], 1.0),
+            u64::MAX
+        );
+        // A sub-box inside cell (1, 0, 0) only.
+        let inside = (DVec3::new(9.0, 1.0, 1.0), DVec3::new(13.0, 5.0, 5.0));
+        assert_eq!(leap_mask((lo, hi), &[inside], 1.0), 1 << 1);
+        // One that touches the face x = 16 also reaches cell (2, 0, 0), within the margin.
+        let touching = (DVec3::new(12.0, 1.0, 1.0), DVec3::new(16.0, 5.0, 5.0));
+        assert_eq!(leap_mask((lo, hi), &[touching], 1.0), 0b110);
+        // One wholly outside the box reaches nothing; one over all of it, everything.
+        let outside = (DVec3::splat(40.0), DVec3::splat(44.0));
+        assert_eq!(leap_mask((lo, hi), &[outside], 1.0), 0);
+        assert_eq!(leap_mask((lo, hi), &[(lo, hi)], 1.0), u64::MAX);
+        // Cell (3, 3, 3) is bit 63.
+        let corner = (DVec3::splat(29.0), DVec3::splat(31.0));
+        assert_eq!(leap_mask((lo, hi), &[corner], 1.0), 1 << 63);
     }
 }

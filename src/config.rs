@@ -173,6 +173,9 @@ pub struct RenderConfig {
     pub compositing: Compositing,
     /// Marched drawing: every plane, or each block at its own resolution.
     pub sampling: Sampling,
+    /// Marched drawing, post-classified: rays leap over the cells of a block that the TF makes
+    /// transparent (`classify::leap_mask`). Off only to measure what it saves.
+    pub leaping: bool,
     /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose
     /// geometry needs more is drawn in several passes.
     pub max_geometry_bytes: u64,
@@ -187,6 +190,7 @@ impl Default for RenderConfig {
             units: Units::blocks(DEFAULT_BLOCK_LOG2),
             compositing: Compositing::BackToFront,
             sampling: Sampling::Uniform,
+            leaping: true,
             max_geometry_bytes: MAX_GEOMETRY,
         }
     }

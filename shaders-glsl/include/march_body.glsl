@@ -36,7 +36,7 @@ layout(location = 4) flat in vec4 tex_offset;  // w: world distance between plan
 layout(location = 5) flat in vec4 ray_right;   // xyz: the ray's change per unit of NDC x; w: 2 / width
 layout(location = 6) flat in vec4 ray_down;    // xyz: per unit of NDC y (down); w: 2 / height
 layout(location = 7) flat in vec4 forward;     // xyz: the camera's forward; w: offset of plane 0
-layout(location = 8) flat in vec4 layers;      // x: (stacks) the block's layers along the axis; y: the plane stride
+layout(location = 8) flat in uvec4 layers;     // x: (stacks) the block's layers along the axis; y: the plane stride; zw: the leap cells' bits
 layout(location = 0) out vec4 out_colour;
 // No discard and no depth write: depth tests can run before shading.
 layout(early_fragment_tests) in;
@@ -48,7 +48,7 @@ vec3 stack_coordinate(vec3 tex) {
     int axis = int(pc.eye.w + 0.5);
     vec2 uv = stack_uv(tex, axis);
     float along_axis = axis == 0 ? tex.x : (axis == 1 ? tex.y : tex.z);
-    return vec3(uv, along_axis * layers.x - 0.5);
+    return vec3(uv, along_axis * float(layers.x) - 0.5);
 }
 #endif
 
@@ -59,7 +59,30 @@ int floor_div(int a, int b) {
 
 // Per-block sampling: the stride between the global planes a block samples (1: every plane).
 int block_stride() {
-    return max(int(layers.y + 0.5), 1);
+    return max(int(layers.y), 1);
+}
+
+// Leaping: whether the leap cell of the record's box (4³ equal cells) that holds world point `p`
+// may be visible, from its bit in layers.zw; `cell` is that cell.
+bool may_be_visible(vec3 p, out ivec3 cell) {
+    vec3 size = max(box_hi.xyz - box_lo.xyz, vec3(1e-30));
+    cell = clamp(ivec3(floor((p - box_lo.xyz) / size * 4.0)), ivec3(0), ivec3(3));
+    int bit = (cell.z * 4 + cell.y) * 4 + cell.x;
+    uint word = bit < 32 ? layers.z : layers.w;
+    return ((word >> uint(bit & 31)) & 1u) != 0u;
+}
+
+// The ray parameters (x: entry, y: exit) of leap cell `cell` along the ray eye + t dir.
+vec2 leap_cell_bounds(ivec3 cell, vec3 dir, vec3 eye) {
+    vec3 size = (box_hi.xyz - box_lo.xyz) * 0.25;
+    vec3 lo = box_lo.xyz + vec3(cell) * size;
+    vec3 hi = lo + size;
+    vec3 safe = dir + vec3(equal(dir, vec3(0.0))) * 1e-20;
+    vec3 ta = (lo - eye) / safe;
+    vec3 tb = (hi - eye) / safe;
+    vec3 near = min(ta, tb);
+    vec3 far = max(ta, tb);
+    return vec2(max(max(near.x, near.y), near.z), min(min(far.x, far.y), far.z));
 }
 
 // One plane's sample at `tex` (the block's 3D texture coordinate; `at` its stack coordinate).
@@ -240,12 +263,23 @@ void main() {
     // stride (and the first plane the ray meets in it), each sample standing for the planes up
     // to the next one, so neighbours share plane positions and every plane is counted once.
     int stride = block_stride();
+    // Leaping: a sample in a leap cell the TF makes transparent adds nothing, and neither do
+    // the planes after (before) it in the same cell, so the walk goes on at the first sample
+    // position past the cell: the samples taken are the same, less those that add nothing.
     if (stop <= 1.0) {
         // Front to back, "under": each sample behind what the block has gathered so far.
         int k = first;
         while (k <= last) {
             int next = min((floor_div(k, stride) + 1) * stride, last + 1);
             float f = float(k - first);
+            vec3 world = world_first + f * world_step;
+            ivec3 cell;
+            if (!may_be_visible(world, cell)) {
+                float exit = leap_cell_bounds(cell, dir, eye).y;
+                int beyond = int(floor((eye_n + exit * along) / spacing)) + 1;
+                k = max(next, -floor_div(-beyond, stride) * stride);
+                continue;
+            }
             vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
                                   world_first + f * world_step, steps * float(next - k));
             sum += (1.0 - sum.a) * c;
@@ -260,6 +294,18 @@ void main() {
         int k = max(floor_div(last, stride) * stride, first);
         while (true) {
             float f = float(k - first);
+            vec3 world = world_first + f * world_step;
+            ivec3 cell;
+            if (!may_be_visible(world, cell)) {
+                float entry = leap_cell_bounds(cell, dir, eye).x;
+                int before = min(int(ceil((eye_n + entry * along) / spacing)) - 1, k - 1);
+                if (before < first) {
+                    break;
+                }
+                k = max(floor_div(before, stride) * stride, first);
+                next = min((floor_div(k, stride) + 1) * stride, last + 1);
+                continue;
+            }
             vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
                                   world_first + f * world_step, steps * float(next - k));
             sum = c + (1.0 - c.a) * sum;

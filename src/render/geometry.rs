@@ -154,12 +154,19 @@ impl Cutter<'_> {
             voxels,
             setup: self.setup,
             stop,
-            stride: stride as f32,
+            stride: stride as u32,
             set: self.set(index),
         };
         order
             .iter()
-            .map(|&(_, i)| records.append(parts[i].1, parts[i].2, list))
+            .map(|&(_, i)| {
+                // Without leaping every cell counts as visible.
+                let leap = match self.layout.config.leaping {
+                    true => self.classes.leaps[block.id][i],
+                    false => u64::MAX,
+                };
+                records.append((parts[i].1, parts[i].2), leap, list)
+            })
             .sum()
     }
 
@@ -263,7 +270,7 @@ struct MarchRecords<'a> {
     voxels: &'a VoxelFrame,
     setup: &'a SliceSetup,
     stop: f32,
-    stride: f32,
+    stride: u32,
     set: usize,
 }
 
@@ -271,7 +278,7 @@ impl MarchRecords<'_> {
     /// Appends one record per depth slab that the planes through the visible box `(lo, hi)`
     /// fall in (one without slabs), front to back, each with its draw and slab, and returns how
     /// many planes the box holds.
-    fn append(&self, lo: DVec3, hi: DVec3, list: &mut DrawList) -> usize {
+    fn append(&self, (lo, hi): (DVec3, DVec3), leap: u64, list: &mut DrawList) -> usize {
         // The planes whose offsets lie in [min, max) over the box's corners (what slicing cuts),
         // and one more each way: which box a plane sample belongs to is decided per pixel, where
         // neighbours agree to the bit; this range only has to hold it.
@@ -301,7 +308,7 @@ impl MarchRecords<'_> {
             while to < last && self.slab_of(to + 1) == slab {
                 to += 1;
             }
-            self.record(lo, hi, (from, to), list);
+            self.record((lo, hi), leap, (from, to), list);
             from = to + 1;
         }
         (exact.end() - exact.start() + 1) as usize
@@ -318,11 +325,17 @@ impl MarchRecords<'_> {
 
     /// One record: the box and its plane range, the world-to-texture map and stop opacity, the
     /// pixel-ray basis, and the slicing direction with (stacks) the block's layer count.
-    fn record(&self, lo: DVec3, hi: DVec3, (from, to): (i64, i64), list: &mut DrawList) {
+    fn record(
+        &self,
+        (lo, hi): (DVec3, DVec3),
+        leap: u64,
+        (from, to): (i64, i64),
+        list: &mut DrawList,
+    ) {
         let setup = self.setup;
         let (scale, offset) = self.texels.world_to_texture(self.voxels);
         // Stacks: the block's layers along the axis (stack_coordinate in march_body.glsl).
-        let layers = setup.axis.map_or(0.0, |a| self.texels.extent[a]);
+        let layers = setup.axis.map_or(0, |a| self.texels.extent[a] as u32);
         let at = list.vertices.len() as u32;
         let f = setup.forward;
         let record = MarchRecord {
@@ -338,8 +351,9 @@ impl MarchRecords<'_> {
             ray_down: setup.ray_down,
             forward: [f.x as f32, f.y as f32, f.z as f32],
             plane_origin: setup.planes.origin as f32,
-            layers: layers as f32,
+            layers,
             stride: self.stride,
+            leap: [leap as u32, (leap >> 32) as u32],
             ..MarchRecord::default()
         };
         list.vertices.extend(record.slots());

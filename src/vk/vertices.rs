@@ -43,7 +43,8 @@ pub struct TileVertex {
     pub _unused: f32,
 }
 
-/// A marched block's instance record (march.vert's eight vec4 inputs, locations 0–7).
+/// A marched block's instance record (march.vert's eight inputs, locations 0–7: seven vec4 and
+/// one uvec4).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct MarchRecord {
@@ -66,12 +67,15 @@ pub struct MarchRecord {
     /// The camera's forward, and the offset of plane 0 along the slicing direction.
     pub forward: [f32; 3],
     pub plane_origin: f32,
-    /// Stacks: the block's layers along the axis.
-    pub layers: f32,
+    /// Stacks: the block's layers along the axis (location 7 is `uvec4`).
+    pub layers: u32,
     /// The stride between the global planes the block samples (`Sampling::PerBlock`: its
     /// level's voxel step; 1 samples every plane).
-    pub stride: f32,
-    pub _unused: [f32; 6],
+    pub stride: u32,
+    /// Leaping: bit (z·4 + y)·4 + x says whether cell (x, y, z) of the box's 4³ leap cells may
+    /// be visible (`classify::leap_mask`); all ones leaps nowhere.
+    pub leap: [u32; 2],
+    pub _unused: [f32; 4],
 }
 
 /// Slots a `MarchRecord` takes in the vertex buffer.
@@ -156,7 +160,15 @@ pub(super) fn vertex_layout(
                 offset_of!(MarchRecord, forward),
                 offset_of!(MarchRecord, layers),
             ];
-            let attributes = (0..8).map(|i| at(i as u32, record[i], vec4)).collect();
+            let attributes = (0..8)
+                .map(|i| {
+                    let format = match i {
+                        7 => vk::Format::R32G32B32A32_UINT,
+                        _ => vec4,
+                    };
+                    at(i as u32, record[i], format)
+                })
+                .collect();
             let stride = std::mem::size_of::<MarchRecord>();
             ([binding(stride, vk::VertexInputRate::INSTANCE)], attributes)
         }
