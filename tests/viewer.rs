@@ -502,3 +502,65 @@ fn view_opens_the_new_formats_in_a_real_window() {
         assert!(db >= 50.0, "{file}: {db:.2} dB");
     }
 }
+
+#[test]
+fn script_edits_the_tf_clipping_and_classification_in_a_real_window() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let shot = |name: &str| dir.path().join(format!("{name}.png"));
+    let script = dir.path().join("script.txt");
+    std::fs::write(
+        &script,
+        format!(
+            "wait 2\nscreenshot {}\n\
+             tf {{\"points\": [[0, 1, 0.5, 0.2, 0], [0.5, 1, 0.8, 0.4, 0.05], [1, 1, 1, 1, 0.3]]}}\n\
+             clip-box -10 -20 -20 20 20 20\nclip-plane 1 0.2 0 -8\nclassification pre-integrated\n\
+             wait 2\nscreenshot {}\nsave-scene {}\nclip off\nwait 2\nscreenshot {}\nquit\n",
+            shot("before").display(),
+            shot("edited").display(),
+            dir.path().join("saved.json").display(),
+            shot("unclipped").display(),
+        ),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(["view", "synthetic:marschner-lobb:48", "--size", "128x96"])
+        .args(["--script", script.to_str().unwrap()])
+        .env("DISPLAY", &xvfb.display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    assert!(!err.contains("refused"), "{err}");
+    let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
+    let (before, edited, unclipped) = (image("before"), image("edited"), image("unclipped"));
+    for (name, img) in [
+        ("before", &before),
+        ("edited", &edited),
+        ("unclipped", &unclipped),
+    ] {
+        assert!(
+            volslice::metrics::coverage(img, [0, 0, 0]) > 0.05,
+            "{name}: the window drew nothing"
+        );
+    }
+    let changed = volslice::metrics::psnr(&before, &edited);
+    assert!(changed < 30.0, "the edits changed little: {changed:.2} dB");
+    // The edited view's scene holds the clip and classification, and redraws it headless.
+    let edited_scene = std::fs::read_to_string(shot("edited").with_extension("json")).unwrap();
+    for field in ["\"clip\"", "\"box\"", "\"plane\"", "pre-integrated"] {
+        assert!(edited_scene.contains(field), "no {field} in {edited_scene}");
+    }
+    let saved = std::fs::read_to_string(dir.path().join("saved.json")).unwrap();
+    assert_eq!(saved, edited_scene, "save-scene wrote another view");
+    for (name, img) in [("edited", &edited), ("unclipped", &unclipped)] {
+        let headless = render_saved_view(&shot(name), &[], dir.path());
+        let db = volslice::metrics::psnr(img, &headless);
+        println!("{name}: window vs headless render of its saved view {db:.2} dB");
+        assert!(db >= 50.0, "{name}: {db:.2} dB");
+    }
+    let unclipped_scene =
+        std::fs::read_to_string(shot("unclipped").with_extension("json")).unwrap();
+    assert!(!unclipped_scene.contains("\"clip\""), "{unclipped_scene}");
+}

@@ -3,9 +3,11 @@
 //! It reads winit's key type, so it lives with the viewer, not among the CPU modules.
 
 use crate::error::Error;
-use crate::scene::Mode;
+use crate::scene::{parse_tf, Mode, TfClassification};
 use crate::slicing::Intermediate;
+use crate::transfer::TransferFunction;
 use crate::units::parse_bytes;
+use glam::DVec3;
 use std::path::{Path, PathBuf};
 use winit::keyboard::{Key, NamedKey};
 
@@ -78,7 +80,26 @@ pub enum Action {
     Key(String),
     /// Hold, drawing, until the file exists (scripts: another process's signal).
     AwaitFile(PathBuf),
+    /// A change to what is drawn that has no key (scripts).
+    Edit(Edit),
     Quit,
+}
+
+/// What a script may change beyond the keys: the TF, the clipping, the classification, and the
+/// scene saved.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Edit {
+    /// A preset or inline points, as `--tf`.
+    Tf(TransferFunction),
+    /// The crop box, in world units: its least and greatest corners.
+    ClipBox(DVec3, DVec3),
+    /// The clip plane n·p ≥ d (n need not be unit length).
+    ClipPlane([f64; 4]),
+    /// Neither box nor plane.
+    ClipOff,
+    Classification(TfClassification),
+    /// The current view as a scene file (what a screenshot writes beside its PNG).
+    SaveScene(PathBuf),
 }
 
 /// How long a script waits for an event (a window size, a file) before it fails.
@@ -180,14 +201,99 @@ fn script_action(words: &[&str]) -> Result<Action, String> {
         "key" => return Err("key C (one character, or Escape)".into()),
         "await" if !word(1).is_empty() => Action::AwaitFile(PathBuf::from(word(1))),
         "await" => return Err("await PATH".into()),
+        "tf" | "clip-box" | "clip-plane" | "clip" | "classification" | "save-scene" => {
+            Action::Edit(edit_action(words)?)
+        }
         "quit" => Action::Quit,
         other => return Err(format!("unknown command '{other}'")),
+    })
+}
+
+/// The script lines of `Edit`: `tf PRESET|JSON`, `clip-box X0 Y0 Z0 X1 Y1 Z1`, `clip-plane NX NY
+/// NZ D`, `clip off`, `classification post|pre-integrated`, `save-scene PATH`.
+fn edit_action(words: &[&str]) -> Result<Edit, String> {
+    let numbers = |n: usize| -> Result<Vec<f64>, String> {
+        let values: Vec<f64> = words[1..]
+            .iter()
+            .filter_map(|w| w.parse::<f64>().ok())
+            .filter(|v| v.is_finite())
+            .collect();
+        match values.len() == n && words.len() == n + 1 {
+            true => Ok(values),
+            false => Err(format!("{}: {n} finite numbers", words[0])),
+        }
+    };
+    Ok(match words[0] {
+        "tf" => Edit::Tf(parse_tf(&words[1..].join(" "))?),
+        "clip-box" => {
+            let v = numbers(6)?;
+            let (lo, hi) = (DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5]));
+            if !lo.cmplt(hi).all() {
+                return Err("clip-box: each of x0, y0, z0 below x1, y1, z1".into());
+            }
+            Edit::ClipBox(lo, hi)
+        }
+        "clip-plane" => {
+            let v = numbers(4)?;
+            if DVec3::new(v[0], v[1], v[2]).length() == 0.0 {
+                return Err("clip-plane: a normal of non-zero length".into());
+            }
+            Edit::ClipPlane([v[0], v[1], v[2], v[3]])
+        }
+        "clip" if words.get(1) == Some(&"off") && words.len() == 2 => Edit::ClipOff,
+        "clip" => return Err("clip off".into()),
+        "classification" => match words.get(1).copied() {
+            Some("post") => Edit::Classification(TfClassification::Post),
+            Some("pre-integrated") => Edit::Classification(TfClassification::PreIntegrated),
+            _ => return Err("classification post|pre-integrated".into()),
+        },
+        _ => match words.get(1) {
+            Some(path) if words.len() == 2 => Edit::SaveScene(PathBuf::from(path)),
+            _ => return Err("save-scene PATH".into()),
+        },
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn edits_parse_and_malformed_ones_say_what_they_take() {
+        let s = parse_script(
+            "tf ramp\ntf {\"points\": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}\nclip-box -1 -2 -3 1 2 3\nclip-plane 0 0 2 1\nclip off\nclassification pre-integrated\nsave-scene s.json\n",
+            Path::new("s.txt"),
+        )
+        .unwrap();
+        assert_eq!(s.len(), 7);
+        assert_eq!(
+            s[2],
+            Action::Edit(Edit::ClipBox(
+                DVec3::new(-1.0, -2.0, -3.0),
+                DVec3::new(1.0, 2.0, 3.0)
+            ))
+        );
+        assert_eq!(s[3], Action::Edit(Edit::ClipPlane([0.0, 0.0, 2.0, 1.0])));
+        assert_eq!(s[4], Action::Edit(Edit::ClipOff));
+        assert_eq!(
+            s[5],
+            Action::Edit(Edit::Classification(TfClassification::PreIntegrated))
+        );
+        for (line, why) in [
+            ("clip-box 1 2 3", "6 finite numbers"),
+            ("clip-box 1 2 3 0 5 6", "below"),
+            ("clip-plane 0 0 0 1", "non-zero"),
+            ("clip on", "clip off"),
+            ("classification pre", "post|pre-integrated"),
+            ("tf nonsense", "neither a preset"),
+            ("save-scene", "save-scene PATH"),
+        ] {
+            let e = parse_script(line, Path::new("s.txt"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("s.txt:1") && e.contains(why), "{line}: {e}");
+        }
+    }
 
     #[test]
     fn scripts_parse_and_bad_lines_are_named() {

@@ -5,6 +5,7 @@
 //! re-plans it. It has no rendering logic of its own.
 
 mod actions;
+mod edits;
 mod script;
 mod survive;
 
@@ -15,7 +16,7 @@ pub use actions::{parse_script, Action, BudgetChange, Switch};
 use crate::config::{Drawing, RenderConfig, Sampling, DEFAULT_MARCHED_SAMPLING};
 use crate::error::Error;
 use crate::render::SliceRenderer;
-use crate::scene::{Mode, Scene, View};
+use crate::scene::{Mode, View};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::units::format_bytes;
@@ -229,14 +230,8 @@ impl App {
         let image = renderer.read_back(self.view.background)?;
         crate::output::write_png(&image, path)?;
         // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
-        let scene = Scene::from_view(
-            &self.view,
-            (self.config.volume_spec.clone(), &self.config.volume),
-            self.options.mode,
-            self.options.classification,
-        );
         let scene_path = path.with_extension("json");
-        crate::output::write_text(&scene_path, &scene.to_json())?;
+        self.save_scene(&scene_path)?;
         println!(
             "screenshot {} (view in {})",
             path.display(),
@@ -310,6 +305,7 @@ impl App {
                 self.awaiting = Some((Awaited::File(path), Instant::now()));
                 return Ok(Flow::Frames);
             }
+            Action::Edit(edit) => self.survive("edit", |app| app.edit(edit))?,
             Action::Quit => return Ok(Flow::Quit),
         }
         Ok(Flow::Go)

@@ -1,0 +1,65 @@
+//! The script's edits without a key: the TF, the crop box and clip plane, the classification,
+//! and the scene saved. Each changes only what it must: a TF or crop box re-classifies and
+//! re-plans (uploading only blocks whose texels changed), a clip plane is a push constant, a
+//! classification rebuilds keeping the blocks.
+
+use super::actions::Edit;
+use super::App;
+use crate::error::Error;
+use crate::scene::Scene;
+use std::path::Path;
+
+impl App {
+    pub(super) fn edit(&mut self, edit: Edit) -> Result<(), Error> {
+        match edit {
+            Edit::Tf(tf) => {
+                self.view.tf = tf;
+                self.replan()
+            }
+            Edit::ClipBox(lo, hi) => {
+                self.view.clip_box = Some((lo, hi));
+                self.replan()
+            }
+            Edit::ClipPlane([x, y, z, d]) => {
+                // Unit length, as a scene's plane is resolved.
+                let length = (x * x + y * y + z * z).sqrt();
+                self.view.clip_plane = Some([x / length, y / length, z / length, d / length]);
+                Ok(())
+            }
+            Edit::ClipOff => {
+                self.view.clip_plane = None;
+                match self.view.clip_box.take() {
+                    Some(_) => self.replan(),
+                    None => Ok(()),
+                }
+            }
+            Edit::Classification(classification) => {
+                self.options.classification = classification;
+                self.options.validate(self.view.shading.enabled)?;
+                self.rebuild("classification")
+            }
+            Edit::SaveScene(path) => self.save_scene(&path),
+        }
+    }
+
+    /// Re-classifies the blocks for the view's TF and crop box and re-plans, as a TF change.
+    fn replan(&mut self) -> Result<(), Error> {
+        match self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
+            Some(r) => r
+                .set_transfer_function(&self.config.volume, &self.view)
+                .map(|_| ()),
+            None => Ok(()),
+        }
+    }
+
+    /// The view as a scene file that `volslice render --scene` (or `view --scene`) redraws.
+    pub(super) fn save_scene(&self, path: &Path) -> Result<(), Error> {
+        let scene = Scene::from_view(
+            &self.view,
+            (self.config.volume_spec.clone(), &self.config.volume),
+            self.options.mode,
+            self.options.classification,
+        );
+        crate::output::write_text(path, &scene.to_json())
+    }
+}
