@@ -549,7 +549,13 @@ fn script_edits_the_tf_clipping_and_classification_in_a_real_window() {
     assert!(changed < 30.0, "the edits changed little: {changed:.2} dB");
     // The edited view's scene holds the clip and classification, and redraws it headless.
     let edited_scene = std::fs::read_to_string(shot("edited").with_extension("json")).unwrap();
-    for field in ["\"clip\"", "\"box\"", "\"plane\"", "pre-integrated"] {
+    for field in [
+        "\"clip\"",
+        "\"box\"",
+        "\"plane\"",
+        "pre-integrated",
+        "\"budget\"",
+    ] {
         assert!(edited_scene.contains(field), "no {field} in {edited_scene}");
     }
     let saved = std::fs::read_to_string(dir.path().join("saved.json")).unwrap();

@@ -52,14 +52,17 @@ impl App {
         }
     }
 
-    /// The view as a scene file that `volslice render --scene` (or `view --scene`) redraws.
+    /// The view and budget as a scene file that `volslice render --scene` (or `view --scene`)
+    /// redraws.
     pub(super) fn save_scene(&self, path: &Path) -> Result<(), Error> {
-        let scene = Scene::from_view(
+        let mut scene = Scene::from_view(
             &self.view,
             (self.config.volume_spec.clone(), &self.config.volume),
             self.options.mode,
             self.options.classification,
         );
+        // The budget it is drawn under, so that the same plan (and image) comes back.
+        scene.budget = self.running.as_ref().map(|r| r.gpu.memory_stats().budget);
         crate::output::write_text(path, &scene.to_json())
     }
 }
