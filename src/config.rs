@@ -174,7 +174,8 @@ pub struct RenderConfig {
     /// Marched drawing: every plane, or each block at its own resolution.
     pub sampling: Sampling,
     /// Marched drawing, post-classified: rays leap over the cells of a block that the TF makes
-    /// transparent (`classify::leap_mask`). Off only to measure what it saves.
+    /// transparent (`classify::leap_mask`). Off by default: on lavapipe the per-sample cell test
+    /// costs more than the samples it skips once the 16³ parts have taken the empty space.
     pub leaping: bool,
     /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose
     /// geometry needs more is drawn in several passes.
@@ -190,7 +191,7 @@ impl Default for RenderConfig {
             units: Units::blocks(DEFAULT_BLOCK_LOG2),
             compositing: Compositing::BackToFront,
             sampling: Sampling::Uniform,
-            leaping: true,
+            leaping: false,
             max_geometry_bytes: MAX_GEOMETRY,
         }
     }

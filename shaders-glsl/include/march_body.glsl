@@ -64,9 +64,9 @@ int block_stride() {
 
 // Leaping: whether the leap cell of the record's box (4³ equal cells) that holds world point `p`
 // may be visible, from its bit in layers.zw; `cell` is that cell.
-bool may_be_visible(vec3 p, out ivec3 cell) {
-    vec3 size = max(box_hi.xyz - box_lo.xyz, vec3(1e-30));
-    cell = clamp(ivec3(floor((p - box_lo.xyz) / size * 4.0)), ivec3(0), ivec3(3));
+// `cell_scale` is 4 / the box's size.
+bool may_be_visible(vec3 p, vec3 cell_scale, out ivec3 cell) {
+    cell = clamp(ivec3(floor((p - box_lo.xyz) * cell_scale)), ivec3(0), ivec3(3));
     int bit = (cell.z * 4 + cell.y) * 4 + cell.x;
     uint word = bit < 32 ? layers.z : layers.w;
     return ((word >> uint(bit & 31)) & 1u) != 0u;
@@ -163,8 +163,10 @@ vec4 integrate_segments(vec3 eye, vec3 dir, float t_in, float t_out, vec2 planes
         float t_front = max((float(first - 1) * spacing - eye_n) / along, t_in);
         float front = value_at((eye + dir * t_front) * tex_scale.xyz + tex_offset.xyz);
         int k = first - 1;
+        int multiple = (floor_div(k, stride) + 1) * stride;
         while (k < last) {
-            k = min((floor_div(k, stride) + 1) * stride, last);
+            k = min(multiple, last);
+            multiple += stride;
             float t_back = min((float(k) * spacing - eye_n) / along, t_out);
             float back = value_at((eye + dir * t_back) * tex_scale.xyz + tex_offset.xyz);
             vec4 c = segment_sample(front, back, eye, dir, t_front, t_back,
@@ -181,8 +183,11 @@ vec4 integrate_segments(vec3 eye, vec3 dir, float t_in, float t_out, vec2 planes
         float t_back = min((float(last) * spacing - eye_n) / along, t_out);
         float back = value_at((eye + dir * t_back) * tex_scale.xyz + tex_offset.xyz);
         int k = last;
+        // Only `last` may lie off the multiples of the stride; below it, k - stride.
+        int below = floor_div(last - 1, stride) * stride;
         while (k >= first) {
-            int before = max(floor_div(k - 1, stride) * stride, first - 1);
+            int before = max(below, first - 1);
+            below -= stride;
             float t_front = max((float(before) * spacing - eye_n) / along, t_in);
             float front = value_at((eye + dir * t_front) * tex_scale.xyz + tex_offset.xyz);
             vec4 c = segment_sample(front, back, eye, dir, t_front, t_back,
@@ -266,27 +271,59 @@ void main() {
     // Leaping: a sample in a leap cell the TF makes transparent adds nothing, and neither do
     // the planes after (before) it in the same cell, so the walk goes on at the first sample
     // position past the cell: the samples taken are the same, less those that add nothing.
-    if (stop <= 1.0) {
+#ifdef LEAP
+    bool leaps = (layers.z & layers.w) != 0xFFFFFFFFu;
+#else
+    // Compiled out where leaping is off: its per-sample test costs even when never taken.
+    const bool leaps = false;
+#endif
+    vec3 cell_scale = 4.0 / max(box_hi.xyz - box_lo.xyz, vec3(1e-30));
+    int count = last - first;
+    if (stride == 1 && !leaps) {
+        // Every plane, nothing to leap: the plain walk (no integer division per sample).
+        if (stop <= 1.0) {
+            for (int i = 0; i <= count; ++i) {
+                float f = float(i);
+                vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
+                                      world_first + f * world_step, steps);
+                sum += (1.0 - sum.a) * c;
+                if (sum.a >= stop) {
+                    break;
+                }
+            }
+        } else {
+            for (int i = count; i >= 0; --i) {
+                float f = float(i);
+                vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
+                                      world_first + f * world_step, steps);
+                sum = c + (1.0 - c.a) * sum;
+            }
+        }
+    } else if (stop <= 1.0) {
         // Front to back, "under": each sample behind what the block has gathered so far.
+        // `multiple` is the next multiple of the stride after k, kept without dividing.
         int k = first;
+        int multiple = (floor_div(first, stride) + 1) * stride;
         while (k <= last) {
-            int next = min((floor_div(k, stride) + 1) * stride, last + 1);
+            int next = min(multiple, last + 1);
             float f = float(k - first);
             vec3 world = world_first + f * world_step;
             ivec3 cell;
-            if (!may_be_visible(world, cell)) {
+            if (leaps && !may_be_visible(world, cell_scale, cell)) {
                 float exit = leap_cell_bounds(cell, dir, eye).y;
                 int beyond = int(floor((eye_n + exit * along) / spacing)) + 1;
                 k = max(next, -floor_div(-beyond, stride) * stride);
+                multiple = k + stride;
                 continue;
             }
-            vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
-                                  world_first + f * world_step, steps * float(next - k));
+            vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step, world,
+                                  steps * float(next - k));
             sum += (1.0 - sum.a) * c;
             if (sum.a >= stop) {
                 break;
             }
             k = next;
+            multiple = next + stride;
         }
     } else {
         // Back to front, "over": each nearer sample in front of what is gathered.
@@ -296,7 +333,7 @@ void main() {
             float f = float(k - first);
             vec3 world = world_first + f * world_step;
             ivec3 cell;
-            if (!may_be_visible(world, cell)) {
+            if (leaps && !may_be_visible(world, cell_scale, cell)) {
                 float entry = leap_cell_bounds(cell, dir, eye).x;
                 int before = min(int(ceil((eye_n + entry * along) / spacing)) - 1, k - 1);
                 if (before < first) {
@@ -306,8 +343,8 @@ void main() {
                 next = min((floor_div(k, stride) + 1) * stride, last + 1);
                 continue;
             }
-            vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step,
-                                  world_first + f * world_step, steps * float(next - k));
+            vec4 c = plane_sample(tex_first + f * tex_step, at_first + f * at_step, world,
+                                  steps * float(next - k));
             sum = c + (1.0 - c.a) * sum;
             if (k == first) {
                 break;

@@ -255,10 +255,10 @@ pub struct CompositingArgs {
     /// level at a step matched to its voxels, so a smaller budget draws faster).
     #[arg(long, value_enum)]
     pub sampling: Option<Sampling>,
-    /// Marched drawing: do not leap over the cells of a block that the TF makes transparent
-    /// (for measuring what leaping saves; the image is the same within 1/255).
+    /// Marched drawing: leap over the cells of a block that the TF makes transparent (the image
+    /// is the same within 1/255; off by default, as on lavapipe it costs more than it saves).
     #[arg(long)]
-    pub no_leaping: bool,
+    pub leaping: bool,
 }
 
 impl CompositingArgs {

@@ -86,7 +86,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
         units,
         drawing,
         compositing: args.compositing.compositing(units),
-        leaping: !args.compositing.no_leaping,
+        leaping: args.compositing.leaping,
         sampling: args.compositing.sampling(drawing),
         ..RenderConfig::default()
     };
@@ -116,7 +116,7 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         units,
         classification: scene.classification,
         compositing: args.compositing.compositing(units),
-        leaping: !args.compositing.no_leaping,
+        leaping: args.compositing.leaping,
         sampling: args.compositing.sampling(RenderConfig::default().drawing),
         ..RenderConfig::default()
     };

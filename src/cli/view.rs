@@ -67,7 +67,7 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         units,
         drawing: RenderConfig::default_drawing(units),
         compositing: args.compositing.compositing(units),
-        leaping: !args.compositing.no_leaping,
+        leaping: args.compositing.leaping,
         sampling: args
             .compositing
             .sampling(RenderConfig::default_drawing(units)),

@@ -300,6 +300,10 @@ impl Layout {
             Mode::ObjectAligned if self.marched() && self.preintegrated() => {
                 SliceShader::MarchedStackPre
             }
+            Mode::ImageAligned if self.marched() && self.config.leaping => SliceShader::MarchedLeap,
+            Mode::ObjectAligned if self.marched() && self.config.leaping => {
+                SliceShader::MarchedStackLeap
+            }
             Mode::ImageAligned if self.marched() => SliceShader::Marched,
             Mode::ObjectAligned if self.marched() => SliceShader::MarchedStack,
             Mode::ImageAligned => SliceShader::Volume3d,

@@ -210,6 +210,17 @@ fn shader_code(shader: SliceShader, shaded: bool) -> Result<(Shader, Shader), Gp
             spirv::MARCH_STACK_PRE_SHADED_FRAG,
             "march_stack_pre_shaded.frag",
         ),
+        (SliceShader::MarchedLeap, false) => (spirv::MARCH_LEAP_FRAG, "march_leap.frag"),
+        (SliceShader::MarchedLeap, true) => {
+            (spirv::MARCH_LEAP_SHADED_FRAG, "march_leap_shaded.frag")
+        }
+        (SliceShader::MarchedStackLeap, false) => {
+            (spirv::MARCH_STACK_LEAP_FRAG, "march_stack_leap.frag")
+        }
+        (SliceShader::MarchedStackLeap, true) => (
+            spirv::MARCH_STACK_LEAP_SHADED_FRAG,
+            "march_stack_leap_shaded.frag",
+        ),
         (SliceShader::Tiles, true) => {
             return Err(GpuError::Unsupported(
                 "shading with 2^{2N} tiles is not built: use 3n blocking".into(),
@@ -249,6 +260,10 @@ pub enum SliceShader {
     MarchedPre,
     /// `MarchedStack` with pre-integrated classification.
     MarchedStackPre,
+    /// `Marched` leaping over clear cells (`LEAP`).
+    MarchedLeap,
+    /// `MarchedStack` leaping over clear cells.
+    MarchedStackLeap,
 }
 
 impl SliceShader {
@@ -260,6 +275,8 @@ impl SliceShader {
                 | SliceShader::MarchedStack
                 | SliceShader::MarchedPre
                 | SliceShader::MarchedStackPre
+                | SliceShader::MarchedLeap
+                | SliceShader::MarchedStackLeap
         )
     }
 }

@@ -149,7 +149,9 @@ pub(super) fn vertex_layout(
         SliceShader::Marched
         | SliceShader::MarchedStack
         | SliceShader::MarchedPre
-        | SliceShader::MarchedStackPre => {
+        | SliceShader::MarchedStackPre
+        | SliceShader::MarchedLeap
+        | SliceShader::MarchedStackLeap => {
             let record = [
                 offset_of!(MarchRecord, box_lo),
                 offset_of!(MarchRecord, box_hi),
