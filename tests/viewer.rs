@@ -515,10 +515,13 @@ fn script_edits_the_tf_clipping_and_classification_in_a_real_window() {
             "wait 2\nscreenshot {}\n\
              tf {{\"points\": [[0, 1, 0.5, 0.2, 0], [0.5, 1, 0.8, 0.4, 0.05], [1, 1, 1, 1, 0.3]]}}\n\
              clip-box -10 -20 -20 20 20 20\nclip-plane 1 0.2 0 -8\nclassification pre-integrated\n\
-             wait 2\nscreenshot {}\nsave-scene {}\nclip off\nwait 2\nscreenshot {}\nquit\n",
+             wait 2\nscreenshot {}\nsave-scene {}\nclip off\ntf-file {}\nwait 2\nscreenshot {}\nquit\n",
             shot("before").display(),
             shot("edited").display(),
             dir.path().join("saved.json").display(),
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/fixtures/paraview_preset.json")
+                .display(),
             shot("unclipped").display(),
         ),
     )

@@ -3,7 +3,7 @@
 //! It reads winit's key type, so it lives with the viewer, not among the CPU modules.
 
 use crate::error::Error;
-use crate::scene::{parse_tf, Mode, TfClassification};
+use crate::scene::{parse_tf, parse_tf_spec, Mode, TfClassification, TfSpec};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::units::parse_bytes;
@@ -91,6 +91,8 @@ pub enum Action {
 pub enum Edit {
     /// A preset or inline points, as `--tf`.
     Tf(TransferFunction),
+    /// Another tool's TF file (ParaView `.json`, Slicer `.vp`), its points at data values.
+    TfFile(TfSpec),
     /// The crop box, in world units: its least and greatest corners.
     ClipBox(DVec3, DVec3),
     /// The clip plane n·p ≥ d (n need not be unit length).
@@ -139,7 +141,8 @@ pub fn parse_script(text: &str, path: &Path) -> Result<Vec<Action>, Error> {
             continue;
         }
         let words: Vec<&str> = line.split_whitespace().collect();
-        let action = script_action(&words).map_err(|why| {
+        let base = path.parent().unwrap_or(Path::new("."));
+        let action = script_action(&words, base).map_err(|why| {
             Error::Scene(format!(
                 "{}:{}: '{line}': {why}",
                 path.display(),
@@ -151,7 +154,7 @@ pub fn parse_script(text: &str, path: &Path) -> Result<Vec<Action>, Error> {
     Ok(out)
 }
 
-fn script_action(words: &[&str]) -> Result<Action, String> {
+fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
     let number_at = |i: usize| {
         words
             .get(i)
@@ -201,17 +204,18 @@ fn script_action(words: &[&str]) -> Result<Action, String> {
         "key" => return Err("key C (one character, or Escape)".into()),
         "await" if !word(1).is_empty() => Action::AwaitFile(PathBuf::from(word(1))),
         "await" => return Err("await PATH".into()),
-        "tf" | "clip-box" | "clip-plane" | "clip" | "classification" | "save-scene" => {
-            Action::Edit(edit_action(words)?)
+        "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "save-scene" => {
+            Action::Edit(edit_action(words, base)?)
         }
         "quit" => Action::Quit,
         other => return Err(format!("unknown command '{other}'")),
     })
 }
 
-/// The script lines of `Edit`: `tf PRESET|JSON`, `clip-box X0 Y0 Z0 X1 Y1 Z1`, `clip-plane NX NY
+/// The script lines of `Edit`: `tf PRESET|JSON`, `tf-file PATH` (relative to the script's
+/// folder), `clip-box X0 Y0 Z0 X1 Y1 Z1`, `clip-plane NX NY
 /// NZ D`, `clip off`, `classification post|pre-integrated`, `save-scene PATH`.
-fn edit_action(words: &[&str]) -> Result<Edit, String> {
+fn edit_action(words: &[&str], base: &Path) -> Result<Edit, String> {
     let numbers = |n: usize| -> Result<Vec<f64>, String> {
         let values: Vec<f64> = words[1..]
             .iter()
@@ -225,6 +229,13 @@ fn edit_action(words: &[&str]) -> Result<Edit, String> {
     };
     Ok(match words[0] {
         "tf" => Edit::Tf(parse_tf(&words[1..].join(" "))?),
+        "tf-file" => match (
+            words.len(),
+            parse_tf_spec(words.get(1).unwrap_or(&""), base)?,
+        ) {
+            (2, spec @ TfSpec::File(..)) => Edit::TfFile(spec),
+            _ => return Err("tf-file PATH (a ParaView .json or Slicer .vp file)".into()),
+        },
         "clip-box" => {
             let v = numbers(6)?;
             let (lo, hi) = (DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5]));
@@ -279,6 +290,11 @@ mod tests {
             s[5],
             Action::Edit(Edit::Classification(TfClassification::PreIntegrated))
         );
+        let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/x.txt");
+        let s = parse_script("tf-file paraview_preset.json\n", &fixtures).unwrap();
+        assert!(matches!(&s[0], Action::Edit(Edit::TfFile(TfSpec::File(..)))), "{s:?}");
+        let e = parse_script("tf-file ramp\n", &fixtures).unwrap_err().to_string();
+        assert!(e.contains("tf-file PATH"), "{e}");
         for (line, why) in [
             ("clip-box 1 2 3", "6 finite numbers"),
             ("clip-box 1 2 3 0 5 6", "below"),

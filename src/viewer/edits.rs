@@ -16,6 +16,10 @@ impl App {
                 self.view.tf = tf;
                 self.replan()
             }
+            Edit::TfFile(spec) => {
+                self.view.tf = spec.resolve(self.view.range).map_err(Error::Scene)?;
+                self.replan()
+            }
             Edit::ClipBox(lo, hi) => {
                 self.view.clip_box = Some((lo, hi));
                 self.replan()
