@@ -68,8 +68,8 @@ pub struct Classification {
     /// Marched drawing: the parts each block is drawn in (one box, or its visible parts where
     /// they skip enough of it); empty otherwise.
     pub parts: Vec<Vec<Part>>,
-    /// Marched drawing: for each part, which of its `LEAP_CELLS`³ leap cells may be visible
-    /// (`leap_mask`), so that rays leap over the others.
+    /// Marched drawing with leaping (`with_leaps`; empty otherwise): for each part, which of its
+    /// `LEAP_CELLS`³ leap cells may be visible (`leap_mask`), so that rays leap over the others.
     pub leaps: Vec<Vec<u64>>,
 }
 
@@ -97,13 +97,30 @@ impl Classification {
             *e |= view.clip_box.is_some()
                 && clipped(voxels.block_box(grid, grid.index(id)), view.clip_box).is_none();
         }
-        let parts: Vec<Vec<Part>> = match marched {
+        let parts = match marched {
             true => (0..occupied.len())
                 .map(|id| march_parts(grid, id, analysis, view, voxels, occupied[id]))
                 .collect(),
             false => Vec::new(),
         };
-        let leaps = parts
+        Classification {
+            empty,
+            occupied,
+            parts,
+            leaps: Vec::new(),
+        }
+    }
+
+    /// The same with every marched part's leap mask, for leaping (only then worth computing).
+    pub fn with_leaps(
+        mut self,
+        grid: &BlockGrid,
+        analysis: &Analysis,
+        view: &View,
+        voxels: &VoxelFrame,
+    ) -> Classification {
+        self.leaps = self
+            .parts
             .iter()
             .enumerate()
             .map(|(id, parts)| {
@@ -117,12 +134,7 @@ impl Classification {
                     .collect()
             })
             .collect();
-        Classification {
-            empty,
-            occupied,
-            parts,
-            leaps,
-        }
+        self
     }
 }
 

@@ -36,13 +36,9 @@ fn leaping_skips_clear_cells_and_changes_no_pixel() {
     // What leaping can skip, from the classification alone.
     let grid = BlockGrid::new(volume.dims(), 5);
     let voxels = VoxelFrame::new(volume.dims(), volume.spacing());
-    let classes = Classification::new(
-        &grid,
-        &Analysis::new(&volume, &grid, false),
-        &view,
-        &voxels,
-        true,
-    );
+    let analysis = Analysis::new(&volume, &grid, false);
+    let classes = Classification::new(&grid, &analysis, &view, &voxels, true)
+        .with_leaps(&grid, &analysis, &view, &voxels);
     let masks: Vec<u64> = classes.leaps.iter().flatten().copied().collect();
     let clear: u32 = masks.iter().map(|m| m.count_zeros()).sum();
     let share = clear as f64 / (64 * masks.len()) as f64;

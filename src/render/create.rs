@@ -293,6 +293,20 @@ impl Layout {
         }
     }
 
+    /// One TF's classification of the blocks for this layout, with leap masks where it leaps.
+    pub(super) fn classify(
+        &self,
+        grid: &BlockGrid,
+        analysis: &Analysis,
+        view: &View,
+    ) -> Classification {
+        let classes = Classification::new(grid, analysis, view, &self.voxels, self.marched());
+        match self.marched() && self.config.leaping {
+            true => classes.with_leaps(grid, analysis, view, &self.voxels),
+            false => classes,
+        }
+    }
+
     fn shader(&self, tiles: bool) -> SliceShader {
         match self.mode() {
             _ if tiles => SliceShader::Tiles,
@@ -353,8 +367,7 @@ fn plan_for(
         }
         Units::Whole | Units::Blocks3n { .. } => {
             let analysis = Analysis::new(volume, &grid, units.log2().is_some() && units.decimate());
-            let classes =
-                Classification::new(&grid, &analysis, view, &layout.voxels, layout.marched());
+            let classes = layout.classify(&grid, &analysis, view);
             let request = PlanRequest {
                 gpu,
                 layout,

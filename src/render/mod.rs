@@ -330,13 +330,7 @@ impl SliceRenderer {
             )?;
             return self.make_resident(volume);
         }
-        self.classes = Classification::new(
-            &self.plan.grid,
-            &self.analysis,
-            view,
-            &self.layout.voxels,
-            self.layout.marched(),
-        );
+        self.classes = self.layout.classify(&self.plan.grid, &self.analysis, view);
         let images = create::fixed_images(&self.target, &self.lut, self.early.as_ref());
         let request = plan::PlanRequest {
             gpu: &self.gpu,

@@ -292,8 +292,13 @@ mod tests {
         );
         let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/x.txt");
         let s = parse_script("tf-file paraview_preset.json\n", &fixtures).unwrap();
-        assert!(matches!(&s[0], Action::Edit(Edit::TfFile(TfSpec::File(..)))), "{s:?}");
-        let e = parse_script("tf-file ramp\n", &fixtures).unwrap_err().to_string();
+        assert!(
+            matches!(&s[0], Action::Edit(Edit::TfFile(TfSpec::File(..)))),
+            "{s:?}"
+        );
+        let e = parse_script("tf-file ramp\n", &fixtures)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("tf-file PATH"), "{e}");
         for (line, why) in [
             ("clip-box 1 2 3", "6 finite numbers"),
