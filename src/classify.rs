@@ -152,21 +152,8 @@ fn visible_sub_boxes(
 ) -> Option<Vec<(DVec3, DVec3)>> {
     let b = grid.index(id);
     let sub = analysis.sub_ranges.get(id)?;
-    let cells = grid.cells(b);
-    let (lo, hi) = view.range;
-    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
-    let [nx, ny, _] = sub.counts;
-    let side = blocking::OCCUPANCY_CELLS;
-    sub.ranges
-        .iter()
-        .enumerate()
-        .filter(|(_, &(a, z))| view.tf.max_alpha(to_v(a), to_v(z)) > 0.0)
-        .map(|(i, _)| {
-            let s = [i % nx, i / nx % ny, i / (nx * ny)];
-            let from = s.map(|v| v * side);
-            let to = std::array::from_fn(|a| ((s[a] + 1) * side).min(cells[a]));
-            voxels.cells_box(grid, b, from, to)
-        })
+    blocking::visible_sub_boxes(grid, b, sub, &view.tf, view.range)
+        .map(|(_, from, to)| voxels.cells_box(grid, b, from, to))
         .collect::<Vec<_>>()
         .into()
 }

@@ -5,7 +5,7 @@
 use image::RgbImage;
 use std::path::Path;
 use std::process::{Command, Output};
-use volslice::metrics::{coverage, psnr};
+use volslice::metrics::{coverage, max_abs_diff, psnr};
 
 fn volslice(args: &[&str]) -> Output {
     let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
@@ -152,6 +152,39 @@ fn drawing_blocking_early_termination_and_shading_take_effect() {
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(
         !refused.status.success() && err.contains("--drawing marched"),
+        "{err}"
+    );
+
+    // Sampling: at a budget that lowers blocks, per-block (the default) differs from uniform;
+    // slices refuse it by name. Leaping changes no pixel.
+    let small = ["--block-size", "8", "--budget", "400KiB"];
+    let (per_block, _) = render(d, "per_block", &small);
+    let (uniform, _) = render(
+        d,
+        "uniform",
+        &[&small[..], &["--sampling", "uniform"]].concat(),
+    );
+    let (leapt, _) = render(d, "leapt", &[&small[..], &["--leaping"]].concat());
+    not_blank(&per_block, "per-block sampling");
+    let db = psnr(&per_block, &uniform);
+    println!("per-block vs uniform sampling at 400 KiB: {db:.2} dB");
+    assert!(
+        (25.0..80.0).contains(&db),
+        "per-block vs uniform {db:.2} dB"
+    );
+    assert!(
+        max_abs_diff(&leapt, &per_block) <= 1,
+        "leaping changed the image"
+    );
+    let refused = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(["render", "synthetic:marschner-lobb:32", "--size", "64x64"])
+        .args(["--sampling", "per-block", "--drawing", "slices"])
+        .args(["-o", d.join("refused.png").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && err.contains("per-block sampling"),
         "{err}"
     );
 

@@ -93,6 +93,30 @@ pub fn occupied_cells(
         .map(|(_, from, to)| (from, to))
 }
 
+/// The sub-boxes of block `b` whose values `tf` can show: each one's index in the block's
+/// sub-box grid and its cells [from, to) (block-relative, as `occupied_cells`). x fastest.
+pub fn visible_sub_boxes<'a>(
+    grid: &BlockGrid,
+    b: BlockIndex,
+    sub: &'a SubRanges,
+    tf: &'a TransferFunction,
+    (lo, hi): (f64, f64),
+) -> impl Iterator<Item = ([usize; 3], [usize; 3], [usize; 3])> + 'a {
+    let to_v = move |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    let c = grid.cells(b);
+    let [nx, ny, _] = sub.counts;
+    sub.ranges
+        .iter()
+        .enumerate()
+        .filter(move |(_, &(a, z))| tf.max_alpha(to_v(a), to_v(z)) > 0.0)
+        .map(move |(i, _)| {
+            let s = [i % nx, i / nx % ny, i / (nx * ny)];
+            let from = s.map(|v| v * OCCUPANCY_CELLS);
+            let to = std::array::from_fn(|a| ((s[a] + 1) * OCCUPANCY_CELLS).min(c[a]));
+            (s, from, to)
+        })
+}
+
 /// The visible parts of block `b` at a finer grain: the block's sub-boxes grouped into parts of
 /// `part`³ sub-boxes (`part` ≥ 1), and for each part that the TF can show, its index in the
 /// block's part grid and the cell range [from, to) of its visible sub-boxes (block-relative
@@ -106,22 +130,14 @@ pub fn occupied_parts(
     part: usize,
 ) -> Vec<([usize; 3], [usize; 3], [usize; 3])> {
     let part = part.max(1);
-    let (lo, hi) = range;
-    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
-    let c = grid.cells(b);
     let parts: [usize; 3] = std::array::from_fn(|a| sub.counts[a].div_ceil(part));
     let mut bounds = vec![([usize::MAX; 3], [0usize; 3]); parts.iter().product()];
-    let [nx, ny, _] = sub.counts;
-    for (i, &(a, z)) in sub.ranges.iter().enumerate() {
-        if tf.max_alpha(to_v(a), to_v(z)) == 0.0 {
-            continue;
-        }
-        let s = [i % nx, i / nx % ny, i / (nx * ny)];
+    for (s, cells_from, cells_to) in visible_sub_boxes(grid, b, sub, tf, range) {
         let p = s.map(|v| v / part);
         let (from, to) = &mut bounds[(p[2] * parts[1] + p[1]) * parts[0] + p[0]];
         for axis in 0..3 {
-            from[axis] = from[axis].min(s[axis] * OCCUPANCY_CELLS);
-            to[axis] = to[axis].max(((s[axis] + 1) * OCCUPANCY_CELLS).min(c[axis]));
+            from[axis] = from[axis].min(cells_from[axis]);
+            to[axis] = to[axis].max(cells_to[axis]);
         }
     }
     bounds
