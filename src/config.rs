@@ -236,6 +236,9 @@ impl RenderConfig {
         if self.sampling == Sampling::PerBlock && self.drawing != Drawing::Marched {
             return bad("per-block sampling (--sampling per-block) is built for marched drawing (--drawing marched, 3D blocks); slices sample every plane");
         }
+        if self.leaping && (self.drawing != Drawing::Marched || self.preintegrated()) {
+            return bad("leaping (--leaping) is built for post-classified marched drawing (--drawing marched, --classification post): a pre-integrated segment between two clear cells can cross a visible value");
+        }
         if self.max_geometry_bytes == 0 {
             return bad("the geometry cap must be above 0 bytes");
         }
@@ -258,6 +261,10 @@ impl RenderConfig {
             }
         }
         Ok(())
+    }
+
+    pub fn preintegrated(&self) -> bool {
+        self.classification == TfClassification::PreIntegrated
     }
 
     pub fn marched(&self) -> bool {
@@ -351,6 +358,24 @@ mod tests {
                 },
                 false,
                 "per-block sampling",
+            ),
+            (
+                RenderConfig {
+                    drawing: Drawing::Slices,
+                    leaping: true,
+                    ..RenderConfig::default()
+                },
+                false,
+                "leaping",
+            ),
+            (
+                RenderConfig {
+                    classification: TfClassification::PreIntegrated,
+                    leaping: true,
+                    ..RenderConfig::default()
+                },
+                false,
+                "leaping",
             ),
             (
                 RenderConfig {

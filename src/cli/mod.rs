@@ -255,8 +255,9 @@ pub struct CompositingArgs {
     /// level at a step matched to its voxels, so a smaller budget draws faster).
     #[arg(long, value_enum)]
     pub sampling: Option<Sampling>,
-    /// Marched drawing: leap over the cells of a block that the TF makes transparent (the image
-    /// is the same within 1/255; off by default, as on lavapipe it costs more than it saves).
+    /// Post-classified marched drawing: leap over the cells of a block that the TF makes
+    /// transparent (the image is the same within 1/255; off by default, as on lavapipe it costs
+    /// more than it saves; refused with slices or pre-integration).
     #[arg(long)]
     pub leaping: bool,
 }

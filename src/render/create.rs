@@ -301,7 +301,8 @@ impl Layout {
         view: &View,
     ) -> Classification {
         let classes = Classification::new(grid, analysis, view, &self.voxels, self.marched());
-        match self.marched() && self.config.leaping {
+        // `validate` keeps leaping to post-classified marched drawing.
+        match self.config.leaping {
             true => classes.with_leaps(grid, analysis, view, &self.voxels),
             false => classes,
         }

@@ -39,6 +39,8 @@ impl App {
             }
             Edit::Classification(classification) => {
                 self.options.classification = classification;
+                // Leaping, where the session started with it, applies to post-classification only.
+                self.options.leaping = self.config.render.leaping && !self.options.preintegrated();
                 self.options.validate(self.view.shading.enabled)?;
                 self.rebuild("classification")
             }

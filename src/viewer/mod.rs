@@ -323,12 +323,15 @@ impl App {
         } else {
             Drawing::Slices
         };
-        // Slices sample every plane; marched drawing gets back the sampling it started with.
+        // Slices sample every plane and leap nowhere; marched drawing gets back the sampling
+        // and leaping it started with.
         self.options.sampling = match marched {
             true if self.config.render.marched() => self.config.render.sampling,
             true => DEFAULT_MARCHED_SAMPLING,
             false => Sampling::Uniform,
         };
+        self.options.leaping =
+            marched && self.config.render.leaping && !self.options.preintegrated();
         self.rebuild("drawing")
     }
 
