@@ -352,33 +352,6 @@ mod tests {
             ),
             (
                 RenderConfig {
-                    drawing: Drawing::Slices,
-                    sampling: Sampling::PerBlock,
-                    ..RenderConfig::default()
-                },
-                false,
-                "per-block sampling",
-            ),
-            (
-                RenderConfig {
-                    drawing: Drawing::Slices,
-                    leaping: true,
-                    ..RenderConfig::default()
-                },
-                false,
-                "leaping",
-            ),
-            (
-                RenderConfig {
-                    classification: TfClassification::PreIntegrated,
-                    leaping: true,
-                    ..RenderConfig::default()
-                },
-                false,
-                "leaping",
-            ),
-            (
-                RenderConfig {
                     compositing: Compositing::early(f32::NAN, true),
                     ..RenderConfig::default()
                 },
@@ -398,6 +371,49 @@ mod tests {
             let err = config.validate(shaded).unwrap_err().to_string();
             assert!(err.contains(words), "{config:?}: {err}");
         }
+    }
+
+    #[test]
+    fn sampling_and_leaping_outside_marched_post_drawing_are_refused() {
+        let slices = RenderConfig {
+            drawing: Drawing::Slices,
+            ..RenderConfig::default()
+        };
+        let cases = [
+            (
+                RenderConfig {
+                    sampling: Sampling::PerBlock,
+                    ..slices
+                },
+                "per-block sampling",
+            ),
+            (
+                RenderConfig {
+                    leaping: true,
+                    ..slices
+                },
+                "leaping",
+            ),
+            (
+                RenderConfig {
+                    classification: TfClassification::PreIntegrated,
+                    leaping: true,
+                    ..RenderConfig::default()
+                },
+                "leaping",
+            ),
+        ];
+        for (config, words) in cases {
+            let err = config.validate(false).unwrap_err().to_string();
+            assert!(err.contains(words), "{config:?}: {err}");
+        }
+        RenderConfig {
+            sampling: Sampling::PerBlock,
+            leaping: true,
+            ..RenderConfig::default()
+        }
+        .validate(true)
+        .unwrap();
     }
 
     #[test]
