@@ -4,7 +4,7 @@
 
 use crate::blocking;
 use crate::error::Error;
-use crate::scene::{Mode, TfClassification};
+use crate::scene::{Blend, Mode, TfClassification};
 
 /// The default block side exponent: 32-voxel blocks, as in the paper's Table 1.
 pub const DEFAULT_BLOCK_LOG2: u32 = 5;
@@ -168,6 +168,8 @@ impl Compositing {
 pub struct RenderConfig {
     pub mode: Mode,
     pub classification: TfClassification,
+    /// Composite, or maximum (minimum) intensity projection: the scene's `blend`.
+    pub blend: Blend,
     pub drawing: Drawing,
     pub units: Units,
     pub compositing: Compositing,
@@ -187,6 +189,7 @@ impl Default for RenderConfig {
         RenderConfig {
             mode: Mode::ImageAligned,
             classification: TfClassification::Post,
+            blend: Blend::Composite,
             drawing: Drawing::Marched,
             units: Units::blocks(DEFAULT_BLOCK_LOG2),
             compositing: Compositing::BackToFront,
@@ -239,6 +242,9 @@ impl RenderConfig {
         if self.leaping && (self.drawing != Drawing::Marched || self.preintegrated()) {
             return bad("leaping (--leaping) is built for post-classified marched drawing (--drawing marched, --classification post): a pre-integrated segment between two clear cells can cross a visible value");
         }
+        if self.blend.projects() {
+            self.validate_projection(shaded)?;
+        }
         if self.max_geometry_bytes == 0 {
             return bad("the geometry cap must be above 0 bytes");
         }
@@ -259,6 +265,33 @@ impl RenderConfig {
             {
                 return bad("block culling needs 3D blocks: 2^{2N} tiles take early termination without it (--no-occlusion-culling)");
             }
+        }
+        Ok(())
+    }
+
+    /// Max and min take one value per ray: nothing is composited, so there is no opacity to
+    /// stop at, cull by, leap over or pre-integrate, and no colour to light.
+    fn validate_projection(&self, shaded: bool) -> Result<(), Error> {
+        let name = self.blend.label();
+        let refuse = |what: &str| {
+            Err(Error::Scene(format!(
+                "\"blend\": \"{name}\" takes one value per ray: {what}"
+            )))
+        };
+        if self.compositing.early_termination().is_some() {
+            return refuse("early termination and block culling do not apply (--back-to-front)");
+        }
+        if self.preintegrated() {
+            return refuse("pre-integration does not apply (--classification post)");
+        }
+        if self.leaping {
+            return refuse("leaping does not apply (drop --leaping)");
+        }
+        if shaded {
+            return refuse("shading does not apply (turn shading off)");
+        }
+        if self.tiles() {
+            return refuse("2^{2N} tiles are not built for it (--blocking 3n)");
         }
         Ok(())
     }
@@ -414,6 +447,62 @@ mod tests {
         }
         .validate(true)
         .unwrap();
+    }
+
+    #[test]
+    fn projections_refuse_what_needs_opacity() {
+        let max = RenderConfig {
+            blend: Blend::Max,
+            ..RenderConfig::default()
+        };
+        max.validate(false).unwrap();
+        RenderConfig {
+            blend: Blend::Min,
+            sampling: Sampling::PerBlock,
+            mode: Mode::ObjectAligned,
+            ..RenderConfig::default()
+        }
+        .validate(false)
+        .unwrap();
+        let cases = [
+            (
+                RenderConfig {
+                    compositing: Compositing::early(0.99, true),
+                    ..max
+                },
+                false,
+                "early termination",
+            ),
+            (
+                RenderConfig {
+                    classification: TfClassification::PreIntegrated,
+                    ..max
+                },
+                false,
+                "pre-integration",
+            ),
+            (
+                RenderConfig {
+                    leaping: true,
+                    ..max
+                },
+                false,
+                "leaping",
+            ),
+            (max, true, "shading"),
+            (
+                RenderConfig {
+                    blend: Blend::Max,
+                    ..tiles()
+                },
+                false,
+                "tiles",
+            ),
+        ];
+        for (config, shaded, words) in cases {
+            let err = config.validate(shaded).unwrap_err().to_string();
+            assert!(err.contains(words), "{config:?}: {err}");
+        }
     }
 
     #[test]

@@ -12,9 +12,11 @@
 //! opacity correction for the step; with shading on, the contract's lighting on the contract's
 //! gradient texels (unit direction and ⁴√magnitude of voxel central differences) interpolated
 //! trilinearly in full precision, where the device stores them as RGBA8; front-to-back
-//! compositing of premultiplied colour; rgb = C + (1 − A)·background.
+//! compositing of premultiplied colour; rgb = C + (1 − A)·background. With `"blend": "max"`
+//! ("min") the same samples give the largest (smallest) value v along the ray and the pixel is
+//! the TF's a·rgb + (1 − a)·background at v, uncorrected; a ray that misses stays background.
 
-use crate::scene::View;
+use crate::scene::{Blend, View};
 use crate::volume::Volume;
 use glam::DVec3;
 use image::RgbImage;
@@ -320,6 +322,9 @@ impl Tracer<'_> {
         let steps = ((t1 - t0) / (self.step_voxels * self.unit)).ceil().max(1.0);
         let h = (t1 - t0) / steps;
         let (lo, hi) = view.range;
+        if view.blend.projects() {
+            return self.project(eye + dir * (t0 + 0.5 * h), dir * h, steps as usize);
+        }
         for i in 0..steps as usize {
             let p = eye + dir * (t0 + (i as f64 + 0.5) * h);
             let v = ((self.sampler.sample(p) - lo) / (hi - lo)).clamp(0.0, 1.0);
@@ -345,6 +350,23 @@ impl Tracer<'_> {
             }
         }
         [colour.x, colour.y, colour.z, alpha]
+    }
+
+    /// Max or min: the TF at the extreme of the `count` samples `first + i·step`, its colour
+    /// premultiplied by its own opacity.
+    fn project(&self, first: DVec3, step: DVec3, count: usize) -> [f64; 4] {
+        let (lo, hi) = self.view.range;
+        let values = (0..count).map(|i| {
+            let v = (self.sampler.sample(first + step * i as f64) - lo) / (hi - lo);
+            v.clamp(0.0, 1.0)
+        });
+        let extreme = match self.view.blend {
+            Blend::Min => values.fold(f64::INFINITY, f64::min),
+            _ => values.fold(f64::NEG_INFINITY, f64::max),
+        };
+        let [r, g, b, a] = tf_at(self.view.tf.points(), extreme);
+        let a = a.clamp(0.0, 1.0);
+        [r * a, g * a, b * a, a]
     }
 }
 

@@ -573,3 +573,58 @@ fn script_edits_the_tf_clipping_and_classification_in_a_real_window() {
         std::fs::read_to_string(shot("unclipped").with_extension("json")).unwrap();
     assert!(!unclipped_scene.contains("\"clip\""), "{unclipped_scene}");
 }
+
+#[test]
+fn script_switches_to_max_and_min_and_back_in_a_real_window() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let shot = |name: &str| dir.path().join(format!("{name}.png"));
+    let script = dir.path().join("script.txt");
+    // Shading is refused under min (it has no colour to light) and the session goes on.
+    std::fs::write(
+        &script,
+        format!(
+            "tf ramp\nwait 2\nscreenshot {}\ntf {{\"points\": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}}\nclip-box -20 -20 -20 14 20 20\nblend max\n\
+             wait 2\nscreenshot {}\nblend min\nwait 2\nscreenshot {}\nshading on\n\
+             blend composite\nclip off\ntf ramp\nwait 2\nscreenshot {}\nquit\n",
+            shot("composite").display(),
+            shot("max").display(),
+            shot("min").display(),
+            shot("back").display(),
+        ),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(["view", "synthetic:marschner-lobb:48", "--size", "128x96"])
+        .args(["--script", script.to_str().unwrap()])
+        .env("DISPLAY", &xvfb.display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    assert!(err.contains("refused") && err.contains("shading"), "{err}");
+    let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
+    let names = ["composite", "max", "min", "back"];
+    let images: Vec<_> = names.iter().map(|n| image(n)).collect();
+    for (name, img) in names.iter().zip(&images) {
+        let covered = volslice::metrics::coverage(img, [0, 0, 0]);
+        assert!(covered > 0.05, "{name}: the window drew nothing");
+    }
+    let psnr = volslice::metrics::psnr;
+    for (a, b) in [(0, 1), (1, 2), (0, 2)] {
+        let db = psnr(&images[a], &images[b]);
+        assert!(db < 30.0, "{} and {} alike: {db:.2} dB", names[a], names[b]);
+    }
+    let back = psnr(&images[0], &images[3]);
+    assert!(back >= 50.0, "composite again differs: {back:.2} dB");
+    // The projections' scenes hold their blend, and redraw headless as the window showed.
+    for (name, img) in [("max", &images[1]), ("min", &images[2])] {
+        let scene = std::fs::read_to_string(shot(name).with_extension("json")).unwrap();
+        assert!(scene.contains(&format!("\"blend\": \"{name}\"")), "{scene}");
+        let headless = render_saved_view(&shot(name), &[], dir.path());
+        let db = psnr(img, &headless);
+        println!("{name}: window vs headless render of its saved view {db:.2} dB");
+        assert!(db >= 40.0, "{name}: {db:.2} dB");
+    }
+}

@@ -202,6 +202,41 @@ vec4 integrate_segments(vec3 eye, vec3 dir, float t_in, float t_out, vec2 planes
 }
 #endif
 
+#ifdef PROJECT
+// Max and min: the projected value at world point `p` of the block.
+float projected_at(vec3 p) {
+    vec3 tex = p * tex_scale.xyz + tex_offset.xyz;
+#ifdef STACK
+    vec3 at = stack_coordinate(tex);
+#else
+    vec3 at = tex;
+#endif
+    return projected_value(SAMPLE_VALUE(tex, at));
+}
+
+// The most extreme value of the ray in the box, [t_in, t_out], and alpha 1 if it is there: at
+// the planes from `first` to `last` (per-block sampling: the first, then the multiples of the
+// stride), and at the ray's entry and exit. A ray that grazes the box between two planes still
+// meets the volume, and for a maximum a point sampled twice (a face two boxes share) changes
+// nothing.
+vec4 project_ray(vec3 eye, vec3 dir, vec2 t, int first, int last, float eye_n, float spacing,
+                 float along) {
+    if (t.y < t.x) {
+        return vec4(0.0);
+    }
+    float extreme = max(projected_at(eye + dir * t.x), projected_at(eye + dir * t.y));
+    int stride = block_stride();
+    int k = first;
+    int multiple = (floor_div(first, stride) + 1) * stride;
+    while (k <= last) {
+        extreme = max(extreme, projected_at(eye + dir * ((float(k) * spacing - eye_n) / along)));
+        k = multiple;
+        multiple += stride;
+    }
+    return vec4(vec3(extreme), 1.0);
+}
+#endif
+
 void main() {
     vec3 eye = pc.eye.xyz;
     vec3 n = pc.step_axis.xyz;
@@ -238,7 +273,10 @@ void main() {
     float eye_n = dot(eye, n) - forward.w;
     float k_in = ceil((eye_n + t_in * along) / spacing);
     float k_out = ceil((eye_n + t_out * along) / spacing) - 1.0;
-#ifdef PREINTEGRATED
+#ifdef PROJECT
+    out_colour = project_ray(eye, dir, vec2(t_in, t_out), int(max(k_in, box_lo.w)),
+                             int(min(k_out, box_hi.w)), eye_n, spacing, along);
+#elif defined(PREINTEGRATED)
     // Plane k_out + 1 owns the piece from the last plane to where the ray leaves the box.
     vec2 planes = vec2(max(k_in, box_lo.w), min(k_out + 1.0, box_hi.w));
     out_colour = integrate_segments(eye, dir, t_in, t_out, planes, eye_n, spacing, along);

@@ -19,10 +19,15 @@ layout(location = 0) out vec4 out_colour;
 layout(early_fragment_tests) in;
 
 void main() {
+#ifdef PROJECT
+    // A clipped fragment leaves the MAX blend's result as it is.
+    out_colour = clipped(world) ? vec4(0.0) : projected(texture(volume_tex, tex.xyz).r);
+#else
     vec4 tf = transfer(texture(volume_tex, tex.xyz).r, lut_tex);
 #ifdef SHADED
     tf.rgb = shade(tf.rgb, texture(gradient_tex, tex.xyz), world);
 #endif
     // A clipped fragment adds nothing in either blend order (premultiplied zero).
     out_colour = clipped(world) ? vec4(0.0) : premultiply(tf.rgb, tf.a, steps);
+#endif
 }

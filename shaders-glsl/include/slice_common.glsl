@@ -23,6 +23,18 @@ vec4 transfer(float raw, sampler1D lut) {
     return texelFetch(lut, int(v * pc.value_map.z + pc.value_map.w), 0);
 }
 
+// Max and min (PROJECT): the projected value w = clamp(raw * x + y, 0, 1) of a sample. The host
+// sets value_map so that the more extreme value has the larger w (for min, w = 1 - v), so one
+// MAX blend serves both; the resolve pass maps w back and through the TF.
+float projected_value(float raw) {
+    return clamp(raw * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
+}
+
+// A projected sample for the MAX blend: w, and alpha 1 to say that the ray met the volume.
+vec4 projected(float raw) {
+    return vec4(vec3(projected_value(raw)), 1.0);
+}
+
 // How many smallest voxel spacings the ray covers between this slice and the next at `world`:
 // the slices are step_axis.w apart along step_axis, so step_axis.w over cos(theta) along the
 // ray. Computed per vertex: it varies slowly over a block's slice.

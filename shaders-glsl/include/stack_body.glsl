@@ -23,9 +23,13 @@ layout(early_fragment_tests) in;
 
 void main() {
     vec2 uv = stack_uv(tex.xyz, int(pc.eye.w + 0.5));
+#ifdef PROJECT
+    out_colour = clipped(world) ? vec4(0.0) : projected(fetch_mixed(stack_tex, uv, tex.w).r);
+#else
     vec4 tf = transfer(fetch_mixed(stack_tex, uv, tex.w).r, lut_tex);
 #ifdef SHADED
     tf.rgb = shade(tf.rgb, fetch_mixed(gradient_tex, uv, tex.w), world);
 #endif
     out_colour = clipped(world) ? vec4(0.0) : premultiply(tf.rgb, tf.a, steps);
+#endif
 }

@@ -19,7 +19,7 @@ use volslice::config::{
 };
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
-use volslice::scene::Scene;
+use volslice::scene::{Blend, Scene};
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
 use volslice::volume::{self, HostLimits, LoadOptions, OrientationMode, ScalarType, Volume};
@@ -53,7 +53,7 @@ enum Command {
     Info(info::InfoArgs),
     /// Open the windowed viewer (the embedded phantom without a volume). Controls: left-drag
     /// orbit, wheel or right-drag zoom, middle-drag pan, 1/2 object/image-aligned, I intermediate
-    /// slices, S shading, L + drag the light, T TF presets, [ ] halve/double the budget, R reset,
+    /// slices, S shading, L + drag the light, T TF presets, [ ] halve/double the budget, X composite/MIP/MinIP, R reset,
     /// P screenshot, Esc/Q quit.
     View(Box<view::ViewArgs>),
     /// Benchmark the renderer on the bench scene (512×512, 30°, an orbit of 40 frames about +y,
@@ -263,10 +263,11 @@ pub struct CompositingArgs {
 }
 
 impl CompositingArgs {
-    /// The compositing for these units: 2^{2N} tiles have no block culling, so there early
-    /// termination goes without it.
-    pub fn compositing(&self, units: Units) -> Compositing {
-        if self.back_to_front {
+    /// The compositing for these units and blend: 2^{2N} tiles have no block culling, so there
+    /// early termination goes without it; max and min have no opacity to stop at (their draw
+    /// order is free), so they go without both.
+    pub fn compositing(&self, units: Units, blend: Blend) -> Compositing {
+        if self.back_to_front || blend.projects() {
             return Compositing::BackToFront;
         }
         let tiles = matches!(units, Units::Tiles2n { .. });

@@ -3,7 +3,7 @@
 
 use super::{image_size, pair, triple};
 use clap::{Args, ValueEnum};
-use volslice::scene::{parse_tf_spec, CameraSpec, Clip, Mode, Scene, TfClassification};
+use volslice::scene::{parse_tf_spec, Blend, CameraSpec, Clip, Mode, Scene, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
 
@@ -60,6 +60,11 @@ pub struct SceneOverrides {
     /// marched drawing only). Default: the scene's, else post.
     #[arg(long, value_enum)]
     pub classification: Option<TfClassification>,
+    /// How a ray's samples make its pixel: composite (emission and absorption), max
+    /// (maximum-intensity projection) or min (minimum-intensity projection): the TF of the
+    /// ray's largest (smallest) value. Max and min draw without early termination.
+    #[arg(long, value_enum)]
+    pub blend: Option<Blend>,
     /// Object-aligned mode: intermediate slices between stored slices, auto or 0..=15
     /// (auto: about one slice per pixel footprint; 0: none).
     #[arg(long, value_parser = Intermediate::parse)]
@@ -112,6 +117,9 @@ impl SceneOverrides {
         }
         if let Some(classification) = self.classification {
             scene.classification = classification;
+        }
+        if let Some(blend) = self.blend {
+            scene.blend = blend;
         }
         if let Some(inter) = self.inter {
             scene.inter = inter;

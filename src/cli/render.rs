@@ -83,9 +83,10 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     let config = RenderConfig {
         mode: scene.mode,
         classification: scene.classification,
+        blend: scene.blend,
         units,
         drawing,
-        compositing: args.compositing.compositing(units),
+        compositing: args.compositing.compositing(units, scene.blend),
         leaping: args.compositing.leaping,
         sampling: args.compositing.sampling(drawing),
         ..RenderConfig::default()
@@ -115,7 +116,7 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
     let config = RenderConfig {
         units,
         classification: scene.classification,
-        compositing: args.compositing.compositing(units),
+        compositing: args.compositing.compositing(units, scene.blend),
         leaping: args.compositing.leaping,
         sampling: args.compositing.sampling(RenderConfig::default().drawing),
         ..RenderConfig::default()

@@ -64,9 +64,10 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
     let render = RenderConfig {
         mode: scene.mode,
         classification: scene.classification,
+        blend: scene.blend,
         units,
         drawing: RenderConfig::default_drawing(units),
-        compositing: args.compositing.compositing(units),
+        compositing: args.compositing.compositing(units, scene.blend),
         leaping: args.compositing.leaping,
         sampling: args
             .compositing

@@ -8,7 +8,8 @@ use super::images::{
 use super::plan::{image_allocations_allowed, vertex_capacity, PlanRequest};
 use super::resident::{retain_planned, Adopted};
 use super::{
-    tiles, upload, Compositing, EarlyPass, Layout, RenderConfig, Scratch, SliceRenderer, Units,
+    tiles, upload, Compositing, EarlyPass, Layout, Projection, RenderConfig, Scratch,
+    SliceRenderer, Units,
 };
 use crate::blocking::{self, BlockGrid, Plan};
 use crate::classify::{Analysis, Classification};
@@ -16,9 +17,10 @@ use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};
 use crate::slicing;
-use crate::transfer::{LUT_ENTRIES, PREINTEGRATION_ENTRIES};
+use crate::transfer::{TransferFunction, LUT_ENTRIES, PREINTEGRATION_ENTRIES};
 use crate::vk::{
-    Format, Frame, Gpu, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, SlicePipeline, SliceShader,
+    Format, Frame, Gpu, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, ResolvePass, SliceBlend,
+    SlicePipeline, SliceShader,
 };
 use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
@@ -207,14 +209,12 @@ impl SliceRenderer {
             false => None,
         };
         let shader = layout.shader(planned.tiles.is_some());
-        let pipeline = SlicePipeline::new(
-            gpu,
-            &target,
-            depth.as_ref(),
-            shader,
-            layout.shaded,
-            layout.order,
-        )?;
+        let draws_into = DrawsInto {
+            target: &target,
+            lut: &lut,
+            depth: depth.as_ref(),
+        };
+        let (pipeline, projection) = slice_pipeline(gpu, &layout, &images, shader, draws_into)?;
         let early = early_pass(gpu, &layout, &target, depth)?;
         let sets = pipeline.make_sets(&[], &lut, lighting.as_ref())?;
         let mut renderer = SliceRenderer {
@@ -222,6 +222,7 @@ impl SliceRenderer {
             frame,
             sets,
             pipeline,
+            projection,
             tiles: planned.tiles,
             early,
             vertices,
@@ -277,6 +278,14 @@ impl Layout {
                     "tf pre-integration table",
                 ),
             },
+            projection: self.config.blend.projects().then(|| {
+                ImageDesc::new_2d(target_format, size, Category::Target, "max/min projection")
+                    .usage(
+                        ImageUsageFlags::COLOR_ATTACHMENT
+                            | ImageUsageFlags::SAMPLED
+                            | ImageUsageFlags::TRANSFER_SRC,
+                    )
+            }),
             depth: early.then(|| {
                 ImageDesc::new_2d(
                     DEPTH_FORMAT,
@@ -300,6 +309,19 @@ impl Layout {
         analysis: &Analysis,
         view: &View,
     ) -> Classification {
+        // Max and min take the extreme value wherever the TF shows it: every block counts.
+        let every_value;
+        let view = match self.config.blend.projects() {
+            true => {
+                every_value = View {
+                    tf: TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 1.0]])
+                        .expect("one opaque point"),
+                    ..view.clone()
+                };
+                &every_value
+            }
+            false => view,
+        };
         let classes = Classification::new(grid, analysis, view, &self.voxels, self.marched());
         // `validate` keeps leaping to post-classified marched drawing.
         match self.config.leaping {
@@ -332,11 +354,13 @@ pub(super) fn fixed_images(
     target: &GpuImage,
     lut: &GpuImage,
     early: Option<&EarlyPass>,
+    projection: Option<&Projection>,
 ) -> FixedImages {
     FixedImages {
         target: target.desc().clone(),
         lut: lut.desc().clone(),
         depth: early.map(|e| e.depth.desc().clone()),
+        projection: projection.map(|p| p.image.desc().clone()),
         mask_readback: early.is_some_and(|e| e.readback.is_some()),
     }
 }
@@ -408,6 +432,48 @@ fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan) -> Option<Units> {
         }
         _ => None,
     }
+}
+
+/// What the slice pipeline draws into and with.
+struct DrawsInto<'a> {
+    target: &'a Arc<GpuImage>,
+    lut: &'a Arc<GpuImage>,
+    depth: Option<&'a GpuImage>,
+}
+
+/// The slice pipeline: into the target, or for max and min into a projection image of its own
+/// that the resolve pass then maps through the LUT into the target.
+fn slice_pipeline(
+    gpu: &Arc<Gpu>,
+    layout: &Layout,
+    images: &FixedImages,
+    shader: SliceShader,
+    into: DrawsInto,
+) -> Result<(SlicePipeline, Option<Projection>), Error> {
+    let projection = images
+        .projection
+        .clone()
+        .map(|p| gpu.create_image(p).map(Arc::new))
+        .transpose()?;
+    let pipeline = SlicePipeline::new(
+        gpu,
+        projection.as_ref().unwrap_or(into.target),
+        into.depth,
+        shader,
+        layout.shaded,
+        match projection {
+            Some(_) => SliceBlend::Max,
+            None => SliceBlend::Composite(layout.order),
+        },
+    )?;
+    let projection = match projection {
+        Some(image) => Some(Projection {
+            resolve: ResolvePass::new(gpu, &image, into.lut, into.target)?,
+            image,
+        }),
+        None => None,
+    };
+    Ok((pipeline, projection))
 }
 
 /// The early-termination mark pass over `depth`, and (culling) the mask's host copy.

@@ -10,13 +10,13 @@ use super::passes::{PassTotals, Recorder};
 use super::{FrameStats, Order, SliceRenderer, STACK_HYSTERESIS};
 use crate::blocking;
 use crate::error::Error;
-use crate::scene::{Mode, View};
+use crate::scene::{Blend, Mode, View};
 use crate::schedule::{
     coalesce_draws, marks_by_share, order_by_slab, reverse_draws, OpaqueMask, Waves,
 };
 use crate::slicing;
 use crate::transfer::LUT_ENTRIES;
-use crate::vk::SlicePushConstants;
+use crate::vk::{ResolvePush, SlicePushConstants};
 use glam::{DVec3, DVec4, Mat4};
 use std::time::Instant;
 
@@ -48,6 +48,13 @@ impl SliceRenderer {
             return Err(Error::Scene(format!(
                 "the renderer was made for {}×{}, not {}×{}",
                 size[0], size[1], cam.width, cam.height
+            )));
+        }
+        if view.blend != self.layout.config.blend {
+            return Err(Error::Scene(format!(
+                "the renderer was made for \"blend\": \"{}\", not \"{}\"",
+                self.layout.config.blend.label(),
+                view.blend.label()
             )));
         }
         let voxels = self.layout.voxels;
@@ -84,6 +91,7 @@ impl SliceRenderer {
         let drawn = self.draw_waves(&setup, &order, &mut list, &mut totals, &mut counts);
         self.scratch.list = list;
         drawn?;
+        self.resolve_projection(&setup.push, &mut totals)?;
         let cpu = self.draw_outlines(&setup.push, &totals)?;
         Ok(FrameStats {
             slices: counts.pieces,
@@ -150,6 +158,8 @@ impl SliceRenderer {
         FrameSetup {
             push: self.push_constants(view, view_proj, axis, step_axis),
             clear: match self.layout.order {
+                // Max and min start from "no sample" (alpha 0), below every projected value.
+                _ if self.projection.is_some() => [0.0; 4],
                 // Back to front, the target starts as the opaque background: "over" then
                 // leaves C + (1 − A)·background in it, what the window shows and what
                 // read_back returns. Front to back ("under") must start transparent;
@@ -234,6 +244,15 @@ impl SliceRenderer {
         let (lo, hi) = view.range;
         let span = hi - lo;
         let encoding = &self.layout.encoding;
+        let (scale, offset) = (
+            (encoding.scale / span) as f32,
+            ((encoding.offset - lo) / span) as f32,
+        );
+        // Min is drawn as the max of 1 − v (`projected_value` in slice_common.glsl).
+        let (scale, offset) = match self.layout.config.blend {
+            Blend::Min => (-scale, 1.0 - offset),
+            Blend::Composite | Blend::Max => (scale, offset),
+        };
         SlicePushConstants {
             view_proj: view_proj.to_cols_array_2d(),
             eye: view
@@ -244,8 +263,8 @@ impl SliceRenderer {
                 .to_array(),
             step_axis: step_axis.as_vec4().to_array(),
             value_map: [
-                (encoding.scale / span) as f32,
-                ((encoding.offset - lo) / span) as f32,
+                scale,
+                offset,
                 // The nearest LUT entry: round(v · (entries − 1)).
                 (LUT_ENTRIES - 1) as f32,
                 0.5,
@@ -433,6 +452,38 @@ impl SliceRenderer {
         Ok((pieces, with_slices))
     }
 
+    /// Max and min: maps the projection through the LUT into the target, in a submission of its
+    /// own after the frame's slices.
+    fn resolve_projection(
+        &mut self,
+        push: &SlicePushConstants,
+        totals: &mut PassTotals,
+    ) -> Result<(), Error> {
+        let Some(projection) = &self.projection else {
+            return Ok(());
+        };
+        let min = self.layout.config.blend == Blend::Min;
+        let resolve = ResolvePush {
+            map: [
+                f32::from(u8::from(min)),
+                0.0,
+                push.value_map[2],
+                push.value_map[3],
+            ],
+        };
+        totals.cpu += totals.mark.elapsed();
+        self.frame.begin()?;
+        self.frame.begin_timing();
+        self.frame.resolve_projection(&projection.resolve, &resolve);
+        self.frame.end_timing();
+        let timing = self.frame.submit_and_wait()?;
+        totals.mark = Instant::now();
+        if let Some(ms) = timing.gpu_ms {
+            totals.gpu_ms = Some(totals.gpu_ms.unwrap_or(0.0) + ms);
+        }
+        Ok(())
+    }
+
     /// The block outlines over the frame, if on; returns the frame's CPU time.
     fn draw_outlines(
         &mut self,
@@ -442,13 +493,23 @@ impl SliceRenderer {
         let mut cpu = totals.cpu;
         if let Some(o) = &self.outlines {
             self.frame.begin()?;
-            self.frame.draw_outlines(
-                &self.pipeline,
-                &o.pipeline,
-                &o.lines,
-                o.count,
-                &push.view_proj,
-            );
+            match &self.projection {
+                // Over the resolved colour, not into the projected values.
+                Some(p) => self.frame.draw_outlines(
+                    &p.resolve,
+                    &o.pipeline,
+                    &o.lines,
+                    o.count,
+                    &push.view_proj,
+                ),
+                None => self.frame.draw_outlines(
+                    &self.pipeline,
+                    &o.pipeline,
+                    &o.lines,
+                    o.count,
+                    &push.view_proj,
+                ),
+            }
             cpu += totals.mark.elapsed();
             self.frame.submit_and_wait()?;
         }

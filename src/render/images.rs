@@ -93,6 +93,8 @@ pub(super) struct FixedImages {
     pub(super) lut: ImageDesc,
     /// The early-termination depth mask.
     pub(super) depth: Option<ImageDesc>,
+    /// Max and min: the image the slices leave each pixel's extreme value in.
+    pub(super) projection: Option<ImageDesc>,
     /// Occlusion culling: the host's copy of the mask.
     pub(super) mask_readback: bool,
 }

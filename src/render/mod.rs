@@ -31,8 +31,8 @@ use crate::classify::{Analysis, Classification};
 use crate::error::Error;
 use crate::scene::{Mode, TfClassification, View};
 use crate::vk::{
-    Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, SlicePipeline, Slot,
-    SourceSets,
+    Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, ResolvePass, SlicePipeline,
+    Slot, SourceSets,
 };
 use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
@@ -148,6 +148,13 @@ struct EarlyPass {
     depth: GpuImage,
 }
 
+/// Max and min: the image the slices leave each pixel's extreme value in, and the pass that maps
+/// it through the LUT into the target.
+struct Projection {
+    resolve: ResolvePass,
+    image: Arc<GpuImage>,
+}
+
 /// Block outlines (B in the viewer): their pipeline, vertices and vertex count.
 struct Outlines {
     pipeline: OutlinePipeline,
@@ -175,6 +182,8 @@ pub struct SliceRenderer {
     frame: Frame,
     sets: SourceSets,
     pipeline: SlicePipeline,
+    /// Max and min: where the pipeline draws, resolved into `target` after the frame.
+    projection: Option<Projection>,
     /// 2^{2N} blocking: the tile images (then `blocks` stays empty).
     tiles: Option<tiles::Tiles>,
     early: Option<EarlyPass>,
@@ -319,7 +328,12 @@ impl SliceRenderer {
         upload::upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
         let budget = self.planning_budget();
         if let Some(t) = self.tiles.as_mut() {
-            let images = create::fixed_images(&self.target, &self.lut, self.early.as_ref());
+            let images = create::fixed_images(
+                &self.target,
+                &self.lut,
+                self.early.as_ref(),
+                self.projection.as_ref(),
+            );
             t.plan(
                 &self.gpu,
                 view,
@@ -331,7 +345,12 @@ impl SliceRenderer {
             return self.make_resident(volume);
         }
         self.classes = self.layout.classify(&self.plan.grid, &self.analysis, view);
-        let images = create::fixed_images(&self.target, &self.lut, self.early.as_ref());
+        let images = create::fixed_images(
+            &self.target,
+            &self.lut,
+            self.early.as_ref(),
+            self.projection.as_ref(),
+        );
         let request = plan::PlanRequest {
             gpu: &self.gpu,
             layout: &self.layout,

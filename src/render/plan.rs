@@ -110,10 +110,15 @@ pub(super) fn fixed_costs(
         Some(d) => gpu.image_bytes(d)?,
         None => 0,
     };
+    let projection = match &images.projection {
+        Some(p) => gpu.image_bytes(p)?,
+        None => 0,
+    };
     Ok(FixedCosts {
         items: vec![
             ("target".into(), gpu.image_bytes(&images.target)?),
             ("depth mask".into(), depth),
+            ("max/min projection".into(), projection),
             ("lut".into(), gpu.image_bytes(&images.lut)?),
             (
                 "geometry".into(),

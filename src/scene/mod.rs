@@ -55,6 +55,35 @@ pub enum TfClassification {
     PreIntegrated,
 }
 
+/// How the samples along a ray make its pixel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Blend {
+    /// Emission and absorption: the TF's colours composited along the ray (eq. 6–7).
+    #[default]
+    Composite,
+    /// Maximum-intensity projection: the TF's (rgb, a) at the largest value along the ray
+    /// inside the box and the clip, over the background: a·rgb + (1 − a)·background.
+    Max,
+    /// Minimum-intensity projection: the same at the smallest value.
+    Min,
+}
+
+impl Blend {
+    pub fn label(self) -> &'static str {
+        match self {
+            Blend::Composite => "composite",
+            Blend::Max => "max",
+            Blend::Min => "min",
+        }
+    }
+
+    /// Whether the pixel is one value's TF (max or min) rather than a composite.
+    pub fn projects(self) -> bool {
+        self != Blend::Composite
+    }
+}
+
 impl TfClassification {
     pub fn label(self) -> &'static str {
         match self {
@@ -110,6 +139,8 @@ struct SceneFile {
     #[serde(skip_serializing_if = "Option::is_none")]
     classification: Option<TfClassification>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    blend: Option<Blend>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     /// "auto" or a count 0..=15.
     inter: Option<serde_json::Value>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -160,6 +191,7 @@ pub struct Scene {
     pub step_voxels: f64,
     pub mode: Mode,
     pub classification: TfClassification,
+    pub blend: Blend,
     /// Intermediate slices between stored slices (object-aligned mode).
     pub inter: Intermediate,
     /// Gradient shading (§5.2, eq. 13); `None` draws unshaded.
@@ -186,6 +218,7 @@ impl Default for Scene {
             step_voxels: 1.0,
             mode: Mode::ImageAligned,
             classification: TfClassification::Post,
+            blend: Blend::Composite,
             inter: Intermediate::Auto,
             shading: None,
             budget: None,
@@ -212,6 +245,7 @@ impl From<Scene> for SceneFile {
             step_voxels: Some(scene.step_voxels),
             mode: Some(scene.mode),
             classification: Some(scene.classification),
+            blend: Some(scene.blend),
             inter: Some(match scene.inter {
                 Intermediate::Auto => serde_json::json!("auto"),
                 Intermediate::Fixed(n) => serde_json::json!(n),
@@ -250,6 +284,8 @@ pub struct View {
     /// Shading constants; the renderer is made shaded or not from `enabled`, and the light and
     /// constants may change every frame.
     pub shading: Shading,
+    /// Composite, or the TF of the largest (smallest) value along the ray.
+    pub blend: Blend,
     /// The crop box (world units): only points inside it are drawn. Fixed when a renderer is
     /// made or its TF set.
     pub clip_box: Option<(DVec3, DVec3)>,
@@ -431,6 +467,7 @@ impl Scene {
             step_voxels: view.step_voxels,
             mode,
             classification,
+            blend: view.blend,
             inter: view.inter,
             shading: view.shading.enabled.then_some(view.shading),
             budget: None,
@@ -502,6 +539,9 @@ impl Scene {
         }
         if let Some(classification) = file.classification {
             scene.classification = classification;
+        }
+        if let Some(blend) = file.blend {
+            scene.blend = blend;
         }
         if let Some(shading) = file.shading {
             if !(shading.shininess >= 0.0
@@ -626,6 +666,7 @@ impl Scene {
                 enabled: false,
                 ..Shading::default()
             }),
+            blend: self.blend,
         }
     }
 }

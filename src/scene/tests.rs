@@ -8,10 +8,12 @@ fn a_scene_reads_back_from_its_json() {
         "tf": "ct-bone", "camera": {"eye": [0, -3, 0.5], "fov_y_deg": 25},
         "image": [320, 240], "background": [1, 1, 1], "step_voxels": 0.5,
         "mode": "object-aligned", "inter": 2, "budget": "96MiB",
-        "classification": "pre-integrated",
+        "classification": "pre-integrated", "blend": "min",
         "shading": {"ambient": 0.3, "light_dir": [1, 0, 0]}}"#;
     let scene = Scene::from_json(text, Path::new("/")).unwrap();
     assert_eq!(scene.classification, TfClassification::PreIntegrated);
+    assert_eq!(scene.blend, Blend::Min);
+    assert!(Scene::from_json(r#"{"blend": "mip"}"#, Path::new("/")).is_err());
     assert!(Scene::from_json(r#"{"classification": "pre"}"#, Path::new("/")).is_err());
     let again = Scene::from_json(&scene.to_json(), Path::new("/elsewhere")).unwrap();
     assert_eq!(again, scene);

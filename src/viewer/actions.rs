@@ -3,10 +3,11 @@
 //! It reads winit's key type, so it lives with the viewer, not among the CPU modules.
 
 use crate::error::Error;
-use crate::scene::{parse_tf, parse_tf_spec, Mode, TfClassification, TfSpec};
+use crate::scene::{parse_tf, parse_tf_spec, Blend, Mode, TfClassification, TfSpec};
 use crate::slicing::Intermediate;
 use crate::transfer::TransferFunction;
 use crate::units::parse_bytes;
+use clap::ValueEnum;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 use winit::keyboard::{Key, NamedKey};
@@ -100,6 +101,8 @@ pub enum Edit {
     /// Neither box nor plane.
     ClipOff,
     Classification(TfClassification),
+    /// Composite, max or min (`blend`); `None` is the next of the three (X).
+    Blend(Option<Blend>),
     /// The current view as a scene file (what a screenshot writes beside its PNG).
     SaveScene(PathBuf),
 }
@@ -127,6 +130,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
         "b" => Action::Outlines(Switch::Toggle),
         "r" => Action::ResetView,
         "p" => Action::Screenshot(PathBuf::from("volslice-screenshot.png")),
+        "x" => Action::Edit(Edit::Blend(None)),
         _ => return None,
     })
 }
@@ -204,9 +208,8 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "key" => return Err("key C (one character, or Escape)".into()),
         "await" if !word(1).is_empty() => Action::AwaitFile(PathBuf::from(word(1))),
         "await" => return Err("await PATH".into()),
-        "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "save-scene" => {
-            Action::Edit(edit_action(words, base)?)
-        }
+        "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "blend"
+        | "save-scene" => Action::Edit(edit_action(words, base)?),
         "quit" => Action::Quit,
         other => return Err(format!("unknown command '{other}'")),
     })
@@ -214,7 +217,8 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
 
 /// The script lines of `Edit`: `tf PRESET|JSON`, `tf-file PATH` (relative to the script's
 /// folder), `clip-box X0 Y0 Z0 X1 Y1 Z1`, `clip-plane NX NY
-/// NZ D`, `clip off`, `classification post|pre-integrated`, `save-scene PATH`.
+/// NZ D`, `clip off`, `classification post|pre-integrated`, `blend composite|max|min`,
+/// `save-scene PATH`.
 fn edit_action(words: &[&str], base: &Path) -> Result<Edit, String> {
     let numbers = |n: usize| -> Result<Vec<f64>, String> {
         let values: Vec<f64> = words[1..]
@@ -258,6 +262,10 @@ fn edit_action(words: &[&str], base: &Path) -> Result<Edit, String> {
             Some("pre-integrated") => Edit::Classification(TfClassification::PreIntegrated),
             _ => return Err("classification post|pre-integrated".into()),
         },
+        "blend" => match words.get(1).copied().map(|w| Blend::from_str(w, false)) {
+            Some(Ok(blend)) if words.len() == 2 => Edit::Blend(Some(blend)),
+            _ => return Err("blend composite|max|min".into()),
+        },
         _ => match words.get(1) {
             Some(path) if words.len() == 2 => Edit::SaveScene(PathBuf::from(path)),
             _ => return Err("save-scene PATH".into()),
@@ -272,11 +280,12 @@ mod tests {
     #[test]
     fn edits_parse_and_malformed_ones_say_what_they_take() {
         let s = parse_script(
-            "tf ramp\ntf {\"points\": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}\nclip-box -1 -2 -3 1 2 3\nclip-plane 0 0 2 1\nclip off\nclassification pre-integrated\nsave-scene s.json\n",
+            "tf ramp\ntf {\"points\": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}\nclip-box -1 -2 -3 1 2 3\nclip-plane 0 0 2 1\nclip off\nclassification pre-integrated\nblend min\nsave-scene s.json\n",
             Path::new("s.txt"),
         )
         .unwrap();
-        assert_eq!(s.len(), 7);
+        assert_eq!(s.len(), 8);
+        assert_eq!(s[6], Action::Edit(Edit::Blend(Some(Blend::Min))));
         assert_eq!(
             s[2],
             Action::Edit(Edit::ClipBox(
@@ -302,6 +311,8 @@ mod tests {
         assert!(e.contains("tf-file PATH"), "{e}");
         for (line, why) in [
             ("clip-box 1 2 3", "6 finite numbers"),
+            ("blend mip", "composite|max|min"),
+            ("blend max min", "composite|max|min"),
             ("clip-box 1 2 3 0 5 6", "below"),
             ("clip-plane 0 0 0 1", "non-zero"),
             ("clip on", "clip off"),
@@ -356,7 +367,8 @@ mod tests {
         assert_eq!(key("1"), Some(line("mode object")));
         assert_eq!(key("S"), Some(Action::Shading(Switch::Toggle)));
         assert_eq!(key("["), Some(Action::Budget(BudgetChange::Halve)));
-        assert_eq!(key("x"), None);
+        assert_eq!(key("z"), None);
+        assert_eq!(key("X"), Some(Action::Edit(Edit::Blend(None))));
         assert_eq!(
             key_action(&Key::Named(NamedKey::Escape)),
             Some(line("quit"))

@@ -1,12 +1,13 @@
 //! The script's edits without a key: the TF, the crop box and clip plane, the classification,
-//! and the scene saved. Each changes only what it must: a TF or crop box re-classifies and
+//! the blend (also on X), and the scene saved. Each changes only what it must: a TF or crop box re-classifies and
 //! re-plans (uploading only blocks whose texels changed), a clip plane is a push constant, a
 //! classification rebuilds keeping the blocks.
 
 use super::actions::Edit;
 use super::App;
+use crate::config::Compositing;
 use crate::error::Error;
-use crate::scene::Scene;
+use crate::scene::{Blend, Scene};
 use std::path::Path;
 
 impl App {
@@ -44,8 +45,32 @@ impl App {
                 self.options.validate(self.view.shading.enabled)?;
                 self.rebuild("classification")
             }
+            Edit::Blend(blend) => self.set_blend(blend),
             Edit::SaveScene(path) => self.save_scene(&path),
         }
+    }
+
+    /// Composite, max or min (the next of the three for `None`): a rebuild keeping the blocks.
+    /// Max and min draw without early termination and leaping; composite gets back the
+    /// session's own compositing.
+    fn set_blend(&mut self, blend: Option<Blend>) -> Result<(), Error> {
+        let blend = blend.unwrap_or(match self.view.blend {
+            Blend::Composite => Blend::Max,
+            Blend::Max => Blend::Min,
+            Blend::Min => Blend::Composite,
+        });
+        let session = self.config.render;
+        self.view.blend = blend;
+        self.options.blend = blend;
+        (self.options.compositing, self.options.leaping) = match blend.projects() {
+            true => (Compositing::BackToFront, false),
+            false => (
+                session.compositing,
+                session.leaping && !self.options.preintegrated(),
+            ),
+        };
+        self.options.validate(self.view.shading.enabled)?;
+        self.rebuild(blend.label())
     }
 
     /// Re-classifies the blocks for the view's TF and crop box and re-plans, as a TF change.

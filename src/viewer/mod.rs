@@ -39,7 +39,7 @@ pub const CONTROLS: &str =
     "left-drag orbit · wheel or right-drag zoom · middle-drag pan · 1/2 object/image-aligned · \
 M marched/sliced drawing · \
 I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
-[ ] halve/double the budget · B block outlines · R reset view · P screenshot · Esc/Q quit";
+[ ] halve/double the budget · B block outlines · X composite/max/min · R reset view · P screenshot · Esc/Q quit";
 
 /// What the viewer is given.
 pub struct ViewerConfig {

@@ -1,6 +1,7 @@
 //! One command buffer with its fence and timestamp queries, and the few commands the renderer
 //! records: layout transitions, buffer→image and image→buffer copies, and a slice pass.
 
+use super::blend::KeepsTarget;
 use super::device::Gpu;
 use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
@@ -186,7 +187,7 @@ impl Frame {
         self.timing_recorded = true;
     }
 
-    fn barrier(
+    pub(super) fn barrier(
         &self,
         image: &GpuImage,
         from: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
@@ -424,20 +425,21 @@ impl Frame {
     /// Draws `count` line vertices from `vertices` onto the slice target (kept, blended over).
     pub fn draw_outlines(
         &mut self,
-        slices: &SlicePipeline,
+        target: &impl KeepsTarget,
         outlines: &OutlinePipeline,
         vertices: &GpuBuffer,
         count: u32,
         view_proj: &[[f32; 4]; 4],
     ) {
         let raw = &self.gpu.raw;
+        let (render_pass, framebuffer, extent) = target.keep_target();
         let area = vk::Rect2D {
             offset: vk::Offset2D { x: 0, y: 0 },
-            extent: slices.extent,
+            extent,
         };
         let begin = vk::RenderPassBeginInfo::default()
-            .render_pass(slices.render_pass_load)
-            .framebuffer(slices.framebuffer)
+            .render_pass(render_pass)
+            .framebuffer(framebuffer)
             .render_area(area);
         // SAFETY: recording; the keep-the-target pass is compatible with the framebuffer.
         unsafe { raw.cmd_begin_render_pass(self.cmd, &begin, vk::SubpassContents::INLINE) };
@@ -448,8 +450,8 @@ impl Frame {
         let viewport = vk::Viewport {
             x: 0.0,
             y: 0.0,
-            width: slices.extent.width as f32,
-            height: slices.extent.height as f32,
+            width: extent.width as f32,
+            height: extent.height as f32,
             min_depth: 0.0,
             max_depth: 1.0,
         };

@@ -3,8 +3,8 @@
 //! threshold.
 
 use super::device::Gpu;
+use super::fullscreen::{fullscreen_pipeline, Writes};
 use super::memory::GpuImage;
-use super::pipeline::shader_module;
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
@@ -189,83 +189,15 @@ impl MarkPass {
         // SAFETY: the set layout is alive.
         self.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
             .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
-        let vert = shader_module(gpu, spirv::FULLSCREEN_VERT, "fullscreen.vert")?;
-        let frag = match shader_module(gpu, spirv::MARK_FRAG, "mark.frag") {
-            Ok(m) => m,
-            Err(e) => {
-                // SAFETY: `vert` is unused.
-                unsafe { raw.destroy_shader_module(vert, None) };
-                return Err(e);
-            }
-        };
-        let result = self.create_pipeline(vert, frag);
-        // SAFETY: the modules are not needed once the pipeline exists (or failed).
-        unsafe { raw.destroy_shader_module(vert, None) };
-        // SAFETY: as above.
-        unsafe { raw.destroy_shader_module(frag, None) };
-        self.pipeline = result?;
+        self.pipeline = fullscreen_pipeline(
+            gpu,
+            (spirv::MARK_FRAG, "mark.frag"),
+            self.layout,
+            self.render_pass,
+            Writes::Depth,
+        )?;
         gpu.name_object(self.pipeline, "mark pipeline");
         Ok(())
-    }
-
-    fn create_pipeline(
-        &self,
-        vert: vk::ShaderModule,
-        frag: vk::ShaderModule,
-    ) -> Result<vk::Pipeline, GpuError> {
-        let stages = [
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::VERTEX)
-                .module(vert)
-                .name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(frag)
-                .name(c"main"),
-        ];
-        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
-        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-        let viewport_state = vk::PipelineViewportStateCreateInfo::default()
-            .viewport_count(1)
-            .scissor_count(1);
-        let raster = vk::PipelineRasterizationStateCreateInfo::default()
-            .polygon_mode(vk::PolygonMode::FILL)
-            .cull_mode(vk::CullModeFlags::NONE)
-            .line_width(1.0);
-        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let depth = vk::PipelineDepthStencilStateCreateInfo::default()
-            .depth_test_enable(true)
-            .depth_write_enable(true)
-            .depth_compare_op(vk::CompareOp::ALWAYS);
-        let blend = vk::PipelineColorBlendStateCreateInfo::default();
-        let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-        let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
-        let info = vk::GraphicsPipelineCreateInfo::default()
-            .stages(&stages)
-            .vertex_input_state(&vertex_input)
-            .input_assembly_state(&assembly)
-            .viewport_state(&viewport_state)
-            .rasterization_state(&raster)
-            .multisample_state(&multisample)
-            .depth_stencil_state(&depth)
-            .color_blend_state(&blend)
-            .dynamic_state(&dynamic_state)
-            .layout(self.layout)
-            .render_pass(self.render_pass)
-            .subpass(0);
-        // SAFETY: every state struct borrows locals; layout and render pass are alive.
-        let pipelines = unsafe {
-            self.gpu
-                .raw
-                .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
-        }
-        .map_err(|(_, result)| GpuError::Vulkan {
-            call: "vkCreateGraphicsPipelines",
-            result,
-        })?;
-        Ok(pipelines[0])
     }
 
     /// Records the pass into `cmd` (the target must be in SHADER_READ_ONLY layout), marking only

@@ -3,17 +3,21 @@
 //! each block makes one Vulkan call and says why it is sound.
 
 pub mod bindings;
+mod blend;
 mod canary;
 mod commands;
 mod device;
+mod fullscreen;
 mod instance;
 mod mark;
 mod memory;
 mod outline;
 mod pipeline;
+mod resolve;
 mod swapchain;
 mod vertices;
 
+pub use blend::{KeepsTarget, SliceBlend};
 pub use commands::{Frame, FrameTiming};
 pub use device::{DeviceInfo, Faults, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
 pub use instance::{validation_message_count, ValidationMessage, ValidationSink};
@@ -24,6 +28,7 @@ pub use pipeline::{
     SetSources, SlicePass, SlicePipeline, SlicePushConstants, SliceShader, SourceSets,
     MARCH_BOX_VERTICES,
 };
+pub use resolve::{ResolvePass, ResolvePush};
 pub use swapchain::{Presented, Swapchain};
 pub use vertices::{
     slot_position, MarchRecord, OutlineVertex, SliceVertex, Slot, TileVertex, MARCH_RECORD_SLOTS,

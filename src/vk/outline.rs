@@ -1,8 +1,9 @@
 //! The block-outline pipeline: lines drawn onto the slice target after the slices, in the
 //! slice pipeline's keep-the-target render pass, coloured by level.
 
+use super::blend::SliceBlend;
 use super::device::Gpu;
-use super::pipeline::{shader_module, Blend, Order, SlicePipeline};
+use super::pipeline::{shader_module, Order, SlicePipeline};
 use super::spirv;
 use super::vertices::OutlineVertex;
 use super::GpuError;
@@ -117,7 +118,7 @@ fn create_pipeline(
         .line_width(1.0);
     let multisample = vk::PipelineMultisampleStateCreateInfo::default()
         .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-    let attachments = [Order::BackToFront.blend()];
+    let attachments = [SliceBlend::Composite(Order::BackToFront).state()];
     let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
     let depth = vk::PipelineDepthStencilStateCreateInfo::default();
     let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];

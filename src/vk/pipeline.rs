@@ -8,33 +8,11 @@ use ash::vk;
 use std::sync::Arc;
 
 use super::bindings;
+use super::blend::SliceBlend;
 use super::spirv;
 use super::vertices::vertex_layout;
 
 pub use crate::config::Order;
-
-/// The blend state of each order.
-pub(crate) trait Blend {
-    fn blend(self) -> vk::PipelineColorBlendAttachmentState;
-}
-
-impl Blend for Order {
-    fn blend(self) -> vk::PipelineColorBlendAttachmentState {
-        let (src, dst) = match self {
-            Order::BackToFront => (vk::BlendFactor::ONE, vk::BlendFactor::ONE_MINUS_SRC_ALPHA),
-            Order::FrontToBack => (vk::BlendFactor::ONE_MINUS_DST_ALPHA, vk::BlendFactor::ONE),
-        };
-        vk::PipelineColorBlendAttachmentState::default()
-            .blend_enable(true)
-            .src_color_blend_factor(src)
-            .dst_color_blend_factor(dst)
-            .color_blend_op(vk::BlendOp::ADD)
-            .src_alpha_blend_factor(src)
-            .dst_alpha_blend_factor(dst)
-            .alpha_blend_op(vk::BlendOp::ADD)
-            .color_write_mask(vk::ColorComponentFlags::RGBA)
-    }
-}
 
 /// Mirrors `SlicePush` in shaders-glsl/include/slice_common.glsl.
 #[repr(C)]
@@ -52,7 +30,7 @@ pub struct SlicePushConstants {
 /// contents are discarded) or keeping what earlier passes of the frame drew (`load` true). Both
 /// leave it in TRANSFER_SRC layout for the readback. With early termination the pass also has
 /// the depth mask (cleared to 1, or kept).
-fn make_render_pass(
+pub(super) fn make_render_pass(
     gpu: &Gpu,
     format: vk::Format,
     depth: Option<vk::Format>,
@@ -183,12 +161,32 @@ pub(crate) fn shader_module(
 type Shader = (&'static [u8], &'static str);
 
 /// The vertex and fragment shaders of a variant.
-fn shader_code(shader: SliceShader, shaded: bool) -> Result<(Shader, Shader), GpuError> {
+fn shader_code(
+    shader: SliceShader,
+    shaded: bool,
+    blend: SliceBlend,
+) -> Result<(Shader, Shader), GpuError> {
     let vert = match shader {
         SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
         _ if shader.marched() => (spirv::MARCH_VERT, "march.vert"),
         _ => (spirv::SLICE_VERT, "slice.vert"),
     };
+    if blend == SliceBlend::Max {
+        let frag = match (shader, shaded) {
+            (SliceShader::Volume3d, false) => (spirv::SLICE_PROJECT_FRAG, "slice_project.frag"),
+            (SliceShader::Stack, false) => (spirv::STACK_PROJECT_FRAG, "stack_project.frag"),
+            (SliceShader::Marched, false) => (spirv::MARCH_PROJECT_FRAG, "march_project.frag"),
+            (SliceShader::MarchedStack, false) => {
+                (spirv::MARCH_STACK_PROJECT_FRAG, "march_stack_project.frag")
+            }
+            _ => {
+                return Err(GpuError::Unsupported(format!(
+                    "max and min are built for unshaded post-classified 3D blocks, not {shader:?}"
+                )))
+            }
+        };
+        return Ok((vert, frag));
+    }
     let frag = match (shader, shaded) {
         (SliceShader::Volume3d, false) => (spirv::SLICE_FRAG, "slice.frag"),
         (SliceShader::Volume3d, true) => (spirv::SLICE_SHADED_FRAG, "slice_shaded.frag"),
@@ -317,7 +315,7 @@ pub struct SlicePipeline {
     pub(crate) layout: vk::PipelineLayout,
     pub(crate) pipeline: vk::Pipeline,
     pub(crate) extent: vk::Extent2D,
-    pub(crate) compositing: Order,
+    pub(crate) blend: SliceBlend,
     shaded: bool,
     shader: SliceShader,
     /// Early termination: the depth mask is part of the slice passes.
@@ -340,7 +338,7 @@ impl SlicePipeline {
         depth: Option<&GpuImage>,
         shader: SliceShader,
         shaded: bool,
-        compositing: Order,
+        blend: SliceBlend,
     ) -> Result<SlicePipeline, GpuError> {
         // Objects are filled in as they are made, so that Drop frees exactly what exists if a
         // later step fails.
@@ -355,14 +353,14 @@ impl SlicePipeline {
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
             extent: vk::Extent2D { width, height },
-            compositing,
+            blend,
             shaded,
             shader,
             depth_mask: depth.is_some(),
         };
         this.create_passes(target, depth)?;
         this.create_layouts()?;
-        let (vert, frag) = shader_code(shader, shaded)?;
+        let (vert, frag) = shader_code(shader, shaded, blend)?;
         let vert = shader_module(gpu, vert.0, vert.1)?;
         let frag = match shader_module(gpu, frag.0, frag.1) {
             Ok(m) => m,
@@ -620,7 +618,7 @@ impl SlicePipeline {
             .line_width(1.0);
         let multisample = vk::PipelineMultisampleStateCreateInfo::default()
             .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let attachments = [self.compositing.blend()];
+        let attachments = [self.blend.state()];
         let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&attachments);
         let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
