@@ -22,10 +22,12 @@ pub enum Category {
     Target,
     Staging,
     Geometry,
+    /// The viewer's on-screen controls: their font atlas, its staging copy and their vertices.
+    Ui,
 }
 
 impl Category {
-    pub const ALL: [Category; 7] = [
+    pub const ALL: [Category; 8] = [
         Category::Volume,
         Category::Stacks,
         Category::Gradients,
@@ -33,6 +35,7 @@ impl Category {
         Category::Target,
         Category::Staging,
         Category::Geometry,
+        Category::Ui,
     ];
 
     fn slot(self) -> usize {
@@ -48,6 +51,7 @@ impl Category {
             Category::Target => "target",
             Category::Staging => "staging",
             Category::Geometry => "geometry",
+            Category::Ui => "ui",
         }
     }
 }

@@ -436,8 +436,15 @@ fn refused_mode_switch_and_resize_in_a_real_window() {
         "the saved view is in image mode: {scene}"
     );
 
-    // The same view, headless, under the same budget: the recovered renderer is the old one.
-    let expected = render_saved_view(&shot, &["--budget", &budget_flag], dir.path());
+    // The same view, headless, under the same budget less what the controls hold (the saved
+    // scene's): the recovered renderer is the old one.
+    let controls: u64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("viewer: the controls hold "))
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .expect("the controls' ledger line");
+    let volume_budget = (budget - controls).to_string();
+    let expected = render_saved_view(&shot, &["--budget", &volume_budget], dir.path());
     let db = volslice::metrics::psnr(&image, &expected);
     println!("recovered viewer vs headless render under budget {budget}: {db:.2} dB");
     assert!(db >= 40.0, "{db:.2} dB");
@@ -627,4 +634,84 @@ fn script_switches_to_max_and_min_and_back_in_a_real_window() {
         println!("{name}: window vs headless render of its saved view {db:.2} dB");
         assert!(db >= 40.0, "{name}: {db:.2} dB");
     }
+}
+
+#[test]
+fn the_controls_draw_and_a_dragged_tf_point_changes_the_image() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let shot = |name: &str| dir.path().join(format!("{name}.png"));
+    let script = dir.path().join("script.txt");
+    // The ramp's last point (v 1, a 0.6) dragged down to a 0.05 in the TF editor with a
+    // synthetic pointer, a frame between events as a hand would take; H hides the controls.
+    std::fs::write(
+        &script,
+        format!(
+            "ui on\nwait 3\nwindow-shot {}\nscreenshot {}\npointer tf 0.99 0.6\nwait 1\npress\nwait 1\n\
+             pointer tf 0.95 0.4\nwait 1\npointer tf 0.9 0.05\nwait 1\nrelease\nwait 3\n\
+             screenshot {}\nkey h\nwait 2\nwindow-shot {}\nwait 2\nquit\n",
+            shot("with-controls").display(),
+            shot("before").display(),
+            shot("after").display(),
+            shot("hidden").display(),
+        ),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "view",
+            "synthetic:marschner-lobb:48",
+            "--tf",
+            "ramp",
+            "--size",
+            "640x400",
+        ])
+        .args(["--script", script.to_str().unwrap()])
+        .env("DISPLAY", &xvfb.display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let (stdout, err) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    // The controls' memory is in the ledger, and the budget held it with the volume's.
+    let held: u64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("viewer: the controls hold "))
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .expect("the controls' ledger line");
+    assert!(held > 0, "{stdout}");
+    summary(&stdout);
+    let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
+    let psnr = volslice::metrics::psnr;
+    let (before, after) = (image("before"), image("after"));
+    assert!(
+        volslice::metrics::coverage(&before, [0, 0, 0]) > 0.05,
+        "a blank frame"
+    );
+    let dragged = psnr(&before, &after);
+    assert!(dragged < 30.0, "the drag changed little: {dragged:.2} dB");
+    let scene = std::fs::read_to_string(shot("after").with_extension("json")).unwrap();
+    assert!(
+        scene.contains("0.05"),
+        "the dragged point is not in {scene}"
+    );
+    // The controls cover the right of the window; hidden, the window is the volume alone.
+    let (with, hidden) = (image("with-controls"), image("hidden"));
+    let panel = |img: &image::RgbImage| image::imageops::crop_imm(img, 380, 0, 260, 400).to_image();
+    let left = |img: &image::RgbImage| image::imageops::crop_imm(img, 0, 0, 300, 400).to_image();
+    assert!(
+        psnr(&panel(&with), &panel(&before)) < 20.0,
+        "no controls on the window"
+    );
+    assert!(
+        psnr(&hidden, &after) >= 50.0,
+        "H left something on the window"
+    );
+    assert!(
+        psnr(&left(&with), &left(&before)) >= 50.0,
+        "the controls spilled over the volume"
+    );
 }

@@ -210,6 +210,11 @@ pub struct SliceRenderer {
 }
 
 impl SliceRenderer {
+    /// The render target's format on `gpu`: what anything drawing over a frame is made for.
+    pub fn target_format(gpu: &Gpu) -> Result<Format, Error> {
+        encoding::choose_target_format(gpu).map(|(format, _)| format)
+    }
+
     pub fn gpu(&self) -> &Arc<Gpu> {
         &self.gpu
     }

@@ -10,6 +10,7 @@ use super::{encoding::target_bytes_per_pixel, Layout};
 use crate::blocking::{self, BlockGrid, BlockIndex, FixedCosts, Plan};
 use crate::classify::{Analysis, MARCH_PART};
 use crate::error::Error;
+use crate::residency::Category;
 use crate::scene::{Mode, View};
 use crate::slicing;
 use crate::units::format_bytes;
@@ -154,9 +155,18 @@ pub(super) struct PlanRequest<'a> {
     pub(super) images: &'a FixedImages,
 }
 
+/// What the viewer's controls hold (category `ui`): theirs, not the renderer's to plan.
+pub(super) fn held_by_controls(gpu: &Gpu) -> u64 {
+    gpu.memory_stats()
+        .by_category
+        .iter()
+        .find(|(c, _)| *c == Category::Ui)
+        .map_or(0, |&(_, bytes)| bytes)
+}
+
 impl PlanRequest<'_> {
-    /// Plans the blocks of `grid` under `budget`, counting everything that will be resident.
-    /// `costs` caches the device's charge per image extent.
+    /// Plans the blocks of `grid` under `budget` less what the controls hold, counting
+    /// everything that will be resident. `costs` caches the device's charge per image extent.
     pub(super) fn plan(
         &self,
         grid: BlockGrid,
@@ -182,11 +192,12 @@ impl PlanRequest<'_> {
                 .sum()
         };
         let errors = &self.analysis.errors;
+        let controls = held_by_controls(self.gpu);
         blocking::plan(
             &grid,
             errors,
             self.empty,
-            budget,
+            budget.saturating_sub(controls),
             fixed.clone(),
             &block_bytes,
         )
@@ -200,9 +211,12 @@ impl PlanRequest<'_> {
                 "blocks at their coarsest {}",
                 format_bytes(e.minimum - fixed.total())
             ));
+            if controls > 0 {
+                detail.push(format!("the viewer's controls {}", format_bytes(controls)));
+            }
             Error::BudgetTooSmall {
                 budget,
-                minimum: e.minimum,
+                minimum: e.minimum + controls,
                 detail: detail.join(", "),
             }
         })

@@ -151,6 +151,8 @@ impl Tiles {
         max_geometry: u64,
         budget: u64,
     ) -> Result<(), Error> {
+        // What the viewer's controls hold is not the tiles' to plan.
+        let budget = budget.saturating_sub(super::plan::held_by_controls(gpu));
         let empty = blocking::empty_blocks(&self.ranges, &view.tf, view.range);
         let top = self.top();
         let mut largest_layer = 0u64;

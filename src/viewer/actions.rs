@@ -2,6 +2,7 @@
 //! `--script` lines both produce, so each control has one meaning and one implementation.
 //! It reads winit's key type, so it lives with the viewer, not among the CPU modules.
 
+pub use super::ui::Pointer;
 use crate::error::Error;
 use crate::scene::{parse_tf, parse_tf_spec, Blend, Mode, TfClassification, TfSpec};
 use crate::slicing::Intermediate;
@@ -83,6 +84,13 @@ pub enum Action {
     AwaitFile(PathBuf),
     /// A change to what is drawn that has no key (scripts).
     Edit(Edit),
+    /// Saves the next frame as the window shows it, controls included (`window-shot PATH`).
+    WindowShot(PathBuf),
+    /// The on-screen controls shown or hidden (H).
+    Ui(Switch),
+    /// A script's pointer event for the controls (`pointer X Y`, `pointer tf V A`, `press`,
+    /// `release`).
+    Pointer(Pointer),
     Quit,
 }
 
@@ -101,6 +109,8 @@ pub enum Edit {
     /// Neither box nor plane.
     ClipOff,
     Classification(TfClassification),
+    /// The value range (window/level): what maps to v = 0 and v = 1.
+    Range(f64, f64),
     /// Composite, max or min (`blend`); `None` is the next of the three (X).
     Blend(Option<Blend>),
     /// The current view as a scene file (what a screenshot writes beside its PNG).
@@ -131,6 +141,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
         "r" => Action::ResetView,
         "p" => Action::Screenshot(PathBuf::from("volslice-screenshot.png")),
         "x" => Action::Edit(Edit::Blend(None)),
+        "h" => Action::Ui(Switch::Toggle),
         _ => return None,
     })
 }
@@ -210,6 +221,15 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "await" => return Err("await PATH".into()),
         "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "blend"
         | "save-scene" => Action::Edit(edit_action(words, base)?),
+        "ui" => Action::Ui(switch("ui")?),
+        "pointer" if word(1) == "tf" => {
+            Action::Pointer(Pointer::AtTf(number_at(2)?, number_at(3)?))
+        }
+        "pointer" => Action::Pointer(Pointer::At(number_at(1)?, number_at(2)?)),
+        "press" => Action::Pointer(Pointer::Press),
+        "window-shot" if !word(1).is_empty() => Action::WindowShot(PathBuf::from(word(1))),
+        "window-shot" => return Err("window-shot PATH".into()),
+        "release" => Action::Pointer(Pointer::Release),
         "quit" => Action::Quit,
         other => return Err(format!("unknown command '{other}'")),
     })

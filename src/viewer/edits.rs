@@ -46,6 +46,15 @@ impl App {
                 self.rebuild("classification")
             }
             Edit::Blend(blend) => self.set_blend(blend),
+            Edit::Range(lo, hi) => {
+                crate::scene::check_range(lo, hi).map_err(Error::Scene)?;
+                self.view.range = (lo, hi);
+                // Shaded, the gradient images were made for the old range.
+                match self.view.shading.enabled {
+                    true => self.rebuild("range"),
+                    false => self.replan(),
+                }
+            }
             Edit::SaveScene(path) => self.save_scene(&path),
         }
     }
@@ -83,6 +92,23 @@ impl App {
         }
     }
 
+    pub(super) fn screenshot(&mut self, path: &Path) -> Result<(), Error> {
+        let Some(renderer) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
+            return Ok(());
+        };
+        let image = renderer.read_back(self.view.background)?;
+        crate::output::write_png(&image, path)?;
+        // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
+        let scene_path = path.with_extension("json");
+        self.save_scene(&scene_path)?;
+        println!(
+            "screenshot {} (view in {})",
+            path.display(),
+            scene_path.display()
+        );
+        Ok(())
+    }
+
     /// The view and budget as a scene file that `volslice render --scene` (or `view --scene`)
     /// redraws.
     pub(super) fn save_scene(&self, path: &Path) -> Result<(), Error> {
@@ -92,8 +118,12 @@ impl App {
             self.options.mode,
             self.options.classification,
         );
-        // The budget it is drawn under, so that the same plan (and image) comes back.
-        scene.budget = self.running.as_ref().map(|r| r.gpu.memory_stats().budget);
+        // The budget the volume is drawn under (less what the controls hold), so that the same
+        // plan (and image) comes back headless.
+        scene.budget = self.running.as_ref().map(|r| {
+            let controls = r.controls.as_ref().map_or(0, |c| c.held_bytes());
+            r.gpu.memory_stats().budget - controls
+        });
         crate::output::write_text(path, &scene.to_json())
     }
 }

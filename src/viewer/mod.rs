@@ -6,8 +6,10 @@
 
 mod actions;
 mod edits;
+mod panel;
 mod script;
 mod survive;
+mod ui;
 
 use script::Awaited;
 
@@ -23,7 +25,7 @@ use crate::units::format_bytes;
 use crate::vk::{Gpu, GpuDesc, Presented, Swapchain, WindowHandles};
 use crate::volume::Volume;
 use std::collections::VecDeque;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
@@ -39,7 +41,8 @@ pub const CONTROLS: &str =
     "left-drag orbit · wheel or right-drag zoom · middle-drag pan · 1/2 object/image-aligned · \
 M marched/sliced drawing · \
 I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
-[ ] halve/double the budget · B block outlines · X composite/max/min · R reset view · P screenshot · Esc/Q quit";
+[ ] halve/double the budget · B block outlines · X composite/max/min · H the panel · R reset view · P screenshot · \
+Esc/Q quit";
 
 /// What the viewer is given.
 pub struct ViewerConfig {
@@ -60,6 +63,7 @@ pub struct ViewerConfig {
 struct Running {
     // Field order is drop order: the renderer and swapchain before the GPU, the GPU (which
     // holds the surface) before the window.
+    controls: Option<ui::Controls>,
     renderer: Option<SliceRenderer>,
     swapchain: Option<Swapchain>,
     gpu: Arc<Gpu>,
@@ -223,23 +227,6 @@ impl App {
         Ok(())
     }
 
-    fn screenshot(&mut self, path: &Path) -> Result<(), Error> {
-        let Some(renderer) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
-            return Ok(());
-        };
-        let image = renderer.read_back(self.view.background)?;
-        crate::output::write_png(&image, path)?;
-        // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
-        let scene_path = path.with_extension("json");
-        self.save_scene(&scene_path)?;
-        println!(
-            "screenshot {} (view in {})",
-            path.display(),
-            scene_path.display()
-        );
-        Ok(())
-    }
-
     /// Does what a key or a script line asks.
     fn apply(&mut self, action: Action) -> Result<Flow, Error> {
         match action {
@@ -306,6 +293,9 @@ impl App {
                 return Ok(Flow::Frames);
             }
             Action::Edit(edit) => self.survive("edit", |app| app.edit(edit))?,
+            Action::Ui(_) | Action::Pointer(_) | Action::WindowShot(_) => {
+                self.controls_action(action)
+            }
             Action::Quit => return Ok(Flow::Quit),
         }
         Ok(Flow::Go)
@@ -349,6 +339,9 @@ impl App {
         if self.config.script.is_some() && !self.step_script()? {
             return Ok(false);
         }
+        if !self.run_controls()? {
+            return Ok(false);
+        }
         let dragging = self.drag.is_some() || self.scripted_drag.is_some();
         let Some(running) = self.running.as_mut() else {
             return Ok(true);
@@ -366,6 +359,13 @@ impl App {
             view.step_voxels *= self.coarsen;
         }
         let stats = renderer.render(&view)?;
+        // A screenshot's frame is the volume alone.
+        if let (Some(controls), true) = (
+            running.controls.as_mut(),
+            self.pending_screenshots.is_empty(),
+        ) {
+            controls.paint(renderer, self.view.background)?;
+        }
         if dragging {
             let budget_ms = 1000.0 / self.config.target_fps.max(1.0);
             let ms = stats.gpu_ms.unwrap_or(stats.wall_ms);
@@ -524,7 +524,9 @@ impl ApplicationHandler for App {
                 _ => {}
             }
         }
+        let controls = self.make_controls(&gpu, &window);
         self.running = Some(Running {
+            controls,
             renderer: None,
             swapchain: None,
             gpu,
@@ -536,7 +538,13 @@ impl ApplicationHandler for App {
     }
 
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let taken = self.controls_take(&event);
         let result = match event {
+            WindowEvent::KeyboardInput { .. } | WindowEvent::MouseWheel { .. } if taken => Ok(true),
+            WindowEvent::MouseInput { .. } if taken => {
+                self.drag = None;
+                Ok(true)
+            }
             WindowEvent::CloseRequested => Ok(false),
             WindowEvent::Resized(size) => self.resize(size).map(|_| true),
             WindowEvent::RedrawRequested => self.frame(),

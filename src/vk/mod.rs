@@ -15,6 +15,7 @@ mod outline;
 mod pipeline;
 mod resolve;
 mod swapchain;
+mod ui;
 mod vertices;
 
 pub use blend::{KeepsTarget, SliceBlend};
@@ -30,6 +31,7 @@ pub use pipeline::{
 };
 pub use resolve::{ResolvePass, ResolvePush};
 pub use swapchain::{Presented, Swapchain};
+pub use ui::{UiMesh, UiPainter, UiVertex};
 pub use vertices::{
     slot_position, MarchRecord, OutlineVertex, SliceVertex, Slot, TileVertex, MARCH_RECORD_SLOTS,
     SLOT_BYTES,

@@ -1,0 +1,418 @@
+//! The controls' panel on the right of the window: frame times, the transfer-function editor
+//! over the volume's histogram (drag, double-click to add, right-click to remove, a colour per
+//! point, presets, window/level), the render settings, and residency against the budget with a
+//! budget slider. It only reads the viewer's state and returns `Action`s, which the viewer
+//! applies as it applies keys and script lines.
+
+use super::actions::{Action, BudgetChange, Edit, Switch};
+use crate::config::{Drawing, RenderConfig};
+use crate::scene::{Blend, Mode, TfClassification, View};
+use crate::transfer::TransferFunction;
+use crate::units::format_bytes;
+use crate::vk::MemoryStats;
+use egui::{Color32, Pos2, Rect, Sense, Stroke};
+
+/// The panel's width in points.
+pub const PANEL_WIDTH: f32 = 270.0;
+/// Frame times the graph shows.
+const FRAMES_SHOWN: usize = 120;
+/// How near (in points) the pointer must be to pick a TF point.
+const PICK_RADIUS: f32 = 10.0;
+
+/// What the panel shows, borrowed from the viewer for one frame.
+pub(super) struct Shown<'a> {
+    pub view: &'a View,
+    pub options: &'a RenderConfig,
+    pub memory: &'a MemoryStats,
+    pub per_level: &'a [usize],
+    pub frame_ms: &'a [f64],
+    pub notice: Option<&'a str>,
+}
+
+/// The panel's own state between frames.
+pub(super) struct Panel {
+    /// Fractions of voxels in equal bins over the data's range, and that range.
+    histogram: Vec<f64>,
+    data_range: (f64, f64),
+    log_scale: bool,
+    dragging: Option<usize>,
+    selected: Option<usize>,
+    /// The budget slider's value while it is being dragged (MiB).
+    budget_mib: Option<f64>,
+    /// Where the TF editor was last laid out (points).
+    tf_rect: Option<Rect>,
+}
+
+impl Panel {
+    pub(super) fn new(histogram: Vec<f64>, data_range: (f64, f64)) -> Panel {
+        Panel {
+            histogram,
+            data_range,
+            log_scale: true,
+            dragging: None,
+            selected: None,
+            budget_mib: None,
+            tf_rect: None,
+        }
+    }
+
+    /// Where the TF editor shows value v at opacity a (0 0 before it was laid out).
+    pub(super) fn tf_point_on_screen(&self, v: f64, a: f64) -> Pos2 {
+        self.tf_rect.map_or(Pos2::ZERO, |r| {
+            egui::pos2(
+                r.left() + v as f32 * r.width(),
+                r.bottom() - a as f32 * r.height(),
+            )
+        })
+    }
+
+    pub(super) fn show(&mut self, ctx: &egui::Context, shown: &Shown) -> Vec<Action> {
+        let mut actions = Vec::new();
+        egui::SidePanel::right("volslice controls")
+            .exact_width(PANEL_WIDTH)
+            .resizable(false)
+            .show(ctx, |ui| {
+                // Dragging is the editors' (a TF point), not the scroll area's.
+                egui::ScrollArea::vertical()
+                    .drag_to_scroll(false)
+                    .show(ui, |ui| self.contents(ui, shown, &mut actions));
+            });
+        actions
+    }
+
+    fn contents(&mut self, ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
+        {
+            {
+                ui.heading("volslice");
+                frame_graph(ui, shown.frame_ms);
+                ui.separator();
+                self.tf_editor(ui, shown, actions);
+                ui.separator();
+                settings(ui, shown, actions);
+                ui.separator();
+                self.residency(ui, shown, actions);
+                if let Some(notice) = shown.notice {
+                    ui.colored_label(Color32::from_rgb(255, 160, 90), notice);
+                }
+                ui.weak("H hides this panel");
+            }
+        }
+    }
+
+    fn tf_editor(&mut self, ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
+        ui.horizontal(|ui| {
+            ui.strong("Transfer function");
+            ui.checkbox(&mut self.log_scale, "log histogram");
+        });
+        egui::ComboBox::from_id_salt("tf preset")
+            .selected_text("preset")
+            .show_ui(ui, |ui| {
+                for name in TransferFunction::PRESETS {
+                    if ui.selectable_label(false, name).clicked() {
+                        let tf = TransferFunction::preset(name).expect("a preset");
+                        actions.push(Action::Edit(Edit::Tf(tf)));
+                    }
+                }
+            });
+        // Clear of the scroll bar on the right, so a point at v = 1 can be picked.
+        let size = egui::vec2(ui.available_width() - 14.0, 110.0);
+        let (response, painter) = ui.allocate_painter(size, Sense::click_and_drag());
+        let rect = response.rect;
+        self.tf_rect = Some(rect);
+        painter.rect_filled(rect, 0.0, Color32::from_gray(28));
+        self.draw_histogram(&painter, rect, shown.view.range);
+        let mut points = shown.view.tf.points().to_vec();
+        let changed = self.edit_points(&response, rect, &mut points);
+        draw_points(&painter, rect, &points, self.selected);
+        let changed = self.point_colour(ui, &mut points) || changed;
+        if changed {
+            if let Ok(tf) = TransferFunction::new(points) {
+                actions.push(Action::Edit(Edit::Tf(tf)));
+            }
+        }
+        window_level(ui, shown.view.range, actions);
+    }
+
+    fn draw_histogram(&self, painter: &egui::Painter, rect: Rect, (lo, hi): (f64, f64)) {
+        let (dlo, dhi) = self.data_range;
+        let n = self.histogram.len().max(1);
+        let scale = |f: f64| match self.log_scale {
+            true => (1.0 + f * 1e4).ln() / (1.0 + 1e4f64).ln(),
+            false => f,
+        };
+        let top = self
+            .histogram
+            .iter()
+            .copied()
+            .map(scale)
+            .fold(1e-12, f64::max);
+        for (i, &f) in self.histogram.iter().enumerate() {
+            let value = dlo + (i as f64 + 0.5) / n as f64 * (dhi - dlo);
+            let v = (value - lo) / (hi - lo);
+            if !(0.0..=1.0).contains(&v) {
+                continue;
+            }
+            let x = rect.left() + v as f32 * rect.width();
+            let height = (scale(f) / top) as f32 * rect.height();
+            painter.line_segment(
+                [
+                    egui::pos2(x, rect.bottom()),
+                    egui::pos2(x, rect.bottom() - height),
+                ],
+                Stroke::new(1.0, Color32::from_gray(90)),
+            );
+        }
+    }
+
+    /// Drag, double-click (add) and right-click (remove) on the editor; true if the points
+    /// changed.
+    fn edit_points(
+        &mut self,
+        response: &egui::Response,
+        rect: Rect,
+        points: &mut Vec<[f64; 5]>,
+    ) -> bool {
+        let Some(pos) = response.interact_pointer_pos().or(response.hover_pos()) else {
+            return false;
+        };
+        let on_screen = |p: &[f64; 5]| {
+            egui::pos2(
+                rect.left() + p[0] as f32 * rect.width(),
+                rect.bottom() - p[4] as f32 * rect.height(),
+            )
+        };
+        let nearest_to = |at: Pos2| {
+            points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (i, on_screen(p).distance(at)))
+                .filter(|&(_, d)| d <= PICK_RADIUS)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
+        };
+        let nearest = nearest_to(pos);
+        let v = (((pos.x - rect.left()) / rect.width()) as f64).clamp(0.0, 1.0);
+        let a = (((rect.bottom() - pos.y) / rect.height()) as f64).clamp(0.0, 1.0);
+        if response.drag_started() {
+            // The point under the press, not under the pointer once it has moved far enough
+            // to count as a drag.
+            let origin = response.ctx.input(|i| i.pointer.press_origin());
+            self.dragging = nearest_to(origin.unwrap_or(pos));
+            self.selected = nearest.or(self.selected);
+        }
+        if response.drag_stopped() {
+            self.dragging = None;
+        }
+        if let (true, Some(i)) = (response.dragged(), self.dragging) {
+            let lower = if i > 0 { points[i - 1][0] } else { 0.0 };
+            let upper = points.get(i + 1).map_or(1.0, |p| p[0]);
+            points[i][0] = v.clamp(lower, upper);
+            points[i][4] = a;
+            return true;
+        }
+        if response.double_clicked() {
+            let tf = TransferFunction::new(points.clone()).ok();
+            let [r, g, b, _] = tf.map_or([1.0; 4], |t| t.eval(v));
+            let at = points.iter().position(|p| p[0] > v).unwrap_or(points.len());
+            points.insert(at, [v, r, g, b, a]);
+            self.selected = Some(at);
+            return true;
+        }
+        if let (true, Some(i)) = (response.secondary_clicked(), nearest) {
+            if points.len() > 2 {
+                points.remove(i);
+                self.selected = None;
+                return true;
+            }
+        }
+        if response.clicked() {
+            self.selected = nearest;
+        }
+        false
+    }
+
+    /// The selected point's colour picker; true if it changed.
+    fn point_colour(&mut self, ui: &mut egui::Ui, points: &mut [[f64; 5]]) -> bool {
+        let Some(p) = self.selected.and_then(|i| points.get_mut(i)) else {
+            ui.weak("drag a point, double-click to add, right-click to remove");
+            return false;
+        };
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            ui.label(format!("v {:.3}  a {:.3}", p[0], p[4]));
+            let mut rgb = [p[1] as f32, p[2] as f32, p[3] as f32];
+            if egui::color_picker::color_edit_button_rgb(ui, &mut rgb).changed() {
+                (p[1], p[2], p[3]) = (rgb[0] as f64, rgb[1] as f64, rgb[2] as f64);
+                changed = true;
+            }
+        });
+        changed
+    }
+
+    fn residency(&mut self, ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
+        let m = shown.memory;
+        let budget = m.budget.max(1) as f32;
+        ui.strong("Residency");
+        ui.add(egui::ProgressBar::new(m.held as f32 / budget).text(format!(
+            "{} of {}",
+            format_bytes(m.held),
+            format_bytes(m.budget)
+        )));
+        for &(category, bytes) in m.by_category.iter().filter(|(_, b)| *b > 0) {
+            ui.horizontal(|ui| {
+                ui.add_sized([70.0, 14.0], egui::Label::new(category.name()));
+                ui.add(
+                    egui::ProgressBar::new(bytes as f32 / budget)
+                        .desired_width(PANEL_WIDTH - 90.0)
+                        .text(format_bytes(bytes)),
+                );
+            });
+        }
+        ui.label(format!("blocks per level {:?}", shown.per_level));
+        let mut mib = self
+            .budget_mib
+            .unwrap_or(m.budget as f64 / (1 << 20) as f64);
+        let slider = egui::Slider::new(&mut mib, 1.0..=16384.0)
+            .logarithmic(true)
+            .text("budget MiB");
+        let response = ui.add(slider);
+        if response.changed() {
+            self.budget_mib = Some(mib);
+        }
+        // Applied when the drag ends (or at once for a click or a typed value).
+        if response.drag_stopped() || (response.changed() && !response.dragged()) {
+            let bytes = (mib * (1 << 20) as f64) as u64;
+            actions.push(Action::Budget(BudgetChange::To(bytes)));
+            self.budget_mib = None;
+        }
+    }
+}
+
+/// The recent frame times as a line, with the last one.
+fn frame_graph(ui: &mut egui::Ui, frame_ms: &[f64]) {
+    let recent = &frame_ms[frame_ms.len().saturating_sub(FRAMES_SHOWN)..];
+    let last = recent.last().copied().unwrap_or(0.0);
+    let top = recent.iter().copied().fold(1.0, f64::max);
+    ui.label(format!("{last:.1} ms a frame (graph up to {top:.0} ms)"));
+    let (response, painter) =
+        ui.allocate_painter(egui::vec2(ui.available_width(), 36.0), Sense::hover());
+    let r = response.rect;
+    painter.rect_filled(r, 0.0, Color32::from_gray(20));
+    let line: Vec<Pos2> = recent
+        .iter()
+        .enumerate()
+        .map(|(i, &ms)| {
+            let x = r.left() + i as f32 / FRAMES_SHOWN as f32 * r.width();
+            egui::pos2(x, r.bottom() - (ms / top) as f32 * r.height())
+        })
+        .collect();
+    painter.add(egui::Shape::line(
+        line,
+        Stroke::new(1.0, Color32::LIGHT_GREEN),
+    ));
+}
+
+/// The TF's points over the editor: the opacity line and a handle per point in its colour.
+fn draw_points(painter: &egui::Painter, rect: Rect, points: &[[f64; 5]], selected: Option<usize>) {
+    let on_screen = |p: &[f64; 5]| {
+        egui::pos2(
+            rect.left() + p[0] as f32 * rect.width(),
+            rect.bottom() - p[4] as f32 * rect.height(),
+        )
+    };
+    let line: Vec<Pos2> = points.iter().map(on_screen).collect();
+    painter.add(egui::Shape::line(line, Stroke::new(1.5, Color32::WHITE)));
+    for (i, p) in points.iter().enumerate() {
+        let [r, g, b] = [p[1], p[2], p[3]].map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
+        let outline = match Some(i) == selected {
+            true => Color32::YELLOW,
+            false => Color32::WHITE,
+        };
+        painter.circle(
+            on_screen(p),
+            4.5,
+            Color32::from_rgb(r, g, b),
+            Stroke::new(1.0, outline),
+        );
+    }
+}
+
+/// Window/level of the value range, as numbers: what maps to v = 0 and v = 1.
+fn window_level(ui: &mut egui::Ui, (lo, hi): (f64, f64), actions: &mut Vec<Action>) {
+    let (mut new_lo, mut new_hi) = (lo, hi);
+    let speed = (hi - lo).abs().max(1e-6) * 0.005;
+    ui.horizontal(|ui| {
+        ui.label("range");
+        ui.add(egui::DragValue::new(&mut new_lo).speed(speed));
+        ui.add(egui::DragValue::new(&mut new_hi).speed(speed));
+    });
+    if (new_lo, new_hi) != (lo, hi) && new_hi > new_lo {
+        actions.push(Action::Edit(Edit::Range(new_lo, new_hi)));
+    }
+}
+
+/// Blend, mode, drawing, classification and shading.
+fn settings(ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
+    let o = shown.options;
+    ui.strong("Rendering");
+    egui::Grid::new("settings").num_columns(2).show(ui, |ui| {
+        ui.label("blend");
+        ui.horizontal(|ui| {
+            for blend in [Blend::Composite, Blend::Max, Blend::Min] {
+                if ui
+                    .selectable_label(o.blend == blend, blend.label())
+                    .clicked()
+                    && o.blend != blend
+                {
+                    actions.push(Action::Edit(Edit::Blend(Some(blend))));
+                }
+            }
+        });
+        ui.end_row();
+        ui.label("mode");
+        ui.horizontal(|ui| {
+            for (mode, name) in [
+                (Mode::ImageAligned, "image"),
+                (Mode::ObjectAligned, "object"),
+            ] {
+                if ui.selectable_label(o.mode == mode, name).clicked() && o.mode != mode {
+                    actions.push(Action::Mode(mode));
+                }
+            }
+        });
+        ui.end_row();
+        ui.label("drawing");
+        ui.horizontal(|ui| {
+            for (drawing, name, switch) in [
+                (Drawing::Marched, "marched", Switch::On),
+                (Drawing::Slices, "slices", Switch::Off),
+            ] {
+                if ui.selectable_label(o.drawing == drawing, name).clicked() && o.drawing != drawing
+                {
+                    actions.push(Action::Drawing(switch));
+                }
+            }
+        });
+        ui.end_row();
+        ui.label("classification");
+        ui.horizontal(|ui| {
+            for c in [TfClassification::Post, TfClassification::PreIntegrated] {
+                if ui
+                    .selectable_label(o.classification == c, c.label())
+                    .clicked()
+                    && o.classification != c
+                {
+                    actions.push(Action::Edit(Edit::Classification(c)));
+                }
+            }
+        });
+        ui.end_row();
+        ui.label("shading");
+        let mut shaded = shown.view.shading.enabled;
+        if ui.checkbox(&mut shaded, "").changed() {
+            let switch = if shaded { Switch::On } else { Switch::Off };
+            actions.push(Action::Shading(switch));
+        }
+        ui.end_row();
+    });
+}

@@ -1,0 +1,503 @@
+//! The viewer's on-screen controls, drawn by volslice's own Vulkan code: one pipeline, the font
+//! atlas (with its staging copy) and fixed vertex and index buffers, all in the ledger's `ui`
+//! category, drawn into the render target over the frame before it is presented. The meshes
+//! come from egui through the viewer; this layer knows only triangles, one texture and clips.
+
+use super::blend::SliceBlend;
+use super::commands::Frame;
+use super::device::Gpu;
+use super::memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc};
+use super::pipeline::{make_render_pass, shader_module, Order};
+use super::spirv;
+use super::GpuError;
+use crate::residency::Category;
+use ash::vk;
+use std::sync::Arc;
+
+/// One vertex as egui writes it: position in points, atlas coordinate, premultiplied sRGBA.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct UiVertex {
+    pub position: [f32; 2],
+    pub uv: [f32; 2],
+    pub colour: [u8; 4],
+}
+
+/// One clipped mesh: indices into `vertices`, and the clip rectangle in pixels (x, y, w, h).
+pub struct UiMesh<'a> {
+    pub vertices: &'a [UiVertex],
+    pub indices: &'a [u32],
+    pub clip: [u32; 4],
+}
+
+/// The painter. Field order is drop order.
+pub struct UiPainter {
+    frame: Frame,
+    vertices: GpuBuffer,
+    indices: GpuBuffer,
+    atlas: Option<(GpuImage, GpuBuffer)>,
+    gpu: Arc<Gpu>,
+    render_pass: vk::RenderPass,
+    /// The framebuffer over the target it was made for (image and extent).
+    framebuffer: Option<(vk::Framebuffer, vk::Image, vk::Extent2D)>,
+    sampler: vk::Sampler,
+    set_layout: vk::DescriptorSetLayout,
+    pool: vk::DescriptorPool,
+    set: vk::DescriptorSet,
+    layout: vk::PipelineLayout,
+    pipeline: vk::Pipeline,
+}
+
+/// Vertices and indices the painter holds room for; a frame that needs more draws what fits.
+pub const UI_VERTICES: u64 = 1 << 16;
+pub const UI_INDICES: u64 = 3 << 16;
+
+impl UiPainter {
+    /// A painter for targets of `format`; the atlas comes with the first `set_atlas`.
+    pub fn new(gpu: &Arc<Gpu>, format: vk::Format) -> Result<UiPainter, GpuError> {
+        let buffer = |size: u64, usage, name: &str| {
+            gpu.create_buffer(BufferDesc {
+                size,
+                usage,
+                location: BufferLocation::Upload,
+                category: Category::Ui,
+                name: name.into(),
+            })
+        };
+        let vertex_bytes = UI_VERTICES * std::mem::size_of::<UiVertex>() as u64;
+        let mut this = UiPainter {
+            frame: Frame::new(gpu)?,
+            vertices: buffer(
+                vertex_bytes,
+                vk::BufferUsageFlags::VERTEX_BUFFER,
+                "ui vertices",
+            )?,
+            indices: buffer(
+                UI_INDICES * 4,
+                vk::BufferUsageFlags::INDEX_BUFFER,
+                "ui indices",
+            )?,
+            atlas: None,
+            gpu: gpu.clone(),
+            render_pass: vk::RenderPass::null(),
+            framebuffer: None,
+            sampler: vk::Sampler::null(),
+            set_layout: vk::DescriptorSetLayout::null(),
+            pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+            layout: vk::PipelineLayout::null(),
+            pipeline: vk::Pipeline::null(),
+        };
+        // Drop destroys whatever a step made if a later one fails.
+        this.render_pass = make_render_pass(gpu, format, None, true)?;
+        this.create_descriptors()?;
+        this.create_pipeline()?;
+        Ok(this)
+    }
+
+    /// Bytes the painter holds in the ledger (all of category `ui`).
+    pub fn held_bytes(&self) -> u64 {
+        let atlas = self
+            .atlas
+            .as_ref()
+            .map_or(0, |(i, s)| i.bytes() + s.bytes());
+        self.vertices.bytes() + self.indices.bytes() + atlas
+    }
+
+    fn create_descriptors(&mut self) -> Result<(), GpuError> {
+        let raw = &self.gpu.raw;
+        let sampler_info = vk::SamplerCreateInfo::default()
+            .mag_filter(vk::Filter::LINEAR)
+            .min_filter(vk::Filter::LINEAR)
+            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
+        // SAFETY: the device is alive.
+        self.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
+            .map_err(GpuError::vk("vkCreateSampler"))?;
+        let bindings = [vk::DescriptorSetLayoutBinding::default()
+            .binding(0)
+            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+            .descriptor_count(1)
+            .stage_flags(vk::ShaderStageFlags::FRAGMENT)];
+        let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+        // SAFETY: `bindings` outlives the call.
+        self.set_layout = unsafe { raw.create_descriptor_set_layout(&info, None) }
+            .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
+        let sizes = [vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+            descriptor_count: 1,
+        }];
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&sizes);
+        // SAFETY: the device is alive.
+        self.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
+            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
+        let layouts = [self.set_layout];
+        let alloc = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(self.pool)
+            .set_layouts(&layouts);
+        // SAFETY: the pool has room for this one set.
+        self.set = unsafe { raw.allocate_descriptor_sets(&alloc) }
+            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
+        Ok(())
+    }
+
+    fn create_pipeline(&mut self) -> Result<(), GpuError> {
+        let (gpu, raw) = (&self.gpu, &self.gpu.raw);
+        let layouts = [self.set_layout];
+        let ranges = [vk::PushConstantRange {
+            stage_flags: vk::ShaderStageFlags::VERTEX,
+            offset: 0,
+            size: 8,
+        }];
+        let layout_info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&layouts)
+            .push_constant_ranges(&ranges);
+        // SAFETY: the set layout is alive.
+        self.layout = unsafe { raw.create_pipeline_layout(&layout_info, None) }
+            .map_err(GpuError::vk("vkCreatePipelineLayout"))?;
+        let vert = shader_module(gpu, spirv::UI_VERT, "ui.vert")?;
+        let frag = match shader_module(gpu, spirv::UI_FRAG, "ui.frag") {
+            Ok(m) => m,
+            Err(e) => {
+                // SAFETY: `vert` is unused.
+                unsafe { raw.destroy_shader_module(vert, None) };
+                return Err(e);
+            }
+        };
+        let result = ui_pipeline(gpu, (vert, frag), self.layout, self.render_pass);
+        // SAFETY: the modules are not needed once the pipeline exists (or failed).
+        unsafe { raw.destroy_shader_module(vert, None) };
+        // SAFETY: as above.
+        unsafe { raw.destroy_shader_module(frag, None) };
+        self.pipeline = result?;
+        gpu.name_object(self.pipeline, "ui pipeline");
+        Ok(())
+    }
+
+    /// Replaces the atlas with `rgba` (premultiplied, `size` texels, rows packed). A new size
+    /// frees the old atlas and its staging copy before it makes the new ones.
+    pub fn set_atlas(&mut self, size: [u32; 2], rgba: &[u8]) -> Result<(), GpuError> {
+        if rgba.len() as u64 != size[0] as u64 * size[1] as u64 * 4 {
+            return Err(GpuError::Unsupported("a ui atlas of the wrong size".into()));
+        }
+        if self
+            .atlas
+            .as_ref()
+            .map(|(i, _)| [i.desc().extent[0], i.desc().extent[1]])
+            != Some(size)
+        {
+            self.atlas = None;
+            let image = self.gpu.create_image(ImageDesc::new_2d(
+                vk::Format::R8G8B8A8_UNORM,
+                size,
+                Category::Ui,
+                "ui atlas",
+            ))?;
+            let staging = self.gpu.create_buffer(BufferDesc {
+                size: rgba.len() as u64,
+                usage: vk::BufferUsageFlags::TRANSFER_SRC,
+                location: BufferLocation::Upload,
+                category: Category::Ui,
+                name: "ui atlas staging".into(),
+            })?;
+            self.write_set(&image);
+            self.atlas = Some((image, staging));
+        }
+        let (image, staging) = self.atlas.as_mut().expect("made above");
+        staging.mapped_mut()[..rgba.len()].copy_from_slice(rgba);
+        self.frame.begin()?;
+        self.frame.prepare_upload(image);
+        self.frame.copy_to_image(staging, 0, image, 0, 1);
+        self.frame.finish_upload(image);
+        self.frame.submit_and_wait()?;
+        Ok(())
+    }
+
+    fn write_set(&self, image: &GpuImage) {
+        let info = [vk::DescriptorImageInfo {
+            sampler: self.sampler,
+            image_view: image.view,
+            image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+        }];
+        let write = [vk::WriteDescriptorSet::default()
+            .dst_set(self.set)
+            .dst_binding(0)
+            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+            .image_info(&info)];
+        // SAFETY: the set, sampler and view are alive; no pending submission uses the set.
+        unsafe { self.gpu.raw.update_descriptor_sets(&write, &[]) };
+    }
+
+    /// The framebuffer over `target`, made again when the target is another image or size.
+    fn framebuffer_for(
+        &mut self,
+        target: &GpuImage,
+    ) -> Result<(vk::Framebuffer, vk::Extent2D), GpuError> {
+        let [width, height, _] = target.desc().extent;
+        let extent = vk::Extent2D { width, height };
+        if let Some((fb, image, at)) = self.framebuffer {
+            if image == target.raw && at == extent {
+                return Ok((fb, extent));
+            }
+            self.framebuffer = None;
+            // SAFETY: every submission that used it was waited for.
+            unsafe { self.gpu.raw.destroy_framebuffer(fb, None) };
+        }
+        let views = [target.view];
+        let info = vk::FramebufferCreateInfo::default()
+            .render_pass(self.render_pass)
+            .attachments(&views)
+            .width(width)
+            .height(height)
+            .layers(1);
+        // SAFETY: the render pass and the target's view are alive.
+        let fb = unsafe { self.gpu.raw.create_framebuffer(&info, None) }
+            .map_err(GpuError::vk("vkCreateFramebuffer"))?;
+        self.framebuffer = Some((fb, target.raw, extent));
+        Ok((fb, extent))
+    }
+
+    /// Draws `meshes` over `target` (in TRANSFER_SRC layout, left so) for a window of `screen`
+    /// points; what does not fit the buffers is left out. Waits for the device.
+    pub fn paint(
+        &mut self,
+        target: &GpuImage,
+        screen: [f32; 2],
+        meshes: &[UiMesh],
+    ) -> Result<(), GpuError> {
+        if self.atlas.is_none() {
+            return Ok(());
+        }
+        let (framebuffer, extent) = self.framebuffer_for(target)?;
+        let draws = self.fill_buffers(meshes);
+        self.frame.begin()?;
+        self.record(framebuffer, extent, screen, &draws);
+        self.frame.submit_and_wait()?;
+        Ok(())
+    }
+
+    /// Copies the meshes into the buffers: per mesh, (first index, index count, vertex offset,
+    /// clip), as many as fit.
+    fn fill_buffers(&mut self, meshes: &[UiMesh]) -> Vec<(u32, u32, i32, [u32; 4])> {
+        let (mut vertex_at, mut index_at) = (0usize, 0usize);
+        let mut draws = Vec::new();
+        for mesh in meshes {
+            let (nv, ni) = (mesh.vertices.len(), mesh.indices.len());
+            if vertex_at + nv > UI_VERTICES as usize || index_at + ni > UI_INDICES as usize {
+                log::warn!(
+                    "the controls need more than {UI_VERTICES} vertices: some are not drawn"
+                );
+                break;
+            }
+            let vbytes: &[u8] = bytemuck::cast_slice(mesh.vertices);
+            let at = vertex_at * std::mem::size_of::<UiVertex>();
+            self.vertices.mapped_mut()[at..at + vbytes.len()].copy_from_slice(vbytes);
+            let ibytes: &[u8] = bytemuck::cast_slice(mesh.indices);
+            self.indices.mapped_mut()[index_at * 4..index_at * 4 + ibytes.len()]
+                .copy_from_slice(ibytes);
+            draws.push((index_at as u32, ni as u32, vertex_at as i32, mesh.clip));
+            vertex_at += nv;
+            index_at += ni;
+        }
+        draws
+    }
+
+    fn record(
+        &self,
+        framebuffer: vk::Framebuffer,
+        extent: vk::Extent2D,
+        screen: [f32; 2],
+        draws: &[(u32, u32, i32, [u32; 4])],
+    ) {
+        let (raw, cmd) = (&self.gpu.raw, self.frame.cmd);
+        let area = vk::Rect2D {
+            offset: vk::Offset2D { x: 0, y: 0 },
+            extent,
+        };
+        let begin = vk::RenderPassBeginInfo::default()
+            .render_pass(self.render_pass)
+            .framebuffer(framebuffer)
+            .render_area(area);
+        // SAFETY: recording; the render pass and framebuffer are alive and compatible.
+        unsafe { raw.cmd_begin_render_pass(cmd, &begin, vk::SubpassContents::INLINE) };
+        // SAFETY: recording inside the render pass the pipeline was made for.
+        unsafe { raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.pipeline) };
+        let viewport = vk::Viewport {
+            x: 0.0,
+            y: 0.0,
+            width: extent.width as f32,
+            height: extent.height as f32,
+            min_depth: 0.0,
+            max_depth: 1.0,
+        };
+        // SAFETY: recording; the viewport is a dynamic state of the pipeline.
+        unsafe { raw.cmd_set_viewport(cmd, 0, &[viewport]) };
+        // SAFETY: recording; the set matches the layout and the atlas is uploaded.
+        unsafe {
+            raw.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::GRAPHICS,
+                self.layout,
+                0,
+                &[self.set],
+                &[],
+            )
+        };
+        // SAFETY: recording; 8 bytes within the layout's push-constant range.
+        unsafe {
+            raw.cmd_push_constants(
+                cmd,
+                self.layout,
+                vk::ShaderStageFlags::VERTEX,
+                0,
+                bytemuck::cast_slice(&screen),
+            )
+        };
+        // SAFETY: recording; both buffers are alive.
+        unsafe { raw.cmd_bind_vertex_buffers(cmd, 0, &[self.vertices.raw], &[0]) };
+        // SAFETY: as above.
+        unsafe { raw.cmd_bind_index_buffer(cmd, self.indices.raw, 0, vk::IndexType::UINT32) };
+        for &(first, count, offset, [x, y, w, h]) in draws {
+            let x0 = x.min(extent.width);
+            let y0 = y.min(extent.height);
+            let scissor = vk::Rect2D {
+                offset: vk::Offset2D {
+                    x: x0 as i32,
+                    y: y0 as i32,
+                },
+                extent: vk::Extent2D {
+                    width: w.min(extent.width - x0),
+                    height: h.min(extent.height - y0),
+                },
+            };
+            if scissor.extent.width == 0 || scissor.extent.height == 0 || count == 0 {
+                continue;
+            }
+            // SAFETY: recording; the scissor is a dynamic state and lies within the target.
+            unsafe { raw.cmd_set_scissor(cmd, 0, &[scissor]) };
+            // SAFETY: recording with the buffers bound; the indices were written above.
+            unsafe { raw.cmd_draw_indexed(cmd, count, 1, first, offset, 0) };
+        }
+        // SAFETY: recording inside the render pass begun above.
+        unsafe { raw.cmd_end_render_pass(cmd) };
+    }
+}
+
+/// `UiVertex` as the vertex shader's three inputs.
+fn vertex_layout() -> (
+    [vk::VertexInputBindingDescription; 1],
+    [vk::VertexInputAttributeDescription; 3],
+) {
+    let at =
+        |location: u32, offset: usize, format: vk::Format| vk::VertexInputAttributeDescription {
+            location,
+            binding: 0,
+            format,
+            offset: offset as u32,
+        };
+    let vec2 = vk::Format::R32G32_SFLOAT;
+    (
+        [vk::VertexInputBindingDescription {
+            binding: 0,
+            stride: std::mem::size_of::<UiVertex>() as u32,
+            input_rate: vk::VertexInputRate::VERTEX,
+        }],
+        [
+            at(0, std::mem::offset_of!(UiVertex, position), vec2),
+            at(1, std::mem::offset_of!(UiVertex, uv), vec2),
+            at(
+                2,
+                std::mem::offset_of!(UiVertex, colour),
+                vk::Format::R8G8B8A8_UNORM,
+            ),
+        ],
+    )
+}
+
+/// The pipeline: egui's vertices, premultiplied "over" blending, dynamic viewport and scissor.
+fn ui_pipeline(
+    gpu: &Gpu,
+    (vert, frag): (vk::ShaderModule, vk::ShaderModule),
+    layout: vk::PipelineLayout,
+    render_pass: vk::RenderPass,
+) -> Result<vk::Pipeline, GpuError> {
+    let stages = [
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::VERTEX)
+            .module(vert)
+            .name(c"main"),
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::FRAGMENT)
+            .module(frag)
+            .name(c"main"),
+    ];
+    let (bindings, attributes) = vertex_layout();
+    let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
+        .vertex_binding_descriptions(&bindings)
+        .vertex_attribute_descriptions(&attributes);
+    let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+    let viewport_state = vk::PipelineViewportStateCreateInfo::default()
+        .viewport_count(1)
+        .scissor_count(1);
+    let raster = vk::PipelineRasterizationStateCreateInfo::default()
+        .polygon_mode(vk::PolygonMode::FILL)
+        .cull_mode(vk::CullModeFlags::NONE)
+        .line_width(1.0);
+    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    // egui writes premultiplied colour: "over", as back-to-front slices blend.
+    let over = [SliceBlend::Composite(Order::BackToFront).state()];
+    let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&over);
+    let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+    let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
+    let info = vk::GraphicsPipelineCreateInfo::default()
+        .stages(&stages)
+        .vertex_input_state(&vertex_input)
+        .input_assembly_state(&assembly)
+        .viewport_state(&viewport_state)
+        .rasterization_state(&raster)
+        .multisample_state(&multisample)
+        .color_blend_state(&blend)
+        .dynamic_state(&dynamic_state)
+        .layout(layout)
+        .render_pass(render_pass)
+        .subpass(0);
+    // SAFETY: every state struct borrows locals; layout and render pass are alive.
+    let pipelines = unsafe {
+        gpu.raw
+            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+    }
+    .map_err(|(_, result)| GpuError::Vulkan {
+        call: "vkCreateGraphicsPipelines",
+        result,
+    })?;
+    Ok(pipelines[0])
+}
+
+impl Drop for UiPainter {
+    fn drop(&mut self) {
+        let raw = &self.gpu.raw;
+        // Each object was made from this device, is destroyed once, and no pending submission
+        // uses it (every paint waits). Null handles are ignored.
+        // SAFETY: see above.
+        unsafe { raw.destroy_pipeline(self.pipeline, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_pipeline_layout(self.layout, None) };
+        // SAFETY: see above; destroying the pool frees its set.
+        unsafe { raw.destroy_descriptor_pool(self.pool, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_descriptor_set_layout(self.set_layout, None) };
+        // SAFETY: see above.
+        unsafe { raw.destroy_sampler(self.sampler, None) };
+        if let Some((fb, _, _)) = self.framebuffer {
+            // SAFETY: see above.
+            unsafe { raw.destroy_framebuffer(fb, None) };
+        }
+        // SAFETY: see above.
+        unsafe { raw.destroy_render_pass(self.render_pass, None) };
+    }
+}
