@@ -111,6 +111,12 @@ pub enum Edit {
     Classification(TfClassification),
     /// The value range (window/level): what maps to v = 0 and v = 1.
     Range(f64, f64),
+    /// The distance between planes, in smallest voxel spacings.
+    Step(f64),
+    /// Early termination (and block culling) on or off.
+    EarlyTermination(bool),
+    /// Towards the light, in world space (need not be unit length).
+    Light([f64; 3]),
     /// Composite, max or min (`blend`); `None` is the next of the three (X).
     Blend(Option<Blend>),
     /// The current view as a scene file (what a screenshot writes beside its PNG).

@@ -5,7 +5,7 @@
 
 use super::actions::Edit;
 use super::App;
-use crate::config::Compositing;
+use crate::config::{Compositing, DEFAULT_EARLY_TERMINATION};
 use crate::error::Error;
 use crate::scene::{Blend, Scene};
 use std::path::Path;
@@ -46,6 +46,29 @@ impl App {
                 self.rebuild("classification")
             }
             Edit::Blend(blend) => self.set_blend(blend),
+            Edit::Step(step) => {
+                if !(0.05..=16.0).contains(&step) {
+                    return Err(Error::Scene(format!("step {step}: 0.05 to 16 voxels")));
+                }
+                self.view.step_voxels = step;
+                self.replan()
+            }
+            Edit::EarlyTermination(on) => {
+                self.options.compositing = match on {
+                    true => Compositing::early(DEFAULT_EARLY_TERMINATION, !self.options.tiles()),
+                    false => Compositing::BackToFront,
+                };
+                self.options.validate(self.view.shading.enabled)?;
+                self.rebuild("early termination")
+            }
+            Edit::Light(direction) => {
+                let length = glam::DVec3::from(direction).length();
+                if !(length > 1e-9 && length.is_finite()) {
+                    return Err(Error::Scene("the light needs a direction".into()));
+                }
+                self.view.shading.light_dir = Some(direction.map(|c| c / length));
+                Ok(())
+            }
             Edit::Range(lo, hi) => {
                 crate::scene::check_range(lo, hi).map_err(Error::Scene)?;
                 self.view.range = (lo, hi);
@@ -82,14 +105,21 @@ impl App {
         self.rebuild(blend.label())
     }
 
-    /// Re-classifies the blocks for the view's TF and crop box and re-plans, as a TF change.
+    /// Re-classifies the blocks for the view's TF and crop box and re-plans, as a TF change;
+    /// says how long it took and what it uploaded.
     fn replan(&mut self) -> Result<(), Error> {
-        match self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
-            Some(r) => r
-                .set_transfer_function(&self.config.volume, &self.view)
-                .map(|_| ()),
-            None => Ok(()),
-        }
+        let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
+            return Ok(());
+        };
+        let started = std::time::Instant::now();
+        let before = r.uploaded_bytes();
+        let blocks = r.set_transfer_function(&self.config.volume, &self.view)?;
+        println!(
+            "viewer: re-plan in {:.1} ms, {blocks} blocks ({} texel bytes) to the device",
+            started.elapsed().as_secs_f64() * 1e3,
+            r.uploaded_bytes() - before
+        );
+        Ok(())
     }
 
     pub(super) fn screenshot(&mut self, path: &Path) -> Result<(), Error> {

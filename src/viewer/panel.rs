@@ -27,6 +27,10 @@ pub(super) struct Shown<'a> {
     pub per_level: &'a [usize],
     pub frame_ms: &'a [f64],
     pub notice: Option<&'a str>,
+    /// The volume's box (world units, centred on the origin).
+    pub extent: [f64; 3],
+    /// What the plan counts besides the blocks, by name (the largest transient among them).
+    pub fixed: &'a [(String, u64)],
 }
 
 /// The panel's own state between frames.
@@ -41,6 +45,8 @@ pub(super) struct Panel {
     budget_mib: Option<f64>,
     /// Where the TF editor was last laid out (points).
     tf_rect: Option<Rect>,
+    /// The crop box's sliders while one is dragged (world units: lo, hi).
+    crop: Option<[[f64; 3]; 2]>,
 }
 
 impl Panel {
@@ -53,6 +59,7 @@ impl Panel {
             selected: None,
             budget_mib: None,
             tf_rect: None,
+            crop: None,
         }
     }
 
@@ -90,9 +97,15 @@ impl Panel {
                 ui.separator();
                 settings(ui, shown, actions);
                 ui.separator();
+                self.clipping(ui, shown, actions);
+                ui.separator();
                 self.residency(ui, shown, actions);
                 if let Some(notice) = shown.notice {
                     ui.colored_label(Color32::from_rgb(255, 160, 90), notice);
+                }
+                if ui.button("Save scene (volslice-scene.json)").clicked() {
+                    let path = std::path::PathBuf::from("volslice-scene.json");
+                    actions.push(Action::Edit(Edit::SaveScene(path)));
                 }
                 ui.weak("H hides this panel");
             }
@@ -269,6 +282,9 @@ impl Panel {
             });
         }
         ui.label(format!("blocks per level {:?}", shown.per_level));
+        if let Some((name, bytes)) = shown.fixed.iter().find(|(n, _)| n.contains("transient")) {
+            ui.label(format!("{name}: {}", format_bytes(*bytes)));
+        }
         let mut mib = self
             .budget_mib
             .unwrap_or(m.budget as f64 / (1 << 20) as f64);
@@ -415,4 +431,101 @@ fn settings(ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
         }
         ui.end_row();
     });
+    sampling_and_light(ui, shown, actions);
+}
+
+impl Panel {
+    /// The crop box as six sliders over the volume's box (applied when a drag ends, as it
+    /// re-plans), and the clip plane on or off with its normal and offset.
+    fn clipping(&mut self, ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
+        ui.strong("Clipping");
+        let half = shown.extent.map(|e| e / 2.0);
+        let current = shown
+            .view
+            .clip_box
+            .map_or([half.map(|h| -h), half], |(lo, hi)| {
+                [lo.to_array(), hi.to_array()]
+            });
+        let mut crop = self.crop.unwrap_or(current);
+        let mut released = false;
+        for (axis, name) in ["x", "y", "z"].into_iter().enumerate() {
+            let range = -half[axis]..=half[axis];
+            ui.horizontal(|ui| {
+                ui.label(name);
+                for end in 0..2 {
+                    let slider =
+                        egui::Slider::new(&mut crop[end][axis], range.clone()).show_value(false);
+                    let r = ui.add_sized([(PANEL_WIDTH - 40.0) / 2.0, 16.0], slider);
+                    released |= r.drag_stopped() || (r.changed() && !r.dragged());
+                    if r.changed() {
+                        self.crop = Some(crop);
+                    }
+                }
+            });
+        }
+        if released {
+            self.crop = None;
+            if (0..3).all(|a| crop[0][a] < crop[1][a]) {
+                let (lo, hi) = (crop[0].into(), crop[1].into());
+                actions.push(Action::Edit(Edit::ClipBox(lo, hi)));
+            }
+        }
+        let plane = shown.view.clip_plane;
+        let mut on = plane.is_some();
+        let [mut nx, mut ny, mut nz, mut d] = plane.unwrap_or([1.0, 0.0, 0.0, 0.0]);
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            changed |= ui.checkbox(&mut on, "plane").changed();
+            for value in [&mut nx, &mut ny, &mut nz] {
+                changed |= ui
+                    .add(egui::DragValue::new(value).speed(0.02).range(-1.0..=1.0))
+                    .changed();
+            }
+            changed |= ui.add(egui::DragValue::new(&mut d).speed(0.5)).changed();
+        });
+        let normal_ok = (nx * nx + ny * ny + nz * nz) > 1e-12;
+        match (changed, on) {
+            (true, true) if normal_ok => {
+                actions.push(Action::Edit(Edit::ClipPlane([nx, ny, nz, d])))
+            }
+            // Off takes the box too, as the script's `clip off` does; the box comes back with
+            // its sliders.
+            (true, false) => actions.push(Action::Edit(Edit::ClipOff)),
+            _ => {}
+        }
+    }
+}
+
+/// The step, early termination and (shaded) the light's direction.
+fn sampling_and_light(ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
+    let mut step = shown.view.step_voxels;
+    let r = ui.add(
+        egui::Slider::new(&mut step, 0.1..=4.0)
+            .logarithmic(true)
+            .text("step (voxels)"),
+    );
+    if r.drag_stopped() || (r.changed() && !r.dragged()) {
+        actions.push(Action::Edit(Edit::Step(step)));
+    }
+    let mut early = shown.options.compositing.early_termination().is_some();
+    if ui.checkbox(&mut early, "early termination").changed() {
+        actions.push(Action::Edit(Edit::EarlyTermination(early)));
+    }
+    if !shown.view.shading.enabled {
+        return;
+    }
+    let cam = &shown.view.camera;
+    let mut light = shown.view.shading.light(cam.eye, cam.target).to_array();
+    let mut changed = false;
+    ui.horizontal(|ui| {
+        ui.label("light");
+        for c in light.iter_mut() {
+            changed |= ui
+                .add(egui::DragValue::new(c).speed(0.02).range(-1.0..=1.0))
+                .changed();
+        }
+    });
+    if changed {
+        actions.push(Action::Edit(Edit::Light(light)));
+    }
 }

@@ -322,6 +322,8 @@ impl super::App {
             per_level: &per_level,
             frame_ms: &self.frame_ms,
             notice: self.notice.as_deref(),
+            extent: self.config.volume.extent(),
+            fixed: &renderer.plan().fixed.items,
         };
         let actions = controls.run(&running.window, &shown)?;
         for action in actions {
