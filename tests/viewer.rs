@@ -649,10 +649,11 @@ fn the_controls_draw_and_a_dragged_tf_point_changes_the_image() {
         format!(
             "ui on\nwait 3\nwindow-shot {}\nscreenshot {}\npointer tf 0.99 0.6\nwait 1\npress\nwait 1\n\
              pointer tf 0.95 0.4\nwait 1\npointer tf 0.9 0.05\nwait 1\nrelease\nwait 3\n\
-             screenshot {}\nkey h\nwait 2\nwindow-shot {}\nwait 2\nquit\n",
+             screenshot {}\nsave-tf {}\nkey h\nwait 2\nwindow-shot {}\nwait 2\nquit\n",
             shot("with-controls").display(),
             shot("before").display(),
             shot("after").display(),
+            dir.path().join("dragged.json").display(),
             shot("hidden").display(),
         ),
     )
@@ -698,6 +699,15 @@ fn the_controls_draw_and_a_dragged_tf_point_changes_the_image() {
         scene.contains("0.05"),
         "the dragged point is not in {scene}"
     );
+    // The dragged TF saved as a ParaView preset reads back with the dragged opacity.
+    let saved = volslice::tf_file::read(&dir.path().join("dragged.json")).unwrap();
+    let [lo, hi] = volslice::scene::Scene::from_json(&scene, dir.path())
+        .unwrap()
+        .range
+        .expect("the saved view's range");
+    let tf = saved.normalised((lo, hi)).unwrap();
+    let last = tf.points().last().unwrap();
+    assert!((last[4] - 0.05).abs() < 1e-3, "{:?}", tf.points());
     // The controls cover the right of the window; hidden, the window is the volume alone.
     let (with, hidden) = (image("with-controls"), image("hidden"));
     let panel = |img: &image::RgbImage| image::imageops::crop_imm(img, 380, 0, 260, 400).to_image();

@@ -117,6 +117,8 @@ pub enum Edit {
     EarlyTermination(bool),
     /// Towards the light, in world space (need not be unit length).
     Light([f64; 3]),
+    /// The TF written as a ParaView colour-map preset over the data values it spans.
+    SaveTf(PathBuf),
     /// Composite, max or min (`blend`); `None` is the next of the three (X).
     Blend(Option<Blend>),
     /// The current view as a scene file (what a screenshot writes beside its PNG).
@@ -226,7 +228,7 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "await" if !word(1).is_empty() => Action::AwaitFile(PathBuf::from(word(1))),
         "await" => return Err("await PATH".into()),
         "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "blend"
-        | "save-scene" => Action::Edit(edit_action(words, base)?),
+        | "save-scene" | "save-tf" => Action::Edit(edit_action(words, base)?),
         "ui" => Action::Ui(switch("ui")?),
         "pointer" if word(1) == "tf" => {
             Action::Pointer(Pointer::AtTf(number_at(2)?, number_at(3)?))
@@ -291,6 +293,10 @@ fn edit_action(words: &[&str], base: &Path) -> Result<Edit, String> {
         "blend" => match words.get(1).copied().map(|w| Blend::from_str(w, false)) {
             Some(Ok(blend)) if words.len() == 2 => Edit::Blend(Some(blend)),
             _ => return Err("blend composite|max|min".into()),
+        },
+        "save-tf" => match words.get(1) {
+            Some(path) if words.len() == 2 => Edit::SaveTf(PathBuf::from(path)),
+            _ => return Err("save-tf PATH".into()),
         },
         _ => match words.get(1) {
             Some(path) if words.len() == 2 => Edit::SaveScene(PathBuf::from(path)),

@@ -79,6 +79,13 @@ impl App {
                 }
             }
             Edit::SaveScene(path) => self.save_scene(&path),
+            Edit::SaveTf(path) => {
+                let preset =
+                    crate::tf_file::to_paraview(&self.view.tf, self.view.range, "volslice");
+                crate::output::write_text(&path, &preset)?;
+                println!("viewer: wrote the TF to {}", path.display());
+                Ok(())
+            }
         }
     }
 

@@ -25,6 +25,7 @@ pub(super) struct Shown<'a> {
     pub options: &'a RenderConfig,
     pub memory: &'a MemoryStats,
     pub per_level: &'a [usize],
+    pub resident_images: usize,
     pub frame_ms: &'a [f64],
     pub notice: Option<&'a str>,
     /// The volume's box (world units, centred on the origin).
@@ -47,6 +48,8 @@ pub(super) struct Panel {
     tf_rect: Option<Rect>,
     /// The crop box's sliders while one is dragged (world units: lo, hi).
     crop: Option<[[f64; 3]; 2]>,
+    /// The path the TF is loaded from and saved to (ParaView .json, or Slicer .vp to load).
+    tf_path: String,
 }
 
 impl Panel {
@@ -60,6 +63,7 @@ impl Panel {
             budget_mib: None,
             tf_rect: None,
             crop: None,
+            tf_path: "volslice-tf.json".into(),
         }
     }
 
@@ -144,6 +148,29 @@ impl Panel {
             }
         }
         window_level(ui, shown.view.range, actions);
+        self.tf_file(ui, actions);
+    }
+
+    /// Load (ParaView or Slicer) and save (ParaView) the TF at a path.
+    fn tf_file(&mut self, ui: &mut egui::Ui, actions: &mut Vec<Action>) {
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut self.tf_path).desired_width(130.0));
+            let path = std::path::PathBuf::from(&self.tf_path);
+            if ui.button("load").clicked() {
+                match crate::scene::parse_tf_spec(&self.tf_path, std::path::Path::new("")) {
+                    Ok(spec @ crate::scene::TfSpec::File(..)) => {
+                        actions.push(Action::Edit(Edit::TfFile(spec)));
+                    }
+                    _ => eprintln!(
+                        "viewer: {} is not a ParaView .json or Slicer .vp file",
+                        self.tf_path
+                    ),
+                }
+            }
+            if ui.button("save").clicked() {
+                actions.push(Action::Edit(Edit::SaveTf(path)));
+            }
+        });
     }
 
     fn draw_histogram(&self, painter: &egui::Painter, rect: Rect, (lo, hi): (f64, f64)) {
@@ -281,7 +308,10 @@ impl Panel {
                 );
             });
         }
-        ui.label(format!("blocks per level {:?}", shown.per_level));
+        ui.label(format!(
+            "blocks per level {:?}, {} images resident",
+            shown.per_level, shown.resident_images
+        ));
         if let Some((name, bytes)) = shown.fixed.iter().find(|(n, _)| n.contains("transient")) {
             ui.label(format!("{name}: {}", format_bytes(*bytes)));
         }

@@ -314,12 +314,13 @@ impl super::App {
             return Ok(true);
         };
         let memory = running.gpu.memory_stats();
-        let per_level = renderer.block_summary().per_level;
+        let summary = renderer.block_summary();
         let shown = Shown {
             view: &self.view,
             options: &self.options,
             memory: &memory,
-            per_level: &per_level,
+            per_level: &summary.per_level,
+            resident_images: summary.resident_images,
             frame_ms: &self.frame_ms,
             notice: self.notice.as_deref(),
             extent: self.config.volume.extent(),
