@@ -87,9 +87,9 @@ fn oblique(blend: Blend) -> (Volume, View) {
     (volume, view)
 }
 
-/// Marched blocks also sample where the ray enters and leaves each box, so a ray that grazes
-/// the volume between two planes still finds it; slices sample only the planes, so at the
-/// silhouette they miss what the reference's short segments meet: their floors are lower.
+/// Marched blocks also sample where the ray enters and leaves each box, and slices draw each
+/// box's faces, so a ray that grazes the volume between two planes still finds it (without
+/// them the silhouette costs slices 10 dB: 31.7 instead of 41.2 on Marschner–Lobb).
 /// The last two are marched at 30 % of the volume's bytes, sampled uniformly and per block.
 fn drawings(floors: [f64; 6]) -> [Drawn; 6] {
     use Drawing::*;
@@ -115,14 +115,14 @@ fn drawings(floors: [f64; 6]) -> [Drawn; 6] {
 fn max_and_min_match_the_reference_on_marschner_lobb() {
     let (volume, composite) = oblique(Blend::Composite);
     let composite_truth = reference::render(&volume, &composite, 0.25);
-    // Floors 1 dB under what lavapipe measured (41.2, 46.6, 31.7, 30.7, 26.6, 26.5 dB for max;
-    // 45.6, 50.7, 32.2, 30.9, 32.7, 32.7 for min). At 30 % the blocks are lowered, and the
+    // Floors 1 dB under what lavapipe measured (41.2, 46.6, 41.2, 46.6, 26.6, 26.5 dB for max;
+    // 45.6, 50.7, 45.6, 50.7, 32.7, 32.7 for min). At 30 % the blocks are lowered, and the
     // reference is of the full volume.
     let (_, max_view) = oblique(Blend::Max);
-    let max_floors = [40.2, 45.6, 30.6, 29.7, 25.6, 25.5];
+    let max_floors = [40.2, 45.6, 40.2, 45.6, 25.6, 25.5];
     let (max, max_images) = projects_as_the_reference(&volume, &max_view, 4, &drawings(max_floors));
     let (_, min_view) = oblique(Blend::Min);
-    let min_floors = [44.5, 49.6, 31.1, 29.8, 31.7, 31.6];
+    let min_floors = [44.5, 49.6, 44.5, 49.6, 31.7, 31.6];
     let (min, min_images) = projects_as_the_reference(&volume, &min_view, 4, &drawings(min_floors));
     // At 30 % per-block sampling takes fewer planes in the lowered blocks: the images differ.
     for images in [&max_images, &min_images] {
@@ -144,11 +144,11 @@ fn max_and_min_match_the_reference_on_marschner_lobb() {
 #[test]
 fn a_crop_box_and_a_clip_plane_cut_projections_as_the_reference() {
     let n = DVec3::new(1.0, 0.5, -0.3).normalize();
-    // Floors 1 dB under what lavapipe measured (48.5, 52.5, 35.9, 41.2, 32.7, 32.4 dB for max;
-    // 51.7, 55.2, 36.4, 41.5, 40.8, 40.8 for min).
+    // Floors 1 dB under what lavapipe measured (48.5, 52.5, 48.1, 52.2, 32.7, 32.4 dB for max;
+    // 51.7, 55.2, 51.5, 55.2, 40.8, 40.8 for min).
     for (blend, floors) in [
-        (Blend::Max, [47.4, 51.4, 34.8, 40.2, 31.6, 31.4]),
-        (Blend::Min, [50.7, 54.2, 35.3, 40.5, 39.7, 39.7]),
+        (Blend::Max, [47.4, 51.4, 47.1, 51.1, 31.6, 31.4]),
+        (Blend::Min, [50.7, 54.2, 50.4, 54.1, 39.7, 39.7]),
     ] {
         let (volume, whole) = oblique(blend);
         let mut view = whole.clone();
@@ -171,7 +171,7 @@ fn max_and_min_match_the_reference_on_a_shared_scan() {
     let volume = volume::load(path.to_str().unwrap(), &LoadOptions::default()).unwrap();
     // MIP of the skull; MinIP inside a box within the head (over the whole box, every ray's
     // minimum would be the air around the head, which the TF hides). Floors 1 dB under what
-    // lavapipe measured (47.4, 53.9, 43.5, 49.2, 25.0, 23.1 dB for max; 67.8, 72.1, 65.3, 71.5,
+    // lavapipe measured (47.4, 53.9, 47.4, 53.9, 25.0, 23.1 dB for max; 67.8, 72.1, 67.8, 72.1,
     // 61.0, 60.5 for min, mostly background around the box).
     let inner = (
         DVec3::new(-35.0, -35.0, -25.0),
@@ -182,13 +182,13 @@ fn max_and_min_match_the_reference_on_a_shared_scan() {
             Blend::Max,
             "ct-bone",
             None,
-            [46.4, 52.8, 42.5, 48.1, 24.0, 22.0],
+            [46.4, 52.8, 46.4, 52.8, 24.0, 22.0],
         ),
         (
             Blend::Min,
             "ramp",
             Some(inner),
-            [66.7, 71.0, 64.3, 70.5, 60.0, 59.4],
+            [66.7, 71.0, 66.7, 71.0, 60.0, 59.4],
         ),
     ] {
         let mut view = view_from(&volume, tf, [0.3, -1.0, 0.2], [0.0, 0.0, 1.0], 128, 1.0);

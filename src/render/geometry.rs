@@ -224,7 +224,46 @@ impl Cutter<'_> {
             list.push((self.set(index), first, count), slab);
             start = end;
         }
+        if self.layout.config.blend.projects() {
+            self.box_faces(occupied, &texels, index, list);
+        }
         slices.len()
+    }
+
+    /// Max and min, sliced: the visible box's six faces as fragments that sample the volume
+    /// where a ray enters and leaves it. A ray that grazes the box between two planes meets no
+    /// slice, but it meets a face; and a point sampled twice does not change a maximum.
+    fn box_faces(
+        &self,
+        (lo, hi): (DVec3, DVec3),
+        texels: &TexelFrame,
+        index: usize,
+        list: &mut DrawList,
+    ) {
+        let first = list.vertices.len() as u32;
+        let corner = |bits: usize| {
+            DVec3::new(
+                if bits & 1 == 0 { lo.x } else { hi.x },
+                if bits & 2 == 0 { lo.y } else { hi.y },
+                if bits & 4 == 0 { lo.z } else { hi.z },
+            )
+        };
+        for axis in 0..3 {
+            let (u, v) = (1 << ((axis + 1) % 3), 1 << ((axis + 2) % 3));
+            for side in [0, 1 << axis] {
+                for bits in [side, side | u, side | u | v, side, side | u | v, side | v] {
+                    let p = corner(bits);
+                    list.vertices.push(block_vertex(
+                        p,
+                        texels,
+                        &self.layout.voxels,
+                        self.setup.axis,
+                    ));
+                }
+            }
+        }
+        let count = list.vertices.len() as u32 - first;
+        list.push((self.set(index), first, count), 0);
     }
 
     /// Object-aligned quads of block `b` perpendicular to `axis`: every global slice position

@@ -31,6 +31,9 @@ pub(super) fn image_allocations_allowed(gpu: &Gpu) -> usize {
 
 /// The most vertices any view can need for the non-`empty` blocks of `grid`, slices `step`
 /// apart.
+/// The triangles of a box's six faces, as slice vertices.
+pub(super) const BOX_FACE_VERTICES: u64 = 36;
+
 pub(super) fn vertex_capacity(grid: &BlockGrid, empty: &[bool], layout: &Layout, step: f64) -> u64 {
     let (mode, marched) = (layout.mode(), layout.marched());
     let per_piece = match mode {
@@ -66,7 +69,12 @@ pub(super) fn vertex_capacity(grid: &BlockGrid, empty: &[bool], layout: &Layout,
                         .unwrap_or(2)
                 }
             };
-            pieces * per_piece
+            // Sliced max and min also draw the visible box's faces.
+            let faces = match layout.config.blend.projects() && !marched {
+                true => BOX_FACE_VERTICES,
+                false => 0,
+            };
+            pieces * per_piece + faces
         })
         .collect();
     // Enough for every block at once, but no more than the cap (frames that need more are
