@@ -4,6 +4,7 @@
 
 mod bench;
 mod block;
+mod convert;
 mod figures;
 mod info;
 mod overrides;
@@ -71,6 +72,10 @@ enum Command {
     /// Write a TF (a preset, inline points, a ParaView .json or Slicer .vp file) as a ParaView
     /// colour-map preset over data values, to open in ParaView.
     TfExport(tf_export::TfExportArgs),
+    /// Write a volume (any readable one, or synthetic:NAME:N) as an OME-Zarr multiscale (NGFF
+    /// 0.5): chunks of the block size, levels by 2× means, and per block its value range and
+    /// eq. 10's errors in the group's "volslice" attribute.
+    Convert(convert::ConvertArgs),
     /// The paper's Figure 4 experiment: object-aligned slices without (left) and with (right)
     /// intermediate slices, side by side, with each one's PSNR against the CPU reference.
     Figure4(figures::Figure4Args),
@@ -88,6 +93,7 @@ impl Cli {
             Command::Block(args) => block::run(args),
             Command::Bench(args) => bench::run(args),
             Command::TfExport(args) => tf_export::run(args),
+            Command::Convert(args) => convert::run(args),
         }
     }
 }

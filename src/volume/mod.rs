@@ -12,6 +12,7 @@ pub mod nii;
 pub mod nii2;
 pub mod nrrd;
 pub mod ome_zarr;
+pub mod ome_zarr_write;
 pub mod orientation;
 pub mod raw;
 pub mod synthetic;

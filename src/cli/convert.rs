@@ -1,0 +1,70 @@
+//! `volslice convert INPUT OUTPUT.ome.zarr`: any readable volume written as an OME-Zarr
+//! multiscale (NGFF 0.5) with chunks of the block size and the planner's per-block statistics.
+
+use super::VolumeArgs;
+use clap::Args;
+use std::path::PathBuf;
+use volslice::units::format_bytes;
+use volslice::volume::ome_zarr_write::{self, Compression};
+use volslice::Error;
+
+#[derive(Args)]
+pub struct ConvertArgs {
+    #[command(flatten)]
+    volume: VolumeArgs,
+    /// The store to write (a new folder, conventionally NAME.ome.zarr).
+    output: PathBuf,
+    /// Chunk side in voxels: the block size the store is for (8 to 256, a power of two).
+    #[arg(long, default_value_t = 32)]
+    chunk: usize,
+    /// How chunks are compressed.
+    #[arg(long, value_enum, default_value_t = Compression::Zstd)]
+    compression: Compression,
+}
+
+pub fn run(args: ConvertArgs) -> Result<(), Error> {
+    let volume = args.volume.load(args.volume.required("convert")?, None)?;
+    let started = std::time::Instant::now();
+    let bar = progress_bar(&args.output);
+    let written = ome_zarr_write::write(
+        &volume,
+        &args.output,
+        args.chunk,
+        args.compression,
+        &mut |done, total| bar(done, total),
+    )?;
+    eprintln!(
+        "wrote {}: {} levels {:?}, {} chunks of {}³, {} of voxels, in {:.2} s",
+        args.output.display(),
+        written.levels.len(),
+        written.levels,
+        written.chunks,
+        args.chunk,
+        format_bytes(volume.bytes()),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// A bar on stderr when it is a terminal; silent otherwise.
+fn progress_bar(output: &std::path::Path) -> impl Fn(usize, usize) {
+    use std::io::IsTerminal;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} slabs {elapsed}")
+                .expect("a valid template"),
+        );
+        bar.set_message(format!("writing {}", output.display()));
+        bar
+    });
+    move |done, total| {
+        if let Some(bar) = &bar {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            if done >= total {
+                bar.finish_and_clear();
+            }
+        }
+    }
+}
