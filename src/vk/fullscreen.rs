@@ -111,3 +111,78 @@ fn create(
     })?;
     Ok(pipelines[0])
 }
+
+/// One fullscreen pass to record: its render pass and framebuffer over `extent`, what it clears
+/// the attachment to (`None`: it loads it), the scissor, and the pipeline with its set and
+/// fragment push constants.
+pub(super) struct FullscreenDraw<'a> {
+    pub render_pass: vk::RenderPass,
+    pub framebuffer: vk::Framebuffer,
+    pub extent: vk::Extent2D,
+    pub clear: Option<[f32; 4]>,
+    pub scissor: vk::Rect2D,
+    pub pipeline: vk::Pipeline,
+    pub layout: vk::PipelineLayout,
+    pub set: vk::DescriptorSet,
+    pub push: &'a [u8],
+}
+
+/// Records `draw` into `cmd`: the pass, the triangle, the end of the pass.
+pub(super) fn record_fullscreen(gpu: &Gpu, cmd: vk::CommandBuffer, draw: &FullscreenDraw) {
+    let raw = &gpu.raw;
+    let area = vk::Rect2D {
+        offset: vk::Offset2D { x: 0, y: 0 },
+        extent: draw.extent,
+    };
+    let clear = draw.clear.map(|float32| vk::ClearValue {
+        color: vk::ClearColorValue { float32 },
+    });
+    let clears: &[vk::ClearValue] = clear.as_slice();
+    let begin = vk::RenderPassBeginInfo::default()
+        .render_pass(draw.render_pass)
+        .framebuffer(draw.framebuffer)
+        .render_area(area)
+        .clear_values(clears);
+    // SAFETY: recording; the render pass and framebuffer are alive and compatible.
+    unsafe { raw.cmd_begin_render_pass(cmd, &begin, vk::SubpassContents::INLINE) };
+    // SAFETY: recording inside the render pass the pipeline was made for.
+    unsafe { raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, draw.pipeline) };
+    let viewport = vk::Viewport {
+        x: 0.0,
+        y: 0.0,
+        width: draw.extent.width as f32,
+        height: draw.extent.height as f32,
+        min_depth: 0.0,
+        max_depth: 1.0,
+    };
+    // SAFETY: recording; viewport and scissor are dynamic states of the pipeline.
+    unsafe { raw.cmd_set_viewport(cmd, 0, &[viewport]) };
+    // SAFETY: as above.
+    unsafe { raw.cmd_set_scissor(cmd, 0, &[draw.scissor]) };
+    // SAFETY: recording; the set matches the layout and its images are in SHADER_READ_ONLY
+    // layout (the caller's barrier).
+    unsafe {
+        raw.cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::GRAPHICS,
+            draw.layout,
+            0,
+            &[draw.set],
+            &[],
+        )
+    };
+    // SAFETY: recording; the bytes lie within the layout's fragment push-constant range.
+    unsafe {
+        raw.cmd_push_constants(
+            cmd,
+            draw.layout,
+            vk::ShaderStageFlags::FRAGMENT,
+            0,
+            draw.push,
+        )
+    };
+    // SAFETY: recording with a bound pipeline that takes no vertex input.
+    unsafe { raw.cmd_draw(cmd, 3, 1, 0, 0) };
+    // SAFETY: recording inside the render pass begun above.
+    unsafe { raw.cmd_end_render_pass(cmd) };
+}

@@ -3,8 +3,9 @@
 //! threshold.
 
 use super::device::Gpu;
-use super::fullscreen::{fullscreen_pipeline, Writes};
+use super::fullscreen::{fullscreen_pipeline, record_fullscreen, FullscreenDraw, Writes};
 use super::memory::GpuImage;
+use super::sampled::SampledSet;
 use super::GpuError;
 use ash::vk;
 use std::sync::Arc;
@@ -16,14 +17,12 @@ pub struct MarkPass {
     gpu: Arc<Gpu>,
     render_pass: vk::RenderPass,
     framebuffer: vk::Framebuffer,
-    sampler: vk::Sampler,
-    set_layout: vk::DescriptorSetLayout,
-    pool: vk::DescriptorPool,
-    set: vk::DescriptorSet,
     layout: vk::PipelineLayout,
     pipeline: vk::Pipeline,
     extent: vk::Extent2D,
     threshold: f32,
+    /// The target as a texture (dropped after the pipeline, by field order).
+    sampled: SampledSet,
 }
 
 impl MarkPass {
@@ -36,22 +35,20 @@ impl MarkPass {
         threshold: f32,
     ) -> Result<MarkPass, GpuError> {
         let [width, height, _] = target.desc().extent;
+        let sampled = SampledSet::new(gpu, 1, vk::Filter::NEAREST)?;
+        sampled.write(&[target.view]);
         let mut this = MarkPass {
             gpu: gpu.clone(),
             render_pass: vk::RenderPass::null(),
             framebuffer: vk::Framebuffer::null(),
-            sampler: vk::Sampler::null(),
-            set_layout: vk::DescriptorSetLayout::null(),
-            pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
             extent: vk::Extent2D { width, height },
             threshold,
+            sampled,
         };
         // Drop destroys whatever a step made if a later one fails.
         this.create_pass(depth)?;
-        this.create_descriptors(target)?;
         this.create_layout_and_pipeline()?;
         Ok(this)
     }
@@ -121,63 +118,10 @@ impl MarkPass {
         Ok(())
     }
 
-    /// The nearest-filtering sampler and the one descriptor set that samples `target`.
-    fn create_descriptors(&mut self, target: &GpuImage) -> Result<(), GpuError> {
-        let raw = &self.gpu.raw;
-        let sampler_info = vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::NEAREST)
-            .min_filter(vk::Filter::NEAREST)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
-        // SAFETY: the device is alive.
-        self.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
-            .map_err(GpuError::vk("vkCreateSampler"))?;
-        let bindings = [vk::DescriptorSetLayoutBinding::default()
-            .binding(0)
-            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-            .descriptor_count(1)
-            .stage_flags(vk::ShaderStageFlags::FRAGMENT)];
-        let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
-        // SAFETY: `bindings` outlives the call.
-        self.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
-        let pool_sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            descriptor_count: 1,
-        }];
-        let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(1)
-            .pool_sizes(&pool_sizes);
-        // SAFETY: the device is alive.
-        self.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
-        let layouts = [self.set_layout];
-        let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(self.pool)
-            .set_layouts(&layouts);
-        // SAFETY: the pool has room for this one set.
-        self.set = unsafe { raw.allocate_descriptor_sets(&alloc) }
-            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
-        let image_info = [vk::DescriptorImageInfo {
-            sampler: self.sampler,
-            image_view: target.view,
-            image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-        }];
-        let write = [vk::WriteDescriptorSet::default()
-            .dst_set(self.set)
-            .dst_binding(0)
-            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-            .image_info(&image_info)];
-        // SAFETY: the set, sampler and view are alive; no submission uses the set yet.
-        unsafe { raw.update_descriptor_sets(&write, &[]) };
-        Ok(())
-    }
-
     /// The pipeline layout (the set and the threshold's push constant) and the pipeline.
     fn create_layout_and_pipeline(&mut self) -> Result<(), GpuError> {
         let (gpu, raw) = (&self.gpu, &self.gpu.raw);
-        let layouts = [self.set_layout];
+        let layouts = [self.sampled.layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::FRAGMENT,
             offset: 0,
@@ -203,56 +147,19 @@ impl MarkPass {
     /// Records the pass into `cmd` (the target must be in SHADER_READ_ONLY layout), marking only
     /// within `scissor`.
     pub(crate) fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, scissor: vk::Rect2D) {
-        let raw = &gpu.raw;
-        let area = vk::Rect2D {
-            offset: vk::Offset2D { x: 0, y: 0 },
+        let threshold = self.threshold.to_ne_bytes();
+        let draw = FullscreenDraw {
+            render_pass: self.render_pass,
+            framebuffer: self.framebuffer,
             extent: self.extent,
+            clear: None,
+            scissor,
+            pipeline: self.pipeline,
+            layout: self.layout,
+            set: self.sampled.set,
+            push: &threshold,
         };
-        let begin = vk::RenderPassBeginInfo::default()
-            .render_pass(self.render_pass)
-            .framebuffer(self.framebuffer)
-            .render_area(area);
-        // SAFETY: recording; the render pass and framebuffer are alive and compatible.
-        unsafe { raw.cmd_begin_render_pass(cmd, &begin, vk::SubpassContents::INLINE) };
-        // SAFETY: recording inside the render pass the pipeline was made for.
-        unsafe { raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.pipeline) };
-        let viewport = vk::Viewport {
-            x: 0.0,
-            y: 0.0,
-            width: self.extent.width as f32,
-            height: self.extent.height as f32,
-            min_depth: 0.0,
-            max_depth: 1.0,
-        };
-        // SAFETY: recording; viewport and scissor are dynamic states of the pipeline.
-        unsafe { raw.cmd_set_viewport(cmd, 0, &[viewport]) };
-        // SAFETY: as above.
-        unsafe { raw.cmd_set_scissor(cmd, 0, &[scissor]) };
-        // SAFETY: recording; the set matches the layout and the target is in SHADER_READ_ONLY layout.
-        unsafe {
-            raw.cmd_bind_descriptor_sets(
-                cmd,
-                vk::PipelineBindPoint::GRAPHICS,
-                self.layout,
-                0,
-                &[self.set],
-                &[],
-            )
-        };
-        // SAFETY: recording; 4 bytes within the layout's push-constant range.
-        unsafe {
-            raw.cmd_push_constants(
-                cmd,
-                self.layout,
-                vk::ShaderStageFlags::FRAGMENT,
-                0,
-                &self.threshold.to_ne_bytes(),
-            )
-        };
-        // SAFETY: recording with a bound pipeline that takes no vertex input.
-        unsafe { raw.cmd_draw(cmd, 3, 1, 0, 0) };
-        // SAFETY: recording inside the render pass begun above.
-        unsafe { raw.cmd_end_render_pass(cmd) };
+        record_fullscreen(gpu, cmd, &draw);
     }
 }
 
@@ -265,12 +172,6 @@ impl Drop for MarkPass {
         unsafe { raw.destroy_pipeline(self.pipeline, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_pipeline_layout(self.layout, None) };
-        // SAFETY: see above; destroying the pool frees its set.
-        unsafe { raw.destroy_descriptor_pool(self.pool, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_descriptor_set_layout(self.set_layout, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_sampler(self.sampler, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_framebuffer(self.framebuffer, None) };
         // SAFETY: see above.

@@ -14,6 +14,7 @@ mod memory;
 mod outline;
 mod pipeline;
 mod resolve;
+mod sampled;
 mod swapchain;
 mod ui;
 mod vertices;

@@ -4,9 +4,10 @@
 
 use super::commands::Frame;
 use super::device::Gpu;
-use super::fullscreen::{fullscreen_pipeline, Writes};
+use super::fullscreen::{fullscreen_pipeline, record_fullscreen, FullscreenDraw, Writes};
 use super::memory::GpuImage;
 use super::pipeline::make_render_pass;
+use super::sampled::SampledSet;
 use super::spirv;
 use super::GpuError;
 use ash::vk;
@@ -27,13 +28,11 @@ pub struct ResolvePass {
     render_pass: vk::RenderPass,
     render_pass_load: vk::RenderPass,
     framebuffer: vk::Framebuffer,
-    sampler: vk::Sampler,
-    set_layout: vk::DescriptorSetLayout,
-    pool: vk::DescriptorPool,
-    set: vk::DescriptorSet,
     layout: vk::PipelineLayout,
     pipeline: vk::Pipeline,
     extent: vk::Extent2D,
+    /// The projection and the LUT as textures (dropped after the pipeline, by field order).
+    sampled: SampledSet,
     /// What the framebuffer and the set name: they live at least as long.
     images: [Arc<GpuImage>; 3],
 }
@@ -48,23 +47,21 @@ impl ResolvePass {
         target: &Arc<GpuImage>,
     ) -> Result<ResolvePass, GpuError> {
         let [width, height, _] = target.desc().extent;
+        let sampled = SampledSet::new(gpu, 2, vk::Filter::NEAREST)?;
+        sampled.write(&[projection.view, lut.view]);
         let mut this = ResolvePass {
             gpu: gpu.clone(),
             render_pass: vk::RenderPass::null(),
             render_pass_load: vk::RenderPass::null(),
             framebuffer: vk::Framebuffer::null(),
-            sampler: vk::Sampler::null(),
-            set_layout: vk::DescriptorSetLayout::null(),
-            pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
             extent: vk::Extent2D { width, height },
+            sampled,
             images: [projection.clone(), lut.clone(), target.clone()],
         };
         // Drop destroys whatever a step made if a later one fails.
         this.create_passes()?;
-        this.create_descriptors()?;
         this.create_layout_and_pipeline()?;
         Ok(this)
     }
@@ -87,68 +84,8 @@ impl ResolvePass {
         Ok(())
     }
 
-    /// The nearest sampler and the one set: binding 0 the projection, binding 1 the LUT.
-    fn create_descriptors(&mut self) -> Result<(), GpuError> {
-        let raw = &self.gpu.raw;
-        let sampler_info = vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::NEAREST)
-            .min_filter(vk::Filter::NEAREST)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
-        // SAFETY: the device is alive.
-        self.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
-            .map_err(GpuError::vk("vkCreateSampler"))?;
-        let binding = |b: u32| {
-            vk::DescriptorSetLayoutBinding::default()
-                .binding(b)
-                .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-                .descriptor_count(1)
-                .stage_flags(vk::ShaderStageFlags::FRAGMENT)
-        };
-        let bindings = [binding(0), binding(1)];
-        let set_layout_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
-        // SAFETY: `bindings` outlives the call.
-        self.set_layout = unsafe { raw.create_descriptor_set_layout(&set_layout_info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
-        let pool_sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            descriptor_count: 2,
-        }];
-        let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(1)
-            .pool_sizes(&pool_sizes);
-        // SAFETY: the device is alive.
-        self.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
-        let layouts = [self.set_layout];
-        let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(self.pool)
-            .set_layouts(&layouts);
-        // SAFETY: the pool has room for this one set.
-        self.set = unsafe { raw.allocate_descriptor_sets(&alloc) }
-            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
-        let infos = [0, 1].map(|i| {
-            [vk::DescriptorImageInfo {
-                sampler: self.sampler,
-                image_view: self.images[i].view,
-                image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-            }]
-        });
-        let writes = [0, 1].map(|i| {
-            vk::WriteDescriptorSet::default()
-                .dst_set(self.set)
-                .dst_binding(i as u32)
-                .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-                .image_info(&infos[i])
-        });
-        // SAFETY: the set, sampler and views are alive; no submission uses the set yet.
-        unsafe { raw.update_descriptor_sets(&writes, &[]) };
-        Ok(())
-    }
-
     fn create_layout_and_pipeline(&mut self) -> Result<(), GpuError> {
-        let layouts = [self.set_layout];
+        let layouts = [self.sampled.layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::FRAGMENT,
             offset: 0,
@@ -178,60 +115,22 @@ impl ResolvePass {
     }
 
     fn record(&self, cmd: vk::CommandBuffer, push: &ResolvePush) {
-        let raw = &self.gpu.raw;
-        let area = vk::Rect2D {
-            offset: vk::Offset2D { x: 0, y: 0 },
-            extent: self.extent,
+        let extent = self.extent;
+        let draw = FullscreenDraw {
+            render_pass: self.render_pass,
+            framebuffer: self.framebuffer,
+            extent,
+            clear: Some([0.0; 4]),
+            scissor: vk::Rect2D {
+                offset: vk::Offset2D { x: 0, y: 0 },
+                extent,
+            },
+            pipeline: self.pipeline,
+            layout: self.layout,
+            set: self.sampled.set,
+            push: bytemuck::bytes_of(push),
         };
-        let clear = [vk::ClearValue {
-            color: vk::ClearColorValue { float32: [0.0; 4] },
-        }];
-        let begin = vk::RenderPassBeginInfo::default()
-            .render_pass(self.render_pass)
-            .framebuffer(self.framebuffer)
-            .render_area(area)
-            .clear_values(&clear);
-        // SAFETY: recording; the render pass and framebuffer are alive and compatible.
-        unsafe { raw.cmd_begin_render_pass(cmd, &begin, vk::SubpassContents::INLINE) };
-        // SAFETY: recording inside the render pass the pipeline was made for.
-        unsafe { raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.pipeline) };
-        let viewport = vk::Viewport {
-            x: 0.0,
-            y: 0.0,
-            width: self.extent.width as f32,
-            height: self.extent.height as f32,
-            min_depth: 0.0,
-            max_depth: 1.0,
-        };
-        // SAFETY: recording; viewport and scissor are dynamic states of the pipeline.
-        unsafe { raw.cmd_set_viewport(cmd, 0, &[viewport]) };
-        // SAFETY: as above.
-        unsafe { raw.cmd_set_scissor(cmd, 0, &[area]) };
-        // SAFETY: recording; the set matches the layout and its images are in SHADER_READ_ONLY layout.
-        unsafe {
-            raw.cmd_bind_descriptor_sets(
-                cmd,
-                vk::PipelineBindPoint::GRAPHICS,
-                self.layout,
-                0,
-                &[self.set],
-                &[],
-            )
-        };
-        // SAFETY: recording; the bytes fill the layout's push-constant range.
-        unsafe {
-            raw.cmd_push_constants(
-                cmd,
-                self.layout,
-                vk::ShaderStageFlags::FRAGMENT,
-                0,
-                bytemuck::bytes_of(push),
-            )
-        };
-        // SAFETY: recording with a bound pipeline that takes no vertex input.
-        unsafe { raw.cmd_draw(cmd, 3, 1, 0, 0) };
-        // SAFETY: recording inside the render pass begun above.
-        unsafe { raw.cmd_end_render_pass(cmd) };
+        record_fullscreen(&self.gpu, cmd, &draw);
     }
 }
 
@@ -266,12 +165,6 @@ impl Drop for ResolvePass {
         unsafe { raw.destroy_pipeline(self.pipeline, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_pipeline_layout(self.layout, None) };
-        // SAFETY: see above; destroying the pool frees its set.
-        unsafe { raw.destroy_descriptor_pool(self.pool, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_descriptor_set_layout(self.set_layout, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_sampler(self.sampler, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_framebuffer(self.framebuffer, None) };
         // SAFETY: see above.

@@ -8,6 +8,7 @@ use super::commands::Frame;
 use super::device::Gpu;
 use super::memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc};
 use super::pipeline::{make_render_pass, shader_module, Order};
+use super::sampled::SampledSet;
 use super::spirv;
 use super::GpuError;
 use crate::residency::Category;
@@ -40,12 +41,10 @@ pub struct UiPainter {
     render_pass: vk::RenderPass,
     /// The framebuffer over the target it was made for (image and extent).
     framebuffer: Option<(vk::Framebuffer, vk::Image, vk::Extent2D)>,
-    sampler: vk::Sampler,
-    set_layout: vk::DescriptorSetLayout,
-    pool: vk::DescriptorPool,
-    set: vk::DescriptorSet,
     layout: vk::PipelineLayout,
     pipeline: vk::Pipeline,
+    /// The atlas as a texture (dropped after the pipeline, by field order).
+    sampled: SampledSet,
 }
 
 /// Vertices and indices the painter holds room for; a frame that needs more draws what fits.
@@ -81,16 +80,12 @@ impl UiPainter {
             gpu: gpu.clone(),
             render_pass: vk::RenderPass::null(),
             framebuffer: None,
-            sampler: vk::Sampler::null(),
-            set_layout: vk::DescriptorSetLayout::null(),
-            pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
+            sampled: SampledSet::new(gpu, 1, vk::Filter::LINEAR)?,
         };
         // Drop destroys whatever a step made if a later one fails.
         this.render_pass = make_render_pass(gpu, format, None, true)?;
-        this.create_descriptors()?;
         this.create_pipeline()?;
         Ok(this)
     }
@@ -104,49 +99,9 @@ impl UiPainter {
         self.vertices.bytes() + self.indices.bytes() + atlas
     }
 
-    fn create_descriptors(&mut self) -> Result<(), GpuError> {
-        let raw = &self.gpu.raw;
-        let sampler_info = vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::LINEAR)
-            .min_filter(vk::Filter::LINEAR)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
-        // SAFETY: the device is alive.
-        self.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
-            .map_err(GpuError::vk("vkCreateSampler"))?;
-        let bindings = [vk::DescriptorSetLayoutBinding::default()
-            .binding(0)
-            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-            .descriptor_count(1)
-            .stage_flags(vk::ShaderStageFlags::FRAGMENT)];
-        let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
-        // SAFETY: `bindings` outlives the call.
-        self.set_layout = unsafe { raw.create_descriptor_set_layout(&info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
-        let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            descriptor_count: 1,
-        }];
-        let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(1)
-            .pool_sizes(&sizes);
-        // SAFETY: the device is alive.
-        self.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
-        let layouts = [self.set_layout];
-        let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(self.pool)
-            .set_layouts(&layouts);
-        // SAFETY: the pool has room for this one set.
-        self.set = unsafe { raw.allocate_descriptor_sets(&alloc) }
-            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
-        Ok(())
-    }
-
     fn create_pipeline(&mut self) -> Result<(), GpuError> {
         let (gpu, raw) = (&self.gpu, &self.gpu.raw);
-        let layouts = [self.set_layout];
+        let layouts = [self.sampled.layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::VERTEX,
             offset: 0,
@@ -203,7 +158,7 @@ impl UiPainter {
                 category: Category::Ui,
                 name: "ui atlas staging".into(),
             })?;
-            self.write_set(&image);
+            self.sampled.write(&[image.view]);
             self.atlas = Some((image, staging));
         }
         let (image, staging) = self.atlas.as_mut().expect("made above");
@@ -214,21 +169,6 @@ impl UiPainter {
         self.frame.finish_upload(image);
         self.frame.submit_and_wait()?;
         Ok(())
-    }
-
-    fn write_set(&self, image: &GpuImage) {
-        let info = [vk::DescriptorImageInfo {
-            sampler: self.sampler,
-            image_view: image.view,
-            image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-        }];
-        let write = [vk::WriteDescriptorSet::default()
-            .dst_set(self.set)
-            .dst_binding(0)
-            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-            .image_info(&info)];
-        // SAFETY: the set, sampler and view are alive; no pending submission uses the set.
-        unsafe { self.gpu.raw.update_descriptor_sets(&write, &[]) };
     }
 
     /// The framebuffer over `target`, made again when the target is another image or size.
@@ -342,7 +282,7 @@ impl UiPainter {
                 vk::PipelineBindPoint::GRAPHICS,
                 self.layout,
                 0,
-                &[self.set],
+                &[self.sampled.set],
                 &[],
             )
         };
@@ -487,12 +427,6 @@ impl Drop for UiPainter {
         unsafe { raw.destroy_pipeline(self.pipeline, None) };
         // SAFETY: see above.
         unsafe { raw.destroy_pipeline_layout(self.layout, None) };
-        // SAFETY: see above; destroying the pool frees its set.
-        unsafe { raw.destroy_descriptor_pool(self.pool, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_descriptor_set_layout(self.set_layout, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_sampler(self.sampler, None) };
         if let Some((fb, _, _)) = self.framebuffer {
             // SAFETY: see above.
             unsafe { raw.destroy_framebuffer(fb, None) };
