@@ -725,3 +725,51 @@ fn the_controls_draw_and_a_dragged_tf_point_changes_the_image() {
         "the controls spilled over the volume"
     );
 }
+
+#[test]
+fn dragging_a_crop_handle_in_the_view_moves_that_face() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let shot = |name: &str| dir.path().join(format!("{name}.png"));
+    let script = dir.path().join("script.txt");
+    // The handle at the centre of the box's y0 face, dragged 30 pixels left with a synthetic
+    // pointer: the face moves along y (which way the view shows it), applied on release.
+    std::fs::write(
+        &script,
+        format!(
+            "clip-box -20 -20 -20 20 20 20\nui on\nwait 3\nscreenshot {}\npointer crop y0\nwait 1\n\
+             press\nwait 1\npointer by -15 0\nwait 1\npointer by -15 0\nwait 1\nrelease\nwait 3\n\
+             screenshot {}\nwait 1\nquit\n",
+            shot("before").display(),
+            shot("after").display(),
+        ),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(["view", "synthetic:marschner-lobb:48", "--tf", "ramp"])
+        .args(["--size", "640x400", "--script", script.to_str().unwrap()])
+        .env("DISPLAY", &xvfb.display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    let boxes: Vec<[[f64; 3]; 2]> = ["before", "after"]
+        .map(|name| {
+            let text = std::fs::read_to_string(shot(name).with_extension("json")).unwrap();
+            let scene = volslice::scene::Scene::from_json(&text, dir.path()).unwrap();
+            scene.clip.and_then(|c| c.crop).expect("a crop box")
+        })
+        .into();
+    assert_eq!(boxes[0], [[-20.0; 3], [20.0; 3]]);
+    let (b, a) = (boxes[0], boxes[1]);
+    assert!((a[0][1] - b[0][1]).abs() > 1.0, "y0 did not move: {a:?}");
+    assert_eq!(
+        (a[0][0], a[0][2], a[1]),
+        (b[0][0], b[0][2], b[1]),
+        "another face moved"
+    );
+    let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
+    let db = volslice::metrics::psnr(&image("before"), &image("after"));
+    assert!(db < 40.0, "the image did not follow the face: {db:.2} dB");
+}

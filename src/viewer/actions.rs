@@ -233,6 +233,14 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "pointer" if word(1) == "tf" => {
             Action::Pointer(Pointer::AtTf(number_at(2)?, number_at(3)?))
         }
+        "pointer" if word(1) == "by" => Action::Pointer(Pointer::By(number_at(2)?, number_at(3)?)),
+        "pointer" if word(1) == "crop" => {
+            let faces = ["x0", "x1", "y0", "y1", "z0", "z1"];
+            match faces.iter().position(|f| *f == word(2)) {
+                Some(face) => Action::Pointer(Pointer::AtCrop(face)),
+                None => return Err("pointer crop x0|x1|y0|y1|z0|z1".into()),
+            }
+        }
         "pointer" => Action::Pointer(Pointer::At(number_at(1)?, number_at(2)?)),
         "press" => Action::Pointer(Pointer::Press),
         "window-shot" if !word(1).is_empty() => Action::WindowShot(PathBuf::from(word(1))),

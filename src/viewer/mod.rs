@@ -6,6 +6,7 @@
 
 mod actions;
 mod edits;
+mod handles;
 mod panel;
 mod script;
 mod survive;

@@ -50,6 +50,8 @@ pub(super) struct Panel {
     crop: Option<[[f64; 3]; 2]>,
     /// The path the TF is loaded from and saved to (ParaView .json, or Slicer .vp to load).
     tf_path: String,
+    /// The crop box's handles in the view.
+    pub(super) handles: super::handles::CropHandles,
 }
 
 impl Panel {
@@ -64,6 +66,7 @@ impl Panel {
             tf_rect: None,
             crop: None,
             tf_path: "volslice-tf.json".into(),
+            handles: Default::default(),
         }
     }
 
@@ -88,6 +91,7 @@ impl Panel {
                     .drag_to_scroll(false)
                     .show(ui, |ui| self.contents(ui, shown, &mut actions));
             });
+        self.handles.show(ctx, shown, &mut actions);
         actions
     }
 

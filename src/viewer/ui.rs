@@ -16,6 +16,10 @@ pub enum Pointer {
     At(f64, f64),
     /// To the TF editor's point of value v and opacity a (both 0..1).
     AtTf(f64, f64),
+    /// To the crop box's handle on face `handles::FACES[i]` (x0 x1 y0 y1 z0 z1).
+    AtCrop(usize),
+    /// By (dx, dy) window pixels from where it is.
+    By(f64, f64),
     Press,
     Release,
 }
@@ -118,6 +122,14 @@ impl Controls {
             }
             Pointer::AtTf(v, a) => {
                 self.pointer = self.panel.tf_point_on_screen(v, a);
+                egui::Event::PointerMoved(self.pointer)
+            }
+            Pointer::By(dx, dy) => {
+                self.pointer += egui::vec2(dx as f32 / ppp, dy as f32 / ppp);
+                egui::Event::PointerMoved(self.pointer)
+            }
+            Pointer::AtCrop(face) => {
+                self.pointer = self.panel.handles.handle_on_screen(face);
                 egui::Event::PointerMoved(self.pointer)
             }
             Pointer::Press | Pointer::Release => egui::Event::PointerButton {
