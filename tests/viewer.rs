@@ -533,15 +533,8 @@ fn script_edits_the_tf_clipping_and_classification_in_a_real_window() {
         ),
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args(["view", "synthetic:marschner-lobb:48", "--size", "128x96"])
-        .args(["--script", script.to_str().unwrap()])
-        .env("DISPLAY", &xvfb.display)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    let small = ["synthetic:marschner-lobb:48", "--size", "128x96"];
+    let (_, err) = scripted_view(&xvfb.display, &small, &script);
     assert!(!err.contains("refused"), "{err}");
     let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
     let (before, edited, unclipped) = (image("before"), image("edited"), image("unclipped"));
@@ -601,15 +594,8 @@ fn script_switches_to_max_and_min_and_back_in_a_real_window() {
         ),
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args(["view", "synthetic:marschner-lobb:48", "--size", "128x96"])
-        .args(["--script", script.to_str().unwrap()])
-        .env("DISPLAY", &xvfb.display)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    let small = ["synthetic:marschner-lobb:48", "--size", "128x96"];
+    let (_, err) = scripted_view(&xvfb.display, &small, &script);
     assert!(err.contains("refused") && err.contains("shading"), "{err}");
     let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
     let names = ["composite", "max", "min", "back"];
@@ -658,25 +644,7 @@ fn the_controls_draw_and_a_dragged_tf_point_changes_the_image() {
         ),
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args([
-            "view",
-            "synthetic:marschner-lobb:48",
-            "--tf",
-            "ramp",
-            "--size",
-            "640x400",
-        ])
-        .args(["--script", script.to_str().unwrap()])
-        .env("DISPLAY", &xvfb.display)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    let (stdout, err) = (
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr),
-    );
-    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    let (stdout, _) = scripted_view(&xvfb.display, &WIDE, &script);
     // The controls' memory is in the ledger, and the budget held it with the volume's.
     let held: u64 = stdout
         .lines()
@@ -745,15 +713,7 @@ fn dragging_a_crop_handle_in_the_view_moves_that_face() {
         ),
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args(["view", "synthetic:marschner-lobb:48", "--tf", "ramp"])
-        .args(["--size", "640x400", "--script", script.to_str().unwrap()])
-        .env("DISPLAY", &xvfb.display)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && !err.contains("vulkan:"), "{err}");
+    scripted_view(&xvfb.display, &WIDE, &script);
     let boxes: Vec<[[f64; 3]; 2]> = ["before", "after"]
         .map(|name| {
             let text = std::fs::read_to_string(shot(name).with_extension("json")).unwrap();
@@ -772,4 +732,33 @@ fn dragging_a_crop_handle_in_the_view_moves_that_face() {
     let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
     let db = volslice::metrics::psnr(&image("before"), &image("after"));
     assert!(db < 40.0, "the image did not follow the face: {db:.2} dB");
+}
+
+/// The volume and window of the controls' tests: wide enough for the panel beside the volume.
+const WIDE: [&str; 5] = [
+    "synthetic:marschner-lobb:48",
+    "--tf",
+    "ramp",
+    "--size",
+    "640x400",
+];
+
+/// Runs `volslice view ARGS --script SCRIPT` in `display` under validation; asserts that it
+/// succeeded without a validation message and returns its (stdout, stderr).
+fn scripted_view(display: &str, args: &[&str], script: &Path) -> (String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .arg("view")
+        .args(args)
+        .args(["--script", script.to_str().unwrap()])
+        .env("DISPLAY", display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        out.status.success() && !stderr.contains("vulkan:"),
+        "{stderr}"
+    );
+    (stdout, stderr)
 }
