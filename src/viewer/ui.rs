@@ -142,18 +142,13 @@ impl Controls {
         self.synthetic.push(event);
     }
 
-    /// Lays the controls out for this frame and returns what the user asked for.
+    /// Lays the (shown) controls out for this frame and returns what the user asked for.
     pub(super) fn run(&mut self, window: &Window, shown: &Shown) -> Result<Vec<Action>, Error> {
         let mut input = self.state.take_egui_input(window);
         input.events.append(&mut self.synthetic);
         let mut actions = Vec::new();
-        let visible = self.visible;
         let panel = &mut self.panel;
-        let output = self.ctx.run(input, |ctx| {
-            if visible {
-                actions = panel.show(ctx, shown);
-            }
-        });
+        let output = self.ctx.run(input, |ctx| actions = panel.show(ctx, shown));
         self.state
             .handle_platform_output(window, output.platform_output);
         self.pixels_per_point = output.pixels_per_point;
@@ -325,6 +320,12 @@ impl super::App {
         else {
             return Ok(true);
         };
+        if !controls.visible {
+            // Nothing to lay out: what the window sent while hidden is dropped, not acted on
+            // once the controls come back.
+            controls.state.take_egui_input(&running.window);
+            return Ok(true);
+        }
         let memory = running.gpu.memory_stats();
         let summary = renderer.block_summary();
         let shown = Shown {

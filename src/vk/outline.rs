@@ -93,6 +93,35 @@ fn create_pipeline(
     vert: vk::ShaderModule,
     frag: vk::ShaderModule,
 ) -> Result<vk::Pipeline, GpuError> {
+    let (bindings, attributes) = vertex_layout();
+    let overlay = Overlay {
+        modules: (vert, frag),
+        layout,
+        render_pass: slices.render_pass_load,
+        bindings: &bindings,
+        attributes: &attributes,
+        topology: vk::PrimitiveTopology::LINE_LIST,
+        depth_attachment: slices.depth_mask,
+    };
+    overlay_pipeline(gpu, &overlay)
+}
+
+/// A pipeline that draws over a finished frame: its shaders and layout, the render pass it
+/// keeps the target in, its vertices, and whether that pass has the early-termination mask.
+pub(super) struct Overlay<'a> {
+    pub modules: (vk::ShaderModule, vk::ShaderModule),
+    pub layout: vk::PipelineLayout,
+    pub render_pass: vk::RenderPass,
+    pub bindings: &'a [vk::VertexInputBindingDescription],
+    pub attributes: &'a [vk::VertexInputAttributeDescription],
+    pub topology: vk::PrimitiveTopology,
+    pub depth_attachment: bool,
+}
+
+/// The block outlines' and the controls' pipeline: premultiplied "over" blending, no depth
+/// test, dynamic viewport and scissor.
+pub(super) fn overlay_pipeline(gpu: &Gpu, overlay: &Overlay) -> Result<vk::Pipeline, GpuError> {
+    let (vert, frag) = overlay.modules;
     let stages = [
         vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::VERTEX)
@@ -103,12 +132,10 @@ fn create_pipeline(
             .module(frag)
             .name(c"main"),
     ];
-    let (bindings, attributes) = vertex_layout();
     let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-        .vertex_binding_descriptions(&bindings)
-        .vertex_attribute_descriptions(&attributes);
-    let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-        .topology(vk::PrimitiveTopology::LINE_LIST);
+        .vertex_binding_descriptions(overlay.bindings)
+        .vertex_attribute_descriptions(overlay.attributes);
+    let assembly = vk::PipelineInputAssemblyStateCreateInfo::default().topology(overlay.topology);
     let viewport_state = vk::PipelineViewportStateCreateInfo::default()
         .viewport_count(1)
         .scissor_count(1);
@@ -132,10 +159,10 @@ fn create_pipeline(
         .multisample_state(&multisample)
         .color_blend_state(&blend)
         .dynamic_state(&dynamic_state)
-        .layout(layout)
-        .render_pass(slices.render_pass_load)
+        .layout(overlay.layout)
+        .render_pass(overlay.render_pass)
         .subpass(0);
-    if slices.depth_mask {
+    if overlay.depth_attachment {
         info = info.depth_stencil_state(&depth);
     }
     // SAFETY: every state struct borrows locals; the layout and render pass are alive.

@@ -3,11 +3,11 @@
 //! category, drawn into the render target over the frame before it is presented. The meshes
 //! come from egui through the viewer; this layer knows only triangles, one texture and clips.
 
-use super::blend::SliceBlend;
 use super::commands::Frame;
 use super::device::Gpu;
 use super::memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc};
-use super::pipeline::{make_render_pass, shader_module, Order};
+use super::outline::{overlay_pipeline, Overlay};
+use super::pipeline::{make_render_pass, shader_module};
 use super::sampled::SampledSet;
 use super::spirv;
 use super::GpuError;
@@ -122,7 +122,18 @@ impl UiPainter {
                 return Err(e);
             }
         };
-        let result = ui_pipeline(gpu, (vert, frag), self.layout, self.render_pass);
+        let (bindings, attributes) = vertex_layout();
+        // egui writes premultiplied colour: "over", as the outlines blend.
+        let overlay = Overlay {
+            modules: (vert, frag),
+            layout: self.layout,
+            render_pass: self.render_pass,
+            bindings: &bindings,
+            attributes: &attributes,
+            topology: vk::PrimitiveTopology::TRIANGLE_LIST,
+            depth_attachment: false,
+        };
+        let result = overlay_pipeline(gpu, &overlay);
         // SAFETY: the modules are not needed once the pipeline exists (or failed).
         unsafe { raw.destroy_shader_module(vert, None) };
         // SAFETY: as above.
@@ -355,67 +366,6 @@ fn vertex_layout() -> (
             ),
         ],
     )
-}
-
-/// The pipeline: egui's vertices, premultiplied "over" blending, dynamic viewport and scissor.
-fn ui_pipeline(
-    gpu: &Gpu,
-    (vert, frag): (vk::ShaderModule, vk::ShaderModule),
-    layout: vk::PipelineLayout,
-    render_pass: vk::RenderPass,
-) -> Result<vk::Pipeline, GpuError> {
-    let stages = [
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::VERTEX)
-            .module(vert)
-            .name(c"main"),
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::FRAGMENT)
-            .module(frag)
-            .name(c"main"),
-    ];
-    let (bindings, attributes) = vertex_layout();
-    let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-        .vertex_binding_descriptions(&bindings)
-        .vertex_attribute_descriptions(&attributes);
-    let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-    let viewport_state = vk::PipelineViewportStateCreateInfo::default()
-        .viewport_count(1)
-        .scissor_count(1);
-    let raster = vk::PipelineRasterizationStateCreateInfo::default()
-        .polygon_mode(vk::PolygonMode::FILL)
-        .cull_mode(vk::CullModeFlags::NONE)
-        .line_width(1.0);
-    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-    // egui writes premultiplied colour: "over", as back-to-front slices blend.
-    let over = [SliceBlend::Composite(Order::BackToFront).state()];
-    let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&over);
-    let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-    let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
-    let info = vk::GraphicsPipelineCreateInfo::default()
-        .stages(&stages)
-        .vertex_input_state(&vertex_input)
-        .input_assembly_state(&assembly)
-        .viewport_state(&viewport_state)
-        .rasterization_state(&raster)
-        .multisample_state(&multisample)
-        .color_blend_state(&blend)
-        .dynamic_state(&dynamic_state)
-        .layout(layout)
-        .render_pass(render_pass)
-        .subpass(0);
-    // SAFETY: every state struct borrows locals; layout and render pass are alive.
-    let pipelines = unsafe {
-        gpu.raw
-            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
-    }
-    .map_err(|(_, result)| GpuError::Vulkan {
-        call: "vkCreateGraphicsPipelines",
-        result,
-    })?;
-    Ok(pipelines[0])
 }
 
 impl Drop for UiPainter {
