@@ -7,7 +7,7 @@
 //! keeps the 1e-4 threshold of the lighting model about ten quantisation steps from zero.
 //! Filtering interpolates the four numbers; the direction is renormalised after.
 
-use crate::volume::Volume;
+use crate::volume::{Volume, Voxels};
 use glam::DVec3;
 
 /// Below this gradient magnitude (normalised units per voxel) there is no directional term.
@@ -86,10 +86,14 @@ impl Shading {
 
 /// ∇v at voxel `p` by central differences (one-sided at the borders), in normalised units per
 /// voxel along each index axis; `range` is the scene's [lo, hi].
-pub fn voxel_gradient(volume: &Volume, p: [usize; 3], range: (f64, f64)) -> [f64; 3] {
+pub fn voxel_gradient<V: Voxels + ?Sized>(
+    volume: &V,
+    p: [usize; 3],
+    range: (f64, f64),
+) -> [f64; 3] {
     let dims = volume.dims();
     let scale = 1.0 / (range.1 - range.0);
-    let value = |q: [usize; 3]| volume.data().get(volume.index(q[0], q[1], q[2])) as f64 * scale;
+    let value = |q: [usize; 3]| volume.at(q) as f64 * scale;
     std::array::from_fn(|a| {
         let (lo, hi) = (p[a].saturating_sub(1), (p[a] + 1).min(dims[a] - 1));
         if hi == lo {
@@ -104,11 +108,21 @@ pub fn voxel_gradient(volume: &Volume, p: [usize; 3], range: (f64, f64)) -> [f64
 
 /// The texel of voxel `p` (clamped into the volume): [direction xyz in world space, w].
 pub fn encode(volume: &Volume, p: [usize; 3], range: (f64, f64)) -> [f64; 4] {
+    encode_at(volume, volume.spacing(), p, range)
+}
+
+/// `encode` of any `Voxels` at `spacing`.
+pub fn encode_at<V: Voxels + ?Sized>(
+    volume: &V,
+    spacing: [f64; 3],
+    p: [usize; 3],
+    range: (f64, f64),
+) -> [f64; 4] {
     let d = volume.dims();
     let p = [p[0].min(d[0] - 1), p[1].min(d[1] - 1), p[2].min(d[2] - 1)];
     let g = voxel_gradient(volume, p, range);
     let magnitude = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    let s = volume.spacing();
+    let s = spacing;
     // Per index step to per world length: divide by the spacing.
     let world = DVec3::new(g[0] / s[0], g[1] / s[1], g[2] / s[2]).normalize_or_zero();
     [

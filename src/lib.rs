@@ -21,6 +21,7 @@ pub mod residency;
 pub mod scene;
 pub mod schedule;
 pub mod slicing;
+pub mod source;
 pub mod tf_file;
 pub mod transfer;
 pub mod units;

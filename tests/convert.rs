@@ -1,15 +1,20 @@
-//! `volslice convert` (issue 18, part 1): a volume written as an OME-Zarr multiscale reads
-//! back voxel for voxel through the OME-Zarr reader (which shares no code with the writer but
-//! `zarrs`), its coarser levels are the 2× means, the planner's per-block statistics are beside
-//! them, a render from the store is the render from the source, and bad requests are refused
-//! by name with nothing written.
+//! `volslice convert` and streaming from a store (issue 18): a volume written as an OME-Zarr
+//! multiscale reads back voxel for voxel through the whole-volume OME-Zarr reader (which shares
+//! no code with the writer but `zarrs`), its coarser levels are the planner's lattice, the
+//! statistics beside them equal the planner's own analysis of the file, a render streamed from
+//! the store through the host cache is the render from the source at every plan, and bad
+//! requests are refused by name with nothing written.
 
 mod common;
 
 use common::{shared_data, view_from, with_gpu};
+use volslice::blocking::BlockGrid;
+use volslice::classify::Analysis;
 use volslice::config::RenderConfig;
 use volslice::render::SliceRenderer;
-use volslice::volume::ome_zarr_write::{write, Compression};
+use volslice::source::store::{StoreOptions, StoreVolume};
+use volslice::source::write::{write, Compression};
+use volslice::source::VolumeSource;
 use volslice::volume::{self, synthetic, LoadOptions, Volume};
 
 fn load(path: &std::path::Path, level: Option<usize>) -> Volume {
@@ -20,10 +25,29 @@ fn load(path: &std::path::Path, level: Option<usize>) -> Volume {
     volume::load(path.to_str().unwrap(), &options).unwrap()
 }
 
+fn open(path: &std::path::Path, host_budget: u64) -> StoreVolume {
+    let options = StoreOptions {
+        host_budget,
+        ..StoreOptions::default()
+    };
+    StoreVolume::open(path.to_str().unwrap(), &options)
+        .unwrap()
+        .expect("a 3D store streams")
+}
+
 fn assert_same_voxels(a: &Volume, b: &Volume) {
     assert_eq!(a.dims(), b.dims());
     assert_eq!(a.spacing(), b.spacing());
     assert_eq!(a.data(), b.data());
+}
+
+fn assert_same_analysis(a: &Analysis, b: &Analysis) {
+    assert_eq!(a.ranges, b.ranges);
+    assert_eq!(a.errors, b.errors);
+    assert_eq!(a.sub_ranges.len(), b.sub_ranges.len());
+    for (x, y) in a.sub_ranges.iter().zip(&b.sub_ranges) {
+        assert_eq!((x.counts, &x.ranges), (y.counts, &y.ranges));
+    }
 }
 
 #[test]
@@ -33,60 +57,165 @@ fn a_store_reads_back_voxel_for_voxel_with_its_levels_and_statistics() {
     for compression in [Compression::Zstd, Compression::Blosc, Compression::None] {
         let path = dir.path().join(format!("{compression:?}.ome.zarr"));
         let written = write(&source, &path, 32, compression, &mut |_, _| {}).unwrap();
-        assert_eq!(written.levels, vec![[100; 3], [50; 3], [25; 3]]);
+        // Levels down to a step of the chunk side: ceil(99 / 2^k) + 1 voxels a side.
+        assert_eq!(
+            written.levels,
+            vec![[100; 3], [51; 3], [26; 3], [14; 3], [8; 3], [5; 3]]
+        );
+        assert_eq!(written.value_range, (0.0, 255.0));
         assert_same_voxels(&load(&path, None), &source);
-        // Level 1: each voxel the rounded mean of its 2×2×2 group, at twice the spacing.
+        // Level 1 is the lattice of step 2, its last plane the volume's last voxel.
         let coarse = load(&path, Some(1));
         assert_eq!(coarse.spacing(), [2.0; 3]);
-        let at = |v: &Volume, [i, j, k]: [usize; 3]| v.data().get(v.index(i, j, k)) as f64;
-        for [i, j, k] in [[0, 0, 0], [7, 30, 49], [49, 49, 49], [12, 3, 40]] {
-            let mut sum = 0.0;
-            for c in 0..8 {
-                sum += at(
-                    &source,
-                    [2 * i + (c & 1), 2 * j + (c >> 1 & 1), 2 * k + (c >> 2 & 1)],
-                );
-            }
-            assert_eq!(
-                at(&coarse, [i, j, k]),
-                (sum / 8.0).round(),
-                "({i}, {j}, {k})"
-            );
+        let at = |v: &Volume, [i, j, k]: [usize; 3]| v.data().get(v.index(i, j, k));
+        for [i, j, k] in [
+            [0, 0, 0],
+            [7, 30, 49],
+            [50, 50, 50],
+            [12, 3, 40],
+            [50, 0, 17],
+        ] {
+            let full = [i, j, k].map(|c| (2 * c).min(99));
+            assert_eq!(at(&coarse, [i, j, k]), at(&source, full), "({i}, {j}, {k})");
         }
     }
-    // Beside the levels: per 32³ block its value range and eq. 10's errors.
-    let metadata = std::fs::read_to_string(dir.path().join("Zstd.ome.zarr/zarr.json")).unwrap();
-    let metadata: serde_json::Value = serde_json::from_str(&metadata).unwrap();
-    let stats = &metadata["attributes"]["volslice"];
-    assert_eq!(stats["blocks"], serde_json::json!([4, 4, 4]), "{stats}");
-    assert_eq!(stats["ranges"].as_array().unwrap().len(), 64);
-    let errors = stats["errors"][0].as_array().unwrap();
+    // Beside the levels: what the planner computes of the file, for 32³ blocks.
+    let store = open(&dir.path().join("Zstd.ome.zarr"), 1 << 30);
+    assert!(store.is_lattice());
+    let grid = BlockGrid::new(source.dims(), 5);
+    assert_same_analysis(
+        &store.analysis(&grid, true).unwrap(),
+        &Analysis::new(&source, &grid, true),
+    );
+    let report = store.cache_report().unwrap();
+    assert_eq!(report.misses, 0, "planning read voxels: {report:?}");
+}
+
+/// Renders `view` of each source under `budget`, with `config`.
+fn renders(
+    sources: &[&dyn VolumeSource],
+    view: &volslice::scene::View,
+    config: RenderConfig,
+    budget: u64,
+) -> Vec<image::RgbImage> {
+    with_gpu(budget, |gpu| {
+        sources
+            .iter()
+            .map(|v| {
+                let mut r = SliceRenderer::new(gpu, *v, view, config).unwrap();
+                r.render(view).unwrap();
+                eprintln!(
+                    "{} at {budget} B: blocks per level {:?}",
+                    v.label(),
+                    r.block_summary().per_level
+                );
+                r.read_back(view.background).unwrap()
+            })
+            .collect()
+    })
+}
+
+#[test]
+fn a_render_streamed_from_the_store_is_the_render_from_the_source_at_every_plan() {
+    let source = synthetic::from_spec("marschner-lobb:128").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ml.ome.zarr");
+    write(&source, &path, 32, Compression::Zstd, &mut |_, _| {}).unwrap();
+    let view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 96, 1.0);
+    let mut shaded = view.clone();
+    shaded.shading.enabled = true;
+    let object = RenderConfig {
+        mode: volslice::scene::Mode::ObjectAligned,
+        ..RenderConfig::default()
+    };
+    // Full resolution, then budgets whose plans lower blocks to every level.
+    for (budget, view, config) in [
+        (256 << 20, &view, RenderConfig::default()),
+        (2 << 20, &view, RenderConfig::default()),
+        (3 << 19, &view, RenderConfig::default()),
+        (3 << 19, &shaded, RenderConfig::default()),
+        (6 << 20, &view, object),
+    ] {
+        let store = open(&path, 1 << 30);
+        let images = renders(&[&source, &store], view, config, budget);
+        assert!(
+            volslice::metrics::coverage(&images[0], [0, 0, 0]) > 0.05,
+            "a blank render"
+        );
+        assert!(
+            images[0] == images[1],
+            "the store's render differs at {budget} B ({:?}): {:.1} dB",
+            config.mode,
+            volslice::metrics::psnr(&images[0], &images[1])
+        );
+        let report = store.cache_report().unwrap();
+        assert!(report.misses > 0 && report.bytes_read > 0, "{report:?}");
+    }
+}
+
+#[test]
+fn a_host_budget_under_the_working_set_evicts_and_reads_again_and_still_draws_the_same() {
+    let source = synthetic::from_spec("marschner-lobb:128").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ml.ome.zarr");
+    write(&source, &path, 32, Compression::Zstd, &mut |_, _| {}).unwrap();
+    let view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 96, 1.0);
+    // Eight 32³ u8 chunks: a block's closed range (its neighbours' first planes) spans eight.
+    let small = open(&path, 8 * 32 * 32 * 32);
+    let ample = open(&path, 1 << 30);
+    let images = renders(
+        &[&source, &small, &ample],
+        &view,
+        RenderConfig::default(),
+        256 << 20,
+    );
+    assert!(images[0] == images[1] && images[0] == images[2]);
+    let (s, a) = (small.cache_report().unwrap(), ample.cache_report().unwrap());
+    assert!(s.peak <= s.budget, "{s:?}");
+    assert!(s.evictions > 0 && a.evictions == 0, "{s:?} {a:?}");
     assert!(
-        errors.len() >= 2 && errors.iter().any(|e| e.as_f64().unwrap() > 0.0),
-        "{errors:?}"
+        s.misses > a.misses && s.chunks_read > a.chunks_read,
+        "{s:?} {a:?}"
     );
 }
 
 #[test]
-fn a_render_from_the_store_is_the_render_from_the_source() {
-    let source = synthetic::from_spec("marschner-lobb:64").unwrap();
+fn a_store_without_statistics_gets_them_computed_once_and_kept_beside_it() {
+    let source = synthetic::from_spec("sphere:70").unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("ml.ome.zarr");
-    write(&source, &path, 16, Compression::Zstd, &mut |_, _| {}).unwrap();
-    let stored = load(&path, None);
-    let view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 96, 1.0);
-    let images = with_gpu(256 << 20, |gpu| {
-        [&source, &stored].map(|v| {
-            let mut r = SliceRenderer::new(gpu, v, &view, RenderConfig::default()).unwrap();
-            r.render(&view).unwrap();
-            r.read_back(view.background).unwrap()
-        })
-    });
+    let path = dir.path().join("foreign.ome.zarr");
+    write(&source, &path, 32, Compression::Zstd, &mut |_, _| {}).unwrap();
+    // As another tool writes it: no statistics, no volslice attribute.
+    std::fs::remove_dir_all(path.join("volslice")).unwrap();
+    let meta = path.join("zarr.json");
+    let mut root: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta).unwrap()).unwrap();
+    root["attributes"]
+        .as_object_mut()
+        .unwrap()
+        .remove("volslice");
+    std::fs::write(&meta, root.to_string()).unwrap();
+    let store = open(&path, 1 << 30);
+    assert!(!store.is_lattice(), "a foreign store is read from level 0");
+    assert_eq!(store.value_range(), source.value_range());
+    let sidecar = dir.path().join("foreign.ome.zarr.volslice");
     assert!(
-        volslice::metrics::coverage(&images[0], [0, 0, 0]) > 0.05,
-        "a blank render"
+        sidecar.join("volslice/b32/ranges").is_dir(),
+        "no statistics beside the store"
     );
-    assert!(images[0] == images[1], "the store's render differs");
+    let grid = BlockGrid::new(source.dims(), 5);
+    assert_same_analysis(
+        &store.analysis(&grid, true).unwrap(),
+        &Analysis::new(&source, &grid, true),
+    );
+    // Opened again, it plans from what it kept: no chunk is read.
+    let again = open(&path, 1 << 30);
+    again.analysis(&grid, true).unwrap();
+    assert_eq!(again.cache_report().unwrap().misses, 0);
+    let view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 64, 1.0);
+    let images = renders(&[&source, &again], &view, RenderConfig::default(), 6 << 20);
+    assert!(volslice::metrics::coverage(&images[0], [0, 0, 0]) > 0.05);
+    assert!(images[0] == images[1]);
 }
 
 #[test]
@@ -100,6 +229,23 @@ fn a_shared_scan_converts_and_reads_back() {
     let path = out.path().join("ct.ome.zarr");
     write(&source, &path, 32, Compression::Blosc, &mut |_, _| {}).unwrap();
     assert_same_voxels(&load(&path, None), &source);
+    let store = open(&path, 1 << 30);
+    let view = view_from(
+        &source,
+        "ct-bone",
+        [0.3, -1.0, 0.2],
+        [0.0, 0.0, 1.0],
+        96,
+        1.0,
+    );
+    for budget in [512 << 20, 12 << 20] {
+        let images = renders(&[&source, &store], &view, RenderConfig::default(), budget);
+        assert!(volslice::metrics::coverage(&images[0], [0, 0, 0]) > 0.05);
+        assert!(
+            images[0] == images[1],
+            "the CT's store draws another image at {budget} B"
+        );
+    }
 }
 
 #[test]
@@ -146,5 +292,154 @@ fn bad_requests_are_refused_by_name_and_write_nothing() {
     assert!(
         text.contains("OME-Zarr 0.5") && text.contains("40 × 40 × 40"),
         "{text}"
+    );
+}
+
+/// A store of `sphere:40` in 16³ chunks, uncompressed where `plain`.
+fn small_store(dir: &std::path::Path, name: &str, compression: Compression) -> std::path::PathBuf {
+    let source = synthetic::from_spec("sphere:40").unwrap();
+    let path = dir.join(name);
+    write(&source, &path, 16, compression, &mut |_, _| {}).unwrap();
+    path
+}
+
+/// Renders the store at `path` through the command line; its stderr and success.
+fn render_cli(path: &str, out: &std::path::Path) -> (bool, String) {
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "render",
+            path,
+            "-o",
+            out.to_str().unwrap(),
+            "--size",
+            "64x64",
+        ])
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    (
+        run.status.success(),
+        String::from_utf8_lossy(&run.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bad_stores_are_refused_by_name_with_nothing_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.png");
+    // A corrupt compressed chunk.
+    let path = small_store(dir.path(), "corrupt.ome.zarr", Compression::Zstd);
+    std::fs::write(path.join("0/c/1/1/1"), b"not zstd at all").unwrap();
+    let (ok, err) = render_cli(path.to_str().unwrap(), &out);
+    assert!(
+        !ok && err.contains("corrupt.ome.zarr") && err.contains("level 0 chunk 1/1/1"),
+        "{err}"
+    );
+    assert!(!out.exists(), "an image was written");
+    // A lost chunk: absent, where the statistics say it holds more than the fill value.
+    // (8³ chunks: the sphere's central block holds no zero, so the fill value cannot be all.)
+    let path = dir.path().join("lost.ome.zarr");
+    let sphere = synthetic::from_spec("sphere:40").unwrap();
+    write(&sphere, &path, 8, Compression::Zstd, &mut |_, _| {}).unwrap();
+    std::fs::remove_file(path.join("0/c/2/2/2")).unwrap();
+    let (ok, err) = render_cli(path.to_str().unwrap(), &out);
+    assert!(
+        !ok && err.contains("lost chunk") && err.contains("2/2/2"),
+        "{err}"
+    );
+    // Wrong metadata: axes, data type, codec.
+    let edit = |name: &str, file: &str, from: &str, to: &str| {
+        let path = small_store(dir.path(), name, Compression::Zstd);
+        let meta = path.join(file);
+        let text = std::fs::read_to_string(&meta).unwrap();
+        assert!(text.contains(from), "{text}");
+        std::fs::write(&meta, text.replacen(from, to, 1)).unwrap();
+        path
+    };
+    let cases = [
+        (
+            edit(
+                "axes.ome.zarr",
+                "zarr.json",
+                "\"name\": \"x\"",
+                "\"name\": \"q\"",
+            ),
+            "no 'x' axis",
+        ),
+        (
+            edit(
+                "dtype.ome.zarr",
+                "0/zarr.json",
+                "\"data_type\": \"uint8\"",
+                "\"data_type\": \"complex64\"",
+            ),
+            "complex64",
+        ),
+        (
+            edit(
+                "codec.ome.zarr",
+                "0/zarr.json",
+                "\"name\": \"zstd\"",
+                "\"name\": \"lzma9000\"",
+            ),
+            "lzma9000",
+        ),
+    ];
+    for (path, says) in cases {
+        let (ok, err) = render_cli(path.to_str().unwrap(), &out);
+        let name = path.file_name().unwrap().to_str().unwrap();
+        assert!(
+            !ok && err.contains(name) && err.contains(says),
+            "{name}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(!out.exists(), "an image was written");
+}
+
+#[test]
+fn a_store_served_over_http_draws_the_same_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = small_store(dir.path(), "served.ome.zarr", Compression::Blosc);
+    let Ok(mut server) = std::process::Command::new("python3")
+        .args(["-m", "http.server", "--bind", "127.0.0.1", "0"])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+    else {
+        eprintln!("skipped: no python3 to serve the store");
+        return;
+    };
+    // "Serving HTTP on 127.0.0.1 port N (...)": the port the OS chose.
+    let mut line = String::new();
+    let stdout = server.stdout.take().unwrap();
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line).unwrap();
+    let port: u16 = line
+        .split_whitespace()
+        .skip_while(|w| *w != "port")
+        .nth(1)
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no port in {line:?}"));
+    let url = format!("http://127.0.0.1:{port}/served.ome.zarr");
+    let (local, remote) = (dir.path().join("local.png"), dir.path().join("remote.png"));
+    let (ok_local, err_local) = render_cli(path.to_str().unwrap(), &local);
+    let (ok_remote, err_remote) = render_cli(&url, &remote);
+    let missing = render_cli(
+        &format!("http://127.0.0.1:{port}/nothing.ome.zarr"),
+        &remote,
+    );
+    server.kill().unwrap();
+    server.wait().unwrap();
+    assert!(ok_local, "{err_local}");
+    assert!(ok_remote, "{err_remote}");
+    assert!(err_remote.contains("chunks read"), "{err_remote}");
+    let (a, b) = (image::open(&local).unwrap(), image::open(&remote).unwrap());
+    assert!(volslice::metrics::coverage(&a.to_rgb8(), [0, 0, 0]) > 0.05);
+    assert!(a == b, "the served store draws another image");
+    assert!(
+        !missing.0 && missing.1.contains("nothing.ome.zarr"),
+        "{}",
+        missing.1
     );
 }

@@ -23,7 +23,7 @@
 //! the plan is the same on every machine); blocks with ΔR = 0 go first, losslessly.
 
 use crate::transfer::TransferFunction;
-use crate::volume::Volume;
+use crate::volume::{Volume, Voxels};
 use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;

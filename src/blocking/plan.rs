@@ -33,7 +33,7 @@ impl Ord for Candidate {
 }
 
 /// Eq. 10 for every level of every block: `errors[id][m]` = R_m for m = 0 ..= N (R_N = 0).
-pub fn level_errors(volume: &Volume, grid: &BlockGrid) -> Vec<Vec<f64>> {
+pub fn level_errors<V: Voxels + ?Sized>(volume: &V, grid: &BlockGrid) -> Vec<Vec<f64>> {
     (0..grid.len())
         .into_par_iter()
         .map(|id| block_level_errors(volume, grid, grid.index(id)))
@@ -42,16 +42,18 @@ pub fn level_errors(volume: &Volume, grid: &BlockGrid) -> Vec<Vec<f64>> {
 
 /// The original value at `p`, clamped into the volume.
 #[inline]
-pub(super) fn original(volume: &Volume, p: [usize; 3]) -> f32 {
+pub(super) fn original<V: Voxels + ?Sized>(volume: &V, p: [usize; 3]) -> f32 {
     let d = volume.dims();
-    volume
-        .data()
-        .get(volume.index(p[0].min(d[0] - 1), p[1].min(d[1] - 1), p[2].min(d[2] - 1)))
+    volume.at([p[0].min(d[0] - 1), p[1].min(d[1] - 1), p[2].min(d[2] - 1)])
 }
 
 /// R_m for one block, reconstructing its owned voxels separably (z, then y, then x) from the
 /// level-m lattice: the same trilinear interpolation as eq. 9, in O(voxels) per level.
-fn block_level_errors(volume: &Volume, grid: &BlockGrid, b: BlockIndex) -> Vec<f64> {
+pub fn block_level_errors<V: Voxels + ?Sized>(
+    volume: &V,
+    grid: &BlockGrid,
+    b: BlockIndex,
+) -> Vec<f64> {
     let o = grid.origin(b);
     let owned = grid.owned(b);
     let n = [0, 1, 2].map(|a| owned[a].len());

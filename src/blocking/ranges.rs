@@ -5,26 +5,27 @@ use super::*;
 
 /// Per-block min and max of the data over the block's closed sample range: every value its
 /// images can hold, at any level, lies in this interval.
-pub fn block_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<(f32, f32)> {
+pub fn block_ranges<V: Voxels + ?Sized>(volume: &V, grid: &BlockGrid) -> Vec<(f32, f32)> {
     (0..grid.len())
         .into_par_iter()
-        .map(|id| {
-            let b = grid.index(id);
-            let (o, c) = (grid.origin(b), grid.cells(b));
-            value_range(volume, o, std::array::from_fn(|a| o[a] + c[a]))
-        })
+        .map(|id| block_range(volume, grid, grid.index(id)))
         .collect()
 }
 
+/// One block's `block_ranges` entry.
+pub fn block_range<V: Voxels + ?Sized>(volume: &V, grid: &BlockGrid, b: BlockIndex) -> (f32, f32) {
+    let (o, c) = (grid.origin(b), grid.cells(b));
+    value_range(volume, o, std::array::from_fn(|a| o[a] + c[a]))
+}
+
 /// Min and max of the voxels from `from` to `to`, both inclusive.
-fn value_range(volume: &Volume, from: [usize; 3], to: [usize; 3]) -> (f32, f32) {
-    let data = volume.data();
+fn value_range<V: Voxels + ?Sized>(volume: &V, from: [usize; 3], to: [usize; 3]) -> (f32, f32) {
     let mut lo = f32::INFINITY;
     let mut hi = f32::NEG_INFINITY;
     for k in from[2]..=to[2] {
         for j in from[1]..=to[1] {
             for i in from[0]..=to[0] {
-                let v = data.get(volume.index(i, j, k));
+                let v = volume.at([i, j, k]);
                 lo = lo.min(v);
                 hi = hi.max(v);
             }
@@ -47,11 +48,21 @@ pub struct SubRanges {
 
 /// `SubRanges` of every block. A sample anywhere in a sub-box interpolates voxels of that
 /// sub-box's closed range, so its value lies in the sub-box's interval.
-pub fn sub_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<SubRanges> {
+pub fn sub_ranges<V: Voxels + ?Sized>(volume: &V, grid: &BlockGrid) -> Vec<SubRanges> {
     (0..grid.len())
         .into_par_iter()
-        .map(|id| {
-            let b = grid.index(id);
+        .map(|id| block_sub_ranges(volume, grid, grid.index(id)))
+        .collect()
+}
+
+/// One block's `sub_ranges` entry.
+pub fn block_sub_ranges<V: Voxels + ?Sized>(
+    volume: &V,
+    grid: &BlockGrid,
+    b: BlockIndex,
+) -> SubRanges {
+    {
+        {
             let o = grid.origin(b);
             let c = grid.cells(b);
             let counts: [usize; 3] = std::array::from_fn(|a| c[a].div_ceil(OCCUPANCY_CELLS).max(1));
@@ -73,8 +84,8 @@ pub fn sub_ranges(volume: &Volume, grid: &BlockGrid) -> Vec<SubRanges> {
                 }
             }
             SubRanges { counts, ranges }
-        })
-        .collect()
+        }
+    }
 }
 
 /// The cells of block `b` (relative to its origin, half-open) of the smallest box holding every

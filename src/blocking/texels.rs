@@ -5,21 +5,24 @@ use super::*;
 
 /// Texel `j` of block `b` at its planned level, in the data's units: the original sample, or on
 /// a shared face, edge or corner the value its coarsest resident neighbour gives it.
-pub fn texel(volume: &Volume, plan: &Plan, b: BlockIndex, j: [usize; 3]) -> f32 {
+pub fn texel<V: Voxels + ?Sized>(volume: &V, plan: &Plan, b: BlockIndex, j: [usize; 3]) -> f32 {
     texel_of(plan, b, j, &|p| [original(volume, p) as f64, 0.0, 0.0, 0.0])[0] as f32
 }
 
 /// Gradient texel `j` of block `b` (see `gradient::encode`), made from the full-resolution
 /// gradients at the block's lattice and constrained on shared faces like the scalar texels, so
 /// that shading is continuous across blocks too.
-pub fn gradient_texel(
-    volume: &Volume,
+pub fn gradient_texel<V: Voxels + ?Sized>(
+    volume: &V,
+    spacing: [f64; 3],
     plan: &Plan,
     b: BlockIndex,
     j: [usize; 3],
     range: (f64, f64),
 ) -> [f64; 4] {
-    texel_of(plan, b, j, &|p| crate::gradient::encode(volume, p, range))
+    texel_of(plan, b, j, &|p| {
+        crate::gradient::encode_at(volume, spacing, p, range)
+    })
 }
 
 /// Texel `j` of block `b` of the field `value` (given at lattice points, clamped into the volume).
@@ -44,7 +47,7 @@ pub(super) fn texel_of(
 }
 
 /// All texels of block `b` at its planned level, x fastest.
-pub fn block_texels(volume: &Volume, plan: &Plan, b: BlockIndex) -> Vec<f32> {
+pub fn block_texels<V: Voxels + ?Sized>(volume: &V, plan: &Plan, b: BlockIndex) -> Vec<f32> {
     let level = plan.levels[plan.grid.id(b)].expect("resident block");
     let e = plan.grid.extent(b, level);
     let mut out = Vec::with_capacity(e.iter().product());

@@ -1,11 +1,14 @@
 //! `volslice convert INPUT OUTPUT.ome.zarr`: any readable volume written as an OME-Zarr
 //! multiscale (NGFF 0.5) with chunks of the block size and the planner's per-block statistics.
 
+use super::Opened;
 use super::VolumeArgs;
 use clap::Args;
 use std::path::PathBuf;
+use volslice::source::write::{self, Compression};
+use volslice::source::PlaneSource;
 use volslice::units::format_bytes;
-use volslice::volume::ome_zarr_write::{self, Compression};
+use volslice::volume::synthetic::{Synthetic, MAX_STREAMED_N};
 use volslice::Error;
 
 #[derive(Args)]
@@ -23,24 +26,44 @@ pub struct ConvertArgs {
 }
 
 pub fn run(args: ConvertArgs) -> Result<(), Error> {
-    let volume = args.volume.load(args.volume.required("convert")?, None)?;
+    let spec = args.volume.required("convert")?;
+    // A synthetic volume is made a plane at a time and a store read a chunk slab at a time, so
+    // neither is ever whole in memory; other formats are read whole first.
+    let streamed;
+    let opened;
+    let source: &dyn PlaneSource = match spec.strip_prefix("synthetic:") {
+        Some(rest) => {
+            streamed = Synthetic::parse(rest, MAX_STREAMED_N)?;
+            &streamed
+        }
+        None => {
+            opened = args.volume.open(spec, None)?;
+            match &opened {
+                Opened::Memory(v) => v.as_ref(),
+                Opened::Store(s) => s.as_ref(),
+            }
+        }
+    };
     let started = std::time::Instant::now();
     let bar = progress_bar(&args.output);
-    let written = ome_zarr_write::write(
-        &volume,
+    let written = write::write(
+        source,
         &args.output,
         args.chunk,
         args.compression,
         &mut |done, total| bar(done, total),
     )?;
+    let [nx, ny, nz] = source.dims();
+    let bytes = (nx * ny * nz * source.kind().bytes()) as u64;
     eprintln!(
-        "wrote {}: {} levels {:?}, {} chunks of {}³, {} of voxels, in {:.2} s",
+        "wrote {}: {} levels {:?}, {} chunks of {}³, {} of voxels, value range {:?}, in {:.2} s",
         args.output.display(),
         written.levels.len(),
         written.levels,
         written.chunks,
         args.chunk,
-        format_bytes(volume.bytes()),
+        format_bytes(bytes),
+        written.value_range,
         started.elapsed().as_secs_f64()
     );
     Ok(())

@@ -21,6 +21,8 @@ use volslice::config::{
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
 use volslice::scene::{Blend, Scene};
+use volslice::source::store::{self, StoreOptions, StoreVolume};
+use volslice::source::VolumeSource;
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
 use volslice::volume::{self, HostLimits, LoadOptions, OrientationMode, ScalarType, Volume};
@@ -138,6 +140,25 @@ pub struct VolumeArgs {
     /// (Default: the scene's "orientation", else ras.)
     #[arg(long, value_enum)]
     pub orientation: Option<OrientationMode>,
+    /// OME-Zarr stores, streamed: the most bytes of decoded chunks the host cache keeps, e.g.
+    /// 1GiB (least recently used go first). Default 1GiB.
+    #[arg(long, value_parser = parse_bytes)]
+    pub host_budget: Option<u64>,
+}
+
+/// A volume opened for rendering: in memory, or a store streamed a block at a time.
+pub enum Opened {
+    Memory(Box<Volume>),
+    Store(Box<StoreVolume>),
+}
+
+impl Opened {
+    pub fn source(&self) -> &dyn VolumeSource {
+        match self {
+            Opened::Memory(v) => v.as_ref(),
+            Opened::Store(s) => s.as_ref(),
+        }
+    }
 }
 
 impl VolumeArgs {
@@ -177,6 +198,31 @@ impl VolumeArgs {
             volume.set_spacing(s)?;
         }
         Ok(volume)
+    }
+
+    /// Opens `spec` as `load` does, except that an OME-Zarr store of one 3D multiscale (and no
+    /// `--level`, `--frame` or `--spacing`) is streamed through the host cache.
+    pub fn open(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
+        let selected = self.level.is_some()
+            || self.frame.is_some()
+            || self.spacing.is_some()
+            || scene.is_some_and(|s| {
+                s.spacing.is_some() || s.selection.level.is_some() || s.selection.frame.is_some()
+            });
+        if store::is_store(spec) && !selected {
+            let options = StoreOptions {
+                host_budget: self.host_budget.unwrap_or(1 << 30),
+                progress: loading_bar(spec),
+            };
+            if let Some(store) = StoreVolume::open(spec, &options)? {
+                return Ok(Opened::Store(Box::new(store)));
+            }
+        } else if self.host_budget.is_some() {
+            return Err(Error::Scene(format!(
+                "--host-budget bounds the cache of a streamed OME-Zarr store; {spec} is read whole"
+            )));
+        }
+        Ok(Opened::Memory(Box::new(self.load(spec, scene)?)))
     }
 
     /// The positional volume, which this command needs.
@@ -401,10 +447,12 @@ pub fn check_outputs(pngs: &[&Path], others: &[Option<&PathBuf>]) -> Result<(), 
 pub fn write_report(
     gpu: &Gpu,
     renderer: Option<&SliceRenderer>,
+    source: Option<&dyn VolumeSource>,
     path: Option<&PathBuf>,
 ) -> Result<(), Error> {
     let mut report = ResidencyReport::collect(gpu);
     report.blocks = renderer.map(SliceRenderer::block_summary);
+    report.host_cache = source.and_then(|s| s.cache_report());
     eprint!("{}", report.table());
     match path {
         Some(path) => write_text(path, &report.to_json()),

@@ -11,7 +11,8 @@ use std::path::PathBuf;
 use volslice::config::{Drawing, RenderConfig};
 use volslice::render::{FrameStats, SliceRenderer};
 use volslice::scene::{parse_tf, Scene, TfClassification, View};
-use volslice::volume::{self, LoadOptions, Volume};
+use volslice::source::VolumeSource;
+use volslice::volume::{self, LoadOptions};
 use volslice::Error;
 
 #[derive(Args)]
@@ -77,7 +78,8 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     let spec = scene.volume.clone().ok_or_else(|| {
         Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
     })?;
-    let volume = args.volume.load(&spec, Some(&scene))?;
+    let opened = args.volume.open(&spec, Some(&scene))?;
+    let volume = opened.source();
     let units = args.units.units()?;
     let drawing = args.drawing.unwrap_or(RenderConfig::default_drawing(units));
     let config = RenderConfig {
@@ -97,7 +99,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
         frames: args.frames,
         report: args.report.as_ref(),
     };
-    job.run(&scene, &volume, config)
+    job.run(&scene, volume, config)
 }
 
 pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
@@ -140,7 +142,12 @@ struct RenderJob<'a> {
 
 impl RenderJob<'_> {
     /// Renders the scene once to the output, then the orbit's frames for timing.
-    fn run(&self, scene: &Scene, volume: &Volume, config: RenderConfig) -> Result<(), Error> {
+    fn run(
+        &self,
+        scene: &Scene,
+        volume: &dyn VolumeSource,
+        config: RenderConfig,
+    ) -> Result<(), Error> {
         let gpu = self.device.open(scene.budget)?;
         let view = scene.view(volume);
         let mut renderer = SliceRenderer::new(&gpu, volume, &view, config)?;
@@ -160,7 +167,7 @@ impl RenderJob<'_> {
             let frames = orbit(&mut renderer, &view, n)?;
             println!("{}", frames.summary(scene.image, n, config.cull_blocks()));
         }
-        write_report(&gpu, Some(&renderer), self.report)
+        write_report(&gpu, Some(&renderer), Some(volume), self.report)
     }
 }
 

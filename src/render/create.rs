@@ -17,12 +17,12 @@ use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};
 use crate::slicing;
+use crate::source::VolumeSource;
 use crate::transfer::{TransferFunction, LUT_ENTRIES, PREINTEGRATION_ENTRIES};
 use crate::vk::{
     Format, Frame, Gpu, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, ResolvePass, SliceBlend,
     SlicePipeline, SliceShader,
 };
-use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -53,7 +53,7 @@ impl SliceRenderer {
     /// before anything is allocated. An impossible configuration is an error before that.
     pub fn new(
         gpu: &Arc<Gpu>,
-        volume: &Volume,
+        volume: &dyn VolumeSource,
         view: &View,
         config: RenderConfig,
     ) -> Result<SliceRenderer, Error> {
@@ -67,7 +67,7 @@ impl SliceRenderer {
     /// the budget holds throughout. On an error nothing of either renderer is left.
     pub fn rebuild(
         mut self,
-        volume: &Volume,
+        volume: &dyn VolumeSource,
         view: &View,
         config: RenderConfig,
     ) -> Result<SliceRenderer, Error> {
@@ -84,7 +84,7 @@ impl SliceRenderer {
 
     fn build(
         gpu: &Arc<Gpu>,
-        volume: &Volume,
+        volume: &dyn VolumeSource,
         view: &View,
         config: RenderConfig,
         mut adopted: Option<Adopted>,
@@ -124,7 +124,7 @@ impl SliceRenderer {
 
     fn with_config(
         gpu: &Arc<Gpu>,
-        volume: &Volume,
+        volume: &dyn VolumeSource,
         view: &View,
         config: RenderConfig,
         adopted: &mut Option<Adopted>,
@@ -178,7 +178,7 @@ impl SliceRenderer {
         images: FixedImages,
         planned: Planned,
         adopted: Option<Adopted>,
-        (volume, view): (&Volume, &View),
+        (volume, view): (&dyn VolumeSource, &View),
     ) -> Result<SliceRenderer, Error> {
         let (mut blocks, uploaded_bytes) = match adopted {
             Some(a) => (a.blocks, a.uploaded_bytes),
@@ -369,7 +369,7 @@ pub(super) fn fixed_images(
 fn plan_for(
     gpu: &Arc<Gpu>,
     layout: &Layout,
-    volume: &Volume,
+    volume: &dyn VolumeSource,
     view: &View,
     images: &FixedImages,
 ) -> Result<Planned, Error> {
@@ -383,7 +383,13 @@ fn plan_for(
     let mut image_costs = HashMap::new();
     let (plan, analysis, classes, tiles) = match units {
         Units::Tiles2n { log2, decimate } => {
-            let mut t = tiles::Tiles::analyse(volume, log2, decimate);
+            let whole = volume.in_memory().ok_or_else(|| {
+                Error::Scene(format!(
+                    "2^{{2N}} tiles (--blocking 2n) are made from the whole volume in memory; {} is streamed: draw 2^{{3N}} blocks",
+                    volume.label()
+                ))
+            })?;
+            let mut t = tiles::Tiles::analyse(whole, log2, decimate);
             let geometry = layout.config.max_geometry_bytes;
             // (No mask readback here: `validate` refuses block culling over tiles.)
             t.plan(gpu, view, &layout.encoding, images, geometry, budget)?;
@@ -391,7 +397,7 @@ fn plan_for(
             (plan, Analysis::none(), Classification::default(), Some(t))
         }
         Units::Whole | Units::Blocks3n { .. } => {
-            let analysis = Analysis::new(volume, &grid, units.log2().is_some() && units.decimate());
+            let analysis = volume.analysis(&grid, units.log2().is_some() && units.decimate())?;
             let classes = layout.classify(&grid, &analysis, view);
             let request = PlanRequest {
                 gpu,

@@ -2,8 +2,8 @@
 //! render-target format blends at 16 bits or more.
 
 use crate::error::Error;
+use crate::source::{Kind, VolumeSource};
 use crate::vk::{Format, FormatFeatureFlags, Gpu, GpuError};
-use crate::volume::{Volume, VoxelData};
 
 /// How voxels are stored on the device and turned back into data values:
 /// value = texel · scale + offset.
@@ -37,7 +37,7 @@ impl Encoding {
     }
 }
 
-pub(super) fn choose_encoding(gpu: &Gpu, volume: &Volume) -> Result<Encoding, Error> {
+pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<Encoding, Error> {
     let filterable = |format| {
         gpu.format_supports(
             format,
@@ -46,15 +46,15 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &Volume) -> Result<Encoding, Er
                 | FormatFeatureFlags::TRANSFER_DST,
         )
     };
-    let encoding = match volume.data() {
-        VoxelData::U8(_) => Encoding {
+    let encoding = match volume.kind() {
+        Kind::U8 => Encoding {
             format: Format::R8_UNORM,
             bytes_per_voxel: 1,
             scale: 255.0,
             offset: 0.0,
             quantise: None,
         },
-        VoxelData::U16(_) => Encoding {
+        Kind::U16 => Encoding {
             format: Format::R16_UNORM,
             bytes_per_voxel: 2,
             scale: 65535.0,
@@ -62,21 +62,21 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &Volume) -> Result<Encoding, Er
             quantise: None,
         },
         // Shifted by 2^15 into R16_UNORM: exact, and linear filtering commutes with the shift.
-        VoxelData::I16(_) => Encoding {
+        Kind::I16 => Encoding {
             format: Format::R16_UNORM,
             bytes_per_voxel: 2,
             scale: 65535.0,
             offset: -32768.0,
             quantise: None,
         },
-        VoxelData::F32(_) if filterable(Format::R32_SFLOAT) => Encoding {
+        Kind::F32 if filterable(Format::R32_SFLOAT) => Encoding {
             format: Format::R32_SFLOAT,
             bytes_per_voxel: 4,
             scale: 1.0,
             offset: 0.0,
             quantise: None,
         },
-        VoxelData::F32(_) => {
+        Kind::F32 => {
             let (lo, hi) = volume.value_range();
             let span = (hi - lo).max(f64::MIN_POSITIVE);
             log::warn!("R32_SFLOAT cannot be filtered on this device: float voxels are quantised to 16 bits over {lo}..{hi}");

@@ -30,11 +30,11 @@ use crate::blocking::Plan;
 use crate::classify::{Analysis, Classification};
 use crate::error::Error;
 use crate::scene::{Mode, TfClassification, View};
+use crate::source::VolumeSource;
 use crate::vk::{
     Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, ResolvePass, SlicePipeline,
     Slot, SourceSets,
 };
-use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
 use encoding::Encoding;
 use image::RgbImage;
@@ -290,7 +290,7 @@ impl SliceRenderer {
     /// Returns how many blocks (or tile images) were uploaded.
     pub fn set_budget(
         &mut self,
-        volume: &Volume,
+        volume: &dyn VolumeSource,
         view: &View,
         budget: u64,
     ) -> Result<usize, Error> {
@@ -329,7 +329,11 @@ impl SliceRenderer {
     /// Re-bakes the LUT from `view.tf`, classifies the blocks under it and re-plans (blocks
     /// empty under the new TF are dropped, their bytes go to the others), and uploads only the
     /// blocks whose texels changed. Returns how many blocks were uploaded.
-    pub fn set_transfer_function(&mut self, volume: &Volume, view: &View) -> Result<usize, Error> {
+    pub fn set_transfer_function(
+        &mut self,
+        volume: &dyn VolumeSource,
+        view: &View,
+    ) -> Result<usize, Error> {
         upload::upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
         let budget = self.planning_budget();
         if let Some(t) = self.tiles.as_mut() {

@@ -25,6 +25,10 @@ pub struct ResidencyReport {
     pub driver_heaps_note: String,
     /// The renderer's block plan, when there is a renderer.
     pub blocks: Option<BlockSummary>,
+    /// A streamed store's host cache and reads.
+    pub host_cache: Option<crate::source::cache::CacheReport>,
+    /// The process's peak resident set (VmHWM in /proc/self/status), where the OS says it.
+    pub peak_rss: Option<u64>,
 }
 
 impl ResidencyReport {
@@ -56,6 +60,8 @@ impl ResidencyReport {
             driver_heaps: heaps,
             driver_heaps_note: note,
             blocks: None,
+            host_cache: None,
+            peak_rss: peak_rss(),
         }
     }
 
@@ -103,6 +109,12 @@ impl ResidencyReport {
                 b.resident_images, b.rms_error, b.planner_ms
             );
         }
+        if let Some(c) = &self.host_cache {
+            let _ = writeln!(t, "  {c}");
+        }
+        if let Some(rss) = self.peak_rss {
+            row(&mut t, "process peak RSS (VmHWM)", rss);
+        }
         match &self.driver_heaps {
             Some(heaps) => {
                 for h in heaps {
@@ -127,4 +139,12 @@ impl ResidencyReport {
         }
         t
     }
+}
+
+/// VmHWM from /proc/self/status, in bytes.
+pub fn peak_rss() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }

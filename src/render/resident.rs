@@ -10,11 +10,11 @@ use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::Mode;
 use crate::slicing;
+use crate::source::VolumeSource;
 use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, GpuError, GpuImage, OutlinePipeline,
     OutlineVertex, SetSources,
 };
-use crate::volume::Volume;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -36,7 +36,7 @@ impl SliceRenderer {
     /// changed (and gradient images an unshaded renderer does not need) first, then makes and
     /// uploads what is missing (new blocks whole; kept blocks only the gradient images that
     /// shading adds), so the budget holds throughout. Returns how many blocks it uploaded to.
-    pub(super) fn make_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
+    pub(super) fn make_resident(&mut self, volume: &dyn VolumeSource) -> Result<usize, Error> {
         if self.tiles.is_some() {
             return self.make_tiles_resident(volume);
         }
@@ -82,16 +82,19 @@ impl SliceRenderer {
         Ok(count)
     }
 
-    fn make_tiles_resident(&mut self, volume: &Volume) -> Result<usize, Error> {
+    fn make_tiles_resident(&mut self, volume: &dyn VolumeSource) -> Result<usize, Error> {
         // As for blocks: the sets go first, so freed groups give their bytes back at once.
         self.sets = self.pipeline.make_sets(&[], &self.lut, None)?;
         let wanted = self.tiles.as_mut().expect("tiles").retain_wanted();
         self.apply_pending_budget()?;
         let t = self.tiles.as_mut().expect("tiles");
+        let whole = volume
+            .in_memory()
+            .ok_or_else(|| Error::Scene("2^{2N} tiles need the whole volume in memory".into()))?;
         let (uploaded, bytes) = t.make_resident(
             &self.gpu,
             &mut self.frame,
-            volume,
+            whole,
             &self.layout.encoding,
             wanted,
         )?;

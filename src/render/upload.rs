@@ -7,8 +7,8 @@ use super::Layout;
 use crate::blocking::{self, BlockIndex, Plan};
 use crate::error::Error;
 use crate::scene::{Mode, View};
+use crate::source::{BlockVoxels, VolumeSource};
 use crate::vk::{Frame, Gpu, GpuBuffer, GpuError, GpuImage, ImageKind};
-use crate::volume::Volume;
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -21,29 +21,85 @@ const STAGING_ALIGN: u64 = 16;
 struct BlockJob<'a> {
     image: &'a GpuImage,
     block: BlockIndex,
+    /// Which of the batch's blocks (and voxels) it is.
+    entry: usize,
     axis: usize,
     role: Role,
     layers: usize,
     layer_bytes: u64,
 }
 
+/// Brick bytes a batch of streamed blocks may hold in host memory while it uploads.
+const MAX_BATCH_VOXEL_BYTES: u64 = 64 << 20;
+
 /// Uploads the images of `blocks` from each one's given image index on (all of a new block,
 /// or only the gradient images added to a kept one) through one staging buffer as large as the
 /// budget allows (at most `MAX_STAGING`, at least one layer), packing many layers per
-/// submission, and frees it. Returns the bytes uploaded.
+/// submission, and frees it. A streamed source's blocks are read (in parallel) and uploaded in
+/// batches of at most `MAX_BATCH_VOXEL_BYTES` of voxels, so host memory holds one batch.
+/// Returns the bytes uploaded.
 pub(super) fn upload_blocks(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     blocks: &[(&ResidentBlock, usize)],
-    volume: &Volume,
+    volume: &dyn VolumeSource,
     plan: &Plan,
     layout: &Layout,
+) -> Result<u64, Error> {
+    let grid = &plan.grid;
+    let bytes_of = |block: &ResidentBlock| {
+        let level = plan.levels[block.id].expect("resident");
+        let e = grid.extent(grid.index(block.id), level);
+        let border = if layout.shaded { 2 } else { 0 };
+        let step = grid.step(level);
+        // A shaded or non-lattice block reads level 0 around it.
+        let side = |a: usize| ((e[a] - 1) * step + 1 + border) as u64;
+        (side(0) * side(1) * side(2)).min(1 << 40) * volume.kind().bytes() as u64
+    };
+    let mut uploaded = 0;
+    let mut start = 0;
+    while start < blocks.len() {
+        let mut end = start + 1;
+        let mut held = bytes_of(blocks[start].0);
+        if volume.in_memory().is_some() {
+            end = blocks.len();
+        } else {
+            while end < blocks.len() && held + bytes_of(blocks[end].0) <= MAX_BATCH_VOXEL_BYTES {
+                held += bytes_of(blocks[end].0);
+                end += 1;
+            }
+        }
+        let batch = &blocks[start..end];
+        let voxels: Vec<BlockVoxels> = batch
+            .par_iter()
+            .map(|(block, _)| {
+                let b = grid.index(block.id);
+                let step = grid.step(plan.levels[block.id].expect("resident"));
+                volume.block_voxels(grid, b, step.trailing_zeros(), layout.shaded)
+            })
+            .collect::<Result<_, _>>()?;
+        uploaded += upload_batch(gpu, frame, batch, &voxels, plan, layout, volume.spacing())?;
+        start = end;
+    }
+    Ok(uploaded)
+}
+
+/// `upload_blocks` for one batch whose voxels are read.
+fn upload_batch(
+    gpu: &Arc<Gpu>,
+    frame: &mut Frame,
+    blocks: &[(&ResidentBlock, usize)],
+    voxels: &[BlockVoxels],
+    plan: &Plan,
+    layout: &Layout,
+    spacing: [f64; 3],
 ) -> Result<u64, Error> {
     let grid = &plan.grid;
     let (mode, axes) = (layout.mode(), layout.axes());
     let jobs: Vec<BlockJob> = blocks
         .iter()
-        .flat_map(|&(block, from)| {
+        .enumerate()
+        .flat_map(|(entry, &(block, from))| {
             block
                 .images
                 .iter()
@@ -64,6 +120,7 @@ pub(super) fn upload_blocks(
                     BlockJob {
                         image,
                         block: grid.index(block.id),
+                        entry,
                         axis: if mode == Mode::ImageAligned { 2 } else { n % 3 },
                         role,
                         layers,
@@ -77,20 +134,34 @@ pub(super) fn upload_blocks(
         .map(|j| (j.image, j.layers, j.layer_bytes))
         .collect();
     let fill = |index: usize, layer: usize, out: &mut [u8]| {
-        fill_layer(&jobs[index], layer, out, volume, plan, layout)
+        let job = &jobs[index];
+        let source = Texels {
+            voxels: &voxels[job.entry],
+            spacing,
+            plan,
+            layout,
+        };
+        fill_layer(job, layer, out, &source)
     };
     upload_jobs(gpu, frame, &layouts, &fill)
 }
 
+/// What one block's texels are made from.
+struct Texels<'a> {
+    voxels: &'a BlockVoxels<'a>,
+    spacing: [f64; 3],
+    plan: &'a Plan,
+    layout: &'a Layout,
+}
+
 /// Encodes layer `layer` of one block image into `out`, rows in parallel.
-fn fill_layer(
-    job: &BlockJob,
-    layer: usize,
-    out: &mut [u8],
-    volume: &Volume,
-    plan: &Plan,
-    layout: &Layout,
-) {
+fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
+    let Texels {
+        voxels,
+        spacing,
+        plan,
+        layout,
+    } = *source;
     let grid = &plan.grid;
     let level = plan.levels[grid.id(job.block)].expect("resident");
     let e = grid.extent(job.block, level);
@@ -107,10 +178,11 @@ fn fill_layer(
                 match job.role {
                     Role::Scalar => layout
                         .encoding
-                        .write(blocking::texel(volume, plan, job.block, j), texel),
+                        .write(blocking::texel(voxels, plan, job.block, j), texel),
                     Role::Gradient => {
                         let g = crate::gradient::quantise(blocking::gradient_texel(
-                            volume,
+                            voxels,
+                            spacing,
                             plan,
                             job.block,
                             j,

@@ -623,7 +623,7 @@ impl Scene {
     }
 
     /// Resolves the camera, range and TF against a loaded volume.
-    pub fn view(&self, volume: &Volume) -> View {
+    pub fn view(&self, volume: &dyn crate::source::VolumeSource) -> View {
         let [w, h] = self.image;
         let camera = match &self.camera {
             Some(c) => Camera {

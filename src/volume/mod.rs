@@ -12,14 +12,15 @@ pub mod nii;
 pub mod nii2;
 pub mod nrrd;
 pub mod ome_zarr;
-pub mod ome_zarr_write;
 pub mod orientation;
 pub mod raw;
 pub mod synthetic;
 pub mod tiff_stack;
+pub mod voxels;
 
 pub use input::HostLimits;
 pub use orientation::{Directions, OrientationMode, OrientationNote};
+pub use voxels::{Brick, Voxels};
 
 use std::fmt;
 
@@ -349,7 +350,7 @@ impl Volume {
 pub const MIN_SPACING: f64 = 1e-12;
 pub const MAX_SPACING: f64 = 1e12;
 
-fn check_spacing(spacing: [f64; 3]) -> Result<(), String> {
+pub fn check_spacing(spacing: [f64; 3]) -> Result<(), String> {
     match spacing
         .iter()
         .enumerate()

@@ -25,17 +25,17 @@ pub fn is_store(path: &Path) -> bool {
 
 /// One level of a multiscale: where its array is and its scale per axis.
 #[derive(Clone, Debug)]
-struct Level {
-    path: String,
-    scale: Vec<f64>,
+pub(crate) struct Level {
+    pub path: String,
+    pub scale: Vec<f64>,
 }
 
 /// The multiscale's axes and levels.
 #[derive(Clone, Debug)]
-struct Multiscale {
-    version: String,
-    axes: Vec<(String, String, Option<String>)>,
-    levels: Vec<Level>,
+pub(crate) struct Multiscale {
+    pub version: String,
+    pub axes: Vec<(String, String, Option<String>)>,
+    pub levels: Vec<Level>,
 }
 
 /// Reads level `options.level` (default 0) of the store's first multiscale.
@@ -155,7 +155,9 @@ fn levels_text(multiscale: &Multiscale, current: usize) -> String {
 }
 
 /// The first multiscale of the group's attributes (0.4: `multiscales`; 0.5: `ome.multiscales`).
-fn multiscale(attributes: &serde_json::Map<String, Value>) -> Result<Multiscale, String> {
+pub(crate) fn multiscale(
+    attributes: &serde_json::Map<String, Value>,
+) -> Result<Multiscale, String> {
     let (ome, version) = match attributes.get("ome") {
         Some(ome) => (
             ome,
@@ -267,7 +269,7 @@ fn scale_of(node: &Value, axes: usize) -> Result<Vec<f64>, String> {
     Ok(scale)
 }
 
-fn scalar_type(data_type: &DataType) -> Result<ScalarType, String> {
+pub(crate) fn scalar_type(data_type: &DataType) -> Result<ScalarType, String> {
     Ok(match data_type {
         DataType::UInt8 => ScalarType::U8,
         DataType::Int8 => ScalarType::I8,

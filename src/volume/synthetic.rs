@@ -23,45 +23,13 @@ pub const NAMES: [&str; 3] = ["marschner-lobb", "sphere", "shepp-logan"];
 /// The largest N accepted (1024³ u8 is 1 GiB of voxels).
 pub const MAX_N: usize = 1024;
 
-/// Parses `NAME:N` (the part after `synthetic:`).
+/// The largest N `convert` streams (a plane at a time, never the whole volume).
+pub const MAX_STREAMED_N: usize = 4096;
+
+/// Parses `NAME:N` (the part after `synthetic:`) and makes the volume.
 pub fn from_spec(spec: &str) -> Result<Volume, VolumeError> {
-    let source = format!("synthetic:{spec}");
-    let (name, n) = spec.split_once(':').ok_or_else(|| {
-        VolumeError::new(
-            &source,
-            "expected synthetic:NAME:N, e.g. synthetic:marschner-lobb:41",
-        )
-    })?;
-    let n: usize = n
-        .parse()
-        .map_err(|_| VolumeError::new(&source, format!("'{n}' is not a size")))?;
-    if !(2..=MAX_N).contains(&n) {
-        return Err(VolumeError::new(&source, format!("N must be 2..={MAX_N}")));
-    }
-    let field: fn(f64, f64, f64) -> f64 = match name {
-        "marschner-lobb" => marschner_lobb,
-        "sphere" => sphere,
-        "shepp-logan" => return Ok(shepp_logan_volume(&source, n)),
-        other => {
-            return Err(VolumeError::new(
-                &source,
-                format!(
-                    "unknown synthetic volume '{other}' (one of {})",
-                    NAMES.join(", ")
-                ),
-            ))
-        }
-    };
-    Ok(sample(&source, n, field))
-}
-
-fn sample(label: &str, n: usize, field: fn(f64, f64, f64) -> f64) -> Volume {
-    let coord = |i: usize| -1.0 + 2.0 * (i as f64 + 0.5) / n as f64;
-    fill(label, n, |i, j, k| field(coord(i), coord(j), coord(k)))
-}
-
-/// The N³ u8 volume of ρ(i, j, k), computed a z slab per task.
-fn fill(label: &str, n: usize, rho: impl Fn(usize, usize, usize) -> f64 + Sync) -> Volume {
+    let synthetic = Synthetic::parse(spec, MAX_N)?;
+    let n = synthetic.n;
     let mut voxels = vec![0u8; n * n * n];
     voxels
         .par_chunks_mut(n * n)
@@ -69,18 +37,88 @@ fn fill(label: &str, n: usize, rho: impl Fn(usize, usize, usize) -> f64 + Sync) 
         .for_each(|(k, slab)| {
             for j in 0..n {
                 for i in 0..n {
-                    slab[i + n * j] = (255.0 * rho(i, j, k).clamp(0.0, 1.0)).round() as u8;
+                    slab[i + n * j] = synthetic.value(i, j, k);
                 }
             }
         });
-    Volume::new(
-        label,
+    Ok(Volume::new(
+        &synthetic.label,
         [n; 3],
         [1.0; 3],
         VoxelData::U8(voxels),
         ScalarType::U8,
     )
-    .expect("synthetic volumes are well-formed by construction")
+    .expect("synthetic volumes are well-formed by construction"))
+}
+
+/// A synthetic volume that makes any voxel on demand, so that `convert` can write one far larger
+/// than memory a plane at a time.
+pub struct Synthetic {
+    pub label: String,
+    pub n: usize,
+    field: Field,
+}
+
+enum Field {
+    /// Point samples at voxel centres.
+    Sampled(fn(f64, f64, f64) -> f64),
+    /// The phantom's mean over each voxel's cube.
+    SheppLogan(Vec<Ellipsoid>),
+}
+
+impl Synthetic {
+    /// Parses `NAME:N` with N at most `max_n`.
+    pub fn parse(spec: &str, max_n: usize) -> Result<Synthetic, VolumeError> {
+        let source = format!("synthetic:{spec}");
+        let (name, n) = spec.split_once(':').ok_or_else(|| {
+            VolumeError::new(
+                &source,
+                "expected synthetic:NAME:N, e.g. synthetic:marschner-lobb:41",
+            )
+        })?;
+        let n: usize = n
+            .parse()
+            .map_err(|_| VolumeError::new(&source, format!("'{n}' is not a size")))?;
+        if !(2..=max_n).contains(&n) {
+            return Err(VolumeError::new(&source, format!("N must be 2..={max_n}")));
+        }
+        let field = match name {
+            "marschner-lobb" => Field::Sampled(marschner_lobb),
+            "sphere" => Field::Sampled(sphere),
+            "shepp-logan" => Field::SheppLogan(ellipsoids()),
+            other => {
+                return Err(VolumeError::new(
+                    &source,
+                    format!(
+                        "unknown synthetic volume '{other}' (one of {})",
+                        NAMES.join(", ")
+                    ),
+                ))
+            }
+        };
+        Ok(Synthetic {
+            label: source,
+            n,
+            field,
+        })
+    }
+
+    /// Voxel (i, j, k) as stored: round(255·clamp(ρ, 0, 1)).
+    pub fn value(&self, i: usize, j: usize, k: usize) -> u8 {
+        let n = self.n as f64;
+        let rho = match &self.field {
+            Field::Sampled(field) => {
+                let coord = |i: usize| -1.0 + 2.0 * (i as f64 + 0.5) / n;
+                field(coord(i), coord(j), coord(k))
+            }
+            Field::SheppLogan(shapes) => {
+                let side = 2.0 / n;
+                let coord = |i: usize| -1.0 + side * (i as f64 + 0.5);
+                shepp_logan_mean(shapes, [coord(i), coord(j), coord(k)], side)
+            }
+        };
+        (255.0 * rho.clamp(0.0, 1.0)).round() as u8
+    }
 }
 
 /// Marschner & Lobb (1994), f_M = 6, α = 0.25.
@@ -194,15 +232,6 @@ fn shepp_logan_mean(shapes: &[Ellipsoid], centre: [f64; 3], side: f64) -> f64 {
             e.amplitude * inside as f64 / SUBSAMPLES.pow(3) as f64
         })
         .sum()
-}
-
-fn shepp_logan_volume(label: &str, n: usize) -> Volume {
-    let shapes = ellipsoids();
-    let side = 2.0 / n as f64;
-    let coord = |i: usize| -1.0 + side * (i as f64 + 0.5);
-    fill(label, n, |i, j, k| {
-        shepp_logan_mean(&shapes, [coord(i), coord(j), coord(k)], side)
-    })
 }
 
 #[cfg(test)]

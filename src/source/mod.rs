@@ -1,0 +1,222 @@
+//! Where the renderer's voxels come from, a block at a time: a `Volume` in memory, or a chunked
+//! multi-resolution store on disk or behind HTTP (`store`) read through a host cache under a
+//! byte budget (`cache`), with the planner's per-block statistics kept beside it (`stats`); and
+//! `write`, which makes such a store from any input a plane at a time. Pure CPU: depends on
+//! `volume`, `blocking` and `classify`, and nothing above them.
+
+pub mod cache;
+pub mod http;
+pub mod stats;
+pub mod store;
+pub mod write;
+
+use crate::blocking::{BlockGrid, BlockIndex};
+use crate::classify::Analysis;
+use crate::volume::synthetic::Synthetic;
+use crate::volume::voxels::level_dims;
+use crate::volume::{Brick, ScalarType, Volume, VolumeError, VoxelData, Voxels};
+
+/// The in-memory form of the voxels (what `VoxelData` holds and the device encodes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    U8,
+    U16,
+    I16,
+    F32,
+}
+
+impl Kind {
+    pub fn of(data: &VoxelData) -> Kind {
+        match data {
+            VoxelData::U8(_) => Kind::U8,
+            VoxelData::U16(_) => Kind::U16,
+            VoxelData::I16(_) => Kind::I16,
+            VoxelData::F32(_) => Kind::F32,
+        }
+    }
+
+    pub fn bytes(self) -> usize {
+        match self {
+            Kind::U8 => 1,
+            Kind::U16 | Kind::I16 => 2,
+            Kind::F32 => 4,
+        }
+    }
+
+    /// The scalar type a file of this kind states.
+    pub fn scalar_type(self) -> ScalarType {
+        match self {
+            Kind::U8 => ScalarType::U8,
+            Kind::U16 => ScalarType::U16,
+            Kind::I16 => ScalarType::I16,
+            Kind::F32 => ScalarType::F32,
+        }
+    }
+}
+
+/// The voxels one block is made from: the whole volume in memory, or a brick read for it.
+pub enum BlockVoxels<'a> {
+    Whole(&'a Volume),
+    Brick(Brick),
+}
+
+impl Voxels for BlockVoxels<'_> {
+    fn dims(&self) -> [usize; 3] {
+        match self {
+            BlockVoxels::Whole(v) => Voxels::dims(*v),
+            BlockVoxels::Brick(b) => b.dims(),
+        }
+    }
+
+    #[inline]
+    fn at(&self, p: [usize; 3]) -> f32 {
+        match self {
+            BlockVoxels::Whole(v) => v.at(p),
+            BlockVoxels::Brick(b) => b.at(p),
+        }
+    }
+}
+
+/// What the renderer reads a volume through.
+pub trait VolumeSource: Sync {
+    fn label(&self) -> &str;
+    fn dims(&self) -> [usize; 3];
+    fn spacing(&self) -> [f64; 3];
+    /// The data's [min, max].
+    fn value_range(&self) -> (f64, f64);
+    fn kind(&self) -> Kind;
+    /// The whole volume, when it is in memory (2^{2N} tiles and the histogram need it).
+    fn in_memory(&self) -> Option<&Volume>;
+    /// What the planner needs per block of `grid` (see `Analysis::new`).
+    fn analysis(&self, grid: &BlockGrid, decimate: bool) -> Result<Analysis, VolumeError>;
+    /// The voxels block `b` of `grid` needs at a step of 2^`shift` voxels: its closed sample
+    /// range, and one voxel more around it at full resolution when `gradients` are made.
+    fn block_voxels(
+        &self,
+        grid: &BlockGrid,
+        b: BlockIndex,
+        shift: u32,
+        gradients: bool,
+    ) -> Result<BlockVoxels<'_>, VolumeError>;
+    /// What the host cache holds and has done, for sources that read through one.
+    fn cache_report(&self) -> Option<cache::CacheReport> {
+        None
+    }
+
+    /// World extent: dims × spacing, as `Volume::extent`.
+    fn extent(&self) -> [f64; 3] {
+        let (d, s) = (self.dims(), self.spacing());
+        [0, 1, 2].map(|a| d[a] as f64 * s[a])
+    }
+}
+
+impl VolumeSource for Volume {
+    fn label(&self) -> &str {
+        Volume::label(self)
+    }
+    fn dims(&self) -> [usize; 3] {
+        Volume::dims(self)
+    }
+    fn spacing(&self) -> [f64; 3] {
+        Volume::spacing(self)
+    }
+    fn value_range(&self) -> (f64, f64) {
+        Volume::value_range(self)
+    }
+    fn kind(&self) -> Kind {
+        Kind::of(self.data())
+    }
+    fn in_memory(&self) -> Option<&Volume> {
+        Some(self)
+    }
+    fn analysis(&self, grid: &BlockGrid, decimate: bool) -> Result<Analysis, VolumeError> {
+        Ok(Analysis::new(self, grid, decimate))
+    }
+    fn block_voxels(
+        &self,
+        _: &BlockGrid,
+        _: BlockIndex,
+        _: u32,
+        _: bool,
+    ) -> Result<BlockVoxels<'_>, VolumeError> {
+        Ok(BlockVoxels::Whole(self))
+    }
+}
+
+/// The region of the full lattice block `b` reads, [lo, hi] inclusive per axis.
+pub fn block_region(grid: &BlockGrid, b: BlockIndex, border: usize) -> ([usize; 3], [usize; 3]) {
+    let (o, c, d) = (grid.origin(b), grid.cells(b), grid.dims());
+    let lo = std::array::from_fn(|a| o[a].saturating_sub(border));
+    let hi = std::array::from_fn(|a| (o[a] + c[a] + border).min(d[a] - 1));
+    (lo, hi)
+}
+
+/// What `write` reads: a volume one z plane at a time.
+pub trait PlaneSource: Sync {
+    fn label(&self) -> &str;
+    fn dims(&self) -> [usize; 3];
+    fn spacing(&self) -> [f64; 3];
+    fn kind(&self) -> Kind;
+    /// Plane `z` at every 2^`shift`-th x and y (and the last), `level_dims` a side, x fastest.
+    fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError>;
+}
+
+/// Indices of the full lattice that level `shift` of an axis of `n` keeps.
+fn lattice(n: usize, shift: u32) -> impl Iterator<Item = usize> {
+    let count = level_dims([n, 1, 1], shift)[0];
+    (0..count).map(move |i| (i << shift).min(n - 1))
+}
+
+impl PlaneSource for Volume {
+    fn label(&self) -> &str {
+        Volume::label(self)
+    }
+    fn dims(&self) -> [usize; 3] {
+        Volume::dims(self)
+    }
+    fn spacing(&self) -> [f64; 3] {
+        Volume::spacing(self)
+    }
+    fn kind(&self) -> Kind {
+        Kind::of(self.data())
+    }
+    fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError> {
+        let [nx, ny, _] = Volume::dims(self);
+        let points: Vec<usize> = lattice(ny, shift)
+            .flat_map(|y| lattice(nx, shift).map(move |x| self.index(x, y, z)))
+            .collect();
+        Ok(match self.data() {
+            VoxelData::U8(v) => VoxelData::U8(points.iter().map(|&i| v[i]).collect()),
+            VoxelData::U16(v) => VoxelData::U16(points.iter().map(|&i| v[i]).collect()),
+            VoxelData::I16(v) => VoxelData::I16(points.iter().map(|&i| v[i]).collect()),
+            VoxelData::F32(v) => VoxelData::F32(points.iter().map(|&i| v[i]).collect()),
+        })
+    }
+}
+
+impl PlaneSource for Synthetic {
+    fn label(&self) -> &str {
+        &self.label
+    }
+    fn dims(&self) -> [usize; 3] {
+        [self.n; 3]
+    }
+    fn spacing(&self) -> [f64; 3] {
+        [1.0; 3]
+    }
+    fn kind(&self) -> Kind {
+        Kind::U8
+    }
+    fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError> {
+        use rayon::prelude::*;
+        let xs: Vec<usize> = lattice(self.n, shift).collect();
+        let ys: Vec<usize> = lattice(self.n, shift).collect();
+        let mut out = vec![0u8; xs.len() * ys.len()];
+        out.par_chunks_mut(xs.len()).zip(&ys).for_each(|(row, &y)| {
+            for (v, &x) in row.iter_mut().zip(&xs) {
+                *v = self.value(x, y, z);
+            }
+        });
+        Ok(VoxelData::U8(out))
+    }
+}

@@ -1,0 +1,259 @@
+//! The planner's per-block statistics as Zarr arrays beside a store's voxels, so that a plan
+//! needs no voxel read: for blocks of side S, the group `volslice/bS` holds `ranges` (f32,
+//! [bz, by, bx, 2]: each block's closed value range), `errors` (f64, [bz, by, bx, N + 1]: eq.
+//! 10's R_m per level m, R_N = 0) and `sub_ranges` (f32, [bz, by, bx, (S/4)³, 2]: the ranges of
+//! its 4³-cell sub-boxes, x fastest, NaN past a partial block's own), one chunk per z row of
+//! blocks; its attributes say the block size, the block counts and the data's value range.
+//! Computed a row of blocks at a time from a `Brick` of S + 1 planes. Pure CPU.
+
+use crate::blocking::{self, BlockGrid, SubRanges, OCCUPANCY_CELLS};
+use crate::classify::Analysis;
+use crate::volume::Brick;
+use rayon::prelude::*;
+use serde_json::json;
+use std::sync::Arc;
+use zarrs::array::{Array, ArrayBuilder, DataType};
+use zarrs::array_subset::ArraySubset;
+use zarrs::group::{Group, GroupBuilder};
+use zarrs::storage::{ReadableStorageTraits, ReadableWritableStorageTraits};
+
+/// The group of the statistics for blocks of side `side`.
+pub fn group_path(side: usize) -> String {
+    format!("/volslice/b{side}")
+}
+
+/// One z row of blocks' statistics, x fastest.
+pub struct RowStats {
+    pub ranges: Vec<(f32, f32)>,
+    pub errors: Vec<Vec<f64>>,
+    pub sub_ranges: Vec<SubRanges>,
+}
+
+/// The statistics of row `bz` of `grid`, from a brick holding planes bz·S ..= bz·S + S (clamped).
+pub fn row_stats(brick: &Brick, grid: &BlockGrid, bz: usize) -> RowStats {
+    let [cx, cy, _] = grid.counts();
+    let per_block: Vec<_> = (0..cx * cy)
+        .into_par_iter()
+        .map(|i| {
+            let b = [i % cx, i / cx, bz];
+            (
+                blocking::block_range(brick, grid, b),
+                blocking::block_level_errors(brick, grid, b),
+                blocking::block_sub_ranges(brick, grid, b),
+            )
+        })
+        .collect();
+    let mut row = RowStats {
+        ranges: Vec::with_capacity(per_block.len()),
+        errors: Vec::with_capacity(per_block.len()),
+        sub_ranges: Vec::with_capacity(per_block.len()),
+    };
+    for (r, e, s) in per_block {
+        row.ranges.push(r);
+        row.errors.push(e);
+        row.sub_ranges.push(s);
+    }
+    row
+}
+
+/// Sub-boxes a side of a full block.
+fn sub_side(side: usize) -> usize {
+    side.div_ceil(OCCUPANCY_CELLS).max(1)
+}
+
+/// Writes the statistics arrays a row at a time.
+pub struct StatsWriter<S: ?Sized> {
+    group: Group<S>,
+    ranges: Array<S>,
+    errors: Array<S>,
+    sub_ranges: Array<S>,
+    grid: BlockGrid,
+    value_range: (f64, f64),
+}
+
+impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
+    /// Creates the group and its arrays for `grid` in `store`.
+    pub fn create(store: Arc<S>, grid: &BlockGrid) -> Result<StatsWriter<S>, String> {
+        let side = grid.side();
+        let path = group_path(side);
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        GroupBuilder::new()
+            .build(store.clone(), "/volslice")
+            .map_err(|x| e(&x))?
+            .store_metadata()
+            .map_err(|x| e(&x))?;
+        let group = GroupBuilder::new()
+            .build(store.clone(), &path)
+            .map_err(|x| e(&x))?;
+        let [cx, cy, cz] = grid.counts().map(|c| c as u64);
+        let levels = grid.log2() as u64 + 1;
+        let sub = (sub_side(side) as u64).pow(3);
+        let array = |name: &str, inner: &[u64], ty: DataType, fill: zarrs::array::FillValue| {
+            let mut shape = vec![cz, cy, cx];
+            shape.extend(inner);
+            let mut chunk = vec![1, cy, cx];
+            chunk.extend(inner);
+            let mut builder = ArrayBuilder::new(shape, chunk, ty, fill);
+            builder.bytes_to_bytes_codecs(vec![Arc::new(zarrs::array::codec::ZstdCodec::new(
+                3, false,
+            ))]);
+            let array = builder
+                .build(store.clone(), &format!("{path}/{name}"))
+                .map_err(|x| e(&x))?;
+            array.store_metadata().map_err(|x| e(&x))?;
+            Ok::<_, String>(array)
+        };
+        Ok(StatsWriter {
+            ranges: array("ranges", &[2], DataType::Float32, f32::NAN.into())?,
+            errors: array("errors", &[levels], DataType::Float64, f64::NAN.into())?,
+            sub_ranges: array("sub_ranges", &[sub, 2], DataType::Float32, f32::NAN.into())?,
+            group,
+            grid: grid.clone(),
+            value_range: (f64::INFINITY, f64::NEG_INFINITY),
+        })
+    }
+
+    /// Stores row `bz`.
+    pub fn write_row(&mut self, bz: usize, row: &RowStats) -> Result<(), String> {
+        let [cx, cy, _] = self.grid.counts().map(|c| c as u64);
+        let z = bz as u64..bz as u64 + 1;
+        let levels = self.grid.log2() as u64 + 1;
+        let sub = sub_side(self.grid.side());
+        let ranges: Vec<f32> = row.ranges.iter().flat_map(|&(a, b)| [a, b]).collect();
+        let errors: Vec<f64> = row.errors.iter().flatten().copied().collect();
+        let mut subs = vec![f32::NAN; row.sub_ranges.len() * sub.pow(3) * 2];
+        for (i, s) in row.sub_ranges.iter().enumerate() {
+            let [nx, ny, nz] = s.counts;
+            for (k, &(lo, hi)) in s.ranges.iter().enumerate() {
+                let (x, y, z) = (k % nx, k / nx % ny, k / (nx * ny));
+                debug_assert!(z < nz);
+                let at = (i * sub.pow(3) + (z * sub + y) * sub + x) * 2;
+                subs[at] = lo;
+                subs[at + 1] = hi;
+            }
+        }
+        for &(lo, hi) in &row.ranges {
+            self.value_range.0 = self.value_range.0.min(lo as f64);
+            self.value_range.1 = self.value_range.1.max(hi as f64);
+        }
+        let subset = |inner: &[u64]| {
+            let mut r = vec![z.clone(), 0..cy, 0..cx];
+            r.extend(inner.iter().map(|&n| 0..n));
+            ArraySubset::new_with_ranges(&r)
+        };
+        let e = |x: zarrs::array::ArrayError| x.to_string();
+        self.ranges
+            .store_array_subset_elements(&subset(&[2]), &ranges)
+            .map_err(e)?;
+        self.errors
+            .store_array_subset_elements(&subset(&[levels]), &errors)
+            .map_err(e)?;
+        self.sub_ranges
+            .store_array_subset_elements(&subset(&[sub.pow(3) as u64, 2]), &subs)
+            .map_err(e)
+    }
+
+    /// Writes the group's attributes; returns the data's value range over every row written.
+    pub fn finish(mut self) -> Result<(f64, f64), String> {
+        let attributes = self.group.attributes_mut();
+        attributes.insert("block_size".into(), json!(self.grid.side()));
+        attributes.insert("blocks".into(), json!(self.grid.counts()));
+        attributes.insert(
+            "value_range".into(),
+            json!([self.value_range.0, self.value_range.1]),
+        );
+        self.group.store_metadata().map_err(|e| e.to_string())?;
+        Ok(self.value_range)
+    }
+}
+
+/// Stored statistics and the data's value range.
+pub type Stored = (Analysis, (f64, f64));
+
+/// The statistics stored for `grid`'s block size, with the data's value range; `None` where the
+/// store holds none for it. Wrong shapes are errors.
+pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
+    store: Arc<S>,
+    grid: &BlockGrid,
+) -> Result<Option<Stored>, String> {
+    let path = group_path(grid.side());
+    let Ok(group) = Group::open(store.clone(), &path) else {
+        return Ok(None);
+    };
+    let counts = grid.counts();
+    let stated: Option<[usize; 3]> = group
+        .attributes()
+        .get("blocks")
+        .and_then(|v| serde_json::from_value(v.clone()).ok());
+    if stated != Some(counts) {
+        return Err(format!(
+            "{path}: statistics for blocks {stated:?}, the volume has {counts:?}"
+        ));
+    }
+    let value_range: (f64, f64) = group
+        .attributes()
+        .get("value_range")
+        .and_then(|v| serde_json::from_value::<[f64; 2]>(v.clone()).ok())
+        .map(|[a, b]| (a, b))
+        .ok_or_else(|| format!("{path}: no value_range attribute"))?;
+    let whole = |name: &str| -> Result<Array<S>, String> {
+        Array::open(store.clone(), &format!("{path}/{name}"))
+            .map_err(|e| format!("{path}/{name}: {e}"))
+    };
+    let levels = grid.log2() as usize + 1;
+    let sub = sub_side(grid.side());
+    let read_all = |array: &Array<S>, inner: &[usize]| -> Result<ArraySubset, String> {
+        let mut expected: Vec<u64> = counts.iter().rev().map(|&c| c as u64).collect();
+        expected.extend(inner.iter().map(|&n| n as u64));
+        if array.shape() != expected.as_slice() {
+            return Err(format!(
+                "{path}: an array of shape {:?}, {expected:?} expected",
+                array.shape()
+            ));
+        }
+        Ok(ArraySubset::new_with_shape(expected))
+    };
+    let ranges_array = whole("ranges")?;
+    let errors_array = whole("errors")?;
+    let subs_array = whole("sub_ranges")?;
+    let e = |x: zarrs::array::ArrayError| format!("{path}: {x}");
+    let ranges: Vec<f32> = ranges_array
+        .retrieve_array_subset_elements(&read_all(&ranges_array, &[2])?)
+        .map_err(e)?;
+    let errors: Vec<f64> = errors_array
+        .retrieve_array_subset_elements(&read_all(&errors_array, &[levels])?)
+        .map_err(e)?;
+    let subs: Vec<f32> = subs_array
+        .retrieve_array_subset_elements(&read_all(&subs_array, &[sub.pow(3), 2])?)
+        .map_err(e)?;
+    let sub_ranges = (0..grid.len())
+        .map(|id| {
+            let c = grid.cells(grid.index(id));
+            let n: [usize; 3] = std::array::from_fn(|a| c[a].div_ceil(OCCUPANCY_CELLS).max(1));
+            let mut out = Vec::with_capacity(n.iter().product());
+            for z in 0..n[2] {
+                for y in 0..n[1] {
+                    for x in 0..n[0] {
+                        let at = (id * sub.pow(3) + (z * sub + y) * sub + x) * 2;
+                        out.push((subs[at], subs[at + 1]));
+                    }
+                }
+            }
+            SubRanges {
+                counts: n,
+                ranges: out,
+            }
+        })
+        .collect();
+    let analysis = Analysis {
+        ranges: ranges.chunks_exact(2).map(|p| (p[0], p[1])).collect(),
+        errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
+        sub_ranges,
+    };
+    if analysis.ranges.iter().any(|r| r.0.is_nan() || r.1.is_nan()) {
+        return Err(format!(
+            "{path}: a block without a stored range (a row never written)"
+        ));
+    }
+    Ok(Some((analysis, value_range)))
+}

@@ -1,0 +1,293 @@
+//! `volslice convert`'s writer: any `PlaneSource` as an OME-Zarr multiscale (NGFF 0.5 on Zarr
+//! v3) through `zarrs`, in chunks of the block size, compressed with zstd, blosc (zstd inside,
+//! byte shuffle) or not at all, with the planner's statistics beside the voxels (`stats`). Level
+//! k keeps every 2^k-th voxel of level 0 on each axis and the last one (`voxels::level_dims`):
+//! the lattice the planner's levels sample, so a block read from level k holds exactly the texels
+//! the planner gave it (a mean would shift them by half a coarse voxel). The input is read a slab
+//! of planes at a time, so peak memory is one slab of S + 1 full planes whatever the volume's
+//! size, and the layout on disk is the same whatever the thread count. Pure CPU.
+
+use super::stats::{self, StatsWriter};
+use super::{Kind, PlaneSource};
+use crate::blocking::BlockGrid;
+use crate::volume::voxels::level_dims;
+use crate::volume::{Brick, VolumeError, VoxelData};
+use serde_json::json;
+use std::path::Path;
+use std::sync::Arc;
+use zarrs::array::codec::{BloscCodec, BloscCompressionLevel, BloscCompressor, BloscShuffleMode};
+use zarrs::array::codec::{BytesToBytesCodecTraits, ZstdCodec};
+use zarrs::array::{Array, ArrayBuilder, DataType};
+use zarrs::array_subset::ArraySubset;
+use zarrs::filesystem::FilesystemStore;
+use zarrs::group::GroupBuilder;
+
+/// How chunks are compressed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Compression {
+    #[default]
+    Zstd,
+    Blosc,
+    None,
+}
+
+/// What `write` makes.
+#[derive(Clone, Debug)]
+pub struct Written {
+    /// Each level's dims (x, y, z), finest first.
+    pub levels: Vec<[usize; 3]>,
+    pub chunks: usize,
+    pub value_range: (f64, f64),
+}
+
+/// Writes `source` into a new store at `path` (which must not exist) with chunks of side
+/// `chunk` (a power of two, 8..=256); `progress(done, total)` after each slab of chunks.
+pub fn write(
+    source: &dyn PlaneSource,
+    path: &Path,
+    chunk: usize,
+    compression: Compression,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Written, VolumeError> {
+    let name = path.display().to_string();
+    let fail = |reason: String| VolumeError::new(&name, reason);
+    if !(8..=256).contains(&chunk) || !chunk.is_power_of_two() {
+        return Err(fail(format!("chunk {chunk}: a power of two from 8 to 256")));
+    }
+    if path.exists() {
+        return Err(fail(
+            "exists: give a new path (nothing is overwritten)".into(),
+        ));
+    }
+    let dims = source.dims();
+    let levels = level_shifts(dims, chunk);
+    let store = Arc::new(FilesystemStore::new(path).map_err(|e| fail(e.to_string()))?);
+    let mut group = GroupBuilder::new()
+        .build(store.clone(), "/")
+        .map_err(|e| fail(e.to_string()))?;
+    group.store_metadata().map_err(|e| fail(e.to_string()))?;
+    let arrays = levels
+        .iter()
+        .map(|&shift| level_array(&store, source, shift, chunk, compression))
+        .collect::<Result<Vec<_>, String>>()
+        .map_err(&fail)?;
+    let slabs: usize = levels
+        .iter()
+        .map(|&k| level_dims(dims, k)[2].div_ceil(chunk))
+        .sum();
+    let mut done = 0;
+    let mut tick = || {
+        done += 1;
+        progress(done, slabs);
+    };
+    let grid = BlockGrid::new(dims, chunk.trailing_zeros());
+    let mut statistics = StatsWriter::create(store.clone(), &grid).map_err(&fail)?;
+    write_finest(source, &arrays[0], &grid, &mut statistics, &mut tick).map_err(&fail)?;
+    let value_range = statistics.finish().map_err(&fail)?;
+    for (array, &shift) in arrays.iter().zip(&levels).skip(1) {
+        write_level(source, array, shift, chunk, &mut tick).map_err(&fail)?;
+    }
+    let attributes = group.attributes_mut();
+    attributes.insert("ome".into(), ome_attributes(source, &levels));
+    attributes.insert(
+        "volslice".into(),
+        json!({
+            "version": 2,
+            "pyramid": "lattice",
+            "block_sizes": [chunk],
+            "value_range": [value_range.0, value_range.1],
+            "source": source.label(),
+        }),
+    );
+    group.store_metadata().map_err(|e| fail(e.to_string()))?;
+    let chunks = levels
+        .iter()
+        .map(|&k| {
+            level_dims(dims, k)
+                .iter()
+                .map(|n| n.div_ceil(chunk))
+                .product::<usize>()
+        })
+        .sum();
+    Ok(Written {
+        levels: levels.iter().map(|&k| level_dims(dims, k)).collect(),
+        chunks,
+        value_range,
+    })
+}
+
+/// The levels' shifts: every step up to the chunk side (what a block's coarsest level samples),
+/// and on until a level fits in one chunk a side.
+pub fn level_shifts(dims: [usize; 3], chunk: usize) -> Vec<u32> {
+    let mut shifts = vec![0];
+    let mut k = 0u32;
+    while (k < chunk.trailing_zeros() || level_dims(dims, k).iter().any(|&n| n > chunk))
+        && level_dims(dims, k).iter().any(|&n| n > 1)
+        && k < 15
+    {
+        k += 1;
+        shifts.push(k);
+    }
+    shifts
+}
+
+fn level_array(
+    store: &Arc<FilesystemStore>,
+    source: &dyn PlaneSource,
+    shift: u32,
+    chunk: usize,
+    compression: Compression,
+) -> Result<Array<FilesystemStore>, String> {
+    let [nx, ny, nz] = level_dims(source.dims(), shift);
+    let shape = vec![nz as u64, ny as u64, nx as u64];
+    let c = chunk as u64;
+    let (data_type, fill): (DataType, zarrs::array::FillValue) = match source.kind() {
+        Kind::U8 => (DataType::UInt8, 0u8.into()),
+        Kind::U16 => (DataType::UInt16, 0u16.into()),
+        Kind::I16 => (DataType::Int16, 0i16.into()),
+        Kind::F32 => (DataType::Float32, 0f32.into()),
+    };
+    let mut builder = ArrayBuilder::new(shape, vec![c, c, c], data_type, fill);
+    builder.dimension_names(Some(["z", "y", "x"]));
+    builder.bytes_to_bytes_codecs(codecs(compression, source.kind().bytes()));
+    let array = builder
+        .build(store.clone(), &format!("/{shift}"))
+        .map_err(|e| e.to_string())?;
+    array.store_metadata().map_err(|e| e.to_string())?;
+    Ok(array)
+}
+
+/// Level 0 and the statistics: per slab of chunks, the slab's planes and the one after it (a
+/// block's closed range reaches its neighbour's first plane), as one brick.
+fn write_finest(
+    source: &dyn PlaneSource,
+    array: &Array<FilesystemStore>,
+    grid: &BlockGrid,
+    statistics: &mut StatsWriter<FilesystemStore>,
+    tick: &mut dyn FnMut(),
+) -> Result<(), String> {
+    let dims = source.dims();
+    let side = grid.side();
+    let rows = grid.counts()[2];
+    for (slab, z0) in (0..dims[2]).step_by(side).enumerate() {
+        let last = (z0 + side).min(dims[2] - 1);
+        let planes: Vec<usize> = (z0..=last).collect();
+        let data = read_planes(source, &planes, 0)?;
+        let brick = Brick::new(dims, 0, [0, 0, z0], [dims[0], dims[1], planes.len()], data);
+        if slab < rows {
+            statistics.write_row(slab, &stats::row_stats(&brick, grid, slab))?;
+        }
+        let z1 = (z0 + side).min(dims[2]);
+        store_slab(array, z0, z1, brick.data(), dims[0] * dims[1] * (z1 - z0))?;
+        tick();
+    }
+    Ok(())
+}
+
+/// Level `shift`, a slab of chunks at a time.
+fn write_level(
+    source: &dyn PlaneSource,
+    array: &Array<FilesystemStore>,
+    shift: u32,
+    chunk: usize,
+    tick: &mut dyn FnMut(),
+) -> Result<(), String> {
+    let dims = source.dims();
+    let [nx, ny, nz] = level_dims(dims, shift);
+    for z0 in (0..nz).step_by(chunk) {
+        let z1 = (z0 + chunk).min(nz);
+        let planes: Vec<usize> = (z0..z1).map(|i| (i << shift).min(dims[2] - 1)).collect();
+        let data = read_planes(source, &planes, shift)?;
+        store_slab(array, z0, z1, &data, nx * ny * (z1 - z0))
+            .map_err(|e| format!("level {shift}: {e}"))?;
+        tick();
+    }
+    Ok(())
+}
+
+/// Planes `planes` of level `shift`, one after another.
+fn read_planes(
+    source: &dyn PlaneSource,
+    planes: &[usize],
+    shift: u32,
+) -> Result<VoxelData, String> {
+    let mut out: Option<VoxelData> = None;
+    for &z in planes {
+        let plane = source.plane(z, shift).map_err(|e| e.to_string())?;
+        match (&mut out, plane) {
+            (None, p) => out = Some(p),
+            (Some(VoxelData::U8(a)), VoxelData::U8(b)) => a.extend(b),
+            (Some(VoxelData::U16(a)), VoxelData::U16(b)) => a.extend(b),
+            (Some(VoxelData::I16(a)), VoxelData::I16(b)) => a.extend(b),
+            (Some(VoxelData::F32(a)), VoxelData::F32(b)) => a.extend(b),
+            _ => return Err(format!("plane {z} changed type")),
+        }
+    }
+    out.ok_or_else(|| "no planes".into())
+}
+
+/// Stores the first `count` voxels of `data` as z `z0..z1` of `array`.
+fn store_slab(
+    array: &Array<FilesystemStore>,
+    z0: usize,
+    z1: usize,
+    data: &VoxelData,
+    count: usize,
+) -> Result<(), String> {
+    let shape = array.shape();
+    let subset = ArraySubset::new_with_ranges(&[z0 as u64..z1 as u64, 0..shape[1], 0..shape[2]]);
+    let stored = match data {
+        VoxelData::U8(v) => array.store_array_subset_elements(&subset, &v[..count]),
+        VoxelData::U16(v) => array.store_array_subset_elements(&subset, &v[..count]),
+        VoxelData::I16(v) => array.store_array_subset_elements(&subset, &v[..count]),
+        VoxelData::F32(v) => array.store_array_subset_elements(&subset, &v[..count]),
+    };
+    stored.map_err(|e| format!("z {z0}..{z1}: {e}"))
+}
+
+fn codecs(
+    compression: Compression,
+    bytes_per_voxel: usize,
+) -> Vec<Arc<dyn BytesToBytesCodecTraits>> {
+    match compression {
+        Compression::None => Vec::new(),
+        Compression::Zstd => vec![Arc::new(ZstdCodec::new(5, false))],
+        Compression::Blosc => {
+            let level = BloscCompressionLevel::try_from(5u8).expect("5 is a blosc level");
+            match BloscCodec::new(
+                BloscCompressor::Zstd,
+                level,
+                None,
+                BloscShuffleMode::Shuffle,
+                Some(bytes_per_voxel),
+            ) {
+                Ok(codec) => vec![Arc::new(codec)],
+                // Built with zstd inside (the crate's blosc feature); unreachable otherwise.
+                Err(_) => vec![Arc::new(ZstdCodec::new(5, false))],
+            }
+        }
+    }
+}
+
+/// NGFF 0.5's `ome` attribute: axes z, y, x (space) and each level's scale (its spacing).
+fn ome_attributes(source: &dyn PlaneSource, levels: &[u32]) -> serde_json::Value {
+    let datasets: Vec<_> = levels
+        .iter()
+        .map(|&k| {
+            let [sx, sy, sz] = source.spacing().map(|s| s * (1u64 << k) as f64);
+            json!({"path": k.to_string(), "coordinateTransformations": [{"type": "scale", "scale": [sz, sy, sx]}]})
+        })
+        .collect();
+    json!({
+        "version": "0.5",
+        "multiscales": [{
+            "name": "volslice",
+            "axes": [
+                {"name": "z", "type": "space"},
+                {"name": "y", "type": "space"},
+                {"name": "x", "type": "space"}
+            ],
+            "datasets": datasets
+        }]
+    })
+}
