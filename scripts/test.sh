@@ -9,6 +9,7 @@ ensure_build_tools
 ensure_packages "the GPU tests" libvulkan1 mesa-vulkan-drivers vulkan-validationlayers
 ensure_packages "the bench plot's labels" fonts-dejavu-core
 ensure_packages "the viewer test (a real X window, captured with xwd)" xvfb x11-apps libxkbcommon-x11-0 libx11-xcb1 libxcursor1 libxi6 libxrandr2
+ensure_packages "the HTTP store test (python3 -m http.server)" python3
 use_lavapipe
 # One test at a time within each test binary: every GPU test opens its own instance and device
 # with the validation layer, and the layer (1.3.239 on Debian 12) once crashed inside itself

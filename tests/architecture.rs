@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 20] = [
+const CPU_MODULES: [&str; 21] = [
+    "src/source",
     "src/output.rs",
     "src/config.rs",
     "src/classify.rs",

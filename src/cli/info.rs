@@ -1,8 +1,10 @@
 //! `volslice info`: what a volume holds (format, frames, orientation, dims, type, spacing,
 //! extent, range, bytes, histogram).
 
-use super::VolumeArgs;
+use super::{Opened, VolumeArgs};
 use clap::Args;
+use volslice::source::store::StoreVolume;
+use volslice::source::VolumeSource;
 use volslice::units::format_bytes;
 use volslice::Error;
 
@@ -16,7 +18,11 @@ pub struct InfoArgs {
 }
 
 pub fn run(args: InfoArgs) -> Result<(), Error> {
-    let volume = args.volume.load(args.volume.required("info")?, None)?;
+    let spec = args.volume.required("info")?;
+    if let Opened::Store(store) = args.volume.open(spec, None)? {
+        return describe_store(&store);
+    }
+    let volume = args.volume.load(spec, None)?;
     let [x, y, z] = volume.dims();
     let [sx, sy, sz] = volume.spacing();
     let (lo, hi) = volume.value_range();
@@ -67,5 +73,37 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
     let hist = volume.histogram(10);
     let bars: Vec<String> = hist.iter().map(|f| format!("{f:.3}")).collect();
     println!("histogram (10 bins, min..max): {}", bars.join(" "));
+    Ok(())
+}
+
+/// A streamed store, from its metadata and statistics (and its coarsest level's histogram).
+fn describe_store(store: &StoreVolume) -> Result<(), Error> {
+    let [x, y, z] = store.dims();
+    let [sx, sy, sz] = VolumeSource::spacing(store);
+    let (lo, hi) = VolumeSource::value_range(store);
+    println!("volume:   {}", VolumeSource::label(store));
+    for (key, value) in store.describe() {
+        println!("{:<9} {value}", format!("{key}:"));
+    }
+    println!("dims:     {x} × {y} × {z} ({} voxels)", x * y * z);
+    println!("spacing:  {sx} × {sy} × {sz}");
+    let [ex, ey, ez] = VolumeSource::extent(store);
+    println!("extent:   {ex} × {ey} × {ez}");
+    println!("range:    {lo} .. {hi}");
+    let bytes = (x * y * z * store.kind().bytes()) as u64;
+    println!("bytes:    {} ({bytes} B) at level 0", format_bytes(bytes));
+    let bars: Vec<String> = store
+        .histogram(10)?
+        .iter()
+        .map(|f| format!("{f:.3}"))
+        .collect();
+    println!("histogram (10 bins, coarsest level): {}", bars.join(" "));
+    if let Some(report) = store.cache_report() {
+        println!(
+            "read:     {} chunks, {}",
+            report.chunks_read,
+            format_bytes(report.bytes_read)
+        );
+    }
     Ok(())
 }

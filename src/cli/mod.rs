@@ -153,6 +153,13 @@ pub enum Opened {
 }
 
 impl Opened {
+    pub fn into_source(self) -> Box<dyn VolumeSource> {
+        match self {
+            Opened::Memory(v) => v,
+            Opened::Store(s) => s,
+        }
+    }
+
     pub fn source(&self) -> &dyn VolumeSource {
         match self {
             Opened::Memory(v) => v.as_ref(),

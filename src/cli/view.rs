@@ -58,8 +58,8 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         }
         None => None,
     };
-    let volume = args.volume.load(&spec, Some(&scene))?;
-    let view = scene.view(&volume);
+    let volume = args.volume.open(&spec, Some(&scene))?.into_source();
+    let view = scene.view(&*volume);
     let units = args.units.units()?;
     let render = RenderConfig {
         mode: scene.mode,

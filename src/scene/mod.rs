@@ -9,7 +9,7 @@ use crate::gradient::Shading;
 use crate::slicing::Intermediate;
 use crate::tf_file::{is_tf_file, DataTf};
 use crate::transfer::TransferFunction;
-use crate::volume::{OrientationMode, Selection, Volume};
+use crate::volume::{OrientationMode, Selection};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -440,14 +440,13 @@ impl Scene {
     /// screenshot).
     pub fn from_view(
         view: &View,
-        (volume, loaded): (String, &Volume),
+        (volume, loaded): (String, &dyn crate::source::VolumeSource),
         mode: Mode,
         classification: TfClassification,
     ) -> Scene {
         let kept = loaded
-            .provenance()
-            .orientation
-            .as_ref()
+            .in_memory()
+            .and_then(|v| v.provenance().orientation.as_ref())
             .is_some_and(|note| !note.applied);
         let c = &view.camera;
         Scene {
@@ -479,7 +478,10 @@ impl Scene {
                 crop: view.clip_box.map(|(lo, hi)| [lo.to_array(), hi.to_array()]),
                 plane: view.clip_plane,
             }),
-            selection: loaded.provenance().selection.clone(),
+            selection: loaded
+                .in_memory()
+                .map(|v| v.provenance().selection.clone())
+                .unwrap_or_default(),
         }
     }
 

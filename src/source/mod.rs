@@ -98,6 +98,9 @@ pub trait VolumeSource: Sync {
         shift: u32,
         gradients: bool,
     ) -> Result<BlockVoxels<'_>, VolumeError>;
+    /// The share of voxels in each of `bins` bins over the value range (a store's from its
+    /// coarsest level).
+    fn histogram(&self, bins: usize) -> Result<Vec<f64>, VolumeError>;
     /// What the host cache holds and has done, for sources that read through one.
     fn cache_report(&self) -> Option<cache::CacheReport> {
         None
@@ -131,6 +134,9 @@ impl VolumeSource for Volume {
     }
     fn analysis(&self, grid: &BlockGrid, decimate: bool) -> Result<Analysis, VolumeError> {
         Ok(Analysis::new(self, grid, decimate))
+    }
+    fn histogram(&self, bins: usize) -> Result<Vec<f64>, VolumeError> {
+        Ok(Volume::histogram(self, bins))
     }
     fn block_voxels(
         &self,

@@ -226,7 +226,24 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
     let subs: Vec<f32> = subs_array
         .retrieve_array_subset_elements(&read_all(&subs_array, &[sub.pow(3), 2])?)
         .map_err(e)?;
-    let sub_ranges = (0..grid.len())
+    let sub_ranges = unpad_sub_ranges(grid, &subs);
+    let analysis = Analysis {
+        ranges: ranges.chunks_exact(2).map(|p| (p[0], p[1])).collect(),
+        errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
+        sub_ranges,
+    };
+    if analysis.ranges.iter().any(|r| r.0.is_nan() || r.1.is_nan()) {
+        return Err(format!(
+            "{path}: a block without a stored range (a row never written)"
+        ));
+    }
+    Ok(Some((analysis, value_range)))
+}
+
+/// Each block's own sub-box ranges from the padded (S/4)³ per block.
+fn unpad_sub_ranges(grid: &BlockGrid, subs: &[f32]) -> Vec<SubRanges> {
+    let sub = sub_side(grid.side());
+    (0..grid.len())
         .map(|id| {
             let c = grid.cells(grid.index(id));
             let n: [usize; 3] = std::array::from_fn(|a| c[a].div_ceil(OCCUPANCY_CELLS).max(1));
@@ -244,16 +261,5 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
                 ranges: out,
             }
         })
-        .collect();
-    let analysis = Analysis {
-        ranges: ranges.chunks_exact(2).map(|p| (p[0], p[1])).collect(),
-        errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
-        sub_ranges,
-    };
-    if analysis.ranges.iter().any(|r| r.0.is_nan() || r.1.is_nan()) {
-        return Err(format!(
-            "{path}: a block without a stored range (a row never written)"
-        ));
-    }
-    Ok(Some((analysis, value_range)))
+        .collect()
 }

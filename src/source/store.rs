@@ -67,6 +67,7 @@ pub struct StoreVolume {
     /// that should hold data from one that holds only the fill value.
     native_ranges: Option<(usize, Vec<(f32, f32)>)>,
     fill: f32,
+    version: String,
     computed: Mutex<HashMap<usize, (f64, f64)>>,
 }
 
@@ -80,23 +81,7 @@ impl StoreVolume {
     /// be read whole by `volume::load`.
     pub fn open(spec: &str, options: &StoreOptions) -> Result<Option<StoreVolume>, VolumeError> {
         let fail = |reason: String| VolumeError::new(spec, reason);
-        let (raw, sidecar): (Arc<dyn ReadableStorageTraits>, _) = if spec.starts_with("http://") {
-            (
-                Arc::new(super::http::HttpStore::new(spec).map_err(&fail)?),
-                None,
-            )
-        } else {
-            let path = Path::new(spec);
-            if !path.is_dir() {
-                return Err(fail("no such store (a folder)".into()));
-            }
-            let store =
-                FilesystemStore::new(path).map_err(|e| fail(format!("not a Zarr store: {e}")))?;
-            (
-                Arc::new(store),
-                Some(PathBuf::from(format!("{spec}.volslice"))),
-            )
-        };
+        let (raw, sidecar) = storage_of(spec).map_err(&fail)?;
         let storage = Arc::new(PerformanceMetricsStorageAdapter::new(raw));
         let group = Group::open(storage.clone(), "/")
             .map_err(|e| fail(format!("not a Zarr group: {e}")))?;
@@ -108,30 +93,8 @@ impl StoreVolume {
         let own = group.attributes().get("volslice");
         let lattice =
             own.and_then(|v| v.get("pyramid")).and_then(|v| v.as_str()) == Some("lattice");
-        let mut levels = Vec::new();
-        for (i, level) in ms.levels.iter().enumerate() {
-            let path = format!("/{}", level.path.trim_start_matches('/'));
-            let array = Array::open(storage.clone(), &path)
-                .map_err(|e| fail(format!("level {i} ({}): {e}", level.path)))?;
-            let shape = array.shape().to_vec();
-            if shape.len() != 3 {
-                return Err(fail(format!(
-                    "level {i} has {} dimensions, the axes name 3",
-                    shape.len()
-                )));
-            }
-            let chunk = array
-                .chunk_shape(&[0, 0, 0])
-                .map_err(|e| fail(format!("level {i}: {e}")))?;
-            levels.push(LevelArray {
-                dims: [2, 1, 0].map(|a| shape[a] as usize),
-                chunk: [2, 1, 0].map(|a| chunk[a].get() as usize),
-                array,
-            });
-            if !lattice {
-                break;
-            }
-        }
+        let count = if lattice { ms.levels.len() } else { 1 };
+        let levels = open_levels(&storage, &ms.levels[..count]).map_err(&fail)?;
         let dims = levels[0].dims;
         crate::volume::voxel_count(spec, dims)?;
         let source_type = scalar_type(levels[0].array.data_type()).map_err(&fail)?;
@@ -161,6 +124,7 @@ impl StoreVolume {
             progress: options.progress.clone(),
             native_ranges: None,
             fill,
+            version: ms.version.clone(),
             computed: Mutex::new(HashMap::new()),
         };
         let native = volume.levels[0].chunk[0];
@@ -184,6 +148,47 @@ impl StoreVolume {
         self.levels[0].dims
     }
 
+    /// What `info` says of it, read from metadata and statistics alone.
+    pub fn describe(&self) -> Vec<(&'static str, String)> {
+        let dims: Vec<String> = self
+            .levels
+            .iter()
+            .map(|l| format!("{}×{}×{}", l.dims[0], l.dims[1], l.dims[2]))
+            .collect();
+        let stats = match &self.native_ranges {
+            Some((side, _)) => {
+                format!("stored for {side}³ blocks (planned without reading voxels)")
+            }
+            None => "none for its chunk side: computed on first use and kept beside it".into(),
+        };
+        vec![
+            (
+                "format",
+                format!(
+                    "OME-Zarr {} multiscale, streamed a block at a time",
+                    self.version
+                ),
+            ),
+            (
+                "levels",
+                match self.lattice {
+                    true => format!(
+                        "{} on the planner's lattice: {}",
+                        dims.len(),
+                        dims.join(", ")
+                    ),
+                    false => format!(
+                        "{} (not written by volslice: blocks read from level 0)",
+                        dims.join(", ")
+                    ),
+                },
+            ),
+            ("chunks", format!("{:?} (x, y, z)", self.levels[0].chunk)),
+            ("statistics", stats),
+            ("type", self.source_type.to_string()),
+        ]
+    }
+
     /// Whether it was written by `volslice convert` (levels on the planner's lattice).
     pub fn is_lattice(&self) -> bool {
         self.lattice
@@ -194,10 +199,7 @@ impl StoreVolume {
     }
 
     /// Statistics for `grid` from the store, or beside it.
-    fn stored_analysis(
-        &self,
-        grid: &BlockGrid,
-    ) -> Result<Option<stats::Stored>, VolumeError> {
+    fn stored_analysis(&self, grid: &BlockGrid) -> Result<Option<stats::Stored>, VolumeError> {
         let fail = |reason: String| VolumeError::new(&self.name, reason);
         if let Some(found) = stats::read(self.storage.clone(), grid).map_err(&fail)? {
             return Ok(Some(found));
@@ -312,6 +314,51 @@ impl StoreVolume {
         zs.into_iter()
             .any(|z| ys.clone().any(|y| xs.clone().any(|x| lost([x, y, z]))))
     }
+}
+
+/// Each level's array, checked to be 3D.
+fn open_levels(
+    storage: &Arc<Storage>,
+    listed: &[crate::volume::ome_zarr::Level],
+) -> Result<Vec<LevelArray>, String> {
+    let mut levels = Vec::new();
+    for (i, level) in listed.iter().enumerate() {
+        let path = format!("/{}", level.path.trim_start_matches('/'));
+        let array = Array::open(storage.clone(), &path)
+            .map_err(|e| format!("level {i} ({}): {e}", level.path))?;
+        let shape = array.shape().to_vec();
+        if shape.len() != 3 {
+            return Err(format!(
+                "level {i} has {} dimensions, the axes name 3",
+                shape.len()
+            ));
+        }
+        let chunk = array
+            .chunk_shape(&[0, 0, 0])
+            .map_err(|e| format!("level {i}: {e}"))?;
+        levels.push(LevelArray {
+            dims: [2, 1, 0].map(|a| shape[a] as usize),
+            chunk: [2, 1, 0].map(|a| chunk[a].get() as usize),
+            array,
+        });
+    }
+    Ok(levels)
+}
+
+/// The store behind `spec` (a URL or a folder), and where computed statistics are kept.
+fn storage_of(spec: &str) -> Result<(Arc<dyn ReadableStorageTraits>, Option<PathBuf>), String> {
+    if spec.starts_with("http://") {
+        return Ok((Arc::new(super::http::HttpStore::new(spec)?), None));
+    }
+    let path = Path::new(spec);
+    if !path.is_dir() {
+        return Err("no such store (a folder)".into());
+    }
+    let store = FilesystemStore::new(path).map_err(|e| format!("not a Zarr store: {e}"))?;
+    Ok((
+        Arc::new(store),
+        Some(PathBuf::from(format!("{spec}.volslice"))),
+    ))
 }
 
 fn fill_value(array: &Array<Storage>) -> f32 {
@@ -464,6 +511,23 @@ impl VolumeSource for StoreVolume {
         let lo_k = std::array::from_fn(|a| level_index(lo[a], d[a], shift));
         let hi_k = std::array::from_fn(|a| level_index(hi[a], d[a], shift));
         Ok(BlockVoxels::Brick(self.read_brick(shift, lo_k, hi_k)?))
+    }
+    fn histogram(&self, bins: usize) -> Result<Vec<f64>, VolumeError> {
+        let shift = self.levels.len() as u32 - 1;
+        let d = self.levels[shift as usize].dims;
+        let brick = self.read_brick(shift, [0; 3], d.map(|n| n - 1))?;
+        let (lo, hi) = VolumeSource::value_range(self);
+        let width = (hi - lo).max(f64::MIN_POSITIVE);
+        let data = brick.data();
+        let mut counts = vec![0usize; bins.max(1)];
+        for i in 0..data.len() {
+            let t = (data.get(i) as f64 - lo) / width;
+            counts[((t * bins as f64).max(0.0) as usize).min(bins - 1)] += 1;
+        }
+        Ok(counts
+            .into_iter()
+            .map(|c| c as f64 / data.len() as f64)
+            .collect())
     }
     fn cache_report(&self) -> Option<CacheReport> {
         let mut report = self.cache.report();

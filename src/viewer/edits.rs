@@ -120,7 +120,7 @@ impl App {
         };
         let started = std::time::Instant::now();
         let before = r.uploaded_bytes();
-        let blocks = r.set_transfer_function(&self.config.volume, &self.view)?;
+        let blocks = r.set_transfer_function(&*self.config.volume, &self.view)?;
         println!(
             "viewer: re-plan in {:.1} ms, {blocks} blocks ({} texel bytes) to the device",
             started.elapsed().as_secs_f64() * 1e3,
@@ -151,7 +151,7 @@ impl App {
     pub(super) fn save_scene(&self, path: &Path) -> Result<(), Error> {
         let mut scene = Scene::from_view(
             &self.view,
-            (self.config.volume_spec.clone(), &self.config.volume),
+            (self.config.volume_spec.clone(), &*self.config.volume),
             self.options.mode,
             self.options.classification,
         );

@@ -21,10 +21,10 @@ use crate::error::Error;
 use crate::render::SliceRenderer;
 use crate::scene::{Mode, View};
 use crate::slicing::Intermediate;
+use crate::source::VolumeSource;
 use crate::transfer::TransferFunction;
 use crate::units::format_bytes;
 use crate::vk::{Gpu, GpuDesc, Presented, Swapchain, WindowHandles};
-use crate::volume::Volume;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -47,7 +47,7 @@ Esc/Q quit";
 
 /// What the viewer is given.
 pub struct ViewerConfig {
-    pub volume: Volume,
+    pub volume: Box<dyn VolumeSource>,
     /// How the volume is named in saved scenes (`synthetic:…` or a path).
     pub volume_spec: String,
     pub view: View,
@@ -120,7 +120,7 @@ impl App {
         let Some(running) = self.running.as_mut() else {
             return Ok(());
         };
-        let (volume, view, config) = (&self.config.volume, &self.view, self.options);
+        let (volume, view, config) = (&*self.config.volume, &self.view, self.options);
         let before = running.renderer.as_ref().map(SliceRenderer::uploaded_bytes);
         let mut renderer = match running.renderer.take() {
             Some(old) => old.rebuild(volume, view, config)?,
@@ -223,7 +223,7 @@ impl App {
             return Ok(());
         };
         let before = renderer.uploaded_bytes();
-        renderer.set_budget(&self.config.volume, &self.view, budget)?;
+        renderer.set_budget(&*self.config.volume, &self.view, budget)?;
         report_upload("budget", renderer.uploaded_bytes() - before);
         Ok(())
     }
@@ -331,7 +331,7 @@ impl App {
         self.view.tf =
             TransferFunction::preset(TransferFunction::PRESETS[self.tf_index]).expect("a preset");
         if let Some(r) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) {
-            r.set_transfer_function(&self.config.volume, &self.view)?;
+            r.set_transfer_function(&*self.config.volume, &self.view)?;
         }
         Ok(())
     }

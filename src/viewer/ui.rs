@@ -265,13 +265,15 @@ impl super::App {
     /// is in the ledger first; if they cannot be made the viewer goes on without them.
     pub(super) fn make_controls(&self, gpu: &Arc<Gpu>, window: &Window) -> Option<Controls> {
         let volume = &self.config.volume;
+        let histogram = match volume.histogram(256) {
+            Ok(h) => h,
+            Err(e) => {
+                log::warn!("no histogram for the controls: {e}");
+                vec![0.0; 256]
+            }
+        };
         let made = crate::render::SliceRenderer::target_format(gpu).and_then(|format| {
-            Controls::new(
-                gpu,
-                window,
-                format,
-                (volume.histogram(256), volume.value_range()),
-            )
+            Controls::new(gpu, window, format, (histogram, volume.value_range()))
         });
         match made {
             Ok(mut c) => {
