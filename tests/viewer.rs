@@ -762,3 +762,50 @@ fn scripted_view(display: &str, args: &[&str], script: &Path) -> (String, String
     );
     (stdout, stderr)
 }
+
+#[test]
+fn the_viewer_streams_a_store_and_draws_what_it_draws_from_the_file() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("ml.ome.zarr");
+    let convert = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "convert",
+            "synthetic:marschner-lobb:48",
+            store.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        convert.status.success(),
+        "{}",
+        String::from_utf8_lossy(&convert.stderr)
+    );
+    let mut shots = Vec::new();
+    for (name, volume) in [
+        ("file", "synthetic:marschner-lobb:48"),
+        ("store", store.to_str().unwrap()),
+    ] {
+        let shot = dir.path().join(format!("{name}.png"));
+        let script = dir.path().join(format!("{name}.txt"));
+        std::fs::write(
+            &script,
+            format!("wait 2\nscreenshot {}\nquit\n", shot.display()),
+        )
+        .unwrap();
+        // A budget that lowers blocks, so that the store's coarser levels are read.
+        let args = [volume, "--size", "128x96", "--budget", "14MiB"];
+        let (_, err) = scripted_view(&xvfb.display, &args, &script);
+        assert!(!err.contains("refused"), "{err}");
+        shots.push(image::open(&shot).unwrap().to_rgb8());
+    }
+    assert!(
+        volslice::metrics::coverage(&shots[0], [0, 0, 0]) > 0.05,
+        "a blank view"
+    );
+    assert!(
+        shots[0] == shots[1],
+        "{:.1} dB",
+        volslice::metrics::psnr(&shots[0], &shots[1])
+    );
+}
