@@ -182,6 +182,10 @@ pub struct RenderConfig {
     /// The vertex buffer's most bytes (unless one block alone needs more); a frame whose
     /// geometry needs more is drawn in several passes.
     pub max_geometry_bytes: u64,
+    /// Progressive residency (for streamed stores): the renderer starts with every block at its
+    /// coarsest level and `SliceRenderer::refine` raises them towards the plan, most visible
+    /// first, so that a first image comes before the plan's voxels are read.
+    pub progressive: bool,
 }
 
 impl Default for RenderConfig {
@@ -196,6 +200,7 @@ impl Default for RenderConfig {
             sampling: Sampling::Uniform,
             leaping: false,
             max_geometry_bytes: MAX_GEOMETRY,
+            progressive: false,
         }
     }
 }

@@ -443,3 +443,85 @@ fn a_store_served_over_http_draws_the_same_image() {
         missing.1
     );
 }
+
+#[test]
+fn a_progressive_store_draws_coarse_first_and_refines_to_the_plan_most_visible_first() {
+    let source = synthetic::from_spec("marschner-lobb:128").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ml.ome.zarr");
+    write(&source, &path, 16, Compression::Zstd, &mut |_, _| {}).unwrap();
+    let store = open(&path, 1 << 30);
+    // Close up, so that part of the volume is outside the frustum.
+    let mut view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 96, 1.0);
+    view.camera.eye *= 0.4;
+    let config = RenderConfig {
+        units: volslice::config::Units::blocks(4),
+        ..RenderConfig::default()
+    };
+    let progressive = RenderConfig {
+        progressive: true,
+        ..config
+    };
+    let (reference, first, steps, last) = with_gpu(64 << 20, |gpu| {
+        let mut whole = SliceRenderer::new(gpu, &source, &view, config).unwrap();
+        whole.render(&view).unwrap();
+        let reference = whole.read_back(view.background).unwrap();
+        drop(whole);
+        let mut r = SliceRenderer::new(gpu, &store, &view, progressive).unwrap();
+        assert!(r.refining());
+        assert!(
+            r.block_summary().per_level[1..].iter().all(|&n| n == 0),
+            "the first plan is every block at its coarsest level"
+        );
+        r.render(&view).unwrap();
+        let first = r.read_back(view.background).unwrap();
+        let mut steps = Vec::new();
+        while r.refining() {
+            let step = r.refine(&store, &view, 256 << 10).unwrap();
+            r.render(&view).unwrap();
+            steps.push((step, r.read_back(view.background).unwrap()));
+        }
+        (
+            reference,
+            first,
+            steps,
+            r.read_back(view.background).unwrap(),
+        )
+    });
+    assert!(volslice::metrics::coverage(&reference, [0, 0, 0]) > 0.05);
+    // Never a hole: the coarse first image covers what the plan's does.
+    let (cover_first, cover_last) = (
+        volslice::metrics::coverage(&first, [0, 0, 0]),
+        volslice::metrics::coverage(&reference, [0, 0, 0]),
+    );
+    assert!(
+        cover_first > 0.9 * cover_last,
+        "{cover_first} vs {cover_last}"
+    );
+    let coarse_db = volslice::metrics::psnr(&reference, &first);
+    println!(
+        "first image {coarse_db:.1} dB against the plan's; {} steps",
+        steps.len()
+    );
+    assert!(first != reference && coarse_db > 15.0, "{coarse_db:.1} dB");
+    assert!(steps.len() > 2, "{steps:?}");
+    assert!(last == reference, "the refined image is not the plan's");
+    let remaining: Vec<usize> = steps.iter().map(|s| s.0.remaining).collect();
+    assert!(remaining.windows(2).all(|w| w[1] < w[0]), "{remaining:?}");
+    // Most visible first: the blocks in view are raised before those outside it, so the image
+    // reaches the plan's well before the last block is raised.
+    let db: Vec<f64> = steps
+        .iter()
+        .map(|(_, image)| volslice::metrics::psnr(&reference, image))
+        .collect();
+    println!("PSNR per step: {db:.1?}");
+    let exact = steps
+        .iter()
+        .position(|(_, image)| *image == reference)
+        .unwrap();
+    assert!(
+        exact + 4 < steps.len(),
+        "the image is the plan's only at step {exact} of {}",
+        steps.len()
+    );
+}

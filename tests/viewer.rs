@@ -470,7 +470,10 @@ fn view_opens_the_new_formats_in_a_real_window() {
         let script = dir.path().join(format!("script{i}.txt"));
         std::fs::write(
             &script,
-            format!("wait 2\nscreenshot {}\nquit\n", shot.display()),
+            format!(
+                "wait-streamed\nwait 2\nscreenshot {}\nquit\n",
+                shot.display()
+            ),
         )
         .unwrap();
         let path = fixtures.join(file);

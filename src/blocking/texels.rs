@@ -61,10 +61,14 @@ pub fn block_texels<V: Voxels + ?Sized>(volume: &V, plan: &Plan, b: BlockIndex) 
     out
 }
 
-/// What a block's texels depend on: its level and its 26 neighbours' levels. Two plans that give
-/// a block the same signature give it the same texels, so it need not be uploaded again.
+/// What a block's texels depend on: its level and those of its 26 neighbours that are coarser
+/// (a neighbour as fine or finer leaves the shared samples on the block's own lattice, so its
+/// level is clamped to the block's). Two plans that give a block the same signature give it the
+/// same texels, so it need not be uploaded again; raising a neighbour above the block does not
+/// change it.
 pub fn signature(plan: &Plan, b: BlockIndex) -> Vec<Level> {
     let counts = plan.grid.counts();
+    let own = plan.levels[plan.grid.id(b)].unwrap_or(u32::MAX);
     let mut out = Vec::with_capacity(27);
     for dz in -1i64..=1 {
         for dy in -1i64..=1 {
@@ -72,7 +76,7 @@ pub fn signature(plan: &Plan, b: BlockIndex) -> Vec<Level> {
                 let n = [b[0] as i64 + dx, b[1] as i64 + dy, b[2] as i64 + dz];
                 let inside = (0..3).all(|a| n[a] >= 0 && n[a] < counts[a] as i64);
                 out.push(if inside {
-                    plan.levels[plan.grid.id(n.map(|x| x as usize))]
+                    plan.levels[plan.grid.id(n.map(|x| x as usize))].map(|l| l.min(own))
                 } else {
                     None
                 });

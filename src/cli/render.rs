@@ -8,10 +8,12 @@ use super::{
 };
 use clap::Args;
 use std::path::PathBuf;
+use std::time::Instant;
 use volslice::config::{Drawing, RenderConfig};
 use volslice::render::{FrameStats, SliceRenderer};
 use volslice::scene::{parse_tf, Scene, TfClassification, View};
 use volslice::source::VolumeSource;
+use volslice::units::format_bytes;
 use volslice::volume::{self, LoadOptions};
 use volslice::Error;
 
@@ -78,6 +80,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     let spec = scene.volume.clone().ok_or_else(|| {
         Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
     })?;
+    let opened_at = Instant::now();
     let opened = args.volume.open(&spec, Some(&scene))?;
     let volume = opened.source();
     let units = args.units.units()?;
@@ -91,6 +94,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
         compositing: args.compositing.compositing(units, scene.blend),
         leaping: args.compositing.leaping,
         sampling: args.compositing.sampling(drawing),
+        progressive: volume.in_memory().is_none(),
         ..RenderConfig::default()
     };
     let job = RenderJob {
@@ -98,6 +102,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
         output: &args.output,
         frames: args.frames,
         report: args.report.as_ref(),
+        opened_at,
     };
     job.run(&scene, volume, config)
 }
@@ -128,6 +133,7 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         output: &args.output,
         frames: args.frames,
         report: args.report.as_ref(),
+        opened_at: Instant::now(),
     };
     job.run(&scene, &volume, config)
 }
@@ -138,6 +144,8 @@ struct RenderJob<'a> {
     output: &'a PathBuf,
     frames: Option<u32>,
     report: Option<&'a PathBuf>,
+    /// When the volume began to be opened (time to the first image counts from here).
+    opened_at: Instant,
 }
 
 impl RenderJob<'_> {
@@ -151,6 +159,9 @@ impl RenderJob<'_> {
         let gpu = self.device.open(scene.budget)?;
         let view = scene.view(volume);
         let mut renderer = SliceRenderer::new(&gpu, volume, &view, config)?;
+        if renderer.refining() {
+            self.refine(&mut renderer, volume, &view)?;
+        }
         let stats = renderer.render(&view)?;
         write_png(&renderer.read_back(view.background)?, self.output)?;
         let output = self.output.display();
@@ -170,6 +181,36 @@ impl RenderJob<'_> {
         write_report(&gpu, Some(&renderer), Some(volume), self.report)
     }
 }
+
+impl RenderJob<'_> {
+    /// Progressive residency: draws the first image from the coarsest levels, then frames
+    /// while the blocks are raised to the plan (as the viewer would), and says when each came.
+    fn refine(
+        &self,
+        renderer: &mut SliceRenderer,
+        volume: &dyn VolumeSource,
+        view: &View,
+    ) -> Result<(), Error> {
+        renderer.render(view)?;
+        let first = self.opened_at.elapsed().as_secs_f64();
+        let mut steps = 0;
+        let mut planned = 0;
+        while renderer.refining() {
+            planned = renderer.refine(volume, view, REFINE_BYTES)?.planned;
+            renderer.render(view)?;
+            steps += 1;
+        }
+        eprintln!(
+            "streamed: first image {first:.2} s after opening ({planned} blocks at their coarsest level), refined to the plan {:.2} s after opening in {steps} steps of up to {}",
+            self.opened_at.elapsed().as_secs_f64(),
+            format_bytes(REFINE_BYTES)
+        );
+        Ok(())
+    }
+}
+
+/// Texel bytes a refinement step raises before the next frame.
+const REFINE_BYTES: u64 = 32 << 20;
 
 /// Per-frame figures of an orbit.
 #[derive(Default)]

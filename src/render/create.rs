@@ -234,6 +234,7 @@ impl SliceRenderer {
             layout,
             pending_budget: None,
             plan: planned.plan,
+            planned: None,
             analysis: planned.analysis,
             classes: planned.classes,
             planner_ms: planned.planner_ms,
@@ -242,6 +243,9 @@ impl SliceRenderer {
             scratch: Scratch::default(),
             uploaded_bytes,
         };
+        if renderer.layout.config.progressive && renderer.tiles.is_none() {
+            renderer.start_progressive();
+        }
         renderer.make_resident(volume)?;
         Ok(renderer)
     }

@@ -17,6 +17,8 @@ mod images;
 mod passes;
 mod plan;
 pub mod report;
+pub use refine::Refinement;
+mod refine;
 mod resident;
 mod tiles;
 mod upload;
@@ -198,6 +200,8 @@ pub struct SliceRenderer {
     /// A lower budget the next re-plan applies once it has freed what no longer fits.
     pending_budget: Option<u64>,
     plan: Plan,
+    /// Progressive residency: the plan `refine` raises `plan` towards, until it is reached.
+    planned: Option<Plan>,
     analysis: Analysis,
     classes: Classification,
     planner_ms: f64,
@@ -369,6 +373,8 @@ impl SliceRenderer {
             images: &images,
         };
         self.plan = request.plan(self.plan.grid.clone(), &mut self.image_costs, budget)?;
+        // A re-plan is made resident whole: progressive residency is for the first plan.
+        self.planned = None;
         self.resize_vertices(view)?;
         self.make_resident(volume)
     }

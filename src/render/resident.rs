@@ -50,8 +50,9 @@ impl SliceRenderer {
         self.check_allocation_count(wanted.len())?;
         let mut missing = Vec::new();
         let mut fresh = Vec::new();
+        // `retain` kept the blocks in id order.
         for (id, level, signature) in wanted {
-            match self.blocks.iter().position(|b| b.id == id) {
+            match self.blocks.binary_search_by_key(&id, |b| b.id).ok() {
                 Some(i) if self.blocks[i].images.len() < self.layout.images_per_block() => {
                     self.add_gradients(i)?;
                     missing.push(i);

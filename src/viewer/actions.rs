@@ -82,6 +82,8 @@ pub enum Action {
     Key(String),
     /// Hold, drawing, until the file exists (scripts: another process's signal).
     AwaitFile(PathBuf),
+    /// Script: wait until a streamed store's blocks are at their planned levels.
+    AwaitStreamed,
     /// A change to what is drawn that has no key (scripts).
     Edit(Edit),
     /// Saves the next frame as the window shows it, controls included (`window-shot PATH`).
@@ -226,6 +228,7 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "key" if word(1) == "Escape" => Action::Key(word(1).to_string()),
         "key" => return Err("key C (one character, or Escape)".into()),
         "await" if !word(1).is_empty() => Action::AwaitFile(PathBuf::from(word(1))),
+        "wait-streamed" => Action::AwaitStreamed,
         "await" => return Err("await PATH".into()),
         "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "blend"
         | "save-scene" | "save-tf" => Action::Edit(edit_action(words, base)?),

@@ -9,6 +9,7 @@ mod edits;
 mod handles;
 mod panel;
 mod script;
+mod stream;
 mod survive;
 mod ui;
 
@@ -120,7 +121,13 @@ impl App {
         let Some(running) = self.running.as_mut() else {
             return Ok(());
         };
-        let (volume, view, config) = (&*self.config.volume, &self.view, self.options);
+        let (volume, view) = (&*self.config.volume, &self.view);
+        // A store's first plan streams in (`stream`); later ones are made resident whole.
+        let first = running.renderer.is_none() && volume.in_memory().is_none();
+        let config = RenderConfig {
+            progressive: first,
+            ..self.options
+        };
         let before = running.renderer.as_ref().map(SliceRenderer::uploaded_bytes);
         let mut renderer = match running.renderer.take() {
             Some(old) => old.rebuild(volume, view, config)?,
@@ -293,6 +300,10 @@ impl App {
                 self.awaiting = Some((Awaited::File(path), Instant::now()));
                 return Ok(Flow::Frames);
             }
+            Action::AwaitStreamed => {
+                self.awaiting = Some((Awaited::Streamed, Instant::now()));
+                return Ok(Flow::Frames);
+            }
             Action::Edit(edit) => self.survive("edit", |app| app.edit(edit))?,
             Action::Ui(_) | Action::Pointer(_) | Action::WindowShot(_) => {
                 self.controls_action(action)
@@ -337,6 +348,7 @@ impl App {
     }
 
     fn frame(&mut self) -> Result<bool, Error> {
+        self.stream_step()?;
         if self.config.script.is_some() && !self.step_script()? {
             return Ok(false);
         }

@@ -12,6 +12,9 @@ pub(super) enum Awaited {
     Size(u32, u32),
     /// The file exists.
     File(PathBuf),
+    /// A streamed store's blocks are at their planned levels (no timeout: each frame raises
+    /// some, so it always comes).
+    Streamed,
 }
 
 impl std::fmt::Display for Awaited {
@@ -19,6 +22,7 @@ impl std::fmt::Display for Awaited {
         match self {
             Awaited::Size(w, h) => write!(f, "a frame of {w}×{h}"),
             Awaited::File(path) => write!(f, "the file {}", path.display()),
+            Awaited::Streamed => f.write_str("the streamed plan"),
         }
     }
 }
@@ -33,12 +37,13 @@ impl App {
         let arrived = match awaited {
             Awaited::Size(w, h) => self.presented_size == Some((*w, *h)),
             Awaited::File(path) => path.exists(),
+            Awaited::Streamed => !self.streaming(),
         };
         if arrived {
             self.awaiting = None;
             return Ok(true);
         }
-        if since.elapsed() > actions::EVENT_TIMEOUT {
+        if since.elapsed() > actions::EVENT_TIMEOUT && !matches!(awaited, Awaited::Streamed) {
             return Err(Error::Scene(format!(
                 "script: waited {} s for {awaited}, which never came (the last frame was {:?})",
                 actions::EVENT_TIMEOUT.as_secs(),

@@ -1,0 +1,152 @@
+//! Progressive residency (`RenderConfig::progressive`, for streamed stores): the renderer starts
+//! with every planned block at its coarsest level, so that the first image needs a few texels a
+//! block, and `refine` raises blocks to their planned levels within a byte allowance per call:
+//! first those in the view frustum, then by screen-space error (the projected size of a voxel
+//! at the block's current level, in pixels), then the rest. A block is never a hole: until it
+//! is raised it is drawn from its coarse level, with the crack-free faces of any plan.
+
+use super::images::block_images;
+use super::SliceRenderer;
+use crate::blocking::{Level, Plan};
+use crate::error::Error;
+use crate::scene::View;
+use crate::source::VolumeSource;
+use glam::{DVec3, Vec4Swizzles};
+
+/// What one `refine` call did, and what is left.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Refinement {
+    /// Blocks raised to their planned level by this call.
+    pub raised: usize,
+    /// Blocks still below their planned level.
+    pub remaining: usize,
+    /// Blocks in the plan (non-empty).
+    pub planned: usize,
+}
+
+impl SliceRenderer {
+    /// Keeps `self.plan` as the target and draws every block at its coarsest level instead.
+    pub(super) fn start_progressive(&mut self) {
+        let levels: Vec<Level> = self.plan.levels.iter().map(|l| l.map(|_| 0)).collect();
+        let coarse = self.plan_with_levels(levels);
+        self.planned = Some(std::mem::replace(&mut self.plan, coarse));
+    }
+
+    /// Whether blocks are still below the plan.
+    pub fn refining(&self) -> bool {
+        self.planned.is_some()
+    }
+
+    /// Raises the blocks that matter most for `view` to their planned levels, until the texel
+    /// bytes raised pass `allowance` (at least one block), and uploads them. Returns what is
+    /// left; once nothing is, the plan is the target's to the bit.
+    pub fn refine(
+        &mut self,
+        volume: &dyn VolumeSource,
+        view: &View,
+        allowance: u64,
+    ) -> Result<Refinement, Error> {
+        let Some(target) = self.planned.take() else {
+            let planned = self.plan.levels.iter().flatten().count();
+            return Ok(Refinement {
+                raised: 0,
+                remaining: 0,
+                planned,
+            });
+        };
+        let mut below: Vec<(bool, f64, usize)> = (0..target.levels.len())
+            .filter(|&id| self.plan.levels[id] < target.levels[id])
+            .map(|id| {
+                let (visible, error) = self.priority(id, view);
+                (visible, error, id)
+            })
+            .collect();
+        below.sort_by(|a, b| b.0.cmp(&a.0).then(b.1.total_cmp(&a.1)).then(a.2.cmp(&b.2)));
+        let mut levels = self.plan.levels.clone();
+        let (mut bytes, mut raised) = (0u64, 0usize);
+        for &(_, _, id) in &below {
+            if raised > 0 && bytes >= allowance {
+                break;
+            }
+            levels[id] = target.levels[id];
+            bytes += self.block_bytes(id, target.levels[id].expect("planned"));
+            raised += 1;
+        }
+        let remaining = below.len() - raised;
+        let planned = target.levels.iter().flatten().count();
+        if remaining == 0 {
+            self.plan = target;
+        } else {
+            self.plan = self.plan_with_levels(levels);
+            self.planned = Some(target);
+        }
+        self.make_resident(volume)?;
+        Ok(Refinement {
+            raised,
+            remaining,
+            planned,
+        })
+    }
+
+    /// (in the view frustum, projected voxel size in pixels at the block's current level).
+    fn priority(&self, id: usize, view: &View) -> (bool, f64) {
+        let grid = &self.plan.grid;
+        let b = grid.index(id);
+        let (lo, hi) = self.layout.voxels.block_box(grid, b);
+        let camera = &view.camera;
+        let counts = grid.counts();
+        let first = self.layout.voxels.block_box(grid, [0, 0, 0]).0;
+        let last = self.layout.voxels.block_box(grid, counts.map(|c| c - 1)).1;
+        let radius = 0.5 * (last - first).length();
+        let clip = camera.view_projection(radius.max(1e-6));
+        let mut min = glam::Vec2::splat(f32::INFINITY);
+        let mut max = glam::Vec2::splat(f32::NEG_INFINITY);
+        let mut in_front = false;
+        for corner in 0..8 {
+            let p = DVec3::new(
+                if corner & 1 == 0 { lo.x } else { hi.x },
+                if corner & 2 == 0 { lo.y } else { hi.y },
+                if corner & 4 == 0 { lo.z } else { hi.z },
+            );
+            let c = clip * p.as_vec3().extend(1.0);
+            if c.w > 0.0 {
+                in_front = true;
+                let ndc = c.xy() / c.w;
+                min = min.min(ndc);
+                max = max.max(ndc);
+            }
+        }
+        let visible = in_front && min.x <= 1.0 && min.y <= 1.0 && max.x >= -1.0 && max.y >= -1.0;
+        let level = self.plan.levels[id].unwrap_or(0);
+        let voxel = grid.step(level) as f64 * self.layout.voxels.min_spacing();
+        let distance = ((lo + hi) * 0.5 - camera.eye).length().max(1e-9);
+        let pixel_angle = 2.0 * (camera.fov_y_deg.to_radians() / 2.0).tan() / camera.height as f64;
+        (visible, voxel / distance / pixel_angle)
+    }
+
+    /// The bytes block `id`'s images take at `level`.
+    fn block_bytes(&self, id: usize, level: u32) -> u64 {
+        let grid = &self.plan.grid;
+        block_images(grid, grid.index(id), level, self.mode(), self.layout.shaded)
+            .iter()
+            .map(|k| self.image_costs.get(k).copied().unwrap_or(0))
+            .sum()
+    }
+
+    /// The plan's levels replaced by `levels`, with its bytes, error and counts made again.
+    fn plan_with_levels(&self, levels: Vec<Level>) -> Plan {
+        let mut plan = self.plan.clone();
+        plan.block_bytes = 0;
+        plan.error = 0.0;
+        plan.per_level = vec![0; plan.grid.log2() as usize + 1];
+        for (id, level) in levels.iter().enumerate() {
+            if let Some(l) = *level {
+                plan.block_bytes += self.block_bytes(id, l);
+                plan.error += self.analysis.errors[id][l as usize];
+                plan.per_level[l as usize] += 1;
+            }
+        }
+        plan.levels = levels;
+        plan
+    }
+}
