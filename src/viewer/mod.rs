@@ -105,6 +105,8 @@ struct App {
     pending_screenshots: Vec<PathBuf>,
     /// The last change refused, shown in the title.
     notice: Option<String>,
+    /// Texel bytes the next streaming step may raise (`stream`).
+    stream_allowance: u64,
 }
 
 impl App {
@@ -656,6 +658,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         presented_size: None,
         pending_screenshots: Vec::new(),
         notice: None,
+        stream_allowance: stream::FIRST_ALLOWANCE,
     };
     event_loop
         .run_app(&mut app)

@@ -1,13 +1,19 @@
 //! A streamed store in the viewer: the renderer starts from every block's coarsest level and
-//! each frame raises the most visible blocks towards the plan within a per-frame byte allowance,
-//! so the window stays live while data arrives; a line per step and the title say how far it is.
+//! each frame raises the most visible blocks towards the plan within a byte allowance that
+//! adapts so that a step takes about 100 ms, so the window stays live while data arrives; a
+//! line per step and the title say how far it is.
 //! A script's `wait-streamed` waits for the plan, so that it sees what `render` draws.
 
 use crate::error::Error;
 use crate::render::SliceRenderer;
 
-/// Texel bytes the viewer raises per frame while a store streams.
-const FRAME_ALLOWANCE: u64 = 16 << 20;
+/// Texel bytes the first streaming step raises; later steps scale it so that a step takes
+/// about `STEP_MS`, between `MIN_ALLOWANCE` and `MAX_ALLOWANCE`.
+pub(super) const FIRST_ALLOWANCE: u64 = 4 << 20;
+const MIN_ALLOWANCE: u64 = 256 << 10;
+const MAX_ALLOWANCE: u64 = 64 << 20;
+/// What a streaming step may add to a frame: the window stays live while blocks arrive.
+const STEP_MS: f64 = 100.0;
 
 impl super::App {
     /// One refinement step before the frame is drawn; the title's note says the progress.
@@ -19,21 +25,23 @@ impl super::App {
             return Ok(());
         }
         let started = std::time::Instant::now();
-        let step =
-            SliceRenderer::refine(renderer, &*self.config.volume, &self.view, FRAME_ALLOWANCE)?;
+        let allowance = self.stream_allowance;
+        let step = SliceRenderer::refine(renderer, &*self.config.volume, &self.view, allowance)?;
+        let ms = started.elapsed().as_secs_f64() * 1e3;
+        let scale = (STEP_MS / ms.max(1.0)).clamp(0.5, 2.0);
+        self.stream_allowance =
+            ((allowance as f64 * scale) as u64).clamp(MIN_ALLOWANCE, MAX_ALLOWANCE);
         let done = step.planned - step.remaining;
         let line = format!(
-            "streaming: {done} of {} blocks at their planned level ({} raised in {:.0} ms)",
-            step.planned,
-            step.raised,
-            started.elapsed().as_secs_f64() * 1e3
+            "streaming: {done} of {} blocks at their planned level ({} raised in {ms:.0} ms)",
+            step.planned, step.raised,
         );
         println!("viewer: {line}");
         self.notice = (step.remaining > 0).then_some(line);
         Ok(())
     }
 
-    /// Whether the renderer is still raising blocks (a script's next action waits).
+    /// Whether the renderer is still raising blocks (what `wait-streamed` waits for).
     pub(super) fn streaming(&self) -> bool {
         self.running
             .as_ref()
