@@ -525,3 +525,39 @@ fn a_progressive_store_draws_coarse_first_and_refines_to_the_plan_most_visible_f
         steps.len()
     );
 }
+
+#[test]
+fn the_report_of_a_streamed_render_carries_the_cache_the_times_and_the_peak_rss() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = small_store(dir.path(), "r.ome.zarr", Compression::Zstd);
+    let (out, report) = (dir.path().join("r.png"), dir.path().join("r.json"));
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "render",
+            path.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .args(["--size", "64x64", "--host-budget", "64KiB", "--report"])
+        .arg(&report)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(stderr.contains("streamed: first image"), "{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let cache = &r["host_cache"];
+    assert_eq!(cache["budget"], 64 << 10, "{r}");
+    assert!(cache["peak"].as_u64().unwrap() <= 64 << 10, "{r}");
+    for key in ["misses", "evictions", "chunks_read", "bytes_read"] {
+        assert!(cache[key].as_u64().unwrap() > 0, "{key}: {r}");
+    }
+    let (first, refined) = (
+        r["streamed"]["first_image_s"].as_f64().unwrap(),
+        r["streamed"]["refined_s"].as_f64().unwrap(),
+    );
+    assert!(0.0 < first && first <= refined, "{r}");
+    assert!(r["peak_rss"].as_u64().unwrap() > 1 << 20, "{r}");
+}

@@ -109,7 +109,7 @@ pub fn run_figure4(args: Figure4Args) -> Result<(), Error> {
     }
     write_png(&side_by_side(&panels), &args.output)?;
     eprintln!("wrote {}", args.output.display());
-    write_report(&gpu, Some(&renderer), None, args.report.as_ref())
+    write_report(&gpu, Some(&renderer), None, None, args.report.as_ref())
 }
 
 pub fn run_figure11(args: Figure11Args) -> Result<(), Error> {
@@ -144,7 +144,7 @@ pub fn run_figure11(args: Figure11Args) -> Result<(), Error> {
     }
     write_png(&side_by_side(&panels), &args.output)?;
     eprintln!("wrote {}", args.output.display());
-    write_report(&gpu, last.as_ref(), None, args.report.as_ref())
+    write_report(&gpu, last.as_ref(), None, None, args.report.as_ref())
 }
 
 /// Figure 6: the middle z-slice of the volume, scaled up, with every block that crosses it

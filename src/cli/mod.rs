@@ -455,9 +455,11 @@ pub fn write_report(
     gpu: &Gpu,
     renderer: Option<&SliceRenderer>,
     source: Option<&dyn VolumeSource>,
+    streamed: Option<volslice::render::report::StreamTimes>,
     path: Option<&PathBuf>,
 ) -> Result<(), Error> {
     let mut report = ResidencyReport::collect(gpu);
+    report.streamed = streamed;
     report.blocks = renderer.map(SliceRenderer::block_summary);
     report.host_cache = source.and_then(|s| s.cache_report());
     eprint!("{}", report.table());

@@ -10,6 +10,7 @@ use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
 use volslice::config::{Drawing, RenderConfig};
+use volslice::render::report::StreamTimes;
 use volslice::render::{FrameStats, SliceRenderer};
 use volslice::scene::{parse_tf, Scene, TfClassification, View};
 use volslice::source::VolumeSource;
@@ -159,9 +160,10 @@ impl RenderJob<'_> {
         let gpu = self.device.open(scene.budget)?;
         let view = scene.view(volume);
         let mut renderer = SliceRenderer::new(&gpu, volume, &view, config)?;
-        if renderer.refining() {
-            self.refine(&mut renderer, volume, &view)?;
-        }
+        let streamed = match renderer.refining() {
+            true => Some(self.refine(&mut renderer, volume, &view)?),
+            false => None,
+        };
         let stats = renderer.render(&view)?;
         write_png(&renderer.read_back(view.background)?, self.output)?;
         let output = self.output.display();
@@ -178,7 +180,7 @@ impl RenderJob<'_> {
             let frames = orbit(&mut renderer, &view, n)?;
             println!("{}", frames.summary(scene.image, n, config.cull_blocks()));
         }
-        write_report(&gpu, Some(&renderer), Some(volume), self.report)
+        write_report(&gpu, Some(&renderer), Some(volume), streamed, self.report)
     }
 }
 
@@ -190,9 +192,9 @@ impl RenderJob<'_> {
         renderer: &mut SliceRenderer,
         volume: &dyn VolumeSource,
         view: &View,
-    ) -> Result<(), Error> {
+    ) -> Result<StreamTimes, Error> {
         renderer.render(view)?;
-        let first = self.opened_at.elapsed().as_secs_f64();
+        let first_image_s = self.opened_at.elapsed().as_secs_f64();
         let mut steps = 0;
         let mut planned = 0;
         while renderer.refining() {
@@ -200,12 +202,16 @@ impl RenderJob<'_> {
             renderer.render(view)?;
             steps += 1;
         }
+        let refined_s = self.opened_at.elapsed().as_secs_f64();
         eprintln!(
-            "streamed: first image {first:.2} s after opening ({planned} blocks at their coarsest level), refined to the plan {:.2} s after opening in {steps} steps of up to {}",
-            self.opened_at.elapsed().as_secs_f64(),
+            "streamed: first image {first_image_s:.2} s after opening ({planned} blocks at their coarsest level), refined to the plan {refined_s:.2} s after opening in {steps} steps of up to {}",
             format_bytes(REFINE_BYTES)
         );
-        Ok(())
+        Ok(StreamTimes {
+            first_image_s,
+            refined_s,
+            steps,
+        })
     }
 }
 

@@ -29,6 +29,16 @@ pub struct ResidencyReport {
     pub host_cache: Option<crate::source::cache::CacheReport>,
     /// The process's peak resident set (VmHWM in /proc/self/status), where the OS says it.
     pub peak_rss: Option<u64>,
+    /// A streamed store: seconds from opening to the first image and to the full plan.
+    pub streamed: Option<StreamTimes>,
+}
+
+/// When a streamed store's images came, in seconds after it began to be opened.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct StreamTimes {
+    pub first_image_s: f64,
+    pub refined_s: f64,
+    pub steps: usize,
 }
 
 impl ResidencyReport {
@@ -62,6 +72,7 @@ impl ResidencyReport {
             blocks: None,
             host_cache: None,
             peak_rss: peak_rss(),
+            streamed: None,
         }
     }
 
@@ -111,6 +122,13 @@ impl ResidencyReport {
         }
         if let Some(c) = &self.host_cache {
             let _ = writeln!(t, "  {c}");
+        }
+        if let Some(s) = &self.streamed {
+            let _ = writeln!(
+                t,
+                "  streamed: first image {:.2} s, full plan {:.2} s after opening ({} steps)",
+                s.first_image_s, s.refined_s, s.steps
+            );
         }
         if let Some(rss) = self.peak_rss {
             row(&mut t, "process peak RSS (VmHWM)", rss);
