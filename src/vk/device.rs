@@ -118,11 +118,21 @@ pub(crate) struct Memory {
     pub allocator: Allocator,
     pub ledger: Ledger,
     pub reserved_peak: u64,
+    /// What gpu-allocator reserves from the driver, kept as it changes: every allocation is
+    /// dedicated, so its memory block is the allocation. `Allocator::capacity` walks every block,
+    /// which made each allocation O(allocations) at hundreds of thousands of blocks; the
+    /// residency report still reads `capacity` itself, and tests compare the two.
+    pub reserved: u64,
 }
 
 impl Memory {
-    pub fn note_reserved(&mut self) {
-        self.reserved_peak = self.reserved_peak.max(self.allocator.capacity());
+    pub fn note_allocated(&mut self, bytes: u64) {
+        self.reserved += bytes;
+        self.reserved_peak = self.reserved_peak.max(self.reserved);
+    }
+
+    pub fn note_freed(&mut self, bytes: u64) {
+        self.reserved -= bytes;
     }
 }
 
@@ -444,6 +454,7 @@ impl Gpu {
                 allocator,
                 ledger: Ledger::new(desc.budget),
                 reserved_peak: 0,
+                reserved: 0,
             })),
             raw,
             physical: chosen.raw,

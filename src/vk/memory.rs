@@ -260,10 +260,11 @@ impl Gpu {
         };
         match memory.allocator.allocate(&desc) {
             Ok(allocation) => {
-                memory.note_reserved();
-                let reserved = memory.allocator.capacity();
+                memory.note_allocated(allocation.size());
+                let reserved = memory.reserved;
                 if reserved > memory.ledger.budget() {
                     // Cannot happen with dedicated allocations; refuse rather than pass the budget.
+                    memory.note_freed(allocation.size());
                     let _ = memory.allocator.free(allocation);
                     memory.ledger.release(reservation);
                     return Err(GpuError::Allocator(format!(
@@ -290,6 +291,7 @@ impl Gpu {
 
     fn free_memory(&self, allocation: Allocation, reservation: Reservation) {
         let mut memory = self.memory();
+        memory.note_freed(allocation.size());
         if let Err(e) = memory.allocator.free(allocation) {
             log::error!("gpu-allocator free failed: {e}");
         }
