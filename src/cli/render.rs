@@ -195,18 +195,24 @@ impl RenderJob<'_> {
     ) -> Result<StreamTimes, Error> {
         renderer.render(view)?;
         let first_image_s = self.opened_at.elapsed().as_secs_f64();
-        let mut steps = 0;
-        let mut planned = 0;
-        while renderer.refining() {
-            planned = renderer.refine(volume, view, REFINE_BYTES)?.planned;
-            renderer.render(view)?;
-            steps += 1;
-        }
-        let refined_s = self.opened_at.elapsed().as_secs_f64();
+        let planned = renderer.block_summary().per_level.iter().sum::<usize>();
         eprintln!(
-            "streamed: first image {first_image_s:.2} s after opening ({planned} blocks at their coarsest level), refined to the plan {refined_s:.2} s after opening in {steps} steps of up to {}",
+            "streamed: first image {first_image_s:.2} s after opening ({planned} blocks at their coarsest level); refining in steps of up to {}",
             format_bytes(REFINE_BYTES)
         );
+        let mut steps = 0;
+        while renderer.refining() {
+            let step = renderer.refine(volume, view, REFINE_BYTES)?;
+            renderer.render(view)?;
+            steps += 1;
+            log::info!(
+                "{} of {} blocks at their planned level",
+                step.planned - step.remaining,
+                step.planned
+            );
+        }
+        let refined_s = self.opened_at.elapsed().as_secs_f64();
+        eprintln!("streamed: the plan {refined_s:.2} s after opening, in {steps} steps");
         Ok(StreamTimes {
             first_image_s,
             refined_s,
