@@ -8,9 +8,11 @@ use crate::error::Error;
 use crate::render::SliceRenderer;
 
 /// Texel bytes the first streaming step raises; later steps scale it so that a step takes
-/// about `STEP_MS`, between `MIN_ALLOWANCE` and `MAX_ALLOWANCE`.
+/// about `STEP_MS`, between `MIN_ALLOWANCE` and `MAX_ALLOWANCE`. The floor is the first step:
+/// on lavapipe a step's time is mostly fixed (the frame drawn beside it shares the cores), and
+/// smaller steps only make streaming take longer.
 pub(super) const FIRST_ALLOWANCE: u64 = 4 << 20;
-const MIN_ALLOWANCE: u64 = 256 << 10;
+const MIN_ALLOWANCE: u64 = FIRST_ALLOWANCE;
 const MAX_ALLOWANCE: u64 = 64 << 20;
 /// What a streaming step may add to a frame: the window stays live while blocks arrive.
 const STEP_MS: f64 = 100.0;
