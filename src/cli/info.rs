@@ -4,7 +4,7 @@
 use super::{Opened, VolumeArgs};
 use clap::Args;
 use volslice::source::store::StoreVolume;
-use volslice::source::VolumeSource;
+use volslice::source::{Shape, VolumeSource};
 use volslice::units::format_bytes;
 use volslice::Error;
 
@@ -79,15 +79,15 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
 /// A streamed store, from its metadata and statistics (and its coarsest level's histogram).
 fn describe_store(store: &StoreVolume) -> Result<(), Error> {
     let [x, y, z] = store.dims();
-    let [sx, sy, sz] = VolumeSource::spacing(store);
+    let [sx, sy, sz] = Shape::spacing(store);
     let (lo, hi) = VolumeSource::value_range(store);
-    println!("volume:   {}", VolumeSource::label(store));
+    println!("volume:   {}", Shape::label(store));
     for (key, value) in store.describe() {
         println!("{:<9} {value}", format!("{key}:"));
     }
     println!("dims:     {x} × {y} × {z} ({} voxels)", x * y * z);
     println!("spacing:  {sx} × {sy} × {sz}");
-    let [ex, ey, ez] = VolumeSource::extent(store);
+    let [ex, ey, ez] = Shape::extent(store);
     println!("extent:   {ex} × {ey} × {ez}");
     println!("range:    {lo} .. {hi}");
     let bytes = (x * y * z * store.kind().bytes()) as u64;

@@ -77,14 +77,55 @@ impl Voxels for BlockVoxels<'_> {
     }
 }
 
-/// What the renderer reads a volume through.
-pub trait VolumeSource: Sync {
+/// What every source of voxels states about itself.
+pub trait Shape: Sync {
     fn label(&self) -> &str;
+    /// Dims (x, y, z) at full resolution.
     fn dims(&self) -> [usize; 3];
     fn spacing(&self) -> [f64; 3];
+    fn kind(&self) -> Kind;
+
+    /// World extent: dims × spacing, as `Volume::extent`.
+    fn extent(&self) -> [f64; 3] {
+        let (d, s) = (self.dims(), self.spacing());
+        [0, 1, 2].map(|a| d[a] as f64 * s[a])
+    }
+}
+
+impl Shape for Volume {
+    fn label(&self) -> &str {
+        Volume::label(self)
+    }
+    fn dims(&self) -> [usize; 3] {
+        Volume::dims(self)
+    }
+    fn spacing(&self) -> [f64; 3] {
+        Volume::spacing(self)
+    }
+    fn kind(&self) -> Kind {
+        Kind::of(self.data())
+    }
+}
+
+impl Shape for Synthetic {
+    fn label(&self) -> &str {
+        &self.label
+    }
+    fn dims(&self) -> [usize; 3] {
+        [self.n; 3]
+    }
+    fn spacing(&self) -> [f64; 3] {
+        [1.0; 3]
+    }
+    fn kind(&self) -> Kind {
+        Kind::U8
+    }
+}
+
+/// What the renderer reads a volume through.
+pub trait VolumeSource: Shape {
     /// The data's [min, max].
     fn value_range(&self) -> (f64, f64);
-    fn kind(&self) -> Kind;
     /// The whole volume, when it is in memory (2^{2N} tiles and the histogram need it).
     fn in_memory(&self) -> Option<&Volume>;
     /// What the planner needs per block of `grid` (see `Analysis::new`).
@@ -105,29 +146,11 @@ pub trait VolumeSource: Sync {
     fn cache_report(&self) -> Option<cache::CacheReport> {
         None
     }
-
-    /// World extent: dims × spacing, as `Volume::extent`.
-    fn extent(&self) -> [f64; 3] {
-        let (d, s) = (self.dims(), self.spacing());
-        [0, 1, 2].map(|a| d[a] as f64 * s[a])
-    }
 }
 
 impl VolumeSource for Volume {
-    fn label(&self) -> &str {
-        Volume::label(self)
-    }
-    fn dims(&self) -> [usize; 3] {
-        Volume::dims(self)
-    }
-    fn spacing(&self) -> [f64; 3] {
-        Volume::spacing(self)
-    }
     fn value_range(&self) -> (f64, f64) {
         Volume::value_range(self)
-    }
-    fn kind(&self) -> Kind {
-        Kind::of(self.data())
     }
     fn in_memory(&self) -> Option<&Volume> {
         Some(self)
@@ -158,11 +181,7 @@ pub fn block_region(grid: &BlockGrid, b: BlockIndex, border: usize) -> ([usize; 
 }
 
 /// What `write` reads: a volume one z plane at a time.
-pub trait PlaneSource: Sync {
-    fn label(&self) -> &str;
-    fn dims(&self) -> [usize; 3];
-    fn spacing(&self) -> [f64; 3];
-    fn kind(&self) -> Kind;
+pub trait PlaneSource: Shape {
     /// Plane `z` at every 2^`shift`-th x and y (and the last), `level_dims` a side, x fastest.
     fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError>;
 }
@@ -174,18 +193,6 @@ fn lattice(n: usize, shift: u32) -> impl Iterator<Item = usize> {
 }
 
 impl PlaneSource for Volume {
-    fn label(&self) -> &str {
-        Volume::label(self)
-    }
-    fn dims(&self) -> [usize; 3] {
-        Volume::dims(self)
-    }
-    fn spacing(&self) -> [f64; 3] {
-        Volume::spacing(self)
-    }
-    fn kind(&self) -> Kind {
-        Kind::of(self.data())
-    }
     fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError> {
         let [nx, ny, _] = Volume::dims(self);
         let points: Vec<usize> = lattice(ny, shift)
@@ -201,18 +208,6 @@ impl PlaneSource for Volume {
 }
 
 impl PlaneSource for Synthetic {
-    fn label(&self) -> &str {
-        &self.label
-    }
-    fn dims(&self) -> [usize; 3] {
-        [self.n; 3]
-    }
-    fn spacing(&self) -> [f64; 3] {
-        [1.0; 3]
-    }
-    fn kind(&self) -> Kind {
-        Kind::U8
-    }
     fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError> {
         use rayon::prelude::*;
         let xs: Vec<usize> = lattice(self.n, shift).collect();

@@ -7,7 +7,7 @@
 
 use super::cache::{CacheReport, ChunkCache, ChunkKey};
 use super::stats::{self, StatsWriter};
-use super::{block_region, BlockVoxels, Kind, PlaneSource, VolumeSource};
+use super::{block_region, BlockVoxels, Kind, PlaneSource, Shape, VolumeSource};
 use crate::blocking::{BlockGrid, BlockIndex};
 use crate::classify::Analysis;
 use crate::volume::ome_zarr::{multiscale, scalar_type};
@@ -453,7 +453,7 @@ fn copy_overlap(
     }
 }
 
-impl VolumeSource for StoreVolume {
+impl Shape for StoreVolume {
     fn label(&self) -> &str {
         &self.name
     }
@@ -463,6 +463,12 @@ impl VolumeSource for StoreVolume {
     fn spacing(&self) -> [f64; 3] {
         self.spacing
     }
+    fn kind(&self) -> Kind {
+        self.kind
+    }
+}
+
+impl VolumeSource for StoreVolume {
     fn value_range(&self) -> (f64, f64) {
         let computed = self.computed.lock().unwrap_or_else(|p| p.into_inner());
         computed
@@ -470,9 +476,6 @@ impl VolumeSource for StoreVolume {
             .next()
             .copied()
             .unwrap_or(self.value_range)
-    }
-    fn kind(&self) -> Kind {
-        self.kind
     }
     fn in_memory(&self) -> Option<&Volume> {
         None
@@ -538,20 +541,8 @@ impl VolumeSource for StoreVolume {
 }
 
 impl PlaneSource for StoreVolume {
-    fn label(&self) -> &str {
-        &self.name
-    }
-    fn dims(&self) -> [usize; 3] {
-        self.levels[0].dims
-    }
-    fn spacing(&self) -> [f64; 3] {
-        self.spacing
-    }
-    fn kind(&self) -> Kind {
-        self.kind
-    }
     fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError> {
-        let d = VolumeSource::dims(self);
+        let d = self.dims();
         let brick = self.read_brick(0, [0, 0, z], [d[0] - 1, d[1] - 1, z])?;
         let volume = Volume::new(
             &self.name,
