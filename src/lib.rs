@@ -13,6 +13,7 @@ pub mod error;
 pub mod fuzzing;
 pub mod gradient;
 pub mod metrics;
+pub mod occlusion;
 pub mod output;
 pub mod plot;
 pub mod reference;

@@ -118,6 +118,20 @@ impl TransferFunction {
             .fold(0.0, f64::max)
     }
 
+    /// The smallest opacity anywhere in [v0, v1] (at the ends or at a control point between
+    /// them, as for `max_alpha`).
+    pub fn min_alpha(&self, v0: f64, v1: f64) -> f64 {
+        let (lo, hi) = (v0.min(v1), v0.max(v1));
+        let inner = self
+            .points
+            .iter()
+            .filter(|p| p[0] > lo && p[0] < hi)
+            .map(|p| p[4]);
+        inner
+            .chain([self.eval(lo)[3], self.eval(hi)[3]])
+            .fold(1.0, f64::min)
+    }
+
     /// Entry i holds the TF at v = i / (n − 1).
     pub fn bake_lut(&self, entries: usize) -> Vec<[f32; 4]> {
         (0..entries)
@@ -378,6 +392,18 @@ mod tests {
         assert_eq!(tf.max_alpha(0.4, 0.45), tf.eval(0.45)[3]);
         assert_eq!(tf.max_alpha(0.2, 0.9), 0.5);
         assert_eq!(tf.max_alpha(0.7, 1.0), 0.0);
+    }
+
+    #[test]
+    fn min_alpha_over_an_interval() {
+        let tf = TransferFunction::preset("band").unwrap();
+        assert_eq!(tf.min_alpha(0.2, 0.9), 0.0);
+        assert_eq!(
+            tf.min_alpha(0.45, 0.55),
+            0.5f64.min(tf.eval(0.45)[3]).min(tf.eval(0.55)[3])
+        );
+        assert!(tf.min_alpha(0.45, 0.55) > 0.0);
+        assert_eq!(tf.min_alpha(0.5, 0.5), tf.eval(0.5)[3]);
     }
 
     #[test]

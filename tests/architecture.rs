@@ -3,8 +3,9 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 21] = [
+const CPU_MODULES: [&str; 22] = [
     "src/source",
+    "src/occlusion.rs",
     "src/output.rs",
     "src/config.rs",
     "src/classify.rs",

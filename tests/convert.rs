@@ -527,6 +527,87 @@ fn a_progressive_store_draws_coarse_first_and_refines_to_the_plan_most_visible_f
 }
 
 #[test]
+fn blocks_that_opaque_blocks_hide_are_raised_after_every_block_that_can_show() {
+    let source = synthetic::from_spec("marschner-lobb:128").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ml.ome.zarr");
+    write(&source, &path, 16, Compression::None, &mut |_, _| {}).unwrap();
+    let store = open(&path, 1 << 30);
+    // The whole volume in view, and opaque everywhere: what shows is the shell facing the eye.
+    let mut view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 64, 1.0);
+    view.tf = volslice::transfer::TransferFunction::new(vec![
+        [0.0, 0.2, 0.4, 1.0, 0.4],
+        [1.0, 1.0, 0.8, 0.2, 0.4],
+    ])
+    .unwrap();
+    let config = RenderConfig {
+        units: volslice::config::Units::blocks(4),
+        progressive: true,
+        ..RenderConfig::default()
+    };
+    let (grid, raised_at) = with_gpu(64 << 20, |gpu| {
+        let mut r = SliceRenderer::new(gpu, &store, &view, config).unwrap();
+        let grid = r.plan().grid.clone();
+        let mut raised_at = vec![usize::MAX; grid.len()];
+        let mut step = 0;
+        while r.refining() {
+            r.refine(&store, &view, 32 << 10).unwrap();
+            for (id, level) in r.plan().levels.iter().enumerate() {
+                if *level > Some(0) && raised_at[id] == usize::MAX {
+                    raised_at[id] = step;
+                }
+            }
+            step += 1;
+        }
+        (grid, raised_at)
+    });
+    let voxels = volslice::voxel_frame::VoxelFrame::new(source.dims(), source.spacing());
+    let analysis = Analysis::new(&source, &grid, true);
+    let density = volslice::occlusion::densities(&grid, &analysis.ranges, &view, &voxels);
+    let ids: Vec<usize> = (0..grid.len()).collect();
+    let hidden = volslice::occlusion::hidden(&grid, &voxels, &density, view.camera.eye, &ids);
+    let hidden_count = hidden.iter().filter(|&&h| h).count();
+    assert!(
+        hidden_count > grid.len() / 4,
+        "{hidden_count} of {} hidden",
+        grid.len()
+    );
+    // Nearness alone would interleave them: some hidden block is nearer than some shown one.
+    let distance = |id: usize| {
+        let (lo, hi) = voxels.block_box(&grid, grid.index(id));
+        ((lo + hi) * 0.5 - view.camera.eye).length()
+    };
+    let nearest_hidden = ids.iter().filter(|&&id| hidden[id]).map(|&id| distance(id));
+    let farthest_shown = ids
+        .iter()
+        .filter(|&&id| !hidden[id])
+        .map(|&id| distance(id));
+    assert!(
+        nearest_hidden.fold(f64::INFINITY, f64::min) < farthest_shown.fold(0.0, f64::max),
+        "the view does not tell occlusion from nearness"
+    );
+    let last_shown = ids
+        .iter()
+        .filter(|&&id| !hidden[id])
+        .map(|&id| raised_at[id])
+        .max();
+    let first_hidden = ids
+        .iter()
+        .filter(|&&id| hidden[id])
+        .map(|&id| raised_at[id])
+        .min();
+    assert!(
+        raised_at.iter().all(|&s| s != usize::MAX),
+        "a block was never raised"
+    );
+    println!("shown blocks raised by step {last_shown:?}, hidden ones from step {first_hidden:?}");
+    assert!(
+        last_shown <= first_hidden,
+        "{last_shown:?} > {first_hidden:?}"
+    );
+}
+
+#[test]
 fn the_report_of_a_streamed_render_carries_the_cache_the_times_and_the_peak_rss() {
     let dir = tempfile::tempdir().unwrap();
     let path = small_store(dir.path(), "r.ome.zarr", Compression::Zstd);

@@ -1,7 +1,8 @@
 //! Progressive residency (`RenderConfig::progressive`, for streamed stores): the renderer starts
 //! with every planned block at its coarsest level, so that the first image needs a few texels a
 //! block, and `refine` raises blocks to their planned levels within a byte allowance per call:
-//! first those in the view frustum, then by screen-space error (the projected size of a voxel
+//! first those in the view frustum that no opaque blocks hide (`occlusion`), then by
+//! screen-space error (the projected size of a voxel
 //! at the block's current level, in pixels), then the rest. A block is never a hole: until it
 //! is raised it is drawn from its coarse level, with the crack-free faces of any plan.
 
@@ -9,9 +10,11 @@ use super::images::block_images;
 use super::SliceRenderer;
 use crate::blocking::{Level, Plan};
 use crate::error::Error;
+use crate::occlusion;
 use crate::scene::View;
 use crate::source::VolumeSource;
 use glam::{DVec3, Vec4Swizzles};
+use std::collections::HashSet;
 
 /// What one `refine` call did, and what is left.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -54,17 +57,10 @@ impl SliceRenderer {
                 planned,
             });
         };
-        let mut below: Vec<(bool, f64, usize)> = (0..target.levels.len())
-            .filter(|&id| self.plan.levels[id] < target.levels[id])
-            .map(|id| {
-                let (visible, error) = self.priority(id, view);
-                (visible, error, id)
-            })
-            .collect();
-        below.sort_by(|a, b| b.0.cmp(&a.0).then(b.1.total_cmp(&a.1)).then(a.2.cmp(&b.2)));
+        let below = self.by_priority(&target, view);
         let mut levels = self.plan.levels.clone();
         let (mut bytes, mut raised) = (0u64, 0usize);
-        for &(_, _, id) in &below {
+        for &id in &below {
             if raised > 0 && bytes >= allowance {
                 break;
             }
@@ -88,17 +84,54 @@ impl SliceRenderer {
         })
     }
 
-    /// (in the view frustum, projected voxel size in pixels at the block's current level).
-    fn priority(&self, id: usize, view: &View) -> (bool, f64) {
+    /// The blocks below `target`'s level, most urgent first: those in the view frustum that no
+    /// opaque blocks hide (`occlusion`), then by screen-space error, then by id.
+    fn by_priority(&self, target: &Plan, view: &View) -> Vec<usize> {
+        let grid = &self.plan.grid;
+        let voxels = &self.layout.voxels;
+        let counts = grid.counts();
+        let first = voxels.block_box(grid, [0, 0, 0]).0;
+        let last = voxels.block_box(grid, counts.map(|c| c - 1)).1;
+        let clip = view
+            .camera
+            .view_projection((0.5 * (last - first).length()).max(1e-6));
+        let below: Vec<usize> = (0..target.levels.len())
+            .filter(|&id| self.plan.levels[id] < target.levels[id])
+            .collect();
+        let priority: Vec<(bool, f64)> = below
+            .iter()
+            .map(|&id| self.priority(id, view, &clip))
+            .collect();
+        let in_frustum: Vec<usize> = below
+            .iter()
+            .zip(&priority)
+            .filter(|(_, p)| p.0)
+            .map(|(&id, _)| id)
+            .collect();
+        let density = occlusion::densities(grid, &self.analysis.ranges, view, voxels);
+        let hidden = occlusion::hidden(grid, voxels, &density, view.camera.eye, &in_frustum);
+        let hidden: HashSet<usize> = in_frustum
+            .iter()
+            .zip(hidden)
+            .filter(|(_, h)| *h)
+            .map(|(&id, _)| id)
+            .collect();
+        let mut keyed: Vec<(bool, f64, usize)> = below
+            .iter()
+            .zip(priority)
+            .map(|(&id, (visible, error))| (visible && !hidden.contains(&id), error, id))
+            .collect();
+        keyed.sort_by(|a, b| b.0.cmp(&a.0).then(b.1.total_cmp(&a.1)).then(a.2.cmp(&b.2)));
+        keyed.into_iter().map(|(_, _, id)| id).collect()
+    }
+
+    /// (in the view frustum, projected voxel size in pixels at the block's current level),
+    /// with `clip` the view's view-projection.
+    fn priority(&self, id: usize, view: &View, clip: &glam::Mat4) -> (bool, f64) {
         let grid = &self.plan.grid;
         let b = grid.index(id);
         let (lo, hi) = self.layout.voxels.block_box(grid, b);
         let camera = &view.camera;
-        let counts = grid.counts();
-        let first = self.layout.voxels.block_box(grid, [0, 0, 0]).0;
-        let last = self.layout.voxels.block_box(grid, counts.map(|c| c - 1)).1;
-        let radius = 0.5 * (last - first).length();
-        let clip = camera.view_projection(radius.max(1e-6));
         let mut min = glam::Vec2::splat(f32::INFINITY);
         let mut max = glam::Vec2::splat(f32::NEG_INFINITY);
         let mut in_front = false;
@@ -108,7 +141,7 @@ impl SliceRenderer {
                 if corner & 2 == 0 { lo.y } else { hi.y },
                 if corner & 4 == 0 { lo.z } else { hi.z },
             );
-            let c = clip * p.as_vec3().extend(1.0);
+            let c = *clip * p.as_vec3().extend(1.0);
             if c.w > 0.0 {
                 in_front = true;
                 let ndc = c.xy() / c.w;
