@@ -608,6 +608,34 @@ fn blocks_that_opaque_blocks_hide_are_raised_after_every_block_that_can_show() {
 }
 
 #[test]
+fn the_prefetcher_reads_a_step_ahead_so_that_the_step_reads_nothing_itself() {
+    let source = synthetic::from_spec("marschner-lobb:128").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ml.ome.zarr");
+    write(&source, &path, 16, Compression::Zstd, &mut |_, _| {}).unwrap();
+    let store = open(&path, 1 << 30);
+    let view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 64, 1.0);
+    let config = RenderConfig {
+        units: volslice::config::Units::blocks(4),
+        progressive: true,
+        ..RenderConfig::default()
+    };
+    let (before, after) = with_gpu(64 << 20, |gpu| {
+        let mut r = SliceRenderer::new(gpu, &store, &view, config).unwrap();
+        r.refine(&store, &view, 64 << 10).unwrap();
+        store.settle();
+        let before = store.cache_report().unwrap();
+        let step = r.refine(&store, &view, 64 << 10).unwrap();
+        assert!(step.raised > 1 && step.remaining > 0, "{step:?}");
+        (before, store.cache_report().unwrap())
+    });
+    println!("after step 1: {before}\nafter step 2: {after}");
+    assert!(before.prefetched > 0, "nothing was read ahead");
+    assert!(after.hits > before.hits);
+    assert_eq!(after.misses, before.misses, "step 2 read chunks itself");
+}
+
+#[test]
 fn the_report_of_a_streamed_render_carries_the_cache_the_times_and_the_peak_rss() {
     let dir = tempfile::tempdir().unwrap();
     let path = small_store(dir.path(), "r.ome.zarr", Compression::Zstd);

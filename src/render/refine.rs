@@ -68,6 +68,7 @@ impl SliceRenderer {
             bytes += self.block_bytes(id, target.levels[id].expect("planned"));
             raised += 1;
         }
+        self.prefetch_next(volume, &target, &below[raised..], allowance);
         let remaining = below.len() - raised;
         let planned = target.levels.iter().flatten().count();
         if remaining == 0 {
@@ -82,6 +83,33 @@ impl SliceRenderer {
             remaining,
             planned,
         })
+    }
+
+    /// Asks `volume` to read ahead what the next step will raise: the first blocks of `next`
+    /// (most urgent first) up to `allowance` texel bytes, while this step uploads its own.
+    fn prefetch_next(
+        &self,
+        volume: &dyn VolumeSource,
+        target: &Plan,
+        next: &[usize],
+        allowance: u64,
+    ) {
+        let grid = &self.plan.grid;
+        let mut bytes = 0;
+        let blocks: Vec<_> = next
+            .iter()
+            .take_while(|&&id| {
+                let level = target.levels[id].expect("planned");
+                let fits = bytes < allowance;
+                bytes += self.block_bytes(id, level);
+                fits
+            })
+            .map(|&id| {
+                let step = grid.step(target.levels[id].expect("planned"));
+                (grid.index(id), step.trailing_zeros())
+            })
+            .collect();
+        volume.prefetch(grid, &blocks, self.layout.shaded);
     }
 
     /// The blocks below `target`'s level, most urgent first: those in the view frustum that no

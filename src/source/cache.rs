@@ -20,6 +20,8 @@ pub struct CacheReport {
     pub hits: u64,
     pub misses: u64,
     pub evictions: u64,
+    /// Chunks the prefetcher read ahead of the renderer (not counted as misses).
+    pub prefetched: u64,
     /// Chunks the store was asked for, and the bytes it returned (encoded, as on disk).
     pub chunks_read: u64,
     pub bytes_read: u64,
@@ -29,12 +31,13 @@ impl std::fmt::Display for CacheReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "host cache {} of {} (peak {}), {} hits, {} misses, {} evicted; {} chunks read, {} from the store",
+            "host cache {} of {} (peak {}), {} hits, {} misses, {} prefetched, {} evicted; {} chunks read, {} from the store",
             format_bytes(self.bytes),
             format_bytes(self.budget),
             format_bytes(self.peak),
             self.hits,
             self.misses,
+            self.prefetched,
             self.evictions,
             self.chunks_read,
             format_bytes(self.bytes_read)
@@ -54,6 +57,7 @@ pub struct ChunkCache {
     held: Mutex<Held>,
     hits: AtomicU64,
     misses: AtomicU64,
+    prefetched: AtomicU64,
     evictions: AtomicU64,
 }
 
@@ -72,6 +76,7 @@ impl ChunkCache {
             }),
             hits: AtomicU64::new(0),
             misses: AtomicU64::new(0),
+            prefetched: AtomicU64::new(0),
             evictions: AtomicU64::new(0),
         }
     }
@@ -94,10 +99,32 @@ impl ChunkCache {
         }
         self.misses.fetch_add(1, Ordering::Relaxed);
         let chunk = Arc::new(load()?);
+        Ok(self.keep(key, chunk))
+    }
+
+    /// Loads the chunk at `key` into the cache unless it is there, ahead of a `get_or_load`
+    /// (which then counts a hit).
+    pub fn prefetch<E>(
+        &self,
+        key: ChunkKey,
+        load: impl FnOnce() -> Result<VoxelData, E>,
+    ) -> Result<(), E> {
+        if self.lock().chunks.contains(&key) {
+            return Ok(());
+        }
+        let chunk = Arc::new(load()?);
+        self.prefetched.fetch_add(1, Ordering::Relaxed);
+        self.keep(key, chunk);
+        Ok(())
+    }
+
+    /// Keeps `chunk` at `key` (evicting the least recently used chunks for room) unless it is
+    /// larger than the budget or already there; returns it.
+    fn keep(&self, key: ChunkKey, chunk: Arc<VoxelData>) -> Arc<VoxelData> {
         let size = bytes_of(&chunk);
         let mut held = self.lock();
         if size > self.budget || held.chunks.contains(&key) {
-            return Ok(chunk);
+            return chunk;
         }
         while held.bytes + size > self.budget {
             let Some((_, old)) = held.chunks.pop_lru() else {
@@ -109,7 +136,7 @@ impl ChunkCache {
         held.bytes += size;
         held.peak = held.peak.max(held.bytes);
         held.chunks.put(key, chunk.clone());
-        Ok(chunk)
+        chunk
     }
 
     /// Its figures (the store's read counts are the caller's).
@@ -121,6 +148,7 @@ impl ChunkCache {
             peak: held.peak,
             hits: self.hits.load(Ordering::Relaxed),
             misses: self.misses.load(Ordering::Relaxed),
+            prefetched: self.prefetched.load(Ordering::Relaxed),
             evictions: self.evictions.load(Ordering::Relaxed),
             chunks_read: 0,
             bytes_read: 0,

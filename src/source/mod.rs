@@ -5,6 +5,7 @@
 //! `volume`, `blocking` and `classify`, and nothing above them.
 
 pub mod cache;
+mod chunks;
 pub mod http;
 pub mod stats;
 pub mod store;
@@ -146,6 +147,10 @@ pub trait VolumeSource: Shape {
     fn cache_report(&self) -> Option<cache::CacheReport> {
         None
     }
+    /// Starts reading, on a thread of its own, what `block_voxels` will be asked for next:
+    /// `blocks` (block, shift), most urgent first, replacing any earlier request. Sources in
+    /// memory have nothing to read.
+    fn prefetch(&self, _grid: &BlockGrid, _blocks: &[(BlockIndex, u32)], _gradients: bool) {}
 }
 
 impl VolumeSource for Volume {

@@ -5,15 +5,16 @@
 //! block size gets them computed once, a row of blocks at a time, and written beside it
 //! (`NAME.ome.zarr.volslice`; remote stores compute them on each open). Pure CPU.
 
-use super::cache::{CacheReport, ChunkCache, ChunkKey};
+use super::cache::{CacheReport, ChunkCache};
+use super::chunks::{Chunks, LevelArray, Prefetcher, Storage};
 use super::stats::{self, StatsWriter};
 use super::{block_region, BlockVoxels, Kind, PlaneSource, Shape, VolumeSource};
 use crate::blocking::{BlockGrid, BlockIndex};
 use crate::classify::Analysis;
 use crate::volume::ome_zarr::{multiscale, scalar_type};
 use crate::volume::voxels::level_index;
-use crate::volume::{Brick, Progress, ScalarType, Volume, VolumeError, VoxelData};
-use std::collections::HashMap;
+use crate::volume::{Progress, ScalarType, Volume, VolumeError, VoxelData};
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use zarrs::array::Array;
@@ -21,15 +22,6 @@ use zarrs::filesystem::FilesystemStore;
 use zarrs::group::Group;
 use zarrs::storage::storage_adapter::performance_metrics::PerformanceMetricsStorageAdapter;
 use zarrs::storage::ReadableStorageTraits;
-
-type Storage = PerformanceMetricsStorageAdapter<dyn ReadableStorageTraits>;
-
-/// One level's array, its dims (x, y, z) and chunk shape (x, y, z).
-struct LevelArray {
-    array: Array<Storage>,
-    dims: [usize; 3],
-    chunk: [usize; 3],
-}
 
 /// How a store is opened.
 #[derive(Clone, Debug)]
@@ -52,21 +44,16 @@ impl Default for StoreOptions {
 pub struct StoreVolume {
     name: String,
     storage: Arc<Storage>,
-    levels: Vec<LevelArray>,
+    chunks: Arc<Chunks>,
+    prefetcher: Prefetcher,
     /// Whether level k is the lattice of step 2^k (written by `volslice convert`).
     lattice: bool,
     spacing: [f64; 3],
-    kind: Kind,
     source_type: ScalarType,
     value_range: (f64, f64),
-    cache: ChunkCache,
     /// Where computed statistics are kept (beside a local store).
     sidecar: Option<PathBuf>,
     progress: Progress,
-    /// The block ranges of the store's own chunk side, when stored: they tell an absent chunk
-    /// that should hold data from one that holds only the fill value.
-    native_ranges: Option<(usize, Vec<(f32, f32)>)>,
-    fill: f32,
     version: String,
     computed: Mutex<HashMap<usize, (f64, f64)>>,
 }
@@ -110,32 +97,42 @@ impl StoreVolume {
         let stated_range = own
             .and_then(|v| v.get("value_range"))
             .and_then(|v| serde_json::from_value::<[f64; 2]>(v.clone()).ok());
-        let mut volume = StoreVolume {
+        let mut native_ranges = None;
+        let mut value_range = stated_range.map_or((0.0, 0.0), |[a, b]| (a, b));
+        let native = levels[0].chunk[0];
+        if native.is_power_of_two() && levels[0].chunk.iter().all(|&c| c == native) {
+            let grid = BlockGrid::new(dims, native.trailing_zeros());
+            if let Some((analysis, range)) =
+                stored_analysis(spec, &storage, sidecar.as_deref(), &grid)?
+            {
+                native_ranges = Some((native, analysis.ranges));
+                value_range = range;
+            }
+        }
+        let found_stats = native_ranges.is_some();
+        let chunks = Arc::new(Chunks {
+            name: spec.to_string(),
+            levels,
+            kind,
+            fill,
+            cache: ChunkCache::new(options.host_budget),
+            native_ranges,
+        });
+        let volume = StoreVolume {
             name: spec.to_string(),
             storage,
-            levels,
+            prefetcher: Prefetcher::start(chunks.clone()),
+            chunks,
             lattice,
             spacing,
-            kind,
             source_type,
-            value_range: stated_range.map_or((0.0, 0.0), |[a, b]| (a, b)),
-            cache: ChunkCache::new(options.host_budget),
+            value_range,
             sidecar,
             progress: options.progress.clone(),
-            native_ranges: None,
-            fill,
             version: ms.version.clone(),
             computed: Mutex::new(HashMap::new()),
         };
-        let native = volume.levels[0].chunk[0];
-        if native.is_power_of_two() && volume.levels[0].chunk.iter().all(|&c| c == native) {
-            let grid = BlockGrid::new(dims, native.trailing_zeros());
-            if let Some((analysis, range)) = volume.stored_analysis(&grid)? {
-                volume.native_ranges = Some((native, analysis.ranges));
-                volume.value_range = range;
-            }
-        }
-        if stated_range.is_none() && volume.native_ranges.is_none() {
+        if stated_range.is_none() && !found_stats {
             // The value range sets the scene's default TF range: compute the statistics now.
             let grid = BlockGrid::new(dims, 5);
             volume.analysis(&grid, true)?;
@@ -145,17 +142,18 @@ impl StoreVolume {
 
     /// Its dims (x, y, z) at level 0.
     pub fn dims(&self) -> [usize; 3] {
-        self.levels[0].dims
+        self.chunks.levels[0].dims
     }
 
     /// What `info` says of it, read from metadata and statistics alone.
     pub fn describe(&self) -> Vec<(&'static str, String)> {
         let dims: Vec<String> = self
+            .chunks
             .levels
             .iter()
             .map(|l| format!("{}×{}×{}", l.dims[0], l.dims[1], l.dims[2]))
             .collect();
-        let stats = match &self.native_ranges {
+        let stats = match &self.chunks.native_ranges {
             Some((side, _)) => {
                 format!("stored for {side}³ blocks (planned without reading voxels)")
             }
@@ -183,10 +181,39 @@ impl StoreVolume {
                     ),
                 },
             ),
-            ("chunks", format!("{:?} (x, y, z)", self.levels[0].chunk)),
+            (
+                "chunks",
+                format!("{:?} (x, y, z)", self.chunks.levels[0].chunk),
+            ),
             ("statistics", stats),
             ("type", self.source_type.to_string()),
         ]
+    }
+
+    /// Waits until the prefetcher has read all it was asked for.
+    pub fn settle(&self) {
+        self.prefetcher.settle();
+    }
+
+    /// Which level `block_voxels` reads for block `b` at `shift`, and the region of it
+    /// (inclusive, that level's indices).
+    fn block_region(
+        &self,
+        grid: &BlockGrid,
+        b: BlockIndex,
+        shift: u32,
+        gradients: bool,
+    ) -> (u32, [usize; 3], [usize; 3]) {
+        let shift = if gradients || !self.lattice {
+            0
+        } else {
+            shift.min(self.chunks.levels.len() as u32 - 1)
+        };
+        let (lo, hi) = block_region(grid, b, usize::from(gradients));
+        let d = self.dims();
+        let lo_k = std::array::from_fn(|a| level_index(lo[a], d[a], shift));
+        let hi_k = std::array::from_fn(|a| level_index(hi[a], d[a], shift));
+        (shift, lo_k, hi_k)
     }
 
     /// Whether it was written by `volslice convert` (levels on the planner's lattice).
@@ -195,20 +222,12 @@ impl StoreVolume {
     }
 
     pub fn levels(&self) -> usize {
-        self.levels.len()
+        self.chunks.levels.len()
     }
 
     /// Statistics for `grid` from the store, or beside it.
     fn stored_analysis(&self, grid: &BlockGrid) -> Result<Option<stats::Stored>, VolumeError> {
-        let fail = |reason: String| VolumeError::new(&self.name, reason);
-        if let Some(found) = stats::read(self.storage.clone(), grid).map_err(&fail)? {
-            return Ok(Some(found));
-        }
-        let Some(sidecar) = self.sidecar.as_ref().filter(|p| p.is_dir()) else {
-            return Ok(None);
-        };
-        let store = Arc::new(FilesystemStore::new(sidecar).map_err(|e| fail(e.to_string()))?);
-        stats::read(store, grid).map_err(|e| fail(format!("{}: {e}", sidecar.display())))
+        stored_analysis(&self.name, &self.storage, self.sidecar.as_deref(), grid)
     }
 
     /// Computes the statistics for `grid` a row of blocks at a time and keeps them beside the
@@ -234,7 +253,9 @@ impl StoreVolume {
         for bz in 0..rows {
             let z0 = bz * grid.side();
             let z1 = (z0 + grid.side()).min(dims[2] - 1);
-            let brick = self.read_brick(0, [0, 0, z0], [dims[0] - 1, dims[1] - 1, z1])?;
+            let brick = self
+                .chunks
+                .read_brick(0, [0, 0, z0], [dims[0] - 1, dims[1] - 1, z1])?;
             let row = stats::row_stats(&brick, grid, bz);
             if let Some(w) = writer.as_mut() {
                 w.write_row(bz, &row).map_err(&fail)?;
@@ -252,68 +273,24 @@ impl StoreVolume {
         }
         Ok((analysis, range))
     }
+}
 
-    /// The voxels of level `shift` from `lo` to `hi` (inclusive, the level's indices).
-    fn read_brick(&self, shift: u32, lo: [usize; 3], hi: [usize; 3]) -> Result<Brick, VolumeError> {
-        let level = &self.levels[shift as usize];
-        let size: [usize; 3] = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
-        let mut out = empty(self.kind, size.iter().product());
-        let c = level.chunk;
-        for cz in lo[2] / c[2]..=hi[2] / c[2] {
-            for cy in lo[1] / c[1]..=hi[1] / c[1] {
-                for cx in lo[0] / c[0]..=hi[0] / c[0] {
-                    let chunk = self.chunk(shift, [cz as u64, cy as u64, cx as u64])?;
-                    let origin = [cx * c[0], cy * c[1], cz * c[2]];
-                    copy_overlap(&chunk, origin, c, &mut out, lo, hi);
-                }
-            }
-        }
-        Ok(Brick::new(self.dims(), shift, lo, size, out))
+/// Statistics for `grid` from the store at `name`, or from its sidecar.
+fn stored_analysis(
+    name: &str,
+    storage: &Arc<Storage>,
+    sidecar: Option<&Path>,
+    grid: &BlockGrid,
+) -> Result<Option<stats::Stored>, VolumeError> {
+    let fail = |reason: String| VolumeError::new(name, reason);
+    if let Some(found) = stats::read(storage.clone(), grid).map_err(&fail)? {
+        return Ok(Some(found));
     }
-
-    /// One decoded chunk, through the cache.
-    fn chunk(&self, shift: u32, index: [u64; 3]) -> Result<Arc<VoxelData>, VolumeError> {
-        let key: ChunkKey = (shift, index);
-        self.cache.get_or_load(key, || {
-            let name = format!("level {shift} chunk {}/{}/{}", index[0], index[1], index[2]);
-            let fail = |reason: String| VolumeError::new(&self.name, format!("{name}: {reason}"));
-            let array = &self.levels[shift as usize].array;
-            let data = decode_chunk(array, &index).map_err(&fail)?;
-            match data {
-                Some(d) => Ok(d),
-                None if self.absent_chunk_is_lost(shift, index) => Err(fail(
-                    "absent, and the statistics say it holds values other than the fill value (a lost chunk)".into(),
-                )),
-                None => Ok(filled(self.kind, self.fill, self.levels[shift as usize].chunk.iter().product())),
-            }
-        })
-    }
-
-    /// Whether the statistics prove that an absent chunk cannot be all fill value: some block
-    /// under it has a range without the fill value.
-    fn absent_chunk_is_lost(&self, shift: u32, index: [u64; 3]) -> bool {
-        let Some((side, ranges)) = &self.native_ranges else {
-            return false;
-        };
-        let grid = BlockGrid::new(self.dims(), side.trailing_zeros());
-        let c = self.levels[shift as usize].chunk;
-        let counts = grid.counts();
-        let step = 1usize << shift;
-        let span = |a: usize, i: u64| {
-            let from = i as usize * c[a] * step / side;
-            let to = ((i as usize + 1) * c[a] * step)
-                .div_ceil(*side)
-                .min(counts[a]);
-            from..to
-        };
-        let (xs, ys, zs) = (span(0, index[2]), span(1, index[1]), span(2, index[0]));
-        let lost = |b: [usize; 3]| {
-            let (lo, hi) = ranges[grid.id(b)];
-            self.fill < lo || self.fill > hi
-        };
-        zs.into_iter()
-            .any(|z| ys.clone().any(|y| xs.clone().any(|x| lost([x, y, z]))))
-    }
+    let Some(sidecar) = sidecar.filter(|p| p.is_dir()) else {
+        return Ok(None);
+    };
+    let store = Arc::new(FilesystemStore::new(sidecar).map_err(|e| fail(e.to_string()))?);
+    stats::read(store, grid).map_err(|e| fail(format!("{}: {e}", sidecar.display())))
 }
 
 /// Each level's array, checked to be 3D.
@@ -379,92 +356,18 @@ fn fill_value(array: &Array<Storage>) -> f32 {
     }
 }
 
-fn empty(kind: Kind, count: usize) -> VoxelData {
-    filled(kind, 0.0, count)
-}
-
-fn filled(kind: Kind, value: f32, count: usize) -> VoxelData {
-    match kind {
-        Kind::U8 => VoxelData::U8(vec![value as u8; count]),
-        Kind::U16 => VoxelData::U16(vec![value as u16; count]),
-        Kind::I16 => VoxelData::I16(vec![value as i16; count]),
-        Kind::F32 => VoxelData::F32(vec![value; count]),
-    }
-}
-
-/// A chunk's voxels in their in-memory form, or `None` where it is absent.
-fn decode_chunk(array: &Array<Storage>, index: &[u64; 3]) -> Result<Option<VoxelData>, String> {
-    use zarrs::array::DataType as T;
-    macro_rules! take {
-        ($t:ty, $variant:ident, $into:expr) => {
-            array
-                .retrieve_chunk_elements_if_exists::<$t>(index)
-                .map_err(|e| e.to_string())?
-                .map(|v| VoxelData::$variant(v.into_iter().map($into).collect()))
-        };
-    }
-    Ok(match array.data_type() {
-        T::UInt8 => take!(u8, U8, |v| v),
-        T::UInt16 => take!(u16, U16, |v| v),
-        T::Int16 => take!(i16, I16, |v| v),
-        T::Int8 => take!(i8, I16, i16::from),
-        T::Float32 => take!(f32, F32, |v| v),
-        T::UInt32 => take!(u32, F32, |v| v as f32),
-        T::Int32 => take!(i32, F32, |v| v as f32),
-        T::Float64 => take!(f64, F32, |v| v as f32),
-        other => return Err(format!("data type {other:?} is not read")),
-    })
-}
-
-/// Copies the part of `chunk` (at `origin`, `shape` a side) inside [lo, hi] into `out`.
-fn copy_overlap(
-    chunk: &VoxelData,
-    origin: [usize; 3],
-    shape: [usize; 3],
-    out: &mut VoxelData,
-    lo: [usize; 3],
-    hi: [usize; 3],
-) {
-    let size: [usize; 3] = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
-    let from: [usize; 3] = std::array::from_fn(|a| origin[a].max(lo[a]));
-    let to: [usize; 3] = std::array::from_fn(|a| (origin[a] + shape[a] - 1).min(hi[a]));
-    let row = to[0] + 1 - from[0];
-    for z in from[2]..=to[2] {
-        for y in from[1]..=to[1] {
-            let src =
-                (from[0] - origin[0]) + shape[0] * ((y - origin[1]) + shape[1] * (z - origin[2]));
-            let dst = (from[0] - lo[0]) + size[0] * ((y - lo[1]) + size[1] * (z - lo[2]));
-            match (chunk, &mut *out) {
-                (VoxelData::U8(s), VoxelData::U8(d)) => {
-                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
-                }
-                (VoxelData::U16(s), VoxelData::U16(d)) => {
-                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
-                }
-                (VoxelData::I16(s), VoxelData::I16(d)) => {
-                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
-                }
-                (VoxelData::F32(s), VoxelData::F32(d)) => {
-                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
-                }
-                _ => unreachable!("a chunk is decoded into the store's kind"),
-            }
-        }
-    }
-}
-
 impl Shape for StoreVolume {
     fn label(&self) -> &str {
         &self.name
     }
     fn dims(&self) -> [usize; 3] {
-        self.levels[0].dims
+        self.chunks.levels[0].dims
     }
     fn spacing(&self) -> [f64; 3] {
         self.spacing
     }
     fn kind(&self) -> Kind {
-        self.kind
+        self.chunks.kind
     }
 }
 
@@ -504,21 +407,32 @@ impl VolumeSource for StoreVolume {
         shift: u32,
         gradients: bool,
     ) -> Result<BlockVoxels<'_>, VolumeError> {
-        let shift = if gradients || !self.lattice {
-            0
-        } else {
-            shift.min(self.levels.len() as u32 - 1)
-        };
-        let (lo, hi) = block_region(grid, b, usize::from(gradients));
-        let d = self.dims();
-        let lo_k = std::array::from_fn(|a| level_index(lo[a], d[a], shift));
-        let hi_k = std::array::from_fn(|a| level_index(hi[a], d[a], shift));
-        Ok(BlockVoxels::Brick(self.read_brick(shift, lo_k, hi_k)?))
+        let (shift, lo, hi) = self.block_region(grid, b, shift, gradients);
+        Ok(BlockVoxels::Brick(self.chunks.read_brick(shift, lo, hi)?))
+    }
+    fn prefetch(&self, grid: &BlockGrid, blocks: &[(BlockIndex, u32)], gradients: bool) {
+        // At most half the cache ahead, so that prefetching never evicts what a step in
+        // progress reads.
+        let room = self.chunks.cache.report().budget / 2;
+        let (mut keys, mut seen, mut bytes) = (Vec::new(), HashSet::new(), 0);
+        'blocks: for &(b, shift) in blocks {
+            let (shift, lo, hi) = self.block_region(grid, b, shift, gradients);
+            for key in self.chunks.keys(shift, lo, hi) {
+                if seen.insert(key) {
+                    bytes += self.chunks.chunk_bytes(shift);
+                    if bytes > room {
+                        break 'blocks;
+                    }
+                    keys.push(key);
+                }
+            }
+        }
+        self.prefetcher.request(keys);
     }
     fn histogram(&self, bins: usize) -> Result<Vec<f64>, VolumeError> {
-        let shift = self.levels.len() as u32 - 1;
-        let d = self.levels[shift as usize].dims;
-        let brick = self.read_brick(shift, [0; 3], d.map(|n| n - 1))?;
+        let shift = self.chunks.levels.len() as u32 - 1;
+        let d = self.chunks.levels[shift as usize].dims;
+        let brick = self.chunks.read_brick(shift, [0; 3], d.map(|n| n - 1))?;
         let (lo, hi) = VolumeSource::value_range(self);
         let width = (hi - lo).max(f64::MIN_POSITIVE);
         let data = brick.data();
@@ -533,7 +447,7 @@ impl VolumeSource for StoreVolume {
             .collect())
     }
     fn cache_report(&self) -> Option<CacheReport> {
-        let mut report = self.cache.report();
+        let mut report = self.chunks.cache.report();
         report.chunks_read = self.storage.reads() as u64;
         report.bytes_read = self.storage.bytes_read() as u64;
         Some(report)
@@ -543,7 +457,9 @@ impl VolumeSource for StoreVolume {
 impl PlaneSource for StoreVolume {
     fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError> {
         let d = self.dims();
-        let brick = self.read_brick(0, [0, 0, z], [d[0] - 1, d[1] - 1, z])?;
+        let brick = self
+            .chunks
+            .read_brick(0, [0, 0, z], [d[0] - 1, d[1] - 1, z])?;
         let volume = Volume::new(
             &self.name,
             [d[0], d[1], 1],

@@ -1,0 +1,294 @@
+//! The chunks of a store's levels, decoded through the host cache, and the prefetcher: a
+//! thread of its own that reads the chunks the renderer will ask for next while it uploads and
+//! draws what it has, so that a streaming step finds them decoded. Pure CPU.
+
+use super::cache::{ChunkCache, ChunkKey};
+use super::Kind;
+use crate::blocking::BlockGrid;
+use crate::volume::{Brick, VolumeError, VoxelData};
+use std::sync::{Arc, Condvar, Mutex};
+use zarrs::array::Array;
+use zarrs::storage::storage_adapter::performance_metrics::PerformanceMetricsStorageAdapter;
+use zarrs::storage::ReadableStorageTraits;
+
+pub(super) type Storage = PerformanceMetricsStorageAdapter<dyn ReadableStorageTraits>;
+
+/// One level's array, its dims (x, y, z) and chunk shape (x, y, z).
+pub(super) struct LevelArray {
+    pub(super) array: Array<Storage>,
+    pub(super) dims: [usize; 3],
+    pub(super) chunk: [usize; 3],
+}
+
+/// A store's levels as chunks through the cache: what the foreground and the prefetcher share.
+pub(super) struct Chunks {
+    pub(super) name: String,
+    pub(super) levels: Vec<LevelArray>,
+    pub(super) kind: Kind,
+    pub(super) fill: f32,
+    pub(super) cache: ChunkCache,
+    /// The block ranges of the store's own chunk side, when stored: they tell an absent chunk
+    /// that should hold data from one that holds only the fill value.
+    pub(super) native_ranges: Option<(usize, Vec<(f32, f32)>)>,
+}
+
+impl Chunks {
+    /// The voxels of level `shift` from `lo` to `hi` (inclusive, the level's indices).
+    pub(super) fn read_brick(
+        &self,
+        shift: u32,
+        lo: [usize; 3],
+        hi: [usize; 3],
+    ) -> Result<Brick, VolumeError> {
+        let level = &self.levels[shift as usize];
+        let size: [usize; 3] = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
+        let mut out = empty(self.kind, size.iter().product());
+        let c = level.chunk;
+        for cz in lo[2] / c[2]..=hi[2] / c[2] {
+            for cy in lo[1] / c[1]..=hi[1] / c[1] {
+                for cx in lo[0] / c[0]..=hi[0] / c[0] {
+                    let chunk = self.chunk(shift, [cz as u64, cy as u64, cx as u64])?;
+                    let origin = [cx * c[0], cy * c[1], cz * c[2]];
+                    copy_overlap(&chunk, origin, c, &mut out, lo, hi);
+                }
+            }
+        }
+        Ok(Brick::new(self.levels[0].dims, shift, lo, size, out))
+    }
+
+    /// One decoded chunk, through the cache.
+    fn chunk(&self, shift: u32, index: [u64; 3]) -> Result<Arc<VoxelData>, VolumeError> {
+        self.cache
+            .get_or_load((shift, index), || self.decode(shift, index))
+    }
+
+    /// Reads `key` into the cache unless it is there (the prefetcher's read). Its errors are
+    /// the foreground's to report, when it asks for the chunk itself.
+    pub(super) fn prefetch(&self, key: ChunkKey) {
+        if let Err(e) = self.cache.prefetch(key, || self.decode(key.0, key.1)) {
+            log::debug!("prefetch: {e}");
+        }
+    }
+
+    /// One chunk read from the store and decoded.
+    fn decode(&self, shift: u32, index: [u64; 3]) -> Result<VoxelData, VolumeError> {
+        let name = format!("level {shift} chunk {}/{}/{}", index[0], index[1], index[2]);
+        let fail = |reason: String| VolumeError::new(&self.name, format!("{name}: {reason}"));
+        let level = &self.levels[shift as usize];
+        match decode_chunk(&level.array, &index).map_err(&fail)? {
+            Some(d) => Ok(d),
+            None if self.absent_chunk_is_lost(shift, index) => Err(fail(
+                "absent, and the statistics say it holds values other than the fill value (a lost chunk)".into(),
+            )),
+            None => Ok(filled(self.kind, self.fill, level.chunk.iter().product())),
+        }
+    }
+
+    /// Whether the statistics prove that an absent chunk cannot be all fill value: some block
+    /// under it has a range without the fill value.
+    fn absent_chunk_is_lost(&self, shift: u32, index: [u64; 3]) -> bool {
+        let Some((side, ranges)) = &self.native_ranges else {
+            return false;
+        };
+        let grid = BlockGrid::new(self.levels[0].dims, side.trailing_zeros());
+        let c = self.levels[shift as usize].chunk;
+        let counts = grid.counts();
+        let step = 1usize << shift;
+        let span = |a: usize, i: u64| {
+            let from = i as usize * c[a] * step / side;
+            let to = ((i as usize + 1) * c[a] * step)
+                .div_ceil(*side)
+                .min(counts[a]);
+            from..to
+        };
+        let (xs, ys, zs) = (span(0, index[2]), span(1, index[1]), span(2, index[0]));
+        let lost = |b: [usize; 3]| {
+            let (lo, hi) = ranges[grid.id(b)];
+            self.fill < lo || self.fill > hi
+        };
+        zs.into_iter()
+            .any(|z| ys.clone().any(|y| xs.clone().any(|x| lost([x, y, z]))))
+    }
+
+    /// The chunks of level `shift` that cover [lo, hi] (the level's indices).
+    pub(super) fn keys(&self, shift: u32, lo: [usize; 3], hi: [usize; 3]) -> Vec<ChunkKey> {
+        let c = self.levels[shift as usize].chunk;
+        let mut keys = Vec::new();
+        for cz in lo[2] / c[2]..=hi[2] / c[2] {
+            for cy in lo[1] / c[1]..=hi[1] / c[1] {
+                for cx in lo[0] / c[0]..=hi[0] / c[0] {
+                    keys.push((shift, [cz as u64, cy as u64, cx as u64]));
+                }
+            }
+        }
+        keys
+    }
+
+    /// The decoded bytes of one chunk of level `shift`.
+    pub(super) fn chunk_bytes(&self, shift: u32) -> u64 {
+        let c = self.levels[shift as usize].chunk;
+        (c.iter().product::<usize>() * self.kind.bytes()) as u64
+    }
+}
+
+pub(super) fn empty(kind: Kind, count: usize) -> VoxelData {
+    filled(kind, 0.0, count)
+}
+
+pub(super) fn filled(kind: Kind, value: f32, count: usize) -> VoxelData {
+    match kind {
+        Kind::U8 => VoxelData::U8(vec![value as u8; count]),
+        Kind::U16 => VoxelData::U16(vec![value as u16; count]),
+        Kind::I16 => VoxelData::I16(vec![value as i16; count]),
+        Kind::F32 => VoxelData::F32(vec![value; count]),
+    }
+}
+
+/// A chunk's voxels in their in-memory form, or `None` where it is absent.
+fn decode_chunk(array: &Array<Storage>, index: &[u64; 3]) -> Result<Option<VoxelData>, String> {
+    use zarrs::array::DataType as T;
+    macro_rules! take {
+        ($t:ty, $variant:ident, $into:expr) => {
+            array
+                .retrieve_chunk_elements_if_exists::<$t>(index)
+                .map_err(|e| e.to_string())?
+                .map(|v| VoxelData::$variant(v.into_iter().map($into).collect()))
+        };
+    }
+    Ok(match array.data_type() {
+        T::UInt8 => take!(u8, U8, |v| v),
+        T::UInt16 => take!(u16, U16, |v| v),
+        T::Int16 => take!(i16, I16, |v| v),
+        T::Int8 => take!(i8, I16, i16::from),
+        T::Float32 => take!(f32, F32, |v| v),
+        T::UInt32 => take!(u32, F32, |v| v as f32),
+        T::Int32 => take!(i32, F32, |v| v as f32),
+        T::Float64 => take!(f64, F32, |v| v as f32),
+        other => return Err(format!("data type {other:?} is not read")),
+    })
+}
+
+/// Copies the part of `chunk` (at `origin`, `shape` a side) inside [lo, hi] into `out`.
+fn copy_overlap(
+    chunk: &VoxelData,
+    origin: [usize; 3],
+    shape: [usize; 3],
+    out: &mut VoxelData,
+    lo: [usize; 3],
+    hi: [usize; 3],
+) {
+    let size: [usize; 3] = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
+    let from: [usize; 3] = std::array::from_fn(|a| origin[a].max(lo[a]));
+    let to: [usize; 3] = std::array::from_fn(|a| (origin[a] + shape[a] - 1).min(hi[a]));
+    let row = to[0] + 1 - from[0];
+    for z in from[2]..=to[2] {
+        for y in from[1]..=to[1] {
+            let src =
+                (from[0] - origin[0]) + shape[0] * ((y - origin[1]) + shape[1] * (z - origin[2]));
+            let dst = (from[0] - lo[0]) + size[0] * ((y - lo[1]) + size[1] * (z - lo[2]));
+            match (chunk, &mut *out) {
+                (VoxelData::U8(s), VoxelData::U8(d)) => {
+                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
+                }
+                (VoxelData::U16(s), VoxelData::U16(d)) => {
+                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
+                }
+                (VoxelData::I16(s), VoxelData::I16(d)) => {
+                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
+                }
+                (VoxelData::F32(s), VoxelData::F32(d)) => {
+                    d[dst..dst + row].copy_from_slice(&s[src..src + row])
+                }
+                _ => unreachable!("a chunk is decoded into the store's kind"),
+            }
+        }
+    }
+}
+
+/// What the prefetcher is asked to do, and whether it is at it.
+#[derive(Default)]
+struct Queue {
+    /// The newest request, not yet taken (a newer one replaces it).
+    request: Option<Vec<ChunkKey>>,
+    busy: bool,
+    closed: bool,
+}
+
+/// The prefetch thread: it reads the chunks of the newest request into the cache, one at a
+/// time, and drops the rest of a request once a newer one arrives.
+pub(super) struct Prefetcher {
+    queue: Arc<(Mutex<Queue>, Condvar)>,
+    worker: Option<std::thread::JoinHandle<()>>,
+}
+
+fn lock(queue: &Mutex<Queue>) -> std::sync::MutexGuard<'_, Queue> {
+    // The queue holds only keys: one left by a panicking thread is still valid.
+    queue.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Prefetcher {
+    pub(super) fn start(chunks: Arc<Chunks>) -> Prefetcher {
+        let queue: Arc<(Mutex<Queue>, Condvar)> = Arc::default();
+        let shared = queue.clone();
+        let worker = std::thread::Builder::new()
+            .name("volslice prefetch".into())
+            .spawn(move || prefetch_loop(&chunks, &shared))
+            .ok();
+        Prefetcher { queue, worker }
+    }
+
+    /// Replaces what is left to prefetch with `keys` (in the order given).
+    pub(super) fn request(&self, keys: Vec<ChunkKey>) {
+        let (queue, wake) = &*self.queue;
+        lock(queue).request = Some(keys);
+        wake.notify_all();
+    }
+
+    /// Waits until the prefetcher has read everything it was asked for.
+    pub(super) fn settle(&self) {
+        let (queue, wake) = &*self.queue;
+        let mut q = lock(queue);
+        while self.worker.is_some() && (q.request.is_some() || q.busy) {
+            q = wake.wait(q).unwrap_or_else(|p| p.into_inner());
+        }
+    }
+}
+
+fn prefetch_loop(chunks: &Chunks, queue: &(Mutex<Queue>, Condvar)) {
+    let (queue, wake) = queue;
+    loop {
+        let keys = {
+            let mut q = lock(queue);
+            q.busy = false;
+            wake.notify_all();
+            while q.request.is_none() && !q.closed {
+                q = wake.wait(q).unwrap_or_else(|p| p.into_inner());
+            }
+            if q.closed {
+                return;
+            }
+            q.busy = true;
+            q.request.take().expect("a request")
+        };
+        for key in keys {
+            let q = lock(queue);
+            if q.request.is_some() || q.closed {
+                break;
+            }
+            drop(q);
+            chunks.prefetch(key);
+        }
+    }
+}
+
+impl Drop for Prefetcher {
+    fn drop(&mut self) {
+        let (queue, wake) = &*self.queue;
+        lock(queue).closed = true;
+        wake.notify_all();
+        if let Some(worker) = self.worker.take() {
+            // A prefetcher that panicked has nothing left to clean up.
+            let _ = worker.join();
+        }
+    }
+}
