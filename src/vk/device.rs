@@ -1,12 +1,11 @@
 //! Physical-device choice, the logical device and its queue, and the allocator + ledger pair
 //! through which every device allocation passes.
 
+use super::allocators::{Allocators, ShardSource};
 use super::instance::{Instance, ValidationSink};
 use super::GpuError;
 use crate::residency::{Category, Ledger};
 use ash::vk;
-use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
-use gpu_allocator::AllocatorDebugSettings;
 use serde::Serialize;
 use std::mem::ManuallyDrop;
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -115,7 +114,7 @@ pub struct MemoryStats {
 }
 
 pub(crate) struct Memory {
-    pub allocator: Allocator,
+    pub allocator: Allocators,
     pub ledger: Ledger,
     pub reserved_peak: u64,
     /// What gpu-allocator reserves from the driver, kept as it changes: every allocation is
@@ -427,15 +426,10 @@ impl Gpu {
         )?;
         // SAFETY: the device was created with one queue in `family`.
         let queue = unsafe { raw.get_device_queue(family, 0) };
-        let mut debug_settings = AllocatorDebugSettings::default();
-        debug_settings.log_leaks_on_shutdown = true;
-        let allocator = Allocator::new(&AllocatorCreateDesc {
+        let allocator = Allocators::new(ShardSource {
             instance: instance.raw.clone(),
             device: raw.clone(),
-            physical_device: chosen.raw,
-            debug_settings,
-            buffer_device_address: false,
-            allocation_sizes: Default::default(),
+            physical: chosen.raw,
         });
         let allocator = match allocator {
             Ok(a) => a,
@@ -513,7 +507,7 @@ impl Gpu {
 
     pub fn memory_stats(&self) -> MemoryStats {
         let memory = self.memory();
-        let report = memory.allocator.generate_report();
+        let (allocated, reserved) = memory.allocator.totals();
         MemoryStats {
             budget: memory.ledger.budget(),
             held: memory.ledger.held(),
@@ -524,8 +518,8 @@ impl Gpu {
                 .collect(),
             allocations: memory.ledger.allocations(),
             allocations_made: memory.ledger.reservations_made(),
-            allocator_allocated: report.total_allocated_bytes,
-            allocator_reserved: report.total_capacity_bytes,
+            allocator_allocated: allocated,
+            allocator_reserved: reserved,
             allocator_reserved_peak: memory.reserved_peak,
         }
     }

@@ -2,6 +2,7 @@
 //! allocator, images and buffers, pipelines, command recording. The only module with `unsafe`;
 //! each block makes one Vulkan call and says why it is sound.
 
+mod allocators;
 pub mod bindings;
 mod blend;
 mod canary;
