@@ -8,6 +8,7 @@ use crate::scene::View;
 use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// Marched blocks are drawn in parts of this many occupancy sub-boxes a side
 /// (`blocking::OCCUPANCY_CELLS` voxels each).
@@ -84,7 +85,7 @@ impl Classification {
         let mut empty = blocking::empty_blocks(&analysis.ranges, &view.tf, view.range);
         let occupied: Vec<_> = analysis
             .sub_ranges
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(id, sub)| {
                 let b = grid.index(id);
@@ -99,6 +100,7 @@ impl Classification {
         }
         let parts = match marched {
             true => (0..occupied.len())
+                .into_par_iter()
                 .map(|id| march_parts(grid, id, analysis, view, voxels, occupied[id]))
                 .collect(),
             false => Vec::new(),
@@ -121,7 +123,7 @@ impl Classification {
     ) -> Classification {
         self.leaps = self
             .parts
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(id, parts)| {
                 let visible = visible_sub_boxes(grid, id, analysis, view, voxels);

@@ -116,10 +116,19 @@ pub fn visible_sub_boxes<'a>(
     let to_v = move |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
     let c = grid.cells(b);
     let [nx, ny, _] = sub.counts;
+    // Where the TF shows every value of the block's whole range, it shows every sub-box: one
+    // test instead of one per sub-box (most blocks of a smooth volume under a broad TF).
+    let (least, most) = sub
+        .ranges
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, m), &(a, z)| {
+            (l.min(a), m.max(z))
+        });
+    let all_shown = !sub.ranges.is_empty() && tf.min_alpha(to_v(least), to_v(most)) > 0.0;
     sub.ranges
         .iter()
         .enumerate()
-        .filter(move |(_, &(a, z))| tf.max_alpha(to_v(a), to_v(z)) > 0.0)
+        .filter(move |(_, &(a, z))| all_shown || tf.max_alpha(to_v(a), to_v(z)) > 0.0)
         .map(move |(i, _)| {
             let s = [i % nx, i / nx % ny, i / (nx * ny)];
             let from = s.map(|v| v * OCCUPANCY_CELLS);
