@@ -45,9 +45,7 @@ fn assert_same_analysis(a: &Analysis, b: &Analysis) {
     assert_eq!(a.ranges, b.ranges);
     assert_eq!(a.errors, b.errors);
     assert_eq!(a.sub_ranges.len(), b.sub_ranges.len());
-    for (x, y) in a.sub_ranges.iter().zip(&b.sub_ranges) {
-        assert_eq!((x.counts, &x.ranges), (y.counts, &y.ranges));
-    }
+    assert!(a.sub_ranges == b.sub_ranges);
 }
 
 #[test]

@@ -40,10 +40,75 @@ pub const OCCUPANCY_CELLS: usize = 4;
 
 /// One block's value ranges per sub-box of `OCCUPANCY_CELLS`³ cells (the last ones smaller),
 /// each over its closed sample range, x fastest.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct SubRanges {
     pub counts: [usize; 3],
-    pub ranges: Vec<(f32, f32)>,
+    ranges: Packed,
+}
+
+/// Sub-box ranges in the narrowest form that holds them exactly: a 2048³ volume has 134 M
+/// sub-boxes, 1 GiB as f32 pairs and a quarter of that as the bytes of a u8 scan.
+#[derive(Clone, Debug, PartialEq)]
+enum Packed {
+    U8(Vec<[u8; 2]>),
+    U16(Vec<[u16; 2]>),
+    I16(Vec<[i16; 2]>),
+    F32(Vec<(f32, f32)>),
+}
+
+impl SubRanges {
+    /// Packs `ranges` (one per sub-box, `counts` of them a side).
+    pub fn new(counts: [usize; 3], ranges: Vec<(f32, f32)>) -> SubRanges {
+        fn pack<T: Copy>(
+            ranges: &[(f32, f32)],
+            to: impl Fn(f32) -> Option<T>,
+        ) -> Option<Vec<[T; 2]>> {
+            ranges
+                .iter()
+                .map(|&(a, b)| Some([to(a)?, to(b)?]))
+                .collect()
+        }
+        let exact = |v: f32, lo: f32, hi: f32| v.fract() == 0.0 && v >= lo && v <= hi;
+        let ranges = pack(&ranges, |v| exact(v, 0.0, 255.0).then_some(v as u8))
+            .map(Packed::U8)
+            .or_else(|| {
+                pack(&ranges, |v| exact(v, 0.0, 65535.0).then_some(v as u16)).map(Packed::U16)
+            })
+            .or_else(|| {
+                pack(&ranges, |v| exact(v, -32768.0, 32767.0).then_some(v as i16)).map(Packed::I16)
+            })
+            .unwrap_or(Packed::F32(ranges));
+        SubRanges { counts, ranges }
+    }
+
+    pub fn len(&self) -> usize {
+        match &self.ranges {
+            Packed::U8(r) => r.len(),
+            Packed::U16(r) => r.len(),
+            Packed::I16(r) => r.len(),
+            Packed::F32(r) => r.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Sub-box `i`'s range.
+    #[inline]
+    pub fn get(&self, i: usize) -> (f32, f32) {
+        match &self.ranges {
+            Packed::U8(r) => (r[i][0] as f32, r[i][1] as f32),
+            Packed::U16(r) => (r[i][0] as f32, r[i][1] as f32),
+            Packed::I16(r) => (r[i][0] as f32, r[i][1] as f32),
+            Packed::F32(r) => r[i],
+        }
+    }
+
+    /// Every sub-box's range, x fastest.
+    pub fn iter(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
+        (0..self.len()).map(|i| self.get(i))
+    }
 }
 
 /// `SubRanges` of every block. A sample anywhere in a sub-box interpolates voxels of that
@@ -83,7 +148,7 @@ pub fn block_sub_ranges<V: Voxels + ?Sized>(
                     }
                 }
             }
-            SubRanges { counts, ranges }
+            SubRanges::new(counts, ranges)
         }
     }
 }
@@ -119,16 +184,14 @@ pub fn visible_sub_boxes<'a>(
     // Where the TF shows every value of the block's whole range, it shows every sub-box: one
     // test instead of one per sub-box (most blocks of a smooth volume under a broad TF).
     let (least, most) = sub
-        .ranges
         .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, m), &(a, z)| {
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, m), (a, z)| {
             (l.min(a), m.max(z))
         });
-    let all_shown = !sub.ranges.is_empty() && tf.min_alpha(to_v(least), to_v(most)) > 0.0;
-    sub.ranges
-        .iter()
+    let all_shown = !sub.is_empty() && tf.min_alpha(to_v(least), to_v(most)) > 0.0;
+    sub.iter()
         .enumerate()
-        .filter(move |(_, &(a, z))| all_shown || tf.max_alpha(to_v(a), to_v(z)) > 0.0)
+        .filter(move |&(_, (a, z))| all_shown || tf.max_alpha(to_v(a), to_v(z)) > 0.0)
         .map(move |(i, _)| {
             let s = [i % nx, i / nx % ny, i / (nx * ny)];
             let from = s.map(|v| v * OCCUPANCY_CELLS);

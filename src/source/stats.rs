@@ -124,7 +124,7 @@ impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
         let mut subs = vec![f32::NAN; row.sub_ranges.len() * sub.pow(3) * 2];
         for (i, s) in row.sub_ranges.iter().enumerate() {
             let [nx, ny, nz] = s.counts;
-            for (k, &(lo, hi)) in s.ranges.iter().enumerate() {
+            for (k, (lo, hi)) in s.iter().enumerate() {
                 let (x, y, z) = (k % nx, k / nx % ny, k / (nx * ny));
                 debug_assert!(z < nz);
                 let at = (i * sub.pow(3) + (z * sub + y) * sub + x) * 2;
@@ -223,10 +223,24 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
     let errors: Vec<f64> = errors_array
         .retrieve_array_subset_elements(&read_all(&errors_array, &[levels])?)
         .map_err(e)?;
-    let subs: Vec<f32> = subs_array
-        .retrieve_array_subset_elements(&read_all(&subs_array, &[sub.pow(3), 2])?)
-        .map_err(e)?;
-    let sub_ranges = unpad_sub_ranges(grid, &subs);
+    read_all(&subs_array, &[sub.pow(3), 2])?;
+    // A row of blocks at a time: at 2048³ the padded array alone is 1 GiB, and reading it whole
+    // held it twice over beside the unpadded copy.
+    let row_blocks = counts[0] * counts[1];
+    let mut sub_ranges = Vec::with_capacity(grid.len());
+    for z in 0..counts[2] {
+        let row = ArraySubset::new_with_start_shape(
+            vec![z as u64, 0, 0, 0, 0],
+            vec![1, counts[1] as u64, counts[0] as u64, sub.pow(3) as u64, 2],
+        )
+        .map_err(|x| format!("{path}: {x}"))?;
+        let subs: Vec<f32> = subs_array.retrieve_array_subset_elements(&row).map_err(e)?;
+        sub_ranges.extend(unpad_sub_ranges(
+            grid,
+            z * row_blocks..(z + 1) * row_blocks,
+            &subs,
+        ));
+    }
     let analysis = Analysis {
         ranges: ranges.chunks_exact(2).map(|p| (p[0], p[1])).collect(),
         errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
@@ -240,26 +254,24 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
     Ok(Some((analysis, value_range)))
 }
 
-/// Each block's own sub-box ranges from the padded (S/4)³ per block.
-fn unpad_sub_ranges(grid: &BlockGrid, subs: &[f32]) -> Vec<SubRanges> {
+/// Each of blocks `ids`' own sub-box ranges from the padded (S/4)³ per block in `subs` (whose
+/// rows start at the first of them).
+fn unpad_sub_ranges(grid: &BlockGrid, ids: std::ops::Range<usize>, subs: &[f32]) -> Vec<SubRanges> {
     let sub = sub_side(grid.side());
-    (0..grid.len())
-        .map(|id| {
-            let c = grid.cells(grid.index(id));
-            let n: [usize; 3] = std::array::from_fn(|a| c[a].div_ceil(OCCUPANCY_CELLS).max(1));
-            let mut out = Vec::with_capacity(n.iter().product());
-            for z in 0..n[2] {
-                for y in 0..n[1] {
-                    for x in 0..n[0] {
-                        let at = (id * sub.pow(3) + (z * sub + y) * sub + x) * 2;
-                        out.push((subs[at], subs[at + 1]));
-                    }
+    let first = ids.start;
+    ids.map(|id| {
+        let c = grid.cells(grid.index(id));
+        let n: [usize; 3] = std::array::from_fn(|a| c[a].div_ceil(OCCUPANCY_CELLS).max(1));
+        let mut out = Vec::with_capacity(n.iter().product());
+        for z in 0..n[2] {
+            for y in 0..n[1] {
+                for x in 0..n[0] {
+                    let at = ((id - first) * sub.pow(3) + (z * sub + y) * sub + x) * 2;
+                    out.push((subs[at], subs[at + 1]));
                 }
             }
-            SubRanges {
-                counts: n,
-                ranges: out,
-            }
-        })
-        .collect()
+        }
+        SubRanges::new(n, out)
+    })
+    .collect()
 }
