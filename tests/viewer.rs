@@ -798,8 +798,14 @@ fn the_viewer_streams_a_store_and_draws_what_it_draws_from_the_file() {
         .unwrap();
         // A budget that lowers blocks, so that the store's coarser levels are read.
         let args = [volume, "--size", "128x96", "--budget", "14MiB"];
-        let (_, err) = scripted_view(&xvfb.display, &args, &script);
+        let (out, err) = scripted_view(&xvfb.display, &args, &script);
         assert!(!err.contains("refused"), "{err}");
+        // The frames drawn while the store streamed are timed apart (step and frame).
+        assert_eq!(
+            out.contains("frames while streaming: median"),
+            name == "store",
+            "{out}"
+        );
         shots.push(image::open(&shot).unwrap().to_rgb8());
     }
     assert!(

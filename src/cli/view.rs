@@ -96,5 +96,8 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         summary.budget,
         summary.budget_violations
     );
+    if let Some(line) = volslice::viewer::stream::streaming_line(&summary.streaming_ms) {
+        println!("viewer: {line}");
+    }
     Ok(())
 }

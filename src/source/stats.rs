@@ -224,23 +224,7 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
         .retrieve_array_subset_elements(&read_all(&errors_array, &[levels])?)
         .map_err(e)?;
     read_all(&subs_array, &[sub.pow(3), 2])?;
-    // A row of blocks at a time: at 2048³ the padded array alone is 1 GiB, and reading it whole
-    // held it twice over beside the unpadded copy.
-    let row_blocks = counts[0] * counts[1];
-    let mut sub_ranges = Vec::with_capacity(grid.len());
-    for z in 0..counts[2] {
-        let row = ArraySubset::new_with_start_shape(
-            vec![z as u64, 0, 0, 0, 0],
-            vec![1, counts[1] as u64, counts[0] as u64, sub.pow(3) as u64, 2],
-        )
-        .map_err(|x| format!("{path}: {x}"))?;
-        let subs: Vec<f32> = subs_array.retrieve_array_subset_elements(&row).map_err(e)?;
-        sub_ranges.extend(unpad_sub_ranges(
-            grid,
-            z * row_blocks..(z + 1) * row_blocks,
-            &subs,
-        ));
-    }
+    let sub_ranges = read_sub_ranges(&subs_array, grid, &path)?;
     let analysis = Analysis {
         ranges: ranges.chunks_exact(2).map(|p| (p[0], p[1])).collect(),
         errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
@@ -252,6 +236,35 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
         ));
     }
     Ok(Some((analysis, value_range)))
+}
+
+/// Every block's sub-ranges from `array` (at `path`, its shape checked), a row of blocks at a
+/// time: at 2048³ the padded array alone is 1 GiB, and reading it whole held it twice over
+/// beside the unpadded copy.
+fn read_sub_ranges<S: ?Sized + ReadableStorageTraits + 'static>(
+    array: &Array<S>,
+    grid: &BlockGrid,
+    path: &str,
+) -> Result<Vec<SubRanges>, String> {
+    let (counts, sub) = (grid.counts(), sub_side(grid.side()));
+    let row_blocks = counts[0] * counts[1];
+    let mut sub_ranges = Vec::with_capacity(grid.len());
+    for z in 0..counts[2] {
+        let row = ArraySubset::new_with_start_shape(
+            vec![z as u64, 0, 0, 0, 0],
+            vec![1, counts[1] as u64, counts[0] as u64, sub.pow(3) as u64, 2],
+        )
+        .map_err(|x| format!("{path}: {x}"))?;
+        let subs: Vec<f32> = array
+            .retrieve_array_subset_elements(&row)
+            .map_err(|x| format!("{path}: {x}"))?;
+        sub_ranges.extend(unpad_sub_ranges(
+            grid,
+            z * row_blocks..(z + 1) * row_blocks,
+            &subs,
+        ));
+    }
+    Ok(sub_ranges)
 }
 
 /// Each of blocks `ids`' own sub-box ranges from the padded (S/4)³ per block in `subs` (whose

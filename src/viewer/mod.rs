@@ -9,7 +9,7 @@ mod edits;
 mod handles;
 mod panel;
 mod script;
-mod stream;
+pub mod stream;
 mod survive;
 mod ui;
 
@@ -95,6 +95,8 @@ struct App {
     scripted_drag: Option<(u32, f64, f64)>,
     /// Frame times while dragging (the others are in `frame_ms`).
     drag_ms: Vec<f64>,
+    /// Wall time of each frame drawn while a store streams: its step and the frame together.
+    streaming_ms: Vec<f64>,
     /// How much coarser than the scene's step frames are drawn while dragging (≥ 1).
     coarsen: f64,
     /// What the script waits for before its next action, and since when.
@@ -350,6 +352,7 @@ impl App {
     }
 
     fn frame(&mut self) -> Result<bool, Error> {
+        let (started, streaming) = (Instant::now(), self.streaming());
         self.stream_step()?;
         if self.config.script.is_some() && !self.step_script()? {
             return Ok(false);
@@ -399,10 +402,13 @@ impl App {
             self.budget_violations += 1;
         }
         let ms = stats.gpu_ms.unwrap_or(stats.wall_ms);
-        if dragging {
-            self.drag_ms.push(ms);
-        } else {
-            self.frame_ms.push(ms);
+        match dragging {
+            true => self.drag_ms.push(ms),
+            false => self.frame_ms.push(ms),
+        }
+        if streaming {
+            self.streaming_ms
+                .push(started.elapsed().as_secs_f64() * 1e3);
         }
         self.second.1 += 1;
         let per_level = (self.second.0.elapsed().as_secs_f64() >= 1.0)
@@ -619,6 +625,8 @@ pub struct Summary {
     /// While dragging (lowered sampling); 0 when there was no drag.
     pub median_drag_ms: f64,
     pub drag_frames: usize,
+    /// Frames drawn while a store streamed, and their wall times (step and frame).
+    pub streaming_ms: Vec<f64>,
     /// gpu-allocator's reserved peak over the session.
     pub peak: u64,
     pub budget: u64,
@@ -653,6 +661,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         outlines: false,
         scripted_drag: None,
         drag_ms: Vec::new(),
+        streaming_ms: Vec::new(),
         coarsen: 2.0,
         awaiting: None,
         presented_size: None,
@@ -683,6 +692,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         median_frame_ms: median(&app.frame_ms),
         median_drag_ms: median(&app.drag_ms),
         drag_frames: app.drag_ms.len(),
+        streaming_ms: app.streaming_ms.clone(),
         peak,
         budget,
         budget_violations: app.budget_violations,

@@ -51,3 +51,21 @@ impl super::App {
             .is_some_and(SliceRenderer::refining)
     }
 }
+
+/// What the frames drawn while a store streamed took (each one's step and frame together), or
+/// `None` when nothing streamed.
+pub fn streaming_line(ms: &[f64]) -> Option<String> {
+    if ms.is_empty() {
+        return None;
+    }
+    let mut sorted = ms.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let at = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+    Some(format!(
+        "{} frames while streaming: median {:.1} ms, 90th percentile {:.1} ms, longest {:.1} ms (each its streaming step and its frame)",
+        sorted.len(),
+        at(0.5),
+        at(0.9),
+        at(1.0)
+    ))
+}
