@@ -104,32 +104,25 @@ impl TransferFunction {
         std::array::from_fn(|c| p0[c + 1] + t * (p1[c + 1] - p0[c + 1]))
     }
 
-    /// The largest opacity anywhere in [v0, v1]: at the ends or at a control point between them
-    /// (the TF is piecewise linear, so its maximum is at one of those).
+    /// The largest opacity anywhere in [v0, v1].
     pub fn max_alpha(&self, v0: f64, v1: f64) -> f64 {
-        let (lo, hi) = (v0.min(v1), v0.max(v1));
-        let inner = self
-            .points
-            .iter()
-            .filter(|p| p[0] > lo && p[0] < hi)
-            .map(|p| p[4]);
-        inner
-            .chain([self.eval(lo)[3], self.eval(hi)[3]])
-            .fold(0.0, f64::max)
+        self.alphas_at_breaks(v0, v1).fold(0.0, f64::max)
     }
 
-    /// The smallest opacity anywhere in [v0, v1] (at the ends or at a control point between
-    /// them, as for `max_alpha`).
+    /// The smallest opacity anywhere in [v0, v1].
     pub fn min_alpha(&self, v0: f64, v1: f64) -> f64 {
+        self.alphas_at_breaks(v0, v1).fold(1.0, f64::min)
+    }
+
+    /// The opacities at the ends of [v0, v1] and at the control points between them: the TF is
+    /// piecewise linear, so its extremes over the interval are among these.
+    fn alphas_at_breaks(&self, v0: f64, v1: f64) -> impl Iterator<Item = f64> + '_ {
         let (lo, hi) = (v0.min(v1), v0.max(v1));
-        let inner = self
-            .points
+        self.points
             .iter()
-            .filter(|p| p[0] > lo && p[0] < hi)
-            .map(|p| p[4]);
-        inner
+            .filter(move |p| p[0] > lo && p[0] < hi)
+            .map(|p| p[4])
             .chain([self.eval(lo)[3], self.eval(hi)[3]])
-            .fold(1.0, f64::min)
     }
 
     /// Entry i holds the TF at v = i / (n − 1).
