@@ -139,6 +139,11 @@ impl ChunkCache {
         chunk
     }
 
+    /// The bytes it may hold.
+    pub fn budget(&self) -> u64 {
+        self.budget
+    }
+
     /// Its figures (the store's read counts are the caller's).
     pub fn report(&self) -> CacheReport {
         let held = self.lock();

@@ -413,7 +413,7 @@ impl VolumeSource for StoreVolume {
     fn prefetch(&self, grid: &BlockGrid, blocks: &[(BlockIndex, u32)], gradients: bool) {
         // At most half the cache ahead, so that prefetching never evicts what a step in
         // progress reads.
-        let room = self.chunks.cache.report().budget / 2;
+        let room = self.chunks.cache.budget() / 2;
         let (mut keys, mut seen, mut bytes) = (Vec::new(), HashSet::new(), 0);
         'blocks: for &(b, shift) in blocks {
             let (shift, lo, hi) = self.block_region(grid, b, shift, gradients);
