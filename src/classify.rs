@@ -89,7 +89,17 @@ impl Classification {
             .enumerate()
             .map(|(id, sub)| {
                 let b = grid.index(id);
-                let (from, to) = blocking::occupied_cells(grid, b, sub, &view.tf, view.range)?;
+                // The block's range holds every sub-box's: where the TF shows all of it, the
+                // whole block is occupied without a look at its sub-boxes.
+                let shown = !sub.is_empty()
+                    && analysis
+                        .ranges
+                        .get(id)
+                        .is_some_and(|&r| blocking::shows_whole_range(r, &view.tf, view.range));
+                let (from, to) = match shown {
+                    true => ([0; 3], grid.cells(b)),
+                    false => blocking::occupied_cells(grid, b, sub, &view.tf, view.range)?,
+                };
                 clipped(voxels.cells_box(grid, b, from, to), view.clip_box)
             })
             .collect();

@@ -217,6 +217,45 @@ fn a_store_without_statistics_gets_them_computed_once_and_kept_beside_it() {
 }
 
 #[test]
+fn a_store_of_many_blocks_holds_statistics_for_fewer_larger_blocks_too() {
+    use volslice::source::write::{stats_sizes, FEW_BLOCKS};
+    // 17³ = 4913 blocks of 8³ are more than a device with 4096 allocations draws; 9³ of 16³ are not.
+    let source = synthetic::from_spec("sphere:136").unwrap();
+    assert!(BlockGrid::new(source.dims(), 3).len() > FEW_BLOCKS);
+    assert_eq!(stats_sizes(source.dims(), 8), vec![8, 16]);
+    assert_eq!(
+        stats_sizes([128; 3], 8),
+        vec![8],
+        "4096 blocks are few enough"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("many.ome.zarr");
+    write(&source, &path, 8, Compression::Zstd, &mut |_, _| {}).unwrap();
+    let store = open(&path, 1 << 30);
+    assert_eq!(store.preferred_block_size(), Some(8));
+    for log2 in [3, 4] {
+        let grid = BlockGrid::new(source.dims(), log2);
+        assert_same_analysis(
+            &store.analysis(&grid, true).unwrap(),
+            &Analysis::new(&source, &grid, true),
+        );
+    }
+    assert_eq!(
+        store.cache_report().unwrap().misses,
+        0,
+        "planning read voxels"
+    );
+    let view = view_from(&source, "ramp", [0.6, -0.7, 0.4], [0.0, 0.0, 1.0], 64, 1.0);
+    let config = RenderConfig {
+        units: volslice::config::Units::blocks(4),
+        ..RenderConfig::default()
+    };
+    let images = renders(&[&source, &store], &view, config, 6 << 20);
+    assert!(volslice::metrics::coverage(&images[0], [0, 0, 0]) > 0.05);
+    assert!(images[0] == images[1]);
+}
+
+#[test]
 fn a_shared_scan_converts_and_reads_back() {
     let Some(dir) = shared_data() else {
         eprintln!("skipped: ../shared/data is not present");

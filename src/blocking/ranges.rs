@@ -162,6 +162,9 @@ pub fn occupied_cells(
     tf: &TransferFunction,
     range: (f64, f64),
 ) -> Option<([usize; 3], [usize; 3])> {
+    if shows_every_sub_box(sub, tf, range) {
+        return Some(([0; 3], grid.cells(b)));
+    }
     // One part holding every sub-box: its bounds are the union.
     occupied_parts(grid, b, sub, tf, range, usize::MAX)
         .into_iter()
@@ -181,14 +184,7 @@ pub fn visible_sub_boxes<'a>(
     let to_v = move |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
     let c = grid.cells(b);
     let [nx, ny, _] = sub.counts;
-    // Where the TF shows every value of the block's whole range, it shows every sub-box: one
-    // test instead of one per sub-box (most blocks of a smooth volume under a broad TF).
-    let (least, most) = sub
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, m), (a, z)| {
-            (l.min(a), m.max(z))
-        });
-    let all_shown = !sub.is_empty() && tf.min_alpha(to_v(least), to_v(most)) > 0.0;
+    let all_shown = shows_every_sub_box(sub, tf, (lo, hi));
     sub.iter()
         .enumerate()
         .filter(move |&(_, (a, z))| all_shown || tf.max_alpha(to_v(a), to_v(z)) > 0.0)
@@ -198,6 +194,28 @@ pub fn visible_sub_boxes<'a>(
             let to = std::array::from_fn(|a| ((s[a] + 1) * OCCUPANCY_CELLS).min(c[a]));
             (s, from, to)
         })
+}
+
+/// Whether `tf` shows every value of the block's whole range, and so every sub-box: one test
+/// instead of one per sub-box (most blocks of a smooth volume under a broad TF).
+fn shows_every_sub_box(sub: &SubRanges, tf: &TransferFunction, range: (f64, f64)) -> bool {
+    let union = sub
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, m), (a, z)| {
+            (l.min(a), m.max(z))
+        });
+    !sub.is_empty() && shows_whole_range(union, tf, range)
+}
+
+/// Whether `tf` gives every value in `values` some opacity (`range` maps data values to
+/// v ∈ [0, 1] as the scene does).
+pub fn shows_whole_range(
+    (least, most): (f32, f32),
+    tf: &TransferFunction,
+    (lo, hi): (f64, f64),
+) -> bool {
+    let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    tf.min_alpha(to_v(least), to_v(most)) > 0.0
 }
 
 /// The visible parts of block `b` at a finer grain: the block's sub-boxes grouped into parts of

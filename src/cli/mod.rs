@@ -358,17 +358,29 @@ pub enum Blocking {
 /// What the volume is held in on the device.
 #[derive(Args, Clone, Default)]
 pub struct UnitsArgs {
-    /// Block side in voxels for adaptive 2^{3N} blocking: 8, 16, 32 (default), 64 or 128; 0
-    /// keeps the volume as one block.
-    #[arg(long, default_value_t = 32, value_parser = block_side)]
-    pub block_size: u32,
+    /// Block side in voxels for adaptive 2^{3N} blocking: 8, 16, 32, 64 or 128; 0 keeps the
+    /// volume as one block. Default: 32, or for a store the block size its statistics suit (the
+    /// smallest stored one with at most 32768 blocks).
+    #[arg(long, value_parser = block_side)]
+    pub block_size: Option<u32>,
     #[arg(long, value_enum, default_value_t = Blocking::Blocks3n)]
     pub blocking: Blocking,
 }
 
 impl UnitsArgs {
+    /// The units for `volume`: the block size given, or else the one the volume prefers.
+    pub fn units_for(&self, volume: &dyn VolumeSource) -> Result<Units, Error> {
+        let preferred = volume.preferred_block_size().map(|side| side as u32);
+        self.with_block_size(self.block_size.or(preferred).unwrap_or(DEFAULT_BLOCK_SIZE))
+    }
+
+    /// The units for an in-memory volume (32³ blocks unless a size is given).
     pub fn units(&self) -> Result<Units, Error> {
-        let log2 = (self.block_size > 0).then(|| self.block_size.trailing_zeros());
+        self.with_block_size(self.block_size.unwrap_or(DEFAULT_BLOCK_SIZE))
+    }
+
+    fn with_block_size(&self, block_size: u32) -> Result<Units, Error> {
+        let log2 = (block_size > 0).then(|| block_size.trailing_zeros());
         match (log2, self.blocking) {
             (None, Blocking::Blocks3n) => Ok(Units::Whole),
             (None, Blocking::Tiles2n) => Err(Error::Scene(
@@ -429,6 +441,9 @@ fn scalar_type(text: &str) -> Result<ScalarType, String> {
 }
 
 /// A block side: 0 (no blocking) or a power of two in 8..=128.
+/// The block side when neither the command line nor the volume says.
+const DEFAULT_BLOCK_SIZE: u32 = 32;
+
 pub fn block_side(text: &str) -> Result<u32, String> {
     match text.parse::<u32>() {
         Ok(n) if n == 0 || (n.is_power_of_two() && (8..=128).contains(&n)) => Ok(n),

@@ -84,7 +84,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     let opened_at = Instant::now();
     let opened = args.volume.open(&spec, Some(&scene))?;
     let volume = opened.source();
-    let units = args.units.units()?;
+    let units = args.units.units_for(volume)?;
     let drawing = args.drawing.unwrap_or(RenderConfig::default_drawing(units));
     let config = RenderConfig {
         mode: scene.mode,

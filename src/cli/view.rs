@@ -60,7 +60,7 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
     };
     let volume = args.volume.open(&spec, Some(&scene))?.into_source();
     let view = scene.view(&*volume);
-    let units = args.units.units()?;
+    let units = args.units.units_for(&*volume)?;
     let render = RenderConfig {
         mode: scene.mode,
         classification: scene.classification,

@@ -151,6 +151,11 @@ pub trait VolumeSource: Shape {
     /// `blocks` (block, shift), most urgent first, replacing any earlier request. Sources in
     /// memory have nothing to read.
     fn prefetch(&self, _grid: &BlockGrid, _blocks: &[(BlockIndex, u32)], _gradients: bool) {}
+    /// The block side this source's stored statistics suit best, where it has any (a store);
+    /// `None` leaves the choice to the caller.
+    fn preferred_block_size(&self) -> Option<usize> {
+        None
+    }
 }
 
 impl VolumeSource for Volume {

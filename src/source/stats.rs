@@ -1,11 +1,13 @@
 //! The planner's per-block statistics as Zarr arrays beside a store's voxels, so that a plan
 //! needs no voxel read: for blocks of side S, the group `volslice/bS` holds `ranges` (f32,
 //! [bz, by, bx, 2]: each block's closed value range), `errors` (f64, [bz, by, bx, N + 1]: eq.
-//! 10's R_m per level m, R_N = 0) and `sub_ranges` (f32, [bz, by, bx, (S/4)³, 2]: the ranges of
-//! its 4³-cell sub-boxes, x fastest, NaN past a partial block's own), one chunk per z row of
-//! blocks; its attributes say the block size, the block counts and the data's value range.
-//! Computed a row of blocks at a time from a `Brick` of S + 1 planes. Pure CPU.
+//! 10's R_m per level m, R_N = 0) and `sub_ranges` ([bz, by, bx, (S/4)³, 2] in the voxels' own
+//! type, f32 before version 3: the ranges of its 4³-cell sub-boxes, x fastest, padded past a
+//! partial block's own), one chunk per z row of blocks; its attributes say the block size, the
+//! block counts and the data's value range. Computed a row of blocks at a time from a `Brick` of
+//! S + 1 planes. Pure CPU.
 
+use super::Kind;
 use crate::blocking::{self, BlockGrid, SubRanges, OCCUPANCY_CELLS};
 use crate::classify::Analysis;
 use crate::volume::Brick;
@@ -67,13 +69,15 @@ pub struct StatsWriter<S: ?Sized> {
     ranges: Array<S>,
     errors: Array<S>,
     sub_ranges: Array<S>,
+    /// The voxels' type, which `sub_ranges` is stored in (exact, and a quarter of f32 for u8).
+    kind: Kind,
     grid: BlockGrid,
     value_range: (f64, f64),
 }
 
 impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
-    /// Creates the group and its arrays for `grid` in `store`.
-    pub fn create(store: Arc<S>, grid: &BlockGrid) -> Result<StatsWriter<S>, String> {
+    /// Creates the group and its arrays for `grid` in `store`, for voxels of `kind`.
+    pub fn create(store: Arc<S>, grid: &BlockGrid, kind: Kind) -> Result<StatsWriter<S>, String> {
         let side = grid.side();
         let path = group_path(side);
         let e = |e: &dyn std::fmt::Display| e.to_string();
@@ -103,10 +107,18 @@ impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
             array.store_metadata().map_err(|x| e(&x))?;
             Ok::<_, String>(array)
         };
+        // Padding past a partial block's own sub-boxes is never read back.
+        let (sub_type, sub_fill): (DataType, zarrs::array::FillValue) = match kind {
+            Kind::U8 => (DataType::UInt8, 0u8.into()),
+            Kind::U16 => (DataType::UInt16, 0u16.into()),
+            Kind::I16 => (DataType::Int16, 0i16.into()),
+            Kind::F32 => (DataType::Float32, f32::NAN.into()),
+        };
         Ok(StatsWriter {
             ranges: array("ranges", &[2], DataType::Float32, f32::NAN.into())?,
             errors: array("errors", &[levels], DataType::Float64, f64::NAN.into())?,
-            sub_ranges: array("sub_ranges", &[sub, 2], DataType::Float32, f32::NAN.into())?,
+            sub_ranges: array("sub_ranges", &[sub, 2], sub_type, sub_fill)?,
+            kind,
             group,
             grid: grid.clone(),
             value_range: (f64::INFINITY, f64::NEG_INFINITY),
@@ -121,7 +133,7 @@ impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
         let sub = sub_side(self.grid.side());
         let ranges: Vec<f32> = row.ranges.iter().flat_map(|&(a, b)| [a, b]).collect();
         let errors: Vec<f64> = row.errors.iter().flatten().copied().collect();
-        let mut subs = vec![f32::NAN; row.sub_ranges.len() * sub.pow(3) * 2];
+        let mut subs = vec![0.0f32; row.sub_ranges.len() * sub.pow(3) * 2];
         for (i, s) in row.sub_ranges.iter().enumerate() {
             let [nx, ny, nz] = s.counts;
             for (k, (lo, hi)) in s.iter().enumerate() {
@@ -148,9 +160,21 @@ impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
         self.errors
             .store_array_subset_elements(&subset(&[levels]), &errors)
             .map_err(e)?;
-        self.sub_ranges
-            .store_array_subset_elements(&subset(&[sub.pow(3) as u64, 2]), &subs)
-            .map_err(e)
+        let at = subset(&[sub.pow(3) as u64, 2]);
+        // The values came from voxels of `kind`: the casts are exact.
+        let stored = match self.kind {
+            Kind::U8 => self
+                .sub_ranges
+                .store_array_subset_elements(&at, &cast(&subs, |v| v as u8)),
+            Kind::U16 => self
+                .sub_ranges
+                .store_array_subset_elements(&at, &cast(&subs, |v| v as u16)),
+            Kind::I16 => self
+                .sub_ranges
+                .store_array_subset_elements(&at, &cast(&subs, |v| v as i16)),
+            Kind::F32 => self.sub_ranges.store_array_subset_elements(&at, &subs),
+        };
+        stored.map_err(e)
     }
 
     /// Writes the group's attributes; returns the data's value range over every row written.
@@ -170,40 +194,51 @@ impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
 /// Stored statistics and the data's value range.
 pub type Stored = (Analysis, (f64, f64));
 
-/// The statistics stored for `grid`'s block size, with the data's value range; `None` where the
-/// store holds none for it. Wrong shapes are errors.
-pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
+/// A block size's statistics group, its block counts and value range checked.
+struct StatsGroup<S: ?Sized> {
     store: Arc<S>,
-    grid: &BlockGrid,
-) -> Result<Option<Stored>, String> {
-    let path = group_path(grid.side());
-    let Ok(group) = Group::open(store.clone(), &path) else {
-        return Ok(None);
-    };
-    let counts = grid.counts();
-    let stated: Option<[usize; 3]> = group
-        .attributes()
-        .get("blocks")
-        .and_then(|v| serde_json::from_value(v.clone()).ok());
-    if stated != Some(counts) {
-        return Err(format!(
-            "{path}: statistics for blocks {stated:?}, the volume has {counts:?}"
-        ));
+    path: String,
+    counts: [usize; 3],
+    value_range: (f64, f64),
+}
+
+impl<S: ?Sized + ReadableStorageTraits + 'static> StatsGroup<S> {
+    /// `None` where the store holds no statistics for `grid`'s block size.
+    fn open(store: Arc<S>, grid: &BlockGrid) -> Result<Option<StatsGroup<S>>, String> {
+        let path = group_path(grid.side());
+        let Ok(group) = Group::open(store.clone(), &path) else {
+            return Ok(None);
+        };
+        let counts = grid.counts();
+        let stated: Option<[usize; 3]> = group
+            .attributes()
+            .get("blocks")
+            .and_then(|v| serde_json::from_value(v.clone()).ok());
+        if stated != Some(counts) {
+            return Err(format!(
+                "{path}: statistics for blocks {stated:?}, the volume has {counts:?}"
+            ));
+        }
+        let value_range: (f64, f64) = group
+            .attributes()
+            .get("value_range")
+            .and_then(|v| serde_json::from_value::<[f64; 2]>(v.clone()).ok())
+            .map(|[a, b]| (a, b))
+            .ok_or_else(|| format!("{path}: no value_range attribute"))?;
+        Ok(Some(StatsGroup {
+            store,
+            path,
+            counts,
+            value_range,
+        }))
     }
-    let value_range: (f64, f64) = group
-        .attributes()
-        .get("value_range")
-        .and_then(|v| serde_json::from_value::<[f64; 2]>(v.clone()).ok())
-        .map(|[a, b]| (a, b))
-        .ok_or_else(|| format!("{path}: no value_range attribute"))?;
-    let whole = |name: &str| -> Result<Array<S>, String> {
-        Array::open(store.clone(), &format!("{path}/{name}"))
-            .map_err(|e| format!("{path}/{name}: {e}"))
-    };
-    let levels = grid.log2() as usize + 1;
-    let sub = sub_side(grid.side());
-    let read_all = |array: &Array<S>, inner: &[usize]| -> Result<ArraySubset, String> {
-        let mut expected: Vec<u64> = counts.iter().rev().map(|&c| c as u64).collect();
+
+    /// Array `name`, checked to hold one `inner`-shaped element per block.
+    fn array(&self, name: &str, inner: &[usize]) -> Result<(Array<S>, ArraySubset), String> {
+        let path = &self.path;
+        let array = Array::open(self.store.clone(), &format!("{path}/{name}"))
+            .map_err(|e| format!("{path}/{name}: {e}"))?;
+        let mut expected: Vec<u64> = self.counts.iter().rev().map(|&c| c as u64).collect();
         expected.extend(inner.iter().map(|&n| n as u64));
         if array.shape() != expected.as_slice() {
             return Err(format!(
@@ -211,31 +246,58 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
                 array.shape()
             ));
         }
-        Ok(ArraySubset::new_with_shape(expected))
-    };
-    let ranges_array = whole("ranges")?;
-    let errors_array = whole("errors")?;
-    let subs_array = whole("sub_ranges")?;
-    let e = |x: zarrs::array::ArrayError| format!("{path}: {x}");
-    let ranges: Vec<f32> = ranges_array
-        .retrieve_array_subset_elements(&read_all(&ranges_array, &[2])?)
-        .map_err(e)?;
-    let errors: Vec<f64> = errors_array
-        .retrieve_array_subset_elements(&read_all(&errors_array, &[levels])?)
-        .map_err(e)?;
-    read_all(&subs_array, &[sub.pow(3), 2])?;
-    let sub_ranges = read_sub_ranges(&subs_array, grid, &path)?;
-    let analysis = Analysis {
-        ranges: ranges.chunks_exact(2).map(|p| (p[0], p[1])).collect(),
-        errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
-        sub_ranges,
-    };
-    if analysis.ranges.iter().any(|r| r.0.is_nan() || r.1.is_nan()) {
-        return Err(format!(
-            "{path}: a block without a stored range (a row never written)"
-        ));
+        Ok((array, ArraySubset::new_with_shape(expected)))
     }
-    Ok(Some((analysis, value_range)))
+
+    fn ranges(&self) -> Result<Vec<(f32, f32)>, String> {
+        let (array, all) = self.array("ranges", &[2])?;
+        let ranges: Vec<f32> = array
+            .retrieve_array_subset_elements(&all)
+            .map_err(|x| format!("{}: {x}", self.path))?;
+        let ranges: Vec<(f32, f32)> = ranges.chunks_exact(2).map(|p| (p[0], p[1])).collect();
+        if ranges.iter().any(|r| r.0.is_nan() || r.1.is_nan()) {
+            return Err(format!(
+                "{}: a block without a stored range (a row never written)",
+                self.path
+            ));
+        }
+        Ok(ranges)
+    }
+}
+
+/// The statistics stored for `grid`'s block size, with the data's value range; `None` where the
+/// store holds none for it. Wrong shapes are errors.
+pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
+    store: Arc<S>,
+    grid: &BlockGrid,
+) -> Result<Option<Stored>, String> {
+    let Some(group) = StatsGroup::open(store, grid)? else {
+        return Ok(None);
+    };
+    let levels = grid.log2() as usize + 1;
+    let (errors_array, all) = group.array("errors", &[levels])?;
+    let (subs_array, _) = group.array("sub_ranges", &[sub_side(grid.side()).pow(3), 2])?;
+    let errors: Vec<f64> = errors_array
+        .retrieve_array_subset_elements(&all)
+        .map_err(|x| format!("{}: {x}", group.path))?;
+    let analysis = Analysis {
+        ranges: group.ranges()?,
+        errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
+        sub_ranges: read_sub_ranges(&subs_array, grid, &group.path)?,
+    };
+    Ok(Some((analysis, group.value_range)))
+}
+
+/// Only the blocks' value ranges stored for `grid`'s block size, and the data's value range
+/// (what opening a store needs: at 2048³ the sub-box ranges alone take seconds to read).
+pub fn read_ranges<S: ?Sized + ReadableStorageTraits + 'static>(
+    store: Arc<S>,
+    grid: &BlockGrid,
+) -> Result<Option<(Vec<(f32, f32)>, (f64, f64))>, String> {
+    match StatsGroup::open(store, grid)? {
+        Some(group) => Ok(Some((group.ranges()?, group.value_range))),
+        None => Ok(None),
+    }
 }
 
 /// Every block's sub-ranges from `array` (at `path`, its shape checked), a row of blocks at a
@@ -248,23 +310,46 @@ fn read_sub_ranges<S: ?Sized + ReadableStorageTraits + 'static>(
 ) -> Result<Vec<SubRanges>, String> {
     let (counts, sub) = (grid.counts(), sub_side(grid.side()));
     let row_blocks = counts[0] * counts[1];
-    let mut sub_ranges = Vec::with_capacity(grid.len());
-    for z in 0..counts[2] {
-        let row = ArraySubset::new_with_start_shape(
-            vec![z as u64, 0, 0, 0, 0],
-            vec![1, counts[1] as u64, counts[0] as u64, sub.pow(3) as u64, 2],
-        )
-        .map_err(|x| format!("{path}: {x}"))?;
-        let subs: Vec<f32> = array
-            .retrieve_array_subset_elements(&row)
+    // A row is one chunk, decoded on one thread: rows in parallel use every core.
+    let rows: Vec<Vec<SubRanges>> = (0..counts[2])
+        .into_par_iter()
+        .map(|z| {
+            let row = ArraySubset::new_with_start_shape(
+                vec![z as u64, 0, 0, 0, 0],
+                vec![1, counts[1] as u64, counts[0] as u64, sub.pow(3) as u64, 2],
+            )
             .map_err(|x| format!("{path}: {x}"))?;
-        sub_ranges.extend(unpad_sub_ranges(
-            grid,
-            z * row_blocks..(z + 1) * row_blocks,
-            &subs,
-        ));
+            let subs = retrieve_as_f32(array, &row).map_err(|x| format!("{path}: {x}"))?;
+            Ok(unpad_sub_ranges(
+                grid,
+                z * row_blocks..(z + 1) * row_blocks,
+                &subs,
+            ))
+        })
+        .collect::<Result<_, String>>()?;
+    Ok(rows.into_iter().flatten().collect())
+}
+
+/// `values` (each one a value of type `T`) as `T`s.
+fn cast<T>(values: &[f32], to: impl Fn(f32) -> T) -> Vec<T> {
+    values.iter().map(|&v| to(v)).collect()
+}
+
+/// The elements of `subset` as f32, whatever integer or float type they are stored as (stores
+/// written before version 3 hold f32 sub-ranges; later ones the voxels' own type).
+fn retrieve_as_f32<S: ?Sized + ReadableStorageTraits + 'static>(
+    array: &Array<S>,
+    subset: &ArraySubset,
+) -> Result<Vec<f32>, zarrs::array::ArrayError> {
+    fn widen<T: Into<f32>>(v: Vec<T>) -> Vec<f32> {
+        v.into_iter().map(Into::into).collect()
     }
-    Ok(sub_ranges)
+    Ok(match array.data_type() {
+        DataType::UInt8 => widen(array.retrieve_array_subset_elements::<u8>(subset)?),
+        DataType::UInt16 => widen(array.retrieve_array_subset_elements::<u16>(subset)?),
+        DataType::Int16 => widen(array.retrieve_array_subset_elements::<i16>(subset)?),
+        _ => array.retrieve_array_subset_elements::<f32>(subset)?,
+    })
 }
 
 /// Each of blocks `ids`' own sub-box ranges from the padded (S/4)³ per block in `subs` (whose

@@ -56,6 +56,34 @@ pub struct StoreVolume {
     progress: Progress,
     version: String,
     computed: Mutex<HashMap<usize, (f64, f64)>>,
+    /// The block sides whose statistics the store holds, smallest first.
+    stats_sides: Vec<usize>,
+}
+
+/// The most blocks a store's default block size gives: past it, each block image's own cost
+/// (on lavapipe 4.4 KB of host memory and 43 µs to make, at 2048³ in 32³ blocks 1.1 GiB and 11 s
+/// before the first image) outweighs what finer blocks save.
+const MANY_BLOCKS: usize = 32768;
+
+/// The block sides the volslice attributes `own` say statistics are stored for, with `native`
+/// (the chunk side, where its statistics were found), smallest first; sides the renderer does
+/// not draw are left out.
+fn stats_sides(own: Option<&serde_json::Value>, native: Option<usize>) -> Vec<usize> {
+    let mut sides: Vec<usize> = own
+        .and_then(|v| v.get("block_sizes"))
+        .and_then(|v| serde_json::from_value(v.clone()).ok())
+        .unwrap_or_default();
+    sides.extend(native.filter(|n| !sides.contains(n)));
+    sides.retain(|s| s.is_power_of_two() && (8..=128).contains(s));
+    sides.sort_unstable();
+    sides
+}
+
+/// Of the stored block sides `sides` (smallest first), the smallest that gives a volume of
+/// `dims` at most `MANY_BLOCKS` blocks, or else the largest.
+fn preferred_side(dims: [usize; 3], sides: &[usize]) -> Option<usize> {
+    let few = |side: &&usize| BlockGrid::new(dims, side.trailing_zeros()).len() <= MANY_BLOCKS;
+    sides.iter().find(few).or(sides.last()).copied()
 }
 
 /// Whether `spec` names a store to stream: an `http://` URL, or a local Zarr store.
@@ -102,14 +130,16 @@ impl StoreVolume {
         let native = levels[0].chunk[0];
         if native.is_power_of_two() && levels[0].chunk.iter().all(|&c| c == native) {
             let grid = BlockGrid::new(dims, native.trailing_zeros());
-            if let Some((analysis, range)) =
-                stored_analysis(spec, &storage, sidecar.as_deref(), &grid)?
+            let read = |s| stats::read_ranges(s, &grid);
+            if let Some((ranges, range)) =
+                from_store_or_sidecar(spec, &storage, sidecar.as_deref(), read)?
             {
-                native_ranges = Some((native, analysis.ranges));
+                native_ranges = Some((native, ranges));
                 value_range = range;
             }
         }
         let found_stats = native_ranges.is_some();
+        let stats_sides = stats_sides(own, found_stats.then_some(native));
         let chunks = Arc::new(Chunks {
             name: spec.to_string(),
             levels,
@@ -131,6 +161,7 @@ impl StoreVolume {
             progress: options.progress.clone(),
             version: ms.version.clone(),
             computed: Mutex::new(HashMap::new()),
+            stats_sides,
         };
         if stated_range.is_none() && !found_stats {
             // The value range sets the scene's default TF range: compute the statistics now.
@@ -153,11 +184,15 @@ impl StoreVolume {
             .iter()
             .map(|l| format!("{}×{}×{}", l.dims[0], l.dims[1], l.dims[2]))
             .collect();
-        let stats = match &self.chunks.native_ranges {
-            Some((side, _)) => {
-                format!("stored for {side}³ blocks (planned without reading voxels)")
+        let stats = match (&self.chunks.native_ranges, self.stats_sides.as_slice()) {
+            (Some(_), sides) => format!(
+                "stored for {} blocks (planned without reading voxels); drawn in {}³ blocks by default",
+                sides.iter().map(|s| format!("{s}³")).collect::<Vec<_>>().join(", "),
+                self.preferred_block_size().unwrap_or(sides[0])
+            ),
+            (None, _) => {
+                "none for its chunk side: computed on first use and kept beside it".into()
             }
-            None => "none for its chunk side: computed on first use and kept beside it".into(),
         };
         vec![
             (
@@ -243,7 +278,7 @@ impl StoreVolume {
         let mut writer = match &self.sidecar {
             Some(path) => {
                 let store = Arc::new(FilesystemStore::new(path).map_err(|e| fail(e.to_string()))?);
-                Some(StatsWriter::create(store, grid).map_err(&fail)?)
+                Some(StatsWriter::create(store, grid, self.chunks.kind).map_err(&fail)?)
             }
             None => None,
         };
@@ -282,15 +317,25 @@ fn stored_analysis(
     sidecar: Option<&Path>,
     grid: &BlockGrid,
 ) -> Result<Option<stats::Stored>, VolumeError> {
+    from_store_or_sidecar(name, storage, sidecar, |s| stats::read(s, grid))
+}
+
+/// What `read` finds in the store at `name`, or else in its sidecar.
+fn from_store_or_sidecar<T>(
+    name: &str,
+    storage: &Arc<Storage>,
+    sidecar: Option<&Path>,
+    read: impl Fn(Arc<dyn ReadableStorageTraits>) -> Result<Option<T>, String>,
+) -> Result<Option<T>, VolumeError> {
     let fail = |reason: String| VolumeError::new(name, reason);
-    if let Some(found) = stats::read(storage.clone(), grid).map_err(&fail)? {
+    if let Some(found) = read(storage.clone()).map_err(&fail)? {
         return Ok(Some(found));
     }
     let Some(sidecar) = sidecar.filter(|p| p.is_dir()) else {
         return Ok(None);
     };
     let store = Arc::new(FilesystemStore::new(sidecar).map_err(|e| fail(e.to_string()))?);
-    stats::read(store, grid).map_err(|e| fail(format!("{}: {e}", sidecar.display())))
+    read(store).map_err(|e| fail(format!("{}: {e}", sidecar.display())))
 }
 
 /// Each level's array, checked to be 3D.
@@ -410,6 +455,9 @@ impl VolumeSource for StoreVolume {
         let (shift, lo, hi) = self.block_region(grid, b, shift, gradients);
         Ok(BlockVoxels::Brick(self.chunks.read_brick(shift, lo, hi)?))
     }
+    fn preferred_block_size(&self) -> Option<usize> {
+        preferred_side(self.dims(), &self.stats_sides)
+    }
     fn prefetch(&self, grid: &BlockGrid, blocks: &[(BlockIndex, u32)], gradients: bool) {
         // At most half the cache ahead, so that prefetching never evicts what a step in
         // progress reads.
@@ -468,5 +516,20 @@ impl PlaneSource for StoreVolume {
             self.source_type,
         )?;
         PlaneSource::plane(&volume, 0, shift)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_store_is_drawn_in_the_smallest_stored_blocks_that_are_not_too_many() {
+        // 2048³: 262 144 blocks of 32³, 32 768 of 64³.
+        assert_eq!(preferred_side([2048; 3], &[32, 64, 128]), Some(64));
+        assert_eq!(preferred_side([1024; 3], &[32, 64]), Some(32));
+        // None few enough: the largest there is.
+        assert_eq!(preferred_side([4096; 3], &[32, 64]), Some(64));
+        assert_eq!(preferred_side([512; 3], &[]), None);
     }
 }

@@ -71,19 +71,20 @@ pub fn write(
         .map(|&shift| level_array(&store, source, shift, chunk, compression))
         .collect::<Result<Vec<_>, String>>()
         .map_err(&fail)?;
-    let slabs: usize = levels
-        .iter()
-        .map(|&k| level_dims(dims, k)[2].div_ceil(chunk))
-        .sum();
+    let sizes = stats_sizes(dims, chunk);
+    let slab = *sizes.last().expect("the chunk's own size");
+    let slabs: usize = dims[2].div_ceil(slab)
+        + levels
+            .iter()
+            .skip(1)
+            .map(|&k| level_dims(dims, k)[2].div_ceil(chunk))
+            .sum::<usize>();
     let mut done = 0;
     let mut tick = || {
         done += 1;
         progress(done, slabs);
     };
-    let grid = BlockGrid::new(dims, chunk.trailing_zeros());
-    let mut statistics = StatsWriter::create(store.clone(), &grid).map_err(&fail)?;
-    write_finest(source, &arrays[0], &grid, &mut statistics, &mut tick).map_err(&fail)?;
-    let value_range = statistics.finish().map_err(&fail)?;
+    let value_range = write_finest(source, &store, &arrays[0], &sizes, &mut tick).map_err(&fail)?;
     for (array, &shift) in arrays.iter().zip(&levels).skip(1) {
         write_level(source, array, shift, chunk, &mut tick).map_err(&fail)?;
     }
@@ -92,9 +93,9 @@ pub fn write(
     attributes.insert(
         "volslice".into(),
         json!({
-            "version": 2,
+            "version": 3,
             "pyramid": "lattice",
-            "block_sizes": [chunk],
+            "block_sizes": sizes,
             "value_range": [value_range.0, value_range.1],
             "source": source.label(),
         }),
@@ -115,6 +116,24 @@ pub fn write(
         value_range,
     })
 }
+
+/// The block sizes whose statistics a store of `dims` in chunks of `chunk` holds: the chunk's,
+/// and each double of it while the grid still has over `FEW_BLOCKS` blocks (up to 128, the largest block the renderer draws), so that a
+/// device that allows only a few thousand allocations finds a block size it can draw without
+/// reading every voxel again.
+pub fn stats_sizes(dims: [usize; 3], chunk: usize) -> Vec<usize> {
+    let mut sizes = vec![chunk];
+    let mut side = chunk;
+    while BlockGrid::new(dims, side.trailing_zeros()).len() > FEW_BLOCKS && side < 128 {
+        side *= 2;
+        sizes.push(side);
+    }
+    sizes
+}
+
+/// Blocks few enough for one allocation each on every device (`maxMemoryAllocationCount` is
+/// 4096 on many).
+pub const FEW_BLOCKS: usize = 4096;
 
 /// The levels' shifts: every step up to the chunk side (what a block's coarsest level samples),
 /// and on until a level fits in one chunk a side.
@@ -157,31 +176,50 @@ fn level_array(
     Ok(array)
 }
 
-/// Level 0 and the statistics: per slab of chunks, the slab's planes and the one after it (a
-/// block's closed range reaches its neighbour's first plane), as one brick.
+/// Level 0 and the statistics: per slab of `slab` planes (the largest block size, a multiple of
+/// the chunk) and the one after it (a block's closed range reaches its neighbour's first plane),
+/// as one brick, from which every block size's rows in the slab are computed. Returns the data's
+/// value range.
 fn write_finest(
     source: &dyn PlaneSource,
+    store: &Arc<FilesystemStore>,
     array: &Array<FilesystemStore>,
-    grid: &BlockGrid,
-    statistics: &mut StatsWriter<FilesystemStore>,
+    sizes: &[usize],
     tick: &mut dyn FnMut(),
-) -> Result<(), String> {
+) -> Result<(f64, f64), String> {
     let dims = source.dims();
-    let side = grid.side();
-    let rows = grid.counts()[2];
-    for (slab, z0) in (0..dims[2]).step_by(side).enumerate() {
-        let last = (z0 + side).min(dims[2] - 1);
+    let slab = *sizes.last().expect("the chunk's own size");
+    let mut statistics = sizes
+        .iter()
+        .map(|&side| {
+            let grid = BlockGrid::new(dims, side.trailing_zeros());
+            Ok((
+                StatsWriter::create(store.clone(), &grid, source.kind())?,
+                grid,
+            ))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    for z0 in (0..dims[2]).step_by(slab) {
+        let last = (z0 + slab).min(dims[2] - 1);
         let planes: Vec<usize> = (z0..=last).collect();
         let data = read_planes(source, &planes, 0)?;
         let brick = Brick::new(dims, 0, [0, 0, z0], [dims[0], dims[1], planes.len()], data);
-        if slab < rows {
-            statistics.write_row(slab, &stats::row_stats(&brick, grid, slab))?;
+        for (writer, grid) in statistics.iter_mut() {
+            let side = grid.side();
+            for bz in (z0 / side..(z0 + slab) / side).take_while(|&bz| bz < grid.counts()[2]) {
+                writer.write_row(bz, &stats::row_stats(&brick, grid, bz))?;
+            }
         }
-        let z1 = (z0 + side).min(dims[2]);
+        let z1 = (z0 + slab).min(dims[2]);
         store_slab(array, z0, z1, brick.data(), dims[0] * dims[1] * (z1 - z0))?;
         tick();
     }
-    Ok(())
+    let mut value_range = (f64::INFINITY, f64::NEG_INFINITY);
+    for (writer, _) in statistics {
+        let (lo, hi) = writer.finish()?;
+        value_range = (value_range.0.min(lo), value_range.1.max(hi));
+    }
+    Ok(value_range)
 }
 
 /// Level `shift`, a slab of chunks at a time.
