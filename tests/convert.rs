@@ -87,6 +87,13 @@ fn a_store_reads_back_voxel_for_voxel_with_its_levels_and_statistics() {
     );
     let report = store.cache_report().unwrap();
     assert_eq!(report.misses, 0, "planning read voxels: {report:?}");
+    // The sub-box ranges of u8 voxels are stored as u8: a quarter of f32 to read and decode.
+    let meta = dir
+        .path()
+        .join("Zstd.ome.zarr/volslice/b32/sub_ranges/zarr.json");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(meta).unwrap()).unwrap();
+    assert_eq!(meta["data_type"], "uint8");
 }
 
 /// Renders `view` of each source under `budget`, with `config`.
@@ -253,6 +260,52 @@ fn a_store_of_many_blocks_holds_statistics_for_fewer_larger_blocks_too() {
     let images = renders(&[&source, &store], &view, config, 6 << 20);
     assert!(volslice::metrics::coverage(&images[0], [0, 0, 0]) > 0.05);
     assert!(images[0] == images[1]);
+}
+
+#[test]
+fn statistics_for_larger_blocks_sum_their_finer_levels_over_their_children_to_the_bit() {
+    use volslice::source::write::write_with_sizes;
+    // The writer takes a 64³ or 128³ block's levels of step ≤ 32 from the 32³ rows it has just
+    // computed; the planner's own analysis of the file computes them afresh.
+    let source = synthetic::from_spec("shepp-logan:100").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sizes.ome.zarr");
+    let sizes = [32, 64, 128];
+    write_with_sizes(
+        &source,
+        &path,
+        (32, &sizes),
+        Compression::Zstd,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let store = open(&path, 1 << 30);
+    for log2 in [5, 6, 7] {
+        let grid = BlockGrid::new(source.dims(), log2);
+        let stored = store.analysis(&grid, true).unwrap();
+        let planned = Analysis::new(&source, &grid, true);
+        assert!(planned.errors.iter().flatten().any(|&e| e > 0.0));
+        assert_same_analysis(&stored, &planned);
+    }
+    assert_eq!(
+        store.cache_report().unwrap().misses,
+        0,
+        "planning read voxels"
+    );
+    for wrong in [&[64, 128][..], &[32, 48], &[32, 256], &[32, 128, 64]] {
+        let bad = dir.path().join(format!("bad{}.ome.zarr", wrong[1]));
+        let e = write_with_sizes(
+            &source,
+            &bad,
+            (32, wrong),
+            Compression::Zstd,
+            &mut |_, _| {},
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("the chunk side 32 first"), "{e}");
+        assert!(!bad.exists(), "a refused store was written: {e}");
+    }
 }
 
 #[test]

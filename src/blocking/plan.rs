@@ -54,6 +54,56 @@ pub fn block_level_errors<V: Voxels + ?Sized>(
     grid: &BlockGrid,
     b: BlockIndex,
 ) -> Vec<f64> {
+    block_level_errors_with(volume, grid, b, &|_| None)
+}
+
+/// Blocks larger than 2^`ERROR_SUM_LOG2` sum the errors of their levels of step 2^`ERROR_SUM_LOG2`
+/// or less over their children of that side (in z, y, x order), whose lattices are theirs: the
+/// same squared differences, grouped so that `convert` computes a large block's finer levels
+/// from the children it has already computed, to the bit.
+pub const ERROR_SUM_LOG2: u32 = 5;
+
+/// `block_level_errors`, taking a child's errors (of the grid of side 2^`ERROR_SUM_LOG2`) from
+/// `known` where it has them.
+pub fn block_level_errors_with<V: Voxels + ?Sized>(
+    volume: &V,
+    grid: &BlockGrid,
+    b: BlockIndex,
+    known: &dyn Fn(BlockIndex) -> Option<Vec<f64>>,
+) -> Vec<f64> {
+    let n = grid.log2();
+    if n <= ERROR_SUM_LOG2 {
+        return direct_level_errors(volume, grid, b, 0..n);
+    }
+    let shift = n - ERROR_SUM_LOG2;
+    let mut errors = direct_level_errors(volume, grid, b, 0..shift);
+    let children = BlockGrid::new(grid.dims(), ERROR_SUM_LOG2);
+    let [cx, cy, cz] = children.counts();
+    let first = b.map(|i| i << shift);
+    let per = 1usize << shift;
+    for z in (first[2]..first[2] + per).filter(|&z| z < cz) {
+        for y in (first[1]..first[1] + per).filter(|&y| y < cy) {
+            for x in (first[0]..first[0] + per).filter(|&x| x < cx) {
+                let c = [x, y, z];
+                let child = known(c).unwrap_or_else(|| {
+                    direct_level_errors(volume, &children, c, 0..ERROR_SUM_LOG2)
+                });
+                for (m, e) in child.iter().take(ERROR_SUM_LOG2 as usize).enumerate() {
+                    errors[shift as usize + m] += e;
+                }
+            }
+        }
+    }
+    errors
+}
+
+/// R_m of block `b` for the levels in `levels` (0 elsewhere).
+fn direct_level_errors<V: Voxels + ?Sized>(
+    volume: &V,
+    grid: &BlockGrid,
+    b: BlockIndex,
+    levels: std::ops::Range<u32>,
+) -> Vec<f64> {
     let o = grid.origin(b);
     let owned = grid.owned(b);
     let n = [0, 1, 2].map(|a| owned[a].len());
@@ -62,7 +112,7 @@ pub fn block_level_errors<V: Voxels + ?Sized>(
         return errors;
     }
     let local = |i: usize, j: usize, k: usize| original(volume, [o[0] + i, o[1] + j, o[2] + k]);
-    for level in 0..grid.log2() {
+    for level in levels {
         let step = grid.step(level);
         // Lattice coordinates covering the owned range on each axis.
         let lattice: [usize; 3] = n.map(|len| (len - 1) / step + 2);

@@ -20,6 +20,11 @@ pub struct ConvertArgs {
     /// Chunk side in voxels: the block size the store is for (8 to 256, a power of two).
     #[arg(long, default_value_t = 32)]
     chunk: usize,
+    /// Block sizes to store the planner's statistics for, comma-separated: the chunk side first,
+    /// then larger powers of two up to 128. Default: the chunk side, and each double of it while
+    /// the volume has over 4096 blocks of it (what a device with few allocations needs).
+    #[arg(long, value_delimiter = ',')]
+    stats_sizes: Option<Vec<usize>>,
     /// How chunks are compressed.
     #[arg(long, value_enum, default_value_t = Compression::Zstd)]
     compression: Compression,
@@ -46,22 +51,27 @@ pub fn run(args: ConvertArgs) -> Result<(), Error> {
     };
     let started = std::time::Instant::now();
     let bar = progress_bar(&args.output);
-    let written = write::write(
+    let sizes = args
+        .stats_sizes
+        .clone()
+        .unwrap_or_else(|| write::stats_sizes(source.dims(), args.chunk));
+    let written = write::write_with_sizes(
         source,
         &args.output,
-        args.chunk,
+        (args.chunk, &sizes),
         args.compression,
         &mut |done, total| bar(done, total),
     )?;
     let [nx, ny, nz] = source.dims();
     let bytes = (nx * ny * nz * source.kind().bytes()) as u64;
     eprintln!(
-        "wrote {}: {} levels {:?}, {} chunks of {}³, {} of voxels, value range {:?}, in {:.2} s",
+        "wrote {}: {} levels {:?}, {} chunks of {}³, statistics for {:?} blocks, {} of voxels, value range {:?}, in {:.2} s",
         args.output.display(),
         written.levels.len(),
         written.levels,
         written.chunks,
         args.chunk,
+        sizes,
         format_bytes(bytes),
         written.value_range,
         started.elapsed().as_secs_f64()

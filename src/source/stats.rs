@@ -33,6 +33,15 @@ pub struct RowStats {
 
 /// The statistics of row `bz` of `grid`, from a brick holding planes bz·S ..= bz·S + S (clamped).
 pub fn row_stats(brick: &Brick, grid: &BlockGrid, bz: usize) -> RowStats {
+    row_stats_with(brick, grid, bz, &|_| None)
+}
+
+/// Errors of blocks of the grid of side 2^`blocking::ERROR_SUM_LOG2`, where they are known.
+pub type KnownErrors<'a> = dyn Fn(blocking::BlockIndex) -> Option<Vec<f64>> + Sync + 'a;
+
+/// `row_stats`, with the errors of children already computed taken from `known` (see
+/// `blocking::block_level_errors_with`).
+pub fn row_stats_with(brick: &Brick, grid: &BlockGrid, bz: usize, known: &KnownErrors) -> RowStats {
     let [cx, cy, _] = grid.counts();
     let per_block: Vec<_> = (0..cx * cy)
         .into_par_iter()
@@ -40,7 +49,7 @@ pub fn row_stats(brick: &Brick, grid: &BlockGrid, bz: usize) -> RowStats {
             let b = [i % cx, i / cx, bz];
             (
                 blocking::block_range(brick, grid, b),
-                blocking::block_level_errors(brick, grid, b),
+                blocking::block_level_errors_with(brick, grid, b, known),
                 blocking::block_sub_ranges(brick, grid, b),
             )
         })

@@ -9,10 +9,11 @@
 
 use super::stats::{self, StatsWriter};
 use super::{Kind, PlaneSource};
-use crate::blocking::BlockGrid;
+use crate::blocking::{BlockGrid, BlockIndex, ERROR_SUM_LOG2};
 use crate::volume::voxels::level_dims;
 use crate::volume::{Brick, VolumeError, VoxelData};
 use serde_json::json;
+use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 use zarrs::array::codec::{BloscCodec, BloscCompressionLevel, BloscCompressor, BloscShuffleMode};
@@ -49,10 +50,32 @@ pub fn write(
     compression: Compression,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Written, VolumeError> {
+    let sizes = stats_sizes(source.dims(), chunk);
+    write_with_sizes(source, path, (chunk, &sizes), compression, progress)
+}
+
+/// `write`, with statistics for the block sizes `sizes` (ascending powers of two from the chunk
+/// up to 128) rather than `stats_sizes`'s.
+pub fn write_with_sizes(
+    source: &dyn PlaneSource,
+    path: &Path,
+    (chunk, sizes): (usize, &[usize]),
+    compression: Compression,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Written, VolumeError> {
     let name = path.display().to_string();
     let fail = |reason: String| VolumeError::new(&name, reason);
     if !(8..=256).contains(&chunk) || !chunk.is_power_of_two() {
         return Err(fail(format!("chunk {chunk}: a power of two from 8 to 256")));
+    }
+    let ascending = sizes.windows(2).all(|w| w[0] < w[1]);
+    if sizes.first() != Some(&chunk)
+        || !ascending
+        || sizes[1..].iter().any(|&s| !s.is_power_of_two() || s > 128)
+    {
+        return Err(fail(format!(
+            "statistics for blocks {sizes:?}: the chunk side {chunk} first, then larger powers of two up to 128"
+        )));
     }
     if path.exists() {
         return Err(fail(
@@ -71,7 +94,6 @@ pub fn write(
         .map(|&shift| level_array(&store, source, shift, chunk, compression))
         .collect::<Result<Vec<_>, String>>()
         .map_err(&fail)?;
-    let sizes = stats_sizes(dims, chunk);
     let slab = *sizes.last().expect("the chunk's own size");
     let slabs: usize = dims[2].div_ceil(slab)
         + levels
@@ -84,7 +106,7 @@ pub fn write(
         done += 1;
         progress(done, slabs);
     };
-    let value_range = write_finest(source, &store, &arrays[0], &sizes, &mut tick).map_err(&fail)?;
+    let value_range = write_finest(source, &store, &arrays[0], sizes, &mut tick).map_err(&fail)?;
     for (array, &shift) in arrays.iter().zip(&levels).skip(1) {
         write_level(source, array, shift, chunk, &mut tick).map_err(&fail)?;
     }
@@ -204,10 +226,24 @@ fn write_finest(
         let planes: Vec<usize> = (z0..=last).collect();
         let data = read_planes(source, &planes, 0)?;
         let brick = Brick::new(dims, 0, [0, 0, z0], [dims[0], dims[1], planes.len()], data);
+        // Sizes come smallest first: the rows of side 2^ERROR_SUM_LOG2 in this slab give the
+        // larger blocks their finer levels' errors.
+        let mut children: HashMap<usize, Vec<Vec<f64>>> = HashMap::new();
         for (writer, grid) in statistics.iter_mut() {
             let side = grid.side();
+            let cx = dims[0]
+                .saturating_sub(1)
+                .div_ceil(1 << ERROR_SUM_LOG2)
+                .max(1);
+            let known = |c: BlockIndex| Some(children.get(&c[2])?[c[0] + cx * c[1]].clone());
+            let mut rows = Vec::new();
             for bz in (z0 / side..(z0 + slab) / side).take_while(|&bz| bz < grid.counts()[2]) {
-                writer.write_row(bz, &stats::row_stats(&brick, grid, bz))?;
+                let row = stats::row_stats_with(&brick, grid, bz, &known);
+                writer.write_row(bz, &row)?;
+                rows.push((bz, row.errors));
+            }
+            if grid.log2() == ERROR_SUM_LOG2 {
+                children.extend(rows);
             }
         }
         let z1 = (z0 + slab).min(dims[2]);
