@@ -9,6 +9,27 @@
 /// limit Vulkan guarantees) keep control points within 1/8190 of a grid point.
 pub const LUT_ENTRIES: usize = 4096;
 
+/// Which intervals of integer data values a TF shows (`TransferFunction::shown_integers`): a
+/// value interval is shown where either end is, or a control point of nonzero opacity lies
+/// strictly inside it, which is what `max_alpha`'s breakpoints test.
+pub struct ShownIntegers {
+    least: f32,
+    /// Per value from `least`: its opacity is nonzero.
+    shown: Vec<bool>,
+    /// Per value: the control points of nonzero opacity at or below it, and below it.
+    at_or_below: Vec<u32>,
+    below: Vec<u32>,
+}
+
+impl ShownIntegers {
+    /// Whether the TF shows some value of [a, b] (integers in the table's range, a ≤ b).
+    #[inline]
+    pub fn shows(&self, a: f32, b: f32) -> bool {
+        let (i, j) = ((a - self.least) as usize, (b - self.least) as usize);
+        self.shown[i] || self.shown[j] || self.below[j] > self.at_or_below[i]
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct TransferFunction {
     points: Vec<[f64; 5]>,
@@ -112,6 +133,47 @@ impl TransferFunction {
     /// The smallest opacity anywhere in [v0, v1].
     pub fn min_alpha(&self, v0: f64, v1: f64) -> f64 {
         self.alphas_at_breaks(v0, v1).fold(1.0, f64::min)
+    }
+
+    /// `max_alpha(to_v(a), to_v(b)) > 0` for every integer pair `least ≤ a ≤ b ≤ most`, as a
+    /// table (`to_v` non-decreasing): `None` where the values are not integers or more than
+    /// `max_entries` of them, when the table would cost more than the tests it saves.
+    pub fn shown_integers(
+        &self,
+        (least, most): (f32, f32),
+        to_v: impl Fn(f32) -> f64,
+        max_entries: usize,
+    ) -> Option<ShownIntegers> {
+        let integral = |x: f32| x.fract() == 0.0 && x.abs() <= (1 << 24) as f32;
+        if !(integral(least) && integral(most) && least <= most)
+            || (most - least) as usize >= max_entries
+        {
+            return None;
+        }
+        let positive: Vec<f64> = self
+            .points
+            .iter()
+            .filter(|p| p[4] > 0.0)
+            .map(|p| p[0])
+            .collect();
+        let n = (most - least) as usize + 1;
+        let mut table = ShownIntegers {
+            least,
+            shown: Vec::with_capacity(n),
+            at_or_below: Vec::with_capacity(n),
+            below: Vec::with_capacity(n),
+        };
+        for i in 0..n {
+            let v = to_v(least + i as f32);
+            table.shown.push(self.eval(v)[3] > 0.0);
+            table
+                .at_or_below
+                .push(positive.partition_point(|&x| x <= v) as u32);
+            table
+                .below
+                .push(positive.partition_point(|&x| x < v) as u32);
+        }
+        Some(table)
     }
 
     /// The opacities at the ends of [v0, v1] and at the control points between them: the TF is
@@ -385,6 +447,62 @@ mod tests {
         assert_eq!(tf.max_alpha(0.4, 0.45), tf.eval(0.45)[3]);
         assert_eq!(tf.max_alpha(0.2, 0.9), 0.5);
         assert_eq!(tf.max_alpha(0.7, 1.0), 0.0);
+    }
+
+    #[test]
+    fn the_table_of_shown_integer_intervals_answers_as_max_alpha_does() {
+        // Presets, a step (two points at one value) and a spike that only a point inside an
+        // interval reveals; a range that clamps values at both ends.
+        let mut tfs: Vec<TransferFunction> = TransferFunction::PRESETS
+            .iter()
+            .map(|n| TransferFunction::preset(n).unwrap())
+            .collect();
+        tfs.push(
+            TransferFunction::new(vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.4, 0.0, 0.0, 0.0, 0.0],
+                [0.4, 1.0, 1.0, 1.0, 0.7],
+                [1.0, 1.0, 1.0, 1.0, 0.7],
+            ])
+            .unwrap(),
+        );
+        tfs.push(
+            TransferFunction::new(vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.5011, 0.0, 0.0, 0.0, 0.0],
+                [0.5012, 1.0, 1.0, 1.0, 0.9],
+                [0.5013, 0.0, 0.0, 0.0, 0.0],
+            ])
+            .unwrap(),
+        );
+        let (lo, hi) = (10.0, 240.0);
+        let to_v = |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+        let mut differ = 0;
+        for tf in &tfs {
+            let table = tf.shown_integers((0.0, 255.0), to_v, 1000).unwrap();
+            for a in 0..=255 {
+                for b in a..=255 {
+                    let (a, b) = (a as f32, b as f32);
+                    let expected = tf.max_alpha(to_v(a), to_v(b)) > 0.0;
+                    assert_eq!(table.shows(a, b), expected, "{a}..{b} under {tf:?}");
+                    differ += usize::from(!expected);
+                }
+            }
+        }
+        assert!(differ > 1000, "the test needs hidden intervals: {differ}");
+        let spike = tfs.last().unwrap();
+        // Between the values 125 (v = 0.5) and 126 (v ≈ 0.5043), both transparent.
+        let spiked = spike.shown_integers((0.0, 255.0), to_v, 1000).unwrap();
+        assert!(spiked.shows(125.0, 126.0) && !spiked.shows(125.0, 125.0));
+        assert!(!spiked.shows(126.0, 255.0) && !spiked.shows(0.0, 125.0));
+        assert!(
+            spike.shown_integers((0.0, 255.0), to_v, 255).is_none(),
+            "over max_entries"
+        );
+        assert!(
+            spike.shown_integers((0.5, 2.0), to_v, 1000).is_none(),
+            "not integers"
+        );
     }
 
     #[test]

@@ -68,14 +68,14 @@ impl SubRanges {
                 .map(|&(a, b)| Some([to(a)?, to(b)?]))
                 .collect()
         }
-        let exact = |v: f32, lo: f32, hi: f32| v.fract() == 0.0 && v >= lo && v <= hi;
-        let ranges = pack(&ranges, |v| exact(v, 0.0, 255.0).then_some(v as u8))
+        // `as` saturates (and takes NaN to 0): a value is exact where it casts back to itself.
+        let ranges = pack(&ranges, |v| (v as u8 as f32 == v).then_some(v as u8))
             .map(Packed::U8)
             .or_else(|| {
-                pack(&ranges, |v| exact(v, 0.0, 65535.0).then_some(v as u16)).map(Packed::U16)
+                pack(&ranges, |v| (v as u16 as f32 == v).then_some(v as u16)).map(Packed::U16)
             })
             .or_else(|| {
-                pack(&ranges, |v| exact(v, -32768.0, 32767.0).then_some(v as i16)).map(Packed::I16)
+                pack(&ranges, |v| (v as i16 as f32 == v).then_some(v as i16)).map(Packed::I16)
             })
             .unwrap_or(Packed::F32(ranges));
         SubRanges { counts, ranges }
@@ -92,6 +92,11 @@ impl SubRanges {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// Whether every bound is an integer (packed as u8, u16 or i16).
+    pub fn integral(&self) -> bool {
+        !matches!(self.ranges, Packed::F32(_))
     }
 
     /// Sub-box `i`'s range.
@@ -165,11 +170,58 @@ pub fn occupied_cells(
     if shows_every_sub_box(sub, tf, range) {
         return Some(([0; 3], grid.cells(b)));
     }
-    // One part holding every sub-box: its bounds are the union.
-    occupied_parts(grid, b, sub, tf, range, usize::MAX)
-        .into_iter()
-        .next()
-        .map(|(_, from, to)| (from, to))
+    // The bounds of the visible sub-boxes, walked in order (no index divisions: at 2048³ this
+    // runs over 134 M sub-boxes), then turned into cells once.
+    let shown = sub_box_test(sub, tf, range);
+    let [nx, ny, nz] = sub.counts;
+    let (mut first, mut last) = ([usize::MAX; 3], [0; 3]);
+    let mut i = 0;
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                let (a, v) = sub.get(i);
+                i += 1;
+                if shown(a, v) {
+                    let s = [x, y, z];
+                    for axis in 0..3 {
+                        first[axis] = first[axis].min(s[axis]);
+                        last[axis] = last[axis].max(s[axis]);
+                    }
+                }
+            }
+        }
+    }
+    if first[0] == usize::MAX {
+        return None;
+    }
+    let c = grid.cells(b);
+    let from = first.map(|s| s * OCCUPANCY_CELLS);
+    let to = std::array::from_fn(|a| ((last[a] + 1) * OCCUPANCY_CELLS).min(c[a]));
+    Some((from, to))
+}
+
+/// Whether `tf` can show a sub-box's range (min, max) of `sub`: every one where it shows the
+/// union; by table for integer ranges, where the table has fewer entries than the block has
+/// sub-boxes (the same answers as `max_alpha`, in three lookups); else by `max_alpha`.
+fn sub_box_test<'a>(
+    sub: &SubRanges,
+    tf: &'a TransferFunction,
+    (lo, hi): (f64, f64),
+) -> impl Fn(f32, f32) -> bool + 'a {
+    let to_v = move |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
+    let union = union_of(sub);
+    let all_shown = !sub.is_empty() && shows_whole_range(union, tf, (lo, hi));
+    let table = match (all_shown, sub.integral()) {
+        (false, true) => tf.shown_integers(union, to_v, sub.len()),
+        _ => None,
+    };
+    move |a, z| {
+        all_shown
+            || match &table {
+                Some(t) => t.shows(a, z),
+                None => tf.max_alpha(to_v(a), to_v(z)) > 0.0,
+            }
+    }
 }
 
 /// The sub-boxes of block `b` whose values `tf` can show: each one's index in the block's
@@ -181,13 +233,12 @@ pub fn visible_sub_boxes<'a>(
     tf: &'a TransferFunction,
     (lo, hi): (f64, f64),
 ) -> impl Iterator<Item = ([usize; 3], [usize; 3], [usize; 3])> + 'a {
-    let to_v = move |x: f32| ((x as f64 - lo) / (hi - lo)).clamp(0.0, 1.0);
     let c = grid.cells(b);
     let [nx, ny, _] = sub.counts;
-    let all_shown = shows_every_sub_box(sub, tf, (lo, hi));
+    let shown = sub_box_test(sub, tf, (lo, hi));
     sub.iter()
         .enumerate()
-        .filter(move |&(_, (a, z))| all_shown || tf.max_alpha(to_v(a), to_v(z)) > 0.0)
+        .filter(move |&(_, (a, z))| shown(a, z))
         .map(move |(i, _)| {
             let s = [i % nx, i / nx % ny, i / (nx * ny)];
             let from = s.map(|v| v * OCCUPANCY_CELLS);
@@ -199,12 +250,15 @@ pub fn visible_sub_boxes<'a>(
 /// Whether `tf` shows every value of the block's whole range, and so every sub-box: one test
 /// instead of one per sub-box (most blocks of a smooth volume under a broad TF).
 fn shows_every_sub_box(sub: &SubRanges, tf: &TransferFunction, range: (f64, f64)) -> bool {
-    let union = sub
-        .iter()
+    !sub.is_empty() && shows_whole_range(union_of(sub), tf, range)
+}
+
+/// The union of a block's sub-box ranges.
+fn union_of(sub: &SubRanges) -> (f32, f32) {
+    sub.iter()
         .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, m), (a, z)| {
             (l.min(a), m.max(z))
-        });
-    !sub.is_empty() && shows_whole_range(union, tf, range)
+        })
 }
 
 /// Whether `tf` gives every value in `values` some opacity (`range` maps data values to
@@ -232,25 +286,42 @@ pub fn occupied_parts(
 ) -> Vec<([usize; 3], [usize; 3], [usize; 3])> {
     let part = part.max(1);
     let parts: [usize; 3] = std::array::from_fn(|a| sub.counts[a].div_ceil(part));
+    // Each part's first and last visible sub-box per axis, walked in order (no index divisions:
+    // marched classification runs over every sub-box of the volume), turned into cells at the end.
+    let shown = sub_box_test(sub, tf, range);
+    let of_part = |n: usize| (0..n).map(|s| s / part).collect::<Vec<_>>();
+    let [px, py, pz] = sub.counts.map(of_part);
     let mut bounds = vec![([usize::MAX; 3], [0usize; 3]); parts.iter().product()];
-    for (s, cells_from, cells_to) in visible_sub_boxes(grid, b, sub, tf, range) {
-        let p = s.map(|v| v / part);
-        let (from, to) = &mut bounds[(p[2] * parts[1] + p[1]) * parts[0] + p[0]];
-        for axis in 0..3 {
-            from[axis] = from[axis].min(cells_from[axis]);
-            to[axis] = to[axis].max(cells_to[axis]);
+    let mut i = 0;
+    for (z, &pz) in pz.iter().enumerate() {
+        for (y, &py) in py.iter().enumerate() {
+            for (x, &px) in px.iter().enumerate() {
+                let (a, v) = sub.get(i);
+                i += 1;
+                if shown(a, v) {
+                    let (first, last) = &mut bounds[(pz * parts[1] + py) * parts[0] + px];
+                    let s = [x, y, z];
+                    for axis in 0..3 {
+                        first[axis] = first[axis].min(s[axis]);
+                        last[axis] = last[axis].max(s[axis]);
+                    }
+                }
+            }
         }
     }
+    let c = grid.cells(b);
     bounds
         .into_iter()
         .enumerate()
-        .filter(|(_, (from, _))| from[0] != usize::MAX)
-        .map(|(i, (from, to))| {
+        .filter(|(_, (first, _))| first[0] != usize::MAX)
+        .map(|(i, (first, last))| {
             let p = [
                 i % parts[0],
                 i / parts[0] % parts[1],
                 i / (parts[0] * parts[1]),
             ];
+            let from = first.map(|s| s * OCCUPANCY_CELLS);
+            let to = std::array::from_fn(|a| ((last[a] + 1) * OCCUPANCY_CELLS).min(c[a]));
             (p, from, to)
         })
         .collect()

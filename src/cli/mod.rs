@@ -360,7 +360,7 @@ pub enum Blocking {
 pub struct UnitsArgs {
     /// Block side in voxels for adaptive 2^{3N} blocking: 8, 16, 32, 64 or 128; 0 keeps the
     /// volume as one block. Default: 32, or for a store the block size its statistics suit (the
-    /// smallest stored one with at most 32768 blocks).
+    /// smallest stored one with at most 4096 blocks).
     #[arg(long, value_parser = block_side)]
     pub block_size: Option<u32>,
     #[arg(long, value_enum, default_value_t = Blocking::Blocks3n)]

@@ -60,10 +60,12 @@ pub struct StoreVolume {
     stats_sides: Vec<usize>,
 }
 
-/// The most blocks a store's default block size gives: past it, each block image's own cost
-/// (on lavapipe 4.4 KB of host memory and 43 µs to make, at 2048³ in 32³ blocks 1.1 GiB and 11 s
-/// before the first image) outweighs what finer blocks save.
-const MANY_BLOCKS: usize = 32768;
+/// The most blocks a store's default block size gives: the allocations every device allows one
+/// image each (`write::FEW_BLOCKS`, which `convert` stores statistics down to). Past it, each
+/// block image's own cost outweighs what finer blocks save: on lavapipe 4.4 KB of host memory
+/// and 43 µs to make, which at 2048³ in 32³ blocks came to 1.1 GiB and 11 s before the first
+/// image.
+const MANY_BLOCKS: usize = super::write::FEW_BLOCKS;
 
 /// The block sides the volslice attributes `own` say statistics are stored for, with `native`
 /// (the chunk side, where its statistics were found), smallest first; sides the renderer does
@@ -525,9 +527,10 @@ mod tests {
 
     #[test]
     fn a_store_is_drawn_in_the_smallest_stored_blocks_that_are_not_too_many() {
-        // 2048³: 262 144 blocks of 32³, 32 768 of 64³.
-        assert_eq!(preferred_side([2048; 3], &[32, 64, 128]), Some(64));
-        assert_eq!(preferred_side([1024; 3], &[32, 64]), Some(32));
+        // 2048³: 262 144 blocks of 32³, 32 768 of 64³, 4096 of 128³.
+        assert_eq!(preferred_side([2048; 3], &[32, 64, 128]), Some(128));
+        assert_eq!(preferred_side([1024; 3], &[32, 64]), Some(64));
+        assert_eq!(preferred_side([512; 3], &[32]), Some(32));
         // None few enough: the largest there is.
         assert_eq!(preferred_side([4096; 3], &[32, 64]), Some(64));
         assert_eq!(preferred_side([512; 3], &[]), None);
