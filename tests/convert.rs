@@ -239,7 +239,11 @@ fn a_store_of_many_blocks_holds_statistics_for_fewer_larger_blocks_too() {
     let path = dir.path().join("many.ome.zarr");
     write(&source, &path, 8, Compression::Zstd, &mut |_, _| {}).unwrap();
     let store = open(&path, 1 << 30);
-    assert_eq!(store.preferred_block_size(), Some(16), "the smallest with ≤ 4096 blocks");
+    assert_eq!(
+        store.preferred_block_size(),
+        Some(16),
+        "the smallest with ≤ 4096 blocks"
+    );
     for log2 in [3, 4] {
         let grid = BlockGrid::new(source.dims(), log2);
         assert_same_analysis(

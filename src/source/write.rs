@@ -65,18 +65,7 @@ pub fn write_with_sizes(
 ) -> Result<Written, VolumeError> {
     let name = path.display().to_string();
     let fail = |reason: String| VolumeError::new(&name, reason);
-    if !(8..=256).contains(&chunk) || !chunk.is_power_of_two() {
-        return Err(fail(format!("chunk {chunk}: a power of two from 8 to 256")));
-    }
-    let ascending = sizes.windows(2).all(|w| w[0] < w[1]);
-    if sizes.first() != Some(&chunk)
-        || !ascending
-        || sizes[1..].iter().any(|&s| !s.is_power_of_two() || s > 128)
-    {
-        return Err(fail(format!(
-            "statistics for blocks {sizes:?}: the chunk side {chunk} first, then larger powers of two up to 128"
-        )));
-    }
+    check_sizes(chunk, sizes).map_err(&fail)?;
     if path.exists() {
         return Err(fail(
             "exists: give a new path (nothing is overwritten)".into(),
@@ -137,6 +126,24 @@ pub fn write_with_sizes(
         chunks,
         value_range,
     })
+}
+
+/// A chunk side (a power of two, 8..=256) and the block sizes to store statistics for: the
+/// chunk side first, then larger powers of two up to 128.
+fn check_sizes(chunk: usize, sizes: &[usize]) -> Result<(), String> {
+    if !(8..=256).contains(&chunk) || !chunk.is_power_of_two() {
+        return Err(format!("chunk {chunk}: a power of two from 8 to 256"));
+    }
+    let ascending = sizes.windows(2).all(|w| w[0] < w[1]);
+    if sizes.first() != Some(&chunk)
+        || !ascending
+        || sizes[1..].iter().any(|&s| !s.is_power_of_two() || s > 128)
+    {
+        return Err(format!(
+            "statistics for blocks {sizes:?}: the chunk side {chunk} first, then larger powers of two up to 128"
+        ));
+    }
+    Ok(())
 }
 
 /// The block sizes whose statistics a store of `dims` in chunks of `chunk` holds: the chunk's,
