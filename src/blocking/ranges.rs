@@ -81,6 +81,14 @@ impl SubRanges {
         SubRanges { counts, ranges }
     }
 
+    /// Ranges that are already u8 pairs (a u8 store's), packed as they are.
+    pub fn from_u8(counts: [usize; 3], ranges: Vec<[u8; 2]>) -> SubRanges {
+        SubRanges {
+            counts,
+            ranges: Packed::U8(ranges),
+        }
+    }
+
     pub fn len(&self) -> usize {
         match &self.ranges {
             Packed::U8(r) => r.len(),

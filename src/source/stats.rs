@@ -328,12 +328,17 @@ fn read_sub_ranges<S: ?Sized + ReadableStorageTraits + 'static>(
                 vec![1, counts[1] as u64, counts[0] as u64, sub.pow(3) as u64, 2],
             )
             .map_err(|x| format!("{path}: {x}"))?;
-            let subs = retrieve_as_f32(array, &row).map_err(|x| format!("{path}: {x}"))?;
-            Ok(unpad_sub_ranges(
-                grid,
-                z * row_blocks..(z + 1) * row_blocks,
-                &subs,
-            ))
+            let ids = z * row_blocks..(z + 1) * row_blocks;
+            let e = |x: zarrs::array::ArrayError| format!("{path}: {x}");
+            // u8 (most scans) goes straight into the packing it ends in.
+            if *array.data_type() == DataType::UInt8 {
+                let subs: Vec<u8> = array.retrieve_array_subset_elements(&row).map_err(e)?;
+                return Ok(unpad_sub_ranges(grid, ids, &subs, SubRanges::from_u8));
+            }
+            let subs = retrieve_as_f32(array, &row).map_err(e)?;
+            Ok(unpad_sub_ranges(grid, ids, &subs, |n, pairs| {
+                SubRanges::new(n, pairs.into_iter().map(|[a, b]| (a, b)).collect())
+            }))
         })
         .collect::<Result<_, String>>()?;
     Ok(rows.into_iter().flatten().collect())
@@ -363,7 +368,12 @@ fn retrieve_as_f32<S: ?Sized + ReadableStorageTraits + 'static>(
 
 /// Each of blocks `ids`' own sub-box ranges from the padded (S/4)³ per block in `subs` (whose
 /// rows start at the first of them).
-fn unpad_sub_ranges(grid: &BlockGrid, ids: std::ops::Range<usize>, subs: &[f32]) -> Vec<SubRanges> {
+fn unpad_sub_ranges<T: Copy>(
+    grid: &BlockGrid,
+    ids: std::ops::Range<usize>,
+    subs: &[T],
+    pack: impl Fn([usize; 3], Vec<[T; 2]>) -> SubRanges,
+) -> Vec<SubRanges> {
     let sub = sub_side(grid.side());
     let first = ids.start;
     ids.map(|id| {
@@ -374,11 +384,11 @@ fn unpad_sub_ranges(grid: &BlockGrid, ids: std::ops::Range<usize>, subs: &[f32])
             for y in 0..n[1] {
                 for x in 0..n[0] {
                     let at = ((id - first) * sub.pow(3) + (z * sub + y) * sub + x) * 2;
-                    out.push((subs[at], subs[at + 1]));
+                    out.push([subs[at], subs[at + 1]]);
                 }
             }
         }
-        SubRanges::new(n, out)
+        pack(n, out)
     })
     .collect()
 }
