@@ -203,6 +203,9 @@ impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
 /// Stored statistics and the data's value range.
 pub type Stored = (Analysis, (f64, f64));
 
+/// The stored block ranges and the data's value range.
+pub type StoredRanges = (Vec<(f32, f32)>, (f64, f64));
+
 /// A block size's statistics group, its block counts and value range checked.
 struct StatsGroup<S: ?Sized> {
     store: Arc<S>,
@@ -302,7 +305,7 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
 pub fn read_ranges<S: ?Sized + ReadableStorageTraits + 'static>(
     store: Arc<S>,
     grid: &BlockGrid,
-) -> Result<Option<(Vec<(f32, f32)>, (f64, f64))>, String> {
+) -> Result<Option<StoredRanges>, String> {
     match StatsGroup::open(store, grid)? {
         Some(group) => Ok(Some((group.ranges()?, group.value_range))),
         None => Ok(None),
