@@ -9,6 +9,43 @@ pub fn texel<V: Voxels + ?Sized>(volume: &V, plan: &Plan, b: BlockIndex, j: [usi
     texel_of(plan, b, j, &|p| [original(volume, p) as f64, 0.0, 0.0, 0.0])[0] as f32
 }
 
+/// The scalar texels of one block at its planned level, with what every texel shares worked
+/// out once: inside the block a texel is its original sample, and only texels on its faces
+/// take the constrained path. The same values as `texel`, to the bit.
+pub struct BlockTexels<'a> {
+    plan: &'a Plan,
+    b: BlockIndex,
+    step: usize,
+    origin: [usize; 3],
+    cells: [usize; 3],
+}
+
+impl<'a> BlockTexels<'a> {
+    pub fn new(plan: &'a Plan, b: BlockIndex) -> BlockTexels<'a> {
+        let grid = &plan.grid;
+        let level = plan.levels[grid.id(b)].expect("resident block");
+        BlockTexels {
+            plan,
+            b,
+            step: grid.step(level),
+            origin: grid.origin(b),
+            cells: grid.cells(b),
+        }
+    }
+
+    /// Texel `j`, as `texel(volume, plan, b, j)`.
+    #[inline]
+    pub fn at<V: Voxels + ?Sized>(&self, volume: &V, j: [usize; 3]) -> f32 {
+        let (o, c) = (self.origin, self.cells);
+        let p: [usize; 3] = std::array::from_fn(|a| o[a] + j[a] * self.step);
+        let inside = (0..3).all(|a| p[a] != o[a] && p[a] < o[a] + c[a]);
+        match inside || self.plan.grid.len() == 1 {
+            true => original(volume, p),
+            false => texel(volume, self.plan, self.b, j),
+        }
+    }
+}
+
 /// Gradient texel `j` of block `b` (see `gradient::encode`), made from the full-resolution
 /// gradients at the block's lattice and constrained on shared faces like the scalar texels, so
 /// that shading is continuous across blocks too.

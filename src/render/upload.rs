@@ -167,6 +167,7 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
     let e = grid.extent(job.block, level);
     let (u, v) = ((job.axis + 1) % 3, (job.axis + 2) % 3);
     let bpt = texel_bytes(job.role, &layout.encoding);
+    let scalars = blocking::BlockTexels::new(plan, job.block);
     out.par_chunks_mut(e[u] * bpt)
         .enumerate()
         .for_each(|(row, bytes)| {
@@ -176,9 +177,7 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
                 j[u] = col;
                 j[v] = row;
                 match job.role {
-                    Role::Scalar => layout
-                        .encoding
-                        .write(blocking::texel(voxels, plan, job.block, j), texel),
+                    Role::Scalar => layout.encoding.write(scalars.at(voxels, j), texel),
                     Role::Gradient => {
                         let g = crate::gradient::quantise(blocking::gradient_texel(
                             voxels,
