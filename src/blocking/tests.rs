@@ -163,6 +163,44 @@ fn plan_lowers_the_cheapest_blocks_and_reports_the_minimum() {
 }
 
 #[test]
+fn a_blocks_texels_made_together_are_each_texel_made_alone() {
+    // Three levels side by side on a field that no lattice interpolates exactly, so that every
+    // face texel's constraint changes it.
+    let v = volume_from([25, 17, 9], |i, j, k| {
+        ((i * 31 + j * 17 + k * 7) % 23) as f32
+    });
+    let grid = BlockGrid::new(v.dims(), 3);
+    let levels = [3, 1, 2, 0, 2, 3].map(Some).to_vec();
+    let plan = Plan {
+        grid: grid.clone(),
+        levels,
+        block_bytes: 0,
+        fixed: FixedCosts::default(),
+        error: 0.0,
+        per_level: vec![],
+        empty: 0,
+    };
+    let mut constrained = 0;
+    for id in 0..grid.len() {
+        let b = grid.index(id);
+        let e = grid.extent(b, plan.levels[id].unwrap());
+        let together = block_texels(&v, &plan, b);
+        for (i, t) in together.iter().enumerate() {
+            let j = [i % e[0], i / e[0] % e[1], i / (e[0] * e[1])];
+            let alone = texel(&v, &plan, b, j);
+            assert_eq!(t.to_bits(), alone.to_bits(), "block {b:?} texel {j:?}");
+            let step = grid.step(plan.levels[id].unwrap());
+            let p: [usize; 3] = std::array::from_fn(|a| grid.origin(b)[a] + j[a] * step);
+            constrained += usize::from(alone != original(&v, p));
+        }
+    }
+    assert!(
+        constrained > 0,
+        "no texel was constrained: the test needs mixed levels"
+    );
+}
+
+#[test]
 fn shared_faces_agree_between_levels() {
     let v = volume_from([17, 9, 9], |i, j, k| {
         ((i * 31 + j * 17 + k * 7) % 23) as f32

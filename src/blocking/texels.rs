@@ -87,11 +87,12 @@ pub(super) fn texel_of(
 pub fn block_texels<V: Voxels + ?Sized>(volume: &V, plan: &Plan, b: BlockIndex) -> Vec<f32> {
     let level = plan.levels[plan.grid.id(b)].expect("resident block");
     let e = plan.grid.extent(b, level);
+    let texels = BlockTexels::new(plan, b);
     let mut out = Vec::with_capacity(e.iter().product());
     for z in 0..e[2] {
         for y in 0..e[1] {
             for x in 0..e[0] {
-                out.push(texel(volume, plan, b, [x, y, z]));
+                out.push(texels.at(volume, [x, y, z]));
             }
         }
     }
