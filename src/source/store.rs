@@ -60,13 +60,6 @@ pub struct StoreVolume {
     stats_sides: Vec<usize>,
 }
 
-/// The most blocks a store's default block size gives: the allocations every device allows one
-/// image each (`write::FEW_BLOCKS`, which `convert` stores statistics down to). Past it, each
-/// block image's own cost outweighs what finer blocks save: on lavapipe 4.4 KB of host memory
-/// and 43 µs to make, which at 2048³ in 32³ blocks came to 1.1 GiB and 11 s before the first
-/// image.
-const MANY_BLOCKS: usize = super::write::FEW_BLOCKS;
-
 /// The block sides the volslice attributes `own` say statistics are stored for, with `native`
 /// (the chunk side, where its statistics were found), smallest first; sides the renderer does
 /// not draw are left out.
@@ -82,9 +75,13 @@ fn stats_sides(own: Option<&serde_json::Value>, native: Option<usize>) -> Vec<us
 }
 
 /// Of the stored block sides `sides` (smallest first), the smallest that gives a volume of
-/// `dims` at most `MANY_BLOCKS` blocks, or else the largest.
+/// `dims` at most `FEW_BLOCKS` blocks (what every device allows one allocation each, and what
+/// `convert` stores statistics down to), or else the largest. Past it, each block image's own
+/// cost outweighs what finer blocks save: on lavapipe 4.4 KB of host memory and 43 µs to make,
+/// which at 2048³ in 32³ blocks came to 1.1 GiB and 11 s before the first image.
 fn preferred_side(dims: [usize; 3], sides: &[usize]) -> Option<usize> {
-    let few = |side: &&usize| BlockGrid::new(dims, side.trailing_zeros()).len() <= MANY_BLOCKS;
+    use super::write::FEW_BLOCKS;
+    let few = |side: &&usize| BlockGrid::new(dims, side.trailing_zeros()).len() <= FEW_BLOCKS;
     sides.iter().find(few).or(sides.last()).copied()
 }
 
