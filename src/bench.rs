@@ -61,7 +61,7 @@ pub struct BenchConfig {
     pub drawings: Vec<Drawing>,
     /// Distances between slices in smallest spacings (the bench scene's is 1).
     pub steps: Vec<f64>,
-    /// Post or pre-integrated classification (pre-integrated rows are marched only).
+    /// Post or pre-integrated classification.
     pub classifications: Vec<TfClassification>,
     /// Uniform or per-block sampling (per-block rows are marched only).
     pub samplings: Vec<Sampling>,
@@ -131,7 +131,7 @@ struct RowKey {
 }
 
 /// The configurations of `config` but the budget: image-aligned rows have no intermediate
-/// slices, so they take only the first; pre-integrated classification is marched only.
+/// slices, so they take only the first.
 fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
     let mut keys = Vec::new();
     for &mode in &config.modes {
@@ -142,11 +142,6 @@ fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
         for &inter in inters {
             for &drawing in &config.drawings {
                 for &classification in &config.classifications {
-                    if classification == TfClassification::PreIntegrated
-                        && drawing != Drawing::Marched
-                    {
-                        continue;
-                    }
                     let samplings = config
                         .samplings
                         .iter()

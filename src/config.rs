@@ -236,11 +236,6 @@ impl RenderConfig {
                 )));
             }
         }
-        if self.classification == TfClassification::PreIntegrated
-            && self.drawing != Drawing::Marched
-        {
-            return bad("pre-integrated classification is built for marched drawing (--drawing marched, 3D blocks); slices take post-classification");
-        }
         if self.sampling == Sampling::PerBlock && self.drawing != Drawing::Marched {
             return bad("per-block sampling (--sampling per-block) is built for marched drawing (--drawing marched, 3D blocks); slices sample every plane");
         }
@@ -259,6 +254,9 @@ impl RenderConfig {
             }
             if shaded {
                 return bad("2^{2N} tiles (--blocking 2n) draw unshaded; shading needs 3D blocks (--blocking 3n)");
+            }
+            if self.preintegrated() {
+                return bad("2^{2N} tiles (--blocking 2n) take post-classification; pre-integrated classification needs 3D blocks (--blocking 3n)");
             }
             if self.drawing == Drawing::Marched {
                 return bad("marched drawing needs 3D blocks (--blocking 3n): 2^{2N} tiles are drawn as slices (--drawing slices)");
@@ -379,6 +377,14 @@ mod tests {
                 },
                 false,
                 "culling",
+            ),
+            (
+                RenderConfig {
+                    classification: TfClassification::PreIntegrated,
+                    ..tiles()
+                },
+                false,
+                "post-classification",
             ),
             (
                 RenderConfig {

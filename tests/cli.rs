@@ -401,10 +401,14 @@ fn bench_sweeps_steps_and_classifications() {
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = rows.as_array().unwrap();
-    // Slices take post-classification only: (1 + 2) drawings-and-classifications × 2 steps
-    // (budget 400 % of the raw size: every block at full resolution despite the blocks' shared
-    // faces).
-    assert_eq!(rows.len(), 6, "{rows:?}");
+    // 2 drawings × 2 classifications × 2 steps (budget 400 % of the raw size: every block at
+    // full resolution despite the blocks' shared faces).
+    assert_eq!(rows.len(), 8, "{rows:?}");
+    let sliced_pre = rows
+        .iter()
+        .filter(|r| r["drawing"] == "slices" && r["classification"] == "pre-integrated")
+        .count();
+    assert_eq!(sliced_pre, 2, "{rows:?}");
     let psnr = |classification: &str, step: f64| {
         let row = rows
             .iter()
@@ -431,7 +435,7 @@ fn bench_sweeps_steps_and_classifications() {
     let loss = |c: &str| psnr(c, 1.0) - psnr(c, 4.0);
     assert!(loss("post") > 0.5 && loss("pre-integrated") < loss("post") - 0.3);
     // The frontier panel (bottom left, PSNR against frame time through the steps) is drawn,
-    // with a line for each of the three configurations; the sixth cell stays blank.
+    // with a line for each of the four configurations; the sixth cell stays blank.
     let figure = image::open(dir.path().join("frontier.png"))
         .unwrap()
         .to_rgb8();

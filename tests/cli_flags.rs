@@ -128,7 +128,8 @@ fn drawing_blocking_early_termination_and_shading_take_effect() {
     assert!(db >= 40.0, "tiles vs stacks {db:.2} dB");
 
     // Pre-integrated classification: its 256² table in the ledger instead of the 1D LUT, a
-    // different image close to post-classification's at this fine step; slices refuse it.
+    // different image close to post-classification's at this fine step; slices take it too
+    // (their own image, near the marched one), 2^{2N} tiles refuse it.
     let pre = report(d, "pre", &["--classification", "pre-integrated"]);
     assert!(
         pre["categories"]["lut"].as_u64().unwrap() >= 256 * 256 * 8,
@@ -143,15 +144,27 @@ fn drawing_blocking_early_termination_and_shading_take_effect() {
         (30.0..60.0).contains(&db),
         "pre-integrated vs post {db:.2} dB"
     );
+    let (sliced_pre, _) = render(
+        d,
+        "sliced_pre",
+        &["--classification", "pre-integrated", "--drawing", "slices"],
+    );
+    let db = psnr(&sliced_pre, &pre_image);
+    println!("sliced against marched pre-integration at step 0.5: {db:.2} dB");
+    assert!(
+        (30.0..f64::INFINITY).contains(&db),
+        "sliced pre-integration {db:.2} dB"
+    );
     let refused = Command::new(env!("CARGO_BIN_EXE_volslice"))
         .args(["render", "synthetic:marschner-lobb:32", "--size", "64x64"])
-        .args(["--classification", "pre-integrated", "--drawing", "slices"])
+        .args(["--classification", "pre-integrated", "--mode", "object"])
+        .args(["--blocking", "2n", "--drawing", "slices"])
         .args(["-o", d.join("refused.png").to_str().unwrap()])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(
-        !refused.status.success() && err.contains("--drawing marched"),
+        !refused.status.success() && err.contains("--blocking 3n"),
         "{err}"
     );
 

@@ -1,9 +1,10 @@
-//! Pre-integrated classification (Engel, Kraus & Ertl 2001) on marched blocks: at step 1 on
+//! Pre-integrated classification (Engel, Kraus & Ertl 2001), marched and sliced: at step 1 on
 //! Marschner–Lobb 41³, the oblique view of the tests, it is far closer to the CPU reference
-//! (step 0.25) than post-classification at the same step, in both modes and both compositing
-//! orders, shaded too; the two orders give the same image, and early termination (in depth
-//! slabs, or in culling waves) a close one; across a block face it leaves no seam; its table
-//! is in the ledger; and slices are refused it.
+//! (step 0.25) than post-classification at the same step, in both modes, both drawings and both
+//! compositing orders, shaded too; the two orders give the same image, and early termination
+//! (in depth slabs, or in culling waves) a close one; slices and marched blocks draw nearly the
+//! same image; across a block face it leaves no seam; its table is in the ledger; and 2^{2N}
+//! tiles are refused it.
 
 mod common;
 
@@ -28,12 +29,21 @@ fn draw(
 }
 
 fn config(mode: Mode, classification: TfClassification, compositing: Compositing) -> RenderConfig {
+    drawn(Drawing::Marched, mode, classification, compositing)
+}
+
+fn drawn(
+    drawing: Drawing,
+    mode: Mode,
+    classification: TfClassification,
+    compositing: Compositing,
+) -> RenderConfig {
     RenderConfig {
         mode,
         classification,
         compositing,
         units: Units::blocks(3),
-        drawing: Drawing::Marched,
+        drawing,
         ..RenderConfig::default()
     }
 }
@@ -200,25 +210,106 @@ fn the_table_is_charged_and_follows_the_tf() {
     });
 }
 
-/// Slices take post-classification only; asking for pre-integrated slices is an error that
-/// says what works.
+/// Slices pre-integrate the segment behind each plane, to where the pixel's ray meets the next
+/// plane, its back value sampled in the slice's own block (clamped to the block's faces where
+/// the segment leaves it). Unlike marched blocks they do not cut segments at faces: the piece
+/// between where a ray enters a block's visible box and its first plane is not drawn, and the
+/// last plane's segment runs a whole spacing. So on the phantom, whose edges are empty, sliced
+/// pre-integration is far closer to the reference than sliced post-classification and close to
+/// marched pre-integration, in both modes, both orders and shaded; early termination and 8³
+/// blocks against one block change it little.
 #[test]
-fn preintegrated_slices_are_refused() {
-    let sliced = RenderConfig {
+fn slices_preintegrate_nearly_as_marched_blocks_do() {
+    let volume = synthetic::from_spec("shepp-logan:64").unwrap();
+    let plain = view_from(
+        &volume,
+        "phantom",
+        [0.6, -0.7, 0.4],
+        [0.0, 0.0, 1.0],
+        128,
+        1.0,
+    );
+    let mut shaded = plain.clone();
+    shaded.shading.enabled = true;
+    let (pre, post) = (TfClassification::PreIntegrated, TfClassification::Post);
+    with_gpu(256 << 20, |gpu| {
+        for (name, view) in [("plain", &plain), ("shaded", &shaded)] {
+            let truth = reference::render(&volume, view, 0.25);
+            for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
+                let draw_as = |drawing, classification, compositing, units| {
+                    let config = RenderConfig {
+                        units,
+                        ..drawn(drawing, mode, classification, compositing)
+                    };
+                    draw(gpu, &volume, view, config)
+                };
+                let (back, early) = (Compositing::BackToFront, Compositing::early(0.99, true));
+                let blocks = Units::blocks(3);
+                let sliced = draw_as(Drawing::Slices, pre, back, blocks);
+                let label = format!("{name} {mode:?} sliced pre-integrated");
+                let p_pre = assert_psnr_floor(&label, &sliced, &truth, [0; 3], 25.0);
+                let p_post = psnr(&draw_as(Drawing::Slices, post, back, blocks), &truth);
+                let p_marched = psnr(&draw_as(Drawing::Marched, pre, back, blocks), &truth);
+                let ftb = draw_as(
+                    Drawing::Slices,
+                    pre,
+                    Compositing::FrontToBack { early: None },
+                    blocks,
+                );
+                let orders = max_abs_diff(&sliced, &ftb);
+                let early_db = psnr(&draw_as(Drawing::Slices, pre, early, blocks), &sliced);
+                let whole_db = psnr(&draw_as(Drawing::Slices, pre, back, Units::Whole), &sliced);
+                println!("{label}: {p_pre:.2} dB (post {p_post:.2}, marched {p_marched:.2}); orders {orders}/255; early termination {early_db:.2} dB, one block {whole_db:.2} dB against it");
+                assert!(
+                    p_pre > p_post + 2.5,
+                    "{label}: {p_pre:.2} dB, post {p_post:.2} dB"
+                );
+                assert!(
+                    p_pre > p_marched - 1.5,
+                    "{label}: {p_pre:.2} dB, marched {p_marched:.2} dB"
+                );
+                assert!(
+                    orders <= 2,
+                    "{label}: the two orders differ by {orders}/255"
+                );
+                assert!(
+                    early_db >= 40.0,
+                    "{label}: early termination {early_db:.2} dB"
+                );
+                assert!(
+                    whole_db >= 40.0,
+                    "{label}: one block against 8³ blocks {whole_db:.2} dB"
+                );
+            }
+        }
+    });
+}
+
+/// 2^{2N} tiles take post-classification only; asking them for pre-integration is an error that
+/// says what works. Sliced and marched 3D blocks take it.
+#[test]
+fn preintegrated_tiles_are_refused() {
+    let tiles = RenderConfig {
         drawing: Drawing::Slices,
+        units: Units::Tiles2n {
+            log2: 4,
+            decimate: true,
+        },
         ..config(
             Mode::ObjectAligned,
             TfClassification::PreIntegrated,
             Compositing::BackToFront,
         )
     };
-    let error = sliced.validate(false).unwrap_err().to_string();
-    assert!(error.contains("--drawing marched"), "{error}");
-    assert!(config(
-        Mode::ObjectAligned,
-        TfClassification::PreIntegrated,
-        Compositing::BackToFront
-    )
-    .validate(true)
-    .is_ok());
+    let error = tiles.validate(false).unwrap_err().to_string();
+    assert!(error.contains("--blocking 3n"), "{error}");
+    for drawing in [Drawing::Marched, Drawing::Slices] {
+        let config = drawn(
+            drawing,
+            Mode::ObjectAligned,
+            TfClassification::PreIntegrated,
+            Compositing::BackToFront,
+        );
+        assert!(config.validate(true).is_ok(), "{drawing:?}");
+    }
 }

@@ -128,9 +128,7 @@ float value_at(vec3 tex) {
 // smallest spacings (eq. 4 holds exactly for a mean optical depth).
 vec4 segment_sample(float front, float back, vec3 eye, vec3 dir, float t_front, float t_back,
                     float steps) {
-    vec2 v = clamp(vec2(front, back) * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
-    vec2 size = vec2(textureSize(lut_tex, 0));
-    vec4 tf = texture(lut_tex, (v * (size - 1.0) + 0.5) / size);
+    vec4 tf = segment_table(front, back, lut_tex);
 #ifdef SHADED
     vec3 world = eye + dir * (0.5 * (t_front + t_back));
     vec3 tex = world * tex_scale.xyz + tex_offset.xyz;

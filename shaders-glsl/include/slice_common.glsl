@@ -23,6 +23,15 @@ vec4 transfer(float raw, sampler1D lut) {
     return texelFetch(lut, int(v * pc.value_map.z + pc.value_map.w), 0);
 }
 
+// Pre-integrated classification (Engel, Kraus & Ertl 2001): the table entry of the segment
+// whose value runs linearly from `front` to `back` (`transfer::preintegration_table`: colour,
+// and the mean optical depth of one smallest spacing), filtered between the table's entries.
+vec4 segment_table(float front, float back, sampler2D table) {
+    vec2 v = clamp(vec2(front, back) * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
+    vec2 size = vec2(textureSize(table, 0));
+    return texture(table, (v * (size - 1.0) + 0.5) / size);
+}
+
 // Max and min (PROJECT): the projected value w = clamp(raw * x + y, 0, 1) of a sample. The host
 // sets value_map so that the more extreme value has the larger w (for min, w = 1 - v), so one
 // MAX blend serves both; the resolve pass maps w back and through the TF.

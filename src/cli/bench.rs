@@ -53,7 +53,7 @@ pub struct BenchArgs {
     /// Distances between slices in smallest spacings, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1", value_parser = step)]
     steps: Vec<f64>,
-    /// Classifications, comma-separated: post, pre-integrated (marched rows only).
+    /// Classifications, comma-separated: post, pre-integrated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "post")]
     classifications: Vec<TfClassification>,
     /// Samplings, comma-separated: uniform, per-block (marched rows only).

@@ -57,7 +57,7 @@ pub struct SceneOverrides {
     pub mode: Option<Mode>,
     /// How the TF classifies samples: post (each plane's value through the TF) or
     /// pre-integrated (each segment between planes through a table of the TF's integral;
-    /// marched drawing only). Default: the scene's, else post.
+    /// 3D blocks, marched or sliced). Default: the scene's, else post.
     #[arg(long, value_enum)]
     pub classification: Option<TfClassification>,
     /// How a ray's samples make its pixel: composite (emission and absorption), max

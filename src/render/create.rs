@@ -347,6 +347,8 @@ impl Layout {
             }
             Mode::ImageAligned if self.marched() => SliceShader::Marched,
             Mode::ObjectAligned if self.marched() => SliceShader::MarchedStack,
+            Mode::ImageAligned if self.preintegrated() => SliceShader::Volume3dPre,
+            Mode::ObjectAligned if self.preintegrated() => SliceShader::StackPre,
             Mode::ImageAligned => SliceShader::Volume3d,
             Mode::ObjectAligned => SliceShader::Stack,
         }

@@ -217,8 +217,10 @@ impl Cutter<'_> {
                 end += 1;
             }
             let first = list.vertices.len() as u32;
+            let preintegrated = self.layout.preintegrated();
             slicing::triangulate(&slices[start..end], &mut list.vertices, |p, _| {
-                block_vertex(p, &texels, &self.layout.voxels, setup.axis)
+                let back = preintegrated.then(|| setup.back_point(p));
+                block_vertex(p, back, &texels, &self.layout.voxels, setup.axis)
             });
             let count = list.vertices.len() as u32 - first;
             list.push((self.set(index), first, count), slab);
@@ -255,6 +257,7 @@ impl Cutter<'_> {
                     let p = corner(bits);
                     list.vertices.push(block_vertex(
                         p,
+                        None,
                         texels,
                         &self.layout.voxels,
                         self.setup.axis,
@@ -403,16 +406,40 @@ impl MarchRecords<'_> {
     }
 }
 
+impl SliceSetup {
+    /// Pre-integrated slices: where the ray from the eye through `p` (on a plane) meets the
+    /// next plane behind it. Its distance is the plane spacing over the cosine, which the
+    /// shaders' `ray_steps` bounds below by 1e-3 the same way.
+    pub(super) fn back_point(&self, p: DVec3) -> DVec3 {
+        let ray = (p - self.eye).normalize_or_zero();
+        let cos = ray.dot(self.planes.normal).abs().max(1e-3);
+        p + ray * (self.planes.spacing / cos)
+    }
+}
+
 /// A slice vertex at world point `p` of a block: its texture coordinate in the block's image
-/// and, for stacks, its fractional layer.
-fn block_vertex(p: DVec3, texels: &TexelFrame, voxels: &VoxelFrame, axis: Option<usize>) -> Slot {
-    let local: [f64; 3] = std::array::from_fn(|a| texels.texel(a, voxels.index(a, p[a])));
-    let tex: [f64; 3] = std::array::from_fn(|a| texels.coordinate(a, local[a]));
-    let layer = axis.map_or(0.0, |a| local[a]);
+/// and, for stacks, its fractional layer; pre-integrated, the same for the `back` point (which
+/// may lie outside the block: the sampler clamps it to the block's faces).
+fn block_vertex(
+    p: DVec3,
+    back: Option<DVec3>,
+    texels: &TexelFrame,
+    voxels: &VoxelFrame,
+    axis: Option<usize>,
+) -> Slot {
+    let place = |p: DVec3| {
+        let local: [f64; 3] = std::array::from_fn(|a| texels.texel(a, voxels.index(a, p[a])));
+        let tex: [f64; 3] = std::array::from_fn(|a| texels.coordinate(a, local[a]));
+        (tex.map(|t| t as f32), axis.map_or(0.0, |a| local[a]) as f32)
+    };
+    let (texture, layer) = place(p);
+    let (back_texture, back_layer) = back.map_or(([0.0; 3], 0.0), place);
     SliceVertex {
         position: p.as_vec3().to_array(),
-        texture: tex.map(|t| t as f32),
-        layer: layer as f32,
+        texture,
+        layer,
+        back_texture,
+        back_layer,
         ..SliceVertex::default()
     }
     .slot()

@@ -124,7 +124,7 @@ impl Layout {
         self.march_stop.is_some()
     }
 
-    /// Whether the LUT binding holds the pre-integration table (marched drawing only).
+    /// Whether the LUT binding holds the pre-integration table.
     fn preintegrated(&self) -> bool {
         self.config.classification == TfClassification::PreIntegrated
     }

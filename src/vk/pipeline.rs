@@ -169,6 +169,9 @@ fn shader_code(
     let vert = match shader {
         SliceShader::Tiles => (spirv::TILE_VERT, "tile.vert"),
         _ if shader.marched() => (spirv::MARCH_VERT, "march.vert"),
+        SliceShader::Volume3dPre | SliceShader::StackPre => {
+            (spirv::SLICE_PRE_VERT, "slice_pre.vert")
+        }
         _ => (spirv::SLICE_VERT, "slice.vert"),
     };
     if blend == SliceBlend::Max {
@@ -192,6 +195,10 @@ fn shader_code(
         (SliceShader::Volume3d, true) => (spirv::SLICE_SHADED_FRAG, "slice_shaded.frag"),
         (SliceShader::Stack, false) => (spirv::STACK_FRAG, "stack.frag"),
         (SliceShader::Stack, true) => (spirv::STACK_SHADED_FRAG, "stack_shaded.frag"),
+        (SliceShader::Volume3dPre, false) => (spirv::SLICE_PRE_FRAG, "slice_pre.frag"),
+        (SliceShader::Volume3dPre, true) => (spirv::SLICE_PRE_SHADED_FRAG, "slice_pre_shaded.frag"),
+        (SliceShader::StackPre, false) => (spirv::STACK_PRE_FRAG, "stack_pre.frag"),
+        (SliceShader::StackPre, true) => (spirv::STACK_PRE_SHADED_FRAG, "stack_pre_shaded.frag"),
         (SliceShader::Tiles, false) => (spirv::TILE_FRAG, "tile.frag"),
         (SliceShader::Marched, false) => (spirv::MARCH_FRAG, "march.frag"),
         (SliceShader::Marched, true) => (spirv::MARCH_SHADED_FRAG, "march_shaded.frag"),
@@ -248,6 +255,12 @@ pub enum SliceShader {
     Stack,
     /// Object-aligned quads under 2^{2N} blocking: each mixes two tile images (eq. 8).
     Tiles,
+    /// `Volume3d` with pre-integrated classification: each plane takes the segment behind it,
+    /// to where the ray meets the next plane (the vertices' `back`); the LUT binding holds the
+    /// 2D table.
+    Volume3dPre,
+    /// `Stack` with pre-integrated classification, the segment to the next slice behind.
+    StackPre,
     /// Image-aligned slices through one 3D image, composited in the fragment shader: one
     /// instance (a `MarchRecord`) per block and depth slab, drawn as its box's back faces.
     Marched,

@@ -23,7 +23,11 @@ pub struct SliceVertex {
     pub texture: [f32; 3],
     /// Object-aligned: the fractional stack layer (location 1, w).
     pub layer: f32,
-    pub _unused: [f32; 4],
+    /// Pre-integrated: the texture coordinate where the ray through this vertex meets the next
+    /// plane behind it (location 2, xyz; post-classified shaders do not read it).
+    pub back_texture: [f32; 3],
+    /// Pre-integrated, object-aligned: that point's fractional layer (location 2, w).
+    pub back_layer: f32,
 }
 
 /// A 2^{2N} slab vertex (tile.vert): the two stored slices' tiles, each at its own coordinate.
@@ -187,6 +191,15 @@ pub(super) fn vertex_layout(
             vec![
                 at(0, offset_of!(SliceVertex, position), vec3),
                 at(1, offset_of!(SliceVertex, texture), vec4),
+            ],
+        ),
+        // Only these pipelines read the back point (an unread attribute draws a warning).
+        SliceShader::Volume3dPre | SliceShader::StackPre => (
+            [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
+            vec![
+                at(0, offset_of!(SliceVertex, position), vec3),
+                at(1, offset_of!(SliceVertex, texture), vec4),
+                at(2, offset_of!(SliceVertex, back_texture), vec4),
             ],
         ),
     }
