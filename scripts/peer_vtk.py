@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
 """The peer of `volslice bench` (issue 15; optional, outside CI): times VTK's
-vtkFixedPointVolumeRayCastMapper (CPU) on the bench scene and writes VTK's frame 0, with the
-volslice scene file of the same frame, so that both can be scored against volslice's CPU
-reference.
+vtkFixedPointVolumeRayCastMapper (`--mapper cpu`) or vtkGPUVolumeRayCastMapper (`--mapper gpu`,
+OpenGL: on a machine without a GPU, Mesa's llvmpipe under Xvfb) on the bench scene and writes
+VTK's frame 0, the volslice scene file of the same frame, and (`--json`) the figures that
+`volslice bench --peer` scores against the bench's own CPU reference and compares its rows with.
 
     python3 -m venv venv && venv/bin/pip install vtk numpy
-    xvfb-run -a venv/bin/python scripts/peer_vtk.py VOLUME.nrrd [--frames 40] [--size 512]
-        [--out vtk.png] [--scene scene.json]
+    xvfb-run -a venv/bin/python scripts/peer_vtk.py VOLUME.nrrd [--mapper cpu|gpu]
+        [--frames 40] [--size 512] [--out vtk.png] [--scene scene.json] [--json vtk.json]
+    volslice bench VOLUME.nrrd --peer vtk.json ...
+    # or by hand:
     cargo run --release --example reference -- scene.json reference.png 0.25
     cargo run --release --example psnr -- vtk.png reference.png
 
@@ -22,6 +25,7 @@ import argparse
 import gzip
 import json
 import math
+import os
 import statistics
 import time
 
@@ -65,6 +69,8 @@ def main():
     parser.add_argument("--size", type=int, default=512)
     parser.add_argument("--out", default="vtk.png")
     parser.add_argument("--scene", default="scene.json")
+    parser.add_argument("--mapper", choices=["cpu", "gpu"], default="cpu")
+    parser.add_argument("--json", help="write the figures for `volslice bench --peer` here")
     args = parser.parse_args()
 
     voxels, spacing = read_nrrd(args.volume)
@@ -93,7 +99,12 @@ def main():
     smallest = min(spacing)
     prop.SetScalarOpacityUnitDistance(smallest)
 
-    mapper = vtk.vtkFixedPointVolumeRayCastMapper()
+    if args.mapper == "cpu":
+        mapper = vtk.vtkFixedPointVolumeRayCastMapper()
+    else:
+        mapper = vtk.vtkGPUVolumeRayCastMapper()
+        # Jittering would add noise that the reference does not have.
+        mapper.SetUseJittering(0)
     mapper.SetInputData(image)
     mapper.SetAutoAdjustSampleDistances(0)
     mapper.SetSampleDistance(smallest)
@@ -122,6 +133,8 @@ def main():
     for k in range(args.frames):
         start = time.perf_counter()
         window.Render()
+        # The GPU mapper returns before OpenGL has drawn: the frame ends when it has.
+        window.WaitForCompletion()
         times.append((time.perf_counter() - start) * 1000)
         if k == 0:
             grab = vtk.vtkWindowToImageFilter()
@@ -142,12 +155,26 @@ def main():
     }
     with open(args.scene, "w") as f:
         json.dump(scene, f, indent=2)
-    # Frame 0 builds the mapper's tables: the median is over the frames after it.
+    # Frame 0 builds the mapper's tables (and uploads the volume): the median is over the
+    # frames after it.
+    median = statistics.median(times[1:] or times)
+    name = f"VTK {vtk.vtkVersion.GetVTKVersion()} {mapper.GetClassName()}"
     print(
-        f"vtkFixedPointVolumeRayCastMapper on {args.volume}: {dims[0]}x{dims[1]}x{dims[2]}, "
-        f"{args.frames} frames at {args.size}², median {statistics.median(times[1:] or times):.1f} ms "
+        f"{name} on {args.volume}: {dims[0]}x{dims[1]}x{dims[2]}, "
+        f"{args.frames} frames at {args.size}², median {median:.1f} ms "
         f"(frame 0 {times[0]:.1f} ms); frame 0 in {args.out}, its scene in {args.scene}"
     )
+    if args.json:
+        out_dir = os.path.dirname(os.path.abspath(args.json))
+        figures = {
+            "peer": name,
+            "volume": args.volume,
+            "size": args.size,
+            "median_ms": median,
+            "frame0": os.path.relpath(os.path.abspath(args.out), out_dir),
+        }
+        with open(args.json, "w") as f:
+            json.dump(figures, f, indent=2)
 
 
 if __name__ == "__main__":

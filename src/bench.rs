@@ -8,6 +8,7 @@ use crate::camera::Camera;
 use crate::config::{Compositing, Drawing, RenderConfig, Sampling, Units};
 use crate::error::Error;
 use crate::metrics::psnr;
+use crate::peers::{Peer, PeerRow};
 use crate::reference;
 use crate::render::SliceRenderer;
 use crate::scene::{Mode, Scene, TfClassification, View};
@@ -76,6 +77,60 @@ pub struct BenchConfig {
     /// Step of the reference ray caster for the PSNR of frame 0; `None` skips it.
     pub reference_step: Option<f64>,
     pub device: Option<String>,
+    /// Other renderers timed on the same scene, scored against the same reference.
+    pub peers: Vec<Peer>,
+}
+
+/// The sweep's rows, and its peers scored on the volumes they drew.
+pub struct BenchResults {
+    pub rows: Vec<BenchRow>,
+    pub peers: Vec<PeerRow>,
+}
+
+/// Refuses, before the sweep, peers it could not score: without the reference, of a volume
+/// the sweep does not draw, or of another image size.
+pub fn check_peers(config: &BenchConfig) -> Result<(), Error> {
+    for peer in &config.peers {
+        let bad =
+            |reason: String| Error::Scene(format!("peer {}: {reason}", peer.source.display()));
+        if config.reference_step.is_none() {
+            return Err(bad(
+                "a peer is scored against the reference: drop --no-psnr".into(),
+            ));
+        }
+        if !config.volumes.iter().any(|v| peer.drew(v)) {
+            return Err(bad(format!(
+                "it drew {}, which the sweep does not",
+                peer.volume
+            )));
+        }
+        if peer.size != config.size {
+            return Err(bad(format!(
+                "drawn at {}², the sweep at {}²",
+                peer.size, config.size
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The peers that drew `spec`, scored against its reference and named as its rows are.
+fn score_peers(
+    config: &BenchConfig,
+    spec: &str,
+    volume: &Volume,
+    truth: Option<&image::RgbImage>,
+) -> Result<Vec<PeerRow>, Error> {
+    let (Some(truth), peers) = (truth, config.peers.iter().filter(|p| p.drew(spec))) else {
+        return Ok(Vec::new());
+    };
+    peers
+        .map(|p| {
+            let mut row = p.score(truth)?;
+            row.bench_volume = volume.label().to_string();
+            Ok(row)
+        })
+        .collect()
 }
 
 /// A row naming its configuration, with no figures yet.
@@ -254,19 +309,21 @@ pub fn ceiling(gpu: &Arc<Gpu>, size: u32) -> Result<Option<f64>, Error> {
 }
 
 /// Runs the sweep, calling `progress` once per rendered frame.
-pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow>, Error> {
+pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchResults, Error> {
+    check_peers(config)?;
     let sweep = Sweep {
         config,
         ceiling: ceiling(&open(config, 1 << 30)?, config.size)?,
         progress,
     };
-    let mut rows = Vec::new();
+    let (mut rows, mut peers) = (Vec::new(), Vec::new());
     for spec in &config.volumes {
         let volume = volume::load(spec, &LoadOptions::default())?;
         let view = bench_view(&volume, config.size);
         let truth = config
             .reference_step
             .map(|step| reference::render(&volume, &view, step));
+        peers.extend(score_peers(config, spec, &volume, truth.as_ref())?);
         let scene = BenchScene {
             spec,
             volume: &volume,
@@ -303,7 +360,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<Vec<BenchRow
             }
         }
     }
-    Ok(rows)
+    Ok(BenchResults { rows, peers })
 }
 
 /// A GPU for the sweep, without validation, under `budget`.

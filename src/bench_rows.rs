@@ -1,10 +1,10 @@
 //! What one bench configuration measured (`BenchRow`), and the rows as CSV and as a table.
 //! Pure CPU: `bench` fills the rows, `plot` draws them.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One configuration's results.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BenchRow {
     pub volume: String,
     pub mode: String,

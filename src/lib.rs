@@ -15,6 +15,7 @@ pub mod gradient;
 pub mod metrics;
 pub mod occlusion;
 pub mod output;
+pub mod peers;
 pub mod plot;
 pub mod reference;
 pub mod render;

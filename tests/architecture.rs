@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 22] = [
+const CPU_MODULES: [&str; 23] = [
     "src/source",
     "src/occlusion.rs",
     "src/output.rs",
@@ -12,6 +12,7 @@ const CPU_MODULES: [&str; 22] = [
     "src/schedule.rs",
     "src/voxel_frame.rs",
     "src/bench_rows.rs",
+    "src/peers.rs",
     "src/gradient.rs",
     "src/blocking",
     "src/volume",

@@ -4,8 +4,9 @@
 use super::write_text;
 use clap::Args;
 use std::path::PathBuf;
-use volslice::bench::{BenchConfig, Culling};
+use volslice::bench::{BenchConfig, BenchResults, Culling};
 use volslice::config::{Compositing, Drawing, RenderConfig, Sampling};
+use volslice::peers::Peer;
 use volslice::scene::{Mode, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
@@ -82,6 +83,11 @@ pub struct BenchArgs {
     /// Vulkan device by index or name substring.
     #[arg(long)]
     device: Option<String>,
+    /// Another renderer's figures on the bench scene (JSON from scripts/peer_vtk.py --json;
+    /// repeatable): its frame 0 is scored against the same reference, and the fastest row at
+    /// its PSNR and the best row within its frame time are printed after the table.
+    #[arg(long = "peer")]
+    peers: Vec<PathBuf>,
 }
 
 fn percent(text: &str) -> Result<f64, String> {
@@ -135,7 +141,13 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         threshold: args.early_termination,
         reference_step: (!args.no_psnr).then_some(args.reference_step),
         device: args.device.clone(),
+        peers: args
+            .peers
+            .iter()
+            .map(|p| Peer::read(p))
+            .collect::<Result<_, _>>()?,
     };
+    volslice::bench::check_peers(&config)?;
     if args.plot.is_some() {
         volslice::plot::register_font()?;
     }
@@ -144,12 +156,19 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {elapsed} {msg}")
             .expect("a valid template"),
     );
-    let rows = volslice::bench::run(&config, &|volume| {
+    let BenchResults { rows, peers } = volslice::bench::run(&config, &|volume| {
         bar.set_message(volume.to_string());
         bar.inc(1);
     })?;
     bar.finish_and_clear();
     print!("{}", volslice::bench_rows::to_table(&rows));
+    if !peers.is_empty() {
+        println!();
+        print!(
+            "{}",
+            volslice::peers::to_table(&volslice::peers::compare(&peers, &rows))
+        );
+    }
     if let Some(path) = &args.json {
         write_text(
             path,
