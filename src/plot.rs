@@ -1,10 +1,12 @@
 //! `volslice bench --plot`: the bench rows as one PNG of five panels, drawn with plotters —
 //! Figure 10's analog (block size against frame time and against resident bytes), budget
 //! against frame time and PSNR, and the quality/speed frontier (PSNR against frame time, one
-//! line per configuration through the steps swept). Depends on `bench` (the rows) and `error`; no Vulkan.
+//! line per configuration through the steps swept) — and with peers a sixth: the frontier by
+//! wall clock with each peer as a point. Depends on `bench_rows`, `peers` and `error`; no Vulkan.
 
 use crate::bench_rows::BenchRow;
 use crate::error::Error;
+use crate::peers::PeerRow;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -52,9 +54,7 @@ pub fn register_font() -> Result<(), Error> {
 type Series = BTreeMap<String, Vec<(f64, f64)>>;
 
 fn series_label(r: &BenchRow) -> String {
-    let volume = Path::new(&r.volume)
-        .file_stem()
-        .map_or(r.volume.clone(), |s| s.to_string_lossy().into_owned());
+    let volume = short_volume(&r.volume);
     let inter = if r.inter == "-" {
         String::new()
     } else {
@@ -192,9 +192,9 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The five panels of `rows`. Block-size panels use each series' largest budget; budget panels
-/// use the block size nearest 32 (the paper's Table 1 size).
-fn panels(rows: &[BenchRow]) -> Vec<Panel<'static>> {
+/// The five panels of `rows`, and with `peers` a sixth. Block-size panels use each series'
+/// largest budget; budget panels use the block size nearest 32 (the paper's Table 1 size).
+fn panels(rows: &[BenchRow], peers: &[PeerRow]) -> Vec<Panel<'static>> {
     let top_budget = rows.iter().map(|r| r.budget_share).fold(f64::MIN, f64::max);
     let block = rows
         .iter()
@@ -214,7 +214,7 @@ fn panels(rows: &[BenchRow]) -> Vec<Panel<'static>> {
     let frontier_rows = |r: &BenchRow| r.budget_share == top_budget && r.block_size == block;
     let log2_side = |r: &BenchRow| (r.block_size as f64).log2();
     let percent = |r: &BenchRow| r.budget_share * 100.0;
-    vec![
+    let mut panels = vec![
         Panel {
             title: "Frame time against block size (Figure 10)".into(),
             x_label: "block side (voxels)",
@@ -263,13 +263,43 @@ fn panels(rows: &[BenchRow]) -> Vec<Panel<'static>> {
             x_is_log2: false,
             y_from_zero: false,
         },
-    ]
+    ];
+    if !peers.is_empty() {
+        // Peers are timed by wall clock, so this panel times every row that way too.
+        let mut series = collect_by(
+            rows,
+            frontier_rows,
+            frontier_label,
+            |r| Some(r.wall_ms_median),
+            |r| r.psnr_db,
+        );
+        for p in peers {
+            let label = format!("{} ({})", p.peer, short_volume(&p.bench_volume));
+            series.insert(label, vec![(p.median_ms, p.psnr_db)]);
+        }
+        panels.push(Panel {
+            title: "Against other renderers: PSNR against wall-clock frame time".into(),
+            x_label: "median wall ms",
+            y_label: "PSNR of frame 0 (dB)",
+            series,
+            x_is_log2: false,
+            y_from_zero: false,
+        });
+    }
+    panels
 }
 
-/// Draws the five panels of `rows` into a PNG at `path`.
-pub fn bench_figure(rows: &[BenchRow], path: &Path) -> Result<(), Error> {
+/// A volume's file stem, as the legends name it.
+fn short_volume(volume: &str) -> String {
+    Path::new(volume)
+        .file_stem()
+        .map_or(volume.to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+/// Draws the panels of `rows` (and `peers`) into a PNG at `path`.
+pub fn bench_figure(rows: &[BenchRow], peers: &[PeerRow], path: &Path) -> Result<(), Error> {
     register_font()?;
-    let panels = panels(rows);
+    let panels = panels(rows, peers);
     let (width, height) = (1600u32, 1800u32);
     let mut pixels = vec![255u8; (width * height * 3) as usize];
     {

@@ -29,6 +29,8 @@ fn bench(dir: &Path, peer: &Path) -> std::process::Output {
         ])
         .args(["--samplings", "per-block", "--json"])
         .arg(dir.join("rows.json"))
+        .arg("--plot")
+        .arg(dir.join("plot.png"))
         .arg("--peer")
         .arg(peer)
         .env("VOLSLICE_VALIDATION", "1")
@@ -103,6 +105,13 @@ fn a_peer_is_scored_and_compared_at_equal_quality() {
         fields[4].contains(&format!("step {}", fastest["step"].as_f64().unwrap())),
         "{line}"
     );
+    // With a peer the plot's sixth cell (bottom right) holds the wall-clock frontier.
+    let figure = image::open(d.join("plot.png")).unwrap().to_rgb8();
+    let inked = (1200..1800)
+        .flat_map(|y| (800..1600).map(move |x| (x, y)))
+        .filter(|&(x, y)| figure.get_pixel(x, y).0 != [255, 255, 255])
+        .count();
+    assert!(inked > 20_000, "the peer panel holds {inked} inked pixels");
 
     // A peer as good as nothing the bench drew, and faster than every row: neither exists.
     let unbeatable = peer(d, "unbeatable", VOLUME, 64, 0, 1e-3);

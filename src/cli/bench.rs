@@ -179,7 +179,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         write_text(path, &volslice::bench_rows::to_csv(&rows))?;
     }
     if let Some(path) = &args.plot {
-        volslice::plot::bench_figure(&rows, path)?;
+        volslice::plot::bench_figure(&rows, &peers, path)?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())
