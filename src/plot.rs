@@ -265,28 +265,37 @@ fn panels(rows: &[BenchRow], peers: &[PeerRow]) -> Vec<Panel<'static>> {
         },
     ];
     if !peers.is_empty() {
-        // Peers are timed by wall clock, so this panel times every row that way too.
-        let mut series = collect_by(
-            rows,
-            frontier_rows,
-            frontier_label,
-            |r| Some(r.wall_ms_median),
-            |r| r.psnr_db,
-        );
-        for p in peers {
-            let label = format!("{} ({})", p.peer, short_volume(&p.bench_volume));
-            series.insert(label, vec![(p.median_ms, p.psnr_db)]);
-        }
-        panels.push(Panel {
-            title: "Against other renderers: PSNR against wall-clock frame time".into(),
-            x_label: "median wall ms",
-            y_label: "PSNR of frame 0 (dB)",
-            series,
-            x_is_log2: false,
-            y_from_zero: false,
-        });
+        panels.push(peer_panel(rows, peers, frontier_rows));
     }
     panels
+}
+
+/// The frontier of the rows that pass `keep` by wall clock (as peers are timed), with each peer
+/// a point.
+fn peer_panel(
+    rows: &[BenchRow],
+    peers: &[PeerRow],
+    keep: impl Fn(&BenchRow) -> bool,
+) -> Panel<'static> {
+    let mut series = collect_by(
+        rows,
+        keep,
+        frontier_label,
+        |r| Some(r.wall_ms_median),
+        |r| r.psnr_db,
+    );
+    for p in peers {
+        let label = format!("{} ({})", p.peer, short_volume(&p.bench_volume));
+        series.insert(label, vec![(p.median_ms, p.psnr_db)]);
+    }
+    Panel {
+        title: "Against other renderers: PSNR against wall-clock frame time".into(),
+        x_label: "median wall ms",
+        y_label: "PSNR of frame 0 (dB)",
+        series,
+        x_is_log2: false,
+        y_from_zero: false,
+    }
 }
 
 /// A volume's file stem, as the legends name it.
