@@ -89,7 +89,7 @@ pub struct BenchResults {
 
 /// Refuses, before the sweep, peers it could not score: without the reference, of a volume
 /// the sweep does not draw, or of another image size.
-pub fn check_peers(config: &BenchConfig) -> Result<(), Error> {
+fn check_peers(config: &BenchConfig) -> Result<(), Error> {
     for peer in &config.peers {
         let bad =
             |reason: String| Error::Scene(format!("peer {}: {reason}", peer.source.display()));
@@ -121,16 +121,11 @@ fn score_peers(
     volume: &Volume,
     truth: Option<&image::RgbImage>,
 ) -> Result<Vec<PeerRow>, Error> {
-    let (Some(truth), peers) = (truth, config.peers.iter().filter(|p| p.drew(spec))) else {
+    let Some(truth) = truth else {
         return Ok(Vec::new());
     };
-    peers
-        .map(|p| {
-            let mut row = p.score(truth)?;
-            row.bench_volume = volume.label().to_string();
-            Ok(row)
-        })
-        .collect()
+    let drawn = config.peers.iter().filter(|p| p.drew(spec));
+    drawn.map(|p| p.score(truth, volume.label())).collect()
 }
 
 /// A row naming its configuration, with no figures yet.

@@ -48,9 +48,10 @@ impl Peer {
         self.volume == spec || canonical(&self.volume).is_some_and(|a| Some(a) == canonical(spec))
     }
 
-    /// The peer's frame 0 scored against `truth` (the bench's reference of its volume); a
-    /// missing image or one of another size is an error naming the file.
-    pub fn score(&self, truth: &image::RgbImage) -> Result<PeerRow, Error> {
+    /// The peer's frame 0 scored against `truth`, the bench's reference of its volume, whose
+    /// rows are labelled `bench_volume`; a missing image or one of another size is an error
+    /// naming the file.
+    pub fn score(&self, truth: &image::RgbImage, bench_volume: &str) -> Result<PeerRow, Error> {
         let bad = |reason: String| {
             Error::Scene(format!(
                 "peer {}: {}: {reason}",
@@ -73,7 +74,7 @@ impl Peer {
         Ok(PeerRow {
             peer: self.peer.clone(),
             volume: self.volume.clone(),
-            bench_volume: String::new(),
+            bench_volume: bench_volume.to_string(),
             median_ms: self.median_ms,
             psnr_db: psnr(&frame, truth),
         })

@@ -147,7 +147,6 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
             .map(|p| Peer::read(p))
             .collect::<Result<_, _>>()?,
     };
-    volslice::bench::check_peers(&config)?;
     if args.plot.is_some() {
         volslice::plot::register_font()?;
     }

@@ -209,6 +209,7 @@ impl Cutter<'_> {
                 (depth / thickness).floor() as i64
             }
         };
+        let preintegrated = self.layout.preintegrated();
         let mut start = 0;
         while start < slices.len() {
             let slab = slab_of(&slices[start]);
@@ -217,7 +218,6 @@ impl Cutter<'_> {
                 end += 1;
             }
             let first = list.vertices.len() as u32;
-            let preintegrated = self.layout.preintegrated();
             slicing::triangulate(&slices[start..end], &mut list.vertices, |p, _| {
                 let back = preintegrated.then(|| setup.back_point(p));
                 block_vertex(p, back, &texels, &self.layout.voxels, setup.axis)
