@@ -2,8 +2,9 @@
 //!
 //! * Image-aligned: planes perpendicular to the view direction, cut against the volume's box
 //!   into convex 3–6-vertex polygons. Plane k is the set of points p with n·p = k·Δ, where n is
-//!   the unit view direction and Δ the slice spacing: the planes are counted from the box centre,
-//!   so they stay put in the volume as the camera moves and only the set of k in view changes.
+//!   the unit view direction and Δ the slice spacing: the planes are counted from the box centre
+//!   (or, pre-integrated, from the voxel centre nearest it: `image_aligned_in`'s origin), so they
+//!   stay put in the volume as the camera moves and only the set of k in view changes.
 //! * Object-aligned: quads at the stored slices of the stack most parallel to the view, and
 //!   k − 1 intermediate quads between each pair at layer i + j/k (paper §3, eq. 8).
 
@@ -50,14 +51,15 @@ pub fn image_aligned(
     slices
 }
 
-/// The slices of the planes n·p = k·Δ through the box [lo, hi], farthest first. Each plane
-/// belongs to the box whose range along n holds it half-open (lo ≤ k·Δ < hi), so a plane through
-/// a face shared by two boxes is drawn once. Planes at or behind `near_limit` are left out.
+/// The slices of the planes n·p = o + k·Δ through the box [lo, hi], farthest first (`origin` o
+/// is plane 0's offset along n: 0 counts from the box centre). Each plane belongs to the box
+/// whose range along n holds it half-open (lo ≤ o + k·Δ < hi), so a plane through a face shared
+/// by two boxes is drawn once. Planes at or behind `near_limit` are left out.
 pub fn image_aligned_in(
     lo: DVec3,
     hi: DVec3,
     view_dir: DVec3,
-    spacing: f64,
+    (spacing, origin): (f64, f64),
     near_limit: f64,
     out: &mut Vec<Slice>,
 ) {
@@ -71,10 +73,10 @@ pub fn image_aligned_in(
         .iter()
         .map(|c| n.dot(*c))
         .fold(f64::NEG_INFINITY, f64::max);
-    let first = (t_min / spacing).ceil() as i64;
-    let last = (t_max / spacing).ceil() as i64 - 1;
+    let first = ((t_min - origin) / spacing).ceil() as i64;
+    let last = ((t_max - origin) / spacing).ceil() as i64 - 1;
     for k in (first..=last).rev() {
-        let offset = k as f64 * spacing;
+        let offset = origin + k as f64 * spacing;
         if offset <= near_limit {
             break;
         }
@@ -341,8 +343,8 @@ mod tests {
         let (a_lo, a_hi) = (DVec3::new(-1.0, -1.0, -1.0), DVec3::new(1.0, 1.0, 0.0));
         let (b_lo, b_hi) = (DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 1.0));
         let (mut a, mut b) = (Vec::new(), Vec::new());
-        image_aligned_in(a_lo, a_hi, DVec3::Z, 0.25, f64::NEG_INFINITY, &mut a);
-        image_aligned_in(b_lo, b_hi, DVec3::Z, 0.25, f64::NEG_INFINITY, &mut b);
+        image_aligned_in(a_lo, a_hi, DVec3::Z, (0.25, 0.0), f64::NEG_INFINITY, &mut a);
+        image_aligned_in(b_lo, b_hi, DVec3::Z, (0.25, 0.0), f64::NEG_INFINITY, &mut b);
         let offsets: Vec<f64> = a.iter().chain(&b).map(|s| s.offset).collect();
         assert_eq!(
             offsets.len(),
@@ -350,6 +352,19 @@ mod tests {
             "planes -1, -0.75, …, 0.75 once each: {offsets:?}"
         );
         assert!(b.iter().any(|s| s.offset == 0.0) && !a.iter().any(|s| s.offset == 0.0));
+        // Counted from an origin of 0.125: the planes −0.875, −0.625, …, 0.875, farthest first.
+        let mut shifted = Vec::new();
+        image_aligned_in(
+            a_lo,
+            b_hi,
+            DVec3::Z,
+            (0.25, 0.125),
+            f64::NEG_INFINITY,
+            &mut shifted,
+        );
+        let offsets: Vec<f64> = shifted.iter().map(|s| s.offset).collect();
+        let expected: Vec<f64> = (-4..=3).rev().map(|k| 0.125 + k as f64 * 0.25).collect();
+        assert_eq!(offsets, expected);
     }
 
     #[test]

@@ -29,6 +29,17 @@ impl VoxelFrame {
         self.spacing.iter().copied().fold(f64::INFINITY, f64::min)
     }
 
+    /// The voxel centre nearest the box centre (the box centre itself where every side has an
+    /// odd number of voxels; half a spacing off it along each even side, towards +). Planes
+    /// through it pass through voxel centres wherever they are perpendicular to an axis and
+    /// their spacing divides that axis's: where trilinear interpolation along the ray is linear
+    /// between samples, which is what pre-integration assumes.
+    pub fn central_voxel(&self) -> DVec3 {
+        DVec3::from(std::array::from_fn(|a| {
+            self.world(a, (self.dims[a] / 2) as f64)
+        }))
+    }
+
     /// The world coordinate along axis `a` of (fractional) voxel index `index`.
     pub fn world(&self, a: usize, index: f64) -> f64 {
         (index + 0.5) * self.spacing[a] - self.extent[a] / 2.0
@@ -123,6 +134,17 @@ impl TexelFrame {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_central_voxel_is_the_box_centre_or_half_a_spacing_off_it() {
+        let f = VoxelFrame::new([5, 4, 1], [1.0, 0.5, 2.0]);
+        assert_eq!(f.central_voxel(), DVec3::new(0.0, 0.25, 0.0));
+        // It is a voxel centre: its index is whole.
+        for a in 0..3 {
+            let i = f.index(a, f.central_voxel()[a]);
+            assert_eq!(i, i.round());
+        }
+    }
 
     #[test]
     fn voxel_centres_and_indices_are_inverse() {

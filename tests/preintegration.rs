@@ -3,8 +3,8 @@
 //! (step 0.25) than post-classification at the same step, in both modes, both drawings and both
 //! compositing orders, shaded too; the two orders give the same image, and early termination
 //! (in depth slabs, or in culling waves) a close one; slices and marched blocks draw nearly the
-//! same image; across a block face it leaves no seam; its table is in the ledger; and 2^{2N}
-//! tiles are refused it.
+//! same image; across a block face it leaves no seam; its planes pass through voxel centres; its
+//! table is in the ledger; and 2^{2N} tiles are refused it.
 
 mod common;
 
@@ -15,7 +15,7 @@ use volslice::reference;
 use volslice::render::SliceRenderer;
 use volslice::scene::{Mode, TfClassification, View};
 use volslice::vk::Gpu;
-use volslice::volume::{synthetic, Volume};
+use volslice::volume::{synthetic, ScalarType, Volume, VoxelData};
 
 fn draw(
     gpu: &std::sync::Arc<Gpu>,
@@ -283,6 +283,80 @@ fn slices_preintegrate_nearly_as_marched_blocks_do() {
             }
         }
     });
+}
+
+/// Pre-integrated image-aligned planes pass through voxel centres (the one nearest the box
+/// centre, `VoxelFrame::central_voxel`): seen along an axis of a volume with an even number of
+/// voxels, where planes from the box centre would fall halfway between voxel centres, they take
+/// the object-aligned stack's planes, so both modes draw the same image, and the linear
+/// segments pre-integration assumes are exact, so it beats post-classification by far.
+#[test]
+fn preintegrated_planes_pass_through_voxel_centres() {
+    let volume = layered_ball(32);
+    let along_z = view_from(&volume, "ramp", [0.0, 0.0, 1.0], [0.0, 1.0, 0.0], 128, 1.0);
+    let (pre, post) = (TfClassification::PreIntegrated, TfClassification::Post);
+    with_gpu(256 << 20, |gpu| {
+        let truth = reference::render(&volume, &along_z, 0.25);
+        let back = Compositing::BackToFront;
+        let stack = draw(
+            gpu,
+            &volume,
+            &along_z,
+            drawn(Drawing::Marched, Mode::ObjectAligned, pre, back),
+        );
+        for drawing in [Drawing::Marched, Drawing::Slices] {
+            let draw_as = |classification| {
+                let config = drawn(drawing, Mode::ImageAligned, classification, back);
+                draw(gpu, &volume, &along_z, config)
+            };
+            let image = draw_as(pre);
+            let label = format!("{drawing:?} pre-integrated along z");
+            let p_pre = assert_psnr_floor(&label, &image, &truth, [0; 3], 45.0);
+            let p_post = psnr(&draw_as(post), &truth);
+            let modes = max_abs_diff(&image, &stack);
+            println!("{label}: {p_pre:.2} dB (post {p_post:.2}); {modes}/255 from the object-aligned stack");
+            // Slices: their segments past a lateral block face are clamped to it (the README's
+            // limitation), 3/255 here.
+            assert!(
+                modes <= 3,
+                "{label}: {modes}/255 from the object-aligned stack"
+            );
+            assert!(
+                p_pre > p_post + 20.0,
+                "{label}: {p_pre:.2} dB, post {p_post:.2} dB"
+            );
+        }
+    });
+}
+
+/// A ball whose voxels alternate between two values from one z layer to the next: along z the
+/// trilinear values zigzag between voxel centres, so where a ray samples them (on the centres,
+/// or halfway between, where every sample is the mean) changes the image.
+fn layered_ball(side: usize) -> Volume {
+    let centre = (side as f64 - 1.0) / 2.0;
+    let radius = 0.4 * side as f64;
+    let mut data = Vec::with_capacity(side * side * side);
+    for z in 0..side {
+        for y in 0..side {
+            for x in 0..side {
+                let r = [x, y, z].map(|i| i as f64 - centre);
+                let inside = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() < radius;
+                data.push(match inside {
+                    true => 60 + 120 * (z % 2) as u8,
+                    false => 0,
+                });
+            }
+        }
+    }
+    let dims = [side; 3];
+    Volume::new(
+        "layered ball",
+        dims,
+        [1.0; 3],
+        VoxelData::U8(data),
+        ScalarType::U8,
+    )
+    .unwrap()
 }
 
 /// 2^{2N} tiles take post-classification only; asking them for pre-integration is an error that

@@ -187,12 +187,23 @@ impl SliceRenderer {
     ) -> MarchPlanes {
         let voxels = &self.layout.voxels;
         match axis {
-            None => MarchPlanes {
-                normal: step_axis.truncate(),
-                spacing: step,
-                origin: 0.0,
-                range: ((near_limit / step).floor() as i64 + 1, i64::MAX),
-            },
+            None => {
+                // Pre-integrated, the planes pass through a voxel centre: along an axis-aligned
+                // ray at a whole step the trilinear values then run linearly between samples,
+                // as a segment's table entry assumes (colin27 seen along z at step 1: 43.9 dB
+                // against the reference from the box centre, 54.3 dB from a voxel centre).
+                let normal = step_axis.truncate();
+                let origin = match self.layout.preintegrated() {
+                    true => normal.dot(voxels.central_voxel()),
+                    false => 0.0,
+                };
+                MarchPlanes {
+                    normal,
+                    spacing: step,
+                    origin,
+                    range: (((near_limit - origin) / step).floor() as i64 + 1, i64::MAX),
+                }
+            }
             Some(a) => {
                 // Stored and intermediate planes at voxel index i + j/k, from the first voxel
                 // centre to the last; plane k' = sign·p for p = (i + j/k)·k. Behind the eye a

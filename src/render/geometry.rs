@@ -188,7 +188,7 @@ impl Cutter<'_> {
                 occupied.0,
                 occupied.1,
                 setup.forward,
-                setup.step,
+                (setup.step, setup.planes.origin),
                 setup.near_limit,
                 slices,
             ),
