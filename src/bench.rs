@@ -164,6 +164,7 @@ fn blank_row(volume: &Volume, key: &RowKey, share: f64, budget: u64) -> BenchRow
         resident_bytes: 0,
         peak: 0,
         psnr_db: None,
+        psnr_oblique_db: None,
         note: None,
     }
 }
@@ -250,6 +251,18 @@ pub fn bench_view(volume: &Volume, size: u32) -> View {
 }
 
 /// Frame `k` of `frames`: the camera turned by k·360/F degrees about +y.
+/// The turn about +y of the second view whose PSNR a row reports: frame 0 looks along an axis,
+/// where how the samples fall on voxel centres moves the PSNR by up to 10 dB (README,
+/// Classification); at this angle they fall anywhere.
+pub const OBLIQUE_DEG: f64 = 30.0;
+
+/// The bench view turned by `OBLIQUE_DEG` about +y.
+pub fn oblique(view: &View) -> View {
+    let mut v = view.clone();
+    v.camera = view.camera.orbited(DVec3::Y, OBLIQUE_DEG);
+    v
+}
+
 pub fn orbit(view: &View, k: u32, frames: u32) -> View {
     let mut v = view.clone();
     v.camera = view
@@ -315,14 +328,20 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchResults
     for spec in &config.volumes {
         let volume = volume::load(spec, &LoadOptions::default())?;
         let view = bench_view(&volume, config.size);
-        let truth = config
-            .reference_step
-            .map(|step| reference::render(&volume, &view, step));
-        peers.extend(score_peers(config, spec, &volume, truth.as_ref())?);
+        let truths = config.reference_step.map(|step| {
+            let turned = oblique(&view);
+            rayon::join(
+                || reference::render(&volume, &view, step),
+                || reference::render(&volume, &turned, step),
+            )
+        });
+        let truth = truths.as_ref().map(|(front, _)| front);
+        peers.extend(score_peers(config, spec, &volume, truth)?);
         let scene = BenchScene {
             spec,
             volume: &volume,
-            truth: truth.as_ref(),
+            truth,
+            truth_oblique: truths.as_ref().map(|(_, turned)| turned),
         };
         for key in row_keys(config) {
             let mut view = view.clone();
@@ -378,11 +397,12 @@ struct Sweep<'a> {
     progress: &'a dyn Fn(&str),
 }
 
-/// One volume of the sweep and its reference image.
+/// One volume of the sweep and its reference images (frame 0, and turned by `OBLIQUE_DEG`).
 struct BenchScene<'a> {
     spec: &'a str,
     volume: &'a Volume,
     truth: Option<&'a image::RgbImage>,
+    truth_oblique: Option<&'a image::RgbImage>,
 }
 
 /// One row's configuration.
@@ -428,6 +448,13 @@ impl Sweep<'_> {
         };
         renderer.render(view)?;
         let first = renderer.read_back(view.background)?;
+        let turned = match scene.truth_oblique {
+            Some(truth) => {
+                renderer.render(&oblique(view))?;
+                Some(psnr(&renderer.read_back(view.background)?, truth))
+            }
+            None => None,
+        };
         let mut s = Series::default();
         for k in 0..config.frames {
             let stats = renderer.render(&orbit(view, k, config.frames))?;
@@ -471,6 +498,7 @@ impl Sweep<'_> {
             resident_bytes: summary.resident_bytes,
             peak: gpu.memory_stats().allocator_reserved_peak,
             psnr_db: scene.truth.map(|t| psnr(&first, t)),
+            psnr_oblique_db: turned,
             ..blank
         })
     }

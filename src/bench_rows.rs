@@ -47,6 +47,10 @@ pub struct BenchRow {
     /// allocator's figure could show a breach).
     pub peak: u64,
     pub psnr_db: Option<f64>,
+    /// The same for the bench view turned by 30° about +y (`bench::OBLIQUE_DEG`), where the
+    /// samples do not line up with voxel centres.
+    #[serde(default)]
+    pub psnr_oblique_db: Option<f64>,
     /// Why there are no figures (a budget below the coarsest plan), if so.
     pub note: Option<String>,
 }
@@ -54,7 +58,7 @@ pub struct BenchRow {
 /// The rows as CSV, one header line.
 pub fn to_csv(rows: &[BenchRow]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut out = String::from("volume,mode,inter,culling,drawing,step,classification,sampling,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,note\n");
+    let mut out = String::from("volume,mode,inter,culling,drawing,step,classification,sampling,budget_share,budget_bytes,block_size,frames,gpu_ms_median,gpu_ms_min,gpu_ms_max,wall_ms_median,cpu_ms_median,slices_median,blocks_drawn_median,blocks_occluded_median,fragments_median,fragments_shaded_median,fragments_per_s,ceiling_fraction,blocks_resident,blocks_empty,resident_bytes,peak,psnr_db,psnr_oblique_db,note\n");
     for r in rows {
         let fields = [
             r.volume.replace(',', ";"),
@@ -86,6 +90,7 @@ pub fn to_csv(rows: &[BenchRow]) -> String {
             r.resident_bytes.to_string(),
             r.peak.to_string(),
             opt(r.psnr_db),
+            opt(r.psnr_oblique_db),
             r.note.clone().unwrap_or_default().replace(',', ";"),
         ];
         out += &fields.join(",");
@@ -100,7 +105,7 @@ fn millions(n: Option<f64>) -> String {
 
 /// The rows as a table for the terminal.
 pub fn to_table(rows: &[BenchRow]) -> String {
-    let mut out = String::from("volume | mode | inter | culling | drawing | step | classification | sampling | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB\n");
+    let mut out = String::from("volume | mode | inter | culling | drawing | step | classification | sampling | budget | block | gpu ms median (min–max) | wall ms | cpu ms | slices | blocks drawn/occluded | fragments M (shaded) | fragments/s (of ceiling) | blocks resident/empty | resident MiB | PSNR dB (30°)\n");
     for r in rows {
         let head = format!(
             "{} | {} | {} | {} | {} | {} | {} | {} | {:.0} % | {}",
@@ -139,7 +144,11 @@ pub fn to_table(rows: &[BenchRow]) -> String {
             r.blocks_resident,
             r.blocks_empty,
             r.resident_bytes as f64 / (1 << 20) as f64,
-            r.psnr_db.map_or("n/a".into(), |p| format!("{p:.2}"))
+            match (r.psnr_db, r.psnr_oblique_db) {
+                (Some(p), Some(q)) => format!("{p:.2} ({q:.2})"),
+                (Some(p), None) => format!("{p:.2}"),
+                _ => "n/a".into(),
+            }
         );
     }
     out

@@ -544,6 +544,8 @@ fn bench_sweeps_and_writes_json_and_csv() {
             assert!(r["wall_ms_median"].as_f64().unwrap() > 0.0);
             assert!(r["peak"].as_u64().unwrap() <= r["budget_bytes"].as_u64().unwrap());
             assert!(r["psnr_db"].as_f64().unwrap() > 20.0, "{r}");
+            // And at the view turned 30° about +y, against its own reference.
+            assert!(r["psnr_oblique_db"].as_f64().unwrap() > 20.0, "{r}");
         } else {
             assert!(r["note"].as_str().unwrap().contains("does not fit"));
         }

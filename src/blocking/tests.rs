@@ -98,17 +98,17 @@ fn errors_match_a_direct_evaluation_of_eq_9_and_10() {
     });
     let grid = BlockGrid::new(v.dims(), 3);
     let errors = level_errors(&v, &grid);
-    for id in 0..grid.len() {
+    for (id, block_errors) in errors.iter().enumerate() {
         let b = grid.index(id);
         for level in 0..=3 {
             let direct = direct_error(&v, &grid, b, level);
-            let fast = errors[id][level as usize];
+            let fast = block_errors[level as usize];
             assert!(
                 (direct - fast).abs() <= 1e-3 * direct.max(1.0),
                 "block {b:?} level {level}: {fast} vs {direct}"
             );
         }
-        assert_eq!(errors[id][3], 0.0);
+        assert_eq!(block_errors[3], 0.0);
     }
 }
 
@@ -263,9 +263,9 @@ proptest! {
         for id in 0..grid.len() {
             let b = grid.index(id);
             for level in 0..=log2 {
-                let e = grid.extent(b, level);
-                for a in 0..3 {
-                    prop_assert!((e[a] - 1) * grid.step(level) >= grid.cells(b)[a]);
+                let (e, cells) = (grid.extent(b, level), grid.cells(b));
+                for (extent, cells) in e.iter().zip(cells) {
+                    prop_assert!((extent - 1) * grid.step(level) >= cells);
                 }
             }
         }
@@ -281,7 +281,8 @@ fn block_and_tile_ranges_are_the_closed_ranges_min_and_max() {
     let v = volume_from([13, 10, 7], noise);
     let grid = BlockGrid::new(v.dims(), 2);
     let ranges = block_ranges(&v, &grid);
-    for id in 0..grid.len() {
+    assert_eq!(ranges.len(), grid.len());
+    for (id, &range) in ranges.iter().enumerate() {
         let b = grid.index(id);
         let (o, c) = (grid.origin(b), grid.cells(b));
         let mut expected = (f32::INFINITY, f32::NEG_INFINITY);
@@ -293,7 +294,7 @@ fn block_and_tile_ranges_are_the_closed_ranges_min_and_max() {
                 }
             }
         }
-        assert_eq!(ranges[id], expected, "block {b:?}");
+        assert_eq!(range, expected, "block {b:?}");
     }
     // Tiles of the z stack: their in-plane closed range on their layer and both neighbours.
     let tiles = TileSet::new(v.dims(), 2, 2);
