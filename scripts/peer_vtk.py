@@ -2,8 +2,9 @@
 """The peer of `volslice bench` (issue 15; optional, outside CI): times VTK's
 vtkFixedPointVolumeRayCastMapper (`--mapper cpu`) or vtkGPUVolumeRayCastMapper (`--mapper gpu`,
 OpenGL: on a machine without a GPU, Mesa's llvmpipe under Xvfb) on the bench scene and writes
-VTK's frame 0, the volslice scene file of the same frame, and (`--json`) the figures that
-`volslice bench --peer` scores against the bench's own CPU reference and compares its rows with.
+VTK's frame 0, after the timed orbit its frame of the bench view turned 30° about +y (`--out`
+with `-30` before `.png`), the volslice scene file of frame 0, and (`--json`) the figures that
+`volslice bench --peer` scores against the bench's own CPU references and compares its rows with.
 
     python3 -m venv venv && venv/bin/pip install vtk numpy
     xvfb-run -a venv/bin/python scripts/peer_vtk.py VOLUME.nrrd [--mapper cpu|gpu]
@@ -129,6 +130,15 @@ def main():
     camera.SetViewAngle(30)
     renderer.ResetCameraClippingRange()
 
+    def grab(path):
+        grabber = vtk.vtkWindowToImageFilter()
+        grabber.SetInput(window)
+        grabber.Update()
+        writer = vtk.vtkPNGWriter()
+        writer.SetFileName(path)
+        writer.SetInputConnection(grabber.GetOutputPort())
+        writer.Write()
+
     times = []
     for k in range(args.frames):
         start = time.perf_counter()
@@ -137,15 +147,19 @@ def main():
         window.WaitForCompletion()
         times.append((time.perf_counter() - start) * 1000)
         if k == 0:
-            grab = vtk.vtkWindowToImageFilter()
-            grab.SetInput(window)
-            grab.Update()
-            writer = vtk.vtkPNGWriter()
-            writer.SetFileName(args.out)
-            writer.SetInputConnection(grab.GetOutputPort())
-            writer.Write()
+            grab(args.out)
         camera.Azimuth(360 / args.frames)
         renderer.ResetCameraClippingRange()
+    # The bench's second view (bench::OBLIQUE_DEG): the eye turned 30° about +y, towards +x.
+    turn = math.radians(30)
+    camera.SetPosition(d * math.sin(turn), 0, d * math.cos(turn))
+    camera.SetFocalPoint(0, 0, 0)
+    camera.SetViewUp(0, 1, 0)
+    renderer.ResetCameraClippingRange()
+    window.Render()
+    window.WaitForCompletion()
+    oblique = os.path.splitext(args.out)[0] + "-30.png"
+    grab(oblique)
     scene = {
         "volume": args.volume,
         "tf": "ramp",
@@ -172,6 +186,7 @@ def main():
             "size": args.size,
             "median_ms": median,
             "frame0": os.path.relpath(os.path.abspath(args.out), out_dir),
+            "frame_oblique": os.path.relpath(os.path.abspath(oblique), out_dir),
         }
         with open(args.json, "w") as f:
             json.dump(figures, f, indent=2)

@@ -119,13 +119,15 @@ fn score_peers(
     config: &BenchConfig,
     spec: &str,
     volume: &Volume,
-    truth: Option<&image::RgbImage>,
+    truths: Option<&(image::RgbImage, image::RgbImage)>,
 ) -> Result<Vec<PeerRow>, Error> {
-    let Some(truth) = truth else {
+    let Some((front, turned)) = truths else {
         return Ok(Vec::new());
     };
     let drawn = config.peers.iter().filter(|p| p.drew(spec));
-    drawn.map(|p| p.score(truth, volume.label())).collect()
+    drawn
+        .map(|p| p.score((front, turned), volume.label()))
+        .collect()
 }
 
 /// A row naming its configuration, with no figures yet.
@@ -336,7 +338,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchResults
             )
         });
         let truth = truths.as_ref().map(|(front, _)| front);
-        peers.extend(score_peers(config, spec, &volume, truth)?);
+        peers.extend(score_peers(config, spec, &volume, truths.as_ref())?);
         let scene = BenchScene {
             spec,
             volume: &volume,

@@ -23,6 +23,9 @@ pub struct Peer {
     pub median_ms: f64,
     /// Its frame 0 as PNG, relative to the JSON file.
     pub frame0: PathBuf,
+    /// Optionally, its frame of the bench view turned by `bench::OBLIQUE_DEG` about +y.
+    #[serde(default)]
+    pub frame_oblique: Option<PathBuf>,
     /// Where the file was read from (not in the JSON).
     #[serde(skip)]
     pub source: PathBuf,
@@ -37,7 +40,9 @@ impl Peer {
         if !(peer.median_ms.is_finite() && peer.median_ms > 0.0) {
             return Err(bad(format!("median_ms {} is not a time", peer.median_ms)));
         }
-        peer.frame0 = path.parent().unwrap_or(Path::new(".")).join(&peer.frame0);
+        let folder = path.parent().unwrap_or(Path::new("."));
+        peer.frame0 = folder.join(&peer.frame0);
+        peer.frame_oblique = peer.frame_oblique.map(|f| folder.join(f));
         peer.source = path.to_path_buf();
         Ok(peer)
     }
@@ -48,35 +53,45 @@ impl Peer {
         self.volume == spec || canonical(&self.volume).is_some_and(|a| Some(a) == canonical(spec))
     }
 
-    /// The peer's frame 0 scored against `truth`, the bench's reference of its volume, whose
-    /// rows are labelled `bench_volume`; a missing image or one of another size is an error
-    /// naming the file.
-    pub fn score(&self, truth: &image::RgbImage, bench_volume: &str) -> Result<PeerRow, Error> {
-        let bad = |reason: String| {
-            Error::Scene(format!(
-                "peer {}: {}: {reason}",
-                self.source.display(),
-                self.frame0.display()
-            ))
+    /// The peer's frame 0 scored against `truths.0`, the bench's reference of its volume (whose
+    /// rows are labelled `bench_volume`), and its oblique frame, where it has one, against
+    /// `truths.1`; a missing image or one of another size is an error naming the file.
+    pub fn score(
+        &self,
+        truths: (&image::RgbImage, &image::RgbImage),
+        bench_volume: &str,
+    ) -> Result<PeerRow, Error> {
+        let scored = |file: &Path, truth: &image::RgbImage| {
+            let bad = |reason: String| {
+                Error::Scene(format!(
+                    "peer {}: {}: {reason}",
+                    self.source.display(),
+                    file.display()
+                ))
+            };
+            let frame = image::open(file).map_err(|e| bad(e.to_string()))?.to_rgb8();
+            if frame.dimensions() != truth.dimensions() {
+                return Err(bad(format!(
+                    "{}×{}, but the bench draws {}×{}",
+                    frame.width(),
+                    frame.height(),
+                    truth.width(),
+                    truth.height()
+                )));
+            }
+            Ok(psnr(&frame, truth))
         };
-        let frame = image::open(&self.frame0)
-            .map_err(|e| bad(e.to_string()))?
-            .to_rgb8();
-        if frame.dimensions() != truth.dimensions() {
-            return Err(bad(format!(
-                "{}×{}, but the bench draws {}×{}",
-                frame.width(),
-                frame.height(),
-                truth.width(),
-                truth.height()
-            )));
-        }
+        let psnr_oblique_db = match &self.frame_oblique {
+            Some(file) => Some(scored(file, truths.1)?),
+            None => None,
+        };
         Ok(PeerRow {
             peer: self.peer.clone(),
             volume: self.volume.clone(),
             bench_volume: bench_volume.to_string(),
             median_ms: self.median_ms,
-            psnr_db: psnr(&frame, truth),
+            psnr_db: scored(&self.frame0, truths.0)?,
+            psnr_oblique_db,
         })
     }
 }
@@ -90,6 +105,8 @@ pub struct PeerRow {
     pub bench_volume: String,
     pub median_ms: f64,
     pub psnr_db: f64,
+    /// At the oblique view, where the peer drew it.
+    pub psnr_oblique_db: Option<f64>,
 }
 
 /// One bench row as the comparison names it: its configuration, wall time and PSNR.
@@ -98,6 +115,7 @@ pub struct Contender {
     pub config: String,
     pub wall_ms: f64,
     pub psnr_db: f64,
+    pub psnr_oblique_db: Option<f64>,
 }
 
 /// A peer against the bench rows of its volume.
@@ -126,10 +144,24 @@ fn contender(r: &BenchRow) -> Option<Contender> {
         config,
         wall_ms: r.wall_ms_median,
         psnr_db: r.psnr_db?,
+        psnr_oblique_db: r.psnr_oblique_db,
     })
 }
 
-/// Each peer against the rows of its volume, by wall-clock median (the peers time wall clock).
+impl Contender {
+    /// Its PSNR less the peer's, at the view where it gains least: frame 0, and the oblique
+    /// view where both have it (a row must match the peer at both to be at its quality).
+    fn least_gain(&self, peer: &PeerRow) -> f64 {
+        let front = self.psnr_db - peer.psnr_db;
+        match (self.psnr_oblique_db, peer.psnr_oblique_db) {
+            (Some(row), Some(theirs)) => front.min(row - theirs),
+            _ => front,
+        }
+    }
+}
+
+/// Each peer against the rows of its volume, by wall-clock median (the peers time wall clock)
+/// and by `Contender::least_gain` (a row is at the peer's quality if it is at both views).
 /// Rows without a PSNR (or with a note) take no part.
 pub fn compare(peers: &[PeerRow], rows: &[BenchRow]) -> Vec<Comparison> {
     peers
@@ -142,14 +174,14 @@ pub fn compare(peers: &[PeerRow], rows: &[BenchRow]) -> Vec<Comparison> {
                 .collect();
             let fastest = contenders
                 .iter()
-                .filter(|c| c.psnr_db >= peer.psnr_db)
+                .filter(|c| c.least_gain(peer) >= 0.0)
                 .min_by(|a, b| a.wall_ms.total_cmp(&b.wall_ms))
                 .map(|c| (c.clone(), c.wall_ms / peer.median_ms));
             let best = contenders
                 .iter()
                 .filter(|c| c.wall_ms <= peer.median_ms)
-                .max_by(|a, b| a.psnr_db.total_cmp(&b.psnr_db))
-                .map(|c| (c.clone(), c.psnr_db - peer.psnr_db));
+                .max_by(|a, b| a.least_gain(peer).total_cmp(&b.least_gain(peer)))
+                .map(|c| (c.clone(), c.least_gain(peer)));
             Comparison {
                 peer: peer.clone(),
                 fastest_at_its_quality: fastest,
@@ -161,7 +193,11 @@ pub fn compare(peers: &[PeerRow], rows: &[BenchRow]) -> Vec<Comparison> {
 
 /// The comparisons as a table for the terminal.
 pub fn to_table(comparisons: &[Comparison]) -> String {
-    let mut out = String::from("peer | volume | peer wall ms | peer PSNR dB | fastest row at ≥ its PSNR: wall ms, dB (× the peer's time) | best row within its time: wall ms, dB (+ dB)\n");
+    let mut out = String::from("peer | volume | peer wall ms | peer PSNR dB (30°) | fastest row at ≥ its PSNR: wall ms, dB (30°) (× the peer's time) | best row within its time: wall ms, dB (30°) (+ dB, the lesser gain)\n");
+    let db = |front: f64, oblique: Option<f64>| match oblique {
+        Some(o) => format!("{front:.2} ({o:.2})"),
+        None => format!("{front:.2}"),
+    };
     for c in comparisons {
         let p = &c.peer;
         let fastest = c
@@ -169,8 +205,10 @@ pub fn to_table(comparisons: &[Comparison]) -> String {
             .as_ref()
             .map_or("none".into(), |(r, ratio)| {
                 format!(
-                    "{}: {:.1}, {:.2} ({ratio:.2}×)",
-                    r.config, r.wall_ms, r.psnr_db
+                    "{}: {:.1}, {} ({ratio:.2}×)",
+                    r.config,
+                    r.wall_ms,
+                    db(r.psnr_db, r.psnr_oblique_db)
                 )
             });
         let best = c
@@ -178,13 +216,18 @@ pub fn to_table(comparisons: &[Comparison]) -> String {
             .as_ref()
             .map_or("none".into(), |(r, gain)| {
                 format!(
-                    "{}: {:.1}, {:.2} ({gain:+.2} dB)",
-                    r.config, r.wall_ms, r.psnr_db
+                    "{}: {:.1}, {} ({gain:+.2} dB)",
+                    r.config,
+                    r.wall_ms,
+                    db(r.psnr_db, r.psnr_oblique_db)
                 )
             });
         out += &format!(
-            "{} | {} | {:.1} | {:.2} | {fastest} | {best}\n",
-            p.peer, p.bench_volume, p.median_ms, p.psnr_db
+            "{} | {} | {:.1} | {} | {fastest} | {best}\n",
+            p.peer,
+            p.bench_volume,
+            p.median_ms,
+            db(p.psnr_db, p.psnr_oblique_db)
         );
     }
     out
@@ -216,6 +259,7 @@ mod tests {
             bench_volume: volume.into(),
             median_ms,
             psnr_db,
+            psnr_oblique_db: None,
         }
     }
 
@@ -240,5 +284,28 @@ mod tests {
         let c = &compare(&[peer("a", 10.0, 60.0)], &rows)[0];
         assert!(c.fastest_at_its_quality.is_none() && c.best_in_its_time.is_none());
         assert!(to_table(&compare(&[peer("a", 10.0, 60.0)], &rows)).contains("none | none"));
+        // With the oblique view, a row is at the peer's quality only if it is there too, and
+        // gains what it gains at the worse of the two.
+        let mut turned = rows.clone();
+        for (r, oblique) in turned.iter_mut().zip([47.0, 40.0, 43.0]) {
+            r.psnr_oblique_db = Some(oblique);
+        }
+        let mut p = peer("a", 50.0, 44.0);
+        p.psnr_oblique_db = Some(42.0);
+        let c = &compare(&[p], &turned)[0];
+        let (fastest, ratio) = c.fastest_at_its_quality.clone().unwrap();
+        // Step 2 is above the peer at frame 0 but 2 dB below it at 30°: only step 1 is at its
+        // quality.
+        assert_eq!(
+            (fastest.wall_ms, fastest.psnr_oblique_db),
+            (60.0, Some(47.0))
+        );
+        assert!((ratio - 1.2).abs() < 1e-12, "{ratio}");
+        let (best, gain) = c.best_in_its_time.clone().unwrap();
+        assert_eq!(best.wall_ms, 40.0);
+        assert!(
+            (gain - (-2.0)).abs() < 1e-12,
+            "step 2: +1 at frame 0, -2 at 30°: {gain}"
+        );
     }
 }

@@ -52,9 +52,10 @@ fn peer(
         .save(dir.join(&png))
         .unwrap();
     let json = dir.join(format!("{name}.json"));
+    // The same frame stands for its view turned by 30° (`frame_oblique`).
     let figures = serde_json::json!({
         "peer": format!("test peer {name}"), "volume": volume, "size": size,
-        "median_ms": median_ms, "frame0": png,
+        "median_ms": median_ms, "frame0": png, "frame_oblique": png,
     });
     std::fs::write(&json, figures.to_string()).unwrap();
     json
@@ -78,11 +79,11 @@ fn a_peer_is_scored_and_compared_at_equal_quality() {
     assert_eq!(rows.len(), 2, "{rows:?}");
     let wall = |r: &serde_json::Value| r["wall_ms_median"].as_f64().unwrap();
     let db = |r: &serde_json::Value| r["psnr_db"].as_f64().unwrap();
+    let turned = |r: &serde_json::Value| r["psnr_oblique_db"].as_f64().unwrap();
     let fastest = rows
         .iter()
         .min_by(|a, b| wall(a).total_cmp(&wall(b)))
         .unwrap();
-    let best = rows.iter().max_by(|a, b| db(a).total_cmp(&db(b))).unwrap();
     let line = stdout
         .lines()
         .find(|l| l.starts_with("test peer slow"))
@@ -90,15 +91,36 @@ fn a_peer_is_scored_and_compared_at_equal_quality() {
     println!("{line}");
     // The black frame's PSNR, as the table prints it, is a blank image's: low, and finite.
     let fields: Vec<&str> = line.split(" | ").collect();
-    let peer_db: f64 = fields[3].parse().unwrap();
+    let (peer_db, peer_turned) = fields[3]
+        .split_once(" (")
+        .map(|(a, b)| {
+            (
+                a.parse::<f64>().unwrap(),
+                b.trim_end_matches(')').parse::<f64>().unwrap(),
+            )
+        })
+        .unwrap_or_else(|| panic!("no PSNR (30°) in {line}"));
     assert!((0.0..20.0).contains(&peer_db), "{line}");
+    assert!((0.0..20.0).contains(&peer_turned), "{line}");
     let ratio = format!(
-        "{:.1}, {:.2} ({:.2}×)",
+        "{:.1}, {:.2} ({:.2}) ({:.2}×)",
         wall(fastest),
         db(fastest),
+        turned(fastest),
         wall(fastest) / 1e6
     );
-    let gain = format!("{:.2} ({:+.2} dB)", db(best), db(best) - peer_db);
+    // The gain is the lesser of the two views'.
+    let least = |r: &serde_json::Value| (db(r) - peer_db).min(turned(r) - peer_turned);
+    let best = rows
+        .iter()
+        .max_by(|a, b| least(a).total_cmp(&least(b)))
+        .unwrap();
+    let gain = format!(
+        "{:.2} ({:.2}) ({:+.2} dB)",
+        db(best),
+        turned(best),
+        least(best)
+    );
     assert!(fields[4].ends_with(&ratio), "{} against {ratio}", fields[4]);
     assert!(fields[5].ends_with(&gain), "{} against {gain}", fields[5]);
     assert!(
