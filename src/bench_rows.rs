@@ -55,6 +55,19 @@ pub struct BenchRow {
     pub note: Option<String>,
 }
 
+impl BenchRow {
+    /// The lesser of its two PSNRs (frame 0, and the view turned 30° where it has one): what the
+    /// frontier plots, so that a configuration that only wins along an axis does not look better
+    /// than it is.
+    pub fn least_psnr(&self) -> Option<f64> {
+        let front = self.psnr_db?;
+        Some(
+            self.psnr_oblique_db
+                .map_or(front, |turned| front.min(turned)),
+        )
+    }
+}
+
 /// The rows as CSV, one header line.
 pub fn to_csv(rows: &[BenchRow]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));

@@ -109,6 +109,14 @@ pub struct PeerRow {
     pub psnr_oblique_db: Option<f64>,
 }
 
+impl PeerRow {
+    /// The lesser of its two PSNRs, as `BenchRow::least_psnr`.
+    pub fn least_psnr(&self) -> f64 {
+        self.psnr_oblique_db
+            .map_or(self.psnr_db, |turned| self.psnr_db.min(turned))
+    }
+}
+
 /// One bench row as the comparison names it: its configuration, wall time and PSNR.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Contender {
@@ -261,6 +269,21 @@ mod tests {
             psnr_db,
             psnr_oblique_db: None,
         }
+    }
+
+    #[test]
+    fn the_frontier_takes_the_worse_of_the_two_views() {
+        let mut r = row("a", 1.0, 10.0, Some(50.0));
+        assert_eq!(r.least_psnr(), Some(50.0));
+        r.psnr_oblique_db = Some(46.0);
+        assert_eq!(r.least_psnr(), Some(46.0));
+        r.psnr_oblique_db = Some(53.0);
+        assert_eq!(r.least_psnr(), Some(50.0));
+        assert_eq!(row("a", 1.0, 10.0, None).least_psnr(), None);
+        let mut p = peer("a", 10.0, 44.0);
+        assert_eq!(p.least_psnr(), 44.0);
+        p.psnr_oblique_db = Some(41.5);
+        assert_eq!(p.least_psnr(), 41.5);
     }
 
     #[test]

@@ -252,13 +252,13 @@ fn panels(rows: &[BenchRow], peers: &[PeerRow]) -> Vec<Panel<'static>> {
         Panel {
             title: "Quality against speed: PSNR against frame time over the steps".into(),
             x_label: "median GPU ms (wall where the device has no timestamps)",
-            y_label: "PSNR of frame 0 (dB)",
+            y_label: FRONTIER_PSNR,
             series: collect_by(
                 rows,
                 frontier_rows,
                 frontier_label,
                 |r| Some(r.gpu_ms_median.unwrap_or(r.wall_ms_median)),
-                |r| r.psnr_db,
+                BenchRow::least_psnr,
             ),
             x_is_log2: false,
             y_from_zero: false,
@@ -269,6 +269,9 @@ fn panels(rows: &[BenchRow], peers: &[PeerRow]) -> Vec<Panel<'static>> {
     }
     panels
 }
+
+/// The frontier panels' quality axis: each point at the worse of its two views.
+const FRONTIER_PSNR: &str = "PSNR, the lesser of frame 0 and 30° (dB)";
 
 /// The frontier of the rows that pass `keep` by wall clock (as peers are timed), with each peer
 /// a point.
@@ -282,16 +285,16 @@ fn peer_panel(
         keep,
         frontier_label,
         |r| Some(r.wall_ms_median),
-        |r| r.psnr_db,
+        BenchRow::least_psnr,
     );
     for p in peers {
         let label = format!("{} ({})", p.peer, short_volume(&p.bench_volume));
-        series.insert(label, vec![(p.median_ms, p.psnr_db)]);
+        series.insert(label, vec![(p.median_ms, p.least_psnr())]);
     }
     Panel {
         title: "Against other renderers: PSNR against wall-clock frame time".into(),
         x_label: "median wall ms",
-        y_label: "PSNR of frame 0 (dB)",
+        y_label: FRONTIER_PSNR,
         series,
         x_is_log2: false,
         y_from_zero: false,
