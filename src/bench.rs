@@ -252,7 +252,6 @@ pub fn bench_view(volume: &Volume, size: u32) -> View {
     view
 }
 
-/// Frame `k` of `frames`: the camera turned by k·360/F degrees about +y.
 /// The turn about +y of the second view whose PSNR a row reports: frame 0 looks along an axis,
 /// where how the samples fall on voxel centres moves the PSNR by up to 10 dB (README,
 /// Classification); at this angle they fall anywhere.
@@ -265,6 +264,7 @@ pub fn oblique(view: &View) -> View {
     v
 }
 
+/// Frame `k` of `frames`: the camera turned by k·360/F degrees about +y.
 pub fn orbit(view: &View, k: u32, frames: u32) -> View {
     let mut v = view.clone();
     v.camera = view
