@@ -206,30 +206,25 @@ pub fn to_table(comparisons: &[Comparison]) -> String {
         Some(o) => format!("{front:.2} ({o:.2})"),
         None => format!("{front:.2}"),
     };
+    // A contender with what follows its figures (its ratio or its gain), or "none".
+    let cell = |found: Option<(&Contender, String)>| {
+        found.map_or("none".into(), |(r, then)| {
+            let quality = db(r.psnr_db, r.psnr_oblique_db);
+            format!("{}: {:.1}, {quality} ({then})", r.config, r.wall_ms)
+        })
+    };
     for c in comparisons {
         let p = &c.peer;
-        let fastest = c
-            .fastest_at_its_quality
-            .as_ref()
-            .map_or("none".into(), |(r, ratio)| {
-                format!(
-                    "{}: {:.1}, {} ({ratio:.2}×)",
-                    r.config,
-                    r.wall_ms,
-                    db(r.psnr_db, r.psnr_oblique_db)
-                )
-            });
-        let best = c
-            .best_in_its_time
-            .as_ref()
-            .map_or("none".into(), |(r, gain)| {
-                format!(
-                    "{}: {:.1}, {} ({gain:+.2} dB)",
-                    r.config,
-                    r.wall_ms,
-                    db(r.psnr_db, r.psnr_oblique_db)
-                )
-            });
+        let fastest = cell(
+            c.fastest_at_its_quality
+                .as_ref()
+                .map(|(r, ratio)| (r, format!("{ratio:.2}×"))),
+        );
+        let best = cell(
+            c.best_in_its_time
+                .as_ref()
+                .map(|(r, gain)| (r, format!("{gain:+.2} dB"))),
+        );
         out += &format!(
             "{} | {} | {:.1} | {} | {fastest} | {best}\n",
             p.peer,
