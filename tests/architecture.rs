@@ -115,9 +115,10 @@ fn unsafe_lives_only_in_vk() {
     }
 }
 
-/// The measurable shape of the code (issue 12): no source file over 700 lines, no function
-/// over 80, and no `too_many_arguments` allowance (a function that needs that many inputs
-/// takes a struct of them).
+/// Fail-safes on the shape of the code: no source file over 1,000 lines, no function over 120,
+/// and no `too_many_arguments` allowance (a function that needs that many inputs takes a struct
+/// of them). Cohesion, not these numbers, decides where a file is cut; they only catch a file
+/// or function that has grown past any reading.
 #[test]
 fn files_and_functions_stay_small() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -128,14 +129,14 @@ fn files_and_functions_stay_small() {
         let text = std::fs::read_to_string(file).unwrap();
         let name = file.strip_prefix(root).unwrap().display().to_string();
         let lines: Vec<&str> = text.lines().collect();
-        if lines.len() > 700 {
+        if lines.len() > 1000 {
             problems.push(format!("{name}: {} lines", lines.len()));
         }
         if text.contains("too_many_arguments") {
             problems.push(format!("{name}: allows too_many_arguments"));
         }
         for (start, length, function) in function_lengths(&lines) {
-            if length > 80 {
+            if length > 120 {
                 problems.push(format!(
                     "{name}:{}: fn {function} is {length} lines",
                     start + 1

@@ -493,3 +493,17 @@ pub fn median(values: &mut [f64]) -> f64 {
         0.5 * (values[n / 2 - 1] + values[n / 2])
     }
 }
+
+/// The median and the 90th percentile (nearest rank) of `values`, or `None` when empty.
+pub fn median_and_p90(values: &[f64]) -> Option<(f64, f64)> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut sorted = values.to_vec();
+    let p90 = {
+        sorted.sort_by(f64::total_cmp);
+        let rank = (0.9 * sorted.len() as f64).ceil() as usize;
+        sorted[rank.clamp(1, sorted.len()) - 1]
+    };
+    Some((median(&mut sorted), p90))
+}

@@ -233,6 +233,8 @@ struct OrbitFrames {
     fragments: Vec<f64>,
     shaded: Vec<f64>,
     occluded: Vec<f64>,
+    /// Time from one frame's start to the next one's: what the orbit sustains.
+    interval_ms: Vec<f64>,
 }
 
 impl OrbitFrames {
@@ -252,6 +254,9 @@ impl OrbitFrames {
             median(&mut self.wall_ms),
             median(&mut self.cpu_ms)
         );
+        if let Some((interval, p90)) = super::median_and_p90(&self.interval_ms) {
+            line += &format!(", median interval {interval:.2} ms (p90 {p90:.2})");
+        }
         if !self.gpu_ms.is_empty() {
             line += &format!(
                 ", median gpu {:.2} ms (timestamps)",
@@ -275,10 +280,14 @@ impl OrbitFrames {
 fn orbit(renderer: &mut SliceRenderer, view: &View, n: u32) -> Result<OrbitFrames, Error> {
     let mut frames = OrbitFrames::default();
     let up = view.camera.basis().up;
+    let mut last = Instant::now();
     for k in 0..n {
         let mut frame_view = view.clone();
         frame_view.camera = view.camera.orbited(up, k as f64 * 360.0 / n as f64);
         frames.push(&renderer.render(&frame_view)?);
+        let now = Instant::now();
+        frames.interval_ms.push((now - last).as_secs_f64() * 1e3);
+        last = now;
     }
     Ok(frames)
 }

@@ -96,6 +96,17 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         summary.budget,
         summary.budget_violations
     );
+    for (when, intervals) in [
+        ("at rest", &summary.rest_interval_ms),
+        ("while dragging", &summary.drag_interval_ms),
+    ] {
+        if let Some((median, p90)) = super::median_and_p90(intervals) {
+            println!(
+                "viewer: frame interval {when}: median {median:.2} ms, p90 {p90:.2} ms over {} frames",
+                intervals.len()
+            );
+        }
+    }
     if let Some(line) = volslice::viewer::stream::streaming_line(&summary.streaming_ms) {
         println!("viewer: {line}");
     }

@@ -97,6 +97,11 @@ struct App {
     drag_ms: Vec<f64>,
     /// Wall time of each frame drawn while a store streams: its step and the frame together.
     streaming_ms: Vec<f64>,
+    /// When the last frame was presented, and the time between presented frames (what a user
+    /// sees as the frame rate), at rest and while dragging.
+    last_present: Option<Instant>,
+    rest_interval_ms: Vec<f64>,
+    drag_interval_ms: Vec<f64>,
     /// How much coarser than the scene's step frames are drawn while dragging (≥ 1).
     coarsen: f64,
     /// What the script waits for before its next action, and since when.
@@ -406,6 +411,14 @@ impl App {
             true => self.drag_ms.push(ms),
             false => self.frame_ms.push(ms),
         }
+        let now = Instant::now();
+        if let Some(last) = self.last_present.replace(now) {
+            let interval = (now - last).as_secs_f64() * 1e3;
+            match dragging {
+                true => self.drag_interval_ms.push(interval),
+                false => self.rest_interval_ms.push(interval),
+            }
+        }
         if streaming {
             self.streaming_ms
                 .push(started.elapsed().as_secs_f64() * 1e3);
@@ -627,6 +640,9 @@ pub struct Summary {
     pub drag_frames: usize,
     /// Frames drawn while a store streamed, and their wall times (step and frame).
     pub streaming_ms: Vec<f64>,
+    /// Milliseconds between presented frames, at rest and while dragging.
+    pub rest_interval_ms: Vec<f64>,
+    pub drag_interval_ms: Vec<f64>,
     /// gpu-allocator's reserved peak over the session.
     pub peak: u64,
     pub budget: u64,
@@ -662,6 +678,9 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         scripted_drag: None,
         drag_ms: Vec::new(),
         streaming_ms: Vec::new(),
+        last_present: None,
+        rest_interval_ms: Vec::new(),
+        drag_interval_ms: Vec::new(),
         coarsen: 2.0,
         awaiting: None,
         presented_size: None,
@@ -693,6 +712,8 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         median_drag_ms: median(&app.drag_ms),
         drag_frames: app.drag_ms.len(),
         streaming_ms: app.streaming_ms.clone(),
+        rest_interval_ms: app.rest_interval_ms.clone(),
+        drag_interval_ms: app.drag_interval_ms.clone(),
         peak,
         budget,
         budget_violations: app.budget_violations,
