@@ -125,9 +125,8 @@ fn score_peers(
         return Ok(Vec::new());
     };
     let drawn = config.peers.iter().filter(|p| p.drew(spec));
-    drawn
-        .map(|p| p.score((front, turned), volume.label()))
-        .collect()
+    let rows = drawn.map(|p| p.score((front, turned), volume.label()));
+    Ok(rows.collect::<Result<_, _>>()?)
 }
 
 /// A row naming its configuration, with no figures yet.

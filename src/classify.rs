@@ -1,11 +1,9 @@
-//! What the volume holds for the planner, analysed once (per-block value ranges, sub-box ranges
-//! and eq. 10's level errors), and one transfer function's classification of the blocks, made
-//! once per TF and passed down: which are empty, the world box of each one's visible part, and
-//! (for marched drawing) its visible parts. Pure CPU.
+//! One transfer function's classification of the blocks, made once per TF from the volume's
+//! `blocking::Analysis` and passed down: which are empty, the world box of each one's visible
+//! part, and (for marched drawing) its visible parts. Pure CPU.
 
-use crate::blocking::{self, BlockGrid, SubRanges};
+use crate::blocking::{self, Analysis, BlockGrid};
 use crate::scene::View;
-use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -16,44 +14,6 @@ pub const MARCH_PART: usize = 4;
 /// A marched block is drawn in parts only when they hold less than this share of its visible
 /// box; otherwise as that one box.
 pub const MARCH_SPLIT_SHARE: f64 = 0.5;
-
-/// What the planner needs of the volume, whatever the TF.
-pub struct Analysis {
-    /// Per block and level (index = level), eq. 10's error; ∞ where a level is not a candidate.
-    pub errors: Vec<Vec<f64>>,
-    /// Per block, the value range of the samples it can produce.
-    pub ranges: Vec<(f32, f32)>,
-    /// Per block, the value ranges of its sub-boxes.
-    pub sub_ranges: Vec<SubRanges>,
-}
-
-impl Analysis {
-    /// Analyses `volume` over `grid`. Without `decimate` every block stays at full resolution:
-    /// its lower levels are never candidates, so their errors are not computed.
-    pub fn new(volume: &Volume, grid: &BlockGrid, decimate: bool) -> Analysis {
-        let errors = if decimate {
-            blocking::level_errors(volume, grid)
-        } else {
-            let mut e = vec![f64::INFINITY; grid.log2() as usize + 1];
-            e[grid.log2() as usize] = 0.0;
-            vec![e; grid.len()]
-        };
-        Analysis {
-            errors,
-            ranges: blocking::block_ranges(volume, grid),
-            sub_ranges: blocking::sub_ranges(volume, grid),
-        }
-    }
-
-    /// Nothing to analyse (2^{2N} tiles analyse their own way).
-    pub fn none() -> Analysis {
-        Analysis {
-            errors: Vec::new(),
-            ranges: Vec::new(),
-            sub_ranges: Vec::new(),
-        }
-    }
-}
 
 /// A visible part of a block: its index in the block's part grid and its world box.
 pub type Part = ([i64; 3], DVec3, DVec3);

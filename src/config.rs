@@ -3,7 +3,6 @@
 //! impossible combination (nothing is coerced). Pure CPU; clap's value enums map onto it.
 
 use crate::blocking;
-use crate::error::Error;
 use crate::scene::{Blend, Mode, TfClassification};
 
 /// The default block side exponent: 32-voxel blocks, as in the paper's Table 1.
@@ -216,11 +215,11 @@ impl RenderConfig {
 
     /// Checks that the renderer can draw this, for a scene shaded or not; the error names the
     /// combination and what would work.
-    pub fn validate(&self, shaded: bool) -> Result<(), Error> {
-        let bad = |text: &str| Err(Error::Scene(text.to_string()));
+    pub fn validate(&self, shaded: bool) -> Result<(), InvalidConfig> {
+        let bad = |text: &str| Err(InvalidConfig(text.to_string()));
         if let Some(n) = self.units.log2() {
             if !(blocking::MIN_LOG2..=blocking::MAX_LOG2).contains(&n) {
-                return Err(Error::Scene(format!(
+                return Err(InvalidConfig(format!(
                     "block size {} is not 2^{}..2^{}",
                     1u64 << n.min(63),
                     blocking::MIN_LOG2,
@@ -231,7 +230,7 @@ impl RenderConfig {
         if let Some(early) = self.compositing.early_termination() {
             let t = early.threshold;
             if !(t > 0.0 && t <= 1.0) {
-                return Err(Error::Scene(format!(
+                return Err(InvalidConfig(format!(
                     "early termination at {t}: a threshold in (0, 1]"
                 )));
             }
@@ -274,10 +273,10 @@ impl RenderConfig {
 
     /// Max and min take one value per ray: nothing is composited, so there is no opacity to
     /// stop at, cull by, leap over or pre-integrate, and no colour to light.
-    fn validate_projection(&self, shaded: bool) -> Result<(), Error> {
+    fn validate_projection(&self, shaded: bool) -> Result<(), InvalidConfig> {
         let name = self.blend.label();
         let refuse = |what: &str| {
-            Err(Error::Scene(format!(
+            Err(InvalidConfig(format!(
                 "\"blend\": \"{name}\" takes one value per ray: {what}"
             )))
         };
@@ -535,3 +534,8 @@ mod tests {
         );
     }
 }
+
+/// A combination of settings that cannot be drawn, and what would work instead.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidConfig(pub String);

@@ -1,5 +1,8 @@
 //! The one error type at the top of the crate; each layer's own errors convert into it.
 
+use crate::config::InvalidConfig;
+use crate::output::OutputError;
+use crate::peers::PeerError;
 use crate::units::format_bytes;
 use crate::vk::GpuError;
 use crate::volume::VolumeError;
@@ -18,6 +21,10 @@ pub enum Error {
         minimum: u64,
         detail: String,
     },
-    #[error("{path}: {reason}")]
-    Output { path: String, reason: String },
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error(transparent)]
+    Config(#[from] InvalidConfig),
+    #[error(transparent)]
+    Peer(#[from] PeerError),
 }

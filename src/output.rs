@@ -3,13 +3,12 @@
 //! so a full disk, a failing device or an interrupted run never leaves a truncated file, and
 //! every write error is reported. Pure CPU.
 
-use crate::error::Error;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Checks, before any work, that `path` can receive a PNG: a `.png` name, not a directory or a
 /// special file, in a folder that exists.
-pub fn check_png_target(path: &Path) -> Result<(), Error> {
+pub fn check_png_target(path: &Path) -> Result<(), OutputError> {
     let is_png = path
         .extension()
         .and_then(|e| e.to_str())
@@ -25,7 +24,7 @@ pub fn check_png_target(path: &Path) -> Result<(), Error> {
 
 /// Checks that `path` may be written: an existing target must be a regular file (writing over a
 /// device or a directory is refused), and its folder must exist.
-pub fn check_target(path: &Path) -> Result<(), Error> {
+pub fn check_target(path: &Path) -> Result<(), OutputError> {
     if let Ok(meta) = std::fs::metadata(path) {
         if meta.is_dir() {
             return Err(failure(path, "is a directory: name a file"));
@@ -45,7 +44,7 @@ pub fn check_target(path: &Path) -> Result<(), Error> {
 }
 
 /// Writes `image` as a PNG to `path`, atomically.
-pub fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), Error> {
+pub fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), OutputError> {
     check_png_target(path)?;
     let mut bytes = Vec::new();
     image
@@ -58,13 +57,13 @@ pub fn write_png(image: &image::RgbImage, path: &Path) -> Result<(), Error> {
 }
 
 /// Writes `text` to `path`, atomically.
-pub fn write_text(path: &Path, text: &str) -> Result<(), Error> {
+pub fn write_text(path: &Path, text: &str) -> Result<(), OutputError> {
     write_bytes(path, text.as_bytes())
 }
 
 /// Writes `bytes` to a temporary file beside `path`, syncs it and renames it over `path`; on any
 /// error the temporary file is removed and the target is left as it was.
-pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     check_target(path)?;
     let temporary = temporary_beside(path);
     let written = (|| -> std::io::Result<()> {
@@ -95,11 +94,19 @@ fn temporary_beside(path: &Path) -> PathBuf {
     folder_of(path).join(format!(".{name}.{}.partial", std::process::id()))
 }
 
-fn failure(path: &Path, reason: &str) -> Error {
-    Error::Output {
+fn failure(path: &Path, reason: &str) -> OutputError {
+    OutputError {
         path: path.display().to_string(),
         reason: reason.to_string(),
     }
+}
+
+/// A file that cannot be written: its path and why.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {reason}")]
+pub struct OutputError {
+    pub path: String,
+    pub reason: String,
 }
 
 #[cfg(test)]

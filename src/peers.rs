@@ -3,7 +3,7 @@
 //! bench's rows compared with them at equal quality. Pure CPU: `bench` scores, the CLI prints.
 
 use crate::bench_rows::BenchRow;
-use crate::error::Error;
+
 use crate::metrics::psnr;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -33,8 +33,8 @@ pub struct Peer {
 
 impl Peer {
     /// Reads a peer's JSON file; an unreadable or malformed one is an error naming it.
-    pub fn read(path: &Path) -> Result<Peer, Error> {
-        let bad = |reason: String| Error::Scene(format!("peer {}: {reason}", path.display()));
+    pub fn read(path: &Path) -> Result<Peer, PeerError> {
+        let bad = |reason: String| PeerError(format!("peer {}: {reason}", path.display()));
         let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
         let mut peer: Peer = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
         if !(peer.median_ms.is_finite() && peer.median_ms > 0.0) {
@@ -60,10 +60,10 @@ impl Peer {
         &self,
         truths: (&image::RgbImage, &image::RgbImage),
         bench_volume: &str,
-    ) -> Result<PeerRow, Error> {
+    ) -> Result<PeerRow, PeerError> {
         let scored = |file: &Path, truth: &image::RgbImage| {
             let bad = |reason: String| {
-                Error::Scene(format!(
+                PeerError(format!(
                     "peer {}: {}: {reason}",
                     self.source.display(),
                     file.display()
@@ -327,3 +327,8 @@ mod tests {
         );
     }
 }
+
+/// A peer's file that cannot be read or scored, named with the reason.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct PeerError(pub String);

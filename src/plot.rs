@@ -5,7 +5,7 @@
 //! wall clock with each peer as a point. Depends on `bench_rows`, `peers` and `error`; no Vulkan.
 
 use crate::bench_rows::BenchRow;
-use crate::error::Error;
+use crate::output::OutputError;
 use crate::peers::PeerRow;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -24,7 +24,7 @@ const FONT_PATHS: [&str; 5] = [
 
 /// Registers the first font found as "sans-serif", once per process (bench calls it before a
 /// long sweep, so that a missing font fails at once).
-pub fn register_font() -> Result<(), Error> {
+pub fn register_font() -> Result<(), OutputError> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let candidates = std::env::var("VOLSLICE_FONT")
@@ -44,7 +44,7 @@ pub fn register_font() -> Result<(), Error> {
         ))
     })
     .clone()
-    .map_err(|reason| Error::Output {
+    .map_err(|reason| OutputError {
         path: "--plot".into(),
         reason,
     })
@@ -309,7 +309,7 @@ fn short_volume(volume: &str) -> String {
 }
 
 /// Draws the panels of `rows` (and `peers`) into a PNG at `path`.
-pub fn bench_figure(rows: &[BenchRow], peers: &[PeerRow], path: &Path) -> Result<(), Error> {
+pub fn bench_figure(rows: &[BenchRow], peers: &[PeerRow], path: &Path) -> Result<(), OutputError> {
     register_font()?;
     let panels = panels(rows, peers);
     let (width, height) = (1600u32, 1800u32);
@@ -323,7 +323,7 @@ pub fn bench_figure(rows: &[BenchRow], peers: &[PeerRow], path: &Path) -> Result
             }
             root.present().map_err(|e| e.to_string())
         })();
-        drawn.map_err(|reason| Error::Output {
+        drawn.map_err(|reason| OutputError {
             path: path.display().to_string(),
             reason,
         })?;

@@ -3,7 +3,10 @@
 
 use std::path::Path;
 
-const CPU_MODULES: [&str; 23] = [
+#[path = "architecture/imports.rs"]
+mod imports;
+
+const CPU_MODULES: [&str; 22] = [
     "src/source",
     "src/occlusion.rs",
     "src/output.rs",
@@ -26,9 +29,8 @@ const CPU_MODULES: [&str; 23] = [
     "src/metrics.rs",
     "src/plot.rs",
     "src/units.rs",
-    "src/error.rs",
 ];
-const FORBIDDEN_IN_CPU: [&str; 9] = [
+const FORBIDDEN_IN_CPU: [&str; 11] = [
     "ash::",
     "gpu_allocator",
     "winit",
@@ -39,6 +41,9 @@ const FORBIDDEN_IN_CPU: [&str; 9] = [
     "crate::viewer",
     "crate::bench;",
     "unsafe",
+    // The crate's error sits above vk and wraps its errors; CPU modules return their own.
+    "crate::error",
+    "crate::Error",
 ];
 
 fn rust_files(path: &Path, out: &mut Vec<std::path::PathBuf>) {
@@ -61,13 +66,7 @@ fn cpu_modules_do_not_touch_vulkan() {
     assert!(files.len() >= 17, "module list out of date: {files:?}");
     for file in files {
         let text = std::fs::read_to_string(&file).unwrap();
-        // error.rs is the composition point: it may name vk::GpuError, nothing else.
-        let forbidden: &[&str] = if file.ends_with("error.rs") {
-            &["ash::", "gpu_allocator", "winit", "unsafe"]
-        } else {
-            &FORBIDDEN_IN_CPU
-        };
-        for word in forbidden {
+        for word in FORBIDDEN_IN_CPU {
             assert!(!text.contains(word), "{} mentions `{word}`", file.display());
         }
         assert!(
@@ -217,4 +216,77 @@ fn the_reference_shares_no_code_with_the_gpu_path() {
     ] {
         assert!(!text.contains(word), "src/reference.rs uses `{word}`");
     }
+}
+
+/// The graph sees a circle through `crate::` and `super::` paths, `use` groups and re-exports,
+/// and none where a façade re-exports its children, a test module uses its parent, or a path
+/// is only text.
+#[test]
+fn the_import_graph_finds_circles_and_only_circles() {
+    let sources = |files: &[(&str, &str)]| {
+        files
+            .iter()
+            .map(|(p, t)| (p.to_string(), t.to_string()))
+            .collect::<std::collections::BTreeMap<_, _>>()
+    };
+    let circle = sources(&[
+        ("src/lib.rs", "//! x\npub mod a;\npub mod b;\npub mod c;\n"),
+        ("src/a.rs", "//! x\nuse crate::{c::{Thing, Other}, b};\n"),
+        (
+            "src/b.rs",
+            "//! x\nmod d;\nfn f() { crate::a::g(); d::h(); }\n",
+        ),
+        (
+            "src/b/d.rs",
+            "//! x\npub fn h() { super::super::c::Thing; }\n",
+        ),
+        ("src/c.rs", "//! x\npub struct Thing;\n"),
+    ]);
+    let graph = imports::graph_of(&circle);
+    let found = imports::circles(&graph);
+    assert!(
+        graph["src/b.rs"].contains("src/b/d.rs"),
+        "a child's path in code counts"
+    );
+    assert!(
+        graph["src/b/d.rs"].contains("src/c.rs"),
+        "super::super climbs two modules"
+    );
+    assert_eq!(
+        found,
+        vec![vec![
+            "src/a.rs".to_string(),
+            "src/b.rs".into(),
+            "src/a.rs".into()
+        ]]
+    );
+    let through_reexport = sources(&[
+        ("src/lib.rs", "//! x\npub mod m;\n"),
+        (
+            "src/m/mod.rs",
+            "//! x\nmod x;\nmod y;\npub use x::X;\npub use y::Y;\n",
+        ),
+        ("src/m/x.rs", "//! x\nuse super::Y;\npub struct X;\n"),
+        ("src/m/y.rs", "//! x\npub struct Y(crate::m::X);\n"),
+    ]);
+    let found = imports::circles(&imports::graph_of(&through_reexport));
+    assert_eq!(
+        found.len(),
+        1,
+        "x and y use each other through the façade: {found:?}"
+    );
+    assert!(!found[0].contains(&"src/m/mod.rs".to_string()));
+    let clean = sources(&[
+        ("src/lib.rs", "//! x\npub mod m;\n"),
+        ("src/m/mod.rs", "//! x\nmod x;\nmod y;\npub use x::X;\npub use y::*;\nfn f() {}\n#[cfg(test)]\nmod tests {\n    use super::*;\n    use crate::m::y::Y;\n}\n"),
+        ("src/m/x.rs", "//! x\nuse super::y::Y;\npub struct X(Y);\nconst S: &str = \"crate::m::f\";\n// super::f()\n"),
+        ("src/m/y.rs", "//! x\npub struct Y;\nimpl Y { fn new() -> Self { let _c = '\"'; Y } }\n"),
+    ]);
+    let graph = imports::graph_of(&clean);
+    assert!(imports::circles(&graph).is_empty(), "{graph:?}");
+    assert!(graph["src/m/x.rs"].contains("src/m/y.rs"));
+    assert!(
+        graph["src/m/mod.rs"].contains("src/m/y.rs"),
+        "the test module's crate:: use counts"
+    );
 }

@@ -8,8 +8,8 @@
 mod common;
 
 use common::{shared_data, view_from, with_gpu};
+use volslice::blocking::Analysis;
 use volslice::blocking::BlockGrid;
-use volslice::classify::Analysis;
 use volslice::config::RenderConfig;
 use volslice::render::SliceRenderer;
 use volslice::source::store::{StoreOptions, StoreVolume};

@@ -6,8 +6,9 @@
 mod common;
 
 use common::{u16_volume, view_from, with_gpu};
+use volslice::blocking::Analysis;
 use volslice::blocking::BlockGrid;
-use volslice::classify::{Analysis, Classification};
+use volslice::classify::Classification;
 use volslice::config::*;
 use volslice::metrics::{max_abs_diff, mean_brightness};
 use volslice::render::SliceRenderer;

@@ -28,15 +28,15 @@ use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+mod analysis;
 mod plan;
 mod ranges;
 mod texels;
 mod tiles;
 
-use plan::original;
+pub use analysis::Analysis;
 pub use plan::*;
 pub use ranges::*;
-use texels::texel_of;
 pub use texels::*;
 pub use tiles::*;
 

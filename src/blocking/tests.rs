@@ -1,5 +1,6 @@
 //! The blocking module's tests: ownership, lossless levels, eq. 9–10 against a direct
 //! evaluation, shared faces across levels, the plan and its minimum, occupancy.
+use super::plan::original;
 use super::*;
 use crate::volume::{ScalarType, VoxelData};
 use proptest::prelude::*;

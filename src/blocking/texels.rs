@@ -1,6 +1,7 @@
 //! The crack-free texels each block uploads (shared faces constrained to the coarsest neighbour),
 //! their gradients, and the re-upload signature.
 
+use super::plan::original;
 use super::*;
 
 /// Texel `j` of block `b` at its planned level, in the data's units: the original sample, or on

@@ -1,6 +1,7 @@
 //! The paper's 2^{2N} option: tiles of 2D slices, their lossless size, errors, ranges, per-slice
 //! plans and texels.
 
+use super::plan::original;
 use super::*;
 
 /// Bytes of one z-stack of 2D slices under lossless 2^{2N} blocking (the paper's option for

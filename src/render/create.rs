@@ -11,8 +11,9 @@ use super::{
     tiles, upload, Compositing, EarlyPass, Layout, Projection, RenderConfig, Scratch,
     SliceRenderer, Units,
 };
+use crate::blocking::Analysis;
 use crate::blocking::{self, BlockGrid, Plan};
-use crate::classify::{Analysis, Classification};
+use crate::classify::Classification;
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};

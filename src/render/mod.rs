@@ -28,8 +28,9 @@ pub use crate::config::{
     MAX_GEOMETRY,
 };
 
+use crate::blocking::Analysis;
 use crate::blocking::Plan;
-use crate::classify::{Analysis, Classification};
+use crate::classify::Classification;
 use crate::error::Error;
 use crate::scene::{Mode, TfClassification, View};
 use crate::source::VolumeSource;

@@ -7,8 +7,9 @@ use super::images::{
     texel_bytes, vertex_buffer_desc, FixedImages, Role, VERTEX_BYTES,
 };
 use super::{encoding::target_bytes_per_pixel, Layout};
+use crate::blocking::Analysis;
 use crate::blocking::{self, BlockGrid, BlockIndex, FixedCosts, Plan};
-use crate::classify::{Analysis, MARCH_PART};
+use crate::classify::MARCH_PART;
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::{Mode, View};

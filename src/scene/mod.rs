@@ -9,10 +9,19 @@ use crate::gradient::Shading;
 use crate::slicing::Intermediate;
 use crate::tf_file::{is_tf_file, DataTf};
 use crate::transfer::TransferFunction;
-use crate::volume::{OrientationMode, Selection};
+use crate::volume::{OrientationMode, Provenance, Selection};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// What a scene needs of its volume to become a view: where the volume lies and what values
+/// it holds. (`source` implements it for every `VolumeSource`.)
+pub trait Bounds {
+    /// The volume's box in world units, centred on the origin.
+    fn extent(&self) -> [f64; 3];
+    /// The data's [min, max].
+    fn value_range(&self) -> (f64, f64);
+}
 
 /// Which proxy geometry draws the volume.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
@@ -435,18 +444,17 @@ impl Scene {
         }
     }
 
-    /// The scene that redraws `view` of the volume named `volume` (as loaded: `loaded`'s
-    /// orientation is kept) in `mode` with `classification` (what the viewer saves beside a
-    /// screenshot).
+    /// The scene that redraws `view` of the volume named `volume` (as loaded: the orientation
+    /// and selection its `provenance` states are kept) in `mode` with `classification` (what
+    /// the viewer saves beside a screenshot).
     pub fn from_view(
         view: &View,
-        (volume, loaded): (String, &dyn crate::source::VolumeSource),
+        (volume, provenance): (String, Option<&Provenance>),
         mode: Mode,
         classification: TfClassification,
     ) -> Scene {
-        let kept = loaded
-            .in_memory()
-            .and_then(|v| v.provenance().orientation.as_ref())
+        let kept = provenance
+            .and_then(|p| p.orientation.as_ref())
             .is_some_and(|note| !note.applied);
         let c = &view.camera;
         Scene {
@@ -478,10 +486,7 @@ impl Scene {
                 crop: view.clip_box.map(|(lo, hi)| [lo.to_array(), hi.to_array()]),
                 plane: view.clip_plane,
             }),
-            selection: loaded
-                .in_memory()
-                .map(|v| v.provenance().selection.clone())
-                .unwrap_or_default(),
+            selection: provenance.map(|p| p.selection.clone()).unwrap_or_default(),
         }
     }
 
@@ -625,7 +630,7 @@ impl Scene {
     }
 
     /// Resolves the camera, range and TF against a loaded volume.
-    pub fn view(&self, volume: &dyn crate::source::VolumeSource) -> View {
+    pub fn view(&self, volume: &(impl Bounds + ?Sized)) -> View {
         let [w, h] = self.image;
         let camera = match &self.camera {
             Some(c) => Camera {

@@ -11,8 +11,8 @@ pub mod stats;
 pub mod store;
 pub mod write;
 
+use crate::blocking::Analysis;
 use crate::blocking::{BlockGrid, BlockIndex};
-use crate::classify::Analysis;
 use crate::volume::synthetic::Synthetic;
 use crate::volume::voxels::level_dims;
 use crate::volume::{Brick, ScalarType, Volume, VolumeError, VoxelData, Voxels};
@@ -155,6 +155,15 @@ pub trait VolumeSource: Shape {
     /// `None` leaves the choice to the caller.
     fn preferred_block_size(&self) -> Option<usize> {
         None
+    }
+}
+
+impl<T: VolumeSource + ?Sized> crate::scene::Bounds for T {
+    fn extent(&self) -> [f64; 3] {
+        Shape::extent(self)
+    }
+    fn value_range(&self) -> (f64, f64) {
+        VolumeSource::value_range(self)
     }
 }
 

@@ -8,8 +8,8 @@
 //! S + 1 planes. Pure CPU.
 
 use super::Kind;
+use crate::blocking::Analysis;
 use crate::blocking::{self, BlockGrid, SubRanges, OCCUPANCY_CELLS};
-use crate::classify::Analysis;
 use crate::volume::Brick;
 use rayon::prelude::*;
 use serde_json::json;

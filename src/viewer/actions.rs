@@ -2,7 +2,6 @@
 //! `--script` lines both produce, so each control has one meaning and one implementation.
 //! It reads winit's key type, so it lives with the viewer, not among the CPU modules.
 
-pub use super::ui::Pointer;
 use crate::error::Error;
 use crate::scene::{parse_tf, parse_tf_spec, Blend, Mode, TfClassification, TfSpec};
 use crate::slicing::Intermediate;
@@ -12,6 +11,43 @@ use clap::ValueEnum;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 use winit::keyboard::{Key, NamedKey};
+
+/// A pointer event a script sends instead of a mouse.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Pointer {
+    /// To window pixel (x, y).
+    At(f64, f64),
+    /// To the TF editor's point of value v and opacity a (both 0..1).
+    AtTf(f64, f64),
+    /// To the crop box's handle on face `handles::FACES[i]` (x0 x1 y0 y1 z0 z1).
+    AtCrop(usize),
+    /// By (dx, dy) window pixels from where it is.
+    By(f64, f64),
+    Press,
+    Release,
+}
+
+/// An event a script waits for.
+#[derive(Clone, Debug)]
+pub(super) enum Awaited {
+    /// A frame of this size presented.
+    Size(u32, u32),
+    /// The file exists.
+    File(PathBuf),
+    /// A streamed store's blocks are at their planned levels (no timeout: each frame raises
+    /// some, so it always comes).
+    Streamed,
+}
+
+impl std::fmt::Display for Awaited {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Awaited::Size(w, h) => write!(f, "a frame of {w}×{h}"),
+            Awaited::File(path) => write!(f, "the file {}", path.display()),
+            Awaited::Streamed => f.write_str("the streamed plan"),
+        }
+    }
+}
 
 /// On, off, or the other of the two.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -4,7 +4,7 @@
 //! classification rebuilds keeping the blocks.
 
 use super::actions::Edit;
-use super::App;
+use super::app::App;
 use crate::config::{Compositing, DEFAULT_EARLY_TERMINATION};
 use crate::error::Error;
 use crate::scene::{Blend, Scene};
@@ -151,7 +151,10 @@ impl App {
     pub(super) fn save_scene(&self, path: &Path) -> Result<(), Error> {
         let mut scene = Scene::from_view(
             &self.view,
-            (self.config.volume_spec.clone(), &*self.config.volume),
+            (
+                self.config.volume_spec.clone(),
+                self.config.volume.in_memory().map(|v| v.provenance()),
+            ),
             self.options.mode,
             self.options.classification,
         );
@@ -161,6 +164,6 @@ impl App {
             let controls = r.controls.as_ref().map_or(0, |c| c.held_bytes());
             r.gpu.memory_stats().budget - controls
         });
-        crate::output::write_text(path, &scene.to_json())
+        Ok(crate::output::write_text(path, &scene.to_json())?)
     }
 }

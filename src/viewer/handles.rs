@@ -4,7 +4,7 @@
 //! changes are.
 
 use super::actions::{Action, Edit};
-use super::panel::Shown;
+use super::shown::Shown;
 use egui::{Color32, Pos2, Stroke};
 use glam::{DVec3, Vec4};
 

@@ -5,11 +5,11 @@
 //! applies as it applies keys and script lines.
 
 use super::actions::{Action, BudgetChange, Edit, Switch};
-use crate::config::{Drawing, RenderConfig};
-use crate::scene::{Blend, Mode, TfClassification, View};
+use super::shown::Shown;
+use crate::config::Drawing;
+use crate::scene::{Blend, Mode, TfClassification};
 use crate::transfer::TransferFunction;
 use crate::units::format_bytes;
-use crate::vk::MemoryStats;
 use egui::{Color32, Pos2, Rect, Sense, Stroke};
 
 /// The panel's width in points.
@@ -18,21 +18,6 @@ pub const PANEL_WIDTH: f32 = 270.0;
 const FRAMES_SHOWN: usize = 120;
 /// How near (in points) the pointer must be to pick a TF point.
 const PICK_RADIUS: f32 = 10.0;
-
-/// What the panel shows, borrowed from the viewer for one frame.
-pub(super) struct Shown<'a> {
-    pub view: &'a View,
-    pub options: &'a RenderConfig,
-    pub memory: &'a MemoryStats,
-    pub per_level: &'a [usize],
-    pub resident_images: usize,
-    pub frame_ms: &'a [f64],
-    pub notice: Option<&'a str>,
-    /// The volume's box (world units, centred on the origin).
-    pub extent: [f64; 3],
-    /// What the plan counts besides the blocks, by name (the largest transient among them).
-    pub fixed: &'a [(String, u64)],
-}
 
 /// The panel's own state between frames.
 pub(super) struct Panel {

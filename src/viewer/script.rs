@@ -1,31 +1,9 @@
 //! The script's pacing: what a scripted session waits for (a presented frame of a size, a file)
 //! and the step that runs its actions between frames.
 
-use super::{actions, App, Flow};
+use super::actions::{self, Awaited};
+use super::app::{App, Flow};
 use crate::error::Error;
-use std::path::PathBuf;
-
-/// An event a script waits for.
-#[derive(Clone, Debug)]
-pub(super) enum Awaited {
-    /// A frame of this size presented.
-    Size(u32, u32),
-    /// The file exists.
-    File(PathBuf),
-    /// A streamed store's blocks are at their planned levels (no timeout: each frame raises
-    /// some, so it always comes).
-    Streamed,
-}
-
-impl std::fmt::Display for Awaited {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Awaited::Size(w, h) => write!(f, "a frame of {w}×{h}"),
-            Awaited::File(path) => write!(f, "the file {}", path.display()),
-            Awaited::Streamed => f.write_str("the streamed plan"),
-        }
-    }
-}
 
 impl App {
     /// Whether what the script waits for has happened; an error once it has not for

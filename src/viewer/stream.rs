@@ -6,49 +6,55 @@
 
 use crate::error::Error;
 use crate::render::SliceRenderer;
+use crate::scene::View;
+use crate::source::VolumeSource;
 
 /// Texel bytes the first streaming step raises; later steps scale it so that a step takes
 /// about `STEP_MS`, between `MIN_ALLOWANCE` and `MAX_ALLOWANCE`. The floor is the first step:
 /// on lavapipe a step's time is mostly fixed (the frame drawn beside it shares the cores), and
 /// smaller steps only make streaming take longer.
-pub(super) const FIRST_ALLOWANCE: u64 = 4 << 20;
+const FIRST_ALLOWANCE: u64 = 4 << 20;
 const MIN_ALLOWANCE: u64 = FIRST_ALLOWANCE;
 const MAX_ALLOWANCE: u64 = 64 << 20;
 /// What a streaming step may add to a frame: the window stays live while blocks arrive.
 const STEP_MS: f64 = 100.0;
 
-impl super::App {
-    /// One refinement step before the frame is drawn; the title's note says the progress.
-    pub(super) fn stream_step(&mut self) -> Result<(), Error> {
-        let Some(renderer) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
-            return Ok(());
-        };
+/// The byte allowance of the next streaming step.
+pub(super) struct Streaming {
+    allowance: u64,
+}
+
+impl Streaming {
+    pub(super) fn new() -> Streaming {
+        Streaming {
+            allowance: FIRST_ALLOWANCE,
+        }
+    }
+
+    /// One refinement step of `renderer` before its frame is drawn, if it is still raising
+    /// blocks: then the note for the title (`None` once the plan is reached).
+    pub(super) fn step(
+        &mut self,
+        renderer: &mut SliceRenderer,
+        volume: &dyn VolumeSource,
+        view: &View,
+    ) -> Result<Option<Option<String>>, Error> {
         if !renderer.refining() {
-            return Ok(());
+            return Ok(None);
         }
         let started = std::time::Instant::now();
-        let allowance = self.stream_allowance;
-        let step = SliceRenderer::refine(renderer, &*self.config.volume, &self.view, allowance)?;
+        let allowance = self.allowance;
+        let step = renderer.refine(volume, view, allowance)?;
         let ms = started.elapsed().as_secs_f64() * 1e3;
         let scale = (STEP_MS / ms.max(1.0)).clamp(0.5, 2.0);
-        self.stream_allowance =
-            ((allowance as f64 * scale) as u64).clamp(MIN_ALLOWANCE, MAX_ALLOWANCE);
+        self.allowance = ((allowance as f64 * scale) as u64).clamp(MIN_ALLOWANCE, MAX_ALLOWANCE);
         let done = step.planned - step.remaining;
         let line = format!(
             "streaming: {done} of {} blocks at their planned level ({} raised in {ms:.0} ms)",
             step.planned, step.raised,
         );
         println!("viewer: {line}");
-        self.notice = (step.remaining > 0).then_some(line);
-        Ok(())
-    }
-
-    /// Whether the renderer is still raising blocks (what `wait-streamed` waits for).
-    pub(super) fn streaming(&self) -> bool {
-        self.running
-            .as_ref()
-            .and_then(|r| r.renderer.as_ref())
-            .is_some_and(SliceRenderer::refining)
+        Ok(Some((step.remaining > 0).then_some(line)))
     }
 }
 

@@ -2,7 +2,7 @@
 //! or shading without room, a window size beyond the device's limits. The viewer says why (on
 //! stderr and in the title), goes back to the state before the change and keeps drawing.
 
-use super::App;
+use super::app::App;
 use crate::error::Error;
 
 impl App {

@@ -2,44 +2,30 @@
 //! from a script), laid out by `panel`, tessellated here and painted by `vk::UiPainter` into the
 //! target over the frame. Hidden with H; a screenshot's frame is drawn without them.
 
-use super::actions::Action;
-use super::panel::{Panel, Shown};
+use super::actions::{Action, Pointer};
+use super::panel::Panel;
+use super::shown::Shown;
 use crate::error::Error;
 use crate::vk::{Gpu, GpuImage, UiMesh, UiPainter, UiVertex};
 use std::sync::Arc;
 use winit::window::Window;
 
-/// A pointer event a script sends instead of a mouse.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Pointer {
-    /// To window pixel (x, y).
-    At(f64, f64),
-    /// To the TF editor's point of value v and opacity a (both 0..1).
-    AtTf(f64, f64),
-    /// To the crop box's handle on face `handles::FACES[i]` (x0 x1 y0 y1 z0 z1).
-    AtCrop(usize),
-    /// By (dx, dy) window pixels from where it is.
-    By(f64, f64),
-    Press,
-    Release,
-}
-
 pub(super) struct Controls {
-    painter: UiPainter,
-    ctx: egui::Context,
-    state: egui_winit::State,
+    pub(super) painter: UiPainter,
+    pub(super) ctx: egui::Context,
+    pub(super) state: egui_winit::State,
     /// The font atlas as egui last described it (premultiplied RGBA), for partial updates.
-    atlas: Option<([usize; 2], Vec<u8>)>,
+    pub(super) atlas: Option<([usize; 2], Vec<u8>)>,
     pub(super) visible: bool,
-    synthetic: Vec<egui::Event>,
-    pointer: egui::Pos2,
-    primitives: Vec<egui::ClippedPrimitive>,
-    pixels_per_point: f32,
+    pub(super) synthetic: Vec<egui::Event>,
+    pub(super) pointer: egui::Pos2,
+    pub(super) primitives: Vec<egui::ClippedPrimitive>,
+    pub(super) pixels_per_point: f32,
     pub(super) panel: Panel,
     /// `window-shot` paths, saved from the next frame with the controls on it.
-    window_shots: Vec<std::path::PathBuf>,
+    pub(super) window_shots: Vec<std::path::PathBuf>,
     /// Why the controls could not go on (their atlas did not fit): they stay hidden.
-    broken: Option<String>,
+    pub(super) broken: Option<String>,
 }
 
 impl Controls {
@@ -257,112 +243,5 @@ impl Controls {
         let screen = [w as f32 / ppp, h as f32 / ppp];
         self.painter.paint(target, screen, &meshes)?;
         Ok(())
-    }
-}
-
-impl super::App {
-    /// Makes the controls for the new window, before the renderer plans, so that their memory
-    /// is in the ledger first; if they cannot be made the viewer goes on without them.
-    pub(super) fn make_controls(&self, gpu: &Arc<Gpu>, window: &Window) -> Option<Controls> {
-        let volume = &self.config.volume;
-        let histogram = match volume.histogram(256) {
-            Ok(h) => h,
-            Err(e) => {
-                log::warn!("no histogram for the controls: {e}");
-                vec![0.0; 256]
-            }
-        };
-        let made = crate::render::SliceRenderer::target_format(gpu).and_then(|format| {
-            Controls::new(gpu, window, format, (histogram, volume.value_range()))
-        });
-        match made {
-            Ok(mut c) => {
-                // Scripts start without them (`ui on` shows them): their screenshots and
-                // captures are of the volume.
-                c.visible = self.config.script.is_none();
-                println!(
-                    "viewer: the controls hold {} bytes (ledger category ui)",
-                    c.held_bytes()
-                );
-                Some(c)
-            }
-            Err(e) => {
-                eprintln!("viewer: no on-screen controls: {e}");
-                None
-            }
-        }
-    }
-
-    /// Gives a window event to the controls first; true if they took it.
-    pub(super) fn controls_take(&mut self, event: &winit::event::WindowEvent) -> bool {
-        let Some(running) = self.running.as_mut() else {
-            return false;
-        };
-        let Some(controls) = running.controls.as_mut() else {
-            return false;
-        };
-        let taken = controls.on_window_event(&running.window, event);
-        let press = matches!(
-            event,
-            winit::event::WindowEvent::MouseInput {
-                state: winit::event::ElementState::Pressed,
-                ..
-            }
-        );
-        taken || (press && controls.wants_pointer())
-    }
-
-    /// Lays the controls out for this frame and applies what they ask, as keys are applied.
-    pub(super) fn run_controls(&mut self) -> Result<bool, Error> {
-        let Some(running) = self.running.as_mut() else {
-            return Ok(true);
-        };
-        let (Some(controls), Some(renderer)) =
-            (running.controls.as_mut(), running.renderer.as_ref())
-        else {
-            return Ok(true);
-        };
-        if !controls.visible {
-            // Nothing to lay out: what the window sent while hidden is dropped, not acted on
-            // once the controls come back.
-            controls.state.take_egui_input(&running.window);
-            return Ok(true);
-        }
-        let memory = running.gpu.memory_stats();
-        let summary = renderer.block_summary();
-        let shown = Shown {
-            view: &self.view,
-            options: &self.options,
-            memory: &memory,
-            per_level: &summary.per_level,
-            resident_images: summary.resident_images,
-            frame_ms: &self.frame_ms,
-            notice: self.notice.as_deref(),
-            extent: self.config.volume.extent(),
-            fixed: &renderer.plan().fixed.items,
-        };
-        let actions = controls.run(&running.window, &shown)?;
-        for action in actions {
-            if self.apply(action)? == super::Flow::Quit {
-                return Ok(false);
-            }
-        }
-        Ok(true)
-    }
-
-    /// The controls' H and a script's `ui` and pointer lines.
-    pub(super) fn controls_action(&mut self, action: Action) {
-        let Some(controls) = self.running.as_mut().and_then(|r| r.controls.as_mut()) else {
-            return;
-        };
-        match action {
-            Action::Ui(switch) => match &controls.broken {
-                Some(why) => eprintln!("viewer: the controls stay hidden: {why}"),
-                None => controls.visible = switch.apply(controls.visible),
-            },
-            Action::Pointer(pointer) => controls.synthetic(pointer),
-            Action::WindowShot(path) => controls.window_shots.push(path),
-            _ => {}
-        }
     }
 }

@@ -6,8 +6,9 @@
 use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::HashSet;
+use volslice::blocking::Analysis;
 use volslice::blocking::BlockGrid;
-use volslice::classify::{Analysis, Classification};
+use volslice::classify::Classification;
 use volslice::scene::View;
 use volslice::slicing;
 use volslice::volume::Volume;

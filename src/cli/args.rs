@@ -1,0 +1,432 @@
+//! The flags every command shares (the volume and how to read it, the device, compositing,
+//! blocking), the typed parsers clap calls, and what commands write (PNG, report) and measure.
+
+use clap::{Args, ValueEnum};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use volslice::config::{
+    Compositing, Drawing, Sampling, Units, DEFAULT_EARLY_TERMINATION, DEFAULT_MARCHED_SAMPLING,
+};
+use volslice::render::report::ResidencyReport;
+use volslice::render::SliceRenderer;
+use volslice::scene::{Blend, Scene};
+use volslice::source::store::{self, StoreOptions, StoreVolume};
+use volslice::source::VolumeSource;
+use volslice::units::{format_bytes, parse_bytes};
+use volslice::vk::{Gpu, GpuDesc};
+use volslice::volume::{self, HostLimits, LoadOptions, OrientationMode, ScalarType, Volume};
+use volslice::Error;
+
+/// The demo's embedded volume and transfer function.
+pub const DEMO_VOLUME: &str = "synthetic:shepp-logan:128";
+pub const DEMO_TF: &str = "phantom";
+/// The device-memory budget when neither the flag nor the scene gives one.
+pub const DEFAULT_BUDGET: u64 = 1 << 30;
+
+/// Which volume, and how to read a raw file.
+#[derive(Args, Clone, Default)]
+pub struct VolumeArgs {
+    /// A volume file (.nrrd/.nhdr, .nii/.nii.gz/.hdr, .mhd/.mha, a multi-page .tif, a .dcm),
+    /// a folder (an OME-Zarr store, DICOM files, or single-page TIFF slices), a raw file (with --dims and
+    /// --type), or synthetic:NAME:N (marschner-lobb, sphere, shepp-logan).
+    pub volume: Option<String>,
+    /// Raw files: sizes X,Y,Z (x fastest).
+    #[arg(long, value_parser = triple::<usize>)]
+    pub dims: Option<[usize; 3]>,
+    /// Raw files: voxel type u8|u16|i16|f32 (also i8, u32, i32, f64).
+    #[arg(long = "type", value_parser = scalar_type)]
+    pub scalar_type: Option<ScalarType>,
+    /// Voxel spacing SX,SY,SZ (overrides the file's and the scene's).
+    #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
+    pub spacing: Option<[f64; 3]>,
+    /// Raw files: the data is big-endian.
+    #[arg(long)]
+    pub big_endian: bool,
+    /// The most host memory a volume may take while it is read and decoded, e.g. 8GiB
+    /// (default: 75 % of this machine's memory). A file declaring more is refused before
+    /// anything is allocated.
+    #[arg(long, value_parser = parse_bytes)]
+    pub max_host_memory: Option<u64>,
+    /// 4D NIfTI: which volume of the time axis to read (default 0).
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// DICOM: the SeriesInstanceUID to read from a folder holding several (the error that
+    /// says there are several lists them).
+    #[arg(long)]
+    pub series: Option<String>,
+    /// OME-Zarr: which level of the multiscale to read (default 0, the finest).
+    #[arg(long)]
+    pub level: Option<usize>,
+    /// ras: a file that states where the patient is (NIfTI, MetaImage) is permuted and flipped
+    /// to the closest RAS orientation (+x right, +y anterior, +z superior) without resampling;
+    /// data: the file's voxel order as stored.
+    /// (Default: the scene's "orientation", else ras.)
+    #[arg(long, value_enum)]
+    pub orientation: Option<OrientationMode>,
+    /// OME-Zarr stores, streamed: the most bytes of decoded chunks the host cache keeps, e.g.
+    /// 1GiB (least recently used go first). Default 1GiB.
+    #[arg(long, value_parser = parse_bytes)]
+    pub host_budget: Option<u64>,
+}
+
+/// A volume opened for rendering: in memory, or a store streamed a block at a time.
+pub enum Opened {
+    Memory(Box<Volume>),
+    Store(Box<StoreVolume>),
+}
+
+impl Opened {
+    pub fn into_source(self) -> Box<dyn VolumeSource> {
+        match self {
+            Opened::Memory(v) => v,
+            Opened::Store(s) => s,
+        }
+    }
+
+    pub fn source(&self) -> &dyn VolumeSource {
+        match self {
+            Opened::Memory(v) => v.as_ref(),
+            Opened::Store(s) => s.as_ref(),
+        }
+    }
+}
+
+impl VolumeArgs {
+    /// Loads `spec` (the positional volume or the scene's), with the flag's spacing or else the
+    /// scene's `spacing` applied, oriented as the flag or else the scene says.
+    pub fn load(&self, spec: &str, scene: Option<&Scene>) -> Result<Volume, Error> {
+        let scene_spacing = scene.and_then(|s| s.spacing);
+        if !volume::is_raw(spec)
+            && (self.dims.is_some() || self.scalar_type.is_some() || self.big_endian)
+        {
+            return Err(Error::Scene(format!(
+                "--dims, --type and --big-endian describe raw files; {spec} states its own layout"
+            )));
+        }
+        let layout = LoadOptions {
+            dims: self.dims,
+            scalar_type: self.scalar_type,
+            spacing: self.spacing,
+            big_endian: self.big_endian,
+            host: self
+                .max_host_memory
+                .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
+            frame: self.frame.or(scene.and_then(|s| s.selection.frame)),
+            series: self
+                .series
+                .clone()
+                .or(scene.and_then(|s| s.selection.series.clone())),
+            level: self.level.or(scene.and_then(|s| s.selection.level)),
+            progress: loading_bar(spec),
+            orientation: self
+                .orientation
+                .or(scene.map(|s| s.orientation))
+                .unwrap_or_default(),
+        };
+        let mut volume = volume::load(spec, &layout)?;
+        if let Some(s) = self.spacing.or(scene_spacing) {
+            volume.set_spacing(s)?;
+        }
+        Ok(volume)
+    }
+
+    /// Opens `spec` as `load` does, except that an OME-Zarr store of one 3D multiscale (and no
+    /// `--level`, `--frame` or `--spacing`) is streamed through the host cache.
+    pub fn open(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
+        let selected = self.level.is_some()
+            || self.frame.is_some()
+            || self.spacing.is_some()
+            || scene.is_some_and(|s| {
+                s.spacing.is_some() || s.selection.level.is_some() || s.selection.frame.is_some()
+            });
+        if store::is_store(spec) && !selected {
+            let options = StoreOptions {
+                host_budget: self.host_budget.unwrap_or(1 << 30),
+                progress: loading_bar(spec),
+            };
+            if let Some(store) = StoreVolume::open(spec, &options)? {
+                return Ok(Opened::Store(Box::new(store)));
+            }
+        } else if self.host_budget.is_some() {
+            return Err(Error::Scene(format!(
+                "--host-budget bounds the cache of a streamed OME-Zarr store; {spec} is read whole"
+            )));
+        }
+        Ok(Opened::Memory(Box::new(self.load(spec, scene)?)))
+    }
+
+    /// The positional volume, which this command needs.
+    pub fn required(&self, command: &str) -> Result<&str, Error> {
+        self.volume
+            .as_deref()
+            .ok_or_else(|| Error::Scene(format!("{command} needs a VOLUME")))
+    }
+}
+
+/// A bar on stderr for a reader that reads in parts, when stderr is a terminal; silent
+/// otherwise (scripts and tests see only the result).
+fn loading_bar(spec: &str) -> volume::Progress {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return volume::Progress::default();
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} {elapsed}")
+            .expect("a valid template"),
+    );
+    bar.set_message(format!("reading {spec}"));
+    volume::Progress::new(move |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+        if done >= total {
+            bar.finish_and_clear();
+        }
+    })
+}
+
+/// Which device, under which budget.
+#[derive(Args, Clone, Default)]
+pub struct DeviceArgs {
+    /// Device-memory budget, e.g. 256MiB (B, KiB, MiB, GiB). Default: the scene's, else 1GiB.
+    #[arg(long, value_parser = parse_bytes)]
+    pub budget: Option<u64>,
+    /// Vulkan device by index or name substring (default: discrete > integrated > virtual > CPU).
+    #[arg(long)]
+    pub device: Option<String>,
+}
+
+impl DeviceArgs {
+    pub fn budget(&self, scene_budget: Option<u64>) -> u64 {
+        self.budget.or(scene_budget).unwrap_or(DEFAULT_BUDGET)
+    }
+
+    /// Opens the device under the budget and says which it is.
+    pub fn open(&self, scene_budget: Option<u64>) -> Result<Arc<Gpu>, Error> {
+        let budget = self.budget(scene_budget);
+        let gpu = Gpu::new(&GpuDesc::new(budget, self.device.clone()))?;
+        let info = gpu.info();
+        eprintln!(
+            "device {}: {} ({}, Vulkan {}), budget {}",
+            info.index,
+            info.name,
+            info.device_type,
+            info.api_version,
+            format_bytes(budget)
+        );
+        Ok(gpu)
+    }
+}
+
+/// How a frame is composited. The default is the fast path: front to back, a pixel stopped once
+/// its opacity reaches 0.99, and whole blocks behind opaque pixels skipped.
+#[derive(Args, Clone)]
+pub struct CompositingArgs {
+    /// Early termination at this accumulated opacity: front-to-back compositing with a depth
+    /// mask, so slices behind opaque pixels are not shaded, and whole blocks behind them are
+    /// skipped.
+    #[arg(long, default_value_t = DEFAULT_EARLY_TERMINATION)]
+    pub early_termination: f32,
+    /// Draw every block, even those behind opaque pixels (2^{2N} tiles always do).
+    #[arg(long)]
+    pub no_occlusion_culling: bool,
+    /// Composite back to front (eq. 7, the paper's order) without early termination.
+    #[arg(long, conflicts_with_all = ["early_termination", "no_occlusion_culling"])]
+    pub back_to_front: bool,
+    /// Marched drawing: uniform (every block at every plane) or per-block (a block at a coarser
+    /// level at a step matched to its voxels, so a smaller budget draws faster).
+    #[arg(long, value_enum)]
+    pub sampling: Option<Sampling>,
+    /// Post-classified marched drawing: leap over the cells of a block that the TF makes
+    /// transparent (the image is the same within 1/255; off by default, as on lavapipe it costs
+    /// more than it saves; refused with slices or pre-integration).
+    #[arg(long)]
+    pub leaping: bool,
+}
+
+impl CompositingArgs {
+    /// The compositing for these units and blend: 2^{2N} tiles have no block culling, so there
+    /// early termination goes without it; max and min have no opacity to stop at (their draw
+    /// order is free), so they go without both.
+    pub fn compositing(&self, units: Units, blend: Blend) -> Compositing {
+        if self.back_to_front || blend.projects() {
+            return Compositing::BackToFront;
+        }
+        let tiles = matches!(units, Units::Tiles2n { .. });
+        Compositing::early(self.early_termination, !self.no_occlusion_culling && !tiles)
+    }
+
+    /// The sampling asked for, else the default for `drawing`: slices sample every plane.
+    pub fn sampling(&self, drawing: Drawing) -> Sampling {
+        self.sampling.unwrap_or(match drawing {
+            Drawing::Marched => DEFAULT_MARCHED_SAMPLING,
+            Drawing::Slices => Sampling::Uniform,
+        })
+    }
+}
+
+/// 3D blocks or the paper's 2^{2N} tiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
+pub enum Blocking {
+    /// 3D blocks (both modes).
+    #[default]
+    #[value(name = "3n")]
+    Blocks3n,
+    /// The paper's 2^{2N} option for object-aligned mode: every 2D slice of every stack cut
+    /// into tiles with levels of their own.
+    #[value(name = "2n")]
+    Tiles2n,
+}
+
+/// What the volume is held in on the device.
+#[derive(Args, Clone, Default)]
+pub struct UnitsArgs {
+    /// Block side in voxels for adaptive 2^{3N} blocking: 8, 16, 32, 64 or 128; 0 keeps the
+    /// volume as one block. Default: 32, or for a store the block size its statistics suit (the
+    /// smallest stored one with at most 4096 blocks).
+    #[arg(long, value_parser = block_side)]
+    pub block_size: Option<u32>,
+    #[arg(long, value_enum, default_value_t = Blocking::Blocks3n)]
+    pub blocking: Blocking,
+}
+
+impl UnitsArgs {
+    /// The units for `volume`: the block size given, or else the one the volume prefers.
+    pub fn units_for(&self, volume: &dyn VolumeSource) -> Result<Units, Error> {
+        let preferred = volume.preferred_block_size().map(|side| side as u32);
+        self.with_block_size(self.block_size.or(preferred).unwrap_or(DEFAULT_BLOCK_SIZE))
+    }
+
+    /// The units for an in-memory volume (32³ blocks unless a size is given).
+    pub fn units(&self) -> Result<Units, Error> {
+        self.with_block_size(self.block_size.unwrap_or(DEFAULT_BLOCK_SIZE))
+    }
+
+    fn with_block_size(&self, block_size: u32) -> Result<Units, Error> {
+        let log2 = (block_size > 0).then(|| block_size.trailing_zeros());
+        match (log2, self.blocking) {
+            (None, Blocking::Blocks3n) => Ok(Units::Whole),
+            (None, Blocking::Tiles2n) => Err(Error::Scene(
+                "--blocking 2n needs a block size (not --block-size 0)".into(),
+            )),
+            (Some(log2), Blocking::Blocks3n) => Ok(Units::blocks(log2)),
+            (Some(log2), Blocking::Tiles2n) => Ok(Units::Tiles2n {
+                log2,
+                decimate: true,
+            }),
+        }
+    }
+}
+
+/// Parses `X,Y,Z`.
+pub fn triple<T: std::str::FromStr>(text: &str) -> Result<[T; 3], String> {
+    let parts: Vec<T> = text
+        .split(',')
+        .map(|p| p.trim().parse::<T>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected three comma-separated numbers"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected three comma-separated numbers"))
+}
+
+/// Parses `N` comma-separated numbers; `shape` names them in the error (e.g. "LO,HI").
+pub fn numbers<const N: usize>(text: &str, shape: &str) -> Result<[f64; N], String> {
+    let expected = || format!("'{text}': expected {shape}");
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| expected())?;
+    parts.try_into().map_err(|_| expected())
+}
+
+/// Parses `LO,HI`.
+pub fn pair(text: &str) -> Result<[f64; 2], String> {
+    numbers(text, "LO,HI")
+}
+
+/// Parses `WxH`.
+pub fn image_size(text: &str) -> Result<[u32; 2], String> {
+    let parts: Vec<u32> = text
+        .split(['x', 'X'])
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}': expected WxH"))?;
+    parts
+        .try_into()
+        .map_err(|_| format!("'{text}': expected WxH"))
+}
+
+fn scalar_type(text: &str) -> Result<ScalarType, String> {
+    ScalarType::from_cli(text)
+        .ok_or_else(|| format!("'{text}': one of u8, i8, u16, i16, u32, i32, f32, f64"))
+}
+
+/// A block side: 0 (no blocking) or a power of two in 8..=128.
+/// The block side when neither the command line nor the volume says.
+const DEFAULT_BLOCK_SIZE: u32 = 32;
+
+pub fn block_side(text: &str) -> Result<u32, String> {
+    match text.parse::<u32>() {
+        Ok(n) if n == 0 || (n.is_power_of_two() && (8..=128).contains(&n)) => Ok(n),
+        _ => Err(format!("'{text}': 8, 16, 32, 64, 128 or 0 (no blocking)")),
+    }
+}
+
+pub use volslice::output::{write_png, write_text};
+
+/// Checks every output a command names before it does any work: PNGs by their extension, and
+/// none a directory, a device or in a missing folder.
+pub fn check_outputs(pngs: &[&Path], others: &[Option<&PathBuf>]) -> Result<(), Error> {
+    for png in pngs {
+        volslice::output::check_png_target(png)?;
+    }
+    for path in others.iter().flatten() {
+        volslice::output::check_target(path)?;
+    }
+    Ok(())
+}
+
+/// Prints the residency table to stderr and, if asked, writes it as JSON.
+pub fn write_report(
+    gpu: &Gpu,
+    renderer: Option<&SliceRenderer>,
+    source: Option<&dyn VolumeSource>,
+    streamed: Option<volslice::render::report::StreamTimes>,
+    path: Option<&PathBuf>,
+) -> Result<(), Error> {
+    let mut report = ResidencyReport::collect(gpu);
+    report.streamed = streamed;
+    report.blocks = renderer.map(SliceRenderer::block_summary);
+    report.host_cache = source.and_then(|s| s.cache_report());
+    eprint!("{}", report.table());
+    match path {
+        Some(path) => Ok(write_text(path, &report.to_json())?),
+        None => Ok(()),
+    }
+}
+
+pub fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+/// The median and the 90th percentile (nearest rank) of `values`, or `None` when empty.
+pub fn median_and_p90(values: &[f64]) -> Option<(f64, f64)> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut sorted = values.to_vec();
+    let p90 = {
+        sorted.sort_by(f64::total_cmp);
+        let rank = (0.9 * sorted.len() as f64).ceil() as usize;
+        sorted[rank.clamp(1, sorted.len()) - 1]
+    };
+    Some((median(&mut sorted), p90))
+}

@@ -1,0 +1,21 @@
+//! What the on-screen controls show, borrowed from the viewer for one frame: the view, the
+//! settings, the ledger, the plan's figures and the recent frame times.
+
+use crate::config::RenderConfig;
+use crate::scene::View;
+use crate::vk::MemoryStats;
+
+/// What the panel shows, borrowed from the viewer for one frame.
+pub(super) struct Shown<'a> {
+    pub view: &'a View,
+    pub options: &'a RenderConfig,
+    pub memory: &'a MemoryStats,
+    pub per_level: &'a [usize],
+    pub resident_images: usize,
+    pub frame_ms: &'a [f64],
+    pub notice: Option<&'a str>,
+    /// The volume's box (world units, centred on the origin).
+    pub extent: [f64; 3],
+    /// What the plan counts besides the blocks, by name (the largest transient among them).
+    pub fixed: &'a [(String, u64)],
+}
