@@ -9,6 +9,7 @@ pub mod blocking;
 pub mod camera;
 pub mod classify;
 pub mod config;
+pub mod draw;
 pub mod error;
 pub mod fuzzing;
 pub mod gradient;

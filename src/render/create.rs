@@ -1,28 +1,26 @@
 //! Building a renderer: the layout it is made for, the plan under the GPU's budget (known
 //! before anything is allocated), then every resource, or none.
 
+use super::blocks::{retain_planned, Adopted};
 use super::encoding::{choose_encoding, choose_target_format};
-use super::images::{
-    lighting_desc, mask_readback_desc, vertex_buffer_desc, FixedImages, DEPTH_FORMAT,
-};
-use super::plan::{image_allocations_allowed, vertex_capacity, PlanRequest};
-use super::resident::{retain_planned, Adopted};
-use super::{
-    tiles, upload, Compositing, EarlyPass, Layout, Projection, RenderConfig, Scratch,
-    SliceRenderer, Units,
-};
+use super::images::Role;
+use super::images::{lighting_desc, mask_readback_desc, vertex_buffer_desc, FixedImages};
+use super::layout::Layout;
+use super::plan::{image_allocations_allowed, PlanRequest};
+use super::renderer::{EarlyPass, Projection, Scratch, SliceRenderer};
+use super::{tiles, upload};
 use crate::blocking::Analysis;
 use crate::blocking::{self, BlockGrid, Plan};
 use crate::classify::Classification;
+use crate::config::{Compositing, RenderConfig, Units};
+use crate::draw::vertex_capacity;
+use crate::draw::DrawLayout;
 use crate::error::Error;
-use crate::residency::Category;
-use crate::scene::{Mode, View};
+use crate::scene::View;
 use crate::slicing;
 use crate::source::VolumeSource;
-use crate::transfer::{TransferFunction, LUT_ENTRIES, PREINTEGRATION_ENTRIES};
 use crate::vk::{
-    Format, Frame, Gpu, GpuImage, ImageDesc, ImageUsageFlags, MarkPass, ResolvePass, SliceBlend,
-    SlicePipeline, SliceShader,
+    Frame, Gpu, GpuImage, MarkPass, ResolvePass, SliceBlend, SlicePipeline, SliceShader,
 };
 use crate::voxel_frame::VoxelFrame;
 use std::collections::HashMap;
@@ -44,7 +42,7 @@ struct Planned {
     analysis: Analysis,
     classes: Classification,
     tiles: Option<tiles::Tiles>,
-    image_costs: HashMap<(super::Role, [usize; 3]), u64>,
+    image_costs: HashMap<(Role, [usize; 3]), u64>,
     planner_ms: f64,
 }
 
@@ -132,18 +130,20 @@ impl SliceRenderer {
     ) -> Result<Built, Error> {
         let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
         let layout = Layout {
-            config,
-            order: config.compositing.order(),
-            march_stop: config.marched().then(|| match config.compositing {
-                Compositing::BackToFront => 2.0,
-                Compositing::FrontToBack { early } => early.map_or(1.0, |e| e.threshold),
-            }),
+            draw: DrawLayout {
+                config,
+                order: config.compositing.order(),
+                march_stop: config.marched().then(|| match config.compositing {
+                    Compositing::BackToFront => 2.0,
+                    Compositing::FrontToBack { early } => early.map_or(1.0, |e| e.threshold),
+                }),
+                voxels: VoxelFrame::new(volume.dims(), volume.spacing()),
+                size: [view.camera.width, view.camera.height],
+                shaded: view.shading.enabled,
+                gradient_range: view.range,
+            },
             encoding: choose_encoding(gpu, volume)?,
             target_bytes_per_pixel,
-            voxels: VoxelFrame::new(volume.dims(), volume.spacing()),
-            size: [view.camera.width, view.camera.height],
-            shaded: view.shading.enabled,
-            gradient_range: view.range,
         };
         let images = layout.fixed_images(target_format);
         let planned = plan_for(gpu, &layout, volume, view, &images)?;
@@ -161,7 +161,7 @@ impl SliceRenderer {
         );
         // Blocks of another grid or mode are no use: they go, but the upload count stays.
         let adopted = adopted.take().map(|mut a| {
-            if a.grid != planned.plan.grid || a.mode != layout.mode() {
+            if a.grid != planned.plan.grid || a.mode != layout.draw.mode() {
                 a.blocks.clear();
             }
             a
@@ -185,7 +185,7 @@ impl SliceRenderer {
             Some(a) => (a.blocks, a.uploaded_bytes),
             None => (Vec::new(), 0),
         };
-        retain_planned(&mut blocks, &planned.plan, layout.images_per_block());
+        retain_planned(&mut blocks, &planned.plan, layout.draw.images_per_block());
         let target = Arc::new(gpu.create_image(images.target.clone())?);
         let depth = images
             .depth
@@ -194,18 +194,18 @@ impl SliceRenderer {
             .transpose()?;
         let lut = Arc::new(gpu.create_image(images.lut.clone())?);
         let capacity = match &planned.tiles {
-            Some(t) => t.vertex_capacity(layout.config.max_geometry_bytes),
+            Some(t) => t.vertex_capacity(layout.draw.config.max_geometry_bytes),
             None => vertex_capacity(
                 &planned.plan.grid,
                 &planned.classes.empty,
-                &layout,
-                view.step_voxels * layout.voxels.min_spacing(),
+                &layout.draw,
+                view.step_voxels * layout.draw.voxels.min_spacing(),
             ),
         };
         let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
         let mut frame = Frame::new(gpu)?;
         upload::upload_lut(gpu, &mut frame, &lut, view)?;
-        let lighting = match layout.shaded {
+        let lighting = match layout.draw.shaded {
             true => Some(gpu.create_buffer(lighting_desc())?),
             false => None,
         };
@@ -244,131 +244,11 @@ impl SliceRenderer {
             scratch: Scratch::default(),
             uploaded_bytes,
         };
-        if renderer.layout.config.progressive && renderer.tiles.is_none() {
+        if renderer.layout.draw.config.progressive && renderer.tiles.is_none() {
             renderer.start_progressive();
         }
         renderer.make_resident(volume)?;
         Ok(renderer)
-    }
-}
-
-impl Layout {
-    /// The images the renderer holds besides the blocks, as the plan counts them.
-    fn fixed_images(&self, target_format: Format) -> FixedImages {
-        let early = self.config.early_termination().is_some();
-        let culling = self.config.cull_blocks();
-        let on = |yes: bool, flags: ImageUsageFlags| match yes {
-            true => flags,
-            false => ImageUsageFlags::empty(),
-        };
-        let size = self.size;
-        FixedImages {
-            target: ImageDesc::new_2d(target_format, size, Category::Target, "render target")
-                .usage(
-                    ImageUsageFlags::COLOR_ATTACHMENT
-                        | ImageUsageFlags::TRANSFER_SRC
-                        | on(early, ImageUsageFlags::SAMPLED),
-                ),
-            lut: match self.preintegrated() {
-                false => ImageDesc::new_1d(
-                    Format::R16G16B16A16_SFLOAT,
-                    LUT_ENTRIES as u32,
-                    Category::Lut,
-                    "tf lut",
-                ),
-                true => ImageDesc::new_2d(
-                    Format::R16G16B16A16_SFLOAT,
-                    [PREINTEGRATION_ENTRIES as u32; 2],
-                    Category::Lut,
-                    "tf pre-integration table",
-                ),
-            },
-            projection: self.config.blend.projects().then(|| {
-                ImageDesc::new_2d(target_format, size, Category::Target, "max/min projection")
-                    .usage(
-                        ImageUsageFlags::COLOR_ATTACHMENT
-                            | ImageUsageFlags::SAMPLED
-                            | ImageUsageFlags::TRANSFER_SRC,
-                    )
-            }),
-            depth: early.then(|| {
-                ImageDesc::new_2d(
-                    DEPTH_FORMAT,
-                    size,
-                    Category::Target,
-                    "early-termination mask",
-                )
-                .usage(
-                    ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
-                        | on(culling, ImageUsageFlags::TRANSFER_SRC),
-                )
-            }),
-            mask_readback: culling,
-        }
-    }
-
-    /// One TF's classification of the blocks for this layout, with leap masks where it leaps.
-    pub(super) fn classify(
-        &self,
-        grid: &BlockGrid,
-        analysis: &Analysis,
-        view: &View,
-    ) -> Classification {
-        // Max and min take the extreme value wherever the TF shows it: every block counts.
-        let every_value;
-        let view = match self.config.blend.projects() {
-            true => {
-                every_value = View {
-                    tf: TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 1.0]])
-                        .expect("one opaque point"),
-                    ..view.clone()
-                };
-                &every_value
-            }
-            false => view,
-        };
-        let classes = Classification::new(grid, analysis, view, &self.voxels, self.marched());
-        // `validate` keeps leaping to post-classified marched drawing.
-        match self.config.leaping {
-            true => classes.with_leaps(grid, analysis, view, &self.voxels),
-            false => classes,
-        }
-    }
-
-    fn shader(&self, tiles: bool) -> SliceShader {
-        match self.mode() {
-            _ if tiles => SliceShader::Tiles,
-            Mode::ImageAligned if self.marched() && self.preintegrated() => SliceShader::MarchedPre,
-            Mode::ObjectAligned if self.marched() && self.preintegrated() => {
-                SliceShader::MarchedStackPre
-            }
-            Mode::ImageAligned if self.marched() && self.config.leaping => SliceShader::MarchedLeap,
-            Mode::ObjectAligned if self.marched() && self.config.leaping => {
-                SliceShader::MarchedStackLeap
-            }
-            Mode::ImageAligned if self.marched() => SliceShader::Marched,
-            Mode::ObjectAligned if self.marched() => SliceShader::MarchedStack,
-            Mode::ImageAligned if self.preintegrated() => SliceShader::Volume3dPre,
-            Mode::ObjectAligned if self.preintegrated() => SliceShader::StackPre,
-            Mode::ImageAligned => SliceShader::Volume3d,
-            Mode::ObjectAligned => SliceShader::Stack,
-        }
-    }
-}
-
-/// The fixed images of a built renderer (for a re-plan).
-pub(super) fn fixed_images(
-    target: &GpuImage,
-    lut: &GpuImage,
-    early: Option<&EarlyPass>,
-    projection: Option<&Projection>,
-) -> FixedImages {
-    FixedImages {
-        target: target.desc().clone(),
-        lut: lut.desc().clone(),
-        depth: early.map(|e| e.depth.desc().clone()),
-        projection: projection.map(|p| p.image.desc().clone()),
-        mask_readback: early.is_some_and(|e| e.readback.is_some()),
     }
 }
 
@@ -381,7 +261,7 @@ fn plan_for(
     images: &FixedImages,
 ) -> Result<Planned, Error> {
     let started = Instant::now();
-    let units = layout.config.units;
+    let units = layout.draw.config.units;
     let grid = match units.log2() {
         Some(n) => BlockGrid::new(volume.dims(), n),
         None => BlockGrid::single(volume.dims()),
@@ -397,7 +277,7 @@ fn plan_for(
                 ))
             })?;
             let mut t = tiles::Tiles::analyse(whole, log2, decimate);
-            let geometry = layout.config.max_geometry_bytes;
+            let geometry = layout.draw.config.max_geometry_bytes;
             // (No mask readback here: `validate` refuses block culling over tiles.)
             t.plan(gpu, view, &layout.encoding, images, geometry, budget)?;
             let plan = Plan::nothing(&grid);
@@ -431,9 +311,9 @@ fn plan_for(
 /// The next block size when the plan needs more block images than the device allows
 /// allocations (and a larger one exists).
 fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan) -> Option<Units> {
-    let resident_images = plan.levels.iter().flatten().count() * layout.images_per_block();
+    let resident_images = plan.levels.iter().flatten().count() * layout.draw.images_per_block();
     let allowed = image_allocations_allowed(gpu);
-    match layout.config.units {
+    match layout.draw.config.units {
         Units::Blocks3n { log2: n, .. } if resident_images > allowed && n < blocking::MAX_LOG2 => {
             log::warn!(
                 "{resident_images} block images exceed the {allowed} allocations {} allows: using {}³ blocks instead of {}³",
@@ -441,7 +321,7 @@ fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan) -> Option<Units> {
                 1 << (n + 1),
                 1 << n
             );
-            Some(layout.config.units.with_log2(n + 1))
+            Some(layout.draw.config.units.with_log2(n + 1))
         }
         _ => None,
     }
@@ -473,10 +353,10 @@ fn slice_pipeline(
         projection.as_ref().unwrap_or(into.target),
         into.depth,
         shader,
-        layout.shaded,
+        layout.draw.shaded,
         match projection {
             Some(_) => SliceBlend::Max,
-            None => SliceBlend::Composite(layout.order),
+            None => SliceBlend::Composite(layout.draw.order),
         },
     )?;
     let projection = match projection {
@@ -496,12 +376,14 @@ fn early_pass(
     target: &GpuImage,
     depth: Option<GpuImage>,
 ) -> Result<Option<EarlyPass>, Error> {
-    let (Some(depth), Some(threshold)) = (depth, layout.config.early_termination()) else {
+    let (Some(depth), Some(threshold)) = (depth, layout.draw.config.early_termination()) else {
         return Ok(None);
     };
     let mark = MarkPass::new(gpu, target, &depth, threshold)?;
-    let readback = match layout.config.cull_blocks() {
-        true => Some(gpu.create_buffer(mask_readback_desc(layout.size[0], layout.size[1]))?),
+    let readback = match layout.draw.config.cull_blocks() {
+        true => {
+            Some(gpu.create_buffer(mask_readback_desc(layout.draw.size[0], layout.draw.size[1]))?)
+        }
         false => None,
     };
     Ok(Some(EarlyPass {

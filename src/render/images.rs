@@ -4,9 +4,10 @@
 
 use super::encoding::Encoding;
 use crate::blocking::{BlockGrid, BlockIndex};
+use crate::draw::SLOT_BYTES;
 use crate::residency::Category;
 use crate::scene::Mode;
-use crate::vk::{BufferDesc, BufferLocation, BufferUsageFlags, Format, ImageDesc, SLOT_BYTES};
+use crate::vk::{BufferDesc, BufferLocation, BufferUsageFlags, Format, ImageDesc};
 
 pub(super) const VERTEX_BYTES: u64 = SLOT_BYTES as u64;
 

@@ -2,15 +2,11 @@
 //! early-termination marks between runs of draws (placed by `schedule`), and the totals over
 //! submissions.
 
-use super::cull::footprint;
-use super::geometry::DrawList;
 use super::images::VERTEX_BYTES;
+use crate::draw::{footprint, DrawList, Screen, SlicePushConstants, Slot};
 use crate::error::Error;
 use crate::schedule::Draw;
-use crate::vk::{
-    Frame, GpuBuffer, GpuImage, MarkPass, SlicePass, SlicePipeline, SlicePushConstants, Slot,
-    SourceSets,
-};
+use crate::vk::{Frame, GpuBuffer, GpuImage, MarkPass, SlicePass, SlicePipeline, SourceSets};
 use std::time::Instant;
 
 /// What a frame's submissions add up to.
@@ -27,10 +23,8 @@ pub(super) struct PassTotals {
     /// The volume box's footprint on screen: what a mark must cover when a chunk's own
     /// footprint is unknown.
     pub(super) scissor: [u32; 4],
-    pub(super) view_proj: glam::Mat4,
-    pub(super) size: [u32; 2],
-    /// The vertices are marched blocks' records, `MARCH_RECORD_SLOTS` slots each.
-    pub(super) marched: bool,
+    /// What the footprints of the frame's runs are measured on.
+    pub(super) screen: Screen,
 }
 
 impl PassTotals {
@@ -157,7 +151,10 @@ impl Recorder<'_> {
             let run = &pass[start..=stop];
             self.draw_run(run, totals.passes == 0 && start == 0);
             let (a, z) = (run[0], run[run.len() - 1]);
-            drawn_area = footprint(&chunk.vertices[a.1 as usize..(z.1 + z.2) as usize], totals);
+            drawn_area = footprint(
+                &chunk.vertices[a.1 as usize..(z.1 + z.2) as usize],
+                &totals.screen,
+            );
             if chunk.ends[stop] && (stop + 1 < pass.len() || chunk.more_after > 0) {
                 self.frame.mark_opaque(marker, self.target, drawn_area);
             }

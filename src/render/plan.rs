@@ -1,21 +1,19 @@
 //! The plan against the device: every image's real charge, the fixed costs beside the blocks,
 //! the vertex buffer's capacity, and the greedy plan under the budget (eq. 9–10).
 
-use super::geometry::{SLABS_PER_FRAME, VERTICES_PER_QUAD, VERTICES_PER_SLICE};
+use super::encoding::target_bytes_per_pixel;
 use super::images::{
     block_images, image_desc, lighting_desc, mask_readback_desc, readback_desc, staging_desc,
-    texel_bytes, vertex_buffer_desc, FixedImages, Role, VERTEX_BYTES,
+    texel_bytes, vertex_buffer_desc, FixedImages, Role,
 };
-use super::{encoding::target_bytes_per_pixel, Layout};
+use super::layout::Layout;
 use crate::blocking::Analysis;
 use crate::blocking::{self, BlockGrid, BlockIndex, FixedCosts, Plan};
-use crate::classify::MARCH_PART;
 use crate::error::Error;
 use crate::residency::Category;
-use crate::scene::{Mode, View};
-use crate::slicing;
+use crate::scene::View;
 use crate::units::format_bytes;
-use crate::vk::{Gpu, ImageDesc, MARCH_RECORD_SLOTS};
+use crate::vk::{Gpu, ImageDesc};
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -28,62 +26,6 @@ pub(super) fn image_allocations_allowed(gpu: &Gpu) -> usize {
     gpu.info()
         .max_memory_allocation_count
         .saturating_sub(ALLOCATION_RESERVE) as usize
-}
-
-/// The most vertices any view can need for the non-`empty` blocks of `grid`, slices `step`
-/// apart.
-/// The triangles of a box's six faces, as slice vertices.
-pub(super) const BOX_FACE_VERTICES: u64 = 36;
-
-pub(super) fn vertex_capacity(grid: &BlockGrid, empty: &[bool], layout: &Layout, step: f64) -> u64 {
-    let (mode, marched) = (layout.mode(), layout.marched());
-    let per_piece = match mode {
-        _ if marched => MARCH_RECORD_SLOTS as u64,
-        Mode::ImageAligned => VERTICES_PER_SLICE,
-        Mode::ObjectAligned => VERTICES_PER_QUAD,
-    };
-    // A marched block: a record per visible part and depth slab (a part spans at most two more
-    // slab planes than its share).
-    let part_side = blocking::OCCUPANCY_CELLS * MARCH_PART;
-    let per_block: Vec<u64> = (0..grid.len())
-        .filter(|&id| !empty[id])
-        .map(|id| {
-            let b = grid.index(id);
-            let pieces = match mode {
-                _ if marched => {
-                    let parts: u64 = grid
-                        .cells(b)
-                        .iter()
-                        .map(|&c| c.div_ceil(part_side).max(1) as u64)
-                        .product();
-                    parts * (SLABS_PER_FRAME as u64 + 2)
-                }
-                Mode::ImageAligned => {
-                    let (lo, hi) = layout.voxels.block_box(grid, b);
-                    ((hi - lo).length() / step).floor() as u64 + 2
-                }
-                Mode::ObjectAligned => {
-                    let c = grid.cells(b);
-                    (0..3)
-                        .map(|a| c[a] as u64 * slicing::MAX_SUBDIVISION as u64 + 2)
-                        .max()
-                        .unwrap_or(2)
-                }
-            };
-            // Sliced max and min also draw the visible box's faces.
-            let faces = match layout.config.blend.projects() && !marched {
-                true => BOX_FACE_VERTICES,
-                false => 0,
-            };
-            pieces * per_piece + faces
-        })
-        .collect();
-    // Enough for every block at once, but no more than the cap (frames that need more are
-    // drawn in several passes), and never less than the largest single block.
-    let total: u64 = per_block.iter().sum();
-    let largest = per_block.iter().copied().max().unwrap_or(per_piece);
-    let cap = layout.config.max_geometry_bytes / VERTEX_BYTES;
-    total.min(cap).max(largest).max(1)
 }
 
 /// The LUT's (or pre-integration table's) upload staging: 8 bytes (RGBA16F) per entry.
@@ -184,18 +126,18 @@ impl PlanRequest<'_> {
     ) -> Result<Plan, Error> {
         let largest_layer = self.probe_costs(&grid, costs)?;
         let layout = self.layout;
-        let step = self.view.step_voxels * layout.voxels.min_spacing();
-        let capacity = vertex_capacity(&grid, self.empty, layout, step);
+        let step = self.view.step_voxels * layout.draw.voxels.min_spacing();
+        let capacity = crate::draw::vertex_capacity(&grid, self.empty, &layout.draw, step);
         let fixed = fixed_costs(
             self.gpu,
             self.images,
             capacity,
             largest_layer,
-            layout.shaded,
+            layout.draw.shaded,
         )?;
         let costs = &*costs;
         let block_bytes = |b: BlockIndex, level: u32| -> u64 {
-            block_images(&grid, b, level, layout.mode(), layout.shaded)
+            block_images(&grid, b, level, layout.draw.mode(), layout.draw.shaded)
                 .iter()
                 .map(|k| costs[k])
                 .sum()
@@ -243,13 +185,15 @@ impl PlanRequest<'_> {
         for id in (0..grid.len()).filter(|&id| !self.empty[id]) {
             let b = grid.index(id);
             for level in 0..=grid.log2() {
-                for (role, e) in block_images(grid, b, level, layout.mode(), layout.shaded) {
+                for (role, e) in
+                    block_images(grid, b, level, layout.draw.mode(), layout.draw.shaded)
+                {
                     if let std::collections::hash_map::Entry::Vacant(slot) = costs.entry((role, e))
                     {
                         let desc = image_desc(
                             role,
                             e,
-                            layout.mode(),
+                            layout.draw.mode(),
                             layout.encoding.format,
                             "cost probe",
                         );

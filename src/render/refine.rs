@@ -109,14 +109,14 @@ impl SliceRenderer {
                 (grid.index(id), step.trailing_zeros())
             })
             .collect();
-        volume.prefetch(grid, &blocks, self.layout.shaded);
+        volume.prefetch(grid, &blocks, self.layout.draw.shaded);
     }
 
     /// The blocks below `target`'s level, most urgent first: those in the view frustum that no
     /// opaque blocks hide (`occlusion`), then by screen-space error, then by id.
     fn by_priority(&self, target: &Plan, view: &View) -> Vec<usize> {
         let grid = &self.plan.grid;
-        let voxels = &self.layout.voxels;
+        let voxels = &self.layout.draw.voxels;
         let counts = grid.counts();
         let first = voxels.block_box(grid, [0, 0, 0]).0;
         let last = voxels.block_box(grid, counts.map(|c| c - 1)).1;
@@ -158,7 +158,7 @@ impl SliceRenderer {
     fn priority(&self, id: usize, view: &View, clip: &glam::Mat4) -> (bool, f64) {
         let grid = &self.plan.grid;
         let b = grid.index(id);
-        let (lo, hi) = self.layout.voxels.block_box(grid, b);
+        let (lo, hi) = self.layout.draw.voxels.block_box(grid, b);
         let camera = &view.camera;
         let mut min = glam::Vec2::splat(f32::INFINITY);
         let mut max = glam::Vec2::splat(f32::NEG_INFINITY);
@@ -179,7 +179,7 @@ impl SliceRenderer {
         }
         let visible = in_front && min.x <= 1.0 && min.y <= 1.0 && max.x >= -1.0 && max.y >= -1.0;
         let level = self.plan.levels[id].unwrap_or(0);
-        let voxel = grid.step(level) as f64 * self.layout.voxels.min_spacing();
+        let voxel = grid.step(level) as f64 * self.layout.draw.voxels.min_spacing();
         let distance = ((lo + hi) * 0.5 - camera.eye).length().max(1e-9);
         let pixel_angle = 2.0 * (camera.fov_y_deg.to_radians() / 2.0).tan() / camera.height as f64;
         (visible, voxel / distance / pixel_angle)
@@ -188,10 +188,16 @@ impl SliceRenderer {
     /// The bytes block `id`'s images take at `level`.
     fn block_bytes(&self, id: usize, level: u32) -> u64 {
         let grid = &self.plan.grid;
-        block_images(grid, grid.index(id), level, self.mode(), self.layout.shaded)
-            .iter()
-            .map(|k| self.image_costs.get(k).copied().unwrap_or(0))
-            .sum()
+        block_images(
+            grid,
+            grid.index(id),
+            level,
+            self.mode(),
+            self.layout.draw.shaded,
+        )
+        .iter()
+        .map(|k| self.image_costs.get(k).copied().unwrap_or(0))
+        .sum()
     }
 
     /// The plan's levels replaced by `levels`, with its bytes, error and counts made again.

@@ -2,34 +2,22 @@
 //! freeing what changed before making what is new, so the budget holds throughout; the
 //! descriptor sets that name them; the block outlines.
 
+use super::blocks::{retain_planned, ResidentBlock};
 use super::images::{block_images, image_desc, Role};
+use super::renderer::{Outlines, SliceRenderer};
 use super::upload::upload_blocks;
-use super::{Outlines, SliceRenderer};
-use crate::blocking::{self, BlockGrid, Level, Plan};
+use crate::blocking::Level;
+use crate::draw::OutlineVertex;
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::Mode;
 use crate::slicing;
 use crate::source::VolumeSource;
 use crate::vk::{
-    BufferDesc, BufferLocation, BufferUsageFlags, GpuError, GpuImage, OutlinePipeline,
-    OutlineVertex, SetSources,
+    BufferDesc, BufferLocation, BufferUsageFlags, GpuError, GpuImage, OutlinePipeline, SetSources,
 };
 use glam::DVec3;
-use std::collections::HashMap;
 use std::sync::Arc;
-
-/// One resident block: its level, what its texels depend on, its images (one 3D image, or three
-/// stacks, then as many gradient images), and its world box.
-pub(super) struct ResidentBlock {
-    pub(super) id: usize,
-    pub(super) level: u32,
-    pub(super) signature: Vec<Level>,
-    /// Shared with the descriptor sets that name them.
-    pub(super) images: Vec<Arc<GpuImage>>,
-    pub(super) lo: DVec3,
-    pub(super) hi: DVec3,
-}
 
 impl SliceRenderer {
     /// Brings the resident blocks in line with `self.plan`: frees the blocks whose texels
@@ -45,7 +33,11 @@ impl SliceRenderer {
         self.sets = self
             .pipeline
             .make_sets(&[], &self.lut, self.lighting.as_ref())?;
-        let wanted = retain_planned(&mut self.blocks, &self.plan, self.layout.images_per_block());
+        let wanted = retain_planned(
+            &mut self.blocks,
+            &self.plan,
+            self.layout.draw.images_per_block(),
+        );
         self.apply_pending_budget()?;
         self.check_allocation_count(wanted.len())?;
         let mut missing = Vec::new();
@@ -53,7 +45,7 @@ impl SliceRenderer {
         // `retain` kept the blocks in id order.
         for (id, level, signature) in wanted {
             match self.blocks.binary_search_by_key(&id, |b| b.id).ok() {
-                Some(i) if self.blocks[i].images.len() < self.layout.images_per_block() => {
+                Some(i) if self.blocks[i].images.len() < self.layout.draw.images_per_block() => {
                     self.add_gradients(i)?;
                     missing.push(i);
                 }
@@ -61,7 +53,7 @@ impl SliceRenderer {
                 None => fresh.push(self.create_block(id, level, signature)?),
             }
         }
-        let axes = self.layout.axes();
+        let axes = self.layout.draw.axes();
         let first_fresh = self.blocks.len();
         self.blocks.extend(fresh);
         let uploads: Vec<(&ResidentBlock, usize)> = missing
@@ -119,7 +111,7 @@ impl SliceRenderer {
     /// anything new is allocated.
     fn check_allocation_count(&self, blocks: usize) -> Result<(), Error> {
         let max_images = super::plan::image_allocations_allowed(&self.gpu);
-        let images = blocks * self.layout.images_per_block();
+        let images = blocks * self.layout.draw.images_per_block();
         if images > max_images {
             return Err(GpuError::Unsupported(format!(
                 "the plan needs {images} block images and {} allows {max_images} allocations: use a larger --block-size",
@@ -139,7 +131,7 @@ impl SliceRenderer {
     ) -> Result<ResidentBlock, Error> {
         let b = self.plan.grid.index(id);
         let images = self.create_images(id, level, 0)?;
-        let (lo, hi) = self.layout.voxels.block_box(&self.plan.grid, b);
+        let (lo, hi) = self.layout.draw.voxels.block_box(&self.plan.grid, b);
         Ok(ResidentBlock {
             id,
             level,
@@ -153,7 +145,7 @@ impl SliceRenderer {
     /// Shading was turned on: block `i` (kept) gets its gradient images (not yet uploaded).
     fn add_gradients(&mut self, i: usize) -> Result<(), Error> {
         let (id, level) = (self.blocks[i].id, self.blocks[i].level);
-        let gradients = self.create_images(id, level, self.layout.axes())?;
+        let gradients = self.create_images(id, level, self.layout.draw.axes())?;
         self.blocks[i].images.extend(gradients);
         Ok(())
     }
@@ -166,9 +158,9 @@ impl SliceRenderer {
         from: usize,
     ) -> Result<Vec<Arc<GpuImage>>, Error> {
         let b = self.plan.grid.index(id);
-        let (mode, shaded) = (self.layout.mode(), self.layout.shaded);
+        let (mode, shaded) = (self.layout.draw.mode(), self.layout.draw.shaded);
         let format = self.layout.encoding.format;
-        let mut images = Vec::with_capacity(self.layout.images_per_block());
+        let mut images = Vec::with_capacity(self.layout.draw.images_per_block());
         let all = block_images(&self.plan.grid, b, level, mode, shaded);
         for (n, (role, extent)) in all.into_iter().enumerate().skip(from) {
             let what = if role == Role::Gradient {
@@ -196,7 +188,7 @@ impl SliceRenderer {
 
     /// One set per block and axis: its scalar image and, shaded, the matching gradient image.
     fn make_block_sets(&mut self) -> Result<(), Error> {
-        let axes = self.layout.axes();
+        let axes = self.layout.draw.axes();
         let sources: Vec<SetSources> = self
             .blocks
             .iter()
@@ -228,7 +220,7 @@ impl SliceRenderer {
             .map(|b| (b.lo, b.hi, b.level as f32 / top))
             .collect();
         if let Some(t) = &self.tiles {
-            let v = &self.layout.voxels;
+            let v = &self.layout.draw.voxels;
             boxes.extend(t.column_boxes(v.spacing, v.extent));
         }
         let lines = outline_vertices(&boxes);
@@ -249,38 +241,6 @@ impl SliceRenderer {
         });
         Ok(())
     }
-}
-
-/// The blocks `plan` wants, with their level and signature; frees every block of `blocks` the
-/// plan does not keep as it is, and the images past `per_block` (gradients an unshaded
-/// renderer does not need).
-pub(super) fn retain_planned(
-    blocks: &mut Vec<ResidentBlock>,
-    plan: &Plan,
-    per_block: usize,
-) -> Vec<(usize, u32, Vec<Level>)> {
-    let grid = &plan.grid;
-    let wanted: Vec<(usize, u32, Vec<Level>)> = (0..grid.len())
-        .filter_map(|id| {
-            let level = plan.levels[id]?;
-            Some((id, level, blocking::signature(plan, grid.index(id))))
-        })
-        .collect();
-    let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
-    blocks.retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
-    for b in blocks.iter_mut() {
-        b.images.truncate(per_block);
-    }
-    wanted
-}
-
-/// Blocks carried from one renderer into the next (`SliceRenderer::rebuild`): kept where the
-/// new plan keeps them, over the same grid and mode.
-pub(super) struct Adopted {
-    pub(super) grid: BlockGrid,
-    pub(super) mode: Mode,
-    pub(super) blocks: Vec<ResidentBlock>,
-    pub(super) uploaded_bytes: u64,
 }
 
 /// The twelve edges of each box as line vertices, coloured by `t` (0 red … 0.5 yellow … 1 green).

@@ -5,17 +5,17 @@
 //! CPU side lives in `blocking` (`TileSet`, `tile_errors`, `tile_ranges`, `tile_texel`).
 
 use super::encoding::Encoding;
-use super::geometry::{DrawList, VERTICES_PER_QUAD};
 use super::images::{FixedImages, VERTEX_BYTES};
 use super::plan::fixed_costs;
 use super::upload::upload_jobs;
 use crate::blocking::{self, TileSet};
 use crate::blocking::{Level, Plan};
+use crate::draw::{DrawList, TileVertex, VERTICES_PER_QUAD};
 use crate::error::Error;
 use crate::residency::Category;
 use crate::scene::View;
 use crate::slicing;
-use crate::vk::{Frame, Gpu, GpuError, GpuImage, ImageDesc, TileVertex};
+use crate::vk::{Frame, Gpu, GpuError, GpuImage, ImageDesc};
 use crate::volume::Volume;
 use crate::voxel_frame::VoxelFrame;
 use glam::DVec3;

@@ -1,9 +1,9 @@
 //! Uploads through budgeted staging: block images (scalar and gradient texels) and the TF's
 //! LUT, many layers per submission.
 
+use super::blocks::ResidentBlock;
 use super::images::{staging_desc, texel_bytes, Role};
-use super::resident::ResidentBlock;
-use super::Layout;
+use super::layout::Layout;
 use crate::blocking::{self, BlockIndex, Plan};
 use crate::error::Error;
 use crate::scene::{Mode, View};
@@ -50,7 +50,7 @@ pub(super) fn upload_blocks(
     let bytes_of = |block: &ResidentBlock| {
         let level = plan.levels[block.id].expect("resident");
         let e = grid.extent(grid.index(block.id), level);
-        let border = if layout.shaded { 2 } else { 0 };
+        let border = if layout.draw.shaded { 2 } else { 0 };
         let step = grid.step(level);
         // A shaded or non-lattice block reads level 0 around it.
         let side = |a: usize| ((e[a] - 1) * step + 1 + border) as u64;
@@ -75,7 +75,7 @@ pub(super) fn upload_blocks(
             .map(|(block, _)| {
                 let b = grid.index(block.id);
                 let step = grid.step(plan.levels[block.id].expect("resident"));
-                volume.block_voxels(grid, b, step.trailing_zeros(), layout.shaded)
+                volume.block_voxels(grid, b, step.trailing_zeros(), layout.draw.shaded)
             })
             .collect::<Result<_, _>>()?;
         uploaded += upload_batch(gpu, frame, batch, &voxels, plan, layout, volume.spacing())?;
@@ -95,7 +95,7 @@ fn upload_batch(
     spacing: [f64; 3],
 ) -> Result<u64, Error> {
     let grid = &plan.grid;
-    let (mode, axes) = (layout.mode(), layout.axes());
+    let (mode, axes) = (layout.draw.mode(), layout.draw.axes());
     let jobs: Vec<BlockJob> = blocks
         .iter()
         .enumerate()
@@ -185,7 +185,7 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
                             plan,
                             job.block,
                             j,
-                            layout.gradient_range,
+                            layout.draw.gradient_range,
                         ));
                         texel.copy_from_slice(&g.map(|c| c as u8));
                     }

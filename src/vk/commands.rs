@@ -7,8 +7,8 @@ use super::mark::MarkPass;
 use super::memory::{GpuBuffer, GpuImage, ImageKind};
 use super::outline::OutlinePipeline;
 use super::pipeline::{SlicePass, SlicePipeline, MARCH_BOX_VERTICES};
-use super::vertices::MARCH_RECORD_SLOTS;
 use super::GpuError;
+use crate::draw::MARCH_RECORD_SLOTS;
 use ash::vk;
 use std::sync::Arc;
 

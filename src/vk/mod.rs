@@ -28,16 +28,11 @@ pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use outline::OutlinePipeline;
 pub use pipeline::{
-    SetSources, SlicePass, SlicePipeline, SlicePushConstants, SliceShader, SourceSets,
-    MARCH_BOX_VERTICES,
+    SetSources, SlicePass, SlicePipeline, SliceShader, SourceSets, MARCH_BOX_VERTICES,
 };
 pub use resolve::{ResolvePass, ResolvePush};
 pub use swapchain::{Presented, Swapchain};
 pub use ui::{UiMesh, UiPainter, UiVertex};
-pub use vertices::{
-    slot_position, MarchRecord, OutlineVertex, SliceVertex, Slot, TileVertex, MARCH_RECORD_SLOTS,
-    SLOT_BYTES,
-};
 
 /// The SPIR-V build.rs compiled from shaders-glsl/.
 mod spirv {

@@ -5,8 +5,8 @@ use super::blend::SliceBlend;
 use super::device::Gpu;
 use super::pipeline::{shader_module, Order, SlicePipeline};
 use super::spirv;
-use super::vertices::OutlineVertex;
 use super::GpuError;
+use crate::draw::OutlineVertex;
 use ash::vk;
 use std::sync::Arc;
 

@@ -11,20 +11,9 @@ use super::bindings;
 use super::blend::SliceBlend;
 use super::spirv;
 use super::vertices::vertex_layout;
+use crate::draw::SlicePushConstants;
 
 pub use crate::config::Order;
-
-/// Mirrors `SlicePush` in shaders-glsl/include/slice_common.glsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct SlicePushConstants {
-    pub view_proj: [[f32; 4]; 4],
-    pub eye: [f32; 4],
-    pub step_axis: [f32; 4],
-    pub value_map: [f32; 4],
-    /// The clip plane (n, d): points with n·p ≥ d are drawn; (0, 0, 0, −1) keeps all.
-    pub clip: [f32; 4],
-}
 
 /// The single-subpass render pass of the slice target: clearing it (`load` false: the previous
 /// contents are discarded) or keeping what earlier passes of the frame drew (`load` true). Both

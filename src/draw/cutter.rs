@@ -1,84 +1,57 @@
-//! Per-frame proxy geometry of blocks: the object-aligned quads and image-aligned slices cut
-//! against each block's visible part, and the marched blocks' instance records, appended to
-//! one draw list with the depth slab of each draw.
+//! Per-frame proxy geometry of resident blocks: the object-aligned quads and image-aligned
+//! slices cut against each block's visible part, and the marched blocks' instance records,
+//! appended to one draw list with the depth slab of each draw. Knows block ids and levels, not
+//! images.
 
-use super::resident::ResidentBlock;
-use super::{Layout, Order};
+use super::setup::{MarchPlanes, SliceSetup};
+use super::vertices::{MarchRecord, SliceVertex, Slot, MARCH_RECORD_SLOTS};
+use super::DrawLayout;
 use crate::blocking::{self, BlockGrid, BlockIndex};
 use crate::classify::{Classification, MARCH_PART};
-use crate::config::Sampling;
+use crate::config::{Order, Sampling};
 use crate::slicing::{self, Slice};
-use crate::vk::{MarchRecord, SliceVertex, Slot, MARCH_RECORD_SLOTS};
 use crate::voxel_frame::{TexelFrame, VoxelFrame};
 use glam::DVec3;
 
 /// Vertices per image-aligned slice piece at most: a hexagon is four triangles.
-pub(super) const VERTICES_PER_SLICE: u64 = 12;
+pub const VERTICES_PER_SLICE: u64 = 12;
 /// An object-aligned slice is a quad: two triangles.
-pub(super) const VERTICES_PER_QUAD: u64 = 6;
-/// Early termination over blocks draws the frame in this many depth slabs, a mark after each:
-/// finer slabs stop rays sooner but each mark costs about one slice (8 measured best on
-/// lavapipe, against 2, 4, 16, 32 and 64).
-pub(super) const SLABS_PER_FRAME: f64 = 8.0;
+pub const VERTICES_PER_QUAD: u64 = 6;
 
 /// The renderer's draw list: slots of slice or tile vertices, or marched records of
 /// `MARCH_RECORD_SLOTS` slots each.
-pub(super) type DrawList = crate::schedule::DrawList<Slot>;
+pub type DrawList = crate::schedule::DrawList<Slot>;
 
-/// How a frame cuts its slices.
-pub(super) struct SliceSetup {
-    /// Object-aligned: the stack.
-    pub(super) axis: Option<usize>,
-    pub(super) subdivision: u32,
-    pub(super) forward: DVec3,
-    pub(super) eye: DVec3,
-    /// World distance between image-aligned slices.
-    pub(super) step: f64,
-    /// Slices nearer than this (along `forward`) are dropped.
-    pub(super) near_limit: f64,
-    /// Early termination: the depth (world units from the eye along the slicing direction) of
-    /// the slabs the frame is drawn in, a mark after each.
-    pub(super) slab: Option<f64>,
-    /// Marched blocks: the pixel ray's change per unit of NDC x and y (y down), each with
-    /// 2 / the image's side in pixels in w.
-    pub(super) ray_right: [f32; 4],
-    pub(super) ray_down: [f32; 4],
-    /// Marched blocks: which planes exist.
-    pub(super) planes: MarchPlanes,
-}
-
-/// The planes marched blocks sample: plane k at offset `origin + k·spacing` along `normal`
-/// (which points away from the eye), for k in `range`.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct MarchPlanes {
-    pub(super) normal: DVec3,
-    pub(super) spacing: f64,
-    pub(super) origin: f64,
-    pub(super) range: (i64, i64),
+/// A resident block as the cutter sees it: which block, and at which level its texels are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BlockRef {
+    pub id: usize,
+    pub level: u32,
 }
 
 /// Cuts the geometry of resident blocks for one frame.
-pub(super) struct Cutter<'a> {
-    pub(super) grid: &'a BlockGrid,
-    pub(super) blocks: &'a [ResidentBlock],
-    pub(super) classes: &'a Classification,
-    pub(super) layout: &'a Layout,
-    pub(super) setup: &'a SliceSetup,
+pub struct Cutter<'a> {
+    pub grid: &'a BlockGrid,
+    /// The resident blocks; a draw's set is its index here times `axes` plus the stack.
+    pub blocks: &'a [BlockRef],
+    pub classes: &'a Classification,
+    pub layout: &'a DrawLayout,
+    pub setup: &'a SliceSetup,
 }
 
 /// Storage the cutter reuses from block to block.
 #[derive(Default)]
-pub(super) struct CutScratch {
-    pub(super) slices: Vec<Slice>,
+pub struct CutScratch {
+    pub slices: Vec<Slice>,
     /// The drawing order of one block's parts.
-    pub(super) part_order: Vec<(i64, usize)>,
+    pub part_order: Vec<(i64, usize)>,
 }
 
 impl Cutter<'_> {
     /// Appends to `list` the geometry of the blocks `indices` (into `blocks`, in drawing
     /// order): one draw per block and slab that has any. Returns the slice pieces (or marched
     /// planes) and the blocks that had any.
-    pub(super) fn cut(
+    pub fn cut(
         &self,
         indices: &[usize],
         scratch: &mut CutScratch,
@@ -105,7 +78,7 @@ impl Cutter<'_> {
         index * self.layout.axes() + self.setup.axis.unwrap_or(0)
     }
 
-    fn texels(&self, block: &ResidentBlock) -> TexelFrame {
+    fn texels(&self, block: &BlockRef) -> TexelFrame {
         TexelFrame::of_block(self.grid, self.grid.index(block.id), block.level)
     }
 
@@ -403,17 +376,6 @@ impl MarchRecords<'_> {
             (self.set, at, MARCH_RECORD_SLOTS as u32),
             self.slab_of(from),
         );
-    }
-}
-
-impl SliceSetup {
-    /// Pre-integrated slices: where the ray from the eye through `p` (on a plane) meets the
-    /// next plane behind it. Its distance is the plane spacing over the cosine, which the
-    /// shaders' `ray_steps` bounds below by 1e-3 the same way.
-    pub(super) fn back_point(&self, p: DVec3) -> DVec3 {
-        let ray = (p - self.eye).normalize_or_zero();
-        let cos = ray.dot(self.planes.normal).abs().max(1e-3);
-        p + ray * (self.planes.spacing / cos)
     }
 }
 

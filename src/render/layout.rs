@@ -1,0 +1,130 @@
+//! What a renderer is made for, fixed for its life: the CPU side of drawing (`draw::DrawLayout`),
+//! the texel encoding and the target's format; the images it holds besides the blocks, the
+//! classification it asks for, and the shader variant it draws with.
+
+use super::encoding::Encoding;
+use super::images::{FixedImages, DEPTH_FORMAT};
+use crate::blocking::{Analysis, BlockGrid};
+use crate::classify::Classification;
+use crate::draw::DrawLayout;
+use crate::residency::Category;
+use crate::scene::{Mode, View};
+use crate::transfer::{TransferFunction, LUT_ENTRIES, PREINTEGRATION_ENTRIES};
+use crate::vk::{Format, ImageDesc, ImageUsageFlags, SliceShader};
+
+/// What the renderer was made for: fixed for its life. `draw` is what the CPU side of drawing
+/// needs; the texel encoding and the target's format are the device's.
+pub(super) struct Layout {
+    pub(super) draw: DrawLayout,
+    pub(super) encoding: Encoding,
+    pub(super) target_bytes_per_pixel: usize,
+}
+
+impl Layout {
+    /// The images the renderer holds besides the blocks, as the plan counts them.
+    pub(super) fn fixed_images(&self, target_format: Format) -> FixedImages {
+        let early = self.draw.config.early_termination().is_some();
+        let culling = self.draw.config.cull_blocks();
+        let on = |yes: bool, flags: ImageUsageFlags| match yes {
+            true => flags,
+            false => ImageUsageFlags::empty(),
+        };
+        let size = self.draw.size;
+        FixedImages {
+            target: ImageDesc::new_2d(target_format, size, Category::Target, "render target")
+                .usage(
+                    ImageUsageFlags::COLOR_ATTACHMENT
+                        | ImageUsageFlags::TRANSFER_SRC
+                        | on(early, ImageUsageFlags::SAMPLED),
+                ),
+            lut: match self.draw.preintegrated() {
+                false => ImageDesc::new_1d(
+                    Format::R16G16B16A16_SFLOAT,
+                    LUT_ENTRIES as u32,
+                    Category::Lut,
+                    "tf lut",
+                ),
+                true => ImageDesc::new_2d(
+                    Format::R16G16B16A16_SFLOAT,
+                    [PREINTEGRATION_ENTRIES as u32; 2],
+                    Category::Lut,
+                    "tf pre-integration table",
+                ),
+            },
+            projection: self.draw.config.blend.projects().then(|| {
+                ImageDesc::new_2d(target_format, size, Category::Target, "max/min projection")
+                    .usage(
+                        ImageUsageFlags::COLOR_ATTACHMENT
+                            | ImageUsageFlags::SAMPLED
+                            | ImageUsageFlags::TRANSFER_SRC,
+                    )
+            }),
+            depth: early.then(|| {
+                ImageDesc::new_2d(
+                    DEPTH_FORMAT,
+                    size,
+                    Category::Target,
+                    "early-termination mask",
+                )
+                .usage(
+                    ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
+                        | on(culling, ImageUsageFlags::TRANSFER_SRC),
+                )
+            }),
+            mask_readback: culling,
+        }
+    }
+
+    /// One TF's classification of the blocks for this layout, with leap masks where it leaps.
+    pub(super) fn classify(
+        &self,
+        grid: &BlockGrid,
+        analysis: &Analysis,
+        view: &View,
+    ) -> Classification {
+        // Max and min take the extreme value wherever the TF shows it: every block counts.
+        let every_value;
+        let view = match self.draw.config.blend.projects() {
+            true => {
+                every_value = View {
+                    tf: TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 1.0]])
+                        .expect("one opaque point"),
+                    ..view.clone()
+                };
+                &every_value
+            }
+            false => view,
+        };
+        let classes =
+            Classification::new(grid, analysis, view, &self.draw.voxels, self.draw.marched());
+        // `validate` keeps leaping to post-classified marched drawing.
+        match self.draw.config.leaping {
+            true => classes.with_leaps(grid, analysis, view, &self.draw.voxels),
+            false => classes,
+        }
+    }
+
+    pub(super) fn shader(&self, tiles: bool) -> SliceShader {
+        match self.draw.mode() {
+            _ if tiles => SliceShader::Tiles,
+            Mode::ImageAligned if self.draw.marched() && self.draw.preintegrated() => {
+                SliceShader::MarchedPre
+            }
+            Mode::ObjectAligned if self.draw.marched() && self.draw.preintegrated() => {
+                SliceShader::MarchedStackPre
+            }
+            Mode::ImageAligned if self.draw.marched() && self.draw.config.leaping => {
+                SliceShader::MarchedLeap
+            }
+            Mode::ObjectAligned if self.draw.marched() && self.draw.config.leaping => {
+                SliceShader::MarchedStackLeap
+            }
+            Mode::ImageAligned if self.draw.marched() => SliceShader::Marched,
+            Mode::ObjectAligned if self.draw.marched() => SliceShader::MarchedStack,
+            Mode::ImageAligned if self.draw.preintegrated() => SliceShader::Volume3dPre,
+            Mode::ObjectAligned if self.draw.preintegrated() => SliceShader::StackPre,
+            Mode::ImageAligned => SliceShader::Volume3d,
+            Mode::ObjectAligned => SliceShader::Stack,
+        }
+    }
+}

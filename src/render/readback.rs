@@ -1,0 +1,44 @@
+//! The last frame read back from the device and composited over the background.
+
+use super::images::readback_desc;
+use super::renderer::SliceRenderer;
+use crate::error::Error;
+use crate::vk::Format;
+use image::RgbImage;
+
+impl SliceRenderer {
+    /// Reads the last frame back and composites it over `background`: rgb = C + (1 − A)·bg.
+    /// The readback buffer exists only during this call.
+    pub fn read_back(&mut self, background: [f64; 3]) -> Result<RgbImage, Error> {
+        let [width, height] = self.layout.draw.size;
+        let bpp = self.layout.target_bytes_per_pixel;
+        let mut buffer = self.gpu.create_buffer(readback_desc(width, height, bpp))?;
+        self.frame.begin()?;
+        self.frame.copy_to_buffer(&self.target, &buffer);
+        self.frame.submit_and_wait()?;
+        let bytes = buffer.mapped_mut();
+        let format = self.target.desc().format;
+        let mut out = RgbImage::new(width, height);
+        for (i, pixel) in out.pixels_mut().enumerate() {
+            let [r, g, b, a] = target_texel(format, &bytes[i * bpp..(i + 1) * bpp]);
+            let a = a.clamp(0.0, 1.0) as f64;
+            let rgb = [r, g, b];
+            pixel.0 = std::array::from_fn(|c| {
+                let v = rgb[c] as f64 + (1.0 - a) * background[c];
+                (v.clamp(0.0, 1.0) * 255.0).round() as u8
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// One texel of the render target as it was read back.
+fn target_texel(format: Format, b: &[u8]) -> [f32; 4] {
+    std::array::from_fn(|c| match format {
+        Format::R32G32B32A32_SFLOAT => {
+            f32::from_ne_bytes(b[c * 4..c * 4 + 4].try_into().expect("4 bytes"))
+        }
+        Format::R16G16B16A16_UNORM => u16::from_ne_bytes([b[c * 2], b[c * 2 + 1]]) as f32 / 65535.0,
+        _ => half::f16::from_bits(u16::from_ne_bytes([b[c * 2], b[c * 2 + 1]])).to_f32(),
+    })
+}

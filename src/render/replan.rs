@@ -1,0 +1,119 @@
+//! Re-planning a built renderer: a new budget (a lower one applied once what no longer fits is
+//! freed) or a new TF (re-baked, re-classified, re-planned), uploading only the blocks whose
+//! texels change.
+
+use super::images::{vertex_buffer_desc, FixedImages, VERTEX_BYTES};
+use super::plan::PlanRequest;
+use super::renderer::SliceRenderer;
+use super::upload;
+use crate::error::Error;
+use crate::scene::View;
+use crate::source::VolumeSource;
+
+impl SliceRenderer {
+    /// Sets the GPU's budget and re-plans under it, uploading only the blocks whose texels
+    /// change. A larger budget applies at once; a smaller one once the blocks it has no room
+    /// for are freed, before anything new is allocated, so no allocation ever passes it.
+    /// Returns how many blocks (or tile images) were uploaded.
+    pub fn set_budget(
+        &mut self,
+        volume: &dyn VolumeSource,
+        view: &View,
+        budget: u64,
+    ) -> Result<usize, Error> {
+        let current = self.gpu.memory_stats().budget;
+        if budget >= current {
+            self.gpu.set_budget(budget);
+        } else {
+            self.pending_budget = Some(budget);
+        }
+        let result = self.set_transfer_function(volume, view);
+        // Still pending only if the re-plan failed before it freed anything: the budget stays.
+        self.pending_budget = None;
+        result
+    }
+
+    /// The budget the next plan is made for.
+    fn planning_budget(&self) -> u64 {
+        self.pending_budget
+            .unwrap_or(self.gpu.memory_stats().budget)
+    }
+
+    pub(super) fn apply_pending_budget(&mut self) -> Result<(), Error> {
+        if let Some(budget) = self.pending_budget.take() {
+            if !self.gpu.set_budget(budget) {
+                let held = self.gpu.memory_stats().held;
+                return Err(Error::BudgetTooSmall {
+                    budget,
+                    minimum: held,
+                    detail: "what stays resident after the re-plan".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Re-bakes the LUT from `view.tf`, classifies the blocks under it and re-plans (blocks
+    /// empty under the new TF are dropped, their bytes go to the others), and uploads only the
+    /// blocks whose texels changed. Returns how many blocks were uploaded.
+    pub fn set_transfer_function(
+        &mut self,
+        volume: &dyn VolumeSource,
+        view: &View,
+    ) -> Result<usize, Error> {
+        upload::upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
+        let budget = self.planning_budget();
+        let images = self.fixed_images();
+        if let Some(t) = self.tiles.as_mut() {
+            t.plan(
+                &self.gpu,
+                view,
+                &self.layout.encoding,
+                &images,
+                self.layout.draw.config.max_geometry_bytes,
+                budget,
+            )?;
+            return self.make_resident(volume);
+        }
+        self.classes = self.layout.classify(&self.plan.grid, &self.analysis, view);
+        let request = PlanRequest {
+            gpu: &self.gpu,
+            layout: &self.layout,
+            analysis: &self.analysis,
+            empty: &self.classes.empty,
+            view,
+            images: &images,
+        };
+        self.plan = request.plan(self.plan.grid.clone(), &mut self.image_costs, budget)?;
+        // A re-plan is made resident whole: progressive residency is for the first plan.
+        self.planned = None;
+        self.resize_vertices(view)?;
+        self.make_resident(volume)
+    }
+
+    /// Makes the vertex buffer as large as the new plan counted, freeing the old one first.
+    fn resize_vertices(&mut self, view: &View) -> Result<(), Error> {
+        let capacity = crate::draw::vertex_capacity(
+            &self.plan.grid,
+            &self.classes.empty,
+            &self.layout.draw,
+            view.step_voxels * self.layout.draw.voxels.min_spacing(),
+        );
+        if capacity * VERTEX_BYTES != self.vertices.size() {
+            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(1))?;
+            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(capacity))?;
+        }
+        Ok(())
+    }
+
+    /// The fixed images of the built renderer, as the plan counts them.
+    fn fixed_images(&self) -> FixedImages {
+        FixedImages {
+            target: self.target.desc().clone(),
+            lut: self.lut.desc().clone(),
+            depth: self.early.as_ref().map(|e| e.depth.desc().clone()),
+            projection: self.projection.as_ref().map(|p| p.image.desc().clone()),
+            mask_readback: self.early.as_ref().is_some_and(|e| e.readback.is_some()),
+        }
+    }
+}
