@@ -6,7 +6,8 @@ use std::path::Path;
 #[path = "architecture/imports.rs"]
 mod imports;
 
-const CPU_MODULES: [&str; 22] = [
+const CPU_MODULES: [&str; 23] = [
+    "src/draw",
     "src/source",
     "src/occlusion.rs",
     "src/output.rs",
@@ -216,6 +217,27 @@ fn the_reference_shares_no_code_with_the_gpu_path() {
     ] {
         assert!(!text.contains(word), "src/reference.rs uses `{word}`");
     }
+}
+
+/// No file of `src/` takes part in an import circle (A uses B and B, directly or not, uses A):
+/// a circle is one idea split in two files, or two ideas in one.
+#[test]
+fn no_file_of_src_takes_part_in_an_import_circle() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let graph = imports::graph(root);
+    assert!(graph.len() > 100, "the graph holds {} files", graph.len());
+    let edges: usize = graph.values().map(|t| t.len()).sum();
+    assert!(edges > 300, "the graph holds only {edges} uses");
+    let tangles = imports::tangles(&graph);
+    assert!(
+        tangles.is_empty(),
+        "import circles between files of src/:\n{}",
+        tangles
+            .iter()
+            .map(|(files, cycle)| format!("{} (all of {})", cycle.join(" -> "), files.join(", ")))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
 }
 
 /// The graph sees a circle through `crate::` and `super::` paths, `use` groups and re-exports,

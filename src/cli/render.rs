@@ -276,7 +276,8 @@ impl OrbitFrames {
     }
 }
 
-/// Draws `n` frames on an orbit about the camera's up axis.
+/// Draws `n` frames on an orbit about the camera's up axis, each recorded while the device
+/// draws the one before (`SliceRenderer::draw`), then waits for the last.
 fn orbit(renderer: &mut SliceRenderer, view: &View, n: u32) -> Result<OrbitFrames, Error> {
     let mut frames = OrbitFrames::default();
     let up = view.camera.basis().up;
@@ -284,10 +285,15 @@ fn orbit(renderer: &mut SliceRenderer, view: &View, n: u32) -> Result<OrbitFrame
     for k in 0..n {
         let mut frame_view = view.clone();
         frame_view.camera = view.camera.orbited(up, k as f64 * 360.0 / n as f64);
-        frames.push(&renderer.render(&frame_view)?);
+        for done in renderer.draw(&frame_view)? {
+            frames.push(&done);
+        }
         let now = Instant::now();
         frames.interval_ms.push((now - last).as_secs_f64() * 1e3);
         last = now;
+    }
+    for done in renderer.finish()? {
+        frames.push(&done);
     }
     Ok(frames)
 }

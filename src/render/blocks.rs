@@ -6,7 +6,6 @@ use crate::scene::Mode;
 use crate::vk::GpuImage;
 use glam::DVec3;
 use std::collections::HashMap;
-use std::sync::Arc;
 
 /// One resident block: its level, what its texels depend on, its images (one 3D image, or three
 /// stacks, then as many gradient images), and its world box.
@@ -14,8 +13,7 @@ pub(super) struct ResidentBlock {
     pub(super) id: usize,
     pub(super) level: u32,
     pub(super) signature: Vec<Level>,
-    /// Shared with the descriptor sets that name them.
-    pub(super) images: Vec<Arc<GpuImage>>,
+    pub(super) images: Vec<GpuImage>,
     pub(super) lo: DVec3,
     pub(super) hi: DVec3,
 }

@@ -4,10 +4,12 @@
 use super::blocks::{retain_planned, Adopted};
 use super::encoding::{choose_encoding, choose_target_format};
 use super::images::Role;
-use super::images::{lighting_desc, mask_readback_desc, vertex_buffer_desc, FixedImages};
+use super::images::{
+    lighting_desc, lighting_slot, mask_readback_desc, vertex_buffer_desc, FixedImages,
+};
 use super::layout::Layout;
 use super::plan::{image_allocations_allowed, PlanRequest};
-use super::renderer::{EarlyPass, Projection, Scratch, SliceRenderer};
+use super::renderer::{EarlyPass, Lighting, Projection, Scratch, SliceRenderer};
 use super::{tiles, upload};
 use crate::blocking::Analysis;
 use crate::blocking::{self, BlockGrid, Plan};
@@ -20,7 +22,7 @@ use crate::scene::View;
 use crate::slicing;
 use crate::source::VolumeSource;
 use crate::vk::{
-    Frame, Gpu, GpuImage, MarkPass, ResolvePass, SliceBlend, SlicePipeline, SliceShader,
+    Frame, Gpu, GpuImage, MarkPass, ResolvePass, Ring, SliceBlend, SlicePipeline, SliceShader,
 };
 use crate::voxel_frame::VoxelFrame;
 use std::collections::HashMap;
@@ -186,13 +188,13 @@ impl SliceRenderer {
             None => (Vec::new(), 0),
         };
         retain_planned(&mut blocks, &planned.plan, layout.draw.images_per_block());
-        let target = Arc::new(gpu.create_image(images.target.clone())?);
+        let target = gpu.create_image(images.target.clone())?;
         let depth = images
             .depth
             .clone()
             .map(|d| gpu.create_image(d))
             .transpose()?;
-        let lut = Arc::new(gpu.create_image(images.lut.clone())?);
+        let lut = gpu.create_image(images.lut.clone())?;
         let capacity = match &planned.tiles {
             Some(t) => t.vertex_capacity(layout.draw.config.max_geometry_bytes),
             None => vertex_capacity(
@@ -202,11 +204,15 @@ impl SliceRenderer {
                 view.step_voxels * layout.draw.voxels.min_spacing(),
             ),
         };
-        let vertices = gpu.create_buffer(vertex_buffer_desc(capacity))?;
+        let vertices = Ring::new(gpu, vertex_buffer_desc(capacity))?;
         let mut frame = Frame::new(gpu)?;
         upload::upload_lut(gpu, &mut frame, &lut, view)?;
+        let alignment = gpu.info().min_uniform_buffer_offset_alignment;
         let lighting = match layout.draw.shaded {
-            true => Some(gpu.create_buffer(lighting_desc())?),
+            true => Some(Lighting {
+                buffer: gpu.create_buffer(lighting_desc(alignment))?,
+                slot: lighting_slot(alignment),
+            }),
             false => None,
         };
         let shader = layout.shader(planned.tiles.is_some());
@@ -217,7 +223,7 @@ impl SliceRenderer {
         };
         let (pipeline, projection) = slice_pipeline(gpu, &layout, &images, shader, draws_into)?;
         let early = early_pass(gpu, &layout, &target, depth)?;
-        let sets = pipeline.make_sets(&[], &lut, lighting.as_ref())?;
+        let sets = pipeline.make_sets(&[], &lut, lighting.as_ref().map(|l| (&l.buffer, l.slot)))?;
         let mut renderer = SliceRenderer {
             outlines: None,
             frame,
@@ -243,6 +249,8 @@ impl SliceRenderer {
             last_axis: None,
             scratch: Scratch::default(),
             uploaded_bytes,
+            in_flight: std::collections::VecDeque::new(),
+            frames_begun: 0,
         };
         if renderer.layout.draw.config.progressive && renderer.tiles.is_none() {
             renderer.start_progressive();
@@ -329,8 +337,8 @@ fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan) -> Option<Units> {
 
 /// What the slice pipeline draws into and with.
 struct DrawsInto<'a> {
-    target: &'a Arc<GpuImage>,
-    lut: &'a Arc<GpuImage>,
+    target: &'a GpuImage,
+    lut: &'a GpuImage,
     depth: Option<&'a GpuImage>,
 }
 
@@ -346,7 +354,7 @@ fn slice_pipeline(
     let projection = images
         .projection
         .clone()
-        .map(|p| gpu.create_image(p).map(Arc::new))
+        .map(|p| gpu.create_image(p))
         .transpose()?;
     let pipeline = SlicePipeline::new(
         gpu,

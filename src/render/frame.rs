@@ -1,8 +1,11 @@
 //! Drawing one frame: the frame's slicing setup and push constants from the view, the blocks
 //! in visibility order, and (with culling) the waves of blocks, each tested against the opacity
-//! mask the previous wave left, then recorded in passes.
+//! mask the previous wave left, then recorded in passes, the max/min resolve and the outlines;
+//! all submitted without waiting, but for the mask a wave's culling reads.
 
+use super::images::FRAMES_IN_FLIGHT;
 use super::passes::{PassTotals, Recorder};
+use super::renderer::InFlight;
 use super::{FrameStats, Order, SliceRenderer};
 use crate::blocking;
 use crate::draw::{
@@ -29,10 +32,29 @@ struct WaveCounts {
 }
 
 impl SliceRenderer {
-    /// Draws one frame of `view` into the target. The camera may move freely; the image size is
-    /// fixed at creation.
+    /// Draws one frame of `view` into the target and waits for it: its figures, the device's
+    /// time included (the headless image, the tests and the bench). The camera may move freely;
+    /// the image size is fixed at creation.
     pub fn render(&mut self, view: &View) -> Result<FrameStats, Error> {
+        let number = self.frames_begun;
+        self.draw(view)?;
+        let done = self.finish()?;
+        done.into_iter()
+            .find(|s| s.number == number)
+            .ok_or_else(|| Error::Scene(format!("frame {number} was not seen complete")))
+    }
+
+    /// Draws one frame of `view` without waiting for the device: it is recorded while the
+    /// frame before is drawn, and at most `FRAMES_IN_FLIGHT` are in flight (the oldest is
+    /// waited for first). Returns the figures of the frames seen complete meanwhile, oldest
+    /// first.
+    pub fn draw(&mut self, view: &View) -> Result<Vec<FrameStats>, Error> {
+        let done = self.finished_frames(FRAMES_IN_FLIGHT - 1)?;
+        // What the device has finished with goes now, so this frame's figures see it freed.
+        self.gpu.collect();
         let start = Instant::now();
+        let number = self.frames_begun;
+        self.frames_begun += 1;
         let cam = &view.camera;
         let size = self.layout.draw.size;
         if [cam.width, cam.height] != size {
@@ -53,14 +75,12 @@ impl SliceRenderer {
             .map_err(Error::Scene)?;
         let inputs = self.setup_inputs();
         let setup = FrameSetup::new(&self.layout.draw, view, &inputs, &mut self.last_axis);
-        self.write_lighting(view);
+        let lighting_offset = self.write_lighting(view, number);
         let order = self.visibility_order(cam.eye);
         let mut totals = PassTotals {
-            gpu_ms: None,
-            fragments: None,
-            shaded: None,
-            cpu: std::time::Duration::ZERO,
-            mark: start,
+            started: start,
+            waited: std::time::Duration::ZERO,
+            submissions: Vec::new(),
             passes: 0,
             vertices: 0,
             scissor: volume_scissor(&setup.view_proj, self.layout.draw.voxels.extent, size),
@@ -88,12 +108,18 @@ impl SliceRenderer {
                 reverse_draws(&mut list, VERTICES_PER_QUAD as usize);
             }
         }
-        let drawn = self.draw_waves(&setup, &order, &mut list, &mut totals, &mut counts);
+        let drawn = self.draw_waves(
+            (&setup, lighting_offset),
+            &order,
+            &mut list,
+            &mut totals,
+            &mut counts,
+        );
         self.scratch.list = list;
         drawn?;
         self.resolve_projection(&setup.push, &mut totals)?;
-        let cpu = self.draw_outlines(&setup.push, &totals)?;
-        Ok(FrameStats {
+        self.draw_outlines(&setup.push, &mut totals)?;
+        let stats = FrameStats {
             slices: counts.pieces,
             axis: setup.slices.axis,
             subdivision: setup.slices.subdivision,
@@ -101,24 +127,31 @@ impl SliceRenderer {
             blocks_drawn: counts.drawn,
             blocks_occluded: counts.occluded,
             waves: counts.waves,
-            gpu_ms: totals.gpu_ms,
-            fragments: totals.fragments,
-            fragments_shaded: totals.shaded,
-            cpu_ms: cpu.as_secs_f64() * 1e3,
+            cpu_ms: totals.cpu().as_secs_f64() * 1e3,
             passes: totals.passes,
-            wall_ms: start.elapsed().as_secs_f64() * 1e3,
-        })
+            number,
+            ..FrameStats::default()
+        };
+        self.in_flight.push_back(InFlight {
+            stats,
+            submissions: totals.submissions,
+            started: start,
+        });
+        Ok(done)
     }
 
     /// The light and the constants live in a uniform buffer: changing them uploads nothing.
-    fn write_lighting(&mut self, view: &View) {
+    /// Frame `number` writes its own slot (the frame that last used it is complete: at most
+    /// `FRAMES_IN_FLIGHT` are in flight); returns the slot's offset.
+    fn write_lighting(&mut self, view: &View, number: u64) -> u32 {
         let Some(lighting) = &mut self.lighting else {
-            return;
+            return 0;
         };
+        let at = (number % FRAMES_IN_FLIGHT as u64) * lighting.slot;
         let values = draw::lighting(view);
-        lighting
-            .mapped_mut()
-            .copy_from_slice(bytemuck::cast_slice(&values));
+        let bytes: &[u8] = bytemuck::cast_slice(&values);
+        lighting.buffer.mapped_mut()[at as usize..at as usize + bytes.len()].copy_from_slice(bytes);
+        at as u32
     }
 
     /// What the frame's setup needs of the renderer besides its layout.
@@ -156,7 +189,7 @@ impl SliceRenderer {
     /// the mask's readback that decides the next wave.
     fn draw_waves(
         &mut self,
-        frame: &FrameSetup,
+        (frame, lighting_offset): (&FrameSetup, u32),
         order: &[usize],
         list: &mut DrawList,
         totals: &mut PassTotals,
@@ -169,14 +202,27 @@ impl SliceRenderer {
         let mut result = Ok(());
         let mut first = true;
         let scissor = totals.scissor;
-        while let Some(wave) = self.next_wave(
-            &mut waves,
-            order,
-            first,
-            scissor,
-            &frame.view_proj,
-            &mut drawn,
-        ) {
+        loop {
+            if !first && culling {
+                // The next wave is chosen by the mask the last one read back: the one wait a
+                // frame makes for its own work.
+                let last = totals.submissions.last().copied().unwrap_or(0);
+                let gpu = &self.gpu;
+                if let Err(e) = totals.waiting(|| gpu.wait_for(last)) {
+                    result = Err(e.into());
+                    break;
+                }
+            }
+            let Some(wave) = self.next_wave(
+                &mut waves,
+                order,
+                first,
+                scissor,
+                &frame.view_proj,
+                &mut drawn,
+            ) else {
+                break;
+            };
             counts.occluded += wave.len() - drawn.len();
             counts.waves += 1;
             if !first {
@@ -186,7 +232,13 @@ impl SliceRenderer {
             list.slabs.clear();
             list.slabs.resize(list.draws.len(), 0);
             let read_mask = culling && !waves.done();
-            match self.record_wave(frame, &drawn, list, &mut cut, read_mask, totals) {
+            let wave = Wave {
+                frame,
+                lighting_offset,
+                drawn: &drawn,
+                read_mask,
+            };
+            match self.record_wave(&wave, list, &mut cut, totals) {
                 Ok((pieces, with_slices)) => {
                     counts.pieces += pieces;
                     counts.drawn += with_slices;
@@ -252,13 +304,12 @@ impl SliceRenderer {
     /// Returns the slice pieces and the blocks that had any.
     fn record_wave(
         &mut self,
-        frame: &FrameSetup,
-        drawn: &[usize],
+        wave: &Wave,
         list: &mut DrawList,
         cut: &mut CutScratch,
-        read_mask: bool,
         totals: &mut PassTotals,
     ) -> Result<(usize, usize), Error> {
+        let (frame, drawn, read_mask) = (wave.frame, wave.drawn, wave.read_mask);
         let cutter = Cutter {
             grid: &self.plan.grid,
             blocks: &self.scratch.refs,
@@ -287,6 +338,7 @@ impl SliceRenderer {
             target: &self.target,
             push: &frame.push,
             clear: frame.clear,
+            lighting_offset: wave.lighting_offset,
         };
         recorder.draw(list, &mark_after, readback, totals)?;
         Ok((pieces, with_slices))
@@ -311,48 +363,43 @@ impl SliceRenderer {
                 push.value_map[3],
             ],
         };
-        totals.cpu += totals.mark.elapsed();
         self.frame.begin()?;
         self.frame.begin_timing();
-        self.frame.resolve_projection(&projection.resolve, &resolve);
+        projection
+            .resolve
+            .record(&mut self.frame, &projection.image, &resolve);
         self.frame.end_timing();
-        let timing = self.frame.submit_and_wait()?;
-        totals.mark = Instant::now();
-        if let Some(ms) = timing.gpu_ms {
-            totals.gpu_ms = Some(totals.gpu_ms.unwrap_or(0.0) + ms);
-        }
+        totals.submissions.push(self.frame.submit()?);
         Ok(())
     }
 
-    /// The block outlines over the frame, if on; returns the frame's CPU time.
+    /// The block outlines over the frame, if on.
     fn draw_outlines(
         &mut self,
         push: &SlicePushConstants,
-        totals: &PassTotals,
-    ) -> Result<std::time::Duration, Error> {
-        let mut cpu = totals.cpu;
-        if let Some(o) = &self.outlines {
-            self.frame.begin()?;
-            match &self.projection {
-                // Over the resolved colour, not into the projected values.
-                Some(p) => self.frame.draw_outlines(
-                    &p.resolve,
-                    &o.pipeline,
-                    &o.lines,
-                    o.count,
-                    &push.view_proj,
-                ),
-                None => self.frame.draw_outlines(
-                    &self.pipeline,
-                    &o.pipeline,
-                    &o.lines,
-                    o.count,
-                    &push.view_proj,
-                ),
-            }
-            cpu += totals.mark.elapsed();
-            self.frame.submit_and_wait()?;
-        }
-        Ok(cpu)
+        totals: &mut PassTotals,
+    ) -> Result<(), Error> {
+        let Some(o) = &self.outlines else {
+            return Ok(());
+        };
+        // Over the resolved colour, not into the projected values.
+        let into = match &self.projection {
+            Some(p) => p.resolve.kept_target(),
+            None => self.pipeline.kept_target(),
+        };
+        self.frame.begin()?;
+        o.pipeline
+            .record(&mut self.frame, into, (&o.lines, o.count), &push.view_proj);
+        totals.submissions.push(self.frame.submit()?);
+        Ok(())
     }
+}
+
+/// One wave of a frame: the frame's setup and lighting slot, the blocks it draws, and whether
+/// it ends by reading the mask back.
+struct Wave<'a> {
+    frame: &'a FrameSetup,
+    lighting_offset: u32,
+    drawn: &'a [usize],
+    read_mask: bool,
 }

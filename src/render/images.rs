@@ -111,12 +111,22 @@ pub(super) fn mask_readback_desc(width: u32, height: u32) -> BufferDesc {
     }
 }
 
-/// The lighting uniform buffer: light direction and the four terms (shading.glsl).
+/// Frames the renderer records ahead of the device: one drawn while the next is recorded.
+pub const FRAMES_IN_FLIGHT: usize = 2;
+
+/// The lighting uniform's bytes: light direction and the four terms (shading.glsl).
 pub(super) const LIGHTING_BYTES: u64 = 32;
 
-pub(super) fn lighting_desc() -> BufferDesc {
+/// The bytes between the lighting buffer's slots: the lighting, aligned for a dynamic offset on
+/// a device that wants offsets to be multiples of `alignment`.
+pub(super) fn lighting_slot(alignment: u64) -> u64 {
+    LIGHTING_BYTES.next_multiple_of(alignment.max(1))
+}
+
+/// The lighting uniform buffer: one slot per frame in flight.
+pub(super) fn lighting_desc(alignment: u64) -> BufferDesc {
     BufferDesc {
-        size: LIGHTING_BYTES,
+        size: lighting_slot(alignment) * FRAMES_IN_FLIGHT as u64,
         usage: BufferUsageFlags::UNIFORM_BUFFER,
         location: BufferLocation::Upload,
         category: Category::Geometry,

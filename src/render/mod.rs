@@ -13,6 +13,7 @@ mod create;
 mod encoding;
 mod frame;
 mod images;
+mod in_flight;
 mod layout;
 mod passes;
 mod plan;
@@ -29,5 +30,7 @@ pub use crate::config::{
     Compositing, Drawing, EarlyTermination, Order, RenderConfig, Units, DEFAULT_BLOCK_LOG2,
     MAX_GEOMETRY,
 };
+pub use images::FRAMES_IN_FLIGHT;
+pub use readback::PendingImage;
 pub use refine::Refinement;
 pub use renderer::{BlockSummary, FrameStats, SliceRenderer};

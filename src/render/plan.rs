@@ -85,7 +85,12 @@ pub(super) fn fixed_costs(
             ),
             (
                 "lighting".into(),
-                when(shaded, gpu.buffer_bytes(&lighting_desc()))?,
+                when(
+                    shaded,
+                    gpu.buffer_bytes(&lighting_desc(
+                        gpu.info().min_uniform_buffer_offset_alignment,
+                    )),
+                )?,
             ),
             (
                 "staging (largest transient)".into(),

@@ -1,26 +1,62 @@
-//! The last frame read back from the device and composited over the background.
+//! The last frame read back from the device and composited over the background: at once, or
+//! later (the copy submitted with the frames, waited for when the image is asked for).
 
 use super::images::readback_desc;
 use super::renderer::SliceRenderer;
 use crate::error::Error;
-use crate::vk::Format;
+use crate::vk::{Format, Gpu, GpuBuffer};
 use image::RgbImage;
+use std::sync::Arc;
 
 impl SliceRenderer {
     /// Reads the last frame back and composites it over `background`: rgb = C + (1 − A)·bg.
-    /// The readback buffer exists only during this call.
+    /// The readback buffer exists only during this call; it waits for the device.
     pub fn read_back(&mut self, background: [f64; 3]) -> Result<RgbImage, Error> {
+        self.read_back_later()?.image(background)
+    }
+
+    /// Submits a copy of the last frame (after every submission so far, before any later one)
+    /// without waiting for it: the image comes with `PendingImage::image`. Each pending image
+    /// holds its readback buffer in the ledger (category staging) until then.
+    pub fn read_back_later(&mut self) -> Result<PendingImage, Error> {
         let [width, height] = self.layout.draw.size;
         let bpp = self.layout.target_bytes_per_pixel;
-        let mut buffer = self.gpu.create_buffer(readback_desc(width, height, bpp))?;
+        let buffer = self.gpu.create_buffer(readback_desc(width, height, bpp))?;
         self.frame.begin()?;
         self.frame.copy_to_buffer(&self.target, &buffer);
-        self.frame.submit_and_wait()?;
-        let bytes = buffer.mapped_mut();
-        let format = self.target.desc().format;
+        let value = self.frame.submit()?;
+        Ok(PendingImage {
+            gpu: self.gpu.clone(),
+            buffer,
+            value,
+            size: [width, height],
+            bytes_per_pixel: bpp,
+            format: self.target.desc().format,
+        })
+    }
+}
+
+/// A frame's image on its way back from the device: its copy submitted, not yet waited for.
+pub struct PendingImage {
+    gpu: Arc<Gpu>,
+    buffer: GpuBuffer,
+    /// The copy's submission.
+    value: u64,
+    size: [u32; 2],
+    bytes_per_pixel: usize,
+    format: Format,
+}
+
+impl PendingImage {
+    /// Waits for the copy and composites the image over `background`: rgb = C + (1 − A)·bg.
+    pub fn image(mut self, background: [f64; 3]) -> Result<RgbImage, Error> {
+        self.gpu.wait_for(self.value)?;
+        let [width, height] = self.size;
+        let bpp = self.bytes_per_pixel;
+        let bytes = self.buffer.mapped_mut();
         let mut out = RgbImage::new(width, height);
         for (i, pixel) in out.pixels_mut().enumerate() {
-            let [r, g, b, a] = target_texel(format, &bytes[i * bpp..(i + 1) * bpp]);
+            let [r, g, b, a] = target_texel(self.format, &bytes[i * bpp..(i + 1) * bpp]);
             let a = a.clamp(0.0, 1.0) as f64;
             let rgb = [r, g, b];
             pixel.0 = std::array::from_fn(|c| {

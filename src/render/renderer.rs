@@ -14,8 +14,8 @@ use crate::draw::{BlockRef, CutScratch, DrawList, Slot};
 use crate::error::Error;
 use crate::scene::Mode;
 use crate::vk::{
-    Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, ResolvePass, SlicePipeline,
-    SourceSets,
+    Format, Frame, Gpu, GpuBuffer, GpuImage, MarkPass, OutlinePipeline, ResolvePass, Ring,
+    SlicePipeline, SourceSets,
 };
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -47,8 +47,11 @@ pub struct FrameStats {
     pub fragments_shaded: Option<u64>,
     /// CPU time to cut slices, fill the vertex buffer and record commands.
     pub cpu_ms: f64,
-    /// Wall time from the start of the frame until its fence signalled.
+    /// Wall time from the start of the frame until it was seen complete (for `render`, which
+    /// waits for its frame, when the device finished it).
     pub wall_ms: f64,
+    /// The frame's number, counted from 0 by each renderer.
+    pub number: u64,
 }
 
 /// The plan as the residency report shows it.
@@ -72,7 +75,7 @@ pub struct BlockSummary {
 }
 
 /// Early termination: the pass that marks the depth mask, and (culling) the host's copy of the
-/// mask after each wave. Field order is drop order: the mark pass's framebuffer names the mask.
+/// mask after each wave.
 pub(super) struct EarlyPass {
     pub(super) mark: MarkPass,
     pub(super) readback: Option<GpuBuffer>,
@@ -83,7 +86,22 @@ pub(super) struct EarlyPass {
 /// it through the LUT into the target.
 pub(super) struct Projection {
     pub(super) resolve: ResolvePass,
-    pub(super) image: Arc<GpuImage>,
+    pub(super) image: GpuImage,
+}
+
+/// The lighting uniform buffer: one slot per frame in flight, each bound by a dynamic offset,
+/// so a frame writes its light while the one before still reads its own.
+pub(super) struct Lighting {
+    pub(super) buffer: GpuBuffer,
+    /// Bytes between slots (the lighting's size, aligned for a dynamic offset).
+    pub(super) slot: u64,
+}
+
+/// A frame submitted and not yet seen complete: its figures so far and its submissions.
+pub(super) struct InFlight {
+    pub(super) stats: FrameStats,
+    pub(super) submissions: Vec<u64>,
+    pub(super) started: std::time::Instant,
 }
 
 /// Block outlines (B in the viewer): their pipeline, vertices and vertex count.
@@ -106,10 +124,8 @@ pub(super) struct Scratch {
     pub(super) unmarked: Vec<u32>,
 }
 
-/// The slice renderer over per-block images.
-///
-/// Field order is drop order: descriptor sets and the pipeline (whose framebuffer names the
-/// target) go first.
+/// The slice renderer over per-block images. Dropping it waits for nothing: what the frames
+/// in flight still use waits on the device's deletion queue.
 pub struct SliceRenderer {
     pub(super) outlines: Option<Outlines>,
     pub(super) frame: Frame,
@@ -120,12 +136,13 @@ pub struct SliceRenderer {
     /// 2^{2N} blocking: the tile images (then `blocks` stays empty).
     pub(super) tiles: Option<Tiles>,
     pub(super) early: Option<EarlyPass>,
-    pub(super) vertices: GpuBuffer,
+    /// The slice vertices (or marched records) of each pass, written while the frame before
+    /// is drawn from its own region.
+    pub(super) vertices: Ring,
     pub(super) blocks: Vec<ResidentBlock>,
-    pub(super) lighting: Option<GpuBuffer>,
-    /// Shared with the swapchain, which holds it until the frames presenting it are done.
-    pub(super) target: Arc<GpuImage>,
-    pub(super) lut: Arc<GpuImage>,
+    pub(super) lighting: Option<Lighting>,
+    pub(super) target: GpuImage,
+    pub(super) lut: GpuImage,
     pub(super) gpu: Arc<Gpu>,
     pub(super) layout: Layout,
     /// A lower budget the next re-plan applies once it has freed what no longer fits.
@@ -142,6 +159,9 @@ pub struct SliceRenderer {
     /// Texel bytes (blocks, gradients, tiles) uploaded since the first renderer of this chain
     /// of rebuilds was made.
     pub(super) uploaded_bytes: u64,
+    /// Frames submitted and not yet seen complete, oldest first, and how many were begun.
+    pub(super) in_flight: std::collections::VecDeque<InFlight>,
+    pub(super) frames_begun: u64,
 }
 
 impl SliceRenderer {
@@ -169,9 +189,15 @@ impl SliceRenderer {
         &self.layout.draw.config
     }
 
-    /// The target the last frame was drawn into (in TRANSFER_SRC layout), for presenting.
-    pub fn target(&self) -> &Arc<GpuImage> {
+    /// The target the last frame was drawn into (in TRANSFER_SRC layout once its submissions
+    /// complete), for presenting: a blit submitted after them reads what they drew.
+    pub fn target(&self) -> &GpuImage {
         &self.target
+    }
+
+    /// Frames submitted and not yet seen complete.
+    pub fn frames_in_flight(&self) -> usize {
+        self.in_flight.len()
     }
 
     pub fn plan(&self) -> &Plan {

@@ -9,6 +9,7 @@ use super::upload;
 use crate::error::Error;
 use crate::scene::View;
 use crate::source::VolumeSource;
+use crate::vk::Ring;
 
 impl SliceRenderer {
     /// Sets the GPU's budget and re-plans under it, uploading only the blocks whose texels
@@ -91,7 +92,9 @@ impl SliceRenderer {
         self.make_resident(volume)
     }
 
-    /// Makes the vertex buffer as large as the new plan counted, freeing the old one first.
+    /// Makes the vertex ring as large as the new plan counted. The old one goes to the
+    /// deletion queue: if the budget has no room for both, making the new one waits for the
+    /// frames in flight to let go of the old.
     fn resize_vertices(&mut self, view: &View) -> Result<(), Error> {
         let capacity = crate::draw::vertex_capacity(
             &self.plan.grid,
@@ -99,9 +102,10 @@ impl SliceRenderer {
             &self.layout.draw,
             view.step_voxels * self.layout.draw.voxels.min_spacing(),
         );
-        if capacity * VERTEX_BYTES != self.vertices.size() {
-            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(1))?;
-            self.vertices = self.gpu.create_buffer(vertex_buffer_desc(capacity))?;
+        if capacity * VERTEX_BYTES != self.vertices.capacity() {
+            let placeholder = Ring::new(&self.gpu, vertex_buffer_desc(1))?;
+            drop(std::mem::replace(&mut self.vertices, placeholder));
+            self.vertices = Ring::new(&self.gpu, vertex_buffer_desc(capacity))?;
         }
         Ok(())
     }

@@ -17,7 +17,6 @@ use crate::vk::{
     BufferDesc, BufferLocation, BufferUsageFlags, GpuError, GpuImage, OutlinePipeline, SetSources,
 };
 use glam::DVec3;
-use std::sync::Arc;
 
 impl SliceRenderer {
     /// Brings the resident blocks in line with `self.plan`: frees the blocks whose texels
@@ -28,11 +27,9 @@ impl SliceRenderer {
         if self.tiles.is_some() {
             return self.make_tiles_resident(volume);
         }
-        // The sets keep the images they name alive: drop them first, so that the blocks freed
-        // below give their bytes back before anything new is made.
-        self.sets = self
-            .pipeline
-            .make_sets(&[], &self.lut, self.lighting.as_ref())?;
+        // The blocks the plan drops go to the deletion queue here, so that what is made below
+        // can wait for their bytes (`Gpu::reserve`); the sets that name them are made anew at
+        // the end, before any frame binds them.
         let wanted = retain_planned(
             &mut self.blocks,
             &self.plan,
@@ -76,8 +73,6 @@ impl SliceRenderer {
     }
 
     fn make_tiles_resident(&mut self, volume: &dyn VolumeSource) -> Result<usize, Error> {
-        // As for blocks: the sets go first, so freed groups give their bytes back at once.
-        self.sets = self.pipeline.make_sets(&[], &self.lut, None)?;
         let wanted = self.tiles.as_mut().expect("tiles").retain_wanted();
         self.apply_pending_budget()?;
         let t = self.tiles.as_mut().expect("tiles");
@@ -151,12 +146,7 @@ impl SliceRenderer {
     }
 
     /// Block `id`'s images at `level`, from image `from` of `block_images`' list on.
-    fn create_images(
-        &self,
-        id: usize,
-        level: u32,
-        from: usize,
-    ) -> Result<Vec<Arc<GpuImage>>, Error> {
+    fn create_images(&self, id: usize, level: u32, from: usize) -> Result<Vec<GpuImage>, Error> {
         let b = self.plan.grid.index(id);
         let (mode, shaded) = (self.layout.draw.mode(), self.layout.draw.shaded);
         let format = self.layout.encoding.format;
@@ -181,7 +171,7 @@ impl SliceRenderer {
                 ),
             };
             let desc = image_desc(role, extent, mode, format, &name);
-            images.push(Arc::new(self.gpu.create_image(desc)?));
+            images.push(self.gpu.create_image(desc)?);
         }
         Ok(images)
     }
@@ -199,9 +189,8 @@ impl SliceRenderer {
                 })
             })
             .collect();
-        self.sets = self
-            .pipeline
-            .make_sets(&sources, &self.lut, self.lighting.as_ref())?;
+        let lighting = self.lighting.as_ref().map(|l| (&l.buffer, l.slot));
+        self.sets = self.pipeline.make_sets(&sources, &self.lut, lighting)?;
         Ok(())
     }
 
@@ -233,7 +222,7 @@ impl SliceRenderer {
             name: "block outlines".into(),
         })?;
         buffer.mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-        let pipeline = OutlinePipeline::new(&self.gpu, &self.pipeline)?;
+        let pipeline = OutlinePipeline::new(&self.gpu, self.pipeline.kept_target())?;
         self.outlines = Some(Outlines {
             pipeline,
             lines: buffer,

@@ -1,5 +1,8 @@
 //! Uploads through budgeted staging: block images (scalar and gradient texels) and the TF's
-//! LUT, many layers per submission.
+//! LUT, many layers per submission. Nothing waits for its uploads: the copies are submitted
+//! ahead of the frames that sample the images (the queue orders them), the staging ring is
+//! refilled only where the device has finished copying, and the staging buffer is let go at
+//! the end (the deletion queue holds it until the last copy is done).
 
 use super::blocks::ResidentBlock;
 use super::images::{staging_desc, texel_bytes, Role};
@@ -8,7 +11,7 @@ use crate::blocking::{self, BlockIndex, Plan};
 use crate::error::Error;
 use crate::scene::{Mode, View};
 use crate::source::{BlockVoxels, VolumeSource};
-use crate::vk::{Frame, Gpu, GpuBuffer, GpuError, GpuImage, ImageKind};
+use crate::vk::{Frame, Gpu, GpuError, GpuImage, ImageKind, Ring};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -194,13 +197,10 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
         });
 }
 
-/// One submission's copies: (job, first layer, layers, staging offset).
-type Batch = Vec<(usize, usize, usize, u64)>;
-
-/// Uploads every (image, layers, bytes per layer) of `jobs` through one staging buffer as large
-/// as the budget allows (at most `MAX_STAGING`, at least one layer), packing many layers per
-/// submission, and frees it. `fill(job, layer, out)` encodes one layer. Returns the bytes
-/// uploaded.
+/// Uploads every (image, layers, bytes per layer) of `jobs` through a staging ring as large as
+/// the budget allows (at most `MAX_STAGING`, at least one layer), packing many layers per
+/// submission: one batch is filled while the device copies the one before. `fill(job, layer,
+/// out)` encodes one layer. Returns the bytes uploaded.
 pub(super) fn upload_jobs(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
@@ -214,51 +214,49 @@ pub(super) fn upload_jobs(
         .iter()
         .map(|j| j.1 as u64 * j.2.next_multiple_of(STAGING_ALIGN))
         .sum();
-    let mut staging = staging_buffer(gpu, total, largest)?;
-    let capacity = staging.size();
-    let mut batch: Batch = Vec::new();
-    let mut cursor = 0u64;
+    let mut staging = staging_ring(gpu, total, largest)?;
+    // Half the ring a batch, so that the next one fills while the device copies it.
+    let batch_bytes = (staging.capacity() / 2).max(largest);
+    let mut batch = Batch::default();
     for (index, &(_, layers, layer_bytes)) in jobs.iter().enumerate() {
-        for layer in 0..layers {
-            let continues = batch
-                .last()
-                .is_some_and(|&(j, f, c, _)| j == index && f + c == layer);
-            let start = if continues {
-                cursor
-            } else {
-                cursor.next_multiple_of(STAGING_ALIGN)
-            };
-            if start + layer_bytes > capacity {
-                submit_batch(frame, &staging, jobs, &mut batch)?;
-                batch.push((index, layer, 1, 0));
-            } else if continues {
-                batch.last_mut().expect("continuing a run").2 += 1;
-            } else {
-                batch.push((index, layer, 1, start));
+        let mut layer = 0;
+        while layer < layers {
+            // The run of this image's layers that fits the batch, at least one.
+            let room = batch_bytes.saturating_sub(batch.bytes) / layer_bytes.max(1);
+            if room == 0 {
+                batch.submit(frame, &mut staging, jobs)?;
+                continue;
             }
-            let (_, first, _, offset) = *batch.last().expect("just pushed");
-            let at = offset + (layer - first) as u64 * layer_bytes;
-            let out = &mut staging.mapped_mut()[at as usize..(at + layer_bytes) as usize];
-            fill(index, layer, out);
-            cursor = at + layer_bytes;
+            let count = (layers - layer).min(room as usize).max(1);
+            let bytes = count as u64 * layer_bytes;
+            let Some((offset, out)) = staging.allocate(bytes)? else {
+                // The ring holds this batch's regions: send them, then go on.
+                batch.submit(frame, &mut staging, jobs)?;
+                continue;
+            };
+            for (n, chunk) in out.chunks_exact_mut(layer_bytes as usize).enumerate() {
+                fill(index, layer + n, chunk);
+            }
+            batch.runs.push((index, layer, count, offset));
+            batch.bytes += bytes;
+            layer += count;
         }
     }
-    if !batch.is_empty() {
-        submit_batch(frame, &staging, jobs, &mut batch)?;
-    }
+    batch.submit(frame, &mut staging, jobs)?;
     Ok(jobs.iter().map(|j| j.1 as u64 * j.2).sum())
 }
 
-/// Staging for `total` bytes as far as the budget allows, at least `largest` (one layer).
-fn staging_buffer(gpu: &Arc<Gpu>, total: u64, largest: u64) -> Result<GpuBuffer, Error> {
+/// A staging ring for `total` bytes as far as the budget allows, at least twice `largest` (one
+/// layer a batch) where it has room, and never less than `largest`.
+fn staging_ring(gpu: &Arc<Gpu>, total: u64, largest: u64) -> Result<Ring, Error> {
     let mut size = gpu
         .available_bytes()
         .min(MAX_STAGING)
-        .min(total)
+        .min(total.max(2 * largest))
         .max(largest);
     loop {
-        match gpu.create_buffer(staging_desc(size)) {
-            Ok(buffer) => return Ok(buffer),
+        match Ring::new(gpu, staging_desc(size)) {
+            Ok(ring) => return Ok(ring),
             // Alignment can push the request just past what is left: shrink until it fits.
             Err(GpuError::OverBudget(_)) if size > largest => size = (size / 2).max(largest),
             Err(e) => return Err(e.into()),
@@ -266,28 +264,47 @@ fn staging_buffer(gpu: &Arc<Gpu>, total: u64, largest: u64) -> Result<GpuBuffer,
     }
 }
 
-/// Records and submits the copies of `batch` (with each image's layout transitions around its
-/// first and last layer), waits, and empties it.
-fn submit_batch(
-    frame: &mut Frame,
-    staging: &GpuBuffer,
-    jobs: &[(&GpuImage, usize, u64)],
-    batch: &mut Batch,
-) -> Result<(), Error> {
-    frame.begin()?;
-    for &(job, first, count, offset) in batch.iter() {
-        let (image, layers, _) = jobs[job];
-        if first == 0 {
-            frame.prepare_upload(image);
+/// One submission's copies: (job, first layer, layers, staging offset) runs, and their bytes.
+#[derive(Default)]
+struct Batch {
+    runs: Vec<(usize, usize, usize, u64)>,
+    bytes: u64,
+}
+
+impl Batch {
+    /// Records and submits the copies (with each image's layout transitions around its first
+    /// and last layer) without waiting, and empties the batch.
+    fn submit(
+        &mut self,
+        frame: &mut Frame,
+        staging: &mut Ring,
+        jobs: &[(&GpuImage, usize, u64)],
+    ) -> Result<(), Error> {
+        if self.runs.is_empty() {
+            return Ok(());
         }
-        frame.copy_to_image(staging, offset, image, first as u32, count as u32);
-        if first + count == layers {
-            frame.finish_upload(image);
+        frame.begin()?;
+        for &(job, first, count, offset) in &self.runs {
+            let (image, layers, _) = jobs[job];
+            if first == 0 {
+                frame.prepare_upload(image);
+            }
+            frame.copy_to_image(staging.buffer(), offset, image, first as u32, count as u32);
+            if first + count == layers {
+                frame.finish_upload(image);
+            }
         }
+        match frame.submit() {
+            Ok(value) => staging.submitted(value),
+            Err(e) => {
+                staging.forget_pending();
+                return Err(e.into());
+            }
+        }
+        self.runs.clear();
+        self.bytes = 0;
+        Ok(())
     }
-    frame.submit_and_wait()?;
-    batch.clear();
-    Ok(())
 }
 
 /// Bakes the TF into `lut` (colour and optical depth, f16) and uploads it; returns the bytes
@@ -318,6 +335,8 @@ pub(super) fn upload_lut(
     frame.prepare_upload(lut);
     frame.copy_to_image(&staging, 0, lut, 0, 1);
     frame.finish_upload(lut);
-    frame.submit_and_wait()?;
+    // The staging buffer goes with this call: the deletion queue keeps it until the copy is
+    // done, and the frames after it sample the new LUT in queue order.
+    frame.submit()?;
     Ok(size)
 }

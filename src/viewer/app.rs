@@ -51,9 +51,9 @@ pub struct ViewerConfig {
     pub target_fps: f64,
 }
 
+/// What a running viewer holds. Each part keeps what it needs alive (every device object holds
+/// the GPU, and the GPU the window its surface is made for), so they may go in any order.
 pub(super) struct Running {
-    // Field order is drop order: the renderer and swapchain before the GPU, the GPU (which
-    // holds the surface) before the window.
     pub(super) controls: Option<ui::Controls>,
     pub(super) renderer: Option<SliceRenderer>,
     pub(super) swapchain: Option<Swapchain>,
@@ -89,6 +89,8 @@ pub(super) struct App {
     /// When the last frame was presented, and the time between presented frames (what a user
     /// sees as the frame rate), at rest and while dragging.
     pub(super) last_present: Option<Instant>,
+    /// The figures of the last frame the device finished.
+    pub(super) last_stats: crate::render::FrameStats,
     pub(super) rest_interval_ms: Vec<f64>,
     pub(super) drag_interval_ms: Vec<f64>,
     /// How much coarser than the scene's step frames are drawn while dragging (≥ 1).
@@ -392,7 +394,9 @@ impl App {
             view.inter = Intermediate::Fixed(0);
             view.step_voxels *= self.coarsen;
         }
-        let stats = renderer.render(&view)?;
+        // Recorded while the device draws the frame before; what comes back is the figures of
+        // the frames it has finished meanwhile.
+        let done = renderer.draw(&view)?;
         // A screenshot's frame is the volume alone.
         if let (Some(controls), true) = (
             running.controls.as_mut(),
@@ -400,14 +404,23 @@ impl App {
         ) {
             controls.paint(renderer, self.view.background)?;
         }
-        if dragging {
-            let budget_ms = 1000.0 / self.config.target_fps.max(1.0);
+        for stats in &done {
             let ms = stats.gpu_ms.unwrap_or(stats.wall_ms);
-            self.coarsen = if ms > budget_ms {
-                (self.coarsen * 1.25).min(8.0)
-            } else {
-                (self.coarsen / 1.1).max(1.0)
-            };
+            if dragging {
+                let budget_ms = 1000.0 / self.config.target_fps.max(1.0);
+                self.coarsen = if ms > budget_ms {
+                    (self.coarsen * 1.25).min(8.0)
+                } else {
+                    (self.coarsen / 1.1).max(1.0)
+                };
+            }
+            match dragging {
+                true => self.drag_ms.push(ms),
+                false => self.frame_ms.push(ms),
+            }
+        }
+        if let Some(&stats) = done.last() {
+            self.last_stats = stats;
         }
         let presented = swapchain.present(renderer.target())?;
         if presented != Presented::OutOfDate {
@@ -416,11 +429,6 @@ impl App {
         let memory = running.gpu.memory_stats();
         if memory.held > memory.budget || memory.allocator_reserved > memory.budget {
             self.budget_violations += 1;
-        }
-        let ms = stats.gpu_ms.unwrap_or(stats.wall_ms);
-        match dragging {
-            true => self.drag_ms.push(ms),
-            false => self.frame_ms.push(ms),
         }
         let now = Instant::now();
         if let Some(last) = self.last_present.replace(now) {
@@ -439,6 +447,7 @@ impl App {
             .then(|| renderer.block_summary().per_level);
         let window = running.window.clone();
         if let Some(per_level) = per_level {
+            let stats = self.last_stats;
             window.set_title(&self.second_line(&stats, &memory, per_level));
         }
         if presented == Presented::OutOfDate {
@@ -533,6 +542,7 @@ impl ApplicationHandler for App {
             (Ok(d), Ok(w)) => WindowHandles {
                 display: d.as_raw(),
                 window: w.as_raw(),
+                owner: window.clone(),
             },
             _ => {
                 return self.fail(
@@ -690,6 +700,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         drag_ms: Vec::new(),
         streaming_ms: Vec::new(),
         last_present: None,
+        last_stats: Default::default(),
         rest_interval_ms: Vec::new(),
         drag_interval_ms: Vec::new(),
         coarsen: 2.0,
@@ -706,8 +717,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         let m = r.gpu.memory_stats();
         (m.allocator_reserved_peak, m.budget)
     });
-    // Free the GPU before the window (Running's field order; the swapchain lets its frames
-    // finish as it goes), then report.
+    // Free the device's objects (the swapchain lets its frames finish as it goes), then report.
     app.running = None;
     if let Some(e) = app.error {
         return Err(e);

@@ -1,7 +1,7 @@
-//! The blend state of a slice pipeline (composite in an order, or MAX for max/min projections),
-//! and what block outlines are drawn into after a frame.
+//! The blend state of a slice pipeline: composite in an order, or MAX for max/min projections.
 
-use super::pipeline::Order;
+use super::graphics::blend_state;
+use crate::config::Order;
 use ash::vk;
 
 /// How a slice pipeline's fragments meet what the target holds.
@@ -16,46 +16,16 @@ pub enum SliceBlend {
 
 impl SliceBlend {
     pub(super) fn state(self) -> vk::PipelineColorBlendAttachmentState {
-        let (src, dst, op) = match self {
-            SliceBlend::Composite(Order::BackToFront) => (
-                vk::BlendFactor::ONE,
-                vk::BlendFactor::ONE_MINUS_SRC_ALPHA,
-                vk::BlendOp::ADD,
-            ),
-            SliceBlend::Composite(Order::FrontToBack) => (
-                vk::BlendFactor::ONE_MINUS_DST_ALPHA,
-                vk::BlendFactor::ONE,
-                vk::BlendOp::ADD,
-            ),
+        use vk::BlendFactor as F;
+        match self {
+            SliceBlend::Composite(Order::BackToFront) => {
+                blend_state(F::ONE, F::ONE_MINUS_SRC_ALPHA, vk::BlendOp::ADD)
+            }
+            SliceBlend::Composite(Order::FrontToBack) => {
+                blend_state(F::ONE_MINUS_DST_ALPHA, F::ONE, vk::BlendOp::ADD)
+            }
             // The factors are ignored by MAX.
-            SliceBlend::Max => (vk::BlendFactor::ONE, vk::BlendFactor::ONE, vk::BlendOp::MAX),
-        };
-        vk::PipelineColorBlendAttachmentState::default()
-            .blend_enable(true)
-            .src_color_blend_factor(src)
-            .dst_color_blend_factor(dst)
-            .color_blend_op(op)
-            .src_alpha_blend_factor(src)
-            .dst_alpha_blend_factor(dst)
-            .alpha_blend_op(op)
-            .color_write_mask(vk::ColorComponentFlags::RGBA)
-    }
-}
-
-/// What block outlines are drawn into after the frame: a render pass that keeps the target,
-/// the target's framebuffer and its extent.
-pub trait KeepsTarget {
-    fn keep_target(&self) -> (vk::RenderPass, vk::Framebuffer, vk::Extent2D);
-}
-
-impl KeepsTarget for super::pipeline::SlicePipeline {
-    fn keep_target(&self) -> (vk::RenderPass, vk::Framebuffer, vk::Extent2D) {
-        (self.render_pass_load, self.framebuffer, self.extent)
-    }
-}
-
-impl KeepsTarget for super::resolve::ResolvePass {
-    fn keep_target(&self) -> (vk::RenderPass, vk::Framebuffer, vk::Extent2D) {
-        super::resolve::ResolvePass::keep_target(self)
+            SliceBlend::Max => blend_state(F::ONE, F::ONE, vk::BlendOp::MAX),
+        }
     }
 }

@@ -55,7 +55,7 @@ impl Frame {
             unsafe {
                 self.gpu
                     .raw
-                    .cmd_fill_buffer(self.cmd, buffer.raw, 0, vk::WHOLE_SIZE, value)
+                    .cmd_fill_buffer(self.cmd(), buffer.raw, 0, vk::WHOLE_SIZE, value)
             };
         }
     }

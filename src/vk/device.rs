@@ -2,12 +2,14 @@
 //! through which every device allocation passes.
 
 use super::allocators::{Allocators, ShardSource};
+use super::error::GpuError;
 use super::instance::{Instance, ValidationSink};
-use super::GpuError;
+use super::retire::{DeletionQueue, Handle, Retired};
 use crate::residency::{Category, Ledger};
 use ash::vk;
 use serde::Serialize;
 use std::mem::ManuallyDrop;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 /// How to open the GPU.
@@ -41,11 +43,23 @@ pub struct Faults {
     pub device_lost_after: Option<u64>,
 }
 
-/// The raw handles of a window (from raw-window-handle), for its Vulkan surface.
-#[derive(Clone, Copy, Debug)]
+/// The raw handles of a window (from raw-window-handle), for its Vulkan surface, and the
+/// window itself: the `Gpu` keeps it until the surface is destroyed, so no owner has to drop
+/// the two in the right order.
+#[derive(Clone)]
 pub struct WindowHandles {
     pub display: raw_window_handle::RawDisplayHandle,
     pub window: raw_window_handle::RawWindowHandle,
+    pub owner: Arc<dyn std::any::Any + Send + Sync>,
+}
+
+impl std::fmt::Debug for WindowHandles {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WindowHandles")
+            .field("display", &self.display)
+            .field("window", &self.window)
+            .finish_non_exhaustive()
+    }
 }
 
 impl GpuDesc {
@@ -83,6 +97,8 @@ pub struct DeviceInfo {
     /// Pipeline-statistics queries (fragment-shader invocations) are enabled.
     pub pipeline_statistics: bool,
     pub memory_budget_extension: bool,
+    /// Offsets into a uniform buffer bound with a dynamic offset are multiples of this.
+    pub min_uniform_buffer_offset_alignment: u64,
 }
 
 /// One heap as VK_EXT_memory_budget reports it.
@@ -111,6 +127,11 @@ pub struct MemoryStats {
     pub allocator_reserved: u64,
     /// The largest `allocator_reserved` seen right after any allocation.
     pub allocator_reserved_peak: u64,
+    /// Of `held`, the bytes of objects the program has let go of that the device may still be
+    /// using: freed once the submissions they wait for complete.
+    pub queued_bytes: u64,
+    /// Objects on the deletion queue.
+    pub queued_objects: usize,
 }
 
 pub(crate) struct Memory {
@@ -135,10 +156,18 @@ impl Memory {
     }
 }
 
-/// The logical device, its queue and its memory. Shared as `Arc<Gpu>`; every resource holds a
-/// clone, so the device outlives everything made from it.
+/// The logical device, its queue, its timeline and its memory. Shared as `Arc<Gpu>`; every
+/// resource holds a clone, so the device outlives everything made from it.
+///
+/// Every submission signals the timeline semaphore with the next value, so one number says how
+/// far the device has got; what is dropped waits on the deletion queue for the value of the
+/// last submission that may use it (`retire`), and `collect` frees what the device is done with.
 pub struct Gpu {
     memory: ManuallyDrop<Mutex<Memory>>,
+    retired: Mutex<DeletionQueue>,
+    /// The timeline semaphore every submission signals, and the last value submitted.
+    timeline: vk::Semaphore,
+    submitted: AtomicU64,
     pub(crate) raw: ash::Device,
     pub(crate) physical: vk::PhysicalDevice,
     queue: Mutex<vk::Queue>,
@@ -147,10 +176,11 @@ pub struct Gpu {
     info: DeviceInfo,
     /// The window surface, when presenting; destroyed after the device, before the instance.
     pub(crate) surface: Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>,
+    /// The window the surface is made for, kept until the surface is destroyed (a field drops
+    /// after `drop` has run).
+    _window: Option<Arc<dyn std::any::Any + Send + Sync>>,
     pub(crate) instance: Instance,
     pub(crate) faults: Faults,
-    /// Queue submissions so far (for `Faults::device_lost_after`).
-    pub(crate) submissions: std::sync::atomic::AtomicU64,
 }
 
 /// The window's surface, if there is a window.
@@ -267,7 +297,22 @@ fn capabilities(
         timestamps: families[family as usize].timestamp_valid_bits > 0
             && chosen.props.limits.timestamp_period > 0.0,
         pipeline_statistics: supported.pipeline_statistics_query == vk::TRUE,
+        timeline_semaphore: timeline_supported(instance, chosen.raw),
     })
+}
+
+/// Whether the device has timeline semaphores (core in Vulkan 1.2, a feature to enable).
+fn timeline_supported(instance: &Instance, physical: vk::PhysicalDevice) -> bool {
+    let mut v12 = vk::PhysicalDeviceVulkan12Features::default();
+    let mut features = vk::PhysicalDeviceFeatures2::default().push_next(&mut v12);
+    // SAFETY: the physical device is alive and the instance is Vulkan 1.2, whose core provides
+    // vkGetPhysicalDeviceFeatures2.
+    unsafe {
+        instance
+            .raw
+            .get_physical_device_features2(physical, &mut features)
+    };
+    v12.timeline_semaphore == vk::TRUE
 }
 
 /// The logical device with one queue of `family`, the memory-budget extension where it exists
@@ -292,10 +337,12 @@ fn create_device(
     }
     let features = vk::PhysicalDeviceFeatures::default()
         .pipeline_statistics_query(capabilities.pipeline_statistics);
+    let mut v12 = vk::PhysicalDeviceVulkan12Features::default().timeline_semaphore(true);
     let info = vk::DeviceCreateInfo::default()
         .queue_create_infos(&queue_info)
         .enabled_extension_names(&extensions)
-        .enabled_features(&features);
+        .enabled_features(&features)
+        .push_next(&mut v12);
     // SAFETY: `info` borrows locals only; the physical device belongs to this instance.
     unsafe { instance.raw.create_device(chosen.raw, &info, None) }
         .map_err(GpuError::vk("vkCreateDevice"))
@@ -328,6 +375,7 @@ fn device_info(chosen: &Candidate, desc: &GpuDesc, capabilities: Capabilities) -
         timestamps: capabilities.timestamps,
         pipeline_statistics: capabilities.pipeline_statistics,
         memory_budget_extension: capabilities.memory_budget_extension,
+        min_uniform_buffer_offset_alignment: limits.min_uniform_buffer_offset_alignment.max(1),
     }
 }
 
@@ -397,6 +445,7 @@ struct Capabilities {
     memory_budget_extension: bool,
     timestamps: bool,
     pipeline_statistics: bool,
+    timeline_semaphore: bool,
 }
 
 impl Gpu {
@@ -417,6 +466,12 @@ impl Gpu {
             .family
             .expect("usable devices have a graphics family");
         let capabilities = capabilities(&instance, chosen, family)?;
+        if !capabilities.timeline_semaphore {
+            return Err(GpuError::Unsupported(format!(
+                "{} has no timeline semaphores (Vulkan 1.2), which frames in flight are ordered by",
+                chosen.name()
+            )));
+        }
         let raw = create_device(
             &instance,
             chosen,
@@ -439,6 +494,20 @@ impl Gpu {
                 return Err(GpuError::Allocator(e.to_string()));
             }
         };
+        let mut timeline_type = vk::SemaphoreTypeCreateInfo::default()
+            .semaphore_type(vk::SemaphoreType::TIMELINE)
+            .initial_value(0);
+        let timeline_info = vk::SemaphoreCreateInfo::default().push_next(&mut timeline_type);
+        // SAFETY: the device is alive with the timelineSemaphore feature enabled.
+        let timeline = match unsafe { raw.create_semaphore(&timeline_info, None) } {
+            Ok(t) => t,
+            Err(result) => {
+                drop(allocator);
+                // SAFETY: nothing else was created from the device.
+                unsafe { raw.destroy_device(None) };
+                return Err(GpuError::vk("vkCreateSemaphore (timeline)")(result));
+            }
+        };
         let debug_utils = instance
             .debug_utils
             .as_ref()
@@ -450,6 +519,9 @@ impl Gpu {
                 reserved_peak: 0,
                 reserved: 0,
             })),
+            retired: Mutex::new(DeletionQueue::default()),
+            timeline,
+            submitted: AtomicU64::new(0),
             raw,
             physical: chosen.raw,
             queue: Mutex::new(queue),
@@ -457,24 +529,10 @@ impl Gpu {
             debug_utils,
             info: device_info(chosen, desc, capabilities),
             surface: surface.keep(),
+            _window: desc.window.as_ref().map(|w| w.owner.clone()),
             instance,
             faults: desc.faults,
-            submissions: std::sync::atomic::AtomicU64::new(0),
         }))
-    }
-
-    /// Counts a queue submission; with `Faults::device_lost_after` passed, fails as a lost
-    /// device would.
-    pub(crate) fn count_submission(&self) -> Result<(), GpuError> {
-        let submitted = self
-            .submissions
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        match self.faults.device_lost_after {
-            Some(n) if submitted >= n => Err(GpuError::DeviceLost {
-                call: "vkQueueSubmit",
-            }),
-            _ => Ok(()),
-        }
     }
 
     pub fn info(&self) -> &DeviceInfo {
@@ -490,9 +548,18 @@ impl Gpu {
         self.instance.validation
     }
 
-    /// Changes the budget; refused (false) if more than `budget` is held now.
+    /// Changes the budget; refused (false) if more than `budget` is held even once the
+    /// deletion queue has given back what the device is done with (waited for).
     pub fn set_budget(&self, budget: u64) -> bool {
-        self.memory().ledger.set_budget(budget)
+        loop {
+            if self.memory().ledger.set_budget(budget) {
+                return true;
+            }
+            let over = self.memory().ledger.held().saturating_sub(budget);
+            if !matches!(self.make_room(over), Ok(true)) {
+                return false;
+            }
+        }
     }
 
     pub(crate) fn memory(&self) -> MutexGuard<'_, Memory> {
@@ -505,7 +572,13 @@ impl Gpu {
         self.queue.lock().unwrap_or_else(|e| e.into_inner())
     }
 
+    /// The ledger's figures, after freeing what the device is done with.
     pub fn memory_stats(&self) -> MemoryStats {
+        self.collect();
+        let (queued_bytes, queued_objects) = {
+            let queue = self.deletion_queue();
+            (queue.bytes(), queue.len())
+        };
         let memory = self.memory();
         let (allocated, reserved) = memory.allocator.totals();
         MemoryStats {
@@ -521,6 +594,8 @@ impl Gpu {
             allocator_allocated: allocated,
             allocator_reserved: reserved,
             allocator_reserved_peak: memory.reserved_peak,
+            queued_bytes,
+            queued_objects,
         }
     }
 
@@ -577,10 +652,224 @@ impl Gpu {
         let _ = unsafe { du.set_debug_utils_object_name(&info) };
     }
 
+    /// Waits until the device has finished everything submitted, then frees all that was
+    /// queued for deletion before the call.
     pub fn wait_idle(&self) -> Result<(), GpuError> {
-        let _queue = self.queue();
-        // SAFETY: the device is alive; holding the queue lock keeps other submissions out.
-        unsafe { self.raw.device_wait_idle() }.map_err(GpuError::vk("vkDeviceWaitIdle"))
+        {
+            let _queue = self.queue();
+            // SAFETY: the device is alive; holding the queue lock keeps other submissions out.
+            unsafe { self.raw.device_wait_idle() }.map_err(GpuError::vk("vkDeviceWaitIdle"))?;
+        }
+        self.collect();
+        Ok(())
+    }
+
+    fn deletion_queue(&self) -> MutexGuard<'_, DeletionQueue> {
+        self.retired.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Submits `cmd` (ended), waiting on `waits` and signalling the binary `signals` and the
+    /// timeline; returns the submission's timeline value. `then` runs under the queue lock
+    /// right after (a present, which must follow its blit's submission). With
+    /// `Faults::device_lost_after` passed, fails as a lost device would.
+    pub(crate) fn submit<R>(
+        &self,
+        cmd: vk::CommandBuffer,
+        waits: &[(vk::Semaphore, vk::PipelineStageFlags)],
+        signals: &[vk::Semaphore],
+        then: impl FnOnce(vk::Queue) -> R,
+    ) -> Result<(u64, R), GpuError> {
+        let queue = self.queue();
+        let value = self.submitted.load(Ordering::Acquire) + 1;
+        if self.faults.device_lost_after.is_some_and(|n| value > n) {
+            return Err(GpuError::DeviceLost {
+                call: "vkQueueSubmit",
+            });
+        }
+        let wait_semaphores: Vec<vk::Semaphore> = waits.iter().map(|w| w.0).collect();
+        let wait_stages: Vec<vk::PipelineStageFlags> = waits.iter().map(|w| w.1).collect();
+        let wait_values = vec![0; waits.len()];
+        let mut signal_semaphores = signals.to_vec();
+        signal_semaphores.push(self.timeline);
+        let mut signal_values = vec![0; signals.len()];
+        signal_values.push(value);
+        let mut values = vk::TimelineSemaphoreSubmitInfo::default()
+            .wait_semaphore_values(&wait_values)
+            .signal_semaphore_values(&signal_values);
+        let cmds = [cmd];
+        let submit = vk::SubmitInfo::default()
+            .wait_semaphores(&wait_semaphores)
+            .wait_dst_stage_mask(&wait_stages)
+            .command_buffers(&cmds)
+            .signal_semaphores(&signal_semaphores)
+            .push_next(&mut values);
+        // SAFETY: the queue lock is held; the buffer is executable; the timeline's new value is
+        // above every value signalled before (each submission takes the next under this lock).
+        unsafe { self.raw.queue_submit(*queue, &[submit], vk::Fence::null()) }
+            .map_err(GpuError::vk("vkQueueSubmit"))?;
+        self.submitted.store(value, Ordering::Release);
+        let after = then(*queue);
+        Ok((value, after))
+    }
+
+    /// The timeline value of the last submission.
+    pub(crate) fn last_submitted(&self) -> u64 {
+        self.submitted.load(Ordering::Acquire)
+    }
+
+    /// The timeline value the device has reached: every submission up to it is complete.
+    pub(crate) fn completed(&self) -> Result<u64, GpuError> {
+        // SAFETY: the timeline semaphore belongs to this device.
+        unsafe { self.raw.get_semaphore_counter_value(self.timeline) }
+            .map_err(GpuError::vk("vkGetSemaphoreCounterValue"))
+    }
+
+    /// Waits until the submission of timeline value `value` (and every one before it) is
+    /// complete, then frees what the deletion queue held for them.
+    pub(crate) fn wait_for(&self, value: u64) -> Result<(), GpuError> {
+        if value > self.last_submitted() {
+            return Err(GpuError::Unsupported(format!(
+                "waited for submission {value}, but only {} were made",
+                self.last_submitted()
+            )));
+        }
+        let semaphores = [self.timeline];
+        let values = [value];
+        let info = vk::SemaphoreWaitInfo::default()
+            .semaphores(&semaphores)
+            .values(&values);
+        // SAFETY: the timeline belongs to this device and `value` was submitted, so the wait
+        // ends (or the device is lost, which it reports).
+        unsafe { self.raw.wait_semaphores(&info, u64::MAX) }
+            .map_err(GpuError::vk("vkWaitSemaphores"))?;
+        self.collect();
+        Ok(())
+    }
+
+    /// A command buffer began recording: what is dropped until it is submitted waits for it.
+    pub(crate) fn recording_opened(&self) {
+        self.deletion_queue().recording_opened();
+    }
+
+    /// A recording was submitted as `value`, or abandoned (`None`).
+    pub(crate) fn recording_closed(&self, value: Option<u64>) {
+        let value = value.unwrap_or_else(|| self.last_submitted());
+        self.deletion_queue().recording_closed(value);
+    }
+
+    /// Queues what a dropped wrapper leaves behind, to be destroyed once the device is done
+    /// with the last submission that may use it.
+    pub(crate) fn retire(&self, retired: Retired) {
+        let last = self.last_submitted();
+        self.deletion_queue().push(retired, last);
+    }
+
+    /// Destroys what the deletion queue holds for submissions the device has completed, and
+    /// gives its bytes back to the ledger. Called as a frame begins and before the ledger is
+    /// reported.
+    pub(crate) fn collect(&self) {
+        let Ok(completed) = self.completed() else {
+            return;
+        };
+        let done = self.deletion_queue().take_completed(completed);
+        for retired in done {
+            self.destroy(retired);
+        }
+    }
+
+    /// Waits for the device to give back at least `bytes` of what the deletion queue holds
+    /// (or all it can); false when nothing queued holds any bytes.
+    pub(crate) fn make_room(&self, bytes: u64) -> Result<bool, GpuError> {
+        let tag = self.deletion_queue().tag_freeing(bytes);
+        match tag {
+            Some(tag) => self.wait_for(tag).map(|()| true),
+            None => Ok(false),
+        }
+    }
+
+    /// Destroys one entry of the deletion queue: views before images, handles before memory,
+    /// memory before its reservation.
+    fn destroy(&self, retired: Retired) {
+        let raw = &self.raw;
+        match retired {
+            Retired::Handle(handle) => destroy_handle(raw, handle),
+            Retired::Image {
+                raw: image,
+                view,
+                memory,
+            } => {
+                // SAFETY: the deletion queue held it until the device completed every
+                // submission that may use it; it is destroyed once.
+                unsafe { raw.destroy_image_view(view, None) };
+                // SAFETY: as above; its view is gone.
+                unsafe { raw.destroy_image(image, None) };
+                if let Some((allocation, reservation)) = memory {
+                    self.free_memory(allocation, reservation);
+                }
+            }
+            Retired::Buffer {
+                raw: buffer,
+                memory,
+            } => {
+                // SAFETY: as for images.
+                unsafe { raw.destroy_buffer(buffer, None) };
+                if let Some((allocation, reservation)) = memory {
+                    self.free_memory(allocation, reservation);
+                }
+            }
+            Retired::Swapchain {
+                loader,
+                raw: swapchain,
+            } => {
+                // SAFETY: every submission that presented its images is complete.
+                unsafe { loader.destroy_swapchain(swapchain, None) };
+            }
+        }
+    }
+
+    /// Reserves `bytes` of `category` in the ledger, first waiting for the deletion queue to
+    /// give back what it holds when the budget has no room: a re-plan waits for the frame in
+    /// flight to let go of the blocks it drops rather than pass the budget.
+    pub(crate) fn reserve(
+        &self,
+        bytes: u64,
+        category: Category,
+        name: &str,
+    ) -> Result<crate::residency::Reservation, GpuError> {
+        loop {
+            let refused = match self.memory().ledger.try_reserve(bytes, category, name) {
+                Ok(reservation) => return Ok(reservation),
+                Err(e) => e,
+            };
+            let over = {
+                let memory = self.memory();
+                (memory.ledger.held() + bytes).saturating_sub(memory.ledger.budget())
+            };
+            if !self.make_room(over)? {
+                return Err(GpuError::OverBudget(refused));
+            }
+        }
+    }
+}
+
+/// Destroys a handle the deletion queue held until the device was done with it.
+fn destroy_handle(raw: &ash::Device, handle: Handle) {
+    // SAFETY: the handle was made from this device, the deletion queue held it until every
+    // submission that may use it completed, and it is destroyed once (each arm is one call).
+    unsafe {
+        match handle {
+            Handle::Pipeline(h) => raw.destroy_pipeline(h, None),
+            Handle::PipelineLayout(h) => raw.destroy_pipeline_layout(h, None),
+            Handle::RenderPass(h) => raw.destroy_render_pass(h, None),
+            Handle::Framebuffer(h) => raw.destroy_framebuffer(h, None),
+            Handle::DescriptorPool(h) => raw.destroy_descriptor_pool(h, None),
+            Handle::DescriptorSetLayout(h) => raw.destroy_descriptor_set_layout(h, None),
+            Handle::Sampler(h) => raw.destroy_sampler(h, None),
+            Handle::ShaderModule(h) => raw.destroy_shader_module(h, None),
+            Handle::CommandPool(h) => raw.destroy_command_pool(h, None),
+            Handle::QueryPool(h) => raw.destroy_query_pool(h, None),
+            Handle::Semaphore(h) => raw.destroy_semaphore(h, None),
+        }
     }
 }
 
@@ -588,6 +877,13 @@ impl Drop for Gpu {
     fn drop(&mut self) {
         // SAFETY: the device is alive; every resource holds an `Arc<Gpu>`, so none is left.
         let _ = unsafe { self.raw.device_wait_idle() };
+        // Idle: everything queued goes, untagged entries of an abandoned recording included.
+        let all = self.deletion_queue().take_completed(u64::MAX);
+        for retired in all {
+            self.destroy(retired);
+        }
+        // SAFETY: no submission is pending, so nothing waits on or signals the timeline.
+        unsafe { self.raw.destroy_semaphore(self.timeline, None) };
         // SAFETY: taken once, here; gpu-allocator frees its blocks on drop, before the device goes.
         unsafe { ManuallyDrop::drop(&mut self.memory) };
         // SAFETY: every child object was destroyed (each resource's Drop ran before this).

@@ -1,7 +1,7 @@
 //! The Vulkan loader and instance, the validation layer, and the debug messenger whose
 //! `ValidationSink` collects every warning and error so that a test can fail on any.
 
-use super::GpuError;
+use super::error::GpuError;
 use ash::vk;
 use std::ffi::{c_void, CStr};
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -3,11 +3,12 @@
 //!
 //! Every allocation is dedicated (one `VkDeviceMemory` per resource), so what gpu-allocator
 //! reserves from the driver is exactly what the ledger has charged, alignment included.
-//! A resource is destroyed on drop; its owner must first wait for the fence of the last
-//! submission that used it (the renderer submits and waits, so it always has).
+//! Dropping a resource queues it on the deletion queue with its memory and reservation: its
+//! bytes stay charged until the device has finished the last submission that may use it.
 
 use super::device::Gpu;
-use super::GpuError;
+use super::error::GpuError;
+use super::retire::Retired;
 use crate::residency::{Category, Reservation};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
@@ -154,13 +155,11 @@ impl GpuImage {
 
 impl Drop for GpuImage {
     fn drop(&mut self) {
-        // SAFETY: the view belongs to this device and no pending submission uses it (module doc).
-        unsafe { self.gpu.raw.destroy_image_view(self.view, None) };
-        // SAFETY: as above, for the image.
-        unsafe { self.gpu.raw.destroy_image(self.raw, None) };
-        if let Some((allocation, reservation)) = self.memory.take() {
-            self.gpu.free_memory(allocation, reservation);
-        }
+        self.gpu.retire(Retired::Image {
+            raw: self.raw,
+            view: self.view,
+            memory: self.memory.take(),
+        });
     }
 }
 
@@ -216,11 +215,10 @@ impl GpuBuffer {
 
 impl Drop for GpuBuffer {
     fn drop(&mut self) {
-        // SAFETY: the buffer belongs to this device and no pending submission uses it.
-        unsafe { self.gpu.raw.destroy_buffer(self.raw, None) };
-        if let Some((allocation, reservation)) = self.memory.take() {
-            self.gpu.free_memory(allocation, reservation);
-        }
+        self.gpu.retire(Retired::Buffer {
+            raw: self.raw,
+            memory: self.memory.take(),
+        });
     }
 }
 
@@ -234,10 +232,8 @@ impl Gpu {
         category: Category,
         name: &str,
     ) -> Result<(Allocation, Reservation), GpuError> {
+        let reservation = self.reserve(requirements.size, category, name)?;
         let mut memory = self.memory();
-        let reservation = memory
-            .ledger
-            .try_reserve(requirements.size, category, name)?;
         let injected = self
             .faults
             .out_of_memory_after
@@ -289,7 +285,7 @@ impl Gpu {
         }
     }
 
-    fn free_memory(&self, allocation: Allocation, reservation: Reservation) {
+    pub(super) fn free_memory(&self, allocation: Allocation, reservation: Reservation) {
         let mut memory = self.memory();
         memory.note_freed(allocation.size());
         if let Err(e) = memory.allocator.free(allocation) {
@@ -356,8 +352,9 @@ impl Gpu {
         }
     }
 
-    /// Bytes the ledger can still grant.
+    /// Bytes the ledger can still grant, once what the device is done with is freed.
     pub fn available_bytes(&self) -> u64 {
+        self.collect();
         self.memory().ledger.available()
     }
 

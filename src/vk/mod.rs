@@ -7,82 +7,42 @@ pub mod bindings;
 mod blend;
 mod canary;
 mod commands;
+mod conv;
 mod device;
+mod error;
 mod fullscreen;
+mod graphics;
 mod instance;
 mod mark;
 mod memory;
 mod outline;
-mod pipeline;
+mod owned;
+mod render_pass;
 mod resolve;
+mod retire;
+mod ring;
 mod sampled;
+mod shader;
+mod slice;
 mod swapchain;
 mod ui;
 mod vertices;
 
-pub use blend::{KeepsTarget, SliceBlend};
+pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};
+pub use blend::SliceBlend;
 pub use commands::{Frame, FrameTiming};
+pub use conv::ImageUse;
 pub use device::{DeviceInfo, Faults, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
+pub use error::GpuError;
 pub use instance::{validation_message_count, ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
 pub use memory::{BufferDesc, BufferLocation, GpuBuffer, GpuImage, ImageDesc, ImageKind};
 pub use outline::OutlinePipeline;
-pub use pipeline::{
+pub use render_pass::KeptTarget;
+pub use resolve::{ResolvePass, ResolvePush};
+pub use ring::Ring;
+pub use slice::{
     SetSources, SlicePass, SlicePipeline, SliceShader, SourceSets, MARCH_BOX_VERTICES,
 };
-pub use resolve::{ResolvePass, ResolvePush};
 pub use swapchain::{Presented, Swapchain};
 pub use ui::{UiMesh, UiPainter, UiVertex};
-
-/// The SPIR-V build.rs compiled from shaders-glsl/.
-mod spirv {
-    include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
-}
-
-pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};
-
-use crate::residency::OverBudget;
-use ash::vk;
-
-/// What can go wrong below the renderer. Every variant says what to do about it.
-#[derive(Debug, thiserror::Error)]
-pub enum GpuError {
-    #[error("the Vulkan loader could not be loaded ({0}); install libvulkan1 and mesa-vulkan-drivers (Debian/Ubuntu: apt-get install libvulkan1 mesa-vulkan-drivers)")]
-    NoLoader(String),
-    #[error("no Vulkan device found; install a driver, e.g. lavapipe (Debian/Ubuntu: apt-get install mesa-vulkan-drivers)")]
-    NoDevice,
-    #[error("--device {wanted}: no such device; present: {present}")]
-    DeviceNotFound { wanted: String, present: String },
-    #[error("the validation layer VK_LAYER_KHRONOS_validation is not installed (Debian/Ubuntu: apt-get install vulkan-validationlayers)")]
-    NoValidationLayer,
-    #[error("{call} failed: {result}")]
-    Vulkan {
-        call: &'static str,
-        result: vk::Result,
-    },
-    #[error(transparent)]
-    OverBudget(#[from] OverBudget),
-    #[error("gpu-allocator: {0}")]
-    Allocator(String),
-    #[error("the device cannot do this: {0}")]
-    Unsupported(String),
-    #[error("the driver ran out of device memory making {what} ({bytes} bytes) although the budget of {budget} bytes allowed it ({call}): the device holds less than the budget; lower --budget")]
-    DeviceOutOfMemory {
-        what: String,
-        bytes: u64,
-        budget: u64,
-        call: &'static str,
-    },
-    #[error("the device was lost ({call}): the driver reset it or it failed; nothing more can be drawn in this run")]
-    DeviceLost { call: &'static str },
-}
-
-impl GpuError {
-    /// For `map_err`: names the Vulkan call that failed.
-    pub(crate) fn vk(call: &'static str) -> impl Fn(vk::Result) -> GpuError {
-        move |result| match result {
-            vk::Result::ERROR_DEVICE_LOST => GpuError::DeviceLost { call },
-            _ => GpuError::Vulkan { call, result },
-        }
-    }
-}

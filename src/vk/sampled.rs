@@ -3,18 +3,84 @@
 //! each sample their few images through.
 
 use super::device::Gpu;
-use super::GpuError;
+use super::error::GpuError;
+use super::owned::Owned;
 use ash::vk;
 use std::sync::Arc;
 
-/// The set and what it is made of; dropping it destroys them (its users drop their pipelines
-/// first, and no pending submission uses the set).
+/// The set and what it is made of.
 pub(super) struct SampledSet {
     gpu: Arc<Gpu>,
-    sampler: vk::Sampler,
-    pub(super) layout: vk::DescriptorSetLayout,
-    pool: vk::DescriptorPool,
+    sampler: Owned<vk::Sampler>,
+    layout: Owned<vk::DescriptorSetLayout>,
+    /// Destroying the pool frees the set.
+    _pool: Owned<vk::DescriptorPool>,
     pub(super) set: vk::DescriptorSet,
+}
+
+/// A clamp-to-edge sampler that filters with `filter`.
+pub(super) fn sampler(gpu: &Arc<Gpu>, filter: vk::Filter) -> Result<Owned<vk::Sampler>, GpuError> {
+    let info = vk::SamplerCreateInfo::default()
+        .mag_filter(filter)
+        .min_filter(filter)
+        .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
+        .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+        .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+        .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+        .max_lod(0.0);
+    // SAFETY: the device is alive; `info` is complete.
+    let raw =
+        unsafe { gpu.raw.create_sampler(&info, None) }.map_err(GpuError::vk("vkCreateSampler"))?;
+    Ok(Owned::new(gpu, raw))
+}
+
+/// A set layout of `bindings`, each one descriptor seen by the fragment stage.
+pub(super) fn set_layout(
+    gpu: &Arc<Gpu>,
+    bindings: &[(u32, vk::DescriptorType)],
+) -> Result<Owned<vk::DescriptorSetLayout>, GpuError> {
+    let bindings: Vec<_> = bindings
+        .iter()
+        .map(|&(binding, ty)| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(binding)
+                .descriptor_type(ty)
+                .descriptor_count(1)
+                .stage_flags(vk::ShaderStageFlags::FRAGMENT)
+        })
+        .collect();
+    let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+    // SAFETY: `bindings` outlives the call.
+    let raw = unsafe { gpu.raw.create_descriptor_set_layout(&info, None) }
+        .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
+    Ok(Owned::new(gpu, raw))
+}
+
+/// A pool of `sets` sets holding `sizes` descriptors, and the sets of `layout` from it.
+pub(super) fn allocate_sets(
+    gpu: &Arc<Gpu>,
+    layout: vk::DescriptorSetLayout,
+    sets: u32,
+    sizes: &[vk::DescriptorPoolSize],
+) -> Result<(Owned<vk::DescriptorPool>, Vec<vk::DescriptorSet>), GpuError> {
+    let info = vk::DescriptorPoolCreateInfo::default()
+        .max_sets(sets.max(1))
+        .pool_sizes(sizes);
+    // SAFETY: the device is alive; `info` borrows locals.
+    let raw = unsafe { gpu.raw.create_descriptor_pool(&info, None) }
+        .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
+    let pool = Owned::new(gpu, raw);
+    if sets == 0 {
+        return Ok((pool, Vec::new()));
+    }
+    let layouts = vec![layout; sets as usize];
+    let alloc = vk::DescriptorSetAllocateInfo::default()
+        .descriptor_pool(pool.raw())
+        .set_layouts(&layouts);
+    // SAFETY: the pool has room for exactly these sets of this layout.
+    let sets = unsafe { gpu.raw.allocate_descriptor_sets(&alloc) }
+        .map_err(GpuError::vk("vkAllocateDescriptorSets"))?;
+    Ok((pool, sets))
 }
 
 impl SampledSet {
@@ -24,64 +90,37 @@ impl SampledSet {
         bindings: u32,
         filter: vk::Filter,
     ) -> Result<SampledSet, GpuError> {
-        let raw = &gpu.raw;
-        let mut this = SampledSet {
-            gpu: gpu.clone(),
-            sampler: vk::Sampler::null(),
-            layout: vk::DescriptorSetLayout::null(),
-            pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
-        };
-        // Drop destroys whatever a step made if a later one fails.
-        let sampler_info = vk::SamplerCreateInfo::default()
-            .mag_filter(filter)
-            .min_filter(filter)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
-        // SAFETY: the device is alive.
-        this.sampler = unsafe { raw.create_sampler(&sampler_info, None) }
-            .map_err(GpuError::vk("vkCreateSampler"))?;
-        let layout_bindings: Vec<_> = (0..bindings)
-            .map(|b| {
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(b)
-                    .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::FRAGMENT)
-            })
-            .collect();
-        let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings);
-        // SAFETY: `layout_bindings` outlives the call.
-        this.layout = unsafe { raw.create_descriptor_set_layout(&info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorSetLayout"))?;
+        let image = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
+        let sampler = sampler(gpu, filter)?;
+        let list: Vec<_> = (0..bindings).map(|b| (b, image)).collect();
+        let layout = set_layout(gpu, &list)?;
         let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+            ty: image,
             descriptor_count: bindings,
         }];
-        let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(1)
-            .pool_sizes(&sizes);
-        // SAFETY: the device is alive.
-        this.pool = unsafe { raw.create_descriptor_pool(&pool_info, None) }
-            .map_err(GpuError::vk("vkCreateDescriptorPool"))?;
-        let layouts = [this.layout];
-        let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(this.pool)
-            .set_layouts(&layouts);
-        // SAFETY: the pool has room for this one set.
-        this.set = unsafe { raw.allocate_descriptor_sets(&alloc) }
-            .map_err(GpuError::vk("vkAllocateDescriptorSets"))?[0];
-        Ok(this)
+        let (pool, sets) = allocate_sets(gpu, layout.raw(), 1, &sizes)?;
+        Ok(SampledSet {
+            gpu: gpu.clone(),
+            sampler,
+            layout,
+            _pool: pool,
+            set: sets[0],
+        })
     }
 
-    /// Points binding i at `views[i]`, sampled in SHADER_READ_ONLY layout.
+    pub(super) fn layout(&self) -> vk::DescriptorSetLayout {
+        self.layout.raw()
+    }
+
+    /// Points binding i at `views[i]`, sampled in SHADER_READ_ONLY layout. Called before the
+    /// set is first bound, or for an image the device no longer reads (the controls' atlas is
+    /// written only once its last frame is complete).
     pub(super) fn write(&self, views: &[vk::ImageView]) {
         let infos: Vec<[vk::DescriptorImageInfo; 1]> = views
             .iter()
             .map(|&view| {
                 [vk::DescriptorImageInfo {
-                    sampler: self.sampler,
+                    sampler: self.sampler.raw(),
                     image_view: view,
                     image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
                 }]
@@ -98,22 +137,8 @@ impl SampledSet {
                     .image_info(info)
             })
             .collect();
-        // SAFETY: the set, sampler and views are alive; callers write only between waited-for
-        // submissions.
+        // SAFETY: the set, sampler and views are alive; no pending submission uses the set
+        // (the caller's contract above).
         unsafe { self.gpu.raw.update_descriptor_sets(&writes, &[]) };
-    }
-}
-
-impl Drop for SampledSet {
-    fn drop(&mut self) {
-        let raw = &self.gpu.raw;
-        // Each object was made from this device and is destroyed once; null handles are
-        // ignored.
-        // SAFETY: see above; destroying the pool frees its set.
-        unsafe { raw.destroy_descriptor_pool(self.pool, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_descriptor_set_layout(self.layout, None) };
-        // SAFETY: see above.
-        unsafe { raw.destroy_sampler(self.sampler, None) };
     }
 }

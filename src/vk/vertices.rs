@@ -1,13 +1,25 @@
 //! Each pipeline's vertex input, mapped from the plain vertex types of `draw::vertices`: the
 //! binding's stride and rate, and each attribute's location, format and offset.
 
-use super::pipeline::SliceShader;
 use crate::draw::{MarchRecord, SliceVertex, TileVertex, SLOT_BYTES};
 use ash::vk;
 
-/// The vertex buffer's binding and attributes for a variant, from the proxy's vertex type.
+/// What a slice pipeline's vertex buffer holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum VertexKind {
+    /// Marched records, one per instance (the box's corners come from `gl_VertexIndex`).
+    Records,
+    /// 2^{2N} tile vertices.
+    Tiles,
+    /// Slice vertices.
+    Slices,
+    /// Slice vertices whose back point the pre-integrated shaders read.
+    SlicesWithBack,
+}
+
+/// The vertex buffer's binding and attributes for `kind`, from the proxy's vertex type.
 pub(super) fn vertex_layout(
-    shader: SliceShader,
+    kind: VertexKind,
 ) -> (
     [vk::VertexInputBindingDescription; 1],
     Vec<vk::VertexInputAttributeDescription>,
@@ -29,14 +41,9 @@ pub(super) fn vertex_layout(
         stride: stride as u32,
         input_rate,
     };
-    match shader {
+    match kind {
         // One record per instance; the box's corners come from gl_VertexIndex.
-        SliceShader::Marched
-        | SliceShader::MarchedStack
-        | SliceShader::MarchedPre
-        | SliceShader::MarchedStackPre
-        | SliceShader::MarchedLeap
-        | SliceShader::MarchedStackLeap => {
+        VertexKind::Records => {
             let record = [
                 offset_of!(MarchRecord, box_lo),
                 offset_of!(MarchRecord, box_hi),
@@ -59,7 +66,7 @@ pub(super) fn vertex_layout(
             let stride = std::mem::size_of::<MarchRecord>();
             ([binding(stride, vk::VertexInputRate::INSTANCE)], attributes)
         }
-        SliceShader::Tiles => (
+        VertexKind::Tiles => (
             [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
             vec![
                 at(0, offset_of!(TileVertex, position), vec3),
@@ -67,7 +74,7 @@ pub(super) fn vertex_layout(
                 at(2, offset_of!(TileVertex, first_layer), vec4),
             ],
         ),
-        SliceShader::Volume3d | SliceShader::Stack => (
+        VertexKind::Slices => (
             [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
             vec![
                 at(0, offset_of!(SliceVertex, position), vec3),
@@ -75,7 +82,7 @@ pub(super) fn vertex_layout(
             ],
         ),
         // Only these pipelines read the back point (an unread attribute draws a warning).
-        SliceShader::Volume3dPre | SliceShader::StackPre => (
+        VertexKind::SlicesWithBack => (
             [binding(SLOT_BYTES as usize, vk::VertexInputRate::VERTEX)],
             vec![
                 at(0, offset_of!(SliceVertex, position), vec3),

@@ -52,10 +52,14 @@ pub fn with_gpu_desc<R>(desc: GpuDesc, body: impl FnOnce(&Arc<Gpu>) -> R) -> R {
         1,
         "a resource outlived the test body"
     );
+    // What the last frames used waits on the deletion queue until the device is done with it:
+    // once it is, nothing may be left.
+    gpu.wait_idle().expect("the device finishes its work");
     let stats = gpu.memory_stats();
     assert_eq!(
-        stats.held, 0,
-        "ledger still holds bytes after every resource was dropped"
+        (stats.held, stats.queued_objects),
+        (0, 0),
+        "the ledger (or the deletion queue) still holds bytes after every resource was dropped"
     );
     drop(gpu);
     let messages = sink.messages();
