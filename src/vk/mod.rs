@@ -17,6 +17,7 @@ mod mark;
 mod memory;
 mod outline;
 mod owned;
+mod queue;
 mod render_pass;
 mod resolve;
 mod retire;
