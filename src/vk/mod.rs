@@ -1,6 +1,7 @@
 //! The Vulkan layer (ash + gpu-allocator): instance and validation, device and the budgeted
-//! allocator, images and buffers, pipelines, command recording. The only module with `unsafe`;
-//! each block makes one Vulkan call and says why it is sound.
+//! allocator, the timeline and the deletion queue, images and buffers, render passes and
+//! pipelines from descriptions, command recording, and the passes that record themselves. The
+//! only module with `unsafe`; each block makes one Vulkan call and says why it is sound.
 
 mod allocators;
 pub mod bindings;
@@ -32,7 +33,6 @@ mod vertices;
 pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};
 pub use blend::SliceBlend;
 pub use commands::{Frame, FrameTiming};
-pub use conv::ImageUse;
 pub use device::{DeviceInfo, Faults, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
 pub use error::GpuError;
 pub use instance::{validation_message_count, ValidationMessage, ValidationSink};

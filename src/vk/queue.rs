@@ -205,9 +205,14 @@ impl Gpu {
                 let memory = self.memory();
                 (memory.ledger.held() + bytes).saturating_sub(memory.ledger.budget())
             };
+            let waited = std::time::Instant::now();
             if !self.make_room(over)? {
                 return Err(GpuError::OverBudget(refused));
             }
+            log::debug!(
+                "{name}: waited {:.1} ms for the device to give back {over} queued bytes",
+                waited.elapsed().as_secs_f64() * 1e3
+            );
         }
     }
 }
