@@ -146,3 +146,63 @@ pub struct KeptTarget {
     /// The pass holds the early-termination mask (an overlay pipeline must say so).
     pub(super) depth: bool,
 }
+
+/// The two passes over one target (and, with early termination, its mask): one that clears it
+/// (a frame's first) and one that keeps it (later passes, overlays), with their framebuffer.
+pub(super) struct TargetPasses {
+    clear: Owned<vk::RenderPass>,
+    keep: Owned<vk::RenderPass>,
+    framebuffer: Owned<vk::Framebuffer>,
+    extent: vk::Extent2D,
+    depth: bool,
+}
+
+impl TargetPasses {
+    /// For a colour target of `format` (and a mask of `depth`), over `views` (colour first).
+    pub(super) fn new(
+        gpu: &Arc<Gpu>,
+        (format, depth): (vk::Format, Option<vk::Format>),
+        views: &[vk::ImageView],
+        extent: vk::Extent2D,
+    ) -> Result<TargetPasses, GpuError> {
+        let desc = RenderPassDesc {
+            colour: Some(format),
+            depth,
+            load: false,
+        };
+        let clear = desc.create(gpu)?;
+        let keep = RenderPassDesc { load: true, ..desc }.create(gpu)?;
+        let framebuffer = framebuffer(gpu, clear.raw(), views, extent)?;
+        Ok(TargetPasses {
+            clear,
+            keep,
+            framebuffer,
+            extent,
+            depth: depth.is_some(),
+        })
+    }
+
+    /// The clearing pass (pipelines are made for it; the keeping pass is compatible).
+    pub(super) fn clearing(&self) -> vk::RenderPass {
+        self.clear.raw()
+    }
+
+    /// The pass that clears (`first`) or keeps the target, its framebuffer and extent.
+    pub(super) fn begin(&self, first: bool) -> (vk::RenderPass, vk::Framebuffer, vk::Extent2D) {
+        let pass = match first {
+            true => self.clear.raw(),
+            false => self.keep.raw(),
+        };
+        (pass, self.framebuffer.raw(), self.extent)
+    }
+
+    /// What an overlay draws into after the frame.
+    pub(super) fn kept(&self) -> KeptTarget {
+        KeptTarget {
+            render_pass: self.keep.raw(),
+            framebuffer: self.framebuffer.raw(),
+            extent: self.extent,
+            depth: self.depth,
+        }
+    }
+}

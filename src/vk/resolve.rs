@@ -10,7 +10,7 @@ use super::fullscreen::{fullscreen_pipeline, record_fullscreen, FullscreenDraw, 
 use super::graphics::pipeline_layout;
 use super::memory::GpuImage;
 use super::owned::Owned;
-use super::render_pass::{framebuffer, KeptTarget, RenderPassDesc};
+use super::render_pass::{KeptTarget, TargetPasses};
 use super::sampled::SampledSet;
 use super::shader::{spirv, Shader};
 use ash::vk;
@@ -27,12 +27,9 @@ pub struct ResolvePush {
 /// Render passes over the target (one writing all of it, one keeping it for the outlines), its
 /// framebuffer, the projection image and LUT as textures, and the pipeline.
 pub struct ResolvePass {
-    render_pass: Owned<vk::RenderPass>,
-    render_pass_load: Owned<vk::RenderPass>,
-    framebuffer: Owned<vk::Framebuffer>,
+    passes: TargetPasses,
     layout: Owned<vk::PipelineLayout>,
     pipeline: Owned<vk::Pipeline>,
-    extent: vk::Extent2D,
     /// The projection and the LUT as textures.
     sampled: SampledSet,
 }
@@ -50,14 +47,7 @@ impl ResolvePass {
         let extent = vk::Extent2D { width, height };
         let sampled = SampledSet::new(gpu, 2, vk::Filter::NEAREST)?;
         sampled.write(&[projection.view, lut.view]);
-        let pass = RenderPassDesc {
-            colour: Some(target.desc().format),
-            depth: None,
-            load: false,
-        };
-        let render_pass = pass.create(gpu)?;
-        let render_pass_load = RenderPassDesc { load: true, ..pass }.create(gpu)?;
-        let framebuffer = framebuffer(gpu, render_pass.raw(), &[target.view], extent)?;
+        let passes = TargetPasses::new(gpu, (target.desc().format, None), &[target.view], extent)?;
         let push = std::mem::size_of::<ResolvePush>() as u32;
         let layout = pipeline_layout(
             gpu,
@@ -68,28 +58,20 @@ impl ResolvePass {
             gpu,
             Shader::new(spirv::RESOLVE_FRAG, "resolve.frag"),
             layout.raw(),
-            render_pass.raw(),
+            passes.clearing(),
             Writes::Colour,
         )?;
         Ok(ResolvePass {
-            render_pass,
-            render_pass_load,
-            framebuffer,
+            passes,
             layout,
             pipeline,
-            extent,
             sampled,
         })
     }
 
     /// The pass that keeps the target, its framebuffer and extent: what the outlines draw in.
     pub fn kept_target(&self) -> KeptTarget {
-        KeptTarget {
-            render_pass: self.render_pass_load.raw(),
-            framebuffer: self.framebuffer.raw(),
-            extent: self.extent,
-            depth: false,
-        }
+        self.passes.kept()
     }
 
     /// Hands `projection` (in TRANSFER_SRC layout after the slice passes) to the resolve, which
@@ -97,10 +79,10 @@ impl ResolvePass {
     /// SHADER_READ_ONLY layout; the next frame's first pass clears it.
     pub fn record(&self, frame: &mut Frame, projection: &GpuImage, push: &ResolvePush) {
         frame.transition(projection, ImageUse::Drawn, ImageUse::Sampled);
-        let extent = self.extent;
+        let (render_pass, framebuffer, extent) = self.passes.begin(true);
         let draw = FullscreenDraw {
-            render_pass: self.render_pass.raw(),
-            framebuffer: self.framebuffer.raw(),
+            render_pass,
+            framebuffer,
             extent,
             clear: Some([0.0; 4]),
             scissor: vk::Rect2D {

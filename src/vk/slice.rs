@@ -12,7 +12,7 @@ use super::error::GpuError;
 use super::graphics::{pipeline_layout, Depth, GraphicsPipelineDesc};
 use super::memory::{GpuBuffer, GpuImage};
 use super::owned::Owned;
-use super::render_pass::{framebuffer, KeptTarget, RenderPassDesc};
+use super::render_pass::{KeptTarget, TargetPasses};
 use super::sampled::{allocate_sets, sampler, set_layout};
 use super::shader::{spirv, Shader};
 use super::vertices::{vertex_layout, VertexKind};
@@ -202,17 +202,13 @@ pub struct SetSources<'a> {
 /// descriptor layout and the pipeline.
 pub struct SlicePipeline {
     gpu: Arc<Gpu>,
-    /// Clears the target: the first pass of a frame.
-    render_pass: Owned<vk::RenderPass>,
-    /// Keeps the target: later passes of a frame whose slices did not fit one vertex buffer.
-    /// Compatible with `render_pass`, so the framebuffer and pipeline serve both.
-    render_pass_load: Owned<vk::RenderPass>,
-    framebuffer: Owned<vk::Framebuffer>,
+    /// Clearing the target (a frame's first pass) and keeping it (later passes of a frame
+    /// whose slices did not fit the vertex ring at once, the outlines).
+    passes: TargetPasses,
     sampler: Owned<vk::Sampler>,
     set_layout: Owned<vk::DescriptorSetLayout>,
     layout: Owned<vk::PipelineLayout>,
     pipeline: Owned<vk::Pipeline>,
-    extent: vk::Extent2D,
     shaded: bool,
     shader: SliceShader,
     /// Early termination: the depth mask is part of the slice passes.
@@ -236,20 +232,10 @@ impl SlicePipeline {
     ) -> Result<SlicePipeline, GpuError> {
         let [width, height, _] = target.desc().extent;
         let extent = vk::Extent2D { width, height };
-        let passes = RenderPassDesc {
-            colour: Some(target.desc().format),
-            depth: depth.map(|d| d.desc().format),
-            load: false,
-        };
-        let render_pass = passes.create(gpu)?;
-        let render_pass_load = RenderPassDesc {
-            load: true,
-            ..passes
-        }
-        .create(gpu)?;
         let mut views = vec![target.view];
         views.extend(depth.map(|d| d.view));
-        let framebuffer = framebuffer(gpu, render_pass.raw(), &views, extent)?;
+        let formats = (target.desc().format, depth.map(|d| d.desc().format));
+        let passes = TargetPasses::new(gpu, formats, &views, extent)?;
         let sampler = sampler(gpu, vk::Filter::LINEAR)?;
         let image = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
         let mut list = vec![(bindings::VOLUME, image), (bindings::LUT, image)];
@@ -271,7 +257,7 @@ impl SlicePipeline {
             vertex,
             fragment,
             layout: layout.raw(),
-            render_pass: render_pass.raw(),
+            render_pass: passes.clearing(),
             bindings: &vertex_bindings,
             attributes: &attributes,
             topology: vk::PrimitiveTopology::TRIANGLE_LIST,
@@ -294,14 +280,11 @@ impl SlicePipeline {
         .create(gpu)?;
         Ok(SlicePipeline {
             gpu: gpu.clone(),
-            render_pass,
-            render_pass_load,
-            framebuffer,
+            passes,
             sampler,
             set_layout,
             layout,
             pipeline,
-            extent,
             shaded,
             shader,
             depth_mask: depth.is_some(),
@@ -310,12 +293,7 @@ impl SlicePipeline {
 
     /// The pass that keeps the target, its framebuffer and extent: what the outlines draw in.
     pub fn kept_target(&self) -> KeptTarget {
-        KeptTarget {
-            render_pass: self.render_pass_load.raw(),
-            framebuffer: self.framebuffer.raw(),
-            extent: self.extent,
-            depth: self.depth_mask,
-        }
+        self.passes.kept()
     }
 
     /// One descriptor set per source, each pointing at its image, `lut` and (shaded) its
@@ -433,13 +411,11 @@ impl SlicePipeline {
             (true, false) => &clears[..1],
             (false, _) => &[],
         };
+        let (render_pass, framebuffer, extent) = self.passes.begin(pass.first);
         frame.begin_pass(PassBegin {
-            render_pass: match pass.first {
-                true => self.render_pass.raw(),
-                false => self.render_pass_load.raw(),
-            },
-            framebuffer: self.framebuffer.raw(),
-            extent: self.extent,
+            render_pass,
+            framebuffer,
+            extent,
             pipeline: self.pipeline.raw(),
             clears,
             scissor: None,
