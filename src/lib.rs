@@ -28,6 +28,7 @@ pub mod source;
 pub mod tf_file;
 pub mod transfer;
 pub mod units;
+pub mod untrusted;
 pub mod viewer;
 #[allow(unsafe_code)]
 pub mod vk;

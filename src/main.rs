@@ -14,7 +14,12 @@ fn main() -> ExitCode {
     let messages = volslice::vk::validation_message_count();
     match result {
         Err(e) => {
-            eprintln!("error: {e}");
+            // Whatever a file or a server put in the message, no control byte reaches the
+            // terminal (line breaks aside).
+            eprintln!(
+                "error: {}",
+                volslice::untrusted::escape_lines(&e.to_string())
+            );
             ExitCode::FAILURE
         }
         Ok(()) if messages > 0 => {

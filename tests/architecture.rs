@@ -6,8 +6,9 @@ use std::path::Path;
 #[path = "architecture/imports.rs"]
 mod imports;
 
-const CPU_MODULES: [&str; 23] = [
+const CPU_MODULES: [&str; 24] = [
     "src/draw",
+    "src/untrusted.rs",
     "src/source",
     "src/occlusion.rs",
     "src/output.rs",

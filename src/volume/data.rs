@@ -3,6 +3,7 @@
 //! hold and the error every reader returns. Pure CPU.
 
 use super::orientation::{Directions, OrientationNote};
+use crate::untrusted::escape;
 use std::fmt;
 
 /// Scalar types a file may hold.
@@ -130,9 +131,10 @@ impl VoxelData {
     }
 }
 
-/// Why a volume could not be had: always names its source and the reason.
+/// Why a volume could not be had: always names its source and the reason, with any control
+/// character either holds escaped (both may repeat what a file says).
 #[derive(Debug, thiserror::Error)]
-#[error("{source_name}: {reason}")]
+#[error("{}: {}", escape(source_name), escape(reason))]
 pub struct VolumeError {
     pub source_name: String,
     pub reason: String,

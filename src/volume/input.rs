@@ -6,6 +6,7 @@
 use super::ScalarType;
 use crate::units::format_bytes;
 use std::fs::File;
+use std::io::Read;
 use std::path::Path;
 
 /// Limits on what a reader may take from the host.
@@ -81,17 +82,63 @@ fn kind_of(meta: &std::fs::Metadata) -> &'static str {
     }
 }
 
-/// The most characters of input an error quotes.
-pub const QUOTE_LIMIT: usize = 200;
+pub use crate::untrusted::{quote, quote_bytes, QUOTE_LIMIT};
 
-/// `text` as an error quotes it: at most `QUOTE_LIMIT` characters, with how many were left out.
-pub fn quote(text: &str) -> String {
-    let count = text.chars().count();
-    if count <= QUOTE_LIMIT {
-        return text.to_string();
+/// Why `read_growing` stopped.
+#[derive(Debug)]
+pub enum Grown {
+    /// The stream failed (corrupt or truncated compressed data, an I/O error).
+    Stream(std::io::Error),
+    /// The host would not give the buffer the bytes that had arrived.
+    Memory(usize),
+}
+
+impl std::fmt::Display for Grown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Grown::Stream(e) => write!(f, "{e}"),
+            Grown::Memory(bytes) => write!(
+                f,
+                "the host refused the {} the decoded data had reached (memory exhausted)",
+                format_bytes(*bytes as u64)
+            ),
+        }
     }
-    let head: String = text.chars().take(QUOTE_LIMIT).collect();
-    format!("{head}… ({} more characters)", count - QUOTE_LIMIT)
+}
+
+/// At most `expected + 1` bytes of `stream` (a decoder), in a buffer that grows only as bytes
+/// arrive: a file that declares more than it holds ends before it costs the memory it declared,
+/// and an allocation the host refuses is an error, never an abort. The caller compares the
+/// length with `expected` (one byte more says the stream holds more than declared).
+pub fn read_growing(stream: impl Read, expected: usize) -> Result<Vec<u8>, Grown> {
+    let mut limited = stream.take(expected as u64 + 1);
+    let mut out: Vec<u8> = Vec::new();
+    let mut chunk = vec![0u8; 64 << 10];
+    loop {
+        let n = match limited.read(&mut chunk) {
+            Ok(0) => return Ok(out),
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(Grown::Stream(e)),
+        };
+        // Amortised doubling, but never past what has arrived.
+        out.try_reserve(n)
+            .map_err(|_| Grown::Memory(out.len() + n))?;
+        out.extend_from_slice(&chunk[..n]);
+    }
+}
+
+/// A vector of `count` elements, reserved whole where the host allows it: the error says how
+/// much was asked for instead of aborting the process.
+pub fn try_vec_with_capacity<T>(count: usize) -> Result<Vec<T>, String> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(count).map_err(|_| {
+        format!(
+            "the host refused the {} the voxels need (memory exhausted; --max-host-memory sets the limit volslice checks)",
+            format_bytes((count as u64).saturating_mul(std::mem::size_of::<T>() as u64))
+        )
+    })?;
+    Ok(v)
 }
 
 #[cfg(test)]
@@ -99,14 +146,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn quotes_are_capped() {
-        assert_eq!(quote("short"), "short");
-        let long = "x".repeat(10_000);
-        let q = quote(&long);
-        assert!(
-            q.len() < 300 && q.ends_with("(9800 more characters)"),
-            "{q}"
-        );
+    fn a_growing_read_stops_at_what_arrives() {
+        let data = vec![7u8; 100_000];
+        assert_eq!(read_growing(&data[..], 1 << 40).unwrap().len(), 100_000);
+        assert_eq!(read_growing(&data[..], 10).unwrap().len(), 11);
+        let refused = try_vec_with_capacity::<u64>(usize::MAX / 2).unwrap_err();
+        assert!(refused.contains("memory exhausted"), "{refused}");
     }
 
     #[test]

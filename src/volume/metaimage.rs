@@ -5,7 +5,7 @@
 //! the voxel axes' directions in LPS. Sizes are checked against the host-memory limit and the
 //! data's length before any voxel is allocated. Pure CPU.
 
-use super::input::{open_regular, quote, HostLimits};
+use super::input::{open_regular, quote, read_growing, Grown, HostLimits};
 use super::orientation::from_lps;
 use super::{decode_voxels, voxel_count, Provenance, ScalarType, Volume, VolumeError};
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
@@ -250,11 +250,14 @@ fn payload(
             );
         }
         let limit = header.compressed_size.unwrap_or(available).min(available);
-        let mut decoded = Vec::with_capacity(expected);
-        flate2::bufread::ZlibDecoder::new(reader.by_ref().take(limit))
-            .take(expected as u64 + 1)
-            .read_to_end(&mut decoded)
-            .map_err(|e| format!("corrupt zlib data: {e}"))?;
+        let decoded = read_growing(
+            flate2::bufread::ZlibDecoder::new(reader.by_ref().take(limit)),
+            expected,
+        )
+        .map_err(|e| match e {
+            Grown::Stream(e) => format!("corrupt zlib data: {e}"),
+            memory => memory.to_string(),
+        })?;
         if decoded.len() != expected {
             let got = match decoded.len() > expected {
                 true => "more than".to_string(),

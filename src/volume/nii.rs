@@ -7,7 +7,8 @@
 use super::input::open_regular;
 use super::{decode_voxels, voxel_count, Directions, LoadOptions, Provenance, ScalarType, Volume};
 use super::{VolumeError, VoxelData};
-use ::nifti::{NiftiHeader, NiftiType, ReaderOptions, ReaderStreamedOptions};
+use ::nifti::{NiftiHeader, NiftiType};
+use std::io::Read;
 use std::path::Path;
 
 /// Reads frame `options.frame` (default 0) of a NIfTI-1 or NIfTI-2 file.
@@ -23,8 +24,15 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     };
     let header = match nifti2.clone() {
         Some(header) => header,
-        None => NiftiHeader::from_file(path)
-            .map_err(|e| fail(format!("not a NIfTI-1 or NIfTI-2 header: {e}")))?,
+        None => {
+            nifti1_fields(path).map_err(&fail)?;
+            NiftiHeader::from_file(path).map_err(|e| {
+                fail(format!(
+                    "not a NIfTI-1 or NIfTI-2 header: {}",
+                    crate_error(e)
+                ))
+            })?
+        }
     };
     let layout = Layout::of(&header).map_err(&fail)?;
     let frame = options.frame.unwrap_or(0);
@@ -49,16 +57,10 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             )));
         }
     }
-    let raw = if nifti2.is_some() {
-        super::nii2::frame(path, &header, frame, frame_bytes).map_err(&fail)?
-    } else if layout.rank <= 3 {
-        let object = ReaderOptions::new()
-            .read_file(path)
-            .map_err(|e| fail(format!("cannot read the voxels: {e}")))?;
-        ::nifti::NiftiObject::into_volume(object).into_raw_data()
-    } else {
-        read_frame(path, frame, frame_bytes).map_err(&fail)?
-    };
+    // The voxels (after the header, or in a pair's .img) are streamed to the frame, the buffer
+    // growing as bytes arrive: a file declaring more than it holds costs no more than it holds.
+    let data = voxel_file(path).map_err(&fail)?;
+    let raw = super::nii2::frame(&data, &header, frame, frame_bytes).map_err(&fail)?;
     let big_endian = header.endianness == ::nifti::Endianness::Big;
     let data = rescale(decode_voxels(&raw, layout.ty, big_endian), &header);
     let mut provenance = Provenance {
@@ -80,28 +82,95 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     Ok(Volume::new(&name, layout.dims, layout.spacing, data, ty)?.with_provenance(provenance))
 }
 
-/// Streams frame `frame` out of a 4D file, one frame's bytes held at a time.
-fn read_frame(path: &Path, frame: usize, frame_bytes: usize) -> Result<Vec<u8>, String> {
-    let object = ReaderStreamedOptions::new()
-        .read_file_rank(path, 3)
-        .map_err(|e| format!("cannot read the voxels: {e}"))?;
-    let mut frames = ::nifti::NiftiObject::into_volume(object);
-    let mut buffer = Vec::with_capacity(frame_bytes);
-    for _ in 0..frame {
-        let skipped = frames
-            .read_slice_inline(buffer)
-            .map_err(|e| format!("truncated before frame {frame}: {e}"))?;
-        buffer = skipped.into_raw_data();
+/// Where a file's voxels are: after its header, or for a `.hdr` (`.hdr.gz`) in the `.img`
+/// (`.img.gz`) beside it, which must exist.
+fn voxel_file(path: &Path) -> Result<std::path::PathBuf, String> {
+    let name = path.to_string_lossy();
+    let lower = name.to_ascii_lowercase();
+    let stem = match () {
+        _ if lower.ends_with(".hdr") => &name[..name.len() - 4],
+        _ if lower.ends_with(".hdr.gz") => &name[..name.len() - 7],
+        _ => return Ok(path.to_path_buf()),
+    };
+    let upper = name.ends_with(".HDR") || name.ends_with(".HDR.GZ");
+    let candidates = match upper {
+        true => [".IMG", ".IMG.GZ"],
+        false => [".img", ".img.gz"],
+    };
+    candidates
+        .iter()
+        .map(|ext| std::path::PathBuf::from(format!("{stem}{ext}")))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            format!(
+                "a header without its voxels: {} is missing",
+                super::input::quote(&format!("{stem}{}", candidates[0]))
+            )
+        })
+}
+
+/// The `nifti` crate's error as a user reads it: its I/O errors (a truncated or corrupt gzip
+/// stream) by what went wrong, not as a debug dump.
+fn crate_error(e: ::nifti::NiftiError) -> String {
+    match e {
+        ::nifti::NiftiError::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            "the data ends before the header says it does (truncated)".into()
+        }
+        ::nifti::NiftiError::Io(io) => format!("the data could not be read ({io})"),
+        ::nifti::NiftiError::MissingVolumeFile(io) => {
+            format!("its voxel file (.img) could not be opened: {io}")
+        }
+        other => other.to_string(),
     }
-    Ok(frames
-        .read_slice_inline(buffer)
-        .map_err(|e| format!("truncated in frame {frame}: {e}"))?
-        .into_raw_data())
+}
+
+/// A NIfTI-1 header's `sizeof_hdr` and `dim` as the file stores them, checked before the crate
+/// parses it (the crate guesses the byte order from `dim[0]`, so a bad rank would be reported
+/// byte-swapped): the byte order is the one in which `sizeof_hdr` is 348.
+fn nifti1_fields(path: &Path) -> Result<(), String> {
+    let mut bytes = [0u8; 348];
+    super::nii2::open(path)?
+        .read_exact(&mut bytes)
+        .map_err(|_| "shorter than a NIfTI-1 header (348 bytes)".to_string())?;
+    let i32_at = |big: bool| {
+        let b: [u8; 4] = bytes[0..4].try_into().expect("4 bytes");
+        if big {
+            i32::from_be_bytes(b)
+        } else {
+            i32::from_le_bytes(b)
+        }
+    };
+    let big = match (i32_at(false), i32_at(true)) {
+        (348, _) => false,
+        (_, 348) => true,
+        (stored, _) => {
+            return Err(format!(
+                "sizeof_hdr = {stored}: not a NIfTI-1 or NIfTI-2 header (NIfTI-1 says 348)"
+            ))
+        }
+    };
+    let dim = |a: usize| {
+        let b = [bytes[40 + 2 * a], bytes[41 + 2 * a]];
+        if big {
+            i16::from_be_bytes(b)
+        } else {
+            i16::from_le_bytes(b)
+        }
+    };
+    let rank = dim(0);
+    if !(1..=7).contains(&rank) {
+        return Err(format!("dim[0] = {rank}: a rank in 1..=7"));
+    }
+    for a in 1..=rank as usize {
+        if dim(a) < 1 {
+            return Err(format!("dim[{a}] = {}: a size below 1", dim(a)));
+        }
+    }
+    Ok(())
 }
 
 /// What the header declares about the voxels.
 struct Layout {
-    rank: usize,
     dims: [usize; 3],
     frames: usize,
     spacing: [f64; 3],
@@ -156,7 +225,6 @@ impl Layout {
             }
         };
         Ok(Layout {
-            rank,
             dims: [size(1), size(2), size(3)],
             frames: size(4),
             spacing,

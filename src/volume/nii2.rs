@@ -4,6 +4,7 @@
 //! refused), so that layout, rescale and orientation are the NIfTI-1 reader's; and one frame's
 //! voxels read at `vox_offset`, gzip or not. Pure CPU.
 
+use super::input::{read_growing, Grown};
 use ::nifti::{Endianness, NiftiHeader};
 use flate2::read::MultiGzDecoder;
 use std::io::{BufReader, Read};
@@ -14,7 +15,7 @@ const SIZE: usize = 540;
 const MAGIC: [u8; 8] = *b"n+2\0\r\n\x1a\n";
 
 /// The decompressed stream of `path` (gzip by its magic bytes).
-fn open(path: &Path) -> Result<Box<dyn Read>, String> {
+pub(super) fn open(path: &Path) -> Result<Box<dyn Read>, String> {
     let mut file = std::fs::File::open(path).map_err(|e| e.to_string())?;
     let mut magic = [0u8; 2];
     let gz = file.read_exact(&mut magic).is_ok() && magic == [0x1f, 0x8b];
@@ -55,10 +56,19 @@ pub fn header(path: &Path) -> Result<Option<NiftiHeader>, String> {
         bitpix: field.i16(14),
         ..NiftiHeader::default()
     };
+    let rank = field.i64(16);
+    if !(1..=7).contains(&rank) {
+        return Err(format!("dim[0] = {rank}: a rank in 1..=7"));
+    }
     for a in 0..8 {
         let d = field.i64(16 + 8 * a);
-        h.dim[a] = u16::try_from(d)
-            .map_err(|_| format!("dim[{a}] = {d}: past what volslice reads (65535)"))?;
+        // Sizes past the rank are ignored, whatever they hold.
+        h.dim[a] = match a as i64 <= rank {
+            true if d < 1 => return Err(format!("dim[{a}] = {d}: a size below 1")),
+            true => u16::try_from(d)
+                .map_err(|_| format!("dim[{a}] = {d}: past what volslice reads (65535)"))?,
+            false => d.clamp(0, 1) as u16,
+        };
         h.pixdim[a] = field.f64(104 + 8 * a) as f32;
     }
     h.vox_offset = field.i64(168) as f32;
@@ -86,7 +96,9 @@ pub fn header(path: &Path) -> Result<Option<NiftiHeader>, String> {
     Ok(Some(h))
 }
 
-/// Frame `frame` of `frame_bytes` bytes, read after the header's `vox_offset`.
+/// Frame `frame` of `frame_bytes` bytes of a single-file NIfTI-1 or NIfTI-2 (gzip or not), read
+/// after the header's `vox_offset`: the buffer grows as the bytes arrive, so a file declaring
+/// more than it holds is refused as truncated before it costs what it declared.
 pub fn frame(
     path: &Path,
     header: &NiftiHeader,
@@ -97,11 +109,11 @@ pub fn frame(
     let skip = header.vox_offset as u64 + (frame * frame_bytes) as u64;
     let skipped = std::io::copy(&mut stream.by_ref().take(skip), &mut std::io::sink())
         .map_err(|e| e.to_string())?;
-    let mut bytes = Vec::with_capacity(frame_bytes);
-    stream
-        .take(frame_bytes as u64)
-        .read_to_end(&mut bytes)
-        .map_err(|e| format!("corrupt data: {e}"))?;
+    let mut bytes = read_growing(stream, frame_bytes).map_err(|e| match e {
+        Grown::Stream(e) => format!("the compressed data is corrupt or cut short: {e}"),
+        memory => memory.to_string(),
+    })?;
+    bytes.truncate(frame_bytes);
     if skipped < skip || bytes.len() < frame_bytes {
         return Err(format!(
             "truncated: frame {frame} needs bytes {skip}..{}, the data ends first",

@@ -7,7 +7,7 @@
 //! data before the voxels are decoded, and a gzip stream is never read past the size its header
 //! promises, so a corrupt header cannot trigger a giant allocation.
 
-use super::input::{open_regular, quote, HostLimits};
+use super::input::{open_regular, quote, read_growing, Grown, HostLimits};
 use super::{decode_voxels, voxel_count, Directions, ScalarType, Volume, VolumeError};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -167,11 +167,10 @@ fn read_payload(
                 "the gzip stream decodes to {skipped} bytes, fewer than 'byte skip: {skip}'"
             ));
         }
-        let mut decoded = Vec::with_capacity(expected);
-        stream
-            .take(expected as u64 + 1)
-            .read_to_end(&mut decoded)
-            .map_err(|e| format!("corrupt gzip data: {e}"))?;
+        let decoded = read_growing(stream, expected).map_err(|e| match e {
+            Grown::Stream(e) => format!("corrupt gzip data: {e}"),
+            memory => memory.to_string(),
+        })?;
         check_length(decoded.len() as u64, expected, "the gzip stream decodes to")?;
         return Ok(decoded);
     }

@@ -4,6 +4,7 @@
 //! 0, or `--frame T` on time). The array is read a slab of chunks at a time into the volume,
 //! after its size is checked against the host-memory limit. Pure CPU.
 
+use super::input::try_vec_with_capacity;
 use super::{voxel_count, LoadOptions, Provenance, ScalarType, Volume, VolumeError, VoxelData};
 use serde_json::Value;
 use std::ops::Range;
@@ -306,11 +307,13 @@ fn read_slabs(
         .chunk_shape(&vec![0; shape.len()])
         .map_err(|e| e.to_string())?[iz]
         .get();
+    // Absent chunks are the fill value, so a store may rightly declare more than it holds on
+    // disk: the voxels are reserved whole, and a host that refuses is an error, not an abort.
     let mut data = match ty {
-        ScalarType::U8 => VoxelData::U8(Vec::with_capacity(count)),
-        ScalarType::U16 => VoxelData::U16(Vec::with_capacity(count)),
-        ScalarType::I8 | ScalarType::I16 => VoxelData::I16(Vec::with_capacity(count)),
-        _ => VoxelData::F32(Vec::with_capacity(count)),
+        ScalarType::U8 => VoxelData::U8(try_vec_with_capacity(count)?),
+        ScalarType::U16 => VoxelData::U16(try_vec_with_capacity(count)?),
+        ScalarType::I8 | ScalarType::I16 => VoxelData::I16(try_vec_with_capacity(count)?),
+        _ => VoxelData::F32(try_vec_with_capacity(count)?),
     };
     let mut z = 0;
     while z < shape[iz] {

@@ -48,7 +48,7 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     options.host.check(count, ty).map_err(&fail)?;
     let spacing = imagej_spacing(first);
 
-    let mut voxels = Stack::new(ty, count);
+    let mut voxels = Stack::new(ty);
     let mut done = 0;
     for (file, decoder) in &mut decoders {
         loop {
@@ -59,6 +59,7 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
                     decoder.dimensions().ok()
                 )));
             }
+            check_page_data(decoder, file, [width, height], ty).map_err(&at_page)?;
             let page = decoder.read_image().map_err(|e| at_page(e.to_string()))?;
             voxels
                 .push(page, width as usize * height as usize)
@@ -121,6 +122,69 @@ fn open(file: &Path, host: &HostLimits) -> Result<TiffDecoder, String> {
         .map_err(|e| at(file, &format!("not a TIFF: {e}")))
 }
 
+/// How many bytes one byte of data in each compression can decode to, at most: a page whose
+/// strips (or tiles) cannot hold what its size declares is refused before it is decoded.
+fn expansion(compression: u16) -> (u64, &'static str) {
+    match compression {
+        1 => (1, "uncompressed"),
+        // PackBits: a two-byte run of up to 128 copies.
+        0x8005 => (64, "PackBits"),
+        // LZW: a 12-bit code stands for up to 4096 bytes.
+        5 => (2731, "LZW"),
+        // Deflate's longest match, 258 bytes, from about two bits: 1032:1.
+        8 | 0x80B2 => (1032, "Deflate"),
+        _ => (4096, "compressed"),
+    }
+}
+
+/// The current page's pixels against what its strips or tiles hold: their byte counts must fit
+/// the file, and decode to at least the page's `size` in `ty` samples.
+fn check_page_data(
+    decoder: &mut TiffDecoder,
+    file: &Path,
+    [width, height]: [u32; 2],
+    ty: ScalarType,
+) -> Result<(), String> {
+    let counts = match decoder
+        .find_tag(Tag::StripByteCounts)
+        .map_err(|e| e.to_string())?
+    {
+        Some(v) => ("StripByteCounts", v),
+        None => match decoder
+            .find_tag(Tag::TileByteCounts)
+            .map_err(|e| e.to_string())?
+        {
+            Some(v) => ("TileByteCounts", v),
+            None => return Err("neither StripByteCounts nor TileByteCounts: no pixel data".into()),
+        },
+    };
+    let (field, value) = counts;
+    let stored = value
+        .into_u64_vec()
+        .map_err(|e| format!("{field}: {e}"))?
+        .iter()
+        .fold(0u64, |sum, &n| sum.saturating_add(n));
+    let length = std::fs::metadata(file).map_or(u64::MAX, |m| m.len());
+    if stored > length {
+        return Err(format!(
+            "{field} add up to {stored} bytes, more than the file's {length}"
+        ));
+    }
+    let compression = decoder
+        .find_tag_unsigned::<u16>(Tag::Compression)
+        .map_err(|e| e.to_string())?
+        .unwrap_or(1);
+    let (ratio, name) = expansion(compression);
+    let declared = width as u64 * height as u64 * ty.size() as u64;
+    if declared > stored.saturating_mul(ratio) {
+        return Err(format!(
+            "ImageWidth × ImageLength = {width} × {height} {ty} samples need {declared} bytes, but {field} hold {stored} bytes of {name} data (Compression = {compression}), which decode to at most {}",
+            stored.saturating_mul(ratio)
+        ));
+    }
+    Ok(())
+}
+
 /// The file's pages, walked by their directories without decoding any; the decoder is left at
 /// the first page.
 fn count_pages(decoder: &mut TiffDecoder) -> Result<usize, String> {
@@ -164,18 +228,29 @@ struct Stack {
 }
 
 impl Stack {
-    fn new(ty: ScalarType, count: usize) -> Stack {
+    /// An empty stack: it grows a page at a time, as pages decode, never by what the tags
+    /// declare.
+    fn new(ty: ScalarType) -> Stack {
         let data = match ty {
-            ScalarType::U8 => VoxelData::U8(Vec::with_capacity(count)),
-            ScalarType::U16 => VoxelData::U16(Vec::with_capacity(count)),
-            ScalarType::I8 | ScalarType::I16 => VoxelData::I16(Vec::with_capacity(count)),
-            _ => VoxelData::F32(Vec::with_capacity(count)),
+            ScalarType::U8 => VoxelData::U8(Vec::new()),
+            ScalarType::U16 => VoxelData::U16(Vec::new()),
+            ScalarType::I8 | ScalarType::I16 => VoxelData::I16(Vec::new()),
+            _ => VoxelData::F32(Vec::new()),
         };
         Stack { ty, data }
     }
 
     fn push(&mut self, page: DecodingResult, pixels: usize) -> Result<(), String> {
         let ty = self.ty;
+        let refused = |_| {
+            format!("the host refused room for one more page of {pixels} pixels (memory exhausted)")
+        };
+        match &mut self.data {
+            VoxelData::U8(v) => v.try_reserve(pixels).map_err(refused)?,
+            VoxelData::U16(v) => v.try_reserve(pixels).map_err(refused)?,
+            VoxelData::I16(v) => v.try_reserve(pixels).map_err(refused)?,
+            VoxelData::F32(v) => v.try_reserve(pixels).map_err(refused)?,
+        }
         let wrong = || format!("a page whose samples are not {ty} like the first");
         match (&mut self.data, page) {
             (VoxelData::U8(v), DecodingResult::U8(p)) if ty == ScalarType::U8 => v.extend(p),

@@ -70,6 +70,7 @@ pub fn read(path: &Path) -> Result<FileHeader, String> {
     );
     let plane = fields.plane(object.meta().transfer_syntax())?;
     let frames = frames(&object, path, rescale)?;
+    check_pixel_bytes(path, &plane, frames.len())?;
     let text = |tag| string(&object, tag);
     Ok(FileHeader {
         series_uid: text(tags::SERIES_INSTANCE_UID),
@@ -90,6 +91,50 @@ pub fn read(path: &Path) -> Result<FileHeader, String> {
         .filter(|(_, value)| !value.is_empty())
         .collect(),
     })
+}
+
+/// Transfer syntaxes whose pixel data is stored as it is (no compression, no fragments).
+const NATIVE: [&str; 3] = [
+    "1.2.840.10008.1.2",
+    "1.2.840.10008.1.2.1",
+    "1.2.840.10008.1.2.2",
+];
+
+/// How many bytes a compressed (or deflated) byte of pixel data decodes to at most, for the
+/// check below: far above what image codecs reach on real data, far below what a hostile header
+/// declares.
+const MAX_EXPANSION: u64 = 1024;
+
+/// The pixel data the header declares (Rows × Columns × frames × BitsAllocated / 8) against
+/// what the file can hold: all of it stored as it is, or compressed at most `MAX_EXPANSION`
+/// to one. Checked before anything is decoded, so a small file declaring gigabytes is refused
+/// by its fields rather than allocated.
+fn check_pixel_bytes(path: &Path, plane: &Plane, frames: usize) -> Result<(), String> {
+    let length = std::fs::metadata(path).map_err(|e| e.to_string())?.len();
+    let bytes_per_pixel = (plane.bits_allocated as u64).div_ceil(8);
+    let declared = (plane.rows as u64)
+        .saturating_mul(plane.columns as u64)
+        .saturating_mul(frames as u64)
+        .saturating_mul(bytes_per_pixel);
+    let native = NATIVE.contains(&plane.transfer_syntax.as_str());
+    let room = match native {
+        true => length,
+        false => length.saturating_mul(MAX_EXPANSION),
+    };
+    if declared > room {
+        let how = match native {
+            true => format!("the file holds {length} bytes"),
+            false => format!(
+                "the file's {length} bytes of compressed data (transfer syntax {}) decode to at most {room}",
+                plane.transfer_syntax
+            ),
+        };
+        return Err(format!(
+            "Rows × Columns × frames × BitsAllocated / 8 = {} × {} × {frames} × {bytes_per_pixel} = {declared} bytes of pixel data, but {how}",
+            plane.rows, plane.columns
+        ));
+    }
+    Ok(())
 }
 
 /// A header's fields, found at the top level or (enhanced files) in the shared functional

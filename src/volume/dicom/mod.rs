@@ -8,6 +8,7 @@
 
 pub mod header;
 
+use super::input::try_vec_with_capacity;
 use super::orientation::from_lps;
 use super::{voxel_count, LoadOptions, Provenance, ScalarType, Volume, VolumeError, VoxelData};
 use dicom_pixeldata::{ConvertOptions, ModalityLutOption, PixelDecoder};
@@ -290,11 +291,13 @@ fn decode(
     progress: &super::Progress,
 ) -> Result<VoxelData, String> {
     let raw = ConvertOptions::new().with_modality_lut(ModalityLutOption::None);
+    // Reserved whole where the host allows: the headers' sizes were checked against the files'
+    // lengths, so this is what the files hold.
     let mut data = match ty {
-        ScalarType::U8 => VoxelData::U8(Vec::with_capacity(count)),
-        ScalarType::U16 => VoxelData::U16(Vec::with_capacity(count)),
-        ScalarType::I16 => VoxelData::I16(Vec::with_capacity(count)),
-        _ => VoxelData::F32(Vec::with_capacity(count)),
+        ScalarType::U8 => VoxelData::U8(try_vec_with_capacity(count)?),
+        ScalarType::U16 => VoxelData::U16(try_vec_with_capacity(count)?),
+        ScalarType::I16 => VoxelData::I16(try_vec_with_capacity(count)?),
+        _ => VoxelData::F32(try_vec_with_capacity(count)?),
     };
     let mut open: Option<(PathBuf, dicom_object::DefaultDicomObject)> = None;
     for (done, frame) in planes.iter().enumerate() {
