@@ -27,4 +27,7 @@ pub enum Error {
     Config(#[from] InvalidConfig),
     #[error(transparent)]
     Peer(#[from] PeerError),
+    /// Stopped by Ctrl-C (or SIGTERM, SIGHUP) after cleaning up: the shell's 130.
+    #[error("{0}")]
+    Interrupted(String),
 }

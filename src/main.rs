@@ -20,7 +20,10 @@ fn main() -> ExitCode {
                 "error: {}",
                 volslice::untrusted::escape_lines(&e.to_string())
             );
-            ExitCode::FAILURE
+            match e {
+                volslice::Error::Interrupted(_) => ExitCode::from(130),
+                _ => ExitCode::FAILURE,
+            }
         }
         Ok(()) if messages > 0 => {
             eprintln!(

@@ -88,7 +88,7 @@ fn with_room_for_everything_blocked_renders_equal_unblocked() {
 /// Sparse ±1/65535 noise in blocks whose index sum is odd: their error keeps them at full
 /// resolution while the clean blocks drop, so levels mix block by block.
 fn checker_noise(i: usize, j: usize, k: usize) -> u16 {
-    ((i / 16 + j / 16 + k / 16) % 2 == 1 && (i * 7 + j * 13 + k * 3) % 5 == 0) as u16
+    ((i / 16 + j / 16 + k / 16) % 2 == 1 && (i * 7 + j * 13 + k * 3).is_multiple_of(5)) as u16
 }
 
 /// Where neighbours sit at different levels there is no crack or step: the mixed-level render

@@ -268,7 +268,7 @@ fn a_store_of_many_blocks_holds_statistics_for_fewer_larger_blocks_too() {
 
 #[test]
 fn statistics_for_larger_blocks_sum_their_finer_levels_over_their_children_to_the_bit() {
-    use volslice::source::write::write_with_sizes;
+    use volslice::source::write::{write_with_sizes, Output};
     // The writer takes a 64³ or 128³ block's levels of step ≤ 32 from the 32³ rows it has just
     // computed; the planner's own analysis of the file computes them afresh.
     let source = synthetic::from_spec("shepp-logan:100").unwrap();
@@ -277,7 +277,7 @@ fn statistics_for_larger_blocks_sum_their_finer_levels_over_their_children_to_th
     let sizes = [32, 64, 128];
     write_with_sizes(
         &source,
-        &path,
+        Output::new(&path),
         (32, &sizes),
         Compression::Zstd,
         &mut |_, _| {},
@@ -300,7 +300,7 @@ fn statistics_for_larger_blocks_sum_their_finer_levels_over_their_children_to_th
         let bad = dir.path().join(format!("bad{}.ome.zarr", wrong[1]));
         let e = write_with_sizes(
             &source,
-            &bad,
+            Output::new(&bad),
             (32, wrong),
             Compression::Zstd,
             &mut |_, _| {},

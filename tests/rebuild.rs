@@ -58,7 +58,7 @@ fn rebuilds_and_re_plans_upload_only_what_changed() {
             let texels: u64 = scalar / voxel_bytes;
             let stacks = if mode == Mode::ObjectAligned { 3 } else { 1 };
             assert!(
-                texels > 0 && texels % stacks == 0,
+                texels > 0 && texels.is_multiple_of(stacks),
                 "{mode:?}: {scalar} bytes"
             );
             let first = drawn(&mut r, &view);

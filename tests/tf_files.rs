@@ -107,7 +107,11 @@ fn tf_export_writes_a_preset_that_reads_back() {
     let preset: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(preset[0]["ColorSpace"], "RGB");
     assert!(
-        preset[0]["RGBPoints"].as_array().unwrap().len() % 4 == 0,
+        preset[0]["RGBPoints"]
+            .as_array()
+            .unwrap()
+            .len()
+            .is_multiple_of(4),
         "{text}"
     );
     let exported = render(

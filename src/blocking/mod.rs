@@ -154,8 +154,8 @@ impl BlockGrid {
     fn containing(&self, p: [usize; 3], mut visit: impl FnMut(BlockIndex)) {
         let per_axis: [[Option<usize>; 2]; 3] = std::array::from_fn(|a| {
             let own = (p[a] >> self.log2).min(self.counts[a] - 1);
-            let below =
-                (p[a] % self.side() == 0 && p[a] > 0 && own == p[a] >> self.log2).then(|| own - 1);
+            let below = (p[a].is_multiple_of(self.side()) && p[a] > 0 && own == p[a] >> self.log2)
+                .then(|| own - 1);
             [Some(own), below]
         });
         for x in per_axis[0].iter().flatten() {

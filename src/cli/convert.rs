@@ -5,6 +5,7 @@ use super::Opened;
 use super::VolumeArgs;
 use clap::Args;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use volslice::source::write::{self, Compression};
 use volslice::source::PlaneSource;
 use volslice::units::format_bytes;
@@ -28,6 +29,21 @@ pub struct ConvertArgs {
     /// How chunks are compressed.
     #[arg(long, value_enum, default_value_t = Compression::Zstd)]
     compression: Compression,
+    /// Replace a store already at OUTPUT (only a Zarr store is replaced, and the old one stays
+    /// until the new one is whole).
+    #[arg(long, short = 'f')]
+    force: bool,
+}
+
+/// Set by Ctrl-C (SIGINT, SIGTERM, SIGHUP): the writer stops after its slab and removes what it
+/// wrote. A second Ctrl-C exits at once; the partial store it leaves beside OUTPUT is removed by
+/// the next convert to OUTPUT.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+fn on_interrupt() {
+    if INTERRUPTED.swap(true, Ordering::Relaxed) {
+        std::process::exit(130);
+    }
 }
 
 pub fn run(args: ConvertArgs) -> Result<(), Error> {
@@ -55,13 +71,27 @@ pub fn run(args: ConvertArgs) -> Result<(), Error> {
         .stats_sizes
         .clone()
         .unwrap_or_else(|| write::stats_sizes(source.dims(), args.chunk));
+    // A handler may be set only once a process; a second convert in one process (tests) keeps
+    // the first's.
+    let _ = ctrlc::set_handler(on_interrupt);
+    let output = write::Output {
+        path: &args.output,
+        replace: args.force,
+        cancel: Some(&INTERRUPTED),
+    };
     let written = write::write_with_sizes(
         source,
-        &args.output,
+        output,
         (args.chunk, &sizes),
         args.compression,
         &mut |done, total| bar(done, total),
-    )?;
+    );
+    let written = match written {
+        Err(e) if INTERRUPTED.load(Ordering::Relaxed) => {
+            return Err(Error::Interrupted(e.to_string()))
+        }
+        written => written?,
+    };
     let [nx, ny, nz] = source.dims();
     let bytes = (nx * ny * nz * source.kind().bytes()) as u64;
     eprintln!(

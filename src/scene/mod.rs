@@ -273,7 +273,7 @@ impl From<Scene> for SceneFile {
 /// Bytes in the largest binary unit that holds them exactly (`parse_bytes` reads it back).
 fn exact_bytes(bytes: u64) -> String {
     for (unit, shift) in [("GiB", 30), ("MiB", 20), ("KiB", 10)] {
-        if bytes > 0 && bytes % (1 << shift) == 0 {
+        if bytes > 0 && bytes.is_multiple_of(1 << shift) {
             return format!("{}{unit}", bytes >> shift);
         }
     }

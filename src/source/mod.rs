@@ -7,6 +7,7 @@
 pub mod cache;
 mod chunks;
 pub mod http;
+pub mod staging;
 pub mod stats;
 pub mod store;
 pub mod write;

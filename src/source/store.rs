@@ -11,7 +11,7 @@ use super::stats::{self, StatsWriter};
 use super::{block_region, BlockVoxels, Kind, PlaneSource, Shape, VolumeSource};
 use crate::blocking::Analysis;
 use crate::blocking::{BlockGrid, BlockIndex};
-use crate::volume::ome_zarr::{multiscale, scalar_type};
+use crate::volume::ome_zarr::{multiscale, scalar_type, unless_partial};
 use crate::volume::voxels::level_index;
 use crate::volume::{Progress, ScalarType, Volume, VolumeError, VoxelData};
 use std::collections::{HashMap, HashSet};
@@ -97,9 +97,13 @@ impl StoreVolume {
         let fail = |reason: String| VolumeError::new(spec, reason);
         let (raw, sidecar) = storage_of(spec).map_err(&fail)?;
         let storage = Arc::new(PerformanceMetricsStorageAdapter::new(raw));
+        let partial = |reason| match spec.starts_with("http://") {
+            true => reason,
+            false => unless_partial(Path::new(spec), reason),
+        };
         let group = Group::open(storage.clone(), "/")
-            .map_err(|e| fail(format!("not a Zarr group: {e}")))?;
-        let ms = multiscale(group.attributes()).map_err(&fail)?;
+            .map_err(|e| fail(partial(format!("not a Zarr group: {e}"))))?;
+        let ms = multiscale(group.attributes()).map_err(|e| fail(partial(e)))?;
         let names: Vec<&str> = ms.axes.iter().map(|a| a.0.as_str()).collect();
         if names != ["z", "y", "x"] {
             return Ok(None);
@@ -373,13 +377,21 @@ fn storage_of(spec: &str) -> Result<(Arc<dyn ReadableStorageTraits>, Option<Path
     }
     let path = Path::new(spec);
     if !path.is_dir() {
-        return Err("no such store (a folder)".into());
+        return Err(match super::staging::interrupted_hint(path) {
+            Some(hint) => format!("no such store: {hint}"),
+            None => "no such store (a folder)".into(),
+        });
     }
     let store = FilesystemStore::new(path).map_err(|e| format!("not a Zarr store: {e}"))?;
-    Ok((
-        Arc::new(store),
-        Some(PathBuf::from(format!("{spec}.volslice"))),
-    ))
+    Ok((Arc::new(store), Some(sidecar_path(path))))
+}
+
+/// Where the statistics computed for a local store without them are kept: `NAME.volslice`
+/// beside it.
+pub fn sidecar_path(store: &Path) -> PathBuf {
+    let mut name = store.as_os_str().to_owned();
+    name.push(".volslice");
+    PathBuf::from(name)
 }
 
 fn fill_value(array: &Array<Storage>) -> f32 {

@@ -7,6 +7,7 @@
 //! of planes at a time, so peak memory is one slab of S + 1 full planes whatever the volume's
 //! size, and the layout on disk is the same whatever the thread count. Pure CPU.
 
+use super::staging::Staged;
 use super::stats::{self, StatsWriter};
 use super::{Kind, PlaneSource};
 use crate::blocking::{BlockGrid, BlockIndex, ERROR_SUM_LOG2};
@@ -15,6 +16,7 @@ use crate::volume::{Brick, VolumeError, VoxelData};
 use serde_json::json;
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use zarrs::array::codec::{BloscCodec, BloscCompressionLevel, BloscCompressor, BloscShuffleMode};
 use zarrs::array::codec::{BytesToBytesCodecTraits, ZstdCodec};
@@ -41,6 +43,31 @@ pub struct Written {
     pub value_range: (f64, f64),
 }
 
+/// Where `write_with_sizes` puts the store, and what may stop it.
+#[derive(Clone, Copy, Debug)]
+pub struct Output<'a> {
+    pub path: &'a Path,
+    /// Replace a Zarr store already at `path` (`convert --force`); otherwise one is refused.
+    pub replace: bool,
+    /// Set (by a Ctrl-C handler) to stop after the slab being written: the store written so far
+    /// is removed and the error says it was interrupted.
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+impl<'a> Output<'a> {
+    /// A new store at `path`, which must not exist.
+    pub fn new(path: &'a Path) -> Output<'a> {
+        Output {
+            path,
+            replace: false,
+            cancel: None,
+        }
+    }
+}
+
+/// What the error of a write stopped through `Output::cancel` says.
+pub const INTERRUPTED: &str = "interrupted: nothing was written";
+
 /// Writes `source` into a new store at `path` (which must not exist) with chunks of side
 /// `chunk` (a power of two, 8..=256); `progress(done, total)` after each slab of chunks.
 pub fn write(
@@ -51,38 +78,64 @@ pub fn write(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Written, VolumeError> {
     let sizes = stats_sizes(source.dims(), chunk);
-    write_with_sizes(source, path, (chunk, &sizes), compression, progress)
+    let output = Output::new(path);
+    write_with_sizes(source, output, (chunk, &sizes), compression, progress)
 }
 
-/// `write`, with statistics for the block sizes `sizes` (ascending powers of two from the chunk
-/// up to 128) rather than `stats_sizes`'s.
+/// `write` to `output`, with statistics for the block sizes `sizes` (ascending powers of two
+/// from the chunk up to 128) rather than `stats_sizes`'s. The store is written beside the target
+/// (`staging`) and renamed onto it only when whole: an error, an interruption or a kill leaves
+/// nothing at the target.
 pub fn write_with_sizes(
     source: &dyn PlaneSource,
-    path: &Path,
+    output: Output,
     (chunk, sizes): (usize, &[usize]),
     compression: Compression,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Written, VolumeError> {
-    let name = path.display().to_string();
+    let name = output.path.display().to_string();
     let fail = |reason: String| VolumeError::new(&name, reason);
     check_sizes(chunk, sizes).map_err(&fail)?;
-    if path.exists() {
-        return Err(fail(
-            "exists: give a new path (nothing is overwritten)".into(),
-        ));
-    }
+    let staged =
+        Staged::begin(output.path, output.replace, &mut |w| log::warn!("{w}")).map_err(&fail)?;
+    let written = write_staged(
+        source,
+        staged.dir(),
+        (chunk, sizes),
+        compression,
+        &mut |d, t| {
+            progress(d, t);
+            match output.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                true => Err(INTERRUPTED.to_string()),
+                false => Ok(()),
+            }
+        },
+    )
+    .map_err(&fail)?;
+    staged.commit().map_err(&fail)?;
+    Ok(written)
+}
+
+/// `write_with_sizes`'s work, into the folder `path`; `progress(done, total)` after each slab,
+/// and its error stops the write.
+fn write_staged(
+    source: &dyn PlaneSource,
+    path: &Path,
+    (chunk, sizes): (usize, &[usize]),
+    compression: Compression,
+    progress: &mut dyn FnMut(usize, usize) -> Result<(), String>,
+) -> Result<Written, String> {
     let dims = source.dims();
     let levels = level_shifts(dims, chunk);
-    let store = Arc::new(FilesystemStore::new(path).map_err(|e| fail(e.to_string()))?);
+    let store = Arc::new(FilesystemStore::new(path).map_err(|e| e.to_string())?);
     let mut group = GroupBuilder::new()
         .build(store.clone(), "/")
-        .map_err(|e| fail(e.to_string()))?;
-    group.store_metadata().map_err(|e| fail(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
+    group.store_metadata().map_err(|e| e.to_string())?;
     let arrays = levels
         .iter()
         .map(|&shift| level_array(&store, source, shift, chunk, compression))
-        .collect::<Result<Vec<_>, String>>()
-        .map_err(&fail)?;
+        .collect::<Result<Vec<_>, String>>()?;
     let slab = *sizes.last().expect("the chunk's own size");
     let slabs: usize = dims[2].div_ceil(slab)
         + levels
@@ -93,11 +146,11 @@ pub fn write_with_sizes(
     let mut done = 0;
     let mut tick = || {
         done += 1;
-        progress(done, slabs);
+        progress(done, slabs)
     };
-    let value_range = write_finest(source, &store, &arrays[0], sizes, &mut tick).map_err(&fail)?;
+    let value_range = write_finest(source, &store, &arrays[0], sizes, &mut tick)?;
     for (array, &shift) in arrays.iter().zip(&levels).skip(1) {
-        write_level(source, array, shift, chunk, &mut tick).map_err(&fail)?;
+        write_level(source, array, shift, chunk, &mut tick)?;
     }
     let attributes = group.attributes_mut();
     attributes.insert("ome".into(), ome_attributes(source, &levels));
@@ -111,7 +164,7 @@ pub fn write_with_sizes(
             "source": source.label(),
         }),
     );
-    group.store_metadata().map_err(|e| fail(e.to_string()))?;
+    group.store_metadata().map_err(|e| e.to_string())?;
     let chunks = levels
         .iter()
         .map(|&k| {
@@ -214,7 +267,7 @@ fn write_finest(
     store: &Arc<FilesystemStore>,
     array: &Array<FilesystemStore>,
     sizes: &[usize],
-    tick: &mut dyn FnMut(),
+    tick: &mut dyn FnMut() -> Result<(), String>,
 ) -> Result<(f64, f64), String> {
     let dims = source.dims();
     let slab = *sizes.last().expect("the chunk's own size");
@@ -255,7 +308,7 @@ fn write_finest(
         }
         let z1 = (z0 + slab).min(dims[2]);
         store_slab(array, z0, z1, brick.data(), dims[0] * dims[1] * (z1 - z0))?;
-        tick();
+        tick()?;
     }
     let mut value_range = (f64::INFINITY, f64::NEG_INFINITY);
     for (writer, _) in statistics {
@@ -271,7 +324,7 @@ fn write_level(
     array: &Array<FilesystemStore>,
     shift: u32,
     chunk: usize,
-    tick: &mut dyn FnMut(),
+    tick: &mut dyn FnMut() -> Result<(), String>,
 ) -> Result<(), String> {
     let dims = source.dims();
     let [nx, ny, nz] = level_dims(dims, shift);
@@ -281,7 +334,7 @@ fn write_level(
         let data = read_planes(source, &planes, shift)?;
         store_slab(array, z0, z1, &data, nx * ny * (z1 - z0))
             .map_err(|e| format!("level {shift}: {e}"))?;
-        tick();
+        tick()?;
     }
     Ok(())
 }

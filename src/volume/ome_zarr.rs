@@ -21,7 +21,7 @@ pub fn is_store(path: &Path) -> bool {
         .file_name()
         .and_then(|n| n.to_str())
         .is_some_and(|n| n.to_ascii_lowercase().ends_with(".zarr"));
-    named || path.join(".zattrs").is_file() || path.join("zarr.json").is_file()
+    named || is_partial(path) || path.join(".zattrs").is_file() || path.join("zarr.json").is_file()
 }
 
 /// One level of a multiscale: where its array is and its scale per axis.
@@ -39,15 +39,38 @@ pub(crate) struct Multiscale {
     pub levels: Vec<Level>,
 }
 
+/// What the folder an unfinished `volslice convert` writes in ends with (`source::staging`).
+pub const PARTIAL_SUFFIX: &str = ".volslice-partial";
+/// The marker in that folder, locked while its convert runs.
+pub const CONVERT_MARKER: &str = "volslice-convert.lock";
+
+/// Whether `dir` is the folder of an unfinished `volslice convert` (by its name or its marker).
+pub fn is_partial(dir: &Path) -> bool {
+    let named = dir
+        .file_name()
+        .is_some_and(|n| n.to_string_lossy().ends_with(PARTIAL_SUFFIX));
+    named || dir.join(CONVERT_MARKER).is_file()
+}
+
+/// `reason` why `dir` is not an image, unless `dir` is an unfinished convert's: then that.
+pub(crate) fn unless_partial(dir: &Path, reason: String) -> String {
+    match is_partial(dir) {
+        true => "a partial store left by a `volslice convert` that did not finish (or is still \
+                 running): convert again, or remove it (rm -r)"
+            .to_string(),
+        false => reason,
+    }
+}
+
 /// Reads level `options.level` (default 0) of the store's first multiscale.
 pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
     let fail = |reason: String| VolumeError::new(&name, reason);
     let store =
         Arc::new(FilesystemStore::new(path).map_err(|e| fail(format!("not a Zarr store: {e}")))?);
-    let group =
-        Group::open(store.clone(), "/").map_err(|e| fail(format!("not a Zarr group: {e}")))?;
-    let multiscale = multiscale(group.attributes()).map_err(&fail)?;
+    let group = Group::open(store.clone(), "/")
+        .map_err(|e| fail(unless_partial(path, format!("not a Zarr group: {e}"))))?;
+    let multiscale = multiscale(group.attributes()).map_err(|e| fail(unless_partial(path, e)))?;
     let level_index = options.level.unwrap_or(0);
     let level = multiscale.levels.get(level_index).ok_or_else(|| {
         fail(format!(

@@ -269,7 +269,7 @@ impl Stack {
             }
             _ => return Err(wrong()),
         }
-        if self.data.len() % pixels != 0 {
+        if !self.data.len().is_multiple_of(pixels) {
             return Err("a page holds fewer samples than its size".into());
         }
         Ok(())

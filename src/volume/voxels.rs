@@ -54,7 +54,7 @@ pub fn level_index(p: usize, n: usize, shift: u32) -> usize {
         (n.saturating_sub(1)).div_ceil(1 << shift)
     } else {
         debug_assert!(
-            p % (1 << shift) == 0,
+            p.is_multiple_of(1 << shift),
             "{p} is not on level {shift}'s lattice"
         );
         p >> shift
