@@ -26,10 +26,8 @@ fn load(path: &std::path::Path, level: Option<usize>) -> Volume {
 }
 
 fn open(path: &std::path::Path, host_budget: u64) -> StoreVolume {
-    let options = StoreOptions {
-        host_budget,
-        ..StoreOptions::default()
-    };
+    let mut options = StoreOptions::default();
+    options.host.cache = host_budget;
     StoreVolume::open(path.to_str().unwrap(), &options)
         .unwrap()
         .expect("a 3D store streams")

@@ -1,8 +1,9 @@
 //! Small files that declare gigabytes: each reader must refuse them by the fields that declare
 //! too much, or as truncated, within a second and without the allocation they ask for. Each
 //! runs `volslice info` in a process limited to 1 GiB of address space (`ulimit -v`), where
-//! reserving the declaration would abort it; the declarations (6–8 GiB) are under the default
-//! host-memory limit, so only the readers' own checks stand in the way.
+//! reserving the declaration would abort it. The files' declarations (6–8 GiB) are under the
+//! `--max-host-memory 64GiB` they are read with, so only the readers' own checks stand in the
+//! way; streamed stores are opened under the default limit, which `ulimit -v` lowers to 768 MiB.
 
 use flate2::write::GzEncoder;
 use flate2::Compression;
@@ -30,15 +31,21 @@ fn zlib(bytes: &[u8]) -> Vec<u8> {
     encoder.finish().unwrap()
 }
 
-/// `volslice info FILE` under a 1 GiB address space: it must exit 1 (an error, not a signal)
-/// within a second, naming the file and saying `reason`.
+/// `volslice info FILE --max-host-memory 64GiB` under a 1 GiB address space: it must exit 1
+/// (an error, not a signal) within a second, naming the file and saying `reason`.
 fn assert_refused(file: &Path, reason: &str) {
+    assert_refused_with(file, reason, &["--max-host-memory", "64GiB"]);
+}
+
+/// `assert_refused`, with `flags` after the file.
+fn assert_refused_with(file: &Path, reason: &str, flags: &[&str]) {
     let started = Instant::now();
     let output = std::process::Command::new("sh")
         .arg("-c")
-        .arg("ulimit -v 1048576; exec \"$0\" info \"$1\"")
+        .arg("ulimit -v 1048576; exec \"$0\" info \"$@\"")
         .arg(env!("CARGO_BIN_EXE_volslice"))
         .arg(file)
+        .args(flags)
         .output()
         .unwrap();
     let took = started.elapsed();
@@ -244,4 +251,88 @@ fn messages_name_the_field_as_the_file_stores_it() {
         "raw control bytes: {e:?}"
     );
     assert!(e.contains("en\\u{0}coding"), "{e}");
+}
+
+/// An OME-Zarr store of one level, `shape` (z, y, x) in `chunk`-sided chunks of u8, with no
+/// chunks written and no volslice statistics: metadata alone.
+fn metadata_only_store(dir: &Path, name: &str, shape: [u64; 3], chunk: u64) -> PathBuf {
+    let store = dir.join(name);
+    std::fs::create_dir_all(store.join("0")).unwrap();
+    let axes: Vec<_> = ["z", "y", "x"]
+        .iter()
+        .map(|a| serde_json::json!({"name": a, "type": "space"}))
+        .collect();
+    let group = serde_json::json!({
+        "zarr_format": 3, "node_type": "group",
+        "attributes": {"ome": {"version": "0.5", "multiscales": [{
+            "axes": axes,
+            "datasets": [{"path": "0", "coordinateTransformations": [
+                {"type": "scale", "scale": [1.0, 1.0, 1.0]}]}]}]}}
+    });
+    let array = serde_json::json!({
+        "zarr_format": 3, "node_type": "array", "shape": shape, "data_type": "uint8",
+        "chunk_grid": {"name": "regular", "configuration": {"chunk_shape": [chunk, chunk, chunk]}},
+        "chunk_key_encoding": {"name": "default", "configuration": {"separator": "/"}},
+        "fill_value": 0,
+        "codecs": [{"name": "bytes", "configuration": {"endian": "little"}}],
+        "dimension_names": ["z", "y", "x"]
+    });
+    std::fs::write(store.join("zarr.json"), group.to_string()).unwrap();
+    std::fs::write(store.join("0/zarr.json"), array.to_string()).unwrap();
+    store
+}
+
+/// A store whose metadata claims 10000³ voxels, with neither chunks nor statistics: computing
+/// its statistics would take 48 GiB. It is refused from its metadata, with the figure and the
+/// flag, before a block is read; so is a chunk shape no host cache holds.
+#[test]
+fn a_streamed_store_whose_statistics_would_not_fit_is_refused_by_its_metadata() {
+    let dir = tempfile::tempdir().unwrap();
+    let huge = metadata_only_store(dir.path(), "huge.ome.zarr", [10_000; 3], 32);
+    for reason in [
+        "statistics for 30664297 blocks of 32³ take 47.75 GiB",
+        "the store has none for 32³ blocks",
+        // 75 % of what `ulimit -v` leaves, and the cache a quarter of that.
+        "host cache 192.00 MiB (--host-budget)",
+        "over the host-memory limit 768.00 MiB (--max-host-memory)",
+    ] {
+        assert_refused_with(&huge, reason, &[]);
+    }
+    let chunky = metadata_only_store(dir.path(), "chunky.ome.zarr", [8192; 3], 4096);
+    assert_refused_with(
+        &chunky,
+        "chunks of 4096×4096×4096 voxels take 64.00 GiB each",
+        &[],
+    );
+    assert!(
+        !dir.path().join("huge.ome.zarr.volslice").exists(),
+        "statistics were started"
+    );
+}
+
+/// A store without statistics that fits gets them computed (and kept beside it); one whose
+/// statistics, slab and cache exceed `--max-host-memory` is refused naming each figure.
+#[test]
+fn statistics_are_computed_within_the_host_limit_or_refused_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = metadata_only_store(dir.path(), "small.ome.zarr", [200; 3], 32);
+    let info = |limit: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
+            .args(["info", store.to_str().unwrap(), "--max-host-memory", limit])
+            .output()
+            .unwrap()
+    };
+    let refused = info("1MiB");
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("over the host-memory limit 1.00 MiB (--max-host-memory)"),
+        "{e}"
+    );
+    assert!(e.contains("a slab of 1.26 MiB"), "{e}");
+    let computed = info("64MiB");
+    let e = String::from_utf8_lossy(&computed.stderr);
+    assert!(computed.status.success(), "{e}");
+    assert!(e.contains("computing them once"), "{e}");
+    assert!(dir.path().join("small.ome.zarr.volslice").is_dir());
 }

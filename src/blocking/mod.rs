@@ -34,7 +34,7 @@ mod ranges;
 mod texels;
 mod tiles;
 
-pub use analysis::Analysis;
+pub use analysis::{Analysis, PLANNING_BYTES_PER_BLOCK};
 pub use plan::*;
 pub use ranges::*;
 pub use texels::*;

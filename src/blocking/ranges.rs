@@ -102,6 +102,16 @@ impl SubRanges {
         self.len() == 0
     }
 
+    /// The bytes its ranges take on the heap.
+    pub fn heap_bytes(&self) -> usize {
+        match &self.ranges {
+            Packed::U8(r) => std::mem::size_of_val(r.as_slice()),
+            Packed::U16(r) => std::mem::size_of_val(r.as_slice()),
+            Packed::I16(r) => std::mem::size_of_val(r.as_slice()),
+            Packed::F32(r) => std::mem::size_of_val(r.as_slice()),
+        }
+    }
+
     /// Whether every bound is an integer (packed as u8, u16 or i16).
     pub fn integral(&self) -> bool {
         !matches!(self.ranges, Packed::F32(_))

@@ -359,3 +359,21 @@ fn full_level_texels_are_the_voxels() {
     }
     assert_eq!(plan.total_bytes(), FixedCosts::default().total());
 }
+
+#[test]
+fn host_bytes_bounds_what_an_analysis_holds_for_each_voxel_type() {
+    // u8-valued data packs its sub-box ranges as u8, fractional data as f32.
+    let integral = volume_from([65, 33, 33], |i, j, k| ((i * 7 + j * 3 + k) % 256) as f32);
+    let fractional = volume_from([65, 33, 33], |i, j, k| (i + j + k) as f32 * 0.37);
+    for (volume, value_bytes) in [(&integral, 1), (&fractional, 4)] {
+        for log2 in [3, 4, 5] {
+            let grid = BlockGrid::new(volume.dims(), log2);
+            let held = Analysis::new(volume, &grid, true).held_bytes();
+            let bound = Analysis::host_bytes(&grid, value_bytes);
+            let planning = grid.len() as u64 * PLANNING_BYTES_PER_BLOCK;
+            assert!(held <= bound - planning, "{log2}: {held} > {bound}");
+            // Tight where every block is whole (64 × 32 × 32 cells).
+            assert!(held * 2 > bound - planning, "{log2}: {held} ≪ {bound}");
+        }
+    }
+}

@@ -10,6 +10,7 @@ use volslice::config::{
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
 use volslice::scene::{Blend, Scene};
+use volslice::source::host::{self, HostBudget};
 use volslice::source::store::{self, StoreOptions, StoreVolume};
 use volslice::source::VolumeSource;
 use volslice::units::{format_bytes, parse_bytes};
@@ -42,9 +43,10 @@ pub struct VolumeArgs {
     /// Raw files: the data is big-endian.
     #[arg(long)]
     pub big_endian: bool,
-    /// The most host memory a volume may take while it is read and decoded, e.g. 8GiB
-    /// (default: 75 % of this machine's memory). A file declaring more is refused before
-    /// anything is allocated.
+    /// The most host memory a volume may take, e.g. 8GiB: a file while it is read and decoded;
+    /// a streamed store's statistics, planning and host cache together. Default: 75 % of the
+    /// memory this process may use (the machine's, or less under `ulimit -v` or a container's
+    /// limit). A volume that needs more is refused before anything is allocated.
     #[arg(long, value_parser = parse_bytes)]
     pub max_host_memory: Option<u64>,
     /// 4D NIfTI: which volume of the time axis to read (default 0).
@@ -64,7 +66,8 @@ pub struct VolumeArgs {
     #[arg(long, value_enum)]
     pub orientation: Option<OrientationMode>,
     /// OME-Zarr stores, streamed: the most bytes of decoded chunks the host cache keeps, e.g.
-    /// 1GiB (least recently used go first). Default 1GiB.
+    /// 1GiB (least recently used go first). Default 1GiB, or a quarter of --max-host-memory
+    /// where that is less.
     #[arg(long, value_parser = parse_bytes)]
     pub host_budget: Option<u64>,
 }
@@ -140,8 +143,14 @@ impl VolumeArgs {
                 s.spacing.is_some() || s.selection.level.is_some() || s.selection.frame.is_some()
             });
         if store::is_store(spec) && !selected {
+            let limit = self
+                .max_host_memory
+                .unwrap_or_else(|| HostLimits::default().max_bytes);
             let options = StoreOptions {
-                host_budget: self.host_budget.unwrap_or(1 << 30),
+                host: HostBudget {
+                    limit,
+                    cache: self.host_budget.unwrap_or(host::default_cache(limit)),
+                },
                 progress: loading_bar(spec),
             };
             if let Some(store) = StoreVolume::open(spec, &options)? {

@@ -5,6 +5,7 @@
 use super::cache::{ChunkCache, ChunkKey};
 use super::Kind;
 use crate::blocking::BlockGrid;
+use crate::volume::input::try_vec_with_capacity;
 use crate::volume::{Brick, VolumeError, VoxelData};
 use std::sync::{Arc, Condvar, Mutex};
 use zarrs::array::Array;
@@ -42,7 +43,8 @@ impl Chunks {
     ) -> Result<Brick, VolumeError> {
         let level = &self.levels[shift as usize];
         let size: [usize; 3] = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
-        let mut out = empty(self.kind, size.iter().product());
+        let mut out = empty(self.kind, size.iter().product())
+            .map_err(|e| VolumeError::new(&self.name, format!("a brick of {size:?}: {e}")))?;
         let c = level.chunk;
         for cz in lo[2] / c[2]..=hi[2] / c[2] {
             for cy in lo[1] / c[1]..=hi[1] / c[1] {
@@ -80,7 +82,7 @@ impl Chunks {
             None if self.absent_chunk_is_lost(shift, index) => Err(fail(
                 "absent, and the statistics say it holds values other than the fill value (a lost chunk)".into(),
             )),
-            None => Ok(filled(self.kind, self.fill, level.chunk.iter().product())),
+            None => filled(self.kind, self.fill, level.chunk.iter().product()).map_err(fail),
         }
     }
 
@@ -131,17 +133,23 @@ impl Chunks {
     }
 }
 
-pub(super) fn empty(kind: Kind, count: usize) -> VoxelData {
+pub(super) fn empty(kind: Kind, count: usize) -> Result<VoxelData, String> {
     filled(kind, 0.0, count)
 }
 
-pub(super) fn filled(kind: Kind, value: f32, count: usize) -> VoxelData {
-    match kind {
-        Kind::U8 => VoxelData::U8(vec![value as u8; count]),
-        Kind::U16 => VoxelData::U16(vec![value as u16; count]),
-        Kind::I16 => VoxelData::I16(vec![value as i16; count]),
-        Kind::F32 => VoxelData::F32(vec![value; count]),
+/// `count` voxels of `value`; an allocation the host refuses is an error, never an abort.
+pub(super) fn filled(kind: Kind, value: f32, count: usize) -> Result<VoxelData, String> {
+    fn fill<T: Copy>(value: T, count: usize) -> Result<Vec<T>, String> {
+        let mut voxels = try_vec_with_capacity(count)?;
+        voxels.resize(count, value);
+        Ok(voxels)
     }
+    Ok(match kind {
+        Kind::U8 => VoxelData::U8(fill(value as u8, count)?),
+        Kind::U16 => VoxelData::U16(fill(value as u16, count)?),
+        Kind::I16 => VoxelData::I16(fill(value as i16, count)?),
+        Kind::F32 => VoxelData::F32(fill(value, count)?),
+    })
 }
 
 /// A chunk's voxels in their in-memory form, or `None` where it is absent.

@@ -6,6 +6,7 @@
 
 pub mod cache;
 mod chunks;
+pub mod host;
 pub mod http;
 pub mod staging;
 pub mod stats;

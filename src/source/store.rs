@@ -7,10 +7,13 @@
 
 use super::cache::{CacheReport, ChunkCache};
 use super::chunks::{Chunks, LevelArray, Prefetcher, Storage};
+use super::host::{self, HostBudget, StatisticsCost};
 use super::stats::{self, StatsWriter};
 use super::{block_region, BlockVoxels, Kind, PlaneSource, Shape, VolumeSource};
 use crate::blocking::Analysis;
 use crate::blocking::{BlockGrid, BlockIndex};
+use crate::units::format_bytes;
+use crate::volume::input::HostLimits;
 use crate::volume::ome_zarr::{multiscale, scalar_type, unless_partial};
 use crate::volume::voxels::level_index;
 use crate::volume::{Progress, ScalarType, Volume, VolumeError, VoxelData};
@@ -26,19 +29,30 @@ use zarrs::storage::ReadableStorageTraits;
 /// How a store is opened.
 #[derive(Clone, Debug)]
 pub struct StoreOptions {
-    /// The host cache's budget for decoded chunks.
-    pub host_budget: u64,
+    /// The host limit and the cache's share of it.
+    pub host: HostBudget,
     pub progress: Progress,
 }
 
 impl Default for StoreOptions {
     fn default() -> Self {
+        let limit = HostLimits::default().max_bytes;
         StoreOptions {
-            host_budget: 1 << 30,
+            host: HostBudget {
+                limit,
+                cache: host::default_cache(limit),
+            },
             progress: Progress::default(),
         }
     }
 }
+
+/// About how many voxels a store's histogram reads, at most: a sample of its coarsest level
+/// where that is larger.
+const HISTOGRAM_VOXELS: u64 = 1 << 24;
+
+/// The block sides a store's statistics may be computed for, smallest first.
+const COMPUTED_SIDES: [usize; 3] = [32, 64, 128];
 
 /// A multiscale store, streamed.
 pub struct StoreVolume {
@@ -58,6 +72,7 @@ pub struct StoreVolume {
     computed: Mutex<HashMap<usize, (f64, f64)>>,
     /// The block sides whose statistics the store holds, smallest first.
     stats_sides: Vec<usize>,
+    host: HostBudget,
 }
 
 /// The block sides the volslice attributes `own` say statistics are stored for, with `native`
@@ -83,6 +98,43 @@ fn preferred_side(dims: [usize; 3], sides: &[usize]) -> Option<usize> {
     use super::write::FEW_BLOCKS;
     let few = |side: &&usize| BlockGrid::new(dims, side.trailing_zeros()).len() <= FEW_BLOCKS;
     sides.iter().find(few).or(sides.last()).copied()
+}
+
+/// Refuses chunks that one by one would not fit the host cache (a chunk is decoded whole).
+fn check_chunks(levels: &[LevelArray], kind: Kind, host: HostBudget) -> Result<(), String> {
+    for (i, level) in levels.iter().enumerate() {
+        let voxels = level.chunk.iter().map(|&c| c as u64).product::<u64>();
+        let bytes = voxels.saturating_mul(kind.bytes() as u64);
+        if bytes > host.cache {
+            let [x, y, z] = level.chunk;
+            return Err(format!(
+                "level {i}'s chunks of {x}×{y}×{z} voxels take {} each decoded, over the host \
+                 cache {} (--host-budget; at most --max-host-memory {})",
+                format_bytes(bytes),
+                format_bytes(host.cache),
+                format_bytes(host.limit)
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Refuses reading the value ranges of `grid`'s blocks (what opening a store reads of its
+/// statistics) where they would not fit beside the cache.
+fn check_ranges(grid: &BlockGrid, host: HostBudget) -> Result<(), String> {
+    let bytes = grid.len() as u64 * std::mem::size_of::<(f32, f32)>() as u64;
+    match bytes.saturating_add(host.cache) > host.limit {
+        true => Err(format!(
+            "the value ranges of its {} blocks of {}³ take {}, and the host cache {} \
+             (--host-budget), over the host-memory limit {} (--max-host-memory)",
+            grid.len(),
+            grid.side(),
+            format_bytes(bytes),
+            format_bytes(host.cache),
+            format_bytes(host.limit)
+        )),
+        false => Ok(()),
+    }
 }
 
 /// Whether `spec` names a store to stream: an `http://` URL, or a local Zarr store.
@@ -122,6 +174,8 @@ impl StoreVolume {
             ScalarType::I8 | ScalarType::I16 => Kind::I16,
             _ => Kind::F32,
         };
+        options.host.check_cache().map_err(&fail)?;
+        check_chunks(&levels, kind, options.host).map_err(&fail)?;
         let fill = fill_value(&levels[0].array);
         let spacing = [2, 1, 0].map(|a| ms.levels[0].scale[a]);
         crate::volume::check_spacing(spacing).map_err(&fail)?;
@@ -133,6 +187,7 @@ impl StoreVolume {
         let native = levels[0].chunk[0];
         if native.is_power_of_two() && levels[0].chunk.iter().all(|&c| c == native) {
             let grid = BlockGrid::new(dims, native.trailing_zeros());
+            check_ranges(&grid, options.host).map_err(&fail)?;
             let read = |s| stats::read_ranges(s, &grid);
             if let Some((ranges, range)) =
                 from_store_or_sidecar(spec, &storage, sidecar.as_deref(), read)?
@@ -148,7 +203,7 @@ impl StoreVolume {
             levels,
             kind,
             fill,
-            cache: ChunkCache::new(options.host_budget),
+            cache: ChunkCache::new(options.host.cache),
             native_ranges,
         });
         let volume = StoreVolume {
@@ -165,10 +220,14 @@ impl StoreVolume {
             version: ms.version.clone(),
             computed: Mutex::new(HashMap::new()),
             stats_sides,
+            host: options.host,
         };
         if stated_range.is_none() && !found_stats {
-            // The value range sets the scene's default TF range: compute the statistics now.
-            let grid = BlockGrid::new(dims, 5);
+            // The value range sets the scene's default TF range: compute the statistics now, for
+            // the block size they will be drawn in.
+            let side = volume.computed_side().unwrap_or(COMPUTED_SIDES[0]);
+            let grid = BlockGrid::new(dims, side.trailing_zeros());
+            volume.check_statistics(&grid, true)?;
             volume.analysis(&grid, true)?;
         }
         Ok(Some(volume))
@@ -263,6 +322,38 @@ impl StoreVolume {
         self.chunks.levels.len()
     }
 
+    /// What `grid`'s statistics take of host memory; `computing` where the store lacks them.
+    fn statistics_cost(&self, grid: &BlockGrid, computing: bool) -> StatisticsCost {
+        StatisticsCost::new(grid, self.dims(), self.chunks.kind.bytes(), computing)
+    }
+
+    /// Refuses `grid`'s statistics where they would not fit the host limit, naming a block size
+    /// whose would.
+    fn check_statistics(&self, grid: &BlockGrid, computing: bool) -> Result<(), VolumeError> {
+        let cost = self.statistics_cost(grid, computing);
+        let alternatives: Vec<StatisticsCost> = COMPUTED_SIDES
+            .iter()
+            .chain(&self.stats_sides)
+            .filter(|&&side| side > grid.side())
+            .map(|&side| {
+                let other = BlockGrid::new(self.dims(), side.trailing_zeros());
+                self.statistics_cost(&other, !self.stats_sides.contains(&side))
+            })
+            .collect();
+        self.host
+            .check(&cost, &alternatives)
+            .map_err(|e| VolumeError::new(&self.name, e))
+    }
+
+    /// For a store without statistics: the smallest block side whose statistics can be computed
+    /// within the host limit, where one can.
+    fn computed_side(&self) -> Option<usize> {
+        COMPUTED_SIDES.into_iter().find(|&side| {
+            let grid = BlockGrid::new(self.dims(), side.trailing_zeros());
+            self.host.fits(&self.statistics_cost(&grid, true))
+        })
+    }
+
     /// Statistics for `grid` from the store, or beside it.
     fn stored_analysis(&self, grid: &BlockGrid) -> Result<Option<stats::Stored>, VolumeError> {
         stored_analysis(&self.name, &self.storage, self.sidecar.as_deref(), grid)
@@ -272,8 +363,9 @@ impl StoreVolume {
     /// store (in memory too, for a remote one).
     fn compute_analysis(&self, grid: &BlockGrid) -> Result<(Analysis, (f64, f64)), VolumeError> {
         let fail = |reason: String| VolumeError::new(&self.name, reason);
+        self.check_statistics(grid, true)?;
         log::warn!(
-            "{}: no statistics for {}³ blocks; computing them once",
+            "{}: no statistics for {}³ blocks; computing them once, a row of blocks at a time",
             self.name,
             grid.side()
         );
@@ -440,6 +532,7 @@ impl VolumeSource for StoreVolume {
         None
     }
     fn analysis(&self, grid: &BlockGrid, decimate: bool) -> Result<Analysis, VolumeError> {
+        self.check_statistics(grid, false)?;
         let (mut analysis, range) = match self.stored_analysis(grid)? {
             Some(found) => found,
             None => self.compute_analysis(grid)?,
@@ -467,7 +560,10 @@ impl VolumeSource for StoreVolume {
         Ok(BlockVoxels::Brick(self.chunks.read_brick(shift, lo, hi)?))
     }
     fn preferred_block_size(&self) -> Option<usize> {
-        preferred_side(self.dims(), &self.stats_sides)
+        match self.stats_sides.is_empty() {
+            true => self.computed_side(),
+            false => preferred_side(self.dims(), &self.stats_sides),
+        }
     }
     fn prefetch(&self, grid: &BlockGrid, blocks: &[(BlockIndex, u32)], gradients: bool) {
         // At most half the cache ahead, so that prefetching never evicts what a step in
@@ -489,20 +585,36 @@ impl VolumeSource for StoreVolume {
         self.prefetcher.request(keys);
     }
     fn histogram(&self, bins: usize) -> Result<Vec<f64>, VolumeError> {
+        // From the coarsest level, a slab of chunks at a time; where that level is large (a
+        // store with one level), from evenly spaced slabs of about HISTOGRAM_VOXELS in all.
         let shift = self.chunks.levels.len() as u32 - 1;
-        let d = self.chunks.levels[shift as usize].dims;
-        let brick = self.chunks.read_brick(shift, [0; 3], d.map(|n| n - 1))?;
+        let level = &self.chunks.levels[shift as usize];
+        let [nx, ny, nz] = level.dims;
+        let depth = level.chunk[2].min(16).min(nz);
+        let slabs = nz.div_ceil(depth);
+        let per_slab = (nx * ny * depth) as u64;
+        let wanted = HISTOGRAM_VOXELS.div_ceil(per_slab).clamp(1, slabs as u64) as usize;
         let (lo, hi) = VolumeSource::value_range(self);
         let width = (hi - lo).max(f64::MIN_POSITIVE);
-        let data = brick.data();
-        let mut counts = vec![0usize; bins.max(1)];
-        for i in 0..data.len() {
-            let t = (data.get(i) as f64 - lo) / width;
-            counts[((t * bins as f64).max(0.0) as usize).min(bins - 1)] += 1;
+        let bins = bins.max(1);
+        let mut counts = vec![0usize; bins];
+        let mut total = 0;
+        for slab in (0..wanted).map(|i| i * slabs / wanted) {
+            let z0 = slab * depth;
+            let z1 = (z0 + depth).min(nz) - 1;
+            let brick = self
+                .chunks
+                .read_brick(shift, [0, 0, z0], [nx - 1, ny - 1, z1])?;
+            let data = brick.data();
+            for i in 0..data.len() {
+                let t = (data.get(i) as f64 - lo) / width;
+                counts[((t * bins as f64).max(0.0) as usize).min(bins - 1)] += 1;
+            }
+            total += data.len();
         }
         Ok(counts
             .into_iter()
-            .map(|c| c as f64 / data.len() as f64)
+            .map(|c| c as f64 / total as f64)
             .collect())
     }
     fn cache_report(&self) -> Option<CacheReport> {

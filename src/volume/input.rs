@@ -18,10 +18,16 @@ pub struct HostLimits {
 }
 
 impl Default for HostLimits {
-    /// 75 % of the machine's memory (8 GiB where it cannot be read).
+    /// 75 % of the memory this process may use: the machine's, or less where an address-space
+    /// limit (`ulimit -v`) or the cgroup (a container's memory limit) allows less; 8 GiB where
+    /// none can be read.
     fn default() -> Self {
+        let allowed = [total_memory(), address_space_limit(), cgroup_limit()]
+            .into_iter()
+            .flatten()
+            .min();
         HostLimits {
-            max_bytes: total_memory().map_or(8 << 30, |total| total / 4 * 3),
+            max_bytes: allowed.map_or(8 << 30, |bytes| bytes / 4 * 3),
         }
     }
 }
@@ -32,6 +38,21 @@ fn total_memory() -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     kib.checked_mul(1024)
+}
+
+/// The soft address-space limit (RLIMIT_AS) from /proc/self/limits, where one is set.
+fn address_space_limit() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/limits").ok()?;
+    let line = text.lines().find(|l| l.starts_with("Max address space"))?;
+    line.split_whitespace().nth(3)?.parse().ok()
+}
+
+/// The cgroup v2 memory limit (memory.max) of this process's cgroup, where one is set.
+fn cgroup_limit() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/cgroup").ok()?;
+    let path = text.lines().find_map(|l| l.strip_prefix("0::"))?;
+    let max = format!("/sys/fs/cgroup{}/memory.max", path.trim_end_matches('/'));
+    std::fs::read_to_string(max).ok()?.trim().parse().ok()
 }
 
 impl HostLimits {
