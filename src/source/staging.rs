@@ -128,7 +128,7 @@ impl Staged {
 
     /// Puts the whole store at the target: the marker removed, the folder renamed (with
     /// `replace`, the old store moved aside first and removed after), and the statistics a
-    /// reader computed for an earlier store there (`store::sidecar_path`) removed.
+    /// reader computed for an earlier store there (`sidecar_path`) removed.
     pub fn commit(mut self) -> Result<(), String> {
         let marker = self.dir.join(MARKER);
         fs::remove_file(&marker).map_err(|e| format!("cannot remove {}: {e}", marker.display()))?;
@@ -160,7 +160,7 @@ impl Staged {
             remove(&aside)?;
         }
         // Statistics computed for whatever was at the target before describe other voxels.
-        let sidecar = super::store::sidecar_path(&self.target);
+        let sidecar = sidecar_path(&self.target);
         if sidecar.is_dir() {
             remove(&sidecar)?;
         }
@@ -222,6 +222,14 @@ fn remove(dir: &Path) -> Result<(), String> {
             dir.display()
         )
     })
+}
+
+/// Where the statistics computed for a local store without them are kept: `NAME.volslice`
+/// beside it.
+pub fn sidecar_path(store: &Path) -> PathBuf {
+    let mut name = store.as_os_str().to_owned();
+    name.push(".volslice");
+    PathBuf::from(name)
 }
 
 #[cfg(test)]

@@ -475,15 +475,7 @@ fn storage_of(spec: &str) -> Result<(Arc<dyn ReadableStorageTraits>, Option<Path
         });
     }
     let store = FilesystemStore::new(path).map_err(|e| format!("not a Zarr store: {e}"))?;
-    Ok((Arc::new(store), Some(sidecar_path(path))))
-}
-
-/// Where the statistics computed for a local store without them are kept: `NAME.volslice`
-/// beside it.
-pub fn sidecar_path(store: &Path) -> PathBuf {
-    let mut name = store.as_os_str().to_owned();
-    name.push(".volslice");
-    PathBuf::from(name)
+    Ok((Arc::new(store), Some(super::staging::sidecar_path(path))))
 }
 
 fn fill_value(array: &Array<Storage>) -> f32 {
