@@ -4,6 +4,7 @@
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Duration;
 use volslice::config::{
     Compositing, Drawing, Sampling, Units, DEFAULT_EARLY_TERMINATION, DEFAULT_MARCHED_SAMPLING,
 };
@@ -11,6 +12,7 @@ use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
 use volslice::scene::{Blend, Scene};
 use volslice::source::host::{self, HostBudget};
+use volslice::source::http::{HttpActivity, HttpOptions};
 use volslice::source::store::{self, StoreOptions, StoreVolume};
 use volslice::source::VolumeSource;
 use volslice::units::{format_bytes, parse_bytes};
@@ -70,6 +72,34 @@ pub struct VolumeArgs {
     /// where that is less.
     #[arg(long, value_parser = parse_bytes)]
     pub host_budget: Option<u64>,
+    /// http:// stores: the most a connection may take to open, e.g. 5s or 500ms.
+    #[arg(long, value_parser = parse_duration, default_value = "5s")]
+    pub http_connect_timeout: Duration,
+    /// http:// stores: the most one GET (answer and body) may take.
+    #[arg(long, value_parser = parse_duration, default_value = "30s")]
+    pub http_timeout: Duration,
+    /// http:// stores: the longest wait for the next byte of an answer.
+    #[arg(long, value_parser = parse_duration, default_value = "10s")]
+    pub http_stall_timeout: Duration,
+    /// http:// stores: how many times a 5xx, a 429 or a dropped connection is tried again
+    /// (waiting 0.25 s, then twice as long each time); each retry is logged.
+    #[arg(long, default_value_t = 3)]
+    pub http_retries: u32,
+}
+
+/// A duration as `humantime` writes one (5s, 500ms, 1m30s), or a number of seconds.
+fn parse_duration(text: &str) -> Result<Duration, String> {
+    if let Ok(seconds) = text.parse::<f64>() {
+        return match seconds.is_finite() && seconds > 0.0 && seconds < 1e6 {
+            true => Ok(Duration::from_secs_f64(seconds)),
+            false => Err(format!("{text}: a duration above 0, e.g. 5s or 500ms")),
+        };
+    }
+    match humantime::parse_duration(text) {
+        Ok(d) if !d.is_zero() => Ok(d),
+        Ok(_) => Err(format!("{text}: a duration above 0, e.g. 5s or 500ms")),
+        Err(e) => Err(format!("{text}: {e} (e.g. 5s or 500ms)")),
+    }
 }
 
 /// A volume opened for rendering: in memory, or a store streamed a block at a time.
@@ -152,7 +182,17 @@ impl VolumeArgs {
                     cache: self.host_budget.unwrap_or(host::default_cache(limit)),
                 },
                 progress: loading_bar(spec),
+                http: HttpOptions {
+                    connect: self.http_connect_timeout,
+                    request: self.http_timeout,
+                    stall: self.http_stall_timeout,
+                    retries: self.http_retries,
+                    activity: Arc::default(),
+                },
             };
+            if spec.starts_with("http://") {
+                show_http_activity(spec, &options.http.activity);
+            }
             if let Some(store) = StoreVolume::open(spec, &options)? {
                 return Ok(Opened::Store(Box::new(store)));
             }
@@ -169,6 +209,53 @@ impl VolumeArgs {
         self.volume
             .as_deref()
             .ok_or_else(|| Error::Scene(format!("{command} needs a VOLUME")))
+    }
+}
+
+/// While a remote store is read, a line on stderr (when it is a terminal) saying what has come
+/// and what is awaited; cleared while nothing is in flight. The thread ends with the store.
+fn show_http_activity(spec: &str, activity: &Arc<HttpActivity>) {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return;
+    }
+    let weak = Arc::downgrade(activity);
+    let name = spec.to_string();
+    let spawned = std::thread::Builder::new()
+        .name("volslice http progress".into())
+        .spawn(move || {
+            let style = indicatif::ProgressStyle::with_template("{spinner} {msg}")
+                .expect("a valid template");
+            let mut bar: Option<indicatif::ProgressBar> = None;
+            while let Some(activity) = weak.upgrade() {
+                let snapshot = activity.snapshot();
+                drop(activity);
+                let busy = snapshot.in_flight > 0 || snapshot.idle < Duration::from_secs(1);
+                match (
+                    busy && snapshot.requests + snapshot.in_flight as u64 > 0,
+                    &bar,
+                ) {
+                    (true, None) => {
+                        bar = Some(indicatif::ProgressBar::new_spinner().with_style(style.clone()))
+                    }
+                    (false, Some(b)) => {
+                        b.finish_and_clear();
+                        bar = None;
+                    }
+                    _ => {}
+                }
+                if let Some(b) = &bar {
+                    b.set_message(format!("{name}: {snapshot}"));
+                    b.tick();
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+        });
+    if let Err(e) = spawned {
+        log::warn!("no progress line for {spec}: {e}");
     }
 }
 

@@ -16,6 +16,10 @@ use crate::source::VolumeSource;
 use glam::{DVec3, Vec4Swizzles};
 use std::collections::HashSet;
 
+/// The most blocks one `refine_ready` passes over for want of their voxels before it stops
+/// looking: the check is cheap, but not over every block of a large plan each frame.
+const MAX_PASSED_OVER: usize = 1024;
+
 /// What one `refine` call did, and what is left.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Refinement {
@@ -25,6 +29,8 @@ pub struct Refinement {
     pub remaining: usize,
     /// Blocks in the plan (non-empty).
     pub planned: usize,
+    /// Blocks `refine_ready` passed over because their voxels had not come (being read ahead).
+    pub waiting: usize,
 }
 
 impl SliceRenderer {
@@ -41,13 +47,37 @@ impl SliceRenderer {
     }
 
     /// Raises the blocks that matter most for `view` to their planned levels, until the texel
-    /// bytes raised pass `allowance` (at least one block), and uploads them. Returns what is
-    /// left; once nothing is, the plan is the target's to the bit.
+    /// bytes raised pass `allowance` (at least one block), and uploads them, reading what they
+    /// need however long the store takes. Returns what is left; once nothing is, the plan is the
+    /// target's to the bit.
     pub fn refine(
         &mut self,
         volume: &dyn VolumeSource,
         view: &View,
         allowance: u64,
+    ) -> Result<Refinement, Error> {
+        self.refine_with(volume, view, allowance, true)
+    }
+
+    /// `refine` without waiting on the store: it raises, most urgent first, only the blocks
+    /// whose voxels are at hand (`VolumeSource::block_ready`), possibly none, and asks the store
+    /// to read ahead those it passed over. The viewer's step: a stalled store leaves the view
+    /// drawn at coarser levels, never a frame held.
+    pub fn refine_ready(
+        &mut self,
+        volume: &dyn VolumeSource,
+        view: &View,
+        allowance: u64,
+    ) -> Result<Refinement, Error> {
+        self.refine_with(volume, view, allowance, false)
+    }
+
+    fn refine_with(
+        &mut self,
+        volume: &dyn VolumeSource,
+        view: &View,
+        allowance: u64,
+        wait: bool,
     ) -> Result<Refinement, Error> {
         let Some(target) = self.planned.take() else {
             let planned = self.plan.levels.iter().flatten().count();
@@ -55,20 +85,37 @@ impl SliceRenderer {
                 raised: 0,
                 remaining: 0,
                 planned,
+                waiting: 0,
             });
         };
         let below = self.by_priority(&target, view);
         let mut levels = self.plan.levels.clone();
         let (mut bytes, mut raised) = (0u64, 0usize);
+        let (grid, shaded) = (&self.plan.grid, self.layout.draw.shaded);
+        // What is passed over comes first in what is read ahead: it is the most urgent.
+        let mut ahead = Vec::new();
+        let mut taken = 0;
         for &id in &below {
-            if raised > 0 && bytes >= allowance {
+            if (raised > 0 || !wait) && bytes >= allowance {
                 break;
             }
+            taken += 1;
+            let level = target.levels[id].expect("planned");
+            let shift = grid.step(level).trailing_zeros();
+            if !wait && !volume.block_ready(grid, grid.index(id), shift, shaded) {
+                ahead.push(id);
+                if ahead.len() >= MAX_PASSED_OVER {
+                    break;
+                }
+                continue;
+            }
             levels[id] = target.levels[id];
-            bytes += self.block_bytes(id, target.levels[id].expect("planned"));
+            bytes += self.block_bytes(id, level);
             raised += 1;
         }
-        self.prefetch_next(volume, &target, &below[raised..], allowance);
+        let waiting = ahead.len();
+        ahead.extend_from_slice(&below[taken..]);
+        self.prefetch_next(volume, &target, &ahead, allowance);
         let remaining = below.len() - raised;
         let planned = target.levels.iter().flatten().count();
         if remaining == 0 {
@@ -77,11 +124,14 @@ impl SliceRenderer {
             self.plan = self.plan_with_levels(levels);
             self.planned = Some(target);
         }
-        self.make_resident(volume)?;
+        if raised > 0 || remaining == 0 {
+            self.make_resident(volume)?;
+        }
         Ok(Refinement {
             raised,
             remaining,
             planned,
+            waiting,
         })
     }
 

@@ -139,6 +139,11 @@ impl ChunkCache {
         chunk
     }
 
+    /// Whether it holds the chunk at `key` (without making it recently used).
+    pub fn contains(&self, key: &ChunkKey) -> bool {
+        self.lock().chunks.contains(key)
+    }
+
     /// The bytes it may hold.
     pub fn budget(&self) -> u64 {
         self.budget

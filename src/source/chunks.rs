@@ -7,6 +7,7 @@ use super::Kind;
 use crate::blocking::BlockGrid;
 use crate::volume::input::try_vec_with_capacity;
 use crate::volume::{Brick, VolumeError, VoxelData};
+use std::collections::HashSet;
 use std::sync::{Arc, Condvar, Mutex};
 use zarrs::array::Array;
 use zarrs::storage::storage_adapter::performance_metrics::PerformanceMetricsStorageAdapter;
@@ -31,6 +32,9 @@ pub(super) struct Chunks {
     /// The block ranges of the store's own chunk side, when stored: they tell an absent chunk
     /// that should hold data from one that holds only the fill value.
     pub(super) native_ranges: Option<(usize, Vec<(f32, f32)>)>,
+    /// Chunks the prefetcher failed to read: ready for the foreground, which reads them again
+    /// and reports the error.
+    pub(super) failed: Mutex<HashSet<ChunkKey>>,
 }
 
 impl Chunks {
@@ -67,8 +71,14 @@ impl Chunks {
     /// Reads `key` into the cache unless it is there (the prefetcher's read). Its errors are
     /// the foreground's to report, when it asks for the chunk itself.
     pub(super) fn prefetch(&self, key: ChunkKey) {
-        if let Err(e) = self.cache.prefetch(key, || self.decode(key.0, key.1)) {
-            log::debug!("prefetch: {e}");
+        match self.cache.prefetch(key, || self.decode(key.0, key.1)) {
+            Ok(()) => {
+                lock(&self.failed).remove(&key);
+            }
+            Err(e) => {
+                log::debug!("prefetch: {e}");
+                lock(&self.failed).insert(key);
+            }
         }
     }
 
@@ -110,6 +120,15 @@ impl Chunks {
         };
         zs.into_iter()
             .any(|z| ys.clone().any(|y| xs.clone().any(|x| lost([x, y, z]))))
+    }
+
+    /// Whether reading [lo, hi] of level `shift` would wait on the store: false once every chunk
+    /// under it is in the cache, or failed to prefetch (the read then says why).
+    pub(super) fn ready(&self, shift: u32, lo: [usize; 3], hi: [usize; 3]) -> bool {
+        let failed = lock(&self.failed);
+        self.keys(shift, lo, hi)
+            .iter()
+            .all(|k| self.cache.contains(k) || failed.contains(k))
     }
 
     /// The chunks of level `shift` that cover [lo, hi] (the level's indices).
@@ -222,25 +241,37 @@ struct Queue {
     closed: bool,
 }
 
-/// The prefetch thread: it reads the chunks of the newest request into the cache, one at a
-/// time, and drops the rest of a request once a newer one arrives.
+/// The prefetch thread: it reads the chunks of the newest request into the cache, `parallel` at
+/// a time (a remote store's GETs wait mostly on the network), and drops the rest of a request
+/// once a newer one arrives.
 pub(super) struct Prefetcher {
     queue: Arc<(Mutex<Queue>, Condvar)>,
     worker: Option<std::thread::JoinHandle<()>>,
 }
 
-fn lock(queue: &Mutex<Queue>) -> std::sync::MutexGuard<'_, Queue> {
-    // The queue holds only keys: one left by a panicking thread is still valid.
-    queue.lock().unwrap_or_else(|p| p.into_inner())
+fn lock<T>(keys: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // The queue and the failed set hold only keys: one left by a panicking thread is valid.
+    keys.lock().unwrap_or_else(|p| p.into_inner())
 }
 
 impl Prefetcher {
-    pub(super) fn start(chunks: Arc<Chunks>) -> Prefetcher {
+    pub(super) fn start(chunks: Arc<Chunks>, parallel: usize) -> Prefetcher {
         let queue: Arc<(Mutex<Queue>, Condvar)> = Arc::default();
         let shared = queue.clone();
+        // A pool of its own: a GET that stalls must never hold a thread of the global pool,
+        // which the foreground's block reads use.
+        let pool = (parallel > 1)
+            .then(|| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(parallel)
+                    .thread_name(|i| format!("volslice prefetch {i}"))
+                    .build()
+                    .ok()
+            })
+            .flatten();
         let worker = std::thread::Builder::new()
             .name("volslice prefetch".into())
-            .spawn(move || prefetch_loop(&chunks, &shared))
+            .spawn(move || prefetch_loop(&chunks, &shared, pool.as_ref()))
             .ok();
         Prefetcher { queue, worker }
     }
@@ -262,7 +293,12 @@ impl Prefetcher {
     }
 }
 
-fn prefetch_loop(chunks: &Chunks, queue: &(Mutex<Queue>, Condvar)) {
+fn prefetch_loop(
+    chunks: &Chunks,
+    queue: &(Mutex<Queue>, Condvar),
+    pool: Option<&rayon::ThreadPool>,
+) {
+    let batch = pool.map_or(1, |p| p.current_num_threads());
     let (queue, wake) = queue;
     loop {
         let keys = {
@@ -278,13 +314,23 @@ fn prefetch_loop(chunks: &Chunks, queue: &(Mutex<Queue>, Condvar)) {
             q.busy = true;
             q.request.take().expect("a request")
         };
-        for key in keys {
+        // Batches of keys not yet held: a request repeats what an earlier one brought, and a
+        // held key would take a GET's place in its batch.
+        let mut left = keys.into_iter().filter(|k| !chunks.cache.contains(k));
+        loop {
+            let keys: Vec<ChunkKey> = left.by_ref().take(batch).collect();
             let q = lock(queue);
-            if q.request.is_some() || q.closed {
+            if keys.is_empty() || q.request.is_some() || q.closed {
                 break;
             }
             drop(q);
-            chunks.prefetch(key);
+            match pool {
+                Some(pool) => pool.install(|| {
+                    use rayon::prelude::*;
+                    keys.par_iter().for_each(|&key| chunks.prefetch(key))
+                }),
+                None => chunks.prefetch(keys[0]),
+            }
         }
     }
 }

@@ -1,9 +1,16 @@
 //! A read-only Zarr store behind plain HTTP (`http://host:port/path/NAME.ome.zarr`), as object
-//! storage serves chunks: each key is a GET of its URL through `ureq`, 404 means absent. No TLS
-//! is built in. Pure CPU.
+//! storage serves chunks: each key is a GET of its URL through `ureq`, 404 means absent. Every
+//! GET has deadlines (to connect, to finish, and for the longest wait for a byte), and a 5xx, a
+//! 429 or a dropped connection is retried a bounded number of times with a doubling backoff,
+//! each retry logged; `HttpActivity` says what is in flight and for how long, for a progress
+//! line and the viewer's notice. No TLS is built in. Pure CPU.
 
-use std::io::Read;
-use std::time::Duration;
+use crate::units::format_bytes;
+use std::collections::HashMap;
+use std::io::{ErrorKind, Read};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 use zarrs::storage::byte_range::{extract_byte_ranges, ByteRangeIterator};
 use zarrs::storage::{
     Bytes, MaybeBytes, MaybeBytesIterator, ReadableStorageTraits, StorageError, StoreKey,
@@ -13,43 +20,314 @@ use zarrs::storage::{
 /// cannot make a giant allocation.
 const MAX_VALUE: u64 = 1 << 30;
 
+/// The first retry's wait; each later one doubles it.
+const FIRST_BACKOFF: Duration = Duration::from_millis(250);
+
+/// How a remote store is read. The defaults fail a dead server within 10 s (a host that does
+/// not answer: 5 s to connect; one that accepts and sends nothing: 10 s without a byte) and a
+/// trickling one within 30 s.
+#[derive(Clone, Debug)]
+pub struct HttpOptions {
+    /// The most a connection may take to open (`--http-connect-timeout`).
+    pub connect: Duration,
+    /// The most one GET may take, answer and body (`--http-timeout`).
+    pub request: Duration,
+    /// The longest wait for the next byte (`--http-stall-timeout`).
+    pub stall: Duration,
+    /// How many times a 5xx, a 429 or a dropped connection is tried again (`--http-retries`).
+    pub retries: u32,
+    /// What is in flight, shared with whoever reports it.
+    pub activity: Arc<HttpActivity>,
+}
+
+impl Default for HttpOptions {
+    fn default() -> Self {
+        HttpOptions {
+            connect: Duration::from_secs(5),
+            request: Duration::from_secs(30),
+            stall: Duration::from_secs(10),
+            retries: 3,
+            activity: Arc::default(),
+        }
+    }
+}
+
+/// What a store's GETs have done and what they are waiting for.
+#[derive(Debug)]
+pub struct HttpActivity {
+    started: Instant,
+    requests: AtomicU64,
+    bytes: AtomicU64,
+    retries: AtomicU64,
+    next_id: AtomicU64,
+    /// The GETs in flight: id → (key, when it started, when its last byte came).
+    in_flight: Mutex<HashMap<u64, (String, Instant, Instant)>>,
+    /// When the last GET ended.
+    last_end: Mutex<Option<Instant>>,
+}
+
+impl Default for HttpActivity {
+    fn default() -> Self {
+        HttpActivity {
+            started: Instant::now(),
+            requests: AtomicU64::new(0),
+            bytes: AtomicU64::new(0),
+            retries: AtomicU64::new(0),
+            next_id: AtomicU64::new(0),
+            in_flight: Mutex::default(),
+            last_end: Mutex::default(),
+        }
+    }
+}
+
+/// A moment of `HttpActivity`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActivitySnapshot {
+    pub requests: u64,
+    pub bytes: u64,
+    pub retries: u64,
+    pub in_flight: usize,
+    /// The GET waiting longest for a byte: its key and how long it has waited.
+    pub stalled: Option<(String, Duration)>,
+    /// Since the first GET began.
+    pub elapsed: Duration,
+    /// Since the last GET ended (none in flight), or zero.
+    pub idle: Duration,
+}
+
+impl std::fmt::Display for ActivitySnapshot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let rate = self.bytes as f64 / self.elapsed.as_secs_f64().max(1e-3);
+        write!(
+            f,
+            "{} GETs, {} at {}/s",
+            self.requests,
+            format_bytes(self.bytes),
+            format_bytes(rate as u64)
+        )?;
+        if self.retries > 0 {
+            write!(f, ", {} retried", self.retries)?;
+        }
+        if let Some((key, waited)) = &self.stalled {
+            write!(
+                f,
+                "; {} in flight, {:.1} s without a byte for {key}",
+                self.in_flight,
+                waited.as_secs_f64()
+            )?;
+        }
+        Ok(())
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // The maps hold plain values: one left by a panicking thread is still valid.
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl HttpActivity {
+    fn begin(&self, key: &str) -> u64 {
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let now = Instant::now();
+        lock(&self.in_flight).insert(id, (key.to_string(), now, now));
+        id
+    }
+
+    fn progress(&self, id: u64, bytes: usize) {
+        self.bytes.fetch_add(bytes as u64, Ordering::Relaxed);
+        if let Some(entry) = lock(&self.in_flight).get_mut(&id) {
+            entry.2 = Instant::now();
+        }
+    }
+
+    fn end(&self, id: u64) {
+        lock(&self.in_flight).remove(&id);
+        self.requests.fetch_add(1, Ordering::Relaxed);
+        *lock(&self.last_end) = Some(Instant::now());
+    }
+
+    /// What it has done so far and what it waits for.
+    pub fn snapshot(&self) -> ActivitySnapshot {
+        let now = Instant::now();
+        let in_flight = lock(&self.in_flight);
+        let stalled = in_flight
+            .values()
+            .map(|(key, _, last)| (key.clone(), now.duration_since(*last)))
+            .max_by_key(|(_, waited)| *waited);
+        let idle = match in_flight.is_empty() {
+            true => lock(&self.last_end).map_or(Duration::ZERO, |t| now.duration_since(t)),
+            false => Duration::ZERO,
+        };
+        ActivitySnapshot {
+            requests: self.requests.load(Ordering::Relaxed),
+            bytes: self.bytes.load(Ordering::Relaxed),
+            retries: self.retries.load(Ordering::Relaxed),
+            in_flight: in_flight.len(),
+            stalled,
+            elapsed: now.duration_since(self.started),
+            idle,
+        }
+    }
+}
+
 pub struct HttpStore {
     base: String,
     agent: ureq::Agent,
+    options: HttpOptions,
+}
+
+/// Why one attempt failed, and whether another may succeed.
+struct Failure {
+    reason: String,
+    transient: bool,
 }
 
 impl HttpStore {
-    pub fn new(url: &str) -> Result<HttpStore, String> {
+    pub fn new(url: &str, options: &HttpOptions) -> Result<HttpStore, String> {
         if !url.starts_with("http://") {
             return Err("only http:// URLs are read (no TLS is built in)".into());
         }
+        // ureq's overall timeout would replace its read timeout: the stall is ureq's, the
+        // request's deadline is checked here as the body arrives.
         let agent = ureq::AgentBuilder::new()
-            .timeout_connect(Duration::from_secs(10))
-            .timeout_read(Duration::from_secs(60))
+            .timeout_connect(options.connect)
+            .timeout_read(options.stall)
+            .timeout_write(options.stall)
             .build();
         Ok(HttpStore {
             base: url.trim_end_matches('/').to_string(),
             agent,
+            options: options.clone(),
         })
     }
 
     fn fetch(&self, key: &StoreKey) -> Result<MaybeBytes, StorageError> {
         let url = format!("{}/{}", self.base, key.as_str());
-        match self.agent.get(&url).call() {
-            Ok(response) => {
-                let mut body = Vec::new();
-                response
-                    .into_reader()
-                    .take(MAX_VALUE + 1)
-                    .read_to_end(&mut body)
-                    .map_err(|e| StorageError::Other(format!("{url}: {e}")))?;
-                if body.len() as u64 > MAX_VALUE {
-                    return Err(StorageError::Other(format!("{url}: over 1 GiB")));
+        let mut retried = 0;
+        loop {
+            let id = self.options.activity.begin(key.as_str());
+            let result = self.attempt(&url, id);
+            self.options.activity.end(id);
+            match result {
+                Ok(value) => return Ok(value),
+                Err(f) if f.transient && retried < self.options.retries => {
+                    let wait = FIRST_BACKOFF * 2u32.pow(retried);
+                    retried += 1;
+                    self.options
+                        .activity
+                        .retries
+                        .fetch_add(1, Ordering::Relaxed);
+                    log::warn!(
+                        "{url}: {}; retry {retried} of {} in {:.2} s",
+                        f.reason,
+                        self.options.retries,
+                        wait.as_secs_f64()
+                    );
+                    std::thread::sleep(wait);
                 }
-                Ok(Some(Bytes::from(body)))
+                Err(f) => {
+                    let after = match retried {
+                        0 => String::new(),
+                        1 => " (after 1 retry, --http-retries)".to_string(),
+                        n => format!(" (after {n} retries, --http-retries)"),
+                    };
+                    return Err(StorageError::Other(format!("{url}: {}{after}", f.reason)));
+                }
             }
-            Err(ureq::Error::Status(404, _)) => Ok(None),
-            Err(e) => Err(StorageError::Other(format!("{url}: {e}"))),
+        }
+    }
+
+    /// One GET of `url`: its body, `None` for a 404, or why not.
+    fn attempt(&self, url: &str, id: u64) -> Result<MaybeBytes, Failure> {
+        let started = Instant::now();
+        let response = match self.agent.get(url).call() {
+            Ok(response) => response,
+            Err(ureq::Error::Status(404, _)) => return Ok(None),
+            Err(ureq::Error::Status(code, response)) => {
+                return Err(Failure {
+                    reason: format!("HTTP {code} {}", response.status_text()),
+                    transient: code >= 500 || code == 429,
+                })
+            }
+            Err(ureq::Error::Transport(t)) => return Err(self.transport_failure(&t)),
+        };
+        let mut reader = response.into_reader().take(MAX_VALUE + 1);
+        let mut body = Vec::new();
+        let mut buffer = [0u8; 64 << 10];
+        loop {
+            let n = match reader.read(&mut buffer) {
+                Ok(0) => break,
+                Ok(n) => n,
+                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+                Err(e) => return Err(self.io_failure(&e, "reading the body")),
+            };
+            self.options.activity.progress(id, n);
+            if started.elapsed() > self.options.request {
+                return Err(Failure {
+                    reason: format!(
+                        "not whole within {:.1} s (--http-timeout): {} so far",
+                        self.options.request.as_secs_f64(),
+                        format_bytes(body.len() as u64)
+                    ),
+                    transient: false,
+                });
+            }
+            body.try_reserve(n).map_err(|_| Failure {
+                reason: format!("no host memory for {} more", format_bytes(n as u64)),
+                transient: false,
+            })?;
+            body.extend_from_slice(&buffer[..n]);
+        }
+        if body.len() as u64 > MAX_VALUE {
+            return Err(Failure {
+                reason: "over 1 GiB".into(),
+                transient: false,
+            });
+        }
+        Ok(Some(Bytes::from(body)))
+    }
+
+    fn transport_failure(&self, t: &ureq::Transport) -> Failure {
+        let connecting = t.kind() == ureq::ErrorKind::ConnectionFailed;
+        let io = std::error::Error::source(t).and_then(|s| s.downcast_ref::<std::io::Error>());
+        if let Some(e) = io {
+            let doing = match connecting {
+                true => "connecting",
+                false => "waiting for the answer",
+            };
+            return self.io_failure(e, doing);
+        }
+        Failure {
+            reason: t.to_string(),
+            // A refused connection is a server restarting; a bad URL or DNS is not.
+            transient: connecting,
+        }
+    }
+
+    fn io_failure(&self, e: &std::io::Error, doing: &str) -> Failure {
+        let timed_out = matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock);
+        let reason = match (timed_out, doing) {
+            (true, "connecting") => format!(
+                "no connection within {:.1} s (--http-connect-timeout)",
+                self.options.connect.as_secs_f64()
+            ),
+            (true, _) => format!(
+                "no bytes for {:.1} s (--http-stall-timeout)",
+                self.options.stall.as_secs_f64()
+            ),
+            (false, _) => format!("{doing}: {e}"),
+        };
+        let dropped = matches!(
+            e.kind(),
+            ErrorKind::ConnectionReset
+                | ErrorKind::ConnectionAborted
+                | ErrorKind::ConnectionRefused
+                | ErrorKind::BrokenPipe
+                | ErrorKind::UnexpectedEof
+        );
+        Failure {
+            reason,
+            transient: dropped,
         }
     }
 }
@@ -81,5 +359,33 @@ impl ReadableStorageTraits for HttpStore {
 
     fn supports_get_partial(&self) -> bool {
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_activity_line_says_what_is_in_flight_and_for_how_long() {
+        let activity = HttpActivity::default();
+        let id = activity.begin("0/c/1/2/3");
+        activity.progress(id, 1 << 20);
+        let later = activity.begin("0/c/0/0/0");
+        activity.end(id);
+        std::thread::sleep(Duration::from_millis(30));
+        let s = activity.snapshot();
+        assert_eq!((s.requests, s.bytes, s.in_flight), (1, 1 << 20, 1));
+        let (key, waited) = s.stalled.clone().unwrap();
+        assert_eq!(key, "0/c/0/0/0");
+        assert!(waited >= Duration::from_millis(30));
+        let line = s.to_string();
+        assert!(line.starts_with("1 GETs, 1.00 MiB at "), "{line}");
+        assert!(
+            line.contains("1 in flight") && line.contains("for 0/c/0/0/0"),
+            "{line}"
+        );
+        activity.end(later);
+        assert_eq!(activity.snapshot().stalled, None);
     }
 }

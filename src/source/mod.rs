@@ -153,6 +153,22 @@ pub trait VolumeSource: Shape {
     /// `blocks` (block, shift), most urgent first, replacing any earlier request. Sources in
     /// memory have nothing to read.
     fn prefetch(&self, _grid: &BlockGrid, _blocks: &[(BlockIndex, u32)], _gradients: bool) {}
+    /// Whether `block_voxels` for these arguments would return without waiting on a store (a
+    /// source in memory always would): what the viewer raises, so that a stalled store never
+    /// holds a frame.
+    fn block_ready(
+        &self,
+        _grid: &BlockGrid,
+        _b: BlockIndex,
+        _shift: u32,
+        _gradients: bool,
+    ) -> bool {
+        true
+    }
+    /// What a remote source is waiting for, when its reads are slow to come: for the viewer.
+    fn waiting_for(&self) -> Option<String> {
+        None
+    }
     /// The block side this source's stored statistics suit best, where it has any (a store);
     /// `None` leaves the choice to the caller.
     fn preferred_block_size(&self) -> Option<usize> {

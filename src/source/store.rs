@@ -8,6 +8,7 @@
 use super::cache::{CacheReport, ChunkCache};
 use super::chunks::{Chunks, LevelArray, Prefetcher, Storage};
 use super::host::{self, HostBudget, StatisticsCost};
+use super::http::{HttpActivity, HttpOptions, HttpStore};
 use super::stats::{self, StatsWriter};
 use super::{block_region, BlockVoxels, Kind, PlaneSource, Shape, VolumeSource};
 use crate::blocking::Analysis;
@@ -20,6 +21,7 @@ use crate::volume::{Progress, ScalarType, Volume, VolumeError, VoxelData};
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 use zarrs::array::Array;
 use zarrs::filesystem::FilesystemStore;
 use zarrs::group::Group;
@@ -32,6 +34,8 @@ pub struct StoreOptions {
     /// The host limit and the cache's share of it.
     pub host: HostBudget,
     pub progress: Progress,
+    /// For `http://` stores: deadlines, retries and what is in flight.
+    pub http: HttpOptions,
 }
 
 impl Default for StoreOptions {
@@ -43,6 +47,7 @@ impl Default for StoreOptions {
                 cache: host::default_cache(limit),
             },
             progress: Progress::default(),
+            http: HttpOptions::default(),
         }
     }
 }
@@ -73,6 +78,8 @@ pub struct StoreVolume {
     /// The block sides whose statistics the store holds, smallest first.
     stats_sides: Vec<usize>,
     host: HostBudget,
+    /// A remote store's GETs: what is in flight (`None` for a local store).
+    activity: Option<Arc<HttpActivity>>,
 }
 
 /// The block sides the volslice attributes `own` say statistics are stored for, with `native`
@@ -98,6 +105,15 @@ fn preferred_side(dims: [usize; 3], sides: &[usize]) -> Option<usize> {
     use super::write::FEW_BLOCKS;
     let few = |side: &&usize| BlockGrid::new(dims, side.trailing_zeros()).len() <= FEW_BLOCKS;
     sides.iter().find(few).or(sides.last()).copied()
+}
+
+/// How many chunks the prefetcher reads at once: a remote store's GETs side by side (their time
+/// is the network's), a local store's one at a time.
+fn prefetch_parallel(spec: &str) -> usize {
+    match spec.starts_with("http://") {
+        true => 8,
+        false => 1,
+    }
 }
 
 /// Refuses chunks that one by one would not fit the host cache (a chunk is decoded whole).
@@ -147,7 +163,7 @@ impl StoreVolume {
     /// be read whole by `volume::load`.
     pub fn open(spec: &str, options: &StoreOptions) -> Result<Option<StoreVolume>, VolumeError> {
         let fail = |reason: String| VolumeError::new(spec, reason);
-        let (raw, sidecar) = storage_of(spec).map_err(&fail)?;
+        let (raw, sidecar) = storage_of(spec, &options.http).map_err(&fail)?;
         let storage = Arc::new(PerformanceMetricsStorageAdapter::new(raw));
         let partial = |reason| match spec.starts_with("http://") {
             true => reason,
@@ -205,11 +221,12 @@ impl StoreVolume {
             fill,
             cache: ChunkCache::new(options.host.cache),
             native_ranges,
+            failed: Default::default(),
         });
         let volume = StoreVolume {
             name: spec.to_string(),
             storage,
-            prefetcher: Prefetcher::start(chunks.clone()),
+            prefetcher: Prefetcher::start(chunks.clone(), prefetch_parallel(spec)),
             chunks,
             lattice,
             spacing,
@@ -221,6 +238,9 @@ impl StoreVolume {
             computed: Mutex::new(HashMap::new()),
             stats_sides,
             host: options.host,
+            activity: spec
+                .starts_with("http://")
+                .then(|| options.http.activity.clone()),
         };
         if stated_range.is_none() && !found_stats {
             // The value range sets the scene's default TF range: compute the statistics now, for
@@ -463,9 +483,12 @@ fn open_levels(
 }
 
 /// The store behind `spec` (a URL or a folder), and where computed statistics are kept.
-fn storage_of(spec: &str) -> Result<(Arc<dyn ReadableStorageTraits>, Option<PathBuf>), String> {
+fn storage_of(
+    spec: &str,
+    http: &HttpOptions,
+) -> Result<(Arc<dyn ReadableStorageTraits>, Option<PathBuf>), String> {
     if spec.starts_with("http://") {
-        return Ok((Arc::new(super::http::HttpStore::new(spec)?), None));
+        return Ok((Arc::new(HttpStore::new(spec, http)?), None));
     }
     let path = Path::new(spec);
     if !path.is_dir() {
@@ -556,6 +579,20 @@ impl VolumeSource for StoreVolume {
             true => self.computed_side(),
             false => preferred_side(self.dims(), &self.stats_sides),
         }
+    }
+    fn block_ready(&self, grid: &BlockGrid, b: BlockIndex, shift: u32, gradients: bool) -> bool {
+        // A local store's reads are the disk's and are read in parallel by the foreground
+        // faster than ahead: only a remote store's may stall.
+        if self.activity.is_none() {
+            return true;
+        }
+        let (shift, lo, hi) = self.block_region(grid, b, shift, gradients);
+        self.chunks.ready(shift, lo, hi)
+    }
+    fn waiting_for(&self) -> Option<String> {
+        let snapshot = self.activity.as_ref()?.snapshot();
+        let (_, waited) = snapshot.stalled.as_ref()?;
+        (*waited >= Duration::from_millis(500)).then(|| format!("{}: {snapshot}", self.name))
     }
     fn prefetch(&self, grid: &BlockGrid, blocks: &[(BlockIndex, u32)], gradients: bool) {
         // At most half the cache ahead, so that prefetching never evicts what a step in

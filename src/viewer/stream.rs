@@ -19,15 +19,21 @@ const MAX_ALLOWANCE: u64 = 64 << 20;
 /// What a streaming step may add to a frame: the window stays live while blocks arrive.
 const STEP_MS: f64 = 100.0;
 
+/// The most often a step that waits on the store prints its line.
+const WAITING_LINE_EVERY: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// The byte allowance of the next streaming step.
 pub(super) struct Streaming {
     allowance: u64,
+    /// When a step that raised nothing last printed its line.
+    said_waiting: Option<std::time::Instant>,
 }
 
 impl Streaming {
     pub(super) fn new() -> Streaming {
         Streaming {
             allowance: FIRST_ALLOWANCE,
+            said_waiting: None,
         }
     }
 
@@ -44,16 +50,35 @@ impl Streaming {
         }
         let started = std::time::Instant::now();
         let allowance = self.allowance;
-        let step = renderer.refine(volume, view, allowance)?;
+        // Only blocks whose voxels have come: the frame never waits on the store.
+        let step = renderer.refine_ready(volume, view, allowance)?;
         let ms = started.elapsed().as_secs_f64() * 1e3;
-        let scale = (STEP_MS / ms.max(1.0)).clamp(0.5, 2.0);
-        self.allowance = ((allowance as f64 * scale) as u64).clamp(MIN_ALLOWANCE, MAX_ALLOWANCE);
+        if step.raised > 0 {
+            let scale = (STEP_MS / ms.max(1.0)).clamp(0.5, 2.0);
+            self.allowance =
+                ((allowance as f64 * scale) as u64).clamp(MIN_ALLOWANCE, MAX_ALLOWANCE);
+        }
         let done = step.planned - step.remaining;
-        let line = format!(
+        let mut line = format!(
             "streaming: {done} of {} blocks at their planned level ({} raised in {ms:.0} ms)",
             step.planned, step.raised,
         );
-        println!("viewer: {line}");
+        if step.waiting > 0 {
+            let what = volume
+                .waiting_for()
+                .unwrap_or_else(|| "reading them ahead".into());
+            line += &format!("; waiting for {} blocks' voxels: {what}", step.waiting);
+        }
+        let quiet = step.raised == 0
+            && self
+                .said_waiting
+                .is_some_and(|t| t.elapsed() < WAITING_LINE_EVERY);
+        if !quiet {
+            println!("viewer: {line}");
+            if step.raised == 0 {
+                self.said_waiting = Some(std::time::Instant::now());
+            }
+        }
         Ok(Some((step.remaining > 0).then_some(line)))
     }
 }
