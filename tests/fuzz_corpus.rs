@@ -33,9 +33,40 @@ fn every_kept_fuzz_input_returns() {
             }
         }
     }
+    volslice::fuzzing::remove_scratch();
     println!("{replayed} fuzz inputs replayed");
     assert!(
         replayed >= 11,
         "the seed corpus is missing: {replayed} inputs"
     );
+}
+
+/// Every fuzz target of fuzz/Cargo.toml has an entry here and a seed corpus, so that the replay
+/// reaches each reader the fuzzer does.
+#[test]
+fn every_fuzz_target_has_an_entry_and_a_seed_corpus() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz");
+    let manifest = std::fs::read_to_string(root.join("Cargo.toml")).unwrap();
+    let targets: Vec<&str> = manifest
+        .split("[[bin]]")
+        .skip(1)
+        .filter_map(|bin| bin.lines().find_map(|l| l.strip_prefix("name = ")))
+        .map(|name| name.trim_matches('"'))
+        .collect();
+    for reader in ["nifti", "dicom", "tiff", "ome_zarr", "nrrd", "metaimage"] {
+        assert!(
+            targets.contains(&reader),
+            "no fuzz target {reader}: {targets:?}"
+        );
+    }
+    for target in targets {
+        assert!(
+            volslice::fuzzing::target(target).is_some(),
+            "fuzz target {target} has no entry in volslice::fuzzing::target"
+        );
+        let seeds = std::fs::read_dir(root.join("corpus").join(target))
+            .map(|d| d.count())
+            .unwrap_or(0);
+        assert!(seeds > 0, "fuzz/corpus/{target} holds no seed");
+    }
 }
