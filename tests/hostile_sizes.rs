@@ -202,6 +202,14 @@ fn dicom_pixel_data_larger_than_the_file_is_refused_by_its_fields() {
     );
 }
 
+/// What the cargo-fuzz target `dicom` found (fuzz/artifacts/dicom): an OB element inside a
+/// sequence declaring 2.5 GB, which dicom-parser 0.9 allocated before reading (an abort under
+/// the limit); 0.10 reserves it fallibly.
+#[test]
+fn a_dicom_element_declaring_gigabytes_is_refused() {
+    assert_refused(&fixture("dicom_element_2_5gb.dcm"), "not a DICOM file");
+}
+
 /// `volslice info FILE`'s error (exit 1), for the message tests.
 fn info_error(file: &Path) -> String {
     let output = std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))

@@ -50,7 +50,9 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     // An uncompressed single file must hold every frame it declares after vox_offset.
     let lower = name.to_ascii_lowercase();
     if lower.ends_with(".nii") {
-        let needed = header.vox_offset as u64 + (frame_bytes as u64) * layout.frames as u64;
+        // Saturating: a header may declare any number of frames of any size.
+        let needed = (header.vox_offset as u64)
+            .saturating_add((frame_bytes as u64).saturating_mul(layout.frames as u64));
         if length < needed {
             return Err(fail(format!(
                 "truncated: the header declares {needed} bytes up to the last voxel, the file has {length}"
