@@ -64,7 +64,7 @@ pub struct BenchConfig {
     pub steps: Vec<f64>,
     /// Post or pre-integrated classification.
     pub classifications: Vec<TfClassification>,
-    /// Uniform or per-block sampling (per-block rows are marched only).
+    /// Uniform or per-block sampling, for the marched rows (sliced rows sample uniformly).
     pub samplings: Vec<Sampling>,
     /// Shares of the raw voxel bytes given to the blocks (the plan's fixed costs come on top).
     pub budgets: Vec<f64>,
@@ -194,10 +194,12 @@ fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
         for &inter in inters {
             for &drawing in &config.drawings {
                 for &classification in &config.classifications {
-                    let samplings = config
-                        .samplings
-                        .iter()
-                        .filter(|&&s| s == Sampling::Uniform || drawing == Drawing::Marched);
+                    // Sampling is the marched drawing's axis: a sliced row samples every
+                    // block at every plane, whatever `--samplings` says.
+                    let samplings = match drawing {
+                        Drawing::Marched => &config.samplings[..],
+                        _ => &[Sampling::Uniform][..],
+                    };
                     for &sampling in samplings {
                         for &step in &config.steps {
                             for &culling in &config.cullings {
@@ -252,7 +254,7 @@ pub fn bench_view(volume: &Volume, size: u32) -> View {
 }
 
 /// The turn about +y of the second view whose PSNR a row reports: frame 0 looks along an axis,
-/// where how the samples fall on voxel centres moves the PSNR by up to 10 dB (README,
+/// where how the samples fall on voxel centres moves the PSNR by up to 10 dB (docs/scene-format.md,
 /// Classification); at this angle they fall anywhere.
 pub const OBLIQUE_DEG: f64 = 30.0;
 

@@ -1,7 +1,7 @@
 //! The CPU reference ray caster: the scene contract evaluated directly, in f64, for the tests to
 //! compare the Vulkan renderer with. Pure CPU (rayon over rows).
 //!
-//! It is written from the README's scene contract alone and shares no code with the GPU path:
+//! It is written from the scene contract (docs/scene-format.md) alone and shares no code with the GPU path:
 //! only the voxel array and the parsed scene values (the TF's control points, the camera, the
 //! range, the shading constants). Its camera rays, TF evaluation, opacity correction, gradients
 //! and lighting are its own, so an error in any of the renderer's pieces cannot pass both sides.

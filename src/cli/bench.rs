@@ -21,35 +21,26 @@ pub struct BenchArgs {
     /// Image side in pixels.
     #[arg(long, default_value_t = 512)]
     size: u32,
-    /// Modes, comma-separated.
-    #[arg(
-        long,
-        value_enum,
-        value_delimiter = ',',
-        default_value = "object,image"
-    )]
+    /// Modes, comma-separated. Every axis defaults to what `render` draws by default, so a
+    /// bench without flags measures the configuration a user gets.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "image")]
     modes: Vec<Mode>,
     /// Shares of the raw size for the blocks, in percent, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "100,47,14", value_parser = percent)]
+    #[arg(long, value_delimiter = ',', default_value = "100", value_parser = percent)]
     budgets: Vec<f64>,
     /// Block sides, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "16,32,64", value_parser = side)]
+    #[arg(long, value_delimiter = ',', default_value = "32", value_parser = side)]
     block_sizes: Vec<u32>,
     /// Object-aligned mode's intermediate slices, comma-separated (auto or 0..15).
     #[arg(long, value_delimiter = ',', default_value = "auto", value_parser = Intermediate::parse)]
     inters: Vec<Intermediate>,
     /// Culling, comma-separated: none (back to front), et (early termination), blocks (early
     /// termination and whole blocks behind opaque pixels skipped).
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "none,blocks")]
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "blocks")]
     culling: Vec<Culling>,
     /// Drawings, comma-separated: slices (one blended polygon per slice and block) or marched
     /// (each block's slices composited in the fragment shader).
-    #[arg(
-        long,
-        value_enum,
-        value_delimiter = ',',
-        default_value = "slices,marched"
-    )]
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "marched")]
     drawing: Vec<Drawing>,
     /// Distances between slices in smallest spacings, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1", value_parser = step)]
@@ -58,7 +49,7 @@ pub struct BenchArgs {
     #[arg(long, value_enum, value_delimiter = ',', default_value = "post")]
     classifications: Vec<TfClassification>,
     /// Samplings, comma-separated: uniform, per-block (marched rows only).
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "uniform")]
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "per-block")]
     samplings: Vec<Sampling>,
     /// The accumulated opacity at which early termination stops a pixel.
     #[arg(long, default_value_t = 0.99)]

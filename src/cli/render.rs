@@ -22,7 +22,7 @@ use volslice::Error;
 pub struct RenderArgs {
     #[command(flatten)]
     volume: VolumeArgs,
-    /// A scene file (JSON, see README); flags override its fields.
+    /// A scene file (JSON, see docs/scene-format.md); flags override its fields.
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Output PNG.

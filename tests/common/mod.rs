@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod edges;
+pub mod xvfb;
 
 use std::path::PathBuf;
 use std::sync::Arc;
