@@ -27,6 +27,10 @@ pub enum Error {
     Config(#[from] InvalidConfig),
     #[error(transparent)]
     Peer(#[from] PeerError),
+    /// A command line that cannot run, found after parsing (a flag for another kind of file, a
+    /// flag that needs another): the shell's 2, as clap's own usage errors.
+    #[error("{0}")]
+    Usage(String),
     /// Stopped by Ctrl-C (or SIGTERM, SIGHUP) after cleaning up: the shell's 130.
     #[error("{0}")]
     Interrupted(String),

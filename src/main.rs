@@ -7,8 +7,10 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
-    let result = cli::Cli::parse().run();
+    let cli = cli::Cli::parse();
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(cli.log_filter()))
+        .init();
+    let result = cli.run();
     // With VOLSLICE_VALIDATION=1, a validation warning or error fails the run, even one that
     // left the result intact.
     let messages = volslice::vk::validation_message_count();
@@ -21,6 +23,10 @@ fn main() -> ExitCode {
                 volslice::untrusted::escape_lines(&e.to_string())
             );
             match e {
+                volslice::Error::Usage(_) => {
+                    eprintln!("\nFor more information, try '--help'.");
+                    ExitCode::from(2)
+                }
                 volslice::Error::Interrupted(_) => ExitCode::from(130),
                 _ => ExitCode::FAILURE,
             }

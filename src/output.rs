@@ -6,9 +6,20 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The name of standard output as a target (`-o -`).
+pub const STDOUT: &str = "-";
+
+/// Whether `path` names standard output.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == STDOUT
+}
+
 /// Checks, before any work, that `path` can receive a PNG: a `.png` name, not a directory or a
-/// special file, in a folder that exists.
+/// special file, in a folder that exists; or `-`, standard output, when it is not a terminal.
 pub fn check_png_target(path: &Path) -> Result<(), OutputError> {
+    if is_stdout(path) {
+        return check_target(path);
+    }
     let is_png = path
         .extension()
         .and_then(|e| e.to_str())
@@ -25,6 +36,16 @@ pub fn check_png_target(path: &Path) -> Result<(), OutputError> {
 /// Checks that `path` may be written: an existing target must be a regular file (writing over a
 /// device or a directory is refused), and its folder must exist.
 pub fn check_target(path: &Path) -> Result<(), OutputError> {
+    if is_stdout(path) {
+        use std::io::IsTerminal;
+        return match std::io::stdout().is_terminal() {
+            true => Err(failure(
+                path,
+                "standard output is a terminal: redirect it to a file or a pipe",
+            )),
+            false => Ok(()),
+        };
+    }
     if let Ok(meta) = std::fs::metadata(path) {
         if meta.is_dir() {
             return Err(failure(path, "is a directory: name a file"));
@@ -65,6 +86,13 @@ pub fn write_text(path: &Path, text: &str) -> Result<(), OutputError> {
 /// error the temporary file is removed and the target is left as it was.
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     check_target(path)?;
+    if is_stdout(path) {
+        let mut out = std::io::stdout().lock();
+        return out
+            .write_all(bytes)
+            .and_then(|_| out.flush())
+            .map_err(|e| failure(path, &e.to_string()));
+    }
     let temporary = temporary_beside(path);
     let written = (|| -> std::io::Result<()> {
         let mut file = std::fs::File::create(&temporary)?;

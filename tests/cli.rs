@@ -206,6 +206,8 @@ fn bad_input_is_one_clear_line() {
         (render(&["--light", "nan,0,0"]), "shading light_dir"),
         (render(&["--range", "-1e308,1e308"]), "range"),
         (render(&["--dims", "4,4,4"]), "describe raw files"),
+        (render(&["--target", "0,0,1"]), "need --eye"),
+        (vec!["render".into(), "-o".into(), out.clone()], "no volume"),
         (
             [
                 "render",
@@ -248,8 +250,14 @@ fn bad_input_is_one_clear_line() {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let out = volslice(&args);
         let err = stderr(&out);
-        // Values clap parses (sizes, numbers) are usage errors, exit code 2; the rest 1.
-        let code = if args.contains(&"12MB") { 2 } else { 1 };
+        // Usage errors exit 2: values clap parses (sizes, numbers) and flags that do not fit
+        // the command line (a raw file's layout for another file, a camera flag without an
+        // eye, no volume); the rest 1.
+        let usage = ["describe raw files", "need --eye", "no volume"];
+        let code = match args.contains(&"12MB") || usage.contains(&expected) {
+            true => 2,
+            false => 1,
+        };
         assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
         assert!(
             err.contains("error: ") && err.contains(expected),
@@ -561,4 +569,57 @@ fn bench_sweeps_and_writes_json_and_csv() {
     let rgb = figure.to_rgb8();
     let inked = rgb.pixels().filter(|p| p.0 != [255, 255, 255]).count();
     assert!(inked > 20_000, "only {inked} pixels drawn");
+}
+
+/// Issue 34's conventions: `-o -` writes the PNG to stdout (the same bytes as a file), `-q`
+/// leaves stderr empty on success, completions and the man page name every command, and the
+/// paper's experiments live under `paper`, their old spellings warning.
+#[test]
+fn the_command_line_follows_the_conventions() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a.png");
+    let scene = ["synthetic:sphere:24", "--size", "32x32"];
+    let to_file = volslice(&[&["render"][..], &scene, &["-o", file.to_str().unwrap()]].concat());
+    assert!(to_file.status.success(), "{}", stderr(&to_file));
+    let to_stdout = volslice(&[&["-q", "render"][..], &scene, &["-o", "-"]].concat());
+    assert!(to_stdout.status.success(), "{}", stderr(&to_stdout));
+    assert_eq!(
+        to_stdout.stdout,
+        std::fs::read(&file).unwrap(),
+        "-o - wrote other bytes"
+    );
+    assert!(
+        to_stdout.stderr.is_empty(),
+        "-q printed: {}",
+        stderr(&to_stdout)
+    );
+    assert!(
+        !stderr(&to_file).is_empty(),
+        "without -q the run says what it did"
+    );
+
+    let bash = volslice(&["completions", "bash"]);
+    let man = volslice(&["man"]);
+    let (bash, man) = (
+        String::from_utf8_lossy(&bash.stdout),
+        String::from_utf8_lossy(&man.stdout),
+    );
+    assert!(man.contains(".TH volslice"), "{man}");
+    for command in ["render", "view", "convert", "bench", "paper"] {
+        assert!(bash.contains(command), "completions lack {command}");
+        assert!(man.contains(command), "the man page lacks {command}");
+    }
+
+    let figure = dir.path().join("f.png");
+    let args = ["-o", figure.to_str().unwrap(), "--size", "64"];
+    let paper = volslice(&[&["paper", "figure4"][..], &args].concat());
+    assert!(paper.status.success(), "{}", stderr(&paper));
+    assert!(!stderr(&paper).contains("is now"), "{}", stderr(&paper));
+    let old = volslice(&[&["figure4"][..], &args].concat());
+    assert!(old.status.success(), "{}", stderr(&old));
+    assert!(
+        stderr(&old).contains("`volslice figure4` is now `volslice paper figure4`"),
+        "{}",
+        stderr(&old)
+    );
 }

@@ -163,15 +163,30 @@ fn the_guides_recipes_run() {
     );
 }
 
-/// Every long flag of every volslice command, from the commands' own `--help`.
+/// Every long flag of every volslice command and subcommand, from their own `--help`.
 fn accepted_flags() -> BTreeSet<String> {
-    let bin = env!("CARGO_BIN_EXE_volslice");
-    let help = |args: &[&str]| {
-        let out = Command::new(bin).args(args).output().unwrap();
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    };
-    let top = help(&["--help"]);
-    let commands: Vec<String> = top
+    let mut flags = BTreeSet::new();
+    let mut commands = 0;
+    collect_flags(&mut Vec::new(), &mut flags, &mut commands);
+    assert!(commands >= 12, "{commands} commands");
+    flags
+}
+
+/// The flags of the command at `path` (and of its subcommands), from `volslice PATH… --help`.
+fn collect_flags(path: &mut Vec<String>, flags: &mut BTreeSet<String>, commands: &mut usize) {
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(path.iter())
+        .arg("--help")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    *commands += 1;
+    for line in text.lines().map(str::trim_start) {
+        if line.starts_with('-') {
+            flags.extend(long_flags(line.split("  ").next().unwrap_or(line)));
+        }
+    }
+    let subcommands: Vec<String> = text
         .lines()
         .skip_while(|l| !l.starts_with("Commands:"))
         .skip(1)
@@ -179,20 +194,11 @@ fn accepted_flags() -> BTreeSet<String> {
         .filter_map(|l| l.split_whitespace().next().map(str::to_string))
         .filter(|c| c != "help")
         .collect();
-    assert!(commands.len() >= 8, "{commands:?}");
-    let mut flags = BTreeSet::new();
-    for command in std::iter::once(String::new()).chain(commands) {
-        let text = match command.is_empty() {
-            true => top.clone(),
-            false => help(&[command.as_str(), "--help"]),
-        };
-        for line in text.lines().map(str::trim_start) {
-            if line.starts_with('-') {
-                flags.extend(long_flags(line.split("  ").next().unwrap_or(line)));
-            }
-        }
+    for command in subcommands {
+        path.push(command);
+        collect_flags(path, flags, commands);
+        path.pop();
     }
-    flags
 }
 
 /// The `--flag` words of `text`.

@@ -132,7 +132,7 @@ impl VolumeArgs {
         if !volume::is_raw(spec)
             && (self.dims.is_some() || self.scalar_type.is_some() || self.big_endian)
         {
-            return Err(Error::Scene(format!(
+            return Err(Error::Usage(format!(
                 "--dims, --type and --big-endian describe raw files; {spec} states its own layout"
             )));
         }
@@ -197,7 +197,7 @@ impl VolumeArgs {
                 return Ok(Opened::Store(Box::new(store)));
             }
         } else if self.host_budget.is_some() {
-            return Err(Error::Scene(format!(
+            return Err(Error::Usage(format!(
                 "--host-budget bounds the cache of a streamed OME-Zarr store; {spec} is read whole"
             )));
         }
@@ -208,15 +208,33 @@ impl VolumeArgs {
     pub fn required(&self, command: &str) -> Result<&str, Error> {
         self.volume
             .as_deref()
-            .ok_or_else(|| Error::Scene(format!("{command} needs a VOLUME")))
+            .ok_or_else(|| Error::Usage(format!("{command} needs a VOLUME")))
     }
+}
+
+/// Set by `-q`: no progress bar or line.
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// `-q` given: bars and progress lines stay off.
+pub fn set_quiet(quiet: bool) {
+    QUIET.store(quiet, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// `-q` given.
+pub fn is_quiet() -> bool {
+    QUIET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Whether a progress bar or line may be drawn: stderr is a terminal and `-q` was not given.
+pub fn shows_progress() -> bool {
+    use std::io::IsTerminal;
+    !is_quiet() && std::io::stderr().is_terminal()
 }
 
 /// While a remote store is read, a line on stderr (when it is a terminal) saying what has come
 /// and what is awaited; cleared while nothing is in flight. The thread ends with the store.
 fn show_http_activity(spec: &str, activity: &Arc<HttpActivity>) {
-    use std::io::IsTerminal;
-    if !std::io::stderr().is_terminal() {
+    if !shows_progress() {
         return;
     }
     let weak = Arc::downgrade(activity);
@@ -262,8 +280,7 @@ fn show_http_activity(spec: &str, activity: &Arc<HttpActivity>) {
 /// A bar on stderr for a reader that reads in parts, when stderr is a terminal; silent
 /// otherwise (scripts and tests see only the result).
 fn loading_bar(spec: &str) -> volume::Progress {
-    use std::io::IsTerminal;
-    if !std::io::stderr().is_terminal() {
+    if !shows_progress() {
         return volume::Progress::default();
     }
     let bar = indicatif::ProgressBar::new(0);
@@ -302,7 +319,7 @@ impl DeviceArgs {
         let budget = self.budget(scene_budget);
         let gpu = Gpu::new(&GpuDesc::new(budget, self.device.clone()))?;
         let info = gpu.info();
-        eprintln!(
+        note!(
             "device {}: {} ({}, Vulkan {}), budget {}",
             info.index,
             info.name,
@@ -402,7 +419,7 @@ impl UnitsArgs {
         let log2 = (block_size > 0).then(|| block_size.trailing_zeros());
         match (log2, self.blocking) {
             (None, Blocking::Blocks3n) => Ok(Units::Whole),
-            (None, Blocking::Tiles2n) => Err(Error::Scene(
+            (None, Blocking::Tiles2n) => Err(Error::Usage(
                 "--blocking 2n needs a block size (not --block-size 0)".into(),
             )),
             (Some(log2), Blocking::Blocks3n) => Ok(Units::blocks(log2)),
@@ -496,7 +513,7 @@ pub fn write_report(
     report.streamed = streamed;
     report.blocks = renderer.map(SliceRenderer::block_summary);
     report.host_cache = source.and_then(|s| s.cache_report());
-    eprint!("{}", report.table());
+    note!("{}", report.table().trim_end());
     match path {
         Some(path) => Ok(write_text(path, &report.to_json())?),
         None => Ok(()),

@@ -141,7 +141,10 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
     if args.plot.is_some() {
         volslice::plot::register_font()?;
     }
-    let bar = indicatif::ProgressBar::new(volslice::bench::total_frames(&config));
+    let bar = match super::shows_progress() {
+        true => indicatif::ProgressBar::new(volslice::bench::total_frames(&config)),
+        false => indicatif::ProgressBar::hidden(),
+    };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {elapsed} {msg}")
             .expect("a valid template"),
@@ -170,7 +173,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
     }
     if let Some(path) = &args.plot {
         volslice::plot::bench_figure(&rows, &peers, path)?;
-        eprintln!("wrote {}", path.display());
+        note!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -94,7 +94,7 @@ pub fn run(args: ConvertArgs) -> Result<(), Error> {
     };
     let [nx, ny, nz] = source.dims();
     let bytes = (nx * ny * nz * source.kind().bytes()) as u64;
-    eprintln!(
+    note!(
         "wrote {}: {} levels {:?}, {} chunks of {}³, statistics for {:?} blocks, {} of voxels, value range {:?}, in {:.2} s",
         args.output.display(),
         written.levels.len(),
@@ -111,8 +111,7 @@ pub fn run(args: ConvertArgs) -> Result<(), Error> {
 
 /// A bar on stderr when it is a terminal; silent otherwise.
 fn progress_bar(output: &std::path::Path) -> impl Fn(usize, usize) {
-    use std::io::IsTerminal;
-    let bar = std::io::stderr().is_terminal().then(|| {
+    let bar = super::shows_progress().then(|| {
         let bar = indicatif::ProgressBar::new(0);
         bar.set_style(
             indicatif::ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} slabs {elapsed}")

@@ -108,7 +108,7 @@ pub fn run_figure4(args: Figure4Args) -> Result<(), Error> {
         panels.push(image);
     }
     write_png(&side_by_side(&panels), &args.output)?;
-    eprintln!("wrote {}", args.output.display());
+    note!("wrote {}", args.output.display());
     write_report(&gpu, Some(&renderer), None, None, args.report.as_ref())
 }
 
@@ -143,7 +143,7 @@ pub fn run_figure11(args: Figure11Args) -> Result<(), Error> {
         last = Some(renderer);
     }
     write_png(&side_by_side(&panels), &args.output)?;
-    eprintln!("wrote {}", args.output.display());
+    note!("wrote {}", args.output.display());
     write_report(&gpu, last.as_ref(), None, None, args.report.as_ref())
 }
 

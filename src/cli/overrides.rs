@@ -147,7 +147,7 @@ impl SceneOverrides {
             (Some(e), _) => e,
             (None, Some(c)) => c.eye,
             (None, None) => {
-                return Err(Error::Scene(
+                return Err(Error::Usage(
                     "--target/--up/--fov need --eye (or a scene camera)".into(),
                 ))
             }

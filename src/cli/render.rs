@@ -25,7 +25,7 @@ pub struct RenderArgs {
     /// A scene file (JSON, see docs/scene-format.md); flags override its fields.
     #[arg(long)]
     scene: Option<PathBuf>,
-    /// Output PNG.
+    /// Output PNG; `-` writes it to standard output.
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
     #[command(flatten)]
@@ -51,7 +51,7 @@ pub struct RenderArgs {
 
 #[derive(Args)]
 pub struct DemoArgs {
-    /// Output PNG.
+    /// Output PNG; `-` writes it to standard output.
     #[arg(short, long, default_value = "demo.png")]
     output: PathBuf,
     /// Render N frames on an orbit and print the median frame time.
@@ -79,7 +79,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     }
     args.overrides.apply(&mut scene)?;
     let spec = scene.volume.clone().ok_or_else(|| {
-        Error::Scene("no volume: give VOLUME or a scene file with \"volume\"".into())
+        Error::Usage("no volume: give VOLUME or a scene file with \"volume\"".into())
     })?;
     let opened_at = Instant::now();
     let opened = args.volume.open(&spec, Some(&scene))?;
@@ -168,17 +168,22 @@ impl RenderJob<'_> {
         write_png(&renderer.read_back(view.background)?, self.output)?;
         let output = self.output.display();
         match stats.axis {
-            Some(axis) => eprintln!(
+            Some(axis) => note!(
                 "wrote {output} ({} slices from the {} stack, {} per stored slice)",
                 stats.slices,
                 ["x", "y", "z"][axis],
                 stats.subdivision
             ),
-            None => eprintln!("wrote {output} ({} slices)", stats.slices),
+            None => note!("wrote {output} ({} slices)", stats.slices),
         }
         if let Some(n) = self.frames.filter(|&n| n > 0) {
             let frames = orbit(&mut renderer, &view, n)?;
-            println!("{}", frames.summary(scene.image, n, config.cull_blocks()));
+            let summary = frames.summary(scene.image, n, config.cull_blocks());
+            // With `-o -` standard output holds the PNG.
+            match volslice::output::is_stdout(self.output) {
+                true => eprintln!("{summary}"),
+                false => println!("{summary}"),
+            }
         }
         write_report(&gpu, Some(&renderer), Some(volume), streamed, self.report)
     }
@@ -196,7 +201,7 @@ impl RenderJob<'_> {
         renderer.render(view)?;
         let first_image_s = self.opened_at.elapsed().as_secs_f64();
         let planned = renderer.block_summary().per_level.iter().sum::<usize>();
-        eprintln!(
+        note!(
             "streamed: first image {first_image_s:.2} s after opening ({planned} blocks at their coarsest level); refining in steps of up to {}",
             format_bytes(REFINE_BYTES)
         );
@@ -212,7 +217,7 @@ impl RenderJob<'_> {
             );
         }
         let refined_s = self.opened_at.elapsed().as_secs_f64();
-        eprintln!("streamed: the plan {refined_s:.2} s after opening, in {steps} steps");
+        note!("streamed: the plan {refined_s:.2} s after opening, in {steps} steps");
         Ok(StreamTimes {
             first_image_s,
             refined_s,

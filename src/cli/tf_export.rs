@@ -29,7 +29,7 @@ pub fn run(args: TfExportArgs) -> Result<(), Error> {
         (Some([lo, hi]), _) => (lo, hi),
         (None, Some(spec)) => args.volume.load(spec, None)?.value_range(),
         (None, None) => {
-            return Err(Error::Scene(
+            return Err(Error::Usage(
                 "tf-export needs the data values the TF spans: a VOLUME or --range LO,HI".into(),
             ))
         }
@@ -46,7 +46,7 @@ pub fn run(args: TfExportArgs) -> Result<(), Error> {
         &args.output,
         &volslice::tf_file::to_paraview(&tf, range, &name),
     )?;
-    eprintln!(
+    note!(
         "wrote {} ({} points over {}..{})",
         args.output.display(),
         tf.points().len(),
