@@ -96,13 +96,70 @@ impl TransferFunction {
                 [0.5, 0.8, 0.6, 0.5, 0.05],
                 [1.0, 1.0, 1.0, 0.95, 0.3],
             ],
-            _ => return None,
+            _ => return colour_map(name).map(with_opacity_ramp),
         };
         Some(TransferFunction::new(points).expect("presets are valid"))
     }
 
-    pub const PRESETS: [&'static str; 6] =
-        ["ramp", "grayscale", "phantom", "ct-bone", "mri", "band"];
+    /// Every preset with what it is for (`volslice tf list`).
+    pub const PRESET_TABLE: [(&'static str, &'static str); 12] = [
+        (
+            "ramp",
+            "grey, transparent below 10 %, then more opaque to 0.6: the benchmarks' TF",
+        ),
+        (
+            "grayscale",
+            "black to white, opacity 0 to 0.2: a faint X-ray-like look",
+        ),
+        (
+            "phantom",
+            "the Shepp-Logan phantom's tissues in colour (the demo)",
+        ),
+        ("ct-bone", "CT over -1024..3000 HU: skin faint, bone opaque"),
+        (
+            "mri",
+            "T1 MRI: background clear, tissue warm grey, white matter bright",
+        ),
+        (
+            "band",
+            "a band about the middle value, iso-surface-like (the paper's Figure 4)",
+        ),
+        (
+            "viridis",
+            "matplotlib's perceptually uniform viridis, with the ramp's opacity",
+        ),
+        (
+            "magma",
+            "matplotlib's magma (black, purple, orange, white), with the ramp's opacity",
+        ),
+        (
+            "inferno",
+            "matplotlib's inferno (black, red, yellow), with the ramp's opacity",
+        ),
+        (
+            "plasma",
+            "matplotlib's plasma (blue, magenta, yellow), with the ramp's opacity",
+        ),
+        (
+            "cividis",
+            "cividis, uniform for colour-vision deficiency, with the ramp's opacity",
+        ),
+        (
+            "turbo",
+            "Google's turbo rainbow, smooth in lightness, with the ramp's opacity",
+        ),
+    ];
+
+    /// The presets' names, in `PRESET_TABLE`'s order.
+    pub const PRESETS: [&'static str; 12] = {
+        let mut names = [""; 12];
+        let mut i = 0;
+        while i < names.len() {
+            names[i] = Self::PRESET_TABLE[i].0;
+            i += 1;
+        }
+        names
+    };
 
     pub fn points(&self) -> &[[f64; 5]] {
         &self.points
@@ -363,8 +420,79 @@ impl Pieces {
     }
 }
 
+/// The colour maps scientists use, as the `colorous` crate publishes them.
+fn colour_map(name: &str) -> Option<colorous::Gradient> {
+    Some(match name {
+        "viridis" => colorous::VIRIDIS,
+        "magma" => colorous::MAGMA,
+        "inferno" => colorous::INFERNO,
+        "plasma" => colorous::PLASMA,
+        "cividis" => colorous::CIVIDIS,
+        "turbo" => colorous::TURBO,
+        _ => return None,
+    })
+}
+
+/// Points of the colour map at every 1/64 (within 2 units of 8 bits of the map between them,
+/// its own 8-bit rounding included: under 1 %, and few enough points to edit), with the `ramp`
+/// preset's opacity: none below 0.1, then linear to 0.6 at 1.
+fn with_opacity_ramp(map: colorous::Gradient) -> TransferFunction {
+    const SAMPLES: usize = 64;
+    let points = (0..=SAMPLES)
+        .map(|i| {
+            let v = i as f64 / SAMPLES as f64;
+            let c = map.eval_continuous(v);
+            let alpha = 0.6 * ((v - 0.1) / 0.9).max(0.0);
+            let unit = |x: u8| x as f64 / 255.0;
+            [v, unit(c.r), unit(c.g), unit(c.b), alpha]
+        })
+        .collect();
+    TransferFunction::new(points).expect("a colour map's points are valid")
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn colour_maps_are_matplotlibs_and_their_points_follow_the_map() {
+        // The published ends of viridis (#440154 to #fde725) and magma (#000004 to #fcfdbf).
+        let ends = |name: &str| {
+            let tf = TransferFunction::preset(name).unwrap();
+            let to8 = |c: [f64; 4]| [c[0], c[1], c[2]].map(|x| (x * 255.0).round() as u8);
+            (to8(tf.eval(0.0)), to8(tf.eval(1.0)))
+        };
+        assert_eq!(ends("viridis"), ([0x44, 0x01, 0x54], [0xfd, 0xe7, 0x25]));
+        assert_eq!(ends("magma"), ([0x00, 0x00, 0x04], [0xfc, 0xfd, 0xbf]));
+        for name in ["viridis", "magma", "inferno", "plasma", "cividis", "turbo"] {
+            let (tf, map) = (
+                TransferFunction::preset(name).unwrap(),
+                colour_map(name).unwrap(),
+            );
+            let worst = (0..=1000)
+                .map(|i| {
+                    let v = i as f64 / 1000.0;
+                    let (ours, theirs) = (tf.eval(v), map.eval_continuous(v));
+                    let theirs = [theirs.r, theirs.g, theirs.b].map(|x| x as f64 / 255.0);
+                    (0..3)
+                        .map(|c| (ours[c] - theirs[c]).abs())
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max);
+            assert!(
+                worst <= 2.0 / 255.0,
+                "{name}: {:.2} units of 8 bits off",
+                worst * 255.0
+            );
+            assert_eq!(tf.eval(0.05)[3], 0.0, "{name}: clear below 0.1");
+            assert!((tf.eval(1.0)[3] - 0.6).abs() < 1e-12, "{name}");
+        }
+        for (name, what) in TransferFunction::PRESET_TABLE {
+            assert!(
+                TransferFunction::preset(name).is_some() && !what.is_empty(),
+                "{name}"
+            );
+        }
+    }
+
     use super::*;
 
     #[test]

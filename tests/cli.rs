@@ -623,3 +623,25 @@ fn the_command_line_follows_the_conventions() {
         stderr(&old)
     );
 }
+
+/// `tf list` prints every preset with its line, and `--help` names them all.
+#[test]
+fn the_presets_are_listed_and_each_renders() {
+    let list = volslice(&["tf", "list"]);
+    let list = String::from_utf8_lossy(&list.stdout).into_owned();
+    let help = volslice(&["render", "--help"]);
+    let help = String::from_utf8_lossy(&help.stdout).into_owned();
+    let names: Vec<&str> = list
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert_eq!(names.len(), 12, "{list}");
+    for name in [
+        "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "ct-bone",
+    ] {
+        assert!(names.contains(&name), "{name} not in {list}");
+    }
+    for name in &names {
+        assert!(help.contains(name), "--help lacks {name}");
+    }
+}

@@ -159,6 +159,8 @@ fn the_guides_recipes_run() {
             "small.png",
             "bone.png",
             "streamed.png",
+            "viridis.png",
+            "sphere-stdout.png",
         ],
     );
 }

@@ -1,6 +1,6 @@
 //! Transfer functions from other tools (issue 16): a ParaView preset's data values map through
 //! the range exactly as the same TF given in normalised points; a scene names the file relative
-//! to itself; `tf-export` writes a preset that reads back to the TF it came from.
+//! to itself; `tf export` writes a preset that reads back to the TF it came from.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -95,7 +95,8 @@ fn tf_export_writes_a_preset_that_reads_back() {
     let d = dir.path();
     let out = d.join("band.json");
     volslice(&[
-        "tf-export",
+        "tf",
+        "export",
         "--tf",
         "band",
         "--range",
@@ -125,7 +126,8 @@ fn tf_export_writes_a_preset_that_reads_back() {
     // A volume gives the range when --range is absent.
     let from_volume = d.join("v.json");
     volslice(&[
-        "tf-export",
+        "tf",
+        "export",
         "synthetic:sphere:16",
         "--tf",
         "ramp",

@@ -212,6 +212,15 @@ impl VolumeArgs {
     }
 }
 
+/// `--tf`'s help, its presets read from the table (`volslice tf list` describes each).
+pub fn tf_help() -> String {
+    format!(
+        "Transfer function: a preset ({}), {{\"points\": [[v,r,g,b,a], …]}}, or a ParaView \
+         preset .json / Slicer .vp file; `volslice tf list` says what each preset is",
+        volslice::transfer::TransferFunction::PRESETS.join(", ")
+    )
+}
+
 /// Set by `-q`: no progress bar or line.
 static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 

@@ -20,7 +20,7 @@ pub struct BlockArgs {
     /// Block side in voxels: 8, 16, 32, 64 or 128.
     #[arg(long, default_value_t = 32, value_parser = blocked_side)]
     block_size: u32,
-    /// Count blocks empty under this TF (a preset or JSON points) as not resident.
+    /// Count blocks empty under this TF (as --tf of render) as not resident.
     #[arg(long)]
     tf: Option<String>,
     /// Value range LO,HI for --tf (default: the data's min..max).

@@ -23,8 +23,7 @@ pub struct Figure11Args {
     /// The volume.
     #[arg(long, default_value = "synthetic:marschner-lobb:64")]
     volume: String,
-    /// Transfer function.
-    #[arg(long, default_value = "band")]
+    #[arg(long, default_value = "band", help = super::tf_help())]
     tf: String,
     /// Each panel's side in pixels.
     #[arg(long, default_value_t = 360)]

@@ -25,8 +25,8 @@ mod view;
 
 pub use args::{
     block_side, check_outputs, image_size, is_quiet, median, median_and_p90, numbers, pair,
-    set_quiet, shows_progress, triple, write_png, write_report, write_text, CompositingArgs,
-    DeviceArgs, Opened, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME,
+    set_quiet, shows_progress, tf_help, triple, write_png, write_report, write_text,
+    CompositingArgs, DeviceArgs, Opened, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME,
 };
 
 use clap::{ArgAction, CommandFactory, Parser, Subcommand};
@@ -48,6 +48,16 @@ pub struct Cli {
     verbose: u8,
     #[command(subcommand)]
     command: Command,
+}
+
+/// Transfer functions.
+#[derive(Subcommand)]
+enum Tf {
+    /// Print every preset with what it is for.
+    List,
+    /// Write a TF (a preset, inline points, a ParaView .json or Slicer .vp file) as a ParaView
+    /// colour-map preset over data values, to open in ParaView.
+    Export(Box<tf_export::TfExportArgs>),
 }
 
 /// The paper's experiments.
@@ -94,8 +104,11 @@ enum Command {
     /// The old spelling of `paper figure11` (kept for one release).
     #[command(hide = true)]
     Figure11(figures::Figure11Args),
-    /// Write a TF (a preset, inline points, a ParaView .json or Slicer .vp file) as a ParaView
-    /// colour-map preset over data values, to open in ParaView.
+    /// Transfer functions: `tf list` (the presets), `tf export` (as a ParaView preset).
+    #[command(subcommand)]
+    Tf(Tf),
+    /// The old spelling of `tf export` (kept for one release).
+    #[command(hide = true)]
     TfExport(tf_export::TfExportArgs),
     /// Write a volume (any readable one, or synthetic:NAME:N) as an OME-Zarr multiscale (NGFF
     /// 0.5): chunks of the block size, levels by 2× means, and per block its value range and
@@ -153,7 +166,17 @@ impl Cli {
             }
             Command::Block(args) => block::run(args),
             Command::Bench(args) => bench::run(args),
-            Command::TfExport(args) => tf_export::run(args),
+            Command::Tf(Tf::Export(args)) => tf_export::run(*args),
+            Command::Tf(Tf::List) => {
+                for (name, what) in volslice::transfer::TransferFunction::PRESET_TABLE {
+                    println!("{name:<10} {what}");
+                }
+                Ok(())
+            }
+            Command::TfExport(args) => {
+                renamed("volslice tf-export", "volslice tf export");
+                tf_export::run(args)
+            }
             Command::Convert(args) => convert::run(args),
         }
     }

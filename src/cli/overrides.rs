@@ -16,9 +16,7 @@ pub enum OnOff {
 /// Every field of the scene a flag can set; each flag overrides its field.
 #[derive(Args, Clone, Default)]
 pub struct SceneOverrides {
-    /// Transfer function: a preset (ramp, grayscale, phantom, ct-bone, mri, band),
-    /// {"points": [[v,r,g,b,a], …]}, or a ParaView preset .json / Slicer .vp file.
-    #[arg(long)]
+    #[arg(long, help = super::tf_help())]
     pub tf: Option<String>,
     /// Crop box X0,Y0,Z0,X1,Y1,Z1 in world units (the volume's box is centred on the origin):
     /// only what is inside it is drawn.

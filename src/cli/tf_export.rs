@@ -12,8 +12,7 @@ pub struct TfExportArgs {
     /// The volume whose value range the TF's [0, 1] spans (or give --range).
     #[command(flatten)]
     volume: VolumeArgs,
-    /// The TF: a preset, {"points": …}, or a ParaView .json / Slicer .vp file.
-    #[arg(long)]
+    #[arg(long, help = super::tf_help())]
     tf: String,
     /// Data values LO,HI that v = 0 and v = 1 stand for (default: the volume's min..max).
     #[arg(long, value_parser = pair, allow_hyphen_values = true)]
