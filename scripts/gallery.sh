@@ -23,15 +23,15 @@ colin="$data/mri_colin27_hires.nrrd"
 mni="$data/mri_mni152_2009a_t1.nrrd"
 macaque="$data/mri_macaque_inia19_t1.nrrd"
 # Colin 27 (Holmes et al. 1998; MRIcron's 0.5 mm version, BSD-3-Clause), shaded.
-shot colin27-shaded.png "$colin" --tf mri --shading on --eye 300,-210,170 --up 0,0,1
+shot colin27-shaded.png "$colin" --tf mri --shading --eye 300,-210,170 --up 0,0,1
 # The MNI ICBM152 2009a template (Fonov et al. 2011, McConnell Brain Imaging Centre), cut by a
 # clip plane through the middle, shaded.
-shot mni152-clipped.png "$mni" --tf mri --shading on --eye 320,-260,200 --up 0,0,1 \
+shot mni152-clipped.png "$mni" --tf mri --shading --eye 320,-260,200 --up 0,0,1 \
     --clip-plane 0,1,0,0
 # Colin 27 as a maximum-intensity projection.
 shot colin27-mip.png "$colin" --tf grayscale --blend max --range 0,100 --eye 0,-400,0 --up 0,0,1
 # The INIA19 macaque template (Rohlfing et al. 2012), object-aligned under a 16 MiB budget (a third of its 17.7 MB).
-shot macaque-object-16mib.png "$macaque" --tf mri --range 0,250 --shading on --mode object --budget 16MiB \
+shot macaque-object-16mib.png "$macaque" --tf mri --range 0,250 --shading --mode object --budget 16MiB \
     --eye 160,-110,80 --up 0,0,1
 rm -f /tmp/gallery.$$.log
 echo "wrote docs/gallery/"

@@ -3,13 +3,15 @@
 
 mod cli;
 
-use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let cli = cli::Cli::parse();
+    let (cli, renamed) = cli::parse();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(cli.log_filter()))
         .init();
+    for warning in renamed {
+        log::warn!("{warning}");
+    }
     let result = cli.run();
     // With VOLSLICE_VALIDATION=1, a validation warning or error fails the run, even one that
     // left the result intact.

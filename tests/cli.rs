@@ -343,7 +343,8 @@ fn block_prints_table_1_and_draws_the_plan() {
         "8",
         "--budget",
         "30%",
-        "--json",
+        "--report",
+        "-",
         "--map",
         map.to_str().unwrap(),
     ]);
@@ -380,7 +381,7 @@ fn bench_sweeps_steps_and_classifications() {
             "--frames",
             "2",
             "--size",
-            "96",
+            "96x96",
         ])
         .args([
             "--modes",
@@ -398,7 +399,7 @@ fn bench_sweeps_steps_and_classifications() {
             "--steps",
             "1,4",
         ])
-        .args(["--classifications", "post,pre-integrated", "--json"])
+        .args(["--classifications", "post,pre-integrated", "--report"])
         .arg(&json)
         .arg("--plot")
         .arg(dir.path().join("frontier.png"))
@@ -474,7 +475,7 @@ fn bench_sweeps_and_writes_json_and_csv() {
             "--frames",
             "3",
             "--size",
-            "64",
+            "64x64",
             "--modes",
             "image,object",
             "--budgets",
@@ -487,7 +488,7 @@ fn bench_sweeps_and_writes_json_and_csv() {
             "none,blocks",
             "--drawing",
             "slices,marched",
-            "--json",
+            "--report",
             json.to_str().unwrap(),
             "--csv",
             csv.to_str().unwrap(),
@@ -609,6 +610,23 @@ fn the_command_line_follows_the_conventions() {
         assert!(bash.contains(command), "completions lack {command}");
         assert!(man.contains(command), "the man page lacks {command}");
     }
+
+    // Old spellings still work for one release, each with a warning naming the new one.
+    let old = volslice(&[&["render"][..], &scene, &["-o", file.to_str().unwrap()]].concat());
+    assert!(old.status.success());
+    let shaded = volslice(&[&["render", "--shading", "on"][..], &scene, &["-o", "-"]].concat());
+    assert!(shaded.status.success(), "{}", stderr(&shaded));
+    assert!(
+        stderr(&shaded).contains("`--shading on` is now `--shading`"),
+        "{}",
+        stderr(&shaded)
+    );
+    let new = volslice(&[&["render", "--shading"][..], &scene, &["-o", "-"]].concat());
+    assert_eq!(
+        new.stdout, shaded.stdout,
+        "--shading on and --shading differ"
+    );
+    assert_ne!(new.stdout, to_stdout.stdout, "--shading changed nothing");
 
     let figure = dir.path().join("f.png");
     let args = ["-o", figure.to_str().unwrap(), "--size", "64"];

@@ -202,7 +202,7 @@ fn drawing_blocking_early_termination_and_shading_take_effect() {
     );
 
     // Shading: gradient images resident, a different image.
-    let shaded = report(d, "shaded", &["--shading", "on"]);
+    let shaded = report(d, "shaded", &["--shading"]);
     assert!(shaded["categories"]["gradients"].as_u64().unwrap() > 0);
     let lit = image::open(d.join("shaded.png")).unwrap().to_rgb8();
     not_blank(&lit, "shaded");

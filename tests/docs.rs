@@ -251,6 +251,7 @@ fn every_flag_the_docs_name_is_accepted() {
         // scripts/peer_vtk.py's.
         "--mapper",
         "--out",
+        "--json",
     ];
     let mut unknown = Vec::new();
     let docs = [

@@ -10,7 +10,7 @@ const VOLUME: &str = "synthetic:marschner-lobb:32";
 
 fn bench(dir: &Path, peer: &Path) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args(["bench", VOLUME, "--frames", "2", "--size", "64"])
+        .args(["bench", VOLUME, "--frames", "2", "--size", "64x64"])
         .args([
             "--modes",
             "image",
@@ -27,7 +27,7 @@ fn bench(dir: &Path, peer: &Path) -> std::process::Output {
             "--steps",
             "1,3",
         ])
-        .args(["--samplings", "per-block", "--json"])
+        .args(["--samplings", "per-block", "--report"])
         .arg(dir.join("rows.json"))
         .arg("--plot")
         .arg(dir.join("plot.png"))

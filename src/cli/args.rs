@@ -349,8 +349,11 @@ pub struct CompositingArgs {
     /// skipped.
     #[arg(long, default_value_t = DEFAULT_EARLY_TERMINATION)]
     pub early_termination: f32,
+    /// Skip whole blocks behind opaque pixels (the default).
+    #[arg(long, overrides_with = "no_occlusion_culling")]
+    pub occlusion_culling: bool,
     /// Draw every block, even those behind opaque pixels (2^{2N} tiles always do).
-    #[arg(long)]
+    #[arg(long, overrides_with = "occlusion_culling")]
     pub no_occlusion_culling: bool,
     /// Composite back to front (eq. 7, the paper's order) without early termination.
     #[arg(long, conflicts_with_all = ["early_termination", "no_occlusion_culling"])]
@@ -362,8 +365,11 @@ pub struct CompositingArgs {
     /// Post-classified marched drawing: leap over the cells of a block that the TF makes
     /// transparent (the image is the same within 1/255; off by default, as on lavapipe it costs
     /// more than it saves; refused with slices or pre-integration).
-    #[arg(long)]
+    #[arg(long, overrides_with = "no_leaping")]
     pub leaping: bool,
+    /// No leaping (the default).
+    #[arg(long, overrides_with = "leaping")]
+    pub no_leaping: bool,
 }
 
 impl CompositingArgs {

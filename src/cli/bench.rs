@@ -18,8 +18,8 @@ pub struct BenchArgs {
     /// Frames of the orbit (after one warm-up frame).
     #[arg(long, default_value_t = 40)]
     frames: u32,
-    /// Image side in pixels.
-    #[arg(long, default_value_t = 512)]
+    /// Image size WxH in pixels; the bench scene (and its peers') is square, so W = H.
+    #[arg(long, default_value = "512x512", value_parser = square)]
     size: u32,
     /// Modes, comma-separated. Every axis defaults to what `render` draws by default, so a
     /// bench without flags measures the configuration a user gets.
@@ -61,9 +61,9 @@ pub struct BenchArgs {
     /// spacings: fine enough that it is not what limits the PSNR of a pre-integrated row.
     #[arg(long, default_value = "0.25", value_parser = step)]
     reference_step: f64,
-    /// Write the rows as JSON here.
+    /// Write the rows as JSON here (`-`: standard output).
     #[arg(long)]
-    json: Option<PathBuf>,
+    report: Option<PathBuf>,
     /// Write the rows as CSV here.
     #[arg(long)]
     csv: Option<PathBuf>,
@@ -102,9 +102,19 @@ fn side(text: &str) -> Result<u32, String> {
     }
 }
 
+/// `--size WxH` with W = H: the side.
+fn square(text: &str) -> Result<u32, String> {
+    match super::image_size(text)? {
+        [w, h] if w == h && w > 0 => Ok(w),
+        _ => Err(format!(
+            "'{text}': the bench scene is square: give WxW, e.g. 512x512"
+        )),
+    }
+}
+
 pub fn run(args: BenchArgs) -> Result<(), Error> {
     let plot: Vec<&std::path::Path> = args.plot.iter().map(|p| p.as_path()).collect();
-    super::check_outputs(&plot, &[args.json.as_ref(), args.csv.as_ref()])?;
+    super::check_outputs(&plot, &[args.report.as_ref(), args.csv.as_ref()])?;
     // The threshold is checked as the renderer would, before the sweep starts.
     RenderConfig {
         compositing: Compositing::early(args.early_termination, true),
@@ -162,7 +172,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
             volslice::peers::to_table(&volslice::peers::compare(&peers, &rows))
         );
     }
-    if let Some(path) = &args.json {
+    if let Some(path) = &args.report {
         write_text(
             path,
             &serde_json::to_string_pretty(&rows).expect("rows serialise"),

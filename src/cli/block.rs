@@ -26,9 +26,9 @@ pub struct BlockArgs {
     /// Value range LO,HI for --tf (default: the data's min..max).
     #[arg(long, value_parser = pair)]
     range: Option<[f64; 2]>,
-    /// Print JSON instead of a table.
+    /// Write the table as JSON here instead of printing it (`-`: standard output).
     #[arg(long)]
-    json: bool,
+    report: Option<PathBuf>,
     /// Draw the plan as in Figure 6: the middle z-slice with each block outlined in its level's colour.
     #[arg(long)]
     map: Option<PathBuf>,
@@ -86,11 +86,9 @@ pub fn run(args: BlockArgs) -> Result<(), Error> {
         SizeOrShare::Percent(p) => (volume.bytes() as f64 * p / 100.0) as u64,
     };
     let (table, plan) = plan_table(&volume, &args, budget)?;
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&table).expect("the table serialises")
-        );
+    if let Some(path) = &args.report {
+        let json = serde_json::to_string_pretty(&table).expect("the table serialises") + "\n";
+        super::write_text(path, &json)?;
     } else {
         print_table(&table, &volume);
     }

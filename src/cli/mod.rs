@@ -18,6 +18,7 @@ mod block;
 mod convert;
 mod figures;
 mod info;
+mod legacy;
 mod overrides;
 mod render;
 mod tf_export;
@@ -117,6 +118,13 @@ enum Command {
     /// The old spelling of `paper figure4` (kept for one release).
     #[command(hide = true)]
     Figure4(figures::Figure4Args),
+}
+
+/// Parses the process's arguments, old spellings rewritten (`legacy`); the warnings about them
+/// are returned to be logged once logging is set up.
+pub fn parse() -> (Cli, Vec<String>) {
+    let (args, warnings) = legacy::modernise(std::env::args_os().collect());
+    (Cli::parse_from(args), warnings)
 }
 
 /// Says that `old` is now spelled `new`, for a spelling kept one release.

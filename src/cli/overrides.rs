@@ -2,16 +2,10 @@
 //! `view` and applied to a `Scene` in one place.
 
 use super::{image_size, pair, triple};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use volslice::scene::{parse_tf_spec, Blend, CameraSpec, Clip, Mode, Scene, TfClassification};
 use volslice::slicing::Intermediate;
 use volslice::Error;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum OnOff {
-    On,
-    Off,
-}
 
 /// Every field of the scene a flag can set; each flag overrides its field.
 #[derive(Args, Clone, Default)]
@@ -67,9 +61,12 @@ pub struct SceneOverrides {
     /// (auto: about one slice per pixel footprint; 0: none).
     #[arg(long, value_parser = Intermediate::parse)]
     pub inter: Option<Intermediate>,
-    /// Gradient shading (§5.2): on or off (default: the scene's, else off).
-    #[arg(long, value_enum)]
-    pub shading: Option<OnOff>,
+    /// Gradient shading (§5.2), diffuse and specular (default: the scene's, else off).
+    #[arg(long, overrides_with = "no_shading")]
+    pub shading: bool,
+    /// No shading, whatever the scene says.
+    #[arg(long, overrides_with = "shading")]
+    pub no_shading: bool,
     /// Direction towards the light X,Y,Z in world space (default: a headlight); turns shading on.
     #[arg(long, value_parser = triple::<f64>, allow_hyphen_values = true)]
     pub light: Option<[f64; 3]>,
@@ -122,10 +119,11 @@ impl SceneOverrides {
         if let Some(inter) = self.inter {
             scene.inter = inter;
         }
-        match self.shading {
-            None => {}
-            Some(OnOff::On) => scene.shading = Some(scene.shading.unwrap_or_default()),
-            Some(OnOff::Off) => scene.shading = None,
+        if self.shading {
+            scene.shading = Some(scene.shading.unwrap_or_default());
+        }
+        if self.no_shading {
+            scene.shading = None;
         }
         if let Some(light) = self.light {
             let mut shading = scene.shading.unwrap_or_default();
@@ -198,7 +196,7 @@ mod tests {
         let flags = SceneOverrides {
             fov: Some(40.0),
             mode: Some(Mode::ObjectAligned),
-            shading: Some(OnOff::On),
+            shading: true,
             ..SceneOverrides::default()
         };
         flags.apply(&mut scene).unwrap();
