@@ -663,3 +663,38 @@ fn the_presets_are_listed_and_each_renders() {
         assert!(help.contains(name), "--help lacks {name}");
     }
 }
+
+/// `--budget auto` says what it chose, and the ledger runs under exactly that.
+#[test]
+fn budget_auto_says_what_it_chose_and_holds_to_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("r.json");
+    let out = volslice(&[
+        "render",
+        "synthetic:sphere:24",
+        "--size",
+        "32x32",
+        "--budget",
+        "auto",
+        "-o",
+        "-",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let err = stderr(&out);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("budget auto: "))
+        .expect(&err);
+    let chosen: u64 = line
+        .split(['(', ' '])
+        .skip_while(|w| !w.ends_with("GiB") && !w.ends_with("MiB"))
+        .nth(2)
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no bytes in {line}"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(json["budget"].as_u64(), Some(chosen), "{line}");
+    assert!(chosen > 64 << 20, "{line}");
+}

@@ -307,26 +307,71 @@ fn loading_bar(spec: &str) -> volume::Progress {
     })
 }
 
+/// `--budget`: a size, or `auto`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BudgetSpec {
+    Bytes(u64),
+    /// What the device can give: VK_EXT_memory_budget's figure, else half its device-local heap.
+    Auto,
+}
+
+fn budget_spec(text: &str) -> Result<BudgetSpec, String> {
+    match text {
+        "auto" => Ok(BudgetSpec::Auto),
+        _ => parse_bytes(text)
+            .map(BudgetSpec::Bytes)
+            .map_err(|e| format!("{e} (or auto)")),
+    }
+}
+
 /// Which device, under which budget.
 #[derive(Args, Clone, Default)]
 pub struct DeviceArgs {
-    /// Device-memory budget, e.g. 256MiB (B, KiB, MiB, GiB). Default: the scene's, else 1GiB.
-    #[arg(long, value_parser = parse_bytes)]
-    pub budget: Option<u64>,
+    /// Device-memory budget: a size (e.g. 256MiB; B, KiB, MiB, GiB) or auto (VK_EXT_memory_budget's
+    /// figure, else half the device-local heap; it says what it chose). Default: the scene's,
+    /// else 1GiB.
+    #[arg(long, value_parser = budget_spec)]
+    pub budget: Option<BudgetSpec>,
     /// Vulkan device by index or name substring (default: discrete > integrated > virtual > CPU).
     #[arg(long)]
     pub device: Option<String>,
 }
 
 impl DeviceArgs {
-    pub fn budget(&self, scene_budget: Option<u64>) -> u64 {
-        self.budget.or(scene_budget).unwrap_or(DEFAULT_BUDGET)
+    /// The budget given in bytes, else the scene's, else the default; `None` for `auto`, which
+    /// needs the device.
+    pub fn budget(&self, scene_budget: Option<u64>) -> Option<u64> {
+        match self.budget {
+            Some(BudgetSpec::Bytes(b)) => Some(b),
+            Some(BudgetSpec::Auto) => None,
+            None => Some(scene_budget.unwrap_or(DEFAULT_BUDGET)),
+        }
     }
 
-    /// Opens the device under the budget and says which it is.
+    /// Opens the device under the budget (for `auto`, the device's own figure, said on stderr)
+    /// and says which it is.
     pub fn open(&self, scene_budget: Option<u64>) -> Result<Arc<Gpu>, Error> {
-        let budget = self.budget(scene_budget);
+        let budget = match self.budget(scene_budget) {
+            Some(bytes) => bytes,
+            None => {
+                // Opened under a budget nothing reaches, then given the one the device allows.
+                let gpu = Gpu::new(&GpuDesc::new(u64::MAX / 2, self.device.clone()))?;
+                let (bytes, why) = gpu.auto_budget();
+                note!("budget auto: {} ({bytes} B; {why})", format_bytes(bytes));
+                if !gpu.set_budget(bytes) {
+                    return Err(Error::Scene(format!(
+                        "budget auto: {} is less than the device already holds",
+                        format_bytes(bytes)
+                    )));
+                }
+                return Ok(self.said(gpu, bytes));
+            }
+        };
         let gpu = Gpu::new(&GpuDesc::new(budget, self.device.clone()))?;
+        Ok(self.said(gpu, budget))
+    }
+
+    fn said(&self, gpu: Arc<Gpu>, budget: u64) -> Arc<Gpu> {
         let info = gpu.info();
         note!(
             "device {}: {} ({}, Vulkan {}), budget {}",
@@ -336,7 +381,7 @@ impl DeviceArgs {
             info.api_version,
             format_bytes(budget)
         );
-        Ok(gpu)
+        gpu
     }
 }
 

@@ -43,7 +43,8 @@ pub struct ViewerConfig {
     pub view: View,
     /// How it draws at the start (the keys change the mode and the drawing).
     pub render: RenderConfig,
-    pub budget: u64,
+    /// The device-memory budget; `None`: what the device allows (`Gpu::auto_budget`).
+    pub budget: Option<u64>,
     pub device: Option<String>,
     pub validation: bool,
     pub script: Option<Vec<Action>>,
@@ -554,7 +555,8 @@ impl ApplicationHandler for App {
         let desc = GpuDesc {
             validation: self.config.validation,
             device: self.config.device.clone(),
-            budget: self.config.budget,
+            // Under `auto`, opened under a budget nothing reaches, then given the device's own.
+            budget: self.config.budget.unwrap_or(u64::MAX / 2),
             allocation_limit: None,
             window: Some(handles),
             faults: Default::default(),
@@ -563,12 +565,27 @@ impl ApplicationHandler for App {
             Ok(g) => g,
             Err(e) => return self.fail(event_loop, e.into()),
         };
+        let budget = match self.config.budget {
+            Some(budget) => budget,
+            None => {
+                let (budget, why) = gpu.auto_budget();
+                eprintln!("budget auto: {} ({budget} B; {why})", format_bytes(budget));
+                if !gpu.set_budget(budget) {
+                    let e = Error::Scene(format!(
+                        "budget auto: {} is less than the device already holds",
+                        format_bytes(budget)
+                    ));
+                    return self.fail(event_loop, e);
+                }
+                budget
+            }
+        };
         eprintln!(
             "device {}: {} ({}), budget {}",
             gpu.info().index,
             gpu.info().name,
             gpu.info().device_type,
-            format_bytes(self.config.budget)
+            format_bytes(budget)
         );
         eprintln!("controls: {CONTROLS}");
         // The X window's id, for a test (or a person) to capture what the screen shows.
