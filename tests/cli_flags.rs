@@ -262,7 +262,19 @@ fn demo_figure4_and_figure11_write_their_images() {
         said.contains("residency") && said.contains("budget"),
         "{said}"
     );
-    not_blank(&image::open(&demo).unwrap().to_rgb8(), "demo");
+    let image = image::open(&demo).unwrap().to_rgb8();
+    not_blank(&image, "demo");
+    // Framed to fill most of the frame, and in colour: the phantom's tissues are told apart
+    // by hue (a grey image has r = g = b everywhere).
+    let covered = volslice::metrics::coverage(&image, [0, 0, 0]);
+    assert!(covered > 0.38, "the demo covers {covered:.2} of its image");
+    let chroma = image
+        .pixels()
+        .map(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap())
+        .filter(|&c| c > 40)
+        .count() as f64
+        / (image.width() * image.height()) as f64;
+    assert!(chroma > 0.2, "{chroma:.2} of the demo is coloured");
 
     let figure4 = d.join("figure4.png");
     let out = volslice(&["figure4", "-o", figure4.to_str().unwrap(), "--size", "96"]);

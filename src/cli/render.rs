@@ -110,6 +110,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
 
 pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
     super::check_outputs(&[&args.output], &[args.report.as_ref()])?;
+    let volume = volume::load(DEMO_VOLUME, &LoadOptions::default())?;
     let scene = Scene {
         volume: Some(DEMO_VOLUME.into()),
         tf: parse_tf(DEMO_TF).map_err(Error::Scene)?,
@@ -117,9 +118,16 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         // The phantom's TF has a narrow peak at its edges' values, which post-classification
         // samples into rings; pre-integration integrates it between the samples.
         classification: TfClassification::PreIntegrated,
+        // Shaded, and cut open by a plane through the middle so that the ellipsoids inside
+        // show, seen from the cut's side.
+        shading: Some(Default::default()),
+        clip: Some(volslice::scene::Clip {
+            crop: None,
+            plane: Some([0.0, 1.0, 0.0, 0.0]),
+        }),
+        camera: Some(demo_camera(&volume)),
         ..Scene::default()
     };
-    let volume = volume::load(DEMO_VOLUME, &LoadOptions::default())?;
     let units = args.units.units()?;
     let config = RenderConfig {
         units,
@@ -137,6 +145,23 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         opened_at: Instant::now(),
     };
     job.run(&scene, &volume, config)
+}
+
+/// A camera from the cut's side that frames the phantom: a sphere of 0.45 of the volume's
+/// largest side (the head ellipse's longest semi-axis is 0.46 of it) fills 95 % of the vertical
+/// field of view.
+fn demo_camera(volume: &volume::Volume) -> volslice::scene::CameraSpec {
+    let fov_y_deg: f64 = 30.0;
+    let extent = volume.extent();
+    let radius = 0.45 * extent.iter().copied().fold(0.0, f64::max);
+    let distance = radius / (0.95 * fov_y_deg.to_radians() / 2.0).sin();
+    let direction = glam::DVec3::new(0.55, -0.7, 0.4).normalize() * distance;
+    volslice::scene::CameraSpec {
+        eye: direction.to_array(),
+        target: [0.0; 3],
+        up: [0.0, 0.0, 1.0],
+        fov_y_deg,
+    }
 }
 
 /// Where a render goes and what it measures.
