@@ -204,10 +204,19 @@ fn dicom_pixel_data_larger_than_the_file_is_refused_by_its_fields() {
 
 /// What the cargo-fuzz target `dicom` found (fuzz/artifacts/dicom): an OB element inside a
 /// sequence declaring 2.5 GB, which dicom-parser 0.9 allocated before reading (an abort under
-/// the limit); 0.10 reserves it fallibly.
+/// the limit), and a Pixel Data element declaring 4 GiB, which 0.10 reserved and zero-filled
+/// (4.2 GB of RSS before its error). Every value length is now checked against what the file
+/// holds before the crate reads it (volume/dicom/lengths.rs).
 #[test]
 fn a_dicom_element_declaring_gigabytes_is_refused() {
-    assert_refused(&fixture("dicom_element_2_5gb.dcm"), "not a DICOM file");
+    assert_refused(
+        &fixture("dicom_element_2_5gb.dcm"),
+        "element (9898,9898) declares 2560137368 bytes, but the file has 200 left",
+    );
+    assert_refused(
+        &fixture("dicom_pixel_data_4gib.dcm"),
+        "element (7FE0,0010) declares 4294967049 bytes",
+    );
 }
 
 /// `volslice info FILE`'s error (exit 1), for the message tests.

@@ -48,6 +48,8 @@ pub struct FileHeader {
 
 /// Reads `path`'s header, or says why it is not a DICOM image.
 pub fn read(path: &Path) -> Result<FileHeader, String> {
+    // Before dicom-rs reserves any value its header declares.
+    super::lengths::check(path)?;
     let object = OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .open_file(path)

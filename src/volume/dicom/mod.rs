@@ -7,6 +7,7 @@
 //! checked against the host-memory limit first. Pure CPU.
 
 pub mod header;
+mod lengths;
 
 use super::input::try_vec_with_capacity;
 use super::orientation::from_lps;
