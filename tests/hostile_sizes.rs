@@ -205,7 +205,7 @@ fn dicom_pixel_data_larger_than_the_file_is_refused_by_its_fields() {
 /// What the cargo-fuzz target `dicom` found (fuzz/artifacts/dicom): an OB element inside a
 /// sequence declaring 2.5 GB, which dicom-parser 0.9 allocated before reading (an abort under
 /// the limit), and a Pixel Data element declaring 4 GiB, which 0.10 reserved and zero-filled
-/// (4.2 GB of RSS before its error). Every value length is now checked against what the file
+/// (4.2 GB of RSS before its error), and a meta-group string. Every value length is now checked against what the file
 /// holds before the crate reads it (volume/dicom/lengths.rs).
 #[test]
 fn a_dicom_element_declaring_gigabytes_is_refused() {
@@ -216,6 +216,12 @@ fn a_dicom_element_declaring_gigabytes_is_refused() {
     assert_refused(
         &fixture("dicom_pixel_data_4gib.dcm"),
         "element (7FE0,0010) declares 4294967049 bytes",
+    );
+    // A meta-group string past the file's end, after which dicom-object 0.10.1 read on to
+    // 2 GB of RSS before its error.
+    assert_refused(
+        &fixture("dicom_meta_string_past_end.dcm"),
+        "element (0002,0012) declares 25704 bytes, but the file has 539 left",
     );
 }
 

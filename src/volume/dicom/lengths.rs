@@ -11,6 +11,56 @@ use dicom_transfer_syntax_registry::TransferSyntaxRegistry;
 use std::io::{BufReader, Seek, SeekFrom};
 use std::path::Path;
 
+/// The file meta group (0002,xxxx) after the `DICM` code: explicit VR little endian, whatever
+/// the data set's syntax. dicom-object reads its strings at their declared length too, so each
+/// element's is checked here; the crate's lazy reader starts after the group.
+fn check_meta_group(file: &mut BufReader<std::fs::File>, length: u64) -> Result<(), String> {
+    use std::io::Read;
+    // VRs with a 4-byte length after two reserved bytes (PS3.5 §7.1.2).
+    const LONG: [&[u8; 2]; 13] = [
+        b"OB", b"OD", b"OF", b"OL", b"OV", b"OW", b"SQ", b"SV", b"UC", b"UN", b"UR", b"UT", b"UV",
+    ];
+    let mut magic = [0u8; 4];
+    if file.read_exact(&mut magic).is_err() || &magic != b"DICM" {
+        return Ok(());
+    }
+    loop {
+        let Ok(position) = file.stream_position() else {
+            return Ok(());
+        };
+        let mut head = [0u8; 8];
+        if file.read_exact(&mut head).is_err() {
+            return Ok(());
+        }
+        let [g0, g1, e0, e1, v0, v1, l0, l1] = head;
+        let (group, element) = (u16::from_le_bytes([g0, g1]), u16::from_le_bytes([e0, e1]));
+        if group != 0x0002 {
+            return Ok(());
+        }
+        let long = LONG.contains(&&[v0, v1]);
+        let declared = match long {
+            true => {
+                let mut four = [0u8; 4];
+                if file.read_exact(&mut four).is_err() {
+                    return Ok(());
+                }
+                u32::from_le_bytes(four) as u64
+            }
+            false => u16::from_le_bytes([l0, l1]) as u64,
+        };
+        let left = length.saturating_sub(position + if long { 12 } else { 8 });
+        if declared > left {
+            return Err(format!(
+                "element ({group:04X},{element:04X}) declares {declared} bytes, but the file \
+                 has {left} left after it"
+            ));
+        }
+        if file.seek(SeekFrom::Current(declared as i64)).is_err() {
+            return Ok(());
+        }
+    }
+}
+
 /// Checks that no value in `path` declares more bytes than the file holds after it. A file the
 /// scan cannot follow (no `DICM` code, a transfer syntax it cannot read) is left to the reader,
 /// which says what is wrong with it.
@@ -24,10 +74,12 @@ pub fn check(path: &Path) -> Result<(), String> {
     let mut magic = [0u8; 132];
     let preamble =
         std::io::Read::read_exact(&mut file, &mut magic).is_ok() && &magic[128..] == b"DICM";
-    if file
-        .seek(SeekFrom::Start(if preamble { 128 } else { 0 }))
-        .is_err()
-    {
+    let start = if preamble { 128 } else { 0 };
+    if file.seek(SeekFrom::Start(start)).is_err() {
+        return Ok(());
+    }
+    check_meta_group(&mut file, length)?;
+    if file.seek(SeekFrom::Start(start)).is_err() {
         return Ok(());
     }
     let Ok(meta) = dicom_object::meta::FileMetaTable::from_reader(&mut file) else {
