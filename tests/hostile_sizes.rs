@@ -223,6 +223,12 @@ fn a_dicom_element_declaring_gigabytes_is_refused() {
         &fixture("dicom_meta_string_past_end.dcm"),
         "element (0002,0012) declares 25704 bytes, but the file has 539 left",
     );
+    // An element of another group inside the meta group's length, which the crate reads as
+    // meta (the fourth run's find).
+    assert_refused(
+        &fixture("dicom_meta_past_its_group.dcm"),
+        "element (0002,0003) declares 4294967089 bytes",
+    );
 }
 
 /// `volslice info FILE`'s error (exit 1), for the message tests.

@@ -11,32 +11,42 @@ use dicom_transfer_syntax_registry::TransferSyntaxRegistry;
 use std::io::{BufReader, Seek, SeekFrom};
 use std::path::Path;
 
-/// The file meta group (0002,xxxx) after the `DICM` code: explicit VR little endian, whatever
-/// the data set's syntax. dicom-object reads its strings at their declared length too, so each
-/// element's is checked here; the crate's lazy reader starts after the group.
+/// The file meta group after the `DICM` code: explicit VR little endian, whatever the data set's
+/// syntax, its (0002,0000) saying how many bytes follow. dicom-object reads every element in
+/// those bytes (whatever its group) at its declared length, so each is checked here; the
+/// crate's lazy reader starts after the group.
 fn check_meta_group(file: &mut BufReader<std::fs::File>, length: u64) -> Result<(), String> {
     use std::io::Read;
     // VRs with a 4-byte length after two reserved bytes (PS3.5 §7.1.2).
     const LONG: [&[u8; 2]; 13] = [
         b"OB", b"OD", b"OF", b"OL", b"OV", b"OW", b"SQ", b"SV", b"UC", b"UN", b"UR", b"UT", b"UV",
     ];
-    let mut magic = [0u8; 4];
-    if file.read_exact(&mut magic).is_err() || &magic != b"DICM" {
+    let mut first = [0u8; 16];
+    if file.read_exact(&mut first).is_err() || &first[..4] != b"DICM" {
         return Ok(());
     }
+    // (0002,0000) UL, length 4, then the group's length; without it the crate stops at once.
+    if first[4..12] != [0x02, 0x00, 0x00, 0x00, b'U', b'L', 0x04, 0x00] {
+        return Ok(());
+    }
+    let Ok(group_start) = file.stream_position() else {
+        return Ok(());
+    };
+    let group_end =
+        group_start + u32::from_le_bytes([first[12], first[13], first[14], first[15]]) as u64;
     loop {
         let Ok(position) = file.stream_position() else {
             return Ok(());
         };
+        if position >= group_end {
+            return Ok(());
+        }
         let mut head = [0u8; 8];
         if file.read_exact(&mut head).is_err() {
             return Ok(());
         }
         let [g0, g1, e0, e1, v0, v1, l0, l1] = head;
         let (group, element) = (u16::from_le_bytes([g0, g1]), u16::from_le_bytes([e0, e1]));
-        if group != 0x0002 {
-            return Ok(());
-        }
         let long = LONG.contains(&&[v0, v1]);
         let declared = match long {
             true => {
