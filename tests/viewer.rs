@@ -728,3 +728,38 @@ fn the_viewer_streams_a_store_and_draws_what_it_draws_from_the_file() {
         volslice::metrics::psnr(&shots[0], &shots[1])
     );
 }
+
+/// F1 or ? shows the keys in a window over the view's top left, and takes them away again; the
+/// script's `help on` and the key `?` both reach it.
+#[test]
+fn f1_or_question_mark_shows_the_keys_over_the_view() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let shot = |name: &str| dir.path().join(format!("{name}.png"));
+    let script = dir.path().join("script.txt");
+    std::fs::write(
+        &script,
+        format!(
+            // A window shot is taken from the next frame drawn: each waits for it.
+            "ui on\nwait 3\nwindow-shot {}\nwait 2\nhelp on\nwait 3\nwindow-shot {}\nwait 2\n\
+             key ?\nwait 3\nwindow-shot {}\nwait 2\nquit\n",
+            shot("without").display(),
+            shot("keys").display(),
+            shot("closed").display(),
+        ),
+    )
+    .unwrap();
+    let (stdout, _) = scripted_view(&xvfb.display, &WIDE, &script);
+    summary(&stdout);
+    let image = |name: &str| image::open(shot(name)).unwrap().to_rgb8();
+    let corner = |img: &image::RgbImage| image::imageops::crop_imm(img, 0, 0, 220, 300).to_image();
+    let (without, keys, closed) = (image("without"), image("keys"), image("closed"));
+    assert!(
+        volslice::metrics::coverage(&without, [0, 0, 0]) > 0.05,
+        "a blank window"
+    );
+    let shown = volslice::metrics::psnr(&corner(&without), &corner(&keys));
+    assert!(shown < 25.0, "no keys over the view: {shown:.1} dB");
+    let gone = volslice::metrics::psnr(&corner(&without), &corner(&closed));
+    assert!(gone >= 50.0, "? left the keys on the view: {gone:.1} dB");
+}

@@ -79,10 +79,7 @@ enum Command {
     Demo(render::DemoArgs),
     /// Describe a volume: dims, type, spacing, value range, histogram, bytes.
     Info(info::InfoArgs),
-    /// Open the windowed viewer (the embedded phantom without a volume). Controls: left-drag
-    /// orbit, wheel or right-drag zoom, middle-drag pan, 1/2 object/image-aligned, I intermediate
-    /// slices, S shading, L + drag the light, T TF presets, [ ] halve/double the budget, X composite/MIP/MinIP, R reset,
-    /// P screenshot, Esc/Q quit.
+    #[command(about = view_about())]
     View(Box<view::ViewArgs>),
     /// Benchmark the renderer on the bench scene (512×512, 30°, an orbit of 40 frames about +y,
     /// TF ramp, step 1): per volume × mode × budget × block size, frame times (median, min, max),
@@ -118,6 +115,14 @@ enum Command {
     /// The old spelling of `paper figure4` (kept for one release).
     #[command(hide = true)]
     Figure4(figures::Figure4Args),
+}
+
+/// `view`'s help: the viewer's own table of keys, so that the two cannot drift.
+fn view_about() -> String {
+    format!(
+        "Open the windowed viewer (the embedded phantom without a volume). Keys: {}",
+        volslice::viewer::CONTROLS
+    )
 }
 
 /// Parses the process's arguments, old spellings rewritten (`legacy`); the warnings about them

@@ -126,6 +126,8 @@ pub enum Action {
     WindowShot(PathBuf),
     /// The on-screen controls shown or hidden (H).
     Ui(Switch),
+    /// The keys shown over the view or not (F1, ?).
+    Help(Switch),
     /// A script's pointer event for the controls (`pointer X Y`, `pointer tf V A`, `press`,
     /// `release`).
     Pointer(Pointer),
@@ -170,6 +172,7 @@ pub const EVENT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(60
 pub fn key_action(key: &Key) -> Option<Action> {
     let c = match key {
         Key::Named(NamedKey::Escape) => return Some(Action::Quit),
+        Key::Named(NamedKey::F1) => return Some(Action::Help(Switch::Toggle)),
         Key::Character(c) => c.to_lowercase(),
         _ => return None,
     };
@@ -188,6 +191,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
         "p" => Action::Screenshot(PathBuf::from("volslice-screenshot.png")),
         "x" => Action::Edit(Edit::Blend(None)),
         "h" => Action::Ui(Switch::Toggle),
+        "?" => Action::Help(Switch::Toggle),
         _ => return None,
     })
 }
@@ -269,6 +273,7 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "blend"
         | "save-scene" | "save-tf" => Action::Edit(edit_action(words, base)?),
         "ui" => Action::Ui(switch("ui")?),
+        "help" => Action::Help(switch("help")?),
         "pointer" if word(1) == "tf" => {
             Action::Pointer(Pointer::AtTf(number_at(2)?, number_at(3)?))
         }
@@ -452,6 +457,12 @@ mod tests {
             key_action(&Key::Named(NamedKey::Escape)),
             Some(line("quit"))
         );
+        assert_eq!(key("?"), Some(Action::Help(Switch::Toggle)));
+        assert_eq!(
+            key_action(&Key::Named(NamedKey::F1)),
+            Some(Action::Help(Switch::Toggle))
+        );
+        assert_eq!(line("help on"), Action::Help(Switch::On));
         assert_eq!(BudgetChange::Double.from(3), 6);
         assert!(Switch::Toggle.apply(false) && !Switch::Off.apply(true));
     }

@@ -33,7 +33,7 @@ pub const CONTROLS: &str =
 M marched/sliced drawing · \
 I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
 [ ] halve/double the budget · B block outlines · X composite/max/min · H the panel · R reset view · P screenshot · \
-Esc/Q quit";
+F1 or ? these keys · Esc/Q quit";
 
 /// What the viewer is given.
 pub struct ViewerConfig {
@@ -306,7 +306,7 @@ impl App {
                 return Ok(Flow::Frames);
             }
             Action::Edit(edit) => self.survive("edit", |app| app.edit(edit))?,
-            Action::Ui(_) | Action::Pointer(_) | Action::WindowShot(_) => {
+            Action::Ui(_) | Action::Help(_) | Action::Pointer(_) | Action::WindowShot(_) => {
                 self.controls_action(action)
             }
             Action::Quit => return Ok(Flow::Quit),

@@ -111,6 +111,14 @@ impl App {
                 Some(why) => eprintln!("viewer: the controls stay hidden: {why}"),
                 None => controls.visible = switch.apply(controls.visible),
             },
+            // The keys are shown with the controls (the panel comes back with them).
+            Action::Help(switch) => match &controls.broken {
+                Some(_) => println!("viewer: keys: {}", super::app::CONTROLS),
+                None => {
+                    controls.help = switch.apply(controls.help);
+                    controls.visible |= controls.help;
+                }
+            },
             Action::Pointer(pointer) => controls.synthetic(pointer),
             Action::WindowShot(path) => controls.window_shots.push(path),
             _ => {}

@@ -17,6 +17,8 @@ pub(super) struct Controls {
     /// The font atlas as egui last described it (premultiplied RGBA), for partial updates.
     pub(super) atlas: Option<([usize; 2], Vec<u8>)>,
     pub(super) visible: bool,
+    /// The keys shown in a window over the view (F1 or ?).
+    pub(super) help: bool,
     pub(super) synthetic: Vec<egui::Event>,
     pub(super) pointer: egui::Pos2,
     pub(super) primitives: Vec<egui::ClippedPrimitive>,
@@ -50,6 +52,7 @@ impl Controls {
             state,
             atlas: None,
             visible: true,
+            help: false,
             synthetic: Vec::new(),
             pointer: egui::Pos2::ZERO,
             primitives: Vec::new(),
@@ -133,8 +136,13 @@ impl Controls {
         let mut input = self.state.take_egui_input(window);
         input.events.append(&mut self.synthetic);
         let mut actions = Vec::new();
-        let panel = &mut self.panel;
-        let output = self.ctx.run(input, |ctx| actions = panel.show(ctx, shown));
+        let (panel, help) = (&mut self.panel, self.help);
+        let output = self.ctx.run(input, |ctx| {
+            actions = panel.show(ctx, shown);
+            if help {
+                show_keys(ctx);
+            }
+        });
         self.state
             .handle_platform_output(window, output.platform_output);
         self.pixels_per_point = output.pixels_per_point;
@@ -244,4 +252,17 @@ impl Controls {
         self.painter.paint(target, screen, &meshes)?;
         Ok(())
     }
+}
+
+/// The keys, one a line, in a window at the top left of the view (F1 or ? closes it).
+fn show_keys(ctx: &egui::Context) {
+    egui::Window::new("Keys (F1 or ? to close)")
+        .anchor(egui::Align2::LEFT_TOP, [8.0, 8.0])
+        .collapsible(false)
+        .resizable(false)
+        .show(ctx, |ui| {
+            for key in super::app::CONTROLS.split(" · ") {
+                ui.label(key);
+            }
+        });
 }
