@@ -217,11 +217,16 @@ fn a_dicom_element_declaring_gigabytes_is_refused() {
         &fixture("dicom_pixel_data_4gib.dcm"),
         "element (7FE0,0010) declares 4294967049 bytes",
     );
-    // A meta-group string past the file's end, after which dicom-object 0.10.1 read on to
+    // A meta-group element of an unknown VR, which dicom-rs reads as UN (a 4-byte length):
     // 2 GB of RSS before its error.
     assert_refused(
         &fixture("dicom_meta_string_past_end.dcm"),
-        "element (0002,0012) declares 25704 bytes, but the file has 539 left",
+        "element (0002,0012) declares 2053582450 bytes, but the file has 535 left",
+    );
+    // The group length with VR US, which dicom-rs takes as UL, then an unknown VR: 3.4 GB.
+    assert_refused(
+        &fixture("dicom_meta_unknown_vr.dcm"),
+        "element (0002,0002) declares 3519926735 bytes",
     );
     // An element of another group inside the meta group's length, which the crate reads as
     // meta (the fourth run's find).

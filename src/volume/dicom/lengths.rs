@@ -17,16 +17,19 @@ use std::path::Path;
 /// crate's lazy reader starts after the group.
 fn check_meta_group(file: &mut BufReader<std::fs::File>, length: u64) -> Result<(), String> {
     use std::io::Read;
-    // VRs with a 4-byte length after two reserved bytes (PS3.5 §7.1.2).
-    const LONG: [&[u8; 2]; 13] = [
-        b"OB", b"OD", b"OF", b"OL", b"OV", b"OW", b"SQ", b"SV", b"UC", b"UN", b"UR", b"UT", b"UV",
+    // The VRs with a 2-byte length (PS3.5 §7.1.2); every other one, an unknown one included
+    // (which dicom-rs reads as UN), has two reserved bytes and a 4-byte length.
+    const SHORT: [&[u8; 2]; 21] = [
+        b"AE", b"AS", b"AT", b"CS", b"DA", b"DS", b"DT", b"FL", b"FD", b"IS", b"LO", b"LT", b"PN",
+        b"SH", b"SL", b"SS", b"ST", b"TM", b"UI", b"UL", b"US",
     ];
     let mut first = [0u8; 16];
     if file.read_exact(&mut first).is_err() || &first[..4] != b"DICM" {
         return Ok(());
     }
-    // (0002,0000) UL, length 4, then the group's length; without it the crate stops at once.
-    if first[4..12] != [0x02, 0x00, 0x00, 0x00, b'U', b'L', 0x04, 0x00] {
+    // (0002,0000) with a 2-byte length of 4, then the group's length, whatever the VR says (as
+    // dicom-rs reads it); without it the crate stops at once.
+    if first[4..8] != [0x02, 0x00, 0x00, 0x00] || first[10..12] != [0x04, 0x00] {
         return Ok(());
     }
     let Ok(group_start) = file.stream_position() else {
@@ -47,7 +50,7 @@ fn check_meta_group(file: &mut BufReader<std::fs::File>, length: u64) -> Result<
         }
         let [g0, g1, e0, e1, v0, v1, l0, l1] = head;
         let (group, element) = (u16::from_le_bytes([g0, g1]), u16::from_le_bytes([e0, e1]));
-        let long = LONG.contains(&&[v0, v1]);
+        let long = !SHORT.contains(&&[v0, v1]);
         let declared = match long {
             true => {
                 let mut four = [0u8; 4];
