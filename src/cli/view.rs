@@ -19,9 +19,7 @@ pub struct ViewArgs {
     scene: Option<PathBuf>,
     #[command(flatten)]
     overrides: SceneOverrides,
-    /// Drive the viewer from a file, one command a line: orbit DX DY, zoom F, mode object|image,
-    /// inter auto|N, shading on|off, budget SIZE, resize W H, wait N, screenshot PATH, quit.
-    #[arg(long)]
+    #[arg(long, help = viewer::script_help())]
     script: Option<PathBuf>,
     /// While dragging, lower the sampling to hold this frame rate (full quality at rest).
     #[arg(long, default_value_t = 15.0)]

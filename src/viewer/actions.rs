@@ -196,6 +196,63 @@ pub fn key_action(key: &Key) -> Option<Action> {
     })
 }
 
+/// Every script command: its usage and an example line, in the order `--script`'s help lists
+/// them (the help and the unknown-command error are made from this table; a test parses every
+/// example).
+pub const SCRIPT_COMMANDS: [(&str, &str); 36] = [
+    ("orbit DX DY", "orbit 30 -10"),
+    ("zoom F", "zoom 1.5"),
+    ("drag FRAMES DX DY", "drag 5 40 0"),
+    ("mode object|image", "mode object"),
+    ("drawing marched|slices", "drawing slices"),
+    ("inter auto|N", "inter 2"),
+    ("shading on|off", "shading on"),
+    ("outlines on|off", "outlines on"),
+    ("preset", "preset"),
+    ("reset", "reset"),
+    ("budget SIZE", "budget 64MiB"),
+    ("resize W H", "resize 640 480"),
+    ("wait N", "wait 2"),
+    ("wait-streamed", "wait-streamed"),
+    ("await PATH", "await done.txt"),
+    ("screenshot PATH", "screenshot shot.png"),
+    ("window-shot PATH", "window-shot window.png"),
+    ("key C|Escape", "key s"),
+    ("tf PRESET|JSON", "tf viridis"),
+    ("tf-file PATH", "tf-file preset.json"),
+    (
+        "clip-box X0 Y0 Z0 X1 Y1 Z1",
+        "clip-box -10 -10 -10 10 10 10",
+    ),
+    ("clip-plane NX NY NZ D", "clip-plane 0 0 1 0"),
+    ("clip off", "clip off"),
+    (
+        "classification post|pre-integrated",
+        "classification pre-integrated",
+    ),
+    ("blend composite|max|min", "blend max"),
+    ("save-scene PATH", "save-scene view.json"),
+    ("save-tf PATH", "save-tf tf.json"),
+    ("ui on|off", "ui on"),
+    ("help on|off", "help on"),
+    ("pointer X Y", "pointer 100 120"),
+    ("pointer tf V A", "pointer tf 0.5 0.2"),
+    ("pointer by DX DY", "pointer by 10 0"),
+    ("pointer crop x0|x1|y0|y1|z0|z1", "pointer crop x1"),
+    ("press", "press"),
+    ("release", "release"),
+    ("quit", "quit"),
+];
+
+/// `--script`'s help: the usage of every command of `SCRIPT_COMMANDS`.
+pub fn script_help() -> String {
+    let usages: Vec<&str> = SCRIPT_COMMANDS.iter().map(|c| c.0).collect();
+    format!(
+        "Drive the viewer from a file, one command a line (# starts a comment): {}",
+        usages.join(", ")
+    )
+}
+
 /// Parses a script, one action a line (`#` starts a comment); an unknown or malformed line is
 /// an error naming the file and the line.
 pub fn parse_script(text: &str, path: &Path) -> Result<Vec<Action>, Error> {
@@ -291,7 +348,17 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "window-shot" => return Err("window-shot PATH".into()),
         "release" => Action::Pointer(Pointer::Release),
         "quit" => Action::Quit,
-        other => return Err(format!("unknown command '{other}'")),
+        other => {
+            let mut known: Vec<&str> = SCRIPT_COMMANDS
+                .iter()
+                .map(|c| c.0.split(' ').next().unwrap_or(""))
+                .collect();
+            known.dedup();
+            return Err(format!(
+                "unknown command '{other}' (the commands: {})",
+                known.join(", ")
+            ));
+        }
     })
 }
 
@@ -463,6 +530,33 @@ mod tests {
             Some(Action::Help(Switch::Toggle))
         );
         assert_eq!(line("help on"), Action::Help(Switch::On));
+        // Every command of the table parses from its example, whose first word is its own
+        // (`tf-file` reads its file as the line is parsed: one is written for it).
+        let dir = std::env::temp_dir().join(format!("volslice-script-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let preset = r#"[{"Name": "x", "RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1]}]"#;
+        std::fs::write(dir.join("preset.json"), preset).unwrap();
+        for (usage, example) in SCRIPT_COMMANDS {
+            let parsed = parse_script(example, &dir.join("script.txt"));
+            assert!(
+                parsed.is_ok(),
+                "{example}: {:?}",
+                parsed.err().map(|e| e.to_string())
+            );
+            assert_eq!(
+                usage.split(' ').next(),
+                example.split(' ').next(),
+                "{usage}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+        let unknown = parse_script("spin 3", Path::new("s"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            unknown.contains("orbit") && unknown.contains("window-shot"),
+            "{unknown}"
+        );
         assert_eq!(BudgetChange::Double.from(3), 6);
         assert!(Switch::Toggle.apply(false) && !Switch::Off.apply(true));
     }

@@ -16,5 +16,5 @@ pub mod stream;
 mod survive;
 mod ui;
 
-pub use actions::{parse_script, Action, BudgetChange, Switch};
+pub use actions::{parse_script, script_help, Action, BudgetChange, Switch, SCRIPT_COMMANDS};
 pub use app::{run, Summary, ViewerConfig, CONTROLS};
