@@ -168,6 +168,14 @@ pub enum Edit {
 /// How long a script waits for an event (a window size, a file) before it fails.
 pub const EVENT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(60);
 
+/// The keys `key_action` maps, as `--help`, the start-up banner and F1 list them.
+pub const CONTROLS: &str =
+    "left-drag orbit · wheel or right-drag zoom · middle-drag pan · 1/2 object/image-aligned · \
+M marched/sliced drawing · \
+I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
+[ ] halve/double the budget · B block outlines · X composite/max/min · H the panel · R reset view · P screenshot · \
+F1 or ? these keys · Esc/Q quit";
+
 /// The key's action, if it has one. (L, held, is a modifier the viewer reads itself.)
 pub fn key_action(key: &Key) -> Option<Action> {
     let c = match key {

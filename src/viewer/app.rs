@@ -27,14 +27,6 @@ use winit::keyboard::{Key, NamedKey};
 use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle, RawWindowHandle};
 use winit::window::{Window, WindowId};
 
-/// The controls, as `--help` and the start-up banner list them.
-pub const CONTROLS: &str =
-    "left-drag orbit · wheel or right-drag zoom · middle-drag pan · 1/2 object/image-aligned · \
-M marched/sliced drawing · \
-I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
-[ ] halve/double the budget · B block outlines · X composite/max/min · H the panel · R reset view · P screenshot · \
-F1 or ? these keys · Esc/Q quit";
-
 /// What the viewer is given.
 pub struct ViewerConfig {
     pub volume: Box<dyn VolumeSource>,
@@ -587,7 +579,7 @@ impl ApplicationHandler for App {
             gpu.info().device_type,
             format_bytes(budget)
         );
-        eprintln!("controls: {CONTROLS}");
+        eprintln!("controls: {}", actions::CONTROLS);
         // The X window's id, for a test (or a person) to capture what the screen shows.
         if let Ok(handle) = window.window_handle() {
             match handle.as_raw() {

@@ -113,7 +113,7 @@ impl App {
             },
             // The keys are shown with the controls (the panel comes back with them).
             Action::Help(switch) => match &controls.broken {
-                Some(_) => println!("viewer: keys: {}", super::app::CONTROLS),
+                Some(_) => println!("viewer: keys: {}", super::actions::CONTROLS),
                 None => {
                     controls.help = switch.apply(controls.help);
                     controls.visible |= controls.help;

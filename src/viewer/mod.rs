@@ -16,5 +16,7 @@ pub mod stream;
 mod survive;
 mod ui;
 
-pub use actions::{parse_script, script_help, Action, BudgetChange, Switch, SCRIPT_COMMANDS};
-pub use app::{run, Summary, ViewerConfig, CONTROLS};
+pub use actions::{
+    parse_script, script_help, Action, BudgetChange, Switch, CONTROLS, SCRIPT_COMMANDS,
+};
+pub use app::{run, Summary, ViewerConfig};

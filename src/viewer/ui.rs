@@ -261,7 +261,7 @@ fn show_keys(ctx: &egui::Context) {
         .collapsible(false)
         .resizable(false)
         .show(ctx, |ui| {
-            for key in super::app::CONTROLS.split(" · ") {
+            for key in super::actions::CONTROLS.split(" · ") {
                 ui.label(key);
             }
         });
