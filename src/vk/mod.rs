@@ -4,6 +4,7 @@
 //! only module with `unsafe`; each block makes one Vulkan call and says why it is sound.
 
 mod allocators;
+mod auto_budget;
 pub mod bindings;
 mod blend;
 mod canary;
@@ -31,9 +32,10 @@ mod ui;
 mod vertices;
 
 pub use ash::vk::{BufferUsageFlags, Format, FormatFeatureFlags, ImageUsageFlags};
+pub use auto_budget::HeapBudget;
 pub use blend::SliceBlend;
 pub use commands::{Frame, FrameTiming};
-pub use device::{DeviceInfo, Faults, Gpu, GpuDesc, HeapBudget, MemoryStats, WindowHandles};
+pub use device::{DeviceInfo, Faults, Gpu, GpuDesc, MemoryStats, WindowHandles};
 pub use error::GpuError;
 pub use instance::{validation_message_count, ValidationMessage, ValidationSink};
 pub use mark::MarkPass;
