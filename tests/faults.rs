@@ -46,6 +46,9 @@ fn the_driver_refusing_memory_is_named_and_leaks_nothing() {
                 );
                 refused += 1;
             }
+            // What the failed renderer submitted stays charged on the deletion queue until the
+            // device is done with it (two frames in flight): nothing may be left once it is.
+            gpu.wait_idle().expect("the device finishes its work");
             let m = gpu.memory_stats();
             assert_eq!(
                 (m.held, m.allocator_reserved),

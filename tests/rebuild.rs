@@ -240,6 +240,8 @@ fn a_failed_rebuild_leaves_nothing_and_the_old_state_can_be_made_again() {
             Err(e) => e,
         };
         assert!(error.to_string().contains("below the minimum"), "{error}");
+        // What the renderer had submitted is freed once the device is done with it.
+        gpu.wait_idle().expect("the device finishes its work");
         let m = gpu.memory_stats();
         assert_eq!(
             (m.held, m.allocator_reserved),
