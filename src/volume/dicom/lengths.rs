@@ -133,6 +133,12 @@ pub fn check(path: &Path) -> Result<(), String> {
                 ));
             }
         }
+        // Native pixel data is the last value the reader reads (`dicom::decode` opens the file
+        // up to and including it): once its length fits, the scan is done, without reading
+        // the pixels a second time.
+        if tag == Some(dicom_dictionary_std::tags::PIXEL_DATA) {
+            return Ok(());
+        }
         if token.skip().is_err() {
             return Ok(());
         }

@@ -303,7 +303,11 @@ fn decode(
     let mut open: Option<(PathBuf, dicom_object::DefaultDicomObject)> = None;
     for (done, frame) in planes.iter().enumerate() {
         if open.as_ref().is_none_or(|(p, _)| *p != frame.path) {
-            let object = dicom_object::open_file(&frame.path)
+            // Up to and including the pixel data: what follows it (padding, private trailers)
+            // is never needed, nor checked by `lengths`.
+            let object = dicom_object::OpenFileOptions::new()
+                .read_to(dicom_dictionary_std::tags::PIXEL_DATA)
+                .open_file(&frame.path)
                 .map_err(|e| format!("{}: {e}", frame.path.display()))?;
             open = Some((frame.path.clone(), object));
         }
