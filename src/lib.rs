@@ -8,6 +8,7 @@ pub mod bench_rows;
 pub mod blocking;
 pub mod camera;
 pub mod classify;
+pub mod colour_maps;
 pub mod config;
 pub mod draw;
 pub mod error;

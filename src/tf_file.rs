@@ -8,6 +8,7 @@
 //! preset's colour space (RGB, HSV, Lab or Diverging, as vtkColorTransferFunction does) by
 //! resampling each interval at `RESAMPLES` points, since volslice interpolates in RGB.
 
+use crate::colour_maps::ColourSpace;
 use crate::transfer::TransferFunction;
 use serde_json::{json, Value};
 use std::path::Path;
@@ -229,191 +230,25 @@ pub fn to_paraview(tf: &TransferFunction, (lo, hi): (f64, f64), name: &str) -> S
 /// The colour points with `RESAMPLES` points added inside every interval, interpolated in
 /// `space`; RGB needs none.
 fn resample(colours: &[[f64; 4]], space: &str) -> Result<Vec<[f64; 4]>, String> {
-    let interpolate: fn([f64; 3], [f64; 3], f64) -> [f64; 3] = match space {
-        "RGB" => return Ok(colours.to_vec()),
-        "HSV" => |a, b, t| hsv_to_rgb(mix(rgb_to_hsv(a), rgb_to_hsv(b), t)),
-        "Lab" | "CIELAB" => |a, b, t| lab_to_rgb(mix(rgb_to_lab(a), rgb_to_lab(b), t)),
-        "Diverging" => diverging,
-        other => return Err(format!("ColorSpace {other}: RGB, HSV, Lab or Diverging")),
-    };
+    let space = ColourSpace::from_paraview(space)?;
+    if space == ColourSpace::Rgb {
+        return Ok(colours.to_vec());
+    }
     let mut out = vec![colours[0]];
     for pair in colours.windows(2) {
         let ([x0, r0, g0, b0], [x1, r1, g1, b1]) = (pair[0], pair[1]);
         for k in 1..=RESAMPLES {
             let t = k as f64 / RESAMPLES as f64;
-            let [r, g, b] = interpolate([r0, g0, b0], [r1, g1, b1], t);
+            let [r, g, b] = space.interpolate([r0, g0, b0], [r1, g1, b1], t);
             out.push([x0 + t * (x1 - x0), r, g, b]);
         }
     }
     Ok(out)
 }
 
-fn mix(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
-    [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * t)
-}
-
-fn rgb_to_hsv([r, g, b]: [f64; 3]) -> [f64; 3] {
-    let max = r.max(g).max(b);
-    let min = r.min(g).min(b);
-    let delta = max - min;
-    let h = if delta == 0.0 {
-        0.0
-    } else if max == r {
-        ((g - b) / delta).rem_euclid(6.0) / 6.0
-    } else if max == g {
-        ((b - r) / delta + 2.0) / 6.0
-    } else {
-        ((r - g) / delta + 4.0) / 6.0
-    };
-    [h, if max > 0.0 { delta / max } else { 0.0 }, max]
-}
-
-fn hsv_to_rgb([h, s, v]: [f64; 3]) -> [f64; 3] {
-    let h6 = h.rem_euclid(1.0) * 6.0;
-    let f = h6 - h6.floor();
-    let (p, q, t) = (v * (1.0 - s), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f)));
-    match h6 as u32 {
-        0 => [v, t, p],
-        1 => [q, v, p],
-        2 => [p, v, t],
-        3 => [p, q, v],
-        4 => [t, p, v],
-        _ => [v, p, q],
-    }
-}
-
-/// sRGB (gamma-encoded, as ParaView's colours) to CIE L*a*b* under D65.
-fn rgb_to_lab(rgb: [f64; 3]) -> [f64; 3] {
-    let linear = rgb.map(|c| {
-        if c > 0.04045 {
-            ((c + 0.055) / 1.055).powf(2.4)
-        } else {
-            c / 12.92
-        }
-    });
-    let [r, g, b] = linear;
-    let xyz = [
-        (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.9505,
-        0.2126 * r + 0.7152 * g + 0.0722 * b,
-        (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.089,
-    ];
-    let f = xyz.map(|t| {
-        if t > 0.008856 {
-            t.cbrt()
-        } else {
-            7.787 * t + 16.0 / 116.0
-        }
-    });
-    [
-        116.0 * f[1] - 16.0,
-        500.0 * (f[0] - f[1]),
-        200.0 * (f[1] - f[2]),
-    ]
-}
-
-fn lab_to_rgb([l, a, b]: [f64; 3]) -> [f64; 3] {
-    let fy = (l + 16.0) / 116.0;
-    let f = [fy + a / 500.0, fy, fy - b / 200.0];
-    let t = f.map(|v| {
-        if v.powi(3) > 0.008856 {
-            v.powi(3)
-        } else {
-            (v - 16.0 / 116.0) / 7.787
-        }
-    });
-    let [x, y, z] = [t[0] * 0.9505, t[1], t[2] * 1.089];
-    let linear = [
-        3.2406 * x - 1.5372 * y - 0.4986 * z,
-        -0.9689 * x + 1.8758 * y + 0.0415 * z,
-        0.0557 * x - 0.2040 * y + 1.0570 * z,
-    ];
-    linear.map(|c| {
-        let s = if c > 0.0031308 {
-            1.055 * c.powf(1.0 / 2.4) - 0.055
-        } else {
-            12.92 * c
-        };
-        s.clamp(0.0, 1.0)
-    })
-}
-
-/// Moreland's diverging interpolation ("Diverging Color Maps for Scientific Visualization",
-/// 2009) in Msh space: through white when both ends are saturated and far apart in hue.
-fn diverging(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
-    let msh = |rgb| {
-        let [l, a, b] = rgb_to_lab(rgb);
-        let m = (l * l + a * a + b * b).sqrt();
-        [m, if m > 0.0 { (l / m).acos() } else { 0.0 }, b.atan2(a)]
-    };
-    let to_rgb = |[m, s, h]: [f64; 3]| {
-        lab_to_rgb([m * s.cos(), m * s.sin() * h.cos(), m * s.sin() * h.sin()])
-    };
-    let adjust_hue = |[m, s, h]: [f64; 3], unsaturated: f64| {
-        if m >= unsaturated {
-            return h;
-        }
-        let spin = s * (unsaturated * unsaturated - m * m).sqrt() / (m * s.sin());
-        if h > -std::f64::consts::FRAC_PI_3 {
-            h + spin
-        } else {
-            h - spin
-        }
-    };
-    let (mut c1, mut c2, mut t) = (msh(a), msh(b), t);
-    let hue_gap = {
-        let d = (c1[2] - c2[2]).abs();
-        d.min(2.0 * std::f64::consts::PI - d)
-    };
-    if c1[1] > 0.05 && c2[1] > 0.05 && hue_gap > std::f64::consts::FRAC_PI_3 {
-        let white = c1[0].max(c2[0]).max(88.0);
-        if t < 0.5 {
-            c2 = [white, 0.0, 0.0];
-            t *= 2.0;
-        } else {
-            c1 = [white, 0.0, 0.0];
-            t = 2.0 * t - 1.0;
-        }
-    }
-    if c1[1] < 0.05 && c2[1] > 0.05 {
-        c1[2] = adjust_hue(c2, c1[0]);
-    } else if c2[1] < 0.05 && c1[1] > 0.05 {
-        c2[2] = adjust_hue(c1, c2[0]);
-    }
-    to_rgb(mix(c1, c2, t))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn colour_spaces_round_trip() {
-        for rgb in [
-            [0.2, 0.4, 0.9],
-            [1.0, 0.0, 0.0],
-            [0.5, 0.5, 0.5],
-            [0.0, 0.0, 0.0],
-        ] {
-            let back = hsv_to_rgb(rgb_to_hsv(rgb));
-            let lab = lab_to_rgb(rgb_to_lab(rgb));
-            for k in 0..3 {
-                assert!((back[k] - rgb[k]).abs() < 1e-9, "hsv {rgb:?} → {back:?}");
-                assert!((lab[k] - rgb[k]).abs() < 2e-3, "lab {rgb:?} → {lab:?}");
-            }
-        }
-        // White is L* 100, a* = b* = 0.
-        let white = rgb_to_lab([1.0; 3]);
-        assert!((white[0] - 100.0).abs() < 0.05 && white[1].abs() < 0.05 && white[2].abs() < 0.05);
-    }
-
-    #[test]
-    fn cool_to_warm_passes_through_near_white() {
-        // ParaView's default map: its middle is a light grey, not the purple RGB would give.
-        let middle = diverging([0.23, 0.299, 0.754], [0.706, 0.016, 0.15], 0.5);
-        assert!(middle.iter().all(|c| *c > 0.8), "{middle:?}");
-        let rgb_middle = mix([0.23, 0.299, 0.754], [0.706, 0.016, 0.15], 0.5);
-        assert!(rgb_middle[1] < 0.2, "{rgb_middle:?}");
-    }
 
     #[test]
     fn data_values_map_through_the_range() {

@@ -644,7 +644,7 @@ fn the_command_line_follows_the_conventions() {
 
 /// `tf list` prints every preset with its line, and `--help` names them all.
 #[test]
-fn the_presets_are_listed_and_each_renders() {
+fn the_presets_are_listed_and_named_in_help() {
     let list = volslice(&["tf", "list"]);
     let list = String::from_utf8_lossy(&list.stdout).into_owned();
     let help = volslice(&["render", "--help"]);
@@ -653,9 +653,18 @@ fn the_presets_are_listed_and_each_renders() {
         .lines()
         .filter_map(|l| l.split_whitespace().next())
         .collect();
-    assert_eq!(names.len(), 12, "{list}");
+    assert_eq!(names.len(), 15, "{list}");
     for name in [
-        "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "ct-bone",
+        "viridis",
+        "magma",
+        "inferno",
+        "plasma",
+        "cividis",
+        "turbo",
+        "cool-to-warm",
+        "black-body",
+        "x-ray",
+        "ct-bone",
     ] {
         assert!(names.contains(&name), "{name} not in {list}");
     }

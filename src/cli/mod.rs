@@ -181,8 +181,10 @@ impl Cli {
             Command::Bench(args) => bench::run(args),
             Command::Tf(Tf::Export(args)) => tf_export::run(*args),
             Command::Tf(Tf::List) => {
-                for (name, what) in volslice::transfer::TransferFunction::PRESET_TABLE {
-                    println!("{name:<10} {what}");
+                let table = volslice::transfer::TransferFunction::PRESET_TABLE;
+                let width = table.iter().map(|(name, _)| name.len()).max().unwrap_or(0);
+                for (name, what) in table {
+                    println!("{name:<width$}  {what}");
                 }
                 Ok(())
             }
