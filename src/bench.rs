@@ -249,6 +249,7 @@ pub fn bench_view(volume: &Volume, size: u32) -> View {
         fov_y_deg: 30.0,
         width: size,
         height: size,
+        shift_px: [0.0; 2],
     };
     view
 }
@@ -301,6 +302,7 @@ pub fn ceiling(gpu: &Arc<Gpu>, size: u32) -> Result<Option<f64>, Error> {
         fov_y_deg: 1.0,
         width: size,
         height: size,
+        shift_px: [0.0; 2],
     };
     // Slices, one fragment a sample: the rate the slice rows are compared with.
     let options = RenderConfig {

@@ -3,6 +3,9 @@
 //!
 //! World space is right-handed. Clip space is Vulkan's: y down, depth 0..1. Row 0 of an image is
 //! its top, and the ray of pixel (px, py) passes through the pixel's centre (px + ½, py + ½).
+//! The projection's centre (where the target appears) is the image centre moved by `shift_px`:
+//! the viewer moves it left by half its panel, so that the volume sits in the area the panel
+//! leaves, and every drawing and the reference project the same way.
 
 use glam::{DMat4, DVec3, Mat4};
 
@@ -14,6 +17,8 @@ pub struct Camera {
     pub fov_y_deg: f64,
     pub width: u32,
     pub height: u32,
+    /// Pixels by which the projection's centre sits right of and below the image centre.
+    pub shift_px: [f64; 2],
 }
 
 /// An orthonormal frame: `forward` points from the eye to the target.
@@ -42,6 +47,7 @@ impl Camera {
             fov_y_deg,
             width,
             height,
+            shift_px: [0.0; 2],
         }
     }
 
@@ -65,6 +71,7 @@ impl Camera {
             fov_y_deg,
             width,
             height,
+            shift_px: [0.0; 2],
         }
     }
 
@@ -81,13 +88,28 @@ impl Camera {
         Basis { right, up, forward }
     }
 
+    /// Where the projection's centre lies in Vulkan NDC (x right, y down).
+    pub fn centre_ndc(&self) -> [f64; 2] {
+        [
+            2.0 * self.shift_px[0] / self.width as f64,
+            2.0 * self.shift_px[1] / self.height as f64,
+        ]
+    }
+
     /// The unit direction of the ray through the centre of pixel (px, py).
     pub fn ray_direction(&self, px: u32, py: u32) -> DVec3 {
+        self.ray_through(px as f64 + 0.5, py as f64 + 0.5)
+    }
+
+    /// The unit direction of the ray through the image point (x, y), in pixels from the image's
+    /// top-left corner (a pixel's centre is at + ½).
+    pub fn ray_through(&self, x: f64, y: f64) -> DVec3 {
         let b = self.basis();
         let tan_half = (self.fov_y_deg.to_radians() / 2.0).tan();
         let aspect = self.width as f64 / self.height as f64;
-        let ndc_x = 2.0 * (px as f64 + 0.5) / self.width as f64 - 1.0;
-        let ndc_y = 1.0 - 2.0 * (py as f64 + 0.5) / self.height as f64;
+        let [cx, cy] = self.centre_ndc();
+        let ndc_x = 2.0 * x / self.width as f64 - 1.0 - cx;
+        let ndc_y = 1.0 - 2.0 * y / self.height as f64 + cy;
         (b.forward + b.right * (ndc_x * tan_half * aspect) + b.up * (ndc_y * tan_half)).normalize()
     }
 
@@ -105,7 +127,10 @@ impl Camera {
             far,
         );
         proj.y_axis.y = -proj.y_axis.y;
-        (proj * view).as_mat4()
+        // The shift moves every point's NDC by the same amount: x' = x + c·w before the divide.
+        let [cx, cy] = self.centre_ndc();
+        let shift = DMat4::from_translation(DVec3::new(cx, cy, 0.0));
+        (shift * proj * view).as_mat4()
     }
 
     /// The camera turned by `degrees` about `axis` through the target.
@@ -133,6 +158,7 @@ mod tests {
             fov_y_deg: 60.0,
             width: 64,
             height: 64,
+            shift_px: [0.0; 2],
         };
         let m = camera.view_projection(radius).as_dmat4();
         for p in [
@@ -155,6 +181,7 @@ mod tests {
             fov_y_deg: 40.0,
             width: 64,
             height: 32,
+            shift_px: [0.0; 2],
         };
         let vp = cam.view_projection(2.0).as_dmat4();
         for (px, py) in [(0, 0), (63, 0), (10, 31), (40, 12)] {
@@ -167,6 +194,32 @@ mod tests {
             assert!((sx - (px as f64 + 0.5)).abs() < 1e-3, "{sx} vs {px}");
             assert!((sy - (py as f64 + 0.5)).abs() < 1e-3, "{sy} vs {py}");
             assert!(ndc.z > 0.0 && ndc.z < 1.0);
+        }
+    }
+
+    #[test]
+    fn a_shifted_centre_moves_the_target_and_the_rays_with_it() {
+        let cam = Camera {
+            shift_px: [-12.0, 5.0],
+            ..Camera::framing([2.0, 1.0, 1.5], 96, 64)
+        };
+        let vp = cam.view_projection(2.0).as_dmat4();
+        let to_pixel = |p: DVec3| {
+            let clip = vp * p.extend(1.0);
+            let ndc = clip.truncate() / clip.w;
+            ((ndc.x + 1.0) / 2.0 * 96.0, (ndc.y + 1.0) / 2.0 * 64.0)
+        };
+        // The target appears at the shifted centre, and its ray there is the forward axis.
+        let (tx, ty) = to_pixel(cam.target);
+        assert!(
+            (tx - 36.0).abs() < 1e-3 && (ty - 37.0).abs() < 1e-3,
+            "{tx}, {ty}"
+        );
+        assert!(cam.ray_through(36.0, 37.0).dot(cam.basis().forward) > 1.0 - 1e-12);
+        for (px, py) in [(0, 0), (95, 3), (10, 63), (70, 30)] {
+            let (sx, sy) = to_pixel(cam.eye + cam.ray_direction(px, py) * 3.0);
+            assert!((sx - (px as f64 + 0.5)).abs() < 1e-3, "{sx} vs {px}");
+            assert!((sy - (py as f64 + 0.5)).abs() < 1e-3, "{sy} vs {py}");
         }
     }
 

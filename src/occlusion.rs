@@ -166,6 +166,7 @@ mod tests {
                 fov_y_deg: 30.0,
                 width: 64,
                 height: 64,
+                shift_px: [0.0; 2],
             },
             range: (0.0, 1.0),
             tf,

@@ -171,8 +171,10 @@ fn pixel_ray(view: &View, px: u32, py: u32) -> DVec3 {
     let up = right.cross(forward);
     let half_height = (c.fov_y_deg.to_radians() * 0.5).tan();
     let half_width = half_height * c.width as f64 / c.height as f64;
-    let x = ((px as f64 + 0.5) / c.width as f64 * 2.0 - 1.0) * half_width;
-    let y = (1.0 - (py as f64 + 0.5) / c.height as f64 * 2.0) * half_height;
+    // The projection's centre sits `shift_px` from the image centre.
+    let (sx, sy) = (c.shift_px[0], c.shift_px[1]);
+    let x = ((px as f64 + 0.5 - sx) / c.width as f64 * 2.0 - 1.0) * half_width;
+    let y = (1.0 - (py as f64 + 0.5 - sy) / c.height as f64 * 2.0) * half_height;
     (forward + right * x + up * y).normalize()
 }
 

@@ -298,7 +298,7 @@ fn refused_mode_switch_and_resize_in_a_real_window() {
     std::fs::write(
         &script,
         format!(
-            "key 1\nresize 320 240\nscreenshot {}\nawait {}\nkey q\n",
+            "key 1\nresize 640 360\nscreenshot {}\nawait {}\nkey q\n",
             shot.display(),
             captured.display()
         ),
@@ -334,12 +334,12 @@ fn refused_mode_switch_and_resize_in_a_real_window() {
         .count();
     assert!(lit > 256 * 200 / 20, "the screenshot is blank");
     let screen = read_xwd(&std::fs::read(&capture).unwrap());
-    assert_eq!(screen.dimensions(), (320, 240), "the window was resized");
+    assert_eq!(screen.dimensions(), (640, 360), "the window was resized");
     let screen_lit = screen
         .pixels()
         .filter(|p| p.0.iter().any(|&c| c > 8))
         .count();
-    assert!(screen_lit > 320 * 240 / 20, "the window is blank");
+    assert!(screen_lit > 640 * 360 / 20, "the window is blank");
     let scene = std::fs::read_to_string(shot.with_extension("json")).unwrap();
     assert!(
         scene.contains("\"image\""),
@@ -589,21 +589,45 @@ fn the_controls_draw_and_a_dragged_tf_point_changes_the_image() {
     let tf = saved.normalised((lo, hi)).unwrap();
     let last = tf.points().last().unwrap();
     assert!((last[4] - 0.05).abs() < 1e-3, "{:?}", tf.points());
-    // The controls cover the right of the window; hidden, the window is the volume alone.
+    // The volume is centred in the area the panel leaves, which is what a screenshot keeps:
+    // the window shows the screenshot there and the panel beside it. Hidden, the panel leaves
+    // the volume centred in the window.
     let (with, hidden) = (image("with-controls"), image("hidden"));
-    let panel = |img: &image::RgbImage| image::imageops::crop_imm(img, 380, 0, 260, 400).to_image();
-    let left = |img: &image::RgbImage| image::imageops::crop_imm(img, 0, 0, 300, 400).to_image();
+    let (width, height) = with.dimensions();
+    let free = before.width();
     assert!(
-        psnr(&panel(&with), &panel(&before)) < 20.0,
+        before.height() == height && free + 200 < width,
+        "a {free}-pixel screenshot of a {width}×{height} window"
+    );
+    let crop = |img: &image::RgbImage, x: u32, w: u32| {
+        image::imageops::crop_imm(img, x, 0, w, height).to_image()
+    };
+    let right = width - free - 10;
+    assert!(
+        psnr(
+            &crop(&with, free + 10, right),
+            &crop(&hidden, free + 10, right)
+        ) < 20.0,
         "no controls on the window"
     );
+    let headless = render_saved_view(&shot("before"), &[], dir.path());
+    let redrawn = psnr(&before, &headless);
+    println!("the screenshot beside the panel vs a headless render of its view: {redrawn:.2} dB");
+    assert!(redrawn >= 40.0, "{redrawn:.2} dB");
+    let shown = psnr(&crop(&with, 0, free), &before);
     assert!(
-        psnr(&hidden, &after) >= 50.0,
-        "H left something on the window"
+        shown >= 50.0,
+        "the area the panel leaves is not the screenshot ({shown:.2} dB): the volume is not \
+         centred in it, or the controls spill over it"
+    );
+    let centred = psnr(&crop(&hidden, (width - free) / 2, free), &after);
+    assert!(
+        centred >= 50.0,
+        "hidden, H left something on the window: {centred:.2} dB"
     );
     assert!(
-        psnr(&left(&with), &left(&before)) >= 50.0,
-        "the controls spilled over the volume"
+        psnr(&crop(&hidden, 0, free), &after) < 30.0,
+        "the volume stays under where the panel was"
     );
 }
 

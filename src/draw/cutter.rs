@@ -352,7 +352,7 @@ impl MarchRecords<'_> {
         // Stacks: the block's layers along the axis (stack_coordinate in march_body.glsl).
         let layers = setup.axis.map_or(0, |a| self.texels.extent[a] as u32);
         let at = list.vertices.len() as u32;
-        let f = setup.forward;
+        let f = setup.ray_centre;
         let record = MarchRecord {
             box_lo: lo.as_vec3().to_array(),
             first_plane: from as f32,

@@ -32,6 +32,9 @@ pub struct SliceSetup {
     /// 2 / the image's side in pixels in w.
     pub ray_right: [f32; 4],
     pub ray_down: [f32; 4],
+    /// Marched blocks: the (unnormalised) ray at NDC (0, 0); `forward` unless the camera's
+    /// centre is shifted.
+    pub ray_centre: DVec3,
     /// Marched blocks: which planes exist.
     pub planes: MarchPlanes,
 }
@@ -137,6 +140,10 @@ impl FrameSetup {
         let aspect = cam.width as f64 / cam.height as f64;
         let right = basis.right * (tan_half * aspect);
         let down = -basis.up * tan_half;
+        // The ray at NDC (x, y) is ray_centre + x·right + y·down: the projection's centre, where
+        // the ray is `forward`, sits at the camera's centre_ndc.
+        let [cx, cy] = cam.centre_ndc();
+        let ray_centre = basis.forward - right * cx - down * cy;
         let slices = SliceSetup {
             planes: march_planes(layout, axis, subdivision, step_axis, step, near_limit),
             ray_right: right.extend(2.0 / cam.width as f64).as_vec4().to_array(),
@@ -144,6 +151,7 @@ impl FrameSetup {
             axis,
             subdivision,
             forward: basis.forward,
+            ray_centre,
             eye: cam.eye,
             step,
             near_limit,

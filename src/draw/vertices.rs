@@ -66,7 +66,8 @@ pub struct MarchRecord {
     /// The pixel ray's change per unit of NDC x and y (y down), each with 2 / the image's side.
     pub ray_right: [f32; 4],
     pub ray_down: [f32; 4],
-    /// The camera's forward, and the offset of plane 0 along the slicing direction.
+    /// The ray at NDC (0, 0) (the camera's forward unless its centre is shifted), and the
+    /// offset of plane 0 along the slicing direction.
     pub forward: [f32; 3],
     pub plane_origin: f32,
     /// Stacks: the block's layers along the axis (location 7 is `uvec4`).

@@ -640,6 +640,7 @@ impl Scene {
                 fov_y_deg: c.fov_y_deg,
                 width: w,
                 height: h,
+                shift_px: [0.0; 2],
             },
             None => Camera::framing(volume.extent(), w, h),
         };

@@ -3,6 +3,7 @@
 //! the session's summary.
 
 use super::actions::{self, Action, Awaited, BudgetChange, Switch};
+use super::panel::PANEL_WIDTH;
 use super::stream::Streaming;
 use super::ui;
 
@@ -177,6 +178,32 @@ impl App {
             // Otherwise the old size stays, drawn scaled into the window.
             self.survive("resize", resized)
         }
+    }
+
+    /// What the panel leaves of the frame [x, y, width, height], while the controls are shown
+    /// and the frame is the window's size (a refused resize leaves it scaled into the window).
+    pub(super) fn free_area(&self) -> Option<[u32; 4]> {
+        let running = self.running.as_ref()?;
+        let [x, y, w, h] = running.controls.as_ref()?.free_rect_px()?;
+        let size = running.window.inner_size();
+        let camera = &self.view.camera;
+        let fits = x + w <= camera.width && y + h <= camera.height;
+        ((size.width, size.height) == (camera.width, camera.height) && fits).then_some([x, y, w, h])
+    }
+
+    /// Moves the projection's centre to the middle of what the panel leaves (the window's
+    /// centre while the panel is hidden), so that the volume is not drawn under the panel: the
+    /// free area then shows exactly what a render of its size shows.
+    fn centre_in_free_area(&mut self) {
+        let free = self.free_area();
+        let camera = &mut self.view.camera;
+        camera.shift_px = match free {
+            Some([x, y, w, h]) => [
+                x as f64 + 0.5 * w as f64 - 0.5 * camera.width as f64,
+                y as f64 + 0.5 * h as f64 - 0.5 * camera.height as f64,
+            ],
+            None => [0.0; 2],
+        };
     }
 
     pub(super) fn orbit(&mut self, yaw: f64, pitch: f64) {
@@ -371,6 +398,7 @@ impl App {
         if !self.run_controls()? {
             return Ok(false);
         }
+        self.centre_in_free_area();
         let dragging = self.drag.is_some() || self.scripted_drag.is_some();
         let Some(running) = self.running.as_mut() else {
             return Ok(true);
@@ -516,12 +544,17 @@ impl ApplicationHandler for App {
         if self.running.is_some() {
             return;
         }
+        // The view's size beside the panel, so that the volume keeps the area it asked for. A
+        // script starts with the controls hidden (`ui on` shows them), so its window is the
+        // view's size.
+        let (width, height) = (self.view.camera.width, self.view.camera.height);
+        let panel_points = match self.config.script {
+            None => PANEL_WIDTH as f64,
+            Some(_) => 0.0,
+        };
         let attributes = Window::default_attributes()
             .with_title("volslice")
-            .with_inner_size(PhysicalSize::new(
-                self.view.camera.width,
-                self.view.camera.height,
-            ));
+            .with_inner_size(PhysicalSize::new(width + panel_points as u32, height));
         let window = match event_loop.create_window(attributes) {
             Ok(w) => Arc::new(w),
             Err(e) => {
@@ -531,6 +564,14 @@ impl ApplicationHandler for App {
                 )
             }
         };
+        let panel = (panel_points * window.scale_factor()).round() as u32;
+        if panel != panel_points as u32 {
+            let _ = window.request_inner_size(PhysicalSize::new(width + panel, height));
+        }
+        eprintln!(
+            "viewer: window {}×{height}: the view's {width}×{height} beside the panel",
+            width + panel
+        );
         let handles = match (window.display_handle(), window.window_handle()) {
             (Ok(d), Ok(w)) => WindowHandles {
                 display: d.as_raw(),

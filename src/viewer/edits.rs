@@ -78,7 +78,10 @@ impl App {
                     false => self.replan(),
                 }
             }
-            Edit::SaveScene(path) => self.save_scene(&path),
+            Edit::SaveScene(path) => {
+                let free = self.free_area().map(|[_, _, w, h]| [w, h]);
+                self.save_scene(&path, free)
+            }
             Edit::SaveTf(path) => {
                 let preset =
                     crate::tf_file::to_paraview(&self.view.tf, self.view.range, "volslice");
@@ -133,11 +136,17 @@ impl App {
         let Some(renderer) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
             return Ok(());
         };
-        let image = renderer.read_back(self.view.background)?;
+        let mut image = renderer.read_back(self.view.background)?;
+        // The area the panel leaves, where the volume is centred: what a render of that size
+        // draws, to the pixel.
+        let free = self.free_area();
+        if let Some([x, y, w, h]) = free {
+            image = image::imageops::crop_imm(&image, x, y, w, h).to_image();
+        }
         crate::output::write_png(&image, path)?;
         // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
         let scene_path = path.with_extension("json");
-        self.save_scene(&scene_path)?;
+        self.save_scene(&scene_path, free.map(|[_, _, w, h]| [w, h]))?;
         println!(
             "screenshot {} (view in {})",
             path.display(),
@@ -147,8 +156,8 @@ impl App {
     }
 
     /// The view and budget as a scene file that `volslice render --scene` (or `view --scene`)
-    /// redraws.
-    pub(super) fn save_scene(&self, path: &Path) -> Result<(), Error> {
+    /// redraws, at `image`'s size where it is not the frame's.
+    pub(super) fn save_scene(&self, path: &Path, image: Option<[u32; 2]>) -> Result<(), Error> {
         let mut scene = Scene::from_view(
             &self.view,
             (
@@ -164,6 +173,9 @@ impl App {
             let controls = r.controls.as_ref().map_or(0, |c| c.held_bytes());
             r.gpu.memory_stats().budget - controls
         });
+        if let Some(image) = image {
+            scene.image = image;
+        }
         Ok(crate::output::write_text(path, &scene.to_json())?)
     }
 }

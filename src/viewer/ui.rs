@@ -28,6 +28,8 @@ pub(super) struct Controls {
     pub(super) window_shots: Vec<std::path::PathBuf>,
     /// Why the controls could not go on (their atlas did not fit): they stay hidden.
     pub(super) broken: Option<String>,
+    /// What the panel leaves of the window at the last layout, in points.
+    pub(super) free_area: Option<egui::Rect>,
 }
 
 impl Controls {
@@ -60,6 +62,7 @@ impl Controls {
             panel: Panel::new(histogram, data_range),
             window_shots: Vec::new(),
             broken: None,
+            free_area: None,
         };
         // The font atlas now, at the size the panel needs (its glyphs drawn once, with the
         // window's own input settings), so that it is in the ledger before the renderer plans.
@@ -136,9 +139,10 @@ impl Controls {
         let mut input = self.state.take_egui_input(window);
         input.events.append(&mut self.synthetic);
         let mut actions = Vec::new();
-        let (panel, help) = (&mut self.panel, self.help);
+        let (panel, help, free_area) = (&mut self.panel, self.help, &mut self.free_area);
         let output = self.ctx.run(input, |ctx| {
             actions = panel.show(ctx, shown);
+            *free_area = Some(ctx.available_rect());
             if help {
                 show_keys(ctx);
             }
@@ -154,6 +158,16 @@ impl Controls {
         }
         self.primitives = self.ctx.tessellate(output.shapes, output.pixels_per_point);
         Ok(actions)
+    }
+
+    /// What the panel leaves of the window, in whole pixels [x, y, width, height], while the
+    /// controls are shown: where the viewer centres the volume, and what a screenshot keeps.
+    pub(super) fn free_rect_px(&self) -> Option<[u32; 4]> {
+        let free = self.free_area.filter(|_| self.visible)?;
+        let px = |points: f32| (points * self.pixels_per_point).round().max(0.0) as u32;
+        let (x0, y0) = (px(free.min.x), px(free.min.y));
+        let (x1, y1) = (px(free.max.x), px(free.max.y));
+        (x1 > x0 && y1 > y0).then_some([x0, y0, x1 - x0, y1 - y0])
     }
 
     /// Applies egui's texture changes to the font atlas (the only texture the panel uses).

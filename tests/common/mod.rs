@@ -101,6 +101,7 @@ pub fn view_from(
         fov_y_deg: framing.fov_y_deg,
         width: size,
         height: size,
+        shift_px: [0.0; 2],
     };
     view
 }
