@@ -18,6 +18,7 @@ pub mod metrics;
 pub mod occlusion;
 pub mod output;
 pub mod peers;
+pub mod pick;
 pub mod plot;
 pub mod reference;
 pub mod render;

@@ -272,6 +272,33 @@ pub fn render_premultiplied(volume: &Volume, view: &View, step_voxels: f64) -> V
         .collect()
 }
 
+/// What pixel (px, py) picks (the viewer's status line): the world point where the ray's
+/// opacity first reaches one half, or (max, min) its extreme sample, with samples at most
+/// `step_voxels` apart, and the voxel nearest it (its index by this module's own formula).
+pub fn pick(
+    volume: &Volume,
+    view: &View,
+    (px, py): (u32, u32),
+    step_voxels: f64,
+) -> Option<(DVec3, [usize; 3])> {
+    let tracer = Tracer {
+        sampler: Sampler::new(volume),
+        gradients: Vec::new(),
+        half: DVec3::from(volume.extent()) * 0.5,
+        unit: volume.spacing().into_iter().fold(f64::INFINITY, f64::min),
+        step_voxels,
+        view,
+    };
+    let p = tracer.pick(px, py, 0.5)?;
+    let dims = volume.dims();
+    let spacing = DVec3::from(volume.spacing());
+    let q = (p + tracer.half) / spacing;
+    Some((
+        p,
+        std::array::from_fn(|a| (q[a].floor().max(0.0) as usize).min(dims[a] - 1)),
+    ))
+}
+
 /// What one render's rays share.
 struct Tracer<'a> {
     sampler: Sampler,
@@ -284,23 +311,16 @@ struct Tracer<'a> {
 }
 
 impl Tracer<'_> {
-    /// Front-to-back compositing along the ray through pixel (px, py).
-    fn trace(&self, px: u32, py: u32) -> [f64; 4] {
+    /// Where the ray eye + t·dir is inside the box, the crop box and the clip plane's side.
+    fn span(&self, eye: DVec3, dir: DVec3) -> Option<(f64, f64)> {
         let view = self.view;
-        let eye = view.camera.eye;
-        let dir = pixel_ray(view, px, py);
-        let (mut colour, mut alpha) = (DVec3::ZERO, 0.0f64);
-        let Some((t0, t1)) = ray_box(eye, dir, self.half) else {
-            return [0.0; 4];
-        };
+        let (t0, t1) = ray_box(eye, dir, self.half)?;
         // The crop box keeps what is inside it: the same slab test, about the box's centre.
         let (t0, t1) = match view.clip_box {
             None => (t0, t1),
             Some((lo, hi)) => {
                 let centre = (lo + hi) * 0.5;
-                let Some((c0, c1)) = ray_box(eye - centre, dir, (hi - lo) * 0.5) else {
-                    return [0.0; 4];
-                };
+                let (c0, c1) = ray_box(eye - centre, dir, (hi - lo) * 0.5)?;
                 (t0.max(c0), t1.min(c1))
             }
         };
@@ -313,14 +333,23 @@ impl Tracer<'_> {
                 match toward {
                     s if s > 0.0 => (t0.max(need / s), t1),
                     s if s < 0.0 => (t0, t1.min(need / s)),
-                    _ if need > 0.0 => return [0.0; 4],
+                    _ if need > 0.0 => return None,
                     _ => (t0, t1),
                 }
             }
         };
-        if t1 <= t0 {
+        (t1 > t0).then_some((t0, t1))
+    }
+
+    /// Front-to-back compositing along the ray through pixel (px, py).
+    fn trace(&self, px: u32, py: u32) -> [f64; 4] {
+        let view = self.view;
+        let eye = view.camera.eye;
+        let dir = pixel_ray(view, px, py);
+        let (mut colour, mut alpha) = (DVec3::ZERO, 0.0f64);
+        let Some((t0, t1)) = self.span(eye, dir) else {
             return [0.0; 4];
-        }
+        };
         let steps = ((t1 - t0) / (self.step_voxels * self.unit)).ceil().max(1.0);
         let h = (t1 - t0) / steps;
         let (lo, hi) = view.range;
@@ -352,6 +381,44 @@ impl Tracer<'_> {
             }
         }
         [colour.x, colour.y, colour.z, alpha]
+    }
+
+    /// The point the pixel's ray picks: where its composited opacity first reaches `opacity`,
+    /// or its extreme sample under max and min.
+    fn pick(&self, px: u32, py: u32, opacity: f64) -> Option<DVec3> {
+        let (eye, dir) = (self.view.camera.eye, pixel_ray(self.view, px, py));
+        let (t0, t1) = self.span(eye, dir)?;
+        let steps = ((t1 - t0) / (self.step_voxels * self.unit)).ceil().max(1.0);
+        let h = (t1 - t0) / steps;
+        let (lo, hi) = self.view.range;
+        let at = |i: usize| eye + dir * (t0 + (i as f64 + 0.5) * h);
+        let value = |p: DVec3| self.sampler.sample(p);
+        let samples = 0..steps as usize;
+        match self.view.blend {
+            Blend::Composite => {
+                let mut alpha = 0.0f64;
+                samples.map(at).find(|&p| {
+                    let v = ((value(p) - lo) / (hi - lo)).clamp(0.0, 1.0);
+                    let a = tf_at(self.view.tf.points(), v)[3].clamp(0.0, 1.0);
+                    alpha += (1.0 - alpha) * (1.0 - (1.0 - a).powf(h / self.unit));
+                    alpha >= opacity
+                })
+            }
+            blend => {
+                let better = |a: f64, b: f64| match blend {
+                    Blend::Min => a < b,
+                    _ => a > b,
+                };
+                let mut best: Option<(DVec3, f64)> = None;
+                for p in samples.map(at) {
+                    let v = value(p);
+                    if best.is_none_or(|(_, b)| better(v, b)) {
+                        best = Some((p, v));
+                    }
+                }
+                best.map(|(p, _)| p)
+            }
+        }
     }
 
     /// Max or min: the TF at the extreme of the `count` samples `first + i·step`, its colour

@@ -564,3 +564,47 @@ fn jpeg_dicom_decodes_baseline_as_libjpeg_and_lossless_exactly() {
         "{details:?}"
     );
 }
+
+/// `Volume::ras_mm` gives a voxel's RAS millimetres from the file's origin and axes, through the
+/// reorientation `load` applied. Each expectation is worked out by hand from the fixture's
+/// transform (tests/fixtures/make_fixtures.py), not from the reader.
+#[test]
+fn ras_positions_follow_the_files_transform_through_reorientation() {
+    let close = |got: Option<[f64; 3]>, want: [f64; 3]| {
+        let got = got.expect("a RAS position");
+        assert!(
+            (0..3).all(|c| (got[c] - want[c]).abs() < 1e-4),
+            "{got:?} vs {want:?}"
+        );
+    };
+    // NIfTI qform: file voxel (i, j, k) is at RAS (1.5k, −0.5i, −j), i < 6, j < 5, k < 4. In
+    // RAS order x = k, y = 5 − i, z = 4 − j.
+    let pil = load("nifti_pil.nii");
+    for [x, y, z] in [[0.0, 0.0, 0.0], [3.0, 5.0, 4.0], [1.0, 2.5, 3.0]] {
+        close(pil.ras_mm([x, y, z]), [1.5 * x, -2.5 + 0.5 * y, -4.0 + z]);
+    }
+    // DICOM: slice z's ImagePositionPatient is LPS (−10, −20, 40 + 2.5z), rows along +x at
+    // 0.6 mm, columns along +y at 0.7 mm, so file voxel (i, j, k) is at RAS
+    // (10 − 0.6i, 20 − 0.7j, 40 + 2.5k); x and y are reversed (x = 5 − i, y = 3 − j).
+    let ct = load_with(&fixture("dicom/two_series"), &series(&series_uids()[0])).unwrap();
+    for [x, y, z] in [[0.0, 0.0, 0.0], [5.0, 3.0, 4.0], [2.0, 1.0, 3.5]] {
+        close(
+            ct.ras_mm([x, y, z]),
+            [7.0 + 0.6 * x, 17.9 + 0.7 * y, 40.0 + 2.5 * z],
+        );
+    }
+    // NRRD in LPS with an origin, its first axis running left (LPS +x): reversed into RAS.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lps.nrrd");
+    let mut bytes = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\nspace: left-posterior-superior\nspace directions: (1,0,0) (0,-2,0) (0,0,3)\nspace origin: (10,20,30)\nencoding: raw\n\n".to_vec();
+    bytes.extend(0..24u8);
+    std::fs::write(&path, bytes).unwrap();
+    let lps = load_with(&path, &LoadOptions::default()).unwrap();
+    // RAS: origin (−10, −20, 30), axes (−1, 0, 0), (0, 2, 0), (0, 0, 3), so file voxel (i, j, k)
+    // is at (−10 − i, −20 + 2j, 30 + 3k), and x = 3 − i.
+    close(lps.ras_mm([1.0, 1.0, 1.0]), [-12.0, -18.0, 33.0]);
+    close(lps.ras_mm([3.0, 0.0, 0.0]), [-10.0, -20.0, 30.0]);
+    // A file that states no origin has no RAS position.
+    let plain = volslice::volume::synthetic::from_spec("sphere:8").unwrap();
+    assert_eq!(plain.ras_mm([0.0; 3]), None);
+}

@@ -787,3 +787,67 @@ fn f1_or_question_mark_shows_the_keys_over_the_view() {
     let gone = volslice::metrics::psnr(&corner(&without), &corner(&closed));
     assert!(gone >= 50.0, "? left the keys on the view: {gone:.1} dB");
 }
+
+/// `pick X Y` prints what the status line shows under the cursor there: the voxel, where it
+/// is and its value, picked where the ray's opacity passes one half. The reference ray caster
+/// picks the same pixel of the saved view with its own code; off the volume there is nothing.
+#[test]
+fn the_status_line_picks_what_the_reference_picks() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("shot.png");
+    let script = dir.path().join("script.txt");
+    std::fs::write(
+        &script,
+        format!(
+            "wait 2\nscreenshot {}\npick 64.5 48.5\npick 72.5 56.5\npick 1.5 1.5\nquit\n",
+            shot.display()
+        ),
+    )
+    .unwrap();
+    let args = [
+        "synthetic:marschner-lobb:32",
+        "--tf",
+        "ramp",
+        "--size",
+        "128x96",
+    ];
+    let (stdout, _) = scripted_view(&xvfb.display, &args, &script);
+    let scene = std::fs::read_to_string(shot.with_extension("json")).unwrap();
+    let scene = volslice::scene::Scene::from_json(&scene, dir.path()).unwrap();
+    let volume = volslice::volume::synthetic::from_spec("marschner-lobb:32").unwrap();
+    let view = scene.view(&volume);
+    let line = |at: &str| {
+        stdout
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("pick {at}: ")))
+            .unwrap_or_else(|| panic!("no pick {at} in {stdout}"))
+            .to_string()
+    };
+    assert_eq!(line("1.5 1.5"), "nothing");
+    for (at, pixel) in [("64.5 48.5", (64, 48)), ("72.5 56.5", (72, 56))] {
+        let text = line(at);
+        let (_, voxel) = volslice::reference::pick(&volume, &view, pixel, 0.25)
+            .unwrap_or_else(|| panic!("the reference picks nothing at {at}; the viewer: {text}"));
+        let numbers = |after: &str| -> Vec<f64> {
+            let rest = &text[text.find(after).expect(&text) + after.len()..];
+            let inner = &rest[rest.find('(').unwrap() + 1..rest.find(')').unwrap()];
+            inner
+                .split(',')
+                .map(|n| n.trim().parse().unwrap())
+                .collect()
+        };
+        let ours = numbers("voxel");
+        for a in 0..3 {
+            assert!(
+                (ours[a] - voxel[a] as f64).abs() <= 1.0,
+                "{at}: the viewer's {text} vs the reference's voxel {voxel:?}"
+            );
+        }
+        let value: f64 = text.rsplit("value ").next().unwrap().parse().unwrap();
+        let index = [0, 1, 2].map(|a| ours[a] as usize);
+        use volslice::volume::Voxels;
+        assert_eq!(value, volume.at(index) as f64, "{text}");
+        println!("pick {at}: {text}; the reference's voxel {voxel:?}");
+    }
+}

@@ -39,6 +39,9 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
         None if provenance.format.is_empty() => {}
         None => println!("orientation: none stated (the voxel order is shown as stored)"),
     }
+    if let Some([r, a, s]) = volume.ras_mm([0.0; 3]) {
+        println!("origin:   voxel (0, 0, 0) at RAS ({r:.3}, {a:.3}, {s:.3}) mm");
+    }
     for (key, value) in &provenance.details {
         println!("note:     {key} {value}");
     }

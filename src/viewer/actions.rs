@@ -114,6 +114,9 @@ pub enum Action {
     Wait(u32),
     /// Saves the next presented frame (and its view as a scene file beside it).
     Screenshot(PathBuf),
+    /// Prints what lies under window point (x, y), as the status line shows it under the
+    /// cursor (scripts).
+    Pick(f64, f64),
     /// A key pressed and released, exactly as from the keyboard (scripts).
     Key(String),
     /// Hold, drawing, until the file exists (scripts: another process's signal).
@@ -207,7 +210,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
 /// Every script command: its usage and an example line, in the order `--script`'s help lists
 /// them (the help and the unknown-command error are made from this table; a test parses every
 /// example).
-pub const SCRIPT_COMMANDS: [(&str, &str); 36] = [
+pub const SCRIPT_COMMANDS: [(&str, &str); 37] = [
     ("orbit DX DY", "orbit 30 -10"),
     ("zoom F", "zoom 1.5"),
     ("drag FRAMES DX DY", "drag 5 40 0"),
@@ -225,6 +228,7 @@ pub const SCRIPT_COMMANDS: [(&str, &str); 36] = [
     ("await PATH", "await done.txt"),
     ("screenshot PATH", "screenshot shot.png"),
     ("window-shot PATH", "window-shot window.png"),
+    ("pick X Y", "pick 120 80"),
     ("key C|Escape", "key s"),
     ("tf PRESET|JSON", "tf viridis"),
     ("tf-file PATH", "tf-file preset.json"),
@@ -329,6 +333,7 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "wait" => Action::Wait(number_at(1)? as u32),
         "screenshot" if !word(1).is_empty() => Action::Screenshot(PathBuf::from(word(1))),
         "screenshot" => return Err("screenshot PATH".into()),
+        "pick" => Action::Pick(number_at(1)?, number_at(2)?),
         "key" if word(1).chars().count() == 1 => Action::Key(word(1).to_string()),
         "key" if word(1) == "Escape" => Action::Key(word(1).to_string()),
         "key" => return Err("key C (one character, or Escape)".into()),
@@ -558,6 +563,37 @@ mod tests {
             );
         }
         std::fs::remove_dir_all(&dir).unwrap();
+        // And the other way: every command word `script_action` matches is in the table (the
+        // arms of its `match words[0]`, read from this file), so `--help` names them all.
+        let source = include_str!("actions.rs");
+        let body = &source[source.find("fn script_action").unwrap()..];
+        let body = &body[body.find("Ok(match words[0] {").unwrap()..body.find("\n}\n").unwrap()];
+        let words: Vec<&str> = SCRIPT_COMMANDS
+            .iter()
+            .map(|c| c.0.split(' ').next().unwrap())
+            .collect();
+        let mut arms = 0;
+        for line in body.lines() {
+            let arm = line.strip_prefix("        ").filter(|l| l.starts_with('"'));
+            let Some(arm) = arm.or_else(|| line.strip_prefix("        | ")) else {
+                continue;
+            };
+            let patterns = arm
+                .split("=>")
+                .next()
+                .unwrap()
+                .split(" if ")
+                .next()
+                .unwrap();
+            for word in patterns.split('|').map(|w| w.trim().trim_matches('"')) {
+                assert!(
+                    words.contains(&word),
+                    "'{word}' is parsed but not in SCRIPT_COMMANDS"
+                );
+                arms += 1;
+            }
+        }
+        assert!(arms >= SCRIPT_COMMANDS.len() - 5, "only {arms} arms read");
         let unknown = parse_script("spin 3", Path::new("s"))
             .unwrap_err()
             .to_string();

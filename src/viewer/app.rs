@@ -66,6 +66,8 @@ pub(super) struct App {
     pub(super) waiting: u32,
     pub(super) drag: Option<(MouseButton, (f64, f64))>,
     pub(super) cursor: (f64, f64),
+    /// What lies under the cursor (the status line), as of this frame.
+    pub(super) status: Option<String>,
     pub(super) frame_ms: Vec<f64>,
     pub(super) second: (Instant, u32),
     pub(super) tf_index: usize,
@@ -206,6 +208,18 @@ impl App {
         };
     }
 
+    /// What lies under window point (x, y), as the status line says it; `None` off the
+    /// volume, where the ray gathers too little opacity, or for a store streamed from disk
+    /// (its voxels are not all in memory).
+    pub(super) fn picked_at(&self, x: f64, y: f64) -> Option<String> {
+        let volume = self.config.volume.in_memory()?;
+        let camera = &self.view.camera;
+        if !(0.0..camera.width as f64).contains(&x) || !(0.0..camera.height as f64).contains(&y) {
+            return None;
+        }
+        crate::pick::pick(volume, &self.view, x, y).map(|p| p.describe())
+    }
+
     pub(super) fn orbit(&mut self, yaw: f64, pitch: f64) {
         let basis = self.view.camera.basis();
         let cam = self.view.camera.orbited(basis.up, -yaw);
@@ -306,6 +320,11 @@ impl App {
                 self.pending_screenshots.push(p);
                 return Ok(Flow::Frames);
             }
+            Action::Pick(x, y) => {
+                self.centre_in_free_area();
+                let text = self.picked_at(x, y).unwrap_or_else(|| "nothing".into());
+                println!("pick {x} {y}: {text}");
+            }
             Action::Key(name) => {
                 let key = match name.as_str() {
                     "Escape" => Key::Named(NamedKey::Escape),
@@ -399,6 +418,11 @@ impl App {
             return Ok(false);
         }
         self.centre_in_free_area();
+        // The status line: what lies under the cursor, while it is over the view.
+        self.status = match self.drag {
+            None => self.picked_at(self.cursor.0, self.cursor.1),
+            Some(_) => None,
+        };
         let dragging = self.drag.is_some() || self.scripted_drag.is_some();
         let Some(running) = self.running.as_mut() else {
             return Ok(true);
@@ -740,6 +764,7 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         waiting: 0,
         drag: None,
         cursor: (0.0, 0.0),
+        status: None,
         frame_ms: Vec::new(),
         second: (Instant::now(), 0),
         tf_index: 0,

@@ -91,6 +91,7 @@ impl App {
             notice: self.notice.as_deref(),
             extent: self.config.volume.extent(),
             fixed: &renderer.plan().fixed.items,
+            status: self.status.as_deref(),
         };
         let actions = controls.run(&running.window, &shown)?;
         for action in actions {

@@ -18,4 +18,6 @@ pub(super) struct Shown<'a> {
     pub extent: [f64; 3],
     /// What the plan counts besides the blocks, by name (the largest transient among them).
     pub fixed: &'a [(String, u64)],
+    /// What lies under the cursor: voxel, RAS millimetres, value.
+    pub status: Option<&'a str>,
 }

@@ -143,6 +143,9 @@ impl Controls {
         let output = self.ctx.run(input, |ctx| {
             actions = panel.show(ctx, shown);
             *free_area = Some(ctx.available_rect());
+            if let Some(text) = shown.status {
+                status_line(ctx, text);
+            }
             if help {
                 show_keys(ctx);
             }
@@ -269,6 +272,18 @@ impl Controls {
 }
 
 /// The keys, one a line, in a window at the top left of the view (F1 or ? closes it).
+/// The status line at the bottom left of the view: what lies under the cursor.
+fn status_line(ctx: &egui::Context, text: &str) {
+    egui::Area::new(egui::Id::new("volslice status"))
+        .anchor(egui::Align2::LEFT_BOTTOM, [6.0, -6.0])
+        .interactable(false)
+        .show(ctx, |ui| {
+            egui::Frame::popup(ui.style()).show(ui, |ui| {
+                ui.label(egui::RichText::new(text).monospace());
+            });
+        });
+}
+
 fn show_keys(ctx: &egui::Context) {
     egui::Window::new("Keys (F1 or ? to close)")
         .anchor(egui::Align2::LEFT_TOP, [8.0, 8.0])

@@ -170,6 +170,9 @@ pub struct Provenance {
     pub frames: Option<(usize, usize)>,
     /// The voxel axes' RAS directions, where the file states them.
     pub directions: Option<Directions>,
+    /// The file's first voxel's centre in RAS millimetres, where the file states it (in the
+    /// file's indexing, before `load` reorients: `Volume::ras_mm` maps an index to RAS).
+    pub origin: Option<[f64; 3]>,
     pub orientation: Option<OrientationNote>,
     /// Facts worth a line of `info` (rescale applied, spacing assumed, …).
     pub details: Vec<(String, String)>,
@@ -246,6 +249,32 @@ impl Volume {
 
     pub fn provenance(&self) -> &Provenance {
         &self.provenance
+    }
+
+    /// The RAS position in millimetres of a (continuous) voxel index of this volume, where the
+    /// file states its origin and axes: back through what `load` did to reorient it to the
+    /// file's index, then through the file's transform. `None` where the file states neither.
+    pub fn ras_mm(&self, index: [f64; 3]) -> Option<[f64; 3]> {
+        let p = &self.provenance;
+        let (origin, directions) = (p.origin?, p.directions?);
+        let (mut file_index, mut file_spacing) = (index, self.spacing);
+        if let Some(note) = p.orientation.as_ref().filter(|n| n.applied) {
+            let how = note.found;
+            for (r, &at) in index.iter().enumerate() {
+                let a = how.axes[r];
+                file_index[a] = match how.flips[r] {
+                    true => (self.dims[r] - 1) as f64 - at,
+                    false => at,
+                };
+                file_spacing[a] = self.spacing[r];
+            }
+        }
+        let mut ras = glam::DVec3::from(origin);
+        for a in 0..3 {
+            let axis = glam::DVec3::from(directions.0[a]).normalize_or_zero();
+            ras += axis * (file_index[a] * file_spacing[a]);
+        }
+        Some(ras.to_array())
     }
 
     /// The volume with its provenance set (readers call this last).

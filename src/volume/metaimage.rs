@@ -26,6 +26,8 @@ struct Header {
     compressed_size: Option<u64>,
     header_size: i64,
     transform: Option<[[f64; 3]; 3]>,
+    /// The first voxel's centre, in LPS (`Offset`, `Origin` or `Position`).
+    offset: Option<[f64; 3]>,
     /// `None`: LOCAL, the data follows the header in the same file.
     data_file: Option<PathBuf>,
 }
@@ -85,6 +87,7 @@ fn read_from(
     let provenance = Provenance {
         format: "MetaImage".into(),
         directions: header.transform.map(from_lps),
+        origin: header.offset.map(|[x, y, z]| [-x, -y, z]),
         ..Provenance::default()
     };
     let spacing = header.spacing.unwrap_or([1.0; 3]);
@@ -168,6 +171,13 @@ impl Header {
                     return Err(field(format!("{} numbers, 9 expected", m.len())));
                 };
                 self.transform = Some([[a, b, c], [d, e, f], [g, h, i]]);
+            }
+            "Offset" | "Origin" | "Position" => {
+                let m: Vec<f64> = parse_list(value).map_err(field)?;
+                match m[..] {
+                    [x, y, z] if m.iter().all(|c| c.is_finite()) => self.offset = Some([x, y, z]),
+                    _ => return Err(field(format!("{} numbers, 3 finite expected", m.len()))),
+                }
             }
             "ElementNumberOfChannels" if value != "1" => {
                 return Err(field("only one channel (a scalar volume) is read".into()))

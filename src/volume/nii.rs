@@ -69,6 +69,7 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
         format: version.into(),
         frames: (layout.frames > 1).then_some((frame, layout.frames)),
         directions: directions(&header),
+        origin: origin(&header),
         ..Provenance::default()
     };
     if let Some((slope, inter)) = scaling(&header) {
@@ -252,6 +253,19 @@ fn rescale(data: VoxelData, header: &NiftiHeader) -> VoxelData {
                 .collect(),
         ),
     }
+}
+
+/// Voxel (0, 0, 0)'s centre in RAS millimetres, from the same transform `directions` takes.
+fn origin(header: &NiftiHeader) -> Option<[f64; 3]> {
+    let origin = if header.sform_code > 0 {
+        [header.srow_x[3], header.srow_y[3], header.srow_z[3]]
+    } else if header.qform_code > 0 {
+        [header.quatern_x, header.quatern_y, header.quatern_z]
+    } else {
+        return None;
+    };
+    let origin = origin.map(|c| c as f64);
+    origin.iter().all(|c| c.is_finite()).then_some(origin)
 }
 
 /// The voxel axes' RAS directions: the sform where its code is set, else the qform, else none

@@ -19,6 +19,8 @@ struct Header {
     spacing: [f64; 3],
     /// The axes' RAS directions, where `space` names an anatomical space.
     directions: Option<Directions>,
+    /// Voxel (0, 0, 0)'s centre in RAS millimetres (`space origin`, in an anatomical space).
+    origin: Option<[f64; 3]>,
     big_endian: Option<bool>,
     gzip: bool,
     data_file: Option<PathBuf>,
@@ -93,6 +95,7 @@ fn read_from(
             super::Provenance {
                 format: "NRRD".into(),
                 directions: header.directions,
+                origin: header.origin,
                 ..Default::default()
             },
         ),
@@ -308,13 +311,34 @@ fn parse_space_directions(value: &str) -> Result<[glam::DVec3; 3], String> {
 /// The directions of `space`'s axes in RAS, for the anatomical spaces (`None` for others, such
 /// as scanner-xyz or 3D-right-handed, which say nothing about the patient).
 fn to_ras(space: &str, [a, b, c]: [glam::DVec3; 3]) -> Option<Directions> {
-    let flip = match space.to_ascii_lowercase().as_str() {
+    let flip = ras_signs(space)?;
+    Some(Directions([a, b, c].map(|v| (v * flip).to_array())))
+}
+
+/// What turns a vector or point of the anatomical `space` into RAS, component by component.
+fn ras_signs(space: &str) -> Option<glam::DVec3> {
+    Some(match space.to_ascii_lowercase().as_str() {
         "right-anterior-superior" | "ras" => glam::DVec3::new(1.0, 1.0, 1.0),
         "left-anterior-superior" | "las" => glam::DVec3::new(-1.0, 1.0, 1.0),
         "left-posterior-superior" | "lps" => glam::DVec3::new(-1.0, -1.0, 1.0),
         _ => return None,
-    };
-    Some(Directions([a, b, c].map(|v| (v * flip).to_array())))
+    })
+}
+
+/// `(x,y,z)`: a point with three finite coordinates.
+fn parse_space_origin(value: &str) -> Result<glam::DVec3, String> {
+    let inner = value.trim().trim_start_matches('(').trim_end_matches(')');
+    let comps: Vec<f64> = inner
+        .split(',')
+        .map(|c| c.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'space origin: {value}' is malformed"))?;
+    match comps.as_slice() {
+        &[x, y, z] if [x, y, z].iter().all(|c| c.is_finite()) => Ok(glam::DVec3::new(x, y, z)),
+        _ => Err(format!(
+            "'space origin: {value}' needs three finite coordinates"
+        )),
+    }
 }
 
 fn parse_header(text: &str, base: &Path) -> Result<Header, String> {
@@ -346,6 +370,7 @@ struct Fields {
     byte_skip: i64,
     space: Option<String>,
     directions: Option<[glam::DVec3; 3]>,
+    origin: Option<glam::DVec3>,
 }
 
 impl Fields {
@@ -364,6 +389,7 @@ impl Fields {
                 self.directions = Some(vectors);
             }
             "space" => self.space = Some(value.to_string()),
+            "space origin" => self.origin = Some(parse_space_origin(value)?),
             "endian" => {
                 self.big_endian = Some(match value {
                     "little" => false,
@@ -447,11 +473,16 @@ impl Fields {
                 }
             }
         }
+        let origin = match (&self.space, self.origin) {
+            (Some(space), Some(origin)) => ras_signs(space).map(|s| (origin * s).to_array()),
+            _ => None,
+        };
         Ok(Header {
             scalar_type,
             dims,
             spacing,
             directions,
+            origin,
             big_endian: self.big_endian,
             gzip: self.gzip.ok_or("the header has no 'encoding:'")?,
             data_file: self.data_file,

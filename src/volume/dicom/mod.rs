@@ -56,6 +56,11 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let mut provenance = Provenance {
         format: "DICOM".into(),
         directions: Some(from_lps([[r[0], r[1], r[2]], [c[0], c[1], c[2]], normal])),
+        // ImagePositionPatient is the first pixel's centre, in LPS; planes[0] is the first plane.
+        origin: planes.first().map(|f| {
+            let [x, y, z] = f.position;
+            [-x, -y, z]
+        }),
         patient: series.first.patient.clone(),
         ..Provenance::default()
     };
