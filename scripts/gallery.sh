@@ -8,6 +8,7 @@ cd "$(dirname "$0")/.."
 ensure_cargo
 ensure_build_tools
 ensure_packages "the renderer" libvulkan1 mesa-vulkan-drivers
+ensure_packages "the viewer's window" xvfb
 data="${1:-../shared/data}"
 [ -d "$data" ] || { echo "no scans at $data: give the folder of ../shared/data" >&2; exit 1; }
 cargo build --release --locked --quiet
@@ -33,5 +34,22 @@ shot colin27-mip.png "$colin" --tf grayscale --blend max --range 0,100 --eye 0,-
 # The INIA19 macaque template (Rohlfing et al. 2012), object-aligned under a 16 MiB budget (a third of its 17.7 MB).
 shot macaque-object-16mib.png "$macaque" --tf mri --range 0,250 --shading --mode object --budget 16MiB \
     --eye 160,-110,80 --up 0,0,1
-rm -f /tmp/gallery.$$.log
+# The viewer as a newcomer meets it: Colin 27 shaded, the panel beside the volume, and the
+# status line under a cursor on the cortex (a scripted session under Xvfb).
+script=/tmp/gallery.$$.script
+cat > "$script" <<END
+ui on
+orbit 35 -10
+wait 3
+pointer 250 260
+wait 3
+window-shot docs/gallery/viewer.png
+wait 1
+quit
+END
+# A script starts with the panel hidden and its window at --size: 270 more for the panel.
+echo "+ volslice view $colin --tf mri --shading --size 790x520 --script (ui on, a pointer, window-shot)"
+xvfb-run -a -s "-screen 0 1024x768x24" "$bin" view "$colin" --tf mri --shading --size 790x520 \
+    --script "$script" >/dev/null 2>/tmp/gallery.$$.log || { cat /tmp/gallery.$$.log >&2; exit 1; }
+rm -f /tmp/gallery.$$.log "$script"
 echo "wrote docs/gallery/"

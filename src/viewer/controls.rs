@@ -104,6 +104,10 @@ impl App {
 
     /// The controls' H and a script's `ui` and pointer lines.
     pub(super) fn controls_action(&mut self, action: Action) {
+        // A script's pointer is the cursor too: the status line follows it.
+        if let Action::Pointer(super::actions::Pointer::At(x, y)) = action {
+            self.cursor = (x, y);
+        }
         let Some(controls) = self.running.as_mut().and_then(|r| r.controls.as_mut()) else {
             return;
         };

@@ -144,7 +144,7 @@ impl Controls {
             actions = panel.show(ctx, shown);
             *free_area = Some(ctx.available_rect());
             if let Some(text) = shown.status {
-                status_line(ctx, text);
+                status_line(ctx, text, ctx.available_rect().width() - 12.0);
             }
             if help {
                 show_keys(ctx);
@@ -273,12 +273,15 @@ impl Controls {
 
 /// The keys, one a line, in a window at the top left of the view (F1 or ? closes it).
 /// The status line at the bottom left of the view: what lies under the cursor.
-fn status_line(ctx: &egui::Context, text: &str) {
+/// The status line at the bottom left of the view, at most `width` points wide (it wraps
+/// rather than run under the panel): what lies under the cursor.
+fn status_line(ctx: &egui::Context, text: &str, width: f32) {
     egui::Area::new(egui::Id::new("volslice status"))
         .anchor(egui::Align2::LEFT_BOTTOM, [6.0, -6.0])
         .interactable(false)
         .show(ctx, |ui| {
             egui::Frame::popup(ui.style()).show(ui, |ui| {
+                ui.set_max_width(width.max(80.0));
                 ui.label(egui::RichText::new(text).monospace());
             });
         });
