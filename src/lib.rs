@@ -3,6 +3,7 @@
 //! only `vk` may use `unsafe`, and the CPU modules never touch Vulkan.
 #![deny(unsafe_code)]
 
+pub mod animation;
 pub mod bench;
 pub mod bench_rows;
 pub mod blocking;

@@ -107,6 +107,58 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     })
 }
 
+/// A file written in pieces (an animation, frame by frame) to a temporary file beside its
+/// target, renamed over it by `commit`; dropped uncommitted (an error, a panic), it is removed
+/// and the target is left as it was.
+pub struct PartialFile {
+    target: PathBuf,
+    temporary: PathBuf,
+    file: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl PartialFile {
+    pub fn create(target: &Path) -> Result<PartialFile, OutputError> {
+        check_target(target)?;
+        if is_stdout(target) {
+            return Err(failure(target, "is written in pieces: name a file"));
+        }
+        let temporary = temporary_beside(target);
+        let file =
+            std::fs::File::create(&temporary).map_err(|e| failure(target, &e.to_string()))?;
+        Ok(PartialFile {
+            target: target.to_path_buf(),
+            temporary,
+            file: Some(std::io::BufWriter::new(file)),
+        })
+    }
+
+    pub fn writer(&mut self) -> &mut std::io::BufWriter<std::fs::File> {
+        self.file
+            .as_mut()
+            .expect("a partial file is open until committed")
+    }
+
+    /// Flushes, syncs and renames the file over its target.
+    pub fn commit(mut self) -> Result<(), OutputError> {
+        let file = self.file.take().expect("committed once");
+        let done = (|| -> std::io::Result<()> {
+            let file = file.into_inner().map_err(|e| e.into_error())?;
+            file.sync_all()?;
+            std::fs::rename(&self.temporary, &self.target)
+        })();
+        done.map_err(|e| failure(&self.target, &e.to_string()))
+    }
+}
+
+impl Drop for PartialFile {
+    fn drop(&mut self) {
+        // Committed, the temporary file is the target now; otherwise it goes.
+        if self.file.take().is_some() {
+            let _ = std::fs::remove_file(&self.temporary);
+        }
+    }
+}
+
 fn folder_of(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),

@@ -9,6 +9,7 @@ use super::{
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
+use volslice::animation::AnimationTarget;
 use volslice::config::{Drawing, RenderConfig};
 use volslice::render::report::StreamTimes;
 use volslice::render::{FrameStats, SliceRenderer};
@@ -25,14 +26,26 @@ pub struct RenderArgs {
     /// A scene file (JSON, see docs/scene-format.md); flags override its fields.
     #[arg(long)]
     scene: Option<PathBuf>,
-    /// Output PNG; `-` writes it to standard output.
-    #[arg(short, long, default_value = "render.png")]
-    output: PathBuf,
+    /// Output PNG; `-` writes it to standard output. With --orbit: a folder of numbered PNGs,
+    /// a .gif, or a .png with --animate. [default: render.png, with --orbit orbit.gif]
+    #[arg(short, long)]
+    output: Option<PathBuf>,
     #[command(flatten)]
     overrides: SceneOverrides,
     /// Render N frames on an orbit about the camera's up axis and print the median frame time.
     #[arg(long)]
     frames: Option<u32>,
+    /// Write N frames of a whole orbit about the camera's up axis (frame k turned k·360/N°) as
+    /// an animation: see --output.
+    #[arg(long, value_name = "N", conflicts_with = "frames",
+          value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    orbit: Option<u32>,
+    /// With --orbit and a .png output: one animated PNG (APNG) rather than an error.
+    #[arg(long, requires = "orbit")]
+    animate: bool,
+    /// With --orbit: the animation's frames a second (GIF and APNG).
+    #[arg(long, default_value_t = 24.0, requires = "orbit", value_parser = positive_fps)]
+    fps: f64,
     #[command(flatten)]
     compositing: CompositingArgs,
     /// marched (each block's slices composited in the fragment shader: the same planes, one
@@ -68,8 +81,28 @@ pub struct DemoArgs {
     report: Option<PathBuf>,
 }
 
+fn positive_fps(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(f) if f.is_finite() && (0.1..=1000.0).contains(&f) => Ok(f),
+        _ => Err(format!("{text}: frames a second in 0.1..=1000")),
+    }
+}
+
 pub fn run_render(args: RenderArgs) -> Result<(), Error> {
-    super::check_outputs(&[&args.output], &[args.report.as_ref()])?;
+    let animation = match args.orbit {
+        Some(_) => {
+            let output = args.output.clone().unwrap_or_else(|| "orbit.gif".into());
+            let target = AnimationTarget::from_output(&output, args.animate)
+                .map_err(|e| Error::Usage(e.to_string()))?;
+            Some(target)
+        }
+        None => None,
+    };
+    let output = args.output.clone().unwrap_or_else(|| "render.png".into());
+    match animation {
+        Some(_) => super::check_outputs(&[], &[args.report.as_ref()])?,
+        None => super::check_outputs(&[&output], &[args.report.as_ref()])?,
+    }
     let mut scene = match &args.scene {
         Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
         None => Scene::default(),
@@ -100,10 +133,11 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     };
     let job = RenderJob {
         device: &args.device,
-        output: &args.output,
+        output: &output,
         frames: args.frames,
         report: args.report.as_ref(),
         opened_at,
+        animation: animation.map(|target| (target, args.orbit.unwrap_or(1), args.fps)),
     };
     job.run(&scene, volume, config)
 }
@@ -143,6 +177,7 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         frames: args.frames,
         report: args.report.as_ref(),
         opened_at: Instant::now(),
+        animation: None,
     };
     job.run(&scene, &volume, config)
 }
@@ -172,6 +207,8 @@ struct RenderJob<'a> {
     report: Option<&'a PathBuf>,
     /// When the volume began to be opened (time to the first image counts from here).
     opened_at: Instant,
+    /// `--orbit N`: where its frames go, how many, and at what rate.
+    animation: Option<(AnimationTarget, u32, f64)>,
 }
 
 impl RenderJob<'_> {
@@ -189,6 +226,11 @@ impl RenderJob<'_> {
             true => Some(self.refine(&mut renderer, volume, &view)?),
             false => None,
         };
+        if let Some((target, n, fps)) = &self.animation {
+            write_orbit(&mut renderer, &view, target, *n, *fps)?;
+            note!("wrote {} ({n} frames of an orbit)", target.describe(*n));
+            return write_report(&gpu, Some(&renderer), Some(volume), streamed, self.report);
+        }
         let stats = renderer.render(&view)?;
         write_png(&renderer.read_back(view.background)?, self.output)?;
         let output = self.output.display();
@@ -306,15 +348,48 @@ impl OrbitFrames {
     }
 }
 
+/// The camera of frame `k` of an `n`-frame orbit: turned k·360/n degrees about its up axis.
+pub fn orbit_view(view: &View, k: u32, n: u32) -> View {
+    let mut frame_view = view.clone();
+    let up = view.camera.basis().up;
+    frame_view.camera = view.camera.orbited(up, k as f64 * 360.0 / n as f64);
+    frame_view
+}
+
+/// Renders the `n` frames of an orbit and writes them to `target`, with a progress bar on a
+/// terminal.
+fn write_orbit(
+    renderer: &mut SliceRenderer,
+    view: &View,
+    target: &AnimationTarget,
+    n: u32,
+    fps: f64,
+) -> Result<(), Error> {
+    let bar = match super::args::shows_progress() {
+        true => indicatif::ProgressBar::new(n as u64).with_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {eta} left")
+                .expect("a valid template"),
+        ),
+        false => indicatif::ProgressBar::hidden(),
+    };
+    volslice::animation::write(target, n, fps, |k| -> Result<_, Error> {
+        let frame_view = orbit_view(view, k, n);
+        renderer.render(&frame_view)?;
+        let image = renderer.read_back(frame_view.background)?;
+        bar.inc(1);
+        Ok(image)
+    })?;
+    bar.finish_and_clear();
+    Ok(())
+}
+
 /// Draws `n` frames on an orbit about the camera's up axis, each recorded while the device
 /// draws the one before (`SliceRenderer::draw`), then waits for the last.
 fn orbit(renderer: &mut SliceRenderer, view: &View, n: u32) -> Result<OrbitFrames, Error> {
     let mut frames = OrbitFrames::default();
-    let up = view.camera.basis().up;
     let mut last = Instant::now();
     for k in 0..n {
-        let mut frame_view = view.clone();
-        frame_view.camera = view.camera.orbited(up, k as f64 * 360.0 / n as f64);
+        let frame_view = orbit_view(view, k, n);
         for done in renderer.draw(&frame_view)? {
             frames.push(&done);
         }

@@ -1,0 +1,161 @@
+//! `render --orbit N` (issue 35, animations out): the frames go to numbered PNGs, one GIF or
+//! one APNG; each decodes to N frames, and frame k is `render` of frame k's camera (written as
+//! a scene by the test from the library's own view, turned k·360/N° about the up axis). Bad
+//! animation outputs are usage errors named before any work.
+
+use image::AnimationDecoder;
+use std::path::Path;
+use std::process::{Command, Output};
+use volslice::metrics::psnr;
+use volslice::scene::{Mode, Scene, TfClassification};
+
+const VOLUME: &str = "synthetic:marschner-lobb:32";
+const N: u32 = 3;
+
+fn volslice(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(args)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(out: Output) -> Output {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// `render` of frame k's camera, computed here: the default view turned about its up axis.
+fn frame_rendered_alone(dir: &Path, k: u32) -> image::RgbImage {
+    let volume = volslice::volume::synthetic::from_spec("marschner-lobb:32").unwrap();
+    let scene = Scene {
+        volume: Some(VOLUME.into()),
+        image: [64, 48],
+        tf: volslice::transfer::TransferFunction::preset("viridis").unwrap(),
+        ..Scene::default()
+    };
+    let mut view = scene.view(&volume);
+    let up = view.camera.basis().up;
+    view.camera = view.camera.orbited(up, k as f64 * 360.0 / N as f64);
+    let alone = Scene::from_view(
+        &view,
+        (VOLUME.into(), None),
+        Mode::ImageAligned,
+        TfClassification::Post,
+    );
+    let scene_path = dir.join(format!("frame{k}.json"));
+    std::fs::write(&scene_path, alone.to_json()).unwrap();
+    let png = dir.join(format!("alone{k}.png"));
+    ok(volslice(&[
+        "render",
+        "--scene",
+        scene_path.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ]));
+    image::open(&png).unwrap().into_rgb8()
+}
+
+fn decoded(frames: Vec<image::Frame>) -> Vec<image::RgbImage> {
+    frames
+        .into_iter()
+        .map(|f| image::DynamicImage::ImageRgba8(f.into_buffer()).into_rgb8())
+        .collect()
+}
+
+#[test]
+fn an_orbit_goes_to_frames_a_gif_and_an_apng_each_frame_its_cameras_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let at = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let orbit = |output: &str, extra: &[&str]| {
+        let n = N.to_string();
+        let mut args = vec!["render", VOLUME, "--size", "64x48", "--tf", "viridis"];
+        args.extend(["--orbit", &n, "-o", output]);
+        args.extend_from_slice(extra);
+        ok(volslice(&args))
+    };
+    orbit(&at("frames"), &[]);
+    orbit(&at("orbit.gif"), &["--fps", "10"]);
+    orbit(&at("orbit.png"), &["--animate"]);
+    let folder: Vec<image::RgbImage> = (0..N)
+        .map(|k| {
+            image::open(dir.path().join(format!("frames/frame-{k:04}.png")))
+                .unwrap()
+                .into_rgb8()
+        })
+        .collect();
+    let open =
+        |name: &str| std::io::BufReader::new(std::fs::File::open(dir.path().join(name)).unwrap());
+    let gif = decoded(
+        image::codecs::gif::GifDecoder::new(open("orbit.gif"))
+            .unwrap()
+            .into_frames()
+            .collect_frames()
+            .unwrap(),
+    );
+    let apng = decoded(
+        image::codecs::png::PngDecoder::new(open("orbit.png"))
+            .unwrap()
+            .apng()
+            .unwrap()
+            .into_frames()
+            .collect_frames()
+            .unwrap(),
+    );
+    assert_eq!((gif.len(), apng.len()), (N as usize, N as usize));
+    for k in 0..N as usize {
+        let alone = frame_rendered_alone(dir.path(), k as u32);
+        let lit = alone
+            .pixels()
+            .filter(|p| p.0.iter().any(|&c| c > 8))
+            .count();
+        assert!(lit > 64 * 48 / 20, "frame {k} alone is blank");
+        assert_eq!(
+            folder[k], alone,
+            "frame {k}: the folder's PNG is its camera's render"
+        );
+        assert_eq!(apng[k], alone, "frame {k}: the APNG is lossless");
+        let db = psnr(&gif[k], &alone);
+        println!("frame {k}: GIF (256 colours) vs its camera's render {db:.2} dB");
+        assert!(db >= 30.0, "frame {k}: GIF {db:.2} dB");
+    }
+    // The orbit turns: its frames differ.
+    assert!(psnr(&folder[0], &folder[1]) < 30.0 && psnr(&folder[1], &folder[2]) < 30.0);
+}
+
+#[test]
+fn bad_animation_outputs_are_usage_errors_named_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("one.png");
+    let missing = dir.path().join("no/such/frames");
+    for (args, says) in [
+        (
+            vec!["--orbit", "3", "-o", png.to_str().unwrap()],
+            "--animate",
+        ),
+        (
+            vec!["--orbit", "3", "-o", missing.to_str().unwrap()],
+            "does not exist",
+        ),
+        (vec!["--orbit", "0"], "0"),
+        (vec!["--animate", "-o", png.to_str().unwrap()], "--orbit"),
+        (vec!["--orbit", "2", "--frames", "4"], "--frames"),
+        (vec!["--orbit", "2", "--fps", "0"], "frames a second"),
+    ] {
+        let mut all = vec!["render", VOLUME];
+        all.extend(args.iter().copied());
+        let out = volslice(&all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: '{says}' not in {err}");
+    }
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "nothing written"
+    );
+}
