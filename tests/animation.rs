@@ -159,3 +159,106 @@ fn bad_animation_outputs_are_usage_errors_named_before_any_work() {
         "nothing written"
     );
 }
+
+/// `render --time all|A..B` renders the series: frame k is `render --time (A + k)` with the same
+/// range, to the bit; a span past the series, or `--time all` given to another command, is a
+/// usage error naming the file and the time axis.
+#[test]
+fn a_time_series_renders_frame_by_frame_as_each_time_point_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let series = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/nifti_4d.nii.gz"
+    );
+    let at = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let common = ["--range", "0,1000", "--size", "40x32", "--tf", "viridis"];
+    let run = |extra: &[&str]| {
+        let mut args = vec!["render", series];
+        args.extend_from_slice(&common);
+        args.extend_from_slice(extra);
+        volslice(&args)
+    };
+    ok(run(&["--time", "all", "-o", &at("all")]));
+    ok(run(&["--time", "1..2", "--animate", "-o", &at("span.png")]));
+    let open =
+        |name: &str| std::io::BufReader::new(std::fs::File::open(dir.path().join(name)).unwrap());
+    let span = decoded(
+        image::codecs::png::PngDecoder::new(open("span.png"))
+            .unwrap()
+            .apng()
+            .unwrap()
+            .into_frames()
+            .collect_frames()
+            .unwrap(),
+    );
+    assert_eq!(span.len(), 2);
+    let mut alone = Vec::new();
+    for t in 0..3 {
+        let png = at(&format!("t{t}.png"));
+        // `--frame` is the same flag.
+        ok(run(&["--frame", &t.to_string(), "-o", &png]));
+        let image = image::open(&png).unwrap().into_rgb8();
+        let lit = image
+            .pixels()
+            .filter(|p| p.0.iter().any(|&c| c > 8))
+            .count();
+        assert!(lit > 40 * 32 / 20, "time point {t} alone is blank");
+        let frame = image::open(dir.path().join(format!("all/frame-{t:04}.png"))).unwrap();
+        assert_eq!(frame.into_rgb8(), image, "--time all's frame {t}");
+        alone.push(image);
+    }
+    assert_eq!(
+        (span[0].clone(), span[1].clone()),
+        (alone[1].clone(), alone[2].clone())
+    );
+    assert!(
+        psnr(&alone[0], &alone[2]) < 40.0,
+        "the time points look alike"
+    );
+    // Without --range every frame takes the first time point's (0 .. 639, as info says).
+    let info = ok(volslice(&["info", series, "--time", "0"]));
+    let info = String::from_utf8_lossy(&info.stdout).into_owned();
+    assert!(
+        info.contains("range:    0 .. 639") && info.contains("time:     3 time points"),
+        "{info}"
+    );
+    let bare = |extra: &[&str]| {
+        let mut args = vec!["render", series, "--size", "40x32", "--tf", "viridis"];
+        args.extend_from_slice(extra);
+        ok(volslice(&args))
+    };
+    bare(&["--time", "all", "-o", &at("ranged")]);
+    bare(&[
+        "--time",
+        "2",
+        "--range",
+        "0,639",
+        "-o",
+        &at("t2-ranged.png"),
+    ]);
+    assert_eq!(
+        image::open(dir.path().join("ranged/frame-0002.png"))
+            .unwrap()
+            .into_rgb8(),
+        image::open(dir.path().join("t2-ranged.png"))
+            .unwrap()
+            .into_rgb8(),
+        "the series keeps the first time point's range"
+    );
+    let past = run(&["--time", "1..5", "-o", &at("past.gif")]);
+    let err = String::from_utf8_lossy(&past.stderr);
+    assert_eq!(past.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("nifti_4d.nii.gz") && err.contains("holds 3 time points"),
+        "{err}"
+    );
+    let one = run(&["--time", "7", "-o", &at("seven.png")]);
+    let err = String::from_utf8_lossy(&one.stderr);
+    assert!(
+        !one.status.success() && err.contains("--time 7") && err.contains("holds 3"),
+        "{err}"
+    );
+    let info = volslice(&["info", series, "--time", "all"]);
+    assert_eq!(info.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&info.stderr).contains("only `render`"));
+}

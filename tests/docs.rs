@@ -87,6 +87,9 @@ fn run_lines(lines: &[String], dir: &Path, display: Option<&str>) -> Vec<String>
             }
             command = command.replace("../shared/data", &shared.to_string_lossy());
         }
+        // The repository's fixtures, named from its root as a reader there would.
+        let fixtures = format!(" {}/tests/fixtures/", root().display());
+        command = command.replace(" tests/fixtures/", &fixtures);
         let viewer = command.starts_with("volslice view");
         if viewer {
             command += &format!(" --script {}", quit.display());
@@ -186,6 +189,13 @@ fn collect_flags(path: &mut Vec<String>, flags: &mut BTreeSet<String>, commands:
     for line in text.lines().map(str::trim_start) {
         if line.starts_with('-') {
             flags.extend(long_flags(line.split("  ").next().unwrap_or(line)));
+        }
+        // A visible alias, as clap lists it under its flag.
+        if let Some(aliases) = line
+            .strip_prefix("[alias: ")
+            .or(line.strip_prefix("[aliases: "))
+        {
+            flags.extend(long_flags(aliases));
         }
     }
     let subcommands: Vec<String> = text

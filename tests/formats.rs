@@ -319,7 +319,10 @@ fn info_says_the_format_frames_and_orientation() {
         "{kept}"
     );
     let frames = info(&[fixture("nifti_4d.nii.gz").to_str().unwrap(), "--frame", "1"]);
-    assert!(frames.contains("frames:   3 (frame 1 read"), "{frames}");
+    assert!(
+        frames.contains("time:     3 time points (t = 1 read"),
+        "{frames}"
+    );
     let rescaled = info(&[fixture("nifti_rescaled.nii.gz").to_str().unwrap()]);
     assert!(rescaled.contains("rescale value × 2 + -10"), "{rescaled}");
 }

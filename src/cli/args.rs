@@ -26,6 +26,34 @@ pub const DEMO_TF: &str = "phantom";
 /// The device-memory budget when neither the flag nor the scene gives one.
 pub const DEFAULT_BUDGET: u64 = 1 << 30;
 
+/// `--time`: one time point, or (render) a span of them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimeArg {
+    At(usize),
+    /// Every time point from A to B inclusive; `None`: all of them.
+    Span(Option<(usize, usize)>),
+}
+
+impl TimeArg {
+    fn parse(text: &str) -> Result<TimeArg, String> {
+        let index = |t: &str| {
+            t.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("'{text}': a time point (0, 1, …), all, or A..B"))
+        };
+        if text == "all" {
+            return Ok(TimeArg::Span(None));
+        }
+        match text.split_once("..") {
+            Some((a, b)) => match (index(a)?, index(b)?) {
+                (a, b) if a <= b => Ok(TimeArg::Span(Some((a, b)))),
+                (a, b) => Err(format!("'{text}': the span {a}..{b} runs backwards")),
+            },
+            None => Ok(TimeArg::At(index(text)?)),
+        }
+    }
+}
+
 /// Which volume, and how to read a raw file.
 #[derive(Args, Clone, Default)]
 pub struct VolumeArgs {
@@ -51,9 +79,11 @@ pub struct VolumeArgs {
     /// limit). A volume that needs more is refused before anything is allocated.
     #[arg(long, value_parser = parse_bytes)]
     pub max_host_memory: Option<u64>,
-    /// 4D NIfTI: which volume of the time axis to read (default 0).
-    #[arg(long)]
-    pub frame: Option<usize>,
+    /// A time series (4D NIfTI, an OME-Zarr's t axis): the time point to read, from 0 (default
+    /// 0). `render` also takes `all` or `A..B` (inclusive): the series as an animation, see
+    /// --output. (`--frame` is the same flag.)
+    #[arg(long = "time", visible_alias = "frame", value_name = "T", value_parser = TimeArg::parse)]
+    pub time: Option<TimeArg>,
     /// DICOM: the SeriesInstanceUID to read from a folder holding several (the error that
     /// says there are several lists them).
     #[arg(long)]
@@ -125,6 +155,25 @@ impl Opened {
 }
 
 impl VolumeArgs {
+    /// The one time point `--time` names; a span is `render`'s alone (it animates it).
+    pub fn frame(&self) -> Result<Option<usize>, Error> {
+        match self.time {
+            None => Ok(None),
+            Some(TimeArg::At(t)) => Ok(Some(t)),
+            Some(TimeArg::Span(_)) => Err(Error::Usage(
+                "--time all or A..B animates a series: only `render` takes it".into(),
+            )),
+        }
+    }
+
+    /// A copy reading time point `t`.
+    pub fn at_time(&self, t: usize) -> VolumeArgs {
+        VolumeArgs {
+            time: Some(TimeArg::At(t)),
+            ..self.clone()
+        }
+    }
+
     /// Loads `spec` (the positional volume or the scene's), with the flag's spacing or else the
     /// scene's `spacing` applied, oriented as the flag or else the scene says.
     pub fn load(&self, spec: &str, scene: Option<&Scene>) -> Result<Volume, Error> {
@@ -144,7 +193,7 @@ impl VolumeArgs {
             host: self
                 .max_host_memory
                 .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
-            frame: self.frame.or(scene.and_then(|s| s.selection.frame)),
+            frame: self.frame()?.or(scene.and_then(|s| s.selection.frame)),
             series: self
                 .series
                 .clone()
@@ -164,10 +213,10 @@ impl VolumeArgs {
     }
 
     /// Opens `spec` as `load` does, except that an OME-Zarr store of one 3D multiscale (and no
-    /// `--level`, `--frame` or `--spacing`) is streamed through the host cache.
+    /// `--level`, `--time` or `--spacing`) is streamed through the host cache.
     pub fn open(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
         let selected = self.level.is_some()
-            || self.frame.is_some()
+            || self.time.is_some()
             || self.spacing.is_some()
             || scene.is_some_and(|s| {
                 s.spacing.is_some() || s.selection.level.is_some() || s.selection.frame.is_some()

@@ -32,7 +32,7 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
         println!("format:   {}", provenance.format);
     }
     if let Some((frame, frames)) = provenance.frames {
-        println!("frames:   {frames} (frame {frame} read; --frame T picks another)");
+        println!("time:     {frames} time points (t = {frame} read; --time T picks another)");
     }
     match &provenance.orientation {
         Some(note) => println!("orientation: {note}"),

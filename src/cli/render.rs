@@ -1,6 +1,7 @@
 //! `volslice render` and `volslice demo`: one frame to a PNG, then optionally an orbit of
 //! frames for timing, and the residency report.
 
+use super::args::TimeArg;
 use super::overrides::SceneOverrides;
 use super::{
     median, write_png, write_report, CompositingArgs, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF,
@@ -40,12 +41,14 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", conflicts_with = "frames",
           value_parser = clap::value_parser!(u32).range(1..=100_000))]
     orbit: Option<u32>,
-    /// With --orbit and a .png output: one animated PNG (APNG) rather than an error.
-    #[arg(long, requires = "orbit")]
+    /// With --orbit or --time all|A..B and a .png output: one animated PNG (APNG) rather than
+    /// an error.
+    #[arg(long)]
     animate: bool,
-    /// With --orbit: the animation's frames a second (GIF and APNG).
-    #[arg(long, default_value_t = 24.0, requires = "orbit", value_parser = positive_fps)]
-    fps: f64,
+    /// With --orbit or --time all|A..B: the animation's frames a second (GIF and APNG)
+    /// [default: 24].
+    #[arg(long, value_parser = positive_fps)]
+    fps: Option<f64>,
     #[command(flatten)]
     compositing: CompositingArgs,
     /// marched (each block's slices composited in the fragment shader: the same planes, one
@@ -81,6 +84,11 @@ pub struct DemoArgs {
     report: Option<PathBuf>,
 }
 
+/// An animation's frames a second: `--fps`, else 24.
+fn fps(args: &RenderArgs) -> f64 {
+    args.fps.unwrap_or(24.0)
+}
+
 fn positive_fps(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(f) if f.is_finite() && (0.1..=1000.0).contains(&f) => Ok(f),
@@ -89,6 +97,14 @@ fn positive_fps(text: &str) -> Result<f64, String> {
 }
 
 pub fn run_render(args: RenderArgs) -> Result<(), Error> {
+    if let Some(TimeArg::Span(span)) = args.volume.time {
+        return run_series(args, span);
+    }
+    if args.orbit.is_none() && (args.animate || args.fps.is_some()) {
+        return Err(Error::Usage(
+            "--animate and --fps are for animations: give --orbit N or --time all|A..B".into(),
+        ));
+    }
     let animation = match args.orbit {
         Some(_) => {
             let output = args.output.clone().unwrap_or_else(|| "orbit.gif".into());
@@ -137,7 +153,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
         frames: args.frames,
         report: args.report.as_ref(),
         opened_at,
-        animation: animation.map(|target| (target, args.orbit.unwrap_or(1), args.fps)),
+        animation: animation.map(|target| (target, args.orbit.unwrap_or(1), fps(&args))),
     };
     job.run(&scene, volume, config)
 }
@@ -180,6 +196,90 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         animation: None,
     };
     job.run(&scene, &volume, config)
+}
+
+/// `render --time all|A..B`: each time point of the span rendered with the same camera and
+/// value range (the first time point's unless the scene or `--range` gives one) into an
+/// animation; each gets its own renderer, made and dropped in turn under the one budget.
+fn run_series(args: RenderArgs, span: Option<(usize, usize)>) -> Result<(), Error> {
+    if args.orbit.is_some() {
+        return Err(Error::Usage(
+            "--orbit with --time all|A..B: animate one of them at a time".into(),
+        ));
+    }
+    let output = args.output.clone().unwrap_or_else(|| "series.gif".into());
+    let target = AnimationTarget::from_output(&output, args.animate)
+        .map_err(|e| Error::Usage(e.to_string()))?;
+    super::check_outputs(&[], &[args.report.as_ref()])?;
+    let mut scene = match &args.scene {
+        Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
+        None => Scene::default(),
+    };
+    if let Some(v) = &args.volume.volume {
+        scene.volume = Some(v.clone());
+    }
+    args.overrides.apply(&mut scene)?;
+    let spec = scene.volume.clone().ok_or_else(|| {
+        Error::Usage("no volume: give VOLUME or a scene file with \"volume\"".into())
+    })?;
+    let first_t = span.map_or(0, |(a, _)| a);
+    let first = args.volume.at_time(first_t).load(&spec, Some(&scene))?;
+    let count = first.provenance().frames.map_or(1, |(_, n)| n);
+    let (a, b) = span.unwrap_or((0, count - 1));
+    if b >= count {
+        return Err(Error::Usage(format!(
+            "{spec}: --time {a}..{b}: its time axis holds {count} time point{} (0..={})",
+            if count == 1 { "" } else { "s" },
+            count - 1
+        )));
+    }
+    if scene.range.is_none() {
+        let (lo, hi) = first.value_range();
+        scene.range = Some([lo, if hi > lo { hi } else { lo + 1.0 }]);
+    }
+    let [lo, hi] = scene.range.expect("set above");
+    note!("series: time points {a}..={b} of {count}, the range {lo}..{hi} for all");
+    let units = args.units.units_for(&first)?;
+    let drawing = args.drawing.unwrap_or(RenderConfig::default_drawing(units));
+    let config = RenderConfig {
+        mode: scene.mode,
+        classification: scene.classification,
+        blend: scene.blend,
+        units,
+        drawing,
+        compositing: args.compositing.compositing(units, scene.blend),
+        leaping: args.compositing.leaping,
+        sampling: args.compositing.sampling(drawing),
+        ..RenderConfig::default()
+    };
+    let gpu = args.device.open(scene.budget)?;
+    let frames = (b - a + 1) as u32;
+    let mut first = Some(first);
+    let mut last = None;
+    volslice::animation::write(&target, frames, fps(&args), |k| -> Result<_, Error> {
+        let t = a + k as usize;
+        let volume = match first.take() {
+            Some(v) => v,
+            None => args.volume.at_time(t).load(&spec, Some(&scene))?,
+        };
+        let view = scene.view(&volume);
+        // The one before goes first, so that two renderers never share the budget.
+        last = None;
+        let mut renderer = SliceRenderer::new(&gpu, &volume, &view, config)?;
+        renderer.render(&view)?;
+        let image = renderer.read_back(view.background)?;
+        last = Some((renderer, volume));
+        Ok(image)
+    })?;
+    note!("wrote {} ({frames} time points)", target.describe(frames));
+    let (renderer, volume) = last.expect("one frame at least");
+    write_report(
+        &gpu,
+        Some(&renderer),
+        Some(&volume),
+        None,
+        args.report.as_ref(),
+    )
 }
 
 /// A camera from the cut's side that frames the phantom: a sphere of 0.45 of the volume's

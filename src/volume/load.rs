@@ -86,7 +86,7 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
     if options.frame.is_some() && !matches!(format, Format::Nifti | Format::OmeZarr) {
         return Err(VolumeError::new(
             spec,
-            "--frame picks a volume of a 4D NIfTI file or a time point of an OME-Zarr; this file holds one",
+            "--time picks a volume of a 4D NIfTI file or a time point of an OME-Zarr; this file holds one",
         ));
     }
     if options.level.is_some() && format != Format::OmeZarr {

@@ -38,7 +38,7 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let frame = options.frame.unwrap_or(0);
     if frame >= layout.frames {
         return Err(fail(format!(
-            "--frame {frame}: the file holds {} frame{} (0..={})",
+            "--time {frame}: the file holds {} frame{} (0..={})",
             layout.frames,
             if layout.frames == 1 { "" } else { "s" },
             layout.frames - 1

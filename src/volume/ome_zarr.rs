@@ -1,7 +1,7 @@
 //! OME-Zarr (NGFF 0.4 on Zarr v2, 0.5 on Zarr v3) through `zarrs`: the multiscale's level 0 or
 //! `--level L`, spacing from the level's and the multiscale's `coordinateTransformations`
 //! scales, axis order from `axes` (x, y, z of type space; a time or channel axis reads index
-//! 0, or `--frame T` on time). The array is read a slab of chunks at a time into the volume,
+//! 0, or `--time T` on time). The array is read a slab of chunks at a time into the volume,
 //! after its size is checked against the host-memory limit. Pure CPU.
 
 use super::input::try_vec_with_capacity;
@@ -129,9 +129,19 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             ("levels".into(), levels_text(&multiscale, level_index)),
             ("unit".into(), unit),
         ],
+        frames: time_points(&multiscale, &shape).map(|n| (options.frame.unwrap_or(0), n)),
         ..Provenance::default()
     };
     Ok(Volume::new(&name, dims, spacing, data, ty)?.with_provenance(provenance))
+}
+
+/// How many time points the time axis holds, if there is one.
+fn time_points(multiscale: &Multiscale, shape: &[u64]) -> Option<usize> {
+    let axis = multiscale
+        .axes
+        .iter()
+        .position(|(_, kind, _)| kind == "time")?;
+    Some(shape[axis] as usize)
 }
 
 /// The one index each non-spatial axis reads: the frame asked for on time, 0 elsewhere.
@@ -153,8 +163,9 @@ fn other_axes(
         };
         if index >= shape[i] {
             return Err(format!(
-                "--frame {index}: axis '{axis}' has {} entries",
-                shape[i]
+                "--time {index}: axis '{axis}' has {} time points (0..={})",
+                shape[i],
+                shape[i].saturating_sub(1)
             ));
         }
         if shape[i] > 1 && kind != "time" {
@@ -163,7 +174,7 @@ fn other_axes(
         fixed[i] = index;
     }
     if frame.is_some() && !multiscale.axes.iter().any(|(_, kind, _)| kind == "time") {
-        return Err("--frame picks a time point, and this store has no time axis".into());
+        return Err("--time picks a time point, and this store has no time axis".into());
     }
     Ok(fixed)
 }
