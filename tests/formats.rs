@@ -611,3 +611,49 @@ fn ras_positions_follow_the_files_transform_through_reorientation() {
     let plain = volslice::volume::synthetic::from_spec("sphere:8").unwrap();
     assert_eq!(plain.ras_mm([0.0; 3]), None);
 }
+
+/// Channels and time points (issue 35): an OME-Zarr t, c, z, y, x store (zarr-python) and an
+/// interleaved three-channel MetaImage (numpy), each read voxel for voxel at the time point and
+/// channel asked for, saying how many there are; one out of range is an error naming the file
+/// and the axis, and `--channel` on a file without channels is refused.
+#[test]
+fn channels_and_time_points_are_read_as_asked_and_stated() {
+    let picks = |frame, channel| LoadOptions {
+        frame,
+        channel,
+        ..LoadOptions::default()
+    };
+    let tcz = fixture("tcz.ome.zarr");
+    let picked = load_with(&tcz, &picks(Some(2), Some(1))).unwrap();
+    assert_same(&picked, &load("tcz_t2_c1.nrrd"));
+    assert_eq!(picked.provenance().frames, Some((2, 3)));
+    assert_eq!(picked.provenance().channels, Some((1, 2)));
+    let first = load_with(&tcz, &LoadOptions::default()).unwrap();
+    assert_same(&first, &load("tcz_t0_c0.nrrd"));
+    assert_eq!(first.provenance().channels, Some((0, 2)));
+    let e = load_with(&tcz, &picks(None, Some(2)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tcz.ome.zarr") && e.contains("--channel 2: axis 'c' has 2 channels"),
+        "{e}"
+    );
+    let e = load_with(&tcz, &picks(Some(3), None))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--time 3: axis 't' has 3 time points"), "{e}");
+
+    let meta = fixture("meta_channels.mha");
+    let third = load_with(&meta, &picks(None, Some(2))).unwrap();
+    assert_same(&third, &load("meta_channels_c2.nrrd"));
+    assert_eq!(third.provenance().channels, Some((2, 3)));
+    let e = load_with(&meta, &picks(None, Some(3)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("meta_channels.mha") && e.contains("ElementNumberOfChannels is 3"),
+        "{e}"
+    );
+    let e = load_with(&fixture("tcz_t0_c0.nrrd"), &picks(None, Some(0))).unwrap_err();
+    assert!(e.to_string().contains("--channel picks a channel"), "{e}");
+}

@@ -84,6 +84,10 @@ pub struct VolumeArgs {
     /// --output. (`--frame` is the same flag.)
     #[arg(long = "time", visible_alias = "frame", value_name = "T", value_parser = TimeArg::parse)]
     pub time: Option<TimeArg>,
+    /// A multi-channel volume (an OME-Zarr `c` axis, a MetaImage's ElementNumberOfChannels):
+    /// the channel to read, from 0 (default 0, with a warning naming the others).
+    #[arg(long, value_name = "C")]
+    pub channel: Option<usize>,
     /// DICOM: the SeriesInstanceUID to read from a folder holding several (the error that
     /// says there are several lists them).
     #[arg(long)]
@@ -194,6 +198,7 @@ impl VolumeArgs {
                 .max_host_memory
                 .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
             frame: self.frame()?.or(scene.and_then(|s| s.selection.frame)),
+            channel: self.channel.or(scene.and_then(|s| s.selection.channel)),
             series: self
                 .series
                 .clone()
@@ -217,9 +222,13 @@ impl VolumeArgs {
     pub fn open(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
         let selected = self.level.is_some()
             || self.time.is_some()
+            || self.channel.is_some()
             || self.spacing.is_some()
             || scene.is_some_and(|s| {
-                s.spacing.is_some() || s.selection.level.is_some() || s.selection.frame.is_some()
+                s.spacing.is_some()
+                    || s.selection.level.is_some()
+                    || s.selection.frame.is_some()
+                    || s.selection.channel.is_some()
             });
         if store::is_store(spec) && !selected {
             let limit = self

@@ -34,6 +34,9 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
     if let Some((frame, frames)) = provenance.frames {
         println!("time:     {frames} time points (t = {frame} read; --time T picks another)");
     }
+    if let Some((channel, channels)) = provenance.channels {
+        println!("channels: {channels} (channel {channel} read; --channel C picks another)");
+    }
     match &provenance.orientation {
         Some(note) => println!("orientation: {note}"),
         None if provenance.format.is_empty() => {}

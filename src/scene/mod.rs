@@ -167,6 +167,9 @@ struct SceneFile {
     series: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     level: Option<usize>,
+    /// The channel of a multi-channel file (an OME-Zarr `c` axis, a MetaImage's channels).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    channel: Option<usize>,
 }
 
 /// What of the volume is drawn: the points inside an axis-aligned box, in world units of the
@@ -266,6 +269,7 @@ impl From<Scene> for SceneFile {
             frame: scene.selection.frame,
             series: scene.selection.series,
             level: scene.selection.level,
+            channel: scene.selection.channel,
         }
     }
 }
@@ -522,6 +526,7 @@ impl Scene {
             frame: file.frame,
             series: file.series,
             level: file.level,
+            channel: file.channel,
         };
         if let Some(tf) = file.tf {
             match tf {

@@ -159,6 +159,8 @@ pub struct Selection {
     pub series: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub level: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<usize>,
 }
 
 /// Where a volume came from, as `info` reports it: the format, the frame of a 4D file, the
@@ -168,6 +170,8 @@ pub struct Provenance {
     pub format: String,
     /// (the frame read, how many the file holds), for files with a time axis.
     pub frames: Option<(usize, usize)>,
+    /// (the channel read, how many the file holds), for files with a channel axis.
+    pub channels: Option<(usize, usize)>,
     /// The voxel axes' RAS directions, where the file states them.
     pub directions: Option<Directions>,
     /// The file's first voxel's centre in RAS millimetres, where the file states it (in the

@@ -89,6 +89,12 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
             "--time picks a volume of a 4D NIfTI file or a time point of an OME-Zarr; this file holds one",
         ));
     }
+    if options.channel.is_some() && !matches!(format, Format::OmeZarr | Format::MetaImage) {
+        return Err(VolumeError::new(
+            spec,
+            "--channel picks a channel of an OME-Zarr store or a MetaImage; this file holds one",
+        ));
+    }
     if options.level.is_some() && format != Format::OmeZarr {
         return Err(VolumeError::new(
             spec,
@@ -99,7 +105,7 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
         Format::Dicom => dicom::read(path, options)?,
         Format::Nrrd => nrrd::read(path, &options.host)?,
         Format::Nifti => nii::read(path, options)?,
-        Format::MetaImage => metaimage::read(path, &options.host)?,
+        Format::MetaImage => metaimage::read(path, &options.host, options.channel)?,
         Format::OmeZarr => ome_zarr::read(path, options)?,
         Format::Tiff => tiff_stack::read(path, options)?,
         Format::Raw => raw::read(path, options)?,
@@ -109,6 +115,7 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
         frame: options.frame,
         series: options.series.clone(),
         level: options.level,
+        channel: options.channel,
     };
     let Some(directions) = provenance.directions else {
         return Ok(volume.with_provenance(provenance));

@@ -30,13 +30,25 @@ struct Header {
     offset: Option<[f64; 3]>,
     /// `None`: LOCAL, the data follows the header in the same file.
     data_file: Option<PathBuf>,
+    /// ElementNumberOfChannels: the components of each voxel, interleaved.
+    channels: usize,
 }
 
-/// Reads a `.mhd` or `.mha` file.
-pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
+/// The most channels a MetaImage may interleave (a header claiming more is corrupt or is not a
+/// volume).
+const MAX_CHANNELS: usize = 64;
+
+/// Reads a `.mhd` or `.mha` file; of several channels, `channel` (0 by default).
+pub fn read(path: &Path, host: &HostLimits, channel: Option<usize>) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
     let (file, length) = open_regular(path).map_err(|e| VolumeError::new(&name, e))?;
-    read_from(&name, BufReader::new(file), length, Some(path), host)
+    read_from(
+        &name,
+        BufReader::new(file),
+        length,
+        Some(path),
+        (host, channel),
+    )
 }
 
 /// Reads an `.mha` held in memory (the fuzz targets' entry): a separate data file is refused,
@@ -47,7 +59,7 @@ pub fn read_bytes(name: &str, bytes: &[u8], host: &HostLimits) -> Result<Volume,
         std::io::Cursor::new(bytes),
         bytes.len() as u64,
         None,
-        host,
+        (host, None),
     )
 }
 
@@ -58,7 +70,7 @@ fn read_from(
     mut reader: impl BufRead + Seek,
     length: u64,
     path: Option<&Path>,
-    host: &HostLimits,
+    (host, channel): (&HostLimits, Option<usize>),
 ) -> Result<Volume, VolumeError> {
     let fail = |reason: String| VolumeError::new(name, reason);
     let (header, header_bytes) =
@@ -71,8 +83,23 @@ fn read_from(
     let dims = header.dims.ok_or_else(|| fail("no DimSize".into()))?;
     let ty = header.ty.ok_or_else(|| fail("no ElementType".into()))?;
     let count = voxel_count(name, dims)?;
-    host.check(count, ty).map_err(&fail)?;
-    let expected = count * ty.size();
+    let channels = header.channels;
+    let picked = channel.unwrap_or(0);
+    if picked >= channels {
+        return Err(fail(format!(
+            "--channel {picked}: ElementNumberOfChannels is {channels} (0..={})",
+            channels - 1
+        )));
+    }
+    if channel.is_none() && channels > 1 {
+        log::warn!("{name}: {channels} channels; channel 0 is read (--channel C picks another)");
+    }
+    // Every channel is read (they are interleaved), then the one asked for kept.
+    let all = count
+        .checked_mul(channels)
+        .ok_or_else(|| fail(format!("{count} voxels × {channels} channels overflow")))?;
+    host.check(all, ty).map_err(&fail)?;
+    let expected = all * ty.size();
     let bytes = match &header.data_file {
         None => payload(&mut reader, length - header_bytes, &header, expected),
         Some(data) => {
@@ -83,9 +110,22 @@ fn read_from(
         }
     }
     .map_err(&fail)?;
+    let bytes = match channels {
+        1 => bytes,
+        _ => {
+            let size = ty.size();
+            let voxel = size * channels;
+            bytes
+                .chunks_exact(voxel)
+                .flat_map(|v| &v[picked * size..(picked + 1) * size])
+                .copied()
+                .collect()
+        }
+    };
     let data = decode_voxels(&bytes, ty, header.big_endian);
     let provenance = Provenance {
         format: "MetaImage".into(),
+        channels: (channels > 1).then_some((picked, channels)),
         directions: header.transform.map(from_lps),
         origin: header.offset.map(|[x, y, z]| [-x, -y, z]),
         ..Provenance::default()
@@ -97,7 +137,10 @@ fn read_from(
 /// Reads `Key = Value` lines up to and including `ElementDataFile`; the header and the bytes
 /// it took.
 fn read_header(reader: &mut impl BufRead, path: &Path) -> Result<(Header, u64), String> {
-    let mut header = Header::default();
+    let mut header = Header {
+        channels: 1,
+        ..Header::default()
+    };
     let mut consumed = 0u64;
     loop {
         let mut line = Vec::new();
@@ -179,9 +222,10 @@ impl Header {
                     _ => return Err(field(format!("{} numbers, 3 finite expected", m.len()))),
                 }
             }
-            "ElementNumberOfChannels" if value != "1" => {
-                return Err(field("only one channel (a scalar volume) is read".into()))
-            }
+            "ElementNumberOfChannels" => match value.parse::<usize>().map_err(int)? {
+                n @ 1..=MAX_CHANNELS => self.channels = n,
+                n => return Err(field(format!("{n} channels: 1..={MAX_CHANNELS} are read"))),
+            },
             "ElementDataFile" => {
                 self.data_file = data_file(value, path).map_err(field)?;
                 return Ok(After::Done);

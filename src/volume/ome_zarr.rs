@@ -108,7 +108,8 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let count = voxel_count(&name, dims)?;
     let ty = scalar_type(array.data_type()).map_err(&fail)?;
     options.host.check(count, ty).map_err(&fail)?;
-    let fixed = other_axes(&multiscale, &shape, [ix, iy, iz], options.frame).map_err(&fail)?;
+    let picks = (options.frame, options.channel);
+    let fixed = other_axes(&multiscale, &shape, [ix, iy, iz], picks).map_err(&fail)?;
     let parts = Parts {
         fixed: &fixed,
         progress: &options.progress,
@@ -129,52 +130,60 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             ("levels".into(), levels_text(&multiscale, level_index)),
             ("unit".into(), unit),
         ],
-        frames: time_points(&multiscale, &shape).map(|n| (options.frame.unwrap_or(0), n)),
+        frames: axis_length(&multiscale, &shape, "time").map(|n| (options.frame.unwrap_or(0), n)),
+        channels: axis_length(&multiscale, &shape, "channel")
+            .filter(|&n| n > 1)
+            .map(|n| (options.channel.unwrap_or(0), n)),
         ..Provenance::default()
     };
     Ok(Volume::new(&name, dims, spacing, data, ty)?.with_provenance(provenance))
 }
 
-/// How many time points the time axis holds, if there is one.
-fn time_points(multiscale: &Multiscale, shape: &[u64]) -> Option<usize> {
-    let axis = multiscale
-        .axes
-        .iter()
-        .position(|(_, kind, _)| kind == "time")?;
+/// How long the (first) axis of `kind` is, if there is one.
+fn axis_length(multiscale: &Multiscale, shape: &[u64], kind: &str) -> Option<usize> {
+    let axis = multiscale.axes.iter().position(|(_, k, _)| k == kind)?;
     Some(shape[axis] as usize)
 }
 
-/// The one index each non-spatial axis reads: the frame asked for on time, 0 elsewhere.
+/// The one index each non-spatial axis reads: the time point and channel asked for (0 by
+/// default; a channel not asked for among several is said, never dropped silently).
 fn other_axes(
     multiscale: &Multiscale,
     shape: &[u64],
     spatial: [usize; 3],
-    frame: Option<usize>,
+    (frame, channel): (Option<usize>, Option<usize>),
 ) -> Result<Vec<u64>, String> {
     let mut fixed = vec![0u64; shape.len()];
     for (i, (axis, kind, _)) in multiscale.axes.iter().enumerate() {
         if spatial.contains(&i) {
             continue;
         }
-        let index = if kind == "time" {
-            frame.unwrap_or(0) as u64
-        } else {
-            0
+        let (index, flag, what) = match kind.as_str() {
+            "time" => (frame, "--time", "time points"),
+            _ => (channel, "--channel", "channels"),
         };
-        if index >= shape[i] {
+        let at = index.unwrap_or(0) as u64;
+        if at >= shape[i] {
             return Err(format!(
-                "--time {index}: axis '{axis}' has {} time points (0..={})",
+                "{flag} {at}: axis '{axis}' has {} {what} (0..={})",
                 shape[i],
                 shape[i].saturating_sub(1)
             ));
         }
-        if shape[i] > 1 && kind != "time" {
-            log::warn!("axis '{axis}' has {} entries; index 0 is read", shape[i]);
+        if shape[i] > 1 && index.is_none() && kind != "time" {
+            log::warn!(
+                "axis '{axis}' holds {} {what}; 0 is read ({flag} C picks another)",
+                shape[i]
+            );
         }
-        fixed[i] = index;
+        fixed[i] = at;
     }
-    if frame.is_some() && !multiscale.axes.iter().any(|(_, kind, _)| kind == "time") {
-        return Err("--time picks a time point, and this store has no time axis".into());
+    for (asked, kind, flag) in [(frame, "time", "--time"), (channel, "channel", "--channel")] {
+        if asked.is_some() && !multiscale.axes.iter().any(|(_, k, _)| k == kind) {
+            return Err(format!(
+                "{flag} picks along a {kind} axis, and this store has none"
+            ));
+        }
     }
     Ok(fixed)
 }

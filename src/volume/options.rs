@@ -16,6 +16,9 @@ pub struct LoadOptions {
     pub host: HostLimits,
     /// Which frame of a 4D file (NIfTI), 0 by default.
     pub frame: Option<usize>,
+    /// Which channel of a multi-channel file (an OME-Zarr `c` axis, a MetaImage's
+    /// `ElementNumberOfChannels`), 0 by default.
+    pub channel: Option<usize>,
     /// Which DICOM series of a folder holding several (its SeriesInstanceUID).
     pub series: Option<String>,
     /// Which level of an OME-Zarr multiscale, 0 (the finest) by default.
