@@ -157,12 +157,14 @@ fn bad_files_in_every_format_are_refused_by_name() {
     assert_refused(&huge, &small_host, "host-memory limit");
     let complex = edited(d, "nifti_pil.nii", |b| set_i16(b, 70, 32));
     assert_refused(&complex, &plain, "datatype");
-    let rank5 = edited(d, "nifti_pil.nii", |b| {
-        set_i16(b, 40, 5);
+    // dim[5] is read as channels (issue 35); a sixth dimension is past what is read.
+    let rank6 = edited(d, "nifti_pil.nii", |b| {
+        set_i16(b, 40, 6);
         set_i16(b, 48, 1);
-        set_i16(b, 50, 2);
+        set_i16(b, 50, 1);
+        set_i16(b, 52, 2);
     });
-    assert_refused(&rank5, &plain, "dim[5]");
+    assert_refused(&rank6, &plain, "dim[6]");
     let not_nifti = edited(d, "nifti_pil.nii", |b| b.truncate(100));
     assert_refused(&not_nifti, &plain, "NIfTI");
 
@@ -245,7 +247,7 @@ fn bad_files_in_every_format_are_refused_by_name() {
         frame: Some(1),
         ..LoadOptions::default()
     };
-    assert_refused(&fixture("stack.tif"), &frame, "--frame");
+    assert_refused(&fixture("stack.tif"), &frame, "--time picks");
 }
 
 fn render(path: &Path, png: &Path) -> image::RgbImage {
@@ -652,6 +654,24 @@ fn channels_and_time_points_are_read_as_asked_and_stated() {
         .to_string();
     assert!(
         e.contains("meta_channels.mha") && e.contains("ElementNumberOfChannels is 3"),
+        "{e}"
+    );
+    // NIfTI 5D (nibabel): dim[5]'s components are the channels, each a series of frames.
+    let nifti = fixture("nifti_5d.nii.gz");
+    let component = load_with(&nifti, &picks(Some(1), Some(2))).unwrap();
+    assert_same(&component, &load("nifti_5d_t1_u2.nrrd"));
+    assert_eq!(
+        (
+            component.provenance().frames,
+            component.provenance().channels
+        ),
+        (Some((1, 2)), Some((2, 3)))
+    );
+    let e = load_with(&nifti, &picks(None, Some(3)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("nifti_5d.nii.gz") && e.contains("dim[5] holds 3 components"),
         "{e}"
     );
     let e = load_with(&fixture("tcz_t0_c0.nrrd"), &picks(None, Some(0))).unwrap_err();

@@ -84,7 +84,8 @@ pub struct VolumeArgs {
     /// --output. (`--frame` is the same flag.)
     #[arg(long = "time", visible_alias = "frame", value_name = "T", value_parser = TimeArg::parse)]
     pub time: Option<TimeArg>,
-    /// A multi-channel volume (an OME-Zarr `c` axis, a MetaImage's ElementNumberOfChannels):
+    /// A multi-channel volume (an OME-Zarr `c` axis, a MetaImage's ElementNumberOfChannels, a
+    /// 5D NIfTI's components):
     /// the channel to read, from 0 (default 0, with a warning naming the others).
     #[arg(long, value_name = "C")]
     pub channel: Option<usize>,

@@ -89,10 +89,12 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
             "--time picks a volume of a 4D NIfTI file or a time point of an OME-Zarr; this file holds one",
         ));
     }
-    if options.channel.is_some() && !matches!(format, Format::OmeZarr | Format::MetaImage) {
+    if options.channel.is_some()
+        && !matches!(format, Format::OmeZarr | Format::MetaImage | Format::Nifti)
+    {
         return Err(VolumeError::new(
             spec,
-            "--channel picks a channel of an OME-Zarr store or a MetaImage; this file holds one",
+            "--channel picks a channel of an OME-Zarr store, a MetaImage or a 5D NIfTI; this file holds one",
         ));
     }
     if options.level.is_some() && format != Format::OmeZarr {

@@ -44,6 +44,21 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             layout.frames - 1
         )));
     }
+    let channel = options.channel.unwrap_or(0);
+    if channel >= layout.channels {
+        return Err(fail(format!(
+            "--channel {channel}: dim[5] holds {} component{} (0..={})",
+            layout.channels,
+            if layout.channels == 1 { "" } else { "s" },
+            layout.channels - 1
+        )));
+    }
+    if options.channel.is_none() && layout.channels > 1 {
+        log::warn!(
+            "{name}: dim[5] holds {} components; 0 is read (--channel C picks another)",
+            layout.channels
+        );
+    }
     let count = voxel_count(&name, layout.dims)?;
     options.host.check(count, layout.ty).map_err(&fail)?;
     let frame_bytes = count * layout.ty.size();
@@ -51,8 +66,9 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let lower = name.to_ascii_lowercase();
     if lower.ends_with(".nii") {
         // Saturating: a header may declare any number of frames of any size.
-        let needed = (header.vox_offset as u64)
-            .saturating_add((frame_bytes as u64).saturating_mul(layout.frames as u64));
+        let volumes = (layout.frames as u64).saturating_mul(layout.channels as u64);
+        let needed =
+            (header.vox_offset as u64).saturating_add((frame_bytes as u64).saturating_mul(volumes));
         if length < needed {
             return Err(fail(format!(
                 "truncated: the header declares {needed} bytes up to the last voxel, the file has {length}"
@@ -62,12 +78,15 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     // The voxels (after the header, or in a pair's .img) are streamed to the frame, the buffer
     // growing as bytes arrive: a file declaring more than it holds costs no more than it holds.
     let data = voxel_file(path).map_err(&fail)?;
-    let raw = super::nii2::frame(&data, &header, frame, frame_bytes).map_err(&fail)?;
+    // Component u of frame t is 3D volume u·T + t (x fastest, then y, z, t, u).
+    let volume_index = channel * layout.frames + frame;
+    let raw = super::nii2::frame(&data, &header, volume_index, frame_bytes).map_err(&fail)?;
     let big_endian = header.endianness == ::nifti::Endianness::Big;
     let data = rescale(decode_voxels(&raw, layout.ty, big_endian), &header);
     let mut provenance = Provenance {
         format: version.into(),
         frames: (layout.frames > 1).then_some((frame, layout.frames)),
+        channels: (layout.channels > 1).then_some((channel, layout.channels)),
         directions: directions(&header),
         origin: origin(&header),
         ..Provenance::default()
@@ -176,6 +195,9 @@ fn nifti1_fields(path: &Path) -> Result<(), String> {
 struct Layout {
     dims: [usize; 3],
     frames: usize,
+    /// dim[5]: the components of a vector (or other) per-voxel value, read one at a time as
+    /// channels; each is a whole series of frames.
+    channels: usize,
     spacing: [f64; 3],
     ty: ScalarType,
 }
@@ -193,9 +215,9 @@ impl Layout {
                 1
             }
         };
-        if let Some(a) = (5..=rank).find(|&a| size(a) > 1) {
+        if let Some(a) = (6..=rank).find(|&a| size(a) > 1) {
             return Err(format!(
-                "dim[{a}] = {}: only 3D volumes and 4D series (one volume a frame) are read",
+                "dim[{a}] = {}: 3D volumes, 4D series and 5D components (channels) are read",
                 size(a)
             ));
         }
@@ -230,6 +252,7 @@ impl Layout {
         Ok(Layout {
             dims: [size(1), size(2), size(3)],
             frames: size(4),
+            channels: size(5),
             spacing,
             ty,
         })

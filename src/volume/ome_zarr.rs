@@ -178,11 +178,13 @@ fn other_axes(
         }
         fixed[i] = at;
     }
-    for (asked, kind, flag) in [(frame, "time", "--time"), (channel, "channel", "--channel")] {
+    let picks = [
+        (frame, "time", "--time picks a time point"),
+        (channel, "channel", "--channel picks a channel"),
+    ];
+    for (asked, kind, what) in picks {
         if asked.is_some() && !multiscale.axes.iter().any(|(_, k, _)| k == kind) {
-            return Err(format!(
-                "{flag} picks along a {kind} axis, and this store has none"
-            ));
+            return Err(format!("{what}, and this store has no {kind} axis"));
         }
     }
     Ok(fixed)

@@ -17,7 +17,7 @@ pub struct LoadOptions {
     /// Which frame of a 4D file (NIfTI), 0 by default.
     pub frame: Option<usize>,
     /// Which channel of a multi-channel file (an OME-Zarr `c` axis, a MetaImage's
-    /// `ElementNumberOfChannels`), 0 by default.
+    /// `ElementNumberOfChannels`, a 5D NIfTI's dim[5]), 0 by default.
     pub channel: Option<usize>,
     /// Which DICOM series of a folder holding several (its SeriesInstanceUID).
     pub series: Option<String>,
