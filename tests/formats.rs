@@ -674,6 +674,20 @@ fn channels_and_time_points_are_read_as_asked_and_stated() {
         e.contains("nifti_5d.nii.gz") && e.contains("dim[5] holds 3 components"),
         "{e}"
     );
-    let e = load_with(&fixture("tcz_t0_c0.nrrd"), &picks(None, Some(0))).unwrap_err();
+    // NRRD with a component axis first (numpy, headers by hand): a 3-vector in RAS space
+    // (`space directions: none …`) and an RGB colour (`spacings: nan …`).
+    let vector = load_with(&fixture("nrrd_vector.nrrd"), &picks(None, Some(1))).unwrap();
+    assert_same(&vector, &load("nrrd_vector_c1.nrrd"));
+    assert_eq!(vector.provenance().channels, Some((1, 3)));
+    let rgb = load_with(&fixture("nrrd_rgb.nrrd"), &picks(None, Some(2))).unwrap();
+    assert_same(&rgb, &load("nrrd_rgb_c2.nrrd"));
+    let e = load_with(&fixture("tcz_t0_c0.nrrd"), &picks(None, Some(1)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("--channel 1: the first axis holds 1 component"),
+        "{e}"
+    );
+    let e = load_with(&fixture("stack.tif"), &picks(None, Some(0))).unwrap_err();
     assert!(e.to_string().contains("--channel picks a channel"), "{e}");
 }

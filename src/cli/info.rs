@@ -19,10 +19,11 @@ pub struct InfoArgs {
 
 pub fn run(args: InfoArgs) -> Result<(), Error> {
     let spec = args.volume.required("info")?;
-    if let Opened::Store(store) = args.volume.open(spec, None)? {
-        return describe_store(&store);
-    }
-    let volume = args.volume.load(spec, None)?;
+    // What `open` read is described: a file is read once.
+    let volume = match args.volume.open(spec, None)? {
+        Opened::Store(store) => return describe_store(&store),
+        Opened::Memory(volume) => volume,
+    };
     let [x, y, z] = volume.dims();
     let [sx, sy, sz] = volume.spacing();
     let (lo, hi) = volume.value_range();

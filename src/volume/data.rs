@@ -198,6 +198,23 @@ pub struct Volume {
     provenance: Provenance,
 }
 
+/// The most channels a reader takes from a file that interleaves them (a header claiming more
+/// is corrupt, or is not a volume).
+pub const MAX_CHANNELS: usize = 64;
+
+/// Component `pick` of every voxel of `bytes`, whose voxels each hold `channels` components of
+/// `size` bytes one after another (a MetaImage's or an NRRD's interleaved channels).
+pub fn interleaved_channel(bytes: Vec<u8>, size: usize, channels: usize, pick: usize) -> Vec<u8> {
+    if channels == 1 {
+        return bytes;
+    }
+    bytes
+        .chunks_exact(size * channels)
+        .flat_map(|voxel| &voxel[pick * size..(pick + 1) * size])
+        .copied()
+        .collect()
+}
+
 /// The largest side any reader accepts, far above any device's 3D image limit, so that a corrupt
 /// header fails here with a message rather than as an allocation.
 pub const MAX_SIDE: usize = 1 << 16;

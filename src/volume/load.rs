@@ -90,11 +90,14 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
         ));
     }
     if options.channel.is_some()
-        && !matches!(format, Format::OmeZarr | Format::MetaImage | Format::Nifti)
+        && !matches!(
+            format,
+            Format::OmeZarr | Format::MetaImage | Format::Nifti | Format::Nrrd
+        )
     {
         return Err(VolumeError::new(
             spec,
-            "--channel picks a channel of an OME-Zarr store, a MetaImage or a 5D NIfTI; this file holds one",
+            "--channel picks a channel of an OME-Zarr store, a MetaImage, a 5D NIfTI or a vector NRRD; this file holds one",
         ));
     }
     if options.level.is_some() && format != Format::OmeZarr {
@@ -105,7 +108,7 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
     }
     let volume = match format {
         Format::Dicom => dicom::read(path, options)?,
-        Format::Nrrd => nrrd::read(path, &options.host)?,
+        Format::Nrrd => nrrd::read(path, &options.host, options.channel)?,
         Format::Nifti => nii::read(path, options)?,
         Format::MetaImage => metaimage::read(path, &options.host, options.channel)?,
         Format::OmeZarr => ome_zarr::read(path, options)?,

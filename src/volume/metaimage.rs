@@ -7,7 +7,10 @@
 
 use super::input::{open_regular, quote, read_growing, Grown, HostLimits};
 use super::orientation::from_lps;
-use super::{decode_voxels, voxel_count, Provenance, ScalarType, Volume, VolumeError};
+use super::{
+    decode_voxels, interleaved_channel, voxel_count, Provenance, ScalarType, Volume, VolumeError,
+    MAX_CHANNELS,
+};
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
@@ -33,10 +36,6 @@ struct Header {
     /// ElementNumberOfChannels: the components of each voxel, interleaved.
     channels: usize,
 }
-
-/// The most channels a MetaImage may interleave (a header claiming more is corrupt or is not a
-/// volume).
-const MAX_CHANNELS: usize = 64;
 
 /// Reads a `.mhd` or `.mha` file; of several channels, `channel` (0 by default).
 pub fn read(path: &Path, host: &HostLimits, channel: Option<usize>) -> Result<Volume, VolumeError> {
@@ -110,18 +109,7 @@ fn read_from(
         }
     }
     .map_err(&fail)?;
-    let bytes = match channels {
-        1 => bytes,
-        _ => {
-            let size = ty.size();
-            let voxel = size * channels;
-            bytes
-                .chunks_exact(voxel)
-                .flat_map(|v| &v[picked * size..(picked + 1) * size])
-                .copied()
-                .collect()
-        }
-    };
+    let bytes = interleaved_channel(bytes, ty.size(), channels, picked);
     let data = decode_voxels(&bytes, ty, header.big_endian);
     let provenance = Provenance {
         format: "MetaImage".into(),

@@ -8,7 +8,10 @@
 //! promises, so a corrupt header cannot trigger a giant allocation.
 
 use super::input::{open_regular, quote, read_growing, Grown, HostLimits};
-use super::{decode_voxels, voxel_count, Directions, ScalarType, Volume, VolumeError};
+use super::{
+    decode_voxels, interleaved_channel, voxel_count, Directions, ScalarType, Volume, VolumeError,
+    MAX_CHANNELS,
+};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -21,6 +24,9 @@ struct Header {
     directions: Option<Directions>,
     /// Voxel (0, 0, 0)'s centre in RAS millimetres (`space origin`, in an anatomical space).
     origin: Option<[f64; 3]>,
+    /// The components of each voxel, interleaved (a 4D file whose first axis is a component
+    /// axis: `kinds: vector domain domain domain`, RGB-color, …); 1 otherwise.
+    channels: usize,
     big_endian: Option<bool>,
     gzip: bool,
     data_file: Option<PathBuf>,
@@ -28,22 +34,50 @@ struct Header {
     byte_skip: i64,
 }
 
+/// The `kinds` of an axis that holds each voxel's components rather than space (NRRD's own
+/// list, lower-cased).
+const COMPONENT_KINDS: [&str; 17] = [
+    "vector",
+    "covariant-vector",
+    "normal",
+    "list",
+    "point",
+    "2-vector",
+    "3-vector",
+    "4-vector",
+    "3-color",
+    "rgb-color",
+    "hsv-color",
+    "xyz-color",
+    "4-color",
+    "rgba-color",
+    "complex",
+    "quaternion",
+    "3-gradient",
+];
+
 /// The most bytes a header may take before the blank line that ends it.
 const MAX_HEADER: u64 = 1 << 20;
 
 /// Reads an NRRD file; a `.nhdr` (or any header with `data file:`) reads its detached data.
 /// Only regular files are read, the declared size must fit `host`, and no more bytes are read
 /// or decoded than the header declares.
-pub fn read(path: &Path, host: &HostLimits) -> Result<Volume, VolumeError> {
+pub fn read(path: &Path, host: &HostLimits, channel: Option<usize>) -> Result<Volume, VolumeError> {
     let name = path.display().to_string();
     let (file, length) = open_regular(path).map_err(|e| VolumeError::new(&name, e))?;
-    read_from(&name, BufReader::new(file), length, Some(path), host)
+    read_from(
+        &name,
+        BufReader::new(file),
+        length,
+        Some(path),
+        (host, channel),
+    )
 }
 
 /// Reads an attached NRRD held in memory (the fuzz targets' entry): a detached data file is
 /// refused, since there is no folder to find it in.
 pub fn read_bytes(name: &str, bytes: &[u8], host: &HostLimits) -> Result<Volume, VolumeError> {
-    read_from(name, bytes, bytes.len() as u64, None, host)
+    read_from(name, bytes, bytes.len() as u64, None, (host, None))
 }
 
 /// Reads an NRRD of `length` bytes from `reader`; `path` is the header's file, which detached
@@ -53,7 +87,7 @@ fn read_from(
     mut reader: impl BufRead,
     length: u64,
     path: Option<&Path>,
-    host: &HostLimits,
+    (host, channel): (&HostLimits, Option<usize>),
 ) -> Result<Volume, VolumeError> {
     let err = |reason: String| VolumeError::new(name, reason);
     let (header_text, header_bytes) = read_header(&mut reader).map_err(err)?;
@@ -67,8 +101,24 @@ fn read_from(
             header.scalar_type
         )));
     }
-    host.check(count, header.scalar_type).map_err(err)?;
-    let expected = count * header.scalar_type.size();
+    let channels = header.channels;
+    let picked = channel.unwrap_or(0);
+    if picked >= channels {
+        return Err(err(format!(
+            "--channel {picked}: the first axis holds {channels} component{} (0..={})",
+            if channels == 1 { "" } else { "s" },
+            channels - 1
+        )));
+    }
+    if channel.is_none() && channels > 1 {
+        log::warn!("{name}: the first axis holds {channels} components; 0 is read (--channel C picks another)");
+    }
+    // The components are interleaved: all are read, then the one asked for kept.
+    let all = count
+        .checked_mul(channels)
+        .ok_or_else(|| err(format!("{count} voxels × {channels} components overflow")))?;
+    host.check(all, header.scalar_type).map_err(err)?;
+    let expected = all * header.scalar_type.size();
 
     let voxels = match (&header.data_file, path) {
         (None, _) => read_payload(reader, length, header_bytes, &header, expected).map_err(err)?,
@@ -85,6 +135,7 @@ fn read_from(
             read_payload(BufReader::new(data), length, 0, &header, expected).map_err(data_err)?
         }
     };
+    let voxels = interleaved_channel(voxels, header.scalar_type.size(), channels, picked);
     let data = decode_voxels(
         &voxels,
         header.scalar_type,
@@ -96,6 +147,7 @@ fn read_from(
                 format: "NRRD".into(),
                 directions: header.directions,
                 origin: header.origin,
+                channels: (channels > 1).then_some((picked, channels)),
                 ..Default::default()
             },
         ),
@@ -371,6 +423,9 @@ struct Fields {
     space: Option<String>,
     directions: Option<[glam::DVec3; 3]>,
     origin: Option<glam::DVec3>,
+    kinds: Option<Vec<String>>,
+    /// `space directions` began with `none`: the first axis is not spatial.
+    none_first: bool,
 }
 
 impl Fields {
@@ -383,7 +438,23 @@ impl Fields {
             }
             "sizes" => self.sizes = Some(parse_numbers::<usize>("sizes", value)?),
             "spacings" => self.spacing = Some(parse_numbers::<f64>("spacings", value)?),
+            "kinds" => {
+                self.kinds = Some(
+                    value
+                        .split_whitespace()
+                        .map(str::to_ascii_lowercase)
+                        .collect(),
+                )
+            }
             "space directions" => {
+                // A component axis first (a vector or colour per voxel) has no direction.
+                let value = match value.trim_start().strip_prefix("none") {
+                    Some(rest) => {
+                        self.none_first = true;
+                        rest
+                    }
+                    None => value,
+                };
                 let vectors = parse_space_directions(value)?;
                 self.spacing = Some(vectors.iter().map(|v| v.length()).collect());
                 self.directions = Some(vectors);
@@ -429,16 +500,50 @@ impl Fields {
     fn finish(self) -> Result<Header, String> {
         let scalar_type = self.scalar_type.ok_or("the header has no 'type:'")?;
         let dimension = self.dimension.ok_or("the header has no 'dimension:'")?;
-        if dimension != 3 {
+        let components_first = dimension == 4
+            && self
+                .kinds
+                .as_ref()
+                .and_then(|k| k.first())
+                .is_some_and(|k| COMPONENT_KINDS.contains(&k.as_str()));
+        if dimension != 3 && !components_first {
             return Err(format!(
-                "dimension {dimension}: only 3D scalar volumes are read"
+                "dimension {dimension}: 3D volumes are read, and 4D ones whose first axis holds each voxel's components (kinds: vector, list, RGB-color, …)"
             ));
         }
-        let sizes = self.sizes.ok_or("the header has no 'sizes:'")?;
+        if self.none_first && !components_first {
+            return Err(
+                "'space directions' with a 'none' axis: only 3 spatial axes are read".into(),
+            );
+        }
+        let mut sizes = self.sizes.ok_or("the header has no 'sizes:'")?;
+        let mut spacing_list = self.spacing;
+        let channels = match components_first {
+            false => 1,
+            true if sizes.len() == 4 => {
+                if let Some(s) = spacing_list.as_mut().filter(|s| s.len() == 4) {
+                    s.remove(0);
+                }
+                match sizes.remove(0) {
+                    n @ 1..=MAX_CHANNELS => n,
+                    n => {
+                        return Err(format!(
+                            "{n} components a voxel: 1..={MAX_CHANNELS} are read"
+                        ))
+                    }
+                }
+            }
+            true => {
+                return Err(format!(
+                    "'sizes' has {} numbers, dimension says 4",
+                    sizes.len()
+                ))
+            }
+        };
         let dims: [usize; 3] = sizes.try_into().map_err(|s: Vec<usize>| {
             format!("'sizes' has {} numbers, dimension says 3", s.len())
         })?;
-        let spacing = match self.spacing {
+        let spacing = match spacing_list {
             None => [1.0; 3],
             Some(s) => {
                 let s: [f64; 3] = s
@@ -483,6 +588,7 @@ impl Fields {
             spacing,
             directions,
             origin,
+            channels,
             big_endian: self.big_endian,
             gzip: self.gzip.ok_or("the header has no 'encoding:'")?,
             data_file: self.data_file,
