@@ -308,7 +308,11 @@ fn nrrd_header_errors_name_the_field() {
             &["dimension: three"],
             "'dimension: three' is not a number",
         ),
-        ("dim4", &["dimension: 4"], "whose first axis holds each voxel's components"),
+        (
+            "dim4",
+            &["dimension: 4"],
+            "whose first axis holds each voxel's components",
+        ),
         ("sizes2", &["sizes: 1 1"], "'sizes' has 2 numbers"),
         ("sizesx", &["sizes: 1 x 1"], "sizes"),
         ("spacings", &["spacings: 1 1"], "2 spacings for 3 axes"),

@@ -160,8 +160,13 @@ struct SceneFile {
     orientation: Option<OrientationMode>,
     #[serde(skip_serializing_if = "Option::is_none")]
     clip: Option<Clip>,
-    /// A NIfTI frame or OME-Zarr time point, a DICOM series, an OME-Zarr level.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// A time point (a 4D NIfTI's frame, an OME-Zarr's t), a DICOM series, an OME-Zarr level.
+    /// Written as "time"; "frame", its name before, is read too.
+    #[serde(
+        rename = "time",
+        alias = "frame",
+        skip_serializing_if = "Option::is_none"
+    )]
     frame: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     series: Option<String>,

@@ -91,3 +91,20 @@ fn unknown_fields_and_bad_values_are_errors() {
     assert!(Scene::from_json(r#"{"inter": "auto"}"#, base).is_ok());
     assert!(Scene::from_json(r#"{"tf": "ramp", "mode": "image-aligned"}"#, base).is_ok());
 }
+
+#[test]
+fn the_time_point_and_channel_round_trip_and_frame_still_reads() {
+    let scene = Scene::from_json(r#"{"frame": 2, "channel": 1}"#, Path::new("/")).unwrap();
+    assert_eq!(
+        (scene.selection.frame, scene.selection.channel),
+        (Some(2), Some(1))
+    );
+    let json = scene.to_json();
+    assert!(
+        json.contains("\"time\": 2") && !json.contains("frame"),
+        "{json}"
+    );
+    let again = Scene::from_json(&json, Path::new("/")).unwrap();
+    assert_eq!(again.selection, scene.selection);
+    assert!(Scene::from_json(r#"{"time": 1, "frame": 2}"#, Path::new("/")).is_err());
+}
