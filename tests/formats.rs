@@ -247,7 +247,11 @@ fn bad_files_in_every_format_are_refused_by_name() {
         frame: Some(1),
         ..LoadOptions::default()
     };
-    assert_refused(&fixture("stack.tif"), &frame, "--time picks");
+    assert_refused(
+        &fixture("stack.tif"),
+        &frame,
+        "the TIFF holds 1 time points",
+    );
 }
 
 fn render(path: &Path, png: &Path) -> image::RgbImage {
@@ -688,6 +692,19 @@ fn channels_and_time_points_are_read_as_asked_and_stated() {
         e.contains("--channel 1: the first axis holds 1 component"),
         "{e}"
     );
-    let e = load_with(&fixture("stack.tif"), &picks(None, Some(0))).unwrap_err();
+    // An ImageJ hyperstack (tifffile): pages channel fastest, then slice, then time point.
+    let hyper = load_with(&fixture("hyperstack.tif"), &picks(Some(1), Some(1))).unwrap();
+    assert_same(&hyper, &load("hyperstack_t1_c1.nrrd"));
+    assert_eq!(
+        (hyper.provenance().frames, hyper.provenance().channels),
+        (Some((1, 2)), Some((1, 2)))
+    );
+    let e = load_with(&fixture("hyperstack.tif"), &picks(Some(2), None)).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("--time 2: the TIFF holds 2 time points"),
+        "{e}"
+    );
+    let e = load_with(&fixture("dicom/jpeg"), &picks(None, Some(0))).unwrap_err();
     assert!(e.to_string().contains("--channel picks a channel"), "{e}");
 }

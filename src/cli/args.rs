@@ -79,14 +79,14 @@ pub struct VolumeArgs {
     /// limit). A volume that needs more is refused before anything is allocated.
     #[arg(long, value_parser = parse_bytes)]
     pub max_host_memory: Option<u64>,
-    /// A time series (4D NIfTI, an OME-Zarr's t axis): the time point to read, from 0 (default
+    /// A time series (4D NIfTI, an OME-Zarr's t axis, an ImageJ hyperstack): the time point to read, from 0 (default
     /// 0). `render` also takes `all` or `A..B` (inclusive): the series as an animation, see
     /// --output. (`--frame` is the same flag.)
     #[arg(long = "time", visible_alias = "frame", value_name = "T", value_parser = TimeArg::parse)]
     pub time: Option<TimeArg>,
-    /// A multi-channel volume (an OME-Zarr `c` axis, a MetaImage's ElementNumberOfChannels, a
-    /// 5D NIfTI's components):
-    /// the channel to read, from 0 (default 0, with a warning naming the others).
+    /// A multi-channel volume (an OME-Zarr `c` axis, an ImageJ hyperstack, a MetaImage's
+    /// ElementNumberOfChannels, a 5D NIfTI's components, a vector NRRD): the channel to read,
+    /// from 0 (default 0, with a warning naming the others).
     #[arg(long, value_name = "C")]
     pub channel: Option<usize>,
     /// DICOM: the SeriesInstanceUID to read from a folder holding several (the error that

@@ -83,16 +83,17 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
             "--series picks a DICOM series; this is not DICOM",
         ));
     }
-    if options.frame.is_some() && !matches!(format, Format::Nifti | Format::OmeZarr) {
+    if options.frame.is_some() && !matches!(format, Format::Nifti | Format::OmeZarr | Format::Tiff)
+    {
         return Err(VolumeError::new(
             spec,
-            "--time picks a volume of a 4D NIfTI file or a time point of an OME-Zarr; this file holds one",
+            "--time picks a volume of a 4D NIfTI file or a time point of an OME-Zarr or an ImageJ hyperstack; this file holds one",
         ));
     }
     if options.channel.is_some()
         && !matches!(
             format,
-            Format::OmeZarr | Format::MetaImage | Format::Nifti | Format::Nrrd
+            Format::OmeZarr | Format::MetaImage | Format::Nifti | Format::Nrrd | Format::Tiff
         )
     {
         return Err(VolumeError::new(

@@ -43,13 +43,36 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
         .dimensions()
         .map_err(|e| fail(at(first_file, &e.to_string())))?;
     let ty = page_type(first).map_err(|e| fail(at(first_file, &e)))?;
-    let dims = [width as usize, height as usize, pages];
+    // An ImageJ hyperstack interleaves channels and time points with the slices (pages in
+    // ImageJ's order: channel fastest, then slice, then time point); one (c, t) is read.
+    let hyper = match files.len() {
+        1 => imagej_hyperstack(first, pages).map_err(&fail)?,
+        _ => None,
+    };
+    let [channels, slices, times] = hyper.unwrap_or([1, pages, 1]);
+    let (channel, time) = (options.channel.unwrap_or(0), options.frame.unwrap_or(0));
+    for (asked, n, flag, what) in [
+        (channel, channels, "--channel", "channels"),
+        (time, times, "--time", "time points"),
+    ] {
+        if asked >= n {
+            return Err(fail(format!(
+                "{flag} {asked}: the TIFF holds {n} {what} (0..={})",
+                n - 1
+            )));
+        }
+    }
+    if options.channel.is_none() && channels > 1 {
+        log::warn!("{name}: {channels} channels; 0 is read (--channel C picks another)");
+    }
+    let wanted = |page: usize| page % channels == channel && page / (channels * slices) == time;
+    let dims = [width as usize, height as usize, slices];
     let count = voxel_count(&name, dims)?;
     options.host.check(count, ty).map_err(&fail)?;
     let spacing = imagej_spacing(first);
 
     let mut voxels = Stack::new(ty);
-    let mut done = 0;
+    let (mut done, mut page_index) = (0, 0);
     for (file, decoder) in &mut decoders {
         loop {
             let at_page = |e: String| fail(at(file, &e));
@@ -59,13 +82,16 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
                     decoder.dimensions().ok()
                 )));
             }
-            check_page_data(decoder, file, [width, height], ty).map_err(&at_page)?;
-            let page = decoder.read_image().map_err(|e| at_page(e.to_string()))?;
-            voxels
-                .push(page, width as usize * height as usize)
-                .map_err(&at_page)?;
-            done += 1;
-            options.progress.report(done, pages as u64);
+            if wanted(page_index) {
+                check_page_data(decoder, file, [width, height], ty).map_err(&at_page)?;
+                let page = decoder.read_image().map_err(|e| at_page(e.to_string()))?;
+                voxels
+                    .push(page, width as usize * height as usize)
+                    .map_err(&at_page)?;
+                done += 1;
+                options.progress.report(done, slices as u64);
+            }
+            page_index += 1;
             if !decoder.more_images() {
                 break;
             }
@@ -78,6 +104,8 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
         } else {
             "TIFF stack".into()
         },
+        frames: (times > 1).then_some((time, times)),
+        channels: (channels > 1).then_some((channel, channels)),
         ..Provenance::default()
     };
     let spacing = chosen_spacing(&name, spacing, options.spacing, &mut provenance);
@@ -278,6 +306,46 @@ impl Stack {
 
 /// (x, y, z) spacing from ImageJ's metadata: pixels per unit in X/YResolution, and `spacing=`
 /// in the description for z. None unless the description says ImageJ wrote it.
+/// An ImageJ hyperstack's [channels, slices, frames], from its description, when it has more
+/// than one channel or frame; its pages must be exactly their product.
+fn imagej_hyperstack(
+    decoder: &mut TiffDecoder,
+    pages: usize,
+) -> Result<Option<[usize; 3]>, String> {
+    let description = match decoder.find_tag(Tag::ImageDescription).ok().flatten() {
+        Some(Value::Ascii(text)) if text.starts_with("ImageJ=") => text,
+        _ => return Ok(None),
+    };
+    let count = |key: &str| -> Result<Option<usize>, String> {
+        let Some(line) = description.lines().find_map(|l| l.strip_prefix(key)) else {
+            return Ok(None);
+        };
+        match line.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(Some(n)),
+            _ => Err(format!("ImageJ's '{key}{line}' is not a count")),
+        }
+    };
+    let (channels, frames) = (
+        count("channels=")?.unwrap_or(1),
+        count("frames=")?.unwrap_or(1),
+    );
+    // Without `slices=`, ImageJ would show one plane per channel or frame; a volume renderer
+    // reads the pages as slices instead (what a stack written without axes means).
+    let Some(slices) = count("slices=")? else {
+        return Ok(None);
+    };
+    if channels == 1 && frames == 1 {
+        return Ok(None);
+    }
+    if channels.saturating_mul(slices).saturating_mul(frames) != pages {
+        return Err(format!(
+            "ImageJ's channels={channels}, slices={slices}, frames={frames} need {} pages; the file has {pages}",
+            channels.saturating_mul(slices).saturating_mul(frames)
+        ));
+    }
+    Ok(Some([channels, slices, frames]))
+}
+
 fn imagej_spacing(decoder: &mut TiffDecoder) -> Option<[f64; 3]> {
     let description = match decoder.find_tag(Tag::ImageDescription).ok()?? {
         Value::Ascii(text) => text,
