@@ -548,7 +548,7 @@ fn the_controls_draw_and_a_dragged_tf_point_changes_the_image() {
         format!(
             "ui on\nwait 3\nwindow-shot {}\nscreenshot {}\npointer tf 0.99 0.6\nwait 1\npress\nwait 1\n\
              pointer tf 0.95 0.4\nwait 1\npointer tf 0.9 0.05\nwait 1\nrelease\nwait 3\n\
-             screenshot {}\nsave-tf {}\nkey h\nwait 2\nwindow-shot {}\nwait 2\nquit\n",
+             screenshot {}\nsave-tf {}\nkey h\nwait 2\nwindow-shot {}\nquit\n",
             shot("with-controls").display(),
             shot("before").display(),
             shot("after").display(),

@@ -344,9 +344,13 @@ impl App {
                 return Ok(Flow::Frames);
             }
             Action::Edit(edit) => self.survive("edit", |app| app.edit(edit))?,
-            Action::Ui(_) | Action::Help(_) | Action::Pointer(_) | Action::WindowShot(_) => {
-                self.controls_action(action)
+            // A window shot is saved from the next frame: the script waits for it, as for a
+            // screenshot, so that a `quit` right after it does not lose it.
+            Action::WindowShot(_) => {
+                self.controls_action(action);
+                return Ok(Flow::Frames);
             }
+            Action::Ui(_) | Action::Help(_) | Action::Pointer(_) => self.controls_action(action),
             Action::Quit => return Ok(Flow::Quit),
         }
         Ok(Flow::Go)
