@@ -657,7 +657,7 @@ fn channels_and_time_points_are_read_as_asked_and_stated() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("meta_channels.mha") && e.contains("ElementNumberOfChannels is 3"),
+        e.contains("meta_channels.mha") && e.contains("ElementNumberOfChannels holds 3"),
         "{e}"
     );
     // NIfTI 5D (nibabel): dim[5]'s components are the channels, each a series of frames.
@@ -675,7 +675,7 @@ fn channels_and_time_points_are_read_as_asked_and_stated() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("nifti_5d.nii.gz") && e.contains("dim[5] holds 3 components"),
+        e.contains("nifti_5d.nii.gz") && e.contains("dim[5] (components) holds 3"),
         "{e}"
     );
     // NRRD with a component axis first (numpy, headers by hand): a 3-vector in RAS space
@@ -689,7 +689,7 @@ fn channels_and_time_points_are_read_as_asked_and_stated() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("--channel 1: the first axis holds 1 component"),
+        e.contains("--channel 1: the first axis (components) holds 1"),
         "{e}"
     );
     // An ImageJ hyperstack (tifffile): pages channel fastest, then slice, then time point.

@@ -84,6 +84,41 @@ pub struct DemoArgs {
     report: Option<PathBuf>,
 }
 
+impl RenderArgs {
+    /// The scene (its file, then the flags over it) and the volume it names.
+    fn scene_and_volume(&self) -> Result<(Scene, String), Error> {
+        let mut scene = match &self.scene {
+            Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
+            None => Scene::default(),
+        };
+        if let Some(v) = &self.volume.volume {
+            scene.volume = Some(v.clone());
+        }
+        self.overrides.apply(&mut scene)?;
+        let spec = scene.volume.clone().ok_or_else(|| {
+            Error::Usage("no volume: give VOLUME or a scene file with \"volume\"".into())
+        })?;
+        Ok((scene, spec))
+    }
+
+    /// The renderer's configuration from the scene and the flags, for `volume`'s block size.
+    fn config(&self, scene: &Scene, volume: &dyn VolumeSource) -> Result<RenderConfig, Error> {
+        let units = self.units.units_for(volume)?;
+        let drawing = self.drawing.unwrap_or(RenderConfig::default_drawing(units));
+        Ok(RenderConfig {
+            mode: scene.mode,
+            classification: scene.classification,
+            blend: scene.blend,
+            units,
+            drawing,
+            compositing: self.compositing.compositing(units, scene.blend),
+            leaping: self.compositing.leaping,
+            sampling: self.compositing.sampling(drawing),
+            ..RenderConfig::default()
+        })
+    }
+}
+
 /// An animation's frames a second: `--fps`, else 24.
 fn fps(args: &RenderArgs) -> f64 {
     args.fps.unwrap_or(24.0)
@@ -119,33 +154,13 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
         Some(_) => super::check_outputs(&[], &[args.report.as_ref()])?,
         None => super::check_outputs(&[&output], &[args.report.as_ref()])?,
     }
-    let mut scene = match &args.scene {
-        Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
-        None => Scene::default(),
-    };
-    if let Some(v) = &args.volume.volume {
-        scene.volume = Some(v.clone());
-    }
-    args.overrides.apply(&mut scene)?;
-    let spec = scene.volume.clone().ok_or_else(|| {
-        Error::Usage("no volume: give VOLUME or a scene file with \"volume\"".into())
-    })?;
+    let (scene, spec) = args.scene_and_volume()?;
     let opened_at = Instant::now();
     let opened = args.volume.open(&spec, Some(&scene))?;
     let volume = opened.source();
-    let units = args.units.units_for(volume)?;
-    let drawing = args.drawing.unwrap_or(RenderConfig::default_drawing(units));
     let config = RenderConfig {
-        mode: scene.mode,
-        classification: scene.classification,
-        blend: scene.blend,
-        units,
-        drawing,
-        compositing: args.compositing.compositing(units, scene.blend),
-        leaping: args.compositing.leaping,
-        sampling: args.compositing.sampling(drawing),
         progressive: volume.in_memory().is_none(),
-        ..RenderConfig::default()
+        ..args.config(&scene, volume)?
     };
     let job = RenderJob {
         device: &args.device,
@@ -211,17 +226,7 @@ fn run_series(args: RenderArgs, span: Option<(usize, usize)>) -> Result<(), Erro
     let target = AnimationTarget::from_output(&output, args.animate)
         .map_err(|e| Error::Usage(e.to_string()))?;
     super::check_outputs(&[], &[args.report.as_ref()])?;
-    let mut scene = match &args.scene {
-        Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
-        None => Scene::default(),
-    };
-    if let Some(v) = &args.volume.volume {
-        scene.volume = Some(v.clone());
-    }
-    args.overrides.apply(&mut scene)?;
-    let spec = scene.volume.clone().ok_or_else(|| {
-        Error::Usage("no volume: give VOLUME or a scene file with \"volume\"".into())
-    })?;
+    let (mut scene, spec) = args.scene_and_volume()?;
     let first_t = span.map_or(0, |(a, _)| a);
     let first = args.volume.at_time(first_t).load(&spec, Some(&scene))?;
     let count = first.provenance().frames.map_or(1, |(_, n)| n);
@@ -239,19 +244,7 @@ fn run_series(args: RenderArgs, span: Option<(usize, usize)>) -> Result<(), Erro
     }
     let [lo, hi] = scene.range.expect("set above");
     note!("series: time points {a}..={b} of {count}, the range {lo}..{hi} for all");
-    let units = args.units.units_for(&first)?;
-    let drawing = args.drawing.unwrap_or(RenderConfig::default_drawing(units));
-    let config = RenderConfig {
-        mode: scene.mode,
-        classification: scene.classification,
-        blend: scene.blend,
-        units,
-        drawing,
-        compositing: args.compositing.compositing(units, scene.blend),
-        leaping: args.compositing.leaping,
-        sampling: args.compositing.sampling(drawing),
-        ..RenderConfig::default()
-    };
+    let config = args.config(&scene, &first)?;
     let gpu = args.device.open(scene.budget)?;
     let frames = (b - a + 1) as u32;
     let mut first = Some(first);

@@ -202,6 +202,27 @@ pub struct Volume {
 /// is corrupt, or is not a volume).
 pub const MAX_CHANNELS: usize = 64;
 
+/// The channel to read of `channels` (`asked`, else 0, with a warning naming the others when
+/// none was asked for); out of range, an error naming `axis` (what the file calls them).
+pub fn chosen_channel(
+    name: &str,
+    asked: Option<usize>,
+    channels: usize,
+    axis: &str,
+) -> Result<usize, String> {
+    let picked = asked.unwrap_or(0);
+    if picked >= channels {
+        return Err(format!(
+            "--channel {picked}: {axis} holds {channels} (0..={})",
+            channels.saturating_sub(1)
+        ));
+    }
+    if asked.is_none() && channels > 1 {
+        log::warn!("{name}: {axis} holds {channels}; 0 is read (--channel C picks another)");
+    }
+    Ok(picked)
+}
+
 /// Component `pick` of every voxel of `bytes`, whose voxels each hold `channels` components of
 /// `size` bytes one after another (a MetaImage's or an NRRD's interleaved channels).
 pub fn interleaved_channel(bytes: Vec<u8>, size: usize, channels: usize, pick: usize) -> Vec<u8> {

@@ -8,8 +8,8 @@
 use super::input::{open_regular, quote, read_growing, Grown, HostLimits};
 use super::orientation::from_lps;
 use super::{
-    decode_voxels, interleaved_channel, voxel_count, Provenance, ScalarType, Volume, VolumeError,
-    MAX_CHANNELS,
+    chosen_channel, decode_voxels, interleaved_channel, voxel_count, Provenance, ScalarType,
+    Volume, VolumeError, MAX_CHANNELS,
 };
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -83,16 +83,8 @@ fn read_from(
     let ty = header.ty.ok_or_else(|| fail("no ElementType".into()))?;
     let count = voxel_count(name, dims)?;
     let channels = header.channels;
-    let picked = channel.unwrap_or(0);
-    if picked >= channels {
-        return Err(fail(format!(
-            "--channel {picked}: ElementNumberOfChannels is {channels} (0..={})",
-            channels - 1
-        )));
-    }
-    if channel.is_none() && channels > 1 {
-        log::warn!("{name}: {channels} channels; channel 0 is read (--channel C picks another)");
-    }
+    let picked =
+        chosen_channel(name, channel, channels, "ElementNumberOfChannels").map_err(&fail)?;
     // Every channel is read (they are interleaved), then the one asked for kept.
     let all = count
         .checked_mul(channels)

@@ -24,8 +24,9 @@ mod options;
 pub mod reorient;
 
 pub use data::{
-    check_spacing, decode_voxels, interleaved_channel, voxel_count, Provenance, ScalarType,
-    Selection, Volume, VolumeError, VoxelData, MAX_CHANNELS, MAX_SIDE, MAX_SPACING, MIN_SPACING,
+    check_spacing, chosen_channel, decode_voxels, interleaved_channel, voxel_count, Provenance,
+    ScalarType, Selection, Volume, VolumeError, VoxelData, MAX_CHANNELS, MAX_SIDE, MAX_SPACING,
+    MIN_SPACING,
 };
 pub use input::HostLimits;
 pub use load::{is_raw, load, Format};

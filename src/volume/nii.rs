@@ -44,21 +44,13 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             layout.frames - 1
         )));
     }
-    let channel = options.channel.unwrap_or(0);
-    if channel >= layout.channels {
-        return Err(fail(format!(
-            "--channel {channel}: dim[5] holds {} component{} (0..={})",
-            layout.channels,
-            if layout.channels == 1 { "" } else { "s" },
-            layout.channels - 1
-        )));
-    }
-    if options.channel.is_none() && layout.channels > 1 {
-        log::warn!(
-            "{name}: dim[5] holds {} components; 0 is read (--channel C picks another)",
-            layout.channels
-        );
-    }
+    let channel = super::chosen_channel(
+        &name,
+        options.channel,
+        layout.channels,
+        "dim[5] (components)",
+    )
+    .map_err(&fail)?;
     let count = voxel_count(&name, layout.dims)?;
     options.host.check(count, layout.ty).map_err(&fail)?;
     let frame_bytes = count * layout.ty.size();

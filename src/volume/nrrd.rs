@@ -9,8 +9,8 @@
 
 use super::input::{open_regular, quote, read_growing, Grown, HostLimits};
 use super::{
-    decode_voxels, interleaved_channel, voxel_count, Directions, ScalarType, Volume, VolumeError,
-    MAX_CHANNELS,
+    chosen_channel, decode_voxels, interleaved_channel, voxel_count, Directions, ScalarType,
+    Volume, VolumeError, MAX_CHANNELS,
 };
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -102,17 +102,8 @@ fn read_from(
         )));
     }
     let channels = header.channels;
-    let picked = channel.unwrap_or(0);
-    if picked >= channels {
-        return Err(err(format!(
-            "--channel {picked}: the first axis holds {channels} component{} (0..={})",
-            if channels == 1 { "" } else { "s" },
-            channels - 1
-        )));
-    }
-    if channel.is_none() && channels > 1 {
-        log::warn!("{name}: the first axis holds {channels} components; 0 is read (--channel C picks another)");
-    }
+    let picked =
+        chosen_channel(name, channel, channels, "the first axis (components)").map_err(err)?;
     // The components are interleaved: all are read, then the one asked for kept.
     let all = count
         .checked_mul(channels)
