@@ -15,6 +15,7 @@ mod shown;
 pub mod stream;
 mod survive;
 mod ui;
+mod view_area;
 
 pub use actions::{
     parse_script, script_help, Action, BudgetChange, Switch, CONTROLS, SCRIPT_COMMANDS,
