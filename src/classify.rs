@@ -110,6 +110,51 @@ impl Classification {
     }
 }
 
+/// Several channels' classifications (of the visible ones) as one: a block is empty only where
+/// every one leaves it empty (so every block is, where none is visible), and its visible box
+/// is the smallest that holds each one's. Marched blocks are drawn as that one box; with
+/// `leaping` its one part leaps nowhere.
+pub fn merged(
+    grid: &BlockGrid,
+    each: &[Classification],
+    marched: bool,
+    leaping: bool,
+) -> Classification {
+    let blocks = grid.len();
+    let empty: Vec<bool> = (0..blocks)
+        .map(|id| each.iter().all(|c| c.empty[id]))
+        .collect();
+    let occupied: Vec<Option<(DVec3, DVec3)>> = (0..blocks)
+        .map(|id| {
+            each.iter()
+                .filter(|c| !c.empty[id])
+                .filter_map(|c| c.occupied[id])
+                .reduce(|(lo, hi), (a, b)| (lo.min(a), hi.max(b)))
+        })
+        .collect();
+    let parts: Vec<Vec<Part>> = match marched {
+        true => occupied
+            .iter()
+            .zip(&empty)
+            .map(|(o, &e)| match (o, e) {
+                (Some((lo, hi)), false) => vec![([0; 3], *lo, *hi)],
+                _ => Vec::new(),
+            })
+            .collect(),
+        false => Vec::new(),
+    };
+    let leaps = match leaping {
+        true => parts.iter().map(|p| vec![u64::MAX; p.len()]).collect(),
+        false => Vec::new(),
+    };
+    Classification {
+        empty,
+        occupied,
+        parts,
+        leaps,
+    }
+}
+
 /// Leap cells per axis of a marched part's box: 4³ = 64, one bit each in its record.
 pub const LEAP_CELLS: usize = 4;
 

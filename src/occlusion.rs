@@ -177,6 +177,7 @@ mod tests {
             blend: Blend::Composite,
             clip_box: None,
             clip_plane: None,
+            channels: Vec::new(),
         };
         (grid, voxels, ranges, view)
     }

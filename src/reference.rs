@@ -15,6 +15,7 @@
 //! compositing of premultiplied colour; rgb = C + (1 − A)·background. With `"blend": "max"`
 //! ("min") the same samples give the largest (smallest) value v along the ray and the pixel is
 //! the TF's a·rgb + (1 − a)·background at v, uncorrected; a ray that misses stays background.
+//! Several channels drawn together follow the contract's own formulas (`render_channels`).
 
 use crate::scene::{Blend, View};
 use crate::volume::Volume;
@@ -238,9 +239,41 @@ fn lit(view: &View, rgb: DVec3, gradient: [f64; 4], p: DVec3) -> DVec3 {
 
 /// Renders `view` of `volume` with samples at most `step_voxels` smallest spacings apart.
 pub fn render(volume: &Volume, view: &View, step_voxels: f64) -> RgbImage {
+    over_background(view, render_premultiplied(volume, view, step_voxels))
+}
+
+/// Several channels of one lattice drawn together, `view.channels[c]` for `channels[c]`, by
+/// the contract's own formulas. Composite: per sample, each channel's opacity a_c corrected
+/// for the step (eq. 4, zero where it is hidden); the sample's opacity 1 − Π(1 − a_c) and its
+/// colour Σ a_c·rgb_c / Σ a_c, rgb_c the TF's colour times the channel's; composited front to
+/// back. Max and min: each channel's own extreme value along the ray, each its TF's a·rgb and
+/// a uncorrected, summed over the channels and clamped to 1.
+pub fn render_channels(channels: &[Volume], view: &View, step_voxels: f64) -> RgbImage {
+    let samplers: Vec<Sampler> = channels.iter().map(Sampler::new).collect();
+    let tracer = Tracer {
+        sampler: Sampler::new(&channels[0]),
+        gradients: Vec::new(),
+        half: DVec3::from(channels[0].extent()) * 0.5,
+        unit: channels[0]
+            .spacing()
+            .into_iter()
+            .fold(f64::INFINITY, f64::min),
+        step_voxels,
+        view,
+    };
+    let (width, height) = (view.camera.width, view.camera.height);
+    let pixels = (0..width * height)
+        .into_par_iter()
+        .map(|n| tracer.trace_channels(&samplers, n % width, n / width))
+        .collect();
+    over_background(view, pixels)
+}
+
+/// Premultiplied pixels over the view's background, as 8-bit RGB.
+fn over_background(view: &View, premultiplied: Vec<[f64; 4]>) -> RgbImage {
     let (width, height) = (view.camera.width, view.camera.height);
     let bg = DVec3::from(view.background);
-    let pixels: Vec<u8> = render_premultiplied(volume, view, step_voxels)
+    let pixels: Vec<u8> = premultiplied
         .into_iter()
         .flat_map(|[r, g, b, a]| {
             let rgb = DVec3::new(r, g, b) + bg * (1.0 - a);
@@ -419,6 +452,71 @@ impl Tracer<'_> {
                 best.map(|(p, _)| p)
             }
         }
+    }
+
+    /// The pixel (px, py) of several channels (`render_channels`).
+    fn trace_channels(&self, samplers: &[Sampler], px: u32, py: u32) -> [f64; 4] {
+        let view = self.view;
+        let eye = view.camera.eye;
+        let dir = pixel_ray(view, px, py);
+        let Some((t0, t1)) = self.span(eye, dir) else {
+            return [0.0; 4];
+        };
+        let steps = ((t1 - t0) / (self.step_voxels * self.unit)).ceil().max(1.0);
+        let h = (t1 - t0) / steps;
+        let at = |i: usize| eye + dir * (t0 + (i as f64 + 0.5) * h);
+        // Channel c's normalised value at p and its TF there, tinted and hidden as it says.
+        let classify = |c: usize, v: f64| {
+            let channel = &view.channels[c];
+            let [r, g, b, a] = tf_at(channel.tf.points(), v);
+            let k = channel.colour;
+            let a = if channel.visible {
+                a.clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (DVec3::new(r * k[0], g * k[1], b * k[2]), a)
+        };
+        let value = |c: usize, p: DVec3| {
+            let (lo, hi) = view.channels[c].range;
+            ((samplers[c].sample(p) - lo) / (hi - lo)).clamp(0.0, 1.0)
+        };
+        if view.blend.projects() {
+            let mut sum = [0.0f64; 4];
+            for c in 0..samplers.len() {
+                let values = (0..steps as usize).map(|i| value(c, at(i)));
+                let extreme = match view.blend {
+                    Blend::Min => values.fold(f64::INFINITY, f64::min),
+                    _ => values.fold(f64::NEG_INFINITY, f64::max),
+                };
+                let (rgb, a) = classify(c, extreme);
+                for (s, x) in sum.iter_mut().zip([rgb.x * a, rgb.y * a, rgb.z * a, a]) {
+                    *s += x;
+                }
+            }
+            return sum.map(|x| x.min(1.0));
+        }
+        let (mut colour, mut alpha) = (DVec3::ZERO, 0.0f64);
+        for i in 0..steps as usize {
+            let p = at(i);
+            let (mut weighted, mut weights, mut clear) = (DVec3::ZERO, 0.0, 1.0);
+            for c in 0..samplers.len() {
+                let (rgb, a) = classify(c, value(c, p));
+                let a = 1.0 - (1.0 - a).powf(h / self.unit);
+                weighted += rgb * a;
+                weights += a;
+                clear *= 1.0 - a;
+            }
+            let a = 1.0 - clear;
+            if weights > 0.0 {
+                colour += weighted / weights * (1.0 - alpha) * a;
+            }
+            alpha += (1.0 - alpha) * a;
+            if alpha > 0.9999 {
+                break;
+            }
+        }
+        [colour.x, colour.y, colour.z, alpha]
     }
 
     /// Max or min: the TF at the extreme of the `count` samples `first + i·step`, its colour

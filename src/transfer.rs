@@ -256,6 +256,20 @@ impl TransferFunction {
             .chain([self.eval(lo)[3], self.eval(hi)[3]])
     }
 
+    /// The same TF with its colours multiplied by `colour` (a channel's), and every opacity 0
+    /// where it is hidden.
+    pub fn tinted(&self, colour: [f64; 3], visible: bool) -> TransferFunction {
+        let points = self
+            .points
+            .iter()
+            .map(|&[v, r, g, b, a]| {
+                let a = if visible { a } else { 0.0 };
+                [v, r * colour[0], g * colour[1], b * colour[2], a]
+            })
+            .collect();
+        TransferFunction { points }
+    }
+
     /// Entry i holds the TF at v = i / (n − 1).
     pub fn bake_lut(&self, entries: usize) -> Vec<[f32; 4]> {
         (0..entries)
@@ -272,6 +286,42 @@ pub fn bake_optical_lut(tf: &TransferFunction, entries: usize) -> Vec<[f32; 4]> 
         .into_iter()
         .map(|[r, g, b, a]| [r, g, b, optical_depth(a as f64) as f32])
         .collect()
+}
+
+/// One channel of a view: its TF over its own range (contrast limits), the colour its TF's
+/// colours are multiplied by, and whether it is drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelView {
+    pub tf: TransferFunction,
+    pub range: (f64, f64),
+    pub colour: [f64; 3],
+    pub visible: bool,
+}
+
+/// Several channels' LUT rows, `rows` of `entries` each (row c for channel c; rows past the
+/// channels are zero: no colour, no optical depth). Entry i of every row is data value
+/// lo + (hi − lo)·i/(n − 1) of `domain` (the union of the channels' ranges, which the shader's
+/// value map covers), taken through the channel's own range and its TF tinted by its colour;
+/// a hidden channel's row has no optical depth.
+pub fn bake_channel_luts(
+    channels: &[ChannelView],
+    domain: (f64, f64),
+    entries: usize,
+    rows: usize,
+) -> Vec<[f32; 4]> {
+    let (lo, hi) = domain;
+    let mut out = vec![[0.0f32; 4]; entries * rows];
+    for (c, channel) in channels.iter().enumerate().take(rows) {
+        let tf = channel.tf.tinted(channel.colour, channel.visible);
+        let (clo, chi) = channel.range;
+        for (i, entry) in out[c * entries..(c + 1) * entries].iter_mut().enumerate() {
+            let value = lo + (hi - lo) * i as f64 / (entries - 1) as f64;
+            let v = ((value - clo) / (chi - clo)).clamp(0.0, 1.0);
+            let [r, g, b, a] = tf.eval(v);
+            *entry = [r as f32, g as f32, b as f32, optical_depth(a) as f32];
+        }
+    }
+    out
 }
 
 /// −log2(1 − a), with a capped at 1 − 1e-7 (an opaque entry stays finite).

@@ -851,3 +851,54 @@ fn the_status_line_picks_what_the_reference_picks() {
         println!("pick {at}: {text}; the reference's voxel {voxel:?}");
     }
 }
+
+/// `--channel all` in the viewer: a channel hidden from the script re-plans and draws the others
+/// alone (the same image `render` draws of the screenshot's scene, which lists the channel as
+/// hidden); a channel the view does not have is refused and the session goes on.
+#[test]
+fn the_viewer_hides_a_channel_and_saves_it_in_the_scene() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let (all, hidden) = (dir.path().join("all.png"), dir.path().join("hidden.png"));
+    let script = dir.path().join("channels.txt");
+    std::fs::write(
+        &script,
+        format!(
+            "screenshot {}\nchannel 1 hide\nchannel 9 hide\nscreenshot {}\nquit\n",
+            all.display(),
+            hidden.display()
+        ),
+    )
+    .unwrap();
+    let fixture = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/meta_channels.mha"
+    );
+    let (_, stderr) = scripted_view(
+        &xvfb.display,
+        &[fixture, "--channel", "all", "--size", "160x120"],
+        &script,
+    );
+    assert!(
+        stderr.contains("channel 9: the view draws 3 channels"),
+        "{stderr}"
+    );
+    let (a, b) = (
+        image::open(&all).unwrap().to_rgb8(),
+        image::open(&hidden).unwrap().to_rgb8(),
+    );
+    assert_ne!(a.as_raw(), b.as_raw(), "hiding channel 1 changes the image");
+    let scene = std::fs::read_to_string(hidden.with_extension("json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&scene).unwrap();
+    assert_eq!(
+        json["channels"][1]["visible"],
+        serde_json::json!(false),
+        "{scene}"
+    );
+    let again = render_saved_view(&hidden, &[], dir.path());
+    assert_eq!(
+        again.as_raw(),
+        b.as_raw(),
+        "render draws the screenshot's scene"
+    );
+}

@@ -3,8 +3,8 @@
 // forward.w + k * spacing along step_axis, cut by the pixel's ray), so the image is the slices'
 // image, composited in 32-bit floats; front to back, a ray stops once the block's own samples
 // reach the stop opacity. Image-aligned planes sample the block's 3D image; with STACK,
-// object-aligned planes sample its 2D-array stack, two layers mixed (eq. 8). Included by
-// march*.frag.
+// object-aligned planes sample its 2D-array stack, two layers mixed (eq. 8). CHANNELS: up to
+// four channels in the components of one image. Included by march*.frag.
 #extension GL_GOOGLE_include_directive : require
 #include "slice_common.glsl"
 #include "bindings.glsl"
@@ -15,7 +15,7 @@ layout(set = 0, binding = BINDING_VOLUME) uniform sampler2DArray volume_tex;
 #else
 layout(set = 0, binding = BINDING_VOLUME) uniform sampler3D volume_tex;
 #endif
-#ifdef PREINTEGRATED
+#if defined(PREINTEGRATED) || defined(CHANNELS)
 layout(set = 0, binding = BINDING_LUT) uniform sampler2D lut_tex;
 #else
 layout(set = 0, binding = BINDING_LUT) uniform sampler1D lut_tex;
@@ -86,23 +86,29 @@ vec2 leap_cell_bounds(ivec3 cell, vec3 dir, vec3 eye) {
 }
 
 // One plane's sample at `tex` (the block's 3D texture coordinate; `at` its stack coordinate).
+// CHANNELS: every channel's value, one per component (SAMPLE_VALUES).
 #ifdef STACK
-#define SAMPLE_VALUE(tex, at) fetch_mixed(volume_tex, at.xy, at.z).r
+#define SAMPLE_VALUES(tex, at) fetch_mixed(volume_tex, at.xy, at.z)
 #define SAMPLE_GRADIENT(tex, at) fetch_mixed(gradient_tex, at.xy, at.z)
 #else
-#define SAMPLE_VALUE(tex, at) texture(volume_tex, tex).r
+#define SAMPLE_VALUES(tex, at) texture(volume_tex, tex)
 #define SAMPLE_GRADIENT(tex, at) texture(gradient_tex, tex)
 #endif
+#define SAMPLE_VALUE(tex, at) SAMPLE_VALUES(tex, at).r
 
 // One plane's premultiplied colour and opacity for a ray spanning `steps` smallest spacings
 // between planes (eq. 4, 6); `world` only for shading.
 #ifndef PREINTEGRATED
 vec4 plane_sample(vec3 tex, vec3 at, vec3 world, float steps) {
+#ifdef CHANNELS
+    return composite_channels(SAMPLE_VALUES(tex, at), lut_tex, steps);
+#else
     vec4 tf = transfer(SAMPLE_VALUE(tex, at), lut_tex);
 #ifdef SHADED
     tf.rgb = shade(tf.rgb, SAMPLE_GRADIENT(tex, at), world);
 #endif
     return premultiply(tf.rgb, tf.a, steps);
+#endif
 }
 #endif
 
@@ -201,15 +207,25 @@ vec4 integrate_segments(vec3 eye, vec3 dir, float t_in, float t_out, vec2 planes
 #endif
 
 #ifdef PROJECT
-// Max and min: the projected value at world point `p` of the block.
-float projected_at(vec3 p) {
+// Max and min: the projected value at world point `p` of the block (CHANNELS: each channel's,
+// as `projected_channels` lifts them).
+#ifdef CHANNELS
+#define PROJECTED vec4
+#else
+#define PROJECTED float
+#endif
+PROJECTED projected_at(vec3 p) {
     vec3 tex = p * tex_scale.xyz + tex_offset.xyz;
 #ifdef STACK
     vec3 at = stack_coordinate(tex);
 #else
     vec3 at = tex;
 #endif
+#ifdef CHANNELS
+    return projected_channels(SAMPLE_VALUES(tex, at));
+#else
     return projected_value(SAMPLE_VALUE(tex, at));
+#endif
 }
 
 // The most extreme value of the ray in the box, [t_in, t_out], and alpha 1 if it is there: at
@@ -222,7 +238,7 @@ vec4 project_ray(vec3 eye, vec3 dir, vec2 t, int first, int last, float eye_n, f
     if (t.y < t.x) {
         return vec4(0.0);
     }
-    float extreme = max(projected_at(eye + dir * t.x), projected_at(eye + dir * t.y));
+    PROJECTED extreme = max(projected_at(eye + dir * t.x), projected_at(eye + dir * t.y));
     int stride = block_stride();
     int k = first;
     int multiple = (floor_div(first, stride) + 1) * stride;
@@ -231,7 +247,11 @@ vec4 project_ray(vec3 eye, vec3 dir, vec2 t, int first, int last, float eye_n, f
         k = multiple;
         multiple += stride;
     }
+#ifdef CHANNELS
+    return extreme;
+#else
     return vec4(vec3(extreme), 1.0);
+#endif
 }
 #endif
 

@@ -44,6 +44,40 @@ vec4 projected(float raw) {
     return vec4(vec3(projected_value(raw)), 1.0);
 }
 
+#ifdef CHANNELS
+// Several channels (up to 4), one per component of the texel, each through its own row of the
+// LUT (its range, colour and visibility baked in: a hidden channel's row has no optical depth).
+// Composite (VTK's independent components, as the scene contract states it): eq. 4 per channel,
+// a_c = 1 - 2^(-tau_c steps); the sample's opacity is 1 - prod_c (1 - a_c), which is
+// 1 - 2^(-steps sum_c tau_c), and its colour the mean of the channels' colours weighted by a_c.
+vec4 composite_channels(vec4 raw, sampler2D lut, float steps) {
+    vec4 v = clamp(raw * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
+    ivec4 entry = ivec4(v * pc.value_map.z + pc.value_map.w);
+    vec3 weighted = vec3(0.0);
+    float weights = 0.0;
+    float depth = 0.0;
+    for (int c = 0; c < 4; ++c) {
+        vec4 tf = texelFetch(lut, ivec2(entry[c], c), 0);
+        float a = 1.0 - exp2(-tf.a * steps);
+        weighted += a * tf.rgb;
+        weights += a;
+        depth += tf.a;
+    }
+    float alpha = 1.0 - exp2(-depth * steps);
+    vec3 rgb = weights > 0.0 ? weighted / weights : vec3(0.0);
+    return vec4(rgb * alpha, alpha);
+}
+
+// Max and min per channel: each component's projected value w, lifted above 0 (MET + (1 - MET)
+// w) so that the resolve tells a ray that met the volume (every component > 0) from one that
+// did not (0, as cleared): the alpha flag of one channel has no component left to live in.
+const float CHANNELS_MET = 1.0 / 1024.0;
+vec4 projected_channels(vec4 raw) {
+    vec4 w = clamp(raw * pc.value_map.x + pc.value_map.y, 0.0, 1.0);
+    return CHANNELS_MET + (1.0 - CHANNELS_MET) * w;
+}
+#endif
+
 // How many smallest voxel spacings the ray covers between this slice and the next at `world`:
 // the slices are step_axis.w apart along step_axis, so step_axis.w over cos(theta) along the
 // ray. Computed per vertex: it varies slowly over a block's slice.

@@ -3,14 +3,15 @@
 // constant weight t (paper eq. 8: two fetches in one pass, no extra memory). Shaded, the
 // gradient stack is mixed the same way. PREINTEGRATED: a second such fetch where the pixel's ray
 // meets the next slice behind this one, and the segment between the two through the
-// pre-integration table. Included by stack*.frag.
+// pre-integration table. CHANNELS: up to four channels in the components of one stack.
+// Included by stack*.frag.
 #extension GL_GOOGLE_include_directive : require
 #include "slice_common.glsl"
 #include "bindings.glsl"
 #include "stack_fetch.glsl"
 
 layout(set = 0, binding = BINDING_VOLUME) uniform sampler2DArray stack_tex;
-#ifdef PREINTEGRATED
+#if defined(PREINTEGRATED) || defined(CHANNELS)
 layout(set = 0, binding = BINDING_LUT) uniform sampler2D lut_tex;
 #else
 layout(set = 0, binding = BINDING_LUT) uniform sampler1D lut_tex;
@@ -34,7 +35,12 @@ layout(early_fragment_tests) in;
 
 void main() {
     vec2 uv = stack_uv(tex.xyz, int(pc.eye.w + 0.5));
-#ifdef PROJECT
+#if defined(CHANNELS) && defined(PROJECT)
+    out_colour = clipped(world) ? vec4(0.0) : projected_channels(fetch_mixed(stack_tex, uv, tex.w));
+#elif defined(CHANNELS)
+    out_colour = clipped(world) ? vec4(0.0)
+                                : composite_channels(fetch_mixed(stack_tex, uv, tex.w), lut_tex, steps);
+#elif defined(PROJECT)
     out_colour = clipped(world) ? vec4(0.0) : projected(fetch_mixed(stack_tex, uv, tex.w).r);
 #else
 #ifdef PREINTEGRATED

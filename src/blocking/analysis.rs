@@ -18,6 +18,11 @@ pub struct Analysis {
     pub ranges: Vec<(f32, f32)>,
     /// Per block, the value ranges of its sub-boxes.
     pub sub_ranges: Vec<SubRanges>,
+    /// Several channels drawn together: each one's own analysis, its errors divided by the
+    /// square of its data range's span (so that a 16-bit channel does not outweigh an 8-bit
+    /// one); then `errors` is their sum, and `ranges` and `sub_ranges` the union's. Empty for
+    /// one channel.
+    pub channels: Vec<Analysis>,
 }
 
 impl Analysis {
@@ -35,6 +40,46 @@ impl Analysis {
             errors,
             ranges: block_ranges(volume, grid),
             sub_ranges: sub_ranges(volume, grid),
+            channels: Vec::new(),
+        }
+    }
+
+    /// The analysis of several channels of the same grid drawn together, from each one's own
+    /// and the span of its data range (see `channels`).
+    pub fn of_channels(mut channels: Vec<Analysis>, spans: &[f64]) -> Analysis {
+        for (channel, span) in channels.iter_mut().zip(spans) {
+            let scale = 1.0 / (span * span).max(f64::MIN_POSITIVE);
+            for error in channel.errors.iter_mut().flatten() {
+                *error *= scale;
+            }
+        }
+        let shown = vec![true; channels.len()];
+        let errors = summed_errors(&channels, &shown);
+        let ranges = (0..channels[0].ranges.len())
+            .map(|id| {
+                channels
+                    .iter()
+                    .map(|c| c.ranges[id])
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (a, b)| {
+                        (lo.min(a), hi.max(b))
+                    })
+            })
+            .collect();
+        Analysis {
+            errors,
+            ranges,
+            // Classification reads each channel's own; the union's are not needed.
+            sub_ranges: Vec::new(),
+            channels,
+        }
+    }
+
+    /// Eq. 10's errors for planning: the channels' sum over those `shown` (every one's where
+    /// this is one channel).
+    pub fn errors_shown(&self, shown: &[bool]) -> std::borrow::Cow<'_, [Vec<f64>]> {
+        match self.channels.is_empty() {
+            true => std::borrow::Cow::Borrowed(&self.errors),
+            false => std::borrow::Cow::Owned(summed_errors(&self.channels, shown)),
         }
     }
 
@@ -74,6 +119,31 @@ impl Analysis {
             errors: Vec::new(),
             ranges: Vec::new(),
             sub_ranges: Vec::new(),
+            channels: Vec::new(),
         }
     }
+}
+
+/// Per block and level, the sum of the `shown` channels' errors (0 where none is shown), ∞ where
+/// the level is no candidate.
+fn summed_errors(channels: &[Analysis], shown: &[bool]) -> Vec<Vec<f64>> {
+    let levels = channels[0].errors.first().map_or(0, Vec::len);
+    (0..channels[0].errors.len())
+        .map(|id| {
+            (0..levels)
+                .map(|l| {
+                    // A level that is no candidate in one channel is none in the union.
+                    if channels.iter().any(|c| c.errors[id][l].is_infinite()) {
+                        return f64::INFINITY;
+                    }
+                    channels
+                        .iter()
+                        .zip(shown)
+                        .filter(|(_, &s)| s)
+                        .map(|(c, _)| c.errors[id][l])
+                        .sum()
+                })
+                .collect()
+        })
+        .collect()
 }

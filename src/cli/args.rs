@@ -10,14 +10,17 @@ use volslice::config::{
 };
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
-use volslice::scene::{Blend, Scene};
+use volslice::scene::{Blend, Scene, MAX_CHANNELS};
+use volslice::source::channels::ChannelVolumes;
 use volslice::source::host::{self, HostBudget};
 use volslice::source::http::{HttpActivity, HttpOptions};
 use volslice::source::store::{self, StoreOptions, StoreVolume};
 use volslice::source::VolumeSource;
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
-use volslice::volume::{self, HostLimits, LoadOptions, OrientationMode, ScalarType, Volume};
+use volslice::volume::{
+    self, HostLimits, LoadOptions, OrientationMode, ScalarType, Volume, VolumeError,
+};
 use volslice::Error;
 
 /// The demo's embedded volume and transfer function.
@@ -54,6 +57,25 @@ impl TimeArg {
     }
 }
 
+/// `--channel`: one channel, or every channel drawn together.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChannelArg {
+    One(usize),
+    All,
+}
+
+impl ChannelArg {
+    fn parse(text: &str) -> Result<ChannelArg, String> {
+        match text {
+            "all" => Ok(ChannelArg::All),
+            _ => text
+                .parse()
+                .map(ChannelArg::One)
+                .map_err(|_| format!("'{text}': a channel (0, 1, …) or all")),
+        }
+    }
+}
+
 /// Which volume, and how to read a raw file.
 #[derive(Args, Clone, Default)]
 pub struct VolumeArgs {
@@ -86,9 +108,10 @@ pub struct VolumeArgs {
     pub time: Option<TimeArg>,
     /// A multi-channel volume (an OME-Zarr `c` axis, an ImageJ hyperstack, a MetaImage's
     /// ElementNumberOfChannels, a 5D NIfTI's components, a vector NRRD): the channel to read,
-    /// from 0 (default 0, with a warning naming the others).
-    #[arg(long, value_name = "C")]
-    pub channel: Option<usize>,
+    /// from 0 (default 0, with a warning naming the others), or `all`: up to 4 channels drawn
+    /// together, each with its own TF, range, colour and visibility (a scene's "channels").
+    #[arg(long, value_name = "C", value_parser = ChannelArg::parse)]
+    pub channel: Option<ChannelArg>,
     /// DICOM: the SeriesInstanceUID to read from a folder holding several (the error that
     /// says there are several lists them).
     #[arg(long)]
@@ -141,6 +164,8 @@ fn parse_duration(text: &str) -> Result<Duration, String> {
 pub enum Opened {
     Memory(Box<Volume>),
     Store(Box<StoreVolume>),
+    /// Several channels drawn together (`--channel all`).
+    Channels(Box<ChannelVolumes>),
 }
 
 impl Opened {
@@ -148,6 +173,7 @@ impl Opened {
         match self {
             Opened::Memory(v) => v,
             Opened::Store(s) => s,
+            Opened::Channels(c) => c,
         }
     }
 
@@ -155,6 +181,7 @@ impl Opened {
         match self {
             Opened::Memory(v) => v.as_ref(),
             Opened::Store(s) => s.as_ref(),
+            Opened::Channels(c) => c.as_ref(),
         }
     }
 }
@@ -199,7 +226,10 @@ impl VolumeArgs {
                 .max_host_memory
                 .map_or_else(HostLimits::default, |max_bytes| HostLimits { max_bytes }),
             frame: self.frame()?.or(scene.and_then(|s| s.selection.frame)),
-            channel: self.channel.or(scene.and_then(|s| s.selection.channel)),
+            channel: match self.channel {
+                Some(ChannelArg::One(c)) => Some(c),
+                _ => scene.and_then(|s| s.selection.channel),
+            },
             series: self
                 .series
                 .clone()
@@ -221,6 +251,14 @@ impl VolumeArgs {
     /// Opens `spec` as `load` does, except that an OME-Zarr store of one 3D multiscale (and no
     /// `--level`, `--time` or `--spacing`) is streamed through the host cache.
     pub fn open(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
+        let every_channel = match self.channel {
+            Some(ChannelArg::All) => true,
+            Some(ChannelArg::One(_)) => false,
+            None => scene.is_some_and(|s| s.channels.is_some()),
+        };
+        if every_channel {
+            return self.open_channels(spec, scene);
+        }
         let selected = self.level.is_some()
             || self.time.is_some()
             || self.channel.is_some()
@@ -261,6 +299,38 @@ impl VolumeArgs {
             )));
         }
         Ok(Opened::Memory(Box::new(self.load(spec, scene)?)))
+    }
+
+    /// Every channel of `spec` drawn together: each read as `--channel c` reads it. A file of
+    /// one channel is that volume; more than `MAX_CHANNELS`, or a scene listing another count,
+    /// is an error naming the file.
+    fn open_channels(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
+        let channel = |c: usize| VolumeArgs {
+            channel: Some(ChannelArg::One(c)),
+            ..self.clone()
+        };
+        let first = channel(0).load(spec, scene)?;
+        let count = first.provenance().channels.map_or(1, |(_, n)| n);
+        if let Some(scene) = scene {
+            scene.check_channels(count, spec).map_err(Error::Scene)?;
+        }
+        if count == 1 {
+            return Ok(Opened::Memory(Box::new(first)));
+        }
+        if count > MAX_CHANNELS {
+            return Err(VolumeError::new(
+                spec,
+                format!("its channel axis holds {count}; at most {MAX_CHANNELS} are drawn together: choose one with --channel C"),
+            )
+            .into());
+        }
+        let mut channels = vec![first];
+        for c in 1..count {
+            channels.push(channel(c).load(spec, scene)?);
+        }
+        Ok(Opened::Channels(Box::new(ChannelVolumes::new(
+            spec, channels,
+        )?)))
     }
 
     /// The positional volume, which this command needs.

@@ -62,6 +62,11 @@ pub fn run(args: ConvertArgs) -> Result<(), Error> {
             match &opened {
                 Opened::Memory(v) => v.as_ref(),
                 Opened::Store(s) => s.as_ref(),
+                Opened::Channels(_) => {
+                    return Err(Error::Usage(format!(
+                        "convert writes one channel: choose it with --channel C ({spec})"
+                    )))
+                }
             }
         }
     };

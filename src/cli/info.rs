@@ -23,6 +23,13 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
     let volume = match args.volume.open(spec, None)? {
         Opened::Store(store) => return describe_store(&store),
         Opened::Memory(volume) => volume,
+        Opened::Channels(channels) => {
+            for (c, channel) in channels.channels().iter().enumerate() {
+                let (lo, hi) = channel.value_range();
+                println!("channel {c}: values {lo} .. {hi}");
+            }
+            Box::new(channels.channels()[0].clone())
+        }
     };
     let [x, y, z] = volume.dims();
     let [sx, sy, sz] = volume.spacing();

@@ -159,7 +159,7 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     let opened = args.volume.open(&spec, Some(&scene))?;
     let volume = opened.source();
     let config = RenderConfig {
-        progressive: volume.in_memory().is_none(),
+        progressive: volume.streamed(),
         ..args.config(&scene, volume)?
     };
     let job = RenderJob {

@@ -96,6 +96,7 @@ impl SliceRenderer {
                 "a crop box or clip plane (\"clip\") cuts 3D blocks: 2^{2N} tiles (--blocking 2n) are drawn uncut".into(),
             ));
         }
+        check_channels(volume, view, &config)?;
         slicing::check_plane_count(volume.extent(), volume.spacing(), view.step_voxels)
             .map_err(Error::Scene)?;
         let (w, h, max) = (
@@ -146,6 +147,7 @@ impl SliceRenderer {
             },
             encoding: choose_encoding(gpu, volume)?,
             target_bytes_per_pixel,
+            channels: volume.channel_count(),
         };
         let images = layout.fixed_images(target_format);
         let planned = plan_for(gpu, &layout, volume, view, &images)?;
@@ -260,6 +262,48 @@ impl SliceRenderer {
     }
 }
 
+/// Several channels are drawn post-classified and unshaded, from 2^{3N} blocks or one whole
+/// block, with one channel of the view for each of the volume's.
+fn check_channels(
+    volume: &dyn VolumeSource,
+    view: &View,
+    config: &RenderConfig,
+) -> Result<(), Error> {
+    let count = volume.channel_count();
+    if count == 1 {
+        return match view.channels.len() {
+            0 => Ok(()),
+            n => Err(Error::Scene(format!(
+                "the view has {n} channels and {} one",
+                volume.label()
+            ))),
+        };
+    }
+    if view.channels.len() != count {
+        return Err(Error::Scene(format!(
+            "{} holds {count} channels and the view has {}: one entry per channel",
+            volume.label(),
+            view.channels.len()
+        )));
+    }
+    let refused = if config.tiles() {
+        Some("2^{2N} tiles (--blocking 2n)")
+    } else if view.shading.enabled {
+        Some("shading (--shading)")
+    } else if config.preintegrated() {
+        Some("pre-integration (--classification pre-integrated)")
+    } else {
+        None
+    };
+    match refused {
+        Some(what) => Err(Error::Scene(format!(
+            "{} draws {count} channels together, post-classified and unshaded in 2^{{3N}} blocks; {what} draws one channel: choose it with --channel C",
+            volume.label()
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// Analyses the volume, classifies it under the TF and plans the blocks (or 2^{2N} tiles).
 fn plan_for(
     gpu: &Arc<Gpu>,
@@ -366,10 +410,11 @@ fn slice_pipeline(
             Some(_) => SliceBlend::Max,
             None => SliceBlend::Composite(layout.draw.order),
         },
+        layout.channels > 1,
     )?;
     let projection = match projection {
         Some(image) => Some(Projection {
-            resolve: ResolvePass::new(gpu, &image, into.lut, into.target)?,
+            resolve: ResolvePass::new(gpu, &image, into.lut, into.target, layout.channels > 1)?,
             image,
         }),
         None => None,

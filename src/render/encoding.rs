@@ -15,14 +15,23 @@ pub(super) struct Encoding {
     pub(super) offset: f64,
     /// f32 data on a device that cannot filter R32_SFLOAT: quantised to R16_UNORM over [min, max].
     pub(super) quantise: Option<(f64, f64)>,
+    /// Channels drawn together are the components of one texel (layout A): 1, 2 or 4.
+    pub(super) components: usize,
 }
 
 impl Encoding {
     /// Writes one value (in the data's units) in the device's encoding.
     pub(super) fn write(&self, value: f32, out: &mut [u8]) {
-        match self.format {
-            Format::R8_UNORM => out[0] = value.round().clamp(0.0, 255.0) as u8,
-            Format::R32_SFLOAT => out.copy_from_slice(&value.to_ne_bytes()),
+        self.write_component(0, value, out)
+    }
+
+    /// Writes channel `c`'s value into its component of the texel `out`.
+    pub(super) fn write_component(&self, c: usize, value: f32, out: &mut [u8]) {
+        let size = self.bytes_per_voxel / self.components;
+        let out = &mut out[c * size..(c + 1) * size];
+        match size {
+            1 => out[0] = value.round().clamp(0.0, 255.0) as u8,
+            4 => out.copy_from_slice(&value.to_ne_bytes()),
             _ => {
                 let unorm = match self.quantise {
                     Some((lo, hi)) => {
@@ -33,6 +42,30 @@ impl Encoding {
                 };
                 out.copy_from_slice(&(unorm.round().clamp(0.0, 65535.0) as u16).to_ne_bytes());
             }
+        }
+    }
+
+    /// The same encoding with `channels` (2 to 4) in the components of one texel: two
+    /// components for two, four for three or four (three-component formats are seldom
+    /// sampled with filtering).
+    fn with_channels(self, channels: usize) -> Encoding {
+        if channels <= 1 {
+            return self;
+        }
+        let components = if channels == 2 { 2 } else { 4 };
+        let format = match (self.format, components) {
+            (Format::R8_UNORM, 2) => Format::R8G8_UNORM,
+            (Format::R8_UNORM, _) => Format::R8G8B8A8_UNORM,
+            (Format::R16_UNORM, 2) => Format::R16G16_UNORM,
+            (Format::R16_UNORM, _) => Format::R16G16B16A16_UNORM,
+            (_, 2) => Format::R32G32_SFLOAT,
+            _ => Format::R32G32B32A32_SFLOAT,
+        };
+        Encoding {
+            format,
+            bytes_per_voxel: self.bytes_per_voxel * components,
+            components,
+            ..self
         }
     }
 }
@@ -53,6 +86,7 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<En
             scale: 255.0,
             offset: 0.0,
             quantise: None,
+            components: 1,
         },
         Kind::U16 => Encoding {
             format: Format::R16_UNORM,
@@ -60,6 +94,7 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<En
             scale: 65535.0,
             offset: 0.0,
             quantise: None,
+            components: 1,
         },
         // Shifted by 2^15 into R16_UNORM: exact, and linear filtering commutes with the shift.
         Kind::I16 => Encoding {
@@ -68,6 +103,7 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<En
             scale: 65535.0,
             offset: -32768.0,
             quantise: None,
+            components: 1,
         },
         Kind::F32 if filterable(Format::R32_SFLOAT) => Encoding {
             format: Format::R32_SFLOAT,
@@ -75,6 +111,7 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<En
             scale: 1.0,
             offset: 0.0,
             quantise: None,
+            components: 1,
         },
         Kind::F32 => {
             let (lo, hi) = volume.value_range();
@@ -86,9 +123,11 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<En
                 scale: span,
                 offset: lo,
                 quantise: Some((lo, hi)),
+                components: 1,
             }
         }
     };
+    let encoding = encoding.with_channels(volume.channel_count());
     if !filterable(encoding.format) {
         return Err(GpuError::Unsupported(format!(
             "{:?} cannot be sampled with linear filtering on {}",

@@ -8,7 +8,7 @@ use crate::blocking::{Analysis, BlockGrid};
 use crate::classify::Classification;
 use crate::draw::DrawLayout;
 use crate::residency::Category;
-use crate::scene::{Mode, View};
+use crate::scene::{Mode, View, MAX_CHANNELS};
 use crate::transfer::{TransferFunction, LUT_ENTRIES, PREINTEGRATION_ENTRIES};
 use crate::vk::{Format, ImageDesc, ImageUsageFlags, SliceShader};
 
@@ -18,6 +18,8 @@ pub(super) struct Layout {
     pub(super) draw: DrawLayout,
     pub(super) encoding: Encoding,
     pub(super) target_bytes_per_pixel: usize,
+    /// Channels drawn together (1: a plain volume).
+    pub(super) channels: usize,
 }
 
 impl Layout {
@@ -38,6 +40,13 @@ impl Layout {
                         | on(early, ImageUsageFlags::SAMPLED),
                 ),
             lut: match self.draw.preintegrated() {
+                // Several channels: one row of the LUT each.
+                _ if self.channels > 1 => ImageDesc::new_2d(
+                    Format::R16G16B16A16_SFLOAT,
+                    [LUT_ENTRIES as u32, MAX_CHANNELS as u32],
+                    Category::Lut,
+                    "tf lut per channel",
+                ),
                 false => ImageDesc::new_1d(
                     Format::R16G16B16A16_SFLOAT,
                     LUT_ENTRIES as u32,
@@ -95,6 +104,9 @@ impl Layout {
             }
             false => view,
         };
+        if !view.channels.is_empty() {
+            return self.classify_channels(grid, analysis, view);
+        }
         let classes =
             Classification::new(grid, analysis, view, &self.draw.voxels, self.draw.marched());
         // `validate` keeps leaping to post-classified marched drawing.
@@ -102,6 +114,40 @@ impl Layout {
             true => classes.with_leaps(grid, analysis, view, &self.draw.voxels),
             false => classes,
         }
+    }
+
+    /// Several channels: each visible one classified under its own TF and range (under max
+    /// and min, every value of it counts), and the blocks merged: a block is empty only when
+    /// every visible channel leaves it empty, and its visible box holds each channel's.
+    /// Marched blocks are drawn as that one box, leaping nowhere.
+    fn classify_channels(
+        &self,
+        grid: &BlockGrid,
+        analysis: &Analysis,
+        view: &View,
+    ) -> Classification {
+        let projects = self.draw.config.blend.projects();
+        let each: Vec<Classification> = view
+            .channels
+            .iter()
+            .zip(&analysis.channels)
+            .filter(|(channel, _)| channel.visible)
+            .map(|(channel, own)| {
+                let tf = match projects {
+                    true => TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 1.0]])
+                        .expect("one opaque point"),
+                    false => channel.tf.clone(),
+                };
+                let single = View {
+                    tf,
+                    range: channel.range,
+                    channels: Vec::new(),
+                    ..view.clone()
+                };
+                Classification::new(grid, own, &single, &self.draw.voxels, false)
+            })
+            .collect();
+        crate::classify::merged(grid, &each, self.draw.marched(), self.draw.config.leaping)
     }
 
     pub(super) fn shader(&self, tiles: bool) -> SliceShader {

@@ -147,7 +147,8 @@ impl PlanRequest<'_> {
                 .map(|k| costs[k])
                 .sum()
         };
-        let errors = &self.analysis.errors;
+        let shown: Vec<bool> = self.view.channels.iter().map(|c| c.visible).collect();
+        let errors = &*self.analysis.errors_shown(&shown);
         let controls = held_by_controls(self.gpu);
         blocking::plan(
             &grid,

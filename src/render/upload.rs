@@ -57,7 +57,8 @@ pub(super) fn upload_blocks(
         let step = grid.step(level);
         // A shaded or non-lattice block reads level 0 around it.
         let side = |a: usize| ((e[a] - 1) * step + 1 + border) as u64;
-        (side(0) * side(1) * side(2)).min(1 << 40) * volume.kind().bytes() as u64
+        let voxel = (volume.kind().bytes() * volume.channel_count()) as u64;
+        (side(0) * side(1) * side(2)).min(1 << 40) * voxel
     };
     let mut uploaded = 0;
     let mut start = 0;
@@ -73,12 +74,17 @@ pub(super) fn upload_blocks(
             }
         }
         let batch = &blocks[start..end];
-        let voxels: Vec<BlockVoxels> = batch
+        // Each block's voxels, one `BlockVoxels` per channel.
+        let voxels: Vec<Vec<BlockVoxels>> = batch
             .par_iter()
             .map(|(block, _)| {
                 let b = grid.index(block.id);
-                let step = grid.step(plan.levels[block.id].expect("resident"));
-                volume.block_voxels(grid, b, step.trailing_zeros(), layout.draw.shaded)
+                let shift = grid
+                    .step(plan.levels[block.id].expect("resident"))
+                    .trailing_zeros();
+                (0..volume.channel_count())
+                    .map(|c| volume.channel_block_voxels(c, grid, b, shift, layout.draw.shaded))
+                    .collect::<Result<Vec<_>, _>>()
             })
             .collect::<Result<_, _>>()?;
         uploaded += upload_batch(gpu, frame, batch, &voxels, plan, layout, volume.spacing())?;
@@ -92,7 +98,7 @@ fn upload_batch(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     blocks: &[(&ResidentBlock, usize)],
-    voxels: &[BlockVoxels],
+    voxels: &[Vec<BlockVoxels>],
     plan: &Plan,
     layout: &Layout,
     spacing: [f64; 3],
@@ -149,9 +155,9 @@ fn upload_batch(
     upload_jobs(gpu, frame, &layouts, &fill)
 }
 
-/// What one block's texels are made from.
+/// What one block's texels are made from: its voxels, one `BlockVoxels` per channel.
 struct Texels<'a> {
-    voxels: &'a BlockVoxels<'a>,
+    voxels: &'a [BlockVoxels<'a>],
     spacing: [f64; 3],
     plan: &'a Plan,
     layout: &'a Layout,
@@ -180,10 +186,22 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
                 j[u] = col;
                 j[v] = row;
                 match job.role {
-                    Role::Scalar => layout.encoding.write(scalars.at(voxels, j), texel),
+                    Role::Scalar => {
+                        for (c, channel) in voxels.iter().enumerate() {
+                            layout
+                                .encoding
+                                .write_component(c, scalars.at(channel, j), texel)
+                        }
+                        // Three channels in four components: the fourth is written too (its
+                        // LUT row shows nothing), so no staging byte of before is uploaded.
+                        for c in voxels.len()..layout.encoding.components {
+                            layout.encoding.write_component(c, 0.0, texel)
+                        }
+                    }
                     Role::Gradient => {
+                        // Shading draws one channel (`create` refuses it for several).
                         let g = crate::gradient::quantise(blocking::gradient_texel(
-                            voxels,
+                            &voxels[0],
                             spacing,
                             plan,
                             job.block,
@@ -317,7 +335,15 @@ pub(super) fn upload_lut(
     view: &View,
 ) -> Result<u64, Error> {
     let [entries_per_side, ..] = lut.desc().extent;
+    let [_, rows, _] = lut.desc().extent;
     let entries = match lut.desc().kind {
+        // Several channels: one LUT row each (`Layout::fixed_images`).
+        ImageKind::D2 if !view.channels.is_empty() => crate::transfer::bake_channel_luts(
+            &view.channels,
+            view.range,
+            entries_per_side as usize,
+            rows as usize,
+        ),
         ImageKind::D2 => crate::transfer::preintegration_table(&view.tf, entries_per_side as usize),
         _ => crate::transfer::bake_optical_lut(&view.tf, entries_per_side as usize),
     };

@@ -8,6 +8,7 @@ use crate::camera::Camera;
 use crate::gradient::Shading;
 use crate::slicing::Intermediate;
 use crate::tf_file::{is_tf_file, DataTf};
+pub use crate::transfer::ChannelView;
 use crate::transfer::TransferFunction;
 use crate::volume::{OrientationMode, Provenance, Selection};
 use glam::DVec3;
@@ -21,6 +22,53 @@ pub trait Bounds {
     fn extent(&self) -> [f64; 3];
     /// The data's [min, max].
     fn value_range(&self) -> (f64, f64);
+    /// Each channel's [min, max] where the volume holds several (drawn together); empty for
+    /// one channel.
+    fn channel_ranges(&self) -> Vec<(f64, f64)> {
+        Vec::new()
+    }
+}
+
+/// The most channels drawn together (one RGBA block image holds them).
+pub const MAX_CHANNELS: usize = 4;
+
+/// One channel of a multi-channel scene as written; every field optional.
+#[derive(Clone, Debug, Deserialize, Serialize, Default, PartialEq)]
+#[serde(deny_unknown_fields)]
+struct ChannelFile {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tf: Option<serde_json::Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    range: Option<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    colour: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    visible: Option<bool>,
+}
+
+/// One channel as a scene asks for it: what it leaves out takes the scene's TF, the channel's
+/// own data range, the default colour of its place (`default_channel_colour`) and visible.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct ChannelSpec {
+    pub tf: Option<TransferFunction>,
+    pub range: Option<[f64; 2]>,
+    pub colour: Option<[f64; 3]>,
+    pub visible: Option<bool>,
+}
+
+/// napari's defaults: magenta and green for two channels, else cyan, yellow, magenta, red.
+pub fn default_channel_colour(channel: usize, count: usize) -> [f64; 3] {
+    const TWO: [[f64; 3]; 2] = [[1.0, 0.0, 1.0], [0.0, 1.0, 0.0]];
+    const MORE: [[f64; 3]; 4] = [
+        [0.0, 1.0, 1.0],
+        [1.0, 1.0, 0.0],
+        [1.0, 0.0, 1.0],
+        [1.0, 0.0, 0.0],
+    ];
+    match count {
+        2 => TWO[channel % 2],
+        _ => MORE[channel % 4],
+    }
 }
 
 /// Which proxy geometry draws the volume.
@@ -175,6 +223,9 @@ struct SceneFile {
     /// The channel of a multi-channel file (an OME-Zarr `c` axis, a MetaImage's channels).
     #[serde(skip_serializing_if = "Option::is_none")]
     channel: Option<usize>,
+    /// Every channel drawn together, one entry each (`[]`: each with its defaults).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    channels: Option<Vec<ChannelFile>>,
 }
 
 /// What of the volume is drawn: the points inside an axis-aligned box, in world units of the
@@ -219,6 +270,9 @@ pub struct Scene {
     pub clip: Option<Clip>,
     /// Which volume of a file holding several (`--frame`, `--series`, `--level`).
     pub selection: Selection,
+    /// Every channel of the file drawn together (`--channel all`): one entry per channel, or
+    /// none for each channel's defaults. `None` reads one channel.
+    pub channels: Option<Vec<ChannelSpec>>,
 }
 
 impl Default for Scene {
@@ -242,6 +296,7 @@ impl Default for Scene {
             orientation: OrientationMode::Ras,
             clip: None,
             selection: Selection::default(),
+            channels: None,
         }
     }
 }
@@ -275,6 +330,16 @@ impl From<Scene> for SceneFile {
             series: scene.selection.series,
             level: scene.selection.level,
             channel: scene.selection.channel,
+            channels: scene.channels.map(|list| {
+                list.into_iter()
+                    .map(|c| ChannelFile {
+                        tf: c.tf.map(|tf| serde_json::json!({ "points": tf.points() })),
+                        range: c.range,
+                        colour: c.colour,
+                        visible: c.visible,
+                    })
+                    .collect()
+            }),
         }
     }
 }
@@ -310,6 +375,9 @@ pub struct View {
     /// The clip plane (n, d) with |n| = 1: only points with n·p ≥ d are drawn. May change
     /// every frame.
     pub clip_plane: Option<[f64; 4]>,
+    /// Several channels drawn together (then `range` is the union of their data ranges, the
+    /// domain the device's LUT rows cover, and `tf` is unused); empty for one channel.
+    pub channels: Vec<ChannelView>,
 }
 
 /// Checks a value range: finite ends, hi > lo, and a span the device's f32 arithmetic holds.
@@ -496,6 +564,17 @@ impl Scene {
                 plane: view.clip_plane,
             }),
             selection: provenance.map(|p| p.selection.clone()).unwrap_or_default(),
+            channels: (!view.channels.is_empty()).then(|| {
+                view.channels
+                    .iter()
+                    .map(|c| ChannelSpec {
+                        tf: Some(c.tf.clone()),
+                        range: Some([c.range.0, c.range.1]),
+                        colour: Some(c.colour),
+                        visible: Some(c.visible),
+                    })
+                    .collect()
+            }),
         }
     }
 
@@ -533,6 +612,34 @@ impl Scene {
             level: file.level,
             channel: file.channel,
         };
+        if let Some(list) = file.channels {
+            if list.len() > MAX_CHANNELS {
+                return Err(format!(
+                    "channels lists {}: at most {MAX_CHANNELS} are drawn together",
+                    list.len()
+                ));
+            }
+            if file.channel.is_some() {
+                return Err(
+                    "\"channel\" reads one channel and \"channels\" draws them all: give one"
+                        .into(),
+                );
+            }
+            let mut specs = Vec::with_capacity(list.len());
+            for (i, c) in list.into_iter().enumerate() {
+                specs.push(ChannelSpec {
+                    tf: c
+                        .tf
+                        .map(resolve_tf)
+                        .transpose()
+                        .map_err(|e| format!("channels[{i}].tf: {e}"))?,
+                    range: c.range,
+                    colour: c.colour,
+                    visible: c.visible,
+                });
+            }
+            scene.channels = Some(specs);
+        }
         if let Some(tf) = file.tf {
             match tf {
                 serde_json::Value::String(name) if is_tf_file(&name) => {
@@ -636,7 +743,29 @@ impl Scene {
         if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return Err("background components must be in [0, 1]".into());
         }
+        for (i, c) in self.channels.iter().flatten().enumerate() {
+            if let Some([lo, hi]) = c.range {
+                check_range(lo, hi).map_err(|e| format!("channels[{i}].range {e}"))?;
+            }
+            if c.colour
+                .is_some_and(|rgb| rgb.iter().any(|x| !(0.0..=1.0).contains(x)))
+            {
+                return Err(format!("channels[{i}].colour components must be in [0, 1]"));
+            }
+        }
         Ok(())
+    }
+
+    /// Checks the scene's channel list against a volume of `count` channels drawn together
+    /// (`file` names it): one entry each, or none.
+    pub fn check_channels(&self, count: usize, file: &str) -> Result<(), String> {
+        match &self.channels {
+            Some(list) if !list.is_empty() && list.len() != count => Err(format!(
+                "the scene lists {} channels, and {file} holds {count}: give one entry per channel, or none",
+                list.len()
+            )),
+            _ => Ok(()),
+        }
     }
 
     /// Resolves the camera, range and TF against a loaded volume.
@@ -654,14 +783,43 @@ impl Scene {
             },
             None => Camera::framing(volume.extent(), w, h),
         };
+        let widened = |(lo, hi): (f64, f64)| (lo, if hi > lo { hi } else { lo + 1.0 });
         let range = match self.range {
             Some([lo, hi]) => (lo, hi),
-            None => {
-                let (lo, hi) = volume.value_range();
-                (lo, if hi > lo { hi } else { lo + 1.0 })
-            }
+            None => widened(volume.value_range()),
         };
-        View {
+        let data_ranges = volume.channel_ranges();
+        let channels: Vec<ChannelView> = match data_ranges.len() {
+            0 | 1 => Vec::new(),
+            count => data_ranges
+                .iter()
+                .enumerate()
+                .map(|(c, &data)| {
+                    let spec = self
+                        .channels
+                        .as_ref()
+                        .and_then(|list| list.get(c))
+                        .cloned()
+                        .unwrap_or_default();
+                    ChannelView {
+                        tf: spec.tf.unwrap_or_else(|| self.tf.clone()),
+                        range: match spec.range.or(self.range) {
+                            Some([lo, hi]) => (lo, hi),
+                            None => widened(data),
+                        },
+                        colour: spec.colour.unwrap_or(default_channel_colour(c, count)),
+                        visible: spec.visible.unwrap_or(true),
+                    }
+                })
+                .collect(),
+        };
+        // Several channels: the device's LUT rows cover the union of their data ranges.
+        let range = match channels.is_empty() {
+            true => range,
+            false => widened(volume.value_range()),
+        };
+        let mut view = View {
+            channels,
             camera,
             range,
             tf: match &self.tf_file {
@@ -685,7 +843,24 @@ impl Scene {
                 ..Shading::default()
             }),
             blend: self.blend,
+        };
+        // One channel listed for a volume of one: its TF, range, colour and visibility are the
+        // plain view's, so that it draws exactly as the volume alone.
+        if let Some([spec]) = self
+            .channels
+            .as_deref()
+            .filter(|_| view.channels.is_empty())
+        {
+            if let Some([lo, hi]) = spec.range {
+                view.range = (lo, hi);
+            }
+            let tf = spec.tf.clone().unwrap_or(view.tf);
+            view.tf = match (spec.colour, spec.visible) {
+                (None, None | Some(true)) => tf,
+                (colour, visible) => tf.tinted(colour.unwrap_or([1.0; 3]), visible.unwrap_or(true)),
+            };
         }
+        view
     }
 }
 

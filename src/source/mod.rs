@@ -5,6 +5,7 @@
 //! `volume`, `blocking` and `classify`, and nothing above them.
 
 pub mod cache;
+pub mod channels;
 mod chunks;
 pub mod host;
 pub mod http;
@@ -174,6 +175,31 @@ pub trait VolumeSource: Shape {
     fn preferred_block_size(&self) -> Option<usize> {
         None
     }
+    /// How many channels are drawn together (one, or up to `scene::MAX_CHANNELS`).
+    fn channel_count(&self) -> usize {
+        1
+    }
+    /// Each channel's data range where several are drawn together; empty for one.
+    fn channel_ranges(&self) -> Vec<(f64, f64)> {
+        Vec::new()
+    }
+    /// `block_voxels` of channel `channel` (0 for a source of one).
+    fn channel_block_voxels(
+        &self,
+        channel: usize,
+        grid: &BlockGrid,
+        b: BlockIndex,
+        shift: u32,
+        gradients: bool,
+    ) -> Result<BlockVoxels<'_>, VolumeError> {
+        debug_assert_eq!(channel, 0, "a source of one channel");
+        self.block_voxels(grid, b, shift, gradients)
+    }
+    /// Whether blocks are read from a store as they are needed (and so drawn progressively),
+    /// rather than all held in memory.
+    fn streamed(&self) -> bool {
+        self.in_memory().is_none()
+    }
 }
 
 impl<T: VolumeSource + ?Sized> crate::scene::Bounds for T {
@@ -182,6 +208,9 @@ impl<T: VolumeSource + ?Sized> crate::scene::Bounds for T {
     }
     fn value_range(&self) -> (f64, f64) {
         VolumeSource::value_range(self)
+    }
+    fn channel_ranges(&self) -> Vec<(f64, f64)> {
+        VolumeSource::channel_ranges(self)
     }
 }
 

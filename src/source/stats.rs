@@ -296,6 +296,7 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
         ranges: group.ranges()?,
         errors: errors.chunks_exact(levels).map(<[f64]>::to_vec).collect(),
         sub_ranges: read_sub_ranges(&subs_array, grid, &group.path)?,
+        channels: Vec::new(),
     };
     Ok(Some((analysis, group.value_range)))
 }

@@ -166,6 +166,8 @@ pub enum Edit {
     Blend(Option<Blend>),
     /// The current view as a scene file (what a screenshot writes beside its PNG).
     SaveScene(PathBuf),
+    /// One channel of several drawn together changed: shown or hidden, its TF, range or colour.
+    Channel(usize, ChannelEdit),
 }
 
 /// How long a script waits for an event (a window size, a file) before it fails.
@@ -210,7 +212,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
 /// Every script command: its usage and an example line, in the order `--script`'s help lists
 /// them (the help and the unknown-command error are made from this table; a test parses every
 /// example).
-pub const SCRIPT_COMMANDS: [(&str, &str); 37] = [
+pub const SCRIPT_COMMANDS: [(&str, &str); 38] = [
     ("orbit DX DY", "orbit 30 -10"),
     ("zoom F", "zoom 1.5"),
     ("drag FRAMES DX DY", "drag 5 40 0"),
@@ -243,6 +245,10 @@ pub const SCRIPT_COMMANDS: [(&str, &str); 37] = [
         "classification pre-integrated",
     ),
     ("blend composite|max|min", "blend max"),
+    (
+        "channel C show|hide|tf PRESET|range LO HI|colour R G B",
+        "channel 1 hide",
+    ),
     ("save-scene PATH", "save-scene view.json"),
     ("save-tf PATH", "save-tf tf.json"),
     ("ui on|off", "ui on"),
@@ -257,6 +263,15 @@ pub const SCRIPT_COMMANDS: [(&str, &str); 37] = [
 ];
 
 /// `--script`'s help: the usage of every command of `SCRIPT_COMMANDS`.
+/// What a `channel C …` line changes of channel C.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ChannelEdit {
+    Visible(bool),
+    Tf(TransferFunction),
+    Range(f64, f64),
+    Colour([f64; 3]),
+}
+
 pub fn script_help() -> String {
     let usages: Vec<&str> = SCRIPT_COMMANDS.iter().map(|c| c.0).collect();
     format!(
@@ -341,7 +356,7 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "wait-streamed" => Action::AwaitStreamed,
         "await" => return Err("await PATH".into()),
         "tf" | "tf-file" | "clip-box" | "clip-plane" | "clip" | "classification" | "blend"
-        | "save-scene" | "save-tf" => Action::Edit(edit_action(words, base)?),
+        | "channel" | "save-scene" | "save-tf" => Action::Edit(edit_action(words, base)?),
         "ui" => Action::Ui(switch("ui")?),
         "help" => Action::Help(switch("help")?),
         "pointer" if word(1) == "tf" => {
@@ -422,6 +437,33 @@ fn edit_action(words: &[&str], base: &Path) -> Result<Edit, String> {
             Some("pre-integrated") => Edit::Classification(TfClassification::PreIntegrated),
             _ => return Err("classification post|pre-integrated".into()),
         },
+        "channel" => {
+            let usage = "channel C show|hide|tf PRESET|range LO HI|colour R G B";
+            let channel = words
+                .get(1)
+                .and_then(|w| w.parse::<usize>().ok())
+                .ok_or(usage)?;
+            let rest: Vec<f64> = words[3.min(words.len())..]
+                .iter()
+                .filter_map(|w| w.parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+                .collect();
+            let edit = match (words.get(2).copied(), rest.len() + 3 == words.len()) {
+                (Some("show"), _) if words.len() == 3 => ChannelEdit::Visible(true),
+                (Some("hide"), _) if words.len() == 3 => ChannelEdit::Visible(false),
+                (Some("tf"), _) if words.len() > 3 => {
+                    ChannelEdit::Tf(parse_tf(&words[3..].join(" "))?)
+                }
+                (Some("range"), true) if rest.len() == 2 => ChannelEdit::Range(rest[0], rest[1]),
+                (Some("colour"), true)
+                    if rest.len() == 3 && rest.iter().all(|c| (0.0..=1.0).contains(c)) =>
+                {
+                    ChannelEdit::Colour([rest[0], rest[1], rest[2]])
+                }
+                _ => return Err(usage.into()),
+            };
+            Edit::Channel(channel, edit)
+        }
         "blend" => match words.get(1).copied().map(|w| Blend::from_str(w, false)) {
             Some(Ok(blend)) if words.len() == 2 => Edit::Blend(Some(blend)),
             _ => return Err("blend composite|max|min".into()),

@@ -119,7 +119,7 @@ impl App {
         };
         let (volume, view) = (&*self.config.volume, &self.view);
         // A store's first plan streams in (`stream`); later ones are made resident whole.
-        let first = running.renderer.is_none() && volume.in_memory().is_none();
+        let first = running.renderer.is_none() && volume.streamed();
         let config = RenderConfig {
             progressive: first,
             ..self.options

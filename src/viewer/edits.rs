@@ -3,7 +3,7 @@
 //! re-plans (uploading only blocks whose texels changed), a clip plane is a push constant, a
 //! classification rebuilds keeping the blocks.
 
-use super::actions::Edit;
+use super::actions::{ChannelEdit, Edit};
 use super::app::App;
 use crate::config::{Compositing, DEFAULT_EARLY_TERMINATION};
 use crate::error::Error;
@@ -46,6 +46,24 @@ impl App {
                 self.rebuild("classification")
             }
             Edit::Blend(blend) => self.set_blend(blend),
+            Edit::Channel(c, edit) => {
+                let count = self.view.channels.len();
+                let Some(channel) = self.view.channels.get_mut(c) else {
+                    return Err(Error::Scene(format!(
+                        "channel {c}: the view draws {count} channels together (open the volume with --channel all)"
+                    )));
+                };
+                match edit {
+                    ChannelEdit::Visible(shown) => channel.visible = shown,
+                    ChannelEdit::Tf(tf) => channel.tf = tf,
+                    ChannelEdit::Range(lo, hi) => {
+                        crate::scene::check_range(lo, hi).map_err(Error::Scene)?;
+                        channel.range = (lo, hi);
+                    }
+                    ChannelEdit::Colour(rgb) => channel.colour = rgb,
+                }
+                self.replan()
+            }
             Edit::Step(step) => {
                 if !(0.05..=16.0).contains(&step) {
                     return Err(Error::Scene(format!("step {step}: 0.05 to 16 voxels")));

@@ -42,6 +42,7 @@ impl ResolvePass {
         projection: &GpuImage,
         lut: &GpuImage,
         target: &GpuImage,
+        channels: bool,
     ) -> Result<ResolvePass, GpuError> {
         let [width, height, _] = target.desc().extent;
         let extent = vk::Extent2D { width, height };
@@ -56,7 +57,11 @@ impl ResolvePass {
         )?;
         let pipeline = fullscreen_pipeline(
             gpu,
-            Shader::new(spirv::RESOLVE_FRAG, "resolve.frag"),
+            match channels {
+                // One LUT row per channel, their colours added.
+                true => Shader::new(spirv::RESOLVE_CHANNELS_FRAG, "resolve_channels.frag"),
+                false => Shader::new(spirv::RESOLVE_FRAG, "resolve.frag"),
+            },
             layout.raw(),
             passes.clearing(),
             Writes::Colour,

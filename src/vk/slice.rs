@@ -25,6 +25,7 @@ fn shader_code(
     shader: SliceShader,
     shaded: bool,
     blend: SliceBlend,
+    channels: bool,
 ) -> Result<(Shader, Shader), GpuError> {
     let vert = match shader {
         SliceShader::Tiles => Shader::new(spirv::TILE_VERT, "tile.vert"),
@@ -34,6 +35,9 @@ fn shader_code(
         }
         _ => Shader::new(spirv::SLICE_VERT, "slice.vert"),
     };
+    if channels {
+        return Ok((vert, channels_fragment(shader, blend == SliceBlend::Max)?));
+    }
     if blend == SliceBlend::Max {
         let frag = match (shader, shaded) {
             (SliceShader::Volume3d, false) => {
@@ -107,6 +111,43 @@ fn shader_code(
         }
     };
     Ok((vert, frag))
+}
+
+/// The fragment shader drawing several channels together (unshaded, post-classified), composited
+/// or projected. Leaping pipelines take the plain one: their records leap nowhere.
+fn channels_fragment(shader: SliceShader, project: bool) -> Result<Shader, GpuError> {
+    Ok(match (shader, project) {
+        (SliceShader::Volume3d, false) => {
+            Shader::new(spirv::SLICE_CHANNELS_FRAG, "slice_channels.frag")
+        }
+        (SliceShader::Volume3d, true) => {
+            Shader::new(spirv::SLICE_CHANNELS_PROJECT_FRAG, "slice_channels_project.frag")
+        }
+        (SliceShader::Stack, false) => {
+            Shader::new(spirv::STACK_CHANNELS_FRAG, "stack_channels.frag")
+        }
+        (SliceShader::Stack, true) => {
+            Shader::new(spirv::STACK_CHANNELS_PROJECT_FRAG, "stack_channels_project.frag")
+        }
+        (SliceShader::Marched | SliceShader::MarchedLeap, false) => {
+            Shader::new(spirv::MARCH_CHANNELS_FRAG, "march_channels.frag")
+        }
+        (SliceShader::Marched | SliceShader::MarchedLeap, true) => {
+            Shader::new(spirv::MARCH_CHANNELS_PROJECT_FRAG, "march_channels_project.frag")
+        }
+        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, false) => {
+            Shader::new(spirv::MARCH_STACK_CHANNELS_FRAG, "march_stack_channels.frag")
+        }
+        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, true) => Shader::new(
+            spirv::MARCH_STACK_CHANNELS_PROJECT_FRAG,
+            "march_stack_channels_project.frag",
+        ),
+        _ => {
+            return Err(GpuError::Unsupported(format!(
+                "several channels are drawn from 3D blocks, post-classified and unshaded, not {shader:?}"
+            )))
+        }
+    })
 }
 
 /// What a slice render pass draws with.
@@ -229,6 +270,7 @@ impl SlicePipeline {
         shader: SliceShader,
         shaded: bool,
         blend: SliceBlend,
+        channels: bool,
     ) -> Result<SlicePipeline, GpuError> {
         let [width, height, _] = target.desc().extent;
         let extent = vk::Extent2D { width, height };
@@ -251,7 +293,7 @@ impl SlicePipeline {
         let set_layout = set_layout(gpu, &list)?;
         let push_bytes = std::mem::size_of::<SlicePushConstants>() as u32;
         let layout = pipeline_layout(gpu, &[set_layout.raw()], (PUSH_STAGES, push_bytes))?;
-        let (vertex, fragment) = shader_code(shader, shaded, blend)?;
+        let (vertex, fragment) = shader_code(shader, shaded, blend, channels)?;
         let (vertex_bindings, attributes) = vertex_layout(shader.vertex_kind());
         let pipeline = GraphicsPipelineDesc {
             vertex,

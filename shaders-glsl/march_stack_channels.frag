@@ -1,0 +1,5 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#define STACK
+#define CHANNELS
+#include "march_body.glsl"
