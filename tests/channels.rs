@@ -572,3 +572,93 @@ fn a_scene_of_channels_round_trips_through_its_file() {
     .unwrap_err();
     assert!(e.contains("at most 4"), "{e}");
 }
+
+/// The cost of channels under one budget: 1, 2 and 3 channels of 64³ (the balls and the
+/// Marschner–Lobb) at the same budget, each against its own reference. Layout A holds 1, 2 and
+/// 4 bytes a voxel, so more channels mean coarser blocks; the ledger stays under the budget and
+/// every image keeps its structure. Prints the PSNR of each (the closing note's figures).
+#[test]
+fn the_cost_of_channels_under_one_budget() {
+    let n = 64;
+    let fields: [Box<dyn Fn(f64, f64, f64) -> f64>; 3] = [
+        Box::new(ball([-0.3, 0.15, 0.0], 0.8)),
+        Box::new(ball([0.3, -0.15, 0.1], 0.7)),
+        Box::new(volslice::volume::synthetic::marschner_lobb),
+    ];
+    let volumes: Vec<Volume> = fields.iter().map(|f| field_volume("field", n, f)).collect();
+    let views = channel_views(3, Blend::Composite);
+    // Half of one channel's voxels, whatever the count.
+    let budget_blocks = (n * n * n / 2) as u64;
+    let mut figures = Vec::new();
+    with_gpu(ROOM, |gpu| {
+        for count in 1..=3 {
+            let config = RenderConfig {
+                units: Units::blocks(4),
+                ..config(Mode::ImageAligned, Drawing::Slices, Blend::Composite)
+            };
+            let (image, truth, summary, stats, budget) = if count == 1 {
+                let mut view = view_from(
+                    &volumes[0],
+                    "ramp",
+                    [0.6, -0.9, 0.5],
+                    [0.0, 0.0, 1.0],
+                    SIZE,
+                    0.5,
+                );
+                view.tf = views[0].tf.tinted(views[0].colour, true);
+                view.range = views[0].range;
+                let mut r = SliceRenderer::new(gpu, &volumes[0], &view, config).unwrap();
+                let budget = r.block_summary().fixed_bytes + budget_blocks;
+                r.set_budget(&volumes[0], &view, budget).unwrap();
+                r.render(&view).unwrap();
+                let image = r.read_back(view.background).unwrap();
+                let summary = r.block_summary();
+                drop(r);
+                (
+                    image,
+                    reference::render(&volumes[0], &view, 0.25),
+                    summary,
+                    gpu.memory_stats(),
+                    budget,
+                )
+            } else {
+                let source = ChannelVolumes::new("c", volumes[..count].to_vec()).unwrap();
+                let view = channel_view(&source, views[..count].to_vec(), Blend::Composite);
+                let mut r = SliceRenderer::new(gpu, &source, &view, config).unwrap();
+                let budget = r.block_summary().fixed_bytes + budget_blocks;
+                r.set_budget(&source, &view, budget).unwrap();
+                r.render(&view).unwrap();
+                let image = r.read_back(view.background).unwrap();
+                let summary = r.block_summary();
+                drop(r);
+                (
+                    image,
+                    reference::render_channels(source.channels(), &view, 0.25),
+                    summary,
+                    gpu.memory_stats(),
+                    budget,
+                )
+            };
+            assert!(
+                stats.peak <= ROOM && summary.resident_bytes <= budget_blocks,
+                "{count}: {} bytes of blocks over {budget_blocks}",
+                summary.resident_bytes
+            );
+            assert!(
+                stats.held <= budget,
+                "{count}: held {} over {budget}",
+                stats.held
+            );
+            let db = assert_psnr_floor(&format!("{count} channels"), &image, &truth, [0; 3], 22.0);
+            println!("{count} channel(s) at {budget_blocks} bytes of blocks: {db:.2} dB, {} bytes resident, per level {:?}", summary.resident_bytes, summary.per_level);
+            figures.push(db);
+            assert!(gpu.set_budget(ROOM));
+        }
+    });
+    // Four bytes a voxel against one, under the same bytes: the three channels' blocks go
+    // coarser, and it shows.
+    assert!(
+        figures[2] < figures[0],
+        "PSNR of 1, 2, 3 channels: {figures:?}"
+    );
+}
