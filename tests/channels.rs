@@ -580,12 +580,11 @@ fn a_scene_of_channels_round_trips_through_its_file() {
 #[test]
 fn the_cost_of_channels_under_one_budget() {
     let n = 64;
-    let fields: [Box<dyn Fn(f64, f64, f64) -> f64>; 3] = [
-        Box::new(ball([-0.3, 0.15, 0.0], 0.8)),
-        Box::new(ball([0.3, -0.15, 0.1], 0.7)),
-        Box::new(volslice::volume::synthetic::marschner_lobb),
+    let volumes = vec![
+        field_volume("ball a", n, ball([-0.3, 0.15, 0.0], 0.8)),
+        field_volume("ball b", n, ball([0.3, -0.15, 0.1], 0.7)),
+        field_volume("ml", n, volslice::volume::synthetic::marschner_lobb),
     ];
-    let volumes: Vec<Volume> = fields.iter().map(|f| field_volume("field", n, f)).collect();
     let views = channel_views(3, Blend::Composite);
     // Half of one channel's voxels, whatever the count.
     let budget_blocks = (n * n * n / 2) as u64;
