@@ -580,7 +580,7 @@ fn a_scene_of_channels_round_trips_through_its_file() {
 #[test]
 fn the_cost_of_channels_under_one_budget() {
     let n = 64;
-    let volumes = vec![
+    let volumes = [
         field_volume("ball a", n, ball([-0.3, 0.15, 0.0], 0.8)),
         field_volume("ball b", n, ball([0.3, -0.15, 0.1], 0.7)),
         field_volume("ml", n, volslice::volume::synthetic::marschner_lobb),
