@@ -249,7 +249,8 @@ pub fn render(volume: &Volume, view: &View, step_voxels: f64) -> RgbImage {
 /// back. Max and min: each channel's own extreme value along the ray, each its TF's a·rgb and
 /// a uncorrected, summed over the channels and clamped to 1.
 pub fn render_channels(channels: &[Volume], view: &View, step_voxels: f64) -> RgbImage {
-    let samplers: Vec<Sampler> = channels.iter().map(Sampler::new).collect();
+    // Channel 0's sampler is the tracer's own; the others beside it.
+    let others: Vec<Sampler> = channels[1..].iter().map(Sampler::new).collect();
     let tracer = Tracer {
         sampler: Sampler::new(&channels[0]),
         gradients: Vec::new(),
@@ -264,7 +265,7 @@ pub fn render_channels(channels: &[Volume], view: &View, step_voxels: f64) -> Rg
     let (width, height) = (view.camera.width, view.camera.height);
     let pixels = (0..width * height)
         .into_par_iter()
-        .map(|n| tracer.trace_channels(&samplers, n % width, n / width))
+        .map(|n| tracer.trace_channels(&others, n % width, n / width))
         .collect();
     over_background(view, pixels)
 }
@@ -454,9 +455,15 @@ impl Tracer<'_> {
         }
     }
 
-    /// The pixel (px, py) of several channels (`render_channels`).
-    fn trace_channels(&self, samplers: &[Sampler], px: u32, py: u32) -> [f64; 4] {
+    /// The pixel (px, py) of several channels (`render_channels`): channel 0 through the
+    /// tracer's sampler, channel c > 0 through `others[c − 1]`.
+    fn trace_channels(&self, others: &[Sampler], px: u32, py: u32) -> [f64; 4] {
         let view = self.view;
+        let count = others.len() + 1;
+        let sampler = |c: usize| match c {
+            0 => &self.sampler,
+            _ => &others[c - 1],
+        };
         let eye = view.camera.eye;
         let dir = pixel_ray(view, px, py);
         let Some((t0, t1)) = self.span(eye, dir) else {
@@ -479,11 +486,11 @@ impl Tracer<'_> {
         };
         let value = |c: usize, p: DVec3| {
             let (lo, hi) = view.channels[c].range;
-            ((samplers[c].sample(p) - lo) / (hi - lo)).clamp(0.0, 1.0)
+            ((sampler(c).sample(p) - lo) / (hi - lo)).clamp(0.0, 1.0)
         };
         if view.blend.projects() {
             let mut sum = [0.0f64; 4];
-            for c in 0..samplers.len() {
+            for c in 0..count {
                 let values = (0..steps as usize).map(|i| value(c, at(i)));
                 let extreme = match view.blend {
                     Blend::Min => values.fold(f64::INFINITY, f64::min),
@@ -500,7 +507,7 @@ impl Tracer<'_> {
         for i in 0..steps as usize {
             let p = at(i);
             let (mut weighted, mut weights, mut clear) = (DVec3::ZERO, 0.0, 1.0);
-            for c in 0..samplers.len() {
+            for c in 0..count {
                 let (rgb, a) = classify(c, value(c, p));
                 let a = 1.0 - (1.0 - a).powf(h / self.unit);
                 weighted += rgb * a;

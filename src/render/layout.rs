@@ -96,8 +96,7 @@ impl Layout {
         let view = match self.draw.config.blend.projects() {
             true => {
                 every_value = View {
-                    tf: TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 1.0]])
-                        .expect("one opaque point"),
+                    tf: shows_every_value(),
                     ..view.clone()
                 };
                 &every_value
@@ -134,8 +133,7 @@ impl Layout {
             .filter(|(channel, _)| channel.visible)
             .map(|(channel, own)| {
                 let tf = match projects {
-                    true => TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 1.0]])
-                        .expect("one opaque point"),
+                    true => shows_every_value(),
                     false => channel.tf.clone(),
                 };
                 let single = View {
@@ -173,4 +171,10 @@ impl Layout {
             Mode::ObjectAligned => SliceShader::Stack,
         }
     }
+}
+
+/// Max and min take the extreme value wherever it lies: classified under this TF, every block
+/// counts.
+fn shows_every_value() -> TransferFunction {
+    TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 1.0]]).expect("one opaque point")
 }
