@@ -19,7 +19,7 @@ pub const MARCH_SPLIT_SHARE: f64 = 0.5;
 pub type Part = ([i64; 3], DVec3, DVec3);
 
 /// One TF's view of the blocks, by block id.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub struct Classification {
     /// Blocks whose every sample the TF makes transparent: neither resident nor drawn.
     pub empty: Vec<bool>,

@@ -11,6 +11,7 @@ use crate::volume::Volume;
 pub const PLANNING_BYTES_PER_BLOCK: u64 = 512;
 
 /// What the planner needs of the volume, whatever the TF.
+#[derive(Clone)]
 pub struct Analysis {
     /// Per block and level (index = level), eq. 10's error; ∞ where a level is not a candidate.
     pub errors: Vec<Vec<f64>>,

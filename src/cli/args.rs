@@ -177,6 +177,15 @@ impl Opened {
         }
     }
 
+    /// `into_source`, for a thread to read (a time point read ahead).
+    pub fn into_sendable(self) -> Box<dyn VolumeSource + Send> {
+        match self {
+            Opened::Memory(v) => v,
+            Opened::Store(s) => s,
+            Opened::Channels(c) => c,
+        }
+    }
+
     pub fn source(&self) -> &dyn VolumeSource {
         match self {
             Opened::Memory(v) => v.as_ref(),

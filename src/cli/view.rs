@@ -5,9 +5,11 @@ use super::overrides::SceneOverrides;
 use super::{CompositingArgs, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VOLUME};
 use clap::Args;
 use std::path::PathBuf;
+use std::sync::Arc;
 use volslice::config::RenderConfig;
 use volslice::scene::{parse_tf, Scene};
-use volslice::viewer::{self, ViewerConfig};
+use volslice::viewer::{self, OpenTime, TimeSeries, ViewerConfig};
+use volslice::volume::HostLimits;
 use volslice::Error;
 
 #[derive(Args)]
@@ -24,12 +26,59 @@ pub struct ViewArgs {
     /// While dragging, lower the sampling to hold this frame rate (full quality at rest).
     #[arg(long, default_value_t = 15.0)]
     target_fps: f64,
+    /// A time series: time points a second while it plays (space plays and pauses).
+    #[arg(long, default_value_t = 10.0, value_parser = playback_fps)]
+    fps: f64,
+    /// A time series: never read the next time point ahead or stage it on the device (each
+    /// step reads and uploads its time point when it is asked for).
+    #[arg(long)]
+    no_prefetch: bool,
     #[command(flatten)]
     device: DeviceArgs,
     #[command(flatten)]
     units: UnitsArgs,
     #[command(flatten)]
     compositing: CompositingArgs,
+}
+
+/// A time series' lines: each kind of step from being asked for to its first frame, the frame
+/// interval while playing, the ledger's peak and the process's peak RSS.
+fn print_series(summary: &viewer::Summary) {
+    let steps = [
+        ("staged ahead", &summary.staged_step_ms),
+        ("read or uploaded when asked", &summary.unstaged_step_ms),
+    ];
+    if steps.iter().all(|(_, ms)| ms.is_empty()) {
+        return;
+    }
+    for (what, ms) in steps {
+        if let Some((median, p90)) = super::median_and_p90(ms) {
+            println!(
+                "viewer: time steps {what}: {} steps, asked to first frame median {median:.2} ms, p90 {p90:.2} ms",
+                ms.len()
+            );
+        }
+    }
+    if let Some((median, p90)) = super::median_and_p90(&summary.playing_interval_ms) {
+        println!(
+            "viewer: frame interval while playing: median {median:.2} ms, p90 {p90:.2} ms over {} frames",
+            summary.playing_interval_ms.len()
+        );
+    }
+    let rss = volslice::render::report::peak_rss()
+        .map_or_else(|| "unknown".into(), volslice::units::format_bytes);
+    println!(
+        "viewer: series: ledger peak {} of budget {}, process peak RSS {rss}",
+        summary.ledger_peak, summary.budget
+    );
+}
+
+/// `--fps`: time points a second while a series plays.
+fn playback_fps(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(f) if (0.1..=240.0).contains(&f) => Ok(f),
+        _ => Err(format!("{text}: time points a second in 0.1..=240")),
+    }
 }
 
 pub fn run(args: ViewArgs) -> Result<(), Error> {
@@ -57,6 +106,29 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         None => None,
     };
     let volume = args.volume.open(&spec, Some(&scene))?.into_source();
+    let series = volume
+        .time_points()
+        .filter(|&(_, count)| count > 1)
+        .map(|(first, count)| {
+            let (volume_args, spec, scene) = (args.volume.clone(), spec.clone(), scene.clone());
+            let open: Arc<OpenTime> = Arc::new(move |t| {
+                Ok(volume_args
+                    .at_time(t)
+                    .open(&spec, Some(&scene))?
+                    .into_sendable())
+            });
+            TimeSeries {
+                count,
+                first,
+                open,
+                host_limit: args
+                    .volume
+                    .max_host_memory
+                    .unwrap_or_else(|| HostLimits::default().max_bytes),
+                prefetch: !args.no_prefetch,
+                fps: args.fps,
+            }
+        });
     let view = scene.view(&*volume);
     let units = args.units.units_for(&*volume)?;
     let render = RenderConfig {
@@ -83,6 +155,7 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         validation: std::env::var("VOLSLICE_VALIDATION").is_ok_and(|v| v == "1"),
         script,
         target_fps: args.target_fps,
+        series,
     })?;
     println!(
         "viewer: {} frames, median frame {:.2} ms at rest, {:.2} ms over {} frames while dragging, peak {} of budget {}, {} budget violations",
@@ -108,5 +181,6 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
     if let Some(line) = volslice::viewer::stream::streaming_line(&summary.streaming_ms) {
         println!("viewer: {line}");
     }
+    print_series(&summary);
     Ok(())
 }

@@ -1,7 +1,8 @@
 //! The resident blocks as the renderer holds them: each one's level, the signature its texels
 //! depend on and its images; which of them a plan keeps; and the blocks a rebuild carries over.
 
-use crate::blocking::{self, BlockGrid, Level, Plan};
+use crate::blocking::{self, Analysis, BlockGrid, Level, Plan};
+use crate::classify::Classification;
 use crate::scene::Mode;
 use crate::vk::GpuImage;
 use glam::DVec3;
@@ -41,6 +42,15 @@ pub(super) fn retain_planned(
     wanted
 }
 
+/// A time point's blocks, uploaded before it is shown.
+pub(super) struct StagedTime {
+    pub(super) time: usize,
+    pub(super) plan: Plan,
+    pub(super) analysis: Analysis,
+    pub(super) classes: Classification,
+    pub(super) blocks: Vec<ResidentBlock>,
+}
+
 /// Blocks carried from one renderer into the next (`SliceRenderer::rebuild`): kept where the
 /// new plan keeps them, over the same grid and mode.
 pub(super) struct Adopted {
@@ -48,4 +58,7 @@ pub(super) struct Adopted {
     pub(super) mode: Mode,
     pub(super) blocks: Vec<ResidentBlock>,
     pub(super) uploaded_bytes: u64,
+    /// The time point the blocks hold, and the classifications made so far.
+    pub(super) time: usize,
+    pub(super) class_cache: super::class_cache::ClassCache,
 }

@@ -78,6 +78,8 @@ impl SliceRenderer {
             mode: self.mode(),
             blocks: std::mem::take(&mut self.blocks),
             uploaded_bytes: self.uploaded_bytes,
+            time: self.time,
+            class_cache: std::mem::take(&mut self.class_cache),
         };
         drop(self);
         Self::build(&gpu, volume, view, config, Some(adopted))
@@ -185,9 +187,9 @@ impl SliceRenderer {
         adopted: Option<Adopted>,
         (volume, view): (&dyn VolumeSource, &View),
     ) -> Result<SliceRenderer, Error> {
-        let (mut blocks, uploaded_bytes) = match adopted {
-            Some(a) => (a.blocks, a.uploaded_bytes),
-            None => (Vec::new(), 0),
+        let (mut blocks, uploaded_bytes, time, class_cache) = match adopted {
+            Some(a) => (a.blocks, a.uploaded_bytes, a.time, a.class_cache),
+            None => (Vec::new(), 0, 0, Default::default()),
         };
         retain_planned(&mut blocks, &planned.plan, layout.draw.images_per_block());
         let target = gpu.create_image(images.target.clone())?;
@@ -253,6 +255,9 @@ impl SliceRenderer {
             uploaded_bytes,
             in_flight: std::collections::VecDeque::new(),
             frames_begun: 0,
+            time,
+            staged: None,
+            class_cache,
         };
         if renderer.layout.draw.config.progressive && renderer.tiles.is_none() {
             renderer.start_progressive();

@@ -9,6 +9,7 @@
 //! and `encoding` describe what lives on the device.
 
 mod blocks;
+mod class_cache;
 mod create;
 mod encoding;
 mod frame;
@@ -23,6 +24,7 @@ mod renderer;
 mod replan;
 pub mod report;
 mod resident;
+mod series;
 mod tiles;
 mod upload;
 
@@ -34,3 +36,4 @@ pub use images::FRAMES_IN_FLIGHT;
 pub use readback::PendingImage;
 pub use refine::Refinement;
 pub use renderer::{BlockSummary, FrameStats, SliceRenderer};
+pub use series::{TimeShare, TimeShown};

@@ -162,6 +162,11 @@ pub struct SliceRenderer {
     /// Frames submitted and not yet seen complete, oldest first, and how many were begun.
     pub(super) in_flight: std::collections::VecDeque<InFlight>,
     pub(super) frames_begun: u64,
+    /// The time point of a series the blocks hold (0 otherwise), and the next one's blocks
+    /// where they were uploaded ahead.
+    pub(super) time: usize,
+    pub(super) staged: Option<super::blocks::StagedTime>,
+    pub(super) class_cache: super::class_cache::ClassCache,
 }
 
 impl SliceRenderer {

@@ -6,6 +6,7 @@ use super::images::{vertex_buffer_desc, FixedImages, VERTEX_BYTES};
 use super::plan::PlanRequest;
 use super::renderer::SliceRenderer;
 use super::upload;
+use crate::blocking::Analysis;
 use crate::error::Error;
 use crate::scene::View;
 use crate::source::VolumeSource;
@@ -62,6 +63,8 @@ impl SliceRenderer {
         volume: &dyn VolumeSource,
         view: &View,
     ) -> Result<usize, Error> {
+        // A staged time point was classified under the old TF.
+        self.staged = None;
         upload::upload_lut(&self.gpu, &mut self.frame, &self.lut, view)?;
         let budget = self.planning_budget();
         let images = self.fixed_images();
@@ -76,7 +79,9 @@ impl SliceRenderer {
             )?;
             return self.make_resident(volume);
         }
-        self.classes = self.layout.classify(&self.plan.grid, &self.analysis, view);
+        let analysis = std::mem::replace(&mut self.analysis, Analysis::none());
+        self.classes = self.classify_at(self.time, &analysis, view);
+        self.analysis = analysis;
         let request = PlanRequest {
             gpu: &self.gpu,
             layout: &self.layout,
@@ -95,7 +100,7 @@ impl SliceRenderer {
     /// Makes the vertex ring as large as the new plan counted. The old one goes to the
     /// deletion queue: if the budget has no room for both, making the new one waits for the
     /// frames in flight to let go of the old.
-    fn resize_vertices(&mut self, view: &View) -> Result<(), Error> {
+    pub(super) fn resize_vertices(&mut self, view: &View) -> Result<(), Error> {
         let capacity = crate::draw::vertex_capacity(
             &self.plan.grid,
             &self.classes.empty,
@@ -111,7 +116,7 @@ impl SliceRenderer {
     }
 
     /// The fixed images of the built renderer, as the plan counts them.
-    fn fixed_images(&self) -> FixedImages {
+    pub(super) fn fixed_images(&self) -> FixedImages {
         FixedImages {
             target: self.target.desc().clone(),
             lut: self.lut.desc().clone(),

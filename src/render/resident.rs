@@ -118,7 +118,7 @@ impl SliceRenderer {
     }
 
     /// Makes block `id`'s images at `level` (not yet uploaded).
-    fn create_block(
+    pub(super) fn create_block(
         &self,
         id: usize,
         level: u32,
@@ -177,7 +177,7 @@ impl SliceRenderer {
     }
 
     /// One set per block and axis: its scalar image and, shaded, the matching gradient image.
-    fn make_block_sets(&mut self) -> Result<(), Error> {
+    pub(super) fn make_block_sets(&mut self) -> Result<(), Error> {
         let axes = self.layout.draw.axes();
         let sources: Vec<SetSources> = self
             .blocks

@@ -563,7 +563,14 @@ impl Scene {
                 crop: view.clip_box.map(|(lo, hi)| [lo.to_array(), hi.to_array()]),
                 plane: view.clip_plane,
             }),
-            selection: provenance.map(|p| p.selection.clone()).unwrap_or_default(),
+            // One time point of several is named, even the one read by default.
+            selection: provenance.map_or_else(Selection::default, |p| Selection {
+                frame: match p.frames {
+                    Some((t, n)) if n > 1 => Some(t),
+                    _ => p.selection.frame,
+                },
+                ..p.selection.clone()
+            }),
             channels: (!view.channels.is_empty()).then(|| {
                 view.channels
                     .iter()

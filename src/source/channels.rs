@@ -124,6 +124,9 @@ impl VolumeSource for ChannelVolumes {
     fn channel_count(&self) -> usize {
         self.channels.len()
     }
+    fn time_points(&self) -> Option<(usize, usize)> {
+        self.channels[0].provenance().frames
+    }
     fn channel_ranges(&self) -> Vec<(f64, f64)> {
         self.channels.iter().map(Volume::value_range).collect()
     }

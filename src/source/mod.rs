@@ -175,6 +175,10 @@ pub trait VolumeSource: Shape {
     fn preferred_block_size(&self) -> Option<usize> {
         None
     }
+    /// (the time point held, how many the file holds), for one time point of a series.
+    fn time_points(&self) -> Option<(usize, usize)> {
+        None
+    }
     /// How many channels are drawn together (one, or up to `scene::MAX_CHANNELS`).
     fn channel_count(&self) -> usize {
         1
@@ -220,6 +224,9 @@ impl VolumeSource for Volume {
     }
     fn in_memory(&self) -> Option<&Volume> {
         Some(self)
+    }
+    fn time_points(&self) -> Option<(usize, usize)> {
+        self.provenance().frames
     }
     fn analysis(&self, grid: &BlockGrid, decimate: bool) -> Result<Analysis, VolumeError> {
         Ok(Analysis::new(self, grid, decimate))

@@ -67,6 +67,14 @@ impl Switch {
     }
 }
 
+/// A step through a time series.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimeChange {
+    To(usize),
+    Next,
+    Previous,
+}
+
 /// A new device-memory budget.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BudgetChange {
@@ -131,6 +139,12 @@ pub enum Action {
     Ui(Switch),
     /// The keys shown over the view or not (F1, ?).
     Help(Switch),
+    /// A time series: the time point to show (`,` `.`, the slider, `time`).
+    Time(TimeChange),
+    /// A time series played or paused (space, `play`).
+    Play(Switch),
+    /// Frames a second while a series plays (the panel, `fps`).
+    Fps(f64),
     /// A script's pointer event for the controls (`pointer X Y`, `pointer tf V A`, `press`,
     /// `release`).
     Pointer(Pointer),
@@ -178,7 +192,7 @@ pub const CONTROLS: &str =
     "left-drag orbit · wheel or right-drag zoom · middle-drag pan · 1/2 object/image-aligned · \
 M marched/sliced drawing · \
 I intermediate slices (auto, 0, 1, 2, 3) · S shading · L + drag the light · T next TF preset · \
-[ ] halve/double the budget · B block outlines · X composite/max/min · H the panel · R reset view · P screenshot · \
+[ ] halve/double the budget · space play/pause a time series · , . the time point before/after · B block outlines · X composite/max/min · H the panel · R reset view · P screenshot · \
 F1 or ? these keys · Esc/Q quit";
 
 /// The key's action, if it has one. (L, held, is a modifier the viewer reads itself.)
@@ -186,6 +200,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
     let c = match key {
         Key::Named(NamedKey::Escape) => return Some(Action::Quit),
         Key::Named(NamedKey::F1) => return Some(Action::Help(Switch::Toggle)),
+        Key::Named(NamedKey::Space) => return Some(Action::Play(Switch::Toggle)),
         Key::Character(c) => c.to_lowercase(),
         _ => return None,
     };
@@ -205,6 +220,9 @@ pub fn key_action(key: &Key) -> Option<Action> {
         "x" => Action::Edit(Edit::Blend(None)),
         "h" => Action::Ui(Switch::Toggle),
         "?" => Action::Help(Switch::Toggle),
+        " " => Action::Play(Switch::Toggle),
+        "," => Action::Time(TimeChange::Previous),
+        "." => Action::Time(TimeChange::Next),
         _ => return None,
     })
 }
@@ -212,7 +230,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
 /// Every script command: its usage and an example line, in the order `--script`'s help lists
 /// them (the help and the unknown-command error are made from this table; a test parses every
 /// example).
-pub const SCRIPT_COMMANDS: [(&str, &str); 38] = [
+pub const SCRIPT_COMMANDS: [(&str, &str); 41] = [
     ("orbit DX DY", "orbit 30 -10"),
     ("zoom F", "zoom 1.5"),
     ("drag FRAMES DX DY", "drag 5 40 0"),
@@ -231,7 +249,7 @@ pub const SCRIPT_COMMANDS: [(&str, &str); 38] = [
     ("screenshot PATH", "screenshot shot.png"),
     ("window-shot PATH", "window-shot window.png"),
     ("pick X Y", "pick 120 80"),
-    ("key C|Escape", "key s"),
+    ("key C|Escape|Space", "key s"),
     ("tf PRESET|JSON", "tf viridis"),
     ("tf-file PATH", "tf-file preset.json"),
     (
@@ -249,6 +267,9 @@ pub const SCRIPT_COMMANDS: [(&str, &str); 38] = [
         "channel C show|hide|tf PRESET|range LO HI|colour R G B",
         "channel 1 hide",
     ),
+    ("time T|next|prev", "time 3"),
+    ("play on|off", "play on"),
+    ("fps F", "fps 10"),
     ("save-scene PATH", "save-scene view.json"),
     ("save-tf PATH", "save-tf tf.json"),
     ("ui on|off", "ui on"),
@@ -346,12 +367,25 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
         "budget" => Action::Budget(BudgetChange::To(parse_bytes(word(1))?)),
         "resize" => Action::Resize(size_at(1)?, size_at(2)?),
         "wait" => Action::Wait(number_at(1)? as u32),
+        "time" => Action::Time(match word(1) {
+            "next" => TimeChange::Next,
+            "prev" => TimeChange::Previous,
+            w => TimeChange::To(
+                w.parse()
+                    .map_err(|_| format!("time '{w}': a time point (0, 1, …), next or prev"))?,
+            ),
+        }),
+        "play" => Action::Play(switch("play")?),
+        "fps" => match number_at(1)? {
+            f if (0.1..=240.0).contains(&f) => Action::Fps(f),
+            f => return Err(format!("fps {f}: frames a second in 0.1..=240")),
+        },
         "screenshot" if !word(1).is_empty() => Action::Screenshot(PathBuf::from(word(1))),
         "screenshot" => return Err("screenshot PATH".into()),
         "pick" => Action::Pick(number_at(1)?, number_at(2)?),
         "key" if word(1).chars().count() == 1 => Action::Key(word(1).to_string()),
-        "key" if word(1) == "Escape" => Action::Key(word(1).to_string()),
-        "key" => return Err("key C (one character, or Escape)".into()),
+        "key" if matches!(word(1), "Escape" | "Space") => Action::Key(word(1).to_string()),
+        "key" => return Err("key C (one character, Escape or Space)".into()),
         "await" if !word(1).is_empty() => Action::AwaitFile(PathBuf::from(word(1))),
         "wait-streamed" => Action::AwaitStreamed,
         "await" => return Err("await PATH".into()),

@@ -4,6 +4,7 @@
 
 use super::actions::{self, Action, Awaited, BudgetChange, Switch};
 use super::panel::PANEL_WIDTH;
+use super::series::{Playback, TimeSeries};
 use super::stream::Streaming;
 use super::ui;
 
@@ -43,6 +44,8 @@ pub struct ViewerConfig {
     pub script: Option<Vec<Action>>,
     /// While the user drags, sampling is lowered to hold this frame rate.
     pub target_fps: f64,
+    /// The time series `volume` is one time point of, if it is one of several.
+    pub series: Option<TimeSeries>,
 }
 
 /// What a running viewer holds. Each part keeps what it needs alive (every device object holds
@@ -101,6 +104,8 @@ pub(super) struct App {
     pub(super) notice: Option<String>,
     /// A streamed store's refinement, a step per frame.
     pub(super) stream: Streaming,
+    /// The time series played, if the volume is one.
+    pub(super) playback: Option<Playback>,
 }
 
 impl App {
@@ -136,6 +141,9 @@ impl App {
             renderer.set_outlines(true)?;
         }
         running.renderer = Some(renderer);
+        if before.is_none() {
+            self.start_series();
+        }
         Ok(())
     }
 
@@ -258,6 +266,7 @@ impl App {
             Action::Key(name) => {
                 let key = match name.as_str() {
                     "Escape" => Key::Named(NamedKey::Escape),
+                    "Space" => Key::Named(NamedKey::Space),
                     c => Key::Character(c.into()),
                 };
                 if !self.key(key.clone(), true)? {
@@ -281,6 +290,9 @@ impl App {
                 return Ok(Flow::Frames);
             }
             Action::Ui(_) | Action::Help(_) | Action::Pointer(_) => self.controls_action(action),
+            Action::Time(change) => self.survive("time", |app| app.change_time(change))?,
+            Action::Play(switch) => self.survive("play", |app| app.set_playing(switch))?,
+            Action::Fps(fps) => self.set_fps(fps),
             Action::Quit => return Ok(Flow::Quit),
         }
         Ok(Flow::Go)
@@ -345,6 +357,7 @@ impl App {
     pub(super) fn frame(&mut self) -> Result<bool, Error> {
         let (started, streaming) = (Instant::now(), self.streaming());
         self.stream_step()?;
+        self.play_step()?;
         if self.config.script.is_some() && !self.step_script()? {
             return Ok(false);
         }
@@ -410,8 +423,9 @@ impl App {
             self.budget_violations += 1;
         }
         let now = Instant::now();
-        if let Some(last) = self.last_present.replace(now) {
-            let interval = (now - last).as_secs_f64() * 1e3;
+        let last = self.last_present.replace(now);
+        let interval = last.map(|last| (now - last).as_secs_f64() * 1e3);
+        if let Some(interval) = interval {
             match dragging {
                 true => self.drag_interval_ms.push(interval),
                 false => self.rest_interval_ms.push(interval),
@@ -437,6 +451,7 @@ impl App {
                 self.screenshot(&path)?;
             }
         }
+        self.step_presented(interval);
         Ok(true)
     }
 
@@ -674,18 +689,31 @@ pub struct Summary {
     pub drag_interval_ms: Vec<f64>,
     /// gpu-allocator's reserved peak over the session.
     pub peak: u64,
+    /// The ledger's peak over the session.
+    pub ledger_peak: u64,
     pub budget: u64,
     pub budget_violations: u32,
+    /// A time series: each step's time from being asked for to its first frame presented,
+    /// where it had been staged and where not, and the intervals between frames while playing.
+    pub staged_step_ms: Vec<f64>,
+    pub unstaged_step_ms: Vec<f64>,
+    pub playing_interval_ms: Vec<f64>,
 }
 
 /// Opens the window and runs until it is closed, Esc/Q is pressed or the script quits.
-pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
+pub fn run(mut config: ViewerConfig) -> Result<Summary, Error> {
     let event_loop = EventLoop::new().map_err(|e| {
         Error::Scene(format!(
             "cannot start the window system (is DISPLAY set?): {e}"
         ))
     })?;
     let options = config.render;
+    let playback = config.series.take().map(|series| {
+        let v = &*config.volume;
+        let voxels: u64 = v.dims().iter().map(|&d| d as u64).product();
+        let bytes = voxels * (v.kind().bytes() * v.channel_count()) as u64;
+        Playback::new(series, bytes)
+    });
     let script: VecDeque<Action> = config.script.clone().unwrap_or_default().into();
     let mut app = App {
         view: config.view.clone(),
@@ -718,13 +746,14 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         pending_screenshots: Vec::new(),
         notice: None,
         stream: Streaming::new(),
+        playback,
     };
     event_loop
         .run_app(&mut app)
         .map_err(|e| Error::Scene(format!("window event loop: {e}")))?;
-    let (peak, budget) = app.running.as_ref().map_or((0, 0), |r| {
+    let (peak, ledger_peak, budget) = app.running.as_ref().map_or((0, 0, 0), |r| {
         let m = r.gpu.memory_stats();
-        (m.allocator_reserved_peak, m.budget)
+        (m.allocator_reserved_peak, m.peak, m.budget)
     });
     // Free the device's objects (the swapchain lets its frames finish as it goes), then report.
     app.running = None;
@@ -745,7 +774,20 @@ pub fn run(config: ViewerConfig) -> Result<Summary, Error> {
         rest_interval_ms: app.rest_interval_ms.clone(),
         drag_interval_ms: app.drag_interval_ms.clone(),
         peak,
+        ledger_peak,
         budget,
         budget_violations: app.budget_violations,
+        staged_step_ms: app
+            .playback
+            .as_ref()
+            .map_or(Vec::new(), |p| p.staged_ms.clone()),
+        unstaged_step_ms: app
+            .playback
+            .as_ref()
+            .map_or(Vec::new(), |p| p.unstaged_ms.clone()),
+        playing_interval_ms: app
+            .playback
+            .as_ref()
+            .map_or(Vec::new(), |p| p.playing_interval_ms.clone()),
     })
 }

@@ -92,6 +92,7 @@ impl App {
             extent: self.config.volume.extent(),
             fixed: &renderer.plan().fixed.items,
             status: self.status.as_deref(),
+            time: self.playback.as_ref().map(|p| p.state()),
         };
         let actions = controls.run(&running.window, &shown)?;
         for action in actions {

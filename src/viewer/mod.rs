@@ -10,7 +10,9 @@ mod controls;
 mod edits;
 mod handles;
 mod panel;
+mod playback;
 mod script;
+mod series;
 mod shown;
 pub mod stream;
 mod survive;
@@ -21,3 +23,4 @@ pub use actions::{
     parse_script, script_help, Action, BudgetChange, Switch, CONTROLS, SCRIPT_COMMANDS,
 };
 pub use app::{run, Summary, ViewerConfig};
+pub use series::{OpenTime, TimeSeries};

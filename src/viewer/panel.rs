@@ -4,8 +4,8 @@
 //! budget slider. It only reads the viewer's state and returns `Action`s, which the viewer
 //! applies as it applies keys and script lines.
 
-use super::actions::{Action, BudgetChange, Edit, Switch};
-use super::shown::Shown;
+use super::actions::{Action, BudgetChange, Edit, Switch, TimeChange};
+use super::shown::{Shown, TimeState};
 use crate::config::Drawing;
 use crate::scene::{Blend, Mode, TfClassification};
 use crate::transfer::TransferFunction;
@@ -90,6 +90,10 @@ impl Panel {
                 ui.separator();
                 settings(ui, shown, actions);
                 ui.separator();
+                if let Some(time) = shown.time {
+                    time_controls(ui, time, actions);
+                    ui.separator();
+                }
                 self.clipping(ui, shown, actions);
                 ui.separator();
                 self.residency(ui, shown, actions);
@@ -384,6 +388,32 @@ fn window_level(ui: &mut egui::Ui, (lo, hi): (f64, f64), actions: &mut Vec<Actio
     if (new_lo, new_hi) != (lo, hi) && new_hi > new_lo {
         actions.push(Action::Edit(Edit::Range(new_lo, new_hi)));
     }
+}
+
+/// A time series: play and pause, the time point as a slider, and the rate.
+fn time_controls(ui: &mut egui::Ui, time: TimeState, actions: &mut Vec<Action>) {
+    ui.strong("Time");
+    ui.horizontal(|ui| {
+        let label = if time.playing { "pause" } else { "play" };
+        if ui.button(label).clicked() {
+            actions.push(Action::Play(Switch::Toggle));
+        }
+        let mut t = time.shown;
+        let slider = egui::Slider::new(&mut t, 0..=time.count - 1).text("t");
+        if ui.add(slider).changed() && t != time.shown {
+            actions.push(Action::Time(TimeChange::To(t)));
+        }
+    });
+    ui.horizontal(|ui| {
+        let mut fps = time.fps;
+        let rate = egui::DragValue::new(&mut fps)
+            .range(0.1..=240.0)
+            .speed(0.5)
+            .suffix(" time points/s");
+        if ui.add(rate).changed() && fps != time.fps {
+            actions.push(Action::Fps(fps));
+        }
+    });
 }
 
 /// Blend, mode, drawing, classification and shading.

@@ -20,4 +20,15 @@ pub(super) struct Shown<'a> {
     pub fixed: &'a [(String, u64)],
     /// What lies under the cursor: voxel, RAS millimetres, value.
     pub status: Option<&'a str>,
+    /// A time series: the time point shown, how many, whether it plays, and at what rate.
+    pub time: Option<TimeState>,
+}
+
+/// A time series as the panel shows it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct TimeState {
+    pub shown: usize,
+    pub count: usize,
+    pub playing: bool,
+    pub fps: f64,
 }
