@@ -3,7 +3,8 @@
 //! double buffer keeps the ledger (and gpu-allocator) under the budget; a budget too small to
 //! stage two time points still steps; a (TF, time point) seen again is classified from the
 //! cache. And the viewer plays a 4D NIfTI: its `time` steps draw what `render --time` draws,
-//! and playing, with and without read-ahead, stays under the budget.
+//! and playing, with and without read-ahead, stays under the budget; `--record` writes what it
+//! presents.
 
 mod common;
 
@@ -371,4 +372,68 @@ fn the_viewer_steps_and_plays_a_4d_nifti_under_the_budget() {
             );
         }
     }
+}
+
+/// `view --record DIR` writes every presented frame as a numbered PNG: as many as it says, none
+/// blank, the one a screenshot saved among them to the bit, and frames that follow an orbit
+/// differ; a `.gif` is refused (the viewer records a folder).
+#[test]
+fn the_viewer_records_every_frame_it_presents() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    let shot = dir.path().join("shot.png");
+    let script = format!(
+        "wait 2\norbit 40 0\nwait 2\nscreenshot {}\nquit\n",
+        shot.display()
+    );
+    let args = [
+        "synthetic:marschner-lobb:32",
+        "--size",
+        "96x80",
+        "--record",
+        frames.to_str().unwrap(),
+    ];
+    let stdout = view_series(&xvfb.display, &args, &script, dir.path());
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("viewer: recorded "))
+        .unwrap_or_else(|| panic!("a recorded line in:\n{stdout}"));
+    let count: usize = line.split_whitespace().nth(2).unwrap().parse().unwrap();
+    let mut files: Vec<_> = std::fs::read_dir(&frames)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), count, "{line}");
+    assert!(count >= 4, "{line}");
+    let images: Vec<image::RgbImage> = files
+        .iter()
+        .map(|f| image::open(f).unwrap().to_rgb8())
+        .collect();
+    for (f, image) in files.iter().zip(&images) {
+        let flat = common::flat_like(image);
+        assert_ne!(image.as_raw(), flat.as_raw(), "{} is drawn", f.display());
+    }
+    let shot = image::open(&shot).unwrap().to_rgb8();
+    assert!(
+        images.iter().any(|i| i.as_raw() == shot.as_raw()),
+        "the screenshot's frame is recorded"
+    );
+    assert_ne!(
+        images[0].as_raw(),
+        images[count - 1].as_raw(),
+        "the orbit shows"
+    );
+    let refused = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(["view", "synthetic:marschner-lobb:32", "--record"])
+        .arg(dir.path().join("x.gif"))
+        .env("DISPLAY", &xvfb.display)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && stderr.contains("names a folder for numbered PNGs"),
+        "{stderr}"
+    );
 }

@@ -6,6 +6,7 @@ use super::{CompositingArgs, DeviceArgs, UnitsArgs, VolumeArgs, DEMO_TF, DEMO_VO
 use clap::Args;
 use std::path::PathBuf;
 use std::sync::Arc;
+use volslice::animation::AnimationTarget;
 use volslice::config::RenderConfig;
 use volslice::scene::{parse_tf, Scene};
 use volslice::viewer::{self, OpenTime, TimeSeries, ViewerConfig};
@@ -26,6 +27,10 @@ pub struct ViewArgs {
     /// While dragging, lower the sampling to hold this frame rate (full quality at rest).
     #[arg(long, default_value_t = 15.0)]
     target_fps: f64,
+    /// Write every frame the window presents (the volume, as a screenshot saves it) into this
+    /// folder as frame-0000.png, frame-0001.png, … (made if missing; its parent must exist).
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
     /// A time series: time points a second while it plays (space plays and pauses).
     #[arg(long, default_value_t = 10.0, value_parser = playback_fps)]
     fps: f64,
@@ -105,6 +110,20 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         }
         None => None,
     };
+    if let Some(dir) = &args.record {
+        let target = AnimationTarget::from_output(dir, false).map_err(|e| Error::Usage(e.to_string()))?;
+        match target {
+            AnimationTarget::Folder(_) => std::fs::create_dir_all(dir).map_err(|e| {
+                Error::Usage(format!("--record {}: {e}", dir.display()))
+            })?,
+            _ => {
+                return Err(Error::Usage(format!(
+                    "--record {}: names a folder for numbered PNGs (render --orbit or --time all writes a GIF or APNG)",
+                    dir.display()
+                )))
+            }
+        }
+    }
     let volume = args.volume.open(&spec, Some(&scene))?.into_source();
     let series = volume
         .time_points()
@@ -156,7 +175,15 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         script,
         target_fps: args.target_fps,
         series,
+        record: args.record.clone(),
     })?;
+    if let Some(dir) = &args.record {
+        println!(
+            "viewer: recorded {} frames to {}",
+            summary.recorded,
+            AnimationTarget::Folder(dir.clone()).describe(summary.recorded)
+        );
+    }
     println!(
         "viewer: {} frames, median frame {:.2} ms at rest, {:.2} ms over {} frames while dragging, peak {} of budget {}, {} budget violations",
         summary.frames,

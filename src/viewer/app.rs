@@ -46,6 +46,9 @@ pub struct ViewerConfig {
     pub target_fps: f64,
     /// The time series `volume` is one time point of, if it is one of several.
     pub series: Option<TimeSeries>,
+    /// `--record DIR`: every presented frame (the volume, as a screenshot saves it) as
+    /// `DIR/frame-NNNN.png`.
+    pub record: Option<PathBuf>,
 }
 
 /// What a running viewer holds. Each part keeps what it needs alive (every device object holds
@@ -106,6 +109,8 @@ pub(super) struct App {
     pub(super) stream: Streaming,
     /// The time series played, if the volume is one.
     pub(super) playback: Option<Playback>,
+    /// Frames written by `--record`.
+    pub(super) recorded: u32,
 }
 
 impl App {
@@ -450,6 +455,9 @@ impl App {
             for path in std::mem::take(&mut self.pending_screenshots) {
                 self.screenshot(&path)?;
             }
+            if let Some(dir) = self.config.record.clone() {
+                self.record_frame(&dir)?;
+            }
         }
         self.step_presented(interval);
         Ok(true)
@@ -693,6 +701,8 @@ pub struct Summary {
     pub ledger_peak: u64,
     pub budget: u64,
     pub budget_violations: u32,
+    /// Frames `--record` wrote.
+    pub recorded: u32,
     /// A time series: each step's time from being asked for to its first frame presented,
     /// where it had been staged and where not, and the intervals between frames while playing.
     pub staged_step_ms: Vec<f64>,
@@ -747,6 +757,7 @@ pub fn run(mut config: ViewerConfig) -> Result<Summary, Error> {
         notice: None,
         stream: Streaming::new(),
         playback,
+        recorded: 0,
     };
     event_loop
         .run_app(&mut app)
@@ -777,6 +788,7 @@ pub fn run(mut config: ViewerConfig) -> Result<Summary, Error> {
         ledger_peak,
         budget,
         budget_violations: app.budget_violations,
+        recorded: app.recorded,
         staged_step_ms: app
             .playback
             .as_ref()

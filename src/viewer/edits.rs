@@ -151,17 +151,10 @@ impl App {
     }
 
     pub(super) fn screenshot(&mut self, path: &Path) -> Result<(), Error> {
-        let Some(renderer) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
+        if !self.write_shown(path)? {
             return Ok(());
-        };
-        let mut image = renderer.read_back(self.view.background)?;
-        // The area the panel leaves, where the volume is centred: what a render of that size
-        // draws, to the pixel.
-        let free = self.free_area();
-        if let Some([x, y, w, h]) = free {
-            image = image::imageops::crop_imm(&image, x, y, w, h).to_image();
         }
-        crate::output::write_png(&image, path)?;
+        let free = self.free_area();
         // The view beside it, as a scene file: `volslice render --scene` redraws it headless.
         let scene_path = path.with_extension("json");
         self.save_scene(&scene_path, free.map(|[_, _, w, h]| [w, h]))?;
@@ -171,6 +164,31 @@ impl App {
             scene_path.display()
         );
         Ok(())
+    }
+
+    /// `--record`: the frame just presented as the next numbered PNG of `dir`.
+    pub(super) fn record_frame(&mut self, dir: &Path) -> Result<(), Error> {
+        let path = crate::animation::AnimationTarget::frame_path(dir, self.recorded);
+        if self.write_shown(&path)? {
+            self.recorded += 1;
+        }
+        Ok(())
+    }
+
+    /// The last frame drawn, read back and cropped to the area the panel leaves (where the
+    /// volume is centred: what a render of that size draws, to the pixel), as a PNG at `path`.
+    /// False when there is no renderer to read.
+    fn write_shown(&mut self, path: &Path) -> Result<bool, Error> {
+        let free = self.free_area();
+        let Some(renderer) = self.running.as_mut().and_then(|r| r.renderer.as_mut()) else {
+            return Ok(false);
+        };
+        let mut image = renderer.read_back(self.view.background)?;
+        if let Some([x, y, w, h]) = free {
+            image = image::imageops::crop_imm(&image, x, y, w, h).to_image();
+        }
+        crate::output::write_png(&image, path)?;
+        Ok(true)
     }
 
     /// The view and budget as a scene file that `volslice render --scene` (or `view --scene`)
