@@ -15,6 +15,7 @@ pub mod draw;
 pub mod error;
 pub mod fuzzing;
 pub mod gradient;
+pub mod keyframes;
 pub mod metrics;
 pub mod occlusion;
 pub mod output;

@@ -262,3 +262,119 @@ fn a_time_series_renders_frame_by_frame_as_each_time_point_alone() {
     assert_eq!(info.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&info.stderr).contains("only `render`"));
 }
+
+/// A scene of the default view of `VOLUME` turned `degrees` about its up axis, drawn with `tf`.
+fn keyframe(dir: &Path, name: &str, degrees: f64, tf: &[[f64; 5]]) -> std::path::PathBuf {
+    let volume = volslice::volume::synthetic::from_spec("marschner-lobb:32").unwrap();
+    let tf = volslice::transfer::TransferFunction::new(tf.to_vec()).unwrap();
+    let scene = Scene {
+        volume: Some(VOLUME.into()),
+        image: [64, 48],
+        tf: tf.clone(),
+        ..Scene::default()
+    };
+    let mut view = scene.view(&volume);
+    let up = view.camera.basis().up;
+    view.camera = view.camera.orbited(up, degrees);
+    view.tf = tf;
+    let scene = Scene::from_view(
+        &view,
+        (VOLUME.into(), None),
+        Mode::ImageAligned,
+        TfClassification::Post,
+    );
+    let path = dir.join(format!("{name}.json"));
+    std::fs::write(&path, scene.to_json()).unwrap();
+    path
+}
+
+fn rendered(dir: &Path, scene: &Path) -> image::RgbImage {
+    let png = dir.join("rendered.png");
+    ok(volslice(&[
+        "render",
+        "--scene",
+        scene.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ]));
+    image::open(&png).unwrap().into_rgb8()
+}
+
+/// `render --keyframes a.json b.json --between 4`: five frames; the first and last are each
+/// keyframe's own render to the bit, and the middle one is the view halfway, computed here on
+/// its own (the camera turned half as far about the up axis, each TF point's numbers
+/// averaged), to 40 dB. A keyframe drawn another way is refused by name.
+#[test]
+fn keyframes_interpolate_the_camera_and_the_tf_between_saved_scenes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tf_a = [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.3, 0.2, 0.4, 1.0, 0.0],
+        [1.0, 1.0, 1.0, 1.0, 0.5],
+    ];
+    let tf_b = [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.5, 1.0, 0.3, 0.0, 0.1],
+        [1.0, 1.0, 0.9, 0.2, 0.9],
+    ];
+    let tf_mid: Vec<[f64; 5]> = tf_a
+        .iter()
+        .zip(&tf_b)
+        .map(|(p, q)| std::array::from_fn(|c| (p[c] + q[c]) / 2.0))
+        .collect();
+    let (a, b) = (keyframe(d, "a", 0.0, &tf_a), keyframe(d, "b", 80.0, &tf_b));
+    let mid = keyframe(d, "mid", 40.0, &tf_mid);
+    let frames = d.join("frames");
+    ok(volslice(&[
+        "render",
+        "--keyframes",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--between",
+        "4",
+        "-o",
+        frames.to_str().unwrap(),
+    ]));
+    let frame = |k: u32| {
+        image::open(volslice::animation::AnimationTarget::frame_path(&frames, k))
+            .unwrap()
+            .into_rgb8()
+    };
+    assert!(!volslice::animation::AnimationTarget::frame_path(&frames, 5).exists());
+    let (first, middle, last) = (frame(0), frame(2), frame(4));
+    assert_eq!(
+        first.as_raw(),
+        rendered(d, &a).as_raw(),
+        "frame 0 is a.json"
+    );
+    assert_eq!(last.as_raw(), rendered(d, &b).as_raw(), "frame 4 is b.json");
+    let flat = image::RgbImage::from_pixel(64, 48, *middle.get_pixel(0, 0));
+    assert_ne!(middle.as_raw(), flat.as_raw(), "the middle frame is drawn");
+    assert_ne!(middle.as_raw(), first.as_raw());
+    assert_ne!(middle.as_raw(), last.as_raw());
+    let halfway = rendered(d, &mid);
+    let db = psnr(&middle, &halfway);
+    assert!(
+        db >= 40.0,
+        "the middle frame is the view halfway: {db:.2} dB"
+    );
+    // Drawn another way: refused, naming the keyframe and the field.
+    let mut other: Scene = Scene::from_file(&b).unwrap();
+    other.mode = Mode::ObjectAligned;
+    let other_path = d.join("object.json");
+    std::fs::write(&other_path, other.to_json()).unwrap();
+    let out = volslice(&[
+        "render",
+        "--keyframes",
+        a.to_str().unwrap(),
+        other_path.to_str().unwrap(),
+        "-o",
+        d.join("x.gif").to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("object.json: its \"mode\" differs"),
+        "{stderr}"
+    );
+}

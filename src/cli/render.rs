@@ -41,11 +41,21 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", conflicts_with = "frames",
           value_parser = clap::value_parser!(u32).range(1..=100_000))]
     orbit: Option<u32>,
-    /// With --orbit or --time all|A..B and a .png output: one animated PNG (APNG) rather than
-    /// an error.
+    /// Saved scenes as keyframes (two or more, of one volume drawn one way): the camera moved
+    /// on its orbit, the TF's points, the range, the background, the step and the clip
+    /// interpolated from each to the next, --between frames apart, into an animation (see
+    /// --output) [default output: keyframes.gif].
+    #[arg(long, num_args = 2.., value_name = "SCENE", conflicts_with_all = ["scene", "orbit", "frames"])]
+    keyframes: Vec<PathBuf>,
+    /// With --keyframes: frames from each keyframe to the next [default: 24].
+    #[arg(long, value_name = "N", requires = "keyframes",
+          value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    between: Option<u32>,
+    /// With --orbit, --keyframes or --time all|A..B and a .png output: one animated PNG (APNG)
+    /// rather than an error.
     #[arg(long)]
     animate: bool,
-    /// With --orbit or --time all|A..B: the animation's frames a second (GIF and APNG)
+    /// With --orbit, --keyframes or --time all|A..B: the animation's frames a second (GIF and APNG)
     /// [default: 24].
     #[arg(long, value_parser = positive_fps)]
     fps: Option<f64>,
@@ -135,9 +145,12 @@ pub fn run_render(args: RenderArgs) -> Result<(), Error> {
     if let Some(TimeArg::Span(span)) = args.volume.time {
         return run_series(args, span);
     }
+    if !args.keyframes.is_empty() {
+        return run_keyframes(args);
+    }
     if args.orbit.is_none() && (args.animate || args.fps.is_some()) {
         return Err(Error::Usage(
-            "--animate and --fps are for animations: give --orbit N or --time all|A..B".into(),
+            "--animate and --fps are for animations: give --orbit N, --keyframes or --time all|A..B".into(),
         ));
     }
     let animation = match args.orbit {
@@ -211,6 +224,108 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
         animation: None,
     };
     job.run(&scene, &volume, config)
+}
+
+/// `render --keyframes A.json B.json …`: the views between each keyframe and the next drawn by
+/// one renderer (re-planned where the TF, range or crop box changes, as the viewer's edits are)
+/// into an animation.
+fn run_keyframes(args: RenderArgs) -> Result<(), Error> {
+    if args
+        .volume
+        .time
+        .is_some_and(|t| matches!(t, TimeArg::Span(_)))
+    {
+        return Err(Error::Usage(
+            "--keyframes with --time all|A..B: animate one of them at a time".into(),
+        ));
+    }
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| "keyframes.gif".into());
+    let target = AnimationTarget::from_output(&output, args.animate)
+        .map_err(|e| Error::Usage(e.to_string()))?;
+    super::check_outputs(&[], &[args.report.as_ref()])?;
+    let mut scenes = Vec::new();
+    for path in &args.keyframes {
+        let mut scene = Scene::from_file(path).map_err(Error::Scene)?;
+        if let Some(v) = &args.volume.volume {
+            scene.volume = Some(v.clone());
+        }
+        args.overrides.apply(&mut scene)?;
+        scenes.push(scene);
+    }
+    let (first, first_path) = (&scenes[0], args.keyframes[0].display());
+    for (path, scene) in args.keyframes.iter().zip(&scenes).skip(1) {
+        let differs = [
+            ("volume", scene.volume != first.volume),
+            ("image", scene.image != first.image),
+            ("mode", scene.mode != first.mode),
+            (
+                "classification",
+                scene.classification != first.classification,
+            ),
+            ("blend", scene.blend != first.blend),
+            (
+                "shading",
+                scene.shading.is_some() != first.shading.is_some(),
+            ),
+            ("time", scene.selection.frame != first.selection.frame),
+        ];
+        if let Some((field, _)) = differs.iter().find(|(_, d)| *d) {
+            return Err(Error::Scene(format!(
+                "{}: its \"{field}\" differs from {first_path}'s: keyframes move the camera, TF, range and clip over one volume drawn one way",
+                path.display()
+            )));
+        }
+    }
+    let spec = first
+        .volume
+        .clone()
+        .ok_or_else(|| Error::Usage(format!("{first_path} names no \"volume\": give VOLUME")))?;
+    let opened = args.volume.open(&spec, Some(first))?;
+    let volume = opened.source();
+    let views: Vec<View> = scenes.iter().map(|s| s.view(volume)).collect();
+    let config = args.config(first, volume)?;
+    let gpu = args.device.open(first.budget)?;
+    let mut renderer = SliceRenderer::new(&gpu, volume, &views[0], config)?;
+    let between = args.between.unwrap_or(24);
+    let n = volslice::keyframes::frame_count(between, views.len());
+    // What the renderer was last classified and planned for.
+    let mut planned = views[0].clone();
+    let bar = frames_bar(n);
+    volslice::animation::write(&target, n, fps(&args), |k| -> Result<_, Error> {
+        let (i, s) = volslice::keyframes::segment(k, between, views.len());
+        let view = volslice::keyframes::between(&views[i], &views[i + 1], s);
+        if (&view.tf, view.range, view.clip_box, &view.channels)
+            != (
+                &planned.tf,
+                planned.range,
+                planned.clip_box,
+                &planned.channels,
+            )
+        {
+            renderer.set_transfer_function(volume, &view)?;
+            planned = view.clone();
+        }
+        renderer.render(&view)?;
+        let image = renderer.read_back(view.background)?;
+        bar.inc(1);
+        Ok(image)
+    })?;
+    bar.finish_and_clear();
+    note!(
+        "wrote {} ({n} frames between {} keyframes)",
+        target.describe(n),
+        views.len()
+    );
+    write_report(
+        &gpu,
+        Some(&renderer),
+        Some(volume),
+        None,
+        args.report.as_ref(),
+    )
 }
 
 /// `render --time all|A..B`: each time point of the span rendered with the same camera and
@@ -458,13 +573,7 @@ fn write_orbit(
     n: u32,
     fps: f64,
 ) -> Result<(), Error> {
-    let bar = match super::args::shows_progress() {
-        true => indicatif::ProgressBar::new(n as u64).with_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {eta} left")
-                .expect("a valid template"),
-        ),
-        false => indicatif::ProgressBar::hidden(),
-    };
+    let bar = frames_bar(n);
     volslice::animation::write(target, n, fps, |k| -> Result<_, Error> {
         let frame_view = orbit_view(view, k, n);
         renderer.render(&frame_view)?;
@@ -474,6 +583,17 @@ fn write_orbit(
     })?;
     bar.finish_and_clear();
     Ok(())
+}
+
+/// A progress bar over `n` frames on a terminal (hidden otherwise).
+fn frames_bar(n: u32) -> indicatif::ProgressBar {
+    match super::args::shows_progress() {
+        true => indicatif::ProgressBar::new(n as u64).with_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {eta} left")
+                .expect("a valid template"),
+        ),
+        false => indicatif::ProgressBar::hidden(),
+    }
 }
 
 /// Draws `n` frames on an orbit about the camera's up axis, each recorded while the device

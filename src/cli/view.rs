@@ -111,7 +111,8 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         None => None,
     };
     if let Some(dir) = &args.record {
-        let target = AnimationTarget::from_output(dir, false).map_err(|e| Error::Usage(e.to_string()))?;
+        let target =
+            AnimationTarget::from_output(dir, false).map_err(|e| Error::Usage(e.to_string()))?;
         match target {
             AnimationTarget::Folder(_) => std::fs::create_dir_all(dir).map_err(|e| {
                 Error::Usage(format!("--record {}: {e}", dir.display()))
