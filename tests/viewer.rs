@@ -901,4 +901,28 @@ fn the_viewer_hides_a_channel_and_saves_it_in_the_scene() {
         b.as_raw(),
         "render draws the screenshot's scene"
     );
+    // The panel's Channels rows (one per channel: shown, colour, TF) draw without a validation
+    // message, and the scene the panel's session saves lists the channels, not one of them.
+    let window = dir.path().join("window.png");
+    let saved = dir.path().join("panel.json");
+    std::fs::write(
+        &script,
+        format!(
+            "ui on\nwait 2\nwindow-shot {}\nsave-scene {}\nquit\n",
+            window.display(),
+            saved.display()
+        ),
+    )
+    .unwrap();
+    scripted_view(
+        &xvfb.display,
+        &[fixture, "--channel", "all", "--size", "480x400"],
+        &script,
+    );
+    let shot = image::open(&window).unwrap().to_rgb8();
+    assert_ne!(shot.as_raw(), common::flat_like(&shot).as_raw());
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&saved).unwrap()).unwrap();
+    assert_eq!(json["channels"].as_array().map(Vec::len), Some(3), "{json}");
+    assert!(json.get("channel").is_none(), "{json}");
 }

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use volslice::animation::AnimationTarget;
 use volslice::config::RenderConfig;
 use volslice::scene::{parse_tf, Scene};
+use volslice::source::VolumeSource;
 use volslice::viewer::{self, OpenTime, TimeSeries, ViewerConfig};
 use volslice::volume::HostLimits;
 use volslice::Error;
@@ -44,6 +45,57 @@ pub struct ViewArgs {
     units: UnitsArgs,
     #[command(flatten)]
     compositing: CompositingArgs,
+}
+
+/// `--record DIR`: a folder for numbered PNGs, made now (a .gif or .png is refused).
+fn make_record_folder(dir: &std::path::Path) -> Result<(), Error> {
+    let target =
+        AnimationTarget::from_output(dir, false).map_err(|e| Error::Usage(e.to_string()))?;
+    match target {
+        AnimationTarget::Folder(_) => std::fs::create_dir_all(dir).map_err(|e| {
+            Error::Usage(format!("--record {}: {e}", dir.display()))
+        })?,
+        _ => {
+            return Err(Error::Usage(format!(
+                "--record {}: names a folder for numbered PNGs (render --orbit or --time all writes a GIF or APNG)",
+                dir.display()
+            )))
+        }
+    }
+    Ok(())
+}
+
+/// The time series the volume is one time point of, if its file holds several: each read as
+/// `--time t` reads it.
+fn time_series(
+    args: &ViewArgs,
+    volume: &dyn VolumeSource,
+    spec: &str,
+    scene: &Scene,
+) -> Option<TimeSeries> {
+    volume
+        .time_points()
+        .filter(|&(_, count)| count > 1)
+        .map(|(first, count)| {
+            let (volume_args, spec, scene) = (args.volume.clone(), spec.to_string(), scene.clone());
+            let open: Arc<OpenTime> = Arc::new(move |t| {
+                Ok(volume_args
+                    .at_time(t)
+                    .open(&spec, Some(&scene))?
+                    .into_sendable())
+            });
+            TimeSeries {
+                count,
+                first,
+                open,
+                host_limit: args
+                    .volume
+                    .max_host_memory
+                    .unwrap_or_else(|| HostLimits::default().max_bytes),
+                prefetch: !args.no_prefetch,
+                fps: args.fps,
+            }
+        })
 }
 
 /// A time series' lines: each kind of step from being asked for to its first frame, the frame
@@ -111,44 +163,10 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         None => None,
     };
     if let Some(dir) = &args.record {
-        let target =
-            AnimationTarget::from_output(dir, false).map_err(|e| Error::Usage(e.to_string()))?;
-        match target {
-            AnimationTarget::Folder(_) => std::fs::create_dir_all(dir).map_err(|e| {
-                Error::Usage(format!("--record {}: {e}", dir.display()))
-            })?,
-            _ => {
-                return Err(Error::Usage(format!(
-                    "--record {}: names a folder for numbered PNGs (render --orbit or --time all writes a GIF or APNG)",
-                    dir.display()
-                )))
-            }
-        }
+        make_record_folder(dir)?;
     }
     let volume = args.volume.open(&spec, Some(&scene))?.into_source();
-    let series = volume
-        .time_points()
-        .filter(|&(_, count)| count > 1)
-        .map(|(first, count)| {
-            let (volume_args, spec, scene) = (args.volume.clone(), spec.clone(), scene.clone());
-            let open: Arc<OpenTime> = Arc::new(move |t| {
-                Ok(volume_args
-                    .at_time(t)
-                    .open(&spec, Some(&scene))?
-                    .into_sendable())
-            });
-            TimeSeries {
-                count,
-                first,
-                open,
-                host_limit: args
-                    .volume
-                    .max_host_memory
-                    .unwrap_or_else(|| HostLimits::default().max_bytes),
-                prefetch: !args.no_prefetch,
-                fps: args.fps,
-            }
-        });
+    let series = time_series(&args, &*volume, &spec, &scene);
     let view = scene.view(&*volume);
     let units = args.units.units_for(&*volume)?;
     let render = RenderConfig {

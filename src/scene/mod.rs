@@ -569,6 +569,11 @@ impl Scene {
                     Some((t, n)) if n > 1 => Some(t),
                     _ => p.selection.frame,
                 },
+                // Several channels drawn together are listed in "channels", not selected.
+                channel: match view.channels.is_empty() {
+                    true => p.selection.channel,
+                    false => None,
+                },
                 ..p.selection.clone()
             }),
             channels: (!view.channels.is_empty()).then(|| {

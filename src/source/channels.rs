@@ -5,7 +5,7 @@
 use super::{BlockVoxels, Kind, Shape, VolumeSource};
 use crate::blocking::{Analysis, BlockGrid, BlockIndex};
 use crate::scene::MAX_CHANNELS;
-use crate::volume::{Volume, VolumeError};
+use crate::volume::{Provenance, Volume, VolumeError};
 
 /// Two to `MAX_CHANNELS` channels of one lattice, held in memory.
 pub struct ChannelVolumes {
@@ -126,6 +126,10 @@ impl VolumeSource for ChannelVolumes {
     }
     fn time_points(&self) -> Option<(usize, usize)> {
         self.channels[0].provenance().frames
+    }
+    /// Channel 0's: the file, the time point and the series are every channel's.
+    fn source_provenance(&self) -> Option<&Provenance> {
+        Some(self.channels[0].provenance())
     }
     fn channel_ranges(&self) -> Vec<(f64, f64)> {
         self.channels.iter().map(Volume::value_range).collect()

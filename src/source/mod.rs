@@ -18,7 +18,7 @@ use crate::blocking::Analysis;
 use crate::blocking::{BlockGrid, BlockIndex};
 use crate::volume::synthetic::Synthetic;
 use crate::volume::voxels::level_dims;
-use crate::volume::{Brick, ScalarType, Volume, VolumeError, VoxelData, Voxels};
+use crate::volume::{Brick, Provenance, ScalarType, Volume, VolumeError, VoxelData, Voxels};
 
 /// The in-memory form of the voxels (what `VoxelData` holds and the device encodes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -179,6 +179,11 @@ pub trait VolumeSource: Shape {
     fn time_points(&self) -> Option<(usize, usize)> {
         None
     }
+    /// Where the voxels came from and what of the file was selected (a saved scene names the
+    /// same), for sources read from one file whole.
+    fn source_provenance(&self) -> Option<&Provenance> {
+        None
+    }
     /// How many channels are drawn together (one, or up to `scene::MAX_CHANNELS`).
     fn channel_count(&self) -> usize {
         1
@@ -227,6 +232,9 @@ impl VolumeSource for Volume {
     }
     fn time_points(&self) -> Option<(usize, usize)> {
         self.provenance().frames
+    }
+    fn source_provenance(&self) -> Option<&Provenance> {
+        Some(self.provenance())
     }
     fn analysis(&self, grid: &BlockGrid, decimate: bool) -> Result<Analysis, VolumeError> {
         Ok(Analysis::new(self, grid, decimate))

@@ -198,7 +198,7 @@ impl App {
             &self.view,
             (
                 self.config.volume_spec.clone(),
-                self.config.volume.in_memory().map(|v| v.provenance()),
+                self.config.volume.source_provenance(),
             ),
             self.options.mode,
             self.options.classification,

@@ -4,7 +4,7 @@
 //! budget slider. It only reads the viewer's state and returns `Action`s, which the viewer
 //! applies as it applies keys and script lines.
 
-use super::actions::{Action, BudgetChange, Edit, Switch, TimeChange};
+use super::actions::{Action, BudgetChange, ChannelEdit, Edit, Switch, TimeChange};
 use super::shown::{Shown, TimeState};
 use crate::config::Drawing;
 use crate::scene::{Blend, Mode, TfClassification};
@@ -92,6 +92,10 @@ impl Panel {
                 ui.separator();
                 if let Some(time) = shown.time {
                     time_controls(ui, time, actions);
+                    ui.separator();
+                }
+                if !shown.view.channels.is_empty() {
+                    channel_controls(ui, shown, actions);
                     ui.separator();
                 }
                 self.clipping(ui, shown, actions);
@@ -388,6 +392,45 @@ fn window_level(ui: &mut egui::Ui, (lo, hi): (f64, f64), actions: &mut Vec<Actio
     if (new_lo, new_hi) != (lo, hi) && new_hi > new_lo {
         actions.push(Action::Edit(Edit::Range(new_lo, new_hi)));
     }
+}
+
+/// Several channels drawn together: each one shown or hidden, its colour and its TF preset (a
+/// change re-classifies and re-plans, as `channel C …` does). Its range (contrast limits) is
+/// the script's `channel C range LO HI` or the scene's.
+fn channel_controls(ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
+    ui.strong("Channels");
+    egui::Grid::new("channels").num_columns(3).show(ui, |ui| {
+        for (c, channel) in shown.view.channels.iter().enumerate() {
+            let mut visible = channel.visible;
+            if ui.checkbox(&mut visible, format!("{c}")).changed() {
+                actions.push(Action::Edit(Edit::Channel(
+                    c,
+                    ChannelEdit::Visible(visible),
+                )));
+            }
+            let mut colour = channel.colour.map(|v| v as f32);
+            if ui.color_edit_button_rgb(&mut colour).changed() {
+                let colour = colour.map(|v| v as f64);
+                actions.push(Action::Edit(Edit::Channel(c, ChannelEdit::Colour(colour))));
+            }
+            let current = TransferFunction::PRESETS
+                .iter()
+                .find(|name| TransferFunction::preset(name).as_ref() == Some(&channel.tf))
+                .copied()
+                .unwrap_or("(edited)");
+            egui::ComboBox::from_id_salt(("channel tf", c))
+                .selected_text(current)
+                .show_ui(ui, |ui| {
+                    for name in TransferFunction::PRESETS {
+                        if ui.selectable_label(name == current, name).clicked() && name != current {
+                            let tf = TransferFunction::preset(name).expect("a preset");
+                            actions.push(Action::Edit(Edit::Channel(c, ChannelEdit::Tf(tf))));
+                        }
+                    }
+                });
+            ui.end_row();
+        }
+    });
 }
 
 /// A time series: play and pause, the time point as a slider, and the rate.
