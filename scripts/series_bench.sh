@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# A time series played in the viewer, measured (a benchmark, not a test): a 5D NIfTI of T time
-# points and C u8 channels of N³ (scripts/make_series.py), drawn with `--channel all`, played by
+# A time series played in the viewer, measured (a benchmark, not a test): a 5D NIfTI (FORMAT=nii)
+# or an OME-Zarr with t and c axes (FORMAT=zarr) of T time points and C u8 channels of N³
+# (scripts/make_series.py), drawn with `--channel all`, played by
 # a script under Xvfb (`play on`, FRAMES frames, `play off`) at --fps 30 with the next time
 # point read ahead and staged, and with --no-prefetch, ROUNDS times alternating; and stepped with
 # `.` every 15 frames while paused (read ahead, and staged where the budget has room beside the
@@ -8,7 +9,8 @@
 # Markdown table of the medians: the frame interval while playing, each step's time from being
 # asked for to its first frame, the ledger's peak and the process's peak RSS.
 #   bash scripts/series_bench.sh [BIN]
-#   Environment: N (256), T (10), C (2), BUDGET (256MiB), SIZE (512x512), FRAMES (60), ROUNDS (3)
+#   Environment: N (256), T (10), C (2), FORMAT (nii), BUDGET (256MiB), SIZE (512x512),
+#   FRAMES (60), ROUNDS (3)
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 . "$here/scripts/lib.sh"
@@ -21,9 +23,10 @@ budget=${BUDGET:-256MiB}
 size=${SIZE:-512x512}
 frames=${FRAMES:-60}
 rounds=${ROUNDS:-3}
+format=${FORMAT:-nii}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-python3 "$here/scripts/make_series.py" "$n" "$times" "$channels" "$work/series.nii"
+python3 "$here/scripts/make_series.py" "$n" "$times" "$channels" "$work/series.$format"
 printf 'fps 30\nplay on\nwait %s\nplay off\nwait 2\nquit\n' "$frames" > "$work/play.txt"
 : > "$work/step.txt"
 for _ in $(seq "$times"); do printf 'key .\nwait 15\n' >> "$work/step.txt"; done
@@ -33,7 +36,7 @@ median() { sort -g | awk 'NF {v[++n] = $1} END {if (!n) print "–"; else print 
 run() { # NAME SCRIPT FLAGS...: one session; its figures appended to NAME.rows
     local name=$1 script=$2
     shift 2
-    xvfb-run -a -s "-screen 0 1280x1024x24" "$bin" view "$work/series.nii" --channel all \
+    xvfb-run -a -s "-screen 0 1280x1024x24" "$bin" view "$work/series.$format" --channel all \
         --size "$size" --budget "$budget" --fps 30 --script "$script" "$@" > "$work/out.txt" 2> "$work/err.txt" \
         || { cat "$work/err.txt" >&2; exit 1; }
     python3 - "$work/out.txt" >> "$work/$name.rows" <<'PY'
@@ -57,7 +60,7 @@ for _ in $(seq "$rounds"); do
 done
 col() { awk -v k="$2" '$k != "-" {print $k}' "$work/$1.rows" | sed 's/[KMG]iB$//' | median; }
 unit() { awk '{print $5}' "$work/$1.rows" | head -1 | sed 's/^[0-9.]*//'; }
-echo "| session ($times × $channels channels of $n³ u8, $size, budget $budget) | frame interval playing (ms) | step, staged: asked to first frame (ms) | step, not staged (ms) | ledger peak (bytes) | peak RSS |"
+echo "| session ($format: $times × $channels channels of $n³ u8, $size, budget $budget) | frame interval playing (ms) | step, staged: asked to first frame (ms) | step, not staged (ms) | ledger peak (bytes) | peak RSS |"
 echo "|---|---|---|---|---|---|"
 for name in prefetch none step; do
     case $name in
