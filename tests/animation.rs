@@ -378,3 +378,80 @@ fn keyframes_interpolate_the_camera_and_the_tf_between_saved_scenes() {
         "{stderr}"
     );
 }
+
+/// `--time all --channel all` animates every channel of every time point (an OME-Zarr with t
+/// and c axes), each channel keeping its first time point's range throughout (as `info` gives
+/// it): frame t is `render --time t` of a scene listing those ranges, frame 0 is `render --time
+/// 0 --channel all` itself, and the channels show (frame 0 is not channel 0's alone).
+#[test]
+fn a_series_of_several_channels_animates_every_channel() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/tcz.ome.zarr");
+    let at = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["render", store, "--size", "40x32"];
+        args.extend_from_slice(extra);
+        ok(volslice(&args))
+    };
+    run(&["--time", "all", "--channel", "all", "-o", &at("all")]);
+    let frame = |t: usize| {
+        image::open(dir.path().join(format!("all/frame-{t:04}.png")))
+            .unwrap()
+            .into_rgb8()
+    };
+    let info = ok(volslice(&[
+        "info",
+        store,
+        "--channel",
+        "all",
+        "--time",
+        "0",
+    ]));
+    let ranges: Vec<[f64; 2]> = String::from_utf8_lossy(&info.stdout)
+        .lines()
+        .filter_map(|l| {
+            l.strip_prefix("channel ")?
+                .split_once(": values ")
+                .map(|x| x.1)
+        })
+        .map(|r| {
+            let (lo, hi) = r.split_once(" .. ").unwrap();
+            [lo.trim().parse().unwrap(), hi.trim().parse().unwrap()]
+        })
+        .collect();
+    assert_eq!(ranges.len(), 2, "{}", String::from_utf8_lossy(&info.stdout));
+    let scene = dir.path().join("ranges.json");
+    let channels: Vec<serde_json::Value> = ranges
+        .iter()
+        .map(|r| serde_json::json!({ "range": r }))
+        .collect();
+    std::fs::write(
+        &scene,
+        serde_json::json!({ "volume": store, "channels": channels }).to_string(),
+    )
+    .unwrap();
+    let png = at("plain0.png");
+    run(&["--time", "0", "--channel", "all", "-o", &png]);
+    let plain = image::open(&png).unwrap().into_rgb8();
+    assert_eq!(
+        frame(0).as_raw(),
+        plain.as_raw(),
+        "frame 0 is time point 0's render"
+    );
+    for t in 0..3 {
+        let png = at(&format!("t{t}.png"));
+        let scene = scene.to_str().unwrap();
+        run(&["--scene", scene, "--time", &t.to_string(), "-o", &png]);
+        let alone = image::open(&png).unwrap().into_rgb8();
+        let flat = image::RgbImage::from_pixel(40, 32, *alone.get_pixel(0, 0));
+        assert_ne!(alone.as_raw(), flat.as_raw(), "time point {t} is drawn");
+        assert_eq!(frame(t).as_raw(), alone.as_raw(), "--time all's frame {t}");
+    }
+    run(&["--time", "0", "--channel", "0", "-o", &at("c0.png")]);
+    let channel0 = image::open(at("c0.png")).unwrap().into_rgb8();
+    assert_ne!(
+        frame(0).as_raw(),
+        channel0.as_raw(),
+        "every channel is drawn"
+    );
+}

@@ -343,8 +343,17 @@ fn run_series(args: RenderArgs, span: Option<(usize, usize)>) -> Result<(), Erro
     super::check_outputs(&[], &[args.report.as_ref()])?;
     let (mut scene, spec) = args.scene_and_volume()?;
     let first_t = span.map_or(0, |(a, _)| a);
-    let first = args.volume.at_time(first_t).load(&spec, Some(&scene))?;
-    let count = first.provenance().frames.map_or(1, |(_, n)| n);
+    // Opened as a single time point is (several channels with --channel all), in memory.
+    let opening = scene.clone();
+    let open = |t: usize| -> Result<Box<dyn VolumeSource>, Error> {
+        Ok(args
+            .volume
+            .at_time(t)
+            .open(&spec, Some(&opening))?
+            .into_source())
+    };
+    let first = open(first_t)?;
+    let count = first.time_points().map_or(1, |(_, n)| n);
     let (a, b) = span.unwrap_or((0, count - 1));
     if b >= count {
         return Err(Error::Usage(format!(
@@ -353,13 +362,35 @@ fn run_series(args: RenderArgs, span: Option<(usize, usize)>) -> Result<(), Erro
             count - 1
         )));
     }
-    if scene.range.is_none() {
+    let ranges = first.channel_ranges();
+    if scene.range.is_none() && ranges.is_empty() {
         let (lo, hi) = first.value_range();
         scene.range = Some([lo, if hi > lo { hi } else { lo + 1.0 }]);
     }
-    let [lo, hi] = scene.range.expect("set above");
-    note!("series: time points {a}..={b} of {count}, the range {lo}..{hi} for all");
-    let config = args.config(&scene, &first)?;
+    match scene.range {
+        Some([lo, hi]) => {
+            note!("series: time points {a}..={b} of {count}, the range {lo}..{hi} for all")
+        }
+        // Several channels: each keeps its own first time point's range (its contrast limits)
+        // throughout, unless the scene gives one.
+        None => {
+            let mut specs = scene.channels.clone().unwrap_or_default();
+            specs.resize(ranges.len(), Default::default());
+            for (spec, (lo, hi)) in specs.iter_mut().zip(&ranges) {
+                spec.range
+                    .get_or_insert([*lo, if hi > lo { *hi } else { lo + 1.0 }]);
+            }
+            note!(
+                "series: time points {a}..={b} of {count}, each channel's range for all: {:?}",
+                specs
+                    .iter()
+                    .map(|s| s.range.expect("set"))
+                    .collect::<Vec<_>>()
+            );
+            scene.channels = Some(specs);
+        }
+    }
+    let config = args.config(&scene, &*first)?;
     let gpu = args.device.open(scene.budget)?;
     let frames = (b - a + 1) as u32;
     let mut first = Some(first);
@@ -368,12 +399,12 @@ fn run_series(args: RenderArgs, span: Option<(usize, usize)>) -> Result<(), Erro
         let t = a + k as usize;
         let volume = match first.take() {
             Some(v) => v,
-            None => args.volume.at_time(t).load(&spec, Some(&scene))?,
+            None => open(t)?,
         };
-        let view = scene.view(&volume);
+        let view = scene.view(&*volume);
         // The one before goes first, so that two renderers never share the budget.
         last = None;
-        let mut renderer = SliceRenderer::new(&gpu, &volume, &view, config)?;
+        let mut renderer = SliceRenderer::new(&gpu, &*volume, &view, config)?;
         renderer.render(&view)?;
         let image = renderer.read_back(view.background)?;
         last = Some((renderer, volume));
@@ -384,7 +415,7 @@ fn run_series(args: RenderArgs, span: Option<(usize, usize)>) -> Result<(), Erro
     write_report(
         &gpu,
         Some(&renderer),
-        Some(&volume),
+        Some(&*volume),
         None,
         args.report.as_ref(),
     )
