@@ -211,9 +211,9 @@ fn the_double_buffer_stays_under_the_budget_and_a_small_budget_still_steps() {
     }
 }
 
-/// A 4D NIfTI-1 (u8, unit spacing, no orientation) of the series, as nibabel writes one: the
-/// 348-byte header, 4 bytes of extension flag, then the time points one after another.
-fn write_nifti_4d(path: &Path, n: usize, times: usize) {
+/// A 4D NIfTI-1 header (u8, unit spacing, no orientation) for `times` time points of n³, as
+/// nibabel writes one: the 348-byte header and 4 bytes of extension flag; the time points follow.
+fn nifti_header(n: usize, times: usize) -> Vec<u8> {
     let mut header = vec![0u8; 352];
     let put_i16 =
         |h: &mut Vec<u8>, at: usize, v: i16| h[at..at + 2].copy_from_slice(&v.to_le_bytes());
@@ -231,10 +231,16 @@ fn write_nifti_4d(path: &Path, n: usize, times: usize) {
     put_f32(&mut header, 108, 352.0);
     put_f32(&mut header, 112, 1.0);
     header[344..348].copy_from_slice(b"n+1\0");
+    header
+}
+
+/// The moving ball's series as a 4D NIfTI-1.
+fn write_nifti_4d(path: &Path, n: usize, times: usize) {
+    let mut bytes = nifti_header(n, times);
     for t in 0..times {
-        header.extend(ball_at(t, n, Motion::Moving));
+        bytes.extend(ball_at(t, n, Motion::Moving));
     }
-    std::fs::write(path, header).unwrap();
+    std::fs::write(path, bytes).unwrap();
 }
 
 fn view_series(display: &str, args: &[&str], script: &str, dir: &Path) -> String {
@@ -436,4 +442,86 @@ fn the_viewer_records_every_frame_it_presents() {
         !refused.status.success() && stderr.contains("names a folder for numbered PNGs"),
         "{stderr}"
     );
+}
+
+/// A time point whose coarsest plan is over the budget is refused, by a step or while playing:
+/// the viewer says so, pauses, and goes on drawing the time point it showed (a screenshot after
+/// the refusals is time point 0's, and its scene says so).
+#[test]
+fn a_time_point_over_the_budget_is_refused_and_the_viewer_goes_on() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let n = 64;
+    // Time point 0: the ball alone (its haze taken out), most blocks empty; time point 1: the
+    // ball in a brighter haze that fills every block.
+    let ball = ball_at(0, n, Motion::Moving);
+    let first: Vec<u8> = ball.iter().map(|&v| if v <= 40 { 0 } else { v }).collect();
+    let second: Vec<u8> = ball.iter().map(|&v| v.max(90)).collect();
+    let file = dir.path().join("growing.nii");
+    let mut bytes = nifti_header(n, 2);
+    bytes.extend(first);
+    bytes.extend(second);
+    std::fs::write(&file, bytes).unwrap();
+    // Blocks of 8: time point 1 has many more non-empty blocks to hold at their coarsest.
+    let common_args = [
+        file.to_str().unwrap(),
+        "--size",
+        "96x80",
+        "--range",
+        "0,255",
+        "--block-size",
+        "8",
+    ];
+    let minimum = |t: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+            .args(["render"])
+            .args(common_args)
+            .args(["--time", t, "--budget", "1B", "-o"])
+            .arg(dir.path().join("refused.png"))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        stderr
+            .split_once(" bytes) this scene needs")
+            .and_then(|(before, _)| before.rsplit_once('(')?.1.parse::<u64>().ok())
+            .unwrap_or_else(|| panic!("a minimum in: {stderr}"))
+    };
+    let (first, second) = (minimum("0"), minimum("1"));
+    assert!(
+        second > first + 4096,
+        "time point 1 needs more: {first} and {second}"
+    );
+    let budget = format!("{}B", (first + second) / 2);
+    let shot = dir.path().join("after.png");
+    let script = format!(
+        "key .\nplay on\nwait 5\nscreenshot {}\nquit\n",
+        shot.display()
+    );
+    let mut args = common_args.to_vec();
+    args.extend(["--budget", &budget]);
+    let path = dir.path().join("script.txt");
+    std::fs::write(&path, script).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .arg("view")
+        .args(&args)
+        .args(["--script", path.to_str().unwrap()])
+        .env("DISPLAY", &xvfb.display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && !stderr.contains("vulkan:"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("viewer: time refused: budget"), "{stderr}");
+    assert!(
+        stderr.contains("viewer: playing refused: budget"),
+        "{stderr}"
+    );
+    let scene = std::fs::read_to_string(shot.with_extension("json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&scene).unwrap();
+    assert_eq!(json["time"], serde_json::json!(0), "{scene}");
+    let image = image::open(&shot).unwrap().to_rgb8();
+    assert_ne!(image.as_raw(), common::flat_like(&image).as_raw());
 }

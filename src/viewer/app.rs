@@ -362,7 +362,14 @@ impl App {
     pub(super) fn frame(&mut self) -> Result<bool, Error> {
         let (started, streaming) = (Instant::now(), self.streaming());
         self.stream_step()?;
-        self.play_step()?;
+        // A time point that cannot be shown (its plan over the budget, a read that failed)
+        // pauses the series; the viewer says why and goes on with the one shown.
+        if let Err(error) = self.play_step() {
+            if let Some(playback) = self.playback.as_mut() {
+                playback.playing = false;
+            }
+            self.survive("playing", |_| Err(error))?;
+        }
         if self.config.script.is_some() && !self.step_script()? {
             return Ok(false);
         }
