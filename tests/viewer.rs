@@ -925,4 +925,49 @@ fn the_viewer_hides_a_channel_and_saves_it_in_the_scene() {
         serde_json::from_str(&std::fs::read_to_string(&saved).unwrap()).unwrap();
     assert_eq!(json["channels"].as_array().map(Vec::len), Some(3), "{json}");
     assert!(json.get("channel").is_none(), "{json}");
+    // With several channels the TF editor edits the channel it names (channel 0 first): its
+    // ramp's last point dragged from opacity 0.6 to 0.05 changes channel 0's TF alone.
+    std::fs::write(
+        &script,
+        format!(
+            "ui on\nwait 3\npointer tf 0.99 0.6\nwait 1\npress\nwait 1\npointer tf 0.95 0.4\nwait 1\n\
+             pointer tf 0.9 0.05\nwait 1\nrelease\nwait 3\nsave-scene {}\nquit\n",
+            saved.display()
+        ),
+    )
+    .unwrap();
+    scripted_view(
+        &xvfb.display,
+        &[
+            fixture,
+            "--channel",
+            "all",
+            "--tf",
+            "ramp",
+            "--size",
+            "480x400",
+        ],
+        &script,
+    );
+    let scene = std::fs::read_to_string(&saved).unwrap();
+    let scene = volslice::scene::Scene::from_json(&scene, dir.path()).unwrap();
+    let channels = scene.channels.expect("the channels");
+    let last_opacity = |c: usize| {
+        channels[c]
+            .tf
+            .as_ref()
+            .map(|tf| tf.points().last().unwrap()[4])
+    };
+    let ramp = volslice::transfer::TransferFunction::preset("ramp").unwrap();
+    assert!(
+        (last_opacity(0).unwrap() - 0.05).abs() < 1e-3,
+        "{channels:?}"
+    );
+    assert!(
+        [1, 2]
+            .iter()
+            .all(|&c| channels[c].tf.as_ref().is_none_or(|tf| *tf == ramp)),
+        "{channels:?}"
+    );
+    assert_eq!(scene.tf, ramp, "the scene's own TF stays");
 }

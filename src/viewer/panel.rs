@@ -37,6 +37,8 @@ pub(super) struct Panel {
     tf_path: String,
     /// The crop box's handles in the view.
     pub(super) handles: super::handles::CropHandles,
+    /// Several channels drawn together: the one the TF editor and the range edit.
+    channel: usize,
 }
 
 impl Panel {
@@ -52,6 +54,7 @@ impl Panel {
             crop: None,
             tf_path: "volslice-tf.json".into(),
             handles: Default::default(),
+            channel: 0,
         }
     }
 
@@ -118,33 +121,61 @@ impl Panel {
             ui.strong("Transfer function");
             ui.checkbox(&mut self.log_scale, "log histogram");
         });
-        egui::ComboBox::from_id_salt("tf preset")
-            .selected_text("preset")
-            .show_ui(ui, |ui| {
-                for name in TransferFunction::PRESETS {
-                    if ui.selectable_label(false, name).clicked() {
-                        let tf = TransferFunction::preset(name).expect("a preset");
-                        actions.push(Action::Edit(Edit::Tf(tf)));
+        // With several channels the editor shows and edits one of them: its TF and its range.
+        let channels = &shown.view.channels;
+        self.channel = self.channel.min(channels.len().saturating_sub(1));
+        let editing = channels.get(self.channel).map(|c| (self.channel, c));
+        let tf_edit = |tf: TransferFunction| match editing {
+            Some((c, _)) => Action::Edit(Edit::Channel(c, ChannelEdit::Tf(tf))),
+            None => Action::Edit(Edit::Tf(tf)),
+        };
+        ui.horizontal(|ui| {
+            if !channels.is_empty() {
+                egui::ComboBox::from_id_salt("tf channel")
+                    .selected_text(format!("channel {}", self.channel))
+                    .show_ui(ui, |ui| {
+                        for c in 0..channels.len() {
+                            ui.selectable_value(&mut self.channel, c, format!("channel {c}"));
+                        }
+                    });
+            }
+            egui::ComboBox::from_id_salt("tf preset")
+                .selected_text("preset")
+                .show_ui(ui, |ui| {
+                    for name in TransferFunction::PRESETS {
+                        if ui.selectable_label(false, name).clicked() {
+                            let tf = TransferFunction::preset(name).expect("a preset");
+                            actions.push(tf_edit(tf));
+                        }
                     }
-                }
-            });
+                });
+        });
+        let (tf, range) = match editing {
+            Some((_, c)) => (&c.tf, c.range),
+            None => (&shown.view.tf, shown.view.range),
+        };
         // Clear of the scroll bar on the right, so a point at v = 1 can be picked.
         let size = egui::vec2(ui.available_width() - 14.0, 110.0);
         let (response, painter) = ui.allocate_painter(size, Sense::click_and_drag());
         let rect = response.rect;
         self.tf_rect = Some(rect);
         painter.rect_filled(rect, 0.0, Color32::from_gray(28));
-        self.draw_histogram(&painter, rect, shown.view.range);
-        let mut points = shown.view.tf.points().to_vec();
+        self.draw_histogram(&painter, rect, range);
+        let mut points = tf.points().to_vec();
         let changed = self.edit_points(&response, rect, &mut points);
         draw_points(&painter, rect, &points, self.selected);
         let changed = self.point_colour(ui, &mut points) || changed;
         if changed {
             if let Ok(tf) = TransferFunction::new(points) {
-                actions.push(Action::Edit(Edit::Tf(tf)));
+                actions.push(tf_edit(tf));
             }
         }
-        window_level(ui, shown.view.range, actions);
+        if let Some((lo, hi)) = window_level(ui, range) {
+            actions.push(match editing {
+                Some((c, _)) => Action::Edit(Edit::Channel(c, ChannelEdit::Range(lo, hi))),
+                None => Action::Edit(Edit::Range(lo, hi)),
+            });
+        }
         self.tf_file(ui, actions);
     }
 
@@ -380,8 +411,9 @@ fn draw_points(painter: &egui::Painter, rect: Rect, points: &[[f64; 5]], selecte
     }
 }
 
-/// Window/level of the value range, as numbers: what maps to v = 0 and v = 1.
-fn window_level(ui: &mut egui::Ui, (lo, hi): (f64, f64), actions: &mut Vec<Action>) {
+/// Window/level of the value range, as numbers: what maps to v = 0 and v = 1. Returns the new
+/// range if an end was changed (and the two stay ordered).
+fn window_level(ui: &mut egui::Ui, (lo, hi): (f64, f64)) -> Option<(f64, f64)> {
     let (mut new_lo, mut new_hi) = (lo, hi);
     let speed = (hi - lo).abs().max(1e-6) * 0.005;
     ui.horizontal(|ui| {
@@ -389,14 +421,12 @@ fn window_level(ui: &mut egui::Ui, (lo, hi): (f64, f64), actions: &mut Vec<Actio
         ui.add(egui::DragValue::new(&mut new_lo).speed(speed));
         ui.add(egui::DragValue::new(&mut new_hi).speed(speed));
     });
-    if (new_lo, new_hi) != (lo, hi) && new_hi > new_lo {
-        actions.push(Action::Edit(Edit::Range(new_lo, new_hi)));
-    }
+    ((new_lo, new_hi) != (lo, hi) && new_hi > new_lo).then_some((new_lo, new_hi))
 }
 
 /// Several channels drawn together: each one shown or hidden, its colour and its TF preset (a
-/// change re-classifies and re-plans, as `channel C …` does). Its range (contrast limits) is
-/// the script's `channel C range LO HI` or the scene's.
+/// change re-classifies and re-plans, as `channel C …` does). The TF editor above edits the
+/// TF and range (contrast limits) of the channel it names.
 fn channel_controls(ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
     ui.strong("Channels");
     egui::Grid::new("channels").num_columns(3).show(ui, |ui| {
