@@ -525,3 +525,42 @@ fn a_time_point_over_the_budget_is_refused_and_the_viewer_goes_on() {
     let image = image::open(&shot).unwrap().to_rgb8();
     assert_ne!(image.as_raw(), common::flat_like(&image).as_raw());
 }
+
+/// The residency report states what was drawn of the non-spatial axes: the channels drawn
+/// together and the time point of how many (an OME-Zarr with t and c axes).
+#[test]
+fn the_report_states_the_channels_and_the_time_point_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/tcz.ome.zarr");
+    let report = |flags: &[&str]| {
+        let path = dir.path().join("report.json");
+        let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+            .args(["render", store, "--size", "32x32", "-o"])
+            .arg(dir.path().join("r.png"))
+            .arg("--report")
+            .arg(&path)
+            .args(flags)
+            .env("VOLSLICE_VALIDATION", "1")
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{stderr}");
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        (json["volume"].clone(), stderr)
+    };
+    let (all, table) = report(&["--channel", "all", "--time", "1"]);
+    assert_eq!(
+        all,
+        serde_json::json!({"channels": 2, "time_point": 1, "time_points": 3})
+    );
+    assert!(
+        table.contains("volume: 2 channel(s) drawn, time point 1 of 3"),
+        "{table}"
+    );
+    let (one, _) = report(&["--channel", "1", "--time", "2"]);
+    assert_eq!(
+        one,
+        serde_json::json!({"channels": 1, "time_point": 2, "time_points": 3})
+    );
+}

@@ -711,6 +711,11 @@ pub fn write_report(
     report.streamed = streamed;
     report.blocks = renderer.map(SliceRenderer::block_summary);
     report.host_cache = source.and_then(|s| s.cache_report());
+    report.volume = source.map(|s| volslice::render::report::VolumeAxes {
+        channels: s.channel_count(),
+        time_point: s.time_points().map(|(t, _)| t),
+        time_points: s.time_points().map(|(_, n)| n),
+    });
     note!("{}", report.table().trim_end());
     match path {
         Some(path) => Ok(write_text(path, &report.to_json())?),

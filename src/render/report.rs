@@ -31,6 +31,18 @@ pub struct ResidencyReport {
     pub peak_rss: Option<u64>,
     /// A streamed store: seconds from opening to the first image and to the full plan.
     pub streamed: Option<StreamTimes>,
+    /// What was drawn of the volume's non-spatial axes.
+    pub volume: Option<VolumeAxes>,
+}
+
+/// The channels and the time point a report's image was drawn from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct VolumeAxes {
+    /// Channels drawn together (1 for a volume of one, or one channel chosen of several).
+    pub channels: usize,
+    /// The time point drawn and how many the file holds, for a series.
+    pub time_point: Option<usize>,
+    pub time_points: Option<usize>,
 }
 
 /// When a streamed store's images came, in seconds after it began to be opened.
@@ -73,6 +85,7 @@ impl ResidencyReport {
             host_cache: None,
             peak_rss: peak_rss(),
             streamed: None,
+            volume: None,
         }
     }
 
@@ -86,6 +99,13 @@ impl ResidencyReport {
             let _ = writeln!(t, "  {name:<26} {:>12}  {bytes:>12} B", format_bytes(bytes));
         };
         let _ = writeln!(t, "residency on {}", self.device);
+        if let Some(v) = &self.volume {
+            let time = match (v.time_point, v.time_points) {
+                (Some(t), Some(n)) => format!(", time point {t} of {n}"),
+                _ => String::new(),
+            };
+            let _ = writeln!(t, "  volume: {} channel(s) drawn{time}", v.channels);
+        }
         row(&mut t, "budget", self.budget);
         row(&mut t, "peak (ledger)", self.peak);
         row(&mut t, "held now", self.held);
