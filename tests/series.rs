@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::xvfb::start_xvfb;
+use common::xvfb::{scripted_view, start_xvfb};
 use common::{view_from, with_gpu};
 use std::path::Path;
 use std::process::Command;
@@ -246,21 +246,7 @@ fn write_nifti_4d(path: &Path, n: usize, times: usize) {
 fn view_series(display: &str, args: &[&str], script: &str, dir: &Path) -> String {
     let path = dir.join("script.txt");
     std::fs::write(&path, script).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .arg("view")
-        .args(args)
-        .args(["--script", path.to_str().unwrap()])
-        .env("DISPLAY", display)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(
-        out.status.success() && !stderr.contains("vulkan:"),
-        "{stderr}"
-    );
-    stdout
+    scripted_view(display, args, &path).0
 }
 
 /// The figures a session line ends on: "… ledger peak P of budget B, …".

@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 
 mod common;
 
-use common::xvfb::start_xvfb;
+use common::xvfb::{scripted_view, start_xvfb};
 
 /// Reads an XWD dump (xwd's output: a big-endian header, the colour map, then Z-pixmap rows)
 /// of a TrueColor window with 32 bits a pixel, as RGB.
@@ -679,26 +679,6 @@ const WIDE: [&str; 5] = [
     "--size",
     "640x400",
 ];
-
-/// Runs `volslice view ARGS --script SCRIPT` in `display` under validation; asserts that it
-/// succeeded without a validation message and returns its (stdout, stderr).
-fn scripted_view(display: &str, args: &[&str], script: &Path) -> (String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .arg("view")
-        .args(args)
-        .args(["--script", script.to_str().unwrap()])
-        .env("DISPLAY", display)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(
-        out.status.success() && !stderr.contains("vulkan:"),
-        "{stderr}"
-    );
-    (stdout, stderr)
-}
 
 #[test]
 fn the_viewer_streams_a_store_and_draws_what_it_draws_from_the_file() {

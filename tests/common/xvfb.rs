@@ -97,3 +97,23 @@ fn x_handshake(number: u32) -> std::io::Result<()> {
         )))
     }
 }
+
+/// Runs `volslice view ARGS --script SCRIPT` in `display` under validation; asserts that it
+/// succeeded without a validation message and returns its (stdout, stderr).
+pub fn scripted_view(display: &str, args: &[&str], script: &Path) -> (String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .arg("view")
+        .args(args)
+        .args(["--script", script.to_str().unwrap()])
+        .env("DISPLAY", display)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        out.status.success() && !stderr.contains("vulkan:"),
+        "{stderr}"
+    );
+    (stdout, stderr)
+}
