@@ -133,6 +133,29 @@ fn stepping_through_a_series_gives_each_time_points_own_render() {
                 "time point {t} (step {step}, staged: {stage}) draws its own render"
             );
         }
+        // Block outlines follow the blocks of the time point shown (a moving ball: other blocks
+        // are resident at time point 3 than at 0).
+        let moving = series(Motion::Moving);
+        let outlined = |r: &mut SliceRenderer| {
+            r.render(&v).unwrap();
+            r.read_back(v.background).unwrap()
+        };
+        let mut fresh = SliceRenderer::new(gpu, &moving[3], &v, config()).unwrap();
+        fresh.set_outlines(true).unwrap();
+        let want = outlined(&mut fresh);
+        drop(fresh);
+        let mut stepped = SliceRenderer::new(gpu, &moving[0], &v, config()).unwrap();
+        stepped.set_outlines(true).unwrap();
+        let a = analysis(&stepped, &moving[3]);
+        stepped
+            .show_time(3, &moving[3], a, &v, TimeShare::Whole)
+            .unwrap();
+        assert_eq!(
+            outlined(&mut stepped).as_raw(),
+            want.as_raw(),
+            "the outlines are time point 3's blocks"
+        );
+        drop(stepped);
         assert!(
             r.classification_hits() >= 2,
             "time points 1 and 2 came again under the same TF: {} hits",

@@ -176,7 +176,9 @@ impl SliceRenderer {
         Ok(images)
     }
 
-    /// One set per block and axis: its scalar image and, shaded, the matching gradient image.
+    /// One set per block and axis (its scalar image and, shaded, the matching gradient image),
+    /// and the outlines (when shown) of the blocks now resident: whatever changed the blocks
+    /// (a re-plan, a time point) calls this last.
     pub(super) fn make_block_sets(&mut self) -> Result<(), Error> {
         let axes = self.layout.draw.axes();
         let sources: Vec<SetSources> = self
@@ -191,6 +193,9 @@ impl SliceRenderer {
             .collect();
         let lighting = self.lighting.as_ref().map(|l| (&l.buffer, l.slot));
         self.sets = self.pipeline.make_sets(&sources, &self.lut, lighting)?;
+        if self.outlines.is_some() {
+            self.set_outlines(true)?;
+        }
         Ok(())
     }
 

@@ -28,14 +28,14 @@ impl App {
             .as_ref()
             .map(|l| l.time)
             .filter(|&t| playback.offered != Some(t));
-        let view = self.view.clone();
         if let (Some(time), true) = (ready_time, prefetch) {
-            self.playback.as_mut().expect("checked").offered = Some(time);
+            let playback = self.playback.as_mut().expect("checked");
+            playback.offered = Some(time);
+            let loaded = playback.ready.as_ref().expect("checked");
             let renderer = self.running.as_mut().and_then(|r| r.renderer.as_mut());
             if let Some(renderer) = renderer.filter(|r| r.staged_time() != Some(time)) {
-                let playback = self.playback.as_mut().expect("checked");
-                let loaded = playback.ready.as_ref().expect("checked");
-                renderer.stage_time(time, &*loaded.volume, loaded.analysis.clone(), &view)?;
+                let analysis = loaded.analysis.clone();
+                renderer.stage_time(time, &*loaded.volume, analysis, &self.view)?;
             }
         }
         let due = shown_at.is_none_or(|at| at.elapsed() >= Duration::from_secs_f64(1.0 / fps));
