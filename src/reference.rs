@@ -248,11 +248,11 @@ pub fn render(volume: &Volume, view: &View, step_voxels: f64) -> RgbImage {
 /// colour Σ a_c·rgb_c / Σ a_c, rgb_c the TF's colour times the channel's; composited front to
 /// back. Max and min: each channel's own extreme value along the ray, each its TF's a·rgb and
 /// a uncorrected, summed over the channels and clamped to 1.
-pub fn render_channels(channels: &[Volume], view: &View, step_voxels: f64) -> RgbImage {
+pub fn render_channels(channels: &[&Volume], view: &View, step_voxels: f64) -> RgbImage {
     // Channel 0's sampler is the tracer's own; the others beside it.
-    let others: Vec<Sampler> = channels[1..].iter().map(Sampler::new).collect();
+    let others: Vec<Sampler> = channels[1..].iter().map(|v| Sampler::new(v)).collect();
     let tracer = Tracer {
-        sampler: Sampler::new(&channels[0]),
+        sampler: Sampler::new(channels[0]),
         gradients: Vec::new(),
         half: DVec3::from(channels[0].extent()) * 0.5,
         unit: channels[0]

@@ -123,7 +123,7 @@ fn channel_views(count: usize, blend: Blend) -> Vec<ChannelView> {
 /// A view of `source` from an oblique direction with `channels`.
 fn channel_view(source: &ChannelVolumes, channels: Vec<ChannelView>, blend: Blend) -> View {
     let mut view = view_from(
-        &source.channels()[0],
+        source.volumes().unwrap()[0],
         "ramp",
         [0.6, -0.9, 0.5],
         [0.0, 0.0, 1.0],
@@ -167,9 +167,9 @@ fn two_and_three_channels_match_the_reference_in_every_drawing_and_blend() {
     with_gpu(ROOM, |gpu| {
         for count in [2, 3] {
             for blend in [Blend::Composite, Blend::Max, Blend::Min] {
-                let source = ChannelVolumes::new("test", channels(count, blend)).unwrap();
+                let source = ChannelVolumes::of_volumes("test", channels(count, blend)).unwrap();
                 let view = channel_view(&source, channel_views(count, blend), blend);
-                let truth = reference::render_channels(source.channels(), &view, 0.25);
+                let truth = reference::render_channels(&source.volumes().unwrap(), &view, 0.25);
                 image::RgbImage::save(
                     &truth,
                     common::output_dir()
@@ -226,7 +226,7 @@ fn a_hidden_channel_gives_the_others_alone_and_frees_the_blocks_only_it_showed()
     with_gpu(ROOM, |gpu| {
         for mode in [Mode::ImageAligned, Mode::ObjectAligned] {
             for drawing in [Drawing::Slices, Drawing::Marched] {
-                let three = ChannelVolumes::new("three", three_balls(true)).unwrap();
+                let three = ChannelVolumes::of_volumes("three", three_balls(true)).unwrap();
                 let mut shown = channel_views(3, Blend::Composite);
                 let mut view = channel_view(&three, shown.clone(), Blend::Composite);
                 let config = RenderConfig {
@@ -250,7 +250,7 @@ fn a_hidden_channel_gives_the_others_alone_and_frees_the_blocks_only_it_showed()
 
                 let mut others = three_balls(false);
                 others.remove(1);
-                let two = ChannelVolumes::new("two", others).unwrap();
+                let two = ChannelVolumes::of_volumes("two", others).unwrap();
                 let mut alone = shown.clone();
                 alone.remove(1);
                 let mut view_two = channel_view(&two, alone, Blend::Composite);
@@ -336,7 +336,7 @@ fn one_channel_listed_draws_the_plain_volume_to_the_bit() {
 fn the_planner_charges_every_channel_and_a_budget_holds_with_coarser_blocks() {
     let list = channels(3, Blend::Composite);
     let single = list[0].clone();
-    let three = ChannelVolumes::new("three", list).unwrap();
+    let three = ChannelVolumes::of_volumes("three", list).unwrap();
     let view = channel_view(&three, channel_views(3, Blend::Composite), Blend::Composite);
     let whole = RenderConfig {
         units: Units::Whole,
@@ -397,7 +397,7 @@ fn the_planner_charges_every_channel_and_a_budget_holds_with_coarser_blocks() {
             "held {} over {budget}",
             stats.held
         );
-        let truth = reference::render_channels(three.channels(), &view, 0.25);
+        let truth = reference::render_channels(&three.volumes().unwrap(), &view, 0.25);
         let db = assert_psnr_floor("3 channels at half the bytes", &image, &truth, [0; 3], 25.0);
         println!(
             "3 channels at half the blocks' bytes: {db:.2} dB, {} bytes of blocks",
@@ -546,7 +546,7 @@ fn the_command_line_draws_every_channel_and_refuses_what_cannot_be_drawn_by_name
 
 #[test]
 fn a_scene_of_channels_round_trips_through_its_file() {
-    let source = ChannelVolumes::new("three", channels(3, Blend::Composite)).unwrap();
+    let source = ChannelVolumes::of_volumes("three", channels(3, Blend::Composite)).unwrap();
     let mut shown = channel_views(3, Blend::Composite);
     shown[2].visible = false;
     let view = channel_view(&source, shown, Blend::Composite);
@@ -621,7 +621,7 @@ fn the_cost_of_channels_under_one_budget() {
                     budget,
                 )
             } else {
-                let source = ChannelVolumes::new("c", volumes[..count].to_vec()).unwrap();
+                let source = ChannelVolumes::of_volumes("c", volumes[..count].to_vec()).unwrap();
                 let view = channel_view(&source, views[..count].to_vec(), Blend::Composite);
                 let mut r = SliceRenderer::new(gpu, &source, &view, config).unwrap();
                 let budget = r.block_summary().fixed_bytes + budget_blocks;
@@ -632,7 +632,7 @@ fn the_cost_of_channels_under_one_budget() {
                 drop(r);
                 (
                     image,
-                    reference::render_channels(source.channels(), &view, 0.25),
+                    reference::render_channels(&source.volumes().unwrap(), &view, 0.25),
                     summary,
                     gpu.memory_stats(),
                     budget,

@@ -14,7 +14,7 @@ use volslice::scene::{Blend, Scene, MAX_CHANNELS};
 use volslice::source::channels::ChannelVolumes;
 use volslice::source::host::{self, HostBudget};
 use volslice::source::http::{HttpActivity, HttpOptions};
-use volslice::source::store::{self, StoreOptions, StoreVolume};
+use volslice::source::store::{self, StoreAt, StoreOptions, StoreVolume};
 use volslice::source::VolumeSource;
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
@@ -257,8 +257,9 @@ impl VolumeArgs {
         Ok(volume)
     }
 
-    /// Opens `spec` as `load` does, except that an OME-Zarr store of one 3D multiscale (and no
-    /// `--level`, `--time` or `--spacing`) is streamed through the host cache.
+    /// Opens `spec` as `load` does, except that an OME-Zarr store (without `--level` or
+    /// `--spacing`) is streamed through the host cache: its image at the time point and channel
+    /// asked for, where its chunks are one image deep.
     pub fn open(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
         let every_channel = match self.channel {
             Some(ChannelArg::All) => true,
@@ -268,41 +269,10 @@ impl VolumeArgs {
         if every_channel {
             return self.open_channels(spec, scene);
         }
-        let selected = self.level.is_some()
-            || self.time.is_some()
-            || self.channel.is_some()
-            || self.spacing.is_some()
-            || scene.is_some_and(|s| {
-                s.spacing.is_some()
-                    || s.selection.level.is_some()
-                    || s.selection.frame.is_some()
-                    || s.selection.channel.is_some()
-            });
-        if store::is_store(spec) && !selected {
-            let limit = self
-                .max_host_memory
-                .unwrap_or_else(|| HostLimits::default().max_bytes);
-            let options = StoreOptions {
-                host: HostBudget {
-                    limit,
-                    cache: self.host_budget.unwrap_or(host::default_cache(limit)),
-                },
-                progress: loading_bar(spec),
-                http: HttpOptions {
-                    connect: self.http_connect_timeout,
-                    request: self.http_timeout,
-                    stall: self.http_stall_timeout,
-                    retries: self.http_retries,
-                    activity: Arc::default(),
-                },
-            };
-            if spec.starts_with("http://") {
-                show_http_activity(spec, &options.http.activity);
-            }
-            if let Some(store) = StoreVolume::open(spec, &options)? {
-                return Ok(Opened::Store(Box::new(store)));
-            }
-        } else if self.host_budget.is_some() {
+        if let Some(store) = self.stream(spec, scene, 1)? {
+            return Ok(Opened::Store(Box::new(store)));
+        }
+        if self.host_budget.is_some() {
             return Err(Error::Usage(format!(
                 "--host-budget bounds the cache of a streamed OME-Zarr store; {spec} is read whole"
             )));
@@ -310,14 +280,62 @@ impl VolumeArgs {
         Ok(Opened::Memory(Box::new(self.load(spec, scene)?)))
     }
 
-    /// Every channel of `spec` drawn together: each read as `--channel c` reads it. A file of
-    /// one channel is that volume; more than `MAX_CHANNELS`, or a scene listing another count,
-    /// is an error naming the file.
+    /// `spec` as a store streamed at the time point and channel asked for (its host cache a
+    /// `share`-th of `--host-budget`'s, for one of `share` channels streamed together), where it
+    /// is one that can be and nothing asks for it whole (`--level`, `--spacing`).
+    fn stream(
+        &self,
+        spec: &str,
+        scene: Option<&Scene>,
+        share: u64,
+    ) -> Result<Option<StoreVolume>, Error> {
+        let whole = self.level.is_some()
+            || self.spacing.is_some()
+            || scene.is_some_and(|s| s.spacing.is_some() || s.selection.level.is_some());
+        if whole || !store::is_store(spec) {
+            return Ok(None);
+        }
+        let limit = self
+            .max_host_memory
+            .unwrap_or_else(|| HostLimits::default().max_bytes);
+        let options = StoreOptions {
+            host: HostBudget {
+                limit,
+                cache: self.host_budget.unwrap_or(host::default_cache(limit)) / share,
+            },
+            progress: loading_bar(spec),
+            http: HttpOptions {
+                connect: self.http_connect_timeout,
+                request: self.http_timeout,
+                stall: self.http_stall_timeout,
+                retries: self.http_retries,
+                activity: Arc::default(),
+            },
+        };
+        if spec.starts_with("http://") {
+            show_http_activity(spec, &options.http.activity);
+        }
+        let at = StoreAt {
+            time: self.frame()?.or(scene.and_then(|s| s.selection.frame)),
+            channel: match self.channel {
+                Some(ChannelArg::One(c)) => Some(c),
+                _ => scene.and_then(|s| s.selection.channel),
+            },
+        };
+        Ok(StoreVolume::open_at(spec, &options, at)?)
+    }
+
+    /// Every channel of `spec` drawn together: each read (or streamed, from a store) as
+    /// `--channel c` reads it. A file of one channel is that volume; more than `MAX_CHANNELS`,
+    /// or a scene listing another count, is an error naming the file.
     fn open_channels(&self, spec: &str, scene: Option<&Scene>) -> Result<Opened, Error> {
         let channel = |c: usize| VolumeArgs {
             channel: Some(ChannelArg::One(c)),
             ..self.clone()
         };
+        if let Some(streamed) = self.stream_channels(spec, scene)? {
+            return Ok(streamed);
+        }
         let first = channel(0).load(spec, scene)?;
         let count = first.provenance().channels.map_or(1, |(_, n)| n);
         if let Some(scene) = scene {
@@ -333,13 +351,54 @@ impl VolumeArgs {
             )
             .into());
         }
-        let mut channels = vec![first];
+        let mut channels: Vec<Box<dyn VolumeSource + Send>> = vec![Box::new(first)];
         for c in 1..count {
-            channels.push(channel(c).load(spec, scene)?);
+            channels.push(Box::new(channel(c).load(spec, scene)?));
         }
         Ok(Opened::Channels(Box::new(ChannelVolumes::new(
             spec, channels,
         )?)))
+    }
+
+    /// `open_channels` for a store that streams: every channel a `StoreVolume` of its own, the
+    /// host cache shared evenly between them. `None` where `spec` is not streamed.
+    fn stream_channels(&self, spec: &str, scene: Option<&Scene>) -> Result<Option<Opened>, Error> {
+        let channel = |c: usize| VolumeArgs {
+            channel: Some(ChannelArg::One(c)),
+            ..self.clone()
+        };
+        // A first look (channel 0, the whole cache) says how many there are to share it.
+        let Some(first) = channel(0).stream(spec, scene, 1)? else {
+            return Ok(None);
+        };
+        let count = first.channel().map_or(1, |(_, n)| n);
+        if let Some(scene) = scene {
+            scene.check_channels(count, spec).map_err(Error::Scene)?;
+        }
+        if count == 1 {
+            return Ok(Some(Opened::Store(Box::new(first))));
+        }
+        if count > MAX_CHANNELS {
+            return Err(VolumeError::new(
+                spec,
+                format!("its channel axis holds {count}; at most {MAX_CHANNELS} are drawn together: choose one with --channel C"),
+            )
+            .into());
+        }
+        drop(first);
+        let mut channels: Vec<Box<dyn VolumeSource + Send>> = Vec::new();
+        for c in 0..count {
+            let opened = channel(c).stream(spec, scene, count as u64)?;
+            channels.push(Box::new(opened.ok_or_else(|| {
+                VolumeError::new(
+                    spec,
+                    format!("channel {c} cannot be streamed as channel 0 is"),
+                )
+            })?));
+        }
+        Ok(Some(Opened::Channels(Box::new(ChannelVolumes::new(
+            spec, channels,
+        )?))))
     }
 
     /// The positional volume, which this command needs.

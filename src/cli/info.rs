@@ -1,6 +1,7 @@
 //! `volslice info`: what a volume holds (format, frames, orientation, dims, type, spacing,
 //! extent, range, bytes, histogram).
 
+use super::args::ChannelArg;
 use super::{Opened, VolumeArgs};
 use clap::Args;
 use volslice::source::store::StoreVolume;
@@ -28,7 +29,27 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
                 let (lo, hi) = channel.value_range();
                 println!("channel {c}: values {lo} .. {hi}");
             }
-            Box::new(channels.channels()[0].clone())
+            match channels.volumes() {
+                Some(volumes) => Box::new(volumes[0].clone()),
+                // Streamed channels: the store is described as its channel 0 is.
+                None => {
+                    let first = VolumeArgs {
+                        channel: Some(ChannelArg::One(0)),
+                        ..args.volume.clone()
+                    };
+                    match first.open(spec, None)? {
+                        Opened::Store(store) => return describe_store(&store),
+                        Opened::Memory(volume) => volume,
+                        Opened::Channels(_) => {
+                            return Err(volslice::volume::VolumeError::new(
+                                spec,
+                                "several channels opened where channel 0 was asked for",
+                            )
+                            .into())
+                        }
+                    }
+                }
+            }
         }
     };
     let [x, y, z] = volume.dims();

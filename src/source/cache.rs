@@ -27,6 +27,24 @@ pub struct CacheReport {
     pub bytes_read: u64,
 }
 
+impl CacheReport {
+    /// Two caches' figures as one (channels streamed side by side, each through its own): the
+    /// peak is the sum of peaks, an upper bound on what they held at once.
+    pub fn sum(self, other: CacheReport) -> CacheReport {
+        CacheReport {
+            budget: self.budget + other.budget,
+            bytes: self.bytes + other.bytes,
+            peak: self.peak + other.peak,
+            hits: self.hits + other.hits,
+            misses: self.misses + other.misses,
+            evictions: self.evictions + other.evictions,
+            prefetched: self.prefetched + other.prefetched,
+            chunks_read: self.chunks_read + other.chunks_read,
+            bytes_read: self.bytes_read + other.bytes_read,
+        }
+    }
+}
+
 impl std::fmt::Display for CacheReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(

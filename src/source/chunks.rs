@@ -15,11 +15,13 @@ use zarrs::storage::ReadableStorageTraits;
 
 pub(super) type Storage = PerformanceMetricsStorageAdapter<dyn ReadableStorageTraits>;
 
-/// One level's array, its dims (x, y, z) and chunk shape (x, y, z).
+/// One level's array, its dims (x, y, z) and chunk shape (x, y, z), and the index read on each
+/// axis before z (a store's time point and channel, whose chunks are 1 deep along them).
 pub(super) struct LevelArray {
     pub(super) array: Array<Storage>,
     pub(super) dims: [usize; 3],
     pub(super) chunk: [usize; 3],
+    pub(super) lead: Vec<u64>,
 }
 
 /// A store's levels as chunks through the cache: what the foreground and the prefetcher share.
@@ -87,7 +89,9 @@ impl Chunks {
         let name = format!("level {shift} chunk {}/{}/{}", index[0], index[1], index[2]);
         let fail = |reason: String| VolumeError::new(&self.name, format!("{name}: {reason}"));
         let level = &self.levels[shift as usize];
-        match decode_chunk(&level.array, &index).map_err(&fail)? {
+        let mut full = level.lead.clone();
+        full.extend(index);
+        match decode_chunk(&level.array, &full).map_err(&fail)? {
             Some(d) => Ok(d),
             None if self.absent_chunk_is_lost(shift, index) => Err(fail(
                 "absent, and the statistics say it holds values other than the fill value (a lost chunk)".into(),
@@ -172,7 +176,7 @@ pub(super) fn filled(kind: Kind, value: f32, count: usize) -> Result<VoxelData, 
 }
 
 /// A chunk's voxels in their in-memory form, or `None` where it is absent.
-fn decode_chunk(array: &Array<Storage>, index: &[u64; 3]) -> Result<Option<VoxelData>, String> {
+fn decode_chunk(array: &Array<Storage>, index: &[u64]) -> Result<Option<VoxelData>, String> {
     use zarrs::array::DataType as T;
     macro_rules! take {
         ($t:ty, $variant:ident, $into:expr) => {

@@ -5,7 +5,8 @@
 //! type, f32 before version 3: the ranges of its 4³-cell sub-boxes, x fastest, padded past a
 //! partial block's own), one chunk per z row of blocks; its attributes say the block size, the
 //! block counts and the data's value range. Computed a row of blocks at a time from a `Brick` of
-//! S + 1 planes. Pure CPU.
+//! S + 1 planes. A store with time or channel axes holds them per image, under
+//! `volslice/t{T}/c{C}/bS` (`prefix`). Pure CPU.
 
 use super::Kind;
 use crate::blocking::Analysis;
@@ -19,9 +20,21 @@ use zarrs::array_subset::ArraySubset;
 use zarrs::group::{Group, GroupBuilder};
 use zarrs::storage::{ReadableStorageTraits, ReadableWritableStorageTraits};
 
-/// The group of the statistics for blocks of side `side`.
-pub fn group_path(side: usize) -> String {
-    format!("/volslice/b{side}")
+/// Where one image's statistics live: `/volslice` for a 3D store, and below it `t{T}` and or
+/// `c{C}` for the time point and channel of a store with those axes (`lead`: each non-spatial
+/// axis's kind and index, in the store's order).
+pub fn prefix(lead: &[(&str, u64)]) -> String {
+    let mut path = String::from("/volslice");
+    for (kind, index) in lead {
+        let letter = if *kind == "time" { 't' } else { 'c' };
+        path.push_str(&format!("/{letter}{index}"));
+    }
+    path
+}
+
+/// The group of the statistics for blocks of side `side` under `prefix`.
+pub fn group_path(prefix: &str, side: usize) -> String {
+    format!("{prefix}/b{side}")
 }
 
 /// One z row of blocks' statistics, x fastest.
@@ -85,16 +98,28 @@ pub struct StatsWriter<S: ?Sized> {
 }
 
 impl<S: ?Sized + ReadableWritableStorageTraits + 'static> StatsWriter<S> {
-    /// Creates the group and its arrays for `grid` in `store`, for voxels of `kind`.
-    pub fn create(store: Arc<S>, grid: &BlockGrid, kind: Kind) -> Result<StatsWriter<S>, String> {
+    /// Creates the group and its arrays for `grid` under `prefix` in `store`, for voxels of
+    /// `kind`.
+    pub fn create(
+        store: Arc<S>,
+        prefix: &str,
+        grid: &BlockGrid,
+        kind: Kind,
+    ) -> Result<StatsWriter<S>, String> {
         let side = grid.side();
-        let path = group_path(side);
+        let path = group_path(prefix, side);
         let e = |e: &dyn std::fmt::Display| e.to_string();
-        GroupBuilder::new()
-            .build(store.clone(), "/volslice")
-            .map_err(|x| e(&x))?
-            .store_metadata()
-            .map_err(|x| e(&x))?;
+        // Every group on the way down, so that a Zarr reader can walk to the arrays.
+        let mut parent = String::new();
+        for part in prefix.split('/').filter(|p| !p.is_empty()) {
+            parent.push('/');
+            parent.push_str(part);
+            GroupBuilder::new()
+                .build(store.clone(), &parent)
+                .map_err(|x| e(&x))?
+                .store_metadata()
+                .map_err(|x| e(&x))?;
+        }
         let group = GroupBuilder::new()
             .build(store.clone(), &path)
             .map_err(|x| e(&x))?;
@@ -215,9 +240,13 @@ struct StatsGroup<S: ?Sized> {
 }
 
 impl<S: ?Sized + ReadableStorageTraits + 'static> StatsGroup<S> {
-    /// `None` where the store holds no statistics for `grid`'s block size.
-    fn open(store: Arc<S>, grid: &BlockGrid) -> Result<Option<StatsGroup<S>>, String> {
-        let path = group_path(grid.side());
+    /// `None` where the store holds no statistics for `grid`'s block size under `prefix`.
+    fn open(
+        store: Arc<S>,
+        prefix: &str,
+        grid: &BlockGrid,
+    ) -> Result<Option<StatsGroup<S>>, String> {
+        let path = group_path(prefix, grid.side());
         let Ok(group) = Group::open(store.clone(), &path) else {
             return Ok(None);
         };
@@ -277,13 +306,14 @@ impl<S: ?Sized + ReadableStorageTraits + 'static> StatsGroup<S> {
     }
 }
 
-/// The statistics stored for `grid`'s block size, with the data's value range; `None` where the
-/// store holds none for it. Wrong shapes are errors.
+/// The statistics stored under `prefix` for `grid`'s block size, with the data's value range;
+/// `None` where the store holds none for it. Wrong shapes are errors.
 pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
     store: Arc<S>,
+    prefix: &str,
     grid: &BlockGrid,
 ) -> Result<Option<Stored>, String> {
-    let Some(group) = StatsGroup::open(store, grid)? else {
+    let Some(group) = StatsGroup::open(store, prefix, grid)? else {
         return Ok(None);
     };
     let levels = grid.log2() as usize + 1;
@@ -305,9 +335,10 @@ pub fn read<S: ?Sized + ReadableStorageTraits + 'static>(
 /// (what opening a store needs: at 2048³ the sub-box ranges alone take seconds to read).
 pub fn read_ranges<S: ?Sized + ReadableStorageTraits + 'static>(
     store: Arc<S>,
+    prefix: &str,
     grid: &BlockGrid,
 ) -> Result<Option<StoredRanges>, String> {
-    match StatsGroup::open(store, grid)? {
+    match StatsGroup::open(store, prefix, grid)? {
         Some(group) => Ok(Some((group.ranges()?, group.value_range))),
         None => Ok(None),
     }

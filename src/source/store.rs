@@ -15,9 +15,9 @@ use crate::blocking::Analysis;
 use crate::blocking::{BlockGrid, BlockIndex};
 use crate::units::format_bytes;
 use crate::volume::input::HostLimits;
-use crate::volume::ome_zarr::{multiscale, scalar_type, unless_partial};
+use crate::volume::ome_zarr::{multiscale, other_axes, scalar_type, unless_partial, Multiscale};
 use crate::volume::voxels::level_index;
-use crate::volume::{Progress, ScalarType, Volume, VolumeError, VoxelData};
+use crate::volume::{Progress, Provenance, ScalarType, Selection, Volume, VolumeError, VoxelData};
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -52,6 +52,14 @@ impl Default for StoreOptions {
     }
 }
 
+/// Which image of a store with time or channel axes is streamed: the time point and channel
+/// (0 where not given; a channel not asked for among several is said, as `volume::load` says it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StoreAt {
+    pub time: Option<usize>,
+    pub channel: Option<usize>,
+}
+
 /// About how many voxels a store's histogram reads, at most: a sample of its coarsest level
 /// where that is larger.
 const HISTOGRAM_VOXELS: u64 = 1 << 24;
@@ -80,6 +88,15 @@ pub struct StoreVolume {
     host: HostBudget,
     /// A remote store's GETs: what is in flight (`None` for a local store).
     activity: Option<Arc<HttpActivity>>,
+    /// Where this image's statistics live (`stats::prefix`).
+    stats_prefix: String,
+    /// (the time point streamed, how many the store holds), where it has a time axis; likewise
+    /// the channel.
+    time: Option<(usize, usize)>,
+    channel: Option<(usize, usize)>,
+    /// What was picked of the store (its time point and channel), as a file's provenance says
+    /// it: what a saved scene names.
+    provenance: Provenance,
 }
 
 /// The block sides the volslice attributes `own` say statistics are stored for, with `native`
@@ -137,6 +154,45 @@ fn check_chunks(levels: &[LevelArray], kind: Kind, host: HostBudget) -> Result<(
 
 /// Refuses reading the value ranges of `grid`'s blocks (what opening a store reads of its
 /// statistics) where they would not fit beside the cache.
+/// The type a stored type is drawn in: the renderer's kinds hold every value of it.
+fn drawn_kind(source_type: ScalarType) -> Kind {
+    match source_type {
+        ScalarType::U8 => Kind::U8,
+        ScalarType::U16 => Kind::U16,
+        ScalarType::I8 | ScalarType::I16 => Kind::I16,
+        _ => Kind::F32,
+    }
+}
+
+/// Where an image's stored block ranges are looked for: its statistics in the store, or else
+/// in the sidecar beside it.
+struct RangeSource<'a> {
+    spec: &'a str,
+    storage: &'a Arc<Storage>,
+    sidecar: Option<&'a Path>,
+    prefix: &'a str,
+    host: HostBudget,
+}
+
+impl RangeSource<'_> {
+    /// The ranges of the blocks of the chunks' side (and the image's value range), where the
+    /// chunks are cubes of a power of two and statistics for that side are stored.
+    fn read(
+        &self,
+        dims: [usize; 3],
+        chunk: [usize; 3],
+    ) -> Result<Option<stats::StoredRanges>, VolumeError> {
+        let native = chunk[0];
+        if !native.is_power_of_two() || chunk.iter().any(|&c| c != native) {
+            return Ok(None);
+        }
+        let grid = BlockGrid::new(dims, native.trailing_zeros());
+        check_ranges(&grid, self.host).map_err(|e| VolumeError::new(self.spec, e))?;
+        let read = |s| stats::read_ranges(s, self.prefix, &grid);
+        from_store_or_sidecar(self.spec, self.storage, self.sidecar, read)
+    }
+}
+
 fn check_ranges(grid: &BlockGrid, host: HostBudget) -> Result<(), String> {
     let bytes = grid.len() as u64 * std::mem::size_of::<(f32, f32)>() as u64;
     match bytes.saturating_add(host.cache) > host.limit {
@@ -159,9 +215,19 @@ pub fn is_store(spec: &str) -> bool {
 }
 
 impl StoreVolume {
-    /// Opens the store at `spec`. `Ok(None)` where its multiscale is not 3D (z, y, x) and must
-    /// be read whole by `volume::load`.
+    /// Opens the store at `spec`: its image at time point 0, channel 0.
     pub fn open(spec: &str, options: &StoreOptions) -> Result<Option<StoreVolume>, VolumeError> {
+        Self::open_at(spec, options, StoreAt::default())
+    }
+
+    /// Opens image `at` of the store at `spec`. `Ok(None)` where it cannot be streamed and must
+    /// be read whole by `volume::load`: axes other than a time and a channel axis before z, y,
+    /// x, or chunks deeper than 1 along those two.
+    pub fn open_at(
+        spec: &str,
+        options: &StoreOptions,
+        at: StoreAt,
+    ) -> Result<Option<StoreVolume>, VolumeError> {
         let fail = |reason: String| VolumeError::new(spec, reason);
         let (raw, sidecar) = storage_of(spec, &options.http).map_err(&fail)?;
         let storage = Arc::new(PerformanceMetricsStorageAdapter::new(raw));
@@ -172,46 +238,55 @@ impl StoreVolume {
         let group = Group::open(storage.clone(), "/")
             .map_err(|e| fail(partial(format!("not a Zarr group: {e}"))))?;
         let ms = multiscale(group.attributes()).map_err(|e| fail(partial(e)))?;
-        let names: Vec<&str> = ms.axes.iter().map(|a| a.0.as_str()).collect();
-        if names != ["z", "y", "x"] {
+        let Some(lead_kinds) = lead_axes(&ms) else {
             return Ok(None);
-        }
+        };
         let own = group.attributes().get("volslice");
         let lattice =
             own.and_then(|v| v.get("pyramid")).and_then(|v| v.as_str()) == Some("lattice");
         let count = if lattice { ms.levels.len() } else { 1 };
-        let levels = open_levels(&storage, &ms.levels[..count]).map_err(&fail)?;
+        let Some(levels) = open_levels(&storage, &ms, count, at).map_err(&fail)? else {
+            return Ok(None);
+        };
+        let lead = &levels[0].lead;
+        let axis = |kind: &str| {
+            let i = lead_kinds.iter().position(|k| k == kind)?;
+            let n = levels[0].array.shape()[i] as usize;
+            Some((lead[i] as usize, n))
+        };
+        let (time, channel) = (axis("time"), axis("channel"));
+        let stats_prefix = stats::prefix(
+            &lead_kinds
+                .iter()
+                .zip(lead)
+                .map(|(k, &i)| (k.as_str(), i))
+                .collect::<Vec<_>>(),
+        );
         let dims = levels[0].dims;
         crate::volume::voxel_count(spec, dims)?;
         let source_type = scalar_type(levels[0].array.data_type()).map_err(&fail)?;
-        let kind = match source_type {
-            ScalarType::U8 => Kind::U8,
-            ScalarType::U16 => Kind::U16,
-            ScalarType::I8 | ScalarType::I16 => Kind::I16,
-            _ => Kind::F32,
-        };
+        let kind = drawn_kind(source_type);
         options.host.check_cache().map_err(&fail)?;
         check_chunks(&levels, kind, options.host).map_err(&fail)?;
         let fill = fill_value(&levels[0].array);
-        let spacing = [2, 1, 0].map(|a| ms.levels[0].scale[a]);
+        let spatial = lead_kinds.len();
+        let spacing = [2, 1, 0].map(|a| ms.levels[0].scale[spatial + a]);
         crate::volume::check_spacing(spacing).map_err(&fail)?;
         let stated_range = own
             .and_then(|v| v.get("value_range"))
             .and_then(|v| serde_json::from_value::<[f64; 2]>(v.clone()).ok());
-        let mut native_ranges = None;
-        let mut value_range = stated_range.map_or((0.0, 0.0), |[a, b]| (a, b));
         let native = levels[0].chunk[0];
-        if native.is_power_of_two() && levels[0].chunk.iter().all(|&c| c == native) {
-            let grid = BlockGrid::new(dims, native.trailing_zeros());
-            check_ranges(&grid, options.host).map_err(&fail)?;
-            let read = |s| stats::read_ranges(s, &grid);
-            if let Some((ranges, range)) =
-                from_store_or_sidecar(spec, &storage, sidecar.as_deref(), read)?
-            {
-                native_ranges = Some((native, ranges));
-                value_range = range;
-            }
-        }
+        let stored = RangeSource {
+            spec,
+            storage: &storage,
+            sidecar: sidecar.as_deref(),
+            prefix: &stats_prefix,
+            host: options.host,
+        };
+        let (native_ranges, value_range) = match stored.read(dims, levels[0].chunk)? {
+            Some((ranges, range)) => (Some((native, ranges)), range),
+            None => (None, stated_range.map_or((0.0, 0.0), |[a, b]| (a, b))),
+        };
         let found_stats = native_ranges.is_some();
         let stats_sides = stats_sides(own, found_stats.then_some(native));
         let chunks = Arc::new(Chunks {
@@ -241,6 +316,20 @@ impl StoreVolume {
             activity: spec
                 .starts_with("http://")
                 .then(|| options.http.activity.clone()),
+            stats_prefix,
+            time,
+            channel,
+            provenance: Provenance {
+                format: format!("OME-Zarr {} multiscale, streamed", ms.version),
+                frames: time,
+                channels: channel.filter(|&(_, n)| n > 1),
+                selection: Selection {
+                    frame: at.time,
+                    channel: at.channel,
+                    ..Selection::default()
+                },
+                ..Provenance::default()
+            },
         };
         if stated_range.is_none() && !found_stats {
             // The value range sets the scene's default TF range: compute the statistics now, for
@@ -276,7 +365,7 @@ impl StoreVolume {
                 "none for its chunk side: computed on first use and kept beside it".into()
             }
         };
-        vec![
+        let mut lines = vec![
             (
                 "format",
                 format!(
@@ -304,7 +393,20 @@ impl StoreVolume {
             ),
             ("statistics", stats),
             ("type", self.source_type.to_string()),
-        ]
+        ];
+        if let Some((t, n)) = self.time {
+            lines.push((
+                "time",
+                format!("{n} time points (t = {t} streamed; --time T picks another)"),
+            ));
+        }
+        if let Some((c, n)) = self.channel {
+            lines.push((
+                "channels",
+                format!("{n} (c = {c} streamed; --channel C picks another, --channel all draws them together)"),
+            ));
+        }
+        lines
     }
 
     /// Waits until the prefetcher has read all it was asked for.
@@ -376,7 +478,13 @@ impl StoreVolume {
 
     /// Statistics for `grid` from the store, or beside it.
     fn stored_analysis(&self, grid: &BlockGrid) -> Result<Option<stats::Stored>, VolumeError> {
-        stored_analysis(&self.name, &self.storage, self.sidecar.as_deref(), grid)
+        let read = |s| stats::read(s, &self.stats_prefix, grid);
+        from_store_or_sidecar(&self.name, &self.storage, self.sidecar.as_deref(), read)
+    }
+
+    /// (the channel streamed, how many the store holds), where it has a channel axis.
+    pub fn channel(&self) -> Option<(usize, usize)> {
+        self.channel
     }
 
     /// Computes the statistics for `grid` a row of blocks at a time and keeps them beside the
@@ -393,7 +501,8 @@ impl StoreVolume {
         let mut writer = match &self.sidecar {
             Some(path) => {
                 let store = Arc::new(FilesystemStore::new(path).map_err(|e| fail(e.to_string()))?);
-                Some(StatsWriter::create(store, grid, self.chunks.kind).map_err(&fail)?)
+                let prefix = &self.stats_prefix;
+                Some(StatsWriter::create(store, prefix, grid, self.chunks.kind).map_err(&fail)?)
             }
             None => None,
         };
@@ -425,16 +534,6 @@ impl StoreVolume {
     }
 }
 
-/// Statistics for `grid` from the store at `name`, or from its sidecar.
-fn stored_analysis(
-    name: &str,
-    storage: &Arc<Storage>,
-    sidecar: Option<&Path>,
-    grid: &BlockGrid,
-) -> Result<Option<stats::Stored>, VolumeError> {
-    from_store_or_sidecar(name, storage, sidecar, |s| stats::read(s, grid))
-}
-
 /// What `read` finds in the store at `name`, or else in its sidecar.
 fn from_store_or_sidecar<T>(
     name: &str,
@@ -453,33 +552,71 @@ fn from_store_or_sidecar<T>(
     read(store).map_err(|e| fail(format!("{}: {e}", sidecar.display())))
 }
 
-/// Each level's array, checked to be 3D.
+/// The kinds of the axes before z, y, x ("time", "channel"), where a store can be streamed: the
+/// last three axes z, y, x, and before them at most one time and one channel axis.
+fn lead_axes(ms: &Multiscale) -> Option<Vec<String>> {
+    let names: Vec<&str> = ms.axes.iter().map(|a| a.0.as_str()).collect();
+    let spatial = names.len().checked_sub(3)?;
+    let kinds: Vec<String> = ms.axes[..spatial].iter().map(|a| a.1.clone()).collect();
+    let one_each = ["time", "channel"]
+        .iter()
+        .all(|k| kinds.iter().filter(|x| x == k).count() <= 1);
+    let known = kinds.iter().all(|k| k == "time" || k == "channel");
+    (names[spatial..] == ["z", "y", "x"] && one_each && known).then_some(kinds)
+}
+
+/// The first `count` levels' arrays, each with the indices `at` reads on the axes before z
+/// (checked against the axes' lengths); `None` where a chunk is deeper than 1 along one of them
+/// (such a store is read whole).
 fn open_levels(
     storage: &Arc<Storage>,
-    listed: &[crate::volume::ome_zarr::Level],
-) -> Result<Vec<LevelArray>, String> {
-    let mut levels = Vec::new();
-    for (i, level) in listed.iter().enumerate() {
+    ms: &Multiscale,
+    count: usize,
+    at: StoreAt,
+) -> Result<Option<Vec<LevelArray>>, String> {
+    let mut levels: Vec<LevelArray> = Vec::new();
+    for (i, level) in ms.levels[..count].iter().enumerate() {
         let path = format!("/{}", level.path.trim_start_matches('/'));
         let array = Array::open(storage.clone(), &path)
             .map_err(|e| format!("level {i} ({}): {e}", level.path))?;
         let shape = array.shape().to_vec();
-        if shape.len() != 3 {
+        if shape.len() != ms.axes.len() {
             return Err(format!(
-                "level {i} has {} dimensions, the axes name 3",
-                shape.len()
+                "level {i} has {} dimensions, the axes name {}",
+                shape.len(),
+                ms.axes.len()
             ));
         }
+        let spatial = shape.len() - 3;
+        // Level 0 checks (and says) what `at` picks; every other level must agree with it.
+        let lead = match levels.first() {
+            None => {
+                let picks = (at.time, at.channel);
+                other_axes(ms, &shape, [spatial + 2, spatial + 1, spatial], picks)?[..spatial]
+                    .to_vec()
+            }
+            Some(first) if shape[..spatial] == first.array.shape()[..spatial] => first.lead.clone(),
+            Some(first) => {
+                return Err(format!(
+                    "level {i}'s shape {shape:?} disagrees with level 0's {:?} before z",
+                    first.array.shape()
+                ))
+            }
+        };
         let chunk = array
-            .chunk_shape(&[0, 0, 0])
+            .chunk_shape(&vec![0; shape.len()])
             .map_err(|e| format!("level {i}: {e}"))?;
+        if chunk[..spatial].iter().any(|c| c.get() != 1) {
+            return Ok(None);
+        }
         levels.push(LevelArray {
-            dims: [2, 1, 0].map(|a| shape[a] as usize),
-            chunk: [2, 1, 0].map(|a| chunk[a].get() as usize),
+            dims: [2, 1, 0].map(|a| shape[spatial + a] as usize),
+            chunk: [2, 1, 0].map(|a| chunk[spatial + a].get() as usize),
             array,
+            lead,
         });
     }
-    Ok(levels)
+    Ok(Some(levels))
 }
 
 /// The store behind `spec` (a URL or a folder), and where computed statistics are kept.
@@ -645,6 +782,12 @@ impl VolumeSource for StoreVolume {
             .into_iter()
             .map(|c| c as f64 / total as f64)
             .collect())
+    }
+    fn time_points(&self) -> Option<(usize, usize)> {
+        self.time
+    }
+    fn source_provenance(&self) -> Option<&Provenance> {
+        Some(&self.provenance)
     }
     fn cache_report(&self) -> Option<CacheReport> {
         let mut report = self.chunks.cache.report();

@@ -5,7 +5,10 @@
 //! the lattice the planner's levels sample, so a block read from level k holds exactly the texels
 //! the planner gave it (a mean would shift them by half a coarse voxel). The input is read a slab
 //! of planes at a time, so peak memory is one slab of S + 1 full planes whatever the volume's
-//! size, and the layout on disk is the same whatever the thread count. Pure CPU.
+//! size, and the layout on disk is the same whatever the thread count. A series (`Series`: T
+//! time points of C channels) is written as NGFF's axes t, c, z, y, x, in chunks one image deep,
+//! with each image's statistics of its own (`stats::prefix`), so that any time point and channel
+//! streams and plans as a 3D store does. Pure CPU.
 
 use super::staging::Staged;
 use super::stats::{self, StatsWriter};
@@ -32,6 +35,51 @@ pub enum Compression {
     Zstd,
     Blosc,
     None,
+}
+
+/// What `write_series` reads: T time points of C channels of one lattice, each image a
+/// `PlaneSource` opened when its turn comes (so only one is held at a time).
+pub trait Series {
+    /// (time points, channels), each at least 1.
+    fn counts(&self) -> (usize, usize);
+    /// The image of time point `t` and channel `c`.
+    fn image(&self, t: usize, c: usize) -> Result<Box<dyn PlaneSource + '_>, VolumeError>;
+}
+
+/// One image as a series of one.
+struct Single<'a>(&'a dyn PlaneSource);
+
+impl Series for Single<'_> {
+    fn counts(&self) -> (usize, usize) {
+        (1, 1)
+    }
+    fn image(&self, _: usize, _: usize) -> Result<Box<dyn PlaneSource + '_>, VolumeError> {
+        Ok(Box::new(Borrowed(self.0)))
+    }
+}
+
+/// A borrowed source, to be boxed where `Series::image` returns one.
+pub struct Borrowed<'a>(pub &'a dyn PlaneSource);
+
+impl super::Shape for Borrowed<'_> {
+    fn label(&self) -> &str {
+        self.0.label()
+    }
+    fn dims(&self) -> [usize; 3] {
+        self.0.dims()
+    }
+    fn spacing(&self) -> [f64; 3] {
+        self.0.spacing()
+    }
+    fn kind(&self) -> Kind {
+        self.0.kind()
+    }
+}
+
+impl PlaneSource for Borrowed<'_> {
+    fn plane(&self, z: usize, shift: u32) -> Result<VoxelData, VolumeError> {
+        self.0.plane(z, shift)
+    }
 }
 
 /// What `write` makes.
@@ -93,13 +141,26 @@ pub fn write_with_sizes(
     compression: Compression,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Written, VolumeError> {
+    let series = Single(source);
+    write_series(&series, output, (chunk, sizes), compression, progress)
+}
+
+/// `write_with_sizes` for every image of `series`: axes t and c where it has more than one time
+/// point or channel (a series of one image is the 3D store `write_with_sizes` makes).
+pub fn write_series(
+    series: &dyn Series,
+    output: Output,
+    (chunk, sizes): (usize, &[usize]),
+    compression: Compression,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Written, VolumeError> {
     let name = output.path.display().to_string();
     let fail = |reason: String| VolumeError::new(&name, reason);
     check_sizes(chunk, sizes).map_err(&fail)?;
     let staged =
         Staged::begin(output.path, output.replace, &mut |w| log::warn!("{w}")).map_err(&fail)?;
     let written = write_staged(
-        source,
+        series,
         staged.dir(),
         (chunk, sizes),
         compression,
@@ -116,44 +177,118 @@ pub fn write_with_sizes(
     Ok(written)
 }
 
-/// `write_with_sizes`'s work, into the folder `path`; `progress(done, total)` after each slab,
+/// One image of a series as written: its (time point, channel) and its index on the axes before
+/// z, y, x.
+type SeriesImage = ((usize, usize), Vec<u64>);
+
+/// The axes before z, y, x a series is written with, and its images in the order written.
+fn series_axes(times: usize, channels: usize) -> (Vec<&'static str>, Vec<SeriesImage>) {
+    let mut kinds = Vec::new();
+    if times > 1 {
+        kinds.push("time");
+    }
+    if channels > 1 {
+        kinds.push("channel");
+    }
+    let images = (0..times)
+        .flat_map(|t| (0..channels).map(move |c| (t, c)))
+        .map(|(t, c)| {
+            let lead = kinds
+                .iter()
+                .map(|&k| if k == "time" { t as u64 } else { c as u64 })
+                .collect();
+            ((t, c), lead)
+        })
+        .collect();
+    (kinds, images)
+}
+
+/// `write_series`'s work, into the folder `path`; `progress(done, total)` after each slab,
 /// and its error stops the write.
 fn write_staged(
-    source: &dyn PlaneSource,
+    series: &dyn Series,
     path: &Path,
     (chunk, sizes): (usize, &[usize]),
     compression: Compression,
     progress: &mut dyn FnMut(usize, usize) -> Result<(), String>,
 ) -> Result<Written, String> {
-    let dims = source.dims();
+    let (times, channels) = series.counts();
+    let first = series.image(0, 0).map_err(|e| e.to_string())?;
+    let (dims, spacing, kind) = (first.dims(), first.spacing(), first.kind());
+    let label = first.label().to_string();
+    drop(first);
     let levels = level_shifts(dims, chunk);
     let store = Arc::new(FilesystemStore::new(path).map_err(|e| e.to_string())?);
     let mut group = GroupBuilder::new()
         .build(store.clone(), "/")
         .map_err(|e| e.to_string())?;
     group.store_metadata().map_err(|e| e.to_string())?;
+    let (kinds, images) = series_axes(times, channels);
+    let lead_shape: Vec<(&str, u64)> = kinds
+        .iter()
+        .map(|&k| (k, if k == "time" { times } else { channels } as u64))
+        .collect();
     let arrays = levels
         .iter()
-        .map(|&shift| level_array(&store, source, shift, chunk, compression))
+        .map(|&shift| {
+            let layout = ArrayLayout {
+                dims,
+                kind,
+                lead: &lead_shape,
+            };
+            level_array(&store, layout, shift, chunk, compression)
+        })
         .collect::<Result<Vec<_>, String>>()?;
     let slab = *sizes.last().expect("the chunk's own size");
-    let slabs: usize = dims[2].div_ceil(slab)
-        + levels
-            .iter()
-            .skip(1)
-            .map(|&k| level_dims(dims, k)[2].div_ceil(chunk))
-            .sum::<usize>();
+    let slabs: usize = images.len()
+        * (dims[2].div_ceil(slab)
+            + levels
+                .iter()
+                .skip(1)
+                .map(|&k| level_dims(dims, k)[2].div_ceil(chunk))
+                .sum::<usize>());
     let mut done = 0;
     let mut tick = || {
         done += 1;
         progress(done, slabs)
     };
-    let value_range = write_finest(source, &store, &arrays[0], sizes, &mut tick)?;
-    for (array, &shift) in arrays.iter().zip(&levels).skip(1) {
-        write_level(source, array, shift, chunk, &mut tick)?;
+    let mut value_range = (f64::INFINITY, f64::NEG_INFINITY);
+    for ((t, c), lead) in &images {
+        let source = series.image(*t, *c).map_err(|e| e.to_string())?;
+        let at = |what: String| match images.len() {
+            1 => what,
+            _ => format!("time point {t}, channel {c}: {what}"),
+        };
+        if source.dims() != dims || source.spacing() != spacing || source.kind() != kind {
+            return Err(at(format!(
+                "{:?} of {:?} at {:?}, the first image {dims:?} of {kind:?} at {spacing:?}: a series shares one lattice and type",
+                source.dims(),
+                source.kind(),
+                source.spacing()
+            )));
+        }
+        let prefix = stats::prefix(
+            &kinds
+                .iter()
+                .zip(lead)
+                .map(|(&k, &i)| (k, i))
+                .collect::<Vec<_>>(),
+        );
+        let place = Place {
+            store: &store,
+            array: &arrays[0],
+            lead,
+            prefix: &prefix,
+        };
+        let range = write_finest(&*source, place, sizes, &mut tick).map_err(&at)?;
+        value_range = (value_range.0.min(range.0), value_range.1.max(range.1));
+        for (array, &shift) in arrays.iter().zip(&levels).skip(1) {
+            let place = Place { array, ..place };
+            write_level(&*source, place, shift, chunk, &mut tick).map_err(&at)?;
+        }
     }
     let attributes = group.attributes_mut();
-    attributes.insert("ome".into(), ome_attributes(source, &levels));
+    attributes.insert("ome".into(), ome_attributes(spacing, &kinds, &levels));
     attributes.insert(
         "volslice".into(),
         json!({
@@ -161,19 +296,22 @@ fn write_staged(
             "pyramid": "lattice",
             "block_sizes": sizes,
             "value_range": [value_range.0, value_range.1],
-            "source": source.label(),
+            "source": label,
+            "time_points": times,
+            "channels": channels,
         }),
     );
     group.store_metadata().map_err(|e| e.to_string())?;
-    let chunks = levels
-        .iter()
-        .map(|&k| {
-            level_dims(dims, k)
-                .iter()
-                .map(|n| n.div_ceil(chunk))
-                .product::<usize>()
-        })
-        .sum();
+    let chunks = images.len()
+        * levels
+            .iter()
+            .map(|&k| {
+                level_dims(dims, k)
+                    .iter()
+                    .map(|n| n.div_ceil(chunk))
+                    .product::<usize>()
+            })
+            .sum::<usize>();
     Ok(Written {
         levels: levels.iter().map(|&k| level_dims(dims, k)).collect(),
         chunks,
@@ -232,25 +370,53 @@ pub fn level_shifts(dims: [usize; 3], chunk: usize) -> Vec<u32> {
     shifts
 }
 
+/// What a level's array is made for: the images' dims and type, and the kind and length of each
+/// axis before z (chunked one deep).
+#[derive(Clone, Copy)]
+struct ArrayLayout<'a> {
+    dims: [usize; 3],
+    kind: Kind,
+    lead: &'a [(&'a str, u64)],
+}
+
+/// Where one image is written: the store, a level's array, the image's index on the axes before
+/// z, and its statistics' prefix.
+#[derive(Clone, Copy)]
+struct Place<'a> {
+    store: &'a Arc<FilesystemStore>,
+    array: &'a Array<FilesystemStore>,
+    lead: &'a [u64],
+    prefix: &'a str,
+}
+
 fn level_array(
     store: &Arc<FilesystemStore>,
-    source: &dyn PlaneSource,
+    layout: ArrayLayout,
     shift: u32,
     chunk: usize,
     compression: Compression,
 ) -> Result<Array<FilesystemStore>, String> {
-    let [nx, ny, nz] = level_dims(source.dims(), shift);
-    let shape = vec![nz as u64, ny as u64, nx as u64];
+    let [nx, ny, nz] = level_dims(layout.dims, shift);
     let c = chunk as u64;
-    let (data_type, fill): (DataType, zarrs::array::FillValue) = match source.kind() {
+    let mut shape: Vec<u64> = layout.lead.iter().map(|&(_, n)| n).collect();
+    shape.extend([nz as u64, ny as u64, nx as u64]);
+    let mut chunks = vec![1; layout.lead.len()];
+    chunks.extend([c, c, c]);
+    let mut names: Vec<&str> = layout
+        .lead
+        .iter()
+        .map(|&(kind, _)| axis_name(kind))
+        .collect();
+    names.extend(["z", "y", "x"]);
+    let (data_type, fill): (DataType, zarrs::array::FillValue) = match layout.kind {
         Kind::U8 => (DataType::UInt8, 0u8.into()),
         Kind::U16 => (DataType::UInt16, 0u16.into()),
         Kind::I16 => (DataType::Int16, 0i16.into()),
         Kind::F32 => (DataType::Float32, 0f32.into()),
     };
-    let mut builder = ArrayBuilder::new(shape, vec![c, c, c], data_type, fill);
-    builder.dimension_names(Some(["z", "y", "x"]));
-    builder.bytes_to_bytes_codecs(codecs(compression, source.kind().bytes()));
+    let mut builder = ArrayBuilder::new(shape, chunks, data_type, fill);
+    builder.dimension_names(Some(names));
+    builder.bytes_to_bytes_codecs(codecs(compression, layout.kind.bytes()));
     let array = builder
         .build(store.clone(), &format!("/{shift}"))
         .map_err(|e| e.to_string())?;
@@ -264,8 +430,7 @@ fn level_array(
 /// value range.
 fn write_finest(
     source: &dyn PlaneSource,
-    store: &Arc<FilesystemStore>,
-    array: &Array<FilesystemStore>,
+    place: Place,
     sizes: &[usize],
     tick: &mut dyn FnMut() -> Result<(), String>,
 ) -> Result<(f64, f64), String> {
@@ -276,7 +441,7 @@ fn write_finest(
         .map(|&side| {
             let grid = BlockGrid::new(dims, side.trailing_zeros());
             Ok((
-                StatsWriter::create(store.clone(), &grid, source.kind())?,
+                StatsWriter::create(place.store.clone(), place.prefix, &grid, source.kind())?,
                 grid,
             ))
         })
@@ -307,7 +472,8 @@ fn write_finest(
             }
         }
         let z1 = (z0 + slab).min(dims[2]);
-        store_slab(array, z0, z1, brick.data(), dims[0] * dims[1] * (z1 - z0))?;
+        let count = dims[0] * dims[1] * (z1 - z0);
+        store_slab(place, z0..z1, brick.data(), count)?;
         tick()?;
     }
     let mut value_range = (f64::INFINITY, f64::NEG_INFINITY);
@@ -321,7 +487,7 @@ fn write_finest(
 /// Level `shift`, a slab of chunks at a time.
 fn write_level(
     source: &dyn PlaneSource,
-    array: &Array<FilesystemStore>,
+    place: Place,
     shift: u32,
     chunk: usize,
     tick: &mut dyn FnMut() -> Result<(), String>,
@@ -332,7 +498,7 @@ fn write_level(
         let z1 = (z0 + chunk).min(nz);
         let planes: Vec<usize> = (z0..z1).map(|i| (i << shift).min(dims[2] - 1)).collect();
         let data = read_planes(source, &planes, shift)?;
-        store_slab(array, z0, z1, &data, nx * ny * (z1 - z0))
+        store_slab(place, z0..z1, &data, nx * ny * (z1 - z0))
             .map_err(|e| format!("level {shift}: {e}"))?;
         tick()?;
     }
@@ -360,16 +526,23 @@ fn read_planes(
     out.ok_or_else(|| "no planes".into())
 }
 
-/// Stores the first `count` voxels of `data` as z `z0..z1` of `array`.
+/// Stores the first `count` voxels of `data` as planes `zs` of `place`'s image in its array.
 fn store_slab(
-    array: &Array<FilesystemStore>,
-    z0: usize,
-    z1: usize,
+    place: Place,
+    zs: std::ops::Range<usize>,
     data: &VoxelData,
     count: usize,
 ) -> Result<(), String> {
+    let (array, (z0, z1)) = (place.array, (zs.start, zs.end));
     let shape = array.shape();
-    let subset = ArraySubset::new_with_ranges(&[z0 as u64..z1 as u64, 0..shape[1], 0..shape[2]]);
+    let spatial = place.lead.len();
+    let mut ranges: Vec<std::ops::Range<u64>> = place.lead.iter().map(|&i| i..i + 1).collect();
+    ranges.extend([
+        z0 as u64..z1 as u64,
+        0..shape[spatial + 1],
+        0..shape[spatial + 2],
+    ]);
+    let subset = ArraySubset::new_with_ranges(&ranges);
     let stored = match data {
         VoxelData::U8(v) => array.store_array_subset_elements(&subset, &v[..count]),
         VoxelData::U16(v) => array.store_array_subset_elements(&subset, &v[..count]),
@@ -403,24 +576,36 @@ fn codecs(
     }
 }
 
-/// NGFF 0.5's `ome` attribute: axes z, y, x (space) and each level's scale (its spacing).
-fn ome_attributes(source: &dyn PlaneSource, levels: &[u32]) -> serde_json::Value {
+/// The name NGFF gives an axis of `kind` ("time" or "channel").
+fn axis_name(kind: &str) -> &'static str {
+    match kind {
+        "time" => "t",
+        _ => "c",
+    }
+}
+
+/// NGFF 0.5's `ome` attribute: the axes `lead` names ("time", "channel"), then z, y, x (space),
+/// and each level's scale (1 on the axes before z, the spacing on the others).
+fn ome_attributes(spacing: [f64; 3], lead: &[&str], levels: &[u32]) -> serde_json::Value {
     let datasets: Vec<_> = levels
         .iter()
         .map(|&k| {
-            let [sx, sy, sz] = source.spacing().map(|s| s * (1u64 << k) as f64);
-            json!({"path": k.to_string(), "coordinateTransformations": [{"type": "scale", "scale": [sz, sy, sx]}]})
+            let [sx, sy, sz] = spacing.map(|s| s * (1u64 << k) as f64);
+            let mut scale = vec![1.0; lead.len()];
+            scale.extend([sz, sy, sx]);
+            json!({"path": k.to_string(), "coordinateTransformations": [{"type": "scale", "scale": scale}]})
         })
         .collect();
+    let mut axes: Vec<_> = lead
+        .iter()
+        .map(|&kind| json!({"name": axis_name(kind), "type": kind}))
+        .collect();
+    axes.extend(["z", "y", "x"].map(|a| json!({"name": a, "type": "space"})));
     json!({
         "version": "0.5",
         "multiscales": [{
             "name": "volslice",
-            "axes": [
-                {"name": "z", "type": "space"},
-                {"name": "y", "type": "space"},
-                {"name": "x", "type": "space"}
-            ],
+            "axes": axes,
             "datasets": datasets
         }]
     })

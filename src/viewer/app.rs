@@ -728,7 +728,12 @@ pub fn run(mut config: ViewerConfig) -> Result<Summary, Error> {
     let playback = config.series.take().map(|series| {
         let v = &*config.volume;
         let voxels: u64 = v.dims().iter().map(|&d| d as u64).product();
-        let bytes = voxels * (v.kind().bytes() * v.channel_count()) as u64;
+        // A streamed time point holds its host cache (and statistics far smaller), not its
+        // voxels.
+        let bytes = match v.cache_report() {
+            Some(cache) if v.streamed() => cache.budget,
+            _ => voxels * (v.kind().bytes() * v.channel_count()) as u64,
+        };
         Playback::new(series, bytes)
     });
     let script: VecDeque<Action> = config.script.clone().unwrap_or_default().into();

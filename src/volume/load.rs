@@ -60,6 +60,21 @@ impl Format {
     }
 }
 
+impl Format {
+    /// Whether files of this format can hold time points (`--time` picks one).
+    pub fn has_time_axis(self) -> bool {
+        matches!(self, Format::Nifti | Format::OmeZarr | Format::Tiff)
+    }
+
+    /// Whether files of this format can hold channels (`--channel` picks one).
+    pub fn has_channel_axis(self) -> bool {
+        matches!(
+            self,
+            Format::OmeZarr | Format::MetaImage | Format::Nifti | Format::Nrrd | Format::Tiff
+        )
+    }
+}
+
 /// Whether `spec` is read as a raw file (no format of its own), which needs its layout.
 pub fn is_raw(spec: &str) -> bool {
     !spec.starts_with("synthetic:") && Format::of(std::path::Path::new(spec)) == Format::Raw
@@ -83,19 +98,13 @@ pub fn load(spec: &str, options: &LoadOptions) -> Result<Volume, VolumeError> {
             "--series picks a DICOM series; this is not DICOM",
         ));
     }
-    if options.frame.is_some() && !matches!(format, Format::Nifti | Format::OmeZarr | Format::Tiff)
-    {
+    if options.frame.is_some() && !format.has_time_axis() {
         return Err(VolumeError::new(
             spec,
             "--time picks a volume of a 4D NIfTI file or a time point of an OME-Zarr or an ImageJ hyperstack; this file holds one",
         ));
     }
-    if options.channel.is_some()
-        && !matches!(
-            format,
-            Format::OmeZarr | Format::MetaImage | Format::Nifti | Format::Nrrd | Format::Tiff
-        )
-    {
+    if options.channel.is_some() && !format.has_channel_axis() {
         return Err(VolumeError::new(
             spec,
             "--channel picks a channel of an OME-Zarr store, a MetaImage, a 5D NIfTI or a vector NRRD; this file holds one",

@@ -147,7 +147,7 @@ fn axis_length(multiscale: &Multiscale, shape: &[u64], kind: &str) -> Option<usi
 
 /// The one index each non-spatial axis reads: the time point and channel asked for (0 by
 /// default; a channel not asked for among several is said, never dropped silently).
-fn other_axes(
+pub(crate) fn other_axes(
     multiscale: &Multiscale,
     shape: &[u64],
     spatial: [usize; 3],
@@ -182,8 +182,9 @@ fn other_axes(
         (frame, "time", "--time picks a time point"),
         (channel, "channel", "--channel picks a channel"),
     ];
+    // Index 0 of an axis a store lacks is its one image, as every other reader has it.
     for (asked, kind, what) in picks {
-        if asked.is_some() && !multiscale.axes.iter().any(|(_, k, _)| k == kind) {
+        if asked.is_some_and(|i| i > 0) && !multiscale.axes.iter().any(|(_, k, _)| k == kind) {
             return Err(format!("{what}, and this store has no {kind} axis"));
         }
     }
