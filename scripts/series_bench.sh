@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # A time series played in the viewer, measured (a benchmark, not a test): a 5D NIfTI (FORMAT=nii)
-# or an OME-Zarr with t and c axes (FORMAT=zarr) of T time points and C u8 channels of N³
-# (scripts/make_series.py), drawn with `--channel all`, played by
+# or an OME-Zarr with t and c axes written by zarr-python (FORMAT=zarr) or by `volslice convert`
+# from that NIfTI (FORMAT=convert: its default chunks of the block size and per-image statistics, so each time point
+# streams), of T time points and C u8 channels of N³ (scripts/make_series.py), drawn with
+# `--channel all`, played by
 # a script under Xvfb (`play on`, FRAMES frames, `play off`) at --fps 30 with the next time
 # point read ahead and staged, and with --no-prefetch, ROUNDS times alternating; and stepped with
 # `.` every 15 frames while paused (read ahead, and staged where the budget has room beside the
@@ -26,7 +28,17 @@ rounds=${ROUNDS:-3}
 format=${FORMAT:-nii}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-python3 "$here/scripts/make_series.py" "$n" "$times" "$channels" "$work/series.$format"
+if [ "$format" = convert ]; then
+    python3 "$here/scripts/make_series.py" "$n" "$times" "$channels" "$work/series.nii"
+    start=$(date +%s.%N)
+    "$bin" convert "$work/series.nii" "$work/series.ome.zarr" > /dev/null
+    echo "convert: $(echo "$(date +%s.%N) - $start" | bc) s, store $(du -sh "$work/series.ome.zarr" | cut -f1)" >&2
+    rm "$work/series.nii"
+    opened="$work/series.ome.zarr"
+else
+    python3 "$here/scripts/make_series.py" "$n" "$times" "$channels" "$work/series.$format"
+    opened="$work/series.$format"
+fi
 printf 'fps 30\nplay on\nwait %s\nplay off\nwait 2\nquit\n' "$frames" > "$work/play.txt"
 : > "$work/step.txt"
 for _ in $(seq "$times"); do printf 'key .\nwait 15\n' >> "$work/step.txt"; done
@@ -36,7 +48,7 @@ median() { sort -g | awk 'NF {v[++n] = $1} END {if (!n) print "–"; else print 
 run() { # NAME SCRIPT FLAGS...: one session; its figures appended to NAME.rows
     local name=$1 script=$2
     shift 2
-    xvfb-run -a -s "-screen 0 1280x1024x24" "$bin" view "$work/series.$format" --channel all \
+    xvfb-run -a -s "-screen 0 1280x1024x24" "$bin" view "$opened" --channel all \
         --size "$size" --budget "$budget" --fps 30 --script "$script" "$@" > "$work/out.txt" 2> "$work/err.txt" \
         || { cat "$work/err.txt" >&2; exit 1; }
     python3 - "$work/out.txt" >> "$work/$name.rows" <<'PY'
