@@ -8,8 +8,9 @@
 # point read ahead and staged, and with --no-prefetch, ROUNDS times alternating; and stepped with
 # `.` every 15 frames while paused (read ahead, and staged where the budget has room beside the
 # shown one). Prints a
-# Markdown table of the medians: the frame interval while playing, each step's time from being
-# asked for to its first frame, the ledger's peak and the process's peak RSS.
+# Markdown table of the medians: the frame interval while playing, the time steps a session
+# showed (a step waits for its time point's read, so frames can outpace steps), each step's time
+# from being asked for to its first frame, the ledger's peak and the process's peak RSS.
 #   bash scripts/series_bench.sh [BIN]
 #   Environment: N (256), T (10), C (2), FORMAT (nii), BUDGET (256MiB), SIZE (512x512),
 #   FRAMES (60), ROUNDS (3)
@@ -62,7 +63,8 @@ staged = find(r"time steps staged ahead: \d+ steps, asked to first frame median 
 unstaged = find(r"time steps read or uploaded when asked: \d+ steps, asked to first frame median ([0-9.]+) ms")
 peak = find(r"ledger peak (\d+) of budget")
 rss = find(r"process peak RSS ([0-9.]+ [KMG]iB)")
-print(playing or "-", staged or "-", unstaged or "-", peak, rss.replace(" ", ""))
+steps = sum(int(n) for n in re.findall(r"time steps (?:staged ahead|read or uploaded when asked): (\d+) steps", text))
+print(playing or "-", staged or "-", unstaged or "-", peak, rss.replace(" ", ""), steps)
 PY
 }
 for _ in $(seq "$rounds"); do
@@ -72,13 +74,13 @@ for _ in $(seq "$rounds"); do
 done
 col() { awk -v k="$2" '$k != "-" {print $k}' "$work/$1.rows" | sed 's/[KMG]iB$//' | median; }
 unit() { awk '{print $5}' "$work/$1.rows" | head -1 | sed 's/^[0-9.]*//'; }
-echo "| session ($format: $times × $channels channels of $n³ u8, $size, budget $budget) | frame interval playing (ms) | step, staged: asked to first frame (ms) | step, not staged (ms) | ledger peak (bytes) | peak RSS |"
-echo "|---|---|---|---|---|---|"
+echo "| session ($format: $times × $channels channels of $n³ u8, $size, budget $budget) | frame interval playing (ms) | time steps shown | step, staged: asked to first frame (ms) | step, not staged (ms) | ledger peak (bytes) | peak RSS |"
+echo "|---|---|---|---|---|---|---|"
 for name in prefetch none step; do
     case $name in
         prefetch) what="play, read ahead and staged" ;;
         none) what="play, --no-prefetch" ;;
         step) what="step with \`.\`, paused" ;;
     esac
-    echo "| $what | $(col $name 1) | $(col $name 2) | $(col $name 3) | $(col $name 4) | $(col $name 5) $(unit $name) |"
+    echo "| $what | $(col $name 1) | $(col $name 6) | $(col $name 2) | $(col $name 3) | $(col $name 4) | $(col $name 5) $(unit $name) |"
 done
