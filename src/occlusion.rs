@@ -17,14 +17,16 @@ pub const HIDDEN_DEPTH: f64 = 8.0;
 
 /// Per block, the least optical depth per smallest spacing of any point inside it that is
 /// drawn: 0 for blocks the crop box or the clip plane cuts (part of them is not drawn, so
-/// they hide nothing for sure), and for every block under MIP and MinIP (nothing hides there).
+/// they hide nothing for sure), for every block under MIP and MinIP (nothing hides there), and
+/// for every block of several channels drawn together (`view.tf` is not what draws them, and
+/// `ranges` are not per channel: nothing is counted as hiding rather than guessed).
 pub fn densities(
     grid: &BlockGrid,
     ranges: &[(f32, f32)],
     view: &View,
     voxels: &VoxelFrame,
 ) -> Vec<f64> {
-    if view.blend != Blend::Composite {
+    if view.blend != Blend::Composite || !view.channels.is_empty() {
         return vec![0.0; grid.len()];
     }
     let (lo, hi) = view.range;
@@ -207,7 +209,7 @@ mod tests {
     }
 
     #[test]
-    fn a_faint_slab_mip_or_a_clip_that_cuts_the_slab_hides_nothing() {
+    fn a_faint_slab_mip_a_clip_that_cuts_the_slab_or_channels_hide_nothing() {
         let (grid, voxels, ranges, view) = scene(0.02);
         let density = densities(&grid, &ranges, &view, &voxels);
         let ids: Vec<usize> = (0..grid.len()).collect();
@@ -224,6 +226,19 @@ mod tests {
             },
             View {
                 clip_box: Some((DVec3::splat(-64.0), DVec3::new(64.0, 64.0, 50.0))),
+                ..view.clone()
+            },
+            // Several channels: the slab's opacity is not view.tf's.
+            View {
+                channels: vec![
+                    crate::transfer::ChannelView {
+                        tf: view.tf.clone(),
+                        range: (0.0, 1.0),
+                        colour: [1.0; 3],
+                        visible: true,
+                    };
+                    2
+                ],
                 ..view.clone()
             },
         ] {
