@@ -8,7 +8,8 @@
 #
 # scripts/golden.sha256 holds the hashes the renderer of e7f2d4a (before the restructure) drew,
 # but for demo.png: the demo has since changed on purpose (the phantom anti-aliased, drawn
-# pre-integrated front to back; then, in issue 34, shaded, cut open by a plane and framed),
+# pre-integrated front to back; then, in issue 34, shaded, cut open by a plane and framed;
+# then, in issue 36, stopped by early termination exact to 8 bits instead of at 0.99),
 # and its hash is the one recorded when it last did. Scenes without
 # --early-termination name --back-to-front, the order they were drawn in before it stopped
 # being the default, and marched scenes at a small budget name --sampling uniform, which every

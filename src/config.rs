@@ -122,9 +122,15 @@ pub struct EarlyTermination {
     pub cull_blocks: bool,
 }
 
-/// The accumulated opacity at which `render` and `view` stop a pixel by default: what is left
-/// behind it can change the pixel by at most 1 % of its colour.
-pub const DEFAULT_EARLY_TERMINATION: f32 = 0.99;
+/// The accumulated opacity past which what is left of a ray can no longer change its 8-bit
+/// output (the default stop of `render` and `view`). Behind a pixel of opacity α the rest of the
+/// ray, and the background after it, add at most (1 − α)·`brightest`, the brightest colour a
+/// sample or the background can add in any component; the output moves by less than half a
+/// unit of 8 bits while that is under 0.5/255. `brightest` below 1 counts as 1: the background
+/// and an unlit TF's colours reach 1.
+pub fn exact_stop_opacity(brightest: f64) -> f32 {
+    (1.0 - 0.5 / (255.0 * brightest.max(1.0))) as f32
+}
 
 /// How the frame is composited.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -137,6 +143,12 @@ pub enum Compositing {
 }
 
 impl Compositing {
+    /// Front to back with early termination exact to 8 bits (`exact_stop_opacity`), for
+    /// samples no brighter than `brightest`, and block culling if asked.
+    pub fn exact(brightest: f64, cull_blocks: bool) -> Compositing {
+        Compositing::early(exact_stop_opacity(brightest), cull_blocks)
+    }
+
     /// Front to back with early termination at `threshold` (and block culling if asked).
     pub fn early(threshold: f32, cull_blocks: bool) -> Compositing {
         Compositing::FrontToBack {
@@ -324,6 +336,17 @@ impl RenderConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_exact_stop_leaves_less_than_half_a_unit_of_8_bits() {
+        for brightest in [0.25, 1.0, 1.2, 3.0] {
+            let stop = exact_stop_opacity(brightest) as f64;
+            let left = (1.0 - stop) * brightest.max(1.0) * 255.0;
+            assert!((left - 0.5).abs() < 1e-4, "{brightest}: {left} units left");
+        }
+        assert!(exact_stop_opacity(1.0) > 0.998 && exact_stop_opacity(1.0) < 0.9981);
+        assert!(exact_stop_opacity(1.2) > exact_stop_opacity(1.0));
+    }
 
     fn tiles() -> RenderConfig {
         RenderConfig {

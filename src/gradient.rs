@@ -48,6 +48,15 @@ fn default_shininess() -> f64 {
     32.0
 }
 
+impl Shading {
+    /// The brightest colour a lit sample can take in any component, for a TF colour of at most
+    /// 1: ambient + diffuse·|n·l| + specular·|n·h|^s ≤ ambient + diffuse + specular. Counted
+    /// whether shading is on or off, so that turning it on needs no new early-termination stop.
+    pub fn brightest(&self) -> f64 {
+        self.ambient + self.diffuse + self.specular
+    }
+}
+
 impl Default for Shading {
     fn default() -> Self {
         Shading {

@@ -5,9 +5,8 @@ use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
-use volslice::config::{
-    Compositing, Drawing, Sampling, Units, DEFAULT_EARLY_TERMINATION, DEFAULT_MARCHED_SAMPLING,
-};
+use volslice::config::{Compositing, Drawing, Sampling, Units, DEFAULT_MARCHED_SAMPLING};
+use volslice::gradient::Shading;
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
 use volslice::scene::{Blend, Scene, MAX_CHANNELS};
@@ -583,14 +582,18 @@ impl DeviceArgs {
 }
 
 /// How a frame is composited. The default is the fast path: front to back, a pixel stopped once
-/// its opacity reaches 0.99, and whole blocks behind opaque pixels skipped.
+/// what is left of its ray can no longer change its 8-bit colour, and whole blocks behind
+/// opaque pixels skipped.
 #[derive(Args, Clone)]
 pub struct CompositingArgs {
-    /// Early termination at this accumulated opacity: front-to-back compositing with a depth
+    /// Early termination at this accumulated opacity instead (e.g. 0.99: faster, at up to 1 %
+    /// of full scale). By default a pixel stops where what is left can no longer change its
+    /// 8-bit output: 1 − 0.5/(255·m), m the brightest colour a sample can add (1, or
+    /// ambient + diffuse + specular if that is more). Front-to-back compositing with a depth
     /// mask, so slices behind opaque pixels are not shaded, and whole blocks behind them are
     /// skipped.
-    #[arg(long, default_value_t = DEFAULT_EARLY_TERMINATION)]
-    pub early_termination: f32,
+    #[arg(long)]
+    pub early_termination: Option<f32>,
     /// Skip whole blocks behind opaque pixels (the default).
     #[arg(long, overrides_with = "no_occlusion_culling")]
     pub occlusion_culling: bool,
@@ -618,12 +621,23 @@ impl CompositingArgs {
     /// The compositing for these units and blend: 2^{2N} tiles have no block culling, so there
     /// early termination goes without it; max and min have no opacity to stop at (their draw
     /// order is free), so they go without both.
-    pub fn compositing(&self, units: Units, blend: Blend) -> Compositing {
+    /// `shading` is the scene's: where it has none, the terms the viewer's shading toggle
+    /// would light with.
+    pub fn compositing(
+        &self,
+        units: Units,
+        blend: Blend,
+        shading: Option<&Shading>,
+    ) -> Compositing {
         if self.back_to_front || blend.projects() {
             return Compositing::BackToFront;
         }
         let tiles = matches!(units, Units::Tiles2n { .. });
-        Compositing::early(self.early_termination, !self.no_occlusion_culling && !tiles)
+        let cull = !self.no_occlusion_culling && !tiles;
+        match self.early_termination {
+            Some(threshold) => Compositing::early(threshold, cull),
+            None => Compositing::exact(shading.copied().unwrap_or_default().brightest(), cull),
+        }
     }
 
     /// The sampling asked for, else the default for `drawing`: slices sample every plane.

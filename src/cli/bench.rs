@@ -5,7 +5,8 @@ use super::write_text;
 use clap::Args;
 use std::path::PathBuf;
 use volslice::bench::{BenchConfig, BenchResults, Culling};
-use volslice::config::{Compositing, Drawing, RenderConfig, Sampling};
+use volslice::config::{exact_stop_opacity, Compositing, Drawing, RenderConfig, Sampling};
+use volslice::gradient::Shading;
 use volslice::peers::Peer;
 use volslice::scene::{Mode, TfClassification};
 use volslice::slicing::Intermediate;
@@ -51,9 +52,10 @@ pub struct BenchArgs {
     /// Samplings, comma-separated: uniform, per-block (marched rows only).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "per-block")]
     samplings: Vec<Sampling>,
-    /// The accumulated opacity at which early termination stops a pixel.
-    #[arg(long, default_value_t = 0.99)]
-    early_termination: f32,
+    /// The accumulated opacity at which early termination stops a pixel (default: exact to 8
+    /// bits, as `render`'s).
+    #[arg(long)]
+    early_termination: Option<f32>,
     /// Skip the PSNR of frame 0 against the CPU reference (it costs seconds per volume).
     #[arg(long)]
     no_psnr: bool,
@@ -113,11 +115,15 @@ fn square(text: &str) -> Result<u32, String> {
 }
 
 pub fn run(args: BenchArgs) -> Result<(), Error> {
+    // The bench scene's lighting is the default's.
+    let threshold = args
+        .early_termination
+        .unwrap_or_else(|| exact_stop_opacity(Shading::default().brightest()));
     let plot: Vec<&std::path::Path> = args.plot.iter().map(|p| p.as_path()).collect();
     super::check_outputs(&plot, &[args.report.as_ref(), args.csv.as_ref()])?;
     // The threshold is checked as the renderer would, before the sweep starts.
     RenderConfig {
-        compositing: Compositing::early(args.early_termination, true),
+        compositing: Compositing::early(threshold, true),
         ..RenderConfig::default()
     }
     .validate(false)?;
@@ -139,7 +145,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         block_sizes: args.block_sizes.clone(),
         frames: args.frames.max(1),
         size: args.size,
-        threshold: args.early_termination,
+        threshold,
         reference_step: (!args.no_psnr).then_some(args.reference_step),
         device: args.device.clone(),
         peers: args

@@ -121,7 +121,9 @@ impl RenderArgs {
             blend: scene.blend,
             units,
             drawing,
-            compositing: self.compositing.compositing(units, scene.blend),
+            compositing: self
+                .compositing
+                .compositing(units, scene.blend, scene.shading.as_ref()),
             leaping: self.compositing.leaping,
             sampling: self.compositing.sampling(drawing),
             ..RenderConfig::default()
@@ -210,7 +212,9 @@ pub fn run_demo(args: DemoArgs) -> Result<(), Error> {
     let config = RenderConfig {
         units,
         classification: scene.classification,
-        compositing: args.compositing.compositing(units, scene.blend),
+        compositing: args
+            .compositing
+            .compositing(units, scene.blend, scene.shading.as_ref()),
         leaping: args.compositing.leaping,
         sampling: args.compositing.sampling(RenderConfig::default().drawing),
         ..RenderConfig::default()

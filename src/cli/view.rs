@@ -175,7 +175,9 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         blend: scene.blend,
         units,
         drawing: RenderConfig::default_drawing(units),
-        compositing: args.compositing.compositing(units, scene.blend),
+        compositing: args
+            .compositing
+            .compositing(units, scene.blend, scene.shading.as_ref()),
         leaping: args.compositing.leaping,
         sampling: args
             .compositing

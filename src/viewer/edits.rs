@@ -5,7 +5,7 @@
 
 use super::actions::{ChannelEdit, Edit};
 use super::app::App;
-use crate::config::{Compositing, DEFAULT_EARLY_TERMINATION};
+use crate::config::Compositing;
 use crate::error::Error;
 use crate::scene::{Blend, Scene};
 use std::path::Path;
@@ -73,7 +73,9 @@ impl App {
             }
             Edit::EarlyTermination(on) => {
                 self.options.compositing = match on {
-                    true => Compositing::early(DEFAULT_EARLY_TERMINATION, !self.options.tiles()),
+                    true => {
+                        Compositing::exact(self.view.shading.brightest(), !self.options.tiles())
+                    }
                     false => Compositing::BackToFront,
                 };
                 self.options.validate(self.view.shading.enabled)?;
