@@ -19,6 +19,9 @@ pub struct BlockTexels<'a> {
     step: usize,
     origin: [usize; 3],
     cells: [usize; 3],
+    /// No neighbour is coarser than the block, so every texel, its faces' too, is its original
+    /// sample: the coarsest block holding a face point is the block itself.
+    unconstrained: bool,
 }
 
 impl<'a> BlockTexels<'a> {
@@ -31,6 +34,10 @@ impl<'a> BlockTexels<'a> {
             step: grid.step(level),
             origin: grid.origin(b),
             cells: grid.cells(b),
+            unconstrained: grid.len() == 1
+                || signature(plan, b)
+                    .iter()
+                    .all(|n| n.is_none_or(|l| l == level)),
         }
     }
 
@@ -39,8 +46,8 @@ impl<'a> BlockTexels<'a> {
     pub fn at<V: Voxels + ?Sized>(&self, volume: &V, j: [usize; 3]) -> f32 {
         let (o, c) = (self.origin, self.cells);
         let p: [usize; 3] = std::array::from_fn(|a| o[a] + j[a] * self.step);
-        let inside = (0..3).all(|a| p[a] != o[a] && p[a] < o[a] + c[a]);
-        match inside || self.plan.grid.len() == 1 {
+        let inside = || (0..3).all(|a| p[a] != o[a] && p[a] < o[a] + c[a]);
+        match self.unconstrained || inside() {
             true => original(volume, p),
             false => texel(volume, self.plan, self.b, j),
         }

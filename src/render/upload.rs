@@ -163,6 +163,9 @@ struct Texels<'a> {
     layout: &'a Layout,
 }
 
+/// The fewest texels one task of `fill_layer` encodes.
+const MIN_TEXELS_PER_TASK: usize = 4096;
+
 /// Encodes layer `layer` of one block image into `out`, rows in parallel.
 fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
     let Texels {
@@ -177,7 +180,10 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
     let (u, v) = ((job.axis + 1) % 3, (job.axis + 2) % 3);
     let bpt = texel_bytes(job.role, &layout.encoding);
     let scalars = blocking::BlockTexels::new(plan, job.block);
+    // Rows are short (a block's side): a task of one row costs rayon more than its texels do.
+    let rows_per_task = (MIN_TEXELS_PER_TASK / e[u].max(1)).max(1);
     out.par_chunks_mut(e[u] * bpt)
+        .with_min_len(rows_per_task)
         .enumerate()
         .for_each(|(row, bytes)| {
             for (col, texel) in bytes.chunks_exact_mut(bpt).enumerate() {
@@ -223,7 +229,7 @@ pub(super) fn upload_jobs(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
     jobs: &[(&GpuImage, usize, u64)],
-    fill: &dyn Fn(usize, usize, &mut [u8]),
+    fill: &(dyn Fn(usize, usize, &mut [u8]) + Sync),
 ) -> Result<u64, Error> {
     let Some(largest) = jobs.iter().map(|j| j.2).max() else {
         return Ok(0);
@@ -252,9 +258,10 @@ pub(super) fn upload_jobs(
                 batch.submit(frame, &mut staging, jobs)?;
                 continue;
             };
-            for (n, chunk) in out.chunks_exact_mut(layer_bytes as usize).enumerate() {
-                fill(index, layer + n, chunk);
-            }
+            // Layers in parallel: a layer of a block is a few thousand texels, one task.
+            out.par_chunks_exact_mut(layer_bytes as usize)
+                .enumerate()
+                .for_each(|(n, chunk)| fill(index, layer + n, chunk));
             batch.runs.push((index, layer, count, offset));
             batch.bytes += bytes;
             layer += count;
