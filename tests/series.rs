@@ -234,27 +234,9 @@ fn the_double_buffer_stays_under_the_budget_and_a_small_budget_still_steps() {
     }
 }
 
-/// A 4D NIfTI-1 header (u8, unit spacing, no orientation) for `times` time points of n³, as
-/// nibabel writes one: the 348-byte header and 4 bytes of extension flag; the time points follow.
+/// A 4D NIfTI-1 header (u8) for `times` time points of n³; the time points follow.
 fn nifti_header(n: usize, times: usize) -> Vec<u8> {
-    let mut header = vec![0u8; 352];
-    let put_i16 =
-        |h: &mut Vec<u8>, at: usize, v: i16| h[at..at + 2].copy_from_slice(&v.to_le_bytes());
-    let put_f32 =
-        |h: &mut Vec<u8>, at: usize, v: f32| h[at..at + 4].copy_from_slice(&v.to_le_bytes());
-    header[0..4].copy_from_slice(&348i32.to_le_bytes());
-    for (i, d) in [4, n, n, n, times, 1, 1, 1].into_iter().enumerate() {
-        put_i16(&mut header, 40 + 2 * i, d as i16);
-    }
-    put_i16(&mut header, 70, 2); // DT_UNSIGNED_CHAR
-    put_i16(&mut header, 72, 8);
-    for i in 0..8 {
-        put_f32(&mut header, 76 + 4 * i, 1.0);
-    }
-    put_f32(&mut header, 108, 352.0);
-    put_f32(&mut header, 112, 1.0);
-    header[344..348].copy_from_slice(b"n+1\0");
-    header
+    common::nifti_u8_header([4, n, n, n, times, 1, 1, 1])
 }
 
 /// The moving ball's series as a 4D NIfTI-1.

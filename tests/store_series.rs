@@ -42,21 +42,7 @@ fn image(t: usize, c: usize) -> Vec<u8> {
 /// A 5D NIfTI-1 (u8, unit spacing): dim[4] the time points, dim[5] the channels, as nibabel
 /// writes a vector series (x fastest, then y, z, t, and the channels slowest).
 fn write_nifti_5d(path: &Path) {
-    let mut bytes = vec![0u8; 352];
-    let put_i16 = |h: &mut [u8], at: usize, v: i16| h[at..at + 2].copy_from_slice(&v.to_le_bytes());
-    let put_f32 = |h: &mut [u8], at: usize, v: f32| h[at..at + 4].copy_from_slice(&v.to_le_bytes());
-    bytes[0..4].copy_from_slice(&348i32.to_le_bytes());
-    for (i, d) in [5, N, N, N, TIMES, CHANNELS, 1, 1].into_iter().enumerate() {
-        put_i16(&mut bytes, 40 + 2 * i, d as i16);
-    }
-    put_i16(&mut bytes, 70, 2); // DT_UNSIGNED_CHAR
-    put_i16(&mut bytes, 72, 8);
-    for i in 0..8 {
-        put_f32(&mut bytes, 76 + 4 * i, 1.0);
-    }
-    put_f32(&mut bytes, 108, 352.0);
-    put_f32(&mut bytes, 112, 1.0);
-    bytes[344..348].copy_from_slice(b"n+1\0");
+    let mut bytes = common::nifti_u8_header([5, N, N, N, TIMES, CHANNELS, 1, 1]);
     for c in 0..CHANNELS {
         for t in 0..TIMES {
             bytes.extend(image(t, c));

@@ -178,3 +178,25 @@ pub fn assert_psnr_floor(
     assert!(db >= floor_db, "{label}: PSNR {db:.2} dB < {floor_db}");
     db
 }
+
+/// A NIfTI-1 header (u8, unit spacing, no orientation) with `dim` as its dim[0..8] (dim[0] the
+/// rank, then x, y, z, t and the components), as nibabel writes one: the 348-byte header and 4
+/// bytes of extension flag; the voxels follow, x fastest.
+pub fn nifti_u8_header(dim: [usize; 8]) -> Vec<u8> {
+    let mut header = vec![0u8; 352];
+    let put_i16 = |h: &mut [u8], at: usize, v: i16| h[at..at + 2].copy_from_slice(&v.to_le_bytes());
+    let put_f32 = |h: &mut [u8], at: usize, v: f32| h[at..at + 4].copy_from_slice(&v.to_le_bytes());
+    header[0..4].copy_from_slice(&348i32.to_le_bytes());
+    for (i, d) in dim.into_iter().enumerate() {
+        put_i16(&mut header, 40 + 2 * i, d as i16);
+    }
+    put_i16(&mut header, 70, 2); // DT_UNSIGNED_CHAR
+    put_i16(&mut header, 72, 8);
+    for i in 0..8 {
+        put_f32(&mut header, 76 + 4 * i, 1.0);
+    }
+    put_f32(&mut header, 108, 352.0);
+    put_f32(&mut header, 112, 1.0);
+    header[344..348].copy_from_slice(b"n+1\0");
+    header
+}
