@@ -52,6 +52,27 @@ impl Sampling {
     }
 }
 
+/// How the channels of a volume drawn together are stored per block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ChannelLayout {
+    /// Layout A: one block image whose texel holds every channel as a component (two
+    /// channels in RG, three or four in RGBA: a three-channel block pays for four).
+    #[default]
+    Packed,
+    /// Layout B: one single-component block image per shown channel; a hidden channel holds
+    /// no bytes at all, and three channels pay for three.
+    Separate,
+}
+
+impl ChannelLayout {
+    pub fn label(self) -> &'static str {
+        match self {
+            ChannelLayout::Packed => "packed",
+            ChannelLayout::Separate => "separate",
+        }
+    }
+}
+
 /// The sampling `render`, `view` and `demo` give marched drawing unless told otherwise.
 pub const DEFAULT_MARCHED_SAMPLING: Sampling = Sampling::PerBlock;
 
@@ -197,6 +218,8 @@ pub struct RenderConfig {
     /// coarsest level and `SliceRenderer::refine` raises them towards the plan, most visible
     /// first, so that a first image comes before the plan's voxels are read.
     pub progressive: bool,
+    /// Several channels drawn together: packed in one image a block, or one image a channel.
+    pub channel_layout: ChannelLayout,
 }
 
 impl Default for RenderConfig {
@@ -212,6 +235,7 @@ impl Default for RenderConfig {
             leaping: false,
             max_geometry_bytes: MAX_GEOMETRY,
             progressive: false,
+            channel_layout: ChannelLayout::default(),
         }
     }
 }

@@ -543,12 +543,14 @@ fn the_report_states_the_channels_and_the_time_point_drawn() {
     let (all, table) = report(&["--channel", "all", "--time", "1"]);
     assert_eq!(
         all,
-        serde_json::json!({"channels": 2, "time_point": 1, "time_points": 3})
+        serde_json::json!({"channels": 2, "channel_layout": "packed", "time_point": 1, "time_points": 3})
     );
     assert!(
-        table.contains("volume: 2 channel(s) drawn, time point 1 of 3"),
+        table.contains("volume: 2 channel(s) drawn (packed), time point 1 of 3"),
         "{table}"
     );
+    let (separate, _) = report(&["--channel", "all", "--channel-layout", "separate"]);
+    assert_eq!(separate["channel_layout"], "separate");
     let (one, _) = report(&["--channel", "1", "--time", "2"]);
     assert_eq!(
         one,

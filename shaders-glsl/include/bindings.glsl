@@ -10,4 +10,8 @@
 #define BINDING_SECOND 2
 // Shaded: the lighting uniform buffer.
 #define BINDING_LIGHTING 3
+// Layout B (channels in images of their own): channels 1, 2 and 3 (channel 0 is VOLUME).
+#define BINDING_CHANNEL1 4
+#define BINDING_CHANNEL2 5
+#define BINDING_CHANNEL3 6
 #endif

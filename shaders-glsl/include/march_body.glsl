@@ -4,7 +4,7 @@
 // image, composited in 32-bit floats; front to back, a ray stops once the block's own samples
 // reach the stop opacity. Image-aligned planes sample the block's 3D image; with STACK,
 // object-aligned planes sample its 2D-array stack, two layers mixed (eq. 8). CHANNELS: up to
-// four channels in the components of one image. Included by march*.frag.
+// four channels (channel_fetch.glsl). Included by march*.frag.
 #extension GL_GOOGLE_include_directive : require
 #include "slice_common.glsl"
 #include "bindings.glsl"
@@ -12,8 +12,14 @@
 
 #ifdef STACK
 layout(set = 0, binding = BINDING_VOLUME) uniform sampler2DArray volume_tex;
+#define CHANNEL_SAMPLER sampler2DArray
+#define STACK_CHANNELS
 #else
 layout(set = 0, binding = BINDING_VOLUME) uniform sampler3D volume_tex;
+#define CHANNEL_SAMPLER sampler3D
+#endif
+#ifdef CHANNELS
+#include "channel_fetch.glsl"
 #endif
 #if defined(PREINTEGRATED) || defined(CHANNELS)
 layout(set = 0, binding = BINDING_LUT) uniform sampler2D lut_tex;
@@ -89,9 +95,11 @@ vec2 leap_cell_bounds(ivec3 cell, vec3 dir, vec3 eye) {
 // CHANNELS: every channel's value, one per component (SAMPLE_VALUES).
 #ifdef STACK
 #define SAMPLE_VALUES(tex, at) fetch_mixed(volume_tex, at.xy, at.z)
+#define SAMPLE_CHANNELS(tex, at) channels_at(volume_tex, at.xy, at.z)
 #define SAMPLE_GRADIENT(tex, at) fetch_mixed(gradient_tex, at.xy, at.z)
 #else
 #define SAMPLE_VALUES(tex, at) texture(volume_tex, tex)
+#define SAMPLE_CHANNELS(tex, at) channels_at(volume_tex, tex)
 #define SAMPLE_GRADIENT(tex, at) texture(gradient_tex, tex)
 #endif
 #define SAMPLE_VALUE(tex, at) SAMPLE_VALUES(tex, at).r
@@ -101,7 +109,7 @@ vec2 leap_cell_bounds(ivec3 cell, vec3 dir, vec3 eye) {
 #ifndef PREINTEGRATED
 vec4 plane_sample(vec3 tex, vec3 at, vec3 world, float steps) {
 #ifdef CHANNELS
-    return composite_channels(SAMPLE_VALUES(tex, at), lut_tex, steps);
+    return composite_channels(SAMPLE_CHANNELS(tex, at), lut_tex, steps);
 #else
     vec4 tf = transfer(SAMPLE_VALUE(tex, at), lut_tex);
 #ifdef SHADED
@@ -222,7 +230,7 @@ PROJECTED projected_at(vec3 p) {
     vec3 at = tex;
 #endif
 #ifdef CHANNELS
-    return projected_channels(SAMPLE_VALUES(tex, at));
+    return projected_channels(SAMPLE_CHANNELS(tex, at));
 #else
     return projected_value(SAMPLE_VALUE(tex, at));
 #endif

@@ -1,5 +1,5 @@
 // Image-aligned slices through a block's 3D image: one trilinear fetch (and, shaded, one of the
-// gradient image). CHANNELS: up to four channels in the components of one image. PREINTEGRATED: a second fetch where the pixel's ray meets the next plane
+// gradient image). CHANNELS: up to four channels (channel_fetch.glsl). PREINTEGRATED: a second fetch where the pixel's ray meets the next plane
 // behind this one, and the segment between the two through the pre-integration table.
 // Included by slice*.frag.
 #extension GL_GOOGLE_include_directive : require
@@ -7,6 +7,10 @@
 #include "bindings.glsl"
 
 layout(set = 0, binding = BINDING_VOLUME) uniform sampler3D volume_tex;
+#ifdef CHANNELS
+#define CHANNEL_SAMPLER sampler3D
+#include "channel_fetch.glsl"
+#endif
 #if defined(PREINTEGRATED) || defined(CHANNELS)
 layout(set = 0, binding = BINDING_LUT) uniform sampler2D lut_tex;
 #else
@@ -30,10 +34,10 @@ layout(early_fragment_tests) in;
 
 void main() {
 #if defined(CHANNELS) && defined(PROJECT)
-    out_colour = clipped(world) ? vec4(0.0) : projected_channels(texture(volume_tex, tex.xyz));
+    out_colour = clipped(world) ? vec4(0.0) : projected_channels(channels_at(volume_tex, tex.xyz));
 #elif defined(CHANNELS)
     out_colour = clipped(world) ? vec4(0.0)
-                                : composite_channels(texture(volume_tex, tex.xyz), lut_tex, steps);
+                                : composite_channels(channels_at(volume_tex, tex.xyz), lut_tex, steps);
 #elif defined(PROJECT)
     // A clipped fragment leaves the MAX blend's result as it is.
     out_colour = clipped(world) ? vec4(0.0) : projected(texture(volume_tex, tex.xyz).r);

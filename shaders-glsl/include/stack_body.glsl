@@ -3,7 +3,7 @@
 // constant weight t (paper eq. 8: two fetches in one pass, no extra memory). Shaded, the
 // gradient stack is mixed the same way. PREINTEGRATED: a second such fetch where the pixel's ray
 // meets the next slice behind this one, and the segment between the two through the
-// pre-integration table. CHANNELS: up to four channels in the components of one stack.
+// pre-integration table. CHANNELS: up to four channels (channel_fetch.glsl).
 // Included by stack*.frag.
 #extension GL_GOOGLE_include_directive : require
 #include "slice_common.glsl"
@@ -11,6 +11,11 @@
 #include "stack_fetch.glsl"
 
 layout(set = 0, binding = BINDING_VOLUME) uniform sampler2DArray stack_tex;
+#ifdef CHANNELS
+#define CHANNEL_SAMPLER sampler2DArray
+#define STACK_CHANNELS
+#include "channel_fetch.glsl"
+#endif
 #if defined(PREINTEGRATED) || defined(CHANNELS)
 layout(set = 0, binding = BINDING_LUT) uniform sampler2D lut_tex;
 #else
@@ -36,10 +41,10 @@ layout(early_fragment_tests) in;
 void main() {
     vec2 uv = stack_uv(tex.xyz, int(pc.eye.w + 0.5));
 #if defined(CHANNELS) && defined(PROJECT)
-    out_colour = clipped(world) ? vec4(0.0) : projected_channels(fetch_mixed(stack_tex, uv, tex.w));
+    out_colour = clipped(world) ? vec4(0.0) : projected_channels(channels_at(stack_tex, uv, tex.w));
 #elif defined(CHANNELS)
     out_colour = clipped(world) ? vec4(0.0)
-                                : composite_channels(fetch_mixed(stack_tex, uv, tex.w), lut_tex, steps);
+                                : composite_channels(channels_at(stack_tex, uv, tex.w), lut_tex, steps);
 #elif defined(PROJECT)
     out_colour = clipped(world) ? vec4(0.0) : projected(fetch_mixed(stack_tex, uv, tex.w).r);
 #else

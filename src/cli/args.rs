@@ -5,7 +5,9 @@ use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
-use volslice::config::{Compositing, Drawing, Sampling, Units, DEFAULT_MARCHED_SAMPLING};
+use volslice::config::{
+    ChannelLayout, Compositing, Drawing, Sampling, Units, DEFAULT_MARCHED_SAMPLING,
+};
 use volslice::gradient::Shading;
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
@@ -672,6 +674,10 @@ pub struct UnitsArgs {
     pub block_size: Option<u32>,
     #[arg(long, value_enum, default_value_t = Blocking::Blocks3n)]
     pub blocking: Blocking,
+    /// Channels drawn together (--channel all): packed as one block image's components, or
+    /// separate, one image a channel (a hidden channel then holds no device bytes).
+    #[arg(long, value_enum, default_value_t = ChannelLayout::default())]
+    pub channel_layout: ChannelLayout,
 }
 
 impl UnitsArgs {
@@ -786,6 +792,9 @@ pub fn write_report(
     report.host_cache = source.and_then(|s| s.cache_report());
     report.volume = source.map(|s| volslice::render::report::VolumeAxes {
         channels: s.channel_count(),
+        channel_layout: renderer
+            .filter(|_| s.channel_count() > 1)
+            .map(|r| r.config().channel_layout.label()),
         time_point: s.time_points().map(|(t, _)| t),
         time_points: s.time_points().map(|(_, n)| n),
     });

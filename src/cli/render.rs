@@ -126,6 +126,7 @@ impl RenderArgs {
                 .compositing(units, scene.blend, scene.shading.as_ref()),
             leaping: self.compositing.leaping,
             sampling: self.compositing.sampling(drawing),
+            channel_layout: self.units.channel_layout,
             ..RenderConfig::default()
         })
     }

@@ -182,6 +182,7 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
         sampling: args
             .compositing
             .sampling(RenderConfig::default_drawing(units)),
+        channel_layout: args.units.channel_layout,
         ..RenderConfig::default()
     };
     render.validate(view.shading.enabled)?;

@@ -65,8 +65,4 @@ impl DrawLayout {
             Mode::ObjectAligned => 3,
         }
     }
-
-    pub fn images_per_block(&self) -> usize {
-        self.axes() * if self.shaded { 2 } else { 1 }
-    }
 }

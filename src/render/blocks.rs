@@ -1,6 +1,7 @@
 //! The resident blocks as the renderer holds them: each one's level, the signature its texels
 //! depend on and its images; which of them a plan keeps; and the blocks a rebuild carries over.
 
+use super::images::{images_per_block, Role};
 use crate::blocking::{self, Analysis, BlockGrid, Level, Plan};
 use crate::classify::Classification;
 use crate::scene::Mode;
@@ -8,24 +9,42 @@ use crate::vk::GpuImage;
 use glam::DVec3;
 use std::collections::HashMap;
 
-/// One resident block: its level, what its texels depend on, its images (one 3D image, or three
-/// stacks, then as many gradient images), and its world box.
+/// One resident block: its level, what its texels depend on, its images (for each scalar role
+/// one 3D image or three stacks, then as many gradient images), and its world box.
 pub(super) struct ResidentBlock {
     pub(super) id: usize,
     pub(super) level: u32,
     pub(super) signature: Vec<Level>,
+    /// The roles of its scalar images, in order (`images::block_images`).
+    pub(super) scalars: Vec<Role>,
     pub(super) images: Vec<GpuImage>,
     pub(super) lo: DVec3,
     pub(super) hi: DVec3,
 }
 
+/// The images a plan wants each block to hold: its scalar roles, one image of each per axis,
+/// and gradients when shaded.
+#[derive(Clone, Copy)]
+pub(super) struct WantedImages<'a> {
+    pub(super) scalars: &'a [Role],
+    pub(super) axes: usize,
+    pub(super) shaded: bool,
+}
+
+impl WantedImages<'_> {
+    pub(super) fn per_block(&self) -> usize {
+        images_per_block(self.axes, self.shaded, self.scalars)
+    }
+}
+
 /// The blocks `plan` wants, with their level and signature; frees every block of `blocks` the
-/// plan does not keep as it is, and the images past `per_block` (gradients an unshaded
-/// renderer does not need).
+/// plan does not keep as it is, and the images a kept block no longer needs (gradients an
+/// unshaded renderer does not, a channel now hidden). A block missing a scalar role `wanted`
+/// asks for (a channel shown again) is made anew whole.
 pub(super) fn retain_planned(
     blocks: &mut Vec<ResidentBlock>,
     plan: &Plan,
-    per_block: usize,
+    images: WantedImages,
 ) -> Vec<(usize, u32, Vec<Level>)> {
     let grid = &plan.grid;
     let wanted: Vec<(usize, u32, Vec<Level>)> = (0..grid.len())
@@ -35,11 +54,38 @@ pub(super) fn retain_planned(
         })
         .collect();
     let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
-    blocks.retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
+    blocks.retain(|b| {
+        keep.get(&b.id).is_some_and(|s| **s == b.signature)
+            && images.scalars.iter().all(|r| b.scalars.contains(r))
+    });
     for b in blocks.iter_mut() {
-        b.images.truncate(per_block);
+        keep_wanted_images(b, images);
     }
     wanted
+}
+
+/// Frees block `b`'s images of roles `wanted` does not name (it holds every one it names).
+fn keep_wanted_images(b: &mut ResidentBlock, wanted: WantedImages) {
+    let axes = wanted.axes;
+    let held = b.scalars.len();
+    let mut images: Vec<Option<GpuImage>> = std::mem::take(&mut b.images)
+        .into_iter()
+        .map(Some)
+        .collect();
+    let mut kept = Vec::with_capacity(wanted.per_block());
+    for role in wanted.scalars {
+        let at = b.scalars.iter().position(|r| r == role).expect("retained");
+        kept.extend(
+            images[at * axes..(at + 1) * axes]
+                .iter_mut()
+                .filter_map(Option::take),
+        );
+    }
+    if wanted.shaded {
+        kept.extend(images.iter_mut().skip(held * axes).filter_map(Option::take));
+    }
+    b.scalars = wanted.scalars.to_vec();
+    b.images = kept;
 }
 
 /// A time point's blocks, uploaded before it is shown.

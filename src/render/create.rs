@@ -1,9 +1,9 @@
 //! Building a renderer: the layout it is made for, the plan under the GPU's budget (known
 //! before anything is allocated), then every resource, or none.
 
-use super::blocks::{retain_planned, Adopted};
+use super::blocks::{retain_planned, Adopted, WantedImages};
 use super::encoding::{choose_encoding, choose_target_format};
-use super::images::Role;
+use super::images::{images_per_block, Role};
 use super::images::{
     lighting_desc, lighting_slot, mask_readback_desc, vertex_buffer_desc, FixedImages,
 };
@@ -14,7 +14,7 @@ use super::{tiles, upload};
 use crate::blocking::Analysis;
 use crate::blocking::{self, BlockGrid, Plan};
 use crate::classify::Classification;
-use crate::config::{Compositing, RenderConfig, Units};
+use crate::config::{ChannelLayout, Compositing, RenderConfig, Units};
 use crate::draw::vertex_capacity;
 use crate::draw::DrawLayout;
 use crate::error::Error;
@@ -134,6 +134,8 @@ impl SliceRenderer {
         adopted: &mut Option<Adopted>,
     ) -> Result<Built, Error> {
         let (target_format, target_bytes_per_pixel) = choose_target_format(gpu)?;
+        let separate =
+            volume.channel_count() > 1 && config.channel_layout == ChannelLayout::Separate;
         let layout = Layout {
             draw: DrawLayout {
                 config,
@@ -147,13 +149,14 @@ impl SliceRenderer {
                 shaded: view.shading.enabled,
                 gradient_range: view.range,
             },
-            encoding: choose_encoding(gpu, volume)?,
+            encoding: choose_encoding(gpu, volume, separate)?,
             target_bytes_per_pixel,
             channels: volume.channel_count(),
+            separate,
         };
         let images = layout.fixed_images(target_format);
         let planned = plan_for(gpu, &layout, volume, view, &images)?;
-        if let Some(larger) = too_many_images(gpu, &layout, &planned.plan) {
+        if let Some(larger) = too_many_images(gpu, &layout, &planned.plan, view) {
             return Ok(Built::TooManyImages { larger });
         }
         let plan = &planned.plan;
@@ -191,7 +194,13 @@ impl SliceRenderer {
             Some(a) => (a.blocks, a.uploaded_bytes, a.time, a.class_cache),
             None => (Vec::new(), 0, 0, Default::default()),
         };
-        retain_planned(&mut blocks, &planned.plan, layout.draw.images_per_block());
+        let scalars = layout.scalar_roles(view);
+        let wanted = WantedImages {
+            scalars: &scalars,
+            axes: layout.draw.axes(),
+            shaded: layout.draw.shaded,
+        };
+        retain_planned(&mut blocks, &planned.plan, wanted);
         let target = gpu.create_image(images.target.clone())?;
         let depth = images
             .depth
@@ -238,6 +247,7 @@ impl SliceRenderer {
             early,
             vertices,
             blocks,
+            scalars,
             lighting,
             target,
             lut,
@@ -367,8 +377,13 @@ fn plan_for(
 
 /// The next block size when the plan needs more block images than the device allows
 /// allocations (and a larger one exists).
-fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan) -> Option<Units> {
-    let resident_images = plan.levels.iter().flatten().count() * layout.draw.images_per_block();
+fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan, view: &View) -> Option<Units> {
+    let per_block = images_per_block(
+        layout.draw.axes(),
+        layout.draw.shaded,
+        &layout.scalar_roles(view),
+    );
+    let resident_images = plan.levels.iter().flatten().count() * per_block;
     let allowed = image_allocations_allowed(gpu);
     match layout.draw.config.units {
         Units::Blocks3n { log2: n, .. } if resident_images > allowed && n < blocking::MAX_LOG2 => {
@@ -415,7 +430,7 @@ fn slice_pipeline(
             Some(_) => SliceBlend::Max,
             None => SliceBlend::Composite(layout.draw.order),
         },
-        layout.channels > 1,
+        layout.channel_reads(),
     )?;
     let projection = match projection {
         Some(image) => Some(Projection {

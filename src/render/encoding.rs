@@ -70,7 +70,13 @@ impl Encoding {
     }
 }
 
-pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<Encoding, Error> {
+/// The encoding of `volume`'s texels: its channels packed as components, or with `separate`
+/// (layout B) one channel a texel.
+pub(super) fn choose_encoding(
+    gpu: &Gpu,
+    volume: &dyn VolumeSource,
+    separate: bool,
+) -> Result<Encoding, Error> {
     let filterable = |format| {
         gpu.format_supports(
             format,
@@ -127,7 +133,10 @@ pub(super) fn choose_encoding(gpu: &Gpu, volume: &dyn VolumeSource) -> Result<En
             }
         }
     };
-    let encoding = encoding.with_channels(volume.channel_count());
+    let encoding = match separate {
+        true => encoding,
+        false => encoding.with_channels(volume.channel_count()),
+    };
     if !filterable(encoding.format) {
         return Err(GpuError::Unsupported(format!(
             "{:?} cannot be sampled with linear filtering on {}",

@@ -20,7 +20,10 @@ pub(super) fn stack_layer_size(extent: [usize; 3], axis: usize) -> [usize; 2] {
 /// What a block image holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(super) enum Role {
+    /// The volume's value (of every channel drawn together, packed as components).
     Scalar,
+    /// Layout B (`ChannelLayout::Separate`): channel `c` alone, one component.
+    Channel(u8),
     /// Gradient direction and magnitude (RGBA8_SNORM), for shading.
     Gradient,
 }
@@ -31,14 +34,27 @@ pub(super) const GRADIENT_FORMAT: Format = Format::R8G8B8A8_SNORM;
 /// device supports.
 pub(super) const DEPTH_FORMAT: Format = Format::D16_UNORM;
 
-/// The images a block at `level` needs, scalar first: one 3D image, or three stacks (as 2D
-/// arrays: width, height, layers), and as many gradient images when shaded.
+/// The scalar roles each block holds: the one scalar image (a plain volume, or channels packed
+/// as components), or in layout B one image for each channel of `shown`.
+pub(super) fn scalar_roles(separate: bool, shown: &[bool]) -> Vec<Role> {
+    match separate {
+        false => vec![Role::Scalar],
+        true => (0..shown.len())
+            .filter(|&c| shown[c])
+            .map(|c| Role::Channel(c as u8))
+            .collect(),
+    }
+}
+
+/// The images a block at `level` needs, scalars first (one per role of `scalars`, in order):
+/// one 3D image, or three stacks (as 2D arrays: width, height, layers), and as many gradient
+/// images when shaded.
 pub(super) fn block_images(
     grid: &BlockGrid,
     b: BlockIndex,
     level: u32,
-    mode: Mode,
-    shaded: bool,
+    (mode, shaded): (Mode, bool),
+    scalars: &[Role],
 ) -> Vec<(Role, [usize; 3])> {
     let e = grid.extent(b, level);
     let extents: Vec<[usize; 3]> = match mode {
@@ -50,15 +66,19 @@ pub(super) fn block_images(
             })
             .collect(),
     };
-    let roles: &[Role] = if shaded {
-        &[Role::Scalar, Role::Gradient]
-    } else {
-        &[Role::Scalar]
-    };
-    roles
+    let gradient = shaded.then_some(Role::Gradient);
+    scalars
         .iter()
-        .flat_map(|&role| extents.iter().map(move |&e| (role, e)))
+        .copied()
+        .chain(gradient)
+        .flat_map(|role| extents.iter().map(move |&e| (role, e)))
         .collect()
+}
+
+/// Images per block: one 3D image or three stacks for each scalar role, and as many gradient
+/// images when shaded.
+pub(super) fn images_per_block(axes: usize, shaded: bool, scalars: &[Role]) -> usize {
+    axes * (scalars.len() + shaded as usize)
 }
 
 pub(super) fn image_desc(
@@ -70,8 +90,8 @@ pub(super) fn image_desc(
 ) -> ImageDesc {
     let [w, h, d] = extent.map(|x| x as u32);
     let (format, category) = match (role, mode) {
-        (Role::Scalar, Mode::ImageAligned) => (scalar_format, Category::Volume),
-        (Role::Scalar, Mode::ObjectAligned) => (scalar_format, Category::Stacks),
+        (Role::Scalar | Role::Channel(_), Mode::ImageAligned) => (scalar_format, Category::Volume),
+        (Role::Scalar | Role::Channel(_), Mode::ObjectAligned) => (scalar_format, Category::Stacks),
         (Role::Gradient, _) => (GRADIENT_FORMAT, Category::Gradients),
     };
     match mode {
@@ -82,7 +102,7 @@ pub(super) fn image_desc(
 
 pub(super) fn texel_bytes(role: Role, encoding: &Encoding) -> usize {
     match role {
-        Role::Scalar => encoding.bytes_per_voxel,
+        Role::Scalar | Role::Channel(_) => encoding.bytes_per_voxel,
         Role::Gradient => 4,
     }
 }

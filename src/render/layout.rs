@@ -3,14 +3,14 @@
 //! classification it asks for, and the shader variant it draws with.
 
 use super::encoding::Encoding;
-use super::images::{FixedImages, DEPTH_FORMAT};
+use super::images::{scalar_roles, FixedImages, Role, DEPTH_FORMAT};
 use crate::blocking::{Analysis, BlockGrid};
 use crate::classify::Classification;
 use crate::draw::DrawLayout;
 use crate::residency::Category;
 use crate::scene::{Mode, View, MAX_CHANNELS};
 use crate::transfer::{TransferFunction, LUT_ENTRIES, PREINTEGRATION_ENTRIES};
-use crate::vk::{Format, ImageDesc, ImageUsageFlags, SliceShader};
+use crate::vk::{Channels, Format, ImageDesc, ImageUsageFlags, SliceShader};
 
 /// What the renderer was made for: fixed for its life. `draw` is what the CPU side of drawing
 /// needs; the texel encoding and the target's format are the device's.
@@ -20,9 +20,31 @@ pub(super) struct Layout {
     pub(super) target_bytes_per_pixel: usize,
     /// Channels drawn together (1: a plain volume).
     pub(super) channels: usize,
+    /// Layout B: each channel drawn together in a block image of its own.
+    pub(super) separate: bool,
 }
 
 impl Layout {
+    /// The scalar roles of each block's images for `view`'s shown channels.
+    pub(super) fn scalar_roles(&self, view: &View) -> Vec<Role> {
+        let shown: Vec<bool> = view.channels.iter().map(|c| c.visible).collect();
+        scalar_roles(self.separate, &shown)
+    }
+
+    /// How the slice pipeline reads the channels drawn together.
+    pub(super) fn channel_reads(&self) -> Channels {
+        match (self.channels, self.separate) {
+            (1, _) => Channels::One,
+            (_, false) => Channels::Packed,
+            (count, true) => Channels::Separate(count as u32),
+        }
+    }
+
+    /// The mode and shading, which fix the images of each scalar role (`block_images`).
+    pub(super) fn block_kind(&self) -> (Mode, bool) {
+        (self.draw.mode(), self.draw.shaded)
+    }
+
     /// The images the renderer holds besides the blocks, as the plan counts them.
     pub(super) fn fixed_images(&self, target_format: Format) -> FixedImages {
         let early = self.draw.config.early_termination().is_some();

@@ -141,8 +141,9 @@ impl PlanRequest<'_> {
             layout.draw.shaded,
         )?;
         let costs = &*costs;
+        let scalars = layout.scalar_roles(self.view);
         let block_bytes = |b: BlockIndex, level: u32| -> u64 {
-            block_images(&grid, b, level, layout.draw.mode(), layout.draw.shaded)
+            block_images(&grid, b, level, layout.block_kind(), &scalars)
                 .iter()
                 .map(|k| costs[k])
                 .sum()
@@ -187,13 +188,12 @@ impl PlanRequest<'_> {
         costs: &mut HashMap<(Role, [usize; 3]), u64>,
     ) -> Result<u64, Error> {
         let layout = self.layout;
+        let scalars = layout.scalar_roles(self.view);
         let mut largest_layer = 0u64;
         for id in (0..grid.len()).filter(|&id| !self.empty[id]) {
             let b = grid.index(id);
             for level in 0..=grid.log2() {
-                for (role, e) in
-                    block_images(grid, b, level, layout.draw.mode(), layout.draw.shaded)
-                {
+                for (role, e) in block_images(grid, b, level, layout.block_kind(), &scalars) {
                     if let std::collections::hash_map::Entry::Vacant(slot) = costs.entry((role, e))
                     {
                         let desc = image_desc(

@@ -242,8 +242,8 @@ impl SliceRenderer {
             grid,
             grid.index(id),
             level,
-            self.mode(),
-            self.layout.draw.shaded,
+            self.layout.block_kind(),
+            &self.scalars,
         )
         .iter()
         .map(|k| self.image_costs.get(k).copied().unwrap_or(0))

@@ -140,6 +140,8 @@ pub struct SliceRenderer {
     /// is drawn from its own region.
     pub(super) vertices: Ring,
     pub(super) blocks: Vec<ResidentBlock>,
+    /// The scalar roles every resident block holds (layout B: the channels shown).
+    pub(super) scalars: Vec<Role>,
     pub(super) lighting: Option<Lighting>,
     pub(super) target: GpuImage,
     pub(super) lut: GpuImage,
@@ -173,6 +175,15 @@ impl SliceRenderer {
     /// The render target's format on `gpu`: what anything drawing over a frame is made for.
     pub fn target_format(gpu: &Gpu) -> Result<Format, Error> {
         encoding::choose_target_format(gpu).map(|(format, _)| format)
+    }
+
+    /// The images the current plan wants each block to hold.
+    pub(super) fn wanted_images(&self) -> super::blocks::WantedImages<'_> {
+        super::blocks::WantedImages {
+            scalars: &self.scalars,
+            axes: self.layout.draw.axes(),
+            shaded: self.layout.draw.shaded,
+        }
     }
 
     pub fn gpu(&self) -> &Arc<Gpu> {

@@ -91,6 +91,8 @@ impl SliceRenderer {
             images: &images,
         };
         self.plan = request.plan(self.plan.grid.clone(), &mut self.image_costs, budget)?;
+        // Layout B: a channel hidden frees its images, one shown again is uploaded.
+        self.scalars = self.layout.scalar_roles(view);
         // A re-plan is made resident whole: progressive residency is for the first plan.
         self.planned = None;
         self.resize_vertices(view)?;

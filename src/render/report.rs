@@ -40,6 +40,9 @@ pub struct ResidencyReport {
 pub struct VolumeAxes {
     /// Channels drawn together (1 for a volume of one, or one channel chosen of several).
     pub channels: usize,
+    /// Several channels: how the blocks hold them ("packed" or "separate").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub channel_layout: Option<&'static str>,
     /// The time point drawn and how many the file holds, for a series.
     pub time_point: Option<usize>,
     pub time_points: Option<usize>,
@@ -104,7 +107,11 @@ impl ResidencyReport {
                 (Some(t), Some(n)) => format!(", time point {t} of {n}"),
                 _ => String::new(),
             };
-            let _ = writeln!(t, "  volume: {} channel(s) drawn{time}", v.channels);
+            let layout = match v.channel_layout {
+                Some(l) => format!(" ({l})"),
+                None => String::new(),
+            };
+            let _ = writeln!(t, "  volume: {} channel(s) drawn{layout}{time}", v.channels);
         }
         row(&mut t, "budget", self.budget);
         row(&mut t, "peak (ledger)", self.peak);

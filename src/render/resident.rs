@@ -30,10 +30,15 @@ impl SliceRenderer {
         // The blocks the plan drops go to the deletion queue here, so that what is made below
         // can wait for their bytes (`Gpu::reserve`); the sets that name them are made anew at
         // the end, before any frame binds them.
+        let per_block = self.wanted_images().per_block();
         let wanted = retain_planned(
             &mut self.blocks,
             &self.plan,
-            self.layout.draw.images_per_block(),
+            super::blocks::WantedImages {
+                scalars: &self.scalars,
+                axes: self.layout.draw.axes(),
+                shaded: self.layout.draw.shaded,
+            },
         );
         self.apply_pending_budget()?;
         self.check_allocation_count(wanted.len())?;
@@ -42,7 +47,7 @@ impl SliceRenderer {
         // `retain` kept the blocks in id order.
         for (id, level, signature) in wanted {
             match self.blocks.binary_search_by_key(&id, |b| b.id).ok() {
-                Some(i) if self.blocks[i].images.len() < self.layout.draw.images_per_block() => {
+                Some(i) if self.blocks[i].images.len() < per_block => {
                     self.add_gradients(i)?;
                     missing.push(i);
                 }
@@ -93,6 +98,7 @@ impl SliceRenderer {
             .map(|&(a, b)| SetSources {
                 image: &t.groups[a].image,
                 gradient: Some(&t.groups[b].image),
+                channels: None,
             })
             .collect();
         self.sets = self.pipeline.make_sets(&sources, &self.lut, None)?;
@@ -106,7 +112,7 @@ impl SliceRenderer {
     /// anything new is allocated.
     fn check_allocation_count(&self, blocks: usize) -> Result<(), Error> {
         let max_images = super::plan::image_allocations_allowed(&self.gpu);
-        let images = blocks * self.layout.draw.images_per_block();
+        let images = blocks * self.wanted_images().per_block();
         if images > max_images {
             return Err(GpuError::Unsupported(format!(
                 "the plan needs {images} block images and {} allows {max_images} allocations: use a larger --block-size",
@@ -131,6 +137,7 @@ impl SliceRenderer {
             id,
             level,
             signature,
+            scalars: self.scalars.clone(),
             images,
             lo,
             hi,
@@ -148,15 +155,21 @@ impl SliceRenderer {
     /// Block `id`'s images at `level`, from image `from` of `block_images`' list on.
     fn create_images(&self, id: usize, level: u32, from: usize) -> Result<Vec<GpuImage>, Error> {
         let b = self.plan.grid.index(id);
-        let (mode, shaded) = (self.layout.draw.mode(), self.layout.draw.shaded);
+        let mode = self.layout.draw.mode();
         let format = self.layout.encoding.format;
-        let mut images = Vec::with_capacity(self.layout.draw.images_per_block());
-        let all = block_images(&self.plan.grid, b, level, mode, shaded);
+        let mut images = Vec::with_capacity(self.wanted_images().per_block());
+        let all = block_images(
+            &self.plan.grid,
+            b,
+            level,
+            self.layout.block_kind(),
+            &self.scalars,
+        );
         for (n, (role, extent)) in all.into_iter().enumerate().skip(from) {
-            let what = if role == Role::Gradient {
-                " gradient"
-            } else {
-                ""
+            let what = match role {
+                Role::Gradient => " gradient".to_string(),
+                Role::Channel(c) => format!(" channel {c}"),
+                Role::Scalar => String::new(),
             };
             let name = match mode {
                 Mode::ImageAligned => {
@@ -176,18 +189,34 @@ impl SliceRenderer {
         Ok(images)
     }
 
-    /// One set per block and axis (its scalar image and, shaded, the matching gradient image),
-    /// and the outlines (when shown) of the blocks now resident: whatever changed the blocks
-    /// (a re-plan, a time point) calls this last.
+    /// One set per block and axis (its scalar image and, shaded, the matching gradient image;
+    /// layout B, each channel's image), and the outlines (when shown) of the blocks now
+    /// resident: whatever changed the blocks (a re-plan, a time point) calls this last.
     pub(super) fn make_block_sets(&mut self) -> Result<(), Error> {
         let axes = self.layout.draw.axes();
+        let channels = self.layout.channels;
+        let separate = self.layout.separate;
         let sources: Vec<SetSources> = self
             .blocks
             .iter()
             .flat_map(|b| {
-                (0..axes).map(move |axis| SetSources {
-                    image: &b.images[axis],
-                    gradient: b.images.get(axes + axis),
+                (0..axes).map(move |axis| {
+                    // Layout B: channel c's image, or (hidden) the block's first: its LUT
+                    // row shows nothing.
+                    let of_channel = |c: usize| {
+                        let at = b.scalars.iter().position(|r| *r == Role::Channel(c as u8));
+                        &b.images[at.unwrap_or(0) * axes + axis]
+                    };
+                    SetSources {
+                        image: match separate {
+                            true => of_channel(0),
+                            false => &b.images[axis],
+                        },
+                        gradient: b.images.get(b.scalars.len() * axes + axis),
+                        channels: separate.then(|| {
+                            [1, 2, 3].map(|c| of_channel(if c < channels { c } else { 0 }))
+                        }),
+                    }
                 })
             })
             .collect();

@@ -220,7 +220,7 @@ impl SliceRenderer {
             };
         }
         let mut none = Vec::new();
-        let wanted = retain_planned(&mut none, &plan, self.layout.draw.images_per_block());
+        let wanted = retain_planned(&mut none, &plan, self.wanted_images());
         let mut blocks = Vec::with_capacity(wanted.len());
         for (id, level, signature) in wanted {
             blocks.push(self.create_block(id, level, signature)?);

@@ -116,11 +116,11 @@ fn upload_batch(
                 .skip(from)
                 .map(move |(n, image)| {
                     let desc = image.desc();
-                    let role = if n < axes {
-                        Role::Scalar
-                    } else {
-                        Role::Gradient
-                    };
+                    let role = block
+                        .scalars
+                        .get(n / axes)
+                        .copied()
+                        .unwrap_or(Role::Gradient);
                     let layers = match mode {
                         Mode::ImageAligned => desc.extent[2],
                         Mode::ObjectAligned => desc.layers,
@@ -204,6 +204,9 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
                             layout.encoding.write_component(c, 0.0, texel)
                         }
                     }
+                    Role::Channel(c) => layout
+                        .encoding
+                        .write(scalars.at(&voxels[c as usize], j), texel),
                     Role::Gradient => {
                         // Shading draws one channel (`create` refuses it for several).
                         let g = crate::gradient::quantise(blocking::gradient_texel(

@@ -9,6 +9,8 @@ pub const LUT: u32 = 1;
 pub const SECOND: u32 = 2;
 /// Shaded: the lighting uniform buffer.
 pub const LIGHTING: u32 = 3;
+/// Layout B (channels in images of their own): channels 1, 2 and 3 (channel 0 is `VOLUME`).
+pub const CHANNELS: [u32; 3] = [4, 5, 6];
 
 #[cfg(test)]
 mod tests {
@@ -28,5 +30,9 @@ mod tests {
         assert_eq!(defined("LUT"), super::LUT);
         assert_eq!(defined("SECOND"), super::SECOND);
         assert_eq!(defined("LIGHTING"), super::LIGHTING);
+        assert_eq!(
+            ["CHANNEL1", "CHANNEL2", "CHANNEL3"].map(defined),
+            super::CHANNELS
+        );
     }
 }

@@ -43,15 +43,29 @@ impl GraphicsPipelineDesc<'_> {
     pub(super) fn create(&self, gpu: &Arc<Gpu>) -> Result<Owned<vk::Pipeline>, GpuError> {
         let vertex = self.vertex.module(gpu)?;
         let fragment = self.fragment.module(gpu)?;
+        // Specialisation constant 0 of the fragment shader, an int, where it has one.
+        let value = self.fragment.constant.unwrap_or(0).to_ne_bytes();
+        let entries = [vk::SpecializationMapEntry {
+            constant_id: 0,
+            offset: 0,
+            size: value.len(),
+        }];
+        let specialisation = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(&value);
+        let mut fragment_stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::FRAGMENT)
+            .module(fragment.raw())
+            .name(c"main");
+        if self.fragment.constant.is_some() {
+            fragment_stage = fragment_stage.specialization_info(&specialisation);
+        }
         let stages = [
             vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::VERTEX)
                 .module(vertex.raw())
                 .name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(fragment.raw())
-                .name(c"main"),
+            fragment_stage,
         ];
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(self.bindings)

@@ -45,7 +45,7 @@ pub use render_pass::KeptTarget;
 pub use resolve::{ResolvePass, ResolvePush};
 pub use ring::Ring;
 pub use slice::{
-    SetSources, SlicePass, SlicePipeline, SliceShader, SourceSets, MARCH_BOX_VERTICES,
+    Channels, SetSources, SlicePass, SlicePipeline, SliceShader, SourceSets, MARCH_BOX_VERTICES,
 };
 pub use swapchain::{Presented, Swapchain};
 pub use ui::{UiMesh, UiPainter, UiVertex};

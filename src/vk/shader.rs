@@ -16,11 +16,25 @@ pub(super) mod spirv {
 pub(super) struct Shader {
     pub code: &'static [u8],
     pub name: &'static str,
+    /// The value of specialisation constant 0 (an `int`), where the shader declares one.
+    pub constant: Option<i32>,
 }
 
 impl Shader {
     pub(super) const fn new(code: &'static [u8], name: &'static str) -> Shader {
-        Shader { code, name }
+        Shader {
+            code,
+            name,
+            constant: None,
+        }
+    }
+
+    /// The same shader with its specialisation constant 0 set to `value`.
+    pub(super) const fn with_constant(self, value: i32) -> Shader {
+        Shader {
+            constant: Some(value),
+            ..self
+        }
     }
 
     /// The shader module, named after its file.

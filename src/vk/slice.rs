@@ -25,7 +25,7 @@ fn shader_code(
     shader: SliceShader,
     shaded: bool,
     blend: SliceBlend,
-    channels: bool,
+    channels: Channels,
 ) -> Result<(Shader, Shader), GpuError> {
     let vert = match shader {
         SliceShader::Tiles => Shader::new(spirv::TILE_VERT, "tile.vert"),
@@ -35,8 +35,14 @@ fn shader_code(
         }
         _ => Shader::new(spirv::SLICE_VERT, "slice.vert"),
     };
-    if channels {
-        return Ok((vert, channels_fragment(shader, blend == SliceBlend::Max)?));
+    let project = blend == SliceBlend::Max;
+    match channels {
+        Channels::One => {}
+        Channels::Packed => return Ok((vert, channels_fragment(shader, project)?)),
+        Channels::Separate(count) => {
+            let frag = separate_channels_fragment(shader, project)?.with_constant(count as i32);
+            return Ok((vert, frag));
+        }
     }
     if blend == SliceBlend::Max {
         let frag = match (shader, shaded) {
@@ -150,6 +156,55 @@ fn channels_fragment(shader: SliceShader, project: bool) -> Result<Shader, GpuEr
     })
 }
 
+/// `channels_fragment` for layout B: each channel sampled from an image of its own, as many as
+/// specialisation constant 0 says.
+fn separate_channels_fragment(shader: SliceShader, project: bool) -> Result<Shader, GpuError> {
+    Ok(match (shader, project) {
+        (SliceShader::Volume3d, false) => {
+            Shader::new(spirv::SLICE_SEPARATE_FRAG, "slice_separate.frag")
+        }
+        (SliceShader::Volume3d, true) => {
+            Shader::new(spirv::SLICE_SEPARATE_PROJECT_FRAG, "slice_separate_project.frag")
+        }
+        (SliceShader::Stack, false) => {
+            Shader::new(spirv::STACK_SEPARATE_FRAG, "stack_separate.frag")
+        }
+        (SliceShader::Stack, true) => {
+            Shader::new(spirv::STACK_SEPARATE_PROJECT_FRAG, "stack_separate_project.frag")
+        }
+        (SliceShader::Marched | SliceShader::MarchedLeap, false) => {
+            Shader::new(spirv::MARCH_SEPARATE_FRAG, "march_separate.frag")
+        }
+        (SliceShader::Marched | SliceShader::MarchedLeap, true) => {
+            Shader::new(spirv::MARCH_SEPARATE_PROJECT_FRAG, "march_separate_project.frag")
+        }
+        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, false) => {
+            Shader::new(spirv::MARCH_STACK_SEPARATE_FRAG, "march_stack_separate.frag")
+        }
+        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, true) => Shader::new(
+            spirv::MARCH_STACK_SEPARATE_PROJECT_FRAG,
+            "march_stack_separate_project.frag",
+        ),
+        _ => {
+            return Err(GpuError::Unsupported(format!(
+                "several channels are drawn from 3D blocks, post-classified and unshaded, not {shader:?}"
+            )))
+        }
+    })
+}
+
+/// How a slice pipeline reads the channels drawn together.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Channels {
+    /// One value a texel: a plain volume, or one channel chosen.
+    One,
+    /// Layout A: up to four channels as the components of one image.
+    Packed,
+    /// Layout B: this many channels (2 to 4), each in an image of its own (channel 0 at the
+    /// volume binding, the others at `bindings::CHANNELS`).
+    Separate(u32),
+}
+
 /// What a slice render pass draws with.
 pub struct SlicePass<'a> {
     pub sets: &'a SourceSets,
@@ -237,6 +292,9 @@ pub struct SourceSets {
 pub struct SetSources<'a> {
     pub image: &'a GpuImage,
     pub gradient: Option<&'a GpuImage>,
+    /// Layout B: the images of channels 1 to 3, in order (a channel hidden or absent takes any
+    /// other image of the block: its LUT row shows nothing).
+    pub channels: Option<[&'a GpuImage; 3]>,
 }
 
 /// Everything needed to draw slices into one target: render passes, framebuffer, sampler,
@@ -254,6 +312,7 @@ pub struct SlicePipeline {
     shader: SliceShader,
     /// Early termination: the depth mask is part of the slice passes.
     depth_mask: bool,
+    channels: Channels,
 }
 
 const PUSH_STAGES: vk::ShaderStageFlags = vk::ShaderStageFlags::from_raw(
@@ -270,7 +329,7 @@ impl SlicePipeline {
         shader: SliceShader,
         shaded: bool,
         blend: SliceBlend,
-        channels: bool,
+        channels: Channels,
     ) -> Result<SlicePipeline, GpuError> {
         let [width, height, _] = target.desc().extent;
         let extent = vk::Extent2D { width, height };
@@ -289,6 +348,9 @@ impl SlicePipeline {
                 bindings::LIGHTING,
                 vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC,
             ));
+        }
+        if let Channels::Separate(_) = channels {
+            list.extend(bindings::CHANNELS.map(|b| (b, image)));
         }
         let set_layout = set_layout(gpu, &list)?;
         let push_bytes = std::mem::size_of::<SlicePushConstants>() as u32;
@@ -330,6 +392,7 @@ impl SlicePipeline {
             shaded,
             shader,
             depth_mask: depth.is_some(),
+            channels,
         })
     }
 
@@ -351,7 +414,7 @@ impl SlicePipeline {
         let sizes = [
             vk::DescriptorPoolSize {
                 ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-                descriptor_count: 3 * count.max(1),
+                descriptor_count: 6 * count.max(1),
             },
             vk::DescriptorPoolSize {
                 ty: vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC,
@@ -393,16 +456,14 @@ impl SlicePipeline {
                 range: slot,
             };
         }
-        let infos: Vec<[vk::DescriptorImageInfo; 1]> = images
-            .iter()
-            .map(|image| {
-                [vk::DescriptorImageInfo {
-                    sampler: self.sampler.raw(),
-                    image_view: image.view,
-                    image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                }]
-            })
-            .collect();
+        let info = |image: &&GpuImage| {
+            [vk::DescriptorImageInfo {
+                sampler: self.sampler.raw(),
+                image_view: image.view,
+                image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            }]
+        };
+        let infos: Vec<[vk::DescriptorImageInfo; 1]> = images.iter().map(info).collect();
         let mut writes: Vec<vk::WriteDescriptorSet> = infos
             .iter()
             .enumerate()
@@ -423,6 +484,29 @@ impl SlicePipeline {
                     .buffer_info(&buffer_info),
             );
         }
+        let channel_infos: Vec<[vk::DescriptorImageInfo; 1]> =
+            match (self.channels, source.channels) {
+                (Channels::Separate(_), Some(channels)) => channels.iter().map(info).collect(),
+                (Channels::Separate(_), None) => {
+                    return Err(GpuError::Unsupported(
+                        "a pipeline of channels in images of their own needs each channel's image"
+                            .into(),
+                    ))
+                }
+                _ => Vec::new(),
+            };
+        writes.extend(
+            channel_infos
+                .iter()
+                .zip(bindings::CHANNELS)
+                .map(|(info, binding)| {
+                    vk::WriteDescriptorSet::default()
+                        .dst_set(set)
+                        .dst_binding(binding)
+                        .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+                        .image_info(info)
+                }),
+        );
         // SAFETY: the set, sampler, views and buffer are alive, and the set is new: no
         // submission uses it yet.
         unsafe { self.gpu.raw.update_descriptor_sets(&writes, &[]) };

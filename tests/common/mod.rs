@@ -1,6 +1,7 @@
 //! Shared test fixtures: a validation-enforcing GPU, scenes, and image outputs for inspection.
 #![allow(dead_code)]
 
+pub mod channel_scenes;
 pub mod edges;
 pub mod xvfb;
 

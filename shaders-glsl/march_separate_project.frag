@@ -1,0 +1,6 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#define CHANNELS
+#define SEPARATE
+#define PROJECT
+#include "march_body.glsl"

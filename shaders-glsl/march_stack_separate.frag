@@ -1,0 +1,6 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#define STACK
+#define CHANNELS
+#define SEPARATE
+#include "march_body.glsl"

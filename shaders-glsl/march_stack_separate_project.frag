@@ -1,0 +1,7 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#define STACK
+#define CHANNELS
+#define SEPARATE
+#define PROJECT
+#include "march_body.glsl"
