@@ -93,12 +93,38 @@ fn separate_images_draw_the_packed_image_to_the_bit_in_every_drawing_and_blend()
                         println!("{label}: identical; block bytes packed {packed_held}, separate {separate_held}");
                     }
                 }
+                // Channel 0 hidden: the one at the volume binding is neither held nor fetched.
+                let mut hidden = view.clone();
+                hidden.channels[0].visible = false;
+                let base = config(Mode::ImageAligned, Drawing::Marched, blend);
+                let (packed, ..) = draw_counted(
+                    gpu,
+                    &source,
+                    &hidden,
+                    with_layout(base, ChannelLayout::Packed),
+                );
+                let (separate, ..) = draw_counted(
+                    gpu,
+                    &source,
+                    &hidden,
+                    with_layout(base, ChannelLayout::Separate),
+                );
+                assert!(
+                    max_difference(&packed, &image::RgbImage::new(SIZE, SIZE)) > 40,
+                    "channel 0 hidden: it draws something"
+                );
+                assert!(
+                    packed.as_raw() == separate.as_raw(),
+                    "{count} channels {}, channel 0 hidden: separate differs from packed by {}/255",
+                    blend.label(),
+                    max_difference(&packed, &separate)
+                );
             }
         }
     });
 }
 
-/// Block `config`'s renderer of `three` draws with every channel shown, then with channel 1
+/// `config`'s renderer of `three` draws with every channel shown, then with channel 1
 /// hidden: the two images, block bytes held and images resident, and what the hiding uploaded.
 struct Hidden {
     shown: (image::RgbImage, u64, usize),

@@ -21,9 +21,7 @@ use crate::error::Error;
 use crate::scene::View;
 use crate::slicing;
 use crate::source::VolumeSource;
-use crate::vk::{
-    Frame, Gpu, GpuImage, MarkPass, ResolvePass, Ring, SliceBlend, SlicePipeline, SliceShader,
-};
+use crate::vk::{Frame, Gpu, GpuImage, MarkPass, ResolvePass, Ring, SlicePipeline, SliceShader};
 use crate::voxel_frame::VoxelFrame;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -233,6 +231,7 @@ impl SliceRenderer {
             target: &target,
             lut: &lut,
             depth: depth.as_ref(),
+            view,
         };
         let (pipeline, projection) = slice_pipeline(gpu, &layout, &images, shader, draws_into)?;
         let early = early_pass(gpu, &layout, &target, depth)?;
@@ -404,6 +403,7 @@ struct DrawsInto<'a> {
     target: &'a GpuImage,
     lut: &'a GpuImage,
     depth: Option<&'a GpuImage>,
+    view: &'a View,
 }
 
 /// The slice pipeline: into the target, or for max and min into a projection image of its own
@@ -420,17 +420,11 @@ fn slice_pipeline(
         .clone()
         .map(|p| gpu.create_image(p))
         .transpose()?;
-    let pipeline = SlicePipeline::new(
+    let pipeline = layout.slice_pipeline(
         gpu,
-        projection.as_ref().unwrap_or(into.target),
-        into.depth,
+        (projection.as_ref().unwrap_or(into.target), into.depth),
         shader,
-        layout.draw.shaded,
-        match projection {
-            Some(_) => SliceBlend::Max,
-            None => SliceBlend::Composite(layout.draw.order),
-        },
-        layout.channel_reads(),
+        layout.channel_reads(into.view),
     )?;
     let projection = match projection {
         Some(image) => Some(Projection {

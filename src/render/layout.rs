@@ -10,7 +10,11 @@ use crate::draw::DrawLayout;
 use crate::residency::Category;
 use crate::scene::{Mode, View, MAX_CHANNELS};
 use crate::transfer::{TransferFunction, LUT_ENTRIES, PREINTEGRATION_ENTRIES};
-use crate::vk::{Channels, Format, ImageDesc, ImageUsageFlags, SliceShader};
+use crate::vk::{
+    Channels, Format, Gpu, GpuError, GpuImage, ImageDesc, ImageUsageFlags, SliceBlend,
+    SlicePipeline, SliceShader,
+};
+use std::sync::Arc;
 
 /// What the renderer was made for: fixed for its life. `draw` is what the CPU side of drawing
 /// needs; the texel encoding and the target's format are the device's.
@@ -31,13 +35,42 @@ impl Layout {
         scalar_roles(self.separate, &shown)
     }
 
-    /// How the slice pipeline reads the channels drawn together.
-    pub(super) fn channel_reads(&self) -> Channels {
+    /// How the slice pipeline reads the channels drawn together, `view`'s shown ones.
+    pub(super) fn channel_reads(&self, view: &View) -> Channels {
         match (self.channels, self.separate) {
             (1, _) => Channels::One,
             (_, false) => Channels::Packed,
-            (count, true) => Channels::Separate(count as u32),
+            (count, true) => Channels::Separate {
+                count: count as u32,
+                shown: (view.channels.iter().enumerate())
+                    .filter(|(_, c)| c.visible)
+                    .fold(0, |mask, (c, _)| mask | 1 << c),
+            },
         }
+    }
+
+    /// The slice pipeline drawing into `target` (the render target, or for max and min the
+    /// projection image) with the early-termination mask `depth`, reading `channels`.
+    pub(super) fn slice_pipeline(
+        &self,
+        gpu: &Arc<Gpu>,
+        (target, depth): (&GpuImage, Option<&GpuImage>),
+        shader: SliceShader,
+        channels: Channels,
+    ) -> Result<SlicePipeline, GpuError> {
+        let blend = match self.draw.config.blend.projects() {
+            true => SliceBlend::Max,
+            false => SliceBlend::Composite(self.draw.order),
+        };
+        SlicePipeline::new(
+            gpu,
+            target,
+            depth,
+            shader,
+            self.draw.shaded,
+            blend,
+            channels,
+        )
     }
 
     /// The mode and shading, which fix the images of each scalar role (`block_images`).

@@ -91,12 +91,32 @@ impl SliceRenderer {
             images: &images,
         };
         self.plan = request.plan(self.plan.grid.clone(), &mut self.image_costs, budget)?;
-        // Layout B: a channel hidden frees its images, one shown again is uploaded.
+        // Layout B: a channel hidden frees its images, one shown again is uploaded, and the
+        // pipeline fetches the shown ones alone.
         self.scalars = self.layout.scalar_roles(view);
+        self.respecialise(view)?;
         // A re-plan is made resident whole: progressive residency is for the first plan.
         self.planned = None;
         self.resize_vertices(view)?;
         self.make_resident(volume)
+    }
+
+    /// Layout B: a new slice pipeline where the channels shown changed (the old one goes to
+    /// the deletion queue; `make_resident` then makes the sets against the new one).
+    fn respecialise(&mut self, view: &View) -> Result<(), Error> {
+        let channels = self.layout.channel_reads(view);
+        if channels == self.pipeline.channels() {
+            return Ok(());
+        }
+        let target = self.projection.as_ref().map_or(&self.target, |p| &p.image);
+        let depth = self.early.as_ref().map(|e| &e.depth);
+        self.pipeline = self.layout.slice_pipeline(
+            &self.gpu,
+            (target, depth),
+            self.pipeline.shader(),
+            channels,
+        )?;
+        Ok(())
     }
 
     /// Makes the vertex ring as large as the new plan counted. The old one goes to the

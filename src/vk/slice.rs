@@ -39,8 +39,9 @@ fn shader_code(
     match channels {
         Channels::One => {}
         Channels::Packed => return Ok((vert, channels_fragment(shader, project)?)),
-        Channels::Separate(count) => {
-            let frag = separate_channels_fragment(shader, project)?.with_constant(count as i32);
+        Channels::Separate { count, shown } => {
+            let frag = separate_channels_fragment(shader, project)?
+                .with_constant(Channels::constant(count, shown));
             return Ok((vert, frag));
         }
     }
@@ -200,9 +201,18 @@ pub enum Channels {
     One,
     /// Layout A: up to four channels as the components of one image.
     Packed,
-    /// Layout B: this many channels (2 to 4), each in an image of its own (channel 0 at the
-    /// volume binding, the others at `bindings::CHANNELS`).
-    Separate(u32),
+    /// Layout B: `count` channels (2 to 4), each in an image of its own (channel 0 at the
+    /// volume binding, the others at `bindings::CHANNELS`), of which those in the bit mask
+    /// `shown` are fetched (a hidden one's LUT row shows nothing: it needs no fetch).
+    Separate { count: u32, shown: u32 },
+}
+
+impl Channels {
+    /// Specialisation constant 0 of the separate shaders: the count, and the mask above it
+    /// (channel_fetch.glsl).
+    fn constant(count: u32, shown: u32) -> i32 {
+        (count | shown << 4) as i32
+    }
 }
 
 /// What a slice render pass draws with.
@@ -349,7 +359,7 @@ impl SlicePipeline {
                 vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC,
             ));
         }
-        if let Channels::Separate(_) = channels {
+        if let Channels::Separate { .. } = channels {
             list.extend(bindings::CHANNELS.map(|b| (b, image)));
         }
         let set_layout = set_layout(gpu, &list)?;
@@ -394,6 +404,16 @@ impl SlicePipeline {
             depth_mask: depth.is_some(),
             channels,
         })
+    }
+
+    /// How the pipeline reads the channels drawn together.
+    pub fn channels(&self) -> Channels {
+        self.channels
+    }
+
+    /// The sampling the pipeline does.
+    pub fn shader(&self) -> SliceShader {
+        self.shader
     }
 
     /// The pass that keeps the target, its framebuffer and extent: what the outlines draw in.
@@ -486,8 +506,8 @@ impl SlicePipeline {
         }
         let channel_infos: Vec<[vk::DescriptorImageInfo; 1]> =
             match (self.channels, source.channels) {
-                (Channels::Separate(_), Some(channels)) => channels.iter().map(info).collect(),
-                (Channels::Separate(_), None) => {
+                (Channels::Separate { .. }, Some(channels)) => channels.iter().map(info).collect(),
+                (Channels::Separate { .. }, None) => {
                     return Err(GpuError::Unsupported(
                         "a pipeline of channels in images of their own needs each channel's image"
                             .into(),
