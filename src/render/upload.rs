@@ -28,6 +28,8 @@ struct BlockJob<'a> {
     entry: usize,
     axis: usize,
     role: Role,
+    /// Which of the block's scalar roles (and, in layout B, channels read) the image holds.
+    scalar: usize,
     layers: usize,
     layer_bytes: u64,
 }
@@ -74,7 +76,7 @@ pub(super) fn upload_blocks(
             }
         }
         let batch = &blocks[start..end];
-        // Each block's voxels, one `BlockVoxels` per channel.
+        // Each block's voxels, one `BlockVoxels` per channel its images hold (`read_channels`).
         let voxels: Vec<Vec<BlockVoxels>> = batch
             .par_iter()
             .map(|(block, _)| {
@@ -82,7 +84,7 @@ pub(super) fn upload_blocks(
                 let shift = grid
                     .step(plan.levels[block.id].expect("resident"))
                     .trailing_zeros();
-                (0..volume.channel_count())
+                read_channels(block, volume.channel_count())
                     .map(|c| volume.channel_block_voxels(c, grid, b, shift, layout.draw.shaded))
                     .collect::<Result<Vec<_>, _>>()
             })
@@ -91,6 +93,21 @@ pub(super) fn upload_blocks(
         start = end;
     }
     Ok(uploaded)
+}
+
+/// The channels whose voxels block `block`'s images are made from, in order: in layout B its
+/// images' channels (a hidden channel is not read), else every one of `count`.
+fn read_channels(block: &ResidentBlock, count: usize) -> impl Iterator<Item = usize> + '_ {
+    let separate: Vec<usize> = block
+        .scalars
+        .iter()
+        .filter_map(|r| match r {
+            Role::Channel(c) => Some(*c as usize),
+            _ => None,
+        })
+        .collect();
+    let all = separate.is_empty();
+    separate.into_iter().chain((0..count).filter(move |_| all))
 }
 
 /// `upload_blocks` for one batch whose voxels are read.
@@ -132,6 +149,7 @@ fn upload_batch(
                         entry,
                         axis: if mode == Mode::ImageAligned { 2 } else { n % 3 },
                         role,
+                        scalar: n / axes,
                         layers,
                         layer_bytes: (desc.extent[0] * desc.extent[1]) as u64 * texel,
                     }
@@ -204,9 +222,10 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
                             layout.encoding.write_component(c, 0.0, texel)
                         }
                     }
-                    Role::Channel(c) => layout
+                    // The block's k-th image of a channel holds the k-th channel read.
+                    Role::Channel(_) => layout
                         .encoding
-                        .write(scalars.at(&voxels[c as usize], j), texel),
+                        .write(scalars.at(&voxels[job.scalar], j), texel),
                     Role::Gradient => {
                         // Shading draws one channel (`create` refuses it for several).
                         let g = crate::gradient::quantise(blocking::gradient_texel(
