@@ -881,6 +881,42 @@ fn the_viewer_hides_a_channel_and_saves_it_in_the_scene() {
         b.as_raw(),
         "render draws the screenshot's scene"
     );
+    // One image a channel (layout B): hiding makes the pipeline anew while frames are in
+    // flight, and both screenshots are layout A's, to the bit.
+    let (all_b, hidden_b) = (
+        dir.path().join("all_b.png"),
+        dir.path().join("hidden_b.png"),
+    );
+    std::fs::write(
+        &script,
+        format!(
+            "screenshot {}\nchannel 1 hide\nwait 2\nscreenshot {}\nquit\n",
+            all_b.display(),
+            hidden_b.display()
+        ),
+    )
+    .unwrap();
+    scripted_view(
+        &xvfb.display,
+        &[
+            fixture,
+            "--channel",
+            "all",
+            "--channel-layout",
+            "separate",
+            "--size",
+            "160x120",
+        ],
+        &script,
+    );
+    for (packed, separate) in [(&a, &all_b), (&b, &hidden_b)] {
+        let separate_image = image::open(separate).unwrap().to_rgb8();
+        assert!(
+            packed.as_raw() == separate_image.as_raw(),
+            "{}: layout B's screenshot differs from layout A's",
+            separate.display()
+        );
+    }
     // The panel's Channels rows (one per channel: shown, colour, TF) draw without a validation
     // message, and the scene the panel's session saves lists the channels, not one of them.
     let window = dir.path().join("window.png");
