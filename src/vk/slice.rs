@@ -38,9 +38,9 @@ fn shader_code(
     let project = blend == SliceBlend::Max;
     match channels {
         Channels::One => {}
-        Channels::Packed => return Ok((vert, channels_fragment(shader, project)?)),
+        Channels::Packed => return Ok((vert, channels_fragment(shader, project, false)?)),
         Channels::Separate { count, shown } => {
-            let frag = separate_channels_fragment(shader, project)?
+            let frag = channels_fragment(shader, project, true)?
                 .with_constant(Channels::constant(count, shown));
             return Ok((vert, frag));
         }
@@ -121,77 +121,57 @@ fn shader_code(
 }
 
 /// The fragment shader drawing several channels together (unshaded, post-classified), composited
-/// or projected. Leaping pipelines take the plain one: their records leap nowhere.
-fn channels_fragment(shader: SliceShader, project: bool) -> Result<Shader, GpuError> {
-    Ok(match (shader, project) {
-        (SliceShader::Volume3d, false) => {
-            Shader::new(spirv::SLICE_CHANNELS_FRAG, "slice_channels.frag")
-        }
-        (SliceShader::Volume3d, true) => {
-            Shader::new(spirv::SLICE_CHANNELS_PROJECT_FRAG, "slice_channels_project.frag")
-        }
-        (SliceShader::Stack, false) => {
-            Shader::new(spirv::STACK_CHANNELS_FRAG, "stack_channels.frag")
-        }
-        (SliceShader::Stack, true) => {
-            Shader::new(spirv::STACK_CHANNELS_PROJECT_FRAG, "stack_channels_project.frag")
-        }
-        (SliceShader::Marched | SliceShader::MarchedLeap, false) => {
-            Shader::new(spirv::MARCH_CHANNELS_FRAG, "march_channels.frag")
-        }
-        (SliceShader::Marched | SliceShader::MarchedLeap, true) => {
-            Shader::new(spirv::MARCH_CHANNELS_PROJECT_FRAG, "march_channels_project.frag")
-        }
-        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, false) => {
-            Shader::new(spirv::MARCH_STACK_CHANNELS_FRAG, "march_stack_channels.frag")
-        }
-        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, true) => Shader::new(
-            spirv::MARCH_STACK_CHANNELS_PROJECT_FRAG,
-            "march_stack_channels_project.frag",
+/// or projected: packed as one image's components, or (`separate`) one image a channel, as
+/// many as specialisation constant 0 says. Leaping pipelines take the plain one: their records
+/// leap nowhere.
+fn channels_fragment(
+    shader: SliceShader,
+    project: bool,
+    separate: bool,
+) -> Result<Shader, GpuError> {
+    use SliceShader::*;
+    // (packed, separate) for each sampling and blend.
+    let (packed, apart) = match (shader, project) {
+        (Volume3d, false) => (
+            (spirv::SLICE_CHANNELS_FRAG, "slice_channels.frag"),
+            (spirv::SLICE_SEPARATE_FRAG, "slice_separate.frag"),
+        ),
+        (Volume3d, true) => (
+            (spirv::SLICE_CHANNELS_PROJECT_FRAG, "slice_channels_project.frag"),
+            (spirv::SLICE_SEPARATE_PROJECT_FRAG, "slice_separate_project.frag"),
+        ),
+        (Stack, false) => (
+            (spirv::STACK_CHANNELS_FRAG, "stack_channels.frag"),
+            (spirv::STACK_SEPARATE_FRAG, "stack_separate.frag"),
+        ),
+        (Stack, true) => (
+            (spirv::STACK_CHANNELS_PROJECT_FRAG, "stack_channels_project.frag"),
+            (spirv::STACK_SEPARATE_PROJECT_FRAG, "stack_separate_project.frag"),
+        ),
+        (Marched | MarchedLeap, false) => (
+            (spirv::MARCH_CHANNELS_FRAG, "march_channels.frag"),
+            (spirv::MARCH_SEPARATE_FRAG, "march_separate.frag"),
+        ),
+        (Marched | MarchedLeap, true) => (
+            (spirv::MARCH_CHANNELS_PROJECT_FRAG, "march_channels_project.frag"),
+            (spirv::MARCH_SEPARATE_PROJECT_FRAG, "march_separate_project.frag"),
+        ),
+        (MarchedStack | MarchedStackLeap, false) => (
+            (spirv::MARCH_STACK_CHANNELS_FRAG, "march_stack_channels.frag"),
+            (spirv::MARCH_STACK_SEPARATE_FRAG, "march_stack_separate.frag"),
+        ),
+        (MarchedStack | MarchedStackLeap, true) => (
+            (spirv::MARCH_STACK_CHANNELS_PROJECT_FRAG, "march_stack_channels_project.frag"),
+            (spirv::MARCH_STACK_SEPARATE_PROJECT_FRAG, "march_stack_separate_project.frag"),
         ),
         _ => {
             return Err(GpuError::Unsupported(format!(
                 "several channels are drawn from 3D blocks, post-classified and unshaded, not {shader:?}"
             )))
         }
-    })
-}
-
-/// `channels_fragment` for layout B: each channel sampled from an image of its own, as many as
-/// specialisation constant 0 says.
-fn separate_channels_fragment(shader: SliceShader, project: bool) -> Result<Shader, GpuError> {
-    Ok(match (shader, project) {
-        (SliceShader::Volume3d, false) => {
-            Shader::new(spirv::SLICE_SEPARATE_FRAG, "slice_separate.frag")
-        }
-        (SliceShader::Volume3d, true) => {
-            Shader::new(spirv::SLICE_SEPARATE_PROJECT_FRAG, "slice_separate_project.frag")
-        }
-        (SliceShader::Stack, false) => {
-            Shader::new(spirv::STACK_SEPARATE_FRAG, "stack_separate.frag")
-        }
-        (SliceShader::Stack, true) => {
-            Shader::new(spirv::STACK_SEPARATE_PROJECT_FRAG, "stack_separate_project.frag")
-        }
-        (SliceShader::Marched | SliceShader::MarchedLeap, false) => {
-            Shader::new(spirv::MARCH_SEPARATE_FRAG, "march_separate.frag")
-        }
-        (SliceShader::Marched | SliceShader::MarchedLeap, true) => {
-            Shader::new(spirv::MARCH_SEPARATE_PROJECT_FRAG, "march_separate_project.frag")
-        }
-        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, false) => {
-            Shader::new(spirv::MARCH_STACK_SEPARATE_FRAG, "march_stack_separate.frag")
-        }
-        (SliceShader::MarchedStack | SliceShader::MarchedStackLeap, true) => Shader::new(
-            spirv::MARCH_STACK_SEPARATE_PROJECT_FRAG,
-            "march_stack_separate_project.frag",
-        ),
-        _ => {
-            return Err(GpuError::Unsupported(format!(
-                "several channels are drawn from 3D blocks, post-classified and unshaded, not {shader:?}"
-            )))
-        }
-    })
+    };
+    let (code, name) = if separate { apart } else { packed };
+    Ok(Shader::new(code, name))
 }
 
 /// How a slice pipeline reads the channels drawn together.
