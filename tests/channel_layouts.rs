@@ -130,7 +130,9 @@ struct Hidden {
     shown: (image::RgbImage, u64, usize),
     hidden: (image::RgbImage, u64, usize),
     uploaded: usize,
-    again: Option<(image::RgbImage, usize)>,
+    /// Shown again: the image, the blocks uploaded to, and the texel bytes uploaded against
+    /// those of the first upload.
+    again: Option<(image::RgbImage, usize, (u64, u64))>,
 }
 
 fn hide_channel_1(
@@ -156,13 +158,16 @@ fn hide_channel_1(
         )
     };
     let shown = state(&mut r, &view);
+    let first_upload = r.uploaded_bytes();
     view.channels[1].visible = false;
     let uploaded = r.set_transfer_function(three, &view).unwrap();
     let hidden = state(&mut r, &view);
     let again = show_again.then(|| {
         view.channels[1].visible = true;
+        let before = r.uploaded_bytes();
         let uploaded = r.set_transfer_function(three, &view).unwrap();
-        (state(&mut r, &view).0, uploaded)
+        let bytes = r.uploaded_bytes() - before;
+        (state(&mut r, &view).0, uploaded, (bytes, first_upload))
     });
     Hidden {
         shown,
@@ -217,10 +222,18 @@ fn hiding_a_channel_frees_its_images_uploads_no_more_than_packed_and_draws_its_i
                 );
             }
             // Shown again: its images come back, and so does the image.
-            let (again, uploaded) = b.again.expect("shown again");
+            let (again, uploaded, (bytes, first)) = b.again.expect("shown again");
             assert!(
                 uploaded > 0,
                 "{mode:?}: showing a channel uploads its images"
+            );
+            // A kept block gets channel 1's images alone (the blocks whose neighbours change, by
+            // the lone ball's, are made anew whole), so showing it again uploads less than the
+            // first upload of all three channels did; remaking every block uploads as much.
+            println!("{mode:?}: shown again: {bytes} bytes uploaded, the first upload {first}");
+            assert!(
+                bytes < first,
+                "{mode:?}: showing channel 1 again uploaded {bytes} bytes, the first upload {first}"
             );
             assert!(
                 again.as_raw() == b.shown.0.as_raw(),

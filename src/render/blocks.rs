@@ -39,8 +39,8 @@ impl WantedImages<'_> {
 
 /// The blocks `plan` wants, with their level and signature; frees every block of `blocks` the
 /// plan does not keep as it is, and the images a kept block no longer needs (gradients an
-/// unshaded renderer does not, a channel now hidden). A block missing a scalar role `wanted`
-/// asks for (a channel shown again) is made anew whole.
+/// unshaded renderer does not, a channel now hidden). What a kept block lacks (gradients, a
+/// channel shown again) `SliceRenderer::make_resident` adds.
 pub(super) fn retain_planned(
     blocks: &mut Vec<ResidentBlock>,
     plan: &Plan,
@@ -54,17 +54,15 @@ pub(super) fn retain_planned(
         })
         .collect();
     let keep: HashMap<usize, &Vec<Level>> = wanted.iter().map(|(id, _, s)| (*id, s)).collect();
-    blocks.retain(|b| {
-        keep.get(&b.id).is_some_and(|s| **s == b.signature)
-            && images.scalars.iter().all(|r| b.scalars.contains(r))
-    });
+    blocks.retain(|b| keep.get(&b.id).is_some_and(|s| **s == b.signature));
     for b in blocks.iter_mut() {
         keep_wanted_images(b, images);
     }
     wanted
 }
 
-/// Frees block `b`'s images of roles `wanted` does not name (it holds every one it names).
+/// Frees block `b`'s images of roles `wanted` does not name; its roles become those it holds
+/// of `wanted`'s, in `wanted`'s order.
 fn keep_wanted_images(b: &mut ResidentBlock, wanted: WantedImages) {
     let axes = wanted.axes;
     let held = b.scalars.len();
@@ -73,18 +71,21 @@ fn keep_wanted_images(b: &mut ResidentBlock, wanted: WantedImages) {
         .map(Some)
         .collect();
     let mut kept = Vec::with_capacity(wanted.per_block());
+    let mut roles = Vec::with_capacity(wanted.scalars.len());
     for role in wanted.scalars {
-        let at = b.scalars.iter().position(|r| r == role).expect("retained");
-        kept.extend(
-            images[at * axes..(at + 1) * axes]
-                .iter_mut()
-                .filter_map(Option::take),
-        );
+        if let Some(at) = b.scalars.iter().position(|r| r == role) {
+            kept.extend(
+                images[at * axes..(at + 1) * axes]
+                    .iter_mut()
+                    .filter_map(Option::take),
+            );
+            roles.push(*role);
+        }
     }
     if wanted.shaded {
         kept.extend(images.iter_mut().skip(held * axes).filter_map(Option::take));
     }
-    b.scalars = wanted.scalars.to_vec();
+    b.scalars = roles;
     b.images = kept;
 }
 

@@ -48,19 +48,17 @@ impl SliceRenderer {
         for (id, level, signature) in wanted {
             match self.blocks.binary_search_by_key(&id, |b| b.id).ok() {
                 Some(i) if self.blocks[i].images.len() < per_block => {
-                    self.add_gradients(i)?;
-                    missing.push(i);
+                    missing.push((i, self.add_missing(i)?));
                 }
                 Some(_) => {}
                 None => fresh.push(self.create_block(id, level, signature)?),
             }
         }
-        let axes = self.layout.draw.axes();
         let first_fresh = self.blocks.len();
         self.blocks.extend(fresh);
         let uploads: Vec<(&ResidentBlock, usize)> = missing
             .iter()
-            .map(|&i| (&self.blocks[i], axes))
+            .map(|&(i, from)| (&self.blocks[i], from))
             .chain(self.blocks[first_fresh..].iter().map(|b| (b, 0)))
             .collect();
         let count = uploads.len();
@@ -131,7 +129,7 @@ impl SliceRenderer {
         signature: Vec<Level>,
     ) -> Result<ResidentBlock, Error> {
         let b = self.plan.grid.index(id);
-        let images = self.create_images(id, level, 0)?;
+        let images = self.create_images(id, level, &self.scalars, self.layout.draw.shaded)?;
         let (lo, hi) = self.layout.draw.voxels.block_box(&self.plan.grid, b);
         Ok(ResidentBlock {
             id,
@@ -144,28 +142,43 @@ impl SliceRenderer {
         })
     }
 
-    /// Shading was turned on: block `i` (kept) gets its gradient images (not yet uploaded).
-    fn add_gradients(&mut self, i: usize) -> Result<(), Error> {
-        let (id, level) = (self.blocks[i].id, self.blocks[i].level);
-        let gradients = self.create_images(id, level, self.layout.draw.axes())?;
-        self.blocks[i].images.extend(gradients);
-        Ok(())
+    /// Block `i` (kept) gets the images it lacks, not yet uploaded: in layout B those of a
+    /// channel shown again, or the gradient images shading now needs (the two never meet:
+    /// channels are drawn unshaded). They go after its images; returns where they begin.
+    fn add_missing(&mut self, i: usize) -> Result<usize, Error> {
+        let b = &self.blocks[i];
+        let (id, level, from) = (b.id, b.level, b.images.len());
+        let axes = self.layout.draw.axes();
+        let lacking: Vec<Role> = (self.scalars.iter())
+            .filter(|r| !b.scalars.contains(r))
+            .copied()
+            .collect();
+        let gradients = self.layout.draw.shaded && from == b.scalars.len() * axes;
+        let mut added = self.create_images(id, level, &lacking, false)?;
+        if gradients {
+            added.extend(self.create_images(id, level, &[], true)?);
+        }
+        let b = &mut self.blocks[i];
+        b.scalars.extend(lacking);
+        b.images.extend(added);
+        Ok(from)
     }
 
-    /// Block `id`'s images at `level`, from image `from` of `block_images`' list on.
-    fn create_images(&self, id: usize, level: u32, from: usize) -> Result<Vec<GpuImage>, Error> {
+    /// Block `id`'s images at `level` for the scalar roles `scalars`, and gradients with
+    /// `shaded` (`block_images`' list).
+    fn create_images(
+        &self,
+        id: usize,
+        level: u32,
+        scalars: &[Role],
+        shaded: bool,
+    ) -> Result<Vec<GpuImage>, Error> {
         let b = self.plan.grid.index(id);
         let mode = self.layout.draw.mode();
         let format = self.layout.encoding.format;
-        let mut images = Vec::with_capacity(self.wanted_images().per_block());
-        let all = block_images(
-            &self.plan.grid,
-            b,
-            level,
-            self.layout.block_kind(),
-            &self.scalars,
-        );
-        for (n, (role, extent)) in all.into_iter().enumerate().skip(from) {
+        let all = block_images(&self.plan.grid, b, level, (mode, shaded), scalars);
+        let mut images = Vec::with_capacity(all.len());
+        for (n, (role, extent)) in all.into_iter().enumerate() {
             let what = match role {
                 Role::Gradient => " gradient".to_string(),
                 Role::Channel(c) => format!(" channel {c}"),
