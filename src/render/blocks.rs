@@ -2,6 +2,7 @@
 //! depend on and its images; which of them a plan keeps; and the blocks a rebuild carries over.
 
 use super::images::{images_per_block, Role};
+use super::layout::Layout;
 use crate::blocking::{self, Analysis, BlockGrid, Level, Plan};
 use crate::classify::Classification;
 use crate::scene::Mode;
@@ -32,6 +33,15 @@ pub(super) struct WantedImages<'a> {
 }
 
 impl WantedImages<'_> {
+    /// What a block of `layout` holds for the scalar roles `scalars`.
+    pub(super) fn new<'a>(layout: &Layout, scalars: &'a [Role]) -> WantedImages<'a> {
+        WantedImages {
+            scalars,
+            axes: layout.draw.axes(),
+            shaded: layout.draw.shaded,
+        }
+    }
+
     pub(super) fn per_block(&self) -> usize {
         images_per_block(self.axes, self.shaded, self.scalars)
     }

@@ -3,7 +3,7 @@
 
 use super::blocks::{retain_planned, Adopted, WantedImages};
 use super::encoding::{choose_encoding, choose_target_format};
-use super::images::{images_per_block, Role};
+use super::images::Role;
 use super::images::{
     lighting_desc, lighting_slot, mask_readback_desc, vertex_buffer_desc, FixedImages,
 };
@@ -193,12 +193,11 @@ impl SliceRenderer {
             None => (Vec::new(), 0, 0, Default::default()),
         };
         let scalars = layout.scalar_roles(view);
-        let wanted = WantedImages {
-            scalars: &scalars,
-            axes: layout.draw.axes(),
-            shaded: layout.draw.shaded,
-        };
-        retain_planned(&mut blocks, &planned.plan, wanted);
+        retain_planned(
+            &mut blocks,
+            &planned.plan,
+            WantedImages::new(&layout, &scalars),
+        );
         let target = gpu.create_image(images.target.clone())?;
         let depth = images
             .depth
@@ -377,11 +376,7 @@ fn plan_for(
 /// The next block size when the plan needs more block images than the device allows
 /// allocations (and a larger one exists).
 fn too_many_images(gpu: &Gpu, layout: &Layout, plan: &Plan, view: &View) -> Option<Units> {
-    let per_block = images_per_block(
-        layout.draw.axes(),
-        layout.draw.shaded,
-        &layout.scalar_roles(view),
-    );
+    let per_block = WantedImages::new(layout, &layout.scalar_roles(view)).per_block();
     let resident_images = plan.levels.iter().flatten().count() * per_block;
     let allowed = image_allocations_allowed(gpu);
     match layout.draw.config.units {

@@ -179,11 +179,7 @@ impl SliceRenderer {
 
     /// The images the current plan wants each block to hold.
     pub(super) fn wanted_images(&self) -> super::blocks::WantedImages<'_> {
-        super::blocks::WantedImages {
-            scalars: &self.scalars,
-            axes: self.layout.draw.axes(),
-            shaded: self.layout.draw.shaded,
-        }
+        super::blocks::WantedImages::new(&self.layout, &self.scalars)
     }
 
     pub fn gpu(&self) -> &Arc<Gpu> {

@@ -34,11 +34,7 @@ impl SliceRenderer {
         let wanted = retain_planned(
             &mut self.blocks,
             &self.plan,
-            super::blocks::WantedImages {
-                scalars: &self.scalars,
-                axes: self.layout.draw.axes(),
-                shaded: self.layout.draw.shaded,
-            },
+            super::blocks::WantedImages::new(&self.layout, &self.scalars),
         );
         self.apply_pending_budget()?;
         self.check_allocation_count(wanted.len())?;
