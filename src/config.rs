@@ -19,6 +19,10 @@ pub enum Drawing {
     /// Each block's slices composited in the fragment shader: the same planes, one fragment
     /// per pixel and block; front to back a ray stops inside a block once it is opaque.
     Marched,
+    /// One fragment per pixel marches every block it crosses, front to back, through an atlas
+    /// of the resident blocks and a page table over the grid: the marched drawing's samples,
+    /// with no fixed cost per block box and no mark pass (image-aligned mode, 3D blocks).
+    SinglePass,
 }
 
 impl Drawing {
@@ -26,6 +30,7 @@ impl Drawing {
         match self {
             Drawing::Slices => "slices",
             Drawing::Marched => "marched",
+            Drawing::SinglePass => "single-pass",
         }
     }
 }
@@ -271,8 +276,11 @@ impl RenderConfig {
                 )));
             }
         }
-        if self.sampling == Sampling::PerBlock && self.drawing != Drawing::Marched {
-            return bad("per-block sampling (--sampling per-block) is built for marched drawing (--drawing marched, 3D blocks); slices sample every plane");
+        if self.sampling == Sampling::PerBlock && self.drawing == Drawing::Slices {
+            return bad("per-block sampling (--sampling per-block) is built for marched drawing (--drawing marched or single-pass, 3D blocks); slices sample every plane");
+        }
+        if self.drawing == Drawing::SinglePass {
+            self.validate_single_pass()?;
         }
         if self.leaping && (self.drawing != Drawing::Marched || self.preintegrated()) {
             return bad("leaping (--leaping) is built for post-classified marched drawing (--drawing marched, --classification post): a pre-integrated segment between two clear cells can cross a visible value");
@@ -303,6 +311,22 @@ impl RenderConfig {
             {
                 return bad("block culling needs 3D blocks: 2^{2N} tiles take early termination without it (--no-occlusion-culling)");
             }
+        }
+        Ok(())
+    }
+
+    /// The single pass marches 3D images: image-aligned planes through 3D blocks, without the
+    /// leap cells of the marched records.
+    fn validate_single_pass(&self) -> Result<(), InvalidConfig> {
+        let bad = |text: &str| Err(InvalidConfig(text.to_string()));
+        if self.mode == Mode::ObjectAligned {
+            return bad("the single pass (--drawing single-pass) marches 3D images in image-aligned mode (--mode image); object-aligned stacks are drawn as slices or marched blocks (--drawing marched)");
+        }
+        if self.tiles() {
+            return bad("the single pass (--drawing single-pass) needs 3D blocks (--blocking 3n)");
+        }
+        if self.leaping {
+            return bad("leaping (--leaping) is built for marched records (--drawing marched); the single pass skips empty space by its page table's 16³ cells");
         }
         Ok(())
     }
@@ -338,8 +362,13 @@ impl RenderConfig {
         self.classification == TfClassification::PreIntegrated
     }
 
+    /// Whether blocks are marched along the pixel's ray (marched records, or the single pass).
     pub fn marched(&self) -> bool {
-        self.drawing == Drawing::Marched
+        matches!(self.drawing, Drawing::Marched | Drawing::SinglePass)
+    }
+
+    pub fn single_pass(&self) -> bool {
+        self.drawing == Drawing::SinglePass
     }
 
     pub fn tiles(&self) -> bool {

@@ -64,6 +64,7 @@ fn early_termination_keeps_the_image_and_skips_fragments() {
             let shares = match drawing {
                 Drawing::Slices => [0.43, 0.20],
                 Drawing::Marched => [0.61, 0.51],
+                Drawing::SinglePass => unreachable!("the single pass has no mask to test"),
             };
             for (threshold, share) in [(0.99f32, shares[0]), (0.05, shares[1])] {
                 let early = RenderConfig {

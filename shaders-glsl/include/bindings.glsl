@@ -14,4 +14,10 @@
 #define BINDING_CHANNEL1 4
 #define BINDING_CHANNEL2 5
 #define BINDING_CHANNEL3 6
+// The single pass (--drawing single-pass): the frame's rays and page-table grid (uniform), the
+// page table (a box per cell), the boxes and the resident blocks' slots (storage buffers).
+#define BINDING_FRAME 7
+#define BINDING_PAGES 8
+#define BINDING_BOXES 9
+#define BINDING_BLOCKS 10
 #endif

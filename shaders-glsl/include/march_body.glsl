@@ -35,6 +35,23 @@ layout(set = 0, binding = BINDING_SECOND) uniform sampler3D gradient_tex;
 #include "shading.glsl"
 #endif
 
+#ifdef SINGLE_PASS
+// The single pass (single_body.glsl) walks the blocks itself and sets these for each box it
+// marches, as a marched record's instance data would: the same names, the same meaning.
+vec4 box_lo;
+vec4 box_hi;
+vec4 tex_scale;
+vec4 tex_offset;
+vec4 forward;
+uvec4 layers;
+// Where the block's slot lies in the atlas (normalised): samples are clamped to its texel
+// centres, as a block image's clamp-to-edge sampler clamps them, so no sample reads a
+// neighbouring slot.
+vec3 slot_lo;
+vec3 slot_hi;
+#define IN_SLOT(tex) clamp(tex, slot_lo, slot_hi)
+layout(location = 0) out vec4 out_colour;
+#else
 layout(location = 1) flat in vec4 box_lo;      // xyz: least corner; w: first plane index
 layout(location = 2) flat in vec4 box_hi;      // xyz: greatest corner; w: last plane index
 layout(location = 3) flat in vec4 tex_scale;   // w: front to back, the opacity a ray stops at; > 1: back to front
@@ -46,6 +63,8 @@ layout(location = 8) flat in uvec4 layers;     // x: (stacks) the block's layers
 layout(location = 0) out vec4 out_colour;
 // No discard and no depth write: depth tests can run before shading.
 layout(early_fragment_tests) in;
+#define IN_SLOT(tex) (tex)
+#endif
 
 #ifdef STACK
 // A point of the block in its normalised 3D texture coordinate, as the stack of the axis in
@@ -98,9 +117,9 @@ vec2 leap_cell_bounds(ivec3 cell, vec3 dir, vec3 eye) {
 #define SAMPLE_CHANNELS(tex, at) channels_at(volume_tex, at.xy, at.z)
 #define SAMPLE_GRADIENT(tex, at) fetch_mixed(gradient_tex, at.xy, at.z)
 #else
-#define SAMPLE_VALUES(tex, at) texture(volume_tex, tex)
-#define SAMPLE_CHANNELS(tex, at) channels_at(volume_tex, tex)
-#define SAMPLE_GRADIENT(tex, at) texture(gradient_tex, tex)
+#define SAMPLE_VALUES(tex, at) texture(volume_tex, IN_SLOT(tex))
+#define SAMPLE_CHANNELS(tex, at) channels_at(volume_tex, IN_SLOT(tex))
+#define SAMPLE_GRADIENT(tex, at) texture(gradient_tex, IN_SLOT(tex))
 #endif
 #define SAMPLE_VALUE(tex, at) SAMPLE_VALUES(tex, at).r
 
@@ -263,19 +282,16 @@ vec4 project_ray(vec3 eye, vec3 dir, vec2 t, int first, int last, float eye_n, f
 }
 #endif
 
-void main() {
+// The box's samples along the pixel's ray eye + t dir, composited (front to back, stopping at
+// tex_scale.w; above 1, back to front), or its extreme value (PROJECT): what one marched record
+// adds at this pixel.
+vec4 march_box(vec3 dir) {
     vec3 eye = pc.eye.xyz;
     vec3 n = pc.step_axis.xyz;
     float spacing = tex_offset.w;
-    // The pixel's ray from its centre alone, so every box drawn at this pixel computes the same
-    // ray to the bit: a face two boxes share then gives both the same crossing, and each plane
-    // sample belongs to exactly one of them (half-open: [t_in, t_out)).
-    vec2 ndc = gl_FragCoord.xy * vec2(ray_right.w, ray_down.w) - 1.0;
-    vec3 dir = forward.xyz + ndc.x * ray_right.xyz + ndc.y * ray_down.xyz;
     float along = dot(dir, n);
-    out_colour = vec4(0.0);
     if (along <= 1e-6 * length(dir)) {
-        return;
+        return vec4(0.0);
     }
     // Where the ray is inside the box (slab method; a zero component never bounds it).
     vec3 safe = dir + vec3(equal(dir, vec3(0.0))) * 1e-20;
@@ -293,24 +309,24 @@ void main() {
     } else if (toward < 0.0) {
         t_out = min(t_out, need / toward);
     } else if (need > 0.0) {
-        return;
+        return vec4(0.0);
     }
     // Plane k is at t = (k * spacing - eye.n) / along, eye.n measured from plane 0.
     float eye_n = dot(eye, n) - forward.w;
     float k_in = ceil((eye_n + t_in * along) / spacing);
     float k_out = ceil((eye_n + t_out * along) / spacing) - 1.0;
 #ifdef PROJECT
-    out_colour = project_ray(eye, dir, vec2(t_in, t_out), int(max(k_in, box_lo.w)),
-                             int(min(k_out, box_hi.w)), eye_n, spacing, along);
+    return project_ray(eye, dir, vec2(t_in, t_out), int(max(k_in, box_lo.w)),
+                       int(min(k_out, box_hi.w)), eye_n, spacing, along);
 #elif defined(PREINTEGRATED)
     // Plane k_out + 1 owns the piece from the last plane to where the ray leaves the box.
     vec2 planes = vec2(max(k_in, box_lo.w), min(k_out + 1.0, box_hi.w));
-    out_colour = integrate_segments(eye, dir, t_in, t_out, planes, eye_n, spacing, along);
+    return integrate_segments(eye, dir, t_in, t_out, planes, eye_n, spacing, along);
 #else
     int first = int(max(k_in, box_lo.w));
     int last = int(min(k_out, box_hi.w));
     if (last < first) {
-        return;
+        return vec4(0.0);
     }
     float t_first = (float(first) * spacing - eye_n) / along;
     vec3 tex_first = (eye + dir * t_first) * tex_scale.xyz + tex_offset.xyz;
@@ -417,6 +433,16 @@ void main() {
             k = max(k - stride, first);
         }
     }
-    out_colour = sum;
+    return sum;
 #endif
 }
+
+#ifndef SINGLE_PASS
+void main() {
+    // The pixel's ray from its centre alone, so every box drawn at this pixel computes the same
+    // ray to the bit: a face two boxes share then gives both the same crossing, and each plane
+    // sample belongs to exactly one of them (half-open: [t_in, t_out)).
+    vec2 ndc = gl_FragCoord.xy * vec2(ray_right.w, ray_down.w) - 1.0;
+    out_colour = march_box(forward.xyz + ndc.x * ray_right.xyz + ndc.y * ray_down.xyz);
+}
+#endif

@@ -29,12 +29,14 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 mod analysis;
+mod atlas;
 mod plan;
 mod ranges;
 mod texels;
 mod tiles;
 
 pub use analysis::{Analysis, PLANNING_BYTES_PER_BLOCK};
+pub use atlas::*;
 pub use plan::*;
 pub use ranges::*;
 pub use texels::*;

@@ -645,7 +645,7 @@ impl CompositingArgs {
     /// The sampling asked for, else the default for `drawing`: slices sample every plane.
     pub fn sampling(&self, drawing: Drawing) -> Sampling {
         self.sampling.unwrap_or(match drawing {
-            Drawing::Marched => DEFAULT_MARCHED_SAMPLING,
+            Drawing::Marched | Drawing::SinglePass => DEFAULT_MARCHED_SAMPLING,
             Drawing::Slices => Sampling::Uniform,
         })
     }

@@ -16,6 +16,10 @@ use crate::slicing;
 pub const BOX_FACE_VERTICES: u64 = 36;
 
 pub fn vertex_capacity(grid: &BlockGrid, empty: &[bool], layout: &DrawLayout, step: f64) -> u64 {
+    // The single pass draws one triangle of no vertex data: the ring keeps one record's room.
+    if layout.single_pass() {
+        return MARCH_RECORD_SLOTS as u64;
+    }
     let (mode, marched) = (layout.mode(), layout.marched());
     let per_piece = match mode {
         _ if marched => MARCH_RECORD_SLOTS as u64,

@@ -7,6 +7,7 @@
 mod capacity;
 mod cutter;
 mod footprint;
+mod pages;
 mod setup;
 mod vertices;
 
@@ -16,6 +17,10 @@ mod tests;
 pub use capacity::{vertex_capacity, BOX_FACE_VERTICES};
 pub use cutter::{BlockRef, CutScratch, Cutter, DrawList, VERTICES_PER_QUAD, VERTICES_PER_SLICE};
 pub use footprint::{footprint, volume_scissor, Screen};
+pub use pages::{
+    PageCells, PageSources, PageTables, SinglePassFrame, SlotRef, BLOCK_ENTRY_BYTES, BOX_BYTES,
+    PAGE_BYTES,
+};
 pub use setup::{
     lighting, FrameSetup, MarchPlanes, SetupInputs, SlicePushConstants, SliceSetup,
     SLABS_PER_FRAME, STACK_HYSTERESIS,
@@ -51,6 +56,11 @@ impl DrawLayout {
 
     pub fn marched(&self) -> bool {
         self.march_stop.is_some()
+    }
+
+    /// Whether the blocks are marched in one pass through the atlas (no records, no marks).
+    pub fn single_pass(&self) -> bool {
+        self.config.single_pass()
     }
 
     /// Whether the LUT binding holds the pre-integration table.

@@ -42,6 +42,15 @@ impl WantedImages<'_> {
         }
     }
 
+    /// What a block in the single pass's atlas holds of its own: nothing.
+    pub(super) fn none() -> WantedImages<'static> {
+        WantedImages {
+            scalars: &[],
+            axes: 1,
+            shaded: false,
+        }
+    }
+
     pub(super) fn per_block(&self) -> usize {
         images_per_block(self.axes, self.shaded, self.scalars)
     }

@@ -21,7 +21,10 @@ use crate::error::Error;
 use crate::scene::View;
 use crate::slicing;
 use crate::source::VolumeSource;
-use crate::vk::{Frame, Gpu, GpuImage, MarkPass, ResolvePass, Ring, SlicePipeline, SliceShader};
+use crate::vk::{
+    Frame, Gpu, GpuImage, MarkPass, ResolvePass, Ring, SinglePassPipeline, SinglePassShader,
+    SlicePipeline, SliceShader,
+};
 use crate::voxel_frame::VoxelFrame;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -71,6 +74,10 @@ impl SliceRenderer {
         config: RenderConfig,
     ) -> Result<SliceRenderer, Error> {
         let gpu = self.gpu.clone();
+        // Blocks in the single pass's atlas hold no images of their own: none is carried over.
+        if self.single.is_some() {
+            self.blocks.clear();
+        }
         let adopted = Adopted {
             grid: self.plan.grid.clone(),
             mode: self.mode(),
@@ -168,7 +175,10 @@ impl SliceRenderer {
         );
         // Blocks of another grid or mode are no use: they go, but the upload count stays.
         let adopted = adopted.take().map(|mut a| {
-            if a.grid != planned.plan.grid || a.mode != layout.draw.mode() {
+            if a.grid != planned.plan.grid
+                || a.mode != layout.draw.mode()
+                || layout.draw.single_pass()
+            {
                 a.blocks.clear();
             }
             a
@@ -235,6 +245,24 @@ impl SliceRenderer {
         let (pipeline, projection) = slice_pipeline(gpu, &layout, &images, shader, draws_into)?;
         let early = early_pass(gpu, &layout, &target, depth)?;
         let sets = pipeline.make_sets(&[], &lut, lighting.as_ref().map(|l| (&l.buffer, l.slot)))?;
+        let single = match layout.draw.single_pass() {
+            true => {
+                let into = projection.as_ref().map_or(&target, |p| &p.image);
+                let shader = SinglePassShader {
+                    shaded: layout.draw.shaded,
+                    preintegrated: layout.draw.preintegrated(),
+                    projects: layout.draw.config.blend.projects(),
+                    channels: layout.channels > 1,
+                };
+                let pipeline = SinglePassPipeline::new(gpu, into, shader)?;
+                Some(super::atlas::SinglePass::new(
+                    gpu,
+                    pipeline,
+                    &planned.plan.grid,
+                )?)
+            }
+            false => None,
+        };
         let mut renderer = SliceRenderer {
             outlines: None,
             frame,
@@ -242,6 +270,7 @@ impl SliceRenderer {
             pipeline,
             projection,
             tiles: planned.tiles,
+            single,
             early,
             vertices,
             blocks,
@@ -297,6 +326,12 @@ fn check_channels(
             "{} holds {count} channels and the view has {}: one entry per channel",
             volume.label(),
             view.channels.len()
+        )));
+    }
+    if config.single_pass() && config.channel_layout == ChannelLayout::Separate {
+        return Err(Error::Scene(format!(
+            "{} draws {count} channels together: the single pass (--drawing single-pass) holds them packed in one atlas (--channel-layout packed); layout B needs --drawing marched",
+            volume.label()
         )));
     }
     let refused = if config.tiles() {

@@ -108,13 +108,29 @@ impl SliceRenderer {
                 reverse_draws(&mut list, VERTICES_PER_QUAD as usize);
             }
         }
-        let drawn = self.draw_waves(
-            (&setup, lighting_offset),
-            &order,
-            &mut list,
-            &mut totals,
-            &mut counts,
-        );
+        let drawn = match self.single.is_some() {
+            // One pass: every pixel walks the blocks itself.
+            true => {
+                counts.drawn = self.blocks.len();
+                let scissor = totals.scissor;
+                self.record_single_pass(
+                    (&setup.slices, &setup.push),
+                    (number, lighting_offset),
+                    scissor,
+                )
+                .map(|submission| {
+                    totals.submissions.push(submission);
+                    totals.passes += 1;
+                })
+            }
+            false => self.draw_waves(
+                (&setup, lighting_offset),
+                &order,
+                &mut list,
+                &mut totals,
+                &mut counts,
+            ),
+        };
         self.scratch.list = list;
         drawn?;
         self.resolve_projection(&setup.push, &mut totals)?;

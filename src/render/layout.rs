@@ -80,8 +80,10 @@ impl Layout {
 
     /// The images the renderer holds besides the blocks, as the plan counts them.
     pub(super) fn fixed_images(&self, target_format: Format) -> FixedImages {
-        let early = self.draw.config.early_termination().is_some();
-        let culling = self.draw.config.cull_blocks();
+        // The single pass stops each ray by itself: no mask, no culling.
+        let single = self.draw.single_pass();
+        let early = self.draw.config.early_termination().is_some() && !single;
+        let culling = self.draw.config.cull_blocks() && !single;
         let on = |yes: bool, flags: ImageUsageFlags| match yes {
             true => flags,
             false => ImageUsageFlags::empty(),

@@ -8,6 +8,7 @@
 //! `frame` draws, `passes` records, `geometry` cuts, `cull` tests, `plan`, `upload`, `images`
 //! and `encoding` describe what lives on the device.
 
+mod atlas;
 mod blocks;
 mod class_cache;
 mod create;
@@ -25,6 +26,7 @@ mod replan;
 pub mod report;
 mod resident;
 mod series;
+mod single_pass;
 mod tiles;
 mod upload;
 

@@ -142,7 +142,12 @@ impl PlanRequest<'_> {
         )?;
         let costs = &*costs;
         let scalars = layout.scalar_roles(self.view);
+        // The single pass holds each block in a whole slot of the atlas.
+        let slots = (layout.draw.single_pass()).then(|| super::atlas::slot_bytes(&grid, layout));
         let block_bytes = |b: BlockIndex, level: u32| -> u64 {
+            if let Some(slots) = &slots {
+                return slots[level as usize];
+            }
             block_images(&grid, b, level, layout.block_kind(), &scalars)
                 .iter()
                 .map(|k| costs[k])
@@ -151,33 +156,49 @@ impl PlanRequest<'_> {
         let shown: Vec<bool> = self.view.channels.iter().map(|c| c.visible).collect();
         let errors = &*self.analysis.errors_shown(&shown);
         let controls = held_by_controls(self.gpu);
-        blocking::plan(
-            &grid,
-            errors,
-            self.empty,
-            budget.saturating_sub(controls),
-            fixed.clone(),
-            &block_bytes,
-        )
-        .map_err(|e| {
-            let mut detail: Vec<String> = fixed
-                .items
-                .iter()
-                .map(|(n, b)| format!("{n} {}", format_bytes(*b)))
-                .collect();
-            detail.push(format!(
-                "blocks at their coarsest {}",
-                format_bytes(e.minimum - fixed.total())
-            ));
-            if controls > 0 {
-                detail.push(format!("the viewer's controls {}", format_bytes(controls)));
+        let plan_with = |extra: Vec<(String, u64)>| -> Result<Plan, Error> {
+            let mut fixed = fixed.clone();
+            fixed.items.extend(extra);
+            blocking::plan(
+                &grid,
+                errors,
+                self.empty,
+                budget.saturating_sub(controls),
+                fixed.clone(),
+                &block_bytes,
+            )
+            .map_err(|e| {
+                let mut detail: Vec<String> = fixed
+                    .items
+                    .iter()
+                    .map(|(n, b)| format!("{n} {}", format_bytes(*b)))
+                    .collect();
+                detail.push(format!(
+                    "blocks at their coarsest {}",
+                    format_bytes(e.minimum - fixed.total())
+                ));
+                if controls > 0 {
+                    detail.push(format!("the viewer's controls {}", format_bytes(controls)));
+                }
+                Error::BudgetTooSmall {
+                    budget,
+                    minimum: e.minimum + controls,
+                    detail: detail.join(", "),
+                }
+            })
+        };
+        match slots {
+            Some(_) => {
+                let planning = super::atlas::SinglePassPlanning {
+                    grid: &grid,
+                    empty: self.empty,
+                    room: budget.saturating_sub(controls),
+                    fixed: fixed.total(),
+                };
+                super::atlas::plan_single_pass(self.gpu, layout, &planning, &plan_with)
             }
-            Error::BudgetTooSmall {
-                budget,
-                minimum: e.minimum + controls,
-                detail: detail.join(", "),
-            }
-        })
+            None => plan_with(Vec::new()),
+        }
     }
 
     /// Asks the device what every image of every non-empty block costs at every level (once per

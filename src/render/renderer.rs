@@ -135,6 +135,9 @@ pub struct SliceRenderer {
     pub(super) projection: Option<Projection>,
     /// 2^{2N} blocking: the tile images (then `blocks` stays empty).
     pub(super) tiles: Option<Tiles>,
+    /// The single pass: the atlas the blocks live in (then they hold no images of their own),
+    /// its tables and its pipeline.
+    pub(super) single: Option<super::atlas::SinglePass>,
     pub(super) early: Option<EarlyPass>,
     /// The slice vertices (or marched records) of each pass, written while the frame before
     /// is drawn from its own region.
@@ -237,7 +240,13 @@ impl SliceRenderer {
             blocks: self.plan.grid.len(),
             per_level: self.plan.per_level.clone(),
             empty: self.plan.empty,
-            resident_images: self.blocks.iter().map(|b| b.images.len()).sum(),
+            resident_images: match &self.single {
+                Some(s) => s
+                    .atlas
+                    .as_ref()
+                    .map_or(0, |a| 1 + usize::from(a.gradient.is_some())),
+                None => self.blocks.iter().map(|b| b.images.len()).sum(),
+            },
             resident_bytes: self.volume_bytes(),
             fixed_bytes: self.plan.fixed.total(),
             rms_error: self.plan.rms_error(),
@@ -249,6 +258,9 @@ impl SliceRenderer {
     pub fn volume_bytes(&self) -> u64 {
         if let Some(t) = &self.tiles {
             return t.bytes();
+        }
+        if let Some(bytes) = self.atlas_bytes() {
+            return bytes;
         }
         self.blocks
             .iter()

@@ -27,6 +27,9 @@ impl SliceRenderer {
         if self.tiles.is_some() {
             return self.make_tiles_resident(volume);
         }
+        if self.single.is_some() {
+            return self.make_atlas_resident(volume);
+        }
         // The blocks the plan drops go to the deletion queue here, so that what is made below
         // can wait for their bytes (`Gpu::reserve`); the sets that name them are made anew at
         // the end, before any frame binds them.
@@ -61,7 +64,7 @@ impl SliceRenderer {
         self.uploaded_bytes += upload_blocks(
             &self.gpu,
             &mut self.frame,
-            &uploads,
+            (&uploads, super::upload::UploadInto::BlockImages),
             volume,
             &self.plan,
             &self.layout,
@@ -202,6 +205,13 @@ impl SliceRenderer {
     /// layout B, each channel's image), and the outlines (when shown) of the blocks now
     /// resident: whatever changed the blocks (a re-plan, a time point) calls this last.
     pub(super) fn make_block_sets(&mut self) -> Result<(), Error> {
+        if self.single.is_some() {
+            self.make_single_pass_set()?;
+            if self.outlines.is_some() {
+                self.set_outlines(true)?;
+            }
+            return Ok(());
+        }
         let axes = self.layout.draw.axes();
         let channels = self.layout.channels;
         let separate = self.layout.separate;

@@ -179,7 +179,8 @@ impl SliceRenderer {
         analysis: Analysis,
         view: &View,
     ) -> Result<bool, Error> {
-        if self.tiles.is_some() {
+        // The single pass's atlas holds one time point: the next is made resident when shown.
+        if self.tiles.is_some() || self.single.is_some() {
             return Ok(false);
         }
         if self.staged_time() == Some(time) {
@@ -229,7 +230,7 @@ impl SliceRenderer {
         self.uploaded_bytes += upload_blocks(
             &self.gpu,
             &mut self.frame,
-            &uploads,
+            (&uploads, super::upload::UploadInto::BlockImages),
             volume,
             &plan,
             &self.layout,

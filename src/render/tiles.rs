@@ -7,7 +7,7 @@
 use super::encoding::Encoding;
 use super::images::{FixedImages, VERTEX_BYTES};
 use super::plan::fixed_costs;
-use super::upload::upload_jobs;
+use super::upload::{upload_jobs, Destination};
 use crate::blocking::{self, TileSet};
 use crate::blocking::{Level, Plan};
 use crate::draw::{DrawList, TileVertex, VERTICES_PER_QUAD};
@@ -422,6 +422,9 @@ impl Tiles {
                     }
                 });
         };
+        let jobs: Vec<_> = (jobs.into_iter())
+            .map(|(image, layers, bytes)| (Destination::whole(image), layers, bytes))
+            .collect();
         upload_jobs(gpu, frame, &jobs, &fill)
     }
 

@@ -20,9 +20,38 @@ const MAX_STAGING: u64 = 64 << 20;
 /// Staging offsets of each image's data are aligned to this (a multiple of every texel size).
 const STAGING_ALIGN: u64 = 16;
 
+/// Where an upload's layers go: the whole of an image, or a region of one (a block's slot in
+/// the single pass's atlas: its first texel and extent).
+#[derive(Clone, Copy)]
+pub(super) struct Destination<'a> {
+    pub(super) image: &'a GpuImage,
+    pub(super) region: Option<([u32; 3], [u32; 3])>,
+}
+
+impl<'a> Destination<'a> {
+    pub(super) fn whole(image: &'a GpuImage) -> Destination<'a> {
+        Destination {
+            image,
+            region: None,
+        }
+    }
+}
+
+/// Where a batch's blocks go: each into its own images, or into its slot of the atlas
+/// (`origins`: each block's slot's first texel, by block id).
+#[derive(Clone, Copy)]
+pub(super) enum UploadInto<'a> {
+    BlockImages,
+    Atlas {
+        scalar: &'a GpuImage,
+        gradient: Option<&'a GpuImage>,
+        origins: &'a std::collections::HashMap<usize, [usize; 3]>,
+    },
+}
+
 /// One image to fill: which block and stack axis it holds, and its layers.
 struct BlockJob<'a> {
-    image: &'a GpuImage,
+    into: Destination<'a>,
     block: BlockIndex,
     /// Which of the batch's blocks (and voxels) it is.
     entry: usize,
@@ -46,7 +75,7 @@ const MAX_BATCH_VOXEL_BYTES: u64 = 64 << 20;
 pub(super) fn upload_blocks(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
-    blocks: &[(&ResidentBlock, usize)],
+    (blocks, into): (&[(&ResidentBlock, usize)], UploadInto),
     volume: &dyn VolumeSource,
     plan: &Plan,
     layout: &Layout,
@@ -89,7 +118,15 @@ pub(super) fn upload_blocks(
                     .collect::<Result<Vec<_>, _>>()
             })
             .collect::<Result<_, _>>()?;
-        uploaded += upload_batch(gpu, frame, batch, &voxels, plan, layout, volume.spacing())?;
+        let jobs = match into {
+            UploadInto::BlockImages => image_jobs(batch, plan, layout),
+            UploadInto::Atlas {
+                scalar,
+                gradient,
+                origins,
+            } => slot_jobs(batch, (scalar, gradient, origins), plan, layout),
+        };
+        uploaded += upload_batch(gpu, frame, &jobs, &voxels, plan, layout, volume.spacing())?;
         start = end;
     }
     Ok(uploaded)
@@ -110,19 +147,15 @@ fn read_channels(block: &ResidentBlock, count: usize) -> impl Iterator<Item = us
     separate.into_iter().chain((0..count).filter(move |_| all))
 }
 
-/// `upload_blocks` for one batch whose voxels are read.
-fn upload_batch(
-    gpu: &Arc<Gpu>,
-    frame: &mut Frame,
-    blocks: &[(&ResidentBlock, usize)],
-    voxels: &[Vec<BlockVoxels>],
+/// The jobs that fill each block's own images, from each one's given image on.
+fn image_jobs<'a>(
+    blocks: &[(&'a ResidentBlock, usize)],
     plan: &Plan,
     layout: &Layout,
-    spacing: [f64; 3],
-) -> Result<u64, Error> {
+) -> Vec<BlockJob<'a>> {
     let grid = &plan.grid;
     let (mode, axes) = (layout.draw.mode(), layout.draw.axes());
-    let jobs: Vec<BlockJob> = blocks
+    blocks
         .iter()
         .enumerate()
         .flat_map(|(entry, &(block, from))| {
@@ -144,7 +177,7 @@ fn upload_batch(
                     } as usize;
                     let texel = texel_bytes(role, &layout.encoding) as u64;
                     BlockJob {
-                        image,
+                        into: Destination::whole(image),
                         block: grid.index(block.id),
                         entry,
                         axis: if mode == Mode::ImageAligned { 2 } else { n % 3 },
@@ -155,10 +188,62 @@ fn upload_batch(
                     }
                 })
         })
-        .collect();
-    let layouts: Vec<(&GpuImage, usize, u64)> = jobs
+        .collect()
+}
+
+/// The jobs that fill each block's slot in the atlas (image-aligned: one 3D region a role): its
+/// scalar texels, and shaded, its gradients in the gradient atlas's same slot.
+fn slot_jobs<'a>(
+    blocks: &[(&'a ResidentBlock, usize)],
+    (scalar, gradient, origins): (
+        &'a GpuImage,
+        Option<&'a GpuImage>,
+        &std::collections::HashMap<usize, [usize; 3]>,
+    ),
+    plan: &Plan,
+    layout: &Layout,
+) -> Vec<BlockJob<'a>> {
+    let grid = &plan.grid;
+    let roles = [(Role::Scalar, Some(scalar)), (Role::Gradient, gradient)];
+    let mut jobs = Vec::with_capacity(blocks.len() * 2);
+    for (entry, &(block, _)) in blocks.iter().enumerate() {
+        let b = grid.index(block.id);
+        let e = grid.extent(b, block.level);
+        let origin = origins[&block.id].map(|o| o as u32);
+        for &(role, image) in &roles {
+            let Some(image) = image else { continue };
+            let texel = texel_bytes(role, &layout.encoding) as u64;
+            jobs.push(BlockJob {
+                into: Destination {
+                    image,
+                    region: Some((origin, e.map(|n| n as u32))),
+                },
+                block: b,
+                entry,
+                axis: 2,
+                role,
+                scalar: 0,
+                layers: e[2],
+                layer_bytes: (e[0] * e[1]) as u64 * texel,
+            });
+        }
+    }
+    jobs
+}
+
+/// `upload_blocks` for one batch whose voxels are read.
+fn upload_batch(
+    gpu: &Arc<Gpu>,
+    frame: &mut Frame,
+    jobs: &[BlockJob],
+    voxels: &[Vec<BlockVoxels>],
+    plan: &Plan,
+    layout: &Layout,
+    spacing: [f64; 3],
+) -> Result<u64, Error> {
+    let layouts: Vec<(Destination, usize, u64)> = jobs
         .iter()
-        .map(|j| (j.image, j.layers, j.layer_bytes))
+        .map(|j| (j.into, j.layers, j.layer_bytes))
         .collect();
     let fill = |index: usize, layer: usize, out: &mut [u8]| {
         let job = &jobs[index];
@@ -250,7 +335,7 @@ fn fill_layer(job: &BlockJob, layer: usize, out: &mut [u8], source: &Texels) {
 pub(super) fn upload_jobs(
     gpu: &Arc<Gpu>,
     frame: &mut Frame,
-    jobs: &[(&GpuImage, usize, u64)],
+    jobs: &[(Destination, usize, u64)],
     fill: &(dyn Fn(usize, usize, &mut [u8]) + Sync),
 ) -> Result<u64, Error> {
     let Some(largest) = jobs.iter().map(|j| j.2).max() else {
@@ -325,21 +410,53 @@ impl Batch {
         &mut self,
         frame: &mut Frame,
         staging: &mut Ring,
-        jobs: &[(&GpuImage, usize, u64)],
+        jobs: &[(Destination, usize, u64)],
     ) -> Result<(), Error> {
         if self.runs.is_empty() {
             return Ok(());
         }
         frame.begin()?;
+        // A shared image (the atlas) is readied once for the batch's copies into its regions,
+        // keeping its other slots, and handed back to sampling once after them.
+        let mut shared: Vec<&GpuImage> = Vec::new();
+        for &(job, ..) in &self.runs {
+            let (into, ..) = jobs[job];
+            if into.region.is_some() && !shared.iter().any(|i| std::ptr::eq(*i, into.image)) {
+                shared.push(into.image);
+            }
+        }
+        for image in &shared {
+            frame.prepare_update(image);
+        }
         for &(job, first, count, offset) in &self.runs {
-            let (image, layers, _) = jobs[job];
-            if first == 0 {
-                frame.prepare_upload(image);
+            let (into, layers, _) = jobs[job];
+            match into.region {
+                Some((origin, [w, h, _])) => frame.copy_to_region(
+                    staging.buffer(),
+                    offset,
+                    into.image,
+                    [origin[0], origin[1], origin[2] + first as u32],
+                    [w, h, count as u32],
+                ),
+                None => {
+                    if first == 0 {
+                        frame.prepare_upload(into.image);
+                    }
+                    frame.copy_to_image(
+                        staging.buffer(),
+                        offset,
+                        into.image,
+                        first as u32,
+                        count as u32,
+                    );
+                    if first + count == layers {
+                        frame.finish_upload(into.image);
+                    }
+                }
             }
-            frame.copy_to_image(staging.buffer(), offset, image, first as u32, count as u32);
-            if first + count == layers {
-                frame.finish_upload(image);
-            }
+        }
+        for image in &shared {
+            frame.finish_upload(image);
         }
         match frame.submit() {
             Ok(value) => staging.submitted(value),

@@ -11,6 +11,12 @@ pub const SECOND: u32 = 2;
 pub const LIGHTING: u32 = 3;
 /// Layout B (channels in images of their own): channels 1, 2 and 3 (channel 0 is `VOLUME`).
 pub const CHANNELS: [u32; 3] = [4, 5, 6];
+/// The single pass: the frame's rays and page-table grid (a uniform buffer at a dynamic offset).
+pub const FRAME: u32 = 7;
+/// The single pass: the page table, the boxes and the resident blocks' slots (storage buffers).
+pub const PAGES: u32 = 8;
+pub const BOXES: u32 = 9;
+pub const BLOCKS: u32 = 10;
 
 #[cfg(test)]
 mod tests {
@@ -33,6 +39,10 @@ mod tests {
         assert_eq!(
             ["CHANNEL1", "CHANNEL2", "CHANNEL3"].map(defined),
             super::CHANNELS
+        );
+        assert_eq!(
+            ["FRAME", "PAGES", "BOXES", "BLOCKS"].map(defined),
+            [super::FRAME, super::PAGES, super::BOXES, super::BLOCKS]
         );
     }
 }

@@ -501,6 +501,60 @@ impl Frame {
         };
     }
 
+    /// Makes a new image that is written a region at a time (the single pass's atlas) ready to
+    /// sample before its first region is: its texels undefined until written.
+    pub fn make_sampled(&mut self, image: &GpuImage) {
+        self.transition(image, ImageUse::Discarded, ImageUse::Sampled);
+    }
+
+    /// Readies a sampled image for copies into some of its regions, keeping the rest: what the
+    /// frames before sampled is written only after they are done (the barrier's first scope).
+    pub fn prepare_update(&mut self, image: &GpuImage) {
+        self.transition(image, ImageUse::Sampled, ImageUse::CopyDst);
+    }
+
+    /// Copies `extent` texels (x, y, z) from `staging` at byte `offset`, rows packed, into the
+    /// 3D `image` at texel `origin` (in TRANSFER_DST layout after `prepare_update`).
+    pub fn copy_to_region(
+        &mut self,
+        staging: &GpuBuffer,
+        offset: u64,
+        image: &GpuImage,
+        origin: [u32; 3],
+        extent: [u32; 3],
+    ) {
+        let region = vk::BufferImageCopy::default()
+            .buffer_offset(offset)
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            })
+            .image_offset(vk::Offset3D {
+                x: origin[0] as i32,
+                y: origin[1] as i32,
+                z: origin[2] as i32,
+            })
+            .image_extent(vk::Extent3D {
+                width: extent[0],
+                height: extent[1],
+                depth: extent[2],
+            });
+        // SAFETY: recording; the buffer holds the region's bytes (the caller sized it), the
+        // region lies inside the image (the atlas's packing) and the image is in TRANSFER_DST
+        // layout after prepare_update.
+        unsafe {
+            self.gpu.raw.cmd_copy_buffer_to_image(
+                self.cmd(),
+                staging.raw,
+                image.raw,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &[region],
+            )
+        };
+    }
+
     /// Makes an uploaded image readable by the fragment shader.
     pub fn finish_upload(&mut self, image: &GpuImage) {
         self.transition(image, ImageUse::CopyDst, ImageUse::Sampled);

@@ -62,6 +62,8 @@ pub(super) struct FullscreenDraw<'a> {
     pub pipeline: vk::Pipeline,
     pub layout: vk::PipelineLayout,
     pub set: vk::DescriptorSet,
+    /// The set's dynamic offsets, in binding order.
+    pub offsets: &'a [u32],
     pub push: &'a [u8],
 }
 
@@ -78,7 +80,7 @@ pub(super) fn record_fullscreen(frame: &mut Frame, draw: &FullscreenDraw) {
         clears: clear.as_slice(),
         scissor: Some(draw.scissor),
     });
-    frame.bind_set(draw.layout, draw.set, &[]);
+    frame.bind_set(draw.layout, draw.set, draw.offsets);
     frame.push(draw.layout, vk::ShaderStageFlags::FRAGMENT, draw.push);
     frame.draw((3, 1), (0, 0));
     frame.end_pass();

@@ -94,6 +94,7 @@ impl MarkPass {
             pipeline: self.pipeline.raw(),
             layout: self.layout.raw(),
             set: self.sampled.set,
+            offsets: &[],
             push: &threshold,
         };
         record_fullscreen(frame, &draw);

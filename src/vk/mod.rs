@@ -26,6 +26,7 @@ mod retire;
 mod ring;
 mod sampled;
 mod shader;
+mod single_pass;
 mod slice;
 mod swapchain;
 mod ui;
@@ -44,6 +45,7 @@ pub use outline::OutlinePipeline;
 pub use render_pass::KeptTarget;
 pub use resolve::{ResolvePass, ResolvePush};
 pub use ring::Ring;
+pub use single_pass::{SinglePassPipeline, SinglePassSet, SinglePassShader, SinglePassSources};
 pub use slice::{
     Channels, SetSources, SlicePass, SlicePipeline, SliceShader, SourceSets, MARCH_BOX_VERTICES,
 };

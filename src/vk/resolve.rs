@@ -97,6 +97,7 @@ impl ResolvePass {
             pipeline: self.pipeline.raw(),
             layout: self.layout.raw(),
             set: self.sampled.set,
+            offsets: &[],
             push: bytemuck::bytes_of(push),
         };
         record_fullscreen(frame, &draw);
