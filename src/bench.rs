@@ -197,7 +197,7 @@ fn row_keys(config: &BenchConfig) -> Vec<RowKey> {
                     // Sampling is the marched drawing's axis: a sliced row samples every
                     // block at every plane, whatever `--samplings` says.
                     let samplings = match drawing {
-                        Drawing::Marched => &config.samplings[..],
+                        Drawing::Marched | Drawing::SinglePass => &config.samplings[..],
                         _ => &[Sampling::Uniform][..],
                     };
                     for &sampling in samplings {

@@ -39,8 +39,9 @@ pub struct BenchArgs {
     /// termination and whole blocks behind opaque pixels skipped).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "blocks")]
     culling: Vec<Culling>,
-    /// Drawings, comma-separated: slices (one blended polygon per slice and block) or marched
-    /// (each block's slices composited in the fragment shader).
+    /// Drawings, comma-separated: slices (one blended polygon per slice and block), marched
+    /// (each block's slices composited in the fragment shader) or single-pass (one fragment
+    /// per pixel through the atlas of every block).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "marched")]
     drawing: Vec<Drawing>,
     /// Distances between slices in smallest spacings, comma-separated.
@@ -49,7 +50,7 @@ pub struct BenchArgs {
     /// Classifications, comma-separated: post, pre-integrated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "post")]
     classifications: Vec<TfClassification>,
-    /// Samplings, comma-separated: uniform, per-block (marched rows only).
+    /// Samplings, comma-separated: uniform, per-block (marched and single-pass rows only).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "per-block")]
     samplings: Vec<Sampling>,
     /// The accumulated opacity at which early termination stops a pixel (default: exact to 8

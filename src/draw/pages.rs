@@ -213,3 +213,65 @@ impl SinglePassFrame {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    #[test]
+    fn each_cell_names_the_one_box_that_reaches_it_and_empty_cells_name_none() {
+        // 65³ voxels in 32³ blocks: 2 blocks and 4 cells a side.
+        let grid = BlockGrid::new([65; 3], 5);
+        let voxels = VoxelFrame::new([65; 3], [1.0; 3]);
+        let cells = voxels.cells_box(&grid, [0, 0, 0], [0; 3], [16; 3]);
+        let far = voxels.cells_box(&grid, [0, 0, 0], [16; 3], [28, 32, 20]);
+        // Block 1 (x = 1) marched whole: a box over its cells x 32..40, y 0..20, z 0..16.
+        let whole = voxels.cells_box(&grid, [1, 0, 0], [0; 3], [8, 20, 16]);
+        let mut classes = Classification {
+            empty: vec![true; grid.len()],
+            occupied: vec![None; grid.len()],
+            parts: vec![Vec::new(); grid.len()],
+            leaps: Vec::new(),
+        };
+        classes.parts[0] = vec![([0, 0, 0], cells.0, cells.1), ([1, 1, 1], far.0, far.1)];
+        classes.parts[1] = vec![([0, 0, 0], whole.0, whole.1)];
+        // Block 2 has parts but is not resident: it names no cell.
+        classes.parts[2] = vec![([0, 0, 0], DVec3::ZERO, DVec3::ONE)];
+        let resident = [
+            SlotRef {
+                id: 0,
+                level: 5,
+                origin: [0; 3],
+            },
+            SlotRef {
+                id: 1,
+                level: 4,
+                origin: [33, 0, 0],
+            },
+        ];
+        let t = PageSources {
+            grid: &grid,
+            classes: &classes,
+            voxels: &voxels,
+            sampling: Sampling::PerBlock,
+            atlas: [66, 33, 33],
+        }
+        .tables(&resident);
+        let at = |x: usize, y: usize, z: usize| t.pages[(z * 4 + y) * 4 + x];
+        assert_eq!(t.pages.len(), 64);
+        assert_eq!((at(0, 0, 0), at(1, 1, 1)), (1, 2));
+        // The whole box reaches cells x 2, y 0 and 1 (20 voxels), z 0; not z 1.
+        assert_eq!((at(2, 0, 0), at(2, 1, 0), at(2, 0, 1)), (3, 3, 0));
+        assert_eq!(t.pages.iter().filter(|&&p| p != 0).count(), 4);
+        assert_eq!(t.boxes.len(), 6);
+        // Block entries: block 1 at level 4 samples every other plane (stride 2), and its
+        // slot's texel centres run from texel 33.5 to 33 + 17 - 0.5 along x.
+        assert_eq!(t.blocks.len(), 8);
+        assert_eq!(t.blocks[4][3], 2.0);
+        assert!((t.blocks[6][0] - 33.5 / 66.0).abs() < 1e-6);
+        assert!((t.blocks[7][0] - 49.5 / 66.0).abs() < 1e-6);
+        // A box's w names its block's entry.
+        assert_eq!((t.boxes[0][3], t.boxes[4][3]), (0.0, 1.0));
+    }
+}
