@@ -282,16 +282,18 @@ vec4 project_ray(vec3 eye, vec3 dir, vec2 t, int first, int last, float eye_n, f
 }
 #endif
 
-// The box's samples along the pixel's ray eye + t dir, composited (front to back, stopping at
-// tex_scale.w; above 1, back to front), or its extreme value (PROJECT): what one marched record
-// adds at this pixel.
-vec4 march_box(vec3 dir) {
+// Where the pixel's ray eye + t dir is inside the box and kept by the clip plane: t = (t_in,
+// t_out), with eye_n (the eye's offset from plane 0 along the planes' normal) and along (the
+// ray's rate along it). False where the ray runs along the planes or the clip plane keeps none
+// of it.
+bool box_span(vec3 dir, out vec2 t, out float eye_n, out float along) {
     vec3 eye = pc.eye.xyz;
     vec3 n = pc.step_axis.xyz;
-    float spacing = tex_offset.w;
-    float along = dot(dir, n);
+    along = dot(dir, n);
+    eye_n = 0.0;
+    t = vec2(0.0);
     if (along <= 1e-6 * length(dir)) {
-        return vec4(0.0);
+        return false;
     }
     // Where the ray is inside the box (slab method; a zero component never bounds it).
     vec3 safe = dir + vec3(equal(dir, vec3(0.0))) * 1e-20;
@@ -309,12 +311,73 @@ vec4 march_box(vec3 dir) {
     } else if (toward < 0.0) {
         t_out = min(t_out, need / toward);
     } else if (need > 0.0) {
-        return vec4(0.0);
+        return false;
     }
     // Plane k is at t = (k * spacing - eye.n) / along, eye.n measured from plane 0.
-    float eye_n = dot(eye, n) - forward.w;
-    float k_in = ceil((eye_n + t_in * along) / spacing);
-    float k_out = ceil((eye_n + t_out * along) / spacing) - 1.0;
+    eye_n = dot(eye, n) - forward.w;
+    t = vec2(t_in, t_out);
+    return true;
+}
+
+// The first and last plane (x, y) the ray takes in the box over span t: those at or after
+// t_in and before t_out (half-open, so a face two boxes share gives each sample to one).
+vec2 box_planes(vec2 t, float eye_n, float along) {
+    float spacing = tex_offset.w;
+    float k_in = ceil((eye_n + t.x * along) / spacing);
+    float k_out = ceil((eye_n + t.y * along) / spacing) - 1.0;
+    return vec2(k_in, k_out);
+}
+
+// Post-classified planes from plane `first` on: where the first lies in the block's texture,
+// world, and (stacks) the stack, and the change per plane; `steps`, the smallest spacings the
+// ray covers between planes (the slices' spacing over cos(theta)).
+struct PlaneWalk {
+    vec3 tex_first;
+    vec3 tex_step;
+    vec3 at_first;
+    vec3 at_step;
+    vec3 world_first;
+    vec3 world_step;
+    float steps;
+};
+
+PlaneWalk plane_walk(vec3 dir, int first, float eye_n, float along) {
+    vec3 eye = pc.eye.xyz;
+    float spacing = tex_offset.w;
+    PlaneWalk w;
+    float t_first = (float(first) * spacing - eye_n) / along;
+    w.tex_first = (eye + dir * t_first) * tex_scale.xyz + tex_offset.xyz;
+    w.tex_step = dir * (spacing / along) * tex_scale.xyz;
+#ifdef STACK
+    w.at_first = stack_coordinate(w.tex_first);
+    w.at_step = stack_coordinate(w.tex_first + w.tex_step) - w.at_first;
+#else
+    w.at_first = vec3(0.0);
+    w.at_step = vec3(0.0);
+#endif
+    w.steps = pc.step_axis.w * length(dir) / along;
+    w.world_first = eye + dir * t_first;
+    w.world_step = dir * (spacing / along);
+    return w;
+}
+
+// The box's samples along the pixel's ray eye + t dir, composited (front to back, stopping at
+// tex_scale.w; above 1, back to front), or its extreme value (PROJECT): what one marched record
+// adds at this pixel.
+vec4 march_box(vec3 dir) {
+    vec3 eye = pc.eye.xyz;
+    float spacing = tex_offset.w;
+    vec2 span;
+    float eye_n;
+    float along;
+    if (!box_span(dir, span, eye_n, along)) {
+        return vec4(0.0);
+    }
+    float t_in = span.x;
+    float t_out = span.y;
+    vec2 k = box_planes(span, eye_n, along);
+    float k_in = k.x;
+    float k_out = k.y;
 #ifdef PROJECT
     return project_ray(eye, dir, vec2(t_in, t_out), int(max(k_in, box_lo.w)),
                        int(min(k_out, box_hi.w)), eye_n, spacing, along);
@@ -328,20 +391,14 @@ vec4 march_box(vec3 dir) {
     if (last < first) {
         return vec4(0.0);
     }
-    float t_first = (float(first) * spacing - eye_n) / along;
-    vec3 tex_first = (eye + dir * t_first) * tex_scale.xyz + tex_offset.xyz;
-    vec3 tex_step = dir * (spacing / along) * tex_scale.xyz;
-#ifdef STACK
-    vec3 at_first = stack_coordinate(tex_first);
-    vec3 at_step = stack_coordinate(tex_first + tex_step) - at_first;
-#else
-    vec3 at_first = vec3(0.0);
-    vec3 at_step = vec3(0.0);
-#endif
-    // Smallest spacings the ray covers between planes: the slices' spacing over cos(theta).
-    float steps = pc.step_axis.w * length(dir) / along;
-    vec3 world_first = eye + dir * t_first;
-    vec3 world_step = dir * (spacing / along);
+    PlaneWalk w = plane_walk(dir, first, eye_n, along);
+    vec3 tex_first = w.tex_first;
+    vec3 tex_step = w.tex_step;
+    vec3 at_first = w.at_first;
+    vec3 at_step = w.at_step;
+    float steps = w.steps;
+    vec3 world_first = w.world_first;
+    vec3 world_step = w.world_step;
     float stop = tex_scale.w;
     vec4 sum = vec4(0.0);
     // Per-block sampling: a coarse block takes the global planes that are multiples of its

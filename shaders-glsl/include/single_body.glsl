@@ -47,6 +47,29 @@ void select_box(int box, float stop) {
     slot_hi = blocks[4 * block + 3].xyz;
 }
 
+// The DDA's step: into the next cell through the face the ray leaves by. The outer cells
+// reach the volume's faces (the half voxel beyond the first and last voxel centres): past a
+// grid boundary the ray stays in the outer cell along that axis and may still cross into a
+// neighbour along another. False once the ray has left the volume.
+bool step_cell(inout ivec3 cell, inout vec3 t_next, vec3 t_delta, ivec3 go, ivec3 n,
+               float t_leave) {
+    for (int tries = 0; tries < 3; ++tries) {
+        int axis = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2)
+                                        : (t_next.y <= t_next.z ? 1 : 2);
+        if (t_next[axis] >= t_leave) {
+            return false;
+        }
+        int next = cell[axis] + go[axis];
+        if (next >= 0 && next < n[axis]) {
+            cell[axis] = next;
+            t_next[axis] += t_delta[axis];
+            return true;
+        }
+        t_next[axis] = 3.0e38;
+    }
+    return false;
+}
+
 void main() {
     out_colour = vec4(0.0);
     vec2 ndc = gl_FragCoord.xy * vec2(frame.ray_right.w, frame.ray_down.w) - 1.0;
@@ -79,7 +102,7 @@ void main() {
     float stop = frame.march.y;
     vec4 sum = vec4(0.0);
     int last_box = -1;
-    // Every cell the ray crosses, and a step past the grid along each axis at most.
+#if defined(PREINTEGRATED) || defined(PROJECT)
     for (int left = n.x + n.y + n.z + 6; left > 0; --left) {
         int box = int(pages[(cell.z * n.y + cell.y) * n.x + cell.x]) - 1;
         // A box over several cells (a block marched whole) is marched once, at its first.
@@ -100,21 +123,74 @@ void main() {
             }
 #endif
         }
-        int axis = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2)
-                                        : (t_next.y <= t_next.z ? 1 : 2);
-        if (t_next[axis] >= t_leave) {
+        if (!step_cell(cell, t_next, t_delta, go, n, t_leave)) {
             break;
         }
-        // The outer cells reach the volume's faces (the half voxel beyond the first and last
-        // voxel centres): past a grid boundary the ray stays in the outer cell along that axis
-        // and may still cross into a neighbour along another.
-        int next = cell[axis] + go[axis];
-        if (next < 0 || next >= n[axis]) {
-            t_next[axis] = 3.0e38;
+    }
+#else
+    // Post-classified: one loop whose every turn takes one sample or moves to the next cell,
+    // so that neighbouring pixels, whose rays cross different boxes at different turns, keep
+    // sampling together (a loop of boxes with a loop of samples inside runs, on a SIMD
+    // device, every lane's box's samples in turn). The samples are march_box's: front to
+    // back, at the planes of each box from its first, at the multiples of its stride, each
+    // standing for the planes up to the next.
+    bool in_box = false;
+    int k = 0;
+    int first = 0;
+    int last = -1;
+    int multiple = 0;
+    int stride = 1;
+    PlaneWalk w;
+    // Turns: a sample at each plane between where the ray enters and leaves the volume, and a
+    // step per cell (twice: a cell can be met and left in a turn each), with room to spare.
+    float along_n = dot(dir, pc.step_axis.xyz);
+    float planes_crossed = (t_leave - t_enter) * max(along_n, 0.0) / frame.march.x;
+    int turns = int(min(planes_crossed, 1.0e6)) + 2 * (n.x + n.y + n.z) + 12;
+    for (; turns > 0; --turns) {
+        if (!in_box) {
+            int box = int(pages[(cell.z * n.y + cell.y) * n.x + cell.x]) - 1;
+            bool fresh = box >= 0 && box != last_box;
+            if (fresh) {
+                last_box = box;
+                select_box(box, stop);
+                vec2 span;
+                float eye_n;
+                float along;
+                if (box_span(dir, span, eye_n, along)) {
+                    vec2 planes = box_planes(span, eye_n, along);
+                    first = int(max(planes.x, box_lo.w));
+                    last = int(min(planes.y, box_hi.w));
+                    in_box = last >= first;
+                    if (in_box) {
+                        w = plane_walk(dir, first, eye_n, along);
+                        stride = block_stride();
+                        k = first;
+                        multiple = (floor_div(first, stride) + 1) * stride;
+                    }
+                }
+            }
+            if (!in_box && !step_cell(cell, t_next, t_delta, go, n, t_leave)) {
+                break;
+            }
             continue;
         }
-        cell[axis] = next;
-        t_next[axis] += t_delta[axis];
+        int next = min(multiple, last + 1);
+        float f = float(k - first);
+        vec4 c = plane_sample(w.tex_first + f * w.tex_step, w.at_first + f * w.at_step,
+                              w.world_first + f * w.world_step, w.steps * float(next - k));
+        sum += (1.0 - sum.a) * c;
+        if (sum.a >= stop) {
+            break;
+        }
+        k = next;
+        multiple = next + stride;
+        if (k > last) {
+            in_box = false;
+            if (!step_cell(cell, t_next, t_delta, go, n, t_leave)) {
+                break;
+            }
+        }
     }
+#endif
     out_colour = sum;
 }
