@@ -91,6 +91,28 @@ fn the_default_early_termination_is_exact_to_8_bits() {
             &["--mode", "image", "--drawing", "marched", "--shading"],
         ),
         (
+            "image-single-pass",
+            &["--mode", "image", "--drawing", "single-pass"],
+        ),
+        (
+            "image-shaded-single-pass",
+            &["--mode", "image", "--drawing", "single-pass", "--shading"],
+        ),
+        (
+            "image-budget-single-pass",
+            &[
+                "--mode",
+                "image",
+                "--drawing",
+                "single-pass",
+                "--block-size",
+                "16",
+                // Mixed levels in the atlas: [0, 0, 0, 28, 4].
+                "--budget",
+                "1300KiB",
+            ],
+        ),
+        (
             "object-shaded-slices",
             &["--mode", "object", "--drawing", "slices", "--shading"],
         ),

@@ -987,3 +987,86 @@ fn the_viewer_hides_a_channel_and_saves_it_in_the_scene() {
     );
     assert_eq!(scene.tf, ramp, "the scene's own TF stays");
 }
+
+/// The single pass in the window: a streamed store (its first plan drawn at the coarsest levels
+/// and raised a step a frame, the atlas re-packed as levels fill) ends on what the file draws;
+/// a TF edit and a halved budget re-plan the atlas in place or anew, and the window then shows
+/// what a headless render of its saved view shows.
+#[test]
+fn the_single_pass_streams_re_plans_and_draws_what_render_draws() {
+    let xvfb = start_xvfb();
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("ml.ome.zarr");
+    let convert = Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "convert",
+            "synthetic:marschner-lobb:48",
+            store.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        convert.status.success(),
+        "{}",
+        String::from_utf8_lossy(&convert.stderr)
+    );
+    let shot = |name: &str| dir.path().join(format!("{name}.png"));
+    let flags = [
+        "--size",
+        "128x96",
+        "--budget",
+        "14MiB",
+        "--drawing",
+        "single-pass",
+    ];
+    let mut shots = Vec::new();
+    for (name, volume) in [
+        ("file", "synthetic:marschner-lobb:48"),
+        ("store", store.to_str().unwrap()),
+    ] {
+        let script = dir.path().join(format!("{name}.txt"));
+        let edits = match name {
+            "file" => format!(
+                "tf {{\"points\": [[0, 1, 0.5, 0.2, 0], [0.5, 1, 0.8, 0.4, 0.05], [1, 1, 1, 1, 0.3]]}}\n\
+                 budget 7MiB\nwait 2\nscreenshot {}\n",
+                shot("edited").display()
+            ),
+            _ => String::new(),
+        };
+        std::fs::write(
+            &script,
+            format!("wait 2\nscreenshot {}\n{edits}quit\n", shot(name).display()),
+        )
+        .unwrap();
+        let args: Vec<&str> = [volume].into_iter().chain(flags).collect();
+        let (out, err) = scripted_view(&xvfb.display, &args, &script);
+        assert!(!err.contains("refused"), "{err}");
+        let line = out
+            .lines()
+            .find(|l| l.contains(" frames, median frame"))
+            .expect("a summary");
+        assert!(line.contains(" 0 budget violations"), "{line}");
+        // The store streamed: its frames while it did are timed apart.
+        let streamed = out.contains("frames while streaming: median");
+        assert_eq!(streamed, name == "store", "{out}");
+        shots.push(image::open(shot(name)).unwrap().to_rgb8());
+    }
+    assert!(
+        volslice::metrics::coverage(&shots[0], [0, 0, 0]) > 0.05,
+        "a blank view"
+    );
+    let streamed = volslice::metrics::max_abs_diff(&shots[0], &shots[1]);
+    assert!(
+        streamed <= 1,
+        "the streamed store ends {streamed}/255 from the file"
+    );
+    let edited = image::open(shot("edited")).unwrap().to_rgb8();
+    assert!(
+        volslice::metrics::psnr(&shots[0], &edited) < 30.0,
+        "the TF edit changed little"
+    );
+    let headless = render_saved_view(&shot("edited"), &["--drawing", "single-pass"], dir.path());
+    let db = volslice::metrics::psnr(&edited, &headless);
+    println!("single pass: window vs headless render of its saved view {db:.2} dB");
+    assert!(db >= 50.0, "{db:.2} dB");
+}

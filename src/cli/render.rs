@@ -62,8 +62,9 @@ pub struct RenderArgs {
     #[command(flatten)]
     compositing: CompositingArgs,
     /// marched (each block's slices composited in the fragment shader: the same planes, one
-    /// fragment per pixel and block) or slices (one blended polygon per slice and block, the
-    /// paper's way). Default: marched, but slices over 2^{2N} tiles.
+    /// fragment per pixel and block), single-pass (one fragment per pixel marching every block
+    /// through an atlas: image-aligned mode, 3D blocks) or slices (one blended polygon per
+    /// slice and block, the paper's way). Default: marched, but slices over 2^{2N} tiles.
     #[arg(long, value_enum)]
     drawing: Option<Drawing>,
     #[command(flatten)]

@@ -7,7 +7,7 @@ use clap::Args;
 use std::path::PathBuf;
 use std::sync::Arc;
 use volslice::animation::AnimationTarget;
-use volslice::config::RenderConfig;
+use volslice::config::{Drawing, RenderConfig};
 use volslice::scene::{parse_tf, Scene};
 use volslice::source::VolumeSource;
 use volslice::viewer::{self, OpenTime, TimeSeries, ViewerConfig};
@@ -45,6 +45,11 @@ pub struct ViewArgs {
     units: UnitsArgs,
     #[command(flatten)]
     compositing: CompositingArgs,
+    /// The drawing the viewer starts with: marched, single-pass (image-aligned mode, one
+    /// fragment per pixel through an atlas of the blocks) or slices; M toggles marched and
+    /// slices. Default: marched, but slices over 2^{2N} tiles.
+    #[arg(long, value_enum)]
+    drawing: Option<Drawing>,
 }
 
 /// `--record DIR`: a folder for numbered PNGs, made now (a .gif or .png is refused).
@@ -169,19 +174,18 @@ pub fn run(args: ViewArgs) -> Result<(), Error> {
     let series = time_series(&args, &*volume, &spec, &scene);
     let view = scene.view(&*volume);
     let units = args.units.units_for(&*volume)?;
+    let drawing = args.drawing.unwrap_or(RenderConfig::default_drawing(units));
     let render = RenderConfig {
         mode: scene.mode,
         classification: scene.classification,
         blend: scene.blend,
         units,
-        drawing: RenderConfig::default_drawing(units),
+        drawing,
         compositing: args
             .compositing
             .compositing(units, scene.blend, scene.shading.as_ref()),
         leaping: args.compositing.leaping,
-        sampling: args
-            .compositing
-            .sampling(RenderConfig::default_drawing(units)),
+        sampling: args.compositing.sampling(drawing),
         channel_layout: args.units.channel_layout,
         ..RenderConfig::default()
     };
