@@ -1028,8 +1028,11 @@ fn the_single_pass_streams_re_plans_and_draws_what_render_draws() {
         let edits = match name {
             "file" => format!(
                 "tf {{\"points\": [[0, 1, 0.5, 0.2, 0], [0.5, 1, 0.8, 0.4, 0.05], [1, 1, 1, 1, 0.3]]}}\n\
-                 budget 7MiB\nwait 2\nscreenshot {}\n",
-                shot("edited").display()
+                 budget 7MiB\nwait 2\nscreenshot {}\ndrawing marched\nwait 2\nscreenshot {}\n\
+                 drawing single-pass\nwait 2\nscreenshot {}\n",
+                shot("edited").display(),
+                shot("marched").display(),
+                shot("again").display()
             ),
             _ => String::new(),
         };
@@ -1064,6 +1067,19 @@ fn the_single_pass_streams_re_plans_and_draws_what_render_draws() {
     assert!(
         volslice::metrics::psnr(&shots[0], &edited) < 30.0,
         "the TF edit changed little"
+    );
+    // Switched to marched blocks in the window: the same samples; and back.
+    let marched = image::open(shot("marched")).unwrap().to_rgb8();
+    let again = image::open(shot("again")).unwrap().to_rgb8();
+    let switched = volslice::metrics::max_abs_diff(&marched, &edited);
+    assert!(
+        switched <= 1,
+        "marched in the window differs by {switched}/255"
+    );
+    assert_eq!(
+        volslice::metrics::max_abs_diff(&again, &edited),
+        0,
+        "back to the single pass"
     );
     let headless = render_saved_view(&shot("edited"), &["--drawing", "single-pass"], dir.path());
     let db = volslice::metrics::psnr(&edited, &headless);

@@ -2,6 +2,7 @@
 //! `--script` lines both produce, so each control has one meaning and one implementation.
 //! It reads winit's key type, so it lives with the viewer, not among the CPU modules.
 
+use crate::config::Drawing;
 use crate::error::Error;
 use crate::scene::{parse_tf, parse_tf_spec, Blend, Mode, TfClassification, TfSpec};
 use crate::slicing::Intermediate;
@@ -47,6 +48,13 @@ impl std::fmt::Display for Awaited {
             Awaited::Streamed => f.write_str("the streamed plan"),
         }
     }
+}
+
+/// The drawing asked for: one by name, or (M) marched and sliced in turn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DrawingChange {
+    To(Drawing),
+    Toggle,
 }
 
 /// On, off, or the other of the two.
@@ -102,8 +110,8 @@ pub enum Action {
     Drag(u32, f64, f64),
     Zoom(f64),
     Mode(Mode),
-    /// Marched or sliced drawing (M).
-    Drawing(Switch),
+    /// A drawing (the script's `drawing`, the panel), or marched and sliced in turn (M).
+    Drawing(DrawingChange),
     Inter(Intermediate),
     /// The next of auto, 0, 1, 2, 3 intermediate slices (I).
     NextInter,
@@ -208,7 +216,7 @@ pub fn key_action(key: &Key) -> Option<Action> {
         "q" => Action::Quit,
         "1" => Action::Mode(Mode::ObjectAligned),
         "2" => Action::Mode(Mode::ImageAligned),
-        "m" => Action::Drawing(Switch::Toggle),
+        "m" => Action::Drawing(DrawingChange::Toggle),
         "i" => Action::NextInter,
         "s" => Action::Shading(Switch::Toggle),
         "t" => Action::NextPreset,
@@ -235,7 +243,7 @@ pub const SCRIPT_COMMANDS: [(&str, &str); 41] = [
     ("zoom F", "zoom 1.5"),
     ("drag FRAMES DX DY", "drag 5 40 0"),
     ("mode object|image", "mode object"),
-    ("drawing marched|slices", "drawing slices"),
+    ("drawing marched|single-pass|slices", "drawing slices"),
     ("inter auto|N", "inter 2"),
     ("shading on|off", "shading on"),
     ("outlines on|off", "outlines on"),
@@ -355,9 +363,10 @@ fn script_action(words: &[&str], base: &Path) -> Result<Action, String> {
             _ => return Err("mode object|image".into()),
         },
         "drawing" => match word(1) {
-            "marched" => Action::Drawing(Switch::On),
-            "slices" => Action::Drawing(Switch::Off),
-            _ => return Err("drawing marched|slices".into()),
+            "marched" => Action::Drawing(DrawingChange::To(Drawing::Marched)),
+            "single-pass" => Action::Drawing(DrawingChange::To(Drawing::SinglePass)),
+            "slices" => Action::Drawing(DrawingChange::To(Drawing::Slices)),
+            _ => return Err("drawing marched|single-pass|slices".into()),
         },
         "inter" => Action::Inter(Intermediate::parse(word(1))?),
         "shading" => Action::Shading(switch("shading")?),
@@ -573,7 +582,7 @@ mod tests {
         assert_eq!(s.len(), 11);
         assert_eq!(s[0], Action::Orbit(10.0, -5.0));
         assert_eq!(s[4], Action::Budget(BudgetChange::To(64 << 20)));
-        assert_eq!(s[8], Action::Drawing(Switch::Off));
+        assert_eq!(s[8], Action::Drawing(DrawingChange::To(Drawing::Slices)));
         let e = parse_script("orbit 1 2\nfly 3\n", Path::new("s.txt"))
             .unwrap_err()
             .to_string();

@@ -2,7 +2,7 @@
 //! runs (`Running`), what the keys and the script change, one frame drawn and presented, and
 //! the session's summary.
 
-use super::actions::{self, Action, Awaited, BudgetChange, Switch};
+use super::actions::{self, Action, Awaited, BudgetChange};
 use super::panel::PANEL_WIDTH;
 use super::series::{Playback, TimeSeries};
 use super::stream::Streaming;
@@ -303,18 +303,22 @@ impl App {
         Ok(Flow::Go)
     }
 
-    /// Marched (on) or sliced (off) drawing; 2^{2N} tiles have only slices.
-    pub(super) fn set_drawing(&mut self, switch: Switch) -> Result<(), Error> {
-        let marched = switch.apply(self.options.marched());
+    /// The drawing asked for, or (M) marched and sliced in turn; 2^{2N} tiles have only slices,
+    /// and the single pass refuses object-aligned mode (the rebuild says so, and is undone).
+    pub(super) fn set_drawing(&mut self, change: actions::DrawingChange) -> Result<(), Error> {
+        let drawing = match change {
+            actions::DrawingChange::To(d) => d,
+            actions::DrawingChange::Toggle if self.options.drawing == Drawing::Slices => {
+                Drawing::Marched
+            }
+            actions::DrawingChange::Toggle => Drawing::Slices,
+        };
+        let marched = drawing != Drawing::Slices;
         if marched && self.options.tiles() {
             eprintln!("viewer: 2^{{2N}} tiles are drawn as slices");
             return Ok(());
         }
-        self.options.drawing = if marched {
-            Drawing::Marched
-        } else {
-            Drawing::Slices
-        };
+        self.options.drawing = drawing;
         // Slices sample every plane and leap nowhere; marched drawing gets back the sampling
         // and leaping it started with.
         self.options.sampling = match marched {
@@ -322,8 +326,9 @@ impl App {
             true => DEFAULT_MARCHED_SAMPLING,
             false => Sampling::Uniform,
         };
-        self.options.leaping =
-            marched && self.config.render.leaping && !self.options.preintegrated();
+        self.options.leaping = drawing == Drawing::Marched
+            && self.config.render.leaping
+            && !self.options.preintegrated();
         self.rebuild("drawing")
     }
 

@@ -4,7 +4,7 @@
 //! budget slider. It only reads the viewer's state and returns `Action`s, which the viewer
 //! applies as it applies keys and script lines.
 
-use super::actions::{Action, BudgetChange, ChannelEdit, Edit, Switch, TimeChange};
+use super::actions::{Action, BudgetChange, ChannelEdit, DrawingChange, Edit, Switch, TimeChange};
 use super::shown::{Shown, TimeState};
 use crate::config::Drawing;
 use crate::scene::{Blend, Mode, TfClassification};
@@ -521,13 +521,11 @@ fn settings(ui: &mut egui::Ui, shown: &Shown, actions: &mut Vec<Action>) {
         ui.end_row();
         ui.label("drawing");
         ui.horizontal(|ui| {
-            for (drawing, name, switch) in [
-                (Drawing::Marched, "marched", Switch::On),
-                (Drawing::Slices, "slices", Switch::Off),
-            ] {
+            for drawing in [Drawing::Marched, Drawing::SinglePass, Drawing::Slices] {
+                let name = drawing.label();
                 if ui.selectable_label(o.drawing == drawing, name).clicked() && o.drawing != drawing
                 {
-                    actions.push(Action::Drawing(switch));
+                    actions.push(Action::Drawing(DrawingChange::To(drawing)));
                 }
             }
         });
