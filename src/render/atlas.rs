@@ -288,7 +288,8 @@ pub(super) struct SinglePassPlanning<'a> {
 /// `plan_with(extra items)` makes a plan with those items beside the fixed costs. The slack
 /// starts at the coarsest plan's (so an error names the true minimum) and follows what each
 /// plan's packing leaves, halving back where a guess leaves no room, until a plan's packing
-/// fits the slack it was made with; failing that, the coarsest plan.
+/// fits the slack it was made with (then what it left over is offered back to the blocks);
+/// failing that, the coarsest plan.
 pub(super) fn plan_single_pass(
     gpu: &Gpu,
     layout: &Layout,
@@ -313,12 +314,26 @@ pub(super) fn plan_single_pass(
         Ok((plan, needed))
     };
     let (mut slack, mut planned_at, mut failed_at) = (floor, floor, None::<u64>);
+    // A plan whose packing fits its slack; then, twice at most, the slack it left is offered
+    // to the blocks, and the plan kept if it still fits (fewer bytes lost to a guess).
+    let mut settled: Option<Plan> = None;
+    let mut offers = 2;
     for _ in 0..12 {
         match with_slack(slack) {
             Ok((mut plan, needed)) if needed <= slack => {
                 set_slack(&mut plan, needed);
-                return Ok(plan);
+                let lower = settled.as_ref().is_none_or(|s| plan.error <= s.error);
+                if lower {
+                    settled = Some(plan);
+                }
+                if needed == slack || offers == 0 || !lower {
+                    break;
+                }
+                offers -= 1;
+                slack = needed;
+                continue;
             }
+            Ok(_) | Err(Error::BudgetTooSmall { .. }) if settled.is_some() => break,
             Ok((_, needed)) => {
                 planned_at = slack;
                 slack = match failed_at {
@@ -338,6 +353,9 @@ pub(super) fn plan_single_pass(
             "single pass: re-planning with {} of atlas slack",
             format_bytes(slack)
         );
+    }
+    if let Some(plan) = settled {
+        return Ok(plan);
     }
     // The coarsest plan: a slack that leaves the blocks no more room than their coarsest.
     let forced = (planning.room)
