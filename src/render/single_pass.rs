@@ -71,7 +71,9 @@ impl SliceRenderer {
                 id,
                 level,
                 signature,
-                scalars: self.scalars.clone(),
+                // Its texels are in the atlas: no image of its own, so no scalar role either
+                // (as `retain_planned` leaves a kept one); every channel is read for the slot.
+                scalars: Vec::new(),
                 images: Vec::new(),
                 lo,
                 hi,

@@ -465,40 +465,17 @@ impl Frame {
         depth: u32,
     ) {
         let [width, height, _] = image.desc().extent;
-        let (offset_z, extent_depth, layer, layers) = match image.desc().kind {
-            ImageKind::D2Array => (0, 1, z0, depth),
-            ImageKind::D3 => (z0 as i32, depth, 0, 1),
-            ImageKind::D1 | ImageKind::D2 => (0, 1, 0, 1),
+        let (offset_z, extent_depth, layers) = match image.desc().kind {
+            ImageKind::D2Array => (0, 1, (z0, depth)),
+            ImageKind::D3 => (z0, depth, (0, 1)),
+            ImageKind::D1 | ImageKind::D2 => (0, 1, (0, 1)),
         };
-        let region = vk::BufferImageCopy::default()
-            .buffer_offset(offset)
-            .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                mip_level: 0,
-                base_array_layer: layer,
-                layer_count: layers,
-            })
-            .image_offset(vk::Offset3D {
-                x: 0,
-                y: 0,
-                z: offset_z,
-            })
-            .image_extent(vk::Extent3D {
-                width,
-                height,
-                depth: extent_depth,
-            });
-        // SAFETY: recording; the buffer holds at least the region's bytes (the caller sized it)
-        // and the image is in TRANSFER_DST layout after prepare_upload.
-        unsafe {
-            self.gpu.raw.cmd_copy_buffer_to_image(
-                self.cmd(),
-                staging.raw,
-                image.raw,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                &[region],
-            )
-        };
+        self.copy_buffer_region(
+            (staging, offset),
+            image,
+            layers,
+            ([0, 0, offset_z], [width, height, extent_depth]),
+        );
     }
 
     /// Makes a new image that is written a region at a time (the single pass's atlas) ready to
@@ -523,13 +500,25 @@ impl Frame {
         origin: [u32; 3],
         extent: [u32; 3],
     ) {
+        self.copy_buffer_region((staging, offset), image, (0, 1), (origin, extent));
+    }
+
+    /// Copies texels from `staging` at byte `offset` (rows packed) into array layers
+    /// (first, count) of `image`, the texels `extent` from `origin`.
+    fn copy_buffer_region(
+        &mut self,
+        (staging, offset): (&GpuBuffer, u64),
+        image: &GpuImage,
+        (layer, layers): (u32, u32),
+        (origin, extent): ([u32; 3], [u32; 3]),
+    ) {
         let region = vk::BufferImageCopy::default()
             .buffer_offset(offset)
             .image_subresource(vk::ImageSubresourceLayers {
                 aspect_mask: vk::ImageAspectFlags::COLOR,
                 mip_level: 0,
-                base_array_layer: 0,
-                layer_count: 1,
+                base_array_layer: layer,
+                layer_count: layers,
             })
             .image_offset(vk::Offset3D {
                 x: origin[0] as i32,
@@ -541,9 +530,9 @@ impl Frame {
                 height: extent[1],
                 depth: extent[2],
             });
-        // SAFETY: recording; the buffer holds the region's bytes (the caller sized it), the
-        // region lies inside the image (the atlas's packing) and the image is in TRANSFER_DST
-        // layout after prepare_update.
+        // SAFETY: recording; the buffer holds the region's bytes and the region lies inside the
+        // image (the callers size both), which is in TRANSFER_DST layout (prepare_upload or
+        // prepare_update).
         unsafe {
             self.gpu.raw.cmd_copy_buffer_to_image(
                 self.cmd(),
