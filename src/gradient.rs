@@ -167,7 +167,7 @@ mod tests {
             "ramp",
             [4, 3, 2],
             [2.0, 1.0, 1.0],
-            VoxelData::U8(data),
+            VoxelData::U8(data.into()),
             ScalarType::U8,
         )
         .unwrap();

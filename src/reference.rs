@@ -555,7 +555,7 @@ mod tests {
             "t",
             [2, 1, 1],
             [1.0; 3],
-            VoxelData::U8(vec![10, 30]),
+            VoxelData::U8(vec![10, 30].into()),
             ScalarType::U8,
         )
         .unwrap();
@@ -597,7 +597,7 @@ mod tests {
                 "slab",
                 [8, 8, depth],
                 [1.0, 1.5, sz],
-                VoxelData::U8(vec![200; 64 * depth]),
+                VoxelData::U8(vec![200; 64 * depth].into()),
                 ScalarType::U8,
             )
             .unwrap();
@@ -647,7 +647,7 @@ mod tests {
             "sphere",
             [n; 3],
             [1.0; 3],
-            VoxelData::F32(data),
+            VoxelData::F32(data.into()),
             ScalarType::F32,
         )
         .unwrap();
@@ -682,7 +682,7 @@ mod tests {
             "ramp",
             [5, 5, n],
             [1.0; 3],
-            VoxelData::F32(data),
+            VoxelData::F32(data.into()),
             ScalarType::F32,
         )
         .unwrap();
@@ -723,7 +723,7 @@ mod tests {
             "lin",
             dims,
             [1.0, 2.0, 0.5],
-            VoxelData::F32(data.clone()),
+            VoxelData::F32(data.clone().into()),
             ScalarType::F32,
         )
         .unwrap();
@@ -768,7 +768,7 @@ mod tests {
             "lin",
             dims,
             [1.0, 2.0, 0.5],
-            VoxelData::F32(data),
+            VoxelData::F32(data.into()),
             ScalarType::F32,
         )
         .unwrap();
@@ -790,7 +790,7 @@ mod tests {
             "one",
             [1, 1, 1],
             [1.0; 3],
-            VoxelData::U8(vec![0]),
+            VoxelData::U8(vec![0].into()),
             ScalarType::U8,
         )
         .unwrap();

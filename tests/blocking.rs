@@ -439,7 +439,7 @@ fn noisy_air_is_empty_space() {
         "noisy ct",
         dims,
         [1.0; 3],
-        VoxelData::I16(data),
+        VoxelData::I16(data.into()),
         ScalarType::I16,
     )
     .unwrap();

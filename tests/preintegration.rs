@@ -353,7 +353,7 @@ fn layered_ball(side: usize) -> Volume {
         "layered ball",
         dims,
         [1.0; 3],
-        VoxelData::U8(data),
+        VoxelData::U8(data.into()),
         ScalarType::U8,
     )
     .unwrap()

@@ -41,7 +41,7 @@ fn attached_raw_u16_little_endian() {
     let v = load(&path).unwrap();
     assert_eq!(v.dims(), [2, 3, 4]);
     assert_eq!(v.spacing(), [0.5, 1.0, 2.0]);
-    assert_eq!(v.data(), &VoxelData::U16(values));
+    assert_eq!(v.data(), &VoxelData::U16(values.into()));
     assert_eq!(v.source_type(), ScalarType::U16);
 }
 
@@ -54,29 +54,29 @@ fn gzip_big_endian_i16_with_space_directions() {
     let path = write(dir.path(), "b.nrrd", &nrrd(header, &gzip(&data)));
     let v = load(&path).unwrap();
     assert_eq!(v.spacing(), [0.9, 0.9, 1.5]);
-    assert_eq!(v.data(), &VoxelData::I16(values));
+    assert_eq!(v.data(), &VoxelData::I16(values.into()));
 }
 
 #[test]
 fn every_listed_type_is_read_and_wide_types_become_f32() {
     let dir = tempfile::tempdir().unwrap();
     let cases: [(&str, Vec<u8>, VoxelData); 6] = [
-        ("uchar", vec![1, 2], VoxelData::U8(vec![1, 2])),
-        ("int8", vec![0xff, 3], VoxelData::I16(vec![-1, 3])),
+        ("uchar", vec![1, 2], VoxelData::U8(vec![1, 2].into())),
+        ("int8", vec![0xff, 3], VoxelData::I16(vec![-1, 3].into())),
         (
             "uint",
             [7u32, 9].iter().flat_map(|v| v.to_le_bytes()).collect(),
-            VoxelData::F32(vec![7.0, 9.0]),
+            VoxelData::F32(vec![7.0, 9.0].into()),
         ),
         (
             "int",
             [-7i32, 9].iter().flat_map(|v| v.to_le_bytes()).collect(),
-            VoxelData::F32(vec![-7.0, 9.0]),
+            VoxelData::F32(vec![-7.0, 9.0].into()),
         ),
         (
             "float",
             [0.5f32, 2.0].iter().flat_map(|v| v.to_le_bytes()).collect(),
-            VoxelData::F32(vec![0.5, 2.0]),
+            VoxelData::F32(vec![0.5, 2.0].into()),
         ),
         (
             "double",
@@ -84,7 +84,7 @@ fn every_listed_type_is_read_and_wide_types_become_f32() {
                 .iter()
                 .flat_map(|v| v.to_le_bytes())
                 .collect(),
-            VoxelData::F32(vec![0.25, -2.0]),
+            VoxelData::F32(vec![0.25, -2.0].into()),
         ),
     ];
     for (ty, data, expected) in cases {
@@ -109,7 +109,7 @@ fn detached_header_reads_raw_and_gzip_data_files() {
         let path = write(dir.path(), name, header.as_bytes());
         assert_eq!(
             load(&path).unwrap().data(),
-            &VoxelData::U8(data.clone()),
+            &VoxelData::U8(data.clone().into()),
             "{name}"
         );
     }
@@ -221,7 +221,7 @@ fn line_skip_and_byte_skip_find_the_data() {
         let path = write(d, name, format!("{head}{fields}").as_bytes());
         assert_eq!(
             load(&path).unwrap().data(),
-            &VoxelData::U8(data.clone()),
+            &VoxelData::U8(data.clone().into()),
             "{name}"
         );
     }
@@ -236,7 +236,7 @@ fn line_skip_and_byte_skip_find_the_data() {
     );
     assert_eq!(
         load(&attached).unwrap().data(),
-        &VoxelData::U8(data.clone())
+        &VoxelData::U8(data.clone().into())
     );
 
     // Errors in the data name the data file (and the header).
@@ -371,7 +371,7 @@ fn raw_files_need_a_layout_that_matches_their_length() {
         ..LoadOptions::default()
     };
     let v = volume::load(path.to_str().unwrap(), &layout).unwrap();
-    assert_eq!(v.data(), &VoxelData::U16(vec![1, 2, 3, 4]));
+    assert_eq!(v.data(), &VoxelData::U16(vec![1, 2, 3, 4].into()));
     assert_eq!(v.spacing(), [1.0, 2.0, 3.0]);
     let short = LoadOptions {
         dims: Some([2, 2, 2]),
@@ -527,7 +527,7 @@ fn hostile_files_are_refused_by_name_without_hanging_or_allocating() {
     ]
     .concat();
     let latin = write(d, "latin.nrrd", &latin);
-    assert_eq!(load(&latin).unwrap().data(), &VoxelData::U8(vec![7]));
+    assert_eq!(load(&latin).unwrap().data(), &VoxelData::U8(vec![7].into()));
     let giant = [
         b"NRRD0004\n".to_vec(),
         vec![b'x'; 500_000],

@@ -54,7 +54,7 @@ fn volumes() -> Vec<(&'static str, Volume)> {
                 "anisotropic u16",
                 aniso.0,
                 aniso.1,
-                VoxelData::U16(field(aniso.0, aniso.1, |v| (v * 4000.0).round() as u16)),
+                VoxelData::U16(field(aniso.0, aniso.1, |v| (v * 4000.0).round() as u16).into()),
                 ScalarType::U16,
             )
             .unwrap(),
@@ -65,7 +65,7 @@ fn volumes() -> Vec<(&'static str, Volume)> {
                 "f32 with negative values",
                 cube.0,
                 cube.1,
-                VoxelData::F32(field(cube.0, cube.1, |v| (v * 3.5 - 1.25) as f32)),
+                VoxelData::F32(field(cube.0, cube.1, |v| (v * 3.5 - 1.25) as f32).into()),
                 ScalarType::F32,
             )
             .unwrap(),
@@ -76,7 +76,7 @@ fn volumes() -> Vec<(&'static str, Volume)> {
                 "i16 in Hounsfield units",
                 ct.0,
                 ct.1,
-                VoxelData::I16(field(ct.0, ct.1, |v| (v * 2000.0 - 1000.0).round() as i16)),
+                VoxelData::I16(field(ct.0, ct.1, |v| (v * 2000.0 - 1000.0).round() as i16).into()),
                 ScalarType::I16,
             )
             .unwrap(),
@@ -287,8 +287,14 @@ fn one_voxel_thick_slabs_match_the_reference() {
                     ((-r2 / 0.3).exp() * 4000.0).round() as u16
                 })
                 .collect();
-            let volume =
-                Volume::new("slab", dims, spacing, VoxelData::U16(data), ScalarType::U16).unwrap();
+            let volume = Volume::new(
+                "slab",
+                dims,
+                spacing,
+                VoxelData::U16(data.into()),
+                ScalarType::U16,
+            )
+            .unwrap();
             let mut view = view_from(&volume, "ramp", [0.5, -0.6, 0.62], [0.0, 0.0, 1.0], 96, 0.5);
             view.shading.enabled = false;
             let truth = reference::render(&volume, &view, 0.05);

@@ -56,7 +56,7 @@ enum Motion {
 fn series(motion: Motion) -> Vec<Volume> {
     (0..TIMES)
         .map(|t| {
-            let data = VoxelData::U8(ball_at(t, N, motion));
+            let data = VoxelData::U8(ball_at(t, N, motion).into());
             Volume::new(
                 format!("ball t={t}"),
                 [N; 3],

@@ -29,7 +29,7 @@ fn volume_from(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> f32) -> Volu
         "test",
         dims,
         [1.0; 3],
-        VoxelData::F32(data),
+        VoxelData::F32(data.into()),
         ScalarType::F32,
     )
     .unwrap()

@@ -21,7 +21,14 @@ const SPACING: [f64; 3] = [1.0, 1.25, 0.8];
 fn volume() -> Volume {
     let n = DIMS.iter().product::<usize>();
     let data: Vec<u16> = (0..n).map(|i| 1000 + (i % 97) as u16).collect();
-    Volume::new("test", DIMS, SPACING, VoxelData::U16(data), ScalarType::U16).unwrap()
+    Volume::new(
+        "test",
+        DIMS,
+        SPACING,
+        VoxelData::U16(data.into()),
+        ScalarType::U16,
+    )
+    .unwrap()
 }
 
 /// Everything a cut needs, for one drawing, mode and view direction.

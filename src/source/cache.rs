@@ -191,7 +191,7 @@ mod tests {
     #[test]
     fn least_recently_used_chunks_go_first_and_the_budget_holds() {
         let cache = ChunkCache::new(300);
-        let chunk = |v: u8| Ok::<_, ()>(VoxelData::U8(vec![v; 100]));
+        let chunk = |v: u8| Ok::<_, ()>(VoxelData::U8(vec![v; 100].into()));
         for i in 0..3 {
             cache
                 .get_or_load((0, [i, 0, 0]), || chunk(i as u8))
@@ -213,7 +213,9 @@ mod tests {
     fn a_chunk_over_the_budget_is_returned_and_not_kept() {
         let cache = ChunkCache::new(10);
         let big = cache
-            .get_or_load((0, [0; 3]), || Ok::<_, ()>(VoxelData::U8(vec![1; 64])))
+            .get_or_load((0, [0; 3]), || {
+                Ok::<_, ()>(VoxelData::U8(vec![1; 64].into()))
+            })
             .unwrap();
         assert_eq!(big.len(), 64);
         assert_eq!(cache.report().bytes, 0);

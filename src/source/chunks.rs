@@ -168,10 +168,10 @@ pub(super) fn filled(kind: Kind, value: f32, count: usize) -> Result<VoxelData, 
         Ok(voxels)
     }
     Ok(match kind {
-        Kind::U8 => VoxelData::U8(fill(value as u8, count)?),
-        Kind::U16 => VoxelData::U16(fill(value as u16, count)?),
-        Kind::I16 => VoxelData::I16(fill(value as i16, count)?),
-        Kind::F32 => VoxelData::F32(fill(value, count)?),
+        Kind::U8 => VoxelData::U8(fill(value as u8, count)?.into()),
+        Kind::U16 => VoxelData::U16(fill(value as u16, count)?.into()),
+        Kind::I16 => VoxelData::I16(fill(value as i16, count)?.into()),
+        Kind::F32 => VoxelData::F32(fill(value, count)?.into()),
     })
 }
 

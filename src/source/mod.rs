@@ -299,6 +299,6 @@ impl PlaneSource for Synthetic {
                 *v = self.value(x, y, z);
             }
         });
-        Ok(VoxelData::U8(out))
+        Ok(VoxelData::U8(out.into()))
     }
 }

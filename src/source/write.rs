@@ -516,10 +516,10 @@ fn read_planes(
         let plane = source.plane(z, shift).map_err(|e| e.to_string())?;
         match (&mut out, plane) {
             (None, p) => out = Some(p),
-            (Some(VoxelData::U8(a)), VoxelData::U8(b)) => a.extend(b),
-            (Some(VoxelData::U16(a)), VoxelData::U16(b)) => a.extend(b),
-            (Some(VoxelData::I16(a)), VoxelData::I16(b)) => a.extend(b),
-            (Some(VoxelData::F32(a)), VoxelData::F32(b)) => a.extend(b),
+            (Some(VoxelData::U8(a)), VoxelData::U8(b)) => a.extend(b.iter().copied()),
+            (Some(VoxelData::U16(a)), VoxelData::U16(b)) => a.extend(b.iter().copied()),
+            (Some(VoxelData::I16(a)), VoxelData::I16(b)) => a.extend(b.iter().copied()),
+            (Some(VoxelData::F32(a)), VoxelData::F32(b)) => a.extend(b.iter().copied()),
             _ => return Err(format!("plane {z} changed type")),
         }
     }

@@ -2,6 +2,7 @@
 //! `i + dims[0]·(j + dims[1]·k)`), value range and provenance, with the scalar types it may
 //! hold and the error every reader returns. Pure CPU.
 
+use super::buffer::VoxelBuffer;
 use super::orientation::{Directions, OrientationNote};
 use crate::untrusted::escape;
 use std::fmt;
@@ -73,10 +74,10 @@ impl fmt::Display for ScalarType {
 /// Voxels in the form they are kept in memory and uploaded from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum VoxelData {
-    U8(Vec<u8>),
-    U16(Vec<u16>),
-    I16(Vec<i16>),
-    F32(Vec<f32>),
+    U8(VoxelBuffer<u8>),
+    U16(VoxelBuffer<u16>),
+    I16(VoxelBuffer<i16>),
+    F32(VoxelBuffer<f32>),
 }
 
 impl VoxelData {
@@ -391,7 +392,7 @@ impl Volume {
     /// source's type where it was kept and in the widened type otherwise.
     pub fn le_bytes(&self) -> Vec<u8> {
         match &self.data {
-            VoxelData::U8(v) => v.clone(),
+            VoxelData::U8(v) => v.to_vec(),
             VoxelData::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
             VoxelData::I16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
             VoxelData::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
@@ -450,7 +451,7 @@ pub fn decode_voxels(bytes: &[u8], ty: ScalarType, big_endian: bool) -> VoxelDat
         };
     }
     match ty {
-        ScalarType::U8 => VoxelData::U8(bytes.to_vec()),
+        ScalarType::U8 => VoxelData::U8(bytes.to_vec().into()),
         ScalarType::I8 => VoxelData::I16(bytes.iter().map(|&b| b as i8 as i16).collect()),
         ScalarType::U16 => VoxelData::U16(read!(u16).collect()),
         ScalarType::I16 => VoxelData::I16(read!(i16).collect()),

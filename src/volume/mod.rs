@@ -5,6 +5,7 @@
 //! Types the device cannot filter are widened or converted here, once, at load time:
 //! i8 → i16, and u32 / i32 / f64 → f32.
 
+pub mod buffer;
 pub mod dicom;
 pub mod input;
 pub mod metaimage;
@@ -23,6 +24,7 @@ mod load;
 mod options;
 pub mod reorient;
 
+pub use buffer::{SharedVoxels, VoxelBuffer};
 pub use data::{
     check_spacing, chosen_channel, decode_voxels, interleaved_channel, voxel_count, Provenance,
     ScalarType, Selection, Volume, VolumeError, VoxelData, MAX_CHANNELS, MAX_SIDE, MAX_SPACING,
@@ -44,12 +46,12 @@ mod tests {
             "b",
             [3, 2, 2],
             [1.0; 3],
-            VoxelData::U16(vec![0; 12]),
+            VoxelData::U16(vec![0; 12].into()),
             ScalarType::U16,
         )
         .unwrap();
         assert_eq!((v.bytes(), v.voxel_count()), (24, 12));
-        assert!(!v.data().is_empty() && VoxelData::F32(vec![]).is_empty());
+        assert!(!v.data().is_empty() && VoxelData::F32(vec![].into()).is_empty());
     }
 
     #[test]
@@ -77,20 +79,20 @@ mod tests {
         let bytes = [0x01, 0x02, 0xff, 0xfe];
         assert_eq!(
             decode_voxels(&bytes, ScalarType::U16, false),
-            VoxelData::U16(vec![0x0201, 0xfeff])
+            VoxelData::U16(vec![0x0201, 0xfeff].into())
         );
         assert_eq!(
             decode_voxels(&bytes, ScalarType::U16, true),
-            VoxelData::U16(vec![0x0102, 0xfffe])
+            VoxelData::U16(vec![0x0102, 0xfffe].into())
         );
         assert_eq!(
             decode_voxels(&bytes[2..], ScalarType::I8, false),
-            VoxelData::I16(vec![-1, -2])
+            VoxelData::I16(vec![-1, -2].into())
         );
         let f64_bytes = 2.5f64.to_be_bytes();
         assert_eq!(
             decode_voxels(&f64_bytes, ScalarType::F64, true),
-            VoxelData::F32(vec![2.5])
+            VoxelData::F32(vec![2.5].into())
         );
     }
 
@@ -100,7 +102,7 @@ mod tests {
             "x",
             [2, 2, 2],
             [1.0; 3],
-            VoxelData::U8(vec![0; 7]),
+            VoxelData::U8(vec![0; 7].into()),
             ScalarType::U8,
         )
         .unwrap_err();
@@ -109,7 +111,7 @@ mod tests {
             "x",
             [1, 1, 1],
             [0.0, 1.0, 1.0],
-            VoxelData::U8(vec![0]),
+            VoxelData::U8(vec![0].into()),
             ScalarType::U8
         )
         .is_err());
@@ -122,7 +124,7 @@ mod tests {
             "x",
             [4, 1, 1],
             [1.0; 3],
-            VoxelData::F32(vec![0.0, f32::NAN, 1.0, 3.0]),
+            VoxelData::F32(vec![0.0, f32::NAN, 1.0, 3.0].into()),
             ScalarType::F32,
         )
         .unwrap();

@@ -625,7 +625,10 @@ mod tests {
             format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 2\nencoding: raw\nbyte skip: {skip}\n\nxy\x05\x06").into_bytes()
         };
         let tail = read_bytes("t.nrrd", &file("-1"), &host).unwrap();
-        assert_eq!(tail.data(), &crate::volume::VoxelData::U8(vec![5, 6]));
+        assert_eq!(
+            tail.data(),
+            &crate::volume::VoxelData::U8(vec![5, 6].into())
+        );
         let e = read_bytes("t.nrrd", &file("-2"), &host)
             .unwrap_err()
             .to_string();

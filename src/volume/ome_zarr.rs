@@ -356,10 +356,10 @@ fn read_slabs(
     // Absent chunks are the fill value, so a store may rightly declare more than it holds on
     // disk: the voxels are reserved whole, and a host that refuses is an error, not an abort.
     let mut data = match ty {
-        ScalarType::U8 => VoxelData::U8(try_vec_with_capacity(count)?),
-        ScalarType::U16 => VoxelData::U16(try_vec_with_capacity(count)?),
-        ScalarType::I8 | ScalarType::I16 => VoxelData::I16(try_vec_with_capacity(count)?),
-        _ => VoxelData::F32(try_vec_with_capacity(count)?),
+        ScalarType::U8 => VoxelData::U8(try_vec_with_capacity(count)?.into()),
+        ScalarType::U16 => VoxelData::U16(try_vec_with_capacity(count)?.into()),
+        ScalarType::I8 | ScalarType::I16 => VoxelData::I16(try_vec_with_capacity(count)?.into()),
+        _ => VoxelData::F32(try_vec_with_capacity(count)?.into()),
     };
     let mut z = 0;
     while z < shape[iz] {

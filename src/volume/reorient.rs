@@ -67,10 +67,10 @@ pub fn reorient(volume: &Volume, how: Reorientation) -> Result<Volume, VolumeErr
         out
     }
     let data = match volume.data() {
-        VoxelData::U8(v) => VoxelData::U8(gather(v, dims, start, step)),
-        VoxelData::U16(v) => VoxelData::U16(gather(v, dims, start, step)),
-        VoxelData::I16(v) => VoxelData::I16(gather(v, dims, start, step)),
-        VoxelData::F32(v) => VoxelData::F32(gather(v, dims, start, step)),
+        VoxelData::U8(v) => VoxelData::U8(gather(v, dims, start, step).into()),
+        VoxelData::U16(v) => VoxelData::U16(gather(v, dims, start, step).into()),
+        VoxelData::I16(v) => VoxelData::I16(gather(v, dims, start, step).into()),
+        VoxelData::F32(v) => VoxelData::F32(gather(v, dims, start, step).into()),
     };
     Volume::new(volume.label(), dims, spacing, data, volume.source_type())
 }

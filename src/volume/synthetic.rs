@@ -45,7 +45,7 @@ pub fn from_spec(spec: &str) -> Result<Volume, VolumeError> {
         &synthetic.label,
         [n; 3],
         [1.0; 3],
-        VoxelData::U8(voxels),
+        VoxelData::U8(voxels.into()),
         ScalarType::U8,
     )
     .expect("synthetic volumes are well-formed by construction"))

@@ -260,10 +260,10 @@ impl Stack {
     /// declare.
     fn new(ty: ScalarType) -> Stack {
         let data = match ty {
-            ScalarType::U8 => VoxelData::U8(Vec::new()),
-            ScalarType::U16 => VoxelData::U16(Vec::new()),
-            ScalarType::I8 | ScalarType::I16 => VoxelData::I16(Vec::new()),
-            _ => VoxelData::F32(Vec::new()),
+            ScalarType::U8 => VoxelData::U8(Vec::new().into()),
+            ScalarType::U16 => VoxelData::U16(Vec::new().into()),
+            ScalarType::I8 | ScalarType::I16 => VoxelData::I16(Vec::new().into()),
+            _ => VoxelData::F32(Vec::new().into()),
         };
         Stack { ty, data }
     }

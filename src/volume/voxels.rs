@@ -134,8 +134,14 @@ mod tests {
         let values: Vec<f32> = (0..dims.iter().product::<usize>())
             .map(|i| i as f32)
             .collect();
-        let volume =
-            Volume::new("v", dims, [1.0; 3], VoxelData::F32(values), ScalarType::F32).unwrap();
+        let volume = Volume::new(
+            "v",
+            dims,
+            [1.0; 3],
+            VoxelData::F32(values.into()),
+            ScalarType::F32,
+        )
+        .unwrap();
         // Level 1, region x 2..=5 of the level (full 4, 6, 8, 10), y 0..=3, z 1..=2.
         let (origin, size) = ([2, 0, 1], [4, 4, 2]);
         let mut data = Vec::new();
@@ -148,7 +154,7 @@ mod tests {
                 }
             }
         }
-        let brick = Brick::new(dims, 1, origin, size, VoxelData::F32(data));
+        let brick = Brick::new(dims, 1, origin, size, VoxelData::F32(data.into()));
         for p in [[4, 0, 2], [10, 6, 4], [6, 4, 2], [8, 2, 4]] {
             assert_eq!(brick.at(p), volume.at(p), "{p:?}");
         }

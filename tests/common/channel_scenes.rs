@@ -24,7 +24,14 @@ pub fn field_volume(label: &str, n: usize, field: impl Fn(f64, f64, f64) -> f64)
             }
         }
     }
-    Volume::new(label, [n; 3], [1.0; 3], VoxelData::U8(data), ScalarType::U8).unwrap()
+    Volume::new(
+        label,
+        [n; 3],
+        [1.0; 3],
+        VoxelData::U8(data.into()),
+        ScalarType::U8,
+    )
+    .unwrap()
 }
 
 /// A ball of radius `r` at `c`, falling off linearly from its centre.

@@ -134,7 +134,7 @@ pub fn u16_volume(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> u16) -> V
         "test field",
         dims,
         [1.0; 3],
-        volslice::volume::VoxelData::U16(data),
+        volslice::volume::VoxelData::U16(data.into()),
         volslice::volume::ScalarType::U16,
     )
     .expect("dims match the data")

@@ -300,10 +300,10 @@ fn decode(
     // Reserved whole where the host allows: the headers' sizes were checked against the files'
     // lengths, so this is what the files hold.
     let mut data = match ty {
-        ScalarType::U8 => VoxelData::U8(try_vec_with_capacity(count)?),
-        ScalarType::U16 => VoxelData::U16(try_vec_with_capacity(count)?),
-        ScalarType::I16 => VoxelData::I16(try_vec_with_capacity(count)?),
-        _ => VoxelData::F32(try_vec_with_capacity(count)?),
+        ScalarType::U8 => VoxelData::U8(try_vec_with_capacity(count)?.into()),
+        ScalarType::U16 => VoxelData::U16(try_vec_with_capacity(count)?.into()),
+        ScalarType::I16 => VoxelData::I16(try_vec_with_capacity(count)?.into()),
+        _ => VoxelData::F32(try_vec_with_capacity(count)?.into()),
     };
     let mut open: Option<(PathBuf, dicom_object::DefaultDicomObject)> = None;
     for (done, frame) in planes.iter().enumerate() {
