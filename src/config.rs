@@ -3,6 +3,7 @@
 //! impossible combination (nothing is coerced). Pure CPU; clap's value enums map onto it.
 
 use crate::blocking;
+use crate::gradient::Shading;
 use crate::scene::{Blend, Mode, TfClassification};
 
 /// The default block side exponent: 32-voxel blocks, as in the paper's Table 1.
@@ -49,6 +50,15 @@ pub enum Sampling {
 }
 
 impl Sampling {
+    /// The default for `drawing`: marched and single-pass blocks at their own step; slices at
+    /// every plane.
+    pub fn default_for(drawing: Drawing) -> Sampling {
+        match drawing {
+            Drawing::Marched | Drawing::SinglePass => DEFAULT_MARCHED_SAMPLING,
+            Drawing::Slices => Sampling::Uniform,
+        }
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             Sampling::Uniform => "uniform",
@@ -185,6 +195,18 @@ impl Compositing {
         }
     }
 
+    /// The default compositing for these units and blend: front to back, stopped exactly at
+    /// 8 bits for `shading`'s brightest colour (a headlight's terms where there is none), with
+    /// whole blocks culled behind opaque pixels; 2^{2N} tiles have no block culling; max and
+    /// min have no opacity to stop at, so they go back to front.
+    pub fn default_for(units: Units, blend: Blend, shading: Option<&Shading>) -> Compositing {
+        if blend.projects() {
+            return Compositing::BackToFront;
+        }
+        let tiles = matches!(units, Units::Tiles2n { .. });
+        Compositing::exact(shading.copied().unwrap_or_default().brightest(), !tiles)
+    }
+
     pub fn order(self) -> Order {
         match self {
             Compositing::BackToFront => Order::BackToFront,
@@ -225,6 +247,31 @@ pub struct RenderConfig {
     pub progressive: bool,
     /// Several channels drawn together: packed in one image a block, or one image a channel.
     pub channel_layout: ChannelLayout,
+}
+
+impl RenderConfig {
+    /// What `volslice render` draws a scene with when no drawing or compositing flag is given:
+    /// the scene's mode, classification and blend; `drawing`, else the default for `units`;
+    /// the default compositing and sampling; progressive residency for a streamed source.
+    pub fn for_scene(
+        scene: &crate::scene::Scene,
+        units: Units,
+        drawing: Option<Drawing>,
+        streamed: bool,
+    ) -> RenderConfig {
+        let drawing = drawing.unwrap_or(RenderConfig::default_drawing(units));
+        RenderConfig {
+            mode: scene.mode,
+            classification: scene.classification,
+            blend: scene.blend,
+            units,
+            drawing,
+            compositing: Compositing::default_for(units, scene.blend, scene.shading.as_ref()),
+            sampling: Sampling::default_for(drawing),
+            progressive: streamed,
+            ..RenderConfig::default()
+        }
+    }
 }
 
 impl Default for RenderConfig {

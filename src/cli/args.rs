@@ -5,9 +5,7 @@ use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
-use volslice::config::{
-    ChannelLayout, Compositing, Drawing, Sampling, Units, DEFAULT_MARCHED_SAMPLING,
-};
+use volslice::config::{ChannelLayout, Compositing, Drawing, Sampling, Units};
 use volslice::gradient::Shading;
 use volslice::render::report::ResidencyReport;
 use volslice::render::SliceRenderer;
@@ -644,10 +642,7 @@ impl CompositingArgs {
 
     /// The sampling asked for, else the default for `drawing`: slices sample every plane.
     pub fn sampling(&self, drawing: Drawing) -> Sampling {
-        self.sampling.unwrap_or(match drawing {
-            Drawing::Marched | Drawing::SinglePass => DEFAULT_MARCHED_SAMPLING,
-            Drawing::Slices => Sampling::Uniform,
-        })
+        self.sampling.unwrap_or(Sampling::default_for(drawing))
     }
 }
 
@@ -786,18 +781,7 @@ pub fn write_report(
     streamed: Option<volslice::render::report::StreamTimes>,
     path: Option<&PathBuf>,
 ) -> Result<(), Error> {
-    let mut report = ResidencyReport::collect(gpu);
-    report.streamed = streamed;
-    report.blocks = renderer.map(SliceRenderer::block_summary);
-    report.host_cache = source.and_then(|s| s.cache_report());
-    report.volume = source.map(|s| volslice::render::report::VolumeAxes {
-        channels: s.channel_count(),
-        channel_layout: renderer
-            .filter(|_| s.channel_count() > 1)
-            .map(|r| r.config().channel_layout.label()),
-        time_point: s.time_points().map(|(t, _)| t),
-        time_points: s.time_points().map(|(_, n)| n),
-    });
+    let report = ResidencyReport::of_render(gpu, renderer, source, streamed);
     note!("{}", report.table().trim_end());
     match path {
         Some(path) => Ok(write_text(path, &report.to_json())?),

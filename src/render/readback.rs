@@ -5,7 +5,7 @@ use super::images::readback_desc;
 use super::renderer::SliceRenderer;
 use crate::error::Error;
 use crate::vk::{Format, Gpu, GpuBuffer};
-use image::RgbImage;
+use image::{RgbImage, RgbaImage};
 use std::sync::Arc;
 
 impl SliceRenderer {
@@ -13,6 +13,11 @@ impl SliceRenderer {
     /// The readback buffer exists only during this call; it waits for the device.
     pub fn read_back(&mut self, background: [f64; 3]) -> Result<RgbImage, Error> {
         self.read_back_later()?.image(background)
+    }
+
+    /// Reads the last frame back as straight RGBA over a transparent background.
+    pub fn read_back_rgba(&mut self) -> Result<RgbaImage, Error> {
+        self.read_back_later()?.rgba()
     }
 
     /// Submits a copy of the last frame (after every submission so far, before any later one)
@@ -50,21 +55,52 @@ pub struct PendingImage {
 impl PendingImage {
     /// Waits for the copy and composites the image over `background`: rgb = C + (1 − A)·bg.
     pub fn image(mut self, background: [f64; 3]) -> Result<RgbImage, Error> {
-        self.gpu.wait_for(self.value)?;
         let [width, height] = self.size;
-        let bpp = self.bytes_per_pixel;
-        let bytes = self.buffer.mapped_mut();
         let mut out = RgbImage::new(width, height);
-        for (i, pixel) in out.pixels_mut().enumerate() {
-            let [r, g, b, a] = target_texel(self.format, &bytes[i * bpp..(i + 1) * bpp]);
+        let pixels: Vec<_> = out.pixels_mut().collect();
+        self.each_texel(pixels, |pixel, [r, g, b, a]| {
             let a = a.clamp(0.0, 1.0) as f64;
             let rgb = [r, g, b];
             pixel.0 = std::array::from_fn(|c| {
                 let v = rgb[c] as f64 + (1.0 - a) * background[c];
                 (v.clamp(0.0, 1.0) * 255.0).round() as u8
             });
-        }
+        })?;
         Ok(out)
+    }
+
+    /// Waits for the copy: the image over a transparent background, as straight (not
+    /// premultiplied) RGBA, as PNG and image libraries expect: rgb = C / A where A > 0.
+    pub fn rgba(mut self) -> Result<RgbaImage, Error> {
+        let [width, height] = self.size;
+        let mut out = RgbaImage::new(width, height);
+        let pixels: Vec<_> = out.pixels_mut().collect();
+        self.each_texel(pixels, |pixel, [r, g, b, a]| {
+            let a = a.clamp(0.0, 1.0) as f64;
+            let rgb = [r, g, b];
+            let byte = |v: f64| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+            pixel.0 = match a > 0.0 {
+                true => [byte(rgb[0] as f64 / a), byte(rgb[1] as f64 / a), byte(rgb[2] as f64 / a), byte(a)],
+                false => [0; 4],
+            };
+        })?;
+        Ok(out)
+    }
+
+    /// Waits for the copy, then hands each of `pixels` (in row order) its texel.
+    fn each_texel<P>(
+        &mut self,
+        pixels: Vec<P>,
+        mut paint: impl FnMut(P, [f32; 4]),
+    ) -> Result<(), Error> {
+        self.gpu.wait_for(self.value)?;
+        let bpp = self.bytes_per_pixel;
+        let format = self.format;
+        let bytes = self.buffer.mapped_mut();
+        for (i, pixel) in pixels.into_iter().enumerate() {
+            paint(pixel, target_texel(format, &bytes[i * bpp..(i + 1) * bpp]));
+        }
+        Ok(())
     }
 }
 

@@ -92,6 +92,29 @@ impl ResidencyReport {
         }
     }
 
+    /// The report of a render: the ledger's figures, and the renderer's plan and what was drawn
+    /// of the source's channels and time points where there are a renderer and a source.
+    pub fn of_render(
+        gpu: &Gpu,
+        renderer: Option<&super::SliceRenderer>,
+        source: Option<&dyn crate::source::VolumeSource>,
+        streamed: Option<StreamTimes>,
+    ) -> ResidencyReport {
+        let mut report = ResidencyReport::collect(gpu);
+        report.streamed = streamed;
+        report.blocks = renderer.map(super::SliceRenderer::block_summary);
+        report.host_cache = source.and_then(|s| s.cache_report());
+        report.volume = source.map(|s| VolumeAxes {
+            channels: s.channel_count(),
+            channel_layout: renderer
+                .filter(|_| s.channel_count() > 1)
+                .map(|r| r.config().channel_layout.label()),
+            time_point: s.time_points().map(|(t, _)| t),
+            time_points: s.time_points().map(|(_, n)| n),
+        });
+        report
+    }
+
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("the report serialises")
     }

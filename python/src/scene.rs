@@ -1,0 +1,157 @@
+//! `_Scene`: the scene contract (docs/scene-format.md) as a Python object, read from and written
+//! to the same JSON the viewer saves, and the keyword arguments of `render` laid over it as the
+//! command line's flags are over a scene file.
+
+use crate::errors::volslice_error;
+use pyo3::prelude::*;
+use std::path::Path;
+use volslice::scene::{parse_tf_spec, CameraSpec, Clip, Scene};
+use volslice::volume::OrientationMode;
+
+#[pyclass(frozen, name = "_Scene", module = "volslice._volslice")]
+#[derive(Clone)]
+pub struct PyScene {
+    pub scene: Scene,
+}
+
+/// What `render`'s keywords set; `None` keeps the scene's field.
+#[derive(Default, FromPyObject)]
+#[pyo3(from_item_all)]
+pub struct Overrides {
+    pub tf: Option<String>,
+    /// (eye, target, up, vertical field of view in degrees).
+    pub camera: Option<([f64; 3], [f64; 3], [f64; 3], f64)>,
+    /// (width, height).
+    pub size: Option<[u32; 2]>,
+    pub mode: Option<String>,
+    pub blend: Option<String>,
+    pub classification: Option<String>,
+    pub step: Option<f64>,
+    pub range: Option<[f64; 2]>,
+    pub clip_box: Option<[f64; 6]>,
+    pub clip_plane: Option<[f64; 4]>,
+    pub shading: Option<bool>,
+    pub light: Option<[f64; 3]>,
+    pub background: Option<[f64; 3]>,
+}
+
+/// A clap value enum by its command-line name (`image`, `pre-integrated`, `max`).
+fn value<T: clap::ValueEnum>(py: Python<'_>, what: &str, text: &str) -> PyResult<T> {
+    T::from_str(text, true).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value().map(|p| format!("{:?}", p.get_name())))
+            .collect();
+        volslice_error(py, format!("{what}={text:?}: one of {}", names.join(", ")))
+    })
+}
+
+impl PyScene {
+    /// The scene with `overrides` laid over it, checked as a whole.
+    pub fn overridden(&self, py: Python<'_>, o: Overrides) -> PyResult<Scene> {
+        let mut scene = self.scene.clone();
+        if let Some(tf) = &o.tf {
+            let spec = parse_tf_spec(tf, Path::new("")).map_err(|e| volslice_error(py, format!("tf={e}")))?;
+            scene.set_tf(spec);
+        }
+        if let Some((eye, target, up, fov_y_deg)) = o.camera {
+            scene.camera = Some(CameraSpec { eye, target, up, fov_y_deg });
+        }
+        if let Some(size) = o.size {
+            scene.image = size;
+        }
+        if let Some(mode) = &o.mode {
+            scene.mode = value(py, "mode", mode)?;
+        }
+        if let Some(blend) = &o.blend {
+            scene.blend = value(py, "blend", blend)?;
+        }
+        if let Some(c) = &o.classification {
+            scene.classification = value(py, "classification", c)?;
+        }
+        if let Some(step) = o.step {
+            scene.step_voxels = step;
+        }
+        if o.range.is_some() {
+            scene.range = o.range;
+        }
+        if let Some([x0, y0, z0, x1, y1, z1]) = o.clip_box {
+            scene.clip.get_or_insert(Clip { crop: None, plane: None }).crop =
+                Some([[x0, y0, z0], [x1, y1, z1]]);
+        }
+        if let Some(plane) = o.clip_plane {
+            scene.clip.get_or_insert(Clip { crop: None, plane: None }).plane = Some(plane);
+        }
+        match o.shading {
+            Some(true) => scene.shading = Some(scene.shading.unwrap_or_default()),
+            Some(false) => scene.shading = None,
+            None => {}
+        }
+        if let Some(light) = o.light {
+            let mut shading = scene.shading.unwrap_or_default();
+            shading.light_dir = Some(light);
+            scene.shading = Some(shading);
+        }
+        if let Some(background) = o.background {
+            scene.background = background;
+        }
+        scene.validate().map_err(|e| volslice_error(py, e))?;
+        Ok(scene)
+    }
+}
+
+#[pymethods]
+impl PyScene {
+    /// The default scene (the command line's defaults).
+    #[new]
+    fn new() -> PyScene {
+        PyScene { scene: Scene::default() }
+    }
+
+    /// A scene file; relative paths in it (its volume, a TF file) are taken from its folder.
+    #[staticmethod]
+    fn from_file(py: Python<'_>, path: &str) -> PyResult<PyScene> {
+        let scene = Scene::from_file(Path::new(path)).map_err(|e| volslice_error(py, e))?;
+        Ok(PyScene { scene })
+    }
+
+    /// A scene from JSON text; relative paths in it are taken from `base`.
+    #[staticmethod]
+    fn from_text(py: Python<'_>, text: &str, base: &str) -> PyResult<PyScene> {
+        let scene = Scene::from_json(text, Path::new(base)).map_err(|e| volslice_error(py, e))?;
+        Ok(PyScene { scene })
+    }
+
+    /// The scene as the JSON the viewer saves.
+    fn to_json(&self) -> String {
+        self.scene.to_json()
+    }
+
+    /// This scene with `render`'s keywords laid over it.
+    fn with_overrides(&self, py: Python<'_>, overrides: Overrides) -> PyResult<PyScene> {
+        Ok(PyScene { scene: self.overridden(py, overrides)? })
+    }
+
+    /// The volume the scene names, if it names one.
+    #[getter]
+    fn volume(&self) -> Option<String> {
+        self.scene.volume.clone()
+    }
+
+    /// What the scene picks of its file: (series, time, level, channel) and orientation.
+    #[getter]
+    fn selection(&self) -> (Option<String>, Option<usize>, Option<usize>, Option<usize>, &'static str) {
+        let s = &self.scene.selection;
+        let orientation = match self.scene.orientation {
+            OrientationMode::Ras => "ras",
+            OrientationMode::Data => "data",
+        };
+        (s.series.clone(), s.frame, s.level, s.channel, orientation)
+    }
+
+    /// The device-memory budget the scene asks for, in bytes.
+    #[getter]
+    fn budget(&self) -> Option<u64> {
+        self.scene.budget
+    }
+}
