@@ -51,3 +51,15 @@ use_lavapipe() {
     echo "volslice: lavapipe's ICD (mesa-vulkan-drivers) is not installed" >&2
     exit 1
 }
+
+# A venv for the Python bindings at $1 (made once, kept), with pip able to build them.
+ensure_python_venv() {
+    local venv=$1
+    if [ ! -x "$venv/bin/python" ]; then
+        command -v python3 >/dev/null 2>&1 || ensure_packages "the Python bindings" python3
+        if ! python3 -m venv "$venv" 2>/dev/null; then
+            ensure_packages "the Python bindings' venv" python3-venv
+            rm -rf "$venv" && python3 -m venv "$venv"
+        fi
+    fi
+}

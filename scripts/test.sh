@@ -16,3 +16,13 @@ use_lavapipe
 # while two tests ran devices side by side.
 export RUST_TEST_THREADS="${RUST_TEST_THREADS:-1}"
 cargo test --release --locked "$@"
+
+# The Python bindings, installed into a venv the way a user installs them (`pip install
+# ./python`: maturin builds them against the crate just built), then their pytest suite on
+# lavapipe with the validation layer. VOLSLICE_SKIP_PYTHON=1 leaves them out.
+if [ "${VOLSLICE_SKIP_PYTHON:-0}" != 1 ]; then
+    ensure_python_venv target/pyenv
+    target/pyenv/bin/python -m pip install --quiet --disable-pip-version-check numpy pytest pillow
+    target/pyenv/bin/python -m pip install --quiet --disable-pip-version-check ./python
+    VOLSLICE_BIN="$PWD/target/release/volslice" target/pyenv/bin/python -m pytest -q python/tests
+fi

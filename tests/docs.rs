@@ -271,6 +271,7 @@ fn every_flag_the_docs_name_is_accepted() {
         "docs/rendering.md",
     ];
     let more = [
+        "docs/python.md",
         "docs/residency.md",
         "docs/scene-format.md",
         "docs/benchmarks.md",
