@@ -262,6 +262,11 @@ fn every_flag_the_docs_name_is_accepted() {
         "--mapper",
         "--out",
         "--json",
+        // scripts/python_bench.py's, and mpirun's.
+        "--sides",
+        "--big",
+        "--oversubscribe",
+        "--allow-run-as-root",
     ];
     let mut unknown = Vec::new();
     let docs = [
