@@ -10,12 +10,13 @@ ensure_packages "the GPU tests" libvulkan1 mesa-vulkan-drivers vulkan-validation
 ensure_packages "the bench plot's labels" fonts-dejavu-core
 ensure_packages "the viewer test (a real X window, captured with xwd)" xvfb x11-apps libxkbcommon-x11-0 libx11-xcb1 libxcursor1 libxi6 libxrandr2
 ensure_packages "the HTTP store test (python3 -m http.server)" python3
+ensure_packages "sort-last rendering over MPI (--features mpi, tests/distributed.rs)" openmpi-bin libopenmpi-dev libclang-dev
 use_lavapipe
 # One test at a time within each test binary: every GPU test opens its own instance and device
 # with the validation layer, and the layer (1.3.239 on Debian 12) once crashed inside itself
 # while two tests ran devices side by side.
 export RUST_TEST_THREADS="${RUST_TEST_THREADS:-1}"
-cargo test --release --locked "$@"
+cargo test --release --locked --features mpi "$@"
 
 # The Python bindings, installed into a venv the way a user installs them (`pip install
 # ./python`: maturin builds them against the crate just built), then their pytest suite on

@@ -83,6 +83,22 @@ impl Classification {
         }
     }
 
+    /// Every block outside `region` made empty: neither resident nor drawn.
+    pub fn keep_region(&mut self, grid: &BlockGrid, region: &crate::blocking::split::BlockRegion) {
+        for id in 0..self.empty.len() {
+            if !region.contains(grid.index(id)) {
+                self.empty[id] = true;
+                self.occupied[id] = None;
+                if let Some(parts) = self.parts.get_mut(id) {
+                    parts.clear();
+                }
+                if let Some(leaps) = self.leaps.get_mut(id) {
+                    leaps.clear();
+                }
+            }
+        }
+    }
+
     /// The same with every marched part's leap mask, for leaping (only then worth computing).
     pub fn with_leaps(
         mut self,

@@ -247,6 +247,10 @@ pub struct RenderConfig {
     pub progressive: bool,
     /// Several channels drawn together: packed in one image a block, or one image a channel.
     pub channel_layout: ChannelLayout,
+    /// Sort-last rendering (`--distributed`): only the blocks of this region of the grid are
+    /// resident and drawn; the others are treated as empty, so that each of several processes
+    /// draws the samples its region owns and no other.
+    pub region: Option<blocking::split::BlockRegion>,
 }
 
 impl RenderConfig {
@@ -288,6 +292,7 @@ impl Default for RenderConfig {
             max_geometry_bytes: MAX_GEOMETRY,
             progressive: false,
             channel_layout: ChannelLayout::default(),
+            region: None,
         }
     }
 }
@@ -337,6 +342,12 @@ impl RenderConfig {
         }
         if self.max_geometry_bytes == 0 {
             return bad("the geometry cap must be above 0 bytes");
+        }
+        if self.region.is_some() && !matches!(self.units, Units::Blocks3n { .. }) {
+            return bad("--distributed divides the volume by 3D blocks (--blocking 3n, a --block-size above 0)");
+        }
+        if self.region.is_some() && self.blend.projects() {
+            return bad("--distributed composites front to back ('over'): max and min projection (--blend max|min) are not distributed yet");
         }
         if let Units::Tiles2n { .. } = self.units {
             if self.mode == Mode::ImageAligned {

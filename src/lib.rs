@@ -10,6 +10,7 @@ pub mod blocking;
 pub mod camera;
 pub mod classify;
 pub mod colour_maps;
+pub mod composite;
 pub mod config;
 pub mod draw;
 pub mod error;

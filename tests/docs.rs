@@ -267,6 +267,8 @@ fn every_flag_the_docs_name_is_accepted() {
         "--big",
         "--oversubscribe",
         "--allow-run-as-root",
+        "--ntasks-per-node",
+        "--gpus-per-task",
     ];
     let mut unknown = Vec::new();
     let docs = [
@@ -277,6 +279,7 @@ fn every_flag_the_docs_name_is_accepted() {
     ];
     let more = [
         "docs/python.md",
+        "docs/distributed.md",
         "docs/residency.md",
         "docs/scene-format.md",
         "docs/benchmarks.md",

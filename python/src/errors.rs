@@ -7,11 +7,7 @@ use volslice::vk::GpuError;
 use volslice::Error;
 
 /// An instance of `volslice._errors.<class>` made with `args`, as a `PyErr` to raise.
-fn exception<'py>(
-    py: Python<'py>,
-    class: &str,
-    args: impl pyo3::call::PyCallArgs<'py>,
-) -> PyErr {
+fn exception<'py>(py: Python<'py>, class: &str, args: impl pyo3::call::PyCallArgs<'py>) -> PyErr {
     let made = py
         .import("volslice._errors")
         .and_then(|module| module.getattr(class))

@@ -18,7 +18,13 @@ fn validation_message_count() -> u64 {
 
 /// An (H, W, 3 or 4) uint8 image as PNG bytes.
 #[pyfunction]
-fn encode_png(py: Python<'_>, pixels: &[u8], width: u32, height: u32, channels: u8) -> PyResult<Vec<u8>> {
+fn encode_png(
+    py: Python<'_>,
+    pixels: &[u8],
+    width: u32,
+    height: u32,
+    channels: u8,
+) -> PyResult<Vec<u8>> {
     let colour = match channels {
         3 => image::ExtendedColorType::Rgb8,
         4 => image::ExtendedColorType::Rgba8,

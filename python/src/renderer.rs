@@ -31,7 +31,10 @@ struct Kept {
 }
 
 enum State {
-    Open { gpu: Arc<Gpu>, kept: Option<Kept> },
+    Open {
+        gpu: Arc<Gpu>,
+        kept: Option<Box<Kept>>,
+    },
     /// Closed: the report made as it closed.
     Closed { report: String },
 }
@@ -60,13 +63,18 @@ impl PyRenderer {
         };
         let same = kept.as_ref().is_some_and(|k| {
             (k.volume_id, k.config, k.image, k.shaded)
-                == (volume_id, config, [view.camera.width, view.camera.height], view.shading.enabled)
+                == (
+                    volume_id,
+                    config,
+                    [view.camera.width, view.camera.height],
+                    view.shading.enabled,
+                )
         });
         if !same {
             // The one before goes first, so that two never share the budget.
             *kept = None;
             let renderer = SliceRenderer::new(gpu, held.source(), &view, config)?;
-            *kept = Some(Kept {
+            *kept = Some(Box::new(Kept {
                 volume_id,
                 held: held.clone(),
                 config,
@@ -74,7 +82,7 @@ impl PyRenderer {
                 shaded: view.shading.enabled,
                 planned: view.clone(),
                 renderer,
-            });
+            }));
         }
         let k = kept.as_mut().expect("kept above");
         let p = &k.planned;
@@ -132,9 +140,12 @@ fn budget_bytes(py: Python<'_>, budget: &Bound<'_, PyAny>) -> PyResult<Option<u6
     if let Ok(bytes) = budget.extract::<u64>() {
         return Ok(Some(bytes));
     }
-    let text: String = budget
-        .extract()
-        .map_err(|_| volslice_error(py, "budget: a number of bytes or text such as \"256MiB\" or \"auto\""))?;
+    let text: String = budget.extract().map_err(|_| {
+        volslice_error(
+            py,
+            "budget: a number of bytes or text such as \"256MiB\" or \"auto\"",
+        )
+    })?;
     match text.trim() {
         "auto" => Ok(None),
         t => volslice::units::parse_bytes(t)
@@ -164,9 +175,15 @@ fn open_gpu(budget: Option<u64>, device: Option<String>) -> Result<Arc<Gpu>, Err
 impl PyRenderer {
     #[new]
     #[pyo3(signature = (budget, device=None))]
-    fn new(py: Python<'_>, budget: &Bound<'_, PyAny>, device: Option<String>) -> PyResult<PyRenderer> {
+    fn new(
+        py: Python<'_>,
+        budget: &Bound<'_, PyAny>,
+        device: Option<String>,
+    ) -> PyResult<PyRenderer> {
         let bytes = budget_bytes(py, budget)?;
-        let gpu = py.detach(|| open_gpu(bytes, device)).map_err(|e| to_python(py, e))?;
+        let gpu = py
+            .detach(|| open_gpu(bytes, device))
+            .map_err(|e| to_python(py, e))?;
         Ok(PyRenderer {
             state: Mutex::new(State::Open { gpu, kept: None }),
         })
@@ -175,6 +192,7 @@ impl PyRenderer {
     /// Renders `volume` as `scene` with `overrides` laid over it; `azimuth` turns the camera
     /// that many degrees about its up axis (as frame k of `render --orbit`).
     #[pyo3(signature = (volume, scene, overrides, drawing=None, alpha=false, azimuth=0.0))]
+    #[allow(clippy::too_many_arguments)] // Python's keywords, one argument each
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -187,13 +205,21 @@ impl PyRenderer {
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
         let scene = scene.overridden(py, overrides)?;
         let drawing: Option<Drawing> = match drawing {
-            Some(d) => Some(<Drawing as clap::ValueEnum>::from_str(d, true).map_err(|_| {
-                volslice_error(py, format!("drawing={d:?}: \"marched\", \"single-pass\" or \"slices\""))
-            })?),
+            Some(d) => Some(
+                <Drawing as clap::ValueEnum>::from_str(d, true).map_err(|_| {
+                    volslice_error(
+                        py,
+                        format!("drawing={d:?}: \"marched\", \"single-pass\" or \"slices\""),
+                    )
+                })?,
+            ),
             None => None,
         };
         if !azimuth.is_finite() {
-            return Err(volslice_error(py, format!("azimuth={azimuth}: a finite angle in degrees")));
+            return Err(volslice_error(
+                py,
+                format!("azimuth={azimuth}: a finite angle in degrees"),
+            ));
         }
         let held = volume.held.clone();
         let source = held.source();
@@ -202,7 +228,9 @@ impl PyRenderer {
             .map_err(|e| volslice_error(py, e))?;
         let units = source
             .preferred_block_size()
-            .map_or(Units::blocks(DEFAULT_BLOCK_LOG2), |side| Units::blocks(side.trailing_zeros()));
+            .map_or(Units::blocks(DEFAULT_BLOCK_LOG2), |side| {
+                Units::blocks(side.trailing_zeros())
+            });
         let config = RenderConfig::for_scene(&scene, units, drawing, source.streamed());
         let mut view = scene.view(source);
         if azimuth != 0.0 {
@@ -213,7 +241,8 @@ impl PyRenderer {
         let (pixels, shape) = py
             .detach(|| self.draw(id, held, view, config, alpha))
             .map_err(|e| to_python(py, e))?;
-        let array = Array3::from_shape_vec(shape, pixels).map_err(|e| volslice_error(py, e.to_string()))?;
+        let array =
+            Array3::from_shape_vec(shape, pixels).map_err(|e| volslice_error(py, e.to_string()))?;
         Ok(array.into_pyarray(py))
     }
 
@@ -229,6 +258,9 @@ impl PyRenderer {
 
     #[getter]
     fn closed(&self) -> bool {
-        matches!(*self.state.lock().unwrap_or_else(|p| p.into_inner()), State::Closed { .. })
+        matches!(
+            *self.state.lock().unwrap_or_else(|p| p.into_inner()),
+            State::Closed { .. }
+        )
     }
 }

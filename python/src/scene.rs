@@ -14,13 +14,16 @@ pub struct PyScene {
     pub scene: Scene,
 }
 
+/// A camera as `render` takes it: (eye, target, up, vertical field of view in degrees).
+pub type CameraKeywords = ([f64; 3], [f64; 3], [f64; 3], f64);
+
 /// What `render`'s keywords set; `None` keeps the scene's field.
 #[derive(Default, FromPyObject)]
 #[pyo3(from_item_all)]
 pub struct Overrides {
     pub tf: Option<String>,
     /// (eye, target, up, vertical field of view in degrees).
-    pub camera: Option<([f64; 3], [f64; 3], [f64; 3], f64)>,
+    pub camera: Option<CameraKeywords>,
     /// (width, height).
     pub size: Option<[u32; 2]>,
     pub mode: Option<String>,
@@ -51,11 +54,17 @@ impl PyScene {
     pub fn overridden(&self, py: Python<'_>, o: Overrides) -> PyResult<Scene> {
         let mut scene = self.scene.clone();
         if let Some(tf) = &o.tf {
-            let spec = parse_tf_spec(tf, Path::new("")).map_err(|e| volslice_error(py, format!("tf={e}")))?;
+            let spec = parse_tf_spec(tf, Path::new(""))
+                .map_err(|e| volslice_error(py, format!("tf={e}")))?;
             scene.set_tf(spec);
         }
         if let Some((eye, target, up, fov_y_deg)) = o.camera {
-            scene.camera = Some(CameraSpec { eye, target, up, fov_y_deg });
+            scene.camera = Some(CameraSpec {
+                eye,
+                target,
+                up,
+                fov_y_deg,
+            });
         }
         if let Some(size) = o.size {
             scene.image = size;
@@ -76,11 +85,22 @@ impl PyScene {
             scene.range = o.range;
         }
         if let Some([x0, y0, z0, x1, y1, z1]) = o.clip_box {
-            scene.clip.get_or_insert(Clip { crop: None, plane: None }).crop =
-                Some([[x0, y0, z0], [x1, y1, z1]]);
+            scene
+                .clip
+                .get_or_insert(Clip {
+                    crop: None,
+                    plane: None,
+                })
+                .crop = Some([[x0, y0, z0], [x1, y1, z1]]);
         }
         if let Some(plane) = o.clip_plane {
-            scene.clip.get_or_insert(Clip { crop: None, plane: None }).plane = Some(plane);
+            scene
+                .clip
+                .get_or_insert(Clip {
+                    crop: None,
+                    plane: None,
+                })
+                .plane = Some(plane);
         }
         match o.shading {
             Some(true) => scene.shading = Some(scene.shading.unwrap_or_default()),
@@ -105,7 +125,9 @@ impl PyScene {
     /// The default scene (the command line's defaults).
     #[new]
     fn new() -> PyScene {
-        PyScene { scene: Scene::default() }
+        PyScene {
+            scene: Scene::default(),
+        }
     }
 
     /// A scene file; relative paths in it (its volume, a TF file) are taken from its folder.
@@ -129,7 +151,9 @@ impl PyScene {
 
     /// This scene with `render`'s keywords laid over it.
     fn with_overrides(&self, py: Python<'_>, overrides: Overrides) -> PyResult<PyScene> {
-        Ok(PyScene { scene: self.overridden(py, overrides)? })
+        Ok(PyScene {
+            scene: self.overridden(py, overrides)?,
+        })
     }
 
     /// The volume the scene names, if it names one.
@@ -140,7 +164,15 @@ impl PyScene {
 
     /// What the scene picks of its file: (series, time, level, channel) and orientation.
     #[getter]
-    fn selection(&self) -> (Option<String>, Option<usize>, Option<usize>, Option<usize>, &'static str) {
+    fn selection(
+        &self,
+    ) -> (
+        Option<String>,
+        Option<usize>,
+        Option<usize>,
+        Option<usize>,
+        &'static str,
+    ) {
         let s = &self.scene.selection;
         let orientation = match self.scene.orientation {
             OrientationMode::Ras => "ras",

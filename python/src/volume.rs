@@ -18,14 +18,14 @@ use volslice::volume::{
 
 /// The voxels a `_Volume` holds: one volume, or several channels of one lattice.
 pub enum Held {
-    One(Volume),
+    One(Box<Volume>),
     Channels(ChannelVolumes),
 }
 
 impl Held {
     pub fn source(&self) -> &dyn VolumeSource {
         match self {
-            Held::One(v) => v,
+            Held::One(v) => v.as_ref(),
             Held::Channels(c) => c,
         }
     }
@@ -48,6 +48,7 @@ fn next_id() -> u64 {
 }
 
 /// `channels` volumes over the C-contiguous `array` of `dims` (x, y, z), channel slowest.
+#[allow(clippy::too_many_arguments)]
 fn channel_volumes<T: Element + Clone>(
     py: Python<'_>,
     array: &Bound<'_, PyAny>,
@@ -74,6 +75,7 @@ fn channel_volumes<T: Element + Clone>(
 impl PyVolume {
     /// A volume over a C-contiguous array of u1, u2, i2 or f4 of shape (z, y, x), or
     /// (c, z, y, x) with `channels`, read in place; `spacing` is (x, y, z).
+    #[allow(clippy::too_many_arguments)] // Python's arguments, one each
     #[staticmethod]
     #[pyo3(signature = (array, kind, spacing, channels, label))]
     fn from_array(
@@ -92,14 +94,50 @@ impl PyVolume {
         };
         let dims = [zyx[2], zyx[1], zyx[0]];
         let volumes = match kind {
-            "u1" => channel_volumes::<u8>(py, array, dims, spacing, count, label, VoxelData::U8, ScalarType::U8),
-            "u2" => channel_volumes::<u16>(py, array, dims, spacing, count, label, VoxelData::U16, ScalarType::U16),
-            "i2" => channel_volumes::<i16>(py, array, dims, spacing, count, label, VoxelData::I16, ScalarType::I16),
-            "f4" => channel_volumes::<f32>(py, array, dims, spacing, count, label, VoxelData::F32, ScalarType::F32),
+            "u1" => channel_volumes::<u8>(
+                py,
+                array,
+                dims,
+                spacing,
+                count,
+                label,
+                VoxelData::U8,
+                ScalarType::U8,
+            ),
+            "u2" => channel_volumes::<u16>(
+                py,
+                array,
+                dims,
+                spacing,
+                count,
+                label,
+                VoxelData::U16,
+                ScalarType::U16,
+            ),
+            "i2" => channel_volumes::<i16>(
+                py,
+                array,
+                dims,
+                spacing,
+                count,
+                label,
+                VoxelData::I16,
+                ScalarType::I16,
+            ),
+            "f4" => channel_volumes::<f32>(
+                py,
+                array,
+                dims,
+                spacing,
+                count,
+                label,
+                VoxelData::F32,
+                ScalarType::F32,
+            ),
             other => Err(volslice_error(py, format!("voxels of type {other}"))),
         }?;
         let held = match channels {
-            false => Held::One(volumes.into_iter().next().expect("one channel")),
+            false => Held::One(Box::new(volumes.into_iter().next().expect("one channel"))),
             true => Held::Channels(
                 ChannelVolumes::of_volumes(label, volumes).map_err(|e| to_python(py, e.into()))?,
             ),
@@ -152,7 +190,7 @@ impl PyVolume {
         let loaded = py.detach(|| volume::load(&path, &options));
         let volume = loaded.map_err(|e| to_python(py, e.into()))?;
         Ok(PyVolume {
-            held: Arc::new(Held::One(volume)),
+            held: Arc::new(Held::One(Box::new(volume))),
             id: next_id(),
             path: Some(path),
             selection,
@@ -268,7 +306,10 @@ impl PyVolume {
     fn voxels<'py>(this: Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
         let py = this.py();
         let Held::One(volume) = this.get().held.as_ref() else {
-            return Err(volslice_error(py, "a volume of several channels: index the array it was made from"));
+            return Err(volslice_error(
+                py,
+                "a volume of several channels: index the array it was made from",
+            ));
         };
         let [x, y, z] = volume.dims();
         let container = this.clone().into_any();

@@ -32,6 +32,7 @@ mod analysis;
 mod atlas;
 mod plan;
 mod ranges;
+pub mod split;
 mod texels;
 mod tiles;
 

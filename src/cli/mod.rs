@@ -16,6 +16,7 @@ mod args;
 mod bench;
 mod block;
 mod convert;
+mod distributed;
 mod figures;
 mod info;
 mod legacy;

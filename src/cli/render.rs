@@ -23,14 +23,14 @@ use volslice::Error;
 #[derive(Args)]
 pub struct RenderArgs {
     #[command(flatten)]
-    volume: VolumeArgs,
+    pub(super) volume: VolumeArgs,
     /// A scene file (JSON, see docs/scene-format.md); flags override its fields.
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Output PNG; `-` writes it to standard output. With --orbit: a folder of numbered PNGs,
     /// a .gif, or a .png with --animate. [default: render.png, with --orbit orbit.gif]
     #[arg(short, long)]
-    output: Option<PathBuf>,
+    pub(super) output: Option<PathBuf>,
     #[command(flatten)]
     overrides: SceneOverrides,
     /// Render N frames on an orbit about the camera's up axis and print the median frame time.
@@ -68,12 +68,18 @@ pub struct RenderArgs {
     #[arg(long, value_enum)]
     drawing: Option<Drawing>,
     #[command(flatten)]
-    device: DeviceArgs,
+    pub(super) device: DeviceArgs,
     #[command(flatten)]
     units: UnitsArgs,
     /// Write the residency report as JSON here (a table always goes to stderr).
     #[arg(long)]
-    report: Option<PathBuf>,
+    pub(super) report: Option<PathBuf>,
+    /// Sort-last rendering over MPI (`mpirun -np N volslice render … --distributed`): each
+    /// process draws its own kd-region of the blocks under its own --budget, and the images are
+    /// composited in visibility order onto rank 0, which writes the PNG and the report. Needs a
+    /// build with `--features mpi`; without mpirun it runs as one process.
+    #[arg(long, conflicts_with_all = ["frames", "orbit", "keyframes", "animate"])]
+    pub(super) distributed: bool,
 }
 
 #[derive(Args)]
@@ -97,7 +103,7 @@ pub struct DemoArgs {
 
 impl RenderArgs {
     /// The scene (its file, then the flags over it) and the volume it names.
-    fn scene_and_volume(&self) -> Result<(Scene, String), Error> {
+    pub(super) fn scene_and_volume(&self) -> Result<(Scene, String), Error> {
         let mut scene = match &self.scene {
             Some(path) => Scene::from_file(path).map_err(Error::Scene)?,
             None => Scene::default(),
@@ -113,7 +119,11 @@ impl RenderArgs {
     }
 
     /// The renderer's configuration from the scene and the flags, for `volume`'s block size.
-    fn config(&self, scene: &Scene, volume: &dyn VolumeSource) -> Result<RenderConfig, Error> {
+    pub(super) fn config(
+        &self,
+        scene: &Scene,
+        volume: &dyn VolumeSource,
+    ) -> Result<RenderConfig, Error> {
         let units = self.units.units_for(volume)?;
         let drawing = self.drawing.unwrap_or(RenderConfig::default_drawing(units));
         Ok(RenderConfig {
@@ -146,6 +156,9 @@ fn positive_fps(text: &str) -> Result<f64, String> {
 }
 
 pub fn run_render(args: RenderArgs) -> Result<(), Error> {
+    if args.distributed {
+        return super::distributed::run(args);
+    }
     if let Some(TimeArg::Span(span)) = args.volume.time {
         return run_series(args, span);
     }

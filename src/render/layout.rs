@@ -141,13 +141,22 @@ impl Layout {
         }
     }
 
-    /// One TF's classification of the blocks for this layout, with leap masks where it leaps.
+    /// One TF's classification of the blocks for this layout, with leap masks where it leaps;
+    /// with a region (sort-last rendering), every block outside it is empty.
     pub(super) fn classify(
         &self,
         grid: &BlockGrid,
         analysis: &Analysis,
         view: &View,
     ) -> Classification {
+        let mut classes = self.classify_all(grid, analysis, view);
+        if let Some(region) = self.draw.config.region {
+            classes.keep_region(grid, &region);
+        }
+        classes
+    }
+
+    fn classify_all(&self, grid: &BlockGrid, analysis: &Analysis, view: &View) -> Classification {
         // Max and min take the extreme value wherever the TF shows it: every block counts.
         let every_value;
         let view = match self.draw.config.blend.projects() {

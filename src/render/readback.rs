@@ -20,6 +20,11 @@ impl SliceRenderer {
         self.read_back_later()?.rgba()
     }
 
+    /// Reads the last frame back as it is on the device: premultiplied RGBA, four f32 a pixel.
+    pub fn read_back_premultiplied(&mut self) -> Result<Vec<f32>, Error> {
+        self.read_back_later()?.premultiplied()
+    }
+
     /// Submits a copy of the last frame (after every submission so far, before any later one)
     /// without waiting for it: the image comes with `PendingImage::image`. Each pending image
     /// holds its readback buffer in the ledger (category staging) until then.
@@ -80,10 +85,26 @@ impl PendingImage {
             let rgb = [r, g, b];
             let byte = |v: f64| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
             pixel.0 = match a > 0.0 {
-                true => [byte(rgb[0] as f64 / a), byte(rgb[1] as f64 / a), byte(rgb[2] as f64 / a), byte(a)],
+                true => [
+                    byte(rgb[0] as f64 / a),
+                    byte(rgb[1] as f64 / a),
+                    byte(rgb[2] as f64 / a),
+                    byte(a),
+                ],
                 false => [0; 4],
             };
         })?;
+        Ok(out)
+    }
+
+    /// Waits for the copy: the image as it is on the device, premultiplied RGBA over a
+    /// transparent background, four f32 a pixel, rows top first (what sort-last compositing
+    /// combines).
+    pub fn premultiplied(mut self) -> Result<Vec<f32>, Error> {
+        let [width, height] = self.size;
+        let mut out = vec![0.0f32; 4 * width as usize * height as usize];
+        let pixels: Vec<_> = out.chunks_exact_mut(4).collect();
+        self.each_texel(pixels, |pixel, texel| pixel.copy_from_slice(&texel))?;
         Ok(out)
     }
 

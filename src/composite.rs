@@ -1,0 +1,67 @@
+//! Sort-last compositing of premultiplied RGBA images (issue 38): "over" in visibility order
+//! (eq. 6–7 applied to whole images), and the result over a background. Pure CPU; the MPI
+//! reduction that calls it lives with the command line.
+
+use image::RgbImage;
+
+/// `back` ← `front` over `back`, pixel by pixel, both premultiplied RGBA (four f32 a pixel):
+/// C = C_f + (1 − A_f)·C_b, A = A_f + (1 − A_f)·A_b. Associative, not commutative, so any
+/// bracketing of images in front-to-back order gives the same image.
+pub fn over(front: &[f32], back: &mut [f32]) {
+    for (f, b) in front.chunks_exact(4).zip(back.chunks_exact_mut(4)) {
+        let through = 1.0 - f[3];
+        for c in 0..4 {
+            b[c] = f[c] + through * b[c];
+        }
+    }
+}
+
+/// A premultiplied RGBA image (`width`·`height` pixels, rows top first) over `background`:
+/// rgb = C + (1 − A)·bg, rounded to 8 bits, as `SliceRenderer::read_back` does.
+pub fn onto_background(rgba: &[f32], [width, height]: [u32; 2], background: [f64; 3]) -> RgbImage {
+    let mut out = RgbImage::new(width, height);
+    for (pixel, p) in out.pixels_mut().zip(rgba.chunks_exact(4)) {
+        let a = p[3].clamp(0.0, 1.0) as f64;
+        pixel.0 = std::array::from_fn(|c| {
+            let v = p[c] as f64 + (1.0 - a) * background[c];
+            (v.clamp(0.0, 1.0) * 255.0).round() as u8
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn over_is_associative_and_not_commutative() {
+        let a = [0.5, 0.1, 0.0, 0.6];
+        let b = [0.0, 0.3, 0.2, 0.5];
+        let c = [0.1, 0.1, 0.4, 0.9];
+        // (a over b) over c
+        let mut ab = b;
+        over(&a, &mut ab);
+        let mut left = c;
+        over(&ab, &mut left);
+        // a over (b over c)
+        let mut bc = c;
+        over(&b, &mut bc);
+        let mut right = bc;
+        over(&a, &mut right);
+        for i in 0..4 {
+            assert!((left[i] - right[i]).abs() < 1e-6, "{left:?} {right:?}");
+        }
+        let mut ba = a;
+        over(&b, &mut ba);
+        assert!((ab[0] - ba[0]).abs() > 0.1, "{ab:?} {ba:?}");
+    }
+
+    #[test]
+    fn a_transparent_image_leaves_the_background() {
+        let image = onto_background(&[0.0; 8], [2, 1], [0.2, 0.4, 1.0]);
+        assert_eq!(image.get_pixel(1, 0).0, [51, 102, 255]);
+        let opaque = onto_background(&[1.0, 0.0, 0.0, 1.0], [1, 1], [0.2, 0.4, 1.0]);
+        assert_eq!(opaque.get_pixel(0, 0).0, [255, 0, 0]);
+    }
+}

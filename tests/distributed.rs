@@ -1,0 +1,280 @@
+//! Sort-last rendering over MPI (issue 38), run with `mpirun --oversubscribe -np N` on lavapipe:
+//! N = 1..4 ranks give the single-process image within 1/255 in both modes, shaded,
+//! pre-integrated, clipped, from a file and from a store; the compositing order matters; more
+//! ranks under the same per-rank budget give a better image, each within its own budget; a
+//! rank that fails ends the job with its message. Built only with `--features mpi`.
+#![cfg(feature = "mpi")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+use volslice::scene::Scene;
+use volslice::volume::{self, LoadOptions};
+
+const BIN: &str = env!("CARGO_BIN_EXE_volslice");
+const SCENE: &[&str] = &[
+    "--tf",
+    "ramp",
+    "--size",
+    "96x80",
+    "--budget",
+    "64MiB",
+    "--block-size",
+    "16",
+];
+
+fn out_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("distributed")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a scratch folder");
+    dir
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| o.stdout.starts_with(b"0\n"))
+}
+
+/// `mpirun -np n volslice render ARGS --distributed`, with the validation layer on.
+fn mpirun(n: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new("mpirun");
+    cmd.arg("--oversubscribe");
+    if is_root() {
+        cmd.arg("--allow-run-as-root");
+    }
+    cmd.args(["-np", &n.to_string(), BIN, "render"])
+        .args(args)
+        .arg("--distributed");
+    cmd.env("VOLSLICE_VALIDATION", "1");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("mpirun runs (Debian: openmpi-bin)")
+}
+
+fn as_str(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+fn single(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .arg("render")
+        .args(args)
+        .env("VOLSLICE_VALIDATION", "1")
+        .output()
+        .expect("volslice runs")
+}
+
+fn ok(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn png(path: &Path) -> image::RgbImage {
+    image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8()
+}
+
+/// The largest difference of any channel between the two images.
+fn max_abs(a: &image::RgbImage, b: &image::RgbImage) -> u8 {
+    volslice::metrics::max_abs_diff(a, b)
+}
+
+/// Renders `args` in one process and under each of `ranks`, and checks each within 1/255.
+fn check_matches(name: &str, volume: &str, extra: &[&str], ranks: &[usize]) {
+    let dir = out_dir(name);
+    let mut args: Vec<&str> = vec![volume];
+    args.extend(SCENE);
+    args.extend(extra);
+    let one = dir.join("single.png");
+    let one_s = one.to_str().unwrap();
+    ok(
+        &single(&[&args[..], &["-o", one_s]].concat()),
+        "the single-process render",
+    );
+    let expected = png(&one);
+    let drawn = volslice::metrics::coverage(&expected, [0, 0, 0]);
+    assert!(drawn > 0.1, "{name}: only {drawn:.2} of the image is drawn");
+    for &n in ranks {
+        let path = dir.join(format!("ranks{n}.png"));
+        let out = mpirun(
+            n,
+            &[&args[..], &["-o", path.to_str().unwrap()]].concat(),
+            &[],
+        );
+        ok(&out, &format!("{name} over {n} ranks"));
+        let diff = max_abs(&png(&path), &expected);
+        assert!(
+            diff <= 1,
+            "{name} over {n} ranks: {diff}/255 from one process"
+        );
+    }
+}
+
+const ML: &str = "synthetic:marschner-lobb:64";
+/// Big enough that 3 MiB a rank holds it at coarse levels on one rank and near full on four.
+const ML128: &str = "synthetic:marschner-lobb:128";
+
+#[test]
+fn one_to_four_ranks_give_the_single_process_image() {
+    check_matches("image", ML, &[], &[1, 2, 3, 4]);
+}
+
+#[test]
+fn object_mode_shaded_pre_integrated_and_clipped_match_too() {
+    check_matches("object", ML, &["--mode", "object"], &[3]);
+    check_matches("shaded", ML, &["--shading", "--eye", "150,-90,60"], &[2, 3]);
+    check_matches(
+        "pre",
+        ML,
+        &["--classification", "pre-integrated", "--step", "0.5"],
+        &[3],
+    );
+    check_matches(
+        "clipped",
+        ML,
+        &["--clip-plane", "1,0.3,0,2", "--mode", "object"],
+        &[4],
+    );
+}
+
+#[test]
+fn a_file_and_a_store_match_too() {
+    let dir = out_dir("sources");
+    let nrrd = dir.join("ml.nrrd");
+    let zarr = dir.join("ml.ome.zarr");
+    for target in [&nrrd, &zarr] {
+        let out = Command::new(BIN)
+            .args(["convert", ML, target.to_str().unwrap()])
+            .output()
+            .expect("convert runs");
+        ok(&out, "convert");
+    }
+    check_matches("file", nrrd.to_str().unwrap(), &["--shading"], &[2]);
+    check_matches("store", zarr.to_str().unwrap(), &[], &[3]);
+}
+
+#[test]
+fn swapping_two_ranks_in_the_compositing_order_breaks_the_image() {
+    let dir = out_dir("swap");
+    let right = dir.join("right.png");
+    let swapped = dir.join("swapped.png");
+    let args = |p: &Path| -> Vec<String> {
+        let mut a: Vec<String> = [ML].iter().chain(SCENE).map(|s| s.to_string()).collect();
+        a.extend(["-o".into(), p.to_str().unwrap().into()]);
+        a
+    };
+    ok(&mpirun(2, &as_str(&args(&right)), &[]), "two ranks");
+    ok(
+        &mpirun(
+            2,
+            &as_str(&args(&swapped)),
+            &[("VOLSLICE_TEST_SWAP_ORDER", "1")],
+        ),
+        "swapped",
+    );
+    let diff = max_abs(&png(&right), &png(&swapped));
+    assert!(diff > 16, "the order made a difference of {diff}/255 only");
+}
+
+#[test]
+fn more_ranks_under_one_per_rank_budget_give_a_better_image_each_within_its_budget() {
+    let dir = out_dir("budget");
+    let budget = 3 << 20;
+    let budget_s = budget.to_string();
+    let scene_args = |png: &str, report: &str| -> Vec<String> {
+        [
+            ML128,
+            "--tf",
+            "ramp",
+            "--size",
+            "96x80",
+            "--block-size",
+            "16",
+            "--budget",
+            &budget_s,
+            "-o",
+            png,
+            "--report",
+            report,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let volume = volume::load(ML128, &LoadOptions::default()).expect("the synthetic volume");
+    let scene = Scene {
+        tf: volslice::transfer::TransferFunction::preset("ramp").unwrap(),
+        image: [96, 80],
+        ..Scene::default()
+    };
+    let truth = volslice::reference::render(&volume, &scene.view(&volume), 0.25);
+    let mut psnrs = Vec::new();
+    for n in [1, 2, 4] {
+        let png_path = dir.join(format!("n{n}.png"));
+        let report = dir.join(format!("n{n}.json"));
+        let args = scene_args(png_path.to_str().unwrap(), report.to_str().unwrap());
+        let out = mpirun(n, &as_str(&args), &[]);
+        ok(&out, &format!("{n} ranks at {budget} B each"));
+        psnrs.push(volslice::metrics::psnr(&png(&png_path), &truth));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        let ranks = json["distributed"]["ranks"]
+            .as_array()
+            .expect("every rank's figures");
+        assert_eq!(ranks.len(), n);
+        for r in ranks {
+            assert_eq!(r["budget"].as_u64(), Some(budget));
+            assert!(
+                r["peak"].as_u64().unwrap() <= budget,
+                "rank over its budget: {r}"
+            );
+        }
+    }
+    assert!(
+        psnrs[0] < psnrs[1] && psnrs[1] < psnrs[2] && psnrs[0] + 3.0 < psnrs[2],
+        "PSNR at 1, 2, 4 ranks: {psnrs:?}"
+    );
+}
+
+#[test]
+fn a_failing_rank_ends_the_job_with_its_message_and_no_image() {
+    let dir = out_dir("fail");
+    let path = dir.join("never.png");
+    let started = Instant::now();
+    let mut args: Vec<&str> = vec![ML];
+    args.extend(SCENE);
+    args.extend(["-o", path.to_str().unwrap()]);
+    let out = mpirun(3, &args, &[("VOLSLICE_TEST_FAIL_RANK", "1")]);
+    let took = started.elapsed();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "the job succeeded: {stderr}");
+    assert!(
+        stderr.contains("rank 1 of 3: failed on purpose"),
+        "{stderr}"
+    );
+    assert!(
+        took < Duration::from_secs(20),
+        "the job took {took:?} to end"
+    );
+    assert!(!path.exists(), "a failed job left {}", path.display());
+    // A bad path fails every rank, each saying why.
+    let out = mpirun(2, &["no-such-file.nrrd", "-o", path.to_str().unwrap()], &[]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-file.nrrd"));
+    // Max and min are not distributed yet: refused, with the reason.
+    let out = mpirun(
+        1,
+        &[ML, "--blend", "max", "-o", path.to_str().unwrap()],
+        &[],
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not distributed yet"));
+}
