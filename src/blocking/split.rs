@@ -224,19 +224,14 @@ mod tests {
     #[test]
     fn the_split_balances_cost_not_block_counts() {
         let g = grid();
-        // All the cost in the first column of blocks along x.
-        let split = KdSplit::new(&g, 2, |b| if b[0] == 0 { 10.0 } else { 1.0 }).unwrap();
-        let costs: Vec<f64> = split
-            .regions()
-            .iter()
-            .map(|r| {
-                r.indices()
-                    .map(|b| if b[0] == 0 { 10.0 } else { 1.0 })
-                    .sum()
-            })
-            .collect();
+        // Counted by blocks, the cut on x falls at block 2 (12 blocks a side).
+        let even = KdSplit::new(&g, 2, |_| 1.0).unwrap();
+        assert_eq!(even.regions()[0].hi[0], 2);
+        // With the first column of blocks ten times as dear (60 of 78), the cut comes closest
+        // to half the cost at block 1: 60 against 18, where block 2 gives 66 against 12.
+        let dear = |b: BlockIndex| if b[0] == 0 { 10.0 } else { 1.0 };
+        let split = KdSplit::new(&g, 2, dear).unwrap();
         assert_eq!(split.regions()[0].hi[0], 1, "{:?}", split.regions());
-        assert!((costs[0] - costs[1]).abs() <= 30.0, "{costs:?}");
     }
 
     #[test]

@@ -34,9 +34,10 @@ mod with_mpi {
     use volslice::voxel_frame::VoxelFrame;
     use volslice::Error;
 
-    /// One rank's figures, gathered on rank 0: budget, held, peak (bytes), render and
-    /// composite (µs), and bytes it sent.
-    type RankFigures = [u64; 6];
+    /// One rank's figures, gathered on rank 0: budget, held, peak (bytes), render, composite
+    /// and wait (µs), and the bytes of the image it contributes.
+    type RankFigures = [u64; 7];
+    const FIGURES: usize = 7;
 
     pub fn run(args: RenderArgs) -> Result<(), Error> {
         let universe = mpi::initialize()
@@ -117,6 +118,10 @@ mod with_mpi {
             let back: &mut [f32] = back.downcast().expect("f32 images");
             volslice::composite::over(front, back);
         });
+        // The wait for the slowest rank, apart from the compositing itself.
+        let wait_started = Instant::now();
+        world.barrier();
+        let wait_us = wait_started.elapsed().as_micros() as u64;
         let composite_started = Instant::now();
         let mut composited = vec![0.0f32; mine.len()];
         match position as i32 == root {
@@ -137,6 +142,7 @@ mod with_mpi {
             report.peak,
             render_us,
             composite_us,
+            wait_us,
             sent,
         ];
         let world_root = world.process_at_rank(0);
@@ -144,7 +150,7 @@ mod with_mpi {
             world_root.gather_into(&figures[..]);
             return Ok(());
         }
-        let mut all = vec![0u64; 6 * size];
+        let mut all = vec![0u64; FIGURES * size];
         world_root.gather_into_root(&figures[..], &mut all[..]);
         let image = volslice::composite::onto_background(&composited, scene.image, view.background);
         volslice::output::write_png(&image, &output)?;
@@ -154,7 +160,7 @@ mod with_mpi {
             order
         );
         let ranks: Vec<serde_json::Value> = all
-            .chunks_exact(6)
+            .chunks_exact(FIGURES)
             .enumerate()
             .map(|(r, f)| {
                 let region = split.regions()[r];
@@ -163,7 +169,7 @@ mod with_mpi {
                     "region_blocks": { "lo": region.lo, "hi": region.hi },
                     "budget": f[0], "held": f[1], "peak": f[2],
                     "render_ms": f[3] as f64 / 1e3, "composite_ms": f[4] as f64 / 1e3,
-                    "bytes_sent": f[5],
+                    "wait_ms": f[5] as f64 / 1e3, "image_bytes": f[6],
                 })
             })
             .collect();
