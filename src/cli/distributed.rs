@@ -95,45 +95,8 @@ mod with_mpi {
         let mine = renderer.read_back_premultiplied()?;
         let render_us = started.elapsed().as_micros() as u64;
 
-        // Ranks ordered front to back along the view; MPI reduces a non-commutative operation
-        // in rank order, so "over" then puts each image in front of those behind it.
         let eye = VoxelFrame::new(volume.dims(), volume.spacing()).index_of(view.camera.eye);
-        let mut order = split.front_to_back(eye);
-        if std::env::var("VOLSLICE_TEST_SWAP_ORDER").is_ok_and(|v| v == "1") && size >= 2 {
-            order.swap(0, 1);
-        }
-        let position = order
-            .iter()
-            .position(|&r| r == rank)
-            .expect("every rank is in the order");
-        let ordered = world
-            .split_by_color_with_key(Color::with_value(0), position as i32)
-            .expect("every rank has the one colour");
-        let root = order
-            .iter()
-            .position(|&r| r == 0)
-            .expect("rank 0 is in the order") as i32;
-        let over = UserOperation::associative(|front, back| {
-            let front: &[f32] = front.downcast().expect("f32 images");
-            let back: &mut [f32] = back.downcast().expect("f32 images");
-            volslice::composite::over(front, back);
-        });
-        // The wait for the slowest rank, apart from the compositing itself.
-        let wait_started = Instant::now();
-        world.barrier();
-        let wait_us = wait_started.elapsed().as_micros() as u64;
-        let composite_started = Instant::now();
-        let mut composited = vec![0.0f32; mine.len()];
-        match position as i32 == root {
-            true => ordered.process_at_rank(root).reduce_into_root(
-                &mine[..],
-                &mut composited[..],
-                &over,
-            ),
-            false => ordered.process_at_rank(root).reduce_into(&mine[..], &over),
-        }
-        let composite_us = composite_started.elapsed().as_micros() as u64;
-
+        let (composited, order, wait_us, composite_us) = composite(world, &split, eye, &mine);
         let report = ResidencyReport::of_render(&gpu, Some(&renderer), Some(volume), None);
         let sent = (mine.len() * 4) as u64;
         let figures: RankFigures = [
@@ -198,5 +161,56 @@ mod with_mpi {
             volslice::output::write_text(path, &text)?;
         }
         Ok(())
+    }
+
+    /// The ranks' images composited front to back from `eye` onto rank 0 (whose result this
+    /// is; the others get zeros): (the image, the order, the wait for the slowest rank and the
+    /// compositing, in µs).
+    fn composite(
+        world: &SimpleCommunicator,
+        split: &KdSplit,
+        eye: [f64; 3],
+        mine: &[f32],
+    ) -> (Vec<f32>, Vec<usize>, u64, u64) {
+        let (rank, size) = (world.rank() as usize, world.size() as usize);
+        // Ranks ordered front to back along the view; MPI reduces a non-commutative operation
+        // in rank order, so "over" then puts each image in front of those behind it.
+        let mut order = split.front_to_back(eye);
+        if std::env::var("VOLSLICE_TEST_SWAP_ORDER").is_ok_and(|v| v == "1") && size >= 2 {
+            order.swap(0, 1);
+        }
+        let position = order
+            .iter()
+            .position(|&r| r == rank)
+            .expect("every rank is in the order");
+        let ordered = world
+            .split_by_color_with_key(Color::with_value(0), position as i32)
+            .expect("every rank has the one colour");
+        let root = order
+            .iter()
+            .position(|&r| r == 0)
+            .expect("rank 0 is in the order") as i32;
+        let over = UserOperation::associative(|front, back| {
+            let front: &[f32] = front.downcast().expect("f32 images");
+            let back: &mut [f32] = back.downcast().expect("f32 images");
+            volslice::composite::over(front, back);
+        });
+        // The wait for the slowest rank, apart from the compositing itself.
+        let wait_started = Instant::now();
+        world.barrier();
+        let wait_us = wait_started.elapsed().as_micros() as u64;
+        let composite_started = Instant::now();
+        let mut composited = vec![0.0f32; mine.len()];
+        match position as i32 == root {
+            true => {
+                ordered
+                    .process_at_rank(root)
+                    .reduce_into_root(mine, &mut composited[..], &over)
+            }
+            false => ordered.process_at_rank(root).reduce_into(mine, &over),
+        }
+        let composite_us = composite_started.elapsed().as_micros() as u64;
+
+        (composited, order, wait_us, composite_us)
     }
 }

@@ -152,6 +152,7 @@ impl Cli {
     pub fn run(self) -> Result<(), Error> {
         set_quiet(self.quiet);
         match self.command {
+            Command::Render(args) if args.distributed => distributed::run(*args),
             Command::Render(args) => render::run_render(*args),
             Command::Demo(args) => render::run_demo(args),
             Command::Info(args) => info::run(args),

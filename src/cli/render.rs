@@ -156,9 +156,6 @@ fn positive_fps(text: &str) -> Result<f64, String> {
 }
 
 pub fn run_render(args: RenderArgs) -> Result<(), Error> {
-    if args.distributed {
-        return super::distributed::run(args);
-    }
     if let Some(TimeArg::Span(span)) = args.volume.time {
         return run_series(args, span);
     }
