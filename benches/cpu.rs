@@ -86,5 +86,19 @@ fn geometry(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, nrrd_read, gradients, lut, geometry);
+/// Sort-last compositing's arithmetic alone (issue 38): one 1024² premultiplied RGBA image
+/// "over" another, what each round of the reduction does per pixel.
+fn composite(c: &mut Criterion) {
+    let pixels = 1024 * 1024;
+    let front: Vec<f32> = (0..4 * pixels).map(|i| (i % 7) as f32 / 8.0).collect();
+    let mut back = vec![0.25f32; 4 * pixels];
+    let mut group = c.benchmark_group("composite");
+    group.throughput(Throughput::Elements(pixels as u64));
+    group.bench_function("over, 1024² RGBA f32", |b| {
+        b.iter(|| volslice::composite::over(&front, &mut back))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, nrrd_read, gradients, lut, geometry, composite);
 criterion_main!(benches);

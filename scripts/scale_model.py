@@ -20,9 +20,10 @@ def tree(n, pixels, bytes_px, over_s, bw, lat):
 
 def binary_swap(n, pixels, bytes_px, over_s, bw, lat, active=1.0):
     """Binary swap (log2 N rounds of halving tiles) and a gather of the tiles to rank 0;
-    `active` is the share of a round's pixels that must be sent (1 without compression)."""
+    `active` is the share of a round's pixels that are not empty, which are all that an
+    active-pixel encoding sends and composites (1 without compression)."""
     rounds = math.ceil(math.log2(n)) if n > 1 else 0
-    swap = sum(lat + active * pixels * bytes_px / 2 ** (k + 1) / bw + pixels * over_s / 2 ** (k + 1)
+    swap = sum(lat + active * pixels * (bytes_px / bw + over_s) / 2 ** (k + 1)
                for k in range(rounds))
     gather = (n - 1) / n * pixels * 4 / bw + (lat if n > 1 else 0)  # the tiles as RGBA8
     return swap + gather

@@ -262,8 +262,9 @@ fn every_flag_the_docs_name_is_accepted() {
         "--mapper",
         "--out",
         "--json",
-        // scripts/python_bench.py's, and mpirun's.
+        // scripts/python_bench.py's, scripts/scale_model.py's, and mpirun's.
         "--sides",
+        "--over-ns",
         "--big",
         "--oversubscribe",
         "--allow-run-as-root",
@@ -280,6 +281,7 @@ fn every_flag_the_docs_name_is_accepted() {
     let more = [
         "docs/python.md",
         "docs/distributed.md",
+        "docs/scale.md",
         "docs/residency.md",
         "docs/scene-format.md",
         "docs/benchmarks.md",
