@@ -16,6 +16,43 @@ pub fn over(front: &[f32], back: &mut [f32]) {
     }
 }
 
+/// Floats a pixel of a max/min image as ranks exchange it: the projected value w, whether the
+/// ray met the volume (1 or 0), two unused, then the resolved premultiplied RGBA.
+pub const EXTREME_FLOATS: usize = 8;
+
+/// A max/min frame's projected values (`read_back_projection`: w in red, met in alpha) and its
+/// resolved colours, interleaved a pixel at a time for `extreme`.
+pub fn with_values(projected: &[f32], colour: &[f32]) -> Vec<f32> {
+    projected
+        .chunks_exact(4)
+        .zip(colour.chunks_exact(4))
+        .flat_map(|(p, c)| [p[0], p[3], 0.0, 0.0, c[0], c[1], c[2], c[3]])
+        .collect()
+}
+
+/// `acc` ← the pixel of `x` or of `acc` whose ray kept the larger w (max keeps the largest
+/// value, min the largest 1 − v), a pixel whose ray met nothing losing to any: each pixel's
+/// colour is then the TF of the whole ray's extreme, as one process draws it. Associative and
+/// commutative; equal values have equal colours, so a tie may take either.
+pub fn extreme(x: &[f32], acc: &mut [f32]) {
+    for (x, a) in x
+        .chunks_exact(EXTREME_FLOATS)
+        .zip(acc.chunks_exact_mut(EXTREME_FLOATS))
+    {
+        if x[1] >= 0.5 && (a[1] < 0.5 || x[0] > a[0]) {
+            a.copy_from_slice(x);
+        }
+    }
+}
+
+/// The resolved colours of an `extreme` image: premultiplied RGBA, four floats a pixel.
+pub fn extreme_colours(image: &[f32]) -> Vec<f32> {
+    image
+        .chunks_exact(EXTREME_FLOATS)
+        .flat_map(|p| [p[4], p[5], p[6], p[7]])
+        .collect()
+}
+
 /// A premultiplied RGBA image (`width`·`height` pixels, rows top first) over `background`:
 /// rgb = C + (1 − A)·bg, rounded to 8 bits, as `SliceRenderer::read_back` does.
 pub fn onto_background(rgba: &[f32], [width, height]: [u32; 2], background: [f64; 3]) -> RgbImage {
@@ -55,6 +92,24 @@ mod tests {
         let mut ba = a;
         over(&b, &mut ba);
         assert!((ab[0] - ba[0]).abs() > 0.1, "{ab:?} {ba:?}");
+    }
+
+    #[test]
+    fn the_extreme_keeps_the_larger_value_and_ignores_rays_that_met_nothing() {
+        let pixel = |w: f32, met: f32, red: f32| [w, met, 0.0, 0.0, red, 0.0, 0.0, 1.0];
+        let mut acc: Vec<f32> = [pixel(0.4, 1.0, 0.4), pixel(0.0, 0.0, 0.0)].concat();
+        let x: Vec<f32> = [pixel(0.7, 1.0, 0.7), pixel(0.9, 0.0, 0.9)].concat();
+        extreme(&x, &mut acc);
+        assert_eq!(
+            extreme_colours(&acc),
+            vec![0.7, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        );
+        let lower: Vec<f32> = [pixel(0.1, 1.0, 0.1), pixel(0.2, 1.0, 0.2)].concat();
+        extreme(&lower, &mut acc);
+        assert_eq!(
+            extreme_colours(&acc),
+            vec![0.7, 0.0, 0.0, 1.0, 0.2, 0.0, 0.0, 1.0]
+        );
     }
 
     #[test]

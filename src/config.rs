@@ -346,9 +346,6 @@ impl RenderConfig {
         if self.region.is_some() && !matches!(self.units, Units::Blocks3n { .. }) {
             return bad("--distributed divides the volume by 3D blocks (--blocking 3n, a --block-size above 0)");
         }
-        if self.region.is_some() && self.blend.projects() {
-            return bad("--distributed composites front to back ('over'): max and min projection (--blend max|min) are not distributed yet");
-        }
         if let Units::Tiles2n { .. } = self.units {
             if self.mode == Mode::ImageAligned {
                 return bad("2^{2N} tiles (--blocking 2n) are the paper's option for object-aligned mode: use --mode object");

@@ -1,8 +1,8 @@
 //! Sort-last rendering over MPI (issue 38), run with `mpirun --oversubscribe -np N` on lavapipe:
 //! N = 1..4 ranks give the single-process image within 1/255 in both modes, shaded,
-//! pre-integrated, clipped, from a file and from a store; the compositing order matters; more
-//! ranks under the same per-rank budget give a better image, each within its own budget; a
-//! rank that fails ends the job with its message. Built only with `--features mpi`.
+//! pre-integrated, clipped, under max and min, from a file and from a store; the compositing
+//! order matters; more ranks under the same per-rank budget give a better image, each within
+//! its own budget; a rank that fails ends the job with its message. Built only with `--features mpi`.
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -147,6 +147,12 @@ fn object_mode_shaded_pre_integrated_and_clipped_match_too() {
 }
 
 #[test]
+fn maximum_and_minimum_intensity_projections_match_too() {
+    check_matches("max", ML, &["--blend", "max"], &[2, 3]);
+    check_matches("min", ML, &["--blend", "min", "--mode", "object"], &[4]);
+}
+
+#[test]
 fn a_file_and_a_store_match_too() {
     let dir = out_dir("sources");
     let nrrd = dir.join("ml.nrrd");
@@ -270,11 +276,4 @@ fn a_failing_rank_ends_the_job_with_its_message_and_no_image() {
     let out = mpirun(2, &["no-such-file.nrrd", "-o", path.to_str().unwrap()], &[]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-file.nrrd"));
-    // Max and min are not distributed yet: refused, with the reason.
-    let out = mpirun(
-        1,
-        &[ML, "--blend", "max", "-o", path.to_str().unwrap()],
-        &[],
-    );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not distributed yet"));
 }

@@ -72,6 +72,11 @@ mod with_mpi {
         let opened = args.volume.open(&spec, Some(&scene))?;
         let volume = opened.source();
         let base = args.config(&scene, volume)?;
+        if base.blend.projects() && volume.channel_count() > 1 {
+            return Err(Error::Usage(
+                "--distributed with --blend max|min takes one channel: several channels' extremes are resolved together, not distributed yet".into(),
+            ));
+        }
         let Some(log2) = base.units.log2() else {
             return Err(Error::Usage(
                 "--distributed divides the volume by blocks: give a --block-size above 0".into(),
@@ -92,11 +97,22 @@ mod with_mpi {
         let started = Instant::now();
         let mut renderer = SliceRenderer::new(&gpu, volume, &view, config)?;
         renderer.render(&view)?;
-        let mine = renderer.read_back_premultiplied()?;
+        let colour = renderer.read_back_premultiplied()?;
+        // Max and min: each pixel's extreme value travels with its colour.
+        let mine = match renderer.read_back_projection()? {
+            Some(values) => volslice::composite::with_values(&values, &colour),
+            None => colour,
+        };
         let render_us = started.elapsed().as_micros() as u64;
 
         let eye = VoxelFrame::new(volume.dims(), volume.spacing()).index_of(view.camera.eye);
-        let (composited, order, wait_us, composite_us) = composite(world, &split, eye, &mine);
+        let projects = config.blend.projects();
+        let (composited, order, wait_us, composite_us) =
+            composite(world, &split, eye, &mine, projects);
+        let composited = match projects {
+            true => volslice::composite::extreme_colours(&composited),
+            false => composited,
+        };
         let report = ResidencyReport::of_render(&gpu, Some(&renderer), Some(volume), None);
         let sent = (mine.len() * 4) as u64;
         let figures: RankFigures = [
@@ -171,6 +187,7 @@ mod with_mpi {
         split: &KdSplit,
         eye: [f64; 3],
         mine: &[f32],
+        projects: bool,
     ) -> (Vec<f32>, Vec<usize>, u64, u64) {
         let (rank, size) = (world.rank() as usize, world.size() as usize);
         // Ranks ordered front to back along the view; MPI reduces a non-commutative operation
@@ -195,6 +212,16 @@ mod with_mpi {
             let back: &mut [f32] = back.downcast().expect("f32 images");
             volslice::composite::over(front, back);
         });
+        // Max and min: the larger extreme wins, whatever the order.
+        let extreme = UserOperation::commutative(|x, acc| {
+            let x: &[f32] = x.downcast().expect("f32 images");
+            let acc: &mut [f32] = acc.downcast().expect("f32 images");
+            volslice::composite::extreme(x, acc);
+        });
+        let op = match projects {
+            true => &extreme,
+            false => &over,
+        };
         // The wait for the slowest rank, apart from the compositing itself.
         let wait_started = Instant::now();
         world.barrier();
@@ -202,12 +229,10 @@ mod with_mpi {
         let composite_started = Instant::now();
         let mut composited = vec![0.0f32; mine.len()];
         match position as i32 == root {
-            true => {
-                ordered
-                    .process_at_rank(root)
-                    .reduce_into_root(mine, &mut composited[..], &over)
-            }
-            false => ordered.process_at_rank(root).reduce_into(mine, &over),
+            true => ordered
+                .process_at_rank(root)
+                .reduce_into_root(mine, &mut composited[..], op),
+            false => ordered.process_at_rank(root).reduce_into(mine, op),
         }
         let composite_us = composite_started.elapsed().as_micros() as u64;
 

@@ -29,11 +29,29 @@ impl SliceRenderer {
     /// without waiting for it: the image comes with `PendingImage::image`. Each pending image
     /// holds its readback buffer in the ledger (category staging) until then.
     pub fn read_back_later(&mut self) -> Result<PendingImage, Error> {
+        self.read_back_image(false)
+    }
+
+    /// Max and min: the projected values before the TF, as read back (single channel: the
+    /// kept value w in red, 1 in alpha where the ray met the volume; min keeps 1 − v so that
+    /// both keep the largest w). `None` for a composited frame.
+    pub fn read_back_projection(&mut self) -> Result<Option<Vec<f32>>, Error> {
+        match self.projection.is_some() {
+            true => Ok(Some(self.read_back_image(true)?.premultiplied()?)),
+            false => Ok(None),
+        }
+    }
+
+    /// A copy of the target (or of the projection) submitted after every submission so far.
+    fn read_back_image(&mut self, projection: bool) -> Result<PendingImage, Error> {
         let [width, height] = self.layout.draw.size;
         let bpp = self.layout.target_bytes_per_pixel;
         let buffer = self.gpu.create_buffer(readback_desc(width, height, bpp))?;
         self.frame.begin()?;
-        self.frame.copy_to_buffer(&self.target, &buffer);
+        match (&self.projection, projection) {
+            (Some(p), true) => self.frame.copy_projected_to_buffer(&p.image, &buffer),
+            _ => self.frame.copy_to_buffer(&self.target, &buffer),
+        }
         let value = self.frame.submit()?;
         Ok(PendingImage {
             gpu: self.gpu.clone(),

@@ -587,6 +587,15 @@ impl Frame {
         };
     }
 
+    /// Copies the whole of `image`, a colour target a render pass left for sampling (max/min's
+    /// projection), into `buffer` for the host to read, and gives it back to the sampling.
+    pub fn copy_projected_to_buffer(&mut self, image: &GpuImage, buffer: &GpuBuffer) {
+        self.transition(image, ImageUse::Projected, ImageUse::CopySrc);
+        self.copy_whole(image, buffer);
+        self.transition(image, ImageUse::CopySrc, ImageUse::Sampled);
+        self.host_read_barrier(buffer);
+    }
+
     /// Copies the whole of `image` (in TRANSFER_SRC layout) into `buffer`, for the host to read.
     pub fn copy_to_buffer(&mut self, image: &GpuImage, buffer: &GpuBuffer) {
         self.copy_whole(image, buffer);

@@ -14,6 +14,9 @@ pub enum ImageUse {
     CopySrc,
     /// Sampled by fragment shaders.
     Sampled,
+    /// A colour target a render pass left in SHADER_READ_ONLY layout for a later pass to
+    /// sample (max/min's projection), its writes made and then sampled.
+    Projected,
     /// A colour target a render pass left in TRANSFER_SRC layout, its writes just made.
     Drawn,
     /// The same, about to be blended over (read and written as a colour attachment).
@@ -39,6 +42,11 @@ impl ImageUse {
                 L::SHADER_READ_ONLY_OPTIMAL,
                 S::FRAGMENT_SHADER,
                 A::SHADER_READ,
+            ),
+            ImageUse::Projected => (
+                L::SHADER_READ_ONLY_OPTIMAL,
+                S::COLOR_ATTACHMENT_OUTPUT | S::FRAGMENT_SHADER,
+                A::COLOR_ATTACHMENT_WRITE,
             ),
             ImageUse::Drawn => (
                 L::TRANSFER_SRC_OPTIMAL,
