@@ -138,6 +138,18 @@ mod with_mpi {
             output.display(),
             order
         );
+        rank_report(args, &report, &split, &all, &order)
+    }
+
+    /// Rank 0's account of every rank (region, budget, held and peak, times, bytes) on stderr
+    /// and, with `--report`, in its residency report's `distributed` section.
+    fn rank_report(
+        args: &RenderArgs,
+        report: &ResidencyReport,
+        split: &KdSplit,
+        all: &[u64],
+        order: &[usize],
+    ) -> Result<(), Error> {
         let ranks: Vec<serde_json::Value> = all
             .chunks_exact(FIGURES)
             .enumerate()
@@ -154,7 +166,7 @@ mod with_mpi {
             .collect();
         for r in &ranks {
             note!(
-                "rank {}: blocks {}..{}, held {} of {} B (peak {}), render {} ms, composite {} ms",
+                "rank {}: blocks {}..{}, held {} of {} B (peak {}), render {} ms, wait {} ms, composite {} ms",
                 r["rank"],
                 r["region_blocks"]["lo"],
                 r["region_blocks"]["hi"],
@@ -162,6 +174,7 @@ mod with_mpi {
                 r["budget"],
                 r["peak"],
                 r["render_ms"],
+                r["wait_ms"],
                 r["composite_ms"]
             );
         }
