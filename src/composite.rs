@@ -53,18 +53,25 @@ pub fn extreme_colours(image: &[f32]) -> Vec<f32> {
         .collect()
 }
 
-/// A premultiplied RGBA image (`width`·`height` pixels, rows top first) over `background`:
-/// rgb = C + (1 − A)·bg, rounded to 8 bits, as `SliceRenderer::read_back` does.
+/// A premultiplied RGBA image (`width`·`height` pixels, rows top first) over `background`,
+/// each pixel as `over_background` makes it.
 pub fn onto_background(rgba: &[f32], [width, height]: [u32; 2], background: [f64; 3]) -> RgbImage {
     let mut out = RgbImage::new(width, height);
     for (pixel, p) in out.pixels_mut().zip(rgba.chunks_exact(4)) {
-        let a = p[3].clamp(0.0, 1.0) as f64;
-        pixel.0 = std::array::from_fn(|c| {
-            let v = p[c] as f64 + (1.0 - a) * background[c];
-            (v.clamp(0.0, 1.0) * 255.0).round() as u8
-        });
+        pixel.0 = over_background([p[0], p[1], p[2], p[3]], background);
     }
     out
+}
+
+/// One premultiplied RGBA pixel over `background`: rgb = C + (1 − A)·bg, rounded to 8 bits.
+/// What every image volslice writes is made with, in one process (`PendingImage::image`) or
+/// composited from several.
+pub fn over_background(p: [f32; 4], background: [f64; 3]) -> [u8; 3] {
+    let a = p[3].clamp(0.0, 1.0) as f64;
+    std::array::from_fn(|c| {
+        let v = p[c] as f64 + (1.0 - a) * background[c];
+        (v.clamp(0.0, 1.0) * 255.0).round() as u8
+    })
 }
 
 #[cfg(test)]

@@ -216,23 +216,9 @@ impl PyVolume {
         self.held.source().value_range()
     }
 
-    /// Each channel's (min, max).
-    #[getter]
-    fn channel_ranges(&self) -> Vec<(f64, f64)> {
-        match self.held.source().channel_ranges() {
-            ranges if ranges.is_empty() => vec![self.range()],
-            ranges => ranges,
-        }
-    }
-
     #[getter]
     fn channels(&self) -> usize {
         self.held.source().channel_count()
-    }
-
-    #[getter]
-    fn label(&self) -> String {
-        self.held.source().label().to_string()
     }
 
     #[getter]
@@ -254,12 +240,7 @@ impl PyVolume {
     /// Whether the voxels are read in place from the array they were made from.
     #[getter]
     fn shares_array(&self) -> bool {
-        match self.first_data() {
-            VoxelData::U8(v) => v.is_shared(),
-            VoxelData::U16(v) => v.is_shared(),
-            VoxelData::I16(v) => v.is_shared(),
-            VoxelData::F32(v) => v.is_shared(),
-        }
+        self.first_data().is_shared()
     }
 
     /// The address of the first voxel held (to check that an array is read in place).

@@ -21,9 +21,7 @@ class _Volume:
     dims: Tuple[int, int, int]
     spacing: Tuple[float, float, float]
     range: Tuple[float, float]
-    channel_ranges: List[Tuple[float, float]]
     channels: int
-    label: str
     path: Optional[str]
     kind: str
     shares_array: bool
@@ -39,7 +37,6 @@ class _Scene:
     @staticmethod
     def from_text(text: str, base: str) -> "_Scene": ...
     def to_json(self) -> str: ...
-    def with_overrides(self, overrides: Dict[str, Any]) -> "_Scene": ...
     volume: Optional[str]
     selection: Tuple[Optional[str], Optional[int], Optional[int], Optional[int], str]
     budget: Optional[int]

@@ -81,13 +81,8 @@ impl PendingImage {
         let [width, height] = self.size;
         let mut out = RgbImage::new(width, height);
         let pixels: Vec<_> = out.pixels_mut().collect();
-        self.each_texel(pixels, |pixel, [r, g, b, a]| {
-            let a = a.clamp(0.0, 1.0) as f64;
-            let rgb = [r, g, b];
-            pixel.0 = std::array::from_fn(|c| {
-                let v = rgb[c] as f64 + (1.0 - a) * background[c];
-                (v.clamp(0.0, 1.0) * 255.0).round() as u8
-            });
+        self.each_texel(pixels, |pixel, texel| {
+            pixel.0 = crate::composite::over_background(texel, background);
         })?;
         Ok(out)
     }

@@ -102,6 +102,16 @@ impl VoxelData {
         }
     }
 
+    /// Whether the voxels are another owner's memory read in place (`VoxelBuffer::shared`).
+    pub fn is_shared(&self) -> bool {
+        match self {
+            VoxelData::U8(v) => v.is_shared(),
+            VoxelData::U16(v) => v.is_shared(),
+            VoxelData::I16(v) => v.is_shared(),
+            VoxelData::F32(v) => v.is_shared(),
+        }
+    }
+
     /// The value of voxel `index` in the data's own units.
     #[inline]
     pub fn get(&self, index: usize) -> f32 {
