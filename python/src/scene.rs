@@ -5,7 +5,7 @@
 use crate::errors::volslice_error;
 use pyo3::prelude::*;
 use std::path::Path;
-use volslice::scene::{parse_tf_spec, CameraSpec, Clip, Scene};
+use volslice::scene::{parse_tf_spec, CameraSpec, Scene, SceneEdits};
 use volslice::volume::OrientationMode;
 
 #[pyclass(frozen, name = "_Scene", module = "volslice._volslice")]
@@ -49,73 +49,51 @@ fn value<T: clap::ValueEnum>(py: Python<'_>, what: &str, text: &str) -> PyResult
     })
 }
 
+/// `value` of a keyword that may be absent.
+fn parsed<T: clap::ValueEnum>(
+    py: Python<'_>,
+    what: &str,
+    text: &Option<String>,
+) -> PyResult<Option<T>> {
+    text.as_deref().map(|t| value(py, what, t)).transpose()
+}
+
 impl PyScene {
-    /// The scene with `overrides` laid over it, checked as a whole.
+    /// The scene with `overrides` laid over it, checked as a whole (`SceneEdits`, as the
+    /// command line's flags are laid over a scene file).
     pub fn overridden(&self, py: Python<'_>, o: Overrides) -> PyResult<Scene> {
-        let mut scene = self.scene.clone();
-        if let Some(tf) = &o.tf {
-            let spec = parse_tf_spec(tf, Path::new(""))
-                .map_err(|e| volslice_error(py, format!("tf={e}")))?;
-            scene.set_tf(spec);
-        }
-        if let Some((eye, target, up, fov_y_deg)) = o.camera {
-            scene.camera = Some(CameraSpec {
+        let tf = match &o.tf {
+            Some(tf) => Some(
+                parse_tf_spec(tf, Path::new(""))
+                    .map_err(|e| volslice_error(py, format!("tf={e}")))?,
+            ),
+            None => None,
+        };
+        let edits = SceneEdits {
+            tf,
+            range: o.range,
+            crop: o
+                .clip_box
+                .map(|[x0, y0, z0, x1, y1, z1]| [[x0, y0, z0], [x1, y1, z1]]),
+            plane: o.clip_plane,
+            camera: o.camera.map(|(eye, target, up, fov_y_deg)| CameraSpec {
                 eye,
                 target,
                 up,
                 fov_y_deg,
-            });
-        }
-        if let Some(size) = o.size {
-            scene.image = size;
-        }
-        if let Some(mode) = &o.mode {
-            scene.mode = value(py, "mode", mode)?;
-        }
-        if let Some(blend) = &o.blend {
-            scene.blend = value(py, "blend", blend)?;
-        }
-        if let Some(c) = &o.classification {
-            scene.classification = value(py, "classification", c)?;
-        }
-        if let Some(step) = o.step {
-            scene.step_voxels = step;
-        }
-        if o.range.is_some() {
-            scene.range = o.range;
-        }
-        if let Some([x0, y0, z0, x1, y1, z1]) = o.clip_box {
-            scene
-                .clip
-                .get_or_insert(Clip {
-                    crop: None,
-                    plane: None,
-                })
-                .crop = Some([[x0, y0, z0], [x1, y1, z1]]);
-        }
-        if let Some(plane) = o.clip_plane {
-            scene
-                .clip
-                .get_or_insert(Clip {
-                    crop: None,
-                    plane: None,
-                })
-                .plane = Some(plane);
-        }
-        match o.shading {
-            Some(true) => scene.shading = Some(scene.shading.unwrap_or_default()),
-            Some(false) => scene.shading = None,
-            None => {}
-        }
-        if let Some(light) = o.light {
-            let mut shading = scene.shading.unwrap_or_default();
-            shading.light_dir = Some(light);
-            scene.shading = Some(shading);
-        }
-        if let Some(background) = o.background {
-            scene.background = background;
-        }
-        scene.validate().map_err(|e| volslice_error(py, e))?;
+            }),
+            image: o.size,
+            background: o.background,
+            step_voxels: o.step,
+            mode: parsed(py, "mode", &o.mode)?,
+            classification: parsed(py, "classification", &o.classification)?,
+            blend: parsed(py, "blend", &o.blend)?,
+            inter: None,
+            shading: o.shading,
+            light: o.light,
+        };
+        let mut scene = self.scene.clone();
+        edits.apply(&mut scene).map_err(|e| volslice_error(py, e))?;
         Ok(scene)
     }
 }
@@ -147,13 +125,6 @@ impl PyScene {
     /// The scene as the JSON the viewer saves.
     fn to_json(&self) -> String {
         self.scene.to_json()
-    }
-
-    /// This scene with `render`'s keywords laid over it.
-    fn with_overrides(&self, py: Python<'_>, overrides: Overrides) -> PyResult<PyScene> {
-        Ok(PyScene {
-            scene: self.overridden(py, overrides)?,
-        })
     }
 
     /// The volume the scene names, if it names one.

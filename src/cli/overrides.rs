@@ -3,7 +3,9 @@
 
 use super::{image_size, pair, triple};
 use clap::Args;
-use volslice::scene::{parse_tf_spec, Blend, CameraSpec, Clip, Mode, Scene, TfClassification};
+use volslice::scene::{
+    parse_tf_spec, Blend, CameraSpec, Mode, Scene, SceneEdits, TfClassification,
+};
 use volslice::slicing::Intermediate;
 use volslice::Error;
 
@@ -75,68 +77,44 @@ pub struct SceneOverrides {
 impl SceneOverrides {
     /// Sets every field a flag names, then checks the scene as a whole.
     pub fn apply(&self, scene: &mut Scene) -> Result<(), Error> {
-        if let Some(tf) = &self.tf {
-            let spec = parse_tf_spec(tf, std::path::Path::new(""))
-                .map_err(|e| Error::Scene(format!("--tf {e}")))?;
-            scene.set_tf(spec);
-        }
-        if self.range.is_some() {
-            scene.range = self.range;
-        }
-        if let Some([x0, y0, z0, x1, y1, z1]) = self.clip_box {
-            let clip = scene.clip.get_or_insert(Clip {
-                crop: None,
-                plane: None,
-            });
-            clip.crop = Some([[x0, y0, z0], [x1, y1, z1]]);
-        }
-        if let Some(plane) = self.clip_plane {
-            let clip = scene.clip.get_or_insert(Clip {
-                crop: None,
-                plane: None,
-            });
-            clip.plane = Some(plane);
-        }
-        self.apply_camera(scene)?;
-        if let Some(size) = self.size {
-            scene.image = size;
-        }
-        if let Some(background) = self.background {
-            scene.background = background;
-        }
-        if let Some(step) = self.step {
-            scene.step_voxels = step;
-        }
-        if let Some(mode) = self.mode {
-            scene.mode = mode;
-        }
-        if let Some(classification) = self.classification {
-            scene.classification = classification;
-        }
-        if let Some(blend) = self.blend {
-            scene.blend = blend;
-        }
-        if let Some(inter) = self.inter {
-            scene.inter = inter;
-        }
-        if self.shading {
-            scene.shading = Some(scene.shading.unwrap_or_default());
-        }
-        if self.no_shading {
-            scene.shading = None;
-        }
-        if let Some(light) = self.light {
-            let mut shading = scene.shading.unwrap_or_default();
-            shading.light_dir = Some(light);
-            scene.shading = Some(shading);
-        }
-        scene.validate().map_err(Error::Scene)
+        let tf = match &self.tf {
+            Some(tf) => Some(
+                parse_tf_spec(tf, std::path::Path::new(""))
+                    .map_err(|e| Error::Scene(format!("--tf {e}")))?,
+            ),
+            None => None,
+        };
+        let edits = SceneEdits {
+            tf,
+            range: self.range,
+            crop: self
+                .clip_box
+                .map(|[x0, y0, z0, x1, y1, z1]| [[x0, y0, z0], [x1, y1, z1]]),
+            plane: self.clip_plane,
+            camera: self.camera(scene)?,
+            image: self.size,
+            background: self.background,
+            step_voxels: self.step,
+            mode: self.mode,
+            classification: self.classification,
+            blend: self.blend,
+            inter: self.inter,
+            // --no-shading wins over --shading; --light turns it on again.
+            shading: match (self.shading, self.no_shading) {
+                (_, true) => Some(false),
+                (true, false) => Some(true),
+                (false, false) => None,
+            },
+            light: self.light,
+        };
+        edits.apply(scene).map_err(Error::Scene)
     }
 
-    /// Any camera flag sets the scene's camera; the others keep the scene's (or the defaults).
-    fn apply_camera(&self, scene: &mut Scene) -> Result<(), Error> {
+    /// The camera the flags give, where any camera flag is given: each flag's field, the
+    /// others the scene's (or the defaults).
+    fn camera(&self, scene: &Scene) -> Result<Option<CameraSpec>, Error> {
         if self.eye.is_none() && self.target.is_none() && self.up.is_none() && self.fov.is_none() {
-            return Ok(());
+            return Ok(None);
         }
         let base = scene.camera.clone();
         let eye = match (self.eye, &base) {
@@ -148,7 +126,7 @@ impl SceneOverrides {
                 ))
             }
         };
-        scene.camera = Some(CameraSpec {
+        Ok(Some(CameraSpec {
             eye,
             target: self
                 .target
@@ -162,8 +140,7 @@ impl SceneOverrides {
                 .fov
                 .or(base.as_ref().map(|c| c.fov_y_deg))
                 .unwrap_or(30.0),
-        });
-        Ok(())
+        }))
     }
 }
 

@@ -9,6 +9,9 @@ use crate::gradient::Shading;
 use crate::slicing::Intermediate;
 use crate::tf_file::{is_tf_file, DataTf};
 pub use crate::transfer::ChannelView;
+pub use edits::SceneEdits;
+
+mod edits;
 use crate::transfer::TransferFunction;
 use crate::volume::{OrientationMode, Provenance, Selection};
 use glam::DVec3;
