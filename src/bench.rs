@@ -3,19 +3,21 @@
 //! times, slices, fragments, residency and PSNR against the CPU reference, and the device's
 //! fragment ceiling measured in the same run. Composes `render`, `reference` and `metrics`.
 
-use crate::bench_rows::BenchRow;
+use crate::bench_rows::{BenchRow, RankRow};
 use crate::camera::Camera;
 use crate::config::{Compositing, Drawing, RenderConfig, Sampling, Units};
 use crate::error::Error;
 use crate::metrics::psnr;
 use crate::peers::{Peer, PeerRow};
 use crate::reference;
-use crate::render::SliceRenderer;
+use crate::render::{FrameStats, SliceRenderer};
 use crate::scene::{Mode, Scene, TfClassification, View};
 use crate::slicing::Intermediate;
+use crate::sort_last::{self, Ranks};
 use crate::transfer::TransferFunction;
 use crate::vk::{Gpu, GpuDesc};
 use crate::volume::{self, LoadOptions, Volume};
+use crate::voxel_frame::VoxelFrame;
 use glam::DVec3;
 use std::sync::Arc;
 
@@ -167,6 +169,7 @@ fn blank_row(volume: &Volume, key: &RowKey, share: f64, budget: u64) -> BenchRow
         psnr_db: None,
         psnr_oblique_db: None,
         note: None,
+        ranks: Vec::new(),
     }
 }
 
@@ -323,17 +326,43 @@ pub fn ceiling(gpu: &Arc<Gpu>, size: u32) -> Result<Option<f64>, Error> {
 
 /// Runs the sweep, calling `progress` once per rendered frame.
 pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchResults, Error> {
+    run_on(config, progress, None)
+}
+
+/// Runs the sweep as one rank of `ranks` (`bench --distributed`): every rank calls it with the
+/// same `config`; each row's budget is each rank's, and each draws the region of the blocks
+/// that `sort_last::split` gives it. Rank 0's rows hold every rank's figures (`BenchRow::ranks`)
+/// and the PSNR of the composited image; the other ranks' rows are theirs alone.
+pub fn run_distributed(
+    config: &BenchConfig,
+    progress: &dyn Fn(&str),
+    ranks: &dyn Ranks,
+) -> Result<BenchResults, Error> {
+    run_on(config, progress, Some(ranks))
+}
+
+fn run_on(
+    config: &BenchConfig,
+    progress: &dyn Fn(&str),
+    ranks: Option<&dyn Ranks>,
+) -> Result<BenchResults, Error> {
     check_peers(config)?;
+    let root = ranks.is_none_or(|r| r.rank() == 0);
     let sweep = Sweep {
         config,
-        ceiling: ceiling(&open(config, 1 << 30)?, config.size)?,
+        // Ranks share the machine's device: the ceiling is a single process's figure.
+        ceiling: match ranks {
+            None => ceiling(&open(config, 1 << 30)?, config.size)?,
+            Some(_) => None,
+        },
         progress,
     };
     let (mut rows, mut peers) = (Vec::new(), Vec::new());
     for spec in &config.volumes {
         let volume = volume::load(spec, &LoadOptions::default())?;
         let view = bench_view(&volume, config.size);
-        let truths = config.reference_step.map(|step| {
+        // Only rank 0 sees the composited image, so only it needs the reference.
+        let truths = config.reference_step.filter(|_| root).map(|step| {
             let turned = oblique(&view);
             rayon::join(
                 || reference::render(&volume, &view, step),
@@ -352,7 +381,7 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchResults
             let mut view = view.clone();
             view.inter = key.inter;
             view.step_voxels = key.step;
-            let options = RenderConfig {
+            let mut options = RenderConfig {
                 mode: key.mode,
                 classification: key.classification,
                 units: Units::blocks(key.block_size.trailing_zeros()),
@@ -360,6 +389,14 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchResults
                 drawing: key.drawing,
                 sampling: key.sampling,
                 ..RenderConfig::default()
+            };
+            let split = match ranks {
+                Some(ranks) => {
+                    let split = sort_last::split(volume.dims(), &options, ranks.size())?;
+                    options.region = Some(split.regions()[ranks.rank()]);
+                    Some(split)
+                }
+                None => None,
             };
             // What the plan holds besides the blocks, from a renderer with room for everything.
             let fixed = {
@@ -375,7 +412,12 @@ pub fn run(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchResults
                     budget,
                     options,
                 };
-                rows.push(sweep.row(&scene, &view, row)?);
+                rows.push(match (ranks, &split) {
+                    (Some(ranks), Some(split)) => {
+                        sweep.row_over_ranks(ranks, split, &scene, &view, row)?
+                    }
+                    _ => sweep.row(&scene, &view, row)?,
+                });
             }
         }
     }
@@ -431,6 +473,20 @@ struct Series {
     occluded: Vec<f64>,
 }
 
+impl Series {
+    /// One frame's figures, its wall time `wall_ms` as the row counts it.
+    fn push(&mut self, stats: &FrameStats, wall_ms: f64) {
+        self.gpu_ms.extend(stats.gpu_ms);
+        self.wall.push(wall_ms);
+        self.cpu.push(stats.cpu_ms);
+        self.slices.push(stats.slices as f64);
+        self.fragments.extend(stats.fragments.map(|f| f as f64));
+        self.shaded.extend(stats.fragments_shaded.map(|f| f as f64));
+        self.drawn.push(stats.blocks_drawn as f64);
+        self.occluded.push(stats.blocks_occluded as f64);
+    }
+}
+
 impl Sweep<'_> {
     /// Renders one configuration under its budget: frame 0 (the warm-up, and the PSNR), then
     /// the orbit; a budget below the coarsest plan gives a row with a note instead.
@@ -463,16 +519,119 @@ impl Sweep<'_> {
         let mut s = Series::default();
         for k in 0..config.frames {
             let stats = renderer.render(&orbit(view, k, config.frames))?;
-            s.gpu_ms.extend(stats.gpu_ms);
-            s.wall.push(stats.wall_ms);
-            s.cpu.push(stats.cpu_ms);
-            s.slices.push(stats.slices as f64);
-            s.fragments.extend(stats.fragments.map(|f| f as f64));
-            s.shaded.extend(stats.fragments_shaded.map(|f| f as f64));
-            s.drawn.push(stats.blocks_drawn as f64);
-            s.occluded.push(stats.blocks_occluded as f64);
+            s.push(&stats, stats.wall_ms);
             (self.progress)(scene.spec);
         }
+        let measured = Measured {
+            first: scene.truth.map(|t| psnr(&first, t)),
+            turned,
+            peak: gpu.memory_stats().allocator_reserved_peak,
+        };
+        Ok(self.finish(blank, s, &renderer, measured, run.key))
+    }
+
+    /// A row as one rank of several (`bench --distributed`): this rank draws its region of
+    /// `split` under its own budget, and every frame is composited across the ranks. Rank 0's
+    /// row takes every rank's figures; its wall time is the composited frame's.
+    fn row_over_ranks(
+        &self,
+        ranks: &dyn Ranks,
+        split: &crate::blocking::split::KdSplit,
+        scene: &BenchScene,
+        view: &View,
+        run: RowRun,
+    ) -> Result<BenchRow, Error> {
+        let config = self.config;
+        let blank = blank_row(scene.volume, run.key, run.share, run.budget);
+        let gpu = open(config, run.budget)?;
+        let made = SliceRenderer::new(&gpu, scene.volume, view, run.options);
+        let minimum = match &made {
+            Err(Error::BudgetTooSmall { minimum, .. }) => *minimum,
+            _ => 0,
+        };
+        // Every rank draws or none does: one that stopped would leave the rest in a collective.
+        let largest = ranks.max(minimum);
+        let mut renderer = match made {
+            Ok(r) if largest == 0 => r,
+            Ok(_) | Err(Error::BudgetTooSmall { .. }) => {
+                (0..config.frames).for_each(|_| (self.progress)(scene.spec));
+                return Ok(BenchRow {
+                    note: Some(format!(
+                        "does not fit on every rank: the coarsest plan of the largest region needs {largest} bytes a rank"
+                    )),
+                    ..blank
+                });
+            }
+            Err(e) => return Err(e),
+        };
+        let voxels = VoxelFrame::new(scene.volume.dims(), scene.volume.spacing());
+        let size = [config.size; 2];
+        let mut frame = |v: &View| sort_last::frame(ranks, split, &mut renderer, v, &voxels);
+        let scored = |image: &[f32], truth: Option<&image::RgbImage>| {
+            truth.map(|t| {
+                psnr(
+                    &crate::composite::onto_background(image, size, view.background),
+                    t,
+                )
+            })
+        };
+        let first = scored(&frame(view)?.image, scene.truth);
+        let turned = match config.reference_step {
+            Some(_) => scored(&frame(&oblique(view))?.image, scene.truth_oblique),
+            None => None,
+        };
+        let mut s = Series::default();
+        let (mut render, mut wait, mut composite) = (Vec::new(), Vec::new(), Vec::new());
+        let mut sent = 0;
+        for k in 0..config.frames {
+            let started = std::time::Instant::now();
+            let f = frame(&orbit(view, k, config.frames))?;
+            s.push(&f.stats, started.elapsed().as_secs_f64() * 1e3);
+            render.push(f.render_us as f64 / 1e3);
+            wait.push(f.wait_us as f64 / 1e3);
+            composite.push(f.composite_us as f64 / 1e3);
+            sent = f.sent_bytes;
+            (self.progress)(scene.spec);
+        }
+        let summary = renderer.block_summary();
+        let peak = gpu.memory_stats().allocator_reserved_peak;
+        let region = split.regions()[ranks.rank()];
+        let us = |v: &mut [f64]| (median(v).unwrap_or(0.0) * 1e3) as u64;
+        let mine = [
+            [region.lo, region.hi]
+                .concat()
+                .iter()
+                .map(|&b| b as u64)
+                .collect::<Vec<_>>(),
+            vec![run.budget, summary.resident_bytes, peak],
+            vec![us(&mut render), us(&mut wait), us(&mut composite), sent],
+        ]
+        .concat();
+        let all = ranks.gather(&mine);
+        let measured = Measured {
+            first,
+            turned,
+            peak,
+        };
+        Ok(BenchRow {
+            ranks: all
+                .chunks_exact(mine.len())
+                .enumerate()
+                .map(rank_row)
+                .collect(),
+            ..self.finish(blank, s, &renderer, measured, run.key)
+        })
+    }
+
+    /// The row of an orbit's figures.
+    fn finish(
+        &self,
+        blank: BenchRow,
+        mut s: Series,
+        renderer: &SliceRenderer,
+        measured: Measured,
+        key: &RowKey,
+    ) -> BenchRow {
         let summary = renderer.block_summary();
         let gpu_median = median(&mut s.gpu_ms);
         let fragments_median = median(&mut s.fragments);
@@ -480,8 +639,8 @@ impl Sweep<'_> {
             (Some(f), Some(ms)) if ms > 0.0 => Some(f / (ms / 1e3)),
             _ => None,
         };
-        Ok(BenchRow {
-            frames: config.frames,
+        BenchRow {
+            frames: self.config.frames,
             gpu_ms_median: gpu_median,
             gpu_ms_min: s.gpu_ms.iter().copied().reduce(f64::min),
             gpu_ms_max: s.gpu_ms.iter().copied().reduce(f64::max),
@@ -496,15 +655,38 @@ impl Sweep<'_> {
             // A marched fragment takes many samples: its rate is not the ceiling's.
             ceiling_fraction: fragments_per_s
                 .zip(self.ceiling)
-                .filter(|_| run.key.drawing == Drawing::Slices)
+                .filter(|_| key.drawing == Drawing::Slices)
                 .map(|(f, c)| f / c),
             blocks_resident: summary.per_level.iter().sum(),
             blocks_empty: summary.empty,
             resident_bytes: summary.resident_bytes,
-            peak: gpu.memory_stats().allocator_reserved_peak,
-            psnr_db: scene.truth.map(|t| psnr(&first, t)),
-            psnr_oblique_db: turned,
+            peak: measured.peak,
+            psnr_db: measured.first,
+            psnr_oblique_db: measured.turned,
             ..blank
-        })
+        }
+    }
+}
+
+/// What a row measured besides its orbit: PSNR at frame 0 and turned, and the allocator's peak.
+struct Measured {
+    first: Option<f64>,
+    turned: Option<f64>,
+    peak: u64,
+}
+
+/// One rank's gathered figures (`row_over_ranks`'s order) as its row.
+fn rank_row((rank, f): (usize, &[u64])) -> RankRow {
+    RankRow {
+        rank,
+        region_lo: [f[0], f[1], f[2]].map(|b| b as usize),
+        region_hi: [f[3], f[4], f[5]].map(|b| b as usize),
+        budget_bytes: f[6],
+        resident_bytes: f[7],
+        peak: f[8],
+        render_ms_median: f[9] as f64 / 1e3,
+        wait_ms_median: f[10] as f64 / 1e3,
+        composite_ms_median: f[11] as f64 / 1e3,
+        sent_bytes_per_frame: f[12],
     }
 }

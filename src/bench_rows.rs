@@ -53,6 +53,32 @@ pub struct BenchRow {
     pub psnr_oblique_db: Option<f64>,
     /// Why there are no figures (a budget below the coarsest plan), if so.
     pub note: Option<String>,
+    /// `bench --distributed`: every rank's figures (empty for one process). The row's own
+    /// figures are rank 0's, its wall time the whole composited frame's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ranks: Vec<RankRow>,
+}
+
+/// One rank's share of a `bench --distributed` row: its region, its residency under its own
+/// budget, and the medians of its frame's parts over the orbit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RankRow {
+    pub rank: usize,
+    /// The region's blocks, `lo` inclusive to `hi` exclusive on each axis.
+    pub region_lo: [usize; 3],
+    pub region_hi: [usize; 3],
+    /// This rank's budget (each rank has its own), what it holds, and the allocator's peak.
+    pub budget_bytes: u64,
+    pub resident_bytes: u64,
+    pub peak: u64,
+    /// Its draw and read-back of its region.
+    pub render_ms_median: f64,
+    /// The wait for the slowest rank, before compositing.
+    pub wait_ms_median: f64,
+    /// The compositing, once every rank had arrived.
+    pub composite_ms_median: f64,
+    /// The bytes of the image it contributes to each frame.
+    pub sent_bytes_per_frame: u64,
 }
 
 impl BenchRow {
@@ -114,6 +140,37 @@ pub fn to_csv(rows: &[BenchRow]) -> String {
 
 fn millions(n: Option<f64>) -> String {
     n.map_or("n/a".into(), |n| format!("{:.2}", n / 1e6))
+}
+
+/// The ranks of distributed rows as a table for the terminal (empty when no row has ranks):
+/// where each rank's frame time went, and what it held under its budget.
+pub fn ranks_table(rows: &[BenchRow]) -> String {
+    let mut out = String::new();
+    for r in rows.iter().filter(|r| !r.ranks.is_empty()) {
+        if out.is_empty() {
+            out += "volume | drawing | step | budget | rank | blocks | render ms | wait ms | composite ms | sent KiB/frame | resident MiB of budget | peak MiB\n";
+        }
+        for k in &r.ranks {
+            out += &format!(
+                "{} | {} | {} | {:.0} % | {} | {:?}..{:?} | {:.1} | {:.1} | {:.1} | {:.0} | {:.2} of {:.2} | {:.2}\n",
+                r.volume,
+                r.drawing,
+                r.step,
+                r.budget_share * 100.0,
+                k.rank,
+                k.region_lo,
+                k.region_hi,
+                k.render_ms_median,
+                k.wait_ms_median,
+                k.composite_ms_median,
+                k.sent_bytes_per_frame as f64 / 1024.0,
+                k.resident_bytes as f64 / (1 << 20) as f64,
+                k.budget_bytes as f64 / (1 << 20) as f64,
+                k.peak as f64 / (1 << 20) as f64,
+            );
+        }
+    }
+    out
 }
 
 /// The rows as a table for the terminal.

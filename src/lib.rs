@@ -29,6 +29,7 @@ pub mod residency;
 pub mod scene;
 pub mod schedule;
 pub mod slicing;
+pub mod sort_last;
 pub mod source;
 pub mod tf_file;
 pub mod transfer;

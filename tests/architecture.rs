@@ -32,7 +32,7 @@ const CPU_MODULES: [&str; 24] = [
     "src/plot.rs",
     "src/units.rs",
 ];
-const FORBIDDEN_IN_CPU: [&str; 11] = [
+const FORBIDDEN_IN_CPU: [&str; 12] = [
     "ash::",
     "gpu_allocator",
     "winit",
@@ -42,6 +42,7 @@ const FORBIDDEN_IN_CPU: [&str; 11] = [
     "crate::bench::",
     "crate::viewer",
     "crate::bench;",
+    "crate::sort_last",
     "unsafe",
     // The crate's error sits above vk and wraps its errors; CPU modules return their own.
     "crate::error",

@@ -41,12 +41,17 @@ fn is_root() -> bool {
 
 /// `mpirun -np n volslice render ARGS --distributed`, with the validation layer on.
 fn mpirun(n: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
+    mpirun_command(n, "render", args, env)
+}
+
+/// `mpirun -np n volslice COMMAND ARGS --distributed`, with the validation layer on.
+fn mpirun_command(n: usize, command: &str, args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut cmd = Command::new("mpirun");
     cmd.arg("--oversubscribe");
     if is_root() {
         cmd.arg("--allow-run-as-root");
     }
-    cmd.args(["-np", &n.to_string(), BIN, "render"])
+    cmd.args(["-np", &n.to_string(), BIN, command])
         .args(args)
         .arg("--distributed");
     cmd.env("VOLSLICE_VALIDATION", "1");
@@ -276,4 +281,120 @@ fn a_failing_rank_ends_the_job_with_its_message_and_no_image() {
     let out = mpirun(2, &["no-such-file.nrrd", "-o", path.to_str().unwrap()], &[]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-file.nrrd"));
+}
+
+/// The rows `bench --report` wrote.
+fn bench_rows(path: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(path).expect("the bench's report");
+    serde_json::from_str(&text).expect("the report is JSON rows")
+}
+
+#[test]
+fn the_distributed_bench_scores_the_composited_image_and_reports_every_rank() {
+    let dir = out_dir("bench");
+    let (size, side) = (96u64, 16u64);
+    let args = [
+        "synthetic:marschner-lobb:48",
+        "--frames",
+        "3",
+        "--size",
+        "96x96",
+        "--block-sizes",
+        "16",
+        "--budgets",
+        "1000,1",
+        "--reference-step",
+        "0.5",
+    ];
+    let alone = dir.join("single.json");
+    let out = Command::new(BIN)
+        .arg("bench")
+        .args(args)
+        .arg("--report")
+        .arg(&alone)
+        .output()
+        .expect("volslice runs");
+    ok(&out, "the single-process bench");
+    let alone = bench_rows(&alone);
+    let psnr = |row: &serde_json::Value| row["psnr_db"].as_f64().expect("a PSNR");
+    assert!(
+        psnr(&alone[0]) > 25.0,
+        "a blank image scores low: {}",
+        alone[0]
+    );
+    for n in [1usize, 2, 3] {
+        let report = dir.join(format!("ranks-{n}.json"));
+        let out = mpirun_command(
+            n,
+            "bench",
+            &[&args[..], &["--report", report.to_str().unwrap()]].concat(),
+            &[],
+        );
+        ok(&out, &format!("bench --distributed over {n} ranks"));
+        let rows = bench_rows(&report);
+        // 1000 % holds every block at level 0, in one process and in each rank alike: the
+        // composited image is the single process's.
+        let (one, many) = (psnr(&alone[0]), psnr(&rows[0]));
+        assert!(
+            (one - many).abs() < 0.05,
+            "{n} ranks: {many} dB, one process {one} dB"
+        );
+        let ranks = rows[0]["ranks"].as_array().expect("every rank's figures");
+        assert_eq!(ranks.len(), n);
+        let mut blocks = 0;
+        for (r, rank) in ranks.iter().enumerate() {
+            assert_eq!(rank["rank"], r);
+            let (lo, hi) = (&rank["region_lo"], &rank["region_hi"]);
+            blocks += (0..3)
+                .map(|a| hi[a].as_u64().unwrap() - lo[a].as_u64().unwrap())
+                .product::<u64>();
+            let budget = rank["budget_bytes"].as_u64().unwrap();
+            assert!(
+                rank["resident_bytes"].as_u64().unwrap() > 0,
+                "rank {r} holds nothing"
+            );
+            assert!(
+                rank["peak"].as_u64().unwrap() <= budget,
+                "rank {r} passed its budget: {rank}"
+            );
+            assert!(rank["render_ms_median"].as_f64().unwrap() > 0.0, "{rank}");
+            assert_eq!(
+                rank["sent_bytes_per_frame"],
+                size * size * 4 * 4,
+                "RGBA f32 a pixel"
+            );
+        }
+        assert_eq!(
+            blocks,
+            (48 / side).pow(3),
+            "the regions cover the grid once"
+        );
+        // 1 % fits no rank: every rank says so, and none waits for the others.
+        let note = rows[1]["note"].as_str().expect("a row that does not fit");
+        assert!(note.contains("does not fit on every rank"), "{note}");
+    }
+    // The same sweep composited in the wrong order scores far lower.
+    let report = dir.join("swapped.json");
+    let out = mpirun_command(
+        2,
+        "bench",
+        &[&args[..], &["--report", report.to_str().unwrap()]].concat(),
+        &[("VOLSLICE_TEST_SWAP_ORDER", "1")],
+    );
+    ok(&out, "the swapped bench");
+    let swapped = psnr(&bench_rows(&report)[0]);
+    assert!(swapped < psnr(&alone[0]) - 3.0, "swapped: {swapped} dB");
+    // A volume that cannot be read ends the job on every rank, naming the file, and no report.
+    let report = dir.join("never.json");
+    let started = Instant::now();
+    let out = mpirun_command(
+        2,
+        "bench",
+        &["no-such-file.nrrd", "--report", report.to_str().unwrap()],
+        &[],
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-file.nrrd"));
+    assert!(started.elapsed() < Duration::from_secs(20));
+    assert!(!report.exists());
 }

@@ -82,6 +82,13 @@ pub struct BenchArgs {
     /// its PSNR and the best row within its frame time are printed after the table.
     #[arg(long = "peer")]
     peers: Vec<PathBuf>,
+    /// Sort-last over MPI (`mpirun -np N volslice bench … --distributed`): each rank draws
+    /// its kd-region of the blocks under its own budget (each `--budgets` share is a rank's),
+    /// and every frame is composited across the ranks; the rows add each rank's render, wait
+    /// and composite medians, its residency and the bytes it sends a frame. Needs a build with
+    /// `--features mpi`.
+    #[arg(long)]
+    pub(super) distributed: bool,
 }
 
 fn percent(text: &str) -> Result<f64, String> {
@@ -116,81 +123,106 @@ fn square(text: &str) -> Result<u32, String> {
 }
 
 pub fn run(args: BenchArgs) -> Result<(), Error> {
-    // The bench scene's lighting is the default's.
-    let threshold = args
-        .early_termination
-        .unwrap_or_else(|| exact_stop_opacity(Shading::default().brightest()));
-    let plot: Vec<&std::path::Path> = args.plot.iter().map(|p| p.as_path()).collect();
-    super::check_outputs(&plot, &[args.report.as_ref(), args.csv.as_ref()])?;
-    // The threshold is checked as the renderer would, before the sweep starts.
-    RenderConfig {
-        compositing: Compositing::early(threshold, true),
-        ..RenderConfig::default()
-    }
-    .validate(false)?;
-    let volumes = if args.volumes.is_empty() {
-        vec!["synthetic:marschner-lobb:256".to_string()]
-    } else {
-        args.volumes.clone()
-    };
-    let config = BenchConfig {
-        volumes,
-        modes: args.modes.clone(),
-        inters: args.inters.clone(),
-        cullings: args.culling.clone(),
-        drawings: args.drawing.clone(),
-        steps: args.steps.clone(),
-        classifications: args.classifications.clone(),
-        samplings: args.samplings.clone(),
-        budgets: args.budgets.clone(),
-        block_sizes: args.block_sizes.clone(),
-        frames: args.frames.max(1),
-        size: args.size,
-        threshold,
-        reference_step: (!args.no_psnr).then_some(args.reference_step),
-        device: args.device.clone(),
-        peers: args
-            .peers
-            .iter()
-            .map(|p| Peer::read(p))
-            .collect::<Result<_, _>>()?,
-    };
-    if args.plot.is_some() {
-        volslice::plot::register_font()?;
-    }
+    let config = args.sweep()?;
+    let bar = progress_bar(&config);
+    let results = volslice::bench::run(&config, &|volume| {
+        bar.set_message(volume.to_string());
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    args.write(&results)
+}
+
+/// The sweep's progress on the terminal (hidden where standard error is not one).
+pub(super) fn progress_bar(config: &BenchConfig) -> indicatif::ProgressBar {
     let bar = match super::shows_progress() {
-        true => indicatif::ProgressBar::new(volslice::bench::total_frames(&config)),
+        true => indicatif::ProgressBar::new(volslice::bench::total_frames(config)),
         false => indicatif::ProgressBar::hidden(),
     };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {elapsed} {msg}")
             .expect("a valid template"),
     );
-    let BenchResults { rows, peers } = volslice::bench::run(&config, &|volume| {
-        bar.set_message(volume.to_string());
-        bar.inc(1);
-    })?;
-    bar.finish_and_clear();
-    print!("{}", volslice::bench_rows::to_table(&rows));
-    if !peers.is_empty() {
-        println!();
-        print!(
-            "{}",
-            volslice::peers::to_table(&volslice::peers::compare(&peers, &rows))
-        );
+    bar
+}
+
+impl BenchArgs {
+    /// The sweep the flags ask for, its outputs checked writable first.
+    pub(super) fn sweep(&self) -> Result<BenchConfig, Error> {
+        let args = self;
+        // The bench scene's lighting is the default's.
+        let threshold = args
+            .early_termination
+            .unwrap_or_else(|| exact_stop_opacity(Shading::default().brightest()));
+        let plot: Vec<&std::path::Path> = args.plot.iter().map(|p| p.as_path()).collect();
+        super::check_outputs(&plot, &[args.report.as_ref(), args.csv.as_ref()])?;
+        // The threshold is checked as the renderer would, before the sweep starts.
+        RenderConfig {
+            compositing: Compositing::early(threshold, true),
+            ..RenderConfig::default()
+        }
+        .validate(false)?;
+        let volumes = if args.volumes.is_empty() {
+            vec!["synthetic:marschner-lobb:256".to_string()]
+        } else {
+            args.volumes.clone()
+        };
+        if args.plot.is_some() {
+            volslice::plot::register_font()?;
+        }
+        Ok(BenchConfig {
+            volumes,
+            modes: args.modes.clone(),
+            inters: args.inters.clone(),
+            cullings: args.culling.clone(),
+            drawings: args.drawing.clone(),
+            steps: args.steps.clone(),
+            classifications: args.classifications.clone(),
+            samplings: args.samplings.clone(),
+            budgets: args.budgets.clone(),
+            block_sizes: args.block_sizes.clone(),
+            frames: args.frames.max(1),
+            size: args.size,
+            threshold,
+            reference_step: (!args.no_psnr).then_some(args.reference_step),
+            device: args.device.clone(),
+            peers: args
+                .peers
+                .iter()
+                .map(|p| Peer::read(p))
+                .collect::<Result<_, _>>()?,
+        })
     }
-    if let Some(path) = &args.report {
-        write_text(
-            path,
-            &serde_json::to_string_pretty(&rows).expect("rows serialise"),
-        )?;
+
+    /// The rows as a table on standard output, and as the JSON, CSV and plot asked for.
+    pub(super) fn write(&self, results: &BenchResults) -> Result<(), Error> {
+        let BenchResults { rows, peers } = results;
+        print!("{}", volslice::bench_rows::to_table(rows));
+        let ranks = volslice::bench_rows::ranks_table(rows);
+        if !ranks.is_empty() {
+            println!();
+            print!("{ranks}");
+        }
+        if !peers.is_empty() {
+            println!();
+            print!(
+                "{}",
+                volslice::peers::to_table(&volslice::peers::compare(peers, rows))
+            );
+        }
+        if let Some(path) = &self.report {
+            write_text(
+                path,
+                &serde_json::to_string_pretty(rows).expect("rows serialise"),
+            )?;
+        }
+        if let Some(path) = &self.csv {
+            write_text(path, &volslice::bench_rows::to_csv(rows))?;
+        }
+        if let Some(path) = &self.plot {
+            volslice::plot::bench_figure(rows, peers, path)?;
+            note!("wrote {}", path.display());
+        }
+        Ok(())
     }
-    if let Some(path) = &args.csv {
-        write_text(path, &volslice::bench_rows::to_csv(&rows))?;
-    }
-    if let Some(path) = &args.plot {
-        volslice::plot::bench_figure(&rows, &peers, path)?;
-        note!("wrote {}", path.display());
-    }
-    Ok(())
 }

@@ -4,52 +4,79 @@
 //! the background and writes the PNG and the report. A rank that fails ends the job on every
 //! rank (MPI_Abort), saying which rank and why.
 
+use super::bench::BenchArgs;
 use super::render::RenderArgs;
 #[cfg(not(feature = "mpi"))]
 use volslice::Error;
 
 /// What a build without MPI says to `--distributed`.
 #[cfg(not(feature = "mpi"))]
-pub fn run(_args: RenderArgs) -> Result<(), Error> {
-    Err(Error::Usage(
-        "--distributed needs volslice built with MPI: `cargo build --release --features mpi` (Debian/Ubuntu: apt-get install openmpi-bin libopenmpi-dev libclang-dev), then `mpirun -np N volslice render … --distributed`".into(),
+fn without_mpi(command: &str) -> Error {
+    Error::Usage(format!(
+        "--distributed needs volslice built with MPI: `cargo build --release --features mpi` (Debian/Ubuntu: apt-get install openmpi-bin libopenmpi-dev libclang-dev), then `mpirun -np N volslice {command} … --distributed`"
     ))
 }
 
+#[cfg(not(feature = "mpi"))]
+pub fn run(_args: RenderArgs) -> Result<(), Error> {
+    Err(without_mpi("render"))
+}
+
+#[cfg(not(feature = "mpi"))]
+pub fn bench(_args: BenchArgs) -> Result<(), Error> {
+    Err(without_mpi("bench"))
+}
+
 #[cfg(feature = "mpi")]
-pub use with_mpi::run;
+pub use with_mpi::{bench, run};
 
 #[cfg(feature = "mpi")]
 mod with_mpi {
-    use super::RenderArgs;
-    use mpi::collective::UserOperation;
+    use super::{BenchArgs, RenderArgs};
+    use mpi::collective::{SystemOperation, UserOperation};
     use mpi::topology::{Color, Communicator, SimpleCommunicator};
     use mpi::traits::*;
     use std::time::Instant;
     use volslice::blocking::split::KdSplit;
-    use volslice::blocking::BlockGrid;
     use volslice::config::RenderConfig;
     use volslice::render::report::ResidencyReport;
     use volslice::render::SliceRenderer;
+    use volslice::sort_last::{self, Composited, Ranks};
     use volslice::voxel_frame::VoxelFrame;
     use volslice::Error;
 
     /// One rank's figures, gathered on rank 0: budget, held, peak (bytes), render, composite
     /// and wait (µs), and the bytes of the image it contributes.
-    type RankFigures = [u64; 7];
     const FIGURES: usize = 7;
 
-    pub fn run(args: RenderArgs) -> Result<(), Error> {
+    /// `sort_last::Ranks` over an MPI communicator.
+    pub struct MpiRanks<'a> {
+        pub world: &'a SimpleCommunicator,
+    }
+
+    /// Runs `job` on every rank of `mpirun`'s world (one rank without it); a rank whose job
+    /// fails ends the job on every rank (the others may be waiting in a collective), naming
+    /// itself and the reason.
+    pub fn on_every_rank(job: impl FnOnce(&MpiRanks) -> Result<(), Error>) -> Result<(), Error> {
         let universe = mpi::initialize()
             .ok_or_else(|| Error::Usage("--distributed: MPI was already initialised".into()))?;
         let world = universe.world();
-        let (rank, size) = (world.rank(), world.size());
-        match render_rank(&world, &args) {
+        let ranks = MpiRanks { world: &world };
+        let fail_here =
+            std::env::var("VOLSLICE_TEST_FAIL_RANK").ok() == Some(ranks.rank().to_string());
+        let outcome = match fail_here {
+            true => Err(Error::Scene(
+                "failed on purpose (VOLSLICE_TEST_FAIL_RANK)".into(),
+            )),
+            false => job(&ranks),
+        };
+        match outcome {
             Ok(()) => Ok(()),
             Err(e) => {
-                // The others may be waiting in a collective: end them all, with the reason.
                 eprintln!(
-                    "error: rank {rank} of {size}: {}",
+                    "error: rank {} of {}: {}",
+                    ranks.rank(),
+                    ranks.size(),
                     volslice::untrusted::escape_lines(&e.to_string())
                 );
                 world.abort(1)
@@ -57,13 +84,123 @@ mod with_mpi {
         }
     }
 
-    fn render_rank(world: &SimpleCommunicator, args: &RenderArgs) -> Result<(), Error> {
-        let (rank, size) = (world.rank() as usize, world.size() as usize);
-        if std::env::var("VOLSLICE_TEST_FAIL_RANK").ok() == Some(rank.to_string()) {
-            return Err(Error::Scene(
-                "failed on purpose (VOLSLICE_TEST_FAIL_RANK)".into(),
-            ));
+    impl Ranks for MpiRanks<'_> {
+        fn rank(&self) -> usize {
+            self.world.rank() as usize
         }
+
+        fn size(&self) -> usize {
+            self.world.size() as usize
+        }
+
+        fn max(&self, value: u64) -> u64 {
+            let mut largest = 0u64;
+            self.world
+                .all_reduce_into(&value, &mut largest, SystemOperation::max());
+            largest
+        }
+
+        fn gather(&self, figures: &[u64]) -> Vec<u64> {
+            let root = self.world.process_at_rank(0);
+            if self.rank() != 0 {
+                root.gather_into(figures);
+                return Vec::new();
+            }
+            let mut all = vec![0u64; figures.len() * self.size()];
+            root.gather_into_root(figures, &mut all[..]);
+            all
+        }
+
+        fn composite(&self, order: &[usize], mine: &[f32], projects: bool) -> Composited {
+            let (rank, size) = (self.rank(), self.size());
+            let mut order = order.to_vec();
+            if std::env::var("VOLSLICE_TEST_SWAP_ORDER").is_ok_and(|v| v == "1") && size >= 2 {
+                order.swap(0, 1);
+            }
+            // MPI reduces a non-commutative operation in rank order: a communicator ranked
+            // front to back makes "over" put each image in front of those behind it.
+            let position = order
+                .iter()
+                .position(|&r| r == rank)
+                .expect("every rank is in the order");
+            let ordered = self
+                .world
+                .split_by_color_with_key(Color::with_value(0), position as i32)
+                .expect("every rank has the one colour");
+            let root = order
+                .iter()
+                .position(|&r| r == 0)
+                .expect("rank 0 is in the order") as i32;
+            let over = UserOperation::associative(|front, back| {
+                let front: &[f32] = front.downcast().expect("f32 images");
+                let back: &mut [f32] = back.downcast().expect("f32 images");
+                volslice::composite::over(front, back);
+            });
+            // Max and min: the larger extreme wins, whatever the order.
+            let extreme = UserOperation::commutative(|x, acc| {
+                let x: &[f32] = x.downcast().expect("f32 images");
+                let acc: &mut [f32] = acc.downcast().expect("f32 images");
+                volslice::composite::extreme(x, acc);
+            });
+            let op = match projects {
+                true => &extreme,
+                false => &over,
+            };
+            // The wait for the slowest rank, apart from the compositing itself.
+            let wait_started = Instant::now();
+            self.world.barrier();
+            let wait_us = wait_started.elapsed().as_micros() as u64;
+            let composite_started = Instant::now();
+            let mut image = Vec::new();
+            match position as i32 == root {
+                true => {
+                    image = vec![0.0f32; mine.len()];
+                    ordered
+                        .process_at_rank(root)
+                        .reduce_into_root(mine, &mut image[..], op)
+                }
+                false => ordered.process_at_rank(root).reduce_into(mine, op),
+            }
+            Composited {
+                image,
+                wait_us,
+                composite_us: composite_started.elapsed().as_micros() as u64,
+            }
+        }
+    }
+
+    pub fn run(args: RenderArgs) -> Result<(), Error> {
+        on_every_rank(|ranks| render_rank(ranks, &args))
+    }
+
+    /// `bench --distributed`: every rank runs the same sweep; rank 0 shows the progress and
+    /// writes the rows, with every rank's figures.
+    pub fn bench(args: BenchArgs) -> Result<(), Error> {
+        on_every_rank(|ranks| {
+            let root = ranks.rank() == 0;
+            let config = args.sweep()?;
+            let bar = match root {
+                true => super::super::bench::progress_bar(&config),
+                false => indicatif::ProgressBar::hidden(),
+            };
+            let results = volslice::bench::run_distributed(
+                &config,
+                &|volume| {
+                    bar.set_message(volume.to_string());
+                    bar.inc(1);
+                },
+                ranks,
+            )?;
+            bar.finish_and_clear();
+            match root {
+                true => args.write(&results),
+                false => Ok(()),
+            }
+        })
+    }
+
+    fn render_rank(ranks: &MpiRanks, args: &RenderArgs) -> Result<(), Error> {
+        let (rank, size) = (ranks.rank(), ranks.size());
         let output = args.output.clone().unwrap_or_else(|| "render.png".into());
         if rank == 0 {
             super::super::check_outputs(&[&output], &[args.report.as_ref()])?;
@@ -77,68 +214,43 @@ mod with_mpi {
                 "--distributed with --blend max|min takes one channel: several channels' extremes are resolved together, not distributed yet".into(),
             ));
         }
-        let Some(log2) = base.units.log2() else {
-            return Err(Error::Usage(
-                "--distributed divides the volume by blocks: give a --block-size above 0".into(),
-            ));
-        };
-        // Balanced by voxels: a rank's blocks hold about as many as another's.
-        let grid = BlockGrid::new(volume.dims(), log2);
-        let split = KdSplit::new(&grid, size, |b| {
-            grid.cells(b).iter().map(|&c| c.max(1) as f64).product()
-        })
-        .map_err(|e| Error::Usage(format!("--distributed over {size} ranks: {e}")))?;
+        let split = sort_last::split(volume.dims(), &base, size)?;
         let config = RenderConfig {
             region: Some(split.regions()[rank]),
             ..base
         };
         let gpu = args.device.open(scene.budget)?;
         let view = scene.view(volume);
+        // Render time here runs from making the renderer (the reads, the plan and the upload)
+        // to the image read back: what this one image cost the rank.
         let started = Instant::now();
         let mut renderer = SliceRenderer::new(&gpu, volume, &view, config)?;
-        renderer.render(&view)?;
-        let colour = renderer.read_back_premultiplied()?;
-        // Max and min: each pixel's extreme value travels with its colour.
-        let mine = match renderer.read_back_projection()? {
-            Some(values) => volslice::composite::with_values(&values, &colour),
-            None => colour,
-        };
-        let render_us = started.elapsed().as_micros() as u64;
-
-        let eye = VoxelFrame::new(volume.dims(), volume.spacing()).index_of(view.camera.eye);
-        let projects = config.blend.projects();
-        let (composited, order, wait_us, composite_us) =
-            composite(world, &split, eye, &mine, projects);
-        let composited = match projects {
-            true => volslice::composite::extreme_colours(&composited),
-            false => composited,
-        };
+        let made_us = started.elapsed().as_micros() as u64;
+        let voxels = VoxelFrame::new(volume.dims(), volume.spacing());
+        let frame = sort_last::frame(ranks, &split, &mut renderer, &view, &voxels)?;
         let report = ResidencyReport::of_render(&gpu, Some(&renderer), Some(volume), None);
-        let sent = (mine.len() * 4) as u64;
-        let figures: RankFigures = [
+        let figures: [u64; FIGURES] = [
             report.budget,
             report.held,
             report.peak,
-            render_us,
-            composite_us,
-            wait_us,
-            sent,
+            made_us + frame.render_us,
+            frame.composite_us,
+            frame.wait_us,
+            frame.sent_bytes,
         ];
-        let world_root = world.process_at_rank(0);
+        let all = ranks.gather(&figures);
         if rank != 0 {
-            world_root.gather_into(&figures[..]);
             return Ok(());
         }
-        let mut all = vec![0u64; FIGURES * size];
-        world_root.gather_into_root(&figures[..], &mut all[..]);
-        let image = volslice::composite::onto_background(&composited, scene.image, view.background);
+        let image =
+            volslice::composite::onto_background(&frame.image, scene.image, view.background);
         volslice::output::write_png(&image, &output)?;
         note!(
             "wrote {} ({size} ranks composited front to back: {:?})",
             output.display(),
-            order
+            frame.order
         );
-        rank_report(args, &report, &split, &all, &order)
+        rank_report(args, &report, &split, &all, &frame.order)
     }
 
     /// Rank 0's account of every rank (region, budget, held and peak, times, bytes) on stderr
@@ -190,65 +302,5 @@ mod with_mpi {
             volslice::output::write_text(path, &text)?;
         }
         Ok(())
-    }
-
-    /// The ranks' images composited front to back from `eye` onto rank 0 (whose result this
-    /// is; the others get zeros): (the image, the order, the wait for the slowest rank and the
-    /// compositing, in µs).
-    fn composite(
-        world: &SimpleCommunicator,
-        split: &KdSplit,
-        eye: [f64; 3],
-        mine: &[f32],
-        projects: bool,
-    ) -> (Vec<f32>, Vec<usize>, u64, u64) {
-        let (rank, size) = (world.rank() as usize, world.size() as usize);
-        // Ranks ordered front to back along the view; MPI reduces a non-commutative operation
-        // in rank order, so "over" then puts each image in front of those behind it.
-        let mut order = split.front_to_back(eye);
-        if std::env::var("VOLSLICE_TEST_SWAP_ORDER").is_ok_and(|v| v == "1") && size >= 2 {
-            order.swap(0, 1);
-        }
-        let position = order
-            .iter()
-            .position(|&r| r == rank)
-            .expect("every rank is in the order");
-        let ordered = world
-            .split_by_color_with_key(Color::with_value(0), position as i32)
-            .expect("every rank has the one colour");
-        let root = order
-            .iter()
-            .position(|&r| r == 0)
-            .expect("rank 0 is in the order") as i32;
-        let over = UserOperation::associative(|front, back| {
-            let front: &[f32] = front.downcast().expect("f32 images");
-            let back: &mut [f32] = back.downcast().expect("f32 images");
-            volslice::composite::over(front, back);
-        });
-        // Max and min: the larger extreme wins, whatever the order.
-        let extreme = UserOperation::commutative(|x, acc| {
-            let x: &[f32] = x.downcast().expect("f32 images");
-            let acc: &mut [f32] = acc.downcast().expect("f32 images");
-            volslice::composite::extreme(x, acc);
-        });
-        let op = match projects {
-            true => &extreme,
-            false => &over,
-        };
-        // The wait for the slowest rank, apart from the compositing itself.
-        let wait_started = Instant::now();
-        world.barrier();
-        let wait_us = wait_started.elapsed().as_micros() as u64;
-        let composite_started = Instant::now();
-        let mut composited = vec![0.0f32; mine.len()];
-        match position as i32 == root {
-            true => ordered
-                .process_at_rank(root)
-                .reduce_into_root(mine, &mut composited[..], op),
-            false => ordered.process_at_rank(root).reduce_into(mine, op),
-        }
-        let composite_us = composite_started.elapsed().as_micros() as u64;
-
-        (composited, order, wait_us, composite_us)
     }
 }

@@ -153,6 +153,7 @@ impl Cli {
         set_quiet(self.quiet);
         match self.command {
             Command::Render(args) if args.distributed => distributed::run(*args),
+            Command::Bench(args) if args.distributed => distributed::bench(args),
             Command::Render(args) => render::run_render(*args),
             Command::Demo(args) => render::run_demo(args),
             Command::Info(args) => info::run(args),

@@ -1,0 +1,110 @@
+//! One sort-last frame over several ranks (issue 38): the kd-split of the block grid that each
+//! rank draws a region of, its draw read back as premultiplied RGBA, and the composite in
+//! visibility order through `Ranks`, the collectives the command line implements over MPI.
+//! Above `render` and beside `bench`, which both `render --distributed` and
+//! `bench --distributed` call; it knows nothing of MPI.
+
+use crate::blocking::split::KdSplit;
+use crate::blocking::BlockGrid;
+use crate::config::RenderConfig;
+use crate::error::Error;
+use crate::render::{FrameStats, SliceRenderer};
+use crate::scene::View;
+use crate::voxel_frame::VoxelFrame;
+use std::time::Instant;
+
+/// The collectives a sort-last frame needs; every rank calls each in the same order.
+pub trait Ranks {
+    /// This process's rank, 0 to `size() - 1`.
+    fn rank(&self) -> usize;
+    fn size(&self) -> usize;
+    /// The largest of every rank's `value`, on every rank.
+    fn max(&self, value: u64) -> u64;
+    /// Every rank's `mine` composited in `order` (ranks, front first): by "over"
+    /// (`composite::over`) or, with `projects`, by the larger extreme (`composite::extreme`).
+    /// The result is rank 0's; the others get an empty image.
+    fn composite(&self, order: &[usize], mine: &[f32], projects: bool) -> Composited;
+    /// Every rank's `figures`, rank after rank, on rank 0; empty on the others.
+    fn gather(&self, figures: &[u64]) -> Vec<u64>;
+}
+
+/// What `Ranks::composite` gives back.
+pub struct Composited {
+    /// The composited image on rank 0 (as `mine` is laid out); empty on the others.
+    pub image: Vec<f32>,
+    /// The wait for the slowest rank to arrive, before compositing began (µs).
+    pub wait_us: u64,
+    /// The compositing itself (µs).
+    pub composite_us: u64,
+}
+
+/// The split of `config`'s block grid over `ranks` ranks, balanced by voxels: a rank's blocks
+/// hold about as many as another's.
+pub fn split(dims: [usize; 3], config: &RenderConfig, ranks: usize) -> Result<KdSplit, Error> {
+    let Some(log2) = config.units.log2() else {
+        return Err(Error::Usage(
+            "--distributed divides the volume by blocks: give a --block-size above 0".into(),
+        ));
+    };
+    let grid = BlockGrid::new(dims, log2);
+    KdSplit::new(&grid, ranks, |b| {
+        grid.cells(b).iter().map(|&c| c.max(1) as f64).product()
+    })
+    .map_err(|e| Error::Usage(format!("--distributed over {ranks} ranks: {e}")))
+}
+
+/// One rank's share of a frame.
+pub struct RankFrame {
+    /// Rank 0: the composited image, premultiplied RGBA over transparency (four floats a
+    /// pixel, max and min resolved to their colours). Empty on the other ranks.
+    pub image: Vec<f32>,
+    /// The ranks front to back, as they were composited.
+    pub order: Vec<usize>,
+    /// This rank's renderer's figures for its region.
+    pub stats: FrameStats,
+    /// This rank's draw and read-back (µs).
+    pub render_us: u64,
+    pub wait_us: u64,
+    pub composite_us: u64,
+    /// The bytes of the image this rank contributes.
+    pub sent_bytes: u64,
+}
+
+/// Draws `view` of this rank's region with `renderer`, reads it back and composites it with
+/// every other rank's in visibility order from the eye. `volume_frame` is the whole volume's,
+/// whose voxel indices the split's regions are in.
+pub fn frame(
+    ranks: &dyn Ranks,
+    split: &KdSplit,
+    renderer: &mut SliceRenderer,
+    view: &View,
+    volume_frame: &VoxelFrame,
+) -> Result<RankFrame, Error> {
+    let started = Instant::now();
+    let stats = renderer.render(view)?;
+    let colour = renderer.read_back_premultiplied()?;
+    // Max and min: each pixel's extreme value travels with its colour.
+    let projection = renderer.read_back_projection()?;
+    let projects = projection.is_some();
+    let mine = match projection {
+        Some(values) => crate::composite::with_values(&values, &colour),
+        None => colour,
+    };
+    let render_us = started.elapsed().as_micros() as u64;
+    // Ranks ordered front to back along the view: "over" puts each in front of those behind.
+    let order = split.front_to_back(volume_frame.index_of(view.camera.eye));
+    let composited = ranks.composite(&order, &mine, projects);
+    let image = match projects && !composited.image.is_empty() {
+        true => crate::composite::extreme_colours(&composited.image),
+        false => composited.image,
+    };
+    Ok(RankFrame {
+        image,
+        order,
+        stats,
+        render_us,
+        wait_us: composited.wait_us,
+        composite_us: composited.composite_us,
+        sent_bytes: (mine.len() * 4) as u64,
+    })
+}
