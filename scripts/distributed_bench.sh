@@ -2,9 +2,12 @@
 # Sort-last rendering's costs (issue 38), on this machine's ranks: (1) a streamed OME-Zarr store
 # at a per-rank budget for N = 1, 2, 4: PSNR against the full-resolution render, each rank's
 # render, wait and composite times, and the image bytes each contributes; (2) compositing alone
-# (a small volume) for 512² and 1024² images at N = 2..8. Prints Markdown for
+# (a small volume) for 512² and 1024² images at N = 2..8; (3) with BENCH_VOLUME set, `bench
+# --distributed` on it at BENCH_SHARE of its bytes a rank for N in RANKS: the composited
+# orbit's frame time split into render, wait and composite, at its PSNR. Prints Markdown for
 # docs/benchmarks.md. Needs a `--features mpi` build (cargo build --release --features mpi).
 #   SIDE=512 BUDGET=64MiB RANKS="1 2 4" COMPOSITE_RANKS="2 3 4 6 8" bash scripts/distributed_bench.sh
+#   BENCH_VOLUME=../shared/data/mri_mni152_2009a_t1.nrrd BENCH_SHARE=14 BENCH_ONLY=1 bash scripts/distributed_bench.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
@@ -21,6 +24,30 @@ MPIRUN=(mpirun --oversubscribe)
 STORE="$WORK/ml$SIDE.ome.zarr"
 [ -d "$STORE" ] || "$BIN" convert "synthetic:marschner-lobb:$SIDE" "$STORE" >/dev/null 2>&1
 SCENE=(--tf ramp --size 512x512 --block-size 32 -q)
+bench_table() {
+    echo "| ranks | share a rank | PSNR dB (30°) | frame ms | render ms (max over ranks) | wait ms (max) | composite ms (max) | held MiB a rank (max) | image bytes a rank |"
+    echo "|---|---|---|---|---|---|---|---|---|"
+    for n in $RANKS; do
+        "${MPIRUN[@]}" -np "$n" "$BIN" bench "$BENCH_VOLUME" --distributed --budgets "$BENCH_SHARE" \
+            --frames "${BENCH_FRAMES:-10}" --report "$WORK/bench$n.json" >/dev/null 2>&1
+        python3 - "$WORK/bench$n.json" "$n" <<'PY'
+import json, sys
+for row in json.load(open(sys.argv[1])):
+    if row.get("note"):
+        print(f"| {sys.argv[2]} | {row['budget_share'] * 100:g} % | {row['note']} |"); continue
+    ranks = row["ranks"]
+    top = lambda k: max(r[k] for r in ranks)
+    print(f"| {sys.argv[2]} | {row['budget_share'] * 100:g} % | {row['psnr_db']:.2f} ({row['psnr_oblique_db']:.2f}) | "
+          f"{row['wall_ms_median']:.1f} | {top('render_ms_median'):.1f} | {top('wait_ms_median'):.1f} | "
+          f"{top('composite_ms_median'):.1f} | {top('resident_bytes') / 2**20:.1f} | {ranks[0]['sent_bytes_per_frame']} |")
+PY
+    done
+}
+if [ -n "${BENCH_VOLUME:-}" ]; then
+    bench_table
+    [ -n "${BENCH_ONLY:-}" ] && exit 0
+    echo
+fi
 "$BIN" render "$STORE" "${SCENE[@]}" --budget 4GiB -o "$WORK/full.png" 2>/dev/null
 echo "| ranks | budget per rank | PSNR vs full resolution (dB) | render ms (max over ranks) | wait ms (max) | composite ms (max) | image bytes per rank |"
 echo "|---|---|---|---|---|---|---|"

@@ -5,53 +5,14 @@
 //! voxels' hash identical; a render of each at ≥ 50 dB against its NRRD's; every bad-input
 //! class refused by name.
 
-use sha2::{Digest, Sha256};
+#[path = "common/readers.rs"]
+mod readers;
+
+use readers::{assert_same, fixture, hash, load, load_with};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use volslice::metrics::{coverage, psnr};
-use volslice::volume::{self, LoadOptions, OrientationMode, Volume, VolumeError};
-
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(name)
-}
-
-fn load_with(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
-    volume::load(path.to_str().unwrap(), options)
-}
-
-fn load(name: &str) -> Volume {
-    load_with(&fixture(name), &LoadOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
-}
-
-fn hash(volume: &Volume) -> String {
-    Sha256::digest(volume.le_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// The file reads as exactly the NRRD's voxels.
-fn assert_same(file: &Volume, nrrd: &Volume) {
-    let what = file.label();
-    assert_eq!(file.dims(), nrrd.dims(), "{what}: dims");
-    for (a, b) in file.spacing().iter().zip(nrrd.spacing()) {
-        assert!(
-            (a - b).abs() < 1e-9,
-            "{what}: spacing {:?} vs {:?}",
-            file.spacing(),
-            nrrd.spacing()
-        );
-    }
-    assert_eq!(file.value_range(), nrrd.value_range(), "{what}: range");
-    assert_eq!(
-        file.data().bytes_per_voxel(),
-        nrrd.data().bytes_per_voxel(),
-        "{what}: held type"
-    );
-    assert_eq!(hash(file), hash(nrrd), "{what}: voxels");
-}
+use volslice::volume::{self, LoadOptions, OrientationMode};
 
 #[test]
 fn every_format_reads_the_voxels_its_nrrd_holds() {

@@ -99,7 +99,10 @@ pub fn run(args: InfoArgs) -> Result<(), Error> {
     println!("spacing:  {sx} × {sy} × {sz}");
     let [ex, ey, ez] = volume.extent();
     println!("extent:   {ex} × {ey} × {ez}");
-    println!("range:    {lo} .. {hi}");
+    match &provenance.value_unit {
+        Some(unit) => println!("range:    {lo} .. {hi} {unit}"),
+        None => println!("range:    {lo} .. {hi}"),
+    }
     println!(
         "bytes:    {} ({} B)",
         format_bytes(volume.bytes()),

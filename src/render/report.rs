@@ -36,7 +36,7 @@ pub struct ResidencyReport {
 }
 
 /// The channels and the time point a report's image was drawn from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct VolumeAxes {
     /// Channels drawn together (1 for a volume of one, or one channel chosen of several).
     pub channels: usize,
@@ -46,6 +46,9 @@ pub struct VolumeAxes {
     /// The time point drawn and how many the file holds, for a series.
     pub time_point: Option<usize>,
     pub time_points: Option<usize>,
+    /// The values' unit, where the file states one (an RT Dose's Gy).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub value_unit: Option<String>,
 }
 
 /// When a streamed store's images came, in seconds after it began to be opened.
@@ -111,6 +114,7 @@ impl ResidencyReport {
                 .map(|r| r.config().channel_layout.label()),
             time_point: s.time_points().map(|(t, _)| t),
             time_points: s.time_points().map(|(_, n)| n),
+            value_unit: s.source_provenance().and_then(|p| p.value_unit.clone()),
         });
         report
     }
@@ -134,7 +138,15 @@ impl ResidencyReport {
                 Some(l) => format!(" ({l})"),
                 None => String::new(),
             };
-            let _ = writeln!(t, "  volume: {} channel(s) drawn{layout}{time}", v.channels);
+            let unit = match &v.value_unit {
+                Some(u) => format!(", values in {u}"),
+                None => String::new(),
+            };
+            let _ = writeln!(
+                t,
+                "  volume: {} channel(s) drawn{layout}{time}{unit}",
+                v.channels
+            );
         }
         row(&mut t, "budget", self.budget);
         row(&mut t, "peak (ledger)", self.peak);

@@ -191,6 +191,8 @@ pub struct Provenance {
     pub orientation: Option<OrientationNote>,
     /// Facts worth a line of `info` (rescale applied, spacing assumed, …).
     pub details: Vec<(String, String)>,
+    /// The values' unit, where the file states one (an RT Dose's Gy).
+    pub value_unit: Option<String>,
     /// Patient-identifying fields (DICOM), which `info` prints only with `--show-patient`.
     pub patient: Vec<(String, String)>,
     /// What `load` was asked to pick.

@@ -3,7 +3,9 @@
 //! pixel format and the rescale. Classic single-frame files and enhanced multi-frame files
 //! (functional groups) both give one `Frame` per image plane. Pure CPU.
 
-use dicom_dictionary_std::tags;
+use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
+use dicom_core::VR;
+use dicom_dictionary_std::{tags, StandardDataDictionary};
 use dicom_object::{InMemDicomObject, OpenFileOptions};
 use std::path::{Path, PathBuf};
 
@@ -44,6 +46,17 @@ pub struct FileHeader {
     pub frames: Vec<Frame>,
     /// Patient-identifying fields, printed only when asked (`info --show-patient`).
     pub patient: Vec<(String, String)>,
+    /// An RT Dose: its DoseUnits (GY or RELATIVE), the DoseGridScaling applied, and whether its
+    /// GridFrameOffsetVector was relative (first offset 0) or absolute.
+    pub dose: Option<Dose>,
+}
+
+/// What an RT Dose file says of its values and planes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dose {
+    pub units: String,
+    pub scaling: f64,
+    pub relative_offsets: bool,
 }
 
 /// Reads `path`'s header, or says why it is not a DICOM image.
@@ -58,12 +71,16 @@ pub fn read(path: &Path) -> Result<FileHeader, String> {
         object: &object,
         shared: first_item(&object, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE),
     };
+    let dose_scaling = numbers(&object, tags::DOSE_GRID_SCALING).map(|v| v[0]);
     let rescale = (
-        fields.first_or(
-            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
-            tags::RESCALE_SLOPE,
-            1.0,
-        ),
+        // An RT Dose's stored values times DoseGridScaling are its dose (it has no rescale).
+        dose_scaling.unwrap_or_else(|| {
+            fields.first_or(
+                tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+                tags::RESCALE_SLOPE,
+                1.0,
+            )
+        }),
         fields.first_or(
             tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
             tags::RESCALE_INTERCEPT,
@@ -71,7 +88,13 @@ pub fn read(path: &Path) -> Result<FileHeader, String> {
         ),
     );
     let plane = fields.plane(object.meta().transfer_syntax())?;
-    let frames = frames(&object, path, rescale)?;
+    let frames = frames(&object, path, &plane, rescale)?;
+    let offsets = numbers(&object, tags::GRID_FRAME_OFFSET_VECTOR);
+    let dose = (string(&object, tags::MODALITY) == "RTDOSE").then(|| Dose {
+        units: string(&object, tags::DOSE_UNITS),
+        scaling: dose_scaling.unwrap_or(1.0),
+        relative_offsets: offsets.is_none_or(|o| o[0] == 0.0),
+    });
     check_pixel_bytes(path, &plane, frames.len())?;
     let text = |tag| string(&object, tag);
     Ok(FileHeader {
@@ -92,6 +115,7 @@ pub fn read(path: &Path) -> Result<FileHeader, String> {
         .map(|(name, tag)| (name.to_string(), text(tag)))
         .filter(|(_, value)| !value.is_empty())
         .collect(),
+        dose,
     })
 }
 
@@ -101,6 +125,11 @@ const NATIVE: [&str; 3] = [
     "1.2.840.10008.1.2.1",
     "1.2.840.10008.1.2.2",
 ];
+
+/// Whether `transfer_syntax` stores pixel data as it is.
+pub fn is_native(transfer_syntax: &str) -> bool {
+    NATIVE.contains(&transfer_syntax)
+}
 
 /// How many bytes a compressed (or deflated) byte of pixel data decodes to at most, for the
 /// check below: far above what image codecs reach on real data, far below what a hostile header
@@ -213,10 +242,12 @@ impl Fields<'_> {
     }
 }
 
-/// A classic file's one plane, or each frame of an enhanced file with its own position.
+/// A classic file's one plane, each frame of an RT Dose placed by its GridFrameOffsetVector, or
+/// each frame of an enhanced file with its own position.
 fn frames(
     object: &InMemDicomObject,
     path: &Path,
+    plane: &Plane,
     rescale: (f64, f64),
 ) -> Result<Vec<Frame>, String> {
     let count = numbers(object, tags::NUMBER_OF_FRAMES).map_or(1, |v| v[0].max(1.0) as u32);
@@ -240,6 +271,17 @@ fn frames(
         .get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE)
         .and_then(|e| e.items())
         .unwrap_or_default();
+    let offsets = numbers(object, tags::GRID_FRAME_OFFSET_VECTOR);
+    if let (true, Some(offsets)) = (groups.is_empty(), offsets) {
+        let position = numbers(object, tags::IMAGE_POSITION_PATIENT)
+            .ok_or("an RT Dose without ImagePositionPatient: its planes cannot be placed")?;
+        let first = frame(0, position)?.position;
+        return grid_frames(&offsets, first, plane, count)?
+            .into_iter()
+            .enumerate()
+            .map(|(f, position)| frame(f as u32, position.to_vec()))
+            .collect();
+    }
     if groups.len() != count as usize {
         return Err(format!(
             "{count} frames but {} per-frame functional groups: the planes cannot be placed",
@@ -266,19 +308,103 @@ fn frames(
         .collect()
 }
 
+/// The positions of an RT Dose's `count` frames: GridFrameOffsetVector (3004,000C) gives each
+/// along the plane's normal (row × column direction). Its first offset is 0 (the relative
+/// form) or the first plane's own coordinate (the absolute form, PS3.3 C.8.8.3.2); in both,
+/// frame k lies o_k − o_0 from ImagePositionPatient.
+fn grid_frames(
+    offsets: &[f64],
+    first: [f64; 3],
+    plane: &Plane,
+    count: u32,
+) -> Result<Vec<[f64; 3]>, String> {
+    if offsets.len() != count as usize {
+        return Err(format!(
+            "{count} frames but GridFrameOffsetVector has {} offsets: the planes cannot be placed",
+            offsets.len()
+        ));
+    }
+    let [r, c] = [&plane.orientation[..3], &plane.orientation[3..]];
+    let normal = [
+        r[1] * c[2] - r[2] * c[1],
+        r[2] * c[0] - r[0] * c[2],
+        r[0] * c[1] - r[1] * c[0],
+    ];
+    Ok(offsets
+        .iter()
+        .map(|o| std::array::from_fn(|a| first[a] + (o - offsets[0]) * normal[a]))
+        .collect())
+}
+
 fn string(object: &InMemDicomObject, tag: dicom_core::Tag) -> String {
-    object
-        .get(tag)
-        .and_then(|e| e.to_str().ok())
-        .map(|s| s.trim().trim_end_matches('\0').to_string())
+    let Some(element) = object.get(tag) else {
+        return String::new();
+    };
+    let text = match element.vr() {
+        // Stored as UN: the value's bytes are its text (for a text VR; other VRs read as none).
+        VR::UN => element
+            .to_bytes()
+            .ok()
+            .filter(|_| dictionary_vr(tag).is_some_and(is_text))
+            .map(|b| String::from_utf8_lossy(&b).into_owned()),
+        _ => element.to_str().ok().map(|s| s.into_owned()),
+    };
+    text.map(|s| s.trim().trim_end_matches('\0').trim().to_string())
         .unwrap_or_default()
 }
 
-fn numbers(object: &InMemDicomObject, tag: dicom_core::Tag) -> Option<Vec<f64>> {
-    object
-        .get(tag)
-        .and_then(|e| e.to_multi_float64().ok())
-        .filter(|v| !v.is_empty() && v.iter().all(|x| x.is_finite()))
+/// `tag`'s numbers (finite, at least one), read by the dictionary's VR where stored as UN.
+pub(super) fn numbers(object: &InMemDicomObject, tag: dicom_core::Tag) -> Option<Vec<f64>> {
+    let element = object.get(tag)?;
+    let values = match element.vr() {
+        VR::UN => un_numbers(tag, &element.to_bytes().ok()?)?,
+        _ => element.to_multi_float64().ok()?,
+    };
+    Some(values).filter(|v| !v.is_empty() && v.iter().all(|x| x.is_finite()))
+}
+
+/// `tag`'s VR as the standard's dictionary gives it.
+fn dictionary_vr(tag: dicom_core::Tag) -> Option<VR> {
+    StandardDataDictionary
+        .by_tag(tag)
+        .map(|entry| entry.vr().relaxed())
+}
+
+fn is_text(vr: VR) -> bool {
+    use VR::*;
+    matches!(
+        vr,
+        AE | AS | CS | DA | DS | DT | IS | LO | LT | PN | SH | ST | TM | UC | UI | UR | UT
+    )
+}
+
+/// The numbers in the value of an attribute stored as UN, read as its dictionary VR says.
+/// Some writers store known attributes as UN in explicit-VR files (pydicom's RLE RT Dose has
+/// nearly every one so); read as they are, the bytes of "1.0\\0.0\\…" would be one number
+/// a byte, and a US of 300 would read as 44. UN values are little endian (PS3.5 §6.2.2).
+fn un_numbers(tag: dicom_core::Tag, bytes: &[u8]) -> Option<Vec<f64>> {
+    fn fixed<const N: usize>(bytes: &[u8], read: fn([u8; N]) -> f64) -> Option<Vec<f64>> {
+        (bytes.len() % N == 0).then(|| {
+            bytes
+                .chunks_exact(N)
+                .map(|b| read(b.try_into().expect("N bytes")))
+                .collect()
+        })
+    }
+    match dictionary_vr(tag)? {
+        VR::DS | VR::IS => std::str::from_utf8(bytes)
+            .ok()?
+            .split('\\')
+            .map(|s| s.trim_matches([' ', '\0']).parse::<f64>().ok())
+            .collect(),
+        VR::US => fixed(bytes, |b| u16::from_le_bytes(b) as f64),
+        VR::SS => fixed(bytes, |b| i16::from_le_bytes(b) as f64),
+        VR::UL => fixed(bytes, |b| u32::from_le_bytes(b) as f64),
+        VR::SL => fixed(bytes, |b| i32::from_le_bytes(b) as f64),
+        VR::FL => fixed(bytes, |b| f32::from_le_bytes(b) as f64),
+        VR::FD => fixed(bytes, f64::from_le_bytes),
+        _ => None,
+    }
 }
 
 fn first_item(object: &InMemDicomObject, tag: dicom_core::Tag) -> Option<&InMemDicomObject> {

@@ -8,10 +8,12 @@
 
 pub mod header;
 mod lengths;
+mod wide;
 
 use super::input::try_vec_with_capacity;
 use super::orientation::from_lps;
 use super::{voxel_count, LoadOptions, Provenance, ScalarType, Volume, VolumeError, VoxelData};
+use dicom_object::InMemDicomObject;
 use dicom_pixeldata::{ConvertOptions, ModalityLutOption, PixelDecoder};
 use header::{FileHeader, Frame, Plane};
 use std::collections::BTreeMap;
@@ -81,6 +83,24 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
             "photometric",
             "MONOCHROME1, inverted within the data's range".into(),
         );
+    }
+    if let Some(dose) = &first.dose {
+        let placed = match dose.relative_offsets {
+            true => "relative",
+            false => "absolute",
+        };
+        detail(
+            "dose",
+            format!(
+                "RT Dose: stored value × DoseGridScaling {}, planes placed by GridFrameOffsetVector ({placed})",
+                dose.scaling
+            ),
+        );
+        provenance.value_unit = Some(match dose.units.as_str() {
+            "GY" => "Gy".into(),
+            "RELATIVE" => "relative dose (DoseUnits RELATIVE)".into(),
+            other => other.to_string(),
+        });
     }
     Ok(Volume::new(&name, dims, spacing, data, ty)?.with_provenance(provenance))
 }
@@ -328,12 +348,18 @@ fn decode(
                 frame.path.display()
             )
         };
-        let decoded = object
-            .decode_pixel_data_frame(frame.frame)
-            .map_err(undecodable)?;
-        let pixels: Vec<f64> = decoded
-            .to_vec_frame_with_options(0, &raw)
-            .map_err(undecodable)?;
+        let pixels: Vec<f64> = match plane.bits_allocated {
+            32 => {
+                let frames = frame_count(object);
+                wide::frame_values(object, plane, frame.frame, frames)
+                    .map_err(|e| format!("{}: {e}", frame.path.display()))?
+            }
+            _ => object
+                .decode_pixel_data_frame(frame.frame)
+                .map_err(undecodable)?
+                .to_vec_frame_with_options(0, &raw)
+                .map_err(undecodable)?,
+        };
         if pixels.len() != (plane.rows * plane.columns) as usize {
             return Err(format!(
                 "{}: a frame of {} pixels, Rows × Columns is {}",
@@ -356,6 +382,12 @@ fn decode(
         invert(&mut data);
     }
     Ok(data)
+}
+
+/// The frames a file's NumberOfFrames declares (1 where it has none).
+fn frame_count(object: &InMemDicomObject) -> u32 {
+    header::numbers(object, dicom_dictionary_std::tags::NUMBER_OF_FRAMES)
+        .map_or(1, |v| v[0].max(1.0) as u32)
 }
 
 fn invert(data: &mut VoxelData) {
