@@ -23,7 +23,7 @@ cargo test --release --locked --features mpi "$@"
 # lavapipe with the validation layer. VOLSLICE_SKIP_PYTHON=1 leaves them out.
 if [ "${VOLSLICE_SKIP_PYTHON:-0}" != 1 ]; then
     ensure_python_venv target/pyenv
-    target/pyenv/bin/python -m pip install --quiet --disable-pip-version-check numpy pytest pillow
+    target/pyenv/bin/python -m pip install --quiet --disable-pip-version-check numpy pytest pillow pydicom nibabel
     target/pyenv/bin/python -m pip install --quiet --disable-pip-version-check ./python
     VOLSLICE_BIN="$PWD/target/release/volslice" target/pyenv/bin/python -m pytest -q python/tests
 fi

@@ -118,3 +118,90 @@ fn the_report_states_the_dose_units() {
     assert_eq!(json["volume"]["value_unit"], "Gy", "{json}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn analyze_and_nifti2_pairs_read_as_nibabel_reads_them() {
+    // ANALYZE 7.5 states no orientation: read in data order, whatever --orientation says.
+    let analyze = load("clinic/analyze.hdr");
+    assert_same(&analyze, &load("clinic/analyze.nrrd"));
+    assert_eq!(analyze.provenance().format, "ANALYZE 7.5");
+    assert!(analyze.ras_mm([0.0; 3]).is_none(), "ANALYZE places nothing");
+    let data_order = LoadOptions {
+        orientation: volslice::volume::OrientationMode::Data,
+        ..LoadOptions::default()
+    };
+    assert_same(
+        &load_with(&fixture("clinic/analyze.hdr"), &data_order).unwrap(),
+        &analyze,
+    );
+    let text = info(&fixture("clinic/analyze.hdr"), &[]);
+    assert!(
+        text.contains("ANALYZE 7.5 states none: read in data order"),
+        "{text}"
+    );
+    // The NIfTI-2 pair ("ni2" magic) by its sform, brought to RAS as nibabel's canonical.
+    let pair = load("clinic/nifti2_pair.hdr");
+    assert_same(&pair, &load("clinic/nifti2_pair_ras.nrrd"));
+    assert_eq!(pair.provenance().format, "NIfTI-2");
+}
+
+#[test]
+fn a_pair_whose_img_is_missing_says_so_by_name() {
+    let dir = std::env::temp_dir().join(format!("volslice-pairs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for name in ["analyze.hdr", "nifti2_pair.hdr"] {
+        let alone = dir.join(name);
+        std::fs::copy(fixture(&format!("clinic/{name}")), &alone).unwrap();
+        let e = load_with(&alone, &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        let img = name.replace(".hdr", ".img");
+        assert!(e.contains(&img) && e.contains("is missing"), "{name}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_legacy_file_without_the_part_10_header_reads_where_it_holds_an_image() {
+    let image = load("clinic/legacy_image.dcm");
+    assert_same(&image, &load("clinic/legacy_image_ras.nrrd"));
+    let text = info(&fixture("clinic/legacy_image.dcm"), &[]);
+    assert!(text.contains("read as implicit VR little endian"), "{text}");
+    // One holding no image says what it is and what it lacks.
+    let e = load_with(
+        &fixture("clinic/legacy_report.dcm"),
+        &LoadOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("without the Part 10 header") && e.contains("no PixelData"),
+        "{e}"
+    );
+    // Neither a Part 10 file nor a data set: both missing things are named.
+    let dir = std::env::temp_dir().join(format!("volslice-legacy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text_file = dir.join("notes.dcm");
+    std::fs::write(&text_file, b"not an image, only some notes\n").unwrap();
+    let e = load_with(&text_file, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("no DICM code at byte 128") && e.contains("no data element at byte 0"),
+        "{e}"
+    );
+    // A legacy file's lengths are checked as a Part 10 file's are, before anything is reserved.
+    let mut bytes = std::fs::read(fixture("clinic/legacy_image.dcm")).unwrap();
+    let at = bytes
+        .windows(4)
+        .position(|w| w == [0xE0, 0x7F, 0x10, 0x00])
+        .expect("PixelData's tag");
+    bytes[at + 4..at + 8].copy_from_slice(&0x7FFF_FFF0u32.to_le_bytes());
+    let hostile = dir.join("hostile.dcm");
+    std::fs::write(&hostile, &bytes).unwrap();
+    let e = load_with(&hostile, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("declares 2147483632 bytes"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

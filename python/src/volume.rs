@@ -279,6 +279,7 @@ impl PyVolume {
             details.set_item(k, v)?;
         }
         dict.set_item("details", details)?;
+        dict.set_item("value_unit", p.value_unit.as_deref())?;
         Ok(dict)
     }
 

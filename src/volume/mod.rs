@@ -5,6 +5,7 @@
 //! Types the device cannot filter are widened or converted here, once, at load time:
 //! i8 → i16, and u32 / i32 / f64 → f32.
 
+pub mod analyze;
 pub mod buffer;
 pub mod dicom;
 pub mod input;

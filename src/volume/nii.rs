@@ -1,5 +1,6 @@
 //! NIfTI files (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs; NIfTI-1 through the `nifti` crate,
-//! NIfTI-2 through `nii2`'s header into the same fields): the header
+//! NIfTI-2 through `nii2`'s header into the same fields, and ANALYZE 7.5 pairs through
+//! `analyze`'s): the header
 //! checked against the host-memory limit and the file's length before any voxel is read, one
 //! frame of a 4D file streamed out, `scl_slope`/`scl_inter` applied, `pixdim` as spacing, and
 //! the sform (else the qform) as the voxel axes' directions. Pure CPU.
@@ -17,12 +18,20 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     let fail = |reason: String| VolumeError::new(&name, reason);
     let (_, length) = open_regular(path).map_err(&fail)?;
     let nifti2 = super::nii2::header(path).map_err(&fail)?;
-    let version = if nifti2.is_some() {
-        "NIfTI-2"
-    } else {
-        "NIfTI-1"
+    // ANALYZE is always a pair: a .nii without NIfTI's magic is a broken NIfTI, not ANALYZE.
+    let pair = [".hdr", ".hdr.gz"]
+        .iter()
+        .any(|ext| name.to_ascii_lowercase().ends_with(ext));
+    let analyze = match (&nifti2, pair) {
+        (None, true) => super::analyze::header(path).map_err(&fail)?,
+        _ => None,
     };
-    let header = match nifti2.clone() {
+    let version = match (&nifti2, &analyze) {
+        (Some(_), _) => "NIfTI-2",
+        (_, Some(_)) => "ANALYZE 7.5",
+        _ => "NIfTI-1",
+    };
+    let header = match nifti2.or(analyze) {
         Some(header) => header,
         None => {
             nifti1_fields(path).map_err(&fail)?;
@@ -87,6 +96,12 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
         provenance
             .details
             .push(("rescale".into(), format!("value × {slope} + {inter}")));
+    }
+    if version == "ANALYZE 7.5" {
+        provenance.details.push((
+            "orientation".into(),
+            "ANALYZE 7.5 states none: read in data order, as ITK reads it (--orientation has nothing to apply)".into(),
+        ));
     }
     let ty = if scaling(&header).is_some() {
         ScalarType::F32

@@ -10,9 +10,11 @@ use flate2::read::MultiGzDecoder;
 use std::io::{BufReader, Read};
 use std::path::Path;
 
-/// NIfTI-2's header size, and its magic ("n+2\0" then "\r\n\x1a\n").
+/// NIfTI-2's header size, and its magic: "n+2\0" for a single file, "ni2\0" for a
+/// `.hdr`/`.img` pair, then "\r\n\x1a\n".
 const SIZE: usize = 540;
 const MAGIC: [u8; 8] = *b"n+2\0\r\n\x1a\n";
+const PAIR_MAGIC: [u8; 8] = *b"ni2\0\r\n\x1a\n";
 
 /// The decompressed stream of `path` (gzip by its magic bytes).
 pub(super) fn open(path: &Path) -> Result<Box<dyn Read>, String> {
@@ -32,17 +34,16 @@ pub fn header(path: &Path) -> Result<Option<NiftiHeader>, String> {
     if open(path)?.read_exact(&mut bytes).is_err() {
         return Ok(None);
     }
+    let magic = &bytes[4..12];
+    if magic != MAGIC && magic != PAIR_MAGIC {
+        return Ok(None);
+    }
     let endianness = match (
         i32::from_le_bytes(bytes[0..4].try_into().expect("4 bytes")),
-        &bytes[4..12],
+        i32::from_be_bytes(bytes[0..4].try_into().expect("4 bytes")),
     ) {
-        (540, m) if m == MAGIC => Endianness::Little,
-        (_, m)
-            if m == MAGIC
-                && i32::from_be_bytes(bytes[0..4].try_into().expect("4 bytes")) == 540 =>
-        {
-            Endianness::Big
-        }
+        (540, _) => Endianness::Little,
+        (_, 540) => Endianness::Big,
         _ => return Ok(None),
     };
     let field = Field {
@@ -123,10 +124,10 @@ pub fn frame(
     Ok(bytes)
 }
 
-/// Fixed-offset fields of the header in its byte order.
-struct Field<'a> {
-    bytes: &'a [u8],
-    big: bool,
+/// Fixed-offset fields of a header in its byte order.
+pub(super) struct Field<'a> {
+    pub bytes: &'a [u8],
+    pub big: bool,
 }
 
 impl Field<'_> {
@@ -139,8 +140,11 @@ impl Field<'_> {
         }
         b
     }
-    fn i16(&self, at: usize) -> i16 {
+    pub fn i16(&self, at: usize) -> i16 {
         i16::from_le_bytes(self.take(at))
+    }
+    pub fn f32(&self, at: usize) -> f32 {
+        f32::from_le_bytes(self.take(at))
     }
     fn i32(&self, at: usize) -> i32 {
         i32::from_le_bytes(self.take(at))

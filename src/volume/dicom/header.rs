@@ -49,6 +49,8 @@ pub struct FileHeader {
     /// An RT Dose: its DoseUnits (GY or RELATIVE), the DoseGridScaling applied, and whether its
     /// GridFrameOffsetVector was relative (first offset 0) or absolute.
     pub dose: Option<Dose>,
+    /// Written without the Part 10 header, and read as implicit VR little endian.
+    pub legacy: bool,
 }
 
 /// What an RT Dose file says of its values and planes.
@@ -63,10 +65,30 @@ pub struct Dose {
 pub fn read(path: &Path) -> Result<FileHeader, String> {
     // Before dicom-rs reserves any value its header declares.
     super::lengths::check(path)?;
-    let object = OpenFileOptions::new()
+    let mut legacy = false;
+    let object = match OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .open_file(path)
-        .map_err(|e| format!("not a DICOM file: {e}"))?;
+    {
+        Ok(object) => object,
+        Err(_) if super::legacy::looks_legacy(path) => {
+            let object = super::legacy::open(path)?;
+            if object.get(tags::PIXEL_DATA).is_none() {
+                return Err(format!(
+                    "{}: no PixelData (7FE0,0010), so not an image",
+                    super::legacy::WITHOUT_HEADER
+                ));
+            }
+            legacy = true;
+            object
+        }
+        Err(e) => {
+            return Err(format!(
+                "not a DICOM file: {} ({e})",
+                super::legacy::NOT_DICOM
+            ))
+        }
+    };
     let fields = Fields {
         object: &object,
         shared: first_item(&object, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE),
@@ -116,6 +138,7 @@ pub fn read(path: &Path) -> Result<FileHeader, String> {
         .filter(|(_, value)| !value.is_empty())
         .collect(),
         dose,
+        legacy,
     })
 }
 
@@ -384,7 +407,7 @@ fn is_text(vr: VR) -> bool {
 /// a byte, and a US of 300 would read as 44. UN values are little endian (PS3.5 §6.2.2).
 fn un_numbers(tag: dicom_core::Tag, bytes: &[u8]) -> Option<Vec<f64>> {
     fn fixed<const N: usize>(bytes: &[u8], read: fn([u8; N]) -> f64) -> Option<Vec<f64>> {
-        (bytes.len() % N == 0).then(|| {
+        bytes.len().is_multiple_of(N).then(|| {
             bytes
                 .chunks_exact(N)
                 .map(|b| read(b.try_into().expect("N bytes")))

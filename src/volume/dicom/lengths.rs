@@ -106,6 +106,27 @@ pub fn check(path: &Path) -> Result<(), String> {
     if ["1.2.840.10008.1.2.1.99", "1.2.840.10008.1.2.4.95"].contains(&syntax.uid()) {
         return Ok(());
     }
+    scan(file, syntax, length)
+}
+
+/// A legacy data set's lengths (no Part 10 header: implicit VR little endian from byte 0),
+/// checked as `check` checks a file's.
+pub fn check_legacy(path: &Path) -> Result<(), String> {
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let length = file.metadata().map(|m| m.len()).unwrap_or(u64::MAX);
+    let syntax = TransferSyntaxRegistry
+        .get("1.2.840.10008.1.2")
+        .expect("implicit VR little endian is registered");
+    scan(BufReader::new(file), syntax, length)
+}
+
+/// Every value length of the data set `file` holds from where it stands, in `syntax`, against
+/// the `length` bytes of the file: an error names the first that declares more than is left.
+fn scan(
+    file: BufReader<std::fs::File>,
+    syntax: &dicom_encoding::TransferSyntax,
+    length: u64,
+) -> Result<(), String> {
     let Ok(mut reader) = LazyDataSetReader::new_with_ts(file, syntax) else {
         return Ok(());
     };

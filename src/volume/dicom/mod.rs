@@ -7,6 +7,7 @@
 //! checked against the host-memory limit first. Pure CPU.
 
 pub mod header;
+mod legacy;
 mod lengths;
 mod wide;
 
@@ -75,6 +76,12 @@ pub fn read(path: &Path, options: &LoadOptions) -> Result<Volume, VolumeError> {
     );
     detail("slices", planes.len().to_string());
     detail("transfer syntax", plane.transfer_syntax.clone());
+    if first.legacy {
+        detail(
+            "header",
+            "none (no Part 10 preamble or File Meta Information): read as implicit VR little endian".into(),
+        );
+    }
     if let Some((slope, intercept)) = rescaled {
         detail("rescale", format!("value × {slope} + {intercept}"));
     }
@@ -330,10 +337,16 @@ fn decode(
         if open.as_ref().is_none_or(|(p, _)| *p != frame.path) {
             // Up to and including the pixel data: what follows it (padding, private trailers)
             // is never needed, nor checked by `lengths`.
-            let object = dicom_object::OpenFileOptions::new()
+            let object = match dicom_object::OpenFileOptions::new()
                 .read_to(dicom_dictionary_std::tags::PIXEL_DATA)
                 .open_file(&frame.path)
-                .map_err(|e| format!("{}: {e}", frame.path.display()))?;
+            {
+                Ok(object) => Ok(object),
+                // Its header was read as a legacy data set: so are its pixels.
+                Err(_) if legacy::looks_legacy(&frame.path) => legacy::open(&frame.path),
+                Err(e) => Err(e.to_string()),
+            }
+            .map_err(|e| format!("{}: {e}", frame.path.display()))?;
             open = Some((frame.path.clone(), object));
         }
         let (_, object) = open.as_ref().expect("opened above");
