@@ -392,7 +392,7 @@ fn run_on(
             };
             let split = match ranks {
                 Some(ranks) => {
-                    let split = sort_last::split(volume.dims(), &options, ranks.size())?;
+                    let split = sort_last::split(&volume, &view, &options, ranks.size())?;
                     options.region = Some(split.regions()[ranks.rank()]);
                     Some(split)
                 }

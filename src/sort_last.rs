@@ -1,15 +1,17 @@
 //! One sort-last frame over several ranks (issue 38): the kd-split of the block grid that each
-//! rank draws a region of, its draw read back as premultiplied RGBA, and the composite in
+//! rank draws a region of, balanced by the plan's cost, its draw read back as premultiplied RGBA, and the composite in
 //! visibility order through `Ranks`, the collectives the command line implements over MPI.
 //! Above `render` and beside `bench`, which both `render --distributed` and
 //! `bench --distributed` call; it knows nothing of MPI.
 
 use crate::blocking::split::KdSplit;
 use crate::blocking::BlockGrid;
+use crate::classify::Classification;
 use crate::config::RenderConfig;
 use crate::error::Error;
 use crate::render::{FrameStats, SliceRenderer};
 use crate::scene::View;
+use crate::source::VolumeSource;
 use crate::voxel_frame::VoxelFrame;
 use std::time::Instant;
 
@@ -38,19 +40,61 @@ pub struct Composited {
     pub composite_us: u64,
 }
 
-/// The split of `config`'s block grid over `ranks` ranks, balanced by voxels: a rank's blocks
-/// hold about as many as another's.
-pub fn split(dims: [usize; 3], config: &RenderConfig, ranks: usize) -> Result<KdSplit, Error> {
+/// A block that the TF leaves empty still costs its rank something (its classification, its
+/// share of the page tables): this share of what its voxels would cost visible.
+const EMPTY_BLOCK_COST: f64 = 0.01;
+
+/// The split of `config`'s block grid of `volume` over `ranks` ranks, balanced by the plan's
+/// cost: a block's visible voxels under `view`'s TF (what its rank uploads and samples), a
+/// block the TF empties almost nothing. Under max and min, or with several channels, every
+/// voxel counts, since each can set a pixel. Every rank computes the same split.
+pub fn split(
+    volume: &dyn VolumeSource,
+    view: &View,
+    config: &RenderConfig,
+    ranks: usize,
+) -> Result<KdSplit, Error> {
     let Some(log2) = config.units.log2() else {
         return Err(Error::Usage(
             "--distributed divides the volume by blocks: give a --block-size above 0".into(),
         ));
     };
-    let grid = BlockGrid::new(dims, log2);
-    KdSplit::new(&grid, ranks, |b| {
-        grid.cells(b).iter().map(|&c| c.max(1) as f64).product()
-    })
-    .map_err(|e| Error::Usage(format!("--distributed over {ranks} ranks: {e}")))
+    let grid = BlockGrid::new(volume.dims(), log2);
+    let voxels = |b| {
+        grid.cells(b)
+            .iter()
+            .map(|&c| c.max(1) as f64)
+            .product::<f64>()
+    };
+    let classes = match config.blend.projects() || !view.channels.is_empty() {
+        true => None,
+        false => {
+            let analysis = volume.analysis(&grid, false)?;
+            let frame = VoxelFrame::new(volume.dims(), volume.spacing());
+            Some((
+                Classification::new(&grid, &analysis, view, &frame, false),
+                frame,
+            ))
+        }
+    };
+    let cost = |b| match &classes {
+        None => voxels(b),
+        Some((classes, frame)) => {
+            let id = grid.id(b);
+            match (classes.empty[id], classes.occupied[id]) {
+                (false, Some((lo, hi))) => {
+                    let size = hi - lo;
+                    (0..3)
+                        .map(|a| size[a] / frame.spacing[a])
+                        .product::<f64>()
+                        .max(1.0)
+                }
+                _ => EMPTY_BLOCK_COST * voxels(b),
+            }
+        }
+    };
+    KdSplit::new(&grid, ranks, cost)
+        .map_err(|e| Error::Usage(format!("--distributed over {ranks} ranks: {e}")))
 }
 
 /// One rank's share of a frame.
@@ -107,4 +151,53 @@ pub fn frame(
         composite_us: composited.composite_us,
         sent_bytes: (mine.len() * 4) as u64,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Units;
+    use crate::scene::Scene;
+    use crate::transfer::TransferFunction;
+    use crate::volume::{ScalarType, Volume, VoxelData};
+
+    /// A 64 × 16 × 16 volume whose first 16 columns alone hold anything the ramp shows.
+    fn one_end_full() -> Volume {
+        let values = (0..64 * 16 * 16)
+            .map(|i| if i % 64 < 16 { 200u8 } else { 0 })
+            .collect::<Vec<_>>();
+        Volume::new(
+            "one end",
+            [64, 16, 16],
+            [1.0; 3],
+            VoxelData::U8(values.into()),
+            ScalarType::U8,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_split_follows_what_the_tf_shows_not_the_voxels() {
+        let volume = one_end_full();
+        let config = RenderConfig {
+            units: Units::blocks(4),
+            ..RenderConfig::default()
+        };
+        let scene = Scene {
+            tf: TransferFunction::preset("ramp").unwrap(),
+            ..Scene::default()
+        };
+        // Four blocks along x, the first alone visible: by voxels two ranks would take two
+        // blocks each (rank 0 every visible voxel); by the plan's cost the first block is a
+        // rank's alone.
+        let split = split(&volume, &scene.view(&volume), &config, 2).unwrap();
+        assert_eq!(split.regions()[0].hi[0], 1, "{:?}", split.regions());
+        // Under max, every voxel can set a pixel: the voxels decide.
+        let max = RenderConfig {
+            blend: crate::scene::Blend::Max,
+            ..config
+        };
+        let split = super::split(&volume, &scene.view(&volume), &max, 2).unwrap();
+        assert_eq!(split.regions()[0].hi[0], 2, "{:?}", split.regions());
+    }
 }

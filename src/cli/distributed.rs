@@ -214,13 +214,13 @@ mod with_mpi {
                 "--distributed with --blend max|min takes one channel: several channels' extremes are resolved together, not distributed yet".into(),
             ));
         }
-        let split = sort_last::split(volume.dims(), &base, size)?;
+        let view = scene.view(volume);
+        let split = sort_last::split(volume, &view, &base, size)?;
         let config = RenderConfig {
             region: Some(split.regions()[rank]),
             ..base
         };
         let gpu = args.device.open(scene.budget)?;
-        let view = scene.view(volume);
         // Render time here runs from making the renderer (the reads, the plan and the upload)
         // to the image read back: what this one image cost the rank.
         let started = Instant::now();
