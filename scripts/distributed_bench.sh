@@ -25,23 +25,26 @@ STORE="$WORK/ml$SIDE.ome.zarr"
 [ -d "$STORE" ] || "$BIN" convert "synthetic:marschner-lobb:$SIDE" "$STORE" >/dev/null 2>&1
 SCENE=(--tf ramp --size 512x512 --block-size 32 -q)
 bench_table() {
-    echo "| ranks | share a rank | PSNR dB (30°) | frame ms | render ms (max over ranks) | wait ms (max) | composite ms (max) | held MiB a rank (max) | image bytes a rank |"
-    echo "|---|---|---|---|---|---|---|---|---|"
-    for n in $RANKS; do
-        "${MPIRUN[@]}" -np "$n" "$BIN" bench "$BENCH_VOLUME" --distributed --budgets "$BENCH_SHARE" \
-            --frames "${BENCH_FRAMES:-10}" --report "$WORK/bench$n.json" >/dev/null 2>&1
-        python3 - "$WORK/bench$n.json" "$n" <<'PY'
+    echo "| ranks | split by | share a rank | PSNR dB (30°) | frame ms | render ms (max over ranks) | wait ms (max) | composite ms (max) | held MiB a rank (max) | image bytes a rank |"
+    echo "|---|---|---|---|---|---|---|---|---|---|"
+    # Each rank count twice in a row, split by the plan's cost and by voxels alone, so that the
+    # two are compared within one run.
+    for n in $RANKS; do for by in cost voxels; do
+        VOLSLICE_SPLIT_BY_VOXELS=$([ "$by" = voxels ] && echo 1 || echo 0) \
+        "${MPIRUN[@]}" -x VOLSLICE_SPLIT_BY_VOXELS -np "$n" "$BIN" bench "$BENCH_VOLUME" --distributed --budgets "$BENCH_SHARE" \
+            --frames "${BENCH_FRAMES:-10}" --report "$WORK/bench$n-$by.json" >/dev/null 2>&1
+        python3 - "$WORK/bench$n-$by.json" "$n $by" <<'PY'
 import json, sys
 for row in json.load(open(sys.argv[1])):
     if row.get("note"):
-        print(f"| {sys.argv[2]} | {row['budget_share'] * 100:g} % | {row['note']} |"); continue
+        print(f"| {' | '.join(sys.argv[2].split())} | {row['budget_share'] * 100:g} % | {row['note']} |"); continue
     ranks = row["ranks"]
     top = lambda k: max(r[k] for r in ranks)
-    print(f"| {sys.argv[2]} | {row['budget_share'] * 100:g} % | {row['psnr_db']:.2f} ({row['psnr_oblique_db']:.2f}) | "
+    print(f"| {' | '.join(sys.argv[2].split())} | {row['budget_share'] * 100:g} % | {row['psnr_db']:.2f} ({row['psnr_oblique_db']:.2f}) | "
           f"{row['wall_ms_median']:.1f} | {top('render_ms_median'):.1f} | {top('wait_ms_median'):.1f} | "
           f"{top('composite_ms_median'):.1f} | {top('resident_bytes') / 2**20:.1f} | {ranks[0]['sent_bytes_per_frame']} |")
 PY
-    done
+    done; done
 }
 if [ -n "${BENCH_VOLUME:-}" ]; then
     bench_table

@@ -66,7 +66,10 @@ pub fn split(
             .map(|&c| c.max(1) as f64)
             .product::<f64>()
     };
-    let classes = match config.blend.projects() || !view.channels.is_empty() {
+    // VOLSLICE_SPLIT_BY_VOXELS=1: the split by voxels alone, for a benchmark to compare the two
+    // in one run (scripts/distributed_bench.sh).
+    let by_voxels = std::env::var("VOLSLICE_SPLIT_BY_VOXELS").is_ok_and(|v| v == "1");
+    let classes = match by_voxels || config.blend.projects() || !view.channels.is_empty() {
         true => None,
         false => {
             let analysis = volume.analysis(&grid, false)?;
