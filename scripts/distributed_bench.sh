@@ -30,8 +30,7 @@ bench_table() {
     # Each rank count twice in a row, split by the plan's cost and by voxels alone, so that the
     # two are compared within one run.
     for n in $RANKS; do for by in cost voxels; do
-        VOLSLICE_SPLIT_BY_VOXELS=$([ "$by" = voxels ] && echo 1 || echo 0) \
-        "${MPIRUN[@]}" -x VOLSLICE_SPLIT_BY_VOXELS -np "$n" "$BIN" bench "$BENCH_VOLUME" --distributed --budgets "$BENCH_SHARE" \
+        "${MPIRUN[@]}" -np "$n" "$BIN" bench "$BENCH_VOLUME" --distributed --split "$by" --budgets "$BENCH_SHARE" \
             --frames "${BENCH_FRAMES:-10}" --report "$WORK/bench$n-$by.json" >/dev/null 2>&1
         python3 - "$WORK/bench$n-$by.json" "$n $by" <<'PY'
 import json, sys

@@ -81,6 +81,8 @@ pub struct BenchConfig {
     pub device: Option<String>,
     /// Other renderers timed on the same scene, scored against the same reference.
     pub peers: Vec<Peer>,
+    /// `bench --distributed`: what the ranks' regions balance.
+    pub split: sort_last::SplitBy,
 }
 
 /// The sweep's rows, and its peers scored on the volumes they drew.
@@ -392,7 +394,8 @@ fn run_on(
             };
             let split = match ranks {
                 Some(ranks) => {
-                    let split = sort_last::split(&volume, &view, &options, ranks.size())?;
+                    let split =
+                        sort_last::split(&volume, &view, &options, ranks.size(), config.split)?;
                     options.region = Some(split.regions()[ranks.rank()]);
                     Some(split)
                 }

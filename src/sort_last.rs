@@ -1,5 +1,5 @@
 //! One sort-last frame over several ranks (issue 38): the kd-split of the block grid that each
-//! rank draws a region of, balanced by the plan's cost, its draw read back as premultiplied RGBA, and the composite in
+//! rank draws a region of (balanced by voxels or by the plan's cost), its draw read back as premultiplied RGBA, and the composite in
 //! visibility order through `Ranks`, the collectives the command line implements over MPI.
 //! Above `render` and beside `bench`, which both `render --distributed` and
 //! `bench --distributed` call; it knows nothing of MPI.
@@ -44,15 +44,28 @@ pub struct Composited {
 /// share of the page tables): this share of what its voxels would cost visible.
 const EMPTY_BLOCK_COST: f64 = 0.01;
 
-/// The split of `config`'s block grid of `volume` over `ranks` ranks, balanced by the plan's
-/// cost: a block's visible voxels under `view`'s TF (what its rank uploads and samples), a
-/// block the TF empties almost nothing. Under max and min, or with several channels, every
-/// voxel counts, since each can set a pixel. Every rank computes the same split.
+/// What the kd-split balances between the ranks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum SplitBy {
+    /// Each rank about as many voxels as another. Measured the faster of the two on MNI152
+    /// (docs/benchmarks.md), so the default.
+    #[default]
+    Voxels,
+    /// Each rank about as many visible voxels under the TF as another: the plan's texels and
+    /// samples at full resolution, a block the TF empties almost nothing.
+    Cost,
+}
+
+/// The split of `config`'s block grid of `volume` over `ranks` ranks, balanced `by` voxels or
+/// by the plan's cost: a block's visible voxels under `view`'s TF (what its rank uploads and
+/// samples), a block the TF empties almost nothing. Under max and min, or with several
+/// channels, every voxel counts, since each can set a pixel. Every rank computes the same split.
 pub fn split(
     volume: &dyn VolumeSource,
     view: &View,
     config: &RenderConfig,
     ranks: usize,
+    by: SplitBy,
 ) -> Result<KdSplit, Error> {
     let Some(log2) = config.units.log2() else {
         return Err(Error::Usage(
@@ -66,9 +79,7 @@ pub fn split(
             .map(|&c| c.max(1) as f64)
             .product::<f64>()
     };
-    // VOLSLICE_SPLIT_BY_VOXELS=1: the split by voxels alone, for a benchmark to compare the two
-    // in one run (scripts/distributed_bench.sh).
-    let by_voxels = std::env::var("VOLSLICE_SPLIT_BY_VOXELS").is_ok_and(|v| v == "1");
+    let by_voxels = by == SplitBy::Voxels;
     let classes = match by_voxels || config.blend.projects() || !view.channels.is_empty() {
         true => None,
         false => {
@@ -193,14 +204,17 @@ mod tests {
         // Four blocks along x, the first alone visible: by voxels two ranks would take two
         // blocks each (rank 0 every visible voxel); by the plan's cost the first block is a
         // rank's alone.
-        let split = split(&volume, &scene.view(&volume), &config, 2).unwrap();
+        let view = scene.view(&volume);
+        let split = super::split(&volume, &view, &config, 2, SplitBy::Cost).unwrap();
         assert_eq!(split.regions()[0].hi[0], 1, "{:?}", split.regions());
+        let even = super::split(&volume, &view, &config, 2, SplitBy::Voxels).unwrap();
+        assert_eq!(even.regions()[0].hi[0], 2, "{:?}", even.regions());
         // Under max, every voxel can set a pixel: the voxels decide.
         let max = RenderConfig {
             blend: crate::scene::Blend::Max,
             ..config
         };
-        let split = super::split(&volume, &scene.view(&volume), &max, 2).unwrap();
+        let split = super::split(&volume, &view, &max, 2, SplitBy::Cost).unwrap();
         assert_eq!(split.regions()[0].hi[0], 2, "{:?}", split.regions());
     }
 }

@@ -398,3 +398,57 @@ fn the_distributed_bench_scores_the_composited_image_and_reports_every_rank() {
     assert!(started.elapsed() < Duration::from_secs(20));
     assert!(!report.exists());
 }
+
+#[test]
+fn the_split_by_cost_cuts_elsewhere_and_gives_the_single_process_image_too() {
+    // A crop box keeps the volume's low-x quarter: the blocks beyond it draw nothing, so the
+    // cost moves the cuts towards it.
+    let dir = out_dir("split_cost");
+    let mut args: Vec<&str> = vec![ML];
+    args.extend(SCENE);
+    args.extend(["--clip-box", "-32,-32,-32,-12,32,32"]);
+    let one = dir.join("single.png");
+    ok(
+        &single(&[&args[..], &["-o", one.to_str().unwrap()]].concat()),
+        "the single-process render",
+    );
+    let expected = png(&one);
+    assert!(
+        volslice::metrics::coverage(&expected, [0, 0, 0]) > 0.1,
+        "a blank image"
+    );
+    let regions = |by: &str, n: usize| {
+        let (path, report) = (
+            dir.join(format!("{by}{n}.png")),
+            dir.join(format!("{by}{n}.json")),
+        );
+        let extra = [
+            "--split",
+            by,
+            "-o",
+            path.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ];
+        ok(
+            &mpirun(n, &[&args[..], &extra].concat(), &[]),
+            &format!("--split {by} over {n}"),
+        );
+        let diff = max_abs(&png(&path), &expected);
+        assert!(
+            diff <= 1,
+            "--split {by} over {n} ranks: {diff}/255 from one process"
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        json["distributed"]["ranks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["region_blocks"].clone())
+            .collect::<Vec<_>>()
+    };
+    // Two ranks cut after the first block column by cost, after the second by voxels.
+    assert_ne!(regions("cost", 2), regions("voxels", 2), "the cost moved no cut");
+    regions("cost", 3);
+}

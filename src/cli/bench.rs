@@ -10,6 +10,7 @@ use volslice::gradient::Shading;
 use volslice::peers::Peer;
 use volslice::scene::{Mode, TfClassification};
 use volslice::slicing::Intermediate;
+use volslice::sort_last::SplitBy;
 use volslice::Error;
 
 #[derive(Args)]
@@ -89,6 +90,10 @@ pub struct BenchArgs {
     /// `--features mpi`.
     #[arg(long)]
     pub(super) distributed: bool,
+    /// `--distributed`: what the ranks' kd-regions balance: voxels, or the plan's cost (each
+    /// block's visible voxels under the TF).
+    #[arg(long, value_enum, default_value = "voxels", requires = "distributed")]
+    split: SplitBy,
 }
 
 fn percent(text: &str) -> Result<f64, String> {
@@ -191,6 +196,7 @@ impl BenchArgs {
                 .iter()
                 .map(|p| Peer::read(p))
                 .collect::<Result<_, _>>()?,
+            split: args.split,
         })
     }
 

@@ -215,7 +215,7 @@ mod with_mpi {
             ));
         }
         let view = scene.view(volume);
-        let split = sort_last::split(volume, &view, &base, size)?;
+        let split = sort_last::split(volume, &view, &base, size, args.split)?;
         let config = RenderConfig {
             region: Some(split.regions()[rank]),
             ..base

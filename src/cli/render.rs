@@ -80,6 +80,11 @@ pub struct RenderArgs {
     /// build with `--features mpi`; without mpirun it runs as one process.
     #[arg(long, conflicts_with_all = ["frames", "orbit", "keyframes", "animate"])]
     pub(super) distributed: bool,
+    /// `--distributed`: what the ranks' kd-regions balance: voxels, or the plan's cost (each
+    /// block's visible voxels under the TF).
+    #[arg(long, value_enum, default_value = "voxels", requires = "distributed")]
+    #[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+    pub(super) split: volslice::sort_last::SplitBy,
 }
 
 #[derive(Args)]
