@@ -449,6 +449,10 @@ fn the_split_by_cost_cuts_elsewhere_and_gives_the_single_process_image_too() {
             .collect::<Vec<_>>()
     };
     // Two ranks cut after the first block column by cost, after the second by voxels.
-    assert_ne!(regions("cost", 2), regions("voxels", 2), "the cost moved no cut");
+    assert_ne!(
+        regions("cost", 2),
+        regions("voxels", 2),
+        "the cost moved no cut"
+    );
     regions("cost", 3);
 }
