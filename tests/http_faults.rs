@@ -7,10 +7,10 @@
 
 mod common;
 
+use common::served::FaultyServer;
 use common::{view_from, with_gpu};
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use volslice::config::RenderConfig;
 use volslice::render::SliceRenderer;
@@ -18,50 +18,6 @@ use volslice::source::store::{StoreOptions, StoreVolume};
 use volslice::source::write::{write, Compression};
 use volslice::source::VolumeSource;
 use volslice::volume::synthetic;
-
-/// The fault server over `root`, killed when dropped.
-struct FaultyServer {
-    child: Child,
-    port: u16,
-}
-
-impl FaultyServer {
-    /// `None` (and the test says it skipped) where there is no python3.
-    fn start(root: &Path) -> Option<FaultyServer> {
-        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/faulty_http.py");
-        let Ok(mut child) = Command::new("python3")
-            .arg(script)
-            .arg(root)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-        else {
-            eprintln!("skipped: no python3 to serve the store");
-            return None;
-        };
-        let mut line = String::new();
-        let stdout = child.stdout.take().unwrap();
-        std::io::BufReader::new(stdout)
-            .read_line(&mut line)
-            .unwrap();
-        let port = line
-            .trim()
-            .parse()
-            .unwrap_or_else(|_| panic!("no port in {line:?}"));
-        Some(FaultyServer { child, port })
-    }
-
-    fn url(&self, mode: &str) -> String {
-        format!("http://127.0.0.1:{}/{mode}/served.ome.zarr", self.port)
-    }
-}
-
-impl Drop for FaultyServer {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 /// A 40³ sphere stored in 16³ chunks (three levels) in `dir`.
 fn served_store(dir: &Path) -> PathBuf {

@@ -33,6 +33,11 @@ pub struct ConvertArgs {
     /// How chunks are compressed.
     #[arg(long, value_enum, default_value_t = Compression::Zstd)]
     compression: Compression,
+    /// Store chunks in shards of this side (Zarr v3 sharding, as OME-Zarr 0.5 writes large
+    /// images): a power of two over --chunk, up to 512. A shard is one file holding its chunks
+    /// and their index; a reader over HTTP takes one chunk by a byte range.
+    #[arg(long, value_name = "SIDE")]
+    shard: Option<usize>,
     /// Replace a store already at OUTPUT (only a Zarr store is replaced, and the old one stays
     /// until the new one is whole).
     #[arg(long, short = 'f')]
@@ -83,6 +88,7 @@ pub fn run(args: ConvertArgs) -> Result<(), Error> {
         path: &args.output,
         replace: args.force,
         cancel: Some(&INTERRUPTED),
+        shard: args.shard,
     };
     let written = write::write_series(
         series,
@@ -103,8 +109,12 @@ pub fn run(args: ConvertArgs) -> Result<(), Error> {
         (1, 1) => String::new(),
         (t, c) => format!(" {t} time point(s) × {c} channel(s),"),
     };
+    let sharded = match args.shard {
+        Some(side) => format!(" in shards of {side}³"),
+        None => String::new(),
+    };
     note!(
-        "wrote {}:{images} {} levels {:?}, {} chunks of {}³, statistics for {:?} blocks, {} of voxels, value range {:?}, in {:.2} s",
+        "wrote {}:{images} {} levels {:?}, {} chunks of {}³{sharded}, statistics for {:?} blocks, {} of voxels, value range {:?}, in {:.2} s",
         args.output.display(),
         written.levels.len(),
         written.levels,

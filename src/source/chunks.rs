@@ -9,19 +9,23 @@ use crate::volume::input::try_vec_with_capacity;
 use crate::volume::{Brick, VolumeError, VoxelData};
 use std::collections::HashSet;
 use std::sync::{Arc, Condvar, Mutex};
-use zarrs::array::Array;
+use zarrs::array::codec::CodecOptions;
+use zarrs::array::{Array, ArrayShardedReadableExt, ArrayShardedReadableExtCache};
 use zarrs::storage::storage_adapter::performance_metrics::PerformanceMetricsStorageAdapter;
 use zarrs::storage::ReadableStorageTraits;
 
 pub(super) type Storage = PerformanceMetricsStorageAdapter<dyn ReadableStorageTraits>;
 
 /// One level's array, its dims (x, y, z) and chunk shape (x, y, z), and the index read on each
-/// axis before z (a store's time point and channel, whose chunks are 1 deep along them).
+/// axis before z (a store's time point and channel, whose chunks are 1 deep along them). In a
+/// sharded array the chunk is the inner chunk, read by its byte range in the shard through the
+/// shard's index (`shards` keeps the indexes read).
 pub(super) struct LevelArray {
     pub(super) array: Array<Storage>,
     pub(super) dims: [usize; 3],
     pub(super) chunk: [usize; 3],
     pub(super) lead: Vec<u64>,
+    pub(super) shards: Option<ArrayShardedReadableExtCache>,
 }
 
 /// A store's levels as chunks through the cache: what the foreground and the prefetcher share.
@@ -91,7 +95,7 @@ impl Chunks {
         let level = &self.levels[shift as usize];
         let mut full = level.lead.clone();
         full.extend(index);
-        match decode_chunk(&level.array, &full).map_err(&fail)? {
+        match decode_chunk(level, &full).map_err(&fail)? {
             Some(d) => Ok(d),
             None if self.absent_chunk_is_lost(shift, index) => Err(fail(
                 "absent, and the statistics say it holds values other than the fill value (a lost chunk)".into(),
@@ -175,16 +179,36 @@ pub(super) fn filled(kind: Kind, value: f32, count: usize) -> Result<VoxelData, 
     })
 }
 
-/// A chunk's voxels in their in-memory form, or `None` where it is absent.
-fn decode_chunk(array: &Array<Storage>, index: &[u64]) -> Result<Option<VoxelData>, String> {
+/// A chunk's voxels in their in-memory form, or `None` where it is absent. A sharded level's
+/// chunk is an inner chunk: its shard's index (read once, by a range request where the store
+/// has them) says whether it is there and where.
+fn decode_chunk(level: &LevelArray, index: &[u64]) -> Result<Option<VoxelData>, String> {
     use zarrs::array::DataType as T;
+    let array = &level.array;
+    if let Some(shards) = &level.shards {
+        let at = array
+            .inner_chunk_byte_range(shards, index)
+            .map_err(|e| e.to_string())?;
+        if at.is_none() {
+            return Ok(None);
+        }
+    }
     macro_rules! take {
-        ($t:ty, $variant:ident, $into:expr) => {
-            array
-                .retrieve_chunk_elements_if_exists::<$t>(index)
+        ($t:ty, $variant:ident, $into:expr) => {{
+            let voxels = match &level.shards {
+                Some(shards) => array
+                    .retrieve_inner_chunk_elements_opt::<$t>(
+                        shards,
+                        index,
+                        &CodecOptions::default(),
+                    )
+                    .map(Some),
+                None => array.retrieve_chunk_elements_if_exists::<$t>(index),
+            };
+            voxels
                 .map_err(|e| e.to_string())?
                 .map(|v| VoxelData::$variant(v.into_iter().map($into).collect()))
-        };
+        }};
     }
     Ok(match array.data_type() {
         T::UInt8 => take!(u8, U8, |v| v),
@@ -199,7 +223,6 @@ fn decode_chunk(array: &Array<Storage>, index: &[u64]) -> Result<Option<VoxelDat
     })
 }
 
-/// Copies the part of `chunk` (at `origin`, `shape` a side) inside [lo, hi] into `out`.
 fn copy_overlap(
     chunk: &VoxelData,
     origin: [usize; 3],

@@ -1,9 +1,10 @@
-//! A read-only Zarr store behind plain HTTP (`http://host:port/path/NAME.ome.zarr`), as object
-//! storage serves chunks: each key is a GET of its URL through `ureq`, 404 means absent. Every
-//! GET has deadlines (to connect, to finish, and for the longest wait for a byte), and a 5xx, a
-//! 429 or a dropped connection is retried a bounded number of times with a doubling backoff,
-//! each retry logged; `HttpActivity` says what is in flight and for how long, for a progress
-//! line and the viewer's notice. No TLS is built in. Pure CPU.
+//! A read-only Zarr store behind HTTP (`http://host:port/path/NAME.ome.zarr`), as object
+//! storage serves chunks: each key is a GET of its URL through `ureq`, 404 means absent; a part
+//! of a value (a shard's index, a chunk inside a shard) is a Range request, and a size a HEAD.
+//! Every request has deadlines (to connect, to finish, and for the longest wait for a byte), and
+//! a 5xx, a 429 or a dropped connection is retried a bounded number of times with a doubling
+//! backoff, each retry logged; `HttpActivity` says what is in flight and for how long, for a
+//! progress line and the viewer's notice. Pure CPU.
 
 use crate::units::format_bytes;
 use std::collections::HashMap;
@@ -11,7 +12,7 @@ use std::io::{ErrorKind, Read};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use zarrs::storage::byte_range::{extract_byte_ranges, ByteRangeIterator};
+use zarrs::storage::byte_range::{extract_byte_ranges, ByteRange, ByteRangeIterator};
 use zarrs::storage::{
     Bytes, MaybeBytes, MaybeBytesIterator, ReadableStorageTraits, StorageError, StoreKey,
 };
@@ -201,12 +202,47 @@ impl HttpStore {
         })
     }
 
-    fn fetch(&self, key: &StoreKey) -> Result<MaybeBytes, StorageError> {
+    /// `what` of `key` (the whole value or one range of it), retried as the options say.
+    fn fetch(&self, key: &StoreKey, what: Want) -> Result<MaybeBytes, StorageError> {
         let url = format!("{}/{}", self.base, key.as_str());
+        let label = match what {
+            Want::Whole => key.as_str().to_string(),
+            Want::Range(range) => format!("{} ({})", key.as_str(), range_header(range)),
+        };
+        self.with_retries(&url, &label, |id| self.attempt(&url, id, what))
+    }
+
+    /// The size of `key` from a HEAD's Content-Length; a GET where the server gives none.
+    fn size_of(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
+        let url = format!("{}/{}", self.base, key.as_str());
+        let head = |_| match self.agent.head(&url).call() {
+            Ok(response) => Ok(Some(
+                response.header("Content-Length").map(str::parse::<u64>),
+            )),
+            Err(ureq::Error::Status(404, _)) => Ok(None),
+            // A server without HEAD (405, 501) is asked for the value instead.
+            Err(ureq::Error::Status(405 | 501, _)) => Ok(Some(None)),
+            Err(ureq::Error::Status(code, response)) => Err(status_failure(code, &response)),
+            Err(ureq::Error::Transport(t)) => Err(self.transport_failure(&t)),
+        };
+        match self.with_retries(&url, &format!("{} (HEAD)", key.as_str()), head)? {
+            None => Ok(None),
+            Some(Some(Ok(size))) => Ok(Some(size)),
+            Some(_) => Ok(self.fetch(key, Want::Whole)?.map(|b| b.len() as u64)),
+        }
+    }
+
+    /// `attempt(id)` until it succeeds, fails for good, or has been retried `retries` times.
+    fn with_retries<T>(
+        &self,
+        url: &str,
+        label: &str,
+        attempt: impl Fn(u64) -> Result<T, Failure>,
+    ) -> Result<T, StorageError> {
         let mut retried = 0;
         loop {
-            let id = self.options.activity.begin(key.as_str());
-            let result = self.attempt(&url, id);
+            let id = self.options.activity.begin(label);
+            let result = attempt(id);
             self.options.activity.end(id);
             match result {
                 Ok(value) => return Ok(value),
@@ -237,20 +273,60 @@ impl HttpStore {
         }
     }
 
-    /// One GET of `url`: its body, `None` for a 404, or why not.
-    fn attempt(&self, url: &str, id: u64) -> Result<MaybeBytes, Failure> {
+    /// One GET of `url` (of one range of it, where `what` says): the bytes, `None` for a 404,
+    /// or why not. A server that ignores the Range header (200, the whole value) is served from
+    /// the whole value.
+    fn attempt(&self, url: &str, id: u64, what: Want) -> Result<MaybeBytes, Failure> {
         let started = Instant::now();
-        let response = match self.agent.get(url).call() {
+        let mut request = self.agent.get(url);
+        if let Want::Range(range) = what {
+            request = request.set("Range", &range_header(range));
+        }
+        let response = match request.call() {
             Ok(response) => response,
             Err(ureq::Error::Status(404, _)) => return Ok(None),
             Err(ureq::Error::Status(code, response)) => {
-                return Err(Failure {
-                    reason: format!("HTTP {code} {}", response.status_text()),
-                    transient: code >= 500 || code == 429,
-                })
+                return Err(status_failure(code, &response))
             }
             Err(ureq::Error::Transport(t)) => return Err(self.transport_failure(&t)),
         };
+        let partial = response.status() == 206;
+        let body = self.read_body(response, id, started)?;
+        let range = match what {
+            Want::Whole => return Ok(Some(Bytes::from(body))),
+            Want::Range(range) => range,
+        };
+        if !partial {
+            let part = extract_byte_ranges(&body, std::iter::once(range)).map_err(|e| Failure {
+                reason: format!("{}: {e}", range_header(range)),
+                transient: false,
+            })?;
+            return Ok(part.into_iter().next().map(Bytes::from));
+        }
+        let expected = match range {
+            ByteRange::FromStart(_, Some(length)) => Some(length),
+            _ => None,
+        };
+        match expected {
+            Some(length) if body.len() as u64 != length => Err(Failure {
+                reason: format!(
+                    "asked for {} and got {} bytes",
+                    range_header(range),
+                    body.len()
+                ),
+                transient: false,
+            }),
+            _ => Ok(Some(Bytes::from(body))),
+        }
+    }
+
+    /// The body of `response`, within the request's deadline and `MAX_VALUE`.
+    fn read_body(
+        &self,
+        response: ureq::Response,
+        id: u64,
+        started: Instant,
+    ) -> Result<Vec<u8>, Failure> {
         let mut reader = response.into_reader().take(MAX_VALUE + 1);
         let mut body = Vec::new();
         let mut buffer = [0u8; 64 << 10];
@@ -284,7 +360,7 @@ impl HttpStore {
                 transient: false,
             });
         }
-        Ok(Some(Bytes::from(body)))
+        Ok(body)
     }
 
     fn transport_failure(&self, t: &ureq::Transport) -> Failure {
@@ -334,31 +410,65 @@ impl HttpStore {
 
 impl ReadableStorageTraits for HttpStore {
     fn get(&self, key: &StoreKey) -> Result<MaybeBytes, StorageError> {
-        self.fetch(key)
+        self.fetch(key, Want::Whole)
     }
 
+    /// One Range request per range: object stores (S3 among them) answer one range a request,
+    /// and the ranges a sharded store asks for (an index, then the chunks it names) come one
+    /// after the other anyway.
     fn get_partial_many<'a>(
         &'a self,
         key: &StoreKey,
         byte_ranges: ByteRangeIterator<'a>,
     ) -> Result<MaybeBytesIterator<'a>, StorageError> {
-        let Some(bytes) = self.fetch(key)? else {
-            return Ok(None);
-        };
-        let ranges: Vec<_> = byte_ranges.collect();
-        let parts = extract_byte_ranges(&bytes, ranges.into_iter())
-            .map_err(|e| StorageError::Other(format!("{}: {e}", key.as_str())))?;
-        Ok(Some(Box::new(
-            parts.into_iter().map(|p| Ok(Bytes::from(p))),
-        )))
+        let mut parts = Vec::new();
+        for range in byte_ranges {
+            if let ByteRange::FromStart(_, Some(0)) = range {
+                parts.push(Ok(Bytes::new()));
+                continue;
+            }
+            match self.fetch(key, Want::Range(range))? {
+                Some(bytes) => parts.push(Ok(bytes)),
+                None => return Ok(None),
+            }
+        }
+        Ok(Some(Box::new(parts.into_iter())))
     }
 
     fn size_key(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
-        Ok(self.fetch(key)?.map(|b| b.len() as u64))
+        self.size_of(key)
     }
 
     fn supports_get_partial(&self) -> bool {
-        false
+        true
+    }
+}
+
+/// What one GET asks for.
+#[derive(Clone, Copy, Debug)]
+enum Want {
+    Whole,
+    Range(ByteRange),
+}
+
+/// The Range header's value for `range` (RFC 9110 §14.1.2: the last byte is inclusive).
+fn range_header(range: ByteRange) -> String {
+    match range {
+        ByteRange::FromStart(start, None) => format!("bytes={start}-"),
+        ByteRange::FromStart(start, Some(length)) => {
+            format!("bytes={start}-{}", start + length.max(1) - 1)
+        }
+        ByteRange::Suffix(length) => format!("bytes=-{length}"),
+    }
+}
+
+fn status_failure(code: u16, response: &ureq::Response) -> Failure {
+    Failure {
+        reason: match code {
+            416 => "HTTP 416: the range asked for is past the value's end".to_string(),
+            _ => format!("HTTP {code} {}", response.status_text()),
+        },
+        transient: code >= 500 || code == 429,
     }
 }
 

@@ -22,7 +22,7 @@ use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use zarrs::array::Array;
+use zarrs::array::{Array, ArrayShardedExt, ArrayShardedReadableExtCache};
 use zarrs::filesystem::FilesystemStore;
 use zarrs::group::Group;
 use zarrs::storage::storage_adapter::performance_metrics::PerformanceMetricsStorageAdapter;
@@ -603,15 +603,26 @@ fn open_levels(
                 ))
             }
         };
-        let chunk = array
-            .chunk_shape(&vec![0; shape.len()])
-            .map_err(|e| format!("level {i}: {e}"))?;
+        // A shard whose only codec is the sharding is read an inner chunk at a time; one with
+        // codecs outside the sharding (a transpose, a compression of the whole shard) whole.
+        let inner = match array.is_exclusively_sharded() {
+            true => array.effective_inner_chunk_shape(),
+            false => None,
+        };
+        let chunk = match &inner {
+            Some(inner) => inner.to_vec(),
+            None => array
+                .chunk_shape(&vec![0; shape.len()])
+                .map_err(|e| format!("level {i}: {e}"))?
+                .to_vec(),
+        };
         if chunk[..spatial].iter().any(|c| c.get() != 1) {
             return Ok(None);
         }
         levels.push(LevelArray {
             dims: [2, 1, 0].map(|a| shape[spatial + a] as usize),
             chunk: [2, 1, 0].map(|a| chunk[spatial + a].get() as usize),
+            shards: inner.map(|_| ArrayShardedReadableExtCache::new(&array)),
             array,
             lead,
         });

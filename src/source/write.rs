@@ -21,6 +21,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use zarrs::array::codec::ShardingCodecBuilder;
 use zarrs::array::codec::{BloscCodec, BloscCompressionLevel, BloscCompressor, BloscShuffleMode};
 use zarrs::array::codec::{BytesToBytesCodecTraits, ZstdCodec};
 use zarrs::array::{Array, ArrayBuilder, DataType};
@@ -100,6 +101,10 @@ pub struct Output<'a> {
     /// Set (by a Ctrl-C handler) to stop after the slab being written: the store written so far
     /// is removed and the error says it was interrupted.
     pub cancel: Option<&'a AtomicBool>,
+    /// Shards of this side (`convert --shard`): each shard one object holding its chunks and
+    /// an index of where each is, so that a large store is a few files and a reader takes one
+    /// chunk by a byte range. `None`: one object a chunk.
+    pub shard: Option<usize>,
 }
 
 impl<'a> Output<'a> {
@@ -109,6 +114,7 @@ impl<'a> Output<'a> {
             path,
             replace: false,
             cancel: None,
+            shard: None,
         }
     }
 }
@@ -157,12 +163,15 @@ pub fn write_series(
     let name = output.path.display().to_string();
     let fail = |reason: String| VolumeError::new(&name, reason);
     check_sizes(chunk, sizes).map_err(&fail)?;
+    if let Some(shard) = output.shard {
+        check_shard(chunk, shard).map_err(&fail)?;
+    }
     let staged =
         Staged::begin(output.path, output.replace, &mut |w| log::warn!("{w}")).map_err(&fail)?;
     let written = write_staged(
         series,
         staged.dir(),
-        (chunk, sizes),
+        (chunk, sizes, output.shard),
         compression,
         &mut |d, t| {
             progress(d, t);
@@ -208,7 +217,7 @@ fn series_axes(times: usize, channels: usize) -> (Vec<&'static str>, Vec<SeriesI
 fn write_staged(
     series: &dyn Series,
     path: &Path,
-    (chunk, sizes): (usize, &[usize]),
+    (chunk, sizes, shard): (usize, &[usize], Option<usize>),
     compression: Compression,
     progress: &mut dyn FnMut(usize, usize) -> Result<(), String>,
 ) -> Result<Written, String> {
@@ -236,16 +245,18 @@ fn write_staged(
                 kind,
                 lead: &lead_shape,
             };
-            level_array(&store, layout, shift, chunk, compression)
+            level_array(&store, layout, shift, (chunk, shard), compression)
         })
         .collect::<Result<Vec<_>, String>>()?;
     let slab = *sizes.last().expect("the chunk's own size");
+    // The coarser levels are written a shard deep, so that no shard is written twice.
+    let level_slab = shard.unwrap_or(chunk);
     let slabs: usize = images.len()
         * (dims[2].div_ceil(slab)
             + levels
                 .iter()
                 .skip(1)
-                .map(|&k| level_dims(dims, k)[2].div_ceil(chunk))
+                .map(|&k| level_dims(dims, k)[2].div_ceil(level_slab))
                 .sum::<usize>());
     let mut done = 0;
     let mut tick = || {
@@ -284,7 +295,7 @@ fn write_staged(
         value_range = (value_range.0.min(range.0), value_range.1.max(range.1));
         for (array, &shift) in arrays.iter().zip(&levels).skip(1) {
             let place = Place { array, ..place };
-            write_level(&*source, place, shift, chunk, &mut tick).map_err(&at)?;
+            write_level(&*source, place, shift, level_slab, &mut tick).map_err(&at)?;
         }
     }
     let attributes = group.attributes_mut();
@@ -317,6 +328,17 @@ fn write_staged(
         chunks,
         value_range,
     })
+}
+
+/// A shard side: a power of two over the chunk side, up to 512 (a shard is encoded whole in
+/// memory: 512 MiB of 32-bit voxels).
+fn check_shard(chunk: usize, shard: usize) -> Result<(), String> {
+    match shard.is_power_of_two() && shard > chunk && shard <= 512 {
+        true => Ok(()),
+        false => Err(format!(
+            "shard {shard}: a power of two over the chunk side {chunk}, up to 512"
+        )),
+    }
 }
 
 /// A chunk side (a power of two, 8..=256) and the block sizes to store statistics for: the
@@ -393,15 +415,17 @@ fn level_array(
     store: &Arc<FilesystemStore>,
     layout: ArrayLayout,
     shift: u32,
-    chunk: usize,
+    (chunk, shard): (usize, Option<usize>),
     compression: Compression,
 ) -> Result<Array<FilesystemStore>, String> {
     let [nx, ny, nz] = level_dims(layout.dims, shift);
-    let c = chunk as u64;
     let mut shape: Vec<u64> = layout.lead.iter().map(|&(_, n)| n).collect();
     shape.extend([nz as u64, ny as u64, nx as u64]);
-    let mut chunks = vec![1; layout.lead.len()];
-    chunks.extend([c, c, c]);
+    let cube = |side: usize| {
+        let mut chunks = vec![1u64; layout.lead.len()];
+        chunks.extend([side as u64; 3]);
+        chunks
+    };
     let mut names: Vec<&str> = layout
         .lead
         .iter()
@@ -414,9 +438,23 @@ fn level_array(
         Kind::I16 => (DataType::Int16, 0i16.into()),
         Kind::F32 => (DataType::Float32, 0f32.into()),
     };
-    let mut builder = ArrayBuilder::new(shape, chunks, data_type, fill);
+    let compressed = codecs(compression, layout.kind.bytes());
+    let mut builder = ArrayBuilder::new(shape, cube(shard.unwrap_or(chunk)), data_type, fill);
     builder.dimension_names(Some(names));
-    builder.bytes_to_bytes_codecs(codecs(compression, layout.kind.bytes()));
+    match shard {
+        Some(_) => {
+            let inner = cube(chunk)
+                .try_into()
+                .map_err(|_| format!("chunk {chunk}: not a chunk shape"))?;
+            let sharding = ShardingCodecBuilder::new(inner)
+                .bytes_to_bytes_codecs(compressed)
+                .build_arc();
+            builder.array_to_bytes_codec(sharding);
+        }
+        None => {
+            builder.bytes_to_bytes_codecs(compressed);
+        }
+    }
     let array = builder
         .build(store.clone(), &format!("/{shift}"))
         .map_err(|e| e.to_string())?;

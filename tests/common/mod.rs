@@ -3,6 +3,7 @@
 
 pub mod channel_scenes;
 pub mod edges;
+pub mod served;
 pub mod xvfb;
 
 use std::path::PathBuf;
