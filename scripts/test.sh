@@ -10,6 +10,7 @@ ensure_packages "the GPU tests" libvulkan1 mesa-vulkan-drivers vulkan-validation
 ensure_packages "the bench plot's labels" fonts-dejavu-core
 ensure_packages "the viewer test (a real X window, captured with xwd)" xvfb x11-apps libxkbcommon-x11-0 libx11-xcb1 libxcursor1 libxi6 libxrandr2
 ensure_packages "the HTTP store test (python3 -m http.server)" python3
+ensure_packages "the HTTPS store test (a private CA made by openssl)" openssl ca-certificates
 ensure_packages "sort-last rendering over MPI (--features mpi, tests/distributed.rs)" openmpi-bin libopenmpi-dev libclang-dev
 use_lavapipe
 # One test at a time within each test binary: every GPU test opens its own instance and device

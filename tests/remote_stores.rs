@@ -214,3 +214,143 @@ fn a_shard_side_that_cannot_hold_whole_chunks_is_refused_by_name() {
         assert!(!out.exists(), "{shard}: a store was left");
     }
 }
+
+/// A private CA and a certificate for 127.0.0.1 signed by it, made by openssl in `dir`: (the
+/// CA's certificate, the server's certificate, its key). `None` where there is no openssl.
+fn private_ca(dir: &Path) -> Option<(PathBuf, PathBuf, PathBuf)> {
+    let [ca, ca_key, cert, key, csr, ext] = [
+        "ca.pem",
+        "ca.key",
+        "server.pem",
+        "server.key",
+        "server.csr",
+        "ext.cnf",
+    ]
+    .map(|f| dir.join(f));
+    std::fs::write(
+        &ext,
+        "subjectAltName=IP:127.0.0.1\nbasicConstraints=CA:FALSE\nextendedKeyUsage=serverAuth\n",
+    )
+    .unwrap();
+    let ec = [
+        "-newkey",
+        "ec",
+        "-pkeyopt",
+        "ec_paramgen_curve:prime256v1",
+        "-nodes",
+    ];
+    let s = |p: &PathBuf| p.to_str().unwrap().to_string();
+    let steps: [Vec<String>; 3] = [
+        ["req", "-x509"]
+            .iter()
+            .chain(&ec)
+            .map(|a| a.to_string())
+            .chain(
+                [
+                    "-keyout",
+                    &s(&ca_key),
+                    "-out",
+                    &s(&ca),
+                    "-days",
+                    "2",
+                    "-subj",
+                    "/CN=volslice test CA",
+                    "-addext",
+                    "basicConstraints=critical,CA:TRUE",
+                    "-addext",
+                    "keyUsage=critical,keyCertSign",
+                ]
+                .map(String::from),
+            )
+            .collect(),
+        ["req"]
+            .iter()
+            .chain(&ec)
+            .map(|a| a.to_string())
+            .chain(
+                [
+                    "-keyout",
+                    &s(&key),
+                    "-out",
+                    &s(&csr),
+                    "-subj",
+                    "/CN=127.0.0.1",
+                ]
+                .map(String::from),
+            )
+            .collect(),
+        [
+            "x509",
+            "-req",
+            "-in",
+            &s(&csr),
+            "-CA",
+            &s(&ca),
+            "-CAkey",
+            &s(&ca_key),
+            "-CAcreateserial",
+            "-out",
+            &s(&cert),
+            "-days",
+            "2",
+            "-extfile",
+            &s(&ext),
+        ]
+        .map(String::from)
+        .to_vec(),
+    ];
+    for args in steps {
+        let Ok(run) = Command::new("openssl").args(&args).output() else {
+            eprintln!("skipped: no openssl to make a certificate");
+            return None;
+        };
+        assert!(
+            run.status.success(),
+            "openssl {args:?}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    }
+    Some((ca, cert, key))
+}
+
+#[test]
+fn a_sharded_store_over_https_draws_the_file_stores_image_with_its_private_ca() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = sharded_store(dir.path(), "served.ome.zarr", "sphere:48", 8, 32);
+    let Some((ca, cert, key)) = private_ca(dir.path()) else {
+        return;
+    };
+    let Some(server) = FaultyServer::start_tls(dir.path(), &cert, &key) else {
+        return;
+    };
+    let url = server.url("ok");
+    assert!(url.starts_with("https://"));
+    let local = render(path.to_str().unwrap(), &dir.path().join("local.png"), &[]).unwrap();
+    assert!(
+        volslice::metrics::coverage(&local, [0, 0, 0]) > 0.05,
+        "blank"
+    );
+    let ca_flag = ["--ca-cert", ca.to_str().unwrap()];
+    let remote = render(&url, &dir.path().join("remote.png"), &ca_flag).unwrap();
+    assert!(remote == local, "the store over HTTPS draws another image");
+    // Without the CA the certificate is not trusted, and the error says what would trust it.
+    let error = render(&url, &dir.path().join("untrusted.png"), &[]).unwrap_err();
+    println!("{error}");
+    assert!(
+        error.contains(&url) && error.contains("certificate") && error.contains("--ca-cert"),
+        "{error}"
+    );
+    // A CA file that holds no certificate is refused by its name.
+    let error = render(
+        &url,
+        &dir.path().join("bad.png"),
+        &["--ca-cert", key.to_str().unwrap()],
+    )
+    .unwrap_err();
+    println!("{error}");
+    assert!(
+        error.contains("server.key") && error.contains("no PEM certificate"),
+        "{error}"
+    );
+    assert!(!dir.path().join("untrusted.png").exists() && !dir.path().join("bad.png").exists());
+}

@@ -12,7 +12,7 @@ use volslice::render::SliceRenderer;
 use volslice::scene::{Blend, Scene, MAX_CHANNELS};
 use volslice::source::channels::ChannelVolumes;
 use volslice::source::host::{self, HostBudget};
-use volslice::source::http::{HttpActivity, HttpOptions};
+use volslice::source::http::{self, HttpActivity, HttpOptions};
 use volslice::source::store::{self, StoreAt, StoreOptions, StoreVolume};
 use volslice::source::VolumeSource;
 use volslice::units::{format_bytes, parse_bytes};
@@ -129,19 +129,23 @@ pub struct VolumeArgs {
     /// where that is less.
     #[arg(long, value_parser = parse_bytes)]
     pub host_budget: Option<u64>,
-    /// http:// stores: the most a connection may take to open, e.g. 5s or 500ms.
+    /// http(s):// stores: the most a connection may take to open, e.g. 5s or 500ms.
     #[arg(long, value_parser = parse_duration, default_value = "5s")]
     pub http_connect_timeout: Duration,
-    /// http:// stores: the most one GET (answer and body) may take.
+    /// http(s):// stores: the most one GET (answer and body) may take.
     #[arg(long, value_parser = parse_duration, default_value = "30s")]
     pub http_timeout: Duration,
-    /// http:// stores: the longest wait for the next byte of an answer.
+    /// http(s):// stores: the longest wait for the next byte of an answer.
     #[arg(long, value_parser = parse_duration, default_value = "10s")]
     pub http_stall_timeout: Duration,
-    /// http:// stores: how many times a 5xx, a 429 or a dropped connection is tried again
+    /// http(s):// stores: how many times a 5xx, a 429 or a dropped connection is tried again
     /// (waiting 0.25 s, then twice as long each time); each retry is logged.
     #[arg(long, default_value_t = 3)]
     pub http_retries: u32,
+    /// https:// stores: a PEM file of certificates (a private CA's) trusted beside the
+    /// system's roots.
+    #[arg(long, value_name = "FILE")]
+    pub ca_cert: Option<PathBuf>,
 }
 
 /// A duration as `humantime` writes one (5s, 500ms, 1m30s), or a number of seconds.
@@ -309,9 +313,10 @@ impl VolumeArgs {
                 stall: self.http_stall_timeout,
                 retries: self.http_retries,
                 activity: Arc::default(),
+                ca_cert: self.ca_cert.clone(),
             },
         };
-        if spec.starts_with("http://") {
+        if http::is_remote(spec) {
             show_http_activity(spec, &options.http.activity);
         }
         let at = StoreAt {

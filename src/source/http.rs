@@ -1,14 +1,18 @@
-//! A read-only Zarr store behind HTTP (`http://host:port/path/NAME.ome.zarr`), as object
+//! A read-only Zarr store behind HTTP or HTTPS (`https://host/path/NAME.ome.zarr`), as object
 //! storage serves chunks: each key is a GET of its URL through `ureq`, 404 means absent; a part
 //! of a value (a shard's index, a chunk inside a shard) is a Range request, and a size a HEAD.
 //! Every request has deadlines (to connect, to finish, and for the longest wait for a byte), and
 //! a 5xx, a 429 or a dropped connection is retried a bounded number of times with a doubling
 //! backoff, each retry logged; `HttpActivity` says what is in flight and for how long, for a
-//! progress line and the viewer's notice. Pure CPU.
+//! progress line and the viewer's notice. HTTPS is rustls's, with the system's roots and
+//! `--ca-cert`. Pure CPU.
 
 use crate::units::format_bytes;
+use rustls_pki_types::pem::PemObject;
+use rustls_pki_types::CertificateDer;
 use std::collections::HashMap;
 use std::io::{ErrorKind, Read};
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -39,6 +43,9 @@ pub struct HttpOptions {
     pub retries: u32,
     /// What is in flight, shared with whoever reports it.
     pub activity: Arc<HttpActivity>,
+    /// For `https://`: certificates (PEM) of a private CA trusted beside the system's roots
+    /// (`--ca-cert`).
+    pub ca_cert: Option<PathBuf>,
 }
 
 impl Default for HttpOptions {
@@ -49,6 +56,7 @@ impl Default for HttpOptions {
             stall: Duration::from_secs(10),
             retries: 3,
             activity: Arc::default(),
+            ca_cert: None,
         }
     }
 }
@@ -185,19 +193,21 @@ struct Failure {
 
 impl HttpStore {
     pub fn new(url: &str, options: &HttpOptions) -> Result<HttpStore, String> {
-        if !url.starts_with("http://") {
-            return Err("only http:// URLs are read (no TLS is built in)".into());
+        if !is_remote(url) {
+            return Err("only http:// and https:// URLs are read".into());
         }
         // ureq's overall timeout would replace its read timeout: the stall is ureq's, the
         // request's deadline is checked here as the body arrives.
-        let agent = ureq::AgentBuilder::new()
+        let mut agent = ureq::AgentBuilder::new()
             .timeout_connect(options.connect)
             .timeout_read(options.stall)
-            .timeout_write(options.stall)
-            .build();
+            .timeout_write(options.stall);
+        if url.starts_with("https://") {
+            agent = agent.tls_config(tls_config(options.ca_cert.as_deref())?);
+        }
         Ok(HttpStore {
             base: url.trim_end_matches('/').to_string(),
-            agent,
+            agent: agent.build(),
             options: options.clone(),
         })
     }
@@ -391,6 +401,11 @@ impl HttpStore {
                 "no bytes for {:.1} s (--http-stall-timeout)",
                 self.options.stall.as_secs_f64()
             ),
+            // rustls's errors reach ureq as I/O errors: an untrusted certificate among them.
+            (false, _) if e.to_string().contains("certificate") => format!(
+                "{doing}: {e} (a server with a private CA's certificate is trusted with \
+                 --ca-cert FILE)"
+            ),
             (false, _) => format!("{doing}: {e}"),
         };
         let dropped = matches!(
@@ -442,6 +457,48 @@ impl ReadableStorageTraits for HttpStore {
     fn supports_get_partial(&self) -> bool {
         true
     }
+}
+
+/// Whether `spec` names a remote store (`http://` or `https://`).
+pub fn is_remote(spec: &str) -> bool {
+    spec.starts_with("http://") || spec.starts_with("https://")
+}
+
+/// The roots an HTTPS store's certificate is checked against: the system's (Debian's
+/// /etc/ssl/certs, through rustls-native-certs), Mozilla's where the system has none, and the
+/// certificates in `ca_cert`.
+fn tls_config(ca_cert: Option<&Path>) -> Result<Arc<rustls::ClientConfig>, String> {
+    let mut roots = rustls::RootCertStore::empty();
+    let system = rustls_native_certs::load_native_certs().unwrap_or_default();
+    let (added, _) = roots.add_parsable_certificates(system);
+    if added == 0 {
+        roots.extend(webpki_roots::TLS_SERVER_ROOTS.iter().cloned());
+    }
+    if let Some(file) = ca_cert {
+        let name = file.display();
+        let certificates = CertificateDer::pem_file_iter(file)
+            .map_err(|e| format!("--ca-cert {name}: {e}"))?
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| format!("--ca-cert {name}: not PEM certificates: {e}"))?;
+        if certificates.is_empty() {
+            return Err(format!("--ca-cert {name}: holds no PEM certificate"));
+        }
+        for certificate in certificates {
+            roots
+                .add(certificate)
+                .map_err(|e| format!("--ca-cert {name}: {e}"))?;
+        }
+    }
+    // ring, as ureq builds rustls: aws-lc-rs (rustls's post-quantum default) needs cmake and a
+    // C build on every CI machine, for a key exchange that reading image data does not need.
+    #[allow(deprecated)]
+    let provider = Arc::new(rustls::crypto::ring::default_provider());
+    let config = rustls::ClientConfig::builder_with_provider(provider)
+        .with_safe_default_protocol_versions()
+        .map_err(|e| format!("TLS: {e}"))?
+        .with_root_certificates(roots)
+        .with_no_client_auth();
+    Ok(Arc::new(config))
 }
 
 /// What one GET asks for.

@@ -8,7 +8,7 @@
 use super::cache::{CacheReport, ChunkCache};
 use super::chunks::{Chunks, LevelArray, Prefetcher, Storage};
 use super::host::{self, HostBudget, StatisticsCost};
-use super::http::{HttpActivity, HttpOptions, HttpStore};
+use super::http::{self, HttpActivity, HttpOptions, HttpStore};
 use super::stats::{self, StatsWriter};
 use super::{block_region, BlockVoxels, Kind, PlaneSource, Shape, VolumeSource};
 use crate::blocking::Analysis;
@@ -127,7 +127,7 @@ fn preferred_side(dims: [usize; 3], sides: &[usize]) -> Option<usize> {
 /// How many chunks the prefetcher reads at once: a remote store's GETs side by side (their time
 /// is the network's), a local store's one at a time.
 fn prefetch_parallel(spec: &str) -> usize {
-    match spec.starts_with("http://") {
+    match http::is_remote(spec) {
         true => 8,
         false => 1,
     }
@@ -211,7 +211,7 @@ fn check_ranges(grid: &BlockGrid, host: HostBudget) -> Result<(), String> {
 
 /// Whether `spec` names a store to stream: an `http://` URL, or a local Zarr store.
 pub fn is_store(spec: &str) -> bool {
-    spec.starts_with("http://") || crate::volume::ome_zarr::is_store(Path::new(spec))
+    http::is_remote(spec) || crate::volume::ome_zarr::is_store(Path::new(spec))
 }
 
 impl StoreVolume {
@@ -231,7 +231,7 @@ impl StoreVolume {
         let fail = |reason: String| VolumeError::new(spec, reason);
         let (raw, sidecar) = storage_of(spec, &options.http).map_err(&fail)?;
         let storage = Arc::new(PerformanceMetricsStorageAdapter::new(raw));
-        let partial = |reason| match spec.starts_with("http://") {
+        let partial = |reason| match http::is_remote(spec) {
             true => reason,
             false => unless_partial(Path::new(spec), reason),
         };
@@ -313,9 +313,7 @@ impl StoreVolume {
             computed: Mutex::new(HashMap::new()),
             stats_sides,
             host: options.host,
-            activity: spec
-                .starts_with("http://")
-                .then(|| options.http.activity.clone()),
+            activity: http::is_remote(spec).then(|| options.http.activity.clone()),
             stats_prefix,
             time,
             channel,
@@ -635,7 +633,7 @@ fn storage_of(
     spec: &str,
     http: &HttpOptions,
 ) -> Result<(Arc<dyn ReadableStorageTraits>, Option<PathBuf>), String> {
-    if spec.starts_with("http://") {
+    if http::is_remote(spec) {
         return Ok((Arc::new(HttpStore::new(spec, http)?), None));
     }
     let path = Path::new(spec);
