@@ -17,6 +17,9 @@ use_lavapipe
 # with the validation layer, and the layer (1.3.239 on Debian 12) once crashed inside itself
 # while two tests ran devices side by side.
 export RUST_TEST_THREADS="${RUST_TEST_THREADS:-1}"
+# moto's S3 server, for tests/remote_stores.rs's s3:// store (it looks in target/pyenv).
+ensure_python_venv target/pyenv
+target/pyenv/bin/python -m pip install --quiet --disable-pip-version-check "moto[server]"
 cargo test --release --locked --features mpi "$@"
 
 # The Python bindings, installed into a venv the way a user installs them (`pip install

@@ -354,3 +354,234 @@ fn a_sharded_store_over_https_draws_the_file_stores_image_with_its_private_ca() 
     );
     assert!(!dir.path().join("untrusted.png").exists() && !dir.path().join("bad.png").exists());
 }
+
+/// moto's S3 server (PyPI's `moto[server]`, which scripts/test.sh installs into target/pyenv)
+/// on a free port, killed when dropped; `None` (and the test says it skipped) without it.
+struct Moto {
+    child: std::process::Child,
+    port: u16,
+}
+
+impl Moto {
+    fn start() -> Option<Moto> {
+        let bin = std::env::var_os("VOLSLICE_MOTO_SERVER")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("target/pyenv/bin/moto_server")
+            });
+        if !bin.exists() {
+            eprintln!(
+                "skipped: no moto_server at {} (scripts/test.sh installs it)",
+                bin.display()
+            );
+            return None;
+        }
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let child = Command::new(&bin)
+            .args(["-H", "127.0.0.1", "-p", &port.to_string()])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let moto = Moto { child, port };
+        let started = std::time::Instant::now();
+        while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+            assert!(
+                started.elapsed().as_secs() < 60,
+                "moto_server did not start"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+        Some(moto)
+    }
+
+    fn endpoint(&self) -> String {
+        format!("http://127.0.0.1:{}", self.port)
+    }
+
+    /// Makes `bucket` and puts every file under `dir` in it under `prefix`, with the canned
+    /// ACL `acl` ("private", or "public-read" for a public bucket).
+    fn upload(&self, bucket: &str, prefix: &str, dir: &Path, acl: &str) {
+        let base = format!("{}/{bucket}", self.endpoint());
+        ureq::put(&base).set("x-amz-acl", acl).call().unwrap();
+        let mut stack = vec![dir.to_path_buf()];
+        while let Some(folder) = stack.pop() {
+            for entry in std::fs::read_dir(&folder).unwrap() {
+                let path = entry.unwrap().path();
+                if path.is_dir() {
+                    stack.push(path);
+                    continue;
+                }
+                let key = path.strip_prefix(dir).unwrap().to_str().unwrap();
+                ureq::put(&format!("{base}/{prefix}/{key}"))
+                    .set("x-amz-acl", acl)
+                    .send_bytes(&std::fs::read(&path).unwrap())
+                    .unwrap();
+            }
+        }
+    }
+}
+
+impl Drop for Moto {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// `render` with `env` set (and no other AWS setting from outside), its image and the bytes
+/// its report says were read from the store.
+fn render_with_env(
+    spec: &str,
+    out: &Path,
+    flags: &[&str],
+    env: &[(&str, &str)],
+) -> Result<(image::RgbImage, u64), String> {
+    let report = out.with_extension("json");
+    let mut command = Command::new(env!("CARGO_BIN_EXE_volslice"));
+    command
+        .args([
+            "render",
+            spec,
+            "-o",
+            out.to_str().unwrap(),
+            "--size",
+            "96x96",
+        ])
+        .args(["--report", report.to_str().unwrap()])
+        .args(flags)
+        .env("VOLSLICE_VALIDATION", "1");
+    for (name, _) in std::env::vars() {
+        if name.starts_with("AWS_") {
+            command.env_remove(name);
+        }
+    }
+    let run = command
+        .env("HOME", out.parent().unwrap())
+        .envs(env.iter().copied())
+        .output()
+        .unwrap();
+    if !run.status.success() {
+        return Err(String::from_utf8_lossy(&run.stderr).into_owned());
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let bytes = report["host_cache"]["bytes_read"].as_u64().unwrap();
+    Ok((image::open(out).unwrap().to_rgb8(), bytes))
+}
+
+#[test]
+fn a_sharded_store_in_s3_draws_the_file_stores_image_reading_the_same_ranges() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = sharded_store(dir.path(), "served.ome.zarr", "sphere:48", 8, 32);
+    let Some(moto) = Moto::start() else {
+        return;
+    };
+    moto.upload("scans", "lab/served.ome.zarr", &path, "private");
+    moto.upload("open", "lab/served.ome.zarr", &path, "public-read");
+    let Some(http) = FaultyServer::start(dir.path()) else {
+        return;
+    };
+    let flags = ["--budget", "700KiB", "--block-size", "8"];
+    let out = |name: &str| dir.path().join(name);
+    let (local, local_bytes) =
+        render_with_env(path.to_str().unwrap(), &out("local.png"), &flags, &[]).unwrap();
+    assert!(
+        volslice::metrics::coverage(&local, [0, 0, 0]) > 0.05,
+        "blank"
+    );
+    let (over_http, http_bytes) =
+        render_with_env(&http.url("ok"), &out("http.png"), &flags, &[]).unwrap();
+    let endpoint = moto.endpoint();
+    let s3 = |key: &'static str| {
+        vec![
+            ("AWS_ENDPOINT", endpoint.clone()),
+            ("AWS_ALLOW_HTTP", "true".into()),
+            ("AWS_REGION", "us-east-1".into()),
+            ("AWS_ACCESS_KEY_ID", key.into()),
+            ("AWS_SECRET_ACCESS_KEY", "testing".into()),
+        ]
+    };
+    let url = "s3://scans/lab/served.ome.zarr";
+    let with_keys = s3("testing");
+    let env: Vec<(&str, &str)> = with_keys.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let (from_s3, s3_bytes) = render_with_env(url, &out("s3.png"), &flags, &env).unwrap();
+    println!("bytes read: file {local_bytes}, http {http_bytes}, s3 {s3_bytes}");
+    assert!(
+        over_http == local && from_s3 == local,
+        "a remote store draws another image"
+    );
+    let stored: u64 = walk_size(&path);
+    assert!(
+        s3_bytes * 4 < stored,
+        "{s3_bytes} of {stored} bytes: whole shards were read"
+    );
+    // No keys in the environment: a public bucket is read unsigned; a private one is refused
+    // by the server, and the error names the store.
+    let anonymous: Vec<(&str, &str)> = env[..3].to_vec();
+    let public = "s3://open/lab/served.ome.zarr";
+    let (unsigned, _) = render_with_env(public, &out("anon.png"), &flags, &anonymous).unwrap();
+    assert!(unsigned == local, "the anonymous read draws another image");
+    let error = render_with_env(url, &out("refused.png"), &flags, &anonymous).unwrap_err();
+    assert!(error.contains(url) && error.contains("403"), "{error}");
+    // A profile in ~/.aws/credentials (HOME is the test's folder) signs where the environment
+    // names no keys: the private bucket reads again.
+    std::fs::create_dir_all(dir.path().join(".aws")).unwrap();
+    std::fs::write(
+        dir.path().join(".aws/credentials"),
+        "[lab]\naws_access_key_id = testing\naws_secret_access_key = testing\n",
+    )
+    .unwrap();
+    let mut profiled = anonymous.clone();
+    profiled.push(("AWS_PROFILE", "lab"));
+    let (with_profile, _) = render_with_env(url, &out("profile.png"), &flags, &profiled).unwrap();
+    assert!(
+        with_profile == local,
+        "the profile's read draws another image"
+    );
+    // A bucket that is not there is an error that names the store, not a blank image.
+    let error =
+        render_with_env("s3://absent/x.ome.zarr", &out("absent.png"), &flags, &env).unwrap_err();
+    assert!(error.contains("s3://absent/x.ome.zarr"), "{error}");
+    assert!(!out("absent.png").exists());
+    // One block read in this process: its chunks' bytes and the shard's index, by range GETs.
+    // (The renders above read what the prefetcher raced for, which varies run to run.)
+    for (name, value) in &env {
+        std::env::set_var(name, value);
+    }
+    let options = StoreOptions::default();
+    let store = StoreVolume::open(url, &options).unwrap().expect("a store");
+    let before = options.http.activity.snapshot().bytes;
+    let grid = BlockGrid::new(store.dims(), 3);
+    store.block_voxels(&grid, [1, 1, 1], 0, false).unwrap();
+    let sent = options.http.activity.snapshot().bytes - before;
+    let (entries, index_len) = shard_index(&path.join("0/c/0/0/0"), 64);
+    let covered: u64 = (1..=2)
+        .flat_map(|z| (1..=2).flat_map(move |y| (1..=2).map(move |x| x + 4 * (y + 4 * z))))
+        .map(|i| entries[i].map_or(0, |(_, n)| n))
+        .sum();
+    println!("one block from S3: {sent} bytes; its chunks {covered} + index {index_len}");
+    assert!(covered > 0);
+    assert_eq!(
+        sent,
+        covered + index_len,
+        "one block's chunks cost other bytes"
+    );
+}
+
+fn walk_size(dir: &Path) -> u64 {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let path = e.unwrap().path();
+            match path.is_dir() {
+                true => walk_size(&path),
+                false => std::fs::metadata(&path).unwrap().len(),
+            }
+        })
+        .sum()
+}

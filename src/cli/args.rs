@@ -12,9 +12,9 @@ use volslice::render::SliceRenderer;
 use volslice::scene::{Blend, Scene, MAX_CHANNELS};
 use volslice::source::channels::ChannelVolumes;
 use volslice::source::host::{self, HostBudget};
-use volslice::source::http::{self, HttpActivity, HttpOptions};
+use volslice::source::http::{HttpActivity, HttpOptions};
 use volslice::source::store::{self, StoreAt, StoreOptions, StoreVolume};
-use volslice::source::VolumeSource;
+use volslice::source::{self, VolumeSource};
 use volslice::units::{format_bytes, parse_bytes};
 use volslice::vk::{Gpu, GpuDesc};
 use volslice::volume::{
@@ -316,7 +316,7 @@ impl VolumeArgs {
                 ca_cert: self.ca_cert.clone(),
             },
         };
-        if http::is_remote(spec) {
+        if source::is_remote(spec) {
             show_http_activity(spec, &options.http.activity);
         }
         let at = StoreAt {

@@ -135,21 +135,21 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl HttpActivity {
-    fn begin(&self, key: &str) -> u64 {
+    pub(super) fn begin(&self, key: &str) -> u64 {
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
         let now = Instant::now();
         lock(&self.in_flight).insert(id, (key.to_string(), now, now));
         id
     }
 
-    fn progress(&self, id: u64, bytes: usize) {
+    pub(super) fn progress(&self, id: u64, bytes: usize) {
         self.bytes.fetch_add(bytes as u64, Ordering::Relaxed);
         if let Some(entry) = lock(&self.in_flight).get_mut(&id) {
             entry.2 = Instant::now();
         }
     }
 
-    fn end(&self, id: u64) {
+    pub(super) fn end(&self, id: u64) {
         lock(&self.in_flight).remove(&id);
         self.requests.fetch_add(1, Ordering::Relaxed);
         *lock(&self.last_end) = Some(Instant::now());
@@ -193,7 +193,7 @@ struct Failure {
 
 impl HttpStore {
     pub fn new(url: &str, options: &HttpOptions) -> Result<HttpStore, String> {
-        if !is_remote(url) {
+        if !url.starts_with("http://") && !url.starts_with("https://") {
             return Err("only http:// and https:// URLs are read".into());
         }
         // ureq's overall timeout would replace its read timeout: the stall is ureq's, the
@@ -457,11 +457,6 @@ impl ReadableStorageTraits for HttpStore {
     fn supports_get_partial(&self) -> bool {
         true
     }
-}
-
-/// Whether `spec` names a remote store (`http://` or `https://`).
-pub fn is_remote(spec: &str) -> bool {
-    spec.starts_with("http://") || spec.starts_with("https://")
 }
 
 /// The roots an HTTPS store's certificate is checked against: the system's (Debian's

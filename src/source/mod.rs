@@ -4,11 +4,13 @@
 //! `write`, which makes such a store from any input a plane at a time. Pure CPU: depends on
 //! `volume`, `blocking` and `classify`, and nothing above them.
 
+pub mod aws_profile;
 pub mod cache;
 pub mod channels;
 mod chunks;
 pub mod host;
 pub mod http;
+pub mod object;
 pub mod staging;
 pub mod stats;
 pub mod store;
@@ -251,6 +253,12 @@ impl VolumeSource for Volume {
     ) -> Result<BlockVoxels<'_>, VolumeError> {
         Ok(BlockVoxels::Whole(self))
     }
+}
+
+/// Whether `spec` names a remote store: `http://`, `https://`, or object storage (`s3://`,
+/// `gs://`, `az://`).
+pub fn is_remote(spec: &str) -> bool {
+    spec.starts_with("http://") || spec.starts_with("https://") || object::is_object_url(spec)
 }
 
 /// The region of the full lattice block `b` reads, [lo, hi] inclusive per axis.

@@ -8,7 +8,8 @@
 use super::cache::{CacheReport, ChunkCache};
 use super::chunks::{Chunks, LevelArray, Prefetcher, Storage};
 use super::host::{self, HostBudget, StatisticsCost};
-use super::http::{self, HttpActivity, HttpOptions, HttpStore};
+use super::http::{HttpActivity, HttpOptions, HttpStore};
+use super::object::{is_object_url, ObjectStorage};
 use super::stats::{self, StatsWriter};
 use super::{block_region, BlockVoxels, Kind, PlaneSource, Shape, VolumeSource};
 use crate::blocking::Analysis;
@@ -127,7 +128,7 @@ fn preferred_side(dims: [usize; 3], sides: &[usize]) -> Option<usize> {
 /// How many chunks the prefetcher reads at once: a remote store's GETs side by side (their time
 /// is the network's), a local store's one at a time.
 fn prefetch_parallel(spec: &str) -> usize {
-    match http::is_remote(spec) {
+    match super::is_remote(spec) {
         true => 8,
         false => 1,
     }
@@ -211,7 +212,7 @@ fn check_ranges(grid: &BlockGrid, host: HostBudget) -> Result<(), String> {
 
 /// Whether `spec` names a store to stream: an `http://` URL, or a local Zarr store.
 pub fn is_store(spec: &str) -> bool {
-    http::is_remote(spec) || crate::volume::ome_zarr::is_store(Path::new(spec))
+    super::is_remote(spec) || crate::volume::ome_zarr::is_store(Path::new(spec))
 }
 
 impl StoreVolume {
@@ -231,12 +232,15 @@ impl StoreVolume {
         let fail = |reason: String| VolumeError::new(spec, reason);
         let (raw, sidecar) = storage_of(spec, &options.http).map_err(&fail)?;
         let storage = Arc::new(PerformanceMetricsStorageAdapter::new(raw));
-        let partial = |reason| match http::is_remote(spec) {
+        let partial = |reason| match super::is_remote(spec) {
             true => reason,
             false => unless_partial(Path::new(spec), reason),
         };
-        let group = Group::open(storage.clone(), "/")
-            .map_err(|e| fail(partial(format!("not a Zarr group: {e}"))))?;
+        let group = Group::open(storage.clone(), "/").map_err(|e| match e {
+            // A store that cannot be reached is not a store that is no Zarr group.
+            zarrs::group::GroupCreateError::StorageError(e) => fail(e.to_string()),
+            e => fail(partial(format!("not a Zarr group: {e}"))),
+        })?;
         let ms = multiscale(group.attributes()).map_err(|e| fail(partial(e)))?;
         let Some(lead_kinds) = lead_axes(&ms) else {
             return Ok(None);
@@ -313,7 +317,7 @@ impl StoreVolume {
             computed: Mutex::new(HashMap::new()),
             stats_sides,
             host: options.host,
-            activity: http::is_remote(spec).then(|| options.http.activity.clone()),
+            activity: super::is_remote(spec).then(|| options.http.activity.clone()),
             stats_prefix,
             time,
             channel,
@@ -633,7 +637,10 @@ fn storage_of(
     spec: &str,
     http: &HttpOptions,
 ) -> Result<(Arc<dyn ReadableStorageTraits>, Option<PathBuf>), String> {
-    if http::is_remote(spec) {
+    if is_object_url(spec) {
+        return Ok((Arc::new(ObjectStorage::new(spec, http)?), None));
+    }
+    if super::is_remote(spec) {
         return Ok((Arc::new(HttpStore::new(spec, http)?), None));
     }
     let path = Path::new(spec);
