@@ -1,7 +1,9 @@
-//! Stores over HTTP as object storage serves them (issue 39): a sharded store (`convert
-//! --shard`) read a chunk at a time by Range requests, one chunk costing its own bytes and its
-//! shard's index, not the shard; sizes by HEAD; a server that ignores Range still read right;
-//! and the sharded store over HTTP drawing the file store's image. Served by
+//! Stores where users keep them (issue 39): a sharded store (`convert --shard`) read a chunk
+//! at a time by Range requests over HTTP, one block costing its chunks and its shard's index,
+//! not the shard; sizes by HEAD; a server that ignores Range still read right; the sharded store
+//! over HTTP, over HTTPS with a private CA (`--ca-cert`) and from S3 (moto's server: keys from
+//! the environment, a profile, or none for a public bucket) drawing the file store's image; a
+//! dead S3 endpoint failing after the bounded retries. HTTP(S) is served by
 //! tests/fixtures/faulty_http.py, which counts the body bytes it sends.
 
 mod common;
@@ -584,4 +586,32 @@ fn walk_size(dir: &Path) -> u64 {
             }
         })
         .sum()
+}
+
+#[test]
+fn an_s3_endpoint_that_is_down_fails_after_the_bounded_retries_naming_the_store() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("http://127.0.0.1:{port}");
+    let env = [
+        ("AWS_ENDPOINT", endpoint.as_str()),
+        ("AWS_ALLOW_HTTP", "true"),
+        ("AWS_REGION", "us-east-1"),
+    ];
+    let started = std::time::Instant::now();
+    let flags = ["--http-retries", "2", "--http-connect-timeout", "1s"];
+    let url = "s3://down/x.ome.zarr";
+    let error = render_with_env(url, &dir.path().join("down.png"), &flags, &env).unwrap_err();
+    let took = started.elapsed();
+    println!("failed after {took:.1?}: {error}");
+    assert!(
+        error.contains(url) && error.contains("after 2 retries"),
+        "{error}"
+    );
+    assert!(took < std::time::Duration::from_secs(20), "{took:?}");
+    assert!(!dir.path().join("down.png").exists());
 }

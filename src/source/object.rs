@@ -122,7 +122,12 @@ impl ObjectStorage {
     }
 
     fn error(&self, key: &StoreKey, reason: String) -> StorageError {
-        StorageError::Other(format!("{}/{}: {reason}", self.url, key.as_str()))
+        // object_store says how often it retried; the flags that bound it are ours.
+        let flags = match reason.contains(" retries") {
+            true => " (--http-retries, --http-timeout)",
+            false => "",
+        };
+        StorageError::Other(format!("{}/{}: {reason}{flags}", self.url, key.as_str()))
     }
 }
 
