@@ -225,6 +225,22 @@ fn line_skip_and_byte_skip_find_the_data() {
             "{name}"
         );
     }
+    // A skipped line longer than the reader's buffer is counted whole: with -1 the data is
+    // found from the file's end, past what the lines took.
+    let mut long_line = vec![b'x'; 20_000];
+    long_line.extend_from_slice(b"\nJUNK");
+    long_line.extend_from_slice(&data);
+    write(d, "long.raw", &long_line);
+    let long = write(
+        d,
+        "long.nhdr",
+        format!("{head}encoding: raw\ndata file: long.raw\nline skip: 1\nbyte skip: -1\n")
+            .as_bytes(),
+    );
+    let long = load(&long).unwrap();
+    assert_eq!(long.data(), &VoxelData::U8(data.clone().into()));
+    // What `info` says the file is.
+    assert_eq!(long.provenance().format, "NRRD");
     // Attached data: the skips count from the end of the header.
     let attached = write(
         d,
@@ -284,7 +300,7 @@ fn nrrd_header_errors_name_the_field() {
         "encoding: raw",
     ];
     // (what replaces or joins the fields, the reason the error must give)
-    let cases: [(&str, &[&str], &str); 13] = [
+    let cases: [(&str, &[&str], &str); 14] = [
         ("colon", &["no colon here"], "has no 'field: value'"),
         ("endian", &["endian: middle"], "unknown endian 'middle'"),
         (
@@ -293,6 +309,12 @@ fn nrrd_header_errors_name_the_field() {
             "unsupported encoding 'bzip2'",
         ),
         ("list", &["data file: LIST"], "multi-file"),
+        // teem's other multi-file form: a format string, then min, max and step.
+        (
+            "numbered",
+            &["data file: slice%03d.raw 1 10 1"],
+            "multi-file",
+        ),
         (
             "lineskip",
             &["line skip: two"],

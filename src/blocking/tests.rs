@@ -55,10 +55,23 @@ fn occupied_cells_bound_the_visible_voxels_at_sub_box_granularity() {
     // x = 13 lies inside sub-box 3 (cells 12..16); y = 6 in sub-box 1; z = 20 is on the
     // face between sub-boxes 4 and 5, which both hold it.
     assert_eq!((from, to), ([12, 4, 16], [16, 8, 24]));
+    // The leap masks' sub-boxes: those two, each with its index and its own cells.
+    let visible: Vec<_> = visible_sub_boxes(&grid, b, &sub[0], &tf, (0.0, 1.0)).collect();
+    assert_eq!(
+        visible,
+        vec![
+            ([3, 1, 4], [12, 4, 16], [16, 8, 20]),
+            ([3, 1, 5], [12, 4, 20], [16, 8, 24])
+        ]
+    );
     // A TF that hides the bright value leaves nothing visible.
     let dark =
         TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 1.0, 1.0, 0.0]]).unwrap();
     assert_eq!(occupied_cells(&grid, b, &sub[0], &dark, (0.0, 1.0)), None);
+    assert_eq!(
+        visible_sub_boxes(&grid, b, &sub[0], &dark, (0.0, 1.0)).count(),
+        0
+    );
 }
 
 /// Eq. 9–10 evaluated literally: every owned voxel reconstructed by the 8-corner formula.

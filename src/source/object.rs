@@ -83,7 +83,7 @@ impl ObjectStorage {
     fn path(&self, key: &StoreKey) -> ObjectPath {
         key.as_str()
             .split('/')
-            .fold(self.prefix.clone(), |path, part| path.clone().join(part))
+            .fold(self.prefix.clone(), |path, part| path.join(part))
     }
 
     /// `range` of `key` (all of it for `None`), counted in the activity; `None` where absent.

@@ -133,5 +133,15 @@ mod tests {
         assert_eq!(v.data().get(1), 0.0);
         let h = v.histogram(3);
         assert_eq!(h, vec![0.5, 0.25, 0.25]);
+        // Bins count from the minimum, not from zero: a range that starts at 10.
+        let offset = Volume::new(
+            "y",
+            [4, 1, 1],
+            [1.0; 3],
+            VoxelData::U8(vec![10, 11, 12, 13].into()),
+            ScalarType::U8,
+        )
+        .unwrap();
+        assert_eq!(offset.histogram(3), vec![0.25, 0.25, 0.5]);
     }
 }

@@ -340,3 +340,71 @@ fn directions(header: &NiftiHeader) -> Option<Directions> {
     }
     None
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rodrigues' rotation of `theta` about the unit axis `u`: R = cos θ I + sin θ [u]× +
+    /// (1 − cos θ) u uᵀ, a formula of its own beside the quaternion's.
+    fn rotation(theta: f64, u: [f64; 3]) -> [[f64; 3]; 3] {
+        let (s, c) = theta.sin_cos();
+        let cross = [[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]];
+        std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                let identity = if i == j { c } else { 0.0 };
+                identity + s * cross[i][j] + (1.0 - c) * u[i] * u[j]
+            })
+        })
+    }
+
+    #[test]
+    fn a_qform_is_its_quaternions_rotation_with_qfac_on_the_third_axis() {
+        // 50° about (1, 2, 2)/3: (a, b, c, d) = (cos 25°, u sin 25°), every component non-zero.
+        let (theta, u) = (50f64.to_radians(), [1.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0]);
+        let half = (theta / 2.0).sin();
+        let r = rotation(theta, u);
+        // pixdim[0] is qfac: −1 reverses k; 0 and 1 keep it (0 is read as 1).
+        for (qfac, k_sign) in [(-1.0, -1.0), (0.0, 1.0), (1.0, 1.0)] {
+            let mut header = NiftiHeader {
+                qform_code: 1,
+                sform_code: 0,
+                quatern_b: (u[0] * half) as f32,
+                quatern_c: (u[1] * half) as f32,
+                quatern_d: (u[2] * half) as f32,
+                ..NiftiHeader::default()
+            };
+            header.pixdim[0] = qfac;
+            let Directions(d) = directions(&header).expect("a qform");
+            for axis in 0..3 {
+                let sign = if axis == 2 { k_sign } else { 1.0 };
+                for row in 0..3 {
+                    let expected = sign * r[row][axis];
+                    assert!(
+                        (d[axis][row] - expected).abs() < 1e-5,
+                        "qfac {qfac}: axis {axis} row {row}: {} against {expected}",
+                        d[axis][row]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_sform_wins_over_the_qform_and_neither_gives_none() {
+        let mut header = NiftiHeader {
+            qform_code: 1,
+            sform_code: 2,
+            srow_x: [0.0, 2.0, 0.0, 5.0],
+            srow_y: [-3.0, 0.0, 0.0, 6.0],
+            srow_z: [0.0, 0.0, 4.0, 7.0],
+            ..NiftiHeader::default()
+        };
+        let Directions(d) = directions(&header).expect("an sform");
+        // Column a of the affine is voxel axis a's step.
+        assert_eq!(d, [[0.0, -3.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 4.0]]);
+        header.sform_code = 0;
+        header.qform_code = 0;
+        assert_eq!(directions(&header), None);
+    }
+}
