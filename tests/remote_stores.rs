@@ -56,6 +56,19 @@ fn shard_index(file: &Path, inner: usize) -> (Vec<Option<(u64, u64)>>, u64) {
     (entries, index_len as u64)
 }
 
+/// The stored bytes of the chunks [r]³ of a shard of 4³ chunks, from its index's entries.
+fn chunks_bytes(entries: &[Option<(u64, u64)>], r: std::ops::RangeInclusive<usize>) -> u64 {
+    let mut sum = 0;
+    for z in r.clone() {
+        for y in r.clone() {
+            for x in r.clone() {
+                sum += entries[x + 4 * (y + 4 * z)].map_or(0, |(_, n)| n);
+            }
+        }
+    }
+    sum
+}
+
 #[test]
 fn one_chunk_of_a_sharded_store_costs_the_chunk_and_its_shards_index() {
     let dir = tempfile::tempdir().unwrap();
@@ -76,10 +89,7 @@ fn one_chunk_of_a_sharded_store_costs_the_chunk_and_its_shards_index() {
     let sent = server.bytes_sent();
     let shard = dir.path().join("served.ome.zarr/0/c/0/0/0");
     let (entries, index_len) = shard_index(&shard, 64);
-    let covered: u64 = (1..=2)
-        .flat_map(|z| (1..=2).flat_map(move |y| (1..=2).map(move |x| x + 4 * (y + 4 * z))))
-        .map(|i| entries[i].map_or(0, |(_, n)| n))
-        .sum();
+    let covered: u64 = chunks_bytes(&entries, 1..=2);
     let shard_bytes = std::fs::metadata(&shard).unwrap().len();
     println!("one block: {sent} bytes sent; its chunks {covered} + index {index_len}; the shard {shard_bytes}");
     assert!(covered > 0, "the sphere's middle chunks are all absent");
@@ -91,14 +101,8 @@ fn one_chunk_of_a_sharded_store_costs_the_chunk_and_its_shards_index() {
     assert!(sent * 4 < shard_bytes, "a block cost most of its shard");
     // A second block of the same shard reads its chunks only: the index is kept.
     store.block_voxels(&grid, [2, 2, 2], 0, false).unwrap();
-    let second: u64 = (2..=3)
-        .flat_map(|z| (2..=3).flat_map(move |y| (2..=3).map(move |x| x + 4 * (y + 4 * z))))
-        .map(|i| entries[i].map_or(0, |(_, n)| n))
-        .sum();
-    let already: u64 = [(2, 2, 2)]
-        .iter()
-        .map(|&(x, y, z)| entries[x + 4 * (y + 4 * z)].map_or(0, |(_, n)| n))
-        .sum();
+    let second: u64 = chunks_bytes(&entries, 2..=3);
+    let already = chunks_bytes(&entries, 2..=2);
     // Chunk (2, 2, 2) was read by the first block and is in the host cache.
     assert_eq!(server.bytes_sent(), second - already);
 }
@@ -144,23 +148,7 @@ fn ranges_and_sizes_are_asked_for_and_a_server_that_ignores_ranges_is_still_read
 
 /// `volslice render SPEC -o OUT --size 96x96 FLAGS…`: the image, or the error.
 fn render(spec: &str, out: &Path, flags: &[&str]) -> Result<image::RgbImage, String> {
-    let run = Command::new(env!("CARGO_BIN_EXE_volslice"))
-        .args([
-            "render",
-            spec,
-            "-o",
-            out.to_str().unwrap(),
-            "--size",
-            "96x96",
-        ])
-        .args(flags)
-        .env("VOLSLICE_VALIDATION", "1")
-        .output()
-        .unwrap();
-    match run.status.success() {
-        true => Ok(image::open(out).unwrap().to_rgb8()),
-        false => Err(String::from_utf8_lossy(&run.stderr).into_owned()),
-    }
+    render_with_env(spec, out, flags, &[]).map(|(image, _)| image)
 }
 
 #[test]
@@ -562,10 +550,7 @@ fn a_sharded_store_in_s3_draws_the_file_stores_image_reading_the_same_ranges() {
     store.block_voxels(&grid, [1, 1, 1], 0, false).unwrap();
     let sent = options.http.activity.snapshot().bytes - before;
     let (entries, index_len) = shard_index(&path.join("0/c/0/0/0"), 64);
-    let covered: u64 = (1..=2)
-        .flat_map(|z| (1..=2).flat_map(move |y| (1..=2).map(move |x| x + 4 * (y + 4 * z))))
-        .map(|i| entries[i].map_or(0, |(_, n)| n))
-        .sum();
+    let covered: u64 = chunks_bytes(&entries, 1..=2);
     println!("one block from S3: {sent} bytes; its chunks {covered} + index {index_len}");
     assert!(covered > 0);
     assert_eq!(

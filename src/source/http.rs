@@ -428,26 +428,12 @@ impl ReadableStorageTraits for HttpStore {
         self.fetch(key, Want::Whole)
     }
 
-    /// One Range request per range: object stores (S3 among them) answer one range a request,
-    /// and the ranges a sharded store asks for (an index, then the chunks it names) come one
-    /// after the other anyway.
     fn get_partial_many<'a>(
         &'a self,
         key: &StoreKey,
         byte_ranges: ByteRangeIterator<'a>,
     ) -> Result<MaybeBytesIterator<'a>, StorageError> {
-        let mut parts = Vec::new();
-        for range in byte_ranges {
-            if let ByteRange::FromStart(_, Some(0)) = range {
-                parts.push(Ok(Bytes::new()));
-                continue;
-            }
-            match self.fetch(key, Want::Range(range))? {
-                Some(bytes) => parts.push(Ok(bytes)),
-                None => return Ok(None),
-            }
-        }
-        Ok(Some(Box::new(parts.into_iter())))
+        one_request_per_range(byte_ranges, |range| self.fetch(key, Want::Range(range)))
     }
 
     fn size_key(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
@@ -494,6 +480,28 @@ fn tls_config(ca_cert: Option<&Path>) -> Result<Arc<rustls::ClientConfig>, Strin
         .with_root_certificates(roots)
         .with_no_client_auth();
     Ok(Arc::new(config))
+}
+
+/// The parts of one value, each asked for by `fetch` (an empty range asks nothing); `None`
+/// where the value is absent. One request a range: object stores (S3 among them) answer one
+/// range a request, and the ranges a sharded store asks for (an index, then the chunks it
+/// names) come one after the other anyway.
+pub(super) fn one_request_per_range<'a>(
+    byte_ranges: ByteRangeIterator<'a>,
+    mut fetch: impl FnMut(ByteRange) -> Result<MaybeBytes, StorageError>,
+) -> Result<MaybeBytesIterator<'a>, StorageError> {
+    let mut parts = Vec::new();
+    for range in byte_ranges {
+        if let ByteRange::FromStart(_, Some(0)) = range {
+            parts.push(Ok(Bytes::new()));
+            continue;
+        }
+        match fetch(range)? {
+            Some(bytes) => parts.push(Ok(bytes)),
+            None => return Ok(None),
+        }
+    }
+    Ok(Some(Box::new(parts.into_iter())))
 }
 
 /// What one GET asks for.

@@ -6,7 +6,7 @@
 //! retries are `HttpOptions`'s, handed to object_store's client and retry policy, and every
 //! request is counted in `HttpActivity`. Pure CPU.
 
-use super::http::{HttpActivity, HttpOptions};
+use super::http::{one_request_per_range, HttpActivity, HttpOptions};
 use object_store::aws::AmazonS3ConfigKey;
 use object_store::azure::AzureConfigKey;
 use object_store::gcp::GoogleConfigKey;
@@ -18,7 +18,7 @@ use std::sync::{Arc, Once};
 use std::time::Duration;
 use zarrs::storage::byte_range::{ByteRange, ByteRangeIterator};
 use zarrs::storage::{
-    Bytes, MaybeBytes, MaybeBytesIterator, ReadableStorageTraits, StorageError, StoreKey,
+    MaybeBytes, MaybeBytesIterator, ReadableStorageTraits, StorageError, StoreKey,
 };
 
 /// The largest value one GET may return, as for HTTP stores.
@@ -139,6 +139,22 @@ fn build(
     client: [(ClientConfigKey, String); 2],
     retry: RetryConfig,
 ) -> Result<Arc<dyn ObjectStore>, String> {
+    // The three builders share no trait: the same steps, written once.
+    macro_rules! finish {
+        ($builder:expr, $key:path, $anonymous:expr) => {{
+            let mut builder = $builder;
+            say_anonymous($anonymous, root);
+            for (key, value) in client {
+                builder = builder.with_config($key(key), value);
+            }
+            builder
+                .with_url(root)
+                .with_skip_signature($anonymous)
+                .with_retry(retry)
+                .build()
+                .map(|s| Arc::new(s) as Arc<dyn ObjectStore>)
+        }};
+    }
     let built = match scheme {
         "s3" => {
             let mut builder = object_store::aws::AmazonS3Builder::from_env();
@@ -161,16 +177,7 @@ fn build(
                     "AWS_CONTAINER_CREDENTIALS_RELATIVE_URI",
                     "AWS_CONTAINER_CREDENTIALS_FULL_URI",
                 ]);
-            say_anonymous(anonymous, root);
-            for (key, value) in client {
-                builder = builder.with_config(AmazonS3ConfigKey::Client(key), value);
-            }
-            builder
-                .with_url(root)
-                .with_skip_signature(anonymous)
-                .with_retry(retry)
-                .build()
-                .map(|s| Arc::new(s) as Arc<dyn ObjectStore>)
+            finish!(builder, AmazonS3ConfigKey::Client, anonymous)
         }
         "gs" => {
             let anonymous = !env_has(&[
@@ -179,17 +186,8 @@ fn build(
                 "GOOGLE_SERVICE_ACCOUNT_PATH",
                 "GOOGLE_SERVICE_ACCOUNT_KEY",
             ]);
-            say_anonymous(anonymous, root);
-            let mut builder = object_store::gcp::GoogleCloudStorageBuilder::from_env();
-            for (key, value) in client {
-                builder = builder.with_config(GoogleConfigKey::Client(key), value);
-            }
-            builder
-                .with_url(root)
-                .with_skip_signature(anonymous)
-                .with_retry(retry)
-                .build()
-                .map(|s| Arc::new(s) as Arc<dyn ObjectStore>)
+            let builder = object_store::gcp::GoogleCloudStorageBuilder::from_env();
+            finish!(builder, GoogleConfigKey::Client, anonymous)
         }
         "az" => {
             let anonymous = !env_has(&[
@@ -201,17 +199,8 @@ fn build(
                 "AZURE_FEDERATED_TOKEN_FILE",
                 "AZURE_STORAGE_USE_EMULATOR",
             ]);
-            say_anonymous(anonymous, root);
-            let mut builder = object_store::azure::MicrosoftAzureBuilder::from_env();
-            for (key, value) in client {
-                builder = builder.with_config(AzureConfigKey::Client(key), value);
-            }
-            builder
-                .with_url(root)
-                .with_skip_signature(anonymous)
-                .with_retry(retry)
-                .build()
-                .map(|s| Arc::new(s) as Arc<dyn ObjectStore>)
+            let builder = object_store::azure::MicrosoftAzureBuilder::from_env();
+            finish!(builder, AzureConfigKey::Client, anonymous)
         }
         other => return Err(format!("{other}:// is not an object store this reads")),
     };
@@ -251,25 +240,16 @@ impl ReadableStorageTraits for ObjectStorage {
         key: &StoreKey,
         byte_ranges: ByteRangeIterator<'a>,
     ) -> Result<MaybeBytesIterator<'a>, StorageError> {
-        let mut parts = Vec::new();
-        for range in byte_ranges {
+        one_request_per_range(byte_ranges, |range| {
             let range = match range {
-                ByteRange::FromStart(_, Some(0)) => {
-                    parts.push(Ok(Bytes::new()));
-                    continue;
-                }
                 ByteRange::FromStart(start, Some(length)) => {
                     GetRange::Bounded(start..start + length)
                 }
                 ByteRange::FromStart(start, None) => GetRange::Offset(start),
                 ByteRange::Suffix(length) => GetRange::Suffix(length),
             };
-            match self.get_range(key, Some(range))? {
-                Some(bytes) => parts.push(Ok(bytes)),
-                None => return Ok(None),
-            }
-        }
-        Ok(Some(Box::new(parts.into_iter())))
+            self.get_range(key, Some(range))
+        })
     }
 
     fn size_key(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
