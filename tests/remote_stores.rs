@@ -505,11 +505,15 @@ fn a_sharded_store_in_s3_draws_the_file_stores_image_reading_the_same_ranges() {
         over_http == local && from_s3 == local,
         "a remote store draws another image"
     );
-    let stored: u64 = walk_size(&path);
-    assert!(
-        s3_bytes * 4 < stored,
-        "{s3_bytes} of {stored} bytes: whole shards were read"
-    );
+    // The file store reads the same ranges; what the prefetcher races for moves each count by
+    // a few per cent from run to run. A store that read whole shards for its chunks would read
+    // several times the file store's bytes.
+    for (what, bytes) in [("http", http_bytes), ("s3", s3_bytes)] {
+        assert!(
+            bytes * 2 < local_bytes * 3,
+            "{what}: {bytes} bytes read, the file store {local_bytes}"
+        );
+    }
     // No keys in the environment: a public bucket is read unsigned; a private one is refused
     // by the server, and the error names the store.
     let anonymous: Vec<(&str, &str)> = env[..3].to_vec();
@@ -558,19 +562,6 @@ fn a_sharded_store_in_s3_draws_the_file_stores_image_reading_the_same_ranges() {
         covered + index_len,
         "one block's chunks cost other bytes"
     );
-}
-
-fn walk_size(dir: &Path) -> u64 {
-    std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| {
-            let path = e.unwrap().path();
-            match path.is_dir() {
-                true => walk_size(&path),
-                false => std::fs::metadata(&path).unwrap().len(),
-            }
-        })
-        .sum()
 }
 
 #[test]
